@@ -1,0 +1,149 @@
+"""Baselines every sliding controller is compared against: PD and computed torque.
+
+Both take their gains from one bandwidth λ (rad/s), so that a comparison
+with a sliding controller of the same λ is at equal bandwidth:
+
+- PD: ``τ = -D (λ² e + 2λ ė) [+ ĝ(q)]`` with ``D = diag R̂(q_d(0))``, each
+  joint a critically damped double pole at ``-λ`` for the start pose's
+  decoupled inertia;
+- computed torque: ``τ = R̂(q) v + ĥ(q, q̇)`` with
+  ``v = q̈_d - 2λ ė - λ² e`` (closed loop ``(p + λ)² e = 0`` for an exact
+  model), or with integral action
+  ``v = q̈_d - 3λ ė - 3λ² e - λ³ ∫e`` (``(p + λ)³ ∫e = 0``).
+
+``e = q - q_d`` (SPEC section 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidParameter, check_positive
+from ..models import RobotModel
+from ..trajectories import Trajectory
+from .base import Controller
+
+
+def _check_sizes(model: RobotModel, trajectory: Trajectory) -> None:
+    if trajectory.n != model.n:
+        raise InvalidParameter(f"trajectory has {trajectory.n} joints, model {model.name!r} has {model.n}")
+
+
+class PD(Controller):
+    """Decoupled PD at bandwidth λ, optionally with gravity compensation.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's (nominal) model: sets ``D`` and ``ĝ``.
+    trajectory : Trajectory
+    bandwidth : float
+        λ (rad/s), ``> 0``.
+    period : float
+        Sampling period (s), ``> 0``.
+    gravity_compensation : bool
+        Add ``ĝ(q)``.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> pd = PD(load("lkc3"), lkc_trajectory(), bandwidth=20.0, period=1e-3)
+    >>> pd.step(0.0, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0]).shape
+    (3,)
+    """
+
+    name = "pd"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        trajectory: Trajectory,
+        *,
+        bandwidth: float,
+        period: float,
+        gravity_compensation: bool = True,
+    ) -> None:
+        super().__init__(model.n, (period,))
+        _check_sizes(model, trajectory)
+        self.model = model.copy()
+        self.trajectory = trajectory
+        self.bandwidth = check_positive("bandwidth", bandwidth)
+        self.gravity_compensation = bool(gravity_compensation)
+        D = np.diag(self.model.mass_matrix(trajectory.position(0.0)))
+        self._Kp = self.bandwidth**2 * D
+        self._Kd = 2 * self.bandwidth * D
+
+    def _step(self, t, q, qd):
+        q_d, qd_d, _ = self.trajectory.evaluate(t)
+        tau = -self._Kp * (q - q_d) - self._Kd * (qd - qd_d)
+        if self.gravity_compensation:
+            tau = tau + self.model._h(q, 0.0 * qd)
+        return tau
+
+    def describe(self) -> dict:
+        return {**super().describe(), "bandwidth": self.bandwidth, "gravity_compensation": self.gravity_compensation}
+
+
+class ComputedTorque(Controller):
+    """Computed torque ``τ = R̂(q) v + ĥ(q, q̇)`` at bandwidth λ.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's (nominal) model ``R̂, ĥ``.
+    trajectory : Trajectory
+    bandwidth : float
+        λ (rad/s), ``> 0``.
+    period : float
+        Sampling period (s), ``> 0``.
+    integral : bool
+        Use ``v = q̈_d - 3λė - 3λ²e - λ³∫e`` (the integral is updated by a
+        forward-Euler sum at the sampling period after ``τ`` is computed).
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> ct = ComputedTorque(load("lkc3"), lkc_trajectory(), bandwidth=20.0, period=1e-3)
+    >>> ct.step(0.0, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0]).shape
+    (3,)
+    """
+
+    name = "computed-torque"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        trajectory: Trajectory,
+        *,
+        bandwidth: float,
+        period: float,
+        integral: bool = False,
+    ) -> None:
+        super().__init__(model.n, (period,))
+        _check_sizes(model, trajectory)
+        self.model = model.copy()
+        self.trajectory = trajectory
+        self.bandwidth = check_positive("bandwidth", bandwidth)
+        self.integral = bool(integral)
+        self._int_e = np.zeros(self.n)
+
+    def _reset(self) -> None:
+        self._int_e = np.zeros(self.n)
+
+    def _step(self, t, q, qd):
+        lam = self.bandwidth
+        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        e = q - q_d
+        ed = qd - qd_d
+        if self.integral:
+            v = qdd_d - 3 * lam * ed - 3 * lam**2 * e - lam**3 * self._int_e
+            self._int_e = self._int_e + e * self.periods[0]
+        else:
+            v = qdd_d - 2 * lam * ed - lam**2 * e
+        tau = self.model._M(q) @ v + self.model._h(q, qd)
+        return tau
+
+    def describe(self) -> dict:
+        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral}

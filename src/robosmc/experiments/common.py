@@ -1,0 +1,82 @@
+"""Shared pieces of every experiment: run entries and ``summary.json``.
+
+The shape is fixed by ``OUTPUTS.md`` (a public interface: keep the names,
+add freely, never rename).
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..simulation import SimulationResult, metrics
+
+
+def _plain(x):
+    """JSON-safe copy: arrays to lists, numpy scalars to Python ones, non-finite to None."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    return x
+
+
+def run_entry(
+    name: str,
+    result: SimulationResult,
+    *,
+    robot: str,
+    controller: str,
+    params: dict,
+    settle_time: float,
+    law: str | None = None,
+    payload: float | None = None,
+    T_beta: float | None = None,
+    outside_declared_bounds: bool = False,
+    expect_violation: bool = False,
+    **extra,
+) -> dict:
+    """One ``runs[*]`` entry of ``summary.json`` from a result and its metrics."""
+    m = metrics(result, settle_time=settle_time)
+    entry = {
+        "name": name,
+        "robot": robot,
+        "controller": controller,
+        "law": law,
+        "params": {**params, "settle_time": settle_time, "simulation": result.meta},
+        "payload": payload,
+        "T_beta": T_beta,
+        "outside_declared_bounds": outside_declared_bounds,
+        "expect_violation": expect_violation,
+    }
+    entry.update(m)
+    entry.update(extra)
+    return _plain(entry)
+
+
+def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, bool], **extra) -> Path:
+    """Write ``out/summary.json`` and return its path."""
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "experiment": experiment,
+        "robosmc_version": __version__,
+        "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "claims": {k: bool(v) for k, v in claims.items()},
+        "runs": runs,
+        **_plain(extra),
+    }
+    path = out / "summary.json"
+    path.write_text(json.dumps(summary, indent=1))
+    return path

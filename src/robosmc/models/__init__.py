@@ -1,0 +1,16 @@
+"""Robot models: rigid-body dynamics from Pinocchio, loaders, perturbed plants."""
+
+from .loaders import BUNDLED, bundled_path, from_mjcf, from_urdf, load
+from .perturbation import Perturbation, check_physical
+from .robot import RobotModel
+
+__all__ = [
+    "BUNDLED",
+    "Perturbation",
+    "RobotModel",
+    "bundled_path",
+    "check_physical",
+    "from_mjcf",
+    "from_urdf",
+    "load",
+]

@@ -1,0 +1,218 @@
+"""The robot model: rigid-body dynamics ``R(q) q̈ + h(q, q̇) = τ`` (S85 eq. 33).
+
+A :class:`RobotModel` holds constants (a Pinocchio model); every algorithm is
+Pinocchio's. ``h`` here is Coriolis, centripetal and gravity only: joint
+friction read from a description file is kept as data
+(:attr:`RobotModel.viscous_friction`, :attr:`RobotModel.coulomb_friction`)
+and applied by the plant, never silently by the model.
+
+The public methods check their arguments; the underscore methods of the same
+name (``_M``, ``_h``, ...) skip the checks for the 1 kHz paths of
+controllers and plants, which validate once at construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidParameter, ModelError, as_vector
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """An immutable rigid-body manipulator model over a Pinocchio model.
+
+    Parameters
+    ----------
+    pin_model : pinocchio.Model
+        Copied on construction, so the caller's object may change freely.
+        Every joint must have one degree of freedom (revolute or prismatic).
+    name : str
+        A label carried into results.
+    tip_frame : str or None
+        Name of the frame that carries a payload; ``None`` picks the frame
+        ``"tool"`` if the model has one, else the model's last frame.
+
+    Notes
+    -----
+    The model keeps one Pinocchio ``Data`` as scratch space, so one
+    ``RobotModel`` must not be used from two threads at once; use
+    :meth:`copy` for another workspace.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> arm = load("planar2")
+    >>> arm.n
+    2
+    >>> arm.mass_matrix([0.1, 0.2]).shape
+    (2, 2)
+    """
+
+    pin_model: pin.Model
+    name: str = "robot"
+    tip_frame: str | None = None
+    _data: pin.Data = field(init=False, repr=False, compare=False)
+    _lower: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        m = pin.Model(self.pin_model)
+        if m.nq != m.nv:
+            raise ModelError(
+                f"model {self.name!r} has nq={m.nq} != nv={m.nv}: free joints, floating bases and "
+                "continuous (unbounded) joints are not supported"
+            )
+        for j in range(1, m.njoints):
+            if m.joints[j].nq != 1:
+                raise ModelError(
+                    f"model {self.name!r}: joint {m.names[j]!r} has {m.joints[j].nq} degrees of freedom; "
+                    "only 1-DOF revolute or prismatic joints are supported"
+                )
+        if m.nv == 0:
+            raise ModelError(f"model {self.name!r} has no joints")
+        tip = self.tip_frame
+        if tip is None:
+            tip = "tool" if m.existFrame("tool") else m.frames[len(m.frames) - 1].name
+        elif not m.existFrame(tip):
+            raise InvalidParameter(f"tip_frame {tip!r} is not a frame of model {self.name!r}")
+        object.__setattr__(self, "pin_model", m)
+        object.__setattr__(self, "tip_frame", tip)
+        object.__setattr__(self, "_data", m.createData())
+        object.__setattr__(self, "_lower", np.tril_indices(m.nv, -1))
+
+    # ----- constants -------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of joints (degrees of freedom)."""
+        return int(self.pin_model.nv)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self.pin_model.names[1:])
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        """Lower joint position limits (rad or m)."""
+        return np.array(self.pin_model.lowerPositionLimit, dtype=float)
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        """Upper joint position limits (rad or m)."""
+        return np.array(self.pin_model.upperPositionLimit, dtype=float)
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        return np.array(self.pin_model.velocityLimit, dtype=float)
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """Symmetric joint torque limits (N·m) from the description file."""
+        return np.array(self.pin_model.effortLimit, dtype=float)
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Reflected rotor inertia per joint (kg·m²), already inside ``mass_matrix``."""
+        return np.array(self.pin_model.armature, dtype=float)
+
+    @property
+    def viscous_friction(self) -> np.ndarray:
+        """Viscous friction per joint (N·m·s/rad) read from the file; not in ``bias``."""
+        return np.array(self.pin_model.damping, dtype=float)
+
+    @property
+    def coulomb_friction(self) -> np.ndarray:
+        """Coulomb friction per joint (N·m) read from the file; not in ``bias``."""
+        return np.array(self.pin_model.friction, dtype=float)
+
+    @property
+    def parent_joint_of_tip(self) -> int:
+        """Pinocchio joint index (1-based) of the body that carries the tip frame."""
+        return int(self.pin_model.frames[self.pin_model.getFrameId(self.tip_frame)].parentJoint)
+
+    def copy(self) -> "RobotModel":
+        """The same model with its own scratch workspace."""
+        return RobotModel(self.pin_model, name=self.name, tip_frame=self.tip_frame)
+
+    def __reduce__(self):  # pickle through the constructor (Data is scratch space)
+        return (RobotModel, (self.pin_model, self.name, self.tip_frame))
+
+    # ----- checked public algorithms ---------------------------------
+    def _check(self, name: str, value) -> np.ndarray:
+        return as_vector(name, value, self.n)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """Joint-space inertia matrix ``R(q)`` (S85 eq. 33), symmetric, armature included."""
+        return self._M(self._check("q", q)).copy()
+
+    def bias(self, q, qd) -> np.ndarray:
+        """``h(q, q̇) = C(q, q̇) q̇ + g(q)``, equal to ``inverse_dynamics(q, qd, 0)``."""
+        return self._h(self._check("q", q), self._check("qd", qd)).copy()
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity torque ``g(q)``."""
+        return pin.computeGeneralizedGravity(self.pin_model, self._data, self._check("q", q)).copy()
+
+    def coriolis_matrix(self, q, qd) -> np.ndarray:
+        """Coriolis matrix ``C(q, q̇)`` with ``Ṙ - 2C`` skew-symmetric."""
+        return pin.computeCoriolisMatrix(
+            self.pin_model, self._data, self._check("q", q), self._check("qd", qd)
+        ).copy()
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """``τ = R(q) q̈ + h(q, q̇)`` by recursive Newton-Euler."""
+        return self._rnea(self._check("q", q), self._check("qd", qd), self._check("qdd", qdd)).copy()
+
+    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+        """``q̈ = R(q)⁻¹ (τ - h(q, q̇))`` by the articulated-body algorithm."""
+        return self._aba(self._check("q", q), self._check("qd", qd), self._check("tau", tau)).copy()
+
+    def regressor(self, q, qd, qdd) -> np.ndarray:
+        """Joint-torque regressor ``Y`` with ``inverse_dynamics(q, qd, qdd) == Y @ parameters()``.
+
+        The first ``10 n`` columns are Pinocchio's (10 inertial parameters per
+        link: mass, first moment ``m c``, inertia about the joint frame
+        origin); the last ``n`` columns, ``diag(q̈)``, multiply the armature.
+        """
+        q, qd, qdd = self._check("q", q), self._check("qd", qd), self._check("qdd", qdd)
+        Y = pin.computeJointTorqueRegressor(self.pin_model, self._data, q, qd, qdd)
+        return np.hstack([Y, np.diag(qdd)])
+
+    def parameters(self) -> np.ndarray:
+        """Inertial-parameter vector matching :meth:`regressor` (length ``11 n``)."""
+        m = self.pin_model
+        links = [m.inertias[j].toDynamicParameters() for j in range(1, m.njoints)]
+        return np.concatenate(links + [np.array(m.armature, dtype=float)])
+
+    def tip_jacobian(self, q) -> np.ndarray:
+        """Translational Jacobian (3, n) of the tip frame's origin, world-aligned axes."""
+        q = self._check("q", q)
+        fid = self.pin_model.getFrameId(self.tip_frame)
+        J = pin.computeFrameJacobian(self.pin_model, self._data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        return J[:3].copy()
+
+    def energy(self, q, qd) -> float:
+        """Kinetic plus potential energy (J), armature included in the kinetic part."""
+        q, qd = self._check("q", q), self._check("qd", qd)
+        kinetic = 0.5 * qd @ self._M(q) @ qd
+        pin.forwardKinematics(self.pin_model, self._data, q)
+        return float(kinetic + pin.computePotentialEnergy(self.pin_model, self._data, q))
+
+    # ----- unchecked fast paths (1 kHz loops) ------------------------
+    def _M(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self.pin_model, self._data, q)
+        # crba fills the upper triangle; make the (shared) buffer symmetric
+        il = self._lower
+        M[il] = M.T[il]
+        return M
+
+    def _h(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return pin.nonLinearEffects(self.pin_model, self._data, q, qd)
+
+    def _rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return pin.rnea(self.pin_model, self._data, q, qd, qdd)
+
+    def _aba(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return pin.aba(self.pin_model, self._data, q, qd, tau)

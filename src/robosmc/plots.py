@@ -1,0 +1,83 @@
+"""Figures readable at a glance: one panel per joint, units on every axis.
+
+Each function takes labelled results and writes a PNG; nothing is
+recomputed from the model, only what the run recorded is drawn.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .simulation import SimulationResult  # noqa: E402
+
+
+def _panels(n: int, title: str):
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 1.0), sharex=True, squeeze=False)
+    fig.suptitle(title)
+    return fig, axes[:, 0]
+
+
+def _finish(fig, axes, path: Path) -> Path:
+    axes[-1].set_xlabel("time (s)")
+    axes[0].legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Tracking error",
+                         unit: str = "mrad", scale: float = 1e3) -> Path:
+    """Joint errors ``q - q_d`` against time, one panel per joint, one line per run.
+
+    A controller's ``"precision_bound"`` signal, when recorded, is drawn as a
+    dashed envelope in the same colour.
+    """
+    first = next(iter(results.values()))
+    fig, axes = _panels(first.q.shape[1], title)
+    for k, (label, r) in enumerate(results.items()):
+        colour = f"C{k}"
+        for i, ax in enumerate(axes):
+            ax.plot(r.t, scale * r.e[:, i], color=colour, lw=1.0, label=label)
+            bound = r.signals.get("precision_bound")
+            if bound is not None:
+                ax.plot(r.t, scale * bound[:, i], color=colour, lw=0.8, ls="--")
+                ax.plot(r.t, -scale * bound[:, i], color=colour, lw=0.8, ls="--")
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f"e{i + 1} ({unit})")
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.grid(alpha=0.3)
+    return _finish(fig, axes, Path(path))
+
+
+def plot_torques(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Commanded torque") -> Path:
+    """Commanded joint torques against time, one panel per joint, one line per run."""
+    first = next(iter(results.values()))
+    fig, axes = _panels(first.q.shape[1], title)
+    for k, (label, r) in enumerate(results.items()):
+        for i, ax in enumerate(axes):
+            ax.plot(r.t, r.tau[:, i], color=f"C{k}", lw=1.0, label=label)
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f"tau{i + 1} (N m)")
+        ax.grid(alpha=0.3)
+    return _finish(fig, axes, Path(path))
+
+
+def plot_error_norm(results: Mapping[str, SimulationResult], path: str | Path, *,
+                    title: str = "Tracking error norm") -> Path:
+    """``‖q - q_d‖`` against time on a log scale, one line per run."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for k, (label, r) in enumerate(results.items()):
+        ax.semilogy(r.t, np.maximum(np.linalg.norm(r.e, axis=1), 1e-12), color=f"C{k}", lw=1.0, label=label)
+    ax.set_title(title)
+    ax.set_ylabel("|e| (rad)")
+    ax.grid(alpha=0.3, which="both")
+    return _finish(fig, np.array([ax]), Path(path))

@@ -1,0 +1,22 @@
+"""Simulation: plant, unmodeled dynamics, sampled-data scheduler, integrators, results."""
+
+from .integrators import rk4, solve_ivp_interval
+from .plant import Plant, StructuralMode
+from .results import SimulationResult, metrics
+from .simulator import simulate
+from .timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
+
+__all__ = [
+    "Plant",
+    "SimulationResult",
+    "StructuralMode",
+    "is_due",
+    "metrics",
+    "n_ticks",
+    "rk4",
+    "simulate",
+    "solve_ivp_interval",
+    "tick_ratios",
+    "tick_times",
+    "whole_ratio",
+]

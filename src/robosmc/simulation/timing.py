@@ -1,0 +1,68 @@
+"""Sampled-data timing: the one place where periods become tick indices.
+
+The rules (see ``docs/timing.md`` for the worked example):
+
+- time is an integer tick index ``k`` of the fastest period ``T``;
+  ``t_k = k * T`` is computed from ``k``, never by adding ``T`` repeatedly;
+- every other period is a whole multiple ``r T`` and its loop runs at the
+  ticks with ``k % r == 0``;
+- at tick ``k`` a controller sees the plant state just before ``t_k`` and
+  its torque is held on ``[t_k, t_{k+1})``; with a delay of ``d`` samples
+  the torque computed at tick ``k`` acts on ``[t_{k+d}, t_{k+d+1})``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidParameter, check_positive
+
+#: relative tolerance when testing that a period is a whole multiple of another
+#: (periods written in decimal, e.g. 0.01 / 0.001, are not exact in binary)
+RATIO_RTOL = 1e-9
+
+
+def whole_ratio(period: float, base: float, *, name: str = "period") -> int:
+    """``period / base`` as an integer, or :class:`InvalidParameter`."""
+    check_positive(name, period)
+    check_positive("base period", base)
+    r = period / base
+    k = int(round(r))
+    if k < 1 or abs(r - k) > RATIO_RTOL * max(1.0, r):
+        raise InvalidParameter(
+            f"{name} {period!r} s is not a whole multiple of the fastest period {base!r} s (ratio {r:.6g})"
+        )
+    return k
+
+
+def tick_ratios(periods) -> tuple[int, ...]:
+    """Ratio of every period to the fastest one (``periods[0]``).
+
+    Examples
+    --------
+    >>> tick_ratios((0.001, 0.01, 0.05))
+    (1, 10, 50)
+    """
+    periods = tuple(periods)
+    if not periods:
+        raise InvalidParameter("periods must name at least one sampling period")
+    base = check_positive("periods[0]", periods[0])
+    if min(periods) < base:
+        raise InvalidParameter(f"periods[0] must be the fastest period, got {periods}")
+    return tuple(whole_ratio(p, base, name=f"periods[{i}]") for i, p in enumerate(periods))
+
+
+def n_ticks(duration: float, period: float) -> int:
+    """Number of ticks ``N`` with ``N * period == duration`` (a whole number, or an error)."""
+    check_positive("duration", duration)
+    return whole_ratio(duration, period, name="duration")
+
+
+def tick_times(period: float, n: int) -> np.ndarray:
+    """``t_k = k * period`` for ``k = 0 .. n-1``, from the integer index."""
+    return np.arange(int(n)) * float(period)
+
+
+def is_due(tick: int, ratio: int) -> bool:
+    """Whether a loop of ``ratio`` fast ticks runs at integer tick ``tick``."""
+    return tick % ratio == 0

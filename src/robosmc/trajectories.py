@@ -1,0 +1,254 @@
+"""Desired joint trajectories ``q_d(t)`` with their derivatives.
+
+Every trajectory is an immutable value with ``n`` joints and a
+``duration``, and is vectorised: ``evaluate(t)`` returns ``(q_d, q̇_d, q̈_d)``,
+each of shape ``(n,)`` for a scalar ``t`` and ``(N, n)`` for ``t`` of shape
+``(N,)`` (time first). ``jerk(t)`` gives the third derivative. Outside
+``[0, duration]`` a stop-to-stop trajectory holds its end points.
+
+Examples
+--------
+>>> import numpy as np
+>>> from robosmc.trajectories import lkc_trajectory
+>>> traj = lkc_trajectory()
+>>> q, qd, qdd = traj.evaluate(np.array([0.0, 1.0, 2.0]))
+>>> q.shape
+(3, 3)
+>>> bool(np.allclose(q[-1], [-0.1, 0.3, 0.65]))
+True
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InvalidParameter, as_vector, check_positive
+
+Triple = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _shape(t, cols: np.ndarray) -> np.ndarray:
+    return cols if np.ndim(t) else cols[0]
+
+
+class Trajectory(ABC):
+    """Interface: ``n``, ``duration``, ``evaluate(t)``, ``jerk(t)``."""
+
+    n: int
+    duration: float
+
+    @abstractmethod
+    def evaluate(self, t) -> Triple:
+        """``(q_d, q̇_d, q̈_d)`` at ``t`` (scalar or shape ``(N,)``)."""
+
+    @abstractmethod
+    def jerk(self, t) -> np.ndarray:
+        """Third derivative of ``q_d`` at ``t``."""
+
+    def position(self, t) -> np.ndarray:
+        return self.evaluate(t)[0]
+
+
+@dataclass(frozen=True)
+class _StopToStop(Trajectory):
+    """``q = q_start + (q_end - q_start) σ(t/T)``, σ(0)=0, σ(1)=1, held outside."""
+
+    q_start: tuple[float, ...]
+    q_end: tuple[float, ...]
+    duration: float
+
+    def __post_init__(self) -> None:
+        a = as_vector("q_start", self.q_start)
+        b = as_vector("q_end", self.q_end)
+        if a.shape != b.shape:
+            raise InvalidParameter(f"q_end has shape {b.shape}, expected {a.shape} like q_start")
+        check_positive("duration", self.duration)
+        object.__setattr__(self, "q_start", tuple(a))
+        object.__setattr__(self, "q_end", tuple(b))
+        object.__setattr__(self, "duration", float(self.duration))
+
+    @property
+    def n(self) -> int:
+        return len(self.q_start)
+
+    def _profile(self, u: np.ndarray) -> tuple[np.ndarray, ...]:
+        """σ(u) and its first three derivatives with respect to u."""
+        raise TypeError("use Cycloidal or Quintic")
+
+    def _derivs(self, t) -> tuple[np.ndarray, ...]:
+        T = self.duration
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        u = np.clip(tt / T, 0.0, 1.0)
+        inside = ((tt >= 0) & (tt <= T)).astype(float)
+        s0, s1, s2, s3 = self._profile(u)
+        a = np.array(self.q_start)
+        d = np.array(self.q_end) - a
+        q = a + np.outer(s0, d)
+        qd = np.outer(inside * s1 / T, d)
+        qdd = np.outer(inside * s2 / T**2, d)
+        qddd = np.outer(inside * s3 / T**3, d)
+        return q, qd, qdd, qddd
+
+    def evaluate(self, t) -> Triple:
+        q, qd, qdd, _ = self._derivs(t)
+        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
+
+    def jerk(self, t) -> np.ndarray:
+        return _shape(t, self._derivs(t)[3])
+
+
+@dataclass(frozen=True)
+class Cycloidal(_StopToStop):
+    """Cycloidal stop-to-stop motion of LKC section 4.
+
+    ``q_d(t) = q_i + (q_f - q_i) (t/T - sin(2πt/T)/(2π))``; with ``T = 2 s``
+    this is the paper's ``t/2 - sin(πt)/(2π)``. Velocity and acceleration
+    are zero at both ends; the jerk is not (it jumps at ``t = 0`` and ``T``).
+    """
+
+    def _profile(self, u):
+        w = 2 * np.pi
+        return (u - np.sin(w * u) / w, 1 - np.cos(w * u), w * np.sin(w * u), w**2 * np.cos(w * u))
+
+
+@dataclass(frozen=True)
+class Quintic(_StopToStop):
+    """Quintic stop-to-stop motion, ``σ = 10u³ - 15u⁴ + 6u⁵``: rest-to-rest with zero end accelerations."""
+
+    def _profile(self, u):
+        return (
+            10 * u**3 - 15 * u**4 + 6 * u**5,
+            30 * u**2 - 60 * u**3 + 30 * u**4,
+            60 * u - 180 * u**2 + 120 * u**3,
+            60 - 360 * u + 360 * u**2,
+        )
+
+
+@dataclass(frozen=True)
+class Sinusoid(Trajectory):
+    """``q_d(t) = offset + amplitude sin(2π frequency t + phase)``, per joint.
+
+    Parameters
+    ----------
+    offset, amplitude, phase : sequence of float
+        Per joint (rad, rad, rad).
+    frequency : sequence of float
+        Per joint (Hz), ``>= 0``.
+    duration : float
+        Nominal length (s) used by simulations.
+    """
+
+    offset: tuple[float, ...]
+    amplitude: tuple[float, ...]
+    frequency: tuple[float, ...]
+    phase: tuple[float, ...] | None = None
+    duration: float = 1.0
+
+    def __post_init__(self) -> None:
+        o = as_vector("offset", self.offset)
+        n = o.shape[0]
+        A = as_vector("amplitude", self.amplitude, n)
+        f = as_vector("frequency", self.frequency, n)
+        if np.any(f < 0):
+            raise InvalidParameter(f"frequency must be >= 0 Hz, got {f.tolist()}")
+        p = as_vector("phase", 0.0 if self.phase is None else self.phase, n)
+        check_positive("duration", self.duration)
+        for k, v in (("offset", o), ("amplitude", A), ("frequency", f), ("phase", p)):
+            object.__setattr__(self, k, tuple(v))
+        object.__setattr__(self, "duration", float(self.duration))
+
+    @property
+    def n(self) -> int:
+        return len(self.offset)
+
+    def _derivs(self, t):
+        tt = np.atleast_1d(np.asarray(t, dtype=float))[:, None]
+        w = 2 * np.pi * np.array(self.frequency)
+        A = np.array(self.amplitude)
+        arg = w * tt + np.array(self.phase)
+        s, c = np.sin(arg), np.cos(arg)
+        return np.array(self.offset) + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c
+
+    def evaluate(self, t) -> Triple:
+        q, qd, qdd, _ = self._derivs(t)
+        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
+
+    def jerk(self, t) -> np.ndarray:
+        return _shape(t, self._derivs(t)[3])
+
+
+@dataclass(frozen=True)
+class Sequence(Trajectory):
+    """Stop-to-stop segments through ``waypoints``, one ``durations[k]`` each.
+
+    Each segment is quintic (``profile="quintic"``) or cycloidal; the arm
+    rests at every waypoint, so the pieces join with continuous position,
+    velocity and acceleration.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (K + 1, n)
+    durations : array_like, shape (K,)
+        Positive segment durations (s). A segment between two equal
+        waypoints is a dwell.
+    """
+
+    waypoints: tuple[tuple[float, ...], ...]
+    durations: tuple[float, ...]
+    profile: str = "quintic"
+    _segments: tuple = field(init=False, repr=False, compare=False)
+    _starts: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        W = np.array(self.waypoints, dtype=float)
+        if W.ndim != 2 or W.shape[0] < 2:
+            raise InvalidParameter(f"waypoints has shape {W.shape}, expected (K + 1, n) with K >= 1")
+        d = as_vector("durations", self.durations, W.shape[0] - 1)
+        if np.any(d <= 0):
+            raise InvalidParameter(f"durations must all be > 0 s, got {d.tolist()}")
+        kinds = {"quintic": Quintic, "cycloidal": Cycloidal}
+        if self.profile not in kinds:
+            raise InvalidParameter(f"profile must be one of {sorted(kinds)}, got {self.profile!r}")
+        segs = tuple(kinds[self.profile](tuple(W[k]), tuple(W[k + 1]), float(d[k])) for k in range(len(d)))
+        object.__setattr__(self, "waypoints", tuple(tuple(w) for w in W))
+        object.__setattr__(self, "durations", tuple(d))
+        object.__setattr__(self, "_segments", segs)
+        object.__setattr__(self, "_starts", np.concatenate([[0.0], np.cumsum(d)]))
+
+    @property
+    def n(self) -> int:
+        return len(self.waypoints[0])
+
+    @property
+    def duration(self) -> float:  # type: ignore[override]
+        return float(self._starts[-1])
+
+    def _derivs(self, t):
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        k = np.clip(np.searchsorted(self._starts, tt, side="right") - 1, 0, len(self._segments) - 1)
+        out = [np.empty((tt.size, self.n)) for _ in range(4)]
+        for i, seg in enumerate(self._segments):
+            sel = k == i
+            if np.any(sel):
+                parts = seg._derivs(tt[sel] - self._starts[i])
+                for o, p in zip(out, parts):
+                    o[sel] = p
+        return out
+
+    def evaluate(self, t) -> Triple:
+        q, qd, qdd, _ = self._derivs(t)
+        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
+
+    def jerk(self, t) -> np.ndarray:
+        return _shape(t, self._derivs(t)[3])
+
+
+def lkc_trajectory() -> Cycloidal:
+    """The 2-s trajectory of LKC section 4 (SPEC section 4).
+
+    ``q_i = [0.4, -0.1, 0.2]``, ``q_f = [-0.1, 0.3, 0.65]`` rad.
+    """
+    return Cycloidal(q_start=(0.4, -0.1, 0.2), q_end=(-0.1, 0.3, 0.65), duration=2.0)

@@ -1,0 +1,33 @@
+"""Shared fixtures and helpers for the robosmc tests."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_tool(name: str):
+    """Import a script from ``tools/`` (not a package) by path."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses look their module up here
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+def random_state(model, rng: np.random.Generator, speed: float = 2.0):
+    """A configuration inside the joint limits and a velocity and acceleration of size ~speed."""
+    lo, hi = model.lower_limits, model.upper_limits
+    q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
+    return q, rng.uniform(-speed, speed, model.n), rng.uniform(-speed, speed, model.n)

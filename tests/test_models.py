@@ -1,0 +1,182 @@
+"""Robot models: closed forms, algorithm identities, published reference values, loaders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosmc.errors import InvalidParameter, ModelError
+from robosmc.models import BUNDLED, RobotModel, bundled_path, from_mjcf, from_urdf, load
+
+from .conftest import load_tool, random_state
+
+make_models = load_tool("make_models")
+G = 9.81
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+def planar2_closed_form(q, qd):
+    """M, C, g of a 2-link arm in a vertical plane (q counter-clockwise from horizontal)."""
+    p = make_models.PLANAR2
+    m1, l1, m2, l2, r = p["m1"], p["l1"], p["m2"], p["l2"], p["r"]
+    lc1, lc2 = l1 / 2, l2 / 2
+    I1 = m1 * (3 * r**2 + l1**2) / 12  # solid cylinder about a transverse axis through its centre
+    I2 = m2 * (3 * r**2 + l2**2) / 12
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    M = np.array(
+        [
+            [I1 + m1 * lc1**2 + I2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2), I2 + m2 * (lc2**2 + l1 * lc2 * c2)],
+            [I2 + m2 * (lc2**2 + l1 * lc2 * c2), I2 + m2 * lc2**2],
+        ]
+    )
+    hh = m2 * l1 * lc2 * s2
+    C = np.array([[-hh * qd[1], -hh * (qd[0] + qd[1])], [hh * qd[0], 0.0]])
+    g = np.array(
+        [
+            (m1 * lc1 + m2 * l1) * G * np.cos(q[0]) + m2 * lc2 * G * np.cos(q[0] + q[1]),
+            m2 * lc2 * G * np.cos(q[0] + q[1]),
+        ]
+    )
+    return M, C, g
+
+
+@settings(max_examples=50, deadline=None)
+@given(seeds)
+def test_planar2_matches_closed_form(seed):
+    arm = load("planar2")
+    q, qd, _ = random_state(arm, np.random.default_rng(seed), speed=3.0)
+    M, C, g = planar2_closed_form(q, qd)
+    # tolerances: the closed form and Pinocchio differ only by rounding, ~1e-15 relative
+    np.testing.assert_allclose(arm.mass_matrix(q), M, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(arm.gravity(q), g, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(arm.coriolis_matrix(q, qd), C, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(arm.bias(q, qd), C @ qd + g, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["lkc3", "puma560", "puma560_dd", "planar2"])
+@settings(max_examples=25, deadline=None)
+@given(seed=seeds)
+def test_model_identities(name, seed):
+    arm = load(name)
+    q, qd, qdd = random_state(arm, np.random.default_rng(seed))
+    M = arm.mass_matrix(q)
+    np.testing.assert_array_equal(M, M.T)
+    assert np.linalg.eigvalsh(M).min() > 0
+    tau = arm.inverse_dynamics(q, qd, qdd)
+    np.testing.assert_allclose(arm.forward_dynamics(q, qd, tau), qdd, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(arm.bias(q, qd), arm.inverse_dynamics(q, qd, np.zeros(arm.n)), atol=1e-12)
+    np.testing.assert_allclose(tau, M @ qdd + arm.bias(q, qd), atol=1e-10)
+    np.testing.assert_allclose(arm.regressor(q, qd, qdd) @ arm.parameters(), tau, atol=1e-10)
+    # Ṁ - 2C skew: Ṁ by a central difference along qd (error O(h²) ~ 1e-10 for h = 1e-5)
+    h = 1e-5
+    Mdot = (arm.mass_matrix(q + h * qd) - arm.mass_matrix(q - h * qd)) / (2 * h)
+    S = Mdot - 2 * arm.coriolis_matrix(q, qd)
+    np.testing.assert_allclose(S, -S.T, atol=1e-7 * max(1.0, np.abs(Mdot).max()))
+
+
+def test_puma560_against_published_reference_values():
+    ref = json.loads(bundled_path("puma560").with_name("puma560_parameters.json").read_text())
+    ref = ref["reference_values_from_the_toolbox"]
+    dd, geared = load("puma560_dd"), load("puma560")
+    for pose, key in (("qz", "gravity_torque_at_qz"), ("qn", "gravity_torque_at_qn")):
+        q = np.array(ref[pose])
+        # the toolbox's numbers are printed to ~1e-14; gravity does not see the rotors
+        np.testing.assert_allclose(dd.gravity(q), ref[key], atol=1e-12)
+        np.testing.assert_allclose(geared.gravity(q), ref[key], atol=1e-12)
+    qn = np.array(ref["qn"])
+    np.testing.assert_allclose(dd.mass_matrix(qn), ref["link_inertia_matrix_at_qn_without_motor_inertia"], atol=1e-12)
+    np.testing.assert_allclose(geared.mass_matrix(qn), ref["inertia_matrix_at_qn_with_reflected_motor_inertia_G2Jm"],
+                               atol=1e-12)
+
+
+def test_puma560_geared_friction_and_armature_from_published_motor_data():
+    par = json.loads(bundled_path("puma560").with_name("puma560_parameters.json").read_text())["links"]
+    geared = load("puma560")
+    Gr = np.array([L["gear_ratio"] for L in par])
+    np.testing.assert_allclose(geared.armature, Gr**2 * [L["motor_inertia"] for L in par], rtol=1e-12)
+    np.testing.assert_allclose(geared.viscous_friction, Gr**2 * [L["viscous_friction_motor"] for L in par], rtol=1e-12)
+    tc = np.array([L["coulomb_friction_motor"] for L in par])
+    np.testing.assert_allclose(geared.coulomb_friction, np.abs(Gr) * (tc[:, 0] - tc[:, 1]) / 2, rtol=1e-12)
+    assert np.all(load("puma560_dd").armature == 0)
+
+
+def test_lkc3_is_the_spec_arm():
+    arm = load("lkc3")
+    assert arm.n == 3
+    # q = 0: arm stretched horizontally along +x; tip at 2 l = 0.46 m
+    pin.framesForwardKinematics(arm.pin_model, arm._data, np.zeros(3))
+    tip = arm._data.oMf[arm.pin_model.getFrameId("tool")].translation
+    np.testing.assert_allclose(tip, [0.46, 0, 0], atol=1e-15)
+    # waist inertia at full stretch: D + two rods about the vertical axis
+    m, l = 0.782, 0.23
+    rods = m * l**2 / 3 + (m * l**2 / 12 + m * (1.5 * l) ** 2)
+    assert arm.mass_matrix(np.zeros(3))[0, 0] == pytest.approx(0.0243 + rods, rel=1e-12)
+    # positive q2 lifts the arm, so gravity opposes it with a positive torque
+    g = arm.gravity(np.zeros(3))
+    assert g[1] == pytest.approx(9.81 * m * (l / 2 + 1.5 * l), rel=1e-12)
+    assert g[2] == pytest.approx(9.81 * m * l / 2, rel=1e-12)
+
+
+def test_bundled_files_are_what_the_generator_writes():
+    for name, text in make_models.files().items():
+        assert (bundled_path(name.split(".")[0]).with_name(name)).read_text() == text, name
+
+
+def test_limits_and_names():
+    arm = load("lkc3")
+    assert arm.joint_names == ("joint1", "joint2", "joint3")
+    np.testing.assert_array_equal(arm.torque_limits, [100.0, 100.0, 100.0])
+    np.testing.assert_allclose(arm.upper_limits, np.pi)
+    assert set(BUNDLED) == {"planar2", "lkc3", "puma560", "puma560_dd"}
+
+
+def test_pickle_round_trip():
+    import pickle
+
+    arm = load("puma560")
+    other = pickle.loads(pickle.dumps(arm))
+    q = np.linspace(-1, 1, 6)
+    np.testing.assert_array_equal(other.mass_matrix(q), arm.mass_matrix(q))
+
+
+def test_mjcf_and_urdf_loaders(tmp_path):
+    arm = from_urdf(bundled_path("lkc3"))
+    assert arm.name == "lkc3" and arm.n == 3
+    mj = tmp_path / "arm.xml"
+    mj.write_text(
+        '<mujoco><compiler angle="radian"/><worldbody><body name="b"><joint name="j" axis="0 0 1" range="-1 1" '
+        'armature="0.2" damping="0.1"/><inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/></body>'
+        "</worldbody></mujoco>"
+    )
+    one = from_mjcf(mj)
+    assert one.n == 1
+    assert one.mass_matrix([0.0])[0, 0] == pytest.approx(0.01 + 1 * 0.1**2 + 0.2)
+    np.testing.assert_allclose(one.viscous_friction, [0.1])
+
+
+def test_bad_model_input(tmp_path):
+    with pytest.raises(ModelError, match="unknown model name 'ur5'"):
+        load("ur5")
+    with pytest.raises(ModelError, match="does not exist"):
+        from_urdf(tmp_path / "missing.urdf")
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot")
+    with pytest.raises(ModelError, match="cannot parse URDF"):
+        from_urdf(bad)
+    free = tmp_path / "free.xml"
+    free.write_text('<mujoco><worldbody><body name="b"><freejoint/><inertial pos="0 0 0" mass="1" '
+                    'diaginertia="1 1 1"/></body></worldbody></mujoco>')
+    with pytest.raises(ModelError, match="floating bases"):
+        from_mjcf(free)
+    arm = load("lkc3")
+    with pytest.raises(InvalidParameter, match=r"q has shape \(2,\), expected \(3,\)"):
+        arm.mass_matrix([0.0, 0.0])
+    with pytest.raises(InvalidParameter, match="qd must be finite"):
+        arm.bias(np.zeros(3), [0.0, np.nan, 0.0])
+    with pytest.raises(InvalidParameter, match="tip_frame 'hand'"):
+        RobotModel(arm.pin_model, tip_frame="hand")
