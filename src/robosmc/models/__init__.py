@@ -1,7 +1,7 @@
 """Robot models: rigid-body dynamics from Pinocchio, loaders, perturbed plants."""
 
 from .loaders import BUNDLED, bundled_path, from_mjcf, from_urdf, load
-from .perturbation import Perturbation, check_physical
+from .perturbation import Perturbation, check_physical, physical_violations
 from .robot import RobotModel
 
 __all__ = [
@@ -13,4 +13,5 @@ __all__ = [
     "from_mjcf",
     "from_urdf",
     "load",
+    "physical_violations",
 ]

@@ -18,7 +18,8 @@ known within r_l").
 
 Every factor must be positive, so a scaled body stays physically consistent
 (positive mass, inertia positive semidefinite with the triangle inequality);
-:func:`check_physical` verifies it on the result.
+:func:`check_physical` verifies it on the result for every body that was
+consistent in the nominal model.
 """
 
 from __future__ import annotations
@@ -180,32 +181,49 @@ class Perturbation:
             m2 = pin.Model(out.pin_model)
             m2.inertias[j] = m2.inertias[j] + pin.Inertia(self.payload, at, np.zeros((3, 3)))
             out = RobotModel(m2, name=out.name, tip_frame=out.tip_frame)
-        check_physical(out)
+        # a perturbation must not break a body the nominal model had consistent
+        check_physical(out, allowed=set(physical_violations(model)))
         return out
 
 
-def check_physical(model: RobotModel, *, rtol: float = 1e-9) -> None:
-    """Raise :class:`ModelError` unless every body is physically consistent.
+def physical_violations(model: RobotModel, *, rtol: float = 1e-9) -> dict[str, str]:
+    """Bodies that are not physically consistent, joint name -> reason.
 
-    Consistent: mass ``> 0`` (or a massless body with zero inertia), the
-    rotational inertia about the centre of mass symmetric positive
-    semidefinite, and its principal moments obeying the triangle inequality
+    Consistent: mass ``>= 0`` (zero is accepted because published tables
+    give it to a body whose mass never enters the dynamics), the rotational
+    inertia about the centre of mass symmetric positive semidefinite, and
+    its principal moments obeying the triangle inequality
     ``I_a + I_b >= I_c``. ``rtol`` (relative to the largest moment) absorbs
-    rounding, e.g. the slender rods of ``lkc3`` sit exactly on the boundary.
+    rounding: the slender rods of ``lkc3`` sit exactly on the boundary.
+    Published tables are not always consistent: the PUMA 560's link 1 has
+    only its moment about its own axis (the one that enters the dynamics),
+    and its link 3's principal moments 0.0125 + 0.066 < 0.086 kg·m².
     """
     m = model.pin_model
+    bad: dict[str, str] = {}
     for j in range(1, m.njoints):
         I = m.inertias[j]
         Ic = np.array(I.inertia)
         name = m.names[j]
         scale = max(np.abs(Ic).max(), 1e-300)
-        if I.mass < 0 or (I.mass == 0 and np.abs(Ic).max() > 0):
-            raise ModelError(f"link of joint {name!r} has mass {I.mass} kg, expected > 0")
-        if np.abs(Ic - Ic.T).max() > rtol * scale:
-            raise ModelError(f"link of joint {name!r}: inertia tensor is not symmetric")
-        ev = np.linalg.eigvalsh(Ic)
-        if ev.min() < -rtol * scale:
-            raise ModelError(f"link of joint {name!r}: inertia tensor not positive semidefinite, eigenvalues {ev}")
+        ev = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
         a, b, c = np.sort(ev)
-        if a + b < c - rtol * scale:
-            raise ModelError(f"link of joint {name!r}: principal moments {ev} break the triangle inequality")
+        if not I.mass >= 0:
+            bad[name] = f"mass {I.mass} kg, expected >= 0"
+        elif np.abs(Ic - Ic.T).max() > rtol * scale:
+            bad[name] = "inertia tensor is not symmetric"
+        elif ev.min() < -rtol * scale:
+            bad[name] = f"inertia tensor not positive semidefinite, eigenvalues {ev}"
+        elif a + b < c - rtol * scale:
+            bad[name] = f"principal moments {ev} break the triangle inequality"
+    return bad
+
+
+def check_physical(model: RobotModel, *, allowed: frozenset[str] | set[str] = frozenset()) -> None:
+    """Raise :class:`ModelError` if a body not named in ``allowed`` is inconsistent.
+
+    See :func:`physical_violations` for what consistent means.
+    """
+    for name, why in physical_violations(model).items():
+        if name not in allowed:
+            raise ModelError(f"model {model.name!r}, link of joint {name!r}: {why}")

@@ -1,0 +1,55 @@
+"""The command line and the demo's summary.json (shape fixed by OUTPUTS.md)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from robosmc import __version__
+from robosmc.cli import main
+
+RUN_FIELDS = {
+    "name", "robot", "controller", "law", "params", "payload", "T_beta", "outside_declared_bounds",
+    "expect_violation", "max_error", "rms_error", "max_error_after_settle", "predicted_bound",
+    "bound_violations", "chattering", "max_torque", "diverged", "diverged_at",
+}
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"robosmc {__version__}"
+
+
+def test_console_script_runs():
+    out = subprocess.run([sys.executable, "-m", "robosmc.cli", "--version"], capture_output=True, text=True)
+    assert out.returncode == 0 and __version__ in out.stdout
+
+
+def test_unknown_experiment_is_refused(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "nope", "--out", "x"])
+    assert info.value.code == 2
+    assert "invalid choice: 'nope'" in capsys.readouterr().err
+
+
+def test_demo_writes_summary_and_figures(tmp_path):
+    assert main(["reproduce", "demo", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["experiment"] == "demo"
+    assert summary["robosmc_version"] == __version__
+    assert summary["created"].endswith("Z")
+    assert summary["claims"] and all(isinstance(v, bool) for v in summary["claims"].values())
+    assert all(summary["claims"].values()), summary["claims"]
+    assert len(summary["runs"]) == 4
+    for run in summary["runs"]:
+        assert RUN_FIELDS <= set(run), RUN_FIELDS - set(run)
+        assert len(run["max_error"]) == 3 and run["robot"] == "lkc3"
+        assert not run["diverged"]
+        assert run["params"]["simulation"]["seed"] == 0
+    for png in ("errors.png", "torques.png", "error_norm.png"):
+        assert (tmp_path / png).stat().st_size > 10_000

@@ -1,0 +1,88 @@
+"""Baseline controllers: the contract, the laws against hand computations, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import PD, ComputedTorque
+from robosmc.errors import InvalidParameter
+from robosmc.models import Perturbation, load
+from robosmc.simulation import Plant, simulate
+from robosmc.trajectories import Quintic, lkc_trajectory
+
+
+def test_computed_torque_law_by_hand():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    lam = 15.0
+    ct = ComputedTorque(arm, traj, bandwidth=lam, period=1e-3)
+    t, q, qd = 0.7, np.array([0.3, 0.1, 0.4]), np.array([0.2, -0.1, 0.3])
+    q_d, qd_d, qdd_d = traj.evaluate(t)
+    v = qdd_d - 2 * lam * (qd - qd_d) - lam**2 * (q - q_d)
+    np.testing.assert_allclose(ct.step(t, q, qd), arm.inverse_dynamics(q, qd, v), atol=1e-12)
+
+
+def test_integral_computed_torque_accumulates_and_resets():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    lam, T = 10.0, 1e-3
+    ct = ComputedTorque(arm, traj, bandwidth=lam, period=T, integral=True)
+    q_d, qd_d, qdd_d = traj.evaluate(0.0)
+    q = q_d + 0.01
+    tau0 = ct.step(0.0, q, qd_d)
+    tau1 = ct.step(T, q, traj.evaluate(T)[1])
+    qd1, qdd1 = traj.evaluate(T)[1:]
+    e1 = q - traj.position(T)
+    v1 = qdd1 - 3 * lam**2 * e1 - lam**3 * (0.01 * T)  # ∫e after one sample: e(0) T
+    np.testing.assert_allclose(tau1, arm.inverse_dynamics(q, qd1, v1), atol=1e-12)
+    ct.reset()
+    np.testing.assert_allclose(ct.step(0.0, q, qd_d), tau0, atol=0)
+    assert ct.tick == 1
+
+
+def test_pd_law_by_hand_and_gravity_compensation():
+    arm, traj = load("planar2"), Quintic((0.2, 0.3), (0.5, -0.2), 1.0)
+    lam = 8.0
+    D = np.diag(arm.mass_matrix([0.2, 0.3]))
+    pd = PD(arm, traj, bandwidth=lam, period=1e-3, gravity_compensation=True)
+    q, qd = np.array([0.25, 0.2]), np.array([0.1, 0.0])
+    q_d, qd_d, _ = traj.evaluate(0.4)
+    expected = -lam**2 * D * (q - q_d) - 2 * lam * D * (qd - qd_d) + arm.gravity(q)
+    np.testing.assert_allclose(pd.step(0.4, q, qd), expected, atol=1e-12)
+    bare = PD(arm, traj, bandwidth=lam, period=1e-3, gravity_compensation=False)
+    np.testing.assert_allclose(bare.step(0.4, q, qd), expected - arm.gravity(q), atol=1e-12)
+
+
+def test_equal_bandwidth_closed_loops():
+    """At bandwidth λ both baselines put joint 1's error on e0 (1 + λt) e^{-λt} (double pole at -λ)."""
+    arm = load("planar2")
+    traj = Quintic((0.0, 0.0), (0.0, 0.0), 1.0)
+    lam, e0 = 12.0, 1e-4
+    dev = {}
+    for C in (PD, ComputedTorque):
+        ctrl = C(arm, traj, bandwidth=lam, period=1e-4)
+        r = simulate(Plant(arm), ctrl, traj, duration=0.5, q0=[e0, 0.0])
+        dev[C.name] = np.abs(r.e[:, 0] - e0 * (1 + lam * r.t) * np.exp(-lam * r.t)).max()
+    # computed torque, exact model: only the zero-order hold differs, relative ~ λT/2 = 6e-4
+    # (measured 2.3e-8 absolute); PD: the inertia coupling it ignores (off-diagonal of R),
+    # measured 3.5e-6, i.e. 3.5% of e0
+    assert dev["computed-torque"] < 1e-3 * e0
+    assert dev["pd"] < 0.1 * e0
+
+
+def test_computed_torque_with_a_wrong_model_still_converges_at_rest():
+    arm = load("lkc3")
+    true = Perturbation.uniform(3, mass=1.2, inertia=1.2).apply(arm)
+    traj = Quintic((0.1, 0.2, 0.3), (0.1, 0.2, 0.3), 1.0)
+    ct = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3, integral=True)
+    res = simulate(Plant(true), ct, traj, duration=3.0)
+    assert np.abs(res.e[-1]).max() < 1e-5  # integral action removes the gravity error
+
+
+def test_bad_controller_input():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    with pytest.raises(InvalidParameter, match="bandwidth must be finite and > 0"):
+        ComputedTorque(arm, traj, bandwidth=-3.0, period=1e-3)
+    with pytest.raises(InvalidParameter, match=r"periods\[0\] must be finite and > 0"):
+        PD(arm, traj, bandwidth=3.0, period=0.0)
+    with pytest.raises(InvalidParameter, match="trajectory has 2 joints, model 'lkc3' has 3"):
+        PD(arm, Quintic((0, 0), (1, 1), 1.0), bandwidth=3.0, period=1e-3)

@@ -1,0 +1,201 @@
+"""The plant and the closed loop: unmodeled dynamics, divergence, results, metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import ComputedTorque
+from robosmc.errors import InvalidParameter, SimulationDiverged
+from robosmc.models import from_mjcf, load
+from robosmc.simulation import Plant, SimulationResult, StructuralMode, metrics, rk4, simulate
+from robosmc.trajectories import Quintic, lkc_trajectory
+
+from .helpers import OpenLoop
+from .test_timing import rest, zero_gravity
+
+
+def test_computed_torque_error_shrinks_with_the_control_period():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    errors = []
+    for T in (4e-3, 2e-3, 1e-3, 5e-4):
+        res = simulate(Plant(arm), ComputedTorque(arm, traj, bandwidth=20.0, period=T), traj, duration=2.0)
+        errors.append(np.abs(res.e).max())
+    # exact model: the only error is the zero-order hold's, O(T), so each halving about halves it
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(ratios > 1.6), (errors, ratios)
+    assert errors[-1] < 1e-4
+
+
+def one_joint(tmp_path, link_inertia):
+    path = tmp_path / "one.xml"
+    path.write_text(
+        '<mujoco><compiler angle="radian"/><worldbody><body name="b"><joint name="j" axis="0 0 1" range="-9 9"/>'
+        f'<inertial pos="0 0 0" mass="1" diaginertia="{link_inertia} {link_inertia} {link_inertia}"/></body>'
+        "</worldbody></mujoco>"
+    )
+    return from_mjcf(path)
+
+
+def test_structural_mode_frequency_and_damping(tmp_path):
+    J_l, mode = 0.2, StructuralMode(frequency=5.0, damping_ratio=0.1, motor_inertia=0.05)
+    plant = Plant(one_joint(tmp_path, J_l), modes=(mode,))
+    x0 = plant.initial_state([0.0])
+    # linearise ẋ = A x numerically (the model is linear: vertical axis, no gravity)
+    A = np.column_stack([
+        (plant.derivative(x0 + 1e-6 * e, np.zeros(1), np.zeros(1)) - plant.derivative(x0, np.zeros(1), np.zeros(1)))
+        / 1e-6 for e in np.eye(4)
+    ])
+    lam = np.linalg.eigvals(A)
+    osc = lam[np.abs(lam.imag) > 1e-6]
+    wn = np.abs(osc[0])
+    # two-mass system: ω² = k (1/J_m + 1/J_l), ζ_free = c ω / (2 k) ... here c = 2 ζ sqrt(k J_m)
+    k, c = mode.stiffness, mode.damping
+    assert k == pytest.approx(0.05 * (2 * np.pi * 5.0) ** 2)
+    assert wn == pytest.approx(np.sqrt(k * (1 / 0.05 + 1 / J_l)), rel=1e-6)
+    assert -osc[0].real == pytest.approx(0.5 * c * (1 / 0.05 + 1 / J_l), rel=1e-6)
+
+
+def test_structural_mode_starts_in_static_equilibrium():
+    arm = load("lkc3")
+    modes = (None, StructuralMode(8.0, 0.05, 0.01), StructuralMode(8.0, 0.05, 0.01))
+    plant = Plant(arm, modes=modes)
+    x0 = plant.initial_state([0.0, 0.3, -0.2])
+    assert plant.state_size == 6 + 4
+    g = arm.gravity([0.0, 0.3, -0.2])
+    # with the gravity torque applied at the rotors, nothing accelerates
+    dx = plant.derivative(x0, g, np.zeros(3))
+    np.testing.assert_allclose(dx, 0.0, atol=1e-12)
+
+
+def test_actuator_lag_is_first_order():
+    arm = zero_gravity("planar2")
+    plant = Plant(arm, actuator_lag=0.02)
+    x = plant.initial_state([0.0, 0.0])
+    cmd = np.array([1.0, -2.0])
+    for _ in range(20):  # 20 ms = one time constant
+        x = rk4(lambda y: plant.derivative(y, cmd, np.zeros(2)), x, 1e-3)
+    # RK4 with h / T_a = 0.05: error ~ (h / T_a)⁵ / 120 per step, measured 3e-8 after 20 steps
+    np.testing.assert_allclose(x[4:], (1 - np.exp(-1)) * cmd, rtol=1e-6)
+
+
+def test_friction_opposes_motion_and_is_smoothed():
+    plant = Plant(load("planar2"), viscous_friction=[0.5, 0.1], coulomb_friction=[2.0, 1.0],
+                  coulomb_velocity_scale=0.01)
+    np.testing.assert_allclose(plant.friction(np.array([1.0, -1.0])), [0.5 + 2.0 * np.tanh(100), -0.1 - np.tanh(100)])
+    np.testing.assert_allclose(plant.friction(np.array([0.005, 0.0])), [0.0025 + 2 * np.tanh(0.5), 0.0])
+    geared = Plant.with_model_friction(load("puma560"))
+    np.testing.assert_array_equal(geared.coulomb_friction, load("puma560").coulomb_friction)
+
+
+def test_disturbance_equals_an_added_torque_and_saturation_clips():
+    arm = load("planar2")
+    c = np.array([3.0, -1.0])
+    a = simulate(Plant(arm, disturbance=lambda t, q, qd, rng: c), OpenLoop(2, 1e-3), rest(2), duration=0.2)
+    b = simulate(Plant(arm), OpenLoop(2, 1e-3, lambda t: c), rest(2), duration=0.2)
+    np.testing.assert_allclose(a.q, b.q, atol=1e-15)
+    s = simulate(Plant(arm, torque_limits=[1.0, 0.5]), OpenLoop(2, 1e-3, lambda t: [5.0, -5.0]), rest(2), duration=0.01)
+    np.testing.assert_array_equal(s.tau[0], [5.0, -5.0])
+    np.testing.assert_array_equal(s.tau_applied[0], [1.0, -0.5])
+
+
+def test_noise_is_reproducible_from_the_seed_and_quantisation_applies():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    def run(seed, **kw):
+        ctrl = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3)
+        return simulate(Plant(arm, position_noise=1e-4, velocity_noise=1e-3, **kw), ctrl, traj, duration=0.3,
+                        seed=seed)
+
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert not np.array_equal(a.q, c.q)
+    res = 2 * np.pi / 4096
+    plant = Plant(arm, position_quantization=res)
+    qm, _ = plant.measure(plant.initial_state([0.1, 0.2, 0.3]), np.random.default_rng(0))
+    np.testing.assert_allclose(qm / res, np.round(qm / res), atol=1e-9)
+    assert np.abs(qm - [0.1, 0.2, 0.3]).max() <= res / 2
+
+
+def test_divergence_stops_with_time_and_state():
+    arm = load("planar2")
+    big = OpenLoop(2, 1e-3, lambda t: [1e5, 0.0])
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(Plant(arm), big, rest(2), duration=1.0)
+    assert 0 < info.value.t < 1.0
+    assert np.abs(info.value.state[2:4]).max() > 1e3
+    assert f"t = {info.value.t:.6g} s" in str(info.value)
+    res = simulate(Plant(arm), big, rest(2), duration=1.0, on_divergence="return")
+    assert not res.success and res.diverged_at == pytest.approx(info.value.t)
+    assert res.t.size == round(res.diverged_at / 1e-3)
+    m = metrics(res)
+    assert m["diverged"] and m["diverged_at"] == res.diverged_at
+    nan = OpenLoop(2, 1e-3, lambda t: [np.nan, 0.0] if t > 0.005 else [0.0, 0.0])
+    bad = simulate(Plant(arm), nan, rest(2), duration=1.0, on_divergence="return")
+    assert "non-finite torque" in bad.message and bad.t.size == 7
+
+
+def test_bad_simulation_input():
+    arm = load("planar2")
+    with pytest.raises(InvalidParameter, match="q0 must be finite"):
+        simulate(Plant(arm), OpenLoop(2, 1e-3), rest(2), duration=0.1, q0=[np.nan, 0.0])
+    with pytest.raises(InvalidParameter, match=r"q0 has shape \(3,\), expected \(2,\)"):
+        simulate(Plant(arm), OpenLoop(2, 1e-3), rest(2), duration=0.1, q0=[0.0, 0.0, 0.0])
+    with pytest.raises(InvalidParameter, match="controller commands 3 joints, plant has 2"):
+        simulate(Plant(arm), OpenLoop(3, 1e-3), rest(2), duration=0.1)
+    with pytest.raises(InvalidParameter, match="trajectory has 3 joints"):
+        simulate(Plant(arm), OpenLoop(2, 1e-3), rest(3), duration=0.1)
+    with pytest.raises(InvalidParameter, match="substeps must be a whole number >= 1"):
+        simulate(Plant(arm), OpenLoop(2, 1e-3), rest(2), duration=0.1, substeps=0)
+    with pytest.raises(InvalidParameter, match="duration must be finite and > 0"):
+        simulate(Plant(arm), OpenLoop(2, 1e-3), rest(2), duration=-1.0)
+    with pytest.raises(InvalidParameter, match=r"modes has 1 entries, expected 2"):
+        Plant(arm, modes=(None,))
+    with pytest.raises(InvalidParameter, match="frequency must be finite and > 0"):
+        StructuralMode(frequency=0.0)
+    with pytest.raises(InvalidParameter, match="torque_limits must be > 0"):
+        Plant(arm, torque_limits=[1.0, 0.0])
+    with pytest.raises(InvalidParameter, match="viscous_friction must be >= 0"):
+        Plant(arm, viscous_friction=[-1.0, 0.0])
+    with pytest.raises(InvalidParameter, match=r"q has shape \(1,\), expected \(2,\)"):
+        OpenLoop(2, 1e-3).step(0.0, [0.0], [0.0, 0.0])
+
+
+def hand_result():
+    t = np.arange(5) * 0.1
+    q_d = np.zeros((5, 2))
+    q = np.array([[0, 0], [0.1, -0.2], [0.0, 0.3], [-0.1, 0.0], [0.05, 0.0]])
+    tau = np.array([[0, 0], [1, 0], [-1, 0], [1, 2], [1, 2]], dtype=float)
+    bound = np.full((5, 2), 0.25)
+    return SimulationResult(t=t, q=q, qd=q * 0, q_d=q_d, qd_d=q_d, tau=tau, tau_applied=tau,
+                            signals={"precision_bound": bound}, meta={"period": 0.1})
+
+
+def test_metrics_by_hand():
+    m = metrics(hand_result(), settle_time=0.15)
+    assert m["max_error"] == pytest.approx([0.1, 0.3])
+    assert m["rms_error"] == pytest.approx([np.sqrt((0.01 + 0.01 + 0.0025) / 5), np.sqrt((0.04 + 0.09) / 5)])
+    assert m["max_error_after_settle"] == pytest.approx([0.1, 0.3])
+    assert m["max_torque"] == [1.0, 2.0]
+    # total variation: joint 1 |1|+|-2|+|2|+0 = 5, joint 2: 2; over 5 samples x 0.1 s
+    assert m["chattering_per_joint"] == pytest.approx([10.0, 4.0])
+    assert m["chattering"] == pytest.approx(14.0)
+    assert m["predicted_bound"] == [0.25, 0.25]
+    assert m["bound_violations"] == 1  # only t = 0.2 (|e2| = 0.3); t = 0.1 is before settling
+    assert m["effort"] == pytest.approx(0.1 * (1 + 1 + 5 + 5))
+
+
+def test_save_and_load_round_trip(tmp_path):
+    arm, traj = load("lkc3"), lkc_trajectory()
+    res = simulate(Plant(arm), ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3), traj, duration=0.1)
+    res.save(tmp_path / "run")
+    back = SimulationResult.load(tmp_path / "run")
+    for k in ("t", "q", "qd", "q_d", "qd_d", "tau", "tau_applied"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(res, k))
+    assert back.meta == res.meta and back.success
+    h = hand_result()
+    h.save(tmp_path / "h")
+    np.testing.assert_array_equal(SimulationResult.load(tmp_path / "h").signals["precision_bound"], 0.25)
+    with pytest.raises(InvalidParameter, match="does not exist"):
+        SimulationResult.load(tmp_path / "nothing")
+    with pytest.raises(ValueError):
+        res.q[0, 0] = 1.0  # results are frozen

@@ -1,0 +1,89 @@
+"""Trajectories: derivatives against finite differences, end points, continuity, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosmc.errors import InvalidParameter
+from robosmc.trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
+
+TRAJS = {
+    "lkc": lkc_trajectory(),
+    "quintic": Quintic((0.0, 1.0), (1.0, -2.0), 0.7),
+    "sinusoid": Sinusoid(offset=(0.1, 0.2), amplitude=(0.5, 0.3), frequency=(1.0, 2.5), phase=(0.0, 1.0)),
+    "sequence": Sequence(waypoints=((0, 0), (1, 2), (1, 2), (-1, 0)), durations=(0.5, 0.2, 0.8)),
+    "sequence-cycloidal": Sequence(waypoints=((0, 0), (1, 2), (-1, 0)), durations=(0.5, 0.8), profile="cycloidal"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TRAJS))
+@settings(max_examples=30, deadline=None)
+@given(u=st.floats(0.01, 0.99))
+def test_derivatives_match_central_differences(name, u):
+    traj = TRAJS[name]
+    t = u * traj.duration
+    if isinstance(traj, Sequence) and np.min(np.abs(t - np.cumsum((0,) + traj.durations))) < 1e-3:
+        return  # a difference across a joint between segments sees the jerk jump
+    h = 1e-5
+    q, qd, qdd = traj.evaluate(t)
+    # O(h²) truncation (~1e-9 here) plus rounding eps/h (~1e-11)
+    np.testing.assert_allclose((traj.position(t + h) - traj.position(t - h)) / (2 * h), qd, atol=1e-6)
+    np.testing.assert_allclose((traj.evaluate(t + h)[1] - traj.evaluate(t - h)[1]) / (2 * h), qdd, atol=1e-5)
+    np.testing.assert_allclose((traj.evaluate(t + h)[2] - traj.evaluate(t - h)[2]) / (2 * h), traj.jerk(t),
+                               atol=1e-4 * max(1, np.abs(traj.jerk(t)).max()))
+
+
+def test_vectorised_shapes_match_scalar_calls():
+    traj = TRAJS["sequence"]
+    t = np.linspace(-0.1, 1.6, 37)
+    Q, QD, QDD = traj.evaluate(t)
+    assert Q.shape == (37, 2)
+    for k in (0, 5, 20, 36):
+        q, qd, qdd = traj.evaluate(t[k])
+        assert q.shape == (2,)
+        np.testing.assert_array_equal(Q[k], q)
+        np.testing.assert_array_equal(QDD[k], qdd)
+
+
+def test_lkc_trajectory_is_the_papers():
+    traj = lkc_trajectory()
+    qi, qf = np.array([0.4, -0.1, 0.2]), np.array([-0.1, 0.3, 0.65])
+    t = np.array([0.0, 0.3, 1.0, 1.7, 2.0])
+    q, qd, qdd = traj.evaluate(t)
+    np.testing.assert_allclose(q, qi + np.outer(t / 2 - np.sin(np.pi * t) / (2 * np.pi), qf - qi), atol=1e-15)
+    np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(qdd[[0, -1]], 0.0, atol=1e-14)
+    np.testing.assert_allclose(traj.position(5.0), qf)  # held after the end
+    np.testing.assert_array_equal(traj.evaluate(5.0)[1], 0.0)
+
+
+def test_stop_to_stop_ends_and_sequence_continuity():
+    seq = TRAJS["sequence"]
+    for t in (0.5, 0.7):  # segment joints: rest, continuous position
+        a, b = seq.evaluate(t - 1e-12), seq.evaluate(t + 1e-12)
+        np.testing.assert_allclose(a[0], b[0], atol=1e-9)
+        np.testing.assert_allclose(a[1], 0.0, atol=1e-9)
+        np.testing.assert_allclose(b[1], 0.0, atol=1e-9)
+    assert seq.duration == pytest.approx(1.5)
+    np.testing.assert_allclose(seq.position(1.5), [-1, 0])
+    q = Quintic((0.0,), (2.0,), 1.0)
+    np.testing.assert_allclose(q.evaluate(0.5)[0], [1.0])
+    np.testing.assert_allclose(q.evaluate(0.5)[1], [2 * 30 / 16])  # σ'(½) = 30/16
+
+
+def test_bad_trajectories():
+    with pytest.raises(InvalidParameter, match="duration must be finite and > 0"):
+        Cycloidal((0, 0), (1, 1), 0.0)
+    with pytest.raises(InvalidParameter, match=r"q_end has shape \(3,\), expected \(2,\)"):
+        Quintic((0, 0), (1, 1, 1), 1.0)
+    with pytest.raises(InvalidParameter, match="frequency must be >= 0 Hz"):
+        Sinusoid(offset=(0,), amplitude=(1,), frequency=(-1,))
+    with pytest.raises(InvalidParameter, match="durations must all be > 0"):
+        Sequence(waypoints=((0,), (1,)), durations=(-1,))
+    with pytest.raises(InvalidParameter, match="profile must be one of"):
+        Sequence(waypoints=((0,), (1,)), durations=(1,), profile="spline")
+    with pytest.raises(InvalidParameter, match="waypoints has shape"):
+        Sequence(waypoints=((0,),), durations=())
