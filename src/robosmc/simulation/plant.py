@@ -145,6 +145,7 @@ class Plant:
     _c: np.ndarray = field(init=False, repr=False)
     _J: np.ndarray = field(init=False, repr=False)
     _model: RobotModel = field(init=False, repr=False)
+    _flags: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.model.n
@@ -180,6 +181,16 @@ class Plant:
         setattr_(self, "position_quantization", _opt_vector("position_quantization", self.position_quantization, n))
         setattr_(self, "initial_torque", _opt_vector("initial_torque", self.initial_torque, n, nonneg=False))
         check_positive("max_speed", self.max_speed)
+        # constants of the 1 kHz paths, computed once:
+        # (n, n_modes, has lag, has friction, is noisy, is quantised)
+        setattr_(self, "_flags", (
+            n,
+            int(idx.size),
+            self.actuator_lag > 0,
+            bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0)),
+            bool(np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0)),
+            bool(np.any(self.position_quantization > 0)),
+        ))
 
     @classmethod
     def with_model_friction(cls, model: RobotModel, **kwargs) -> "Plant":
@@ -189,11 +200,11 @@ class Plant:
     # ----- layout ------------------------------------------------------
     @property
     def n(self) -> int:
-        return self.model.n
+        return self._flags[0]
 
     @property
     def n_modes(self) -> int:
-        return int(self._mode_idx.size)
+        return self._flags[1]
 
     @property
     def state_size(self) -> int:
@@ -201,7 +212,7 @@ class Plant:
 
     @property
     def is_noisy(self) -> bool:
-        return bool(np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0))
+        return self._flags[4]
 
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
@@ -242,14 +253,14 @@ class Plant:
 
     def measure(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Sensor reading ``(q, q̇)`` of the link side, with noise and quantisation."""
-        n = self.n
+        n, _, _, _, noisy, quantised = self._flags
         q = x[:n]
         qd = x[n : 2 * n]
-        if self.is_noisy:
+        if noisy:
             q = q + self.position_noise * rng.standard_normal(n)
             qd = qd + self.velocity_noise * rng.standard_normal(n)
-        res = self.position_quantization
-        if np.any(res > 0):
+        if quantised:
+            res = self.position_quantization
             q = np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
         return q.copy(), qd.copy()
 
@@ -259,11 +270,9 @@ class Plant:
 
     def derivative(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``ẋ`` for held actuator command ``tau`` and disturbance ``d``."""
-        n = self.n
+        n, m, lag, has_friction, _, _ = self._flags
         q = x[:n]
         qd = x[n : 2 * n]
-        m = self.n_modes
-        lag = self.actuator_lag > 0
         tau_in = x[2 * n + 2 * m :] if lag else tau
         if m:
             i = self._mode_idx
@@ -274,7 +283,8 @@ class Plant:
             tau_joint[i] = spring
         else:
             tau_joint = tau_in
-        qdd = self._model._aba(q, qd, tau_joint + d - self.friction(qd))
+        load = tau_joint + d - self.friction(qd) if has_friction else tau_joint + d
+        qdd = self._model._aba(q, qd, load)
         parts = [qd, qdd]
         if m:
             parts += [om, (tau_in[i] - spring) / self._J]

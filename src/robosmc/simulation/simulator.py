@@ -19,6 +19,7 @@ with ``on_divergence="return"``, returned as ``success=False``.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -123,9 +124,12 @@ def simulate(
         Q[k] = x[:n]
         QD[k] = x[n : 2 * n]
         qm, qdm = plant.measure(x, rng)
-        tau = controller._advance(t, qm, qdm)
+        tau = np.asarray(controller._advance(t, qm, qdm), dtype=float)
+        if k == 0 and tau.shape != (n,):
+            raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
+                                   f"expected ({n},)")
         TAU[k] = tau
-        if not np.all(np.isfinite(tau)):
+        if not math.isfinite(tau.sum()):  # a NaN or inf anywhere makes the sum non-finite
             failure, done = (f"controller returned a non-finite torque {tau} at t = {t:.6g} s", t), k + 1
             break
         if delay:
@@ -142,7 +146,7 @@ def simulate(
             x = rk4(f, x, T, substeps)
         else:
             x = solve_ivp_interval(f, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol)
-        if not np.all(np.isfinite(x)) or np.abs(x[n : 2 * n]).max() > max_speed:
+        if not (math.isfinite(x.sum()) and np.abs(x[n : 2 * n]).max() <= max_speed):
             t_fail = (k + 1) * T
             failure = (
                 f"simulation diverged at t = {t_fail:.6g} s: q = {x[:n]}, qd = {x[n:2 * n]} "
