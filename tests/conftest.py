@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
@@ -31,3 +32,12 @@ def random_state(model, rng: np.random.Generator, speed: float = 2.0):
     lo, hi = model.lower_limits, model.upper_limits
     q = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi))
     return q, rng.uniform(-speed, speed, model.n), rng.uniform(-speed, speed, model.n)
+
+
+# CI runs the same examples every time (a failure there must be reproducible);
+# locally hypothesis explores new ones.
+from hypothesis import settings as _settings  # noqa: E402
+
+_settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    _settings.load_profile("ci")
