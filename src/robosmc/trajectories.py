@@ -35,18 +35,27 @@ def _shape(t, cols: np.ndarray) -> np.ndarray:
 
 
 class Trajectory(ABC):
-    """Interface: ``n``, ``duration``, ``evaluate(t)``, ``jerk(t)``."""
+    """Interface: ``n``, ``duration``, ``evaluate(t)``, ``jerk(t)``.
+
+    Subclasses implement ``_derivs(t)``: the position and its first three
+    derivatives, each ``(N, n)`` for ``t`` of shape ``(N,)``.
+    """
 
     n: int
     duration: float
 
     @abstractmethod
+    def _derivs(self, t) -> tuple[np.ndarray, ...]:
+        """``q_d`` and its first three derivatives, time-first."""
+
     def evaluate(self, t) -> Triple:
         """``(q_d, q̇_d, q̈_d)`` at ``t`` (scalar or shape ``(N,)``)."""
+        q, qd, qdd, _ = self._derivs(t)
+        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
 
-    @abstractmethod
     def jerk(self, t) -> np.ndarray:
         """Third derivative of ``q_d`` at ``t``."""
+        return _shape(t, self._derivs(t)[3])
 
     def position(self, t) -> np.ndarray:
         return self.evaluate(t)[0]
@@ -91,13 +100,6 @@ class _StopToStop(Trajectory):
         qdd = np.outer(inside * s2 / T**2, d)
         qddd = np.outer(inside * s3 / T**3, d)
         return q, qd, qdd, qddd
-
-    def evaluate(self, t) -> Triple:
-        q, qd, qdd, _ = self._derivs(t)
-        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
-
-    def jerk(self, t) -> np.ndarray:
-        return _shape(t, self._derivs(t)[3])
 
 
 @dataclass(frozen=True)
@@ -172,13 +174,6 @@ class Sinusoid(Trajectory):
         s, c = np.sin(arg), np.cos(arg)
         return np.array(self.offset) + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c
 
-    def evaluate(self, t) -> Triple:
-        q, qd, qdd, _ = self._derivs(t)
-        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
-
-    def jerk(self, t) -> np.ndarray:
-        return _shape(t, self._derivs(t)[3])
-
 
 @dataclass(frozen=True)
 class Sequence(Trajectory):
@@ -237,13 +232,6 @@ class Sequence(Trajectory):
                 for o, p in zip(out, parts):
                     o[sel] = p
         return out
-
-    def evaluate(self, t) -> Triple:
-        q, qd, qdd, _ = self._derivs(t)
-        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
-
-    def jerk(self, t) -> np.ndarray:
-        return _shape(t, self._derivs(t)[3])
 
 
 def lkc_trajectory() -> Cycloidal:

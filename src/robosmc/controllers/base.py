@@ -22,6 +22,8 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ..errors import InvalidParameter, as_vector, check_positive
+from ..models import RobotModel
+from ..trajectories import Trajectory
 
 
 class SignalLog:
@@ -113,3 +115,18 @@ class Controller(ABC):
     def describe(self) -> dict:
         """Plain-JSON parameters (for ``summary.json``)."""
         return {"name": self.name, "periods": list(self.periods)}
+
+
+class TrackingController(Controller):
+    """A controller that tracks ``trajectory`` with the nominal ``model`` (R̂, ĥ).
+
+    Holds its own copy of the model (its own Pinocchio workspace), so the
+    same model object may serve a plant or another controller.
+    """
+
+    def __init__(self, model: RobotModel, trajectory: Trajectory, periods: tuple[float, ...]) -> None:
+        if trajectory.n != model.n:
+            raise InvalidParameter(f"trajectory has {trajectory.n} joints, model {model.name!r} has {model.n}")
+        super().__init__(model.n, periods)
+        self.model = model.copy()
+        self.trajectory = trajectory

@@ -18,18 +18,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidParameter, check_positive
+from ..errors import check_positive
 from ..models import RobotModel
 from ..trajectories import Trajectory
-from .base import Controller
+from .base import TrackingController
 
 
-def _check_sizes(model: RobotModel, trajectory: Trajectory) -> None:
-    if trajectory.n != model.n:
-        raise InvalidParameter(f"trajectory has {trajectory.n} joints, model {model.name!r} has {model.n}")
-
-
-class PD(Controller):
+class PD(TrackingController):
     """Decoupled PD at bandwidth λ, optionally with gravity compensation.
 
     Parameters
@@ -64,10 +59,7 @@ class PD(Controller):
         period: float,
         gravity_compensation: bool = True,
     ) -> None:
-        super().__init__(model.n, (period,))
-        _check_sizes(model, trajectory)
-        self.model = model.copy()
-        self.trajectory = trajectory
+        super().__init__(model, trajectory, (period,))
         self.bandwidth = check_positive("bandwidth", bandwidth)
         self.gravity_compensation = bool(gravity_compensation)
         D = np.diag(self.model.mass_matrix(trajectory.position(0.0)))
@@ -85,7 +77,7 @@ class PD(Controller):
         return {**super().describe(), "bandwidth": self.bandwidth, "gravity_compensation": self.gravity_compensation}
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(TrackingController):
     """Computed torque ``τ = R̂(q) v + ĥ(q, q̇)`` at bandwidth λ.
 
     Parameters
@@ -121,10 +113,7 @@ class ComputedTorque(Controller):
         period: float,
         integral: bool = False,
     ) -> None:
-        super().__init__(model.n, (period,))
-        _check_sizes(model, trajectory)
-        self.model = model.copy()
-        self.trajectory = trajectory
+        super().__init__(model, trajectory, (period,))
         self.bandwidth = check_positive("bandwidth", bandwidth)
         self.integral = bool(integral)
         self._int_e = np.zeros(self.n)

@@ -27,11 +27,15 @@ BUNDLED: dict[str, str] = {
 }
 
 
-def _existing(path: str | Path, kind: str) -> Path:
+def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None) -> RobotModel:
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
-    return p
+    try:
+        model = builder(str(p))
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+    return RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
 
 
 def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None) -> RobotModel:
@@ -52,12 +56,7 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
     ModelError
         If the file is missing, cannot be parsed, or has unsupported joints.
     """
-    p = _existing(path, "URDF")
-    try:
-        model = pin.buildModelFromUrdf(str(p))
-    except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"cannot parse URDF file {str(p)!r}: {exc}") from exc
-    return RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
+    return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame)
 
 
 def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None) -> RobotModel:
@@ -72,12 +71,7 @@ def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
     ModelError
         If the file is missing, cannot be parsed, or has unsupported joints.
     """
-    p = _existing(path, "MJCF")
-    try:
-        model = pin.buildModelFromMJCF(str(p))
-    except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"cannot parse MJCF file {str(p)!r}: {exc}") from exc
-    return RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
+    return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame)
 
 
 def bundled_path(name: str) -> Path:
