@@ -53,3 +53,12 @@ def test_demo_writes_summary_and_figures(tmp_path):
         assert run["params"]["simulation"]["seed"] == 0
     for png in ("errors.png", "torques.png", "error_norm.png"):
         assert (tmp_path / png).stat().st_size > 10_000
+
+
+def test_limits_command(capsys):
+    assert main(["limits", "--mode-hz", "5", "--sampling-hz", "1000", "--delay", "0.001"]) == 0
+    out = capsys.readouterr().out
+    assert "structural mode at 5 Hz" in out and "lambda < 250 rad/s" in out
+    assert "admissible bandwidth: lambda < 10.47 rad/s" in out
+    assert main(["limits", "--mode-hz", "-1"]) == 2
+    assert "frequency must be finite and > 0" in capsys.readouterr().err

@@ -12,7 +12,7 @@ from robosmc.trajectories import Quintic
 from .helpers import OpenLoop
 
 
-def oscillator(x):
+def oscillator(t, x):
     return np.array([x[1], -4.0 * x[0]])  # ẍ = -ω² x, ω = 2
 
 
@@ -23,7 +23,7 @@ def exact(t):
 def test_rk4_is_fourth_order():
     errors = []
     for steps in (20, 40, 80, 160):
-        x = rk4(oscillator, np.array([1.0, 0.0]), 3.0, substeps=steps)
+        x = rk4(oscillator, 0.0, np.array([1.0, 0.0]), 3.0, substeps=steps)
         errors.append(np.abs(x - exact(3.0)).max())
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     # global error C h⁴: each halving divides it by 2⁴ = 16 up to higher-order terms
@@ -31,7 +31,7 @@ def test_rk4_is_fourth_order():
 
 
 def test_solve_ivp_interval_matches_exact():
-    x = solve_ivp_interval(oscillator, np.array([1.0, 0.0]), 3.0)
+    x = solve_ivp_interval(oscillator, 0.0, np.array([1.0, 0.0]), 3.0)
     np.testing.assert_allclose(x, exact(3.0), atol=1e-9)  # rtol 1e-10 over ~1 period
 
 

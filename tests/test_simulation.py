@@ -74,7 +74,7 @@ def test_actuator_lag_is_first_order():
     x = plant.initial_state([0.0, 0.0])
     cmd = np.array([1.0, -2.0])
     for _ in range(20):  # 20 ms = one time constant
-        x = rk4(lambda y: plant.derivative(y, cmd, np.zeros(2)), x, 1e-3)
+        x = rk4(lambda t, y: plant.derivative(y, cmd, np.zeros(2)), 0.0, x, 1e-3)
     # RK4 with h / T_a = 0.05: error ~ (h / T_a)⁵ / 120 per step, measured 3e-8 after 20 steps
     np.testing.assert_allclose(x[4:], (1 - np.exp(-1)) * cmd, rtol=1e-6)
 

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robosmc.errors import InvalidParameter
-from robosmc.trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
+from robosmc.trajectories import Cycloidal, Quintic, Sequence, Sinusoid, StateTrajectory, lkc_trajectory
 
 TRAJS = {
     "lkc": lkc_trajectory(),
@@ -34,6 +34,10 @@ def test_derivatives_match_central_differences(name, u):
     np.testing.assert_allclose((traj.evaluate(t + h)[1] - traj.evaluate(t - h)[1]) / (2 * h), qdd, atol=1e-5)
     np.testing.assert_allclose((traj.evaluate(t + h)[2] - traj.evaluate(t - h)[2]) / (2 * h), traj.jerk(t),
                                atol=1e-4 * max(1, np.abs(traj.jerk(t)).max()))
+    np.testing.assert_allclose((traj.jerk(t + h) - traj.jerk(t - h)) / (2 * h), traj.snap(t),
+                               atol=1e-4 * max(1, np.abs(traj.snap(t)).max()))
+    D = traj.derivatives(t, 4)
+    np.testing.assert_array_equal(D[3], traj.jerk(t))
 
 
 def test_vectorised_shapes_match_scalar_calls():
@@ -87,3 +91,22 @@ def test_bad_trajectories():
         Sequence(waypoints=((0,), (1,)), durations=(1,), profile="spline")
     with pytest.raises(InvalidParameter, match="waypoints has shape"):
         Sequence(waypoints=((0,),), durations=())
+
+
+def test_state_trajectory_stacks_derivatives_by_channel():
+    a, b = Quintic((0.0,), (1.0,), 2.0), Sinusoid(offset=(0.0,), amplitude=(1.0,), frequency=(0.5,))
+    st_ = StateTrajectory((a, b), (2, 3))
+    assert st_.n == 5
+    t = 0.7
+    X, Xd, Xdd = st_.evaluate(t)
+    da, db = a.derivatives(t, 4)[:, 0], b.derivatives(t, 4)[:, 0]
+    np.testing.assert_array_equal(X, [da[0], da[1], db[0], db[1], db[2]])
+    np.testing.assert_array_equal(Xd, [da[1], da[2], db[1], db[2], db[3]])
+    np.testing.assert_array_equal(Xdd, [da[2], da[3], db[2], db[3], db[4]])
+    assert st_.evaluate(np.array([0.1, 0.2]))[0].shape == (2, 5)
+    with pytest.raises(InvalidParameter, match=r"orders\[0\] must be in 1..3"):
+        StateTrajectory((a,), (4,))
+    with pytest.raises(InvalidParameter, match="one-joint Trajectory"):
+        StateTrajectory((lkc_trajectory(),), (2,))
+    with pytest.raises(InvalidParameter, match="order must be in 0..4"):
+        a.derivatives(0.1, 5)

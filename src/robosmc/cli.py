@@ -20,6 +20,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment name")
     r.add_argument("--out", required=True, type=Path, help="output directory")
     sub.add_parser("list", help="list the experiments")
+    lim = sub.add_parser("limits", help="the largest admissible bandwidth lambda (S85 §2.3.1, Remark 1)")
+    lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
+    lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
+    lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
     return p
 
 
@@ -33,6 +37,16 @@ def main(argv: list[str] | None = None) -> int:
             for name, fn in sorted(EXPERIMENTS.items()):
                 doc = (fn.__module__ and sys.modules[fn.__module__].__doc__ or "").strip().splitlines()
                 print(f"{name:12s} {doc[0] if doc else ''}")
+            return 0
+        if args.command == "limits":
+            from .design import bandwidth_limit, sampling_limit, structural_limit
+
+            if args.mode_hz is not None:
+                print(structural_limit(args.mode_hz))
+            if args.sampling_hz is not None:
+                print(sampling_limit(args.sampling_hz, args.delay))
+            best = bandwidth_limit(structural_frequency=args.mode_hz, sampling_rate=args.sampling_hz, delay=args.delay)
+            print(f"admissible bandwidth: lambda < {best.value:.4g} rad/s")
             return 0
         summary = EXPERIMENTS[args.name](args.out)
         print(f"wrote {summary}")

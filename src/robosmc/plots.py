@@ -35,11 +35,12 @@ def _finish(fig, axes, path: Path) -> Path:
 
 
 def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Tracking error",
-                         unit: str = "mrad", scale: float = 1e3) -> Path:
+                         unit: str = "mrad", scale: float = 1e3, labels: list[str] | None = None) -> Path:
     """Joint errors ``q - q_d`` against time, one panel per joint, one line per run.
 
     A controller's ``"precision_bound"`` signal, when recorded, is drawn as a
-    dashed envelope in the same colour.
+    dashed envelope in the same colour. ``labels`` names the panels' y axes
+    (default ``e1 (unit)``, ``e2 (unit)``, ...).
     """
     first = next(iter(results.values()))
     fig, axes = _panels(first.q.shape[1], title)
@@ -52,7 +53,7 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
                 ax.plot(r.t, scale * bound[:, i], color=colour, lw=0.8, ls="--")
                 ax.plot(r.t, -scale * bound[:, i], color=colour, lw=0.8, ls="--")
     for i, ax in enumerate(axes):
-        ax.set_ylabel(f"e{i + 1} ({unit})")
+        ax.set_ylabel(labels[i] if labels else f"e{i + 1} ({unit})")
         ax.axhline(0.0, color="0.6", lw=0.5)
         ax.grid(alpha=0.3)
     return _finish(fig, axes, Path(path))
@@ -81,3 +82,40 @@ def plot_error_norm(results: Mapping[str, SimulationResult], path: str | Path, *
     ax.set_ylabel("|e| (rad)")
     ax.grid(alpha=0.3, which="both")
     return _finish(fig, np.array([ax]), Path(path))
+
+
+def plot_sliding_variables(result: SimulationResult, path: str | Path, *, title: str, channel: int = 0) -> Path:
+    """One run of a sliding controller: ``s`` with ``±Φ``, the s-trajectory ``s/Φ``, and ``u``.
+
+    S85 §2.3.2, Remark 5: ``s/Φ`` is the compact descriptor of the closed
+    loop; it stays within ±1 while the uncertainty assumptions hold.
+    """
+    sig = result.signals
+    t = result.t
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig.suptitle(title)
+    axes[0].plot(t, sig["s"][:, channel], lw=0.8, label="s")
+    if np.any(sig["Phi"][:, channel] > 0):
+        axes[0].plot(t, sig["Phi"][:, channel], "k--", lw=0.8, label="±Φ")
+        axes[0].plot(t, -sig["Phi"][:, channel], "k--", lw=0.8)
+    axes[0].set_ylabel("s")
+    if "s_over_Phi" in sig:
+        axes[1].plot(t, sig["s_over_Phi"][:, channel], lw=0.8, color="C1", label="s/Φ")
+        for y in (-1, 1):
+            axes[1].axhline(y, color="k", ls="--", lw=0.8)
+        axes[1].set_ylabel("s / Φ")
+    else:
+        axes[1].plot(t, np.sign(sig["s"][:, channel]), lw=0.5, color="C1", label="sgn s (switched law)")
+        axes[1].set_ylabel("sgn s")
+    axes[2].plot(t, result.tau[:, channel], lw=0.6, color="C2", label="u (commanded)")
+    axes[2].set_ylabel("u")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p

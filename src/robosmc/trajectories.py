@@ -37,7 +37,7 @@ def _shape(t, cols: np.ndarray) -> np.ndarray:
 class Trajectory(ABC):
     """Interface: ``n``, ``duration``, ``evaluate(t)``, ``jerk(t)``.
 
-    Subclasses implement ``_derivs(t)``: the position and its first three
+    Subclasses implement ``_derivs(t)``: the position and its first four
     derivatives, each ``(N, n)`` for ``t`` of shape ``(N,)``.
     """
 
@@ -46,16 +46,26 @@ class Trajectory(ABC):
 
     @abstractmethod
     def _derivs(self, t) -> tuple[np.ndarray, ...]:
-        """``q_d`` and its first three derivatives, time-first."""
+        """``q_d`` and its first four derivatives, time-first."""
 
     def evaluate(self, t) -> Triple:
         """``(q_d, q̇_d, q̈_d)`` at ``t`` (scalar or shape ``(N,)``)."""
-        q, qd, qdd, _ = self._derivs(t)
+        q, qd, qdd = self._derivs(t)[:3]
         return _shape(t, q), _shape(t, qd), _shape(t, qdd)
 
     def jerk(self, t) -> np.ndarray:
         """Third derivative of ``q_d`` at ``t``."""
         return _shape(t, self._derivs(t)[3])
+
+    def snap(self, t) -> np.ndarray:
+        """Fourth derivative of ``q_d`` at ``t``."""
+        return _shape(t, self._derivs(t)[4])
+
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """``[q_d, q̇_d, ..., q_d^(order)]`` at a scalar ``t``, shape ``(order + 1, n)``, order <= 4."""
+        if not 0 <= order <= 4:
+            raise InvalidParameter(f"order must be in 0..4 (derivatives up to the fourth are provided), got {order}")
+        return np.array([d[0] for d in self._derivs(t)[: order + 1]])
 
     def position(self, t) -> np.ndarray:
         return self.evaluate(t)[0]
@@ -84,7 +94,7 @@ class _StopToStop(Trajectory):
         return len(self.q_start)
 
     def _profile(self, u: np.ndarray) -> tuple[np.ndarray, ...]:
-        """σ(u) and its first three derivatives with respect to u."""
+        """σ(u) and its first four derivatives with respect to u."""
         raise TypeError("use Cycloidal or Quintic")
 
     def _derivs(self, t) -> tuple[np.ndarray, ...]:
@@ -92,14 +102,11 @@ class _StopToStop(Trajectory):
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         u = np.clip(tt / T, 0.0, 1.0)
         inside = ((tt >= 0) & (tt <= T)).astype(float)
-        s0, s1, s2, s3 = self._profile(u)
+        s0, s1, s2, s3, s4 = self._profile(u)
         a = np.array(self.q_start)
         d = np.array(self.q_end) - a
         q = a + np.outer(s0, d)
-        qd = np.outer(inside * s1 / T, d)
-        qdd = np.outer(inside * s2 / T**2, d)
-        qddd = np.outer(inside * s3 / T**3, d)
-        return q, qd, qdd, qddd
+        return (q,) + tuple(np.outer(inside * sk / T**k, d) for k, sk in enumerate((s1, s2, s3, s4), start=1))
 
 
 @dataclass(frozen=True)
@@ -113,7 +120,8 @@ class Cycloidal(_StopToStop):
 
     def _profile(self, u):
         w = 2 * np.pi
-        return (u - np.sin(w * u) / w, 1 - np.cos(w * u), w * np.sin(w * u), w**2 * np.cos(w * u))
+        return (u - np.sin(w * u) / w, 1 - np.cos(w * u), w * np.sin(w * u), w**2 * np.cos(w * u),
+                -(w**3) * np.sin(w * u))
 
 
 @dataclass(frozen=True)
@@ -126,6 +134,7 @@ class Quintic(_StopToStop):
             30 * u**2 - 60 * u**3 + 30 * u**4,
             60 * u - 180 * u**2 + 120 * u**3,
             60 - 360 * u + 360 * u**2,
+            -360 + 720 * u,
         )
 
 
@@ -172,7 +181,7 @@ class Sinusoid(Trajectory):
         A = np.array(self.amplitude)
         arg = w * tt + np.array(self.phase)
         s, c = np.sin(arg), np.cos(arg)
-        return np.array(self.offset) + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c
+        return np.array(self.offset) + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c, A * w**4 * s
 
 
 @dataclass(frozen=True)
@@ -181,7 +190,7 @@ class Sequence(Trajectory):
 
     Each segment is quintic (``profile="quintic"``) or cycloidal; the arm
     rests at every waypoint, so the pieces join with continuous position,
-    velocity and acceleration.
+    velocity and acceleration (the jerk jumps there).
 
     Parameters
     ----------
@@ -224,7 +233,7 @@ class Sequence(Trajectory):
     def _derivs(self, t):
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         k = np.clip(np.searchsorted(self._starts, tt, side="right") - 1, 0, len(self._segments) - 1)
-        out = [np.empty((tt.size, self.n)) for _ in range(4)]
+        out = [np.empty((tt.size, self.n)) for _ in range(5)]
         for i, seg in enumerate(self._segments):
             sel = k == i
             if np.any(sel):
@@ -240,3 +249,61 @@ def lkc_trajectory() -> Cycloidal:
     ``q_i = [0.4, -0.1, 0.2]``, ``q_f = [-0.1, 0.3, 0.65]`` rad.
     """
     return Cycloidal(q_start=(0.4, -0.1, 0.2), q_end=(-0.1, 0.3, 0.65), duration=2.0)
+
+
+@dataclass(frozen=True)
+class StateTrajectory(Trajectory):
+    """The desired state ``X_d = [x_d, ẋ_d, ..., x_d^(n-1)]`` of n-th order channels.
+
+    For systems ``x_j^(n_j) = f_j + b_j u_j + d_j`` (S85 §2) the simulator
+    records the whole state; this wraps one single-joint trajectory per
+    channel and presents ``X_d`` (length ``Σ n_j``) as positions, so that
+    ``q - q_d`` in a result is the error vector ``X̃`` ordered by channel
+    and derivative order.
+
+    Parameters
+    ----------
+    channels : tuple of Trajectory
+        One trajectory with ``n == 1`` per channel.
+    orders : tuple of int
+        ``n_j`` per channel, each in 1..3 (``evaluate`` needs derivatives up
+        to ``n_j + 1`` and the trajectories provide four).
+    """
+
+    channels: tuple
+    orders: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        chans, orders = tuple(self.channels), tuple(int(o) for o in self.orders)
+        if len(chans) != len(orders) or not chans:
+            raise InvalidParameter(f"channels ({len(chans)}) and orders ({len(orders)}) must have the same, "
+                                   "non-zero length")
+        for j, (c, o) in enumerate(zip(chans, orders)):
+            if not isinstance(c, Trajectory) or c.n != 1:
+                raise InvalidParameter(f"channels[{j}] must be a one-joint Trajectory")
+            if not 1 <= o <= 3:
+                raise InvalidParameter(f"orders[{j}] must be in 1..3, got {o}")
+        object.__setattr__(self, "channels", chans)
+        object.__setattr__(self, "orders", orders)
+
+    @property
+    def n(self) -> int:
+        return sum(self.orders)
+
+    @property
+    def duration(self) -> float:  # type: ignore[override]
+        return max(c.duration for c in self.channels)
+
+    def _derivs(self, t):
+        per = [c._derivs(t) for c in self.channels]  # 5 arrays (N, 1) each
+        out = []
+        for k in range(3):  # X_d and its first two derivatives
+            cols = [per[j][k + i][:, 0] for j, o in enumerate(self.orders) for i in range(o)]
+            out.append(np.column_stack(cols))
+        return tuple(out)
+
+    def jerk(self, t) -> np.ndarray:
+        """Not provided: it would need derivatives of ``x_d`` beyond the fourth."""
+        raise InvalidParameter("a StateTrajectory provides X_d and its first two derivatives only")
+
+    snap = jerk

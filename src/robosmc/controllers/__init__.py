@@ -2,5 +2,19 @@
 
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
+from .sliding import LAWS, SlidingChannel, SlidingController, channel_law, desired_gain, sat, surface
 
-__all__ = ["PD", "ComputedTorque", "Controller", "SignalLog", "TrackingController"]
+__all__ = [
+    "LAWS",
+    "PD",
+    "ComputedTorque",
+    "Controller",
+    "SignalLog",
+    "SlidingChannel",
+    "SlidingController",
+    "TrackingController",
+    "channel_law",
+    "desired_gain",
+    "sat",
+    "surface",
+]

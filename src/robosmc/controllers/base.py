@@ -98,9 +98,13 @@ class Controller(ABC):
         """
         return self._advance(float(t), as_vector("q", q, self.n), as_vector("qd", qd, self.n))
 
-    def _advance(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """``step`` without the argument checks (the simulator's fast path)."""
-        tau = self._step(t, q, qd)
+    def _advance(self, t: float, *measured: np.ndarray) -> np.ndarray:
+        """``step`` without the argument checks (the simulator's fast path).
+
+        ``measured`` is what the plant's ``measure`` returns: ``(q, qd)`` for
+        a manipulator, ``(X,)`` for an n-th order system.
+        """
+        tau = self._step(t, *measured)
         self.tick += 1
         return tau
 

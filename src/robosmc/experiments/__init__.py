@@ -8,10 +8,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from . import demo
+from . import demo, s85_sec2
 
 EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
     "demo": demo.run,
+    "s85-sec2": s85_sec2.run,
 }
 
 __all__ = ["EXPERIMENTS"]

@@ -1,12 +1,15 @@
 """Simulation: plant, unmodeled dynamics, sampled-data scheduler, integrators, results."""
 
 from .integrators import rk4, solve_ivp_interval
+from .nth_order import InputMode, NthOrderPlant
 from .plant import Plant, StructuralMode
 from .results import SimulationResult, metrics
 from .simulator import simulate
 from .timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
+    "InputMode",
+    "NthOrderPlant",
     "Plant",
     "SimulationResult",
     "StructuralMode",

@@ -5,8 +5,9 @@
 - :func:`solve_ivp_interval` : SciPy's adaptive ``solve_ivp`` over one tick,
   for reference runs (slow, tight tolerances).
 
-Both integrate ``ẋ = f(x)`` on one tick interval; the simulator restarts
-them at every tick because the held torque jumps there.
+Both integrate ``ẋ = f(t, x)`` (SciPy's argument order) on one tick
+interval; the simulator restarts them at every tick because the held
+torque jumps there.
 """
 
 from __future__ import annotations
@@ -16,35 +17,36 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-RHS = Callable[[np.ndarray], np.ndarray]
+RHS = Callable[[float, np.ndarray], np.ndarray]
 
 
-def rk4(f: RHS, x: np.ndarray, h: float, substeps: int = 1) -> np.ndarray:
-    """Advance ``x`` by ``substeps`` RK4 steps of ``h / substeps``.
+def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1) -> np.ndarray:
+    """Advance ``x`` from ``t0`` by ``substeps`` RK4 steps of ``h / substeps``.
 
     Examples
     --------
     >>> import numpy as np
-    >>> x = rk4(lambda x: -x, np.array([1.0]), 0.1, substeps=10)
+    >>> x = rk4(lambda t, x: -x, 0.0, np.array([1.0]), 0.1, substeps=10)
     >>> bool(abs(x[0] - np.exp(-0.1)) < 1e-9)
     True
     """
     dt = h / substeps
     half = 0.5 * dt
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + half * k1)
-        k3 = f(x + half * k2)
-        k4 = f(x + dt * k3)
+    for i in range(substeps):
+        t = t0 + i * dt
+        k1 = f(t, x)
+        k2 = f(t + half, x + half * k1)
+        k3 = f(t + half, x + half * k2)
+        k4 = f(t + dt, x + dt * k3)
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
 
 
 def solve_ivp_interval(
-    f: RHS, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12
+    f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12
 ) -> np.ndarray:
-    """Advance ``x`` by ``h`` with SciPy's adaptive ``solve_ivp``."""
-    sol = solve_ivp(lambda _t, y: f(y), (0.0, h), x, method=method, rtol=rtol, atol=atol)
+    """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``."""
+    sol = solve_ivp(f, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
     return sol.y[:, -1]

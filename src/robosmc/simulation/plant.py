@@ -33,6 +33,7 @@ and ``τ_a`` starts at ``initial_torque``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
@@ -214,6 +215,23 @@ class Plant:
     def is_noisy(self) -> bool:
         return self._flags[4]
 
+    @property
+    def n_recorded(self) -> int:
+        """Width of the recorded ``q`` (the joints)."""
+        return self._flags[0]
+
+    def record(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """What the result stores for state ``x``: link ``(q, q̇)``."""
+        n = self._flags[0]
+        return x[:n], x[n : 2 * n]
+
+    def failure(self, x: np.ndarray) -> str | None:
+        """``None`` while ``x`` is admissible, else why not (non-finite, too fast)."""
+        n = self._flags[0]
+        if math.isfinite(x.sum()) and np.abs(x[n : 2 * n]).max() <= self.max_speed:
+            return None  # a NaN or inf anywhere makes the sum non-finite
+        return f"q = {x[:n]}, qd = {x[n:2 * n]} (non-finite or |qd| > max_speed = {self.max_speed} rad/s)"
+
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
         return {
@@ -264,12 +282,17 @@ class Plant:
             q = np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
         return q.copy(), qd.copy()
 
+    def sample_disturbance(self, t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The disturbance torque for the tick at ``t`` (``disturbance(t, q, qd, rng)``)."""
+        n = self._flags[0]
+        return self.disturbance(t, x[:n], x[n : 2 * n], rng)
+
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """Friction torque opposing motion, ``b q̇ + F_c tanh(q̇ / v_s)``."""
         return self.viscous_friction * qd + self.coulomb_friction * np.tanh(qd / self.coulomb_velocity_scale)
 
-    def derivative(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``ẋ`` for held actuator command ``tau`` and disturbance ``d``."""
+    def derivative(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """``ẋ`` for held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
         n, m, lag, has_friction, _, _ = self._flags
         q = x[:n]
         qd = x[n : 2 * n]

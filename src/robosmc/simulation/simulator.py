@@ -91,8 +91,9 @@ def simulate(
     n = plant.n
     if controller.n != n:
         raise InvalidParameter(f"controller commands {controller.n} joints, plant has {n}")
-    if trajectory.n != n:
-        raise InvalidParameter(f"trajectory has {trajectory.n} joints, plant has {n}")
+    n_rec = plant.n_recorded
+    if trajectory.n != n_rec:
+        raise InvalidParameter(f"trajectory has {trajectory.n} joints, plant has {n_rec}")
     if integrator not in INTEGRATORS:
         raise InvalidParameter(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
     if on_divergence not in ("raise", "return"):
@@ -104,8 +105,8 @@ def simulate(
     N = n_ticks(duration, T)
     t_grid = tick_times(T, N)
     q_d, qd_d, _ = trajectory.evaluate(t_grid)
-    q0 = q_d[0] if q0 is None else as_vector("q0", q0, n)
-    qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, n)
+    q0 = q_d[0] if q0 is None else as_vector("q0", q0, n_rec)
+    qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, n_rec)
 
     rng = np.random.default_rng(seed)
     controller.reset()
@@ -113,23 +114,22 @@ def simulate(
     delay = int(plant.delay_samples)
     pending = deque([plant.initial_torque.copy() for _ in range(delay)])
     zero = np.zeros(n)
-    Q, QD, TAU = (np.empty((N, n)) for _ in range(3))
+    Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
+    TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
     derivative, saturate, disturbance = plant.derivative, plant.saturate, plant.disturbance
-    max_speed = plant.max_speed
+    record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
     done = N
     for k in range(N):
         t = t_grid[k]
-        Q[k] = x[:n]
-        QD[k] = x[n : 2 * n]
-        qm, qdm = plant.measure(x, rng)
-        tau = np.asarray(controller._advance(t, qm, qdm), dtype=float)
+        tau = np.asarray(controller._advance(t, *measure(x, rng)), dtype=float)
         if k == 0 and tau.shape != (n,):
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
                                    f"expected ({n},)")
         TAU[k] = tau
         if not math.isfinite(tau.sum()):  # a NaN or inf anywhere makes the sum non-finite
+            Q[k], QD[k] = record(x, tau, zero, t)
             failure, done = (f"controller returned a non-finite torque {tau} at t = {t:.6g} s", t), k + 1
             break
         if delay:
@@ -137,23 +137,20 @@ def simulate(
             tau = pending.popleft()
         tau_a = saturate(tau)
         TAUA[k] = tau_a
-        d = zero if disturbance is None else as_vector("disturbance", disturbance(t, x[:n], x[n : 2 * n], rng), n)
+        d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
+        Q[k], QD[k] = record(x, tau_a, d, t)
 
-        def f(y, tau_a=tau_a, d=d):
-            return derivative(y, tau_a, d)
+        def f(s, y, tau_a=tau_a, d=d):
+            return derivative(y, tau_a, d, s)
 
         if integrator == "rk4":
-            x = rk4(f, x, T, substeps)
+            x = rk4(f, t, x, T, substeps)
         else:
-            x = solve_ivp_interval(f, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol)
-        if not (math.isfinite(x.sum()) and np.abs(x[n : 2 * n]).max() <= max_speed):
+            x = solve_ivp_interval(f, t, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol)
+        why = check(x)
+        if why is not None:
             t_fail = (k + 1) * T
-            failure = (
-                f"simulation diverged at t = {t_fail:.6g} s: q = {x[:n]}, qd = {x[n:2 * n]} "
-                f"(non-finite or |qd| > max_speed = {max_speed} rad/s)",
-                t_fail,
-            )
-            done = k + 1
+            failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
             break
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)

@@ -1,0 +1,33 @@
+"""Design helpers: bandwidth limits, balance conditions, precision bounds (S85 §2)."""
+
+from .balance import (
+    BoundaryLayerBound,
+    BandwidthFilter,
+    DesignValue,
+    dynamic_balance_rate,
+    dynamic_balance_step,
+    gain_margin_constants,
+    initial_boundary_layer,
+    layer_width,
+    precision_bounds,
+    recentre_gain_margin,
+    static_boundary_layer,
+)
+from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
+
+__all__ = [
+    "BandwidthFilter",
+    "BoundaryLayerBound",
+    "DesignValue",
+    "bandwidth_limit",
+    "dynamic_balance_rate",
+    "dynamic_balance_step",
+    "gain_margin_constants",
+    "initial_boundary_layer",
+    "layer_width",
+    "precision_bounds",
+    "recentre_gain_margin",
+    "sampling_limit",
+    "static_boundary_layer",
+    "structural_limit",
+]

@@ -1,0 +1,248 @@
+"""Boundary layers and the balance conditions (S85 §2.3), as plain arithmetic.
+
+Notation (SPEC §2): order ``n``, bandwidth λ (rad/s), gain margin β >= 1,
+gain ``k`` (what multiplies ``sat(s/Φ)`` after dividing by ``b̂``),
+boundary-layer thickness Φ and width ``ε = Φ / λ^(n-1)``.
+
+- static balance (22)-(23): ``λ Φ = β k_max``, i.e. ``λⁿ ε = β k_max``;
+- precision (§2.3.1): ``|x̃^(i)| <= (2λ)^i ε``, i = 0..n-1;
+- dynamic balance (28)-(30): ``Φ̇ + λΦ = β k(X_d)`` while ``k(X_d) >= λΦ/β``,
+  else ``Φ̇ + λΦ/β² = k(X_d)/β``; ``Φ(0) = β k(X_d(0)) / λ``;
+- gain-margin recentring (§2.3.1): from ``β_min <= b̂/b <= β_max``,
+  ``β = sqrt(β_max/β_min)`` and ``b̂ <- b̂ / sqrt(β_min β_max)``;
+- the bandwidth filter of §2.3.2: λ(t) is λ_desired through
+  ``λ̈ + 2λ₀λ̇ + λ₀²λ = λ₀² λ_desired``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..errors import InvalidParameter, check_positive
+
+
+@dataclass(frozen=True)
+class DesignValue:
+    """A number and the one-line reason for it (what the CLI prints)."""
+
+    value: float
+    explanation: str
+
+    def __float__(self) -> float:
+        return float(self.value)
+
+    def __str__(self) -> str:
+        return self.explanation
+
+
+def _check_beta(beta: float) -> float:
+    b = float(beta)
+    if not (np.isfinite(b) and b >= 1.0):
+        raise InvalidParameter(f"beta (gain margin) must be finite and >= 1, got {beta!r}")
+    return b
+
+
+def _check_order(n: int) -> int:
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise InvalidParameter(f"order n must be a whole number >= 1, got {n!r}")
+    return int(n)
+
+
+def recentre_gain_margin(beta_min: float, beta_max: float) -> tuple[float, float]:
+    """``(β, scale)`` from ``β_min <= b̂/b <= β_max``: use ``b̂ · scale`` as the new estimate.
+
+    ``β = sqrt(β_max / β_min)``, ``scale = 1 / sqrt(β_min β_max)`` (S85 §2.3.1),
+    so that ``1/β <= (scale b̂)/b <= β``.
+
+    Examples
+    --------
+    >>> recentre_gain_margin(0.5, 2.0)
+    (2.0, 1.0)
+    """
+    lo = check_positive("beta_min", beta_min)
+    hi = check_positive("beta_max", beta_max)
+    if hi < lo:
+        raise InvalidParameter(f"beta_max must be >= beta_min, got beta_min={lo}, beta_max={hi}")
+    return float(np.sqrt(hi / lo)), float(1.0 / np.sqrt(lo * hi))
+
+
+def gain_margin_constants(beta: float) -> tuple[float, float]:
+    """``(c, ζ)`` of the switched law: ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)`` (S85 eq. 10).
+
+    With ``r = b/b̂ ∈ [1/β, β]``: ``|1 - r c| <= ζ``.
+    """
+    b = _check_beta(beta)
+    return 2.0 / (b + 1.0 / b), (b - 1.0 / b) / (b + 1.0 / b)
+
+
+def static_boundary_layer(k_max: float, beta: float, bandwidth: float) -> DesignValue:
+    """Φ from the static balance condition ``λΦ = β k_max`` (S85 eqs. 22-23)."""
+    k = check_positive("k_max", k_max)
+    b = _check_beta(beta)
+    lam = check_positive("bandwidth", bandwidth)
+    phi = b * k / lam
+    return DesignValue(phi, f"static balance lambda Phi = beta k_max: Phi = {b:g} x {k:.4g} / {lam:g} = {phi:.4g}")
+
+
+def layer_width(thickness: float, bandwidth: float, n: int) -> float:
+    """Boundary-layer width ``ε = Φ / λ^(n-1)`` (S85 eq. 12)."""
+    phi = check_positive("boundary_layer", thickness)
+    return phi / check_positive("bandwidth", bandwidth) ** (_check_order(n) - 1)
+
+
+def precision_bounds(thickness: float, bandwidth: float, n: int) -> np.ndarray:
+    """``(2λ)^i ε`` for ``i = 0..n-1``: guaranteed ``|x̃^(i)|`` inside the layer (S85 §2.3.1).
+
+    Examples
+    --------
+    >>> precision_bounds(2.0, 10.0, 2)  # ε = Φ/λ = 0.2; |x̃| <= 0.2, |x̃'| <= 4
+    array([0.2, 4. ])
+    """
+    eps = layer_width(thickness, bandwidth, n)
+    lam = float(bandwidth)
+    return eps * (2 * lam) ** np.arange(n)
+
+
+def initial_boundary_layer(k_desired0: float, beta: float, bandwidth: float) -> float:
+    """``Φ(0) = β k(X_d(0), 0) / λ(0)`` (S85 eqs. 30, 32)."""
+    return _check_beta(beta) * check_positive("k(X_d(0))", k_desired0) / check_positive("bandwidth", bandwidth)
+
+
+def dynamic_balance_rate(thickness: float, k_desired: float, beta: float, bandwidth: float) -> float:
+    """Φ̇ from the dynamic balance conditions (S85 eqs. 28-29)."""
+    phi, k, b, lam = float(thickness), float(k_desired), float(beta), float(bandwidth)
+    if k >= lam * phi / b:
+        return b * k - lam * phi  # (28)
+    return k / b - lam * phi / b**2  # (29)
+
+
+def dynamic_balance_step(thickness: float, k_desired: float, beta: float, bandwidth: float, dt: float) -> float:
+    """Φ after ``dt`` with ``k(X_d)`` and λ held: the exact solution of (28)-(29).
+
+    Both cases relax to the same equilibrium ``Φ* = β k / λ``: (28) applies
+    while ``Φ <= Φ*`` (rate λ), (29) while ``Φ >= Φ*`` (rate λ/β²), and an
+    exponential approach never crosses ``Φ*``, so one exponential per
+    sample is exact for a held ``k``.
+
+    Examples
+    --------
+    >>> round(dynamic_balance_step(1.0, 2.0, 1.0, 10.0, 0.1), 6)  # Φ* = 0.2, shrinking at rate 10
+    0.494304
+    """
+    phi, k, b, lam = float(thickness), float(k_desired), float(beta), float(bandwidth)
+    target = b * k / lam
+    rate = lam if phi <= target else lam / b**2
+    return float(target + (phi - target) * np.exp(-rate * dt))
+
+
+class BandwidthFilter:
+    """λ(t): λ_desired through ``λ̈ + 2λ₀λ̇ + λ₀²λ = λ₀² λ_desired`` (S85 §2.3.2).
+
+    Critically damped, break frequency λ₀; discretised exactly for a
+    λ_desired held over each sample (one matrix exponential, computed once).
+
+    Parameters
+    ----------
+    break_frequency : float
+        λ₀ (rad/s), ``> 0``.
+    initial : float
+        λ(0) (rad/s), ``> 0``; λ̇(0) = 0.
+    dt : float
+        Sample period (s).
+
+    Examples
+    --------
+    >>> f = BandwidthFilter(10.0, initial=5.0, dt=0.01)
+    >>> for _ in range(300):
+    ...     lam, lam_dot = f.step(8.0)
+    >>> round(lam, 6)
+    8.0
+    """
+
+    def __init__(self, break_frequency: float, *, initial: float, dt: float) -> None:
+        w = check_positive("break_frequency", break_frequency)
+        self.initial = check_positive("initial bandwidth", initial)
+        self.dt = check_positive("dt", dt)
+        A = np.array([[0.0, 1.0, 0.0], [-(w**2), -2 * w, w**2], [0.0, 0.0, 0.0]])
+        E = expm(A * self.dt)
+        self._Ad, self._Bd = E[:2, :2], E[:2, 2]
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = np.array([self.initial, 0.0])
+
+    @property
+    def value(self) -> tuple[float, float]:
+        """Current ``(λ, λ̇)``."""
+        return float(self.state[0]), float(self.state[1])
+
+    def step(self, desired: float) -> tuple[float, float]:
+        """Advance one sample with λ_desired held; return the new ``(λ, λ̇)``."""
+        self.state = self._Ad @ self.state + self._Bd * float(desired)
+        return self.value
+
+
+class BoundaryLayerBound:
+    """A precision bound that follows a time-varying Φ(t) rigorously.
+
+    ``x̃ = (p + λ)^{-(n-1)} s`` and ``x̃^(i) = (1 - λ/(p+λ))^i (p+λ)^{-(n-1-i)} s``
+    (``p = d/dt``). Every factor's impulse response is bounded in absolute
+    value by a positive kernel (``1/(p+λ)`` by itself, ``1 - λ/(p+λ)`` by
+    ``1 + λ/(p+λ)``), so ``|s| <= Φ`` gives
+    ``|x̃^(i)| <= B_i := (1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)} Φ``, a linear filter
+    of Φ with positive kernel. For a constant Φ it equals ``(2λ)^i Φ/λ^(n-1)``
+    (the paper's bound); for a shrinking Φ it lags, as the error does.
+    The filter states start in steady state for Φ(0), which is rigorous when
+    the error starts inside the layer's bound. With a time-varying λ the
+    cascade uses the current λ (exact for n = 2; a frozen-λ approximation
+    for n >= 3).
+
+    Parameters
+    ----------
+    n : int
+        Order of the system (derivatives 0..n-1 are bounded).
+    dt : float
+        Sample period (s); Φ is held over each sample, as the controller does.
+    """
+
+    def __init__(self, n: int, dt: float) -> None:
+        self.n = _check_order(n)
+        self.dt = check_positive("dt", dt)
+        self._lam = None
+        self._c = np.zeros(self.n - 1)
+        self._coef = None
+
+    def reset(self, thickness: float, bandwidth: float) -> np.ndarray:
+        """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
+        lam = float(bandwidth)
+        self._c = float(thickness) / lam ** np.arange(1, self.n)
+        return self.bound(thickness, lam)
+
+    def _discretise(self, lam: float) -> None:
+        m = self.n - 1
+        A = np.zeros((m + 1, m + 1))
+        for j in range(m):
+            A[j, j] = -lam
+            A[j, j - 1 if j else m] = 1.0  # stage j is fed by stage j-1; stage 0 by Φ (last slot)
+        E = expm(A * self.dt)
+        self._lam, self._Ad, self._Bd = lam, E[:m, :m], E[:m, m]
+
+    def bound(self, thickness: float, bandwidth: float) -> np.ndarray:
+        """``B_i`` for ``i = 0..n-1`` from the current states and Φ."""
+        lam = float(bandwidth)
+        c = np.concatenate([[float(thickness)], self._c])  # c_j = (p+λ)^{-j} Φ
+        n = self.n
+        return np.array([sum(comb(i, m) * lam**m * c[n - 1 - i + m] for m in range(i + 1)) for i in range(n)])
+
+    def step(self, thickness: float, bandwidth: float) -> None:
+        """Advance one sample with Φ and λ held."""
+        if self.n == 1:
+            return
+        lam = float(bandwidth)
+        if lam != self._lam:
+            self._discretise(lam)
+        self._c = self._Ad @ self._c + self._Bd * float(thickness)

@@ -1,0 +1,258 @@
+"""Slotine (1985) §2 reproduced: the examples (5)-(10) and the §2.3.1 design.
+
+The system (S85 eqs. 5 and 8; θ₂ is a given signal, so θ̇₂ is known)::
+
+    θ̈₁ = a(t) θ₁³ + 2 θ̇₂² + b₁(t) u₁ + d₁(t)
+
+Our numbers (the paper gives none), all recorded in ``summary.json``:
+
+- ``a(t) = â + α sin(1.3 t)`` with ``â = 1``, ``α = 0.5``;
+- ``θ₂(t) = sin(0.5 t)``;
+- ``b₁(t) = 1 + 0.4 sin(0.7 t) ∈ [0.6, 1.4]``, ``b̂₁ = 1``, so
+  ``b̂₁/b₁ ∈ [1/1.4, 1/0.6]`` and, recentred, ``β₁ = 1.528``; the (5)-(7)
+  runs use ``b₁ = 1`` (known, β = 1);
+- ``d₁(t)``: three sinusoids of random frequency (0.5-5 rad/s) and phase
+  plus a per-tick uniform term, all from the run's seeded generator,
+  bounded by ``d̄ = 0.3``;
+- ``θ_d1(t) = 1.3 sin(π t / 2)``, so ``|θ̈_d1| <= v = 1.3 (π/2)²``;
+- the plant has an unmodeled structural mode at 5 Hz, a second-order
+  filter on u₁ with damping ratio 0.5, and the input saturates at ±30;
+- λ = 10 rad/s < (2π/3) 5 Hz = 10.47 rad/s, η = 0.1, 1 kHz sampling, 8 s.
+
+Why ζ = 0.5: the linearised loop (a PD of double pole -λ on a double
+integrator behind the filter) is unstable at λ = 10 for ζ <= 0.3, and at
+ζ = 0.05 even λ = 5 is. The paper's rule λ <= (2π/3)ν is a rule of thumb
+that holds for a well-damped mode; :func:`mode_stability` computes this.
+
+Runs: (7) switched with ``v`` (x_d^(n) unavailable, b known); (10)
+switched with uncertain b₁; boundary layer with the static balance
+(ε₁ = β₁ k₁max / λ²); dynamic balance (suction); time-varying λ
+(λ_desired 5 -> 10 rad/s at t = 2 s, λ₀ = 10); the quasi-static variant;
+and λ = 20 rad/s, above the bound, which excites the 5 Hz mode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import SlidingChannel, SlidingController
+from ..design import bandwidth_limit, structural_limit
+from ..plots import plot_sliding_variables, plot_tracking_errors
+from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
+from ..trajectories import Sinusoid, StateTrajectory
+from .common import run_entry, write_summary
+
+A_HAT, ALPHA = 1.0, 0.5
+D_BAR = 0.3
+AMPLITUDE, FREQ = 1.3, 0.25  # θ_d1 = 1.3 sin(2π 0.25 t)
+V = AMPLITUDE * (2 * np.pi * FREQ) ** 2
+B_RANGE = (0.6, 1.4)
+MODE_HZ, MODE_ZETA = 5.0, 0.5
+INPUT_LIMIT = 30.0
+LAM, LAM_HIGH, ETA = 10.0, 20.0, 0.1
+PERIOD, DURATION, SETTLE = 1e-3, 8.0, 0.5
+SEED = 2026
+
+
+def theta2_dot(t: float) -> float:
+    """θ̇₂ of the given signal θ₂(t) = sin(0.5 t)."""
+    return 0.5 * np.cos(0.5 * t)
+
+
+def a_true(t: float) -> float:
+    """The true, time-varying a(t)."""
+    return A_HAT + ALPHA * np.sin(1.3 * t)
+
+
+def b_true(t: float) -> float:
+    """The true input gain b₁(t) ∈ [0.6, 1.4]."""
+    return 1.0 + 0.4 * np.sin(0.7 * t)
+
+
+@dataclass(frozen=True)
+class BoundedDisturbance:
+    """``d(t) = d̄ (0.8 Σ_k w_k sin(ω_k t + φ_k) + 0.2 U(-1, 1))``, so ``|d| <= d̄``.
+
+    The sinusoids are drawn once from ``np.random.default_rng(seed)``; the
+    uniform term is drawn per tick from the run's generator.
+    """
+
+    bound: float
+    seed: int
+
+    def __post_init__(self) -> None:
+        g = np.random.default_rng(self.seed)
+        w = g.uniform(0.2, 1.0, 3)
+        object.__setattr__(self, "_w", w / w.sum())
+        object.__setattr__(self, "_omega", g.uniform(0.5, 5.0, 3))
+        object.__setattr__(self, "_phase", g.uniform(0, 2 * np.pi, 3))
+
+    def __call__(self, t: float, X: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        smooth = float(np.sum(self._w * np.sin(self._omega * t + self._phase)))
+        return np.array([self.bound * (0.8 * smooth + 0.2 * rng.uniform(-1.0, 1.0))])
+
+    def describe(self) -> dict:
+        return {"bound": self.bound, "seed": self.seed, "weights": self._w.tolist(),
+                "omega": self._omega.tolist(), "phase": self._phase.tolist()}
+
+
+def mode_stability(bandwidth: float, frequency: float, damping_ratio: float) -> float:
+    """Largest real part of the linearised loop: ``θ̈ = u_a``, mode filter, ``u = -2λθ̇ - λ²θ``.
+
+    Negative: stable. This is the inside-the-layer dynamics of the law with
+    β = 1 and the balance condition (``k/Φ = λ``).
+    """
+    w, lam, z = 2 * np.pi * frequency, bandwidth, damping_ratio
+    A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [-w * w * lam**2, -2 * w * w * lam, -w * w, -2 * z * w]])
+    return float(np.max(np.linalg.eigvals(A).real))
+
+
+def plant(uncertain_gain: bool) -> NthOrderPlant:
+    """The true system (8) (or (5) with b₁ = 1), with the 5 Hz mode and input saturation."""
+    def f(X, t):
+        return [a_true(t) * X[0] ** 3 + 2 * theta2_dot(t) ** 2]
+
+    def b(X, t):
+        return [b_true(t) if uncertain_gain else 1.0]
+
+    return NthOrderPlant(orders=(2,), f=f, b=b, disturbance=BoundedDisturbance(D_BAR, SEED),
+                         input_modes=(InputMode(MODE_HZ, MODE_ZETA),), input_limits=[INPUT_LIMIT])
+
+
+def channel(trajectory: Sinusoid, *, uncertain_gain: bool, use_v: bool) -> SlidingChannel:
+    """What the controller is told: â, α, d̄, the b̂ range, and v or θ̈_d."""
+    def f_hat(X, t):
+        return A_HAT * X[0] ** 3 + 2 * theta2_dot(t) ** 2
+
+    def F(X, t):
+        return ALPHA * abs(X[0]) ** 3
+
+    bmin, bmax = B_RANGE
+    return SlidingChannel(
+        order=2,
+        desired=trajectory,
+        f_hat=f_hat,
+        F=F,
+        b_hat=1.0,
+        beta_range=(1 / bmax, 1 / bmin) if uncertain_gain else None,
+        D=D_BAR,
+        v=V if use_v else None,
+        eta=ETA,
+    )
+
+
+def a_priori_k_max(beta: float) -> float:
+    """The §2.3.1 upper bound ``β[ζ(a_max θ_max³ + 2θ̇₂max² + v) + α θ_max³ + d̄ + η]`` (x_d^(n) available)."""
+    zeta = (beta - 1 / beta) / (beta + 1 / beta)
+    th = AMPLITUDE
+    return beta * (zeta * (A_HAT * th**3 + 2 * 0.5**2 + V) + ALPHA * th**3 + D_BAR + ETA)
+
+
+def switching_rate(result: SimulationResult) -> float:
+    """Sign changes of s per second (after settling)."""
+    s = result.signals["s"][result.t >= SETTLE, 0]
+    return float(np.count_nonzero(np.diff(np.sign(s)) != 0) / max(DURATION - SETTLE, 1e-9))
+
+
+def dominant_frequency(result: SimulationResult) -> float:
+    """Frequency (Hz) of the largest peak of the commanded input's spectrum after settling."""
+    u = result.tau[result.t >= SETTLE, 0]
+    P = np.abs(np.fft.rfft(u - u.mean())) ** 2
+    return float(np.fft.rfftfreq(u.size, PERIOD)[np.argmax(P)])
+
+
+def run(out: Path) -> Path:
+    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    traj = Sinusoid(offset=(0.0,), amplitude=(AMPLITUDE,), frequency=(FREQ,), duration=DURATION)
+    state = StateTrajectory((traj,), (2,))
+    cases = {
+        "eq7 switched (b known, v bound)": dict(law="switched", gain=False, use_v=True, lam=LAM),
+        "eq10 switched (b uncertain)": dict(law="switched", gain=True, use_v=False, lam=LAM),
+        "static balance": dict(law="static", gain=True, use_v=False, lam=LAM),
+        "dynamic balance (suction)": dict(law="dynamic", gain=True, use_v=False, lam=LAM),
+        "time-varying lambda": dict(law="time-varying-lambda", gain=True, use_v=False, lam=5.0,
+                                    extra=dict(lambda_desired=lambda t: 5.0 if t < 2.0 else 10.0, lambda_break=LAM)),
+        "quasi-static (Remark 3)": dict(law="quasi-static", gain=True, use_v=False, lam=LAM),
+        "lambda above bound (20 rad/s)": dict(law="static", gain=True, use_v=False, lam=LAM_HIGH, violate=True),
+    }
+    limit = bandwidth_limit(structural_frequency=MODE_HZ, sampling_rate=1 / PERIOD, delay=0.0)
+    results, runs = {}, []
+    for label, c in cases.items():
+        ch = channel(traj, uncertain_gain=c["gain"], use_v=c["use_v"])
+        ctrl = SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {}))
+        res = simulate(plant(c["gain"]), ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
+        results[label] = res
+        extra = {
+            "switching_rate": switching_rate(res),
+            "dominant_input_frequency": dominant_frequency(res),
+            "bandwidth": c["lam"],
+            "beta": ch.effective_beta,
+            "max_s_over_Phi_after_settle": float(np.abs(res.signals["s_over_Phi"][res.t >= SETTLE]).max())
+            if "s_over_Phi" in res.signals else None,
+            "mode_stability_real_part": mode_stability(c["lam"], MODE_HZ, MODE_ZETA),
+        }
+        if c["law"] == "static":
+            extra["k_max"] = float(ctrl.k_max[0])
+            extra["k_max_a_priori"] = a_priori_k_max(ch.effective_beta)
+            extra["epsilon"] = float(ctrl.static_thickness[0] / c["lam"])  # ε₁ = β₁ k₁max / λ²
+        if "k_desired" in res.signals and c["law"] != "static":
+            kd = res.signals["k_desired"][:, 0]
+            extra["k_desired_range"] = [float(kd.min()), float(kd.max())]
+        runs.append(
+            run_entry(
+                label,
+                res,
+                robot="s85-eq8" if c["gain"] else "s85-eq5",
+                controller="sliding",
+                law=c["law"],
+                params={
+                    "controller": ctrl.describe(),
+                    "plant": plant(c["gain"]).describe(),
+                    "system": {"a_hat": A_HAT, "alpha": ALPHA, "d_bar": D_BAR, "v": V, "b_range": list(B_RANGE),
+                               "theta_d1": f"{AMPLITUDE} sin(2 pi {FREQ} t)", "theta2": "sin(0.5 t)",
+                               "a(t)": "a_hat + alpha sin(1.3 t)", "b1(t)": "1 + 0.4 sin(0.7 t)",
+                               "disturbance": BoundedDisturbance(D_BAR, SEED).describe()},
+                    "seed": SEED,
+                },
+                settle_time=SETTLE,
+                outside_declared_bounds=bool(c.get("violate", False)),
+                expect_violation=bool(c.get("violate", False)),
+                **extra,
+            )
+        )
+    by = {r["name"]: r for r in runs}
+    layer = [r for r in runs if r["law"] != "switched" and not r["expect_violation"]]
+    kd = by["dynamic balance (suction)"]["k_desired_range"]
+    high = by["lambda above bound (20 rad/s)"]
+    claims = {
+        "boundary_layer_runs_within_bounds": all(r["bound_violations"] == 0 and not r["diverged"] for r in layer),
+        "k_desired_varies_along_trajectory": (kd[1] - kd[0]) > 0.3 * kd[1],
+        "dynamic_balance_smaller_error_than_static": by["dynamic balance (suction)"]["max_error_after_settle"][0]
+        < by["static balance"]["max_error_after_settle"][0],
+        "switched_law_chatters_much_more": min(by["eq7 switched (b known, v bound)"]["chattering"],
+                                              by["eq10 switched (b uncertain)"]["chattering"])
+        > 10 * max(r["chattering"] for r in layer),
+        "chosen_lambda_within_structural_limit": LAM <= structural_limit(MODE_HZ).value < LAM_HIGH,
+        "lambda_above_bound_excites_5hz_mode": high["bound_violations"] > 0
+        and abs(high["dominant_input_frequency"] - MODE_HZ) < 0.3 * MODE_HZ,
+    }
+    labels = ["x~ (rad)", "x~' (rad/s)"]
+    shown = {k: results[k] for k in ("static balance", "dynamic balance (suction)", "time-varying lambda")}
+    plot_tracking_errors(shown, out / "errors.png", scale=1.0, labels=labels,
+                         title="S85 §2.3: tracking error and guaranteed bounds (dashed)")
+    plot_tracking_errors({"lambda = 20 rad/s": results["lambda above bound (20 rad/s)"],
+                          "lambda = 10 rad/s": results["static balance"]}, out / "errors_lambda_above_bound.png",
+                         scale=1.0, labels=labels, title="λ above the structural limit excites the 5 Hz mode")
+    for i, (label, res) in enumerate(results.items()):
+        plot_sliding_variables(res, out / f"sliding_{i + 1}.png", title=f"{label}: s, s/Φ and u")
+    return write_summary(
+        out, "s85-sec2", runs, claims,
+        bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
+        structural_limit=structural_limit(MODE_HZ).explanation,
+        figures=["errors.png", "errors_lambda_above_bound.png"] + [f"sliding_{i + 1}.png" for i in range(len(results))],
+        run_figures={label: f"sliding_{i + 1}.png" for i, label in enumerate(results)},
+    )

@@ -1,0 +1,144 @@
+"""Design arithmetic: bandwidth limits, balance conditions, bounds, the λ filter."""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from robosmc.design import (
+    BandwidthFilter,
+    BoundaryLayerBound,
+    bandwidth_limit,
+    dynamic_balance_rate,
+    dynamic_balance_step,
+    gain_margin_constants,
+    initial_boundary_layer,
+    layer_width,
+    precision_bounds,
+    recentre_gain_margin,
+    sampling_limit,
+    static_boundary_layer,
+    structural_limit,
+)
+from robosmc.errors import InvalidParameter
+
+
+def test_bandwidth_limits_of_the_paper():
+    assert structural_limit(5.0).value == pytest.approx(2 * np.pi / 3 * 5.0)
+    assert 10.0 < structural_limit(5.0).value  # the §2.3.1 choice λ = 10 is admissible
+    assert sampling_limit(1000.0, delay=1e-3).value == pytest.approx(250.0)  # full-period delay: ν/4
+    assert sampling_limit(1000.0).value == pytest.approx(500.0)
+    both = bandwidth_limit(structural_frequency=200.0, sampling_rate=1000.0, delay=1e-3)
+    assert both.value == pytest.approx(250.0) and "sampling" in both.explanation
+    assert "10.47 rad/s" in str(structural_limit(5.0))
+
+
+def test_balance_arithmetic_and_bounds():
+    phi = static_boundary_layer(k_max=6.0, beta=1.5, bandwidth=10.0)
+    assert phi.value == pytest.approx(0.9)  # λΦ = βk_max
+    eps = layer_width(phi.value, 10.0, 3)
+    assert eps == pytest.approx(0.9 / 100)  # ε = Φ/λ^(n-1)
+    assert 10.0**3 * eps == pytest.approx(1.5 * 6.0)  # λⁿ ε = β k_max
+    np.testing.assert_allclose(precision_bounds(phi.value, 10.0, 3), [0.009, 0.18, 3.6])
+    assert initial_boundary_layer(4.0, 2.0, 8.0) == pytest.approx(1.0)
+    c, zeta = gain_margin_constants(2.0)
+    assert (c, zeta) == pytest.approx((0.8, 0.6))
+    # |1 - r c| <= ζ for every r = b/b̂ in [1/β, β], with equality at both ends
+    r = np.linspace(0.5, 2.0, 101)
+    assert np.abs(1 - r * c).max() == pytest.approx(zeta)
+
+
+@settings(max_examples=50, deadline=None)
+@given(lo=st.floats(0.1, 5.0), ratio=st.floats(1.0, 20.0))
+def test_recentring_gives_a_symmetric_margin(lo, ratio):
+    hi = lo * ratio
+    beta, scale = recentre_gain_margin(lo, hi)
+    # b̂/b ∈ [lo, hi]  =>  (scale b̂)/b ∈ [scale lo, scale hi] = [1/β, β]
+    assert scale * lo == pytest.approx(1 / beta)
+    assert scale * hi == pytest.approx(beta)
+
+
+@settings(max_examples=40, deadline=None)
+@given(phi0=st.floats(0.01, 5.0), k=st.floats(0.1, 10.0), beta=st.floats(1.0, 3.0), lam=st.floats(1.0, 30.0))
+def test_dynamic_balance_step_solves_28_29(phi0, k, beta, lam):
+    dt = 0.01
+    sol = solve_ivp(lambda t, y: [dynamic_balance_rate(y[0], k, beta, lam)], (0, dt), [phi0], rtol=1e-11, atol=1e-13)
+    # the exact exponential against an adaptive integration of the switched ODE (rtol 1e-11)
+    assert dynamic_balance_step(phi0, k, beta, lam, dt) == pytest.approx(sol.y[0, -1], rel=1e-8, abs=1e-12)
+
+
+def test_bandwidth_filter_is_critically_damped():
+    w, lam0, target, dt = 8.0, 5.0, 12.0, 1e-3
+    f = BandwidthFilter(w, initial=lam0, dt=dt)
+    t = dt * np.arange(1, 2001)
+    got = np.array([f.step(target) for _ in t])
+    # step response of λ̈ + 2wλ̇ + w²λ = w² λ_d from rest: λ_d + (λ0 - λ_d)(1 + wt) e^{-wt}
+    exact = target + (lam0 - target) * (1 + w * t) * np.exp(-w * t)
+    np.testing.assert_allclose(got[:, 0], exact, rtol=1e-12)
+    np.testing.assert_allclose(got[:, 1], (target - lam0) * w**2 * t * np.exp(-w * t), rtol=1e-9, atol=1e-12)
+    assert got[:, 0].max() <= target  # no overshoot
+    f.reset()
+    assert f.value == (5.0, 0.0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_filtered_bound_equals_the_paper_for_a_constant_layer(n):
+    b = BoundaryLayerBound(n, 1e-3)
+    b.reset(0.7, 6.0)
+    for _ in range(500):
+        b.step(0.7, 6.0)
+    np.testing.assert_allclose(b.bound(0.7, 6.0), precision_bounds(0.7, 6.0, n), rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_filtered_bound_holds_for_any_s_inside_a_moving_layer(n, seed):
+    rng = np.random.default_rng(seed)
+    lam, dt, N = 8.0, 1e-3, 3000
+    t = dt * np.arange(N)
+    phi = 0.5 + 0.4 * np.sin(rng.uniform(0.5, 4.0) * t + rng.uniform(0, 6))  # a moving layer
+    s = phi * np.clip(np.cumsum(rng.normal(0, 0.2, N)), -1, 1)  # an arbitrary s with |s| <= Φ
+    # x̃ from s in companion form: x̃^(n-1) = s - Σ_{i<n-1} C(n-1, i) λ^(n-1-i) x̃^(i), X̃(0) = 0,
+    # s held per sample and the chain discretised exactly (augmented matrix exponential)
+    m = n - 1
+    coef = np.array([comb(m, i) * lam ** (m - i) for i in range(m)])
+    M = np.zeros((m + 1, m + 1))
+    M[: m - 1, 1:m] = np.eye(m - 1)
+    M[m - 1, :m] = -coef
+    M[m - 1, m] = 1.0
+    E = expm(M * dt)
+    bound = BoundaryLayerBound(n, dt)
+    bound.reset(phi[0], lam)
+    z = np.zeros(m)  # [x̃, ..., x̃^(n-2)]
+    for k in range(N):
+        xt = np.append(z, s[k] - coef @ z)  # [x̃, ..., x̃^(n-1)]
+        B = bound.bound(phi[k], lam)
+        assert np.all(np.abs(xt) <= B + 1e-12), (k, xt, B)
+        bound.step(phi[k], lam)
+        z = (E @ np.append(z, s[k]))[:m]
+
+
+def test_bad_design_input():
+    with pytest.raises(InvalidParameter, match="frequency must be finite and > 0"):
+        structural_limit(0.0)
+    with pytest.raises(InvalidParameter, match="delay must be finite and >= 0"):
+        sampling_limit(1000.0, delay=-1.0)
+    with pytest.raises(InvalidParameter, match=r"beta \(gain margin\) must be finite and >= 1"):
+        static_boundary_layer(1.0, 0.5, 10.0)
+    with pytest.raises(InvalidParameter, match="k_max must be finite and > 0"):
+        static_boundary_layer(0.0, 1.0, 10.0)
+    with pytest.raises(InvalidParameter, match="bandwidth must be finite and > 0"):
+        static_boundary_layer(1.0, 1.0, -10.0)
+    with pytest.raises(InvalidParameter, match="boundary_layer must be finite and > 0"):
+        precision_bounds(0.0, 10.0, 2)
+    with pytest.raises(InvalidParameter, match="beta_max must be >= beta_min"):
+        recentre_gain_margin(2.0, 1.0)
+    with pytest.raises(InvalidParameter, match="order n must be a whole number >= 1"):
+        layer_width(1.0, 1.0, 0)
