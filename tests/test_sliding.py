@@ -211,3 +211,22 @@ def test_bad_sliding_input():
                  StateTrajectory((d,), (3,)), duration=0.1)
     with pytest.raises(InvalidParameter, match="orders must be whole numbers >= 1"):
         NthOrderPlant(orders=(0,), f=lambda X, t: [0.0])
+
+
+def test_decoupled_multi_input_form_with_coupling():
+    """Two channels (orders 2 and 1) whose drifts depend on each other's state (S85 eq. 11)."""
+    d1 = Sinusoid(offset=(0.0,), amplitude=(0.5,), frequency=(0.3,), duration=2.0)
+    d2 = Sinusoid(offset=(0.2,), amplitude=(0.3,), frequency=(0.5,), duration=2.0)
+    # true: x1'' = 0.8 sin(x2) x1' + u1 + d,  x2' = -x2 + 0.5 x1 + 1.2 u2
+    ch1 = SlidingChannel(order=2, desired=d1, f_hat=lambda X, t: 0.6 * np.sin(X[2]) * X[1],
+                         F=lambda X, t: 0.3 * abs(X[1]), D=0.1, eta=0.1)
+    ch2 = SlidingChannel(order=1, desired=d2, f_hat=lambda X, t: -X[2] + 0.5 * X[0], b_hat=1.0,
+                         beta_range=(1 / 1.5, 1.0), eta=0.1)
+    plant = NthOrderPlant(orders=(2, 1), f=lambda X, t: [0.8 * np.sin(X[2]) * X[1], -X[2] + 0.5 * X[0]],
+                          b=[1.0, 1.2], disturbance=lambda t, X, g: np.array([0.1 * np.cos(5 * t), 0.0]))
+    ctrl = SlidingController([ch1, ch2], bandwidth=[8.0, 5.0], period=1e-3, law="dynamic")
+    res = simulate(plant, ctrl, StateTrajectory((d1, d2), (2, 1)), duration=2.0)
+    m = metrics(res, settle_time=0.5)
+    assert len(m["max_error"]) == 3  # x̃1, x̃1', x̃2
+    assert m["bound_violations"] == 0
+    assert res.signals["s"].shape == (2000, 2) and res.signals["precision_bound"].shape == (2000, 3)

@@ -88,6 +88,24 @@ def static_boundary_layer(k_max: float, beta: float, bandwidth: float) -> Design
     return DesignValue(phi, f"static balance lambda Phi = beta k_max: Phi = {b:g} x {k:.4g} / {lam:g} = {phi:.4g}")
 
 
+def balance_width(k_max: float, beta: float, bandwidth: float, n: int) -> DesignValue:
+    """The best attainable width ``ε = β k_max / λⁿ`` from the balance condition (S85 eq. 23).
+
+    Examples
+    --------
+    >>> round(balance_width(5.0, 1.2, 10.0, 2).value, 6)  # the §2.3.1 form ε₁ = β₁ k₁max / λ²
+    0.06
+    """
+    k = check_positive("k_max", k_max)
+    b = _check_beta(beta)
+    lam = check_positive("bandwidth", bandwidth)
+    n = _check_order(n)
+    eps = b * k / lam**n
+    bounds = ", ".join(f"{x:.3g}" for x in eps * (2 * lam) ** np.arange(n))
+    return DesignValue(eps, f"balance lambda^n eps = beta k_max: eps = {b:g} x {k:.4g} / {lam:g}^{n} = {eps:.4g}; "
+                            f"|x~^(i)| <= (2 lambda)^i eps = [{bounds}]")
+
+
 def layer_width(thickness: float, bandwidth: float, n: int) -> float:
     """Boundary-layer width ``ε = Φ / λ^(n-1)`` (S85 eq. 12)."""
     phi = check_positive("boundary_layer", thickness)
