@@ -1,0 +1,122 @@
+"""Uncertainty declarations: the bounds contain every member of the set and are attained."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.errors import InvalidParameter
+from robosmc.models import load
+from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+from .conftest import random_state
+
+
+def declarations():
+    lkc, puma = load("lkc3"), load("puma560_dd")
+    return {
+        "lkc3 links 15% + 0.5 kg": ModelUncertainty.links(lkc, 0.15, payload=0.5, viscous=0.05, coulomb=0.1),
+        "puma links per-link": ModelUncertainty.links(puma, [0.05, 0.1, 0.1, 0.2, 0.2, 0.2], payload=1.0,
+                                                      payload_offset=(0.0, 0.0, 0.05)),
+        "lkc3 intervals": ModelUncertainty.intervals(lkc, mass=0.1, com=0.01, inertia=0.2, payload=0.3),
+        "puma intervals": ModelUncertainty.intervals(puma, mass=0.05, com=0.005, inertia=0.1),
+    }
+
+
+def true_delta(unc, true, q, qd):
+    nom = unc.nominal
+    return nom.mass_matrix(q) - true.mass_matrix(q), nom.bias(q, qd) - true.bias(q, qd)
+
+
+@pytest.mark.parametrize("name", sorted(declarations()))
+def test_bounds_contain_1000_members_of_the_set(name):
+    unc = declarations()[name]
+    rng = np.random.default_rng(17)
+    states = [random_state(unc.nominal, rng) for _ in range(5)]
+    bounds = [unc.delta_bounds(q, qd) for q, qd, _ in states]
+    worst = 0.0
+    for _ in range(200):  # x 5 states = 1,000 draws
+        true = unc.sample(rng)
+        for (q, qd, _), (dR, dh) in zip(states, bounds):
+            tR, th = true_delta(unc, true, q, qd)
+            friction = unc.viscous * np.abs(qd) + unc.coulomb
+            # rounding of a difference of O(1) matrices: 1e-12
+            assert np.all(np.abs(tR) <= dR + 1e-12)
+            assert np.all(np.abs(th) <= dh - friction + 1e-12)
+            big = dR > 1e-9  # structurally zero entries are rounding on both sides
+            worst = max(worst, float(np.max(np.abs(tR[big]) / dR[big])))
+    assert 0.2 < worst <= 1.0  # the draws do come near the bound
+
+
+@pytest.mark.parametrize("name", sorted(declarations()))
+def test_bounds_are_attained_at_a_vertex(name):
+    unc = declarations()[name]
+    q, qd, _ = random_state(unc.nominal, np.random.default_rng(4))
+    dR, dh = unc.delta_bounds(q, qd)
+    R_d, h_d = unc.direction_terms(q, qd)
+    nom = unc.nominal
+    for (i, j) in [(0, 0), (0, nom.n - 1), (nom.n - 1, 1)]:
+        c = -np.sign(R_d[:, i, j])  # ΔR = R̂ - R = -Σ c_d w_d R_d: pick the signs that make it +|.|
+        theta = unc.parameters(c)
+        Y = [nom.regressor(q, np.zeros(nom.n), np.eye(nom.n)[k]) - nom.regressor(q, np.zeros(nom.n),
+                                                                                   np.zeros(nom.n))
+             for k in range(nom.n)]
+        R_true_ij = Y[j][i] @ theta
+        assert nom.mass_matrix(q)[i, j] - R_true_ij == pytest.approx(dR[i, j], rel=1e-2, abs=1e-12)
+    c = -np.sign(h_d[:, 0])
+    theta = unc.parameters(c)
+    h_true0 = nom.regressor(q, qd, np.zeros(nom.n))[0] @ theta
+    friction = unc.viscous[0] * abs(qd[0]) + unc.coulomb[0]
+    assert nom.bias(q, qd)[0] - h_true0 == pytest.approx(dh[0] - friction, rel=1e-2)
+
+
+def test_directions_reassemble_the_model():
+    arm = load("puma560")  # geared: armature as its own direction
+    unc = ModelUncertainty.links(arm, 1e-3, armature=1e-3)  # w irrelevant: sum the directions
+    q, qd, _ = random_state(arm, np.random.default_rng(0))
+    R_d, h_d = unc.direction_terms(q, qd)
+    np.testing.assert_allclose(R_d.sum(axis=0), arm.mass_matrix(q), atol=1e-12)
+    np.testing.assert_allclose(h_d.sum(axis=0), arm.bias(q, qd), atol=1e-12)
+
+
+def test_payload_is_recentred():
+    arm = load("lkc3")
+    unc = ModelUncertainty.links(arm, 0.0, payload=0.6)
+    q = np.array([0.2, 0.3, -0.5])
+    J = arm.tip_jacobian(q)
+    np.testing.assert_allclose(unc.nominal.mass_matrix(q) - arm.mass_matrix(q), 0.3 * J.T @ J, atol=1e-12)
+    dR, _ = unc.delta_bounds(q, np.zeros(3))
+    np.testing.assert_allclose(dR, 0.3 * np.abs(J.T @ J), atol=1e-12)  # half the payload either way
+
+
+def test_rigorous_closed_loop_bounds_hold_for_members_of_the_set():
+    arm = load("puma560_dd")
+    unc = ModelUncertainty.links(arm, 0.05)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q, qd, _ = random_state(arm, rng)
+        b = unc.closed_loop(q, qd)
+        true = unc.sample(rng)
+        MR = np.linalg.solve(true.mass_matrix(q), unc.nominal.mass_matrix(q))  # R⁻¹R̂
+        assert np.all(np.abs(MR - np.eye(6)) <= b.Q + 1e-12)
+        dh = np.linalg.solve(true.mass_matrix(q), unc.nominal.bias(q, qd) - true.bias(q, qd))
+        assert np.all(np.abs(dh) <= b.dh + 1e-12)
+    # the first-order forms use R̂⁻¹ for R⁻¹: not a bound, an estimate (compared in s85-manipulator)
+    assert unc.closed_loop(q, qd, method="first-order").Q.shape == (6, 6)
+    assert unc.closed_loop(q, qd, method="paper").Q.shape == (6, 6)
+
+
+def test_too_much_uncertainty_is_a_clear_error():
+    arm = load("puma560_dd")
+    unc = ModelUncertainty.links(arm, 0.9)
+    q = np.array([0.0, 0.5, -0.5, 0.0, 0.5, 0.0])
+    with pytest.raises(UncertaintyTooLarge, match=r"spectral radius of P|beta_min"):
+        unc.closed_loop(q, np.zeros(6))
+    with pytest.raises(InvalidParameter, match=r"inertia must be in \[0, 1\) per joint"):
+        ModelUncertainty.links(arm, 1.5)
+    with pytest.raises(InvalidParameter, match=r"coulomb must be >= 0 per joint, got"):
+        ModelUncertainty.links(arm, 0.1, coulomb=-1.0)
+    with pytest.raises(InvalidParameter, match="payload must be a finite mass"):
+        ModelUncertainty.links(arm, 0.1, payload=float("nan"))
+    with pytest.raises(InvalidParameter, match="method must be one of"):
+        ModelUncertainty.links(arm, 0.1).closed_loop(q, np.zeros(6), method="guess")
