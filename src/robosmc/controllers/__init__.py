@@ -2,6 +2,7 @@
 
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
+from .suction import SuctionController
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_law, desired_gain, sat, surface
 
 __all__ = [
@@ -12,6 +13,7 @@ __all__ = [
     "SignalLog",
     "SlidingChannel",
     "SlidingController",
+    "SuctionController",
     "TrackingController",
     "channel_law",
     "desired_gain",

@@ -15,8 +15,15 @@ from .balance import (
     static_boundary_layer,
 )
 from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
+from .suction import GainMargins, PrecisionPrediction, desired_gain, gain_margins, perron_root, predict_precision
 
 __all__ = [
+    "GainMargins",
+    "PrecisionPrediction",
+    "desired_gain",
+    "gain_margins",
+    "perron_root",
+    "predict_precision",
     "BandwidthFilter",
     "BoundaryLayerBound",
     "DesignValue",

@@ -1,0 +1,349 @@
+"""Suction control of manipulators (S85 §3 and Appendix; SPEC §3).
+
+``τ = R̂ u + ĥ`` (35) with, per joint i (general case, eq. 49),
+
+    u_i = -G_i [c_i u_i0 + k̄_i sat(s_i/Φ_i)],   c_i = 2/(β_i + 1/β_i),
+
+where, for the integral surface (37) ``s_i = ė_i + 2λe_i + λ²∫e_i``
+(``x = ∫e``, order 3) or the plain one ``s_i = ė_i + λe_i`` (``x = e``,
+order 2), ``u_i0 = -q̈_di + Σ_{p>=1} C(n-1,p) λ^(p-1)(λ x^(n-p) + p λ̇ x^(n-p-1))``
+(static λ: ``-q̈_di + 2λė_i + λ²e_i``, (A2)), so that ``ṡ_i = q̈_i + u_i0``.
+
+The uncertainty quantities come from a
+:class:`~robosmc.uncertainty.ModelUncertainty` at the current state:
+``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46), ``Δ_ij = Q_ij`` (A1),
+``G_i = (β_i^min β_i^max)^(-1/2)`` (47), ``β_i = (β_i^max/β_i^min)^(1/2)`` (48),
+``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``, and ``dh_i >= |R⁻¹Δh|_i``.
+
+Gains (``gains=``):
+
+``"exact"`` (Appendix)
+    ``k = A⁻¹ k'`` (A5) with
+    ``k'_i = β_i(ζ_i|u_i0| + dh_i + Σ_{j≠i} G_j Δ_ij |c_j u_j0 + (λΦ_j/β_j - k_j(X_d)) sat_j| + η_i)`` (A4)
+    and ``A_ii = 1``, ``A_ij = -β_i G_j Δ_ij |sat_j|``; ``k`` is admissible iff
+    the spectral radius of ``I - A`` is below 1 (A's real eigenvalues
+    positive, the Metzler argument). With the static balance the
+    ``λΦ_j/β_j - k_j(X_d)`` term is zero (``k̄ = k``).
+``"simplified"``
+    (A2) on the desired trajectory, the corrected (50) of SPEC §3:
+    ``k_i = β_i(ζ_i|q̈_di| + dh_i + Σ_{j≠i} Δ_ij G_j c_j |q̈_dj| + η_i)`` (plus
+    ``ζ_i`` times the λ̇ terms when λ varies). Not guaranteed off the
+    trajectory; the paper found it adequate in practice.
+
+On the desired trajectory every ``sat`` vanishes, so both give
+``k_i(X_d) = β_i(ζ_i|q̈_di| + dh_i + Σ_{j≠i} G_j Δ_ij c_j |q̈_dj| + η_i)`` at
+``(q_d, q̇_d)``; it is tabulated once per tick of the desired trajectory
+(``horizon``) and drives the boundary layers (``balance=``): ``"static"``
+``Φ_i = max_t β_i k_i(X_d) / λ``; ``"dynamic"`` (27)-(30), the exact
+exponential update of :func:`robosmc.design.dynamic_balance_step`;
+``"time-varying-lambda"``: λ(t) through the critically damped filter and
+the λ̇ terms in ``u_i0`` (which also enter ``ζ_i|u_i0|``, the gain increase
+of §3.3 Remark 2).
+
+Remark 2 of the Appendix (``scaling``): if ``ρ₁``, the Perron root of
+``B̄_ij = β_i Δ_ij G_j`` (i ≠ j) over the trajectory, reaches 1, the
+controller multiplies ``k'`` and ``k(X_d)`` by ``ρ = 1.1 max ρ₁`` (so every
+Φ by ρ) and uses ``ρ⁻¹ sat(ρ s_j/Φ_j)`` in ``A``, which makes ``A``
+admissible; the coupling bound then holds while every ``|s_j| <= Φ_j/ρ``,
+which is recorded (``scaling_premise``). The certificate uses the thick Φ.
+
+Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
+``k_desired``, ``beta``, ``G``, ``beta_min``, ``lambda``, ``perron_root``
+(of ``I - A``), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
+(``|ė_i|``): ``2Φ_i/λ`` and ``4Φ_i`` for the integral surface, ``Φ_i/λ`` and
+``2Φ_i`` for the plain one, for a constant Φ (the filtered, rigorous
+version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..design import (
+    BandwidthFilter,
+    BoundaryLayerBound,
+    bandwidth_limit,
+    desired_gain,
+    dynamic_balance_step,
+    gain_margins,
+    perron_root,
+)
+from ..errors import InvalidParameter, as_vector, check_positive
+from ..trajectories import Trajectory
+from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge
+from .base import TrackingController
+
+SURFACES = ("integral", "plain")
+GAINS = ("exact", "simplified")
+BALANCES = ("static", "dynamic", "time-varying-lambda")
+
+
+class SuctionController(TrackingController):
+    """Suction control with gains and boundary layers computed from declared uncertainty.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        What is known; its ``nominal`` model is the controller's ``R̂, ĥ``.
+    trajectory : Trajectory
+    bandwidth : float
+        λ (rad/s); the initial λ for ``balance="time-varying-lambda"``.
+    period : float
+        Sampling period (s).
+    surface : {"integral", "plain"}
+    gains : {"exact", "simplified"}
+    bounds : {"rigorous", "first-order", "paper"}
+        How ``R⁻¹`` is handled (:meth:`ModelUncertainty.closed_loop`).
+    balance : {"static", "dynamic", "time-varying-lambda"}
+    eta : float or (n,) array
+        η_i > 0 of the sliding condition.
+    scaling : {"auto", "off"}
+        Remark 2 ρ-scaling when the state-independent test fails; ``"off"``
+        raises :class:`~robosmc.uncertainty.UncertaintyTooLarge` instead.
+    horizon : float or None
+        Span (s) over which ``k(X_d)`` is tabulated (default: the trajectory's
+        duration); later ticks compute it on line.
+    lambda_desired : callable or None
+        ``t -> λ_desired`` for ``time-varying-lambda``; ``lambda_break`` is λ₀.
+    structural_frequency, sampling_delay : float or None
+        Declared lowest structural mode (Hz) and processing delay (s): λ is
+        checked against :func:`robosmc.design.bandwidth_limit`, a warning
+        (or an error with ``strict=True``) naming the numbers.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> from robosmc.uncertainty import ModelUncertainty
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.5)
+    >>> ctrl = SuctionController(unc, lkc_trajectory(), bandwidth=20.0, period=1e-3)
+    >>> ctrl.step(0.0, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0]).shape
+    (3,)
+    """
+
+    name = "suction"
+
+    def __init__(
+        self,
+        uncertainty: ModelUncertainty,
+        trajectory: Trajectory,
+        *,
+        bandwidth: float,
+        period: float,
+        surface: str = "integral",
+        gains: str = "exact",
+        bounds: str = "rigorous",
+        balance: str = "dynamic",
+        eta=0.1,
+        scaling: str = "auto",
+        horizon: float | None = None,
+        lambda_desired=None,
+        lambda_break: float | None = None,
+        structural_frequency: float | None = None,
+        sampling_delay: float = 0.0,
+        strict: bool = False,
+    ) -> None:
+        if not isinstance(uncertainty, ModelUncertainty):
+            raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
+        super().__init__(uncertainty.nominal, trajectory, (period,))
+        for name, value, allowed in (("surface", surface, SURFACES), ("gains", gains, GAINS),
+                                     ("bounds", bounds, METHODS), ("balance", balance, BALANCES),
+                                     ("scaling", scaling, ("auto", "off"))):
+            if value not in allowed:
+                raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
+        self.uncertainty = uncertainty
+        self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
+        self.bandwidth = check_positive("bandwidth", bandwidth)
+        eta = as_vector("eta", eta, self.n)
+        if np.any(eta <= 0):
+            raise InvalidParameter(f"eta must be > 0 per joint, got {eta.tolist()}")
+        self.eta = eta
+        self.order = 3 if surface == "integral" else 2
+        if balance == "time-varying-lambda" and not callable(lambda_desired):
+            raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
+        self.lambda_desired = lambda_desired
+        self.lambda_break = check_positive("lambda_break", lambda_break) if lambda_break is not None else None
+        self._check_bandwidth(structural_frequency, sampling_delay, strict)
+        T = self.periods[0]
+        span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
+        ticks = int(np.floor(span / T + 1e-9)) + 1
+        self._table_kd, self._table_bkd, rho1 = self._tabulate(ticks)
+        self.rho = 1.0
+        if rho1 >= 1.0:
+            if scaling == "off":
+                raise UncertaintyTooLarge(
+                    f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
+                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)")
+            self.rho = 1.1 * rho1
+        self.perron_root_max = rho1
+        self.static_thickness = None
+        if balance == "static":
+            self.static_thickness = self.rho * self._table_bkd.max(axis=0) / self.bandwidth
+        self._reset()
+
+    # ----- design, off line ----------------------------------------------
+    def _check_bandwidth(self, frequency, delay, strict) -> None:
+        if frequency is None and not delay:
+            return
+        lim = bandwidth_limit(structural_frequency=frequency, sampling_rate=1 / self.periods[0], delay=delay)
+        lam_max = self.bandwidth if self.lambda_desired is None else max(
+            self.bandwidth, float(np.max(self.lambda_desired(0.0))))
+        if lam_max > lim.value:
+            msg = f"bandwidth {lam_max:g} rad/s exceeds the admissible {lim.value:.4g} rad/s ({lim.explanation})"
+            if strict:
+                raise InvalidParameter(msg)
+            warnings.warn(msg, stacklevel=3)
+
+    def _tabulate(self, ticks: int):
+        T = self.periods[0]
+        kd, bkd, rho1 = np.empty((ticks, self.n)), np.empty((ticks, self.n)), 0.0
+        for k in range(ticks):
+            t = k * T
+            q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+            kd[k], g, r = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds)
+            bkd[k] = g.beta * kd[k]
+            rho1 = max(rho1, r)
+        return kd, bkd, rho1
+
+    def desired_gains(self, tick: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
+        if tick < self._table_kd.shape[0]:
+            return self.rho * self._table_kd[tick], self.rho * self._table_bkd[tick]
+        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        kd, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds)
+        return self.rho * kd, self.rho * g.beta * kd
+
+    # ----- state -------------------------------------------------------------
+    def _reset(self) -> None:
+        n, T = self.n, self.periods[0]
+        self._int_e = np.zeros(n)
+        self._lam, self._lam_dot = self.bandwidth, 0.0
+        self._filter = None
+        if self.balance == "time-varying-lambda":
+            self._filter = BandwidthFilter(self.lambda_break or self.bandwidth, initial=self.bandwidth, dt=T)
+        if self.balance == "static":
+            self._phi = self.static_thickness.copy()
+        else:
+            _, bkd0 = self.desired_gains(0, 0.0)
+            self._phi = bkd0 / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
+        self._bound = [BoundaryLayerBound(self.order, T) for _ in range(n)]
+        for b, p in zip(self._bound, self._phi):
+            b.reset(p, self.bandwidth)
+
+    def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
+                  bandwidth: float | None = None, bandwidth_rate: float | None = None) -> None:
+        """Put the controller in a given internal state (analysis and tests: evaluate the law anywhere).
+
+        Parameters
+        ----------
+        tick : int
+            Index of the next tick (selects ``k(X_d)`` from the table).
+        integral_error : (n,) array
+            ``∫e`` (integral surface).
+        thickness : (n,) array
+            Φ, ``> 0``.
+        bandwidth, bandwidth_rate : float
+            λ and λ̇.
+        """
+        if tick is not None:
+            self.tick = int(tick)
+        if integral_error is not None:
+            self._int_e = as_vector("integral_error", integral_error, self.n)
+        if thickness is not None:
+            phi = as_vector("thickness", thickness, self.n)
+            if np.any(phi <= 0):
+                raise InvalidParameter(f"thickness must be > 0, got {phi.tolist()}")
+            self._phi = phi
+        if bandwidth is not None:
+            self._lam = check_positive("bandwidth", bandwidth)
+        if bandwidth_rate is not None:
+            self._lam_dot = float(bandwidth_rate)
+
+    def _step(self, t, q, qd):
+        n, lam, lam_dot = self.n, self._lam, self._lam_dot
+        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        e, ed = q - q_d, qd - qd_d
+        if self.surface == "integral":
+            ie = self._int_e
+            s = ed + 2 * lam * e + lam**2 * ie
+            rate = 2 * lam * ed + lam**2 * e + 2 * lam_dot * (e + lam * ie)
+        else:
+            s = ed + lam * e
+            rate = lam * ed + lam_dot * e
+        u0 = -qdd_d + rate  # ṡ = q̈ + u0
+        M = self.model._M(q).copy()
+        h = self.model._h(q, qd).copy()
+        g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h)
+        Delta, dh, G, beta, c, zeta, bmin = g.Delta, g.dh, g.G, g.beta, g.c, g.zeta, g.beta_min
+        kd, _ = self.desired_gains(self.tick, t)
+        phi = self._phi
+        r = self.rho
+        w = np.clip(s / phi, -1.0, 1.0)  # sat(s/Φ)
+        dynamic = self.balance != "static"
+        shift = (lam * phi / beta - kd) if dynamic else np.zeros(n)  # k̄ - k
+        if self.gains == "exact":
+            inner = np.abs(c * u0 + shift * w)
+            kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
+            w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
+            B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
+            perron = perron_root(B)
+            if perron >= 1.0:
+                raise UncertaintyTooLarge(
+                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A is "
+                    f"{perron:.3g} >= 1 (q = {np.round(q, 4).tolist()})")
+            k = np.linalg.solve(np.eye(n) - B, kp)
+        else:
+            a = np.abs(qdd_d)
+            extra = zeta * np.abs(rate - (2 * lam * ed + lam**2 * e if self.surface == "integral" else lam * ed))
+            k = r * beta * (zeta * a + extra + dh + Delta @ (G * c * a) + self.eta)
+            perron = float("nan")
+        kbar = k + shift
+        u = -G * (c * u0 + kbar * w)
+        tau = M @ u + h
+        bounds = np.array([b.bound(p, lam) for b, p in zip(self._bound, phi)])  # (n, order)
+        log = self.log
+        log.record("s", s)
+        log.record("Phi", phi)
+        log.record("s_over_Phi", s / phi)
+        log.record("k", k)
+        log.record("kbar", kbar)
+        log.record("k_desired", kd)
+        log.record("beta", beta)
+        log.record("G", G)
+        log.record("beta_min", bmin)
+        log.record("lambda", [lam])
+        log.record("perron_root", [perron])
+        log.record("scaling_premise", [float(np.all(np.abs(s) <= phi / r))])
+        log.record("precision_bound", bounds[:, -2])
+        log.record("velocity_bound", bounds[:, -1])
+        self._advance_state(t, e, kd, beta)
+        return tau
+
+    def _advance_state(self, t, e, kd, beta) -> None:
+        T = self.periods[0]
+        lam = self._lam
+        for b, p in zip(self._bound, self._phi):
+            b.step(p, lam)
+        if self.surface == "integral":
+            self._int_e = self._int_e + e * T
+        if self.balance != "static":
+            self._phi = np.array([dynamic_balance_step(p, k, bt, lam, T) for p, k, bt in zip(self._phi, kd, beta)])
+        if self._filter is not None:
+            self._lam, self._lam_dot = self._filter.step(float(self.lambda_desired(t)))
+
+    def describe(self) -> dict:
+        return {
+            **super().describe(),
+            "bandwidth": self.bandwidth,
+            "surface": self.surface,
+            "gains": self.gains,
+            "bounds": self.bounds,
+            "balance": self.balance,
+            "eta": self.eta.tolist(),
+            "scaling_rho": self.rho,
+            "perron_root_max_on_trajectory": self.perron_root_max,
+            "static_boundary_layer": None if self.static_thickness is None else self.static_thickness.tolist(),
+            "uncertainty": self.uncertainty.describe(),
+        }

@@ -1,0 +1,154 @@
+"""Suction control of manipulators: the sliding condition pointwise, the certificate in simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.design import desired_gain, dynamic_balance_rate, predict_precision
+from robosmc.errors import InvalidParameter
+from robosmc.models import load
+from robosmc.simulation import Plant, metrics, simulate
+from robosmc.trajectories import Quintic, lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+PUMA_TRAJ = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
+
+
+def setups():
+    lkc = load("lkc3")
+    puma = load("puma560_dd")
+    return {
+        "lkc3": (ModelUncertainty.links(lkc, 0.15, payload=0.05, viscous=0.01, coulomb=0.02), lkc_trajectory()),
+        "puma560_dd": (ModelUncertainty.links(puma, 0.15, payload=1.0), PUMA_TRAJ),
+    }
+
+
+def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True):
+    """Evaluate the law at a random state and return, per joint outside its layer, s ṡ - (Φ̇ - η)|s|."""
+    n, T = unc.n, ctrl.periods[0]
+    ticks = int(traj.duration / T)
+    k = int(rng.integers(0, ticks))
+    t = k * T
+    q_d, qd_d, qdd_d = traj.evaluate(t)
+    lam = ctrl.bandwidth * (rng.uniform(0.7, 1.3) if tv else 1.0)
+    lam_dot = rng.uniform(-20, 20) if tv else 0.0
+    phi0 = ctrl.static_thickness if ctrl.balance == "static" else ctrl.desired_gains(k, t)[1] / lam
+    ctrl.reset()
+    ctrl.set_state(tick=k, bandwidth=lam, bandwidth_rate=lam_dot)
+    if ctrl.balance != "static":
+        ctrl.set_state(thickness=phi0 * rng.uniform(0.3, 3.0, n))
+    phi = ctrl._phi
+    # errors scaled so that |s| is up to a few Φ (most joints end up outside their layers)
+    ie = rng.normal(0, 1, n) * phi / lam**2
+    e = rng.normal(0, 1, n) * phi / lam
+    ed = rng.normal(0, 1, n) * phi
+    ctrl.set_state(integral_error=ie)
+    q, qd = q_d + e, qd_d + ed
+    tau = ctrl.step(t, q, qd)
+    sig = {key: v[-1] for key, v in ctrl.signals().items()}
+    s, Phi, kd, beta = sig["s"], sig["Phi"], sig["k_desired"], sig["beta"]
+    fr = (unc.viscous * qd + unc.coulomb * np.tanh(qd / 0.01)) * rng.uniform(0, 1, n) if friction else 0.0
+    qdd = true.forward_dynamics(q, qd, tau - fr)
+    # ṡ of s = ė + 2λe + λ²∫e with λ(t): by hand, independent of the controller's algebra
+    s_dot = (qdd - qdd_d) + 2 * lam * ed + lam**2 * e + 2 * lam_dot * e + 2 * lam * lam_dot * ie
+    if ctrl.balance == "static":
+        phi_dot = np.zeros(n)
+    else:
+        phi_dot = np.array([dynamic_balance_rate(p, kk, b, lam) for p, kk, b in zip(Phi, kd, beta)])
+    out = np.abs(s) > Phi
+    return (s * s_dot - (phi_dot - ctrl.eta) * np.abs(s))[out], s[out]
+
+
+@pytest.mark.parametrize("name", ["lkc3", "puma560_dd"])
+@pytest.mark.parametrize("balance", ["static", "dynamic", "time-varying-lambda"])
+def test_exact_gains_satisfy_the_sliding_condition_pointwise(name, balance):
+    unc, traj = setups()[name]
+    kw = dict(lambda_desired=lambda t: 20.0) if balance == "time-varying-lambda" else {}
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance=balance, **kw)
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(120):
+        true = unc.sample(rng)
+        margin, s = sliding_check(ctrl, unc, traj, true, rng, tv=balance == "time-varying-lambda")
+        checked += margin.size
+        # (26) with rounding: the terms are O(|s| k), compared to 1e-9 of their size
+        assert np.all(margin <= 1e-9 * (1 + np.abs(s) * 1e3)), margin
+    assert checked > 100  # many joint-states outside their layers were tested
+
+
+def test_sliding_condition_fails_for_a_plant_outside_the_declared_set():
+    unc, traj = setups()["puma560_dd"]
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance="dynamic")
+    rng = np.random.default_rng(2)
+    worst = max(sliding_check(ctrl, unc, traj, unc.sample(rng, scale=4.0), rng)[0].max(initial=-np.inf)
+                for _ in range(150))
+    assert worst > 0
+
+
+def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
+    unc, traj = setups()["puma560_dd"]
+    for gains in ("exact", "simplified"):
+        ctrl = SuctionController(unc, traj, bandwidth=15.0, period=1e-3, gains=gains, balance="static")
+        t = 0.37
+        q_d, qd_d, qdd_d = traj.evaluate(t)
+        ctrl.set_state(tick=370)
+        ctrl.step(t, q_d, qd_d)
+        kd, _, _ = desired_gain(unc, q_d, qd_d, qdd_d, t, ctrl.eta)
+        np.testing.assert_allclose(ctrl.signals()["k"][-1], kd, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["lkc3", "puma560_dd"])
+@settings(max_examples=3, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_certificate_holds_in_simulation(name, seed):
+    unc, traj = setups()[name]
+    true = unc.sample(np.random.default_rng(seed))
+    plant = Plant(true, viscous_friction=unc.viscous * 0.8, coulomb_friction=unc.coulomb * 0.8)
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance="dynamic")
+    res = simulate(plant, ctrl, traj, duration=traj.duration + 0.3, seed=seed)
+    settle = 0.3  # a few time constants 1/λ of the s-dynamics
+    m = metrics(res, settle_time=settle)
+    assert m["bound_violations"] == 0, (m["max_error_after_settle"], m["predicted_bound"])
+    inside = np.abs(res.signals["s_over_Phi"][res.t >= settle])
+    assert inside.max() <= 1.0 + 1e-6
+
+
+def test_prediction_matches_the_controllers_own_boundary_layers():
+    unc, traj = setups()["lkc3"]
+    pred = predict_precision(unc, traj, bandwidth=20.0, period=1e-3, balance="dynamic")
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="dynamic")
+    res = simulate(Plant(unc.nominal), ctrl, traj, duration=traj.duration)
+    # on the exact nominal plant the state stays near X_d: the same Φ up to β at the actual state
+    np.testing.assert_allclose(res.signals["Phi"], pred.Phi[: res.t.size], rtol=1e-3)
+    assert "joint 3" in pred.summary()
+
+
+def test_suction_beats_computed_torque_on_a_wrong_model():
+    unc, traj = setups()["lkc3"]
+    true = unc.sample(np.random.default_rng(8))
+    su = simulate(Plant(true), SuctionController(unc, traj, bandwidth=20.0, period=1e-3), traj, duration=2.0)
+    ct = simulate(Plant(true), ComputedTorque(unc.nominal, traj, bandwidth=20.0, period=1e-3), traj, duration=2.0)
+    assert np.abs(su.e).max() < 0.5 * np.abs(ct.e).max()
+
+
+def test_bad_suction_input():
+    unc, traj = setups()["lkc3"]
+    with pytest.raises(InvalidParameter, match="bandwidth must be finite and > 0"):
+        SuctionController(unc, traj, bandwidth=0.0, period=1e-3)
+    with pytest.raises(InvalidParameter, match="eta must be > 0 per joint"):
+        SuctionController(unc, traj, bandwidth=10.0, period=1e-3, eta=[0.1, 0.0, 0.1])
+    with pytest.raises(InvalidParameter, match="gains must be one of"):
+        SuctionController(unc, traj, bandwidth=10.0, period=1e-3, gains="magic")
+    with pytest.raises(InvalidParameter, match="bandwidth 20 rad/s exceeds the admissible 10.47 rad/s"):
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structural_frequency=5.0, strict=True)
+    with pytest.warns(UserWarning, match="exceeds the admissible"):
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structural_frequency=5.0)
+    with pytest.raises(UncertaintyTooLarge, match="spectral radius of P|beta_min"):
+        SuctionController(ModelUncertainty.links(load("lkc3"), 0.15, payload=0.5), traj, bandwidth=10.0,
+                          period=1e-3)
+    with pytest.raises(InvalidParameter, match="needs lambda_desired"):
+        SuctionController(unc, traj, bandwidth=10.0, period=1e-3, balance="time-varying-lambda")
