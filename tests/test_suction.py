@@ -27,15 +27,15 @@ def setups():
     }
 
 
-def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True):
+def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True, size=1.0, focus=None):
     """Evaluate the law at a random state and return, per joint outside its layer, s ṡ - (Φ̇ - η)|s|."""
     n, T = unc.n, ctrl.periods[0]
     ticks = int(traj.duration / T)
     k = int(rng.integers(0, ticks))
     t = k * T
     q_d, qd_d, qdd_d = traj.evaluate(t)
-    lam = ctrl.bandwidth * (rng.uniform(0.7, 1.3) if tv else 1.0)
-    lam_dot = rng.uniform(-20, 20) if tv else 0.0
+    lam = ctrl.bandwidth * (rng.uniform(0.7, 1.3, n) if tv else 1.0)  # λ per joint
+    lam_dot = rng.uniform(-20, 20, n) if tv else np.zeros(n)
     phi0 = ctrl.static_thickness if ctrl.balance == "static" else ctrl.desired_gains(k, t)[1] / lam
     ctrl.reset()
     ctrl.set_state(tick=k, bandwidth=lam, bandwidth_rate=lam_dot)
@@ -43,9 +43,12 @@ def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True):
         ctrl.set_state(thickness=phi0 * rng.uniform(0.3, 3.0, n))
     phi = ctrl._phi
     # errors scaled so that |s| is up to a few Φ (most joints end up outside their layers)
-    ie = rng.normal(0, 1, n) * phi / lam**2
-    e = rng.normal(0, 1, n) * phi / lam
-    ed = rng.normal(0, 1, n) * phi
+    size = np.full(n, size)
+    if focus is not None:  # one joint far outside its layer, the others well inside
+        size[focus] *= 40
+    ie = size * rng.normal(0, 1, n) * phi / lam**2
+    e = size * rng.normal(0, 1, n) * phi / lam
+    ed = size * rng.normal(0, 1, n) * phi
     ctrl.set_state(integral_error=ie)
     q, qd = q_d + e, qd_d + ed
     tau = ctrl.step(t, q, qd)
@@ -58,8 +61,10 @@ def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True):
     if ctrl.balance == "static":
         phi_dot = np.zeros(n)
     else:
-        phi_dot = np.array([dynamic_balance_rate(p, kk, b, lam) for p, kk, b in zip(Phi, kd, beta)])
+        phi_dot = np.array([dynamic_balance_rate(p, kk, b, lm) for p, kk, b, lm in zip(Phi, kd, beta, lam)])
     out = np.abs(s) > Phi
+    if ctrl.rho > 1:  # Remark 2: only where every other |s_j| <= Φ_j/ρ and the certificate is not void
+        out &= (sig["scaling_premise"] == 1) & (sig["certificate_void"][0] == 0)
     return (s * s_dot - (phi_dot - ctrl.eta) * np.abs(s))[out], s[out]
 
 
@@ -152,3 +157,53 @@ def test_bad_suction_input():
                           period=1e-3)
     with pytest.raises(InvalidParameter, match="needs lambda_desired"):
         SuctionController(unc, traj, bandwidth=10.0, period=1e-3, balance="time-varying-lambda")
+
+
+def test_decoupled_arm_and_wrist_satisfy_the_sliding_condition():
+    """S85 §3.1: two 3-DOF subsystems (block-diagonal R̂), the wrist twice as fast as the arm."""
+    unc, traj = setups()["puma560_dd"]
+    lam = [15.0, 15.0, 15.0, 30.0, 30.0, 30.0]
+    ctrl = SuctionController(unc, traj, bandwidth=lam, period=1e-3, structure=[(0, 1, 2), (3, 4, 5)])
+    rng = np.random.default_rng(21)
+    checked = 0
+    for _ in range(100):
+        margin, s = sliding_check(ctrl, unc, traj, unc.sample(rng), rng)
+        checked += margin.size
+        assert np.all(margin <= 1e-9 * (1 + np.abs(s) * 1e3)), margin
+    assert checked > 100
+    true = unc.sample(np.random.default_rng(3))
+    res = simulate(Plant(true), ctrl, traj, duration=traj.duration + 0.3)
+    m = metrics(res, settle_time=0.3)
+    assert m["bound_violations"] == 0
+    # the block-diagonal model applies no cross-coupling torque: τ = blockdiag(R̂) u + ĥ
+    assert ctrl.describe()["structure"] == [[0, 1, 2], [3, 4, 5]]
+
+
+def test_remark2_scaling_restores_admissibility():
+    traj = PUMA_TRAJ
+    unc = ModelUncertainty.links(load("puma560_dd"), 0.34, payload=1.0)
+    with pytest.raises(UncertaintyTooLarge, match="Remark 1 test"):
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, scaling="off")
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
+    assert ctrl.perron_root_max > 1 and ctrl.rho == pytest.approx(1.1 * ctrl.perron_root_max)
+    plain = predict_precision(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
+    np.testing.assert_allclose(ctrl.static_thickness, ctrl.rho * plain.Phi[0], rtol=1e-12)
+    rng = np.random.default_rng(9)
+    checked = 0
+    for _ in range(60):
+        margin, s = sliding_check(ctrl, unc, traj, unc.sample(rng), rng, friction=False, size=0.05,
+                                  focus=int(rng.integers(0, 6)))
+        checked += margin.size
+        assert np.all(margin <= 1e-9 * (1 + np.abs(s) * 1e3))
+    assert checked > 10
+    true = unc.sample(np.random.default_rng(4))
+    res = simulate(Plant(true), ctrl, traj, duration=traj.duration)
+    assert metrics(res, settle_time=0.3)["bound_violations"] == 0
+    assert res.signals["scaling_premise"].min() == 1.0
+    assert res.signals["certificate_void"].max() == 0.0
+
+
+def test_bad_structure():
+    unc, traj = setups()["puma560_dd"]
+    with pytest.raises(InvalidParameter, match="structure must split the joints 0..5"):
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])

@@ -435,10 +435,17 @@ class ModelUncertainty:
         return np.tensordot(w, np.abs(R_d), 1), np.abs(h_d).T @ w + self.torque_bound(q, qd, t)
 
     def closed_loop(self, q, qd, t: float = 0.0, *, method: str = "rigorous",
-                    M: np.ndarray | None = None, h: np.ndarray | None = None) -> ClosedLoopBounds:
+                    M: np.ndarray | None = None, h: np.ndarray | None = None,
+                    M_used: np.ndarray | None = None) -> ClosedLoopBounds:
         """Bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` at ``(q, q̇)`` (see the module docstring).
 
-        ``M``, ``h``: ``R̂(q)``, ``ĥ(q, q̇)`` if the caller has them already.
+        ``M``, ``h``: the nominal ``R̂(q)``, ``ĥ(q, q̇)`` if the caller has them
+        already. ``M_used``: the inertia matrix the controller actually uses
+        when it is a simplification of the nominal one (e.g. block-diagonal,
+        :func:`block_diagonal`); its known difference ``N = M_used - R̂`` joins
+        the uncertainty: ``E = M_used⁻¹ (M_used - R)`` obeys
+        ``|E| <= |M_used⁻¹ N| + Σ_d w_d |M_used⁻¹ R_d|``, and ``R̂`` is replaced
+        by ``M_used`` everywhere above.
 
         Raises
         ------
@@ -449,7 +456,8 @@ class ModelUncertainty:
             raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
         model = self.nominal
         M = model._M(q).copy() if M is None else M
-        Linv = np.linalg.inv(M)
+        N = None if M_used is None else M_used - M
+        Linv = np.linalg.inv(M if M_used is None else M_used)
         Labs = np.abs(Linv)
         d_max = self.torque_bound(q, qd, t)
         rho = float("nan")
@@ -458,16 +466,18 @@ class ModelUncertainty:
                 raise InvalidParameter("method 'paper' needs a links() declaration with one relative bound r")
             hh = model._h(q, qd) if h is None else h
             r = self.relative
-            Q = Labs @ (r * np.abs(M))
+            Q = Labs @ (r * np.abs(M) + (0.0 if N is None else np.abs(N)))
             dh = Labs @ (r * np.abs(hh) + d_max)
         else:
             R_d, h_d = self.direction_terms(q, qd)
             w = self.weights
             if method == "first-order":
-                Q = Labs @ np.tensordot(w, np.abs(R_d), 1)
+                Q = Labs @ (np.tensordot(w, np.abs(R_d), 1) + (0.0 if N is None else np.abs(N)))
                 dh = Labs @ (np.abs(h_d).T @ w + d_max)
             else:
                 P = np.tensordot(w, np.abs(Linv @ R_d), 1)  # Σ_d w_d |R̂⁻¹ R_d|
+                if N is not None:
+                    P = P + np.abs(Linv @ N)
                 rho = float(np.max(np.abs(np.linalg.eigvals(P))))
                 if rho >= 1:
                     raise UncertaintyTooLarge(
@@ -482,3 +492,16 @@ class ModelUncertainty:
                 f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
                 f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})")
         return ClosedLoopBounds(Q=Q, dh=dh, spectral_radius=rho)
+
+
+def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
+    """``M`` with every entry coupling two different ``groups`` of joints set to zero.
+
+    The simplified inertia of a decoupled design (S85 §3.1): e.g. groups
+    ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm.
+    """
+    out = np.zeros_like(M)
+    for g in groups:
+        ix = np.ix_(g, g)
+        out[ix] = M[ix]
+    return out

@@ -44,12 +44,15 @@ Remark 2 of the Appendix (``scaling``): if ``ρ₁``, the Perron root of
 ``B̄_ij = β_i Δ_ij G_j`` (i ≠ j) over the trajectory, reaches 1, the
 controller multiplies ``k'`` and ``k(X_d)`` by ``ρ = 1.1 max ρ₁`` (so every
 Φ by ρ) and uses ``ρ⁻¹ sat(ρ s_j/Φ_j)`` in ``A``, which makes ``A``
-admissible; the coupling bound then holds while every ``|s_j| <= Φ_j/ρ``,
-which is recorded (``scaling_premise``). The certificate uses the thick Φ.
+admissible; the coupling bound for joint i then holds while every other
+``|s_j| <= Φ_j/ρ``, which is recorded per joint (``scaling_premise``). The certificate uses the thick Φ.
 
 Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
 ``k_desired``, ``beta``, ``G``, ``beta_min``, ``lambda``, ``perron_root``
-(of ``I - A``), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
+(of ``I - A``), ``certificate_void`` (1 where the declared set cannot be
+bounded at the measured state, so the margins of the desired state were
+used, or where ``A`` is not admissible there and was scaled at that state
+alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
 (``|ė_i|``): ``2Φ_i/λ`` and ``4Φ_i`` for the integral surface, ``Φ_i/λ`` and
 ``2Φ_i`` for the plain one, for a constant Φ (the filtered, rigorous
 version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
@@ -72,7 +75,7 @@ from ..design import (
 )
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge
+from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge, block_diagonal
 from .base import TrackingController
 
 SURFACES = ("integral", "plain")
@@ -88,8 +91,10 @@ class SuctionController(TrackingController):
     uncertainty : ModelUncertainty
         What is known; its ``nominal`` model is the controller's ``R̂, ĥ``.
     trajectory : Trajectory
-    bandwidth : float
-        λ (rad/s); the initial λ for ``balance="time-varying-lambda"``.
+    bandwidth : float or (n,) array
+        λ (rad/s), one for all joints or one per joint (a decoupled wrist
+        may be faster than the arm); the initial λ for
+        ``balance="time-varying-lambda"``.
     period : float
         Sampling period (s).
     surface : {"integral", "plain"}
@@ -107,6 +112,15 @@ class SuctionController(TrackingController):
         duration); later ticks compute it on line.
     lambda_desired : callable or None
         ``t -> λ_desired`` for ``time-varying-lambda``; ``lambda_break`` is λ₀.
+    structure : sequence of joint-index groups, or None
+        Decoupled design (S85 §3.1): the controller uses the block-diagonal
+        part of ``R̂`` over these groups (e.g. ``[(0, 1, 2), (3, 4, 5)]``, arm
+        and wrist), ``τ = blockdiag(R̂) u + ĥ``. The neglected blocks are a
+        known ``N = blockdiag(R̂) - R̂`` that joins ``ΔR`` (see
+        :meth:`ModelUncertainty.closed_loop`), so each subsystem's coupling to
+        the other's motion, ``R_SO q̈_O``, appears in the closed loop (38) as
+        ``(R⁻¹ΔR)_SO u_O`` and is bounded by ``Σ_j Δ_ij |u_j|`` in (A2): the
+        other subsystem's commanded motion as a bounded disturbance.
     structural_frequency, sampling_delay : float or None
         Declared lowest structural mode (Hz) and processing delay (s): λ is
         checked against :func:`robosmc.design.bandwidth_limit`, a warning
@@ -141,6 +155,7 @@ class SuctionController(TrackingController):
         horizon: float | None = None,
         lambda_desired=None,
         lambda_break: float | None = None,
+        structure=None,
         structural_frequency: float | None = None,
         sampling_delay: float = 0.0,
         strict: bool = False,
@@ -155,7 +170,11 @@ class SuctionController(TrackingController):
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
         self.uncertainty = uncertainty
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
-        self.bandwidth = check_positive("bandwidth", bandwidth)
+        lam = as_vector("bandwidth", bandwidth, self.n)
+        if np.any(lam <= 0):
+            raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
+        self.bandwidth = lam
+        self.structure = self._check_structure(structure)
         eta = as_vector("eta", eta, self.n)
         if np.any(eta <= 0):
             raise InvalidParameter(f"eta must be > 0 per joint, got {eta.tolist()}")
@@ -184,12 +203,23 @@ class SuctionController(TrackingController):
         self._reset()
 
     # ----- design, off line ----------------------------------------------
+    def _check_structure(self, structure):
+        if structure is None:
+            return None
+        groups = tuple(tuple(int(i) for i in g) for g in structure)
+        flat = sorted(i for g in groups for i in g)
+        if flat != list(range(self.n)):
+            raise InvalidParameter(f"structure must split the joints 0..{self.n - 1} into disjoint groups, "
+                                   f"got {structure!r}")
+        return groups
+
     def _check_bandwidth(self, frequency, delay, strict) -> None:
         if frequency is None and not delay:
             return
         lim = bandwidth_limit(structural_frequency=frequency, sampling_rate=1 / self.periods[0], delay=delay)
-        lam_max = self.bandwidth if self.lambda_desired is None else max(
-            self.bandwidth, float(np.max(self.lambda_desired(0.0))))
+        lam_max = float(self.bandwidth.max())
+        if self.lambda_desired is not None:
+            lam_max = max(lam_max, float(np.max(self.lambda_desired(0.0))))
         if lam_max > lim.value:
             msg = f"bandwidth {lam_max:g} rad/s exceeds the admissible {lim.value:.4g} rad/s ({lim.explanation})"
             if strict:
@@ -202,7 +232,8 @@ class SuctionController(TrackingController):
         for k in range(ticks):
             t = k * T
             q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-            kd[k], g, r = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds)
+            kd[k], g, r = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
+                                       structure=self.structure)
             bkd[k] = g.beta * kd[k]
             rho1 = max(rho1, r)
         return kd, bkd, rho1
@@ -212,25 +243,26 @@ class SuctionController(TrackingController):
         if tick < self._table_kd.shape[0]:
             return self.rho * self._table_kd[tick], self.rho * self._table_bkd[tick]
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-        kd, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds)
+        kd, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
+                                structure=self.structure)
         return self.rho * kd, self.rho * g.beta * kd
 
     # ----- state -------------------------------------------------------------
     def _reset(self) -> None:
         n, T = self.n, self.periods[0]
         self._int_e = np.zeros(n)
-        self._lam, self._lam_dot = self.bandwidth, 0.0
+        self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
         self._filter = None
         if self.balance == "time-varying-lambda":
-            self._filter = BandwidthFilter(self.lambda_break or self.bandwidth, initial=self.bandwidth, dt=T)
+            self._filter = [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=T) for lam in self.bandwidth]
         if self.balance == "static":
             self._phi = self.static_thickness.copy()
         else:
             _, bkd0 = self.desired_gains(0, 0.0)
             self._phi = bkd0 / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
         self._bound = [BoundaryLayerBound(self.order, T) for _ in range(n)]
-        for b, p in zip(self._bound, self._phi):
-            b.reset(p, self.bandwidth)
+        for b, p, lam in zip(self._bound, self._phi, self.bandwidth):
+            b.reset(p, lam)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth: float | None = None, bandwidth_rate: float | None = None) -> None:
@@ -244,7 +276,7 @@ class SuctionController(TrackingController):
             ``∫e`` (integral surface).
         thickness : (n,) array
             Φ, ``> 0``.
-        bandwidth, bandwidth_rate : float
+        bandwidth, bandwidth_rate : float or (n,) array
             λ and λ̇.
         """
         if tick is not None:
@@ -257,9 +289,12 @@ class SuctionController(TrackingController):
                 raise InvalidParameter(f"thickness must be > 0, got {phi.tolist()}")
             self._phi = phi
         if bandwidth is not None:
-            self._lam = check_positive("bandwidth", bandwidth)
+            lam = as_vector("bandwidth", bandwidth, self.n)
+            if np.any(lam <= 0):
+                raise InvalidParameter(f"bandwidth must be > 0, got {lam.tolist()}")
+            self._lam = lam
         if bandwidth_rate is not None:
-            self._lam_dot = float(bandwidth_rate)
+            self._lam_dot = as_vector("bandwidth_rate", bandwidth_rate, self.n)
 
     def _step(self, t, q, qd):
         n, lam, lam_dot = self.n, self._lam, self._lam_dot
@@ -275,7 +310,17 @@ class SuctionController(TrackingController):
         u0 = -qdd_d + rate  # ṡ = q̈ + u0
         M = self.model._M(q).copy()
         h = self.model._h(q, qd).copy()
-        g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h)
+        M_used = None if self.structure is None else block_diagonal(M, self.structure)
+        try:
+            g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h, M_used=M_used)
+            void = 0.0
+        except UncertaintyTooLarge:
+            # the declared set cannot be bounded at this state (far from the trajectory): keep
+            # controlling with the margins of the desired state, and say the certificate is void
+            Md = self.model._M(q_d).copy()
+            g = gain_margins(self.uncertainty, q_d, qd_d, t, method=self.bounds, M=Md,
+                             M_used=None if self.structure is None else block_diagonal(Md, self.structure))
+            void = 1.0
         Delta, dh, G, beta, c, zeta, bmin = g.Delta, g.dh, g.G, g.beta, g.c, g.zeta, g.beta_min
         kd, _ = self.desired_gains(self.tick, t)
         phi = self._phi
@@ -290,9 +335,12 @@ class SuctionController(TrackingController):
             B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
             perron = perron_root(B)
             if perron >= 1.0:
-                raise UncertaintyTooLarge(
-                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A is "
-                    f"{perron:.3g} >= 1 (q = {np.round(q, 4).tolist()})")
+                if self.scaling == "off":
+                    raise UncertaintyTooLarge(
+                        f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
+                        f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
+                B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
+                void = 1.0
             k = np.linalg.solve(np.eye(n) - B, kp)
         else:
             a = np.abs(qdd_d)
@@ -301,8 +349,8 @@ class SuctionController(TrackingController):
             perron = float("nan")
         kbar = k + shift
         u = -G * (c * u0 + kbar * w)
-        tau = M @ u + h
-        bounds = np.array([b.bound(p, lam) for b, p in zip(self._bound, phi)])  # (n, order)
+        tau = (M if M_used is None else M_used) @ u + h
+        bounds = np.array([b.bound(p, lm) for b, p, lm in zip(self._bound, phi, lam)])  # (n, order)
         log = self.log
         log.record("s", s)
         log.record("Phi", phi)
@@ -313,9 +361,11 @@ class SuctionController(TrackingController):
         log.record("beta", beta)
         log.record("G", G)
         log.record("beta_min", bmin)
-        log.record("lambda", [lam])
+        log.record("lambda", lam)
         log.record("perron_root", [perron])
-        log.record("scaling_premise", [float(np.all(np.abs(s) <= phi / r))])
+        within = np.abs(s) <= phi / r
+        log.record("scaling_premise", (within.sum() - within >= n - 1).astype(float))  # every other j within Φ_j/ρ
+        log.record("certificate_void", [void])
         log.record("precision_bound", bounds[:, -2])
         log.record("velocity_bound", bounds[:, -1])
         self._advance_state(t, e, kd, beta)
@@ -324,19 +374,23 @@ class SuctionController(TrackingController):
     def _advance_state(self, t, e, kd, beta) -> None:
         T = self.periods[0]
         lam = self._lam
-        for b, p in zip(self._bound, self._phi):
-            b.step(p, lam)
+        for b, p, lm in zip(self._bound, self._phi, lam):
+            b.step(p, lm)
         if self.surface == "integral":
             self._int_e = self._int_e + e * T
         if self.balance != "static":
-            self._phi = np.array([dynamic_balance_step(p, k, bt, lam, T) for p, k, bt in zip(self._phi, kd, beta)])
+            self._phi = np.array([dynamic_balance_step(p, k, bt, lm, T)
+                                  for p, k, bt, lm in zip(self._phi, kd, beta, lam)])
         if self._filter is not None:
-            self._lam, self._lam_dot = self._filter.step(float(self.lambda_desired(t)))
+            want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (self.n,))
+            new = np.array([f.step(w) for f, w in zip(self._filter, want)])
+            self._lam, self._lam_dot = new[:, 0], new[:, 1]
 
     def describe(self) -> dict:
         return {
             **super().describe(),
-            "bandwidth": self.bandwidth,
+            "bandwidth": self.bandwidth.tolist(),
+            "structure": None if self.structure is None else [list(g) for g in self.structure],
             "surface": self.surface,
             "gains": self.gains,
             "bounds": self.bounds,

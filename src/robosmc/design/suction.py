@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import ModelUncertainty
+from ..uncertainty import ModelUncertainty, block_diagonal
 from .balance import BoundaryLayerBound, dynamic_balance_step
 
 
@@ -35,9 +35,13 @@ class GainMargins:
 
 
 def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",
-                 M=None, h=None) -> GainMargins:
-    """``Δ_ij``, ``dh``, ``G_i``, ``β_i``, ``c_i``, ``ζ_i``, ``β_i^min`` at ``(q, q̇)``."""
-    b = uncertainty.closed_loop(q, qd, t, method=method, M=M, h=h)
+                 M=None, h=None, M_used=None) -> GainMargins:
+    """``Δ_ij``, ``dh``, ``G_i``, ``β_i``, ``c_i``, ``ζ_i``, ``β_i^min`` at ``(q, q̇)``.
+
+    ``M_used``: the controller's simplified inertia matrix, if any (see
+    :meth:`ModelUncertainty.closed_loop`).
+    """
+    b = uncertainty.closed_loop(q, qd, t, method=method, M=M, h=h, M_used=M_used)
     bmin, bmax = b.beta_min, b.beta_max
     beta = np.sqrt(bmax / bmin)
     Delta = b.Q - np.diag(np.diag(b.Q))
@@ -54,17 +58,19 @@ def perron_root(B: np.ndarray) -> float:
 
 
 def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta: np.ndarray, *,
-                 method: str = "rigorous") -> tuple[np.ndarray, GainMargins, float]:
+                 method: str = "rigorous", structure=None) -> tuple[np.ndarray, GainMargins, float]:
     """``k(X_d, t)`` (A4 with every sat zero), the margins there, and Remark 1's Perron root.
 
     ``k_i(X_d) = β_i (ζ_i |q̈_di| + dh_i + Σ_{j≠i} G_j Δ_ij c_j |q̈_dj| + η_i)``;
     the Perron root is that of ``β_i Δ_ij G_j`` (sat replaced by 1): below 1,
     the exact gains are admissible at every state near ``q_d`` (Remark 1).
+    ``structure``: joint groups of a block-diagonal (decoupled) inertia model.
     """
     model = uncertainty.nominal
     M = model._M(q_d).copy()
     h = model._h(q_d, qd_d).copy()
-    g = gain_margins(uncertainty, q_d, qd_d, t, method=method, M=M, h=h)
+    M_used = None if structure is None else block_diagonal(M, structure)
+    g = gain_margins(uncertainty, q_d, qd_d, t, method=method, M=M, h=h, M_used=M_used)
     a = np.abs(qdd_d)
     kd = g.beta * (g.zeta * a + g.dh + g.Delta @ (g.G * g.c * a) + eta)
     return kd, g, perron_root(g.beta[:, None] * g.Delta * g.G[None, :])
@@ -81,7 +87,7 @@ class PrecisionPrediction:
     error_bound: np.ndarray
     velocity_bound: np.ndarray
     perron_root: np.ndarray
-    bandwidth: float
+    bandwidth: np.ndarray
     surface: str
     balance: str
 
@@ -92,7 +98,8 @@ class PrecisionPrediction:
 
     def summary(self) -> str:
         """One line per joint, for the command line."""
-        lines = [f"lambda = {self.bandwidth:g} rad/s, {self.surface} surface, {self.balance} balance:"]
+        lam = ", ".join(f"{x:g}" for x in np.unique(self.bandwidth))
+        lines = [f"lambda = {lam} rad/s, {self.surface} surface, {self.balance} balance:"]
         for i in range(self.Phi.shape[1]):
             lines.append(f"  joint {i + 1}: |e| <= {self.error_bound[:, i].max():.3g} rad (max over the run), "
                          f"mean {self.error_bound[:, i].mean():.3g} rad; k(X_d) in "
@@ -112,6 +119,7 @@ def predict_precision(
     bounds: str = "rigorous",
     eta=0.1,
     scaling: float = 1.0,
+    structure=None,
 ) -> PrecisionPrediction:
     """The precision certificate per joint over time, on the desired trajectory.
 
@@ -133,7 +141,9 @@ def predict_precision(
     >>> p.error_bound.shape
     (201, 3)
     """
-    lam = check_positive("bandwidth", bandwidth)
+    lam_j = np.broadcast_to(np.asarray(bandwidth, dtype=float), (uncertainty.n,))
+    if np.any(~np.isfinite(lam_j)) or np.any(lam_j <= 0):
+        raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
     T = check_positive("period", period)
     if surface not in ("integral", "plain"):
         raise InvalidParameter(f"surface must be 'integral' or 'plain', got {surface!r}")
@@ -147,24 +157,25 @@ def predict_precision(
     kd, beta, rho = np.empty((N, n)), np.empty((N, n)), np.empty(N)
     for k in range(N):
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
-        kd[k], g, rho[k] = desired_gain(uncertainty, q_d, qd_d, qdd_d, t[k], eta, method=bounds)
+        kd[k], g, rho[k] = desired_gain(uncertainty, q_d, qd_d, qdd_d, t[k], eta, method=bounds, structure=structure)
         beta[k] = g.beta
     kd = scaling * kd
     order = 3 if surface == "integral" else 2
     Phi = np.empty((N, n))
     if balance == "static":
-        Phi[:] = (beta * kd).max(axis=0) / lam
+        Phi[:] = (beta * kd).max(axis=0) / lam_j
     else:
-        Phi[0] = beta[0] * kd[0] / lam
+        Phi[0] = beta[0] * kd[0] / lam_j
         for k in range(1, N):
-            Phi[k] = [dynamic_balance_step(p, kk, b, lam, T) for p, kk, b in zip(Phi[k - 1], kd[k - 1], beta[k - 1])]
+            Phi[k] = [dynamic_balance_step(p, kk, b, lm, T)
+                      for p, kk, b, lm in zip(Phi[k - 1], kd[k - 1], beta[k - 1], lam_j)]
     eb, vb = np.empty((N, n)), np.empty((N, n))
     for i in range(n):
         f = BoundaryLayerBound(order, T)
-        f.reset(Phi[0, i], lam)
+        f.reset(Phi[0, i], lam_j[i])
         for k in range(N):
-            b = f.bound(Phi[k, i], lam)
+            b = f.bound(Phi[k, i], lam_j[i])
             eb[k, i], vb[k, i] = b[-2], b[-1]
-            f.step(Phi[k, i], lam)
+            f.step(Phi[k, i], lam_j[i])
     return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
-                               perron_root=rho, bandwidth=lam, surface=surface, balance=balance)
+                               perron_root=rho, bandwidth=lam_j.copy(), surface=surface, balance=balance)
