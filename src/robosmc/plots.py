@@ -119,3 +119,27 @@ def plot_sliding_variables(result: SimulationResult, path: str | Path, *, title:
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
+
+
+def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: str) -> Path:
+    """A manipulator run of a suction controller: ``s_i/Φ_i`` (with ±1), ``Φ_i(t)`` and ``τ_i``, all joints.
+
+    S85 §2.3.2, Remark 5: ``s/Φ`` within ±1 means the declared uncertainty
+    held; Φ shows how the uncertainty evolves along the trajectory.
+    """
+    sig = result.signals
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig.suptitle(title)
+    for i in range(sig["s"].shape[1]):
+        axes[0].plot(result.t, sig["s_over_Phi"][:, i], lw=0.8, label=f"joint {i + 1}")
+        axes[1].plot(result.t, sig["Phi"][:, i], lw=0.8)
+        axes[2].plot(result.t, result.tau[:, i], lw=0.8)
+    for y in (-1, 1):
+        axes[0].axhline(y, color="k", ls="--", lw=0.8)
+    axes[0].set_ylabel("s / Φ")
+    axes[1].set_ylabel("Φ (rad/s)")
+    axes[2].set_ylabel("τ (N m)")
+    axes[0].legend(fontsize=7, ncol=3, loc="upper right")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return _finish(fig, axes, Path(path))

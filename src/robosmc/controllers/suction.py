@@ -69,6 +69,7 @@ from ..design import (
     BoundaryLayerBound,
     bandwidth_limit,
     desired_gain,
+    dynamic_balance_rate,
     dynamic_balance_step,
     gain_margins,
     perron_root,
@@ -385,6 +386,37 @@ class SuctionController(TrackingController):
             want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (self.n,))
             new = np.array([f.step(w) for f, w in zip(self._filter, want)])
             self._lam, self._lam_dot = new[:, 0], new[:, 1]
+
+    def sliding_margins(self, true_model, t: float, q, qd, *, friction=None) -> tuple[np.ndarray, np.ndarray]:
+        """Evaluate the sliding condition (26) for a given true robot at one state.
+
+        Runs one step of the law from the controller's current internal state
+        (see :meth:`set_state`), computes ``ṡ_i`` from ``true_model``'s
+        dynamics (with an optional friction torque), and returns
+        ``(margin, outside)``: ``margin_i = s_i ṡ_i - (Φ̇_i - η_i)|s_i|`` (the
+        condition holds where it is <= 0) and the mask of joints outside
+        their layers, where it is required.
+        """
+        q = as_vector("q", q, self.n)
+        qd = as_vector("qd", qd, self.n)
+        e_int, lam, lam_dot = self._int_e.copy(), self._lam.copy(), self._lam_dot.copy()
+        tau = self.step(t, q, qd)
+        sig = {k: v[-1] for k, v in self.signals().items()}
+        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        e, ed = q - q_d, qd - qd_d
+        fr = np.zeros(self.n) if friction is None else as_vector("friction", friction, self.n)
+        qdd = true_model.forward_dynamics(q, qd, tau - fr)
+        if self.surface == "integral":
+            s_dot = qdd - qdd_d + 2 * lam * ed + lam**2 * e + 2 * lam_dot * (e + lam * e_int)
+        else:
+            s_dot = qdd - qdd_d + lam * ed + lam_dot * e
+        s, Phi = sig["s"], sig["Phi"]
+        if self.balance == "static":
+            phi_dot = np.zeros(self.n)
+        else:
+            phi_dot = np.array([dynamic_balance_rate(p, k, b, lm)
+                                for p, k, b, lm in zip(Phi, sig["k_desired"], sig["beta"], lam)])
+        return s * s_dot - (phi_dot - self.eta) * np.abs(s), np.abs(s) > Phi
 
     def describe(self) -> dict:
         return {

@@ -8,11 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from . import demo, s85_sec2
+from . import demo, s85_manipulator, s85_sec2
 
 EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
     "demo": demo.run,
     "s85-sec2": s85_sec2.run,
+    "s85-manipulator": s85_manipulator.run,
 }
 
 __all__ = ["EXPERIMENTS"]

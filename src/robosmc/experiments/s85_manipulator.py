@@ -1,0 +1,209 @@
+"""Suction control of manipulators (S85 §3, Appendix): the certificate against simulation.
+
+Two robots, each with a declared uncertainty (our choices, stated here and
+in ``summary.json``):
+
+- ``lkc3`` on the LKC trajectory (2 s, then 0.5 s at rest): every link's
+  inertial parameters within ±15%, a payload of 0 to 0.05 kg at the tip
+  (the nominal carries 0.025 kg), viscous friction up to 0.01 N·m·s/rad and
+  Coulomb friction up to 0.02 N·m per joint, none of it in the model. The
+  payload range is small because this light arm (0.78-kg links) is very
+  sensitive to it: with 0.2 kg the set cannot be bounded at all (ρ(P) > 1).
+- ``puma560_dd`` on a 1.5-s quintic motion of all six joints (then 0.5 s at
+  rest): links within ±15%, a payload of 0 to 1 kg at the flange.
+
+λ = 20 rad/s, 1 kHz, the torque held between samples, RK4 with one step
+per tick. For each robot: three plants drawn inside the declared set (seeds
+0, 1, 2) and one outside it (links ±60%, payload 3x the maximum), under
+
+- suction, exact gains (Appendix), dynamic balance, rigorous bounds;
+- suction, exact gains, static balance;
+- suction, simplified gains (corrected (50)), dynamic balance;
+- suction, exact gains, dynamic balance, the paper's first-order bounds
+  (``L`` from ``R̂⁻¹``);
+- for puma560_dd, the decoupled design: arm (1-3) and wrist (4-6) on the
+  block-diagonal model, wrist at 2λ;
+- computed torque at the same λ on the same nominal model (half payload),
+  as the paper uses it (double pole at -λ) and with integral action
+  (triple pole at -λ, like the integral sliding surface).
+
+Also measured, without simulation: how often the simplified gains violate
+the sliding condition (26) at random states outside the layers of plants
+inside the set, against the exact gains (the paper says the simplified
+ones are adequate in practice: here is the number).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import ComputedTorque, SuctionController
+from ..design import predict_precision
+from ..models import load
+from ..plots import plot_boundary_layers, plot_tracking_errors
+from ..simulation import Plant, simulate
+from ..trajectories import Quintic, lkc_trajectory
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .common import run_entry, write_summary
+
+LAM, PERIOD, REST, SETTLE = 20.0, 1e-3, 0.5, 0.3
+PUMA_TRAJ = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
+
+
+def robots() -> dict:
+    """The two declared robots: (uncertainty, trajectory, extra controllers)."""
+    lkc, puma = load("lkc3"), load("puma560_dd")
+    return {
+        "lkc3": dict(unc=ModelUncertainty.links(lkc, 0.15, payload=0.05, viscous=0.01, coulomb=0.02),
+                     traj=lkc_trajectory(), friction=True, decoupled=None),
+        "puma560_dd": dict(unc=ModelUncertainty.links(puma, 0.15, payload=1.0), traj=PUMA_TRAJ, friction=False,
+                           decoupled=[(0, 1, 2), (3, 4, 5)]),
+    }
+
+
+def outside(unc: ModelUncertainty) -> ModelUncertainty:
+    """A wider set (links ±60%, payload 3x) whose draws lie outside ``unc``."""
+    s = unc.sampler
+    return ModelUncertainty.links(unc.base, np.minimum(4 * s["r"], 0.6), payload=3 * s["payload"],
+                                  payload_offset=s["payload_offset"], viscous=unc.viscous, coulomb=unc.coulomb)
+
+
+def controllers(unc, traj, decoupled) -> tuple[dict, dict]:
+    """Every controller of the comparison by label, and the ones the declaration makes impossible (why)."""
+    kw = dict(bandwidth=LAM, period=PERIOD, horizon=traj.duration + REST)
+    specs = {
+        "suction exact dynamic": dict(gains="exact", balance="dynamic"),
+        "suction exact static": dict(gains="exact", balance="static"),
+        "suction simplified dynamic": dict(gains="simplified", balance="dynamic"),
+        "suction exact dynamic first-order": dict(gains="exact", balance="dynamic", bounds="first-order"),
+    }
+    if decoupled is not None:
+        lam = np.array([LAM if i in decoupled[0] else 2 * LAM for i in range(unc.n)])
+        specs["suction decoupled arm/wrist"] = dict(gains="exact", balance="dynamic", structure=decoupled,
+                                                    bandwidth=lam)
+    out, impossible = {}, {}
+    for label, spec in specs.items():
+        try:
+            out[label] = SuctionController(unc, traj, **{**kw, **spec})
+        except UncertaintyTooLarge as exc:
+            impossible[label] = str(exc)
+    out["computed torque"] = ComputedTorque(unc.nominal, traj, bandwidth=LAM, period=PERIOD)
+    out["computed torque + integral"] = ComputedTorque(unc.nominal, traj, bandwidth=LAM, period=PERIOD,
+                                                       integral=True)
+    return out, impossible
+
+
+def pointwise_violations(unc, traj, gains: str, *, states: int, seed: int) -> dict:
+    """Fraction of joint-states outside their layers where (26) fails, over random plants and states."""
+    ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, gains=gains, balance="dynamic")
+    rng = np.random.default_rng(seed)
+    n, ticks = unc.n, int(traj.duration / PERIOD)
+    bad = total = 0
+    for _ in range(states):
+        true = unc.sample(rng)
+        k = int(rng.integers(0, ticks))
+        t = k * PERIOD
+        q_d, qd_d, _ = traj.evaluate(t)
+        ctrl.reset()
+        _, bkd = ctrl.desired_gains(k, t)
+        phi = bkd / LAM * rng.uniform(0.3, 3.0, n)
+        ctrl.set_state(tick=k, thickness=phi, integral_error=rng.normal(0, 1, n) * phi / LAM**2)
+        q = q_d + rng.normal(0, 1, n) * phi / LAM
+        qd = qd_d + rng.normal(0, 1, n) * phi
+        try:
+            margin, out = ctrl.sliding_margins(true, t, q, qd)
+        except UncertaintyTooLarge:
+            continue
+        if ctrl.signals()["certificate_void"][-1, 0]:
+            continue
+        total += int(out.sum())
+        bad += int((margin[out] > 1e-9 * (1 + np.abs(margin[out]))).sum())
+    return {"gains": gains, "joint_states_outside_layers": total, "violations": bad,
+            "rate": bad / total if total else None}
+
+
+def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
+    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    runs, figures, pointwise, predictions, impossible = [], [], {}, {}, {}
+    for robot, spec in robots().items():
+        unc, traj = spec["unc"], spec["traj"]
+        duration = round(traj.duration + REST, 9)
+        pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=duration)
+        predictions[robot] = {"max_error_bound": pred.max_error_bound.tolist(), "summary": pred.summary()}
+        plants = [(f"draw {i}", unc.sample(np.random.default_rng(i)), False) for i in range(draws)]
+        plants.append(("outside the declared set", outside(unc).sample(np.random.default_rng(100)), True))
+        shown = {}
+        for plant_label, true, violate in plants:
+            friction = dict(viscous_friction=0.8 * unc.viscous, coulomb_friction=0.8 * unc.coulomb)
+            if violate:
+                friction = dict(viscous_friction=3 * unc.viscous, coulomb_friction=3 * unc.coulomb)
+            plant = Plant(true, **friction)
+            ctrls, impossible[robot] = controllers(unc, traj, spec["decoupled"])
+            for label, ctrl in ctrls.items():
+                res = simulate(plant, ctrl, traj, duration=duration, on_divergence="return")
+                sig = res.signals
+                after = res.t >= SETTLE
+                extra = {"plant": plant_label}
+                if "s_over_Phi" in sig:
+                    extra.update({
+                        "gain_mode": ctrl.gains,
+                        "balance_mode": ctrl.balance,
+                        "bounds_mode": ctrl.bounds,
+                        "layer_violations": int(np.any(np.abs(sig["s_over_Phi"][after]) > 1.0, axis=1).sum()),
+                        "max_s_over_Phi_after_settle": float(np.abs(sig["s_over_Phi"][after]).max())
+                        if after.any() else None,
+                        "velocity_bound_violations": int(np.any(np.abs(res.ed[after]) > sig["velocity_bound"][after],
+                                                                axis=1).sum()),
+                        "void_samples": int(sig["certificate_void"].sum()),
+                    })
+                runs.append(run_entry(
+                    f"{robot} | {plant_label} | {label}", res, robot=robot,
+                    controller="suction" if "s_over_Phi" in sig else "computed-torque",
+                    law=None if "s_over_Phi" not in sig else ctrl.balance,
+                    params={"controller": ctrl.describe(), "plant": plant.describe(),
+                            "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label},
+                    settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, **extra))
+                if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
+                                                         "computed torque + integral"):
+                    shown[label] = res
+        tag = robot.replace("_", "-")
+        plot_tracking_errors(shown, out / f"{tag}_errors.png",
+                             title=f"{robot}: errors, draw 0 (dashed: suction certificate 2Φ/λ)")
+        figures.append(f"{tag}_errors.png")
+        plot_boundary_layers(shown["suction exact dynamic"], out / f"{tag}_layers.png",
+                             title=f"{robot}, suction exact dynamic, draw 0")
+        figures.append(f"{tag}_layers.png")
+        pointwise[robot] = {g: pointwise_violations(unc, traj, g, states=states, seed=7) for g in ("exact",
+                                                                                                   "simplified")}
+    inside = [r for r in runs if not r["expect_violation"]]
+    suction_rig = [r for r in inside if r["controller"] == "suction" and r["bounds_mode"] == "rigorous"]
+    outside_runs = [r for r in runs if r["expect_violation"] and r["controller"] == "suction"
+                    and r["bounds_mode"] == "rigorous"]
+    by_plant = {}
+    for r in inside:
+        by_plant.setdefault((r["robot"], r["plant"]), {})[r["name"].split(" | ")[-1]] = r
+    claims = {
+        "certificate_holds_inside_declared_set": all(
+            r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in suction_rig),
+        "certificate_fails_outside_declared_set": any(
+            r["bound_violations"] > 0 or r["layer_violations"] > 0 for r in outside_runs),
+        "exact_gains_never_violate_sliding_condition": all(p["exact"]["violations"] == 0 for p in pointwise.values()),
+        "suction_beats_computed_torque_on_every_plant": all(
+            max(g["suction exact dynamic"]["max_error"]) < max(g["computed torque"]["max_error"])
+            for g in by_plant.values()),
+        "suction_beats_integral_computed_torque_on_every_plant": all(
+            max(g["suction exact dynamic"]["max_error"]) < max(g["computed torque + integral"]["max_error"])
+            for g in by_plant.values()),
+    }
+    table = [{"robot": r["robot"], "plant": r["plant"], "controller": r["name"].split(" | ")[-1],
+              "max_error": max(r["max_error"]), "rms_error": float(np.sqrt(np.mean(np.square(r["rms_error"])))),
+              "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
+             for r in runs]
+    return write_summary(out, "s85-manipulator", runs, claims, pointwise_sliding_condition=pointwise,
+                         not_admissible=impossible, comparison_table=table,
+                         predicted_precision=predictions, figures=figures,
+                         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws})
+

@@ -1,0 +1,45 @@
+"""The S85 §3 reproduction, reduced (one draw, fewer pointwise states): claims and outputs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from robosmc.experiments import s85_manipulator
+
+from .test_cli import RUN_FIELDS
+
+
+@pytest.fixture(scope="module")
+def summary(tmp_path_factory):
+    out = tmp_path_factory.mktemp("s85m")
+    s85_manipulator.run(out, draws=1, states=60)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_certificate_claims(summary):
+    _, s = summary
+    c = s["claims"]
+    assert c["certificate_holds_inside_declared_set"]
+    assert c["certificate_fails_outside_declared_set"]
+    assert c["exact_gains_never_violate_sliding_condition"]
+    for robot in ("lkc3", "puma560_dd"):
+        p = s["pointwise_sliding_condition"][robot]
+        assert p["exact"]["violations"] == 0 and p["exact"]["joint_states_outside_layers"] > 20
+        assert p["simplified"]["rate"] is not None  # measured, whatever it is
+
+
+def test_runs_and_figures(summary):
+    out, s = summary
+    assert s["not_admissible"]["lkc3"]  # first-order bounds lose the cancellations on this arm
+    names = {r["name"].split(" | ")[-1] for r in s["runs"]}
+    assert {"suction exact dynamic", "suction exact static", "suction simplified dynamic", "computed torque",
+            "computed torque + integral", "suction decoupled arm/wrist"} <= names
+    for r in s["runs"]:
+        assert RUN_FIELDS <= set(r)
+        if r["controller"] == "suction":
+            assert {"gain_mode", "balance_mode", "layer_violations"} <= set(r)
+    assert len(s["comparison_table"]) == len(s["runs"])
+    for f in s["figures"]:
+        assert (out / f).stat().st_size > 10_000
