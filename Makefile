@@ -20,7 +20,9 @@ test: $(STAMP)
 	$(PY) -m pytest
 
 bench: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(PY) benchmarks/bench_simulation.py
+	$(PY) benchmarks/bench_controllers.py
 
 clean:
 	rm -rf out .pytest_cache .hypothesis

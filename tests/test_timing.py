@@ -41,9 +41,9 @@ def test_timing_doc_example():
     hits = []
 
     class Probe(Plant):
-        def derivative(self, x, tau, d, t=0.0):
+        def rhs(self, t, x, tau, d):
             hits.append(tau.copy())
-            return super().derivative(x, tau, d, t)
+            return super().rhs(t, x, tau, d)
 
     f = OpenLoop(2, 0.001, lambda t: [round(t * 1000), 0.0])  # command = tick index
     r = simulate(Probe(load("planar2"), delay_samples=2), f, rest(2), duration=0.05)
@@ -64,9 +64,9 @@ def test_torque_constant_between_ticks_and_call_counts(substeps):
     seen = []
 
     class Probe(Plant):
-        def derivative(self, x, tau, d, t=0.0):
+        def rhs(self, t, x, tau, d):
             seen.append(tau.copy())
-            return super().derivative(x, tau, d, t)
+            return super().rhs(t, x, tau, d)
 
     calls = []
 

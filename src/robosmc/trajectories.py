@@ -97,6 +97,20 @@ class _StopToStop(Trajectory):
         """σ(u) and its first four derivatives with respect to u."""
         raise TypeError("use Cycloidal or Quintic")
 
+    def evaluate(self, t) -> Triple:
+        if np.ndim(t):
+            return super().evaluate(t)
+        # scalar fast path (a controller's 1 kHz call): the profile on one float
+        a = np.array(self.q_start)
+        d = np.array(self.q_end) - a
+        T = self.duration
+        u = float(t) / T
+        if u <= 0.0 or u >= 1.0:
+            z = np.zeros(a.size)
+            return (a if u <= 0.0 else a + d), z, z.copy()
+        s0, s1, s2 = self._profile(u)[:3]
+        return a + s0 * d, (s1 / T) * d, (s2 / T**2) * d
+
     def _derivs(self, t) -> tuple[np.ndarray, ...]:
         T = self.duration
         tt = np.atleast_1d(np.asarray(t, dtype=float))

@@ -80,7 +80,8 @@ class ClosedLoopBounds:
     dh : (n,) array
         ``|R⁻¹Δh| <= dh``.
     spectral_radius : float
-        ``ρ(P)`` (rigorous method; must be < 1) or ``nan``.
+        ``ρ(P)`` or an upper bound of it (the smaller of the max row and
+        column sums, when that is already < 1); rigorous method only, else ``nan``.
     """
 
     Q: np.ndarray
@@ -148,6 +149,7 @@ class ModelUncertainty:
     extra_torque: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     sampler: dict = field(default_factory=dict)
     _theta: np.ndarray = field(init=False, repr=False)
+    _split: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -160,6 +162,10 @@ class ModelUncertainty:
         set_(self, "_theta", self.nominal.parameters())
         set_(self, "directions", np.array(self.directions, dtype=float))
         set_(self, "weights", np.array(self.weights, dtype=float))
+        # the link part of the directions, and the constant armature part of every R_d
+        arm = self.directions[10 * n :]
+        set_(self, "_split", (self.directions[: 10 * n].copy(),
+                              np.einsum("jd,ij->dij", arm, np.eye(n)) if arm.size else 0.0))
 
     # ----- declarations -------------------------------------------------
     @classmethod
@@ -199,7 +205,7 @@ class ModelUncertainty:
         --------
         >>> from robosmc.models import load
         >>> unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.5)
-        >>> unc.nominal.parameters()[20] > load("lkc3").parameters()[20]  # link 3 carries 0.25 kg
+        >>> bool(unc.nominal.parameters()[20] > load("lkc3").parameters()[20])  # link 3 carries 0.25 kg
         True
         """
         n = model.n
@@ -396,24 +402,27 @@ class ModelUncertainty:
 
     # ----- bounds ---------------------------------------------------------
     def direction_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction, from the regressor."""
+        """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction, from the regressor.
+
+        Column j of every ``R_d`` is ``(Y(q, 0, e_j) - Y(q, 0, 0)) φ_d`` (the
+        regressor is affine in q̈); ``h_d = Y(q, q̇, 0) φ_d``. The armature part
+        of ``φ_d`` contributes ``diag(φ_d,arm)`` to ``R_d`` and nothing to ``h_d``.
+        """
         model = self.nominal
         n = model.n
         pm, data = model.pin_model, model._data
         zero = np.zeros(n)
+        links, arm = self._split
         Y0 = pin.computeJointTorqueRegressor(pm, data, q, zero, zero).copy()
-        Yv = pin.computeJointTorqueRegressor(pm, data, q, qd, zero)
-        h_d = (np.hstack([Yv, np.zeros((n, n))]) @ self.directions).T  # armature columns vanish at q̈ = 0
-        cols = []
+        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, zero) @ links).T)
+        Yacc = np.empty((n, n, links.shape[0]))
         e = np.zeros(n)
         for j in range(n):
             e[j] = 1.0
-            Yj = pin.computeJointTorqueRegressor(pm, data, q, zero, e) - Y0
+            Yacc[j] = pin.computeJointTorqueRegressor(pm, data, q, zero, e)
             e[j] = 0.0
-            arm = np.zeros((n, n))
-            arm[j, j] = 1.0  # the armature column j of diag(q̈) at q̈ = e_j
-            cols.append(np.hstack([Yj, arm]) @ self.directions)  # (n_i, m): column j of every R_d
-        R_d = np.stack(cols, axis=1).transpose(2, 0, 1)  # (m, n_i, n_j)
+        Yacc -= Y0
+        R_d = np.ascontiguousarray(np.tensordot(Yacc, links, axes=(2, 0)).transpose(2, 1, 0) + arm)  # (m, i, j)
         return R_d, h_d
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
@@ -478,7 +487,9 @@ class ModelUncertainty:
                 P = np.tensordot(w, np.abs(Linv @ R_d), 1)  # Σ_d w_d |R̂⁻¹ R_d|
                 if N is not None:
                     P = P + np.abs(Linv @ N)
-                rho = float(np.max(np.abs(np.linalg.eigvals(P))))
+                rho = float(min(P.sum(axis=1).max(), P.sum(axis=0).max()))  # bounds ρ(P) for P >= 0
+                if rho >= 1:
+                    rho = float(np.max(np.abs(np.linalg.eigvals(P))))
                 if rho >= 1:
                     raise UncertaintyTooLarge(
                         f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "

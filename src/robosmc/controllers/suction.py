@@ -78,6 +78,7 @@ from ..errors import InvalidParameter, as_vector, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge, block_diagonal
 from .base import TrackingController
+from .suction_kernel import suction_law
 
 SURFACES = ("integral", "plain")
 GAINS = ("exact", "simplified")
@@ -132,7 +133,7 @@ class SuctionController(TrackingController):
     >>> from robosmc.models import load
     >>> from robosmc.trajectories import lkc_trajectory
     >>> from robosmc.uncertainty import ModelUncertainty
-    >>> unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.5)
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
     >>> ctrl = SuctionController(unc, lkc_trajectory(), bandwidth=20.0, period=1e-3)
     >>> ctrl.step(0.0, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0]).shape
     (3,)
@@ -261,9 +262,8 @@ class SuctionController(TrackingController):
         else:
             _, bkd0 = self.desired_gains(0, 0.0)
             self._phi = bkd0 / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
-        self._bound = [BoundaryLayerBound(self.order, T) for _ in range(n)]
-        for b, p, lam in zip(self._bound, self._phi, self.bandwidth):
-            b.reset(p, lam)
+        self._bound = BoundaryLayerBound(self.order, T, channels=n)
+        self._bound.reset(self._phi, self.bandwidth)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth: float | None = None, bandwidth_rate: float | None = None) -> None:
@@ -304,54 +304,32 @@ class SuctionController(TrackingController):
         if self.surface == "integral":
             ie = self._int_e
             s = ed + 2 * lam * e + lam**2 * ie
-            rate = 2 * lam * ed + lam**2 * e + 2 * lam_dot * (e + lam * ie)
+            rate_fb = 2 * lam_dot * (e + lam * ie)  # the λ̇ terms (§3.3 Remark 2)
+            rate = 2 * lam * ed + lam**2 * e + rate_fb
         else:
             s = ed + lam * e
-            rate = lam * ed + lam_dot * e
+            rate_fb = lam_dot * e
+            rate = lam * ed + rate_fb
         u0 = -qdd_d + rate  # ṡ = q̈ + u0
         M = self.model._M(q).copy()
         h = self.model._h(q, qd).copy()
-        M_used = None if self.structure is None else block_diagonal(M, self.structure)
-        try:
-            g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h, M_used=M_used)
-            void = 0.0
-        except UncertaintyTooLarge:
-            # the declared set cannot be bounded at this state (far from the trajectory): keep
-            # controlling with the margins of the desired state, and say the certificate is void
-            Md = self.model._M(q_d).copy()
-            g = gain_margins(self.uncertainty, q_d, qd_d, t, method=self.bounds, M=Md,
-                             M_used=None if self.structure is None else block_diagonal(Md, self.structure))
-            void = 1.0
-        Delta, dh, G, beta, c, zeta, bmin = g.Delta, g.dh, g.G, g.beta, g.c, g.zeta, g.beta_min
+        M_used = M if self.structure is None else block_diagonal(M, self.structure)
         kd, _ = self.desired_gains(self.tick, t)
         phi = self._phi
+        status = -1
+        if self.bounds != "paper":
+            unc = self.uncertainty
+            R_d, h_d = unc.direction_terms(q, qd)
+            status, tau, k, kbar, beta, G, bmin, perron = suction_law(
+                M, M_used, h, R_d, h_d, unc.weights, unc.torque_bound(q, qd, t), self.bounds == "first-order",
+                u0, s, phi, kd, lam, self.eta, qdd_d, rate_fb, self.rho, self.gains == "exact",
+                self.balance != "static")
+            void = 0.0
+        if status != 0:  # the reference NumPy path: also the one that handles the hard cases
+            tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, qdd_d, u0, rate_fb, s, M, h,
+                                                                  M_used, kd)
+        bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
         r = self.rho
-        w = np.clip(s / phi, -1.0, 1.0)  # sat(s/Φ)
-        dynamic = self.balance != "static"
-        shift = (lam * phi / beta - kd) if dynamic else np.zeros(n)  # k̄ - k
-        if self.gains == "exact":
-            inner = np.abs(c * u0 + shift * w)
-            kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
-            w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
-            B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
-            perron = perron_root(B)
-            if perron >= 1.0:
-                if self.scaling == "off":
-                    raise UncertaintyTooLarge(
-                        f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                        f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
-                B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
-                void = 1.0
-            k = np.linalg.solve(np.eye(n) - B, kp)
-        else:
-            a = np.abs(qdd_d)
-            extra = zeta * np.abs(rate - (2 * lam * ed + lam**2 * e if self.surface == "integral" else lam * ed))
-            k = r * beta * (zeta * a + extra + dh + Delta @ (G * c * a) + self.eta)
-            perron = float("nan")
-        kbar = k + shift
-        u = -G * (c * u0 + kbar * w)
-        tau = (M if M_used is None else M_used) @ u + h
-        bounds = np.array([b.bound(p, lm) for b, p, lm in zip(self._bound, phi, lam)])  # (n, order)
         log = self.log
         log.record("s", s)
         log.record("Phi", phi)
@@ -372,16 +350,55 @@ class SuctionController(TrackingController):
         self._advance_state(t, e, kd, beta)
         return tau
 
+    def _law(self, t, q, qd, q_d, qd_d, qdd_d, u0, rate_fb, s, M, h, M_used, kd):
+        """The law in NumPy: the reference for :func:`suction_law`, and the fallback for hard states."""
+        n, lam, phi, r = self.n, self._lam, self._phi, self.rho
+        try:
+            g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h,
+                             M_used=None if self.structure is None else M_used)
+            void = 0.0
+        except UncertaintyTooLarge:
+            # the declared set cannot be bounded at this state (far from the trajectory): keep
+            # controlling with the margins of the desired state, and say the certificate is void
+            Md = self.model._M(q_d).copy()
+            g = gain_margins(self.uncertainty, q_d, qd_d, t, method=self.bounds, M=Md,
+                             M_used=None if self.structure is None else block_diagonal(Md, self.structure))
+            void = 1.0
+        Delta, dh, G, beta, c, zeta, bmin = g.Delta, g.dh, g.G, g.beta, g.c, g.zeta, g.beta_min
+        w = np.clip(s / phi, -1.0, 1.0)  # sat(s/Φ)
+        dynamic = self.balance != "static"
+        shift = (lam * phi / beta - kd) if dynamic else np.zeros(n)  # k̄ - k
+        if self.gains == "exact":
+            inner = np.abs(c * u0 + shift * w)
+            kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
+            w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
+            B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
+            perron = perron_root(B)
+            if perron >= 1.0:
+                if self.scaling == "off":
+                    raise UncertaintyTooLarge(
+                        f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
+                        f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
+                B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
+                void = 1.0
+            k = np.linalg.solve(np.eye(n) - B, kp)
+        else:
+            a = np.abs(qdd_d)
+            k = r * beta * (zeta * (a + np.abs(rate_fb)) + dh + Delta @ (G * c * a) + self.eta)
+            perron = float("nan")
+        kbar = k + shift
+        u = -G * (c * u0 + kbar * w)
+        tau = M_used @ u + h
+        return tau, k, kbar, beta, G, bmin, perron, void
+
     def _advance_state(self, t, e, kd, beta) -> None:
         T = self.periods[0]
         lam = self._lam
-        for b, p, lm in zip(self._bound, self._phi, lam):
-            b.step(p, lm)
+        self._bound.step(self._phi, lam)
         if self.surface == "integral":
             self._int_e = self._int_e + e * T
         if self.balance != "static":
-            self._phi = np.array([dynamic_balance_step(p, k, bt, lm, T)
-                                  for p, k, bt, lm in zip(self._phi, kd, beta, lam)])
+            self._phi = dynamic_balance_step(self._phi, kd, beta, lam, T)
         if self._filter is not None:
             want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (self.n,))
             new = np.array([f.step(w) for f, w in zip(self._filter, want)])

@@ -138,23 +138,25 @@ def dynamic_balance_rate(thickness: float, k_desired: float, beta: float, bandwi
     return k / b - lam * phi / b**2  # (29)
 
 
-def dynamic_balance_step(thickness: float, k_desired: float, beta: float, bandwidth: float, dt: float) -> float:
+def dynamic_balance_step(thickness, k_desired, beta, bandwidth, dt: float):
     """Φ after ``dt`` with ``k(X_d)`` and λ held: the exact solution of (28)-(29).
 
     Both cases relax to the same equilibrium ``Φ* = β k / λ``: (28) applies
     while ``Φ <= Φ*`` (rate λ), (29) while ``Φ >= Φ*`` (rate λ/β²), and an
     exponential approach never crosses ``Φ*``, so one exponential per
-    sample is exact for a held ``k``.
+    sample is exact for a held ``k``. Scalars give a float; arrays (one
+    entry per joint) an array.
 
     Examples
     --------
     >>> round(dynamic_balance_step(1.0, 2.0, 1.0, 10.0, 0.1), 6)  # Φ* = 0.2, shrinking at rate 10
     0.494304
     """
-    phi, k, b, lam = float(thickness), float(k_desired), float(beta), float(bandwidth)
+    phi, k, b, lam = (np.asarray(x, dtype=float) for x in (thickness, k_desired, beta, bandwidth))
     target = b * k / lam
-    rate = lam if phi <= target else lam / b**2
-    return float(target + (phi - target) * np.exp(-rate * dt))
+    rate = np.where(phi <= target, lam, lam / b**2)
+    out = target + (phi - target) * np.exp(-rate * dt)
+    return float(out) if out.ndim == 0 else out
 
 
 class BandwidthFilter:
@@ -205,7 +207,7 @@ class BandwidthFilter:
 
 
 class BoundaryLayerBound:
-    """A precision bound that follows a time-varying Φ(t) rigorously.
+    """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
 
     ``x̃ = (p + λ)^{-(n-1)} s`` and ``x̃^(i) = (1 - λ/(p+λ))^i (p+λ)^{-(n-1-i)} s``
     (``p = d/dt``). Every factor's impulse response is bounded in absolute
@@ -225,42 +227,61 @@ class BoundaryLayerBound:
         Order of the system (derivatives 0..n-1 are bounded).
     dt : float
         Sample period (s); Φ is held over each sample, as the controller does.
+    channels : int or None
+        ``None``: one channel, scalar Φ and λ. An integer: that many
+        independent channels, Φ and λ arrays of that length (vectorised).
     """
 
-    def __init__(self, n: int, dt: float) -> None:
+    def __init__(self, n: int, dt: float, channels: int | None = None) -> None:
         self.n = _check_order(n)
         self.dt = check_positive("dt", dt)
+        self.channels = channels
+        self._size = 1 if channels is None else int(channels)
         self._lam = None
-        self._c = np.zeros(self.n - 1)
-        self._coef = None
+        self._c = np.zeros((self._size, self.n - 1))
 
-    def reset(self, thickness: float, bandwidth: float) -> np.ndarray:
+    def _vec(self, x) -> np.ndarray:
+        return np.broadcast_to(np.asarray(x, dtype=float), (self._size,))
+
+    def _out(self, B: np.ndarray) -> np.ndarray:
+        return B[0] if self.channels is None else B
+
+    def reset(self, thickness, bandwidth) -> np.ndarray:
         """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
-        lam = float(bandwidth)
-        self._c = float(thickness) / lam ** np.arange(1, self.n)
-        return self.bound(thickness, lam)
+        phi, lam = self._vec(thickness), self._vec(bandwidth)
+        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self.n)
+        return self.bound(thickness, bandwidth)
 
-    def _discretise(self, lam: float) -> None:
+    def _discretise(self, lam: np.ndarray) -> None:
         m = self.n - 1
-        A = np.zeros((m + 1, m + 1))
-        for j in range(m):
-            A[j, j] = -lam
-            A[j, j - 1 if j else m] = 1.0  # stage j is fed by stage j-1; stage 0 by Φ (last slot)
-        E = expm(A * self.dt)
-        self._lam, self._Ad, self._Bd = lam, E[:m, :m], E[:m, m]
+        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, self.n))
+        for j, lm in enumerate(lam):
+            A = np.zeros((m + 1, m + 1))
+            for k in range(m):
+                A[k, k] = -lm
+                A[k, k - 1 if k else m] = 1.0  # stage k is fed by stage k-1; stage 0 by Φ (last slot)
+            E = expm(A * self.dt)
+            Ad[j], Bd[j] = E[:m, :m], E[:m, m]
+            for i in range(self.n):  # B_i = Σ_m C(i, m) λ^m c_{n-1-i+m}, c_0 = Φ
+                for mm in range(i + 1):
+                    W[j, i, self.n - 1 - i + mm] += comb(i, mm) * lm**mm
+        self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
 
-    def bound(self, thickness: float, bandwidth: float) -> np.ndarray:
-        """``B_i`` for ``i = 0..n-1`` from the current states and Φ."""
-        lam = float(bandwidth)
-        c = np.concatenate([[float(thickness)], self._c])  # c_j = (p+λ)^{-j} Φ
-        n = self.n
-        return np.array([sum(comb(i, m) * lam**m * c[n - 1 - i + m] for m in range(i + 1)) for i in range(n)])
+    def _ensure(self, lam: np.ndarray) -> None:
+        if self._lam is None or not np.array_equal(lam, self._lam):
+            self._discretise(lam)
 
-    def step(self, thickness: float, bandwidth: float) -> None:
+    def bound(self, thickness, bandwidth) -> np.ndarray:
+        """``B_i`` for ``i = 0..n-1`` from the current states and Φ (shape ``(n,)`` or ``(channels, n)``)."""
+        lam = self._vec(bandwidth)
+        self._ensure(lam)
+        c = np.concatenate([self._vec(thickness)[:, None], self._c], axis=1)  # c_j = (p+λ)^{-j} Φ
+        return self._out(np.einsum("jik,jk->ji", self._W, c))
+
+    def step(self, thickness, bandwidth) -> None:
         """Advance one sample with Φ and λ held."""
         if self.n == 1:
             return
-        lam = float(bandwidth)
-        if lam != self._lam:
-            self._discretise(lam)
-        self._c = self._Ad @ self._c + self._Bd * float(thickness)
+        lam = self._vec(bandwidth)
+        self._ensure(lam)
+        self._c = np.einsum("jab,jb->ja", self._Ad, self._c) + self._Bd * self._vec(thickness)[:, None]

@@ -56,7 +56,7 @@ class RobotModel:
     name: str = "robot"
     tip_frame: str | None = None
     _data: pin.Data = field(init=False, repr=False, compare=False)
-    _lower: tuple = field(init=False, repr=False, compare=False)
+    _lower: tuple | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         m = pin.Model(self.pin_model)
@@ -81,7 +81,13 @@ class RobotModel:
         object.__setattr__(self, "pin_model", m)
         object.__setattr__(self, "tip_frame", tip)
         object.__setattr__(self, "_data", m.createData())
-        object.__setattr__(self, "_lower", np.tril_indices(m.nv, -1))
+        # Pinocchio 3+ fills the whole matrix in crba; older versions only the upper triangle.
+        # Check once, so the 1 kHz path symmetrises only when it has to.
+        data = self._data
+        q_test = np.linspace(0.1, 0.7, m.nq)
+        M = pin.crba(m, data, q_test)
+        full = np.array_equal(M, M.T) and (m.nv == 1 or np.any(np.tril(M, -1) != 0) or not np.any(np.triu(M, 1)))
+        object.__setattr__(self, "_lower", None if full else np.tril_indices(m.nv, -1))
 
     # ----- constants -------------------------------------------------
     @property
@@ -203,9 +209,9 @@ class RobotModel:
     # ----- unchecked fast paths (1 kHz loops) ------------------------
     def _M(self, q: np.ndarray) -> np.ndarray:
         M = pin.crba(self.pin_model, self._data, q)
-        # crba fills the upper triangle; make the (shared) buffer symmetric
         il = self._lower
-        M[il] = M.T[il]
+        if il is not None:  # this Pinocchio fills the upper triangle only: symmetrise the (shared) buffer
+            M[il] = M.T[il]
         return M
 
     def _h(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

@@ -20,8 +20,8 @@ from scipy.integrate import solve_ivp
 RHS = Callable[[float, np.ndarray], np.ndarray]
 
 
-def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1) -> np.ndarray:
-    """Advance ``x`` from ``t0`` by ``substeps`` RK4 steps of ``h / substeps``.
+def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1, args: tuple = ()) -> np.ndarray:
+    """Advance ``x`` from ``t0`` by ``substeps`` RK4 steps of ``h / substeps``; ``f(t, x, *args)``.
 
     Examples
     --------
@@ -34,19 +34,20 @@ def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1) -> np.nda
     half = 0.5 * dt
     for i in range(substeps):
         t = t0 + i * dt
-        k1 = f(t, x)
-        k2 = f(t + half, x + half * k1)
-        k3 = f(t + half, x + half * k2)
-        k4 = f(t + dt, x + dt * k3)
+        k1 = f(t, x, *args)
+        k2 = f(t + half, x + half * k1, *args)
+        k3 = f(t + half, x + half * k2, *args)
+        k4 = f(t + dt, x + dt * k3, *args)
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
 
 
 def solve_ivp_interval(
-    f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12
+    f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12,
+    args: tuple = (),
 ) -> np.ndarray:
-    """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``."""
-    sol = solve_ivp(f, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol)
+    """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``; ``f(t, x, *args)``."""
+    sol = solve_ivp(f, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol, args=args or None)
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
     return sol.y[:, -1]

@@ -193,6 +193,10 @@ class NthOrderPlant:
 
     def derivative(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``ẋ`` at time ``t`` for the held input ``u`` and disturbance ``d``."""
+        return self.rhs(t, x, u, d)
+
+    def rhs(self, t: float, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``ẋ = f(t, x)`` in the integrators' argument order (the simulator's fast path)."""
         N = self.n_recorded
         X = x[:N]
         u_a = np.array(u, dtype=float)

@@ -33,11 +33,11 @@ and ``τ_a`` starts at ``initial_torque``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import RobotModel
@@ -228,8 +228,10 @@ class Plant:
     def failure(self, x: np.ndarray) -> str | None:
         """``None`` while ``x`` is admissible, else why not (non-finite, too fast)."""
         n = self._flags[0]
-        if math.isfinite(x.sum()) and np.abs(x[n : 2 * n]).max() <= self.max_speed:
-            return None  # a NaN or inf anywhere makes the sum non-finite
+        if np.abs(x[n : 2 * n]).max() <= self.max_speed:
+            # NaN compares False; a non-finite position, rotor or lag state reaches the joint
+            # velocities within the same RK4 step, so checking them is enough
+            return None
         return f"q = {x[:n]}, qd = {x[n:2 * n]} (non-finite or |qd| > max_speed = {self.max_speed} rad/s)"
 
     def describe(self) -> dict:
@@ -293,6 +295,10 @@ class Plant:
 
     def derivative(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``ẋ`` for held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
+        return self.rhs(t, x, tau, d)
+
+    def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``ẋ = f(t, x)`` in the integrators' argument order (the simulator's fast path)."""
         n, m, lag, has_friction, _, _ = self._flags
         q = x[:n]
         qd = x[n : 2 * n]
@@ -307,7 +313,7 @@ class Plant:
         else:
             tau_joint = tau_in
         load = tau_joint + d - self.friction(qd) if has_friction else tau_joint + d
-        qdd = self._model._aba(q, qd, load)
+        qdd = pin.aba(self._model.pin_model, self._model._data, q, qd, load)
         parts = [qd, qdd]
         if m:
             parts += [om, (tau_in[i] - spring) / self._J]

@@ -117,7 +117,7 @@ def simulate(
     Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
-    derivative, saturate, disturbance = plant.derivative, plant.saturate, plant.disturbance
+    rhs, saturate, disturbance = plant.rhs, plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
     done = N
@@ -140,13 +140,10 @@ def simulate(
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
         Q[k], QD[k] = record(x, tau_a, d, t)
 
-        def f(s, y, tau_a=tau_a, d=d):
-            return derivative(y, tau_a, d, s)
-
         if integrator == "rk4":
-            x = rk4(f, t, x, T, substeps)
+            x = rk4(rhs, t, x, T, substeps, (tau_a, d))
         else:
-            x = solve_ivp_interval(f, t, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol)
+            x = solve_ivp_interval(rhs, t, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol, args=(tau_a, d))
         why = check(x)
         if why is not None:
             t_fail = (k + 1) * T

@@ -1,0 +1,140 @@
+"""The suction law's arithmetic in one compiled function (the 1 kHz fast path).
+
+:class:`~robosmc.controllers.SuctionController` computes, every tick, the
+rigorous bounds of :meth:`robosmc.uncertainty.ModelUncertainty.closed_loop`,
+the margins of :func:`robosmc.design.gain_margins`, the gains (A5) or the
+corrected (50), and the torque (35), (49). Written with NumPy they cost
+~60 small array operations (~250 µs in Python for 7 joints); this module
+does the same arithmetic in one Numba-compiled loop. The NumPy version
+stays the reference: ``tests/test_suction.py`` checks that both give the
+same torque, gains and margins, and the controller falls back to it
+whenever the kernel reports a state it does not handle (status != 0).
+
+Status codes: 0 done; 1 ``ρ(P) >= 1``; 2 some ``β_min <= 0``; 3 the gain
+system (A5) not admissible. The caller then takes the NumPy path, which
+raises or marks the certificate void as documented there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _perron_bound(B):
+    """Smaller of the max row and column sums of a nonnegative matrix (>= its spectral radius)."""
+    n = B.shape[0]
+    r = 0.0
+    c = 0.0
+    for i in range(n):
+        ri = 0.0
+        ci = 0.0
+        for j in range(n):
+            ri += B[i, j]
+            ci += B[j, i]
+        r = max(r, ri)
+        c = max(c, ci)
+    return min(r, c)
+
+
+@njit(cache=True)
+def _perron_upper(B):
+    """An upper bound of the spectral radius of a nonnegative matrix, tightened by power iteration.
+
+    Collatz-Wielandt: for any positive x, ``ρ(B) <= max_i (B x)_i / x_i``; the
+    iteration drives the bound towards ρ. Stops as soon as it is below 1.
+    """
+    ub = _perron_bound(B)
+    if ub < 1.0:
+        return ub
+    n = B.shape[0]
+    x = np.ones(n)
+    for _ in range(60):
+        y = B @ x + 1e-300
+        cur = 0.0
+        for i in range(n):
+            cur = max(cur, y[i] / x[i])
+        ub = min(ub, cur)
+        if ub < 1.0:
+            return ub
+        x = y / y.max() + 1e-12  # keep x positive
+    return ub
+
+
+@njit(cache=True)
+def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, lam, eta, qdd_d, rate_fb,
+                rho, exact, dynamic):
+    """Torque and gains of one tick; see the module docstring for the status code.
+
+    Returns ``(status, tau, k, kbar, beta, G, beta_min, perron)``.
+    """
+    n = M.shape[0]
+    m = w.shape[0]
+    Linv = np.ascontiguousarray(np.linalg.inv(M_used))
+    Labs = np.abs(Linv)
+    P = np.zeros((n, n))
+    hsum = np.zeros(n)
+    if first_order:
+        dR = np.zeros((n, n))
+        for d in range(m):
+            dR += w[d] * np.abs(R_d[d])
+            hsum += w[d] * np.abs(h_d[d])
+        dR += np.abs(M_used - M)
+        Q = Labs @ dR
+        dh = Labs @ (hsum + d_max)
+        perron_P = np.nan
+    else:
+        for d in range(m):
+            P += w[d] * np.abs(Linv @ R_d[d])
+            hsum += w[d] * np.abs(Linv @ h_d[d])
+        P += np.abs(Linv @ (M_used - M))
+        perron_P = _perron_upper(P)
+        if perron_P >= 1.0:
+            return 1, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), perron_P
+        Q = P @ np.ascontiguousarray(np.linalg.inv(np.eye(n) - P))
+        dh = (np.eye(n) + Q) @ (hsum + Labs @ d_max)
+    bmin = np.empty(n)
+    for i in range(n):
+        bmin[i] = 1.0 - Q[i, i]
+        if bmin[i] <= 0.0:
+            return 2, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), bmin, perron_P
+    bmax = 2.0 - bmin
+    beta = np.sqrt(bmax / bmin)
+    G = 1.0 / np.sqrt(bmin * bmax)
+    c = 2.0 / (beta + 1.0 / beta)
+    zeta = (beta - 1.0 / beta) / (beta + 1.0 / beta)
+    sat = np.empty(n)
+    shift = np.zeros(n)
+    for i in range(n):
+        sat[i] = min(1.0, max(-1.0, s[i] / phi[i]))
+        if dynamic:
+            shift[i] = lam[i] * phi[i] / beta[i] - kd[i]
+    k = np.empty(n)
+    perron = np.nan
+    if exact:
+        kp = np.empty(n)
+        B = np.zeros((n, n))
+        for i in range(n):
+            acc = zeta[i] * abs(u0[i]) + dh[i] + eta[i]
+            for j in range(n):
+                if j != i:
+                    acc += G[j] * Q[i, j] * abs(c[j] * u0[j] + shift[j] * sat[j])
+                    wa = min(1.0, max(-1.0, rho * s[j] / phi[j])) / rho  # ρ⁻¹ sat(ρ s/Φ)
+                    B[i, j] = beta[i] * Q[i, j] * G[j] * abs(wa)
+            kp[i] = rho * beta[i] * acc
+        perron = _perron_upper(B)
+        if perron >= 1.0:
+            return 3, np.zeros(n), np.zeros(n), np.zeros(n), beta, G, bmin, perron
+        k = np.linalg.solve(np.eye(n) - B, kp)
+    else:
+        for i in range(n):
+            acc = zeta[i] * (abs(qdd_d[i]) + abs(rate_fb[i])) + dh[i] + eta[i]
+            for j in range(n):
+                if j != i:
+                    acc += Q[i, j] * G[j] * c[j] * abs(qdd_d[j])
+            k[i] = rho * beta[i] * acc
+    kbar = k + shift
+    u = -G * (c * u0 + kbar * sat)
+    tau = M_used @ u + h
+    return 0, tau, k, kbar, beta, G, bmin, perron
