@@ -207,3 +207,27 @@ def test_bad_structure():
     unc, traj = setups()["puma560_dd"]
     with pytest.raises(InvalidParameter, match="structure must split the joints 0..5"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])
+
+
+@pytest.mark.parametrize("gains", ["exact", "simplified"])
+@pytest.mark.parametrize("bounds", ["rigorous", "first-order"])
+def test_compiled_kernel_equals_the_numpy_reference(gains, bounds):
+    unc, traj = setups()["puma560_dd"]
+    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains=gains, bounds=bounds,
+              structure=[(0, 1, 2), (3, 4, 5)])
+    fast = SuctionController(unc, traj, **kw)
+    ref = SuctionController(unc, traj, compiled=False, **kw)
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        k = int(rng.integers(0, 1500))
+        q_d, qd_d, _ = traj.evaluate(k * 1e-3)
+        q, qd = q_d + rng.normal(0, 0.02, 6), qd_d + rng.normal(0, 0.2, 6)
+        ie = rng.normal(0, 1e-3, 6)
+        taus = []
+        for c in (fast, ref):
+            c.reset()
+            c.set_state(tick=k, integral_error=ie)
+            taus.append(c.step(k * 1e-3, q, qd))
+        np.testing.assert_allclose(taus[0], taus[1], rtol=1e-9, atol=1e-9)  # same arithmetic, other order
+        for key in ("k", "kbar", "beta", "G", "beta_min"):
+            np.testing.assert_allclose(fast.signals()[key], ref.signals()[key], rtol=1e-9, atol=1e-12)

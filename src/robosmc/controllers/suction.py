@@ -123,6 +123,9 @@ class SuctionController(TrackingController):
         the other's motion, ``R_SO q̈_O``, appears in the closed loop (38) as
         ``(R⁻¹ΔR)_SO u_O`` and is bounded by ``Σ_j Δ_ij |u_j|`` in (A2): the
         other subsystem's commanded motion as a bounded disturbance.
+    compiled : bool
+        Use the Numba kernel (:mod:`robosmc.controllers.suction_kernel`) for
+        the per-tick arithmetic; ``False`` runs the NumPy reference only.
     structural_frequency, sampling_delay : float or None
         Declared lowest structural mode (Hz) and processing delay (s): λ is
         checked against :func:`robosmc.design.bandwidth_limit`, a warning
@@ -161,6 +164,7 @@ class SuctionController(TrackingController):
         structural_frequency: float | None = None,
         sampling_delay: float = 0.0,
         strict: bool = False,
+        compiled: bool = True,
     ) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
@@ -171,6 +175,7 @@ class SuctionController(TrackingController):
             if value not in allowed:
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
         self.uncertainty = uncertainty
+        self.compiled = bool(compiled)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
         lam = as_vector("bandwidth", bandwidth, self.n)
         if np.any(lam <= 0):
@@ -317,7 +322,7 @@ class SuctionController(TrackingController):
         kd, _ = self.desired_gains(self.tick, t)
         phi = self._phi
         status = -1
-        if self.bounds != "paper":
+        if self.compiled and self.bounds != "paper":
             unc = self.uncertainty
             R_d, h_d = unc.direction_terms(q, qd)
             status, tau, k, kbar, beta, G, bmin, perron = suction_law(
