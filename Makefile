@@ -13,8 +13,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# the flagship: suction control with computed gains and a precision certificate, checked in simulation
 demo: $(STAMP)
-	$(VENV)/bin/robosmc reproduce demo --out out/demo
+	$(VENV)/bin/robosmc reproduce s85-manipulator --out out/demo
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -13,7 +13,7 @@ import robosmc
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
 ORDER = ["cli", "experiments", "plots", "simulation", "controllers", "design", "uncertainty", "models",
-         "trajectories", "errors"]
+         "trajectories", "timing", "errors"]
 
 
 def modules():

@@ -143,3 +143,17 @@ def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: s
     for ax in axes:
         ax.grid(alpha=0.3)
     return _finish(fig, axes, Path(path))
+
+
+def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path: str | Path, *, level: float | None,
+                     ylabel: str, title: str) -> Path:
+    """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for k, (label, r) in enumerate(results.items()):
+        ax.semilogy(r.t, np.maximum(r.signals[signal][:, 0], 1e-12), color=f"C{k}", lw=1.0, label=label)
+    if level is not None:
+        ax.axhline(level, color="k", ls="--", lw=0.8)
+    ax.set_title(title)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    return _finish(fig, np.array([ax]), Path(path))

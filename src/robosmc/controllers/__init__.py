@@ -2,11 +2,13 @@
 
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
+from .lkc import LKCController
 from .suction import SuctionController
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_law, desired_gain, sat, surface
 
 __all__ = [
     "LAWS",
+    "LKCController",
     "PD",
     "ComputedTorque",
     "Controller",

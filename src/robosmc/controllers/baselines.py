@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import check_positive
+from ..errors import InvalidParameter, as_matrix, check_positive
 from ..models import RobotModel
 from ..trajectories import Trajectory
 from .base import TrackingController
@@ -85,13 +85,16 @@ class ComputedTorque(TrackingController):
     model : RobotModel
         The controller's (nominal) model ``R̂, ĥ``.
     trajectory : Trajectory
-    bandwidth : float
-        λ (rad/s), ``> 0``.
+    bandwidth : float or None
+        λ (rad/s), ``> 0``; or ``None`` with explicit ``Kv``, ``Kp``.
     period : float
         Sampling period (s), ``> 0``.
     integral : bool
         Use ``v = q̈_d - 3λė - 3λ²e - λ³∫e`` (the integral is updated by a
         forward-Euler sum at the sampling period after ``τ`` is computed).
+    Kv, Kp : float, (n,) or (n, n) array, optional
+        Explicit gains instead of λ: ``v = q̈_d - K_v ė - K_p e`` (to compare
+        with LKC at its own gains).
 
     Examples
     --------
@@ -109,12 +112,20 @@ class ComputedTorque(TrackingController):
         model: RobotModel,
         trajectory: Trajectory,
         *,
-        bandwidth: float,
+        bandwidth: float | None = None,
         period: float,
         integral: bool = False,
+        Kv=None,
+        Kp=None,
     ) -> None:
         super().__init__(model, trajectory, (period,))
-        self.bandwidth = check_positive("bandwidth", bandwidth)
+        if (bandwidth is None) == (Kv is None or Kp is None):
+            raise InvalidParameter("give either bandwidth or both Kv and Kp")
+        self.bandwidth = None if bandwidth is None else check_positive("bandwidth", bandwidth)
+        if self.bandwidth is None and integral:
+            raise InvalidParameter("integral action is defined for the bandwidth form only")
+        n = self.n
+        self._gains = None if Kv is None else (_gain_matrix("Kv", Kv, n), _gain_matrix("Kp", Kp, n))
         self.integral = bool(integral)
         self._int_e = np.zeros(self.n)
 
@@ -126,7 +137,10 @@ class ComputedTorque(TrackingController):
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
         e = q - q_d
         ed = qd - qd_d
-        if self.integral:
+        if self._gains is not None:
+            Kv, Kp = self._gains
+            v = qdd_d - Kv @ ed - Kp @ e
+        elif self.integral:
             v = qdd_d - 3 * lam * ed - 3 * lam**2 * e - lam**3 * self._int_e
             self._int_e = self._int_e + e * self.periods[0]
         else:
@@ -135,4 +149,17 @@ class ComputedTorque(TrackingController):
         return tau
 
     def describe(self) -> dict:
-        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral}
+        gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist()}
+        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral, "gains": gains}
+
+
+def _gain_matrix(name: str, value, n: int) -> np.ndarray:
+    """A gain given as a scalar, a diagonal (n,) or a full (n, n) matrix, as an (n, n) matrix."""
+    a = np.array(value, dtype=float)
+    if a.ndim == 0:
+        a = a * np.eye(n)
+    elif a.ndim == 1:
+        if a.shape != (n,):
+            raise InvalidParameter(f"{name} has shape {a.shape}, expected a scalar, ({n},) or ({n}, {n})")
+        a = np.diag(a)
+    return as_matrix(name, a, (n, n))

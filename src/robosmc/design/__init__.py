@@ -14,10 +14,18 @@ from .balance import (
     recentre_gain_margin,
     static_boundary_layer,
 )
+from .lkc import FilterBound, TheoremCheck, TubeSearch, check_theorems, filter_bound, filter_matrix, search_N_M
 from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
 from .suction import GainMargins, PrecisionPrediction, desired_gain, gain_margins, perron_root, predict_precision
 
 __all__ = [
+    "FilterBound",
+    "TheoremCheck",
+    "TubeSearch",
+    "check_theorems",
+    "filter_bound",
+    "filter_matrix",
+    "search_N_M",
     "GainMargins",
     "PrecisionPrediction",
     "desired_gain",

@@ -8,12 +8,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from . import demo, s85_manipulator, s85_sec2
+from . import demo, lkc_fig3, s85_manipulator, s85_sec2
 
 EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
     "demo": demo.run,
     "s85-sec2": s85_sec2.run,
     "s85-manipulator": s85_manipulator.run,
+    "lkc-fig3": lkc_fig3.run,
 }
 
 __all__ = ["EXPERIMENTS"]

@@ -5,7 +5,7 @@ from .nth_order import InputMode, NthOrderPlant
 from .plant import Plant, StructuralMode
 from .results import SimulationResult, metrics
 from .simulator import simulate
-from .timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
+from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
     "InputMode",

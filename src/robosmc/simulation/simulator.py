@@ -1,6 +1,6 @@
 """The sampled-data scheduler: a controller closing the loop on a plant.
 
-Timing (``docs/timing.md``, :mod:`robosmc.simulation.timing`): the fastest
+Timing (``docs/timing.md``, :mod:`robosmc.timing`): the fastest
 controller period ``T`` defines integer ticks ``t_k = k T``. At each tick
 
 1. the plant state just before ``t_k`` is recorded and measured;
@@ -30,7 +30,7 @@ from ..trajectories import Trajectory
 from .integrators import rk4, solve_ivp_interval
 from .plant import Plant
 from .results import SimulationResult
-from .timing import n_ticks, tick_ratios, tick_times
+from ..timing import n_ticks, tick_ratios, tick_times
 
 INTEGRATORS = ("rk4", "solve_ivp")
 

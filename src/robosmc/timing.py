@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidParameter, check_positive
+from .errors import InvalidParameter, check_positive
 
 #: relative tolerance when testing that a period is a whole multiple of another
 #: (periods written in decimal, e.g. 0.01 / 0.001, are not exact in binary)

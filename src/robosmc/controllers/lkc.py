@@ -1,0 +1,135 @@
+"""The hybrid multirate controller of Lee, Kwon and Choi (LKC, SPEC §4).
+
+``τ = τ_f + τ_c`` (24) with
+
+- a slow feedforward from the desired trajectory alone, every ``T_β``:
+  ``τ_f = D̂(q̄_d) q̄̈_d + ĥ(q̄_d, q̄̇_d)`` (25), where the overbar is the
+  desired trajectory sampled at the slow ticks and held; ``D̂(q̄_d)`` is held
+  with it;
+- a fast modified sliding-mode feedback, every ``T_α``:
+  ``τ_c = D̂(q̄_d) u_c`` (26),
+  ``u_c = -K_v ė - K_p e - k_s s - k_o s / (‖s‖ + Δ)`` (27),
+  ``s = ė + K_v e + K_p ∫e`` (4), ``e = q - q_d(t)`` at the fast tick.
+
+``τ_f`` and ``D̂(q̄_d)`` depend on the desired trajectory only, so they may
+be computed off line for the whole trajectory (``precompute=True``): the
+results are identical, which a test checks. The integral ``∫e`` is a
+forward-Euler sum at ``T_α`` (updated after the command is computed).
+
+Recorded per fast tick: ``s``, ``s_norm``, ``e``, ``tau_f``, ``tau_c``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import check_positive
+from ..models import RobotModel
+from ..timing import tick_ratios
+from ..trajectories import Trajectory
+from .base import TrackingController
+from .baselines import _gain_matrix as _gain
+
+
+class LKCController(TrackingController):
+    """Hybrid multirate modified sliding-mode controller (LKC eqs. 24-27).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's model ``D̂, ĥ``.
+    trajectory : Trajectory
+    fast_period : float
+        ``T_α`` (s), the feedback period (the scheduler's tick).
+    slow_period : float
+        ``T_β`` (s), the feedforward period, a whole multiple of ``T_α``.
+    Kv, Kp : float, (n,) or (n, n) array
+        Surface and feedback gains ``K_v``, ``K_p``.
+    ks, ko : float
+        ``k_s > 0`` and ``k_o >= 0``.
+    Delta : float
+        ``Δ > 0`` of the smoothed switching term (not given in the paper; 0.01 by SPEC).
+    gamma : float
+        γ, the target bound on ``‖s‖`` (recorded for the report; not used by the law).
+    precompute : bool
+        Tabulate ``τ_f`` and ``D̂(q̄_d)`` for every slow tick up to ``horizon`` at construction.
+    horizon : float or None
+        Span of that table (default the trajectory's duration); later ticks compute on line.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> c = LKCController(load("lkc3"), lkc_trajectory(), fast_period=1e-3, slow_period=1e-2)
+    >>> c.periods
+    (0.001, 0.01)
+    """
+
+    name = "lkc-hybrid"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        trajectory: Trajectory,
+        *,
+        fast_period: float,
+        slow_period: float,
+        Kv=50.0,
+        Kp=100.0,
+        ks: float = 100.0,
+        ko: float = 20.0,
+        Delta: float = 0.01,
+        gamma: float = 0.1,
+        precompute: bool = False,
+        horizon: float | None = None,
+    ) -> None:
+        super().__init__(model, trajectory, (fast_period, slow_period))
+        n = self.n
+        self.ratio = tick_ratios(self.periods)[1]
+        self.Kv, self.Kp = _gain("Kv", Kv, n), _gain("Kp", Kp, n)
+        self.ks = check_positive("ks", ks)
+        self.ko = check_positive("ko", ko, allow_zero=True)
+        self.Delta = check_positive("Delta", Delta)
+        self.gamma = check_positive("gamma", gamma)
+        self.precompute = bool(precompute)
+        self._table = None
+        if self.precompute:
+            span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
+            slow = int(np.floor(span / self.periods[1] + 1e-9)) + 1
+            self._table = [self._feedforward(j) for j in range(slow)]
+        self._reset()
+
+    def _feedforward(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(τ_f, D̂(q̄_d))`` for slow tick ``j`` (``t = j T_β``), from the desired trajectory only."""
+        q, qd, qdd = self.trajectory.evaluate(j * self.periods[1])
+        D = self.model._M(q).copy()
+        return D @ qdd + self.model._h(q, qd), D
+
+    def _reset(self) -> None:
+        self._int_e = np.zeros(self.n)
+        self._tau_f = np.zeros(self.n)
+        self._D = np.eye(self.n)
+
+    def _step(self, t, q, qd):
+        if self.tick % self.ratio == 0:  # slow loop: the held feedforward and D̂(q̄_d)
+            j = self.tick // self.ratio
+            table = self._table
+            self._tau_f, self._D = table[j] if table is not None and j < len(table) else self._feedforward(j)
+        q_d, qd_d, _ = self.trajectory.evaluate(t)
+        e, ed = q - q_d, qd - qd_d
+        s = ed + self.Kv @ e + self.Kp @ self._int_e
+        ns = float(np.sqrt(s @ s))
+        u = -self.Kv @ ed - self.Kp @ e - self.ks * s - self.ko * s / (ns + self.Delta)
+        tau_c = self._D @ u
+        self._int_e = self._int_e + e * self.periods[0]
+        log = self.log
+        log.record("s", s)
+        log.record("s_norm", [ns])
+        log.record("e", e)
+        log.record("tau_f", self._tau_f)
+        log.record("tau_c", tau_c)
+        return self._tau_f + tau_c
+
+    def describe(self) -> dict:
+        return {**super().describe(), "Kv": self.Kv.tolist(), "Kp": self.Kp.tolist(), "ks": self.ks, "ko": self.ko,
+                "Delta": self.Delta, "gamma": self.gamma, "precompute": self.precompute}

@@ -1,0 +1,262 @@
+"""The stability conditions of Lee, Kwon and Choi, computed (SPEC §4).
+
+- The error filter (5)-(9): with ``A = [[0, I], [-K_p, -K_v]]``, constants
+  ``g, κ`` with ``‖e^{At}‖ <= g e^{-κt}``; ``μ = ‖A‖/κ`` and (15)
+  ``ε = 2(1+μ)(g(1+μ)/μ)^μ`` (the minimiser ``α* = μ/(1+μ)``): ``‖s‖ <= γ``
+  puts ``[q; q̇]`` in the ball of radius ``εγ`` around ``[q_d; q̇_d]`` (Lemma 2).
+- A tighter, computable bound beside it: ``[e; ė] = A x + B s`` with
+  ``ẋ = A x + B s`` (``x = [∫e; e]``, ``B = [0; I]``), so
+  ``‖[e; ė](t)‖ <= (‖B‖ + ∫₀^∞ ‖A e^{Aτ} B‖ dτ) γ`` (the L1 norm of the
+  impulse response), and per joint ``|e_i| <= ∫ ‖C_i e^{Aτ} B‖ dτ γ``.
+- ``N`` and ``M`` (32)-(33): the maxima of ``‖n‖`` and ``‖δD‖`` over the
+  tube around the desired trajectory, by seeded sampling plus local
+  optimisation (:func:`search_N_M`).
+- Theorem 1 (34): ``N (1 + Δ/γ) < k_o < (k_s - ρ)(Δ + γ)/M``, for some
+  small ρ > 0 (we report the interval with ρ -> 0); Theorem 2 (40): if
+  ``M < 1``, ``k_o > N (1 + Δ/γ)/(1 - M)`` suffices.
+
+How ``g`` is computed for a chosen κ: ``g(κ) = sup_t ‖e^{At}‖ e^{κt}``,
+evaluated on a fine grid up to a time ``t_tail`` beyond which an analytic
+bound from the eigen-decomposition, ``‖e^{At}‖ <= cond(V) e^{-αt}``
+(``α = -max Re λ(A)``, V the eigenvectors; defective A falls back to a
+Schur-based bound), is below the grid maximum, so the grid value is the
+supremum to the grid's resolution (refined near the maximiser).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import minimize
+
+from ..errors import InvalidParameter, check_positive
+
+
+def filter_matrix(Kv: np.ndarray, Kp: np.ndarray) -> np.ndarray:
+    """``A = [[0, I], [-K_p, -K_v]]`` of the error filter (LKC eqs. 5-9)."""
+    n = Kv.shape[0]
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-Kp, -Kv]])
+
+
+@dataclass(frozen=True)
+class FilterBound:
+    """``‖e^{At}‖ <= g e^{-κt}`` and what follows from it (LKC (15), Lemma 2) and the L1 bounds."""
+
+    g: float
+    kappa: float
+    mu: float
+    epsilon: float  # inf when it overflows a float; see log10_epsilon
+    log10_epsilon: float
+    decay_rate: float  # α = -max Re λ(A)
+    l1_state: float  # ‖B‖ + ∫‖A e^{Aτ} B‖: ‖[e; ė]‖ <= l1_state γ
+    l1_error: np.ndarray  # per joint, |e_i| <= l1_error_i γ
+    l1_velocity: np.ndarray  # per joint, |ė_i| <= l1_velocity_i γ
+
+    def radius(self, gamma: float) -> float:
+        """Lemma 2's tube radius ``ε γ``."""
+        return self.epsilon * gamma
+
+
+def _expm_grid(A: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``e^{A t_k}`` for a uniform grid ``t`` (by repeated multiplication of one exponential)."""
+    dt = t[1] - t[0]
+    E = expm(A * dt)
+    out = np.empty((t.size,) + A.shape)
+    X = np.eye(A.shape[0])
+    for k in range(t.size):
+        out[k] = X
+        X = X @ E
+    return out
+
+
+def filter_bound(Kv, Kp, *, kappa: float | None = None, kappa_fraction: float = 0.5,
+                 points: int = 4000) -> FilterBound:
+    """``g``, ``κ``, ``μ``, ``ε`` of (15) and the L1 bounds, for gains ``K_v``, ``K_p``.
+
+    Parameters
+    ----------
+    Kv, Kp : (n, n) arrays
+    kappa : float or None
+        κ; default ``kappa_fraction`` times the decay rate ``α = -max Re λ(A)``
+        (κ must be below α for g to be finite).
+    points : int
+        Grid points on ``[0, t_tail]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fb = filter_bound(50 * np.eye(3), 100 * np.eye(3))
+    >>> round(fb.decay_rate, 4)  # the slow root of p² + 50 p + 100
+    2.0871
+    >>> fb.epsilon > 1e6  # the paper's constant is astronomically conservative for its gains
+    True
+    """
+    Kv = np.atleast_2d(np.asarray(Kv, dtype=float))
+    Kp = np.atleast_2d(np.asarray(Kp, dtype=float))
+    A = filter_matrix(Kv, Kp)
+    n = Kv.shape[0]
+    lam, V = np.linalg.eig(A)
+    alpha = float(-np.max(lam.real))
+    if alpha <= 0:
+        raise InvalidParameter(f"the error filter is not stable (max Re eig A = {-alpha:.4g}): check Kv, Kp")
+    kappa = kappa_fraction * alpha if kappa is None else check_positive("kappa", kappa)
+    if kappa >= alpha:
+        raise InvalidParameter(f"kappa must be below the decay rate {alpha:.4g}, got {kappa:.4g}")
+    cond = float(np.linalg.cond(V)) if np.linalg.matrix_rank(V) == V.shape[0] else np.inf
+    # tail: beyond t_tail, cond(V) e^{-(α-κ)t} <= 1 <= the grid maximum (g >= ‖e^{A 0}‖ = 1)
+    t_tail = max(np.log(max(cond, 1.0)) / (alpha - kappa), 10.0 / alpha) if np.isfinite(cond) else 60.0 / alpha
+    t = np.linspace(0.0, t_tail, points)
+    Es = _expm_grid(A, t)
+    norms = np.linalg.norm(Es, ord=2, axis=(1, 2))
+    weighted = norms * np.exp(kappa * t)
+    k = int(np.argmax(weighted))
+    g = float(weighted[k])
+    # refine around the grid maximiser
+    lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+    res = minimize(lambda x: -np.linalg.norm(expm(A * x[0]), 2) * np.exp(kappa * x[0]), [t[k]],
+                   bounds=[(lo, hi)], method="L-BFGS-B")
+    g = max(g, float(-res.fun))
+    normA = float(np.linalg.norm(A, 2))
+    mu = normA / kappa
+    log10_eps = float(np.log10(2 * (1 + mu)) + mu * np.log10(g * (1 + mu) / mu))
+    eps = 10.0**log10_eps if log10_eps < 300 else float("inf")  # the paper's constant overflows easily
+    # L1 norms of the impulse responses on the same grid (trapezoid), tail analytically negligible
+    B = np.vstack([np.zeros((n, n)), np.eye(n)])
+    AB = np.einsum("ij,kjl,lm->kim", A, Es, B)  # A e^{At} B
+    dt = t[1] - t[0]
+    state = float(np.linalg.norm(B, 2) + np.trapezoid(np.linalg.norm(AB, ord=2, axis=(1, 2)), dx=dt))
+    e_rows = np.linalg.norm(AB[:, :n, :], axis=2)  # |e_i| <= ∫ ‖row_i‖₂ γ (no feedthrough)
+    ed_rows = np.linalg.norm(AB[:, n:, :], axis=2)  # ė = ... + s: feedthrough 1
+    l1_e = np.trapezoid(e_rows, dx=dt, axis=0)
+    l1_ed = 1.0 + np.trapezoid(ed_rows, dx=dt, axis=0)
+    return FilterBound(g=g, kappa=float(kappa), mu=mu, epsilon=float(eps), log10_epsilon=log10_eps,
+                       decay_rate=alpha, l1_state=state, l1_error=l1_e, l1_velocity=l1_ed)
+
+
+@dataclass(frozen=True)
+class TheoremCheck:
+    """Theorems 1 and 2 of LKC for given N, M and gains."""
+
+    N: float
+    M: float
+    ko_min: float  # N (1 + Δ/γ)
+    ko_max: float  # k_s (Δ + γ)/M (ρ -> 0)
+    theorem1: bool
+    theorem2_ko_min: float | None  # N (1 + Δ/γ)/(1 - M) if M < 1
+    theorem2: bool
+
+
+def check_theorems(N: float, M: float, *, ks: float, ko: float, Delta: float, gamma: float) -> TheoremCheck:
+    """Evaluate (34) and (40) for the chosen ``k_o``.
+
+    Examples
+    --------
+    >>> c = check_theorems(1.0, 0.5, ks=100.0, ko=20.0, Delta=0.01, gamma=0.1)
+    >>> c.theorem1, round(c.ko_min, 3), round(c.ko_max, 3)
+    (True, 1.1, 22.0)
+    """
+    lo = N * (1 + Delta / gamma)
+    hi = ks * (Delta + gamma) / M if M > 0 else np.inf
+    t2 = lo / (1 - M) if M < 1 else None
+    return TheoremCheck(N=float(N), M=float(M), ko_min=float(lo), ko_max=float(hi), theorem1=bool(lo < ko < hi),
+                        theorem2_ko_min=None if t2 is None else float(t2), theorem2=bool(t2 is not None and ko > t2))
+
+
+@dataclass(frozen=True)
+class TubeSearch:
+    """The maxima of ‖n‖ (N) and ‖δD‖ (M) over the tube, and where they were found."""
+
+    N: float
+    M: float
+    N_at: dict
+    M_at: dict
+    evaluations: int
+    radius: float
+    samples: int
+    seed: int
+
+
+def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: int = 400, polish: int = 5,
+               seed: int = 0, horizon: float | None = None) -> TubeSearch:
+    """Maximise ``‖n‖`` (32) and ``‖δD‖`` (33) over the tube around the desired trajectory.
+
+    The search variables: the time ``t`` on ``[0, horizon]``, the age
+    ``a ∈ [0, T_β)`` of the held feedforward (so ``q̄_d = q_d(t - a)``), the
+    error ``[e; ė]`` within the ball of radius ``radius``, and ``s`` with
+    ``‖s‖ <= γ``; then
+    ``n = δD(q̄̈_d - K_v ė - K_p e - k_s s) + (q̄̈_d - q̈_d) + D⁻¹(ĥ(q̄_d, q̄̇_d) - h(q, q̇))``,
+    ``δD = D(q)⁻¹ D̂(q̄_d) - I`` with the true ``D, h`` at ``q = q_d + e``,
+    ``q̇ = q̇_d + ė``. ``samples`` uniform seeded draws, then ``polish``
+    Nelder-Mead runs from the best ones; every evaluation is counted.
+
+    Parameters
+    ----------
+    controller : LKCController
+        Supplies the model, gains, trajectory and ``T_β``.
+    true_model : RobotModel
+        The plant's rigid-body model (friction is not part of ``h`` here).
+    radius : float
+        Tube radius on ``[e; ė]`` (e.g. ``ε γ`` of (15), or the L1 bound).
+    """
+    rng = np.random.default_rng(seed)
+    c = controller
+    n = c.n
+    Tb = c.periods[1]
+    span = horizon if horizon is not None else c.trajectory.duration
+    model = c.model
+    count = {"n": 0}
+
+    def unpack(z):
+        t = float(np.clip(z[0], 0, span))
+        age = float(np.clip(z[1], 0, Tb))
+        x = z[2 : 2 + 2 * n]
+        nx = np.linalg.norm(x)
+        if nx > radius:
+            x = x * radius / nx
+        sv = z[2 + 2 * n :]
+        ns = np.linalg.norm(sv)
+        if ns > gamma:
+            sv = sv * gamma / ns
+        return t, age, x[:n], x[n:], sv
+
+    def evaluate(z):
+        count["n"] += 1
+        t, age, e, ed, sv = unpack(z)
+        q_d, qd_d, qdd_d = c.trajectory.evaluate(t)
+        qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
+        q, qd = q_d + e, qd_d + ed
+        D = true_model._M(q).copy()
+        h = true_model._h(q, qd).copy()
+        Dh = model._M(qb).copy()
+        hh = model._h(qb, qbd).copy()
+        dD = np.linalg.solve(D, Dh) - np.eye(n)
+        nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
+        return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2)), (t, age, e, ed, sv)
+
+    def draw():
+        x = rng.normal(size=2 * n)
+        x *= radius * rng.uniform() ** (1 / (2 * n)) / np.linalg.norm(x)
+        sv = rng.normal(size=n)
+        sv *= gamma * rng.uniform() ** (1 / n) / np.linalg.norm(sv)
+        return np.concatenate([[rng.uniform(0, span), rng.uniform(0, Tb)], x, sv])
+
+    zs = [draw() for _ in range(samples)]
+    vals = [evaluate(z) for z in zs]
+    out = {}
+    for idx, name in ((0, "N"), (1, "M")):
+        order = np.argsort([-v[idx] for v in vals])
+        best, best_z = vals[order[0]][idx], zs[order[0]]
+        for i in order[:polish]:
+            r = minimize(lambda z: -evaluate(z)[idx], zs[i], method="Nelder-Mead",
+                         options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-9})
+            cand = -float(r.fun)
+            if cand > best:
+                best, best_z = cand, r.x
+            if vals[i][idx] > best:
+                best, best_z = vals[i][idx], zs[i]
+        t, age, e, ed, sv = unpack(best_z)
+        out[name] = (best, {"t": t, "feedforward_age": age, "e": e.tolist(), "ed": ed.tolist(), "s": sv.tolist()})
+    return TubeSearch(N=out["N"][0], M=out["M"][0], N_at=out["N"][1], M_at=out["M"][1], evaluations=count["n"],
+                      radius=float(radius), samples=samples, seed=seed)

@@ -1,0 +1,179 @@
+"""Lee, Kwon & Choi's simulation (their Fig. 3) reproduced: the hybrid multirate controller.
+
+SPEC §4 exactly: the lkc3 arm; the plant's masses, lengths (with them the
+centres of mass) and inertias 1.01 x the model's; a payload of 0, 0.3 or
+0.5 kg at the tip unknown to the model; the 2-s cycloidal trajectory;
+T_α = 1 ms, T_β ∈ {10, 50} ms; K_v = 50 I, K_p = 100 I, k_s = 100, k_o = 20,
+γ = 0.1, Δ = 0.01. All six cases, and the same six plants under
+
+- computed torque with the same K_v, K_p and no sliding term, at 1 kHz;
+- Slotine's suction controller at a comparable bandwidth: λ = 10 rad/s
+  (``(p + λ)²`` has the same ``K_p = λ² = 100`` as ``p² + 50p + 100``), exact
+  gains, dynamic balance, declared links ±3% (covering the 1% parameter
+  errors and, approximately, the 1% length errors the link-parameter model
+  cannot represent) and a payload of 0-0.05 kg: the 0.3 and 0.5 kg plants
+  are outside that declaration (a larger payload range cannot be declared
+  for this light arm: the bounds of ``R⁻¹R̂`` diverge), and are flagged so.
+
+The guarantees: the paper's ε of (15) (astronomical for these gains) and
+the L1 bound of the error filter; N and M of (32)-(33) over the L1 tube
+(radius ``l1_state γ``, :func:`robosmc.design.search_N_M`, 300 seeded
+samples and 3 local polishes each); Theorems 1 and 2; and the smallest γ of
+a grid for which Theorem 1 holds, if any.
+
+Claims (Fig. 3, qualitative in the paper; computed here):
+
+- ``very_good_tracking_0kg_10ms``: max |e| below 1 mrad at 0 kg, 10 ms;
+- ``error_larger_at_50ms``: for every payload the max error norm is larger
+  at T_β = 50 ms than at 10 ms;
+- ``robust_with_payload_error``: at 0.3 and 0.5 kg the hybrid controller's
+  max error is below a tenth of computed torque's with the same gains;
+- ``smooth_torque_small_chattering``: in every case the torque's
+  high-frequency part (τ minus its 20-ms moving average) stays below 5% of
+  the arm's peak torque: chattering may be there, but small. The
+  sign changes of τ_c per second are reported too: at 0 kg and Δ = 0.01 the
+  smoothed switching term has slope ``k_o/Δ = 2000 s⁻¹`` near ``s = 0``,
+  and the 1 kHz loop then chatters at small amplitude (real sampled-data
+  chattering; a run with Δ = 0.1 is added to show the dependence).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import ComputedTorque, LKCController, SuctionController
+from ..design import check_theorems, filter_bound, search_N_M
+from ..models import Perturbation, load
+from ..plots import plot_error_norm, plot_signal_norm, plot_torques
+from ..simulation import Plant, simulate
+from ..trajectories import lkc_trajectory
+from ..uncertainty import ModelUncertainty
+from .common import run_entry, write_summary
+
+KV, KP, KS, KO, GAMMA, DELTA = 50.0, 100.0, 100.0, 20.0, 0.1, 0.01
+T_ALPHA, T_BETAS, PAYLOADS = 1e-3, (0.01, 0.05), (0.0, 0.3, 0.5)
+DURATION = 2.0
+GAMMA_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+SUCTION_LAMBDA = 10.0
+
+
+def true_plant(payload: float):
+    """The plant of SPEC §4: 1.01 x every mass, length and inertia, and the payload."""
+    arm = load("lkc3")
+    return Perturbation.uniform(arm.n, mass=1.01, com=1.01, inertia=1.01, length=1.01, payload=payload).apply(
+        arm, name=f"lkc3 (1% errors, {payload:g} kg)")
+
+
+def high_frequency_ratio(tau: np.ndarray, period: float, window: float = 0.02) -> float:
+    """``max_i max_t |τ_i - movavg(τ_i)|`` over the peak torque of the arm, ``max_{i,t} |τ_i|``.
+
+    The moving average spans ``window`` s (edges cut). Normalising by the
+    arm's peak torque, not each joint's, keeps a joint with almost no torque
+    (the waist here, ~0.1 N·m) from turning a 0.006 N·m ripple into "100%".
+    """
+    w = max(int(round(window / period)), 1)
+    kernel = np.ones(w) / w
+    core = slice(w, tau.shape[0] - w)
+    ripple = max(np.abs(tau[core, i] - np.convolve(tau[:, i], kernel, mode="same")[core]).max()
+                 for i in range(tau.shape[1]))
+    return float(ripple / max(np.abs(tau).max(), 1e-12))
+
+
+def sign_changes_per_second(x: np.ndarray, duration: float) -> float:
+    """Mean over joints of the sign changes per second of each column of ``x``."""
+    return float(np.mean(np.count_nonzero(np.diff(np.sign(x), axis=0) != 0, axis=0)) / duration)
+
+
+def theorems(ctrl: LKCController, true, fb, *, gamma: float, seed: int) -> dict:
+    """N, M over the L1 tube for this γ, and both theorems."""
+    ts = search_N_M(ctrl, true, radius=fb.l1_state * gamma, gamma=gamma, samples=300, polish=3, seed=seed)
+    th = check_theorems(ts.N, ts.M, ks=KS, ko=KO, Delta=DELTA, gamma=gamma)
+    return {"N": ts.N, "M": ts.M, "ko_interval": [th.ko_min, th.ko_max], "theorem1": th.theorem1,
+            "theorem2_ko_min": th.theorem2_ko_min, "theorem2": th.theorem2, "N_at": ts.N_at, "M_at": ts.M_at,
+            "evaluations": ts.evaluations, "tube_radius": ts.radius, "seed": seed}
+
+
+def run(out: Path) -> Path:
+    """Run the grid, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    arm, traj = load("lkc3"), lkc_trajectory()
+    fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
+    unc = ModelUncertainty.links(arm, 0.03, payload=0.05)
+    runs, results = [], {}
+    for payload in PAYLOADS:
+        true = true_plant(payload)
+        for Tb in T_BETAS:
+            ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=KS, ko=KO,
+                                 Delta=DELTA, gamma=GAMMA, precompute=True)
+            res = simulate(Plant(true), ctrl, traj, duration=DURATION)
+            results[(payload, Tb)] = res
+            sn = res.signals["s_norm"][:, 0]
+            th = theorems(ctrl, true, fb, gamma=GAMMA, seed=int(100 * payload + 1000 * Tb))
+            smallest = None
+            for g in GAMMA_GRID:
+                if theorems(ctrl, true, fb, gamma=g, seed=1)["theorem1"]:
+                    smallest = g
+                    break
+            runs.append(run_entry(
+                f"lkc payload={payload:g} T_beta={Tb:g}", res, robot="lkc3", controller="lkc-hybrid",
+                params={"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias", "payload": payload},
+                settle_time=0.0, payload=payload, T_beta=Tb,
+                max_s_norm=float(sn.max()), s_within_gamma=bool(sn.max() <= GAMMA),
+                feedback_sign_changes_per_second=sign_changes_per_second(res.signals["tau_c"], DURATION),
+                high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA),
+                theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon, log10_epsilon_15=fb.log10_epsilon,
+                l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
+                          "velocity": (fb.l1_velocity * GAMMA).tolist()},
+                filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate}))
+            ct = ComputedTorque(arm, traj, period=T_ALPHA, Kv=KV, Kp=KP)
+            res_ct = simulate(Plant(true), ct, traj, duration=DURATION)
+            results[("ct", payload, Tb)] = res_ct
+            runs.append(run_entry(f"computed torque payload={payload:g} T_beta={Tb:g}", res_ct, robot="lkc3",
+                                  controller="computed-torque", params={"controller": ct.describe()},
+                                  settle_time=0.0, payload=payload, T_beta=Tb))
+        su = SuctionController(unc, traj, bandwidth=SUCTION_LAMBDA, period=T_ALPHA, gains="exact",
+                               balance="dynamic")
+        res_su = simulate(Plant(true), su, traj, duration=DURATION)
+        results[("suction", payload)] = res_su
+        runs.append(run_entry(f"suction payload={payload:g}", res_su, robot="lkc3", controller="suction",
+                              law="dynamic", params={"controller": su.describe()}, settle_time=0.0,
+                              payload=payload, outside_declared_bounds=payload > 0.05,
+                              expect_violation=payload > 0.05))
+    by = {(r["controller"], r["payload"], r["T_beta"]): r for r in runs}
+
+    def err(key):
+        return max(by[key]["max_error"])
+
+    lkc = [r for r in runs if r["controller"] == "lkc-hybrid"]
+    claims = {
+        "very_good_tracking_0kg_10ms": err(("lkc-hybrid", 0.0, 0.01)) < 1e-3,
+        "error_larger_at_50ms": all(
+            np.max(np.linalg.norm(results[(p, 0.05)].e, axis=1)) > np.max(np.linalg.norm(results[(p, 0.01)].e, axis=1))
+            for p in PAYLOADS),
+        "robust_with_payload_error": all(err(("lkc-hybrid", p, tb)) < 0.1 * err(("computed-torque", p, tb))
+                                         for p in (0.3, 0.5) for tb in T_BETAS),
+        "smooth_torque_small_chattering": all(r["high_frequency_ratio"] < 0.05 for r in lkc),
+    }
+    # sensitivity: the same 0-kg, 10-ms case with a wider smoothing Δ = 0.1
+    wide = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO, Delta=0.1,
+                         gamma=GAMMA, precompute=True)
+    res_w = simulate(Plant(true_plant(0.0)), wide, traj, duration=DURATION)
+    runs.append(run_entry("lkc payload=0 T_beta=0.01 Delta=0.1", res_w, robot="lkc3", controller="lkc-hybrid",
+                          params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
+                          max_s_norm=float(res_w.signals["s_norm"].max()),
+                          s_within_gamma=bool(res_w.signals["s_norm"].max() <= GAMMA),
+                          feedback_sign_changes_per_second=sign_changes_per_second(res_w.signals["tau_c"], DURATION),
+                          high_frequency_ratio=high_frequency_ratio(res_w.tau, T_ALPHA)))
+    published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
+                 "0.5 kg, 50 ms": results[(0.5, 0.05)]}
+    plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")
+    plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
+    plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
+                     title="LKC: ‖s‖ against γ = 0.1 (dashed)")
+    return write_summary(out, "lkc-fig3", runs, claims, epsilon_15=fb.epsilon,
+                         l1_state_bound=fb.l1_state * GAMMA,
+                         figures=["error_norm.png", "torques.png", "s_norm.png"],
+                         settings={"Kv": KV, "Kp": KP, "ks": KS, "ko": KO, "gamma": GAMMA, "Delta": DELTA,
+                                   "T_alpha": T_ALPHA, "suction_bandwidth": SUCTION_LAMBDA})

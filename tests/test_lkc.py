@@ -1,0 +1,154 @@
+"""The LKC hybrid multirate controller, its stability conditions, and the Fig. 3 reproduction."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import quad
+
+from robosmc.controllers import LKCController
+from robosmc.design import check_theorems, filter_bound, filter_matrix, search_N_M
+from robosmc.errors import InvalidParameter
+from robosmc.experiments import lkc_fig3
+from robosmc.models import load
+from robosmc.simulation import Plant, simulate
+from robosmc.trajectories import lkc_trajectory
+
+from .test_cli import RUN_FIELDS
+
+
+def plant(payload=0.3):
+    return lkc_fig3.true_plant(payload)
+
+
+def test_precomputed_feedforward_gives_identical_results():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    runs = []
+    for pre in (False, True):
+        c = LKCController(arm, traj, fast_period=1e-3, slow_period=0.05, precompute=pre)
+        runs.append(simulate(Plant(plant()), c, traj, duration=1.0))
+    np.testing.assert_array_equal(runs[0].tau, runs[1].tau)
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
+
+
+def test_feedforward_is_held_between_slow_ticks_and_the_law_by_hand():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    c = LKCController(arm, traj, fast_period=1e-3, slow_period=0.01, Kv=[40, 50, 60], Kp=100.0, ks=80.0, ko=10.0)
+    res = simulate(Plant(plant()), c, traj, duration=0.1)
+    tf = res.signals["tau_f"]
+    for j in range(10):  # constant within each 10-tick block, from the desired state at the block start
+        np.testing.assert_array_equal(tf[10 * j : 10 * j + 10], np.broadcast_to(tf[10 * j], (10, 3)))
+        q, qd, qdd = traj.evaluate(j * 0.01)
+        np.testing.assert_allclose(tf[10 * j], arm.inverse_dynamics(q, qd, qdd), atol=1e-12)
+    assert not np.array_equal(tf[9], tf[10])
+    k = 37  # tick 37: hand computation of (24)-(27)
+    q_d, qd_d, _ = traj.evaluate(res.t[k])
+    e, ed = res.q[k] - q_d, res.qd[k] - qd_d
+    ie = (res.q[:k] - res.q_d[:k]).sum(axis=0) * 1e-3
+    Kv, Kp = np.diag([40.0, 50.0, 60.0]), 100 * np.eye(3)
+    s = ed + Kv @ e + Kp @ ie
+    u = -Kv @ ed - Kp @ e - 80 * s - 10 * s / (np.linalg.norm(s) + 0.01)
+    D = arm.mass_matrix(traj.position(0.03))
+    np.testing.assert_allclose(res.tau[k], tf[k] + D @ u, atol=1e-9)
+    np.testing.assert_allclose(res.signals["s"][k], s, atol=1e-12)
+
+
+def test_filter_bound_and_the_paper_constant():
+    fb = filter_bound(50 * np.eye(3), 100 * np.eye(3))
+    A = filter_matrix(50 * np.eye(3), 100 * np.eye(3))
+    from scipy.linalg import expm
+
+    for t in np.linspace(0, 5, 200):  # ‖e^{At}‖ <= g e^{-κt}, with g the supremum (attained: equality somewhere)
+        assert np.linalg.norm(expm(A * t), 2) <= fb.g * np.exp(-fb.kappa * t) * (1 + 1e-9)
+    assert fb.g >= 1.0
+    mu = np.linalg.norm(A, 2) / fb.kappa
+    assert fb.epsilon == pytest.approx(2 * (1 + mu) * (fb.g * (1 + mu) / mu) ** mu)
+    assert fb.epsilon > 1e30  # astronomically conservative for the paper's gains
+    # the L1 bound per joint against the closed form: ∫|h| for h(t) = (b e^{-bt} - a e^{-at})/(b - a)
+    a, b = np.sort(-np.roots([1, 50, 100]).real)
+    l1, _ = quad(lambda t: abs(b * np.exp(-b * t) - a * np.exp(-a * t)) / (b - a), 0, 50, limit=200)
+    assert fb.l1_error[0] == pytest.approx(l1, rel=1e-3)  # trapezoid on 4000 points
+    with pytest.raises(InvalidParameter, match="not stable"):
+        filter_bound(-np.eye(2), np.eye(2))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_l1_bound_holds_for_any_s_inside_gamma(seed):
+    rng = np.random.default_rng(seed)
+    Kv, Kp = np.diag(rng.uniform(5, 60, 2)), np.diag(rng.uniform(10, 300, 2))
+    fb = filter_bound(Kv, Kp)
+    gamma, dt, N = 0.1, 1e-3, 4000
+    s = np.clip(np.cumsum(rng.normal(0, 0.02, (N, 2)), axis=0), -1, 1)
+    s *= gamma / np.maximum(np.linalg.norm(s, axis=1, keepdims=True), gamma)  # ‖s‖ <= γ
+    A = filter_matrix(Kv, Kp)
+    from scipy.linalg import expm
+
+    M = np.zeros((6, 6))
+    M[:4, :4] = A
+    M[2:4, 4:] = np.eye(2)
+    E = expm(M * dt)
+    x = np.zeros(4)  # [∫e; e]
+    for k in range(N):
+        e = x[2:]
+        assert np.all(np.abs(e) <= fb.l1_error * gamma * (1 + 1e-6) + 1e-12)
+        x = (E @ np.concatenate([x, s[k]]))[:4]
+
+
+def test_theorem_checks_by_hand():
+    c = check_theorems(2.0, 0.5, ks=100.0, ko=20.0, Delta=0.01, gamma=0.1)
+    assert c.ko_min == pytest.approx(2.2) and c.ko_max == pytest.approx(100 * 0.11 / 0.5)
+    assert c.theorem1 and c.theorem2_ko_min == pytest.approx(4.4) and c.theorem2
+    bad = check_theorems(50.0, 2.0, ks=100.0, ko=20.0, Delta=0.01, gamma=0.1)
+    assert not bad.theorem1 and bad.theorem2_ko_min is None and not bad.theorem2
+
+
+def test_N_M_search_is_seeded_and_finds_the_maximum_of_its_samples():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    c = LKCController(arm, traj, fast_period=1e-3, slow_period=0.01)
+    a = search_N_M(c, plant(0.0), radius=0.02, gamma=0.1, samples=100, polish=2, seed=3)
+    b = search_N_M(c, plant(0.0), radius=0.02, gamma=0.1, samples=100, polish=2, seed=3)
+    assert (a.N, a.M, a.evaluations) == (b.N, b.M, b.evaluations)
+    assert a.evaluations > 100
+    wider = search_N_M(c, plant(0.0), radius=0.02, gamma=0.1, samples=300, polish=0, seed=99)
+    # a local search is not a global one: an independent 300-point sample may beat it only slightly
+    assert a.N >= 0.95 * wider.N and a.M >= 0.95 * wider.M
+    # on the model itself and with a zero feedforward age, δD is zero: M comes from the held q̄_d only
+    exact = search_N_M(c, arm, radius=1e-6, gamma=1e-6, samples=50, polish=1, seed=1)
+    assert exact.M < 0.05
+
+
+def test_bad_lkc_input():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    with pytest.raises(InvalidParameter, match=r"periods\[1\] 0.0155 s is not a whole multiple"):
+        LKCController(arm, traj, fast_period=1e-3, slow_period=0.0155)
+    with pytest.raises(InvalidParameter, match=r"Kv has shape \(2,\), expected a scalar, \(3,\) or \(3, 3\)"):
+        LKCController(arm, traj, fast_period=1e-3, slow_period=0.01, Kv=[1.0, 2.0])
+    with pytest.raises(InvalidParameter, match="Delta must be finite and > 0"):
+        LKCController(arm, traj, fast_period=1e-3, slow_period=0.01, Delta=0.0)
+
+
+@pytest.fixture(scope="module")
+def fig3(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lkc")
+    lkc_fig3.run(out)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_fig3_claims_and_fields(fig3):
+    out, s = fig3
+    assert s["experiment"] == "lkc-fig3"
+    assert all(s["claims"].values()), s["claims"]
+    cases = [r for r in s["runs"] if r["controller"] == "lkc-hybrid" and r["params"]["controller"]["Delta"] == 0.01]
+    assert sorted((r["payload"], r["T_beta"]) for r in cases) == [(p, t) for p in (0.0, 0.3, 0.5) for t in (0.01, 0.05)]
+    for r in cases:
+        assert RUN_FIELDS <= set(r)
+        assert {"max_s_norm", "s_within_gamma", "theorems", "epsilon_15", "l1_bound"} <= set(r)
+        assert r["epsilon_15"] > 1e30
+    assert {r["controller"] for r in s["runs"]} == {"lkc-hybrid", "computed-torque", "suction"}
+    for f in s["figures"]:
+        assert (out / f).stat().st_size > 10_000
