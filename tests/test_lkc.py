@@ -120,6 +120,12 @@ def test_N_M_search_is_seeded_and_finds_the_maximum_of_its_samples():
     # on the model itself and with a zero feedforward age, δD is zero: M comes from the held q̄_d only
     exact = search_N_M(c, arm, radius=1e-6, gamma=1e-6, samples=50, polish=1, seed=1)
     assert exact.M < 0.05
+    # over a declared set: at least as large as over its nominal member
+    from robosmc.uncertainty import ModelUncertainty
+
+    unc = ModelUncertainty.links(arm, 0.05)
+    over = search_N_M(c, unc, radius=1e-6, gamma=1e-6, samples=50, polish=1, seed=1, plants=4)
+    assert over.M > exact.M and 0 <= over.M_at["plant"] < 4
 
 
 def test_bad_lkc_input():

@@ -179,7 +179,7 @@ class TubeSearch:
 
 
 def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: int = 400, polish: int = 5,
-               seed: int = 0, horizon: float | None = None) -> TubeSearch:
+               seed: int = 0, horizon: float | None = None, plants: int = 8) -> TubeSearch:
     """Maximise ``‖n‖`` (32) and ``‖δD‖`` (33) over the tube around the desired trajectory.
 
     The search variables: the time ``t`` on ``[0, horizon]``, the age
@@ -195,8 +195,12 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
     ----------
     controller : LKCController
         Supplies the model, gains, trajectory and ``T_β``.
-    true_model : RobotModel
-        The plant's rigid-body model (friction is not part of ``h`` here).
+    true_model : RobotModel or ModelUncertainty
+        The plant's rigid-body model (friction is not part of ``h`` here), or
+        an uncertainty declaration: then ``plants`` true robots are drawn from
+        it (seeded) and the plant index is one more search variable.
+    plants : int
+        Draws from a declaration (ignored for a single model).
     radius : float
         Tube radius on ``[e; ė]`` (e.g. ``ε γ`` of (15), or the L1 bound).
     """
@@ -207,6 +211,11 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
     span = horizon if horizon is not None else c.trajectory.duration
     model = c.model
     count = {"n": 0}
+    if hasattr(true_model, "sample") and hasattr(true_model, "nominal"):  # a ModelUncertainty
+        candidates = [true_model.sample(rng) for _ in range(int(plants))]
+    else:
+        candidates = [true_model]
+    which = {"k": 0}
 
     def unpack(z):
         t = float(np.clip(z[0], 0, span))
@@ -227,8 +236,9 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
         q_d, qd_d, qdd_d = c.trajectory.evaluate(t)
         qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
         q, qd = q_d + e, qd_d + ed
-        D = true_model._M(q).copy()
-        h = true_model._h(q, qd).copy()
+        plant = candidates[which["k"]]
+        D = plant._M(q).copy()
+        h = plant._h(q, qd).copy()
         Dh = model._M(qb).copy()
         hh = model._h(qb, qbd).copy()
         dD = np.linalg.solve(D, Dh) - np.eye(n)
@@ -243,20 +253,23 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
         return np.concatenate([[rng.uniform(0, span), rng.uniform(0, Tb)], x, sv])
 
     zs = [draw() for _ in range(samples)]
-    vals = [evaluate(z) for z in zs]
+    ks = [int(rng.integers(0, len(candidates))) for _ in range(samples)]
+    vals = []
+    for z, k in zip(zs, ks):
+        which["k"] = k
+        vals.append(evaluate(z))
     out = {}
     for idx, name in ((0, "N"), (1, "M")):
         order = np.argsort([-v[idx] for v in vals])
-        best, best_z = vals[order[0]][idx], zs[order[0]]
+        best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]
         for i in order[:polish]:
+            which["k"] = ks[i]
             r = minimize(lambda z: -evaluate(z)[idx], zs[i], method="Nelder-Mead",
                          options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-9})
-            cand = -float(r.fun)
-            if cand > best:
-                best, best_z = cand, r.x
-            if vals[i][idx] > best:
-                best, best_z = vals[i][idx], zs[i]
+            if -float(r.fun) > best:
+                best, best_z, best_k = -float(r.fun), r.x, ks[i]
         t, age, e, ed, sv = unpack(best_z)
-        out[name] = (best, {"t": t, "feedforward_age": age, "e": e.tolist(), "ed": ed.tolist(), "s": sv.tolist()})
+        out[name] = (best, {"t": t, "feedforward_age": age, "e": e.tolist(), "ed": ed.tolist(), "s": sv.tolist(),
+                            "plant": best_k})
     return TubeSearch(N=out["N"][0], M=out["M"][0], N_at=out["N"][1], M_at=out["M"][1], evaluations=count["n"],
                       radius=float(radius), samples=samples, seed=seed)
