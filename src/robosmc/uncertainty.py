@@ -228,15 +228,10 @@ class ModelUncertainty:
             dirs.append(phi)
             w.append(armature)
             labels.append(f"armature (x(1 +- {armature:g}))")
-        nominal, extra = cls._payload(model, payload, payload_offset)
-        dirs += extra[0]
-        w += extra[1]
-        labels += extra[2]
-        uniform = float(r[0]) if np.all(r == r[0]) else None
-        return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)),
-                   weights=np.array(w), labels=tuple(labels), kind="links", relative=uniform, viscous=viscous,
-                   coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,
-                   sampler={"r": r, "armature": armature, "payload": payload, "payload_offset": tuple(payload_offset)})
+        return cls._build(model, dirs, w, labels, "links", payload, payload_offset,
+                          dict(relative=float(r[0]) if np.all(r == r[0]) else None, viscous=viscous, coulomb=coulomb,
+                               disturbance=disturbance, extra_torque=extra_torque),
+                          {"r": r, "armature": armature})
 
     @classmethod
     def intervals(
@@ -313,15 +308,19 @@ class ModelUncertainty:
                     dirs.append(phi)
                     w.append(half)
                     labels.append(f"link {l + 1} {names[k]}")
-        nominal, extra = cls._payload(model, payload, payload_offset)
-        dirs += extra[0]
-        w += extra[1]
-        labels += extra[2]
-        return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)),
-                   weights=np.array(w), labels=tuple(labels), kind="intervals", viscous=viscous, coulomb=coulomb,
-                   disturbance=disturbance, extra_torque=extra_torque,
-                   sampler={"mass": rm, "com": ac, "inertia": rI, "payload": payload,
-                            "payload_offset": tuple(payload_offset)})
+        return cls._build(model, dirs, w, labels, "intervals", payload, payload_offset,
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque),
+                          {"mass": rm, "com": ac, "inertia": rI})
+
+    @classmethod
+    def _build(cls, model, dirs, w, labels, kind, payload, offset, fields, sampler) -> "ModelUncertainty":
+        """Add the payload direction (recentring the nominal) and assemble the declaration."""
+        nominal, extra = cls._payload(model, payload, offset)
+        dirs, w, labels = dirs + extra[0], w + extra[1], labels + extra[2]
+        P = 11 * model.n
+        return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)), weights=np.array(w),
+                   labels=tuple(labels), kind=kind, **fields,
+                   sampler={**sampler, "payload": payload, "payload_offset": tuple(offset)})
 
     @staticmethod
     def _payload(model: RobotModel, payload: float, offset) -> tuple[RobotModel, tuple[list, list, list]]:
