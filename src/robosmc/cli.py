@@ -1,4 +1,4 @@
-"""Command line: ``robosmc --version``, ``robosmc reproduce NAME --out DIR``."""
+"""Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``report``, ``limits``, ``list``."""
 
 from __future__ import annotations
 
@@ -20,6 +20,19 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment name")
     r.add_argument("--out", required=True, type=Path, help="output directory")
     sub.add_parser("list", help="list the experiments")
+    run = sub.add_parser("run", help="simulate a TOML scenario: results, summary.json, figures, report.md")
+    run.add_argument("scenario", type=Path)
+    run.add_argument("--out", required=True, type=Path)
+    des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
+    des.add_argument("scenario", type=Path)
+    sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
+    sw.add_argument("sweep", type=Path)
+    sw.add_argument("--out", required=True, type=Path)
+    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)")
+    sw.add_argument("--resume", action="store_true", help="continue a sweep: run only what is missing")
+    rep = sub.add_parser("report", help="regenerate figures and report.md of an output directory, no simulation")
+    rep.add_argument("dir", type=Path)
     lim = sub.add_parser("limits", help="the largest admissible bandwidth lambda (S85 §2.3.1, Remark 1)")
     lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
     lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
@@ -37,6 +50,34 @@ def main(argv: list[str] | None = None) -> int:
             for name, fn in sorted(EXPERIMENTS.items()):
                 doc = (fn.__module__ and sys.modules[fn.__module__].__doc__ or "").strip().splitlines()
                 print(f"{name:12s} {doc[0] if doc else ''}")
+            return 0
+        if args.command == "run":
+            from .experiments.run import run_scenario
+            from .experiments.scenario import load_scenario
+
+            print(f"wrote {run_scenario(load_scenario(args.scenario), args.out)}")
+            return 0
+        if args.command == "design":
+            from .experiments.run import design_scenario
+            from .experiments.scenario import load_scenario
+
+            print(design_scenario(load_scenario(args.scenario)))
+            return 0
+        if args.command == "sweep":
+            from .experiments.sweep import run_sweep
+
+            if args.workers < 1:
+                print(f"robosmc: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+                return 2
+            print(f"wrote {run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume)}")
+            return 0
+        if args.command == "report":
+            from .experiments.run import regenerate_report
+
+            if not (args.dir / "summary.json").is_file():
+                print(f"robosmc: error: {args.dir}/summary.json does not exist", file=sys.stderr)
+                return 2
+            print(f"wrote {regenerate_report(args.dir)}")
             return 0
         if args.command == "limits":
             from .design import bandwidth_limit, sampling_limit, structural_limit

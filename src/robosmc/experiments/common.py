@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..simulation import SimulationResult, metrics
+from .report import write_report
 
 
 def _plain(x):
@@ -79,4 +80,5 @@ def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str
     }
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
+    write_report(out)
     return path

@@ -1,0 +1,106 @@
+"""``robosmc run`` and ``robosmc design``: a scenario file simulated, or only designed.
+
+:func:`run_scenario` simulates every controller of a scenario on the same
+plant, saves each result (``DIR/results/<name>.npz|json``), writes
+``summary.json`` (OUTPUTS.md), the figures and ``report.md``.
+:func:`design_scenario` prints, without simulating, the bandwidth limits
+that the plant's structural modes and the sampling impose, and for each
+suction controller its balance-condition numbers and predicted precision,
+for each LKC controller its error-filter constants.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import LKCController, SuctionController
+from ..design import bandwidth_limit, filter_bound, predict_precision
+from ..plots import plot_torques, plot_tracking_errors
+from ..simulation import SimulationResult, simulate
+from .common import run_entry, write_summary
+from .report import write_report
+from .scenario import build
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
+
+
+def simulate_scenario(sc: dict) -> tuple[dict, dict]:
+    """Every controller's result and run entry, without writing anything (what a sweep calls)."""
+    b = build(sc)
+    results, entries = {}, {}
+    for label, ctrl in b.controllers.items():
+        res = simulate(b.plant, ctrl, b.trajectory, duration=sc["duration"], seed=sc["seed"],
+                       substeps=sc["simulation"]["substeps"], integrator=sc["simulation"]["integrator"],
+                       on_divergence="return")
+        law = getattr(ctrl, "balance", None)
+        results[label] = res
+        entries[label] = run_entry(
+            f"{sc['name']} | {label}", res, robot=b.model.name, controller=ctrl.name, law=law,
+            params={"scenario": sc, "controller": ctrl.describe(), "perturbation": b.perturbation.to_dict()},
+            settle_time=sc["settle_time"], payload=b.perturbation.payload,
+            T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
+    return results, entries
+
+
+def run_scenario(sc: dict, out: str | Path) -> Path:
+    """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path."""
+    out = Path(out)
+    results, entries = simulate_scenario(sc)
+    for label, res in results.items():
+        res.save(out / "results" / _slug(label))
+    plot_run_figures(results, out, sc["name"])
+    return write_summary(out, sc["name"], list(entries.values()), {}, scenario=sc)
+
+
+def plot_run_figures(results: dict, out: Path, title: str) -> None:
+    """The standard figures of a run: errors (with certificate bands where stated) and torques."""
+    plot_tracking_errors(results, out / "errors.png", title=f"{title}: tracking error (dashed: certificate)")
+    plot_torques(results, out / "torques.png", title=f"{title}: commanded torque")
+
+
+def regenerate_report(out: str | Path) -> Path:
+    """``robosmc report DIR``: figures from the saved results (if any) and ``report.md``, no simulation."""
+    out = Path(out)
+    saved = sorted((out / "results").glob("*.npz")) if (out / "results").is_dir() else []
+    if saved:
+        results = {p.stem: SimulationResult.load(p.with_suffix("")) for p in saved}
+        plot_run_figures(results, out, out.name)
+    return write_report(out)
+
+
+def design_scenario(sc: dict) -> str:
+    """The design numbers of a scenario, as printable text (nothing is simulated)."""
+    b = build(sc)
+    lines = [f"scenario {sc['name']!r}: robot {b.model.name} ({b.model.n} joints), duration {sc['duration']:g} s"]
+    modes = [m["frequency"] for m in sc["plant"]["modes"]]
+    for label, ctrl in b.controllers.items():
+        T = ctrl.periods[0]
+        lim = bandwidth_limit(structural_frequency=min(modes) if modes else None, sampling_rate=1 / T,
+                              delay=sc["plant"]["delay_samples"] * T)
+        lines.append(f"[{label}] {ctrl.name}, period {T:g} s")
+        lines.append(f"  bandwidth limit: {lim.explanation}")
+        if isinstance(ctrl, SuctionController):
+            lam = float(np.max(ctrl.bandwidth))
+            if lam > lim.value:
+                lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
+            pred = predict_precision(ctrl.uncertainty, b.trajectory, bandwidth=ctrl.bandwidth, period=T,
+                                     duration=sc["duration"], surface=ctrl.surface, balance=ctrl.balance,
+                                     bounds=ctrl.bounds, eta=ctrl.eta, scaling=ctrl.rho, structure=ctrl.structure)
+            lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
+                         f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
+            lines += ["  " + line for line in pred.summary().splitlines()]
+        elif isinstance(ctrl, LKCController):
+            fb = filter_bound(ctrl.Kv, ctrl.Kp)
+            lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "
+                         f"epsilon (15) = 1e{fb.log10_epsilon:.1f}; L1: ||[e; de]|| <= {fb.l1_state:.4g} gamma, "
+                         f"|e_i| <= {fb.l1_error.max():.4g} gamma (gamma = {ctrl.gamma:g})")
+        elif getattr(ctrl, "bandwidth", None) is not None:
+            lam = float(np.max(ctrl.bandwidth))
+            if lam > lim.value:
+                lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
+    return "\n".join(lines)

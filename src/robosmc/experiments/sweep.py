@@ -1,0 +1,268 @@
+"""Sweeps: a base scenario over axes and seeded draws, on a process pool or a Dask cluster.
+
+A sweep file (TOML)::
+
+    base = "scenario.toml"          # a scenario file, relative to the sweep file
+    draws = 3                       # random draws per point
+    seed = 0                        # draw k of every point uses seed + k
+    [axes]                          # each key a path into the scenario
+    "plant.random.inertia" = [0.0, 0.1, 0.2]
+    "controllers[0].bandwidth" = [10.0, 20.0]
+
+Every point of the Cartesian product of the axes is run ``draws`` times;
+draw ``k`` sets the scenario's ``seed`` and, if the plant is drawn, its
+``plant.random.seed`` to ``seed + k``, so a run depends only on its point
+and draw, never on the order or the worker. Each finished run is written
+at once as one Parquet file ``DIR/table/<run_id>.parquet`` (written to a
+temporary name, then renamed, so a killed sweep leaves only complete
+files); the directory is one Parquet dataset, one row per run and
+controller. ``resume=True`` skips the runs already there.
+
+A run that diverges is a row with ``diverged = true``; a run whose
+controller cannot be built for that point (e.g. an uncertainty too large
+to bound) is a row with ``failed = true`` and the message: neither stops
+the sweep.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import json
+import os
+import re
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from ..errors import RobosmcError
+from .scenario import ScenarioError, _strip_none, load_scenario, validate
+
+_INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
+
+
+def set_path(tree: dict, path: str, value) -> None:
+    """Set ``tree[...]`` at a dotted path with list indices, e.g. ``controllers[1].bandwidth``."""
+    parts = path.split(".")
+    node = tree
+    for i, part in enumerate(parts):
+        m = _INDEX.match(part)
+        last = i == len(parts) - 1
+        if m:
+            key, idx = m.group(1), int(m.group(2))
+            if key not in node or not isinstance(node[key], list) or idx >= len(node[key]):
+                raise ScenarioError(f"axes.{path}: {key}[{idx}] does not exist in the base scenario")
+            if last:
+                node[key][idx] = value
+            else:
+                node = node[key][idx]
+        else:
+            if last:
+                node[part] = value
+            else:
+                if node.get(part) is None:
+                    node[part] = {}
+                node = node[part]
+
+
+def load_sweep(path: str | Path) -> dict:
+    """Read a sweep file: the base scenario (validated), the axes and the draws."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"sweep file {str(p)!r} does not exist")
+    data = tomllib.loads(p.read_text())
+    unknown = set(data) - {"base", "draws", "seed", "axes", "name"}
+    if unknown:
+        raise ScenarioError(f"{sorted(unknown)[0]}: unknown key (allowed: axes, base, draws, name, seed)")
+    if "base" not in data:
+        raise ScenarioError("base: required (a scenario file)")
+    base = load_scenario(p.parent / data["base"])
+    axes = data.get("axes", {})
+    if not isinstance(axes, dict) or any(not isinstance(v, list) or not v for v in axes.values()):
+        raise ScenarioError("axes: must be a table of non-empty arrays")
+    draws = data.get("draws", 1)
+    if not isinstance(draws, int) or draws < 1:
+        raise ScenarioError(f"draws: must be a whole number >= 1, got {draws!r}")
+    return {"name": data.get("name", p.stem), "base": base, "axes": axes, "draws": draws,
+            "seed": int(data.get("seed", 0))}
+
+
+def expand(sweep: dict) -> list[dict]:
+    """Every run of a sweep: ``{"run_id", "point", "draw", "seed", "scenario"}``, validated."""
+    names = list(sweep["axes"])
+    runs = []
+    for p, values in enumerate(itertools.product(*(sweep["axes"][k] for k in names))):
+        point = dict(zip(names, values))
+        for d in range(sweep["draws"]):
+            sc = copy.deepcopy(sweep["base"])
+            for k, v in point.items():
+                set_path(sc, k, v)
+            seed = sweep["seed"] + d
+            sc["seed"] = seed
+            if sc["plant"].get("random") is not None:
+                sc["plant"]["random"]["seed"] = seed
+            sc = validate(_strip_none(sc))
+            runs.append({"run_id": f"p{p:04d}-d{d:03d}", "point": point, "draw": d, "seed": seed, "scenario": sc})
+    return runs
+
+
+METRIC_COLUMNS = ("max_error", "rms_error", "max_error_after_settle", "predicted_bound", "max_torque")
+
+
+def run_one(spec: dict) -> tuple[str, list[dict]]:
+    """Run one point and draw; return its rows (never raises for a diverged or impossible run)."""
+    from .run import simulate_scenario
+
+    base = {"run_id": spec["run_id"], "point": json.dumps(spec["point"], sort_keys=True), "draw": spec["draw"],
+            "seed": spec["seed"]}
+    try:
+        _, entries = simulate_scenario(spec["scenario"])
+    except RobosmcError as exc:
+        return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
+    rows = []
+    for label, e in entries.items():
+        row = {**base, "controller": label, "failed": False, "message": "",
+               "diverged": bool(e["diverged"]), "diverged_at": e["diverged_at"],
+               "bound_violations": int(e["bound_violations"]), "chattering": float(e["chattering"])}
+        for k in METRIC_COLUMNS:
+            row[k] = e[k]
+        rows.append(row)
+    return spec["run_id"], rows
+
+
+SCHEMA = pa.schema([
+    ("run_id", pa.string()), ("point", pa.string()), ("draw", pa.int64()), ("seed", pa.int64()),
+    ("controller", pa.string()), ("failed", pa.bool_()), ("message", pa.string()),
+    ("diverged", pa.bool_()), ("diverged_at", pa.float64()), ("bound_violations", pa.int64()),
+    ("chattering", pa.float64()),
+    *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
+])
+
+
+def write_rows(table_dir: Path, run_id: str, rows: list[dict]) -> Path:
+    """One run's rows as ``table_dir/<run_id>.parquet``, atomically (temporary file, then rename)."""
+    table_dir.mkdir(parents=True, exist_ok=True)
+    cols = {f.name: [r.get(f.name) for r in rows] for f in SCHEMA}
+    tmp = table_dir / f".{run_id}.parquet.tmp"
+    pq.write_table(pa.table(cols, schema=SCHEMA), tmp)
+    final = table_dir / f"{run_id}.parquet"
+    os.replace(tmp, final)
+    return final
+
+
+def done_ids(table_dir: Path) -> set[str]:
+    return {p.stem for p in table_dir.glob("*.parquet")} if table_dir.is_dir() else set()
+
+
+def read_table(out: str | Path) -> pa.Table:
+    """The whole results table of a sweep directory."""
+    return pq.read_table(Path(out) / "table", schema=SCHEMA)
+
+
+def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | None = None,
+            resume: bool = False, progress: bool = True) -> int:
+    """Run the specs not yet in ``out/table``; each finished run is written at once. Returns how many ran."""
+    table_dir = Path(out) / "table"
+    have = done_ids(table_dir)
+    if have and not resume:
+        raise ScenarioError(f"{out} already holds {len(have)} finished runs: use resume to continue the sweep")
+    todo = [s for s in specs if s["run_id"] not in have]
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="runs", unit="run")
+    if scheduler is not None:
+        from dask.distributed import Client, as_completed as dask_completed
+
+        with Client(scheduler) as client:
+            futures = client.map(run_one, todo, pure=False)
+            for fut in dask_completed(futures):
+                write_rows(table_dir, *fut.result())
+                bar.update()
+    elif workers <= 1:
+        for spec in todo:
+            write_rows(table_dir, *run_one(spec))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(run_one, s) for s in todo]
+            for fut in as_completed(futures):
+                write_rows(table_dir, *fut.result())
+                bar.update()
+    bar.close()
+    return len(todo)
+
+
+def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
+    """``summary.json``, a figure per controller over the first axis, and ``report.md`` from the table."""
+    from .common import write_summary
+
+    rows = read_table(out).to_pylist()
+    rows.sort(key=lambda r: (r["run_id"], r["controller"]))
+    runs = []
+    for r in rows:
+        if r["failed"]:
+            runs.append({"name": f"{r['run_id']} (failed)", "failed": True, "message": r["message"],
+                         "params": {"point": json.loads(r["point"]), "draw": r["draw"], "seed": r["seed"]}})
+            continue
+        runs.append({"name": f"{r['run_id']} | {r['controller']}", "controller": r["controller"], "law": None,
+                     "robot": specs[0]["scenario"]["robot"]["model"] if specs else None,
+                     "params": {"point": json.loads(r["point"]), "draw": r["draw"], "seed": r["seed"]},
+                     "payload": None, "T_beta": None, "outside_declared_bounds": False, "expect_violation": False,
+                     **{k: r[k] for k in METRIC_COLUMNS}, "bound_violations": r["bound_violations"],
+                     "chattering": r["chattering"], "diverged": r["diverged"], "diverged_at": r["diverged_at"]})
+    _plot_sweep(rows, out)
+    return write_summary(out, sweep_name, runs, {}, runs_expected=len(specs),
+                         runs_done=len({r["run_id"] for r in rows}))
+
+
+def _plot_sweep(rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if not r["failed"]]
+    if not ok:
+        return
+    first = sorted(json.loads(ok[0]["point"]))
+    if not first:
+        return
+    axis = first[0]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k, ctrl in enumerate(sorted({r["controller"] for r in ok})):
+        by = {}
+        for r in ok:
+            if r["controller"] == ctrl:
+                x = json.loads(r["point"])[axis]
+                by.setdefault(x, []).append(np.inf if r["diverged"] else max(r["max_error"]))
+        xs = sorted(by)
+        mean = [np.mean(by[x]) for x in xs]
+        lo = [np.min(by[x]) for x in xs]
+        hi = [np.max(by[x]) for x in xs]
+        ax.semilogy(xs, mean, "o-", color=f"C{k}", label=ctrl)
+        ax.fill_between(xs, lo, hi, color=f"C{k}", alpha=0.2)
+    ax.set_xlabel(axis)
+    ax.set_ylabel("max |e| (rad), mean and range over draws")
+    ax.set_title("sweep")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "sweep.png", dpi=110)
+    plt.close(fig)
+
+
+def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler: str | None = None,
+              resume: bool = False, progress: bool = True) -> Path:
+    """``robosmc sweep``: expand, execute (resumable), summarise; return the summary path."""
+    sweep = load_sweep(path)
+    specs = expand(sweep)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps({"name": sweep["name"], "axes": sweep["axes"],
+                                                "draws": sweep["draws"], "seed": sweep["seed"],
+                                                "runs": [s["run_id"] for s in specs]}, indent=1))
+    execute(specs, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
+    return summarize(out, sweep["name"], specs)
