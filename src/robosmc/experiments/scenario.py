@@ -262,8 +262,11 @@ SCENARIO = table({
 
 # ----- load, save -------------------------------------------------------------------------
 def validate(data: dict) -> dict:
-    """A checked copy of a scenario dictionary with every default filled in."""
-    out = SCENARIO("", data)
+    """A checked copy of a scenario dictionary with every default filled in.
+
+    Keys set to ``None`` count as absent, so a validated scenario validates again unchanged.
+    """
+    out = SCENARIO("", _strip_none(data))
     if not out["controllers"]:
         raise ScenarioError("controllers: at least one controller is required")
     return out

@@ -41,7 +41,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from ..errors import RobosmcError
-from .scenario import ScenarioError, _strip_none, load_scenario, validate
+from .scenario import ScenarioError, load_scenario, validate
 
 _INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
 
@@ -106,7 +106,7 @@ def expand(sweep: dict) -> list[dict]:
             sc["seed"] = seed
             if sc["plant"].get("random") is not None:
                 sc["plant"]["random"]["seed"] = seed
-            sc = validate(_strip_none(sc))
+            sc = validate(sc)
             runs.append({"run_id": f"p{p:04d}-d{d:03d}", "point": point, "draw": d, "seed": seed, "scenario": sc})
     return runs
 

@@ -1,0 +1,108 @@
+"""Sweeps: determinism across workers and a Dask cluster, resume after a kill, the table schema."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from robosmc.experiments.scenario import ScenarioError, save_scenario, validate
+from robosmc.experiments.sweep import SCHEMA, expand, load_sweep, read_table, run_sweep
+
+BASE = {
+    "name": "planar sweep",
+    "duration": 0.3,
+    "robot": {"model": "planar2"},
+    "trajectory": {"kind": "quintic", "start": [0.0, 0.5], "end": [0.4, 0.1], "duration": 0.3},
+    "plant": {"random": {"mass": 0.2, "inertia": 0.2, "seed": 0}, "viscous_friction": 0.05},
+    "controllers": [{"kind": "computed-torque", "name": "ct", "bandwidth": 10.0, "period": 0.001},
+                    {"kind": "pd", "name": "pd", "bandwidth": 10.0, "period": 0.001}],
+}
+
+
+def make_sweep(tmp_path: Path, axes: str, draws: int = 2, duration: float | None = None) -> Path:
+    base = dict(BASE)
+    if duration is not None:
+        base = {**base, "duration": duration, "trajectory": {**BASE["trajectory"], "duration": duration}}
+    save_scenario(validate(base), tmp_path / "base.toml")
+    p = tmp_path / "sweep.toml"
+    p.write_text(f'base = "base.toml"\ndraws = {draws}\nseed = 5\n[axes]\n{axes}\n')
+    return p
+
+
+def rows(out):
+    return sorted(read_table(out).to_pylist(), key=lambda r: (r["run_id"], r["controller"]))
+
+
+def test_expansion_is_deterministic_and_seeds_follow_draws(tmp_path):
+    sw = load_sweep(make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 10.0, 20.0]'))
+    specs = expand(sw)
+    assert [s["run_id"] for s in specs] == [f"p{p:04d}-d{d:03d}" for p in range(3) for d in range(2)]
+    assert [s["scenario"]["plant"]["random"]["seed"] for s in specs] == [5, 6] * 3
+    assert specs[4]["scenario"]["controllers"][0]["bandwidth"] == 20.0
+
+
+def test_same_results_with_one_or_two_workers_and_on_a_dask_cluster(tmp_path):
+    from dask.distributed import LocalCluster
+
+    sweep = make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 15.0]')
+    run_sweep(sweep, tmp_path / "one", workers=1, progress=False)
+    run_sweep(sweep, tmp_path / "two", workers=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+    a, b, c = rows(tmp_path / "one"), rows(tmp_path / "two"), rows(tmp_path / "dask")
+    assert len(a) == 2 * 2 * 2
+    assert a == b == c  # bitwise: runs depend on their point and draw only
+
+
+def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
+    sweep = make_sweep(tmp_path, '"controllers[0].bandwidth" = [10.0, 3000.0]', draws=1)
+    out = tmp_path / "out"
+    run_sweep(sweep, out, progress=False)
+    table = read_table(out)
+    assert table.schema.equals(SCHEMA)
+    diverged = [r for r in table.to_pylist() if r["diverged"]]
+    assert diverged and all(r["controller"] == "ct" and r["diverged_at"] > 0 for r in diverged)  # λ T = 3: unstable
+    with pytest.raises(ScenarioError, match="use resume"):
+        run_sweep(sweep, out, progress=False)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    suction = validate({**BASE, "controllers": [{"kind": "suction", "bandwidth": 10.0, "period": 0.001,
+                                                 "uncertainty": {"inertia": 0.95}}]})
+    save_scenario(suction, bad / "base.toml")
+    (bad / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    run_sweep(bad / "sweep.toml", bad / "out", progress=False)
+    (row,) = read_table(bad / "out").to_pylist()
+    assert row["failed"] and "controllers[0]" in row["message"]
+
+
+def test_a_killed_sweep_resumes_with_nothing_lost_or_duplicated(tmp_path):
+    sweep = make_sweep(tmp_path, '"controllers[0].bandwidth" = [4.0, 6.0, 8.0, 10.0, 12.0, 14.0]', draws=2,
+                       duration=1.0)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "robosmc.cli", "sweep", str(sweep), "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "table").glob("*.parquet"))) < 3:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = sorted(p.name for p in (out / "table").glob("*.parquet"))
+    assert 3 <= len(before) < 12  # killed mid-way
+    read_table(out)  # every file left behind is complete
+    assert main_sweep(sweep, out) == 0
+    after = rows(out)
+    ids = [r["run_id"] for r in after]
+    assert len(set(ids)) == 12 and len(after) == 24  # 12 runs x 2 controllers, none twice
+    assert set(before) <= {p.name for p in (out / "table").glob("*.parquet")}
+
+
+def main_sweep(sweep, out) -> int:
+    from robosmc.cli import main
+
+    return main(["sweep", str(sweep), "--out", str(out), "--resume"])
