@@ -13,9 +13,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# the flagship: suction control with computed gains and a precision certificate, checked in simulation
+# the flagship: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep, with their report
 demo: $(STAMP)
-	$(VENV)/bin/robosmc reproduce s85-manipulator --out out/demo
+	$(VENV)/bin/robosmc reproduce flagship --out out/demo
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -27,6 +27,8 @@ The format (every key, its default; ``examples/*.toml`` are complete files)::
     [plant]
     perturbation = { mass = 1.0, com = 1.0, inertia = 1.0, length = 1.0 }   # factors
     # random = { mass = 0.1, com = 0.0, inertia = 0.1, length = 0.0, seed = 1 }  # bounds
+    # random = { links = 0.2, seed = 1 }   # one factor per link for its mass and inertia together:
+    #                                      # the set ModelUncertainty.links(model, 0.2) declares
     payload = 0.0              # kg at the tip, unknown to the controllers
     payload_offset = [0, 0, 0]
     viscous_friction = 0.0     # N m s/rad, scalar or per joint
@@ -171,7 +173,7 @@ def array_of(check):
 REQUIRED = object()
 
 FACTORS = {k: (vector(positive), 1.0) for k in ("mass", "com", "inertia", "length")}
-BOUNDS = {**{k: (nonneg, 0.0) for k in ("mass", "com", "inertia", "length")},
+BOUNDS = {**{k: (nonneg, 0.0) for k in ("mass", "com", "inertia", "length", "links")},
           "payload": (array_of(nonneg), [0.0, 0.0]), "seed": (count, 0)}
 UNCERTAINTY_KEYS = {
     "kind": (choice("links", "intervals"), "links"),
@@ -365,9 +367,16 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
     n = model.n
     if pl["random"] is not None:
         rnd = pl["random"]
-        pert = Perturbation.random(n, np.random.default_rng(rnd["seed"]), mass=rnd["mass"], com=rnd["com"],
+        g = np.random.default_rng(rnd["seed"])
+        pert = Perturbation.random(n, g, mass=rnd["mass"], com=rnd["com"],
                                    inertia=rnd["inertia"], length=rnd["length"], payload=tuple(rnd["payload"]),
                                    payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
+        if rnd["links"] > 0:  # the whole parameter vector of each link by one factor
+            if rnd["links"] >= 1:
+                raise ScenarioError(f"{seed_path}.random.links: must be < 1, got {rnd['links']}")
+            f = g.uniform(1 - rnd["links"], 1 + rnd["links"], n)
+            pert = Perturbation(tuple(np.multiply(pert.mass, f)), pert.com, tuple(np.multiply(pert.inertia, f)),
+                                pert.length, pert.payload, pert.payload_offset)
         if pl["payload"]:
             pert = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, pert.payload + pl["payload"],
                                 pert.payload_offset)

@@ -1,0 +1,252 @@
+"""Slotine's Fig. 5 as a robustness sweep: computed torque against decoupled suction control.
+
+The paper's claim (§4, no numbers given): on a fast stop-to-stop motion
+with a wrist flip, computed torque on the full 6-DOF model tracks perfectly
+without uncertainty, then degrades quickly as the inertia uncertainty grows
+(eventually unstable); suction control on two decoupled 3-DOF models is
+imperfect at zero uncertainty but better beyond a crossing point α of a few
+percent for direct-drive arms, and α shrinks as the allowed λ grows.
+
+Our setting (every choice stated; all in ``summary.json``):
+
+- the motion, 0.5 s quintic stop-to-stop then 0.3 s at rest:
+  ``q: [-1.0, -0.6, 0.6, -π/2, 0.8, -π/2] -> [1.0, 0.0, -0.3, π/2, -0.8, π/2]``
+  (rad): the waist sweeps 2 rad across the workspace, joints 4 and 6 turn by
+  π and joint 5 passes through 0, a full wrist flip;
+- the unmodeled dynamics that limit λ: a transport delay of 2 samples at
+  1 kHz (τ = 2 ms), so Remark 1's rule ``2(1 + τν)λ < ν`` allows λ < 167
+  rad/s; λ = 20 rad/s is the main case, 40 and 80 rad/s show α moving;
+- the plants: each link's whole inertial-parameter vector scaled by a
+  factor drawn in ``[1 - r, 1 + r]`` (``plant.random.links = r``), for
+  uncertainty levels r from 0 to 60%, several seeded draws per level;
+- computed torque: the full nominal 6-DOF model, double pole at -λ;
+- suction: exact gains, dynamic balance, the decoupled design (arm 1-3,
+  wrist 4-6, block-diagonal R̂), declared uncertainty ``links = max(r, 5%)``
+  (the floor covers the delay and the decoupled model's own imperfection
+  at r = 0) capped at the largest level the rigorous bounds can certify on
+  this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
+- the geared puma560 as the second case, its reflected motor friction in
+  the plant (unknown to computed torque, declared to suction at 1.2x).
+
+Average tracking precision is the mean over draws of the maximum (and of
+the RMS) joint error; the crossing point α is where the mean maximum error
+of suction falls below computed torque's, interpolated linearly on the log
+of their ratio.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import SuctionController
+from ..models import load
+from ..trajectories import Quintic
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .common import write_summary
+from .scenario import validate
+from .sweep import execute, read_table
+
+Q0 = [-1.0, -0.6, 0.6, -np.pi / 2, 0.8, -np.pi / 2]
+Q1 = [1.0, 0.0, -0.3, np.pi / 2, -0.8, np.pi / 2]
+MOVE, REST, PERIOD, DELAY = 0.5, 0.3, 1e-3, 2
+FLOOR = 0.05
+FULL = dict(levels=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6), draws=4, lambdas=(20.0, 40.0, 80.0))
+REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0))
+
+
+def certifiable_level(robot: str, lam: float, friction: dict) -> float:
+    """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion."""
+    model = load(robot)
+    traj = Quintic(tuple(Q0), tuple(Q1), MOVE)
+    best = 0.0
+    for r in np.arange(0.05, 0.96, 0.05):
+        try:
+            SuctionController(ModelUncertainty.links(model, float(r), **friction), traj, bandwidth=lam,
+                              period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST)
+        except UncertaintyTooLarge:
+            break
+        best = float(round(r, 2))
+    return best
+
+
+def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -> dict:
+    """One plant draw of the sweep with both controllers."""
+    model = load(robot)
+    fr = {"viscous": (1.2 * model.viscous_friction).tolist(), "coulomb": (1.2 * model.coulomb_friction).tolist()}
+    return validate({
+        "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": MOVE + REST, "seed": seed,
+        "settle_time": 0.0, "robot": {"model": robot},
+        "trajectory": {"kind": "quintic", "start": Q0, "end": Q1, "duration": MOVE},
+        "plant": {"random": {"links": level, "seed": seed}, "delay_samples": DELAY,
+                  "viscous_friction": model.viscous_friction.tolist(),
+                  "coulomb_friction": model.coulomb_friction.tolist()},
+        "controllers": [
+            {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD},
+            {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
+             "structure": [[0, 1, 2], [3, 4, 5]], "uncertainty": {"kind": "links", "inertia": declared, **fr}},
+        ],
+    })
+
+
+def crossing(levels, ct, su) -> float | None:
+    """First level where ``su < ct``; ``None`` if never.
+
+    Interpolated linearly in the level on ``log(su/ct)`` (the errors span
+    decades, and this is where the curves cross on the log-scale figure).
+    """
+    d = np.log(np.asarray(su, dtype=float)) - np.log(np.asarray(ct, dtype=float))
+    for k in range(len(levels)):
+        if d[k] < 0:
+            if k == 0:
+                return float(levels[0])
+            return float(levels[k - 1] + (levels[k] - levels[k - 1]) * d[k - 1] / (d[k - 1] - d[k]))
+    return None
+
+
+def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, resume: bool = True) -> Path:
+    """The sweep (resumable: finished runs in ``out/table`` are kept), its summary, figures and report."""
+    out = Path(out)
+    levels = tuple(levels or FULL["levels"])
+    draws = int(draws or FULL["draws"])
+    lambdas = tuple(lambdas or FULL["lambdas"])
+    cases = [("puma560_dd", lam) for lam in lambdas] + [("puma560", lambdas[0])]
+    specs, caps = [], {}
+    for robot, lam in cases:
+        model = load(robot)
+        fr = {"viscous": 1.2 * model.viscous_friction, "coulomb": 1.2 * model.coulomb_friction}
+        caps[(robot, lam)] = cap = certifiable_level(robot, lam, fr)
+        for i, r in enumerate(levels):
+            declared = min(max(r, FLOOR), cap) if cap > 0 else FLOOR
+            for d in range(draws):
+                specs.append({"run_id": f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", "point": {
+                    "robot": robot, "lambda": lam, "level": r, "declared": declared}, "draw": d, "seed": d,
+                    "scenario": scenario(robot, r, lam, d, declared)})
+    out.mkdir(parents=True, exist_ok=True)
+    execute(specs, out, workers=workers, resume=resume, progress=False)
+    rows = read_table(out).to_pylist()
+    return summarize(out, rows, specs, levels, cases, caps)
+
+
+def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
+    runs, curves, claims_alpha = [], {}, {}
+    point = {s["run_id"]: s["point"] for s in specs}
+    for r in sorted(rows, key=lambda r: (r["run_id"], r["controller"])):
+        p = point.get(r["run_id"])
+        if p is None:
+            continue
+        suction = r["controller"].startswith("suction")
+        inside = p["level"] <= p["declared"]
+        runs.append({"name": f"{r['run_id']} | {r['controller']}", "robot": p["robot"],
+                     "controller": "suction" if suction else "computed-torque",
+                     "law": "dynamic" if suction else None,
+                     "params": {**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
+                                "message": r["message"]},
+                     "payload": None, "T_beta": None,
+                     "outside_declared_bounds": bool(suction and not inside), "expect_violation": False,
+                     "max_error": r["max_error"], "rms_error": r["rms_error"],
+                     "max_error_after_settle": r["max_error_after_settle"], "predicted_bound": r["predicted_bound"],
+                     "bound_violations": r["bound_violations"], "chattering": r["chattering"],
+                     "diverged": r["diverged"], "diverged_at": r["diverged_at"], "uncertainty_level": p["level"]})
+    for robot, lam in cases:
+        key = f"{robot} lambda={lam:g}"
+        curve = {}
+        for ctrl in ("computed-torque", "suction"):
+            sel = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == ctrl
+                   and not r["params"]["failed"]]
+            mean_max, mean_rms, lo, hi, div = [], [], [], [], []
+            for lv in levels:
+                at = [r for r in sel if r["uncertainty_level"] == lv]
+                mx = [np.inf if r["diverged"] else max(r["max_error"]) for r in at]
+                rm = [np.inf if r["diverged"] else float(np.sqrt(np.mean(np.square(r["rms_error"])))) for r in at]
+                mean_max.append(float(np.mean(mx)) if mx else None)
+                mean_rms.append(float(np.mean(rm)) if rm else None)
+                lo.append(float(np.min(mx)) if mx else None)
+                hi.append(float(np.max(mx)) if mx else None)
+                div.append(any(r["diverged"] for r in at))
+            curve[ctrl] = {"mean_max_error": mean_max, "mean_rms_error": mean_rms, "min_max_error": lo,
+                           "max_max_error": hi, "diverged": div}
+        alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
+        unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
+        su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"]
+        within = {str(lv): all(r["bound_violations"] == 0 for r in su if r["uncertainty_level"] == lv
+                               and not r["outside_declared_bounds"]) for lv in levels}
+        curves[key] = {"levels": list(levels), **curve, "crossing_point": alpha,
+                       "computed_torque_unstable_from": unstable, "suction_within_certificate": within,
+                       "certifiable_level": caps[(robot, lam)]}
+        claims_alpha[key] = alpha
+    main = f"puma560_dd lambda={cases[0][1]:g}"
+    dd = [k for k in curves if k.startswith("puma560_dd")]
+    alphas = [curves[k]["crossing_point"] for k in dd]
+    claims = {
+        "computed_torque_near_perfect_at_zero": curves[main]["computed-torque"]["mean_max_error"][0]
+        < curves[main]["suction"]["mean_max_error"][0],
+        "crossing_point_exists": curves[main]["crossing_point"] is not None,
+        "suction_better_beyond_crossing": curves[main]["crossing_point"] is not None and all(
+            s < c for lv, s, c in zip(levels, curves[main]["suction"]["mean_max_error"],
+                                      curves[main]["computed-torque"]["mean_max_error"])
+            if lv > curves[main]["crossing_point"]),
+        "suction_within_certificate_inside_declared_set": all(all(v["suction_within_certificate"].values())
+                                                              for v in curves.values()),
+        "alpha_shrinks_as_lambda_grows": all(a is not None for a in alphas)
+        and all(alphas[k + 1] <= alphas[k] for k in range(len(alphas) - 1)),
+    }
+    _plot(out, curves, levels)
+    return write_summary(out, "s85-fig5", runs, claims, crossing_point=curves[main]["crossing_point"],
+                         curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
+                                                  "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},
+                         figures=["fig5.png", "fig5_lambda.png"])
+
+
+def _plot(out: Path, curves: dict, levels) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = 100 * np.asarray(levels)
+    keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
+    fig, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        c = curves[key]
+        for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
+                                           ("suction", "II: suction, 2 x 3-DOF models"))):
+            y = np.array([np.nan if v is None else v for v in c[ctrl]["mean_max_error"]], dtype=float)
+            lo = np.array([np.nan if v is None else v for v in c[ctrl]["min_max_error"]], dtype=float)
+            hi = np.array([np.nan if v is None else v for v in c[ctrl]["max_max_error"]], dtype=float)
+            ax.plot(x, y, "o-", color=f"C{k}", label=label)
+            ax.fill_between(x, lo, np.minimum(hi, 10 * np.nanmax(y[np.isfinite(y)], initial=1)), color=f"C{k}",
+                            alpha=0.2)
+        if c["crossing_point"] is not None:
+            ax.axvline(100 * c["crossing_point"], color="k", ls="--", lw=0.8,
+                       label=f"alpha = {100 * c['crossing_point']:.1f}%")
+        ax.set_yscale("log")
+        ax.set_xlabel("inertia uncertainty (%)")
+        ax.set_ylabel("max joint error (rad), mean and range over draws")
+        ax.set_title(key)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, key in enumerate(kk for kk in curves if kk.startswith("puma560_dd")):
+        c = curves[key]
+        d = np.array([np.nan if (a is None or b is None) else a / b for a, b in
+                      zip(c["suction"]["mean_max_error"], c["computed-torque"]["mean_max_error"])], dtype=float)
+        a = c["crossing_point"]
+        ax.plot(x, d, "o-", color=f"C{k}", label=f"{key}, alpha = " + ("none" if a is None else f"{100 * a:.1f}%"))
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("inertia uncertainty (%)")
+    ax.set_ylabel("suction / computed torque (mean max error)")
+    ax.set_title("The crossing point moves left as the allowed bandwidth grows")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig5_lambda.png", dpi=110)
+    plt.close(fig)
+    (out / "curves.json").write_text(json.dumps(curves, indent=1))

@@ -1,0 +1,44 @@
+"""Slotine's Fig. 5, reduced (three levels, one draw, two bandwidths): the crossing point exists."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from robosmc.experiments import s85_fig5
+
+
+def test_crossing_interpolation_by_hand():
+    # log(su/ct) goes from log 4 to log 0.5: zero at 2/3 of the way
+    assert s85_fig5.crossing([0.0, 0.3], [1.0, 2.0], [4.0, 1.0]) == pytest.approx(0.3 * np.log(4) / np.log(8))
+    assert s85_fig5.crossing([0.0, 0.1], [1.0, 1.0], [2.0, 3.0]) is None
+    assert s85_fig5.crossing([0.0, 0.1], [2.0, 2.0], [1.0, 3.0]) == 0.0
+
+
+@pytest.fixture(scope="module")
+def fig5(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig5")
+    s85_fig5.run(out, **s85_fig5.REDUCED, workers=2)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_reduced_fig5_claims(fig5):
+    out, s = fig5
+    assert s["crossing_point"] is not None and 0 <= s["crossing_point"] <= 0.4
+    assert s["claims"]["crossing_point_exists"]
+    assert s["claims"]["suction_within_certificate_inside_declared_set"]
+    for key, c in s["curves"].items():
+        assert len(c["computed-torque"]["mean_max_error"]) == 3
+        assert c["certifiable_level"] >= 0.2
+    assert (out / "fig5.png").stat().st_size > 10_000 and (out / "report.md").is_file()
+    assert len(list((out / "table").glob("*.parquet"))) == 3 * 3  # 3 cases (2 lambdas + geared) x 3 levels
+
+
+def test_resume_keeps_finished_runs(fig5):
+    out, _ = fig5
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "table").glob("*.parquet")}
+    s85_fig5.run(out, **s85_fig5.REDUCED, workers=1)  # resume: nothing to recompute
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "table").glob("*.parquet")}
+    assert before == after
