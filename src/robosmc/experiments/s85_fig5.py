@@ -131,6 +131,7 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
 
 
 def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
+    """Curves, crossing points, claims, figures and ``summary.json`` from the sweep table's rows."""
     runs, curves, claims_alpha = [], {}, {}
     point = {s["run_id"]: s["point"] for s in specs}
     for r in sorted(rows, key=lambda r: (r["run_id"], r["controller"])):

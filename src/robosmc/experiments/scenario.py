@@ -90,18 +90,22 @@ def _num(path, v, *, lo=None, lo_open=False, integer=False):
 
 
 def positive(path, v):
+    """A number > 0."""
     return _num(path, v, lo=0.0, lo_open=True)
 
 
 def nonneg(path, v):
+    """A number >= 0."""
     return _num(path, v, lo=0.0)
 
 
 def number(path, v):
+    """A finite number."""
     return _num(path, v)
 
 
 def count(path, v):
+    """A whole number >= 0."""
     return _num(path, v, lo=0, integer=True)
 
 
@@ -115,24 +119,28 @@ def vector(check):
 
 
 def matrix_or_vector(path, v):
+    """A gain: a number, a list (a diagonal) or a list of lists (a matrix)."""
     if isinstance(v, list) and v and isinstance(v[0], list):
         return [[number(f"{path}[{i}][{j}]", x) for j, x in enumerate(row)] for i, row in enumerate(v)]
     return vector(number)(path, v)
 
 
 def string(path, v):
+    """A string."""
     if not isinstance(v, str):
         raise ScenarioError(f"{path}: must be a string, got {v!r}")
     return v
 
 
 def boolean(path, v):
+    """true or false."""
     if not isinstance(v, bool):
         raise ScenarioError(f"{path}: must be true or false, got {v!r}")
     return v
 
 
 def choice(*options):
+    """One of the given strings."""
     def f(path, v):
         string(path, v)
         if v not in options:
@@ -144,6 +152,7 @@ def choice(*options):
 def table(keys: dict[str, tuple[Callable, Any]]):
     """A table with the given keys: ``{key: (check, default)}``; ``REQUIRED`` marks required keys."""
     def f(path, v):
+        """Check a table against its keys, fill in the defaults."""
         if not isinstance(v, dict):
             raise ScenarioError(f"{path}: must be a table, got {v!r}")
         for k in v:
@@ -163,6 +172,7 @@ def table(keys: dict[str, tuple[Callable, Any]]):
 
 
 def array_of(check):
+    """An array whose items pass ``check``."""
     def f(path, v):
         if not isinstance(v, list):
             raise ScenarioError(f"{path}: must be an array, got {v!r}")
@@ -208,6 +218,7 @@ CONTROLLER_KEYS = {
 
 
 def controller_entry(path, v):
+    """A ``[[controllers]]`` table, checked against its kind's keys."""
     if not isinstance(v, dict):
         raise ScenarioError(f"{path}: must be a table, got {v!r}")
     kind = v.get("kind")
@@ -220,6 +231,7 @@ def controller_entry(path, v):
 
 
 def robot_entry(path, v):
+    """The ``[robot]`` table: exactly one of model, urdf, mjcf."""
     out = table({"model": (string, None), "urdf": (string, None), "mjcf": (string, None),
                  "tip_frame": (string, None)})(path, v)
     given = [k for k in ("model", "urdf", "mjcf") if out[k] is not None]
@@ -318,6 +330,7 @@ class Built:
 
 
 def build_robot(r: dict) -> RobotModel:
+    """The robot model of a ``[robot]`` table."""
     if r["model"] is not None:
         return load(r["model"])
     loader = from_urdf if r["urdf"] is not None else from_mjcf
@@ -325,6 +338,7 @@ def build_robot(r: dict) -> RobotModel:
 
 
 def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
+    """The trajectory of a ``[trajectory]`` table for an ``n``-joint robot."""
     kind = tr["kind"]
 
     def need(*keys):
@@ -364,6 +378,7 @@ class SinusoidalDisturbance:
 
 
 def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[Plant, Perturbation]:
+    """The plant of a ``[plant]`` table, and the perturbation that made its true model."""
     n = model.n
     if pl["random"] is not None:
         rnd = pl["random"]
@@ -405,6 +420,7 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
 
 
 def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
+    """The declaration of a ``[controllers.uncertainty]`` table."""
     common = dict(payload=u["payload"], payload_offset=tuple(np.broadcast_to(u["payload_offset"], (3,))),
                   viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"])
     if u["kind"] == "links":
@@ -413,6 +429,7 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
 
 
 def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):
+    """One controller of a ``[[controllers]]`` table; errors name the table."""
     kind = c["kind"]
     try:
         if kind == "pd":

@@ -156,6 +156,7 @@ def write_rows(table_dir: Path, run_id: str, rows: list[dict]) -> Path:
 
 
 def done_ids(table_dir: Path) -> set[str]:
+    """The run ids already in the table (one file each)."""
     return {p.stem for p in table_dir.glob("*.parquet")} if table_dir.is_dir() else set()
 
 
