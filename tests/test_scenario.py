@@ -100,3 +100,8 @@ def test_run_and_report_from_the_command_line(tmp_path, capsys):
     assert main(["design", str(path)]) == 0
     assert "predicted" not in capsys.readouterr().err
     regenerate_report(out)
+    sc["outputs"] = {"figures": False, "results": False}
+    quiet = tmp_path / "quiet"
+    assert main(["run", str(save_scenario(sc, tmp_path / "q.toml")), "--out", str(quiet)]) == 0
+    assert not (quiet / "results").exists() and not (quiet / "errors.png").exists()
+    assert (quiet / "summary.json").is_file() and (quiet / "report.md").is_file()

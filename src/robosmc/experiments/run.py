@@ -51,9 +51,11 @@ def run_scenario(sc: dict, out: str | Path) -> Path:
     """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path."""
     out = Path(out)
     results, entries = simulate_scenario(sc)
-    for label, res in results.items():
-        res.save(out / "results" / _slug(label))
-    plot_run_figures(results, out, sc["name"])
+    if sc["outputs"]["results"]:
+        for label, res in results.items():
+            res.save(out / "results" / _slug(label))
+    if sc["outputs"]["figures"]:
+        plot_run_figures(results, out, sc["name"])
     return write_summary(out, sc["name"], list(entries.values()), {}, scenario=sc)
 
 

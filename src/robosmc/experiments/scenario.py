@@ -47,6 +47,10 @@ The format (every key, its default; ``examples/*.toml`` are complete files)::
     substeps = 1
     integrator = "rk4"         # rk4 | solve_ivp
 
+    [outputs]
+    figures = true             # errors.png, torques.png
+    results = true             # every run's arrays: DIR/results/<name>.npz + .json
+
     [[controllers]]            # one or more
     kind = "computed-torque"   # pd | computed-torque | suction | lkc
     # see CONTROLLER_KEYS for each kind's keys
@@ -271,6 +275,7 @@ SCENARIO = table({
     "simulation": (table({"substeps": (lambda p, v: _num(p, v, lo=1, integer=True), 1),
                           "integrator": (choice("rk4", "solve_ivp"), "rk4")}), {}),
     "controllers": (array_of(controller_entry), REQUIRED),
+    "outputs": (table({"figures": (boolean, True), "results": (boolean, True)}), {}),
 })
 
 
