@@ -250,6 +250,31 @@ def to_mjcf(c: Chain) -> str:
     return "\n".join(out) + "\n"
 
 
+def for_mujoco(c: Chain) -> Chain:
+    """The same chain with every body strictly physical, as MuJoCo requires.
+
+    MuJoCo rejects a zero mass, a zero principal moment (the slender rods of
+    lkc3) and a broken triangle inequality (PUMA 560 links 1 and 3 as
+    published). Each principal moment is raised to at least 1e-6 kg m^2 and
+    to what the triangle inequality needs, each mass to at least 1e-6 kg.
+    The cross-check loads this file in both engines, so both see the same
+    numbers; the change to the dynamics is below 1e-5 relative.
+    """
+    bodies = []
+    for b in c.bodies:
+        ev, V = np.linalg.eigh(b.inertia)
+        ev = np.maximum(ev, 1e-6)
+        for k in range(3):
+            others = ev.sum() - ev[k]
+            if ev[k] > others:
+                ev[(k + 1) % 3] += (ev[k] - others) / 2 + 1e-9
+                ev[(k + 2) % 3] += (ev[k] - others) / 2 + 1e-9
+        inertia = V @ np.diag(ev) @ V.T
+        bodies.append(Body(**{**b.__dict__, "mass": max(b.mass, 1e-6), "inertia": inertia}))
+    return Chain(name=c.name, comment=c.comment + " MuJoCo version: " + for_mujoco.__doc__.splitlines()[0],
+                 bodies=bodies, tool=c.tool)
+
+
 def files() -> dict[str, str]:
     """File name -> content of every bundled description."""
     return {
@@ -257,6 +282,9 @@ def files() -> dict[str, str]:
         "lkc3.urdf": to_urdf(lkc3()),
         "puma560_dd.urdf": to_urdf(puma(geared=False)),
         "puma560.xml": to_mjcf(puma(geared=True)),
+        "mujoco_planar2.xml": to_mjcf(for_mujoco(planar2())),
+        "mujoco_lkc3.xml": to_mjcf(for_mujoco(lkc3())),
+        "mujoco_puma560_dd.xml": to_mjcf(for_mujoco(puma(geared=False))),
     }
 
 

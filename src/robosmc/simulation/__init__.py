@@ -1,6 +1,7 @@
 """Simulation: plant, unmodeled dynamics, sampled-data scheduler, integrators, results."""
 
 from .integrators import rk4, solve_ivp_interval
+from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
 from .plant import Plant, StructuralMode
 from .results import SimulationResult, metrics
@@ -9,6 +10,7 @@ from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
     "InputMode",
+    "MujocoPlant",
     "NthOrderPlant",
     "Plant",
     "SimulationResult",

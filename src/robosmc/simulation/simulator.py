@@ -108,6 +108,9 @@ def simulate(
     q0 = q_d[0] if q0 is None else as_vector("q0", q0, n_rec)
     qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, n_rec)
 
+    advance = getattr(plant, "advance", None)  # a plant that integrates itself (MuJoCo)
+    if advance is not None:
+        plant.steps_per_tick(T)  # a time step that does not divide the period fails here, before running
     rng = np.random.default_rng(seed)
     controller.reset()
     x = plant.initial_state(q0, qd0)
@@ -117,7 +120,7 @@ def simulate(
     Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
-    rhs, saturate, disturbance = plant.rhs, plant.saturate, plant.disturbance
+    rhs, saturate, disturbance = getattr(plant, "rhs", None), plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
     done = N
@@ -140,7 +143,9 @@ def simulate(
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
         Q[k], QD[k] = record(x, tau_a, d, t)
 
-        if integrator == "rk4":
+        if advance is not None:
+            x = advance(t, x, tau_a, d, T)
+        elif integrator == "rk4":
             x = rk4(rhs, t, x, T, substeps, (tau_a, d))
         else:
             x = solve_ivp_interval(rhs, t, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol, args=(tau_a, d))

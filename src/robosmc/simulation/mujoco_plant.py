@@ -1,0 +1,210 @@
+"""MuJoCo as an independent plant (optional: ``pip install robosmc[mujoco]``).
+
+:class:`MujocoPlant` steps a MuJoCo model under the same sampled-data
+scheduler and result types as :class:`~robosmc.simulation.Plant`: the
+scheduler hands it the held torque for each tick and it advances itself
+with MuJoCo's own integrator (``"RK4"`` or ``"implicitfast"``) and time step,
+``period / timestep`` steps per tick (a whole number, or an error).
+
+What it does to the file, and why:
+
+- actuation is disabled and the joint torques are written to
+  ``qfrc_applied`` (menagerie-style arms ship position servos that must not
+  act); a model with actuators gets a warning naming how many;
+- contacts are disabled (the collision geometry of a description is not
+  part of the control problem here);
+- joint armature, damping and friction loss act as the file says;
+- the torque limits are the file's ``actuatorfrcrange`` or ``ctrlrange`` of
+  the joint's motor, else none;
+- a payload is a body added at the tip through ``MjSpec``.
+
+Refused with a clear error: free joints and floating bases, tendons and
+equality constraints (the controller's Pinocchio model cannot represent
+them), and a time step that does not divide the control period.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidParameter, ModelError, as_vector, check_positive
+from ..timing import whole_ratio
+
+INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ModelError("MuJoCo is not installed: pip install 'robosmc[mujoco]'") from exc
+    return mujoco
+
+
+class MujocoPlant:
+    """A MuJoCo model as the plant.
+
+    Parameters
+    ----------
+    path : str or Path
+        An MJCF (or URDF) file MuJoCo can compile.
+    integrator : {"RK4", "implicitfast", "Euler"}
+    timestep : float or None
+        MuJoCo's step (s); default the file's.
+    payload : float
+        Mass (kg) of a body added at the tip (``tip_body``, default the body of
+        the site ``tool`` or the last body), at ``payload_offset`` in its frame.
+    tip_body : str or None
+    delay_samples, disturbance, position_noise, velocity_noise
+        As for :class:`~robosmc.simulation.Plant`.
+    max_speed : float
+        A joint speed above this (rad/s) counts as divergence.
+
+    Examples
+    --------
+    >>> from robosmc.models import bundled_path
+    >>> plant = MujocoPlant(bundled_path("lkc3").with_name("mujoco_lkc3.xml"), timestep=1e-3)
+    >>> plant.n
+    3
+    """
+
+    def __init__(self, path, *, integrator: str = "RK4", timestep: float | None = None, payload: float = 0.0,
+                 payload_offset=(0.0, 0.0, 0.0), tip_body: str | None = None, delay_samples: int = 0,
+                 disturbance=None, position_noise=0.0, velocity_noise=0.0, max_speed: float = 1e3) -> None:
+        mj = _mujoco()
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise ModelError(f"MuJoCo model file {str(self.path)!r} does not exist")
+        if integrator not in INTEGRATORS:
+            raise InvalidParameter(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+        try:
+            spec = mj.MjSpec.from_file(str(self.path))
+        except Exception as exc:  # MuJoCo raises ValueError / RuntimeError with its own message
+            raise ModelError(f"MuJoCo cannot read {str(self.path)!r}: {exc}") from exc
+        if payload:
+            check_positive("payload", payload)
+            name, at = (tip_body, np.zeros(3)) if tip_body else self._tip(spec)
+            body = spec.body(name)
+            if body is None:
+                raise InvalidParameter(f"tip_body {name!r} is not a body of {self.path.name}")
+            site_pos, site_rot = at if isinstance(at, tuple) else (at, np.eye(3))
+            pos = site_pos + site_rot @ as_vector("payload_offset", payload_offset, 3)  # offset in the tip frame
+            body.add_body(name="robosmc_payload", pos=pos.tolist(), ipos=[0.0, 0.0, 0.0], mass=float(payload),
+                          inertia=[1e-9, 1e-9, 1e-9])
+        try:
+            m = spec.compile()
+        except Exception as exc:
+            raise ModelError(f"MuJoCo cannot compile {str(self.path)!r}: {exc}") from exc
+        free = [j for j in range(m.njnt) if m.jnt_type[j] in (mj.mjtJoint.mjJNT_FREE, mj.mjtJoint.mjJNT_BALL)]
+        if free or m.nq != m.nv:
+            raise ModelError(f"{self.path.name}: free/ball joints or floating bases are not supported "
+                             f"(nq = {m.nq}, nv = {m.nv}, {len(free)} such joints)")
+        if m.ntendon or m.neq:
+            raise ModelError(f"{self.path.name}: {m.ntendon} tendons and {m.neq} equality constraints cannot be "
+                             "represented by the controller's model; remove them")
+        if m.nu:
+            warnings.warn(f"{self.path.name}: {m.nu} actuators are disabled; torques go to qfrc_applied",
+                          stacklevel=2)
+        m.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_ACTUATION) | int(mj.mjtDisableBit.mjDSBL_CONTACT)
+        m.opt.integrator = int(getattr(mj.mjtIntegrator, INTEGRATORS[integrator]))
+        if timestep is not None:
+            m.opt.timestep = check_positive("timestep", timestep)
+        self._mj, self.model, self.data = mj, m, mj.MjData(m)
+        self.integrator = integrator
+        self._n = int(m.nv)
+        self.delay_samples = int(delay_samples)
+        self.initial_torque = np.zeros(self._n)
+        self.disturbance = disturbance
+        self.position_noise = np.broadcast_to(np.asarray(position_noise, dtype=float), (self._n,))
+        self.velocity_noise = np.broadcast_to(np.asarray(velocity_noise, dtype=float), (self._n,))
+        self.max_speed = check_positive("max_speed", max_speed)
+        self.torque_limits = self._limits()
+        self.payload = float(payload)
+
+    @staticmethod
+    def _tip(spec):
+        """The tip body and the tool site's placement in it (the last body's origin if no site ``tool``)."""
+        from scipy.spatial.transform import Rotation
+
+        for site in spec.sites:
+            if site.name == "tool":
+                w, x, y, z = site.quat
+                return site.parent.name, (np.array(site.pos, dtype=float), Rotation.from_quat([x, y, z, w]).as_matrix())
+        return spec.bodies[-1].name, (np.zeros(3), np.eye(3))
+
+    def _limits(self):
+        m = self.model
+        lim = np.full(self._n, np.inf)
+        for j in range(m.njnt):
+            if m.jnt_actfrclimited[j]:
+                lim[m.jnt_dofadr[j]] = max(abs(m.jnt_actfrcrange[j, 0]), abs(m.jnt_actfrcrange[j, 1]))
+        return None if np.all(np.isinf(lim)) else lim
+
+    # ----- the scheduler's plant interface ----------------------------------
+    @property
+    def n(self) -> int:
+        return self._n
+
+    @property
+    def n_recorded(self) -> int:
+        return self._n
+
+    @property
+    def state_size(self) -> int:
+        return 2 * self._n
+
+    def describe(self) -> dict:
+        """Plain-JSON description (for ``summary.json`` params)."""
+        return {"engine": "mujoco", "file": self.path.name, "integrator": self.integrator,
+                "timestep": float(self.model.opt.timestep), "payload": self.payload,
+                "delay_samples": self.delay_samples,
+                "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist()}
+
+    def initial_state(self, q0, qd0=None) -> np.ndarray:
+        q0 = as_vector("q0", q0, self._n)
+        qd0 = np.zeros(self._n) if qd0 is None else as_vector("qd0", qd0, self._n)
+        return np.concatenate([q0, qd0])
+
+    def saturate(self, tau: np.ndarray) -> np.ndarray:
+        return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
+
+    def measure(self, x, rng):
+        n = self._n
+        q, qd = x[:n], x[n:]
+        if np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0):
+            q = q + self.position_noise * rng.standard_normal(n)
+            qd = qd + self.velocity_noise * rng.standard_normal(n)
+        return q.copy(), qd.copy()
+
+    def sample_disturbance(self, t, x, rng):
+        n = self._n
+        return self.disturbance(t, x[:n], x[n:], rng)
+
+    def record(self, x, tau, d, t):
+        n = self._n
+        return x[:n], x[n:]
+
+    def failure(self, x):
+        n = self._n
+        if math.isfinite(x.sum()) and np.abs(x[n:]).max() <= self.max_speed:
+            return None
+        return f"q = {x[:n]}, qd = {x[n:]} (non-finite or |qd| > max_speed = {self.max_speed} rad/s)"
+
+    def steps_per_tick(self, period: float) -> int:
+        """``period / timestep``, a whole number (or :class:`InvalidParameter` with the numbers)."""
+        return whole_ratio(period, float(self.model.opt.timestep), name="control period")
+
+    def advance(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, period: float) -> np.ndarray:
+        """The state after one tick of MuJoCo steps with ``tau + d`` held in ``qfrc_applied``."""
+        n, mj, m, data = self._n, self._mj, self.model, self.data
+        data.qpos[:] = x[:n]
+        data.qvel[:] = x[n:]
+        data.time = t
+        data.qfrc_applied[:] = tau + d
+        for _ in range(self.steps_per_tick(period)):
+            mj.mj_step(m, data)
+        return np.concatenate([data.qpos, data.qvel])

@@ -1,0 +1,100 @@
+"""MuJoCo as an independent plant: the same physics as ours to rounding, and clear refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import ComputedTorque
+from robosmc.errors import InvalidParameter, ModelError
+from robosmc.models import Perturbation, bundled_path, from_mjcf
+from robosmc.simulation import Plant, simulate
+from robosmc.trajectories import Quintic, lkc_trajectory
+
+from .helpers import OpenLoop
+
+mujoco = pytest.importorskip("mujoco")  # an optional extra; CI installs it with the test extra
+from robosmc.simulation.mujoco_plant import MujocoPlant  # noqa: E402
+
+NAMES = ["planar2", "lkc3", "puma560_dd"]
+
+
+def path(name):
+    return bundled_path("lkc3").with_name(f"mujoco_{name}.xml")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_mass_matrix_and_bias_agree_with_pinocchio(name):
+    mp, arm = MujocoPlant(path(name)), from_mjcf(path(name))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q, qd = rng.uniform(-1, 1, arm.n), rng.uniform(-2, 2, arm.n)
+        mp.data.qpos[:], mp.data.qvel[:] = q, qd
+        mujoco.mj_forward(mp.model, mp.data)
+        M = np.zeros((arm.n, arm.n))
+        mujoco.mj_fullM(mp.model, mp.data, M)
+        # two engines, two algorithms (CRBA/RNEA in Pinocchio, MuJoCo's own): rounding only
+        np.testing.assert_allclose(M, arm.mass_matrix(q), atol=1e-12)
+        np.testing.assert_allclose(mp.data.qfrc_bias, arm.bias(q, qd), atol=1e-11)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_torques_same_trajectory_to_1e_9_over_2_s(name):
+    arm = from_mjcf(path(name))
+    n = arm.n
+    traj = lkc_trajectory() if name == "lkc3" else Quintic(tuple(np.linspace(-0.3, 0.3, n)),
+                                                           tuple(np.linspace(0.4, -0.2, n)), 2.0)
+    recorded = simulate(Plant(arm), ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3), traj, duration=2.0).tau
+
+    def replay(t):
+        return recorded[int(round(t * 1000))]
+
+    ours = simulate(Plant(arm), OpenLoop(n, 1e-3, replay), traj, duration=2.0)
+    theirs = simulate(MujocoPlant(path(name), timestep=1e-3), OpenLoop(n, 1e-3, replay), traj, duration=2.0)
+    # both RK4 at the same step on the same torques; the open-loop replay amplifies rounding
+    # (measured: 6e-14 planar2, 4.5e-10 lkc3, 2.0e-10 puma560_dd)
+    assert np.abs(ours.q - theirs.q).max() < 1e-9
+
+
+def test_payload_added_through_mjspec_matches_the_perturbed_model():
+    p = path("lkc3")
+    arm = from_mjcf(p)
+    mp = MujocoPlant(p, payload=0.5)
+    q = np.array([0.2, 0.3, -0.4])
+    mp.data.qpos[:] = q
+    mujoco.mj_forward(mp.model, mp.data)
+    M = np.zeros((3, 3))
+    mujoco.mj_fullM(mp.model, mp.data, M)
+    loaded = Perturbation.uniform(3, payload=0.5).apply(arm)
+    np.testing.assert_allclose(M, loaded.mass_matrix(q), atol=1e-8)  # the payload body's 1e-9 inertia
+
+
+def test_refusals(tmp_path):
+    free = tmp_path / "free.xml"
+    free.write_text('<mujoco><worldbody><body name="b"><freejoint/><inertial pos="0 0 0" mass="1" '
+                    'diaginertia="1 1 1"/></body></worldbody></mujoco>')
+    with pytest.raises(ModelError, match="free/ball joints or floating bases are not supported"):
+        MujocoPlant(free)
+    tendon = tmp_path / "tendon.xml"
+    tendon.write_text(
+        '<mujoco><worldbody><body name="a"><joint name="j1" axis="0 0 1"/><geom size="0.1" mass="1"/>'
+        '<body name="b" pos="1 0 0"><joint name="j2" axis="0 0 1"/><geom size="0.1" mass="1"/></body></body>'
+        '</worldbody><tendon><fixed name="t"><joint joint="j1" coef="1"/><joint joint="j2" coef="1"/></fixed>'
+        "</tendon></mujoco>")
+    with pytest.raises(ModelError, match="1 tendons and 0 equality constraints"):
+        MujocoPlant(tendon)
+    servo = tmp_path / "servo.xml"
+    servo.write_text('<mujoco><worldbody><body name="a"><joint name="j1" axis="0 0 1"/><geom size="0.1" mass="1"/>'
+                     '</body></worldbody><actuator><position joint="j1" kp="100"/></actuator></mujoco>')
+    with pytest.warns(UserWarning, match="1 actuators are disabled"):
+        MujocoPlant(servo)
+    with pytest.raises(ModelError, match="does not exist"):
+        MujocoPlant(tmp_path / "none.xml")
+    arm = from_mjcf(path("planar2"))
+    traj = Quintic((0.0, 0.0), (0.1, 0.1), 0.1)
+    with pytest.raises(InvalidParameter, match=r"control period 0.001 s is not a whole multiple of the fastest "
+                                               r"period 0.0003 s"):
+        simulate(MujocoPlant(path("planar2"), timestep=3e-4), OpenLoop(2, 1e-3), traj, duration=0.1)
+    with pytest.raises(InvalidParameter, match="integrator must be one of"):
+        MujocoPlant(path("planar2"), integrator="RK45")
+    assert arm.n == 2
