@@ -123,8 +123,9 @@ def test_lkc3_is_the_spec_arm():
 
 
 def test_bundled_files_are_what_the_generator_writes():
+    data = bundled_path("lkc3").parent
     for name, text in make_models.files().items():
-        assert (bundled_path(name.split(".")[0]).with_name(name)).read_text() == text, name
+        assert (data / name).read_text() == text, name
 
 
 def test_limits_and_names():
