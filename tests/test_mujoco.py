@@ -98,3 +98,34 @@ def test_refusals(tmp_path):
     with pytest.raises(InvalidParameter, match="integrator must be one of"):
         MujocoPlant(path("planar2"), integrator="RK45")
     assert arm.n == 2
+
+
+def test_third_party_arms_load_identically_in_both_engines(tmp_path):
+    from robosmc.models.third_party import example_robot
+
+    for name, n in (("panda", 7), ("ur5", 6)):
+        arm, urdf = example_robot(name, tmp_path)
+        assert arm.n == n
+        mp = MujocoPlant(urdf)
+        q, qd = np.linspace(-0.5, 0.5, n), np.linspace(1, -1, n)
+        mp.data.qpos[:], mp.data.qvel[:] = q, qd
+        mujoco.mj_forward(mp.model, mp.data)
+        M = np.zeros((n, n))
+        mujoco.mj_fullM(mp.model, mp.data, M)
+        np.testing.assert_allclose(M, arm.mass_matrix(q), atol=1e-12)
+        np.testing.assert_allclose(mp.data.qfrc_bias, arm.bias(q, qd), atol=1e-11)
+
+
+def test_mujoco_validation_reproduction(tmp_path):
+    import json
+
+    from robosmc.experiments import mujoco_validation
+
+    mujoco_validation.run(tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert all(s["claims"].values()), s["claims"]
+    assert max(s["cross_check_max_abs_q_difference"].values()) < 1e-9
+    assert {r["name"] for r in s["runs"]} == {"panda | suction", "panda | computed torque", "ur5 | suction",
+                                              "ur5 | computed torque"}
+    for r in s["runs"]:
+        assert {"max_error", "predicted_bound", "bound_violations", "chattering", "diverged"} <= set(r)

@@ -120,3 +120,17 @@ def test_too_much_uncertainty_is_a_clear_error():
         ModelUncertainty.links(arm, 0.1, payload=float("nan"))
     with pytest.raises(InvalidParameter, match="method must be one of"):
         ModelUncertainty.links(arm, 0.1).closed_loop(q, np.zeros(6), method="guess")
+
+
+def test_absolute_armature_range_is_recentred_and_bounded():
+    arm = load("lkc3")
+    unc = ModelUncertainty.links(arm, 0.0, armature_range=[0.02, 0.01, 0.004])
+    np.testing.assert_allclose(unc.nominal.armature, [0.01, 0.005, 0.002])
+    rng = np.random.default_rng(3)
+    q = np.array([0.1, 0.2, 0.3])
+    dR, _ = unc.delta_bounds(q, np.zeros(3))
+    np.testing.assert_allclose(dR, np.diag([0.01, 0.005, 0.002]), atol=1e-15)
+    for _ in range(100):
+        true = unc.sample(rng)
+        assert np.all((true.armature >= 0) & (true.armature <= [0.02, 0.01, 0.004]))
+        assert np.all(np.abs(unc.nominal.mass_matrix(q) - true.mass_matrix(q)) <= dR + 1e-15)

@@ -127,7 +127,7 @@ class ModelUncertainty:
     nominal : RobotModel
         The controller's model (with half the payload when one is declared).
     base : RobotModel
-        The model as loaded (no payload).
+        The model as loaded (no payload; with half of any ``armature_range``).
     directions : (P, m) array
         Parameter-space directions ``φ_d`` (P = 11 n: 10 per link, then armature).
     weights : (m,) array
@@ -177,6 +177,7 @@ class ModelUncertainty:
         payload: float = 0.0,
         payload_offset=(0.0, 0.0, 0.0),
         armature: float = 0.0,
+        armature_range=0.0,
         viscous=0.0,
         coulomb=0.0,
         disturbance=0.0,
@@ -195,6 +196,9 @@ class ModelUncertainty:
             (m, tip frame); the nominal carries ``m_max / 2``.
         armature : float
             Relative bound on the reflected rotor inertias.
+        armature_range : float or (n,) array
+            Absolute: a rotor inertia in ``[0, a_j]`` (kg·m²) the model does not
+            have; the nominal carries ``a_j / 2`` (recentred), one direction per joint.
         viscous, coulomb, disturbance : float or (n,) array
             Bounds on friction not in the model (N·m·s/rad, N·m) and on an
             external torque (N·m), per joint.
@@ -212,9 +216,21 @@ class ModelUncertainty:
         r = _per_link("inertia", inertia, n, upper=1.0)
         if not (np.isfinite(armature) and 0 <= armature < 1):
             raise InvalidParameter(f"armature must be in [0, 1), got {armature!r}")
+        arange = _per_link("armature_range", armature_range, n)
+        if np.any(arange > 0):  # recentre: the controller's model carries half the unknown rotor inertia
+            pm = pin.Model(model.pin_model)
+            pm.armature = np.array(pm.armature) + arange / 2
+            model = RobotModel(pm, name=model.name, tip_frame=model.tip_frame)
         theta = model.parameters()
         P = theta.size
         dirs, w, labels = [], [], []
+        for j in range(n):
+            if arange[j] > 0:
+                phi = np.zeros(P)
+                phi[10 * n + j] = 1.0
+                dirs.append(phi)
+                w.append(arange[j] / 2)
+                labels.append(f"armature {j + 1} (0..{arange[j]:g} kg m^2)")
         for l in range(n):
             if r[l] > 0:
                 phi = np.zeros(P)
@@ -231,7 +247,7 @@ class ModelUncertainty:
         return cls._build(model, dirs, w, labels, "links", payload, payload_offset,
                           dict(relative=float(r[0]) if np.all(r == r[0]) else None, viscous=viscous, coulomb=coulomb,
                                disturbance=disturbance, extra_torque=extra_torque),
-                          {"r": r, "armature": armature})
+                          {"r": r, "armature": armature, "armature_range": arange})
 
     @classmethod
     def intervals(
@@ -381,9 +397,12 @@ class ModelUncertainty:
                 raise InvalidParameter(f"scale {scale} makes a link factor <= 0")
             true = Perturbation.uniform(n, mass=1 + delta, inertia=1 + delta, payload=m_pay,
                                         payload_offset=s["payload_offset"]).apply(base, name=f"{base.name} (drawn)")
-            if s["armature"] and np.any(base.armature > 0):
+            arange = s.get("armature_range", np.zeros(n))
+            if (s["armature"] and np.any(base.armature > 0)) or np.any(arange > 0):
                 m = pin.Model(true.pin_model)
-                m.armature = base.armature * (1 + scale * rng.uniform(-1, 1) * s["armature"])
+                arm = base.armature - arange / 2  # the armature as loaded
+                m.armature = arm * (1 + scale * rng.uniform(-1, 1) * s["armature"]) + \
+                    np.clip(arange / 2 * (1 + scale * rng.uniform(-1, 1, n)), 0, None)
                 true = RobotModel(m, name=true.name, tip_frame=true.tip_frame)
             return true
         m = pin.Model(base.pin_model)

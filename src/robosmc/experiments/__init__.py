@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from . import demo, flagship, lkc_fig3, s85_fig5, s85_manipulator, s85_sec2
+from . import demo, flagship, lkc_fig3, mujoco_validation, s85_fig5, s85_manipulator, s85_sec2
 
 EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
     "demo": demo.run,
@@ -17,6 +17,7 @@ EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
     "lkc-fig3": lkc_fig3.run,
     "s85-fig5": s85_fig5.run,
     "flagship": flagship.run,
+    "mujoco-validation": mujoco_validation.run,
 }
 
 __all__ = ["EXPERIMENTS"]

@@ -59,6 +59,8 @@ class MujocoPlant:
         Mass (kg) of a body added at the tip (``tip_body``, default the body of
         the site ``tool`` or the last body), at ``payload_offset`` in its frame.
     tip_body : str or None
+    armature, damping : float or (n,) array, optional
+        Override the file's joint armature (kg·m²) and damping (N·m·s/rad).
     delay_samples, disturbance, position_noise, velocity_noise
         As for :class:`~robosmc.simulation.Plant`.
     max_speed : float
@@ -73,7 +75,8 @@ class MujocoPlant:
     """
 
     def __init__(self, path, *, integrator: str = "RK4", timestep: float | None = None, payload: float = 0.0,
-                 payload_offset=(0.0, 0.0, 0.0), tip_body: str | None = None, delay_samples: int = 0,
+                 payload_offset=(0.0, 0.0, 0.0), tip_body: str | None = None, armature=None, damping=None,
+                 delay_samples: int = 0,
                  disturbance=None, position_noise=0.0, velocity_noise=0.0, max_speed: float = 1e3) -> None:
         mj = _mujoco()
         self.path = Path(path)
@@ -113,6 +116,10 @@ class MujocoPlant:
         m.opt.integrator = int(getattr(mj.mjtIntegrator, INTEGRATORS[integrator]))
         if timestep is not None:
             m.opt.timestep = check_positive("timestep", timestep)
+        if armature is not None:  # rotor inertia the controller may not know
+            m.dof_armature[:] = as_vector("armature", armature, m.nv)
+        if damping is not None:
+            m.dof_damping[:] = as_vector("damping", damping, m.nv)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
         self.integrator = integrator
         self._n = int(m.nv)
@@ -160,6 +167,7 @@ class MujocoPlant:
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
         return {"engine": "mujoco", "file": self.path.name, "integrator": self.integrator,
+                "armature": self.model.dof_armature.tolist(), "damping": self.model.dof_damping.tolist(),
                 "timestep": float(self.model.opt.timestep), "payload": self.payload,
                 "delay_samples": self.delay_samples,
                 "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist()}

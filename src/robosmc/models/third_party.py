@@ -1,0 +1,60 @@
+"""Robot descriptions we did not write, from packages on PyPI (optional).
+
+``example-robot-data`` (``pip install robosmc[robots]``) ships the URDFs of
+the Franka Panda (Apache-2.0) and Universal Robots arms among others. For
+dynamics only, :func:`example_robot` writes a copy of the URDF without its
+visual and collision geometry (whose mesh paths are ``package://`` URIs
+neither Pinocchio's model builder nor MuJoCo needs or can resolve here),
+with the listed joints turned fixed (the Panda's fingers), and loads it.
+Both engines then read the same file.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import xml.etree.ElementTree as ET
+from importlib import metadata
+from pathlib import Path
+
+from ..errors import ModelError
+from .loaders import from_urdf
+from .robot import RobotModel
+
+ROBOTS = {
+    "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"), "panda_link7"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", (), "wrist_3_link"),
+}
+
+
+def example_robot_path(name: str, out_dir: str | Path | None = None) -> Path:
+    """A dynamics-only copy of an ``example-robot-data`` URDF; returns its path."""
+    if name not in ROBOTS:
+        raise ModelError(f"unknown example robot {name!r}; available: {sorted(ROBOTS)}")
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError as exc:
+        raise ModelError("example-robot-data is not installed: pip install 'robosmc[robots]'") from exc
+    rel, lock, _ = ROBOTS[name]
+    src = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
+    if not src.is_file():
+        raise ModelError(f"{src} is missing from the example-robot-data installation")
+    tree = ET.parse(src)
+    root = tree.getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                link.remove(el)
+    for joint in root.iter("joint"):
+        if joint.get("name") in lock:
+            joint.set("type", "fixed")
+    out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="robosmc-"))
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}_dynamics.urdf"
+    tree.write(path)
+    return path
+
+
+def example_robot(name: str, out_dir: str | Path | None = None) -> tuple[RobotModel, Path]:
+    """The robot and the path of the URDF it was loaded from (for MuJoCo to load too)."""
+    path = example_robot_path(name, out_dir)
+    return from_urdf(path, name=name, tip_frame=ROBOTS[name][2]), path
