@@ -24,6 +24,8 @@ bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(PY) benchmarks/bench_simulation.py
 	$(PY) benchmarks/bench_controllers.py
+	$(PY) benchmarks/bench_sweep.py
+	$(PY) benchmarks/bench_mujoco.py
 
 clean:
 	rm -rf out .pytest_cache .hypothesis

@@ -25,6 +25,9 @@ The format (every key, its default; ``examples/*.toml`` are complete files)::
     # waypoints, durations, profile             for sequence
 
     [plant]
+    engine = "pinocchio"       # or "mujoco": the MuJoCo model file is the true robot
+    # mujoco_model = "arm.xml" # default: the robot's own file (a bundled model's MuJoCo export)
+    # mujoco_integrator = "RK4"; mujoco_timestep = 0.001; armature = 0.0; damping = 0.0 (overrides)
     perturbation = { mass = 1.0, com = 1.0, inertia = 1.0, length = 1.0 }   # factors
     # random = { mass = 0.1, com = 0.0, inertia = 0.1, length = 0.0, seed = 1 }  # bounds
     # random = { links = 0.2, seed = 1 }   # one factor per link for its mass and inertia together:
@@ -197,6 +200,7 @@ UNCERTAINTY_KEYS = {
     "payload": (nonneg, 0.0),
     "payload_offset": (vector(number), [0.0, 0.0, 0.0]),
     "armature": (nonneg, 0.0),
+    "armature_range": (vector(nonneg), 0.0),
     "viscous": (vector(nonneg), 0.0),
     "coulomb": (vector(nonneg), 0.0),
     "disturbance": (vector(nonneg), 0.0),
@@ -255,6 +259,9 @@ TRAJECTORY_KEYS = {
     "profile": (choice("quintic", "cycloidal"), "quintic"),
 }
 PLANT_KEYS = {
+    "engine": (choice("pinocchio", "mujoco"), "pinocchio"),
+    "mujoco_model": (string, None), "mujoco_integrator": (choice("RK4", "implicitfast", "Euler"), "RK4"),
+    "mujoco_timestep": (positive, None), "armature": (vector(nonneg), None), "damping": (vector(nonneg), None),
     "perturbation": (table(FACTORS), {}), "random": (table(BOUNDS), None),
     "payload": (nonneg, 0.0), "payload_offset": (vector(number), [0.0, 0.0, 0.0]),
     "viscous_friction": (vector(nonneg), 0.0), "coulomb_friction": (vector(nonneg), 0.0),
@@ -382,9 +389,35 @@ class SinusoidalDisturbance:
         return d
 
 
+def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "plant"):
+    """A :class:`~robosmc.simulation.MujocoPlant` for ``engine = "mujoco"`` (the file is the truth)."""
+    from ..models import bundled_path
+    from ..simulation import MujocoPlant
+
+    for key, default in (("random", None), ("modes", []), ("disturbance", []), ("actuator_lag", 0.0)):
+        if pl[key] not in (default,):
+            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco' (the model file is the truth)")
+    if pl["perturbation"] != table(FACTORS)("", {}):
+        raise ScenarioError(f"{path}.perturbation: not supported with engine = 'mujoco' (the model file is the truth)")
+    file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
+    if file is None:
+        file = str(bundled_path(robot["model"]).with_name(f"mujoco_{robot['model']}.xml"))
+    n = model.n
+    try:
+        return MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
+                           payload=pl["payload"], payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
+                           tip_body=None, armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
+                           damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
+                           delay_samples=pl["delay_samples"])
+    except RobosmcError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+
+
 def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[Plant, Perturbation]:
     """The plant of a ``[plant]`` table, and the perturbation that made its true model."""
     n = model.n
+    if pl["armature"] is not None or pl["damping"] is not None:
+        raise ScenarioError(f"{seed_path}.armature/damping: only with engine = 'mujoco'")
     if pl["random"] is not None:
         rnd = pl["random"]
         g = np.random.default_rng(rnd["seed"])
@@ -429,7 +462,8 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     common = dict(payload=u["payload"], payload_offset=tuple(np.broadcast_to(u["payload_offset"], (3,))),
                   viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"])
     if u["kind"] == "links":
-        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"], **common)
+        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"], armature_range=u["armature_range"],
+                                      **common)
     return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
 
 
@@ -465,7 +499,10 @@ def build(sc: dict) -> Built:
         raise ScenarioError(f"robot: {exc}") from exc
     traj = build_trajectory(sc["trajectory"], model.n)
     try:
-        plant, pert = build_plant(sc["plant"], model)
+        if sc["plant"]["engine"] == "mujoco":
+            plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model), Perturbation.uniform(model.n)
+        else:
+            plant, pert = build_plant(sc["plant"], model)
     except ScenarioError:
         raise
     except RobosmcError as exc:
