@@ -129,3 +129,12 @@ def test_mujoco_validation_reproduction(tmp_path):
                                               "ur5 | computed torque"}
     for r in s["runs"]:
         assert {"max_error", "predicted_bound", "bound_violations", "chattering", "diverged"} <= set(r)
+
+
+def test_the_controller_may_be_told_less_than_the_file():
+    geared = bundled_path("puma560")  # armature from the published rotor inertias
+    told = from_mjcf(geared, armature=False)
+    full = from_mjcf(geared)
+    q = np.zeros(6)
+    np.testing.assert_allclose(full.mass_matrix(q) - told.mass_matrix(q), np.diag(full.armature), atol=1e-12)
+    assert np.all(told.armature == 0) and np.all(full.armature > 0)

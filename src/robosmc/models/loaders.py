@@ -27,7 +27,8 @@ BUNDLED: dict[str, str] = {
 }
 
 
-def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None) -> RobotModel:
+def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
+           armature: bool = True) -> RobotModel:
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
@@ -35,6 +36,8 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
         model = builder(str(p))
     except (RuntimeError, ValueError) as exc:
         raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+    if not armature:  # what the controller is told: a model without the rotor inertias of the file
+        model.armature = model.armature * 0.0
     return RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
 
 
@@ -59,19 +62,23 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
     return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame)
 
 
-def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None) -> RobotModel:
+def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
+              armature: bool = True) -> RobotModel:
     """Load a fixed-base manipulator from a MuJoCo MJCF file.
 
     Joint ``armature`` enters the mass matrix; ``damping`` and
-    ``frictionloss`` become the model's viscous and Coulomb friction. A
-    ``<freejoint>`` (floating base) is rejected.
+    ``frictionloss`` become the model's viscous and Coulomb friction (data
+    for the plant; never in the model's dynamics). ``armature=False`` drops
+    the rotor inertias, as a controller's model often does: the mismatch is
+    then real, and can be declared (``ModelUncertainty.links(...,
+    armature_range=...)``). A ``<freejoint>`` (floating base) is rejected.
 
     Raises
     ------
     ModelError
         If the file is missing, cannot be parsed, or has unsupported joints.
     """
-    return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame)
+    return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame, armature)
 
 
 def bundled_path(name: str) -> Path:
