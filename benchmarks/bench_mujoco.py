@@ -8,23 +8,14 @@ Run: ``python benchmarks/bench_mujoco.py``.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
+from timing_util import best
 
 from robosmc.controllers import ComputedTorque
 from robosmc.models import bundled_path, from_mjcf
 from robosmc.simulation import MujocoPlant, Plant, simulate
 from robosmc.trajectories import Quintic, lkc_trajectory
-
-
-def best(fn, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ import platform
 import time
 
 import numpy as np
+from timing_util import best
 import pinocchio as pin
 
 from robosmc.controllers import ComputedTorque
@@ -52,15 +53,6 @@ def bare_loop(model, traj, duration):
         k4 = f(x + T * k3)
         x = x + (T / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
-
-
-def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
