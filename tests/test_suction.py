@@ -209,11 +209,10 @@ def test_bad_structure():
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])
 
 
-@pytest.mark.parametrize("gains", ["exact", "simplified"])
 @pytest.mark.parametrize("bounds", ["rigorous", "first-order"])
-def test_compiled_kernel_equals_the_numpy_reference(gains, bounds):
+def test_compiled_kernel_equals_the_numpy_reference(bounds):
     unc, traj = setups()["puma560_dd"]
-    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains=gains, bounds=bounds,
+    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains="exact", bounds=bounds,
               structure=[(0, 1, 2), (3, 4, 5)])
     fast = SuctionController(unc, traj, **kw)
     ref = SuctionController(unc, traj, compiled=False, **kw)

@@ -27,8 +27,12 @@ Gains (``gains=``):
 ``"simplified"``
     (A2) on the desired trajectory, the corrected (50) of SPEC §3:
     ``k_i = β_i(ζ_i|q̈_di| + dh_i + Σ_{j≠i} Δ_ij G_j c_j |q̈_dj| + η_i)`` (plus
-    ``ζ_i`` times the λ̇ terms when λ varies). Not guaranteed off the
-    trajectory; the paper found it adequate in practice.
+    ``ζ_i`` times the λ̇ terms when λ varies), with every margin (Δ, dh,
+    G, β) taken at the desired state, tabulated off line: the paper's
+    "off-line worst-case analysis" practice. No bound is evaluated at the
+    measured state, so the step costs little more than computed torque;
+    nothing is guaranteed off the trajectory (the paper found it adequate
+    in practice; ``s85-manipulator`` measures how often (26) fails).
 
 On the desired trajectory every ``sat`` vanishes, so both give
 ``k_i(X_d) = β_i(ζ_i|q̈_di| + dh_i + Σ_{j≠i} G_j Δ_ij c_j |q̈_dj| + η_i)`` at
@@ -236,14 +240,25 @@ class SuctionController(TrackingController):
     def _tabulate(self, ticks: int):
         T = self.periods[0]
         kd, bkd, rho1 = np.empty((ticks, self.n)), np.empty((ticks, self.n)), 0.0
+        self._table_margins = []  # (G, beta, c, zeta, beta_min) at the desired state: the simplified gains' margins
         for k in range(ticks):
             t = k * T
             q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
             kd[k], g, r = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
                                        structure=self.structure)
             bkd[k] = g.beta * kd[k]
+            self._table_margins.append((g.G, g.beta, g.c, g.zeta, g.beta_min))
             rho1 = max(rho1, r)
         return kd, bkd, rho1
+
+    def _desired_margins(self, tick: int, t: float):
+        """``(G, β, c, ζ, β_min)`` at the desired state of ``tick`` (table or on line)."""
+        if tick < len(self._table_margins):
+            return self._table_margins[tick]
+        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        _, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
+                               structure=self.structure)
+        return g.G, g.beta, g.c, g.zeta, g.beta_min
 
     def desired_gains(self, tick: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
@@ -322,17 +337,25 @@ class SuctionController(TrackingController):
         kd, _ = self.desired_gains(self.tick, t)
         phi = self._phi
         status = -1
-        if self.compiled and self.bounds != "paper":
+        if self.gains == "simplified":
+            # (A2) on the desired trajectory with the margins of the desired state (the paper's off-line
+            # worst-case practice): k = k(X_d) [+ ζ|λ̇ terms|], no bound evaluated at the measured state
+            G, beta, c, zeta, bmin = self._desired_margins(self.tick, t)
+            k = kd + self.rho * beta * zeta * np.abs(rate_fb)
+            shift = (lam * phi / beta - kd) if self.balance != "static" else 0.0
+            kbar = k + shift
+            u = -G * (c * u0 + kbar * np.clip(s / phi, -1.0, 1.0))
+            tau = M_used @ u + h
+            perron, void, status = float("nan"), 0.0, 0
+        elif self.compiled and self.bounds != "paper":
             unc = self.uncertainty
             R_d, h_d = unc.direction_terms(q, qd)
             status, tau, k, kbar, beta, G, bmin, perron = suction_law(
                 M, M_used, h, R_d, h_d, unc.weights, unc.torque_bound(q, qd, t), self.bounds == "first-order",
-                u0, s, phi, kd, lam, self.eta, qdd_d, rate_fb, self.rho, self.gains == "exact",
-                self.balance != "static")
+                u0, s, phi, kd, lam, self.eta, self.rho, self.balance != "static")
             void = 0.0
         if status != 0:  # the reference NumPy path: also the one that handles the hard cases
-            tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, qdd_d, u0, rate_fb, s, M, h,
-                                                                  M_used, kd)
+            tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd)
         bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
         r = self.rho
         log = self.log
@@ -355,8 +378,8 @@ class SuctionController(TrackingController):
         self._advance_state(t, e, kd, beta)
         return tau
 
-    def _law(self, t, q, qd, q_d, qd_d, qdd_d, u0, rate_fb, s, M, h, M_used, kd):
-        """The law in NumPy: the reference for :func:`suction_law`, and the fallback for hard states."""
+    def _law(self, t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd):
+        """The exact law in NumPy: the reference for :func:`suction_law`, and the fallback for hard states."""
         n, lam, phi, r = self.n, self._lam, self._phi, self.rho
         try:
             g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h,
@@ -373,24 +396,19 @@ class SuctionController(TrackingController):
         w = np.clip(s / phi, -1.0, 1.0)  # sat(s/Φ)
         dynamic = self.balance != "static"
         shift = (lam * phi / beta - kd) if dynamic else np.zeros(n)  # k̄ - k
-        if self.gains == "exact":
-            inner = np.abs(c * u0 + shift * w)
-            kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
-            w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
-            B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
-            perron = perron_root(B)
-            if perron >= 1.0:
-                if self.scaling == "off":
-                    raise UncertaintyTooLarge(
-                        f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                        f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
-                B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
-                void = 1.0
-            k = np.linalg.solve(np.eye(n) - B, kp)
-        else:
-            a = np.abs(qdd_d)
-            k = r * beta * (zeta * (a + np.abs(rate_fb)) + dh + Delta @ (G * c * a) + self.eta)
-            perron = float("nan")
+        inner = np.abs(c * u0 + shift * w)
+        kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
+        w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
+        B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
+        perron = perron_root(B)
+        if perron >= 1.0:
+            if self.scaling == "off":
+                raise UncertaintyTooLarge(
+                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
+                    f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
+            B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
+            void = 1.0
+        k = np.linalg.solve(np.eye(n) - B, kp)
         kbar = k + shift
         u = -G * (c * u0 + kbar * w)
         tau = M_used @ u + h

@@ -2,8 +2,8 @@
 
 :class:`~robosmc.controllers.SuctionController` computes, every tick, the
 rigorous bounds of :meth:`robosmc.uncertainty.ModelUncertainty.closed_loop`,
-the margins of :func:`robosmc.design.gain_margins`, the gains (A5) or the
-corrected (50), and the torque (35), (49). Written with NumPy they cost
+the margins of :func:`robosmc.design.gain_margins`, the exact gains (A5)
+and the torque (35), (49). Written with NumPy they cost
 ~60 small array operations (~250 µs in Python for 7 joints); this module
 does the same arithmetic in one Numba-compiled loop. The NumPy version
 stays the reference: ``tests/test_suction.py`` checks that both give the
@@ -63,9 +63,8 @@ def _perron_upper(B):
 
 
 @njit(cache=True)
-def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, lam, eta, qdd_d, rate_fb,
-                rho, exact, dynamic):
-    """Torque and gains of one tick; see the module docstring for the status code.
+def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, lam, eta, rho, dynamic):
+    """Torque and exact gains (A3)-(A5) of one tick; see the module docstring for the status code.
 
     Returns ``(status, tau, k, kbar, beta, G, beta_min, perron)``.
     """
@@ -110,30 +109,20 @@ def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, l
         sat[i] = min(1.0, max(-1.0, s[i] / phi[i]))
         if dynamic:
             shift[i] = lam[i] * phi[i] / beta[i] - kd[i]
-    k = np.empty(n)
-    perron = np.nan
-    if exact:
-        kp = np.empty(n)
-        B = np.zeros((n, n))
-        for i in range(n):
-            acc = zeta[i] * abs(u0[i]) + dh[i] + eta[i]
-            for j in range(n):
-                if j != i:
-                    acc += G[j] * Q[i, j] * abs(c[j] * u0[j] + shift[j] * sat[j])
-                    wa = min(1.0, max(-1.0, rho * s[j] / phi[j])) / rho  # ρ⁻¹ sat(ρ s/Φ)
-                    B[i, j] = beta[i] * Q[i, j] * G[j] * abs(wa)
-            kp[i] = rho * beta[i] * acc
-        perron = _perron_upper(B)
-        if perron >= 1.0:
-            return 3, np.zeros(n), np.zeros(n), np.zeros(n), beta, G, bmin, perron
-        k = np.linalg.solve(np.eye(n) - B, kp)
-    else:
-        for i in range(n):
-            acc = zeta[i] * (abs(qdd_d[i]) + abs(rate_fb[i])) + dh[i] + eta[i]
-            for j in range(n):
-                if j != i:
-                    acc += Q[i, j] * G[j] * c[j] * abs(qdd_d[j])
-            k[i] = rho * beta[i] * acc
+    kp = np.empty(n)
+    B = np.zeros((n, n))
+    for i in range(n):
+        acc = zeta[i] * abs(u0[i]) + dh[i] + eta[i]
+        for j in range(n):
+            if j != i:
+                acc += G[j] * Q[i, j] * abs(c[j] * u0[j] + shift[j] * sat[j])
+                wa = min(1.0, max(-1.0, rho * s[j] / phi[j])) / rho  # ρ⁻¹ sat(ρ s/Φ)
+                B[i, j] = beta[i] * Q[i, j] * G[j] * abs(wa)
+        kp[i] = rho * beta[i] * acc
+    perron = _perron_upper(B)
+    if perron >= 1.0:
+        return 3, np.zeros(n), np.zeros(n), np.zeros(n), beta, G, bmin, perron
+    k = np.linalg.solve(np.eye(n) - B, kp)
     kbar = k + shift
     u = -G * (c * u0 + kbar * sat)
     tau = M_used @ u + h

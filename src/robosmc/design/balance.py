@@ -241,7 +241,8 @@ class BoundaryLayerBound:
         self._c = np.zeros((self._size, self.n - 1))
 
     def _vec(self, x) -> np.ndarray:
-        return np.broadcast_to(np.asarray(x, dtype=float), (self._size,))
+        a = np.asarray(x, dtype=float)
+        return a if a.shape == (self._size,) else np.broadcast_to(a, (self._size,))
 
     def _out(self, B: np.ndarray) -> np.ndarray:
         return B[0] if self.channels is None else B
@@ -268,7 +269,7 @@ class BoundaryLayerBound:
         self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
 
     def _ensure(self, lam: np.ndarray) -> None:
-        if self._lam is None or not np.array_equal(lam, self._lam):
+        if self._lam is None or (lam != self._lam).any():
             self._discretise(lam)
 
     def bound(self, thickness, bandwidth) -> np.ndarray:
