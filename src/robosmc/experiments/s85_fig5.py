@@ -209,26 +209,31 @@ def _plot(out: Path, curves: dict, levels) -> None:
 
     x = 100 * np.asarray(levels)
     keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
-    fig, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4), squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    fig, axes = plt.subplots(2, len(keys), figsize=(6 * len(keys), 7), squeeze=False, sharex=True)
+    for col, key in enumerate(keys):
         c = curves[key]
-        for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
-                                           ("suction", "II: suction, 2 x 3-DOF models"))):
-            y = np.array([np.nan if v is None else v for v in c[ctrl]["mean_max_error"]], dtype=float)
-            lo = np.array([np.nan if v is None else v for v in c[ctrl]["min_max_error"]], dtype=float)
-            hi = np.array([np.nan if v is None else v for v in c[ctrl]["max_max_error"]], dtype=float)
-            ax.plot(x, y, "o-", color=f"C{k}", label=label)
-            ax.fill_between(x, lo, np.minimum(hi, 10 * np.nanmax(y[np.isfinite(y)], initial=1)), color=f"C{k}",
-                            alpha=0.2)
-        if c["crossing_point"] is not None:
-            ax.axvline(100 * c["crossing_point"], color="k", ls="--", lw=0.8,
-                       label=f"alpha = {100 * c['crossing_point']:.1f}%")
-        ax.set_yscale("log")
-        ax.set_xlabel("inertia uncertainty (%)")
-        ax.set_ylabel("max joint error (rad), mean and range over draws")
-        ax.set_title(key)
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms", "RMS joint error (rad)"))):
+            ax = axes[row, col]
+            for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
+                                               ("suction", "II: suction, 2 x 3-DOF models"))):
+                y = np.array([np.nan if v is None else v for v in c[ctrl][f"mean_{metric}_error"]], dtype=float)
+                ax.plot(x, y, "o-", color=f"C{k}", label=label)
+                if metric == "max":  # the spread across draws
+                    lo = np.array([np.nan if v is None else v for v in c[ctrl]["min_max_error"]], dtype=float)
+                    hi = np.array([np.nan if v is None else v for v in c[ctrl]["max_max_error"]], dtype=float)
+                    ax.fill_between(x, lo, np.minimum(hi, 10 * np.nanmax(y[np.isfinite(y)], initial=1)),
+                                    color=f"C{k}", alpha=0.2)
+            if c["crossing_point"] is not None and metric == "max":
+                ax.axvline(100 * c["crossing_point"], color="k", ls="--", lw=0.8,
+                           label=f"alpha = {100 * c['crossing_point']:.1f}%")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{ylabel}, mean over draws")
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=8)
+            if row == 0:
+                ax.set_title(key)
+            else:
+                ax.set_xlabel("inertia uncertainty (%)")
     fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
     fig.tight_layout()
     fig.savefig(out / "fig5.png", dpi=110)
