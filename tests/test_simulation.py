@@ -199,3 +199,12 @@ def test_save_and_load_round_trip(tmp_path):
         SimulationResult.load(tmp_path / "nothing")
     with pytest.raises(ValueError):
         res.q[0, 0] = 1.0  # results are frozen
+
+
+def test_layer_violations_are_counted_after_settling():
+    h = hand_result()
+    ratio = np.array([[0.5, 2.0], [1.5, 0.0], [0.2, 0.1], [0.0, -1.2], [0.9, 0.9]])
+    r = SimulationResult(t=h.t, q=h.q, qd=h.qd, q_d=h.q_d, qd_d=h.qd_d, tau=h.tau, tau_applied=h.tau,
+                         signals={"s_over_Phi": ratio}, meta=h.meta)
+    assert metrics(r, settle_time=0.15)["layer_violations"] == 1  # t = 0.3 only (t = 0.0, 0.1 before settling)
+    assert "layer_violations" not in metrics(h)

@@ -152,7 +152,6 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
                         "gain_mode": ctrl.gains,
                         "balance_mode": ctrl.balance,
                         "bounds_mode": ctrl.bounds,
-                        "layer_violations": int(np.any(np.abs(sig["s_over_Phi"][after]) > 1.0, axis=1).sum()),
                         "max_s_over_Phi_after_settle": float(np.abs(sig["s_over_Phi"][after]).max())
                         if after.any() else None,
                         "velocity_bound_violations": int(np.any(np.abs(res.ed[after]) > sig["velocity_bound"][after],

@@ -120,6 +120,8 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> dict:
         controller's ``"precision_bound"`` signal (``None`` if it states none);
         ``bound_violations``: number of samples after settling where some
         ``|e_i|`` exceeded its bound at that time (0 if no bound);
+        ``layer_violations`` (sliding controllers, which record ``"s_over_Phi"``):
+        samples after settling where some ``|s_i| > Φ_i``;
         ``diverged``, ``diverged_at``.
     """
     t = result.t
@@ -148,6 +150,10 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> dict:
     else:
         out["predicted_bound"] = None
         out["bound_violations"] = 0
+    ratio = result.signals.get("s_over_Phi")
+    if ratio is not None and ratio.shape[0] == t.size:
+        # a sliding controller's layers: |s_i| > Φ_i after settling means the declared uncertainty did not hold
+        out["layer_violations"] = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum())
     out["diverged"] = not result.success
     out["diverged_at"] = result.diverged_at
     return out
