@@ -134,3 +134,14 @@ def test_absolute_armature_range_is_recentred_and_bounded():
         true = unc.sample(rng)
         assert np.all((true.armature >= 0) & (true.armature <= [0.02, 0.01, 0.004]))
         assert np.all(np.abs(unc.nominal.mass_matrix(q) - true.mass_matrix(q)) <= dR + 1e-15)
+
+
+def test_jacobian_direction_terms_equal_the_regressor_ones():
+    rng = np.random.default_rng(9)
+    for unc in declarations().values():
+        for _ in range(5):
+            q, qd, _ = random_state(unc.nominal, rng)
+            R1, h1 = unc.direction_terms(q, qd)
+            R2, h2 = unc.direction_terms_regressor(q, qd)
+            np.testing.assert_allclose(R1, R2, atol=1e-12)  # J_lᵀ I_d J_l against regressor columns
+            np.testing.assert_allclose(h1, h2, atol=1e-12)

@@ -150,6 +150,7 @@ class ModelUncertainty:
     sampler: dict = field(default_factory=dict)
     _theta: np.ndarray = field(init=False, repr=False)
     _split: tuple = field(init=False, repr=False)
+    _spatial: tuple | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -166,6 +167,7 @@ class ModelUncertainty:
         arm = self.directions[10 * n :]
         set_(self, "_split", (self.directions[: 10 * n].copy(),
                               np.einsum("jd,ij->dij", arm, np.eye(n)) if arm.size else 0.0))
+        set_(self, "_spatial", _spatial_directions(self.directions, n))
 
     # ----- declarations -------------------------------------------------
     @classmethod
@@ -420,6 +422,30 @@ class ModelUncertainty:
 
     # ----- bounds ---------------------------------------------------------
     def direction_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction (the fast path).
+
+        When every direction lives on one body (all the declarations here),
+        ``R_d = J_lᵀ I_d J_l`` with the body's local Jacobian ``J_l`` (one
+        ``computeJointJacobians`` for all bodies) and the direction's spatial
+        inertia ``I_d`` (linear in the 10 parameters), plus the armature part;
+        ``h_d = Y(q, q̇, 0) φ_d`` from one regressor call. Otherwise, and as
+        the reference a test compares with, :meth:`direction_terms_regressor`.
+        """
+        if self._spatial is None:
+            return self.direction_terms_regressor(q, qd)
+        model = self.nominal
+        n = model.n
+        pm, data = model.pin_model, model._data
+        links, arm = self._split
+        bodies, I6 = self._spatial
+        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n)) @ links).T)
+        pin.computeJointJacobians(pm, data, q)
+        J = np.stack([pin.getJointJacobian(pm, data, j, pin.LOCAL) for j in range(1, n + 1)])  # (n, 6, n)
+        Jd = J[bodies]  # (m, 6, n)
+        R_d = Jd.transpose(0, 2, 1) @ (I6 @ Jd) + arm  # batched J_lᵀ I_d J_l
+        return np.ascontiguousarray(R_d), h_d
+
+    def direction_terms_regressor(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction, from the regressor.
 
         Column j of every ``R_d`` is ``(Y(q, 0, e_j) - Y(q, 0, 0)) φ_d`` (the
@@ -521,6 +547,29 @@ class ModelUncertainty:
                 f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
                 f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})")
         return ClosedLoopBounds(Q=Q, dh=dh, spectral_radius=rho)
+
+
+def spatial_inertia(theta: np.ndarray) -> np.ndarray:
+    """The 6x6 spatial inertia (linear first) of 10 dynamic parameters ``[m, mc, I_O]``; linear in them."""
+    m, mc = theta[0], theta[1:4]
+    ixx, ixy, iyy, ixz, iyz, izz = theta[4:10]
+    S = np.array([[0.0, -mc[2], mc[1]], [mc[2], 0.0, -mc[0]], [-mc[1], mc[0], 0.0]])
+    IO = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    return np.block([[m * np.eye(3), -S], [S, IO]])
+
+
+def _spatial_directions(directions: np.ndarray, n: int):
+    """For directions that each touch one body: (body index per direction, spatial inertia per direction)."""
+    m = directions.shape[1]
+    bodies, I6 = np.zeros(m, dtype=int), np.zeros((m, 6, 6))
+    for d in range(m):
+        touched = [l for l in range(n) if np.any(directions[10 * l : 10 * l + 10, d] != 0)]
+        if len(touched) > 1:
+            return None
+        if touched:
+            bodies[d] = touched[0]
+            I6[d] = spatial_inertia(directions[10 * touched[0] : 10 * touched[0] + 10, d])
+    return bodies, I6
 
 
 def block_diagonal(M: np.ndarray, groups) -> np.ndarray:

@@ -47,12 +47,19 @@ class SignalLog:
             rows = self._rows[name] = []
         rows.append(np.array(value, dtype=float))
 
+    def record_owned(self, name: str, value) -> None:
+        """Append one sample without copying: the caller promises never to change ``value`` afterwards."""
+        rows = self._rows.get(name)
+        if rows is None:
+            rows = self._rows[name] = []
+        rows.append(value)
+
     def clear(self) -> None:
         self._rows = {}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every signal stacked time-first, shape ``(N, ...)``."""
-        return {k: np.stack(v) for k, v in self._rows.items()}
+        return {k: np.array(np.stack(v), dtype=float) for k, v in self._rows.items()}
 
 
 class Controller(ABC):

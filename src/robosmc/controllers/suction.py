@@ -200,6 +200,7 @@ class SuctionController(TrackingController):
         span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
         ticks = int(np.floor(span / T + 1e-9)) + 1
         self._table_kd, self._table_bkd, rho1 = self._tabulate(ticks)
+        self._scaled = None
         self.rho = 1.0
         if rho1 >= 1.0:
             if scaling == "off":
@@ -263,7 +264,9 @@ class SuctionController(TrackingController):
     def desired_gains(self, tick: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
         if tick < self._table_kd.shape[0]:
-            return self.rho * self._table_kd[tick], self.rho * self._table_bkd[tick]
+            if self._scaled is None:  # scale the tables once
+                self._scaled = (self.rho * self._table_kd, self.rho * self._table_bkd)
+            return self._scaled[0][tick], self._scaled[1][tick]
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
         kd, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
                                 structure=self.structure)
@@ -272,6 +275,7 @@ class SuctionController(TrackingController):
     # ----- state -------------------------------------------------------------
     def _reset(self) -> None:
         n, T = self.n, self.periods[0]
+        self._ones = np.ones(n)
         self._int_e = np.zeros(n)
         self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
         self._filter = None
@@ -358,23 +362,26 @@ class SuctionController(TrackingController):
             tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd)
         bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
         r = self.rho
-        log = self.log
-        log.record("s", s)
-        log.record("Phi", phi)
-        log.record("s_over_Phi", s / phi)
-        log.record("k", k)
-        log.record("kbar", kbar)
-        log.record("k_desired", kd)
-        log.record("beta", beta)
-        log.record("G", G)
-        log.record("beta_min", bmin)
-        log.record("lambda", lam)
-        log.record("perron_root", [perron])
-        within = np.abs(s) <= phi / r
-        log.record("scaling_premise", (within.sum() - within >= n - 1).astype(float))  # every other j within Φ_j/ρ
-        log.record("certificate_void", [void])
-        log.record("precision_bound", bounds[:, -2])
-        log.record("velocity_bound", bounds[:, -1])
+        rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
+        rec("s", s)
+        rec("Phi", phi)
+        rec("s_over_Phi", s / phi)
+        rec("k", k)
+        rec("kbar", kbar)
+        rec("k_desired", kd)
+        rec("beta", beta)
+        rec("G", G)
+        rec("beta_min", bmin)
+        rec("lambda", lam)
+        rec("perron_root", (perron,))
+        if r > 1:
+            within = np.abs(s) <= phi / r
+            rec("scaling_premise", (within.sum() - within >= n - 1).astype(float))  # every other j within Φ_j/ρ
+        else:
+            rec("scaling_premise", self._ones)  # ρ = 1: no premise
+        rec("certificate_void", (void,))
+        rec("precision_bound", bounds[:, -2])
+        rec("velocity_bound", bounds[:, -1])
         self._advance_state(t, e, kd, beta)
         return tau
 

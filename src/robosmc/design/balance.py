@@ -277,7 +277,7 @@ class BoundaryLayerBound:
         lam = self._vec(bandwidth)
         self._ensure(lam)
         c = np.concatenate([self._vec(thickness)[:, None], self._c], axis=1)  # c_j = (p+λ)^{-j} Φ
-        return self._out(np.einsum("jik,jk->ji", self._W, c))
+        return self._out((self._W @ c[:, :, None])[:, :, 0])
 
     def step(self, thickness, bandwidth) -> None:
         """Advance one sample with Φ and λ held."""
@@ -285,4 +285,4 @@ class BoundaryLayerBound:
             return
         lam = self._vec(bandwidth)
         self._ensure(lam)
-        self._c = np.einsum("jab,jb->ja", self._Ad, self._c) + self._Bd * self._vec(thickness)[:, None]
+        self._c = (self._Ad @ self._c[:, :, None])[:, :, 0] + self._Bd * self._vec(thickness)[:, None]
