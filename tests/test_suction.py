@@ -209,10 +209,10 @@ def test_bad_structure():
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])
 
 
-@pytest.mark.parametrize("bounds", ["rigorous", "first-order"])
-def test_compiled_kernel_equals_the_numpy_reference(bounds):
+@pytest.mark.parametrize("gains, bounds", [("exact", "rigorous"), ("exact", "first-order"), ("simplified", "rigorous")])
+def test_compiled_kernel_equals_the_numpy_reference(gains, bounds):
     unc, traj = setups()["puma560_dd"]
-    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains="exact", bounds=bounds,
+    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains=gains, bounds=bounds,
               structure=[(0, 1, 2), (3, 4, 5)])
     fast = SuctionController(unc, traj, **kw)
     ref = SuctionController(unc, traj, compiled=False, **kw)
@@ -228,5 +228,10 @@ def test_compiled_kernel_equals_the_numpy_reference(bounds):
             c.set_state(tick=k, integral_error=ie)
             taus.append(c.step(k * 1e-3, q, qd))
         np.testing.assert_allclose(taus[0], taus[1], rtol=1e-9, atol=1e-9)  # same arithmetic, other order
-        for key in ("k", "kbar", "beta", "G", "beta_min"):
+        for key in ("k", "kbar", "beta", "G", "beta_min", "precision_bound", "velocity_bound"):
             np.testing.assert_allclose(fast.signals()[key], ref.signals()[key], rtol=1e-9, atol=1e-12)
+        # one more tick: the compiled filter and boundary-layer update move the state as the reference does
+        for c in (fast, ref):
+            c.step((k + 1) * 1e-3, q, qd)
+        np.testing.assert_allclose(fast._phi, ref._phi, rtol=1e-12)
+        np.testing.assert_allclose(fast._bound._c, ref._bound._c, rtol=1e-12)

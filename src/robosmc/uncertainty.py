@@ -433,17 +433,21 @@ class ModelUncertainty:
         """
         if self._spatial is None:
             return self.direction_terms_regressor(q, qd)
+        J, h_d = self.jacobian_terms(q, qd)
+        bodies, I6 = self._spatial
+        Jd = J[bodies]  # (m, 6, n)
+        R_d = Jd.transpose(0, 2, 1) @ (I6 @ Jd) + self._split[1]  # batched J_lᵀ I_d J_l
+        return np.ascontiguousarray(R_d), h_d
+
+    def jacobian_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every body's local Jacobian ``(n, 6, n)`` and every direction's ``h_d`` ``(m, n)`` at ``(q, q̇)``."""
         model = self.nominal
         n = model.n
         pm, data = model.pin_model, model._data
-        links, arm = self._split
-        bodies, I6 = self._spatial
-        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n)) @ links).T)
+        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n)) @ self._split[0]).T)
         pin.computeJointJacobians(pm, data, q)
-        J = np.stack([pin.getJointJacobian(pm, data, j, pin.LOCAL) for j in range(1, n + 1)])  # (n, 6, n)
-        Jd = J[bodies]  # (m, 6, n)
-        R_d = Jd.transpose(0, 2, 1) @ (I6 @ Jd) + arm  # batched J_lᵀ I_d J_l
-        return np.ascontiguousarray(R_d), h_d
+        J = np.stack([pin.getJointJacobian(pm, data, j, pin.LOCAL) for j in range(1, n + 1)])
+        return J, h_d
 
     def direction_terms_regressor(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction, from the regressor.

@@ -82,7 +82,7 @@ from ..errors import InvalidParameter, as_vector, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge, block_diagonal
 from .base import TrackingController
-from .suction_kernel import suction_law
+from .suction_kernel import layers_tick, simplified_law, suction_law, suction_law_jacobians
 
 SURFACES = ("integral", "plain")
 GAINS = ("exact", "simplified")
@@ -276,6 +276,7 @@ class SuctionController(TrackingController):
     def _reset(self) -> None:
         n, T = self.n, self.periods[0]
         self._ones = np.ones(n)
+        self._arm = None  # the armature part of every R_d, broadcast once for the kernel
         self._int_e = np.zeros(n)
         self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
         self._filter = None
@@ -345,22 +346,40 @@ class SuctionController(TrackingController):
             # (A2) on the desired trajectory with the margins of the desired state (the paper's off-line
             # worst-case practice): k = k(X_d) [+ ζ|λ̇ terms|], no bound evaluated at the measured state
             G, beta, c, zeta, bmin = self._desired_margins(self.tick, t)
-            k = kd + self.rho * beta * zeta * np.abs(rate_fb)
-            shift = (lam * phi / beta - kd) if self.balance != "static" else 0.0
-            kbar = k + shift
-            u = -G * (c * u0 + kbar * np.clip(s / phi, -1.0, 1.0))
-            tau = M_used @ u + h
+            if self.compiled:
+                tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, self.rho,
+                                              self.balance != "static")
+            else:
+                k = kd + self.rho * beta * zeta * np.abs(rate_fb)
+                shift = (lam * phi / beta - kd) if self.balance != "static" else 0.0
+                kbar = k + shift
+                u = -G * (c * u0 + kbar * np.clip(s / phi, -1.0, 1.0))
+                tau = M_used @ u + h
             perron, void, status = float("nan"), 0.0, 0
         elif self.compiled and self.bounds != "paper":
             unc = self.uncertainty
-            R_d, h_d = unc.direction_terms(q, qd)
-            status, tau, k, kbar, beta, G, bmin, perron = suction_law(
-                M, M_used, h, R_d, h_d, unc.weights, unc.torque_bound(q, qd, t), self.bounds == "first-order",
-                u0, s, phi, kd, lam, self.eta, self.rho, self.balance != "static")
+            args = (unc.weights, unc.torque_bound(q, qd, t), self.bounds == "first-order", u0, s, phi, kd, lam,
+                    self.eta, self.rho, self.balance != "static")
+            if unc._spatial is not None:  # one body per direction: R_d from the Jacobians, inside the kernel
+                J, h_d = unc.jacobian_terms(q, qd)
+                if self._arm is None:
+                    self._arm = np.ascontiguousarray(np.broadcast_to(unc._split[1], (unc.weights.size, n, n)))
+                status, tau, k, kbar, beta, G, bmin, perron = suction_law_jacobians(
+                    M, M_used, h, J, unc._spatial[1], unc._spatial[0], self._arm, h_d, *args)
+            else:
+                R_d, h_d = unc.direction_terms(q, qd)
+                status, tau, k, kbar, beta, G, bmin, perron = suction_law(M, M_used, h, R_d, h_d, *args)
             void = 0.0
         if status != 0:  # the reference NumPy path: also the one that handles the hard cases
             tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd)
-        bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
+        fast = self.compiled and self._filter is None and self.order > 1  # λ constant: one compiled update
+        if fast:
+            b = self._bound
+            b._ensure(lam)
+            bounds, new_c, new_phi = layers_tick(b._c, b._Ad, b._Bd, b._W, phi, kd, beta, lam, self.periods[0],
+                                                 self.balance != "static")
+        else:
+            bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
         r = self.rho
         rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
         rec("s", s)
@@ -382,7 +401,12 @@ class SuctionController(TrackingController):
         rec("certificate_void", (void,))
         rec("precision_bound", bounds[:, -2])
         rec("velocity_bound", bounds[:, -1])
-        self._advance_state(t, e, kd, beta)
+        if fast:
+            self._bound._c, self._phi = new_c, new_phi
+            if self.surface == "integral":
+                self._int_e = self._int_e + e * self.periods[0]
+        else:
+            self._advance_state(t, e, kd, beta)
         return tau
 
     def _law(self, t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd):

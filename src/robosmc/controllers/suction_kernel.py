@@ -22,6 +22,34 @@ from numba import njit
 
 
 @njit(cache=True)
+def _mm(A, B):
+    """``A @ B`` by plain loops (faster than BLAS for the 3-7 dimensional matrices here)."""
+    n, k = A.shape
+    m = B.shape[1]
+    C = np.zeros((n, m))
+    for i in range(n):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(m):
+                    C[i, j] += a * B[p, j]
+    return C
+
+
+@njit(cache=True)
+def _mv(A, x):
+    """``A @ x`` by plain loops."""
+    n, k = A.shape
+    y = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        y[i] = acc
+    return y
+
+
+@njit(cache=True)
 def _perron_bound(B):
     """Smaller of the max row and column sums of a nonnegative matrix (>= its spectral radius)."""
     n = B.shape[0]
@@ -51,7 +79,7 @@ def _perron_upper(B):
     n = B.shape[0]
     x = np.ones(n)
     for _ in range(60):
-        y = B @ x + 1e-300
+        y = _mv(B, x) + 1e-300
         cur = 0.0
         for i in range(n):
             cur = max(cur, y[i] / x[i])
@@ -80,19 +108,20 @@ def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, l
             dR += w[d] * np.abs(R_d[d])
             hsum += w[d] * np.abs(h_d[d])
         dR += np.abs(M_used - M)
-        Q = Labs @ dR
-        dh = Labs @ (hsum + d_max)
+        Q = _mm(Labs, dR)
+        dh = _mv(Labs, hsum + d_max)
         perron_P = np.nan
     else:
         for d in range(m):
-            P += w[d] * np.abs(Linv @ R_d[d])
-            hsum += w[d] * np.abs(Linv @ h_d[d])
-        P += np.abs(Linv @ (M_used - M))
+            P += w[d] * np.abs(_mm(Linv, R_d[d]))
+            hsum += w[d] * np.abs(_mv(Linv, h_d[d]))
+        P += np.abs(_mm(Linv, M_used - M))
         perron_P = _perron_upper(P)
         if perron_P >= 1.0:
             return 1, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), perron_P
-        Q = P @ np.ascontiguousarray(np.linalg.inv(np.eye(n) - P))
-        dh = (np.eye(n) + Q) @ (hsum + Labs @ d_max)
+        Q = _mm(P, np.ascontiguousarray(np.linalg.inv(np.eye(n) - P)))
+        v = hsum + _mv(Labs, d_max)
+        dh = v + _mv(Q, v)
     bmin = np.empty(n)
     for i in range(n):
         bmin[i] = 1.0 - Q[i, i]
@@ -125,5 +154,71 @@ def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, l
     k = np.linalg.solve(np.eye(n) - B, kp)
     kbar = k + shift
     u = -G * (c * u0 + kbar * sat)
-    tau = M_used @ u + h
+    tau = _mv(M_used, u) + h
     return 0, tau, k, kbar, beta, G, bmin, perron
+
+
+@njit(cache=True)
+def direction_matrices(J, I6, bodies, arm):
+    """``R_d = J_lᵀ I_d J_l + arm_d`` for every direction d on body ``l = bodies[d]``."""
+    m = I6.shape[0]
+    n = J.shape[2]
+    R_d = np.empty((m, n, n))
+    for d in range(m):
+        Jl = J[bodies[d]]
+        R_d[d] = _mm(np.ascontiguousarray(Jl.T), _mm(I6[d], Jl)) + arm[d]
+    return R_d
+
+
+@njit(cache=True)
+def suction_law_jacobians(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, first_order, u0, s, phi, kd, lam, eta,
+                          rho, dynamic):
+    """:func:`suction_law` with the direction matrices built from the body Jacobians here."""
+    return suction_law(M, M_used, h, direction_matrices(J, I6, bodies, arm), h_d, w, d_max, first_order, u0, s, phi,
+                       kd, lam, eta, rho, dynamic)
+
+
+@njit(cache=True)
+def simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, rho, dynamic):
+    """Torque and gains of the simplified law from the desired state's margins; ``(tau, k, kbar)``."""
+    n = M_used.shape[0]
+    u = np.empty(n)
+    k = np.empty(n)
+    kbar = np.empty(n)
+    for i in range(n):
+        k[i] = kd[i] + rho * beta[i] * zeta[i] * abs(rate_fb[i])
+        kbar[i] = k[i] + (lam[i] * phi[i] / beta[i] - kd[i] if dynamic else 0.0)
+        sat = min(1.0, max(-1.0, s[i] / phi[i]))
+        u[i] = -G[i] * (c[i] * u0[i] + kbar[i] * sat)
+    return _mv(M_used, u) + h, k, kbar
+
+
+@njit(cache=True)
+def layers_tick(cst, Ad, Bd, W, phi, kd, beta, lam, dt, dynamic):
+    """The certificate now, then the certificate filter and Φ one sample on (λ constant).
+
+    The same arithmetic as :class:`robosmc.design.BoundaryLayerBound` (``bound``
+    then ``step``) and :func:`robosmc.design.dynamic_balance_step`. Returns
+    ``(bounds (n, order), filter states, Φ)``.
+    """
+    n, m = cst.shape
+    order = W.shape[1]
+    bounds = np.empty((n, order))
+    new_c = np.empty((n, m))
+    new_phi = phi.copy()
+    for j in range(n):
+        for i in range(order):
+            acc = W[j, i, 0] * phi[j]
+            for q in range(m):
+                acc += W[j, i, q + 1] * cst[j, q]
+            bounds[j, i] = acc
+        for a in range(m):
+            acc = Bd[j, a] * phi[j]
+            for b in range(m):
+                acc += Ad[j, a, b] * cst[j, b]
+            new_c[j, a] = acc
+        if dynamic:
+            target = beta[j] * kd[j] / lam[j]
+            rate = lam[j] if phi[j] <= target else lam[j] / beta[j] ** 2
+            new_phi[j] = target + (phi[j] - target) * np.exp(-rate * dt)
+    return bounds, new_c, new_phi
