@@ -20,3 +20,11 @@ def test_example_runs(path, capsys):
 
 def test_there_are_examples():
     assert len(EXAMPLES) >= 3
+
+
+def test_the_readme_example_runs(capsys):
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("[") and out.count(",") == 2  # max |e| of the three joints
