@@ -151,6 +151,7 @@ class ModelUncertainty:
     _theta: np.ndarray = field(init=False, repr=False)
     _split: tuple = field(init=False, repr=False)
     _spatial: tuple | None = field(init=False, repr=False)
+    _zero: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -168,6 +169,7 @@ class ModelUncertainty:
         set_(self, "_split", (self.directions[: 10 * n].copy(),
                               np.einsum("jd,ij->dij", arm, np.eye(n)) if arm.size else 0.0))
         set_(self, "_spatial", _spatial_directions(self.directions, n))
+        set_(self, "_zero", np.zeros(n))  # q̈ = 0 for the bias regressor (read only)
 
     # ----- declarations -------------------------------------------------
     @classmethod
@@ -444,9 +446,12 @@ class ModelUncertainty:
         model = self.nominal
         n = model.n
         pm, data = model.pin_model, model._data
-        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n)) @ self._split[0]).T)
+        zero = self._zero
+        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, zero) @ self._split[0]).T)
         pin.computeJointJacobians(pm, data, q)
-        J = np.stack([pin.getJointJacobian(pm, data, j, pin.LOCAL) for j in range(1, n + 1)])
+        J = np.empty((n, 6, n))
+        for j in range(n):
+            J[j] = pin.getJointJacobian(pm, data, j + 1, pin.LOCAL)
         return J, h_d
 
     def direction_terms_regressor(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

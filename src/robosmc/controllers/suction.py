@@ -200,6 +200,8 @@ class SuctionController(TrackingController):
         span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
         ticks = int(np.floor(span / T + 1e-9)) + 1
         self._table_kd, self._table_bkd, rho1 = self._tabulate(ticks)
+        t_grid = np.arange(ticks) * T  # the desired state at every tick, for the 1 kHz path
+        self._table_desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(t_grid))
         self._scaled = None
         self.rho = 1.0
         if rho1 >= 1.0:
@@ -324,7 +326,11 @@ class SuctionController(TrackingController):
 
     def _step(self, t, q, qd):
         n, lam, lam_dot = self.n, self._lam, self._lam_dot
-        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        k_tick = self.tick
+        if k_tick < self._table_desired[0].shape[0] and t == k_tick * self.periods[0]:
+            q_d, qd_d, qdd_d = (a[k_tick] for a in self._table_desired)  # tabulated at this exact tick time
+        else:
+            q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
         e, ed = q - q_d, qd - qd_d
         if self.surface == "integral":
             ie = self._int_e

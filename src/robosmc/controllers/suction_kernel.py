@@ -116,12 +116,27 @@ def suction_law(M, M_used, h, R_d, h_d, w, d_max, first_order, u0, s, phi, kd, l
             P += w[d] * np.abs(_mm(Linv, R_d[d]))
             hsum += w[d] * np.abs(_mv(Linv, h_d[d]))
         P += np.abs(_mm(Linv, M_used - M))
-        perron_P = _perron_upper(P)
-        if perron_P >= 1.0:
-            return 1, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), perron_P
-        Q = _mm(P, np.ascontiguousarray(np.linalg.inv(np.eye(n) - P)))
-        v = hsum + _mv(Labs, d_max)
-        dh = v + _mv(Q, v)
+        return _finish(M_used, h, Linv, P, hsum, d_max, u0, s, phi, kd, lam, eta, rho, dynamic)
+    return _gains(M_used, h, Q, dh, perron_P, u0, s, phi, kd, lam, eta, rho, dynamic)
+
+
+@njit(cache=True)
+def _finish(M_used, h, Linv, P, hsum, d_max, u0, s, phi, kd, lam, eta, rho, dynamic):
+    """The rigorous bounds from ``P``: ``Q = P (I - P)⁻¹``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)``; then the gains."""
+    n = P.shape[0]
+    perron_P = _perron_upper(P)
+    if perron_P >= 1.0:
+        return 1, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), perron_P
+    Q = _mm(P, np.ascontiguousarray(np.linalg.inv(np.eye(n) - P)))
+    v = hsum + _mv(np.abs(Linv), d_max)
+    dh = v + _mv(Q, v)
+    return _gains(M_used, h, Q, dh, perron_P, u0, s, phi, kd, lam, eta, rho, dynamic)
+
+
+@njit(cache=True)
+def _gains(M_used, h, Q, dh, perron_P, u0, s, phi, kd, lam, eta, rho, dynamic):
+    """Margins (46)-(48) from ``Q``, the exact gains (A3)-(A5) and the torque."""
+    n = Q.shape[0]
     bmin = np.empty(n)
     for i in range(n):
         bmin[i] = 1.0 - Q[i, i]
@@ -171,11 +186,55 @@ def direction_matrices(J, I6, bodies, arm):
 
 
 @njit(cache=True)
+def _rigorous_P(Linv, J, I6, bodies, arm, h_d, w):
+    """``P = Σ_d w_d |R̂⁻¹ R_d|`` and ``Σ_d w_d |R̂⁻¹ h_d|`` with ``R_d = J_lᵀ I_d J_l + diag(arm_d)``.
+
+    ``R̂⁻¹ R_d = (R̂⁻¹ J_lᵀ)(I_d J_l) + R̂⁻¹ diag(arm_d)``: products of 7x6 and
+    6x7 blocks, no ``R_d`` stored.
+    """
+    n = Linv.shape[0]
+    m = w.shape[0]
+    P = np.zeros((n, n))
+    hsum = np.zeros(n)
+    X = np.empty((n, 6))
+    Y = np.empty((6, n))
+    for d in range(m):
+        Jl = J[bodies[d]]
+        for i in range(n):
+            for a in range(6):
+                acc = 0.0
+                for k in range(n):
+                    acc += Linv[i, k] * Jl[a, k]
+                X[i, a] = acc
+        for a in range(6):
+            for j in range(n):
+                acc = 0.0
+                for b in range(6):
+                    acc += I6[d, a, b] * Jl[b, j]
+                Y[a, j] = acc
+        for i in range(n):
+            acc_h = 0.0
+            for j in range(n):
+                acc = Linv[i, j] * arm[d, j, j]
+                for a in range(6):
+                    acc += X[i, a] * Y[a, j]
+                P[i, j] += w[d] * abs(acc)
+                acc_h += Linv[i, j] * h_d[d, j]
+            hsum[i] += w[d] * abs(acc_h)
+    return P, hsum
+
+
+@njit(cache=True)
 def suction_law_jacobians(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, first_order, u0, s, phi, kd, lam, eta,
                           rho, dynamic):
     """:func:`suction_law` with the direction matrices built from the body Jacobians here."""
-    return suction_law(M, M_used, h, direction_matrices(J, I6, bodies, arm), h_d, w, d_max, first_order, u0, s, phi,
-                       kd, lam, eta, rho, dynamic)
+    if first_order:
+        return suction_law(M, M_used, h, direction_matrices(J, I6, bodies, arm), h_d, w, d_max, first_order, u0, s,
+                           phi, kd, lam, eta, rho, dynamic)
+    Linv = np.ascontiguousarray(np.linalg.inv(M_used))
+    P, hsum = _rigorous_P(Linv, J, I6, bodies, arm, h_d, w)
+    P += np.abs(_mm(Linv, M_used - M))  # the simplified (e.g. block-diagonal) model's known part of ΔR
+    return _finish(M_used, h, Linv, P, hsum, d_max, u0, s, phi, kd, lam, eta, rho, dynamic)
 
 
 @njit(cache=True)
