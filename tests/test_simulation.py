@@ -9,7 +9,7 @@ from robosmc.controllers import ComputedTorque
 from robosmc.errors import InvalidParameter, SimulationDiverged
 from robosmc.models import from_mjcf, load
 from robosmc.simulation import Plant, SimulationResult, StructuralMode, metrics, rk4, simulate
-from robosmc.trajectories import Quintic, lkc_trajectory
+from robosmc.trajectories import lkc_trajectory
 
 from .helpers import OpenLoop
 from .test_timing import rest, zero_gravity

@@ -187,7 +187,7 @@ def planar2() -> Chain:
 
 
 def to_urdf(c: Chain) -> str:
-    out = [f'<?xml version="1.0"?>', f"<!-- {c.comment} -->", f'<robot name="{c.name}">', '  <link name="base_link"/>']
+    out = ['<?xml version="1.0"?>', f"<!-- {c.comment} -->", f'<robot name="{c.name}">', '  <link name="base_link"/>']
     parent = "base_link"
     for i, b in enumerate(c.bodies):
         rpy = Rotation.from_matrix(b.origin[:3, :3]).as_euler("xyz")

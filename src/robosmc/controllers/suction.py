@@ -407,12 +407,12 @@ class SuctionController(TrackingController):
         rec("certificate_void", (void,))
         rec("precision_bound", bounds[:, -2])
         rec("velocity_bound", bounds[:, -1])
+        if self.surface == "integral":
+            self._int_e = self._int_e + e * self.periods[0]
         if fast:
             self._bound._c, self._phi = new_c, new_phi
-            if self.surface == "integral":
-                self._int_e = self._int_e + e * self.periods[0]
         else:
-            self._advance_state(t, e, kd, beta)
+            self._advance_state(t, kd, beta)
         return tau
 
     def _law(self, t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd):
@@ -451,12 +451,11 @@ class SuctionController(TrackingController):
         tau = M_used @ u + h
         return tau, k, kbar, beta, G, bmin, perron, void
 
-    def _advance_state(self, t, e, kd, beta) -> None:
+    def _advance_state(self, t, kd, beta) -> None:
+        """The certificate filter, Φ and λ one sample on, in NumPy (λ varying, or the reference path)."""
         T = self.periods[0]
         lam = self._lam
         self._bound.step(self._phi, lam)
-        if self.surface == "integral":
-            self._int_e = self._int_e + e * T
         if self.balance != "static":
             self._phi = dynamic_balance_step(self._phi, kd, beta, lam, T)
         if self._filter is not None:

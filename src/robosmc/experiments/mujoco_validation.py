@@ -74,7 +74,6 @@ def run(out: Path) -> Path:
     runs, shown = [], {}
     for robot in ("panda", "ur5"):
         arm, urdf = example_robot(robot, out / "models")
-        n = arm.n
         q0 = np.array(HOME[robot])
         traj = Quintic(tuple(q0), tuple(q0 + 0.3), 1.5)
         J = np.diag(arm.mass_matrix(q0))
