@@ -109,8 +109,8 @@ def test_lkc3_is_the_spec_arm():
     arm = load("lkc3")
     assert arm.n == 3
     # q = 0: arm stretched horizontally along +x; tip at 2 l = 0.46 m
-    pin.framesForwardKinematics(arm.pin_model, arm._data, np.zeros(3))
-    tip = arm._data.oMf[arm.pin_model.getFrameId("tool")].translation
+    pin.framesForwardKinematics(arm.pin_model, arm.data, np.zeros(3))
+    tip = arm.data.oMf[arm.pin_model.getFrameId("tool")].translation
     np.testing.assert_allclose(tip, [0.46, 0, 0], atol=1e-15)
     # waist inertia at full stretch: D + two rods about the vertical axis
     m, l = 0.782, 0.23

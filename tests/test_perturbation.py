@@ -74,8 +74,8 @@ def test_length_scaling_moves_joints_and_tip():
     arm = load("lkc3")
     s = Perturbation.uniform(3, length=(1.0, 1.1, 1.2)).apply(arm)
     q = np.zeros(3)
-    pin.framesForwardKinematics(s.pin_model, s._data, q)
-    tip = s._data.oMf[s.pin_model.getFrameId("tool")].translation
+    pin.framesForwardKinematics(s.pin_model, s.data, q)
+    tip = s.data.oMf[s.pin_model.getFrameId("tool")].translation
     np.testing.assert_allclose(tip, [0.23 * 1.1 + 0.23 * 1.2, 0, 0], atol=1e-15)
 
 

@@ -43,7 +43,7 @@ def test_structural_mode_frequency_and_damping(tmp_path):
     x0 = plant.initial_state([0.0])
     # linearise ẋ = A x numerically (the model is linear: vertical axis, no gravity)
     A = np.column_stack([
-        (plant.derivative(x0 + 1e-6 * e, np.zeros(1), np.zeros(1)) - plant.derivative(x0, np.zeros(1), np.zeros(1)))
+        (plant.rhs(0.0, x0 + 1e-6 * e, np.zeros(1), np.zeros(1)) - plant.rhs(0.0, x0, np.zeros(1), np.zeros(1)))
         / 1e-6 for e in np.eye(4)
     ])
     lam = np.linalg.eigvals(A)
@@ -64,7 +64,7 @@ def test_structural_mode_starts_in_static_equilibrium():
     assert plant.state_size == 6 + 4
     g = arm.gravity([0.0, 0.3, -0.2])
     # with the gravity torque applied at the rotors, nothing accelerates
-    dx = plant.derivative(x0, g, np.zeros(3))
+    dx = plant.rhs(0.0, x0, g, np.zeros(3))
     np.testing.assert_allclose(dx, 0.0, atol=1e-12)
 
 
@@ -74,7 +74,7 @@ def test_actuator_lag_is_first_order():
     x = plant.initial_state([0.0, 0.0])
     cmd = np.array([1.0, -2.0])
     for _ in range(20):  # 20 ms = one time constant
-        x = rk4(lambda t, y: plant.derivative(y, cmd, np.zeros(2)), 0.0, x, 1e-3)
+        x = rk4(lambda t, y: plant.rhs(t, y, cmd, np.zeros(2)), 0.0, x, 1e-3)
     # RK4 with h / T_a = 0.05: error ~ (h / T_a)⁵ / 120 per step, measured 3e-8 after 20 steps
     np.testing.assert_allclose(x[4:], (1 - np.exp(-1)) * cmd, rtol=1e-6)
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robosmc.controllers import SlidingChannel, SlidingController, channel_law, desired_gain, surface
+from robosmc.controllers import SlidingChannel, SlidingController, channel_desired_gain, channel_law, surface
 from robosmc.design import dynamic_balance_rate, initial_boundary_layer, precision_bounds
 from robosmc.errors import InvalidParameter
 from robosmc.simulation import NthOrderPlant, metrics, simulate
@@ -72,7 +72,7 @@ def test_sliding_condition_holds_pointwise_outside_the_layer(n, law, seed):
     X = xd[:n] + rng.normal(0, 1, n) * rng.choice([0.1, 1.0, 3.0])
     Xd = xd[:n]
     phi = None if law == "switched" else rng.uniform(0.01, 2.0)
-    kd = desired_gain(ch, Xd, xd, t, lam) if law in ("dynamic", "time-varying-lambda") else None
+    kd = channel_desired_gain(ch, Xd, xd, t, lam) if law in ("dynamic", "time-varying-lambda") else None
     s = surface(X - xd[:n], lam)
     if phi is not None and abs(s) <= phi:
         X = xd[:n] + (X - xd[:n]) * (1.5 * phi / abs(s))  # push the state outside the layer (s is linear in X̃)
@@ -141,13 +141,13 @@ def test_dynamic_balance_starts_at_the_paper_value_and_static_uses_k_max():
     ch = declared(n, desired)
     dyn = SlidingController([ch], bandwidth=lam, period=1e-3, law="dynamic")
     xd0 = desired.derivatives(0.0, n)[:, 0]
-    k0 = desired_gain(ch, xd0[:n], xd0, 0.0, lam)
+    k0 = channel_desired_gain(ch, xd0[:n], xd0, 0.0, lam)
     dyn.step(0.0, xd0[:n])
     assert dyn.signals()["Phi"][0, 0] == pytest.approx(initial_boundary_layer(k0, ch.effective_beta, lam))
     np.testing.assert_allclose(dyn.signals()["precision_bound"][0],
                                precision_bounds(dyn.signals()["Phi"][0, 0], lam, n), rtol=1e-12)
     static = SlidingController([ch], bandwidth=lam, period=1e-3, law="static")
-    ks = [desired_gain(ch, desired.derivatives(k * 1e-3, n)[:n, 0], desired.derivatives(k * 1e-3, n)[:, 0],
+    ks = [channel_desired_gain(ch, desired.derivatives(k * 1e-3, n)[:n, 0], desired.derivatives(k * 1e-3, n)[:, 0],
                        k * 1e-3, lam) for k in range(2001)]
     assert static.k_max[0] == pytest.approx(max(ks))
     assert static.static_thickness[0] == pytest.approx(ch.effective_beta * max(ks) / lam)

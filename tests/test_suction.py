@@ -41,7 +41,7 @@ def sliding_check(ctrl, unc, traj, true, rng, *, tv=False, friction=True, size=1
     ctrl.set_state(tick=k, bandwidth=lam, bandwidth_rate=lam_dot)
     if ctrl.balance != "static":
         ctrl.set_state(thickness=phi0 * rng.uniform(0.3, 3.0, n))
-    phi = ctrl._phi
+    phi = ctrl.thickness
     # errors scaled so that |s| is up to a few Φ (most joints end up outside their layers)
     size = np.full(n, size)
     if focus is not None:  # one joint far outside its layer, the others well inside
@@ -144,7 +144,7 @@ def test_bad_suction_input():
     unc, traj = setups()["lkc3"]
     with pytest.raises(InvalidParameter, match="bandwidth must be finite and > 0"):
         SuctionController(unc, traj, bandwidth=0.0, period=1e-3)
-    with pytest.raises(InvalidParameter, match="eta must be > 0 per joint"):
+    with pytest.raises(InvalidParameter, match="eta must be finite and > 0 per joint"):
         SuctionController(unc, traj, bandwidth=10.0, period=1e-3, eta=[0.1, 0.0, 0.1])
     with pytest.raises(InvalidParameter, match="gains must be one of"):
         SuctionController(unc, traj, bandwidth=10.0, period=1e-3, gains="magic")
@@ -207,31 +207,3 @@ def test_bad_structure():
     unc, traj = setups()["puma560_dd"]
     with pytest.raises(InvalidParameter, match="structure must split the joints 0..5"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])
-
-
-@pytest.mark.parametrize("gains, bounds", [("exact", "rigorous"), ("exact", "first-order"), ("simplified", "rigorous")])
-def test_compiled_kernel_equals_the_numpy_reference(gains, bounds):
-    unc, traj = setups()["puma560_dd"]
-    kw = dict(bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains=gains, bounds=bounds,
-              structure=[(0, 1, 2), (3, 4, 5)])
-    fast = SuctionController(unc, traj, **kw)
-    ref = SuctionController(unc, traj, compiled=False, **kw)
-    rng = np.random.default_rng(5)
-    for _ in range(30):
-        k = int(rng.integers(0, 1500))
-        q_d, qd_d, _ = traj.evaluate(k * 1e-3)
-        q, qd = q_d + rng.normal(0, 0.02, 6), qd_d + rng.normal(0, 0.2, 6)
-        ie = rng.normal(0, 1e-3, 6)
-        taus = []
-        for c in (fast, ref):
-            c.reset()
-            c.set_state(tick=k, integral_error=ie)
-            taus.append(c.step(k * 1e-3, q, qd))
-        np.testing.assert_allclose(taus[0], taus[1], rtol=1e-9, atol=1e-9)  # same arithmetic, other order
-        for key in ("k", "kbar", "beta", "G", "beta_min", "precision_bound", "velocity_bound"):
-            np.testing.assert_allclose(fast.signals()[key], ref.signals()[key], rtol=1e-9, atol=1e-12)
-        # one more tick: the compiled filter and boundary-layer update move the state as the reference does
-        for c in (fast, ref):
-            c.step((k + 1) * 1e-3, q, qd)
-        np.testing.assert_allclose(fast._phi, ref._phi, rtol=1e-12)
-        np.testing.assert_allclose(fast._bound._c, ref._bound._c, rtol=1e-12)

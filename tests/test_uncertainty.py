@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robosmc.design.bounds import closed_loop, delta_bounds, direction_terms, direction_terms_regressor
 from robosmc.errors import InvalidParameter
 from robosmc.models import load
 from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
@@ -33,7 +34,7 @@ def test_bounds_contain_1000_members_of_the_set(name):
     unc = declarations()[name]
     rng = np.random.default_rng(17)
     states = [random_state(unc.nominal, rng) for _ in range(5)]
-    bounds = [unc.delta_bounds(q, qd) for q, qd, _ in states]
+    bounds = [delta_bounds(unc, q, qd) for q, qd, _ in states]
     worst = 0.0
     for _ in range(200):  # x 5 states = 1,000 draws
         true = unc.sample(rng)
@@ -52,8 +53,8 @@ def test_bounds_contain_1000_members_of_the_set(name):
 def test_bounds_are_attained_at_a_vertex(name):
     unc = declarations()[name]
     q, qd, _ = random_state(unc.nominal, np.random.default_rng(4))
-    dR, dh = unc.delta_bounds(q, qd)
-    R_d, h_d = unc.direction_terms(q, qd)
+    dR, dh = delta_bounds(unc, q, qd)
+    R_d, h_d = direction_terms(unc, q, qd)
     nom = unc.nominal
     for (i, j) in [(0, 0), (0, nom.n - 1), (nom.n - 1, 1)]:
         c = -np.sign(R_d[:, i, j])  # ΔR = R̂ - R = -Σ c_d w_d R_d: pick the signs that make it +|.|
@@ -62,19 +63,20 @@ def test_bounds_are_attained_at_a_vertex(name):
                                                                                    np.zeros(nom.n))
              for k in range(nom.n)]
         R_true_ij = Y[j][i] @ theta
-        assert nom.mass_matrix(q)[i, j] - R_true_ij == pytest.approx(dR[i, j], rel=1e-2, abs=1e-12)
+        # an identity (the vertex attains the bound): equal to rounding, measured 2e-13 relative
+        assert nom.mass_matrix(q)[i, j] - R_true_ij == pytest.approx(dR[i, j], rel=1e-9, abs=1e-12)
     c = -np.sign(h_d[:, 0])
     theta = unc.parameters(c)
     h_true0 = nom.regressor(q, qd, np.zeros(nom.n))[0] @ theta
     friction = unc.viscous[0] * abs(qd[0]) + unc.coulomb[0]
-    assert nom.bias(q, qd)[0] - h_true0 == pytest.approx(dh[0] - friction, rel=1e-2)
+    assert nom.bias(q, qd)[0] - h_true0 == pytest.approx(dh[0] - friction, rel=1e-9, abs=1e-12)
 
 
 def test_directions_reassemble_the_model():
     arm = load("puma560")  # geared: armature as its own direction
     unc = ModelUncertainty.links(arm, 1e-3, armature=1e-3)  # w irrelevant: sum the directions
     q, qd, _ = random_state(arm, np.random.default_rng(0))
-    R_d, h_d = unc.direction_terms(q, qd)
+    R_d, h_d = direction_terms(unc, q, qd)
     np.testing.assert_allclose(R_d.sum(axis=0), arm.mass_matrix(q), atol=1e-12)
     np.testing.assert_allclose(h_d.sum(axis=0), arm.bias(q, qd), atol=1e-12)
 
@@ -85,7 +87,7 @@ def test_payload_is_recentred():
     q = np.array([0.2, 0.3, -0.5])
     J = arm.tip_jacobian(q)
     np.testing.assert_allclose(unc.nominal.mass_matrix(q) - arm.mass_matrix(q), 0.3 * J.T @ J, atol=1e-12)
-    dR, _ = unc.delta_bounds(q, np.zeros(3))
+    dR, _ = delta_bounds(unc, q, np.zeros(3))
     np.testing.assert_allclose(dR, 0.3 * np.abs(J.T @ J), atol=1e-12)  # half the payload either way
 
 
@@ -95,15 +97,22 @@ def test_rigorous_closed_loop_bounds_hold_for_members_of_the_set():
     rng = np.random.default_rng(5)
     for _ in range(50):
         q, qd, _ = random_state(arm, rng)
-        b = unc.closed_loop(q, qd)
+        b = closed_loop(unc, q, qd)
         true = unc.sample(rng)
         MR = np.linalg.solve(true.mass_matrix(q), unc.nominal.mass_matrix(q))  # R⁻¹R̂
         assert np.all(np.abs(MR - np.eye(6)) <= b.Q + 1e-12)
         dh = np.linalg.solve(true.mass_matrix(q), unc.nominal.bias(q, qd) - true.bias(q, qd))
         assert np.all(np.abs(dh) <= b.dh + 1e-12)
-    # the first-order forms use R̂⁻¹ for R⁻¹: not a bound, an estimate (compared in s85-manipulator)
-    assert unc.closed_loop(q, qd, method="first-order").Q.shape == (6, 6)
-    assert unc.closed_loop(q, qd, method="paper").Q.shape == (6, 6)
+    # the first-order forms use R̂⁻¹ for R⁻¹ (an estimate, not a bound): Q = |R̂⁻¹| ΔR⁺ from the exact ΔR⁺,
+    # and the paper's ΔR⁺ ≈ r R̂⁺; checked against those products computed here
+    Linv = np.abs(np.linalg.inv(unc.nominal.mass_matrix(q)))
+    dR, dh = delta_bounds(unc, q, qd)
+    first = closed_loop(unc, q, qd, method="first-order")
+    np.testing.assert_allclose(first.Q, Linv @ dR, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(first.dh, Linv @ dh, rtol=1e-12, atol=1e-15)
+    paper = closed_loop(unc, q, qd, method="paper")
+    np.testing.assert_allclose(paper.Q, Linv @ (0.05 * np.abs(unc.nominal.mass_matrix(q))), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(paper.dh, Linv @ (0.05 * np.abs(unc.nominal.bias(q, qd))), rtol=1e-12, atol=1e-15)
 
 
 def test_too_much_uncertainty_is_a_clear_error():
@@ -111,7 +120,7 @@ def test_too_much_uncertainty_is_a_clear_error():
     unc = ModelUncertainty.links(arm, 0.9)
     q = np.array([0.0, 0.5, -0.5, 0.0, 0.5, 0.0])
     with pytest.raises(UncertaintyTooLarge, match=r"spectral radius of P|beta_min"):
-        unc.closed_loop(q, np.zeros(6))
+        closed_loop(unc, q, np.zeros(6))
     with pytest.raises(InvalidParameter, match=r"inertia must be in \[0, 1\) per joint"):
         ModelUncertainty.links(arm, 1.5)
     with pytest.raises(InvalidParameter, match=r"coulomb must be >= 0 per joint, got"):
@@ -119,7 +128,7 @@ def test_too_much_uncertainty_is_a_clear_error():
     with pytest.raises(InvalidParameter, match="payload must be a finite mass"):
         ModelUncertainty.links(arm, 0.1, payload=float("nan"))
     with pytest.raises(InvalidParameter, match="method must be one of"):
-        ModelUncertainty.links(arm, 0.1).closed_loop(q, np.zeros(6), method="guess")
+        closed_loop(ModelUncertainty.links(arm, 0.1), q, np.zeros(6), method="guess")
 
 
 def test_absolute_armature_range_is_recentred_and_bounded():
@@ -128,7 +137,7 @@ def test_absolute_armature_range_is_recentred_and_bounded():
     np.testing.assert_allclose(unc.nominal.armature, [0.01, 0.005, 0.002])
     rng = np.random.default_rng(3)
     q = np.array([0.1, 0.2, 0.3])
-    dR, _ = unc.delta_bounds(q, np.zeros(3))
+    dR, _ = delta_bounds(unc, q, np.zeros(3))
     np.testing.assert_allclose(dR, np.diag([0.01, 0.005, 0.002]), atol=1e-15)
     for _ in range(100):
         true = unc.sample(rng)
@@ -141,7 +150,7 @@ def test_jacobian_direction_terms_equal_the_regressor_ones():
     for unc in declarations().values():
         for _ in range(5):
             q, qd, _ = random_state(unc.nominal, rng)
-            R1, h1 = unc.direction_terms(q, qd)
-            R2, h2 = unc.direction_terms_regressor(q, qd)
+            R1, h1 = direction_terms(unc, q, qd)
+            R2, h2 = direction_terms_regressor(unc, q, qd)
             np.testing.assert_allclose(R1, R2, atol=1e-12)  # J_lᵀ I_d J_l against regressor columns
             np.testing.assert_allclose(h1, h2, atol=1e-12)

@@ -32,23 +32,10 @@ Because ``R`` and ``h`` are linear in ``θ``, the componentwise bounds
 the set: each is attained at a vertex ``c_d = ±1``. With ``ΔR = R̂ - R``,
 ``Δh = ĥ - h`` (estimate minus true, SPEC §1).
 
-The closed loop ``q̈ = R⁻¹R̂ u + R⁻¹Δh`` (S85 eq. 38) needs bounds that
-involve the true ``R⁻¹``; :meth:`ModelUncertainty.closed_loop` gives them
-three ways (``method``):
-
-``"rigorous"`` (default, SPEC §3)
-    ``E = R̂⁻¹ΔR`` obeys ``|E| <= P = Σ_d w_d |R̂⁻¹ R_d|``; if ``ρ(P) < 1``,
-    ``|R⁻¹R̂ - I| <= Q = P (I - P)⁻¹`` and
-    ``|R⁻¹Δh| <= (I + Q)(Σ_d w_d |R̂⁻¹ h_d| + |R̂⁻¹| d_max)``.
-``"first-order"``
-    the paper's §3.3 practice: ``L_i`` estimated from ``R̂⁻¹``,
-    ``Q = |R̂⁻¹| ΔR⁺`` and ``|R̂⁻¹| Δh⁺`` with the exact ``ΔR⁺, Δh⁺`` above.
-``"paper"``
-    also the paper's shortcut ``ΔR⁺ ≈ r R̂⁺``, ``Δh⁺ ≈ r ĥ⁺ + d_max`` for
-    "inertias known to r" (``links`` with one r; payload then ignored).
-
-``Q``'s diagonal gives ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (eq. 46),
-its off-diagonal ``Δ_ij`` (A1); the vector bounds ``(L_i⁺)ᵀΔh⁺``.
+The closed-loop bounds that suction control needs (``β_min``, ``Δ_ij``,
+``|R⁻¹Δh|``) are algorithms over this data: :mod:`robosmc.design.bounds`
+(docs/theory.md §3.2). This module only declares the set and draws members
+of it.
 """
 
 from __future__ import annotations
@@ -62,39 +49,8 @@ import pinocchio as pin
 from .errors import InvalidParameter, RobosmcError, as_vector
 from .models import Perturbation, RobotModel
 
-METHODS = ("rigorous", "first-order", "paper")
-
-
 class UncertaintyTooLarge(RobosmcError, ValueError):
     """The declared uncertainty breaks a condition the controller needs (S85 (40), (45))."""
-
-
-@dataclass(frozen=True)
-class ClosedLoopBounds:
-    """Bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` at one state.
-
-    Attributes
-    ----------
-    Q : (n, n) array
-        ``|R⁻¹R̂ - I| <= Q`` componentwise (diagonal: ``1 - β_min``; off: ``Δ_ij``).
-    dh : (n,) array
-        ``|R⁻¹Δh| <= dh``.
-    spectral_radius : float
-        ``ρ(P)`` or an upper bound of it (the smaller of the max row and
-        column sums, when that is already < 1); rigorous method only, else ``nan``.
-    """
-
-    Q: np.ndarray
-    dh: np.ndarray
-    spectral_radius: float
-
-    @property
-    def beta_min(self) -> np.ndarray:
-        return 1.0 - np.diag(self.Q)
-
-    @property
-    def beta_max(self) -> np.ndarray:
-        return 1.0 + np.diag(self.Q)
 
 
 def _per_link(name: str, value, n: int, *, upper: float | None = None) -> np.ndarray:
@@ -116,9 +72,86 @@ def _interval_square(a: tuple[float, float]) -> tuple[float, float]:
     return (0.0 if lo <= 0 <= hi else min(sq)), max(sq)
 
 
+@dataclass(frozen=True)
+class LinkScaling:
+    """How :meth:`ModelUncertainty.links` declared the set: what a draw of a true robot varies.
+
+    Attributes
+    ----------
+    inertia : (n,) array
+        ``r_l``: link l's whole parameter vector within ``(1 ± r_l)``.
+    armature : float
+        Relative bound on the reflected rotor inertias.
+    armature_range : (n,) array
+        Absolute rotor inertia ranges ``[0, a_j]`` (kg·m²).
+    """
+
+    inertia: np.ndarray
+    armature: float
+    armature_range: np.ndarray
+    kind = "links"
+
+    @property
+    def relative(self) -> float | None:
+        """One ``r`` for every link (what the ``"paper"`` bounds need), else ``None``."""
+        r = self.inertia
+        return float(r[0]) if np.all(r == r[0]) else None
+
+    def describe(self) -> dict:
+        return {"r": self.inertia.tolist(), "armature": self.armature, "armature_range": self.armature_range.tolist()}
+
+    def draw(self, base: RobotModel, rng: np.random.Generator, scale: float, payload: float,
+             offset: tuple) -> RobotModel:
+        """A true robot: every link scaled by one factor in ``1 ± scale r_l``, rotor inertias likewise."""
+        n = base.n
+        delta = scale * rng.uniform(-1, 1, n) * self.inertia
+        if np.any(delta <= -1):
+            raise InvalidParameter(f"scale {scale} makes a link factor <= 0")
+        true = Perturbation.uniform(n, mass=1 + delta, inertia=1 + delta, payload=payload,
+                                    payload_offset=offset).apply(base, name=f"{base.name} (drawn)")
+        arange = self.armature_range
+        if (self.armature and np.any(base.armature > 0)) or np.any(arange > 0):
+            m = pin.Model(true.pin_model)
+            arm = base.armature - arange / 2  # the armature as loaded
+            m.armature = arm * (1 + scale * rng.uniform(-1, 1) * self.armature) + \
+                np.clip(arange / 2 * (1 + scale * rng.uniform(-1, 1, n)), 0, None)
+            true = RobotModel(m, name=true.name, tip_frame=true.tip_frame)
+        return true
+
+
+@dataclass(frozen=True)
+class PhysicalIntervals:
+    """How :meth:`ModelUncertainty.intervals` declared the set (per link: relative mass, absolute
+    centre of mass in m, relative inertia)."""
+
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    kind = "intervals"
+    relative = None
+
+    def describe(self) -> dict:
+        return {"mass": self.mass.tolist(), "com": self.com.tolist(), "inertia": self.inertia.tolist()}
+
+    def draw(self, base: RobotModel, rng: np.random.Generator, scale: float, payload: float,
+             offset: tuple) -> RobotModel:
+        """A true robot with every link's mass, centre of mass and inertia drawn in its interval."""
+        m = pin.Model(base.pin_model)
+        for l in range(base.n):
+            I = m.inertias[l + 1]
+            mass = I.mass * (1 + scale * rng.uniform(-1, 1) * self.mass[l])
+            lever = np.array(I.lever) + scale * rng.uniform(-1, 1, 3) * self.com[l]
+            Ic = np.array(I.inertia) * (1 + scale * rng.uniform(-1, 1) * self.inertia[l])
+            m.inertias[l + 1] = pin.Inertia(max(mass, 0.0), lever, Ic)
+        true = RobotModel(m, name=f"{base.name} (drawn)", tip_frame=base.tip_frame)
+        if payload:
+            true = Perturbation.uniform(base.n, payload=payload, payload_offset=offset).apply(true, name=true.name)
+        return true
+
+
 @dataclass(frozen=True, eq=False)
 class ModelUncertainty:
-    """A declared set of true robots around ``nominal`` (see the module docstring).
+    """A declared set of true robots around ``nominal`` (see the module docstring): immutable data.
 
     Build it with :meth:`links` or :meth:`intervals`; do not call directly.
 
@@ -134,6 +167,16 @@ class ModelUncertainty:
         Half-widths ``w_d``.
     labels : tuple of str
         One per direction.
+    declaration : LinkScaling or PhysicalIntervals
+        What was declared (and so what a drawn true robot varies).
+    payload : float
+        ``m_max`` (kg) of the payload interval ``[0, m_max]``.
+    payload_offset : tuple of float
+        Its point in the tip frame (m).
+    viscous, coulomb, disturbance : (n,) arrays
+        Friction and disturbance bounds not in the model (N·m·s/rad, N·m, N·m).
+    extra_torque : callable or None
+        ``(q, qd, t) -> (n,)`` further torque bound.
     """
 
     nominal: RobotModel
@@ -141,17 +184,17 @@ class ModelUncertainty:
     directions: np.ndarray
     weights: np.ndarray
     labels: tuple[str, ...]
-    kind: str
-    relative: float | None = None
+    declaration: LinkScaling | PhysicalIntervals
+    payload: float = 0.0
+    payload_offset: tuple = (0.0, 0.0, 0.0)
     viscous: np.ndarray | None = None
     coulomb: np.ndarray | None = None
     disturbance: np.ndarray | None = None
     extra_torque: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
-    sampler: dict = field(default_factory=dict)
-    _theta: np.ndarray = field(init=False, repr=False)
-    _split: tuple = field(init=False, repr=False)
-    _spatial: tuple | None = field(init=False, repr=False)
-    _zero: np.ndarray = field(init=False, repr=False)
+    theta: np.ndarray = field(init=False, repr=False)
+    link_directions: np.ndarray = field(init=False, repr=False)
+    armature_matrices: np.ndarray = field(init=False, repr=False)
+    spatial: tuple | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -161,15 +204,20 @@ class ModelUncertainty:
             set_(self, name, _per_link(name, 0.0 if v is None else v, n))
         if self.extra_torque is not None and not callable(self.extra_torque):
             raise InvalidParameter("extra_torque must be callable (q, qd, t) -> (n,) torque bound")
-        set_(self, "_theta", self.nominal.parameters())
+        set_(self, "theta", self.nominal.parameters())
         set_(self, "directions", np.array(self.directions, dtype=float))
         set_(self, "weights", np.array(self.weights, dtype=float))
-        # the link part of the directions, and the constant armature part of every R_d
         arm = self.directions[10 * n :]
-        set_(self, "_split", (self.directions[: 10 * n].copy(),
-                              np.einsum("jd,ij->dij", arm, np.eye(n)) if arm.size else 0.0))
-        set_(self, "_spatial", _spatial_directions(self.directions, n))
-        set_(self, "_zero", np.zeros(n))  # q̈ = 0 for the bias regressor (read only)
+        # θ̂ (P,), the link part of the directions (10 n, m), the armature part of every R_d (m, n, n)
+        # and, when every direction lives on one body, (body per direction, its 6x6 spatial inertia)
+        set_(self, "link_directions", self.directions[: 10 * n].copy())
+        set_(self, "armature_matrices", np.ascontiguousarray(np.einsum("jd,ij->dij", arm, np.eye(n))))
+        set_(self, "spatial", _spatial_directions(self.directions, n))
+
+    @property
+    def relative(self) -> float | None:
+        """The one relative bound ``r`` of a :meth:`links` declaration, else ``None``."""
+        return self.declaration.relative
 
     # ----- declarations -------------------------------------------------
     @classmethod
@@ -248,10 +296,8 @@ class ModelUncertainty:
             dirs.append(phi)
             w.append(armature)
             labels.append(f"armature (x(1 +- {armature:g}))")
-        return cls._build(model, dirs, w, labels, "links", payload, payload_offset,
-                          dict(relative=float(r[0]) if np.all(r == r[0]) else None, viscous=viscous, coulomb=coulomb,
-                               disturbance=disturbance, extra_torque=extra_torque),
-                          {"r": r, "armature": armature, "armature_range": arange})
+        return cls._build(model, dirs, w, labels, LinkScaling(r, float(armature), arange), payload, payload_offset,
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
 
     @classmethod
     def intervals(
@@ -328,19 +374,18 @@ class ModelUncertainty:
                     dirs.append(phi)
                     w.append(half)
                     labels.append(f"link {l + 1} {names[k]}")
-        return cls._build(model, dirs, w, labels, "intervals", payload, payload_offset,
-                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque),
-                          {"mass": rm, "com": ac, "inertia": rI})
+        return cls._build(model, dirs, w, labels, PhysicalIntervals(rm, ac, rI), payload, payload_offset,
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
 
     @classmethod
-    def _build(cls, model, dirs, w, labels, kind, payload, offset, fields, sampler) -> "ModelUncertainty":
+    def _build(cls, model, dirs, w, labels, declaration, payload, offset, fields) -> "ModelUncertainty":
         """Add the payload direction (recentring the nominal) and assemble the declaration."""
         nominal, extra = cls._payload(model, payload, offset)
         dirs, w, labels = dirs + extra[0], w + extra[1], labels + extra[2]
         P = 11 * model.n
         return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)), weights=np.array(w),
-                   labels=tuple(labels), kind=kind, **fields,
-                   sampler={**sampler, "payload": payload, "payload_offset": tuple(offset)})
+                   labels=tuple(labels), declaration=declaration, payload=payload, payload_offset=tuple(offset),
+                   **fields)
 
     @staticmethod
     def _payload(model: RobotModel, payload: float, offset) -> tuple[RobotModel, tuple[list, list, list]]:
@@ -365,14 +410,16 @@ class ModelUncertainty:
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
         return {
-            "kind": self.kind,
+            "kind": self.declaration.kind,
             "directions": list(self.labels),
             "half_widths": self.weights.tolist(),
             "viscous": self.viscous.tolist(),
             "coulomb": self.coulomb.tolist(),
             "disturbance": self.disturbance.tolist(),
             "extra_torque": self.extra_torque is not None,
-            **{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.sampler.items()},
+            **self.declaration.describe(),
+            "payload": self.payload,
+            "payload_offset": self.payload_offset,
         }
 
     # ----- the set's members ----------------------------------------------
@@ -381,7 +428,7 @@ class ModelUncertainty:
         c = as_vector("c", c, self.weights.size)
         if np.any(np.abs(c) > 1):
             raise InvalidParameter("coefficients c must lie in [-1, 1]")
-        return self._theta + self.directions @ (c * self.weights)
+        return self.theta + self.directions @ (c * self.weights)
 
     def sample(self, rng: np.random.Generator, *, scale: float = 1.0) -> RobotModel:
         """A physically consistent true robot drawn uniformly inside the set.
@@ -391,92 +438,9 @@ class ModelUncertainty:
         """
         if not isinstance(rng, np.random.Generator):
             raise InvalidParameter(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        s = self.sampler
-        n = self.n
-        base = self.base
-        m_pay = s["payload"] / 2 * (1 + np.clip(scale * rng.uniform(-1, 1), -1, None)) if s["payload"] else 0.0
-        if self.kind == "links":
-            delta = scale * rng.uniform(-1, 1, n) * s["r"]
-            if np.any(delta <= -1):
-                raise InvalidParameter(f"scale {scale} makes a link factor <= 0")
-            true = Perturbation.uniform(n, mass=1 + delta, inertia=1 + delta, payload=m_pay,
-                                        payload_offset=s["payload_offset"]).apply(base, name=f"{base.name} (drawn)")
-            arange = s.get("armature_range", np.zeros(n))
-            if (s["armature"] and np.any(base.armature > 0)) or np.any(arange > 0):
-                m = pin.Model(true.pin_model)
-                arm = base.armature - arange / 2  # the armature as loaded
-                m.armature = arm * (1 + scale * rng.uniform(-1, 1) * s["armature"]) + \
-                    np.clip(arange / 2 * (1 + scale * rng.uniform(-1, 1, n)), 0, None)
-                true = RobotModel(m, name=true.name, tip_frame=true.tip_frame)
-            return true
-        m = pin.Model(base.pin_model)
-        for l in range(n):
-            I = m.inertias[l + 1]
-            mass = I.mass * (1 + scale * rng.uniform(-1, 1) * s["mass"][l])
-            lever = np.array(I.lever) + scale * rng.uniform(-1, 1, 3) * s["com"][l]
-            Ic = np.array(I.inertia) * (1 + scale * rng.uniform(-1, 1) * s["inertia"][l])
-            m.inertias[l + 1] = pin.Inertia(max(mass, 0.0), lever, Ic)
-        true = RobotModel(m, name=f"{base.name} (drawn)", tip_frame=base.tip_frame)
-        if m_pay:
-            true = Perturbation.uniform(n, payload=m_pay, payload_offset=s["payload_offset"]).apply(true,
-                                                                                                   name=true.name)
-        return true
-
-    # ----- bounds ---------------------------------------------------------
-    def direction_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction (the fast path).
-
-        When every direction lives on one body (all the declarations here),
-        ``R_d = J_lᵀ I_d J_l`` with the body's local Jacobian ``J_l`` (one
-        ``computeJointJacobians`` for all bodies) and the direction's spatial
-        inertia ``I_d`` (linear in the 10 parameters), plus the armature part;
-        ``h_d = Y(q, q̇, 0) φ_d`` from one regressor call. Otherwise, and as
-        the reference a test compares with, :meth:`direction_terms_regressor`.
-        """
-        if self._spatial is None:
-            return self.direction_terms_regressor(q, qd)
-        J, h_d = self.jacobian_terms(q, qd)
-        bodies, I6 = self._spatial
-        Jd = J[bodies]  # (m, 6, n)
-        R_d = Jd.transpose(0, 2, 1) @ (I6 @ Jd) + self._split[1]  # batched J_lᵀ I_d J_l
-        return np.ascontiguousarray(R_d), h_d
-
-    def jacobian_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every body's local Jacobian ``(n, 6, n)`` and every direction's ``h_d`` ``(m, n)`` at ``(q, q̇)``."""
-        model = self.nominal
-        n = model.n
-        pm, data = model.pin_model, model._data
-        zero = self._zero
-        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, zero) @ self._split[0]).T)
-        pin.computeJointJacobians(pm, data, q)
-        J = np.empty((n, 6, n))
-        for j in range(n):
-            J[j] = pin.getJointJacobian(pm, data, j + 1, pin.LOCAL)
-        return J, h_d
-
-    def direction_terms_regressor(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction, from the regressor.
-
-        Column j of every ``R_d`` is ``(Y(q, 0, e_j) - Y(q, 0, 0)) φ_d`` (the
-        regressor is affine in q̈); ``h_d = Y(q, q̇, 0) φ_d``. The armature part
-        of ``φ_d`` contributes ``diag(φ_d,arm)`` to ``R_d`` and nothing to ``h_d``.
-        """
-        model = self.nominal
-        n = model.n
-        pm, data = model.pin_model, model._data
-        zero = np.zeros(n)
-        links, arm = self._split
-        Y0 = pin.computeJointTorqueRegressor(pm, data, q, zero, zero).copy()
-        h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, zero) @ links).T)
-        Yacc = np.empty((n, n, links.shape[0]))
-        e = np.zeros(n)
-        for j in range(n):
-            e[j] = 1.0
-            Yacc[j] = pin.computeJointTorqueRegressor(pm, data, q, zero, e)
-            e[j] = 0.0
-        Yacc -= Y0
-        R_d = np.ascontiguousarray(np.tensordot(Yacc, links, axes=(2, 0)).transpose(2, 1, 0) + arm)  # (m, i, j)
-        return R_d, h_d
+        half = self.payload / 2
+        m_pay = half * (1 + np.clip(scale * rng.uniform(-1, 1), -1, None)) if self.payload else 0.0
+        return self.declaration.draw(self.base, rng, scale, m_pay, self.payload_offset)
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``d_max``: friction ``b_max |q̇| + F_c,max``, disturbance and any ``extra_torque`` (N·m)."""
@@ -487,75 +451,6 @@ class ModelUncertainty:
                 raise InvalidParameter(f"extra_torque must return {self.n} finite values >= 0, got {x}")
             d = d + x
         return d
-
-    def delta_bounds(self, q, qd, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Exact componentwise ``ΔR⁺`` (n, n) and ``Δh⁺`` (n,) over the declared set at ``(q, q̇)``."""
-        q = as_vector("q", q, self.n)
-        qd = as_vector("qd", qd, self.n)
-        R_d, h_d = self.direction_terms(q, qd)
-        w = self.weights
-        return np.tensordot(w, np.abs(R_d), 1), np.abs(h_d).T @ w + self.torque_bound(q, qd, t)
-
-    def closed_loop(self, q, qd, t: float = 0.0, *, method: str = "rigorous",
-                    M: np.ndarray | None = None, h: np.ndarray | None = None,
-                    M_used: np.ndarray | None = None) -> ClosedLoopBounds:
-        """Bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` at ``(q, q̇)`` (see the module docstring).
-
-        ``M``, ``h``: the nominal ``R̂(q)``, ``ĥ(q, q̇)`` if the caller has them
-        already. ``M_used``: the inertia matrix the controller actually uses
-        when it is a simplification of the nominal one (e.g. block-diagonal,
-        :func:`block_diagonal`); its known difference ``N = M_used - R̂`` joins
-        the uncertainty: ``E = M_used⁻¹ (M_used - R)`` obeys
-        ``|E| <= |M_used⁻¹ N| + Σ_d w_d |M_used⁻¹ R_d|``, and ``R̂`` is replaced
-        by ``M_used`` everywhere above.
-
-        Raises
-        ------
-        UncertaintyTooLarge
-            If ``ρ(P) >= 1`` (rigorous) or some ``β_i^min <= 0`` (condition (45)).
-        """
-        if method not in METHODS:
-            raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
-        model = self.nominal
-        M = model._M(q).copy() if M is None else M
-        N = None if M_used is None else M_used - M
-        Linv = np.linalg.inv(M if M_used is None else M_used)
-        Labs = np.abs(Linv)
-        d_max = self.torque_bound(q, qd, t)
-        rho = float("nan")
-        if method == "paper":
-            if self.relative is None:
-                raise InvalidParameter("method 'paper' needs a links() declaration with one relative bound r")
-            hh = model._h(q, qd) if h is None else h
-            r = self.relative
-            Q = Labs @ (r * np.abs(M) + (0.0 if N is None else np.abs(N)))
-            dh = Labs @ (r * np.abs(hh) + d_max)
-        else:
-            R_d, h_d = self.direction_terms(q, qd)
-            w = self.weights
-            if method == "first-order":
-                Q = Labs @ (np.tensordot(w, np.abs(R_d), 1) + (0.0 if N is None else np.abs(N)))
-                dh = Labs @ (np.abs(h_d).T @ w + d_max)
-            else:
-                P = np.tensordot(w, np.abs(Linv @ R_d), 1)  # Σ_d w_d |R̂⁻¹ R_d|
-                if N is not None:
-                    P = P + np.abs(Linv @ N)
-                rho = float(min(P.sum(axis=1).max(), P.sum(axis=0).max()))  # bounds ρ(P) for P >= 0
-                if rho >= 1:
-                    rho = float(np.max(np.abs(np.linalg.eigvals(P))))
-                if rho >= 1:
-                    raise UncertaintyTooLarge(
-                        f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
-                        f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded")
-                Q = P @ np.linalg.inv(np.eye(model.n) - P)
-                dh = (np.eye(model.n) + Q) @ (np.abs(Linv @ h_d.T) @ w + Labs @ d_max)
-        bmin = 1.0 - np.diag(Q)
-        if np.any(bmin <= 0):
-            i = int(np.argmin(bmin))
-            raise UncertaintyTooLarge(
-                f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
-                f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})")
-        return ClosedLoopBounds(Q=Q, dh=dh, spectral_radius=rho)
 
 
 def spatial_inertia(theta: np.ndarray) -> np.ndarray:
@@ -579,16 +474,3 @@ def _spatial_directions(directions: np.ndarray, n: int):
             bodies[d] = touched[0]
             I6[d] = spatial_inertia(directions[10 * touched[0] : 10 * touched[0] + 10, d])
     return bodies, I6
-
-
-def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
-    """``M`` with every entry coupling two different ``groups`` of joints set to zero.
-
-    The simplified inertia of a decoupled design (S85 §3.1): e.g. groups
-    ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm.
-    """
-    out = np.zeros_like(M)
-    for g in groups:
-        ix = np.ix_(g, g)
-        out[ix] = M[ix]
-    return out

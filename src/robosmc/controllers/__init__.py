@@ -4,7 +4,7 @@ from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
 from .lkc import LKCController
 from .suction import SuctionController
-from .sliding import LAWS, SlidingChannel, SlidingController, channel_law, desired_gain, sat, surface
+from .sliding import LAWS, SlidingChannel, SlidingController, channel_desired_gain, channel_law, sat, surface
 
 __all__ = [
     "LAWS",
@@ -18,7 +18,7 @@ __all__ = [
     "SuctionController",
     "TrackingController",
     "channel_law",
-    "desired_gain",
+    "channel_desired_gain",
     "sat",
     "surface",
 ]

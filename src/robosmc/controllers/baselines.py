@@ -70,7 +70,7 @@ class PD(TrackingController):
         q_d, qd_d, _ = self.trajectory.evaluate(t)
         tau = -self._Kp * (q - q_d) - self._Kd * (qd - qd_d)
         if self.gravity_compensation:
-            tau = tau + self.model._h(q, 0.0 * qd)
+            tau = tau + self.model.h(q, 0.0 * qd)
         return tau
 
     def describe(self) -> dict:
@@ -145,7 +145,7 @@ class ComputedTorque(TrackingController):
             self._int_e = self._int_e + e * self.periods[0]
         else:
             v = qdd_d - 2 * lam * ed - lam**2 * e
-        tau = self.model._M(q) @ v + self.model._h(q, qd)
+        tau = self.model.M(q) @ v + self.model.h(q, qd)
         return tau
 
     def describe(self) -> dict:

@@ -45,10 +45,10 @@ for a constant Φ, and a rigorous filtered version of it while Φ moves.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import comb
 from typing import Callable, Union
 
 import numpy as np
+from numba import njit
 
 from ..design import (
     BandwidthFilter,
@@ -184,17 +184,63 @@ class ChannelLaw:
     u_hat: float
 
 
+@njit(cache=True)
+def _binomial(n, k):
+    out = 1.0
+    for i in range(k):
+        out = out * (n - i) / (i + 1)
+    return out
+
+
+@njit(cache=True)
+def surface_terms(x_tilde, lam, lam_dot):
+    """``(s, ṡ - x̃^(n), its λ̇ part)`` per channel, for ``x_tilde`` of shape ``(n, channels)`` (S85 eqs. 3, 31).
+
+    ``s = (d/dt + λ)^(n-1) x̃ = Σ_i C(n-1, i) λ^(n-1-i) x̃^(i)`` and, with λ(t),
+    ``ṡ - x̃^(n) = Σ_{p=1}^{n-1} C(n-1,p) λ^(p-1) (λ x̃^(n-p) + p λ̇ x̃^(n-p-1))``;
+    the λ̇ part ``Σ_p C(n-1,p) p λ^(p-1) λ̇ x̃^(n-p-1)`` is what §3.3 Remark 2
+    raises the gains by. ``lam``, ``lam_dot``: one per channel. The one
+    implementation of the surface: the n-th order channels and the
+    manipulator's integral (``x = ∫e``, n = 3) and plain (``x = e``, n = 2)
+    surfaces all call it.
+    """
+    n, m = x_tilde.shape
+    s = np.empty(m)
+    rate = np.empty(m)
+    rate_lam_dot = np.empty(m)
+    for j in range(m):
+        lm, ld = lam[j], lam_dot[j]
+        acc = 0.0
+        for i in range(n):
+            acc += _binomial(n - 1, i) * lm ** (n - 1 - i) * x_tilde[i, j]
+        s[j] = acc
+        r = 0.0
+        rf = 0.0
+        for p in range(1, n):
+            c = _binomial(n - 1, p)
+            r += c * lm ** (p - 1) * (lm * x_tilde[n - p, j] + p * ld * x_tilde[n - p - 1, j])
+            rf += c * p * lm ** (p - 1) * ld * x_tilde[n - p - 1, j]
+        rate[j] = r
+        rate_lam_dot[j] = rf
+    return s, rate, rate_lam_dot
+
+
 def surface(x_tilde: np.ndarray, lam: float) -> float:
-    """``s = (d/dt + λ)^(n-1) x̃ = Σ_i C(n-1, i) λ^(n-1-i) x̃^(i)`` (S85 eq. 3)."""
-    n = x_tilde.size
-    return float(sum(comb(n - 1, i) * lam ** (n - 1 - i) * x_tilde[i] for i in range(n)))
+    """``s = (d/dt + λ)^(n-1) x̃ = Σ_i C(n-1, i) λ^(n-1-i) x̃^(i)`` (S85 eq. 3) of one channel.
+
+    Examples
+    --------
+    >>> surface(np.array([0.1, 0.2]), 10.0)  # ė + λe
+    1.2
+    """
+    xt = np.ascontiguousarray(np.asarray(x_tilde, dtype=float).reshape(-1, 1))
+    return float(surface_terms(xt, np.array([float(lam)]), np.zeros(1))[0][0])
 
 
 def surface_rate_terms(x_tilde: np.ndarray, lam: float, lam_dot: float) -> float:
-    """``Σ_{p=1}^{n-1} C(n-1,p) λ^(p-1) (λ x̃^(n-p) + p λ̇ x̃^(n-p-1))``: ``ṡ - x̃^(n)`` (eq. 31)."""
-    n = x_tilde.size
-    return float(sum(comb(n - 1, p) * lam ** (p - 1) * (lam * x_tilde[n - p] + p * lam_dot * x_tilde[n - p - 1])
-                     for p in range(1, n)))
+    """``Σ_{p=1}^{n-1} C(n-1,p) λ^(p-1) (λ x̃^(n-p) + p λ̇ x̃^(n-p-1))``: ``ṡ - x̃^(n)`` (eq. 31) of one channel."""
+    xt = np.ascontiguousarray(np.asarray(x_tilde, dtype=float).reshape(-1, 1))
+    return float(surface_terms(xt, np.array([float(lam)]), np.array([float(lam_dot)]))[1][0])
 
 
 def channel_law(
@@ -242,7 +288,7 @@ def channel_law(
     return ChannelLaw(u=float(u), s=s, k=float(k), kbar=float(kbar), u_hat=float(u_hat))
 
 
-def desired_gain(ch: SlidingChannel, Xd: np.ndarray, xd: np.ndarray, t: float, lam: float) -> float:
+def channel_desired_gain(ch: SlidingChannel, Xd: np.ndarray, xd: np.ndarray, t: float, lam: float) -> float:
     """``k(X_d, t)``: the gain on the desired trajectory (x̃ = 0, so λ does not enter)."""
     n = ch.order
     return channel_law(ch, Xd, xd[:n], xd, t, lam=lam, thickness=None).k
@@ -342,7 +388,7 @@ class SlidingController(Controller):
     def desired_gains(self, t: float) -> np.ndarray:
         """``k_j(X_d(t), t)`` per channel."""
         Xd, per = self._desired(t)
-        return np.array([desired_gain(c, Xd, p, t, lam)
+        return np.array([channel_desired_gain(c, Xd, p, t, lam)
                          for c, p, lam in zip(self.channels, per, self.bandwidth)])
 
     def search_k_max(self, horizon: float | None = None) -> np.ndarray:
@@ -388,7 +434,7 @@ class SlidingController(Controller):
         dynamic = law in ("dynamic", "time-varying-lambda")
         for j, ch in enumerate(self.channels):
             lam, lam_dot = self._lam[j], self._lam_dot[j]
-            kd = desired_gain(ch, Xd, per[j], t, lam) if law != "switched" and law != "static" else None
+            kd = channel_desired_gain(ch, Xd, per[j], t, lam) if law != "switched" and law != "static" else None
             if law == "quasi-static":
                 self._phi[j] = ch.effective_beta * kd / lam
             r = channel_law(ch, X, X[self._slices[j]], per[j], t, lam=lam, lam_dot=lam_dot,

@@ -65,28 +65,209 @@ version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..design import (
-    BandwidthFilter,
-    BoundaryLayerBound,
-    bandwidth_limit,
-    desired_gain,
-    dynamic_balance_rate,
-    dynamic_balance_step,
-    gain_margins,
-    perron_root,
-)
+from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desired_gain, dynamic_balance_rate
+from ..design import suction_core as core
+from ..design.bounds import METHODS, block_diagonal, closed_loop, jacobian_terms
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import METHODS, ModelUncertainty, UncertaintyTooLarge, block_diagonal
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
-from .suction_kernel import layers_tick, simplified_law, suction_law, suction_law_jacobians
+from .sliding import surface_terms
 
 SURFACES = ("integral", "plain")
 GAINS = ("exact", "simplified")
 BALANCES = ("static", "dynamic", "time-varying-lambda")
+SCALINGS = ("auto", "off")
+
+
+# ----- the structure: which inertia matrix the law uses (S85 §3.1) -------------------------------
+@dataclass(frozen=True)
+class Structure:
+    """The full model (``groups is None``) or a decoupled, block-diagonal one over ``groups``."""
+
+    groups: tuple | None = None
+
+    def inertia(self, M: np.ndarray) -> np.ndarray:
+        """The inertia matrix the law multiplies ``u`` by: ``R̂`` or its block-diagonal part."""
+        return M if self.groups is None else block_diagonal(M, self.groups)
+
+
+# ----- the desired trajectory, tabulated once ------------------------------------------------------
+@dataclass(frozen=True)
+class DesiredTable:
+    """Per tick of the desired trajectory: ``k(X_d)``, its margins, and the desired state (off line).
+
+    Rows ``k`` are the tick times ``k T``; later ticks are computed on line.
+    """
+
+    kd: np.ndarray  # (ticks, n) k(X_d), times ρ
+    bkd: np.ndarray  # (ticks, n) β k(X_d), times ρ
+    G: np.ndarray
+    beta: np.ndarray
+    c: np.ndarray
+    zeta: np.ndarray
+    beta_min: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    qdd_d: np.ndarray
+    perron_root_max: float  # Remark 1 over the table, before any scaling
+
+    @classmethod
+    def build(cls, unc: ModelUncertainty, trajectory: Trajectory, eta, *, period: float, ticks: int, method: str,
+              groups) -> "DesiredTable":
+        n = unc.n
+        rows = {k: np.empty((ticks, n)) for k in ("kd", "G", "beta", "c", "zeta", "beta_min")}
+        rho1 = 0.0
+        for k in range(ticks):
+            t = k * period
+            q_d, qd_d, qdd_d = trajectory.evaluate(t)
+            rows["kd"][k], g, r = desired_gain(unc, q_d, qd_d, qdd_d, t, eta, method=method, structure=groups)
+            for key in ("G", "beta", "c", "zeta", "beta_min"):
+                rows[key][k] = getattr(g, key)
+            rho1 = max(rho1, r)
+        desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(np.arange(ticks) * period))
+        return cls(bkd=rows["beta"] * rows["kd"], q_d=desired[0], qd_d=desired[1], qdd_d=desired[2],
+                   perron_root_max=rho1, **rows)
+
+    def scaled(self, rho: float) -> "DesiredTable":
+        """The same table with ``k(X_d)`` times ρ (Remark 2)."""
+        if rho == 1.0:
+            return self
+        return DesiredTable(**{**vars(self), "kd": rho * self.kd, "bkd": rho * self.bkd})
+
+    @property
+    def ticks(self) -> int:
+        return self.kd.shape[0]
+
+
+# ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
+class ExactGains:
+    """The exact gains (A5) from the bounds at the measured state (rigorous, first-order or paper).
+
+    Where the declared set cannot be bounded at the measured state (far
+    from the trajectory) the bounds of the desired state are used and the
+    tick's certificate is void; where (A5) is not admissible there, Remark
+    2 is applied at that state alone (void too), or, with ``scaling="off"``,
+    :class:`~robosmc.uncertainty.UncertaintyTooLarge` is raised.
+    """
+
+    name = "exact"
+
+    def __init__(self, unc: ModelUncertainty, model, *, method: str, scaling: str, eta: np.ndarray, rho: float,
+                 dynamic: bool, structure: Structure) -> None:
+        self.unc, self.model, self.method, self.structure = unc, model, method, structure
+        self.constants = (eta, rho, dynamic, scaling == "auto")
+        self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, in the kernel
+
+    def law(self, tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam):
+        """``(tau, k, kbar, beta, G, beta_min, perron, void)`` of this tick."""
+        unc = self.unc
+        args = (u0, s, phi, kd, lam, *self.constants)
+        if self.jacobians:
+            J, h_d = jacobian_terms(unc, q, qd)
+            bodies, I6 = unc.spatial
+            out = core.rigorous_law(M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
+                                    unc.torque_bound(q, qd, t), *args)
+        else:
+            out = self._from_bounds(q, qd, t, M, h, M_used, args)
+        void = 0.0
+        if out[0] in (core.UNBOUNDED, core.BETA_MIN):
+            # the declared set cannot be bounded at this state: control with the bounds of the desired state
+            Md = self.model.M(q_d).copy()
+            b = closed_loop(unc, q_d, qd_d, t, method=self.method, M=Md,
+                            M_used=None if self.structure.groups is None else self.structure.inertia(Md))
+            out = core.exact_law(M_used, h, b.Q, b.dh, *args)
+            void = 1.0
+        status, tau, k, kbar, beta, G, bmin, perron = out
+        if status == core.INADMISSIBLE:
+            raise UncertaintyTooLarge(
+                f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
+                f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
+        if status == core.SCALED:
+            void = 1.0  # Remark 2 applied at this state only: no guarantee here
+        return tau, k, kbar, beta, G, bmin, perron, void
+
+    def _from_bounds(self, q, qd, t, M, h, M_used, args):
+        """The law from :func:`~robosmc.design.bounds.closed_loop` (first-order, paper, or general directions)."""
+        try:
+            b = closed_loop(self.unc, q, qd, t, method=self.method, M=M, h=h,
+                            M_used=None if self.structure.groups is None else M_used)
+        except UncertaintyTooLarge:
+            z = np.zeros(M.shape[0])
+            return core.UNBOUNDED, z, z, z, z, z, z, np.nan
+        return core.exact_law(M_used, h, b.Q, b.dh, *args)
+
+
+class SimplifiedGains:
+    """(A2) on the desired trajectory with the margins of the desired state (the paper's off-line practice).
+
+    No bound is evaluated at the measured state; nothing is guaranteed off
+    the trajectory (``s85-manipulator`` measures how often (26) fails).
+    """
+
+    name = "simplified"
+
+    def __init__(self, margins_at, *, rho: float, dynamic: bool) -> None:
+        self.margins_at, self.rho, self.dynamic = margins_at, rho, dynamic
+
+    def law(self, tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam):
+        """``(tau, k, kbar, beta, G, beta_min, perron, void)`` of this tick (``perron`` is nan: not computed)."""
+        G, beta, c, zeta, bmin = self.margins_at(tick, t)
+        tau, k, kbar = core.simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, self.rho,
+                                           self.dynamic)
+        return tau, k, kbar, beta, G, bmin, np.nan, 0.0
+
+
+# ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
+class StaticBalance:
+    """``Φ_i = max_t ρ β_i k_i(X_d) / λ_i`` (22)-(23), constant; λ constant."""
+
+    name = "static"
+    dynamic = False
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+
+    def filters(self, bandwidth: np.ndarray):
+        """The per-joint λ filters (none: λ is constant)."""
+        return None
+
+    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
+        """``(Φ, λ, λ̇)`` at the next tick."""
+        return phi, lam, lam_dot
+
+
+class DynamicBalance(StaticBalance):
+    """Suction control: Φ from (28)-(29), ``Φ(0) = β k(X_d(0))/λ`` (30), advanced by the exact exponential."""
+
+    name = "dynamic"
+    dynamic = True
+
+    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
+        return core.dynamic_balance_step(phi, kd, beta, lam, self.period), lam, lam_dot
+
+
+class VaryingBandwidth(DynamicBalance):
+    """As :class:`DynamicBalance`, with λ(t) = λ_desired through the critically damped filter (§2.3.2)."""
+
+    name = "time-varying-lambda"
+
+    def __init__(self, period: float, lambda_desired, lambda_break: float | None) -> None:
+        super().__init__(period)
+        self.lambda_desired, self.lambda_break = lambda_desired, lambda_break
+
+    def filters(self, bandwidth: np.ndarray):
+        return [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=self.period) for lam in bandwidth]
+
+    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
+        phi = core.dynamic_balance_step(phi, kd, beta, lam, self.period)
+        want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (lam.size,))
+        new = np.array([f.step(w) for f, w in zip(filters, want)])
+        return phi, np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
 
 
 class SuctionController(TrackingController):
@@ -97,6 +278,7 @@ class SuctionController(TrackingController):
     uncertainty : ModelUncertainty
         What is known; its ``nominal`` model is the controller's ``R̂, ĥ``.
     trajectory : Trajectory
+        The desired motion.
     bandwidth : float or (n,) array
         λ (rad/s), one for all joints or one per joint (a decoupled wrist
         may be faster than the arm); the initial λ for
@@ -104,10 +286,13 @@ class SuctionController(TrackingController):
     period : float
         Sampling period (s).
     surface : {"integral", "plain"}
+        ``s = ė + 2λe + λ²∫e`` (37) or ``s = ė + λe``.
     gains : {"exact", "simplified"}
+        The Appendix's (A5) at the measured state, or (A2) on the desired trajectory.
     bounds : {"rigorous", "first-order", "paper"}
-        How ``R⁻¹`` is handled (:meth:`ModelUncertainty.closed_loop`).
+        How ``R⁻¹`` is handled (:func:`robosmc.design.bounds.closed_loop`).
     balance : {"static", "dynamic", "time-varying-lambda"}
+        How Φ moves (22)-(23), (27)-(30), (31)-(32).
     eta : float or (n,) array
         η_i > 0 of the sliding condition.
     scaling : {"auto", "off"}
@@ -117,23 +302,31 @@ class SuctionController(TrackingController):
         Span (s) over which ``k(X_d)`` is tabulated (default: the trajectory's
         duration); later ticks compute it on line.
     lambda_desired : callable or None
-        ``t -> λ_desired`` for ``time-varying-lambda``; ``lambda_break`` is λ₀.
+        ``t -> λ_desired`` for ``time-varying-lambda``.
+    lambda_break : float or None
+        λ₀ (rad/s) of the λ filter; default the initial λ.
     structure : sequence of joint-index groups, or None
         Decoupled design (S85 §3.1): the controller uses the block-diagonal
         part of ``R̂`` over these groups (e.g. ``[(0, 1, 2), (3, 4, 5)]``, arm
         and wrist), ``τ = blockdiag(R̂) u + ĥ``. The neglected blocks are a
-        known ``N = blockdiag(R̂) - R̂`` that joins ``ΔR`` (see
-        :meth:`ModelUncertainty.closed_loop`), so each subsystem's coupling to
-        the other's motion, ``R_SO q̈_O``, appears in the closed loop (38) as
-        ``(R⁻¹ΔR)_SO u_O`` and is bounded by ``Σ_j Δ_ij |u_j|`` in (A2): the
-        other subsystem's commanded motion as a bounded disturbance.
-    compiled : bool
-        Use the Numba kernel (:mod:`robosmc.controllers.suction_kernel`) for
-        the per-tick arithmetic; ``False`` runs the NumPy reference only.
-    structural_frequency, sampling_delay : float or None
-        Declared lowest structural mode (Hz) and processing delay (s): λ is
-        checked against :func:`robosmc.design.bandwidth_limit`, a warning
-        (or an error with ``strict=True``) naming the numbers.
+        known ``N = blockdiag(R̂) - R̂`` that joins ``ΔR``
+        (:func:`robosmc.design.bounds.closed_loop`), so each subsystem's
+        coupling to the other's motion appears in the closed loop (38) as
+        ``(R⁻¹ΔR)_SO u_O`` and is bounded by ``Σ_j Δ_ij |u_j|`` in (A2).
+    structural_frequency : float or None
+        Declared lowest structural mode (Hz).
+    sampling_delay : float
+        Declared processing delay (s). With either, λ is checked against
+        :func:`robosmc.design.bandwidth_limit`: a warning naming the numbers,
+        or an error with ``strict=True``.
+    strict : bool
+        Raise instead of warning when λ exceeds the bandwidth limit.
+
+    Notes
+    -----
+    The per-tick arithmetic is :mod:`robosmc.design.suction_core` (Numba);
+    with the environment variable ``NUMBA_DISABLE_JIT=1`` the same functions
+    run as plain Python (the readable reference; a test checks both agree).
 
     Examples
     --------
@@ -168,28 +361,21 @@ class SuctionController(TrackingController):
         structural_frequency: float | None = None,
         sampling_delay: float = 0.0,
         strict: bool = False,
-        compiled: bool = True,
     ) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
         super().__init__(uncertainty.nominal, trajectory, (period,))
         for name, value, allowed in (("surface", surface, SURFACES), ("gains", gains, GAINS),
                                      ("bounds", bounds, METHODS), ("balance", balance, BALANCES),
-                                     ("scaling", scaling, ("auto", "off"))):
+                                     ("scaling", scaling, SCALINGS)):
             if value not in allowed:
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
         self.uncertainty = uncertainty
-        self.compiled = bool(compiled)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
-        lam = as_vector("bandwidth", bandwidth, self.n)
-        if np.any(lam <= 0):
-            raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
-        self.bandwidth = lam
-        self.structure = self._check_structure(structure)
-        eta = as_vector("eta", eta, self.n)
-        if np.any(eta <= 0):
-            raise InvalidParameter(f"eta must be > 0 per joint, got {eta.tolist()}")
-        self.eta = eta
+        self.bandwidth = self._positive("bandwidth", bandwidth)
+        self.structure = self._check_structure(structure)  # the joint groups, or None
+        self._structure = Structure(self.structure)
+        self.eta = self._positive("eta", eta)
         self.order = 3 if surface == "integral" else 2
         if balance == "time-varying-lambda" and not callable(lambda_desired):
             raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
@@ -198,11 +384,10 @@ class SuctionController(TrackingController):
         self._check_bandwidth(structural_frequency, sampling_delay, strict)
         T = self.periods[0]
         span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
-        ticks = int(np.floor(span / T + 1e-9)) + 1
-        self._table_kd, self._table_bkd, rho1 = self._tabulate(ticks)
-        t_grid = np.arange(ticks) * T  # the desired state at every tick, for the 1 kHz path
-        self._table_desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(t_grid))
-        self._scaled = None
+        table = DesiredTable.build(uncertainty, trajectory, self.eta, period=T,
+                                   ticks=int(np.floor(span / T + 1e-9)) + 1, method=bounds,
+                                   groups=self.structure)
+        self.perron_root_max = rho1 = table.perron_root_max
         self.rho = 1.0
         if rho1 >= 1.0:
             if scaling == "off":
@@ -210,13 +395,23 @@ class SuctionController(TrackingController):
                     f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
                     f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)")
             self.rho = 1.1 * rho1
-        self.perron_root_max = rho1
-        self.static_thickness = None
-        if balance == "static":
-            self.static_thickness = self.rho * self._table_bkd.max(axis=0) / self.bandwidth
+        self.table = table.scaled(self.rho)
+        self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if balance == "static" else None
+        self._balance = {"static": StaticBalance(T), "dynamic": DynamicBalance(T),
+                         "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
+        dynamic = self._balance.dynamic
+        self._gains = (ExactGains(uncertainty, self.model, method=bounds, scaling=scaling, eta=self.eta,
+                                  rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
+                       else SimplifiedGains(self.desired_margins, rho=self.rho, dynamic=dynamic))
         self._reset()
 
     # ----- design, off line ----------------------------------------------
+    def _positive(self, name: str, value) -> np.ndarray:
+        v = np.ascontiguousarray(as_vector(name, value, self.n))
+        if np.any(v <= 0):
+            raise InvalidParameter(f"{name} must be finite and > 0 per joint, got {v.tolist()}")
+        return v
+
     def _check_structure(self, structure):
         if structure is None:
             return None
@@ -240,60 +435,48 @@ class SuctionController(TrackingController):
                 raise InvalidParameter(msg)
             warnings.warn(msg, stacklevel=3)
 
-    def _tabulate(self, ticks: int):
-        T = self.periods[0]
-        kd, bkd, rho1 = np.empty((ticks, self.n)), np.empty((ticks, self.n)), 0.0
-        self._table_margins = []  # (G, beta, c, zeta, beta_min) at the desired state: the simplified gains' margins
-        for k in range(ticks):
-            t = k * T
-            q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-            kd[k], g, r = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
-                                       structure=self.structure)
-            bkd[k] = g.beta * kd[k]
-            self._table_margins.append((g.G, g.beta, g.c, g.zeta, g.beta_min))
-            rho1 = max(rho1, r)
-        return kd, bkd, rho1
-
-    def _desired_margins(self, tick: int, t: float):
-        """``(G, β, c, ζ, β_min)`` at the desired state of ``tick`` (table or on line)."""
-        if tick < len(self._table_margins):
-            return self._table_margins[tick]
+    def _desired_at(self, t: float):
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-        _, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
-                               structure=self.structure)
+        return desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
+                            structure=self.structure)
+
+    def desired_margins(self, tick: int, t: float):
+        """``(G, β, c, ζ, β_min)`` at the desired state of ``tick`` (table or on line)."""
+        tb = self.table
+        if tick < tb.ticks:
+            return tb.G[tick], tb.beta[tick], tb.c[tick], tb.zeta[tick], tb.beta_min[tick]
+        _, g, _ = self._desired_at(t)
         return g.G, g.beta, g.c, g.zeta, g.beta_min
 
     def desired_gains(self, tick: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
-        if tick < self._table_kd.shape[0]:
-            if self._scaled is None:  # scale the tables once
-                self._scaled = (self.rho * self._table_kd, self.rho * self._table_bkd)
-            return self._scaled[0][tick], self._scaled[1][tick]
-        q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-        kd, g, _ = desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
-                                structure=self.structure)
+        tb = self.table
+        if tick < tb.ticks:
+            return tb.kd[tick], tb.bkd[tick]
+        kd, g, _ = self._desired_at(t)
         return self.rho * kd, self.rho * g.beta * kd
 
     # ----- state -------------------------------------------------------------
+    @property
+    def thickness(self) -> np.ndarray:
+        """The current boundary-layer thickness Φ per joint."""
+        return self._phi.copy()
+
     def _reset(self) -> None:
-        n, T = self.n, self.periods[0]
+        n = self.n
         self._ones = np.ones(n)
-        self._arm = None  # the armature part of every R_d, broadcast once for the kernel
         self._int_e = np.zeros(n)
         self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
-        self._filter = None
-        if self.balance == "time-varying-lambda":
-            self._filter = [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=T) for lam in self.bandwidth]
+        self._filters = self._balance.filters(self.bandwidth)
         if self.balance == "static":
             self._phi = self.static_thickness.copy()
         else:
-            _, bkd0 = self.desired_gains(0, 0.0)
-            self._phi = bkd0 / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
-        self._bound = BoundaryLayerBound(self.order, T, channels=n)
-        self._bound.reset(self._phi, self.bandwidth)
+            self._phi = self.desired_gains(0, 0.0)[1] / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
+        self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=n)
+        self._layers.reset(self._phi, self.bandwidth)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
-                  bandwidth: float | None = None, bandwidth_rate: float | None = None) -> None:
+                  bandwidth=None, bandwidth_rate=None) -> None:
         """Put the controller in a given internal state (analysis and tests: evaluate the law anywhere).
 
         Parameters
@@ -304,89 +487,51 @@ class SuctionController(TrackingController):
             ``∫e`` (integral surface).
         thickness : (n,) array
             Φ, ``> 0``.
-        bandwidth, bandwidth_rate : float or (n,) array
-            λ and λ̇.
+        bandwidth : float or (n,) array
+            λ, ``> 0``.
+        bandwidth_rate : float or (n,) array
+            λ̇.
         """
         if tick is not None:
             self.tick = int(tick)
         if integral_error is not None:
             self._int_e = as_vector("integral_error", integral_error, self.n)
         if thickness is not None:
-            phi = as_vector("thickness", thickness, self.n)
-            if np.any(phi <= 0):
-                raise InvalidParameter(f"thickness must be > 0, got {phi.tolist()}")
-            self._phi = phi
+            self._phi = self._positive("thickness", thickness)
         if bandwidth is not None:
-            lam = as_vector("bandwidth", bandwidth, self.n)
-            if np.any(lam <= 0):
-                raise InvalidParameter(f"bandwidth must be > 0, got {lam.tolist()}")
-            self._lam = lam
+            self._lam = self._positive("bandwidth", bandwidth)
         if bandwidth_rate is not None:
-            self._lam_dot = as_vector("bandwidth_rate", bandwidth_rate, self.n)
+            self._lam_dot = np.ascontiguousarray(as_vector("bandwidth_rate", bandwidth_rate, self.n))
+
+    # ----- the law, every tick -------------------------------------------------
+    def _desired_state(self, t: float):
+        tb, k = self.table, self.tick
+        if k < tb.ticks and t == k * self.periods[0]:
+            return tb.q_d[k], tb.qd_d[k], tb.qdd_d[k]  # tabulated at this exact tick time
+        return self.trajectory.evaluate(t)
 
     def _step(self, t, q, qd):
-        n, lam, lam_dot = self.n, self._lam, self._lam_dot
-        k_tick = self.tick
-        if k_tick < self._table_desired[0].shape[0] and t == k_tick * self.periods[0]:
-            q_d, qd_d, qdd_d = (a[k_tick] for a in self._table_desired)  # tabulated at this exact tick time
-        else:
-            q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
+        lam, phi = self._lam, self._phi
+        q_d, qd_d, qdd_d = self._desired_state(t)
         e, ed = q - q_d, qd - qd_d
-        if self.surface == "integral":
-            ie = self._int_e
-            s = ed + 2 * lam * e + lam**2 * ie
-            rate_fb = 2 * lam_dot * (e + lam * ie)  # the λ̇ terms (§3.3 Remark 2)
-            rate = 2 * lam * ed + lam**2 * e + rate_fb
-        else:
-            s = ed + lam * e
-            rate_fb = lam_dot * e
-            rate = lam * ed + rate_fb
-        u0 = -qdd_d + rate  # ṡ = q̈ + u0
-        M = self.model._M(q).copy()
-        h = self.model._h(q, qd).copy()
-        M_used = M if self.structure is None else block_diagonal(M, self.structure)
+        xt = np.array((self._int_e, e, ed) if self.order == 3 else (e, ed))
+        s, rate, rate_fb = surface_terms(xt, lam, self._lam_dot)  # (37) and its λ̇ terms (§3.3 Remark 2)
+        u0 = rate - qdd_d  # ṡ = q̈ + u0  (A2)
+        M = self.model.M(q).copy()
+        h = self.model.h(q, qd).copy()
+        M_used = self._structure.inertia(M)
         kd, _ = self.desired_gains(self.tick, t)
-        phi = self._phi
-        status = -1
-        if self.gains == "simplified":
-            # (A2) on the desired trajectory with the margins of the desired state (the paper's off-line
-            # worst-case practice): k = k(X_d) [+ ζ|λ̇ terms|], no bound evaluated at the measured state
-            G, beta, c, zeta, bmin = self._desired_margins(self.tick, t)
-            if self.compiled:
-                tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, self.rho,
-                                              self.balance != "static")
-            else:
-                k = kd + self.rho * beta * zeta * np.abs(rate_fb)
-                shift = (lam * phi / beta - kd) if self.balance != "static" else 0.0
-                kbar = k + shift
-                u = -G * (c * u0 + kbar * np.clip(s / phi, -1.0, 1.0))
-                tau = M_used @ u + h
-            perron, void, status = float("nan"), 0.0, 0
-        elif self.compiled and self.bounds != "paper":
-            unc = self.uncertainty
-            args = (unc.weights, unc.torque_bound(q, qd, t), self.bounds == "first-order", u0, s, phi, kd, lam,
-                    self.eta, self.rho, self.balance != "static")
-            if unc._spatial is not None:  # one body per direction: R_d from the Jacobians, inside the kernel
-                J, h_d = unc.jacobian_terms(q, qd)
-                if self._arm is None:
-                    self._arm = np.ascontiguousarray(np.broadcast_to(unc._split[1], (unc.weights.size, n, n)))
-                status, tau, k, kbar, beta, G, bmin, perron = suction_law_jacobians(
-                    M, M_used, h, J, unc._spatial[1], unc._spatial[0], self._arm, h_d, *args)
-            else:
-                R_d, h_d = unc.direction_terms(q, qd)
-                status, tau, k, kbar, beta, G, bmin, perron = suction_law(M, M_used, h, R_d, h_d, *args)
-            void = 0.0
-        if status != 0:  # the reference NumPy path: also the one that handles the hard cases
-            tau, k, kbar, beta, G, bmin, perron, void = self._law(t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd)
-        fast = self.compiled and self._filter is None and self.order > 1  # λ constant: one compiled update
-        if fast:
-            b = self._bound
-            b._ensure(lam)
-            bounds, new_c, new_phi = layers_tick(b._c, b._Ad, b._Bd, b._W, phi, kd, beta, lam, self.periods[0],
-                                                 self.balance != "static")
-        else:
-            bounds = self._bound.bound(phi, lam)  # (n, order): bounds on [∫e,] e, ė
-        r = self.rho
+        tau, k, kbar, beta, G, bmin, perron, void = self._gains.law(
+            self.tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam)
+        bounds = self._layers.advance(phi, lam)  # (n, order): bounds on [∫e,] e, ė; the filter one sample on
+        self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
+        if self.order == 3:
+            self._int_e = self._int_e + e * self.periods[0]
+        self._phi, self._lam, self._lam_dot = self._balance.advance(phi, lam, self._lam_dot, kd, beta, t,
+                                                                   self._filters)
+        return tau
+
+    def _record(self, s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds) -> None:
         rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
         rec("s", s)
         rec("Phi", phi)
@@ -399,69 +544,14 @@ class SuctionController(TrackingController):
         rec("beta_min", bmin)
         rec("lambda", lam)
         rec("perron_root", (perron,))
-        if r > 1:
-            within = np.abs(s) <= phi / r
-            rec("scaling_premise", (within.sum() - within >= n - 1).astype(float))  # every other j within Φ_j/ρ
+        if self.rho > 1:
+            within = np.abs(s) <= phi / self.rho
+            rec("scaling_premise", (within.sum() - within >= self.n - 1).astype(float))  # every other j within Φ_j/ρ
         else:
             rec("scaling_premise", self._ones)  # ρ = 1: no premise
         rec("certificate_void", (void,))
         rec("precision_bound", bounds[:, -2])
         rec("velocity_bound", bounds[:, -1])
-        if self.surface == "integral":
-            self._int_e = self._int_e + e * self.periods[0]
-        if fast:
-            self._bound._c, self._phi = new_c, new_phi
-        else:
-            self._advance_state(t, kd, beta)
-        return tau
-
-    def _law(self, t, q, qd, q_d, qd_d, u0, s, M, h, M_used, kd):
-        """The exact law in NumPy: the reference for :func:`suction_law`, and the fallback for hard states."""
-        n, lam, phi, r = self.n, self._lam, self._phi, self.rho
-        try:
-            g = gain_margins(self.uncertainty, q, qd, t, method=self.bounds, M=M, h=h,
-                             M_used=None if self.structure is None else M_used)
-            void = 0.0
-        except UncertaintyTooLarge:
-            # the declared set cannot be bounded at this state (far from the trajectory): keep
-            # controlling with the margins of the desired state, and say the certificate is void
-            Md = self.model._M(q_d).copy()
-            g = gain_margins(self.uncertainty, q_d, qd_d, t, method=self.bounds, M=Md,
-                             M_used=None if self.structure is None else block_diagonal(Md, self.structure))
-            void = 1.0
-        Delta, dh, G, beta, c, zeta, bmin = g.Delta, g.dh, g.G, g.beta, g.c, g.zeta, g.beta_min
-        w = np.clip(s / phi, -1.0, 1.0)  # sat(s/Φ)
-        dynamic = self.balance != "static"
-        shift = (lam * phi / beta - kd) if dynamic else np.zeros(n)  # k̄ - k
-        inner = np.abs(c * u0 + shift * w)
-        kp = r * beta * (zeta * np.abs(u0) + dh + Delta @ (G * inner) + self.eta)
-        w_A = np.clip(r * s / phi, -1.0, 1.0) / r  # ρ⁻¹ sat(ρ s/Φ) (Remark 2); = sat when ρ = 1
-        B = beta[:, None] * Delta * (G * np.abs(w_A))[None, :]
-        perron = perron_root(B)
-        if perron >= 1.0:
-            if self.scaling == "off":
-                raise UncertaintyTooLarge(
-                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                    f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
-            B = B / (1.1 * perron)  # Remark 2 applied at this state only: no guarantee here
-            void = 1.0
-        k = np.linalg.solve(np.eye(n) - B, kp)
-        kbar = k + shift
-        u = -G * (c * u0 + kbar * w)
-        tau = M_used @ u + h
-        return tau, k, kbar, beta, G, bmin, perron, void
-
-    def _advance_state(self, t, kd, beta) -> None:
-        """The certificate filter, Φ and λ one sample on, in NumPy (λ varying, or the reference path)."""
-        T = self.periods[0]
-        lam = self._lam
-        self._bound.step(self._phi, lam)
-        if self.balance != "static":
-            self._phi = dynamic_balance_step(self._phi, kd, beta, lam, T)
-        if self._filter is not None:
-            want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (self.n,))
-            new = np.array([f.step(w) for f, w in zip(self._filter, want)])
-            self._lam, self._lam_dot = new[:, 0], new[:, 1]
 
     def sliding_margins(self, true_model, t: float, q, qd, *, friction=None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the sliding condition (26) for a given true robot at one state.
@@ -472,6 +562,17 @@ class SuctionController(TrackingController):
         ``(margin, outside)``: ``margin_i = s_i ṡ_i - (Φ̇_i - η_i)|s_i|`` (the
         condition holds where it is <= 0) and the mask of joints outside
         their layers, where it is required.
+
+        Parameters
+        ----------
+        true_model : RobotModel
+            The true robot.
+        t : float
+            Tick time (s).
+        q, qd : (n,) arrays
+            The state.
+        friction : (n,) array or None
+            A friction torque the true robot has (N·m).
         """
         q = as_vector("q", q, self.n)
         qd = as_vector("qd", qd, self.n)
@@ -479,13 +580,10 @@ class SuctionController(TrackingController):
         tau = self.step(t, q, qd)
         sig = {k: v[-1] for k, v in self.signals().items()}
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-        e, ed = q - q_d, qd - qd_d
         fr = np.zeros(self.n) if friction is None else as_vector("friction", friction, self.n)
         qdd = true_model.forward_dynamics(q, qd, tau - fr)
-        if self.surface == "integral":
-            s_dot = qdd - qdd_d + 2 * lam * ed + lam**2 * e + 2 * lam_dot * (e + lam * e_int)
-        else:
-            s_dot = qdd - qdd_d + lam * ed + lam_dot * e
+        xt = np.array((e_int, q - q_d, qd - qd_d) if self.order == 3 else (q - q_d, qd - qd_d))
+        s_dot = qdd - qdd_d + surface_terms(xt, lam, lam_dot)[1]
         s, Phi = sig["s"], sig["Phi"]
         if self.balance == "static":
             phi_dot = np.zeros(self.n)

@@ -16,9 +16,25 @@ from .balance import (
 )
 from .lkc import FilterBound, TheoremCheck, TubeSearch, check_theorems, filter_bound, filter_matrix, search_N_M
 from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
-from .suction import GainMargins, PrecisionPrediction, desired_gain, gain_margins, perron_root, predict_precision
+from .bounds import METHODS, ClosedLoopBounds, block_diagonal, closed_loop, delta_bounds, direction_terms
+from .suction import (
+    GainMargins,
+    PrecisionPrediction,
+    desired_gain,
+    gain_margins,
+    margins_from_bounds,
+    perron_root,
+    predict_precision,
+)
 
 __all__ = [
+    "METHODS",
+    "ClosedLoopBounds",
+    "block_diagonal",
+    "closed_loop",
+    "delta_bounds",
+    "direction_terms",
+    "margins_from_bounds",
     "FilterBound",
     "TheoremCheck",
     "TubeSearch",

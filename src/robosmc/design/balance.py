@@ -23,6 +23,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..errors import InvalidParameter, check_positive
+from . import suction_core as core
 
 
 @dataclass(frozen=True)
@@ -144,18 +145,19 @@ def dynamic_balance_step(thickness, k_desired, beta, bandwidth, dt: float):
     Both cases relax to the same equilibrium ``Φ* = β k / λ``: (28) applies
     while ``Φ <= Φ*`` (rate λ), (29) while ``Φ >= Φ*`` (rate λ/β²), and an
     exponential approach never crosses ``Φ*``, so one exponential per
-    sample is exact for a held ``k``. Scalars give a float; arrays (one
-    entry per joint) an array.
+    sample is exact for a held ``k`` (:func:`robosmc.design.suction_core.dynamic_balance_step`,
+    the controllers' own update). Scalars give a float; arrays (one entry
+    per joint) an array.
 
     Examples
     --------
     >>> round(dynamic_balance_step(1.0, 2.0, 1.0, 10.0, 0.1), 6)  # Φ* = 0.2, shrinking at rate 10
     0.494304
     """
-    phi, k, b, lam = (np.asarray(x, dtype=float) for x in (thickness, k_desired, beta, bandwidth))
-    target = b * k / lam
-    rate = np.where(phi <= target, lam, lam / b**2)
-    out = target + (phi - target) * np.exp(-rate * dt)
+    args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (thickness, k_desired, beta, bandwidth)))
+    shape = args[0].shape
+    flat = [np.ascontiguousarray(a.reshape(-1)) for a in args]
+    out = core.dynamic_balance_step(*flat, float(dt)).reshape(shape)
     return float(out) if out.ndim == 0 else out
 
 
@@ -242,7 +244,7 @@ class BoundaryLayerBound:
 
     def _vec(self, x) -> np.ndarray:
         a = np.asarray(x, dtype=float)
-        return a if a.shape == (self._size,) else np.broadcast_to(a, (self._size,))
+        return a if a.shape == (self._size,) else np.ascontiguousarray(np.broadcast_to(a, (self._size,)))
 
     def _out(self, B: np.ndarray) -> np.ndarray:
         return B[0] if self.channels is None else B
@@ -276,13 +278,18 @@ class BoundaryLayerBound:
         """``B_i`` for ``i = 0..n-1`` from the current states and Φ (shape ``(n,)`` or ``(channels, n)``)."""
         lam = self._vec(bandwidth)
         self._ensure(lam)
-        c = np.concatenate([self._vec(thickness)[:, None], self._c], axis=1)  # c_j = (p+λ)^{-j} Φ
-        return self._out((self._W @ c[:, :, None])[:, :, 0])
+        return self._out(core.layer_bound(self._W, self._c, self._vec(thickness)))
 
     def step(self, thickness, bandwidth) -> None:
         """Advance one sample with Φ and λ held."""
-        if self.n == 1:
-            return
         lam = self._vec(bandwidth)
         self._ensure(lam)
-        self._c = (self._Ad @ self._c[:, :, None])[:, :, 0] + self._Bd * self._vec(thickness)[:, None]
+        self._c = core.layer_step(self._Ad, self._Bd, self._c, self._vec(thickness))
+
+    def advance(self, thickness, bandwidth) -> np.ndarray:
+        """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on."""
+        phi, lam = self._vec(thickness), self._vec(bandwidth)
+        self._ensure(lam)
+        out = core.layer_bound(self._W, self._c, phi)
+        self._c = core.layer_step(self._Ad, self._Bd, self._c, phi)
+        return self._out(out)

@@ -237,10 +237,10 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
         qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
         q, qd = q_d + e, qd_d + ed
         plant = candidates[which["k"]]
-        D = plant._M(q).copy()
-        h = plant._h(q, qd).copy()
-        Dh = model._M(qb).copy()
-        hh = model._h(qb, qbd).copy()
+        D = plant.M(q).copy()
+        h = plant.h(q, qd).copy()
+        Dh = model.M(qb).copy()
+        hh = model.h(qb, qbd).copy()
         dD = np.linalg.solve(D, Dh) - np.eye(n)
         nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
         return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2)), (t, age, e, ed, sv)

@@ -17,15 +17,17 @@ import numpy as np
 
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import ModelUncertainty, block_diagonal
-from .balance import BoundaryLayerBound, dynamic_balance_step
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from . import suction_core as core
+from .balance import BoundaryLayerBound
+from .bounds import block_diagonal, closed_loop
 
 
 @dataclass(frozen=True)
 class GainMargins:
-    """The per-joint quantities of S85 (46)-(48) and (A1) at one state."""
+    """The per-joint quantities of S85 (46)-(48) and (A1) at one state, with the bounds they come from."""
 
-    Delta: np.ndarray  # (n, n) Δ_ij, zero diagonal
+    Q: np.ndarray  # (n, n) |R⁻¹R̂ - I| <= Q; off-diagonal Δ_ij (A1)
     dh: np.ndarray  # (n,) bound on |R⁻¹Δh|
     G: np.ndarray  # (47)
     beta: np.ndarray  # (48)
@@ -33,47 +35,72 @@ class GainMargins:
     zeta: np.ndarray  # (β - 1/β)/(β + 1/β)
     beta_min: np.ndarray  # (46)
 
+    @property
+    def Delta(self) -> np.ndarray:
+        """``Δ_ij`` (A1): ``Q`` with a zero diagonal."""
+        return self.Q - np.diag(np.diag(self.Q))
+
+
+def margins_from_bounds(Q: np.ndarray, dh: np.ndarray) -> GainMargins:
+    """:class:`GainMargins` from the bounds ``Q``, ``dh`` (46)-(48); raises if some ``β_min <= 0``."""
+    status, bmin, beta, G, c, zeta = core.margins(np.ascontiguousarray(Q))
+    if status != core.DONE:
+        i = int(np.argmin(bmin))
+        raise UncertaintyTooLarge(f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0; condition (45) fails")
+    return GainMargins(Q=Q, dh=dh, G=G, beta=beta, c=c, zeta=zeta, beta_min=bmin)
+
 
 def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",
                  M=None, h=None, M_used=None) -> GainMargins:
     """``Δ_ij``, ``dh``, ``G_i``, ``β_i``, ``c_i``, ``ζ_i``, ``β_i^min`` at ``(q, q̇)``.
 
     ``M_used``: the controller's simplified inertia matrix, if any (see
-    :meth:`ModelUncertainty.closed_loop`).
+    :func:`robosmc.design.bounds.closed_loop`).
     """
-    b = uncertainty.closed_loop(q, qd, t, method=method, M=M, h=h, M_used=M_used)
-    bmin, bmax = b.beta_min, b.beta_max
-    beta = np.sqrt(bmax / bmin)
-    Delta = b.Q - np.diag(np.diag(b.Q))
-    return GainMargins(Delta=Delta, dh=b.dh, G=1.0 / np.sqrt(bmin * bmax), beta=beta,
-                       c=2.0 / (beta + 1.0 / beta), zeta=(beta - 1.0 / beta) / (beta + 1.0 / beta), beta_min=bmin)
+    b = closed_loop(uncertainty, q, qd, t, method=method, M=M, h=h, M_used=M_used)
+    return margins_from_bounds(b.Q, b.dh)
 
 
 def perron_root(B: np.ndarray) -> float:
-    """Spectral radius of a nonnegative matrix; the max row sum when that is already < 1 (a bound)."""
-    rows = float(B.sum(axis=1).max()) if B.size else 0.0
-    if rows < 1.0:
-        return rows
-    return float(np.max(np.abs(np.linalg.eigvals(B))))
+    """The spectral radius of a square matrix (the Perron root of a nonnegative one), from its eigenvalues.
+
+    Examples
+    --------
+    >>> round(perron_root(np.array([[0.0, 0.5], [0.5, 0.0]])), 12)
+    0.5
+    """
+    return float(np.max(np.abs(np.linalg.eigvals(B)))) if B.size else 0.0
 
 
 def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta: np.ndarray, *,
                  method: str = "rigorous", structure=None) -> tuple[np.ndarray, GainMargins, float]:
-    """``k(X_d, t)`` (A4 with every sat zero), the margins there, and Remark 1's Perron root.
+    """``k(X_d, t)`` (A4 with every sat zero: the corrected (50)), the margins there, and Remark 1's Perron root.
 
     ``k_i(X_d) = β_i (ζ_i |q̈_di| + dh_i + Σ_{j≠i} G_j Δ_ij c_j |q̈_dj| + η_i)``;
-    the Perron root is that of ``β_i Δ_ij G_j`` (sat replaced by 1): below 1,
-    the exact gains are admissible at every state near ``q_d`` (Remark 1).
-    ``structure``: joint groups of a block-diagonal (decoupled) inertia model.
+    the Perron root is the spectral radius of ``β_i Δ_ij G_j`` (sat replaced
+    by 1): below 1, the exact gains are admissible at every state near
+    ``q_d`` (Remark 1). ``structure``: joint groups of a block-diagonal
+    (decoupled) inertia model.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.05)
+    >>> kd, g, rho = desired_gain(unc, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.full(3, 0.1))
+    >>> bool(kd[0] > 0.05 * 1.0 and rho < 1)
+    True
     """
     model = uncertainty.nominal
-    M = model._M(q_d).copy()
-    h = model._h(q_d, qd_d).copy()
+    q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q_d, qd_d, qdd_d))
+    M = model.M(q_d).copy()
+    h = model.h(q_d, qd_d).copy()
     M_used = None if structure is None else block_diagonal(M, structure)
     g = gain_margins(uncertainty, q_d, qd_d, t, method=method, M=M, h=h, M_used=M_used)
-    a = np.abs(qdd_d)
-    kd = g.beta * (g.zeta * a + g.dh + g.Delta @ (g.G * g.c * a) + eta)
-    return kd, g, perron_root(g.beta[:, None] * g.Delta * g.G[None, :])
+    n = model.n
+    zero = np.zeros(n)
+    eta = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, dtype=float), (n,)))
+    kd = core.gain_numerator(g.Q, g.dh, g.beta, g.G, g.c, g.zeta, -qdd_d, zero, zero, eta, 1.0)
+    return kd, g, perron_root(core.gain_matrix(g.Q, g.beta, g.G, np.ones(n)))
 
 
 @dataclass(frozen=True)
@@ -118,7 +145,7 @@ def predict_precision(
     balance: str = "dynamic",
     bounds: str = "rigorous",
     eta=0.1,
-    scaling: float = 1.0,
+    gain_scale: float = 1.0,
     structure=None,
 ) -> PrecisionPrediction:
     """The precision certificate per joint over time, on the desired trajectory.
@@ -131,6 +158,31 @@ def predict_precision(
     layers (which the sliding condition guarantees) the controller's own Φ
     differs from this prediction only through β at the actual state.
 
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declared set.
+    trajectory : Trajectory
+        The desired motion.
+    bandwidth : float or (n,) array
+        λ (rad/s), per joint or one for all.
+    period : float
+        Sampling period (s): the prediction's time step.
+    duration : float or None
+        Span (s); default the trajectory's duration.
+    surface : {"integral", "plain"}
+        ``s = ė + 2λe + λ²∫e`` (37) or ``s = ė + λe``.
+    balance : {"static", "dynamic"}
+        Static (22)-(23) or dynamic (27)-(30) balance.
+    bounds : {"rigorous", "first-order", "paper"}
+        How ``R⁻¹`` is bounded (:func:`robosmc.design.bounds.closed_loop`).
+    eta : float or (n,) array
+        η_i > 0 of the sliding condition.
+    gain_scale : float
+        ρ of Remark 2 (the controller's ``rho``): every ``k(X_d)`` times it.
+    structure : sequence of joint groups or None
+        A decoupled (block-diagonal) design.
+
     Examples
     --------
     >>> from robosmc.models import load
@@ -141,7 +193,7 @@ def predict_precision(
     >>> p.error_bound.shape
     (201, 3)
     """
-    lam_j = np.broadcast_to(np.asarray(bandwidth, dtype=float), (uncertainty.n,))
+    lam_j = np.ascontiguousarray(np.broadcast_to(np.asarray(bandwidth, dtype=float), (uncertainty.n,)))
     if np.any(~np.isfinite(lam_j)) or np.any(lam_j <= 0):
         raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
     T = check_positive("period", period)
@@ -159,7 +211,7 @@ def predict_precision(
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
         kd[k], g, rho[k] = desired_gain(uncertainty, q_d, qd_d, qdd_d, t[k], eta, method=bounds, structure=structure)
         beta[k] = g.beta
-    kd = scaling * kd
+    kd = gain_scale * kd
     order = 3 if surface == "integral" else 2
     Phi = np.empty((N, n))
     if balance == "static":
@@ -167,15 +219,13 @@ def predict_precision(
     else:
         Phi[0] = beta[0] * kd[0] / lam_j
         for k in range(1, N):
-            Phi[k] = [dynamic_balance_step(p, kk, b, lm, T)
-                      for p, kk, b, lm in zip(Phi[k - 1], kd[k - 1], beta[k - 1], lam_j)]
+            Phi[k] = core.dynamic_balance_step(Phi[k - 1], kd[k - 1], beta[k - 1], lam_j, T)
     eb, vb = np.empty((N, n)), np.empty((N, n))
-    for i in range(n):
-        f = BoundaryLayerBound(order, T)
-        f.reset(Phi[0, i], lam_j[i])
-        for k in range(N):
-            b = f.bound(Phi[k, i], lam_j[i])
-            eb[k, i], vb[k, i] = b[-2], b[-1]
-            f.step(Phi[k, i], lam_j[i])
+    f = BoundaryLayerBound(order, T, channels=n)
+    f.reset(Phi[0], lam_j)
+    for k in range(N):
+        b = f.bound(Phi[k], lam_j)
+        eb[k], vb[k] = b[:, -2], b[:, -1]
+        f.step(Phi[k], lam_j)
     return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
                                perron_root=rho, bandwidth=lam_j.copy(), surface=surface, balance=balance)

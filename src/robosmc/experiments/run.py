@@ -92,7 +92,7 @@ def design_scenario(sc: dict) -> str:
                 lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
             pred = predict_precision(ctrl.uncertainty, b.trajectory, bandwidth=ctrl.bandwidth, period=T,
                                      duration=sc["duration"], surface=ctrl.surface, balance=ctrl.balance,
-                                     bounds=ctrl.bounds, eta=ctrl.eta, scaling=ctrl.rho, structure=ctrl.structure)
+                                     bounds=ctrl.bounds, eta=ctrl.eta, gain_scale=ctrl.rho, structure=ctrl.structure)
             lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
                          f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
             lines += ["  " + line for line in pred.summary().splitlines()]

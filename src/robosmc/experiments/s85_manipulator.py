@@ -65,9 +65,8 @@ def robots() -> dict:
 
 def outside(unc: ModelUncertainty) -> ModelUncertainty:
     """A wider set (links ±60%, payload 3x) whose draws lie outside ``unc``."""
-    s = unc.sampler
-    return ModelUncertainty.links(unc.base, np.minimum(4 * s["r"], 0.6), payload=3 * s["payload"],
-                                  payload_offset=s["payload_offset"], viscous=unc.viscous, coulomb=unc.coulomb)
+    return ModelUncertainty.links(unc.base, np.minimum(4 * unc.declaration.inertia, 0.6), payload=3 * unc.payload,
+                                  payload_offset=unc.payload_offset, viscous=unc.viscous, coulomb=unc.coulomb)
 
 
 def controllers(unc, traj, decoupled) -> tuple[dict, dict]:

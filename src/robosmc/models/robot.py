@@ -6,9 +6,10 @@ friction read from a description file is kept as data
 (:attr:`RobotModel.viscous_friction`, :attr:`RobotModel.coulomb_friction`)
 and applied by the plant, never silently by the model.
 
-The public methods check their arguments; the underscore methods of the same
-name (``_M``, ``_h``, ...) skip the checks for the 1 kHz paths of
-controllers and plants, which validate once at construction.
+The named methods (``mass_matrix``, ``bias``, ...) check their arguments;
+the short math-named ones (``M``, ``h``, ``rnea``, ``aba``) skip the checks
+for the 1 kHz paths of controllers and plants, which validate once at
+construction, and return the workspace's buffers.
 """
 
 from __future__ import annotations
@@ -133,11 +134,6 @@ class RobotModel:
         """Coulomb friction per joint (N·m) read from the file; not in ``bias``."""
         return np.array(self.pin_model.friction, dtype=float)
 
-    @property
-    def parent_joint_of_tip(self) -> int:
-        """Pinocchio joint index (1-based) of the body that carries the tip frame."""
-        return int(self.pin_model.frames[self.pin_model.getFrameId(self.tip_frame)].parentJoint)
-
     def copy(self) -> "RobotModel":
         """The same model with its own scratch workspace."""
         return RobotModel(self.pin_model, name=self.name, tip_frame=self.tip_frame)
@@ -151,11 +147,11 @@ class RobotModel:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia matrix ``R(q)`` (S85 eq. 33), symmetric, armature included."""
-        return self._M(self._check("q", q)).copy()
+        return self.M(self._check("q", q)).copy()
 
     def bias(self, q, qd) -> np.ndarray:
         """``h(q, q̇) = C(q, q̇) q̇ + g(q)``, equal to ``inverse_dynamics(q, qd, 0)``."""
-        return self._h(self._check("q", q), self._check("qd", qd)).copy()
+        return self.h(self._check("q", q), self._check("qd", qd)).copy()
 
     def gravity(self, q) -> np.ndarray:
         """Gravity torque ``g(q)``."""
@@ -169,11 +165,11 @@ class RobotModel:
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """``τ = R(q) q̈ + h(q, q̇)`` by recursive Newton-Euler."""
-        return self._rnea(self._check("q", q), self._check("qd", qd), self._check("qdd", qdd)).copy()
+        return self.rnea(self._check("q", q), self._check("qd", qd), self._check("qdd", qdd)).copy()
 
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """``q̈ = R(q)⁻¹ (τ - h(q, q̇))`` by the articulated-body algorithm."""
-        return self._aba(self._check("q", q), self._check("qd", qd), self._check("tau", tau)).copy()
+        return self.aba(self._check("q", q), self._check("qd", qd), self._check("tau", tau)).copy()
 
     def regressor(self, q, qd, qdd) -> np.ndarray:
         """Joint-torque regressor ``Y`` with ``inverse_dynamics(q, qd, qdd) == Y @ parameters()``.
@@ -202,23 +198,32 @@ class RobotModel:
     def energy(self, q, qd) -> float:
         """Kinetic plus potential energy (J), armature included in the kinetic part."""
         q, qd = self._check("q", q), self._check("qd", qd)
-        kinetic = 0.5 * qd @ self._M(q) @ qd
+        kinetic = 0.5 * qd @ self.M(q) @ qd
         pin.forwardKinematics(self.pin_model, self._data, q)
         return float(kinetic + pin.computePotentialEnergy(self.pin_model, self._data, q))
 
     # ----- unchecked fast paths (1 kHz loops) ------------------------
-    def _M(self, q: np.ndarray) -> np.ndarray:
+    @property
+    def data(self) -> pin.Data:
+        """This model's Pinocchio workspace (scratch space: one thread at a time)."""
+        return self._data
+
+    def M(self, q: np.ndarray) -> np.ndarray:
+        """``R(q)`` without argument checks; the returned array is the workspace's buffer (copy to keep it)."""
         M = pin.crba(self.pin_model, self._data, q)
         il = self._lower
         if il is not None:  # this Pinocchio fills the upper triangle only: symmetrise the (shared) buffer
             M[il] = M.T[il]
         return M
 
-    def _h(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    def h(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``h(q, q̇)`` without argument checks (the workspace's buffer)."""
         return pin.nonLinearEffects(self.pin_model, self._data, q, qd)
 
-    def _rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Inverse dynamics without argument checks."""
         return pin.rnea(self.pin_model, self._data, q, qd, qdd)
 
-    def _aba(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def aba(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Forward dynamics without argument checks."""
         return pin.aba(self.pin_model, self._data, q, qd, tau)

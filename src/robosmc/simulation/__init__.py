@@ -4,12 +4,16 @@ from .integrators import rk4, solve_ivp_interval
 from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
 from .plant import Plant, StructuralMode
+from .protocol import Integration, ODEPlant, SimulatedPlant
 from .results import SimulationResult, metrics
 from .simulator import simulate
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
     "InputMode",
+    "Integration",
+    "ODEPlant",
+    "SimulatedPlant",
     "MujocoPlant",
     "NthOrderPlant",
     "Plant",

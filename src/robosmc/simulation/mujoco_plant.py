@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import InvalidParameter, ModelError, as_vector, check_positive
 from ..timing import whole_ratio
+from .protocol import Integration, Stepper
 
 INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
 
@@ -192,7 +193,7 @@ class MujocoPlant:
         n = self._n
         return self.disturbance(t, x[:n], x[n:], rng)
 
-    def record(self, x, tau, d, t):
+    def record(self, t, x, tau, d):
         n = self._n
         return x[:n], x[n:]
 
@@ -206,13 +207,21 @@ class MujocoPlant:
         """``period / timestep``, a whole number (or :class:`InvalidParameter` with the numbers)."""
         return whole_ratio(period, float(self.model.opt.timestep), name="control period")
 
-    def advance(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray, period: float) -> np.ndarray:
-        """The state after one tick of MuJoCo steps with ``tau + d`` held in ``qfrc_applied``."""
+    def stepper(self, period: float, integration: Integration) -> Stepper:
+        """MuJoCo's own steps over one tick (``integration`` is not used: the plant's integrator is).
+
+        Raises now, before any run, if the MuJoCo time step does not divide ``period``.
+        """
+        steps = self.steps_per_tick(period)
         n, mj, m, data = self._n, self._mj, self.model, self.data
-        data.qpos[:] = x[:n]
-        data.qvel[:] = x[n:]
-        data.time = t
-        data.qfrc_applied[:] = tau + d
-        for _ in range(self.steps_per_tick(period)):
-            mj.mj_step(m, data)
-        return np.concatenate([data.qpos, data.qvel])
+
+        def advance(t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
+            data.qpos[:] = x[:n]
+            data.qvel[:] = x[n:]
+            data.time = t
+            data.qfrc_applied[:] = tau + d
+            for _ in range(steps):
+                mj.mj_step(m, data)
+            return np.concatenate([data.qpos, data.qvel])
+
+        return advance

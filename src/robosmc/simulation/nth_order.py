@@ -33,6 +33,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import InvalidParameter, as_vector, check_positive
+from .protocol import ODEPlant
 
 StateFunction = Callable[[np.ndarray, float], object]
 
@@ -50,7 +51,7 @@ class InputMode:
 
 
 @dataclass(frozen=True, eq=False)
-class NthOrderPlant:
+class NthOrderPlant(ODEPlant):
     """The true n-th order system (see the module docstring).
 
     Parameters
@@ -78,7 +79,7 @@ class NthOrderPlant:
     --------
     >>> import numpy as np
     >>> plant = NthOrderPlant(orders=(2,), f=lambda X, t: [-X[0] ** 3], b=1.0)
-    >>> plant.derivative(np.array([1.0, 0.5]), np.array([2.0]), np.zeros(1), t=0.0)
+    >>> plant.rhs(0.0, np.array([1.0, 0.5]), np.array([2.0]), np.zeros(1))
     array([0.5, 1. ])
     """
 
@@ -180,10 +181,10 @@ class NthOrderPlant:
     def sample_disturbance(self, t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return self.disturbance(t, x[: self.n_recorded], rng)
 
-    def record(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def record(self, t: float, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(X, Ẋ)`` at the start of the tick, ``Ẋ`` with the applied input."""
         N = self.n_recorded
-        return x[:N], self.derivative(x, u, d, t)[:N]
+        return x[:N], self.rhs(t, x, u, d)[:N]
 
     def failure(self, x: np.ndarray) -> str | None:
         X = x[: self.n_recorded]
@@ -191,12 +192,8 @@ class NthOrderPlant:
             return None
         return f"X = {X} (non-finite or |X| > max_state = {self.max_state})"
 
-    def derivative(self, x: np.ndarray, u: np.ndarray, d: np.ndarray, t: float = 0.0) -> np.ndarray:
-        """``ẋ`` at time ``t`` for the held input ``u`` and disturbance ``d``."""
-        return self.rhs(t, x, u, d)
-
     def rhs(self, t: float, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``ẋ = f(t, x)`` in the integrators' argument order (the simulator's fast path)."""
+        """``ẋ`` at time ``t`` for the held input ``u`` and disturbance ``d``."""
         N = self.n_recorded
         X = x[:N]
         u_a = np.array(u, dtype=float)

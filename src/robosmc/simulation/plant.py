@@ -41,6 +41,7 @@ import pinocchio as pin
 
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import RobotModel
+from .protocol import ODEPlant
 
 Disturbance = Callable[[float, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
 
@@ -87,7 +88,7 @@ def _opt_vector(name: str, value, n: int, *, nonneg: bool = True) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Plant:
+class Plant(ODEPlant):
     """The simulated robot (see the module docstring for every term).
 
     Parameters
@@ -212,15 +213,11 @@ class Plant:
         return 2 * self.n + 2 * self.n_modes + (self.n if self.actuator_lag > 0 else 0)
 
     @property
-    def is_noisy(self) -> bool:
-        return self._flags[4]
-
-    @property
     def n_recorded(self) -> int:
         """Width of the recorded ``q`` (the joints)."""
         return self._flags[0]
 
-    def record(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def record(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What the result stores for state ``x``: link ``(q, q̇)``."""
         n = self._flags[0]
         return x[:n], x[n : 2 * n]
@@ -293,12 +290,8 @@ class Plant:
         """Friction torque opposing motion, ``b q̇ + F_c tanh(q̇ / v_s)``."""
         return self.viscous_friction * qd + self.coulomb_friction * np.tanh(qd / self.coulomb_velocity_scale)
 
-    def derivative(self, x: np.ndarray, tau: np.ndarray, d: np.ndarray, t: float = 0.0) -> np.ndarray:
-        """``ẋ`` for held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
-        return self.rhs(t, x, tau, d)
-
     def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``ẋ = f(t, x)`` in the integrators' argument order (the simulator's fast path)."""
+        """``ẋ`` for the held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
         n, m, lag, has_friction, _, _ = self._flags
         q = x[:n]
         qd = x[n : 2 * n]
@@ -313,7 +306,7 @@ class Plant:
         else:
             tau_joint = tau_in
         load = tau_joint + d - self.friction(qd) if has_friction else tau_joint + d
-        qdd = pin.aba(self._model.pin_model, self._model._data, q, qd, load)
+        qdd = pin.aba(self._model.pin_model, self._model.data, q, qd, load)
         parts = [qd, qdd]
         if m:
             parts += [om, (tau_in[i] - spring) / self._J]

@@ -27,35 +27,21 @@ import numpy as np
 from ..controllers import Controller
 from ..errors import InvalidParameter, SimulationDiverged, as_vector
 from ..trajectories import Trajectory
-from .integrators import rk4, solve_ivp_interval
-from .plant import Plant
+from .protocol import Integration, SimulatedPlant
 from .results import SimulationResult
 from ..timing import n_ticks, tick_ratios, tick_times
 
-INTEGRATORS = ("rk4", "solve_ivp")
 
-
-def simulate(
-    plant: Plant,
-    controller: Controller,
-    trajectory: Trajectory,
-    *,
-    duration: float,
-    q0=None,
-    qd0=None,
-    substeps: int = 1,
-    integrator: str = "rk4",
-    seed: int = 0,
-    on_divergence: str = "raise",
-    ivp_method: str = "DOP853",
-    ivp_rtol: float = 1e-10,
-    ivp_atol: float = 1e-12,
-) -> SimulationResult:
+def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory, *, duration: float, q0=None,
+             qd0=None, substeps: int = 1, integrator: str = "rk4", seed: int = 0, on_divergence: str = "raise",
+             ivp_method: str = "DOP853", ivp_rtol: float = 1e-10, ivp_atol: float = 1e-12) -> SimulationResult:
     """Run ``controller`` on ``plant`` for ``duration`` seconds.
 
     Parameters
     ----------
-    plant : Plant
+    plant : SimulatedPlant
+        Any plant of :mod:`robosmc.simulation.protocol` (``Plant``,
+        ``NthOrderPlant``, ``MujocoPlant``).
     controller : Controller
         Reset at the start of the run.
     trajectory : Trajectory
@@ -81,6 +67,7 @@ def simulate(
     --------
     >>> from robosmc.models import load
     >>> from robosmc.controllers import ComputedTorque
+    >>> from robosmc.simulation import Plant
     >>> from robosmc.trajectories import lkc_trajectory
     >>> arm, traj = load("lkc3"), lkc_trajectory()
     >>> ct = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3)
@@ -88,18 +75,14 @@ def simulate(
     >>> res.q.shape
     (100, 3)
     """
-    n = plant.n
-    if controller.n != n:
-        raise InvalidParameter(f"controller commands {controller.n} joints, plant has {n}")
+    if controller.n != plant.n:
+        raise InvalidParameter(f"controller commands {controller.n} joints, plant has {plant.n}")
     n_rec = plant.n_recorded
     if trajectory.n != n_rec:
         raise InvalidParameter(f"trajectory has {trajectory.n} joints, plant has {n_rec}")
-    if integrator not in INTEGRATORS:
-        raise InvalidParameter(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    integration = Integration(integrator, substeps, ivp_method, ivp_rtol, ivp_atol)
     if on_divergence not in ("raise", "return"):
         raise InvalidParameter(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
-    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise InvalidParameter(f"substeps must be a whole number >= 1, got {substeps!r}")
     tick_ratios(controller.periods)
     T = controller.periods[0]
     N = n_ticks(duration, T)
@@ -107,20 +90,33 @@ def simulate(
     q_d, qd_d, _ = trajectory.evaluate(t_grid)
     q0 = q_d[0] if q0 is None else as_vector("q0", q0, n_rec)
     qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, n_rec)
-
-    advance = getattr(plant, "advance", None)  # a plant that integrates itself (MuJoCo)
-    if advance is not None:
-        plant.steps_per_tick(T)  # a time step that does not divide the period fails here, before running
-    rng = np.random.default_rng(seed)
+    advance = plant.stepper(T, integration)  # a plant whose step does not fit the period fails here
     controller.reset()
-    x = plant.initial_state(q0, qd0)
+    x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
+                                    np.random.default_rng(seed))
+    Q, QD, TAU, TAUA = traces
+    if failure is not None and on_divergence == "raise":
+        raise SimulationDiverged(failure[0], t=failure[1], state=x)
+    meta = {"period": T, "periods": list(controller.periods), "duration": float(duration), "substeps": int(substeps),
+            "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
+            "plant": plant.describe()}
+    return SimulationResult(
+        t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
+        tau_applied=TAUA[:done], signals={key: v[:done] for key, v in controller.signals().items()},
+        success=failure is None, message="" if failure is None else failure[0],
+        diverged_at=None if failure is None else failure[1], meta=meta)
+
+def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, t_grid: np.ndarray, T: float,
+         rng: np.random.Generator):
+    """The tick loop (module docstring, steps 1-5); returns the last state, the traces, ticks done, failure."""
+    n, n_rec, N = plant.n, plant.n_recorded, t_grid.size
     delay = int(plant.delay_samples)
     pending = deque([plant.initial_torque.copy() for _ in range(delay)])
     zero = np.zeros(n)
     Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
-    rhs, saturate, disturbance = getattr(plant, "rhs", None), plant.saturate, plant.disturbance
+    saturate, disturbance = plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
     done = N
@@ -132,7 +128,7 @@ def simulate(
                                    f"expected ({n},)")
         TAU[k] = tau
         if not math.isfinite(tau.sum()):  # a NaN or inf anywhere makes the sum non-finite
-            Q[k], QD[k] = record(x, tau, zero, t)
+            Q[k], QD[k] = record(t, x, tau, zero)
             failure, done = (f"controller returned a non-finite torque {tau} at t = {t:.6g} s", t), k + 1
             break
         if delay:
@@ -141,43 +137,11 @@ def simulate(
         tau_a = saturate(tau)
         TAUA[k] = tau_a
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
-        Q[k], QD[k] = record(x, tau_a, d, t)
-
-        if advance is not None:
-            x = advance(t, x, tau_a, d, T)
-        elif integrator == "rk4":
-            x = rk4(rhs, t, x, T, substeps, (tau_a, d))
-        else:
-            x = solve_ivp_interval(rhs, t, x, T, method=ivp_method, rtol=ivp_rtol, atol=ivp_atol, args=(tau_a, d))
+        Q[k], QD[k] = record(t, x, tau_a, d)
+        x = advance(t, x, tau_a, d)
         why = check(x)
         if why is not None:
             t_fail = (k + 1) * T
             failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
             break
-    if failure is not None and on_divergence == "raise":
-        raise SimulationDiverged(failure[0], t=failure[1], state=x)
-    signals = {key: v[:done] for key, v in controller.signals().items()}
-    meta = {
-        "period": T,
-        "periods": list(controller.periods),
-        "duration": float(duration),
-        "substeps": int(substeps),
-        "integrator": integrator,
-        "seed": int(seed),
-        "controller": controller.describe(),
-        "plant": plant.describe(),
-    }
-    return SimulationResult(
-        t=t_grid[:done],
-        q=Q[:done],
-        qd=QD[:done],
-        q_d=q_d[:done],
-        qd_d=qd_d[:done],
-        tau=TAU[:done],
-        tau_applied=TAUA[:done],
-        signals=signals,
-        success=failure is None,
-        message="" if failure is None else failure[0],
-        diverged_at=None if failure is None else failure[1],
-        meta=meta,
-    )
+    return x, (Q, QD, TAU, TAUA), done, failure

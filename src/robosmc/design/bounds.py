@@ -1,0 +1,233 @@
+"""Bounds over a declared uncertainty set, at one state (docs/theory.md §3.2; S85 (38)-(48)).
+
+Algorithms over the data of :class:`~robosmc.uncertainty.ModelUncertainty`
+(Pinocchio style: the set is data, these are free functions):
+
+- :func:`direction_terms`: ``R_d(q)`` and ``h_d(q, q̇)`` of every direction
+  ``φ_d`` (``R`` and ``h`` are linear in the parameters);
+- :func:`delta_bounds`: the exact componentwise ``ΔR⁺``, ``Δh⁺`` over the set;
+- :func:`closed_loop`: bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` (the closed loop
+  ``q̈ = R⁻¹R̂ u + R⁻¹Δh``, eq. 38), three ways (``method``):
+
+``"rigorous"`` (default)
+    ``E = R̂⁻¹ΔR`` obeys ``|E| <= P = Σ_d w_d |R̂⁻¹ R_d|``; if ``ρ(P) < 1``,
+    ``|R⁻¹R̂ - I| <= Q = P (I - P)⁻¹`` and
+    ``|R⁻¹Δh| <= (I + Q)(Σ_d w_d |R̂⁻¹ h_d| + |R̂⁻¹| d_max)``.
+``"first-order"``
+    the paper's §3.3 practice: ``L_i`` estimated from ``R̂⁻¹``,
+    ``Q = |R̂⁻¹| ΔR⁺`` and ``|R̂⁻¹| Δh⁺`` with the exact ``ΔR⁺, Δh⁺``.
+``"paper"``
+    also the paper's shortcut ``ΔR⁺ ≈ r R̂⁺``, ``Δh⁺ ≈ r ĥ⁺ + d_max`` for
+    "inertias known to r" (``links`` with one r; payload then ignored).
+
+``Q``'s diagonal gives ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46),
+its off-diagonal ``Δ_ij`` (A1). The arithmetic is
+:mod:`robosmc.design.suction_core`'s, the same the controller runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidParameter, as_vector
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from . import suction_core as core
+
+METHODS = ("rigorous", "first-order", "paper")
+
+
+@dataclass(frozen=True)
+class ClosedLoopBounds:
+    """Bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` at one state.
+
+    Attributes
+    ----------
+    Q : (n, n) array
+        ``|R⁻¹R̂ - I| <= Q`` componentwise (diagonal: ``1 - β_min``; off: ``Δ_ij``).
+    dh : (n,) array
+        ``|R⁻¹Δh| <= dh``.
+    perron_bound : float
+        An upper bound of ``ρ(P)`` (:func:`~robosmc.design.suction_core.perron_bound`,
+        exact when >= 1); rigorous method only, else ``nan``.
+    """
+
+    Q: np.ndarray
+    dh: np.ndarray
+    perron_bound: float
+
+    @property
+    def beta_min(self) -> np.ndarray:
+        return 1.0 - np.diag(self.Q)
+
+    @property
+    def beta_max(self) -> np.ndarray:
+        return 1.0 + np.diag(self.Q)
+
+
+def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
+    """``M`` with every entry coupling two different ``groups`` of joints set to zero.
+
+    The simplified inertia of a decoupled design (S85 §3.1): e.g. groups
+    ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm.
+
+    Examples
+    --------
+    >>> block_diagonal(np.ones((3, 3)), [(0, 1), (2,)]).tolist()
+    [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    """
+    out = np.zeros_like(M)
+    for g in groups:
+        ix = np.ix_(g, g)
+        out[ix] = M[ix]
+    return out
+
+
+# ----- direction terms (Pinocchio) ---------------------------------------------------------
+def jacobian_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every body's local Jacobian ``(n, 6, n)`` and every direction's ``h_d`` ``(m, n)`` at ``(q, q̇)``.
+
+    Uses the workspace of ``unc.nominal`` (one model, one thread).
+    """
+    model = unc.nominal
+    n = model.n
+    pm, data = model.pin_model, model.data
+    h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n))
+                                @ unc.link_directions).T)
+    pin.computeJointJacobians(pm, data, q)
+    J = np.empty((n, 6, n))
+    for j in range(n):
+        J[j] = pin.getJointJacobian(pm, data, j + 1, pin.LOCAL)
+    return J, h_d
+
+
+def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``R_d(q)`` (m, n, n) and ``h_d(q, q̇)`` (m, n) of every direction.
+
+    When every direction lives on one body (all the declarations here),
+    ``R_d = J_lᵀ I_d J_l`` with the body's local Jacobian ``J_l`` and the
+    direction's spatial inertia ``I_d``, plus the armature part; otherwise
+    (and as the independent reference a test compares with)
+    :func:`direction_terms_regressor`.
+    """
+    if unc.spatial is None:
+        return direction_terms_regressor(unc, q, qd)
+    J, h_d = jacobian_terms(unc, q, qd)
+    bodies, I6 = unc.spatial
+    Jd = J[bodies]  # (m, 6, n)
+    R_d = Jd.transpose(0, 2, 1) @ (I6 @ Jd) + unc.armature_matrices  # batched J_lᵀ I_d J_l
+    return np.ascontiguousarray(R_d), h_d
+
+
+def direction_terms_regressor(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``R_d(q)`` and ``h_d(q, q̇)`` from the joint-torque regressor ``Y`` (affine in q̈).
+
+    Column j of every ``R_d`` is ``(Y(q, 0, e_j) - Y(q, 0, 0)) φ_d``;
+    ``h_d = Y(q, q̇, 0) φ_d``. The armature part of ``φ_d`` contributes
+    ``diag(φ_d,arm)`` to ``R_d`` and nothing to ``h_d``.
+    """
+    model = unc.nominal
+    n = model.n
+    pm, data = model.pin_model, model.data
+    zero = np.zeros(n)
+    links = unc.link_directions
+    Y0 = pin.computeJointTorqueRegressor(pm, data, q, zero, zero).copy()
+    h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, zero) @ links).T)
+    Yacc = np.empty((n, n, links.shape[0]))
+    e = np.zeros(n)
+    for j in range(n):
+        e[j] = 1.0
+        Yacc[j] = pin.computeJointTorqueRegressor(pm, data, q, zero, e)
+        e[j] = 0.0
+    Yacc -= Y0
+    R_d = np.tensordot(Yacc, links, axes=(2, 0)).transpose(2, 1, 0) + unc.armature_matrices  # (m, i, j)
+    return np.ascontiguousarray(R_d), h_d
+
+
+def delta_bounds(unc: ModelUncertainty, q, qd, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Exact componentwise ``ΔR⁺`` (n, n) and ``Δh⁺`` (n,) over the declared set at ``(q, q̇)``.
+
+    Each entry is attained at a vertex ``c_d = ±1`` of the set (``R``, ``h`` are linear in θ).
+    """
+    q = as_vector("q", q, unc.n)
+    qd = as_vector("qd", qd, unc.n)
+    R_d, h_d = direction_terms(unc, q, qd)
+    w = unc.weights
+    return np.tensordot(w, np.abs(R_d), 1), np.abs(h_d).T @ w + unc.torque_bound(q, qd, t)
+
+
+# ----- closed-loop bounds ----------------------------------------------------------------
+def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
+    """``(Q, dh, ρ bound)`` before the checks, by ``method`` (see the module docstring)."""
+    Mu = M if M_used is None else M_used
+    Linv = np.linalg.inv(Mu)
+    N = np.abs(Mu - M)  # the known part of ΔR of a simplified model (zero for the full one)
+    d_max = unc.torque_bound(q, qd, t)
+    if method == "paper":
+        r = unc.relative
+        if r is None:
+            raise InvalidParameter("method 'paper' needs a links() declaration with one relative bound r")
+        hh = unc.nominal.h(q, qd) if h is None else h
+        Q, dh = core.first_order_bounds(Linv, r * np.abs(M) + N, r * np.abs(hh) + d_max)
+        return Q, dh, float("nan")
+    R_d, h_d = direction_terms(unc, q, qd)
+    w = unc.weights
+    if method == "first-order":
+        Q, dh = core.first_order_bounds(Linv, np.tensordot(w, np.abs(R_d), 1) + N, np.abs(h_d).T @ w + d_max)
+        return Q, dh, float("nan")
+    P, hsum = core.direction_sums(Linv, R_d, h_d, w)
+    status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum, Linv, d_max)
+    if status != core.DONE:
+        raise UncertaintyTooLarge(
+            f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
+            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded")
+    return Q, dh, float(rho)
+
+
+def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",
+                M: np.ndarray | None = None, h: np.ndarray | None = None,
+                M_used: np.ndarray | None = None) -> ClosedLoopBounds:
+    """Bounds on ``R⁻¹R̂ - I`` and ``R⁻¹Δh`` at ``(q, q̇)`` (see the module docstring).
+
+    Parameters
+    ----------
+    unc : ModelUncertainty
+    q, qd : (n,) arrays
+    t : float
+        Time (s), for a time-dependent ``extra_torque``.
+    method : {"rigorous", "first-order", "paper"}
+    M, h : arrays or None
+        The nominal ``R̂(q)``, ``ĥ(q, q̇)`` if the caller has them already.
+    M_used : array or None
+        The inertia matrix the controller uses when it simplifies the
+        nominal one (e.g. :func:`block_diagonal`); its known difference
+        ``N = M_used - R̂`` joins the uncertainty: ``E = M_used⁻¹(M_used - R)``
+        obeys ``|E| <= |M_used⁻¹ N| + Σ_d w_d |M_used⁻¹ R_d|``, and ``R̂`` is
+        replaced by ``M_used`` everywhere above.
+
+    Raises
+    ------
+    UncertaintyTooLarge
+        If ``ρ(P) >= 1`` (rigorous) or some ``β_i^min <= 0`` (condition (45)).
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.05)
+    >>> b = closed_loop(unc, np.array([0.4, -0.1, 0.2]), np.zeros(3))
+    >>> bool(np.all(b.beta_min > 0.9))
+    True
+    """
+    if method not in METHODS:
+        raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
+    M = unc.nominal.M(q).copy() if M is None else M
+    Q, dh, rho = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
+    bmin = 1.0 - np.diag(Q)
+    if np.any(bmin <= 0):
+        i = int(np.argmin(bmin))
+        raise UncertaintyTooLarge(
+            f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
+            f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})")
+    return ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho)

@@ -1,0 +1,377 @@
+"""The suction law's arithmetic, each equation written once (S85 §3, Appendix; docs/theory.md §3).
+
+Every per-tick quantity of suction control is one function here: the
+rigorous closed-loop bounds ``Q``, ``dh`` (theory §3.2), the margins
+(46)-(48), the gain numerator ``k'`` (A4), the gain matrix of (A5), the
+exact gains ``A k = k'`` (A5), the simplified gains (corrected (50)), the
+``k̄ - k`` shift of the dynamic balance (27), the torque (35), (49), the
+dynamic balance update (28)-(29), the certificate filter and an upper
+bound of a Perron root.
+
+They are Numba functions (the 1 kHz path of
+:class:`~robosmc.controllers.SuctionController`), and they are also the
+readable reference: the design functions of :mod:`robosmc.design.bounds`
+and :mod:`robosmc.design.suction` call the same functions, and with
+``NUMBA_DISABLE_JIT=1`` every one of them runs as plain Python
+(``tests/test_suction_core.py`` checks that the interpreted and the
+compiled controller give the same torques). Nothing here is derived twice.
+
+Status codes returned by the law functions: 0 done; 1 ``ρ(P) >= 1`` (the
+declared set cannot be bounded at that state); 2 some ``β_min <= 0``
+(condition (45) fails); 3 the gain system (A5) is not admissible and
+scaling was not allowed; 4 it was not admissible and was scaled at that
+state alone (Remark 2 applied pointwise: no guarantee at that tick).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DONE, UNBOUNDED, BETA_MIN, INADMISSIBLE, SCALED = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def matmul(A, B):
+    """``A @ B`` by plain loops (faster than BLAS for the 2-12 dimensional matrices here)."""
+    n, k = A.shape
+    m = B.shape[1]
+    C = np.zeros((n, m))
+    for i in range(n):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(m):
+                    C[i, j] += a * B[p, j]
+    return C
+
+
+@njit(cache=True)
+def matvec(A, x):
+    """``A @ x`` by plain loops."""
+    n, k = A.shape
+    y = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        y[i] = acc
+    return y
+
+
+@njit(cache=True)
+def perron_bound(B):
+    """An upper bound of the spectral radius ρ(B) of a nonnegative matrix, exact whenever it is >= 1.
+
+    First the smaller of the largest row and column sums, then the
+    Collatz-Wielandt bound ``max_i (B x)_i / x_i`` along a power iteration
+    (each >= ρ(B) for ``x > 0``), stopping as soon as the bound is below 1;
+    if it never gets there, the exact ρ(B) from the eigenvalues. So
+    ``perron_bound(B) < 1`` exactly when ``ρ(B) < 1``: the test every
+    caller makes, at the cost of a few row sums in the common case.
+    """
+    n = B.shape[0]
+    r = 0.0
+    c = 0.0
+    for i in range(n):
+        ri = 0.0
+        ci = 0.0
+        for j in range(n):
+            ri += B[i, j]
+            ci += B[j, i]
+        r = max(r, ri)
+        c = max(c, ci)
+    ub = min(r, c)
+    if ub < 1.0:
+        return ub
+    x = np.ones(n)
+    for _ in range(60):
+        y = matvec(B, x) + 1e-300
+        cur = 0.0
+        for i in range(n):
+            cur = max(cur, y[i] / x[i])
+        ub = min(ub, cur)
+        if ub < 1.0:
+            return ub
+        x = y / y.max() + 1e-12  # keep x positive
+    return np.abs(np.linalg.eigvals(B.astype(np.complex128))).max()
+
+
+# ----- closed-loop bounds (theory §3.2) -------------------------------------------------
+@njit(cache=True)
+def direction_sums(Linv, R_d, h_d, w):
+    """``P = Σ_d w_d |R̂⁻¹ R_d|`` and ``Σ_d w_d |R̂⁻¹ h_d|`` from the direction matrices ``R_d``."""
+    n = Linv.shape[0]
+    P = np.zeros((n, n))
+    hsum = np.zeros(n)
+    for d in range(w.shape[0]):
+        P += w[d] * np.abs(matmul(Linv, R_d[d]))
+        hsum += w[d] * np.abs(matvec(Linv, h_d[d]))
+    return P, hsum
+
+
+@njit(cache=True)
+def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
+    """:func:`direction_sums` with ``R_d = J_lᵀ I_d J_l + diag(arm_d)`` never formed.
+
+    ``R̂⁻¹ R_d = (R̂⁻¹ J_lᵀ)(I_d J_l) + R̂⁻¹ diag(arm_d)``: products of
+    ``n x 6`` and ``6 x n`` blocks, for directions that each live on one
+    body ``l = bodies[d]`` with spatial inertia ``I6[d]``.
+    """
+    n = Linv.shape[0]
+    P = np.zeros((n, n))
+    hsum = np.zeros(n)
+    X = np.empty((n, 6))
+    Y = np.empty((6, n))
+    for d in range(w.shape[0]):
+        Jl = J[bodies[d]]
+        for i in range(n):
+            for a in range(6):
+                acc = 0.0
+                for k in range(n):
+                    acc += Linv[i, k] * Jl[a, k]
+                X[i, a] = acc
+        for a in range(6):
+            for j in range(n):
+                acc = 0.0
+                for b in range(6):
+                    acc += I6[d, a, b] * Jl[b, j]
+                Y[a, j] = acc
+        for i in range(n):
+            acc_h = 0.0
+            for j in range(n):
+                acc = Linv[i, j] * arm[d, j, j]
+                for a in range(6):
+                    acc += X[i, a] * Y[a, j]
+                P[i, j] += w[d] * abs(acc)
+                acc_h += Linv[i, j] * h_d[d, j]
+            hsum[i] += w[d] * abs(acc_h)
+    return P, hsum
+
+
+@njit(cache=True)
+def rigorous_bounds(P, hsum, Linv, d_max):
+    """``(status, ρ bound, Q, dh)``: ``Q = P (I - P)⁻¹``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)`` (theory §3.2).
+
+    Valid when ``ρ(P) < 1``; otherwise status 1 and zeros.
+    """
+    n = P.shape[0]
+    rho = perron_bound(P)
+    if rho >= 1.0:
+        return UNBOUNDED, rho, np.zeros((n, n)), np.zeros(n)
+    Q = matmul(P, np.ascontiguousarray(np.linalg.inv(np.eye(n) - P)))
+    v = hsum + matvec(np.abs(Linv), d_max)
+    return DONE, rho, Q, v + matvec(Q, v)
+
+
+@njit(cache=True)
+def first_order_bounds(Linv, dR, dh_plus):
+    """The paper's §3.3 practice: ``L_i`` from ``R̂⁻¹``, ``Q = |R̂⁻¹| ΔR⁺``, ``dh = |R̂⁻¹| Δh⁺`` (not rigorous)."""
+    Labs = np.abs(Linv)
+    return matmul(Labs, dR), matvec(Labs, dh_plus)
+
+
+# ----- margins and gains (S85 (46)-(48), (A1)-(A5)) -----------------------------------------
+@njit(cache=True)
+def margins(Q):
+    """``(status, β_min, β, G, c, ζ)`` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
+
+    ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46), ``G_i = (β_min β_max)^(-1/2)`` (47),
+    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``.
+    """
+    n = Q.shape[0]
+    bmin = np.empty(n)
+    for i in range(n):
+        bmin[i] = 1.0 - Q[i, i]
+    for i in range(n):
+        if bmin[i] <= 0.0:
+            z = np.zeros(n)
+            return BETA_MIN, bmin, z, z, z, z
+    bmax = 2.0 - bmin
+    beta = np.sqrt(bmax / bmin)
+    G = 1.0 / np.sqrt(bmin * bmax)
+    c = 2.0 / (beta + 1.0 / beta)
+    zeta = (beta - 1.0 / beta) / (beta + 1.0 / beta)
+    return DONE, bmin, beta, G, c, zeta
+
+
+@njit(cache=True)
+def saturation(s, phi, rho):
+    """``ρ⁻¹ sat(ρ s/Φ)`` per joint (``sat(s/Φ)`` for ρ = 1; Remark 2 of the Appendix)."""
+    n = s.shape[0]
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = min(1.0, max(-1.0, rho * s[i] / phi[i])) / rho
+    return w
+
+
+@njit(cache=True)
+def kbar_shift(lam, phi, beta, kd, dynamic):
+    """``k̄ - k = λΦ/β - k(X_d)`` of the dynamic balance (27); zero for the static one."""
+    if dynamic:
+        return lam * phi / beta - kd
+    return np.zeros(lam.shape[0])
+
+
+@njit(cache=True)
+def gain_numerator(Q, dh, beta, G, c, zeta, u0, w, shift, eta, rho):
+    """``k'`` of (A4), times ρ (Remark 2):
+    ``k'_i = ρ β_i (ζ_i|u_i0| + dh_i + Σ_{j≠i} G_j Δ_ij |c_j u_j0 + (k̄_j - k_j) w_j| + η_i)``, ``Δ_ij = Q_ij``.
+
+    On the desired trajectory (``w = 0``, ``u0 = -q̈_d``) this is ``k(X_d)``, the corrected (50).
+    """
+    n = Q.shape[0]
+    kp = np.empty(n)
+    for i in range(n):
+        acc = zeta[i] * abs(u0[i]) + dh[i] + eta[i]
+        for j in range(n):
+            if j != i:
+                acc += G[j] * Q[i, j] * abs(c[j] * u0[j] + shift[j] * w[j])
+        kp[i] = rho * beta[i] * acc
+    return kp
+
+
+@njit(cache=True)
+def gain_matrix(Q, beta, G, w):
+    """``I - A`` of (A5): ``B_ij = β_i Δ_ij G_j |w_j|`` for ``i ≠ j`` (``w = 1``: Remark 1's test matrix)."""
+    n = Q.shape[0]
+    B = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            if j != i:
+                B[i, j] = beta[i] * Q[i, j] * G[j] * abs(w[j])
+    return B
+
+
+@njit(cache=True)
+def exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inadmissible):
+    """``(status, k, ρ bound of I - A)``: the exact gains ``A k = k'`` (A3)-(A5).
+
+    ``A`` is admissible (all ``k_i > 0``) iff ``ρ(I - A) < 1`` (A's real
+    eigenvalues positive: ``I - A >= 0``, the Metzler argument). If not, and
+    ``scale_inadmissible``, ``I - A`` is divided by ``1.1 ρ`` at this state
+    alone (status 4); else status 3.
+    """
+    n = Q.shape[0]
+    kp = gain_numerator(Q, dh, beta, G, c, zeta, u0, saturation(s, phi, 1.0), shift, eta, rho)
+    B = gain_matrix(Q, beta, G, saturation(s, phi, rho))
+    perron = perron_bound(B)
+    status = DONE
+    if perron >= 1.0:
+        if not scale_inadmissible:
+            return INADMISSIBLE, np.zeros(n), perron
+        B = B / (1.1 * perron)
+        status = SCALED
+    return status, np.linalg.solve(np.eye(n) - B, kp), perron
+
+
+@njit(cache=True)
+def simplified_gains(kd, beta, zeta, rate_fb, rho):
+    """``k = ρ k(X_d) + ρ β ζ |λ̇ terms|``: (A2) on the desired trajectory (corrected (50); §3.3 Remark 2).
+
+    ``kd`` is already ``ρ k(X_d)``.
+    """
+    return kd + rho * beta * zeta * np.abs(rate_fb)
+
+
+@njit(cache=True)
+def torque(M_used, h, G, c, u0, kbar, s, phi):
+    """``τ = R̂ u + ĥ`` (35) with ``u_i = -G_i [c_i u_i0 + k̄_i sat(s_i/Φ_i)]`` (49)."""
+    u = -G * (c * u0 + kbar * saturation(s, phi, 1.0))
+    return matvec(M_used, u) + h
+
+
+# ----- one tick of the exact law ---------------------------------------------------------------
+@njit(cache=True)
+def exact_law(M_used, h, Q, dh, u0, s, phi, kd, lam, eta, rho, dynamic, scale_inadmissible):
+    """Margins, exact gains and torque from the bounds ``Q``, ``dh`` of this state.
+
+    Returns ``(status, tau, k, kbar, beta, G, beta_min, perron)``.
+    """
+    n = Q.shape[0]
+    status, bmin, beta, G, c, zeta = margins(Q)
+    if status != DONE:
+        z = np.zeros(n)
+        return status, z, z, z, beta, G, bmin, np.nan
+    shift = kbar_shift(lam, phi, beta, kd, dynamic)
+    status, k, perron = exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inadmissible)
+    if status == INADMISSIBLE:
+        z = np.zeros(n)
+        return status, z, z, z, beta, G, bmin, perron
+    kbar = k + shift
+    return status, torque(M_used, h, G, c, u0, kbar, s, phi), k, kbar, beta, G, bmin, perron
+
+
+@njit(cache=True)
+def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, u0, s, phi, kd, lam, eta, rho, dynamic,
+                 scale_inadmissible):
+    """One tick with the rigorous bounds at the measured state, from the body Jacobians.
+
+    ``P`` gains ``|M_used⁻¹ (M_used - R̂)|``, the known part of ``ΔR`` of a
+    simplified (e.g. block-diagonal) model. Returns
+    ``(status, tau, k, kbar, beta, G, beta_min, perron)``; status 1 when ``ρ(P) >= 1``.
+    """
+    n = M.shape[0]
+    Linv = np.ascontiguousarray(np.linalg.inv(M_used))
+    P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
+    P += np.abs(matmul(Linv, M_used - M))
+    status, rho_P, Q, dh = rigorous_bounds(P, hsum, Linv, d_max)
+    if status != DONE:
+        z = np.zeros(n)
+        return status, z, z, z, z, z, z, rho_P
+    return exact_law(M_used, h, Q, dh, u0, s, phi, kd, lam, eta, rho, dynamic, scale_inadmissible)
+
+
+@njit(cache=True)
+def simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, rho, dynamic):
+    """One tick of the simplified law from the margins of the desired state; ``(tau, k, kbar)``."""
+    k = simplified_gains(kd, beta, zeta, rate_fb, rho)
+    kbar = k + kbar_shift(lam, phi, beta, kd, dynamic)
+    return torque(M_used, h, G, c, u0, kbar, s, phi), k, kbar
+
+
+# ----- boundary layers (S85 (28)-(29); the certificate filter, theory §2.3) ------------------
+@njit(cache=True)
+def dynamic_balance_step(phi, kd, beta, lam, dt):
+    """Φ after ``dt`` with ``k(X_d)`` and λ held: the exact solution of (28)-(29), per joint.
+
+    Both cases relax to ``Φ* = β k / λ``: (28) while ``Φ <= Φ*`` (rate λ),
+    (29) while ``Φ >= Φ*`` (rate λ/β²); an exponential approach never
+    crosses ``Φ*``, so one exponential per sample is exact for a held ``k``.
+    """
+    n = phi.shape[0]
+    out = np.empty(n)
+    for j in range(n):
+        target = beta[j] * kd[j] / lam[j]
+        rate = lam[j] if phi[j] <= target else lam[j] / beta[j] ** 2
+        out[j] = target + (phi[j] - target) * np.exp(-rate * dt)
+    return out
+
+
+@njit(cache=True)
+def layer_bound(W, cst, phi):
+    """The certificate ``B_i = Σ_m W_im c_m`` with ``c_0 = Φ`` and the filter states ``c`` (channels, order)."""
+    n, m = cst.shape
+    order = W.shape[1]
+    out = np.empty((n, order))
+    for j in range(n):
+        for i in range(order):
+            acc = W[j, i, 0] * phi[j]
+            for q in range(m):
+                acc += W[j, i, q + 1] * cst[j, q]
+            out[j, i] = acc
+    return out
+
+
+@njit(cache=True)
+def layer_step(Ad, Bd, cst, phi):
+    """The certificate filter states one sample on with Φ held: ``c ← A_d c + B_d Φ``."""
+    n, m = cst.shape
+    out = np.empty((n, m))
+    for j in range(n):
+        for a in range(m):
+            acc = Bd[j, a] * phi[j]
+            for b in range(m):
+                acc += Ad[j, a, b] * cst[j, b]
+            out[j, a] = acc
+    return out

@@ -1,0 +1,170 @@
+"""The suction law's arithmetic (robosmc.design.suction_core) against independent computations."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robosmc.design import perron_root
+from robosmc.design import suction_core as core
+from robosmc.design.bounds import direction_terms_regressor, jacobian_terms
+from robosmc.models import load
+from robosmc.uncertainty import ModelUncertainty
+
+from .conftest import random_state
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 7), scale=st.floats(0.01, 3.0))
+def test_perron_bound_bounds_the_spectral_radius_and_decides_below_one(seed, n, scale):
+    B = scale * np.random.default_rng(seed).uniform(0, 1, (n, n)) / n
+    rho = float(np.max(np.abs(np.linalg.eigvals(B))))  # LAPACK's eigenvalues, not the power iteration
+    ub = core.perron_bound(B)
+    assert ub >= rho - 1e-12 * max(1.0, rho)
+    if abs(rho - 1.0) > 1e-9:  # the decision the callers make is exact
+        assert (ub < 1.0) == (rho < 1.0), (ub, rho)
+    if ub >= 1.0:
+        assert ub == pytest.approx(rho, rel=1e-9)  # exact whenever >= 1
+
+
+def test_perron_root_is_the_spectral_radius_not_a_row_sum():
+    # ρ of [[0, a], [b, 0]] is sqrt(ab); its max row sum is max(a, b)
+    B = np.array([[0.0, 0.99], [0.01, 0.0]])
+    assert perron_root(B) == pytest.approx(np.sqrt(0.99 * 0.01), rel=1e-12)
+    assert core.perron_bound(B) >= perron_root(B)
+
+
+def _random_bounds(rng, n, size):
+    Q = size * rng.uniform(0, 1, (n, n)) / n
+    return Q, rng.uniform(0, 2, n)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 7), size=st.floats(0.01, 0.6), dynamic=st.booleans())
+def test_exact_gains_meet_the_appendix_requirement_A2(seed, n, size, dynamic):
+    """(A2): k_i >= β_i (ζ_i|u_i0| + dh_i + Σ_{j≠i} Δ_ij |u_j| + η_i), with u_j the command the law gives."""
+    rng = np.random.default_rng(seed)
+    Q, dh = _random_bounds(rng, n, size)
+    status, bmin, beta, G, c, zeta = core.margins(Q)
+    if status != core.DONE:
+        return  # β_min <= 0: no gains exist (tested below)
+    u0, phi = rng.normal(0, 5, n), rng.uniform(0.1, 2, n)
+    s = phi * rng.uniform(-3, 3, n)
+    kd, lam, eta = rng.uniform(0, 5, n), rng.uniform(5, 40, n), rng.uniform(0.01, 1, n)
+    shift = core.kbar_shift(lam, phi, beta, kd, dynamic)
+    status, k, _ = core.exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, 1.0, False)
+    if status == core.INADMISSIBLE:
+        # (A5) inadmissible: the real eigenvalues of A are not all positive
+        A = np.eye(n) - core.gain_matrix(Q, beta, G, np.clip(s / phi, -1, 1))
+        assert np.min(np.linalg.eigvals(A).real) <= 1e-12
+        return
+    w = np.clip(s / phi, -1, 1)
+    u = -G * (c * u0 + (k + shift) * w)  # the commanded u_j (49)
+    Delta = Q - np.diag(np.diag(Q))
+    need = beta * (zeta * np.abs(u0) + dh + Delta @ np.abs(u) + eta)
+    assert np.all(k >= need - 1e-9 * (1 + np.abs(need))), (k, need)
+
+
+def test_margins_by_hand():
+    # Q_ii = 0.2: β_min = 0.8, β_max = 1.2, β = sqrt(1.5), G = 1/sqrt(0.96)
+    status, bmin, beta, G, c, zeta = core.margins(np.array([[0.2, 0.1], [0.0, 0.2]]))
+    assert status == core.DONE
+    np.testing.assert_allclose(bmin, 0.8)
+    np.testing.assert_allclose(beta, np.sqrt(1.5))
+    np.testing.assert_allclose(G, 1 / np.sqrt(0.96))
+    b = np.sqrt(1.5)
+    np.testing.assert_allclose(c, 2 / (b + 1 / b))
+    np.testing.assert_allclose(zeta, (b - 1 / b) / (b + 1 / b))
+    assert core.margins(np.array([[1.0, 0.0], [0.0, 0.1]]))[0] == core.BETA_MIN
+
+
+def test_rigorous_bounds_are_the_neumann_series():
+    rng = np.random.default_rng(3)
+    P = rng.uniform(0, 0.1, (4, 4))
+    Linv = rng.normal(0, 1, (4, 4))
+    hsum, d_max = rng.uniform(0, 1, 4), rng.uniform(0, 1, 4)
+    status, rho, Q, dh = core.rigorous_bounds(P, hsum, Linv, d_max)
+    series = sum(np.linalg.matrix_power(P, k) for k in range(1, 60))  # P + P² + ... = P (I - P)⁻¹
+    np.testing.assert_allclose(Q, series, rtol=1e-12)
+    v = hsum + np.abs(Linv) @ d_max
+    np.testing.assert_allclose(dh, v + series @ v, rtol=1e-12)
+    assert core.rigorous_bounds(2 * np.ones((3, 3)), hsum[:3], Linv[:3, :3], d_max[:3])[0] == core.UNBOUNDED
+
+
+def test_jacobian_sums_equal_the_sums_over_regressor_matrices():
+    unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.5, armature=0.1)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q, qd, _ = random_state(unc.nominal, rng)
+        Linv = np.linalg.inv(unc.nominal.mass_matrix(q))
+        R_d, h_d = direction_terms_regressor(unc, q, qd)  # regressor columns: an independent route
+        P1, h1 = core.direction_sums(Linv, R_d, h_d, unc.weights)
+        J, h_d2 = jacobian_terms(unc, q, qd)
+        bodies, I6 = unc.spatial
+        P2, h2 = core.jacobian_sums(Linv, J, I6, bodies, unc.armature_matrices, h_d2, unc.weights)
+        np.testing.assert_allclose(P2, P1, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(h2, h1, rtol=1e-10, atol=1e-13)
+
+
+def test_dynamic_balance_step_solves_the_balance_ode():
+    from scipy.integrate import solve_ivp
+
+    from robosmc.design import dynamic_balance_rate
+
+    for phi0, kd, beta, lam in ((1.0, 2.0, 1.3, 10.0), (0.05, 2.0, 1.3, 10.0)):
+        sol = solve_ivp(lambda t, p: [dynamic_balance_rate(p[0], kd, beta, lam)], (0, 0.05), [phi0],
+                        rtol=1e-12, atol=1e-14)
+        out = core.dynamic_balance_step(np.array([phi0]), np.array([kd]), np.array([beta]), np.array([lam]), 0.05)
+        assert out[0] == pytest.approx(sol.y[0, -1], rel=1e-9)
+
+
+TRACE = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from robosmc.controllers import SuctionController
+    from robosmc.models import load
+    from robosmc.trajectories import Quintic
+    from robosmc.uncertainty import ModelUncertainty
+
+    traj = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
+    unc = ModelUncertainty.links(load("puma560_dd"), 0.15, payload=1.0, viscous=0.01)
+    out = {}
+    for gains, bounds, balance in (("exact", "rigorous", "dynamic"), ("exact", "first-order", "static"),
+                                   ("simplified", "rigorous", "dynamic")):
+        ctrl = SuctionController(unc, traj, bandwidth=[15.0] * 3 + [30.0] * 3, period=1e-3, gains=gains,
+                                 bounds=bounds, balance=balance, structure=[(0, 1, 2), (3, 4, 5)], horizon=0.05)
+        rng = np.random.default_rng(5)
+        taus = []
+        for k in range(40):
+            q_d, qd_d, _ = traj.evaluate(k * 1e-3)
+            taus.append(ctrl.step(k * 1e-3, q_d + rng.normal(0, 0.02, 6), qd_d + rng.normal(0, 0.2, 6)).tolist())
+        sig = ctrl.signals()
+        out[gains + " " + bounds] = {"tau": taus, **{key: sig[key].tolist() for key in
+                                     ("k", "kbar", "Phi", "beta", "precision_bound", "velocity_bound")}}
+    json.dump(out, sys.stdout)
+""")
+
+
+def _trace(env_extra: dict) -> dict:
+    env = {**os.environ, **env_extra}
+    done = subprocess.run([sys.executable, "-c", TRACE], capture_output=True, text=True, env=env, check=True)
+    return json.loads(done.stdout)
+
+
+def test_interpreted_and_compiled_suction_law_agree():
+    """The same functions with NUMBA_DISABLE_JIT=1 (plain Python) and compiled: one arithmetic, two executions."""
+    interpreted = _trace({"NUMBA_DISABLE_JIT": "1"})
+    compiled = _trace({})
+    assert interpreted.keys() == compiled.keys() and len(compiled) == 3
+    for case in compiled:
+        for key, value in compiled[case].items():
+            # the same operations in the same order; LAPACK inverses may differ in the last bits
+            np.testing.assert_allclose(interpreted[case][key], value, rtol=1e-10, atol=1e-12, err_msg=case + key)
