@@ -17,5 +17,5 @@ print(predict_precision(known, traj, bandwidth=20.0, period=1e-3).summary())  # 
 ctrl = SuctionController(known, traj, bandwidth=20.0, period=1e-3)  # exact gains, dynamic balance
 true = known.sample(np.random.default_rng(0))  # one robot from the declared set
 m = metrics(simulate(Plant(true), ctrl, traj, duration=2.0), settle_time=0.3)
-print("max |e| (rad):", np.round(m["max_error_after_settle"], 5))
-print("certificate  :", np.round(m["predicted_bound"], 5), "violations:", m["bound_violations"])
+print("max |e| (rad):", np.round(m.max_error_after_settle, 5))
+print("certificate  :", np.round(m.predicted_bound, 5), "violations:", m.bound_violations)

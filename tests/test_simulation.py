@@ -128,7 +128,7 @@ def test_divergence_stops_with_time_and_state():
     assert not res.success and res.diverged_at == pytest.approx(info.value.t)
     assert res.t.size == round(res.diverged_at / 1e-3)
     m = metrics(res)
-    assert m["diverged"] and m["diverged_at"] == res.diverged_at
+    assert m.diverged and m.diverged_at == res.diverged_at
     nan = OpenLoop(2, 1e-3, lambda t: [np.nan, 0.0] if t > 0.005 else [0.0, 0.0])
     bad = simulate(Plant(arm), nan, rest(2), duration=1.0, on_divergence="return")
     assert "non-finite torque" in bad.message and bad.t.size == 7
@@ -172,16 +172,16 @@ def hand_result():
 
 def test_metrics_by_hand():
     m = metrics(hand_result(), settle_time=0.15)
-    assert m["max_error"] == pytest.approx([0.1, 0.3])
-    assert m["rms_error"] == pytest.approx([np.sqrt((0.01 + 0.01 + 0.0025) / 5), np.sqrt((0.04 + 0.09) / 5)])
-    assert m["max_error_after_settle"] == pytest.approx([0.1, 0.3])
-    assert m["max_torque"] == [1.0, 2.0]
+    assert m.max_error == pytest.approx([0.1, 0.3])
+    assert m.rms_error == pytest.approx([np.sqrt((0.01 + 0.01 + 0.0025) / 5), np.sqrt((0.04 + 0.09) / 5)])
+    assert m.max_error_after_settle == pytest.approx([0.1, 0.3])
+    assert m.max_torque == [1.0, 2.0]
     # total variation: joint 1 |1|+|-2|+|2|+0 = 5, joint 2: 2; over 5 samples x 0.1 s
-    assert m["chattering_per_joint"] == pytest.approx([10.0, 4.0])
-    assert m["chattering"] == pytest.approx(14.0)
-    assert m["predicted_bound"] == [0.25, 0.25]
-    assert m["bound_violations"] == 1  # only t = 0.2 (|e2| = 0.3); t = 0.1 is before settling
-    assert m["effort"] == pytest.approx(0.1 * (1 + 1 + 5 + 5))
+    assert m.chattering_per_joint == pytest.approx([10.0, 4.0])
+    assert m.chattering == pytest.approx(14.0)
+    assert m.predicted_bound == [0.25, 0.25]
+    assert m.bound_violations == 1  # only t = 0.2 (|e2| = 0.3); t = 0.1 is before settling
+    assert m.effort == pytest.approx(0.1 * (1 + 1 + 5 + 5))
 
 
 def test_save_and_load_round_trip(tmp_path):
@@ -206,5 +206,5 @@ def test_layer_violations_are_counted_after_settling():
     ratio = np.array([[0.5, 2.0], [1.5, 0.0], [0.2, 0.1], [0.0, -1.2], [0.9, 0.9]])
     r = SimulationResult(t=h.t, q=h.q, qd=h.qd, q_d=h.q_d, qd_d=h.qd_d, tau=h.tau, tau_applied=h.tau,
                          signals={"s_over_Phi": ratio}, meta=h.meta)
-    assert metrics(r, settle_time=0.15)["layer_violations"] == 1  # t = 0.3 only (t = 0.0, 0.1 before settling)
-    assert "layer_violations" not in metrics(h)
+    assert metrics(r, settle_time=0.15).layer_violations == 1  # t = 0.3 only (t = 0.0, 0.1 before settling)
+    assert metrics(h).layer_violations is None

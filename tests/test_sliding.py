@@ -131,7 +131,7 @@ def test_errors_stay_inside_the_guaranteed_bounds(n, law, seed):
     settle = 5 * (n - 1) / lam  # the bounds hold after a few time constants (n-1)/λ
     res = simulate(plant, ctrl, StateTrajectory((desired,), (n,)), duration=round(settle + 1.5, 3), seed=seed)
     m = metrics(res, settle_time=settle)
-    assert m["bound_violations"] == 0, (m["max_error_after_settle"], m["predicted_bound"])
+    assert m.bound_violations == 0, (m.max_error_after_settle, m.predicted_bound)
     assert np.abs(res.signals["s_over_Phi"][res.t >= settle]).max() <= 1.0 + 1e-3  # s stays in the layer
 
 
@@ -227,6 +227,6 @@ def test_decoupled_multi_input_form_with_coupling():
     ctrl = SlidingController([ch1, ch2], bandwidth=[8.0, 5.0], period=1e-3, law="dynamic")
     res = simulate(plant, ctrl, StateTrajectory((d1, d2), (2, 1)), duration=2.0)
     m = metrics(res, settle_time=0.5)
-    assert len(m["max_error"]) == 3  # x̃1, x̃1', x̃2
-    assert m["bound_violations"] == 0
+    assert len(m.max_error) == 3  # x̃1, x̃1', x̃2
+    assert m.bound_violations == 0
     assert res.signals["s"].shape == (2000, 2) and res.signals["precision_bound"].shape == (2000, 3)

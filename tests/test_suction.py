@@ -117,7 +117,7 @@ def test_certificate_holds_in_simulation(name, seed):
     res = simulate(plant, ctrl, traj, duration=traj.duration + 0.3, seed=seed)
     settle = 0.3  # a few time constants 1/λ of the s-dynamics
     m = metrics(res, settle_time=settle)
-    assert m["bound_violations"] == 0, (m["max_error_after_settle"], m["predicted_bound"])
+    assert m.bound_violations == 0, (m.max_error_after_settle, m.predicted_bound)
     inside = np.abs(res.signals["s_over_Phi"][res.t >= settle])
     assert inside.max() <= 1.0 + 1e-6
 
@@ -174,7 +174,7 @@ def test_decoupled_arm_and_wrist_satisfy_the_sliding_condition():
     true = unc.sample(np.random.default_rng(3))
     res = simulate(Plant(true), ctrl, traj, duration=traj.duration + 0.3)
     m = metrics(res, settle_time=0.3)
-    assert m["bound_violations"] == 0
+    assert m.bound_violations == 0
     # the block-diagonal model applies no cross-coupling torque: τ = blockdiag(R̂) u + ĥ
     assert ctrl.describe()["structure"] == [[0, 1, 2], [3, 4, 5]]
 
@@ -198,7 +198,7 @@ def test_remark2_scaling_restores_admissibility():
     assert checked > 10
     true = unc.sample(np.random.default_rng(4))
     res = simulate(Plant(true), ctrl, traj, duration=traj.duration)
-    assert metrics(res, settle_time=0.3)["bound_violations"] == 0
+    assert metrics(res, settle_time=0.3).bound_violations == 0
     assert res.signals["scaling_premise"].min() == 1.0
     assert res.signals["certificate_void"].max() == 0.0
 

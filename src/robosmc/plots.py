@@ -157,3 +157,91 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="both")
     return _finish(fig, np.array([ax]), Path(path))
+
+
+def plot_sweep(rows: list[dict], out: Path) -> Path | None:
+    """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller."""
+    import json
+
+    ok = [r for r in rows if not r["failed"]]
+    if not ok:
+        return None
+    first = sorted(json.loads(ok[0]["point"]))
+    if not first:
+        return None
+    axis = first[0]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k, ctrl in enumerate(sorted({r["controller"] for r in ok})):
+        by = {}
+        for r in ok:
+            if r["controller"] == ctrl:
+                x = json.loads(r["point"])[axis]
+                by.setdefault(x, []).append(np.inf if r["diverged"] else max(r["max_error"]))
+        xs = sorted(by)
+        mean = [np.mean(by[x]) for x in xs]
+        lo = [np.min(by[x]) for x in xs]
+        hi = [np.max(by[x]) for x in xs]
+        ax.semilogy(xs, mean, "o-", color=f"C{k}", label=ctrl)
+        ax.fill_between(xs, lo, hi, color=f"C{k}", alpha=0.2)
+    ax.set_xlabel(axis)
+    ax.set_ylabel("max |e| (rad), mean and range over draws")
+    ax.set_title("sweep")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "sweep.png", dpi=110)
+    plt.close(fig)
+    return out / "sweep.png"
+
+
+def plot_fig5(out: Path, curves: dict, levels) -> None:
+    """Slotine's Fig. 5 (``fig5.png``: max and RMS error against the uncertainty level) and the crossing
+    point against λ (``fig5_lambda.png``), from the curves of ``s85-fig5``."""
+    x = 100 * np.asarray(levels)
+    keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
+    fig, axes = plt.subplots(2, len(keys), figsize=(6 * len(keys), 7), squeeze=False, sharex=True)
+    for col, key in enumerate(keys):
+        c = curves[key]
+        for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms", "RMS joint error (rad)"))):
+            ax = axes[row, col]
+            for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
+                                               ("suction", "II: suction, 2 x 3-DOF models"))):
+                y = np.array([np.nan if v is None else v for v in c[ctrl][f"mean_{metric}_error"]], dtype=float)
+                ax.plot(x, y, "o-", color=f"C{k}", label=label)
+                if metric == "max":  # the spread across draws
+                    lo = np.array([np.nan if v is None else v for v in c[ctrl]["min_max_error"]], dtype=float)
+                    hi = np.array([np.nan if v is None else v for v in c[ctrl]["max_max_error"]], dtype=float)
+                    ax.fill_between(x, lo, np.minimum(hi, 10 * np.nanmax(y[np.isfinite(y)], initial=1)),
+                                    color=f"C{k}", alpha=0.2)
+            if c["crossing_point"] is not None and metric == "max":
+                ax.axvline(100 * c["crossing_point"], color="k", ls="--", lw=0.8,
+                           label=f"alpha = {100 * c['crossing_point']:.1f}%")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{ylabel}, mean over draws")
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=8)
+            if row == 0:
+                ax.set_title(key)
+            else:
+                ax.set_xlabel("inertia uncertainty (%)")
+    fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, key in enumerate(kk for kk in curves if kk.startswith("puma560_dd")):
+        c = curves[key]
+        d = np.array([np.nan if (a is None or b is None) else a / b for a, b in
+                      zip(c["suction"]["mean_max_error"], c["computed-torque"]["mean_max_error"])], dtype=float)
+        a = c["crossing_point"]
+        ax.plot(x, d, "o-", color=f"C{k}", label=f"{key}, alpha = " + ("none" if a is None else f"{100 * a:.1f}%"))
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("inertia uncertainty (%)")
+    ax.set_ylabel("suction / computed torque (mean max error)")
+    ax.set_title("The crossing point moves left as the allowed bandwidth grows")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig5_lambda.png", dpi=110)
+    plt.close(fig)

@@ -62,7 +62,7 @@ def run_entry(
         "outside_declared_bounds": outside_declared_bounds,
         "expect_violation": expect_violation,
     }
-    entry.update(m)
+    entry.update(m.to_dict())
     entry.update(extra)
     return _plain(entry)
 

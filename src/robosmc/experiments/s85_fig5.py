@@ -45,9 +45,10 @@ from ..controllers import SuctionController
 from ..models import load
 from ..trajectories import Quintic
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from ..plots import plot_fig5
 from .common import write_summary
 from .scenario import validate
-from .sweep import execute, read_table
+from .sweep import execute, read_table, row_entry
 
 Q0 = [-1.0, -0.6, 0.6, -np.pi / 2, 0.8, -np.pi / 2]
 Q1 = [1.0, 0.0, -0.3, np.pi / 2, -0.8, np.pi / 2]
@@ -139,18 +140,12 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
         if p is None:
             continue
         suction = r["controller"].startswith("suction")
-        inside = p["level"] <= p["declared"]
-        runs.append({"name": f"{r['run_id']} | {r['controller']}", "robot": p["robot"],
-                     "controller": "suction" if suction else "computed-torque",
-                     "law": "dynamic" if suction else None,
-                     "params": {**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
-                                "message": r["message"]},
-                     "payload": None, "T_beta": None,
-                     "outside_declared_bounds": bool(suction and not inside), "expect_violation": False,
-                     "max_error": r["max_error"], "rms_error": r["rms_error"],
-                     "max_error_after_settle": r["max_error_after_settle"], "predicted_bound": r["predicted_bound"],
-                     "bound_violations": r["bound_violations"], "chattering": r["chattering"],
-                     "diverged": r["diverged"], "diverged_at": r["diverged_at"], "uncertainty_level": p["level"]})
+        runs.append(row_entry(r, robot=p["robot"], controller=None if r["failed"] else
+                              ("suction" if suction else "computed-torque"), law="dynamic" if suction else None,
+                              params={**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
+                                      "message": r["message"]},
+                              outside_declared_bounds=bool(suction and p["level"] > p["declared"]),
+                              uncertainty_level=p["level"]))
     for robot, lam in cases:
         key = f"{robot} lambda={lam:g}"
         curve = {}
@@ -194,65 +189,9 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
         "alpha_shrinks_as_lambda_grows": all(a is not None for a in alphas)
         and all(alphas[k + 1] <= alphas[k] for k in range(len(alphas) - 1)),
     }
-    _plot(out, curves, levels)
+    plot_fig5(out, curves, levels)
+    (out / "curves.json").write_text(json.dumps(curves, indent=1))
     return write_summary(out, "s85-fig5", runs, claims, crossing_point=curves[main]["crossing_point"],
                          curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
                                                   "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},
                          figures=["fig5.png", "fig5_lambda.png"])
-
-
-def _plot(out: Path, curves: dict, levels) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    x = 100 * np.asarray(levels)
-    keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
-    fig, axes = plt.subplots(2, len(keys), figsize=(6 * len(keys), 7), squeeze=False, sharex=True)
-    for col, key in enumerate(keys):
-        c = curves[key]
-        for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms", "RMS joint error (rad)"))):
-            ax = axes[row, col]
-            for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
-                                               ("suction", "II: suction, 2 x 3-DOF models"))):
-                y = np.array([np.nan if v is None else v for v in c[ctrl][f"mean_{metric}_error"]], dtype=float)
-                ax.plot(x, y, "o-", color=f"C{k}", label=label)
-                if metric == "max":  # the spread across draws
-                    lo = np.array([np.nan if v is None else v for v in c[ctrl]["min_max_error"]], dtype=float)
-                    hi = np.array([np.nan if v is None else v for v in c[ctrl]["max_max_error"]], dtype=float)
-                    ax.fill_between(x, lo, np.minimum(hi, 10 * np.nanmax(y[np.isfinite(y)], initial=1)),
-                                    color=f"C{k}", alpha=0.2)
-            if c["crossing_point"] is not None and metric == "max":
-                ax.axvline(100 * c["crossing_point"], color="k", ls="--", lw=0.8,
-                           label=f"alpha = {100 * c['crossing_point']:.1f}%")
-            ax.set_yscale("log")
-            ax.set_ylabel(f"{ylabel}, mean over draws")
-            ax.grid(alpha=0.3, which="both")
-            ax.legend(fontsize=8)
-            if row == 0:
-                ax.set_title(key)
-            else:
-                ax.set_xlabel("inertia uncertainty (%)")
-    fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
-    fig.tight_layout()
-    fig.savefig(out / "fig5.png", dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for k, key in enumerate(kk for kk in curves if kk.startswith("puma560_dd")):
-        c = curves[key]
-        d = np.array([np.nan if (a is None or b is None) else a / b for a, b in
-                      zip(c["suction"]["mean_max_error"], c["computed-torque"]["mean_max_error"])], dtype=float)
-        a = c["crossing_point"]
-        ax.plot(x, d, "o-", color=f"C{k}", label=f"{key}, alpha = " + ("none" if a is None else f"{100 * a:.1f}%"))
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_yscale("log")
-    ax.set_xlabel("inertia uncertainty (%)")
-    ax.set_ylabel("suction / computed torque (mean max error)")
-    ax.set_title("The crossing point moves left as the allowed bandwidth grows")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig5_lambda.png", dpi=110)
-    plt.close(fig)
-    (out / "curves.json").write_text(json.dumps(curves, indent=1))

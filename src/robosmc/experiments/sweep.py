@@ -41,6 +41,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from ..errors import RobosmcError
+from ..plots import plot_sweep
 from .scenario import ScenarioError, load_scenario, validate
 
 _INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
@@ -135,6 +136,25 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
     return spec["run_id"], rows
 
 
+def row_entry(row: dict, *, robot: str | None, controller: str | None = None, law: str | None = None,
+              params: dict | None = None, outside_declared_bounds: bool = False, **extra) -> dict:
+    """One ``runs[*]`` entry of ``summary.json`` (docs/outputs.md) from a row of the sweep table.
+
+    A failed row (the scenario could not be built or run) names no controller: it is
+    ``"<run_id> (failed)"`` with ``failed = true`` and the message, and no metrics.
+    """
+    params = params if params is not None else {"point": json.loads(row["point"]), "draw": row["draw"],
+                                                "seed": row["seed"]}
+    if row["failed"]:
+        return {"name": f"{row['run_id']} (failed)", "robot": robot, "controller": None, "law": None,
+                "failed": True, "message": row["message"], "params": params}
+    return {"name": f"{row['run_id']} | {row['controller']}", "robot": robot,
+            "controller": controller or row["controller"], "law": law, "params": params, "payload": None,
+            "T_beta": None, "outside_declared_bounds": outside_declared_bounds, "expect_violation": False,
+            **{k: row[k] for k in METRIC_COLUMNS}, "bound_violations": row["bound_violations"],
+            "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"], **extra}
+
+
 SCHEMA = pa.schema([
     ("run_id", pa.string()), ("point", pa.string()), ("draw", pa.int64()), ("seed", pa.int64()),
     ("controller", pa.string()), ("failed", pa.bool_()), ("message", pa.string()),
@@ -202,57 +222,11 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
 
     rows = read_table(out).to_pylist()
     rows.sort(key=lambda r: (r["run_id"], r["controller"]))
-    runs = []
-    for r in rows:
-        if r["failed"]:
-            runs.append({"name": f"{r['run_id']} (failed)", "failed": True, "message": r["message"],
-                         "params": {"point": json.loads(r["point"]), "draw": r["draw"], "seed": r["seed"]}})
-            continue
-        runs.append({"name": f"{r['run_id']} | {r['controller']}", "controller": r["controller"], "law": None,
-                     "robot": specs[0]["scenario"]["robot"]["model"] if specs else None,
-                     "params": {"point": json.loads(r["point"]), "draw": r["draw"], "seed": r["seed"]},
-                     "payload": None, "T_beta": None, "outside_declared_bounds": False, "expect_violation": False,
-                     **{k: r[k] for k in METRIC_COLUMNS}, "bound_violations": r["bound_violations"],
-                     "chattering": r["chattering"], "diverged": r["diverged"], "diverged_at": r["diverged_at"]})
-    _plot_sweep(rows, out)
+    robot = specs[0]["scenario"]["robot"]["model"] if specs else None
+    runs = [row_entry(r, robot=robot) for r in rows]
+    plot_sweep(rows, out)
     return write_summary(out, sweep_name, runs, {}, runs_expected=len(specs),
                          runs_done=len({r["run_id"] for r in rows}))
-
-
-def _plot_sweep(rows: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ok = [r for r in rows if not r["failed"]]
-    if not ok:
-        return
-    first = sorted(json.loads(ok[0]["point"]))
-    if not first:
-        return
-    axis = first[0]
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for k, ctrl in enumerate(sorted({r["controller"] for r in ok})):
-        by = {}
-        for r in ok:
-            if r["controller"] == ctrl:
-                x = json.loads(r["point"])[axis]
-                by.setdefault(x, []).append(np.inf if r["diverged"] else max(r["max_error"]))
-        xs = sorted(by)
-        mean = [np.mean(by[x]) for x in xs]
-        lo = [np.min(by[x]) for x in xs]
-        hi = [np.max(by[x]) for x in xs]
-        ax.semilogy(xs, mean, "o-", color=f"C{k}", label=ctrl)
-        ax.fill_between(xs, lo, hi, color=f"C{k}", alpha=0.2)
-    ax.set_xlabel(axis)
-    ax.set_ylabel("max |e| (rad), mean and range over draws")
-    ax.set_title("sweep")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "sweep.png", dpi=110)
-    plt.close(fig)
 
 
 def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler: str | None = None,

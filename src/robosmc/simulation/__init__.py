@@ -5,7 +5,7 @@ from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
 from .plant import Plant, StructuralMode
 from .protocol import Integration, ODEPlant, SimulatedPlant
-from .results import SimulationResult, metrics
+from .results import Metrics, SimulationResult, metrics
 from .simulator import simulate
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
@@ -14,6 +14,7 @@ __all__ = [
     "Integration",
     "ODEPlant",
     "SimulatedPlant",
+    "Metrics",
     "MujocoPlant",
     "NthOrderPlant",
     "Plant",

@@ -96,64 +96,109 @@ class SimulationResult:
                    diverged_at=info["diverged_at"], meta=info["meta"])
 
 
-def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> dict:
-    """Summary metrics of a run.
+@dataclass(frozen=True)
+class Metrics:
+    """Summary metrics of a run (:func:`metrics`); :meth:`to_dict` gives the ``summary.json`` fields.
+
+    Attributes
+    ----------
+    max_error, rms_error : list of float or None
+        Per joint (rad), the whole run.
+    max_error_after_settle, rms_error_after_settle : list of float or None
+        Per joint (rad), samples with ``t >= settle_time``.
+    max_torque : list of float or None
+        Per joint (N·m), commanded.
+    effort : float
+        ``∫ ‖τ‖² dt`` (N²·m²·s).
+    chattering : float
+        The total variation of the commanded torque per second,
+        ``Σ_k ‖τ_{k+1} - τ_k‖₁ / duration`` (N·m/s). A smooth command on a
+        smooth trajectory has a small, step-independent value; a switching
+        command adds about ``2 × amplitude × switching rate``.
+    chattering_per_joint : list of float
+        The same sum split by joint.
+    predicted_bound : list of float or None
+        Per joint, the maximum after settling of the controller's
+        ``"precision_bound"`` signal (``None`` if it states none).
+    bound_violations : int
+        Samples after settling where some ``|e_i|`` exceeded its bound at that time (0 if no bound).
+    layer_violations : int or None
+        Sliding controllers (which record ``"s_over_Phi"``): samples after
+        settling where some ``|s_i| > Φ_i``; ``None`` for the others.
+    diverged : bool
+    diverged_at : float or None
+        Time (s) of the divergence.
+    """
+
+    max_error: list | None
+    rms_error: list | None
+    max_error_after_settle: list | None
+    rms_error_after_settle: list | None
+    max_torque: list | None
+    effort: float
+    chattering: float
+    chattering_per_joint: list
+    predicted_bound: list | None
+    bound_violations: int
+    layer_violations: int | None
+    diverged: bool
+    diverged_at: float | None
+
+    def to_dict(self) -> dict:
+        """Plain JSON fields (``layer_violations`` only where there are layers)."""
+        out = dict(vars(self))
+        if out["layer_violations"] is None:
+            del out["layer_violations"]
+        return out
+
+
+def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
+    """Summary metrics of a run (every field: :class:`Metrics`).
 
     Parameters
     ----------
+    result : SimulationResult
+        The run.
     settle_time : float
         Samples with ``t >= settle_time`` count as "after the transient".
 
-    Returns
-    -------
-    dict
-        ``max_error``, ``rms_error`` (per joint, rad, whole run);
-        ``max_error_after_settle``, ``rms_error_after_settle``;
-        ``max_torque`` (per joint, N·m, commanded);
-        ``effort``: ``∫ ‖τ‖² dt`` (N²·m²·s);
-        ``chattering``: the total variation of the commanded torque per
-        second, ``Σ_k ‖τ_{k+1} - τ_k‖₁ / duration`` (N·m/s). A smooth
-        command on a smooth trajectory has a small, step-independent value;
-        a switching command adds about ``2 × amplitude × switching rate``.
-        ``chattering_per_joint`` splits the sum by joint;
-        ``predicted_bound``: per joint, the maximum after settling of the
-        controller's ``"precision_bound"`` signal (``None`` if it states none);
-        ``bound_violations``: number of samples after settling where some
-        ``|e_i|`` exceeded its bound at that time (0 if no bound);
-        ``layer_violations`` (sliding controllers, which record ``"s_over_Phi"``):
-        samples after settling where some ``|s_i| > Φ_i``;
-        ``diverged``, ``diverged_at``.
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.controllers import PD
+    >>> from robosmc.simulation import Plant, simulate
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> arm, traj = load("lkc3"), lkc_trajectory()
+    >>> m = metrics(simulate(Plant(arm), PD(arm, traj, bandwidth=20.0, period=1e-3), traj, duration=0.1))
+    >>> len(m.max_error), m.diverged
+    (3, False)
     """
-    t = result.t
-    e = result.e
-    T = result.period
+    t, e, T = result.t, result.e, result.period
     after = t >= settle_time
-    out: dict = {}
 
     def per_joint(a: np.ndarray, f) -> list[float] | None:
         return [float(x) for x in f(a)] if a.shape[0] else None
 
-    out["max_error"] = per_joint(e, lambda a: np.abs(a).max(axis=0))
-    out["rms_error"] = per_joint(e, lambda a: np.sqrt((a**2).mean(axis=0)))
-    out["max_error_after_settle"] = per_joint(e[after], lambda a: np.abs(a).max(axis=0))
-    out["rms_error_after_settle"] = per_joint(e[after], lambda a: np.sqrt((a**2).mean(axis=0)))
-    out["max_torque"] = per_joint(result.tau, lambda a: np.abs(a).max(axis=0))
-    out["effort"] = float((result.tau**2).sum() * T)
+    def peak(a):
+        return np.abs(a).max(axis=0)
+
+    def rms(a):
+        return np.sqrt((a**2).mean(axis=0))
+
     duration = max(t.size * T, T) if t.size else 1.0
     tv = np.abs(np.diff(result.tau, axis=0)).sum(axis=0) / duration if t.size > 1 else np.zeros(result.tau.shape[1])
-    out["chattering"] = float(tv.sum())
-    out["chattering_per_joint"] = [float(x) for x in tv]
     bound = result.signals.get("precision_bound")
+    predicted, violations = None, 0
     if bound is not None and bound.shape == e.shape and np.any(after):
-        out["predicted_bound"] = [float(x) for x in bound[after].max(axis=0)]
-        out["bound_violations"] = int(np.any(np.abs(e[after]) > bound[after], axis=1).sum())
-    else:
-        out["predicted_bound"] = None
-        out["bound_violations"] = 0
+        predicted = [float(x) for x in bound[after].max(axis=0)]
+        violations = int(np.any(np.abs(e[after]) > bound[after], axis=1).sum())
     ratio = result.signals.get("s_over_Phi")
-    if ratio is not None and ratio.shape[0] == t.size:
-        # a sliding controller's layers: |s_i| > Φ_i after settling means the declared uncertainty did not hold
-        out["layer_violations"] = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum())
-    out["diverged"] = not result.success
-    out["diverged_at"] = result.diverged_at
-    return out
+    # a sliding controller's layers: |s_i| > Φ_i after settling means the declared uncertainty did not hold
+    layers = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum()) if ratio is not None and \
+        ratio.shape[0] == t.size else None
+    return Metrics(
+        max_error=per_joint(e, peak), rms_error=per_joint(e, rms), max_error_after_settle=per_joint(e[after], peak),
+        rms_error_after_settle=per_joint(e[after], rms), max_torque=per_joint(result.tau, peak),
+        effort=float((result.tau**2).sum() * T), chattering=float(tv.sum()),
+        chattering_per_joint=[float(x) for x in tv], predicted_bound=predicted, bound_violations=violations,
+        layer_violations=layers, diverged=not result.success, diverged_at=result.diverged_at)
