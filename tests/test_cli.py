@@ -1,4 +1,4 @@
-"""The command line and the demo's summary.json (shape fixed by OUTPUTS.md)."""
+"""The command line and the demo's summary.json (shape fixed by docs/outputs.md)."""
 
 from __future__ import annotations
 
@@ -62,3 +62,20 @@ def test_limits_command(capsys):
     assert "admissible bandwidth: lambda < 10.47 rad/s" in out
     assert main(["limits", "--mode-hz", "-1"]) == 2
     assert "frequency must be finite and > 0" in capsys.readouterr().err
+
+
+def test_command_line_parses_without_importing_the_experiments():
+    """``--version``/``--help`` must start at once: parsing imports no experiment, plot or compiled law."""
+    code = ("import sys; from robosmc.cli import _parser; _parser().parse_args(['list']); "
+            "heavy = [m for m in ('robosmc.experiments.run', 'robosmc.experiments.demo', 'matplotlib', 'numba', "
+            "'pinocchio', 'scipy') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_schema_command_prints_the_scenario_schema(tmp_path, capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema["required"] == ["duration", "robot", "trajectory", "controllers"]
+    assert main(["schema", "--out", str(tmp_path / "s.json")]) == 0
+    assert json.loads((tmp_path / "s.json").read_text()) == schema

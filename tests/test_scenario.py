@@ -11,7 +11,8 @@ import pytest
 
 from robosmc.cli import main
 from robosmc.experiments.run import design_scenario, regenerate_report, simulate_scenario
-from robosmc.experiments.scenario import ScenarioError, build, load_scenario, save_scenario, validate
+from robosmc.experiments.build import build
+from robosmc.experiments.scenario import ScenarioError, load_scenario, save_scenario, validate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -105,3 +106,62 @@ def test_run_and_report_from_the_command_line(tmp_path, capsys):
     assert main(["run", str(save_scenario(sc, tmp_path / "q.toml")), "--out", str(quiet)]) == 0
     assert not (quiet / "results").exists() and not (quiet / "errors.png").exists()
     assert (quiet / "summary.json").is_file() and (quiet / "report.md").is_file()
+
+
+def _schema_validator():
+    import jsonschema
+
+    from robosmc.experiments.scenario import json_schema
+
+    schema = json_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def test_published_schema_accepts_every_example_and_rejects_what_the_loader_rejects():
+    v = _schema_validator()
+    files = sorted(EXAMPLES.glob("*.toml"))
+    scenarios = [f for f in files if "sweep" not in f.name]
+    assert len(scenarios) >= 3
+    for f in scenarios:
+        errors = list(v.iter_errors(tomllib.loads(f.read_text())))
+        assert not errors, (f.name, [e.message for e in errors])
+    assert not list(v.iter_errors(MINIMAL))
+    # each mutation the loader refuses (the parametrised cases above) the schema refuses too
+    for change in ({"controllers.1.bandwidth": -3}, {"controllers.0.bandwith": 3.0}, {"duration": "long"},
+                   {"plant.delay_samples": 1.5}, {"controllers.0.kind": "fuzzy"}, {"trajectory.kind": "spline"},
+                   {"robot.model": "ur5"}, {"robot.urdf": "x.urdf"}, {"plant.viscous_friction": [0.1, -1.0]},
+                   {"simulation.integrator": "euler"}, {"plant.modes": [{"joint": 1}]}, {"extra": 1}):
+        with pytest.raises(ScenarioError):
+            validate(with_(change))
+        assert list(v.iter_errors(with_(change))), change
+
+
+def test_controller_defaults_are_the_constructors_own():
+    """No default restated: every controller key that is a constructor argument defaults to the signature's value."""
+    import inspect
+
+    from robosmc.controllers import PD, ComputedTorque, LKCController, SuctionController
+
+    given = [{"kind": "pd", "bandwidth": 5.0, "period": 1e-3},
+             {"kind": "computed-torque", "bandwidth": 5.0, "period": 1e-3},
+             {"kind": "suction", "bandwidth": 5.0, "period": 1e-3},
+             {"kind": "lkc", "fast_period": 1e-3, "slow_period": 1e-2}]
+    sc = validate({**MINIMAL, "controllers": copy.deepcopy(given)})
+    checked = 0
+    for entry, g, cls in zip(sc["controllers"], given, (PD, ComputedTorque, SuctionController, LKCController)):
+        params = inspect.signature(cls.__init__).parameters
+        for key, value in entry.items():
+            if key not in g and key in params and params[key].default is not inspect.Parameter.empty:
+                default = params[key].default
+                assert value == (list(default) if isinstance(default, tuple) else default), (cls.__name__, key)
+                checked += 1
+    assert checked >= 15
+    assert sc["controllers"][3]["precompute"] is False  # it was True in the scenario and False in the constructor
+
+
+def test_committed_schema_file_is_the_generated_one():
+    from robosmc.experiments.scenario import json_schema_text
+
+    committed = (EXAMPLES.parent / "docs" / "scenario.schema.json").read_text()
+    assert committed == json_schema_text() + "\n", "run: robosmc schema --out docs/scenario.schema.json"

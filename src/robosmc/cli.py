@@ -1,4 +1,5 @@
-"""Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``report``, ``limits``, ``list``."""
+"""Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``sweep``, ``report``, ``limits``,
+``list``, ``schema``. Each command imports what it needs when it runs, so ``--help`` starts at once."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from .errors import RobosmcError
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments import EXPERIMENTS
+    from .experiments import EXPERIMENTS  # names and descriptions only: no experiment is imported
 
     p = argparse.ArgumentParser(prog="robosmc", description="Robust control of robot manipulators by sliding control.")
     p.add_argument("--version", action="version", version=f"robosmc {__version__}")
@@ -37,64 +38,99 @@ def _parser() -> argparse.ArgumentParser:
     lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
     lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
     lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
+    sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
+    sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``robosmc`` command; returns the exit code."""
+def _fail(message: str) -> int:
+    print(f"robosmc: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _list(args) -> int:
     from .experiments import EXPERIMENTS
 
+    for name, (_, doc) in sorted(EXPERIMENTS.items()):
+        print(f"{name:18s} {doc}")
+    return 0
+
+
+def _run(args) -> int:
+    from .experiments.run import run_scenario
+    from .experiments.scenario import load_scenario
+
+    print(f"wrote {run_scenario(load_scenario(args.scenario), args.out)}")
+    return 0
+
+
+def _design(args) -> int:
+    from .experiments.run import design_scenario
+    from .experiments.scenario import load_scenario
+
+    print(design_scenario(load_scenario(args.scenario)))
+    return 0
+
+
+def _sweep(args) -> int:
+    from .experiments.sweep import run_sweep
+
+    if args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    print(f"wrote {run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume)}")
+    return 0
+
+
+def _report(args) -> int:
+    from .experiments.run import regenerate_report
+
+    if not (args.dir / "summary.json").is_file():
+        return _fail(f"{args.dir}/summary.json does not exist")
+    print(f"wrote {regenerate_report(args.dir)}")
+    return 0
+
+
+def _limits(args) -> int:
+    from .design import bandwidth_limit, sampling_limit, structural_limit
+
+    if args.mode_hz is not None:
+        print(structural_limit(args.mode_hz))
+    if args.sampling_hz is not None:
+        print(sampling_limit(args.sampling_hz, args.delay))
+    best = bandwidth_limit(structural_frequency=args.mode_hz, sampling_rate=args.sampling_hz, delay=args.delay)
+    print(f"admissible bandwidth: lambda < {best.value:.4g} rad/s")
+    return 0
+
+
+def _schema(args) -> int:
+    from .experiments.scenario import json_schema_text
+
+    if args.out is None:
+        print(json_schema_text())
+    else:
+        args.out.write_text(json_schema_text() + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from .experiments import experiment
+
+    print(f"wrote {experiment(args.name)(args.out)}")
+    return 0
+
+
+COMMANDS = {"list": _list, "run": _run, "design": _design, "sweep": _sweep, "report": _report, "limits": _limits,
+            "schema": _schema, "reproduce": _reproduce}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``robosmc`` command; returns the exit code (0 done, 2 a user error)."""
     args = _parser().parse_args(argv)
     try:
-        if args.command == "list":
-            for name, fn in sorted(EXPERIMENTS.items()):
-                doc = (fn.__module__ and sys.modules[fn.__module__].__doc__ or "").strip().splitlines()
-                print(f"{name:12s} {doc[0] if doc else ''}")
-            return 0
-        if args.command == "run":
-            from .experiments.run import run_scenario
-            from .experiments.scenario import load_scenario
-
-            print(f"wrote {run_scenario(load_scenario(args.scenario), args.out)}")
-            return 0
-        if args.command == "design":
-            from .experiments.run import design_scenario
-            from .experiments.scenario import load_scenario
-
-            print(design_scenario(load_scenario(args.scenario)))
-            return 0
-        if args.command == "sweep":
-            from .experiments.sweep import run_sweep
-
-            if args.workers < 1:
-                print(f"robosmc: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
-                return 2
-            print(f"wrote {run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume)}")
-            return 0
-        if args.command == "report":
-            from .experiments.run import regenerate_report
-
-            if not (args.dir / "summary.json").is_file():
-                print(f"robosmc: error: {args.dir}/summary.json does not exist", file=sys.stderr)
-                return 2
-            print(f"wrote {regenerate_report(args.dir)}")
-            return 0
-        if args.command == "limits":
-            from .design import bandwidth_limit, sampling_limit, structural_limit
-
-            if args.mode_hz is not None:
-                print(structural_limit(args.mode_hz))
-            if args.sampling_hz is not None:
-                print(sampling_limit(args.sampling_hz, args.delay))
-            best = bandwidth_limit(structural_frequency=args.mode_hz, sampling_rate=args.sampling_hz, delay=args.delay)
-            print(f"admissible bandwidth: lambda < {best.value:.4g} rad/s")
-            return 0
-        summary = EXPERIMENTS[args.name](args.out)
-        print(f"wrote {summary}")
-        return 0
+        return COMMANDS[args.command](args)
     except RobosmcError as exc:
-        print(f"robosmc: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
 
 
 if __name__ == "__main__":  # pragma: no cover

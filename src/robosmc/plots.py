@@ -6,6 +6,7 @@ recomputed from the model, only what the run recorded is drawn.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Mapping
 
@@ -161,8 +162,6 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
 
 def plot_sweep(rows: list[dict], out: Path) -> Path | None:
     """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller."""
-    import json
-
     ok = [r for r in rows if not r["failed"]]
     if not ok:
         return None

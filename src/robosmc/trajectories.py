@@ -258,7 +258,7 @@ class Sequence(Trajectory):
 
 
 def lkc_trajectory() -> Cycloidal:
-    """The 2-s trajectory of LKC section 4 (SPEC section 4).
+    """The 2-s trajectory of LKC section 4 (docs/theory.md §4).
 
     ``q_i = [0.4, -0.1, 0.2]``, ``q_f = [-0.1, 0.3, 0.65]`` rad.
     """

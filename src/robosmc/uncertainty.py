@@ -10,7 +10,7 @@ with directions ``φ_d`` and half-widths ``w_d``. Three declarations build
 one:
 
 - :meth:`ModelUncertainty.links`: "link l's inertias known within r_l"
-  (SPEC §3): link l's whole parameter vector is ``(1 + δ_l)`` times the
+  (docs/theory.md §3): link l's whole parameter vector is ``(1 + δ_l)`` times the
   model's, ``|δ_l| <= r_l`` (one direction per link, ``φ = θ̂_l``);
 - :meth:`ModelUncertainty.intervals`: physical intervals per link on mass
   (relative), centre of mass (absolute, m) and rotational inertia
@@ -30,7 +30,7 @@ Because ``R`` and ``h`` are linear in ``θ``, the componentwise bounds
 
 (``R_d``, ``h_d``: mass matrix and bias of direction ``φ_d``) are exact for
 the set: each is attained at a vertex ``c_d = ±1``. With ``ΔR = R̂ - R``,
-``Δh = ĥ - h`` (estimate minus true, SPEC §1).
+``Δh = ĥ - h`` (estimate minus true, docs/theory.md §1).
 
 The closed-loop bounds that suction control needs (``β_min``, ``Δ_ij``,
 ``|R⁻¹Δh|``) are algorithms over this data: :mod:`robosmc.design.bounds`

@@ -11,7 +11,7 @@ with a sliding controller of the same λ is at equal bandwidth:
   model), or with integral action
   ``v = q̈_d - 3λ ė - 3λ² e - λ³ ∫e`` (``(p + λ)³ ∫e = 0``).
 
-``e = q - q_d`` (SPEC section 1).
+``e = q - q_d`` (docs/theory.md §1).
 """
 
 from __future__ import annotations

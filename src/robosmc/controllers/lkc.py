@@ -1,4 +1,4 @@
-"""The hybrid multirate controller of Lee, Kwon and Choi (LKC, SPEC §4).
+"""The hybrid multirate controller of Lee, Kwon and Choi (LKC, docs/theory.md §4).
 
 ``τ = τ_f + τ_c`` (24) with
 
@@ -48,7 +48,7 @@ class LKCController(TrackingController):
     ks, ko : float
         ``k_s > 0`` and ``k_o >= 0``.
     Delta : float
-        ``Δ > 0`` of the smoothed switching term (not given in the paper; 0.01 by SPEC).
+        ``Δ > 0`` of the smoothed switching term (not given in the paper; 0.01 by docs/theory.md §4).
     gamma : float
         γ, the target bound on ``‖s‖`` (recorded for the report; not used by the law).
     precompute : bool

@@ -1,4 +1,4 @@
-"""Sliding control of n-th order uncertain systems (S85 §2, SPEC §2).
+"""Sliding control of n-th order uncertain systems (S85 §2, docs/theory.md §2).
 
 For each channel ``x^(n) = f(X, t) + b(X, t) u + d`` the user declares what
 is known: the estimate ``f̂`` with ``|f - f̂| <= F``, the estimate ``b̂`` with
@@ -60,7 +60,7 @@ from ..design import (
     static_boundary_layer,
 )
 from ..errors import InvalidParameter, as_vector, check_positive
-from ..trajectories import StateTrajectory, Trajectory
+from ..trajectories import Trajectory
 from .base import Controller
 
 Bound = Union[float, Callable[[np.ndarray, float], float]]
@@ -355,7 +355,6 @@ class SlidingController(Controller):
             raise InvalidParameter(f"bandwidth must be > 0 rad/s, got {lam.tolist()}")
         self.bandwidth = lam
         self.orders = tuple(c.order for c in chans)
-        self.desired_state = StateTrajectory(tuple(c.desired for c in chans), self.orders)
         self._slices = [slice(a, a + n) for a, n in zip(np.cumsum((0,) + self.orders[:-1]), self.orders)]
         self.N = int(sum(self.orders))
         if law == "time-varying-lambda" and lambda_desired is None:

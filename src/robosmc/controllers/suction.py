@@ -1,4 +1,4 @@
-"""Suction control of manipulators (S85 §3 and Appendix; SPEC §3).
+"""Suction control of manipulators (S85 §3 and Appendix; docs/theory.md §3).
 
 ``τ = R̂ u + ĥ`` (35) with, per joint i (general case, eq. 49),
 
@@ -25,7 +25,7 @@ Gains (``gains=``):
     positive, the Metzler argument). With the static balance the
     ``λΦ_j/β_j - k_j(X_d)`` term is zero (``k̄ = k``).
 ``"simplified"``
-    (A2) on the desired trajectory, the corrected (50) of SPEC §3:
+    (A2) on the desired trajectory, the corrected (50) of docs/theory.md §3:
     ``k_i = β_i(ζ_i|q̈_di| + dh_i + Σ_{j≠i} Δ_ij G_j c_j |q̈_dj| + η_i)`` (plus
     ``ζ_i`` times the λ̇ terms when λ varies), with every margin (Δ, dh,
     G, β) taken at the desired state, tabulated off line: the paper's

@@ -1,6 +1,6 @@
 """Boundary layers and the balance conditions (S85 §2.3), as plain arithmetic.
 
-Notation (SPEC §2): order ``n``, bandwidth λ (rad/s), gain margin β >= 1,
+Notation (docs/theory.md §2): order ``n``, bandwidth λ (rad/s), gain margin β >= 1,
 gain ``k`` (what multiplies ``sat(s/Φ)`` after dividing by ``b̂``),
 boundary-layer thickness Φ and width ``ε = Φ / λ^(n-1)``.
 

@@ -1,4 +1,4 @@
-"""The stability conditions of Lee, Kwon and Choi, computed (SPEC §4).
+"""The stability conditions of Lee, Kwon and Choi, computed (docs/theory.md §4).
 
 - The error filter (5)-(9): with ``A = [[0, I], [-K_p, -K_v]]``, constants
   ``g, κ`` with ``‖e^{At}‖ <= g e^{-κt}``; ``μ = ‖A‖/κ`` and (15)

@@ -1,23 +1,39 @@
 """Reproductions and studies, each ``run(out: Path) -> Path`` writing ``out/summary.json``.
 
-``EXPERIMENTS`` maps the names ``robosmc reproduce NAME`` accepts to them.
+``EXPERIMENTS`` maps the names ``robosmc reproduce NAME`` accepts to their
+modules and one-line descriptions; :func:`experiment` imports one only when
+it is run, so the command line starts without loading every study.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from pathlib import Path
 from typing import Callable
 
-from . import demo, flagship, lkc_fig3, mujoco_validation, s85_fig5, s85_manipulator, s85_sec2
-
-EXPERIMENTS: dict[str, Callable[[Path], Path]] = {
-    "demo": demo.run,
-    "s85-sec2": s85_sec2.run,
-    "s85-manipulator": s85_manipulator.run,
-    "lkc-fig3": lkc_fig3.run,
-    "s85-fig5": s85_fig5.run,
-    "flagship": flagship.run,
-    "mujoco-validation": mujoco_validation.run,
+#: name -> (module of robosmc.experiments, what it reproduces)
+EXPERIMENTS: dict[str, tuple[str, str]] = {
+    "demo": ("demo", "PD against computed torque on the LKC arm with an unknown payload"),
+    "s85-sec2": ("s85_sec2", "Slotine (1985) §2: the examples (5)-(10) and the §2.3.1 design"),
+    "s85-manipulator": ("s85_manipulator", "Slotine (1985) §3, Appendix: suction control, certificate vs simulation"),
+    "lkc-fig3": ("lkc_fig3", "Lee, Kwon & Choi's Fig. 3: the hybrid multirate controller"),
+    "s85-fig5": ("s85_fig5", "Slotine (1985) Fig. 5 as a robustness sweep: computed torque vs suction"),
+    "flagship": ("flagship", "make demo: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep"),
+    "mujoco-validation": ("mujoco_validation", "MuJoCo as the plant: cross-check, third-party arms"),
 }
 
-__all__ = ["EXPERIMENTS"]
+
+def experiment(name: str) -> Callable[[Path], Path]:
+    """The ``run`` function of experiment ``name`` (imported now).
+
+    Examples
+    --------
+    >>> experiment("demo").__module__
+    'robosmc.experiments.demo'
+    """
+    if name not in EXPERIMENTS:
+        raise KeyError(f"unknown experiment {name!r}; one of {sorted(EXPERIMENTS)}")
+    return import_module(f"{__name__}.{EXPERIMENTS[name][0]}").run
+
+
+__all__ = ["EXPERIMENTS", "experiment"]

@@ -1,6 +1,6 @@
 """Shared pieces of every experiment: run entries and ``summary.json``.
 
-The shape is fixed by ``OUTPUTS.md`` (a public interface: keep the names,
+The shape is fixed by ``docs/outputs.md`` (a public interface: keep the names,
 add freely, never rename).
 """
 
@@ -47,9 +47,12 @@ def run_entry(
     T_beta: float | None = None,
     outside_declared_bounds: bool = False,
     expect_violation: bool = False,
-    **extra,
+    extra: dict | None = None,
 ) -> dict:
-    """One ``runs[*]`` entry of ``summary.json`` from a result and its metrics."""
+    """One ``runs[*]`` entry of ``summary.json`` (docs/outputs.md) from a result and its metrics.
+
+    ``extra``: experiment-specific fields added to the entry.
+    """
     m = metrics(result, settle_time=settle_time)
     entry = {
         "name": name,
@@ -63,7 +66,7 @@ def run_entry(
         "expect_violation": expect_violation,
     }
     entry.update(m.to_dict())
-    entry.update(extra)
+    entry.update(extra or {})
     return _plain(entry)
 
 

@@ -1,6 +1,6 @@
 """The demo: PD against computed torque on the LKC arm with an unknown payload.
 
-SPEC section 4's arm and 2-s cycloidal trajectory; the plant's masses,
+docs/theory.md §4's arm and 2-s cycloidal trajectory; the plant's masses,
 lengths (and so centres of mass) and inertias are 1.01 x the model's and it
 carries a 0.5 kg point mass at the tip, unknown to the controllers. All
 controllers run at 1 kHz with the same bandwidth λ = 20 rad/s (our choice:

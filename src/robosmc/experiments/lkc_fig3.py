@@ -1,6 +1,6 @@
 """Lee, Kwon & Choi's simulation (their Fig. 3) reproduced: the hybrid multirate controller.
 
-SPEC §4 exactly: the lkc3 arm; the plant's masses, lengths (with them the
+docs/theory.md §4 exactly: the lkc3 arm; the plant's masses, lengths (with them the
 centres of mass) and inertias 1.01 x the model's; a payload of 0, 0.3 or
 0.5 kg at the tip unknown to the model; the 2-s cycloidal trajectory;
 T_α = 1 ms, T_β ∈ {10, 50} ms; K_v = 50 I, K_p = 100 I, k_s = 100, k_o = 20,
@@ -60,7 +60,7 @@ SUCTION_LAMBDA = 10.0
 
 
 def true_plant(payload: float):
-    """The plant of SPEC §4: 1.01 x every mass, length and inertia, and the payload."""
+    """The plant of docs/theory.md §4: 1.01 x every mass, length and inertia, and the payload."""
     arm = load("lkc3")
     return Perturbation.uniform(arm.n, mass=1.01, com=1.01, inertia=1.01, length=1.01, payload=payload).apply(
         arm, name=f"lkc3 (1% errors, {payload:g} kg)")
@@ -119,14 +119,14 @@ def run(out: Path) -> Path:
             runs.append(run_entry(
                 f"lkc payload={payload:g} T_beta={Tb:g}", res, robot="lkc3", controller="lkc-hybrid",
                 params={"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias", "payload": payload},
-                settle_time=0.0, payload=payload, T_beta=Tb,
+                settle_time=0.0, payload=payload, T_beta=Tb, extra=dict(
                 max_s_norm=float(sn.max()), s_within_gamma=bool(sn.max() <= GAMMA),
                 feedback_sign_changes_per_second=sign_changes_per_second(res.signals["tau_c"], DURATION),
                 high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA),
                 theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon, log10_epsilon_15=fb.log10_epsilon,
                 l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
                           "velocity": (fb.l1_velocity * GAMMA).tolist()},
-                filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate}))
+                filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate})))
             ct = ComputedTorque(arm, traj, period=T_ALPHA, Kv=KV, Kp=KP)
             res_ct = simulate(Plant(true), ct, traj, duration=DURATION)
             results[("ct", payload, Tb)] = res_ct
@@ -162,10 +162,10 @@ def run(out: Path) -> Path:
     res_w = simulate(Plant(true_plant(0.0)), wide, traj, duration=DURATION)
     runs.append(run_entry("lkc payload=0 T_beta=0.01 Delta=0.1", res_w, robot="lkc3", controller="lkc-hybrid",
                           params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
-                          max_s_norm=float(res_w.signals["s_norm"].max()),
+                          extra=dict(max_s_norm=float(res_w.signals["s_norm"].max()),
                           s_within_gamma=bool(res_w.signals["s_norm"].max() <= GAMMA),
                           feedback_sign_changes_per_second=sign_changes_per_second(res_w.signals["tau_c"], DURATION),
-                          high_frequency_ratio=high_frequency_ratio(res_w.tau, T_ALPHA)))
+                          high_frequency_ratio=high_frequency_ratio(res_w.tau, T_ALPHA))))
     published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
                  "0.5 kg, 50 ms": results[(0.5, 0.05)]}
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")

@@ -2,7 +2,7 @@
 
 :func:`run_scenario` simulates every controller of a scenario on the same
 plant, saves each result (``DIR/results/<name>.npz|json``), writes
-``summary.json`` (OUTPUTS.md), the figures and ``report.md``.
+``summary.json`` (docs/outputs.md), the figures and ``report.md``.
 :func:`design_scenario` prints, without simulating, the bandwidth limits
 that the plant's structural modes and the sampling impose, and for each
 suction controller its balance-condition numbers and predicted precision,
@@ -22,7 +22,7 @@ from ..plots import plot_torques, plot_tracking_errors
 from ..simulation import SimulationResult, simulate
 from .common import run_entry, write_summary
 from .report import write_report
-from .scenario import build
+from .build import build
 
 
 def _slug(name: str) -> str:

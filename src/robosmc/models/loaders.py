@@ -4,7 +4,7 @@ Bundled models (``robosmc.models.load(name)``), shipped as package data and
 written by ``tools/make_models.py`` (sources cited there and in each file):
 
 - ``planar2``: a 2-link arm in a vertical plane;
-- ``lkc3``: the Lee-Kwon-Choi 3-DOF direct-drive arm (SPEC section 4);
+- ``lkc3``: the Lee-Kwon-Choi 3-DOF direct-drive arm (docs/theory.md §4);
 - ``puma560``: PUMA 560 with reflected motor inertia and friction (geared);
 - ``puma560_dd``: PUMA 560 link dynamics only (direct drive).
 """

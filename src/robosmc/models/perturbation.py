@@ -13,7 +13,7 @@ The controller keeps the nominal model; the plant gets
 
 and adds a payload point mass at ``payload_offset`` in the tip frame.
 Scaling mass, first moment and inertia together by ``1 + δ`` scales the
-link's whole inertial-parameter vector (SPEC section 3: "link l's inertias
+link's whole inertial-parameter vector (docs/theory.md §3: "link l's inertias
 known within r_l").
 
 Every factor must be positive, so a scaled body stays physically consistent

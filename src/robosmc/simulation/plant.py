@@ -195,9 +195,12 @@ class Plant(ODEPlant):
         ))
 
     @classmethod
-    def with_model_friction(cls, model: RobotModel, **kwargs) -> "Plant":
-        """A plant whose friction is the description file's (``model.viscous_friction`` etc.)."""
-        return cls(model, viscous_friction=model.viscous_friction, coulomb_friction=model.coulomb_friction, **kwargs)
+    def with_model_friction(cls, model: RobotModel) -> "Plant":
+        """A plant whose friction is the description file's (``model.viscous_friction`` etc.).
+
+        Other options: ``dataclasses.replace(plant, delay_samples=1, ...)``.
+        """
+        return cls(model, viscous_friction=model.viscous_friction, coulomb_friction=model.coulomb_friction)
 
     # ----- layout ------------------------------------------------------
     @property

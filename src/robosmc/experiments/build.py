@@ -1,0 +1,206 @@
+"""A validated scenario (:mod:`robosmc.experiments.scenario`) turned into objects.
+
+:func:`build` makes the robot model, the plant (Pinocchio or MuJoCo), the
+trajectory and every controller; an error raised while building names the
+scenario key it comes from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers import PD, ComputedTorque, LKCController, SuctionController
+from ..errors import RobosmcError
+from ..models import Perturbation, RobotModel, from_mjcf, from_urdf, load
+from ..simulation import Plant, StructuralMode
+from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
+from ..uncertainty import ModelUncertainty
+from .scenario import FACTORS
+from .schema import ScenarioError, Table
+
+@dataclass
+class Built:
+    """A scenario turned into objects."""
+
+    model: RobotModel
+    plant: Plant
+    trajectory: object
+    controllers: dict
+    perturbation: Perturbation
+
+
+def build_robot(r: dict) -> RobotModel:
+    """The robot model of a ``[robot]`` table."""
+    if r["model"] is not None:
+        return load(r["model"])
+    loader = from_urdf if r["urdf"] is not None else from_mjcf
+    return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"])
+
+
+def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
+    """The trajectory of a ``[trajectory]`` table for an ``n``-joint robot."""
+    kind = tr["kind"]
+
+    def need(*keys):
+        for k in keys:
+            if tr[k] is None:
+                raise ScenarioError(f"{path}.{k}: required for kind {kind!r}")
+
+    if kind == "lkc":
+        if n != 3:
+            raise ScenarioError(f"{path}.kind: 'lkc' is a 3-joint trajectory, the robot has {n} joints")
+        return lkc_trajectory()
+    if kind in ("quintic", "cycloidal"):
+        need("start", "end", "duration")
+        for k in ("start", "end"):
+            if len(tr[k]) != n:
+                raise ScenarioError(f"{path}.{k}: has {len(tr[k])} entries, the robot has {n} joints")
+        return (Quintic if kind == "quintic" else Cycloidal)(tuple(tr["start"]), tuple(tr["end"]), tr["duration"])
+    if kind == "sinusoid":
+        need("offset", "amplitude", "frequency")
+        return Sinusoid(tuple(tr["offset"]), tuple(tr["amplitude"]), tuple(tr["frequency"]),
+                        None if tr["phase"] is None else tuple(tr["phase"]), tr["duration"] or 1.0)
+    need("waypoints", "durations")
+    return Sequence(tuple(map(tuple, tr["waypoints"])), tuple(tr["durations"]), tr["profile"])
+
+
+class SinusoidalDisturbance:
+    """``d_j(t) = Σ amplitude sin(2π frequency t + phase)`` on the listed joints (picklable)."""
+
+    def __init__(self, n: int, terms: list[dict]) -> None:
+        self.n, self.terms = n, terms
+
+    def __call__(self, t, q, qd, rng):
+        d = np.zeros(self.n)
+        for term in self.terms:
+            d[term["joint"] - 1] += term["amplitude"] * np.sin(2 * np.pi * term["frequency"] * t + term["phase"])
+        return d
+
+
+def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "plant"):
+    """A :class:`~robosmc.simulation.MujocoPlant` for ``engine = "mujoco"`` (the file is the truth)."""
+    from ..models import bundled_path
+    from ..simulation import MujocoPlant
+
+    for key, default in (("random", None), ("modes", []), ("disturbance", []), ("actuator_lag", 0.0)):
+        if pl[key] not in (default,):
+            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco' (the model file is the truth)")
+    if pl["perturbation"] != Table(FACTORS)("", {}):
+        raise ScenarioError(f"{path}.perturbation: not supported with engine = 'mujoco' (the model file is the truth)")
+    file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
+    if file is None:
+        file = str(bundled_path(robot["model"]).with_name(f"mujoco_{robot['model']}.xml"))
+    n = model.n
+    try:
+        return MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
+                           payload=pl["payload"], payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
+                           tip_body=None, armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
+                           damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
+                           delay_samples=pl["delay_samples"])
+    except RobosmcError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+
+
+def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[Plant, Perturbation]:
+    """The plant of a ``[plant]`` table, and the perturbation that made its true model."""
+    n = model.n
+    if pl["armature"] is not None or pl["damping"] is not None:
+        raise ScenarioError(f"{seed_path}.armature/damping: only with engine = 'mujoco'")
+    if pl["random"] is not None:
+        rnd = pl["random"]
+        g = np.random.default_rng(rnd["seed"])
+        pert = Perturbation.random(n, g, mass=rnd["mass"], com=rnd["com"],
+                                   inertia=rnd["inertia"], length=rnd["length"], payload=tuple(rnd["payload"]),
+                                   payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
+        if rnd["links"] > 0:  # the whole parameter vector of each link by one factor
+            if rnd["links"] >= 1:
+                raise ScenarioError(f"{seed_path}.random.links: must be < 1, got {rnd['links']}")
+            f = g.uniform(1 - rnd["links"], 1 + rnd["links"], n)
+            pert = Perturbation(tuple(np.multiply(pert.mass, f)), pert.com, tuple(np.multiply(pert.inertia, f)),
+                                pert.length, pert.payload, pert.payload_offset)
+        if pl["payload"]:
+            pert = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, pert.payload + pl["payload"],
+                                pert.payload_offset)
+    else:
+        f = pl["perturbation"]
+        pert = Perturbation.uniform(n, mass=f.get("mass", 1.0), com=f.get("com", 1.0), inertia=f.get("inertia", 1.0),
+                                    length=f.get("length", 1.0), payload=pl["payload"],
+                                    payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
+    true = pert.apply(model)
+    modes = [None] * n
+    for i, m in enumerate(pl["modes"]):
+        if not 1 <= m["joint"] <= n:
+            raise ScenarioError(f"{seed_path}.modes[{i}].joint: must be in 1..{n}, got {m['joint']}")
+        modes[m["joint"] - 1] = StructuralMode(m["frequency"], m["damping_ratio"], m["motor_inertia"])
+    for i, d in enumerate(pl["disturbance"]):
+        if not 1 <= d["joint"] <= n:
+            raise ScenarioError(f"{seed_path}.disturbance[{i}].joint: must be in 1..{n}, got {d['joint']}")
+    plant = Plant(true, viscous_friction=pl["viscous_friction"], coulomb_friction=pl["coulomb_friction"],
+                  coulomb_velocity_scale=pl["coulomb_velocity_scale"],
+                  torque_limits=pl["torque_limits"] or None,
+                  actuator_lag=pl["actuator_lag"], delay_samples=pl["delay_samples"], modes=tuple(modes),
+                  disturbance=SinusoidalDisturbance(n, pl["disturbance"]) if pl["disturbance"] else None,
+                  position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],
+                  position_quantization=pl["position_quantization"])
+    return plant, pert
+
+
+def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
+    """The declaration of a ``[controllers.uncertainty]`` table."""
+    common = dict(payload=u["payload"], payload_offset=tuple(np.broadcast_to(u["payload_offset"], (3,))),
+                  viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"])
+    if u["kind"] == "links":
+        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"], armature_range=u["armature_range"],
+                                      **common)
+    return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
+
+
+def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):
+    """One controller of a ``[[controllers]]`` table; errors name the table."""
+    kind = c["kind"]
+    try:
+        if kind == "pd":
+            return PD(model, traj, bandwidth=c["bandwidth"], period=c["period"],
+                      gravity_compensation=c["gravity_compensation"])
+        if kind == "computed-torque":
+            return ComputedTorque(model, traj, bandwidth=c["bandwidth"], period=c["period"], integral=c["integral"],
+                                  Kv=c["Kv"], Kp=c["Kp"])
+        if kind == "suction":
+            unc = build_uncertainty(c["uncertainty"], model)
+            return SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
+                                     gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
+                                     scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
+                                     structural_frequency=c["structural_frequency"],
+                                     sampling_delay=c["sampling_delay"])
+        return LKCController(model, traj, fast_period=c["fast_period"], slow_period=c["slow_period"], Kv=c["Kv"],
+                             Kp=c["Kp"], ks=c["ks"], ko=c["ko"], Delta=c["Delta"], gamma=c["gamma"],
+                             precompute=c["precompute"], horizon=horizon)
+    except RobosmcError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+
+
+def build(sc: dict) -> Built:
+    """Objects from a validated scenario; errors name the key they come from."""
+    try:
+        model = build_robot(sc["robot"])
+    except RobosmcError as exc:
+        raise ScenarioError(f"robot: {exc}") from exc
+    traj = build_trajectory(sc["trajectory"], model.n)
+    try:
+        if sc["plant"]["engine"] == "mujoco":
+            plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model), Perturbation.uniform(model.n)
+        else:
+            plant, pert = build_plant(sc["plant"], model)
+    except ScenarioError:
+        raise
+    except RobosmcError as exc:
+        raise ScenarioError(f"plant: {exc}") from exc
+    ctrls = {}
+    for i, c in enumerate(sc["controllers"]):
+        label = c["name"] or f"{c['kind']} {i + 1}"
+        if label in ctrls:
+            raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
+        ctrls[label] = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]")
+    return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert)

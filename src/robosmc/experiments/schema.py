@@ -1,0 +1,246 @@
+"""Checks for the values of a scenario file, each one also a JSON Schema.
+
+A check is called as ``check(path, value)``: it returns the value, converted
+(ints and floats as the key needs), or raises :class:`ScenarioError` whose
+message starts with the key's path (``controllers[1].bandwidth: must be >
+0, got -3``). ``check.schema()`` is the same rule as JSON Schema, so that
+``robosmc schema`` can publish what the loader accepts, for editors to
+complete and check TOML files with.
+
+:class:`Table` holds a section's keys as ``{key: Key(check, default)}``; the
+defaults of the keys that are constructor arguments come from the
+constructors' signatures (:func:`defaults_of`), never restated.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+from dataclasses import MISSING, dataclass, fields, is_dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ..errors import RobosmcError
+
+
+class ScenarioError(RobosmcError, ValueError):
+    """A scenario file is invalid; the message starts with the key's path."""
+
+
+REQUIRED = object()
+
+
+def defaults_of(target: Callable) -> dict[str, Any]:
+    """``{parameter: default}`` of a function, class constructor or dataclass (``REQUIRED`` when none).
+
+    Examples
+    --------
+    >>> defaults_of(lambda a, b=2: None)["b"]
+    2
+    """
+    if is_dataclass(target):
+        return {f.name: (f.default if f.default is not MISSING else REQUIRED) for f in fields(target) if f.init}
+    fn = target.__init__ if inspect.isclass(target) else target
+    out = {}
+    for name, p in inspect.signature(fn).parameters.items():
+        if name in ("self", "cls") or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        out[name] = REQUIRED if p.default is inspect.Parameter.empty else p.default
+    return out
+
+
+def _plain_default(value):
+    """A constructor default as a scenario value (tuples to lists, arrays to lists)."""
+    if isinstance(value, (tuple, np.ndarray)):
+        return [_plain_default(v) for v in value]
+    return value
+
+
+class Check:
+    """A rule for one value: ``check(path, value) -> value``; ``schema()`` is its JSON Schema."""
+
+    def __call__(self, path: str, v):
+        raise ScenarioError(f"{path}: no rule")
+
+    def schema(self) -> dict:
+        return {}
+
+
+@dataclass(frozen=True)
+class Num(Check):
+    """A finite number, optionally a whole one, optionally bounded below (``lo``; strict with ``lo_open``)."""
+
+    lo: float | None = None
+    lo_open: bool = False
+    integer: bool = False
+
+    def __call__(self, path, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ScenarioError(f"{path}: must be a number, got {v!r}")
+        if self.integer and not float(v).is_integer():
+            raise ScenarioError(f"{path}: must be a whole number, got {v!r}")
+        v = int(v) if self.integer else float(v)
+        if not np.isfinite(v):
+            raise ScenarioError(f"{path}: must be finite, got {v!r}")
+        lo = self.lo
+        if lo is not None and (v <= lo if self.lo_open else v < lo):
+            raise ScenarioError(f"{path}: must be {'>' if self.lo_open else '>='} {lo:g}, got {v!r}")
+        return v
+
+    def schema(self):
+        out: dict = {"type": "integer" if self.integer else "number"}
+        if self.lo is not None:
+            out["exclusiveMinimum" if self.lo_open else "minimum"] = self.lo
+        return out
+
+
+POSITIVE, NONNEG, NUMBER, COUNT = Num(0.0, True), Num(0.0), Num(), Num(0, integer=True)
+
+
+@dataclass(frozen=True)
+class Vector(Check):
+    """A scalar or a list of them (one per joint), each passing ``item``."""
+
+    item: Check
+
+    def __call__(self, path, v):
+        if isinstance(v, list):
+            return [self.item(f"{path}[{i}]", x) for i, x in enumerate(v)]
+        return self.item(path, v)
+
+    def schema(self):
+        return {"anyOf": [self.item.schema(), {"type": "array", "items": self.item.schema()}]}
+
+
+@dataclass(frozen=True)
+class ArrayOf(Check):
+    """An array whose items pass ``item``."""
+
+    item: Check
+
+    def __call__(self, path, v):
+        if not isinstance(v, list):
+            raise ScenarioError(f"{path}: must be an array, got {v!r}")
+        return [self.item(f"{path}[{i}]", x) for i, x in enumerate(v)]
+
+    def schema(self):
+        return {"type": "array", "items": self.item.schema()}
+
+
+class Gain(Check):
+    """A gain: a number, a list (a diagonal) or a list of lists (a matrix)."""
+
+    def __call__(self, path, v):
+        if isinstance(v, list) and v and isinstance(v[0], list):
+            return [[NUMBER(f"{path}[{i}][{j}]", x) for j, x in enumerate(row)] for i, row in enumerate(v)]
+        return Vector(NUMBER)(path, v)
+
+    def schema(self):
+        return {"anyOf": [Vector(NUMBER).schema(), {"type": "array", "items": ArrayOf(NUMBER).schema()}]}
+
+
+class Str(Check):
+    """A string."""
+
+    def __call__(self, path, v):
+        if not isinstance(v, str):
+            raise ScenarioError(f"{path}: must be a string, got {v!r}")
+        return v
+
+    def schema(self):
+        return {"type": "string"}
+
+
+class Bool(Check):
+    """true or false."""
+
+    def __call__(self, path, v):
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{path}: must be true or false, got {v!r}")
+        return v
+
+    def schema(self):
+        return {"type": "boolean"}
+
+
+@dataclass(frozen=True)
+class Choice(Check):
+    """One of the given strings."""
+
+    options: tuple[str, ...]
+
+    def __call__(self, path, v):
+        Str()(path, v)
+        if v not in self.options:
+            raise ScenarioError(f"{path}: must be one of {list(self.options)}, got {v!r}")
+        return v
+
+    def schema(self):
+        return {"type": "string", "enum": list(self.options)}
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a table: its check, its default (``REQUIRED``, ``None`` for absent, or a value) and a line of help."""
+
+    check: Check
+    default: Any = None
+    help: str = ""
+
+
+@dataclass(frozen=True)
+class Table(Check):
+    """A table with the given keys; unknown keys are errors, absent ones get their defaults."""
+
+    keys: dict
+
+    def __call__(self, path, v):
+        if not isinstance(v, dict):
+            raise ScenarioError(f"{path}: must be a table, got {v!r}")
+        for k in v:
+            if k not in self.keys:
+                raise ScenarioError(f"{path}.{k}: unknown key (allowed: {sorted(self.keys)})".lstrip("."))
+        out = {}
+        for k, key in self.keys.items():
+            p = f"{path}.{k}".lstrip(".")
+            if k in v:
+                out[k] = key.check(p, v[k])
+            elif key.default is REQUIRED:
+                raise ScenarioError(f"{p}: required")
+            else:  # defaults go through the same check, so nested tables get their own defaults
+                out[k] = None if key.default is None else key.check(p, copy.deepcopy(_plain_default(key.default)))
+        return out
+
+    def schema(self):
+        props = {}
+        for k, key in self.keys.items():
+            s = dict(key.check.schema())
+            if key.help:
+                s["description"] = key.help
+            if key.default is not REQUIRED and key.default is not None and not isinstance(key.check, Table):
+                s["default"] = _plain_default(key.default)
+            props[k] = s
+        out = {"type": "object", "properties": props, "additionalProperties": False}
+        required = [k for k, key in self.keys.items() if key.default is REQUIRED]
+        if required:
+            out["required"] = required
+        return out
+
+
+def from_signature(target: Callable, checks: dict[str, Check], *, rename: dict[str, str] | None = None,
+                   help: dict[str, str] | None = None) -> dict[str, Key]:
+    """Keys whose defaults are ``target``'s own (``checks`` name the keys, in scenario spelling).
+
+    ``rename`` maps a scenario key to the parameter name where they differ.
+    Raises ``TypeError`` (a programming error) for a key the signature does not have.
+    """
+    sig = defaults_of(target)
+    rename, help = rename or {}, help or {}
+    out = {}
+    for key, check in checks.items():
+        name = rename.get(key, key)
+        if name not in sig:
+            raise TypeError(f"{getattr(target, '__qualname__', target)} has no parameter {name!r}")
+        out[key] = Key(check, sig[name], help.get(key, ""))
+    return out
