@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import runpy
 from pathlib import Path
 
@@ -10,12 +11,43 @@ import pytest
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
 
 
+def numbers(line: str) -> list[float]:
+    return [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", line)]
+
+
+def line_with(out: str, start: str) -> str:
+    found = [ln for ln in out.splitlines() if ln.startswith(start)]
+    assert found, f"no line starting {start!r} in:\n{out}"
+    return found[0]
+
+
+def check_computed_torque(out):
+    err = numbers(line_with(out, "max |e| per joint (rad):"))
+    assert len(err) == 3 and max(err) > 0.01  # the unknown 0.5 kg payload shows: centimetre-scale errors
+
+
+def check_lkc_hybrid(out):
+    e, s = numbers(line_with(out, "max ||e|| (rad):"))
+    assert 0 < e < 0.1 and s > 0.1  # tracks, but ||s|| leaves the gamma = 0.1 tube with the 0.3 kg payload
+    assert "theorem1=False" in line_with(out, "TheoremCheck(")  # as the design notes state for this payload
+
+
+def check_suction_certificate(out):
+    err = numbers(line_with(out, "max |e| (rad):"))
+    cert_line = line_with(out, "certificate  :")
+    *cert, violations = numbers(cert_line)
+    assert len(err) == len(cert) == 6 and violations == 0
+    assert all(0 < x <= b for x, b in zip(err, cert))  # the measured error inside its certificate, per joint
+
+
+CHECKS = {"computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,
+          "suction_certificate": check_suction_certificate}
+
+
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_example_runs(path, capsys):
     runpy.run_path(str(path), run_name="__main__")
-    out = capsys.readouterr().out
-    assert out.strip(), f"{path.name} printed nothing"
-    assert "max" in out
+    CHECKS[path.stem](capsys.readouterr().out)  # a new example needs its check here
 
 
 def test_there_are_examples():

@@ -65,8 +65,18 @@ def test_filter_bound_and_the_paper_constant():
     for t in np.linspace(0, 5, 200):  # ‖e^{At}‖ <= g e^{-κt}, with g the supremum (attained: equality somewhere)
         assert np.linalg.norm(expm(A * t), 2) <= fb.g * np.exp(-fb.kappa * t) * (1 + 1e-9)
     assert fb.g >= 1.0
-    mu = np.linalg.norm(A, 2) / fb.kappa
-    assert fb.epsilon == pytest.approx(2 * (1 + mu) * (fb.g * (1 + mu) / mu) ** mu)
+    # (15) is the minimum over α of the proof's E(α, 1) = 2 e^{‖A‖T}/(1 - α) (18), with T the time after which
+    # g e^{-κT} = α (17); minimised numerically here, with A written out by hand
+    A_hand = np.block([[np.zeros((3, 3)), np.eye(3)], [-100 * np.eye(3), -50 * np.eye(3)]])
+    normA = np.linalg.norm(A_hand, 2)
+    from scipy.optimize import minimize_scalar
+
+    def E(alpha):
+        return 2 * np.exp(normA * np.log(fb.g / alpha) / fb.kappa) / (1 - alpha)
+
+    best = minimize_scalar(lambda a: np.log(E(a)), bounds=(1e-9, 1 - 1e-9), method="bounded",
+                           options={"xatol": 1e-12})
+    assert np.log(fb.epsilon) == pytest.approx(best.fun, rel=1e-6)
     assert fb.epsilon > 1e30  # astronomically conservative for the paper's gains
     # the L1 bound per joint against the closed form: ∫|h| for h(t) = (b e^{-bt} - a e^{-at})/(b - a)
     a, b = np.sort(-np.roots([1, 50, 100]).real)
@@ -117,9 +127,14 @@ def test_N_M_search_is_seeded_and_finds_the_maximum_of_its_samples():
     wider = search_N_M(c, plant(0.0), radius=0.02, gamma=0.1, samples=300, polish=0, seed=99)
     # a local search is not a global one: an independent 300-point sample may beat it only slightly
     assert a.N >= 0.95 * wider.N and a.M >= 0.95 * wider.M
-    # on the model itself and with a zero feedforward age, δD is zero: M comes from the held q̄_d only
+    # on the model itself, in a vanishing tube, δD = D(q_d(t))⁻¹ D(q_d(t - a)) - I comes from the held q̄_d
+    # alone: its largest norm over a fine (t, a) grid, computed here with the checked public mass matrix
     exact = search_N_M(c, arm, radius=1e-6, gamma=1e-6, samples=50, polish=1, seed=1)
-    assert exact.M < 0.05
+    ref = max(np.linalg.norm(np.linalg.solve(arm.mass_matrix(traj.position(t)),
+                                             arm.mass_matrix(traj.position(max(t - a, 0.0)))) - np.eye(3), 2)
+              for t in np.arange(0.0, 2.0001, 0.01) for a in np.linspace(0.0, 0.01, 6))
+    # a sampled search cannot exceed the supremum (grid resolution: 1%), and its polish finds it (measured 0.99995)
+    assert 0.9 * ref <= exact.M <= 1.01 * ref + 1e-12
     # over a declared set: at least as large as over its nominal member
     from robosmc.uncertainty import ModelUncertainty
 

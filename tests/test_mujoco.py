@@ -90,14 +90,12 @@ def test_refusals(tmp_path):
         MujocoPlant(servo)
     with pytest.raises(ModelError, match="does not exist"):
         MujocoPlant(tmp_path / "none.xml")
-    arm = from_mjcf(path("planar2"))
     traj = Quintic((0.0, 0.0), (0.1, 0.1), 0.1)
     with pytest.raises(InvalidParameter, match=r"control period 0.001 s is not a whole multiple of the fastest "
                                                r"period 0.0003 s"):
         simulate(MujocoPlant(path("planar2"), timestep=3e-4), OpenLoop(2, 1e-3), traj, duration=0.1)
     with pytest.raises(InvalidParameter, match="integrator must be one of"):
         MujocoPlant(path("planar2"), integrator="RK45")
-    assert arm.n == 2
 
 
 def test_third_party_arms_load_identically_in_both_engines(tmp_path):

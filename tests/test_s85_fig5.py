@@ -26,8 +26,16 @@ def fig5(tmp_path_factory):
 
 def test_reduced_fig5_claims(fig5):
     out, s = fig5
-    assert s["crossing_point"] is not None and 0 <= s["crossing_point"] <= 0.4
-    assert s["claims"]["crossing_point_exists"]
+    assert s["claims"]["crossing_point_exists"] and s["crossing_point"] is not None
+    # what α means, checked on the curves themselves: suction worse below it, better at every level above it
+    main = s["curves"]["puma560_dd lambda=20"]
+    alpha, levels = s["crossing_point"], main["levels"]
+    su, ct = main["suction"]["mean_max_error"], main["computed-torque"]["mean_max_error"]
+    below = [lv for lv in levels if lv < alpha]
+    above = [lv for lv in levels if lv > alpha]
+    assert below and above, (alpha, levels)
+    assert all(su[levels.index(lv)] > ct[levels.index(lv)] for lv in below)
+    assert all(su[levels.index(lv)] < ct[levels.index(lv)] for lv in above)
     assert s["claims"]["suction_within_certificate_inside_declared_set"]
     for key, c in s["curves"].items():
         assert len(c["computed-torque"]["mean_max_error"]) == 3

@@ -27,7 +27,11 @@ def test_certificate_claims(summary):
     for robot in ("lkc3", "puma560_dd"):
         p = s["pointwise_sliding_condition"][robot]
         assert p["exact"]["violations"] == 0 and p["exact"]["joint_states_outside_layers"] > 20
-        assert p["simplified"]["rate"] is not None  # measured, whatever it is
+        simp = p["simplified"]
+        # the simplified gains are not pointwise rigorous (measured 2.1% / 5.9%): some violations, and the rate
+        # is the count over the joint-states tested
+        assert simp["joint_states_outside_layers"] > 20 and simp["violations"] > 0
+        assert simp["rate"] == simp["violations"] / simp["joint_states_outside_layers"] < 0.5
 
 
 def test_runs_and_figures(summary):

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robosmc.controllers import ComputedTorque, SuctionController
-from robosmc.design import desired_gain, dynamic_balance_rate, predict_precision
+from robosmc.design import closed_loop, dynamic_balance_rate, predict_precision
 from robosmc.errors import InvalidParameter
 from robosmc.models import load
 from robosmc.simulation import Plant, metrics, simulate
@@ -95,15 +95,27 @@ def test_sliding_condition_fails_for_a_plant_outside_the_declared_set():
 
 
 def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
+    """On X_d every sat is zero: both give the corrected (50), by two routes (a table built from the regressor's
+    direction matrices vs the kernel's Jacobian products at the measured state), and (50) is written out here."""
     unc, traj = setups()["puma560_dd"]
+    t = 0.37
+    q_d, qd_d, qdd_d = traj.evaluate(t)
+    k = {}
     for gains in ("exact", "simplified"):
         ctrl = SuctionController(unc, traj, bandwidth=15.0, period=1e-3, gains=gains, balance="static")
-        t = 0.37
-        q_d, qd_d, qdd_d = traj.evaluate(t)
         ctrl.set_state(tick=370)
         ctrl.step(t, q_d, qd_d)
-        kd, _, _ = desired_gain(unc, q_d, qd_d, qdd_d, t, ctrl.eta)
-        np.testing.assert_allclose(ctrl.signals()["k"][-1], kd, rtol=1e-12)
+        k[gains] = ctrl.signals()["k"][-1]
+    np.testing.assert_allclose(k["simplified"], k["exact"], rtol=1e-10)
+    Q = closed_loop(unc, q_d, qd_d).Q
+    bmin, bmax = 1 - np.diag(Q), 1 + np.diag(Q)
+    beta, G = np.sqrt(bmax / bmin), 1 / np.sqrt(bmin * bmax)
+    c, zeta = 2 / (beta + 1 / beta), (beta - 1 / beta) / (beta + 1 / beta)
+    dh = closed_loop(unc, q_d, qd_d).dh
+    a = np.abs(qdd_d)
+    k50 = [beta[i] * (zeta[i] * a[i] + dh[i] + sum(Q[i, j] * G[j] * c[j] * a[j] for j in range(6) if j != i) + 0.1)
+           for i in range(6)]
+    np.testing.assert_allclose(k["exact"], k50, rtol=1e-10)
 
 
 @pytest.mark.parametrize("name", ["lkc3", "puma560_dd"])
@@ -175,8 +187,21 @@ def test_decoupled_arm_and_wrist_satisfy_the_sliding_condition():
     res = simulate(Plant(true), ctrl, traj, duration=traj.duration + 0.3)
     m = metrics(res, settle_time=0.3)
     assert m.bound_violations == 0
-    # the block-diagonal model applies no cross-coupling torque: τ = blockdiag(R̂) u + ĥ
-    assert ctrl.describe()["structure"] == [[0, 1, 2], [3, 4, 5]]
+    # the block-diagonal model applies no cross-coupling torque: τ = blockdiag(R̂) u + ĥ with u of (49),
+    # u_i = -G_i [c_i u_i0 + k̄_i sat(s_i/Φ_i)], u_i0 = -q̈_di + 2λė_i + λ²e_i, from the recorded signals
+    sig = res.signals
+    for k in (100, 400, 900):
+        q, qd, tau = res.q[k], res.qd[k], res.tau[k]
+        q_d, qd_d, qdd_d = traj.evaluate(res.t[k])
+        lam_k, beta = sig["lambda"][k], sig["beta"][k]
+        u0 = -qdd_d + 2 * lam_k * (qd - qd_d) + lam_k**2 * (q - q_d)
+        c = 2 / (beta + 1 / beta)
+        u = -sig["G"][k] * (c * u0 + sig["kbar"][k] * np.clip(sig["s"][k] / sig["Phi"][k], -1, 1))
+        M, h = unc.nominal.mass_matrix(q), unc.nominal.bias(q, qd)
+        blocks = M.copy()
+        blocks[:3, 3:] = blocks[3:, :3] = 0.0
+        np.testing.assert_allclose(tau, blocks @ u + h, rtol=1e-9, atol=1e-9)
+        assert np.abs(M @ u + h - tau).max() > 1e-3 * np.abs(tau - h).max()  # the coupled model would differ
 
 
 def test_remark2_scaling_restores_admissibility():

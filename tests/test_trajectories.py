@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from robosmc.errors import InvalidParameter
@@ -25,8 +25,8 @@ TRAJS = {
 def test_derivatives_match_central_differences(name, u):
     traj = TRAJS[name]
     t = u * traj.duration
-    if isinstance(traj, Sequence) and np.min(np.abs(t - np.cumsum((0,) + traj.durations))) < 1e-3:
-        return  # a difference across a joint between segments sees the jerk jump
+    # a difference across a joint between segments sees the jerk jump: such points are rejected, not passed
+    assume(not (isinstance(traj, Sequence) and np.min(np.abs(t - np.cumsum((0,) + traj.durations))) < 1e-3))
     h = 1e-5
     q, qd, qdd = traj.evaluate(t)
     # O(h²) truncation (~1e-9 here) plus rounding eps/h (~1e-11)

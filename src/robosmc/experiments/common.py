@@ -70,8 +70,12 @@ def run_entry(
     return _plain(entry)
 
 
-def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, bool], **extra) -> Path:
-    """Write ``out/summary.json`` and return its path."""
+def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, bool], *,
+                  fields: dict | None = None) -> Path:
+    """Write ``out/summary.json`` (docs/outputs.md) and ``report.md``; return the summary's path.
+
+    ``fields``: experiment-specific top-level fields (e.g. ``crossing_point``).
+    """
     out.mkdir(parents=True, exist_ok=True)
     summary = {
         "experiment": experiment,
@@ -79,7 +83,7 @@ def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str
         "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "claims": {k: bool(v) for k, v in claims.items()},
         "runs": runs,
-        **_plain(extra),
+        **_plain(fields or {}),
     }
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))

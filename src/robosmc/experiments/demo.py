@@ -86,5 +86,5 @@ def run(out: Path) -> Path:
                          title=f"LKC arm, 0.5 kg unknown payload, λ = {BANDWIDTH:g} rad/s, 1 kHz")
     plot_torques(results, out / "torques.png", title="Commanded torque")
     plot_error_norm(results, out / "error_norm.png")
-    return write_summary(out, "demo", runs, claims, bandwidth=BANDWIDTH, period=PERIOD,
-                         final_error={k: final(k) for k in results})
+    return write_summary(out, "demo", runs, claims, fields=dict(bandwidth=BANDWIDTH, period=PERIOD,
+                         final_error={k: final(k) for k in results}))

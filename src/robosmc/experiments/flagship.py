@@ -35,5 +35,5 @@ def run(out: Path) -> Path:
         for fig in s.get("figures", []):
             shutil.copyfile(Path(path).parent / fig, out / f"{name}_{fig}")
     extra["crossing_point"] = json.loads(Path(parts["s85-fig5"]).read_text())["crossing_point"]
-    return write_summary(out, "flagship", runs, claims, parts={k: str(Path(v).relative_to(out)) for k, v in parts.items()},
-                         **extra)
+    return write_summary(out, "flagship", runs, claims, fields=dict(parts={k: str(Path(v).relative_to(out)) for k, v in parts.items()},
+                         **extra))

@@ -172,8 +172,8 @@ def run(out: Path) -> Path:
     plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
     plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
                      title="LKC: ‖s‖ against γ = 0.1 (dashed)")
-    return write_summary(out, "lkc-fig3", runs, claims, epsilon_15=fb.epsilon,
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(epsilon_15=fb.epsilon,
                          l1_state_bound=fb.l1_state * GAMMA,
                          figures=["error_norm.png", "torques.png", "s_norm.png"],
                          settings={"Kv": KV, "Kp": KP, "ks": KS, "ko": KO, "gamma": GAMMA, "Delta": DELTA,
-                                   "T_alpha": T_ALPHA, "suction_bandwidth": SUCTION_LAMBDA})
+                                   "T_alpha": T_ALPHA, "suction_bandwidth": SUCTION_LAMBDA}))

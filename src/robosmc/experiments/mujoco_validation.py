@@ -101,5 +101,5 @@ def run(out: Path) -> Path:
         "suction_beats_computed_torque": all(max(by[f"{r} | suction"]["max_error"])
                                              < max(by[f"{r} | computed torque"]["max_error"]) for r in ("panda", "ur5")),
     }
-    return write_summary(out, "mujoco-validation", runs, claims, cross_check_max_abs_q_difference=checks,
-                         figures=["panda_errors.png", "ur5_errors.png"])
+    return write_summary(out, "mujoco-validation", runs, claims, fields=dict(cross_check_max_abs_q_difference=checks,
+                         figures=["panda_errors.png", "ur5_errors.png"]))

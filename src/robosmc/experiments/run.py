@@ -56,7 +56,7 @@ def run_scenario(sc: dict, out: str | Path) -> Path:
             res.save(out / "results" / _slug(label))
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
-    return write_summary(out, sc["name"], list(entries.values()), {}, scenario=sc)
+    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(scenario=sc))
 
 
 def plot_run_figures(results: dict, out: Path, title: str) -> None:

@@ -145,7 +145,7 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
                               params={**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
                                       "message": r["message"]},
                               outside_declared_bounds=bool(suction and p["level"] > p["declared"]),
-                              uncertainty_level=p["level"]))
+                              extra={"uncertainty_level": p["level"]}))
     for robot, lam in cases:
         key = f"{robot} lambda={lam:g}"
         curve = {}
@@ -191,7 +191,7 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     }
     plot_fig5(out, curves, levels)
     (out / "curves.json").write_text(json.dumps(curves, indent=1))
-    return write_summary(out, "s85-fig5", runs, claims, crossing_point=curves[main]["crossing_point"],
+    return write_summary(out, "s85-fig5", runs, claims, fields=dict(crossing_point=curves[main]["crossing_point"],
                          curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
                                                   "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},
-                         figures=["fig5.png", "fig5_lambda.png"])
+                         figures=["fig5.png", "fig5_lambda.png"]))

@@ -163,7 +163,7 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
                     law=None if "s_over_Phi" not in sig else ctrl.balance,
                     params={"controller": ctrl.describe(), "plant": plant.describe(),
                             "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label},
-                    settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, **extra))
+                    settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, extra=extra))
                 if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
                                                          "computed torque + integral"):
                     shown[label] = res
@@ -200,8 +200,8 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
               "max_error": max(r["max_error"]), "rms_error": float(np.sqrt(np.mean(np.square(r["rms_error"])))),
               "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
              for r in runs]
-    return write_summary(out, "s85-manipulator", runs, claims, pointwise_sliding_condition=pointwise,
+    return write_summary(out, "s85-manipulator", runs, claims, fields=dict(pointwise_sliding_condition=pointwise,
                          not_admissible=impossible, comparison_table=table,
                          predicted_precision=predictions, figures=figures,
-                         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws})
+                         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws}))
 

@@ -221,7 +221,7 @@ def run(out: Path) -> Path:
                 settle_time=SETTLE,
                 outside_declared_bounds=bool(c.get("violate", False)),
                 expect_violation=bool(c.get("violate", False)),
-                **extra,
+                extra=extra,
             )
         )
     by = {r["name"]: r for r in runs}
@@ -251,8 +251,7 @@ def run(out: Path) -> Path:
         plot_sliding_variables(res, out / f"sliding_{i + 1}.png", title=f"{label}: s, s/Φ and u")
     return write_summary(
         out, "s85-sec2", runs, claims,
-        bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
+        fields=dict(bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
         structural_limit=structural_limit(MODE_HZ).explanation,
         figures=["errors.png", "errors_lambda_above_bound.png"] + [f"sliding_{i + 1}.png" for i in range(len(results))],
-        run_figures={label: f"sliding_{i + 1}.png" for i, label in enumerate(results)},
-    )
+        run_figures={label: f"sliding_{i + 1}.png" for i, label in enumerate(results)}))

@@ -136,7 +136,8 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
 
 
 def row_entry(row: dict, *, robot: str | None, controller: str | None = None, law: str | None = None,
-              params: dict | None = None, outside_declared_bounds: bool = False, **extra) -> dict:
+              params: dict | None = None, outside_declared_bounds: bool = False,
+              extra: dict | None = None) -> dict:
     """One ``runs[*]`` entry of ``summary.json`` (docs/outputs.md) from a row of the sweep table.
 
     A failed row (the scenario could not be built or run) names no controller: it is
@@ -151,7 +152,7 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
             "controller": controller or row["controller"], "law": law, "params": params, "payload": None,
             "T_beta": None, "outside_declared_bounds": outside_declared_bounds, "expect_violation": False,
             **{k: row[k] for k in METRIC_COLUMNS}, "bound_violations": row["bound_violations"],
-            "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"], **extra}
+            "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"], **(extra or {})}
 
 
 SCHEMA = pa.schema([
@@ -224,8 +225,8 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
     robot = specs[0]["scenario"]["robot"]["model"] if specs else None
     runs = [row_entry(r, robot=robot) for r in rows]
     plot_sweep(rows, out)
-    return write_summary(out, sweep_name, runs, {}, runs_expected=len(specs),
-                         runs_done=len({r["run_id"] for r in rows}))
+    return write_summary(out, sweep_name, runs, {}, fields=dict(runs_expected=len(specs),
+                         runs_done=len({r["run_id"] for r in rows})))
 
 
 def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler: str | None = None,
