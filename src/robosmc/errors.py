@@ -44,6 +44,17 @@ class SimulationDiverged(RobosmcError, RuntimeError):
 def as_vector(name: str, value: Any, n: int | None = None, *, finite: bool = True) -> np.ndarray:
     """Return ``value`` as a float vector of length ``n`` (a scalar is broadcast).
 
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the message.
+    value : array_like
+        A scalar (broadcast) or a vector.
+    n : int or None
+        The expected length.
+    finite : bool
+        Refuse NaN and inf.
+
     Raises
     ------
     InvalidParameter
@@ -64,7 +75,17 @@ def as_vector(name: str, value: Any, n: int | None = None, *, finite: bool = Tru
 
 
 def as_matrix(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
-    """Return ``value`` as a finite float matrix of the given shape."""
+    """Return ``value`` as a finite float matrix of the given shape.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the message.
+    value : array_like
+        The value.
+    shape : (int, int)
+        The expected shape.
+    """
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -77,7 +98,17 @@ def as_matrix(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
 
 
 def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, checked ``> 0`` (or ``>= 0``) and finite."""
+    """Return ``value`` as a float, checked ``> 0`` (or ``>= 0``) and finite.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the message.
+    value : float
+        The value.
+    allow_zero : bool
+        Accept 0.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:

@@ -42,6 +42,21 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
     A controller's ``"precision_bound"`` signal, when recorded, is drawn as a
     dashed envelope in the same colour. ``labels`` names the panels' y axes
     (default ``e1 (unit)``, ``e2 (unit)``, ...).
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult
+        The runs, by label.
+    path : str or Path
+        The PNG file.
+    title : str
+        Figure title.
+    unit : str
+        Unit of the error axis.
+    scale : float
+        Factor from rad to that unit.
+    labels : sequence of str or None
+        One per joint.
     """
     first = next(iter(results.values()))
     fig, axes = _panels(first.q.shape[1], title)
@@ -61,7 +76,17 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
 
 
 def plot_torques(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Commanded torque") -> Path:
-    """Commanded joint torques against time, one panel per joint, one line per run."""
+    """Commanded joint torques against time, one panel per joint, one line per run.
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult
+        The runs, by label.
+    path : str or Path
+        The PNG file.
+    title : str
+        Figure title.
+    """
     first = next(iter(results.values()))
     fig, axes = _panels(first.q.shape[1], title)
     for k, (label, r) in enumerate(results.items()):
@@ -75,7 +100,17 @@ def plot_torques(results: Mapping[str, SimulationResult], path: str | Path, *, t
 
 def plot_error_norm(results: Mapping[str, SimulationResult], path: str | Path, *,
                     title: str = "Tracking error norm") -> Path:
-    """``‖q - q_d‖`` against time on a log scale, one line per run."""
+    """``‖q - q_d‖`` against time on a log scale, one line per run.
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult
+        The runs, by label.
+    path : str or Path
+        The PNG file.
+    title : str
+        Figure title.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, (label, r) in enumerate(results.items()):
         ax.semilogy(r.t, np.maximum(np.linalg.norm(r.e, axis=1), 1e-12), color=f"C{k}", lw=1.0, label=label)
@@ -90,6 +125,17 @@ def plot_sliding_variables(result: SimulationResult, path: str | Path, *, title:
 
     S85 §2.3.2, Remark 5: ``s/Φ`` is the compact descriptor of the closed
     loop; it stays within ±1 while the uncertainty assumptions hold.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A sliding controller's run.
+    path : str or Path
+        The PNG file.
+    title : str
+        Figure title.
+    channel : int
+        Which channel.
     """
     sig = result.signals
     t = result.t
@@ -127,6 +173,15 @@ def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: s
 
     S85 §2.3.2, Remark 5: ``s/Φ`` within ±1 means the declared uncertainty
     held; Φ shows how the uncertainty evolves along the trajectory.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A sliding controller's run.
+    path : str or Path
+        The PNG file.
+    title : str
+        Figure title.
     """
     sig = result.signals
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -148,7 +203,23 @@ def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: s
 
 def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path: str | Path, *, level: float | None,
                      ylabel: str, title: str) -> Path:
-    """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``."""
+    """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``.
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult
+        The runs, by label.
+    signal : str
+        A recorded signal.
+    path : str or Path
+        The PNG file.
+    level : float or None
+        A horizontal reference line.
+    ylabel : str
+        Axis label.
+    title : str
+        Figure title.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, (label, r) in enumerate(results.items()):
         ax.semilogy(r.t, np.maximum(r.signals[signal][:, 0], 1e-12), color=f"C{k}", lw=1.0, label=label)
@@ -161,7 +232,15 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
 
 
 def plot_sweep(rows: list[dict], out: Path) -> Path | None:
-    """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller."""
+    """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The sweep table's rows.
+    out : Path
+        The output directory.
+    """
     ok = [r for r in rows if not r["failed"]]
     if not ok:
         return None
@@ -195,7 +274,17 @@ def plot_sweep(rows: list[dict], out: Path) -> Path | None:
 
 def plot_fig5(out: Path, curves: dict, levels) -> None:
     """Slotine's Fig. 5 (``fig5.png``: max and RMS error against the uncertainty level) and the crossing
-    point against λ (``fig5_lambda.png``), from the curves of ``s85-fig5``."""
+    point against λ (``fig5_lambda.png``), from the curves of ``s85-fig5``.
+
+    Parameters
+    ----------
+    out : Path
+        The output directory.
+    curves : dict
+        The curves of ``s85-fig5``'s summary.
+    levels : sequence of float
+        The uncertainty levels.
+    """
     x = 100 * np.asarray(levels)
     keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
     fig, axes = plt.subplots(2, len(keys), figsize=(6 * len(keys), 7), squeeze=False, sharex=True)

@@ -23,7 +23,17 @@ RATIO_RTOL = 1e-9
 
 
 def whole_ratio(period: float, base: float, *, name: str = "period") -> int:
-    """``period / base`` as an integer, or :class:`InvalidParameter`."""
+    """``period / base`` as an integer, or :class:`InvalidParameter`.
+
+    Parameters
+    ----------
+    period : float
+        A period (s).
+    base : float
+        The fastest period (s).
+    name : str
+        What ``period`` is, for the message.
+    """
     check_positive(name, period)
     check_positive("base period", base)
     r = period / base
@@ -37,6 +47,11 @@ def whole_ratio(period: float, base: float, *, name: str = "period") -> int:
 
 def tick_ratios(periods) -> tuple[int, ...]:
     """Ratio of every period to the fastest one (``periods[0]``).
+
+    Parameters
+    ----------
+    periods : sequence of float
+        The periods (s), the fastest first.
 
     Examples
     --------
@@ -53,16 +68,40 @@ def tick_ratios(periods) -> tuple[int, ...]:
 
 
 def n_ticks(duration: float, period: float) -> int:
-    """Number of ticks ``N`` with ``N * period == duration`` (a whole number, or an error)."""
+    """Number of ticks ``N`` with ``N * period == duration`` (a whole number, or an error).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time (s).
+    period : float
+        The fastest period (s).
+    """
     check_positive("duration", duration)
     return whole_ratio(duration, period, name="duration")
 
 
 def tick_times(period: float, n: int) -> np.ndarray:
-    """``t_k = k * period`` for ``k = 0 .. n-1``, from the integer index."""
+    """``t_k = k * period`` for ``k = 0 .. n-1``, from the integer index.
+
+    Parameters
+    ----------
+    period : float
+        The fastest period (s).
+    n : int
+        Number of ticks.
+    """
     return np.arange(int(n)) * float(period)
 
 
 def is_due(tick: int, ratio: int) -> bool:
-    """Whether a loop of ``ratio`` fast ticks runs at integer tick ``tick``."""
+    """Whether a loop of ``ratio`` fast ticks runs at integer tick ``tick``.
+
+    Parameters
+    ----------
+    tick : int
+        The fast tick index.
+    ratio : int
+        The slow period in fast ticks.
+    """
     return tick % ratio == 0

@@ -130,6 +130,13 @@ class Cycloidal(_StopToStop):
     ``q_d(t) = q_i + (q_f - q_i) (t/T - sin(2πt/T)/(2π))``; with ``T = 2 s``
     this is the paper's ``t/2 - sin(πt)/(2π)``. Velocity and acceleration
     are zero at both ends; the jerk is not (it jumps at ``t = 0`` and ``T``).
+
+    Parameters
+    ----------
+    q_start, q_end : tuple of float
+        Rest positions (rad).
+    duration : float
+        Motion time (s).
     """
 
     def _profile(self, u):
@@ -140,7 +147,15 @@ class Cycloidal(_StopToStop):
 
 @dataclass(frozen=True)
 class Quintic(_StopToStop):
-    """Quintic stop-to-stop motion, ``σ = 10u³ - 15u⁴ + 6u⁵``: rest-to-rest with zero end accelerations."""
+    """Quintic stop-to-stop motion, ``σ = 10u³ - 15u⁴ + 6u⁵``: rest-to-rest with zero end accelerations.
+
+    Parameters
+    ----------
+    q_start, q_end : tuple of float
+        Rest positions (rad).
+    duration : float
+        Motion time (s).
+    """
 
     def _profile(self, u):
         return (
@@ -212,6 +227,8 @@ class Sequence(Trajectory):
     durations : array_like, shape (K,)
         Positive segment durations (s). A segment between two equal
         waypoints is a dwell.
+    profile : {"quintic", "cycloidal"}
+        The stop-to-stop profile of every segment.
     """
 
     waypoints: tuple[tuple[float, ...], ...]

@@ -122,7 +122,17 @@ class LinkScaling:
 @dataclass(frozen=True)
 class PhysicalIntervals:
     """How :meth:`ModelUncertainty.intervals` declared the set (per link: relative mass, absolute
-    centre of mass in m, relative inertia)."""
+    centre of mass in m, relative inertia).
+
+    Attributes
+    ----------
+    mass : (n,) array
+        Relative mass bound per link.
+    com : (n,) array
+        Absolute centre-of-mass bound per link (m).
+    inertia : (n,) array
+        Relative bound on the inertia about the centre of mass.
+    """
 
     mass: np.ndarray
     com: np.ndarray
@@ -256,6 +266,8 @@ class ModelUncertainty:
             external torque (N·m), per joint.
         extra_torque : callable or None
             ``(q, qd, t) -> (n,)`` further torque bound added to ``Δh⁺``.
+        payload_offset : (3,) array
+            The payload's point in the tip frame (m).
 
         Examples
         --------
@@ -326,6 +338,8 @@ class ModelUncertainty:
             Relative: each entry of the inertia about the centre of mass within ``± r_I |I_ab|``.
         payload, payload_offset, viscous, coulomb, disturbance, extra_torque
             As in :meth:`links`.
+        model : RobotModel
+            The model as known (without payload).
 
         Notes
         -----
@@ -454,7 +468,13 @@ class ModelUncertainty:
 
 
 def spatial_inertia(theta: np.ndarray) -> np.ndarray:
-    """The 6x6 spatial inertia (linear first) of 10 dynamic parameters ``[m, mc, I_O]``; linear in them."""
+    """The 6x6 spatial inertia (linear first) of 10 dynamic parameters ``[m, mc, I_O]``; linear in them.
+
+    Parameters
+    ----------
+    theta : (10,) array
+        ``[m, m c, I_O]`` in Pinocchio's order.
+    """
     m, mc = theta[0], theta[1:4]
     ixx, ixy, iyy, ixz, iyz, izz = theta[4:10]
     S = np.array([[0.0, -mc[2], mc[1]], [mc[2], 0.0, -mc[0]], [-mc[1], mc[0], 0.0]])

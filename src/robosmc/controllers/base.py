@@ -133,6 +133,15 @@ class TrackingController(Controller):
 
     Holds its own copy of the model (its own Pinocchio workspace), so the
     same model object may serve a plant or another controller.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model (R̂, ĥ).
+    trajectory : Trajectory
+        The desired motion.
+    periods : tuple of float
+        Sampling periods (s), the fastest first.
     """
 
     def __init__(self, model: RobotModel, trajectory: Trajectory, periods: tuple[float, ...]) -> None:

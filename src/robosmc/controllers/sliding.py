@@ -68,7 +68,13 @@ LAWS = ("switched", "static", "dynamic", "time-varying-lambda", "quasi-static")
 
 
 def sat(y: float) -> float:
-    """``y`` if ``|y| <= 1`` else ``sgn(y)`` (S85 eq. 19)."""
+    """``y`` if ``|y| <= 1`` else ``sgn(y)`` (S85 eq. 19).
+
+    Parameters
+    ----------
+    y : float
+        The argument.
+    """
     return y if -1.0 <= y <= 1.0 else (1.0 if y > 0 else -1.0)
 
 
@@ -228,6 +234,13 @@ def surface_terms(x_tilde, lam, lam_dot):
 def surface(x_tilde: np.ndarray, lam: float) -> float:
     """``s = (d/dt + λ)^(n-1) x̃ = Σ_i C(n-1, i) λ^(n-1-i) x̃^(i)`` (S85 eq. 3) of one channel.
 
+    Parameters
+    ----------
+    x_tilde : (n,) array
+        ``[x̃, x̃', ..., x̃^(n-1)]``.
+    lam : float
+        λ (rad/s).
+
     Examples
     --------
     >>> surface(np.array([0.1, 0.2]), 10.0)  # ė + λe
@@ -269,6 +282,14 @@ def channel_law(
         Φ; ``None`` for the switched law (``sgn``).
     k_desired : float or None
         ``k(X_d, t)``: given, the gain is the dynamic ``k̄ = k - k(X_d) + λΦ/β`` (27).
+    ch : SlidingChannel
+        What is known about the channel.
+    t : float
+        Time (s).
+    lam : float
+        λ (rad/s).
+    lam_dot : float
+        λ̇ (rad/s²).
     """
     f = ch._fns
     n = ch.order
@@ -289,7 +310,21 @@ def channel_law(
 
 
 def channel_desired_gain(ch: SlidingChannel, Xd: np.ndarray, xd: np.ndarray, t: float, lam: float) -> float:
-    """``k(X_d, t)``: the gain on the desired trajectory (x̃ = 0, so λ does not enter)."""
+    """``k(X_d, t)``: the gain on the desired trajectory (x̃ = 0, so λ does not enter).
+
+    Parameters
+    ----------
+    ch : SlidingChannel
+        What is known about the channel.
+    Xd : array
+        The desired stacked state.
+    xd : array
+        ``[x_d, ..., x_d^(n)]`` of the channel.
+    t : float
+        Time (s).
+    lam : float
+        λ (rad/s).
+    """
     n = ch.order
     return channel_law(ch, Xd, xd[:n], xd, t, lam=lam, thickness=None).k
 

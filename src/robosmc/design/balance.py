@@ -28,7 +28,15 @@ from . import suction_core as core
 
 @dataclass(frozen=True)
 class DesignValue:
-    """A number and the one-line reason for it (what the CLI prints)."""
+    """A number and the one-line reason for it (what the CLI prints).
+
+    Attributes
+    ----------
+    value : float
+        The number.
+    explanation : str
+        One line saying where it comes from.
+    """
 
     value: float
     explanation: str
@@ -59,6 +67,11 @@ def recentre_gain_margin(beta_min: float, beta_max: float) -> tuple[float, float
     ``β = sqrt(β_max / β_min)``, ``scale = 1 / sqrt(β_min β_max)`` (S85 §2.3.1),
     so that ``1/β <= (scale b̂)/b <= β``.
 
+    Parameters
+    ----------
+    beta_min, beta_max : float
+        Bounds on ``b̂/b``.
+
     Examples
     --------
     >>> recentre_gain_margin(0.5, 2.0)
@@ -75,13 +88,28 @@ def gain_margin_constants(beta: float) -> tuple[float, float]:
     """``(c, ζ)`` of the switched law: ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)`` (S85 eq. 10).
 
     With ``r = b/b̂ ∈ [1/β, β]``: ``|1 - r c| <= ζ``.
+
+    Parameters
+    ----------
+    beta : float
+        The gain margin β >= 1.
     """
     b = _check_beta(beta)
     return 2.0 / (b + 1.0 / b), (b - 1.0 / b) / (b + 1.0 / b)
 
 
 def static_boundary_layer(k_max: float, beta: float, bandwidth: float) -> DesignValue:
-    """Φ from the static balance condition ``λΦ = β k_max`` (S85 eqs. 22-23)."""
+    """Φ from the static balance condition ``λΦ = β k_max`` (S85 eqs. 22-23).
+
+    Parameters
+    ----------
+    k_max : float
+        The largest gain.
+    beta : float
+        β.
+    bandwidth : float
+        λ (rad/s).
+    """
     k = check_positive("k_max", k_max)
     b = _check_beta(beta)
     lam = check_positive("bandwidth", bandwidth)
@@ -91,6 +119,17 @@ def static_boundary_layer(k_max: float, beta: float, bandwidth: float) -> Design
 
 def balance_width(k_max: float, beta: float, bandwidth: float, n: int) -> DesignValue:
     """The best attainable width ``ε = β k_max / λⁿ`` from the balance condition (S85 eq. 23).
+
+    Parameters
+    ----------
+    k_max : float
+        The largest gain.
+    beta : float
+        The gain margin β >= 1.
+    bandwidth : float
+        λ (rad/s).
+    n : int
+        The system's order.
 
     Examples
     --------
@@ -108,13 +147,32 @@ def balance_width(k_max: float, beta: float, bandwidth: float, n: int) -> Design
 
 
 def layer_width(thickness: float, bandwidth: float, n: int) -> float:
-    """Boundary-layer width ``ε = Φ / λ^(n-1)`` (S85 eq. 12)."""
+    """Boundary-layer width ``ε = Φ / λ^(n-1)`` (S85 eq. 12).
+
+    Parameters
+    ----------
+    thickness : float
+        Φ.
+    bandwidth : float
+        λ (rad/s).
+    n : int
+        The system's order.
+    """
     phi = check_positive("boundary_layer", thickness)
     return phi / check_positive("bandwidth", bandwidth) ** (_check_order(n) - 1)
 
 
 def precision_bounds(thickness: float, bandwidth: float, n: int) -> np.ndarray:
     """``(2λ)^i ε`` for ``i = 0..n-1``: guaranteed ``|x̃^(i)|`` inside the layer (S85 §2.3.1).
+
+    Parameters
+    ----------
+    thickness : float
+        Φ.
+    bandwidth : float
+        λ (rad/s).
+    n : int
+        The system's order.
 
     Examples
     --------
@@ -127,12 +185,34 @@ def precision_bounds(thickness: float, bandwidth: float, n: int) -> np.ndarray:
 
 
 def initial_boundary_layer(k_desired0: float, beta: float, bandwidth: float) -> float:
-    """``Φ(0) = β k(X_d(0), 0) / λ(0)`` (S85 eqs. 30, 32)."""
+    """``Φ(0) = β k(X_d(0), 0) / λ(0)`` (S85 eqs. 30, 32).
+
+    Parameters
+    ----------
+    k_desired0 : float
+        ``k(X_d(0))``.
+    beta : float
+        β.
+    bandwidth : float
+        λ(0) (rad/s).
+    """
     return _check_beta(beta) * check_positive("k(X_d(0))", k_desired0) / check_positive("bandwidth", bandwidth)
 
 
 def dynamic_balance_rate(thickness: float, k_desired: float, beta: float, bandwidth: float) -> float:
-    """Φ̇ from the dynamic balance conditions (S85 eqs. 28-29)."""
+    """Φ̇ from the dynamic balance conditions (S85 eqs. 28-29).
+
+    Parameters
+    ----------
+    thickness : float
+        Φ.
+    k_desired : float
+        ``k(X_d)``.
+    beta : float
+        β.
+    bandwidth : float
+        λ (rad/s).
+    """
     phi, k, b, lam = float(thickness), float(k_desired), float(beta), float(bandwidth)
     if k >= lam * phi / b:
         return b * k - lam * phi  # (28)
@@ -148,6 +228,19 @@ def dynamic_balance_step(thickness, k_desired, beta, bandwidth, dt: float):
     sample is exact for a held ``k`` (:func:`robosmc.design.suction_core.dynamic_balance_step`,
     the controllers' own update). Scalars give a float; arrays (one entry
     per joint) an array.
+
+    Parameters
+    ----------
+    thickness : float or array
+        Φ now.
+    k_desired : float or array
+        ``k(X_d)``, held.
+    beta : float or array
+        β.
+    bandwidth : float or array
+        λ (rad/s), held.
+    dt : float
+        The sample (s).
 
     Examples
     --------

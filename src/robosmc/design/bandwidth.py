@@ -23,6 +23,11 @@ from .balance import DesignValue
 def structural_limit(frequency: float) -> DesignValue:
     """Largest λ (rad/s) for an unmodeled structural mode at ``frequency`` (Hz).
 
+    Parameters
+    ----------
+    frequency : float
+        Lowest unmodeled structural mode (Hz).
+
     Examples
     --------
     >>> round(structural_limit(5.0).value, 3)
@@ -35,6 +40,13 @@ def structural_limit(frequency: float) -> DesignValue:
 
 def sampling_limit(sampling_rate: float, delay: float = 0.0) -> DesignValue:
     """Largest λ (rad/s) for sampling at ``sampling_rate`` (Hz) with processing ``delay`` (s).
+
+    Parameters
+    ----------
+    sampling_rate : float
+        Sampling rate (Hz).
+    delay : float
+        Processing delay (s).
 
     Examples
     --------
@@ -55,6 +67,15 @@ def bandwidth_limit(
     *, structural_frequency: float | None = None, sampling_rate: float | None = None, delay: float = 0.0
 ) -> DesignValue:
     """The smaller of the structural and sampling limits that apply.
+
+    Parameters
+    ----------
+    structural_frequency : float or None
+        Lowest unmodeled mode (Hz).
+    sampling_rate : float or None
+        Sampling rate (Hz).
+    delay : float
+        Processing delay (s).
 
     Examples
     --------

@@ -73,6 +73,13 @@ def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
     The simplified inertia of a decoupled design (S85 §3.1): e.g. groups
     ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm.
 
+    Parameters
+    ----------
+    M : (n, n) array
+        The matrix.
+    groups : sequence of joint-index groups
+        The blocks kept.
+
     Examples
     --------
     >>> block_diagonal(np.ones((3, 3)), [(0, 1), (2,)]).tolist()
@@ -111,6 +118,13 @@ def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tup
     direction's spatial inertia ``I_d``, plus the armature part; otherwise
     (and as the independent reference a test compares with)
     :func:`direction_terms_regressor`.
+
+    Parameters
+    ----------
+    unc : ModelUncertainty
+        The declared set.
+    q, qd : (n,) arrays
+        The state.
     """
     if unc.spatial is None:
         return direction_terms_regressor(unc, q, qd)
@@ -150,6 +164,15 @@ def delta_bounds(unc: ModelUncertainty, q, qd, t: float = 0.0) -> tuple[np.ndarr
     """Exact componentwise ``ΔR⁺`` (n, n) and ``Δh⁺`` (n,) over the declared set at ``(q, q̇)``.
 
     Each entry is attained at a vertex ``c_d = ±1`` of the set (``R``, ``h`` are linear in θ).
+
+    Parameters
+    ----------
+    unc : ModelUncertainty
+        The declared set.
+    q, qd : (n,) arrays
+        The state.
+    t : float
+        Time (s), for a time-dependent ``extra_torque``.
     """
     q = as_vector("q", q, unc.n)
     qd = as_vector("qd", qd, unc.n)

@@ -35,14 +35,38 @@ from ..errors import InvalidParameter, check_positive
 
 
 def filter_matrix(Kv: np.ndarray, Kp: np.ndarray) -> np.ndarray:
-    """``A = [[0, I], [-K_p, -K_v]]`` of the error filter (LKC eqs. 5-9)."""
+    """``A = [[0, I], [-K_p, -K_v]]`` of the error filter (LKC eqs. 5-9).
+
+    Parameters
+    ----------
+    Kv, Kp : (n, n) arrays
+        The surface gains of (4).
+    """
     n = Kv.shape[0]
     return np.block([[np.zeros((n, n)), np.eye(n)], [-Kp, -Kv]])
 
 
 @dataclass(frozen=True)
 class FilterBound:
-    """``‖e^{At}‖ <= g e^{-κt}`` and what follows from it (LKC (15), Lemma 2) and the L1 bounds."""
+    """``‖e^{At}‖ <= g e^{-κt}`` and what follows from it (LKC (15), Lemma 2) and the L1 bounds.
+
+    Attributes
+    ----------
+    g, kappa : float
+        ``‖e^{At}‖ <= g e^{-κt}`` (8).
+    mu : float
+        ``‖A‖/κ`` (16).
+    epsilon : float
+        ε of (15).
+    log10_epsilon : float
+        ``log10 ε`` (ε may overflow).
+    decay_rate : float
+        The slowest decay rate of A.
+    l1_state : float
+        L1 norm of the map s -> [e; ė] (a rigorous ‖[e; ė]‖ bound per unit γ).
+    l1_error, l1_velocity : (n,) arrays
+        The same per joint for e and ė.
+    """
 
     g: float
     kappa: float
@@ -83,6 +107,8 @@ def filter_bound(Kv, Kp, *, kappa: float | None = None, kappa_fraction: float = 
         (κ must be below α for g to be finite).
     points : int
         Grid points on ``[0, t_tail]``.
+    kappa_fraction : float
+        κ as a fraction of the decay rate of A when ``kappa`` is not given.
 
     Examples
     --------
@@ -137,7 +163,21 @@ def filter_bound(Kv, Kp, *, kappa: float | None = None, kappa_fraction: float = 
 
 @dataclass(frozen=True)
 class TheoremCheck:
-    """Theorems 1 and 2 of LKC for given N, M and gains."""
+    """Theorems 1 and 2 of LKC for given N, M and gains.
+
+    Attributes
+    ----------
+    N, M : float
+        The bounds (32), (33).
+    ko_min, ko_max : float
+        Theorem 1's interval (34) for k_o.
+    theorem1 : bool
+        k_o lies in it.
+    theorem2_ko_min : float or None
+        Theorem 2's lower bound (40) (None when M >= 1).
+    theorem2 : bool
+        Theorem 2 holds.
+    """
 
     N: float
     M: float
@@ -150,6 +190,17 @@ class TheoremCheck:
 
 def check_theorems(N: float, M: float, *, ks: float, ko: float, Delta: float, gamma: float) -> TheoremCheck:
     """Evaluate (34) and (40) for the chosen ``k_o``.
+
+    Parameters
+    ----------
+    N, M : float
+        The bounds (32), (33).
+    ks, ko : float
+        The gains k_s, k_o.
+    Delta : float
+        Δ of the smoothed switching term.
+    gamma : float
+        γ, the target ‖s‖ bound.
 
     Examples
     --------
@@ -166,7 +217,23 @@ def check_theorems(N: float, M: float, *, ks: float, ko: float, Delta: float, ga
 
 @dataclass(frozen=True)
 class TubeSearch:
-    """The maxima of ‖n‖ (N) and ‖δD‖ (M) over the tube, and where they were found."""
+    """The maxima of ‖n‖ (N) and ‖δD‖ (M) over the tube, and where they were found.
+
+    Attributes
+    ----------
+    N, M : float
+        The largest ‖n‖ and ‖δD‖ found.
+    N_at, M_at : dict
+        Where (time, feedforward age, e, ė, s, plant).
+    evaluations : int
+        Evaluations made.
+    radius : float
+        The tube radius searched.
+    samples : int
+        Seeded uniform draws.
+    seed : int
+        The seed.
+    """
 
     N: float
     M: float
@@ -203,6 +270,16 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
         Draws from a declaration (ignored for a single model).
     radius : float
         Tube radius on ``[e; ė]`` (e.g. ``ε γ`` of (15), or the L1 bound).
+    gamma : float
+        γ: the bound on ‖s‖.
+    samples : int
+        Seeded uniform draws.
+    polish : int
+        Nelder-Mead runs from the best draws.
+    seed : int
+        Seed of the draws.
+    horizon : float or None
+        Time span searched (default the trajectory's).
     """
     rng = np.random.default_rng(seed)
     c = controller

@@ -25,7 +25,25 @@ from .bounds import block_diagonal, closed_loop
 
 @dataclass(frozen=True)
 class GainMargins:
-    """The per-joint quantities of S85 (46)-(48) and (A1) at one state, with the bounds they come from."""
+    """The per-joint quantities of S85 (46)-(48) and (A1) at one state, with the bounds they come from.
+
+    Attributes
+    ----------
+    Q : (n, n) array
+        ``|R⁻¹R̂ - I| <= Q``; off-diagonal Δ_ij (A1).
+    dh : (n,) array
+        Bound on ``|R⁻¹Δh|``.
+    G : (n,) array
+        (47).
+    beta : (n,) array
+        (48).
+    c : (n,) array
+        ``2/(β + 1/β)``.
+    zeta : (n,) array
+        ``(β - 1/β)/(β + 1/β)``.
+    beta_min : (n,) array
+        (46).
+    """
 
     Q: np.ndarray  # (n, n) |R⁻¹R̂ - I| <= Q; off-diagonal Δ_ij (A1)
     dh: np.ndarray  # (n,) bound on |R⁻¹Δh|
@@ -42,7 +60,15 @@ class GainMargins:
 
 
 def margins_from_bounds(Q: np.ndarray, dh: np.ndarray) -> GainMargins:
-    """:class:`GainMargins` from the bounds ``Q``, ``dh`` (46)-(48); raises if some ``β_min <= 0``."""
+    """:class:`GainMargins` from the bounds ``Q``, ``dh`` (46)-(48); raises if some ``β_min <= 0``.
+
+    Parameters
+    ----------
+    Q : (n, n) array
+        ``|R⁻¹R̂ - I| <= Q``.
+    dh : (n,) array
+        ``|R⁻¹Δh| <= dh``.
+    """
     status, bmin, beta, G, c, zeta = core.margins(np.ascontiguousarray(Q))
     if status != core.DONE:
         i = int(np.argmin(bmin))
@@ -56,6 +82,21 @@ def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method
 
     ``M_used``: the controller's simplified inertia matrix, if any (see
     :func:`robosmc.design.bounds.closed_loop`).
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declared set.
+    q, qd : (n,) arrays
+        The state.
+    t : float
+        Time (s).
+    method : {"rigorous", "first-order", "paper"}
+        How R⁻¹ is bounded.
+    M, h : arrays or None
+        ``R̂(q)``, ``ĥ(q, q̇)`` if already computed.
+    M_used : array or None
+        The controller's simplified inertia matrix.
     """
     b = closed_loop(uncertainty, q, qd, t, method=method, M=M, h=h, M_used=M_used)
     return margins_from_bounds(b.Q, b.dh)
@@ -63,6 +104,11 @@ def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method
 
 def perron_root(B: np.ndarray) -> float:
     """The spectral radius of a square matrix (the Perron root of a nonnegative one), from its eigenvalues.
+
+    Parameters
+    ----------
+    B : (n, n) array
+        The matrix.
 
     Examples
     --------
@@ -81,6 +127,21 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     by 1): below 1, the exact gains are admissible at every state near
     ``q_d`` (Remark 1). ``structure``: joint groups of a block-diagonal
     (decoupled) inertia model.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declared set.
+    q_d, qd_d, qdd_d : (n,) arrays
+        The desired state and acceleration.
+    t : float
+        Time (s).
+    eta : float or (n,) array
+        η_i.
+    method : {"rigorous", "first-order", "paper"}
+        How R⁻¹ is bounded.
+    structure : sequence of joint groups or None
+        A decoupled design.
 
     Examples
     --------
@@ -105,7 +166,27 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
 
 @dataclass(frozen=True)
 class PrecisionPrediction:
-    """The certificate over time, before simulation (arrays time-first, one column per joint)."""
+    """The certificate over time, before simulation (arrays time-first, one column per joint).
+
+    Attributes
+    ----------
+    t : (N,) array
+        Tick times (s).
+    k_desired : (N, n) array
+        ``k(X_d)``.
+    beta : (N, n) array
+        β on the trajectory.
+    Phi : (N, n) array
+        The boundary layers.
+    error_bound, velocity_bound : (N, n) arrays
+        The certificate on ``|e_i|`` (rad) and ``|ė_i|`` (rad/s).
+    perron_root : (N,) array
+        Remark 1's spectral radius per tick.
+    bandwidth : (n,) array
+        λ.
+    surface, balance : str
+        As designed.
+    """
 
     t: np.ndarray
     k_desired: np.ndarray

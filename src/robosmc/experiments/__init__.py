@@ -26,6 +26,11 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
 def experiment(name: str) -> Callable[[Path], Path]:
     """The ``run`` function of experiment ``name`` (imported now).
 
+    Parameters
+    ----------
+    name : str
+        An experiment name (``robosmc list``).
+
     Examples
     --------
     >>> experiment("demo").__module__

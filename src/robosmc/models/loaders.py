@@ -73,6 +73,17 @@ def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
     then real, and can be declared (``ModelUncertainty.links(...,
     armature_range=...)``). A ``<freejoint>`` (floating base) is rejected.
 
+    Parameters
+    ----------
+    path : str or Path
+        The MJCF file.
+    name : str or None
+        A label; default the file's stem.
+    tip_frame : str or None
+        The frame that carries a payload.
+    armature : bool
+        Keep the file's joint armature in the model (what the controller is told).
+
     Raises
     ------
     ModelError
@@ -82,7 +93,13 @@ def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
 
 
 def bundled_path(name: str) -> Path:
-    """Path of a bundled description file."""
+    """Path of a bundled description file.
+
+    Parameters
+    ----------
+    name : str
+        A bundled model's name (``planar2``, ``lkc3``, ``puma560``, ``puma560_dd``).
+    """
     if name not in BUNDLED:
         raise ModelError(f"unknown model name {name!r}; bundled models are {sorted(BUNDLED)}")
     return Path(str(resources.files("robosmc.models") / "data" / BUNDLED[name]))
@@ -90,6 +107,11 @@ def bundled_path(name: str) -> Path:
 
 def load(name: str) -> RobotModel:
     """Load a bundled model by name (``planar2``, ``lkc3``, ``puma560``, ``puma560_dd``).
+
+    Parameters
+    ----------
+    name : str
+        A bundled model's name.
 
     Examples
     --------

@@ -103,7 +103,19 @@ class Perturbation:
         payload: float = 0.0,
         payload_offset=(0.0, 0.0, 0.0),
     ) -> "Perturbation":
-        """Explicit factors, each a scalar (every link) or a length-``n`` vector."""
+        """Explicit factors, each a scalar (every link) or a length-``n`` vector.
+
+        Parameters
+        ----------
+        n : int
+            Number of links.
+        mass, com, inertia, length : float or (n,) array
+            Factors on each link's mass, centre of mass, rotational inertia and length.
+        payload : float
+            A point mass (kg) at the tip.
+        payload_offset : (3,) array
+            Its point in the tip frame (m).
+        """
         return cls(
             mass=_factors("mass", mass, n),
             com=_factors("com", com, n),
@@ -136,6 +148,10 @@ class Perturbation:
             Relative bounds ``r`` in ``[0, 1)``.
         payload : (float, float)
             Interval (kg) the payload mass is drawn from uniformly.
+        n : int
+            Number of links.
+        payload_offset : (3,) array
+            The payload's point in the tip frame (m).
         """
         if not isinstance(rng, np.random.Generator):
             raise InvalidParameter(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
@@ -154,7 +170,15 @@ class Perturbation:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
     def apply(self, model: RobotModel, *, name: str | None = None) -> RobotModel:
-        """Return a new, perturbed :class:`RobotModel`; ``model`` is unchanged."""
+        """Return a new, perturbed :class:`RobotModel`; ``model`` is unchanged.
+
+        Parameters
+        ----------
+        model : RobotModel
+            The nominal model.
+        name : str or None
+            A label for the true model.
+        """
         if model.n != self.n:
             raise InvalidParameter(f"perturbation is for {self.n} links, model {model.name!r} has {model.n}")
         m = pin.Model(model.pin_model)
@@ -198,6 +222,13 @@ def physical_violations(model: RobotModel, *, rtol: float = 1e-9) -> dict[str, s
     Published tables are not always consistent: the PUMA 560's link 1 has
     only its moment about its own axis (the one that enters the dynamics),
     and its link 3's principal moments 0.0125 + 0.066 < 0.086 kg·m².
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model to check.
+    rtol : float
+        Relative tolerance of the inequalities.
     """
     m = model.pin_model
     bad: dict[str, str] = {}
@@ -223,6 +254,13 @@ def check_physical(model: RobotModel, *, allowed: frozenset[str] | set[str] = fr
     """Raise :class:`ModelError` if a body not named in ``allowed`` is inconsistent.
 
     See :func:`physical_violations` for what consistent means.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model to check.
+    allowed : set of str
+        Body names allowed to violate (e.g. as published).
     """
     for name, why in physical_violations(model).items():
         if name not in allowed:

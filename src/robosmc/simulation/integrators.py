@@ -23,6 +23,21 @@ RHS = Callable[[float, np.ndarray], np.ndarray]
 def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1, args: tuple = ()) -> np.ndarray:
     """Advance ``x`` from ``t0`` by ``substeps`` RK4 steps of ``h / substeps``; ``f(t, x, *args)``.
 
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, *args) -> ẋ``.
+    t0 : float
+        Start time (s).
+    x : array
+        The state at t0.
+    h : float
+        The interval (s).
+    substeps : int
+        Steps in it.
+    args : tuple
+        Extra arguments of f.
+
     Examples
     --------
     >>> import numpy as np
@@ -46,7 +61,25 @@ def solve_ivp_interval(
     f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12,
     args: tuple = (),
 ) -> np.ndarray:
-    """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``; ``f(t, x, *args)``."""
+    """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``; ``f(t, x, *args)``.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, *args) -> ẋ``.
+    t0 : float
+        Start time (s).
+    x : array
+        The state at t0.
+    h : float
+        The interval (s).
+    method : str
+        ``solve_ivp``'s method.
+    rtol, atol : float
+        Its tolerances.
+    args : tuple
+        Extra arguments of f.
+    """
     sol = solve_ivp(f, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol, args=args or None)
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")

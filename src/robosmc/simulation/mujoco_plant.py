@@ -66,6 +66,8 @@ class MujocoPlant:
         As for :class:`~robosmc.simulation.Plant`.
     max_speed : float
         A joint speed above this (rad/s) counts as divergence.
+    payload_offset : (3,) array
+        The payload's point in the tip body's frame (m).
 
     Examples
     --------

@@ -40,7 +40,15 @@ StateFunction = Callable[[np.ndarray, float], object]
 
 @dataclass(frozen=True)
 class InputMode:
-    """A lightly damped second-order filter on one channel's input (Hz, ratio)."""
+    """A lightly damped second-order filter on one channel's input (Hz, ratio).
+
+    Parameters
+    ----------
+    frequency : float
+        ν (Hz).
+    damping_ratio : float
+        ζ.
+    """
 
     frequency: float
     damping_ratio: float = 0.05

@@ -199,6 +199,11 @@ class Plant(ODEPlant):
         """A plant whose friction is the description file's (``model.viscous_friction`` etc.).
 
         Other options: ``dataclasses.replace(plant, delay_samples=1, ...)``.
+
+        Parameters
+        ----------
+        model : RobotModel
+            The true model, with the friction read from its file.
         """
         return cls(model, viscous_friction=model.viscous_friction, coulomb_friction=model.coulomb_friction)
 

@@ -29,7 +29,31 @@ def _frozen(a) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """Everything one closed-loop run produced (see the module docstring)."""
+    """Everything one closed-loop run produced (see the module docstring).
+
+    Attributes
+    ----------
+    t : (N,) array
+        Tick times (s).
+    q, qd : (N, n) arrays
+        The plant's state just before each tick.
+    q_d, qd_d : (N, n) arrays
+        The desired state at the ticks.
+    tau : (N, n) array
+        The commanded torque.
+    tau_applied : (N, n) array
+        The torque the actuators applied (delayed, saturated).
+    signals : dict of arrays
+        The controller's recorded signals, time-first.
+    success : bool
+        False if the run diverged.
+    message : str
+        Why it stopped early.
+    diverged_at : float or None
+        Time of the divergence (s).
+    meta : dict
+        Periods, integrator, seed, the controller's and the plant's descriptions.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -64,7 +88,13 @@ class SimulationResult:
         return float(self.meta.get("period", self.t[1] - self.t[0] if self.t.size > 1 else 0.0))
 
     def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write ``path.npz`` (arrays) and ``path.json`` (flags and meta)."""
+        """Write ``path.npz`` (arrays) and ``path.json`` (flags and meta).
+
+        Parameters
+        ----------
+        path : str or Path
+            Base path: ``.npz`` (arrays) and ``.json`` (the rest) are written beside it.
+        """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in _ARRAYS}
@@ -82,7 +112,13 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | Path) -> "SimulationResult":
-        """Read what :meth:`save` wrote."""
+        """Read what :meth:`save` wrote.
+
+        Parameters
+        ----------
+        path : str or Path
+            What :meth:`save` was given.
+        """
         p = Path(path)
         npz, js = p.with_suffix(".npz"), p.with_suffix(".json")
         for f in (npz, js):
