@@ -316,6 +316,11 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
     fig.tight_layout()
     fig.savefig(out / "fig5.png", dpi=110)
     plt.close(fig)
+    _plot_alpha_against_lambda(out, curves, x)
+
+
+def _plot_alpha_against_lambda(out: Path, curves: dict, x: np.ndarray) -> None:
+    """``fig5_lambda.png``: suction over computed torque per λ; where it crosses 1 is α."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for k, key in enumerate(kk for kk in curves if kk.startswith("puma560_dd")):
         c = curves[key]

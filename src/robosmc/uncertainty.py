@@ -61,6 +61,62 @@ def _per_link(name: str, value, n: int, *, upper: float | None = None) -> np.nda
     return a
 
 
+def _link_directions(model: RobotModel, r: np.ndarray, armature: float, arange: np.ndarray):
+    """The directions of :meth:`ModelUncertainty.links`: per joint rotor range, per link θ̂_l, relative armature."""
+    n = model.n
+    theta = model.parameters()
+    P = theta.size
+    dirs, w, labels = [], [], []
+    for j in range(n):
+        if arange[j] > 0:
+            phi = np.zeros(P)
+            phi[10 * n + j] = 1.0
+            dirs.append(phi)
+            w.append(arange[j] / 2)
+            labels.append(f"armature {j + 1} (0..{arange[j]:g} kg m^2)")
+    for l in range(n):
+        if r[l] > 0:
+            phi = np.zeros(P)
+            phi[10 * l : 10 * l + 10] = theta[10 * l : 10 * l + 10]
+            dirs.append(phi)
+            w.append(r[l])
+            labels.append(f"link {l + 1} (x(1 +- {r[l]:g}))")
+    if armature > 0 and np.any(model.armature > 0):
+        phi = np.zeros(P)
+        phi[10 * n :] = model.armature
+        dirs.append(phi)
+        w.append(armature)
+        labels.append(f"armature (x(1 +- {armature:g}))")
+    return dirs, w, labels
+
+
+PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+
+
+def _parameter_box(I, rm: float, ac: float, rI: float) -> list[tuple[float, float]]:
+    """Intervals enclosing one body's 10 standard parameters ``[m, m c, I_O]`` (Pinocchio's order).
+
+    ``m ∈ m̂(1 ± rm)``, each ``c_k`` within ``± ac``, each ``I_c,ab`` within ``± rI |I_c,ab|``;
+    ``I_O = I_c + m (cᵀc 1 - c cᵀ)`` by interval products and squares.
+    """
+    M = (I.mass * (1 - rm), I.mass * (1 + rm))
+    c = [(float(I.lever[k]) - ac, float(I.lever[k]) + ac) for k in range(3)]
+    Ic = np.array(I.inertia)
+    Ir = {(a, b): (Ic[a, b] - rI * abs(Ic[a, b]), Ic[a, b] + rI * abs(Ic[a, b])) for a in range(3) for b in range(3)}
+    mc = [_interval_product(M, c[k]) for k in range(3)]
+    sq = [_interval_square(c[k]) for k in range(3)]
+
+    def diag(a, b, k):  # I_O,aa = I_c,aa + m (c_b² + c_k²)
+        p = _interval_product(M, (sq[b][0] + sq[k][0], sq[b][1] + sq[k][1]))
+        return Ir[(a, a)][0] + p[0], Ir[(a, a)][1] + p[1]
+
+    def off(a, b):  # I_O,ab = I_c,ab - m c_a c_b
+        p = _interval_product(M, _interval_product(c[a], c[b]))
+        return Ir[(a, b)][0] - p[1], Ir[(a, b)][1] - p[0]
+
+    return [M, *mc, diag(0, 1, 2), off(0, 1), diag(1, 0, 2), off(0, 2), off(1, 2), diag(2, 0, 1)]
+
+
 def _interval_product(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
     p = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
     return min(p), max(p)
@@ -285,29 +341,7 @@ class ModelUncertainty:
             pm = pin.Model(model.pin_model)
             pm.armature = np.array(pm.armature) + arange / 2
             model = RobotModel(pm, name=model.name, tip_frame=model.tip_frame)
-        theta = model.parameters()
-        P = theta.size
-        dirs, w, labels = [], [], []
-        for j in range(n):
-            if arange[j] > 0:
-                phi = np.zeros(P)
-                phi[10 * n + j] = 1.0
-                dirs.append(phi)
-                w.append(arange[j] / 2)
-                labels.append(f"armature {j + 1} (0..{arange[j]:g} kg m^2)")
-        for l in range(n):
-            if r[l] > 0:
-                phi = np.zeros(P)
-                phi[10 * l : 10 * l + 10] = theta[10 * l : 10 * l + 10]
-                dirs.append(phi)
-                w.append(r[l])
-                labels.append(f"link {l + 1} (x(1 +- {r[l]:g}))")
-        if armature > 0 and np.any(model.armature > 0):
-            phi = np.zeros(P)
-            phi[10 * n :] = model.armature
-            dirs.append(phi)
-            w.append(armature)
-            labels.append(f"armature (x(1 +- {armature:g}))")
+        dirs, w, labels = _link_directions(model, r, armature, arange)
         return cls._build(model, dirs, w, labels, LinkScaling(r, float(armature), arange), payload, payload_offset,
                           dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
 
@@ -354,40 +388,18 @@ class ModelUncertainty:
         rm = _per_link("mass", mass, n, upper=1.0)
         ac = _per_link("com", com, n)
         rI = _per_link("inertia", inertia, n, upper=1.0)
-        m_ = model.pin_model
         theta = model.parameters()
-        P = theta.size
         dirs, w, labels = [], [], []
-        names = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
         for l in range(n):
-            I = m_.inertias[l + 1]
-            M = (I.mass * (1 - rm[l]), I.mass * (1 + rm[l]))
-            c = [(float(I.lever[k]) - ac[l], float(I.lever[k]) + ac[l]) for k in range(3)]
-            Ic = np.array(I.inertia)
-            Ir = {(a, b): (Ic[a, b] - rI[l] * abs(Ic[a, b]), Ic[a, b] + rI[l] * abs(Ic[a, b]))
-                  for a in range(3) for b in range(3)}
-            mc = [_interval_product(M, c[k]) for k in range(3)]
-            sq = [_interval_square(c[k]) for k in range(3)]
-
-            def diag(a, b, k):  # I_O,aa = I_c,aa + m (c_b² + c_k²)
-                s = (sq[b][0] + sq[k][0], sq[b][1] + sq[k][1])
-                p = _interval_product(M, s)
-                return Ir[(a, a)][0] + p[0], Ir[(a, a)][1] + p[1]
-
-            def off(a, b):  # I_O,ab = I_c,ab - m c_a c_b
-                p = _interval_product(M, _interval_product(c[a], c[b]))
-                return Ir[(a, b)][0] - p[1], Ir[(a, b)][1] - p[0]
-
-            box = [M, *mc, diag(0, 1, 2), off(0, 1), diag(1, 0, 2), off(0, 2), off(1, 2), diag(2, 0, 1)]
-            for k, (lo, hi) in enumerate(box):
+            for k, (lo, hi) in enumerate(_parameter_box(model.pin_model.inertias[l + 1], rm[l], ac[l], rI[l])):
                 t0 = theta[10 * l + k]
                 half = max(hi - t0, t0 - lo, 0.0)
                 if half > 0:
-                    phi = np.zeros(P)
+                    phi = np.zeros(theta.size)
                     phi[10 * l + k] = 1.0
                     dirs.append(phi)
                     w.append(half)
-                    labels.append(f"link {l + 1} {names[k]}")
+                    labels.append(f"link {l + 1} {PARAMETER_NAMES[k]}")
         return cls._build(model, dirs, w, labels, PhysicalIntervals(rm, ac, rI), payload, payload_offset,
                           dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
 

@@ -382,30 +382,34 @@ class SuctionController(TrackingController):
         self.lambda_desired = lambda_desired
         self.lambda_break = check_positive("lambda_break", lambda_break) if lambda_break is not None else None
         self._check_bandwidth(structural_frequency, sampling_delay, strict)
-        T = self.periods[0]
-        span = check_positive("horizon", horizon if horizon is not None else trajectory.duration)
-        table = DesiredTable.build(uncertainty, trajectory, self.eta, period=T,
-                                   ticks=int(np.floor(span / T + 1e-9)) + 1, method=bounds,
-                                   groups=self.structure)
-        self.perron_root_max = rho1 = table.perron_root_max
-        self.rho = 1.0
-        if rho1 >= 1.0:
-            if scaling == "off":
-                raise UncertaintyTooLarge(
-                    f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
-                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)")
-            self.rho = 1.1 * rho1
-        self.table = table.scaled(self.rho)
-        self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if balance == "static" else None
+        self._design(horizon)
+        T, dynamic = self.periods[0], balance != "static"
         self._balance = {"static": StaticBalance(T), "dynamic": DynamicBalance(T),
                          "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
-        dynamic = self._balance.dynamic
         self._gains = (ExactGains(uncertainty, self.model, method=bounds, scaling=scaling, eta=self.eta,
                                   rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
                        else SimplifiedGains(self.desired_margins, rho=self.rho, dynamic=dynamic))
         self._reset()
 
     # ----- design, off line ----------------------------------------------
+    def _design(self, horizon: float | None) -> None:
+        """The desired-trajectory table, Remark 1's test and Remark 2's ρ, the static layers."""
+        T = self.periods[0]
+        span = check_positive("horizon", horizon if horizon is not None else self.trajectory.duration)
+        table = DesiredTable.build(self.uncertainty, self.trajectory, self.eta, period=T,
+                                   ticks=int(np.floor(span / T + 1e-9)) + 1, method=self.bounds,
+                                   groups=self.structure)
+        self.perron_root_max = rho1 = table.perron_root_max
+        self.rho = 1.0
+        if rho1 >= 1.0:
+            if self.scaling == "off":
+                raise UncertaintyTooLarge(
+                    f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
+                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)")
+            self.rho = 1.1 * rho1
+        self.table = table.scaled(self.rho)
+        self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
+
     def _positive(self, name: str, value) -> np.ndarray:
         v = np.ascontiguousarray(as_vector(name, value, self.n))
         if np.any(v <= 0):

@@ -131,34 +131,40 @@ def filter_bound(Kv, Kp, *, kappa: float | None = None, kappa_fraction: float = 
     if kappa >= alpha:
         raise InvalidParameter(f"kappa must be below the decay rate {alpha:.4g}, got {kappa:.4g}")
     cond = float(np.linalg.cond(V)) if np.linalg.matrix_rank(V) == V.shape[0] else np.inf
-    # tail: beyond t_tail, cond(V) e^{-(α-κ)t} <= 1 <= the grid maximum (g >= ‖e^{A 0}‖ = 1)
-    t_tail = max(np.log(max(cond, 1.0)) / (alpha - kappa), 10.0 / alpha) if np.isfinite(cond) else 60.0 / alpha
-    t = np.linspace(0.0, t_tail, points)
-    Es = _expm_grid(A, t)
-    norms = np.linalg.norm(Es, ord=2, axis=(1, 2))
-    weighted = norms * np.exp(kappa * t)
-    k = int(np.argmax(weighted))
-    g = float(weighted[k])
-    # refine around the grid maximiser
-    lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
-    res = minimize(lambda x: -np.linalg.norm(expm(A * x[0]), 2) * np.exp(kappa * x[0]), [t[k]],
-                   bounds=[(lo, hi)], method="L-BFGS-B")
-    g = max(g, float(-res.fun))
+    g, t, Es = _peak_gain(A, kappa, alpha, cond, points)
     normA = float(np.linalg.norm(A, 2))
     mu = normA / kappa
     log10_eps = float(np.log10(2 * (1 + mu)) + mu * np.log10(g * (1 + mu) / mu))
     eps = 10.0**log10_eps if log10_eps < 300 else float("inf")  # the paper's constant overflows easily
-    # L1 norms of the impulse responses on the same grid (trapezoid), tail analytically negligible
+    state, l1_e, l1_ed = _l1_bounds(A, Es, t, n)
+    return FilterBound(g=g, kappa=float(kappa), mu=mu, epsilon=float(eps), log10_epsilon=log10_eps,
+                       decay_rate=alpha, l1_state=state, l1_error=l1_e, l1_velocity=l1_ed)
+
+
+def _peak_gain(A: np.ndarray, kappa: float, alpha: float, cond: float, points: int):
+    """``g = sup_t ‖e^{At}‖ e^{κt}`` (8) on a grid to a tail time, refined near the grid maximiser; ``(g, t, e^{At})``."""
+    # tail: beyond t_tail, cond(V) e^{-(α-κ)t} <= 1 <= the grid maximum (g >= ‖e^{A 0}‖ = 1)
+    t_tail = max(np.log(max(cond, 1.0)) / (alpha - kappa), 10.0 / alpha) if np.isfinite(cond) else 60.0 / alpha
+    t = np.linspace(0.0, t_tail, points)
+    Es = _expm_grid(A, t)
+    weighted = np.linalg.norm(Es, ord=2, axis=(1, 2)) * np.exp(kappa * t)
+    k = int(np.argmax(weighted))
+    lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+    res = minimize(lambda x: -np.linalg.norm(expm(A * x[0]), 2) * np.exp(kappa * x[0]), [t[k]],
+                   bounds=[(lo, hi)], method="L-BFGS-B")
+    return max(float(weighted[k]), float(-res.fun)), t, Es
+
+
+def _l1_bounds(A: np.ndarray, Es: np.ndarray, t: np.ndarray, n: int):
+    """L1 norms of the impulse responses s -> [e; ė], s -> e_i, s -> ė_i on the grid (trapezoid; the tail is
+    analytically negligible)."""
     B = np.vstack([np.zeros((n, n)), np.eye(n)])
     AB = np.einsum("ij,kjl,lm->kim", A, Es, B)  # A e^{At} B
     dt = t[1] - t[0]
     state = float(np.linalg.norm(B, 2) + np.trapezoid(np.linalg.norm(AB, ord=2, axis=(1, 2)), dx=dt))
     e_rows = np.linalg.norm(AB[:, :n, :], axis=2)  # |e_i| <= ∫ ‖row_i‖₂ γ (no feedthrough)
     ed_rows = np.linalg.norm(AB[:, n:, :], axis=2)  # ė = ... + s: feedthrough 1
-    l1_e = np.trapezoid(e_rows, dx=dt, axis=0)
-    l1_ed = 1.0 + np.trapezoid(ed_rows, dx=dt, axis=0)
-    return FilterBound(g=g, kappa=float(kappa), mu=mu, epsilon=float(eps), log10_epsilon=log10_eps,
-                       decay_rate=alpha, l1_state=state, l1_error=l1_e, l1_velocity=l1_ed)
+    return state, np.trapezoid(e_rows, dx=dt, axis=0), 1.0 + np.trapezoid(ed_rows, dx=dt, axis=0)
 
 
 @dataclass(frozen=True)
@@ -245,6 +251,68 @@ class TubeSearch:
     seed: int
 
 
+class _Tube:
+    """The search space of :func:`search_N_M` and the evaluation of ``‖n‖`` (31), ``‖δD‖`` at one point."""
+
+    def __init__(self, controller, candidates, *, radius: float, gamma: float, span: float) -> None:
+        self.c, self.candidates, self.radius, self.gamma, self.span = controller, candidates, radius, gamma, span
+        self.Tb = controller.periods[1]
+        self.count = 0
+
+    def unpack(self, z):
+        """``(t, age, e, ė, s)`` of a search vector, projected into the tube."""
+        n = self.c.n
+        t = float(np.clip(z[0], 0, self.span))
+        age = float(np.clip(z[1], 0, self.Tb))
+        x = z[2 : 2 + 2 * n]
+        nx = np.linalg.norm(x)
+        if nx > self.radius:
+            x = x * self.radius / nx
+        sv = z[2 + 2 * n :]
+        ns = np.linalg.norm(sv)
+        if ns > self.gamma:
+            sv = sv * self.gamma / ns
+        return t, age, x[:n], x[n:], sv
+
+    def evaluate(self, z, k: int):
+        """``(‖n‖, ‖δD‖)`` at search vector ``z`` for plant ``k`` (counted)."""
+        self.count += 1
+        c, n = self.c, self.c.n
+        t, age, e, ed, sv = self.unpack(z)
+        q_d, qd_d, qdd_d = c.trajectory.evaluate(t)
+        qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
+        q, qd = q_d + e, qd_d + ed
+        plant = self.candidates[k]
+        D, h = plant.M(q).copy(), plant.h(q, qd).copy()
+        Dh, hh = c.model.M(qb).copy(), c.model.h(qb, qbd).copy()
+        dD = np.linalg.solve(D, Dh) - np.eye(n)
+        nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
+        return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2))
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        """A uniform point: time, feedforward age, ``[e; ė]`` in the ball, ``s`` in the γ ball."""
+        n = self.c.n
+        x = rng.normal(size=2 * n)
+        x *= self.radius * rng.uniform() ** (1 / (2 * n)) / np.linalg.norm(x)
+        sv = rng.normal(size=n)
+        sv *= self.gamma * rng.uniform() ** (1 / n) / np.linalg.norm(sv)
+        return np.concatenate([[rng.uniform(0, self.span), rng.uniform(0, self.Tb)], x, sv])
+
+
+def _maximise(tube: _Tube, vals, zs, ks, idx: int, polish: int):
+    """The best sample of quantity ``idx``, polished by Nelder-Mead from the ``polish`` best; ``(value, where)``."""
+    order = np.argsort([-v[idx] for v in vals])
+    best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]
+    for i in order[:polish]:
+        r = minimize(lambda z, k=ks[i]: -tube.evaluate(z, k)[idx], zs[i], method="Nelder-Mead",
+                     options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-9})
+        if -float(r.fun) > best:
+            best, best_z, best_k = -float(r.fun), r.x, ks[i]
+    t, age, e, ed, sv = tube.unpack(best_z)
+    return best, {"t": t, "feedforward_age": age, "e": e.tolist(), "ed": ed.tolist(), "s": sv.tolist(),
+                  "plant": best_k}
+
+
 def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: int = 400, polish: int = 5,
                seed: int = 0, horizon: float | None = None, plants: int = 8) -> TubeSearch:
     """Maximise ``‖n‖`` (32) and ``‖δD‖`` (33) over the tube around the desired trajectory.
@@ -282,71 +350,15 @@ def search_N_M(controller, true_model, *, radius: float, gamma: float, samples: 
         Time span searched (default the trajectory's).
     """
     rng = np.random.default_rng(seed)
-    c = controller
-    n = c.n
-    Tb = c.periods[1]
-    span = horizon if horizon is not None else c.trajectory.duration
-    model = c.model
-    count = {"n": 0}
     if hasattr(true_model, "sample") and hasattr(true_model, "nominal"):  # a ModelUncertainty
         candidates = [true_model.sample(rng) for _ in range(int(plants))]
     else:
         candidates = [true_model]
-    which = {"k": 0}
-
-    def unpack(z):
-        t = float(np.clip(z[0], 0, span))
-        age = float(np.clip(z[1], 0, Tb))
-        x = z[2 : 2 + 2 * n]
-        nx = np.linalg.norm(x)
-        if nx > radius:
-            x = x * radius / nx
-        sv = z[2 + 2 * n :]
-        ns = np.linalg.norm(sv)
-        if ns > gamma:
-            sv = sv * gamma / ns
-        return t, age, x[:n], x[n:], sv
-
-    def evaluate(z):
-        count["n"] += 1
-        t, age, e, ed, sv = unpack(z)
-        q_d, qd_d, qdd_d = c.trajectory.evaluate(t)
-        qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
-        q, qd = q_d + e, qd_d + ed
-        plant = candidates[which["k"]]
-        D = plant.M(q).copy()
-        h = plant.h(q, qd).copy()
-        Dh = model.M(qb).copy()
-        hh = model.h(qb, qbd).copy()
-        dD = np.linalg.solve(D, Dh) - np.eye(n)
-        nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
-        return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2)), (t, age, e, ed, sv)
-
-    def draw():
-        x = rng.normal(size=2 * n)
-        x *= radius * rng.uniform() ** (1 / (2 * n)) / np.linalg.norm(x)
-        sv = rng.normal(size=n)
-        sv *= gamma * rng.uniform() ** (1 / n) / np.linalg.norm(sv)
-        return np.concatenate([[rng.uniform(0, span), rng.uniform(0, Tb)], x, sv])
-
-    zs = [draw() for _ in range(samples)]
+    span = horizon if horizon is not None else controller.trajectory.duration
+    tube = _Tube(controller, candidates, radius=radius, gamma=gamma, span=span)
+    zs = [tube.draw(rng) for _ in range(samples)]
     ks = [int(rng.integers(0, len(candidates))) for _ in range(samples)]
-    vals = []
-    for z, k in zip(zs, ks):
-        which["k"] = k
-        vals.append(evaluate(z))
-    out = {}
-    for idx, name in ((0, "N"), (1, "M")):
-        order = np.argsort([-v[idx] for v in vals])
-        best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]
-        for i in order[:polish]:
-            which["k"] = ks[i]
-            r = minimize(lambda z: -evaluate(z)[idx], zs[i], method="Nelder-Mead",
-                         options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-9})
-            if -float(r.fun) > best:
-                best, best_z, best_k = -float(r.fun), r.x, ks[i]
-        t, age, e, ed, sv = unpack(best_z)
-        out[name] = (best, {"t": t, "feedforward_age": age, "e": e.tolist(), "ed": ed.tolist(), "s": sv.tolist(),
-                            "plant": best_k})
-    return TubeSearch(N=out["N"][0], M=out["M"][0], N_at=out["N"][1], M_at=out["M"][1], evaluations=count["n"],
+    vals = [tube.evaluate(z, k) for z, k in zip(zs, ks)]
+    out = {name: _maximise(tube, vals, zs, ks, idx, polish) for idx, name in ((0, "N"), (1, "M"))}
+    return TubeSearch(N=out["N"][0], M=out["M"][0], N_at=out["N"][1], M_at=out["M"][1], evaluations=tube.count,
                       radius=float(radius), samples=samples, seed=seed)

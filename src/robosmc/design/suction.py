@@ -164,6 +164,55 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     return kd, g, perron_root(core.gain_matrix(g.Q, g.beta, g.G, np.ones(n)))
 
 
+def _check_prediction(n: int, bandwidth, period, surface: str, balance: str) -> tuple[np.ndarray, float]:
+    """λ per joint and the period, checked; the surface and balance names checked."""
+    lam_j = np.ascontiguousarray(np.broadcast_to(np.asarray(bandwidth, dtype=float), (n,)))
+    if np.any(~np.isfinite(lam_j)) or np.any(lam_j <= 0):
+        raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
+    if surface not in ("integral", "plain"):
+        raise InvalidParameter(f"surface must be 'integral' or 'plain', got {surface!r}")
+    if balance not in ("static", "dynamic"):
+        raise InvalidParameter(f"balance must be 'static' or 'dynamic' for a prediction, got {balance!r}")
+    return lam_j, check_positive("period", period)
+
+
+def _desired_along(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str, structure):
+    """``k(X_d)``, β and Remark 1's spectral radius at every time of ``t``."""
+    n = unc.n
+    eta = np.broadcast_to(np.asarray(eta, dtype=float), (n,))
+    kd, beta, rho = np.empty((t.size, n)), np.empty((t.size, n)), np.empty(t.size)
+    for k in range(t.size):
+        q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
+        kd[k], g, rho[k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds, structure=structure)
+        beta[k] = g.beta
+    return kd, beta, rho
+
+
+def _layers_along(kd: np.ndarray, beta: np.ndarray, lam: np.ndarray, T: float, balance: str) -> np.ndarray:
+    """Φ per sample: the static balance (22)-(23), or the dynamic one (27)-(30) by its exact update."""
+    Phi = np.empty_like(kd)
+    if balance == "static":
+        Phi[:] = (beta * kd).max(axis=0) / lam
+        return Phi
+    Phi[0] = beta[0] * kd[0] / lam
+    for k in range(1, kd.shape[0]):
+        Phi[k] = core.dynamic_balance_step(Phi[k - 1], kd[k - 1], beta[k - 1], lam, T)
+    return Phi
+
+
+def _certificate_along(Phi: np.ndarray, lam: np.ndarray, T: float, order: int):
+    """The certificate on ``|e|`` and ``|ė|`` per sample (:class:`BoundaryLayerBound`)."""
+    N, n = Phi.shape
+    eb, vb = np.empty((N, n)), np.empty((N, n))
+    f = BoundaryLayerBound(order, T, channels=n)
+    f.reset(Phi[0], lam)
+    for k in range(N):
+        b = f.bound(Phi[k], lam)
+        eb[k], vb[k] = b[:, -2], b[:, -1]
+        f.step(Phi[k], lam)
+    return eb, vb
+
+
 @dataclass(frozen=True)
 class PrecisionPrediction:
     """The certificate over time, before simulation (arrays time-first, one column per joint).
@@ -215,20 +264,9 @@ class PrecisionPrediction:
         return "\n".join(lines)
 
 
-def predict_precision(
-    uncertainty: ModelUncertainty,
-    trajectory: Trajectory,
-    *,
-    bandwidth: float,
-    period: float,
-    duration: float | None = None,
-    surface: str = "integral",
-    balance: str = "dynamic",
-    bounds: str = "rigorous",
-    eta=0.1,
-    gain_scale: float = 1.0,
-    structure=None,
-) -> PrecisionPrediction:
+def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, bandwidth: float, period: float,
+                      duration: float | None = None, surface: str = "integral", balance: str = "dynamic",
+                      bounds: str = "rigorous", eta=0.1, gain_scale: float = 1.0, structure=None) -> PrecisionPrediction:
     """The precision certificate per joint over time, on the desired trajectory.
 
     Φ follows the static balance (``Φ_i = max_t β_i k_i(X_d)/λ``) or the
@@ -274,39 +312,13 @@ def predict_precision(
     >>> p.error_bound.shape
     (201, 3)
     """
-    lam_j = np.ascontiguousarray(np.broadcast_to(np.asarray(bandwidth, dtype=float), (uncertainty.n,)))
-    if np.any(~np.isfinite(lam_j)) or np.any(lam_j <= 0):
-        raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
-    T = check_positive("period", period)
-    if surface not in ("integral", "plain"):
-        raise InvalidParameter(f"surface must be 'integral' or 'plain', got {surface!r}")
-    if balance not in ("static", "dynamic"):
-        raise InvalidParameter(f"balance must be 'static' or 'dynamic' for a prediction, got {balance!r}")
+    lam_j, T = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
     N = int(np.floor(span / T + 1e-9)) + 1
-    n = uncertainty.n
-    eta = np.broadcast_to(np.asarray(eta, dtype=float), (n,))
     t = np.arange(N) * T
-    kd, beta, rho = np.empty((N, n)), np.empty((N, n)), np.empty(N)
-    for k in range(N):
-        q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
-        kd[k], g, rho[k] = desired_gain(uncertainty, q_d, qd_d, qdd_d, t[k], eta, method=bounds, structure=structure)
-        beta[k] = g.beta
+    kd, beta, rho = _desired_along(uncertainty, trajectory, t, eta, bounds, structure)
     kd = gain_scale * kd
-    order = 3 if surface == "integral" else 2
-    Phi = np.empty((N, n))
-    if balance == "static":
-        Phi[:] = (beta * kd).max(axis=0) / lam_j
-    else:
-        Phi[0] = beta[0] * kd[0] / lam_j
-        for k in range(1, N):
-            Phi[k] = core.dynamic_balance_step(Phi[k - 1], kd[k - 1], beta[k - 1], lam_j, T)
-    eb, vb = np.empty((N, n)), np.empty((N, n))
-    f = BoundaryLayerBound(order, T, channels=n)
-    f.reset(Phi[0], lam_j)
-    for k in range(N):
-        b = f.bound(Phi[k], lam_j)
-        eb[k], vb[k] = b[:, -2], b[:, -1]
-        f.step(Phi[k], lam_j)
+    Phi = _layers_along(kd, beta, lam_j, T, balance)
+    eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
     return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
                                perron_root=rho, bandwidth=lam_j.copy(), surface=surface, balance=balance)

@@ -95,38 +95,42 @@ def theorems(ctrl: LKCController, true, fb, *, gamma: float, seed: int) -> dict:
             "evaluations": ts.evaluations, "tube_radius": ts.radius, "seed": seed}
 
 
-def run(out: Path) -> Path:
-    """Run the grid, write ``out/summary.json`` and the figures; return the summary path."""
-    out = Path(out)
-    arm, traj = load("lkc3"), lkc_trajectory()
-    fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
+def _behaviour(res) -> dict:
+    """‖s‖ against γ, and where the torque chatters: the fields every hybrid run reports."""
+    sn = res.signals["s_norm"][:, 0]
+    return dict(max_s_norm=float(sn.max()), s_within_gamma=bool(sn.max() <= GAMMA),
+                feedback_sign_changes_per_second=sign_changes_per_second(res.signals["tau_c"], DURATION),
+                high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA))
+
+
+def _hybrid_run(arm, traj, true, fb, payload: float, Tb: float):
+    """One grid point of the hybrid controller: its result and run entry, with its stability conditions."""
+    ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=KS, ko=KO,
+                         Delta=DELTA, gamma=GAMMA, precompute=True)
+    res = simulate(Plant(true), ctrl, traj, duration=DURATION)
+    th = theorems(ctrl, true, fb, gamma=GAMMA, seed=int(100 * payload + 1000 * Tb))
+    smallest = next((g for g in GAMMA_GRID if theorems(ctrl, true, fb, gamma=g, seed=1)["theorem1"]), None)
+    entry = run_entry(
+        f"lkc payload={payload:g} T_beta={Tb:g}", res, robot="lkc3", controller="lkc-hybrid",
+        params={"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias", "payload": payload},
+        settle_time=0.0, payload=payload, T_beta=Tb, extra=dict(
+            **_behaviour(res), theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon,
+            log10_epsilon_15=fb.log10_epsilon,
+            l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
+                      "velocity": (fb.l1_velocity * GAMMA).tolist()},
+            filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate}))
+    return res, entry
+
+
+def _grid(arm, traj, fb) -> tuple[list, dict]:
+    """The payload x T_β grid: the hybrid controller and computed torque at each point, suction per payload."""
     unc = ModelUncertainty.links(arm, 0.03, payload=0.05)
     runs, results = [], {}
     for payload in PAYLOADS:
         true = true_plant(payload)
         for Tb in T_BETAS:
-            ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=KS, ko=KO,
-                                 Delta=DELTA, gamma=GAMMA, precompute=True)
-            res = simulate(Plant(true), ctrl, traj, duration=DURATION)
-            results[(payload, Tb)] = res
-            sn = res.signals["s_norm"][:, 0]
-            th = theorems(ctrl, true, fb, gamma=GAMMA, seed=int(100 * payload + 1000 * Tb))
-            smallest = None
-            for g in GAMMA_GRID:
-                if theorems(ctrl, true, fb, gamma=g, seed=1)["theorem1"]:
-                    smallest = g
-                    break
-            runs.append(run_entry(
-                f"lkc payload={payload:g} T_beta={Tb:g}", res, robot="lkc3", controller="lkc-hybrid",
-                params={"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias", "payload": payload},
-                settle_time=0.0, payload=payload, T_beta=Tb, extra=dict(
-                max_s_norm=float(sn.max()), s_within_gamma=bool(sn.max() <= GAMMA),
-                feedback_sign_changes_per_second=sign_changes_per_second(res.signals["tau_c"], DURATION),
-                high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA),
-                theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon, log10_epsilon_15=fb.log10_epsilon,
-                l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
-                          "velocity": (fb.l1_velocity * GAMMA).tolist()},
-                filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate})))
+            results[(payload, Tb)], entry = _hybrid_run(arm, traj, true, fb, payload, Tb)
+            runs.append(entry)
             ct = ComputedTorque(arm, traj, period=T_ALPHA, Kv=KV, Kp=KP)
             res_ct = simulate(Plant(true), ct, traj, duration=DURATION)
             results[("ct", payload, Tb)] = res_ct
@@ -141,13 +145,18 @@ def run(out: Path) -> Path:
                               law="dynamic", params={"controller": su.describe()}, settle_time=0.0,
                               payload=payload, outside_declared_bounds=payload > 0.05,
                               expect_violation=payload > 0.05))
+    return runs, results
+
+
+def _claims(runs: list, results: dict) -> dict:
+    """The paper's Fig. 3 statements, computed from the grid."""
     by = {(r["controller"], r["payload"], r["T_beta"]): r for r in runs}
 
     def err(key):
         return max(by[key]["max_error"])
 
     lkc = [r for r in runs if r["controller"] == "lkc-hybrid"]
-    claims = {
+    return {
         "very_good_tracking_0kg_10ms": err(("lkc-hybrid", 0.0, 0.01)) < 1e-3,
         "error_larger_at_50ms": all(
             np.max(np.linalg.norm(results[(p, 0.05)].e, axis=1)) > np.max(np.linalg.norm(results[(p, 0.01)].e, axis=1))
@@ -156,16 +165,22 @@ def run(out: Path) -> Path:
                                          for p in (0.3, 0.5) for tb in T_BETAS),
         "smooth_torque_small_chattering": all(r["high_frequency_ratio"] < 0.05 for r in lkc),
     }
+
+
+def run(out: Path) -> Path:
+    """Run the grid, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    arm, traj = load("lkc3"), lkc_trajectory()
+    fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
+    runs, results = _grid(arm, traj, fb)
+    claims = _claims(runs, results)
     # sensitivity: the same 0-kg, 10-ms case with a wider smoothing Δ = 0.1
     wide = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO, Delta=0.1,
                          gamma=GAMMA, precompute=True)
     res_w = simulate(Plant(true_plant(0.0)), wide, traj, duration=DURATION)
     runs.append(run_entry("lkc payload=0 T_beta=0.01 Delta=0.1", res_w, robot="lkc3", controller="lkc-hybrid",
                           params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
-                          extra=dict(max_s_norm=float(res_w.signals["s_norm"].max()),
-                          s_within_gamma=bool(res_w.signals["s_norm"].max() <= GAMMA),
-                          feedback_sign_changes_per_second=sign_changes_per_second(res_w.signals["tau_c"], DURATION),
-                          high_frequency_ratio=high_frequency_ratio(res_w.tau, T_ALPHA))))
+                          extra=_behaviour(res_w)))
     published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
                  "0.5 kg, 50 ms": results[(0.5, 0.05)]}
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")

@@ -131,9 +131,37 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     return summarize(out, rows, specs, levels, cases, caps)
 
 
+def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
+    """Fig. 5's curves of one case: mean (and spread of) max and RMS error per level and controller, α, the
+    level where computed torque first diverges, and whether suction stayed within its certificate."""
+    curve = {}
+    for ctrl in ("computed-torque", "suction"):
+        sel = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == ctrl
+               and not r["params"]["failed"]]
+        mean_max, mean_rms, lo, hi, div = [], [], [], [], []
+        for lv in levels:
+            at = [r for r in sel if r["uncertainty_level"] == lv]
+            mx = [np.inf if r["diverged"] else max(r["max_error"]) for r in at]
+            rm = [np.inf if r["diverged"] else float(np.sqrt(np.mean(np.square(r["rms_error"])))) for r in at]
+            mean_max.append(float(np.mean(mx)) if mx else None)
+            mean_rms.append(float(np.mean(rm)) if rm else None)
+            lo.append(float(np.min(mx)) if mx else None)
+            hi.append(float(np.max(mx)) if mx else None)
+            div.append(any(r["diverged"] for r in at))
+        curve[ctrl] = {"mean_max_error": mean_max, "mean_rms_error": mean_rms, "min_max_error": lo,
+                       "max_max_error": hi, "diverged": div}
+    alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
+    unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
+    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"]
+    within = {str(lv): all(r["bound_violations"] == 0 for r in su if r["uncertainty_level"] == lv
+                           and not r["outside_declared_bounds"]) for lv in levels}
+    return {"levels": list(levels), **curve, "crossing_point": alpha, "computed_torque_unstable_from": unstable,
+            "suction_within_certificate": within, "certifiable_level": cap}
+
+
 def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     """Curves, crossing points, claims, figures and ``summary.json`` from the sweep table's rows."""
-    runs, curves, claims_alpha = [], {}, {}
+    runs, curves = [], {}
     point = {s["run_id"]: s["point"] for s in specs}
     for r in sorted(rows, key=lambda r: (r["run_id"], r["controller"])):
         p = point.get(r["run_id"])
@@ -148,31 +176,7 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
                               extra={"uncertainty_level": p["level"]}))
     for robot, lam in cases:
         key = f"{robot} lambda={lam:g}"
-        curve = {}
-        for ctrl in ("computed-torque", "suction"):
-            sel = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == ctrl
-                   and not r["params"]["failed"]]
-            mean_max, mean_rms, lo, hi, div = [], [], [], [], []
-            for lv in levels:
-                at = [r for r in sel if r["uncertainty_level"] == lv]
-                mx = [np.inf if r["diverged"] else max(r["max_error"]) for r in at]
-                rm = [np.inf if r["diverged"] else float(np.sqrt(np.mean(np.square(r["rms_error"])))) for r in at]
-                mean_max.append(float(np.mean(mx)) if mx else None)
-                mean_rms.append(float(np.mean(rm)) if rm else None)
-                lo.append(float(np.min(mx)) if mx else None)
-                hi.append(float(np.max(mx)) if mx else None)
-                div.append(any(r["diverged"] for r in at))
-            curve[ctrl] = {"mean_max_error": mean_max, "mean_rms_error": mean_rms, "min_max_error": lo,
-                           "max_max_error": hi, "diverged": div}
-        alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
-        unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
-        su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"]
-        within = {str(lv): all(r["bound_violations"] == 0 for r in su if r["uncertainty_level"] == lv
-                               and not r["outside_declared_bounds"]) for lv in levels}
-        curves[key] = {"levels": list(levels), **curve, "crossing_point": alpha,
-                       "computed_torque_unstable_from": unstable, "suction_within_certificate": within,
-                       "certifiable_level": caps[(robot, lam)]}
-        claims_alpha[key] = alpha
+        curves[key] = _curves(runs, robot, lam, levels, caps[(robot, lam)])
     main = f"puma560_dd lambda={cases[0][1]:g}"
     dd = [k for k in curves if k.startswith("puma560_dd")]
     alphas = [curves[k]["crossing_point"] for k in dd]

@@ -123,59 +123,45 @@ def pointwise_violations(unc, traj, gains: str, *, states: int, seed: int) -> di
             "rate": bad / total if total else None}
 
 
-def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
-    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
-    out = Path(out)
-    runs, figures, pointwise, predictions, impossible = [], [], {}, {}, {}
-    for robot, spec in robots().items():
-        unc, traj = spec["unc"], spec["traj"]
-        duration = round(traj.duration + REST, 9)
-        pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=duration)
-        predictions[robot] = {"max_error_bound": pred.max_error_bound.tolist(), "summary": pred.summary()}
-        plants = [(f"draw {i}", unc.sample(np.random.default_rng(i)), False) for i in range(draws)]
-        plants.append(("outside the declared set", outside(unc).sample(np.random.default_rng(100)), True))
-        shown = {}
-        for plant_label, true, violate in plants:
-            friction = dict(viscous_friction=0.8 * unc.viscous, coulomb_friction=0.8 * unc.coulomb)
-            if violate:
-                friction = dict(viscous_friction=3 * unc.viscous, coulomb_friction=3 * unc.coulomb)
-            plant = Plant(true, **friction)
-            ctrls, impossible[robot] = controllers(unc, traj, spec["decoupled"])
-            for label, ctrl in ctrls.items():
-                res = simulate(plant, ctrl, traj, duration=duration, on_divergence="return")
-                sig = res.signals
-                after = res.t >= SETTLE
-                extra = {"plant": plant_label}
-                if "s_over_Phi" in sig:
-                    extra.update({
-                        "gain_mode": ctrl.gains,
-                        "balance_mode": ctrl.balance,
-                        "bounds_mode": ctrl.bounds,
-                        "max_s_over_Phi_after_settle": float(np.abs(sig["s_over_Phi"][after]).max())
-                        if after.any() else None,
-                        "velocity_bound_violations": int(np.any(np.abs(res.ed[after]) > sig["velocity_bound"][after],
-                                                                axis=1).sum()),
-                        "void_samples": int(sig["certificate_void"].sum()),
-                    })
-                runs.append(run_entry(
-                    f"{robot} | {plant_label} | {label}", res, robot=robot,
-                    controller="suction" if "s_over_Phi" in sig else "computed-torque",
-                    law=None if "s_over_Phi" not in sig else ctrl.balance,
-                    params={"controller": ctrl.describe(), "plant": plant.describe(),
-                            "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label},
-                    settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, extra=extra))
-                if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
-                                                         "computed torque + integral"):
-                    shown[label] = res
-        tag = robot.replace("_", "-")
-        plot_tracking_errors(shown, out / f"{tag}_errors.png",
-                             title=f"{robot}: errors, draw 0 (dashed: suction certificate 2Φ/λ)")
-        figures.append(f"{tag}_errors.png")
-        plot_boundary_layers(shown["suction exact dynamic"], out / f"{tag}_layers.png",
-                             title=f"{robot}, suction exact dynamic, draw 0")
-        figures.append(f"{tag}_layers.png")
-        pointwise[robot] = {g: pointwise_violations(unc, traj, g, states=states, seed=7) for g in ("exact",
-                                                                                                   "simplified")}
+def _suction_fields(ctrl, res) -> dict:
+    """What a suction run adds to its entry: its modes, the layers and the certificate's velocity part."""
+    sig, after = res.signals, res.t >= SETTLE
+    return {"gain_mode": ctrl.gains, "balance_mode": ctrl.balance, "bounds_mode": ctrl.bounds,
+            "max_s_over_Phi_after_settle": float(np.abs(sig["s_over_Phi"][after]).max()) if after.any() else None,
+            "velocity_bound_violations": int(np.any(np.abs(res.ed[after]) > sig["velocity_bound"][after],
+                                                    axis=1).sum()),
+            "void_samples": int(sig["certificate_void"].sum())}
+
+
+def _robot_runs(robot: str, spec: dict, draws: int, impossible: dict) -> tuple[list, dict]:
+    """Every controller on every plant of one robot (draws inside the set, one outside); the runs to plot."""
+    unc, traj = spec["unc"], spec["traj"]
+    duration = round(traj.duration + REST, 9)
+    plants = [(f"draw {i}", unc.sample(np.random.default_rng(i)), False) for i in range(draws)]
+    plants.append(("outside the declared set", outside(unc).sample(np.random.default_rng(100)), True))
+    runs, shown = [], {}
+    for plant_label, true, violate in plants:
+        k = 3 if violate else 0.8  # the plant's friction against the declared bound
+        plant = Plant(true, viscous_friction=k * unc.viscous, coulomb_friction=k * unc.coulomb)
+        ctrls, impossible[robot] = controllers(unc, traj, spec["decoupled"])
+        for label, ctrl in ctrls.items():
+            res = simulate(plant, ctrl, traj, duration=duration, on_divergence="return")
+            sliding = "s_over_Phi" in res.signals
+            extra = {"plant": plant_label, **(_suction_fields(ctrl, res) if sliding else {})}
+            runs.append(run_entry(
+                f"{robot} | {plant_label} | {label}", res, robot=robot,
+                controller="suction" if sliding else "computed-torque", law=ctrl.balance if sliding else None,
+                params={"controller": ctrl.describe(), "plant": plant.describe(),
+                        "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label},
+                settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, extra=extra))
+            if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
+                                                     "computed torque + integral"):
+                shown[label] = res
+    return runs, shown
+
+
+def _claims(runs: list, pointwise: dict) -> dict:
+    """The certificate inside and outside the declared set, the sliding condition, the comparisons."""
     inside = [r for r in runs if not r["expect_violation"]]
     suction_rig = [r for r in inside if r["controller"] == "suction" and r["bounds_mode"] == "rigorous"]
     outside_runs = [r for r in runs if r["expect_violation"] and r["controller"] == "suction"
@@ -183,7 +169,7 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
     by_plant = {}
     for r in inside:
         by_plant.setdefault((r["robot"], r["plant"]), {})[r["name"].split(" | ")[-1]] = r
-    claims = {
+    return {
         "certificate_holds_inside_declared_set": all(
             r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in suction_rig),
         "certificate_fails_outside_declared_set": any(
@@ -196,12 +182,31 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
             max(g["suction exact dynamic"]["max_error"]) < max(g["computed torque + integral"]["max_error"])
             for g in by_plant.values()),
     }
+
+
+def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
+    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    runs, figures, pointwise, predictions, impossible = [], [], {}, {}, {}
+    for robot, spec in robots().items():
+        unc, traj = spec["unc"], spec["traj"]
+        pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=round(traj.duration + REST, 9))
+        predictions[robot] = {"max_error_bound": pred.max_error_bound.tolist(), "summary": pred.summary()}
+        robot_runs, shown = _robot_runs(robot, spec, draws, impossible)
+        runs += robot_runs
+        tag = robot.replace("_", "-")
+        plot_tracking_errors(shown, out / f"{tag}_errors.png",
+                             title=f"{robot}: errors, draw 0 (dashed: suction certificate 2Φ/λ)")
+        plot_boundary_layers(shown["suction exact dynamic"], out / f"{tag}_layers.png",
+                             title=f"{robot}, suction exact dynamic, draw 0")
+        figures += [f"{tag}_errors.png", f"{tag}_layers.png"]
+        pointwise[robot] = {g: pointwise_violations(unc, traj, g, states=states, seed=7) for g in ("exact",
+                                                                                                   "simplified")}
     table = [{"robot": r["robot"], "plant": r["plant"], "controller": r["name"].split(" | ")[-1],
               "max_error": max(r["max_error"]), "rms_error": float(np.sqrt(np.mean(np.square(r["rms_error"])))),
               "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
              for r in runs]
-    return write_summary(out, "s85-manipulator", runs, claims, fields=dict(pointwise_sliding_condition=pointwise,
-                         not_admissible=impossible, comparison_table=table,
-                         predicted_precision=predictions, figures=figures,
-                         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws}))
-
+    return write_summary(out, "s85-manipulator", runs, _claims(runs, pointwise), fields=dict(
+        pointwise_sliding_condition=pointwise, not_admissible=impossible, comparison_table=table,
+        predicted_precision=predictions, figures=figures,
+        settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws}))

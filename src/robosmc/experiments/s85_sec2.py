@@ -164,71 +164,63 @@ def dominant_frequency(result: SimulationResult) -> float:
     return float(np.fft.rfftfreq(u.size, PERIOD)[np.argmax(P)])
 
 
-def run(out: Path) -> Path:
-    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
-    out = Path(out)
-    traj = Sinusoid(offset=(0.0,), amplitude=(AMPLITUDE,), frequency=(FREQ,), duration=DURATION)
-    state = StateTrajectory((traj,), (2,))
-    cases = {
-        "eq7 switched (b known, v bound)": dict(law="switched", gain=False, use_v=True, lam=LAM),
-        "eq10 switched (b uncertain)": dict(law="switched", gain=True, use_v=False, lam=LAM),
-        "static balance": dict(law="static", gain=True, use_v=False, lam=LAM),
-        "dynamic balance (suction)": dict(law="dynamic", gain=True, use_v=False, lam=LAM),
-        "time-varying lambda": dict(law="time-varying-lambda", gain=True, use_v=False, lam=5.0,
-                                    extra=dict(lambda_desired=lambda t: 5.0 if t < 2.0 else 10.0, lambda_break=LAM)),
-        "quasi-static (Remark 3)": dict(law="quasi-static", gain=True, use_v=False, lam=LAM),
-        "lambda above bound (20 rad/s)": dict(law="static", gain=True, use_v=False, lam=LAM_HIGH, violate=True),
+CASES = {
+    "eq7 switched (b known, v bound)": dict(law="switched", gain=False, use_v=True, lam=LAM),
+    "eq10 switched (b uncertain)": dict(law="switched", gain=True, use_v=False, lam=LAM),
+    "static balance": dict(law="static", gain=True, use_v=False, lam=LAM),
+    "dynamic balance (suction)": dict(law="dynamic", gain=True, use_v=False, lam=LAM),
+    "time-varying lambda": dict(law="time-varying-lambda", gain=True, use_v=False, lam=5.0,
+                                extra=dict(lambda_desired=lambda t: 5.0 if t < 2.0 else 10.0, lambda_break=LAM)),
+    "quasi-static (Remark 3)": dict(law="quasi-static", gain=True, use_v=False, lam=LAM),
+    "lambda above bound (20 rad/s)": dict(law="static", gain=True, use_v=False, lam=LAM_HIGH, violate=True),
+}
+
+
+def _case_fields(c: dict, ch, ctrl, res) -> dict:
+    """What a case adds to its entry: switching, the dominant input frequency, the balance numbers."""
+    extra = {
+        "switching_rate": switching_rate(res),
+        "dominant_input_frequency": dominant_frequency(res),
+        "bandwidth": c["lam"],
+        "beta": ch.effective_beta,
+        "max_s_over_Phi_after_settle": float(np.abs(res.signals["s_over_Phi"][res.t >= SETTLE]).max())
+        if "s_over_Phi" in res.signals else None,
+        "mode_stability_real_part": mode_stability(c["lam"], MODE_HZ, MODE_ZETA),
     }
-    limit = bandwidth_limit(structural_frequency=MODE_HZ, sampling_rate=1 / PERIOD, delay=0.0)
-    results, runs = {}, []
-    for label, c in cases.items():
-        ch = channel(traj, uncertain_gain=c["gain"], use_v=c["use_v"])
-        ctrl = SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {}))
-        res = simulate(plant(c["gain"]), ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
-        results[label] = res
-        extra = {
-            "switching_rate": switching_rate(res),
-            "dominant_input_frequency": dominant_frequency(res),
-            "bandwidth": c["lam"],
-            "beta": ch.effective_beta,
-            "max_s_over_Phi_after_settle": float(np.abs(res.signals["s_over_Phi"][res.t >= SETTLE]).max())
-            if "s_over_Phi" in res.signals else None,
-            "mode_stability_real_part": mode_stability(c["lam"], MODE_HZ, MODE_ZETA),
-        }
-        if c["law"] == "static":
-            extra["k_max"] = float(ctrl.k_max[0])
-            extra["k_max_a_priori"] = a_priori_k_max(ch.effective_beta)
-            extra["epsilon"] = float(ctrl.static_thickness[0] / c["lam"])  # ε₁ = β₁ k₁max / λ²
-        if "k_desired" in res.signals and c["law"] != "static":
-            kd = res.signals["k_desired"][:, 0]
-            extra["k_desired_range"] = [float(kd.min()), float(kd.max())]
-        runs.append(
-            run_entry(
-                label,
-                res,
-                robot="s85-eq8" if c["gain"] else "s85-eq5",
-                controller="sliding",
-                law=c["law"],
-                params={
-                    "controller": ctrl.describe(),
-                    "plant": plant(c["gain"]).describe(),
-                    "system": {"a_hat": A_HAT, "alpha": ALPHA, "d_bar": D_BAR, "v": V, "b_range": list(B_RANGE),
-                               "theta_d1": f"{AMPLITUDE} sin(2 pi {FREQ} t)", "theta2": "sin(0.5 t)",
-                               "a(t)": "a_hat + alpha sin(1.3 t)", "b1(t)": "1 + 0.4 sin(0.7 t)",
-                               "disturbance": BoundedDisturbance(D_BAR, SEED).describe()},
-                    "seed": SEED,
-                },
-                settle_time=SETTLE,
-                outside_declared_bounds=bool(c.get("violate", False)),
-                expect_violation=bool(c.get("violate", False)),
-                extra=extra,
-            )
-        )
+    if c["law"] == "static":
+        extra["k_max"] = float(ctrl.k_max[0])
+        extra["k_max_a_priori"] = a_priori_k_max(ch.effective_beta)
+        extra["epsilon"] = float(ctrl.static_thickness[0] / c["lam"])  # ε₁ = β₁ k₁max / λ²
+    if "k_desired" in res.signals and c["law"] != "static":
+        kd = res.signals["k_desired"][:, 0]
+        extra["k_desired_range"] = [float(kd.min()), float(kd.max())]
+    return extra
+
+
+def _case(label: str, c: dict, traj, state) -> tuple:
+    """One case simulated: its result and run entry."""
+    ch = channel(traj, uncertain_gain=c["gain"], use_v=c["use_v"])
+    ctrl = SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {}))
+    res = simulate(plant(c["gain"]), ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
+    system = {"a_hat": A_HAT, "alpha": ALPHA, "d_bar": D_BAR, "v": V, "b_range": list(B_RANGE),
+              "theta_d1": f"{AMPLITUDE} sin(2 pi {FREQ} t)", "theta2": "sin(0.5 t)",
+              "a(t)": "a_hat + alpha sin(1.3 t)", "b1(t)": "1 + 0.4 sin(0.7 t)",
+              "disturbance": BoundedDisturbance(D_BAR, SEED).describe()}
+    entry = run_entry(label, res, robot="s85-eq8" if c["gain"] else "s85-eq5", controller="sliding", law=c["law"],
+                      params={"controller": ctrl.describe(), "plant": plant(c["gain"]).describe(), "system": system,
+                              "seed": SEED},
+                      settle_time=SETTLE, outside_declared_bounds=bool(c.get("violate", False)),
+                      expect_violation=bool(c.get("violate", False)), extra=_case_fields(c, ch, ctrl, res))
+    return res, entry
+
+
+def _claims(runs: list) -> dict:
+    """The §2 statements, computed from the cases."""
     by = {r["name"]: r for r in runs}
     layer = [r for r in runs if r["law"] != "switched" and not r["expect_violation"]]
     kd = by["dynamic balance (suction)"]["k_desired_range"]
     high = by["lambda above bound (20 rad/s)"]
-    claims = {
+    return {
         "boundary_layer_runs_within_bounds": all(r["bound_violations"] == 0 and not r["diverged"] for r in layer),
         "k_desired_varies_along_trajectory": (kd[1] - kd[0]) > 0.3 * kd[1],
         "dynamic_balance_smaller_error_than_static": by["dynamic balance (suction)"]["max_error_after_settle"][0]
@@ -240,6 +232,18 @@ def run(out: Path) -> Path:
         "lambda_above_bound_excites_5hz_mode": high["bound_violations"] > 0
         and abs(high["dominant_input_frequency"] - MODE_HZ) < 0.3 * MODE_HZ,
     }
+
+
+def run(out: Path) -> Path:
+    """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
+    out = Path(out)
+    traj = Sinusoid(offset=(0.0,), amplitude=(AMPLITUDE,), frequency=(FREQ,), duration=DURATION)
+    state = StateTrajectory((traj,), (2,))
+    limit = bandwidth_limit(structural_frequency=MODE_HZ, sampling_rate=1 / PERIOD, delay=0.0)
+    results, runs = {}, []
+    for label, c in CASES.items():
+        results[label], entry = _case(label, c, traj, state)
+        runs.append(entry)
     labels = ["x~ (rad)", "x~' (rad/s)"]
     shown = {k: results[k] for k in ("static balance", "dynamic balance (suction)", "time-varying lambda")}
     plot_tracking_errors(shown, out / "errors.png", scale=1.0, labels=labels,
@@ -250,8 +254,9 @@ def run(out: Path) -> Path:
     for i, (label, res) in enumerate(results.items()):
         plot_sliding_variables(res, out / f"sliding_{i + 1}.png", title=f"{label}: s, s/Φ and u")
     return write_summary(
-        out, "s85-sec2", runs, claims,
+        out, "s85-sec2", runs, _claims(runs),
         fields=dict(bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
-        structural_limit=structural_limit(MODE_HZ).explanation,
-        figures=["errors.png", "errors_lambda_above_bound.png"] + [f"sliding_{i + 1}.png" for i in range(len(results))],
-        run_figures={label: f"sliding_{i + 1}.png" for i, label in enumerate(results)}))
+                    structural_limit=structural_limit(MODE_HZ).explanation,
+                    figures=["errors.png", "errors_lambda_above_bound.png"]
+                    + [f"sliding_{i + 1}.png" for i in range(len(results))],
+                    run_figures={label: f"sliding_{i + 1}.png" for i, label in enumerate(results)}))

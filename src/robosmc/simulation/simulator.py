@@ -35,7 +35,7 @@ from ..timing import n_ticks, tick_ratios, tick_times
 def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory, *, duration: float, q0=None,
              qd0=None, substeps: int = 1, integrator: str = "rk4", seed: int = 0, on_divergence: str = "raise",
              ivp_method: str = "DOP853", ivp_rtol: float = 1e-10, ivp_atol: float = 1e-12) -> SimulationResult:
-    """Run ``controller`` on ``plant`` for ``duration`` seconds.
+    """Run ``controller`` on ``plant`` for ``duration`` seconds; a :class:`SimulationResult`.
 
     Parameters
     ----------
@@ -59,10 +59,6 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     ivp_method, ivp_rtol, ivp_atol
         Passed to ``solve_ivp`` when ``integrator="solve_ivp"``.
 
-    Returns
-    -------
-    SimulationResult
-
     Examples
     --------
     >>> from robosmc.models import load
@@ -70,26 +66,16 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     >>> from robosmc.simulation import Plant
     >>> from robosmc.trajectories import lkc_trajectory
     >>> arm, traj = load("lkc3"), lkc_trajectory()
-    >>> ct = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3)
-    >>> res = simulate(Plant(arm), ct, traj, duration=0.1)
-    >>> res.q.shape
+    >>> simulate(Plant(arm), ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3), traj, duration=0.1).q.shape
     (100, 3)
     """
-    if controller.n != plant.n:
-        raise InvalidParameter(f"controller commands {controller.n} joints, plant has {plant.n}")
-    n_rec = plant.n_recorded
-    if trajectory.n != n_rec:
-        raise InvalidParameter(f"trajectory has {trajectory.n} joints, plant has {n_rec}")
+    _check(plant, controller, trajectory, on_divergence)
     integration = Integration(integrator, substeps, ivp_method, ivp_rtol, ivp_atol)
-    if on_divergence not in ("raise", "return"):
-        raise InvalidParameter(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
-    tick_ratios(controller.periods)
     T = controller.periods[0]
-    N = n_ticks(duration, T)
-    t_grid = tick_times(T, N)
+    t_grid = tick_times(T, n_ticks(duration, T))
     q_d, qd_d, _ = trajectory.evaluate(t_grid)
-    q0 = q_d[0] if q0 is None else as_vector("q0", q0, n_rec)
-    qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, n_rec)
+    q0 = q_d[0] if q0 is None else as_vector("q0", q0, plant.n_recorded)
+    qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, plant.n_recorded)
     advance = plant.stepper(T, integration)  # a plant whose step does not fit the period fails here
     controller.reset()
     x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
@@ -105,6 +91,17 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
         tau_applied=TAUA[:done], signals={key: v[:done] for key, v in controller.signals().items()},
         success=failure is None, message="" if failure is None else failure[0],
         diverged_at=None if failure is None else failure[1], meta=meta)
+
+def _check(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory, on_divergence: str) -> None:
+    """The arguments agree: sizes, periods (whole multiples of the fastest), the divergence policy."""
+    if controller.n != plant.n:
+        raise InvalidParameter(f"controller commands {controller.n} joints, plant has {plant.n}")
+    if trajectory.n != plant.n_recorded:
+        raise InvalidParameter(f"trajectory has {trajectory.n} joints, plant has {plant.n_recorded}")
+    if on_divergence not in ("raise", "return"):
+        raise InvalidParameter(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
+    tick_ratios(controller.periods)
+
 
 def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, t_grid: np.ndarray, T: float,
          rng: np.random.Generator):
