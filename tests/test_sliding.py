@@ -158,7 +158,7 @@ def test_dynamic_balance_starts_at_the_paper_value_and_static_uses_k_max():
 def test_gain_margin_recentring_in_the_channel():
     ch = declared(2, traj())
     assert ch.effective_beta == pytest.approx(np.sqrt((1 / 0.7) / (1 / 1.5)))
-    assert ch._fns["b_hat"](np.zeros(2), 0.0) == pytest.approx(1.0 / np.sqrt((1 / 0.7) * (1 / 1.5)))
+    assert ch.resolved["b_hat"](np.zeros(2), 0.0) == pytest.approx(1.0 / np.sqrt((1 / 0.7) * (1 / 1.5)))
 
 
 def test_reset_reproduces_the_run():

@@ -121,6 +121,13 @@ class SlidingChannel:
         enters the gain (eq. 17).
     eta : float
         η > 0 of the sliding condition (4).
+
+    Attributes
+    ----------
+    resolved : dict
+        The bounds as checked callables of ``(X, t)`` (``F``, ``D``, ``v``,
+        ``b_hat`` after any recentring) and the constants ``beta``, ``c``,
+        ``zeta``, ``eta`` the law uses.
     """
 
     order: int
@@ -133,7 +140,7 @@ class SlidingChannel:
     D: Bound = 0.0
     v: Bound | None = None
     eta: float = 0.1
-    _fns: dict = field(init=False, repr=False, compare=False)
+    resolved: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.order, (int, np.integer)) and 1 <= self.order <= 3):
@@ -171,12 +178,12 @@ class SlidingChannel:
             "zeta": zeta,
             "eta": check_positive("eta", self.eta),
         }
-        object.__setattr__(self, "_fns", fns)
+        object.__setattr__(self, "resolved", fns)
 
     @property
     def effective_beta(self) -> float:
         """β after any recentring."""
-        return self._fns["beta"]
+        return self.resolved["beta"]
 
 
 @dataclass(frozen=True)
@@ -291,7 +298,7 @@ def channel_law(
     lam_dot : float
         λ̇ (rad/s²).
     """
-    f = ch._fns
+    f = ch.resolved
     n = ch.order
     xt = x - xd[:n]
     s = surface(xt, lam)
