@@ -51,9 +51,18 @@ controller multiplies ``k'`` and ``k(X_d)`` by ``ρ = 1.1 max ρ₁`` (so every
 admissible; the coupling bound for joint i then holds while every other
 ``|s_j| <= Φ_j/ρ``, which is recorded per joint (``scaling_premise``). The certificate uses the thick Φ.
 
+The choices are made once, at construction, as small objects: the gains
+(:class:`ExactGains` or :class:`SimplifiedGains`), the balance
+(:class:`StaticBalance`, :class:`DynamicBalance`, :class:`VaryingBandwidth`)
+and the structure (:class:`Structure`, full or decoupled), so that the
+step reads as (35)-(37): surface, gains, torque, certificate, layers. Every
+equation they evaluate is one function of :mod:`robosmc.design.suction_core`.
+
 Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
 ``k_desired``, ``beta``, ``G``, ``beta_min``, ``lambda``, ``perron_root``
-(of ``I - A``), ``certificate_void`` (1 where the declared set cannot be
+(an upper bound of the Perron root of ``I - A``, exact when >= 1:
+:func:`robosmc.design.suction_core.perron_bound`; nan for the simplified
+gains, which do not form ``A``), ``certificate_void`` (1 where the declared set cannot be
 bounded at the measured state, so the margins of the desired state were
 used, or where ``A`` is not admissible there and was scaled at that state
 alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
