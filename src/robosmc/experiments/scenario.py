@@ -35,8 +35,8 @@ from ..models import BUNDLED
 from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
-from .schema import (COUNT, NONNEG, NUMBER, POSITIVE, REQUIRED, ArrayOf, Bool, Check, Choice, Gain, Key, Num,
-                     ScenarioError, Str, Table, Vector, from_signature)
+from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POSITIVE, REQUIRED, STRING, ArrayOf, Check, Choice, Gain, Key,
+                     Num, ScenarioError, Table, Vector, from_signature)
 
 __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_scenario", "validate"]
 
@@ -52,12 +52,12 @@ UNCERTAINTY_KEYS = {
         "armature_range": Vector(NONNEG), "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
         "disturbance": Vector(NONNEG)}),
 }
-COMMON = {"kind": Key(Str(), REQUIRED), "name": Key(Str(), "", "label (default: kind and position)")}
+COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
 CONTROLLER_KEYS = {
     "pd": {**COMMON, **from_signature(PD, {"bandwidth": POSITIVE, "period": POSITIVE,
-                                           "gravity_compensation": Bool()})},
+                                           "gravity_compensation": BOOLEAN})},
     "computed-torque": {**COMMON, **from_signature(ComputedTorque, {
-        "bandwidth": POSITIVE, "period": POSITIVE, "integral": Bool(), "Kv": Gain(), "Kp": Gain()})},
+        "bandwidth": POSITIVE, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain()})},
     "suction": {**COMMON, **from_signature(SuctionController, {
         "bandwidth": Vector(POSITIVE), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
@@ -66,7 +66,7 @@ CONTROLLER_KEYS = {
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set")},
     "lkc": {**COMMON, **from_signature(LKCController, {
         "fast_period": POSITIVE, "slow_period": POSITIVE, "Kv": Gain(), "Kp": Gain(), "ks": POSITIVE,
-        "ko": NONNEG, "Delta": POSITIVE, "gamma": POSITIVE, "precompute": Bool()})},
+        "ko": NONNEG, "Delta": POSITIVE, "gamma": POSITIVE, "precompute": BOOLEAN})},
 }
 
 
@@ -97,9 +97,9 @@ class RobotEntry(Check):
     """The ``[robot]`` table: exactly one of model, urdf, mjcf."""
 
     keys = {"model": Key(Choice(tuple(sorted(BUNDLED))), None, "a bundled model"),
-            "urdf": Key(Str(), None, "a URDF file, relative to the scenario file"),
-            "mjcf": Key(Str(), None, "an MJCF file, relative to the scenario file"),
-            "tip_frame": Key(Str(), None, "the frame that carries a payload")}
+            "urdf": Key(STRING, None, "a URDF file, relative to the scenario file"),
+            "mjcf": Key(STRING, None, "an MJCF file, relative to the scenario file"),
+            "tip_frame": Key(STRING, None, "the frame that carries a payload")}
 
     def __call__(self, path, v):
         if isinstance(v, dict) and isinstance(v.get("model"), str) and v["model"] not in BUNDLED:
@@ -130,7 +130,7 @@ SINE = {"joint": Key(COUNT, REQUIRED, "1-based"), "amplitude": Key(NUMBER, REQUI
         "frequency": Key(NONNEG, REQUIRED, "Hz"), "phase": Key(NUMBER, 0.0, "rad")}
 PLANT_KEYS = {
     "engine": Key(Choice(("pinocchio", "mujoco")), "pinocchio", "mujoco: the MuJoCo model file is the truth"),
-    "mujoco_model": Key(Str(), None, "default: the robot's own file"),
+    "mujoco_model": Key(STRING, None, "default: the robot's own file"),
     **from_signature(MujocoPlant, {"mujoco_integrator": Choice(("RK4", "implicitfast", "Euler")),
                                    "mujoco_timestep": POSITIVE, "armature": Vector(NONNEG),
                                    "damping": Vector(NONNEG)},
@@ -150,12 +150,12 @@ PLANT_KEYS = {
 SIMULATION_KEYS = from_signature(simulate, {"substeps": Num(1, integer=True),
                                             "integrator": Choice(("rk4", "solve_ivp"))})
 SCENARIO = Table({
-    "name": Key(Str(), "scenario"), "duration": Key(POSITIVE, REQUIRED, "s"), "seed": Key(COUNT, 0),
+    "name": Key(STRING, "scenario"), "duration": Key(POSITIVE, REQUIRED, "s"), "seed": Key(COUNT, 0),
     "settle_time": Key(NONNEG, 0.0, "s, metrics after the transient"),
     "robot": Key(RobotEntry(), REQUIRED), "trajectory": Key(Table(TRAJECTORY_KEYS), REQUIRED),
     "plant": Key(Table(PLANT_KEYS), {}), "simulation": Key(Table(SIMULATION_KEYS), {}),
     "controllers": Key(ArrayOf(ControllerEntry()), REQUIRED),
-    "outputs": Key(Table({"figures": Key(Bool(), True), "results": Key(Bool(), True)}), {}),
+    "outputs": Key(Table({"figures": Key(BOOLEAN, True), "results": Key(BOOLEAN, True)}), {}),
 })
 
 

@@ -140,28 +140,24 @@ class Gain(Check):
         return {"anyOf": [Vector(NUMBER).schema(), {"type": "array", "items": ArrayOf(NUMBER).schema()}]}
 
 
-class Str(Check):
-    """A string."""
+@dataclass(frozen=True)
+class OfType(Check):
+    """A value of one Python type (``bool`` is not an ``int`` here), named in JSON Schema's words."""
+
+    pytype: type
+    json_type: str
+    phrase: str
 
     def __call__(self, path, v):
-        if not isinstance(v, str):
-            raise ScenarioError(f"{path}: must be a string, got {v!r}")
+        if not isinstance(v, self.pytype):
+            raise ScenarioError(f"{path}: must be {self.phrase}, got {v!r}")
         return v
 
     def schema(self):
-        return {"type": "string"}
+        return {"type": self.json_type}
 
 
-class Bool(Check):
-    """true or false."""
-
-    def __call__(self, path, v):
-        if not isinstance(v, bool):
-            raise ScenarioError(f"{path}: must be true or false, got {v!r}")
-        return v
-
-    def schema(self):
-        return {"type": "boolean"}
+STRING, BOOLEAN = OfType(str, "string", "a string"), OfType(bool, "boolean", "true or false")
 
 
 @dataclass(frozen=True)
@@ -171,7 +167,7 @@ class Choice(Check):
     options: tuple[str, ...]
 
     def __call__(self, path, v):
-        Str()(path, v)
+        STRING(path, v)
         if v not in self.options:
             raise ScenarioError(f"{path}: must be one of {list(self.options)}, got {v!r}")
         return v
