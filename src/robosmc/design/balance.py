@@ -95,7 +95,8 @@ def gain_margin_constants(beta: float) -> tuple[float, float]:
         The gain margin β >= 1.
     """
     b = _check_beta(beta)
-    return 2.0 / (b + 1.0 / b), (b - 1.0 / b) / (b + 1.0 / b)
+    c, zeta = core.margin_constants(b)
+    return float(c), float(zeta)
 
 
 def static_boundary_layer(k_max: float, beta: float, bandwidth: float) -> DesignValue:

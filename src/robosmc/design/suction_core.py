@@ -190,9 +190,17 @@ def margins(Q):
     bmax = 2.0 - bmin
     beta = np.sqrt(bmax / bmin)
     G = 1.0 / np.sqrt(bmin * bmax)
-    c = 2.0 / (beta + 1.0 / beta)
-    zeta = (beta - 1.0 / beta) / (beta + 1.0 / beta)
+    c, zeta = margin_constants(beta)
     return DONE, bmin, beta, G, c, zeta
+
+
+@njit(cache=True)
+def margin_constants(beta):
+    """``(c, ζ)`` of a gain margin β (S85 eq. 10): ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)``.
+
+    With ``r = b/b̂ ∈ [1/β, β]``, ``|1 - r c| <= ζ``. Arrays or scalars.
+    """
+    return 2.0 / (beta + 1.0 / beta), (beta - 1.0 / beta) / (beta + 1.0 / beta)
 
 
 @njit(cache=True)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import SlidingChannel, SlidingController
-from ..design import bandwidth_limit, structural_limit
+from ..design import bandwidth_limit, gain_margin_constants, structural_limit
 from ..plots import plot_sliding_variables, plot_tracking_errors
 from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
 from ..trajectories import Sinusoid, StateTrajectory
@@ -146,7 +146,7 @@ def channel(trajectory: Sinusoid, *, uncertain_gain: bool, use_v: bool) -> Slidi
 
 def a_priori_k_max(beta: float) -> float:
     """The §2.3.1 upper bound ``β[ζ(a_max θ_max³ + 2θ̇₂max² + v) + α θ_max³ + d̄ + η]`` (x_d^(n) available)."""
-    zeta = (beta - 1 / beta) / (beta + 1 / beta)
+    zeta = gain_margin_constants(beta)[1]
     th = AMPLITUDE
     return beta * (zeta * (A_HAT * th**3 + 2 * 0.5**2 + V) + ALPHA * th**3 + D_BAR + ETA)
 
