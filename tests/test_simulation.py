@@ -208,3 +208,36 @@ def test_layer_violations_are_counted_after_settling():
                          signals={"s_over_Phi": ratio}, meta=h.meta)
     assert metrics(r, settle_time=0.15).layer_violations == 1  # t = 0.3 only (t = 0.0, 0.1 before settling)
     assert metrics(h).layer_violations is None
+
+
+def test_every_plant_follows_the_one_plant_protocol():
+    """Plant, NthOrderPlant and MujocoPlant: the same method set (runtime-checked), time first where time enters."""
+    import inspect
+
+    from robosmc.models import bundled_path
+    from robosmc.simulation import MujocoPlant, NthOrderPlant, SimulatedPlant
+
+    plants = [Plant(load("planar2")), NthOrderPlant(orders=(2,), f=lambda X, t: [0.0], b=1.0),
+              MujocoPlant(bundled_path("planar2").with_name("mujoco_planar2.xml"))]
+    for p in plants:
+        assert isinstance(p, SimulatedPlant), type(p).__name__
+        for name in ("record", "sample_disturbance"):
+            assert list(inspect.signature(getattr(p, name)).parameters)[0] == "t", (type(p).__name__, name)
+        assert not hasattr(p, "derivative") and not hasattr(p, "advance")  # one method set, no second spelling
+
+
+def test_an_nth_order_plant_with_a_delay_holds_its_initial_input():
+    """The scheduler's delay line starts from the protocol's ``initial_torque`` (here the plant's initial input)."""
+    from robosmc.simulation import NthOrderPlant
+    from robosmc.trajectories import Sinusoid, StateTrajectory
+
+    from robosmc.controllers import Controller
+
+    class Constant(Controller):
+        def _step(self, t, X):
+            return np.array([-1.0])
+
+    plant = NthOrderPlant(orders=(1,), f=lambda X, t: [0.0], b=1.0, delay_samples=2, initial_input=[0.5])
+    traj = StateTrajectory((Sinusoid((0.0,), (0.0,), (0.0,), duration=0.01),), (1,))
+    res = simulate(plant, Constant(1, (1e-3,)), traj, duration=0.004)
+    np.testing.assert_allclose(res.tau_applied[:, 0], [0.5, 0.5, -1.0, -1.0])

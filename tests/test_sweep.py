@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import os
 import signal
 import subprocess
@@ -79,6 +81,10 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     run_sweep(bad / "sweep.toml", bad / "out", progress=False)
     (row,) = read_table(bad / "out").to_pylist()
     assert row["failed"] and "controllers[0]" in row["message"]
+    # in summary.json the failed run names no controller and carries no metrics
+    (entry,) = json.loads((bad / "out" / "summary.json").read_text())["runs"]
+    assert entry["failed"] and entry["controller"] is None and "max_error" not in entry
+    assert entry["name"].endswith("(failed)") and "controllers[0]" in entry["message"]
 
 
 def test_a_killed_sweep_resumes_with_nothing_lost_or_duplicated(tmp_path):

@@ -154,6 +154,11 @@ class NthOrderPlant(ODEPlant):
         return int(sum(self.orders))
 
     @property
+    def initial_torque(self) -> np.ndarray:
+        """The input acting before the first command arrives: ``initial_input`` (the plant protocol's name)."""
+        return self.initial_input
+
+    @property
     def state_size(self) -> int:
         return self.n_recorded + 2 * len(self._modes)
 
