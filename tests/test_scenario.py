@@ -81,7 +81,7 @@ def test_every_example_scenario_designs_and_runs(tmp_path):
         sc = load_scenario(path)
         assert "bandwidth limit" in design_scenario(sc)
         sc["duration"] = 0.3  # a short run: the full one is the CLI's job
-        results, entries = simulate_scenario(validate(sc))
+        results, entries, _ = simulate_scenario(validate(sc))
         assert entries and all(not e["diverged"] for e in entries.values())
 
 

@@ -72,17 +72,28 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     assert diverged and all(r["controller"] == "ct" and r["diverged_at"] > 0 for r in diverged)  # λ T = 3: unstable
     with pytest.raises(ScenarioError, match="use resume"):
         run_sweep(sweep, out, progress=False)
+    # a refused suction declaration is a failed row of that controller; the scenario's other controllers run
     bad = tmp_path / "bad"
     bad.mkdir()
     suction = validate({**BASE, "controllers": [{"kind": "suction", "bandwidth": 10.0, "period": 0.001,
-                                                 "uncertainty": {"inertia": 0.95}}]})
+                                                 "uncertainty": {"inertia": 0.95}}, BASE["controllers"][0]]})
     save_scenario(suction, bad / "base.toml")
     (bad / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
     run_sweep(bad / "sweep.toml", bad / "out", progress=False)
-    (row,) = read_table(bad / "out").to_pylist()
+    rows = {r["controller"]: r for r in read_table(bad / "out").to_pylist()}
+    assert rows["suction 1"]["failed"] and rows["suction 1"]["message"].startswith("refused: ")
+    assert not rows["ct"]["failed"] and rows["ct"]["max_error"]
+    # a scenario that cannot be built at all fails as a whole: its summary entry names no controller
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    wrong = validate({**BASE, "controllers": [{"kind": "suction", "bandwidth": 10.0, "period": 0.001,
+                                               "structure": [[0]]}]})
+    save_scenario(wrong, broken / "base.toml")
+    (broken / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    run_sweep(broken / "sweep.toml", broken / "out", progress=False)
+    (row,) = read_table(broken / "out").to_pylist()
     assert row["failed"] and "controllers[0]" in row["message"]
-    # in summary.json the failed run names no controller and carries no metrics
-    (entry,) = json.loads((bad / "out" / "summary.json").read_text())["runs"]
+    (entry,) = json.loads((broken / "out" / "summary.json").read_text())["runs"]
     assert entry["failed"] and entry["controller"] is None and "max_error" not in entry
     assert entry["name"].endswith("(failed)") and "controllers[0]" in entry["message"]
 

@@ -49,8 +49,29 @@ import pinocchio as pin
 from .errors import InvalidParameter, RobosmcError, as_vector
 from .models import Perturbation, RobotModel
 
+#: the parts of a declaration that :meth:`ModelUncertainty.scaled` can scale alone
+COMPONENTS = ("links", "payload", "friction", "disturbance", "armature")
+
+
 class UncertaintyTooLarge(RobosmcError, ValueError):
-    """The declared uncertainty breaks a condition the controller needs (S85 (40), (45))."""
+    """The declared uncertainty breaks a condition the controller needs (S85 (40), (45)).
+
+    Parameters
+    ----------
+    message : str
+        What failed, with the numbers.
+    term : str
+        Which condition: ``"spectral_radius_P"`` (ρ(P) >= 1: R⁻¹R̂ cannot be
+        bounded), ``"beta_min"`` (condition (45)), ``"remark1"`` (the gain
+        system not guaranteed admissible, scaling off) or ``"A5"`` (not
+        admissible at a state, scaling off).
+    joint : int or None
+        The binding joint (1-based), where one is.
+    """
+
+    def __init__(self, message: str, *, term: str = "", joint: int | None = None) -> None:
+        super().__init__(message)
+        self.term, self.joint = term, joint
 
 
 def _per_link(name: str, value, n: int, *, upper: float | None = None) -> np.ndarray:
@@ -284,6 +305,54 @@ class ModelUncertainty:
     def relative(self) -> float | None:
         """The one relative bound ``r`` of a :meth:`links` declaration, else ``None``."""
         return self.declaration.relative
+
+    @property
+    def loaded(self) -> RobotModel:
+        """The model as the user gave it (``base`` less the half of any ``armature_range`` it carries)."""
+        d = self.declaration
+        if isinstance(d, LinkScaling) and np.any(d.armature_range > 0):
+            pm = pin.Model(self.base.pin_model)
+            pm.armature = np.array(pm.armature) - d.armature_range / 2
+            return RobotModel(pm, name=self.base.name, tip_frame=self.base.tip_frame)
+        return self.base
+
+    def scaled(self, factor: float, component: str | None = None) -> "ModelUncertainty":
+        """The same declaration with every bound (or one ``component``'s) times ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+            ``>= 0``; 1 gives the declaration back.
+        component : {None, "links", "payload", "friction", "disturbance", "armature"}
+            ``None`` scales all; ``"links"`` the link bounds (``inertia``, or
+            ``mass``/``com``/``inertia`` of intervals), ``"friction"`` the
+            viscous and Coulomb bounds together, ``"armature"`` the relative
+            and absolute rotor-inertia bounds.
+
+        Examples
+        --------
+        >>> from robosmc.models import load
+        >>> unc = ModelUncertainty.links(load("lkc3"), 0.2, payload=0.4)
+        >>> float(unc.scaled(0.5).payload), unc.scaled(0.5, "payload").declaration.inertia.tolist()
+        (0.2, [0.2, 0.2, 0.2])
+        """
+        if component not in (None,) + COMPONENTS:
+            raise InvalidParameter(f"component must be None or one of {COMPONENTS}, got {component!r}")
+        if not (np.isfinite(factor) and factor >= 0):
+            raise InvalidParameter(f"factor must be a finite number >= 0, got {factor!r}")
+
+        def f(name):
+            return factor if component in (None, name) else 1.0
+
+        d = self.declaration
+        common = dict(payload=self.payload * f("payload"), payload_offset=self.payload_offset,
+                      viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
+                      disturbance=self.disturbance * f("disturbance"), extra_torque=self.extra_torque)
+        if isinstance(d, LinkScaling):
+            return ModelUncertainty.links(self.loaded, d.inertia * f("links"), armature=d.armature * f("armature"),
+                                          armature_range=d.armature_range * f("armature"), **common)
+        return ModelUncertainty.intervals(self.loaded, mass=d.mass * f("links"), com=d.com * f("links"),
+                                          inertia=d.inertia * f("links"), **common)
 
     # ----- declarations -------------------------------------------------
     @classmethod

@@ -195,7 +195,7 @@ class ExactGains:
         if status == core.INADMISSIBLE:
             raise UncertaintyTooLarge(
                 f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off")
+                f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
         if status == core.SCALED:
             void = 1.0  # Remark 2 applied at this state only: no guarantee here
         return tau, k, kbar, beta, G, bmin, perron, void
@@ -330,6 +330,10 @@ class SuctionController(TrackingController):
         or an error with ``strict=True``.
     strict : bool
         Raise instead of warning when λ exceeds the bandwidth limit.
+    vacuous_tolerance : float
+        A joint's certificate above this (rad) is *vacuous*: it guarantees
+        nothing a user would call tracking. Reported wherever the certificate
+        is shown, and never counted as a success. Default 0.1 rad.
 
     Notes
     -----
@@ -370,6 +374,7 @@ class SuctionController(TrackingController):
         structural_frequency: float | None = None,
         sampling_delay: float = 0.0,
         strict: bool = False,
+        vacuous_tolerance: float = 0.1,
     ) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
@@ -380,6 +385,7 @@ class SuctionController(TrackingController):
             if value not in allowed:
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
         self.uncertainty = uncertainty
+        self.vacuous_tolerance = check_positive("vacuous_tolerance", vacuous_tolerance)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
         self.bandwidth = self._positive("bandwidth", bandwidth)
         self.structure = self._check_structure(structure)  # the joint groups, or None
@@ -390,6 +396,9 @@ class SuctionController(TrackingController):
             raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
         self.lambda_desired = lambda_desired
         self.lambda_break = check_positive("lambda_break", lambda_break) if lambda_break is not None else None
+        self.structural_frequency = None if structural_frequency is None else check_positive(
+            "structural_frequency", structural_frequency)
+        self.sampling_delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
         self._check_bandwidth(structural_frequency, sampling_delay, strict)
         self._design(horizon)
         T, dynamic = self.periods[0], balance != "static"
@@ -414,7 +423,8 @@ class SuctionController(TrackingController):
             if self.scaling == "off":
                 raise UncertaintyTooLarge(
                     f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
-                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)")
+                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)",
+                    term="remark1")
             self.rho = 1.1 * rho1
         self.table = table.scaled(self.rho)
         self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
@@ -618,5 +628,8 @@ class SuctionController(TrackingController):
             "scaling_rho": self.rho,
             "perron_root_max_on_trajectory": self.perron_root_max,
             "static_boundary_layer": None if self.static_thickness is None else self.static_thickness.tolist(),
+            "vacuous_tolerance": self.vacuous_tolerance,
+            "structural_frequency": self.structural_frequency,
+            "sampling_delay": self.sampling_delay,
             "uncertainty": self.uncertainty.describe(),
         }

@@ -16,6 +16,7 @@ from .balance import (
 )
 from .lkc import FilterBound, TheoremCheck, TubeSearch, check_theorems, filter_bound, filter_matrix, search_N_M
 from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
+from .certifiable import Refusal, largest_certifiable, refusal_of
 from .bounds import METHODS, ClosedLoopBounds, block_diagonal, closed_loop, delta_bounds, direction_terms
 from .suction import (
     GainMargins,
@@ -28,6 +29,9 @@ from .suction import (
 )
 
 __all__ = [
+    "Refusal",
+    "largest_certifiable",
+    "refusal_of",
     "METHODS",
     "ClosedLoopBounds",
     "block_diagonal",

@@ -205,7 +205,8 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
     if status != core.DONE:
         raise UncertaintyTooLarge(
             f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
-            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded")
+            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded",
+            term="spectral_radius_P")
     return Q, dh, float(rho)
 
 
@@ -252,5 +253,6 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
         i = int(np.argmin(bmin))
         raise UncertaintyTooLarge(
             f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
-            f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})")
+            f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})",
+            term="beta_min", joint=i + 1)
     return ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho)

@@ -72,7 +72,8 @@ def margins_from_bounds(Q: np.ndarray, dh: np.ndarray) -> GainMargins:
     status, bmin, beta, G, c, zeta = core.margins(np.ascontiguousarray(Q))
     if status != core.DONE:
         i = int(np.argmin(bmin))
-        raise UncertaintyTooLarge(f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0; condition (45) fails")
+        raise UncertaintyTooLarge(f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0; condition (45) fails",
+                                  term="beta_min", joint=i + 1)
     return GainMargins(Q=Q, dh=dh, G=G, beta=beta, c=c, zeta=zeta, beta_min=bmin)
 
 

@@ -7,7 +7,7 @@ scenario key it comes from.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -16,7 +16,8 @@ from ..errors import RobosmcError
 from ..models import Perturbation, RobotModel, from_mjcf, from_urdf, load
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
-from ..uncertainty import ModelUncertainty
+from ..design.certifiable import Refusal, largest_certifiable
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .scenario import FACTORS
 from .schema import ScenarioError, Table
 
@@ -29,6 +30,7 @@ class Built:
     trajectory: object
     controllers: dict
     perturbation: Perturbation
+    refused: dict = field(default_factory=dict)  # label -> Refusal: suction controllers whose declaration was refused
 
 
 def build_robot(r: dict) -> RobotModel:
@@ -71,6 +73,14 @@ class SinusoidalDisturbance:
 
     def __init__(self, n: int, terms: list[dict]) -> None:
         self.n, self.terms = n, terms
+
+    @property
+    def amplitude_bound(self):
+        """``Σ |amplitude|`` per joint: the largest torque it applies (N m)."""
+        out = np.zeros(self.n)
+        for term in self.terms:
+            out[term["joint"] - 1] += abs(term["amplitude"])
+        return out
 
     def __call__(self, t, q, qd, rng):
         d = np.zeros(self.n)
@@ -157,6 +167,21 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
 
 
+def build_suction(c: dict, model: RobotModel, traj, horizon: float):
+    """A suction controller, or, when its declaration is refused, the :class:`~robosmc.design.Refusal` with the
+    largest declaration that would certify (the other controllers of the scenario still run)."""
+    unc = build_uncertainty(c["uncertainty"], model)
+    try:
+        return SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
+                                 gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
+                                 scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
+                                 structural_frequency=c["structural_frequency"], sampling_delay=c["sampling_delay"],
+                                 vacuous_tolerance=c["vacuous_tolerance"])
+    except UncertaintyTooLarge:
+        return largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
+                                   structure=c["structure"] or None, scaling=c["scaling"])
+
+
 def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):
     """One controller of a ``[[controllers]]`` table; errors name the table."""
     kind = c["kind"]
@@ -168,12 +193,7 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
             return ComputedTorque(model, traj, bandwidth=c["bandwidth"], period=c["period"], integral=c["integral"],
                                   Kv=c["Kv"], Kp=c["Kp"])
         if kind == "suction":
-            unc = build_uncertainty(c["uncertainty"], model)
-            return SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
-                                     gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
-                                     scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
-                                     structural_frequency=c["structural_frequency"],
-                                     sampling_delay=c["sampling_delay"])
+            return build_suction(c, model, traj, horizon)
         return LKCController(model, traj, fast_period=c["fast_period"], slow_period=c["slow_period"], Kv=c["Kv"],
                              Kp=c["Kp"], ks=c["ks"], ko=c["ko"], Delta=c["Delta"], gamma=c["gamma"],
                              precompute=c["precompute"], horizon=horizon)
@@ -197,10 +217,16 @@ def build(sc: dict) -> Built:
         raise
     except RobosmcError as exc:
         raise ScenarioError(f"plant: {exc}") from exc
-    ctrls = {}
+    ctrls, refused = {}, {}
     for i, c in enumerate(sc["controllers"]):
         label = c["name"] or f"{c['kind']} {i + 1}"
         if label in ctrls:
             raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
-        ctrls[label] = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]")
-    return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert)
+        if label in refused:
+            raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
+        made = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]")
+        if isinstance(made, Refusal):
+            refused[label] = made
+        else:
+            ctrls[label] = made
+    return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert, refused=refused)

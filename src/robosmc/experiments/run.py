@@ -19,7 +19,7 @@ import numpy as np
 from ..controllers import LKCController, SuctionController
 from ..design import bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
-from ..simulation import SimulationResult, simulate
+from ..simulation import SimulationResult, simulate, undeclared
 from .common import run_entry, write_summary
 from .report import write_report
 from .build import build
@@ -29,8 +29,30 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
 
 
-def simulate_scenario(sc: dict) -> tuple[dict, dict]:
-    """Every controller's result and run entry, without writing anything (what a sweep calls)."""
+def certificate_fields(plant, ctrl, predicted_bound) -> dict:
+    """What a run entry says of its certificate: the plant's undeclared effects and the vacuous joints.
+
+    ``undeclared``: every effect of the plant the controller was not told of
+    (:func:`robosmc.simulation.undeclared`); a run with any is excluded from
+    "within certificate" claims. ``vacuous``: per joint, whether the stated
+    certificate exceeds the controller's ``vacuous_tolerance`` (rad), or
+    ``None`` when the controller states none.
+    """
+    tol = getattr(ctrl, "vacuous_tolerance", None)
+    vacuous = None if predicted_bound is None or tol is None else [bool(b > tol) for b in predicted_bound]
+    return {"undeclared": [u.to_dict() for u in undeclared(plant, ctrl)], "vacuous": vacuous,
+            "vacuous_tolerance": tol}
+
+
+def simulate_scenario(sc: dict) -> tuple[dict, dict, dict]:
+    """Every controller's result and run entry, and the refused ones' reasons, without writing anything.
+
+    Returns ``(results, entries, refused)``: by controller label, the
+    :class:`~robosmc.simulation.SimulationResult`, the ``summary.json`` run
+    entry, and for each suction controller whose declaration was refused its
+    :class:`~robosmc.design.certifiable.Refusal` as plain JSON (the others
+    still run).
+    """
     b = build(sc)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():
@@ -44,19 +66,20 @@ def simulate_scenario(sc: dict) -> tuple[dict, dict]:
             params={"scenario": sc, "controller": ctrl.describe(), "perturbation": b.perturbation.to_dict()},
             settle_time=sc["settle_time"], payload=b.perturbation.payload,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
-    return results, entries
+        entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"]))
+    return results, entries, {label: r.to_dict() for label, r in b.refused.items()}
 
 
 def run_scenario(sc: dict, out: str | Path) -> Path:
     """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path."""
     out = Path(out)
-    results, entries = simulate_scenario(sc)
+    results, entries, refused = simulate_scenario(sc)
     if sc["outputs"]["results"]:
         for label, res in results.items():
             res.save(out / "results" / _slug(label))
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
-    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(scenario=sc))
+    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(refused=refused, scenario=sc))
 
 
 def plot_run_figures(results: dict, out: Path, title: str) -> None:
@@ -96,6 +119,9 @@ def design_scenario(sc: dict) -> str:
             lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
                          f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
             lines += ["  " + line for line in pred.summary().splitlines()]
+            vac = [i + 1 for i, b in enumerate(pred.max_error_bound) if b > ctrl.vacuous_tolerance]
+            if vac:
+                lines.append(f"  VACUOUS certificate on joint(s) {vac}: above {ctrl.vacuous_tolerance:g} rad")
         elif isinstance(ctrl, LKCController):
             fb = filter_bound(ctrl.Kv, ctrl.Kp)
             lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "
@@ -105,4 +131,10 @@ def design_scenario(sc: dict) -> str:
             lam = float(np.max(ctrl.bandwidth))
             if lam > lim.value:
                 lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
+        found = undeclared(b.plant, ctrl)
+        lines.append(f"  undeclared (the plant has, the controller was not told): {len(found) or 'none'}")
+        lines += [f"    {u}" for u in found]
+    for label, r in b.refused.items():
+        lines.append(f"[{label}] suction")
+        lines += ["  " + line for line in r.summary().splitlines()]
     return "\n".join(lines)

@@ -62,7 +62,7 @@ CONTROLLER_KEYS = {
         "bandwidth": Vector(POSITIVE), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
-        "sampling_delay": NONNEG}),
+        "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set")},
     "lkc": {**COMMON, **from_signature(LKCController, {
         "fast_period": POSITIVE, "slow_period": POSITIVE, "Kv": Gain(), "Kp": Gain(), "ks": POSITIVE,

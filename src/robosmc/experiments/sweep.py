@@ -121,10 +121,11 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
     base = {"run_id": spec["run_id"], "point": json.dumps(spec["point"], sort_keys=True), "draw": spec["draw"],
             "seed": spec["seed"]}
     try:
-        _, entries = simulate_scenario(spec["scenario"])
+        _, entries, refused = simulate_scenario(spec["scenario"])
     except RobosmcError as exc:
         return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
-    rows = []
+    rows = [{**base, "controller": label, "failed": True, "message": f"refused: {r['message']}"}
+            for label, r in refused.items()]
     for label, e in entries.items():
         row = {**base, "controller": label, "failed": False, "message": "",
                "diverged": bool(e["diverged"]), "diverged_at": e["diverged_at"],
@@ -146,7 +147,8 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
     params = params if params is not None else {"point": json.loads(row["point"]), "draw": row["draw"],
                                                 "seed": row["seed"]}
     if row["failed"]:
-        return {"name": f"{row['run_id']} (failed)", "robot": robot, "controller": None, "law": None,
+        label = f"{row['run_id']} | {row['controller']}" if row["controller"] else row["run_id"]
+        return {"name": f"{label} (failed)", "robot": robot, "controller": None, "law": None,
                 "failed": True, "message": row["message"], "params": params}
     return {"name": f"{row['run_id']} | {row['controller']}", "robot": robot,
             "controller": controller or row["controller"], "law": law, "params": params, "payload": None,

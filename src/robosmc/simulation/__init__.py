@@ -7,6 +7,7 @@ from .plant import Plant, StructuralMode
 from .protocol import Integration, ODEPlant, SimulatedPlant
 from .results import Metrics, SimulationResult, metrics
 from .simulator import simulate
+from .undeclared import Undeclared, undeclared
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "NthOrderPlant",
     "Plant",
     "SimulationResult",
+    "Undeclared",
     "StructuralMode",
     "is_due",
     "metrics",
@@ -28,5 +30,6 @@ __all__ = [
     "solve_ivp_interval",
     "tick_ratios",
     "tick_times",
+    "undeclared",
     "whole_ratio",
 ]

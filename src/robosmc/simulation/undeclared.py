@@ -1,0 +1,176 @@
+"""What the plant has that the controller was not told: listed per joint and kind, never silent.
+
+A certificate holds for the set its controller declared (docs/theory.md
+§3.2); an effect of the plant outside that set voids it. :func:`undeclared`
+compares a plant with what a controller was told and lists every such
+effect: friction (viscous and Coulomb, or MuJoCo's damping and
+frictionloss) above the declared bounds, rotor inertia outside the declared
+range, a transport delay longer than the declared one, structural modes
+below the declared lowest one (or any, if none was declared), an actuator
+lag, torque saturation, sensor noise and quantisation, and an external
+disturbance above the declared bound, and (Pinocchio plants) true inertial
+parameters outside the declared box (the true parameter vector is not
+``θ̂ + Σ_d c_d w_d φ_d`` for any ``|c_d| <= 1``: a bounded least-squares
+fit, residual beyond rounding). Controllers that declare nothing
+(PD, computed torque, LKC) are told none of it: every effect is listed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: the kinds of effect :func:`undeclared` reports
+KINDS = ("inertial_parameters", "viscous_friction", "coulomb_friction", "armature", "delay", "structural_mode", "actuator_lag",
+         "saturation", "sensor_noise", "quantization", "disturbance")
+
+
+@dataclass(frozen=True)
+class Undeclared:
+    """One effect of the plant the controller was not told of.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    joint : int or None
+        The joint (1-based), or ``None`` for the whole arm (delay).
+    plant : float
+        The plant's value (its unit: N·m·s/rad, N·m, kg·m², s, Hz, ...; for
+        ``inertial_parameters``, the largest residual of the link's parameters).
+    declared : float
+        What the controller declared (0 when nothing).
+    """
+
+    kind: str
+    joint: int | None
+    plant: float
+    declared: float
+
+    def to_dict(self) -> dict:
+        return dict(vars(self))
+
+    def __str__(self) -> str:
+        where = f"joint {self.joint}" if self.joint else "all joints"
+        return f"{self.kind} on {where}: plant {self.plant:.4g}, declared {self.declared:.4g}"
+
+
+def _told(controller) -> dict:
+    """What a controller declared: per joint friction, disturbance, rotor range; delay; lowest mode."""
+    n = controller.n
+    unc = getattr(controller, "uncertainty", None)
+    zero = np.zeros(n)
+    if unc is None:
+        model = getattr(controller, "model", None)
+        return {"viscous": zero, "coulomb": zero, "disturbance": zero,
+                "armature": (None if model is None else model.armature, zero), "delay": 0.0, "mode": None}
+    d = unc.declaration
+    half = d.armature_range / 2 if d.kind == "links" else zero
+    rel = (d.armature if d.kind == "links" else 0.0) * unc.nominal.armature
+    return {"viscous": unc.viscous, "coulomb": unc.coulomb, "disturbance": unc.disturbance,
+            "armature": (unc.nominal.armature, half + rel), "delay": float(getattr(controller, "sampling_delay", 0.0)),
+            "mode": getattr(controller, "structural_frequency", None)}
+
+
+def _plant_effects(plant) -> dict:
+    """What the plant has, per joint, in the same terms (``Plant`` or ``MujocoPlant``)."""
+    n = plant.n
+    zero = np.zeros(n)
+    mujoco = hasattr(plant, "model") and hasattr(plant.model, "dof_damping")
+    if mujoco:
+        m = plant.model
+        viscous, coulomb = np.array(m.dof_damping, dtype=float), np.array(m.dof_frictionloss, dtype=float)
+        armature = np.array(m.dof_armature, dtype=float)
+        modes, lag, quant = [], 0.0, zero
+    else:
+        viscous, coulomb = plant.viscous_friction, plant.coulomb_friction
+        armature = plant.model.armature
+        modes = [(j + 1, md.frequency) for j, md in enumerate(plant.modes) if md is not None]
+        lag, quant = plant.actuator_lag, plant.position_quantization
+    disturbance = getattr(plant.disturbance, "amplitude_bound", None)
+    return {"viscous": viscous, "coulomb": coulomb, "armature": armature, "modes": modes, "lag": lag,
+            "quantization": quant, "noise": np.maximum(plant.position_noise, plant.velocity_noise),
+            "limits": plant.torque_limits, "disturbance": disturbance, "has_disturbance": plant.disturbance is not None}
+
+
+def _outside_set(plant, controller) -> list[Undeclared]:
+    """The plant's inertial parameters outside the declared box (Pinocchio plants; per link, the worst residual)."""
+    from scipy.optimize import lsq_linear
+
+    true_model = getattr(plant, "model", None)
+    if true_model is None or not hasattr(true_model, "parameters") or not hasattr(controller, "model"):
+        return []
+    theta = true_model.parameters()
+    unc = getattr(controller, "uncertainty", None)
+    nominal = controller.model.parameters() if unc is None else unc.theta
+    if unc is None or unc.weights.size == 0:
+        resid = theta - nominal
+    else:
+        D = unc.directions * unc.weights
+        fit = lsq_linear(D, theta - nominal, bounds=(-1.0, 1.0), method="bvls", tol=1e-14)
+        resid = theta - nominal - D @ fit.x
+    n = plant.n
+    out = []
+    for l in range(n):
+        r = np.abs(resid[10 * l : 10 * l + 10]).max()
+        scale = max(np.abs(theta[10 * l : 10 * l + 10]).max(), 1e-12)
+        if r > 1e-9 * scale:
+            out.append(Undeclared("inertial_parameters", l + 1, float(r), 0.0))
+    return out
+
+
+def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
+    """Every effect of ``plant`` outside what ``controller`` declared (see the module docstring).
+
+    Parameters
+    ----------
+    plant : Plant or MujocoPlant
+        The simulated manipulator.
+    controller : Controller
+        Its declaration is read from ``uncertainty``, ``sampling_delay`` and
+        ``structural_frequency`` where it has them; otherwise it declared nothing.
+    rtol : float
+        Relative slack before a plant value counts as above a declared bound (rounding).
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.controllers import ComputedTorque
+    >>> from robosmc.simulation import Plant
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> arm = load("lkc3")
+    >>> [str(u) for u in undeclared(Plant(arm, delay_samples=1), ComputedTorque(arm, lkc_trajectory(),
+    ...                                                           bandwidth=10.0, period=1e-3))]
+    ['delay on all joints: plant 0.001, declared 0']
+    """
+    told, has = _told(controller), _plant_effects(plant)
+    out: list[Undeclared] = _outside_set(plant, controller)
+
+    def above(kind, plant_values, declared):
+        for j, (p, d) in enumerate(zip(plant_values, declared)):
+            if p > d * (1 + rtol) + 1e-15:
+                out.append(Undeclared(kind, j + 1, float(p), float(d)))
+
+    above("viscous_friction", has["viscous"], told["viscous"])
+    above("coulomb_friction", has["coulomb"], told["coulomb"])
+    if has["armature"] is not None:
+        nominal, half = told["armature"]
+        nominal = np.zeros(plant.n) if nominal is None else nominal
+        above("armature", np.abs(has["armature"] - nominal), half)
+    delay = plant.delay_samples * controller.periods[0]
+    if delay > told["delay"] * (1 + rtol) + 1e-15:
+        out.append(Undeclared("delay", None, float(delay), told["delay"]))
+    for j, f in has["modes"]:
+        if told["mode"] is None or f < told["mode"] * (1 - rtol):
+            out.append(Undeclared("structural_mode", j, float(f), float(told["mode"] or 0.0)))
+    if has["lag"] > 0:
+        out += [Undeclared("actuator_lag", j + 1, float(has["lag"]), 0.0) for j in range(plant.n)]
+    if has["limits"] is not None:
+        out += [Undeclared("saturation", j + 1, float(v), 0.0) for j, v in enumerate(has["limits"])]
+    above("sensor_noise", has["noise"], np.zeros(plant.n))
+    above("quantization", has["quantization"], np.zeros(plant.n))
+    if has["has_disturbance"]:
+        bound = has["disturbance"] if has["disturbance"] is not None else np.full(plant.n, np.inf)
+        above("disturbance", bound, told["disturbance"])
+    return out

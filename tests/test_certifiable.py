@@ -1,0 +1,104 @@
+"""Refusals: the reason, the largest certifiable declaration (it certifies; 1.05x of it does not), no abort."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import SuctionController
+from robosmc.design import largest_certifiable, refusal_of
+from robosmc.errors import InvalidParameter
+from robosmc.experiments.run import design_scenario, run_scenario
+from robosmc.experiments.scenario import validate
+from robosmc.models import load
+from robosmc.trajectories import Quintic, lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+PERIOD = 1e-3
+
+
+@pytest.fixture(scope="module")
+def refused():
+    unc = ModelUncertainty.links(load("lkc3"), 0.15, payload=0.5, viscous=0.01)
+    return unc, lkc_trajectory(), largest_certifiable(unc, lkc_trajectory(), period=PERIOD)
+
+
+def test_the_refusal_names_its_condition(refused):
+    unc, traj, r = refused
+    with pytest.raises(UncertaintyTooLarge) as info:
+        SuctionController(unc, traj, bandwidth=20.0, period=PERIOD)
+    assert r.term == info.value.term and r.message == str(info.value)
+    assert r.term in ("spectral_radius_P", "beta_min")
+
+
+def test_the_largest_scale_certifies_and_five_percent_more_does_not(refused):
+    unc, traj, r = refused
+    s = r.largest_scale
+    assert 0 < s < 1
+    SuctionController(unc.scaled(s), traj, bandwidth=20.0, period=PERIOD)  # the controller itself accepts it
+    with pytest.raises(UncertaintyTooLarge):
+        SuctionController(unc.scaled(1.05 * s), traj, bandwidth=20.0, period=PERIOD)
+
+
+def test_each_component_alone_has_its_largest_value(refused):
+    unc, traj, r = refused
+    assert set(r.largest_component) == {"links", "payload", "friction"}  # what was declared
+    for part, c in r.largest_component.items():
+        f = c["factor"]
+        if f > 0:
+            assert refusal_of(unc.scaled(f, part), traj, period=PERIOD) is None
+        bigger = min(1.05 * f, 1.0) if f > 0 else 1e-3
+        assert refusal_of(unc.scaled(bigger, part), traj, period=PERIOD) is not None, part
+    # friction does not enter rho(P) or beta_min: no factor of it certifies while the links and payload refuse
+    assert r.largest_component["friction"]["factor"] == 0.0
+    assert r.largest_component["payload"]["value"] == pytest.approx(0.5 * r.largest_component["payload"]["factor"])
+
+
+def test_a_declaration_that_certifies_is_not_refused():
+    unc = ModelUncertainty.links(load("lkc3"), 0.03, payload=0.05)
+    assert largest_certifiable(unc, lkc_trajectory(), period=0.01) is None
+    with pytest.raises(InvalidParameter, match="tolerance must be in"):
+        largest_certifiable(unc, lkc_trajectory(), period=0.01, tolerance=0.0)
+
+
+def test_remark1_refusal_with_scaling_off():
+    unc = ModelUncertainty.links(load("puma560_dd"), 0.34, payload=1.0)
+    traj = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
+    r = largest_certifiable(unc, traj, period=0.01, scaling="off")
+    assert r.term == "remark1"
+    assert refusal_of(unc.scaled(r.largest_scale), traj, period=0.01, scaling="off") is None
+    assert refusal_of(unc.scaled(1.05 * r.largest_scale), traj, period=0.01, scaling="off") is not None
+
+
+def test_a_refused_suction_controller_does_not_abort_the_scenario(tmp_path):
+    sc = validate({
+        "name": "refusal", "duration": 0.2, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+        "plant": {"payload": 0.3},
+        "controllers": [{"kind": "computed-torque", "name": "ct", "bandwidth": 20.0, "period": PERIOD},
+                        {"kind": "suction", "name": "too wide", "bandwidth": 20.0, "period": PERIOD,
+                         "uncertainty": {"inertia": 0.15, "payload": 0.5}}]})
+    s = json.loads(run_scenario(sc, tmp_path).read_text())
+    assert [r["name"] for r in s["runs"]] == ["refusal | ct"]  # computed torque ran
+    r = s["refused"]["too wide"]
+    assert 0 < r["largest_scale"] < 1 and r["term"] and "payload" in r["largest_component"]
+    report = (tmp_path / "report.md").read_text()
+    assert "too wide: refused" in report and "largest certifiable declaration" in report
+    text = design_scenario(sc)
+    assert "[too wide] suction" in text and "largest certifiable declaration" in text
+
+
+def test_vacuous_certificates_are_marked_wherever_shown(tmp_path):
+    sc = validate({
+        "name": "vacuous", "duration": 0.2, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+        "controllers": [{"kind": "suction", "name": "s", "bandwidth": 20.0, "period": PERIOD,
+                         "vacuous_tolerance": 0.01, "uncertainty": {"inertia": 0.03, "payload": 0.05}}]})
+    s = json.loads(run_scenario(sc, tmp_path).read_text())
+    (run,) = s["runs"]
+    expected = [b > 0.01 for b in run["predicted_bound"]]
+    assert run["vacuous"] == expected and any(expected) and not all(expected)  # measured: joints 2, 3 only
+    assert "(vacuous)" in (tmp_path / "report.md").read_text()
+    vac = [i + 1 for i, v in enumerate(expected) if v]
+    assert f"VACUOUS certificate on joint(s) {vac}" in design_scenario(sc)
+    assert np.isclose(run["vacuous_tolerance"], 0.01)

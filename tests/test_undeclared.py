@@ -1,0 +1,85 @@
+"""What the plant has and the controller was not told: each kind detected, nothing when it was told."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.experiments.build import SinusoidalDisturbance
+from robosmc.models import bundled_path, from_mjcf, load
+from robosmc.simulation import MujocoPlant, Plant, StructuralMode, undeclared
+from robosmc.trajectories import lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
+
+ARM, TRAJ = load("lkc3"), lkc_trajectory()
+
+
+def suction(unc, **kw):
+    return SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3, horizon=0.05, **kw)
+
+
+def kinds(found):
+    return sorted({(u.kind, u.joint) for u in found})
+
+
+@pytest.fixture(scope="module")
+def declared():
+    unc = ModelUncertainty.links(ARM, 0.05, payload=0.05, viscous=[0.01, 0.02, 0.03], coulomb=0.05,
+                                 disturbance=0.1)
+    return unc, suction(unc, sampling_delay=0.002, structural_frequency=30.0)
+
+
+def test_nothing_is_reported_when_the_plant_is_inside_the_declaration(declared):
+    unc, ctrl = declared
+    true = unc.sample(np.random.default_rng(1))
+    plant = Plant(true, viscous_friction=[0.01, 0.02, 0.03], coulomb_friction=0.05, delay_samples=2,
+                  modes=(None, StructuralMode(40.0), None),
+                  disturbance=SinusoidalDisturbance(3, [{"joint": 2, "amplitude": 0.1, "frequency": 1.0,
+                                                         "phase": 0.0}]))
+    assert undeclared(plant, ctrl) == []
+
+
+@pytest.mark.parametrize("change, expected", [
+    (dict(viscous_friction=[0.01, 0.025, 0.03]), [("viscous_friction", 2)]),
+    (dict(coulomb_friction=[0.0, 0.0, 0.06]), [("coulomb_friction", 3)]),
+    (dict(delay_samples=3), [("delay", None)]),
+    (dict(modes=(StructuralMode(20.0), None, None)), [("structural_mode", 1)]),
+    (dict(actuator_lag=0.002), [("actuator_lag", 1), ("actuator_lag", 2), ("actuator_lag", 3)]),
+    (dict(torque_limits=[5.0, 5.0, 5.0]), [("saturation", 1), ("saturation", 2), ("saturation", 3)]),
+    (dict(velocity_noise=[0.0, 0.001, 0.0]), [("sensor_noise", 2)]),
+    (dict(position_quantization=[1e-4, 0.0, 0.0]), [("quantization", 1)]),
+    (dict(disturbance=SinusoidalDisturbance(3, [{"joint": 1, "amplitude": 0.15, "frequency": 1.0, "phase": 0.0}])),
+     [("disturbance", 1)]),
+])
+def test_each_kind_of_undeclared_effect_is_named_with_its_joint(declared, change, expected):
+    unc, ctrl = declared
+    plant = Plant(unc.nominal, **change)
+    assert kinds(undeclared(plant, ctrl)) == expected
+
+
+def test_parameters_outside_the_declared_box_are_named_per_link(declared):
+    unc, ctrl = declared
+    inside = unc.sample(np.random.default_rng(3))
+    assert kinds(undeclared(Plant(inside), ctrl)) == []
+    outside = unc.sample(np.random.default_rng(3), scale=3.0)  # links and payload beyond their bounds
+    found = kinds(undeclared(Plant(outside), ctrl))
+    assert found and all(k == "inertial_parameters" for k, _ in found)
+
+
+def test_a_controller_that_declares_nothing_is_told_nothing():
+    ct = ComputedTorque(ARM, TRAJ, bandwidth=20.0, period=1e-3)
+    assert undeclared(Plant(ARM), ct) == []  # its model is the plant: nothing it does not know
+    found = kinds(undeclared(Plant(ARM, viscous_friction=0.01, delay_samples=1), ct))
+    assert found == [("delay", None), ("viscous_friction", 1), ("viscous_friction", 2), ("viscous_friction", 3)]
+
+
+def test_mujoco_damping_frictionloss_and_armature_are_compared_with_the_declaration():
+    path = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
+    model = from_mjcf(path)
+    unc = ModelUncertainty.links(model, 0.05, viscous=0.01, armature_range=0.002)
+    ctrl = suction(unc)
+    limits = [("saturation", j) for j in (1, 2, 3)]  # the export's actuator force ranges: the plant saturates
+    assert kinds(undeclared(MujocoPlant(path), ctrl)) == limits
+    found = kinds(undeclared(MujocoPlant(path, damping=[0.0, 0.02, 0.0], armature=[0.0, 0.0, 0.003]), ctrl))
+    assert found == sorted([("armature", 3), ("viscous_friction", 2)] + limits)
