@@ -102,3 +102,23 @@ def test_vacuous_certificates_are_marked_wherever_shown(tmp_path):
     vac = [i + 1 for i, v in enumerate(expected) if v]
     assert f"VACUOUS certificate on joint(s) {vac}" in design_scenario(sc)
     assert np.isclose(run["vacuous_tolerance"], 0.01)
+
+
+def test_precision_first_design_meets_the_requirement_or_says_which_limit_stops_it():
+    from robosmc.design import bandwidth_for_precision, predict_precision
+
+    unc = ModelUncertainty.links(load("lkc3"), 0.03, payload=0.05)
+    traj = lkc_trajectory()
+    d = bandwidth_for_precision(unc, traj, [0.002, 0.02, 0.05], period=0.01, structural_frequency=8.0)
+    assert float(d.limit) == pytest.approx(2 * np.pi / 3 * 8.0)  # the structural mode binds (Remark 1)
+    # where feasible: the certificate at the chosen lambda meets the requirement and 2% less lambda does not
+    check = predict_precision(unc, traj, bandwidth=d.bandwidth, period=0.01).max_error_bound
+    np.testing.assert_allclose(check, d.certificate, rtol=1e-12)
+    lower = predict_precision(unc, traj, bandwidth=d.bandwidth * 0.98, period=0.01).max_error_bound
+    for j in range(3):
+        if d.feasible[j]:
+            assert check[j] <= d.required[j] < lower[j]
+        else:  # infeasible: even the limit gives a larger certificate (the achievable precision)
+            assert d.bandwidth[j] == pytest.approx(float(d.limit), rel=1e-6) and check[j] > d.required[j]
+    assert d.feasible.tolist() == [True, False, False]  # measured: 13.3 rad/s; 0.027 and 0.134 rad at the limit
+    assert d.summary().count("IMPOSSIBLE within the limit") == 2

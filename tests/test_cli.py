@@ -79,3 +79,13 @@ def test_schema_command_prints_the_scenario_schema(tmp_path, capsys):
     assert schema["required"] == ["duration", "robot", "trajectory", "controllers"]
     assert main(["schema", "--out", str(tmp_path / "s.json")]) == 0
     assert json.loads((tmp_path / "s.json").read_text()) == schema
+
+
+def test_design_with_a_required_precision(capsys):
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "puma_structural_mode.toml"
+    assert main(["design", str(example), "--precision", "0.005"]) == 0
+    out = capsys.readouterr().out
+    assert "precision-first design" in out and out.count("|e| <= 0.005 rad") == 6
+    assert main(["design", str(example), "--precision", "-1"]) == 2

@@ -165,3 +165,20 @@ def test_committed_schema_file_is_the_generated_one():
 
     committed = (EXAMPLES.parent / "docs" / "scenario.schema.json").read_text()
     assert committed == json_schema_text() + "\n", "run: robosmc schema --out docs/scenario.schema.json"
+
+
+def test_mujoco_model_path_is_relative_to_the_scenario_and_the_timestep_is_checked_by_design(tmp_path):
+    import shutil
+
+    from robosmc.models import bundled_path
+
+    shutil.copy(bundled_path("lkc3").with_name("mujoco_lkc3.xml"), tmp_path / "arm.xml")
+    text = (EXAMPLES / "mujoco_lkc3.toml").read_text().replace('engine = "mujoco"',
+                                                                'engine = "mujoco"\nmujoco_model = "arm.xml"')
+    (tmp_path / "s.toml").write_text(text)
+    sc = load_scenario(tmp_path / "s.toml")
+    assert sc["plant"]["mujoco_model"] == str((tmp_path / "arm.xml").resolve())
+    assert "undeclared" in design_scenario(sc)
+    (tmp_path / "bad.toml").write_text(text.replace("mujoco_timestep = 0.001", "mujoco_timestep = 0.0003"))
+    with pytest.raises(ScenarioError, match=r"plant\.mujoco_timestep: .*divisor of 0\.001 s"):
+        design_scenario(load_scenario(tmp_path / "bad.toml"))

@@ -241,3 +241,29 @@ def test_an_nth_order_plant_with_a_delay_holds_its_initial_input():
     traj = StateTrajectory((Sinusoid((0.0,), (0.0,), (0.0,), duration=0.01),), (1,))
     res = simulate(plant, Constant(1, (1e-3,)), traj, duration=0.004)
     np.testing.assert_allclose(res.tau_applied[:, 0], [0.5, 0.5, -1.0, -1.0])
+
+
+def test_saturation_voids_the_certificate_from_that_tick_on():
+    from dataclasses import replace
+
+    h = hand_result()
+    assert metrics(h, settle_time=0.15).certificate_void_from is None
+    m = metrics(replace(h, saturated=np.array([0, 0, 1, 0, 0.0])), settle_time=0.15)
+    # the violation at t = 0.2 is at the saturated tick itself: no longer a violation of a valid certificate
+    assert m.saturated_ticks == 1 and m.certificate_void_from == pytest.approx(0.2)
+    assert m.bound_violations == 1 and m.violations_while_valid == 0
+    voided = replace(h, signals={**h.signals, "certificate_void": np.array([[0], [0], [0], [1], [0.0]])})
+    assert metrics(voided, settle_time=0.15).certificate_void_from == pytest.approx(0.3)
+    assert metrics(voided, settle_time=0.15).violations_while_valid == 1
+
+
+def test_the_simulator_records_which_ticks_saturated():
+    arm, traj = load("lkc3"), lkc_trajectory()
+    ct = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3)
+    free = simulate(Plant(arm), ct, traj, duration=0.2)
+    assert free.saturated.sum() == 0
+    peak = np.abs(free.tau).max(axis=0)
+    limited = simulate(Plant(arm, torque_limits=0.8 * peak + 1e-9), ct, traj, duration=0.2)
+    clipped = np.any(np.abs(limited.tau) > 0.8 * peak + 1e-9, axis=1)  # the command exceeded a limit
+    np.testing.assert_array_equal(limited.saturated > 0, clipped)
+    assert clipped.any()

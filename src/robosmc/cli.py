@@ -26,6 +26,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, type=Path)
     des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
     des.add_argument("scenario", type=Path)
+    des.add_argument("--precision", type=float, nargs="+", default=None,
+                     help="required |e| (rad), one or one per joint: the lambda per joint that achieves it")
     sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
     sw.add_argument("sweep", type=Path)
     sw.add_argument("--out", required=True, type=Path)
@@ -68,7 +70,10 @@ def _design(args) -> int:
     from .experiments.run import design_scenario
     from .experiments.scenario import load_scenario
 
-    print(design_scenario(load_scenario(args.scenario)))
+    if args.precision is not None and min(args.precision) <= 0:
+        return _fail(f"--precision must be > 0 rad, got {args.precision}")
+    precision = None if args.precision is None else (args.precision[0] if len(args.precision) == 1 else args.precision)
+    print(design_scenario(load_scenario(args.scenario), precision=precision))
     return 0
 
 

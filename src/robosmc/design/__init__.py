@@ -20,7 +20,9 @@ from .certifiable import Refusal, largest_certifiable, refusal_of
 from .bounds import METHODS, ClosedLoopBounds, block_diagonal, closed_loop, delta_bounds, direction_terms
 from .suction import (
     GainMargins,
+    PrecisionDesign,
     PrecisionPrediction,
+    bandwidth_for_precision,
     desired_gain,
     gain_margins,
     margins_from_bounds,
@@ -29,6 +31,8 @@ from .suction import (
 )
 
 __all__ = [
+    "PrecisionDesign",
+    "bandwidth_for_precision",
     "Refusal",
     "largest_certifiable",
     "refusal_of",

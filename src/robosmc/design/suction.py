@@ -323,3 +323,113 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
     return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
                                perron_root=rho, bandwidth=lam_j.copy(), surface=surface, balance=balance)
+
+
+@dataclass(frozen=True)
+class PrecisionDesign:
+    """The bandwidth per joint that achieves a required precision, or why none does.
+
+    Attributes
+    ----------
+    required : (n,) array
+        The precision asked for (rad), per joint.
+    bandwidth : (n,) array
+        The smallest λ_j (rad/s) whose certificate meets it, or the limit where none does.
+    certificate : (n,) array
+        The certificate's maximum over the motion at that λ (rad).
+    feasible : (n,) bool array
+        Whether the joint's requirement is met within the limit.
+    limit : DesignValue
+        The largest admissible λ (structural mode, sampling, delay: Remark 1).
+    """
+
+    required: np.ndarray
+    bandwidth: np.ndarray
+    certificate: np.ndarray
+    feasible: np.ndarray
+    limit: object
+
+    def summary(self) -> str:
+        """One line per joint, for the command line."""
+        lines = [f"precision-first design (lambda <= {float(self.limit):.4g} rad/s: {self.limit.explanation}):"]
+        for j, (r, lam, c, ok) in enumerate(zip(self.required, self.bandwidth, self.certificate, self.feasible)):
+            lines.append(f"  joint {j + 1}: |e| <= {r:.3g} rad " + (
+                f"needs lambda = {lam:.4g} rad/s (certificate {c:.3g} rad)" if ok else
+                f"IMPOSSIBLE within the limit: at lambda = {lam:.4g} rad/s the certificate is {c:.3g} rad"))
+        return "\n".join(lines)
+
+
+def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, precision, *, period: float,
+                            structural_frequency: float | None = None, delay: float = 0.0,
+                            surface: str = "integral", balance: str = "dynamic", bounds: str = "rigorous", eta=0.1,
+                            structure=None, tolerance: float = 1e-3) -> PrecisionDesign:
+    """The per-joint λ (and so the boundary layers) that achieve ``precision``, within the bandwidth limits.
+
+    On the desired trajectory ``k(X_d)`` and β do not depend on λ, and each
+    joint's certificate (:func:`predict_precision`) falls as its own λ rises
+    (``2Φ/λ`` with ``Φ`` about ``βk/λ``), so a bisection per joint between 0
+    and the limit of Remark 1 (:func:`~robosmc.design.bandwidth_limit`)
+    finds the smallest λ_j that meets the requirement, to ``tolerance``
+    relative; where even the limit does not, the joint is infeasible and
+    its certificate at the limit is the precision achievable.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declared set.
+    trajectory : Trajectory
+        The desired motion.
+    precision : float or (n,) array
+        Required ``|e_i|`` (rad), per joint or one for all.
+    period : float
+        Sampling period (s).
+    structural_frequency : float or None
+        Lowest unmodeled structural mode (Hz).
+    delay : float
+        Processing delay (s).
+    surface, balance, bounds, eta, structure
+        As in :func:`predict_precision`.
+    tolerance : float
+        Relative accuracy of each λ_j.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> d = bandwidth_for_precision(ModelUncertainty.links(load("lkc3"), 0.03), lkc_trajectory(), 0.01,
+    ...                             period=0.01)
+    >>> bool(d.feasible.all() and np.all(d.certificate <= 0.01))
+    True
+    """
+    from .bandwidth import bandwidth_limit
+
+    n = uncertainty.n
+    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy()
+    if np.any(~np.isfinite(need)) or np.any(need <= 0):
+        raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
+    T = check_positive("period", period)
+    limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
+    t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
+    kd, beta, _ = _desired_along(uncertainty, trajectory, t, eta, bounds, structure)
+    order = 3 if surface == "integral" else 2
+
+    def certificate(lam):
+        return _certificate_along(_layers_along(kd, beta, lam, T, balance), lam, T, order)[0].max(axis=0)
+
+    hi, feasible = _smallest_bandwidth(certificate, need, float(limit.value) * (1 - 1e-9), tolerance)
+    return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible, limit=limit)
+
+
+def _smallest_bandwidth(certificate, need: np.ndarray, lam_max: float, tolerance: float):
+    """Per joint, the smallest λ in ``(0, lam_max]`` with ``certificate(λ) <= need`` (bisection, all joints at
+    once); ``(λ, feasible)``, λ = ``lam_max`` where even that does not meet the need."""
+    n = need.size
+    hi = np.full(n, lam_max)
+    feasible = certificate(hi) <= need
+    lo = np.full(n, 1e-3 * lam_max)
+    while np.any(feasible & (hi - lo > tolerance * hi)):
+        mid = 0.5 * (lo + hi)
+        ok = certificate(mid) <= need
+        hi = np.where(feasible & ok, mid, hi)
+        lo = np.where(feasible & ~ok, mid, lo)
+    return hi, feasible

@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import LKCController, SuctionController
-from ..design import bandwidth_limit, filter_bound, predict_precision
+from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
 from ..simulation import SimulationResult, simulate, undeclared
 from .common import run_entry, write_summary
 from .report import write_report
+from ..errors import RobosmcError
 from .build import build
+from .schema import ScenarioError
 
 
 def _slug(name: str) -> str:
@@ -98,10 +100,28 @@ def regenerate_report(out: str | Path) -> Path:
     return write_report(out)
 
 
-def design_scenario(sc: dict) -> str:
-    """The design numbers of a scenario, as printable text (nothing is simulated)."""
+def design_scenario(sc: dict, *, precision=None) -> str:
+    """The design numbers of a scenario, as printable text (nothing is simulated).
+
+    Parameters
+    ----------
+    sc : dict
+        A validated scenario.
+    precision : float, sequence of float or None
+        A required ``|e_i|`` (rad): for each suction controller, the per-joint
+        λ that achieves it within the plant's bandwidth limits, or which
+        limit makes it impossible and the precision achievable
+        (:func:`robosmc.design.bandwidth_for_precision`).
+    """
     b = build(sc)
     lines = [f"scenario {sc['name']!r}: robot {b.model.name} ({b.model.n} joints), duration {sc['duration']:g} s"]
+    for label, ctrl in b.controllers.items():  # a MuJoCo step that does not divide the period: say so now
+        if hasattr(b.plant, "steps_per_tick"):
+            try:
+                b.plant.steps_per_tick(ctrl.periods[0])
+            except RobosmcError as exc:
+                raise ScenarioError(f"plant.mujoco_timestep: {exc} (controller {label!r}); set "
+                                    f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
     modes = [m["frequency"] for m in sc["plant"]["modes"]]
     for label, ctrl in b.controllers.items():
         T = ctrl.periods[0]
@@ -122,6 +142,13 @@ def design_scenario(sc: dict) -> str:
             vac = [i + 1 for i, b in enumerate(pred.max_error_bound) if b > ctrl.vacuous_tolerance]
             if vac:
                 lines.append(f"  VACUOUS certificate on joint(s) {vac}: above {ctrl.vacuous_tolerance:g} rad")
+            if precision is not None:
+                d = bandwidth_for_precision(ctrl.uncertainty, b.trajectory, precision, period=T,
+                                            structural_frequency=min(modes) if modes else None,
+                                            delay=sc["plant"]["delay_samples"] * T, surface=ctrl.surface,
+                                            balance=ctrl.balance, bounds=ctrl.bounds, eta=ctrl.eta,
+                                            structure=ctrl.structure)
+                lines += ["  " + line for line in d.summary().splitlines()]
         elif isinstance(ctrl, LKCController):
             fb = filter_bound(ctrl.Kv, ctrl.Kp)
             lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "

@@ -189,7 +189,8 @@ def validate(data: dict) -> dict:
 
 
 def load_scenario(path: str | Path) -> dict:
-    """Read and validate a TOML scenario; relative robot paths are resolved against its folder."""
+    """Read and validate a TOML scenario; relative file paths (``robot.urdf``, ``robot.mjcf``,
+    ``plant.mujoco_model``) are resolved against its folder."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"scenario file {str(p)!r} does not exist")
@@ -198,9 +199,9 @@ def load_scenario(path: str | Path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from exc
     sc = validate(data)
-    for k in ("urdf", "mjcf"):
-        if sc["robot"][k] is not None and not Path(sc["robot"][k]).is_absolute():
-            sc["robot"][k] = str((p.parent / sc["robot"][k]).resolve())
+    for section, k in (("robot", "urdf"), ("robot", "mjcf"), ("plant", "mujoco_model")):
+        if sc[section][k] is not None and not Path(sc[section][k]).is_absolute():
+            sc[section][k] = str((p.parent / sc[section][k]).resolve())
     return sc
 
 

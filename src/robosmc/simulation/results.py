@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InvalidParameter
 
-_ARRAYS = ("t", "q", "qd", "q_d", "qd_d", "tau", "tau_applied")
+_ARRAYS = ("t", "q", "qd", "q_d", "qd_d", "tau", "tau_applied", "saturated")
 
 
 def _frozen(a) -> np.ndarray:
@@ -53,6 +53,9 @@ class SimulationResult:
         Time of the divergence (s).
     meta : dict
         Periods, integrator, seed, the controller's and the plant's descriptions.
+    saturated : (N,) array
+        1 at a tick whose applied torque the actuators clipped (a torque limit
+        was reached), else 0: a certificate holds only up to the first one.
     """
 
     t: np.ndarray
@@ -67,8 +70,11 @@ class SimulationResult:
     message: str = ""
     diverged_at: float | None = None
     meta: dict = field(default_factory=dict)
+    saturated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.saturated is None:
+            object.__setattr__(self, "saturated", np.zeros(np.shape(self.t)[0]))
         for k in _ARRAYS:
             object.__setattr__(self, k, _frozen(getattr(self, k)))
         object.__setattr__(self, "signals", {k: _frozen(v) for k, v in self.signals.items()})
@@ -125,7 +131,7 @@ class SimulationResult:
             if not f.is_file():
                 raise InvalidParameter(f"result file {str(f)!r} does not exist")
         with np.load(npz) as z:
-            arrays = {k: z[k] for k in _ARRAYS}
+            arrays = {k: z[k] for k in _ARRAYS if k in z.files}  # files from before ``saturated``: none
             signals = {k.split(":", 1)[1]: z[k] for k in z.files if k.startswith("signal:")}
         info = json.loads(js.read_text())
         return cls(**arrays, signals=signals, success=info["success"], message=info["message"],
@@ -164,6 +170,14 @@ class Metrics:
     diverged : bool
     diverged_at : float or None
         Time (s) of the divergence.
+    saturated_ticks : int
+        Ticks at which a torque limit clipped the applied torque.
+    certificate_void_from : float or None
+        Time (s) from which the stated certificate no longer holds: the first
+        saturated tick, or the first tick the controller marked void; ``None``
+        if never (or no certificate).
+    violations_while_valid : int
+        ``bound_violations`` counted only before ``certificate_void_from``.
     """
 
     max_error: list | None
@@ -179,6 +193,9 @@ class Metrics:
     layer_violations: int | None
     diverged: bool
     diverged_at: float | None
+    saturated_ticks: int = 0
+    certificate_void_from: float | None = None
+    violations_while_valid: int = 0
 
     def to_dict(self) -> dict:
         """Plain JSON fields (``layer_violations`` only where there are layers)."""
@@ -228,6 +245,9 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
     if bound is not None and bound.shape == e.shape and np.any(after):
         predicted = [float(x) for x in bound[after].max(axis=0)]
         violations = int(np.any(np.abs(e[after]) > bound[after], axis=1).sum())
+    void = _void_from(result, bound is not None)
+    valid = after & (t < void) if void is not None else after
+    while_valid = int(np.any(np.abs(e[valid]) > bound[valid], axis=1).sum()) if predicted is not None else 0
     ratio = result.signals.get("s_over_Phi")
     # a sliding controller's layers: |s_i| > Φ_i after settling means the declared uncertainty did not hold
     layers = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum()) if ratio is not None and \
@@ -237,4 +257,16 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
         rms_error_after_settle=per_joint(e[after], rms), max_torque=per_joint(result.tau, peak),
         effort=float((result.tau**2).sum() * T), chattering=float(tv.sum()),
         chattering_per_joint=[float(x) for x in tv], predicted_bound=predicted, bound_violations=violations,
-        layer_violations=layers, diverged=not result.success, diverged_at=result.diverged_at)
+        layer_violations=layers, diverged=not result.success, diverged_at=result.diverged_at,
+        saturated_ticks=int(result.saturated.sum()), certificate_void_from=void, violations_while_valid=while_valid)
+
+
+def _void_from(result: SimulationResult, has_certificate: bool) -> float | None:
+    """The first tick at which a certificate stops holding: saturation, or the controller's own void flag."""
+    if not has_certificate:
+        return None
+    flags = result.saturated > 0
+    marked = result.signals.get("certificate_void")
+    if marked is not None and marked.shape[0] == flags.shape[0]:
+        flags = flags | (marked[:, 0] > 0)
+    return float(result.t[np.argmax(flags)]) if flags.any() else None

@@ -80,7 +80,7 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     controller.reset()
     x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
                                     np.random.default_rng(seed))
-    Q, QD, TAU, TAUA = traces
+    Q, QD, TAU, TAUA, SAT = traces
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)
     meta = {"period": T, "periods": list(controller.periods), "duration": float(duration), "substeps": int(substeps),
@@ -90,7 +90,7 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
         t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
         tau_applied=TAUA[:done], signals={key: v[:done] for key, v in controller.signals().items()},
         success=failure is None, message="" if failure is None else failure[0],
-        diverged_at=None if failure is None else failure[1], meta=meta)
+        diverged_at=None if failure is None else failure[1], meta=meta, saturated=SAT[:done])
 
 def _check(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory, on_divergence: str) -> None:
     """The arguments agree: sizes, periods (whole multiples of the fastest), the divergence policy."""
@@ -113,6 +113,7 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
     Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
+    SAT = np.zeros(N)  # 1 where the actuators clipped the torque
     saturate, disturbance = plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
@@ -133,6 +134,8 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
             tau = pending.popleft()
         tau_a = saturate(tau)
         TAUA[k] = tau_a
+        if tau_a is not tau:  # saturate returns its argument when the plant has no limits
+            SAT[k] = float(np.any(tau_a != tau))
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
         Q[k], QD[k] = record(t, x, tau_a, d)
         x = advance(t, x, tau_a, d)
@@ -141,4 +144,4 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
             t_fail = (k + 1) * T
             failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
             break
-    return x, (Q, QD, TAU, TAUA), done, failure
+    return x, (Q, QD, TAU, TAUA, SAT), done, failure
