@@ -120,5 +120,5 @@ def test_precision_first_design_meets_the_requirement_or_says_which_limit_stops_
             assert check[j] <= d.required[j] < lower[j]
         else:  # infeasible: even the limit gives a larger certificate (the achievable precision)
             assert d.bandwidth[j] == pytest.approx(float(d.limit), rel=1e-6) and check[j] > d.required[j]
-    assert d.feasible.tolist() == [True, False, False]  # measured: 13.3 rad/s; 0.027 and 0.134 rad at the limit
-    assert d.summary().count("IMPOSSIBLE within the limit") == 2
+    assert d.feasible.tolist() == [True, True, False]  # measured: joint 3 reaches 0.067 rad at the limit
+    assert d.summary().count("IMPOSSIBLE within the limit") == 1

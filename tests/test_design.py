@@ -87,13 +87,47 @@ def test_bandwidth_filter_is_critically_damped():
     assert f.value == (5.0, 0.0)
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4])
+@pytest.mark.parametrize("n", [1, 2, 4])
 def test_filtered_bound_equals_the_paper_for_a_constant_layer(n):
     b = BoundaryLayerBound(n, 1e-3)
     b.reset(0.7, 6.0)
     for _ in range(500):
         b.step(0.7, 6.0)
     np.testing.assert_allclose(b.bound(0.7, 6.0), precision_bounds(0.7, 6.0, n), rtol=1e-12)
+
+
+def test_order_three_bound_is_tighter_than_the_paper_and_above_the_worst_case():
+    """x = ∫e: Φ/λ on e and 2.5Φ on ė (paper 2Φ/λ, 4Φ); the worst s with |s| <= Φ reaches 2/(eλ) and 2 + 2e⁻²."""
+    lam, phi, dt = 6.0, 0.7, 1e-4
+    b = BoundaryLayerBound(3, dt)
+    np.testing.assert_allclose(b.reset(phi, lam), [phi / lam**2, phi / lam, 2.5 * phi], rtol=1e-12)
+    paper = precision_bounds(phi, lam, 3)
+    assert b.bound(phi, lam)[1] == pytest.approx(paper[1] / 2) and b.bound(phi, lam)[2] < paper[2]
+    # the adversarial s = Φ sgn(h(T - t)) attains the L1 gain of h (e: h = (1 - λt) e^{-λt}), simulated exactly
+    T = 3.0
+    t = np.arange(0.0, T, dt)
+    s = phi * np.sign((1 - lam * (T - t)) * np.exp(-lam * (T - t)))
+    M = np.array([[0.0, 1.0, 0.0], [-lam**2, -2 * lam, 1.0], [0.0, 0.0, 0.0]])  # [∫e, e, s]
+    E = expm(M * dt)
+    z = np.zeros(2)
+    for sk in s:
+        z = (E @ np.append(z, sk))[:2]
+    assert abs(z[1]) == pytest.approx(2 / (np.e * lam) * phi, rel=1e-3)  # the exact L1 gain, reached
+    assert abs(z[1]) <= b.bound(phi, lam)[1]  # and the certificate is above it: 0.74 of it
+    assert abs(z[1]) / b.bound(phi, lam)[1] == pytest.approx(2 / np.e, rel=1e-3)
+    # a shrinking layer, the same adversarial s: the filtered certificate (held Φ per sample) still covers it
+    dt2 = 1e-3
+    t2 = np.arange(0.0, T, dt2)
+    phis = 0.2 + 0.5 * np.exp(-2.0 * t2)
+    s2 = phis * np.sign((1 - lam * (T - t2)) * np.exp(-lam * (T - t2)))
+    E2 = expm(M * dt2)
+    z, moving = np.zeros(2), BoundaryLayerBound(3, dt2)
+    moving.reset(phis[0], lam)
+    for pk, sk in zip(phis, s2):
+        B = moving.bound(pk, lam)
+        assert abs(z[1]) <= B[1] + 1e-12 and abs(z[0]) <= B[0] + 1e-12
+        moving.step(pk, lam)
+        z = (E2 @ np.append(z, sk))[:2]
 
 
 @pytest.mark.parametrize("n", [2, 3])

@@ -36,7 +36,12 @@ def test_reduced_fig5_claims(fig5):
     assert below and above, (alpha, levels)
     assert all(su[levels.index(lv)] > ct[levels.index(lv)] for lv in below)
     assert all(su[levels.index(lv)] < ct[levels.index(lv)] for lv in above)
-    assert s["claims"]["suction_within_certificate_inside_declared_set"]
+    # false, and why: every suction run's plant has the 2-sample delay, which the certificate's bounds do not
+    # cover (an undeclared effect), so no run is a test of the certificate (none is counted as a success)
+    assert s["claims"]["suction_within_certificate_inside_declared_set"] is False
+    for c in s["curves"].values():
+        assert c["excluded_for"] == ["delay"] and c["certificate_runs_checked"] == 0
+        assert c["certificate_runs_excluded"] > 0 and set(c["suction_within_certificate"].values()) == {None}
     for key, c in s["curves"].items():
         assert len(c["computed-torque"]["mean_max_error"]) == 3
         assert c["certifiable_level"] >= 0.2

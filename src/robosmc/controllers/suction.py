@@ -66,7 +66,8 @@ gains, which do not form ``A``), ``certificate_void`` (1 where the declared set 
 bounded at the measured state, so the margins of the desired state were
 used, or where ``A`` is not admissible there and was scaled at that state
 alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
-(``|ė_i|``): ``2Φ_i/λ`` and ``4Φ_i`` for the integral surface, ``Φ_i/λ`` and
+(``|ė_i|``): ``Φ_i/λ`` and ``2.5Φ_i`` for the integral surface (the paper's
+``2Φ_i/λ`` and ``4Φ_i`` tightened, docs/theory.md §2.3), ``Φ_i/λ`` and
 ``2Φ_i`` for the plain one, for a constant Φ (the filtered, rigorous
 version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 """

@@ -302,20 +302,44 @@ class BandwidthFilter:
         return self.value
 
 
+#: Order 3 (the manipulators' integral surface): ``B_i = Σ coefficient λ^power c_index`` per derivative i, with
+#: ``c_j = (p+λ)^{-j} Φ``; majorants ``g_i >= |h_i|`` of the impulse responses (docs/theory.md §2.3)
+ORDER3_ROWS = (
+    ((0, 1.0, 2),),  # ∫e: 1/(p+λ)², a positive kernel (exact)
+    ((0, 1.0, 1), (1, -1.0, 2), (2, 1.0, 3)),  # e: g = (1 - λt + (λt)²/2) e^{-λt} >= |(1 - λt) e^{-λt}|
+    ((0, 1.0, 0), (1, 2.0, 1), (2, -1.0, 2), (3, 0.5, 3)),  # ė: δ + λ(2 - λt + (λt)²/4) e^{-λt}
+)
+
+
+def _rows(n: int) -> tuple:
+    """The certificate's rows ``(power of λ, coefficient, cascade index)`` for order ``n``.
+
+    Orders 1 and 2 and ``n >= 4``: ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}``
+    (exact L1 gains for n <= 2); order 3: :data:`ORDER3_ROWS`.
+    """
+    if n == 3:
+        return ORDER3_ROWS
+    return tuple(tuple((m, float(comb(i, m)), n - 1 - i + m) for m in range(i + 1)) for i in range(n))
+
+
 class BoundaryLayerBound:
     """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
 
-    ``x̃ = (p + λ)^{-(n-1)} s`` and ``x̃^(i) = (1 - λ/(p+λ))^i (p+λ)^{-(n-1-i)} s``
-    (``p = d/dt``). Every factor's impulse response is bounded in absolute
-    value by a positive kernel (``1/(p+λ)`` by itself, ``1 - λ/(p+λ)`` by
-    ``1 + λ/(p+λ)``), so ``|s| <= Φ`` gives
-    ``|x̃^(i)| <= B_i := (1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)} Φ``, a linear filter
-    of Φ with positive kernel. For a constant Φ it equals ``(2λ)^i Φ/λ^(n-1)``
-    (the paper's bound); for a shrinking Φ it lags, as the error does.
-    The filter states start in steady state for Φ(0), which is rigorous when
-    the error starts inside the layer's bound. With a time-varying λ the
-    cascade uses the current λ (exact for n = 2; a frozen-λ approximation
-    for n >= 3).
+    ``x̃^(i) = h_i * s`` with ``h_i`` the impulse response of
+    ``p^i/(p+λ)^(n-1)`` (``p = d/dt``). For any kernel ``g_i >= |h_i|``,
+    ``|s| <= Φ`` gives ``|x̃^(i)(t)| <= (g_i * Φ)(t) =: B_i``: a linear filter
+    of Φ, computed from the cascade ``c_j = (p+λ)^{-j} Φ``. For n <= 2 and
+    for ``n >= 4``, ``g_i`` is the impulse response of
+    ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}`` (each factor of ``h_i`` bounded by a
+    positive one), ``(2λ)^i Φ/λ^(n-1)`` for a constant Φ: the paper's bound,
+    and the exact L1 gain for n <= 2. For n = 3 (x = ∫e) the majorants of
+    :data:`ORDER3_ROWS` give ``Φ/λ`` on ``e`` and ``2.5 Φ`` on ``ė`` for a
+    constant Φ, against the paper's ``2Φ/λ`` and ``4Φ`` (the exact L1 gains
+    are ``2/(eλ) = 0.74/λ`` and ``2 + 2e⁻² = 2.27``; docs/theory.md §2.3).
+    For a shrinking Φ the bound lags, as the error does. The filter states
+    start in steady state for Φ(0), which is rigorous when the error starts
+    inside the layer's bound (g >= 0). With a time-varying λ the cascade
+    uses the current λ (exact for n = 2; a frozen-λ approximation for n >= 3).
 
     Parameters
     ----------
@@ -334,7 +358,9 @@ class BoundaryLayerBound:
         self.channels = channels
         self._size = 1 if channels is None else int(channels)
         self._lam = None
-        self._c = np.zeros((self._size, self.n - 1))
+        self._rows = _rows(self.n)
+        self._m = max(idx for row in self._rows for _, _, idx in row)  # cascade stages c_1..c_m
+        self._c = np.zeros((self._size, self._m))
 
     def _vec(self, x) -> np.ndarray:
         a = np.asarray(x, dtype=float)
@@ -346,12 +372,12 @@ class BoundaryLayerBound:
     def reset(self, thickness, bandwidth) -> np.ndarray:
         """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
         phi, lam = self._vec(thickness), self._vec(bandwidth)
-        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self.n)
+        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
         return self.bound(thickness, bandwidth)
 
     def _discretise(self, lam: np.ndarray) -> None:
-        m = self.n - 1
-        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, self.n))
+        m = self._m
+        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, m + 1))
         for j, lm in enumerate(lam):
             A = np.zeros((m + 1, m + 1))
             for k in range(m):
@@ -359,9 +385,9 @@ class BoundaryLayerBound:
                 A[k, k - 1 if k else m] = 1.0  # stage k is fed by stage k-1; stage 0 by Φ (last slot)
             E = expm(A * self.dt)
             Ad[j], Bd[j] = E[:m, :m], E[:m, m]
-            for i in range(self.n):  # B_i = Σ_m C(i, m) λ^m c_{n-1-i+m}, c_0 = Φ
-                for mm in range(i + 1):
-                    W[j, i, self.n - 1 - i + mm] += comb(i, mm) * lm**mm
+            for i, row in enumerate(self._rows):  # B_i = Σ coefficient λ^power c_index, c_0 = Φ
+                for power, coefficient, index in row:
+                    W[j, i, index] += coefficient * lm**power
         self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
 
     def _ensure(self, lam: np.ndarray) -> None:

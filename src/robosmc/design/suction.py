@@ -5,7 +5,7 @@ trajectory and λ, this computes what the controller will use and what it
 guarantees: the gain margins (46)-(48), the gains on the desired trajectory
 ``k_i(X_d, t)`` (A2)/(A4) with every ``sat`` zero, the boundary layers from
 the static or dynamic balance, and the precision certificate per joint over
-time (``|e_i| <= 2Φ_i/λ``, ``|ė_i| <= 4Φ_i`` for the integral surface). This
+time (``|e_i| <= Φ_i/λ``, ``|ė_i| <= 2.5Φ_i`` for the integral surface). This
 is what a user checks first.
 """
 
@@ -273,7 +273,7 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     Φ follows the static balance (``Φ_i = max_t β_i k_i(X_d)/λ``) or the
     dynamic balance (27)-(30) evaluated at the desired states, advanced by
     the same exact per-sample update the controller uses; the bounds are
-    :class:`~robosmc.design.BoundaryLayerBound` (``2Φ/λ``, ``4Φ`` for a
+    :class:`~robosmc.design.BoundaryLayerBound` (``Φ/λ``, ``2.5Φ`` for a
     constant Φ with the integral surface). While the state stays in the
     layers (which the sliding condition guarantees) the controller's own Φ
     differs from this prediction only through β at the actual state.
@@ -367,7 +367,7 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
 
     On the desired trajectory ``k(X_d)`` and β do not depend on λ, and each
     joint's certificate (:func:`predict_precision`) falls as its own λ rises
-    (``2Φ/λ`` with ``Φ`` about ``βk/λ``), so a bisection per joint between 0
+    (``Φ/λ`` with ``Φ`` about ``βk/λ``), so a bisection per joint between 0
     and the limit of Remark 1 (:func:`~robosmc.design.bandwidth_limit`)
     finds the smallest λ_j that meets the requirement, to ``tolerance``
     relative; where even the limit does not, the joint is infeasible and

@@ -152,11 +152,17 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
                        "max_max_error": hi, "diverged": div}
     alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
-    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"]
-    within = {str(lv): all(r["bound_violations"] == 0 for r in su if r["uncertainty_level"] == lv
-                           and not r["outside_declared_bounds"]) for lv in levels}
+    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"
+          and not r["outside_declared_bounds"]]
+    # a run whose plant has an effect the controller was not told of (here the 2-sample delay) is no test of the
+    # certificate: excluded, and counted; a level with no run left is not a success (None)
+    clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in levels}
+    within = {lv: (all(r["bound_violations"] == 0 for r in rs) if rs else None) for lv, rs in clean.items()}
+    excluded = sorted({u["kind"] for r in su for u in r["undeclared"]})
     return {"levels": list(levels), **curve, "crossing_point": alpha, "computed_torque_unstable_from": unstable,
-            "suction_within_certificate": within, "certifiable_level": cap}
+            "suction_within_certificate": within, "certificate_runs_checked": sum(map(len, clean.values())),
+            "certificate_runs_excluded": sum(1 for r in su if r["undeclared"]), "excluded_for": excluded,
+            "certifiable_level": cap}
 
 
 def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
@@ -188,8 +194,9 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
             s < c for lv, s, c in zip(levels, curves[main]["suction"]["mean_max_error"],
                                       curves[main]["computed-torque"]["mean_max_error"])
             if lv > curves[main]["crossing_point"]),
-        "suction_within_certificate_inside_declared_set": all(all(v["suction_within_certificate"].values())
-                                                              for v in curves.values()),
+        # every level of every case checked (no run excluded everywhere) and no violation: else False
+        "suction_within_certificate_inside_declared_set": all(
+            all(w is True for w in v["suction_within_certificate"].values()) for v in curves.values()),
         "alpha_shrinks_as_lambda_grows": all(a is not None for a in alphas)
         and all(alphas[k + 1] <= alphas[k] for k in range(len(alphas) - 1)),
     }

@@ -196,7 +196,7 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
         runs += robot_runs
         tag = robot.replace("_", "-")
         plot_tracking_errors(shown, out / f"{tag}_errors.png",
-                             title=f"{robot}: errors, draw 0 (dashed: suction certificate 2Φ/λ)")
+                             title=f"{robot}: errors, draw 0 (dashed: suction certificate Φ/λ)")
         plot_boundary_layers(shown["suction exact dynamic"], out / f"{tag}_layers.png",
                              title=f"{robot}, suction exact dynamic, draw 0")
         figures += [f"{tag}_errors.png", f"{tag}_layers.png"]

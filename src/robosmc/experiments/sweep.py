@@ -129,7 +129,8 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
     for label, e in entries.items():
         row = {**base, "controller": label, "failed": False, "message": "",
                "diverged": bool(e["diverged"]), "diverged_at": e["diverged_at"],
-               "bound_violations": int(e["bound_violations"]), "chattering": float(e["chattering"])}
+               "bound_violations": int(e["bound_violations"]), "chattering": float(e["chattering"]),
+               "undeclared": json.dumps(e.get("undeclared", []))}
         for k in METRIC_COLUMNS:
             row[k] = e[k]
         rows.append(row)
@@ -154,14 +155,15 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
             "controller": controller or row["controller"], "law": law, "params": params, "payload": None,
             "T_beta": None, "outside_declared_bounds": outside_declared_bounds, "expect_violation": False,
             **{k: row[k] for k in METRIC_COLUMNS}, "bound_violations": row["bound_violations"],
-            "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"], **(extra or {})}
+            "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"],
+            "undeclared": json.loads(row["undeclared"]) if row.get("undeclared") else [], **(extra or {})}
 
 
 SCHEMA = pa.schema([
     ("run_id", pa.string()), ("point", pa.string()), ("draw", pa.int64()), ("seed", pa.int64()),
     ("controller", pa.string()), ("failed", pa.bool_()), ("message", pa.string()),
     ("diverged", pa.bool_()), ("diverged_at", pa.float64()), ("bound_violations", pa.int64()),
-    ("chattering", pa.float64()),
+    ("chattering", pa.float64()), ("undeclared", pa.string()),
     *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
 ])
 

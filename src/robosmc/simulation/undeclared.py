@@ -5,7 +5,10 @@ A certificate holds for the set its controller declared (docs/theory.md
 compares a plant with what a controller was told and lists every such
 effect: friction (viscous and Coulomb, or MuJoCo's damping and
 frictionloss) above the declared bounds, rotor inertia outside the declared
-range, a transport delay longer than the declared one, structural modes
+range, any transport delay (a declared ``sampling_delay`` enters the
+bandwidth rule of Remark 1 but not the certificate's bounds, which assume
+the torque acts at its own tick: so a delay is listed, with the declared
+value beside it, until the bounds cover it), structural modes
 below the declared lowest one (or any, if none was declared), an actuator
 lag, torque saturation, sensor noise and quantisation, and an external
 disturbance above the declared bound, and (Pinocchio plants) true inertial
@@ -159,8 +162,8 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
         nominal = np.zeros(plant.n) if nominal is None else nominal
         above("armature", np.abs(has["armature"] - nominal), half)
     delay = plant.delay_samples * controller.periods[0]
-    if delay > told["delay"] * (1 + rtol) + 1e-15:
-        out.append(Undeclared("delay", None, float(delay), told["delay"]))
+    if delay > 0:  # the certificate's bounds assume the torque acts at its tick: a declared delay only enters
+        out.append(Undeclared("delay", None, float(delay), told["delay"]))  # the bandwidth rule, not the bounds
     for j, f in has["modes"]:
         if told["mode"] is None or f < told["mode"] * (1 - rtol):
             out.append(Undeclared("structural_mode", j, float(f), float(told["mode"] or 0.0)))
