@@ -498,6 +498,7 @@ class SuctionController(TrackingController):
             self._phi = self.desired_gains(0, 0.0)[1] / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
         self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=n)
         self._layers.reset(self._phi, self.bandwidth)
+        self._layers_lam = None  # the λ array the layers were last advanced with
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -547,7 +548,10 @@ class SuctionController(TrackingController):
         kd, _ = self.desired_gains(self.tick, t)
         tau, k, kbar, beta, G, bmin, perron, void = self._gains.law(
             self.tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam)
-        bounds = self._layers.advance(phi, lam)  # (n, order): bounds on [∫e,] e, ė; the filter one sample on
+        # (n, order): bounds on [∫e,] e, ė; the filter one sample on. λ arrays are replaced, never mutated, so
+        # the same object as last tick is the same λ
+        bounds = self._layers.advance(phi, lam, same_bandwidth=lam is self._layers_lam)
+        self._layers_lam = lam
         self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
         if self.order == 3:
             self._int_e = self._int_e + e * self.periods[0]

@@ -406,10 +406,15 @@ class BoundaryLayerBound:
         self._ensure(lam)
         self._c = core.layer_step(self._Ad, self._Bd, self._c, self._vec(thickness))
 
-    def advance(self, thickness, bandwidth) -> np.ndarray:
-        """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on."""
+    def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:
+        """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on.
+
+        ``same_bandwidth=True`` promises λ is the value of the previous call
+        (the 1 kHz path of a controller that knows it): the check is skipped.
+        """
         phi, lam = self._vec(thickness), self._vec(bandwidth)
-        self._ensure(lam)
+        if not same_bandwidth:
+            self._ensure(lam)
         out = core.layer_bound(self._W, self._c, phi)
         self._c = core.layer_step(self._Ad, self._Bd, self._c, phi)
         return self._out(out)
