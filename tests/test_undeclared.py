@@ -84,3 +84,28 @@ def test_mujoco_damping_frictionloss_and_armature_are_compared_with_the_declarat
     assert kinds(undeclared(MujocoPlant(path), ctrl)) == limits
     found = kinds(undeclared(MujocoPlant(path, damping=[0.0, 0.02, 0.0], armature=[0.0, 0.0, 0.003]), ctrl))
     assert found == sorted([("armature", 3), ("viscous_friction", 2)] + limits)
+
+
+def test_the_robot_files_friction_is_modelled_and_declared_unless_switched_off():
+    """The geared PUMA's file has motor friction: suction models it (±25%), nothing is undeclared, and the
+    certificate holds on the plant that applies it; with file_friction=False the same friction is undeclared."""
+    from robosmc.simulation import metrics, simulate
+    from robosmc.trajectories import Quintic
+
+    puma = load("puma560")
+    traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
+    plant = Plant.with_model_friction(puma)
+    unc = ModelUncertainty.links(puma, 0.05)
+    assert unc.friction.active and unc.friction.margin == 0.25
+    np.testing.assert_array_equal(unc.friction.coulomb, puma.coulomb_friction)
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3)
+    assert undeclared(plant, ctrl) == []
+    m = metrics(simulate(plant, ctrl, traj, duration=1.2), settle_time=0.3)
+    assert m.bound_violations == 0 and not m.diverged
+    bare = SuctionController(ModelUncertainty.links(puma, 0.05, file_friction=False), traj, bandwidth=20.0,
+                             period=1e-3, horizon=0.05)
+    found = kinds(undeclared(plant, bare))
+    assert [k for k, _ in found] == ["coulomb_friction"] * 6 + ["viscous_friction"] * 6
+    # a plant with 30% more friction than the file: outside the declared ±25%
+    more = Plant(puma, viscous_friction=1.3 * puma.viscous_friction, coulomb_friction=puma.coulomb_friction)
+    assert [k for k, _ in kinds(undeclared(more, ctrl))] == ["viscous_friction"] * 6

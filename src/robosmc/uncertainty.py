@@ -236,6 +236,61 @@ class PhysicalIntervals:
         return true
 
 
+@dataclass(frozen=True)
+class NominalFriction:
+    """The joint friction the controller models (the robot file's, by default) and its declared margin.
+
+    The controller adds ``f̂(q̇) = b̂ q̇ + F̂_c tanh(q̇/v_s)`` to its ``ĥ``; the true
+    friction ``b q̇ + F_c σ(q̇)`` is declared to have ``|b - b̂| <= m b̂`` and
+    ``|F_c - F̂_c| <= m F̂_c``, with a Coulomb shape ``σ`` between
+    ``tanh(q̇/v_s)`` and ``sgn(q̇)`` (the plant's smoothed law at the same
+    scale, or an ideal one). Then (docs/theory.md §3.2)
+    ``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))``.
+
+    Attributes
+    ----------
+    viscous : (n,) array
+        ``b̂`` (N·m·s/rad).
+    coulomb : (n,) array
+        ``F̂_c`` (N·m).
+    margin : float
+        ``m``, the declared relative error of both.
+    velocity_scale : float
+        ``v_s`` (rad/s) of the compensating law.
+    """
+
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    margin: float = 0.25
+    velocity_scale: float = 0.01
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
+
+    def torque(self, qd: np.ndarray) -> np.ndarray:
+        """``f̂(q̇)``, the friction the controller compensates (N·m)."""
+        return self.viscous * qd + self.coulomb * np.tanh(qd / self.velocity_scale)
+
+    def error_bound(self, qd: np.ndarray) -> np.ndarray:
+        """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` (N·m)."""
+        a = np.abs(qd)
+        return self.margin * (self.viscous * a + self.coulomb) + \
+            (1 + self.margin) * self.coulomb * (1 - np.tanh(a / self.velocity_scale))
+
+    def describe(self) -> dict:
+        return {"viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(), "margin": self.margin,
+                "velocity_scale": self.velocity_scale}
+
+
+def _nominal_friction(model: RobotModel, file_friction: bool, margin: float) -> NominalFriction:
+    if not (np.isfinite(margin) and margin >= 0):
+        raise InvalidParameter(f"friction_margin must be a finite number >= 0, got {margin!r}")
+    if file_friction:
+        return NominalFriction(model.viscous_friction, model.coulomb_friction, float(margin))
+    return NominalFriction(np.zeros(model.n), np.zeros(model.n), float(margin))
+
+
 @dataclass(frozen=True, eq=False)
 class ModelUncertainty:
     """A declared set of true robots around ``nominal`` (see the module docstring): immutable data.
@@ -264,6 +319,10 @@ class ModelUncertainty:
         Friction and disturbance bounds not in the model (N·m·s/rad, N·m, N·m).
     extra_torque : callable or None
         ``(q, qd, t) -> (n,)`` further torque bound.
+    friction : NominalFriction
+        The friction the controller models and compensates (by default the
+        robot file's, with a declared ±25%); ``viscous``/``coulomb`` bound
+        friction beyond it.
     """
 
     nominal: RobotModel
@@ -278,6 +337,7 @@ class ModelUncertainty:
     coulomb: np.ndarray | None = None
     disturbance: np.ndarray | None = None
     extra_torque: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
+    friction: NominalFriction | None = None
     theta: np.ndarray = field(init=False, repr=False)
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
@@ -291,6 +351,8 @@ class ModelUncertainty:
             set_(self, name, _per_link(name, 0.0 if v is None else v, n))
         if self.extra_torque is not None and not callable(self.extra_torque):
             raise InvalidParameter("extra_torque must be callable (q, qd, t) -> (n,) torque bound")
+        if self.friction is None:
+            set_(self, "friction", NominalFriction(np.zeros(n), np.zeros(n)))
         set_(self, "theta", self.nominal.parameters())
         set_(self, "directions", np.array(self.directions, dtype=float))
         set_(self, "weights", np.array(self.weights, dtype=float))
@@ -347,7 +409,8 @@ class ModelUncertainty:
         d = self.declaration
         common = dict(payload=self.payload * f("payload"), payload_offset=self.payload_offset,
                       viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
-                      disturbance=self.disturbance * f("disturbance"), extra_torque=self.extra_torque)
+                      disturbance=self.disturbance * f("disturbance"), extra_torque=self.extra_torque,
+                      file_friction=bool(self.friction.active), friction_margin=self.friction.margin * f("friction"))
         if isinstance(d, LinkScaling):
             return ModelUncertainty.links(self.loaded, d.inertia * f("links"), armature=d.armature * f("armature"),
                                           armature_range=d.armature_range * f("armature"), **common)
@@ -369,6 +432,8 @@ class ModelUncertainty:
         coulomb=0.0,
         disturbance=0.0,
         extra_torque=None,
+        file_friction: bool = True,
+        friction_margin: float = 0.25,
     ) -> "ModelUncertainty":
         """Link l's whole inertial-parameter vector within ``(1 ± r_l)`` of the model's.
 
@@ -387,8 +452,16 @@ class ModelUncertainty:
             Absolute: a rotor inertia in ``[0, a_j]`` (kg·m²) the model does not
             have; the nominal carries ``a_j / 2`` (recentred), one direction per joint.
         viscous, coulomb, disturbance : float or (n,) array
-            Bounds on friction not in the model (N·m·s/rad, N·m) and on an
-            external torque (N·m), per joint.
+            Bounds on friction beyond the modelled one (N·m·s/rad, N·m) and
+            on an external torque (N·m), per joint.
+        file_friction : bool
+            Model the robot file's joint friction (``model.viscous_friction``,
+            ``model.coulomb_friction``): the controller compensates it and
+            declares it known to ``friction_margin``. ``False`` models none
+            (say so explicitly; the file's friction is then undeclared unless
+            ``viscous``/``coulomb`` cover it).
+        friction_margin : float
+            Declared relative error of the modelled friction (default ±25%).
         extra_torque : callable or None
             ``(q, qd, t) -> (n,)`` further torque bound added to ``Δh⁺``.
         payload_offset : (3,) array
@@ -412,7 +485,8 @@ class ModelUncertainty:
             model = RobotModel(pm, name=model.name, tip_frame=model.tip_frame)
         dirs, w, labels = _link_directions(model, r, armature, arange)
         return cls._build(model, dirs, w, labels, LinkScaling(r, float(armature), arange), payload, payload_offset,
-                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,
+                               friction=_nominal_friction(model, file_friction, friction_margin)))
 
     @classmethod
     def intervals(
@@ -428,6 +502,8 @@ class ModelUncertainty:
         coulomb=0.0,
         disturbance=0.0,
         extra_torque=None,
+        file_friction: bool = True,
+        friction_margin: float = 0.25,
     ) -> "ModelUncertainty":
         """Physical intervals per link, enclosed in a box of the 10 standard parameters.
 
@@ -439,7 +515,7 @@ class ModelUncertainty:
             Absolute (m): each centre-of-mass coordinate within ``± a`` of the model's.
         inertia : float or (n,) array
             Relative: each entry of the inertia about the centre of mass within ``± r_I |I_ab|``.
-        payload, payload_offset, viscous, coulomb, disturbance, extra_torque
+        payload, payload_offset, viscous, coulomb, disturbance, extra_torque, file_friction, friction_margin
             As in :meth:`links`.
         model : RobotModel
             The model as known (without payload).
@@ -470,7 +546,8 @@ class ModelUncertainty:
                     w.append(half)
                     labels.append(f"link {l + 1} {PARAMETER_NAMES[k]}")
         return cls._build(model, dirs, w, labels, PhysicalIntervals(rm, ac, rI), payload, payload_offset,
-                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque))
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,
+                               friction=_nominal_friction(model, file_friction, friction_margin)))
 
     @classmethod
     def _build(cls, model, dirs, w, labels, declaration, payload, offset, fields) -> "ModelUncertainty":
@@ -512,6 +589,7 @@ class ModelUncertainty:
             "coulomb": self.coulomb.tolist(),
             "disturbance": self.disturbance.tolist(),
             "extra_torque": self.extra_torque is not None,
+            "nominal_friction": self.friction.describe(),
             **self.declaration.describe(),
             "payload": self.payload,
             "payload_offset": self.payload_offset,
@@ -538,8 +616,11 @@ class ModelUncertainty:
         return self.declaration.draw(self.base, rng, scale, m_pay, self.payload_offset)
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
-        """``d_max``: friction ``b_max |q̇| + F_c,max``, disturbance and any ``extra_torque`` (N·m)."""
+        """``d_max``: the modelled friction's error, friction beyond it ``b_max |q̇| + F_c,max``, the
+        disturbance and any ``extra_torque`` (N·m)."""
         d = self.viscous * np.abs(qd) + self.coulomb + self.disturbance
+        if self.friction.active:
+            d = d + self.friction.error_bound(qd)
         if self.extra_torque is not None:
             x = np.asarray(self.extra_torque(q, qd, t), dtype=float)
             if x.shape != (self.n,) or not np.all(np.isfinite(x)) or np.any(x < 0):

@@ -391,6 +391,7 @@ class SuctionController(TrackingController):
         self.bandwidth = self._positive("bandwidth", bandwidth)
         self.structure = self._check_structure(structure)  # the joint groups, or None
         self._structure = Structure(self.structure)
+        self._friction = uncertainty.friction if uncertainty.friction.active else None
         self.eta = self._positive("eta", eta)
         self.order = 3 if surface == "integral" else 2
         if balance == "time-varying-lambda" and not callable(lambda_desired):
@@ -544,6 +545,8 @@ class SuctionController(TrackingController):
         u0 = rate - qdd_d  # ṡ = q̈ + u0  (A2)
         M = self.model.M(q).copy()
         h = self.model.h(q, qd).copy()
+        if self._friction is not None:  # ĥ includes the modelled (robot file's) friction, compensated
+            h += self._friction.torque(qd)
         M_used = self._structure.inertia(M)
         kd, _ = self.desired_gains(self.tick, t)
         tau, k, kbar, beta, G, bmin, perron, void = self._gains.law(

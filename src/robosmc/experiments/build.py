@@ -160,7 +160,8 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
 def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     """The declaration of a ``[controllers.uncertainty]`` table."""
     common = dict(payload=u["payload"], payload_offset=tuple(np.broadcast_to(u["payload_offset"], (3,))),
-                  viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"])
+                  viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"],
+                  file_friction=u["file_friction"], friction_margin=u["friction_margin"])
     if u["kind"] == "links":
         return ModelUncertainty.links(model, u["inertia"], armature=u["armature"], armature_range=u["armature_range"],
                                       **common)

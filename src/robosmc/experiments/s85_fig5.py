@@ -26,7 +26,8 @@ Our setting (every choice stated; all in ``summary.json``):
   at r = 0) capped at the largest level the rigorous bounds can certify on
   this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
 - the geared puma560 as the second case, its reflected motor friction in
-  the plant (unknown to computed torque, declared to suction at 1.2x).
+  the plant (unknown to computed torque; suction models the file's friction
+  and declares it known to ±25%).
 
 Average tracking precision is the mean over draws of the maximum (and of
 the RMS) joint error; the crossing point α is where the mean maximum error
@@ -58,14 +59,14 @@ FULL = dict(levels=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6), draws=4, lambdas=(
 REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0))
 
 
-def certifiable_level(robot: str, lam: float, friction: dict) -> float:
+def certifiable_level(robot: str, lam: float) -> float:
     """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion."""
     model = load(robot)
     traj = Quintic(tuple(Q0), tuple(Q1), MOVE)
     best = 0.0
     for r in np.arange(0.05, 0.96, 0.05):
         try:
-            SuctionController(ModelUncertainty.links(model, float(r), **friction), traj, bandwidth=lam,
+            SuctionController(ModelUncertainty.links(model, float(r)), traj, bandwidth=lam,
                               period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST)
         except UncertaintyTooLarge:
             break
@@ -76,7 +77,6 @@ def certifiable_level(robot: str, lam: float, friction: dict) -> float:
 def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -> dict:
     """One plant draw of the sweep with both controllers."""
     model = load(robot)
-    fr = {"viscous": (1.2 * model.viscous_friction).tolist(), "coulomb": (1.2 * model.coulomb_friction).tolist()}
     return validate({
         "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": MOVE + REST, "seed": seed,
         "settle_time": 0.0, "robot": {"model": robot},
@@ -87,7 +87,7 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
         "controllers": [
             {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
-             "structure": [[0, 1, 2], [3, 4, 5]], "uncertainty": {"kind": "links", "inertia": declared, **fr}},
+             "structure": [[0, 1, 2], [3, 4, 5]], "uncertainty": {"kind": "links", "inertia": declared}},
         ],
     })
 
@@ -116,9 +116,7 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     cases = [("puma560_dd", lam) for lam in lambdas] + [("puma560", lambdas[0])]
     specs, caps = [], {}
     for robot, lam in cases:
-        model = load(robot)
-        fr = {"viscous": 1.2 * model.viscous_friction, "coulomb": 1.2 * model.coulomb_friction}
-        caps[(robot, lam)] = cap = certifiable_level(robot, lam, fr)
+        caps[(robot, lam)] = cap = certifiable_level(robot, lam)
         for i, r in enumerate(levels):
             declared = min(max(r, FLOOR), cap) if cap > 0 else FLOOR
             for d in range(draws):

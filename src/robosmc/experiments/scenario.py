@@ -50,7 +50,7 @@ UNCERTAINTY_KEYS = {
     **from_signature(ModelUncertainty.links, {
         "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": Vector(NUMBER), "armature": NONNEG,
         "armature_range": Vector(NONNEG), "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
-        "disturbance": Vector(NONNEG)}),
+        "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG}),
 }
 COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
 CONTROLLER_KEYS = {

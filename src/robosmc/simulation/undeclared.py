@@ -40,8 +40,9 @@ class Undeclared:
     joint : int or None
         The joint (1-based), or ``None`` for the whole arm (delay).
     plant : float
-        The plant's value (its unit: N·m·s/rad, N·m, kg·m², s, Hz, ...; for
-        ``inertial_parameters``, the largest residual of the link's parameters).
+        The plant's value (its unit: N·m·s/rad, N·m, kg·m², s, Hz, ...); for
+        friction and rotor inertia, its deviation from the controller's model;
+        for ``inertial_parameters``, the largest residual of the link's parameters.
     declared : float
         What the controller declared (0 when nothing).
     """
@@ -66,12 +67,14 @@ def _told(controller) -> dict:
     zero = np.zeros(n)
     if unc is None:
         model = getattr(controller, "model", None)
-        return {"viscous": zero, "coulomb": zero, "disturbance": zero,
+        return {"viscous": zero, "coulomb": zero, "viscous_model": zero, "coulomb_model": zero, "disturbance": zero,
                 "armature": (None if model is None else model.armature, zero), "delay": 0.0, "mode": None}
     d = unc.declaration
     half = d.armature_range / 2 if d.kind == "links" else zero
     rel = (d.armature if d.kind == "links" else 0.0) * unc.nominal.armature
-    return {"viscous": unc.viscous, "coulomb": unc.coulomb, "disturbance": unc.disturbance,
+    fr = unc.friction  # the modelled friction: the plant's may differ from it by the margin plus the extra bounds
+    return {"viscous": unc.viscous + fr.margin * fr.viscous, "coulomb": unc.coulomb + fr.margin * fr.coulomb,
+            "viscous_model": fr.viscous, "coulomb_model": fr.coulomb, "disturbance": unc.disturbance,
             "armature": (unc.nominal.armature, half + rel), "delay": float(getattr(controller, "sampling_delay", 0.0)),
             "mode": getattr(controller, "structural_frequency", None)}
 
@@ -155,8 +158,9 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
             if p > d * (1 + rtol) + 1e-15:
                 out.append(Undeclared(kind, j + 1, float(p), float(d)))
 
-    above("viscous_friction", has["viscous"], told["viscous"])
-    above("coulomb_friction", has["coulomb"], told["coulomb"])
+    # friction: the plant's deviation from what the controller models, against what it declared of it
+    above("viscous_friction", np.abs(has["viscous"] - told["viscous_model"]), told["viscous"])
+    above("coulomb_friction", np.abs(has["coulomb"] - told["coulomb_model"]), told["coulomb"])
     if has["armature"] is not None:
         nominal, half = told["armature"]
         nominal = np.zeros(plant.n) if nominal is None else nominal
