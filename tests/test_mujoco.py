@@ -136,3 +136,41 @@ def test_the_controller_may_be_told_less_than_the_file():
     q = np.zeros(6)
     np.testing.assert_allclose(full.mass_matrix(q) - told.mass_matrix(q), np.diag(full.armature), atol=1e-12)
     assert np.all(told.armature == 0) and np.all(full.armature > 0)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_perturbed_mujoco_truth_equals_the_same_perturbation_in_pinocchio(name):
+    """MujocoPlant(perturbation=...) scales the file's bodies as Perturbation.apply scales the Pinocchio links."""
+    arm = from_mjcf(path(name))
+    rng = np.random.default_rng(7)
+    pert = Perturbation.random(arm.n, rng, mass=0.2, com=0.1, inertia=0.2)
+    mp, true = MujocoPlant(path(name), perturbation=pert), pert.apply(arm)
+    for _ in range(10):
+        q, qd = rng.uniform(-1, 1, arm.n), rng.uniform(-2, 2, arm.n)
+        mp.data.qpos[:], mp.data.qvel[:] = q, qd
+        mujoco.mj_forward(mp.model, mp.data)
+        M = np.zeros((arm.n, arm.n))
+        mujoco.mj_fullM(mp.model, mp.data, M)
+        np.testing.assert_allclose(M, true.mass_matrix(q), atol=1e-12)  # two engines: rounding only
+        np.testing.assert_allclose(mp.data.qfrc_bias, true.bias(q, qd), atol=1e-11)
+        assert np.abs(M - arm.mass_matrix(q)).max() > 1e-4  # and the perturbation did change the robot
+    with pytest.raises(InvalidParameter, match="length factors and a payload"):
+        MujocoPlant(path(name), perturbation=Perturbation.uniform(arm.n, length=1.1))
+
+
+def test_a_scenario_draws_a_mujoco_truth_and_design_reports_it(tmp_path):
+    from robosmc.experiments.run import design_scenario, simulate_scenario
+    from robosmc.experiments.scenario import ScenarioError, validate
+
+    sc = validate({"name": "mujoco random", "duration": 0.2, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+                   "plant": {"engine": "mujoco", "mujoco_timestep": 1e-3, "random": {"links": 0.2, "seed": 3},
+                             "payload": 0.02},
+                   "controllers": [{"kind": "suction", "name": "s", "bandwidth": 20.0, "period": 1e-3,
+                                    "uncertainty": {"inertia": 0.1, "payload": 0.05}}]})
+    results, entries, _ = simulate_scenario(sc)
+    params = entries["s"]["params"]["perturbation"]
+    assert max(abs(f - 1) for f in params["mass"]) > 0.01 and params["payload"] == pytest.approx(0.02)
+    assert "inertial_parameters" not in [u["kind"] for u in entries["s"]["undeclared"]]  # the Pinocchio check only
+    assert "undeclared" in design_scenario(sc) and results["s"].success
+    with pytest.raises(ScenarioError, match=r"plant\.mujoco_timestep"):  # the export's 2 ms step, named
+        simulate_scenario(validate({**sc, "plant": {**sc["plant"], "mujoco_timestep": None}}))

@@ -82,6 +82,21 @@ def _per_link(name: str, value, n: int, *, upper: float | None = None) -> np.nda
     return a
 
 
+def _link_bounds(model: RobotModel, inertia, armature: float, armature_range):
+    """Checked ``r`` and rotor ranges of :meth:`ModelUncertainty.links`, and the model recentred on half of
+    any unknown rotor inertia (the controller's model carries ``a_j / 2``)."""
+    n = model.n
+    r = _per_link("inertia", inertia, n, upper=1.0)
+    if not (np.isfinite(armature) and 0 <= armature < 1):
+        raise InvalidParameter(f"armature must be in [0, 1), got {armature!r}")
+    arange = _per_link("armature_range", armature_range, n)
+    if np.any(arange > 0):
+        pm = pin.Model(model.pin_model)
+        pm.armature = np.array(pm.armature) + arange / 2
+        model = RobotModel(pm, name=model.name, tip_frame=model.tip_frame)
+    return model, r, arange
+
+
 def _link_directions(model: RobotModel, r: np.ndarray, armature: float, arange: np.ndarray):
     """The directions of :meth:`ModelUncertainty.links`: per joint rotor range, per link θ̂_l, relative armature."""
     n = model.n
@@ -474,15 +489,7 @@ class ModelUncertainty:
         >>> bool(unc.nominal.parameters()[20] > load("lkc3").parameters()[20])  # link 3 carries 0.25 kg
         True
         """
-        n = model.n
-        r = _per_link("inertia", inertia, n, upper=1.0)
-        if not (np.isfinite(armature) and 0 <= armature < 1):
-            raise InvalidParameter(f"armature must be in [0, 1), got {armature!r}")
-        arange = _per_link("armature_range", armature_range, n)
-        if np.any(arange > 0):  # recentre: the controller's model carries half the unknown rotor inertia
-            pm = pin.Model(model.pin_model)
-            pm.armature = np.array(pm.armature) + arange / 2
-            model = RobotModel(pm, name=model.name, tip_frame=model.tip_frame)
+        model, r, arange = _link_bounds(model, inertia, armature, armature_range)
         dirs, w, labels = _link_directions(model, r, armature, arange)
         return cls._build(model, dirs, w, labels, LinkScaling(r, float(armature), arange), payload, payload_offset,
                           dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,

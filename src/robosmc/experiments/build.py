@@ -18,8 +18,7 @@ from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
-from .scenario import FACTORS
-from .schema import ScenarioError, Table
+from .schema import ScenarioError
 
 @dataclass
 class Built:
@@ -89,35 +88,34 @@ class SinusoidalDisturbance:
         return d
 
 
-def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "plant"):
-    """A :class:`~robosmc.simulation.MujocoPlant` for ``engine = "mujoco"`` (the file is the truth)."""
+def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "plant") -> tuple:
+    """A :class:`~robosmc.simulation.MujocoPlant` for ``engine = "mujoco"``: the file's bodies, perturbed by the
+    table's factors or seeded draw as a Pinocchio plant would be (the payload is MuJoCo's own body)."""
     from ..models import bundled_path
     from ..simulation import MujocoPlant
 
-    for key, default in (("random", None), ("modes", []), ("disturbance", []), ("actuator_lag", 0.0)):
+    for key, default in (("modes", []), ("disturbance", []), ("actuator_lag", 0.0)):
         if pl[key] not in (default,):
-            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco' (the model file is the truth)")
-    if pl["perturbation"] != Table(FACTORS)("", {}):
-        raise ScenarioError(f"{path}.perturbation: not supported with engine = 'mujoco' (the model file is the truth)")
+            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco'")
+    full = build_perturbation(pl, model.n, path)  # the file's bodies perturbed; the payload is MuJoCo's own body
+    links = Perturbation(full.mass, full.com, full.inertia, full.length, 0.0, full.payload_offset)
     file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
     if file is None:
         file = str(bundled_path(robot["model"]).with_name(f"mujoco_{robot['model']}.xml"))
     n = model.n
     try:
-        return MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
-                           payload=pl["payload"], payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
+        plant = MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
+                           payload=full.payload, payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
                            tip_body=None, armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
-                           delay_samples=pl["delay_samples"])
+                           delay_samples=pl["delay_samples"], perturbation=links)
     except RobosmcError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
+    return plant, full
 
 
-def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[Plant, Perturbation]:
-    """The plant of a ``[plant]`` table, and the perturbation that made its true model."""
-    n = model.n
-    if pl["armature"] is not None or pl["damping"] is not None:
-        raise ScenarioError(f"{seed_path}.armature/damping: only with engine = 'mujoco'")
+def build_perturbation(pl: dict, n: int, path: str = "plant") -> Perturbation:
+    """The true robot's perturbation of a ``[plant]`` table: explicit factors, or a seeded draw; with its payload."""
     if pl["random"] is not None:
         rnd = pl["random"]
         g = np.random.default_rng(rnd["seed"])
@@ -126,7 +124,7 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
                                    payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
         if rnd["links"] > 0:  # the whole parameter vector of each link by one factor
             if rnd["links"] >= 1:
-                raise ScenarioError(f"{seed_path}.random.links: must be < 1, got {rnd['links']}")
+                raise ScenarioError(f"{path}.random.links: must be < 1, got {rnd['links']}")
             f = g.uniform(1 - rnd["links"], 1 + rnd["links"], n)
             pert = Perturbation(tuple(np.multiply(pert.mass, f)), pert.com, tuple(np.multiply(pert.inertia, f)),
                                 pert.length, pert.payload, pert.payload_offset)
@@ -138,6 +136,15 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
         pert = Perturbation.uniform(n, mass=f.get("mass", 1.0), com=f.get("com", 1.0), inertia=f.get("inertia", 1.0),
                                     length=f.get("length", 1.0), payload=pl["payload"],
                                     payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
+    return pert
+
+
+def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[Plant, Perturbation]:
+    """The plant of a ``[plant]`` table, and the perturbation that made its true model."""
+    n = model.n
+    if pl["armature"] is not None or pl["damping"] is not None:
+        raise ScenarioError(f"{seed_path}.armature/damping: only with engine = 'mujoco'")
+    pert = build_perturbation(pl, n, seed_path)
     true = pert.apply(model)
     modes = [None] * n
     for i, m in enumerate(pl["modes"]):
@@ -211,7 +218,7 @@ def build(sc: dict) -> Built:
     traj = build_trajectory(sc["trajectory"], model.n)
     try:
         if sc["plant"]["engine"] == "mujoco":
-            plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model), Perturbation.uniform(model.n)
+            plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model)
         else:
             plant, pert = build_plant(sc["plant"], model)
     except ScenarioError:

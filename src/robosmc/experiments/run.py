@@ -31,6 +31,18 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
 
 
+def _check_timestep(b) -> None:
+    """A MuJoCo step that does not divide a controller's period, named by its scenario key (before any run)."""
+    if not hasattr(b.plant, "steps_per_tick"):
+        return
+    for label, ctrl in b.controllers.items():
+        try:
+            b.plant.steps_per_tick(ctrl.periods[0])
+        except RobosmcError as exc:
+            raise ScenarioError(f"plant.mujoco_timestep: {exc} (controller {label!r}); set "
+                                f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
+
+
 def certificate_fields(plant, ctrl, predicted_bound) -> dict:
     """What a run entry says of its certificate: the plant's undeclared effects and the vacuous joints.
 
@@ -56,6 +68,7 @@ def simulate_scenario(sc: dict) -> tuple[dict, dict, dict]:
     still run).
     """
     b = build(sc)
+    _check_timestep(b)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():
         res = simulate(b.plant, ctrl, b.trajectory, duration=sc["duration"], seed=sc["seed"],
@@ -115,13 +128,7 @@ def design_scenario(sc: dict, *, precision=None) -> str:
     """
     b = build(sc)
     lines = [f"scenario {sc['name']!r}: robot {b.model.name} ({b.model.n} joints), duration {sc['duration']:g} s"]
-    for label, ctrl in b.controllers.items():  # a MuJoCo step that does not divide the period: say so now
-        if hasattr(b.plant, "steps_per_tick"):
-            try:
-                b.plant.steps_per_tick(ctrl.periods[0])
-            except RobosmcError as exc:
-                raise ScenarioError(f"plant.mujoco_timestep: {exc} (controller {label!r}); set "
-                                    f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
+    _check_timestep(b)
     modes = [m["frequency"] for m in sc["plant"]["modes"]]
     for label, ctrl in b.controllers.items():
         T = ctrl.periods[0]

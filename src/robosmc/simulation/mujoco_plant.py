@@ -62,6 +62,10 @@ class MujocoPlant:
     tip_body : str or None
     armature, damping : float or (n,) array, optional
         Override the file's joint armature (kg·m²) and damping (N·m·s/rad).
+    perturbation : Perturbation or None
+        Per-link mass, centre-of-mass and inertia factors applied to the
+        file's bodies (the true robot differs from the file as a
+        :class:`~robosmc.models.Perturbation` makes a Pinocchio model differ).
     delay_samples, disturbance, position_noise, velocity_noise
         As for :class:`~robosmc.simulation.Plant`.
     max_speed : float
@@ -79,7 +83,7 @@ class MujocoPlant:
 
     def __init__(self, path, *, integrator: str = "RK4", timestep: float | None = None, payload: float = 0.0,
                  payload_offset=(0.0, 0.0, 0.0), tip_body: str | None = None, armature=None, damping=None,
-                 delay_samples: int = 0,
+                 delay_samples: int = 0, perturbation=None,
                  disturbance=None, position_noise=0.0, velocity_noise=0.0, max_speed: float = 1e3) -> None:
         mj = _mujoco()
         self.path = Path(path)
@@ -123,6 +127,8 @@ class MujocoPlant:
             m.dof_armature[:] = as_vector("armature", armature, m.nv)
         if damping is not None:
             m.dof_damping[:] = as_vector("damping", damping, m.nv)
+        if perturbation is not None:
+            _perturb(mj, m, perturbation)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
         self.integrator = integrator
         self._n = int(m.nv)
@@ -227,3 +233,43 @@ class MujocoPlant:
             return np.concatenate([data.qpos, data.qvel])
 
         return advance
+
+
+def _perturb(mj, m, perturbation) -> None:
+    """Apply a :class:`~robosmc.models.Perturbation`'s link factors to a compiled MuJoCo model, in place.
+
+    The body that carries joint k and every body welded to it (no joint of
+    its own) get ``mass * f_m`` and principal inertias ``* f_I``; the
+    joint's body gets its centre of mass ``* f_c`` (a link that is several
+    welded bodies refuses ``f_c != 1``: no single lever to scale). Length
+    factors and the perturbation's payload are refused here (the payload is
+    the plant's own ``payload``). Then ``mj_setConst`` derives the rest.
+    """
+    if perturbation.n != m.nv:
+        raise InvalidParameter(f"perturbation is for {perturbation.n} links, the MuJoCo model has {m.nv} joints")
+    if any(f != 1.0 for f in perturbation.length) or perturbation.payload:
+        raise InvalidParameter("perturbation: length factors and a payload are not applied to a MuJoCo model "
+                               "(use the plant's payload)")
+    for k in range(m.nv):
+        b = int(m.jnt_bodyid[m.dof_jntid[k]])
+        welded = [c for c in range(m.nbody) if _welded_to(m, c, b)]
+        if welded and perturbation.com[k] != 1.0:
+            raise InvalidParameter(f"perturbation.com[{k}]: joint {k + 1} carries {len(welded) + 1} welded bodies; "
+                                   "its centre of mass cannot be scaled as one lever")
+        for c in [b] + welded:
+            m.body_mass[c] *= perturbation.mass[k]
+            m.body_inertia[c] *= perturbation.inertia[k]
+        m.body_ipos[b] *= perturbation.com[k]
+    mj.mj_setConst(m, mj.MjData(m))
+
+
+def _welded_to(m, c: int, b: int) -> bool:
+    """Body ``c`` hangs from body ``b`` through bodies without joints (``c != b``)."""
+    if c == b or m.body_jntnum[c]:
+        return False
+    parent = int(m.body_parentid[c])
+    while parent != b:
+        if parent == 0 or m.body_jntnum[parent]:
+            return False
+        parent = int(m.body_parentid[parent])
+    return True
