@@ -19,7 +19,7 @@ Sources
   directions), so it is shipped as MJCF (URDF has no armature);
   ``puma560_dd`` is the link dynamics alone (a direct-drive arm).
 - ``lkc3``: the 3-DOF direct-drive arm of Lee, Kwon and Choi as fixed in
-  ``SPEC.md`` section 4 (waist body 0.0243 kg m^2 about the vertical axis;
+  docs/theory.md §4 (waist body 0.0243 kg m^2 about the vertical axis;
   two uniform slender rods of 0.782 kg and 0.23 m on horizontal axes).
 - ``planar2``: a 2-link arm in a vertical plane made of two uniform solid
   cylinders (our own numbers, chosen to be arm-like; they are listed in the
@@ -147,7 +147,7 @@ def lkc3() -> Chain:
     return Chain(
         name="lkc3",
         comment=(
-            "The 3-DOF direct-drive arm of Lee, Kwon and Choi as fixed in SPEC.md section 4: joint 1 a "
+            "The 3-DOF direct-drive arm of Lee, Kwon and Choi as fixed in docs/theory.md section 4: joint 1 a "
             "vertical waist axis carrying a body of 0.0243 kg m^2 about it (its 1 kg mass sits on the axis "
             "and has no effect); joints 2, 3 horizontal, positive q lifts the link; links 2, 3 uniform "
             "slender rods of 0.782 kg and 0.23 m; q2 = 0 is link 2 horizontal, q3 is relative to link 2; "

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- The 3-DOF direct-drive arm of Lee, Kwon and Choi as fixed in SPEC.md section 4: joint 1 a vertical waist axis carrying a body of 0.0243 kg m^2 about it (its 1 kg mass sits on the axis and has no effect); joints 2, 3 horizontal, positive q lifts the link; links 2, 3 uniform slender rods of 0.782 kg and 0.23 m; q2 = 0 is link 2 horizontal, q3 is relative to link 2; the tool frame is the tip of link 3. Torque limits (not given in the paper) 100 N m. -->
+<!-- The 3-DOF direct-drive arm of Lee, Kwon and Choi as fixed in docs/theory.md section 4: joint 1 a vertical waist axis carrying a body of 0.0243 kg m^2 about it (its 1 kg mass sits on the axis and has no effect); joints 2, 3 horizontal, positive q lifts the link; links 2, 3 uniform slender rods of 0.782 kg and 0.23 m; q2 = 0 is link 2 horizontal, q3 is relative to link 2; the tool frame is the tip of link 3. Torque limits (not given in the paper) 100 N m. -->
 <robot name="lkc3">
   <link name="base_link"/>
   <joint name="joint1" type="revolute">
