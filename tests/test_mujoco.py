@@ -174,3 +174,36 @@ def test_a_scenario_draws_a_mujoco_truth_and_design_reports_it(tmp_path):
     assert "undeclared" in design_scenario(sc) and results["s"].success
     with pytest.raises(ScenarioError, match=r"plant\.mujoco_timestep"):  # the export's 2 ms step, named
         simulate_scenario(validate({**sc, "plant": {**sc["plant"], "mujoco_timestep": None}}))
+
+
+DUMMY_TIP = """<mujoco model="dummy tip">
+  <worldbody>
+    <body name="link1">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1"/>
+      <body name="link2" pos="0.3 0 0">
+        <joint name="j2" type="hinge" axis="0 1 0"/>
+        <geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.02" mass="0.5"/>
+      </body>
+    </body>
+    <body name="camera_mount" pos="1 1 1"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_the_default_tip_is_the_last_moving_body_in_both_engines(tmp_path):
+    """A file whose last body is a dummy on the base: the payload goes on the last link in both engines."""
+    f = tmp_path / "arm.xml"
+    f.write_text(DUMMY_TIP)
+    arm = from_mjcf(f)
+    assert arm.tip_frame == "link2"
+    mp = MujocoPlant(f, payload=0.3, payload_offset=(0.1, 0.0, 0.0))
+    assert mp.model.body(int(mp.model.body("robosmc_payload").parentid[0])).name == "link2"
+    true = Perturbation.uniform(2, payload=0.3, payload_offset=(0.1, 0.0, 0.0)).apply(arm)
+    q = np.array([0.3, -0.7])
+    mp.data.qpos[:] = q
+    mujoco.mj_forward(mp.model, mp.data)
+    M = np.zeros((2, 2))
+    mujoco.mj_fullM(mp.model, mp.data, M)
+    np.testing.assert_allclose(M, true.mass_matrix(q), atol=1e-8)  # MuJoCo's payload body has 1e-9 inertias

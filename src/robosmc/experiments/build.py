@@ -106,7 +106,8 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
     try:
         plant = MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
                            payload=full.payload, payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
-                           tip_body=None, armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
+                           tip_body=robot["tip_frame"],
+                           armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
                            delay_samples=pl["delay_samples"], perturbation=links)
     except RobosmcError as exc:

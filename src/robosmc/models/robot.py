@@ -22,6 +22,14 @@ import pinocchio as pin
 from ..errors import InvalidParameter, ModelError, as_vector
 
 
+def _last_moving_body(m: pin.Model) -> str:
+    """The last frame carried by the last joint (a body that moves), not a dummy frame on the base."""
+    last = m.njoints - 1
+    on_last = [f for f in m.frames if f.parentJoint == last]
+    bodies = [f for f in on_last if f.type == pin.FrameType.BODY]
+    return (bodies or on_last)[-1].name
+
+
 @dataclass(frozen=True, eq=False)
 class RobotModel:
     """An immutable rigid-body manipulator model over a Pinocchio model.
@@ -35,7 +43,8 @@ class RobotModel:
         A label carried into results.
     tip_frame : str or None
         Name of the frame that carries a payload; ``None`` picks the frame
-        ``"tool"`` if the model has one, else the model's last frame.
+        ``"tool"`` if the model has one, else the last body carried by the
+        last joint (never a dummy frame on the base).
 
     Notes
     -----
@@ -76,7 +85,7 @@ class RobotModel:
             raise ModelError(f"model {self.name!r} has no joints")
         tip = self.tip_frame
         if tip is None:
-            tip = "tool" if m.existFrame("tool") else m.frames[len(m.frames) - 1].name
+            tip = "tool" if m.existFrame("tool") else _last_moving_body(m)
         elif not m.existFrame(tip):
             raise InvalidParameter(f"tip_frame {tip!r} is not a frame of model {self.name!r}")
         object.__setattr__(self, "pin_model", m)

@@ -143,14 +143,16 @@ class MujocoPlant:
 
     @staticmethod
     def _tip(spec):
-        """The tip body and the tool site's placement in it (the last body's origin if no site ``tool``)."""
+        """The tip body and the tool site's placement in it; with no site ``tool``, the origin of the body
+        of the last joint (the last moving body, never a dummy body on the base)."""
         from scipy.spatial.transform import Rotation
 
         for site in spec.sites:
             if site.name == "tool":
                 w, x, y, z = site.quat
                 return site.parent.name, (np.array(site.pos, dtype=float), Rotation.from_quat([x, y, z, w]).as_matrix())
-        return spec.bodies[-1].name, (np.zeros(3), np.eye(3))
+        m = spec.copy().compile()
+        return m.body(int(m.jnt_bodyid[m.njnt - 1])).name, (np.zeros(3), np.eye(3))
 
     def _limits(self):
         m = self.model
