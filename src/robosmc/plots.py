@@ -338,3 +338,37 @@ def _plot_alpha_against_lambda(out: Path, curves: dict, x: np.ndarray) -> None:
     fig.tight_layout()
     fig.savefig(out / "fig5_lambda.png", dpi=110)
     plt.close(fig)
+
+
+def plot_tightness(tightness: dict, path: Path) -> Path:
+    """Per arm and joint, the worst in-box plant's error over the certificate (bars) and the median (dots).
+
+    Parameters
+    ----------
+    tightness : dict
+        Per arm, ``{"worst_per_joint": [...], "median_per_joint": [...]}`` or ``None``.
+    path : Path
+        The PNG file.
+    """
+    arms = [a for a, t in tightness.items() if t]
+    fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(arms) + 3), 4))
+    x0 = 0
+    ticks, labels = [], []
+    for k, a in enumerate(arms):
+        w, m = tightness[a]["worst_per_joint"], tightness[a]["median_per_joint"]
+        xs = x0 + np.arange(len(w))
+        ax.bar(xs, w, color=f"C{k}", alpha=0.7, label=f"{a}: worst")
+        ax.plot(xs, m, "k.", ms=6)
+        ticks += list(xs)
+        labels += [f"{a} {j + 1}" for j in range(len(w))]
+        x0 += len(w) + 1
+    ax.set_xticks(ticks)
+    ax.set_xticklabels(labels, rotation=90, fontsize=7)
+    ax.set_ylabel("max |e| / certificate (in-box plants)")
+    ax.set_title("How much of its certificate each joint uses (dots: median plant)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

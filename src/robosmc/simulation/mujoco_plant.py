@@ -97,10 +97,10 @@ class MujocoPlant:
             raise ModelError(f"MuJoCo cannot read {str(self.path)!r}: {exc}") from exc
         if payload:
             check_positive("payload", payload)
-            name, at = (tip_body, np.zeros(3)) if tip_body else self._tip(spec)
+            name, at = self._tip(spec, tip_body)
             body = spec.body(name)
             if body is None:
-                raise InvalidParameter(f"tip_body {name!r} is not a body of {self.path.name}")
+                raise InvalidParameter(f"tip_body {name!r} is neither a body nor a site of {self.path.name}")
             site_pos, site_rot = at if isinstance(at, tuple) else (at, np.eye(3))
             pos = site_pos + site_rot @ as_vector("payload_offset", payload_offset, 3)  # offset in the tip frame
             body.add_body(name="robosmc_payload", pos=pos.tolist(), ipos=[0.0, 0.0, 0.0], mass=float(payload),
@@ -142,15 +142,20 @@ class MujocoPlant:
         self.payload = float(payload)
 
     @staticmethod
-    def _tip(spec):
-        """The tip body and the tool site's placement in it; with no site ``tool``, the origin of the body
-        of the last joint (the last moving body, never a dummy body on the base)."""
+    def _tip(spec, tip_body: str | None = None):
+        """The tip body and the payload point's placement in it: ``tip_body`` a body (its origin) or a site (its
+        pose); by default the site ``tool``, else the origin of the body of the last joint (the last moving
+        body, never a dummy body on the base)."""
         from scipy.spatial.transform import Rotation
 
+        if tip_body is not None and spec.body(tip_body) is not None:
+            return tip_body, (np.zeros(3), np.eye(3))
         for site in spec.sites:
-            if site.name == "tool":
+            if site.name == (tip_body or "tool"):
                 w, x, y, z = site.quat
                 return site.parent.name, (np.array(site.pos, dtype=float), Rotation.from_quat([x, y, z, w]).as_matrix())
+        if tip_body is not None:
+            return tip_body, (np.zeros(3), np.eye(3))  # neither: refused by the caller
         m = spec.copy().compile()
         return m.body(int(m.jnt_bodyid[m.njnt - 1])).name, (np.zeros(3), np.eye(3))
 

@@ -11,7 +11,9 @@ the torque acts at its own tick: so a delay is listed, with the declared
 value beside it, until the bounds cover it), structural modes
 below the declared lowest one (or any, if none was declared), an actuator
 lag, torque saturation, sensor noise and quantisation, and an external
-disturbance above the declared bound, and (Pinocchio plants) true inertial
+disturbance above the declared bound, joint limits of a MuJoCo plant that the
+desired motion reaches (``joint_limit``: the limit's constraint force then
+acts on the arm), and (Pinocchio plants) true inertial
 parameters outside the declared box (the true parameter vector is not
 ``θ̂ + Σ_d c_d w_d φ_d`` for any ``|c_d| <= 1``: a bounded least-squares
 fit, residual beyond rounding). Controllers that declare nothing
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: the kinds of effect :func:`undeclared` reports
-KINDS = ("inertial_parameters", "viscous_friction", "coulomb_friction", "armature", "delay", "structural_mode", "actuator_lag",
+KINDS = ("inertial_parameters", "joint_limit", "viscous_friction", "coulomb_friction", "armature", "delay", "structural_mode", "actuator_lag",
          "saturation", "sensor_noise", "quantization", "disturbance")
 
 
@@ -126,6 +128,24 @@ def _outside_set(plant, controller) -> list[Undeclared]:
     return out
 
 
+def _limits_reached(plant, controller) -> list[Undeclared]:
+    """Joints whose desired motion leaves a MuJoCo plant's joint range (plant: the largest excursion, rad)."""
+    m = getattr(plant, "model", None)
+    traj = getattr(controller, "trajectory", None)
+    if m is None or not hasattr(m, "jnt_limited") or traj is None:
+        return []
+    q_d = traj.evaluate(np.linspace(0.0, traj.duration, 400))[0]
+    out = []
+    for k in range(plant.n):
+        j = int(m.dof_jntid[k])
+        if m.jnt_limited[j]:
+            lo, hi = m.jnt_range[j]
+            over = max(float(lo - q_d[:, k].min()), float(q_d[:, k].max() - hi))
+            if over > 0:
+                out.append(Undeclared("joint_limit", k + 1, over, 0.0))
+    return out
+
+
 def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     """Every effect of ``plant`` outside what ``controller`` declared (see the module docstring).
 
@@ -151,7 +171,7 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     ['delay on all joints: plant 0.001, declared 0']
     """
     told, has = _told(controller), _plant_effects(plant)
-    out: list[Undeclared] = _outside_set(plant, controller)
+    out: list[Undeclared] = _outside_set(plant, controller) + _limits_reached(plant, controller)
 
     def above(kind, plant_values, declared):
         for j, (p, d) in enumerate(zip(plant_values, declared)):
