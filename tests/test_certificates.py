@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from robosmc.experiments import certificates
@@ -29,6 +30,20 @@ def test_claims_are_computed_from_the_runs(summary):
     pin_out = next(r for r in outside if r["engine"] == "pinocchio")
     assert {u["kind"] for u in pin_out["undeclared"]} == {"inertial_parameters"}  # it is outside the box, said so
     assert s["claims"]["every_arm_certifies_the_standard_declaration"] and s["arms"]["lkc3"]["refused_standard"] is None
+    assert s["arms"]["lkc3"]["friction_stiffness"] == 0.0  # no friction in its file
+    assert s["claims"]["zero_violations_inside_where_the_sampling_resolves_the_friction"]
+
+
+def test_friction_stiffer_than_the_sampling_is_measured():
+    """The Z1's file: b = F_c = 1 on a wrist of 0.00076 kg m²: h (b + F_c / v_s) / R = 133 at 1 kHz (> 2.7)."""
+    from pathlib import Path
+    import tempfile
+
+    model, _, traj = certificates.arm("z1", Path(tempfile.mkdtemp()))
+    k = certificates.friction_stiffness(model, traj, 1e-3)
+    R = np.diag(model.mass_matrix(traj.position(0.0)))
+    assert k == pytest.approx(max(1e-3 * (model.viscous_friction + model.coulomb_friction / 0.01) / R))
+    assert k > certificates.STIFF
 
 
 def test_tightness_is_reported_per_joint_from_the_in_box_runs(summary):

@@ -1,7 +1,7 @@
 """The precision certificate on several arms, two plant engines, many plants inside (and outside) the set.
 
-For each arm (the bundled lkc3 and puma560_dd, and the Franka Panda and UR5
-of ``example-robot-data``): a standard declaration (every link's parameters
+For each arm (the bundled lkc3 and puma560_dd, and the Franka Panda, UR5,
+UR10, xArm7 and Unitree Z1 of ``example-robot-data``): a standard declaration (every link's parameters
 within ±5% and a payload interval at the tip), or, where the rigorous
 bounds refuse it, the largest certifiable declaration
 (:func:`robosmc.design.largest_certifiable`). One suction controller
@@ -11,7 +11,13 @@ vertices (every link at ``1 - r`` and no payload; every link at ``1 + r``
 and the full payload), then uniform draws, in the Pinocchio plant and in
 MuJoCo (the same perturbation applied to the file's bodies, the payload on
 the same tip body). One plant outside the set (3x its bounds) per arm and
-engine shows the certificate failing. Per run: the certificate's
+engine shows the certificate failing. Per arm, ``friction_stiffness``:
+the largest ``h (b̂_j + F̂_c,j / v_s) / R_jj`` at the home pose, the sampled
+gain of the file's friction (and of its compensation) on the lightest
+joint; above RK4's 2.7 neither the plant's integration at one step per tick
+nor the held compensation resolves it, which the certificate's
+continuous-time argument does not cover (the xArm7's and Z1's wrists).
+Per run: the certificate's
 violations, what the plant has that the controller was not told, and the
 tightness (the measured error over the certificate, per joint, after the
 transient).
@@ -37,8 +43,9 @@ from .run import certificate_fields
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
 HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], "panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8],
-        "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0]}
-PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5}
+        "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "ur10": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0],
+        "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0], "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0]}
+PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2}
 
 
 def arm(name: str, out: Path):
@@ -110,7 +117,8 @@ def _arm_runs(name: str, out: Path, count: int, engines) -> tuple[list, dict, di
             runs.append(e)
             if not outside and e["tightness"] and max(e["tightness"]) >= worst.get("ratio", -1):
                 worst = {"ratio": max(e["tightness"]), "result": res, "label": e["name"]}
-    return runs, worst, {"refused_standard": refusal, "declaration": unc.describe()}
+    return runs, worst, {"refused_standard": refusal, "declaration": unc.describe(),
+                         "friction_stiffness": friction_stiffness(model, traj, PERIOD)}
 
 
 def clean(r: dict) -> bool:
@@ -118,20 +126,32 @@ def clean(r: dict) -> bool:
     return all(u["kind"] == "saturation" and r["saturated_ticks"] == 0 for u in r["undeclared"])
 
 
+STIFF = 2.7  # RK4's stability bound on the negative real axis (2.785), rounded down
+
+
+def friction_stiffness(model, traj, period: float) -> float:
+    """``max_j h (b̂_j + F̂_c,j / v_s) / R_jj`` at the motion's start (v_s = 0.01 rad/s, the compensating law's)."""
+    R = np.diag(model.mass_matrix(traj.position(0.0)))
+    return float(np.max(period * (model.viscous_friction + model.coulomb_friction / 0.01) / R))
+
+
 def _claims(runs: list, arms: dict) -> dict:
     """In-box runs without undeclared effects: no violation; outside: detected; every selection non-empty."""
     inside = [r for r in runs if not r["outside_declared_bounds"] and clean(r)]
+    resolved = [r for r in inside if arms[r["robot"]]["friction_stiffness"] <= STIFF]
     outside = [r for r in runs if r["outside_declared_bounds"]]
     return {
         "zero_violations_inside_declared_set": bool(inside) and all(
             r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in inside),
+        "zero_violations_inside_where_the_sampling_resolves_the_friction": bool(resolved) and all(
+            r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in resolved),
         "violations_detected_outside_declared_set": bool(outside) and any(
             r["bound_violations"] > 0 or r["layer_violations"] > 0 or r["diverged"] for r in outside),
         "every_arm_certifies_the_standard_declaration": all(a["refused_standard"] is None for a in arms.values()),
     }
 
 
-def run(out: Path, *, arms=("lkc3", "puma560_dd", "panda", "ur5"), count: int = 8,
+def run(out: Path, *, arms=("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1"), count: int = 8,
         engines=("pinocchio", "mujoco")) -> Path:
     """Every arm and engine; ``out/summary.json``, the tightness and worst-plant figures, report.md."""
     out = Path(out)

@@ -23,6 +23,9 @@ from .robot import RobotModel
 ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"), "panda_link7"),
     "ur5": ("ur_description/urdf/ur5_robot.urdf", (), "wrist_3_link"),
+    "ur10": ("ur_description/urdf/ur10_robot.urdf", (), "wrist_3_link"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", (), "link7"),
+    "z1": ("z1_description/urdf/z1.urdf", ("jointGripper",), "link06"),
 }
 
 
