@@ -36,12 +36,21 @@ def test_reduced_fig5_claims(fig5):
     assert below and above, (alpha, levels)
     assert all(su[levels.index(lv)] > ct[levels.index(lv)] for lv in below)
     assert all(su[levels.index(lv)] < ct[levels.index(lv)] for lv in above)
-    # false, and why: every suction run's plant has the 2-sample delay, which the certificate's bounds do not
-    # cover (an undeclared effect), so no run is a test of the certificate (none is counted as a success)
-    assert s["claims"]["suction_within_certificate_inside_declared_set"] is False
-    for c in s["curves"].values():
-        assert c["excluded_for"] == ["delay"] and c["certificate_runs_checked"] == 0
-        assert c["certificate_runs_excluded"] > 0 and set(c["suction_within_certificate"].values()) == {None}
+    # the 2-sample delay is declared and covered (theory §3.3): no run excluded for it; every in-box level checked,
+    # no violation and no void certificate (the premise of the delay's cover held at every tick)
+    within = {k: c["suction_within_certificate"] for k, c in s["curves"].items()}
+    assert s["claims"]["suction_within_certificate_inside_declared_set"] is all(
+        all(w is True for w in v.values()) for v in within.values())
+    for key, c in s["curves"].items():
+        assert "delay" not in c["excluded_for"] and c["certificate_runs_checked"] > 0, key
+        checked = [r for r in s["runs"] if r["controller"] == "suction" and key.startswith(r["robot"] + " ")
+                   and f"-l{key.split('=')[1]}-" in r["name"] and not r["outside_declared_bounds"]
+                   and not r["undeclared"]]
+        assert len(checked) == c["certificate_runs_checked"], key
+        for lv, w in c["suction_within_certificate"].items():
+            at = [r for r in checked if r["uncertainty_level"] == float(lv)]
+            assert w is (None if not at else all(r["bound_violations"] == 0 and r["certificate_void_from"] is None
+                                                  for r in at)), (key, lv)
     for key, c in s["curves"].items():
         assert len(c["computed-torque"]["mean_max_error"]) == 3
         assert c["certifiable_level"] >= 0.2

@@ -113,9 +113,16 @@ def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
     c, zeta = 2 / (beta + 1 / beta), (beta - 1 / beta) / (beta + 1 / beta)
     dh = closed_loop(unc, q_d, qd_d).dh
     a = np.abs(qdd_d)
+    # the hold's error (docs/theory.md §3.3), written out: the feedforward's change over one period and the
+    # layer's 2 λ T G k, through (I + Q); k appears on both sides, so (50) is checked as the fixed point it is
+    ff = [unc.nominal.rnea(*traj.evaluate(tt)) + unc.friction.torque(traj.evaluate(tt)[1]) for tt in (t, t - 1e-3)]
+    feed = np.abs(np.linalg.solve(unc.nominal.M(q_d), ff[0] - ff[1]))
+    dbar = feed + 2.0 * 1e-3 * 15.0 * G * k["exact"]
+    dh = dh + (np.eye(6) + Q) @ dbar
     k50 = [beta[i] * (zeta[i] * a[i] + dh[i] + sum(Q[i, j] * G[j] * c[j] * a[j] for j in range(6) if j != i) + 0.1)
            for i in range(6)]
     np.testing.assert_allclose(k["exact"], k50, rtol=1e-10)
+    assert np.all(dbar > 0.01 * k["exact"])  # the hold's term is not negligible here: the check can fail
 
 
 @pytest.mark.parametrize("name", ["lkc3", "puma560_dd"])
@@ -209,10 +216,16 @@ def test_remark2_scaling_restores_admissibility():
     unc = ModelUncertainty.links(load("puma560_dd"), 0.34, payload=1.0)
     with pytest.raises(UncertaintyTooLarge, match="Remark 1 test"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, scaling="off")
-    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
+    # at lambda = 20 the 1-ms hold cannot be covered with this large a set (loop gain 2.2, theory §3.3)
+    with pytest.raises(UncertaintyTooLarge, match="lambda below") as info:
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
+    assert info.value.term == "delay"
+    ctrl = SuctionController(unc, traj, bandwidth=8.0, period=1e-3, balance="static")
     assert ctrl.perron_root_max > 1 and ctrl.rho == pytest.approx(1.1 * ctrl.perron_root_max)
-    plain = predict_precision(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
-    np.testing.assert_allclose(ctrl.static_thickness, ctrl.rho * plain.Phi[0], rtol=1e-12)
+    plain = predict_precision(unc, traj, bandwidth=8.0, period=1e-3, balance="static")
+    scaled = predict_precision(unc, traj, bandwidth=8.0, period=1e-3, balance="static", gain_scale=ctrl.rho)
+    np.testing.assert_allclose(ctrl.static_thickness, scaled.Phi[0], rtol=1e-12)
+    assert np.all(scaled.Phi[0] > ctrl.rho * plain.Phi[0])  # ρ also scales the hold's loop gain (theory §3.3)
     rng = np.random.default_rng(9)
     checked = 0
     for _ in range(60):

@@ -44,7 +44,8 @@ def test_nothing_is_reported_when_the_plant_is_inside_the_declaration(declared):
     (dict(viscous_friction=[0.01, 0.025, 0.03]), [("viscous_friction", 2)]),
     (dict(coulomb_friction=[0.0, 0.0, 0.06]), [("coulomb_friction", 3)]),
     (dict(delay_samples=3), [("delay", None)]),
-    (dict(delay_samples=1), [("delay", None)]),  # declared (2 ms) but not covered by the bounds: still listed
+    (dict(delay_samples=1), []),  # within the declared 2 ms, which the certificate covers (theory §3.3)
+    (dict(delay_samples=2), []),
     (dict(modes=(StructuralMode(20.0), None, None)), [("structural_mode", 1)]),
     (dict(actuator_lag=0.002), [("actuator_lag", 1), ("actuator_lag", 2), ("actuator_lag", 3)]),
     (dict(torque_limits=[5.0, 5.0, 5.0]), [("saturation", 1), ("saturation", 2), ("saturation", 3)]),

@@ -334,6 +334,11 @@ class ModelUncertainty:
         Friction and disturbance bounds not in the model (N·m·s/rad, N·m, N·m).
     extra_torque : callable or None
         ``(q, qd, t) -> (n,)`` further torque bound.
+    extra_acceleration : callable or None
+        ``(q, qd, t) -> (n,)`` bound (rad/s²) on a further error of the law's
+        acceleration ``u`` (it enters ``R⁻¹Δh`` as ``(I + Q)`` times it, without
+        the ``|R̂⁻¹|`` of a torque): set by a controller for the sampling and
+        delay it covers (:mod:`robosmc.design.delay`); not carried by :meth:`scaled`.
     friction : NominalFriction
         The friction the controller models and compensates (by default the
         robot file's, with a declared ±25%); ``viscous``/``coulomb`` bound
@@ -353,6 +358,7 @@ class ModelUncertainty:
     disturbance: np.ndarray | None = None
     extra_torque: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     friction: NominalFriction | None = None
+    extra_acceleration: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     theta: np.ndarray = field(init=False, repr=False)
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
@@ -596,6 +602,7 @@ class ModelUncertainty:
             "coulomb": self.coulomb.tolist(),
             "disturbance": self.disturbance.tolist(),
             "extra_torque": self.extra_torque is not None,
+            "extra_acceleration": self.extra_acceleration is not None,
             "nominal_friction": self.friction.describe(),
             **self.declaration.describe(),
             "payload": self.payload,
@@ -621,6 +628,12 @@ class ModelUncertainty:
         half = self.payload / 2
         m_pay = half * (1 + np.clip(scale * rng.uniform(-1, 1), -1, None)) if self.payload else 0.0
         return self.declaration.draw(self.base, rng, scale, m_pay, self.payload_offset)
+
+    def acceleration_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """``extra_acceleration`` at ``(q, q̇, t)`` (rad/s²), zeros when there is none."""
+        if self.extra_acceleration is None:
+            return np.zeros(self.n)
+        return np.asarray(self.extra_acceleration(q, qd, t), dtype=float)
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``d_max``: the modelled friction's error, friction beyond it ``b_max |q̇| + F_c,max``, the

@@ -62,7 +62,9 @@ Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
 ``k_desired``, ``beta``, ``G``, ``beta_min``, ``lambda``, ``perron_root``
 (an upper bound of the Perron root of ``I - A``, exact when >= 1:
 :func:`robosmc.design.suction_core.perron_bound`; nan for the simplified
-gains, which do not form ``A``), ``certificate_void`` (1 where the declared set cannot be
+gains, which do not form ``A``), ``delay_premise_ratio`` (``|R̂⁻¹(τ_k - τ_{k-w})|/δ̄_k`` per joint, the
+premise of the sampling and delay's cover, docs/theory.md §3.3: it holds
+where <= 1), ``certificate_void`` (1 where that premise fails, where the declared set cannot be
 bounded at the measured state, so the margins of the desired state were
 used, or where ``A`` is not admissible there and was scaled at that state
 alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
@@ -75,13 +77,15 @@ version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desired_gain, dynamic_balance_rate
 from ..design import suction_core as core
 from ..design.bounds import METHODS, block_diagonal, closed_loop, jacobian_terms
+from ..design.delay import DelayAcceleration, delay_window
+from ..design.suction import covered_gains, desired_rows
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
@@ -112,6 +116,8 @@ class DesiredTable:
     """Per tick of the desired trajectory: ``k(X_d)``, its margins, and the desired state (off line).
 
     Rows ``k`` are the tick times ``k T``; later ticks are computed on line.
+    ``sens``, ``inverse``, ``tau_d``: :func:`robosmc.design.delay.delay_terms`
+    per tick; ``dbar``: the delay's acceleration bound once covered (:meth:`covered`).
     """
 
     kd: np.ndarray  # (ticks, n) k(X_d), times ρ
@@ -125,29 +131,25 @@ class DesiredTable:
     qd_d: np.ndarray
     qdd_d: np.ndarray
     perron_root_max: float  # Remark 1 over the table, before any scaling
+    sens: np.ndarray  # (ticks, n, n) ∂k(X_d)/∂(acceleration bound), before ρ
+    inverse: np.ndarray  # (ticks, n, n) R̂⁻¹ of the inertia the law multiplies u by
+    tau_d: np.ndarray  # (ticks, n) the nominal feedforward on the desired trajectory
+    dbar: np.ndarray | None = None  # (ticks, n) the sampling and delay's acceleration bound (rad/s²)
 
     @classmethod
     def build(cls, unc: ModelUncertainty, trajectory: Trajectory, eta, *, period: float, ticks: int, method: str,
               groups) -> "DesiredTable":
-        n = unc.n
-        rows = {k: np.empty((ticks, n)) for k in ("kd", "G", "beta", "c", "zeta", "beta_min")}
-        rho1 = 0.0
-        for k in range(ticks):
-            t = k * period
-            q_d, qd_d, qdd_d = trajectory.evaluate(t)
-            rows["kd"][k], g, r = desired_gain(unc, q_d, qd_d, qdd_d, t, eta, method=method, structure=groups)
-            for key in ("G", "beta", "c", "zeta", "beta_min"):
-                rows[key][k] = getattr(g, key)
-            rho1 = max(rho1, r)
-        desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(np.arange(ticks) * period))
+        t = np.arange(ticks) * period
+        rows = desired_rows(unc, trajectory, t, eta, method, groups)
+        rho = rows.pop("rho")
+        desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(t))
         return cls(bkd=rows["beta"] * rows["kd"], q_d=desired[0], qd_d=desired[1], qdd_d=desired[2],
-                   perron_root_max=rho1, **rows)
+                   perron_root_max=float(rho.max()), **rows)
 
-    def scaled(self, rho: float) -> "DesiredTable":
-        """The same table with ``k(X_d)`` times ρ (Remark 2)."""
-        if rho == 1.0:
-            return self
-        return DesiredTable(**{**vars(self), "kd": rho * self.kd, "bkd": rho * self.bkd})
+    def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance: str) -> "DesiredTable":
+        """The table with ``k(X_d)`` times ρ (Remark 2) and the sampling and delay covered (theory §3.3)."""
+        kd, dbar = covered_gains(vars(self), rho, lam, period, delay, balance)
+        return DesiredTable(**{**vars(self), "kd": kd, "bkd": self.beta * kd, "dbar": dbar})
 
     @property
     def ticks(self) -> int:
@@ -181,7 +183,7 @@ class ExactGains:
             J, h_d = jacobian_terms(unc, q, qd)
             bodies, I6 = unc.spatial
             out = core.rigorous_law(M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
-                                    unc.torque_bound(q, qd, t), *args)
+                                    unc.torque_bound(q, qd, t), unc.acceleration_bound(q, qd, t), *args)
         else:
             out = self._from_bounds(q, qd, t, M, h, M_used, args)
         void = 0.0
@@ -326,7 +328,10 @@ class SuctionController(TrackingController):
     structural_frequency : float or None
         Declared lowest structural mode (Hz).
     sampling_delay : float
-        Declared processing delay (s). With either, λ is checked against
+        Declared processing delay (s) beyond the hold. The certificate
+        covers the hold and this delay, ``θ = T + D`` (docs/theory.md §3.3:
+        the delayed command as a bounded error, its premise checked every
+        tick); with it or ``structural_frequency``, λ is also checked against
         :func:`robosmc.design.bandwidth_limit`: a warning naming the numbers,
         or an error with ``strict=True``.
     strict : bool
@@ -406,7 +411,7 @@ class SuctionController(TrackingController):
         T, dynamic = self.periods[0], balance != "static"
         self._balance = {"static": StaticBalance(T), "dynamic": DynamicBalance(T),
                          "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
-        self._gains = (ExactGains(uncertainty, self.model, method=bounds, scaling=scaling, eta=self.eta,
+        self._gains = (ExactGains(self._unc_run, self.model, method=bounds, scaling=scaling, eta=self.eta,
                                   rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
                        else SimplifiedGains(self.desired_margins, rho=self.rho, dynamic=dynamic))
         self._reset()
@@ -428,7 +433,11 @@ class SuctionController(TrackingController):
                     f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)",
                     term="remark1")
             self.rho = 1.1 * rho1
-        self.table = table.scaled(self.rho)
+        self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
+        self.delay_window = delay_window(T, self.sampling_delay)
+        self.table = table.covered(self.rho, self.bandwidth, T, self.sampling_delay, self.balance)
+        # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
+        self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
         self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
 
     def _positive(self, name: str, value) -> np.ndarray:
@@ -462,7 +471,7 @@ class SuctionController(TrackingController):
 
     def _desired_at(self, t: float):
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
-        return desired_gain(self.uncertainty, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
+        return desired_gain(self._unc_run, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
                             structure=self.structure)
 
     def desired_margins(self, tick: int, t: float):
@@ -500,6 +509,9 @@ class SuctionController(TrackingController):
         self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=n)
         self._layers.reset(self._phi, self.bandwidth)
         self._layers_lam = None  # the λ array the layers were last advanced with
+        self._commands = np.zeros((self.delay_window + 1, n))  # the last w + 1 commands (theory §3.3)
+        self._command_ticks = np.full(self.delay_window + 1, -1)  # and their ticks
+        self._no_change = np.zeros(n)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -555,12 +567,27 @@ class SuctionController(TrackingController):
         # the same object as last tick is the same λ
         bounds = self._layers.advance(phi, lam, same_bandwidth=lam is self._layers_lam)
         self._layers_lam = lam
+        change = self._delay_premise(tau, M_used)
+        if change.max() > 1.0:  # the delayed command's change exceeded δ̄: void (theory §3.3)
+            void = 1.0
         self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
+        self.log.record_owned("delay_premise_ratio", change)
         if self.order == 3:
             self._int_e = self._int_e + e * self.periods[0]
         self._phi, self._lam, self._lam_dot = self._balance.advance(phi, lam, self._lam_dot, kd, beta, t,
                                                                    self._filters)
         return tau
+
+    def _delay_premise(self, tau: np.ndarray, M_used: np.ndarray) -> np.ndarray:
+        """``|R̂⁻¹(τ_k - τ_{k-w})| / δ̄_k`` per joint (the premise of theory §3.3 holds where <= 1); 0 for k < w."""
+        k, w, cmds, ticks = self.tick, self.delay_window, self._commands, self._command_ticks
+        change = self._no_change
+        if k >= w and ticks[(k - w) % (w + 1)] == k - w:  # that command was this run's (not after set_state)
+            dbar = self.table.dbar[min(k, self.table.ticks - 1)]
+            change = core.delay_premise(M_used, tau, cmds[(k - w) % (w + 1)], dbar)
+        cmds[k % (w + 1)] = tau
+        ticks[k % (w + 1)] = k
+        return change
 
     def _record(self, s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds) -> None:
         rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
@@ -639,5 +666,6 @@ class SuctionController(TrackingController):
             "vacuous_tolerance": self.vacuous_tolerance,
             "structural_frequency": self.structural_frequency,
             "sampling_delay": self.sampling_delay,
+            "covered_delay": self.covered_delay,
             "uncertainty": self.uncertainty.describe(),
         }

@@ -188,20 +188,21 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
     Linv = np.linalg.inv(Mu)
     N = np.abs(Mu - M)  # the known part of ΔR of a simplified model (zero for the full one)
     d_max = unc.torque_bound(q, qd, t)
+    d_acc = unc.acceleration_bound(q, qd, t)  # enters as (I + Q) d_acc (rigorous), d_acc (the others)
     if method == "paper":
         r = unc.relative
         if r is None:
             raise InvalidParameter("method 'paper' needs a links() declaration with one relative bound r")
         hh = unc.nominal.h(q, qd) if h is None else h
         Q, dh = core.first_order_bounds(Linv, r * np.abs(M) + N, r * np.abs(hh) + d_max)
-        return Q, dh, float("nan")
+        return Q, dh + d_acc, float("nan")
     R_d, h_d = direction_terms(unc, q, qd)
     w = unc.weights
     if method == "first-order":
         Q, dh = core.first_order_bounds(Linv, np.tensordot(w, np.abs(R_d), 1) + N, np.abs(h_d).T @ w + d_max)
-        return Q, dh, float("nan")
+        return Q, dh + d_acc, float("nan")
     P, hsum = core.direction_sums(Linv, R_d, h_d, w)
-    status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum, Linv, d_max)
+    status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum + d_acc, Linv, d_max)
     if status != core.DONE:
         raise UncertaintyTooLarge(
             f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "

@@ -3,15 +3,19 @@
 The suction controller refuses a declared set when, somewhere on the
 desired trajectory, ``R⁻¹R̂`` cannot be bounded (``ρ(P) >= 1``), condition
 (45) fails (``β_min <= 0``), or, with Remark 2's scaling off, the gain
-system is not guaranteed admissible (docs/theory.md §3). Every one of these
+system is not guaranteed admissible (docs/theory.md §3), or the sampling
+and delay it covers feed the gains with a loop gain of 1 or more
+(:func:`robosmc.design.delay.loop_gain`). Every one of these
 conditions gets worse as the declared set grows (``P`` and ``Q`` are
 increasing in every half-width), so certifiability is monotone in a common
 scale factor of the declaration and in the scale of each of its parts:
 :func:`largest_certifiable` finds the largest factors by bisection.
 
-λ plays no part: ``ρ(P)``, ``β_min`` and Remark 1's test depend on the set
-and on the motion, not on the bandwidth, so no choice of λ turns a refusal
-into a certificate (:attr:`Refusal.bandwidth_note` says so).
+λ plays no part in the first three: ``ρ(P)``, ``β_min`` and Remark 1's test
+depend on the set and on the motion, not on the bandwidth, so no choice of
+λ turns such a refusal into a certificate (:attr:`Refusal.bandwidth_note`
+says so). The delay's loop gain is linear in λ: its refusal names the λ
+below which it passes.
 """
 
 from __future__ import annotations
@@ -23,10 +27,12 @@ import numpy as np
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
+from .delay import delay_refusal, loop_gain, sensitivity
 from .suction import desired_gain
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
                   "and the motion, not on lambda")
+DELAY_NOTE = "a lower lambda certifies it: the delay's loop gain is linear in lambda (the message names the lambda)"
 
 
 @dataclass(frozen=True)
@@ -77,11 +83,13 @@ class Refusal:
 
 
 def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, bounds: str = "rigorous",
-               structure=None, scaling: str = "auto", stride: int = 1) -> UncertaintyTooLarge | None:
+               structure=None, scaling: str = "auto", stride: int = 1, bandwidth=None,
+               delay: float = 0.0) -> UncertaintyTooLarge | None:
     """The refusal the suction controller would raise for ``unc`` on ``trajectory`` (``None`` if it certifies).
 
     The checks are the controller's own (:func:`~robosmc.design.desired_gain` at every ``stride``-th
-    tick, and Remark 1's test when ``scaling="off"``).
+    tick, Remark 1's test when ``scaling="off"``, and, given ``bandwidth``, the loop gain of the sampling
+    and delay it covers, :func:`robosmc.design.delay.loop_gain`).
 
     Parameters
     ----------
@@ -99,21 +107,33 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
         Remark 2's scaling.
     stride : int
         Check every ``stride``-th tick (1: every tick, as the controller does).
+    bandwidth : float, (n,) array or None
+        λ (rad/s); ``None`` skips the delay check.
+    delay : float
+        The declared delay (s) beyond the hold.
     """
     T = check_positive("period", period)
     eta = np.full(unc.n, 0.1)
     ticks = int(np.floor(trajectory.duration / T + 1e-9)) + 1
+    S, G, rho_max = [], [], 0.0
     for k in range(0, ticks, max(int(stride), 1)):
         t = k * T
         q_d, qd_d, qdd_d = trajectory.evaluate(t)
         try:
-            _, _, rho1 = desired_gain(unc, q_d, qd_d, qdd_d, t, eta, method=bounds, structure=structure)
+            _, g, rho1 = desired_gain(unc, q_d, qd_d, qdd_d, t, eta, method=bounds, structure=structure)
         except UncertaintyTooLarge as exc:
             return exc
         if scaling == "off" and rho1 >= 1.0:
             return UncertaintyTooLarge(f"the Perron root of beta_i Delta_ij G_j reaches {rho1:.3g} >= 1 at "
                                        f"t = {t:.4g} s (Remark 1 test) and scaling is off", term="remark1")
-    return None
+        S.append(sensitivity(g, bounds))
+        G.append(g.G)
+        rho_max = max(rho_max, rho1)
+    if bandwidth is None:
+        return None
+    lam = np.broadcast_to(np.asarray(bandwidth, dtype=float), (unc.n,))
+    rho = 1.1 * rho_max if rho_max >= 1.0 else 1.0  # the controller's Remark 2 ρ
+    return delay_refusal(loop_gain(np.array(S), np.array(G), lam, T + delay, rho), lam, T + delay)
 
 
 def _largest_factor(make, certifies, tolerance: float) -> float:
@@ -129,7 +149,7 @@ def _largest_factor(make, certifies, tolerance: float) -> float:
 
 def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, bounds: str = "rigorous",
                         structure=None, scaling: str = "auto", tolerance: float = 0.01,
-                        stride: int = 10) -> Refusal | None:
+                        stride: int = 10, bandwidth=None, delay: float = 0.0) -> Refusal | None:
     """The refusal of ``unc`` with the largest certifiable declaration, or ``None`` if ``unc`` certifies.
 
     Bisection on the scale of the whole declaration and, the others as
@@ -139,7 +159,7 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
 
     Parameters
     ----------
-    unc, trajectory, period, bounds, structure, scaling
+    unc, trajectory, period, bounds, structure, scaling, bandwidth, delay
         As in :func:`refusal_of`.
     tolerance : float
         Relative bracket width, in (0, 0.5).
@@ -157,7 +177,7 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
     """
     if not 0 < tolerance < 0.5:
         raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
-    kw = dict(period=period, bounds=bounds, structure=structure, scaling=scaling)
+    kw = dict(period=period, bounds=bounds, structure=structure, scaling=scaling, bandwidth=bandwidth, delay=delay)
     exc = refusal_of(unc, trajectory, **kw)
     if exc is None:
         return None
@@ -173,8 +193,9 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
         if _declared(unc, part):
             f = verified(lambda s, part=part: unc.scaled(s, part))
             parts[part] = {"factor": f, "value": _value(unc.scaled(f, part), part)}
-    return Refusal(message=str(exc), term=exc.term, joint=exc.joint,
-                   largest_scale=verified(lambda s: unc.scaled(s)), largest_component=parts, tolerance=tolerance)
+    note = DELAY_NOTE if exc.term == "delay" else BANDWIDTH_NOTE
+    return Refusal(message=str(exc), term=exc.term, joint=exc.joint, largest_scale=verified(lambda s: unc.scaled(s)),
+                   largest_component=parts, tolerance=tolerance, bandwidth_note=note)
 
 
 def _declared(unc: ModelUncertainty, part: str) -> bool:

@@ -21,6 +21,7 @@ from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from . import suction_core as core
 from .balance import BoundaryLayerBound
 from .bounds import block_diagonal, closed_loop
+from .delay import cover_delay, delay_terms, delay_window, feedforward_change
 
 
 @dataclass(frozen=True)
@@ -177,16 +178,42 @@ def _check_prediction(n: int, bandwidth, period, surface: str, balance: str) -> 
     return lam_j, check_positive("period", period)
 
 
-def _desired_along(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str, structure):
-    """``k(X_d)``, β and Remark 1's spectral radius at every time of ``t``."""
+def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str,
+                 structure) -> dict:
+    """Per time of ``t``: ``k(X_d)`` and its margins (G, β, c, ζ, β_min), Remark 1's spectral radius, and the
+    terms of the delay's cover (:func:`robosmc.design.delay.delay_terms`: ``sens``, ``inverse``, ``tau_d``)."""
     n = unc.n
     eta = np.broadcast_to(np.asarray(eta, dtype=float), (n,))
-    kd, beta, rho = np.empty((t.size, n)), np.empty((t.size, n)), np.empty(t.size)
+    rows = {k: np.empty((t.size, n)) for k in ("kd", "G", "beta", "c", "zeta", "beta_min", "tau_d")}
+    rows.update(rho=np.empty(t.size), sens=np.empty((t.size, n, n)), inverse=np.empty((t.size, n, n)))
+    friction = unc.friction if unc.friction.active else None
     for k in range(t.size):
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
-        kd[k], g, rho[k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds, structure=structure)
-        beta[k] = g.beta
-    return kd, beta, rho
+        rows["kd"][k], g, rows["rho"][k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds,
+                                                        structure=structure)
+        for key in ("G", "beta", "c", "zeta", "beta_min"):
+            rows[key][k] = getattr(g, key)
+        M = unc.nominal.M(q_d).copy()
+        h = unc.nominal.h(q_d, qd_d) + (0.0 if friction is None else friction.torque(qd_d))
+        rows["sens"][k], rows["inverse"][k], rows["tau_d"][k] = delay_terms(
+            q_d, qd_d, qdd_d, g, bounds, M if structure is None else block_diagonal(M, structure), h)
+    return rows
+
+
+def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance: str):
+    """``(k(X_d), δ̄)`` per row: times ρ (Remark 2), the sampling and the delay covered (theory §3.3).
+
+    The layer feedback's gain is ``k̄ = λΦ/β`` with the dynamic balance (Φ
+    lags a falling ``k(X_d)``), ``k`` with the static one.
+    """
+    a = feedforward_change(rows["tau_d"], rows["inverse"], delay_window(period, delay))
+    beta = rows["beta"]
+
+    def feedback(kd):
+        return lam * _layers_along(kd, beta, lam, period, "dynamic") / beta
+
+    return cover_delay(rows["kd"], rows["sens"], rows["G"], a, lam, period + delay, rho,
+                       feedback=None if balance == "static" else feedback)
 
 
 def _layers_along(kd: np.ndarray, beta: np.ndarray, lam: np.ndarray, T: float, balance: str) -> np.ndarray:
@@ -267,16 +294,16 @@ class PrecisionPrediction:
 
 def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, bandwidth: float, period: float,
                       duration: float | None = None, surface: str = "integral", balance: str = "dynamic",
-                      bounds: str = "rigorous", eta=0.1, gain_scale: float = 1.0, structure=None) -> PrecisionPrediction:
+                      bounds: str = "rigorous", eta=0.1, gain_scale: float = 1.0, structure=None,
+                      delay: float = 0.0) -> PrecisionPrediction:
     """The precision certificate per joint over time, on the desired trajectory.
 
     Φ follows the static balance (``Φ_i = max_t β_i k_i(X_d)/λ``) or the
     dynamic balance (27)-(30) evaluated at the desired states, advanced by
     the same exact per-sample update the controller uses; the bounds are
     :class:`~robosmc.design.BoundaryLayerBound` (``Φ/λ``, ``2.5Φ`` for a
-    constant Φ with the integral surface). While the state stays in the
-    layers (which the sliding condition guarantees) the controller's own Φ
-    differs from this prediction only through β at the actual state.
+    constant Φ with the integral surface). The controller's own Φ differs
+    only through β at the actual state.
 
     Parameters
     ----------
@@ -302,6 +329,8 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
         ρ of Remark 2 (the controller's ``rho``): every ``k(X_d)`` times it.
     structure : sequence of joint groups or None
         A decoupled (block-diagonal) design.
+    delay : float
+        Declared delay (s) beyond the hold, covered with it (theory §3.3).
 
     Examples
     --------
@@ -315,10 +344,10 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     """
     lam_j, T = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
-    N = int(np.floor(span / T + 1e-9)) + 1
-    t = np.arange(N) * T
-    kd, beta, rho = _desired_along(uncertainty, trajectory, t, eta, bounds, structure)
-    kd = gain_scale * kd
+    t = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T
+    rows = desired_rows(uncertainty, trajectory, t, eta, bounds, structure)
+    kd, _ = covered_gains(rows, gain_scale, lam_j, T, check_positive("delay", delay, allow_zero=True), balance)
+    beta, rho = rows["beta"], rows["rho"]
     Phi = _layers_along(kd, beta, lam_j, T, balance)
     eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
     return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
@@ -365,13 +394,13 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
                             structure=None, tolerance: float = 1e-3) -> PrecisionDesign:
     """The per-joint λ (and so the boundary layers) that achieve ``precision``, within the bandwidth limits.
 
-    On the desired trajectory ``k(X_d)`` and β do not depend on λ, and each
-    joint's certificate (:func:`predict_precision`) falls as its own λ rises
-    (``Φ/λ`` with ``Φ`` about ``βk/λ``), so a bisection per joint between 0
-    and the limit of Remark 1 (:func:`~robosmc.design.bandwidth_limit`)
-    finds the smallest λ_j that meets the requirement, to ``tolerance``
-    relative; where even the limit does not, the joint is infeasible and
-    its certificate at the limit is the precision achievable.
+    Each joint's certificate (:func:`predict_precision`, ``Φ/λ`` with ``Φ``
+    about ``βk/λ``) falls as λ rises until the covered hold and delay make
+    ``k(X_d)`` grow (theory §3.3); below the λ of its smallest certificate
+    (within Remark 1's limit, :func:`~robosmc.design.bandwidth_limit`) a
+    bisection per joint finds the smallest λ_j that meets the requirement,
+    to ``tolerance`` relative; where none does, the joint is infeasible and
+    its smallest certificate is the precision achievable.
 
     Parameters
     ----------
@@ -386,7 +415,7 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     structural_frequency : float or None
         Lowest unmodeled structural mode (Hz).
     delay : float
-        Processing delay (s).
+        Processing delay (s), covered with the hold.
     surface, balance, bounds, eta, structure
         As in :func:`predict_precision`.
     tolerance : float
@@ -397,12 +426,11 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     >>> from robosmc.models import load
     >>> from robosmc.trajectories import lkc_trajectory
     >>> d = bandwidth_for_precision(ModelUncertainty.links(load("lkc3"), 0.03), lkc_trajectory(), 0.01,
-    ...                             period=0.01)
+    ...                             period=0.002)
     >>> bool(d.feasible.all() and np.all(d.certificate <= 0.01))
     True
     """
     from .bandwidth import bandwidth_limit
-
     n = uncertainty.n
     need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy()
     if np.any(~np.isfinite(need)) or np.any(need <= 0):
@@ -410,26 +438,46 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     T = check_positive("period", period)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
     t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
-    kd, beta, _ = _desired_along(uncertainty, trajectory, t, eta, bounds, structure)
+    rows = desired_rows(uncertainty, trajectory, t, eta, bounds, structure)
     order = 3 if surface == "integral" else 2
-
     def certificate(lam):
-        return _certificate_along(_layers_along(kd, beta, lam, T, balance), lam, T, order)[0].max(axis=0)
-
-    hi, feasible = _smallest_bandwidth(certificate, need, float(limit.value) * (1 - 1e-9), tolerance)
+        try:
+            kd, _ = covered_gains(rows, 1.0, lam, T, delay, balance)
+        except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
+            return np.full(n, np.inf)
+        return _certificate_along(_layers_along(kd, rows["beta"], lam, T, balance), lam, T, order)[0].max(axis=0)
+    hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
     return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible, limit=limit)
 
 
-def _smallest_bandwidth(certificate, need: np.ndarray, lam_max: float, tolerance: float):
-    """Per joint, the smallest λ in ``(0, lam_max]`` with ``certificate(λ) <= need`` (bisection, all joints at
-    once); ``(λ, feasible)``, λ = ``lam_max`` where even that does not meet the need."""
+def _best_bandwidth(certificate, limit: float, n: int) -> np.ndarray:
+    """Per joint, the λ within the limit where the certificate is smallest (a grid of one λ for all joints).
+
+    With the hold and delay covered, Φ ~ k0 / (λ (1 - c λθ)) falls with λ, then grows again (theory §3.3).
+    """
+    grid = float(limit) * (1 - 1e-9) * np.logspace(-2, 0, 25)
+    scan = np.array([certificate(np.full(n, lm)) for lm in grid])
+    return grid[np.argmin(scan, axis=0)]
+
+
+def _smallest_bandwidth(certificate, need: np.ndarray, lam_max: np.ndarray, tolerance: float):
+    """Per joint, the smallest λ in ``(0, lam_max_j]`` with ``certificate(λ) <= need`` (bisection, all joints at
+    once, the infeasible ones held at ``lam_max_j``); ``(λ, feasible)``, λ = ``lam_max_j`` where even that
+    does not meet the need. The joints couple (the delay's cover, theory §3.3), so the result is checked as
+    a whole and any joint it fails is raised towards ``lam_max_j`` until it passes."""
     n = need.size
-    hi = np.full(n, lam_max)
+    cap = np.array(lam_max, dtype=float)
+    hi = cap.copy()
     feasible = certificate(hi) <= need
-    lo = np.full(n, 1e-3 * lam_max)
+    lo = np.full(n, 1e-3) * cap
     while np.any(feasible & (hi - lo > tolerance * hi)):
-        mid = 0.5 * (lo + hi)
+        mid = np.where(feasible, 0.5 * (lo + hi), hi)
         ok = certificate(mid) <= need
         hi = np.where(feasible & ok, mid, hi)
         lo = np.where(feasible & ~ok, mid, lo)
+    failing = feasible & (certificate(hi) > need)
+    while failing.any():
+        hi = np.where(failing, np.minimum(hi * (1 + tolerance), cap), hi)
+        feasible = feasible & ~(failing & (hi >= cap))
+        failing = feasible & (certificate(hi) > need)
     return hi, feasible

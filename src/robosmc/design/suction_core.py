@@ -311,9 +311,12 @@ def exact_law(M_used, h, Q, dh, u0, s, phi, kd, lam, eta, rho, dynamic, scale_in
 
 
 @njit(cache=True)
-def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, u0, s, phi, kd, lam, eta, rho, dynamic,
+def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
                  scale_inadmissible):
     """One tick with the rigorous bounds at the measured state, from the body Jacobians.
+
+    ``d_acc``: a further bound on the law's acceleration error (the held,
+    delayed command: :mod:`robosmc.design.delay`), added to ``hsum``.
 
     ``P`` gains ``|M_used⁻¹ (M_used - R̂)|``, the known part of ``ΔR`` of a
     simplified (e.g. block-diagonal) model. Returns
@@ -323,7 +326,7 @@ def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, u0, s, phi, kd
     Linv = np.ascontiguousarray(np.linalg.inv(M_used))
     P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
     P += np.abs(matmul(Linv, M_used - M))
-    status, rho_P, Q, dh = rigorous_bounds(P, hsum, Linv, d_max)
+    status, rho_P, Q, dh = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
     if status != DONE:
         z = np.zeros(n)
         return status, z, z, z, z, z, z, rho_P
@@ -382,4 +385,14 @@ def layer_step(Ad, Bd, cst, phi):
             for b in range(m):
                 acc += Ad[j, a, b] * cst[j, b]
             out[j, a] = acc
+    return out
+
+
+@njit(cache=True)
+def delay_premise(M_used, tau, old, dbar):
+    """``|M_used⁻¹(τ_k - τ_{k-w})| / δ̄`` per joint: the premise of the hold and delay's cover (theory §3.3)."""
+    x = np.linalg.solve(M_used, tau - old)
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = abs(x[i]) / max(dbar[i], 1e-300)
     return out

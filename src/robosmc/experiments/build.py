@@ -161,7 +161,7 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
                   actuator_lag=pl["actuator_lag"], delay_samples=pl["delay_samples"], modes=tuple(modes),
                   disturbance=SinusoidalDisturbance(n, pl["disturbance"]) if pl["disturbance"] else None,
                   position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],
-                  position_quantization=pl["position_quantization"])
+                  position_quantization=pl["position_quantization"], initial_torque=pl["initial_torque"] or None)
     return plant, pert
 
 
@@ -188,7 +188,8 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float):
                                  vacuous_tolerance=c["vacuous_tolerance"])
     except UncertaintyTooLarge:
         return largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
-                                   structure=c["structure"] or None, scaling=c["scaling"])
+                                   structure=c["structure"] or None, scaling=c["scaling"],
+                                   bandwidth=c["bandwidth"], delay=c["sampling_delay"])
 
 
 def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):

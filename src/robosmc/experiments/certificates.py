@@ -78,7 +78,7 @@ def plants(unc: ModelUncertainty, count: int, seed: int) -> list[tuple[str, Pert
 def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
     """The standard declaration, or the largest certifiable one where the standard is refused (and why)."""
     unc = ModelUncertainty.links(model, LINKS, payload=PAYLOAD[name])
-    refusal = largest_certifiable(unc, traj, period=PERIOD)
+    refusal = largest_certifiable(unc, traj, period=PERIOD, bandwidth=LAM)
     if refusal is None:
         return unc, None
     return unc.scaled(refusal.largest_scale), refusal.to_dict()

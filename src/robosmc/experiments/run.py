@@ -113,6 +113,36 @@ def regenerate_report(out: str | Path) -> Path:
     return write_report(out)
 
 
+def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> list[str]:
+    """The design lines of one suction controller: λ against its limit, the gains, the certificate, vacuity, the
+    hold and delay it covers and, given ``precision``, the precision-first design."""
+    lines = []
+    lam = float(np.max(ctrl.bandwidth))
+    if lam > lim.value:
+        lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
+    pred = predict_precision(ctrl.uncertainty, b.trajectory, bandwidth=ctrl.bandwidth, period=T,
+                             duration=sc["duration"], surface=ctrl.surface, balance=ctrl.balance,
+                             bounds=ctrl.bounds, eta=ctrl.eta, gain_scale=ctrl.rho, structure=ctrl.structure,
+                             delay=ctrl.sampling_delay)
+    lines.append(f"  covers the hold {T:g} s and a delay of {ctrl.sampling_delay:g} s (theta = "
+                 f"{ctrl.covered_delay:g} s; a plant delay beyond it is undeclared)")
+    lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
+                 f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
+    lines += ["  " + line for line in pred.summary().splitlines()]
+    vac = [i + 1 for i, x in enumerate(pred.max_error_bound) if x > ctrl.vacuous_tolerance]
+    if vac:
+        lines.append(f"  VACUOUS certificate on joint(s) {vac}: above {ctrl.vacuous_tolerance:g} rad")
+    if precision is not None:
+        d = bandwidth_for_precision(ctrl.uncertainty, b.trajectory, precision, period=T,
+                                    structural_frequency=min(modes) if modes else None,
+                                    delay=max(sc["plant"]["delay_samples"] * T, ctrl.sampling_delay),
+                                    surface=ctrl.surface,
+                                    balance=ctrl.balance, bounds=ctrl.bounds, eta=ctrl.eta,
+                                    structure=ctrl.structure)
+        lines += ["  " + line for line in d.summary().splitlines()]
+    return lines
+
+
 def design_scenario(sc: dict, *, precision=None) -> str:
     """The design numbers of a scenario, as printable text (nothing is simulated).
 
@@ -137,25 +167,7 @@ def design_scenario(sc: dict, *, precision=None) -> str:
         lines.append(f"[{label}] {ctrl.name}, period {T:g} s")
         lines.append(f"  bandwidth limit: {lim.explanation}")
         if isinstance(ctrl, SuctionController):
-            lam = float(np.max(ctrl.bandwidth))
-            if lam > lim.value:
-                lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
-            pred = predict_precision(ctrl.uncertainty, b.trajectory, bandwidth=ctrl.bandwidth, period=T,
-                                     duration=sc["duration"], surface=ctrl.surface, balance=ctrl.balance,
-                                     bounds=ctrl.bounds, eta=ctrl.eta, gain_scale=ctrl.rho, structure=ctrl.structure)
-            lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
-                         f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
-            lines += ["  " + line for line in pred.summary().splitlines()]
-            vac = [i + 1 for i, b in enumerate(pred.max_error_bound) if b > ctrl.vacuous_tolerance]
-            if vac:
-                lines.append(f"  VACUOUS certificate on joint(s) {vac}: above {ctrl.vacuous_tolerance:g} rad")
-            if precision is not None:
-                d = bandwidth_for_precision(ctrl.uncertainty, b.trajectory, precision, period=T,
-                                            structural_frequency=min(modes) if modes else None,
-                                            delay=sc["plant"]["delay_samples"] * T, surface=ctrl.surface,
-                                            balance=ctrl.balance, bounds=ctrl.bounds, eta=ctrl.eta,
-                                            structure=ctrl.structure)
-                lines += ["  " + line for line in d.summary().splitlines()]
+            lines += _suction_lines(ctrl, b, sc, T, lim, modes, precision)
         elif isinstance(ctrl, LKCController):
             fb = filter_bound(ctrl.Kv, ctrl.Kp)
             lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "

@@ -16,13 +16,15 @@ Our setting (every choice stated; all in ``summary.json``):
 - the unmodeled dynamics that limit λ: a transport delay of 2 samples at
   1 kHz (τ = 2 ms), so Remark 1's rule ``2(1 + τν)λ < ν`` allows λ < 167
   rad/s; λ = 20 rad/s is the main case, 40 and 80 rad/s show α moving;
+  suction declares the delay (``sampling_delay``), and its certificate
+  covers it with the hold (:mod:`robosmc.design.delay`);
 - the plants: each link's whole inertial-parameter vector scaled by a
   factor drawn in ``[1 - r, 1 + r]`` (``plant.random.links = r``), for
   uncertainty levels r from 0 to 60%, several seeded draws per level;
 - computed torque: the full nominal 6-DOF model, double pole at -λ;
 - suction: exact gains, dynamic balance, the decoupled design (arm 1-3,
   wrist 4-6, block-diagonal R̂), declared uncertainty ``links = max(r, 5%)``
-  (the floor covers the delay and the decoupled model's own imperfection
+  (the floor covers the decoupled model's own imperfection
   at r = 0) capped at the largest level the rigorous bounds can certify on
   this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
 - the geared puma560 as the second case, its reflected motor friction in
@@ -67,7 +69,8 @@ def certifiable_level(robot: str, lam: float) -> float:
     for r in np.arange(0.05, 0.96, 0.05):
         try:
             SuctionController(ModelUncertainty.links(model, float(r)), traj, bandwidth=lam,
-                              period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST)
+                              period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST,
+                              sampling_delay=DELAY * PERIOD)
         except UncertaintyTooLarge:
             break
         best = float(round(r, 2))
@@ -81,13 +84,17 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
         "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": MOVE + REST, "seed": seed,
         "settle_time": 0.0, "robot": {"model": robot},
         "trajectory": {"kind": "quintic", "start": Q0, "end": Q1, "duration": MOVE},
+        # before the first command arrives the arm is held at rest by the nominal gravity torque (the first
+        # command of both controllers: the loop ran before the motion started)
         "plant": {"random": {"links": level, "seed": seed}, "delay_samples": DELAY,
+                  "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist(),
                   "viscous_friction": model.viscous_friction.tolist(),
                   "coulomb_friction": model.coulomb_friction.tolist()},
         "controllers": [
             {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
-             "structure": [[0, 1, 2], [3, 4, 5]], "uncertainty": {"kind": "links", "inertia": declared}},
+             "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": DELAY * PERIOD,
+             "uncertainty": {"kind": "links", "inertia": declared}},
         ],
     })
 
@@ -152,10 +159,12 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
     su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"
           and not r["outside_declared_bounds"]]
-    # a run whose plant has an effect the controller was not told of (here the 2-sample delay) is no test of the
-    # certificate: excluded, and counted; a level with no run left is not a success (None)
+    # a run whose plant has an effect the controller was not told of is no test of the certificate: excluded, and
+    # counted; a level with no run left is not a success (None); a run whose certificate went void (the delay's
+    # premise failed, or a torque limit clipped) is not one either
     clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in levels}
-    within = {lv: (all(r["bound_violations"] == 0 for r in rs) if rs else None) for lv, rs in clean.items()}
+    within = {lv: (all(r["bound_violations"] == 0 and r["certificate_void_from"] is None for r in rs) if rs
+                   else None) for lv, rs in clean.items()}
     excluded = sorted({u["kind"] for r in su for u in r["undeclared"]})
     return {"levels": list(levels), **curve, "crossing_point": alpha, "computed_torque_unstable_from": unstable,
             "suction_within_certificate": within, "certificate_runs_checked": sum(map(len, clean.values())),

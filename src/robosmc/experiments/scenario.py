@@ -143,7 +143,7 @@ PLANT_KEYS = {
         "viscous_friction": Vector(NONNEG), "coulomb_friction": Vector(NONNEG), "coulomb_velocity_scale": POSITIVE,
         "torque_limits": Vector(POSITIVE), "actuator_lag": NONNEG, "delay_samples": COUNT,
         "position_noise": Vector(NONNEG), "velocity_noise": Vector(NONNEG),
-        "position_quantization": Vector(NONNEG)}),
+        "position_quantization": Vector(NONNEG), "initial_torque": Vector(NUMBER)}),
     "modes": Key(ArrayOf(Table(MODE)), [], "structural modes"),
     "disturbance": Key(ArrayOf(Table(SINE)), [], "sinusoidal torques"),
 }

@@ -130,6 +130,8 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
         row = {**base, "controller": label, "failed": False, "message": "",
                "diverged": bool(e["diverged"]), "diverged_at": e["diverged_at"],
                "bound_violations": int(e["bound_violations"]), "chattering": float(e["chattering"]),
+               "certificate_void_from": e.get("certificate_void_from"),
+               "violations_while_valid": int(e.get("violations_while_valid", 0)),
                "undeclared": json.dumps(e.get("undeclared", []))}
         for k in METRIC_COLUMNS:
             row[k] = e[k]
@@ -156,6 +158,8 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
             "T_beta": None, "outside_declared_bounds": outside_declared_bounds, "expect_violation": False,
             **{k: row[k] for k in METRIC_COLUMNS}, "bound_violations": row["bound_violations"],
             "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"],
+            "certificate_void_from": row.get("certificate_void_from"),
+            "violations_while_valid": row.get("violations_while_valid") or 0,
             "undeclared": json.loads(row["undeclared"]) if row.get("undeclared") else [], **(extra or {})}
 
 
@@ -164,6 +168,7 @@ SCHEMA = pa.schema([
     ("controller", pa.string()), ("failed", pa.bool_()), ("message", pa.string()),
     ("diverged", pa.bool_()), ("diverged_at", pa.float64()), ("bound_violations", pa.int64()),
     ("chattering", pa.float64()), ("undeclared", pa.string()),
+    ("certificate_void_from", pa.float64()), ("violations_while_valid", pa.int64()),
     *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
 ])
 

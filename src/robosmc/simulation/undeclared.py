@@ -5,10 +5,10 @@ A certificate holds for the set its controller declared (docs/theory.md
 compares a plant with what a controller was told and lists every such
 effect: friction (viscous and Coulomb, or MuJoCo's damping and
 frictionloss) above the declared bounds, rotor inertia outside the declared
-range, any transport delay (a declared ``sampling_delay`` enters the
-bandwidth rule of Remark 1 but not the certificate's bounds, which assume
-the torque acts at its own tick: so a delay is listed, with the declared
-value beside it, until the bounds cover it), structural modes
+range, a transport delay beyond the declared ``sampling_delay`` (the
+suction certificate covers the hold and the declared delay,
+:mod:`robosmc.design.delay`; a controller that declares none is told of
+none), structural modes
 below the declared lowest one (or any, if none was declared), an actuator
 lag, torque saturation, sensor noise and quantisation, and an external
 disturbance above the declared bound, joint limits of a MuJoCo plant that the
@@ -186,8 +186,8 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
         nominal = np.zeros(plant.n) if nominal is None else nominal
         above("armature", np.abs(has["armature"] - nominal), half)
     delay = plant.delay_samples * controller.periods[0]
-    if delay > 0:  # the certificate's bounds assume the torque acts at its tick: a declared delay only enters
-        out.append(Undeclared("delay", None, float(delay), told["delay"]))  # the bandwidth rule, not the bounds
+    if delay > told["delay"] + 1e-12:  # the certificate covers the hold and the declared delay (design.delay);
+        out.append(Undeclared("delay", None, float(delay), told["delay"]))  # 1e-12 s: rounding of k T
     for j, f in has["modes"]:
         if told["mode"] is None or f < told["mode"] * (1 - rtol):
             out.append(Undeclared("structural_mode", j, float(f), float(told["mode"] or 0.0)))

@@ -1,0 +1,175 @@
+"""Sampling and delay in the certificate: the held, delayed command as one more bounded error (theory §3.3).
+
+The plant applies the command of tick ``k - d`` over ``[t_k, t_{k+1})``
+(a hold of one period ``T`` and a declared delay ``D = dT``), so the torque
+acting at time t is the law evaluated up to ``θ = T + D`` earlier. Write it
+``τ_applied(t) = τ*(t) + δτ(t)``, ``τ*`` the law at the current state: the
+continuous-time argument of the certificate (S85 (26), the layers, the
+filters of :class:`~robosmc.design.BoundaryLayerBound`) holds unchanged
+with ``R⁻¹δτ`` as one more error of the closed loop's acceleration. With
+``δu = R̂⁻¹δτ`` (the law is ``τ = R̂u + ĥ``), ``R⁻¹δτ = (I + E)δu`` and
+``|E| <= Q``: a bound ``|δu_i| <= δ̄_i`` enters ``dh`` as ``(I + Q) δ̄``
+exactly as the direction sums do (no ``|R̂⁻¹|`` of a torque, which would
+undo the cancellation in ``R̂⁻¹R̂``). The bound used, per joint and tick
+of the desired trajectory:
+
+    δ̄_i = a_i + κ θ λ_i G_i k_i(X_d),   κ = 2,
+
+``a`` the change of ``R̂⁻¹`` times the nominal feedforward
+``R̂(q_d) q̈_d + ĥ(q_d, q̇_d)`` over the last ``θ`` on the desired
+trajectory, and the second term the layer's feedback ``G k̄ sat(s/Φ)``:
+inside the layer, with the balance ``k̄_i ≈ λ_i Φ_i`` and
+``|ṡ_i| <= λ_i Φ_i + k_i``, ``sat(s_i/Φ_i)`` moves at most at about
+``2 λ_i`` per second. Since ``k(X_d)`` grows with ``δ̄`` (affinely and
+exactly: ``dh`` is affine in it, so ``k(X_d) = ρ(k0 + S δ̄)`` with
+``S = diag(β)(I + Q)``), the two are solved together per tick,
+``(I - ρ S B) k = ρ (k0 + S a)`` with ``B = κ θ diag(G λ)``, which needs the
+spectral radius of ``ρ S B`` below 1: about ``2 λ θ < 1``, the loop gain of
+Remark 1's rule ``2(1 + τν)λ < ν`` (with a 2-sample delay at 1 kHz it
+allows λ < 167 rad/s).
+
+The bound is a premise, not a theorem (the feedback's rate outside the
+layer and the error's own acceleration are not bounded here), and the
+controller checks it at every tick against its own commands:
+``|R̂⁻¹(τ_k - τ_{k-w})| <= δ̄_k`` with ``w = θ/T`` samples; a tick where it
+fails voids the certificate from that tick on (``certificate_void``). The
+torque acting before the first command (the plant's initial torque) is
+outside the premise: the first ``w`` ticks are not checked.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..uncertainty import UncertaintyTooLarge
+
+KAPPA = 2.0  # the layer's feedback changes at most about 2λ per second of its value (module docstring)
+
+
+def delay_window(period: float, delay: float) -> int:
+    """``w``: the oldest command acting, in samples (one hold plus the declared delay, rounded up)."""
+    return 1 + max(0, math.ceil(delay / period - 1e-9))
+
+
+def sensitivity(g, method: str) -> np.ndarray:
+    """``S = ∂k(X_d)/∂δ̄`` before ρ: ``diag(β)(I + Q)`` (rigorous bounds), ``diag(β)`` (the others)."""
+    n = g.beta.shape[0]
+    return g.beta[:, None] * (np.eye(n) + g.Q if method == "rigorous" else np.eye(n))
+
+
+def delay_terms(q_d, qd_d, qdd_d, g, method: str, M_used: np.ndarray,
+                h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(S, R̂⁻¹, τ̂_d)`` at one desired state: :func:`sensitivity`, the law's inverse inertia, the feedforward.
+
+    ``h`` is the nominal ``ĥ`` with any modelled friction.
+    """
+    return sensitivity(g, method), np.linalg.inv(M_used), M_used @ np.asarray(qdd_d, dtype=float) + h
+
+
+def loop_gain(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float) -> np.ndarray:
+    """Per tick, the spectral radius of ``ρ S B``, ``B = κ θ diag(G λ)``: below 1 the delay can be covered.
+
+    Linear in λ (at fixed margins): ``λ / loop_gain`` is where it reaches 1.
+    """
+    SB = rho * S * (KAPPA * theta * G * lam)[:, None, :]
+    return np.max(np.abs(np.linalg.eigvals(SB)), axis=1)
+
+
+def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float) -> UncertaintyTooLarge | None:
+    """The refusal when some tick's :func:`loop_gain` reaches 1 (with the λ that would pass), else ``None``."""
+    if radius.max() < 1.0:
+        return None
+    k = int(np.argmax(radius))
+    return UncertaintyTooLarge(
+        f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
+        f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
+        f"{radius[k]:.3g} >= 1 at tick {k}; lambda below {np.round(lam / radius[k], 3).tolist()} rad/s "
+        f"(the loop gain is linear in lambda), a shorter delay or a smaller declaration would pass", term="delay")
+
+
+def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> np.ndarray:
+    """``a_k = max_{k-w <= j <= k, j >= 0} |R̂_k⁻¹ (τ̂_d(k) - τ̂_d(j))|`` per joint (``tau_d``: (ticks, n))."""
+    a = np.zeros_like(tau_d)
+    for lag in range(1, min(window, tau_d.shape[0] - 1) + 1):
+        change = np.einsum("kij,kj->ki", inverse[lag:], tau_d[lag:] - tau_d[:-lag])
+        a[lag:] = np.maximum(a[lag:], np.abs(change))
+    return a
+
+
+def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, lam: np.ndarray, theta: float,
+                rho: float, feedback=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(k(X_d), δ̄)`` per tick: ``k = ρ (k0 + S δ̄)``, ``δ̄ = a + B k̄`` (module docstring).
+
+    ``k̄`` is the layer feedback's gain on the desired trajectory,
+    ``feedback(k)`` (the dynamic balance's ``λΦ/β``, which lags ``k(X_d)``
+    where it falls), and at least ``k``; with ``feedback=None`` it is ``k``
+    and the pair is one linear solve, ``(I - ρ S B) k = ρ (k0 + S a)``;
+    otherwise that solve starts a fixed-point iteration (contracting when
+    the loop gain is below 1) to a relative 1e-9.
+
+    Parameters
+    ----------
+    kd0 : (ticks, n) array
+        ``k(X_d)`` without the delay's term (and before ρ).
+    S : (ticks, n, n) array
+        From :func:`delay_terms`.
+    G : (ticks, n) array
+        (47) on the desired trajectory.
+    a : (ticks, n) array
+        :func:`feedforward_change`.
+    lam : (n,) array
+        λ (rad/s).
+    theta : float
+        ``T + D`` (s).
+    rho : float
+        Remark 2's ρ (1 when the gains are admissible).
+    feedback : callable or None
+        ``k(X_d) -> k̄`` along the table.
+
+    Raises
+    ------
+    UncertaintyTooLarge
+        ``term="delay"``, where the spectral radius of ``ρ S B`` reaches 1,
+        or the iteration does not settle.
+    """
+    b = KAPPA * theta * G * lam  # (ticks, n): B = diag(b)
+    exc = delay_refusal(loop_gain(S, G, lam, theta, rho), lam, theta)
+    if exc is not None:
+        raise exc
+    n = kd0.shape[1]
+    rhs = rho * (kd0 + np.einsum("kij,kj->ki", S, a))
+    kd = np.linalg.solve(np.eye(n)[None] - rho * S * b[:, None, :], rhs[..., None])[..., 0]
+    if feedback is None:
+        return kd, a + b * kd
+    for _ in range(200):
+        dbar = a + b * np.maximum(feedback(kd), kd)
+        new = rho * (kd0 + np.einsum("kij,kj->ki", S, dbar))
+        done = np.max(np.abs(new - kd)) <= 1e-9 * np.max(np.abs(new))
+        kd = new
+        if done:
+            return kd, a + b * np.maximum(feedback(kd), kd)
+    raise UncertaintyTooLarge(f"the sampling and delay to cover (theta = {theta:.4g} s) with the layers' lag: the "
+                              f"gains do not settle for lambda = {np.round(lam, 4).tolist()} rad/s; lower lambda",
+                              term="delay")
+
+
+class DelayAcceleration:
+    """The ``extra_acceleration`` ``(q, q̇, t) -> δ̄(tick)``: the sampling and delay's bound in time.
+
+    Beyond the table, its last row: exact when the motion is at rest after
+    it (a stop-to-stop motion); for a motion that goes on, tabulate it all
+    (the controller's ``horizon``).
+    """
+
+    def __init__(self, dbar: np.ndarray, period: float) -> None:
+        self.dbar, self.period = np.ascontiguousarray(dbar), float(period)
+
+    def at(self, t: float) -> np.ndarray:
+        """``δ̄`` of the tick at ``t``."""
+        k = min(max(int(round(t / self.period)), 0), self.dbar.shape[0] - 1)
+        return self.dbar[k]
+
+    def __call__(self, q, qd, t: float) -> np.ndarray:
+        return self.at(t)

@@ -1,0 +1,72 @@
+"""The hold and a declared delay covered by the certificate (docs/theory.md §3.3)."""
+
+import re
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import SuctionController
+from robosmc.design import desired_gain
+from robosmc.design.bounds import closed_loop
+from robosmc.design.delay import KAPPA, delay_window, feedforward_change
+from robosmc.models import load
+from robosmc.simulation import Plant, metrics, simulate
+from robosmc.trajectories import lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+
+def test_the_window_is_one_hold_plus_the_delay_in_samples():
+    assert delay_window(1e-3, 0.0) == 1 and delay_window(1e-3, 2e-3) == 3 and delay_window(1e-3, 2.5e-3) == 4
+
+
+def test_feedforward_change_is_the_largest_change_over_the_window():
+    tau = np.array([[0.0], [1.0], [3.0], [2.0]])
+    inv = np.tile(np.eye(1), (4, 1, 1)) * 2.0  # R̂⁻¹ = 2
+    np.testing.assert_allclose(feedforward_change(tau, inv, 2)[:, 0], [0.0, 2.0, 6.0, 2.0])
+
+
+def test_the_covered_gains_solve_their_fixed_point():
+    """k(X_d) with the hold covered: each joint's gain exceeds the uncovered one by exactly β(I + Q) δ̄ with
+    δ̄ = a + 2 λ θ G k (static balance: k̄ = k), checked at ticks from the table's own margins."""
+    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
+    traj = lkc_trajectory()
+    plain = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static", sampling_delay=0.0)
+    late = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static", sampling_delay=2e-3)
+    assert np.all(late.table.kd > plain.table.kd) and np.all(plain.table.dbar > 0)
+    a = feedforward_change(late.table.tau_d, late.table.inverse, 3)
+    for k in (0, 400, 1200):
+        tb = late.table
+        dbar = a[k] + KAPPA * 3e-3 * 20.0 * tb.G[k] * tb.kd[k]
+        np.testing.assert_allclose(tb.dbar[k], dbar, rtol=1e-12)
+        # the uncovered gains (50) plus β (I + Q) δ̄, Q and β from the bounds directly
+        q_d, qd_d, qdd_d = traj.evaluate(k * 1e-3)
+        kd0, _, _ = desired_gain(unc, q_d, qd_d, qdd_d, k * 1e-3, np.full(3, 0.1))
+        Q = closed_loop(unc, q_d, qd_d).Q
+        beta = np.sqrt((1 + np.diag(Q)) / (1 - np.diag(Q)))
+        np.testing.assert_allclose(tb.kd[k], kd0 + beta * ((np.eye(3) + Q) @ dbar), rtol=1e-9)
+
+
+def test_a_refused_delay_names_the_bandwidth_that_passes():
+    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
+    traj = lkc_trajectory()
+    with pytest.raises(UncertaintyTooLarge) as info:
+        SuctionController(unc, traj, bandwidth=100.0, period=1e-3, sampling_delay=4e-3)
+    assert info.value.term == "delay"
+    lam = min(float(x) for x in re.search(r"lambda below \[([^\]]*)\]", str(info.value)).group(1).split(","))
+    assert lam < 100.0
+    SuctionController(unc, traj, bandwidth=0.98 * lam, period=1e-3, sampling_delay=4e-3)  # passes below it
+
+
+@pytest.mark.parametrize("delay_samples", [0, 2])
+def test_the_certificate_holds_with_the_declared_delay(delay_samples):
+    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
+    traj = lkc_trajectory()
+    true = unc.sample(np.random.default_rng(3))
+    hold = load("lkc3").rnea(traj.position(0.0), np.zeros(3), np.zeros(3))  # the arm held before the motion
+    plant = Plant(true, delay_samples=delay_samples, initial_torque=hold)
+    ctrl = SuctionController(unc, traj, bandwidth=40.0, period=1e-3, sampling_delay=delay_samples * 1e-3)
+    res = simulate(plant, ctrl, traj, duration=traj.duration)
+    m = metrics(res, settle_time=0.3)
+    ratio = res.signals["delay_premise_ratio"]
+    assert ratio.max() <= 1.0 and ratio.max() > 0.05  # the premise held, and was checked (not all zeros)
+    assert m.certificate_void_from is None and m.bound_violations == 0
