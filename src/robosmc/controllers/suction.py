@@ -173,7 +173,15 @@ class ExactGains:
                  dynamic: bool, structure: Structure) -> None:
         self.unc, self.model, self.method, self.structure = unc, model, method, structure
         self.constants = (eta, rho, dynamic, scaling == "auto")
+        rows = np.ascontiguousarray(unc.extra_acceleration.dbar) if isinstance(
+            unc.extra_acceleration, DelayAcceleration) else None
+        self._acc = (rows, None if rows is None else rows.shape[0] - 1)
         self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, in the kernel
+
+    def acceleration(self, tick: int) -> np.ndarray:
+        """The hold and delay's acceleration bound of ``tick`` (the table row; the last beyond it), or zeros."""
+        rows, last = self._acc
+        return np.zeros(self.unc.n) if rows is None else rows[min(tick, last)]
 
     def law(self, tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam):
         """``(tau, k, kbar, beta, G, beta_min, perron, void)`` of this tick."""
@@ -183,7 +191,7 @@ class ExactGains:
             J, h_d = jacobian_terms(unc, q, qd)
             bodies, I6 = unc.spatial
             out = core.rigorous_law(M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
-                                    unc.torque_bound(q, qd, t), unc.acceleration_bound(q, qd, t), *args)
+                                    unc.torque_bound(q, qd, t), self.acceleration(tick), *args)
         else:
             out = self._from_bounds(q, qd, t, M, h, M_used, args)
         void = 0.0
@@ -438,6 +446,7 @@ class SuctionController(TrackingController):
         self.table = table.covered(self.rho, self.bandwidth, T, self.sampling_delay, self.balance)
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
         self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
+        self._dbar = np.ascontiguousarray(self.table.dbar)
         self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
 
     def _positive(self, name: str, value) -> np.ndarray:
@@ -510,8 +519,7 @@ class SuctionController(TrackingController):
         self._layers.reset(self._phi, self.bandwidth)
         self._layers_lam = None  # the λ array the layers were last advanced with
         self._commands = np.zeros((self.delay_window + 1, n))  # the last w + 1 commands (theory §3.3)
-        self._command_ticks = np.full(self.delay_window + 1, -1)  # and their ticks
-        self._no_change = np.zeros(n)
+        self._command_ticks = np.full(self.delay_window + 1, -1, dtype=np.int64)  # and their ticks
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -567,8 +575,9 @@ class SuctionController(TrackingController):
         # the same object as last tick is the same λ
         bounds = self._layers.advance(phi, lam, same_bandwidth=lam is self._layers_lam)
         self._layers_lam = lam
-        change = self._delay_premise(tau, M_used)
-        if change.max() > 1.0:  # the delayed command's change exceeded δ̄: void (theory §3.3)
+        # the premise of the hold and delay's cover (theory §3.3); the ring keeps the last w + 1 commands
+        change, worst = core.delay_premise(M_used, tau, self._commands, self._command_ticks, self.tick, self._dbar)
+        if worst > 1.0:  # the delayed command's change exceeded δ̄: void (theory §3.3)
             void = 1.0
         self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
         self.log.record_owned("delay_premise_ratio", change)
@@ -577,17 +586,6 @@ class SuctionController(TrackingController):
         self._phi, self._lam, self._lam_dot = self._balance.advance(phi, lam, self._lam_dot, kd, beta, t,
                                                                    self._filters)
         return tau
-
-    def _delay_premise(self, tau: np.ndarray, M_used: np.ndarray) -> np.ndarray:
-        """``|R̂⁻¹(τ_k - τ_{k-w})| / δ̄_k`` per joint (the premise of theory §3.3 holds where <= 1); 0 for k < w."""
-        k, w, cmds, ticks = self.tick, self.delay_window, self._commands, self._command_ticks
-        change = self._no_change
-        if k >= w and ticks[(k - w) % (w + 1)] == k - w:  # that command was this run's (not after set_state)
-            dbar = self.table.dbar[min(k, self.table.ticks - 1)]
-            change = core.delay_premise(M_used, tau, cmds[(k - w) % (w + 1)], dbar)
-        cmds[k % (w + 1)] = tau
-        ticks[k % (w + 1)] = k
-        return change
 
     def _record(self, s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds) -> None:
         rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)

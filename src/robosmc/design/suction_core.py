@@ -389,10 +389,52 @@ def layer_step(Ad, Bd, cst, phi):
 
 
 @njit(cache=True)
-def delay_premise(M_used, tau, old, dbar):
-    """``|M_used⁻¹(τ_k - τ_{k-w})| / δ̄`` per joint: the premise of the hold and delay's cover (theory §3.3)."""
-    x = np.linalg.solve(M_used, tau - old)
-    out = np.empty(x.shape[0])
-    for i in range(x.shape[0]):
-        out[i] = abs(x[i]) / max(dbar[i], 1e-300)
-    return out
+def spd_solve(A, b):
+    """``A⁻¹ b`` for a symmetric positive-definite ``A`` (an inertia matrix) by Cholesky, in plain loops (no
+    LAPACK call: faster for the 2-12 dimensional matrices here)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = A[j, j]
+        for p in range(j):
+            d -= L[j, p] * L[j, p]
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            v = A[i, j]
+            for p in range(j):
+                v -= L[i, p] * L[j, p]
+            L[i, j] = v / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        v = b[i]
+        for p in range(i):
+            v -= L[i, p] * y[p]
+        y[i] = v / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        v = y[i]
+        for p in range(i + 1, n):
+            v -= L[p, i] * x[p]
+        x[i] = v / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def delay_premise(M_used, tau, commands, ticks, k, dbar):
+    """``(ratio, worst)``: ``|M_used⁻¹(τ_k - τ_{k-w})| / δ̄_k`` per joint, the premise of the hold and delay's
+    cover (theory §3.3), and its largest entry; zeros when the command of tick ``k - w`` is not in
+    ``commands`` (a ring of ``w + 1`` rows, their ticks in ``ticks``). Stores ``τ_k`` in the ring."""
+    n, size = tau.shape[0], commands.shape[0]
+    w = size - 1
+    out = np.zeros(n)
+    worst = 0.0
+    old = (k - w) % size
+    if k >= w and ticks[old] == k - w:
+        row = dbar[min(k, dbar.shape[0] - 1)]
+        x = spd_solve(M_used, tau - commands[old])
+        for i in range(n):
+            out[i] = abs(x[i]) / max(row[i], 1e-300)
+            worst = max(worst, out[i])
+    commands[k % size] = tau
+    ticks[k % size] = k
+    return out, worst
