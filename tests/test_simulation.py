@@ -84,7 +84,7 @@ def test_friction_opposes_motion_and_is_smoothed():
                   coulomb_velocity_scale=0.01)
     np.testing.assert_allclose(plant.friction(np.array([1.0, -1.0])), [0.5 + 2.0 * np.tanh(100), -0.1 - np.tanh(100)])
     np.testing.assert_allclose(plant.friction(np.array([0.005, 0.0])), [0.0025 + 2 * np.tanh(0.5), 0.0])
-    geared = Plant.with_model_friction(load("puma560"))
+    geared = Plant.from_file(load("puma560"))
     np.testing.assert_array_equal(geared.coulomb_friction, load("puma560").coulomb_friction)
 
 

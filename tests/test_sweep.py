@@ -21,7 +21,8 @@ BASE = {
     "duration": 0.3,
     "robot": {"model": "planar2"},
     "trajectory": {"kind": "quintic", "start": [0.0, 0.5], "end": [0.4, 0.1], "duration": 0.3},
-    "plant": {"random": {"mass": 0.2, "inertia": 0.2, "seed": 0}, "viscous_friction": 0.05},
+    # no torque limits (the file gives planar2 some): the unstable λ T = 3 run diverges rather than saturates
+    "plant": {"random": {"mass": 0.2, "inertia": 0.2, "seed": 0}, "viscous_friction": 0.05, "file_limits": False},
     "controllers": [{"kind": "computed-torque", "name": "ct", "bandwidth": 10.0, "period": 0.001},
                     {"kind": "pd", "name": "pd", "bandwidth": 10.0, "period": 0.001}],
 }

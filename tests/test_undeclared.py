@@ -80,11 +80,13 @@ def test_mujoco_damping_frictionloss_and_armature_are_compared_with_the_declarat
     path = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
     model = from_mjcf(path)
     unc = ModelUncertainty.links(model, 0.05, viscous=0.01, armature_range=0.002)
-    ctrl = suction(unc)
+    ctrl = suction(unc)  # told the file's torque limits (the default): the plant's are the same, so declared
+    assert kinds(undeclared(MujocoPlant(path), ctrl)) == []
     limits = [("saturation", j) for j in (1, 2, 3)]  # the export's actuator force ranges: the plant saturates
-    assert kinds(undeclared(MujocoPlant(path), ctrl)) == limits
+    assert kinds(undeclared(MujocoPlant(path), suction(unc, torque_limits=None))) == limits
+    assert kinds(undeclared(MujocoPlant(path), suction(unc, torque_limits=[100.0, 200.0, 200.0]))) == limits[1:]
     found = kinds(undeclared(MujocoPlant(path, damping=[0.0, 0.02, 0.0], armature=[0.0, 0.0, 0.003]), ctrl))
-    assert found == sorted([("armature", 3), ("viscous_friction", 2)] + limits)
+    assert found == sorted([("armature", 3), ("viscous_friction", 2)])
 
 
 def test_the_robot_files_friction_is_modelled_and_declared_unless_switched_off():
@@ -95,7 +97,7 @@ def test_the_robot_files_friction_is_modelled_and_declared_unless_switched_off()
 
     puma = load("puma560")
     traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
-    plant = Plant.with_model_friction(puma)
+    plant = Plant.from_file(puma)
     unc = ModelUncertainty.links(puma, 0.05)
     assert unc.friction.active and unc.friction.margin == 0.25
     np.testing.assert_array_equal(unc.friction.coulomb, puma.coulomb_friction)

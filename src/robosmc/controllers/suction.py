@@ -64,7 +64,7 @@ Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
 :func:`robosmc.design.suction_core.perron_bound`; nan for the simplified
 gains, which do not form ``A``), ``delay_premise_ratio`` (``|R̂⁻¹(τ_k - τ_{k-w})|/δ̄_k`` per joint, the
 premise of the sampling and delay's cover, docs/theory.md §3.3: it holds
-where <= 1), ``certificate_void`` (1 where that premise fails, where the declared set cannot be
+where <= 1), ``certificate_void`` (1 where that premise fails, where the command exceeds ``torque_limits``, where the declared set cannot be
 bounded at the measured state, so the margins of the desired state were
 used, or where ``A`` is not admissible there and was scaled at that state
 alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
@@ -87,6 +87,7 @@ from ..design.bounds import METHODS, block_diagonal, closed_loop, jacobian_terms
 from ..design.delay import DelayAcceleration, delay_window
 from ..design.suction import covered_gains, desired_rows
 from ..errors import InvalidParameter, as_vector, check_positive
+from ..models import file_torque_limits
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
@@ -348,6 +349,12 @@ class SuctionController(TrackingController):
         A joint's certificate above this (rad) is *vacuous*: it guarantees
         nothing a user would call tracking. Reported wherever the certificate
         is shown, and never counted as a success. Default 0.1 rad.
+    torque_limits : "file", (n,) array or None
+        The actuators' limits (N·m): ``"file"`` (default) those of the robot
+        file (:func:`robosmc.models.file_torque_limits`; none where it gives
+        none), ``None`` for none. A command beyond them will be clipped, so
+        that tick voids the certificate (``certificate_void``); the command
+        itself is not clipped here.
 
     Notes
     -----
@@ -389,6 +396,7 @@ class SuctionController(TrackingController):
         sampling_delay: float = 0.0,
         strict: bool = False,
         vacuous_tolerance: float = 0.1,
+        torque_limits="file",
     ) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
@@ -400,6 +408,7 @@ class SuctionController(TrackingController):
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
         self.uncertainty = uncertainty
         self.vacuous_tolerance = check_positive("vacuous_tolerance", vacuous_tolerance)
+        self.torque_limits = self._check_limits(torque_limits)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
         self.bandwidth = self._positive("bandwidth", bandwidth)
         self.structure = self._check_structure(structure)  # the joint groups, or None
@@ -454,6 +463,11 @@ class SuctionController(TrackingController):
         if np.any(v <= 0):
             raise InvalidParameter(f"{name} must be finite and > 0 per joint, got {v.tolist()}")
         return v
+
+    def _check_limits(self, limits) -> np.ndarray | None:
+        if isinstance(limits, str) and limits == "file":
+            return file_torque_limits(self.uncertainty.nominal)
+        return None if limits is None else self._positive("torque_limits", limits)
 
     def _check_structure(self, structure):
         if structure is None:
@@ -579,6 +593,8 @@ class SuctionController(TrackingController):
         change, worst = core.delay_premise(M_used, tau, self._commands, self._command_ticks, self.tick, self._dbar)
         if worst > 1.0:  # the delayed command's change exceeded δ̄: void (theory §3.3)
             void = 1.0
+        if self.torque_limits is not None and core.exceeds(tau, self.torque_limits):
+            void = 1.0  # the actuators will clip this command: the law is not what acts (the certificate is void)
         self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
         self.log.record_owned("delay_premise_ratio", change)
         if self.order == 3:
@@ -665,5 +681,6 @@ class SuctionController(TrackingController):
             "structural_frequency": self.structural_frequency,
             "sampling_delay": self.sampling_delay,
             "covered_delay": self.covered_delay,
+            "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
             "uncertainty": self.uncertainty.describe(),
         }

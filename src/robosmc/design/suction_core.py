@@ -438,3 +438,12 @@ def delay_premise(M_used, tau, commands, ticks, k, dbar):
     commands[k % size] = tau
     ticks[k % size] = k
     return out, worst
+
+
+@njit(cache=True)
+def exceeds(tau, limits):
+    """Whether some ``|τ_i| > limit_i`` (the actuators would clip the command)."""
+    for i in range(tau.shape[0]):
+        if abs(tau[i]) > limits[i]:
+            return True
+    return False

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..controllers import PD, ComputedTorque, LKCController, SuctionController
 from ..errors import RobosmcError
-from ..models import Perturbation, RobotModel, from_mjcf, from_urdf, load
+from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
@@ -94,9 +94,11 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
     from ..models import bundled_path
     from ..simulation import MujocoPlant
 
-    for key, default in (("modes", []), ("disturbance", []), ("actuator_lag", 0.0)):
-        if pl[key] not in (default,):
-            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco'")
+    for key, default in (("modes", []), ("disturbance", []), ("actuator_lag", 0.0), ("torque_limits", None),
+                         ("viscous_friction", None), ("coulomb_friction", None)):
+        if pl[key] not in (default,):  # the MuJoCo file's own friction, damping and actuator ranges are the truth
+            raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco' (the model file's own values "
+                                f"apply; edit the file, or plant.damping / plant.armature)")
     full = build_perturbation(pl, model.n, path)  # the file's bodies perturbed; the payload is MuJoCo's own body
     links = Perturbation(full.mass, full.com, full.inertia, full.length, 0.0, full.payload_offset)
     file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
@@ -155,9 +157,12 @@ def build_plant(pl: dict, model: RobotModel, seed_path: str = "plant") -> tuple[
     for i, d in enumerate(pl["disturbance"]):
         if not 1 <= d["joint"] <= n:
             raise ScenarioError(f"{seed_path}.disturbance[{i}].joint: must be in 1..{n}, got {d['joint']}")
-    plant = Plant(true, viscous_friction=pl["viscous_friction"], coulomb_friction=pl["coulomb_friction"],
-                  coulomb_velocity_scale=pl["coulomb_velocity_scale"],
-                  torque_limits=pl["torque_limits"] or None,
+    file = pl["file_friction"]
+    limits = pl["torque_limits"] or (file_torque_limits(true) if pl["file_limits"] else None)
+    extra = {k: 0.0 if pl[k] is None else pl[k] for k in ("viscous_friction", "coulomb_friction")}
+    plant = Plant(true, viscous_friction=np.add(extra["viscous_friction"], true.viscous_friction if file else 0.0),
+                  coulomb_friction=np.add(extra["coulomb_friction"], true.coulomb_friction if file else 0.0),
+                  coulomb_velocity_scale=pl["coulomb_velocity_scale"], torque_limits=limits,
                   actuator_lag=pl["actuator_lag"], delay_samples=pl["delay_samples"], modes=tuple(modes),
                   disturbance=SinusoidalDisturbance(n, pl["disturbance"]) if pl["disturbance"] else None,
                   position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],

@@ -87,7 +87,7 @@ def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
 def _plant(engine: str, model, path, pert: Perturbation, payload: float):
     if engine == "pinocchio":
         p = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, payload, pert.payload_offset)
-        return Plant.with_model_friction(p.apply(model))  # the file's friction, as the MuJoCo plant has it
+        return Plant.from_file(p.apply(model))  # the file's friction, as the MuJoCo plant has it
     return MujocoPlant(path, timestep=PERIOD, perturbation=pert, payload=payload, tip_body=model.tip_frame)
 
 

@@ -126,6 +126,12 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
                              delay=ctrl.sampling_delay)
     lines.append(f"  covers the hold {T:g} s and a delay of {ctrl.sampling_delay:g} s (theta = "
                  f"{ctrl.covered_delay:g} s; a plant delay beyond it is undeclared)")
+    if ctrl.torque_limits is not None:  # the nominal feedforward alone against the actuators' limits
+        peak = np.abs(ctrl.table.tau_d).max(axis=0)
+        over = [j + 1 for j in range(ctrl.n) if peak[j] > ctrl.torque_limits[j]]
+        lines.append(f"  torque limits {np.round(ctrl.torque_limits, 4).tolist()} N m; the nominal feedforward peaks "
+                     f"at {np.round(peak, 4).tolist()} N m" + (f": joint(s) {over} exceed them on the desired motion "
+                                                                  f"(the certificate is void there)" if over else ""))
     lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
                  f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
     lines += ["  " + line for line in pred.summary().splitlines()]

@@ -87,9 +87,7 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
         # before the first command arrives the arm is held at rest by the nominal gravity torque (the first
         # command of both controllers: the loop ran before the motion started)
         "plant": {"random": {"links": level, "seed": seed}, "delay_samples": DELAY,
-                  "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist(),
-                  "viscous_friction": model.viscous_friction.tolist(),
-                  "coulomb_friction": model.coulomb_friction.tolist()},
+                  "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist()},
         "controllers": [
             {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,

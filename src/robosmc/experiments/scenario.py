@@ -139,6 +139,9 @@ PLANT_KEYS = {
     "random": Key(Table(BOUNDS), None, "seeded draw of the factors"),
     "payload": Key(NONNEG, 0.0, "kg at the tip, unknown to the controllers"),
     "payload_offset": Key(Vector(NUMBER), [0.0, 0.0, 0.0], "m, in the tip frame"),
+    "file_friction": Key(BOOLEAN, True, "the robot file's friction in the plant, and viscous_friction / "
+                                        "coulomb_friction on top of it; false: only those"),
+    "file_limits": Key(BOOLEAN, True, "the robot file's torque limits, where torque_limits is not given"),
     **from_signature(Plant, {
         "viscous_friction": Vector(NONNEG), "coulomb_friction": Vector(NONNEG), "coulomb_velocity_scale": POSITIVE,
         "torque_limits": Vector(POSITIVE), "actuator_lag": NONNEG, "delay_samples": COUNT,

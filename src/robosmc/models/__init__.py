@@ -2,12 +2,13 @@
 
 from .loaders import BUNDLED, bundled_path, from_mjcf, from_urdf, load
 from .perturbation import Perturbation, check_physical, physical_violations
-from .robot import RobotModel
+from .robot import RobotModel, file_torque_limits
 
 __all__ = [
     "BUNDLED",
     "Perturbation",
     "RobotModel",
+    "file_torque_limits",
     "bundled_path",
     "check_physical",
     "from_mjcf",

@@ -236,3 +236,15 @@ class RobotModel:
     def aba(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics without argument checks."""
         return pin.aba(self.pin_model, self._data, q, qd, tau)
+
+
+def file_torque_limits(model: RobotModel) -> np.ndarray | None:
+    """The description file's torque limits (N·m; URDF ``effort``, MJCF actuator ranges, as Pinocchio reads
+    them), or ``None`` when some joint has none (a limit that is not finite and > 0).
+
+    Parameters
+    ----------
+    model : RobotModel
+    """
+    lim = model.torque_limits
+    return lim.copy() if lim.size and np.all(np.isfinite(lim)) and np.all(lim > 0) else None

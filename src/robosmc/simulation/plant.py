@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidParameter, as_vector, check_positive
-from ..models import RobotModel
+from ..models import RobotModel, file_torque_limits
 from .protocol import ODEPlant
 
 Disturbance = Callable[[float, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
@@ -97,7 +97,7 @@ class Plant(ODEPlant):
         True rigid-body dynamics.
     viscous_friction, coulomb_friction : array_like or None
         Per joint (N·m·s/rad, N·m), ``>= 0``; ``None`` means zero. Use
-        :meth:`with_model_friction` for the values in the description file.
+        :meth:`from_file` for the values in the description file.
     coulomb_velocity_scale : float
         ``v_s`` (rad/s) of the smoothed Coulomb law, ``> 0``.
     torque_limits : array_like or None
@@ -195,17 +195,22 @@ class Plant(ODEPlant):
         ))
 
     @classmethod
-    def with_model_friction(cls, model: RobotModel) -> "Plant":
-        """A plant whose friction is the description file's (``model.viscous_friction`` etc.).
+    def from_file(cls, model: RobotModel, **options) -> "Plant":
+        """A plant with what the description file says: its friction and its torque limits.
 
-        Other options: ``dataclasses.replace(plant, delay_samples=1, ...)``.
+        ``model.viscous_friction``, ``model.coulomb_friction`` and
+        :func:`file_torque_limits` (``None`` where the file gives none);
+        ``options`` are further :class:`Plant` fields (``delay_samples=1``, ...).
 
         Parameters
         ----------
         model : RobotModel
-            The true model, with the friction read from its file.
+            The true model, with the friction and limits read from its file.
+        **options
+            Other fields of :class:`Plant`.
         """
-        return cls(model, viscous_friction=model.viscous_friction, coulomb_friction=model.coulomb_friction)
+        return cls(model, **{"viscous_friction": model.viscous_friction, "coulomb_friction": model.coulomb_friction,
+                             "torque_limits": file_torque_limits(model), **options})
 
     # ----- layout ------------------------------------------------------
     @property

@@ -10,7 +10,8 @@ suction certificate covers the hold and the declared delay,
 :mod:`robosmc.design.delay`; a controller that declares none is told of
 none), structural modes
 below the declared lowest one (or any, if none was declared), an actuator
-lag, torque saturation, sensor noise and quantisation, and an external
+lag, torque saturation below the limits the controller knows (it voids its
+certificate where its command exceeds them), sensor noise and quantisation, and an external
 disturbance above the declared bound, joint limits of a MuJoCo plant that the
 desired motion reaches (``joint_limit``: the limit's constraint force then
 acts on the arm), and (Pinocchio plants) true inertial
@@ -70,7 +71,8 @@ def _told(controller) -> dict:
     if unc is None:
         model = getattr(controller, "model", None)
         return {"viscous": zero, "coulomb": zero, "viscous_model": zero, "coulomb_model": zero, "disturbance": zero,
-                "armature": (None if model is None else model.armature, zero), "delay": 0.0, "mode": None}
+                "armature": (None if model is None else model.armature, zero), "delay": 0.0, "mode": None,
+                "limits": None}
     d = unc.declaration
     half = d.armature_range / 2 if d.kind == "links" else zero
     rel = (d.armature if d.kind == "links" else 0.0) * unc.nominal.armature
@@ -78,7 +80,8 @@ def _told(controller) -> dict:
     return {"viscous": unc.viscous + fr.margin * fr.viscous, "coulomb": unc.coulomb + fr.margin * fr.coulomb,
             "viscous_model": fr.viscous, "coulomb_model": fr.coulomb, "disturbance": unc.disturbance,
             "armature": (unc.nominal.armature, half + rel), "delay": float(getattr(controller, "sampling_delay", 0.0)),
-            "mode": getattr(controller, "structural_frequency", None)}
+            "mode": getattr(controller, "structural_frequency", None),
+            "limits": getattr(controller, "torque_limits", None)}
 
 
 def _plant_effects(plant) -> dict:
@@ -194,7 +197,9 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     if has["lag"] > 0:
         out += [Undeclared("actuator_lag", j + 1, float(has["lag"]), 0.0) for j in range(plant.n)]
     if has["limits"] is not None:
-        out += [Undeclared("saturation", j + 1, float(v), 0.0) for j, v in enumerate(has["limits"])]
+        known = told["limits"]  # limits the controller knows (and voids its certificate at) are declared
+        out += [Undeclared("saturation", j + 1, float(v), 0.0 if known is None else float(known[j]))
+                for j, v in enumerate(has["limits"]) if known is None or v < known[j] * (1 - rtol)]
     above("sensor_noise", has["noise"], np.zeros(plant.n))
     above("quantization", has["quantization"], np.zeros(plant.n))
     if has["has_disturbance"]:
