@@ -1,4 +1,5 @@
-"""The certificates reproduction, fast: lkc3, the two extreme vertices and one plant outside, both engines."""
+"""The certificates reproduction, fast: lkc3, the two extreme vertices and one plant outside, both engines (and the
+integral surface on the two vertices, Pinocchio)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from robosmc.experiments import certificates
 @pytest.fixture(scope="module")
 def summary(tmp_path_factory):
     out = tmp_path_factory.mktemp("certificates")
-    certificates.run(out, arms=("lkc3",), count=2)
+    certificates.run(out, arms=("lkc3",), draws=0, vertices=False, workers=1)
     return out, json.loads((out / "summary.json").read_text())
 
 
@@ -21,17 +22,22 @@ def test_claims_are_computed_from_the_runs(summary):
     out, s = summary
     runs = s["runs"]
     assert len(runs) == 6  # 2 engines x (2 vertices + 1 outside)
+    assert len(s["integral_surface_runs"]) == 3 and all(r["surface"] == "plain" for r in runs)
     inside = [r for r in runs if not r["outside_declared_bounds"]]
     assert all(certificates.clean(r) for r in inside)  # nothing undeclared: a real test of the certificate
-    assert s["claims"]["zero_violations_inside_declared_set"] is all(r["bound_violations"] == 0 for r in inside)
+    assert s["claims"]["zero_violations_inside_declared_set"] is all(r["violations_while_valid"] == 0 for r in inside)
     assert s["claims"]["zero_violations_inside_declared_set"]
+    assert all(r["bound_violations"] == 0 for r in inside)  # and none at all: the certificate never went void
+    assert s["claims"]["certificate_valid_throughout_inside_declared_set"] is all(
+        r["certificate_void_from"] is None for r in inside)
+    assert s["per_arm"]["lkc3"] == {"tested": 4, "void": 0, "first_void_at": None, "vacuous_joints": [],
+                                    "excluded_plant_not_resolved": 0}
     outside = [r for r in runs if r["outside_declared_bounds"]]
     assert s["claims"]["violations_detected_outside_declared_set"] and any(r["layer_violations"] for r in outside)
     pin_out = next(r for r in outside if r["engine"] == "pinocchio")
     assert {u["kind"] for u in pin_out["undeclared"]} == {"inertial_parameters"}  # it is outside the box, said so
     assert s["claims"]["every_arm_certifies_the_standard_declaration"] and s["arms"]["lkc3"]["refused_standard"] is None
     assert s["arms"]["lkc3"]["friction_stiffness"] == 0.0  # no friction in its file
-    assert s["claims"]["zero_violations_inside_where_the_sampling_resolves_the_friction"]
 
 
 def test_friction_stiffer_than_the_sampling_is_measured():
@@ -53,4 +59,21 @@ def test_tightness_is_reported_per_joint_from_the_in_box_runs(summary):
     assert t["plants"] == len(ratios) == 4
     assert t["worst_per_joint"] == [max(r[j] for r in ratios) for j in range(3)]
     assert 0 < t["worst"] < 1  # inside its certificate, and using some of it
+    # the claim is the numbers' own: every joint of the worst plant at >= 30% on the target arms run (lkc3 here)
+    assert s["claims"]["tightness_target_met_on_every_joint"] is (min(t["worst_per_joint"]) >= certificates.TARGET)
+    # the integral surface's certificate is far less tight on the same plants (its filter has no DC gain)
+    ti = s["tightness_integral_surface"]["lkc3"]
+    assert all(a < 0.5 * b for a, b in zip(ti["worst_per_joint"], t["worst_per_joint"]))
     assert (out / "tightness.png").stat().st_size > 5_000 and (out / "lkc3_worst.png").is_file()
+    assert (out / "tightness_integral.png").is_file()
+
+
+def test_tightness_is_the_largest_pointwise_ratio_after_the_transient():
+    from robosmc.simulation import SimulationResult
+
+    t = np.array([0.0, 0.2, 0.4, 0.6])
+    e = np.array([[9.0, 0.0], [0.1, 0.2], [0.3, -0.1], [0.1, 0.4]])
+    B = np.array([[1.0, 1.0], [1.0, 1.0], [0.5, 0.5], [1.0, 2.0]])
+    res = SimulationResult(t=t, q=e, qd=e, q_d=np.zeros_like(e), qd_d=np.zeros_like(e), tau=e, tau_applied=e,
+                           signals={"precision_bound": B})
+    assert certificates.tightness(res) == pytest.approx([0.6, 0.2])  # 0.3/0.5 and max(0.2, 0.2, 0.2)

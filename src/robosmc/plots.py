@@ -364,7 +364,8 @@ def plot_tightness(tightness: dict, path: Path) -> Path:
         x0 += len(w) + 1
     ax.set_xticks(ticks)
     ax.set_xticklabels(labels, rotation=90, fontsize=7)
-    ax.set_ylabel("max |e| / certificate (in-box plants)")
+    ax.axhline(0.3, color="k", lw=0.8, ls="--", label="30%")
+    ax.set_ylabel("max over t of |e(t)| / B(t) (in-box plants)")
     ax.set_title("How much of its certificate each joint uses (dots: median plant)")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=7)

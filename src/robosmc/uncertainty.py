@@ -270,14 +270,14 @@ class NominalFriction:
         ``F̂_c`` (N·m).
     margin : float
         ``m``, the declared relative error of both.
-    velocity_scale : float
-        ``v_s`` (rad/s) of the compensating law.
+    velocity_scale : float or (n,) array
+        ``v_s`` (rad/s) of the compensating law (per joint after :meth:`for_sampling`).
     """
 
     viscous: np.ndarray
     coulomb: np.ndarray
     margin: float = 0.25
-    velocity_scale: float = 0.01
+    velocity_scale: float | np.ndarray = 0.01
 
     @property
     def active(self) -> bool:
@@ -293,9 +293,31 @@ class NominalFriction:
         return self.margin * (self.viscous * a + self.coulomb) + \
             (1 + self.margin) * self.coulomb * (1 - np.tanh(a / self.velocity_scale))
 
+    def for_sampling(self, period: float, inertia: np.ndarray) -> "NominalFriction":
+        """The same friction with each joint's ``v_s`` raised so that the held compensation is resolved.
+
+        The compensation's slope at rest, ``F̂_c / v_s``, fed back through one
+        held sample on a joint of inertia ``R_jj``, has the sampled gain
+        ``T F̂_c / (v_s R_jj)``; ``v_s,j = max(v_s, 2 T F̂_c,j / R_jj)`` keeps it
+        at most 1/2 (a stiffer compensation chatters and breaks the
+        continuous-time argument: ``reproduce certificates``, the xArm7's and
+        Z1's wrists). The error bound grows with ``v_s`` and stays valid: a
+        plant's ``σ`` between ``tanh(q̇/v)`` (``v <= v_s``) and ``sgn`` is also
+        between ``tanh(q̇/v_s)`` and ``sgn``.
+
+        Parameters
+        ----------
+        period : float
+            The control period ``T`` (s).
+        inertia : (n,) array
+            The smallest ``R_jj`` (kg·m²) per joint on the motion.
+        """
+        v = np.maximum(self.velocity_scale, 2.0 * period * self.coulomb / np.asarray(inertia, dtype=float))
+        return NominalFriction(self.viscous, self.coulomb, self.margin, v)
+
     def describe(self) -> dict:
         return {"viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(), "margin": self.margin,
-                "velocity_scale": self.velocity_scale}
+                "velocity_scale": np.broadcast_to(self.velocity_scale, self.viscous.shape).tolist()}
 
 
 def _nominal_friction(model: RobotModel, file_friction: bool, margin: float) -> NominalFriction:

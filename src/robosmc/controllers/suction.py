@@ -406,14 +406,14 @@ class SuctionController(TrackingController):
                                      ("scaling", scaling, SCALINGS)):
             if value not in allowed:
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
-        self.uncertainty = uncertainty
+        self.uncertainty = self._resolved_friction(uncertainty, trajectory, period)
         self.vacuous_tolerance = check_positive("vacuous_tolerance", vacuous_tolerance)
         self.torque_limits = self._check_limits(torque_limits)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
         self.bandwidth = self._positive("bandwidth", bandwidth)
         self.structure = self._check_structure(structure)  # the joint groups, or None
         self._structure = Structure(self.structure)
-        self._friction = uncertainty.friction if uncertainty.friction.active else None
+        self._friction = self.uncertainty.friction if self.uncertainty.friction.active else None
         self.eta = self._positive("eta", eta)
         self.order = 3 if surface == "integral" else 2
         if balance == "time-varying-lambda" and not callable(lambda_desired):
@@ -463,6 +463,17 @@ class SuctionController(TrackingController):
         if np.any(v <= 0):
             raise InvalidParameter(f"{name} must be finite and > 0 per joint, got {v.tolist()}")
         return v
+
+    @staticmethod
+    def _resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, period: float) -> ModelUncertainty:
+        """``unc`` with its modelled friction's ``v_s`` resolved by the sampling
+        (:meth:`~robosmc.uncertainty.NominalFriction.for_sampling`, from the smallest ``R_jj`` at 50 times)."""
+        if not unc.friction.active:
+            return unc
+        times = np.linspace(0.0, trajectory.duration, 50)
+        q = trajectory.evaluate(times)[0]
+        inertia = np.min([np.diag(unc.nominal.M(qk)) for qk in q], axis=0)
+        return replace(unc, friction=unc.friction.for_sampling(check_positive("period", period), inertia))
 
     def _check_limits(self, limits) -> np.ndarray | None:
         if isinstance(limits, str) and limits == "file":

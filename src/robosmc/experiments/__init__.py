@@ -20,7 +20,7 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "s85-fig5": ("s85_fig5", "Slotine (1985) Fig. 5 as a robustness sweep: computed torque vs suction"),
     "flagship": ("flagship", "make demo: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep"),
     "mujoco-validation": ("mujoco_validation", "MuJoCo as the plant: cross-check, third-party arms"),
-    "certificates": ("certificates", "the precision certificate on four arms, two engines, in-box and outside plants"),
+    "certificates": ("certificates", "the precision certificate on eight arms, two engines, every vertex of the declared box"),
 }
 
 

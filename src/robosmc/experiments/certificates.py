@@ -1,30 +1,38 @@
-"""The precision certificate on several arms, two plant engines, many plants inside (and outside) the set.
+"""The precision certificate on several arms, two plant engines, every vertex of the declared box.
 
 For each arm (the bundled lkc3 and puma560_dd, and the Franka Panda, UR5,
-UR10, xArm7 and Unitree Z1 of ``example-robot-data``): a standard declaration (every link's parameters
-within ±5% and a payload interval at the tip), or, where the rigorous
-bounds refuse it, the largest certifiable declaration
-(:func:`robosmc.design.largest_certifiable`). One suction controller
-(exact gains, dynamic balance, λ = 20 rad/s, 1 kHz) is designed per arm and
-run on seeded plants drawn inside the declared set: the two extreme
-vertices (every link at ``1 - r`` and no payload; every link at ``1 + r``
-and the full payload), then uniform draws, in the Pinocchio plant and in
-MuJoCo (the same perturbation applied to the file's bodies, the payload on
-the same tip body). One plant outside the set (3x its bounds) per arm and
-engine shows the certificate failing. Per arm, ``friction_stiffness``:
-the largest ``h (b̂_j + F̂_c,j / v_s) / R_jj`` at the home pose, the sampled
-gain of the file's friction (and of its compensation) on the lightest
-joint; above RK4's 2.7 neither the plant's integration at one step per tick
-nor the held compensation resolves it, which the certificate's
-continuous-time argument does not cover (the xArm7's and Z1's wrists).
-Per run: the certificate's
-violations, what the plant has that the controller was not told, and the
-tightness (the measured error over the certificate, per joint, after the
-transient).
+UR10, xArm7, Unitree Z1 and Kinova Jaco 2 of ``example-robot-data``): a standard
+declaration (every link's parameters within ±5% and a payload interval at
+the tip; the file's friction modelled, ±25%), or, where the rigorous bounds
+refuse it, the largest certifiable declaration
+(:func:`robosmc.design.largest_certifiable`). One suction controller (the
+paper's surface ``s = ė + λe``, exact gains, dynamic balance, λ = 20 rad/s,
+1 kHz, the hold covered) is designed per arm and run on every vertex of the
+declared box (``2^(n+1)`` plants: 1,168 over the eight arms, the file's
+friction at ``1 ± 25%`` alternately in the Pinocchio plant) and seeded
+uniform draws, in the Pinocchio plant and in MuJoCo (the same perturbation
+applied to the file's bodies, the payload on the same tip body, the file's
+own friction). One plant outside the set (3x its bounds) per arm and
+engine shows the certificate failing. The integral surface (37) runs on
+the two extreme vertices for contrast: its error filter ``p/(p+λ)²`` has
+no DC gain, so a certificate from ``|s| <= Φ`` alone cannot be tight on a
+smooth motion (docs/theory.md §2.3).
+
+Per arm, ``friction_stiffness``: the largest ``h (b̂_j + F̂_c,j / v_s) / R_jj``
+at the home pose, the sampled gain of the file's friction (and of its
+compensation) on the lightest joint; above RK4's 2.7 neither the plant's
+integration at one step per tick nor the held compensation resolves it,
+which the certificate's continuous-time argument does not cover (the
+xArm7's and Z1's wrists). Per run: the certificate's violations, what the
+plant has that the controller was not told, and the tightness
+``max_t |e_j(t)| / B_j(t)`` after the transient.
 """
 
 from __future__ import annotations
 
+import itertools
+import json
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -34,18 +42,22 @@ from ..design import largest_certifiable
 from ..models import Perturbation, bundled_path, from_mjcf
 from ..models.third_party import example_robot
 from ..plots import plot_tightness, plot_tracking_errors
-from ..simulation import MujocoPlant, Plant, simulate
+from ..simulation import MujocoPlant, Plant, SimulationResult, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty
 from .common import run_entry, write_summary
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
+ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova")
+TARGET = 0.3  # the issue's tightness target: the worst in-box plant reaches 30% of the certificate on every joint
+TARGET_ARMS = ("lkc3", "puma560_dd", "panda")
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
 HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], "panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8],
         "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "ur10": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0],
-        "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0], "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0]}
-PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2}
+        "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0], "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0],
+        "kinova": [0.0, 2.9, 1.3, 4.2, 1.4, 0.0]}  # the Jaco 2's "home" pose
+PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2, "kinova": 0.3}
 
 
 def arm(name: str, out: Path):
@@ -61,18 +73,33 @@ def arm(name: str, out: Path):
     return model, path, Quintic(tuple(q0), tuple(q0 + 0.3), 1.5)
 
 
-def plants(unc: ModelUncertainty, count: int, seed: int) -> list[tuple[str, Perturbation, float, bool]]:
-    """``(label, link perturbation, payload, outside)``: the two extreme vertices, uniform draws, one outside."""
+def plants(unc: ModelUncertainty, draws: int, seed: int, *, vertices: bool = True) -> list[tuple]:
+    """``(label, link perturbation, payload, friction factor, outside)`` of every plant of one arm.
+
+    ``vertices``: every vertex of the declared box (each link's factor at
+    ``1 ± r``, the payload at 0 or its maximum: ``2^(n+1)`` plants), the
+    file's friction at ``1 + m`` or ``1 - m`` (its declared margin)
+    alternately; otherwise only the two extreme vertices. Then ``draws``
+    uniform draws (friction as in the file) and one plant outside (3x the
+    link bounds, capped at 60%, and 3x the payload).
+    """
     n, r, m = unc.n, unc.declaration.inertia, unc.payload
-    out = [("vertex -", Perturbation.uniform(n, mass=1 - r, inertia=1 - r), 0.0, False),
-           ("vertex +", Perturbation.uniform(n, mass=1 + r, inertia=1 + r), m, False)]
+    margin = unc.friction.margin if unc.friction.active else 0.0
+    r = float(np.max(r))
+    corners = itertools.product((-1.0, 1.0), repeat=n + 1) if vertices else [(-1.0,) * (n + 1), (1.0,) * (n + 1)]
+    out = []
+    for k, c in enumerate(corners):
+        f = 1 + r * np.array(c[:n])
+        sign = "".join("+" if x > 0 else "-" for x in c)
+        out.append((f"vertex {sign}", Perturbation.uniform(n, mass=f, inertia=f), m if c[n] > 0 else 0.0,
+                    1 + margin * (1 if k % 2 else -1), False))
     rng = np.random.default_rng(seed)
-    for k in range(max(count - 2, 0)):
+    for k in range(draws):
         f = 1 + r * rng.uniform(-1, 1, n)
-        out.append((f"draw {k}", Perturbation.uniform(n, mass=f, inertia=f), m * rng.uniform(0, 1), False))
-    f = 1 + np.minimum(3 * r, 0.6) * rng.choice([-1.0, 1.0], n)
-    out.append(("outside (3x)", Perturbation.uniform(n, mass=f, inertia=f), 3 * m, True))
-    return out[: count] + out[-1:]
+        out.append((f"draw {k}", Perturbation.uniform(n, mass=f, inertia=f), m * rng.uniform(0, 1), 1.0, False))
+    f = 1 + min(3 * r, 0.6) * rng.choice([-1.0, 1.0], n)
+    out.append(("outside (3x)", Perturbation.uniform(n, mass=f, inertia=f), 3 * m, 1.0, True))
+    return out
 
 
 def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
@@ -84,41 +111,57 @@ def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
     return unc.scaled(refusal.largest_scale), refusal.to_dict()
 
 
-def _plant(engine: str, model, path, pert: Perturbation, payload: float):
+def _plant(engine: str, model, path, pert: Perturbation, payload: float, friction: float):
+    """The true plant: the file's friction (times ``friction``) and torque limits, in either engine.
+
+    MuJoCo's friction stays the file's (its damping and frictionloss are not scaled here).
+    """
     if engine == "pinocchio":
         p = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, payload, pert.payload_offset)
-        return Plant.from_file(p.apply(model))  # the file's friction, as the MuJoCo plant has it
+        true = p.apply(model)
+        return Plant.from_file(true, viscous_friction=friction * true.viscous_friction,
+                               coulomb_friction=friction * true.coulomb_friction)
     return MujocoPlant(path, timestep=PERIOD, perturbation=pert, payload=payload, tip_body=model.tip_frame)
 
 
-def tightness(entry: dict) -> list[float] | None:
-    """Per joint, the largest error after the transient over the certificate's largest value."""
-    b = entry["predicted_bound"]
-    return None if not b else [e / c for e, c in zip(entry["max_error_after_settle"], b)]
+def tightness(res: SimulationResult) -> list[float] | None:
+    """Per joint, ``max_t |e_j(t)| / B_j(t)`` after the transient: how much of its certificate the error uses."""
+    B = res.signals.get("precision_bound")
+    after = res.t >= SETTLE
+    if B is None or not after.any() or not np.all(np.isfinite(res.e[after])):
+        return None
+    return (np.abs(res.e[after]) / B[after]).max(axis=0).tolist()
 
 
-def _arm_runs(name: str, out: Path, count: int, engines) -> tuple[list, dict, dict]:
+def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices: bool) -> dict:
+    """One arm, engine and surface: every plant run; the entries and the tightest in-box plant, written as JSON."""
     model, path, traj = arm(name, out)
     unc, refusal = declaration(model, traj, name)
-    ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5)
-    runs, worst = [], {}
-    for engine in engines:
-        for label, pert, payload, outside in plants(unc, count, seed=11):
-            plant = _plant(engine, model, path, pert, payload)
-            res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
-            e = run_entry(f"{name} | {engine} | {label}", res, robot=name, controller="suction", law="dynamic",
-                          params={"engine": engine, "plant": label, "payload": payload,
-                                  "links": list(pert.mass), "declaration": unc.describe()},
-                          settle_time=SETTLE, payload=payload, outside_declared_bounds=outside,
-                          expect_violation=outside)
-            e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
-            e["tightness"] = tightness(e)
-            e["engine"] = engine
-            runs.append(e)
-            if not outside and e["tightness"] and max(e["tightness"]) >= worst.get("ratio", -1):
-                worst = {"ratio": max(e["tightness"]), "result": res, "label": e["name"]}
-    return runs, worst, {"refused_standard": refusal, "declaration": unc.describe(),
-                         "friction_stiffness": friction_stiffness(model, traj, PERIOD)}
+    ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5, surface=surface)
+    runs, worst = [], None
+    for label, pert, payload, friction, outside in plants(unc, draws, seed=11, vertices=vertices):
+        plant = _plant(engine, model, path, pert, payload, friction)
+        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
+        e = run_entry(f"{name} | {engine} | {surface} | {label}", res, robot=name, controller="suction",
+                      law="dynamic", params={"engine": engine, "surface": surface, "plant": label,
+                                             "payload": payload, "links": list(pert.mass), "friction": friction},
+                      settle_time=SETTLE, payload=payload, outside_declared_bounds=outside, expect_violation=outside)
+        e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
+        e.update(tightness=tightness(res), engine=engine, surface=surface)
+        sim = e["params"].pop("simulation")  # the controller (one per arm and surface) is in the arm's entry
+        e["params"]["simulation"] = {k: sim[k] for k in ("period", "duration", "substeps", "integrator", "seed")}
+        runs.append(e)
+        if not outside and e["tightness"] and (worst is None or max(e["tightness"]) > worst[0]):
+            worst = (max(e["tightness"]), e["name"], res)
+    stem = out / "parts" / f"{name}-{engine}-{surface}"
+    if worst is not None:
+        worst[2].save(stem)
+    part = {"runs": runs, "worst": None if worst is None else worst[1], "refused_standard": refusal,
+            "controller": ctrl.describe(),
+            "declaration": unc.describe(), "friction_stiffness": friction_stiffness(model, traj, PERIOD)}
+    part["settings"] = [draws, vertices]
+    stem.with_suffix(".part.json").write_text(json.dumps(part))
+    return part
 
 
 def clean(r: dict) -> bool:
@@ -130,48 +173,125 @@ STIFF = 2.7  # RK4's stability bound on the negative real axis (2.785), rounded 
 
 
 def friction_stiffness(model, traj, period: float) -> float:
-    """``max_j h (b̂_j + F̂_c,j / v_s) / R_jj`` at the motion's start (v_s = 0.01 rad/s, the compensating law's)."""
+    """``max_j h (b_j + F_c,j / v) / R_jj`` at the motion's start, ``v = 0.01`` rad/s: the Pinocchio plant's own
+    friction law at one RK4 step per tick (above 2.7 the plant's integration is not resolved; MuJoCo's frictionloss
+    and damping are implicit, and the controller's compensation is resolved by the controller itself,
+    :meth:`~robosmc.uncertainty.NominalFriction.for_sampling`)."""
     R = np.diag(model.mass_matrix(traj.position(0.0)))
     return float(np.max(period * (model.viscous_friction + model.coulomb_friction / 0.01) / R))
 
 
-def _claims(runs: list, arms: dict) -> dict:
-    """In-box runs without undeclared effects: no violation; outside: detected; every selection non-empty."""
-    inside = [r for r in runs if not r["outside_declared_bounds"] and clean(r)]
-    resolved = [r for r in inside if arms[r["robot"]]["friction_stiffness"] <= STIFF]
+def tested(runs: list, arms: dict) -> list:
+    """The in-box runs that test the certificate: nothing undeclared, and a plant whose integration is resolved
+    (a Pinocchio plant of an arm with ``friction_stiffness`` above RK4's bound is not)."""
+    return [r for r in runs if not r["outside_declared_bounds"] and clean(r) and
+            (r["engine"] == "mujoco" or arms[r["robot"]]["friction_stiffness"] <= STIFF)]
+
+
+def _claims(runs: list, arms: dict, tight: dict) -> dict:
+    """Tested in-box runs: no violation while the certificate holds, and whether it held throughout; outside:
+    detected; the tightness target on the target arms (every joint of the worst in-box plant at >= 30% of its
+    certificate); every selection non-empty."""
+    inside = tested(runs, arms)
     outside = [r for r in runs if r["outside_declared_bounds"]]
+    targets = [tight.get(a) for a in TARGET_ARMS if a in tight]
     return {
         "zero_violations_inside_declared_set": bool(inside) and all(
-            r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in inside),
-        "zero_violations_inside_where_the_sampling_resolves_the_friction": bool(resolved) and all(
-            r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in resolved),
+            r["violations_while_valid"] == 0 and not r["diverged"] for r in inside),
+        "certificate_valid_throughout_inside_declared_set": bool(inside) and all(
+            r["certificate_void_from"] is None for r in inside),
         "violations_detected_outside_declared_set": bool(outside) and any(
             r["bound_violations"] > 0 or r["layer_violations"] > 0 or r["diverged"] for r in outside),
         "every_arm_certifies_the_standard_declaration": all(a["refused_standard"] is None for a in arms.values()),
+        "tightness_target_met_on_every_joint": bool(targets) and all(
+            t is not None and min(t["worst_per_joint"]) >= TARGET for t in targets),
     }
 
 
-def run(out: Path, *, arms=("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1"), count: int = 8,
-        engines=("pinocchio", "mujoco")) -> Path:
-    """Every arm and engine; ``out/summary.json``, the tightness and worst-plant figures, report.md."""
+def _per_arm(runs: list, arms: dict) -> dict:
+    """Per arm: how many runs tested the certificate, how many went void (and when first), the vacuous joints."""
+    sel = tested(runs, arms)
+    out = {}
+    for name in arms:
+        mine = [r for r in sel if r["robot"] == name]
+        void = [r["certificate_void_from"] for r in mine if r["certificate_void_from"] is not None]
+        vac = sorted({j + 1 for r in mine for j, v in enumerate(r["vacuous"] or []) if v})
+        out[name] = {"tested": len(mine), "void": len(void), "first_void_at": min(void) if void else None,
+                     "vacuous_joints": vac, "excluded_plant_not_resolved": sum(
+                         1 for r in runs if r["robot"] == name and r["engine"] == "pinocchio"
+                         and arms[name]["friction_stiffness"] > STIFF)}
+    return out
+
+
+def _tightness(runs: list) -> dict:
+    """Per arm: the distribution of the tightness per joint of the in-box, clean runs whose certificate held
+    throughout (worst, median, 10th percentile)."""
+    out = {}
+    for name in dict.fromkeys(r["robot"] for r in runs):
+        sel = [r for r in runs if r["robot"] == name and r["tightness"] and not r["outside_declared_bounds"]
+               and clean(r) and r["certificate_void_from"] is None]
+        if not sel:
+            out[name] = None
+            continue
+        ratios = np.array([r["tightness"] for r in sel])
+        k = int(np.argmax(ratios.max(axis=1)))
+        out[name] = {"worst_per_joint": ratios.max(axis=0).tolist(), "median_per_joint": np.median(ratios, 0).tolist(),
+                     "p10_per_joint": np.percentile(ratios, 10, axis=0).tolist(), "worst": float(ratios.max()),
+                     "worst_plant": sel[k]["name"], "plants": int(ratios.shape[0])}
+    return out
+
+
+def _parts(tasks: list, out: Path, workers: int, resume: bool) -> dict:
+    """Every task's part, from ``out/parts`` where a finished one with the same settings is there (resume)."""
+    (out / "parts").mkdir(parents=True, exist_ok=True)
+    done, todo = {}, []
+    for task in tasks:
+        f = out / "parts" / f"{task[0]}-{task[1]}-{task[2]}.part.json"
+        part = json.loads(f.read_text()) if resume and f.is_file() else None
+        if part is not None and part.get("settings") == list(task[3:]):
+            done[task[:3]] = part
+        else:
+            todo.append(task)
+    if workers <= 1:
+        for task in todo:
+            done[task[:3]] = _task(*task[:3], out, *task[3:])
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(_task, *task[:3], out, *task[3:]): task for task in todo}
+            for fut in as_completed(futures):
+                done[futures[fut][:3]] = fut.result()
+    return done
+
+
+def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8, vertices: bool = True,
+        contrast: bool = True, workers: int = 2, resume: bool = True) -> Path:
+    """Every arm and engine with the plain surface (and the integral one on the extreme vertices); each arm,
+    engine and surface written to ``out/parts`` as it finishes (``resume`` keeps them); ``out/summary.json``,
+    the tightness and worst-plant figures, report.md."""
     out = Path(out)
-    runs, info, worst = [], {}, {}
-    for name in arms:
-        arm_runs, worst[name], info[name] = _arm_runs(name, out, count, engines)
-        runs += arm_runs
-    tight = {}
-    for name in arms:
-        ratios = np.array([r["tightness"] for r in runs if r["robot"] == name and r["tightness"]
-                           and not r["outside_declared_bounds"] and clean(r)])
-        tight[name] = None if ratios.size == 0 else {
-            "worst_per_joint": ratios.max(axis=0).tolist(), "median_per_joint": np.median(ratios, axis=0).tolist(),
-            "worst": float(ratios.max()), "plants": int(ratios.shape[0])}
+    tasks = [(a, e, "plain", draws, vertices) for a in arms for e in engines]
+    tasks += [(a, "pinocchio", "integral", 0, False) for a in arms] if contrast else []
+    parts = _parts(tasks, out, workers, resume)
+    runs = [r for t in tasks if t[2] == "plain" for r in parts[t[:3]]["runs"]]
+    integral = [r for t in tasks if t[2] == "integral" for r in parts[t[:3]]["runs"]]
+    info = {a: {k: parts[(a, engines[0], "plain")][k] for k in ("refused_standard", "declaration",
+                                                                  "friction_stiffness", "controller")} for a in arms}
+    tight, contrast_tight = _tightness(runs), _tightness(integral)
     plot_tightness(tight, out / "tightness.png")
-    for name, w in worst.items():
-        if w:
-            plot_tracking_errors({w["label"]: w["result"]}, out / f"{name}_worst.png",
+    figures = ["tightness.png"]
+    if integral:
+        plot_tightness(contrast_tight, out / "tightness_integral.png")
+        figures.append("tightness_integral.png")
+    for name, t in tight.items():
+        if t:
+            engine = t["worst_plant"].split(" | ")[1]
+            res = SimulationResult.load(out / "parts" / f"{name}-{engine}-plain")
+            plot_tracking_errors({t["worst_plant"]: res}, out / f"{name}_worst.png",
                                  title=f"{name}: the tightest in-box plant (dashed: certificate)")
-    return write_summary(out, "certificates", runs, _claims(runs, info), fields=dict(
-        arms=info, tightness=tight, settings={"bandwidth": LAM, "period": PERIOD, "links": LINKS,
-                                              "payload": PAYLOAD, "plants_per_engine": count},
-        figures=["tightness.png"] + [f"{n}_worst.png" for n in arms if worst[n]]))
+            figures.append(f"{name}_worst.png")
+    return write_summary(out, "certificates", runs, _claims(runs, info, tight), fields=dict(
+        arms=info, per_arm=_per_arm(runs, info), tightness=tight, tightness_integral_surface=contrast_tight,
+        integral_surface_runs=integral, settings={
+            "bandwidth": LAM, "period": PERIOD, "links": LINKS, "payload": PAYLOAD, "surface": "plain",
+            "draws": draws, "all_vertices": vertices, "target": TARGET, "target_arms": list(TARGET_ARMS)},
+        figures=figures))

@@ -5,12 +5,15 @@ the Franka Panda (Apache-2.0) and Universal Robots arms among others. For
 dynamics only, :func:`example_robot` writes a copy of the URDF without its
 visual and collision geometry (whose mesh paths are ``package://`` URIs
 neither Pinocchio's model builder nor MuJoCo needs or can resolve here),
-with the listed joints turned fixed (the Panda's fingers), and loads it.
+with the listed joints turned fixed (the Panda's fingers) and continuous
+joints turned revolute within their ±2π (the Kinova's: one angle per joint,
+the same dynamics), and loads it.
 Both engines then read the same file.
 """
 
 from __future__ import annotations
 
+import math
 import tempfile
 import xml.etree.ElementTree as ET
 from importlib import metadata
@@ -26,6 +29,7 @@ ROBOTS = {
     "ur10": ("ur_description/urdf/ur10_robot.urdf", (), "wrist_3_link"),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", (), "link7"),
     "z1": ("z1_description/urdf/z1.urdf", ("jointGripper",), "link06"),
+    "kinova": ("kinova_description/robots/kinova.urdf", (), "j2s6s200_link_6"),
 }
 
 
@@ -50,6 +54,13 @@ def example_robot_path(name: str, out_dir: str | Path | None = None) -> Path:
     for joint in root.iter("joint"):
         if joint.get("name") in lock:
             joint.set("type", "fixed")
+        elif joint.get("type") == "continuous":  # one angle, as every controller here expects (nq = nv)
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+            for side, value in (("lower", -2 * math.pi), ("upper", 2 * math.pi)):
+                limit.set(side, limit.get(side, repr(value)))
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="robosmc-"))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}_dynamics.urdf"

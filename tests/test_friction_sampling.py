@@ -1,0 +1,38 @@
+"""The compensation's v_s raised by the sampling (NominalFriction.for_sampling): resolved, and still a valid bound."""
+
+import numpy as np
+
+from robosmc.controllers import SuctionController
+from robosmc.models import load
+from robosmc.trajectories import Quintic
+from robosmc.uncertainty import ModelUncertainty, NominalFriction
+
+
+def test_velocity_scale_keeps_the_sampled_gain_at_one_half():
+    f = NominalFriction(np.array([0.1, 1.0]), np.array([0.5, 1.0]), 0.25).for_sampling(1e-3, np.array([1.0, 1e-3]))
+    np.testing.assert_allclose(f.velocity_scale, [0.01, 2.0])  # joint 1 already resolved; joint 2: 2 T F_c / R
+    assert np.all(1e-3 * f.coulomb / (f.velocity_scale * np.array([1.0, 1e-3])) <= 0.5 + 1e-12)
+
+
+def test_the_error_bound_still_covers_a_stiffer_true_law():
+    """True friction (b, F_c) within the margin and a Coulomb shape tanh(q̇/0.01) (the plant's): |f - f̂| is
+    below the bound at every speed, with the raised v_s."""
+    nom = NominalFriction(np.array([0.2]), np.array([1.0]), 0.25).for_sampling(1e-3, np.array([1e-3]))
+    qd = np.linspace(-3.0, 3.0, 6001)[:, None]
+    for b, fc in ((0.15, 0.75), (0.25, 1.25), (0.2, 1.0)):
+        true = b * qd + fc * np.tanh(qd / 0.01)
+        err = np.abs(true - nom.torque(qd))
+        assert np.all(err <= nom.error_bound(qd) * (1 + 1e-12))
+    # and the bound is used: at rest and just off it the tanh difference is most of it
+    assert (np.abs(1.25 * np.tanh(0.05 / 0.01) - nom.torque(np.array([[0.05]])))[0, 0]
+            > 0.5 * nom.error_bound(np.array([[0.05]]))[0, 0])
+
+
+def test_the_controller_resolves_the_files_friction():
+    puma = load("puma560")  # geared: F_c up to 26 N·m through large reflected inertias
+    traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
+    ctrl = SuctionController(ModelUncertainty.links(puma, 0.05), traj, bandwidth=20.0, period=1e-3)
+    v = np.asarray(ctrl.uncertainty.friction.velocity_scale)
+    assert v.shape == (6,) and np.all(v >= 0.01)
+    R = np.min([np.diag(puma.mass_matrix(traj.position(t))) for t in np.linspace(0, 1, 50)], axis=0)
+    assert np.all(1e-3 * puma.coulomb_friction / (v * R) <= 0.5 + 1e-12)
