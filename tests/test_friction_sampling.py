@@ -8,16 +8,17 @@ from robosmc.trajectories import Quintic
 from robosmc.uncertainty import ModelUncertainty, NominalFriction
 
 
-def test_velocity_scale_keeps_the_sampled_gain_at_one_half():
-    f = NominalFriction(np.array([0.1, 1.0]), np.array([0.5, 1.0]), 0.25).for_sampling(1e-3, np.array([1.0, 1e-3]))
-    np.testing.assert_allclose(f.velocity_scale, [0.01, 2.0])  # joint 1 already resolved; joint 2: 2 T F_c / R
-    assert np.all(1e-3 * f.coulomb / (f.velocity_scale * np.array([1.0, 1e-3])) <= 0.5 + 1e-12)
+def test_velocity_scale_keeps_the_compensations_loop_gain_at_one_quarter():
+    f = NominalFriction(np.array([0.1, 1.0]), np.array([0.5, 1.0]), 0.25).for_sampling(3e-4, np.array([1.0, 1e-3]))
+    np.testing.assert_allclose(f.velocity_scale, [0.01, 4.8])  # joint 1 already resolved; joint 2: 16 θ F_c / R
+    assert np.all(4 * 3e-4 * f.coulomb / (f.velocity_scale * np.array([1.0, 1e-3])) <= 0.25 + 1e-12)
+    np.testing.assert_allclose(f.slope(), f.viscous + f.coulomb / f.velocity_scale)
 
 
 def test_the_error_bound_still_covers_a_stiffer_true_law():
     """True friction (b, F_c) within the margin and a Coulomb shape tanh(q̇/0.01) (the plant's): |f - f̂| is
     below the bound at every speed, with the raised v_s."""
-    nom = NominalFriction(np.array([0.2]), np.array([1.0]), 0.25).for_sampling(1e-3, np.array([1e-3]))
+    nom = NominalFriction(np.array([0.2]), np.array([1.0]), 0.25).for_sampling(1e-4, np.array([1e-3]))
     qd = np.linspace(-3.0, 3.0, 6001)[:, None]
     for b, fc in ((0.15, 0.75), (0.25, 1.25), (0.2, 1.0)):
         true = b * qd + fc * np.tanh(qd / 0.01)
@@ -35,4 +36,4 @@ def test_the_controller_resolves_the_files_friction():
     v = np.asarray(ctrl.uncertainty.friction.velocity_scale)
     assert v.shape == (6,) and np.all(v >= 0.01)
     R = np.min([np.diag(puma.mass_matrix(traj.position(t))) for t in np.linspace(0, 1, 50)], axis=0)
-    assert np.all(1e-3 * puma.coulomb_friction / (v * R) <= 0.5 + 1e-12)
+    assert np.all(4 * 1e-3 * puma.coulomb_friction / (v * R) <= 0.25 + 1e-12)

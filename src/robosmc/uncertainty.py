@@ -293,27 +293,34 @@ class NominalFriction:
         return self.margin * (self.viscous * a + self.coulomb) + \
             (1 + self.margin) * self.coulomb * (1 - np.tanh(a / self.velocity_scale))
 
-    def for_sampling(self, period: float, inertia: np.ndarray) -> "NominalFriction":
+    def for_sampling(self, window: float, inertia: np.ndarray) -> "NominalFriction":
         """The same friction with each joint's ``v_s`` raised so that the held compensation is resolved.
 
-        The compensation's slope at rest, ``F̂_c / v_s``, fed back through one
-        held sample on a joint of inertia ``R_jj``, has the sampled gain
-        ``T F̂_c / (v_s R_jj)``; ``v_s,j = max(v_s, 2 T F̂_c,j / R_jj)`` keeps it
-        at most 1/2 (a stiffer compensation chatters and breaks the
-        continuous-time argument: ``reproduce certificates``, the xArm7's and
-        Z1's wrists). The error bound grows with ``v_s`` and stays valid: a
-        plant's ``σ`` between ``tanh(q̇/v)`` (``v <= v_s``) and ``sgn`` is also
-        between ``tanh(q̇/v_s)`` and ``sgn``.
+        The compensation's slope at rest, ``F̂_c / v_s``, acts through the
+        oldest command still applied, ``θ = T + D`` earlier (``window``): its
+        change over θ is one of the terms the hold and delay's cover bounds
+        (docs/theory.md §3.3), ``θ (F̂_c / v_s) |q̈|``, and on a joint of
+        inertia ``R_jj`` it feeds the gains with about ``4 θ F̂_c / (v_s R_jj)``.
+        ``v_s,j = max(v_s, 16 θ F̂_c,j / R_jj)`` keeps that at 1/4 (a stiffer
+        compensation chatters and breaks the continuous-time argument:
+        ``reproduce certificates``, the xArm7's and Z1's wrists). The error
+        bound grows with ``v_s`` and stays valid: a plant's ``σ`` between
+        ``tanh(q̇/v)`` (``v <= v_s``) and ``sgn`` is also between
+        ``tanh(q̇/v_s)`` and ``sgn``.
 
         Parameters
         ----------
-        period : float
-            The control period ``T`` (s).
+        window : float
+            ``θ`` (s): the control period plus the declared delay.
         inertia : (n,) array
             The smallest ``R_jj`` (kg·m²) per joint on the motion.
         """
-        v = np.maximum(self.velocity_scale, 2.0 * period * self.coulomb / np.asarray(inertia, dtype=float))
+        v = np.maximum(self.velocity_scale, 16.0 * window * self.coulomb / np.asarray(inertia, dtype=float))
         return NominalFriction(self.viscous, self.coulomb, self.margin, v)
+
+    def slope(self) -> np.ndarray:
+        """``b̂ + F̂_c / v_s`` per joint: the compensation's largest slope (N·m·s/rad), at rest."""
+        return self.viscous + self.coulomb / self.velocity_scale
 
     def describe(self) -> dict:
         return {"viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(), "margin": self.margin,

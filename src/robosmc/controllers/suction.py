@@ -85,7 +85,7 @@ from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desir
 from ..design import suction_core as core
 from ..design.bounds import METHODS, block_diagonal, closed_loop, jacobian_terms
 from ..design.delay import DelayAcceleration, delay_window
-from ..design.suction import covered_gains, desired_rows
+from ..design.suction import covered_gains, desired_rows, resolved_friction
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
@@ -144,12 +144,14 @@ class DesiredTable:
         rows = desired_rows(unc, trajectory, t, eta, method, groups)
         rho = rows.pop("rho")
         desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(t))
-        return cls(bkd=rows["beta"] * rows["kd"], q_d=desired[0], qd_d=desired[1], qdd_d=desired[2],
+        rows["qdd_d"] = desired[2]
+        return cls(bkd=rows["beta"] * rows["kd"], q_d=desired[0], qd_d=desired[1],
                    perron_root_max=float(rho.max()), **rows)
 
-    def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance: str) -> "DesiredTable":
+    def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance: str,
+                friction) -> "DesiredTable":
         """The table with ``k(X_d)`` times ρ (Remark 2) and the sampling and delay covered (theory §3.3)."""
-        kd, dbar = covered_gains(vars(self), rho, lam, period, delay, balance)
+        kd, dbar = covered_gains(vars(self), rho, lam, period, delay, balance, friction)
         return DesiredTable(**{**vars(self), "kd": kd, "bkd": self.beta * kd, "dbar": dbar})
 
     @property
@@ -406,7 +408,8 @@ class SuctionController(TrackingController):
                                      ("scaling", scaling, SCALINGS)):
             if value not in allowed:
                 raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
-        self.uncertainty = self._resolved_friction(uncertainty, trajectory, period)
+        self.uncertainty = resolved_friction(uncertainty, trajectory, check_positive("period", period) +
+                                             check_positive("sampling_delay", sampling_delay, allow_zero=True))
         self.vacuous_tolerance = check_positive("vacuous_tolerance", vacuous_tolerance)
         self.torque_limits = self._check_limits(torque_limits)
         self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
@@ -452,7 +455,8 @@ class SuctionController(TrackingController):
             self.rho = 1.1 * rho1
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
         self.delay_window = delay_window(T, self.sampling_delay)
-        self.table = table.covered(self.rho, self.bandwidth, T, self.sampling_delay, self.balance)
+        self.table = table.covered(self.rho, self.bandwidth, T, self.sampling_delay, self.balance,
+                                   self.uncertainty.friction)
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
         self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
         self._dbar = np.ascontiguousarray(self.table.dbar)
@@ -463,17 +467,6 @@ class SuctionController(TrackingController):
         if np.any(v <= 0):
             raise InvalidParameter(f"{name} must be finite and > 0 per joint, got {v.tolist()}")
         return v
-
-    @staticmethod
-    def _resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, period: float) -> ModelUncertainty:
-        """``unc`` with its modelled friction's ``v_s`` resolved by the sampling
-        (:meth:`~robosmc.uncertainty.NominalFriction.for_sampling`, from the smallest ``R_jj`` at 50 times)."""
-        if not unc.friction.active:
-            return unc
-        times = np.linspace(0.0, trajectory.duration, 50)
-        q = trajectory.evaluate(times)[0]
-        inertia = np.min([np.diag(unc.nominal.M(qk)) for qk in q], axis=0)
-        return replace(unc, friction=unc.friction.for_sampling(check_positive("period", period), inertia))
 
     def _check_limits(self, limits) -> np.ndarray | None:
         if isinstance(limits, str) and limits == "file":

@@ -27,8 +27,8 @@ import numpy as np
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
-from .delay import delay_refusal, loop_gain, sensitivity
-from .suction import desired_gain
+from .delay import delay_matrix, delay_refusal, loop_gain
+from .suction import desired_rows, resolved_friction
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
                   "and the motion, not on lambda")
@@ -113,27 +113,26 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
         The declared delay (s) beyond the hold.
     """
     T = check_positive("period", period)
-    eta = np.full(unc.n, 0.1)
     ticks = int(np.floor(trajectory.duration / T + 1e-9)) + 1
-    S, G, rho_max = [], [], 0.0
-    for k in range(0, ticks, max(int(stride), 1)):
-        t = k * T
-        q_d, qd_d, qdd_d = trajectory.evaluate(t)
-        try:
-            _, g, rho1 = desired_gain(unc, q_d, qd_d, qdd_d, t, eta, method=bounds, structure=structure)
-        except UncertaintyTooLarge as exc:
-            return exc
-        if scaling == "off" and rho1 >= 1.0:
-            return UncertaintyTooLarge(f"the Perron root of beta_i Delta_ij G_j reaches {rho1:.3g} >= 1 at "
-                                       f"t = {t:.4g} s (Remark 1 test) and scaling is off", term="remark1")
-        S.append(sensitivity(g, bounds))
-        G.append(g.G)
-        rho_max = max(rho_max, rho1)
+    t = np.arange(0, ticks, max(int(stride), 1)) * T
+    unc = resolved_friction(unc, trajectory, T + delay)  # as the controller resolves it
+    try:
+        rows = desired_rows(unc, trajectory, t, np.full(unc.n, 0.1), bounds, structure)
+    except UncertaintyTooLarge as exc:
+        return exc
+    if scaling == "off" and rows["rho"].max() >= 1.0:
+        k = int(np.argmax(rows["rho"]))
+        return UncertaintyTooLarge(f"the Perron root of beta_i Delta_ij G_j reaches {rows['rho'][k]:.3g} >= 1 at "
+                                   f"t = {t[k]:.4g} s (Remark 1 test) and scaling is off", term="remark1")
     if bandwidth is None:
         return None
     lam = np.broadcast_to(np.asarray(bandwidth, dtype=float), (unc.n,))
-    rho = 1.1 * rho_max if rho_max >= 1.0 else 1.0  # the controller's Remark 2 ρ
-    return delay_refusal(loop_gain(np.array(S), np.array(G), lam, T + delay, rho), lam, T + delay)
+    rho = 1.1 * rows["rho"].max() if rows["rho"].max() >= 1.0 else 1.0  # the controller's Remark 2 ρ
+    fr = unc.friction
+    comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(), (unc.n,)),
+                                       np.abs(rows["qdd_d"]))
+    B = delay_matrix(rows["G"], lam, T + delay, comp)
+    return delay_refusal(loop_gain(rows["sens"], B, rho), lam, T + delay)
 
 
 def _largest_factor(make, certifies, tolerance: float) -> float:

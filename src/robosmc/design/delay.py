@@ -68,13 +68,28 @@ def delay_terms(q_d, qd_d, qdd_d, g, method: str, M_used: np.ndarray,
     return sensitivity(g, method), np.linalg.inv(M_used), M_used @ np.asarray(qdd_d, dtype=float) + h
 
 
-def loop_gain(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float) -> np.ndarray:
-    """Per tick, the spectral radius of ``ρ S B``, ``B = κ θ diag(G λ)``: below 1 the delay can be covered.
+def delay_matrix(G: np.ndarray, lam: np.ndarray, theta: float, friction=None) -> np.ndarray:
+    """``B`` per tick, ``δ̄ = c + B k̄``: ``κ θ diag(G λ)``, plus ``4 |R̂⁻¹| diag(φ)`` for a compensated friction.
 
-    Linear in λ (at fixed margins): ``λ / loop_gain`` is where it reaches 1.
+    ``friction = (|R̂⁻¹| per tick, φ = θ (b̂ + F̂_c/v_s) per joint, |q̈_d| per tick)``: the compensation's change
+    over θ is at most ``φ |q̈|``, with ``|q̈| <= |q̈_d| + |ë|`` and ``|ë|`` about ``4 k̄`` in the layer
+    (``|ṡ| <= λΦ + k``, ``λ|ė|`` about ``2λΦ``, ``λΦ`` about ``k̄``).
     """
-    SB = rho * S * (KAPPA * theta * G * lam)[:, None, :]
-    return np.max(np.abs(np.linalg.eigvals(SB)), axis=1)
+    ticks, n = G.shape
+    B = np.zeros((ticks, n, n))
+    B[:, np.arange(n), np.arange(n)] = KAPPA * theta * G * lam
+    if friction is not None:
+        L, phi, _ = friction
+        B += 4.0 * L * phi[None, None, :]
+    return B
+
+
+def loop_gain(S: np.ndarray, B: np.ndarray, rho: float) -> np.ndarray:
+    """Per tick, the spectral radius of ``ρ S B`` (:func:`delay_matrix`): below 1 the delay can be covered.
+
+    Linear in λ without a compensated friction (at fixed margins): ``λ / loop_gain`` is where it reaches 1.
+    """
+    return np.max(np.abs(np.linalg.eigvals(rho * S @ B)), axis=1)
 
 
 def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float) -> UncertaintyTooLarge | None:
@@ -99,13 +114,14 @@ def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> n
 
 
 def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, lam: np.ndarray, theta: float,
-                rho: float, feedback=None) -> tuple[np.ndarray, np.ndarray]:
-    """``(k(X_d), δ̄)`` per tick: ``k = ρ (k0 + S δ̄)``, ``δ̄ = a + B k̄`` (module docstring).
+                rho: float, feedback=None, friction=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(k(X_d), δ̄)`` per tick: ``k = ρ (k0 + S δ̄)``, ``δ̄ = c + B k̄`` (module docstring).
 
-    ``k̄`` is the layer feedback's gain on the desired trajectory,
-    ``feedback(k)`` (the dynamic balance's ``λΦ/β``, which lags ``k(X_d)``
-    where it falls), and at least ``k``; with ``feedback=None`` it is ``k``
-    and the pair is one linear solve, ``(I - ρ S B) k = ρ (k0 + S a)``;
+    ``c = a`` plus, for a compensated friction, ``|R̂⁻¹| (φ |q̈_d|)``; ``B`` is
+    :func:`delay_matrix`. ``k̄`` is the layer feedback's gain on the desired
+    trajectory, ``feedback(k)`` (the dynamic balance's ``λΦ/β``, which lags
+    ``k(X_d)`` where it falls), and at least ``k``; with ``feedback=None`` it
+    is ``k`` and the pair is one linear solve, ``(I - ρ S B) k = ρ (k0 + S c)``;
     otherwise that solve starts a fixed-point iteration (contracting when
     the loop gain is below 1) to a relative 1e-9.
 
@@ -127,6 +143,8 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
         Remark 2's ρ (1 when the gains are admissible).
     feedback : callable or None
         ``k(X_d) -> k̄`` along the table.
+    friction : tuple or None
+        As in :func:`delay_matrix`.
 
     Raises
     ------
@@ -134,22 +152,27 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
         ``term="delay"``, where the spectral radius of ``ρ S B`` reaches 1,
         or the iteration does not settle.
     """
-    b = KAPPA * theta * G * lam  # (ticks, n): B = diag(b)
-    exc = delay_refusal(loop_gain(S, G, lam, theta, rho), lam, theta)
+    B = delay_matrix(G, lam, theta, friction)
+    c = a if friction is None else a + np.einsum("kij,kj->ki", friction[0], friction[1] * friction[2])
+    exc = delay_refusal(loop_gain(S, B, rho), lam, theta)
     if exc is not None:
         raise exc
     n = kd0.shape[1]
-    rhs = rho * (kd0 + np.einsum("kij,kj->ki", S, a))
-    kd = np.linalg.solve(np.eye(n)[None] - rho * S * b[:, None, :], rhs[..., None])[..., 0]
+    rhs = rho * (kd0 + np.einsum("kij,kj->ki", S, c))
+    kd = np.linalg.solve(np.eye(n)[None] - rho * S @ B, rhs[..., None])[..., 0]
+
+    def dbar(k):
+        kbar = k if feedback is None else np.maximum(feedback(k), k)
+        return c + np.einsum("kij,kj->ki", B, kbar)
+
     if feedback is None:
-        return kd, a + b * kd
+        return kd, dbar(kd)
     for _ in range(200):
-        dbar = a + b * np.maximum(feedback(kd), kd)
-        new = rho * (kd0 + np.einsum("kij,kj->ki", S, dbar))
+        new = rho * (kd0 + np.einsum("kij,kj->ki", S, dbar(kd)))
         done = np.max(np.abs(new - kd)) <= 1e-9 * np.max(np.abs(new))
         kd = new
         if done:
-            return kd, a + b * np.maximum(feedback(kd), kd)
+            return kd, dbar(kd)
     raise UncertaintyTooLarge(f"the sampling and delay to cover (theta = {theta:.4g} s) with the layers' lag: the "
                               f"gains do not settle for lambda = {np.round(lam, 4).tolist()} rad/s; lower lambda",
                               term="delay")

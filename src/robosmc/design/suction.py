@@ -11,7 +11,7 @@ is what a user checks first.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -185,7 +185,8 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
     n = unc.n
     eta = np.broadcast_to(np.asarray(eta, dtype=float), (n,))
     rows = {k: np.empty((t.size, n)) for k in ("kd", "G", "beta", "c", "zeta", "beta_min", "tau_d")}
-    rows.update(rho=np.empty(t.size), sens=np.empty((t.size, n, n)), inverse=np.empty((t.size, n, n)))
+    rows.update(rho=np.empty(t.size), sens=np.empty((t.size, n, n)), inverse=np.empty((t.size, n, n)),
+                qdd_d=np.empty((t.size, n)))
     friction = unc.friction if unc.friction.active else None
     for k in range(t.size):
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
@@ -193,6 +194,7 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
                                                         structure=structure)
         for key in ("G", "beta", "c", "zeta", "beta_min"):
             rows[key][k] = getattr(g, key)
+        rows["qdd_d"][k] = qdd_d
         M = unc.nominal.M(q_d).copy()
         h = unc.nominal.h(q_d, qd_d) + (0.0 if friction is None else friction.torque(qd_d))
         rows["sens"][k], rows["inverse"][k], rows["tau_d"][k] = delay_terms(
@@ -200,20 +202,35 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
     return rows
 
 
-def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance: str):
+def resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, window: float) -> ModelUncertainty:
+    """``unc`` with its modelled friction's ``v_s`` resolved by the hold and delay ``window`` (θ = T + D, s):
+    :meth:`~robosmc.uncertainty.NominalFriction.for_sampling`, from the smallest ``R_jj`` at 50 times."""
+    if not unc.friction.active:
+        return unc
+    q = trajectory.evaluate(np.linspace(0.0, trajectory.duration, 50))[0]
+    inertia = np.min([np.diag(unc.nominal.M(qk)) for qk in q], axis=0)
+    return replace(unc, friction=unc.friction.for_sampling(window, inertia))
+
+
+def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance: str,
+                  friction=None):
     """``(k(X_d), δ̄)`` per row: times ρ (Remark 2), the sampling and the delay covered (theory §3.3).
 
     The layer feedback's gain is ``k̄ = λΦ/β`` with the dynamic balance (Φ
-    lags a falling ``k(X_d)``), ``k`` with the static one.
+    lags a falling ``k(X_d)``), ``k`` with the static one; ``friction``: the
+    compensated :class:`~robosmc.uncertainty.NominalFriction` (its change over θ joins the bound).
     """
+    theta = period + delay
     a = feedforward_change(rows["tau_d"], rows["inverse"], delay_window(period, delay))
     beta = rows["beta"]
+    comp = None if friction is None or not friction.active else (
+        np.abs(rows["inverse"]), theta * np.broadcast_to(friction.slope(), (beta.shape[1],)), np.abs(rows["qdd_d"]))
 
     def feedback(kd):
         return lam * _layers_along(kd, beta, lam, period, "dynamic") / beta
 
-    return cover_delay(rows["kd"], rows["sens"], rows["G"], a, lam, period + delay, rho,
-                       feedback=None if balance == "static" else feedback)
+    return cover_delay(rows["kd"], rows["sens"], rows["G"], a, lam, theta, rho,
+                       feedback=None if balance == "static" else feedback, friction=comp)
 
 
 def _layers_along(kd: np.ndarray, beta: np.ndarray, lam: np.ndarray, T: float, balance: str) -> np.ndarray:
@@ -345,8 +362,10 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     lam_j, T = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
     t = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T
-    rows = desired_rows(uncertainty, trajectory, t, eta, bounds, structure)
-    kd, _ = covered_gains(rows, gain_scale, lam_j, T, check_positive("delay", delay, allow_zero=True), balance)
+    D = check_positive("delay", delay, allow_zero=True)
+    unc = resolved_friction(uncertainty, trajectory, T + D)  # as the controller resolves it
+    rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
+    kd, _ = covered_gains(rows, gain_scale, lam_j, T, D, balance, unc.friction)
     beta, rho = rows["beta"], rows["rho"]
     Phi = _layers_along(kd, beta, lam_j, T, balance)
     eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
@@ -438,11 +457,12 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     T = check_positive("period", period)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
     t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
-    rows = desired_rows(uncertainty, trajectory, t, eta, bounds, structure)
+    unc = resolved_friction(uncertainty, trajectory, T + delay)
+    rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
     order = 3 if surface == "integral" else 2
     def certificate(lam):
         try:
-            kd, _ = covered_gains(rows, 1.0, lam, T, delay, balance)
+            kd, _ = covered_gains(rows, 1.0, lam, T, delay, balance, unc.friction)
         except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
             return np.full(n, np.inf)
         return _certificate_along(_layers_along(kd, rows["beta"], lam, T, balance), lam, T, order)[0].max(axis=0)
