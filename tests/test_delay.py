@@ -70,3 +70,24 @@ def test_the_certificate_holds_with_the_declared_delay(delay_samples):
     ratio = res.signals["delay_premise_ratio"]
     assert ratio.max() <= 1.0 and ratio.max() > 0.05  # the premise held, and was checked (not all zeros)
     assert m.certificate_void_from is None and m.bound_violations == 0
+
+
+def test_a_compensated_friction_adds_its_change_to_the_bound():
+    """Geared PUMA (file friction): δ̄ = a + 2θλGk + |R̂⁻¹| φ (|q̈_d| + 4k), φ = θ (b̂ + F̂_c/v_s), written out at
+    a few ticks from the model itself (static balance: k̄ = k); without the friction term the bound is smaller."""
+    from robosmc.trajectories import Quintic
+
+    puma = load("puma560")
+    traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
+    ctrl = SuctionController(ModelUncertainty.links(puma, 0.05), traj, bandwidth=20.0, period=1e-3,
+                             balance="static")
+    tb, fr = ctrl.table, ctrl.uncertainty.friction
+    phi = 1e-3 * (fr.viscous + fr.coulomb / fr.velocity_scale)
+    a = feedforward_change(tb.tau_d, tb.inverse, 1)
+    for k in (0, 300, 700):
+        q_d, _, qdd_d = traj.evaluate(k * 1e-3)
+        Linv = np.abs(np.linalg.inv(puma.mass_matrix(q_d)))
+        layer = KAPPA * 1e-3 * 20.0 * tb.G[k] * tb.kd[k]
+        friction = Linv @ (phi * (np.abs(qdd_d) + 4.0 * tb.kd[k]))
+        np.testing.assert_allclose(tb.dbar[k], a[k] + layer + friction, rtol=1e-9)
+        assert np.all(friction > 0.1 * layer)  # the friction's term matters on this arm

@@ -9,16 +9,16 @@ from robosmc.uncertainty import ModelUncertainty, NominalFriction
 
 
 def test_velocity_scale_keeps_the_compensations_loop_gain_at_one_quarter():
-    f = NominalFriction(np.array([0.1, 1.0]), np.array([0.5, 1.0]), 0.25).for_sampling(3e-4, np.array([1.0, 1e-3]))
-    np.testing.assert_allclose(f.velocity_scale, [0.01, 4.8])  # joint 1 already resolved; joint 2: 16 θ F_c / R
-    assert np.all(4 * 3e-4 * f.coulomb / (f.velocity_scale * np.array([1.0, 1e-3])) <= 0.25 + 1e-12)
+    f = NominalFriction(np.array([0.1, 1.0]), np.array([0.5, 1.0]), 0.25).for_sampling(3e-4, np.array([1.0, 1e3]))
+    np.testing.assert_allclose(f.velocity_scale, [0.01, 9.6])  # joint 1 already resolved; joint 2: 16 n θ F_c m
+    assert np.all(4 * 2 * 3e-4 * f.coulomb * np.array([1.0, 1e3]) / f.velocity_scale <= 0.25 + 1e-12)
     np.testing.assert_allclose(f.slope(), f.viscous + f.coulomb / f.velocity_scale)
 
 
 def test_the_error_bound_still_covers_a_stiffer_true_law():
     """True friction (b, F_c) within the margin and a Coulomb shape tanh(q̇/0.01) (the plant's): |f - f̂| is
     below the bound at every speed, with the raised v_s."""
-    nom = NominalFriction(np.array([0.2]), np.array([1.0]), 0.25).for_sampling(1e-4, np.array([1e-3]))
+    nom = NominalFriction(np.array([0.2]), np.array([1.0]), 0.25).for_sampling(1e-4, np.array([1e3]))
     qd = np.linspace(-3.0, 3.0, 6001)[:, None]
     for b, fc in ((0.15, 0.75), (0.25, 1.25), (0.2, 1.0)):
         true = b * qd + fc * np.tanh(qd / 0.01)
@@ -35,5 +35,7 @@ def test_the_controller_resolves_the_files_friction():
     ctrl = SuctionController(ModelUncertainty.links(puma, 0.05), traj, bandwidth=20.0, period=1e-3)
     v = np.asarray(ctrl.uncertainty.friction.velocity_scale)
     assert v.shape == (6,) and np.all(v >= 0.01)
-    R = np.min([np.diag(puma.mass_matrix(traj.position(t))) for t in np.linspace(0, 1, 50)], axis=0)
-    assert np.all(4 * 1e-3 * puma.coulomb_friction / (v * R) <= 0.25 + 1e-12)
+    m = np.max([np.abs(np.linalg.inv(puma.mass_matrix(traj.position(t)))).max(axis=0)
+                for t in np.linspace(0, 1, 50)], axis=0)
+    # every row of the compensation's loop matrix 4 |R⁻¹| diag(θ F_c / v_s) sums to at most 1/4
+    assert np.all(4 * 6 * 1e-3 * puma.coulomb_friction * m / v <= 0.25 + 1e-12)

@@ -293,29 +293,31 @@ class NominalFriction:
         return self.margin * (self.viscous * a + self.coulomb) + \
             (1 + self.margin) * self.coulomb * (1 - np.tanh(a / self.velocity_scale))
 
-    def for_sampling(self, window: float, inertia: np.ndarray) -> "NominalFriction":
+    def for_sampling(self, window: float, mobility: np.ndarray) -> "NominalFriction":
         """The same friction with each joint's ``v_s`` raised so that the held compensation is resolved.
 
         The compensation's slope at rest, ``F̂_c / v_s``, acts through the
         oldest command still applied, ``θ = T + D`` earlier (``window``): its
         change over θ is one of the terms the hold and delay's cover bounds
-        (docs/theory.md §3.3), ``θ (F̂_c / v_s) |q̈|``, and on a joint of
-        inertia ``R_jj`` it feeds the gains with about ``4 θ F̂_c / (v_s R_jj)``.
-        ``v_s,j = max(v_s, 16 θ F̂_c,j / R_jj)`` keeps that at 1/4 (a stiffer
-        compensation chatters and breaks the continuous-time argument:
-        ``reproduce certificates``, the xArm7's and Z1's wrists). The error
-        bound grows with ``v_s`` and stays valid: a plant's ``σ`` between
-        ``tanh(q̇/v)`` (``v <= v_s``) and ``sgn`` is also between
-        ``tanh(q̇/v_s)`` and ``sgn``.
+        (docs/theory.md §3.3), ``|R̂⁻¹| (φ |q̈|)`` with ``φ_j = θ F̂_c,j / v_s,j``
+        and ``|q̈|`` about ``4 k̄``, so it feeds the gains with a loop gain
+        below ``4 Σ_j |R̂⁻¹|_ij φ_j``. With ``m_j = max_i |R̂⁻¹|_ij`` (``mobility``,
+        its largest over the motion), ``v_s,j = max(v_s, 16 n θ F̂_c,j m_j)``
+        keeps every row sum at 1/4 (a stiffer compensation chatters and breaks
+        the continuous-time argument: ``reproduce certificates``, the xArm7's
+        and Z1's wrists). The error bound grows with ``v_s`` and stays valid:
+        a plant's ``σ`` between ``tanh(q̇/v)`` (``v <= v_s``) and ``sgn`` is also
+        between ``tanh(q̇/v_s)`` and ``sgn``.
 
         Parameters
         ----------
         window : float
             ``θ`` (s): the control period plus the declared delay.
-        inertia : (n,) array
-            The smallest ``R_jj`` (kg·m²) per joint on the motion.
+        mobility : (n,) array
+            ``max_i |R̂⁻¹|_ij`` per joint j (1/(kg·m²)), the largest on the motion.
         """
-        v = np.maximum(self.velocity_scale, 16.0 * window * self.coulomb / np.asarray(inertia, dtype=float))
+        n = self.coulomb.shape[0]
+        v = np.maximum(self.velocity_scale, 16.0 * n * window * self.coulomb * np.asarray(mobility, dtype=float))
         return NominalFriction(self.viscous, self.coulomb, self.margin, v)
 
     def slope(self) -> np.ndarray:

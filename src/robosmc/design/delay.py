@@ -101,7 +101,8 @@ def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float) -> Uncertai
         f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
         f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
         f"{radius[k]:.3g} >= 1 at tick {k}; lambda below {np.round(lam / radius[k], 3).tolist()} rad/s "
-        f"(the loop gain is linear in lambda), a shorter delay or a smaller declaration would pass", term="delay")
+        f"(the loop gain is linear in lambda, without a compensated friction's part), a shorter delay or a "
+        f"smaller declaration would pass", term="delay")
 
 
 def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from . import suction_core as core
 from .balance import BoundaryLayerBound
 from .bounds import block_diagonal, closed_loop
@@ -204,12 +204,19 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
 
 def resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, window: float) -> ModelUncertainty:
     """``unc`` with its modelled friction's ``v_s`` resolved by the hold and delay ``window`` (θ = T + D, s):
-    :meth:`~robosmc.uncertainty.NominalFriction.for_sampling`, from the smallest ``R_jj`` at 50 times."""
+    :meth:`~robosmc.uncertainty.NominalFriction.for_sampling`, from ``max_i |R̂⁻¹|_ij`` at 50 times."""
     if not unc.friction.active:
         return unc
     q = trajectory.evaluate(np.linspace(0.0, trajectory.duration, 50))[0]
-    inertia = np.min([np.diag(unc.nominal.M(qk)) for qk in q], axis=0)
-    return replace(unc, friction=unc.friction.for_sampling(window, inertia))
+    mobility = np.max([np.abs(np.linalg.inv(unc.nominal.M(qk))).max(axis=0) for qk in q], axis=0)
+    fr = unc.friction.for_sampling(window, mobility)
+    # a viscous compensation the sampling cannot resolve (its loop gain 4 n θ b̂_j m_j above 1/8) is not made:
+    # that joint's b̂ becomes a bound, (1 + m) b̂ |q̇|, beside the others
+    drop = 4.0 * unc.n * window * fr.viscous * mobility > 0.125
+    if not drop.any():
+        return replace(unc, friction=fr)
+    kept = NominalFriction(np.where(drop, 0.0, fr.viscous), fr.coulomb, fr.margin, fr.velocity_scale)
+    return replace(unc, friction=kept, viscous=unc.viscous + np.where(drop, (1 + fr.margin) * fr.viscous, 0.0))
 
 
 def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance: str,

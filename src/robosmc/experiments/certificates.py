@@ -44,7 +44,7 @@ from ..models.third_party import example_robot
 from ..plots import plot_tightness, plot_tracking_errors
 from ..simulation import MujocoPlant, Plant, SimulationResult, simulate
 from ..trajectories import Quintic, lkc_trajectory
-from ..uncertainty import ModelUncertainty
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .common import run_entry, write_summary
 from .run import certificate_fields
 
@@ -137,7 +137,16 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     """One arm, engine and surface: every plant run; the entries and the tightest in-box plant, written as JSON."""
     model, path, traj = arm(name, out)
     unc, refusal = declaration(model, traj, name)
-    ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5, surface=surface)
+    part = {"refused_standard": refusal, "declaration": unc.describe(), "settings": [draws, vertices],
+            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None}
+    stem = out / "parts" / f"{name}-{engine}-{surface}"
+    try:
+        ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5,
+                                 surface=surface)
+    except UncertaintyTooLarge as exc:  # not even the largest certifiable declaration: say why, run nothing
+        part.update(runs=[], worst=None, controller=None, refused=str(exc))
+        stem.with_suffix(".part.json").write_text(json.dumps(part))
+        return part
     runs, worst = [], None
     for label, pert, payload, friction, outside in plants(unc, draws, seed=11, vertices=vertices):
         plant = _plant(engine, model, path, pert, payload, friction)
@@ -153,13 +162,9 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
         runs.append(e)
         if not outside and e["tightness"] and (worst is None or max(e["tightness"]) > worst[0]):
             worst = (max(e["tightness"]), e["name"], res)
-    stem = out / "parts" / f"{name}-{engine}-{surface}"
     if worst is not None:
         worst[2].save(stem)
-    part = {"runs": runs, "worst": None if worst is None else worst[1], "refused_standard": refusal,
-            "controller": ctrl.describe(),
-            "declaration": unc.describe(), "friction_stiffness": friction_stiffness(model, traj, PERIOD)}
-    part["settings"] = [draws, vertices]
+    part.update(runs=runs, worst=None if worst is None else worst[1], controller=ctrl.describe())
     stem.with_suffix(".part.json").write_text(json.dumps(part))
     return part
 
@@ -202,7 +207,8 @@ def _claims(runs: list, arms: dict, tight: dict) -> dict:
             r["certificate_void_from"] is None for r in inside),
         "violations_detected_outside_declared_set": bool(outside) and any(
             r["bound_violations"] > 0 or r["layer_violations"] > 0 or r["diverged"] for r in outside),
-        "every_arm_certifies_the_standard_declaration": all(a["refused_standard"] is None for a in arms.values()),
+        "every_arm_certifies_the_standard_declaration": all(
+            a["refused_standard"] is None and a["refused"] is None for a in arms.values()),
         "tightness_target_met_on_every_joint": bool(targets) and all(
             t is not None and min(t["worst_per_joint"]) >= TARGET for t in targets),
     }
@@ -275,7 +281,8 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
     runs = [r for t in tasks if t[2] == "plain" for r in parts[t[:3]]["runs"]]
     integral = [r for t in tasks if t[2] == "integral" for r in parts[t[:3]]["runs"]]
     info = {a: {k: parts[(a, engines[0], "plain")][k] for k in ("refused_standard", "declaration",
-                                                                  "friction_stiffness", "controller")} for a in arms}
+                                                                  "friction_stiffness", "controller",
+                                                                  "refused")} for a in arms}
     tight, contrast_tight = _tightness(runs), _tightness(integral)
     plot_tightness(tight, out / "tightness.png")
     figures = ["tightness.png"]

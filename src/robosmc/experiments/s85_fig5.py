@@ -160,12 +160,16 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     # a run whose plant has an effect the controller was not told of is no test of the certificate: excluded, and
     # counted; a level with no run left is not a success (None); a run whose certificate went void (the delay's
     # premise failed, or a torque limit clipped) is not one either
-    clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in levels}
+    # levels whose every plant is outside the declared set (above the certifiable cap) test nothing: listed apart
+    inside = [lv for lv in levels if any(r["uncertainty_level"] == lv for r in su)]
+    clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in inside}
     within = {lv: (all(r["bound_violations"] == 0 and r["certificate_void_from"] is None for r in rs) if rs
                    else None) for lv, rs in clean.items()}
     excluded = sorted({u["kind"] for r in su for u in r["undeclared"]})
     return {"levels": list(levels), **curve, "crossing_point": alpha, "computed_torque_unstable_from": unstable,
-            "suction_within_certificate": within, "certificate_runs_checked": sum(map(len, clean.values())),
+            "suction_within_certificate": within, "levels_outside_declared_set": [lv for lv in levels
+                                                                                  if lv not in inside],
+            "certificate_runs_checked": sum(map(len, clean.values())),
             "certificate_runs_excluded": sum(1 for r in su if r["undeclared"]), "excluded_for": excluded,
             "certifiable_level": cap}
 
@@ -199,9 +203,11 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
             s < c for lv, s, c in zip(levels, curves[main]["suction"]["mean_max_error"],
                                       curves[main]["computed-torque"]["mean_max_error"])
             if lv > curves[main]["crossing_point"]),
-        # every level of every case checked (no run excluded everywhere) and no violation: else False
+        # every in-box level of every case checked (no level's runs all excluded) and no violation or void
+        # certificate: else False
         "suction_within_certificate_inside_declared_set": all(
-            all(w is True for w in v["suction_within_certificate"].values()) for v in curves.values()),
+            bool(v["suction_within_certificate"]) and all(w is True for w in v["suction_within_certificate"].values())
+            for v in curves.values()),
         "alpha_shrinks_as_lambda_grows": all(a is not None for a in alphas)
         and all(alphas[k + 1] <= alphas[k] for k in range(len(alphas) - 1)),
     }
