@@ -229,13 +229,13 @@ def _per_arm(runs: list, arms: dict) -> dict:
     return out
 
 
-def _tightness(runs: list) -> dict:
-    """Per arm: the distribution of the tightness per joint of the in-box, clean runs whose certificate held
-    throughout (worst, median, 10th percentile)."""
+def _tightness(runs: list, arms: dict) -> dict:
+    """Per arm: the distribution of the tightness per joint of the runs that test the certificate (:func:`tested`)
+    and whose certificate held throughout (worst, median, 10th percentile)."""
     out = {}
-    for name in dict.fromkeys(r["robot"] for r in runs):
-        sel = [r for r in runs if r["robot"] == name and r["tightness"] and not r["outside_declared_bounds"]
-               and clean(r) and r["certificate_void_from"] is None]
+    for name in arms:
+        sel = [r for r in tested(runs, arms) if r["robot"] == name and r["tightness"]
+               and r["certificate_void_from"] is None]
         if not sel:
             out[name] = None
             continue
@@ -283,7 +283,7 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
     info = {a: {k: parts[(a, engines[0], "plain")][k] for k in ("refused_standard", "declaration",
                                                                   "friction_stiffness", "controller",
                                                                   "refused")} for a in arms}
-    tight, contrast_tight = _tightness(runs), _tightness(integral)
+    tight, contrast_tight = _tightness(runs, info), _tightness(integral, info)
     plot_tightness(tight, out / "tightness.png")
     figures = ["tightness.png"]
     if integral:
