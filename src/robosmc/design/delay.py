@@ -118,13 +118,11 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
                 rho: float, feedback=None, friction=None) -> tuple[np.ndarray, np.ndarray]:
     """``(k(X_d), δ̄)`` per tick: ``k = ρ (k0 + S δ̄)``, ``δ̄ = c + B k̄`` (module docstring).
 
-    ``c = a`` plus, for a compensated friction, ``|R̂⁻¹| (φ |q̈_d|)``; ``B`` is
-    :func:`delay_matrix`. ``k̄`` is the layer feedback's gain on the desired
-    trajectory, ``feedback(k)`` (the dynamic balance's ``λΦ/β``, which lags
-    ``k(X_d)`` where it falls), and at least ``k``; with ``feedback=None`` it
-    is ``k`` and the pair is one linear solve, ``(I - ρ S B) k = ρ (k0 + S c)``;
-    otherwise that solve starts a fixed-point iteration (contracting when
-    the loop gain is below 1) to a relative 1e-9.
+    ``c = a`` (plus ``|R̂⁻¹| (φ |q̈_d|)`` for a compensated friction), ``B``:
+    :func:`delay_matrix`. ``k̄ = max(feedback(k), k)``, the layer feedback's
+    gain (the dynamic balance's ``λΦ/β`` lags a falling ``k(X_d)``), or ``k``:
+    then one solve, ``(I - ρ S B) k = ρ (k0 + S c)``, else that solve and a
+    fixed-point iteration (contracting below loop gain 1) to 1e-9 relative.
 
     Parameters
     ----------
@@ -174,9 +172,8 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
         kd = new
         if done:
             return kd, dbar(kd)
-    raise UncertaintyTooLarge(f"the sampling and delay to cover (theta = {theta:.4g} s) with the layers' lag: the "
-                              f"gains do not settle for lambda = {np.round(lam, 4).tolist()} rad/s; lower lambda",
-                              term="delay")
+    raise UncertaintyTooLarge(f"the hold and delay (theta = {theta:.4g} s) with the layers' lag: the gains do not "
+                              f"settle for lambda = {np.round(lam, 4).tolist()} rad/s; lower lambda", term="delay")
 
 
 class DelayAcceleration:

@@ -368,16 +368,14 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     """
     lam_j, T = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
-    t = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T
-    D = check_positive("delay", delay, allow_zero=True)
+    t, D = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T, check_positive("delay", delay, allow_zero=True)
     unc = resolved_friction(uncertainty, trajectory, T + D)  # as the controller resolves it
     rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
     kd, _ = covered_gains(rows, gain_scale, lam_j, T, D, balance, unc.friction)
-    beta, rho = rows["beta"], rows["rho"]
-    Phi = _layers_along(kd, beta, lam_j, T, balance)
+    Phi = _layers_along(kd, rows["beta"], lam_j, T, balance)
     eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
-    return PrecisionPrediction(t=t, k_desired=kd, beta=beta, Phi=Phi, error_bound=eb, velocity_bound=vb,
-                               perron_root=rho, bandwidth=lam_j.copy(), surface=surface, balance=balance)
+    return PrecisionPrediction(t=t, k_desired=kd, beta=rows["beta"], Phi=Phi, error_bound=eb, velocity_bound=vb,
+                               perron_root=rows["rho"], bandwidth=lam_j.copy(), surface=surface, balance=balance)
 
 
 @dataclass(frozen=True)
@@ -458,10 +456,9 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     """
     from .bandwidth import bandwidth_limit
     n = uncertainty.n
-    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy()
+    need, T = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy(), check_positive("period", period)
     if np.any(~np.isfinite(need)) or np.any(need <= 0):
         raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
-    T = check_positive("period", period)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
     t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
     unc = resolved_friction(uncertainty, trajectory, T + delay)
