@@ -16,7 +16,8 @@ What it does to the file, and why:
 - joint armature, damping and friction loss act as the file says;
 - the torque limits are the file's ``actuatorfrcrange`` or ``ctrlrange`` of
   the joint's motor, else none;
-- a payload is a body added at the tip through ``MjSpec``.
+- a payload is a body added at the tip through ``MjSpec``, and a
+  perturbation scales the file's bodies there too (before compiling);
 
 Refused with a clear error: free joints and floating bases, tendons and
 equality constraints (the controller's Pinocchio model cannot represent
@@ -95,6 +96,8 @@ class MujocoPlant:
             spec = mj.MjSpec.from_file(str(self.path))
         except Exception as exc:  # MuJoCo raises ValueError / RuntimeError with its own message
             raise ModelError(f"MuJoCo cannot read {str(self.path)!r}: {exc}") from exc
+        if perturbation is not None:  # on the file's bodies, before the payload joins them
+            _perturb(spec, perturbation)
         if payload:
             check_positive("payload", payload)
             name, at = self._tip(spec, tip_body)
@@ -127,8 +130,6 @@ class MujocoPlant:
             m.dof_armature[:] = as_vector("armature", armature, m.nv)
         if damping is not None:
             m.dof_damping[:] = as_vector("damping", damping, m.nv)
-        if perturbation is not None:
-            _perturb(mj, m, perturbation)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
         self.integrator = integrator
         self._n = int(m.nv)
@@ -242,41 +243,44 @@ class MujocoPlant:
         return advance
 
 
-def _perturb(mj, m, perturbation) -> None:
-    """Apply a :class:`~robosmc.models.Perturbation`'s link factors to a compiled MuJoCo model, in place.
+def _perturb(spec, perturbation) -> None:
+    """Apply a :class:`~robosmc.models.Perturbation`'s link factors to the file's bodies in an ``MjSpec``, in place.
 
     The body that carries joint k and every body welded to it (no joint of
-    its own) get ``mass * f_m`` and principal inertias ``* f_I``; the
-    joint's body gets its centre of mass ``* f_c`` (a link that is several
-    welded bodies refuses ``f_c != 1``: no single lever to scale). Length
-    factors and the perturbation's payload are refused here (the payload is
-    the plant's own ``payload``). Then ``mj_setConst`` derives the rest.
+    its own, below it) get ``mass * f_m`` and inertia ``* f_I`` (about their
+    centres of mass); the joint's body gets its centre of mass ``* f_c`` (a
+    link that is several welded bodies refuses ``f_c != 1``: no single lever
+    to scale). Every such body must state its inertia (``<inertial>``): one
+    computed from geoms is not the file's number to scale. Length factors
+    and the perturbation's payload are refused here (the payload is the
+    plant's own ``payload``).
     """
-    if perturbation.n != m.nv:
-        raise InvalidParameter(f"perturbation is for {perturbation.n} links, the MuJoCo model has {m.nv} joints")
+    joints = [b for b in spec.bodies if len(b.joints)]
+    if perturbation.n != len(joints):
+        raise InvalidParameter(f"perturbation is for {perturbation.n} links, the MuJoCo model has {len(joints)} "
+                               "jointed bodies")
     if any(f != 1.0 for f in perturbation.length) or perturbation.payload:
         raise InvalidParameter("perturbation: length factors and a payload are not applied to a MuJoCo model "
                                "(use the plant's payload)")
-    for k in range(m.nv):
-        b = int(m.jnt_bodyid[m.dof_jntid[k]])
-        welded = [c for c in range(m.nbody) if _welded_to(m, c, b)]
+    for k, b in enumerate(joints):
+        welded = _welded(b)
         if welded and perturbation.com[k] != 1.0:
             raise InvalidParameter(f"perturbation.com[{k}]: joint {k + 1} carries {len(welded) + 1} welded bodies; "
                                    "its centre of mass cannot be scaled as one lever")
         for c in [b] + welded:
-            m.body_mass[c] *= perturbation.mass[k]
-            m.body_inertia[c] *= perturbation.inertia[k]
-        m.body_ipos[b] *= perturbation.com[k]
-    mj.mj_setConst(m, mj.MjData(m))
+            if not c.explicitinertial:
+                raise InvalidParameter(f"perturbation: body {c.name!r} has no <inertial> (its inertia would come "
+                                       "from its geoms); give it one to perturb it")
+            c.mass = c.mass * perturbation.mass[k]
+            c.inertia = np.asarray(c.inertia) * perturbation.inertia[k]
+            c.fullinertia = np.asarray(c.fullinertia) * perturbation.inertia[k]
+        b.ipos = np.asarray(b.ipos) * perturbation.com[k]
 
 
-def _welded_to(m, c: int, b: int) -> bool:
-    """Body ``c`` hangs from body ``b`` through bodies without joints (``c != b``)."""
-    if c == b or m.body_jntnum[c]:
-        return False
-    parent = int(m.body_parentid[c])
-    while parent != b:
-        if parent == 0 or m.body_jntnum[parent]:
-            return False
-        parent = int(m.body_parentid[parent])
-    return True
+def _welded(body) -> list:
+    """The bodies hanging from ``body`` through bodies without joints (depth first)."""
+    out = []
+    for c in body.bodies:
+        if not len(c.joints):
+            out += [c] + _welded(c)
+    return out
