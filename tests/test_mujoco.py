@@ -207,3 +207,19 @@ def test_the_default_tip_is_the_last_moving_body_in_both_engines(tmp_path):
     M = np.zeros((2, 2))
     mujoco.mj_fullM(mp.model, mp.data, M)
     np.testing.assert_allclose(M, true.mass_matrix(q), atol=1e-8)  # MuJoCo's payload body has 1e-9 inertias
+
+
+def test_a_perturbation_needs_the_files_own_inertias(tmp_path):
+    """A body whose inertia MuJoCo would compute from its geoms is refused; a massless frame is left alone."""
+    def arm(link: str):
+        f = tmp_path / f"{len(link)}.xml"
+        f.write_text(f"""<mujoco><worldbody><body name="a"><joint name="j" type="hinge" axis="0 0 1"/>
+            {link}<body name="frame" pos="0.1 0 0"/></body></worldbody></mujoco>""")
+        return f
+
+    explicit = arm('<inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>')
+    plant = MujocoPlant(explicit, perturbation=Perturbation.uniform(1, mass=2.0, inertia=2.0))
+    assert plant.model.body_mass[1] == pytest.approx(2.0) and plant.model.body_mass[2] == 0.0
+    with pytest.raises(InvalidParameter, match="body 'a' has no <inertial>"):
+        MujocoPlant(arm('<geom type="sphere" size="0.05" pos="0.1 0 0"/>'),
+                    perturbation=Perturbation.uniform(1, mass=2.0))

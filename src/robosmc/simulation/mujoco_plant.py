@@ -250,8 +250,9 @@ def _perturb(spec, perturbation) -> None:
     its own, below it) get ``mass * f_m`` and inertia ``* f_I`` (about their
     centres of mass); the joint's body gets its centre of mass ``* f_c`` (a
     link that is several welded bodies refuses ``f_c != 1``: no single lever
-    to scale). Every such body must state its inertia (``<inertial>``): one
-    computed from geoms is not the file's number to scale. Length factors
+    to scale). Every such body with geoms must state its inertia
+    (``<inertial>``): one computed from geoms is not the file's number to
+    scale; a body with neither is a massless frame and is left alone. Length factors
     and the perturbation's payload are refused here (the payload is the
     plant's own ``payload``).
     """
@@ -269,8 +270,10 @@ def _perturb(spec, perturbation) -> None:
                                    "its centre of mass cannot be scaled as one lever")
         for c in [b] + welded:
             if not c.explicitinertial:
-                raise InvalidParameter(f"perturbation: body {c.name!r} has no <inertial> (its inertia would come "
-                                       "from its geoms); give it one to perturb it")
+                if len(c.geoms):
+                    raise InvalidParameter(f"perturbation: body {c.name!r} has no <inertial> (its inertia would "
+                                           "come from its geoms); give it one to perturb it")
+                continue  # a massless frame (no inertial, no geoms): nothing to scale
             c.mass = c.mass * perturbation.mass[k]
             c.inertia = np.asarray(c.inertia) * perturbation.inertia[k]
             c.fullinertia = np.asarray(c.fullinertia) * perturbation.inertia[k]
