@@ -96,38 +96,69 @@ def test_filtered_bound_equals_the_paper_for_a_constant_layer(n):
     np.testing.assert_allclose(b.bound(0.7, 6.0), precision_bounds(0.7, 6.0, n), rtol=1e-12)
 
 
-def test_order_three_bound_is_tighter_than_the_paper_and_above_the_worst_case():
-    """x = ∫e: Φ/λ on e and 2.5Φ on ė (paper 2Φ/λ, 4Φ); the worst s with |s| <= Φ reaches 2/(eλ) and 2 + 2e⁻²."""
-    lam, phi, dt = 6.0, 0.7, 1e-4
-    b = BoundaryLayerBound(3, dt)
-    np.testing.assert_allclose(b.reset(phi, lam), [phi / lam**2, phi / lam, 2.5 * phi], rtol=1e-12)
-    paper = precision_bounds(phi, lam, 3)
-    assert b.bound(phi, lam)[1] == pytest.approx(paper[1] / 2) and b.bound(phi, lam)[2] < paper[2]
-    # the adversarial s = Φ sgn(h(T - t)) attains the L1 gain of h (e: h = (1 - λt) e^{-λt}), simulated exactly
-    T = 3.0
-    t = np.arange(0.0, T, dt)
-    s = phi * np.sign((1 - lam * (T - t)) * np.exp(-lam * (T - t)))
-    M = np.array([[0.0, 1.0, 0.0], [-lam**2, -2 * lam, 1.0], [0.0, 0.0, 0.0]])  # [∫e, e, s]
-    E = expm(M * dt)
+def test_order_three_bound_is_the_exact_l1_gain_for_a_constant_layer():
+    """x = ∫e, e = p/(p+λ)² s: ∫|(1 - λt)e^{-λt}| dt = 2/(eλ) and ė: 1 + ∫|λ(λt - 2)e^{-λt}| dt = 2 + 2e⁻² (by hand:
+    the integrals split at λt = 1 and 2), against the paper's 2Φ/λ and 4Φ."""
+    lam, phi = 6.0, 0.7
+    b = BoundaryLayerBound(3, 1e-3)
+    hand = [phi / lam**2, 2 / (np.e * lam) * phi, (2 + 2 * np.exp(-2)) * phi]
+    np.testing.assert_allclose(b.reset(phi, lam), hand, rtol=1e-12)
+    for _ in range(700):
+        b.step(phi, lam)
+    np.testing.assert_allclose(b.bound(phi, lam), hand, rtol=1e-12)
+    assert b.exact
+
+
+def _adversarial_error(phis, dt, lam, T_end, kernel, derivative, sub=20, past=4.0):
+    """|x̃^(i)(T_end)| for s = Φ(τ) sgn(kernel(T_end - τ)) (Φ held per sample, Φ(0) before t = 0), the error chain
+    ``[∫e, e]'' = [e, s - 2λe - λ²∫e]`` discretised exactly with s held per sub-step (sign at the sub-step's
+    middle)."""
+    h = dt / sub
+    M = np.array([[0.0, 1.0, 0.0], [-(lam**2), -2 * lam, 1.0], [0.0, 0.0, 0.0]])
+    E = expm(M * h)
     z = np.zeros(2)
-    for sk in s:
-        z = (E @ np.append(z, sk))[:2]
-    assert abs(z[1]) == pytest.approx(2 / (np.e * lam) * phi, rel=1e-3)  # the exact L1 gain, reached
-    assert abs(z[1]) <= b.bound(phi, lam)[1]  # and the certificate is above it: 0.74 of it
-    assert abs(z[1]) / b.bound(phi, lam)[1] == pytest.approx(2 / np.e, rel=1e-3)
-    # a shrinking layer, the same adversarial s: the filtered certificate (held Φ per sample) still covers it
-    dt2 = 1e-3
-    t2 = np.arange(0.0, T, dt2)
-    phis = 0.2 + 0.5 * np.exp(-2.0 * t2)
-    s2 = phis * np.sign((1 - lam * (T - t2)) * np.exp(-lam * (T - t2)))
-    E2 = expm(M * dt2)
-    z, moving = np.zeros(2), BoundaryLayerBound(3, dt2)
-    moving.reset(phis[0], lam)
-    for pk, sk in zip(phis, s2):
-        B = moving.bound(pk, lam)
-        assert abs(z[1]) <= B[1] + 1e-12 and abs(z[0]) <= B[0] + 1e-12
-        moving.step(pk, lam)
-        z = (E2 @ np.append(z, sk))[:2]
+    for tau in np.arange(-past, T_end - h / 2, h) + h / 2:
+        level = phis[0] if tau < 0 else phis[int(tau // dt)]
+        z = (E @ np.append(z, level * np.sign(kernel(T_end - tau))))[:2]
+    if derivative == 1:
+        return abs(z[1])
+    smooth = -2 * lam * z[1] - lam**2 * z[0]  # ė = s - 2λe - λ²∫e: the smooth part, >= 0 for this s
+    return abs(phis[int(round(T_end / dt))] + smooth)  # s(T_end) = +Φ: the δ part adds
+
+
+@pytest.mark.parametrize("lam, dt", [(6.0, 1e-3), (10.0, 1e-3), (7.3, 2e-3)])
+def test_order_three_bound_is_attained_by_the_worst_s_while_the_layer_moves(lam, dt):
+    """The worst s with |s| <= Φ(t) (Φ moving both ways, held per sample) reaches the certificate at the chosen
+    tick and never exceeds it: the bound is exact, for e and ė, with the sign change at a fractional sample
+    (λ = 6, 7.3) and on one (λ = 10, T = 100 samples). The sub-step sign leaves a second-order loss: rel 1e-4."""
+    N = 400
+    t = dt * np.arange(N)
+    phis = 0.2 + 0.5 * np.exp(-2.0 * t) + 0.1 * np.sin(9.0 * t)
+    b = BoundaryLayerBound(3, dt)
+    b.reset(phis[0], lam)
+    bounds = []
+    for pk in phis:
+        bounds.append(b.advance(pk, lam))
+    K = N - 1
+    e_kernel = lambda u: (1 - lam * u) * np.exp(-lam * u)  # noqa: E731
+    v_kernel = lambda u: lam * (lam * u - 2) * np.exp(-lam * u)  # noqa: E731
+    e_worst = _adversarial_error(phis, dt, lam, K * dt, e_kernel, 1)
+    v_worst = _adversarial_error(phis, dt, lam, K * dt, v_kernel, 2)
+    assert e_worst <= bounds[K][1] + 1e-12 and e_worst == pytest.approx(bounds[K][1], rel=1e-4)
+    assert v_worst <= bounds[K][2] + 1e-12 and v_worst == pytest.approx(bounds[K][2], rel=1e-4)
+
+
+def test_order_three_bound_falls_back_to_the_majorants_when_lambda_moves():
+    b = BoundaryLayerBound(3, 1e-3)
+    b.reset(0.7, 6.0)
+    assert b.exact
+    for _ in range(3000):
+        b.step(0.7, 8.0)
+    assert not b.exact
+    # Φ/λ, 2.5Φ once the switch from λ = 6 has decayed (3 s at rate 8: e^-24 times a polynomial, ~4e-9)
+    np.testing.assert_allclose(b.bound(0.7, 8.0), [0.7 / 64, 0.7 / 8, 2.5 * 0.7], rtol=1e-7)
+    b.reset(0.7, 8.0)
+    assert b.exact
 
 
 @pytest.mark.parametrize("n", [2, 3])

@@ -115,6 +115,35 @@ def test_rigorous_closed_loop_bounds_hold_for_members_of_the_set():
     np.testing.assert_allclose(paper.dh, Linv @ (0.05 * np.abs(unc.nominal.bias(q, qd))), rtol=1e-12, atol=1e-15)
 
 
+def _perron_with_nominal_at(unc, q, c):
+    """ρ(P) with the nominal moved to θ̂ + Σ c_d w_d φ_d inside the box: R̂ = R(θ̂) + Σ c_d w_d R_d and the box's
+    half-widths about it w_d (1 + |c_d|), P = Σ w_d (1 + |c_d|) |R̂⁻¹ R_d| (theory.md §3.2, computed here)."""
+    R_d, _ = direction_terms_regressor(unc, q, np.zeros(unc.n))
+    w = unc.weights
+    R_hat = unc.nominal.mass_matrix(q) + np.tensordot(c * w, R_d, 1)
+    P = np.tensordot(w * (1 + np.abs(c)), np.abs(np.linalg.solve(R_hat, R_d)), 1)
+    return float(max(abs(np.linalg.eigvals(P))))
+
+
+@pytest.mark.parametrize("name, payload", [("lkc3", 0.1), ("puma560_dd", 0.5)])
+def test_the_box_centre_is_the_nominal_with_the_smallest_perron_root(name, payload):
+    """The nominal R̂ that minimises ρ(P) (issue 11's candidate slack): along a scaling of R̂,
+    ρ(P_γ) = |1/γ - 1| + ρ(P)/γ >= ρ(P) (theory.md §3.2); moving the nominal anywhere in the box raises it too,
+    checked over random shifts at random states. The production bound is the centre's."""
+    arm = load(name)
+    unc = ModelUncertainty.links(arm, 0.1, payload=payload)
+    rng = np.random.default_rng(3)
+    m = unc.weights.size
+    for _ in range(4):
+        q, _, _ = random_state(arm, rng)
+        centre = _perron_with_nominal_at(unc, q, np.zeros(m))
+        assert closed_loop(unc, q, np.zeros(unc.n)).perron_bound >= centre - 1e-12  # an upper bound of the same ρ
+        for scale in (0.02, 0.2):
+            for _ in range(6):
+                shifted = _perron_with_nominal_at(unc, q, rng.uniform(-scale, scale, m))
+                assert shifted >= centre, (q, shifted, centre)
+
+
 def test_too_much_uncertainty_is_a_clear_error():
     arm = load("puma560_dd")
     unc = ModelUncertainty.links(arm, 0.9)

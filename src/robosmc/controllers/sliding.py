@@ -39,7 +39,9 @@ Each tick records, per channel: ``s``, ``Phi``, ``k``, ``kbar``,
 ``s_over_Phi`` (boundary-layer laws), ``lambda``, ``u``; and, over the
 stacked state, ``x_tilde`` and ``precision_bound`` (boundary-layer laws).
 The bound is :class:`robosmc.design.BoundaryLayerBound`: ``(2λ)^i Φ/λ^(n-1)``
-for a constant Φ, and a rigorous filtered version of it while Φ moves.
+for a constant Φ and n <= 2 (``2Φ/(eλ)`` and ``2.27Φ`` on the last two
+derivatives for n = 3, the exact L1 gains), and a rigorous filtered version
+of it while Φ moves.
 """
 
 from __future__ import annotations

@@ -68,10 +68,10 @@ where <= 1), ``certificate_void`` (1 where that premise fails, where the command
 bounded at the measured state, so the margins of the desired state were
 used, or where ``A`` is not admissible there and was scaled at that state
 alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
-(``|ė_i|``): ``Φ_i/λ`` and ``2.5Φ_i`` for the integral surface (the paper's
-``2Φ_i/λ`` and ``4Φ_i`` tightened, docs/theory.md §2.3), ``Φ_i/λ`` and
-``2Φ_i`` for the plain one, for a constant Φ (the filtered, rigorous
-version of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
+(``|ė_i|``): ``2Φ_i/(eλ)`` and ``(2 + 2e⁻²)Φ_i`` for the integral surface
+(the exact L1 gains; the paper's ``2Φ_i/λ`` and ``4Φ_i``, docs/theory.md
+§2.3), ``Φ_i/λ`` and ``2Φ_i`` for the plain one, for a constant Φ (the
+exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 """
 
 from __future__ import annotations

@@ -1,7 +1,6 @@
 """Design helpers: bandwidth limits, balance conditions, precision bounds (S85 §2)."""
 
 from .balance import (
-    BoundaryLayerBound,
     BandwidthFilter,
     DesignValue,
     balance_width,
@@ -14,10 +13,26 @@ from .balance import (
     recentre_gain_margin,
     static_boundary_layer,
 )
-from .lkc import FilterBound, TheoremCheck, TubeSearch, check_theorems, filter_bound, filter_matrix, search_N_M
 from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
+from .bounds import (
+    METHODS,
+    ClosedLoopBounds,
+    block_diagonal,
+    closed_loop,
+    delta_bounds,
+    direction_terms,
+)
 from .certifiable import Refusal, largest_certifiable, refusal_of
-from .bounds import METHODS, ClosedLoopBounds, block_diagonal, closed_loop, delta_bounds, direction_terms
+from .certificate import BoundaryLayerBound
+from .lkc import (
+    FilterBound,
+    TheoremCheck,
+    TubeSearch,
+    check_theorems,
+    filter_bound,
+    filter_matrix,
+    search_N_M,
+)
 from .suction import (
     GainMargins,
     PrecisionDesign,

@@ -17,13 +17,13 @@ boundary-layer thickness Φ and width ``ε = Φ / λ^(n-1)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
 from scipy.linalg import expm
 
 from ..errors import InvalidParameter, check_positive
 from . import suction_core as core
+from .certificate import check_order as _check_order
 
 
 @dataclass(frozen=True)
@@ -53,12 +53,6 @@ def _check_beta(beta: float) -> float:
     if not (np.isfinite(b) and b >= 1.0):
         raise InvalidParameter(f"beta (gain margin) must be finite and >= 1, got {beta!r}")
     return b
-
-
-def _check_order(n: int) -> int:
-    if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise InvalidParameter(f"order n must be a whole number >= 1, got {n!r}")
-    return int(n)
 
 
 def recentre_gain_margin(beta_min: float, beta_max: float) -> tuple[float, float]:
@@ -300,121 +294,3 @@ class BandwidthFilter:
         """Advance one sample with λ_desired held; return the new ``(λ, λ̇)``."""
         self.state = self._Ad @ self.state + self._Bd * float(desired)
         return self.value
-
-
-#: Order 3 (the manipulators' integral surface): ``B_i = Σ coefficient λ^power c_index`` per derivative i, with
-#: ``c_j = (p+λ)^{-j} Φ``; majorants ``g_i >= |h_i|`` of the impulse responses (docs/theory.md §2.3)
-ORDER3_ROWS = (
-    ((0, 1.0, 2),),  # ∫e: 1/(p+λ)², a positive kernel (exact)
-    ((0, 1.0, 1), (1, -1.0, 2), (2, 1.0, 3)),  # e: g = (1 - λt + (λt)²/2) e^{-λt} >= |(1 - λt) e^{-λt}|
-    ((0, 1.0, 0), (1, 2.0, 1), (2, -1.0, 2), (3, 0.5, 3)),  # ė: δ + λ(2 - λt + (λt)²/4) e^{-λt}
-)
-
-
-def _rows(n: int) -> tuple:
-    """The certificate's rows ``(power of λ, coefficient, cascade index)`` for order ``n``.
-
-    Orders 1 and 2 and ``n >= 4``: ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}``
-    (exact L1 gains for n <= 2); order 3: :data:`ORDER3_ROWS`.
-    """
-    if n == 3:
-        return ORDER3_ROWS
-    return tuple(tuple((m, float(comb(i, m)), n - 1 - i + m) for m in range(i + 1)) for i in range(n))
-
-
-class BoundaryLayerBound:
-    """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
-
-    ``x̃^(i) = h_i * s`` with ``h_i`` the impulse response of
-    ``p^i/(p+λ)^(n-1)`` (``p = d/dt``). For any kernel ``g_i >= |h_i|``,
-    ``|s| <= Φ`` gives ``|x̃^(i)(t)| <= (g_i * Φ)(t) =: B_i``: a linear filter
-    of Φ, computed from the cascade ``c_j = (p+λ)^{-j} Φ``. For n <= 2 and
-    for ``n >= 4``, ``g_i`` is the impulse response of
-    ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}`` (each factor of ``h_i`` bounded by a
-    positive one), ``(2λ)^i Φ/λ^(n-1)`` for a constant Φ: the paper's bound,
-    and the exact L1 gain for n <= 2. For n = 3 (x = ∫e) the majorants of
-    :data:`ORDER3_ROWS` give ``Φ/λ`` on ``e`` and ``2.5 Φ`` on ``ė`` for a
-    constant Φ, against the paper's ``2Φ/λ`` and ``4Φ`` (the exact L1 gains
-    are ``2/(eλ) = 0.74/λ`` and ``2 + 2e⁻² = 2.27``; docs/theory.md §2.3).
-    For a shrinking Φ the bound lags, as the error does. The filter states
-    start in steady state for Φ(0), which is rigorous when the error starts
-    inside the layer's bound (g >= 0). With a time-varying λ the cascade
-    uses the current λ (exact for n = 2; a frozen-λ approximation for n >= 3).
-
-    Parameters
-    ----------
-    n : int
-        Order of the system (derivatives 0..n-1 are bounded).
-    dt : float
-        Sample period (s); Φ is held over each sample, as the controller does.
-    channels : int or None
-        ``None``: one channel, scalar Φ and λ. An integer: that many
-        independent channels, Φ and λ arrays of that length (vectorised).
-    """
-
-    def __init__(self, n: int, dt: float, channels: int | None = None) -> None:
-        self.n = _check_order(n)
-        self.dt = check_positive("dt", dt)
-        self.channels = channels
-        self._size = 1 if channels is None else int(channels)
-        self._lam = None
-        self._rows = _rows(self.n)
-        self._m = max(idx for row in self._rows for _, _, idx in row)  # cascade stages c_1..c_m
-        self._c = np.zeros((self._size, self._m))
-
-    def _vec(self, x) -> np.ndarray:
-        a = np.asarray(x, dtype=float)
-        return a if a.shape == (self._size,) else np.ascontiguousarray(np.broadcast_to(a, (self._size,)))
-
-    def _out(self, B: np.ndarray) -> np.ndarray:
-        return B[0] if self.channels is None else B
-
-    def reset(self, thickness, bandwidth) -> np.ndarray:
-        """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
-        phi, lam = self._vec(thickness), self._vec(bandwidth)
-        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
-        return self.bound(thickness, bandwidth)
-
-    def _discretise(self, lam: np.ndarray) -> None:
-        m = self._m
-        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, m + 1))
-        for j, lm in enumerate(lam):
-            A = np.zeros((m + 1, m + 1))
-            for k in range(m):
-                A[k, k] = -lm
-                A[k, k - 1 if k else m] = 1.0  # stage k is fed by stage k-1; stage 0 by Φ (last slot)
-            E = expm(A * self.dt)
-            Ad[j], Bd[j] = E[:m, :m], E[:m, m]
-            for i, row in enumerate(self._rows):  # B_i = Σ coefficient λ^power c_index, c_0 = Φ
-                for power, coefficient, index in row:
-                    W[j, i, index] += coefficient * lm**power
-        self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
-
-    def _ensure(self, lam: np.ndarray) -> None:
-        if self._lam is None or (lam != self._lam).any():
-            self._discretise(lam)
-
-    def bound(self, thickness, bandwidth) -> np.ndarray:
-        """``B_i`` for ``i = 0..n-1`` from the current states and Φ (shape ``(n,)`` or ``(channels, n)``)."""
-        lam = self._vec(bandwidth)
-        self._ensure(lam)
-        return self._out(core.layer_bound(self._W, self._c, self._vec(thickness)))
-
-    def step(self, thickness, bandwidth) -> None:
-        """Advance one sample with Φ and λ held."""
-        lam = self._vec(bandwidth)
-        self._ensure(lam)
-        self._c = core.layer_step(self._Ad, self._Bd, self._c, self._vec(thickness))
-
-    def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:
-        """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on.
-
-        ``same_bandwidth=True`` promises λ is the value of the previous call
-        (the 1 kHz path of a controller that knows it): the check is skipped.
-        """
-        phi, lam = self._vec(thickness), self._vec(bandwidth)
-        if not same_bandwidth:
-            self._ensure(lam)
-        out = core.layer_bound(self._W, self._c, phi)
-        self._c = core.layer_step(self._Ad, self._Bd, self._c, phi)
-        return self._out(out)

@@ -5,7 +5,7 @@ trajectory and λ, this computes what the controller will use and what it
 guarantees: the gain margins (46)-(48), the gains on the desired trajectory
 ``k_i(X_d, t)`` (A2)/(A4) with every ``sat`` zero, the boundary layers from
 the static or dynamic balance, and the precision certificate per joint over
-time (``|e_i| <= Φ_i/λ``, ``|ė_i| <= 2.5Φ_i`` for the integral surface). This
+time (``|e_i| <= 2Φ_i/(eλ)``, ``|ė_i| <= 2.27Φ_i`` for the integral surface). This
 is what a user checks first.
 """
 
@@ -19,7 +19,7 @@ from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from . import suction_core as core
-from .balance import BoundaryLayerBound
+from .certificate import BoundaryLayerBound
 from .bounds import block_diagonal, closed_loop
 from .delay import cover_delay, delay_terms, delay_window, feedforward_change
 
@@ -325,7 +325,7 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     Φ follows the static balance (``Φ_i = max_t β_i k_i(X_d)/λ``) or the
     dynamic balance (27)-(30) evaluated at the desired states, advanced by
     the same exact per-sample update the controller uses; the bounds are
-    :class:`~robosmc.design.BoundaryLayerBound` (``Φ/λ``, ``2.5Φ`` for a
+    :class:`~robosmc.design.BoundaryLayerBound` (``2Φ/(eλ)``, ``2.27Φ`` for a
     constant Φ with the integral surface). The controller's own Φ differs
     only through β at the actual state.
 
@@ -418,7 +418,7 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
                             structure=None, tolerance: float = 1e-3) -> PrecisionDesign:
     """The per-joint λ (and so the boundary layers) that achieve ``precision``, within the bandwidth limits.
 
-    Each joint's certificate (:func:`predict_precision`, ``Φ/λ`` with ``Φ``
+    Each joint's certificate (:func:`predict_precision`, ``0.74Φ/λ`` with ``Φ``
     about ``βk/λ``) falls as λ rises until the covered hold and delay make
     ``k(X_d)`` grow (theory §3.3); below the λ of its smallest certificate
     (within Remark 1's limit, :func:`~robosmc.design.bandwidth_limit`) a

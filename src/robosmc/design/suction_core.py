@@ -389,6 +389,45 @@ def layer_step(Ad, Bd, cst, phi):
 
 
 @njit(cache=True)
+def layer_tail(V, hist, head, lags, out):
+    """Add the exact order-3 tails to ``out`` in place: ``out_ji += V_ji · hist_j[head - lag_ji]`` (a ring of past
+    ``[Φ, c]``; :class:`robosmc.design.BoundaryLayerBound`)."""
+    n, order = lags.shape
+    L, w = hist.shape[1], hist.shape[2]
+    for j in range(n):
+        for i in range(order):
+            if lags[j, i] == 0:
+                continue
+            slot = (head - lags[j, i]) % L
+            acc = 0.0
+            for q in range(w):
+                acc += V[j, i, q] * hist[j, slot, q]
+            out[j, i] += acc
+
+
+@njit(cache=True)
+def layer_push(hist, head, phi, cst):
+    """Write this tick's ``[Φ, c]`` into the ring at ``head``; return the next head."""
+    n, m = cst.shape
+    for j in range(n):
+        hist[j, head, 0] = phi[j]
+        for q in range(m):
+            hist[j, head, q + 1] = cst[j, q]
+    return (head + 1) % hist.shape[1]
+
+
+@njit(cache=True)
+def layer_advance(W, V, cst, phi, hist, head, lags, Ad, Bd):
+    """One tick of the certificate filter in one call: the bound now (with the exact order-3 tails when ``hist``
+    has rows), this tick written into the ring, the states one sample on. Returns ``(bound, states, head)``."""
+    out = layer_bound(W, cst, phi)
+    if hist.shape[1] > 0:
+        layer_tail(V, hist, head, lags, out)
+        head = layer_push(hist, head, phi, cst)
+    return out, layer_step(Ad, Bd, cst, phi), head
+
+
+@njit(cache=True)
 def spd_solve(A, b):
     """``A⁻¹ b`` for a symmetric positive-definite ``A`` (an inertia matrix) by Cholesky, in plain loops (no
     LAPACK call: faster for the 2-12 dimensional matrices here)."""

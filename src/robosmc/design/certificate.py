@@ -1,0 +1,233 @@
+"""The certificate while Φ moves: ``|s| <= Φ`` turned into bounds on ``x̃, ..., x̃^(n-1)`` (docs/theory.md §2.3).
+
+``x̃^(i) = h_i * s`` with ``h_i`` the impulse response of ``p^i/(p+λ)^(n-1)``
+(``p = d/dt``). For any kernel ``g_i >= |h_i|``, ``|s| <= Φ`` gives
+``|x̃^(i)(t)| <= (g_i * Φ)(t) =: B_i``, a linear filter of Φ computed from the
+cascade ``c_j = (p+λ)^{-j} Φ``. ``g_i = |h_i|`` is the exact bound, for any
+Φ(t): the adversarial ``s = Φ sgn h_i(t - ·)`` attains it.
+
+- n <= 2: ``h_i`` does not change sign (or is ``δ - λe^{-λt}``, whose two parts
+  add in absolute value), so ``g_i`` is the impulse response of
+  ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}``: exact, ``(2λ)^i Φ/λ^(n-1)`` for a
+  constant Φ (the paper's bound).
+- n = 3 (the manipulators' integral surface, x = ∫e): ``h_1 = (1 - λt)e^{-λt}``
+  changes sign once, at ``T_1 = 1/λ``, and ``h_2 = δ + λ(λt - 2)e^{-λt}`` once, at
+  ``T_2 = 2/λ``. ``|h| = ±(h - 2 h 1[t > T])``, and ``∫_T^∞ h(τ)Φ(t - τ)dτ`` is the
+  free response over ``T`` of the cascade's state at ``t - T``. The filter keeps
+  its past states (a ring of ``2/(λ dt) + 1`` samples per channel) and is exact:
+  ``2/(eλ) Φ = 0.74Φ/λ`` on ``e`` and ``(2 + 2e⁻²)Φ = 2.27Φ`` on ``ė`` for a
+  constant Φ (the paper's ``2Φ/λ`` and ``4Φ``).
+  With a λ that moves after the start (time-varying bandwidth) the past states
+  belong to another λ; from then on the filter uses the polynomial majorants
+  :data:`ORDER3_ROWS` (``Φ/λ`` and ``2.5Φ``) with the current λ, a frozen-λ
+  approximation.
+- n >= 4: the positive majorants of the n <= 2 case, ``(2λ)^i Φ/λ^(n-1)``.
+
+The filter starts in steady state for Φ(0) (the past as if ``|s| <= Φ(0)``
+always held), which is rigorous when the error starts inside that bound.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..errors import InvalidParameter, check_positive
+from . import suction_core as core
+
+#: Order 3 with a moving λ: ``B_i = Σ coefficient λ^power c_index`` per derivative i, with
+#: ``c_j = (p+λ)^{-j} Φ``; majorants ``g_i >= |h_i|`` of the impulse responses (docs/theory.md §2.3)
+ORDER3_ROWS = (
+    ((0, 1.0, 2),),  # ∫e: 1/(p+λ)², a positive kernel (exact)
+    ((0, 1.0, 1), (1, -1.0, 2), (2, 1.0, 3)),  # e: g = (1 - λt + (λt)²/2) e^{-λt} >= |(1 - λt) e^{-λt}|
+    ((0, 1.0, 0), (1, 2.0, 1), (2, -1.0, 2), (3, 0.5, 3)),  # ė: δ + λ(2 - λt + (λt)²/4) e^{-λt}
+)
+
+#: Order 3, exact: ``(sign change at λt =, row of h's smooth part on [Φ, c_1, c_2, c_3] as powers of λ, sign of
+#: |h| on [0, T))``: e: ``h = c_1 - λc_2``; ė: ``h - δ = -2λc_1 + λ²c_2`` (docs/theory.md §2.3)
+ORDER3_EXACT = (
+    (1.0, ((0, 1.0, 1), (1, -1.0, 2)), 1.0),
+    (2.0, ((1, -2.0, 1), (2, 1.0, 2)), -1.0),
+)
+
+#: The longest past the exact order-3 filter keeps (samples); beyond it (λ dt < 2e-5) it uses the majorants
+MAX_HISTORY = 100_000
+
+
+def check_order(n: int) -> int:
+    """``n`` as an int, or :class:`InvalidParameter` unless it is a whole number >= 1."""
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise InvalidParameter(f"order n must be a whole number >= 1, got {n!r}")
+    return int(n)
+
+
+def _rows(n: int) -> tuple:
+    """The majorant rows ``(power of λ, coefficient, cascade index)`` for order ``n``.
+
+    Orders 1 and 2 and ``n >= 4``: ``(1 + λ/(p+λ))^i (p+λ)^{-(n-1-i)}``
+    (exact L1 gains for n <= 2); order 3: :data:`ORDER3_ROWS`.
+    """
+    if n == 3:
+        return ORDER3_ROWS
+    return tuple(tuple((m, float(comb(i, m)), n - 1 - i + m) for m in range(i + 1)) for i in range(n))
+
+
+def _cascade(lam: float, m: int) -> np.ndarray:
+    """The cascade ``c_k' = -λ c_k + c_{k-1}`` with Φ in the last slot (held): the augmented matrix."""
+    A = np.zeros((m + 1, m + 1))
+    for k in range(m):
+        A[k, k] = -lam
+        A[k, k - 1 if k else m] = 1.0  # stage k is fed by stage k-1; stage 0 by Φ (last slot)
+    return A
+
+
+def _row(terms, lam: float, m: int) -> np.ndarray:
+    out = np.zeros(m + 1)  # on [Φ, c_1, ..., c_m]
+    for power, coefficient, index in terms:
+        out[index] += coefficient * lam**power
+    return out
+
+
+def _exact_tail(lam: float, dt: float, m: int):
+    """Rows of the tail ``∫_T^∞ h(τ)Φ(t-τ)dτ`` on a past entry ``[Φ_j, c_j]``, and its lag in samples.
+
+    The state at ``t - T`` lies inside the sample held at ``j = k - lag``
+    (``lag = floor(T/dt) + 1``), ``r = t - T - t_j ∈ (0, dt]`` into it; the
+    tail is the output of that state's free response over ``T``.
+    """
+    A = _cascade(lam, m)
+    V, lags = np.zeros((3, m + 1)), np.zeros(3, dtype=np.int64)
+    for i, (at, terms, sign) in enumerate(ORDER3_EXACT, start=1):
+        T = at / lam
+        lag = int(np.floor(T / dt)) + 1
+        E = expm(A * (lag * dt - T))  # over r
+        C = _row(terms, lam, m)[1:]  # on the c's
+        free = C @ expm(A[:m, :m] * T)
+        tail = np.concatenate(([free @ E[:m, m]], free @ E[:m, :m]))  # on [Φ_j, c_j]
+        V[i], lags[i] = -2.0 * sign * tail, lag  # |h| = sign (h - 2 h 1[t > T])
+    return V, lags
+
+
+class BoundaryLayerBound:
+    """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
+
+    See the module docstring: exact for n <= 3 with λ constant (the filter of
+    ``|h_i|``), the paper's ``(2λ)^i Φ/λ^(n-1)`` for a constant Φ and n <= 2,
+    ``2/(eλ)Φ`` and ``2.27Φ`` for n = 3. For a shrinking Φ the bound lags, as
+    the error does.
+
+    Parameters
+    ----------
+    n : int
+        Order of the system (derivatives 0..n-1 are bounded).
+    dt : float
+        Sample period (s); Φ is held over each sample, as the controller does.
+    channels : int or None
+        ``None``: one channel, scalar Φ and λ. An integer: that many
+        independent channels, Φ and λ arrays of that length (vectorised).
+
+    Examples
+    --------
+    >>> b = BoundaryLayerBound(3, 1e-3)
+    >>> [round(float(x), 4) for x in b.reset(1.0, 10.0)]  # ∫e, e = 2/(eλ), ė = 2 + 2e^-2
+    [0.01, 0.0736, 2.2707]
+    """
+
+    def __init__(self, n: int, dt: float, channels: int | None = None) -> None:
+        self.n = check_order(n)
+        self.dt = check_positive("dt", dt)
+        self.channels = channels
+        self._size = 1 if channels is None else int(channels)
+        self._lam = None
+        self._rows = _rows(self.n)
+        self._m = max(idx for row in self._rows for _, _, idx in row)  # cascade stages c_1..c_m
+        self._c = np.zeros((self._size, self._m))
+        self._exact = self.n == 3
+        self._hist = None  # order 3, exact: past [Φ, c] per channel, a ring written at self._head
+        self._head = 0
+        self._empty = np.zeros((self._size, 0, self._m + 1))  # "no ring", for the compiled advance
+
+    @property
+    def exact(self) -> bool:
+        """Whether the bound is the exact ``|h_i| * Φ`` (False once λ moved, for n = 3, or for n >= 4)."""
+        return self.n <= 2 or (self._exact and self._hist is not None)
+
+    def _vec(self, x) -> np.ndarray:
+        a = np.asarray(x, dtype=float)
+        return a if a.shape == (self._size,) else np.ascontiguousarray(np.broadcast_to(a, (self._size,)))
+
+    def _out(self, B: np.ndarray) -> np.ndarray:
+        return B[0] if self.channels is None else B
+
+    def reset(self, thickness, bandwidth) -> np.ndarray:
+        """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
+        phi, lam = self._vec(thickness), self._vec(bandwidth)
+        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
+        self._lam, self._exact = None, self.n == 3
+        self._discretise(lam)
+        if self._hist is not None:
+            self._hist[:] = np.concatenate((phi[:, None], self._c), axis=1)[:, None, :]
+        return self.bound(thickness, bandwidth)
+
+    def _discretise(self, lam: np.ndarray) -> None:
+        m = self._m
+        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, m + 1))
+        V, lags = np.zeros((lam.size, self.n, m + 1)), np.zeros((lam.size, self.n), dtype=np.int64)
+        self._exact = self._exact and self._lam is None and bool(np.all(2.0 / (lam * self.dt) < MAX_HISTORY))
+        for j, lm in enumerate(lam):
+            E = expm(_cascade(lm, m) * self.dt)
+            Ad[j], Bd[j] = E[:m, :m], E[:m, m]
+            for i, row in enumerate(self._rows):  # B_i = Σ coefficient λ^power c_index, c_0 = Φ
+                W[j, i] = _row(row, lm, m)
+            if self._exact:
+                for i, (_, terms, sign) in enumerate(ORDER3_EXACT, start=1):
+                    W[j, i] = sign * _row(terms, lm, m) + (i == 2) * np.eye(m + 1)[0]  # ė: + |δ| = Φ
+                V[j], lags[j] = _exact_tail(lm, self.dt, m)
+        self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
+        self._V, self._lags = V, lags
+        if self._exact:
+            self._hist = np.zeros((lam.size, int(lags.max()) + 1, m + 1))
+            self._head = 0
+        else:
+            self._hist = None
+
+    def _ensure(self, lam: np.ndarray) -> None:
+        if self._lam is None or (lam != self._lam).any():
+            self._discretise(lam)
+
+    def _bound(self, phi: np.ndarray) -> np.ndarray:
+        out = core.layer_bound(self._W, self._c, phi)
+        if self._hist is not None:
+            core.layer_tail(self._V, self._hist, self._head, self._lags, out)
+        return out
+
+    def _step(self, phi: np.ndarray) -> None:
+        if self._hist is not None:
+            self._head = core.layer_push(self._hist, self._head, phi, self._c)
+        self._c = core.layer_step(self._Ad, self._Bd, self._c, phi)
+
+    def bound(self, thickness, bandwidth) -> np.ndarray:
+        """``B_i`` for ``i = 0..n-1`` from the current states and Φ (shape ``(n,)`` or ``(channels, n)``)."""
+        self._ensure(self._vec(bandwidth))
+        return self._out(self._bound(self._vec(thickness)))
+
+    def step(self, thickness, bandwidth) -> None:
+        """Advance one sample with Φ and λ held."""
+        self._ensure(self._vec(bandwidth))
+        self._step(self._vec(thickness))
+
+    def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:
+        """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on.
+
+        ``same_bandwidth=True`` promises λ is the value of the previous call
+        (the 1 kHz path of a controller that knows it): the check is skipped.
+        """
+        phi = self._vec(thickness)
+        if not same_bandwidth:
+            self._ensure(self._vec(bandwidth))
+        hist = self._empty if self._hist is None else self._hist
+        out, self._c, self._head = core.layer_advance(self._W, self._V, self._c, phi, hist, self._head, self._lags,
+                                                      self._Ad, self._Bd)
+        return self._out(out)
