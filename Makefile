@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench fuzz clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_mujoco.py
+
+# on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md)
+fuzz: $(STAMP)
+	$(PY) -m tests.fuzzing --cases 10000
 
 clean:
 	rm -rf out .pytest_cache .hypothesis

@@ -37,7 +37,7 @@ def with_(path_value):
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"controllers.1.bandwidth": -3}, r"controllers\[1\]\.bandwidth: must be > 0, got -3"),
+    ({"controllers.1.bandwidth": -3}, r"controllers\[1\]\.bandwidth: must be >= 0.001, got -3"),
     ({"controllers.0.bandwith": 3.0}, r"controllers\[0\]\.bandwith: unknown key"),
     ({"duration": "long"}, r"duration: must be a number, got 'long'"),
     ({"plant.delay_samples": 1.5}, r"plant\.delay_samples: must be a whole number, got 1.5"),
@@ -80,7 +80,7 @@ def test_every_example_scenario_designs_and_runs(tmp_path):
             continue
         sc = load_scenario(path)
         assert "bandwidth limit" in design_scenario(sc)
-        sc["duration"] = 0.3  # a short run: the full one is the CLI's job
+        sc["duration"], sc["settle_time"] = 0.3, 0.1  # a short run: the full one is the CLI's job
         results, entries, _ = simulate_scenario(validate(sc))
         assert entries and all(not e["diverged"] for e in entries.values())
 

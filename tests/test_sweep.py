@@ -45,7 +45,8 @@ def rows(out):
 def test_expansion_is_deterministic_and_seeds_follow_draws(tmp_path):
     sw = load_sweep(make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 10.0, 20.0]'))
     specs = expand(sw)
-    assert [s["run_id"] for s in specs] == [f"p{p:04d}-d{d:03d}" for p in range(3) for d in range(2)]
+    assert [s["run_id"][:10] for s in specs] == [f"p{p:04d}-d{d:03d}" for p in range(3) for d in range(2)]
+    assert len({s["run_id"] for s in specs}) == 6 and [s["run_id"] for s in expand(sw)] == [s["run_id"] for s in specs]
     assert [s["scenario"]["plant"]["random"]["seed"] for s in specs] == [5, 6] * 3
     assert specs[4]["scenario"]["controllers"][0]["bandwidth"] == 20.0
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -16,6 +18,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="robosmc", description="Robust control of robot manipulators by sliding control.")
     p.add_argument("--version", action="version", version=f"robosmc {__version__}")
+    p.add_argument("--debug", action="store_true", help="on an internal error, print its traceback")
+    p.add_argument("--verbose", action="store_true", help="errors in full (a parser's several lines)")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("reproduce", help="run a paper reproduction or the demo, write summary.json and figures")
     r.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment name")
@@ -24,16 +28,19 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate a TOML scenario: results, summary.json, figures, report.md")
     run.add_argument("scenario", type=Path)
     run.add_argument("--out", required=True, type=Path)
+    _budget_options(run)
     des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
     des.add_argument("scenario", type=Path)
     des.add_argument("--precision", type=float, nargs="+", default=None,
                      help="required |e| (rad), one or one per joint: the lambda per joint that achieves it")
+    _budget_options(des)
     sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
     sw.add_argument("sweep", type=Path)
     sw.add_argument("--out", required=True, type=Path)
     sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep: run only what is missing")
+    _budget_options(sw)
     rep = sub.add_parser("report", help="regenerate figures and report.md of an output directory, no simulation")
     rep.add_argument("dir", type=Path)
     lim = sub.add_parser("limits", help="the largest admissible bandwidth lambda (S85 §2.3.1, Remark 1)")
@@ -45,9 +52,34 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _fail(message: str) -> int:
-    print(f"robosmc: error: {message}", file=sys.stderr)
+def _budget_options(p: argparse.ArgumentParser) -> None:
+    from .experiments.budget import DEFAULT_MAX_MEMORY, DEFAULT_MAX_TICKS
+
+    p.add_argument("--max-ticks", type=float, default=DEFAULT_MAX_TICKS,
+                   help=f"refuse a scenario whose plant steps exceed this (default {DEFAULT_MAX_TICKS:.0e})")
+    p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY,
+                   help=f"refuse a scenario whose recorded data would exceed this many GiB (default "
+                        f"{DEFAULT_MAX_MEMORY:g})")
+
+
+def _one_line(message: str, verbose: bool = False) -> str:
+    """A message on one line (a parser's several lines joined), unless ``verbose``."""
+    if verbose:
+        return message
+    return " | ".join(line.strip() for line in message.splitlines() if line.strip())
+
+
+def _fail(message: str, verbose: bool = False) -> int:
+    print(f"robosmc: error: {_one_line(message, verbose)}", file=sys.stderr)
     return 2
+
+
+def _budget(args):
+    from .experiments.budget import Budget
+
+    if not (args.max_ticks > 0 and args.max_memory > 0):
+        raise RobosmcError(f"--max-ticks and --max-memory must be > 0, got {args.max_ticks:g}, {args.max_memory:g}")
+    return Budget(max_ticks=args.max_ticks, max_memory_gib=args.max_memory)
 
 
 def _list(args) -> int:
@@ -62,7 +94,7 @@ def _run(args) -> int:
     from .experiments.run import run_scenario
     from .experiments.scenario import load_scenario
 
-    print(f"wrote {run_scenario(load_scenario(args.scenario), args.out)}")
+    print(f"wrote {run_scenario(load_scenario(args.scenario), args.out, budget=_budget(args))}")
     return 0
 
 
@@ -73,7 +105,7 @@ def _design(args) -> int:
     if args.precision is not None and min(args.precision) <= 0:
         return _fail(f"--precision must be > 0 rad, got {args.precision}")
     precision = None if args.precision is None else (args.precision[0] if len(args.precision) == 1 else args.precision)
-    print(design_scenario(load_scenario(args.scenario), precision=precision))
+    print(design_scenario(load_scenario(args.scenario), precision=precision, budget=_budget(args)))
     return 0
 
 
@@ -82,7 +114,9 @@ def _sweep(args) -> int:
 
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
-    print(f"wrote {run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume)}")
+    path = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                     budget=_budget(args), progress=sys.stderr.isatty())
+    print(f"wrote {path}")
     return 0
 
 
@@ -130,12 +164,38 @@ COMMANDS = {"list": _list, "run": _run, "design": _design, "sweep": _sweep, "rep
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``robosmc`` command; returns the exit code (0 done, 2 a user error)."""
+    """Entry point of the ``robosmc`` command; returns the exit code.
+
+    0: done. 2: a user error (bad arguments, an invalid scenario, sweep or
+    robot file, a refused budget, a file that cannot be read or written),
+    one line on stderr naming the key or file. 1: an internal error, which
+    is a bug: one line, and its traceback with ``--debug``.
+    """
     args = _parser().parse_args(argv)
+    with warnings.catch_warnings():
+        if not args.verbose:  # overflow in a diverging run is reported as its divergence, not as warnings
+            warnings.simplefilter("ignore", RuntimeWarning)
+        return _dispatch(args)
+
+
+def _dispatch(args) -> int:
     try:
         return COMMANDS[args.command](args)
     except RobosmcError as exc:
-        return _fail(str(exc))
+        return _fail(str(exc), args.verbose)
+    except OSError as exc:  # a file or folder the user named: missing, unwritable, a name too long
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"{where}{exc.strerror or exc}", args.verbose)
+    except KeyboardInterrupt:
+        print("robosmc: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the last resort: a bug, said as one
+        if args.debug:
+            traceback.print_exc()
+        print(f"robosmc: internal error (a bug, please report it): {type(exc).__name__}: "
+              f"{_one_line(str(exc))}" + ("" if args.debug else " (run with --debug for the traceback)"),
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -231,6 +231,13 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
     return _finish(fig, np.array([ax]), Path(path))
 
 
+def _axis_order(x) -> tuple:
+    """Sort key of an axis value: numbers by value (first), anything else by its text."""
+    if isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(float(x)):
+        return (0, float(x), "")
+    return (1, 0.0, json.dumps(x, sort_keys=True, default=str))
+
+
 def plot_sweep(rows: list[dict], out: Path) -> Path | None:
     """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller.
 
@@ -255,12 +262,16 @@ def plot_sweep(rows: list[dict], out: Path) -> Path | None:
             if r["controller"] == ctrl:
                 x = json.loads(r["point"])[axis]
                 by.setdefault(x, []).append(np.inf if r["diverged"] else max(r["max_error"]))
-        xs = sorted(by)
-        mean = [np.mean(by[x]) for x in xs]
-        lo = [np.min(by[x]) for x in xs]
-        hi = [np.max(by[x]) for x in xs]
+        keys = sorted(by, key=_axis_order)
+        numeric = all(_axis_order(x)[0] == 0 for x in keys)  # else one position per value, labelled
+        xs = [float(x) for x in keys] if numeric else list(range(len(keys)))
+        mean = [np.mean(by[x]) for x in keys]
+        lo = [np.min(by[x]) for x in keys]
+        hi = [np.max(by[x]) for x in keys]
         ax.semilogy(xs, mean, "o-", color=f"C{k}", label=ctrl)
         ax.fill_between(xs, lo, hi, color=f"C{k}", alpha=0.2)
+        if not numeric:
+            ax.set_xticks(xs, [str(x)[:20] for x in keys])
     ax.set_xlabel(axis)
     ax.set_ylabel("max |e| (rad), mean and range over draws")
     ax.set_title("sweep")

@@ -18,7 +18,9 @@ from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .budget import Budget, check_budget
 from .schema import ScenarioError
+from .scenario import check_joints
 
 @dataclass
 class Built:
@@ -35,9 +37,9 @@ class Built:
 def build_robot(r: dict) -> RobotModel:
     """The robot model of a ``[robot]`` table."""
     if r["model"] is not None:
-        return load(r["model"])
+        return load(r["model"], tip_frame=r["tip_frame"])
     loader = from_urdf if r["urdf"] is not None else from_mjcf
-    return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"])
+    return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
 
 
 def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
@@ -191,10 +193,13 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float):
                                  scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
                                  structural_frequency=c["structural_frequency"], sampling_delay=c["sampling_delay"],
                                  vacuous_tolerance=c["vacuous_tolerance"])
-    except UncertaintyTooLarge:
-        return largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
-                                   structure=c["structure"] or None, scaling=c["scaling"],
-                                   bandwidth=c["bandwidth"], delay=c["sampling_delay"])
+    except UncertaintyTooLarge as exc:
+        refusal = largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
+                                      structure=c["structure"] or None, scaling=c["scaling"],
+                                      bandwidth=c["bandwidth"], delay=c["sampling_delay"])
+        if refusal is None:  # the search (every stride-th tick) did not meet the state the controller refused at
+            raise ScenarioError(f"refused: {exc} (no smaller certifiable declaration was found)") from exc
+        return refusal
 
 
 def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):
@@ -216,12 +221,16 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
         raise ScenarioError(f"{path}: {exc}") from exc
 
 
-def build(sc: dict) -> Built:
-    """Objects from a validated scenario; errors name the key they come from."""
+def build(sc: dict, budget: Budget | None = None) -> Built:
+    """Objects from a validated scenario; errors name the key they come from. The work the scenario asks for is
+    checked against ``budget`` (:func:`~robosmc.experiments.budget.check_budget`) once the robot is known,
+    before any controller tabulates its design."""
     try:
         model = build_robot(sc["robot"])
     except RobosmcError as exc:
         raise ScenarioError(f"robot: {exc}") from exc
+    check_joints(sc, model.n)
+    check_budget(sc, model.n, budget)
     traj = build_trajectory(sc["trajectory"], model.n)
     try:
         if sc["plant"]["engine"] == "mujoco":

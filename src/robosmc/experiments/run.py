@@ -11,6 +11,8 @@ for each LKC controller its error-filter constants.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import re
 from pathlib import Path
 
@@ -23,12 +25,33 @@ from ..simulation import SimulationResult, simulate, undeclared
 from .common import run_entry, write_summary
 from .report import write_report
 from ..errors import RobosmcError
+from .budget import Budget
 from .build import build
 from .schema import ScenarioError
 
 
 def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
+    """A file name for a controller's label: the label itself where it is a safe name, else its safe part and a
+    hash of the whole (so that two labels never share a file, and a label always gets the same one)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_.")[:80] or "run"
+    return safe if safe == name else f"{safe}-{hashlib.sha1(name.encode('utf-8', 'replace')).hexdigest()[:8]}"
+
+
+def writable_folder(out: str | Path) -> Path:
+    """``out`` as a folder that exists and can be written, checked before any work (a :class:`RobosmcError`
+    naming it otherwise)."""
+    out = Path(out)
+    try:
+        if out.exists() and not out.is_dir():
+            raise RobosmcError(f"output folder {str(out)!r} is an existing file")
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".robosmc-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except (OSError, ValueError) as exc:
+        raise RobosmcError(f"output folder {str(out)[:200]!r} cannot be written: "
+                           f"{getattr(exc, 'strerror', None) or exc}") from exc
+    return out
 
 
 def _check_timestep(b) -> None:
@@ -58,7 +81,7 @@ def certificate_fields(plant, ctrl, predicted_bound) -> dict:
             "vacuous_tolerance": tol}
 
 
-def simulate_scenario(sc: dict) -> tuple[dict, dict, dict]:
+def simulate_scenario(sc: dict, budget: Budget | None = None) -> tuple[dict, dict, dict]:
     """Every controller's result and run entry, and the refused ones' reasons, without writing anything.
 
     Returns ``(results, entries, refused)``: by controller label, the
@@ -67,7 +90,7 @@ def simulate_scenario(sc: dict) -> tuple[dict, dict, dict]:
     :class:`~robosmc.design.certifiable.Refusal` as plain JSON (the others
     still run).
     """
-    b = build(sc)
+    b = build(sc, budget)
     _check_timestep(b)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():
@@ -85,10 +108,12 @@ def simulate_scenario(sc: dict) -> tuple[dict, dict, dict]:
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}
 
 
-def run_scenario(sc: dict, out: str | Path) -> Path:
-    """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path."""
-    out = Path(out)
-    results, entries, refused = simulate_scenario(sc)
+def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Path:
+    """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path.
+
+    ``out`` is checked writable and ``sc``'s work against ``budget`` before anything runs."""
+    out = writable_folder(out)
+    results, entries, refused = simulate_scenario(sc, budget)
     if sc["outputs"]["results"]:
         for label, res in results.items():
             res.save(out / "results" / _slug(label))
@@ -149,7 +174,7 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
     return lines
 
 
-def design_scenario(sc: dict, *, precision=None) -> str:
+def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -> str:
     """The design numbers of a scenario, as printable text (nothing is simulated).
 
     Parameters
@@ -162,7 +187,7 @@ def design_scenario(sc: dict, *, precision=None) -> str:
         limit makes it impossible and the precision achievable
         (:func:`robosmc.design.bandwidth_for_precision`).
     """
-    b = build(sc)
+    b = build(sc, budget)
     lines = [f"scenario {sc['name']!r}: robot {b.model.name} ({b.model.n} joints), duration {sc['duration']:g} s"]
     _check_timestep(b)
     modes = [m["frequency"] for m in sc["plant"]["modes"]]

@@ -2,7 +2,7 @@
 
 Everything is validated on load, before anything runs: an unknown key, a
 wrong type or an out-of-range value gives one :class:`ScenarioError` with
-the key's path, e.g. ``controllers[1].bandwidth: must be > 0, got -3``.
+the key's path, e.g. ``controllers[1].bandwidth: must be >= 0.001, got -3``.
 The checks are :mod:`robosmc.experiments.schema`'s; every key that is a
 constructor argument takes its default from that constructor's signature
 (never restated here); :func:`json_schema` (``robosmc schema``) publishes
@@ -23,7 +23,6 @@ Every key with its type, range and default: ``robosmc schema`` (or
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 import tomli_w
@@ -35,31 +34,36 @@ from ..models import BUNDLED
 from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
-from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POSITIVE, REQUIRED, STRING, ArrayOf, Check, Choice, Gain, Key,
-                     Num, ScenarioError, Table, Vector, from_signature)
+from .budget import cross_checks
+from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check, Choice, Gain,
+                     Key, Num, Rows, ScenarioError, Table, Vector, from_signature, read_toml)
 
 __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_scenario", "validate"]
 
 # ----- the sections; a key that is a constructor argument takes its default from the constructor ----------
 FACTORS = {k: Key(Vector(POSITIVE), 1.0) for k in ("mass", "com", "inertia", "length")}
 BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links")},
-          "payload": Key(ArrayOf(NONNEG), [0.0, 0.0]), "seed": Key(COUNT, 0)}
+          "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
 UNCERTAINTY_KEYS = {
     "kind": Key(Choice(("links", "intervals")), "links", "ModelUncertainty.links or .intervals"),
     **from_signature(ModelUncertainty.intervals, {"mass": Vector(NONNEG), "com": Vector(NONNEG)}),
     **from_signature(ModelUncertainty.links, {
-        "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": Vector(NUMBER), "armature": NONNEG,
+        "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": POINT, "armature": NONNEG,
         "armature_range": Vector(NONNEG), "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
         "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG}),
 }
+#: λ (rad/s): below 1e-3 is a time constant of over 15 minutes, above 1e6 beyond any sampling this runs at
+BANDWIDTH = Num(1e-3, hi=1e6)
+#: Noise standard deviations (rad, rad/s): beyond 1e3 nothing is measured
+NOISE = Num(0.0, hi=1e3)
 COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
 CONTROLLER_KEYS = {
-    "pd": {**COMMON, **from_signature(PD, {"bandwidth": POSITIVE, "period": POSITIVE,
+    "pd": {**COMMON, **from_signature(PD, {"bandwidth": BANDWIDTH, "period": POSITIVE,
                                            "gravity_compensation": BOOLEAN})},
     "computed-torque": {**COMMON, **from_signature(ComputedTorque, {
-        "bandwidth": POSITIVE, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain()})},
+        "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain()})},
     "suction": {**COMMON, **from_signature(SuctionController, {
-        "bandwidth": Vector(POSITIVE), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
+        "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
         "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
@@ -99,7 +103,9 @@ class RobotEntry(Check):
     keys = {"model": Key(Choice(tuple(sorted(BUNDLED))), None, "a bundled model"),
             "urdf": Key(STRING, None, "a URDF file, relative to the scenario file"),
             "mjcf": Key(STRING, None, "an MJCF file, relative to the scenario file"),
-            "tip_frame": Key(STRING, None, "the frame that carries a payload")}
+            "tip_frame": Key(STRING, None, "the frame that carries a payload"),
+            "check_physical": Key(BOOLEAN, True, "refuse a file whose bodies are not physical (false: load a "
+                                                 "published table as it is)")}
 
     def __call__(self, path, v):
         if isinstance(v, dict) and isinstance(v.get("model"), str) and v["model"] not in BUNDLED:
@@ -121,7 +127,7 @@ TRAJECTORY_KEYS = {
     "start": Key(ArrayOf(NUMBER)), "end": Key(ArrayOf(NUMBER)), "duration": Key(POSITIVE),
     "offset": Key(ArrayOf(NUMBER)), "amplitude": Key(ArrayOf(NUMBER)),
     "frequency": Key(ArrayOf(NONNEG)), "phase": Key(ArrayOf(NUMBER)),
-    "waypoints": Key(ArrayOf(ArrayOf(NUMBER))), "durations": Key(ArrayOf(POSITIVE)),
+    "waypoints": Key(Rows(NUMBER)), "durations": Key(ArrayOf(POSITIVE)),
     **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))}),
 }
 MODE = {"joint": Key(COUNT, REQUIRED, "1-based"), **{k: v for k, v in from_signature(StructuralMode, {
@@ -138,14 +144,14 @@ PLANT_KEYS = {
     "perturbation": Key(Table(FACTORS), {}, "factors on the model's parameters"),
     "random": Key(Table(BOUNDS), None, "seeded draw of the factors"),
     "payload": Key(NONNEG, 0.0, "kg at the tip, unknown to the controllers"),
-    "payload_offset": Key(Vector(NUMBER), [0.0, 0.0, 0.0], "m, in the tip frame"),
+    "payload_offset": Key(POINT, [0.0, 0.0, 0.0], "m, in the tip frame"),
     "file_friction": Key(BOOLEAN, True, "the robot file's friction in the plant, and viscous_friction / "
                                         "coulomb_friction on top of it; false: only those"),
     "file_limits": Key(BOOLEAN, True, "the robot file's torque limits, where torque_limits is not given"),
     **from_signature(Plant, {
         "viscous_friction": Vector(NONNEG), "coulomb_friction": Vector(NONNEG), "coulomb_velocity_scale": POSITIVE,
         "torque_limits": Vector(POSITIVE), "actuator_lag": NONNEG, "delay_samples": COUNT,
-        "position_noise": Vector(NONNEG), "velocity_noise": Vector(NONNEG),
+        "position_noise": Vector(NOISE), "velocity_noise": Vector(NOISE),
         "position_quantization": Vector(NONNEG), "initial_torque": Vector(NUMBER)}),
     "modes": Key(ArrayOf(Table(MODE)), [], "structural modes"),
     "disturbance": Key(ArrayOf(Table(SINE)), [], "sinusoidal torques"),
@@ -188,6 +194,7 @@ def validate(data: dict) -> dict:
     out = SCENARIO("", _strip_none(data))
     if not out["controllers"]:
         raise ScenarioError("controllers: at least one controller is required")
+    cross_checks(out)
     return out
 
 
@@ -195,17 +202,44 @@ def load_scenario(path: str | Path) -> dict:
     """Read and validate a TOML scenario; relative file paths (``robot.urdf``, ``robot.mjcf``,
     ``plant.mujoco_model``) are resolved against its folder."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"scenario file {str(p)!r} does not exist")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from exc
-    sc = validate(data)
+    sc = validate(read_toml(p, "scenario file"))
     for section, k in (("robot", "urdf"), ("robot", "mjcf"), ("plant", "mujoco_model")):
         if sc[section][k] is not None and not Path(sc[section][k]).is_absolute():
             sc[section][k] = str((p.parent / sc[section][k]).resolve())
     return sc
+
+
+TRAJECTORY_JOINT_KEYS = ("start", "end", "offset", "amplitude", "frequency", "phase")
+
+
+def _joint_lengths(keys: dict, path: str, table: dict, n: int) -> None:
+    """Every per-joint list of a validated table (a :class:`Vector` or :class:`Gain` key) has ``n`` entries."""
+    for k, key in keys.items():
+        v, p = table.get(k), f"{path}.{k}".lstrip(".")
+        if isinstance(key.check, Table) and isinstance(v, dict):
+            _joint_lengths(key.check.keys, p, v, n)
+        elif isinstance(key.check, (Vector, Gain)) and isinstance(v, list):
+            if len(v) != n or (v and isinstance(v[0], list) and len(v[0]) != n):
+                shape = f"{len(v)} x {len(v[0])}" if v and isinstance(v[0], list) else f"{len(v)} entries"
+                raise ScenarioError(f"{p}: has {shape}, the robot has {n} joints (give one value, or one per joint)")
+
+
+def check_joints(sc: dict, n: int) -> None:
+    """The per-joint values of a validated scenario against the robot's ``n`` joints (one :class:`ScenarioError`
+    naming the key), before anything is built."""
+    _joint_lengths(PLANT_KEYS, "plant", sc["plant"], n)
+    for i, c in enumerate(sc["controllers"]):
+        _joint_lengths(CONTROLLER_KEYS[c["kind"]], f"controllers[{i}]", c, n)
+    tr = sc["trajectory"]
+    for k in TRAJECTORY_JOINT_KEYS:
+        if tr[k] is not None and len(tr[k]) != n:
+            raise ScenarioError(f"trajectory.{k}: has {len(tr[k])} entries, the robot has {n} joints")
+    if tr["waypoints"] and len(tr["waypoints"][0]) != n:
+        raise ScenarioError(f"trajectory.waypoints: points of {len(tr['waypoints'][0])} entries, the robot has "
+                            f"{n} joints")
+    if tr["waypoints"] is not None and tr["durations"] is not None and len(tr["durations"]) != len(tr["waypoints"]) - 1:
+        raise ScenarioError(f"trajectory.durations: {len(tr['durations'])} entries for {len(tr['waypoints'])} "
+                            f"waypoints (one per segment: {len(tr['waypoints']) - 1})")
 
 
 def _strip_none(x):

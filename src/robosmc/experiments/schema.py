@@ -30,6 +30,31 @@ class ScenarioError(RobosmcError, ValueError):
 
 REQUIRED = object()
 
+#: The largest whole number a key accepts (seeds and counts are stored as 64-bit integers)
+MAX_INT = 2**63 - 1
+
+
+def read_toml(path, what: str) -> dict:
+    """A TOML file's contents, or a :class:`ScenarioError` naming ``what`` and the file: missing, unreadable,
+    not UTF-8, not TOML, or a path the system refuses (too long, a NUL byte)."""
+    from pathlib import Path
+    import tomllib
+
+    shown = repr(str(path))[:200]
+    try:
+        p = Path(path)
+        if not p.is_file():
+            raise ScenarioError(f"{what} {shown} does not exist (or is not a file)")
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {shown}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r})")
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{what} {shown}: cannot be read: {getattr(exc, 'strerror', None) or exc}") from exc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{what} {shown}: not valid TOML: {exc}") from exc
+
 
 def defaults_of(target: Callable) -> dict[str, Any]:
     """``{parameter: default}`` of a function, class constructor or dataclass (``REQUIRED`` when none).
@@ -74,15 +99,24 @@ class Num(Check):
     lo: float | None = None
     lo_open: bool = False
     integer: bool = False
+    hi: float | None = None
 
     def __call__(self, path, v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ScenarioError(f"{path}: must be a number, got {v!r}")
-        if self.integer and not float(v).is_integer():
-            raise ScenarioError(f"{path}: must be a whole number, got {v!r}")
-        v = int(v) if self.integer else float(v)
-        if not np.isfinite(v):
+        try:
+            x = float(v)
+        except OverflowError:
+            raise ScenarioError(f"{path}: must be finite, got a number of {len(str(abs(v)))} digits") from None
+        if not np.isfinite(x):
             raise ScenarioError(f"{path}: must be finite, got {v!r}")
+        if self.integer and not x.is_integer():
+            raise ScenarioError(f"{path}: must be a whole number, got {v!r}")
+        v = int(v) if self.integer else x
+        if self.integer and abs(v) > MAX_INT:
+            raise ScenarioError(f"{path}: must be at most {MAX_INT} in size (a 64-bit integer), got {v!r}")
+        if self.hi is not None and v > self.hi:
+            raise ScenarioError(f"{path}: must be <= {self.hi:g}, got {v!r}")
         lo = self.lo
         if lo is not None and (v <= lo if self.lo_open else v < lo):
             raise ScenarioError(f"{path}: must be {'>' if self.lo_open else '>='} {lo:g}, got {v!r}")
@@ -92,6 +126,8 @@ class Num(Check):
         out: dict = {"type": "integer" if self.integer else "number"}
         if self.lo is not None:
             out["exclusiveMinimum" if self.lo_open else "minimum"] = self.lo
+        if self.hi is not None:
+            out["maximum"] = self.hi
         return out
 
 
@@ -118,14 +154,40 @@ class ArrayOf(Check):
     """An array whose items pass ``item``."""
 
     item: Check
+    length: int | None = None  # a fixed length (e.g. 3 for a point), else any
 
     def __call__(self, path, v):
         if not isinstance(v, list):
             raise ScenarioError(f"{path}: must be an array, got {v!r}")
+        if self.length is not None and len(v) != self.length:
+            raise ScenarioError(f"{path}: must have {self.length} entries, got {len(v)}")
         return [self.item(f"{path}[{i}]", x) for i, x in enumerate(v)]
 
     def schema(self):
-        return {"type": "array", "items": self.item.schema()}
+        out = {"type": "array", "items": self.item.schema()}
+        if self.length is not None:
+            out["minItems"] = out["maxItems"] = self.length
+        return out
+
+
+POINT = ArrayOf(NUMBER, 3)  # a point in a frame (m)
+
+
+@dataclass(frozen=True)
+class Rows(Check):
+    """An array of arrays of ``item``, every row as long as the first (a matrix or a list of points)."""
+
+    item: Check
+
+    def __call__(self, path, v):
+        rows = ArrayOf(ArrayOf(self.item))(path, v)
+        for i, row in enumerate(rows):
+            if len(row) != len(rows[0]):
+                raise ScenarioError(f"{path}[{i}]: has {len(row)} entries, row 0 has {len(rows[0])}")
+        return rows
+
+    def schema(self):
+        return ArrayOf(ArrayOf(self.item)).schema()
 
 
 class Gain(Check):
@@ -133,7 +195,10 @@ class Gain(Check):
 
     def __call__(self, path, v):
         if isinstance(v, list) and v and isinstance(v[0], list):
-            return [[NUMBER(f"{path}[{i}][{j}]", x) for j, x in enumerate(row)] for i, row in enumerate(v)]
+            rows = Rows(NUMBER)(path, v)
+            if len(rows) != len(rows[0]):
+                raise ScenarioError(f"{path}: a gain matrix must be square, got {len(rows)} x {len(rows[0])}")
+            return rows
         return Vector(NUMBER)(path, v)
 
     def schema(self):

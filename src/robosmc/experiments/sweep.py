@@ -27,21 +27,27 @@ the sweep.
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
 import json
 import os
 import re
-import tomllib
+import threading
+import time
+import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from .. import __version__
 from ..errors import RobosmcError
 from ..plots import plot_sweep
 from .scenario import ScenarioError, load_scenario, validate
+from .schema import COUNT, REQUIRED, STRING, Check, Key, Num, Table, read_toml
 
 _INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
 
@@ -51,6 +57,8 @@ def set_path(tree: dict, path: str, value) -> None:
     parts = path.split(".")
     node = tree
     for i, part in enumerate(parts):
+        if not isinstance(node, dict):
+            raise ScenarioError(f"axes.{path}: {'.'.join(parts[:i])} is a value, not a table")
         m = _INDEX.match(part)
         last = i == len(parts) - 1
         if m:
@@ -70,26 +78,84 @@ def set_path(tree: dict, path: str, value) -> None:
                 node = node[part]
 
 
+class Axes(Check):
+    """The ``[axes]`` table: each key a path into the scenario, each value a non-empty array."""
+
+    def __call__(self, path, v):
+        if not isinstance(v, dict):
+            raise ScenarioError(f"{path}: must be a table of arrays, got {v!r}")
+        for k, values in v.items():
+            if not isinstance(values, list) or not values:
+                raise ScenarioError(f"{path}.{k}: must be a non-empty array of values, got {values!r}")
+        return v
+
+
+SWEEP = Table({"base": Key(STRING, REQUIRED, "a scenario file, relative to the sweep file"),
+               "name": Key(STRING, None), "draws": Key(Num(1, integer=True), 1), "seed": Key(COUNT, 0),
+               "axes": Key(Axes(), {})})
+
+
 def load_sweep(path: str | Path) -> dict:
     """Read a sweep file: the base scenario (validated), the axes and the draws."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"sweep file {str(p)!r} does not exist")
-    data = tomllib.loads(p.read_text())
-    unknown = set(data) - {"base", "draws", "seed", "axes", "name"}
-    if unknown:
-        raise ScenarioError(f"{sorted(unknown)[0]}: unknown key (allowed: axes, base, draws, name, seed)")
-    if "base" not in data:
-        raise ScenarioError("base: required (a scenario file)")
+    data = SWEEP("", read_toml(p, "sweep file"))
     base = load_scenario(p.parent / data["base"])
-    axes = data.get("axes", {})
-    if not isinstance(axes, dict) or any(not isinstance(v, list) or not v for v in axes.values()):
-        raise ScenarioError("axes: must be a table of non-empty arrays")
-    draws = data.get("draws", 1)
-    if not isinstance(draws, int) or draws < 1:
-        raise ScenarioError(f"draws: must be a whole number >= 1, got {draws!r}")
-    return {"name": data.get("name", p.stem), "base": base, "axes": axes, "draws": draws,
-            "seed": int(data.get("seed", 0))}
+    return {"name": data["name"] or p.stem, "base": base, "axes": data["axes"], "draws": data["draws"],
+            "seed": data["seed"]}
+
+
+def fingerprint(sweep: dict) -> dict:
+    """What makes a sweep the same sweep (base scenario, axes, draws, seed, robosmc version) and its hash."""
+    parts = {"base": sweep["base"], "axes": sweep["axes"], "draws": sweep["draws"], "seed": sweep["seed"],
+             "robosmc_version": __version__}
+    text = json.dumps(parts, sort_keys=True, default=str)
+    return {"sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "parts": {k: hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
+                      for k, v in parts.items()}}
+
+
+def check_resume(out: Path, new: dict) -> None:
+    """Refuse to continue a sweep in ``out`` that is not this one, saying which part differs."""
+    old_file = out / "sweep.json"
+    old = json.loads(old_file.read_text()).get("fingerprint") if old_file.is_file() else None
+    if old is None:
+        raise ScenarioError(f"{out} holds finished runs but no sweep fingerprint (sweep.json): it was written by "
+                            f"another version or another program; use a new output folder")
+    if old["sha256"] != new["sha256"]:
+        differ = [k for k in new["parts"] if old["parts"].get(k) != new["parts"][k]]
+        raise ScenarioError(f"{out} holds another sweep ({', '.join(differ)} differ from this sweep file's): "
+                            f"resume only the same sweep, or use a new output folder")
+
+
+def _point_id(p: int, d: int, point: dict, seed: int) -> str:
+    """``p0001-d000-<hash>``: the position and a hash of the full point, draw and seed, so a row can never
+    stand for another point."""
+    key = json.dumps({"point": point, "draw": d, "seed": seed}, sort_keys=True, default=str)
+    return f"p{p:04d}-d{d:03d}-{hashlib.sha1(key.encode()).hexdigest()[:8]}"
+
+
+def preflight(specs: list[dict], budget=None) -> None:
+    """Every point checked against its robot (per-joint lengths, work budget) before the first run; the budget's
+    plant steps bound the whole sweep (every run's summed), its memory each run."""
+    from .build import build_robot
+    from .budget import Budget, check_budget
+    from .scenario import check_joints
+
+    budget = budget or Budget()
+    joints: dict[str, int] = {}
+    total = 0.0
+    for s in specs:
+        sc, key = s["scenario"], json.dumps(s["scenario"]["robot"], sort_keys=True)
+        try:
+            if key not in joints:
+                joints[key] = build_robot(sc["robot"]).n
+            check_joints(sc, joints[key])
+            total += check_budget(sc, joints[key], budget).steps
+        except RobosmcError as exc:
+            raise ScenarioError(f"point {s['point']} (run {s['run_id']}): {exc}") from exc
+    if total > budget.max_ticks:
+        raise ScenarioError(f"work budget: the sweep's {len(specs)} runs ask for {total:.3g} plant steps in all, above "
+                            f"the limit {budget.max_ticks:.3g} (raise it with --max-ticks, or fewer points or draws)")
 
 
 def expand(sweep: dict) -> list[dict]:
@@ -106,8 +172,12 @@ def expand(sweep: dict) -> list[dict]:
             sc["seed"] = seed
             if sc["plant"].get("random") is not None:
                 sc["plant"]["random"]["seed"] = seed
-            sc = validate(sc)
-            runs.append({"run_id": f"p{p:04d}-d{d:03d}", "point": point, "draw": d, "seed": seed, "scenario": sc})
+            try:
+                sc = validate(sc)
+            except ScenarioError as exc:
+                raise ScenarioError(f"point {point}: {exc}") from exc
+            runs.append({"run_id": _point_id(p, d, point, seed), "point": point, "draw": d, "seed": seed,
+                         "scenario": sc})
     return runs
 
 
@@ -124,6 +194,9 @@ def run_one(spec: dict) -> tuple[str, list[dict]]:
         _, entries, refused = simulate_scenario(spec["scenario"])
     except RobosmcError as exc:
         return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
+    except Exception as exc:  # noqa: BLE001 - a bug at one point is that point's failure, the sweep goes on
+        return spec["run_id"], [{**base, "controller": "", "failed": True,
+                                 "message": f"internal error: {type(exc).__name__}: {exc}"}]
     rows = [{**base, "controller": label, "failed": True, "message": f"refused: {r['message']}"}
             for label, r in refused.items()]
     for label, e in entries.items():
@@ -177,7 +250,7 @@ def write_rows(table_dir: Path, run_id: str, rows: list[dict]) -> Path:
     """One run's rows as ``table_dir/<run_id>.parquet``, atomically (temporary file, then rename)."""
     table_dir.mkdir(parents=True, exist_ok=True)
     cols = {f.name: [r.get(f.name) for r in rows] for f in SCHEMA}
-    tmp = table_dir / f".{run_id}.parquet.tmp"
+    tmp = table_dir / f".{run_id}.{os.getpid()}.{uuid.uuid4().hex[:8]}.parquet.tmp"  # unique to this writer
     pq.write_table(pa.table(cols, schema=SCHEMA), tmp)
     final = table_dir / f"{run_id}.parquet"
     os.replace(tmp, final)
@@ -192,6 +265,35 @@ def done_ids(table_dir: Path) -> set[str]:
 def read_table(out: str | Path) -> pa.Table:
     """The whole results table of a sweep directory."""
     return pq.read_table(Path(out) / "table", schema=SCHEMA)
+
+
+def _end_with_parent(parent: int) -> None:
+    """In a pool worker: exit as soon as the process that started it is gone (e.g. killed with SIGKILL)."""
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+@contextmanager
+def sweep_lock(out: Path):
+    """An exclusive lock on the output folder for one sweep's lifetime; a second writer is refused."""
+    import fcntl
+
+    f = open(out / ".sweep.lock", "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ScenarioError(f"{out} is in use by another sweep (its lock {out / '.sweep.lock'} is held): wait for "
+                            f"it to finish, or use another output folder") from None
+    try:
+        yield
+    finally:
+        fcntl.flock(f, fcntl.LOCK_UN)
+        f.close()
 
 
 def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | None = None,
@@ -216,7 +318,7 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
             write_rows(table_dir, *run_one(spec))
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(run_one, s) for s in todo]
             for fut in as_completed(futures):
                 write_rows(table_dir, *fut.result())
@@ -229,7 +331,8 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
     """``summary.json``, a figure per controller over the first axis, and ``report.md`` from the table."""
     from .common import write_summary
 
-    rows = read_table(out).to_pylist()
+    wanted = {s["run_id"] for s in specs}
+    rows = [r for r in read_table(out).to_pylist() if r["run_id"] in wanted]
     rows.sort(key=lambda r: (r["run_id"], r["controller"]))
     robot = specs[0]["scenario"]["robot"]["model"] if specs else None
     runs = [row_entry(r, robot=robot) for r in rows]
@@ -239,14 +342,21 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
 
 
 def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler: str | None = None,
-              resume: bool = False, progress: bool = True) -> Path:
+              resume: bool = False, progress: bool = True, budget=None) -> Path:
     """``robosmc sweep``: expand, execute (resumable), summarise; return the summary path."""
+    from .run import writable_folder
+
     sweep = load_sweep(path)
     specs = expand(sweep)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.json").write_text(json.dumps({"name": sweep["name"], "axes": sweep["axes"],
-                                                "draws": sweep["draws"], "seed": sweep["seed"],
-                                                "runs": [s["run_id"] for s in specs]}, indent=1))
-    execute(specs, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
-    return summarize(out, sweep["name"], specs)
+    preflight(specs, budget)
+    out = writable_folder(out)
+    fp = fingerprint(sweep)
+    with sweep_lock(out):
+        if done_ids(out / "table") and resume:
+            check_resume(out, fp)
+        (out / "sweep.json").write_text(json.dumps({"name": sweep["name"], "axes": sweep["axes"],
+                                                    "draws": sweep["draws"], "seed": sweep["seed"],
+                                                    "fingerprint": fp, "runs": [s["run_id"] for s in specs]},
+                                                   indent=1, default=str))
+        execute(specs, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
+        return summarize(out, sweep["name"], specs)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
@@ -27,8 +28,48 @@ BUNDLED: dict[str, str] = {
 }
 
 
+def _body_name(m: pin.Model, j: int) -> str:
+    """The name of the body joint ``j`` moves (its first BODY frame), else the joint's name."""
+    for f in m.frames:
+        if f.parentJoint == j and f.type == pin.FrameType.BODY:
+            return f.name
+    return m.names[j]
+
+
+def check_bodies(model: RobotModel) -> None:
+    """Refuse a loaded model whose bodies are not physical, naming the body (:class:`ModelError`).
+
+    A body's mass must be finite and ``>= 0`` (zero is accepted: published
+    tables give it to a body whose mass never enters the dynamics, the
+    PUMA 560's link 1); a body has a finite centre of mass and a
+    symmetric, positive semidefinite inertia whose principal moments obey
+    the triangle inequality (:func:`~robosmc.models.perturbation.physical_violations`);
+    and every joint must move some inertia (a positive-definite mass matrix).
+    """
+    from .perturbation import physical_violations
+
+    m = model.pin_model
+    inconsistent = physical_violations(model)
+    for j in range(1, m.njoints):
+        I, body = m.inertias[j], _body_name(m, j)
+        where = f"model {model.name!r}, body {body!r} (joint {m.names[j]!r})"
+        mass, c, Ic = float(I.mass), np.array(I.lever), np.array(I.inertia)
+        if not (np.isfinite(mass) and mass >= 0):
+            raise ModelError(f"{where}: mass {mass} kg, expected a finite value >= 0")
+        if not (np.isfinite(c).all() and np.isfinite(Ic).all()):
+            raise ModelError(f"{where}: centre of mass or inertia not finite")
+        if mass > 0 and m.names[j] in inconsistent:  # a massless body claims no physical inertia
+            raise ModelError(f"{where}: {inconsistent[m.names[j]]} (as published? load it with "
+                             f"check_physical=False, scenario key robot.check_physical = false)")
+    M = model.mass_matrix(pin.neutral(m))
+    if not np.linalg.eigvalsh(M).min() > 1e-12 * max(np.abs(M).max(), 1e-300):
+        j = int(np.argmin(np.diag(M))) + 1
+        raise ModelError(f"model {model.name!r}, body {_body_name(m, j)!r} (joint {m.names[j]!r}): the joint moves "
+                         f"no mass or inertia (a singular mass matrix; did the file's <inertial> parse?)")
+
+
 def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
-           armature: bool = True) -> RobotModel:
+           armature: bool = True, check_physical: bool = True) -> RobotModel:
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
@@ -38,10 +79,15 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
         raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
     if not armature:  # what the controller is told: a model without the rotor inertias of the file
         model.armature = model.armature * 0.0
-    return RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
+    out = RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
+    bundled = p.resolve().parent == Path(str(resources.files("robosmc.models") / "data")).resolve()
+    if check_physical and not bundled:  # the bundled PUMA 560 files keep the published (inconsistent) tables
+        check_bodies(out)
+    return out
 
 
-def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None) -> RobotModel:
+def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
+              check_physical: bool = True) -> RobotModel:
     """Load a fixed-base manipulator from a URDF file.
 
     Parameters
@@ -53,17 +99,21 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
         Label for results (default: the file stem).
     tip_frame : str, optional
         Frame that carries a payload (default ``"tool"`` or the last frame).
+    check_physical : bool
+        Refuse bodies that are not physical (:func:`check_bodies`); ``False``
+        loads a published table as it is. The bundled files are not checked:
+        they keep the PUMA 560's published tables.
 
     Raises
     ------
     ModelError
-        If the file is missing, cannot be parsed, or has unsupported joints.
+        If the file is missing, cannot be parsed, has unsupported joints, or a body that is not physical.
     """
-    return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame)
+    return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame, check_physical=check_physical)
 
 
 def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
-              armature: bool = True) -> RobotModel:
+              armature: bool = True, check_physical: bool = True) -> RobotModel:
     """Load a fixed-base manipulator from a MuJoCo MJCF file.
 
     Joint ``armature`` enters the mass matrix; ``damping`` and
@@ -83,13 +133,15 @@ def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
         The frame that carries a payload.
     armature : bool
         Keep the file's joint armature in the model (what the controller is told).
+    check_physical : bool
+        Refuse bodies that are not physical (:func:`check_bodies`).
 
     Raises
     ------
     ModelError
-        If the file is missing, cannot be parsed, or has unsupported joints.
+        If the file is missing, cannot be parsed, has unsupported joints, or a body that is not physical.
     """
-    return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame, armature)
+    return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame, armature, check_physical)
 
 
 def bundled_path(name: str) -> Path:
@@ -105,13 +157,15 @@ def bundled_path(name: str) -> Path:
     return Path(str(resources.files("robosmc.models") / "data" / BUNDLED[name]))
 
 
-def load(name: str) -> RobotModel:
+def load(name: str, *, tip_frame: str | None = None) -> RobotModel:
     """Load a bundled model by name (``planar2``, ``lkc3``, ``puma560``, ``puma560_dd``).
 
     Parameters
     ----------
     name : str
         A bundled model's name.
+    tip_frame : str or None
+        The frame that carries a payload (default: the model's own).
 
     Examples
     --------
@@ -121,4 +175,4 @@ def load(name: str) -> RobotModel:
     """
     path = bundled_path(name)
     loader = from_mjcf if path.suffix == ".xml" else from_urdf
-    return loader(path, name=name)
+    return loader(path, name=name, tip_frame=tip_frame)

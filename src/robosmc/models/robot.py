@@ -88,6 +88,9 @@ class RobotModel:
             tip = "tool" if m.existFrame("tool") else _last_moving_body(m)
         elif not m.existFrame(tip):
             raise InvalidParameter(f"tip_frame {tip!r} is not a frame of model {self.name!r}")
+        elif m.frames[m.getFrameId(tip)].parentJoint == 0:
+            raise InvalidParameter(f"tip_frame {tip!r} of model {self.name!r} is on the fixed base, not on a moving "
+                                   f"body (a payload there would move nothing; e.g. {_last_moving_body(m)!r})")
         object.__setattr__(self, "pin_model", m)
         object.__setattr__(self, "tip_frame", tip)
         object.__setattr__(self, "_data", m.createData())

@@ -57,9 +57,13 @@ def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1, args: tup
     return x
 
 
+class _TooManyEvaluations(Exception):
+    """Raised inside ``solve_ivp`` to stop it (its own ``max_step`` cannot bound the work)."""
+
+
 def solve_ivp_interval(
     f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12,
-    args: tuple = (),
+    args: tuple = (), max_evaluations: int = 20_000,
 ) -> np.ndarray:
     """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``; ``f(t, x, *args)``.
 
@@ -79,8 +83,30 @@ def solve_ivp_interval(
         Its tolerances.
     args : tuple
         Extra arguments of f.
+    max_evaluations : int
+        The most right-hand-side evaluations over the interval; more (a stiff
+        plant for an explicit method) ends the run as a numerical failure.
+
+    Raises
+    ------
+    FloatingPointError
+        When ``solve_ivp`` fails or needs more than ``max_evaluations`` (the
+        simulator reports it as a divergence at that tick).
     """
-    sol = solve_ivp(f, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol, args=args or None)
+    count = [0]
+
+    def counted(t, y, *a):
+        count[0] += 1
+        if count[0] > max_evaluations:
+            raise _TooManyEvaluations
+        return f(t, y, *a)
+
+    try:
+        sol = solve_ivp(counted, (t0, t0 + h), x, method=method, rtol=rtol, atol=atol, args=args or None)
+    except _TooManyEvaluations:
+        raise FloatingPointError(f"solve_ivp ({method}) needed more than {max_evaluations} evaluations over "
+                                 f"[{t0:.6g}, {t0 + h:.6g}] s: a stiff plant for this method (use an implicit "
+                                 f"method, or rk4 with more substeps)") from None
     if not sol.success:
-        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        raise FloatingPointError(f"solve_ivp ({method}) failed at t = {t0:.6g} s: {sol.message}")
     return sol.y[:, -1]

@@ -103,6 +103,14 @@ def _check(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory
     tick_ratios(controller.periods)
 
 
+#: Exceptions that mean the numbers of a run left the representable or solvable range: the run diverged there
+NUMERICAL_FAILURES = (ArithmeticError, np.linalg.LinAlgError)
+
+
+def _said(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
 def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, t_grid: np.ndarray, T: float,
          rng: np.random.Generator):
     """The tick loop (module docstring, steps 1-5); returns the last state, the traces, ticks done, failure."""
@@ -120,7 +128,13 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
     done = N
     for k in range(N):
         t = t_grid[k]
-        tau = np.asarray(controller._advance(t, *measure(x, rng)), dtype=float)
+        try:
+            tau = np.asarray(controller._advance(t, *measure(x, rng)), dtype=float)
+        except NUMERICAL_FAILURES as exc:  # overflow, a singular or non-finite matrix inside the law
+            Q[k], QD[k] = record(t, x, zero, zero)
+            TAU[k] = np.nan
+            failure, done = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}", t), k + 1
+            break
         if k == 0 and tau.shape != (n,):
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
                                    f"expected ({n},)")
@@ -138,7 +152,11 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
             SAT[k] = float(np.any(tau_a != tau))
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
         Q[k], QD[k] = record(t, x, tau_a, d)
-        x = advance(t, x, tau_a, d)
+        try:
+            x = advance(t, x, tau_a, d)
+        except NUMERICAL_FAILURES as exc:  # the integrator gave up, or the plant's arithmetic overflowed
+            failure, done = (f"simulation diverged at t = {t:.6g} s: the plant failed: {_said(exc)}", t), k + 1
+            break
         why = check(x)
         if why is not None:
             t_fail = (k + 1) * T
