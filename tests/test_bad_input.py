@@ -328,10 +328,14 @@ def test_a_sweep_pool_worker_ends_with_its_parent(tmp_path):
     child = int(parent.stdout.readline())
     parent.send_signal(signal.SIGKILL)
     parent.wait()
-    for _ in range(100):  # the watchdog polls every 0.5 s
+    def ended(pid):  # gone, or a zombie nobody reaped yet (its parent is dead; in a container PID 1 may not reap)
         try:
-            os.kill(child, 0)
-        except ProcessLookupError:
+            return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+        except (FileNotFoundError, ProcessLookupError):
+            return True
+
+    for _ in range(200):  # the watchdog polls every 0.5 s; up to 10 s on a loaded machine
+        if ended(child):
             break
         time.sleep(0.05)
     else:

@@ -231,7 +231,12 @@ def build(sc: dict, budget: Budget | None = None) -> Built:
         raise ScenarioError(f"robot: {exc}") from exc
     check_joints(sc, model.n)
     check_budget(sc, model.n, budget)
-    traj = build_trajectory(sc["trajectory"], model.n)
+    try:
+        traj = build_trajectory(sc["trajectory"], model.n)
+    except ScenarioError:
+        raise
+    except RobosmcError as exc:  # e.g. a constructor's own check: the message names the parameter
+        raise ScenarioError(f"trajectory: {exc}") from exc
     try:
         if sc["plant"]["engine"] == "mujoco":
             plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model)
