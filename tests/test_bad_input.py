@@ -214,6 +214,7 @@ def _sweep_files(tmp_path, body):
     ('base = "base.toml"\ndraws = true\n', r"^draws: must be a number"),
     ('base = "base.toml"\nname = 7\n', r"^name: must be a string"),
     ('base = "base.toml"\n[axes]\n"duration" = []\n', r"^axes\.duration: must be a non-empty array"),
+    ('base = "base.toml"\ndraws = 1e9\n[axes]\n"plant.payload" = [0.0, 0.1]\n', r"^draws: 1000000000 draws x 2 points"),
 ])
 def test_sweep_files_are_checked_at_load(tmp_path, body, where):
     with pytest.raises(ScenarioError, match=where):

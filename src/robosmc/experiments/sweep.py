@@ -30,6 +30,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import os
 import re
 import threading
@@ -95,10 +96,18 @@ SWEEP = Table({"base": Key(STRING, REQUIRED, "a scenario file, relative to the s
                "axes": Key(Axes(), {})})
 
 
+#: The most runs (points x draws) one sweep file may ask for
+MAX_RUNS = 1_000_000
+
+
 def load_sweep(path: str | Path) -> dict:
     """Read a sweep file: the base scenario (validated), the axes and the draws."""
     p = Path(path)
     data = SWEEP("", read_toml(p, "sweep file"))
+    runs = data["draws"] * math.prod(len(v) for v in data["axes"].values())
+    if runs > MAX_RUNS:  # before anything is expanded (each run is a copy of the scenario)
+        raise ScenarioError(f"draws: {data['draws']} draws x {runs // data['draws']} points = {runs} runs, above the "
+                            f"{MAX_RUNS} a sweep file may ask for")
     base = load_scenario(p.parent / data["base"])
     return {"name": data["name"] or p.stem, "base": base, "axes": data["axes"], "draws": data["draws"],
             "seed": data["seed"]}
