@@ -142,7 +142,7 @@ def test_a_path_the_system_refuses_is_one_error(tmp_path, name):
 @pytest.mark.parametrize("mass, inertia, where", [
     ("0", "0", r"body 'link'.*moves no mass"),  # a massless body on a joint: a singular mass matrix
     ("-1", "0.01", r"body 'link'.*mass -1.0 kg"),
-    ("nan", "0.01", r"body 'link'.*moves no mass")])  # Pinocchio drops an inertial it cannot parse
+    ("nan", "0.01", r"body 'link'.*moves no mass.*the parser said: .*mass \[nan\] is not a float")])
 def test_a_robot_file_with_a_non_physical_mass_is_refused_naming_the_body(tmp_path, mass, inertia, where):
     from robosmc.errors import ModelError
     from robosmc.models import from_urdf
@@ -342,3 +342,50 @@ def test_a_sweep_pool_worker_ends_with_its_parent(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         pytest.fail("the worker outlived its parent")
+
+
+MESHED = """<mujoco model="arm">
+  <asset><mesh name="m1" file="missing.stl"/></asset>
+  <worldbody>
+    <body name="link1">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      {inertial}
+      <geom type="mesh" mesh="m1"/>
+      <body name="link2" pos="0.4 0 0">
+        <joint name="j2" type="hinge" axis="0 0 1"/>
+        <inertial pos="0.2 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+        <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_a_missing_mesh_is_one_behaviour_as_robot_file_and_as_mujoco_model(tmp_path):
+    """Meshes do not enter the dynamics where a body states its inertia: Pinocchio never opens them, and MuJoCo's
+    plant now drops them (said in its description); where MuJoCo would take the inertia from the mesh, both uses
+    refuse, naming the mesh and the body."""
+    f = tmp_path / "arm.xml"
+    f.write_text(MESHED.format(inertial='<inertial pos="0.2 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'))
+    base = {"duration": 0.02, "trajectory": {"kind": "quintic", "start": [0.0, 0.0], "end": [0.1, 0.1],
+                                             "duration": 0.02},
+            "controllers": [{"kind": "pd", "bandwidth": 10.0, "period": 0.001}]}
+    as_robot = validate({**base, "robot": {"mjcf": str(f)}, "plant": {"engine": "mujoco"}})
+    as_plant = validate({**base, "robot": {"mjcf": str(f)}, "plant": {"engine": "mujoco", "mujoco_model": str(f)}})
+    for sc in (as_robot, as_plant):
+        assert build(sc).plant.describe()["dropped_meshes"] == ["m1"]
+    f.write_text(MESHED.format(inertial=""))
+    with pytest.raises(RobosmcError, match=r"mesh 'm1' \(file missing\) gives body 'link1' its inertia"):
+        build(as_plant)
+
+
+def test_a_torque_whose_effort_would_overflow_is_a_divergence_not_a_null_metric(tmp_path):
+    """Under torque limits the plant clips a 1e200 N m command and the state stays finite; the run is still
+    diverged (its effort Σ|τ|²T would be inf, a null in summary.json), at the tick it happened."""
+    sc = with_({"controllers.0.bandwidth": None, "controllers.0.Kv": 1.0, "controllers.0.Kp": 1e200,
+                "plant.torque_limits": 5.0, "plant.perturbation": {"mass": 1.1}})
+    del sc["controllers"][0]["bandwidth"]
+    summary = json.loads(run_scenario(validate(sc), tmp_path).read_text())
+    ct = next(r for r in summary["runs"] if "computed-torque" in r["name"])
+    assert ct["diverged"] and ct["diverged_at"] is not None
+    assert all(r["max_error"] is not None for r in summary["runs"])

@@ -131,7 +131,7 @@ def test_divergence_stops_with_time_and_state():
     assert m.diverged and m.diverged_at == res.diverged_at
     nan = OpenLoop(2, 1e-3, lambda t: [np.nan, 0.0] if t > 0.005 else [0.0, 0.0])
     bad = simulate(Plant(arm), nan, rest(2), duration=1.0, on_divergence="return")
-    assert "non-finite torque" in bad.message and bad.t.size == 7
+    assert "non-finite or out-of-range torque" in bad.message and bad.t.size == 7
 
 
 def test_bad_simulation_input():

@@ -11,6 +11,11 @@ written by ``tools/make_models.py`` (sources cited there and in each file):
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+import warnings
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 
@@ -73,17 +78,43 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
-    try:
-        model = builder(str(p))
-    except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+    with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them), as one line
+        try:
+            model = builder(str(p))
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+    said = "".join(printed)
     if not armature:  # what the controller is told: a model without the rotor inertias of the file
         model.armature = model.armature * 0.0
     out = RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
     bundled = p.resolve().parent == Path(str(resources.files("robosmc.models") / "data")).resolve()
     if check_physical and not bundled:  # the bundled PUMA 560 files keep the published (inconsistent) tables
-        check_bodies(out)
+        try:
+            check_bodies(out)
+        except ModelError as exc:
+            raise ModelError(f"{exc} (the parser said: {said})" if said else str(exc)) from None
+    if said:
+        warnings.warn(f"{kind} parser on {p.name}: {said}", stacklevel=3)
     return out
+
+
+@contextmanager
+def _parser_output():
+    """Collect what a C++ parser writes to the process's stderr while the block runs: the yielded list holds it
+    as one line on exit."""
+    out: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            out.append(" | ".join(line.strip() for line in text.splitlines() if line.strip())[:2000])
 
 
 def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,

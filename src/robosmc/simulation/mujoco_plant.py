@@ -96,6 +96,7 @@ class MujocoPlant:
             spec = mj.MjSpec.from_file(str(self.path))
         except Exception as exc:  # MuJoCo raises ValueError / RuntimeError with its own message
             raise ModelError(f"MuJoCo cannot read {str(self.path)!r}: {exc}") from exc
+        self.dropped_meshes = _drop_missing_meshes(spec, self.path, mj)  # meshes do not enter the dynamics
         if perturbation is not None:  # on the file's bodies, before the payload joins them
             _perturb(spec, perturbation)
         if payload:
@@ -187,7 +188,8 @@ class MujocoPlant:
                 "armature": self.model.dof_armature.tolist(), "damping": self.model.dof_damping.tolist(),
                 "timestep": float(self.model.opt.timestep), "payload": self.payload,
                 "delay_samples": self.delay_samples,
-                "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist()}
+                "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
+                "dropped_meshes": list(self.dropped_meshes)}
 
     def initial_state(self, q0, qd0=None) -> np.ndarray:
         q0 = as_vector("q0", q0, self._n)
@@ -241,6 +243,35 @@ class MujocoPlant:
             return np.concatenate([data.qpos, data.qvel])
 
         return advance
+
+
+def _drop_missing_meshes(spec, path: Path, mj) -> tuple[str, ...]:
+    """Remove, in place, the mesh geoms whose files are missing, where the dynamics do not need them; their names.
+
+    A mesh's geometry enters only contacts (off here) and, where a body has
+    no ``<inertial>`` (or the file sets ``inertiafromgeom="true"``), its
+    inertia. So a missing mesh file is dropped with its geoms when every
+    body using it states its inertia, the same answer Pinocchio gives (it
+    reads the ``<inertial>`` and never opens a mesh); otherwise a
+    :class:`ModelError` names the mesh and the body that needs it.
+    """
+    base = path.parent / (spec.meshdir or spec.compiler.meshdir or "")
+    missing = {me.name for me in spec.meshes if me.file and not (base / me.file).is_file()}  # / keeps an absolute
+    if not missing:
+        return ()
+    from_geoms = spec.compiler.inertiafromgeom == mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
+    for geom in list(spec.geoms):
+        if geom.meshname in missing:
+            body = geom.parent
+            if from_geoms or not body.explicitinertial:
+                why = "the file sets inertiafromgeom true" if from_geoms else "the body has no <inertial>"
+                raise ModelError(f"{path.name}: mesh {geom.meshname!r} (file missing) gives body {body.name!r} its "
+                                 f"inertia ({why}): supply the mesh file, or give the body an <inertial>")
+            spec.delete(geom)
+    for me in list(spec.meshes):
+        if me.name in missing:
+            spec.delete(me)
+    return tuple(sorted(missing))
 
 
 def _perturb(spec, perturbation) -> None:

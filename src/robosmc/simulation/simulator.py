@@ -19,7 +19,6 @@ with ``on_divergence="return"``, returned as ``success=False``.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 
 import numpy as np
@@ -103,6 +102,9 @@ def _check(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory
     tick_ratios(controller.periods)
 
 
+#: ``|τ|²`` at or above this (N²m²) ends a run as diverged: the effort Σ|τ|²T over any budget of ticks stays finite
+TORQUE_SQUARE_CEILING = 1e290
+
 #: Exceptions that mean the numbers of a run left the representable or solvable range: the run diverged there
 NUMERICAL_FAILURES = (ArithmeticError, np.linalg.LinAlgError)
 
@@ -139,9 +141,10 @@ def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, 
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
                                    f"expected ({n},)")
         TAU[k] = tau
-        if not math.isfinite(tau.sum()):  # a NaN or inf anywhere makes the sum non-finite
+        if not tau @ tau < TORQUE_SQUARE_CEILING:  # NaN, inf, or so large that the metrics' sums would overflow
             Q[k], QD[k] = record(t, x, tau, zero)
-            failure, done = (f"controller returned a non-finite torque {tau} at t = {t:.6g} s", t), k + 1
+            failure, done = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} s", t), \
+                k + 1
             break
         if delay:
             pending.append(np.array(tau, dtype=float))
