@@ -58,6 +58,9 @@ def lkc_with(**changes):
     ({"trajectory": {"kind": "sequence", "waypoints": [[0.0, 0.0], [0.1]], "durations": [0.1]}},
      r"^trajectory\.waypoints\[1\]: has 1 entries, row 0 has 2"),
     ({"settle_time": 0.2}, r"^settle_time: must be < duration"),
+    ({"trajectory.duration": 5e-324}, r"^trajectory\.duration: must be >= 1e-06"),
+    ({"trajectory.duration": 1e308}, r"^trajectory\.duration: must be <= 1e\+09"),  # fuzz case 3857: T² overflowed
+    ({"plant.perturbation": {"length": 1e308}}, r"^plant\.perturbation\.length: must be <= 100"),  # case 9653
     ({"controllers.0.period": 0.5}, r"^controllers\[0\]\.period: 0\.5 s is longer than the duration"),
 ])
 def test_types_and_shapes_are_refused_at_load_naming_the_key(change, where):

@@ -219,6 +219,9 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                              precompute=c["precompute"], horizon=horizon)
     except RobosmcError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:  # the design's numbers left the representable range
+        raise ScenarioError(f"{path}: its design overflowed ({type(exc).__name__}: {exc}); check the scale of its "
+                            f"numbers and of the trajectory's") from exc
 
 
 def build(sc: dict, budget: Budget | None = None) -> Built:
@@ -235,7 +238,7 @@ def build(sc: dict, budget: Budget | None = None) -> Built:
         traj = build_trajectory(sc["trajectory"], model.n)
     except ScenarioError:
         raise
-    except RobosmcError as exc:  # e.g. a constructor's own check: the message names the parameter
+    except (RobosmcError, ArithmeticError) as exc:  # e.g. a constructor's own check: the message names the parameter
         raise ScenarioError(f"trajectory: {exc}") from exc
     try:
         if sc["plant"]["engine"] == "mujoco":

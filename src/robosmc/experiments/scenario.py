@@ -41,7 +41,8 @@ from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, 
 __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_scenario", "validate"]
 
 # ----- the sections; a key that is a constructor argument takes its default from the constructor ----------
-FACTORS = {k: Key(Vector(POSITIVE), 1.0) for k in ("mass", "com", "inertia", "length")}
+#: A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near 1e308)
+FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0) for k in ("mass", "com", "inertia", "length")}
 BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links")},
           "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
 UNCERTAINTY_KEYS = {
@@ -54,6 +55,8 @@ UNCERTAINTY_KEYS = {
 }
 #: λ (rad/s): below 1e-3 is a time constant of over 15 minutes, above 1e6 beyond any sampling this runs at
 BANDWIDTH = Num(1e-3, hi=1e6)
+#: A motion's duration (s): below 1 µs no controller here samples it, above 1e9 s (30 years) its square overflows
+MOTION_TIME = Num(1e-6, hi=1e9)
 #: Noise standard deviations (rad, rad/s): beyond 1e3 nothing is measured
 NOISE = Num(0.0, hi=1e3)
 COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
@@ -124,10 +127,10 @@ class RobotEntry(Check):
 
 TRAJECTORY_KEYS = {
     "kind": Key(Choice(("lkc", "quintic", "cycloidal", "sinusoid", "sequence")), REQUIRED),
-    "start": Key(ArrayOf(NUMBER)), "end": Key(ArrayOf(NUMBER)), "duration": Key(POSITIVE),
+    "start": Key(ArrayOf(NUMBER)), "end": Key(ArrayOf(NUMBER)), "duration": Key(MOTION_TIME),
     "offset": Key(ArrayOf(NUMBER)), "amplitude": Key(ArrayOf(NUMBER)),
     "frequency": Key(ArrayOf(NONNEG)), "phase": Key(ArrayOf(NUMBER)),
-    "waypoints": Key(Rows(NUMBER)), "durations": Key(ArrayOf(POSITIVE)),
+    "waypoints": Key(Rows(NUMBER)), "durations": Key(ArrayOf(MOTION_TIME)),
     **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))}),
 }
 MODE = {"joint": Key(COUNT, REQUIRED, "1-based"), **{k: v for k, v in from_signature(StructuralMode, {

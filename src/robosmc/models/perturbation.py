@@ -236,6 +236,9 @@ def physical_violations(model: RobotModel, *, rtol: float = 1e-9) -> dict[str, s
         I = m.inertias[j]
         Ic = np.array(I.inertia)
         name = m.names[j]
+        if not (np.isfinite(Ic).all() and np.isfinite(I.mass)):
+            bad[name] = f"mass {I.mass} kg or inertia {np.diag(Ic).tolist()} not finite"
+            continue
         scale = max(np.abs(Ic).max(), 1e-300)
         ev = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
         a, b, c = np.sort(ev)
