@@ -145,7 +145,7 @@ def test_a_path_the_system_refuses_is_one_error(tmp_path, name):
 @pytest.mark.parametrize("mass, inertia, where", [
     ("0", "0", r"body 'link'.*moves no mass"),  # a massless body on a joint: a singular mass matrix
     ("-1", "0.01", r"body 'link'.*mass -1.0 kg"),
-    ("nan", "0.01", r"body 'link'.*moves no mass.*the parser said: .*mass \[nan\] is not a float")])
+    ("nan", "0.01", r"(?s)body 'link'.*moves no mass.*the parser said: .*mass \[nan\] is not a float")])
 def test_a_robot_file_with_a_non_physical_mass_is_refused_naming_the_body(tmp_path, mass, inertia, where):
     from robosmc.errors import ModelError
     from robosmc.models import from_urdf

@@ -78,7 +78,7 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
-    with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them), as one line
+    with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them)
         try:
             model = builder(str(p))
         except (RuntimeError, ValueError) as exc:
@@ -101,7 +101,7 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
 @contextmanager
 def _parser_output():
     """Collect what a C++ parser writes to the process's stderr while the block runs: the yielded list holds it
-    as one line on exit."""
+    on exit, in full (the command line shows it on one line, or as printed with ``--verbose``)."""
     out: list[str] = []
     sys.stderr.flush()
     saved = os.dup(2)
@@ -113,8 +113,7 @@ def _parser_output():
             os.dup2(saved, 2)
             os.close(saved)
             tmp.seek(0)
-            text = tmp.read().decode("utf-8", "replace")
-            out.append(" | ".join(line.strip() for line in text.splitlines() if line.strip())[:2000])
+            out.append(tmp.read().decode("utf-8", "replace").strip()[:4000])
 
 
 def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
