@@ -27,6 +27,15 @@ def _frozen(a) -> np.ndarray:
     return a
 
 
+def _files(path: str | Path) -> tuple[Path, Path]:
+    """``path.npz`` and ``path.json``: the suffixes are added (a base name with a dot, ``"payload 0.3"``, keeps
+    it), or replace a ``.npz``/``.json`` the caller gave."""
+    p = Path(path)
+    if p.suffix in (".npz", ".json"):
+        p = p.with_suffix("")
+    return p.with_name(p.name + ".npz"), p.with_name(p.name + ".json")
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Everything one closed-loop run produced (see the module docstring).
@@ -101,13 +110,11 @@ class SimulationResult:
         path : str or Path
             Base path: ``.npz`` (arrays) and ``.json`` (the rest) are written beside it.
         """
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
+        npz, js = _files(path)
+        npz.parent.mkdir(parents=True, exist_ok=True)
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         arrays.update({f"signal:{k}": v for k, v in self.signals.items()})
-        npz = p.with_suffix(".npz")
         np.savez_compressed(npz, **arrays)
-        js = p.with_suffix(".json")
         js.write_text(
             json.dumps(
                 {"success": self.success, "message": self.message, "diverged_at": self.diverged_at, "meta": self.meta},
@@ -125,8 +132,7 @@ class SimulationResult:
         path : str or Path
             What :meth:`save` was given.
         """
-        p = Path(path)
-        npz, js = p.with_suffix(".npz"), p.with_suffix(".json")
+        npz, js = _files(path)
         for f in (npz, js):
             if not f.is_file():
                 raise InvalidParameter(f"result file {str(f)!r} does not exist")
