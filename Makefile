@@ -17,7 +17,9 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/robosmc reproduce flagship --out out/demo
 
+# the browser tests (tests/test_report_html.py) need a Chromium: installed here when missing
 test: $(STAMP)
+	bash tools/ensure_chromium.sh $(PY)
 	$(PY) -m pytest
 
 bench: $(STAMP)

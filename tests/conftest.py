@@ -22,6 +22,17 @@ def load_tool(name: str):
     return mod
 
 
+@pytest.fixture(scope="session")
+def flagship(tmp_path_factory) -> Path:
+    """``make demo``'s output, made once per session: its parts (``lkc-fig3``, ``s85-fig5``) are what the
+    reproductions' tests check, and its ``report.html`` is what the browser tests open."""
+    from robosmc.experiments import flagship as job
+
+    out = tmp_path_factory.mktemp("flagship")
+    job.run(out)
+    return out
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)

@@ -85,6 +85,9 @@ def test_a_refused_suction_controller_does_not_abort_the_scenario(tmp_path):
     assert 0 < r["largest_scale"] < 1 and r["term"] and "payload" in r["largest_component"]
     report = (tmp_path / "report.md").read_text()
     assert "too wide: refused" in report and "largest certifiable declaration" in report
+    page = (tmp_path / "report.html").read_text()  # the interactive report says it at the top, as report.md does
+    top = page[:page.index("<h2>Time series")]
+    assert "too wide: refused" in top and f"largest certifiable declaration: {r['largest_scale']:.3g} x" in top
     text = design_scenario(sc)
     assert "[too wide] suction" in text and "largest certifiable declaration" in text
 
@@ -100,6 +103,9 @@ def test_vacuous_certificates_are_marked_wherever_shown(tmp_path):
     assert run["vacuous"] == expected and any(expected) and not all(expected)  # measured: joints 2, 3 only
     assert "(vacuous)" in (tmp_path / "report.md").read_text()
     vac = [i + 1 for i, v in enumerate(expected) if v]
+    page = (tmp_path / "report.html").read_text()
+    top = page[:page.index("<h2>Time series")]
+    assert "<h2>Vacuous certificates</h2>" in top and f"vacuous | s: joint(s) {vac} above 0.01 rad" in top
     assert f"VACUOUS certificate on joint(s) {vac}" in design_scenario(sc)
     assert np.isclose(run["vacuous_tolerance"], 0.01)
 

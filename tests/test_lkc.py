@@ -154,9 +154,8 @@ def test_bad_lkc_input():
 
 
 @pytest.fixture(scope="module")
-def fig3(tmp_path_factory):
-    out = tmp_path_factory.mktemp("lkc")
-    lkc_fig3.run(out)
+def fig3(flagship):
+    out = flagship / "lkc-fig3"  # the flagship's part: lkc_fig3.run(out), as `make demo` runs it
     return out, json.loads((out / "summary.json").read_text())
 
 

@@ -18,9 +18,8 @@ def test_crossing_interpolation_by_hand():
 
 
 @pytest.fixture(scope="module")
-def fig5(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig5")
-    s85_fig5.run(out, **s85_fig5.REDUCED, workers=2)
+def fig5(flagship):
+    out = flagship / "s85-fig5"  # the flagship's part: s85_fig5.run(out, **REDUCED, workers=2)
     return out, json.loads((out / "summary.json").read_text())
 
 

@@ -45,7 +45,7 @@ from ..plots import plot_tightness, plot_tracking_errors
 from ..simulation import MujocoPlant, Plant, SimulationResult, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
@@ -296,6 +296,7 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
             plot_tracking_errors({t["worst_plant"]: res}, out / f"{name}_worst.png",
                                  title=f"{name}: the tightest in-box plant (dashed: certificate)")
             figures.append(f"{name}_worst.png")
+            save_results(out, {t["worst_plant"]: res}, arm(name, out)[0])
     return write_summary(out, "certificates", runs, _claims(runs, info, tight), fields=dict(
         arms=info, per_arm=_per_arm(runs, info), tightness=tight, tightness_integral_surface=contrast_tight,
         integral_surface_runs=integral, settings={

@@ -31,7 +31,7 @@ from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_torques, plot_tracking_errors
 from ..simulation import Plant, simulate
 from ..trajectories import lkc_trajectory
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 
 BANDWIDTH = 20.0  # rad/s
 PERIOD = 1e-3  # s
@@ -82,6 +82,7 @@ def run(out: Path) -> Path:
         > 10 * max(by["computed torque, exact model"]["max_error"]),
         "integral_action_reduces_final_error": final("computed torque + integral") < final("computed torque"),
     }
+    save_results(out, results, arm)
     plot_tracking_errors(results, out / "errors.png",
                          title=f"LKC arm, 0.5 kg unknown payload, λ = {BANDWIDTH:g} rad/s, 1 kHz")
     plot_torques(results, out / "torques.png", title="Commanded torque")

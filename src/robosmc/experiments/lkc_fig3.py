@@ -50,7 +50,7 @@ from ..plots import plot_error_norm, plot_signal_norm, plot_torques
 from ..simulation import Plant, simulate
 from ..trajectories import lkc_trajectory
 from ..uncertainty import ModelUncertainty
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 
 KV, KP, KS, KO, GAMMA, DELTA = 50.0, 100.0, 100.0, 20.0, 0.1, 0.01
 T_ALPHA, T_BETAS, PAYLOADS = 1e-3, (0.01, 0.05), (0.0, 0.3, 0.5)
@@ -173,6 +173,8 @@ def run(out: Path) -> Path:
     arm, traj = load("lkc3"), lkc_trajectory()
     fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
     runs, results = _grid(arm, traj, fb)
+    assert len(runs) == len(results)  # one entry per result, in the same order
+    save_results(out, dict(zip((r["name"] for r in runs), results.values())), arm)
     claims = _claims(runs, results)
     # sensitivity: the same 0-kg, 10-ms case with a wider smoothing Δ = 0.1
     wide = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO, Delta=0.1,
@@ -181,6 +183,7 @@ def run(out: Path) -> Path:
     runs.append(run_entry("lkc payload=0 T_beta=0.01 Delta=0.1", res_w, robot="lkc3", controller="lkc-hybrid",
                           params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
                           extra=_behaviour(res_w)))
+    save_results(out, {runs[-1]["name"]: res_w}, arm)
     published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
                  "0.5 kg, 50 ms": results[(0.5, 0.05)]}
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")

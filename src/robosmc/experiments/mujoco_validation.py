@@ -32,7 +32,7 @@ from ..plots import plot_tracking_errors
 from ..simulation import MujocoPlant, Plant, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 
 LAM, PERIOD, SETTLE = 20.0, 1e-3, 0.3
 HOME = {"panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8], "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0]}
@@ -91,6 +91,7 @@ def run(out: Path) -> Path:
                                   params={"controller": ctrl.describe(), "plant": plant.describe()},
                                   settle_time=SETTLE, payload=0.3))
             shown[f"{robot}, {label}"] = res
+            save_results(out, {f"{robot} | {label}": res}, arm)
         plot_tracking_errors({k: v for k, v in shown.items() if k.startswith(robot)}, out / f"{robot}_errors.png",
                              title=f"{robot} in MuJoCo: errors (dashed: suction certificate)")
     by = {r["name"]: r for r in runs}

@@ -11,9 +11,8 @@ for each LKC controller its error-filter constants.
 
 from __future__ import annotations
 
-import hashlib
+import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -21,20 +20,13 @@ import numpy as np
 from ..controllers import LKCController, SuctionController
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
-from ..simulation import SimulationResult, simulate, undeclared
-from .common import run_entry, write_summary
+from ..simulation import simulate, undeclared
+from .common import load_results, run_entry, save_results, write_summary
 from .report import write_report
 from ..errors import RobosmcError
 from .budget import Budget
 from .build import build
 from .schema import ScenarioError
-
-
-def _slug(name: str) -> str:
-    """A file name for a controller's label: the label itself where it is a safe name, else its safe part and a
-    hash of the whole (so that two labels never share a file, and a label always gets the same one)."""
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_.")[:80] or "run"
-    return safe if safe == name else f"{safe}-{hashlib.sha1(name.encode('utf-8', 'replace')).hexdigest()[:8]}"
 
 
 def writable_folder(out: str | Path) -> Path:
@@ -81,16 +73,16 @@ def certificate_fields(plant, ctrl, predicted_bound) -> dict:
             "vacuous_tolerance": tol}
 
 
-def simulate_scenario(sc: dict, budget: Budget | None = None) -> tuple[dict, dict, dict]:
+def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None) -> tuple[dict, dict, dict]:
     """Every controller's result and run entry, and the refused ones' reasons, without writing anything.
 
     Returns ``(results, entries, refused)``: by controller label, the
     :class:`~robosmc.simulation.SimulationResult`, the ``summary.json`` run
     entry, and for each suction controller whose declaration was refused its
     :class:`~robosmc.design.certifiable.Refusal` as plain JSON (the others
-    still run).
+    still run). ``built``: ``sc`` already built (:func:`~robosmc.experiments.build.build`).
     """
-    b = build(sc, budget)
+    b = build(sc, budget) if built is None else built
     _check_timestep(b)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():
@@ -113,10 +105,10 @@ def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Pat
 
     ``out`` is checked writable and ``sc``'s work against ``budget`` before anything runs."""
     out = writable_folder(out)
-    results, entries, refused = simulate_scenario(sc, budget)
+    b = build(sc, budget)
+    results, entries, refused = simulate_scenario(sc, budget, built=b)
     if sc["outputs"]["results"]:
-        for label, res in results.items():
-            res.save(out / "results" / _slug(label))
+        save_results(out, results, b.model)
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
     return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(refused=refused, scenario=sc))
@@ -131,9 +123,9 @@ def plot_run_figures(results: dict, out: Path, title: str) -> None:
 def regenerate_report(out: str | Path) -> Path:
     """``robosmc report DIR``: figures from the saved results (if any) and ``report.md``, no simulation."""
     out = Path(out)
-    saved = sorted((out / "results").glob("*.npz")) if (out / "results").is_dir() else []
-    if saved:
-        results = {p.stem: SimulationResult.load(p.with_suffix("")) for p in saved}
+    results = {run.label: run.result for run in load_results(out)}
+    summary = out / "summary.json"
+    if results and summary.is_file() and "scenario" in json.loads(summary.read_text()):  # a run's own figures
         plot_run_figures(results, out, out.name)
     return write_report(out)
 

@@ -46,7 +46,7 @@ from ..plots import plot_boundary_layers, plot_tracking_errors
 from ..simulation import Plant, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 
 LAM, PERIOD, REST, SETTLE = 20.0, 1e-3, 0.5, 0.3
 PUMA_TRAJ = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
@@ -134,12 +134,13 @@ def _suction_fields(ctrl, res) -> dict:
 
 
 def _robot_runs(robot: str, spec: dict, draws: int, impossible: dict) -> tuple[list, dict]:
-    """Every controller on every plant of one robot (draws inside the set, one outside); the runs to plot."""
+    """Every controller on every plant of one robot (draws inside the set, one outside); the runs to plot, and
+    those to save (draw 0's plotted ones, and suction exact on every plant)."""
     unc, traj = spec["unc"], spec["traj"]
     duration = round(traj.duration + REST, 9)
     plants = [(f"draw {i}", unc.sample(np.random.default_rng(i)), False) for i in range(draws)]
     plants.append(("outside the declared set", outside(unc).sample(np.random.default_rng(100)), True))
-    runs, shown = [], {}
+    runs, shown, saved = [], {}, {}
     for plant_label, true, violate in plants:
         k = 3 if violate else 0.8  # the plant's friction against the declared bound
         plant = Plant(true, viscous_friction=k * unc.viscous, coulomb_friction=k * unc.coulomb)
@@ -157,7 +158,9 @@ def _robot_runs(robot: str, spec: dict, draws: int, impossible: dict) -> tuple[l
             if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
                                                      "computed torque + integral"):
                 shown[label] = res
-    return runs, shown
+            if label == "suction exact dynamic" or plant_label == "draw 0" and label in shown:
+                saved[f"{robot} | {plant_label} | {label}"] = res
+    return runs, shown, saved
 
 
 def _claims(runs: list, pointwise: dict) -> dict:
@@ -192,8 +195,9 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
         unc, traj = spec["unc"], spec["traj"]
         pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=round(traj.duration + REST, 9))
         predictions[robot] = {"max_error_bound": pred.max_error_bound.tolist(), "summary": pred.summary()}
-        robot_runs, shown = _robot_runs(robot, spec, draws, impossible)
+        robot_runs, shown, saved = _robot_runs(robot, spec, draws, impossible)
         runs += robot_runs
+        save_results(out, saved, unc.nominal)
         tag = robot.replace("_", "-")
         plot_tracking_errors(shown, out / f"{tag}_errors.png",
                              title=f"{robot}: errors, draw 0 (dashed: suction certificate Φ/λ)")

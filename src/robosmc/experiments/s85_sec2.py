@@ -43,7 +43,7 @@ from ..design import bandwidth_limit, gain_margin_constants, structural_limit
 from ..plots import plot_sliding_variables, plot_tracking_errors
 from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
 from ..trajectories import Sinusoid, StateTrajectory
-from .common import run_entry, write_summary
+from .common import run_entry, save_results, write_summary
 
 A_HAT, ALPHA = 1.0, 0.5
 D_BAR = 0.3
@@ -244,6 +244,7 @@ def run(out: Path) -> Path:
     for label, c in CASES.items():
         results[label], entry = _case(label, c, traj, state)
         runs.append(entry)
+    save_results(out, results, None)  # a 1-DOF system of the paper's §2: no arm to draw
     labels = ["x~ (rad)", "x~' (rad/s)"]
     shown = {k: results[k] for k in ("static balance", "dynamic balance (suction)", "time-varying lambda")}
     plot_tracking_errors(shown, out / "errors.png", scale=1.0, labels=labels,
