@@ -10,6 +10,8 @@ import pytest
 
 from robosmc.experiments import certificates
 
+from .helpers import assert_claims, assert_reports_render
+
 
 @pytest.fixture(scope="module")
 def summary(tmp_path_factory):
@@ -20,6 +22,13 @@ def summary(tmp_path_factory):
 
 def test_claims_are_computed_from_the_runs(summary):
     out, s = summary
+    assert_claims(s, {"zero_violations_inside_declared_set": True,
+                      "certificate_valid_throughout_inside_declared_set": True,
+                      "violations_detected_outside_declared_set": True,
+                      "every_arm_certifies_the_standard_declaration": True,
+                      # two vertices only (the full run, all 1,168, reaches 34-77%): lkc3's least-used joint 26%
+                      "tightness_target_met_on_every_joint": (False, "reduced run: 0.256 < 0.3")})
+    assert_reports_render(out)
     runs = s["runs"]
     assert len(runs) == 6  # 2 engines x (2 vertices + 1 outside)
     assert len(s["integral_surface_runs"]) == 3 and all(r["surface"] == "plain" for r in runs)

@@ -11,6 +11,8 @@ import pytest
 from robosmc import __version__
 from robosmc.cli import main
 
+from .helpers import assert_claims, assert_reports_render
+
 RUN_FIELDS = {
     "name", "robot", "controller", "law", "params", "payload", "T_beta", "outside_declared_bounds",
     "expect_violation", "max_error", "rms_error", "max_error_after_settle", "predicted_bound",
@@ -44,7 +46,9 @@ def test_demo_writes_summary_and_figures(tmp_path):
     assert summary["robosmc_version"] == __version__
     assert summary["created"].endswith("Z")
     assert summary["claims"] and all(isinstance(v, bool) for v in summary["claims"].values())
-    assert all(summary["claims"].values()), summary["claims"]
+    assert_claims(summary, {"computed_torque_exact_model_precise": True, "model_error_degrades_computed_torque": True,
+                            "integral_action_reduces_final_error": True})
+    assert_reports_render(tmp_path)
     assert len(summary["runs"]) == 4
     for run in summary["runs"]:
         assert RUN_FIELDS <= set(run), RUN_FIELDS - set(run)

@@ -39,6 +39,23 @@ def test_integral_computed_torque_accumulates_and_resets():
     assert ct.tick == 1
 
 
+def test_explicit_integral_gain_by_hand():
+    """``v = q̈_d - K_v ė - K_p e - K_i ∫e`` (the LKC effective-gain baseline), ``∫e`` a forward-Euler sum."""
+    arm, traj = load("lkc3"), lkc_trajectory()
+    T, Kv, Kp, Ki = 1e-3, 150.0, 5100.0, np.diag([1e4, 2e4, 3e4])
+    ct = ComputedTorque(arm, traj, period=T, Kv=Kv, Kp=Kp, Ki=Ki)
+    q_d0, qd_d0, _ = traj.evaluate(0.0)
+    q = q_d0 + np.array([0.01, -0.02, 0.005])
+    ct.step(0.0, q, qd_d0)
+    q_d1, qd_d1, qdd_d1 = traj.evaluate(T)
+    e0, e1 = q - q_d0, q - q_d1
+    v1 = qdd_d1 - Kp * e1 - Ki @ (e0 * T)  # ė = 0 at this state
+    np.testing.assert_allclose(ct.step(T, q, qd_d1), arm.inverse_dynamics(q, qd_d1, v1), atol=1e-9)
+    assert ct.describe()["integral"] and ct.describe()["gains"]["Ki"][2][2] == 3e4
+    with pytest.raises(InvalidParameter, match="Ki is given with Kv and Kp"):
+        ComputedTorque(arm, traj, period=T, bandwidth=10.0, Ki=1.0)
+
+
 def test_pd_law_by_hand_and_gravity_compensation():
     arm, traj = load("planar2"), Quintic((0.2, 0.3), (0.5, -0.2), 1.0)
     lam = 8.0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from .helpers import assert_claims, assert_reports_render
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -162,13 +164,36 @@ def fig3(flagship):
 def test_fig3_claims_and_fields(fig3):
     out, s = fig3
     assert s["experiment"] == "lkc-fig3"
-    assert all(s["claims"].values()), s["claims"]
+    assert_claims(s, {
+        "very_good_tracking_0kg_10ms": True, "error_larger_at_50ms": True,
+        # with payload the 50-ms error is larger by 0.1% only: not the 1.2x the claim asks
+        "error_larger_at_50ms_with_payload": (False, "ratio 1.001 at 0.3 and 0.5 kg"),
+        "robust_with_payload_error": True, "smooth_torque_small_chattering": True, "s_within_gamma_0kg": True,
+        # Theorem 1's set ||s|| <= gamma is left with payload: max ||s|| 0.68 and 1.37 against gamma = 0.1
+        "s_within_gamma_with_payload": (False, "max ||s|| 0.68 / 1.37 > 0.1"),
+        # ablations (T_beta 10 ms): without k_o the error grows 19x at 0 kg, 1.32x at 0.3 kg, 1.17x at 0.5 kg
+        "sliding_term_reduces_error": (False, "1.17x at 0.5 kg, below the 1.2x margin"),
+        "linear_term_carries_robustness": True,  # without k_s: 0.84 and 1.33 rad, 56-70x
+        "hybrid_beats_computed_torque_at_its_effective_gains": True,  # 19x / 1.33x / 1.18x
+        # the paper ties chattering to payload error: the runs chatter at 0 kg (180 sign changes/s), not with it (1.5)
+        "chattering_grows_with_payload_error": (False, "180 sign changes/s at 0 kg, 1.2-1.5 with payload"),
+    })
+    ab = s["ablations"]
+    assert ab["0 kg"]["without_ko"] > 10 * ab["0 kg"]["hybrid"]  # at 0 kg the sliding term does the work
+    for p in ("0.3 kg", "0.5 kg"):
+        assert ab[p]["without_ks"] > 0.5 and ab[p]["hybrid"] < 0.03  # with payload the linear k_s term does
+        assert 1.0 < ab[p]["error_ratio_50ms_10ms"] < 1.01  # "larger at 50 ms" by 0.1% only, reported as a number
+    assert s["effective_gains"] == {"Kv": 150.0, "Kp": 5100.0, "Ki": 10000.0}
+    assert_reports_render(out)
+    ratio = s["claim_details"]["error_larger_at_50ms"]["values"]["ratio"]
+    assert 1.2 < ratio < 2.0  # measured 1.35 on max ||e||
     cases = [r for r in s["runs"] if r["controller"] == "lkc-hybrid" and r["params"]["controller"]["Delta"] == 0.01]
     assert sorted((r["payload"], r["T_beta"]) for r in cases) == [(p, t) for p in (0.0, 0.3, 0.5) for t in (0.01, 0.05)]
     for r in cases:
         assert RUN_FIELDS <= set(r)
         assert {"max_s_norm", "s_within_gamma", "theorems", "epsilon_15", "l1_bound"} <= set(r)
         assert r["epsilon_15"] > 1e30
-    assert {r["controller"] for r in s["runs"]} == {"lkc-hybrid", "computed-torque", "suction"}
+    assert {r["controller"] for r in s["runs"]} == {"lkc-hybrid", "computed-torque", "suction", "lkc-hybrid (ko=0)",
+                                                   "lkc-hybrid (ks=0)", "computed-torque (effective gains)"}
     for f in s["figures"]:
         assert (out / f).stat().st_size > 10_000

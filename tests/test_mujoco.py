@@ -11,7 +11,7 @@ from robosmc.models import Perturbation, bundled_path, from_mjcf
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic, lkc_trajectory
 
-from .helpers import OpenLoop
+from .helpers import OpenLoop, assert_claims, assert_reports_render
 
 mujoco = pytest.importorskip("mujoco")  # an optional extra; CI installs it with the test extra
 from robosmc.simulation.mujoco_plant import MujocoPlant  # noqa: E402
@@ -121,7 +121,9 @@ def test_mujoco_validation_reproduction(tmp_path):
 
     mujoco_validation.run(tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert all(s["claims"].values()), s["claims"]
+    assert_claims(s, {"our_rk4_plant_matches_mujoco_rk4_to_1e-9": True, "suction_zero_certificate_violations": True,
+                      "suction_beats_computed_torque": True})
+    assert_reports_render(tmp_path)
     assert max(s["cross_check_max_abs_q_difference"].values()) < 1e-9
     assert {r["name"] for r in s["runs"]} == {"panda | suction", "panda | computed torque", "ur5 | suction",
                                               "ur5 | computed torque"}

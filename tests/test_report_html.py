@@ -18,11 +18,13 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from robosmc.experiments.common import load_results, save_results
-from robosmc.experiments.report import RUN_COLUMNS, write_report
+from robosmc.experiments.report import write_report
 from robosmc.experiments.run import run_scenario
 from robosmc.experiments.scenario import validate
 from robosmc.interactive import decimate, skeleton
 from robosmc.models import bundled_path, from_mjcf
+
+from .helpers import assert_reports_render
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the size the issue allows a mailed report (plotly.js alone is ~4.8 MB)
@@ -153,25 +155,22 @@ def scenario_out(tmp_path_factory) -> Path:
     return out
 
 
-def _tables(page: str) -> list[tuple[int, list[int]]]:
-    """Per table of a page: the header's cell count and every body row's."""
-    out = []
-    for table in re.findall(r"<table.*?</table>", page, flags=re.S):
-        head = len(re.findall(r"<th>", table))
-        rows = [len(re.findall(r"<td", row)) for row in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1])]
-        out.append((head, rows))
-    return out
-
-
 def test_report_tables_have_a_cell_per_heading(scenario_out, flagship):
     for folder in (scenario_out, flagship, flagship / "lkc-fig3", flagship / "s85-fig5"):
-        page = (folder / "report.html").read_text()
-        tables = _tables(page)
-        assert tables and all(rows and all(r == head for r in rows) for head, rows in tables), folder
-        md = [line for line in (folder / "report.md").read_text().splitlines() if line.startswith("| ")]
-        runs = [line for line in md if line.count(" | ") >= len(RUN_COLUMNS) - 1]
-        # a run name with " | " in it is escaped in report.md: every row still has one cell per column
-        assert runs and all(len(re.split(r"(?<!\\)\|", line)) - 2 == len(RUN_COLUMNS) for line in runs), folder
+        assert_reports_render(folder)
+    # the run names' parts have their own columns: the flagship's "part | run | controller"
+    page = (flagship / "report.html").read_text()
+    assert "<th>part</th><th>run</th><th>controller</th>" in page
+
+
+def test_flagship_gathers_both_parts_claims_with_their_numbers(flagship):
+    top = json.loads((flagship / "summary.json").read_text())
+    for part in ("lkc-fig3", "s85-fig5"):
+        s = json.loads((flagship / part / "summary.json").read_text())
+        for k, v in s["claims"].items():
+            assert top["claims"][f"{part}: {k}"] is v
+            assert top["claim_details"][f"{part}: {k}"] == s["claim_details"][k]
+    assert len(top["claims"]) == 16  # lkc-fig3 11, s85-fig5 5
 
 
 def test_report_states_undeclared_effects_and_claims(scenario_out, flagship):

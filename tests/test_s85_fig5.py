@@ -9,6 +9,8 @@ import pytest
 
 from robosmc.experiments import s85_fig5
 
+from .helpers import assert_claims, assert_reports_render
+
 
 def test_crossing_interpolation_by_hand():
     # log(su/ct) goes from log 4 to log 0.5: zero at 2/3 of the way
@@ -25,7 +27,15 @@ def fig5(flagship):
 
 def test_reduced_fig5_claims(fig5):
     out, s = fig5
-    assert s["claims"]["crossing_point_exists"] and s["crossing_point"] is not None
+    assert_claims(s, {"computed_torque_near_perfect_at_zero": True, "crossing_point_exists": True,
+                      "suction_better_beyond_crossing": True, "suction_within_certificate_inside_declared_set": True,
+                      "alpha_shrinks_as_lambda_grows": True})
+    # the margins behind them (measured): computed torque 7.8x below suction at zero uncertainty (margin 2x)
+    assert s["claim_details"]["computed_torque_near_perfect_at_zero"]["values"]["ratio"] < 1 / 2
+    alphas = [c["crossing_point"] for k, c in s["curves"].items() if k.startswith("puma560_dd")]
+    assert alphas[1] < alphas[0]  # strictly: 0.148 < 0.161
+    assert s["crossing_point"] is not None
+    assert_reports_render(out)
     # what α means, checked on the curves themselves: suction worse below it, better at every level above it
     main = s["curves"]["puma560_dd lambda=20"]
     alpha, levels = s["crossing_point"], main["levels"]

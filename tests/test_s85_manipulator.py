@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from .helpers import assert_claims, assert_reports_render
+
 import pytest
 
 from robosmc.experiments import s85_manipulator
@@ -20,10 +22,22 @@ def summary(tmp_path_factory):
 
 def test_certificate_claims(summary):
     _, s = summary
-    c = s["claims"]
-    assert c["certificate_holds_inside_declared_set"]
-    assert c["certificate_fails_outside_declared_set"]
-    assert c["exact_gains_never_violate_sliding_condition"]
+    assert_claims(s, {
+        "certificate_holds_inside_declared_set": True,
+        # per robot: lkc3's outside plant exits its layers, puma560_dd's (3x friction, 1.5x box) shows nothing
+        "certificate_fails_outside_declared_set": (False, "puma560_dd's plant outside the set: 0 violations"),
+        "exact_gains_never_violate_sliding_condition": True,
+        "suction_beats_computed_torque_on_every_plant": True,
+        # lkc3, draw 0: suction 7.7 mrad, computed torque with integral action 6.7 mrad
+        "suction_beats_integral_computed_torque_on_every_plant": (False, "integral action wins on lkc3 (1.14x)"),
+    })
+    outside = [r for r in s["runs"] if r["expect_violation"] and r["controller"] == "suction"
+               and r["bounds_mode"] == "rigorous"]
+    seen = {rb: any(r["bound_violations"] or r["layer_violations"] for r in outside if r["robot"] == rb)
+            for rb in ("lkc3", "puma560_dd")}
+    assert seen == {"lkc3": True, "puma560_dd": False}  # the claim's two halves, from the runs
+    assert_reports_render(summary[0])
+    assert "| robot | plant | controller |" in (summary[0] / "report.md").read_text()
     for robot in ("lkc3", "puma560_dd"):
         p = s["pointwise_sliding_condition"][robot]
         assert p["exact"]["violations"] == 0 and p["exact"]["joint_states_outside_layers"] > 20

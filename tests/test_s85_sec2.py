@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from .helpers import assert_claims, assert_reports_render
+
 import pytest
 
 from robosmc.cli import main
@@ -22,12 +24,17 @@ def summary(tmp_path_factory):
 def test_every_claim_of_the_paper_holds(summary):
     _, s = summary
     assert s["experiment"] == "s85-sec2"
-    assert set(s["claims"]) == {
-        "boundary_layer_runs_within_bounds", "k_desired_varies_along_trajectory",
-        "dynamic_balance_smaller_error_than_static", "switched_law_chatters_much_more",
-        "chosen_lambda_within_structural_limit", "lambda_above_bound_excites_5hz_mode",
-    }
-    assert all(s["claims"].values()), s["claims"]
+    assert_claims(s, {
+        "boundary_layer_runs_within_bounds": True, "k_desired_varies_along_trajectory": True,
+        "dynamic_balance_smaller_error_than_static": True, "switched_law_chatters_much_more": True,
+        "chosen_lambda_within_structural_limit": True, "lambda_above_bound_excites_5hz_mode": True,
+    })
+    # the numbers behind them (measured): chattering 15.5x (margin 10x), dynamic / static error 0.85
+    values = {k: v["values"] for k, v in s["claim_details"].items()}
+    assert values["switched_law_chatters_much_more"]["ratio"] > 10
+    assert values["dynamic_balance_smaller_error_than_static"]["ratio"] < 1
+    assert_reports_render(summary[0])
+    assert "max error (rad, rad/s)" in (summary[0] / "report.md").read_text()  # one unit per entry, both named
 
 
 def test_runs_have_the_public_fields_and_per_order_errors(summary):

@@ -16,6 +16,8 @@ import pytest
 from robosmc.experiments.scenario import ScenarioError, save_scenario, validate
 from robosmc.experiments.sweep import SCHEMA, expand, load_sweep, read_table, run_sweep
 
+from .helpers import assert_reports_render
+
 BASE = {
     "name": "planar sweep",
     "duration": 0.3,
@@ -62,6 +64,9 @@ def test_same_results_with_one_or_two_workers_and_on_a_dask_cluster(tmp_path):
     a, b, c = rows(tmp_path / "one"), rows(tmp_path / "two"), rows(tmp_path / "dask")
     assert len(a) == 2 * 2 * 2
     assert a == b == c  # bitwise: runs depend on their point and draw only
+    assert_reports_render(tmp_path / "one")
+    page = (tmp_path / "one" / "report.html").read_text()
+    assert "max |e| against controllers[0].bandwidth" in page  # every draw a point against the swept axis
 
 
 def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):

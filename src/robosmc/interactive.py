@@ -33,9 +33,9 @@ from .simulation import SimulationResult
 #: within that, POINT_BUDGET points over a figure's lines (about 11 bytes a point in the page)
 MAX_POINTS = 1000
 MIN_POINTS = 200
-POINT_BUDGET = 300_000
+POINT_BUDGET = 200_000
 #: instants of the 3D animation (and of the time slider)
-FRAMES = 120
+FRAMES = 100
 #: runs drawn at first; the others are one legend click away
 SHOWN_RUNS = 4
 COLORS = qualitative.Plotly

@@ -19,6 +19,13 @@ import numpy as np  # noqa: E402
 from .simulation import SimulationResult  # noqa: E402
 
 
+def _positive(y: np.ndarray) -> np.ndarray:
+    """``y`` for a log axis: exact zeros (``e(0) = 0`` on a trajectory that starts at the robot) left out as
+    gaps, so that the axis spans the data instead of reaching down to a floor."""
+    y = np.asarray(y, float)
+    return np.where(y > 0, y, np.nan)
+
+
 def _panels(n: int, title: str):
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 1.0), sharex=True, squeeze=False)
     fig.suptitle(title)
@@ -113,7 +120,7 @@ def plot_error_norm(results: Mapping[str, SimulationResult], path: str | Path, *
     """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, (label, r) in enumerate(results.items()):
-        ax.semilogy(r.t, np.maximum(np.linalg.norm(r.e, axis=1), 1e-12), color=f"C{k}", lw=1.0, label=label)
+        ax.semilogy(r.t, _positive(np.linalg.norm(r.e, axis=1)), color=f"C{k}", lw=1.0, label=label)
     ax.set_title(title)
     ax.set_ylabel("|e| (rad)")
     ax.grid(alpha=0.3, which="both")
@@ -222,7 +229,7 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
     """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, (label, r) in enumerate(results.items()):
-        ax.semilogy(r.t, np.maximum(r.signals[signal][:, 0], 1e-12), color=f"C{k}", lw=1.0, label=label)
+        ax.semilogy(r.t, _positive(r.signals[signal][:, 0]), color=f"C{k}", lw=1.0, label=label)
     if level is not None:
         ax.axhline(level, color="k", ls="--", lw=0.8)
     ax.set_title(title)

@@ -95,6 +95,9 @@ class ComputedTorque(TrackingController):
     Kv, Kp : float, (n,) or (n, n) array, optional
         Explicit gains instead of λ: ``v = q̈_d - K_v ė - K_p e`` (to compare
         with LKC at its own gains).
+    Ki : float, (n,) or (n, n) array, optional
+        With ``Kv``, ``Kp``: integral action ``v = q̈_d - K_v ė - K_p e - K_i ∫e``
+        (e.g. at the LKC law's effective feedback gains, a fair baseline).
 
     Examples
     --------
@@ -117,15 +120,19 @@ class ComputedTorque(TrackingController):
         integral: bool = False,
         Kv=None,
         Kp=None,
+        Ki=None,
     ) -> None:
         super().__init__(model, trajectory, (period,))
         if (bandwidth is None) == (Kv is None or Kp is None):
             raise InvalidParameter("give either bandwidth or both Kv and Kp")
+        if Ki is not None and Kv is None:
+            raise InvalidParameter("Ki is given with Kv and Kp (the explicit-gain form)")
         self.bandwidth = None if bandwidth is None else check_positive("bandwidth", bandwidth)
         if self.bandwidth is None and integral:
             raise InvalidParameter("integral action is defined for the bandwidth form only")
         n = self.n
         self._gains = None if Kv is None else (_gain_matrix("Kv", Kv, n), _gain_matrix("Kp", Kp, n))
+        self._Ki = None if Ki is None else _gain_matrix("Ki", Ki, n)
         self.integral = bool(integral)
         self._int_e = np.zeros(self.n)
 
@@ -140,6 +147,9 @@ class ComputedTorque(TrackingController):
         if self._gains is not None:
             Kv, Kp = self._gains
             v = qdd_d - Kv @ ed - Kp @ e
+            if self._Ki is not None:
+                v = v - self._Ki @ self._int_e
+                self._int_e = self._int_e + e * self.periods[0]
         elif self.integral:
             v = qdd_d - 3 * lam * ed - 3 * lam**2 * e - lam**3 * self._int_e
             self._int_e = self._int_e + e * self.periods[0]
@@ -149,8 +159,10 @@ class ComputedTorque(TrackingController):
         return tau
 
     def describe(self) -> dict:
-        gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist()}
-        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral, "gains": gains}
+        gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist(),
+                                                  "Ki": None if self._Ki is None else self._Ki.tolist()}
+        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral or self._Ki is not None,
+                "gains": gains}
 
 
 def _gain_matrix(name: str, value, n: int) -> np.ndarray:

@@ -46,7 +46,7 @@ class LKCController(TrackingController):
     Kv, Kp : float, (n,) or (n, n) array
         Surface and feedback gains ``K_v``, ``K_p``.
     ks, ko : float
-        ``k_s > 0`` and ``k_o >= 0``.
+        ``k_s >= 0`` and ``k_o >= 0`` (the paper has ``k_s > 0``; zero is for ablations).
     Delta : float
         ``Δ > 0`` of the smoothed switching term (not given in the paper; 0.01 by docs/theory.md §4).
     gamma : float
@@ -87,7 +87,7 @@ class LKCController(TrackingController):
         n = self.n
         self.ratio = tick_ratios(self.periods)[1]
         self.Kv, self.Kp = _gain("Kv", Kv, n), _gain("Kp", Kp, n)
-        self.ks = check_positive("ks", ks)
+        self.ks = check_positive("ks", ks, allow_zero=True)
         self.ko = check_positive("ko", ko, allow_zero=True)
         self.Delta = check_positive("Delta", Delta)
         self.gamma = check_positive("gamma", gamma)

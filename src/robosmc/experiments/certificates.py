@@ -45,6 +45,7 @@ from ..plots import plot_tightness, plot_tracking_errors
 from ..simulation import MujocoPlant, Plant, SimulationResult, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .claims import compare, every, fact, some
 from .common import run_entry, save_results, write_summary
 from .run import certificate_fields
 
@@ -199,18 +200,27 @@ def _claims(runs: list, arms: dict, tight: dict) -> dict:
     certificate); every selection non-empty."""
     inside = tested(runs, arms)
     outside = [r for r in runs if r["outside_declared_bounds"]]
-    targets = [tight.get(a) for a in TARGET_ARMS if a in tight]
+    targets = [(a, tight.get(a)) for a in TARGET_ARMS if a in tight]
     return {
-        "zero_violations_inside_declared_set": bool(inside) and all(
-            r["violations_while_valid"] == 0 and not r["diverged"] for r in inside),
-        "certificate_valid_throughout_inside_declared_set": bool(inside) and all(
-            r["certificate_void_from"] is None for r in inside),
-        "violations_detected_outside_declared_set": bool(outside) and any(
-            r["bound_violations"] > 0 or r["layer_violations"] > 0 or r["diverged"] for r in outside),
-        "every_arm_certifies_the_standard_declaration": all(
-            a["refused_standard"] is None and a["refused"] is None for a in arms.values()),
-        "tightness_target_met_on_every_joint": bool(targets) and all(
-            t is not None and min(t["worst_per_joint"]) >= TARGET for t in targets),
+        "zero_violations_inside_declared_set": every(
+            (fact(r["violations_while_valid"] == 0 and not r["diverged"], f"{r['name']}: "
+                  f"{r['violations_while_valid']} violations while valid, diverged {r['diverged']}") for r in inside),
+            what="tested in-box runs"),
+        "certificate_valid_throughout_inside_declared_set": every(
+            (fact(r["certificate_void_from"] is None, f"{r['name']}: void from {r['certificate_void_from']}")
+             for r in inside), what="tested in-box runs"),
+        "violations_detected_outside_declared_set": some(
+            (fact(r["bound_violations"] > 0 or r["layer_violations"] > 0 or r["diverged"],
+                  f"{r['name']}: {r['bound_violations']} bound violations, {r['layer_violations']} layer exits, "
+                  f"diverged {r['diverged']}") for r in outside), what="plants outside the set"),
+        "every_arm_certifies_the_standard_declaration": every(
+            (fact(a["refused_standard"] is None and a["refused"] is None,
+                  f"{name}: refused {a['refused_standard'] or a['refused'] or 'no'}") for name, a in arms.items()),
+            what="arms"),
+        "tightness_target_met_on_every_joint": every(
+            (compare(min(t["worst_per_joint"]) if t else None, ">", TARGET,
+                     what=f"{a}: least-used joint's worst fraction of its certificate vs {TARGET:g}")
+             for a, t in targets), what="target arms"),
     }
 
 
@@ -298,6 +308,7 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
             figures.append(f"{name}_worst.png")
             save_results(out, {t["worst_plant"]: res}, arm(name, out)[0])
     return write_summary(out, "certificates", runs, _claims(runs, info, tight), fields=dict(
+        run_name_parts=["arm", "engine", "surface", "plant"],
         arms=info, per_arm=_per_arm(runs, info), tightness=tight, tightness_integral_surface=contrast_tight,
         integral_surface_runs=integral, settings={
             "bandwidth": LAM, "period": PERIOD, "links": LINKS, "payload": PAYLOAD, "surface": "plain",

@@ -19,6 +19,7 @@ import numpy as np
 from .. import __version__
 from ..models import RobotModel
 from ..simulation import SimulationResult, metrics
+from .claims import Claim, split
 from .report import write_report
 
 #: ``DIR/results/index.json``: label -> result file stem and robot (what ``report.html`` reads)
@@ -151,18 +152,23 @@ def load_results(out: Path) -> list[SavedRun]:
     return runs
 
 
-def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, bool], *,
+def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, "bool | Claim"], *,
                   fields: dict | None = None) -> Path:
     """Write ``out/summary.json`` (docs/outputs.md) and ``report.md``; return the summary's path.
 
-    ``fields``: experiment-specific top-level fields (e.g. ``crossing_point``).
+    ``claims``: by name, a :class:`~robosmc.experiments.claims.Claim` (its
+    boolean goes to ``claims``, its detail and numbers to ``claim_details``)
+    or a plain boolean. ``fields``: experiment-specific top-level fields (e.g.
+    ``crossing_point``).
     """
     out.mkdir(parents=True, exist_ok=True)
+    flags, details = split(claims)
     summary = {
         "experiment": experiment,
         "robosmc_version": __version__,
         "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "claims": {k: bool(v) for k, v in claims.items()},
+        "claims": flags,
+        "claim_details": details,
         "runs": runs,
         **_plain(fields or {}),
     }

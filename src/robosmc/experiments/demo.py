@@ -31,6 +31,7 @@ from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_torques, plot_tracking_errors
 from ..simulation import Plant, simulate
 from ..trajectories import lkc_trajectory
+from .claims import compare
 from .common import run_entry, save_results, write_summary
 
 BANDWIDTH = 20.0  # rad/s
@@ -77,10 +78,14 @@ def run(out: Path) -> Path:
         return float(np.abs(results[label].e[rest]).max())
 
     claims = {
-        "computed_torque_exact_model_precise": max(by["computed torque, exact model"]["max_error"]) < 1e-3,
-        "model_error_degrades_computed_torque": max(by["computed torque"]["max_error"])
-        > 10 * max(by["computed torque, exact model"]["max_error"]),
-        "integral_action_reduces_final_error": final("computed torque + integral") < final("computed torque"),
+        "computed_torque_exact_model_precise": compare(max(by["computed torque, exact model"]["max_error"]), "<",
+                                                       1e-3, what="exact model: max |e| (rad) vs 1 mrad"),
+        "model_error_degrades_computed_torque": compare(max(by["computed torque"]["max_error"]), ">",
+                                                        max(by["computed torque, exact model"]["max_error"]),
+                                                        margin=10.0, what="max |e|, model errors vs exact model (rad)"),
+        "integral_action_reduces_final_error": compare(final("computed torque + integral"), "<", final("computed torque"),
+                                                       margin=1.5, what="max |e| of the last 0.3 s, with vs without "
+                                                                        "integral action (rad)"),
     }
     save_results(out, results, arm)
     plot_tracking_errors(results, out / "errors.png",

@@ -16,6 +16,7 @@ import shutil
 from pathlib import Path
 
 from . import lkc_fig3, s85_fig5
+from .claims import Claim
 from .common import write_summary
 
 
@@ -30,10 +31,13 @@ def run(out: Path) -> Path:
     claims, runs, extra = {}, [], {}
     for name, path in parts.items():
         s = json.loads(Path(path).read_text())
-        claims.update({f"{name}: {k}": v for k, v in s["claims"].items()})
+        details = s.get("claim_details") or {}
+        claims.update({f"{name}: {k}": Claim(v, details[k]["detail"], details[k]["values"]) if k in details else v
+                       for k, v in s["claims"].items()})
         runs += [{**r, "name": f"{name} | {r['name']}"} for r in s["runs"]]
         for fig in s.get("figures", []):
             shutil.copyfile(Path(path).parent / fig, out / f"{name}_{fig}")
     extra["crossing_point"] = json.loads(Path(parts["s85-fig5"]).read_text())["crossing_point"]
-    return write_summary(out, "flagship", runs, claims, fields=dict(parts={k: str(Path(v).relative_to(out)) for k, v in parts.items()},
+    return write_summary(out, "flagship", runs, claims, fields=dict(run_name_parts=["part", "run", "controller"],
+                         parts={k: str(Path(v).relative_to(out)) for k, v in parts.items()},
                          **extra))

@@ -50,6 +50,7 @@ from ..plots import plot_error_norm, plot_signal_norm, plot_torques
 from ..simulation import Plant, simulate
 from ..trajectories import lkc_trajectory
 from ..uncertainty import ModelUncertainty
+from .claims import compare, every, fact
 from .common import run_entry, save_results, write_summary
 
 KV, KP, KS, KO, GAMMA, DELTA = 50.0, 100.0, 100.0, 20.0, 0.1, 0.01
@@ -99,6 +100,7 @@ def _behaviour(res) -> dict:
     """‖s‖ against γ, and where the torque chatters: the fields every hybrid run reports."""
     sn = res.signals["s_norm"][:, 0]
     return dict(max_s_norm=float(sn.max()), s_within_gamma=bool(sn.max() <= GAMMA),
+                max_error_norm=float(np.max(np.linalg.norm(res.e, axis=1))),
                 feedback_sign_changes_per_second=sign_changes_per_second(res.signals["tau_c"], DURATION),
                 high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA))
 
@@ -148,22 +150,135 @@ def _grid(arm, traj, fb) -> tuple[list, dict]:
     return runs, results
 
 
+#: "error larger at 50 ms": by at least this factor (on max ‖e‖); at 0 kg measured 1.67x, with payload 1.001x
+SLOW_MARGIN = 1.2
+#: "very good tracking": max |e| below this (rad)
+GOOD_TRACKING = 1e-3
+
+
+#: the hybrid law's feedback written as a PID on e: u = -(Kv + ks) ė - (Kp + ks Kv) e - ks Kp ∫e - (k_o term)
+EFFECTIVE = {"Kv": KV + KS, "Kp": KP + KS * KV, "Ki": KS * KP}
+
+
+def _ablations(arm, traj) -> tuple[list, dict]:
+    """The same grid without the sliding term (k_o = 0), without the linear one (k_s = 0), and computed torque
+    with integral action at the hybrid law's effective gains (:data:`EFFECTIVE`): what carries the result."""
+    runs, results = [], {}
+    for payload in PAYLOADS:
+        true = true_plant(payload)
+        for tag, ks, ko in (("ko=0", KS, 0.0), ("ks=0", 0.0, KO)):
+            for Tb in T_BETAS:
+                ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=ks, ko=ko,
+                                     Delta=DELTA, gamma=GAMMA, precompute=True)
+                res = simulate(Plant(true), ctrl, traj, duration=DURATION, on_divergence="return")
+                name = f"lkc {tag} payload={payload:g} T_beta={Tb:g}"
+                results[name] = res
+                runs.append(run_entry(name, res, robot="lkc3", controller=f"lkc-hybrid ({tag})",
+                                      params={"controller": ctrl.describe(), "payload": payload}, settle_time=0.0,
+                                      payload=payload, T_beta=Tb, extra=_behaviour(res)))
+        ct = ComputedTorque(arm, traj, period=T_ALPHA, **EFFECTIVE)
+        res = simulate(Plant(true), ct, traj, duration=DURATION, on_divergence="return")
+        name = f"computed torque PID (effective gains) payload={payload:g}"
+        results[name] = res
+        runs.append(run_entry(name, res, robot="lkc3", controller="computed-torque (effective gains)",
+                              params={"controller": ct.describe()}, settle_time=0.0, payload=payload))
+    return runs, results
+
+
+def _ablation_claims(runs: list) -> dict:
+    """What the ablations show, per payload at T_β = 10 ms: the sliding term's share, the linear term's, the
+    hybrid law against a computed torque as stiff as it; and where the torque chatters."""
+    by = {(r["controller"], r["payload"], r["T_beta"]): r for r in runs}
+
+    def err(ctrl, p, tb=0.01):
+        r = by.get((ctrl, p, tb if not ctrl.startswith("computed-torque (") else None))
+        return None if r is None or r["diverged"] else max(r["max_error"])
+
+    loaded = [p for p in PAYLOADS if p > 0]
+    chatter = {p: by[("lkc-hybrid", p, 0.01)]["feedback_sign_changes_per_second"] for p in PAYLOADS}
+    return {
+        "sliding_term_reduces_error": every(
+            (compare(err("lkc-hybrid", p), "<", err("lkc-hybrid (ko=0)", p), margin=ABLATION_MARGIN,
+                     what=f"{p:g} kg: max |e| with vs without the k_o term (rad)") for p in PAYLOADS),
+            what="payloads, T_beta 10 ms"),
+        "linear_term_carries_robustness": every(
+            (compare(err("lkc-hybrid (ks=0)", p), ">", err("lkc-hybrid", p), margin=10.0,
+                     what=f"{p:g} kg: max |e| without vs with the k_s term (rad)") for p in loaded),
+            what="payloads 0.3, 0.5 kg, T_beta 10 ms"),
+        "hybrid_beats_computed_torque_at_its_effective_gains": every(
+            (compare(err("lkc-hybrid", p), "<", err("computed-torque (effective gains)", p),
+                     what=f"{p:g} kg: hybrid vs PID computed torque at (Kv, Kp, Ki) = "
+                          f"({EFFECTIVE['Kv']:g}, {EFFECTIVE['Kp']:g}, {EFFECTIVE['Ki']:g}), max |e| (rad)")
+             for p in PAYLOADS), what="payloads"),
+        # the paper attributes chattering to payload error (and long T_β): the feedback torque's sign changes
+        "chattering_grows_with_payload_error": every(
+            (compare(chatter[p], ">", chatter[0.0], what=f"feedback sign changes per second, {p:g} kg vs 0 kg")
+             for p in loaded), what="payloads 0.3, 0.5 kg"),
+    }
+
+
+#: "the sliding term reduces the error": by at least this factor
+ABLATION_MARGIN = 1.2
+
+
+def _ablation_table(runs: list) -> dict:
+    """Per payload (T_β = 10 ms): max |e| of the hybrid law, without k_o, without k_s, and of computed torque
+    at the effective gains; the 50-ms / 10-ms error ratio; the feedback's sign changes per second."""
+    by = {(r["controller"], r["payload"], r["T_beta"]): r for r in runs}
+
+    def err(key):
+        r = by.get(key)
+        return None if r is None else (None if r["diverged"] else max(r["max_error"]))
+
+    out = {}
+    for p in PAYLOADS:
+        out[f"{p:g} kg"] = {
+            "hybrid": err(("lkc-hybrid", p, 0.01)), "without_ko": err(("lkc-hybrid (ko=0)", p, 0.01)),
+            "without_ks": err(("lkc-hybrid (ks=0)", p, 0.01)),
+            "computed_torque_effective_gains": err(("computed-torque (effective gains)", p, None)),
+            "computed_torque_paper_gains": err(("computed-torque", p, 0.01)),
+            "error_ratio_50ms_10ms": by[("lkc-hybrid", p, 0.05)]["max_error_norm"]
+            / by[("lkc-hybrid", p, 0.01)]["max_error_norm"],
+            "feedback_sign_changes_per_second": {f"{tb:g} s": by[("lkc-hybrid", p, tb)]
+                                                 ["feedback_sign_changes_per_second"] for tb in T_BETAS}}
+    return out
+
+
 def _claims(runs: list, results: dict) -> dict:
-    """The paper's Fig. 3 statements, computed from the grid."""
+    """The paper's Fig. 3 statements, computed from the grid, each with the numbers it compares."""
     by = {(r["controller"], r["payload"], r["T_beta"]): r for r in runs}
 
     def err(key):
         return max(by[key]["max_error"])
 
+    def norm(p, tb):
+        return float(np.max(np.linalg.norm(results[(p, tb)].e, axis=1)))
+
     lkc = [r for r in runs if r["controller"] == "lkc-hybrid"]
+    slower = {p: compare(norm(p, 0.05), ">", norm(p, 0.01), margin=SLOW_MARGIN,
+                         what=f"{p:g} kg: max ||e|| at T_beta 50 ms vs 10 ms (rad)") for p in PAYLOADS}
+    def within(p, tb):
+        r = by[("lkc-hybrid", p, tb)]
+        return fact(r["s_within_gamma"], f"{p:g} kg, T_beta {tb:g}: max ||s|| {r['max_s_norm']:.3g} vs gamma {GAMMA:g}",
+                    max_s_norm=r["max_s_norm"], gamma=GAMMA)
+
+    gamma = {p: every((within(p, tb) for tb in T_BETAS), what=f"{p:g} kg: ||s|| <= gamma (Theorem 1's set)")
+             for p in PAYLOADS}
     return {
-        "very_good_tracking_0kg_10ms": err(("lkc-hybrid", 0.0, 0.01)) < 1e-3,
-        "error_larger_at_50ms": all(
-            np.max(np.linalg.norm(results[(p, 0.05)].e, axis=1)) > np.max(np.linalg.norm(results[(p, 0.01)].e, axis=1))
-            for p in PAYLOADS),
-        "robust_with_payload_error": all(err(("lkc-hybrid", p, tb)) < 0.1 * err(("computed-torque", p, tb))
-                                         for p in (0.3, 0.5) for tb in T_BETAS),
-        "smooth_torque_small_chattering": all(r["high_frequency_ratio"] < 0.05 for r in lkc),
+        "very_good_tracking_0kg_10ms": compare(err(("lkc-hybrid", 0.0, 0.01)), "<", GOOD_TRACKING,
+                                               what="0 kg, 10 ms: max |e| (rad) vs 1 mrad"),
+        "error_larger_at_50ms": slower[0.0],
+        "error_larger_at_50ms_with_payload": every((slower[p] for p in PAYLOADS if p > 0),
+                                                   what="payloads 0.3, 0.5 kg"),
+        "robust_with_payload_error": every((compare(err(("lkc-hybrid", p, tb)), "<", err(("computed-torque", p, tb)),
+                                                    margin=10.0, what=f"{p:g} kg, {tb:g} s: hybrid vs computed torque "
+                                                                      "max |e| (rad)")
+                                            for p in PAYLOADS if p > 0 for tb in T_BETAS), what="payload cases"),
+        "smooth_torque_small_chattering": every((compare(r["high_frequency_ratio"], "<", 0.05,
+                                                         what=f"{r['name']}: high-frequency torque ratio")
+                                                 for r in lkc), what="hybrid runs"),
+        "s_within_gamma_0kg": gamma[0.0],
+        "s_within_gamma_with_payload": every((gamma[p] for p in PAYLOADS if p > 0), what="payloads 0.3, 0.5 kg"),
     }
 
 
@@ -184,13 +299,20 @@ def run(out: Path) -> Path:
                           params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
                           extra=_behaviour(res_w)))
     save_results(out, {runs[-1]["name"]: res_w}, arm)
+    ab_runs, ab_results = _ablations(arm, traj)
+    save_results(out, ab_results, arm)
+    grid = [r for r in runs if "Delta=" not in r["name"]]  # the Δ = 0.1 sensitivity run is no grid point
+    claims.update(_ablation_claims(grid + ab_runs))
+    table = _ablation_table(grid + ab_runs)
+    runs += ab_runs
     published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
                  "0.5 kg, 50 ms": results[(0.5, 0.05)]}
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")
     plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
     plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
                      title="LKC: ‖s‖ against γ = 0.1 (dashed)")
-    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(epsilon_15=fb.epsilon,
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(ablations=table, effective_gains=EFFECTIVE,
+                         epsilon_15=fb.epsilon,
                          l1_state_bound=fb.l1_state * GAMMA,
                          figures=["error_norm.png", "torques.png", "s_norm.png"],
                          settings={"Kv": KV, "Kp": KP, "ks": KS, "ko": KO, "gamma": GAMMA, "Delta": DELTA,

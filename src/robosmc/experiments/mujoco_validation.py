@@ -32,6 +32,7 @@ from ..plots import plot_tracking_errors
 from ..simulation import MujocoPlant, Plant, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty
+from .claims import compare, every, fact
 from .common import run_entry, save_results, write_summary
 
 LAM, PERIOD, SETTLE = 20.0, 1e-3, 0.3
@@ -96,11 +97,17 @@ def run(out: Path) -> Path:
                              title=f"{robot} in MuJoCo: errors (dashed: suction certificate)")
     by = {r["name"]: r for r in runs}
     claims = {
-        "our_rk4_plant_matches_mujoco_rk4_to_1e-9": all(v < 1e-9 for v in checks.values()),
-        "suction_zero_certificate_violations": all(by[f"{r} | suction"]["bound_violations"] == 0
-                                                   and not by[f"{r} | suction"]["diverged"] for r in ("panda", "ur5")),
-        "suction_beats_computed_torque": all(max(by[f"{r} | suction"]["max_error"])
-                                             < max(by[f"{r} | computed torque"]["max_error"]) for r in ("panda", "ur5")),
+        "our_rk4_plant_matches_mujoco_rk4_to_1e-9": every(
+            (compare(v, "<", 1e-9, what=f"{k}: max |q - q_mujoco| (rad)") for k, v in checks.items()),
+            what="bundled models"),
+        "suction_zero_certificate_violations": every(
+            (fact(by[f"{r} | suction"]["bound_violations"] == 0 and not by[f"{r} | suction"]["diverged"],
+                  f"{r}: {by[f'{r} | suction']['bound_violations']} violations") for r in ("panda", "ur5")),
+            what="arms"),
+        "suction_beats_computed_torque": every(
+            (compare(max(by[f"{r} | suction"]["max_error"]), "<", max(by[f"{r} | computed torque"]["max_error"]),
+                     what=f"{r}: suction vs computed torque max |e| (rad)") for r in ("panda", "ur5")), what="arms"),
     }
-    return write_summary(out, "mujoco-validation", runs, claims, fields=dict(cross_check_max_abs_q_difference=checks,
+    return write_summary(out, "mujoco-validation", runs, claims, fields=dict(run_name_parts=["robot", "controller"],
+                         cross_check_max_abs_q_difference=checks,
                          figures=["panda_errors.png", "ur5_errors.png"]))

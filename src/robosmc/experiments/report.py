@@ -7,6 +7,7 @@ without simulating.
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -50,6 +51,12 @@ def _refusals(summary: dict) -> list[str]:
     return (["## Refused controllers (the others ran)", ""] + lines) if lines else []
 
 
+def claim_rows(summary: dict) -> list[tuple[str, bool, str]]:
+    """Each claim: its name, verdict and what it compared (``claim_details``; "-" where none was written)."""
+    details = summary.get("claim_details") or {}
+    return [(k, bool(v), (details.get(k) or {}).get("detail", "-")) for k, v in (summary.get("claims") or {}).items()]
+
+
 def _joints(js: list[int]) -> str:
     """Joint numbers, runs of consecutive ones as ranges: ``[1, 2, 3, 5]`` -> ``"j1-3,5"``."""
     parts, start = [], None
@@ -73,16 +80,64 @@ def _undeclared(r: dict) -> str:
     return "; ".join(f"{k} {_joints(sorted(set(js)))}" if js else k for k, js in kinds.items()) or "none"
 
 
-RUN_COLUMNS = ("run", "max error (rad)", "certificate (rad)", "violations", "undeclared effects", "chattering",
-               "diverged")
-#: rows of the runs table in a report (the rest: summary.json)
+#: rows of the runs table in a report (every run: ``runs.csv``)
 RUN_ROWS = 200
 
 
-def run_rows(summary: dict) -> list[tuple[str, ...]]:
-    """The runs table's rows (:data:`RUN_COLUMNS`), at most :data:`RUN_ROWS`."""
-    return [(r["name"], _fmt(r.get("max_error")), _certificate(r), str(r.get("bound_violations")), _undeclared(r),
-             _fmt(r.get("chattering")), str(r.get("diverged"))) for r in summary.get("runs", [])[:RUN_ROWS]]
+def _name_columns(summary: dict) -> list[str]:
+    """Headers of a run name's parts (``"robot | plant | controller"``: one column each): the experiment's
+    ``run_name_parts``, numbered ones beyond them."""
+    k = max((len(str(r.get("name", "")).split(" | ")) for r in summary.get("runs", [])), default=1)
+    given = list(summary.get("run_name_parts") or ["run"])
+    return (given + [f"run ({i + 1})" for i in range(len(given), k)])[:max(k, 1)]
+
+
+def run_columns(summary: dict) -> list[str]:
+    """The runs table's header: the name's parts, then the metrics with their units (``error_units``: one per
+    entry of the error lists, e.g. rad and rad/s for an n-th order system's derivatives)."""
+    unit = ", ".join(summary.get("error_units") or ["rad"])
+    return _name_columns(summary) + [f"max error ({unit})", f"certificate ({unit})", "bound violations",
+                                     "layer exits", "undeclared effects", "chattering (N·m/s)", "diverged"]
+
+
+def run_rows(summary: dict, limit: int | None = RUN_ROWS) -> list[tuple[str, ...]]:
+    """The runs table's rows (:func:`run_columns`), at most ``limit`` (``None``: every run)."""
+    k = len(_name_columns(summary))
+    rows = []
+    for r in summary.get("runs", [])[:limit]:
+        parts = str(r["name"]).split(" | ", k - 1)
+        rows.append((*parts, *[""] * (k - len(parts)), _fmt(r.get("max_error")), _certificate(r),
+                     str(r.get("bound_violations")), str(r.get("layer_violations", "-")), _undeclared(r),
+                     _fmt(r.get("chattering")), str(r.get("diverged"))))
+    return rows
+
+
+def write_runs_csv(out: Path, summary: dict) -> Path | None:
+    """``out/runs.csv``: the runs table with every run (the reports list the first :data:`RUN_ROWS`)."""
+    if not summary.get("runs"):
+        return None
+    path = out / "runs.csv"
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(run_columns(summary))
+        w.writerows(run_rows(summary, None))
+    return path
+
+
+#: top-level summary fields that are not headline numbers (shown elsewhere, or too big)
+_NOT_HEADLINE = {"experiment", "robosmc_version", "created", "claims", "claim_details", "runs", "refused", "scenario",
+                 "curves", "parts", "figures", "run_figures", "run_name_parts", "error_units"}
+
+
+def headline(summary: dict) -> list[tuple[str, str]]:
+    """Scalar and short top-level fields (crossing point, ε, settings...), as text."""
+    rows = []
+    for k, v in summary.items():
+        if k in _NOT_HEADLINE:
+            continue
+        text = json.dumps(v, default=str) if isinstance(v, (dict, list)) else (_fmt(v) if v is not None else "None")
+        rows.append((k, text if len(text) <= 400 else text[:400] + " ..."))
+    return rows
 
 
 def flagged_runs(summary: dict) -> dict[str, list[str]]:
@@ -102,20 +157,26 @@ def write_report(out: Path) -> Path:
     summary = json.loads((out / "summary.json").read_text())
     lines = [f"# {summary.get('experiment', 'run')}", "",
              f"robosmc {summary.get('robosmc_version', '?')}, {summary.get('created', '')}", ""]
-    claims = summary.get("claims", {})
+    claims = claim_rows(summary)
     if claims:
-        lines += ["## Claims (computed from the runs)", "", "| claim | holds |", "|---|---|"]
-        lines += [f"| {_cell(k)} | {'yes' if v else 'NO'} |" for k, v in claims.items()]
+        lines += ["## Claims (computed from the runs)", "", "| claim | holds | compared |", "|---|---|---|"]
+        lines += [f"| {_cell(k)} | {'yes' if v else 'NO'} | {_cell(detail)} |" for k, v, detail in claims]
         lines.append("")
     lines += _refusals(summary)
-    rows = run_rows(summary)
+    head = headline(summary)
+    if head:
+        lines += ["## Headline numbers and settings", "", "| field | value |", "|---|---|"]
+        lines += [f"| {_cell(k)} | {_cell(v)} |" for k, v in head]
+        lines.append("")
+    rows, columns = run_rows(summary), run_columns(summary)
     if rows:
-        lines += ["## Runs", "", "| " + " | ".join(RUN_COLUMNS) + " |", "|" + "---|" * len(RUN_COLUMNS)]
+        lines += ["## Runs", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
         lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
         more = len(summary["runs"]) - len(rows)
-        if more > 0:
-            lines.append(f"| ... {more} more in summary.json |" + " |" * (len(RUN_COLUMNS) - 1))
+        lines += ["", f"The first {len(rows)} of {len(summary['runs'])} runs; every run: [runs.csv](runs.csv)."
+                  if more > 0 else "Also in [runs.csv](runs.csv)."]
         lines.append("")
+    write_runs_csv(out, summary)
     figures = sorted(p.name for p in out.glob("*.png"))
     if figures:
         lines += ["## Figures", ""]

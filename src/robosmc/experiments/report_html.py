@@ -21,12 +21,7 @@ import pinocchio as pin
 
 from .. import interactive as ia
 from .common import load_results
-from .report import RUN_COLUMNS, RUN_ROWS, _fmt, flagged_runs, refusal_blocks, run_rows
-
-#: top-level summary fields that are not headline numbers (shown elsewhere, or too big)
-_NOT_HEADLINE = {"experiment", "robosmc_version", "created", "claims", "runs", "refused", "scenario", "curves",
-                 "parts", "figures", "run_figures"}
-
+from .report import RUN_ROWS, claim_rows, flagged_runs, headline, refusal_blocks, run_columns, run_rows
 
 def _table(header, rows, cls=None) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
@@ -36,26 +31,16 @@ def _table(header, rows, cls=None) -> str:
     return f"<table{' class=' + repr(cls) if cls else ''}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _headline(summary: dict) -> list[tuple[str, str]]:
-    """Scalar and short top-level fields (crossing point, ε, settings...), as text."""
-    rows = []
-    for k, v in summary.items():
-        if k in _NOT_HEADLINE:
-            continue
-        text = json.dumps(v, default=str) if isinstance(v, (dict, list)) else (_fmt(v) if v is not None else "None")
-        rows.append((k, text if len(text) <= 400 else text[:400] + " ..."))
-    return rows
-
-
 def _top(summary: dict) -> list[str]:
     """The page's head: claims, refusals, flagged runs, headline numbers (the facts of ``report.md``)."""
     body = [f"<h1>{html.escape(str(summary.get('experiment', 'run')))}</h1>",
             f"<p>robosmc {html.escape(str(summary.get('robosmc_version', '?')))}, "
             f"{html.escape(str(summary.get('created', '')))}</p>"]
-    claims = summary.get("claims") or {}
+    claims = claim_rows(summary)
     if claims:
         body += ["<h2>Claims (computed from the runs)</h2>",
-                 _table(("claim", "holds"), [(k, ("yes", "yes") if v else ("NO", "no")) for k, v in claims.items()])]
+                 _table(("claim", "holds", "compared"), [(k, ("yes", "yes") if v else ("NO", "no"), detail)
+                                                         for k, v, detail in claims])]
     blocks = refusal_blocks(summary)
     if blocks:
         body.append("<h2>Refused controllers (the others ran)</h2>")
@@ -72,7 +57,7 @@ def _top(summary: dict) -> list[str]:
                      f"<summary>{len(flagged[key])} run(s)</summary><ul>"
                      + "".join(f"<li>{html.escape(x)}</li>" for x in shown)
                      + (f"<li>... {more} more in summary.json</li>" if more > 0 else "") + "</ul></details></div>"]
-    head = _headline(summary)
+    head = headline(summary)
     if head:
         body += ["<h2>Headline numbers and settings</h2>", _table(("field", "value"), head)]
     return body
@@ -193,8 +178,9 @@ def _runs_table(summary: dict) -> list[str]:
     if not rows:
         return []
     more = len(summary["runs"]) - len(rows)
-    return ["<h2>Runs</h2>", _table(RUN_COLUMNS, rows)] + (
-        [f"<p>... {more} more runs in summary.json (the first {RUN_ROWS} are listed).</p>"] if more > 0 else [])
+    return ["<h2>Runs</h2>", _table(run_columns(summary), rows)] + (
+        [f"<p>The first {RUN_ROWS} of {len(summary['runs'])} runs; every run: runs.csv, beside this file.</p>"]
+        if more > 0 else [])
 
 
 def write_report_html(out: Path) -> Path:

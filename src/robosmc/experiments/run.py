@@ -111,7 +111,8 @@ def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Pat
         save_results(out, results, b.model)
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
-    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(refused=refused, scenario=sc))
+    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(refused=refused, scenario=sc,
+                                                                                      run_name_parts=["scenario", "controller"]))
 
 
 def plot_run_figures(results: dict, out: Path, title: str) -> None:

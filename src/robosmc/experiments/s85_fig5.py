@@ -49,6 +49,7 @@ from ..models import load
 from ..trajectories import Quintic
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from ..plots import plot_fig5
+from .claims import compare, every, fact
 from .common import write_summary
 from .scenario import validate
 from .sweep import execute, read_table, row_entry
@@ -174,6 +175,39 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
             "certifiable_level": cap}
 
 
+#: computed torque "perfect without uncertainty": at zero uncertainty at least this many times below suction
+PERFECT_MARGIN = 2.0
+
+
+def _claims(curves: dict, main: str, levels) -> dict:
+    """The paper's Fig. 5 statements on the direct-drive arm (the main case: the smallest λ), each with the
+    numbers it compares; an empty selection is false."""
+    c = curves[main]
+    ct, su, alpha = c["computed-torque"]["mean_max_error"], c["suction"]["mean_max_error"], c["crossing_point"]
+    dd = [k for k in curves if k.startswith("puma560_dd")]
+    alphas = [(k, curves[k]["crossing_point"]) for k in dd]
+    above = [] if alpha is None else [(lv, s, t) for lv, s, t in zip(levels, su, ct) if lv > alpha]
+    cert = [fact(w is True, f"{key}, level {lv}: " + {True: "no violation, never void", False: "violated or void",
+                                                          None: "no run tested the certificate"}[w])
+            for key, v in curves.items() for lv, w in v["suction_within_certificate"].items()]
+    return {
+        "computed_torque_near_perfect_at_zero": compare(ct[0], "<", su[0], margin=PERFECT_MARGIN,
+                                                        what=f"{main}, zero uncertainty: computed torque vs suction "
+                                                             "mean max |e| (rad)"),
+        "crossing_point_exists": fact(alpha is not None, f"{main}: alpha = {alpha if alpha is None else round(alpha, 4)}",
+                                      alpha=alpha),
+        "suction_better_beyond_crossing": every(
+            (compare(s, "<", t, what=f"level {lv}: suction vs computed torque mean max |e| (rad)")
+             for lv, s, t in above), what=f"{main}: levels above alpha"),
+        # every in-box level of every case checked (no level's runs all excluded) and no violation or void
+        # certificate: else False
+        "suction_within_certificate_inside_declared_set": every(cert, what="in-box levels of every case"),
+        "alpha_shrinks_as_lambda_grows": every(
+            (compare(b, "<", a, what=f"alpha at {kb} vs {ka}") for (ka, a), (kb, b) in zip(alphas, alphas[1:])),
+            what="consecutive bandwidths of the direct-drive arm"),
+    }
+
+
 def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     """Curves, crossing points, claims, figures and ``summary.json`` from the sweep table's rows."""
     runs, curves = [], {}
@@ -193,27 +227,11 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
         key = f"{robot} lambda={lam:g}"
         curves[key] = _curves(runs, robot, lam, levels, caps[(robot, lam)])
     main = f"puma560_dd lambda={cases[0][1]:g}"
-    dd = [k for k in curves if k.startswith("puma560_dd")]
-    alphas = [curves[k]["crossing_point"] for k in dd]
-    claims = {
-        "computed_torque_near_perfect_at_zero": curves[main]["computed-torque"]["mean_max_error"][0]
-        < curves[main]["suction"]["mean_max_error"][0],
-        "crossing_point_exists": curves[main]["crossing_point"] is not None,
-        "suction_better_beyond_crossing": curves[main]["crossing_point"] is not None and all(
-            s < c for lv, s, c in zip(levels, curves[main]["suction"]["mean_max_error"],
-                                      curves[main]["computed-torque"]["mean_max_error"])
-            if lv > curves[main]["crossing_point"]),
-        # every in-box level of every case checked (no level's runs all excluded) and no violation or void
-        # certificate: else False
-        "suction_within_certificate_inside_declared_set": all(
-            bool(v["suction_within_certificate"]) and all(w is True for w in v["suction_within_certificate"].values())
-            for v in curves.values()),
-        "alpha_shrinks_as_lambda_grows": all(a is not None for a in alphas)
-        and all(alphas[k + 1] <= alphas[k] for k in range(len(alphas) - 1)),
-    }
+    claims = _claims(curves, main, levels)
     plot_fig5(out, curves, levels)
     (out / "curves.json").write_text(json.dumps(curves, indent=1))
-    return write_summary(out, "s85-fig5", runs, claims, fields=dict(crossing_point=curves[main]["crossing_point"],
+    return write_summary(out, "s85-fig5", runs, claims, fields=dict(run_name_parts=["run", "controller"],
+                         crossing_point=curves[main]["crossing_point"],
                          curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
                                                   "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},
                          figures=["fig5.png", "fig5_lambda.png"]))

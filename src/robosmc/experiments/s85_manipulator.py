@@ -46,6 +46,7 @@ from ..plots import plot_boundary_layers, plot_tracking_errors
 from ..simulation import Plant, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .claims import compare, every, fact, some
 from .common import run_entry, save_results, write_summary
 
 LAM, PERIOD, REST, SETTLE = 20.0, 1e-3, 0.5, 0.3
@@ -172,18 +173,34 @@ def _claims(runs: list, pointwise: dict) -> dict:
     by_plant = {}
     for r in inside:
         by_plant.setdefault((r["robot"], r["plant"]), {})[r["name"].split(" | ")[-1]] = r
+    def exits(r):
+        return fact(r["bound_violations"] > 0 or r["layer_violations"] > 0,
+                    f"{r['name']}: {r['bound_violations']} bound violations, {r['layer_violations']} layer exits",
+                    bound_violations=r["bound_violations"], layer_violations=r["layer_violations"])
+
+    def beats(g, other):
+        return compare(max(g["suction exact dynamic"]["max_error"]), "<", max(g[other]["max_error"]),
+                       what=f"{g['suction exact dynamic']['name']}: suction vs {other} max |e| (rad)")
+
+    robots = sorted({r["robot"] for r in outside_runs})
     return {
-        "certificate_holds_inside_declared_set": all(
-            r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"] for r in suction_rig),
-        "certificate_fails_outside_declared_set": any(
-            r["bound_violations"] > 0 or r["layer_violations"] > 0 for r in outside_runs),
-        "exact_gains_never_violate_sliding_condition": all(p["exact"]["violations"] == 0 for p in pointwise.values()),
-        "suction_beats_computed_torque_on_every_plant": all(
-            max(g["suction exact dynamic"]["max_error"]) < max(g["computed torque"]["max_error"])
-            for g in by_plant.values()),
-        "suction_beats_integral_computed_torque_on_every_plant": all(
-            max(g["suction exact dynamic"]["max_error"]) < max(g["computed torque + integral"]["max_error"])
-            for g in by_plant.values()),
+        "certificate_holds_inside_declared_set": every(
+            (fact(r["bound_violations"] == 0 and r["layer_violations"] == 0 and not r["diverged"],
+                  f"{r['name']}: {r['bound_violations']} bound violations, {r['layer_violations']} layer exits, "
+                  f"diverged {r['diverged']}") for r in suction_rig), what="rigorous suction runs inside the set"),
+        # per robot: each robot's plants outside the set show the certificate failing (not one robot for both)
+        "certificate_fails_outside_declared_set": every(
+            (some((exits(r) for r in outside_runs if r["robot"] == rb), what=f"{rb}: plants outside the set")
+             for rb in robots), what="robots with a plant outside the set"),
+        "exact_gains_never_violate_sliding_condition": every(
+            (fact(p["exact"]["joint_states_outside_layers"] > 0 and p["exact"]["violations"] == 0,
+                  f"{rb}: {p['exact']['violations']} violations in {p['exact']['joint_states_outside_layers']} "
+                  "joint-states outside their layers")
+             for rb, p in pointwise.items()), what="robots, exact gains"),
+        "suction_beats_computed_torque_on_every_plant": every(
+            (beats(g, "computed torque") for g in by_plant.values()), what="plants inside the set"),
+        "suction_beats_integral_computed_torque_on_every_plant": every(
+            (beats(g, "computed torque + integral") for g in by_plant.values()), what="plants inside the set"),
     }
 
 
@@ -211,6 +228,7 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
               "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
              for r in runs]
     return write_summary(out, "s85-manipulator", runs, _claims(runs, pointwise), fields=dict(
+        run_name_parts=["robot", "plant", "controller"],
         pointwise_sliding_condition=pointwise, not_admissible=impossible, comparison_table=table,
         predicted_precision=predictions, figures=figures,
         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws}))

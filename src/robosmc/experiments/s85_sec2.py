@@ -43,6 +43,7 @@ from ..design import bandwidth_limit, gain_margin_constants, structural_limit
 from ..plots import plot_sliding_variables, plot_tracking_errors
 from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
 from ..trajectories import Sinusoid, StateTrajectory
+from .claims import compare, every, fact
 from .common import run_entry, save_results, write_summary
 
 A_HAT, ALPHA = 1.0, 0.5
@@ -219,18 +220,35 @@ def _claims(runs: list) -> dict:
     by = {r["name"]: r for r in runs}
     layer = [r for r in runs if r["law"] != "switched" and not r["expect_violation"]]
     kd = by["dynamic balance (suction)"]["k_desired_range"]
-    high = by["lambda above bound (20 rad/s)"]
+    high, chosen = by["lambda above bound (20 rad/s)"], by["static balance"]
+    limit = structural_limit(MODE_HZ).value
+
+    def near_mode(r):  # the input's dominant frequency within 30% of the mode's
+        return compare(abs(r["dominant_input_frequency"] - MODE_HZ), "<", 0.3 * MODE_HZ,
+                       what=f"{r['name']}: |dominant input frequency - {MODE_HZ:g} Hz| vs 30% of it (Hz)")
+
+    switched = [by["eq7 switched (b known, v bound)"]["chattering"], by["eq10 switched (b uncertain)"]["chattering"]]
     return {
-        "boundary_layer_runs_within_bounds": all(r["bound_violations"] == 0 and not r["diverged"] for r in layer),
-        "k_desired_varies_along_trajectory": (kd[1] - kd[0]) > 0.3 * kd[1],
-        "dynamic_balance_smaller_error_than_static": by["dynamic balance (suction)"]["max_error_after_settle"][0]
-        < by["static balance"]["max_error_after_settle"][0],
-        "switched_law_chatters_much_more": min(by["eq7 switched (b known, v bound)"]["chattering"],
-                                              by["eq10 switched (b uncertain)"]["chattering"])
-        > 10 * max(r["chattering"] for r in layer),
-        "chosen_lambda_within_structural_limit": LAM <= structural_limit(MODE_HZ).value < LAM_HIGH,
-        "lambda_above_bound_excites_5hz_mode": high["bound_violations"] > 0
-        and abs(high["dominant_input_frequency"] - MODE_HZ) < 0.3 * MODE_HZ,
+        "boundary_layer_runs_within_bounds": every(
+            (fact(r["bound_violations"] == 0 and not r["diverged"], f"{r['name']}: {r['bound_violations']} "
+                  f"violations, diverged {r['diverged']}") for r in layer), what="boundary-layer runs"),
+        "k_desired_varies_along_trajectory": compare(kd[1] - kd[0], ">", 0.3 * kd[1],
+                                                     what="range of k_desired vs 30% of its maximum"),
+        "dynamic_balance_smaller_error_than_static": compare(
+            by["dynamic balance (suction)"]["max_error_after_settle"][0], "<",
+            by["static balance"]["max_error_after_settle"][0], what="max |x~| after settling, dynamic vs static (rad)"),
+        "switched_law_chatters_much_more": compare(min(switched), ">", max((r["chattering"] for r in layer),
+                                                                           default=None),
+                                                   margin=10.0, what="chattering, switched laws vs layer laws"),
+        # the rule λ <= (2π/3)ν (S85 §2.3.1), and the run at the chosen λ shows no response at the mode
+        "chosen_lambda_within_structural_limit": every(
+            [compare(LAM, "<", limit, what="chosen lambda vs the structural limit (rad/s)"),
+             fact(not near_mode(chosen).holds and chosen["bound_violations"] == 0,
+                  f"{chosen['name']}: dominant input frequency {chosen['dominant_input_frequency']:.3g} Hz, "
+                  f"{chosen['bound_violations']} violations")], what="the rule and the run at lambda"),
+        "lambda_above_bound_excites_5hz_mode": every(
+            [fact(high["bound_violations"] > 0, f"{high['name']}: {high['bound_violations']} violations"),
+             near_mode(high)], what="the run above the limit"),
     }
 
 
@@ -256,7 +274,8 @@ def run(out: Path) -> Path:
         plot_sliding_variables(res, out / f"sliding_{i + 1}.png", title=f"{label}: s, s/Φ and u")
     return write_summary(
         out, "s85-sec2", runs, _claims(runs),
-        fields=dict(bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
+        fields=dict(error_units=["rad", "rad/s"],  # the error lists run over x~ and x~' (docs/outputs.md)
+                    bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
                     structural_limit=structural_limit(MODE_HZ).explanation,
                     figures=["errors.png", "errors_lambda_above_bound.png"]
                     + [f"sliding_{i + 1}.png" for i in range(len(results))],

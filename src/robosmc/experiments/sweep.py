@@ -346,7 +346,8 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
     robot = specs[0]["scenario"]["robot"]["model"] if specs else None
     runs = [row_entry(r, robot=robot) for r in rows]
     plot_sweep(rows, out)
-    return write_summary(out, sweep_name, runs, {}, fields=dict(runs_expected=len(specs),
+    return write_summary(out, sweep_name, runs, {}, fields=dict(run_name_parts=["run", "controller"],
+                         runs_expected=len(specs),
                          runs_done=len({r["run_id"] for r in rows})))
 
 
