@@ -184,6 +184,8 @@ def test_fig3_claims_and_fields(fig3):
         assert ab[p]["without_ks"] > 0.5 and ab[p]["hybrid"] < 0.03  # with payload the linear k_s term does
         assert 1.0 < ab[p]["error_ratio_50ms_10ms"] < 1.01  # "larger at 50 ms" by 0.1% only, reported as a number
     assert s["effective_gains"] == {"Kv": 150.0, "Kp": 5100.0, "Ki": 10000.0}
+    cost = s["computation_cost"]  # the paper's 132n / (2n + 6) = 33 for n = 3; ours 396 / 57
+    assert cost["count_ratio_paper"] == pytest.approx(33.0) and cost["count_ratio_ours"] == pytest.approx(396 / 57)
     assert_reports_render(out)
     ratio = s["claim_details"]["error_larger_at_50ms"]["values"]["ratio"]
     assert 1.2 < ratio < 2.0  # measured 1.35 on max ||e||
@@ -197,3 +199,75 @@ def test_fig3_claims_and_fields(fig3):
                                                    "lkc-hybrid (ks=0)", "computed-torque (effective gains)"}
     for f in s["figures"]:
         assert (out / f).stat().st_size > 10_000
+
+
+class _Counted:
+    """A number that counts the arithmetic done on it (an independent count of the law's operations)."""
+
+    ops = {"multiplications": 0, "additions": 0, "divisions": 0, "roots": 0}
+
+    def __init__(self, v):
+        self.v = float(v.v if isinstance(v, _Counted) else v)
+
+    def _op(self, kind, v):
+        _Counted.ops[kind] += 1
+        return _Counted(v)
+
+    def __mul__(self, o):
+        if isinstance(o, np.ndarray):
+            return NotImplemented  # numpy applies it element by element
+        return self._op("multiplications", self.v * _v(o))
+
+    __rmul__ = __mul__
+
+    def __add__(self, o):
+        return self._op("additions", self.v + _v(o))
+
+    __radd__ = __add__
+
+    def __sub__(self, o):
+        return self._op("additions", self.v - _v(o))
+
+    def __rsub__(self, o):
+        return self._op("additions", _v(o) - self.v)
+
+    def __neg__(self):
+        return _Counted(-self.v)
+
+    def __truediv__(self, o):
+        return self._op("divisions", self.v / _v(o))
+
+    def __rtruediv__(self, o):
+        return self._op("divisions", _v(o) / self.v)
+
+    def sqrt(self):
+        return self._op("roots", np.sqrt(self.v))
+
+    def __float__(self):
+        return self.v
+
+
+def _v(x):
+    return x.v if isinstance(x, _Counted) else x
+
+
+def test_feedback_operation_count_by_counting_each_operation(rng):
+    """The law's arithmetic run on numbers that count: the same totals as feedback_operations (and, with
+    floats, the same torque)."""
+    from robosmc.controllers.lkc import PAPER_COST, feedback_operations, hybrid_feedback
+
+    for n in (1, 3, 7):
+        vals = {k: rng.standard_normal(shape) for k, shape in
+                (("q", n), ("q_d", n), ("qd", n), ("qd_d", n), ("ie", n), ("Kv", (n, n)), ("Kp", (n, n)),
+                 ("D", (n, n)))}
+        c = {k: np.vectorize(_Counted, otypes=[object])(v) for k, v in vals.items()}
+        _Counted.ops = dict.fromkeys(_Counted.ops, 0)
+        e, ed = c["q"] - c["q_d"], c["qd"] - c["qd_d"]
+        out = hybrid_feedback(e, ed, c["ie"], c["Kv"], c["Kp"], 100.0, 20.0, 0.01, c["D"], 1e-3)
+        counted = dict(_Counted.ops)
+        assert counted == feedback_operations(n), (n, counted)
+        ref = hybrid_feedback(vals["q"] - vals["q_d"], vals["qd"] - vals["qd_d"], vals["ie"], vals["Kv"], vals["Kp"],
+                              100.0, 20.0, 0.01, vals["D"], 1e-3)
+        np.testing.assert_allclose(np.array([x.v for x in out[2]]), ref[2], rtol=1e-12)
+    # the paper's feedback count (2n + 6) leaves D u out: ours is 57 multiplications for n = 3, its 12
+    assert PAPER_COST["feedback"]["multiplications"] == "2 n + 6" and feedback_operations(3)["multiplications"] == 57

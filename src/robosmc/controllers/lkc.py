@@ -31,6 +31,46 @@ from .base import TrackingController
 from .baselines import _gain_matrix as _gain
 
 
+def hybrid_feedback(e, ed, int_e, Kv, Kp, ks: float, ko: float, Delta: float, D, T: float):
+    """The fast feedback of the hybrid law (LKC eqs. 3, 10-11): ``(s, ‖s‖, τ_c, ∫e after the tick)``.
+
+    ``s = ė + K_v e + K_p ∫e``; ``u = -K_v ė - K_p e - k_s s - k_o s / (‖s‖ + Δ)``;
+    ``τ_c = D̂(q̄_d) u``; ``∫e`` advances by forward Euler, ``e T``. Its
+    arithmetic, counted operation by operation, is :func:`feedback_operations`.
+    """
+    s = ed + Kv @ e + Kp @ int_e
+    ns = np.sqrt(s @ s)
+    u = -(Kv @ ed) - Kp @ e - ks * s - (ko / (ns + Delta)) * s
+    return s, float(ns), D @ u, int_e + e * T
+
+
+def feedback_operations(n: int) -> dict:
+    """Multiplications, additions (and subtractions), divisions and roots of one :func:`hybrid_feedback` with
+    full ``D̂`` and gain matrices, and of the error ``e, ė`` itself (diagonal gains, as LKC suggest, would
+    save ``4 n (n - 1)`` multiplications and as many additions).
+
+    The paper's count for ``τ_c`` is ``2n + 6`` multiplications, ``2n + 5``
+    additions and one root; it leaves out ``D̂ u`` (``n²`` multiplications).
+    Its feedforward (the recursive Newton-Euler algorithm) is ``132 n``
+    multiplications and ``111 n - 4`` additions: :data:`PAPER_COST`.
+
+    Examples
+    --------
+    >>> feedback_operations(3)
+    {'multiplications': 57, 'additions': 57, 'divisions': 1, 'roots': 1}
+    """
+    mul = 4 * n * n + n + n + n + n * n + n  # Kv e, Kp ∫e, Kv ė, Kp e; s·s; k_s s; c s; D u; e T
+    add = 4 * n * (n - 1) + 2 * n + 2 * n + (n - 1) + 1 + 3 * n + n * (n - 1) + n
+    # (products) + e, ė + s's two sums + s·s + (‖s‖ + Δ) + u's three + D u + ∫e
+    return {"multiplications": mul, "additions": add, "divisions": 1, "roots": 1}
+
+
+#: LKC's operation counts: the feedforward by recursive Newton-Euler, the feedback τ_c (§3), per n joints
+PAPER_COST = {"feedforward": {"multiplications": "132 n", "additions": "111 n - 4"},
+              "feedback": {"multiplications": "2 n + 6", "additions": "2 n + 5", "roots": 1},
+              "rate_ratio": "up to 40"}
+
+
 class LKCController(TrackingController):
     """Hybrid multirate modified sliding-mode controller (LKC eqs. 24-27).
 
@@ -116,12 +156,9 @@ class LKCController(TrackingController):
             table = self._table
             self._tau_f, self._D = table[j] if table is not None and j < len(table) else self._feedforward(j)
         q_d, qd_d, _ = self.trajectory.evaluate(t)
-        e, ed = q - q_d, qd - qd_d
-        s = ed + self.Kv @ e + self.Kp @ self._int_e
-        ns = float(np.sqrt(s @ s))
-        u = -self.Kv @ ed - self.Kp @ e - self.ks * s - self.ko * s / (ns + self.Delta)
-        tau_c = self._D @ u
-        self._int_e = self._int_e + e * self.periods[0]
+        e = q - q_d
+        s, ns, tau_c, self._int_e = hybrid_feedback(e, qd - qd_d, self._int_e, self.Kv, self.Kp, self.ks, self.ko,
+                                                    self.Delta, self._D, self.periods[0])
         log = self.log
         log.record("s", s)
         log.record("s_norm", [ns])

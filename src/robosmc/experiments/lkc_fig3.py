@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import ComputedTorque, LKCController, SuctionController
+from ..controllers.lkc import PAPER_COST, feedback_operations
 from ..design import check_theorems, filter_bound, search_N_M
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_signal_norm, plot_torques
@@ -311,7 +312,12 @@ def run(out: Path) -> Path:
     plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
     plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
                      title="LKC: ‖s‖ against γ = 0.1 (dashed)")
+    ops, n = feedback_operations(arm.n), arm.n
+    cost = {"paper": PAPER_COST, "feedback_operations_ours": ops, "count_ratio_paper": 132 * n / (2 * n + 6),
+            "count_ratio_ours": 132 * n / ops["multiplications"],
+            "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
     return write_summary(out, "lkc-fig3", runs, claims, fields=dict(ablations=table, effective_gains=EFFECTIVE,
+                         computation_cost=cost,
                          epsilon_15=fb.epsilon,
                          l1_state_bound=fb.l1_state * GAMMA,
                          figures=["error_norm.png", "torques.png", "s_norm.png"],

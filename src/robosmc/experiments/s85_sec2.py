@@ -43,7 +43,7 @@ from ..design import bandwidth_limit, gain_margin_constants, structural_limit
 from ..plots import plot_sliding_variables, plot_tracking_errors
 from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
 from ..trajectories import Sinusoid, StateTrajectory
-from .claims import compare, every, fact
+from .claims import compare, every, fact, some
 from .common import run_entry, save_results, write_summary
 
 A_HAT, ALPHA = 1.0, 0.5
@@ -111,8 +111,36 @@ def mode_stability(bandwidth: float, frequency: float, damping_ratio: float) -> 
     return float(np.max(np.linalg.eigvals(A).real))
 
 
-def plant(uncertain_gain: bool) -> NthOrderPlant:
-    """The true system (8) (or (5) with b₁ = 1), with the 5 Hz mode and input saturation."""
+def largest_stable_bandwidth(frequency: float, damping_ratio: float, *, hi: float = 200.0) -> float:
+    """The λ (rad/s) at which :func:`mode_stability` first turns unstable: the linearised loop is stable for
+    every smaller λ (a scan, then bisection to 1e-9 rad/s)."""
+    lams = np.linspace(hi / 2000, hi, 2000)
+    unstable = [lam for lam in lams if mode_stability(lam, frequency, damping_ratio) >= 0]
+    if not unstable:
+        return hi
+    b = unstable[0]
+    a = b - (lams[1] - lams[0])
+    while b - a > 1e-9:
+        m = (a + b) / 2
+        a, b = (m, b) if mode_stability(m, frequency, damping_ratio) < 0 else (a, m)
+    return a
+
+
+#: the damping ratios of the ζ sweep (the 5-Hz mode), and those simulated at λ = 10 rad/s
+ZETAS, ZETAS_RUN = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0), (0.1, 0.3, 1.0)
+
+
+def damping_sweep() -> dict:
+    """Per damping ratio of the 5-Hz mode: the largest stable λ of the linearised loop against the rule
+    ``(2π/3)ν`` (S85 §2.3.1)."""
+    rule = structural_limit(MODE_HZ).value
+    return {f"{z:g}": {"largest_stable_lambda": largest_stable_bandwidth(MODE_HZ, z), "rule": rule,
+                       "rule_holds": largest_stable_bandwidth(MODE_HZ, z) >= rule} for z in ZETAS}
+
+
+def plant(uncertain_gain: bool, *, mode: bool = True, zeta: float = MODE_ZETA) -> NthOrderPlant:
+    """The true system (8) (or (5) with b₁ = 1), with the 5 Hz mode (``mode``: damping ``zeta``) and input
+    saturation; ``mode=False``: the ideal plant of the paper's "perfect tracking" (sampling kept)."""
     def f(X, t):
         return [a_true(t) * X[0] ** 3 + 2 * theta2_dot(t) ** 2]
 
@@ -120,7 +148,7 @@ def plant(uncertain_gain: bool) -> NthOrderPlant:
         return [b_true(t) if uncertain_gain else 1.0]
 
     return NthOrderPlant(orders=(2,), f=f, b=b, disturbance=BoundedDisturbance(D_BAR, SEED),
-                         input_modes=(InputMode(MODE_HZ, MODE_ZETA),), input_limits=[INPUT_LIMIT])
+                         input_modes=(InputMode(MODE_HZ, zeta) if mode else None,), input_limits=[INPUT_LIMIT])
 
 
 def channel(trajectory: Sinusoid, *, uncertain_gain: bool, use_v: bool) -> SlidingChannel:
@@ -174,6 +202,13 @@ CASES = {
                                 extra=dict(lambda_desired=lambda t: 5.0 if t < 2.0 else 10.0, lambda_break=LAM)),
     "quasi-static (Remark 3)": dict(law="quasi-static", gain=True, use_v=False, lam=LAM),
     "lambda above bound (20 rad/s)": dict(law="static", gain=True, use_v=False, lam=LAM_HIGH, violate=True),
+    # the switched law (10) with no unmodeled mode: "perfect tracking", paid for with chattering
+    "eq10 switched, ideal plant (no mode)": dict(law="switched", gain=True, use_v=False, lam=LAM, mode=False),
+    # (10) as printed: gamma > d + v (no x_d^(n)), against the variant with x_d^(n) available used above
+    "static balance, literal eq10 (v bound)": dict(law="static", gain=True, use_v=True, lam=LAM),
+    **{f"static balance, mode zeta={z:g}": dict(law="static", gain=True, use_v=False, lam=LAM, zeta=z,
+                                                 violate=largest_stable_bandwidth(MODE_HZ, z) <= LAM)
+       for z in ZETAS_RUN},
 }
 
 
@@ -186,7 +221,8 @@ def _case_fields(c: dict, ch, ctrl, res) -> dict:
         "beta": ch.effective_beta,
         "max_s_over_Phi_after_settle": float(np.abs(res.signals["s_over_Phi"][res.t >= SETTLE]).max())
         if "s_over_Phi" in res.signals else None,
-        "mode_stability_real_part": mode_stability(c["lam"], MODE_HZ, MODE_ZETA),
+        "mode_stability_real_part": mode_stability(c["lam"], MODE_HZ, c.get("zeta", MODE_ZETA))
+        if c.get("mode", True) else None,
     }
     if c["law"] == "static":
         extra["k_max"] = float(ctrl.k_max[0])
@@ -202,20 +238,21 @@ def _case(label: str, c: dict, traj, state) -> tuple:
     """One case simulated: its result and run entry."""
     ch = channel(traj, uncertain_gain=c["gain"], use_v=c["use_v"])
     ctrl = SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {}))
-    res = simulate(plant(c["gain"]), ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
+    true = plant(c["gain"], mode=c.get("mode", True), zeta=c.get("zeta", MODE_ZETA))
+    res = simulate(true, ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
     system = {"a_hat": A_HAT, "alpha": ALPHA, "d_bar": D_BAR, "v": V, "b_range": list(B_RANGE),
               "theta_d1": f"{AMPLITUDE} sin(2 pi {FREQ} t)", "theta2": "sin(0.5 t)",
               "a(t)": "a_hat + alpha sin(1.3 t)", "b1(t)": "1 + 0.4 sin(0.7 t)",
               "disturbance": BoundedDisturbance(D_BAR, SEED).describe()}
     entry = run_entry(label, res, robot="s85-eq8" if c["gain"] else "s85-eq5", controller="sliding", law=c["law"],
-                      params={"controller": ctrl.describe(), "plant": plant(c["gain"]).describe(), "system": system,
+                      params={"controller": ctrl.describe(), "plant": true.describe(), "system": system,
                               "seed": SEED},
                       settle_time=SETTLE, outside_declared_bounds=bool(c.get("violate", False)),
                       expect_violation=bool(c.get("violate", False)), extra=_case_fields(c, ch, ctrl, res))
     return res, entry
 
 
-def _claims(runs: list) -> dict:
+def _claims(runs: list, sweep: dict) -> dict:
     """The §2 statements, computed from the cases."""
     by = {r["name"]: r for r in runs}
     layer = [r for r in runs if r["law"] != "switched" and not r["expect_violation"]]
@@ -249,6 +286,41 @@ def _claims(runs: list) -> dict:
         "lambda_above_bound_excites_5hz_mode": every(
             [fact(high["bound_violations"] > 0, f"{high['name']}: {high['bound_violations']} violations"),
              near_mode(high)], what="the run above the limit"),
+        **_completion_claims(by, sweep),
+    }
+
+
+#: "perfect tracking" of the switched law on the ideal plant: at least this many times below the static layer's
+PERFECT_MARGIN = 5.0
+
+
+def _completion_claims(by: dict, sweep: dict) -> dict:
+    """The switched law's perfect tracking on the ideal plant, the two variants of (10), and where the
+    (2π/3)ν rule holds (the ζ sweep, and the runs at λ = 10 rad/s)."""
+    ideal, static = by["eq10 switched, ideal plant (no mode)"], by["static balance"]
+    literal = by["static balance, literal eq10 (v bound)"]
+    light = by[f"static balance, mode zeta={ZETAS_RUN[0]:g}"]
+    return {
+        "switched_law_near_perfect_on_ideal_plant": every(
+            [compare(ideal["max_error_after_settle"][0], "<", static["max_error_after_settle"][0],
+                     margin=PERFECT_MARGIN, what="max |x~| after settling, switched on the ideal plant vs static "
+                                                 "layer (rad)"),
+             compare(ideal["switching_rate"], ">", 100.0, what="sign changes of s per second (chattering)")],
+            what="the ideal plant"),
+        "literal_eq10_needs_a_thicker_layer": compare(literal["epsilon"], ">", static["epsilon"], margin=1.2,
+                                                      what="static-balance precision epsilon_1, literal (10) "
+                                                           "vs x_d^(n) available (rad)"),
+        "lambda_rule_holds_for_a_damped_mode": every(
+            (fact(v["rule_holds"], f"zeta {z}: largest stable lambda {v['largest_stable_lambda']:.3g} vs rule "
+                                   f"{v['rule']:.3g} rad/s") for z, v in sweep.items() if float(z) >= 0.5),
+            what="damping ratios >= 0.5"),
+        "lambda_rule_fails_for_a_lightly_damped_mode": every(
+            [some((fact(not v["rule_holds"], f"zeta {z}: largest stable lambda {v['largest_stable_lambda']:.3g} "
+                                             f"< rule {v['rule']:.3g} rad/s") for z, v in sweep.items()
+                   if float(z) <= 0.3), what="damping ratios <= 0.3"),
+             fact(light["diverged"] or light["bound_violations"] > 0,
+                  f"{light['name']}: {light['bound_violations']} violations, diverged {light['diverged']}")],
+            what="the sweep and the run at lambda = 10 rad/s, zeta = 0.1"),
     }
 
 
@@ -258,7 +330,7 @@ def run(out: Path) -> Path:
     traj = Sinusoid(offset=(0.0,), amplitude=(AMPLITUDE,), frequency=(FREQ,), duration=DURATION)
     state = StateTrajectory((traj,), (2,))
     limit = bandwidth_limit(structural_frequency=MODE_HZ, sampling_rate=1 / PERIOD, delay=0.0)
-    results, runs = {}, []
+    results, runs, sweep = {}, [], damping_sweep()
     for label, c in CASES.items():
         results[label], entry = _case(label, c, traj, state)
         runs.append(entry)
@@ -273,8 +345,9 @@ def run(out: Path) -> Path:
     for i, (label, res) in enumerate(results.items()):
         plot_sliding_variables(res, out / f"sliding_{i + 1}.png", title=f"{label}: s, s/Φ and u")
     return write_summary(
-        out, "s85-sec2", runs, _claims(runs),
+        out, "s85-sec2", runs, _claims(runs, sweep),
         fields=dict(error_units=["rad", "rad/s"],  # the error lists run over x~ and x~' (docs/outputs.md)
+                    mode_damping_sweep=sweep,
                     bandwidth_limit={"value": limit.value, "explanation": limit.explanation},
                     structural_limit=structural_limit(MODE_HZ).explanation,
                     figures=["errors.png", "errors_lambda_above_bound.png"]
