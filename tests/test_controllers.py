@@ -103,3 +103,25 @@ def test_bad_controller_input():
         PD(arm, traj, bandwidth=3.0, period=0.0)
     with pytest.raises(InvalidParameter, match="trajectory has 2 joints, model 'lkc3' has 3"):
         PD(arm, Quintic((0, 0), (1, 1), 1.0), bandwidth=3.0, period=1e-3)
+
+
+def test_computed_torque_compensates_the_file_friction_and_is_then_told_of_it():
+    """``τ = R̂ v + ĥ + f̂(q̇)`` with the geared PUMA's file friction; the undeclared report then lists no friction
+    for it, and does for computed torque without it."""
+    from robosmc.simulation import undeclared
+    from robosmc.uncertainty import NominalFriction
+
+    arm = load("puma560")
+    traj = Quintic(tuple(np.zeros(6)), tuple(np.full(6, 0.3)), 1.0)
+    fr = NominalFriction.of_file(arm)
+    with_f = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3, friction=fr)
+    without = ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3)
+    q, qd = np.full(6, 0.1), np.array([0.5, -0.2, 0.0, 1e-3, -0.3, 2.0])
+    expected = arm.viscous_friction * qd + arm.coulomb_friction * np.tanh(qd / 0.01)  # by hand
+    np.testing.assert_allclose(with_f.step(0.0, q, qd) - without.step(0.0, q, qd), expected, atol=1e-9)
+    plant = Plant(arm, viscous_friction=arm.viscous_friction, coulomb_friction=arm.coulomb_friction)
+    kinds = {u.kind for u in undeclared(plant, without)}
+    assert {"viscous_friction", "coulomb_friction"} <= kinds
+    assert not {"viscous_friction", "coulomb_friction"} & {u.kind for u in undeclared(plant, with_f)}
+    with pytest.raises(InvalidParameter, match="friction is for 6 joints, the model has 3"):
+        ComputedTorque(load("lkc3"), lkc_trajectory(), bandwidth=20.0, period=1e-3, friction=fr)

@@ -187,6 +187,7 @@ def test_fig3_claims_and_fields(fig3):
     cost = s["computation_cost"]  # the paper's 132n / (2n + 6) = 33 for n = 3; ours 396 / 57
     assert cost["count_ratio_paper"] == pytest.approx(33.0) and cost["count_ratio_ours"] == pytest.approx(396 / 57)
     assert_reports_render(out)
+    assert len(s["theorem_checks"]) == 6 and "theorem_checks" in (out / "report.md").read_text()
     ratio = s["claim_details"]["error_larger_at_50ms"]["values"]["ratio"]
     assert 1.2 < ratio < 2.0  # measured 1.35 on max ||e||
     cases = [r for r in s["runs"] if r["controller"] == "lkc-hybrid" and r["params"]["controller"]["Delta"] == 0.01]

@@ -29,7 +29,23 @@ def test_reduced_fig5_claims(fig5):
     out, s = fig5
     assert_claims(s, {"computed_torque_near_perfect_at_zero": True, "crossing_point_exists": True,
                       "suction_better_beyond_crossing": True, "suction_within_certificate_inside_declared_set": True,
-                      "alpha_shrinks_as_lambda_grows": True})
+                      "alpha_shrinks_as_lambda_grows": True,
+                      # computed torque now compensates the geared arm's friction (the paper's full h): its error
+                      # at r = 0 falls from 64 to 3.8 mrad and alpha moves from 0 to 31%, above the direct-drive
+                      # arm's 16% (rotor inertia is not yet perturbed with the links: issue 12)
+                      "geared_arm_enhances_the_effect": (False, "alpha 0.31 (geared) > 0.16 (direct drive)")})
+    geared = s["curves"]["puma560 lambda=20"]
+    assert geared["computed-torque"]["mean_max_error"][0] < 0.005  # friction compensated: 3.8 mrad
+    ct = [r for r in s["runs"] if r["robot"] == "puma560" and r["controller"] == "computed-torque"]
+    assert ct and not any(u["kind"].endswith("friction") for r in ct for u in r["undeclared"])
+    # the paper's x-axis beside r: the drawn plants' average relative parameter error (0 at r = 0)
+    main = s["curves"]["puma560_dd lambda=20"]
+    assert main["average_relative_error"][0] == 0 and 0 < main["average_relative_error"][1] < 0.2
+    assert 0 < main["crossing_point_average_relative_error"] < main["crossing_point"]
+    # the headline numbers in the report's body: alpha (both units), instability level, certifiable level
+    assert s["cases"]["puma560_dd lambda=20"]["alpha"] == s["crossing_point"]
+    page = (out / "report.md").read_text()
+    assert "| cases |" in page and "certifiable_level" in page and "computed_torque_unstable_from" in page
     # the margins behind them (measured): computed torque 7.8x below suction at zero uncertainty (margin 2x)
     assert s["claim_details"]["computed_torque_near_perfect_at_zero"]["values"]["ratio"] < 1 / 2
     alphas = [c["crossing_point"] for k, c in s["curves"].items() if k.startswith("puma560_dd")]

@@ -327,14 +327,25 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
             ax.grid(alpha=0.3, which="both")
             ax.legend(fontsize=8)
             if row == 0:
-                ax.set_title(key)
+                ax.set_title(key, pad=28)
+                _paper_axis(ax, x, c.get("average_relative_error"))
             else:
-                ax.set_xlabel("inertia uncertainty (%)")
+                ax.set_xlabel("inertia uncertainty: half-width r of the draws (%)")
     fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
     fig.tight_layout()
     fig.savefig(out / "fig5.png", dpi=110)
     plt.close(fig)
     _plot_alpha_against_lambda(out, curves, x)
+
+
+def _paper_axis(ax, x: np.ndarray, average_error) -> None:
+    """A top axis with the paper's x-axis at each level: the drawn plants' average relative parameter error."""
+    if not average_error or any(a is None for a in average_error):
+        return
+    top = ax.twiny()
+    top.set_xlim(ax.get_xlim())
+    top.set_xticks(x, [f"{100 * a:.0f}" for a in average_error], fontsize=8)
+    top.set_xlabel("average relative parameter error (%), mean over draws", fontsize=8)
 
 
 def _plot_alpha_against_lambda(out: Path, curves: dict, x: np.ndarray) -> None:

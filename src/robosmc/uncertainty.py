@@ -279,6 +279,25 @@ class NominalFriction:
     margin: float = 0.25
     velocity_scale: float | np.ndarray = 0.01
 
+    @classmethod
+    def of_file(cls, model: RobotModel, margin: float = 0.0) -> "NominalFriction":
+        """The robot file's friction (``model.viscous_friction``, ``model.coulomb_friction``).
+
+        Parameters
+        ----------
+        model : RobotModel
+            The robot whose file gives the friction.
+        margin : float
+            Its declared relative error ``m`` (``>= 0``).
+
+        Examples
+        --------
+        >>> from robosmc.models import load
+        >>> NominalFriction.of_file(load("puma560")).coulomb.round(1).tolist()  # the geared PUMA's, N m
+        [26.0, 10.6, 6.4, 1.1, 0.9, 0.6]
+        """
+        return _nominal_friction(model, True, margin)
+
     @property
     def active(self) -> bool:
         return bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))

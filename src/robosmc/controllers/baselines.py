@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import InvalidParameter, as_matrix, check_positive
 from ..models import RobotModel
 from ..trajectories import Trajectory
+from ..uncertainty import NominalFriction
 from .base import TrackingController
 
 
@@ -98,6 +99,10 @@ class ComputedTorque(TrackingController):
     Ki : float, (n,) or (n, n) array, optional
         With ``Kv``, ``Kp``: integral action ``v = q̈_d - K_v ė - K_p e - K_i ∫e``
         (e.g. at the LKC law's effective feedback gains, a fair baseline).
+    friction : NominalFriction or None
+        The joint friction the model knows, compensated: ``τ = R̂ v + ĥ + f̂(q̇)``
+        (the paper's computed torque uses the full ``h``, friction included;
+        ``NominalFriction.of_file(model)`` is the robot file's). ``None``: none.
 
     Examples
     --------
@@ -121,6 +126,7 @@ class ComputedTorque(TrackingController):
         Kv=None,
         Kp=None,
         Ki=None,
+        friction: NominalFriction | None = None,
     ) -> None:
         super().__init__(model, trajectory, (period,))
         if (bandwidth is None) == (Kv is None or Kp is None):
@@ -133,6 +139,9 @@ class ComputedTorque(TrackingController):
         n = self.n
         self._gains = None if Kv is None else (_gain_matrix("Kv", Kv, n), _gain_matrix("Kp", Kp, n))
         self._Ki = None if Ki is None else _gain_matrix("Ki", Ki, n)
+        if friction is not None and friction.viscous.shape != (n,):
+            raise InvalidParameter(f"friction is for {friction.viscous.shape[0]} joints, the model has {n}")
+        self.friction = friction
         self.integral = bool(integral)
         self._int_e = np.zeros(self.n)
 
@@ -156,13 +165,13 @@ class ComputedTorque(TrackingController):
         else:
             v = qdd_d - 2 * lam * ed - lam**2 * e
         tau = self.model.M(q) @ v + self.model.h(q, qd)
-        return tau
+        return tau if self.friction is None else tau + self.friction.torque(qd)
 
     def describe(self) -> dict:
         gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist(),
                                                   "Ki": None if self._Ki is None else self._Ki.tolist()}
         return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral or self._Ki is not None,
-                "gains": gains}
+                "gains": gains, "friction": None if self.friction is None else self.friction.describe()}
 
 
 def _gain_matrix(name: str, value, n: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, fr
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
-from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from .budget import Budget, check_budget
 from .schema import ScenarioError
 from .scenario import check_joints
@@ -211,7 +211,8 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                       gravity_compensation=c["gravity_compensation"])
         if kind == "computed-torque":
             return ComputedTorque(model, traj, bandwidth=c["bandwidth"], period=c["period"], integral=c["integral"],
-                                  Kv=c["Kv"], Kp=c["Kp"])
+                                  Kv=c["Kv"], Kp=c["Kp"], Ki=c["Ki"],
+                                  friction=NominalFriction.of_file(model) if c["file_friction"] else None)
         if kind == "suction":
             return build_suction(c, model, traj, horizon)
         return LKCController(model, traj, fast_period=c["fast_period"], slow_period=c["slow_period"], Kv=c["Kv"],

@@ -316,7 +316,10 @@ def run(out: Path) -> Path:
     cost = {"paper": PAPER_COST, "feedback_operations_ours": ops, "count_ratio_paper": 132 * n / (2 * n + 6),
             "count_ratio_ours": 132 * n / ops["multiplications"],
             "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
-    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(ablations=table, effective_gains=EFFECTIVE,
+    checks = {r["name"]: {"theorem1": r["theorems"]["theorem1"], "theorem2": r["theorems"]["theorem2"],
+                          "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid if "theorems" in r}
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, ablations=table,
+                         effective_gains=EFFECTIVE,
                          computation_cost=cost,
                          epsilon_15=fb.epsilon,
                          l1_state_bound=fb.l1_state * GAMMA,

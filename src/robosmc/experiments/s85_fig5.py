@@ -28,8 +28,12 @@ Our setting (every choice stated; all in ``summary.json``):
   at r = 0) capped at the largest level the rigorous bounds can certify on
   this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
 - the geared puma560 as the second case, its reflected motor friction in
-  the plant (unknown to computed torque; suction models the file's friction
-  and declares it known to ±25%).
+  the plant; computed torque compensates the file's friction (the paper's
+  computed torque uses the full model h, friction included as known);
+  suction models the same friction and declares it known to ±25%.
+- beside the half-width r, the paper's x-axis: the average relative error
+  of the drawn plant's inertial parameters, ``mean |θ - θ̂| / |θ̂|`` over the
+  parameters the nominal model has (about r/2 for uniform draws).
 
 Average tracking precision is the mean over draws of the maximum (and of
 the RMS) joint error; the crossing point α is where the mean maximum error
@@ -90,12 +94,26 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
         "plant": {"random": {"links": level, "seed": seed}, "delay_samples": DELAY,
                   "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist()},
         "controllers": [
-            {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD},
+            # the paper's computed torque: the full nominal h, the file's friction included as known
+            {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD,
+             "file_friction": True},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
              "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": DELAY * PERIOD,
              "uncertainty": {"kind": "links", "inertia": declared}},
         ],
     })
+
+
+def average_relative_error(robot: str, plant: dict) -> float:
+    """The paper's x-axis for one plant: ``mean |θ - θ̂| / |θ̂|`` over the nominal model's nonzero inertial
+    parameters, the plant drawn as the scenario's ``[plant]`` table draws it."""
+    from .build import build_perturbation
+
+    model = load(robot)
+    nominal = model.parameters()
+    true = build_perturbation(plant, model.n).apply(model).parameters()
+    used = np.abs(nominal) > 1e-12 * np.abs(nominal).max()
+    return float(np.mean(np.abs(true[used] - nominal[used]) / np.abs(nominal[used])))
 
 
 def crossing(levels, ct, su) -> float | None:
@@ -154,6 +172,10 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
             div.append(any(r["diverged"] for r in at))
         curve[ctrl] = {"mean_max_error": mean_max, "mean_rms_error": mean_rms, "min_max_error": lo,
                        "max_max_error": hi, "diverged": div}
+    # the paper's x-axis beside r: the mean over the level's draws of the average relative parameter error
+    paper_x = [[r["average_relative_parameter_error"] for r in runs if r["robot"] == robot
+                and r["params"]["lambda"] == lam and r["uncertainty_level"] == lv
+                and r["controller"] == "computed-torque"] for lv in levels]
     alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
     su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"
@@ -167,7 +189,11 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     within = {lv: (all(r["bound_violations"] == 0 and r["certificate_void_from"] is None for r in rs) if rs
                    else None) for lv, rs in clean.items()}
     excluded = sorted({u["kind"] for r in su for u in r["undeclared"]})
-    return {"levels": list(levels), **curve, "crossing_point": alpha, "computed_torque_unstable_from": unstable,
+    avg = [float(np.mean(x)) if x else None for x in paper_x]
+    known = [(lv, a) for lv, a in zip(levels, avg) if a is not None]
+    alpha_paper = None if alpha is None or not known else float(np.interp(alpha, *zip(*known)))
+    return {"levels": list(levels), "average_relative_error": avg, **curve, "crossing_point": alpha,
+            "crossing_point_average_relative_error": alpha_paper, "computed_torque_unstable_from": unstable,
             "suction_within_certificate": within, "levels_outside_declared_set": [lv for lv in levels
                                                                                   if lv not in inside],
             "certificate_runs_checked": sum(map(len, clean.values())),
@@ -205,6 +231,11 @@ def _claims(curves: dict, main: str, levels) -> dict:
         "alpha_shrinks_as_lambda_grows": every(
             (compare(b, "<", a, what=f"alpha at {kb} vs {ka}") for (ka, a), (kb, b) in zip(alphas, alphas[1:])),
             what="consecutive bandwidths of the direct-drive arm"),
+        # "further enhanced for geared arms": suction wins from a smaller uncertainty on the geared arm
+        "geared_arm_enhances_the_effect": every(
+            (compare(g["crossing_point"], "<", alpha if k.split("=")[1] == main.split("=")[1] else None,
+                     what=f"alpha, {k} vs {main}") for k, g in curves.items() if k.startswith("puma560 ")),
+            what="geared cases at the main bandwidth"),
     }
 
 
@@ -212,6 +243,7 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     """Curves, crossing points, claims, figures and ``summary.json`` from the sweep table's rows."""
     runs, curves = [], {}
     point = {s["run_id"]: s["point"] for s in specs}
+    errors = {s["run_id"]: average_relative_error(s["point"]["robot"], s["scenario"]["plant"]) for s in specs}
     for r in sorted(rows, key=lambda r: (r["run_id"], r["controller"])):
         p = point.get(r["run_id"])
         if p is None:
@@ -222,7 +254,8 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
                               params={**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
                                       "message": r["message"]},
                               outside_declared_bounds=bool(suction and p["level"] > p["declared"]),
-                              extra={"uncertainty_level": p["level"]}))
+                              extra={"uncertainty_level": p["level"],
+                                     "average_relative_parameter_error": errors[r["run_id"]]}))
     for robot, lam in cases:
         key = f"{robot} lambda={lam:g}"
         curves[key] = _curves(runs, robot, lam, levels, caps[(robot, lam)])
@@ -230,7 +263,12 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     claims = _claims(curves, main, levels)
     plot_fig5(out, curves, levels)
     (out / "curves.json").write_text(json.dumps(curves, indent=1))
+    headline = {k: {"alpha": c["crossing_point"], "alpha_average_relative_error":
+                    c["crossing_point_average_relative_error"], "computed_torque_unstable_from":
+                    c["computed_torque_unstable_from"], "certifiable_level": c["certifiable_level"]}
+                for k, c in curves.items()}
     return write_summary(out, "s85-fig5", runs, claims, fields=dict(run_name_parts=["run", "controller"],
+                         cases=headline,
                          crossing_point=curves[main]["crossing_point"],
                          curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
                                                   "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},

@@ -64,7 +64,8 @@ CONTROLLER_KEYS = {
     "pd": {**COMMON, **from_signature(PD, {"bandwidth": BANDWIDTH, "period": POSITIVE,
                                            "gravity_compensation": BOOLEAN})},
     "computed-torque": {**COMMON, **from_signature(ComputedTorque, {
-        "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain()})},
+        "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain(), "Ki": Gain()}),
+        "file_friction": Key(BOOLEAN, False, "compensate the robot file's friction (the model's, as known)")},
     "suction": {**COMMON, **from_signature(SuctionController, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),

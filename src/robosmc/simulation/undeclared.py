@@ -70,7 +70,10 @@ def _told(controller) -> dict:
     zero = np.zeros(n)
     if unc is None:
         model = getattr(controller, "model", None)
-        return {"viscous": zero, "coulomb": zero, "viscous_model": zero, "coulomb_model": zero, "disturbance": zero,
+        fr = getattr(controller, "friction", None)  # computed torque with the file's friction compensated
+        known = (zero, zero) if fr is None else (fr.viscous, fr.coulomb)
+        return {"viscous": zero, "coulomb": zero, "viscous_model": known[0], "coulomb_model": known[1],
+                "disturbance": zero,
                 "armature": (None if model is None else model.armature, zero), "delay": 0.0, "mode": None,
                 "limits": None}
     d = unc.declaration
