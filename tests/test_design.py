@@ -207,3 +207,32 @@ def test_bad_design_input():
         recentre_gain_margin(2.0, 1.0)
     with pytest.raises(InvalidParameter, match="order n must be a whole number >= 1"):
         layer_width(1.0, 1.0, 0)
+
+
+def test_appendix_conditions_a7_to_a10():
+    """(A7)-(A10): with no uncertainty A0' = I and R^-1 R_hat = I; inside the set the true R^-1 R_hat lies in the
+    design's bounds and (A7)'s minors agree with the M-matrix test by eigenvalues; a plant far outside the set
+    leaves them (the compatibility check can fail)."""
+    from robosmc.design import appendix_conditions
+    from robosmc.models import load
+    from robosmc.trajectories import lkc_trajectory
+    from robosmc.uncertainty import ModelUncertainty
+
+    arm, traj = load("lkc3"), lkc_trajectory()
+    q, qd, _ = traj.evaluate(0.7)
+    exact = appendix_conditions(ModelUncertainty.links(arm, 0.0), arm, q, qd)
+    assert np.allclose(exact.a7_minors, 1.0) and exact.a10_det == pytest.approx(1.0) and exact.compatible
+    unc = ModelUncertainty.links(arm, 0.1, payload=0.05)
+    rng = np.random.default_rng(3)
+    outside = []
+    for _ in range(20):
+        c = appendix_conditions(unc, unc.sample(rng), q, qd)
+        assert c.a7 and c.a8_det > 0 and c.a10_det > 0 and c.compatible
+        outside.append(appendix_conditions(unc, unc.sample(rng, scale=4.0), q, qd).compatible)
+    assert not all(outside)
+    # (A7)'s leading minors against the eigenvalue form of the same M-matrix test
+    from robosmc.design import gain_margins
+
+    m = gain_margins(unc, q, qd)
+    A0 = np.diag(m.beta_min) - m.Delta
+    assert np.linalg.eigvals(A0).real.min() > 0 and c.a7

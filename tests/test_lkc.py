@@ -177,7 +177,14 @@ def test_fig3_claims_and_fields(fig3):
         "hybrid_beats_computed_torque_at_its_effective_gains": True,  # 19x / 1.33x / 1.18x
         # the paper ties chattering to payload error: the runs chatter at 0 kg (180 sign changes/s), not with it (1.5)
         "chattering_grows_with_payload_error": (False, "180 sign changes/s at 0 kg, 1.2-1.5 with payload"),
+        "lemma1_bound_holds_at_0kg": True,
     })
+    # Lemma 1 (13): ||A|| of the paper's gains from the 2 x 2 block of one joint (the filter is n copies of it)
+    block = np.array([[0.0, 1.0], [-100.0, -50.0]])
+    lem = s["lemma1"]
+    assert lem["norm_A"] == pytest.approx(np.sqrt(np.linalg.eigvalsh(block.T @ block).max()), rel=1e-9)
+    assert lem["bound_exceeds_1_rad_after"] == pytest.approx(np.log(5) / lem["norm_A"])  # 14 ms: finite time only
+    assert lem["max_ratio"] < 1e-3  # the run sits far inside the bound (1.2e-5 of it)
     ab = s["ablations"]
     assert ab["0 kg"]["without_ko"] > 10 * ab["0 kg"]["hybrid"]  # at 0 kg the sliding term does the work
     for p in ("0.3 kg", "0.5 kg"):

@@ -30,7 +30,11 @@ def test_certificate_claims(summary):
         "suction_beats_computed_torque_on_every_plant": True,
         # lkc3, draw 0: suction 7.7 mrad, computed torque with integral action 6.7 mrad
         "suction_beats_integral_computed_torque_on_every_plant": (False, "integral action wins on lkc3 (1.14x)"),
+        "appendix_conditions_hold_inside_declared_set": True,
     })
+    for robot, a in s["appendix_conditions"].items():  # (A7)-(A10) at 60 states, plants inside the set
+        assert a["states"] == 60 and a["a7_smallest_minor"] > 0 and a["a10_smallest_det"] > 0, robot
+        assert a["compatible"] and a["a7_implies_a10"], robot
     outside = [r for r in s["runs"] if r["expect_violation"] and r["controller"] == "suction"
                and r["bounds_mode"] == "rigorous"]
     seen = {rb: any(r["bound_violations"] or r["layer_violations"] for r in outside if r["robot"] == rb)

@@ -31,9 +31,11 @@ from .lkc import (
     check_theorems,
     filter_bound,
     filter_matrix,
+    lemma1_bound,
     search_N_M,
 )
 from .suction import (
+    AppendixConditions,
     GainMargins,
     PrecisionDesign,
     PrecisionPrediction,
@@ -41,6 +43,7 @@ from .suction import (
     desired_gain,
     gain_margins,
     margins_from_bounds,
+    appendix_conditions,
     perron_root,
     predict_precision,
 )
@@ -64,7 +67,10 @@ __all__ = [
     "check_theorems",
     "filter_bound",
     "filter_matrix",
+    "lemma1_bound",
     "search_N_M",
+    "AppendixConditions",
+    "appendix_conditions",
     "GainMargins",
     "PrecisionPrediction",
     "desired_gain",

@@ -46,6 +46,30 @@ def filter_matrix(Kv: np.ndarray, Kp: np.ndarray) -> np.ndarray:
     return np.block([[np.zeros((n, n)), np.eye(n)], [-Kp, -Kv]])
 
 
+def lemma1_bound(Kv, Kp, gamma: float, t, *, initial_gap: float = 0.0) -> np.ndarray:
+    """LKC's Lemma 1 (10): ``‖x(t) - x*(t)‖ <= (‖x(t₀) - x*(t₀)‖ + 2γ) e^{‖A‖ t}`` while ``‖s‖ <= γ``.
+
+    ``x = [∫e; e]`` is the error filter's state, ``x*`` the equivalent
+    trajectory (``s = 0``) from ``x*(t₀)``, ``t`` measured from ``t₀``;
+    ``initial_gap = 0`` is (13). The bound grows at ``‖A‖`` (about 112 s⁻¹
+    for the paper's gains), so it is finite-time only: it passes 1 rad
+    after ``ln(1/(2γ))/‖A‖`` (14 ms for γ = 0.1).
+
+    Parameters
+    ----------
+    Kv, Kp : (n, n) arrays
+        The surface gains.
+    gamma : float
+        γ.
+    t : float or array
+        Time since ``t₀`` (s).
+    initial_gap : float
+        ``‖x(t₀) - x*(t₀)‖``.
+    """
+    norm_A = float(np.linalg.norm(filter_matrix(np.asarray(Kv, float), np.asarray(Kp, float)), 2))
+    return (initial_gap + 2 * gamma) * np.exp(norm_A * np.asarray(t, float))
+
+
 @dataclass(frozen=True)
 class FilterBound:
     """``‖e^{At}‖ <= g e^{-κt}`` and what follows from it (LKC (15), Lemma 2) and the L1 bounds.

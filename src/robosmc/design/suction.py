@@ -505,3 +505,59 @@ def _smallest_bandwidth(certificate, need: np.ndarray, lam_max: np.ndarray, tole
         feasible = feasible & ~(failing & (hi >= cap))
         failing = feasible & (certificate(hi) > need)
     return hi, feasible
+
+
+@dataclass(frozen=True)
+class AppendixConditions:
+    """The Appendix's admissibility and compatibility conditions at one state and one true robot (S85 A7-A10).
+
+    Attributes
+    ----------
+    a7_minors : (n,) array
+        Leading principal minors of ``A₀' = diag(β_min) - Δ`` (the worst case ``χ_j = 1`` of (A7)): all
+        positive makes ``-A₀'`` a Metzler matrix with an M-matrix negative, i.e. (A7) for every
+        ``0 <= χ_j <= 1``, and every gain vector of (A5) admissible.
+    a8_det : float
+        ``det R̂`` (A8).
+    a10_det : float
+        ``det(R⁻¹R̂)`` of the true robot (A9)/(A10).
+    compatible : bool
+        The true ``R⁻¹R̂`` lies inside the bounds the design uses: diagonal ``>= β_min``, off-diagonal
+        magnitudes ``<= Δ_ij``; then (A7) implies (A10) (a matrix whose comparison matrix is an M-matrix has
+        a determinant of the sign of its diagonal's product).
+    """
+
+    a7_minors: np.ndarray
+    a8_det: float
+    a10_det: float
+    compatible: bool
+
+    @property
+    def a7(self) -> bool:
+        return bool(np.all(self.a7_minors > 0))
+
+
+def appendix_conditions(uncertainty: ModelUncertainty, true_model, q, qd, t: float = 0.0) -> AppendixConditions:
+    """(A7)-(A10) at ``(q, q̇)`` for the declared set and one true robot drawn from it.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declared set (its nominal model is ``R̂``).
+    true_model : RobotModel
+        A true robot (its ``R``).
+    q, qd : (n,) arrays
+        The state.
+    t : float
+        Time (s).
+    """
+    m = gain_margins(uncertainty, q, qd, t)
+    A0 = np.diag(m.beta_min) - m.Delta
+    minors = np.array([np.linalg.det(A0[:k, :k]) for k in range(1, A0.shape[0] + 1)])
+    R_hat, R = uncertainty.nominal.mass_matrix(q), true_model.mass_matrix(q)
+    E = np.linalg.solve(R, R_hat)  # R⁻¹R̂: its rows are L_iᵀ R̂_j
+    off = np.abs(E - np.diag(np.diag(E)))
+    tol = 1e-12 * (1 + np.abs(E).max())
+    compatible = bool(np.all(np.diag(E) >= m.beta_min - tol) and np.all(off <= m.Delta + tol))
+    return AppendixConditions(a7_minors=minors, a8_det=float(np.linalg.det(R_hat)), a10_det=float(np.linalg.det(E)),
+                              compatible=compatible)

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..controllers import ComputedTorque, LKCController, SuctionController
 from ..controllers.lkc import PAPER_COST, feedback_operations
-from ..design import check_theorems, filter_bound, search_N_M
+from ..design import check_theorems, filter_bound, lemma1_bound, search_N_M
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_signal_norm, plot_torques
 from ..simulation import Plant, simulate
@@ -222,6 +222,21 @@ def _ablation_claims(runs: list) -> dict:
 ABLATION_MARGIN = 1.2
 
 
+def lemma1_check(res) -> dict:
+    """Lemma 1 (13) against a run where ``‖s‖ <= γ`` throughout (0 kg): the filter state ``x = [∫e; e]``
+    (``x* = 0``: the run starts on the desired state) against ``2γ e^{‖A‖t}``, and how long the bound stays
+    below 1 rad."""
+    e = res.e
+    int_e = np.vstack([np.zeros((1, e.shape[1])), np.cumsum(e, axis=0)[:-1] * T_ALPHA])  # ∫e before each tick
+    x = np.linalg.norm(np.hstack([int_e, e]), axis=1)
+    K = np.eye(e.shape[1])
+    bound = lemma1_bound(KV * K, KP * K, GAMMA, res.t)
+    premise = bool(np.all(res.signals["s_norm"][:, 0] <= GAMMA))
+    norm_A = float(np.log(bound[1] / bound[0]) / (res.t[1] - res.t[0])) if len(res.t) > 1 else None
+    return {"premise_s_within_gamma": premise, "norm_A": norm_A, "max_ratio": float(np.max(x / bound)),
+            "bound_exceeds_1_rad_after": float(np.log(1 / (2 * GAMMA)) / norm_A), "max_state_norm": float(x.max())}
+
+
 def _ablation_table(runs: list) -> dict:
     """Per payload (T_β = 10 ms): max |e| of the hybrid law, without k_o, without k_s, and of computed torque
     at the effective gains; the 50-ms / 10-ms error ratio; the feedback's sign changes per second."""
@@ -316,9 +331,15 @@ def run(out: Path) -> Path:
     cost = {"paper": PAPER_COST, "feedback_operations_ours": ops, "count_ratio_paper": 132 * n / (2 * n + 6),
             "count_ratio_ours": 132 * n / ops["multiplications"],
             "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
+    lemma1 = lemma1_check(results[(0.0, 0.01)])
+    claims["lemma1_bound_holds_at_0kg"] = every(
+        [fact(lemma1["premise_s_within_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the lemma's premise)"),
+         compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||[int e; e]|| / (2 gamma e^(||A|| t))")],
+        what="Lemma 1 (13)")
     checks = {r["name"]: {"theorem1": r["theorems"]["theorem1"], "theorem2": r["theorems"]["theorem2"],
                           "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid if "theorems" in r}
-    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, ablations=table,
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, lemma1=lemma1,
+                         ablations=table,
                          effective_gains=EFFECTIVE,
                          computation_cost=cost,
                          epsilon_15=fb.epsilon,

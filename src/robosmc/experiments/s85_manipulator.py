@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import ComputedTorque, SuctionController
-from ..design import predict_precision
+from ..design import appendix_conditions, predict_precision
 from ..models import load
 from ..plots import plot_boundary_layers, plot_tracking_errors
 from ..simulation import Plant, simulate
@@ -122,6 +122,20 @@ def pointwise_violations(unc, traj, gains: str, *, states: int, seed: int) -> di
         bad += int((margin[out] > 1e-9 * (1 + np.abs(margin[out]))).sum())
     return {"gains": gains, "joint_states_outside_layers": total, "violations": bad,
             "rate": bad / total if total else None}
+
+
+def appendix_check(unc, traj, *, states: int, seed: int) -> dict:
+    """(A7)-(A10) over random states on the motion and true robots drawn inside the declared set: the worst
+    minor, determinants, and whether every true ``R⁻¹R̂`` was inside the design's bounds (compatible)."""
+    rng = np.random.default_rng(seed)
+    found = []
+    for _ in range(states):
+        q, qd, _ = traj.evaluate(float(rng.uniform(0, traj.duration)))
+        found.append(appendix_conditions(unc, unc.sample(rng), q, qd))
+    return {"states": len(found), "a7_smallest_minor": float(min(c.a7_minors.min() for c in found)),
+            "a7_holds": all(c.a7 for c in found), "a8_smallest_det": min(c.a8_det for c in found),
+            "a10_smallest_det": min(c.a10_det for c in found), "compatible": all(c.compatible for c in found),
+            "a7_implies_a10": all(c.a10_det > 0 for c in found if c.a7 and c.compatible)}
 
 
 def _suction_fields(ctrl, res) -> dict:
@@ -207,7 +221,7 @@ def _claims(runs: list, pointwise: dict) -> dict:
 def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
     """Run every case, write ``out/summary.json`` and the figures; return the summary path."""
     out = Path(out)
-    runs, figures, pointwise, predictions, impossible = [], [], {}, {}, {}
+    runs, figures, pointwise, predictions, impossible, appendix = [], [], {}, {}, {}, {}
     for robot, spec in robots().items():
         unc, traj = spec["unc"], spec["traj"]
         pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=round(traj.duration + REST, 9))
@@ -223,12 +237,18 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
         figures += [f"{tag}_errors.png", f"{tag}_layers.png"]
         pointwise[robot] = {g: pointwise_violations(unc, traj, g, states=states, seed=7) for g in ("exact",
                                                                                                    "simplified")}
+        appendix[robot] = appendix_check(unc, traj, states=states, seed=11)
     table = [{"robot": r["robot"], "plant": r["plant"], "controller": r["name"].split(" | ")[-1],
               "max_error": max(r["max_error"]), "rms_error": float(np.sqrt(np.mean(np.square(r["rms_error"])))),
               "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
              for r in runs]
-    return write_summary(out, "s85-manipulator", runs, _claims(runs, pointwise), fields=dict(
-        run_name_parts=["robot", "plant", "controller"],
+    claims = {**_claims(runs, pointwise), "appendix_conditions_hold_inside_declared_set": every(
+        (fact(a["a7_holds"] and a["a8_smallest_det"] > 0 and a["a10_smallest_det"] > 0 and a["compatible"],
+              f"{rb}: {a['states']} states, smallest (A7) minor {a['a7_smallest_minor']:.3g}, det R_hat "
+              f"{a['a8_smallest_det']:.3g}, det(R^-1 R_hat) {a['a10_smallest_det']:.3g}, compatible {a['compatible']}")
+         for rb, a in appendix.items()), what="robots")}
+    return write_summary(out, "s85-manipulator", runs, claims, fields=dict(
+        appendix_conditions=appendix, run_name_parts=["robot", "plant", "controller"],
         pointwise_sliding_condition=pointwise, not_admissible=impossible, comparison_table=table,
         predicted_precision=predictions, figures=figures,
         settings={"bandwidth": LAM, "period": PERIOD, "settle_time": SETTLE, "draws": draws}))
