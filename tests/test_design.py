@@ -236,3 +236,28 @@ def test_appendix_conditions_a7_to_a10():
     m = gain_margins(unc, q, qd)
     A0 = np.diag(m.beta_min) - m.Delta
     assert np.linalg.eigvals(A0).real.min() > 0 and c.a7
+
+
+def test_computed_torque_critical_ratio_against_a_simulated_delayed_loop():
+    """ë(t) = -κ (2λ ė(t-τ) + λ² e(t-τ)), integrated with a fine step: it decays 10% below the computed κ* and
+    grows 10% above it (an independent check of the phase-margin computation)."""
+    from robosmc.design import computed_torque_critical_ratio
+
+    lam, tau, h = 20.0, 0.0025, 2e-5
+    kc = computed_torque_critical_ratio(lam, tau)
+    lag = int(round(tau / h))
+
+    def envelope(kappa):
+        n = int(1.5 / h)
+        e, ed = np.zeros(n), np.zeros(n)
+        e[: lag + 1] = 1e-3
+        for k in range(lag, n - 1):
+            acc = -kappa * (2 * lam * ed[k - lag] + lam**2 * e[k - lag])
+            ed[k + 1] = ed[k] + h * acc
+            e[k + 1] = e[k] + h * ed[k + 1]
+        return np.abs(e[-n // 10:]).max() / 1e-3
+
+    assert envelope(0.9 * kc) < 1.0 and envelope(1.1 * kc) > 1.0, kc
+    assert computed_torque_critical_ratio(lam, 0.0) == np.inf
+    # κ* λ is nearly invariant (the crossover ω ≈ 2κλ meets ωτ ≈ atan(4κ) ≈ π/2)
+    assert computed_torque_critical_ratio(80.0, tau) * 80 == pytest.approx(kc * 20, rel=0.05)

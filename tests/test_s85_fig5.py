@@ -33,7 +33,13 @@ def test_reduced_fig5_claims(fig5):
                       # computed torque now compensates the geared arm's friction (the paper's full h): its error
                       # at r = 0 falls from 64 to 3.8 mrad and alpha moves from 0 to 31%, above the direct-drive
                       # arm's 16% (rotor inertia is not yet perturbed with the links: issue 12)
-                      "geared_arm_enhances_the_effect": (False, "alpha 0.31 (geared) > 0.16 (direct drive)")})
+                      "geared_arm_enhances_the_effect": (False, "alpha 0.31 (geared) > 0.16 (direct drive)"),
+                      # no computed-torque run diverges up to 40%: its linearised loop under the 2.5-ms delay
+                      # keeps stable to an inertia ratio of 15.5 (lambda 20) and 7.7 (40), i.e. r = 94% / 87%
+                      "computed_torque_instability_explained": True})
+    lin = {k: v["computed_torque_linearised_instability"] for k, v in s["cases"].items()}
+    assert lin["puma560_dd lambda=20"]["level"] == pytest.approx(1 - 1 / 15.545, abs=1e-3)
+    assert lin["puma560_dd lambda=40"]["level"] < lin["puma560_dd lambda=20"]["level"]  # a faster loop: sooner
     geared = s["curves"]["puma560 lambda=20"]
     assert geared["computed-torque"]["mean_max_error"][0] < 0.005  # friction compensated: 3.8 mrad
     ct = [r for r in s["runs"] if r["robot"] == "puma560" and r["controller"] == "computed-torque"]

@@ -13,7 +13,7 @@ from .balance import (
     recentre_gain_margin,
     static_boundary_layer,
 )
-from .bandwidth import bandwidth_limit, sampling_limit, structural_limit
+from .bandwidth import bandwidth_limit, computed_torque_critical_ratio, sampling_limit, structural_limit
 from .bounds import (
     METHODS,
     ClosedLoopBounds,
@@ -82,6 +82,7 @@ __all__ = [
     "DesignValue",
     "balance_width",
     "bandwidth_limit",
+    "computed_torque_critical_ratio",
     "dynamic_balance_rate",
     "dynamic_balance_step",
     "gain_margin_constants",

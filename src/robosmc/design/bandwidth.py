@@ -91,3 +91,46 @@ def bandwidth_limit(
     if not limits:
         return DesignValue(float("inf"), "no structural mode or sampling rate given: lambda is not limited")
     return min(limits, key=lambda d: d.value)
+
+
+def computed_torque_critical_ratio(bandwidth: float, delay: float) -> float:
+    """The inertia ratio κ at which computed torque's linearised loop loses stability under a delay.
+
+    With a true inertia ``R`` and the model's ``R̂``, each mode of computed
+    torque's error dynamics is ``ë = -κ (2λ ė + λ² e)`` delayed by ``τ``,
+    ``κ`` an eigenvalue of ``R⁻¹R̂`` (1 for a perfect model). The loop
+    ``L(s) = κ (λ² + 2λ s) e^{-sτ} / s²`` has one gain crossover ``ω_c``
+    (``|L|`` falls with ω) and the phase margin ``atan(2ω_c/λ) - ω_c τ``;
+    this returns the κ where that margin is 0 (bisection on κ), ``inf``
+    without delay. A sampled loop's hold adds half a period to ``τ``.
+
+    Parameters
+    ----------
+    bandwidth : float
+        λ (rad/s), ``> 0``.
+    delay : float
+        τ (s), ``>= 0``.
+
+    Examples
+    --------
+    >>> round(computed_torque_critical_ratio(20.0, 0.0025), 2)  # λ = 20 rad/s, 2 samples + half a hold at 1 kHz
+    15.55
+    """
+    lam = check_positive("bandwidth", bandwidth)
+    tau = check_positive("delay", delay, allow_zero=True)
+    if tau == 0:
+        return float("inf")
+
+    def margin(kappa: float) -> float:
+        # crossover: κ² (λ⁴ + 4λ²ω²) = ω⁴, a quadratic in ω²
+        w2 = (4 * kappa**2 * lam**2 + np.sqrt(16 * kappa**4 * lam**4 + 4 * kappa**2 * lam**4)) / 2
+        w = np.sqrt(w2)
+        return float(np.arctan(2 * w / lam) - w * tau)
+
+    lo, hi = 1e-9, 1.0
+    while margin(hi) > 0:
+        lo, hi = hi, hi * 2
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if margin(mid) > 0 else (lo, mid)
+    return (lo + hi) / 2

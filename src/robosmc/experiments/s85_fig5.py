@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import SuctionController
+from ..design import computed_torque_critical_ratio
 from ..models import load
 from ..trajectories import Quintic
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
@@ -114,6 +115,19 @@ def average_relative_error(robot: str, plant: dict) -> float:
     true = build_perturbation(plant, model.n).apply(model).parameters()
     used = np.abs(nominal) > 1e-12 * np.abs(nominal).max()
     return float(np.mean(np.abs(true[used] - nominal[used]) / np.abs(nominal[used])))
+
+
+def _instability(curves: dict, levels, cases) -> dict:
+    """Per case, where computed torque's linearised loop loses stability: the critical inertia ratio κ* under
+    the delay (2 samples and half a hold, :func:`~robosmc.design.computed_torque_critical_ratio`) and the
+    level ``r* = 1 - 1/κ*`` from which a drawn plant (every link's inertia times at least ``1 - r``, so
+    ``R⁻¹R̂ <= 1/(1 - r)``) can exceed it."""
+    out = {}
+    for robot, lam in cases:
+        kappa = computed_torque_critical_ratio(lam, DELAY * PERIOD + PERIOD / 2)
+        out[f"{robot} lambda={lam:g}"] = {"critical_inertia_ratio": kappa, "level": 1 - 1 / kappa,
+                                          "delay": DELAY * PERIOD + PERIOD / 2}
+    return out
 
 
 def crossing(levels, ct, su) -> float | None:
@@ -261,9 +275,17 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
         curves[key] = _curves(runs, robot, lam, levels, caps[(robot, lam)])
     main = f"puma560_dd lambda={cases[0][1]:g}"
     claims = _claims(curves, main, levels)
+    instability = _instability(curves, levels, cases)
+    claims["computed_torque_instability_explained"] = every(
+        (fact((c["computed_torque_unstable_from"] is None) == (instability[k]["level"] > max(levels)),
+              f"{k}: linearised loop unstable from r = {instability[k]['level']:.3g} (inertia ratio "
+              f"{instability[k]['critical_inertia_ratio']:.3g}); diverged in the runs from "
+              f"{c['computed_torque_unstable_from']}") for k, c in curves.items() if k.startswith("puma560_dd")),
+        what="direct-drive cases")
     plot_fig5(out, curves, levels)
     (out / "curves.json").write_text(json.dumps(curves, indent=1))
-    headline = {k: {"alpha": c["crossing_point"], "alpha_average_relative_error":
+    headline = {k: {"computed_torque_linearised_instability": instability[k], "alpha": c["crossing_point"],
+                    "alpha_average_relative_error":
                     c["crossing_point_average_relative_error"], "computed_torque_unstable_from":
                     c["computed_torque_unstable_from"], "certifiable_level": c["certifiable_level"]}
                 for k, c in curves.items()}
