@@ -81,6 +81,9 @@ def test_uncertainty_payload_offset_of_the_wrong_length_names_the_controller():
      r"^controllers\[0\]\.Kv: has 2 x 2, the robot has 3 joints"),
     ({"plant__engine": "mujoco", "plant__armature": [0.001, 0.001]}, r"^plant\.armature: has 2 entries"),
     ({"controllers__1__slow_period": 1e308}, r"^controllers\[1\]\.slow_period: must be in \[fast_period, duration\]"),
+    # rotor-inertia draws are for our plant; MuJoCo's rotor inertia is plant.armature (never silently dropped)
+    ({"plant__engine": "mujoco", "plant__random": {"armature": 0.1}}, r"^plant\.random\.armature: not supported"),
+    ({"plant__random": {"armature": 1.0}}, r"^plant\.random\.armature: must be < 1"),
 ])
 def test_per_joint_lengths_and_cross_key_rules_name_the_key(changes, where):
     sc = lkc_with(**{k: v for k, v in changes.items() if v is not None})

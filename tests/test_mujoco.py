@@ -156,8 +156,11 @@ def test_a_perturbed_mujoco_truth_equals_the_same_perturbation_in_pinocchio(name
         np.testing.assert_allclose(M, true.mass_matrix(q), atol=1e-12)  # two engines: rounding only
         np.testing.assert_allclose(mp.data.qfrc_bias, true.bias(q, qd), atol=1e-11)
         assert np.abs(M - arm.mass_matrix(q)).max() > 1e-4  # and the perturbation did change the robot
-    with pytest.raises(InvalidParameter, match="length factors and a payload"):
+    with pytest.raises(InvalidParameter, match="length factors, rotor-inertia factors and a payload"):
         MujocoPlant(path(name), perturbation=Perturbation.uniform(arm.n, length=1.1))
+    rotors = Perturbation(*(tuple(np.ones(arm.n)),) * 4, 0.0, (0.0, 0.0, 0.0), tuple(np.full(arm.n, 1.1)))
+    with pytest.raises(InvalidParameter, match="rotor-inertia factors"):  # refused, never silently dropped
+        MujocoPlant(path(name), perturbation=rotors)
 
 
 def test_a_scenario_draws_a_mujoco_truth_and_design_reports_it(tmp_path):

@@ -132,3 +132,16 @@ def test_published_puma_inconsistent_bodies_are_known():
         assert set(physical_violations(load(name))) == {"joint1", "joint3"}
     for name in ("planar2", "lkc3"):
         assert physical_violations(load(name)) == {}
+
+
+def test_rotor_inertia_factors_scale_the_reflected_inertia_only():
+    """The geared PUMA's rotor inertias (the mass matrix's diagonal addition) scaled by their own factors: the
+    mass matrix changes by diag((f - 1) a) exactly, the rigid-body part not at all; the factors are checked."""
+    arm = load("puma560")
+    f = np.array([0.5, 1.5, 1.0, 0.8, 1.2, 1.1])
+    true = Perturbation(*(tuple(np.ones(6)),) * 4, 0.0, (0.0, 0.0, 0.0), tuple(f)).apply(arm)
+    q = np.linspace(-1, 1, 6)
+    np.testing.assert_allclose(true.mass_matrix(q) - arm.mass_matrix(q), np.diag((f - 1) * arm.armature), atol=1e-12)
+    assert Perturbation.uniform(arm.n).armature == ()  # no factors: unchanged, as before
+    with pytest.raises(InvalidParameter, match="armature factors must be > 0"):
+        Perturbation(*(tuple(np.ones(6)),) * 4, 0.0, (0.0, 0.0, 0.0), (1.0, -1.0, 1.0, 1.0, 1.0, 1.0))

@@ -30,10 +30,10 @@ def test_reduced_fig5_claims(fig5):
     assert_claims(s, {"computed_torque_near_perfect_at_zero": True, "crossing_point_exists": True,
                       "suction_better_beyond_crossing": True, "suction_within_certificate_inside_declared_set": True,
                       "alpha_shrinks_as_lambda_grows": True,
-                      # computed torque now compensates the geared arm's friction (the paper's full h): its error
-                      # at r = 0 falls from 64 to 3.8 mrad and alpha moves from 0 to 31%, above the direct-drive
-                      # arm's 16% (rotor inertia is not yet perturbed with the links: issue 12)
-                      "geared_arm_enhances_the_effect": (False, "alpha 0.31 (geared) > 0.16 (direct drive)"),
+                      # computed torque compensates the geared arm's friction (the paper's full h: its error at
+                      # r = 0 is 3.8 mrad, 64 without) and the rotor inertias are drawn with the links: alpha
+                      # 15.1% on the geared arm against 16.1% direct drive (31% with the rotors left exact)
+                      "geared_arm_enhances_the_effect": True,
                       # no computed-torque run diverges up to 40%: its linearised loop under the 2.5-ms delay
                       # keeps stable to an inertia ratio of 15.5 (lambda 20) and 7.7 (40), i.e. r = 94% / 87%
                       "computed_torque_instability_explained": True})

@@ -102,6 +102,9 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
             raise ScenarioError(f"{path}.{key}: not supported with engine = 'mujoco' (the model file's own values "
                                 f"apply; edit the file, or plant.damping / plant.armature)")
     full = build_perturbation(pl, model.n, path)  # the file's bodies perturbed; the payload is MuJoCo's own body
+    if full.armature:
+        raise ScenarioError(f"{path}.random.armature: not supported with engine = 'mujoco' (give the rotor "
+                            f"inertia as plant.armature)")
     links = Perturbation(full.mass, full.com, full.inertia, full.length, 0.0, full.payload_offset)
     file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
     if file is None:
@@ -133,9 +136,15 @@ def build_perturbation(pl: dict, n: int, path: str = "plant") -> Perturbation:
             f = g.uniform(1 - rnd["links"], 1 + rnd["links"], n)
             pert = Perturbation(tuple(np.multiply(pert.mass, f)), pert.com, tuple(np.multiply(pert.inertia, f)),
                                 pert.length, pert.payload, pert.payload_offset)
+        if rnd["armature"] > 0:  # each joint's rotor inertia by its own factor (drawn after the links')
+            if rnd["armature"] >= 1:
+                raise ScenarioError(f"{path}.random.armature: must be < 1, got {rnd['armature']}")
+            a = g.uniform(1 - rnd["armature"], 1 + rnd["armature"], n)
+            pert = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, pert.payload, pert.payload_offset,
+                                tuple(a))
         if pl["payload"]:
             pert = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, pert.payload + pl["payload"],
-                                pert.payload_offset)
+                                pert.payload_offset, pert.armature)
     else:
         f = pl["perturbation"]
         pert = Perturbation.uniform(n, mass=f.get("mass", 1.0), com=f.get("com", 1.0), inertia=f.get("inertia", 1.0),

@@ -27,7 +27,9 @@ Our setting (every choice stated; all in ``summary.json``):
   (the floor covers the decoupled model's own imperfection
   at r = 0) capped at the largest level the rigorous bounds can certify on
   this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
-- the geared puma560 as the second case, its reflected motor friction in
+- the geared puma560 as the second case, its rotor inertias drawn with
+  the links (each joint's by a factor in ``[1 - r, 1 + r]``, declared to
+  suction as ``armature = r``), its reflected motor friction in
   the plant; computed torque compensates the file's friction (the paper's
   computed torque uses the full model h, friction included as known);
   suction models the same friction and declares it known to ±25%.
@@ -71,10 +73,12 @@ def certifiable_level(robot: str, lam: float) -> float:
     """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion."""
     model = load(robot)
     traj = Quintic(tuple(Q0), tuple(Q1), MOVE)
+    geared = bool(np.any(model.armature > 0))
     best = 0.0
     for r in np.arange(0.05, 0.96, 0.05):
         try:
-            SuctionController(ModelUncertainty.links(model, float(r)), traj, bandwidth=lam,
+            SuctionController(ModelUncertainty.links(model, float(r), armature=float(r) if geared else 0.0), traj,
+                              bandwidth=lam,
                               period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST,
                               sampling_delay=DELAY * PERIOD)
         except UncertaintyTooLarge:
@@ -86,13 +90,16 @@ def certifiable_level(robot: str, lam: float) -> float:
 def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -> dict:
     """One plant draw of the sweep with both controllers."""
     model = load(robot)
+    geared = bool(np.any(model.armature > 0))
     return validate({
         "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": MOVE + REST, "seed": seed,
         "settle_time": 0.0, "robot": {"model": robot},
         "trajectory": {"kind": "quintic", "start": Q0, "end": Q1, "duration": MOVE},
         # before the first command arrives the arm is held at rest by the nominal gravity torque (the first
         # command of both controllers: the loop ran before the motion started)
-        "plant": {"random": {"links": level, "seed": seed}, "delay_samples": DELAY,
+        # the rotor inertia (the geared arm's reflected motor inertia) is an inertia parameter: drawn as the links
+        "plant": {"random": {"links": level, "armature": level if geared else 0.0, "seed": seed},
+                  "delay_samples": DELAY,
                   "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist()},
         "controllers": [
             # the paper's computed torque: the full nominal h, the file's friction included as known
@@ -100,19 +107,21 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
              "file_friction": True},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
              "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": DELAY * PERIOD,
-             "uncertainty": {"kind": "links", "inertia": declared}},
+             "uncertainty": {"kind": "links", "inertia": declared, "armature": declared if geared else 0.0}},
         ],
     })
 
 
 def average_relative_error(robot: str, plant: dict) -> float:
     """The paper's x-axis for one plant: ``mean |θ - θ̂| / |θ̂|`` over the nominal model's nonzero inertial
-    parameters, the plant drawn as the scenario's ``[plant]`` table draws it."""
+    parameters (the links' and the rotor inertias), the plant drawn as the scenario's ``[plant]`` table draws
+    it."""
     from .build import build_perturbation
 
     model = load(robot)
-    nominal = model.parameters()
-    true = build_perturbation(plant, model.n).apply(model).parameters()
+    drawn = build_perturbation(plant, model.n).apply(model)
+    nominal = np.concatenate([model.parameters(), model.armature])
+    true = np.concatenate([drawn.parameters(), drawn.armature])
     used = np.abs(nominal) > 1e-12 * np.abs(nominal).max()
     return float(np.mean(np.abs(true[used] - nominal[used]) / np.abs(nominal[used])))
 

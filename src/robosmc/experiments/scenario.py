@@ -43,7 +43,7 @@ __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_sc
 # ----- the sections; a key that is a constructor argument takes its default from the constructor ----------
 #: A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near 1e308)
 FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0) for k in ("mass", "com", "inertia", "length")}
-BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links")},
+BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links", "armature")},
           "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
 UNCERTAINTY_KEYS = {
     "kind": Key(Choice(("links", "intervals")), "links", "ModelUncertainty.links or .intervals"),

@@ -11,7 +11,9 @@ The controller keeps the nominal model; the plant gets
 - the link length by ``length[j]``: the translation of every joint and
   frame attached to link ``j`` (the next joint, the tool frame),
 
-and adds a payload point mass at ``payload_offset`` in the tip frame.
+and adds a payload point mass at ``payload_offset`` in the tip frame;
+``armature`` (optional) scales each joint's rotor inertia, the reflected
+motor inertia of a geared arm (an inertia parameter like the links').
 Scaling mass, first moment and inertia together by ``1 + δ`` scales the
 link's whole inertial-parameter vector (docs/theory.md §3: "link l's inertias
 known within r_l").
@@ -61,6 +63,9 @@ class Perturbation:
         Point mass (kg) added to the tip body, ``>= 0``.
     payload_offset : tuple of float
         Its position (m) in the tip frame.
+    armature : tuple of float
+        One positive factor per joint on the model's rotor inertia, or empty
+        (unchanged).
 
     Examples
     --------
@@ -78,11 +83,14 @@ class Perturbation:
     length: tuple[float, ...]
     payload: float = 0.0
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    armature: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.mass)
         for name in ("mass", "com", "inertia", "length"):
             object.__setattr__(self, name, _factors(name, getattr(self, name), n))
+        if len(self.armature):
+            object.__setattr__(self, "armature", _factors("armature", self.armature, n))
         if not (np.isfinite(self.payload) and self.payload >= 0):
             raise InvalidParameter(f"payload must be a finite mass >= 0 kg, got {self.payload}")
         object.__setattr__(self, "payload_offset", tuple(as_vector("payload_offset", self.payload_offset, 3)))
@@ -182,6 +190,8 @@ class Perturbation:
         if model.n != self.n:
             raise InvalidParameter(f"perturbation is for {self.n} links, model {model.name!r} has {model.n}")
         m = pin.Model(model.pin_model)
+        if self.armature:
+            m.armature = np.asarray(m.armature, dtype=float) * np.asarray(self.armature)
         for j in range(1, m.njoints):
             k = j - 1
             I = m.inertias[j]

@@ -291,9 +291,9 @@ def _perturb(spec, perturbation) -> None:
     if perturbation.n != len(joints):
         raise InvalidParameter(f"perturbation is for {perturbation.n} links, the MuJoCo model has {len(joints)} "
                                "jointed bodies")
-    if any(f != 1.0 for f in perturbation.length) or perturbation.payload:
-        raise InvalidParameter("perturbation: length factors and a payload are not applied to a MuJoCo model "
-                               "(use the plant's payload)")
+    if any(f != 1.0 for f in perturbation.length) or perturbation.payload or perturbation.armature:
+        raise InvalidParameter("perturbation: length factors, rotor-inertia factors and a payload are not applied "
+                               "to a MuJoCo model (use the plant's payload and plant.armature)")
     for k, b in enumerate(joints):
         welded = _welded(b)
         if welded and perturbation.com[k] != 1.0:
