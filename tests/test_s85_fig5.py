@@ -34,6 +34,9 @@ def test_reduced_fig5_claims(fig5):
                       # r = 0 is 3.8 mrad, 64 without) and the rotor inertias are drawn with the links: alpha
                       # 15.1% on the geared arm against 16.1% direct drive (31% with the rotors left exact)
                       "geared_arm_enhances_the_effect": True,
+                      # the full 6-DOF design beside the 2 x 3-DOF one: 4.0 against 48.7 mrad at r = 0 (it beats
+                      # computed torque's 6.3 there: its alpha is 0); the decoupling is what sets alpha
+                      "decoupling_costs_precision_at_zero": True,
                       # no computed-torque run diverges up to 40%: its linearised loop under the 2.5-ms delay
                       # keeps stable to an inertia ratio of 15.5 (lambda 20) and 7.7 (40), i.e. r = 94% / 87%
                       "computed_torque_instability_explained": True})
@@ -50,6 +53,8 @@ def test_reduced_fig5_claims(fig5):
     assert 0 < main["crossing_point_average_relative_error"] < main["crossing_point"]
     # the headline numbers in the report's body: alpha (both units), instability level, certifiable level
     assert s["cases"]["puma560_dd lambda=20"]["alpha"] == s["crossing_point"]
+    assert s["cases"]["puma560_dd lambda=20"]["alpha_full_design"] == 0.0  # better from zero uncertainty on
+    assert {r["controller"] for r in s["runs"]} == {"computed-torque", "suction", "suction-full"}
     page = (out / "report.md").read_text()
     assert "| cases |" in page and "certifiable_level" in page and "computed_torque_unstable_from" in page
     # the margins behind them (measured): computed torque 7.8x below suction at zero uncertainty (margin 2x)
@@ -74,7 +79,8 @@ def test_reduced_fig5_claims(fig5):
         all(w is True for w in v.values()) for v in within.values())
     for key, c in s["curves"].items():
         assert "delay" not in c["excluded_for"] and c["certificate_runs_checked"] > 0, key
-        checked = [r for r in s["runs"] if r["controller"] == "suction" and key.startswith(r["robot"] + " ")
+        checked = [r for r in s["runs"] if r["controller"] in ("suction", "suction-full")
+                   and key.startswith(r["robot"] + " ")
                    and f"-l{key.split('=')[1]}-" in r["name"] and not r["outside_declared_bounds"]
                    and not r["undeclared"]]
         assert len(checked) == c["certificate_runs_checked"], key

@@ -311,7 +311,10 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
         for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms", "RMS joint error (rad)"))):
             ax = axes[row, col]
             for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
-                                               ("suction", "II: suction, 2 x 3-DOF models"))):
+                                               ("suction", "II: suction, 2 x 3-DOF models"),
+                                               ("suction-full", "II': suction, full 6-DOF model"))):
+                if ctrl not in c:
+                    continue
                 y = np.array([np.nan if v is None else v for v in c[ctrl][f"mean_{metric}_error"]], dtype=float)
                 ax.plot(x, y, "o-", color=f"C{k}", label=label)
                 if metric == "max":  # the spread across draws

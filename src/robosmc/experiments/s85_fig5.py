@@ -23,7 +23,9 @@ Our setting (every choice stated; all in ``summary.json``):
   uncertainty levels r from 0 to 60%, several seeded draws per level;
 - computed torque: the full nominal 6-DOF model, double pole at -λ;
 - suction: exact gains, dynamic balance, the decoupled design (arm 1-3,
-  wrist 4-6, block-diagonal R̂), declared uncertainty ``links = max(r, 5%)``
+  wrist 4-6, block-diagonal R̂), and beside it the full 6-DOF design (to
+  separate the cost of decoupling, its own certifiable cap), declared
+  uncertainty ``links = max(r, 5%)``
   (the floor covers the decoupled model's own imperfection
   at r = 0) capped at the largest level the rigorous bounds can certify on
   this motion; plants beyond the cap are flagged ``outside_declared_bounds``;
@@ -69,8 +71,13 @@ FULL = dict(levels=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6), draws=4, lambdas=(
 REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0))
 
 
-def certifiable_level(robot: str, lam: float) -> float:
-    """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion."""
+#: the decoupled design of the paper (arm, wrist), and the full 6-DOF design beside it (None: one block)
+DECOUPLED = [(0, 1, 2), (3, 4, 5)]
+
+
+def certifiable_level(robot: str, lam: float, structure=DECOUPLED) -> float:
+    """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion, for the
+    decoupled design (``structure``) or the full one (``None``)."""
     model = load(robot)
     traj = Quintic(tuple(Q0), tuple(Q1), MOVE)
     geared = bool(np.any(model.armature > 0))
@@ -79,7 +86,7 @@ def certifiable_level(robot: str, lam: float) -> float:
         try:
             SuctionController(ModelUncertainty.links(model, float(r), armature=float(r) if geared else 0.0), traj,
                               bandwidth=lam,
-                              period=PERIOD, structure=[(0, 1, 2), (3, 4, 5)], horizon=MOVE + REST,
+                              period=PERIOD, structure=structure, horizon=MOVE + REST,
                               sampling_delay=DELAY * PERIOD)
         except UncertaintyTooLarge:
             break
@@ -87,8 +94,8 @@ def certifiable_level(robot: str, lam: float) -> float:
     return best
 
 
-def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -> dict:
-    """One plant draw of the sweep with both controllers."""
+def scenario(robot: str, level: float, lam: float, seed: int, declared: float, declared_full: float) -> dict:
+    """One plant draw of the sweep with the three controllers."""
     model = load(robot)
     geared = bool(np.any(model.armature > 0))
     return validate({
@@ -108,6 +115,10 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float) -
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
              "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": DELAY * PERIOD,
              "uncertainty": {"kind": "links", "inertia": declared, "armature": declared if geared else 0.0}},
+            # the full 6-DOF design beside it: what the decoupling costs
+            {"kind": "suction", "name": "suction (6-DOF)", "bandwidth": lam, "period": PERIOD,
+             "sampling_delay": DELAY * PERIOD,
+             "uncertainty": {"kind": "links", "inertia": declared_full, "armature": declared_full if geared else 0.0}},
         ],
     })
 
@@ -164,12 +175,15 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     specs, caps = [], {}
     for robot, lam in cases:
         caps[(robot, lam)] = cap = certifiable_level(robot, lam)
+        cap_full = certifiable_level(robot, lam, None)
         for i, r in enumerate(levels):
             declared = min(max(r, FLOOR), cap) if cap > 0 else FLOOR
+            declared_full = min(max(r, FLOOR), cap_full) if cap_full > 0 else FLOOR
             for d in range(draws):
                 specs.append({"run_id": f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", "point": {
-                    "robot": robot, "lambda": lam, "level": r, "declared": declared}, "draw": d, "seed": d,
-                    "scenario": scenario(robot, r, lam, d, declared)})
+                    "robot": robot, "lambda": lam, "level": r, "declared": declared, "declared_full": declared_full,
+                    "certifiable_full": cap_full},
+                    "draw": d, "seed": d, "scenario": scenario(robot, r, lam, d, declared, declared_full)})
     out.mkdir(parents=True, exist_ok=True)
     execute(specs, out, workers=workers, resume=resume, progress=False)
     rows = read_table(out).to_pylist()
@@ -180,7 +194,7 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     """Fig. 5's curves of one case: mean (and spread of) max and RMS error per level and controller, α, the
     level where computed torque first diverges, and whether suction stayed within its certificate."""
     curve = {}
-    for ctrl in ("computed-torque", "suction"):
+    for ctrl in ("computed-torque", "suction", "suction-full"):
         sel = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == ctrl
                and not r["params"]["failed"]]
         mean_max, mean_rms, lo, hi, div = [], [], [], [], []
@@ -200,9 +214,13 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
                 and r["params"]["lambda"] == lam and r["uncertainty_level"] == lv
                 and r["controller"] == "computed-torque"] for lv in levels]
     alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
+    alpha_full = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction-full"]["mean_max_error"])
+    cap_full = next((r["params"]["certifiable_full"] for r in runs if r["robot"] == robot
+                     and r["params"]["lambda"] == lam), None)
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
-    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == "suction"
-          and not r["outside_declared_bounds"]]
+    # both suction designs' certificates are tested
+    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam
+          and str(r["controller"]).startswith("suction") and not r["outside_declared_bounds"]]
     # a run whose plant has an effect the controller was not told of is no test of the certificate: excluded, and
     # counted; a level with no run left is not a success (None); a run whose certificate went void (the delay's
     # premise failed, or a torque limit clipped) is not one either
@@ -216,7 +234,8 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     known = [(lv, a) for lv, a in zip(levels, avg) if a is not None]
     alpha_paper = None if alpha is None or not known else float(np.interp(alpha, *zip(*known)))
     return {"levels": list(levels), "average_relative_error": avg, **curve, "crossing_point": alpha,
-            "crossing_point_average_relative_error": alpha_paper, "computed_torque_unstable_from": unstable,
+            "crossing_point_average_relative_error": alpha_paper, "crossing_point_full_design": alpha_full,
+            "certifiable_level_full_design": cap_full, "computed_torque_unstable_from": unstable,
             "suction_within_certificate": within, "levels_outside_declared_set": [lv for lv in levels
                                                                                   if lv not in inside],
             "certificate_runs_checked": sum(map(len, clean.values())),
@@ -254,6 +273,10 @@ def _claims(curves: dict, main: str, levels) -> dict:
         "alpha_shrinks_as_lambda_grows": every(
             (compare(b, "<", a, what=f"alpha at {kb} vs {ka}") for (ka, a), (kb, b) in zip(alphas, alphas[1:])),
             what="consecutive bandwidths of the direct-drive arm"),
+        # the cost of decoupling: at zero uncertainty the 2 x 3-DOF design's error is its own model error
+        "decoupling_costs_precision_at_zero": compare(su[0], ">", c["suction-full"]["mean_max_error"][0],
+                                                      what=f"{main}, zero uncertainty: decoupled vs full 6-DOF "
+                                                           "suction mean max |e| (rad)"),
         # "further enhanced for geared arms": suction wins from a smaller uncertainty on the geared arm
         "geared_arm_enhances_the_effect": every(
             (compare(g["crossing_point"], "<", alpha if k.split("=")[1] == main.split("=")[1] else None,
@@ -272,11 +295,14 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
         if p is None:
             continue
         suction = r["controller"].startswith("suction")
-        runs.append(row_entry(r, robot=p["robot"], controller=None if r["failed"] else
-                              ("suction" if suction else "computed-torque"), law="dynamic" if suction else None,
+        full = r["controller"] == "suction (6-DOF)"
+        kind = "suction-full" if full else ("suction" if suction else "computed-torque")
+        runs.append(row_entry(r, robot=p["robot"], controller=None if r["failed"] else kind,
+                              law="dynamic" if suction else None,
                               params={**p, "draw": r["draw"], "seed": r["seed"], "failed": r["failed"],
                                       "message": r["message"]},
-                              outside_declared_bounds=bool(suction and p["level"] > p["declared"]),
+                              outside_declared_bounds=bool(suction and p["level"] > p["declared_full" if full
+                                                                                     else "declared"]),
                               extra={"uncertainty_level": p["level"],
                                      "average_relative_parameter_error": errors[r["run_id"]]}))
     for robot, lam in cases:
@@ -296,7 +322,9 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
     headline = {k: {"computed_torque_linearised_instability": instability[k], "alpha": c["crossing_point"],
                     "alpha_average_relative_error":
                     c["crossing_point_average_relative_error"], "computed_torque_unstable_from":
-                    c["computed_torque_unstable_from"], "certifiable_level": c["certifiable_level"]}
+                    c["computed_torque_unstable_from"], "certifiable_level": c["certifiable_level"],
+                    "alpha_full_design": c["crossing_point_full_design"],
+                    "certifiable_level_full_design": c["certifiable_level_full_design"]}
                 for k, c in curves.items()}
     return write_summary(out, "s85-fig5", runs, claims, fields=dict(run_name_parts=["run", "controller"],
                          cases=headline,
