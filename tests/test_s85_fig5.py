@@ -101,3 +101,17 @@ def test_resume_keeps_finished_runs(fig5):
     s85_fig5.run(out, **s85_fig5.REDUCED, workers=1)  # resume: nothing to recompute
     after = {p.name: p.stat().st_mtime_ns for p in (out / "table").glob("*.parquet")}
     assert before == after
+
+
+def test_alpha_sensitivity_to_the_motion(tmp_path):
+    """One setting of the sensitivity study (a 1-s motion, three levels): alpha of the decoupled design is
+    computed from its own runs (measured 6.4% on the full study's levels, 16% for the 0.5-s main case) and the
+    full 6-DOF design's is 0 (better than computed torque from zero uncertainty on)."""
+    found = s85_fig5.alpha_sensitivity(tmp_path, settings={"move": (1.0,)}, levels=(0.0, 0.1, 0.2), workers=2)
+    (tag, f), = found.items()
+    assert tag == "move=1"
+    ct, dec, full = f["max_error"].values()
+    assert None not in ct + dec + full
+    assert f["alpha"] == s85_fig5.crossing(f["levels"], ct, dec) and 0 < f["alpha"] < 0.2
+    assert f["alpha_full_design"] == 0.0 and full[0] < ct[0]
+    assert f["certifiable_level"] >= 0.2 and f["certifiable_level_full_design"] >= f["certifiable_level"]

@@ -68,56 +68,92 @@ Q1 = [1.0, 0.0, -0.3, np.pi / 2, -0.8, np.pi / 2]
 MOVE, REST, PERIOD, DELAY = 0.5, 0.3, 1e-3, 2
 FLOOR = 0.05
 FULL = dict(levels=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6), draws=4, lambdas=(20.0, 40.0, 80.0))
-REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0))
+REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0), sensitivity=None)
+#: the sensitivity of alpha (puma560_dd, lambda = 20, one draw): the delay (samples) and the motion's duration (s)
+#: varied one at a time from the main case (2 samples, 0.5 s), both designs; lambda is the main sweep's axis
+SENSITIVITY = {"delay_samples": (0, 2, 5), "move": (0.25, 1.0)}  # delay 2: the main case, on these levels
+SENSITIVITY_LEVELS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4)
+
+
+def alpha_sensitivity(out: Path, *, settings: dict = SENSITIVITY, levels=SENSITIVITY_LEVELS, workers: int = 2,
+                      resume: bool = True) -> dict:
+    """α of both suction designs when one setting moves (``out/sensitivity``, resumable): per setting, the
+    mean max |e| of the three controllers per level, α (decoupled) and α (full 6-DOF), and the caps."""
+    robot, lam, specs, found = "puma560_dd", 20.0, [], {}
+    for key, values in settings.items():
+        for v in values:
+            move, delay = (v, DELAY) if key == "move" else (MOVE, int(v))
+            tag = f"{key}={v:g}"
+            cap, cap_full = (certifiable_level(robot, lam, s, move=move, delay=delay) for s in (DECOUPLED, None))
+            found[tag] = {"certifiable_level": cap, "certifiable_level_full_design": cap_full}
+            for i, r in enumerate(levels):
+                dec, full = (min(max(r, FLOOR), c) if c > 0 else FLOOR for c in (cap, cap_full))
+                specs.append({"run_id": f"sens-{key}-{v:g}-r{i:02d}", "point": {"setting": tag, "level": r},
+                              "draw": 0, "seed": 0, "scenario": scenario(robot, r, lam, 0, dec, full, move=move,
+                                                                          delay=delay)})
+    execute(specs, out / "sensitivity", workers=workers, resume=resume, progress=False)
+    point = {s["run_id"]: s["point"] for s in specs}
+    rows = [r for r in read_table(out / "sensitivity").to_pylist() if r["run_id"] in point and not r["failed"]]
+    for tag, f in found.items():
+        errors = {c: [next((max(r["max_error"]) for r in rows if point[r["run_id"]]["setting"] == tag
+                            and point[r["run_id"]]["level"] == lv and r["controller"] == c and not r["diverged"]),
+                           None) for lv in levels] for c in ("computed torque (6-DOF)", "suction (2 x 3-DOF)",
+                                                             "suction (6-DOF)")}
+        ct, dec, full = errors.values()
+        f.update(levels=list(levels), max_error=errors, alpha=crossing(levels, ct, dec),
+                 alpha_full_design=crossing(levels, ct, full))
+    return found
 
 
 #: the decoupled design of the paper (arm, wrist), and the full 6-DOF design beside it (None: one block)
 DECOUPLED = [(0, 1, 2), (3, 4, 5)]
 
 
-def certifiable_level(robot: str, lam: float, structure=DECOUPLED) -> float:
-    """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion, for the
-    decoupled design (``structure``) or the full one (``None``)."""
+def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE, delay: int = DELAY) -> float:
+    """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion (of duration
+    ``move``, with ``delay`` samples), for the decoupled design (``structure``) or the full one (``None``)."""
     model = load(robot)
-    traj = Quintic(tuple(Q0), tuple(Q1), MOVE)
+    traj = Quintic(tuple(Q0), tuple(Q1), move)
     geared = bool(np.any(model.armature > 0))
     best = 0.0
     for r in np.arange(0.05, 0.96, 0.05):
         try:
             SuctionController(ModelUncertainty.links(model, float(r), armature=float(r) if geared else 0.0), traj,
                               bandwidth=lam,
-                              period=PERIOD, structure=structure, horizon=MOVE + REST,
-                              sampling_delay=DELAY * PERIOD)
+                              period=PERIOD, structure=structure, horizon=move + REST,
+                              sampling_delay=delay * PERIOD)
         except UncertaintyTooLarge:
             break
         best = float(round(r, 2))
     return best
 
 
-def scenario(robot: str, level: float, lam: float, seed: int, declared: float, declared_full: float) -> dict:
-    """One plant draw of the sweep with the three controllers."""
+def scenario(robot: str, level: float, lam: float, seed: int, declared: float, declared_full: float, *,
+             move: float = MOVE, delay: int = DELAY) -> dict:
+    """One plant draw of the sweep with the three controllers (``move``: the motion's duration, s; ``delay``:
+    the transport delay, samples)."""
     model = load(robot)
     geared = bool(np.any(model.armature > 0))
     return validate({
-        "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": MOVE + REST, "seed": seed,
+        "name": f"{robot} lambda={lam:g} r={level:g} draw={seed}", "duration": move + REST, "seed": seed,
         "settle_time": 0.0, "robot": {"model": robot},
-        "trajectory": {"kind": "quintic", "start": Q0, "end": Q1, "duration": MOVE},
+        "trajectory": {"kind": "quintic", "start": Q0, "end": Q1, "duration": move},
         # before the first command arrives the arm is held at rest by the nominal gravity torque (the first
         # command of both controllers: the loop ran before the motion started)
         # the rotor inertia (the geared arm's reflected motor inertia) is an inertia parameter: drawn as the links
         "plant": {"random": {"links": level, "armature": level if geared else 0.0, "seed": seed},
-                  "delay_samples": DELAY,
+                  "delay_samples": delay,
                   "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist()},
         "controllers": [
             # the paper's computed torque: the full nominal h, the file's friction included as known
             {"kind": "computed-torque", "name": "computed torque (6-DOF)", "bandwidth": lam, "period": PERIOD,
              "file_friction": True},
             {"kind": "suction", "name": "suction (2 x 3-DOF)", "bandwidth": lam, "period": PERIOD,
-             "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": DELAY * PERIOD,
+             "structure": [[0, 1, 2], [3, 4, 5]], "sampling_delay": delay * PERIOD,
              "uncertainty": {"kind": "links", "inertia": declared, "armature": declared if geared else 0.0}},
             # the full 6-DOF design beside it: what the decoupling costs
             {"kind": "suction", "name": "suction (6-DOF)", "bandwidth": lam, "period": PERIOD,
-             "sampling_delay": DELAY * PERIOD,
+             "sampling_delay": delay * PERIOD,
              "uncertainty": {"kind": "links", "inertia": declared_full, "armature": declared_full if geared else 0.0}},
         ],
     })
@@ -165,8 +201,10 @@ def crossing(levels, ct, su) -> float | None:
     return None
 
 
-def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, resume: bool = True) -> Path:
-    """The sweep (resumable: finished runs in ``out/table`` are kept), its summary, figures and report."""
+def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, resume: bool = True,
+        sensitivity: dict | None = SENSITIVITY) -> Path:
+    """The sweep (resumable: finished runs in ``out/table`` are kept), the sensitivity of α (``sensitivity``:
+    settings to vary, :data:`SENSITIVITY`; ``None``: none), the summary, figures and report."""
     out = Path(out)
     levels = tuple(levels or FULL["levels"])
     draws = int(draws or FULL["draws"])
@@ -187,7 +225,8 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     out.mkdir(parents=True, exist_ok=True)
     execute(specs, out, workers=workers, resume=resume, progress=False)
     rows = read_table(out).to_pylist()
-    return summarize(out, rows, specs, levels, cases, caps)
+    sens = None if not sensitivity else alpha_sensitivity(out, settings=sensitivity, workers=workers, resume=resume)
+    return summarize(out, rows, specs, levels, cases, caps, sens)
 
 
 def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
@@ -285,7 +324,7 @@ def _claims(curves: dict, main: str, levels) -> dict:
     }
 
 
-def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
+def summarize(out: Path, rows, specs, levels, cases, caps, sensitivity: dict | None = None) -> Path:
     """Curves, crossing points, claims, figures and ``summary.json`` from the sweep table's rows."""
     runs, curves = [], {}
     point = {s["run_id"]: s["point"] for s in specs}
@@ -327,7 +366,7 @@ def summarize(out: Path, rows, specs, levels, cases, caps) -> Path:
                     "certifiable_level_full_design": c["certifiable_level_full_design"]}
                 for k, c in curves.items()}
     return write_summary(out, "s85-fig5", runs, claims, fields=dict(run_name_parts=["run", "controller"],
-                         cases=headline,
+                         cases=headline, alpha_sensitivity=sensitivity,
                          crossing_point=curves[main]["crossing_point"],
                          curves=curves, settings={"q_start": Q0, "q_end": Q1, "move": MOVE, "rest": REST,
                                                   "period": PERIOD, "delay_samples": DELAY, "floor": FLOOR},
