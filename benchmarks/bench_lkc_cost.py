@@ -19,6 +19,7 @@ Run: ``python benchmarks/bench_lkc_cost.py``.
 
 from __future__ import annotations
 
+import tempfile
 import time
 
 import numpy as np
@@ -66,7 +67,7 @@ def main() -> None:
     from robosmc.models.third_party import example_robot
 
     cases = {"lkc3": (load("lkc3"), lkc_trajectory())}
-    panda = example_robot("panda", "/tmp/robosmc-bench-models")[0]
+    panda = example_robot("panda", tempfile.mkdtemp(prefix="robosmc-bench-"))[0]
     q0 = np.array([0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8])
     cases["panda"] = (panda, Quintic(tuple(q0), tuple(q0 + 0.3), 1.5))
     for name, (arm, traj) in cases.items():
