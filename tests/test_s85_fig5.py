@@ -115,3 +115,14 @@ def test_alpha_sensitivity_to_the_motion(tmp_path):
     assert f["alpha"] == s85_fig5.crossing(f["levels"], ct, dec) and 0 < f["alpha"] < 0.2
     assert f["alpha_full_design"] == 0.0 and full[0] < ct[0]
     assert f["certifiable_level"] >= 0.2 and f["certifiable_level_full_design"] >= f["certifiable_level"]
+
+
+def test_a_changed_run_is_never_resumed_from_an_old_row():
+    """Run ids carry a hash of the whole scenario: the same run keeps its id (resume), any change (here one more
+    controller, as this version added) gets a new one, so a folder from an older version is not reused."""
+    sc = s85_fig5.scenario("puma560_dd", 0.2, 20.0, 0, 0.2, 0.2)
+    again = s85_fig5.scenario("puma560_dd", 0.2, 20.0, 0, 0.2, 0.2)
+    assert s85_fig5.run_id("a", sc) == s85_fig5.run_id("a", again)
+    older = {**sc, "controllers": sc["controllers"][:2]}
+    assert s85_fig5.run_id("a", older) != s85_fig5.run_id("a", sc)
+    assert s85_fig5.run_id("a", sc).startswith("a-")

@@ -47,6 +47,7 @@ of their ratio.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -88,9 +89,9 @@ def alpha_sensitivity(out: Path, *, settings: dict = SENSITIVITY, levels=SENSITI
             found[tag] = {"certifiable_level": cap, "certifiable_level_full_design": cap_full}
             for i, r in enumerate(levels):
                 dec, full = (min(max(r, FLOOR), c) if c > 0 else FLOOR for c in (cap, cap_full))
-                specs.append({"run_id": f"sens-{key}-{v:g}-r{i:02d}", "point": {"setting": tag, "level": r},
-                              "draw": 0, "seed": 0, "scenario": scenario(robot, r, lam, 0, dec, full, move=move,
-                                                                          delay=delay)})
+                sc = scenario(robot, r, lam, 0, dec, full, move=move, delay=delay)
+                specs.append({"run_id": run_id(f"sens-{key}-{v:g}-r{i:02d}", sc), "point": {"setting": tag, "level": r},
+                              "draw": 0, "seed": 0, "scenario": sc})
     execute(specs, out / "sensitivity", workers=workers, resume=resume, progress=False)
     point = {s["run_id"]: s["point"] for s in specs}
     rows = [r for r in read_table(out / "sensitivity").to_pylist() if r["run_id"] in point and not r["failed"]]
@@ -159,6 +160,14 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float, d
     })
 
 
+def run_id(base: str, scenario: dict) -> str:
+    """A run's id: its readable name and a hash of its whole scenario, so that a resumed sweep reuses a row
+    only when nothing about the run changed (a folder from an older version, or other settings, starts anew
+    for those runs)."""
+    digest = hashlib.sha1(json.dumps(scenario, sort_keys=True, default=str).encode()).hexdigest()[:8]
+    return f"{base}-{digest}"
+
+
 def average_relative_error(robot: str, plant: dict) -> float:
     """The paper's x-axis for one plant: ``mean |θ - θ̂| / |θ̂|`` over the nominal model's nonzero inertial
     parameters (the links' and the rotor inertias), the plant drawn as the scenario's ``[plant]`` table draws
@@ -218,10 +227,10 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
             declared = min(max(r, FLOOR), cap) if cap > 0 else FLOOR
             declared_full = min(max(r, FLOOR), cap_full) if cap_full > 0 else FLOOR
             for d in range(draws):
-                specs.append({"run_id": f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", "point": {
+                sc = scenario(robot, r, lam, d, declared, declared_full)
+                specs.append({"run_id": run_id(f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", sc), "point": {
                     "robot": robot, "lambda": lam, "level": r, "declared": declared, "declared_full": declared_full,
-                    "certifiable_full": cap_full},
-                    "draw": d, "seed": d, "scenario": scenario(robot, r, lam, d, declared, declared_full)})
+                    "certifiable_full": cap_full}, "draw": d, "seed": d, "scenario": sc})
     out.mkdir(parents=True, exist_ok=True)
     execute(specs, out, workers=workers, resume=resume, progress=False)
     rows = read_table(out).to_pylist()
