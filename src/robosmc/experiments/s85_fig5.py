@@ -238,6 +238,24 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     return summarize(out, rows, specs, levels, cases, caps, sens)
 
 
+def _within_certificate(runs: list, robot: str, lam: float, levels, controller: str) -> tuple:
+    """Per in-box level, whether every clean run of ``controller`` stayed within its certificate, never void;
+    and the clean runs, the in-box runs and levels behind it.
+
+    A run whose plant has an effect the controller was not told of is no test of the certificate: excluded
+    (and counted); a level with no run left is not a success (None); a run whose certificate went void (the
+    delay's premise failed, or a torque limit clipped) is not one either; levels whose every plant is outside
+    the declared set (above the certifiable cap) test nothing: listed apart.
+    """
+    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam and r["controller"] == controller
+          and not r["outside_declared_bounds"]]
+    inside = [lv for lv in levels if any(r["uncertainty_level"] == lv for r in su)]
+    clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in inside}
+    within = {lv: (all(r["bound_violations"] == 0 and r["certificate_void_from"] is None for r in rs) if rs
+                   else None) for lv, rs in clean.items()}
+    return within, clean, su, inside
+
+
 def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     """Fig. 5's curves of one case: mean (and spread of) max and RMS error per level and controller, α, the
     level where computed torque first diverges, and whether suction stayed within its certificate."""
@@ -266,17 +284,8 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     cap_full = next((r["params"]["certifiable_full"] for r in runs if r["robot"] == robot
                      and r["params"]["lambda"] == lam), None)
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
-    # both suction designs' certificates are tested
-    su = [r for r in runs if r["robot"] == robot and r["params"]["lambda"] == lam
-          and str(r["controller"]).startswith("suction") and not r["outside_declared_bounds"]]
-    # a run whose plant has an effect the controller was not told of is no test of the certificate: excluded, and
-    # counted; a level with no run left is not a success (None); a run whose certificate went void (the delay's
-    # premise failed, or a torque limit clipped) is not one either
-    # levels whose every plant is outside the declared set (above the certifiable cap) test nothing: listed apart
-    inside = [lv for lv in levels if any(r["uncertainty_level"] == lv for r in su)]
-    clean = {str(lv): [r for r in su if r["uncertainty_level"] == lv and not r["undeclared"]] for lv in inside}
-    within = {lv: (all(r["bound_violations"] == 0 and r["certificate_void_from"] is None for r in rs) if rs
-                   else None) for lv, rs in clean.items()}
+    within, clean, su, inside = _within_certificate(runs, robot, lam, levels, "suction")
+    within_full = _within_certificate(runs, robot, lam, levels, "suction-full")[0]
     excluded = sorted({u["kind"] for r in su for u in r["undeclared"]})
     avg = [float(np.mean(x)) if x else None for x in paper_x]
     known = [(lv, a) for lv, a in zip(levels, avg) if a is not None]
@@ -284,7 +293,8 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
     return {"levels": list(levels), "average_relative_error": avg, **curve, "crossing_point": alpha,
             "crossing_point_average_relative_error": alpha_paper, "crossing_point_full_design": alpha_full,
             "certifiable_level_full_design": cap_full, "computed_torque_unstable_from": unstable,
-            "suction_within_certificate": within, "levels_outside_declared_set": [lv for lv in levels
+            "suction_within_certificate": within, "full_design_within_certificate": within_full,
+            "levels_outside_declared_set": [lv for lv in levels
                                                                                   if lv not in inside],
             "certificate_runs_checked": sum(map(len, clean.values())),
             "certificate_runs_excluded": sum(1 for r in su if r["undeclared"]), "excluded_for": excluded,
@@ -303,9 +313,11 @@ def _claims(curves: dict, main: str, levels) -> dict:
     dd = [k for k in curves if k.startswith("puma560_dd")]
     alphas = [(k, curves[k]["crossing_point"]) for k in dd]
     above = [] if alpha is None else [(lv, s, t) for lv, s, t in zip(levels, su, ct) if lv > alpha]
-    cert = [fact(w is True, f"{key}, level {lv}: " + {True: "no violation, never void", False: "violated or void",
-                                                          None: "no run tested the certificate"}[w])
-            for key, v in curves.items() for lv, w in v["suction_within_certificate"].items()]
+    def cert(field):
+        return [fact(w is True, f"{key}, level {lv}: " + {True: "no violation, never void", False: "violated or void",
+                                                           None: "no run tested the certificate"}[w])
+                for key, v in curves.items() for lv, w in v[field].items()]
+
     return {
         "computed_torque_near_perfect_at_zero": compare(ct[0], "<", su[0], margin=PERFECT_MARGIN,
                                                         what=f"{main}, zero uncertainty: computed torque vs suction "
@@ -317,7 +329,10 @@ def _claims(curves: dict, main: str, levels) -> dict:
              for lv, s, t in above), what=f"{main}: levels above alpha"),
         # every in-box level of every case checked (no level's runs all excluded) and no violation or void
         # certificate: else False
-        "suction_within_certificate_inside_declared_set": every(cert, what="in-box levels of every case"),
+        "suction_within_certificate_inside_declared_set": every(cert("suction_within_certificate"),
+                                                                what="in-box levels of every case"),
+        "full_design_within_certificate_inside_declared_set": every(cert("full_design_within_certificate"),
+                                                                    what="in-box levels of every case, 6-DOF design"),
         "alpha_shrinks_as_lambda_grows": every(
             (compare(b, "<", a, what=f"alpha at {kb} vs {ka}") for (ka, a), (kb, b) in zip(alphas, alphas[1:])),
             what="consecutive bandwidths of the direct-drive arm"),
