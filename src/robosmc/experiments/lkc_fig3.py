@@ -45,7 +45,7 @@ import numpy as np
 
 from ..controllers import ComputedTorque, LKCController, SuctionController
 from ..controllers.lkc import PAPER_COST, feedback_operations
-from ..design import check_theorems, filter_bound, lemma1_bound, search_N_M
+from ..design import check_theorems, filter_bound, filter_matrix, lemma1_bound, search_N_M
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_signal_norm, plot_torques
 from ..simulation import Plant, simulate
@@ -232,7 +232,7 @@ def lemma1_check(res) -> dict:
     K = np.eye(e.shape[1])
     bound = lemma1_bound(KV * K, KP * K, GAMMA, res.t)
     premise = bool(np.all(res.signals["s_norm"][:, 0] <= GAMMA))
-    norm_A = float(np.log(bound[1] / bound[0]) / (res.t[1] - res.t[0])) if len(res.t) > 1 else None
+    norm_A = float(np.linalg.norm(filter_matrix(KV * K, KP * K), 2))  # the bound's growth rate, ‖A‖
     return {"premise_s_within_gamma": premise, "norm_A": norm_A, "max_ratio": float(np.max(x / bound)),
             "bound_exceeds_1_rad_after": float(np.log(1 / (2 * GAMMA)) / norm_A), "max_state_norm": float(x.max())}
 
