@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.integrate import quad
+from scipy.integrate import quad, solve_ivp
 
 from robosmc.controllers import LKCController
-from robosmc.design import check_theorems, filter_bound, filter_matrix, search_N_M
+from robosmc.design import check_theorems, filter_bound, filter_matrix, reaching_time, search_N_M
 from robosmc.errors import InvalidParameter
 from robosmc.experiments import lkc_fig3
 from robosmc.models import load
@@ -145,6 +145,23 @@ def test_N_M_search_is_seeded_and_finds_the_maximum_of_its_samples():
     assert over.M > exact.M and 0 <= over.M_at["plant"] < 4
 
 
+def test_reaching_time_against_quadrature_and_an_ode():
+    """(28) without disturbance: the closed form against numerical quadrature of dt = dr / |r'| and against
+    integrating r' = -ks r - ko r/(r + Delta) until r = gamma."""
+    for s0, gamma, ks, ko, Delta in ((0.5, 0.1, 100.0, 20.0, 0.01), (3.0, 0.02, 5.0, 40.0, 0.3), (1.0, 0.5, 1.0, 0.0, 1.0)):
+        t = reaching_time(s0, gamma, ks=ks, ko=ko, Delta=Delta)
+        q = quad(lambda r: 1.0 / (ks * r + ko * r / (r + Delta)), gamma, s0, epsabs=1e-13)[0]
+        assert t == pytest.approx(q, rel=1e-9)
+        hit = lambda _t, r: r[0] - gamma  # noqa: E731
+        hit.terminal = True
+        sol = solve_ivp(lambda _t, r: [-ks * r[0] - ko * r[0] / (r[0] + Delta)], (0, 10 * t + 1), [s0], events=hit,
+                        rtol=1e-11, atol=1e-13)
+        assert sol.t_events[0][0] == pytest.approx(t, rel=1e-6)
+    assert reaching_time(0.05, 0.1, ks=100.0, ko=20.0, Delta=0.01) == 0.0  # already inside
+    with pytest.raises(InvalidParameter, match="gamma must be finite and > 0"):
+        reaching_time(0.5, 0.0, ks=100.0, ko=20.0, Delta=0.01)
+
+
 def test_bad_lkc_input():
     arm, traj = load("lkc3"), lkc_trajectory()
     with pytest.raises(InvalidParameter, match=r"periods\[1\] 0.0155 s is not a whole multiple"):
@@ -178,13 +195,31 @@ def test_fig3_claims_and_fields(fig3):
         # the paper ties chattering to payload error: the runs chatter at 0 kg (180 sign changes/s), not with it (1.5)
         "chattering_grows_with_payload_error": (False, "180 sign changes/s at 0 kg, 1.2-1.5 with payload"),
         "lemma1_bound_holds_at_0kg": True,
+        "reaching_time_as_28_predicts": True,  # 9 ms simulated (1-ms ticks) vs 8.66 ms from (28) with n = 0
+        "lemma1_bound_holds_while_reaching": True,  # deviation 0.33 at reaching, bound 2.7 there
     })
     # Lemma 1 (13): ||A|| of the paper's gains from the 2 x 2 block of one joint (the filter is n copies of it)
     block = np.array([[0.0, 1.0], [-100.0, -50.0]])
     lem = s["lemma1"]
     assert lem["norm_A"] == pytest.approx(np.sqrt(np.linalg.eigvalsh(block.T @ block).max()), rel=1e-9)
     assert lem["bound_exceeds_1_rad_after"] == pytest.approx(np.log(5) / lem["norm_A"])  # 14 ms: finite time only
-    assert lem["max_ratio"] < 1e-3  # the run sits far inside the bound (1.2e-5 of it)
+    # with gamma = the run's own max ||s|| (1.7e-3) the bound is 0.44 of tight; with the paper's 0.1, 60x looser
+    assert lem["gamma_used"] < 0.01 and 0.2 < lem["max_ratio"] < 1 and lem["max_ratio_paper_gamma"] < 0.02
+    reach = s["reaching"]
+    assert reach["s0_norm"] == pytest.approx(0.5)
+    # the reaching phase: the first 1-ms tick at or after the closed-form time of (28) without disturbance
+    assert reach["predicted_28"] < reach["simulated"] < reach["predicted_28"] + 2e-3
+    assert reach["lemma1"]["deviation_at_reaching"] < reach["lemma1"]["bound_at_reaching"]
+    assert reach["lemma1"]["bound_at_reaching"] == pytest.approx(2 * 0.5 * np.exp(lem["norm_A"] * reach["simulated"]))
+    # the deviation from the equivalent trajectory, recomputed from the saved run: x* integrates (5) from x(0)
+    from robosmc.experiments.common import load_results
+    run = next(r.result for r in load_results(out) if r.label.startswith("lkc reaching"))
+    k = int(np.flatnonzero(run.t >= reach["simulated"] - 1e-12)[0])
+    n = run.e.shape[1]
+    filt = lambda _t, x: np.concatenate([x[n:], -100.0 * x[:n] - 50.0 * x[n:]])  # noqa: E731  (5): e'' = -Kv e' - Kp e
+    star = solve_ivp(filt, (0, run.t[k]), np.concatenate([run.e[0], run.ed[0]]), rtol=1e-11, atol=1e-13).y[:, -1]
+    dev = np.linalg.norm(np.concatenate([run.e[k], run.ed[k]]) - star)
+    assert reach["lemma1"]["deviation_at_reaching"] == pytest.approx(dev, rel=1e-6)
     ab = s["ablations"]
     assert ab["0 kg"]["without_ko"] > 10 * ab["0 kg"]["hybrid"]  # at 0 kg the sliding term does the work
     for p in ("0.3 kg", "0.5 kg"):
@@ -204,7 +239,8 @@ def test_fig3_claims_and_fields(fig3):
         assert {"max_s_norm", "s_within_gamma", "theorems", "epsilon_15", "l1_bound"} <= set(r)
         assert r["epsilon_15"] > 1e30
     assert {r["controller"] for r in s["runs"]} == {"lkc-hybrid", "computed-torque", "suction", "lkc-hybrid (ko=0)",
-                                                   "lkc-hybrid (ks=0)", "computed-torque (effective gains)"}
+                                                   "lkc-hybrid (ks=0)", "computed-torque (effective gains)",
+                                                   "lkc-hybrid (reaching)"}
     for f in s["figures"]:
         assert (out / f).stat().st_size > 10_000
 

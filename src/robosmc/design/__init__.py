@@ -32,6 +32,7 @@ from .lkc import (
     filter_bound,
     filter_matrix,
     lemma1_bound,
+    reaching_time,
     search_N_M,
 )
 from .suction import (
@@ -68,6 +69,7 @@ __all__ = [
     "filter_bound",
     "filter_matrix",
     "lemma1_bound",
+    "reaching_time",
     "search_N_M",
     "AppendixConditions",
     "appendix_conditions",

@@ -70,6 +70,35 @@ def lemma1_bound(Kv, Kp, gamma: float, t, *, initial_gap: float = 0.0) -> np.nda
     return (initial_gap + 2 * gamma) * np.exp(norm_A * np.asarray(t, float))
 
 
+def reaching_time(s0: float, gamma: float, *, ks: float, ko: float, Delta: float) -> float:
+    """Time for ``‖s‖`` to fall from ``s0`` to ``γ`` under (28) with no disturbance (``n = 0``, ``δD = 0``).
+
+    ``d‖s‖/dt = -k_s ‖s‖ - k_o ‖s‖/(‖s‖ + Δ)`` integrates in closed form:
+    with ``c = k_s Δ + k_o``,
+    ``t = (Δ/c) ln(s0/γ) + (k_o/(c k_s)) ln((k_s s0 + c)/(k_s γ + c))``.
+    A prediction of the reaching phase, not a bound: ``n`` and ``δD`` are
+    what the simulated plant adds.
+
+    Parameters
+    ----------
+    s0, gamma : float
+        ``‖s(t₀)‖`` and the layer ``γ`` (0 when ``s0 <= γ``).
+    ks, ko, Delta : float
+        The gains of (27).
+
+    Examples
+    --------
+    >>> round(reaching_time(0.5, 0.1, ks=100.0, ko=0.0, Delta=0.01), 6)  # pure exponential: ln(5)/k_s
+    0.016094
+    """
+    s0, gamma = float(s0), check_positive("gamma", gamma)
+    ks, Delta = check_positive("ks", ks), check_positive("Delta", Delta)
+    if s0 <= gamma:
+        return 0.0
+    c = ks * Delta + ko
+    return float(Delta / c * np.log(s0 / gamma) + ko / (c * ks) * np.log((ks * s0 + c) / (ks * gamma + c)))
+
+
 @dataclass(frozen=True)
 class FilterBound:
     """``‖e^{At}‖ <= g e^{-κt}`` and what follows from it (LKC (15), Lemma 2) and the L1 bounds.

@@ -35,6 +35,17 @@ Claims (Fig. 3, qualitative in the paper; computed here):
   smoothed switching term has slope ``k_o/Δ = 2000 s⁻¹`` near ``s = 0``,
   and the 1 kHz loop then chatters at small amplitude (real sampled-data
   chattering; a run with Δ = 0.1 is added to show the dependence).
+
+Lemma 1 and the reaching phase (not in the paper's simulation):
+
+- ``lemma1_bound_holds_at_0kg``: (13) with ``x = [q; q̇]`` along the 0-kg,
+  10-ms run, with γ the run's own largest ``‖s‖``;
+- ``reaching_time_as_28_predicts``: started with ``‖s(0)‖ = 5γ`` (a
+  velocity offset), ``‖s‖`` enters the layer within 25% of the closed-form
+  time of (28) without disturbance, and stays;
+- ``lemma1_bound_holds_while_reaching``: (13) over that reaching phase. The
+  bound grows at ``‖A‖ = 112 s⁻¹``: at the 9-ms reaching time it allows 2.7
+  where the run deviates 0.33 from its equivalent trajectory.
 """
 
 from __future__ import annotations
@@ -42,10 +53,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg import expm
 
 from ..controllers import ComputedTorque, LKCController, SuctionController
 from ..controllers.lkc import PAPER_COST, feedback_operations
-from ..design import check_theorems, filter_bound, filter_matrix, lemma1_bound, search_N_M
+from ..design import check_theorems, filter_bound, filter_matrix, lemma1_bound, reaching_time, search_N_M
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_signal_norm, plot_torques
 from ..simulation import Plant, simulate
@@ -222,19 +234,65 @@ def _ablation_claims(runs: list) -> dict:
 ABLATION_MARGIN = 1.2
 
 
-def lemma1_check(res) -> dict:
-    """Lemma 1 (13) against a run where ``‖s‖ <= γ`` throughout (0 kg): the filter state ``x = [∫e; e]``
-    (``x* = 0``: the run starts on the desired state) against ``2γ e^{‖A‖t}``, and how long the bound stays
-    below 1 rad."""
-    e = res.e
-    int_e = np.vstack([np.zeros((1, e.shape[1])), np.cumsum(e, axis=0)[:-1] * T_ALPHA])  # ∫e before each tick
-    x = np.linalg.norm(np.hstack([int_e, e]), axis=1)
-    K = np.eye(e.shape[1])
-    bound = lemma1_bound(KV * K, KP * K, GAMMA, res.t)
-    premise = bool(np.all(res.signals["s_norm"][:, 0] <= GAMMA))
-    norm_A = float(np.linalg.norm(filter_matrix(KV * K, KP * K), 2))  # the bound's growth rate, ‖A‖
-    return {"premise_s_within_gamma": premise, "norm_A": norm_A, "max_ratio": float(np.max(x / bound)),
-            "bound_exceeds_1_rad_after": float(np.log(1 / (2 * GAMMA)) / norm_A), "max_state_norm": float(x.max())}
+#: the reaching run starts this far off the layer: ‖s(0)‖ = REACH_START γ, a velocity offset (e(0) = 0)
+REACH_START = 5.0
+#: "the reaching time is as (28) predicts": simulated within this fraction of the undisturbed (28)
+REACH_TOLERANCE = 0.25
+
+
+def _filter_deviation(res, x0_gap: np.ndarray) -> np.ndarray:
+    """``‖x(t) - x*(t)‖`` for ``x = [q; q̇]`` and the equivalent trajectory (6) from ``x*(0) = x(0)``:
+    ``x* - x_d = e^{At} (x(0) - x_d(0))``."""
+    n = res.e.shape[1]
+    A = filter_matrix(KV * np.eye(n), KP * np.eye(n))
+    star = np.stack([expm(A * t) @ x0_gap for t in res.t])
+    return np.linalg.norm(np.hstack([res.e, res.ed]) - star, axis=1)
+
+
+def lemma1_check(res, *, t_end: float | None = None) -> dict:
+    """Lemma 1 (13) on a run: ``‖x(t) - x*(t)‖ <= 2γ e^{‖A‖t}`` with ``x = [q; q̇]``, ``x*(0) = x(0)``, and
+    ``γ`` the largest ``‖s‖`` of the run up to ``t_end`` (the smallest γ for which the premise holds there);
+    the bound's own γ = 0.1 too. Also how long the bound stays below 1 rad (its finite-time window)."""
+    keep = slice(None) if t_end is None else res.t <= t_end + 1e-12
+    x0_gap = np.concatenate([res.e[0], res.ed[0]])
+    dev = _filter_deviation(res, x0_gap)[keep]
+    t = res.t[keep]
+    s_max = float(res.signals["s_norm"][keep, 0].max())
+    n = res.e.shape[1]
+    bound = lemma1_bound(KV * np.eye(n), KP * np.eye(n), s_max, t)
+    norm_A = float(np.linalg.norm(filter_matrix(KV * np.eye(n), KP * np.eye(n)), 2))  # the bound's growth rate
+    return {"gamma_used": s_max, "premise_s_within_paper_gamma": bool(s_max <= GAMMA), "norm_A": norm_A,
+            "max_ratio": float(np.max(dev / bound)),
+            "max_ratio_paper_gamma": float(np.max(dev / lemma1_bound(KV * np.eye(n), KP * np.eye(n), GAMMA, t))),
+            "max_deviation": float(dev.max()),
+            "bound_exceeds_1_rad_after": float(np.log(1 / (2 * GAMMA)) / norm_A),  # paper's γ: 14 ms
+            "bound_exceeds_1_rad_after_gamma_used": float(max(np.log(1 / (2 * s_max)), 0.0) / norm_A)}
+
+
+def reaching_check(arm, traj) -> tuple[dict, object]:
+    """The reaching phase: 0 kg, T_β = 10 ms, started with ``ṡ``-free offset ``ė(0) = s(0)``, ``‖s(0)‖ =``
+    :data:`REACH_START` γ. The simulated time to ``‖s‖ <= γ`` against (28) without disturbance
+    (:func:`robosmc.design.reaching_time`), and Lemma 1 (13) over the reaching phase (with γ the largest
+    ``‖s‖`` there): the bound at the reaching time against the deviation the run has then."""
+    n = arm.n
+    s0 = REACH_START * GAMMA * np.ones(n) / np.sqrt(n)
+    ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO,
+                         Delta=DELTA, gamma=GAMMA, precompute=True)
+    q0, qd0, _ = traj.evaluate(0.0)
+    res = simulate(Plant(true_plant(0.0)), ctrl, traj, duration=0.2, q0=q0, qd0=qd0 + s0)
+    sn = res.signals["s_norm"][:, 0]
+    inside = np.flatnonzero(sn <= GAMMA)
+    t_sim = float(res.t[inside[0]]) if inside.size else None
+    t_pred = reaching_time(float(np.linalg.norm(s0)), GAMMA, ks=KS, ko=KO, Delta=DELTA)
+    out = {"s0_norm": float(np.linalg.norm(s0)), "simulated": t_sim, "predicted_28": t_pred,
+           "stays_inside_after": bool(inside.size and np.all(sn[inside[0]:] <= GAMMA))}
+    if t_sim is not None:
+        lem = lemma1_check(res, t_end=t_sim)
+        n_A = lem["norm_A"]
+        out["lemma1"] = dict(lem, bound_at_reaching=float(2 * lem["gamma_used"] * np.exp(n_A * t_sim)),
+                             deviation_at_reaching=float(_filter_deviation(
+                                 res, np.concatenate([res.e[0], res.ed[0]]))[inside[0]]))
+    return out, res
 
 
 def _ablation_table(runs: list) -> dict:
@@ -333,12 +391,28 @@ def run(out: Path) -> Path:
             "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
     lemma1 = lemma1_check(results[(0.0, 0.01)])
     claims["lemma1_bound_holds_at_0kg"] = every(
-        [fact(lemma1["premise_s_within_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the lemma's premise)"),
-         compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||[int e; e]|| / (2 gamma e^(||A|| t))")],
+        [fact(lemma1["premise_s_within_paper_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the premise)"),
+         compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")],
         what="Lemma 1 (13)")
+    reaching, res_r = reaching_check(arm, traj)
+    name = f"lkc reaching payload=0 T_beta=0.01 s0={reaching['s0_norm']:g}"
+    runs.append(run_entry(name, res_r, robot="lkc3", controller="lkc-hybrid (reaching)", settle_time=0.0,
+                          params={"s0_norm": reaching["s0_norm"]}, payload=0.0, T_beta=0.01, extra=_behaviour(res_r)))
+    save_results(out, {name: res_r}, arm)
+    t_sim, t_pred = reaching["simulated"], reaching["predicted_28"]
+    t_txt = "never" if t_sim is None else f"{t_sim:.4g} s"
+    claims["reaching_time_as_28_predicts"] = every(
+        [fact(t_sim is not None and reaching["stays_inside_after"],
+              f"||s|| reaches gamma at {t_txt} and stays inside"),
+         compare(None if t_sim is None else abs(t_sim / t_pred - 1), "<", REACH_TOLERANCE,
+                 what=f"|t_reach simulated {t_txt} / predicted {t_pred:.4g} s - 1|")],
+        what=f"reaching from ||s(0)|| = {reaching['s0_norm']:g}")
+    lem_r = reaching.get("lemma1", {})
+    claims["lemma1_bound_holds_while_reaching"] = compare(
+        lem_r.get("max_ratio"), "<", 1.0, what="reaching phase: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")
     checks = {r["name"]: {"theorem1": r["theorems"]["theorem1"], "theorem2": r["theorems"]["theorem2"],
                           "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid if "theorems" in r}
-    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, lemma1=lemma1,
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, lemma1=lemma1, reaching=reaching,
                          ablations=table,
                          effective_gains=EFFECTIVE,
                          computation_cost=cost,
