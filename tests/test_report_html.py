@@ -170,7 +170,7 @@ def test_flagship_gathers_both_parts_claims_with_their_numbers(flagship):
         for k, v in s["claims"].items():
             assert top["claims"][f"{part}: {k}"] is v
             assert top["claim_details"][f"{part}: {k}"] == s["claim_details"][k]
-    assert len(top["claims"]) == 21  # lkc-fig3 12, s85-fig5 9
+    assert len(top["claims"]) == 23  # lkc-fig3 14, s85-fig5 9
 
 
 def test_report_states_undeclared_effects_and_claims(scenario_out, flagship):

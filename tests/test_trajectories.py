@@ -52,6 +52,53 @@ def test_vectorised_shapes_match_scalar_calls():
         np.testing.assert_array_equal(QDD[k], qdd)
 
 
+def _concrete(cls):
+    for sub in cls.__subclasses__():
+        if not sub.__name__.startswith("_"):
+            yield sub
+        yield from _concrete(sub)
+
+
+def test_every_trajectory_type_has_its_own_scalar_fast_path():
+    from robosmc.trajectories import Trajectory
+
+    types = set(_concrete(Trajectory))
+    assert types == {Cycloidal, Quintic, Sinusoid, Sequence, StateTrajectory}  # a new type must be added here
+    for cls in types:
+        assert cls._at is not Trajectory._at, f"{cls.__name__} has no scalar fast path"
+
+
+FAST = dict(TRAJS, state=StateTrajectory(channels=(Quintic((0.0,), (1.0,), 0.7), TRAJS["lkc"].__class__(
+    (0.2,), (-0.3,), 1.1), Sinusoid(offset=(0.1,), amplitude=(0.4,), frequency=(1.5,))), orders=(2, 3, 1)))
+
+
+@pytest.mark.parametrize("name", sorted(FAST))
+@settings(max_examples=40, deadline=None)
+@given(u=st.one_of(st.floats(-0.3, 1.3), st.sampled_from([0.0, 1.0, 0.5 / 1.5, 0.7 / 1.5])))
+def test_scalar_fast_path_equals_the_vectorised_form(name, u):
+    """The scalar path (a controller's call) against the vectorised formula at one time, ends and segment
+    joints included; the same arithmetic in another order, so to a few ulps (rtol 1e-12)."""
+    traj = FAST[name]
+    t = u * traj.duration
+    vec = traj._derivs(np.array([t]))
+    for got, want in zip(traj.evaluate(t), vec[:3]):
+        assert got.shape == (traj.n,)
+        np.testing.assert_allclose(got, want[0], rtol=1e-12, atol=1e-12)
+    if name != "state":
+        np.testing.assert_allclose(traj.derivatives(t, 4), np.array([d[0] for d in vec]), rtol=1e-12, atol=1e-12)
+
+
+def test_scalar_results_are_fresh_arrays():
+    traj = TRAJS["quintic"]
+    for t in (-1.0, 0.3, 5.0):  # at rest before, moving, at rest after
+        q, qd, qdd = traj.evaluate(t)
+        q += 1.0
+        qd += 1.0
+        qdd += 1.0
+        np.testing.assert_array_equal(traj.evaluate(t)[1], traj._derivs(np.array([t]))[1][0])
+        assert np.all(np.abs(traj.evaluate(t)[0] - q) >= 1.0 - 1e-12)
+
+
 def test_lkc_trajectory_is_the_papers():
     traj = lkc_trajectory()
     qi, qf = np.array([0.4, -0.1, 0.2]), np.array([-0.1, 0.3, 0.65])

@@ -21,6 +21,7 @@ True
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,8 +51,20 @@ class Trajectory(ABC):
 
     def evaluate(self, t) -> Triple:
         """``(q_d, q̇_d, q̈_d)`` at ``t`` (scalar or shape ``(N,)``)."""
+        if not np.ndim(t):
+            return self._at(float(t))
         q, qd, qdd = self._derivs(t)[:3]
-        return _shape(t, q), _shape(t, qd), _shape(t, qdd)
+        return q, qd, qdd
+
+    def _at(self, t: float) -> Triple:
+        """``evaluate`` at one time: the scalar fast path (a controller's 1 kHz call). Every trajectory type
+        overrides it with the same formula on floats, tested equal to the vectorised form."""
+        q, qd, qdd = self._derivs(t)[:3]
+        return q[0], qd[0], qdd[0]
+
+    def _derivatives_at(self, t: float) -> np.ndarray:
+        """``q_d`` and its first four derivatives at one time, shape ``(5, n)``."""
+        return np.array([d[0] for d in self._derivs(t)])
 
     def jerk(self, t) -> np.ndarray:
         """Third derivative of ``q_d`` at ``t``."""
@@ -65,7 +78,7 @@ class Trajectory(ABC):
         """``[q_d, q̇_d, ..., q_d^(order)]`` at a scalar ``t``, shape ``(order + 1, n)``, order <= 4."""
         if not 0 <= order <= 4:
             raise InvalidParameter(f"order must be in 0..4 (derivatives up to the fourth are provided), got {order}")
-        return np.array([d[0] for d in self._derivs(t)[: order + 1]])
+        return self._derivatives_at(float(t))[: order + 1]
 
     def position(self, t) -> np.ndarray:
         return self.evaluate(t)[0]
@@ -78,6 +91,8 @@ class _StopToStop(Trajectory):
     q_start: tuple[float, ...]
     q_end: tuple[float, ...]
     duration: float
+    _a: np.ndarray = field(init=False, repr=False, compare=False)
+    _d: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         a = as_vector("q_start", self.q_start)
@@ -88,6 +103,8 @@ class _StopToStop(Trajectory):
         object.__setattr__(self, "q_start", tuple(a))
         object.__setattr__(self, "q_end", tuple(b))
         object.__setattr__(self, "duration", float(self.duration))
+        object.__setattr__(self, "_a", a.copy())
+        object.__setattr__(self, "_d", b - a)
 
     @property
     def n(self) -> int:
@@ -97,19 +114,23 @@ class _StopToStop(Trajectory):
         """σ(u) and its first four derivatives with respect to u."""
         raise TypeError("use Cycloidal or Quintic")
 
-    def evaluate(self, t) -> Triple:
-        if np.ndim(t):
-            return super().evaluate(t)
-        # scalar fast path (a controller's 1 kHz call): the profile on one float
-        a = np.array(self.q_start)
-        d = np.array(self.q_end) - a
-        T = self.duration
-        u = float(t) / T
+    def _at(self, t: float) -> Triple:
+        T, a, d = self.duration, self._a, self._d
+        u = t / T
         if u <= 0.0 or u >= 1.0:
             z = np.zeros(a.size)
-            return (a if u <= 0.0 else a + d), z, z.copy()
+            return (a.copy() if u <= 0.0 else a + d), z, z.copy()
         s0, s1, s2 = self._profile(u)[:3]
-        return a + s0 * d, (s1 / T) * d, (s2 / T**2) * d
+        return a + s0 * d, (s1 / T) * d, (s2 / (T * T)) * d
+
+    def _derivatives_at(self, t: float) -> np.ndarray:
+        T, a, d = self.duration, self._a, self._d
+        u = min(max(t / T, 0.0), 1.0)
+        inside = 1.0 if 0.0 <= t <= T else 0.0
+        sig = self._profile(u)
+        out = np.outer([sig[0]] + [inside * sig[k] / T**k for k in range(1, 5)], d)
+        out[0] += a
+        return out
 
     def _derivs(self, t) -> tuple[np.ndarray, ...]:
         T = self.duration
@@ -186,6 +207,10 @@ class Sinusoid(Trajectory):
     frequency: tuple[float, ...]
     phase: tuple[float, ...] | None = None
     duration: float = 1.0
+    _o: np.ndarray = field(init=False, repr=False, compare=False)
+    _A: np.ndarray = field(init=False, repr=False, compare=False)
+    _w: np.ndarray = field(init=False, repr=False, compare=False)
+    _p: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         o = as_vector("offset", self.offset)
@@ -199,10 +224,22 @@ class Sinusoid(Trajectory):
         for k, v in (("offset", o), ("amplitude", A), ("frequency", f), ("phase", p)):
             object.__setattr__(self, k, tuple(v))
         object.__setattr__(self, "duration", float(self.duration))
+        for k, v in (("_o", o), ("_A", A), ("_w", 2 * np.pi * f), ("_p", p)):
+            object.__setattr__(self, k, np.array(v, dtype=float))
 
     @property
     def n(self) -> int:
         return len(self.offset)
+
+    def _at(self, t: float) -> Triple:
+        w = self._w
+        arg = w * t + self._p
+        s, c = np.sin(arg), np.cos(arg)
+        Aw = self._A * w
+        return self._o + self._A * s, Aw * c, -(Aw * w) * s
+
+    def _derivatives_at(self, t: float) -> np.ndarray:
+        return np.array([d[0] for d in self._derivs(t)])
 
     def _derivs(self, t):
         tt = np.atleast_1d(np.asarray(t, dtype=float))[:, None]
@@ -236,6 +273,7 @@ class Sequence(Trajectory):
     profile: str = "quintic"
     _segments: tuple = field(init=False, repr=False, compare=False)
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
+    _start_list: list = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         W = np.array(self.waypoints, dtype=float)
@@ -252,6 +290,7 @@ class Sequence(Trajectory):
         object.__setattr__(self, "durations", tuple(d))
         object.__setattr__(self, "_segments", segs)
         object.__setattr__(self, "_starts", np.concatenate([[0.0], np.cumsum(d)]))
+        object.__setattr__(self, "_start_list", self._starts.tolist())
 
     @property
     def n(self) -> int:
@@ -260,6 +299,17 @@ class Sequence(Trajectory):
     @property
     def duration(self) -> float:  # type: ignore[override]
         return float(self._starts[-1])
+
+    def _segment(self, t: float) -> int:
+        return min(max(bisect_right(self._start_list, t) - 1, 0), len(self._segments) - 1)
+
+    def _at(self, t: float) -> Triple:
+        k = self._segment(t)
+        return self._segments[k]._at(t - self._start_list[k])
+
+    def _derivatives_at(self, t: float) -> np.ndarray:
+        k = self._segment(t)
+        return self._segments[k]._derivatives_at(t - self._start_list[k])
 
     def _derivs(self, t):
         tt = np.atleast_1d(np.asarray(t, dtype=float))
@@ -332,6 +382,10 @@ class StateTrajectory(Trajectory):
             cols = [per[j][k + i][:, 0] for j, o in enumerate(self.orders) for i in range(o)]
             out.append(np.column_stack(cols))
         return tuple(out)
+
+    def _at(self, t: float) -> Triple:
+        per = [c._derivatives_at(t)[:, 0] for c in self.channels]  # (5,) each
+        return tuple(np.array([x for d, o in zip(per, self.orders) for x in d[k : k + o]]) for k in range(3))
 
     def jerk(self, t) -> np.ndarray:
         """Not provided: it would need derivatives of ``x_d`` beyond the fourth."""
