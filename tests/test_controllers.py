@@ -22,6 +22,25 @@ def test_computed_torque_law_by_hand():
     np.testing.assert_allclose(ct.step(t, q, qd), arm.inverse_dynamics(q, qd, v), atol=1e-12)
 
 
+def test_computed_torque_on_the_two_link_closed_form():
+    """τ = M v + C q̇ + g with M, C, g written out for the planar 2-link arm (tests/test_models.py), not
+    Pinocchio's Newton-Euler pass the law uses."""
+    from .test_models import planar2_closed_form
+
+    arm = load("planar2")
+    traj = Quintic((0.1, -0.2), (0.9, 0.6), 1.0)
+    lam = 12.0
+    ct = ComputedTorque(arm, traj, bandwidth=lam, period=1e-3)
+    rng = np.random.default_rng(3)
+    for t in (0.0, 0.35, 0.8):
+        q, qd = rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2)
+        q_d, qd_d, qdd_d = traj.evaluate(t)
+        v = qdd_d - 2 * lam * (qd - qd_d) - lam**2 * (q - q_d)
+        M, C, g = planar2_closed_form(q, qd)
+        # rounding of two different algorithms on O(10) N·m numbers
+        np.testing.assert_allclose(ct.step(t, q, qd), M @ v + C @ qd + g, rtol=1e-12, atol=1e-10)
+
+
 def test_integral_computed_torque_accumulates_and_resets():
     arm, traj = load("lkc3"), lkc_trajectory()
     lam, T = 10.0, 1e-3

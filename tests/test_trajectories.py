@@ -48,8 +48,8 @@ def test_vectorised_shapes_match_scalar_calls():
     for k in (0, 5, 20, 36):
         q, qd, qdd = traj.evaluate(t[k])
         assert q.shape == (2,)
-        np.testing.assert_array_equal(Q[k], q)
-        np.testing.assert_array_equal(QDD[k], qdd)
+        np.testing.assert_allclose(Q[k], q, rtol=1e-13, atol=1e-15)  # Horner's form in the scalar path
+        np.testing.assert_allclose(QDD[k], qdd, rtol=1e-13, atol=1e-12)
 
 
 def _concrete(cls):

@@ -21,6 +21,7 @@ True
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import math
 from bisect import bisect_right
 from dataclasses import dataclass, field
 
@@ -51,7 +52,7 @@ class Trajectory(ABC):
 
     def evaluate(self, t) -> Triple:
         """``(q_d, q̇_d, q̈_d)`` at ``t`` (scalar or shape ``(N,)``)."""
-        if not np.ndim(t):
+        if isinstance(t, float) or not np.ndim(t):
             return self._at(float(t))
         q, qd, qdd = self._derivs(t)[:3]
         return q, qd, qdd
@@ -120,8 +121,14 @@ class _StopToStop(Trajectory):
         if u <= 0.0 or u >= 1.0:
             z = np.zeros(a.size)
             return (a.copy() if u <= 0.0 else a + d), z, z.copy()
-        s0, s1, s2 = self._profile(u)[:3]
-        return a + s0 * d, (s1 / T) * d, (s2 / (T * T)) * d
+        s0, s1, s2 = self._profile3(u)
+        out = np.array((s0, s1 / T, s2 / (T * T)))[:, None] * d
+        out[0] += a
+        return out[0], out[1], out[2]
+
+    def _profile3(self, u: float) -> tuple[float, float, float]:
+        """σ, σ', σ'' at one float ``u`` (the scalar path's profile)."""
+        return self._profile(u)[:3]
 
     def _derivatives_at(self, t: float) -> np.ndarray:
         T, a, d = self.duration, self._a, self._d
@@ -160,6 +167,11 @@ class Cycloidal(_StopToStop):
         Motion time (s).
     """
 
+    def _profile3(self, u: float) -> tuple[float, float, float]:
+        w = 2 * math.pi
+        s, c = math.sin(w * u), math.cos(w * u)
+        return u - s / w, 1 - c, w * s
+
     def _profile(self, u):
         w = 2 * np.pi
         return (u - np.sin(w * u) / w, 1 - np.cos(w * u), w * np.sin(w * u), w**2 * np.cos(w * u),
@@ -177,6 +189,11 @@ class Quintic(_StopToStop):
     duration : float
         Motion time (s).
     """
+
+    def _profile3(self, u: float) -> tuple[float, float, float]:
+        u2 = u * u
+        return u2 * u * (10.0 + u * (6.0 * u - 15.0)), 30.0 * u2 * (1.0 + u * (u - 2.0)), 60.0 * u * (1.0 + u * (
+            2.0 * u - 3.0))
 
     def _profile(self, u):
         return (

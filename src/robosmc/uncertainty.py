@@ -40,6 +40,7 @@ of it.
 
 from __future__ import annotations
 
+from functools import cached_property
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -298,8 +299,9 @@ class NominalFriction:
         """
         return _nominal_friction(model, True, margin)
 
-    @property
+    @cached_property
     def active(self) -> bool:
+        """Whether any friction is modelled (computed once: the value is immutable)."""
         return bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
 
     def torque(self, qd: np.ndarray) -> np.ndarray:

@@ -3,7 +3,7 @@
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
 from .lkc import LKCController
-from .suction import SuctionController
+from .suction import SuctionController, SuctionDesign
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_desired_gain, channel_law, sat, surface
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "SlidingChannel",
     "SlidingController",
     "SuctionController",
+    "SuctionDesign",
     "TrackingController",
     "channel_law",
     "channel_desired_gain",

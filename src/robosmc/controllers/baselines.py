@@ -164,7 +164,7 @@ class ComputedTorque(TrackingController):
             self._int_e = self._int_e + e * self.periods[0]
         else:
             v = qdd_d - 2 * lam * ed - lam**2 * e
-        tau = self.model.M(q) @ v + self.model.h(q, qd)
+        tau = self.model.rnea(q, qd, v).copy()  # R̂(q) v + ĥ(q, q̇) in one Newton-Euler pass
         return tau if self.friction is None else tau + self.friction.torque(qd)
 
     def describe(self) -> dict:

@@ -159,6 +159,43 @@ class DesiredTable:
         return self.kd.shape[0]
 
 
+@dataclass(frozen=True)
+class SuctionDesign:
+    """The off-line part of a suction controller: the covered desired-trajectory table and Remark 2's ρ.
+
+    It depends on the declaration, the motion, λ, the period, the declared
+    delay, the bounds, the balance, η, the structure and the horizon, never
+    on the plant: one design serves every plant of a Monte Carlo. Pass it as
+    ``SuctionController(..., design=other.design)`` with the same
+    arguments (only its shape is checked; the sweep's cache keys designs by
+    a fingerprint of everything they depend on,
+    :class:`robosmc.experiments.designs.DesignCache`).
+
+    Attributes
+    ----------
+    table : DesiredTable
+        Per tick: ``k(X_d)`` (times ρ, delay covered), its margins, the desired state.
+    rho : float
+        Remark 2's ρ (1 when the gains are admissible as they are).
+    """
+
+    table: DesiredTable
+    rho: float
+
+    def save(self, path) -> None:
+        """Write to ``path`` (``.npz``): every table array and ρ."""
+        arrays = {k: v for k, v in vars(self.table).items() if isinstance(v, np.ndarray)}
+        np.savez(path, rho=self.rho, perron_root_max=self.table.perron_root_max, **arrays)
+
+    @classmethod
+    def load(cls, path) -> "SuctionDesign":
+        """Read what :meth:`save` wrote."""
+        with np.load(path) as f:
+            arrays = {k: f[k] for k in f.files}
+        rho, perron = float(arrays.pop("rho")), float(arrays.pop("perron_root_max"))
+        return cls(DesiredTable(perron_root_max=perron, **arrays), rho)
+
+
 # ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
 class ExactGains:
     """The exact gains (A5) from the bounds at the measured state (rigorous, first-order or paper).
@@ -357,6 +394,10 @@ class SuctionController(TrackingController):
         none), ``None`` for none. A command beyond them will be clipped, so
         that tick voids the certificate (``certificate_void``); the command
         itself is not clipped here.
+    design : SuctionDesign or None
+        The off-line design of a controller built with the same arguments
+        (``other.design``): skips tabulating it again (a Monte Carlo over
+        plants). Only its shape is checked.
 
     Notes
     -----
@@ -399,6 +440,7 @@ class SuctionController(TrackingController):
         strict: bool = False,
         vacuous_tolerance: float = 0.1,
         torque_limits="file",
+        design: SuctionDesign | None = None,
     ) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
@@ -427,7 +469,7 @@ class SuctionController(TrackingController):
             "structural_frequency", structural_frequency)
         self.sampling_delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
         self._check_bandwidth(structural_frequency, sampling_delay, strict)
-        self._design(horizon)
+        self._design(horizon, design)
         T, dynamic = self.periods[0], balance != "static"
         self._balance = {"static": StaticBalance(T), "dynamic": DynamicBalance(T),
                          "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
@@ -437,13 +479,18 @@ class SuctionController(TrackingController):
         self._reset()
 
     # ----- design, off line ----------------------------------------------
-    def _design(self, horizon: float | None) -> None:
-        """The desired-trajectory table, Remark 1's test and Remark 2's ρ, the static layers."""
+    def _design(self, horizon: float | None, design: SuctionDesign | None) -> None:
+        """The desired-trajectory table, Remark 1's test and Remark 2's ρ, the static layers (or ``design``'s)."""
         T = self.periods[0]
         span = check_positive("horizon", horizon if horizon is not None else self.trajectory.duration)
-        table = DesiredTable.build(self.uncertainty, self.trajectory, self.eta, period=T,
-                                   ticks=int(np.floor(span / T + 1e-9)) + 1, method=self.bounds,
-                                   groups=self.structure)
+        ticks = int(np.floor(span / T + 1e-9)) + 1
+        if design is not None and (not isinstance(design, SuctionDesign) or design.table.kd.shape != (ticks, self.n)):
+            got = design.table.kd.shape if isinstance(design, SuctionDesign) else type(design).__name__
+            raise InvalidParameter(f"design must be the SuctionDesign of a controller with the same arguments: "
+                                   f"{ticks} ticks of {self.n} joints, got {got}")
+        table = design.table if design is not None else DesiredTable.build(
+            self.uncertainty, self.trajectory, self.eta, period=T, ticks=ticks, method=self.bounds,
+            groups=self.structure)
         self.perron_root_max = rho1 = table.perron_root_max
         self.rho = 1.0
         if rho1 >= 1.0:
@@ -455,12 +502,17 @@ class SuctionController(TrackingController):
             self.rho = 1.1 * rho1
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
         self.delay_window = delay_window(T, self.sampling_delay)
-        self.table = table.covered(self.rho, self.bandwidth, T, self.sampling_delay, self.balance,
-                                   self.uncertainty.friction)
+        self.table = table if design is not None else table.covered(
+            self.rho, self.bandwidth, T, self.sampling_delay, self.balance, self.uncertainty.friction)
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
         self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
         self._dbar = np.ascontiguousarray(self.table.dbar)
         self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
+
+    @property
+    def design(self) -> SuctionDesign:
+        """The off-line design (table and ρ), to share with controllers of other plants (:class:`SuctionDesign`)."""
+        return SuctionDesign(self.table, self.rho)
 
     def _positive(self, name: str, value) -> np.ndarray:
         v = np.ascontiguousarray(as_vector(name, value, self.n))
@@ -525,7 +577,6 @@ class SuctionController(TrackingController):
 
     def _reset(self) -> None:
         n = self.n
-        self._ones = np.ones(n)
         self._int_e = np.zeros(n)
         self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
         self._filters = self._balance.filters(self.bandwidth)
@@ -611,7 +662,6 @@ class SuctionController(TrackingController):
         rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
         rec("s", s)
         rec("Phi", phi)
-        rec("s_over_Phi", s / phi)
         rec("k", k)
         rec("kbar", kbar)
         rec("k_desired", kd)
@@ -620,14 +670,23 @@ class SuctionController(TrackingController):
         rec("beta_min", bmin)
         rec("lambda", lam)
         rec("perron_root", (perron,))
-        if self.rho > 1:
-            within = np.abs(s) <= phi / self.rho
-            rec("scaling_premise", (within.sum() - within >= self.n - 1).astype(float))  # every other j within Φ_j/ρ
-        else:
-            rec("scaling_premise", self._ones)  # ρ = 1: no premise
         rec("certificate_void", (void,))
         rec("precision_bound", bounds[:, -2])
         rec("velocity_bound", bounds[:, -1])
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and
+        ``scaling_premise`` (1 where every other joint's ``|s_j| <= Φ_j/ρ``, Remark 2; all 1 when ρ = 1)."""
+        out = super().signals()
+        if "s" in out:
+            s, phi = out["s"], out["Phi"]
+            out["s_over_Phi"] = s / phi
+            if self.rho > 1:
+                within = np.abs(s) <= phi / self.rho
+                out["scaling_premise"] = (within.sum(axis=1, keepdims=True) - within >= self.n - 1).astype(float)
+            else:
+                out["scaling_premise"] = np.ones_like(s)
+        return out
 
     def sliding_margins(self, true_model, t: float, q, qd, *, friction=None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the sliding condition (26) for a given true robot at one state.

@@ -19,6 +19,7 @@ from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajector
 from ..design.certifiable import Refusal, largest_certifiable
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from .budget import Budget, check_budget
+from .designs import DesignCache, fingerprint
 from .schema import ScenarioError
 from .scenario import check_joints
 
@@ -192,27 +193,41 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
 
 
-def build_suction(c: dict, model: RobotModel, traj, horizon: float):
+def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: DesignCache | None = None,
+                  key: str | None = None):
     """A suction controller, or, when its declaration is refused, the :class:`~robosmc.design.Refusal` with the
-    largest declaration that would certify (the other controllers of the scenario still run)."""
+    largest declaration that would certify (the other controllers of the scenario still run).
+
+    ``designs``: where a design (or refusal) made for the same ``key`` (:func:`~robosmc.experiments.designs.fingerprint`)
+    is reused from, and this one kept."""
+    known = designs.get(key) if designs is not None else None
+    if isinstance(known, Refusal):
+        return known
     unc = build_uncertainty(c["uncertainty"], model)
     try:
-        return SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
+        ctrl = SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
                                  gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
                                  scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
                                  structural_frequency=c["structural_frequency"], sampling_delay=c["sampling_delay"],
-                                 vacuous_tolerance=c["vacuous_tolerance"])
+                                 vacuous_tolerance=c["vacuous_tolerance"], design=known)
     except UncertaintyTooLarge as exc:
         refusal = largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
                                       structure=c["structure"] or None, scaling=c["scaling"],
                                       bandwidth=c["bandwidth"], delay=c["sampling_delay"])
         if refusal is None:  # the search (every stride-th tick) did not meet the state the controller refused at
             raise ScenarioError(f"refused: {exc} (no smaller certifiable declaration was found)") from exc
+        if designs is not None:
+            designs.put(key, refusal)
         return refusal
+    if designs is not None and known is None:
+        designs.put(key, ctrl.design)
+    return ctrl
 
 
-def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str):
-    """One controller of a ``[[controllers]]`` table; errors name the table."""
+def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str, designs: DesignCache | None = None,
+                     key: str | None = None):
+    """One controller of a ``[[controllers]]`` table; errors name the table. ``designs``, ``key``: a suction
+    controller's shared design (:func:`build_suction`)."""
     kind = c["kind"]
     try:
         if kind == "pd":
@@ -223,7 +238,7 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                                   Kv=c["Kv"], Kp=c["Kp"], Ki=c["Ki"],
                                   friction=NominalFriction.of_file(model) if c["file_friction"] else None)
         if kind == "suction":
-            return build_suction(c, model, traj, horizon)
+            return build_suction(c, model, traj, horizon, designs, key)
         return LKCController(model, traj, fast_period=c["fast_period"], slow_period=c["slow_period"], Kv=c["Kv"],
                              Kp=c["Kp"], ks=c["ks"], ko=c["ko"], Delta=c["Delta"], gamma=c["gamma"],
                              precompute=c["precompute"], horizon=horizon)
@@ -234,10 +249,11 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                             f"numbers and of the trajectory's") from exc
 
 
-def build(sc: dict, budget: Budget | None = None) -> Built:
+def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = None) -> Built:
     """Objects from a validated scenario; errors name the key they come from. The work the scenario asks for is
     checked against ``budget`` (:func:`~robosmc.experiments.budget.check_budget`) once the robot is known,
-    before any controller tabulates its design."""
+    before any controller tabulates its design. ``designs``: suction designs shared with other scenarios
+    (a sweep's other plants; :class:`~robosmc.experiments.designs.DesignCache`)."""
     try:
         model = build_robot(sc["robot"])
     except RobosmcError as exc:
@@ -266,7 +282,8 @@ def build(sc: dict, budget: Budget | None = None) -> Built:
             raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
         if label in refused:
             raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
-        made = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]")
+        key = fingerprint(sc, c) if designs is not None and c["kind"] == "suction" else None
+        made = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]", designs, key)
         if isinstance(made, Refusal):
             refused[label] = made
         else:

@@ -73,7 +73,8 @@ def certificate_fields(plant, ctrl, predicted_bound) -> dict:
             "vacuous_tolerance": tol}
 
 
-def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None) -> tuple[dict, dict, dict]:
+def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
+                      designs=None) -> tuple[dict, dict, dict]:
     """Every controller's result and run entry, and the refused ones' reasons, without writing anything.
 
     Returns ``(results, entries, refused)``: by controller label, the
@@ -82,7 +83,7 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None) -> 
     :class:`~robosmc.design.certifiable.Refusal` as plain JSON (the others
     still run). ``built``: ``sc`` already built (:func:`~robosmc.experiments.build.build`).
     """
-    b = build(sc, budget) if built is None else built
+    b = build(sc, budget, designs) if built is None else built  # designs: a DesignCache shared across scenarios
     _check_timestep(b)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():

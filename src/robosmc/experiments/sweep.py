@@ -51,6 +51,7 @@ from .scenario import ScenarioError, load_scenario, validate
 from .schema import COUNT, REQUIRED, STRING, Check, Key, Num, Table, read_toml
 
 _INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
+DESIGNS = "designs"  # DIR/designs: the suction designs shared by the sweep's plants (experiments.designs)
 
 
 def set_path(tree: dict, path: str, value) -> None:
@@ -193,14 +194,20 @@ def expand(sweep: dict) -> list[dict]:
 METRIC_COLUMNS = ("max_error", "rms_error", "max_error_after_settle", "predicted_bound", "max_torque")
 
 
-def run_one(spec: dict) -> tuple[str, list[dict]]:
-    """Run one point and draw; return its rows (never raises for a diverged or impossible run)."""
+def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
+    """Run one point and draw; return its rows (never raises for a diverged or impossible run).
+
+    ``designs``: a :class:`~robosmc.experiments.designs.DesignCache`, or the folder of one (a worker process
+    opens it), where the suction designs of the sweep's other plants are shared."""
+    from .designs import DesignCache
     from .run import simulate_scenario
 
     base = {"run_id": spec["run_id"], "point": json.dumps(spec["point"], sort_keys=True), "draw": spec["draw"],
             "seed": spec["seed"]}
+    if designs is not None and not isinstance(designs, DesignCache):
+        designs = DesignCache(designs)
     try:
-        _, entries, refused = simulate_scenario(spec["scenario"])
+        _, entries, refused = simulate_scenario(spec["scenario"], designs=designs)
     except RobosmcError as exc:
         return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
     except Exception as exc:  # noqa: BLE001 - a bug at one point is that point's failure, the sweep goes on
@@ -313,22 +320,26 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
     if have and not resume:
         raise ScenarioError(f"{out} already holds {len(have)} finished runs: use resume to continue the sweep")
     todo = [s for s in specs if s["run_id"] not in have]
+    folder = str((Path(out) / DESIGNS).resolve())  # the designs every plant of the sweep shares
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="runs", unit="run")
     if scheduler is not None:
         from dask.distributed import Client, as_completed as dask_completed
 
         with Client(scheduler) as client:
-            futures = client.map(run_one, todo, pure=False)
+            futures = client.map(run_one, todo, designs=folder, pure=False)
             for fut in dask_completed(futures):
                 write_rows(table_dir, *fut.result())
                 bar.update()
     elif workers <= 1:
+        from .designs import DesignCache
+
+        designs = DesignCache(folder)  # one cache in this process: designs are also kept in memory
         for spec in todo:
-            write_rows(table_dir, *run_one(spec))
+            write_rows(table_dir, *run_one(spec, designs))
             bar.update()
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),)) as pool:
-            futures = [pool.submit(run_one, s) for s in todo]
+            futures = [pool.submit(run_one, s, folder) for s in todo]
             for fut in as_completed(futures):
                 write_rows(table_dir, *fut.result())
                 bar.update()
