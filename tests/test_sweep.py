@@ -130,3 +130,54 @@ def main_sweep(sweep, out) -> int:
     from robosmc.cli import main
 
     return main(["sweep", str(sweep), "--out", str(out), "--resume"])
+
+
+def _start(cmd, log):
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def test_a_dask_cluster_loses_a_worker_mid_sweep_and_nothing_is_lost(tmp_path):
+    """A real multi-process cluster (``dask scheduler`` and two ``dask worker`` processes on localhost, no
+    nanny to restart them): one worker is killed once some rows are written; the sweep finishes on the other,
+    with every row finished before the kill kept, none twice, and the rows of a local run."""
+    from dask.distributed import Client
+
+    sweep = make_sweep(tmp_path, '"controllers[0].bandwidth" = [4.0, 6.0, 8.0, 10.0, 12.0, 14.0]', draws=3,
+                       duration=1.5)
+    dask = str(Path(sys.executable).with_name("dask"))
+    info = tmp_path / "scheduler.json"
+    log = open(tmp_path / "cluster.log", "w")
+    procs = [_start([dask, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file", str(info)], log)]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        workers = [_start([dask, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                           "--name", f"w{i}"], log) for i in range(2)]
+        procs += workers
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        out = tmp_path / "out"
+        sw = subprocess.Popen([sys.executable, "-m", "robosmc.cli", "sweep", str(sweep), "--out", str(out),
+                               "--scheduler", address], stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list((out / "table").glob("*.parquet"))) < 3:
+            time.sleep(0.02)
+        os.killpg(workers[0].pid, signal.SIGKILL)  # worker 0 and anything it started
+        workers[0].wait()
+        before = {p.name for p in (out / "table").glob("*.parquet")}
+        assert 3 <= len(before) < 18, len(before)  # killed mid-way
+        assert sw.wait(timeout=240) == 0, (tmp_path / "cluster.log").read_text()[-3000:]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        log.close()
+    after = {p.name for p in (out / "table").glob("*.parquet")}
+    assert before <= after and len(after) == 18  # nothing finished was lost; every run finished
+    got = rows(out)
+    assert len(got) == 36 and len({(r["run_id"], r["controller"]) for r in got}) == 36  # none twice
+    run_sweep(sweep, tmp_path / "local", workers=1, progress=False)
+    assert got == rows(tmp_path / "local")  # the surviving worker's rows are the local ones, bitwise
