@@ -278,10 +278,10 @@ def test_a_run_that_fails_at_run_time_is_a_failed_row_and_the_rest_go_on(tmp_pat
 
     real = run_module.simulate_scenario
 
-    def flaky(sc, budget=None):
+    def flaky(sc, budget=None, **kw):
         if sc["plant"]["payload"] == 0.1:
             raise ZeroDivisionError("a bug at this point")
-        return real(sc, budget)
+        return real(sc, budget, **kw)
 
     monkeypatch.setattr(run_module, "simulate_scenario", flaky)
     p = _sweep_files(tmp_path, 'base = "base.toml"\n[axes]\n"plant.payload" = [0.0, 0.1, 0.2]\n')

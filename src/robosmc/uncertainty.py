@@ -46,6 +46,7 @@ from typing import Callable
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from .errors import InvalidParameter, RobosmcError, as_vector
 from .models import Perturbation, RobotModel
@@ -252,6 +253,27 @@ class PhysicalIntervals:
         return true
 
 
+@njit(cache=True)
+def friction_torque(viscous, coulomb, velocity_scale, qd):
+    """``f̂(q̇) = b̂ q̇ + F̂_c tanh(q̇/v_s)`` per joint (N·m): the compensated friction (docs/theory.md §3.2)."""
+    return viscous * qd + coulomb * np.tanh(qd / velocity_scale)
+
+
+@njit(cache=True)
+def friction_error(viscous, coulomb, velocity_scale, margin, qd):
+    """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` per joint (N·m; theory §3.2)."""
+    a = np.abs(qd)
+    return margin * (viscous * a + coulomb) + (1 + margin) * coulomb * (1 - np.tanh(a / velocity_scale))
+
+
+@njit(cache=True)
+def torque_error(viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale, margin, qd):
+    """``d_max = b_max |q̇| + F_c,max + d + |f - f̂|``: the friction beyond the model, the disturbance and the
+    modelled friction's error (:func:`friction_error`; zero where nothing is modelled), per joint (N·m)."""
+    return viscous_max * np.abs(qd) + coulomb_max + disturbance + friction_error(viscous, coulomb, velocity_scale,
+                                                                                  margin, qd)
+
+
 @dataclass(frozen=True)
 class NominalFriction:
     """The joint friction the controller models (the robot file's, by default) and its declared margin.
@@ -304,15 +326,19 @@ class NominalFriction:
         """Whether any friction is modelled (computed once: the value is immutable)."""
         return bool(np.any(self.viscous > 0) or np.any(self.coulomb > 0))
 
+    @cached_property
+    def _scale(self) -> np.ndarray:
+        """``v_s`` per joint (contiguous, for the compiled formulas)."""
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(self.velocity_scale, dtype=float),
+                                                    self.viscous.shape))
+
     def torque(self, qd: np.ndarray) -> np.ndarray:
-        """``f̂(q̇)``, the friction the controller compensates (N·m)."""
-        return self.viscous * qd + self.coulomb * np.tanh(qd / self.velocity_scale)
+        """``f̂(q̇)``, the friction the controller compensates (N·m): :func:`friction_torque`."""
+        return friction_torque(self.viscous, self.coulomb, self._scale, np.asarray(qd, dtype=float))
 
     def error_bound(self, qd: np.ndarray) -> np.ndarray:
-        """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` (N·m)."""
-        a = np.abs(qd)
-        return self.margin * (self.viscous * a + self.coulomb) + \
-            (1 + self.margin) * self.coulomb * (1 - np.tanh(a / self.velocity_scale))
+        """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` (N·m): :func:`friction_error`."""
+        return friction_error(self.viscous, self.coulomb, self._scale, float(self.margin), np.asarray(qd, dtype=float))
 
     def for_sampling(self, window: float, mobility: np.ndarray) -> "NominalFriction":
         """The same friction with each joint's ``v_s`` raised so that the held compensation is resolved.
@@ -689,10 +715,10 @@ class ModelUncertainty:
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``d_max``: the modelled friction's error, friction beyond it ``b_max |q̇| + F_c,max``, the
-        disturbance and any ``extra_torque`` (N·m)."""
-        d = self.viscous * np.abs(qd) + self.coulomb + self.disturbance
-        if self.friction.active:
-            d = d + self.friction.error_bound(qd)
+        disturbance and any ``extra_torque`` (N·m): :func:`torque_error`."""
+        f = self.friction
+        d = torque_error(self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb, f._scale,
+                         float(f.margin), np.asarray(qd, dtype=float))
         if self.extra_torque is not None:
             x = np.asarray(self.extra_torque(q, qd, t), dtype=float)
             if x.shape != (self.n,) or not np.all(np.isfinite(x)) or np.any(x < 0):

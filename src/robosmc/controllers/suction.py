@@ -90,8 +90,8 @@ from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
-from .base import TrackingController
-from .sliding import surface_terms
+from .base import RowLog, TrackingController
+from ..design.surface import surface_terms
 
 SURFACES = ("integral", "plain")
 GAINS = ("exact", "simplified")
@@ -183,13 +183,25 @@ class SuctionDesign:
     rho: float
 
     def save(self, path) -> None:
-        """Write to ``path`` (``.npz``): every table array and ρ."""
+        """Write to ``path``: every table array and ρ.
+
+        Parameters
+        ----------
+        path : path or file
+            Where to write (NumPy's ``.npz``; a path without the suffix gets it).
+        """
         arrays = {k: v for k, v in vars(self.table).items() if isinstance(v, np.ndarray)}
         np.savez(path, rho=self.rho, perron_root_max=self.table.perron_root_max, **arrays)
 
     @classmethod
     def load(cls, path) -> "SuctionDesign":
-        """Read what :meth:`save` wrote."""
+        """Read what :meth:`save` wrote.
+
+        Parameters
+        ----------
+        path : path or file
+            The ``.npz`` file.
+        """
         with np.load(path) as f:
             arrays = {k: f[k] for k in f.files}
         rho, perron = float(arrays.pop("rho")), float(arrays.pop("perron_root_max"))
@@ -223,19 +235,34 @@ class ExactGains:
         rows, last = self._acc
         return np.zeros(self.unc.n) if rows is None else rows[min(tick, last)]
 
-    def law(self, tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam):
-        """``(tau, k, kbar, beta, G, beta_min, perron, void)`` of this tick."""
+    def tick(self, x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail) -> tuple:
+        """One tick: ``(τ, void, ∫e, Φ, filter states, ring head)`` (:func:`~robosmc.design.suction_core.tick_finish`).
+
+        ``x = (e, ė, q̈_d, ∫e, λ, λ̇, Φ)``; ``trail``: the arguments of
+        ``tick_finish`` from ``period`` on. The rigorous bounds from the body
+        Jacobians are one compiled call; the other bounds, and the states where
+        the declared set cannot be bounded, take the path below.
+        """
         unc = self.unc
-        args = (u0, s, phi, kd, lam, *self.constants)
+        eta, rho, dynamic, scale = self.constants
         if self.jacobians:
             J, h_d = jacobian_terms(unc, q, qd)
             bodies, I6 = unc.spatial
-            out = core.rigorous_law(M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
-                                    unc.torque_bound(q, qd, t), self.acceleration(tick), *args)
-        else:
-            out = self._from_bounds(q, qd, t, M, h, M_used, args)
+            out = core.rigorous_tick(*x, M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
+                                     unc.torque_bound(q, qd, t), self.acceleration(trail[-4]), kd, eta, rho, scale,
+                                     *trail)
+            if out[0] not in (core.UNBOUNDED, core.BETA_MIN, core.INADMISSIBLE):
+                return out[1:]
+            if out[0] == core.INADMISSIBLE:
+                raise UncertaintyTooLarge(
+                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
+                    f"is {out[2]:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
+        e, ed, qdd_d, int_e, lam, lam_dot, phi = x
+        s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, trail[1])
+        args = (u0, s, phi, kd, lam, eta, rho, dynamic, scale)
+        out = core.UNBOUNDED if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
         void = 0.0
-        if out[0] in (core.UNBOUNDED, core.BETA_MIN):
+        if self.jacobians or out[0] in (core.UNBOUNDED, core.BETA_MIN):
             # the declared set cannot be bounded at this state: control with the bounds of the desired state
             Md = self.model.M(q_d).copy()
             b = closed_loop(unc, q_d, qd_d, t, method=self.method, M=Md,
@@ -249,7 +276,8 @@ class ExactGains:
                 f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
         if status == core.SCALED:
             void = 1.0  # Remark 2 applied at this state only: no guarantee here
-        return tau, k, kbar, beta, G, bmin, perron, void
+        return (tau,) + core.tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e,
+                                         int_e, *trail)
 
     def _from_bounds(self, q, qd, t, M, h, M_used, args):
         """The law from :func:`~robosmc.design.bounds.closed_loop` (first-order, paper, or general directions)."""
@@ -274,12 +302,11 @@ class SimplifiedGains:
     def __init__(self, margins_at, *, rho: float, dynamic: bool) -> None:
         self.margins_at, self.rho, self.dynamic = margins_at, rho, dynamic
 
-    def law(self, tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam):
-        """``(tau, k, kbar, beta, G, beta_min, perron, void)`` of this tick (``perron`` is nan: not computed)."""
-        G, beta, c, zeta, bmin = self.margins_at(tick, t)
-        tau, k, kbar = core.simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, self.rho,
-                                           self.dynamic)
-        return tau, k, kbar, beta, G, bmin, np.nan, 0.0
+    def tick(self, x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail) -> tuple:
+        """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
+        :meth:`ExactGains.tick`."""
+        G, beta, c, zeta, bmin = self.margins_at(trail[-4], t)
+        return core.simplified_tick(*x, M_used, h, kd, G, beta, c, zeta, bmin, self.rho, *trail)
 
 
 # ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
@@ -296,19 +323,18 @@ class StaticBalance:
         """The per-joint λ filters (none: λ is constant)."""
         return None
 
-    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
-        """``(Φ, λ, λ̇)`` at the next tick."""
-        return phi, lam, lam_dot
+    def bandwidth_step(self, lam, lam_dot, t, filters):
+        """``(λ, λ̇)`` at the next tick (Φ moves in the compiled tick: constant here, (28)-(29) when
+        ``dynamic``)."""
+        return lam, lam_dot
 
 
 class DynamicBalance(StaticBalance):
-    """Suction control: Φ from (28)-(29), ``Φ(0) = β k(X_d(0))/λ`` (30), advanced by the exact exponential."""
+    """Suction control: Φ from (28)-(29), ``Φ(0) = β k(X_d(0))/λ`` (30), advanced by the exact exponential
+    (:func:`~robosmc.design.suction_core.dynamic_balance_step`, in the compiled tick)."""
 
     name = "dynamic"
     dynamic = True
-
-    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
-        return core.dynamic_balance_step(phi, kd, beta, lam, self.period), lam, lam_dot
 
 
 class VaryingBandwidth(DynamicBalance):
@@ -323,11 +349,10 @@ class VaryingBandwidth(DynamicBalance):
     def filters(self, bandwidth: np.ndarray):
         return [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=self.period) for lam in bandwidth]
 
-    def advance(self, phi, lam, lam_dot, kd, beta, t, filters):
-        phi = core.dynamic_balance_step(phi, kd, beta, lam, self.period)
+    def bandwidth_step(self, lam, lam_dot, t, filters):
         want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (lam.size,))
         new = np.array([f.step(w) for f, w in zip(filters, want)])
-        return phi, np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
+        return np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
 
 
 class SuctionController(TrackingController):
@@ -589,6 +614,9 @@ class SuctionController(TrackingController):
         self._layers_lam = None  # the λ array the layers were last advanced with
         self._commands = np.zeros((self.delay_window + 1, n))  # the last w + 1 commands (theory §3.3)
         self._command_ticks = np.full(self.delay_window + 1, -1, dtype=np.int64)  # and their ticks
+        # one row per tick (core.ROW_SIGNALS), written by the compiled tick
+        self._rows = RowLog(((name, n if w == "n" else w) for name, w in core.ROW_SIGNALS), self.table.ticks + 1)
+        self._limits = np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -628,57 +656,32 @@ class SuctionController(TrackingController):
     def _step(self, t, q, qd):
         lam, phi = self._lam, self._phi
         q_d, qd_d, qdd_d = self._desired_state(t)
-        e, ed = q - q_d, qd - qd_d
-        xt = np.array((self._int_e, e, ed) if self.order == 3 else (e, ed))
-        s, rate, rate_fb = surface_terms(xt, lam, self._lam_dot)  # (37) and its λ̇ terms (§3.3 Remark 2)
-        u0 = rate - qdd_d  # ṡ = q̈ + u0  (A2)
         M = self.model.M(q).copy()
         h = self.model.h(q, qd).copy()
         if self._friction is not None:  # ĥ includes the modelled (robot file's) friction, compensated
             h += self._friction.torque(qd)
         M_used = self._structure.inertia(M)
         kd, _ = self.desired_gains(self.tick, t)
-        tau, k, kbar, beta, G, bmin, perron, void = self._gains.law(
-            self.tick, t, q, qd, q_d, qd_d, u0, rate_fb, s, M, h, M_used, kd, phi, lam)
-        # (n, order): bounds on [∫e,] e, ė; the filter one sample on. λ arrays are replaced, never mutated, so
-        # the same object as last tick is the same λ
-        bounds = self._layers.advance(phi, lam, same_bandwidth=lam is self._layers_lam)
+        # the certificate filter's arrays (re-discretised only when λ changed: λ arrays are replaced, never
+        # mutated, so the same object as last tick is the same λ)
+        W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
         self._layers_lam = lam
-        # the premise of the hold and delay's cover (theory §3.3); the ring keeps the last w + 1 commands
-        change, worst = core.delay_premise(M_used, tau, self._commands, self._command_ticks, self.tick, self._dbar)
-        if worst > 1.0:  # the delayed command's change exceeded δ̄: void (theory §3.3)
-            void = 1.0
-        if self.torque_limits is not None and core.exceeds(tau, self.torque_limits):
-            void = 1.0  # the actuators will clip this command: the law is not what acts (the certificate is void)
-        self._record(s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds)
-        self.log.record_owned("delay_premise_ratio", change)
-        if self.order == 3:
-            self._int_e = self._int_e + e * self.periods[0]
-        self._phi, self._lam, self._lam_dot = self._balance.advance(phi, lam, self._lam_dot, kd, beta, t,
-                                                                   self._filters)
+        trail = (self.periods[0], self.order, self._balance.dynamic, W, V, cst, hist, head, lags, Ad, Bd,
+                 self._commands, self._command_ticks, self.tick, self._dbar, self._limits, self._rows.row())
+        x = (q - q_d, qd - qd_d, qdd_d, self._int_e, lam, self._lam_dot, phi)
+        # the law, the certificate filter, the hold and delay's premise, the limits, the record, ∫e and Φ
+        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail)
+        self._layers.kernel_done(cst, head)
+        self._rows.commit()
+        if self._filters is not None:
+            self._lam, self._lam_dot = self._balance.bandwidth_step(lam, self._lam_dot, t, self._filters)
         return tau
-
-    def _record(self, s, phi, k, kbar, kd, beta, G, bmin, lam, perron, void, bounds) -> None:
-        rec = self.log.record_owned  # every array here is new this tick or never mutated (Φ, λ, table rows)
-        rec("s", s)
-        rec("Phi", phi)
-        rec("k", k)
-        rec("kbar", kbar)
-        rec("k_desired", kd)
-        rec("beta", beta)
-        rec("G", G)
-        rec("beta_min", bmin)
-        rec("lambda", lam)
-        rec("perron_root", (perron,))
-        rec("certificate_void", (void,))
-        rec("precision_bound", bounds[:, -2])
-        rec("velocity_bound", bounds[:, -1])
 
     def signals(self) -> dict[str, np.ndarray]:
         """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and
         ``scaling_premise`` (1 where every other joint's ``|s_j| <= Φ_j/ρ``, Remark 2; all 1 when ρ = 1)."""
-        out = super().signals()
-        if "s" in out:
+        out = {**super().signals(), **self._rows.arrays()}
+        if self._rows.count:
             s, phi = out["s"], out["Phi"]
             out["s_over_Phi"] = s / phi
             if self.rho > 1:

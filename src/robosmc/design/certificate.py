@@ -218,6 +218,19 @@ class BoundaryLayerBound:
         self._ensure(self._vec(bandwidth))
         self._step(self._vec(thickness))
 
+    def kernel_state(self, bandwidth, *, same_bandwidth: bool = False) -> tuple:
+        """``(W, V, c, ring, head, lags, A_d, B_d)`` for a compiled :func:`~robosmc.design.suction_core.layer_advance`
+        (a controller's fused tick); give back what it returns with :meth:`kernel_done`. ``same_bandwidth``: as
+        in :meth:`advance`."""
+        if not same_bandwidth:
+            self._ensure(self._vec(bandwidth))
+        hist = self._empty if self._hist is None else self._hist
+        return self._W, self._V, self._c, hist, self._head, self._lags, self._Ad, self._Bd
+
+    def kernel_done(self, states: np.ndarray, head: int) -> None:
+        """The filter states and ring head a compiled advance returned (see :meth:`kernel_state`)."""
+        self._c, self._head = states, head
+
     def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:
         """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on.
 

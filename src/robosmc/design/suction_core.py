@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .surface import surface_terms
+
 DONE, UNBOUNDED, BETA_MIN, INADMISSIBLE, SCALED = 0, 1, 2, 3, 4
 
 
@@ -486,3 +488,97 @@ def exceeds(tau, limits):
         if abs(tau[i]) > limits[i]:
             return True
     return False
+
+
+# ----- one whole tick of the controller (the 1 kHz path: one compiled call) ---------------------------
+#: what one tick records, in row order: ``(name, width)`` with width ``"n"`` (per joint) or 1
+ROW_SIGNALS = (("s", "n"), ("Phi", "n"), ("k", "n"), ("kbar", "n"), ("k_desired", "n"), ("beta", "n"), ("G", "n"),
+               ("beta_min", "n"), ("lambda", "n"), ("perron_root", 1), ("certificate_void", 1),
+               ("precision_bound", "n"), ("velocity_bound", "n"), ("delay_premise_ratio", "n"))
+
+
+def row_width(n: int) -> int:
+    """Columns of one recorded row (:data:`ROW_SIGNALS`) for ``n`` joints."""
+    return sum(n if w == "n" else w for _, w in ROW_SIGNALS)
+
+
+@njit(cache=True)
+def tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order):
+    """``(s, u0, λ̇ part)``: the surface (37) or ``ė + λe`` from ``x̃ = [∫e,] e, ė``, and ``u0 = ṡ - q̈`` (A2)."""
+    n = e.shape[0]
+    xt = np.empty((order, n))
+    if order == 3:
+        xt[0] = int_e
+    xt[order - 2] = e
+    xt[order - 1] = ed
+    s, rate, rate_fb = surface_terms(xt, lam, lam_dot)
+    return s, rate - qdd_d, rate_fb
+
+
+@njit(cache=True)
+def tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e, int_e, period, order,
+                dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
+    """After the law: the certificate filter (:func:`layer_advance`), the hold and delay's premise
+    (:func:`delay_premise`; above 1 voids the tick), the torque limits (a command beyond them voids it), the
+    record ``row`` (:data:`ROW_SIGNALS`), ``∫e`` and Φ one tick on (the dynamic balance's exact step).
+
+    Returns ``(void, ∫e, Φ, filter states, ring head)`` for the next tick.
+    """
+    n = s.shape[0]
+    bounds, cst_next, head = layer_advance(W, V, cst, phi, hist, head, lags, Ad, Bd)
+    change, worst = delay_premise(M_used, tau, commands, cticks, tick, dbar)
+    if worst > 1.0:
+        void = 1.0
+    if limits.shape[0] > 0 and exceeds(tau, limits):
+        void = 1.0
+    row[0:n] = s
+    row[n:2 * n] = phi
+    row[2 * n:3 * n] = k
+    row[3 * n:4 * n] = kbar
+    row[4 * n:5 * n] = kd
+    row[5 * n:6 * n] = beta
+    row[6 * n:7 * n] = G
+    row[7 * n:8 * n] = bmin
+    row[8 * n:9 * n] = lam
+    o = 9 * n
+    row[o] = perron
+    row[o + 1] = void
+    o += 2
+    row[o:o + n] = bounds[:, order - 2]
+    row[o + n:o + 2 * n] = bounds[:, order - 1]
+    row[o + 2 * n:o + 3 * n] = change
+    int_next = int_e + e * period if order == 3 else int_e
+    phi_next = dynamic_balance_step(phi, kd, beta, lam, period) if dynamic else phi
+    return void, int_next, phi_next, cst_next, head
+
+
+@njit(cache=True)
+def simplified_tick(e, ed, qdd_d, int_e, lam, lam_dot, phi, M_used, h, kd, G, beta, c, zeta, bmin, rho, period,
+                    order, dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
+    """One tick of the simplified law: :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (the
+    arguments from ``period`` on are its). Returns ``(τ, void, ∫e, Φ, filter states, ring head)``."""
+    s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
+    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, rho, dynamic)
+    out = tick_finish(tau, k, kbar, kd, beta, G, bmin, np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
+                      dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
+    return tau, out[0], out[1], out[2], out[3], out[4]
+
+
+@njit(cache=True)
+def rigorous_tick(e, ed, qdd_d, int_e, lam, lam_dot, phi, M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc,
+                  kd, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist, head, lags, Ad, Bd,
+                  commands, cticks, tick, dbar, limits, row):
+    """One tick of the exact law with the rigorous bounds: :func:`tick_surface`, :func:`rigorous_law`,
+    :func:`tick_finish` (the arguments from ``period`` on are its). Returns ``(status, τ, void, ∫e, Φ, filter
+    states, ring head)``; with status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing is finished or
+    recorded (the caller's fallback does it) and the third entry is the Perron bound of ``I - A``."""
+    s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
+    status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max,
+                                                               d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
+                                                               scale_inadmissible)
+    if status == UNBOUNDED or status == BETA_MIN or status == INADMISSIBLE:
+        return status, tau, perron, int_e, phi, cst, head  # perron in void's place: the refusal's number
+    void = 1.0 if status == SCALED else 0.0
+    out = tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e, int_e, period, order,
+                      dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
+    return status, tau, out[0], out[1], out[2], out[3], out[4]
