@@ -5,8 +5,11 @@ For lkc3, puma560 (geared) and a 7-DOF arm (the Franka Panda of
 call of the controller's step is timed inside a real closed-loop run
 (1 kHz, RK4, a plant drawn inside the declared set), so the states and
 boundary layers are those the controller really meets; the median per call
-is reported, best of ``--repeat`` runs. Targets (issue 4): simplified within
-3x of computed torque, exact within 6x, and below 50 µs on 7 DOF.
+is reported, best of ``--repeat`` runs, beside the bare computed-torque law
+measured in the same run (the quintic's plain formula and one Pinocchio
+RNEA pass). Targets (issue 15), on the Panda against the bare law: computed
+torque <= 1.5x, suction simplified <= 2.5x, exact <= 4x; a 12-DOF chain
+shows the growth with n.
 
 Run: ``python benchmarks/bench_controllers.py``.
 """
@@ -73,25 +76,67 @@ def median_step_us(plant, ctrl, traj, duration: float, repeat: int) -> float:
     return 1e6 * best
 
 
+def bare_law_us(model, traj, repeat: int, calls: int = 5000) -> float:
+    """The bare computed-torque law on one state: the desired state by the plain formula of the quintic and one
+    Pinocchio RNEA pass (``R̂ v + ĥ``), nothing else; µs per call, best of ``repeat``."""
+    m, dd = model.pin_model, model.pin_model.createData()
+    a = np.array(traj.q_start)
+    d = np.array(traj.q_end) - a
+    T, lam = traj.duration, 20.0
+    q, qd, _ = traj.evaluate(0.3 * T)
+    q, qd = q + 1e-3, qd + 1e-3
+
+    def law():
+        for _ in range(calls):
+            u = 0.3
+            s0, s1, s2 = 10 * u**3 - 15 * u**4 + 6 * u**5, 30 * u**2 - 60 * u**3 + 30 * u**4, 60 * u - 180 * u**2 + 120 * u**3
+            q_d, qd_d, qdd_d = a + s0 * d, (s1 / T) * d, (s2 / T**2) * d
+            pin.rnea(m, dd, q, qd, qdd_d - 2 * lam * (qd - qd_d) - lam**2 * (q - q_d))
+
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        law()
+        best = min(best, time.perf_counter() - t0)
+    return 1e6 * best / calls
+
+
+def chain(n: int) -> RobotModel:
+    """An n-DOF spatial chain for the growth with n: alternating z and y revolute joints, 0.2 m links of 1 kg."""
+    links = "".join(f'<link name="l{i}"><inertial><origin xyz="0 0 0.1"/><mass value="1"/><inertia ixx="0.01" '
+                    f'iyy="0.01" izz="0.005" ixy="0" ixz="0" iyz="0"/></inertial></link>' for i in range(n + 1))
+    joints = "".join(f'<joint name="j{i + 1}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+                     f'<origin xyz="0 0 {0.2 if i else 0.0}"/><axis xyz="0 {i % 2} {1 - i % 2}"/>'
+                     f'<limit effort="1000" velocity="10" lower="-6" upper="6"/></joint>' for i in range(n))
+    m = pin.buildModelFromXML(f'<robot name="chain{n}">{links}{joints}</robot>')
+    return RobotModel(m, name=f"chain{n}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}")
-    print(f"{'robot':8s} {'n':>2s} {'CT (us)':>8s} {'simplified (us)':>16s} {'ratio':>6s} {'exact (us)':>11s} "
-          f"{'ratio':>6s}")
-    for name, (model, traj) in cases().items():
-        unc = ModelUncertainty.links(model, 0.1, payload=0.1)
+    print(f"{'robot':8s} {'n':>2s} {'bare (us)':>9s} {'CT (us)':>8s} {'ratio':>6s} {'simplified':>10s} {'ratio':>6s} "
+          f"{'exact':>8s} {'ratio':>6s}")
+    all_cases = cases()
+    all_cases["chain12"] = (chain(12), Quintic(tuple([0.1] * 12), tuple([0.5] * 12), 1.0))
+    for name, (model, traj) in all_cases.items():
+        # the long chain's R̂⁻¹ is ill-conditioned: ±10% and a payload are refused at λ = 20 there; ±2% pass
+        unc = ModelUncertainty.links(model, 0.02) if name.startswith("chain") else ModelUncertainty.links(
+            model, 0.1, payload=0.1)
         plant = Plant(unc.sample(np.random.default_rng(0)))
         T, duration = 1e-3, min(traj.duration, 1.0)
+        bare = bare_law_us(model, traj, args.repeat)
         times = {"ct": median_step_us(plant, ComputedTorque(unc.nominal, traj, bandwidth=20.0, period=T), traj,
                                       duration, args.repeat)}
         for gains in ("simplified", "exact"):
             ctrl = SuctionController(unc, traj, bandwidth=20.0, period=T, gains=gains, balance="dynamic")
             times[gains] = median_step_us(plant, ctrl, traj, duration, args.repeat)
-        print(f"{name:8s} {model.n:2d} {times['ct']:8.1f} {times['simplified']:16.1f} "
-              f"{times['simplified'] / times['ct']:6.2f} {times['exact']:11.1f} {times['exact'] / times['ct']:6.2f}")
+        print(f"{name:8s} {model.n:2d} {bare:9.2f} {times['ct']:8.2f} {times['ct'] / bare:6.2f} "
+              f"{times['simplified']:10.2f} {times['simplified'] / bare:6.2f} {times['exact']:8.2f} "
+              f"{times['exact'] / bare:6.2f}")
 
 
 if __name__ == "__main__":

@@ -1,13 +1,17 @@
 """Closed-loop simulation speed against a bare Pinocchio + NumPy loop, in one run.
 
-For lkc3 and puma560: computed torque at 1 kHz, RK4 with one step per tick.
+For lkc3 (2 s), puma560 (1 s) and the 7-DOF Panda (5 s of a sinusoid), 1
+kHz, RK4 with one step per tick, a plant drawn inside ±10% links and 0.1 kg:
 
-- ``simulator``: ``robosmc.simulation.simulate`` (recording everything);
-- ``bare loop``: the same arithmetic written inline with Pinocchio and
-  NumPy (same trajectory evaluation, same law, same RK4), nothing recorded;
-- ``controller step``: ``ComputedTorque.step`` alone, in µs.
+- ``bare loop``: computed torque written inline with Pinocchio and NumPy
+  (the same trajectory evaluation, one RNEA pass for the law, the same RK4),
+  nothing recorded;
+- the simulator (``robosmc.simulation.simulate``, recording everything)
+  with computed torque, suction simplified and suction exact, as ratios of
+  the bare loop's time. Targets (issue 15, Panda): computed torque <= 1.15x,
+  suction exact <= 2x.
 
-Each timing is the best of ``--repeat`` runs. Run: ``python benchmarks/bench_simulation.py``.
+Alternating repeats, best of ``--repeat``. Run: ``python benchmarks/bench_simulation.py``.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ import numpy as np
 from timing_util import best
 import pinocchio as pin
 
-from robosmc.controllers import ComputedTorque
+from bench_controllers import panda
+from robosmc.controllers import ComputedTorque, SuctionController
 from robosmc.models import load
 from robosmc.simulation import Plant, simulate
-from robosmc.trajectories import Quintic, lkc_trajectory
+from robosmc.trajectories import Quintic, Sinusoid, lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
 
 T = 1e-3
 LAM = 20.0
@@ -40,8 +46,7 @@ def bare_loop(model, traj, duration):
         q_d, qd_d, qdd_d = traj.evaluate(t)
         q, qd = x[:n], x[n:]
         v = qdd_d - 2 * LAM * (qd - qd_d) - LAM**2 * (q - q_d)
-        M = pin.crba(m, d_ctrl, q)
-        tau = M @ v + pin.nonLinearEffects(m, d_ctrl, q, qd)
+        tau = pin.rnea(m, d_ctrl, q, qd, v)  # R̂ v + ĥ in one pass
 
         def f(y):
             return np.concatenate([y[n:], pin.aba(m, d_plant, y[:n], y[n:], tau)])
@@ -62,30 +67,30 @@ def main() -> None:
         "lkc3": (load("lkc3"), lkc_trajectory(), 2.0),
         "puma560": (load("puma560"), Quintic((0, -0.5, 0.5, 0, 0.3, 0), (1.0, 0.2, -0.3, 2.0, -0.5, 3.1), 1.0), 1.0),
     }
+    p = panda()
+    if p is not None:
+        home = np.array([0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8])
+        cases["panda"] = (p, Sinusoid(offset=tuple(home), amplitude=(0.2,) * 7, frequency=(0.5,) * 7,
+                                      duration=5.0), 5.0)
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}")
-    print(f"{'robot':8s} {'simulator (sim-s/s)':>20s} {'bare loop (sim-s/s)':>20s} {'ratio':>7s} "
-          f"{'step (us)':>10s} {'step, bare law (us)':>20s}")
+    print(f"{'robot':8s} {'bare loop (sim-s/s)':>20s} {'CT':>7s} {'simplified':>11s} {'exact':>7s}   "
+          f"(simulator time / bare loop time)")
     for name, (model, traj, duration) in cases.items():
-        ctrl = ComputedTorque(model, traj, bandwidth=LAM, period=T)
-        plant = Plant(model)
-        t_sim = best(lambda: simulate(plant, ctrl, traj, duration=duration), args.repeat)
-        t_bare = best(lambda: bare_loop(model, traj, duration), args.repeat)
-        q, qd, _ = traj.evaluate(0.3)
-        calls = 5000
-        ctrl.reset()
-        t_step = best(lambda: [ctrl.step(0.3, q, qd) for _ in range(calls)], args.repeat) / calls
-        m, dd = model.pin_model, model.pin_model.createData()
-
-        def law():
-            for _ in range(calls):
-                q_d, qd_d, qdd_d = traj.evaluate(0.3)
-                v = qdd_d - 2 * LAM * (qd - qd_d) - LAM**2 * (q - q_d)
-                pin.crba(m, dd, q) @ v + pin.nonLinearEffects(m, dd, q, qd)
-
-        t_law = best(law, args.repeat) / calls
-        print(f"{name:8s} {duration / t_sim:20.1f} {duration / t_bare:20.1f} {t_sim / t_bare:7.3f} "
-              f"{1e6 * t_step:10.1f} {1e6 * t_law:20.1f}")
+        unc = ModelUncertainty.links(model, 0.1, payload=0.1)
+        plant = Plant(unc.sample(np.random.default_rng(0)))
+        ctrls = {"ct": ComputedTorque(model, traj, bandwidth=LAM, period=T),
+                 "simplified": SuctionController(unc, traj, bandwidth=LAM, period=T, gains="simplified"),
+                 "exact": SuctionController(unc, traj, bandwidth=LAM, period=T, gains="exact")}
+        times = {k: [] for k in ctrls}
+        bare = []
+        for _ in range(args.repeat):  # alternating, so that a slow spell of the machine hits every entry alike
+            bare.append(best(lambda: bare_loop(model, traj, duration), 1))
+            for k, c in ctrls.items():
+                times[k].append(best(lambda: simulate(plant, c, traj, duration=duration), 1))
+        b = min(bare)
+        print(f"{name:8s} {duration / b:20.1f} {min(times['ct']) / b:7.2f} {min(times['simplified']) / b:11.2f} "
+              f"{min(times['exact']) / b:7.2f}")
 
 
 if __name__ == "__main__":

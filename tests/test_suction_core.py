@@ -35,6 +35,28 @@ def test_perron_bound_bounds_the_spectral_radius_and_decides_below_one(seed, n, 
         assert ub == pytest.approx(rho, rel=1e-9)  # exact whenever >= 1
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 12), m=st.integers(1, 12), permute=st.booleans())
+def test_solve_small_against_lapack(seed, n, m, permute):
+    """Against NumPy's LAPACK solve on well-conditioned random systems, a row-permuted one included (it needs
+    the pivoting): the residual to rounding, cond ~ 10 here (diagonal shift)."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n)) + 3 * np.sqrt(n) * np.eye(n)
+    if permute:
+        A = A[rng.permutation(n)]
+    B = rng.normal(size=(n, m))
+    X = core.solve_small(A, B)
+    np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(A @ X, B, atol=1e-12 * max(1.0, np.abs(B).max()) * n)
+
+
+def test_solve_small_needs_the_pivot_and_refuses_a_singular_matrix():
+    A = np.array([[0.0, 1.0], [1.0, 0.0]])  # a zero first pivot: elimination without row swaps fails
+    np.testing.assert_array_equal(core.solve_small(A, np.eye(2)), A)
+    with pytest.raises(ZeroDivisionError, match="singular matrix"):
+        core.solve_small(np.array([[1.0, 2.0], [2.0, 4.0]]), np.eye(2))
+
+
 def test_perron_root_is_the_spectral_radius_not_a_row_sum():
     # ρ of [[0, a], [b, 0]] is sqrt(ab); its max row sum is max(a, b)
     B = np.array([[0.0, 0.99], [0.01, 0.0]])

@@ -62,6 +62,45 @@ def matvec(A, x):
 
 
 @njit(cache=True)
+def solve_small(A, B):
+    """``X`` with ``A X = B`` (``B``: (n, m)) by Gaussian elimination with partial pivoting, in plain loops: at
+    the 2-12 dimensions here a LAPACK call costs more in overhead than the arithmetic. A zero pivot raises
+    ``ZeroDivisionError`` (the simulator ends such a run as diverged)."""
+    n, m = B.shape
+    U = A.copy()
+    X = B.copy()
+    for c in range(n):
+        p = c
+        big = abs(U[c, c])
+        for r in range(c + 1, n):
+            if abs(U[r, c]) > big:
+                big = abs(U[r, c])
+                p = r
+        if big == 0.0:
+            raise ZeroDivisionError("singular matrix")
+        if p != c:
+            for j in range(n):
+                U[c, j], U[p, j] = U[p, j], U[c, j]
+            for j in range(m):
+                X[c, j], X[p, j] = X[p, j], X[c, j]
+        piv = U[c, c]
+        for r in range(c + 1, n):
+            f = U[r, c] / piv
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    U[r, j] -= f * U[c, j]
+                for j in range(m):
+                    X[r, j] -= f * X[c, j]
+    for c in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = X[c, j]
+            for k in range(c + 1, n):
+                acc -= U[c, k] * X[k, j]
+            X[c, j] = acc / U[c, c]
+    return X
+
+
+@njit(cache=True)
 def perron_bound(B):
     """An upper bound of the spectral radius ρ(B) of a nonnegative matrix, exact whenever it is >= 1.
 
@@ -161,7 +200,7 @@ def rigorous_bounds(P, hsum, Linv, d_max):
     rho = perron_bound(P)
     if rho >= 1.0:
         return UNBOUNDED, rho, np.zeros((n, n)), np.zeros(n)
-    Q = matmul(P, np.ascontiguousarray(np.linalg.inv(np.eye(n) - P)))
+    Q = matmul(P, solve_small(np.eye(n) - P, np.eye(n)))
     v = hsum + matvec(np.abs(Linv), d_max)
     return DONE, rho, Q, v + matvec(Q, v)
 
@@ -272,7 +311,7 @@ def exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inad
             return INADMISSIBLE, np.zeros(n), perron
         B = B / (1.1 * perron)
         status = SCALED
-    return status, np.linalg.solve(np.eye(n) - B, kp), perron
+    return status, solve_small(np.eye(n) - B, kp.reshape((n, 1)))[:, 0], perron
 
 
 @njit(cache=True)
@@ -325,7 +364,7 @@ def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc, u0, s, 
     ``(status, tau, k, kbar, beta, G, beta_min, perron)``; status 1 when ``ρ(P) >= 1``.
     """
     n = M.shape[0]
-    Linv = np.ascontiguousarray(np.linalg.inv(M_used))
+    Linv = solve_small(M_used, np.eye(n))
     P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
     P += np.abs(matmul(Linv, M_used - M))
     status, rho_P, Q, dh = rigorous_bounds(P, hsum + d_acc, Linv, d_max)

@@ -1,0 +1,82 @@
+"""Where a suction step's time goes on the Panda: cProfile of the closed loop, then each piece timed alone.
+
+The profile (``cProfile``, sorted by own time) names the functions; since
+the profiler's own cost per Python call inflates small functions, each
+piece is then timed alone with ``timeit`` on the state of tick 300 of a
+real run (best of 5 x 10,000 calls). Run:
+``python benchmarks/profile_suction.py [--gains exact|simplified]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import timeit
+
+import numpy as np
+from bench_controllers import panda
+
+from robosmc.controllers import SuctionController
+from robosmc.design import suction_core as core
+from robosmc.design.bounds import jacobian_terms
+from robosmc.simulation import Plant, simulate
+from robosmc.trajectories import Quintic
+from robosmc.uncertainty import ModelUncertainty
+
+
+def us(f, n: int = 10000) -> float:
+    return min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gains", default="exact", choices=("exact", "simplified"))
+    args = ap.parse_args()
+    p = panda()
+    if p is None:
+        raise SystemExit("pip install -e '.[bench]' (example-robot-data) for the Panda")
+    q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    traj = Quintic(tuple(q0), tuple(q0 + 0.4), 1.0)
+    unc = ModelUncertainty.links(p, 0.1, payload=0.1)
+    c = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains=args.gains, balance="dynamic")
+    plant = Plant(unc.sample(np.random.default_rng(0)))
+    simulate(plant, c, traj, duration=1.0)  # warm
+    pr = cProfile.Profile()
+    pr.enable()
+    simulate(plant, c, traj, duration=1.0)
+    pr.disable()
+    pstats.Stats(pr).sort_stats("tottime").print_stats(12)
+
+    c.reset()
+    q, qd, _ = traj.evaluate(0.3)
+    q, qd = q + 1e-3, qd + 1e-3
+    for k in range(300):
+        c._advance(k * 1e-3, q, qd)
+
+    def step():
+        c.tick, c._rows.count = 300, 300
+        c._advance(300 * 1e-3, q, qd)
+
+    print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
+    M, h = p.M(q).copy(), p.h(q, qd).copy()
+    pieces = {"M and h (CRBA, NLE, copies)": lambda: (p.M(q).copy(), p.h(q, qd).copy()),
+              "desired state (table row)": lambda: (setattr(c, "tick", 300), c._desired_state(300 * 1e-3)),
+              "compensated friction": lambda: c._friction.torque(qd) if c._friction is not None else None}
+    if args.gains == "exact":
+        U = c._gains.unc
+        J, h_d = jacobian_terms(U, q, qd)
+        b, I6 = U.spatial
+        pieces.update({
+            "Jacobians and h_d (regressor)": lambda: jacobian_terms(U, q, qd),
+            "torque bound d_max": lambda: U.torque_bound(q, qd, 0.3),
+            "rigorous law (compiled)": lambda: core.rigorous_law(
+                M, M, h, J, I6, b, U.armature_matrices, h_d, U.weights, U.torque_bound(q, qd, 0.3),
+                c._gains.acceleration(300), np.zeros(7), np.zeros(7), c._phi, c.table.kd[300], c._lam,
+                *c._gains.constants)})
+    for name, f in pieces.items():
+        print(f"  {name}: {us(f):.2f} us")
+
+
+if __name__ == "__main__":
+    main()
