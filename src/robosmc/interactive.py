@@ -283,8 +283,8 @@ def _arm_positions(entry) -> list:
     out = []
     for _, _, pts, tip in entry:
         pts = pts.astype(np.float32)
-        out += [go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2]),
-                go.Scatter3d(x=[float(tip[0])], y=[float(tip[1])], z=[float(tip[2])])]
+        out += [dict(type="scatter3d", x=pts[:, 0], y=pts[:, 1], z=pts[:, 2]),
+                dict(type="scatter3d", x=[float(tip[0])], y=[float(tip[1])], z=[float(tip[2])])]
     return out
 
 
@@ -371,8 +371,8 @@ def _add_arm(fig, runs, shown, refs) -> list:
     for trace in _arm_traces(per_time[0], runs, shown):
         fig.add_trace(trace, row=1, col=1)
     idx = list(range(first, len(fig.data)))
-    fig.frames = [go.Frame(name=f"{k}", data=_arm_positions(entry), traces=idx,
-                           layout=dict(shapes=_cursor(refs, float(tf))))
+    # plain dicts: plotly builds (and checks) each frame once, in the setter
+    fig.frames = [dict(name=f"{k}", data=_arm_positions(entry), traces=idx, layout=dict(shapes=_cursor(refs, float(tf))))
                   for k, (tf, entry) in enumerate(zip(times, per_time))]
     top = 0.4 if len(refs) >= 3 else 0.0  # beside tall panels, the square view sits at the top
     fig.update_layout(scene=dict(**_scene_box(box), domain=dict(x=[0.0, 0.4], y=[top, 1.0])),

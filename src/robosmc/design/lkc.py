@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.optimize import minimize
 
 from ..errors import InvalidParameter, check_positive
 
@@ -203,6 +202,8 @@ def _peak_gain(A: np.ndarray, kappa: float, alpha: float, cond: float, points: i
     weighted = np.linalg.norm(Es, ord=2, axis=(1, 2)) * np.exp(kappa * t)
     k = int(np.argmax(weighted))
     lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+    from scipy.optimize import minimize  # here: importing scipy.optimize costs ~0.2 s every command would pay
+
     res = minimize(lambda x: -np.linalg.norm(expm(A * x[0]), 2) * np.exp(kappa * x[0]), [t[k]],
                    bounds=[(lo, hi)], method="L-BFGS-B")
     return max(float(weighted[k]), float(-res.fun)), t, Es
@@ -354,6 +355,7 @@ class _Tube:
 
 def _maximise(tube: _Tube, vals, zs, ks, idx: int, polish: int):
     """The best sample of quantity ``idx``, polished by Nelder-Mead from the ``polish`` best; ``(value, where)``."""
+    from scipy.optimize import minimize  # lazily: see _peak_gain
     order = np.argsort([-v[idx] for v in vals])
     best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]
     for i in order[:polish]:

@@ -41,6 +41,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pyarrow as pa
+from threadpoolctl import threadpool_limits
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
@@ -207,7 +208,10 @@ def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
     if designs is not None and not isinstance(designs, DesignCache):
         designs = DesignCache(designs)
     try:
-        _, entries, refused = simulate_scenario(spec["scenario"], designs=designs)
+        # one BLAS thread for the whole run (design, simulation, metrics): at these sizes a second thread only
+        # spin-waits on the core another worker needs
+        with threadpool_limits(limits=1, user_api="blas"):
+            _, entries, refused = simulate_scenario(spec["scenario"], designs=designs)
     except RobosmcError as exc:
         return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
     except Exception as exc:  # noqa: BLE001 - a bug at one point is that point's failure, the sweep goes on

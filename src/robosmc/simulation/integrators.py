@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 RHS = Callable[[float, np.ndarray], np.ndarray]
 
@@ -93,6 +92,7 @@ def solve_ivp_interval(
         When ``solve_ivp`` fails or needs more than ``max_evaluations`` (the
         simulator reports it as a divergence at that tick).
     """
+    from scipy.integrate import solve_ivp  # lazily: scipy.integrate (and scipy.optimize) cost ~0.17 s to import
     count = [0]
 
     def counted(t, y, *a):

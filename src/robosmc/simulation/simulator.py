@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..controllers import Controller
 from ..errors import InvalidParameter, SimulationDiverged, as_vector
@@ -77,8 +78,11 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, plant.n_recorded)
     advance = plant.stepper(T, integration)  # a plant whose step does not fit the period fails here
     controller.reset()
-    x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
-                                    np.random.default_rng(seed))
+    # one BLAS thread while the loop runs: its matrices are 2-12 dimensional, so a second thread never helps and its
+    # spin-wait takes the other core from a second simulation (two sweep workers ran 2x slower than one without this)
+    with threadpool_limits(limits=1, user_api="blas"):
+        x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
+                                        np.random.default_rng(seed))
     Q, QD, TAU, TAUA, SAT = traces
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)
