@@ -356,6 +356,33 @@ def _claims(runs: list, results: dict) -> dict:
     }
 
 
+def _lemma_and_reaching(arm, traj, results: dict, runs: list, claims: dict, out: Path) -> tuple[dict, dict]:
+    """Lemma 1 on the 0-kg run and the reaching run: their claims added to ``claims``, the run to ``runs`` (and
+    saved); returns the two summaries."""
+    lemma1 = lemma1_check(results[(0.0, 0.01)])
+    claims["lemma1_bound_holds_at_0kg"] = every(
+        [fact(lemma1["premise_s_within_paper_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the premise)"),
+         compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")],
+        what="Lemma 1 (13)")
+    reaching, res_r = reaching_check(arm, traj)
+    name = f"lkc reaching payload=0 T_beta=0.01 s0={reaching['s0_norm']:g}"
+    runs.append(run_entry(name, res_r, robot="lkc3", controller="lkc-hybrid (reaching)", settle_time=0.0,
+                          params={"s0_norm": reaching["s0_norm"]}, payload=0.0, T_beta=0.01, extra=_behaviour(res_r)))
+    save_results(out, {name: res_r}, arm)
+    t_sim, t_pred = reaching["simulated"], reaching["predicted_28"]
+    t_txt = "never" if t_sim is None else f"{t_sim:.4g} s"
+    claims["reaching_time_as_28_predicts"] = every(
+        [fact(t_sim is not None and reaching["stays_inside_after"],
+              f"||s|| reaches gamma at {t_txt} and stays inside"),
+         compare(None if t_sim is None else abs(t_sim / t_pred - 1), "<", REACH_TOLERANCE,
+                 what=f"|t_reach simulated {t_txt} / predicted {t_pred:.4g} s - 1|")],
+        what=f"reaching from ||s(0)|| = {reaching['s0_norm']:g}")
+    lem_r = reaching.get("lemma1", {})
+    claims["lemma1_bound_holds_while_reaching"] = compare(
+        lem_r.get("max_ratio"), "<", 1.0, what="reaching phase: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")
+    return lemma1, reaching
+
+
 def run(out: Path) -> Path:
     """Run the grid, write ``out/summary.json`` and the figures; return the summary path."""
     out = Path(out)
@@ -389,27 +416,7 @@ def run(out: Path) -> Path:
     cost = {"paper": PAPER_COST, "feedback_operations_ours": ops, "count_ratio_paper": 132 * n / (2 * n + 6),
             "count_ratio_ours": 132 * n / ops["multiplications"],
             "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
-    lemma1 = lemma1_check(results[(0.0, 0.01)])
-    claims["lemma1_bound_holds_at_0kg"] = every(
-        [fact(lemma1["premise_s_within_paper_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the premise)"),
-         compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")],
-        what="Lemma 1 (13)")
-    reaching, res_r = reaching_check(arm, traj)
-    name = f"lkc reaching payload=0 T_beta=0.01 s0={reaching['s0_norm']:g}"
-    runs.append(run_entry(name, res_r, robot="lkc3", controller="lkc-hybrid (reaching)", settle_time=0.0,
-                          params={"s0_norm": reaching["s0_norm"]}, payload=0.0, T_beta=0.01, extra=_behaviour(res_r)))
-    save_results(out, {name: res_r}, arm)
-    t_sim, t_pred = reaching["simulated"], reaching["predicted_28"]
-    t_txt = "never" if t_sim is None else f"{t_sim:.4g} s"
-    claims["reaching_time_as_28_predicts"] = every(
-        [fact(t_sim is not None and reaching["stays_inside_after"],
-              f"||s|| reaches gamma at {t_txt} and stays inside"),
-         compare(None if t_sim is None else abs(t_sim / t_pred - 1), "<", REACH_TOLERANCE,
-                 what=f"|t_reach simulated {t_txt} / predicted {t_pred:.4g} s - 1|")],
-        what=f"reaching from ||s(0)|| = {reaching['s0_norm']:g}")
-    lem_r = reaching.get("lemma1", {})
-    claims["lemma1_bound_holds_while_reaching"] = compare(
-        lem_r.get("max_ratio"), "<", 1.0, what="reaching phase: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")
+    lemma1, reaching = _lemma_and_reaching(arm, traj, results, runs, claims, out)
     checks = {r["name"]: {"theorem1": r["theorems"]["theorem1"], "theorem2": r["theorems"]["theorem2"],
                           "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid if "theorems" in r}
     return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, lemma1=lemma1, reaching=reaching,

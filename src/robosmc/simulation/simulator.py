@@ -78,11 +78,8 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     qd0 = qd_d[0] if qd0 is None else as_vector("qd0", qd0, plant.n_recorded)
     advance = plant.stepper(T, integration)  # a plant whose step does not fit the period fails here
     controller.reset()
-    # one BLAS thread while the loop runs: its matrices are 2-12 dimensional, so a second thread never helps and its
-    # spin-wait takes the other core from a second simulation (two sweep workers ran 2x slower than one without this)
-    with threadpool_limits(limits=1, user_api="blas"):
-        x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
-                                        np.random.default_rng(seed))
+    x, traces, done, failure = _run(plant, controller, advance, plant.initial_state(q0, qd0), t_grid, T,
+                                    np.random.default_rng(seed))
     Q, QD, TAU, TAUA, SAT = traces
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)
@@ -117,8 +114,16 @@ def _said(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
-def _run(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, t_grid: np.ndarray, T: float,
-         rng: np.random.Generator):
+def _run(*args):
+    """:func:`_ticks` with one BLAS thread: the loop's matrices are 2-12 dimensional, so a second thread never
+    helps, and its spin-wait takes the other core from a second simulation (two sweep workers ran 2x slower than
+    one without this)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _ticks(*args)
+
+
+def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray, t_grid: np.ndarray, T: float,
+           rng: np.random.Generator):
     """The tick loop (module docstring, steps 1-5); returns the last state, the traces, ticks done, failure."""
     n, n_rec, N = plant.n, plant.n_recorded, t_grid.size
     delay = int(plant.delay_samples)
