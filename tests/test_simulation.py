@@ -267,3 +267,26 @@ def test_the_simulator_records_which_ticks_saturated():
     clipped = np.any(np.abs(limited.tau) > 0.8 * peak + 1e-9, axis=1)  # the command exceeded a limit
     np.testing.assert_array_equal(limited.saturated > 0, clipped)
     assert clipped.any()
+
+
+def test_the_tick_loop_and_a_sweep_run_use_one_blas_thread_and_give_it_back():
+    """OpenBLAS's second thread spin-waits after each call and takes the core a second worker needs: the loop
+    holds BLAS to one thread, and the caller's setting is back afterwards."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    seen = []
+
+    class Watching(ComputedTorque):
+        def _step(self, t, q, qd):
+            seen.append(blas_threads())
+            return super()._step(t, q, qd)
+
+    arm, traj = load("lkc3"), lkc_trajectory()
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        simulate(Plant(arm), Watching(arm, traj, bandwidth=10.0, period=1e-3), traj, duration=0.01)
+        assert blas_threads() == before
+    assert seen and all(s == [1] * len(s) for s in seen), seen[:3]
