@@ -61,8 +61,9 @@ def main() -> None:
     print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
     M, h = p.M(q).copy(), p.h(q, qd).copy()
     pieces = {"M and h (CRBA, NLE, copies)": lambda: (p.M(q).copy(), p.h(q, qd).copy()),
-              "desired state (table row)": lambda: (setattr(c, "tick", 300), c._desired_state(300 * 1e-3)),
-              "compensated friction": lambda: c._friction.torque(qd) if c._friction is not None else None}
+              "desired rows (the table)": lambda: (setattr(c, "tick", 300), c._desired_rows(300 * 1e-3)),
+              "compensated friction (NumPy call)": lambda: c._friction.torque(qd) if c._friction is not None
+              else None}
     if args.gains == "exact":
         U = c._gains.unc
         J, h_d = jacobian_terms(U, q, qd)

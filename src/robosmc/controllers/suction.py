@@ -235,29 +235,34 @@ class ExactGains:
         rows, last = self._acc
         return np.zeros(self.unc.n) if rows is None else rows[min(tick, last)]
 
-    def tick(self, x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail) -> tuple:
+    def tick(self, t, q, qd, desired, r, friction, state, M, h, M_used, trail) -> tuple:
         """One tick: ``(τ, void, ∫e, Φ, filter states, ring head)`` (:func:`~robosmc.design.suction_core.tick_finish`).
 
-        ``x = (e, ė, q̈_d, ∫e, λ, λ̇, Φ)``; ``trail``: the arguments of
+        ``desired``: the tables of the desired state and gains (row ``r``,
+        :meth:`SuctionController._desired_rows`); ``friction``: ``(b̂, F̂_c,
+        v_s)``; ``state = (∫e, λ, λ̇, Φ)``; ``trail``: the arguments of
         ``tick_finish`` from ``period`` on. The rigorous bounds from the body
         Jacobians are one compiled call; the other bounds, and the states where
         the declared set cannot be bounded, take the path below.
         """
         unc = self.unc
         eta, rho, dynamic, scale = self.constants
+        int_e, lam, lam_dot, phi = state
+        Qd, QDd, QDDd, KD = desired[:4]
         if self.jacobians:
             J, h_d = jacobian_terms(unc, q, qd)
             bodies, I6 = unc.spatial
-            out = core.rigorous_tick(*x, M, M_used, h, J, I6, bodies, unc.armature_matrices, h_d, unc.weights,
-                                     unc.torque_bound(q, qd, t), self.acceleration(trail[-4]), kd, eta, rho, scale,
-                                     *trail)
+            out = core.rigorous_tick(q, qd, Qd, QDd, QDDd, KD, r, *friction, *state, M, M_used, h, J, I6, bodies,
+                                     unc.armature_matrices, h_d, unc.weights, unc.torque_bound(q, qd, t),
+                                     self.acceleration(trail[-4]), eta, rho, scale, *trail)
             if out[0] not in (core.UNBOUNDED, core.BETA_MIN, core.INADMISSIBLE):
                 return out[1:]
             if out[0] == core.INADMISSIBLE:
                 raise UncertaintyTooLarge(
                     f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
                     f"is {out[2]:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
-        e, ed, qdd_d, int_e, lam, lam_dot, phi = x
+        e, ed, qdd_d, h = core.tick_desired(q, qd, Qd, QDd, QDDd, r, *friction, h)
+        q_d, qd_d, kd = Qd[r], QDd[r], KD[r]
         s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, trail[1])
         args = (u0, s, phi, kd, lam, eta, rho, dynamic, scale)
         out = core.UNBOUNDED if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
@@ -299,14 +304,13 @@ class SimplifiedGains:
 
     name = "simplified"
 
-    def __init__(self, margins_at, *, rho: float, dynamic: bool) -> None:
-        self.margins_at, self.rho, self.dynamic = margins_at, rho, dynamic
+    def __init__(self, *, rho: float, dynamic: bool) -> None:
+        self.rho, self.dynamic = rho, dynamic
 
-    def tick(self, x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail) -> tuple:
+    def tick(self, t, q, qd, desired, r, friction, state, M, h, M_used, trail) -> tuple:
         """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
         :meth:`ExactGains.tick`."""
-        G, beta, c, zeta, bmin = self.margins_at(trail[-4], t)
-        return core.simplified_tick(*x, M_used, h, kd, G, beta, c, zeta, bmin, self.rho, *trail)
+        return core.simplified_tick(q, qd, *desired, r, *friction, *state, M_used, h, self.rho, *trail)
 
 
 # ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
@@ -500,7 +504,7 @@ class SuctionController(TrackingController):
                          "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
         self._gains = (ExactGains(self._unc_run, self.model, method=bounds, scaling=scaling, eta=self.eta,
                                   rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
-                       else SimplifiedGains(self.desired_margins, rho=self.rho, dynamic=dynamic))
+                       else SimplifiedGains(rho=self.rho, dynamic=dynamic))
         self._reset()
 
     # ----- design, off line ----------------------------------------------
@@ -617,6 +621,11 @@ class SuctionController(TrackingController):
         # one row per tick (core.ROW_SIGNALS), written by the compiled tick
         self._rows = RowLog(((name, n if w == "n" else w) for name, w in core.ROW_SIGNALS), self.table.ticks + 1)
         self._limits = np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits)
+        tb, fr = self.table, self._friction
+        self._tables = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+            tb.q_d, tb.qd_d, tb.qdd_d, tb.kd, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min))
+        self._fr = (np.zeros(n), np.zeros(n), np.ones(n)) if fr is None else (
+            np.ascontiguousarray(fr.viscous, dtype=float), np.ascontiguousarray(fr.coulomb, dtype=float), fr._scale)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -647,30 +656,37 @@ class SuctionController(TrackingController):
             self._lam_dot = np.ascontiguousarray(as_vector("bandwidth_rate", bandwidth_rate, self.n))
 
     # ----- the law, every tick -------------------------------------------------
-    def _desired_state(self, t: float):
-        tb, k = self.table, self.tick
-        if k < tb.ticks and t == k * self.periods[0]:
-            return tb.q_d[k], tb.qd_d[k], tb.qdd_d[k]  # tabulated at this exact tick time
-        return self.trajectory.evaluate(t)
+    def _desired_rows(self, t: float):
+        """``(tables, r)``: the desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` as tables
+        and the row of this tick; the tabulated tick itself, or one row computed here (a time off the tick grid,
+        or beyond the table)."""
+        k, tb = self.tick, self.table
+        if k < tb.ticks:
+            if t == k * self.periods[0]:
+                return self._tables, k  # tabulated at this exact tick time
+            rows = self.trajectory.evaluate(t) + tuple(a[k] for a in self._tables[3:])
+        else:
+            kd, g, _ = self._desired_at(t)
+            rows = self.trajectory.evaluate(t) + (self.rho * kd, g.G, g.beta, g.c, g.zeta, g.beta_min)
+        return tuple(np.ascontiguousarray(a, dtype=float)[None] for a in rows), 0
 
     def _step(self, t, q, qd):
-        lam, phi = self._lam, self._phi
-        q_d, qd_d, qdd_d = self._desired_state(t)
+        desired, r = self._desired_rows(t)
         M = self.model.M(q).copy()
         h = self.model.h(q, qd).copy()
-        if self._friction is not None:  # ĥ includes the modelled (robot file's) friction, compensated
-            h += self._friction.torque(qd)
         M_used = self._structure.inertia(M)
-        kd, _ = self.desired_gains(self.tick, t)
         # the certificate filter's arrays (re-discretised only when λ changed: λ arrays are replaced, never
         # mutated, so the same object as last tick is the same λ)
+        lam = self._lam
         W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
         self._layers_lam = lam
         trail = (self.periods[0], self.order, self._balance.dynamic, W, V, cst, hist, head, lags, Ad, Bd,
                  self._commands, self._command_ticks, self.tick, self._dbar, self._limits, self._rows.row())
-        x = (q - q_d, qd - qd_d, qdd_d, self._int_e, lam, self._lam_dot, phi)
-        # the law, the certificate filter, the hold and delay's premise, the limits, the record, ∫e and Φ
-        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(x, t, q, qd, q_d, qd_d, M, h, M_used, kd, trail)
+        state = (self._int_e, lam, self._lam_dot, self._phi)
+        # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
+        # limits, the record, ∫e and Φ
+        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(t, q, qd, desired, r, self._fr, state, M, h,
+                                                                     M_used, trail)
         self._layers.kernel_done(cst, head)
         self._rows.commit()
         if self._filters is not None:

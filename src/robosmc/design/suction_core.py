@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..uncertainty import friction_torque
 from .surface import surface_terms
 
 DONE, UNBOUNDED, BETA_MIN, INADMISSIBLE, SCALED = 0, 1, 2, 3, 4
@@ -592,25 +593,39 @@ def tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_us
 
 
 @njit(cache=True)
-def simplified_tick(e, ed, qdd_d, int_e, lam, lam_dot, phi, M_used, h, kd, G, beta, c, zeta, bmin, rho, period,
-                    order, dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
-    """One tick of the simplified law: :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (the
-    arguments from ``period`` on are its). Returns ``(τ, void, ∫e, Φ, filter states, ring head)``."""
+def tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h):
+    """``(e, ė, q̈_d, ĥ)`` of this tick: the desired state from row ``r`` of the tables (the tabulated tick, or the
+    one row computed on line), and ``ĥ`` with the compensated friction :func:`~robosmc.uncertainty.friction_torque`
+    (zeros when none)."""
+    return q - Qd[r], qd - QDd[r], QDDd[r], h + friction_torque(fv, fc, fvs, qd)
+
+
+@njit(cache=True)
+def simplified_tick(q, qd, Qd, QDd, QDDd, KD, Gt, Bt, Ct, Zt, BMt, r, fv, fc, fvs, int_e, lam, lam_dot, phi, M_used,
+                    h, rho, period, order, dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar,
+                    limits, row):
+    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins),
+    :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (the arguments from ``period`` on are its).
+    Returns ``(τ, void, ∫e, Φ, filter states, ring head)``."""
+    e, ed, qdd_d, h = tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h)
+    kd, G, beta = KD[r], Gt[r], Bt[r]
     s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
-    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, rho, dynamic)
-    out = tick_finish(tau, k, kbar, kd, beta, G, bmin, np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
+    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, Ct[r], Zt[r], rate_fb, rho, dynamic)
+    out = tick_finish(tau, k, kbar, kd, beta, G, BMt[r], np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
                       dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
     return tau, out[0], out[1], out[2], out[3], out[4]
 
 
 @njit(cache=True)
-def rigorous_tick(e, ed, qdd_d, int_e, lam, lam_dot, phi, M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc,
-                  kd, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist, head, lags, Ad, Bd,
-                  commands, cticks, tick, dbar, limits, row):
-    """One tick of the exact law with the rigorous bounds: :func:`tick_surface`, :func:`rigorous_law`,
-    :func:`tick_finish` (the arguments from ``period`` on are its). Returns ``(status, τ, void, ∫e, Φ, filter
-    states, ring head)``; with status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing is finished or
-    recorded (the caller's fallback does it) and the third entry is the Perron bound of ``I - A``."""
+def rigorous_tick(q, qd, Qd, QDd, QDDd, KD, r, fv, fc, fvs, int_e, lam, lam_dot, phi, M, M_used, h, J, I6, bodies,
+                  arm, h_d, w, d_max, d_acc, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist,
+                  head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
+    """One tick of the exact law with the rigorous bounds: :func:`tick_desired`, :func:`tick_surface`,
+    :func:`rigorous_law`, :func:`tick_finish` (the arguments from ``period`` on are its). Returns ``(status, τ,
+    void, ∫e, Φ, filter states, ring head)``; with status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing
+    is finished or recorded (the caller's fallback does it) and the third entry is the Perron bound of ``I - A``."""
+    e, ed, qdd_d, h = tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h)
+    kd = KD[r]
     s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
     status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max,
                                                                d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
