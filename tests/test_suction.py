@@ -245,3 +245,19 @@ def test_bad_structure():
     unc, traj = setups()["puma560_dd"]
     with pytest.raises(InvalidParameter, match="structure must split the joints 0..5"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, structure=[(0, 1, 2), (3, 4)])
+
+
+def test_time_varying_bandwidth_follows_the_critically_damped_filter_in_closed_form():
+    """λ_desired steps from 10 to 20 rad/s at t = 0: the recorded λ is the step response of
+    λ̈ + 2λ₀λ̇ + λ₀²λ = λ₀²λ_d, i.e. λ(t) = 20 - 10 (1 + λ₀t) e^{-λ₀t} at the ticks (one sample late: each tick
+    records the λ it used), with λ₀ the initial λ; the certificate stays finite while λ moves."""
+    unc, traj = setups()["lkc3"]
+    ctrl = SuctionController(unc, traj, bandwidth=10.0, period=1e-3, gains="exact", balance="time-varying-lambda",
+                             lambda_desired=lambda t: 20.0)
+    res = simulate(Plant(unc.sample(np.random.default_rng(3))), ctrl, traj, duration=0.3)
+    lam = res.signals["lambda"][:, 0]
+    t_used = res.t  # tick k records the λ of tick k, the filter's state after k samples
+    expected = 20.0 - 10.0 * (1 + 10.0 * t_used) * np.exp(-10.0 * t_used)
+    np.testing.assert_allclose(lam, expected, rtol=1e-9)  # an exact discretisation of a held input
+    assert lam[0] == 10.0 and 15.0 < lam[-1] < 20.0
+    assert np.all(np.isfinite(res.signals["precision_bound"]))
