@@ -6,7 +6,9 @@ rigorous closed-loop bounds ``Q``, ``dh`` (theory §3.2), the margins
 exact gains ``A k = k'`` (A5), the simplified gains (corrected (50)), the
 ``k̄ - k`` shift of the dynamic balance (27), the torque (35), (49), the
 dynamic balance update (28)-(29), the certificate filter and an upper
-bound of a Perron root.
+bound of a Perron root. :func:`simplified_tick` and :func:`rigorous_tick`
+chain them into one whole tick (one compiled call at 1 kHz), recording
+into one row (:data:`ROW_SIGNALS`).
 
 They are Numba functions (the 1 kHz path of
 :class:`~robosmc.controllers.SuctionController`), and they are also the
@@ -535,11 +537,6 @@ def exceeds(tau, limits):
 ROW_SIGNALS = (("s", "n"), ("Phi", "n"), ("k", "n"), ("kbar", "n"), ("k_desired", "n"), ("beta", "n"), ("G", "n"),
                ("beta_min", "n"), ("lambda", "n"), ("perron_root", 1), ("certificate_void", 1),
                ("precision_bound", "n"), ("velocity_bound", "n"), ("delay_premise_ratio", "n"))
-
-
-def row_width(n: int) -> int:
-    """Columns of one recorded row (:data:`ROW_SIGNALS`) for ``n`` joints."""
-    return sum(n if w == "n" else w for _, w in ROW_SIGNALS)
 
 
 @njit(cache=True)
