@@ -290,3 +290,17 @@ def test_the_tick_loop_and_a_sweep_run_use_one_blas_thread_and_give_it_back():
         simulate(Plant(arm), Watching(arm, traj, bandwidth=10.0, period=1e-3), traj, duration=0.01)
         assert blas_threads() == before
     assert seen and all(s == [1] * len(s) for s in seen), seen[:3]
+
+
+def test_the_plants_own_zero_disturbance_is_read_only_and_the_same_dynamics():
+    plant = Plant(load("lkc3"), viscous_friction=0.1)
+    x = np.array([0.1, 0.2, 0.3, 0.5, -0.2, 0.1])
+    tau = np.array([1.0, -2.0, 0.5])
+    z = plant.zero_disturbance
+    with pytest.raises(ValueError):
+        z[0] = 1.0  # shared by every tick of every run: never written
+    np.testing.assert_array_equal(plant.rhs(0.0, x, tau, z), plant.rhs(0.0, x, tau, np.zeros(3)))
+    d = np.array([0.3, 0.0, -0.1])
+    np.testing.assert_array_equal(plant.rhs(0.0, x, tau, d), plant.rhs(0.0, x, tau + d, np.zeros(3)))
+    assert plant.failure(np.array([0, 0, 0, 0, np.nan, 0.0])) is not None  # a NaN velocity is a failure
+    assert plant.failure(np.array([0, 0, 0, 0, -2e3, 0.0])) is not None and plant.failure(x) is None

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
+from numba import njit
 import pinocchio as pin
 
 from ..errors import InvalidParameter, as_vector, check_positive
@@ -85,6 +86,15 @@ def _opt_vector(name: str, value, n: int, *, nonneg: bool = True) -> np.ndarray:
     if nonneg and np.any(a < 0):
         raise InvalidParameter(f"{name} must be >= 0, got {a.tolist()}")
     return a
+
+
+@njit(cache=True)
+def _too_fast(x, n, limit):
+    """Whether some joint velocity ``x[n:2n]`` is above ``limit`` in magnitude or not a number."""
+    for i in range(n, 2 * n):
+        if not abs(x[i]) <= limit:
+            return True
+    return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,6 +158,7 @@ class Plant(ODEPlant):
     _J: np.ndarray = field(init=False, repr=False)
     _model: RobotModel = field(init=False, repr=False)
     _flags: tuple = field(init=False, repr=False)
+    _no_disturbance: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.model.n
@@ -183,6 +194,9 @@ class Plant(ODEPlant):
         setattr_(self, "position_quantization", _opt_vector("position_quantization", self.position_quantization, n))
         setattr_(self, "initial_torque", _opt_vector("initial_torque", self.initial_torque, n, nonneg=False))
         check_positive("max_speed", self.max_speed)
+        zero = np.zeros(n)
+        zero.setflags(write=False)
+        setattr_(self, "_no_disturbance", zero)  # the simulator's d when there is none: rhs skips adding it
         # constants of the 1 kHz paths, computed once:
         # (n, n_modes, has lag, has friction, is noisy, is quantised)
         setattr_(self, "_flags", (
@@ -235,10 +249,15 @@ class Plant(ODEPlant):
         n = self._flags[0]
         return x[:n], x[n : 2 * n]
 
+    @property
+    def zero_disturbance(self) -> np.ndarray:
+        """The (read-only) zero disturbance the simulator passes when the plant has none."""
+        return self._no_disturbance
+
     def failure(self, x: np.ndarray) -> str | None:
         """``None`` while ``x`` is admissible, else why not (non-finite, too fast)."""
         n = self._flags[0]
-        if np.abs(x[n : 2 * n]).max() <= self.max_speed:
+        if not _too_fast(x, n, self.max_speed):
             # NaN compares False; a non-finite position, rotor or lag state reaches the joint
             # velocities within the same RK4 step, so checking them is enough
             return None
@@ -318,7 +337,9 @@ class Plant(ODEPlant):
             tau_joint[i] = spring
         else:
             tau_joint = tau_in
-        load = tau_joint + d - self.friction(qd) if has_friction else tau_joint + d
+        load = tau_joint if d is self._no_disturbance else tau_joint + d
+        if has_friction:
+            load = load - self.friction(qd)
         qdd = pin.aba(self._model.pin_model, self._model.data, q, qd, load)
         parts = [qd, qdd]
         if m:

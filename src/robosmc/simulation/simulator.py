@@ -128,7 +128,8 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     n, n_rec, N = plant.n, plant.n_recorded, t_grid.size
     delay = int(plant.delay_samples)
     pending = deque([plant.initial_torque.copy() for _ in range(delay)])
-    zero = np.zeros(n)
+    zero = getattr(plant, "zero_disturbance", None)  # a plant may skip adding its own (read-only) zero
+    zero = np.zeros(n) if zero is None else zero
     Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
