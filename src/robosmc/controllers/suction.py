@@ -209,6 +209,13 @@ class SuctionDesign:
 
 
 # ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
+def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge:
+    """The refusal when (A5) is not admissible at the measured state and scaling is off."""
+    return UncertaintyTooLarge(f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of "
+                               f"I - A is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off",
+                               term="A5")
+
+
 class ExactGains:
     """The exact gains (A5) from the bounds at the measured state (rigorous, first-order or paper).
 
@@ -258,16 +265,15 @@ class ExactGains:
             if out[0] not in (core.UNBOUNDED, core.BETA_MIN, core.INADMISSIBLE):
                 return out[1:]
             if out[0] == core.INADMISSIBLE:
-                raise UncertaintyTooLarge(
-                    f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                    f"is {out[2]:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
+                raise _inadmissible(t, q, out[2])
         e, ed, qdd_d, h = core.tick_desired(q, qd, Qd, QDd, QDDd, r, *friction, h)
         q_d, qd_d, kd = Qd[r], QDd[r], KD[r]
         s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, trail[1])
         args = (u0, s, phi, kd, lam, eta, rho, dynamic, scale)
-        out = core.UNBOUNDED if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
+        # with the Jacobians we are here only because the measured state could not be bounded
+        out = None if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
         void = 0.0
-        if self.jacobians or out[0] in (core.UNBOUNDED, core.BETA_MIN):
+        if out is None or out[0] in (core.UNBOUNDED, core.BETA_MIN):
             # the declared set cannot be bounded at this state: control with the bounds of the desired state
             Md = self.model.M(q_d).copy()
             b = closed_loop(unc, q_d, qd_d, t, method=self.method, M=Md,
@@ -276,9 +282,7 @@ class ExactGains:
             void = 1.0
         status, tau, k, kbar, beta, G, bmin, perron = out
         if status == core.INADMISSIBLE:
-            raise UncertaintyTooLarge(
-                f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of I - A "
-                f"is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off", term="A5")
+            raise _inadmissible(t, q, perron)
         if status == core.SCALED:
             void = 1.0  # Remark 2 applied at this state only: no guarantee here
         return (tau,) + core.tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e,

@@ -42,6 +42,7 @@ import pinocchio as pin
 
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import RobotModel, file_torque_limits
+from ..uncertainty import friction_torque
 from .protocol import ODEPlant
 
 Disturbance = Callable[[float, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
@@ -159,6 +160,7 @@ class Plant(ODEPlant):
     _model: RobotModel = field(init=False, repr=False)
     _flags: tuple = field(init=False, repr=False)
     _no_disturbance: np.ndarray = field(init=False, repr=False)
+    _scale: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.model.n
@@ -194,6 +196,7 @@ class Plant(ODEPlant):
         setattr_(self, "position_quantization", _opt_vector("position_quantization", self.position_quantization, n))
         setattr_(self, "initial_torque", _opt_vector("initial_torque", self.initial_torque, n, nonneg=False))
         check_positive("max_speed", self.max_speed)
+        setattr_(self, "_scale", np.full(n, float(self.coulomb_velocity_scale)))  # v_s per joint, for friction_torque
         zero = np.zeros(n)
         zero.setflags(write=False)
         setattr_(self, "_no_disturbance", zero)  # the simulator's d when there is none: rhs skips adding it
@@ -319,8 +322,9 @@ class Plant(ODEPlant):
         return self.disturbance(t, x[:n], x[n : 2 * n], rng)
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
-        """Friction torque opposing motion, ``b q̇ + F_c tanh(q̇ / v_s)``."""
-        return self.viscous_friction * qd + self.coulomb_friction * np.tanh(qd / self.coulomb_velocity_scale)
+        """Friction torque opposing motion, ``b q̇ + F_c tanh(q̇ / v_s)``: the law the controllers compensate
+        (:func:`robosmc.uncertainty.friction_torque`), with the plant's own coefficients."""
+        return friction_torque(self.viscous_friction, self.coulomb_friction, self._scale, qd)
 
     def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``ẋ`` for the held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
