@@ -73,7 +73,7 @@ def main() -> None:
             "torque bound d_max": lambda: U.torque_bound(q, qd, 0.3),
             "rigorous law (compiled)": lambda: core.rigorous_law(
                 M, M, h, J, I6, b, U.armature_matrices, h_d, U.weights, U.torque_bound(q, qd, 0.3),
-                c._gains.acceleration(300), np.zeros(7), np.zeros(7), c._phi, c.table.kd[300], c._lam,
+                c.table.dbar[300], np.zeros(7), np.zeros(7), c._phi, c.table.kd[300], c._lam,
                 *c._gains.constants)})
     for name, f in pieces.items():
         print(f"  {name}: {us(f):.2f} us")

@@ -261,3 +261,51 @@ def test_time_varying_bandwidth_follows_the_critically_damped_filter_in_closed_f
     np.testing.assert_allclose(lam, expected, rtol=1e-9)  # an exact discretisation of a held input
     assert lam[0] == 10.0 and 15.0 < lam[-1] < 20.0
     assert np.all(np.isfinite(res.signals["precision_bound"]))
+
+
+def test_the_exact_step_is_the_law_of_the_design_bounds_at_the_measured_state():
+    """The compiled tick (ĥ from the regressor, h_d, d_max and the Jacobian products inside it) against the same
+    law assembled from the public pieces: Pinocchio's R̂ and ĥ, the compensated friction, ``closed_loop`` (the
+    batched R_d route) with the hold's acceleration bound δ̄ of the controller's table, and the surface written
+    out."""
+    from dataclasses import replace
+
+    base, traj = setups()["lkc3"]
+    extra = replace(base, extra_torque=lambda q, qd, t: 0.05 * np.abs(qd) + 0.01 * (1 + np.sin(t)))
+    for unc in (base, extra):
+        exact_step_against_closed_loop(unc, traj)
+
+
+def exact_step_against_closed_loop(unc, traj):
+    from dataclasses import replace
+
+    from robosmc.design import suction_core as core
+    from robosmc.design.delay import DelayAcceleration
+
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance="dynamic")
+    model = ctrl.model
+    U = replace(ctrl.uncertainty, extra_acceleration=DelayAcceleration(ctrl.table.dbar, 1e-3))
+    assert np.all(ctrl.table.dbar > 0)  # the hold's term is there (so the test sees it)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        k = int(rng.integers(0, 1500))
+        t = k * 1e-3
+        q_d, qd_d, qdd_d = traj.evaluate(t)
+        lam = ctrl.bandwidth
+        ctrl.reset()
+        ctrl.set_state(tick=k, thickness=ctrl.desired_gains(k, t)[1] / lam * rng.uniform(0.5, 2.0, 3))
+        phi = ctrl.thickness
+        ie, e, ed = (rng.normal(0, 1, 3) * phi / lam ** p for p in (2, 1, 0))
+        ctrl.set_state(integral_error=ie)
+        q, qd = q_d + e, qd_d + ed
+        tau = ctrl.step(t, q, qd)
+        M = model.mass_matrix(q)
+        h = model.bias(q, qd) + U.friction.torque(qd)
+        b = closed_loop(U, q, qd, t, method="rigorous", M=M)
+        s = ed + 2 * lam * e + lam**2 * ie
+        u0 = 2 * lam * ed + lam**2 * e - qdd_d
+        out = core.exact_law(M, h, b.Q, b.dh, u0, s, phi, ctrl.desired_gains(k, t)[0], np.full(3, lam), ctrl.eta,
+                             ctrl.rho, True, True)
+        assert out[0] == core.DONE
+        # two summation orders of the same products: agreement to rounding of the torque's size
+        np.testing.assert_allclose(tau, out[1], rtol=1e-9, atol=1e-9 * np.abs(out[1]).max())

@@ -136,6 +136,19 @@ def test_jacobian_sums_equal_the_sums_over_regressor_matrices():
         np.testing.assert_allclose(h2, h1, rtol=1e-10, atol=1e-13)
 
 
+def test_direction_torques_are_the_regressor_times_each_direction():
+    import pinocchio as pin
+
+    unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.5, armature=0.1)
+    rng = np.random.default_rng(3)
+    q, qd, _ = random_state(unc.nominal, rng)
+    m = unc.nominal
+    Y = pin.computeJointTorqueRegressor(m.pin_model, m.data, q, qd, np.zeros(m.n))
+    full = (Y @ unc.link_directions).T  # every parameter of every direction, dense
+    np.testing.assert_allclose(core.direction_torques(Y, unc.spatial[0], unc.link_directions), full,
+                               rtol=1e-12, atol=1e-12 * np.abs(full).max())
+
+
 def test_dynamic_balance_step_solves_the_balance_ode():
     from scipy.integrate import solve_ivp
 

@@ -441,6 +441,7 @@ class ModelUncertainty:
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
     spatial: tuple | None = field(init=False, repr=False)
+    torque_terms: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -461,6 +462,10 @@ class ModelUncertainty:
         set_(self, "link_directions", self.directions[: 10 * n].copy())
         set_(self, "armature_matrices", np.ascontiguousarray(np.einsum("jd,ij->dij", arm, np.eye(n))))
         set_(self, "spatial", _spatial_directions(self.directions, n))
+        # the arguments of torque_error but q̇: ((6, n) rows b_max, F_c,max, d, b̂, F̂_c, v_s; the margin m)
+        f = self.friction
+        set_(self, "torque_terms", (np.array([self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb,
+                                              f._scale], dtype=float), float(f.margin)))
 
     @property
     def relative(self) -> float | None:
@@ -715,16 +720,20 @@ class ModelUncertainty:
 
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``d_max``: the modelled friction's error, friction beyond it ``b_max |q̇| + F_c,max``, the
-        disturbance and any ``extra_torque`` (N·m): :func:`torque_error`."""
-        f = self.friction
-        d = torque_error(self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb, f._scale,
-                         float(f.margin), np.asarray(qd, dtype=float))
-        if self.extra_torque is not None:
-            x = np.asarray(self.extra_torque(q, qd, t), dtype=float)
-            if x.shape != (self.n,) or not np.all(np.isfinite(x)) or np.any(x < 0):
-                raise InvalidParameter(f"extra_torque must return {self.n} finite values >= 0, got {x}")
-            d = d + x
-        return d
+        disturbance and any ``extra_torque`` (N·m): :func:`torque_error` plus :meth:`extra_torque_bound`."""
+        T, margin = self.torque_terms
+        d = torque_error(T[0], T[1], T[2], T[3], T[4], T[5], margin, np.asarray(qd, dtype=float))
+        x = self.extra_torque_bound(q, qd, t)
+        return d if x is None else d + x
+
+    def extra_torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray | None:
+        """``extra_torque(q, q̇, t)``, checked (n finite values >= 0), or ``None`` when none is declared."""
+        if self.extra_torque is None:
+            return None
+        x = np.asarray(self.extra_torque(q, qd, t), dtype=float)
+        if x.shape != (self.n,) or not np.all(np.isfinite(x)) or np.any(x < 0):
+            raise InvalidParameter(f"extra_torque must return {self.n} finite values >= 0, got {x}")
+        return x
 
 
 def spatial_inertia(theta: np.ndarray) -> np.ndarray:

@@ -164,8 +164,8 @@ class ComputedTorque(TrackingController):
             self._int_e = self._int_e + e * self.periods[0]
         else:
             v = qdd_d - 2 * lam * ed - lam**2 * e
-        tau = self.model.rnea(q, qd, v)  # R̂(q) v + ĥ(q, q̇) in one Newton-Euler pass (the workspace's buffer)
-        return tau.copy() if self.friction is None else tau + self.friction.torque(qd)
+        tau = self.model.rnea(q, qd, v)  # R̂(q) v + ĥ(q, q̇) in one Newton-Euler pass (a new array)
+        return tau if self.friction is None else tau + self.friction.torque(qd)
 
     def describe(self) -> dict:
         gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist(),

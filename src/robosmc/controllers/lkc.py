@@ -142,7 +142,7 @@ class LKCController(TrackingController):
     def _feedforward(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """``(τ_f, D̂(q̄_d))`` for slow tick ``j`` (``t = j T_β``), from the desired trajectory only."""
         q, qd, qdd = self.trajectory.evaluate(j * self.periods[1])
-        D = self.model.M(q).copy()
+        D = self.model.M(q)
         return D @ qdd + self.model.h(q, qd), D
 
     def _reset(self) -> None:

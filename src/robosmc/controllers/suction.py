@@ -83,7 +83,7 @@ import numpy as np
 
 from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desired_gain, dynamic_balance_rate
 from ..design import suction_core as core
-from ..design.bounds import METHODS, block_diagonal, closed_loop, jacobian_terms
+from ..design.bounds import METHODS, block_diagonal, closed_loop, regressor_and_jacobians
 from ..design.delay import DelayAcceleration, delay_window
 from ..design.suction import covered_gains, desired_rows, resolved_friction
 from ..errors import InvalidParameter, as_vector, check_positive
@@ -232,40 +232,46 @@ class ExactGains:
                  dynamic: bool, structure: Structure) -> None:
         self.unc, self.model, self.method, self.structure = unc, model, method, structure
         self.constants = (eta, rho, dynamic, scaling == "auto")
-        rows = np.ascontiguousarray(unc.extra_acceleration.dbar) if isinstance(
-            unc.extra_acceleration, DelayAcceleration) else None
-        self._acc = (rows, None if rows is None else rows.shape[0] - 1)
         self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, in the kernel
+        if self.jacobians:  # the bodies the directions live on, the buffer of their local Jacobians, the constants
+            n = unc.n
+            self._bodies = tuple(sorted(set(unc.spatial[0].tolist())))
+            self._J = np.zeros((n, 6, n))
+            self._no_extra = None if unc.extra_torque is not None else np.zeros(n)
+            # the hold and delay's acceleration bound per tick (the last row beyond the table), or zeros
+            acc = unc.extra_acceleration.dbar if isinstance(unc.extra_acceleration, DelayAcceleration) else np.zeros(
+                (1, n))
+            bodies, I6 = unc.spatial
+            self._fixed = (np.ascontiguousarray(acc, dtype=float), self._J, I6, bodies, unc.armature_matrices,
+                           unc.link_directions, np.ascontiguousarray(unc.theta[:10 * n]), unc.weights,
+                           *unc.torque_terms, eta, rho, scaling == "auto")
 
-    def acceleration(self, tick: int) -> np.ndarray:
-        """The hold and delay's acceleration bound of ``tick`` (the table row; the last beyond it), or zeros."""
-        rows, last = self._acc
-        return np.zeros(self.unc.n) if rows is None else rows[min(tick, last)]
-
-    def tick(self, t, q, qd, desired, r, friction, state, M, h, M_used, trail) -> tuple:
+    def tick(self, t, q, qd, desired, r, friction, state, M, M_used, trail) -> tuple:
         """One tick: ``(τ, void, ∫e, Φ, filter states, ring head)`` (:func:`~robosmc.design.suction_core.tick_finish`).
 
         ``desired``: the tables of the desired state and gains (row ``r``,
-        :meth:`SuctionController._desired_rows`); ``friction``: ``(b̂, F̂_c,
+        :meth:`SuctionController._desired_rows`); ``friction``: the rows ``(b̂, F̂_c,
         v_s)``; ``state = (∫e, λ, λ̇, Φ)``; ``trail``: the arguments of
         ``tick_finish`` from ``period`` on. The rigorous bounds from the body
-        Jacobians are one compiled call; the other bounds, and the states where
-        the declared set cannot be bounded, take the path below.
+        Jacobians are one compiled call (``ĥ`` from the same regressor); the
+        other bounds, and the states where the declared set cannot be bounded,
+        take the path below.
         """
         unc = self.unc
+        if self.jacobians:
+            Y = regressor_and_jacobians(unc, q, qd, self._J, self._bodies)
+            extra = self._no_extra if self._no_extra is not None else unc.extra_torque_bound(q, qd, t)
+            out = core.rigorous_tick(q, qd, desired, r, friction, *state, M, M_used, Y, extra, *self._fixed, *trail)
+            if out[0] == core.UNBOUNDED or out[0] == core.BETA_MIN:
+                pass  # the measured state cannot be bounded: the fallback below
+            elif out[0] == core.INADMISSIBLE:
+                raise _inadmissible(t, q, out[2])
+            else:
+                return out[1:]
         eta, rho, dynamic, scale = self.constants
         int_e, lam, lam_dot, phi = state
-        Qd, QDd, QDDd, KD = desired[:4]
-        if self.jacobians:
-            J, h_d = jacobian_terms(unc, q, qd)
-            bodies, I6 = unc.spatial
-            out = core.rigorous_tick(q, qd, Qd, QDd, QDDd, KD, r, *friction, *state, M, M_used, h, J, I6, bodies,
-                                     unc.armature_matrices, h_d, unc.weights, unc.torque_bound(q, qd, t),
-                                     self.acceleration(trail[-4]), eta, rho, scale, *trail)
-            if out[0] not in (core.UNBOUNDED, core.BETA_MIN, core.INADMISSIBLE):
-                return out[1:]
-            if out[0] == core.INADMISSIBLE:
-                raise _inadmissible(t, q, out[2])
+        Qd, QDd, QDDd, KD = desired[0], desired[1], desired[2], desired[3]
+        h = self.model.h(q, qd)
         e, ed, qdd_d, h = core.tick_desired(q, qd, Qd, QDd, QDDd, r, *friction, h)
         q_d, qd_d, kd = Qd[r], QDd[r], KD[r]
         s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, trail[1])
@@ -275,7 +281,7 @@ class ExactGains:
         void = 0.0
         if out is None or out[0] in (core.UNBOUNDED, core.BETA_MIN):
             # the declared set cannot be bounded at this state: control with the bounds of the desired state
-            Md = self.model.M(q_d).copy()
+            Md = self.model.M(q_d)
             b = closed_loop(unc, q_d, qd_d, t, method=self.method, M=Md,
                             M_used=None if self.structure.groups is None else self.structure.inertia(Md))
             out = core.exact_law(M_used, h, b.Q, b.dh, *args)
@@ -308,13 +314,14 @@ class SimplifiedGains:
 
     name = "simplified"
 
-    def __init__(self, *, rho: float, dynamic: bool) -> None:
-        self.rho, self.dynamic = rho, dynamic
+    def __init__(self, model, *, rho: float, dynamic: bool) -> None:
+        self.model, self.rho, self.dynamic = model, rho, dynamic
 
-    def tick(self, t, q, qd, desired, r, friction, state, M, h, M_used, trail) -> tuple:
+    def tick(self, t, q, qd, desired, r, friction, state, M, M_used, trail) -> tuple:
         """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
         :meth:`ExactGains.tick`."""
-        return core.simplified_tick(q, qd, *desired, r, *friction, *state, M_used, h, self.rho, *trail)
+        return core.simplified_tick(q, qd, desired, r, friction, *state, M_used, self.model.h(q, qd), self.rho,
+                                    *trail)
 
 
 # ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
@@ -508,7 +515,7 @@ class SuctionController(TrackingController):
                          "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
         self._gains = (ExactGains(self._unc_run, self.model, method=bounds, scaling=scaling, eta=self.eta,
                                   rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
-                       else SimplifiedGains(rho=self.rho, dynamic=dynamic))
+                       else SimplifiedGains(self.model, rho=self.rho, dynamic=dynamic))
         self._reset()
 
     # ----- design, off line ----------------------------------------------
@@ -626,10 +633,10 @@ class SuctionController(TrackingController):
         self._rows = RowLog(((name, n if w == "n" else w) for name, w in core.ROW_SIGNALS), self.table.ticks + 1)
         self._limits = np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits)
         tb, fr = self.table, self._friction
-        self._tables = tuple(np.ascontiguousarray(a, dtype=float) for a in (
-            tb.q_d, tb.qd_d, tb.qdd_d, tb.kd, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min))
-        self._fr = (np.zeros(n), np.zeros(n), np.ones(n)) if fr is None else (
-            np.ascontiguousarray(fr.viscous, dtype=float), np.ascontiguousarray(fr.coulomb, dtype=float), fr._scale)
+        self._tables = np.array([tb.q_d, tb.qd_d, tb.qdd_d, tb.kd, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min],
+                                dtype=float)  # (9, ticks, n): core.DESIRED_ROWS
+        self._fr = np.array([np.zeros(n), np.zeros(n), np.ones(n)] if fr is None else [fr.viscous, fr.coulomb,
+                                                                                     fr._scale], dtype=float)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -661,23 +668,22 @@ class SuctionController(TrackingController):
 
     # ----- the law, every tick -------------------------------------------------
     def _desired_rows(self, t: float):
-        """``(tables, r)``: the desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` as tables
-        and the row of this tick; the tabulated tick itself, or one row computed here (a time off the tick grid,
-        or beyond the table)."""
+        """``(tables, r)``: the desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` as one ``(9,
+        ticks, n)`` array (:data:`~robosmc.design.suction_core.DESIRED_ROWS`) and the row of this tick; the
+        tabulated tick itself, or one row computed here (a time off the tick grid, or beyond the table)."""
         k, tb = self.tick, self.table
         if k < tb.ticks:
             if t == k * self.periods[0]:
                 return self._tables, k  # tabulated at this exact tick time
-            rows = self.trajectory.evaluate(t) + tuple(a[k] for a in self._tables[3:])
+            rows = self.trajectory.evaluate(t) + tuple(self._tables[3:, k])
         else:
             kd, g, _ = self._desired_at(t)
             rows = self.trajectory.evaluate(t) + (self.rho * kd, g.G, g.beta, g.c, g.zeta, g.beta_min)
-        return tuple(np.ascontiguousarray(a, dtype=float)[None] for a in rows), 0
+        return np.array(rows, dtype=float)[:, None], 0
 
     def _step(self, t, q, qd):
         desired, r = self._desired_rows(t)
-        M = self.model.M(q).copy()
-        h = self.model.h(q, qd).copy()
+        M = self.model.M(q)
         M_used = self._structure.inertia(M)
         # the certificate filter's arrays (re-discretised only when λ changed: λ arrays are replaced, never
         # mutated, so the same object as last tick is the same λ)
@@ -689,7 +695,7 @@ class SuctionController(TrackingController):
         state = (self._int_e, lam, self._lam_dot, self._phi)
         # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
         # limits, the record, ∫e and Φ
-        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(t, q, qd, desired, r, self._fr, state, M, h,
+        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(t, q, qd, desired, r, self._fr, state, M,
                                                                      M_used, trail)
         self._layers.kernel_done(cst, head)
         self._rows.commit()

@@ -94,20 +94,28 @@ def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
 
 # ----- direction terms (Pinocchio) ---------------------------------------------------------
 def jacobian_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Every body's local Jacobian ``(n, 6, n)`` and every direction's ``h_d`` ``(m, n)`` at ``(q, q̇)``.
+    """Every body's local Jacobian ``(n, 6, n)`` and every direction's ``h_d`` ``(m, n)`` at ``(q, q̇)``, for
+    directions that each live on one body (``unc.spatial``).
 
     Uses the workspace of ``unc.nominal`` (one model, one thread).
     """
+    J = np.zeros((unc.n, 6, unc.n))
+    Y = regressor_and_jacobians(unc, q, qd, J, range(unc.n))
+    return J, core.direction_torques(Y, unc.spatial[0], unc.link_directions)
+
+
+def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray, J: np.ndarray,
+                            bodies) -> np.ndarray:
+    """Pinocchio's joint-torque regressor ``Y(q, q̇, 0)`` ``(n, 10 n)``, after writing the local Jacobian of
+    every body in ``bodies`` into ``J[l]`` (the 1 kHz path: ``J`` is the caller's buffer)."""
     model = unc.nominal
-    n = model.n
     pm, data = model.pin_model, model.data
-    h_d = np.ascontiguousarray((pin.computeJointTorqueRegressor(pm, data, q, qd, np.zeros(n))
-                                @ unc.link_directions).T)
+    Y = pin.computeJointTorqueRegressor(pm, data, q, qd, model.zero)
     pin.computeJointJacobians(pm, data, q)
-    J = np.empty((n, 6, n))
-    for j in range(n):
-        J[j] = pin.getJointJacobian(pm, data, j + 1, pin.LOCAL)
-    return J, h_d
+    jacobian, local = pin.getJointJacobian, pin.LOCAL
+    for j in bodies:
+        J[j] = jacobian(pm, data, j + 1, local)
+    return Y
 
 
 def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -247,7 +255,7 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
     """
     if method not in METHODS:
         raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
-    M = unc.nominal.M(q).copy() if M is None else M
+    M = unc.nominal.M(q) if M is None else M
     Q, dh, rho = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
     bmin = 1.0 - np.diag(Q)
     if np.any(bmin <= 0):

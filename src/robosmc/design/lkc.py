@@ -337,8 +337,8 @@ class _Tube:
         qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
         q, qd = q_d + e, qd_d + ed
         plant = self.candidates[k]
-        D, h = plant.M(q).copy(), plant.h(q, qd).copy()
-        Dh, hh = c.model.M(qb).copy(), c.model.h(qb, qbd).copy()
+        D, h = plant.M(q), plant.h(q, qd)
+        Dh, hh = c.model.M(qb), c.model.h(qb, qbd)
         dD = np.linalg.solve(D, Dh) - np.eye(n)
         nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
         return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2))

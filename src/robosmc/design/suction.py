@@ -155,8 +155,8 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     """
     model = uncertainty.nominal
     q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q_d, qd_d, qdd_d))
-    M = model.M(q_d).copy()
-    h = model.h(q_d, qd_d).copy()
+    M = model.M(q_d)
+    h = model.h(q_d, qd_d)
     M_used = None if structure is None else block_diagonal(M, structure)
     g = gain_margins(uncertainty, q_d, qd_d, t, method=method, M=M, h=h, M_used=M_used)
     n = model.n
@@ -195,7 +195,7 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
         for key in ("G", "beta", "c", "zeta", "beta_min"):
             rows[key][k] = getattr(g, key)
         rows["qdd_d"][k] = qdd_d
-        M = unc.nominal.M(q_d).copy()
+        M = unc.nominal.M(q_d)
         h = unc.nominal.h(q_d, qd_d) + (0.0 if friction is None else friction.torque(qd_d))
         rows["sens"][k], rows["inverse"][k], rows["tau_d"][k] = delay_terms(
             q_d, qd_d, qdd_d, g, bounds, M if structure is None else block_diagonal(M, structure), h)

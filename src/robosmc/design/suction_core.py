@@ -30,10 +30,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..uncertainty import friction_torque
+from ..uncertainty import friction_torque, torque_error
 from .surface import surface_terms
 
 DONE, UNBOUNDED, BETA_MIN, INADMISSIBLE, SCALED = 0, 1, 2, 3, 4
+
+#: The tables a tick reads, in this order along the first axis of one ``(9, ticks, n)`` array: the desired state,
+#: ``ρ k(X_d)`` and the margins of the desired state.
+DESIRED_ROWS = ("q_d", "qd_d", "qdd_d", "kd", "G", "beta", "c", "zeta", "beta_min")
 
 
 @njit(cache=True)
@@ -155,47 +159,82 @@ def direction_sums(Linv, R_d, h_d, w):
 
 
 @njit(cache=True)
+def direction_torques(Y, bodies, links):
+    """``h_d = Y(q, q̇, 0) φ_d`` (m, n) of directions that each live on one body (``l = bodies[d]``, parameters
+    ``links[10 l:10 l + 10, d]``), from Pinocchio's joint-torque regressor ``Y`` (n, 10 n): ten columns each."""
+    n = Y.shape[0]
+    m = bodies.shape[0]
+    h_d = np.empty((m, n))
+    for d in range(m):
+        o = 10 * bodies[d]
+        for i in range(n):
+            acc = 0.0
+            for k in range(10):
+                acc += Y[i, o + k] * links[o + k, d]
+            h_d[d, i] = acc
+    return h_d
+
+
+@njit(cache=True)
 def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
     """:func:`direction_sums` with ``R_d = J_lᵀ I_d J_l + diag(arm_d)`` never formed.
 
     ``R̂⁻¹ R_d = (R̂⁻¹ J_lᵀ)(I_d J_l) + R̂⁻¹ diag(arm_d)``: products of
     ``n x 6`` and ``6 x n`` blocks, for directions that each live on one
-    body ``l = bodies[d]`` with spatial inertia ``I6[d]``.
+    body ``l = bodies[d]`` with spatial inertia ``I6[d]``. ``R̂⁻¹ J_lᵀ`` is
+    formed once per body, and only over the columns where ``J_l`` is not
+    zero (on a serial chain, the joints from the base to ``l``).
     """
     n = Linv.shape[0]
     P = np.zeros((n, n))
     hsum = np.zeros(n)
     X = np.empty((n, 6))
     Y = np.empty((6, n))
+    last = -1
+    width = n
     for d in range(w.shape[0]):
-        Jl = J[bodies[d]]
-        for i in range(n):
-            for a in range(6):
-                acc = 0.0
-                for k in range(n):
-                    acc += Linv[i, k] * Jl[a, k]
-                X[i, a] = acc
+        l = bodies[d]
+        Jl = J[l]
+        if l != last:
+            width = 0  # J_l[:, j] = 0 for j >= width
+            for j in range(n - 1, -1, -1):
+                for a in range(6):
+                    if Jl[a, j] != 0.0:
+                        width = j + 1
+                        break
+                if width > 0:
+                    break
+            for i in range(n):
+                for a in range(6):
+                    acc = 0.0
+                    for k in range(width):
+                        acc += Linv[i, k] * Jl[a, k]
+                    X[i, a] = acc
+            last = l
         for a in range(6):
-            for j in range(n):
+            for j in range(width):
                 acc = 0.0
                 for b in range(6):
                     acc += I6[d, a, b] * Jl[b, j]
                 Y[a, j] = acc
+        wd = w[d]
         for i in range(n):
             acc_h = 0.0
             for j in range(n):
                 acc = Linv[i, j] * arm[d, j, j]
-                for a in range(6):
-                    acc += X[i, a] * Y[a, j]
-                P[i, j] += w[d] * abs(acc)
+                if j < width:
+                    for a in range(6):
+                        acc += X[i, a] * Y[a, j]
+                P[i, j] += wd * abs(acc)
                 acc_h += Linv[i, j] * h_d[d, j]
-            hsum[i] += w[d] * abs(acc_h)
+            hsum[i] += wd * abs(acc_h)
     return P, hsum
 
 
 @njit(cache=True)
 def rigorous_bounds(P, hsum, Linv, d_max):
-    """``(status, ρ bound, Q, dh)``: ``Q = P (I - P)⁻¹``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)`` (theory §3.2).
+    """``(status, ρ bound, Q, dh)``: ``Q = P (I - P)⁻¹ = (I - P)⁻¹ - I``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)``
+    (theory §3.2).
 
     Valid when ``ρ(P) < 1``; otherwise status 1 and zeros.
     """
@@ -203,9 +242,12 @@ def rigorous_bounds(P, hsum, Linv, d_max):
     rho = perron_bound(P)
     if rho >= 1.0:
         return UNBOUNDED, rho, np.zeros((n, n)), np.zeros(n)
-    Q = matmul(P, solve_small(np.eye(n) - P, np.eye(n)))
+    S = solve_small(np.eye(n) - P, np.eye(n))  # (I - P)⁻¹ = I + Q
     v = hsum + matvec(np.abs(Linv), d_max)
-    return DONE, rho, Q, v + matvec(Q, v)
+    dh = matvec(S, v)
+    for i in range(n):
+        S[i, i] -= 1.0
+    return DONE, rho, S, dh
 
 
 @njit(cache=True)
@@ -369,7 +411,8 @@ def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc, u0, s, 
     n = M.shape[0]
     Linv = solve_small(M_used, np.eye(n))
     P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
-    P += np.abs(matmul(Linv, M_used - M))
+    if not np.array_equal(M_used, M):  # a simplified model: the known part of ΔR
+        P += np.abs(matmul(Linv, M_used - M))
     status, rho_P, Q, dh = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
     if status != DONE:
         z = np.zeros(n)
@@ -598,32 +641,53 @@ def tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h):
 
 
 @njit(cache=True)
-def simplified_tick(q, qd, Qd, QDd, QDDd, KD, Gt, Bt, Ct, Zt, BMt, r, fv, fc, fvs, int_e, lam, lam_dot, phi, M_used,
+def simplified_tick(q, qd, D, r, fr, int_e, lam, lam_dot, phi, M_used,
                     h, rho, period, order, dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar,
                     limits, row):
-    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins),
+    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins
+    ``D``, :data:`DESIRED_ROWS`),
     :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (the arguments from ``period`` on are its).
-    Returns ``(τ, void, ∫e, Φ, filter states, ring head)``."""
-    e, ed, qdd_d, h = tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h)
-    kd, G, beta = KD[r], Gt[r], Bt[r]
+    ``fr``: the compensated friction's rows ``(b̂, F̂_c, v_s)``. Returns ``(τ, void, ∫e, Φ, filter states, ring
+    head)``."""
+    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
+    kd, G, beta = D[3, r], D[4, r], D[5, r]
     s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
-    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, Ct[r], Zt[r], rate_fb, rho, dynamic)
-    out = tick_finish(tau, k, kbar, kd, beta, G, BMt[r], np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
+    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, D[6, r], D[7, r], rate_fb, rho, dynamic)
+    out = tick_finish(tau, k, kbar, kd, beta, G, D[8, r], np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
                       dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
     return tau, out[0], out[1], out[2], out[3], out[4]
 
 
 @njit(cache=True)
-def rigorous_tick(q, qd, Qd, QDd, QDDd, KD, r, fv, fc, fvs, int_e, lam, lam_dot, phi, M, M_used, h, J, I6, bodies,
-                  arm, h_d, w, d_max, d_acc, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist,
-                  head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
-    """One tick of the exact law with the rigorous bounds: :func:`tick_desired`, :func:`tick_surface`,
-    :func:`rigorous_law`, :func:`tick_finish` (the arguments from ``period`` on are its). Returns ``(status, τ,
-    void, ∫e, Φ, filter states, ring head)``; with status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing
-    is finished or recorded (the caller's fallback does it) and the third entry is the Perron bound of ``I - A``."""
-    e, ed, qdd_d, h = tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h)
-    kd = KD[r]
+def rigorous_tick(q, qd, D, r, fr, int_e, lam, lam_dot, phi, M, M_used, Y, d_extra, acc, J, I6, bodies, arm, links,
+                  theta, w, terms, margin, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist, head,
+                  lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
+    """One tick of the exact law with the rigorous bounds, from Pinocchio's joint-torque regressor
+    ``Y = Y(q, q̇, 0)`` and the body Jacobians ``J``.
+
+    In order: ``ĥ = Y θ̂`` (``theta``: the nominal link parameters; the
+    regressor is linear in them, so this is Pinocchio's ``nonLinearEffects``);
+    ``h_d`` (:func:`direction_torques`); ``d_max``
+    (:func:`~robosmc.uncertainty.torque_error` with
+    ``ModelUncertainty.torque_terms``, plus ``d_extra``); the further
+    acceleration bound ``acc[tick]`` (the hold and delay's δ̄ per tick, its
+    last row beyond the table); then :func:`tick_desired`,
+    :func:`tick_surface`, :func:`rigorous_law`, :func:`tick_finish` (the
+    arguments from ``period`` on are its). ``D``: the desired rows
+    (:data:`DESIRED_ROWS`); ``fr``: the compensated friction's rows ``(b̂,
+    F̂_c, v_s)``.
+
+    Returns ``(status, τ, void, ∫e, Φ, filter states, ring head)``; with
+    status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing is finished
+    or recorded (the caller's fallback does it) and the third entry is the
+    Perron bound of ``I - A``.
+    """
+    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], matvec(Y, theta))
+    kd = D[3, r]
     s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
+    h_d = direction_torques(Y, bodies, links)
+    d_max = torque_error(terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], margin, qd) + d_extra
+    d_acc = acc[min(tick, acc.shape[0] - 1)]
     status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max,
                                                                d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
                                                                scale_inadmissible)

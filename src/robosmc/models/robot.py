@@ -9,7 +9,7 @@ and applied by the plant, never silently by the model.
 The named methods (``mass_matrix``, ``bias``, ...) check their arguments;
 the short math-named ones (``M``, ``h``, ``rnea``, ``aba``) skip the checks
 for the 1 kHz paths of controllers and plants, which validate once at
-construction, and return the workspace's buffers.
+construction. Every one returns a new array.
 """
 
 from __future__ import annotations
@@ -67,6 +67,8 @@ class RobotModel:
     tip_frame: str | None = None
     _data: pin.Data = field(init=False, repr=False, compare=False)
     _lower: tuple | None = field(init=False, repr=False, compare=False)
+    _fresh: bool = field(init=False, repr=False, compare=False)
+    zero: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         m = pin.Model(self.pin_model)
@@ -101,6 +103,13 @@ class RobotModel:
         M = pin.crba(m, data, q_test)
         full = np.array_equal(M, M.T) and (m.nv == 1 or np.any(np.tril(M, -1) != 0) or not np.any(np.triu(M, 1)))
         object.__setattr__(self, "_lower", None if full else np.tril_indices(m.nv, -1))
+        # These bindings return a new array per call (Pinocchio 4's do); if a version hands out the workspace's
+        # buffer instead, the fast paths copy, so that every caller may keep what it gets.
+        again = pin.crba(m, data, q_test)
+        object.__setattr__(self, "_fresh", bool(M.flags.owndata and not np.shares_memory(M, again)))
+        zero = np.zeros(m.nv)
+        zero.flags.writeable = False
+        object.__setattr__(self, "zero", zero)  # a read-only zero joint vector (e.g. q̈ = 0 in a regressor call)
 
     # ----- constants -------------------------------------------------
     @property
@@ -159,11 +168,11 @@ class RobotModel:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia matrix ``R(q)`` (S85 eq. 33), symmetric, armature included."""
-        return self.M(self._check("q", q)).copy()
+        return self.M(self._check("q", q))
 
     def bias(self, q, qd) -> np.ndarray:
         """``h(q, q̇) = C(q, q̇) q̇ + g(q)``, equal to ``inverse_dynamics(q, qd, 0)``."""
-        return self.h(self._check("q", q), self._check("qd", qd)).copy()
+        return self.h(self._check("q", q), self._check("qd", qd))
 
     def gravity(self, q) -> np.ndarray:
         """Gravity torque ``g(q)``."""
@@ -177,11 +186,11 @@ class RobotModel:
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """``τ = R(q) q̈ + h(q, q̇)`` by recursive Newton-Euler."""
-        return self.rnea(self._check("q", q), self._check("qd", qd), self._check("qdd", qdd)).copy()
+        return self.rnea(self._check("q", q), self._check("qd", qd), self._check("qdd", qdd))
 
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """``q̈ = R(q)⁻¹ (τ - h(q, q̇))`` by the articulated-body algorithm."""
-        return self.aba(self._check("q", q), self._check("qd", qd), self._check("tau", tau)).copy()
+        return self.aba(self._check("q", q), self._check("qd", qd), self._check("tau", tau))
 
     def regressor(self, q, qd, qdd) -> np.ndarray:
         """Joint-torque regressor ``Y`` with ``inverse_dynamics(q, qd, qdd) == Y @ parameters()``.
@@ -221,24 +230,29 @@ class RobotModel:
         return self._data
 
     def M(self, q: np.ndarray) -> np.ndarray:
-        """``R(q)`` without argument checks; the returned array is the workspace's buffer (copy to keep it)."""
+        """``R(q)`` without argument checks; a new array (the caller may keep it)."""
         M = pin.crba(self.pin_model, self._data, q)
+        if not self._fresh:
+            M = M.copy()
         il = self._lower
-        if il is not None:  # this Pinocchio fills the upper triangle only: symmetrise the (shared) buffer
+        if il is not None:  # this Pinocchio fills the upper triangle only
             M[il] = M.T[il]
         return M
 
     def h(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """``h(q, q̇)`` without argument checks (the workspace's buffer)."""
-        return pin.nonLinearEffects(self.pin_model, self._data, q, qd)
+        """``h(q, q̇)`` without argument checks; a new array."""
+        h = pin.nonLinearEffects(self.pin_model, self._data, q, qd)
+        return h if self._fresh else h.copy()
 
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Inverse dynamics without argument checks."""
-        return pin.rnea(self.pin_model, self._data, q, qd, qdd)
+        """Inverse dynamics without argument checks; a new array."""
+        tau = pin.rnea(self.pin_model, self._data, q, qd, qdd)
+        return tau if self._fresh else tau.copy()
 
     def aba(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Forward dynamics without argument checks."""
-        return pin.aba(self.pin_model, self._data, q, qd, tau)
+        """Forward dynamics without argument checks; a new array."""
+        qdd = pin.aba(self.pin_model, self._data, q, qd, tau)
+        return qdd if self._fresh else qdd.copy()
 
 
 def file_torque_limits(model: RobotModel) -> np.ndarray | None:

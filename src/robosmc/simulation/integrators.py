@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 RHS = Callable[[float, np.ndarray], np.ndarray]
 
@@ -46,14 +47,30 @@ def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1, args: tup
     """
     dt = h / substeps
     half = 0.5 * dt
+    x = np.asarray(x, dtype=float)
     for i in range(substeps):
         t = t0 + i * dt
         k1 = f(t, x, *args)
-        k2 = f(t + half, x + half * k1, *args)
-        k3 = f(t + half, x + half * k2, *args)
-        k4 = f(t + dt, x + dt * k3, *args)
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k2 = f(t + half, _stage(x, half, k1), *args)
+        k3 = f(t + half, _stage(x, half, k2), *args)
+        k4 = f(t + dt, _stage(x, dt, k3), *args)
+        x = _combine(x, dt / 6.0, k1, k2, k3, k4)
     return x
+
+
+@njit(cache=True)
+def _stage(x, a, k):
+    """``x + a k``, a Runge-Kutta stage's argument (one compiled call: NumPy's two temporaries cost more at 1 kHz)."""
+    return x + a * k
+
+
+@njit(cache=True)
+def _combine(x, a, k1, k2, k3, k4):
+    """``x + a (k1 + 2 k2 + 2 k3 + k4)``, RK4's step (one compiled loop instead of seven NumPy operations)."""
+    y = np.empty_like(x)
+    for i in range(x.shape[0]):
+        y[i] = x[i] + a * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return y
 
 
 class _TooManyEvaluations(Exception):

@@ -247,6 +247,9 @@ class Plant(ODEPlant):
         """Width of the recorded ``q`` (the joints)."""
         return self._flags[0]
 
+    #: :meth:`record` is ``x[:2n]`` (the simulator's fast path)
+    records_state = True
+
     def record(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What the result stores for state ``x``: link ``(q, q̇)``."""
         n = self._flags[0]

@@ -85,7 +85,9 @@ class SimulatedPlant(Protocol):
         """The disturbance held over the tick at ``t``."""
 
     def record(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, q̇)`` stored in the result for state ``x``."""
+        """``(q, q̇)`` stored in the result for state ``x``. A plant whose record is always
+        ``(x[:n_recorded], x[n_recorded:2 n_recorded])`` may say so with a true attribute ``records_state``: the
+        simulator then copies that slice of ``x`` itself (one row per tick)."""
 
     def failure(self, x: np.ndarray) -> str | None:
         """``None`` while ``x`` is admissible, else why not."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from numba import njit
 from threadpoolctl import threadpool_limits
 
 from ..controllers import Controller
@@ -110,6 +111,15 @@ TORQUE_SQUARE_CEILING = 1e290
 NUMERICAL_FAILURES = (ArithmeticError, np.linalg.LinAlgError)
 
 
+@njit(cache=True)
+def _in_range(tau) -> bool:
+    """``|τ|² < TORQUE_SQUARE_CEILING`` (False for NaN and inf), compiled: a BLAS dot costs more at 1 kHz."""
+    acc = 0.0
+    for v in tau:
+        acc += v * v
+    return acc < TORQUE_SQUARE_CEILING
+
+
 def _said(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
@@ -130,7 +140,9 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     pending = deque([plant.initial_torque.copy() for _ in range(delay)])
     zero = getattr(plant, "zero_disturbance", None)  # a plant may skip adding its own (read-only) zero
     zero = np.zeros(n) if zero is None else zero
-    Q, QD = np.empty((N, n_rec)), np.empty((N, n_rec))
+    X = np.empty((N, 2 * n_rec))  # (q, q̇) per tick, as the plant records them
+    whole = getattr(plant, "records_state", False)  # the record is x[:2 n_rec] itself: one row copy per tick
+    span = 2 * n_rec
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
     SAT = np.zeros(N)  # 1 where the actuators clipped the torque
@@ -143,7 +155,7 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         try:
             tau = np.asarray(controller._advance(t, *measure(x, rng)), dtype=float)
         except NUMERICAL_FAILURES as exc:  # overflow, a singular or non-finite matrix inside the law
-            Q[k], QD[k] = record(t, x, zero, zero)
+            X[k, :n_rec], X[k, n_rec:] = record(t, x, zero, zero)
             TAU[k] = np.nan
             failure, done = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}", t), k + 1
             break
@@ -151,8 +163,8 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
                                    f"expected ({n},)")
         TAU[k] = tau
-        if not tau @ tau < TORQUE_SQUARE_CEILING:  # NaN, inf, or so large that the metrics' sums would overflow
-            Q[k], QD[k] = record(t, x, tau, zero)
+        if not _in_range(tau):  # NaN, inf, or so large that the metrics' sums would overflow
+            X[k, :n_rec], X[k, n_rec:] = record(t, x, tau, zero)
             failure, done = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} s", t), \
                 k + 1
             break
@@ -164,7 +176,10 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         if tau_a is not tau:  # saturate returns its argument when the plant has no limits
             SAT[k] = float(np.any(tau_a != tau))
         d = zero if disturbance is None else as_vector("disturbance", plant.sample_disturbance(t, x, rng), n)
-        Q[k], QD[k] = record(t, x, tau_a, d)
+        if whole:
+            X[k] = x[:span]
+        else:
+            X[k, :n_rec], X[k, n_rec:] = record(t, x, tau_a, d)
         try:
             x = advance(t, x, tau_a, d)
         except NUMERICAL_FAILURES as exc:  # the integrator gave up, or the plant's arithmetic overflowed
@@ -175,4 +190,4 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
             t_fail = (k + 1) * T
             failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
             break
-    return x, (Q, QD, TAU, TAUA, SAT), done, failure
+    return x, (np.ascontiguousarray(X[:, :n_rec]), np.ascontiguousarray(X[:, n_rec:]), TAU, TAUA, SAT), done, failure
