@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_mujoco.py
 	$(PY) benchmarks/bench_lkc_cost.py
+	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/profile_suction.py
 
 # on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md)

@@ -19,7 +19,7 @@ from bench_controllers import panda
 
 from robosmc.controllers import SuctionController
 from robosmc.design import suction_core as core
-from robosmc.design.bounds import jacobian_terms
+from robosmc.design.bounds import jacobian_terms, regressor_and_jacobians
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic
 from robosmc.uncertainty import ModelUncertainty
@@ -59,18 +59,19 @@ def main() -> None:
         c._advance(300 * 1e-3, q, qd)
 
     print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
-    M, h = p.M(q).copy(), p.h(q, qd).copy()
-    pieces = {"M and h (CRBA, NLE, copies)": lambda: (p.M(q).copy(), p.h(q, qd).copy()),
+    M, h = p.M(q), p.h(q, qd)
+    pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from the regressor)": lambda: p.h(q, qd),
               "desired rows (the table)": lambda: (setattr(c, "tick", 300), c._desired_rows(300 * 1e-3)),
-              "compensated friction (NumPy call)": lambda: c._friction.torque(qd) if c._friction is not None
-              else None}
+              "compensated friction (as a NumPy call; inside the compiled tick now)":
+                  lambda: c._friction.torque(qd) if c._friction is not None else None}
     if args.gains == "exact":
         U = c._gains.unc
         J, h_d = jacobian_terms(U, q, qd)
         b, I6 = U.spatial
         pieces.update({
-            "Jacobians and h_d (regressor)": lambda: jacobian_terms(U, q, qd),
-            "torque bound d_max": lambda: U.torque_bound(q, qd, 0.3),
+            "regressor and local Jacobians (Pinocchio, into the buffer)": lambda: regressor_and_jacobians(
+                U, q, qd, c._gains._J, c._gains._bodies),
+            "torque bound d_max (as a NumPy call; inside the compiled tick now)": lambda: U.torque_bound(q, qd, 0.3),
             "rigorous law (compiled)": lambda: core.rigorous_law(
                 M, M, h, J, I6, b, U.armature_matrices, h_d, U.weights, U.torque_bound(q, qd, 0.3),
                 c.table.dbar[300], np.zeros(7), np.zeros(7), c._phi, c.table.kd[300], c._lam,

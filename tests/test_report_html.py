@@ -122,13 +122,13 @@ def test_every_arm_gets_its_3d_view(name, tmp_path):
         arm = load(name)
     res = _short_run(arm)
     fig = run_figure([DisplayRun("pd", res, arm.pin_model, arm.tip_frame, 0.3, "pd")], title=name)
-    arms = [t for t in fig.data if t.type == "scatter3d"]
-    assert len(arms) == 4 and len(fig.frames) == FRAMES  # ghost and run, each links + tip
-    last = fig.frames[-1].data[2]  # the run's links at the last instant
+    arms = [t for t in fig["data"] if t["type"] == "scatter3d"]
+    assert len(arms) == 4 and len(fig["frames"]) == FRAMES  # ghost and run, each links + tip
+    last = fig["frames"][-1]["data"][2]  # the run's links at the last instant
     pts, _ = skeleton(arm.pin_model, arm.pin_model.createData(), res.q[-1], arm.tip_frame)
     finite = np.isfinite(pts).all(axis=1)
-    assert np.allclose(np.c_[last.x, last.y, last.z][finite], pts[finite], atol=1e-6)  # float32 for display
-    assert "payload 0.3 kg" in arms[3].name
+    assert np.allclose(np.c_[last["x"], last["y"], last["z"]][finite], pts[finite], atol=1e-6)  # float32 shown
+    assert "payload 0.3 kg" in arms[3]["name"]
 
 
 def test_saved_results_keep_labels_with_dots_and_pipes(tmp_path):

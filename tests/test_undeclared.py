@@ -112,3 +112,24 @@ def test_the_robot_files_friction_is_modelled_and_declared_unless_switched_off()
     # a plant with 30% more friction than the file: outside the declared ±25%
     more = Plant(puma, viscous_friction=1.3 * puma.viscous_friction, coulomb_friction=puma.coulomb_friction)
     assert [k for k, _ in kinds(undeclared(more, ctrl))] == ["viscous_friction"] * 6
+
+
+def test_the_box_residual_is_bounded_least_squares_inside_and_outside_the_box():
+    from scipy.optimize import lsq_linear
+
+    from robosmc.simulation.undeclared import box_residual
+
+    rng = np.random.default_rng(4)
+    inside = 0
+    for trial in range(40):
+        P, m = 12, int(rng.integers(2, 8))
+        D = rng.normal(size=(P, m))
+        if trial % 4 == 0:
+            D[:, -1] = D[:, 0]  # a repeated direction: the unconstrained point is not unique
+        x = rng.uniform(-1.6, 1.6, m)  # in the box or out of it
+        b = D @ x + (0.0 if trial % 2 else 0.1) * rng.normal(size=P)  # in the span, or off it
+        inside += bool(np.abs(np.linalg.lstsq(D, b, rcond=None)[0]).max() <= 1)
+        ref = b - D @ lsq_linear(D, b, bounds=(-1.0, 1.0), method="bvls", tol=1e-14).x
+        # two solvers of one convex problem: the residual (unique) agrees to the solvers' rounding
+        np.testing.assert_allclose(box_residual(D, b), ref, atol=1e-9 * (1 + np.abs(b).max()))
+    assert 5 <= inside <= 35  # both paths were taken

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import plotly.graph_objects as go
+import plotly.io as pio
 from plotly.colors import qualitative
 from plotly.offline import get_plotlyjs
 from plotly.subplots import make_subplots
@@ -310,8 +311,9 @@ def _joint_menu(tags: list, n_traces: int, n: int, shown, arm_visible: list) -> 
                 pad=dict(b=50), showactive=True, active=0)
 
 
-def run_figure(runs: list[DisplayRun], *, title: str) -> go.Figure:
-    """The time series of ``runs`` on one time axis, with the arm in 3D where a run has kinematics.
+def run_figure(runs: list[DisplayRun], *, title: str) -> dict:
+    """The time series of ``runs`` on one time axis, with the arm in 3D where a run has kinematics, as a Plotly
+    figure specification (``{"data", "layout", "frames"}``; :func:`figure_html` writes it).
 
     Panels (those some run recorded): tracking error with the certificate
     band, ``s`` with ``±Φ``, ``k``, the commanded torque with the actuators'
@@ -353,17 +355,19 @@ def run_figure(runs: list[DisplayRun], *, title: str) -> go.Figure:
                       legend=dict(orientation="h", x=0, y=-60 / (250 * len(panels)), yanchor="top",
                                   entrywidth=0.33, entrywidthmode="fraction"),
                       margin=dict(l=40, r=20, t=170, b=bottom))
-    arm_visible = []
+    arm_visible, frames = [], []
     if arm:
-        arm_visible = _add_arm(fig, runs, shown, refs)
+        arm_visible, frames = _add_arm(fig, runs, shown, refs)
     fig.update_layout(updatemenus=list(fig.layout.updatemenus) + [_joint_menu(tags, len(fig.data), n, shown,
                                                                               arm_visible)])
-    return fig
+    spec = fig.to_dict()
+    spec["frames"] = frames
+    return spec
 
 
-def _add_arm(fig, runs, shown, refs) -> list:
-    """The 3D arm, its animation frames (arm and cursors) and the play/pause buttons and slider; returns the
-    visibility of its traces (for the joint menu)."""
+def _add_arm(fig, runs, shown, refs) -> tuple[list, list]:
+    """The 3D arm, the play/pause buttons and the slider; returns the visibility of its traces (for the joint
+    menu) and its animation frames (arm and cursors, as plain dicts)."""
     t_end = max(float(r.result.t[-1]) for r in runs)
     times = np.linspace(float(runs[0].result.t[0]), t_end, FRAMES)
     per_time, box = _arm_frames(runs, times)
@@ -371,9 +375,9 @@ def _add_arm(fig, runs, shown, refs) -> list:
     for trace in _arm_traces(per_time[0], runs, shown):
         fig.add_trace(trace, row=1, col=1)
     idx = list(range(first, len(fig.data)))
-    # plain dicts: plotly builds (and checks) each frame once, in the setter
-    fig.frames = [dict(name=f"{k}", data=_arm_positions(entry), traces=idx, layout=dict(shapes=_cursor(refs, float(tf))))
-                  for k, (tf, entry) in enumerate(zip(times, per_time))]
+    # plain dicts, never plotly objects: building and checking a hundred frames was the slowest part of a report
+    frames = [dict(name=f"{k}", data=_arm_positions(entry), traces=idx, layout=dict(shapes=_cursor(refs, float(tf))))
+              for k, (tf, entry) in enumerate(zip(times, per_time))]
     top = 0.4 if len(refs) >= 3 else 0.0  # beside tall panels, the square view sits at the top
     fig.update_layout(scene=dict(**_scene_box(box), domain=dict(x=[0.0, 0.4], y=[top, 1.0])),
                       shapes=_cursor(refs, float(times[0])))
@@ -389,7 +393,7 @@ def _add_arm(fig, runs, shown, refs) -> list:
                       suffix=" s"), pad=dict(t=0, b=10),
                       steps=[dict(label=f"{tf:.3g}", method="animate", args=[[f"{k}"], step])
                              for k, tf in enumerate(times)])])
-    return [trace.visible for trace in fig.data[first:]]
+    return [trace.visible for trace in fig.data[first:]], frames
 
 
 def sweep_figure(points: list[dict], *, x_label: str, title: str, marks: list[dict] | None = None) -> go.Figure:
@@ -490,8 +494,9 @@ def html_document(title: str, body: list[str]) -> str:
             + "\n".join(body) + "\n</body></html>\n")
 
 
-def figure_html(fig: go.Figure, div_id: str) -> str:
-    """One figure as a ``<div>`` for :func:`html_document` (plotly.js is in the page's head)."""
-    return '<div class="figure">' + fig.to_html(full_html=False, include_plotlyjs=False, div_id=div_id,
-                                                 auto_play=False,
+def figure_html(fig: go.Figure | dict, div_id: str) -> str:
+    """One figure (a Plotly figure, or a specification as :func:`run_figure` gives) as a ``<div>`` for
+    :func:`html_document` (plotly.js is in the page's head)."""
+    return '<div class="figure">' + pio.to_html(fig, full_html=False, include_plotlyjs=False, div_id=div_id,
+                                                 auto_play=False, validate=False,
                                                  config={"displaylogo": False, "responsive": True}) + "</div>"

@@ -287,6 +287,13 @@ def read_table(out: str | Path) -> pa.Table:
     return pq.read_table(Path(out) / "table", schema=SCHEMA)
 
 
+def _run_and_write(spec: dict, designs: str, table_dir: Path) -> str:
+    """:func:`run_one` then :func:`write_rows`, in a local worker process; returns the run id."""
+    run_id, rows = run_one(spec, designs)
+    write_rows(table_dir, run_id, rows)
+    return run_id
+
+
 def _end_with_parent(parent: int) -> None:
     """In a pool worker: exit as soon as the process that started it is gone (e.g. killed with SIGKILL)."""
     def watch():
@@ -342,10 +349,12 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
             write_rows(table_dir, *run_one(spec, designs))
             bar.update()
     else:
+        # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the
+        # same cores, only counts them
         with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),)) as pool:
-            futures = [pool.submit(run_one, s, folder) for s in todo]
+            futures = [pool.submit(_run_and_write, s, folder, table_dir) for s in todo]
             for fut in as_completed(futures):
-                write_rows(table_dir, *fut.result())
+                fut.result()
                 bar.update()
     bar.close()
     return len(todo)

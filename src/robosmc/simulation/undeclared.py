@@ -108,10 +108,23 @@ def _plant_effects(plant) -> dict:
             "limits": plant.torque_limits, "disturbance": disturbance, "has_disturbance": plant.disturbance is not None}
 
 
+def box_residual(D: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``b - D x`` at the least-squares ``x`` in the box ``|x_i| <= 1``: what of ``b`` the set ``{D x}`` misses.
+
+    The unconstrained least-squares point when it lies in the box (the
+    problem is convex, so it is then the bounded optimum too, and SciPy,
+    0.2 s to import, is not needed); else SciPy's bounded least squares.
+    """
+    x = np.linalg.lstsq(D, b, rcond=None)[0]
+    if np.abs(x).max(initial=0.0) > 1.0:
+        from scipy.optimize import lsq_linear
+
+        x = lsq_linear(D, b, bounds=(-1.0, 1.0), method="bvls", tol=1e-14).x
+    return b - D @ x
+
+
 def _outside_set(plant, controller) -> list[Undeclared]:
     """The plant's inertial parameters outside the declared box (Pinocchio plants; per link, the worst residual)."""
-    from scipy.optimize import lsq_linear
-
     true_model = getattr(plant, "model", None)
     if true_model is None or not hasattr(true_model, "parameters") or not hasattr(controller, "model"):
         return []
@@ -121,9 +134,7 @@ def _outside_set(plant, controller) -> list[Undeclared]:
     if unc is None or unc.weights.size == 0:
         resid = theta - nominal
     else:
-        D = unc.directions * unc.weights
-        fit = lsq_linear(D, theta - nominal, bounds=(-1.0, 1.0), method="bvls", tol=1e-14)
-        resid = theta - nominal - D @ fit.x
+        resid = box_residual(unc.directions * unc.weights, theta - nominal)
     n = plant.n
     out = []
     for l in range(n):
