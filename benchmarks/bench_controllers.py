@@ -9,7 +9,9 @@ is reported, best of ``--repeat`` runs, beside the bare computed-torque law
 measured in the same run (the quintic's plain formula and one Pinocchio
 RNEA pass). Targets (issue 15), on the Panda against the bare law: computed
 torque <= 1.5x, suction simplified <= 2.5x, exact <= 4x; a 12-DOF chain
-shows the growth with n.
+shows the growth with n. The controllers beyond the papers (Slotine–Li
+adaptive, three regressor calls a step; super-twisting, one RNEA pass) are
+given against computed torque in the same run.
 
 Run: ``python benchmarks/bench_controllers.py``.
 """
@@ -24,7 +26,7 @@ from importlib import metadata
 import numpy as np
 import pinocchio as pin
 
-from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.controllers import AdaptiveSliding, ComputedTorque, SuctionController, SuperTwisting
 from robosmc.models import RobotModel, load
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic, lkc_trajectory
@@ -119,7 +121,7 @@ def main() -> None:
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}")
     print(f"{'robot':8s} {'n':>2s} {'bare (us)':>9s} {'CT (us)':>8s} {'ratio':>6s} {'simplified':>10s} {'ratio':>6s} "
-          f"{'exact':>8s} {'ratio':>6s}")
+          f"{'exact':>8s} {'ratio':>6s} {'adaptive':>9s} {'/CT':>5s} {'twisting':>9s} {'/CT':>5s}")
     all_cases = cases()
     all_cases["chain12"] = (chain(12), Quintic(tuple([0.1] * 12), tuple([0.5] * 12), 1.0))
     for name, (model, traj) in all_cases.items():
@@ -134,9 +136,15 @@ def main() -> None:
         for gains in ("simplified", "exact"):
             ctrl = SuctionController(unc, traj, bandwidth=20.0, period=T, gains=gains, balance="dynamic")
             times[gains] = median_step_us(plant, ctrl, traj, duration, args.repeat)
-        print(f"{name:8s} {model.n:2d} {bare:9.2f} {times['ct']:8.2f} {times['ct'] / bare:6.2f} "
+        times["adaptive"] = median_step_us(plant, AdaptiveSliding(unc, traj, bandwidth=20.0, period=T), traj,
+                                           duration, args.repeat)
+        times["twisting"] = median_step_us(plant, SuperTwisting(unc, traj, bandwidth=20.0, period=T, L=100.0), traj,
+                                           duration, args.repeat)
+        ct = times["ct"]
+        print(f"{name:8s} {model.n:2d} {bare:9.2f} {ct:8.2f} {ct / bare:6.2f} "
               f"{times['simplified']:10.2f} {times['simplified'] / bare:6.2f} {times['exact']:8.2f} "
-              f"{times['exact'] / bare:6.2f}")
+              f"{times['exact'] / bare:6.2f} {times['adaptive']:9.2f} {times['adaptive'] / ct:5.2f} "
+              f"{times['twisting']:9.2f} {times['twisting'] / ct:5.2f}")
 
 
 if __name__ == "__main__":

@@ -55,6 +55,34 @@ def test_each_kind_of_error_names_its_key(change, message):
         validate(with_(change))
 
 
+ADAPTIVE = {"kind": "adaptive", "bandwidth": 10.0, "period": 0.001, "uncertainty": {"inertia": 0.1, "payload": 0.2}}
+TWISTING = {"kind": "super-twisting", "bandwidth": 10.0, "period": 0.001, "uncertainty": {"inertia": 0.1}}
+
+
+@pytest.mark.parametrize("entry, change, message", [
+    (ADAPTIVE, {"dead_zone": -0.1}, r"controllers\[2\]\.dead_zone: must be >= 0, got -0.1"),
+    (ADAPTIVE, {"adaptation_rate": 0.0}, r"controllers\[2\]\.adaptation_rate: must be > 0"),
+    (ADAPTIVE, {"samples": 1}, r"controllers\[2\]\.samples: must be >= 2"),
+    (TWISTING, {"L": [1.0, -1.0]}, r"controllers\[2\]\.L\[1\]: must be >= 0, got -1.0"),
+    (TWISTING, {"gain": 1.0}, r"controllers\[2\]\.gain: unknown key"),
+])
+def test_the_controllers_beyond_the_papers_are_validated_like_the_others(entry, change, message):
+    sc = copy.deepcopy(MINIMAL)
+    sc["controllers"].append({**entry, **change})
+    with pytest.raises(ScenarioError, match=message):
+        validate(sc)
+
+
+def test_adaptive_and_super_twisting_run_from_a_scenario():
+    sc = copy.deepcopy(MINIMAL)
+    sc["controllers"] += [ADAPTIVE, {**TWISTING, "k1": 5.0, "k2": 20.0}]
+    results, entries, refused = simulate_scenario(validate(sc))
+    assert not refused and len(entries) == 4 and not any(e["diverged"] for e in entries.values())
+    adaptive, twisting = (e["params"]["controller"] for e in list(entries.values())[2:])
+    assert adaptive["name"] == "adaptive" and len(adaptive["Gamma"]) == 3  # two links and the payload
+    assert twisting["k1"] == [5.0, 5.0] and twisting["k2"] == [20.0, 20.0]
+
+
 def test_errors_found_while_building_name_their_key():
     with pytest.raises(ScenarioError, match=r"trajectory\.start: has 3 entries, the robot has 2 joints"):
         build(validate(with_({"trajectory.start": [0, 0, 0]})))

@@ -1,12 +1,16 @@
-"""Controllers: the sampled-controller contract, baselines, sliding laws."""
+"""Controllers: the sampled-controller contract, baselines, sliding laws, and beyond the papers: Slotine–Li adaptive
+sliding control and super-twisting."""
 
+from .adaptive import AdaptiveSliding, slotine_li_regressor
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
 from .lkc import LKCController
 from .suction import SuctionController, SuctionDesign
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_desired_gain, channel_law, sat, surface
+from .super_twisting import SuperTwisting, perturbation_rate, super_twisting_gains, super_twisting_step
 
 __all__ = [
+    "AdaptiveSliding",
     "LAWS",
     "LKCController",
     "PD",
@@ -17,9 +21,14 @@ __all__ = [
     "SlidingController",
     "SuctionController",
     "SuctionDesign",
+    "SuperTwisting",
     "TrackingController",
     "channel_law",
     "channel_desired_gain",
     "sat",
+    "perturbation_rate",
+    "slotine_li_regressor",
+    "super_twisting_gains",
+    "super_twisting_step",
     "surface",
 ]

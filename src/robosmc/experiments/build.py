@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import PD, ComputedTorque, LKCController, SuctionController
+from ..controllers import PD, AdaptiveSliding, ComputedTorque, LKCController, SuctionController, SuperTwisting
 from ..errors import RobosmcError
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..simulation import Plant, StructuralMode
@@ -239,6 +239,13 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                                   friction=NominalFriction.of_file(model) if c["file_friction"] else None)
         if kind == "suction":
             return build_suction(c, model, traj, horizon, designs, key)
+        if kind == "adaptive":
+            return AdaptiveSliding(build_uncertainty(c["uncertainty"], model), traj, bandwidth=c["bandwidth"],
+                                   period=c["period"], adaptation_rate=c["adaptation_rate"],
+                                   dead_zone=c["dead_zone"], samples=c["samples"])
+        if kind == "super-twisting":
+            return SuperTwisting(build_uncertainty(c["uncertainty"], model), traj, bandwidth=c["bandwidth"],
+                                 period=c["period"], L=c["L"], k1=c["k1"], k2=c["k2"])
         return LKCController(model, traj, fast_period=c["fast_period"], slow_period=c["slow_period"], Kv=c["Kv"],
                              Kp=c["Kp"], ks=c["ks"], ko=c["ko"], Delta=c["Delta"], gamma=c["gamma"],
                              precompute=c["precompute"], horizon=horizon)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import LKCController, SuctionController
+from ..controllers import AdaptiveSliding, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
 from ..simulation import simulate, undeclared
@@ -198,7 +198,16 @@ def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -
             lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "
                          f"epsilon (15) = 1e{fb.log10_epsilon:.1f}; L1: ||[e; de]|| <= {fb.l1_state:.4g} gamma, "
                          f"|e_i| <= {fb.l1_error.max():.4g} gamma (gamma = {ctrl.gamma:g})")
-        elif getattr(ctrl, "bandwidth", None) is not None:
+        elif isinstance(ctrl, AdaptiveSliding):
+            lines.append(f"  adaptive (Slotine-Li): K_D = sqrt(lambda) R(q) sqrt(lambda) (smallest eigenvalue on "
+                         f"the motion {ctrl.damping_min:.4g} N m s/rad), dead zone ||s|| <= "
+                         f"{ctrl.dead_zone:.4g} rad/s (max ||d_max|| {ctrl.torque_bound_max:.4g} N m on the motion), "
+                         f"adaptation rate {ctrl.adaptation_rate:g} 1/s; no precision is certified")
+        elif isinstance(ctrl, SuperTwisting):
+            lines.append(f"  super-twisting: L = {np.round(ctrl.L, 4).tolist()} rad/s^3 (estimated, not bounded), "
+                         f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no precision "
+                         f"is certified")
+        if getattr(ctrl, "bandwidth", None) is not None and not isinstance(ctrl, SuctionController):
             lam = float(np.max(ctrl.bandwidth))
             if lam > lim.value:
                 lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")

@@ -15,7 +15,8 @@ The sections: ``name``, ``duration`` (s), ``seed``, ``settle_time``;
 its keys); ``[plant]`` (engine, perturbation or seeded random draw, payload,
 friction, torque limits, lag, delay, structural modes, disturbance, noise);
 ``[simulation]``; ``[outputs]``; one or more ``[[controllers]]`` (``kind`` =
-pd, computed-torque, suction with its ``[controllers.uncertainty]``, lkc).
+pd, computed-torque, suction, adaptive and super-twisting, each of these three
+with its ``[controllers.uncertainty]``, lkc).
 Every key with its type, range and default: ``robosmc schema`` (or
 :data:`SCENARIO` here); complete files: ``examples/*.toml``.
 """
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import tomli_w
 
-from ..controllers import PD, ComputedTorque, LKCController, SuctionController
+from ..controllers import PD, AdaptiveSliding, ComputedTorque, LKCController, SuctionController, SuperTwisting
 from ..controllers.suction import GAINS, SCALINGS, SURFACES
 from ..design import METHODS
 from ..models import BUNDLED
@@ -72,6 +73,14 @@ CONTROLLER_KEYS = {
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
         "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set")},
+    "adaptive": {**COMMON, **from_signature(AdaptiveSliding, {
+        "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "adaptation_rate": POSITIVE, "dead_zone": NONNEG,
+        "samples": Num(2, integer=True)}),
+        "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared set the estimate stays in")},
+    "super-twisting": {**COMMON, **from_signature(SuperTwisting, {
+        "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "L": Vector(NONNEG), "k1": Vector(NONNEG),
+        "k2": Vector(NONNEG)}),
+        "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared set L is estimated over")},
     "lkc": {**COMMON, **from_signature(LKCController, {
         "fast_period": POSITIVE, "slow_period": POSITIVE, "Kv": Gain(), "Kp": Gain(), "ks": POSITIVE,
         "ko": NONNEG, "Delta": POSITIVE, "gamma": POSITIVE, "precompute": BOOLEAN})},
