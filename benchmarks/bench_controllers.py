@@ -11,7 +11,10 @@ RNEA pass). Targets (issue 15), on the Panda against the bare law: computed
 torque <= 1.5x, suction simplified <= 2.5x, exact <= 4x; a 12-DOF chain
 shows the growth with n. The controllers beyond the papers (Slotine–Li
 adaptive, three regressor calls a step; super-twisting, one RNEA pass) are
-given against computed torque in the same run.
+given against computed torque in the same run, and so is suction on the set
+estimated on line (``EstimatingSuction``: the exact step plus one
+set-membership update; its median step, and its slowest, a redesign of the
+set, which a real-time loop would run beside the loop, not in it).
 
 Run: ``python benchmarks/bench_controllers.py``.
 """
@@ -26,7 +29,7 @@ from importlib import metadata
 import numpy as np
 import pinocchio as pin
 
-from robosmc.controllers import AdaptiveSliding, ComputedTorque, SuctionController, SuperTwisting
+from robosmc.controllers import AdaptiveSliding, ComputedTorque, EstimatingSuction, SuctionController, SuperTwisting
 from robosmc.models import RobotModel, load
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic, lkc_trajectory
@@ -56,8 +59,8 @@ def cases():
     return out
 
 
-def median_step_us(plant, ctrl, traj, duration: float, repeat: int) -> float:
-    """Median wall time of ``ctrl.step`` over a closed-loop run, best of ``repeat`` runs."""
+def median_step_us(plant, ctrl, traj, duration: float, repeat: int, stat=np.median) -> float:
+    """Median (or ``stat``) wall time of ``ctrl.step`` over a closed-loop run, best of ``repeat`` runs."""
     best = float("inf")
     for _ in range(repeat):
         times = []
@@ -74,7 +77,7 @@ def median_step_us(plant, ctrl, traj, duration: float, repeat: int) -> float:
             simulate(plant, ctrl, traj, duration=duration)
         finally:
             del ctrl._advance  # back to the class's method
-        best = min(best, float(np.median(times)))
+        best = min(best, float(stat(times)))
     return 1e6 * best
 
 
@@ -121,7 +124,8 @@ def main() -> None:
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}")
     print(f"{'robot':8s} {'n':>2s} {'bare (us)':>9s} {'CT (us)':>8s} {'ratio':>6s} {'simplified':>10s} {'ratio':>6s} "
-          f"{'exact':>8s} {'ratio':>6s} {'adaptive':>9s} {'/CT':>5s} {'twisting':>9s} {'/CT':>5s}")
+          f"{'exact':>8s} {'ratio':>6s} {'adaptive':>9s} {'/CT':>5s} {'twisting':>9s} {'/CT':>5s} "
+          f"{'estimating':>10s} {'/CT':>5s} {'redesign (ms)':>13s}")
     all_cases = cases()
     all_cases["chain12"] = (chain(12), Quintic(tuple([0.1] * 12), tuple([0.5] * 12), 1.0))
     for name, (model, traj) in all_cases.items():
@@ -140,11 +144,17 @@ def main() -> None:
                                            duration, args.repeat)
         times["twisting"] = median_step_us(plant, SuperTwisting(unc, traj, bandwidth=20.0, period=T, L=100.0), traj,
                                            duration, args.repeat)
+        def estimating():
+            return EstimatingSuction(unc, traj, bandwidth=20.0, period=T, acceleration_max=200.0)
+
+        times["estimating"] = median_step_us(plant, estimating(), traj, duration, args.repeat)
+        times["redesign"] = median_step_us(plant, estimating(), traj, duration, 1, stat=np.max)
         ct = times["ct"]
         print(f"{name:8s} {model.n:2d} {bare:9.2f} {ct:8.2f} {ct / bare:6.2f} "
               f"{times['simplified']:10.2f} {times['simplified'] / bare:6.2f} {times['exact']:8.2f} "
               f"{times['exact'] / bare:6.2f} {times['adaptive']:9.2f} {times['adaptive'] / ct:5.2f} "
-              f"{times['twisting']:9.2f} {times['twisting'] / ct:5.2f}")
+              f"{times['twisting']:9.2f} {times['twisting'] / ct:5.2f} {times['estimating']:10.2f} "
+              f"{times['estimating'] / ct:5.2f} {times['redesign'] / 1e3:13.1f}")
 
 
 if __name__ == "__main__":

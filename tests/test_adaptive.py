@@ -76,7 +76,7 @@ def test_the_lyapunov_function_does_not_increase():
     traj = lkc_trajectory()
     true, x_star = in_set(unc, np.random.default_rng(3))
     ctrl = AdaptiveSliding(unc, traj, bandwidth=20.0, period=1e-3, adaptation_rate=5.0)
-    assert ctrl.dead_zone == 0.0  # nothing beyond the inertias is declared
+    assert ctrl.dead_zone is None  # the state's own test: nothing beyond the inertias is declared, so it adapts
     q0 = traj.evaluate(0.0)[0] + np.array([0.02, -0.03, 0.04])
     res = simulate(Plant(true), ctrl, traj, duration=1.0, q0=q0)
     s, x = res.signals["s"], res.signals["estimate"]
@@ -124,16 +124,28 @@ def test_the_dead_zone_stops_adaptation_and_the_drift():
     assert none.signals["adapting"].mean() > 0.9 and np.abs(none.signals["estimate"][-1]).max() > 1e-3
 
 
-def test_the_default_dead_zone_is_the_declared_torque_bound_over_the_damping():
-    """``s_0 = max ‖d_max(X_d)‖ / min λ_min(K_D(q_d))``, ``K_D = λ R̂`` (theory §5.1), recomputed here from the
-    declaration."""
+def test_the_default_dead_zone_adapts_exactly_where_the_lyapunov_rate_is_negative():
+    """Default: adapt iff ``sᵀ K_D(q) s > |s|ᵀ d_max(q, q̇)`` (theory §5.1), ``K_D = Λ½ R̂ Λ½`` and ``d_max``
+    recomputed here from the declaration, at random states: on both sides of the test, and never at ``s = 0``."""
     unc = ModelUncertainty.links(load("lkc3"), 0.2, payload=0.5, viscous=0.01, coulomb=0.02, disturbance=0.05)
     traj = lkc_trajectory()
-    ctrl = AdaptiveSliding(unc, traj, bandwidth=20.0, period=1e-3, samples=101)
-    states = [traj.evaluate(t) for t in np.linspace(0, traj.duration, 101)]
-    d_bar = max(np.linalg.norm(unc.torque_bound(q, qd)) for q, qd, _ in states)
-    k_min = min(np.linalg.eigvalsh(20.0 * unc.nominal.mass_matrix(q))[0] for q, _, _ in states)
-    assert ctrl.dead_zone == pytest.approx(d_bar / k_min, rel=1e-10) and ctrl.dead_zone > 0
+    rng = np.random.default_rng(4)
+    seen = set()
+    for _ in range(200):
+        ctrl = AdaptiveSliding(unc, traj, bandwidth=20.0, period=1e-3, samples=11)
+        t = float(rng.uniform(0, traj.duration))
+        q_d, qd_d, _ = traj.evaluate(t)
+        scale = 10.0 ** rng.uniform(-4, -1)
+        q, qd = q_d + scale * rng.standard_normal(3), qd_d + 10 * scale * rng.standard_normal(3)
+        ctrl.step(t, q, qd)
+        s = ctrl.signals()["s"][-1]
+        K = 20.0 * unc.nominal.mass_matrix(q)
+        want = s @ K @ s > np.abs(s) @ unc.torque_bound(q, qd)
+        got = bool(ctrl.signals()["adapting"][-1, 0])
+        assert got == want, (s, q, qd)
+        assert got == bool(np.any(ctrl.estimate != 0))  # it moved exactly when it adapted
+        seen.add(got)
+    assert seen == {True, False}  # both sides were tested
 
 
 EXCITING = Sinusoid(offset=(0.0, 0.3, 0.2), amplitude=(0.6, 0.5, 0.6), frequency=(0.37, 0.53, 0.71), duration=10.0)

@@ -13,7 +13,7 @@ import robosmc
 
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
-ORDER = ["cli", "experiments", "plots", "simulation", "controllers", "design", "uncertainty", "models",
+ORDER = ["cli", "experiments", "plots", "simulation", "controllers", "design", "estimation", "uncertainty", "models",
          "trajectories", "timing", "errors"]
 
 
@@ -35,7 +35,8 @@ def test_every_public_name_has_a_docstring():
     assert not missing, missing
 
 
-PUBLIC = ["robosmc.models", "robosmc.trajectories", "robosmc.uncertainty", "robosmc.design", "robosmc.controllers",
+PUBLIC = ["robosmc.models", "robosmc.trajectories", "robosmc.uncertainty", "robosmc.design", "robosmc.estimation",
+          "robosmc.controllers",
           "robosmc.simulation", "robosmc.experiments", "robosmc.plots", "robosmc.errors", "robosmc.timing"]
 
 

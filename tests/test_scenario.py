@@ -57,6 +57,8 @@ def test_each_kind_of_error_names_its_key(change, message):
 
 ADAPTIVE = {"kind": "adaptive", "bandwidth": 10.0, "period": 0.001, "uncertainty": {"inertia": 0.1, "payload": 0.2}}
 TWISTING = {"kind": "super-twisting", "bandwidth": 10.0, "period": 0.001, "uncertainty": {"inertia": 0.1}}
+ESTIMATING = {"kind": "suction", "bandwidth": 10.0, "period": 0.001, "uncertainty": {"inertia": 0.05, "payload": 0.2},
+              "estimation": {"acceleration_max": 100.0}}
 
 
 @pytest.mark.parametrize("entry, change, message", [
@@ -65,6 +67,13 @@ TWISTING = {"kind": "super-twisting", "bandwidth": 10.0, "period": 0.001, "uncer
     (ADAPTIVE, {"samples": 1}, r"controllers\[2\]\.samples: must be >= 2"),
     (TWISTING, {"L": [1.0, -1.0]}, r"controllers\[2\]\.L\[1\]: must be >= 0, got -1.0"),
     (TWISTING, {"gain": 1.0}, r"controllers\[2\]\.gain: unknown key"),
+    (ESTIMATING, {"estimation": {}}, r"controllers\[2\]\.estimation\.acceleration_max: required"),
+    (ESTIMATING, {"estimation": {"acceleration_max": 1.0, "shrink": 2.0}},
+     r"controllers\[2\]\.estimation\.shrink: must be <= 1"),
+    (ESTIMATING, {"estimation": {"acceleration_max": [1.0, -2.0]}},
+     r"controllers\[2\]\.estimation\.acceleration_max\[1\]: must be > 0"),
+    (ESTIMATING, {"estimation": {"acceleration_max": 1.0, "rate": 2.0}},
+     r"controllers\[2\]\.estimation\.rate: unknown key"),
 ])
 def test_the_controllers_beyond_the_papers_are_validated_like_the_others(entry, change, message):
     sc = copy.deepcopy(MINIMAL)
@@ -81,6 +90,19 @@ def test_adaptive_and_super_twisting_run_from_a_scenario():
     adaptive, twisting = (e["params"]["controller"] for e in list(entries.values())[2:])
     assert adaptive["name"] == "adaptive" and len(adaptive["Gamma"]) == 3  # two links and the payload
     assert twisting["k1"] == [5.0, 5.0] and twisting["k2"] == [20.0, 20.0]
+
+
+def test_suction_with_estimation_runs_from_a_scenario_and_its_build_errors_name_the_table():
+    sc = copy.deepcopy(MINIMAL)
+    sc["controllers"].append(ESTIMATING)
+    results, entries, refused = simulate_scenario(validate(sc))
+    assert not refused and len(entries) == 3
+    est = list(entries.values())[2]["params"]["controller"]
+    assert est["name"] == "suction-estimating" and est["estimator"]["intervals_used"] == 199
+    bad = copy.deepcopy(MINIMAL)
+    bad["controllers"].append({**ESTIMATING, "estimation": {"acceleration_max": 1.0, "events": [0.0005]}})
+    with pytest.raises(ScenarioError, match=r"controllers\[2\].*events must be times"):
+        build(validate(bad))
 
 
 def test_errors_found_while_building_name_their_key():

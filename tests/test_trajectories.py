@@ -37,7 +37,8 @@ def test_derivatives_match_central_differences(name, u):
     np.testing.assert_allclose((traj.jerk(t + h) - traj.jerk(t - h)) / (2 * h), traj.snap(t),
                                atol=1e-4 * max(1, np.abs(traj.snap(t)).max()))
     D = traj.derivatives(t, 4)
-    np.testing.assert_array_equal(D[3], traj.jerk(t))
+    # the scalar path (derivatives) and the vectorised one (jerk) round differently: 1 ulp was seen (u = 0.55)
+    np.testing.assert_allclose(D[3], traj.jerk(t), rtol=4 * np.finfo(float).eps, atol=0)
 
 
 def test_vectorised_shapes_match_scalar_calls():

@@ -405,3 +405,30 @@ def plot_tightness(tightness: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_estimated_interval(t: np.ndarray, lower: np.ndarray, upper: np.ndarray, truth: np.ndarray, path: str | Path,
+                            *, title: str, ylabel: str, events=()) -> Path:
+    """An estimated interval against time (shaded) with the true value (a line) and dotted event times.
+
+    Parameters
+    ----------
+    t : (N,) array
+        Times (s).
+    lower, upper, truth : (N,) arrays
+        The interval's ends and the truth at each time (one unit, ``ylabel``).
+    path : str or Path
+        The PNG file.
+    title, ylabel : str
+    events : sequence of float
+        Times drawn as dotted vertical lines (a payload picked up).
+    """
+    fig, axes = _panels(1, title)
+    ax = axes[0]
+    ax.fill_between(t, lower, upper, color="tab:blue", alpha=0.3, step="post", label="estimated set")
+    ax.plot(t, truth, color="k", lw=1.2, label="truth")
+    for e in events:
+        ax.axvline(e, color="tab:red", ls=":", lw=1.0)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    return _finish(fig, axes, Path(path))

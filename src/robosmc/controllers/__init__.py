@@ -1,9 +1,10 @@
 """Controllers: the sampled-controller contract, baselines, sliding laws, and beyond the papers: Slotine–Li adaptive
-sliding control and super-twisting."""
+sliding control, super-twisting, and suction on a set estimated on line."""
 
 from .adaptive import AdaptiveSliding, slotine_li_regressor
 from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
+from .estimating import EstimatingSuction
 from .lkc import LKCController
 from .suction import SuctionController, SuctionDesign
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_desired_gain, channel_law, sat, surface
@@ -15,6 +16,7 @@ __all__ = [
     "LKCController",
     "PD",
     "ComputedTorque",
+    "EstimatingSuction",
     "Controller",
     "SignalLog",
     "SlidingChannel",

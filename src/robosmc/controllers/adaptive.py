@@ -14,14 +14,15 @@ declared set: ``θ̂ = θ̂_0 + D x`` with the declaration's directions
 ``D = [w_d φ_d]`` and ``|x_d| <= 1`` (so every estimate is a physically
 consistent robot of the set), and
 
-    ẋ = Proj(-Γ Dᵀ Yᵀ s)   while ‖s‖ > s_0,   ẋ = 0 inside the dead zone ‖s‖ <= s_0,
+    ẋ = Proj(-Γ Dᵀ Yᵀ s)   while sᵀ K_D(q) s > |s|ᵀ d_max(q, q̇),   ẋ = 0 otherwise (the dead zone),
 
 ``Proj`` the projection onto the box (a component at its bound does not
-move outwards). ``V = ½ sᵀ R s + ½ x̃ᵀ Γ⁻¹ x̃`` then has ``V̇ <= -sᵀ K_D s +
-‖s‖ d̄`` while adapting, negative outside ``‖s‖ > d̄ / λ_min(K_D)``, the dead
-zone's default radius (``λ_min`` over the motion) (``d̄``: the declared torque bound ``‖d_max‖`` along
-the motion): no drift inside it, ``s`` is driven into it, ``x`` stays in the
-box. No precision is certified: the argument is asymptotic.
+move outwards), ``d_max`` the declared bound on the torque the law does not
+model (friction beyond ``f̂``, disturbance). ``V = ½ sᵀ R s + ½ x̃ᵀ Γ⁻¹ x̃``
+then has ``V̇ <= -sᵀ K_D s + |s|ᵀ d_max < 0`` at every state where it adapts:
+no drift inside the zone, ``s`` is driven into it, ``x`` stays in the box.
+A fixed radius (``dead_zone=s_0``: adapt while ``‖s‖ > s_0``) is the
+textbook alternative. No precision is certified: the argument is asymptotic.
 """
 
 from __future__ import annotations
@@ -46,6 +47,15 @@ def slotine_li_regressor(model: RobotModel, q: np.ndarray, qd: np.ndarray, qd_r:
     symmetric), ``C(q, q̇) q̇_r = ¼ [c(q̇ + q̇_r) - c(q̇ - q̇_r)]`` (polarisation;
     gravity cancels). The last ``n`` columns, ``diag(q̈_r)``, multiply the
     armature (as in :meth:`~robosmc.models.RobotModel.regressor`).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The kinematics (its parameters are not used).
+    q, qd : (n,) arrays
+        The state.
+    qd_r, qdd_r : (n,) arrays
+        The reference velocity and acceleration.
     """
     pm, data, zero = model.pin_model, model.data, model.zero
     regressor = pin.computeJointTorqueRegressor
@@ -81,8 +91,10 @@ class AdaptiveSliding(TrackingController):
         never adapted.
     dead_zone : float or None
         ``s_0`` (rad/s, ``>= 0``): no adaptation while ``‖s‖ <= s_0``.
-        Default ``max ‖d_max(X_d)‖ / min λ_min(K_D(q_d))`` over the motion
-        (module docstring).
+        Default ``None``: the state's own test, adapt while ``sᵀ K_D(q) s >
+        |s|ᵀ d_max(q, q̇)`` (module docstring; the radius
+        ``‖d_max‖/λ_min(K_D)`` it implies is far wider where ``K_D``'s small
+        eigenvalue, a light wrist's, sets it).
     samples : int
         Desired states the defaults are computed on (``>= 2``).
 
@@ -136,8 +148,7 @@ class AdaptiveSliding(TrackingController):
         scale[acts] = 1.0 / np.maximum(y[acts] ** 2, 1e-2 * float(y.max(initial=0.0)) ** 2)
         self.Gamma = self.adaptation_rate * k_mean * scale  # diagonal of Γ
         self.torque_bound_max, self.damping_min = d_bar, k_min
-        self.dead_zone = (d_bar / k_min if dead_zone is None
-                          else check_positive("dead_zone", dead_zone, allow_zero=True))
+        self.dead_zone = None if dead_zone is None else check_positive("dead_zone", dead_zone, allow_zero=True)
         self._reset()
 
     def _reset(self) -> None:
@@ -165,10 +176,14 @@ class AdaptiveSliding(TrackingController):
         qd_r, qdd_r = qd_d - lam * e, qdd_d - lam * ed
         Y = slotine_li_regressor(self.model, q, qd, qd_r, qdd_r)
         r = self._root
-        tau = Y @ (self.theta0 + self.D @ self._x) - r * (self.model.M(q) @ (r * s))  # K_D(q) s
+        Ks = r * (self.model.M(q) @ (r * s))  # K_D(q) s
+        tau = Y @ (self.theta0 + self.D @ self._x) - Ks
         if self._friction is not None:
             tau = tau + self._friction.torque(qd)
-        adapting = float(np.linalg.norm(s) > self.dead_zone)
+        if self.dead_zone is not None:
+            adapting = float(np.linalg.norm(s) > self.dead_zone)
+        else:  # V̇ < 0 here while adapting: sᵀ K_D s > |s|ᵀ d_max (with nothing declared: wherever s ≠ 0)
+            adapting = float(s @ Ks > np.abs(s) @ self.uncertainty.torque_bound(q, qd, t))
         if adapting:
             x = self._x - self.periods[0] * self.Gamma * (self.D.T @ (Y.T @ s))
             self._x = np.clip(x, -1.0, 1.0)  # the projection onto the box (Γ diagonal)
@@ -181,5 +196,6 @@ class AdaptiveSliding(TrackingController):
         return {**super().describe(), "bandwidth": self.bandwidth.tolist(), "K_D": "sqrt(lambda) R(q) sqrt(lambda)",
                 "K_D_min_eigenvalue": self.damping_min,
                 "adaptation_rate": self.adaptation_rate, "Gamma": self.Gamma.tolist(),
-                "dead_zone": self.dead_zone, "torque_bound_max": self.torque_bound_max,
+                "dead_zone": ("s^T K_D(q) s > |s|^T d_max(q, qd)" if self.dead_zone is None else self.dead_zone),
+                "torque_bound_max": self.torque_bound_max,
                 "directions": list(self.uncertainty.labels)}

@@ -666,6 +666,44 @@ class SuctionController(TrackingController):
         if bandwidth_rate is not None:
             self._lam_dot = np.ascontiguousarray(as_vector("bandwidth_rate", bandwidth_rate, self.n))
 
+    def continue_from(self, other: "SuctionController", *, restart=None) -> None:
+        """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
+
+        The tick, ``∫e``, λ and λ̇ (and their filters), Φ, the certificate
+        filter of the layers and the ring of the last commands carry over, so
+        that Φ and the precision bound stay continuous and the delay's
+        premise keeps its history; only the design (the declared set, its
+        table and gains) is this controller's. Both must share the period,
+        the surface, the balance and the declared delay.
+
+        Parameters
+        ----------
+        other : SuctionController
+            The running controller.
+        restart : (n,) array or None
+            Restart the certificate instead: Φ becomes ``max(Φ, restart)`` and
+            the layers' filter starts in steady state for it, which is
+            rigorous when ``|s_i| <= restart_i`` held over the whole run so far
+            (the filter's premise, :class:`~robosmc.design.BoundaryLayerBound`).
+            For a switch from a design whose set did not contain the truth.
+        """
+        if not isinstance(other, SuctionController):
+            raise InvalidParameter(f"other must be a SuctionController, got {type(other).__name__}")
+        for name in ("periods", "surface", "balance", "delay_window", "n"):
+            if getattr(self, name) != getattr(other, name):
+                raise InvalidParameter(f"continue_from needs the same {name}: {getattr(self, name)!r} here, "
+                                       f"{getattr(other, name)!r} in the running controller")
+        self.tick = other.tick
+        self._int_e, self._phi = other._int_e.copy(), other._phi.copy()
+        self._lam, self._lam_dot, self._filters = other._lam, other._lam_dot, other._filters
+        self._layers, self._layers_lam = other._layers, other._layers_lam
+        self._commands, self._command_ticks = other._commands.copy(), other._command_ticks.copy()
+        if restart is not None:
+            self._phi = np.maximum(self._phi, self._positive("restart", restart))
+            self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=self.n)
+            self._layers.reset(self._phi, self._lam)
+            self._layers_lam = None
+
     # ----- the law, every tick -------------------------------------------------
     def _desired_rows(self, t: float):
         """``(tables, r)``: the desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` as one ``(9,

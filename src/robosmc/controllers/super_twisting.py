@@ -37,7 +37,13 @@ from .base import TrackingController
 
 
 def super_twisting_gains(L) -> tuple[np.ndarray, np.ndarray]:
-    """``(k_1, k_2) = (1.5 √L, 1.1 L)`` for ``|ρ̇| <= L`` (Levant 1998; Shtessel et al. 2014, §4.3)."""
+    """``(k_1, k_2) = (1.5 √L, 1.1 L)`` for ``|ρ̇| <= L`` (Levant 1998; Shtessel et al. 2014, §4.3).
+
+    Parameters
+    ----------
+    L : float or array
+        The bound on the perturbation's rate ``|ρ̇|`` (units of ``s`` per s², ``>= 0``), per channel.
+    """
     L = np.asarray(L, dtype=float)
     if np.any(~np.isfinite(L)) or np.any(L < 0):
         raise InvalidParameter(f"L must be finite and >= 0, got {L.tolist()}")
@@ -46,7 +52,19 @@ def super_twisting_gains(L) -> tuple[np.ndarray, np.ndarray]:
 
 def super_twisting_step(s: np.ndarray, v: np.ndarray, k1: np.ndarray, k2: np.ndarray,
                         period: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(w, v⁺)``: the law ``w = -k_1 |s|^½ sgn(s) + v`` now and ``v`` one period on (``v̇ = -k_2 sgn(s)``, Euler)."""
+    """``(w, v⁺)``: the law ``w = -k_1 |s|^½ sgn(s) + v`` now and ``v`` one period on (``v̇ = -k_2 sgn(s)``, Euler).
+
+    Parameters
+    ----------
+    s : array
+        The sliding variable now.
+    v : array
+        The integral state.
+    k1, k2 : arrays
+        The gains (:func:`super_twisting_gains`).
+    period : float
+        The sampling period (s).
+    """
     sign = np.sign(s)
     return -k1 * np.sqrt(np.abs(s)) * sign + v, v - period * k2 * sign
 
@@ -64,6 +82,21 @@ def perturbation_rate(unc: ModelUncertainty, trajectory: Trajectory, *, samples:
     nominal and ``plants`` random plants of the set, times ``safety``. The
     declared disturbance is taken as slowly varying (it adds nothing). An
     estimate, never a bound.
+
+    Parameters
+    ----------
+    unc : ModelUncertainty
+        The declared set.
+    trajectory : Trajectory
+        The desired motion.
+    samples : int
+        Instants on the motion (``>= 3``).
+    plants : int
+        Random plants of the set besides the nominal (``>= 0``).
+    safety : float
+        The factor on the largest rate found (``>= 1``).
+    seed : int
+        Seeds the plants' draw.
     """
     if not safety >= 1:
         raise InvalidParameter(f"safety must be >= 1, got {safety}")

@@ -20,6 +20,8 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "s85-fig5": ("s85_fig5", "Slotine (1985) Fig. 5 as a robustness sweep: computed torque vs suction"),
     "flagship": ("flagship", "make demo: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep"),
     "mujoco-validation": ("mujoco_validation", "MuJoCo as the plant: cross-check, third-party arms"),
+    "beyond-adaptive": ("beyond_adaptive", "a payload picked up: computed torque, suction (fixed box, estimated "
+                        "set), Slotine-Li adaptive, super-twisting"),
     "certificates": ("certificates", "the precision certificate on eight arms, two engines, every vertex of the declared box"),
 }
 

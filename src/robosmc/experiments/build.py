@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import PD, AdaptiveSliding, ComputedTorque, LKCController, SuctionController, SuperTwisting
+from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController, SuctionController,
+                           SuperTwisting)
 from ..errors import RobosmcError
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..simulation import Plant, StructuralMode
@@ -205,6 +206,16 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
         return known
     unc = build_uncertainty(c["uncertainty"], model)
     try:
+        if c["estimation"] is not None:  # its designs follow the estimate: none is shared
+            e = c["estimation"]
+            return EstimatingSuction(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
+                                     gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
+                                     scaling=c["scaling"], structure=c["structure"] or None,
+                                     structural_frequency=c["structural_frequency"],
+                                     sampling_delay=c["sampling_delay"], vacuous_tolerance=c["vacuous_tolerance"],
+                                     acceleration_max=e["acceleration_max"], discretisation=e["discretisation"],
+                                     shrink=e["shrink"], redesign_period=e["redesign_period"],
+                                     events=tuple(e["events"]), reopen=e["reopen"])
         ctrl = SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
                                  gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
                                  scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,

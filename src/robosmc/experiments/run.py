@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import AdaptiveSliding, LKCController, SuctionController, SuperTwisting
+from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
 from ..simulation import simulate, undeclared
@@ -199,10 +199,20 @@ def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -
                          f"epsilon (15) = 1e{fb.log10_epsilon:.1f}; L1: ||[e; de]|| <= {fb.l1_state:.4g} gamma, "
                          f"|e_i| <= {fb.l1_error.max():.4g} gamma (gamma = {ctrl.gamma:g})")
         elif isinstance(ctrl, AdaptiveSliding):
+            zone = ("s^T K_D s <= |s|^T d_max(q, qd)" if ctrl.dead_zone is None
+                    else f"||s|| <= {ctrl.dead_zone:.4g} rad/s")
             lines.append(f"  adaptive (Slotine-Li): K_D = sqrt(lambda) R(q) sqrt(lambda) (smallest eigenvalue on "
-                         f"the motion {ctrl.damping_min:.4g} N m s/rad), dead zone ||s|| <= "
-                         f"{ctrl.dead_zone:.4g} rad/s (max ||d_max|| {ctrl.torque_bound_max:.4g} N m on the motion), "
-                         f"adaptation rate {ctrl.adaptation_rate:g} 1/s; no precision is certified")
+                         f"the motion {ctrl.damping_min:.4g} N m s/rad), dead zone {zone} (max ||d_max|| "
+                         f"{ctrl.torque_bound_max:.4g} N m on the motion), adaptation rate {ctrl.adaptation_rate:g} "
+                         f"1/s; no precision is certified")
+        elif isinstance(ctrl, EstimatingSuction):
+            first = ("certifies" if ctrl.first_refusal is None
+                     else f"is refused ({ctrl.first_refusal}): a provisional design runs, its ticks void, until the "
+                          f"estimated set certifies")
+            lines.append(f"  suction on the set estimated on line: the declared set {first}; redesign when a "
+                         f"direction's half-width falls to {ctrl.shrink:g}x, at most every {ctrl.redesign_period:g} s; "
+                         f"acceleration_max {np.round(ctrl.estimator.acceleration_max, 4).tolist()} rad/s^2; "
+                         f"events {list(ctrl.events)}")
         elif isinstance(ctrl, SuperTwisting):
             lines.append(f"  super-twisting: L = {np.round(ctrl.L, 4).tolist()} rad/s^3 (estimated, not bounded), "
                          f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no precision "

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import tomli_w
 
-from ..controllers import PD, AdaptiveSliding, ComputedTorque, LKCController, SuctionController, SuperTwisting
+from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController, SuctionController,
+                           SuperTwisting)
 from ..controllers.suction import GAINS, SCALINGS, SURFACES
 from ..design import METHODS
 from ..models import BUNDLED
@@ -61,6 +62,13 @@ MOTION_TIME = Num(1e-6, hi=1e9)
 #: Noise standard deviations (rad, rad/s): beyond 1e3 nothing is measured
 NOISE = Num(0.0, hi=1e3)
 COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
+#: ``[controllers.estimation]`` of a suction controller: :class:`~robosmc.controllers.EstimatingSuction`'s own arguments
+ESTIMATION_KEYS = from_signature(EstimatingSuction, {
+    "acceleration_max": Vector(POSITIVE), "discretisation": Vector(NONNEG), "shrink": Num(0.0, True, hi=1.0),
+    "redesign_period": POSITIVE, "events": ArrayOf(NONNEG), "reopen": STRING},
+    help={"acceleration_max": "rad/s^2: bound on |qdd| inside a sampling interval",
+          "events": "s: times a payload is picked up or released (on the tick grid)"})
+
 CONTROLLER_KEYS = {
     "pd": {**COMMON, **from_signature(PD, {"bandwidth": BANDWIDTH, "period": POSITIVE,
                                            "gravity_compensation": BOOLEAN})},
@@ -72,7 +80,9 @@ CONTROLLER_KEYS = {
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
         "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
-        "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set")},
+        "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set"),
+        "estimation": Key(Table(ESTIMATION_KEYS), None, "estimate the declared set on line (set-membership) and "
+                                                        "redesign on it: docs/theory.md 5.3")},
     "adaptive": {**COMMON, **from_signature(AdaptiveSliding, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "adaptation_rate": POSITIVE, "dead_zone": NONNEG,
         "samples": Num(2, integer=True)}),

@@ -3,6 +3,7 @@
 from .integrators import rk4, solve_ivp_interval
 from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
+from .pickup import PayloadChange
 from .plant import Plant, StructuralMode
 from .protocol import Integration, ODEPlant, SimulatedPlant
 from .results import Metrics, SimulationResult, metrics
@@ -14,6 +15,7 @@ __all__ = [
     "InputMode",
     "Integration",
     "ODEPlant",
+    "PayloadChange",
     "SimulatedPlant",
     "Metrics",
     "MujocoPlant",

@@ -1,0 +1,252 @@
+"""Suction control on a declared set that shrinks during the run (docs/theory.md §5.3).
+
+At every tick a :class:`~robosmc.estimation.SetMembershipEstimator` uses the
+last sampling interval (the measured states at both ends and the torque the
+actuators held over it, known from the controller's own commands, the
+declared delay and the torque limits) to tighten the box of parameters
+consistent with every measurement. When some direction's half-width has
+fallen to ``shrink`` times the one the running design assumed (and at most
+once per ``redesign_period``), a new :class:`SuctionController` is designed
+for the re-centred, shrunk declaration
+(:meth:`~robosmc.estimation.SetMembershipEstimator.uncertainty_now`) and
+takes over the running one's state (:meth:`SuctionController.continue_from`:
+Φ, ∫e, the certificate filter and the command ring stay continuous). The
+gains, the boundary layers and the certificate of every tick are then those
+of a suction controller whose declared set contains the truth, the set
+known at that tick: the certificate holds tick by tick, and it tightens as
+the set does.
+
+A set too wide to certify (the declaration, or the set just after a
+payload change) is not refused: the controller runs a *provisional* design,
+the estimate's centre with every half-width halved until a design is
+accepted (at most 1/64), and records those ticks as void (no guarantee: the
+truth may lie outside that set). The first accepted design for the
+estimated set restarts the certificate
+(:meth:`SuctionController.continue_from` with ``restart``): Φ is raised to
+1.5x the largest ``|s_i|`` recorded so far, so the filter's premise (``|s|
+<= Φ`` over the whole past) holds.
+
+A parameter known to change at a known time (``events``: a payload picked
+up or released by the same controller's gripper) is reopened to its
+declared range one delay window before the change (the first command that
+acts on the new plant already assumes the whole range), and the intervals
+that precede the change are not used for it afterwards.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidParameter, check_positive
+from ..estimation import SetMembershipEstimator
+from ..trajectories import Trajectory
+from dataclasses import replace
+
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from .base import TrackingController
+from .suction import SuctionController
+
+
+class EstimatingSuction(TrackingController):
+    """Suction control whose declared set is the on-line set-membership estimate (module docstring).
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declaration before any measurement (the first design's).
+    trajectory : Trajectory
+    bandwidth : float or (n,) array
+        λ (rad/s), as :class:`SuctionController`.
+    period : float
+        Sampling period (s).
+    acceleration_max : float or (n,) array
+        The estimator's bound on ``|q̈|`` inside an interval (rad/s²,
+        :class:`~robosmc.estimation.SetMembershipEstimator`).
+    discretisation : float, (n,) array or None
+        Its bound on the midpoint rule's residual (N·m); default as there.
+    shrink : float
+        Redesign when a direction's half-width is at most this fraction of
+        the running design's (in ``(0, 1)``; default 0.7).
+    redesign_period : float
+        At least this long (s) between two redesigns (default 0.1 s; the
+        LKC scheme's ``T_β`` is the natural choice). A reopening event
+        redesigns at once.
+    events : sequence of float
+        Times (s, on the tick grid) at which the ``reopen`` directions change
+        (a payload picked up or released).
+    reopen : str or sequence
+        The directions an event reopens: label words or indices (default
+        ``"payload"``).
+    sampling_delay : float
+        The declared delay (s) beyond the hold: a whole number of periods
+        here (the estimator must know which command the actuators held).
+    **suction
+        Every other :class:`SuctionController` argument (``surface``,
+        ``gains``, ``bounds``, ``balance``, ``eta``, ``torque_limits``, ...);
+        ``horizon`` and ``design`` are the controller's own.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.05, payload=0.05)
+    >>> c = EstimatingSuction(unc, lkc_trajectory(), bandwidth=20.0, period=1e-3, acceleration_max=200.0)
+    >>> c.step(0.0, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0]).shape
+    (3,)
+    """
+
+    name = "suction-estimating"
+
+    def __init__(self, uncertainty: ModelUncertainty, trajectory: Trajectory, *, bandwidth, period: float,
+                 acceleration_max, discretisation=None, shrink: float = 0.7, redesign_period: float = 0.1,
+                 events=(), reopen="payload", sampling_delay: float = 0.0, **suction) -> None:
+        if not isinstance(uncertainty, ModelUncertainty):
+            raise InvalidParameter(f"uncertainty must be a ModelUncertainty, got {type(uncertainty).__name__}")
+        T = check_positive("period", period)
+        super().__init__(uncertainty.nominal, trajectory, (T,))
+        for key in ("horizon", "design"):
+            if key in suction:
+                raise InvalidParameter(f"{key!r} is the estimating controller's own (one design per set)")
+        if not (0 < shrink < 1):
+            raise InvalidParameter(f"shrink must lie in (0, 1), got {shrink!r}")
+        self.shrink = float(shrink)
+        self.redesign_period = check_positive("redesign_period", redesign_period)
+        delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
+        d = round(delay / T)
+        if abs(d * T - delay) > 1e-9 * T:
+            raise InvalidParameter(f"sampling_delay must be a whole number of periods ({T:g} s) for the estimator to "
+                                   f"know the held torque, got {delay!r} s")
+        self.delay_samples = int(d)
+        self.sampling_delay = delay
+        self.structural_frequency = suction.get("structural_frequency")
+        self._ticks_between = max(1, int(round(self.redesign_period / T)))
+        ev = np.atleast_1d(np.asarray(events, dtype=float))
+        if ev.size and (np.any(~np.isfinite(ev)) or np.any(ev < 0)
+                        or np.any(np.abs(ev / T - np.round(ev / T)) > 1e-9)):
+            raise InvalidParameter(f"events must be times >= 0 s on the tick grid (multiples of {T:g} s), got "
+                                   f"{ev.tolist()}")
+        self.events = tuple(float(e) for e in np.sort(ev))
+        self._event_ticks = tuple(int(round(e / T)) for e in self.events)
+        self.estimator = SetMembershipEstimator(uncertainty, T, acceleration_max=acceleration_max,
+                                                discretisation=discretisation)
+        self._reopen = self.estimator._indices(reopen) if self.events else []
+        self.uncertainty = uncertainty
+        self._args = dict(bandwidth=bandwidth, period=T, sampling_delay=delay, **suction)
+        # a refusal of the declaration surfaces here (a provisional design is tried, else it is raised)
+        self._first, first_ok, self.first_refusal = self._design_for(uncertainty)
+        self._first_guaranteed = first_ok
+        self.torque_limits = self._first.torque_limits
+        self._reset()
+
+    def _reset(self) -> None:
+        self.estimator.reset()
+        self._first.reset()
+        self._inner = self._first
+        self._half = np.ones(self.estimator.lower.size)  # the running design's half-widths (in x)
+        self._segments: list[dict] = []  # the signals of the designs that were replaced
+        self._last_design = 0
+        self._previous = None  # (q, q̇) of the last tick
+        self._blind_until = -1  # intervals starting before this tick are not used (an event's old plant)
+        self._pending = list(self._event_ticks)
+        self._guaranteed = self._first_guaranteed
+        self.designs = [(0.0, self.estimator.lower, self.estimator.upper, self._guaranteed)]
+
+    #: a provisional design halves every half-width at most this many times
+    PROVISIONAL_HALVINGS = 6
+
+    def _design_for(self, unc: ModelUncertainty) -> tuple[SuctionController, bool, str | None]:
+        """``(controller, guaranteed, refusal)``: the design for ``unc``, or a provisional one (module docstring)."""
+        try:
+            return SuctionController(unc, self.trajectory, **self._args), True, None
+        except UncertaintyTooLarge as exc:
+            refusal = str(exc)
+        for j in range(1, self.PROVISIONAL_HALVINGS + 1):
+            try:
+                return SuctionController(replace(unc, weights=unc.weights * 0.5 ** j), self.trajectory,
+                                         **self._args), False, refusal
+            except UncertaintyTooLarge:
+                continue
+        raise UncertaintyTooLarge(f"{refusal}; not even the set's centre with every half-width divided by "
+                                  f"{2 ** self.PROVISIONAL_HALVINGS} certifies, so no provisional design either: "
+                                  f"declare smaller friction or disturbance bounds", term="provisional")
+
+    @property
+    def inner(self) -> SuctionController:
+        """The suction controller running now (its design is the set known at its start)."""
+        return self._inner
+
+    def _held(self, j: int) -> np.ndarray | None:
+        """The torque the actuators held over the interval that starts at tick ``j``, or ``None`` if unknown."""
+        k = j - self.delay_samples
+        if k < 0:
+            return None
+        ring, ticks = self._inner._commands, self._inner._command_ticks
+        slot = k % ticks.size  # the ring keeps tick k's command at k mod its size (suction_core.delay_premise)
+        if ticks[slot] != k:
+            return None
+        tau = ring[slot]
+        return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
+
+    def _redesign(self, t: float) -> None:
+        new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
+        old = self._inner
+        restart = None
+        if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
+            past = [seg["s"] for seg in self._segments] + [old.signals()["s"]]
+            s_max = np.abs(np.concatenate(past)).max(axis=0) if sum(p.shape[0] for p in past) else np.zeros(self.n)
+            restart = np.maximum(1.5 * s_max, 1e-12)
+        new.continue_from(old, restart=restart)
+        self._segments.append(self._mark(old.signals(), self._guaranteed))
+        self._inner, self._guaranteed = new, guaranteed
+        self._half = 0.5 * (self.estimator.upper - self.estimator.lower)
+        self._last_design = self.tick
+        self.designs.append((t, self.estimator.lower, self.estimator.upper, guaranteed))
+
+    @staticmethod
+    def _mark(signals: dict, guaranteed: bool) -> dict:
+        """A segment's signals with ``certificate_void`` set where its design was provisional."""
+        if not guaranteed and "certificate_void" in signals:
+            signals = {**signals, "certificate_void": np.ones_like(signals["certificate_void"])}
+        return signals
+
+    def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        k = self.tick
+        est = self.estimator
+        if self._previous is not None and k - 1 >= self._blind_until:
+            tau = self._held(k - 1)
+            if tau is not None:
+                est.update(*self._previous, q, qd, tau)
+        self._previous = (q.copy(), qd.copy())
+        redesign = False
+        # an event at tick e: the command of tick e - d is the first to act on the changed plant
+        while self._pending and k >= self._pending[0] - self.delay_samples:
+            e = self._pending.pop(0)
+            est.reopen(self._reopen)
+            self._blind_until = e
+            redesign = True
+        if not redesign and k - self._last_design >= self._ticks_between:
+            redesign = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
+        if redesign:
+            self._redesign(t)
+        tau = self._inner._advance(t, q, qd)
+        self.log.record("estimate_lower", est._lo)  # record copies
+        self.log.record("estimate_upper", est._hi)
+        self.log.record("redesign", [float(redesign)])
+        self.log.record("guaranteed", [float(self._guaranteed)])
+        return tau
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """The running designs' signals end to end (every :class:`SuctionController` signal), with
+        ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign`` and
+        ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there)."""
+        parts = self._segments + [self._mark(self._inner.signals(), self._guaranteed)]
+        keys = set(parts[0]).intersection(*parts[1:])
+        out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
+        return {**out, **super().signals()}
+
+    def describe(self) -> dict:
+        return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),
+                "shrink": self.shrink, "redesign_period": self.redesign_period, "events": list(self.events),
+                "redesigns": len(self.designs) - 1, "first_refusal": self.first_refusal,
+                "designs": [{"t": t, "lower": lo.tolist(), "upper": hi.tolist(), "guaranteed": g}
+                            for t, lo, hi, g in self.designs]}

@@ -1,0 +1,366 @@
+"""Guaranteed (set-membership) estimation of the declared uncertain parameters (docs/theory.md §5.3).
+
+A :class:`~robosmc.uncertainty.ModelUncertainty` declares the true
+parameter vector as ``θ = θ̂_0 + D x`` with ``D = [w_d φ_d]`` and every
+``|x_d| <= 1`` (a box). Over one sampling interval ``[t_0, t_1]`` of length
+``T`` the actuators hold one torque ``τ̄`` (the zero-order hold, after any
+delay and saturation), so the exact average of the equation of motion is
+
+    τ̄ = (1/T) ∫ (R(q) q̈ + h(q, q̇)) dt + (1/T) ∫ (f(q̇) + d) dt.
+
+Its rigid-body part is linear in θ. With the interval's midpoint ``q_m =
+(q_0 + q_1)/2``, ``q̇_m = (q̇_0 + q̇_1)/2`` and its *exact* mean acceleration
+``ā = (q̇_1 - q̇_0)/T``, ``Y(q_m, q̇_m, ā) θ`` is that average to ``O(T²)``
+(the midpoint rule: the residual measured at 1 kHz on the LKC arm was
+2.6e-6 N·m); a declared ``discretisation`` bound ``ε`` covers it. The
+friction and disturbance part is enclosed, per joint, from the declared
+bounds over the velocities the joint can have had in the interval: with a
+declared ``acceleration_max`` ``a``, ``q̇(t)`` lies in ``[(q̇_0 + q̇_1 -
+aT)/2, (q̇_0 + q̇_1 + aT)/2]`` (the tent of slope ``a`` through both ends;
+the premise ``|q̇_1 - q̇_0| <= aT`` is checked and an interval where it fails
+is not used). Every joint then gives a strip
+
+    L_i <= (Y D)_i x <= U_i,
+
+and the estimate is the box ``[lo, hi]`` (in ``x``) tightened by every strip
+in turn by interval constraint propagation: for each direction ``j``,
+``a_j x_j ∈ [L - Σ_{k≠j} max a_k x_k, U - Σ_{k≠j} min a_k x_k]`` over the box.
+Every ``x`` consistent with all the measurements so far stays in the box
+(theory §5.3 proves it), at O(n m) per tick for ``m`` directions.
+
+Excitation: direction ``j`` shrinks at a tick where its torque ``|a_ij|``
+is large against the row's width, ``U_i - L_i`` plus ``Σ_{k≠j} |a_ik| (hi_k
+- lo_k)``: the payload is resolved while a joint holds it against gravity
+or accelerates it, and the friction and disturbance bounds set the floor
+(``|x_j|`` can shrink to about ``(U - L)/|a_ij|``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from .errors import InvalidParameter, as_vector, check_positive
+from .models import RobotModel
+from .uncertainty import ModelUncertainty
+
+__all__ = ["ROUNDING", "SetMembershipEstimator", "coordinates", "interval_load", "model_with_parameters", "tighten"]
+
+#: the strips' bounds are widened by this relative amount (and 1e-12 absolute) for the rounding of their sums
+ROUNDING = 1e-12
+
+
+@njit(cache=True)
+def tighten(lo, hi, A, L, U):
+    """Tighten the box ``[lo, hi]`` (in place) by the strips ``L_i <= A_i x <= U_i``; the number of empty results.
+
+    One pass over the rows; per row and direction the interval of ``a_j
+    x_j`` left by the row's bounds and the others' ranges (module
+    docstring). A direction whose interval would be empty is left as it
+    was and counted (the strip contradicts the box: a premise failed).
+
+    Parameters
+    ----------
+    lo, hi : (m,) arrays
+        The box, tightened in place.
+    A : (n, m) array
+        The strips' rows.
+    L, U : (n,) arrays
+        Their bounds.
+    """
+    n, m = A.shape
+    empty = 0
+    for i in range(n):
+        smax, smin = 0.0, 0.0
+        for j in range(m):
+            a = A[i, j]
+            if a >= 0:
+                smax += a * hi[j]
+                smin += a * lo[j]
+            else:
+                smax += a * lo[j]
+                smin += a * hi[j]
+        slack = ROUNDING * (abs(smax) + abs(smin) + abs(L[i]) + abs(U[i])) + 1e-12
+        for j in range(m):
+            a = A[i, j]
+            if a == 0.0:
+                continue
+            if a > 0:
+                top, bot = a * hi[j], a * lo[j]
+            else:
+                top, bot = a * lo[j], a * hi[j]
+            upper = U[i] - (smin - bot) + slack  # a_j x_j <= U - Σ_{k≠j} min
+            lower = L[i] - (smax - top) - slack  # a_j x_j >= L - Σ_{k≠j} max
+            if a > 0:
+                new_lo, new_hi = lower / a, upper / a
+            else:
+                new_lo, new_hi = upper / a, lower / a
+            new_lo, new_hi = max(lo[j], new_lo), min(hi[j], new_hi)
+            if new_lo > new_hi:
+                empty += 1
+                continue
+            # the sums follow the narrowed direction (still an outer bound: the others' ranges only shrink)
+            if a > 0:
+                smax += a * (new_hi - hi[j])
+                smin += a * (new_lo - lo[j])
+            else:
+                smax += a * (new_lo - lo[j])
+                smin += a * (new_hi - hi[j])
+            lo[j], hi[j] = new_lo, new_hi
+    return empty
+
+
+@njit(cache=True)
+def interval_load(v0, v1, reach, viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale, margin):
+    """``(F_lo, F_hi)`` per joint: bounds on the mean of ``f(q̇(t)) + d`` over an interval (N·m).
+
+    ``q̇(t)`` lies in ``[(v0 + v1 - reach)/2, (v0 + v1 + reach)/2]`` (reach =
+    ``a T``); ``f̂`` (:func:`~robosmc.uncertainty.friction_torque`) is
+    increasing in ``q̇``, its error (:func:`~robosmc.uncertainty.friction_error`)
+    is a part increasing in ``|q̇|`` plus a part decreasing in it, and the
+    friction beyond the model and the disturbance are bounded by ``b_max
+    |q̇| + F_c,max + d``: each is taken at its worst over the hull.
+
+    Parameters
+    ----------
+    v0, v1 : (n,) arrays
+        The velocities at the interval's ends (rad/s).
+    reach : (n,) array
+        ``a T`` (rad/s).
+    viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale : (n,) arrays
+        ``ModelUncertainty.torque_terms``' rows: the bounds beyond the model and the modelled friction.
+    margin : float
+        The modelled friction's declared relative error.
+    """
+    c = 0.5 * (v0 + v1)
+    half = 0.5 * reach
+    v_lo, v_hi = c - half, c + half
+    top = np.maximum(np.abs(v_lo), np.abs(v_hi))
+    bottom = np.where((v_lo <= 0) & (v_hi >= 0), 0.0, np.minimum(np.abs(v_lo), np.abs(v_hi)))
+    spread = (margin * (viscous * top + coulomb) + (1 + margin) * coulomb * (1 - np.tanh(bottom / velocity_scale))
+              + viscous_max * top + coulomb_max + disturbance)
+    f_lo = viscous * v_lo + coulomb * np.tanh(v_lo / velocity_scale)
+    f_hi = viscous * v_hi + coulomb * np.tanh(v_hi / velocity_scale)
+    return f_lo - spread, f_hi + spread
+
+
+def model_with_parameters(model: RobotModel, theta: np.ndarray, *, name: str | None = None) -> RobotModel:
+    """``model`` with its inertial parameters (and armature) replaced by ``theta``; kinematics unchanged.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The kinematics.
+    theta : (11 n,) array
+        :meth:`~robosmc.models.RobotModel.parameters` order.
+    name : str or None
+        The new model's name.
+    """
+    n = model.n
+    theta = as_vector("theta", theta, 11 * n)
+    pm = pin.Model(model.pin_model)
+    for j in range(1, pm.njoints):
+        v = theta[10 * (j - 1): 10 * j]
+        if v[0] > 0:
+            pm.inertias[j] = pin.Inertia.FromDynamicParameters(v)
+        else:  # a massless body (the PUMA's first link): no centre of mass to divide by, its inertia is I_O
+            I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
+            pm.inertias[j] = pin.Inertia(0.0, np.zeros(3), I)
+    pm.armature = np.array(theta[10 * n:], dtype=float)
+    return RobotModel(pm, name=name or f"{model.name} (re-centred)", tip_frame=model.tip_frame)
+
+
+def coordinates(uncertainty: ModelUncertainty, model: RobotModel) -> np.ndarray:
+    """The coordinates ``x`` of ``model`` in ``uncertainty``'s box, ``θ = θ̂_0 + D x`` (least squares; exact for a
+    member of the set, whose ``|x_d| <= 1``): the truth an estimate must contain.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declaration.
+    model : RobotModel
+        A robot with the same kinematics.
+    """
+    D = uncertainty.directions * uncertainty.weights
+    return np.linalg.lstsq(D, model.parameters() - uncertainty.theta, rcond=None)[0]
+
+
+class SetMembershipEstimator:
+    """The box of parameter coordinates consistent with every measurement so far (module docstring).
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declaration: its box (``|x_d| <= 1`` around ``θ̂_0``), its
+        modelled friction and the bounds on friction beyond it and on the
+        disturbance. An ``extra_torque`` bound (a function of the state) is
+        refused: it cannot be enclosed over an interval; fold it into
+        ``disturbance``.
+    period : float
+        ``T`` (s): the interval between two measurements.
+    acceleration_max : float or (n,) array
+        ``a`` (rad/s², ``> 0``): a bound on ``|q̈_i|`` inside an interval
+        (the tent that encloses the velocities, module docstring). An
+        interval whose mean acceleration exceeds it is not used and is
+        counted in :attr:`premise_failures`.
+    discretisation : float, (n,) array or None
+        ``ε`` (N·m, ``>= 0``): the bound on the midpoint rule's residual.
+        Default ``(T / 1 ms)² (1e-3 |τ̄_i| + 1e-3 N·m)`` per joint and
+        interval: the residual is ``O(T²)``, and this is 400x the one
+        measured at 1 kHz on the LKC arm (2.6e-6 N·m) and on the Panda
+        (tests/test_estimation.py checks it on a run).
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.05, payload=0.5)
+    >>> est = SetMembershipEstimator(unc, 1e-3, acceleration_max=200.0)
+    >>> est.lower.tolist(), est.upper.tolist()
+    ([-1.0, -1.0, -1.0, -1.0], [1.0, 1.0, 1.0, 1.0])
+    """
+
+    def __init__(self, uncertainty: ModelUncertainty, period: float, *, acceleration_max,
+                 discretisation=None) -> None:
+        if not isinstance(uncertainty, ModelUncertainty):
+            raise InvalidParameter(f"uncertainty must be a ModelUncertainty, got {type(uncertainty).__name__}")
+        if uncertainty.extra_torque is not None:
+            raise InvalidParameter("set-membership estimation cannot enclose a state-dependent extra_torque bound "
+                                   "over a sampling interval: declare it as a constant disturbance instead")
+        n = uncertainty.n
+        self.uncertainty = uncertainty
+        self.period = check_positive("period", period)
+        self.acceleration_max = as_vector("acceleration_max", acceleration_max, n)
+        if np.any(self.acceleration_max <= 0):
+            raise InvalidParameter(f"acceleration_max must be > 0 rad/s^2 per joint, got "
+                                   f"{self.acceleration_max.tolist()}")
+        if discretisation is None:
+            self.discretisation = None
+        else:
+            self.discretisation = as_vector("discretisation", discretisation, n)
+            if np.any(self.discretisation < 0):
+                raise InvalidParameter(f"discretisation must be >= 0 N·m per joint, got "
+                                       f"{self.discretisation.tolist()}")
+        self.model = uncertainty.nominal.copy()  # the kinematics of the regressor (its parameters are not used)
+        self.D = np.ascontiguousarray(uncertainty.directions * uncertainty.weights)
+        self.theta0 = uncertainty.theta.copy()
+        # the link and armature rows of D and θ̂_0 (the regressor's two blocks)
+        self._blocks = (np.ascontiguousarray(self.D[: 10 * n]), np.ascontiguousarray(self.D[10 * n:]),
+                        self.theta0[: 10 * n].copy(), self.theta0[10 * n:].copy())
+        T, margin = uncertainty.torque_terms
+        self._terms = tuple(np.ascontiguousarray(r) for r in T) + (float(margin),)
+        self.reset()
+
+    # ----- state ----------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the declared box, no measurement used."""
+        m = self.D.shape[1]
+        self._lo, self._hi = -np.ones(m), np.ones(m)
+        self.used = 0  # intervals whose strips were applied
+        self.premise_failures = 0  # intervals skipped: mean acceleration above acceleration_max
+        self.contradictions = 0  # direction updates a strip would have emptied (a declared bound does not hold)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """``lo`` (m,): the box's lower ends in ``x`` (copy)."""
+        return self._lo.copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        """``hi`` (m,): the box's upper ends in ``x`` (copy)."""
+        return self._hi.copy()
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.uncertainty.labels
+
+    def contains(self, x, *, tolerance: float = 1e-9) -> bool:
+        """Whether coordinates ``x`` lie in the box (within ``tolerance``, for ``x`` from a least-squares fit)."""
+        x = as_vector("x", x, self._lo.size)
+        return bool(np.all(x >= self._lo - tolerance) and np.all(x <= self._hi + tolerance))
+
+    def reopen(self, directions) -> None:
+        """Return ``directions`` (indices, or labels containing a given word such as ``"payload"``) to ``[-1, 1]``:
+        the parameter changed (a payload picked up or released) and the old measurements no longer bind it."""
+        idx = self._indices(directions)
+        self._lo[idx], self._hi[idx] = -1.0, 1.0
+
+    def _indices(self, directions) -> list[int]:
+        if isinstance(directions, str):
+            directions = (directions,)
+        idx = []
+        for d in directions:
+            if isinstance(d, str):
+                hit = [k for k, lab in enumerate(self.labels) if d in lab]
+                if not hit:
+                    raise InvalidParameter(f"no declared direction is labelled with {d!r}; labels: {list(self.labels)}")
+                idx += hit
+            elif isinstance(d, (int, np.integer)) and 0 <= d < self._lo.size:
+                idx.append(int(d))
+            else:
+                raise InvalidParameter(f"a direction must be a label word or an index in 0..{self._lo.size - 1}, "
+                                       f"got {d!r}")
+        return idx
+
+    # ----- one interval -------------------------------------------------------
+    def strips(self, q0, qd0, q1, qd1, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(A, L, U)``: the strips ``L <= A x <= U`` of the interval from ``(q0, q̇0)`` to ``(q1, q̇1)`` under the
+        held torque ``tau``; ``None`` when its mean acceleration exceeds ``acceleration_max``."""
+        T = self.period
+        reach = self.acceleration_max * T
+        a_mean = (qd1 - qd0) / T
+        if np.any(np.abs(qd1 - qd0) > reach):
+            return None
+        # Y(q_m, q̇_m, ā) = [Pinocchio's regressor, diag(ā)] (RobotModel.regressor) applied to D and θ̂_0
+        Y = pin.computeJointTorqueRegressor(self.model.pin_model, self.model.data, 0.5 * (q0 + q1),
+                                            0.5 * (qd0 + qd1), a_mean)
+        D_links, D_arm, th_links, th_arm = self._blocks
+        A = Y @ D_links + a_mean[:, None] * D_arm
+        c = Y @ th_links + a_mean * th_arm
+        F_lo, F_hi = interval_load(qd0, qd1, reach, *self._terms)
+        eps = ((T / 1e-3) ** 2 * (1e-3 * np.abs(tau) + 1e-3) if self.discretisation is None
+               else self.discretisation)
+        return A, tau - c - F_hi - eps, tau - c - F_lo + eps
+
+    def update(self, q0, qd0, q1, qd1, tau) -> bool:
+        """Use one interval (module docstring): tighten the box by its ``n`` strips; ``False`` if it was skipped.
+
+        Parameters
+        ----------
+        q0, qd0 : (n,) arrays
+            The measured state at the interval's start.
+        q1, qd1 : (n,) arrays
+            At its end, one ``period`` later.
+        tau : (n,) array
+            The torque the actuators held over it (N·m): after delay and saturation.
+        """
+        s = self.strips(q0, qd0, q1, qd1, tau)
+        if s is None:
+            self.premise_failures += 1
+            return False
+        A, L, U = s
+        self.contradictions += int(tighten(self._lo, self._hi, np.ascontiguousarray(A), L, U))
+        self.used += 1
+        return True
+
+    # ----- what is known now ---------------------------------------------------
+    def uncertainty_now(self) -> ModelUncertainty:
+        """The declaration re-centred on the box and shrunk to it: nominal ``θ̂_0 + D (lo + hi)/2``, half-widths
+        ``w_d (hi_d - lo_d)/2``; every other bound as declared. Its members are exactly the box's."""
+        unc = self.uncertainty
+        mid, half = 0.5 * (self._lo + self._hi), 0.5 * (self._hi - self._lo)
+        nominal = model_with_parameters(unc.nominal, self.theta0 + self.D @ mid, name=f"{unc.base.name} (estimated)")
+        labels = tuple(f"{lab} (estimated: x in [{a:.3g}, {b:.3g}])" for lab, a, b in
+                       zip(unc.labels, self._lo, self._hi))
+        return replace(unc, nominal=nominal, weights=unc.weights * half, labels=labels)
+
+    def describe(self) -> dict:
+        return {"kind": "set-membership (box)", "directions": list(self.labels),
+                "lower": self._lo.tolist(), "upper": self._hi.tolist(),
+                "acceleration_max": self.acceleration_max.tolist(),
+                "discretisation": ("(T/1ms)^2 (1e-3 |tau| + 1e-3) N·m" if self.discretisation is None
+                                   else self.discretisation.tolist()),
+                "intervals_used": self.used, "premise_failures": self.premise_failures,
+                "contradictions": self.contradictions}

@@ -1,0 +1,157 @@
+"""Suction on the set estimated on line (docs/theory.md §5.3), the payload-changing plant, and the reproduction."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import EstimatingSuction, SuctionController
+from robosmc.errors import InvalidParameter
+from robosmc.estimation import coordinates
+from robosmc.experiments import beyond_adaptive
+from robosmc.models import Perturbation, load
+from robosmc.simulation import PayloadChange, Plant, simulate
+from robosmc.trajectories import Sinusoid
+from robosmc.uncertainty import ModelUncertainty
+
+T = 1e-3
+MOTION = Sinusoid((0.3, -0.2, 0.4), (0.5, 0.4, 0.6), (0.3, 0.45, 0.6), duration=3.0)
+
+
+def plant_pair(picked=0.1, at=1.5):
+    arm = load("lkc3")
+    before = Perturbation.uniform(3, mass=1.01, inertia=1.01).apply(arm)
+    after = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=picked).apply(arm)
+
+    def mk(m):
+        return Plant(m, viscous_friction=0.02, coulomb_friction=0.05, delay_samples=1,
+                     disturbance=lambda t, q, qd, rng: 0.05 * np.sign(np.sin(7 * t + np.arange(3))))
+
+    return PayloadChange(mk(before), mk(after), at), before, after
+
+
+def declared(payload):
+    return ModelUncertainty.links(load("lkc3"), 0.02, payload=payload, viscous=0.02, coulomb=0.05, disturbance=0.05)
+
+
+def test_the_payload_change_plant_is_before_then_after():
+    """The switching plant's run equals ``before``'s up to the change, and after it differs (the payload acts)."""
+    plant, before, _ = plant_pair(picked=0.3, at=0.5)
+    ctrl = SuctionController(declared(0.1), MOTION, bandwidth=20.0, period=T, sampling_delay=T, gains="simplified")
+    a = simulate(plant, ctrl, MOTION, duration=1.0)
+    b = simulate(plant.before, ctrl, MOTION, duration=1.0)
+    k = 500
+    assert np.array_equal(a.q[: k + 1], b.q[: k + 1])  # the tick at 0.5 s integrates `after` from then
+    assert np.abs(a.q[k + 2:] - b.q[k + 2:]).max() > 1e-6
+    with pytest.raises(InvalidParameter, match="same delay"):
+        PayloadChange(Plant(load("lkc3")), Plant(load("lkc3"), delay_samples=1), 1.0)
+
+
+def test_the_estimating_controller_certifies_every_tick_it_claims_and_tightens():
+    """lkc3, 0-0.15 kg declared (the fixed box certifies), 0.1 kg picked up at 1.5 s, 1-sample delay, friction
+    and disturbance at their bounds: the truth stays in the estimated box, ``|e| <= B`` at every certified tick,
+    the set was redesigned, and in the last 0.5 s the certificate is tighter than the fixed box's on every
+    joint."""
+    unc = declared(0.15)
+    plant, before, after = plant_pair(picked=0.1, at=1.5)
+    fixed = simulate(plant, SuctionController(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T), MOTION,
+                     duration=3.0)
+    ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
+                             events=(1.5,))
+    res = simulate(plant, ctrl, MOTION, duration=3.0)
+    S = res.signals
+    ok = S["certificate_void"][:, 0] == 0
+    assert ok.mean() > 0.9
+    assert np.all(np.abs(res.e[ok]) <= S["precision_bound"][ok])
+    truth = np.where(res.t[:, None] < 1.5, coordinates(unc, before), coordinates(unc, after))
+    assert np.all(S["estimate_lower"] <= truth + 1e-9) and np.all(truth <= S["estimate_upper"] + 1e-9)
+    d = ctrl.describe()
+    assert d["redesigns"] >= 2 and all(x["guaranteed"] for x in d["designs"])
+    assert any(abs(x["t"] - (1.5 - T)) < 1e-9 for x in d["designs"])  # reopened one delay ahead of the change
+    last = res.t >= 2.5
+    assert np.all(S["precision_bound"][last].max(axis=0) < fixed.signals["precision_bound"][last].max(axis=0))
+    for key in ("s", "Phi", "precision_bound", "estimate_lower", "guaranteed"):
+        assert S[key].shape[0] == res.t.size
+
+
+def test_phi_is_continuous_across_a_redesign():
+    """A redesign takes over Φ (no jump at the switch beyond one tick of the balance) and ∫e."""
+    unc = declared(0.15)
+    plant, _, _ = plant_pair(picked=0.1, at=1.5)
+    ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0)
+    res = simulate(plant.before, ctrl, MOTION, duration=1.0)
+    phi, switch = res.signals["Phi"], np.flatnonzero(res.signals["redesign"][:, 0])
+    assert switch.size >= 1
+    steps = np.abs(np.diff(phi, axis=0)) / phi[:-1]
+    for k in switch:
+        assert steps[k - 1].max() <= 1.2 * steps[max(k - 10, 0): k - 1].max() + 1e-3, k
+
+
+def test_a_set_too_wide_to_certify_runs_provisionally_and_restarts_the_certificate():
+    """0-0.5 kg is refused by the fixed box (condition (45) on joint 3); the estimating controller starts on a
+    provisional design, its ticks void, and certifies once the set has shrunk: from then on ``|e| <= B``."""
+    unc = declared(0.5)
+    with pytest.raises(Exception, match="beta_min"):
+        SuctionController(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T)
+    plant, _, _ = plant_pair(picked=0.3, at=1.5)
+    ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
+                             events=(1.5,))
+    res = simulate(plant, ctrl, MOTION, duration=3.0)
+    S = res.signals
+    g = S["guaranteed"][:, 0]
+    assert g[0] == 0 and g[-1] == 1 and "beta_min" in ctrl.first_refusal
+    assert np.all(S["certificate_void"][g == 0] == 1)
+    ok = S["certificate_void"][:, 0] == 0
+    assert ok.mean() > 0.8
+    assert np.all(np.abs(res.e[ok]) <= S["precision_bound"][ok])
+
+
+def test_bad_input_names_the_parameter():
+    unc = declared(0.1)
+    for kw, word in ((dict(sampling_delay=0.5e-3), "whole number"), (dict(events=(0.0005,)), "events"),
+                     (dict(shrink=1.0), "shrink"), (dict(horizon=1.0), "horizon"), (dict(acceleration_max=-1), "acceleration_max")):
+        args = dict(bandwidth=20.0, period=T, acceleration_max=200.0)
+        args.update(kw)
+        with pytest.raises(InvalidParameter, match=word):
+            EstimatingSuction(unc, MOTION, **args)
+
+
+def test_the_reproduction_computes_its_claims(tmp_path):
+    """``beyond-adaptive`` on lkc3 over 4 s: every claim is computed (and holds here), the figures are written; the
+    containment claim is false for a truth the run did not have."""
+    path = beyond_adaptive.run(tmp_path, arms=("lkc3",), duration=4.0)
+    s = json.loads(path.read_text())
+    expected = {"lkc3_estimate_contains_truth", "lkc3_estimator_premise", "lkc3_estimating_certificate_holds",
+                "lkc3_fixed_box", "lkc3_adaptive_beats_computed_torque", "lkc3_only_estimation_certifies"}
+    assert expected <= set(s["claims"])
+    for key in expected - {"lkc3_adaptive_beats_computed_torque"}:
+        assert s["claims"][key], s["claim_details"][key]
+    assert (tmp_path / "lkc3_payload_interval.png").stat().st_size > 10_000
+    lo, hi = s["arms"]["lkc3"]["payload_interval_final"]
+    assert lo <= 0.3 <= hi and hi - lo < 0.1
+    # a wrong truth: 0.45 kg instead of 0.3 kg picked up is outside the final box
+    _, unc, motion, plant, before, after = beyond_adaptive.setting("lkc3", tmp_path, 4.0)
+    ctrl = EstimatingSuction(unc, motion, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
+                             events=(beyond_adaptive.PICKUP,))
+    res = simulate(plant, ctrl, motion, duration=4.0)
+    wrong = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.45).apply(load("lkc3"))
+    assert beyond_adaptive.containment(res, ctrl, unc, before, after)["outside"] == 0
+    assert beyond_adaptive.containment(res, ctrl, unc, before, wrong)["outside"] > 0
+
+
+def test_a_restart_raises_phi_and_the_bound_with_it():
+    """``continue_from(restart=r)``: Φ becomes ``max(Φ, r)`` and the next precision bound is the steady-state one of
+    that Φ (``2Φ/(eλ)`` on e for the integral surface), not the old layer's."""
+    unc = declared(0.1)
+    a = SuctionController(unc, MOTION, bandwidth=20.0, period=T)
+    for k in range(5):
+        a.step(k * T, MOTION.evaluate(k * T)[0], MOTION.evaluate(k * T)[1])
+    b = SuctionController(unc, MOTION, bandwidth=20.0, period=T)
+    r = 10 * a.thickness
+    b.continue_from(a, restart=r)
+    assert np.allclose(b.thickness, r) and b.tick == 5
+    b.step(5 * T, *MOTION.evaluate(5 * T)[:2])
+    B = b.signals()["precision_bound"][-1]
+    assert np.all(B >= 0.9 * 2 * r / (np.e * 20.0))
