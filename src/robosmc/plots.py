@@ -47,7 +47,8 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
     """Joint errors ``q - q_d`` against time, one panel per joint, one line per run.
 
     A controller's ``"precision_bound"`` signal, when recorded, is drawn as a
-    dashed envelope in the same colour. ``labels`` names the panels' y axes
+    dashed envelope in the same colour, with gaps at its void ticks
+    (``"certificate_void"``: nothing is guaranteed there). ``labels`` names the panels' y axes
     (default ``e1 (unit)``, ``e2 (unit)``, ...).
 
     Parameters
@@ -73,6 +74,9 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
             ax.plot(r.t, scale * r.e[:, i], color=colour, lw=1.0, label=label)
             bound = r.signals.get("precision_bound")
             if bound is not None:
+                void = r.signals.get("certificate_void")
+                if void is not None:  # nothing is guaranteed at a void tick: no envelope there
+                    bound = np.where(void[:, :1] > 0, np.nan, bound)
                 ax.plot(r.t, scale * bound[:, i], color=colour, lw=0.8, ls="--")
                 ax.plot(r.t, -scale * bound[:, i], color=colour, lw=0.8, ls="--")
     for i, ax in enumerate(axes):

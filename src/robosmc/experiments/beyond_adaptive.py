@@ -153,8 +153,8 @@ def _after(res, key: str = "e") -> np.ndarray:
     return np.abs(res.e[sel]) if key == "e" else res.tau[sel]
 
 
-def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dict, dict, dict]:
-    """Every controller on one arm: ``(run entries, claims, fields, results)``."""
+def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dict, dict, dict, object]:
+    """Every controller on one arm: ``(run entries, claims, fields, results, the arm's model)``."""
     model, unc, motion, plant, before, after = setting(name, out, duration)
     made, refused = controllers(unc, motion)
     results, runs, fields = {}, [], {"refused": refused, "after_pickup": {}, "certificate": {}}
@@ -234,7 +234,7 @@ def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dic
                             for label in CONTROLLERS}
     plot_tracking_errors(results, out / f"{name}_errors.png",
                          title=f"{name}: error (solid) and certificate (dashed), payload picked up at {PICKUP:g} s")
-    return runs, claims, fields, results
+    return runs, claims, fields, results, model
 
 
 def run(out: Path, *, arms=("lkc3", "panda"), duration: float = DURATION) -> Path:
@@ -242,11 +242,11 @@ def run(out: Path, *, arms=("lkc3", "panda"), duration: float = DURATION) -> Pat
     out = Path(out)
     runs, claims, fields = [], {}, {}
     for name in arms:
-        r, c, f, res = run_arm(name, out, duration)
+        r, c, f, res, model = run_arm(name, out, duration)
         runs += r
         claims.update(c)
         fields[name] = f
-        save_results(out / name, res, load(name) if name == "lkc3" else example_robot(name, out / "models")[0])
+        save_results(out, {f"{name} {label}": v for label, v in res.items()}, model)  # for report.html
     if "lkc3" in fields:
         f = fields["lkc3"]
         k = f["certificate"].get("suction, estimating", {"fraction": 0.0})
