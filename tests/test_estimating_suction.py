@@ -155,3 +155,21 @@ def test_a_restart_raises_phi_and_the_bound_with_it():
     b.step(5 * T, *MOTION.evaluate(5 * T)[:2])
     B = b.signals()["precision_bound"][-1]
     assert np.all(B >= 0.9 * 2 * r / (np.e * 20.0))
+
+
+def test_the_estimator_uses_the_saturated_torque_the_actuators_held():
+    """Actuator limits that clip the command at some ticks: the estimator takes the clipped, delayed command (what
+    the plant held), and the truth stays inside; a wrong held torque (the unclipped command) would lose it."""
+    unc = declared(0.15)
+    limits = np.array([0.3, 3.8, 1.2])  # the run commands up to 0.36, 4.2, 1.3 N·m
+    arm = load("lkc3")
+    true = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.1).apply(arm)
+    plant = Plant(true, viscous_friction=0.02, coulomb_friction=0.05, delay_samples=1, torque_limits=limits)
+    ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
+                             torque_limits=limits)
+    res = simulate(plant, ctrl, MOTION, duration=2.0)
+    assert res.saturated.sum() > 20  # the limits did act
+    x = coordinates(unc, true)
+    S = res.signals
+    assert np.all(S["estimate_lower"] <= x + 1e-9) and np.all(x <= S["estimate_upper"] + 1e-9)
+    assert ctrl.estimator.contradictions == 0
