@@ -153,11 +153,10 @@ def _after(res, key: str = "e") -> np.ndarray:
     return np.abs(res.e[sel]) if key == "e" else res.tau[sel]
 
 
-def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dict, dict, dict, object]:
-    """Every controller on one arm: ``(run entries, claims, fields, results, the arm's model)``."""
-    model, unc, motion, plant, before, after = setting(name, out, duration)
-    made, refused = controllers(unc, motion)
-    results, runs, fields = {}, [], {"refused": refused, "after_pickup": {}, "certificate": {}}
+def simulate_arm(name: str, made: dict, plant, motion, unc: ModelUncertainty, duration: float):
+    """Run every controller: ``(results, run entries, fields)`` with the errors and chattering after the pick-up
+    and each certificate's check."""
+    results, runs, fields = {}, [], {"after_pickup": {}, "certificate": {}}
     for label, ctrl in made.items():
         res = simulate(plant, ctrl, motion, duration=duration)
         results[label] = res
@@ -175,37 +174,47 @@ def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dic
         }
         if "precision_bound" in res.signals:
             fields["certificate"][label] = certificate_check(res)
-    claims: dict[str, Claim] = {}
-    est = results.get("suction, estimating")
-    if est is not None:
-        ctrl = made["suction, estimating"]
-        c = containment(est, ctrl, unc, before, after)
-        fields["containment"] = c
-        fields["estimator"] = ctrl.estimator.describe()
-        fields["designs"] = ctrl.describe()["designs"]
-        claims[f"{name}_estimate_contains_truth"] = fact(
+    return results, runs, fields
+
+
+def estimation_claims(name: str, est, ctrl: EstimatingSuction, unc: ModelUncertainty, before, after, fields: dict,
+                      out: Path) -> dict[str, Claim]:
+    """The estimating controller's claims (containment, premises, certificate), its fields and payload figure."""
+    c = containment(est, ctrl, unc, before, after)
+    d = ctrl.estimator.describe()
+    fields.update(containment=c, estimator=d, designs=ctrl.describe()["designs"])
+    k = fields["certificate"]["suction, estimating"]
+    claims = {
+        f"{name}_estimate_contains_truth": fact(
             c["outside"] == 0 and c["ticks"] > 0,
             f"truth inside the estimated box at {c['ticks'] - c['outside']} of {c['ticks']} ticks; smallest margin "
-            f"{c['min_margin']:.3g} (in box coordinates) at t = {c['at']:.3g} s", **c)
-        d = ctrl.estimator.describe()
-        claims[f"{name}_estimator_premise"] = fact(
+            f"{c['min_margin']:.3g} (in box coordinates) at t = {c['at']:.3g} s", **c),
+        f"{name}_estimator_premise": fact(
             d["premise_failures"] == 0 and d["contradictions"] == 0 and d["intervals_used"] > 0,
             f"{d['intervals_used']} intervals used, {d['premise_failures']} skipped for |dq/dt| above "
             f"acceleration_max = {ACCELERATION_MAX:g} rad/s^2 x T, {d['contradictions']} contradictions; largest "
             f"mean acceleration {float(np.abs(np.diff(est.qd, axis=0)).max() / PERIOD):.3g} rad/s^2",
-            intervals=d["intervals_used"], skipped=d["premise_failures"], contradictions=d["contradictions"])
-        k = fields["certificate"]["suction, estimating"]
-        claims[f"{name}_estimating_certificate_holds"] = fact(
+            intervals=d["intervals_used"], skipped=d["premise_failures"], contradictions=d["contradictions"]),
+        f"{name}_estimating_certificate_holds": fact(
             k["violations"] == 0 and k["fraction"] >= 0.9,
             f"|e| <= B at {k['certified_ticks'] - (k['violations'] or 0)} of {k['certified_ticks']} certified ticks "
             f"({100 * k['fraction']:.1f}% of the run certified; worst |e|/B {k['worst_ratio']:.3g}; needs >= 90%)",
-            **k)
-        lo, hi = payload_interval(est, unc)
-        m_true = np.where(est.t < PICKUP, 0.0, ARMS[name]["picked"])
-        plot_estimated_interval(est.t, lo, hi, m_true, out / f"{name}_payload_interval.png",
-                                title=f"{name}: estimated payload interval (set-membership), truth in black",
-                                ylabel="payload (kg)", events=(PICKUP,))
-        fields["payload_interval_final"] = [float(lo[-1]), float(hi[-1])]
+            **k),
+    }
+    lo, hi = payload_interval(est, unc)
+    m_true = np.where(est.t < PICKUP, 0.0, ARMS[name]["picked"])
+    plot_estimated_interval(est.t, lo, hi, m_true, out / f"{name}_payload_interval.png",
+                            title=f"{name}: estimated payload interval (set-membership), truth in black",
+                            ylabel="payload (kg)", events=(PICKUP,))
+    fields["payload_interval_final"] = [float(lo[-1]), float(hi[-1])]
+    return claims
+
+
+def comparison_claims(name: str, results: dict, refused: dict, fields: dict, duration: float) -> dict[str, Claim]:
+    """The fixed box (certifies or is refused), the estimating certificate's ratio to it, adaptive against
+    computed torque."""
+    claims: dict[str, Claim] = {}
+    est = results.get("suction, estimating")
     if "suction, fixed box" in results:
         k = fields["certificate"]["suction, fixed box"]
         claims[f"{name}_fixed_box"] = fact(k["violations"] == 0 and k["certified_ticks"] > 0,
@@ -230,6 +239,20 @@ def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dic
                                                                                              "computed torque")]
         claims[f"{name}_adaptive_beats_computed_torque"] = compare(
             last[0], "<", last[1], what="worst |e| over the last second (rad), adaptive vs computed torque")
+    return claims
+
+
+def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dict, dict, dict, object]:
+    """Every controller on one arm: ``(run entries, claims, fields, results, the arm's model)``."""
+    model, unc, motion, plant, before, after = setting(name, out, duration)
+    made, refused = controllers(unc, motion)
+    results, runs, fields = simulate_arm(name, made, plant, motion, unc, duration)
+    fields["refused"] = refused
+    claims: dict[str, Claim] = {}
+    if "suction, estimating" in results:
+        claims.update(estimation_claims(name, results["suction, estimating"], made["suction, estimating"], unc,
+                                        before, after, fields, out))
+    claims.update(comparison_claims(name, results, refused, fields, duration))
     fields["guarantees"] = {label: ("refused: " + refused[label]) if label in refused else GUARANTEES[label]
                             for label in CONTROLLERS}
     plot_tracking_errors(results, out / f"{name}_errors.png",
