@@ -40,7 +40,15 @@ def check_suction_certificate(out):
     assert all(0 < x <= b for x, b in zip(err, cert))  # the measured error inside its certificate, per joint
 
 
-CHECKS = {"computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,
+def check_estimating_suction(out):
+    lo, hi = numbers(line_with(out, "payload interval at the end (kg):"))
+    assert lo <= 0.1 <= hi and hi - lo < 0.06  # the 0.1 kg picked up, in a set well inside the declared 0-0.12 kg
+    fixed, est = (numbers(line_with(out, start)) for start in ("fixed box ", "estimated "))
+    assert fixed[3] == est[3] == 0  # no violation at any certified tick
+    assert all(e < f for e, f in zip(est[:3], fixed[:3]))  # the estimated set's certificate is tighter per joint
+
+
+CHECKS = {"estimating_suction": check_estimating_suction, "computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,
           "suction_certificate": check_suction_certificate}
 
 
