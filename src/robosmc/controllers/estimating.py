@@ -190,13 +190,14 @@ class EstimatingSuction(TrackingController):
     def _redesign(self, t: float) -> None:
         new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
         old = self._inner
+        recorded = old.signals()  # the running design's rows, read once
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
-            past = [seg["s"] for seg in self._segments] + [old.signals()["s"]]
+            past = [seg["s"] for seg in self._segments] + [recorded["s"]]
             s_max = np.abs(np.concatenate(past)).max(axis=0) if sum(p.shape[0] for p in past) else np.zeros(self.n)
             restart = np.maximum(1.5 * s_max, 1e-12)
         new.continue_from(old, restart=restart)
-        self._segments.append(self._mark(old.signals(), self._guaranteed))
+        self._segments.append(self._mark(recorded, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
         self._half = 0.5 * (self.estimator.upper - self.estimator.lower)
         self._last_design = self.tick
