@@ -15,6 +15,7 @@ import pstats
 import timeit
 
 import numpy as np
+import pinocchio as pin
 from bench_controllers import panda
 
 from robosmc.controllers import SuctionController
@@ -61,7 +62,8 @@ def main() -> None:
     print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
     M, h = p.M(q), p.h(q, qd)
     pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from the regressor)": lambda: p.h(q, qd),
-              "desired rows (the table)": lambda: (setattr(c, "tick", 300), c._desired_rows(300 * 1e-3)),
+              "desired rows off the tick grid (on the grid: the table's row)": lambda: (
+                  setattr(c, "tick", 300), c._offgrid_rows(0.3 + 1e-4)),
               "compensated friction (as a NumPy call; inside the compiled tick now)":
                   lambda: c._friction.torque(qd) if c._friction is not None else None}
     if args.gains == "exact":
@@ -69,8 +71,11 @@ def main() -> None:
         J, h_d = jacobian_terms(U, q, qd)
         b, I6 = U.spatial
         pieces.update({
-            "regressor and local Jacobians (Pinocchio, into the buffer)": lambda: regressor_and_jacobians(
-                U, q, qd, c._gains._J, c._gains._bodies),
+            "regressor and world Jacobian (Pinocchio; the tick reads the local ones from its workspace)": lambda: (
+                pin.computeJointTorqueRegressor(U.nominal.pin_model, U.nominal.data, q, qd, U.nominal.zero),
+                pin.computeJointJacobians(U.nominal.pin_model, U.nominal.data, q)),
+            "regressor and 7 local Jacobians, as getJointJacobian gives them (not on the path)":
+                lambda: regressor_and_jacobians(U, q, qd, c._gains._bodies),
             "torque bound d_max (as a NumPy call; inside the compiled tick now)": lambda: U.torque_bound(q, qd, 0.3),
             "rigorous law (compiled)": lambda: core.rigorous_law(
                 M, M, h, J, I6, b, U.armature_matrices, h_d, U.weights, U.torque_bound(q, qd, 0.3),

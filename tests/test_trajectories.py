@@ -37,8 +37,12 @@ def test_derivatives_match_central_differences(name, u):
     np.testing.assert_allclose((traj.jerk(t + h) - traj.jerk(t - h)) / (2 * h), traj.snap(t),
                                atol=1e-4 * max(1, np.abs(traj.snap(t)).max()))
     D = traj.derivatives(t, 4)
-    # the scalar path (derivatives) and the vectorised one (jerk) round differently: 1 ulp was seen (u = 0.55)
-    np.testing.assert_allclose(D[3], traj.jerk(t), rtol=4 * np.finfo(float).eps, atol=0)
+    # the scalar path (derivatives, Horner's form) and the vectorised one (jerk) sum the same polynomial in another
+    # order: they may differ by a few ulps of its largest terms, not of its value, which is smaller where the
+    # terms cancel (u = 0.963: 5.6 ulps of the value). The quintic's jerk 60 - 360u + 360u² has terms up to 13
+    # times its largest value over the motion, so 4 ulps of 13 x that largest value.
+    jmax = np.abs(traj.jerk(np.linspace(0.0, traj.duration, 201))).max()
+    np.testing.assert_allclose(D[3], traj.jerk(t), rtol=0, atol=4 * 13 * np.finfo(float).eps * jmax)
 
 
 def test_vectorised_shapes_match_scalar_calls():

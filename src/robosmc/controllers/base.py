@@ -85,9 +85,21 @@ class RowLog:
 
     def row(self) -> np.ndarray:
         """The row to fill this tick (the buffer doubles when full)."""
-        if self.count == self._buf.shape[0]:
-            self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
+        self.reserve()
         return self._buf[self.count]
+
+    def reserve(self) -> bool:
+        """Make room for the row of this tick: ``True`` when that replaced :attr:`buffer` (it doubles when full),
+        for a compiled writer that holds the buffer itself and writes row :attr:`count`."""
+        if self.count < self._buf.shape[0]:
+            return False
+        self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
+        return True
+
+    @property
+    def buffer(self) -> np.ndarray:
+        """The whole buffer (rows beyond :attr:`count` are not kept yet)."""
+        return self._buf
 
     def commit(self) -> None:
         """Keep the row :meth:`row` gave."""

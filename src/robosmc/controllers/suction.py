@@ -78,14 +78,16 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, replace
+from types import SimpleNamespace
 
 import numpy as np
 
 from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desired_gain, dynamic_balance_rate
 from ..design import suction_core as core
-from ..design.bounds import METHODS, block_diagonal, closed_loop, regressor_and_jacobians
+from ..design.bounds import METHODS, JacobianWorkspace, block_diagonal, closed_loop
 from ..design.delay import DelayAcceleration, delay_window
 from ..design.suction import covered_gains, desired_rows, resolved_friction
+from ..design.tick_state import no_rigorous, retune, tick_state
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
@@ -209,6 +211,9 @@ class SuctionDesign:
 
 
 # ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
+_DONE, _SCALED = core.DONE, core.SCALED  # the statuses of a finished tick
+
+
 def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge:
     """The refusal when (A5) is not admissible at the measured state and scaling is off."""
     return UncertaintyTooLarge(f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of "
@@ -233,48 +238,60 @@ class ExactGains:
         self.unc, self.model, self.method, self.structure = unc, model, method, structure
         self.constants = (eta, rho, dynamic, scaling == "auto")
         self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, in the kernel
-        if self.jacobians:  # the bodies the directions live on, the buffer of their local Jacobians, the constants
+        if self.jacobians:  # the bodies the directions live on, and the declared set as the compiled tick reads it
             n = unc.n
             self._bodies = tuple(sorted(set(unc.spatial[0].tolist())))
-            self._J = np.zeros((n, 6, n))
-            self._no_extra = None if unc.extra_torque is not None else np.zeros(n)
+            # Pinocchio's workspace of the nominal model (one model, one thread), where the tick reads the Jacobians
+            self._workspace = ws = JacobianWorkspace(unc.nominal, [j + 1 for j in self._bodies])
             # the hold and delay's acceleration bound per tick (the last row beyond the table), or zeros
             acc = unc.extra_acceleration.dbar if isinstance(unc.extra_acceleration, DelayAcceleration) else np.zeros(
                 (1, n))
             bodies, I6 = unc.spatial
-            self._fixed = (np.ascontiguousarray(acc, dtype=float), self._J, I6, bodies, unc.armature_matrices,
-                           unc.link_directions, np.ascontiguousarray(unc.theta[:10 * n]), unc.weights,
-                           *unc.torque_terms, eta, rho, scaling == "auto")
+            T, margin = unc.torque_terms
+            self.kernel_constants = dict(
+                J=np.zeros((n, 6, n)), Jw=ws.world, rotations=ws.rotation_list, translations=ws.translation_list,
+                joints=np.array(self._bodies, dtype=np.int64), support=ws.support, I6=I6, bodies=bodies,
+                arm=unc.armature_matrices, links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
+                terms=T, margin=margin, acc=acc, eta=eta, scale=scaling == "auto")
+        else:
+            self.kernel_constants = no_rigorous(unc.n)
 
-    def tick(self, t, q, qd, desired, r, friction, state, M, M_used, trail) -> tuple:
-        """One tick: ``(τ, void, ∫e, Φ, filter states, ring head)`` (:func:`~robosmc.design.suction_core.tick_finish`).
+    def tick(self, t, q, qd, r, tick, count, st, running) -> np.ndarray:
+        """One tick; returns ``τ`` and updates the controller's state ``st`` in place.
 
-        ``desired``: the tables of the desired state and gains (row ``r``,
-        :meth:`SuctionController._desired_rows`); ``friction``: the rows ``(b̂, F̂_c,
-        v_s)``; ``state = (∫e, λ, λ̇, Φ)``; ``trail``: the arguments of
-        ``tick_finish`` from ``period`` on. The rigorous bounds from the body
-        Jacobians are one compiled call (``ĥ`` from the same regressor); the
-        other bounds, and the states where the declared set cannot be bounded,
-        take the path below.
+        ``r``: this tick's row of the desired tables, or -1 for the row the
+        controller computed off the tick grid
+        (:func:`~robosmc.design.suction_core.desired`); ``count``: the
+        record's row to write; ``st``: the controller's
+        :class:`~robosmc.design.tick_state.TickState`; ``running``: what it
+        holds, as the controller's own objects (``SuctionController._running``),
+        for the path below. The rigorous bounds from the body Jacobians are one
+        compiled call (``ĥ`` from the same regressor); the other bounds, and
+        the states where the declared set cannot be bounded, take the path
+        below.
         """
         unc = self.unc
+        M = self.model.M(q)
         if self.jacobians:
-            Y = regressor_and_jacobians(unc, q, qd, self._J, self._bodies)
-            extra = self._no_extra if self._no_extra is not None else unc.extra_torque_bound(q, qd, t)
-            out = core.rigorous_tick(q, qd, desired, r, friction, *state, M, M_used, Y, extra, *self._fixed, *trail)
-            if out[0] == core.UNBOUNDED or out[0] == core.BETA_MIN:
-                pass  # the measured state cannot be bounded: the fallback below
-            elif out[0] == core.INADMISSIBLE:
-                raise _inadmissible(t, q, out[2])
-            else:
-                return out[1:]
+            Y = self._workspace.update(q, qd)  # and the world Jacobian and the placements the compiled tick reads
+            if unc.extra_torque is not None:
+                running.extra[:] = unc.extra_torque_bound(q, qd, t)
+            tau = core.rigorous_tick(q, qd, M, Y, r, tick, count, st)
+            status = running.status[0]
+            if status == _DONE or status == _SCALED:
+                return tau
+            if status == core.INADMISSIBLE:
+                raise _inadmissible(t, q, running.status[1])
+            # else: the measured state cannot be bounded: the fallback below
         eta, rho, dynamic, scale = self.constants
-        int_e, lam, lam_dot, phi = state
-        Qd, QDd, QDDd, KD = desired[0], desired[1], desired[2], desired[3]
+        int_e, lam, lam_dot, phi, fr, order = (running.int_e, running.lam, running.lam_dot, running.phi, running.fr,
+                                               running.order)
+        D, r = (running.tables, r) if r >= 0 else (running.offgrid, 0)
+        M_used = self.structure.inertia(M)
         h = self.model.h(q, qd)
-        e, ed, qdd_d, h = core.tick_desired(q, qd, Qd, QDd, QDDd, r, *friction, h)
-        q_d, qd_d, kd = Qd[r], QDd[r], KD[r]
-        s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, trail[1])
+        e, ed, qdd_d, h = core.tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
+        q_d, qd_d, kd = D[0][r], D[1][r], D[3][r]
+        s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
         args = (u0, s, phi, kd, lam, eta, rho, dynamic, scale)
         # with the Jacobians we are here only because the measured state could not be bounded
         out = None if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
@@ -291,8 +308,8 @@ class ExactGains:
             raise _inadmissible(t, q, perron)
         if status == core.SCALED:
             void = 1.0  # Remark 2 applied at this state only: no guarantee here
-        return (tau,) + core.tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e,
-                                         int_e, *trail)
+        core.tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, e, M_used, tick, running.rows[count], st)
+        return tau
 
     def _from_bounds(self, q, qd, t, M, h, M_used, args):
         """The law from :func:`~robosmc.design.bounds.closed_loop` (first-order, paper, or general directions)."""
@@ -316,12 +333,12 @@ class SimplifiedGains:
 
     def __init__(self, model, *, rho: float, dynamic: bool) -> None:
         self.model, self.rho, self.dynamic = model, rho, dynamic
+        self.kernel_constants = no_rigorous(model.n)  # the simplified law reads no declared set at the state
 
-    def tick(self, t, q, qd, desired, r, friction, state, M, M_used, trail) -> tuple:
+    def tick(self, t, q, qd, r, tick, count, st, running) -> np.ndarray:
         """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
         :meth:`ExactGains.tick`."""
-        return core.simplified_tick(q, qd, desired, r, friction, *state, M_used, self.model.h(q, qd), self.rho,
-                                    *trail)
+        return core.simplified_tick(q, qd, self.model.M(q), self.model.h(q, qd), r, tick, count, st)
 
 
 # ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
@@ -637,6 +654,40 @@ class SuctionController(TrackingController):
                                 dtype=float)  # (9, ticks, n): core.DESIRED_ROWS
         self._fr = np.array([np.zeros(n), np.zeros(n), np.ones(n)] if fr is None else [fr.viscous, fr.coulomb,
                                                                                      fr._scale], dtype=float)
+        self._table_ticks, self._period = tb.ticks, self.periods[0]
+        self._mask = np.ones((n, n)) if self.structure is None else block_diagonal(np.ones((n, n)), self.structure)
+        self._status = np.zeros(2)  # the exact tick's (status, number), written by the compiled tick
+        self._offgrid = np.zeros((len(core.DESIRED_ROWS), 1, n))  # the desired rows of a time off the tick grid
+        self._extra = np.zeros(n)  # ModelUncertainty.extra_torque's bound at the measured state, when declared
+        self._state = None
+        self._bind()
+
+    def _sync_layers(self) -> None:
+        """Give the layers' filter back the progress the compiled ticks made on it (states, ring head)."""
+        if self._state is not None:
+            self._layers.kernel_done(self._cst, int(self._head[0]))
+
+    def _bind(self) -> None:
+        """(Re)build the compiled tick's state over this controller's arrays (after any of them was replaced):
+        :func:`~robosmc.design.tick_state.tick_state`. The ticks then write ``∫e``, Φ, the filter and the rings
+        in place."""
+        self._sync_layers()
+        self._int_e, self._phi = (np.ascontiguousarray(a, dtype=float) for a in (self._int_e, self._phi))
+        lam = self._lam
+        W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
+        self._layers_lam = lam
+        self._cst, self._head = np.ascontiguousarray(cst, dtype=float), np.array([head], dtype=np.int64)
+        self._layers.kernel_done(self._cst, head)  # the layers hold the very array the ticks write
+        self._state = tick_state(
+            int_e=self._int_e, lam=lam, lam_dot=self._lam_dot, phi=self._phi, W=W, V=V, cst=self._cst, hist=hist,
+            head=self._head, lags=lags, Ad=Ad, Bd=Bd, commands=self._commands, cticks=self._command_ticks,
+            fr=self._fr, dbar=self._dbar, limits=self._limits, mask=self._mask, status=self._status,
+            tables=self._tables, offgrid=self._offgrid, extra=self._extra, rows=self._rows.buffer,
+            period=self.periods[0], order=self.order, dynamic=self._balance.dynamic,
+            decoupled=self.structure is not None, rho=self.rho, **self._gains.kernel_constants)
+        self._running = SimpleNamespace(int_e=self._int_e, lam=lam, lam_dot=self._lam_dot, phi=self._phi,
+                                       fr=self._fr, order=self.order, status=self._status, tables=self._tables,
+                                       offgrid=self._offgrid, extra=self._extra, rows=self._rows.buffer)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -657,14 +708,16 @@ class SuctionController(TrackingController):
         """
         if tick is not None:
             self.tick = int(tick)
+        # copies: the ticks write ∫e and Φ in place, never into the caller's arrays
         if integral_error is not None:
-            self._int_e = as_vector("integral_error", integral_error, self.n)
+            self._int_e = np.array(as_vector("integral_error", integral_error, self.n), dtype=float)
         if thickness is not None:
-            self._phi = self._positive("thickness", thickness)
+            self._phi = self._positive("thickness", thickness).copy()
         if bandwidth is not None:
-            self._lam = self._positive("bandwidth", bandwidth)
+            self._lam = self._positive("bandwidth", bandwidth).copy()
         if bandwidth_rate is not None:
-            self._lam_dot = np.ascontiguousarray(as_vector("bandwidth_rate", bandwidth_rate, self.n))
+            self._lam_dot = np.array(as_vector("bandwidth_rate", bandwidth_rate, self.n), dtype=float)
+        self._bind()
 
     def continue_from(self, other: "SuctionController", *, restart=None) -> None:
         """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
@@ -693,53 +746,65 @@ class SuctionController(TrackingController):
             if getattr(self, name) != getattr(other, name):
                 raise InvalidParameter(f"continue_from needs the same {name}: {getattr(self, name)!r} here, "
                                        f"{getattr(other, name)!r} in the running controller")
+        restart = None if restart is None else self._positive("restart", restart)
+        other._sync_layers()  # the layers' filter as the running controller's ticks left it
         self.tick = other.tick
         self._int_e, self._phi = other._int_e.copy(), other._phi.copy()
         self._lam, self._lam_dot, self._filters = other._lam, other._lam_dot, other._filters
         self._layers, self._layers_lam = other._layers, other._layers_lam
         self._commands, self._command_ticks = other._commands.copy(), other._command_ticks.copy()
         if restart is not None:
-            self._phi = np.maximum(self._phi, self._positive("restart", restart))
+            self._phi = np.maximum(self._phi, restart)
             self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=self.n)
             self._layers.reset(self._phi, self._lam)
             self._layers_lam = None
+        self._state = None  # this controller's old state: its layers are not the ones taken over
+        self._bind()
 
     # ----- the law, every tick -------------------------------------------------
-    def _desired_rows(self, t: float):
-        """``(tables, r)``: the desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` as one ``(9,
-        ticks, n)`` array (:data:`~robosmc.design.suction_core.DESIRED_ROWS`) and the row of this tick; the
-        tabulated tick itself, or one row computed here (a time off the tick grid, or beyond the table)."""
+    def _offgrid_rows(self, t: float) -> int:
+        """The desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` at a time off the tick grid or
+        beyond the table, written into the off-grid rows (:data:`~robosmc.design.suction_core.DESIRED_ROWS`);
+        returns -1, the row index that selects them."""
         k, tb = self.tick, self.table
         if k < tb.ticks:
-            if t == k * self.periods[0]:
-                return self._tables, k  # tabulated at this exact tick time
             rows = self.trajectory.evaluate(t) + tuple(self._tables[3:, k])
         else:
             kd, g, _ = self._desired_at(t)
             rows = self.trajectory.evaluate(t) + (self.rho * kd, g.G, g.beta, g.c, g.zeta, g.beta_min)
-        return np.array(rows, dtype=float)[:, None], 0
+        self._offgrid[:, 0] = rows
+        return -1
 
     def _step(self, t, q, qd):
-        desired, r = self._desired_rows(t)
-        M = self.model.M(q)
-        M_used = self._structure.inertia(M)
-        # the certificate filter's arrays (re-discretised only when λ changed: λ arrays are replaced, never
-        # mutated, so the same object as last tick is the same λ)
+        k = self.tick
+        # this tick's row of the tables when tabulated at this exact time, else the off-grid rows
+        r = k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t)
+        rows = self._rows
+        if rows.reserve():  # the record grew: a new buffer to bind
+            self._bind()
+        # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
+        # limits, the record, ∫e and Φ: one compiled call on the bound state
+        tau = self._gains.tick(t, q, qd, r, k, rows.count, self._state, self._running)
+        rows.commit()
+        if self._filters is not None:  # λ moves: new λ arrays, and the layers re-discretised for them
+            lam, lam_dot = self._balance.bandwidth_step(self._lam, self._lam_dot, t, self._filters)
+            self._lam, self._lam_dot = (np.ascontiguousarray(a, dtype=float) for a in (lam, lam_dot))
+            self._retune()
+        return tau
+
+    def _retune(self) -> None:
+        """Bind the new λ, λ̇ and the layers' filter for them into the tick's state (a rebind when the filter's
+        states were replaced)."""
+        self._sync_layers()
         lam = self._lam
         W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
+        if cst is not self._cst:
+            self._bind()
+            return
         self._layers_lam = lam
-        trail = (self.periods[0], self.order, self._balance.dynamic, W, V, cst, hist, head, lags, Ad, Bd,
-                 self._commands, self._command_ticks, self.tick, self._dbar, self._limits, self._rows.row())
-        state = (self._int_e, lam, self._lam_dot, self._phi)
-        # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
-        # limits, the record, ∫e and Φ
-        tau, _, self._int_e, self._phi, cst, head = self._gains.tick(t, q, qd, desired, r, self._fr, state, M,
-                                                                     M_used, trail)
-        self._layers.kernel_done(cst, head)
-        self._rows.commit()
-        if self._filters is not None:
-            self._lam, self._lam_dot = self._balance.bandwidth_step(lam, self._lam_dot, t, self._filters)
-        return tau
+        self._head[0] = head
+        retune(self._state, lam, self._lam_dot, W, V, hist, lags, Ad, Bd)
+        self._running.lam, self._running.lam_dot = lam, self._lam_dot
 
     def signals(self) -> dict[str, np.ndarray]:
         """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and

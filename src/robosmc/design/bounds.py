@@ -35,6 +35,7 @@ import pinocchio as pin
 from ..errors import InvalidParameter, as_vector
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from . import suction_core as core
+from .tick_state import TICK_STATE_FIELDS, typed_list
 
 METHODS = ("rigorous", "first-order", "paper")
 
@@ -99,23 +100,111 @@ def jacobian_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tupl
 
     Uses the workspace of ``unc.nominal`` (one model, one thread).
     """
-    J = np.zeros((unc.n, 6, unc.n))
-    Y = regressor_and_jacobians(unc, q, qd, J, range(unc.n))
-    return J, core.direction_torques(Y, unc.spatial[0], unc.link_directions)
+    Y, jacobians = regressor_and_jacobians(unc, q, qd, range(unc.n))
+    return np.array(jacobians), core.direction_torques(Y, unc.spatial[0], unc.link_directions)
 
 
-def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray, J: np.ndarray,
-                            bodies) -> np.ndarray:
-    """Pinocchio's joint-torque regressor ``Y(q, q̇, 0)`` ``(n, 10 n)``, after writing the local Jacobian of
-    every body in ``bodies`` into ``J[l]`` (the 1 kHz path: ``J`` is the caller's buffer)."""
+def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray, bodies) -> tuple[np.ndarray, tuple]:
+    """Pinocchio's joint-torque regressor ``Y(q, q̇, 0)`` ``(n, 10 n)`` and the local Jacobian ``(6, n)`` of every
+    body in ``bodies``, as a tuple.
+
+    Uses the workspace of ``unc.nominal`` (one model, one thread).
+    """
     model = unc.nominal
     pm, data = model.pin_model, model.data
     Y = pin.computeJointTorqueRegressor(pm, data, q, qd, model.zero)
     pin.computeJointJacobians(pm, data, q)
-    jacobian, local = pin.getJointJacobian, pin.LOCAL
-    for j in bodies:
-        J[j] = jacobian(pm, data, j + 1, local)
-    return Y
+    return Y, tuple([pin.getJointJacobian(pm, data, j + 1, pin.LOCAL) for j in bodies])
+
+
+_regressor, _joint_jacobians = pin.computeJointTorqueRegressor, pin.computeJointJacobians
+
+
+class JacobianWorkspace:
+    """Where Pinocchio's ``computeJointJacobians`` leaves the world Jacobian ``data.J`` and the placements of
+    ``joints``, for :func:`~robosmc.design.suction_core.local_jacobians` (the exact law's 1 kHz path).
+
+    These bindings hand out ``data.J`` and each placement's rotation and
+    translation as views of the workspace, which every call overwrites in
+    place: the compiled tick then reads them with no per-tick copy. That is
+    checked here once, against ``getJointJacobian`` at two configurations;
+    where a version copies instead, :attr:`shared` is False and
+    :meth:`refresh` copies them into buffers after each call.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model whose workspace (``model.data``) the tick uses.
+    joints : sequence of int
+        Pinocchio joint ids (body ``l`` is joint ``l + 1``).
+    """
+
+    def __init__(self, model, joints) -> None:
+        pm, data = model.pin_model, model.data
+        self.joints = tuple(int(j) for j in joints)
+        self._pm, self._data, self._zero = pm, data, model.zero
+        n = pm.nv
+        self.support = np.zeros((len(self.joints), n), dtype=np.int64)  # the columns from the base to each joint
+        for i, jid in enumerate(self.joints):
+            for a in pm.supports[jid]:
+                if a > 0:
+                    self.support[i, pm.idx_vs[a]:pm.idx_vs[a] + pm.nvs[a]] = 1
+        self.shared = True
+        self.world, self.rotations, self.translations = self._views()
+        self._lists()
+        if not self._check():
+            self.shared = False
+            self.world = np.asfortranarray(np.zeros((6, n)))
+            self.rotations = [np.asfortranarray(np.zeros((3, 3))) for _ in self.joints]
+            self.translations = [np.zeros(3) for _ in self.joints]
+            self._lists()
+
+    def _lists(self) -> None:
+        """The rotations and translations as the typed lists the compiled tick takes (the same arrays)."""
+        fields = dict(TICK_STATE_FIELDS)
+        self.rotation_list = typed_list(self.rotations, fields["rotations"])
+        self.translation_list = typed_list(self.translations, fields["translations"])
+
+    def _views(self):
+        data = self._data
+        return data.J, [data.oMi[j].rotation for j in self.joints], [data.oMi[j].translation for j in self.joints]
+
+    def _check(self) -> bool:
+        """Whether the views follow the workspace: the local Jacobians from them equal Pinocchio's."""
+        pm, data = self._pm, self._data
+        world, rotations, translations = self.world, self.rotations, self.translations
+        views = [world, *rotations, *translations]
+        if any(a.flags.owndata for a in views) or not all(a.flags.f_contiguous for a in views):
+            return False
+        J = np.zeros((max(self.joints, default=0) + 1, 6, pm.nv))
+        joints = np.array(self.joints, dtype=np.int64)
+        for q in (np.linspace(0.1, 0.7, pm.nq), np.linspace(-0.6, 0.4, pm.nq)):
+            pin.computeJointJacobians(pm, data, q)
+            core.local_jacobians(world, self.rotation_list, self.translation_list, joints, self.support, J)
+            for j in self.joints:
+                if not np.allclose(J[j], pin.getJointJacobian(pm, data, j, pin.LOCAL), rtol=0, atol=1e-12):
+                    return False
+        return True
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The exact tick's Pinocchio calls at the measured state: returns the joint-torque regressor
+        ``Y(q, q̇, 0)`` ``(n, 10 n)``; after it the world Jacobian and the placements (views or buffers) are
+        those of ``q``."""
+        pm, data = self._pm, self._data
+        Y = _regressor(pm, data, q, qd, self._zero)
+        _joint_jacobians(pm, data, q)
+        if not self.shared:
+            self.refresh()
+        return Y
+
+    def refresh(self) -> None:
+        """After ``computeJointJacobians``: copy the workspace into the buffers (only when not :attr:`shared`)."""
+        if self.shared:
+            return
+        world, rotations, translations = self._views()
+        self.world[:] = world
+        for R, p, R_now, p_now in zip(self.rotations, self.translations, rotations, translations):
+            R[:], p[:] = R_now, p_now
 
 
 def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -188,8 +188,9 @@ def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
     n = Linv.shape[0]
     P = np.zeros((n, n))
     hsum = np.zeros(n)
-    X = np.empty((n, 6))
-    Y = np.empty((6, n))
+    LT = np.ascontiguousarray(Linv.T)
+    Xt = np.empty((6, n))  # (R̂⁻¹ J_lᵀ)ᵀ
+    Yt = np.empty((n, 6))  # (I_d J_l)ᵀ
     last = -1
     width = n
     for d in range(w.shape[0]):
@@ -204,28 +205,38 @@ def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
                         break
                 if width > 0:
                     break
-            for i in range(n):
+            Xt[:, :] = 0.0  # Xt[a, i] = Σ_k R̂⁻¹[i, k] J_l[a, k], accumulated along rows (independent sums)
+            for k in range(width):
+                Lk = LT[k]
                 for a in range(6):
-                    acc = 0.0
-                    for k in range(width):
-                        acc += Linv[i, k] * Jl[a, k]
-                    X[i, a] = acc
+                    c = Jl[a, k]
+                    Xa = Xt[a]
+                    for i in range(n):
+                        Xa[i] += c * Lk[i]
             last = l
-        for a in range(6):
-            for j in range(width):
-                acc = 0.0
-                for b in range(6):
-                    acc += I6[d, a, b] * Jl[b, j]
-                Y[a, j] = acc
-        wd = w[d]
+        # the 6-term sums written out as pairs: shorter dependency chains than a loop (1.3x faster here)
+        Id = I6[d]
+        for j in range(width):
+            j0, j1, j2, j3, j4, j5 = Jl[0, j], Jl[1, j], Jl[2, j], Jl[3, j], Jl[4, j], Jl[5, j]
+            for a in range(6):
+                Yt[j, a] = ((Id[a, 0] * j0 + Id[a, 1] * j1) + (Id[a, 2] * j2 + Id[a, 3] * j3)
+                            + (Id[a, 4] * j4 + Id[a, 5] * j5))
+        wd, ad = w[d], arm[d]
+        cols = width  # the columns of R̂⁻¹ R_d that can be nonzero: J_l's, and any with armature
+        for j in range(width, n):
+            if ad[j, j] != 0.0:
+                cols = n
+                break
         for i in range(n):
+            x0, x1, x2, x3, x4, x5 = Xt[0, i], Xt[1, i], Xt[2, i], Xt[3, i], Xt[4, i], Xt[5, i]
+            for j in range(cols):
+                acc = Linv[i, j] * ad[j, j]
+                if j < width:
+                    y = Yt[j]
+                    acc += (x0 * y[0] + x1 * y[1]) + (x2 * y[2] + x3 * y[3]) + (x4 * y[4] + x5 * y[5])
+                P[i, j] += wd * abs(acc)
             acc_h = 0.0
             for j in range(n):
-                acc = Linv[i, j] * arm[d, j, j]
-                if j < width:
-                    for a in range(6):
-                        acc += X[i, a] * Y[a, j]
-                P[i, j] += wd * abs(acc)
                 acc_h += Linv[i, j] * h_d[d, j]
             hsum[i] += wd * abs(acc_h)
     return P, hsum
@@ -409,7 +420,7 @@ def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc, u0, s, 
     ``(status, tau, k, kbar, beta, G, beta_min, perron)``; status 1 when ``ρ(P) >= 1``.
     """
     n = M.shape[0]
-    Linv = solve_small(M_used, np.eye(n))
+    Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
     P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
     if not np.array_equal(M_used, M):  # a simplified model: the known part of ΔR
         P += np.abs(matmul(Linv, M_used - M))
@@ -515,21 +526,30 @@ def layer_advance(W, V, cst, phi, hist, head, lags, Ad, Bd):
 
 
 @njit(cache=True)
-def spd_solve(A, b):
-    """``A⁻¹ b`` for a symmetric positive-definite ``A`` (an inertia matrix) by Cholesky, in plain loops (no
-    LAPACK call: faster for the 2-12 dimensional matrices here)."""
+def cholesky(A):
+    """The lower factor ``L`` of ``A = L Lᵀ`` for a symmetric positive-definite ``A`` (an inertia matrix), in
+    plain loops; a NaN on the diagonal where ``A`` is not positive definite."""
     n = A.shape[0]
     L = np.zeros((n, n))
     for j in range(n):
         d = A[j, j]
         for p in range(j):
             d -= L[j, p] * L[j, p]
-        L[j, j] = np.sqrt(d)
+        L[j, j] = np.sqrt(d) if d > 0.0 else np.nan
         for i in range(j + 1, n):
             v = A[i, j]
             for p in range(j):
                 v -= L[i, p] * L[j, p]
             L[i, j] = v / L[j, j]
+    return L
+
+
+@njit(cache=True)
+def spd_solve(A, b):
+    """``A⁻¹ b`` for a symmetric positive-definite ``A`` (an inertia matrix) by Cholesky, in plain loops (no
+    LAPACK call: faster for the 2-12 dimensional matrices here)."""
+    n = A.shape[0]
+    L = cholesky(A)
     y = np.empty(n)
     for i in range(n):
         v = b[i]
@@ -543,6 +563,34 @@ def spd_solve(A, b):
             v -= L[p, i] * x[p]
         x[i] = v / L[i, i]
     return x
+
+
+@njit(cache=True)
+def spd_inverse(A):
+    """``A⁻¹`` of a symmetric positive-definite ``A`` as ``L⁻ᵀ L⁻¹`` from its Cholesky factor (half the work of
+    :func:`solve_small` on the identity; exactly symmetric); :func:`solve_small` where the factor fails."""
+    n = A.shape[0]
+    L = cholesky(A)
+    for i in range(n):
+        if not L[i, i] > 0.0:
+            return solve_small(A, np.eye(n))
+    X = np.zeros((n, n))  # L⁻¹, lower triangular
+    for j in range(n):
+        X[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            v = 0.0
+            for k in range(j, i):
+                v -= L[i, k] * X[k, j]
+            X[i, j] = v / L[i, i]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            v = 0.0
+            for k in range(j, n):
+                v += X[k, i] * X[k, j]
+            out[i, j] = v
+            out[j, i] = v
+    return out
 
 
 @njit(cache=True)
@@ -596,40 +644,44 @@ def tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order):
 
 
 @njit(cache=True)
-def tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e, int_e, period, order,
-                dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
+def tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, e, M_used, tick, row, st):
     """After the law: the certificate filter (:func:`layer_advance`), the hold and delay's premise
     (:func:`delay_premise`; above 1 voids the tick), the torque limits (a command beyond them voids it), the
     record ``row`` (:data:`ROW_SIGNALS`), ``∫e`` and Φ one tick on (the dynamic balance's exact step).
 
-    Returns ``(void, ∫e, Φ, filter states, ring head)`` for the next tick.
+    ``st``: the controller's :class:`~robosmc.design.tick_state.TickState`; its ``∫e``, Φ, filter states and
+    rings are updated in place. Returns ``void`` (1.0 when this tick's certificate is void).
     """
     n = s.shape[0]
-    bounds, cst_next, head = layer_advance(W, V, cst, phi, hist, head, lags, Ad, Bd)
-    change, worst = delay_premise(M_used, tau, commands, cticks, tick, dbar)
+    phi, lam, order, period = st.phi, st.lam, st.order, st.period
+    bounds, cst_next, head = layer_advance(st.W, st.V, st.cst, phi, st.hist, st.head[0], st.lags, st.Ad, st.Bd)
+    change, worst = delay_premise(M_used, tau, st.commands, st.cticks, tick, st.dbar)
     if worst > 1.0:
         void = 1.0
-    if limits.shape[0] > 0 and exceeds(tau, limits):
+    if st.limits.shape[0] > 0 and exceeds(tau, st.limits):
         void = 1.0
-    row[0:n] = s
-    row[n:2 * n] = phi
-    row[2 * n:3 * n] = k
-    row[3 * n:4 * n] = kbar
-    row[4 * n:5 * n] = kd
-    row[5 * n:6 * n] = beta
-    row[6 * n:7 * n] = G
-    row[7 * n:8 * n] = bmin
-    row[8 * n:9 * n] = lam
-    o = 9 * n
-    row[o] = perron
-    row[o + 1] = void
-    o += 2
-    row[o:o + n] = bounds[:, order - 2]
-    row[o + n:o + 2 * n] = bounds[:, order - 1]
-    row[o + 2 * n:o + 3 * n] = change
-    int_next = int_e + e * period if order == 3 else int_e
-    phi_next = dynamic_balance_step(phi, kd, beta, lam, period) if dynamic else phi
-    return void, int_next, phi_next, cst_next, head
+    o = 9 * n + 2
+    for i in range(n):  # the record, in ROW_SIGNALS order (one loop: cheaper than fifteen slice copies)
+        row[i], row[n + i], row[2 * n + i], row[3 * n + i], row[4 * n + i] = s[i], phi[i], k[i], kbar[i], kd[i]
+        row[5 * n + i], row[6 * n + i], row[7 * n + i], row[8 * n + i] = beta[i], G[i], bmin[i], lam[i]
+        row[o + i], row[o + n + i], row[o + 2 * n + i] = bounds[i, order - 2], bounds[i, order - 1], change[i]
+    row[9 * n], row[9 * n + 1] = perron, void
+    st.cst[:, :] = cst_next
+    st.head[0] = head
+    if order == 3:
+        st.int_e[:] = st.int_e + e * period
+    if st.dynamic:
+        st.phi[:] = dynamic_balance_step(phi, kd, beta, lam, period)
+    return void
+
+
+@njit(cache=True)
+def used_inertia(M, st):
+    """The inertia matrix the law multiplies ``u`` by: ``R̂``, or its block-diagonal part for a decoupled design
+    (S85 §3.1; ``st.mask``)."""
+    if st.decoupled:
+        return M * st.mask
+    return M
 
 
 @njit(cache=True)
@@ -641,59 +693,104 @@ def tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h):
 
 
 @njit(cache=True)
-def simplified_tick(q, qd, D, r, fr, int_e, lam, lam_dot, phi, M_used,
-                    h, rho, period, order, dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar,
-                    limits, row):
-    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins
-    ``D``, :data:`DESIRED_ROWS`),
-    :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (the arguments from ``period`` on are its).
-    ``fr``: the compensated friction's rows ``(b̂, F̂_c, v_s)``. Returns ``(τ, void, ∫e, Φ, filter states, ring
-    head)``."""
-    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
-    kd, G, beta = D[3, r], D[4, r], D[5, r]
-    s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
-    tau, k, kbar = simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, D[6, r], D[7, r], rate_fb, rho, dynamic)
-    out = tick_finish(tau, k, kbar, kd, beta, G, D[8, r], np.nan, 0.0, s, phi, lam, M_used, e, int_e, period, order,
-                      dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
-    return tau, out[0], out[1], out[2], out[3], out[4]
+def local_jacobians(Jw, rotations, translations, joints, support, J):
+    """Every body's local Jacobian from the world one: ``J_l = Ad(ᵒM_l)⁻¹ J_w`` on the columns of ``l``'s support
+    (the joints from the base to ``l``), zero elsewhere; written into ``J[joints[i]]``, which is returned.
+
+    ``J_w`` (6, n) is Pinocchio's ``data.J`` after ``computeJointJacobians``
+    (the motion subspaces in the world frame, linear part first), and
+    ``ᵒM_l = (R, p)`` the body's placement: a column ``(v, ω)`` becomes
+    ``(Rᵀ(v - p × ω), Rᵀω)``, as Pinocchio's ``getJointJacobian(...,
+    LOCAL)`` computes it (a test compares the two).
+    """
+    n = Jw.shape[1]
+    for i in range(joints.shape[0]):
+        R, p, Jl, sup = rotations[i], translations[i], J[joints[i]], support[i]
+        p0, p1, p2 = p[0], p[1], p[2]
+        for j in range(n):
+            if sup[j] == 0:
+                for a in range(6):
+                    Jl[a, j] = 0.0
+                continue
+            w0, w1, w2 = Jw[3, j], Jw[4, j], Jw[5, j]
+            a0 = Jw[0, j] - (p1 * w2 - p2 * w1)
+            a1 = Jw[1, j] - (p2 * w0 - p0 * w2)
+            a2 = Jw[2, j] - (p0 * w1 - p1 * w0)
+            for k in range(3):
+                Jl[k, j] = R[0, k] * a0 + R[1, k] * a1 + R[2, k] * a2
+                Jl[3 + k, j] = R[0, k] * w0 + R[1, k] * w1 + R[2, k] * w2
+    return J
 
 
 @njit(cache=True)
-def rigorous_tick(q, qd, D, r, fr, int_e, lam, lam_dot, phi, M, M_used, Y, d_extra, acc, J, I6, bodies, arm, links,
-                  theta, w, terms, margin, eta, rho, scale_inadmissible, period, order, dynamic, W, V, cst, hist, head,
-                  lags, Ad, Bd, commands, cticks, tick, dbar, limits, row):
-    """One tick of the exact law with the rigorous bounds, from Pinocchio's joint-torque regressor
-    ``Y = Y(q, q̇, 0)`` and the body Jacobians ``J``.
+def desired(r, st):
+    """``(D, row)``: the desired rows (:data:`DESIRED_ROWS`) and the row of this tick, ``r`` of the tables, or
+    (``r = -1``) the one row the controller computed off the tick grid."""
+    if r >= 0:
+        return st.tables, r
+    return st.offgrid, 0
 
-    In order: ``ĥ = Y θ̂`` (``theta``: the nominal link parameters; the
+
+@njit(cache=True)
+def simplified_tick(q, qd, M, h, r, tick, count, st):
+    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins,
+    :func:`desired`), :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (into row ``count`` of
+    ``st.rows``). ``M``, ``h``: ``R̂(q)``, ``ĥ(q, q̇)``; ``st``: the controller's
+    :class:`~robosmc.design.tick_state.TickState` (updated in place). Returns ``τ``."""
+    D, r = desired(r, st)
+    M_used = used_inertia(M, st)
+    fr = st.fr
+    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
+    kd, G, beta = D[3, r], D[4, r], D[5, r]
+    s, u0, rate_fb = tick_surface(st.int_e, e, ed, st.lam, st.lam_dot, qdd_d, st.order)
+    tau, k, kbar = simplified_law(M_used, h, u0, s, st.phi, kd, st.lam, G, beta, D[6, r], D[7, r], rate_fb, st.rho,
+                                  st.dynamic)
+    tick_finish(tau, k, kbar, kd, beta, G, D[8, r], np.nan, 0.0, s, e, M_used, tick, st.rows[count], st)
+    return tau
+
+
+@njit(cache=True)
+def rigorous_tick(q, qd, M, Y, r, tick, count, st):
+    """One tick of the exact law with the rigorous bounds, from Pinocchio's joint-torque regressor
+    ``Y = Y(q, q̇, 0)`` and the world Jacobian and body placements of Pinocchio's ``computeJointJacobians``
+    (:func:`local_jacobians`).
+
+    In order: ``ĥ = Y θ̂`` (``st.theta``: the nominal link parameters; the
     regressor is linear in them, so this is Pinocchio's ``nonLinearEffects``);
     ``h_d`` (:func:`direction_torques`); ``d_max``
     (:func:`~robosmc.uncertainty.torque_error` with
-    ``ModelUncertainty.torque_terms``, plus ``d_extra``); the further
-    acceleration bound ``acc[tick]`` (the hold and delay's δ̄ per tick, its
-    last row beyond the table); then :func:`tick_desired`,
-    :func:`tick_surface`, :func:`rigorous_law`, :func:`tick_finish` (the
-    arguments from ``period`` on are its). ``D``: the desired rows
-    (:data:`DESIRED_ROWS`); ``fr``: the compensated friction's rows ``(b̂,
-    F̂_c, v_s)``.
+    ``ModelUncertainty.torque_terms``, plus ``st.extra``); the further
+    acceleration bound ``st.acc[tick]`` (the hold and delay's δ̄ per tick, its
+    last row beyond the table); then :func:`tick_desired` (row ``r``,
+    :func:`desired`), :func:`tick_surface`, :func:`rigorous_law`,
+    :func:`tick_finish` (into row ``count`` of ``st.rows``). ``st``: the
+    controller's :class:`~robosmc.design.tick_state.TickState` (updated in
+    place).
 
-    Returns ``(status, τ, void, ∫e, Φ, filter states, ring head)``; with
-    status ``UNBOUNDED``, ``BETA_MIN`` or ``INADMISSIBLE`` nothing is finished
-    or recorded (the caller's fallback does it) and the third entry is the
-    Perron bound of ``I - A``.
+    Returns ``τ``, and writes ``st.status = (status, x)``: ``x`` is ``void``
+    for a finished tick; with status ``UNBOUNDED``, ``BETA_MIN`` or
+    ``INADMISSIBLE`` nothing is finished or recorded (the caller's fallback
+    does it) and ``x`` is the Perron bound of ``I - A``.
     """
-    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], matvec(Y, theta))
+    J = local_jacobians(st.Jw, st.rotations, st.translations, st.joints, st.support, st.J)
+    D, r = desired(r, st)
+    M_used = used_inertia(M, st)
+    fr, phi, lam = st.fr, st.phi, st.lam
+    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], matvec(Y, st.theta))
     kd = D[3, r]
-    s, u0, rate_fb = tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
-    h_d = direction_torques(Y, bodies, links)
-    d_max = torque_error(terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], margin, qd) + d_extra
+    s, u0, rate_fb = tick_surface(st.int_e, e, ed, lam, st.lam_dot, qdd_d, st.order)
+    h_d = direction_torques(Y, st.bodies, st.links)
+    T = st.terms
+    d_max = torque_error(T[0], T[1], T[2], T[3], T[4], T[5], st.margin, qd) + st.extra
+    acc = st.acc
     d_acc = acc[min(tick, acc.shape[0] - 1)]
-    status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max,
-                                                               d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
-                                                               scale_inadmissible)
+    status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, st.I6, st.bodies, st.arm, h_d,
+                                                               st.w, d_max, d_acc, u0, s, phi, kd, lam, st.eta,
+                                                               st.rho, st.dynamic, st.scale)
+    st.status[0] = status
     if status == UNBOUNDED or status == BETA_MIN or status == INADMISSIBLE:
-        return status, tau, perron, int_e, phi, cst, head  # perron in void's place: the refusal's number
-    void = 1.0 if status == SCALED else 0.0
-    out = tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, phi, lam, M_used, e, int_e, period, order,
-                      dynamic, W, V, cst, hist, head, lags, Ad, Bd, commands, cticks, tick, dbar, limits, row)
-    return status, tau, out[0], out[1], out[2], out[3], out[4]
+        st.status[1] = perron  # the refusal's number
+        return tau
+    st.status[1] = tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, 1.0 if status == SCALED else 0.0, s, e,
+                               M_used, tick, st.rows[count], st)
+    return tau
