@@ -175,6 +175,31 @@ def direction_torques(Y, bodies, links):
     return h_d
 
 
+@njit(cache=True, inline="always")  # inlined: a call per body cost 0.14 µs a tick on the Panda
+def body_columns(LT, Jl, Xt):
+    """For one body's local Jacobian ``J_l``: the width of its support (``J_l[:, j] = 0`` for ``j >= width``; on
+    a serial chain the joints from the base to ``l``) and ``Xt = (R̂⁻¹ J_lᵀ)ᵀ`` over it, written into ``Xt``
+    (``LT = R̂⁻ᵀ``; accumulated along rows, so that the sums do not wait on each other)."""
+    n = Jl.shape[1]
+    width = 0
+    for j in range(n - 1, -1, -1):
+        for a in range(6):
+            if Jl[a, j] != 0.0:
+                width = j + 1
+                break
+        if width > 0:
+            break
+    Xt[:, :] = 0.0  # Xt[a, i] = Σ_k R̂⁻¹[i, k] J_l[a, k]
+    for k in range(width):
+        Lk = LT[k]
+        for a in range(6):
+            c = Jl[a, k]
+            Xa = Xt[a]
+            for i in range(n):
+                Xa[i] += c * Lk[i]
+    return width
+
+
 @njit(cache=True)
 def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
     """:func:`direction_sums` with ``R_d = J_lᵀ I_d J_l + diag(arm_d)`` never formed.
@@ -183,7 +208,7 @@ def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
     ``n x 6`` and ``6 x n`` blocks, for directions that each live on one
     body ``l = bodies[d]`` with spatial inertia ``I6[d]``. ``R̂⁻¹ J_lᵀ`` is
     formed once per body, and only over the columns where ``J_l`` is not
-    zero (on a serial chain, the joints from the base to ``l``).
+    zero (:func:`body_columns`).
     """
     n = Linv.shape[0]
     P = np.zeros((n, n))
@@ -197,22 +222,7 @@ def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
         l = bodies[d]
         Jl = J[l]
         if l != last:
-            width = 0  # J_l[:, j] = 0 for j >= width
-            for j in range(n - 1, -1, -1):
-                for a in range(6):
-                    if Jl[a, j] != 0.0:
-                        width = j + 1
-                        break
-                if width > 0:
-                    break
-            Xt[:, :] = 0.0  # Xt[a, i] = Σ_k R̂⁻¹[i, k] J_l[a, k], accumulated along rows (independent sums)
-            for k in range(width):
-                Lk = LT[k]
-                for a in range(6):
-                    c = Jl[a, k]
-                    Xa = Xt[a]
-                    for i in range(n):
-                        Xa[i] += c * Lk[i]
+            width = body_columns(LT, Jl, Xt)
             last = l
         # the 6-term sums written out as pairs: shorter dependency chains than a loop (1.3x faster here)
         Id = I6[d]
