@@ -186,3 +186,32 @@ def test_a_time_off_the_tick_grid_tracks_the_trajectory_at_that_time(gains):
     q_grid, qd_grid, _ = TRAJ.evaluate(0.5)
     assert np.abs(q_grid - q_d).max() > 1e-4  # the two desired states differ far beyond the tolerance below
     np.testing.assert_allclose(ctrl.signals()["s"][0], (qd - qd_d) + 2 * 20.0 * (q - q_d), rtol=0, atol=1e-12)
+
+
+def test_the_fallback_of_an_unboundable_state_finishes_the_tick_as_the_compiled_one(monkeypatch):
+    """Where the measured state cannot be bounded, the tick is finished from the desired state's bounds, in Python
+    (``closed_loop`` + ``exact_law`` + ``tick_finish`` on the bound state), and voided. At the desired state itself
+    the two bounds are the same, so that path must give the compiled tick's torque, gains and Φ (another
+    arithmetic: ``closed_loop``'s NumPy products against the compiled Jacobian sums), every tick void."""
+    unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
+    compiled = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3)
+    fallback = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3, design=compiled.design)
+
+    def unbounded(q, qd, M, Y, r, tick, count, st):  # the compiled tick's answer at an unboundable state
+        fallback._status[0] = core.UNBOUNDED
+        return np.zeros(6)
+
+    taus = []
+    for k in range(30):
+        q_d, qd_d, _ = TRAJ.evaluate(k * 1e-3)
+        taus.append(compiled.step(k * 1e-3, q_d, qd_d))
+    monkeypatch.setattr(core, "rigorous_tick", unbounded)
+    for k in range(30):
+        q_d, qd_d, _ = TRAJ.evaluate(k * 1e-3)
+        # two arithmetics of the same bounds: 1e-9 relative of the torque's size
+        np.testing.assert_allclose(fallback.step(k * 1e-3, q_d, qd_d), taus[k], rtol=0,
+                                   atol=1e-9 * float(np.abs(taus[k]).max()))
+    a, b = compiled.signals(), fallback.signals()
+    assert a["certificate_void"].max() == 0.0 and b["certificate_void"].min() == 1.0
+    for key in ("k", "Phi", "precision_bound"):
+        np.testing.assert_allclose(b[key], a[key], rtol=1e-9, err_msg=key)
