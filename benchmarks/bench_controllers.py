@@ -64,7 +64,7 @@ def median_step_us(plant, ctrl, traj, duration: float, repeat: int, stat=np.medi
     best = float("inf")
     for _ in range(repeat):
         times = []
-        inner = ctrl._advance
+        inner = ctrl.advance
 
         def timed(t, *y, _inner=inner):
             t0 = time.perf_counter()
@@ -72,11 +72,11 @@ def median_step_us(plant, ctrl, traj, duration: float, repeat: int, stat=np.medi
             times.append(time.perf_counter() - t0)
             return out
 
-        ctrl._advance = timed
+        ctrl.advance = timed
         try:
             simulate(plant, ctrl, traj, duration=duration)
         finally:
-            del ctrl._advance  # back to the class's method
+            del ctrl.advance  # back to the class's method
         best = min(best, float(stat(times)))
     return 1e6 * best
 

@@ -15,12 +15,11 @@ import pstats
 import timeit
 
 import numpy as np
-import pinocchio as pin
 from bench_controllers import panda
 
 from robosmc.controllers import SuctionController
 from robosmc.design import suction_core as core
-from robosmc.design.bounds import jacobian_terms, regressor_and_jacobians
+from robosmc.design.bounds import JacobianWorkspace, closed_loop, regressor_and_jacobians
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic
 from robosmc.uncertainty import ModelUncertainty
@@ -53,34 +52,37 @@ def main() -> None:
     q, qd, _ = traj.evaluate(0.3)
     q, qd = q + 1e-3, qd + 1e-3
     for k in range(300):
-        c._advance(k * 1e-3, q, qd)
+        c.advance(k * 1e-3, q, qd)
 
     def step():
-        c.tick, c._rows.count = 300, 300
-        c._advance(300 * 1e-3, q, qd)
+        c.tick = 300  # the record grows by a row each call (it doubles when full, as in a long run)
+        c.advance(300 * 1e-3, q, qd)
 
     print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
     M, h = p.M(q), p.h(q, qd)
+    friction = c.uncertainty.friction
     pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from the regressor)": lambda: p.h(q, qd),
               "desired rows off the tick grid (on the grid: the table's row)": lambda: (
                   setattr(c, "tick", 300), c._offgrid_rows(0.3 + 1e-4)),
               "compensated friction (as a NumPy call; inside the compiled tick now)":
-                  lambda: c._friction.torque(qd) if c._friction is not None else None}
+                  lambda: friction.torque(qd) if friction.active else None}
+    st = c.state
     if args.gains == "exact":
-        U = c._gains.unc
-        J, h_d = jacobian_terms(U, q, qd)
-        b, I6 = U.spatial
+        U = c.uncertainty
+        ws = JacobianWorkspace(U.nominal, [j + 1 for j in sorted(set(U.spatial[0].tolist()))])
+        bounds = closed_loop(U, q, qd, 0.3, M=M)
         pieces.update({
             "regressor and world Jacobian (Pinocchio; the tick reads the local ones from its workspace)": lambda: (
-                pin.computeJointTorqueRegressor(U.nominal.pin_model, U.nominal.data, q, qd, U.nominal.zero),
-                pin.computeJointJacobians(U.nominal.pin_model, U.nominal.data, q)),
+                ws.update(q, qd)),
             "regressor and 7 local Jacobians, as getJointJacobian gives them (not on the path)":
-                lambda: regressor_and_jacobians(U, q, qd, c._gains._bodies),
+                lambda: regressor_and_jacobians(U, q, qd, range(U.n)),
             "torque bound d_max (as a NumPy call; inside the compiled tick now)": lambda: U.torque_bound(q, qd, 0.3),
-            "rigorous law (compiled)": lambda: core.rigorous_law(
-                M, M, h, J, I6, b, U.armature_matrices, h_d, U.weights, U.torque_bound(q, qd, 0.3),
-                c.table.dbar[300], np.zeros(7), np.zeros(7), c._phi, c.table.kd[300], c._lam,
-                *c._gains.constants)})
+            "the rigorous tick (compiled: bounds from the Jacobians, law, record)": lambda: core.rigorous_tick(
+                q, qd, M, ws.update(q, qd), np.zeros(U.n), 300, 300, st),
+            "the law and record from given bounds (compiled bounded_tick)": lambda: core.bounded_tick(
+                q, qd, M, h, bounds.Q, bounds.dh, 300, 300, 0.0, st)})
+    else:
+        pieces["the simplified tick (compiled)"] = lambda: core.simplified_tick(q, qd, M, h, 300, 300, st)
     for name, f in pieces.items():
         print(f"  {name}: {us(f):.2f} us")
 

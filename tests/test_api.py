@@ -13,8 +13,8 @@ import robosmc
 
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
-ORDER = ["cli", "experiments", "plots", "simulation", "controllers", "design", "estimation", "uncertainty", "models",
-         "trajectories", "timing", "errors"]
+ORDER = ["cli", "experiments", "plots", "interactive", "simulation", "controllers", "design", "estimation",
+         "uncertainty", "models", "trajectories", "timing", "errors"]
 
 
 def modules():
@@ -106,26 +106,86 @@ def layer(module: str) -> str:
     return parts[1] if len(parts) > 1 else ""
 
 
-def test_imports_flow_downwards_only():
-    bad, seen = [], 0
+def import_graph() -> tuple[dict[str, set[str]], int]:
+    """Every module of the package and the package modules it imports (at the top or inside a function: a lazy
+    import is still a dependency), and how many imports were seen."""
+    graph, seen = {}, 0
     for path in SRC.rglob("*.py"):
         parts = ("robosmc",) + path.relative_to(SRC).with_suffix("").parts
-        package = list(parts[:-1]) if parts[-1] != "__init__" else list(parts[:-1])
+        package = list(parts[:-1])
         here = ".".join(parts if parts[-1] != "__init__" else parts[:-1])
-        me = layer(here)
+        targets = graph.setdefault(here, set())
         for node in ast.walk(ast.parse(path.read_text())):
-            targets = []
             if isinstance(node, ast.ImportFrom) and node.level:
                 base = package[: len(package) - (node.level - 1)]
-                targets = [".".join(base + ([node.module] if node.module else []))]
+                names = [".".join(base + ([node.module] if node.module else []))]
+                if not node.module:  # "from . import x": the submodules x
+                    names = [".".join(base + [a.name]) for a in node.names]
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("robosmc"):
-                targets = [node.module]  # absolute imports count too
+                names = [node.module]  # absolute imports count too
             elif isinstance(node, ast.Import):
-                targets = [a.name for a in node.names if a.name.startswith("robosmc")]
-            for target in targets:
-                other = layer(target)
-                seen += 1
-                if me in ORDER and other in ORDER and ORDER.index(other) < ORDER.index(me):
-                    bad.append(f"{here} imports {target}")
-    assert seen > 20  # the walk really saw the package's relative imports
+                names = [a.name for a in node.names if a.name.startswith("robosmc")]
+            else:
+                continue
+            seen += len(names)
+            targets.update(names)
+    return graph, seen
+
+
+def _module(name: str, graph: dict) -> str | None:
+    """The module ``name`` refers to (a name imported from a module is that module)."""
+    while name and name not in graph:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def test_imports_flow_downwards_only():
+    graph, seen = import_graph()
+    assert seen > 20  # the walk really saw the package's imports
+    unknown = sorted({layer(m) for m in graph} - set(ORDER) - {""})
+    assert not unknown, f"modules in no layer of ORDER: {unknown}"
+    bad = [f"{here} imports {target}" for here, targets in graph.items() for target in targets
+           if layer(here) in ORDER and layer(target) in ORDER and ORDER.index(layer(target)) < ORDER.index(layer(here))]
     assert not bad, bad
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of imports between modules (a package's ``__init__`` importing its own submodules excepted), or
+    ``None``."""
+    edges = {m: {t for t in (_module(x, graph) for x in targets) if t and t != m and not m.startswith(t + ".")}
+             for m, targets in graph.items()}
+    state, stack = {}, []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for t in sorted(edges.get(m, ())):
+            if state.get(t) == 1:
+                return stack[stack.index(t):] + [t]
+            if t not in state:
+                found = visit(t)
+                if found:
+                    return found
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(edges):
+        if m not in state:
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+def test_no_module_imports_itself_through_others():
+    """No import cycle, within a layer too (imports inside functions count: a lazy import is still a
+    dependency)."""
+    graph, _ = import_graph()
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+
+
+def test_the_cycle_check_finds_a_cycle():
+    graph = {"robosmc.a": {"robosmc.b"}, "robosmc.b": {"robosmc.c.x"}, "robosmc.c": {"robosmc.a"}}
+    assert find_cycle(graph) == ["robosmc.a", "robosmc.b", "robosmc.c", "robosmc.a"]
+    assert find_cycle({"robosmc.a": {"robosmc.b"}, "robosmc.b": set()}) is None

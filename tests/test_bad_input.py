@@ -185,7 +185,7 @@ def test_controllers_whose_names_slug_alike_keep_both_results(tmp_path):
     run_scenario(validate(sc), tmp_path)
     files = sorted(p.name for p in (tmp_path / "results").glob("*.npz"))
     assert len(files) == 2, files
-    from robosmc.experiments.common import _slug
+    from robosmc.experiments.results_io import _slug
 
     assert _slug("名前") == _slug("名前") and _slug("computed torque 1") != _slug("computed_torque_1")
     assert _slug("suction") == "suction"  # a safe name is kept as it is

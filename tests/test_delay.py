@@ -32,18 +32,18 @@ def test_the_covered_gains_solve_their_fixed_point():
     traj = lkc_trajectory()
     plain = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static", sampling_delay=0.0)
     late = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static", sampling_delay=2e-3)
-    assert np.all(late.table.kd > plain.table.kd) and np.all(plain.table.dbar > 0)
+    assert np.all(late.table.k_desired > plain.table.k_desired) and np.all(plain.table.dbar > 0)
     a = feedforward_change(late.table.tau_d, late.table.inverse, 3)
     for k in (0, 400, 1200):
         tb = late.table
-        dbar = a[k] + KAPPA * 3e-3 * 20.0 * tb.G[k] * tb.kd[k]
+        dbar = a[k] + KAPPA * 3e-3 * 20.0 * tb.G[k] * tb.k_desired[k]
         np.testing.assert_allclose(tb.dbar[k], dbar, rtol=1e-12)
         # the uncovered gains (50) plus β (I + Q) δ̄, Q and β from the bounds directly
         q_d, qd_d, qdd_d = traj.evaluate(k * 1e-3)
         kd0, _, _ = desired_gain(unc, q_d, qd_d, qdd_d, k * 1e-3, np.full(3, 0.1))
         Q = closed_loop(unc, q_d, qd_d).Q
         beta = np.sqrt((1 + np.diag(Q)) / (1 - np.diag(Q)))
-        np.testing.assert_allclose(tb.kd[k], kd0 + beta * ((np.eye(3) + Q) @ dbar), rtol=1e-9)
+        np.testing.assert_allclose(tb.k_desired[k], kd0 + beta * ((np.eye(3) + Q) @ dbar), rtol=1e-9)
 
 
 def test_a_refused_delay_names_the_bandwidth_that_passes():
@@ -87,7 +87,7 @@ def test_a_compensated_friction_adds_its_change_to_the_bound():
     for k in (0, 300, 700):
         q_d, _, qdd_d = traj.evaluate(k * 1e-3)
         Linv = np.abs(np.linalg.inv(puma.mass_matrix(q_d)))
-        layer = KAPPA * 1e-3 * 20.0 * tb.G[k] * tb.kd[k]
-        friction = Linv @ (phi * (np.abs(qdd_d) + 4.0 * tb.kd[k]))
+        layer = KAPPA * 1e-3 * 20.0 * tb.G[k] * tb.k_desired[k]
+        friction = Linv @ (phi * (np.abs(qdd_d) + 4.0 * tb.k_desired[k]))
         np.testing.assert_allclose(tb.dbar[k], a[k] + layer + friction, rtol=1e-9)
         assert np.all(friction > 0.1 * layer)  # the friction's term matters on this arm

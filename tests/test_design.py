@@ -230,12 +230,33 @@ def test_appendix_conditions_a7_to_a10():
         assert c.a7 and c.a8_det > 0 and c.a10_det > 0 and c.compatible
         outside.append(appendix_conditions(unc, unc.sample(rng, scale=4.0), q, qd).compatible)
     assert not all(outside)
-    # (A7)'s leading minors against the eigenvalue form of the same M-matrix test
-    from robosmc.design import gain_margins
 
-    m = gain_margins(unc, q, qd)
-    A0 = np.diag(m.beta_min) - m.Delta
-    assert np.linalg.eigvals(A0).real.min() > 0 and c.a7
+
+def test_a7_by_leading_minors_is_the_m_matrix_test_by_eigenvalues():
+    """``A₀' = diag(β_min) - Δ`` is a Z-matrix, so its leading principal minors are all positive exactly when
+    its eigenvalues all have a positive real part: the two forms decide (A7) alike at every state of growing
+    declarations on the PUMA, where (A7) holds and where it fails (both seen: break-check, a test on one minor
+    alone disagrees at the failing states)."""
+    from robosmc.design import appendix_conditions, gain_margins
+    from robosmc.models import load
+    from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+    arm = load("puma560_dd")
+    rng = np.random.default_rng(0)
+    seen = {True: 0, False: 0}
+    for r in (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6):
+        unc = ModelUncertainty.links(arm, r, payload=0.5)
+        for _ in range(10):
+            q, qd = rng.uniform(-2, 2, arm.n), rng.uniform(-1, 1, arm.n)
+            try:
+                c = appendix_conditions(unc, arm, q, qd)
+            except UncertaintyTooLarge:
+                continue  # the bounds themselves are refused there: no (A7) to decide
+            m = gain_margins(unc, q, qd)
+            A0 = np.diag(m.beta_min) - m.Delta
+            assert c.a7 == bool(np.linalg.eigvals(A0).real.min() > 0), (r, c.a7_minors)
+            seen[c.a7] += 1
+    assert seen[True] >= 10 and seen[False] >= 3, seen  # measured 42 and 7
 
 
 def test_computed_torque_critical_ratio_against_a_simulated_delayed_loop():

@@ -125,7 +125,7 @@ def test_a_damaged_design_is_computed_again(tmp_path):
     spec = {"run_id": "r", "point": {}, "draw": 0, "seed": 0, "scenario": sc}
     _, rows_damaged = run_one(spec, cache)
     assert cache.misses == 1 and not rows_damaged[0]["failed"]
-    assert SuctionDesign.load(folder / f"{key}.npz").table.kd.shape == (301, 3)  # rewritten whole
+    assert SuctionDesign.load(folder / f"{key}.npz").table.k_desired.shape == (301, 3)  # rewritten whole
     assert rows_damaged == run_one(spec)[1]
 
 

@@ -24,7 +24,7 @@ from robosmc.estimation import SetMembershipEstimator, coordinates, interval_loa
 from robosmc.models import Perturbation, load
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Sinusoid
-from robosmc.uncertainty import ModelUncertainty, friction_torque
+from robosmc.uncertainty import ModelUncertainty, TorqueTerms, friction_torque
 
 MOTION = Sinusoid((0.3, -0.2, 0.4), (0.5, 0.4, 0.6), (0.3, 0.45, 0.6), duration=2.0)
 
@@ -96,7 +96,7 @@ def test_the_interval_load_encloses_the_mean_friction_of_every_velocity_path(see
     vs_true = rng.uniform(1e-4, vs)  # the declared law: a true Coulomb at least as sharp as the modelled one
     load_path = true_b * v + true_F * np.tanh(v / vs_true) + d
     mid = 0.5 * (load_path[1:] + load_path[:-1]).mean(axis=0)  # the mean over the interval (trapezoid on 64 steps)
-    F_lo, F_hi = interval_load(v0, v1, np.full(n, a * T), bmax, Fmax, dist, b, Fc, np.full(n, vs), margin)
+    F_lo, F_hi = interval_load(v0, v1, np.full(n, a * T), TorqueTerms(bmax, Fmax, dist, b, Fc, np.full(n, vs), margin))
     tol = 1e-9 + 0.05 * np.abs(true_F) * a * T / K / vs_true  # the trapezoid's own error on a steep tanh
     assert np.all(F_lo <= mid + tol) and np.all(mid <= F_hi + tol), (F_lo, mid, F_hi)
 
@@ -231,8 +231,8 @@ def test_bad_input_names_the_parameter():
 def test_friction_torque_is_what_the_enclosure_brackets():
     """The enclosure's centre term is the compensated law itself at the hull's ends (the same compiled function)."""
     b, F, vs = np.array([0.1]), np.array([0.2]), np.array([0.01])
-    lo, hi = interval_load(np.array([0.5]), np.array([0.5]), np.array([0.0]), np.zeros(1), np.zeros(1), np.zeros(1),
-                           b, F, vs, 0.0)
+    lo, hi = interval_load(np.array([0.5]), np.array([0.5]), np.array([0.0]),
+                           TorqueTerms(np.zeros(1), np.zeros(1), np.zeros(1), b, F, vs, 0.0))
     assert lo[0] == pytest.approx(friction_torque(b, F, vs, np.array([0.5]))[0])
     assert hi[0] == pytest.approx(lo[0])
 

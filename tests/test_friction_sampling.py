@@ -1,6 +1,7 @@
 """The compensation's v_s raised by the sampling (NominalFriction.for_sampling): resolved, and still a valid bound."""
 
 import numpy as np
+import pytest
 
 from robosmc.controllers import SuctionController
 from robosmc.models import load
@@ -29,13 +30,25 @@ def test_the_error_bound_still_covers_a_stiffer_true_law():
             > 0.5 * nom.error_bound(np.array([[0.05]]))[0, 0])
 
 
-def test_the_controller_resolves_the_files_friction():
-    puma = load("puma560")  # geared: F_c up to 26 N·m through large reflected inertias
+def test_the_controller_resolves_the_files_friction(monkeypatch):
+    """The geared PUMA (Coulomb friction up to 26 N·m through large reflected inertias) with its file's friction
+    compensated: the resolved compensation is certified, tracks inside its certificate and commands a smooth
+    torque in the 1 kHz loop (tick to tick at most 10% of each joint's Coulomb friction; measured 2-5%); the file's
+    own v_s = 0.01 rad/s, unresolved, is refused by the hold's loop gain (measured 3.37 >= 1). What the sampling
+    does to the compensation, not the formula of ``for_sampling``."""
+    from robosmc.simulation import Plant, metrics, simulate
+    from robosmc.uncertainty import UncertaintyTooLarge
+
+    puma = load("puma560")
     traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
-    ctrl = SuctionController(ModelUncertainty.links(puma, 0.05), traj, bandwidth=20.0, period=1e-3)
+    unc = ModelUncertainty.links(puma, 0.05)
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3)
     v = np.asarray(ctrl.uncertainty.friction.velocity_scale)
-    assert v.shape == (6,) and np.all(v >= 0.01)
-    m = np.max([np.abs(np.linalg.inv(puma.mass_matrix(traj.position(t)))).max(axis=0)
-                for t in np.linspace(0, 1, 50)], axis=0)
-    # every row of the compensation's loop matrix 4 |R⁻¹| diag(θ F_c / v_s) sums to at most 1/4
-    assert np.all(4 * 6 * 1e-3 * puma.coulomb_friction * m / v <= 0.25 + 1e-12)
+    assert v.shape == (6,) and np.all(v >= 0.01) and np.any(v > 0.01)  # raised where the sampling needs it
+    res = simulate(Plant.from_file(puma), ctrl, traj, duration=1.3)
+    assert metrics(res, settle_time=0.2).bound_violations == 0
+    step = np.abs(np.diff(res.tau, axis=0)).max(axis=0)
+    assert np.all(step <= 0.1 * puma.coulomb_friction), step / puma.coulomb_friction
+    monkeypatch.setattr(NominalFriction, "for_sampling", lambda self, window, mobility: self)
+    with pytest.raises(UncertaintyTooLarge, match="loop gain"):
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-3)

@@ -226,14 +226,20 @@ def test_fig3_claims_and_fields(fig3):
         assert ab[p]["without_ks"] > 0.5 and ab[p]["hybrid"] < 0.03  # with payload the linear k_s term does
         assert 1.0 < ab[p]["error_ratio_50ms_10ms"] < 1.01  # "larger at 50 ms" by 0.1% only, reported as a number
     assert s["effective_gains"] == {"Kv": 150.0, "Kp": 5100.0, "Ki": 10000.0}
-    cost = s["computation_cost"]  # the paper's 132n / (2n + 6) = 33 for n = 3; ours 396 / 57
-    assert cost["count_ratio_paper"] == pytest.approx(33.0) and cost["count_ratio_ours"] == pytest.approx(396 / 57)
+    cost = s["computation_cost"]  # the paper's 132n / (2n + 6) = 33 for n = 3; ours 132n / (our multiplications)
+    assert cost["count_ratio_paper"] == pytest.approx(33.0)
+    # our count against the law's arithmetic counted operation by operation (not the formula of the summary)
+    assert cost["feedback_operations_ours"] == counted_operations(3)
+    assert cost["count_ratio_ours"] == pytest.approx(132 * 3 / counted_operations(3)["multiplications"])
     assert_reports_render(out)
-    assert len(s["theorem_checks"]) == 6 and "theorem_checks" in (out / "report.md").read_text()
+    # one stability check per grid run of the hybrid law (Theorems 1 and 2), and the report shows them
+    hybrid_grid = {r["name"] for r in s["runs"] if r["controller"] == "lkc-hybrid" and "Delta=" not in r["name"]}
+    assert set(s["theorem_checks"]) == hybrid_grid and len(hybrid_grid) == len(PAYLOADS_TBETAS)
+    assert "theorem_checks" in (out / "report.md").read_text()
     ratio = s["claim_details"]["error_larger_at_50ms"]["values"]["ratio"]
     assert 1.2 < ratio < 2.0  # measured 1.35 on max ||e||
     cases = [r for r in s["runs"] if r["controller"] == "lkc-hybrid" and r["params"]["controller"]["Delta"] == 0.01]
-    assert sorted((r["payload"], r["T_beta"]) for r in cases) == [(p, t) for p in (0.0, 0.3, 0.5) for t in (0.01, 0.05)]
+    assert sorted((r["payload"], r["T_beta"]) for r in cases) == PAYLOADS_TBETAS
     for r in cases:
         assert RUN_FIELDS <= set(r)
         assert {"max_s_norm", "s_within_gamma", "theorems", "epsilon_15", "l1_bound"} <= set(r)
@@ -293,6 +299,22 @@ class _Counted:
 
 def _v(x):
     return x.v if isinstance(x, _Counted) else x
+
+
+PAYLOADS_TBETAS = [(p, t) for p in (0.0, 0.3, 0.5) for t in (0.01, 0.05)]  # the paper's grid
+
+
+def counted_operations(n: int, seed: int = 0) -> dict:
+    """The hybrid feedback's operations for ``n`` joints, counted by running it on numbers that count."""
+    from robosmc.controllers.lkc import hybrid_feedback
+
+    rng = np.random.default_rng(seed)
+    vals = {k: rng.standard_normal(shape) for k, shape in
+            (("q", n), ("q_d", n), ("qd", n), ("qd_d", n), ("ie", n), ("Kv", (n, n)), ("Kp", (n, n)), ("D", (n, n)))}
+    c = {k: np.vectorize(_Counted, otypes=[object])(v) for k, v in vals.items()}
+    _Counted.ops = dict.fromkeys(_Counted.ops, 0)
+    hybrid_feedback(c["q"] - c["q_d"], c["qd"] - c["qd_d"], c["ie"], c["Kv"], c["Kp"], 100.0, 20.0, 0.01, c["D"], 1e-3)
+    return dict(_Counted.ops)
 
 
 def test_feedback_operation_count_by_counting_each_operation(rng):

@@ -36,14 +36,22 @@ SIZE_LIMIT = 10_000_000
 @settings(max_examples=60, deadline=None)
 @given(n=st.integers(2, 5000), max_points=st.integers(4, 600), seed=st.integers(0, 2**31 - 1))
 def test_decimation_keeps_every_bucket_extreme(n, max_points, seed):
+    """At most ``max_points`` samples of the series (all of it when it is that short), in time order, and in each of
+    ``max_points // 2`` equal stretches of it its smallest and largest value (break-check:
+    an identity decimator exceeds the count, a stride one misses extremes)."""
     rng = np.random.default_rng(seed)
     t, y = np.arange(n) * 1e-3, rng.standard_normal(n).cumsum() * (rng.random(n) < 0.9)
     ts, ys = decimate(t, y, max_points)
-    assert len(ts) <= max(max_points, 1) or len(ts) == n
+    if n <= max_points:
+        assert np.array_equal(ts, t) and np.array_equal(ys, y)
+        return
+    assert len(ts) <= max_points
     assert np.all(np.diff(ts) > 0)  # in time order, no sample twice
-    # the drawn points are samples of the series, and its global extremes are among them
-    assert np.array_equal(np.interp(ts, t, y), ys)
-    assert ys.max() == y.max() and ys.min() == y.min()
+    assert np.array_equal(np.interp(ts, t, y), ys)  # the drawn points are samples of the series
+    edges = np.linspace(0, n, max_points // 2 + 1).astype(int)  # equal stretches, as the report's buckets
+    for a, b in zip(edges[:-1], edges[1:]):
+        drawn = ys[(ts >= t[a]) & (ts <= t[b - 1])]
+        assert drawn.max(initial=-np.inf) == y[a:b].max() and drawn.min(initial=np.inf) == y[a:b].min()
 
 
 def test_decimation_keeps_chattering_visible():
@@ -170,7 +178,9 @@ def test_flagship_gathers_both_parts_claims_with_their_numbers(flagship):
         for k, v in s["claims"].items():
             assert top["claims"][f"{part}: {k}"] is v
             assert top["claim_details"][f"{part}: {k}"] == s["claim_details"][k]
-    assert len(top["claims"]) == 23  # lkc-fig3 14, s85-fig5 9
+    parts = {f"{part}: {k}" for part in ("lkc-fig3", "s85-fig5")
+             for k in json.loads((flagship / part / "summary.json").read_text())["claims"]}
+    assert set(top["claims"]) == parts and len(parts) > 2  # every part's claims, and nothing else
 
 
 def test_report_states_undeclared_effects_and_claims(scenario_out, flagship):

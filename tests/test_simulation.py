@@ -269,7 +269,7 @@ def test_the_simulator_records_which_ticks_saturated():
     assert clipped.any()
 
 
-def test_the_tick_loop_and_a_sweep_run_use_one_blas_thread_and_give_it_back():
+def test_the_tick_loop_uses_one_blas_thread_and_gives_it_back():
     """OpenBLAS's second thread spin-waits after each call and takes the core a second worker needs: the loop
     holds BLAS to one thread, and the caller's setting is back afterwards."""
     from threadpoolctl import threadpool_info, threadpool_limits

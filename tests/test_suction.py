@@ -86,12 +86,26 @@ def test_exact_gains_satisfy_the_sliding_condition_pointwise(name, balance):
 
 
 def test_sliding_condition_fails_for_a_plant_outside_the_declared_set():
+    """The same 150 seeded states with plants drawn 4x outside the declared set and inside it: outside, (26) fails
+    at some joint-states by far more than rounding (measured: 12 of 622, worst 0.21 of the terms' size against the
+    1e-9 the pointwise test allows); inside, at none of the same states."""
     unc, traj = setups()["puma560_dd"]
     ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance="dynamic")
-    rng = np.random.default_rng(2)
-    worst = max(sliding_check(ctrl, unc, traj, unc.sample(rng, scale=4.0), rng)[0].max(initial=-np.inf)
-                for _ in range(150))
-    assert worst > 0
+    counts = {}
+    for scale in (4.0, 1.0):
+        rng = np.random.default_rng(2)
+        checked = failed = 0
+        worst = -np.inf
+        for _ in range(150):
+            margin, s = sliding_check(ctrl, unc, traj, unc.sample(rng, scale=scale), rng)
+            checked += margin.size
+            failed += int(np.count_nonzero(margin > 1e-9 * (1 + np.abs(s) * 1e3)))
+            worst = max(worst, float((margin / (1 + np.abs(s) * 1e3)).max(initial=-np.inf)))
+        counts[scale] = (checked, failed, worst)
+    (checked, failed, worst), (checked_in, failed_in, _) = counts[4.0], counts[1.0]
+    assert checked > 300 and checked_in > 300  # joint-states outside their layers, where (26) is required
+    assert failed >= 5 and worst > 1e-3, counts  # a margin of 2x on the count, 200x on the size
+    assert failed_in == 0, counts
 
 
 def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
@@ -264,10 +278,12 @@ def test_time_varying_bandwidth_follows_the_critically_damped_filter_in_closed_f
 
 
 def test_the_exact_step_is_the_law_of_the_design_bounds_at_the_measured_state():
-    """The compiled tick (ĥ from the regressor, h_d, d_max and the Jacobian products inside it) against the same
-    law assembled from the public pieces: Pinocchio's R̂ and ĥ, the compensated friction, ``closed_loop`` (the
-    batched R_d route) with the hold's acceleration bound δ̄ of the controller's table, and the surface written
-    out."""
+    """The compiled tick (ĥ from the regressor, h_d, d_max, the Jacobian products, Cholesky, plain loops) against
+    the Appendix's law written out in NumPy from the public pieces: Pinocchio's R̂ and ĥ, the compensated
+    friction, ``closed_loop`` (the batched R_d route) with the hold's acceleration bound δ̄ of the controller's
+    table, LAPACK's solve of (A5). An independent implementation of the same equations, not the compiled
+    functions run again (break-check: a gain matrix without ``|sat_j|``, or the static balance's ``k̄ = k``,
+    gives another torque)."""
     from dataclasses import replace
 
     base, traj = setups()["lkc3"]
@@ -279,7 +295,6 @@ def test_the_exact_step_is_the_law_of_the_design_bounds_at_the_measured_state():
 def exact_step_against_closed_loop(unc, traj):
     from dataclasses import replace
 
-    from robosmc.design import suction_core as core
     from robosmc.design.delay import DelayAcceleration
 
     ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, gains="exact", balance="dynamic")
@@ -287,25 +302,35 @@ def exact_step_against_closed_loop(unc, traj):
     U = replace(ctrl.uncertainty, extra_acceleration=DelayAcceleration(ctrl.table.dbar, 1e-3))
     assert np.all(ctrl.table.dbar > 0)  # the hold's term is there (so the test sees it)
     rng = np.random.default_rng(5)
+    lam, n = ctrl.bandwidth, ctrl.n
     for _ in range(20):
         k = int(rng.integers(0, 1500))
         t = k * 1e-3
         q_d, qd_d, qdd_d = traj.evaluate(t)
-        lam = ctrl.bandwidth
         ctrl.reset()
-        ctrl.set_state(tick=k, thickness=ctrl.desired_gains(k, t)[1] / lam * rng.uniform(0.5, 2.0, 3))
+        ctrl.set_state(tick=k, thickness=ctrl.desired_gains(k, t)[1] / lam * rng.uniform(0.5, 2.0, n))
         phi = ctrl.thickness
-        ie, e, ed = (rng.normal(0, 1, 3) * phi / lam ** p for p in (2, 1, 0))
+        ie, e, ed = (rng.normal(0, 1, n) * phi / lam ** p for p in (2, 1, 0))
         ctrl.set_state(integral_error=ie)
         q, qd = q_d + e, qd_d + ed
         tau = ctrl.step(t, q, qd)
-        M = model.mass_matrix(q)
-        h = model.bias(q, qd) + U.friction.torque(qd)
-        b = closed_loop(U, q, qd, t, method="rigorous", M=M)
+        # the law written out in NumPy from the paper (not the compiled functions): (37), (A2)
         s = ed + 2 * lam * e + lam**2 * ie
         u0 = 2 * lam * ed + lam**2 * e - qdd_d
-        out = core.exact_law(M, h, b.Q, b.dh, u0, s, phi, ctrl.desired_gains(k, t)[0], np.full(3, lam), ctrl.eta,
-                             ctrl.rho, True, True)
-        assert out[0] == core.DONE
-        # two summation orders of the same products: agreement to rounding of the torque's size
-        np.testing.assert_allclose(tau, out[1], rtol=1e-9, atol=1e-9 * np.abs(out[1]).max())
+        b = closed_loop(U, q, qd, t, method="rigorous", M=model.mass_matrix(q))
+        Q, dh = b.Q, b.dh
+        bmin, bmax = 1 - np.diag(Q), 1 + np.diag(Q)  # (46)
+        G, beta = 1 / np.sqrt(bmin * bmax), np.sqrt(bmax / bmin)  # (47), (48)
+        c, zeta = 2 / (beta + 1 / beta), (beta - 1 / beta) / (beta + 1 / beta)
+        Delta = Q - np.diag(np.diag(Q))  # (A1)
+        w = np.clip(s / phi, -1, 1)
+        shift = lam * phi / beta - ctrl.desired_gains(k, t)[0]  # k̄ - k of the dynamic balance (27)
+        kp = beta * (zeta * np.abs(u0) + dh + Delta @ (G * np.abs(c * u0 + shift * w)) + ctrl.eta)  # (A4)
+        A = np.eye(n) - beta[:, None] * Delta * (G * np.abs(w))[None, :]  # (A5)
+        assert np.max(np.abs(np.linalg.eigvals(np.eye(n) - A))) < 1  # admissible: no scaling at this state
+        gains = np.linalg.solve(A, kp)
+        u = -G * (c * u0 + (gains + shift) * w)  # (49)
+        ref = model.mass_matrix(q) @ u + model.bias(q, qd) + U.friction.torque(qd)  # (35)
+        # two arithmetics of the same equations (Jacobian sums, Cholesky and loops against regressor matrices and
+        # LAPACK): agreement to rounding of the torque's size
+        np.testing.assert_allclose(tau, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())

@@ -13,9 +13,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robosmc.design import perron_root
+from robosmc.design import dynamic_balance_rate, perron_root
 from robosmc.design import suction_core as core
+from robosmc.design.balance import layer_shift, no_shift
 from robosmc.design.bounds import direction_terms_regressor, jacobian_terms
+from robosmc.design.linalg import perron_bound, solve_small
 from robosmc.models import load
 from robosmc.uncertainty import ModelUncertainty
 
@@ -27,7 +29,7 @@ from .conftest import random_state
 def test_perron_bound_bounds_the_spectral_radius_and_decides_below_one(seed, n, scale):
     B = scale * np.random.default_rng(seed).uniform(0, 1, (n, n)) / n
     rho = float(np.max(np.abs(np.linalg.eigvals(B))))  # LAPACK's eigenvalues, not the power iteration
-    ub = core.perron_bound(B)
+    ub = perron_bound(B)
     assert ub >= rho - 1e-12 * max(1.0, rho)
     if abs(rho - 1.0) > 1e-9:  # the decision the callers make is exact
         assert (ub < 1.0) == (rho < 1.0), (ub, rho)
@@ -45,23 +47,23 @@ def test_solve_small_against_lapack(seed, n, m, permute):
     if permute:
         A = A[rng.permutation(n)]
     B = rng.normal(size=(n, m))
-    X = core.solve_small(A, B)
+    X = solve_small(A, B)
     np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(A @ X, B, atol=1e-12 * max(1.0, np.abs(B).max()) * n)
 
 
 def test_solve_small_needs_the_pivot_and_refuses_a_singular_matrix():
     A = np.array([[0.0, 1.0], [1.0, 0.0]])  # a zero first pivot: elimination without row swaps fails
-    np.testing.assert_array_equal(core.solve_small(A, np.eye(2)), A)
+    np.testing.assert_array_equal(solve_small(A, np.eye(2)), A)
     with pytest.raises(ZeroDivisionError, match="singular matrix"):
-        core.solve_small(np.array([[1.0, 2.0], [2.0, 4.0]]), np.eye(2))
+        solve_small(np.array([[1.0, 2.0], [2.0, 4.0]]), np.eye(2))
 
 
 def test_perron_root_is_the_spectral_radius_not_a_row_sum():
     # ρ of [[0, a], [b, 0]] is sqrt(ab); its max row sum is max(a, b)
     B = np.array([[0.0, 0.99], [0.01, 0.0]])
     assert perron_root(B) == pytest.approx(np.sqrt(0.99 * 0.01), rel=1e-12)
-    assert core.perron_bound(B) >= perron_root(B)
+    assert perron_bound(B) >= perron_root(B)
 
 
 def _random_bounds(rng, n, size):
@@ -71,28 +73,38 @@ def _random_bounds(rng, n, size):
 
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(2, 7), size=st.floats(0.01, 0.6), dynamic=st.booleans())
-def test_exact_gains_meet_the_appendix_requirement_A2(seed, n, size, dynamic):
-    """(A2): k_i >= β_i (ζ_i|u_i0| + dh_i + Σ_{j≠i} Δ_ij |u_j| + η_i), with u_j the command the law gives."""
+def test_the_exact_law_makes_every_joint_outside_its_layer_slide_for_every_closed_loop_in_the_bounds(
+        seed, n, size, dynamic):
+    """The sliding condition (26) against the worst closed loop the bounds allow, not against the law's formulas:
+    with the law's own command ``u`` (:func:`~robosmc.design.suction_core.torque` with ``R̂ = I``, ``ĥ = 0``),
+    ``ṡ = (I + E) u + u0 + d`` for every ``|E_ij| <= Q_ij`` and ``|d_i| <= dh_i``; for a joint outside its
+    layer (``|s_i| >= Φ_i``) the worst ``sgn(s_i) ṡ_i``, at a vertex ``E_ii = ±Q_ii`` with the off-diagonal
+    ``E_ij`` and ``d_i`` at their worst sign, is at most ``Φ̇_i - η_i`` (``Φ̇ = 0`` for the static balance,
+    (28)-(29) for the dynamic one, whose ``k̄ = k - k(X_d) + λΦ/β``). Break-check: a gain numerator without the
+    coupling ``Δ_ij |u_j|`` lets it win."""
     rng = np.random.default_rng(seed)
     Q, dh = _random_bounds(rng, n, size)
-    status, bmin, beta, G, c, zeta = core.margins(Q)
-    if status != core.DONE:
+    m = core.margins(Q)
+    if m.status != core.DONE:
         return  # β_min <= 0: no gains exist (tested below)
     u0, phi = rng.normal(0, 5, n), rng.uniform(0.1, 2, n)
     s = phi * rng.uniform(-3, 3, n)
     kd, lam, eta = rng.uniform(0, 5, n), rng.uniform(5, 40, n), rng.uniform(0.01, 1, n)
-    shift = core.kbar_shift(lam, phi, beta, kd, dynamic)
-    status, k, _ = core.exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, 1.0, False)
-    if status == core.INADMISSIBLE:
+    shift = (layer_shift if dynamic else no_shift)(lam, phi, m.beta, kd)
+    g = core.exact_gains(Q, dh, m, u0, s, phi, shift, eta, 1.0, False)
+    if g.status == core.INADMISSIBLE:
         # (A5) inadmissible: the real eigenvalues of A are not all positive
-        A = np.eye(n) - core.gain_matrix(Q, beta, G, np.clip(s / phi, -1, 1))
+        A = np.eye(n) - core.gain_matrix(Q, m.beta, m.G, np.clip(s / phi, -1, 1))
         assert np.min(np.linalg.eigvals(A).real) <= 1e-12
         return
-    w = np.clip(s / phi, -1, 1)
-    u = -G * (c * u0 + (k + shift) * w)  # the commanded u_j (49)
-    Delta = Q - np.diag(np.diag(Q))
-    need = beta * (zeta * np.abs(u0) + dh + Delta @ np.abs(u) + eta)
-    assert np.all(k >= need - 1e-9 * (1 + np.abs(need))), (k, need)
+    u = core.torque(np.eye(n), np.zeros(n), m.G, m.c, u0, g.k + shift, s, phi)
+    for i in np.flatnonzero(np.abs(s) >= phi):
+        sign = np.sign(s[i])
+        coupling = sum(Q[i, j] * abs(u[j]) for j in range(n) if j != i)
+        worst = max(sign * ((1 + e) * u[i] + u0[i]) for e in (-Q[i, i], Q[i, i])) + coupling + dh[i]
+        phi_dot = dynamic_balance_rate(phi[i], kd[i], m.beta[i], lam[i]) if dynamic else 0.0
+        # the terms are O(k): rounding at 1e-9 of their size
+        assert worst <= phi_dot - eta[i] + 1e-9 * (1 + abs(u[i]) + coupling + dh[i]), (i, worst, phi_dot - eta[i])
 
 
 def test_margins_by_hand():
@@ -147,18 +159,6 @@ def test_direction_torques_are_the_regressor_times_each_direction():
     full = (Y @ unc.link_directions).T  # every parameter of every direction, dense
     np.testing.assert_allclose(core.direction_torques(Y, unc.spatial[0], unc.link_directions), full,
                                rtol=1e-12, atol=1e-12 * np.abs(full).max())
-
-
-def test_dynamic_balance_step_solves_the_balance_ode():
-    from scipy.integrate import solve_ivp
-
-    from robosmc.design import dynamic_balance_rate
-
-    for phi0, kd, beta, lam in ((1.0, 2.0, 1.3, 10.0), (0.05, 2.0, 1.3, 10.0)):
-        sol = solve_ivp(lambda t, p: [dynamic_balance_rate(p[0], kd, beta, lam)], (0, 0.05), [phi0],
-                        rtol=1e-12, atol=1e-14)
-        out = core.dynamic_balance_step(np.array([phi0]), np.array([kd]), np.array([beta]), np.array([lam]), 0.05)
-        assert out[0] == pytest.approx(sol.y[0, -1], rel=1e-9)
 
 
 TRACE = textwrap.dedent("""

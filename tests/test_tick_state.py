@@ -1,10 +1,12 @@
-"""The compiled tick's bound state (robosmc.design.tick_state) and the local Jacobians it reads.
+"""The compiled tick's running state (robosmc.design.tick_state, robosmc.design.structures) and what it reads.
 
 The tick reads the body Jacobians from Pinocchio's workspace and writes the
 controller's state in place; these tests pin what that must preserve: the
-Jacobians are Pinocchio's own, a version whose bindings copy gets the same
-torques, the caller's arrays are never written, a take-over in mid-run is
-the uninterrupted run, and the record keeps growing past its first buffer.
+Jacobians are Pinocchio's own, the buffers of a binding that copies follow
+the workspace, the caller's arrays are never written, a take-over in mid-run
+is the uninterrupted run, the record keeps growing past its first buffer,
+the certificate filter a moving λ re-discretises is the one the tick
+advances, and a structure refuses missing or unknown fields.
 """
 
 from __future__ import annotations
@@ -12,11 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from numba import types
 
 from robosmc.controllers import SuctionController
+from robosmc.design import BoundaryLayerBound
 from robosmc.design import suction_core as core
 from robosmc.design.bounds import JacobianWorkspace
-from robosmc.design.tick_state import TICK_STATE_FIELDS, no_rigorous, tick_state
+from robosmc.design.structures import F1, Structure
+from robosmc.design.tick_state import RUNNING
 from robosmc.models import load
 from robosmc.models.third_party import example_robot
 from robosmc.simulation import Plant, simulate
@@ -33,6 +38,12 @@ def _arms(tmp_path):
     return arms
 
 
+def _local_jacobians(ws, model):
+    joints = np.array(ws.joints, dtype=np.int64)
+    J = np.zeros((model.pin_model.njoints, 6, model.pin_model.nv))
+    return core.local_jacobians(ws.world, ws.rotation_list, ws.translation_list, joints, ws.support, J)
+
+
 def test_local_jacobians_are_pinocchios_get_joint_jacobian(tmp_path):
     """``J_l = Ad(ᵒM_l)⁻¹ J_w`` on the support, from the workspace views, against ``getJointJacobian(LOCAL)``
     (Pinocchio's own frame change) at random configurations of four arms."""
@@ -42,12 +53,10 @@ def test_local_jacobians_are_pinocchios_get_joint_jacobian(tmp_path):
         joints = list(range(1, pm.njoints))
         ws = JacobianWorkspace(model, joints)
         assert ws.shared, f"{model.name}: these bindings hand out views of the workspace"
-        J = np.zeros((pm.njoints, 6, pm.nv))
         for _ in range(5):
             q = rng.uniform(-2.5, 2.5, pm.nq)
             pin.computeJointJacobians(pm, data, q)
-            core.local_jacobians(ws.world, ws.rotation_list, ws.translation_list,
-                                 np.array(joints, dtype=np.int64), ws.support, J)
+            J = _local_jacobians(ws, model)
             for j in joints:
                 # one frame change of unit-size columns: a few ulps
                 np.testing.assert_allclose(J[j], pin.getJointJacobian(pm, data, j, pin.LOCAL), rtol=0, atol=1e-13,
@@ -61,6 +70,26 @@ def test_the_support_is_the_joints_from_the_base():
     np.testing.assert_array_equal(ws.support, np.tril(np.ones((6, 6), dtype=np.int64)))
 
 
+def test_the_buffers_of_a_binding_that_copies_follow_the_workspace():
+    """Where the placements are not views (``copy=True``: what a binding that copies needs), ``update`` refreshes
+    the buffers after each of Pinocchio's calls: the local Jacobians from them are ``getJointJacobian``'s at every
+    new state (break-check: without the refresh the buffers keep the construction's last state)."""
+    model = load("puma560")
+    pm, data = model.pin_model, model.data
+    joints = list(range(1, 7))
+    ws = JacobianWorkspace(model, joints, copy=True)
+    assert not ws.shared
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        q, qd = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6)
+        Y = ws.update(q, qd)
+        np.testing.assert_allclose(Y, pin.computeJointTorqueRegressor(pm, pm.createData(), q, qd, np.zeros(6)),
+                                   rtol=1e-12, atol=1e-12)
+        J = _local_jacobians(ws, model)
+        for j in joints:
+            np.testing.assert_allclose(J[j], pin.getJointJacobian(pm, data, j, pin.LOCAL), rtol=0, atol=1e-13)
+
+
 def _states(n: int, count: int, seed: int):
     rng = np.random.default_rng(seed)
     for k in range(count):
@@ -68,24 +97,8 @@ def _states(n: int, count: int, seed: int):
         yield k * 1e-3, q_d + rng.normal(0, 0.02, n), qd_d + rng.normal(0, 0.2, n)
 
 
-def test_a_binding_that_copies_gets_the_same_torques(monkeypatch):
-    """Where the placements are not views, the buffers are refreshed after each call: the same torques and
-    records, bit for bit (break-check: without the refresh the buffers stay zero and the law differs)."""
-    unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
-    shared = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3)
-    monkeypatch.setattr(JacobianWorkspace, "_check", lambda self: False)
-    copied = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3, design=shared.design)
-    assert shared._gains._workspace.shared and not copied._gains._workspace.shared
-    for t, q, qd in _states(6, 60, 1):
-        np.testing.assert_array_equal(copied.step(t, q, qd), shared.step(t, q, qd))
-    a, b = shared.signals(), copied.signals()
-    for key in ("k", "Phi", "precision_bound", "velocity_bound"):
-        np.testing.assert_array_equal(b[key], a[key], err_msg=key)
-    assert float(np.abs(a["k"]).max()) > 0.0
-
-
 def test_set_state_never_writes_into_the_callers_arrays():
-    """The ticks write ∫e and Φ in place: into the controller's own copies, not into what ``set_state`` got."""
+    """The ticks write ∫e and Φ in place: into the controller's own state, not into what ``set_state`` got."""
     unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
     ctrl = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3)
     phi, int_e = ctrl.thickness * 1.5, np.full(6, 1e-3)
@@ -101,7 +114,7 @@ def test_set_state_never_writes_into_the_callers_arrays():
 @pytest.mark.parametrize("gains", ["exact", "simplified"])
 def test_continue_from_in_mid_run_is_the_uninterrupted_run(gains):
     """A controller that takes over another's state after 150 ticks gives the torques, layers and certificate of
-    the one that ran on (break-check: without handing back the filter's ring head, the precision bound differs)."""
+    the one that ran on (break-check: without the filter's ring head carried over, the precision bound differs)."""
     unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
     kw = dict(bandwidth=20.0, period=1e-3, gains=gains)
     straight = SuctionController(unc, TRAJ, **kw)
@@ -122,16 +135,16 @@ def test_continue_from_in_mid_run_is_the_uninterrupted_run(gains):
 
 
 def test_the_record_keeps_growing_past_its_first_buffer():
-    """Beyond the tabulated horizon the record grows (a new buffer the tick is rebound to): every row of a 0.4-s
-    run is the surface of its own tick, ``s = ė + 2λe + λ²∫e`` (37) recomputed from the run."""
+    """Beyond the tabulated horizon the record grows (the tick doubles its rows): every row of a 0.4-s run is the
+    surface of its own tick, ``s = ė + 2λe + λ²∫e`` (37) recomputed from the run."""
     unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
     traj = lkc_trajectory()
     ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, horizon=0.05)
-    assert ctrl._rows.buffer.shape[0] == 52
+    assert ctrl.state.record.rows.shape[0] < 400  # the first buffer: the run below outgrows it
     res = simulate(Plant(unc.sample(np.random.default_rng(0))), ctrl, traj, duration=0.4)
     s = res.signals["s"]
     N = s.shape[0]
-    assert N == 400 and ctrl._rows.buffer.shape[0] >= N
+    assert N == 400
     e, ed = res.e[:N], res.ed[:N]
     int_e = np.vstack([np.zeros(3), np.cumsum(e * 1e-3, axis=0)[:-1]])
     lam = 20.0
@@ -140,35 +153,51 @@ def test_the_record_keeps_growing_past_its_first_buffer():
                                atol=1e-9 * float(np.abs(ed).max() + 2 * lam * np.abs(e).max()))
 
 
-def test_tick_state_names_what_is_missing_or_unknown():
-    n = 3
-    with pytest.raises(TypeError, match="missing fields .*int_e"):
-        tick_state(**no_rigorous(n))
-    fields = {name: 0 for name, _ in TICK_STATE_FIELDS}
-    with pytest.raises(TypeError, match="unknown fields .*bogus"):
-        tick_state(**fields, bogus=1)
+def test_a_structure_names_what_is_missing_or_unknown():
+    with pytest.raises(TypeError, match=r"SuctionRunning: missing fields \['lam'.*unknown fields \[\]"):
+        RUNNING.new(int_e=np.zeros(3))
+    with pytest.raises(TypeError, match=r"unknown fields \['bogus'\]"):
+        RUNNING.new(**{name: np.zeros(3) for name in RUNNING.names}, bogus=1)
+    with pytest.raises(ValueError, match="named twice"):
+        Structure("Twice", (("a", F1), ("a", types.int64)))
 
 
+def test_a_structure_is_shared_not_copied():
+    """A structure holds the caller's contiguous arrays themselves (the compiled tick writes into them), and its
+    fields are read and written by name from Python."""
+    c = Structure("Counter", (("count", types.int64), ("values", F1)))
+    values = np.zeros(3)
+    st = c.new(count=1, values=values)
+    st.values[1] = 5.0
+    st.count = st.count + 1
+    assert values[1] == 5.0 and st.count == 2
+    with pytest.raises(AttributeError, match="no field 'other'"):
+        st.other = 1
 
-def test_a_moving_bandwidth_retunes_the_state_as_a_full_rebind_would():
-    """``time-varying-lambda`` binds the new λ and the layers' filter each tick without rebuilding the state:
-    the same torques and certificate as rebuilding it every tick (break-check: a retune that keeps the old
-    filter matrices gives another precision bound)."""
+
+def test_a_moving_bandwidth_advances_the_certificate_filter_of_its_own_lambda():
+    """``time-varying-lambda`` re-discretises the layers' filter every tick into the structure the compiled tick
+    advances: the recorded certificate is that of an independent
+    :class:`~robosmc.design.BoundaryLayerBound` fed the recorded Φ and λ (break-check: a tick that keeps the
+    filter of the first λ, or of the previous one, gives another bound)."""
     unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
     traj = lkc_trajectory()
-    kw = dict(bandwidth=20.0, period=1e-3, balance="time-varying-lambda", lambda_desired=lambda t: 20.0 + 40.0 * t)
-    fast = SuctionController(unc, traj, **kw)
-    full = SuctionController(unc, traj, design=fast.design, **kw)
-    full._retune = full._bind
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="time-varying-lambda",
+                             lambda_desired=lambda t: 20.0 + 40.0 * t)
     rng = np.random.default_rng(6)
     for k in range(120):
         q_d, qd_d, _ = traj.evaluate(k * 1e-3)
-        q, qd = q_d + rng.normal(0, 0.01, 3), qd_d + rng.normal(0, 0.1, 3)
-        np.testing.assert_array_equal(fast.step(k * 1e-3, q, qd), full.step(k * 1e-3, q, qd))
-    a, b = fast.signals(), full.signals()
-    assert float(a["lambda"][-1].min()) > 20.5  # λ did move
-    for key in ("Phi", "lambda", "precision_bound", "velocity_bound"):
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+        ctrl.step(k * 1e-3, q_d + rng.normal(0, 0.01, 3), qd_d + rng.normal(0, 0.1, 3))
+    sig = ctrl.signals()
+    lam, phi = sig["lambda"], sig["Phi"]
+    assert float(lam[-1].min()) > 20.5  # λ did move
+    ref = BoundaryLayerBound(3, 1e-3, channels=3)
+    ref.reset(phi[0], lam[0])
+    for k in range(lam.shape[0]):
+        b = ref.bound(phi[k], lam[k])
+        np.testing.assert_array_equal(sig["precision_bound"][k], b[:, 1], err_msg=f"tick {k}")
+        np.testing.assert_array_equal(sig["velocity_bound"][k], b[:, 2], err_msg=f"tick {k}")
+        ref.step(phi[k], lam[k])
 
 
 @pytest.mark.parametrize("gains", ["exact", "simplified"])
@@ -189,17 +218,16 @@ def test_a_time_off_the_tick_grid_tracks_the_trajectory_at_that_time(gains):
 
 
 def test_the_fallback_of_an_unboundable_state_finishes_the_tick_as_the_compiled_one(monkeypatch):
-    """Where the measured state cannot be bounded, the tick is finished from the desired state's bounds, in Python
-    (``closed_loop`` + ``exact_law`` + ``tick_finish`` on the bound state), and voided. At the desired state itself
+    """Where the measured state cannot be bounded, the tick is finished from the desired state's bounds
+    (``closed_loop`` at ``q_d``, then the one compiled ``bounded_tick``), and voided. At the desired state itself
     the two bounds are the same, so that path must give the compiled tick's torque, gains and Φ (another
     arithmetic: ``closed_loop``'s NumPy products against the compiled Jacobian sums), every tick void."""
     unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
     compiled = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3)
     fallback = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3, design=compiled.design)
 
-    def unbounded(q, qd, M, Y, r, tick, count, st):  # the compiled tick's answer at an unboundable state
-        fallback._status[0] = core.UNBOUNDED
-        return np.zeros(6)
+    def unbounded(q, qd, M, Y, extra, r, tick, st):  # the compiled tick's answer at an unboundable state
+        return np.zeros(6), core.UNBOUNDED, np.nan
 
     taus = []
     for k in range(30):

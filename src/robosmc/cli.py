@@ -16,7 +16,8 @@ from .errors import RobosmcError
 def _parser() -> argparse.ArgumentParser:
     from .experiments import EXPERIMENTS  # names and descriptions only: no experiment is imported
 
-    p = argparse.ArgumentParser(prog="robosmc", description="Robust control of robot manipulators by sliding control.")
+    p = argparse.ArgumentParser(prog="robosmc",
+                                description="Robust control of robot manipulators by sliding control.")
     p.add_argument("--version", action="version", version=f"robosmc {__version__}")
     p.add_argument("--debug", action="store_true", help="on an internal error, print its traceback")
     p.add_argument("--verbose", action="store_true", help="errors in full (a parser's several lines)")

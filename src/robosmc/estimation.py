@@ -45,9 +45,11 @@ from numba import njit
 
 from .errors import InvalidParameter, as_vector, check_positive
 from .models import RobotModel
-from .uncertainty import ModelUncertainty
+from .uncertainty import (ModelUncertainty, beyond_model, friction_error_falling, friction_error_rising,
+                          friction_torque)
 
-__all__ = ["ROUNDING", "SetMembershipEstimator", "coordinates", "interval_load", "model_with_parameters", "tighten"]
+__all__ = ["ROUNDING", "SetMembershipEstimator", "coordinates", "interval_load", "model_with_parameters",
+           "tighten"]
 
 #: the strips' bounds are widened by this relative amount (and 1e-12 absolute) for the rounding of their sums
 ROUNDING = 1e-12
@@ -114,15 +116,17 @@ def tighten(lo, hi, A, L, U):
 
 
 @njit(cache=True)
-def interval_load(v0, v1, reach, viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale, margin):
+def interval_load(v0, v1, reach, terms):
     """``(F_lo, F_hi)`` per joint: bounds on the mean of ``f(q̇(t)) + d`` over an interval (N·m).
 
     ``q̇(t)`` lies in ``[(v0 + v1 - reach)/2, (v0 + v1 + reach)/2]`` (reach =
     ``a T``); ``f̂`` (:func:`~robosmc.uncertainty.friction_torque`) is
-    increasing in ``q̇``, its error (:func:`~robosmc.uncertainty.friction_error`)
-    is a part increasing in ``|q̇|`` plus a part decreasing in it, and the
-    friction beyond the model and the disturbance are bounded by ``b_max
-    |q̇| + F_c,max + d``: each is taken at its worst over the hull.
+    increasing in ``q̇``, its error is a part increasing in ``|q̇|``
+    (:func:`~robosmc.uncertainty.friction_error_rising`) plus a part
+    decreasing in it (:func:`~robosmc.uncertainty.friction_error_falling`),
+    and the friction beyond the model and the disturbance
+    (:func:`~robosmc.uncertainty.beyond_model`) increase with ``|q̇|``: each
+    is taken at its worst over the hull.
 
     Parameters
     ----------
@@ -130,21 +134,18 @@ def interval_load(v0, v1, reach, viscous_max, coulomb_max, disturbance, viscous,
         The velocities at the interval's ends (rad/s).
     reach : (n,) array
         ``a T`` (rad/s).
-    viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale : (n,) arrays
-        ``ModelUncertainty.torque_terms``' rows: the bounds beyond the model and the modelled friction.
-    margin : float
-        The modelled friction's declared relative error.
+    terms : TorqueTerms
+        ``ModelUncertainty.torque_terms``: the bounds beyond the model and the modelled friction.
     """
     c = 0.5 * (v0 + v1)
     half = 0.5 * reach
     v_lo, v_hi = c - half, c + half
     top = np.maximum(np.abs(v_lo), np.abs(v_hi))
     bottom = np.where((v_lo <= 0) & (v_hi >= 0), 0.0, np.minimum(np.abs(v_lo), np.abs(v_hi)))
-    spread = (margin * (viscous * top + coulomb) + (1 + margin) * coulomb * (1 - np.tanh(bottom / velocity_scale))
-              + viscous_max * top + coulomb_max + disturbance)
-    f_lo = viscous * v_lo + coulomb * np.tanh(v_lo / velocity_scale)
-    f_hi = viscous * v_hi + coulomb * np.tanh(v_hi / velocity_scale)
-    return f_lo - spread, f_hi + spread
+    b, F, v_s, m = terms.viscous, terms.coulomb, terms.velocity_scale, terms.margin
+    spread = (friction_error_rising(b, F, m, top) + friction_error_falling(F, v_s, m, bottom)
+              + beyond_model(terms, top))
+    return friction_torque(b, F, v_s, v_lo) - spread, friction_torque(b, F, v_s, v_hi) + spread
 
 
 def model_with_parameters(model: RobotModel, theta: np.ndarray, *, name: str | None = None) -> RobotModel:
@@ -249,8 +250,7 @@ class SetMembershipEstimator:
         # the link and armature rows of D and θ̂_0 (the regressor's two blocks)
         self._blocks = (np.ascontiguousarray(self.D[: 10 * n]), np.ascontiguousarray(self.D[10 * n:]),
                         self.theta0[: 10 * n].copy(), self.theta0[10 * n:].copy())
-        T, margin = uncertainty.torque_terms
-        self._terms = tuple(np.ascontiguousarray(r) for r in T) + (float(margin),)
+        self._terms = uncertainty.torque_terms
         self.reset()
 
     # ----- state ----------------------------------------------------------
@@ -319,7 +319,7 @@ class SetMembershipEstimator:
         D_links, D_arm, th_links, th_arm = self._blocks
         A = Y @ D_links + a_mean[:, None] * D_arm
         c = Y @ th_links + a_mean * th_arm
-        F_lo, F_hi = interval_load(qd0, qd1, reach, *self._terms)
+        F_lo, F_hi = interval_load(qd0, qd1, reach, self._terms)
         eps = ((T / 1e-3) ** 2 * (1e-3 * np.abs(tau) + 1e-3) if self.discretisation is None
                else self.discretisation)
         return A, tau - c - F_hi - eps, tau - c - F_lo + eps
@@ -351,7 +351,8 @@ class SetMembershipEstimator:
         ``w_d (hi_d - lo_d)/2``; every other bound as declared. Its members are exactly the box's."""
         unc = self.uncertainty
         mid, half = 0.5 * (self._lo + self._hi), 0.5 * (self._hi - self._lo)
-        nominal = model_with_parameters(unc.nominal, self.theta0 + self.D @ mid, name=f"{unc.base.name} (estimated)")
+        nominal = model_with_parameters(unc.nominal, self.theta0 + self.D @ mid,
+                                        name=f"{unc.base.name} (estimated)")
         labels = tuple(f"{lab} (estimated: x in [{a:.3g}, {b:.3g}])" for lab, a, b in
                        zip(unc.labels, self._lo, self._hi))
         return replace(unc, nominal=nominal, weights=unc.weights * half, labels=labels)

@@ -118,7 +118,8 @@ def _shown(runs: list[DisplayRun]) -> list:
     return [True if k in chosen else "legendonly" for k in range(len(runs))]
 
 
-def skeleton(model: pin.Model, data: pin.Data, q: np.ndarray, tip_frame: str | None) -> tuple[np.ndarray, np.ndarray]:
+def skeleton(model: pin.Model, data: pin.Data, q: np.ndarray, tip_frame: str | None) -> tuple[np.ndarray,
+                                                                                              np.ndarray]:
     """The arm drawn as capsules between joint frames: the polyline through the joint origins (NaN rows
     separate branches), and the tip frame's position.
 
@@ -168,7 +169,8 @@ class _Panel:
         return _column(res.tau, j), None
 
 
-PANELS = (_Panel("e", "tracking error e (rad); dashed: certificate"), _Panel("s", "sliding variable s; dashed: ±Φ"),
+PANELS = (_Panel("e", "tracking error e (rad); dashed: certificate"), _Panel("s",
+                                                                             "sliding variable s; dashed: ±Φ"),
           _Panel("k", "gain k (N·m)"), _Panel("tau", f"commanded torque τ (N·m); dotted: limits (where reached to {LIMIT_SHOWN:.0%})"))
 
 
@@ -204,14 +206,16 @@ def _add_series(fig, runs, panels, n: int, shown) -> list:
                 ts, ys = _display(res.t, line, max_points)
                 fig.add_trace(go.Scatter(x=ts, y=ys, mode="lines", name=run.label, legendgroup=f"run{r}",
                                          showlegend=row == 1, line=dict(color=color, width=1.5),
-                                         hovertemplate=_hover(f"{run.label} · joint {j + 1}", unit)), row=row, col=2)
+                                         hovertemplate=_hover(f"{run.label} · joint {j + 1}",
+                                                              unit)), row=row, col=2)
                 tags.append((j, r))
                 if band is not None:
                     tb, yb = _display(res.t, band, max_points)
                     for sign in (1, -1):
                         fig.add_trace(go.Scatter(x=tb, y=sign * yb, mode="lines", legendgroup=f"run{r}",
                                                  showlegend=False, line=dict(color=color, width=1, dash="dash"),
-                                                 hovertemplate=_hover(f"{run.label} · bound, joint {j + 1}", unit)),
+                                                 hovertemplate=_hover(f"{run.label} · bound, joint {j + 1}",
+                                                                      unit)),
                                       row=row, col=2)
                         tags.append((j, r))
         if panel.key == "tau":
@@ -226,7 +230,8 @@ def _add_limits(fig, runs, n: int, row: int, tags: list) -> None:
         return
     t0, t1 = min(r.result.t[0] for r in runs), max(r.result.t[-1] for r in runs)
     for j in range(min(n, len(limits))):
-        peak = max(float(np.nanmax(np.abs(r.result.tau[:, j]), initial=0.0)) for r in runs if j < r.result.tau.shape[1])
+        peak = max(float(np.nanmax(np.abs(r.result.tau[:, j]),
+                                   initial=0.0)) for r in runs if j < r.result.tau.shape[1])
         if limits[j] is None or peak < LIMIT_SHOWN * limits[j]:  # far off scale: it would flatten the torques
             continue
         for sign in (1, -1):
@@ -335,7 +340,8 @@ def run_figure(runs: list[DisplayRun], *, title: str) -> dict:
     arm = arm if len(arm) == len(runs) else []
     specs = [[{"type": "scene", "rowspan": len(panels)} if arm and i == 0 else None, {"type": "xy"}]
              for i in range(len(panels))]
-    fig = make_subplots(rows=len(panels), cols=2, specs=specs, column_widths=[0.42, 0.58] if arm else [0.001, 0.999],
+    fig = make_subplots(rows=len(panels), cols=2, specs=specs, column_widths=[0.42, 0.58] if arm else [0.001,
+                                                                                                       0.999],
                         shared_xaxes=True, vertical_spacing=0.05, horizontal_spacing=0.05)
     shown = _shown(runs)
     tags = _add_series(fig, runs, panels, n, shown)
@@ -350,7 +356,8 @@ def run_figure(runs: list[DisplayRun], *, title: str) -> dict:
     fig.update_xaxes(title_text="time (s)", row=len(panels), col=2)
     legend_rows = -(-(len(runs) + 1) // 3)  # three entries a row, below the figure
     bottom = 90 + 24 * legend_rows
-    fig.update_layout(title=dict(text=title, y=0.995, yanchor="top"), height=max(250 * len(panels), 620) + 170 + bottom,
+    fig.update_layout(title=dict(text=title, y=0.995, yanchor="top"), height=max(250 * len(panels),
+                                                                                 620) + 170 + bottom,
                       hovermode="closest", template="plotly_white",
                       legend=dict(orientation="h", x=0, y=-60 / (250 * len(panels)), yanchor="top",
                                   entrywidth=0.33, entrywidthmode="fraction"),
@@ -376,7 +383,8 @@ def _add_arm(fig, runs, shown, refs) -> tuple[list, list]:
         fig.add_trace(trace, row=1, col=1)
     idx = list(range(first, len(fig.data)))
     # plain dicts, never plotly objects: building and checking a hundred frames was the slowest part of a report
-    frames = [dict(name=f"{k}", data=_arm_positions(entry), traces=idx, layout=dict(shapes=_cursor(refs, float(tf))))
+    frames = [dict(name=f"{k}", data=_arm_positions(entry), traces=idx, layout=dict(shapes=_cursor(refs,
+                                                                                                   float(tf))))
               for k, (tf, entry) in enumerate(zip(times, per_time))]
     top = 0.4 if len(refs) >= 3 else 0.0  # beside tall panels, the square view sits at the top
     fig.update_layout(scene=dict(**_scene_box(box), domain=dict(x=[0.0, 0.4], y=[top, 1.0])),
@@ -425,7 +433,8 @@ def sweep_figure(points: list[dict], *, x_label: str, title: str, marks: list[di
                                  line=dict(color=color), hovertemplate=f"{html.escape(group)}: mean %{{y:.4g}} rad "
                                  f"at %{{x:.4g}}<extra></extra>"))
         fig.add_trace(go.Scatter(x=[p["x"] for p in ok], y=[p["y"] for p in ok], mode="markers", name=group,
-                                 legendgroup=group, showlegend=False, marker=dict(color=color, size=6, opacity=0.7),
+                                 legendgroup=group, showlegend=False, marker=dict(color=color, size=6,
+                                                                                  opacity=0.7),
                                  hovertext=[p["text"] for p in ok], hovertemplate="%{hovertext}<extra></extra>"))
         bad = [p for p in pts if p["y"] is None]
         if bad:

@@ -42,7 +42,8 @@ def _finish(fig, axes, path: Path) -> Path:
     return path
 
 
-def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Tracking error",
+def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Path, *,
+                         title: str = "Tracking error",
                          unit: str = "mrad", scale: float = 1e3, labels: list[str] | None = None) -> Path:
     """Joint errors ``q - q_d`` against time, one panel per joint, one line per run.
 
@@ -86,7 +87,8 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
     return _finish(fig, axes, Path(path))
 
 
-def plot_torques(results: Mapping[str, SimulationResult], path: str | Path, *, title: str = "Commanded torque") -> Path:
+def plot_torques(results: Mapping[str, SimulationResult], path: str | Path, *,
+                 title: str = "Commanded torque") -> Path:
     """Commanded joint torques against time, one panel per joint, one line per run.
 
     Parameters
@@ -212,7 +214,8 @@ def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: s
     return _finish(fig, axes, Path(path))
 
 
-def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path: str | Path, *, level: float | None,
+def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path: str | Path, *,
+                     level: float | None,
                      ylabel: str, title: str) -> Path:
     """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``.
 
@@ -312,7 +315,8 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
     fig, axes = plt.subplots(2, len(keys), figsize=(6 * len(keys), 7), squeeze=False, sharex=True)
     for col, key in enumerate(keys):
         c = curves[key]
-        for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms", "RMS joint error (rad)"))):
+        for row, (metric, ylabel) in enumerate((("max", "max joint error (rad)"), ("rms",
+                                                                                   "RMS joint error (rad)"))):
             ax = axes[row, col]
             for k, (ctrl, label) in enumerate((("computed-torque", "I: computed torque, 6-DOF model"),
                                                ("suction", "II: suction, 2 x 3-DOF models"),
@@ -411,7 +415,8 @@ def plot_tightness(tightness: dict, path: Path) -> Path:
     return path
 
 
-def plot_estimated_interval(t: np.ndarray, lower: np.ndarray, upper: np.ndarray, truth: np.ndarray, path: str | Path,
+def plot_estimated_interval(t: np.ndarray, lower: np.ndarray, upper: np.ndarray, truth: np.ndarray,
+                            path: str | Path,
                             *, title: str, ylabel: str, events=()) -> Path:
     """An estimated interval against time (shaded) with the true value (a line) and dotted event times.
 

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 from functools import cached_property
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -140,7 +140,8 @@ def _parameter_box(I, rm: float, ac: float, rI: float) -> list[tuple[float, floa
     M = (I.mass * (1 - rm), I.mass * (1 + rm))
     c = [(float(I.lever[k]) - ac, float(I.lever[k]) + ac) for k in range(3)]
     Ic = np.array(I.inertia)
-    Ir = {(a, b): (Ic[a, b] - rI * abs(Ic[a, b]), Ic[a, b] + rI * abs(Ic[a, b])) for a in range(3) for b in range(3)}
+    Ir = {(a, b): (Ic[a, b] - rI * abs(Ic[a, b]), Ic[a, b] + rI * abs(Ic[a,
+                                                                         b])) for a in range(3) for b in range(3)}
     mc = [_interval_product(M, c[k]) for k in range(3)]
     sq = [_interval_square(c[k]) for k in range(3)]
 
@@ -192,7 +193,8 @@ class LinkScaling:
         return float(r[0]) if np.all(r == r[0]) else None
 
     def describe(self) -> dict:
-        return {"r": self.inertia.tolist(), "armature": self.armature, "armature_range": self.armature_range.tolist()}
+        return {"r": self.inertia.tolist(), "armature": self.armature,
+                "armature_range": self.armature_range.tolist()}
 
     def draw(self, base: RobotModel, rng: np.random.Generator, scale: float, payload: float,
              offset: tuple) -> RobotModel:
@@ -260,18 +262,64 @@ def friction_torque(viscous, coulomb, velocity_scale, qd):
 
 
 @njit(cache=True)
-def friction_error(viscous, coulomb, velocity_scale, margin, qd):
-    """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` per joint (N·m; theory §3.2)."""
-    a = np.abs(qd)
-    return margin * (viscous * a + coulomb) + (1 + margin) * coulomb * (1 - np.tanh(a / velocity_scale))
+def friction_error_rising(viscous, coulomb, margin, speed):
+    """``m (b̂|q̇| + F̂_c)`` at ``|q̇| = speed``: the part of :func:`friction_error` that grows with the speed (the
+    coefficients' margin)."""
+    return margin * (viscous * speed + coulomb)
 
 
 @njit(cache=True)
-def torque_error(viscous_max, coulomb_max, disturbance, viscous, coulomb, velocity_scale, margin, qd):
-    """``d_max = b_max |q̇| + F_c,max + d + |f - f̂|``: the friction beyond the model, the disturbance and the
-    modelled friction's error (:func:`friction_error`; zero where nothing is modelled), per joint (N·m)."""
-    return viscous_max * np.abs(qd) + coulomb_max + disturbance + friction_error(viscous, coulomb, velocity_scale,
-                                                                                  margin, qd)
+def friction_error_falling(coulomb, velocity_scale, margin, speed):
+    """``(1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` at ``|q̇| = speed``: the part of :func:`friction_error` that
+    falls with the speed (a Coulomb shape between ``tanh(q̇/v_s)`` and ``sgn``)."""
+    return (1 + margin) * coulomb * (1 - np.tanh(speed / velocity_scale))
+
+
+@njit(cache=True)
+def friction_error(viscous, coulomb, velocity_scale, margin, qd):
+    """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` per joint (N·m; theory §3.2):
+    :func:`friction_error_rising` plus :func:`friction_error_falling`."""
+    a = np.abs(qd)
+    return friction_error_rising(viscous, coulomb, margin, a) + friction_error_falling(coulomb, velocity_scale,
+                                                                                      margin, a)
+
+
+class TorqueTerms(NamedTuple):
+    """What :func:`torque_error` needs besides ``q̇``: a declaration's bounds beyond its model and its modelled
+    friction (:attr:`ModelUncertainty.torque_terms`), per joint.
+
+    Attributes
+    ----------
+    viscous_max, coulomb_max, disturbance : (n,) arrays
+        ``b_max``, ``F_c,max``, ``d``: friction beyond the model and the disturbance (N·m·s/rad, N·m, N·m).
+    viscous, coulomb, velocity_scale : (n,) arrays
+        ``b̂``, ``F̂_c``, ``v_s`` of the modelled friction (:class:`NominalFriction`).
+    margin : float
+        ``m``, its declared relative error.
+    """
+
+    viscous_max: np.ndarray
+    coulomb_max: np.ndarray
+    disturbance: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    velocity_scale: np.ndarray
+    margin: float
+
+
+@njit(cache=True)
+def beyond_model(terms, speed):
+    """``b_max |q̇| + F_c,max + d`` at ``|q̇| = speed``: the friction beyond the model and the disturbance
+    (N·m)."""
+    return terms.viscous_max * speed + terms.coulomb_max + terms.disturbance
+
+
+@njit(cache=True)
+def torque_error(terms, qd):
+    """``d_max = b_max |q̇| + F_c,max + d + |f - f̂|``: :func:`beyond_model` and the modelled friction's error
+    (:func:`friction_error`; zero where nothing is modelled), per joint (N·m); ``terms``: :class:`TorqueTerms`."""
+    return beyond_model(terms, np.abs(qd)) + friction_error(terms.viscous, terms.coulomb, terms.velocity_scale,
+                                                            terms.margin, qd)
 
 
 @dataclass(frozen=True)
@@ -338,7 +386,8 @@ class NominalFriction:
 
     def error_bound(self, qd: np.ndarray) -> np.ndarray:
         """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` (N·m): :func:`friction_error`."""
-        return friction_error(self.viscous, self.coulomb, self._scale, float(self.margin), np.asarray(qd, dtype=float))
+        return friction_error(self.viscous, self.coulomb, self._scale, float(self.margin), np.asarray(qd,
+                                                                                                      dtype=float))
 
     def for_sampling(self, window: float, mobility: np.ndarray) -> "NominalFriction":
         """The same friction with each joint's ``v_s`` raised so that the held compensation is resolved.
@@ -421,6 +470,9 @@ class ModelUncertainty:
         The friction the controller models and compensates (by default the
         robot file's, with a declared ±25%); ``viscous``/``coulomb`` bound
         friction beyond it.
+    torque_terms : TorqueTerms
+        The bounds beyond the model and the modelled friction, as
+        :func:`torque_error` takes them (derived).
     """
 
     nominal: RobotModel
@@ -441,7 +493,7 @@ class ModelUncertainty:
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
     spatial: tuple | None = field(init=False, repr=False)
-    torque_terms: tuple = field(init=False, repr=False)
+    torque_terms: TorqueTerms = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = self.nominal.n
@@ -462,10 +514,9 @@ class ModelUncertainty:
         set_(self, "link_directions", self.directions[: 10 * n].copy())
         set_(self, "armature_matrices", np.ascontiguousarray(np.einsum("jd,ij->dij", arm, np.eye(n))))
         set_(self, "spatial", _spatial_directions(self.directions, n))
-        # the arguments of torque_error but q̇: ((6, n) rows b_max, F_c,max, d, b̂, F̂_c, v_s; the margin m)
         f = self.friction
-        set_(self, "torque_terms", (np.array([self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb,
-                                              f._scale], dtype=float), float(f.margin)))
+        set_(self, "torque_terms", TorqueTerms(*(np.array(v, dtype=float) for v in (
+            self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb, f._scale)), float(f.margin)))
 
     @property
     def relative(self) -> float | None:
@@ -581,7 +632,8 @@ class ModelUncertainty:
         model, r, arange = _link_bounds(model, inertia, armature, armature_range)
         dirs, w, labels = _link_directions(model, r, armature, arange)
         return cls._build(model, dirs, w, labels, LinkScaling(r, float(armature), arange), payload, payload_offset,
-                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance,
+                               extra_torque=extra_torque,
                                friction=_nominal_friction(model, file_friction, friction_margin)))
 
     @classmethod
@@ -642,7 +694,8 @@ class ModelUncertainty:
                     w.append(half)
                     labels.append(f"link {l + 1} {PARAMETER_NAMES[k]}")
         return cls._build(model, dirs, w, labels, PhysicalIntervals(rm, ac, rI), payload, payload_offset,
-                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance, extra_torque=extra_torque,
+                          dict(viscous=viscous, coulomb=coulomb, disturbance=disturbance,
+                               extra_torque=extra_torque,
                                friction=_nominal_friction(model, file_friction, friction_margin)))
 
     @classmethod
@@ -651,7 +704,8 @@ class ModelUncertainty:
         nominal, extra = cls._payload(model, payload, offset)
         dirs, w, labels = dirs + extra[0], w + extra[1], labels + extra[2]
         P = 11 * model.n
-        return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)), weights=np.array(w),
+        return cls(nominal=nominal, base=model, directions=np.array(dirs).T.reshape(P, len(dirs)),
+                   weights=np.array(w),
                    labels=tuple(labels), declaration=declaration, payload=payload, payload_offset=tuple(offset),
                    **fields)
 
@@ -721,8 +775,7 @@ class ModelUncertainty:
     def torque_bound(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``d_max``: the modelled friction's error, friction beyond it ``b_max |q̇| + F_c,max``, the
         disturbance and any ``extra_torque`` (N·m): :func:`torque_error` plus :meth:`extra_torque_bound`."""
-        T, margin = self.torque_terms
-        d = torque_error(T[0], T[1], T[2], T[3], T[4], T[5], margin, np.asarray(qd, dtype=float))
+        d = torque_error(self.torque_terms, np.asarray(qd, dtype=float))
         x = self.extra_torque_bound(q, qd, t)
         return d if x is None else d + x
 

@@ -6,7 +6,7 @@ from .base import Controller, SignalLog, TrackingController
 from .baselines import PD, ComputedTorque
 from .estimating import EstimatingSuction
 from .lkc import LKCController
-from .suction import SuctionController, SuctionDesign
+from .suction import SuctionController, SuctionDesign, SuctionOptions
 from .sliding import LAWS, SlidingChannel, SlidingController, channel_desired_gain, channel_law, sat, surface
 from .super_twisting import SuperTwisting, perturbation_rate, super_twisting_gains, super_twisting_step
 
@@ -23,6 +23,7 @@ __all__ = [
     "SlidingController",
     "SuctionController",
     "SuctionDesign",
+    "SuctionOptions",
     "SuperTwisting",
     "TrackingController",
     "channel_law",

@@ -193,7 +193,8 @@ class AdaptiveSliding(TrackingController):
         return tau
 
     def describe(self) -> dict:
-        return {**super().describe(), "bandwidth": self.bandwidth.tolist(), "K_D": "sqrt(lambda) R(q) sqrt(lambda)",
+        return {**super().describe(), "bandwidth": self.bandwidth.tolist(),
+                "K_D": "sqrt(lambda) R(q) sqrt(lambda)",
                 "K_D_min_eigenvalue": self.damping_min,
                 "adaptation_rate": self.adaptation_rate, "Gamma": self.Gamma.tolist(),
                 "dead_zone": ("s^T K_D(q) s > |s|^T d_max(q, qd)" if self.dead_zone is None else self.dead_zone),

@@ -62,61 +62,6 @@ class SignalLog:
         return {k: np.array(np.stack(v), dtype=float) for k, v in self._rows.items()}
 
 
-class RowLog:
-    """Per-tick rows of fixed width in one growing array: a tick's whole record written by one compiled call.
-
-    ``columns``: ``(name, width)`` in row order. :meth:`row` gives the row
-    to fill this tick (a view), :meth:`commit` keeps it; :meth:`arrays`
-    splits the kept rows by name, time-first, shape ``(N, width)``.
-
-    Examples
-    --------
-    >>> log = RowLog((("s", 2), ("void", 1)))
-    >>> log.row()[:] = [0.1, 0.2, 0.0]
-    >>> log.commit()
-    >>> log.arrays()["s"].shape
-    (1, 2)
-    """
-
-    def __init__(self, columns, capacity: int = 1024) -> None:
-        self.columns = tuple((str(name), int(width)) for name, width in columns)
-        self._buf = np.empty((max(int(capacity), 1), sum(w for _, w in self.columns)))
-        self.count = 0
-
-    def row(self) -> np.ndarray:
-        """The row to fill this tick (the buffer doubles when full)."""
-        self.reserve()
-        return self._buf[self.count]
-
-    def reserve(self) -> bool:
-        """Make room for the row of this tick: ``True`` when that replaced :attr:`buffer` (it doubles when full),
-        for a compiled writer that holds the buffer itself and writes row :attr:`count`."""
-        if self.count < self._buf.shape[0]:
-            return False
-        self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
-        return True
-
-    @property
-    def buffer(self) -> np.ndarray:
-        """The whole buffer (rows beyond :attr:`count` are not kept yet)."""
-        return self._buf
-
-    def commit(self) -> None:
-        """Keep the row :meth:`row` gave."""
-        self.count += 1
-
-    def clear(self) -> None:
-        self.count = 0
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Every column group of the kept rows, copied, time-first."""
-        out, start = {}, 0
-        for name, width in self.columns:
-            out[name] = self._buf[: self.count, start : start + width].copy()
-            start += width
-        return out
-
-
 class Controller(ABC):
     """Base class: ``n``, ``periods``, ``reset()``, ``step(t, q, qd) -> tau``.
 
@@ -158,13 +103,21 @@ class Controller(ABC):
         InvalidParameter
             If ``q`` or ``qd`` is not a finite vector of length ``n``.
         """
-        return self._advance(float(t), as_vector("q", q, self.n), as_vector("qd", qd, self.n))
+        return self.advance(float(t), as_vector("q", q, self.n), as_vector("qd", qd, self.n))
 
-    def _advance(self, t: float, *measured: np.ndarray) -> np.ndarray:
-        """``step`` without the argument checks (the simulator's fast path).
+    def advance(self, t: float, *measured: np.ndarray) -> np.ndarray:
+        """``step`` without the argument checks: what the scheduler calls each tick (its fast path).
 
         ``measured`` is what the plant's ``measure`` returns: ``(q, qd)`` for
-        a manipulator, ``(X,)`` for an n-th order system.
+        a manipulator, ``(X,)`` for an n-th order system, finite arrays of
+        the right length (unchecked here). The tick counter moves on.
+
+        Parameters
+        ----------
+        t : float
+            The tick's time (s).
+        *measured : arrays
+            The measured state.
         """
         tau = self._step(t, *measured)
         self.tick += 1

@@ -75,7 +75,8 @@ class PD(TrackingController):
         return tau
 
     def describe(self) -> dict:
-        return {**super().describe(), "bandwidth": self.bandwidth, "gravity_compensation": self.gravity_compensation}
+        return {**super().describe(), "bandwidth": self.bandwidth,
+                "gravity_compensation": self.gravity_compensation}
 
 
 class ComputedTorque(TrackingController):
@@ -170,7 +171,8 @@ class ComputedTorque(TrackingController):
     def describe(self) -> dict:
         gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist(),
                                                   "Ki": None if self._Ki is None else self._Ki.tolist()}
-        return {**super().describe(), "bandwidth": self.bandwidth, "integral": self.integral or self._Ki is not None,
+        return {**super().describe(), "bandwidth": self.bandwidth,
+                "integral": self.integral or self._Ki is not None,
                 "gains": gains, "friction": None if self.friction is None else self.friction.describe()}
 
 

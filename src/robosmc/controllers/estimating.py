@@ -37,14 +37,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from dataclasses import replace
+
 from ..errors import InvalidParameter, check_positive
 from ..estimation import SetMembershipEstimator
 from ..trajectories import Trajectory
-from dataclasses import replace
-
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
-from .suction import SuctionController
+from .suction import SuctionController, SuctionOptions
 
 
 class EstimatingSuction(TrackingController):
@@ -114,8 +114,8 @@ class EstimatingSuction(TrackingController):
         delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
         d = round(delay / T)
         if abs(d * T - delay) > 1e-9 * T:
-            raise InvalidParameter(f"sampling_delay must be a whole number of periods ({T:g} s) for the estimator to "
-                                   f"know the held torque, got {delay!r} s")
+            raise InvalidParameter(f"sampling_delay must be a whole number of periods ({T:g} s) for the estimator "
+                                   f"to know the held torque, got {delay!r} s")
         self.delay_samples = int(d)
         self.sampling_delay = delay
         self.structural_frequency = suction.get("structural_frequency")
@@ -131,7 +131,10 @@ class EstimatingSuction(TrackingController):
                                                 discretisation=discretisation)
         self._reopen = self.estimator._indices(reopen) if self.events else []
         self.uncertainty = uncertainty
-        self._args = dict(bandwidth=bandwidth, period=T, sampling_delay=delay, **suction)
+        try:
+            self.options = SuctionOptions(bandwidth=bandwidth, period=T, sampling_delay=delay, **suction)
+        except TypeError as exc:  # a keyword SuctionController does not take
+            raise InvalidParameter(f"EstimatingSuction: {exc}") from exc
         # a refusal of the declaration surfaces here (a provisional design is tried, else it is raised)
         self._first, first_ok, self.first_refusal = self._design_for(uncertainty)
         self._first_guaranteed = first_ok
@@ -155,15 +158,16 @@ class EstimatingSuction(TrackingController):
     PROVISIONAL_HALVINGS = 6
 
     def _design_for(self, unc: ModelUncertainty) -> tuple[SuctionController, bool, str | None]:
-        """``(controller, guaranteed, refusal)``: the design for ``unc``, or a provisional one (module docstring)."""
+        """``(controller, guaranteed, refusal)``: the design for ``unc``, or a provisional one (module
+        docstring)."""
         try:
-            return SuctionController(unc, self.trajectory, **self._args), True, None
+            return SuctionController.from_options(unc, self.trajectory, self.options), True, None
         except UncertaintyTooLarge as exc:
             refusal = str(exc)
         for j in range(1, self.PROVISIONAL_HALVINGS + 1):
             try:
-                return SuctionController(replace(unc, weights=unc.weights * 0.5 ** j), self.trajectory,
-                                         **self._args), False, refusal
+                return SuctionController.from_options(replace(unc, weights=unc.weights * 0.5 ** j),
+                                                      self.trajectory, self.options), False, refusal
             except UncertaintyTooLarge:
                 continue
         raise UncertaintyTooLarge(f"{refusal}; not even the set's centre with every half-width divided by "
@@ -177,14 +181,9 @@ class EstimatingSuction(TrackingController):
 
     def _held(self, j: int) -> np.ndarray | None:
         """The torque the actuators held over the interval that starts at tick ``j``, or ``None`` if unknown."""
-        k = j - self.delay_samples
-        if k < 0:
+        tau = self._inner.held_command(j - self.delay_samples)
+        if tau is None:
             return None
-        ring, ticks = self._inner._commands, self._inner._command_ticks
-        slot = k % ticks.size  # the ring keeps tick k's command at k mod its size (suction_core.delay_premise)
-        if ticks[slot] != k:
-            return None
-        tau = ring[slot]
         return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
 
     def _redesign(self, t: float) -> None:
@@ -229,7 +228,7 @@ class EstimatingSuction(TrackingController):
             redesign = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
         if redesign:
             self._redesign(t)
-        tau = self._inner._advance(t, q, qd)
+        tau = self._inner.advance(t, q, qd)
         self.log.record("estimate_lower", est._lo)  # record copies
         self.log.record("estimate_upper", est._hi)
         self.log.record("redesign", [float(redesign)])

@@ -297,6 +297,97 @@ def channel_desired_gain(ch: SlidingChannel, Xd: np.ndarray, xd: np.ndarray, t: 
     return channel_law(ch, Xd, xd[:n], xd, t, lam=lam, thickness=None).k
 
 
+# ----- the laws, chosen once (S85 §2.3) -----------------------------------------------------------
+class SwitchedLaw:
+    """``k̄ = k`` with ``sgn(s)`` (eqs. 7, 10, 18): no boundary layer."""
+
+    name = "switched"
+    layers = False  # a boundary layer, and so a precision bound
+    static_balance = False  # Φ from the static balance over the desired trajectory (k_max)
+    desired_gain = False  # whether the law needs k(X_d) each tick
+    follows_lambda_desired = False  # whether λ follows λ_desired through the filter
+
+    def initial_thickness(self, ctrl: "SlidingController") -> np.ndarray:
+        """Φ(0) per channel."""
+        return np.zeros(len(ctrl.channels))
+
+    def thickness(self, phi: float, k_desired, beta: float, lam: float) -> float:
+        """Φ of this tick, before the law."""
+        return phi
+
+    def layer(self, phi: float):
+        """What the law's ``thickness`` is (``None``: ``sgn``)."""
+        return None
+
+    def balanced_gain(self, k_desired):
+        """``k(X_d)`` for the dynamic balance's ``k̄`` (27), or ``None`` for ``k̄ = k``."""
+        return None
+
+    def next_thickness(self, phi: float, k_desired: float, beta: float, lam: float, dt: float) -> float:
+        """Φ one sample on."""
+        return phi
+
+
+class StaticLaw(SwitchedLaw):
+    """``k̄ = k``, Φ constant from the static balance ``λΦ = β k_max`` (22)-(23)."""
+
+    name = "static"
+    layers = True
+    static_balance = True
+
+    def initial_thickness(self, ctrl):
+        return ctrl.static_thickness.copy()
+
+    def layer(self, phi: float):
+        return phi
+
+
+class DynamicLaw(StaticLaw):
+    """Suction control: ``k̄ = k - k(X_d) + λΦ/β`` (27), Φ by (28)-(29) from ``Φ(0) = βk(X_d(0))/λ`` (30)."""
+
+    name = "dynamic"
+    desired_gain = True
+    static_balance = False
+
+    def initial_thickness(self, ctrl):
+        kd0 = ctrl.desired_gains(0.0)
+        return np.array([initial_boundary_layer(k, c.effective_beta, l)
+                         for k, c, l in zip(kd0, ctrl.channels, ctrl.bandwidth)])
+
+    def balanced_gain(self, k_desired):
+        return k_desired
+
+    def next_thickness(self, phi, k_desired, beta, lam, dt):
+        return dynamic_balance_step(phi, k_desired, beta, lam, dt)
+
+
+class VaryingBandwidthLaw(DynamicLaw):
+    """As :class:`DynamicLaw`, with λ(t) from λ_desired through the critically damped filter (§2.3.2, eq. 31)."""
+
+    name = "time-varying-lambda"
+    follows_lambda_desired = True
+
+
+class QuasiStaticLaw(DynamicLaw):
+    """Remark 3: ``k̄ = k``, ``Φ = βk(X_d, t)/λ(t)`` each tick."""
+
+    name = "quasi-static"
+    follows_lambda_desired = True
+
+    def thickness(self, phi, k_desired, beta, lam):
+        return beta * k_desired / lam
+
+    def balanced_gain(self, k_desired):
+        return None
+
+    def next_thickness(self, phi, k_desired, beta, lam, dt):
+        return phi
+
+
+_LAWS = {law.name: law for law in (SwitchedLaw(), StaticLaw(), DynamicLaw(), VaryingBandwidthLaw(),
+                                   QuasiStaticLaw())}
+
+
 class SlidingController(Controller):
     """Sliding controller for decoupled n-th order channels (S85 §2).
 
@@ -352,6 +443,7 @@ class SlidingController(Controller):
         if law not in LAWS:
             raise InvalidParameter(f"law must be one of {LAWS}, got {law!r}")
         self.channels, self.law = chans, law
+        self._law = _LAWS[law]
         m = len(chans)
         lam = as_vector("bandwidth", bandwidth, m)
         if np.any(lam <= 0):
@@ -370,7 +462,7 @@ class SlidingController(Controller):
             raise InvalidParameter(f"lambda_break must be > 0 rad/s, got {self.lambda_break.tolist()}")
         self.k_max = None
         self.static_thickness = None
-        if law == "static":
+        if self._law.static_balance:  # Φ from k_max over the desired trajectory
             if k_max is None:
                 k_max = self.search_k_max(horizon)
             self.k_max = as_vector("k_max", k_max, m)
@@ -406,44 +498,34 @@ class SlidingController(Controller):
         m = len(self.channels)
         lam0 = self.bandwidth.copy()
         self._filters = None
-        if self.lambda_desired is not None and self.law in ("time-varying-lambda", "quasi-static"):
+        if self.lambda_desired is not None and self._law.follows_lambda_desired:
             brk = self.lambda_break if self.lambda_break is not None else lam0
             self._filters = [BandwidthFilter(brk[j], initial=lam0[j], dt=T) for j in range(m)]
         self._lam = lam0
         self._lam_dot = np.zeros(m)
-        if self.law == "switched":
-            self._phi = np.zeros(m)
-        elif self.law == "static":
-            self._phi = self.static_thickness.copy()
-        else:
-            kd0 = self.desired_gains(0.0)
-            self._phi = np.array([initial_boundary_layer(k, c.effective_beta, l)
-                                  for k, c, l in zip(kd0, self.channels, lam0)])
+        self._phi = self._law.initial_thickness(self)
         self._bounds = [BoundaryLayerBound(c.order, T) for c in self.channels]
-        if self.law != "switched":
+        if self._law.layers:
             for b, p, l in zip(self._bounds, self._phi, lam0):
                 b.reset(p, l)
 
     def step(self, t: float, X) -> np.ndarray:  # type: ignore[override]
         """Control ``u`` (one per channel) at tick ``t`` from the measured stacked state ``X``."""
-        return self._advance(float(t), as_vector("X", X, self.N))
+        return self.advance(float(t), as_vector("X", X, self.N))
 
     def _step(self, t: float, X: np.ndarray) -> np.ndarray:  # type: ignore[override]
-        law = self.law
+        law = self._law
         Xd, per = self._desired(t)
         m = len(self.channels)
         u, s, k, kbar, kd_all = (np.empty(m) for _ in range(5))
-        dynamic = law in ("dynamic", "time-varying-lambda")
         for j, ch in enumerate(self.channels):
             lam, lam_dot = self._lam[j], self._lam_dot[j]
-            kd = channel_desired_gain(ch, Xd, per[j], t, lam) if law != "switched" and law != "static" else None
-            if law == "quasi-static":
-                self._phi[j] = ch.effective_beta * kd / lam
+            k_desired = channel_desired_gain(ch, Xd, per[j], t, lam) if law.desired_gain else None
+            self._phi[j] = law.thickness(self._phi[j], k_desired, ch.effective_beta, lam)
             r = channel_law(ch, X, X[self._slices[j]], per[j], t, lam=lam, lam_dot=lam_dot,
-                            thickness=None if law == "switched" else self._phi[j],
-                            k_desired=kd if dynamic else None)
+                            thickness=law.layer(self._phi[j]), k_desired=law.balanced_gain(k_desired))
             u[j], s[j], k[j], kbar[j] = r.u, r.s, r.k, r.kbar
-            kd_all[j] = np.nan if kd is None else kd
+            kd_all[j] = np.nan if k_desired is None else k_desired
         log = self.log
         log.record("s", s)
         log.record("Phi", self._phi)
@@ -452,24 +534,23 @@ class SlidingController(Controller):
         log.record("lambda", self._lam)
         log.record("u", u)
         log.record("x_tilde", X - Xd)
-        if law != "switched":
+        if law.layers:
             log.record("s_over_Phi", s / self._phi)
-            log.record("k_desired", kd_all if law != "static" else np.full(m, np.nan))
+            log.record("k_desired", kd_all)
             log.record("precision_bound", np.concatenate(
                 [b.bound(p, l) for b, p, l in zip(self._bounds, self._phi, self._lam)]))
         self._advance_state(t, kd_all)
         return u
 
-    def _advance_state(self, t: float, kd: np.ndarray) -> None:
+    def _advance_state(self, t: float, k_desired: np.ndarray) -> None:
         """Φ, λ and the bound filters to the next tick (each held over the sample)."""
-        T = self.periods[0]
-        if self.law == "switched":
+        T, law = self.periods[0], self._law
+        if not law.layers:
             return
         phi_now = self._phi.copy()
         lam_now = self._lam.copy()
-        if self.law in ("dynamic", "time-varying-lambda"):
-            self._phi = np.array([dynamic_balance_step(p, k, c.effective_beta, l, T)
-                                  for p, k, c, l in zip(phi_now, kd, self.channels, lam_now)])
+        self._phi = np.array([law.next_thickness(p, k, c.effective_beta, l, T)
+                              for p, k, c, l in zip(phi_now, k_desired, self.channels, lam_now)])
         for b, p, l in zip(self._bounds, phi_now, lam_now):
             b.step(p, l)
         if self._filters is not None:

@@ -49,26 +49,35 @@ Remark 2 of the Appendix (``scaling``): if ``ρ₁``, the Perron root of
 controller multiplies ``k'`` and ``k(X_d)`` by ``ρ = 1.1 max ρ₁`` (so every
 Φ by ρ) and uses ``ρ⁻¹ sat(ρ s_j/Φ_j)`` in ``A``, which makes ``A``
 admissible; the coupling bound for joint i then holds while every other
-``|s_j| <= Φ_j/ρ``, which is recorded per joint (``scaling_premise``). The certificate uses the thick Φ.
+``|s_j| <= Φ_j/ρ``, which is recorded per joint (``scaling_premise``). The
+certificate uses the thick Φ.
 
-The choices are made once, at construction, as small objects: the gains
-(:class:`ExactGains` or :class:`SimplifiedGains`), the balance
-(:class:`StaticBalance`, :class:`DynamicBalance`, :class:`VaryingBandwidth`)
-and the structure (:class:`Structure`, full or decoupled), so that the
-step reads as (35)-(37): surface, gains, torque, certificate, layers. Every
-equation they evaluate is one function of :mod:`robosmc.design.suction_core`.
+The choices are made once, at construction (:class:`SuctionOptions`, checked
+once), as small objects: the gains (:class:`ExactGains` or
+:class:`SimplifiedGains`), the balance
+(:mod:`robosmc.design.balance`: static, dynamic, time-varying λ), the
+surface (:class:`~robosmc.design.surface.Surface`) and the decoupling
+(:mod:`robosmc.design.decoupling`), whose compiled functions the one
+compiled tick calls, so that the step reads as (35)-(37): surface, gains,
+torque, certificate, layers. Every equation they evaluate is one function
+of :mod:`robosmc.design.suction_core`. The running state (``∫e``, λ, Φ, the
+certificate filter, the command ring, the record) has one owner, the
+compiled structure :attr:`SuctionController.state`
+(:mod:`robosmc.design.tick_state`).
 
 Recorded per tick: ``s``, ``Phi``, ``s_over_Phi``, ``k``, ``kbar``,
 ``k_desired``, ``beta``, ``G``, ``beta_min``, ``lambda``, ``perron_root``
 (an upper bound of the Perron root of ``I - A``, exact when >= 1:
-:func:`robosmc.design.suction_core.perron_bound`; nan for the simplified
-gains, which do not form ``A``), ``delay_premise_ratio`` (``|R̂⁻¹(τ_k - τ_{k-w})|/δ̄_k`` per joint, the
+:func:`robosmc.design.linalg.perron_bound`; nan for the simplified gains,
+which do not form ``A``), ``delay_premise_ratio``
+(``|R̂⁻¹(τ_k - τ_{k-w})|/δ̄_k`` per joint, the
 premise of the sampling and delay's cover, docs/theory.md §3.3: it holds
-where <= 1), ``certificate_void`` (1 where that premise fails, where the command exceeds ``torque_limits``, where the declared set cannot be
-bounded at the measured state, so the margins of the desired state were
-used, or where ``A`` is not admissible there and was scaled at that state
-alone: nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and ``velocity_bound``
-(``|ė_i|``): ``2Φ_i/(eλ)`` and ``(2 + 2e⁻²)Φ_i`` for the integral surface
+where <= 1), ``certificate_void`` (1 where that premise fails, where the
+command exceeds ``torque_limits``, where the declared set cannot be bounded
+at the measured state, so the margins of the desired state were used, or
+where ``A`` is not admissible there and was scaled at that state alone:
+nothing is guaranteed at such a tick), ``precision_bound`` (``|e_i|``) and
+``velocity_bound`` (``|ė_i|``): ``2Φ_i/(eλ)`` and ``(2 + 2e⁻²)Φ_i`` for the integral surface
 (the exact L1 gains; the paper's ``2Φ_i/λ`` and ``4Φ_i``, docs/theory.md
 §2.3), ``Φ_i/λ`` and ``2Φ_i`` for the plain one, for a constant Φ (the
 exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
@@ -76,41 +85,29 @@ exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 
 from __future__ import annotations
 
+import copy
 import warnings
-from dataclasses import dataclass, replace
-from types import SimpleNamespace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ..design import BandwidthFilter, BoundaryLayerBound, bandwidth_limit, desired_gain, dynamic_balance_rate
+from ..design import BoundaryLayerBound, bandwidth_limit, desired_gain
 from ..design import suction_core as core
-from ..design.bounds import METHODS, JacobianWorkspace, block_diagonal, closed_loop
+from ..design.balance import BALANCES, balance_named
+from ..design.bounds import METHODS, JacobianWorkspace, closed_loop
+from ..design.decoupling import inertia_model
 from ..design.delay import DelayAcceleration, delay_window
 from ..design.suction import covered_gains, desired_rows, resolved_friction
-from ..design.tick_state import no_rigorous, retune, tick_state
+from ..design.surface import SURFACES, surface_named, surface_terms
+from ..design.tick_state import DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_signals
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
-from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
-from .base import RowLog, TrackingController
-from ..design.surface import surface_terms
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge, friction_torque
+from .base import TrackingController
 
-SURFACES = ("integral", "plain")
 GAINS = ("exact", "simplified")
-BALANCES = ("static", "dynamic", "time-varying-lambda")
 SCALINGS = ("auto", "off")
-
-
-# ----- the structure: which inertia matrix the law uses (S85 §3.1) -------------------------------
-@dataclass(frozen=True)
-class Structure:
-    """The full model (``groups is None``) or a decoupled, block-diagonal one over ``groups``."""
-
-    groups: tuple | None = None
-
-    def inertia(self, M: np.ndarray) -> np.ndarray:
-        """The inertia matrix the law multiplies ``u`` by: ``R̂`` or its block-diagonal part."""
-        return M if self.groups is None else block_diagonal(M, self.groups)
 
 
 # ----- the desired trajectory, tabulated once ------------------------------------------------------
@@ -123,8 +120,8 @@ class DesiredTable:
     per tick; ``dbar``: the delay's acceleration bound once covered (:meth:`covered`).
     """
 
-    kd: np.ndarray  # (ticks, n) k(X_d), times ρ
-    bkd: np.ndarray  # (ticks, n) β k(X_d), times ρ
+    k_desired: np.ndarray  # (ticks, n) k(X_d), times ρ
+    beta_k_desired: np.ndarray  # (ticks, n) β k(X_d), times ρ
     G: np.ndarray
     beta: np.ndarray
     c: np.ndarray
@@ -147,18 +144,24 @@ class DesiredTable:
         rho = rows.pop("rho")
         desired = tuple(np.ascontiguousarray(a) for a in trajectory.evaluate(t))
         rows["qdd_d"] = desired[2]
-        return cls(bkd=rows["beta"] * rows["kd"], q_d=desired[0], qd_d=desired[1],
+        return cls(beta_k_desired=rows["beta"] * rows["k_desired"], q_d=desired[0], qd_d=desired[1],
                    perron_root_max=float(rho.max()), **rows)
 
-    def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance: str,
+    def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance,
                 friction) -> "DesiredTable":
-        """The table with ``k(X_d)`` times ρ (Remark 2) and the sampling and delay covered (theory §3.3)."""
-        kd, dbar = covered_gains(vars(self), rho, lam, period, delay, balance, friction)
-        return DesiredTable(**{**vars(self), "kd": kd, "bkd": self.beta * kd, "dbar": dbar})
+        """The table with ``k(X_d)`` times ρ (Remark 2) and the sampling and delay covered (theory §3.3);
+        ``balance``: the controller's (:mod:`robosmc.design.balance`)."""
+        k_desired, dbar = covered_gains(vars(self), rho, lam, period, delay, balance, friction)
+        return DesiredTable(**{**vars(self), "k_desired": k_desired, "beta_k_desired": self.beta * k_desired,
+                               "dbar": dbar})
 
     @property
     def ticks(self) -> int:
-        return self.kd.shape[0]
+        return self.k_desired.shape[0]
+
+
+#: the table's fields under their names in design files written before they were renamed
+_RENAMED = {"kd": "k_desired", "bkd": "beta_k_desired"}
 
 
 @dataclass(frozen=True)
@@ -205,15 +208,12 @@ class SuctionDesign:
             The ``.npz`` file.
         """
         with np.load(path) as f:
-            arrays = {k: f[k] for k in f.files}
+            arrays = {_RENAMED.get(k, k): f[k] for k in f.files}
         rho, perron = float(arrays.pop("rho")), float(arrays.pop("perron_root_max"))
         return cls(DesiredTable(perron_root_max=perron, **arrays), rho)
 
 
 # ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
-_DONE, _SCALED = core.DONE, core.SCALED  # the statuses of a finished tick
-
-
 def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge:
     """The refusal when (A5) is not admissible at the measured state and scaling is off."""
     return UncertaintyTooLarge(f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of "
@@ -224,102 +224,96 @@ def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge
 class ExactGains:
     """The exact gains (A5) from the bounds at the measured state (rigorous, first-order or paper).
 
-    Where the declared set cannot be bounded at the measured state (far
-    from the trajectory) the bounds of the desired state are used and the
-    tick's certificate is void; where (A5) is not admissible there, Remark
-    2 is applied at that state alone (void too), or, with ``scaling="off"``,
+    The rigorous bounds of directions that each live on one body come from
+    the body Jacobians in the compiled tick
+    (:func:`~robosmc.design.suction_core.rigorous_tick`); any other bounds
+    from :func:`~robosmc.design.bounds.closed_loop` at the state. Either way
+    the law and the rest of the tick are the one compiled
+    :func:`~robosmc.design.suction_core.bounded_tick`. Where the declared set
+    cannot be bounded at the measured state (far from the trajectory) the
+    bounds of the desired state are used and the tick's certificate is void;
+    where (A5) is not admissible there, Remark 2 is applied at that state
+    alone (void too), or, with ``scaling="off"``,
     :class:`~robosmc.uncertainty.UncertaintyTooLarge` is raised.
     """
 
     name = "exact"
 
-    def __init__(self, unc: ModelUncertainty, model, *, method: str, scaling: str, eta: np.ndarray, rho: float,
-                 dynamic: bool, structure: Structure) -> None:
-        self.unc, self.model, self.method, self.structure = unc, model, method, structure
-        self.constants = (eta, rho, dynamic, scaling == "auto")
-        self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, in the kernel
-        if self.jacobians:  # the bodies the directions live on, and the declared set as the compiled tick reads it
-            n = unc.n
+    def __init__(self, unc: ModelUncertainty, model, *, method: str, decoupling, friction: np.ndarray) -> None:
+        self.unc, self.model, self.method, self.decoupling = unc, model, method, decoupling
+        # the compensated friction's rows b̂, F̂_c, v_s (as the tick's design holds them)
+        self._friction = friction
+        self._groups = decoupling.groups
+        self._zero = np.zeros(unc.n)
+        self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, compiled
+        if self.jacobians:
             self._bodies = tuple(sorted(set(unc.spatial[0].tolist())))
-            # Pinocchio's workspace of the nominal model (one model, one thread), where the tick reads the Jacobians
-            self._workspace = ws = JacobianWorkspace(unc.nominal, [j + 1 for j in self._bodies])
-            # the hold and delay's acceleration bound per tick (the last row beyond the table), or zeros
-            acc = unc.extra_acceleration.dbar if isinstance(unc.extra_acceleration, DelayAcceleration) else np.zeros(
-                (1, n))
-            bodies, I6 = unc.spatial
-            T, margin = unc.torque_terms
-            self.kernel_constants = dict(
-                J=np.zeros((n, 6, n)), Jw=ws.world, rotations=ws.rotation_list, translations=ws.translation_list,
-                joints=np.array(self._bodies, dtype=np.int64), support=ws.support, I6=I6, bodies=bodies,
-                arm=unc.armature_matrices, links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
-                terms=T, margin=margin, acc=acc, eta=eta, scale=scaling == "auto")
-        else:
-            self.kernel_constants = no_rigorous(unc.n)
+            # Pinocchio's workspace of the nominal model (one model, one thread), where the tick reads the
+            # Jacobians
+            self._workspace = JacobianWorkspace(unc.nominal, [j + 1 for j in self._bodies])
 
-    def tick(self, t, q, qd, r, tick, count, st, running) -> np.ndarray:
-        """One tick; returns ``τ`` and updates the controller's state ``st`` in place.
+    def declared_set(self):
+        """The declared set as the compiled tick reads it (:data:`~robosmc.design.tick_state.DECLARED`)."""
+        unc = self.unc
+        if not self.jacobians:
+            return no_declared_set(unc.n, unc.torque_terms)
+        n, ws = unc.n, self._workspace
+        # the hold and delay's acceleration bound per tick (the last row beyond the table), or zeros
+        acc = unc.extra_acceleration.dbar if isinstance(unc.extra_acceleration, DelayAcceleration) else np.zeros(
+            (1, n))
+        bodies, I6 = unc.spatial
+        return DECLARED.new(J=np.zeros((n, 6, n)), Jw=ws.world, rotations=ws.rotation_list,
+                            translations=ws.translation_list, joints=np.array(self._bodies, dtype=np.int64),
+                            support=ws.support, I6=I6, bodies=bodies, arm=unc.armature_matrices,
+                            links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
+                            terms=unc.torque_terms, acc=acc)
+
+    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, st) -> np.ndarray:
+        """One tick; returns ``τ`` and updates the controller's :data:`~robosmc.design.tick_state.TICK` ``st``.
 
         ``r``: this tick's row of the desired tables, or -1 for the row the
         controller computed off the tick grid
-        (:func:`~robosmc.design.suction_core.desired`); ``count``: the
-        record's row to write; ``st``: the controller's
-        :class:`~robosmc.design.tick_state.TickState`; ``running``: what it
-        holds, as the controller's own objects (``SuctionController._running``),
-        for the path below. The rigorous bounds from the body Jacobians are one
-        compiled call (``ĥ`` from the same regressor); the other bounds, and
-        the states where the declared set cannot be bounded, take the path
-        below.
+        (:func:`~robosmc.design.suction_core.desired`).
         """
-        unc = self.unc
         M = self.model.M(q)
         if self.jacobians:
             Y = self._workspace.update(q, qd)  # and the world Jacobian and the placements the compiled tick reads
-            if unc.extra_torque is not None:
-                running.extra[:] = unc.extra_torque_bound(q, qd, t)
-            tau = core.rigorous_tick(q, qd, M, Y, r, tick, count, st)
-            status = running.status[0]
-            if status == _DONE or status == _SCALED:
-                return tau
-            if status == core.INADMISSIBLE:
-                raise _inadmissible(t, q, running.status[1])
-            # else: the measured state cannot be bounded: the fallback below
-        eta, rho, dynamic, scale = self.constants
-        int_e, lam, lam_dot, phi, fr, order = (running.int_e, running.lam, running.lam_dot, running.phi, running.fr,
-                                               running.order)
-        D, r = (running.tables, r) if r >= 0 else (running.offgrid, 0)
-        M_used = self.structure.inertia(M)
-        h = self.model.h(q, qd)
-        e, ed, qdd_d, h = core.tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
-        q_d, qd_d, kd = D[0][r], D[1][r], D[3][r]
-        s, u0, _ = core.tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order)
-        args = (u0, s, phi, kd, lam, eta, rho, dynamic, scale)
-        # with the Jacobians we are here only because the measured state could not be bounded
-        out = None if self.jacobians else self._from_bounds(q, qd, t, M, h, M_used, args)
-        void = 0.0
-        if out is None or out[0] in (core.UNBOUNDED, core.BETA_MIN):
-            # the declared set cannot be bounded at this state: control with the bounds of the desired state
-            Md = self.model.M(q_d)
-            b = closed_loop(unc, q_d, qd_d, t, method=self.method, M=Md,
-                            M_used=None if self.structure.groups is None else self.structure.inertia(Md))
-            out = core.exact_law(M_used, h, b.Q, b.dh, *args)
-            void = 1.0
-        status, tau, k, kbar, beta, G, bmin, perron = out
+            extra = self._zero if self.unc.extra_torque is None else self.unc.extra_torque_bound(q, qd, t)
+            tau, status, perron = core.rigorous_tick(q, qd, M, Y, extra, r, tick, st)
+        else:
+            tau, status, perron = self._from_bounds(t, q, qd, M, r, tick, st)
+        if status == core.DONE or status == core.SCALED:
+            return tau
         if status == core.INADMISSIBLE:
             raise _inadmissible(t, q, perron)
-        if status == core.SCALED:
-            void = 1.0  # Remark 2 applied at this state only: no guarantee here
-        core.tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, e, M_used, tick, running.rows[count], st)
-        return tau
+        return self._at_desired_state(t, q, qd, M, r, tick, st)
 
-    def _from_bounds(self, q, qd, t, M, h, M_used, args):
-        """The law from :func:`~robosmc.design.bounds.closed_loop` (first-order, paper, or general directions)."""
-        try:
-            b = closed_loop(self.unc, q, qd, t, method=self.method, M=M, h=h,
-                            M_used=None if self.structure.groups is None else M_used)
+    def _from_bounds(self, t, q, qd, M, r, tick, st):
+        """The tick from :func:`~robosmc.design.bounds.closed_loop` at the state (first-order, paper, or general
+        directions): ``(τ, status, Perron bound)``, status ``UNBOUNDED`` where the declared set cannot be bounded
+        there."""
+        h = self.model.h(q, qd)
+        M_used = self.decoupling.used(M)
+        f = self._friction
+        try:  # the paper's bounds take ĥ with the compensated friction
+            b = closed_loop(self.unc, q, qd, t, method=self.method, M=M, h=h + friction_torque(
+                f[0], f[1], f[2], qd), M_used=None if self._groups is None else M_used)
         except UncertaintyTooLarge:
-            z = np.zeros(M.shape[0])
-            return core.UNBOUNDED, z, z, z, z, z, z, np.nan
-        return core.exact_law(M_used, h, b.Q, b.dh, *args)
+            return None, core.UNBOUNDED, np.nan
+        return core.bounded_tick(q, qd, M_used, h, b.Q, b.dh, r, tick, 0.0, st)
+
+    def _at_desired_state(self, t, q, qd, M, r, tick, st) -> np.ndarray:
+        """The declared set cannot be bounded at the measured state: control with the bounds of the desired
+        state, the tick's certificate void."""
+        q_d, qd_d = core.desired_state(r, st)
+        Md = self.model.M(q_d)
+        b = closed_loop(self.unc, q_d, qd_d, t, method=self.method, M=Md,
+                        M_used=None if self._groups is None else self.decoupling.used(Md))
+        tau, status, perron = core.bounded_tick(q, qd, self.decoupling.used(M), self.model.h(q, qd), b.Q, b.dh, r,
+                                                tick, 1.0, st)
+        if status == core.INADMISSIBLE:
+            raise _inadmissible(t, q, perron)
+        return tau
 
 
 class SimplifiedGains:
@@ -331,60 +325,106 @@ class SimplifiedGains:
 
     name = "simplified"
 
-    def __init__(self, model, *, rho: float, dynamic: bool) -> None:
-        self.model, self.rho, self.dynamic = model, rho, dynamic
-        self.kernel_constants = no_rigorous(model.n)  # the simplified law reads no declared set at the state
+    def __init__(self, unc: ModelUncertainty, model) -> None:
+        self.unc, self.model = unc, model
 
-    def tick(self, t, q, qd, r, tick, count, st, running) -> np.ndarray:
+    def declared_set(self):
+        """Nothing of the declared set is read at the measured state."""
+        return no_declared_set(self.unc.n, self.unc.torque_terms)
+
+    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, st) -> np.ndarray:
         """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
         :meth:`ExactGains.tick`."""
-        return core.simplified_tick(q, qd, self.model.M(q), self.model.h(q, qd), r, tick, count, st)
+        return core.simplified_tick(q, qd, self.model.M(q), self.model.h(q, qd), r, tick, st)[0]
 
 
-# ----- the balance: how Φ (and λ) move (S85 (22)-(32)) -----------------------------------------------
-class StaticBalance:
-    """``Φ_i = max_t ρ β_i k_i(X_d) / λ_i`` (22)-(23), constant; λ constant."""
+# ----- every choice, checked once -------------------------------------------------------------------
+@dataclass(frozen=True)
+class SuctionOptions:
+    """Every choice of a :class:`SuctionController` but the declaration, the motion and a shared design, checked
+    here once (the names, ranges and combinations; per-joint values against the arm by the controller).
 
-    name = "static"
-    dynamic = False
+    Parameters
+    ----------
+    bandwidth : float or (n,) array
+        λ (rad/s).
+    period : float
+        Sampling period (s).
+    surface : {"integral", "plain"}
+        The sliding surface.
+    gains : {"exact", "simplified"}
+        (A5) at the measured state or (A2) on the desired trajectory.
+    bounds : {"rigorous", "first-order", "paper"}
+        How ``R⁻¹`` is bounded.
+    balance : {"static", "dynamic", "time-varying-lambda"}
+        How Φ (and λ) move.
+    eta : float or (n,) array
+        η of the sliding condition.
+    scaling : {"auto", "off"}
+        Remark 2 where the gain system is not admissible.
+    horizon : float or None
+        Span (s) of the desired-trajectory table.
+    lambda_desired : callable or None
+        ``t -> λ_desired`` (``time-varying-lambda``).
+    lambda_break : float or None
+        λ₀ of the λ filter.
+    structure : sequence of joint groups or None
+        A decoupled design.
+    structural_frequency : float or None
+        Declared lowest structural mode (Hz).
+    sampling_delay : float
+        Declared delay beyond the hold (s).
+    strict : bool
+        Refuse λ above the bandwidth limit (else warn).
+    vacuous_tolerance : float
+        Above this (rad) a joint's certificate is vacuous.
+    torque_limits : "file", (n,) array or None
+        The actuators' limits.
 
-    def __init__(self, period: float) -> None:
-        self.period = period
+    See :class:`SuctionController` for each in full.
 
-    def filters(self, bandwidth: np.ndarray):
-        """The per-joint λ filters (none: λ is constant)."""
-        return None
+    Examples
+    --------
+    >>> o = SuctionOptions(bandwidth=20.0, period=1e-3, balance="static")
+    >>> replace(o, bandwidth=30.0).bandwidth
+    30.0
+    """
 
-    def bandwidth_step(self, lam, lam_dot, t, filters):
-        """``(λ, λ̇)`` at the next tick (Φ moves in the compiled tick: constant here, (28)-(29) when
-        ``dynamic``)."""
-        return lam, lam_dot
+    bandwidth: object
+    period: float
+    surface: str = "integral"
+    gains: str = "exact"
+    bounds: str = "rigorous"
+    balance: str = "dynamic"
+    eta: object = 0.1
+    scaling: str = "auto"
+    horizon: float | None = None
+    lambda_desired: object = None
+    lambda_break: float | None = None
+    structure: object = None
+    structural_frequency: float | None = None
+    sampling_delay: float = 0.0
+    strict: bool = False
+    vacuous_tolerance: float = 0.1
+    torque_limits: object = "file"
 
+    def __post_init__(self) -> None:
+        for name, allowed in (("surface", tuple(SURFACES)), ("gains", GAINS), ("bounds", METHODS),
+                              ("balance", BALANCES), ("scaling", SCALINGS)):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameter(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        check_positive("period", self.period)
+        check_positive("sampling_delay", self.sampling_delay, allow_zero=True)
+        check_positive("vacuous_tolerance", self.vacuous_tolerance)
+        if self.balance == "time-varying-lambda" and not callable(self.lambda_desired):
+            raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
+        for name in ("lambda_break", "structural_frequency"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name))
 
-class DynamicBalance(StaticBalance):
-    """Suction control: Φ from (28)-(29), ``Φ(0) = β k(X_d(0))/λ`` (30), advanced by the exact exponential
-    (:func:`~robosmc.design.suction_core.dynamic_balance_step`, in the compiled tick)."""
-
-    name = "dynamic"
-    dynamic = True
-
-
-class VaryingBandwidth(DynamicBalance):
-    """As :class:`DynamicBalance`, with λ(t) = λ_desired through the critically damped filter (§2.3.2)."""
-
-    name = "time-varying-lambda"
-
-    def __init__(self, period: float, lambda_desired, lambda_break: float | None) -> None:
-        super().__init__(period)
-        self.lambda_desired, self.lambda_break = lambda_desired, lambda_break
-
-    def filters(self, bandwidth: np.ndarray):
-        return [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=self.period) for lam in bandwidth]
-
-    def bandwidth_step(self, lam, lam_dot, t, filters):
-        want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (lam.size,))
-        new = np.array([f.step(w) for f, w in zip(filters, want)])
-        return np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
+    def keywords(self) -> dict:
+        """The options as :class:`SuctionController`'s keyword arguments."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 class SuctionController(TrackingController):
@@ -460,7 +500,8 @@ class SuctionController(TrackingController):
     -----
     The per-tick arithmetic is :mod:`robosmc.design.suction_core` (Numba);
     with the environment variable ``NUMBA_DISABLE_JIT=1`` the same functions
-    run as plain Python (the readable reference; a test checks both agree).
+    run as plain Python. The running state is :attr:`state`, one compiled
+    structure (:data:`~robosmc.design.tick_state.TICK`).
 
     Examples
     --------
@@ -502,47 +543,65 @@ class SuctionController(TrackingController):
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter("uncertainty must be a ModelUncertainty (ModelUncertainty.links or .intervals)")
         super().__init__(uncertainty.nominal, trajectory, (period,))
-        for name, value, allowed in (("surface", surface, SURFACES), ("gains", gains, GAINS),
-                                     ("bounds", bounds, METHODS), ("balance", balance, BALANCES),
-                                     ("scaling", scaling, SCALINGS)):
-            if value not in allowed:
-                raise InvalidParameter(f"{name} must be one of {allowed}, got {value!r}")
-        self.uncertainty = resolved_friction(uncertainty, trajectory, check_positive("period", period) +
-                                             check_positive("sampling_delay", sampling_delay, allow_zero=True))
-        self.vacuous_tolerance = check_positive("vacuous_tolerance", vacuous_tolerance)
-        self.torque_limits = self._check_limits(torque_limits)
-        self.surface, self.gains, self.bounds, self.balance, self.scaling = surface, gains, bounds, balance, scaling
-        self.bandwidth = self._positive("bandwidth", bandwidth)
-        self.structure = self._check_structure(structure)  # the joint groups, or None
-        self._structure = Structure(self.structure)
-        self._friction = self.uncertainty.friction if self.uncertainty.friction.active else None
-        self.eta = self._positive("eta", eta)
-        self.order = 3 if surface == "integral" else 2
-        if balance == "time-varying-lambda" and not callable(lambda_desired):
-            raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
-        self.lambda_desired = lambda_desired
-        self.lambda_break = check_positive("lambda_break", lambda_break) if lambda_break is not None else None
-        self.structural_frequency = None if structural_frequency is None else check_positive(
-            "structural_frequency", structural_frequency)
-        self.sampling_delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
-        self._check_bandwidth(structural_frequency, sampling_delay, strict)
-        self._design(horizon, design)
-        T, dynamic = self.periods[0], balance != "static"
-        self._balance = {"static": StaticBalance(T), "dynamic": DynamicBalance(T),
-                         "time-varying-lambda": VaryingBandwidth(T, lambda_desired, self.lambda_break)}[balance]
-        self._gains = (ExactGains(self._unc_run, self.model, method=bounds, scaling=scaling, eta=self.eta,
-                                  rho=self.rho, dynamic=dynamic, structure=self._structure) if gains == "exact"
-                       else SimplifiedGains(self.model, rho=self.rho, dynamic=dynamic))
+        self.options = SuctionOptions(
+            bandwidth=bandwidth, period=period, surface=surface, gains=gains, bounds=bounds, balance=balance,
+            eta=eta, scaling=scaling, horizon=horizon, lambda_desired=lambda_desired, lambda_break=lambda_break,
+            structure=structure, structural_frequency=structural_frequency, sampling_delay=sampling_delay,
+            strict=strict, vacuous_tolerance=vacuous_tolerance, torque_limits=torque_limits)
+        self._configure(uncertainty)
+        self._design(design)
+        self._choose_law()
         self._reset()
 
-    # ----- design, off line ----------------------------------------------
-    def _design(self, horizon: float | None, design: SuctionDesign | None) -> None:
+    @classmethod
+    def from_options(cls, uncertainty: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions, *,
+                     design: SuctionDesign | None = None) -> "SuctionController":
+        """The controller of ``options`` (:class:`SuctionOptions`).
+
+        Parameters
+        ----------
+        uncertainty : ModelUncertainty
+            What is known.
+        trajectory : Trajectory
+            The desired motion.
+        options : SuctionOptions
+            Every other choice.
+        design : SuctionDesign or None
+            As in the constructor.
+        """
+        return cls(uncertainty, trajectory, design=design, **options.keywords())
+
+    # ----- the choices, once --------------------------------------------------
+    def _configure(self, uncertainty: ModelUncertainty) -> None:
+        """The options resolved for this arm: per-joint values, the file's limits, the strategies."""
+        o = self.options
+        self.uncertainty = resolved_friction(uncertainty, self.trajectory, o.period + o.sampling_delay)
+        self.surface, self.gains, self.bounds, self.balance, self.scaling = (o.surface, o.gains, o.bounds,
+                                                                             o.balance, o.scaling)
+        self.vacuous_tolerance, self.sampling_delay = float(o.vacuous_tolerance), float(o.sampling_delay)
+        self.structural_frequency = None if o.structural_frequency is None else float(o.structural_frequency)
+        self.lambda_desired = o.lambda_desired
+        self.lambda_break = None if o.lambda_break is None else float(o.lambda_break)
+        self.torque_limits = self._check_limits(o.torque_limits)
+        self.bandwidth = self._positive("bandwidth", o.bandwidth)
+        self.decoupling = inertia_model(o.structure, self.n)  # full or block-diagonal (S85 §3.1)
+        self.structure = self.decoupling.groups  # the joint groups, or None
+        self.eta = self._positive("eta", o.eta)
+        self._surface = surface_named(o.surface)
+        self.order = self._surface.order
+        self._balance = balance_named(o.balance, self.periods[0], lambda_desired=o.lambda_desired,
+                                      lambda_break=self.lambda_break)
+        self._check_bandwidth(o.structural_frequency, o.sampling_delay, o.strict)
+
+    def _design(self, design: SuctionDesign | None) -> None:
         """The desired-trajectory table, Remark 1's test and Remark 2's ρ, the static layers (or ``design``'s)."""
         T = self.periods[0]
-        span = check_positive("horizon", horizon if horizon is not None else self.trajectory.duration)
+        span = check_positive("horizon", self.options.horizon if self.options.horizon is not None
+                              else self.trajectory.duration)
         ticks = int(np.floor(span / T + 1e-9)) + 1
-        if design is not None and (not isinstance(design, SuctionDesign) or design.table.kd.shape != (ticks, self.n)):
-            got = design.table.kd.shape if isinstance(design, SuctionDesign) else type(design).__name__
+        fits = isinstance(design, SuctionDesign) and design.table.k_desired.shape == (ticks, self.n)
+        if design is not None and not fits:
+            got = design.table.k_desired.shape if isinstance(design, SuctionDesign) else type(design).__name__
             raise InvalidParameter(f"design must be the SuctionDesign of a controller with the same arguments: "
                                    f"{ticks} ticks of {self.n} joints, got {got}")
         table = design.table if design is not None else DesiredTable.build(
@@ -560,15 +619,36 @@ class SuctionController(TrackingController):
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
         self.delay_window = delay_window(T, self.sampling_delay)
         self.table = table if design is not None else table.covered(
-            self.rho, self.bandwidth, T, self.sampling_delay, self.balance, self.uncertainty.friction)
+            self.rho, self.bandwidth, T, self.sampling_delay, self._balance, self.uncertainty.friction)
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
         self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
-        self._dbar = np.ascontiguousarray(self.table.dbar)
-        self.static_thickness = self.table.bkd.max(axis=0) / self.bandwidth if self.balance == "static" else None
+        self.static_thickness = self._balance.static_thickness(self.table.beta_k_desired, self.bandwidth)
+
+    def _choose_law(self) -> None:
+        """The gains object, and what the compiled tick reads that never changes: the design's tables and
+        strategies (:data:`~robosmc.design.tick_state.DESIGN`) and the declared set (``DECLARED``)."""
+        tb, fr, n = self.table, self.uncertainty.friction, self.n
+        friction = np.array([fr.viscous, fr.coulomb, fr._scale] if fr.active else
+                            [np.zeros(n), np.zeros(n), np.ones(n)], dtype=float)
+        self._gains = (ExactGains(self._unc_run, self.model, method=self.bounds, decoupling=self.decoupling,
+                                  friction=friction) if self.gains == "exact"
+                       else SimplifiedGains(self._unc_run, self.model))
+        balance, surface, decoupling = self._balance, self._surface, self.decoupling
+        self._constants = DESIGN.new(
+            tables=np.array([tb.q_d, tb.qd_d, tb.qdd_d, tb.k_desired, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min],
+                            dtype=float),  # (9, ticks, n): core.DESIRED_ROWS
+            friction=friction, dbar=np.ascontiguousarray(tb.dbar),
+            limits=np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits),
+            mask=decoupling.mask, period=self.periods[0], rho=self.rho, eta=self.eta, scale=self.scaling == "auto",
+            shift=balance.shift, advance=balance.advance, states=surface.states, integrate=surface.integrate,
+            inertia=decoupling.inertia, coupling=decoupling.coupling)
+        self._declared = self._gains.declared_set()
+        self._table_ticks, self._period = tb.ticks, self.periods[0]
 
     @property
     def design(self) -> SuctionDesign:
-        """The off-line design (table and ρ), to share with controllers of other plants (:class:`SuctionDesign`)."""
+        """The off-line design (table and ρ), to share with controllers of other plants
+        (:class:`SuctionDesign`)."""
         return SuctionDesign(self.table, self.rho)
 
     def _positive(self, name: str, value) -> np.ndarray:
@@ -582,16 +662,6 @@ class SuctionController(TrackingController):
             return file_torque_limits(self.uncertainty.nominal)
         return None if limits is None else self._positive("torque_limits", limits)
 
-    def _check_structure(self, structure):
-        if structure is None:
-            return None
-        groups = tuple(tuple(int(i) for i in g) for g in structure)
-        flat = sorted(i for g in groups for i in g)
-        if flat != list(range(self.n)):
-            raise InvalidParameter(f"structure must split the joints 0..{self.n - 1} into disjoint groups, "
-                                   f"got {structure!r}")
-        return groups
-
     def _check_bandwidth(self, frequency, delay, strict) -> None:
         if frequency is None and not delay:
             return
@@ -603,7 +673,7 @@ class SuctionController(TrackingController):
             msg = f"bandwidth {lam_max:g} rad/s exceeds the admissible {lim.value:.4g} rad/s ({lim.explanation})"
             if strict:
                 raise InvalidParameter(msg)
-            warnings.warn(msg, stacklevel=3)
+            warnings.warn(msg, stacklevel=4)
 
     def _desired_at(self, t: float):
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
@@ -622,76 +692,47 @@ class SuctionController(TrackingController):
         """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
         tb = self.table
         if tick < tb.ticks:
-            return tb.kd[tick], tb.bkd[tick]
-        kd, g, _ = self._desired_at(t)
-        return self.rho * kd, self.rho * g.beta * kd
+            return tb.k_desired[tick], tb.beta_k_desired[tick]
+        k_desired, g, _ = self._desired_at(t)
+        return self.rho * k_desired, self.rho * g.beta * k_desired
 
-    # ----- state -------------------------------------------------------------
+    # ----- the running state: one compiled structure ----------------------------------------
+    @property
+    def state(self):
+        """The running state, which the compiled tick reads and writes: a
+        :data:`~robosmc.design.tick_state.TICK` (``running``: ∫e, λ, λ̇, Φ, the command ring; ``layers``: the
+        certificate filter; ``record``: the rows so far; ``design``, ``declared``: what never changes)."""
+        return self._state
+
     @property
     def thickness(self) -> np.ndarray:
         """The current boundary-layer thickness Φ per joint."""
-        return self._phi.copy()
+        return self._state.running.phi.copy()
 
     def _reset(self) -> None:
-        n = self.n
-        self._int_e = np.zeros(n)
-        self._lam, self._lam_dot = self.bandwidth.copy(), np.zeros(n)
+        n, lam = self.n, self.bandwidth.copy()
         self._filters = self._balance.filters(self.bandwidth)
-        if self.balance == "static":
-            self._phi = self.static_thickness.copy()
-        else:
-            self._phi = self.desired_gains(0, 0.0)[1] / self.bandwidth  # Φ(0) = β k(X_d(0)) / λ(0)  (30), (32)
+        phi = np.array(self._balance.initial_thickness(self.table.beta_k_desired, self.bandwidth), dtype=float)
         self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=n)
-        self._layers.reset(self._phi, self.bandwidth)
-        self._layers_lam = None  # the λ array the layers were last advanced with
-        self._commands = np.zeros((self.delay_window + 1, n))  # the last w + 1 commands (theory §3.3)
-        self._command_ticks = np.full(self.delay_window + 1, -1, dtype=np.int64)  # and their ticks
-        # one row per tick (core.ROW_SIGNALS), written by the compiled tick
-        self._rows = RowLog(((name, n if w == "n" else w) for name, w in core.ROW_SIGNALS), self.table.ticks + 1)
-        self._limits = np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits)
-        tb, fr = self.table, self._friction
-        self._tables = np.array([tb.q_d, tb.qd_d, tb.qdd_d, tb.kd, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min],
-                                dtype=float)  # (9, ticks, n): core.DESIRED_ROWS
-        self._fr = np.array([np.zeros(n), np.zeros(n), np.ones(n)] if fr is None else [fr.viscous, fr.coulomb,
-                                                                                     fr._scale], dtype=float)
-        self._table_ticks, self._period = tb.ticks, self.periods[0]
-        self._mask = np.ones((n, n)) if self.structure is None else block_diagonal(np.ones((n, n)), self.structure)
-        self._status = np.zeros(2)  # the exact tick's (status, number), written by the compiled tick
-        self._offgrid = np.zeros((len(core.DESIRED_ROWS), 1, n))  # the desired rows of a time off the tick grid
-        self._extra = np.zeros(n)  # ModelUncertainty.extra_torque's bound at the measured state, when declared
-        self._state = None
-        self._bind()
+        self._layers.reset(phi, lam)
+        w = self.delay_window
+        running = RUNNING.new(int_e=np.zeros(n), lam=lam, lam_dot=np.zeros(n), phi=phi,
+                              commands=np.zeros((w + 1, n)),  # the last w + 1 commands (theory §3.3)
+                              command_ticks=np.full(w + 1, -1, dtype=np.int64),  # and their ticks
+                              offgrid=np.zeros((len(core.DESIRED_ROWS), 1, n)))
+        self._bind(running)
 
-    def _sync_layers(self) -> None:
-        """Give the layers' filter back the progress the compiled ticks made on it (states, ring head)."""
-        if self._state is not None:
-            self._layers.kernel_done(self._cst, int(self._head[0]))
-
-    def _bind(self) -> None:
-        """(Re)build the compiled tick's state over this controller's arrays (after any of them was replaced):
-        :func:`~robosmc.design.tick_state.tick_state`. The ticks then write ``∫e``, Φ, the filter and the rings
-        in place."""
-        self._sync_layers()
-        self._int_e, self._phi = (np.ascontiguousarray(a, dtype=float) for a in (self._int_e, self._phi))
-        lam = self._lam
-        W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
-        self._layers_lam = lam
-        self._cst, self._head = np.ascontiguousarray(cst, dtype=float), np.array([head], dtype=np.int64)
-        self._layers.kernel_done(self._cst, head)  # the layers hold the very array the ticks write
-        self._state = tick_state(
-            int_e=self._int_e, lam=lam, lam_dot=self._lam_dot, phi=self._phi, W=W, V=V, cst=self._cst, hist=hist,
-            head=self._head, lags=lags, Ad=Ad, Bd=Bd, commands=self._commands, cticks=self._command_ticks,
-            fr=self._fr, dbar=self._dbar, limits=self._limits, mask=self._mask, status=self._status,
-            tables=self._tables, offgrid=self._offgrid, extra=self._extra, rows=self._rows.buffer,
-            period=self.periods[0], order=self.order, dynamic=self._balance.dynamic,
-            decoupled=self.structure is not None, rho=self.rho, **self._gains.kernel_constants)
-        self._running = SimpleNamespace(int_e=self._int_e, lam=lam, lam_dot=self._lam_dot, phi=self._phi,
-                                       fr=self._fr, order=self.order, status=self._status, tables=self._tables,
-                                       offgrid=self._offgrid, extra=self._extra, rows=self._rows.buffer)
+    def _bind(self, running) -> None:
+        """The tick's structure over ``running``, this controller's layers, a new record and the constants."""
+        self._state = TICK.new(running=running, layers=self._layers.state,
+                               record=new_record(self.n, self.table.ticks + 1), design=self._constants,
+                               declared=self._declared)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
         """Put the controller in a given internal state (analysis and tests: evaluate the law anywhere).
+
+        The values are copied into the running state (never shared with the caller's arrays).
 
         Parameters
         ----------
@@ -708,26 +749,27 @@ class SuctionController(TrackingController):
         """
         if tick is not None:
             self.tick = int(tick)
-        # copies: the ticks write ∫e and Φ in place, never into the caller's arrays
+        running = self._state.running
         if integral_error is not None:
-            self._int_e = np.array(as_vector("integral_error", integral_error, self.n), dtype=float)
+            running.int_e[:] = as_vector("integral_error", integral_error, self.n)
         if thickness is not None:
-            self._phi = self._positive("thickness", thickness).copy()
+            running.phi[:] = self._positive("thickness", thickness)
         if bandwidth is not None:
-            self._lam = self._positive("bandwidth", bandwidth).copy()
+            lam = running.lam
+            lam[:] = self._positive("bandwidth", bandwidth)
+            self._layers.retune(lam)
         if bandwidth_rate is not None:
-            self._lam_dot = np.array(as_vector("bandwidth_rate", bandwidth_rate, self.n), dtype=float)
-        self._bind()
+            running.lam_dot[:] = as_vector("bandwidth_rate", bandwidth_rate, self.n)
 
     def continue_from(self, other: "SuctionController", *, restart=None) -> None:
         """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
 
         The tick, ``∫e``, λ and λ̇ (and their filters), Φ, the certificate
-        filter of the layers and the ring of the last commands carry over, so
-        that Φ and the precision bound stay continuous and the delay's
-        premise keeps its history; only the design (the declared set, its
-        table and gains) is this controller's. Both must share the period,
-        the surface, the balance and the declared delay.
+        filter of the layers and the ring of the last commands carry over
+        (copied), so that Φ and the precision bound stay continuous and the
+        delay's premise keeps its history; only the design (the declared
+        set, its table and gains) is this controller's. Both must share the
+        period, the surface, the balance and the declared delay.
 
         Parameters
         ----------
@@ -747,19 +789,24 @@ class SuctionController(TrackingController):
                 raise InvalidParameter(f"continue_from needs the same {name}: {getattr(self, name)!r} here, "
                                        f"{getattr(other, name)!r} in the running controller")
         restart = None if restart is None else self._positive("restart", restart)
-        other._sync_layers()  # the layers' filter as the running controller's ticks left it
+        o = other.state.running
+        running = RUNNING.new(int_e=o.int_e.copy(), lam=o.lam.copy(), lam_dot=o.lam_dot.copy(), phi=o.phi.copy(),
+                              commands=o.commands.copy(), command_ticks=o.command_ticks.copy(),
+                              offgrid=o.offgrid.copy())
         self.tick = other.tick
-        self._int_e, self._phi = other._int_e.copy(), other._phi.copy()
-        self._lam, self._lam_dot, self._filters = other._lam, other._lam_dot, other._filters
-        self._layers, self._layers_lam = other._layers, other._layers_lam
-        self._commands, self._command_ticks = other._commands.copy(), other._command_ticks.copy()
+        self._filters = copy.deepcopy(other._filters)
+        self._layers = other._layers.copy()
         if restart is not None:
-            self._phi = np.maximum(self._phi, restart)
+            running.phi[:] = np.maximum(running.phi, restart)
             self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=self.n)
-            self._layers.reset(self._phi, self._lam)
-            self._layers_lam = None
-        self._state = None  # this controller's old state: its layers are not the ones taken over
-        self._bind()
+            self._layers.reset(running.phi, running.lam)
+        self._bind(running)
+
+    def held_command(self, tick: int) -> np.ndarray | None:
+        """The command this controller gave at ``tick``, while it is in the ring of the last ``w + 1`` commands
+        (the delay's premise keeps them, theory §3.3); ``None`` otherwise (a copy)."""
+        tau = core.command_at(self._state, int(tick))
+        return tau if tau.size else None
 
     # ----- the law, every tick -------------------------------------------------
     def _offgrid_rows(self, t: float) -> int:
@@ -768,49 +815,34 @@ class SuctionController(TrackingController):
         returns -1, the row index that selects them."""
         k, tb = self.tick, self.table
         if k < tb.ticks:
-            rows = self.trajectory.evaluate(t) + tuple(self._tables[3:, k])
+            rows = self.trajectory.evaluate(t) + (tb.k_desired[k], tb.G[k], tb.beta[k], tb.c[k], tb.zeta[k],
+                                                  tb.beta_min[k])
         else:
-            kd, g, _ = self._desired_at(t)
-            rows = self.trajectory.evaluate(t) + (self.rho * kd, g.G, g.beta, g.c, g.zeta, g.beta_min)
-        self._offgrid[:, 0] = rows
+            k_desired, g, _ = self._desired_at(t)
+            rows = self.trajectory.evaluate(t) + (self.rho * k_desired, g.G, g.beta, g.c, g.zeta, g.beta_min)
+        self._state.running.offgrid[:, 0] = rows
         return -1
 
     def _step(self, t, q, qd):
         k = self.tick
         # this tick's row of the tables when tabulated at this exact time, else the off-grid rows
         r = k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t)
-        rows = self._rows
-        if rows.reserve():  # the record grew: a new buffer to bind
-            self._bind()
         # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
-        # limits, the record, ∫e and Φ: one compiled call on the bound state
-        tau = self._gains.tick(t, q, qd, r, k, rows.count, self._state, self._running)
-        rows.commit()
-        if self._filters is not None:  # λ moves: new λ arrays, and the layers re-discretised for them
-            lam, lam_dot = self._balance.bandwidth_step(self._lam, self._lam_dot, t, self._filters)
-            self._lam, self._lam_dot = (np.ascontiguousarray(a, dtype=float) for a in (lam, lam_dot))
-            self._retune()
+        # limits, the record, ∫e and Φ: one compiled call on the running state
+        tau = self._gains.tick(t, q, qd, r, k, self._state)
+        if self._filters is not None:  # λ moves: the next λ, and the layers' filter re-discretised for it
+            running = self._state.running
+            lam, lam_dot = self._balance.bandwidth_step(running.lam, running.lam_dot, t, self._filters)
+            running.lam[:] = lam
+            running.lam_dot[:] = lam_dot
+            self._layers.retune(lam)
         return tau
-
-    def _retune(self) -> None:
-        """Bind the new λ, λ̇ and the layers' filter for them into the tick's state (a rebind when the filter's
-        states were replaced)."""
-        self._sync_layers()
-        lam = self._lam
-        W, V, cst, hist, head, lags, Ad, Bd = self._layers.kernel_state(lam, same_bandwidth=lam is self._layers_lam)
-        if cst is not self._cst:
-            self._bind()
-            return
-        self._layers_lam = lam
-        self._head[0] = head
-        retune(self._state, lam, self._lam_dot, W, V, hist, lags, Ad, Bd)
-        self._running.lam, self._running.lam_dot = lam, self._lam_dot
 
     def signals(self) -> dict[str, np.ndarray]:
         """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and
         ``scaling_premise`` (1 where every other joint's ``|s_j| <= Φ_j/ρ``, Remark 2; all 1 when ρ = 1)."""
-        out = {**super().signals(), **self._rows.arrays()}
-        if self._rows.count:
+        out = {**super().signals(), **record_signals(self._state.record, self.n)}
+        if out["s"].shape[0]:
             s, phi = out["s"], out["Phi"]
             out["s_over_Phi"] = s / phi
             if self.rho > 1:
@@ -843,20 +875,17 @@ class SuctionController(TrackingController):
         """
         q = as_vector("q", q, self.n)
         qd = as_vector("qd", qd, self.n)
-        e_int, lam, lam_dot = self._int_e.copy(), self._lam.copy(), self._lam_dot.copy()
+        running = self._state.running
+        e_int, lam, lam_dot = running.int_e.copy(), running.lam.copy(), running.lam_dot.copy()
         tau = self.step(t, q, qd)
         sig = {k: v[-1] for k, v in self.signals().items()}
         q_d, qd_d, qdd_d = self.trajectory.evaluate(t)
         fr = np.zeros(self.n) if friction is None else as_vector("friction", friction, self.n)
         qdd = true_model.forward_dynamics(q, qd, tau - fr)
-        xt = np.array((e_int, q - q_d, qd - qd_d) if self.order == 3 else (q - q_d, qd - qd_d))
+        xt = self._surface.states(e_int, np.ascontiguousarray(q - q_d), np.ascontiguousarray(qd - qd_d))
         s_dot = qdd - qdd_d + surface_terms(xt, lam, lam_dot)[1]
         s, Phi = sig["s"], sig["Phi"]
-        if self.balance == "static":
-            phi_dot = np.zeros(self.n)
-        else:
-            phi_dot = np.array([dynamic_balance_rate(p, k, b, lm)
-                                for p, k, b, lm in zip(Phi, sig["k_desired"], sig["beta"], lam)])
+        phi_dot = self._balance.thickness_rate(Phi, sig["k_desired"], sig["beta"], lam)
         return s * s_dot - (phi_dot - self.eta) * np.abs(s), np.abs(s) > Phi
 
     def describe(self) -> dict:

@@ -102,8 +102,10 @@ def perturbation_rate(unc: ModelUncertainty, trajectory: Trajectory, *, samples:
         raise InvalidParameter(f"safety must be >= 1, got {safety}")
     if int(samples) < 3 or int(plants) < 0:
         raise InvalidParameter(f"samples must be >= 3 and plants >= 0, got {samples}, {plants}")
-    T, margin = unc.torque_terms
-    b_bar, F_bar, v_s = T[0] + margin * T[3], T[1] + margin * T[4], T[5]
+    terms = unc.torque_terms
+    b_bar = terms.viscous_max + terms.margin * terms.viscous
+    F_bar = terms.coulomb_max + terms.margin * terms.coulomb
+    v_s = terms.velocity_scale
     times = np.linspace(0.0, trajectory.duration, int(samples))
     rng = np.random.default_rng(seed)
     nominal = unc.nominal

@@ -12,6 +12,12 @@ boundary-layer thickness Φ and width ``ε = Φ / λ^(n-1)``.
   ``β = sqrt(β_max/β_min)`` and ``b̂ <- b̂ / sqrt(β_min β_max)``;
 - the bandwidth filter of §2.3.2: λ(t) is λ_desired through
   ``λ̈ + 2λ₀λ̇ + λ₀²λ = λ₀² λ_desired``.
+
+A manipulator's suction controller chooses its balance once, as one of
+:data:`BALANCES` (:class:`StaticBalance`, :class:`DynamicBalance`,
+:class:`VaryingBandwidth`): each owns its initial Φ, its Φ step and its
+``k̄ - k`` shift (compiled functions its compiled tick calls), and the Φ it
+gives along a tabulated trajectory.
 """
 
 from __future__ import annotations
@@ -21,9 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from numba import njit, types
+
 from ..errors import InvalidParameter, check_positive
-from . import suction_core as core
 from .certificate import check_order as _check_order
+from .structures import F1, function_type
 
 
 @dataclass(frozen=True)
@@ -78,6 +86,15 @@ def recentre_gain_margin(beta_min: float, beta_max: float) -> tuple[float, float
     return float(np.sqrt(hi / lo)), float(1.0 / np.sqrt(lo * hi))
 
 
+@njit(cache=True)
+def margin_constants(beta):
+    """``(c, ζ)`` of a gain margin β (S85 eq. 10): ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)``.
+
+    With ``r = b/b̂ ∈ [1/β, β]``, ``|1 - r c| <= ζ``. Arrays or scalars.
+    """
+    return 2.0 / (beta + 1.0 / beta), (beta - 1.0 / beta) / (beta + 1.0 / beta)
+
+
 def gain_margin_constants(beta: float) -> tuple[float, float]:
     """``(c, ζ)`` of the switched law: ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)`` (S85 eq. 10).
 
@@ -89,7 +106,7 @@ def gain_margin_constants(beta: float) -> tuple[float, float]:
         The gain margin β >= 1.
     """
     b = _check_beta(beta)
-    c, zeta = core.margin_constants(b)
+    c, zeta = margin_constants(b)
     return float(c), float(zeta)
 
 
@@ -220,7 +237,7 @@ def dynamic_balance_step(thickness, k_desired, beta, bandwidth, dt: float):
     Both cases relax to the same equilibrium ``Φ* = β k / λ``: (28) applies
     while ``Φ <= Φ*`` (rate λ), (29) while ``Φ >= Φ*`` (rate λ/β²), and an
     exponential approach never crosses ``Φ*``, so one exponential per
-    sample is exact for a held ``k`` (:func:`robosmc.design.suction_core.dynamic_balance_step`,
+    sample is exact for a held ``k`` (:func:`exponential_balance`,
     the controllers' own update). Scalars give a float; arrays (one entry
     per joint) an array.
 
@@ -245,8 +262,25 @@ def dynamic_balance_step(thickness, k_desired, beta, bandwidth, dt: float):
     args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (thickness, k_desired, beta, bandwidth)))
     shape = args[0].shape
     flat = [np.ascontiguousarray(a.reshape(-1)) for a in args]
-    out = core.dynamic_balance_step(*flat, float(dt)).reshape(shape)
+    out = exponential_balance(*flat, float(dt)).reshape(shape)
     return float(out) if out.ndim == 0 else out
+
+
+@njit(cache=True)
+def exponential_balance(phi, k_desired, beta, lam, dt):
+    """Φ after ``dt`` with ``k(X_d)`` and λ held: the exact solution of (28)-(29), per joint (arrays).
+
+    Both cases relax to ``Φ* = β k / λ``: (28) while ``Φ <= Φ*`` (rate λ),
+    (29) while ``Φ >= Φ*`` (rate λ/β²); an exponential approach never
+    crosses ``Φ*``, so one exponential per sample is exact for a held ``k``.
+    """
+    n = phi.shape[0]
+    out = np.empty(n)
+    for j in range(n):
+        target = beta[j] * k_desired[j] / lam[j]
+        rate = lam[j] if phi[j] <= target else lam[j] / beta[j] ** 2
+        out[j] = target + (phi[j] - target) * np.exp(-rate * dt)
+    return out
 
 
 class BandwidthFilter:
@@ -294,3 +328,174 @@ class BandwidthFilter:
         """Advance one sample with λ_desired held; return the new ``(λ, λ̇)``."""
         self.state = self._Ad @ self.state + self._Bd * float(desired)
         return self.value
+
+
+# ----- the balance of a manipulator's suction controller, chosen once (S85 (22)-(32)) ----------------------
+SHIFT = function_type(F1(F1, F1, F1, F1))  # (λ, Φ, β, k(X_d)) -> k̄ - k
+ADVANCE = function_type(types.void(F1, F1, F1, F1, types.float64))  # (Φ, k(X_d), β, λ, dt): Φ one sample on
+
+
+@njit(cache=True)
+def no_shift(lam, phi, beta, k_desired):
+    """``k̄ = k``: the static balance's gain."""
+    return np.zeros(lam.shape[0])
+
+
+@njit(cache=True)
+def layer_shift(lam, phi, beta, k_desired):
+    """``k̄ - k = λΦ/β - k(X_d)`` (27): the dynamic balance's gain."""
+    return lam * phi / beta - k_desired
+
+
+@njit(cache=True)
+def hold_thickness(phi, k_desired, beta, lam, dt):
+    """Φ constant (the static balance)."""
+
+
+@njit(cache=True)
+def balance_thickness(phi, k_desired, beta, lam, dt):
+    """Φ one sample on by (28)-(29), in place (:func:`exponential_balance`)."""
+    phi[:] = exponential_balance(phi, k_desired, beta, lam, dt)
+
+
+class StaticBalance:
+    """``Φ_i = max_t ρ β_i k_i(X_d) / λ_i`` (22)-(23), constant; λ constant; ``k̄ = k``.
+
+    Parameters
+    ----------
+    period : float
+        The controller's sampling period (s).
+    """
+
+    name = "static"
+    shift = staticmethod(no_shift)  # k̄ - k, compiled
+    advance = staticmethod(hold_thickness)  # Φ one sample on, compiled
+
+    def __init__(self, period: float) -> None:
+        self.period = check_positive("period", period)
+
+    def layers_along(self, k_desired: np.ndarray, beta: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Φ per tick of a table of ``k(X_d)`` and β (ticks, n): ``max_t β k(X_d) / λ``."""
+        Phi = np.empty_like(k_desired)
+        Phi[:] = (beta * k_desired).max(axis=0) / lam
+        return Phi
+
+    def initial_thickness(self, bkd: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Φ(0)."""
+        return bkd.max(axis=0) / lam
+
+    def static_thickness(self, bkd: np.ndarray, lam: np.ndarray) -> np.ndarray | None:
+        """The constant Φ (``None`` for a balance whose Φ moves)."""
+        return self.initial_thickness(bkd, lam)
+
+    def thickness_rate(self, phi, k_desired, beta, lam) -> np.ndarray:
+        """Φ̇ at one tick (zero)."""
+        return np.zeros(np.shape(phi))
+
+    def cover_feedback(self, beta: np.ndarray, lam: np.ndarray):
+        """The layer feedback's gain along the table, ``k(X_d) -> k̄``, for the hold and delay's cover
+        (:func:`robosmc.design.delay.cover_delay`): ``None``, the gain itself."""
+        return None
+
+    def filters(self, bandwidth: np.ndarray):
+        """The per-joint λ filters (none: λ is constant)."""
+        return None
+
+    def bandwidth_step(self, lam, lam_dot, t, filters):
+        """``(λ, λ̇)`` at the next tick."""
+        return lam, lam_dot
+
+
+class DynamicBalance(StaticBalance):
+    """Suction control: Φ from (28)-(29), ``Φ(0) = β k(X_d(0))/λ`` (30), advanced by the exact exponential
+    (:func:`exponential_balance`); ``k̄ = k - k(X_d) + λΦ/β`` (27)."""
+
+    name = "dynamic"
+    shift = staticmethod(layer_shift)
+    advance = staticmethod(balance_thickness)
+
+    def layers_along(self, k_desired: np.ndarray, beta: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Φ per tick along a table of ``k(X_d)`` and β, by the balance's exact update from (30)."""
+        Phi = np.empty_like(k_desired)
+        Phi[0] = beta[0] * k_desired[0] / lam
+        for k in range(1, k_desired.shape[0]):
+            Phi[k] = exponential_balance(Phi[k - 1], k_desired[k - 1], beta[k - 1], lam, self.period)
+        return Phi
+
+    def initial_thickness(self, bkd: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        return bkd[0] / lam  # (30), (32)
+
+    def static_thickness(self, bkd, lam):
+        return None
+
+    def thickness_rate(self, phi, k_desired, beta, lam) -> np.ndarray:
+        """Φ̇ by (28)-(29), per joint."""
+        return np.array([dynamic_balance_rate(p, k, b, lm) for p, k, b, lm in zip(phi, k_desired, beta, lam)])
+
+    def cover_feedback(self, beta: np.ndarray, lam: np.ndarray):
+        """``k(X_d) -> λΦ/β`` with Φ the dynamic balance along the table: the layer's feedback lags a falling
+        ``k(X_d)``."""
+        return lambda k_desired: lam * self.layers_along(k_desired, beta, lam) / beta
+
+
+class VaryingBandwidth(DynamicBalance):
+    """As :class:`DynamicBalance`, with λ(t) = λ_desired through the critically damped filter (§2.3.2).
+
+    Parameters
+    ----------
+    period : float
+        The controller's sampling period (s).
+    lambda_desired : callable
+        ``t -> λ_desired`` (one value, or one per joint).
+    lambda_break : float or None
+        λ₀ (rad/s) of the filter; default each joint's initial λ.
+    """
+
+    name = "time-varying-lambda"
+
+    def __init__(self, period: float, lambda_desired, lambda_break: float | None = None) -> None:
+        super().__init__(period)
+        if not callable(lambda_desired):
+            raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
+        self.lambda_desired = lambda_desired
+        self.lambda_break = None if lambda_break is None else check_positive("lambda_break", lambda_break)
+
+    def filters(self, bandwidth: np.ndarray):
+        return [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=self.period) for lam in bandwidth]
+
+    def bandwidth_step(self, lam, lam_dot, t, filters):
+        want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (lam.size,))
+        new = np.array([f.step(w) for f, w in zip(filters, want)])
+        return np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
+
+
+#: the balances a suction controller can use, by name
+BALANCES = ("static", "dynamic", "time-varying-lambda")
+
+
+def balance_named(name: str, period: float, *, lambda_desired=None, lambda_break: float | None = None):
+    """The balance called ``name`` (one of :data:`BALANCES`) for a controller of ``period``.
+
+    Parameters
+    ----------
+    name : {"static", "dynamic", "time-varying-lambda"}
+        The balance.
+    period : float
+        The sampling period (s).
+    lambda_desired : callable or None
+        ``t -> λ_desired`` (``time-varying-lambda`` only).
+    lambda_break : float or None
+        λ₀ of the λ filter (``time-varying-lambda`` only).
+
+    Examples
+    --------
+    >>> balance_named("dynamic", 1e-3).name
+    'dynamic'
+    """
+    if name == "static":
+        return StaticBalance(period)
+    if name == "dynamic":
+        return DynamicBalance(period)
+    if name == "time-varying-lambda":
+        return VaryingBandwidth(period, lambda_desired, lambda_break)
+    raise InvalidParameter(f"balance must be one of {BALANCES}, got {name!r}")

@@ -31,11 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numba import types
 
 from ..errors import InvalidParameter, as_vector
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from . import suction_core as core
-from .tick_state import TICK_STATE_FIELDS, typed_list
+from .decoupling import block_inertia, group_mask
+from .structures import F1, F2F, typed_list
 
 METHODS = ("rigorous", "first-order", "paper")
 
@@ -72,7 +74,8 @@ def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
     """``M`` with every entry coupling two different ``groups`` of joints set to zero.
 
     The simplified inertia of a decoupled design (S85 §3.1): e.g. groups
-    ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm.
+    ``[(0, 1, 2), (3, 4, 5)]`` for a wrist-partitioned arm
+    (:func:`robosmc.design.decoupling.block_inertia`, the controller's own).
 
     Parameters
     ----------
@@ -86,11 +89,8 @@ def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
     >>> block_diagonal(np.ones((3, 3)), [(0, 1), (2,)]).tolist()
     [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     """
-    out = np.zeros_like(M)
-    for g in groups:
-        ix = np.ix_(g, g)
-        out[ix] = M[ix]
-    return out
+    M = np.ascontiguousarray(M, dtype=float)
+    return block_inertia(M, group_mask(groups, M.shape[0]))
 
 
 # ----- direction terms (Pinocchio) ---------------------------------------------------------
@@ -104,7 +104,8 @@ def jacobian_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tupl
     return np.array(jacobians), core.direction_torques(Y, unc.spatial[0], unc.link_directions)
 
 
-def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray, bodies) -> tuple[np.ndarray, tuple]:
+def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray, bodies) -> tuple[np.ndarray,
+                                                                                                   tuple]:
     """Pinocchio's joint-torque regressor ``Y(q, q̇, 0)`` ``(n, 10 n)`` and the local Jacobian ``(6, n)`` of every
     body in ``bodies``, as a tuple.
 
@@ -137,9 +138,11 @@ class JacobianWorkspace:
         The model whose workspace (``model.data``) the tick uses.
     joints : sequence of int
         Pinocchio joint ids (body ``l`` is joint ``l + 1``).
+    copy : bool
+        Use the buffers even where the views work (as a binding that copies must).
     """
 
-    def __init__(self, model, joints) -> None:
+    def __init__(self, model, joints, *, copy: bool = False) -> None:
         pm, data = model.pin_model, model.data
         self.joints = tuple(int(j) for j in joints)
         self._pm, self._data, self._zero = pm, data, model.zero
@@ -152,7 +155,7 @@ class JacobianWorkspace:
         self.shared = True
         self.world, self.rotations, self.translations = self._views()
         self._lists()
-        if not self._check():
+        if copy or not self._check():
             self.shared = False
             self.world = np.asfortranarray(np.zeros((6, n)))
             self.rotations = [np.asfortranarray(np.zeros((3, 3))) for _ in self.joints]
@@ -161,9 +164,8 @@ class JacobianWorkspace:
 
     def _lists(self) -> None:
         """The rotations and translations as the typed lists the compiled tick takes (the same arrays)."""
-        fields = dict(TICK_STATE_FIELDS)
-        self.rotation_list = typed_list(self.rotations, fields["rotations"])
-        self.translation_list = typed_list(self.translations, fields["translations"])
+        self.rotation_list = typed_list(self.rotations, types.ListType(F2F))
+        self.translation_list = typed_list(self.translations, types.ListType(F1))
 
     def _views(self):
         data = self._data
@@ -232,7 +234,8 @@ def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tup
     return np.ascontiguousarray(R_d), h_d
 
 
-def direction_terms_regressor(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def direction_terms_regressor(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray,
+                                                                                             np.ndarray]:
     """``R_d(q)`` and ``h_d(q, q̇)`` from the joint-torque regressor ``Y`` (affine in q̈).
 
     Column j of every ``R_d`` is ``(Y(q, 0, e_j) - Y(q, 0, 0)) φ_d``;
@@ -299,6 +302,8 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
         Q, dh = core.first_order_bounds(Linv, np.tensordot(w, np.abs(R_d), 1) + N, np.abs(h_d).T @ w + d_max)
         return Q, dh + d_acc, float("nan")
     P, hsum = core.direction_sums(Linv, R_d, h_d, w)
+    # the known part of ΔR, |M_used⁻¹ (M_used - R̂)|, as NumPy computes it: this path is the reference the compiled
+    # tick's own (decoupling.known_coupling) is tested against
     status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum + d_acc, Linv, d_max)
     if status != core.DONE:
         raise UncertaintyTooLarge(
@@ -348,9 +353,26 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
     Q, dh, rho = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
     bmin = 1.0 - np.diag(Q)
     if np.any(bmin <= 0):
-        i = int(np.argmin(bmin))
-        raise UncertaintyTooLarge(
-            f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0 at q = {np.round(q, 4).tolist()}; condition (45) "
-            f"L_i^T R_hat_i > 0 cannot be guaranteed (declared uncertainty too large, method {method!r})",
-            term="beta_min", joint=i + 1)
+        raise condition_45(bmin, q=q, method=method)
     return ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho)
+
+
+def condition_45(beta_min: np.ndarray, *, q=None, method: str | None = None) -> UncertaintyTooLarge:
+    """The refusal where some ``β_i^min = 1 - Q_ii <= 0`` (46): condition (45), ``L_iᵀR̂_i > 0``, cannot be
+    guaranteed; it names the binding joint, and the state and bounds when given.
+
+    Parameters
+    ----------
+    beta_min : (n,) array
+        ``β^min`` per joint.
+    q : (n,) array or None
+        The state.
+    method : str or None
+        The bounds (:data:`METHODS`).
+    """
+    i = int(np.argmin(beta_min))
+    at = "" if q is None else f" at q = {np.round(q, 4).tolist()}"
+    how = "" if method is None else f", method {method!r}"
+    return UncertaintyTooLarge(
+        f"joint {i + 1}: beta_min = {beta_min[i]:.3g} <= 0{at}; condition (45) L_i^T R_hat_i > 0 cannot be "
+        f"guaranteed (declared uncertainty too large{how})", term="beta_min", joint=i + 1)

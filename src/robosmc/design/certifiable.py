@@ -129,7 +129,8 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
     lam = np.broadcast_to(np.asarray(bandwidth, dtype=float), (unc.n,))
     rho = 1.1 * rows["rho"].max() if rows["rho"].max() >= 1.0 else 1.0  # the controller's Remark 2 ρ
     fr = unc.friction
-    comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(), (unc.n,)),
+    comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(),
+                                                                                              (unc.n,)),
                                        np.abs(rows["qdd_d"]))
     B = delay_matrix(rows["G"], lam, T + delay, comp)
     return delay_refusal(loop_gain(rows["sens"], B, rho), lam, T + delay)
@@ -193,7 +194,8 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
             f = verified(lambda s, part=part: unc.scaled(s, part))
             parts[part] = {"factor": f, "value": _value(unc.scaled(f, part), part)}
     note = DELAY_NOTE if exc.term == "delay" else BANDWIDTH_NOTE
-    return Refusal(message=str(exc), term=exc.term, joint=exc.joint, largest_scale=verified(lambda s: unc.scaled(s)),
+    return Refusal(message=str(exc), term=exc.term, joint=exc.joint,
+                   largest_scale=verified(lambda s: unc.scaled(s)),
                    largest_component=parts, tolerance=tolerance, bandwidth_note=note)
 
 

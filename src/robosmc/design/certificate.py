@@ -34,8 +34,10 @@ from math import comb
 import numpy as np
 from scipy.linalg import expm
 
+from numba import njit, types
+
 from ..errors import InvalidParameter, check_positive
-from . import suction_core as core
+from .structures import F2, F3, I2, Structure
 
 #: Order 3 with a moving λ: ``B_i = Σ coefficient λ^power c_index`` per derivative i, with
 #: ``c_j = (p+λ)^{-j} Φ``; majorants ``g_i >= |h_i|`` of the impulse responses (docs/theory.md §2.3)
@@ -110,6 +112,87 @@ def _exact_tail(lam: float, dt: float, m: int):
     return V, lags
 
 
+#: The certificate filter's state, one row per channel (:class:`BoundaryLayerBound` owns it; a controller's
+#: compiled tick holds the same structure and advances it in place).
+LAYER_FILTER = Structure("LayerFilter", (
+    ("W", F3),  # (channels, n, m + 1): the bound of derivative i on [Φ, c_1 .. c_m]
+    ("V", F3),  # (channels, n, m + 1): the exact order-3 tails on a past [Φ, c] (zeros without them)
+    ("cascade", F2),  # (channels, m): the cascade c_j = (p + λ)^-j Φ
+    ("ring", F3),  # (channels, L, m + 1): the past [Φ, c] the tails read (L = 0 without them)
+    ("head", types.int64),  # where the ring is written next
+    ("lags", I2),  # (channels, n): the tails' lags in samples (0: no tail)
+    ("Ad", F3), ("Bd", F2),  # the cascade one sample on with Φ held: c <- A_d c + B_d Φ
+))
+
+
+@njit(cache=True)
+def layer_bound(lf, phi):
+    """The certificate ``B_i = Σ_m W_im c_m`` (``c_0 = Φ``) with the exact order-3 tails, ``(channels, n)``."""
+    W, cascade = lf.W, lf.cascade
+    channels, m = cascade.shape
+    order = W.shape[1]
+    out = np.empty((channels, order))
+    for j in range(channels):
+        for i in range(order):
+            acc = W[j, i, 0] * phi[j]
+            for q in range(m):
+                acc += W[j, i, q + 1] * cascade[j, q]
+            out[j, i] = acc
+    ring = lf.ring
+    if ring.shape[1] > 0:
+        _add_tails(lf.V, ring, lf.head, lf.lags, out)
+    return out
+
+
+@njit(cache=True)
+def _add_tails(V, ring, head, lags, out):
+    """``out_ji += V_ji · ring_j[head - lag_ji]``: the exact order-3 tails, in place."""
+    channels, order = lags.shape
+    L, w = ring.shape[1], ring.shape[2]
+    for j in range(channels):
+        for i in range(order):
+            if lags[j, i] == 0:
+                continue
+            slot = (head - lags[j, i]) % L
+            acc = 0.0
+            for q in range(w):
+                acc += V[j, i, q] * ring[j, slot, q]
+            out[j, i] += acc
+
+
+@njit(cache=True)
+def layer_step(lf, phi):
+    """The filter one sample on with Φ held, in place: this sample's ``[Φ, c]`` into the ring (when it has one),
+    then ``c <- A_d c + B_d Φ``."""
+    cascade, ring = lf.cascade, lf.ring
+    channels, m = cascade.shape
+    if ring.shape[1] > 0:
+        head = lf.head
+        for j in range(channels):
+            ring[j, head, 0] = phi[j]
+            for q in range(m):
+                ring[j, head, q + 1] = cascade[j, q]
+        lf.head = (head + 1) % ring.shape[1]
+    Ad, Bd = lf.Ad, lf.Bd
+    out = np.empty((channels, m))
+    for j in range(channels):
+        for a in range(m):
+            acc = Bd[j, a] * phi[j]
+            for b in range(m):
+                acc += Ad[j, a, b] * cascade[j, b]
+            out[j, a] = acc
+    cascade[:, :] = out
+
+
+@njit(cache=True)
+def layer_advance(lf, phi):
+    """One tick of the certificate filter: the bound now (:func:`layer_bound`), then the filter one sample on
+    (:func:`layer_step`)."""
+    out = layer_bound(lf, phi)
+    layer_step(lf, phi)
+    return out
+
+
 class BoundaryLayerBound:
     """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
 
@@ -117,6 +200,10 @@ class BoundaryLayerBound:
     ``|h_i|``), the paper's ``(2λ)^i Φ/λ^(n-1)`` for a constant Φ and n <= 2,
     ``2/(eλ)Φ`` and ``2.27Φ`` for n = 3. For a shrinking Φ the bound lags, as
     the error does.
+
+    The filter's state is one compiled structure, :attr:`state`
+    (:data:`LAYER_FILTER`), which a controller's compiled tick may hold and
+    advance itself (:func:`layer_advance`): both see the same state.
 
     Parameters
     ----------
@@ -139,20 +226,20 @@ class BoundaryLayerBound:
         self.n = check_order(n)
         self.dt = check_positive("dt", dt)
         self.channels = channels
-        self._size = 1 if channels is None else int(channels)
-        self._lam = None
+        self._size = size = 1 if channels is None else int(channels)
+        self._lam = None  # the λ the filter is discretised for (None: not yet)
         self._rows = _rows(self.n)
-        self._m = max(idx for row in self._rows for _, _, idx in row)  # cascade stages c_1..c_m
-        self._c = np.zeros((self._size, self._m))
-        self._exact = self.n == 3
-        self._hist = None  # order 3, exact: past [Φ, c] per channel, a ring written at self._head
-        self._head = 0
-        self._empty = np.zeros((self._size, 0, self._m + 1))  # "no ring", for the compiled advance
+        self._m = m = max(idx for row in self._rows for _, _, idx in row)  # cascade stages c_1..c_m
+        self._exact = self.n == 3  # order 3 keeps the exact tails until λ moves
+        zeros = np.zeros((size, self.n, m + 1))
+        self.state = LAYER_FILTER.new(W=zeros, V=zeros.copy(), cascade=np.zeros((size, m)), ring=_no_ring(size, m),
+                                      head=0, lags=np.zeros((size, self.n), dtype=np.int64),
+                                      Ad=np.zeros((size, m, m)), Bd=np.zeros((size, m)))
 
     @property
     def exact(self) -> bool:
         """Whether the bound is the exact ``|h_i| * Φ`` (False once λ moved, for n = 3, or for n >= 4)."""
-        return self.n <= 2 or (self._exact and self._hist is not None)
+        return self.n <= 2 or (self._exact and self._lam is not None)
 
     def _vec(self, x) -> np.ndarray:
         a = np.asarray(x, dtype=float)
@@ -164,17 +251,22 @@ class BoundaryLayerBound:
     def reset(self, thickness, bandwidth) -> np.ndarray:
         """Start in steady state for ``Φ(0)``; return the bound at t = 0."""
         phi, lam = self._vec(thickness), self._vec(bandwidth)
-        self._c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
+        c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
         self._lam, self._exact = None, self.n == 3
         self._discretise(lam)
-        if self._hist is not None:
-            self._hist[:] = np.concatenate((phi[:, None], self._c), axis=1)[:, None, :]
+        st = self.state
+        st.cascade = c
+        if self._exact:
+            ring = st.ring
+            ring[:] = np.concatenate((phi[:, None], c), axis=1)[:, None, :]
         return self.bound(thickness, bandwidth)
 
     def _discretise(self, lam: np.ndarray) -> None:
-        m = self._m
-        Ad, Bd, W = np.zeros((lam.size, m, m)), np.zeros((lam.size, m)), np.zeros((lam.size, self.n, m + 1))
-        V, lags = np.zeros((lam.size, self.n, m + 1)), np.zeros((lam.size, self.n), dtype=np.int64)
+        """The filter's matrices for ``λ`` (per channel), written into :attr:`state`; a λ that moves after the
+        start ends the exact order-3 tails (the majorants from then on)."""
+        m, size = self._m, lam.size
+        Ad, Bd, W = np.zeros((size, m, m)), np.zeros((size, m)), np.zeros((size, self.n, m + 1))
+        V, lags = np.zeros((size, self.n, m + 1)), np.zeros((size, self.n), dtype=np.int64)
         self._exact = self._exact and self._lam is None and bool(np.all(2.0 / (lam * self.dt) < MAX_HISTORY))
         for j, lm in enumerate(lam):
             E = expm(_cascade(lm, m) * self.dt)
@@ -185,62 +277,51 @@ class BoundaryLayerBound:
                 for i, (_, terms, sign) in enumerate(ORDER3_EXACT, start=1):
                     W[j, i] = sign * _row(terms, lm, m) + (i == 2) * np.eye(m + 1)[0]  # ė: + |δ| = Φ
                 V[j], lags[j] = _exact_tail(lm, self.dt, m)
-        self._lam, self._Ad, self._Bd, self._W = lam.copy(), Ad, Bd, W
-        self._V, self._lags = V, lags
-        if self._exact:
-            self._hist = np.zeros((lam.size, int(lags.max()) + 1, m + 1))
-            self._head = 0
-        else:
-            self._hist = None
+        self._lam = lam.copy()
+        st = self.state
+        st.Ad, st.Bd, st.W, st.V, st.lags = Ad, Bd, W, V, lags
+        st.ring = np.zeros((size, int(lags.max()) + 1, m + 1)) if self._exact else _no_ring(size, m)
+        st.head = 0
 
     def _ensure(self, lam: np.ndarray) -> None:
         if self._lam is None or (lam != self._lam).any():
             self._discretise(lam)
 
-    def _bound(self, phi: np.ndarray) -> np.ndarray:
-        out = core.layer_bound(self._W, self._c, phi)
-        if self._hist is not None:
-            core.layer_tail(self._V, self._hist, self._head, self._lags, out)
-        return out
-
-    def _step(self, phi: np.ndarray) -> None:
-        if self._hist is not None:
-            self._head = core.layer_push(self._hist, self._head, phi, self._c)
-        self._c = core.layer_step(self._Ad, self._Bd, self._c, phi)
-
     def bound(self, thickness, bandwidth) -> np.ndarray:
         """``B_i`` for ``i = 0..n-1`` from the current states and Φ (shape ``(n,)`` or ``(channels, n)``)."""
         self._ensure(self._vec(bandwidth))
-        return self._out(self._bound(self._vec(thickness)))
+        return self._out(layer_bound(self.state, self._vec(thickness)))
 
     def step(self, thickness, bandwidth) -> None:
         """Advance one sample with Φ and λ held."""
         self._ensure(self._vec(bandwidth))
-        self._step(self._vec(thickness))
+        layer_step(self.state, self._vec(thickness))
 
-    def kernel_state(self, bandwidth, *, same_bandwidth: bool = False) -> tuple:
-        """``(W, V, c, ring, head, lags, A_d, B_d)`` for a compiled :func:`~robosmc.design.suction_core.layer_advance`
-        (a controller's fused tick); give back what it returns with :meth:`kernel_done`. ``same_bandwidth``: as
-        in :meth:`advance`."""
-        if not same_bandwidth:
-            self._ensure(self._vec(bandwidth))
-        hist = self._empty if self._hist is None else self._hist
-        return self._W, self._V, self._c, hist, self._head, self._lags, self._Ad, self._Bd
+    def retune(self, bandwidth) -> None:
+        """Discretise the filter for a new λ now (a no-op for the λ it has): for a controller whose compiled tick
+        advances :attr:`state` itself."""
+        self._ensure(self._vec(bandwidth))
 
-    def kernel_done(self, states: np.ndarray, head: int) -> None:
-        """The filter states and ring head a compiled advance returned (see :meth:`kernel_state`)."""
-        self._c, self._head = states, head
+    def copy(self) -> "BoundaryLayerBound":
+        """An independent filter in the same state (its own :attr:`state`)."""
+        out = BoundaryLayerBound(self.n, self.dt, self.channels)
+        out._lam, out._exact = (None if self._lam is None else self._lam.copy()), self._exact
+        st = self.state
+        out.state = LAYER_FILTER.new(W=st.W.copy(), V=st.V.copy(), cascade=st.cascade.copy(), ring=st.ring.copy(),
+                                     head=st.head, lags=st.lags.copy(), Ad=st.Ad.copy(), Bd=st.Bd.copy())
+        return out
 
     def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:
         """:meth:`bound` now, then :meth:`step`: the certificate of this tick, the filter one sample on.
 
         ``same_bandwidth=True`` promises λ is the value of the previous call
-        (the 1 kHz path of a controller that knows it): the check is skipped.
+        (the 1 kHz path of a caller that knows it): the check is skipped.
         """
-        phi = self._vec(thickness)
         if not same_bandwidth:
             self._ensure(self._vec(bandwidth))
-        hist = self._empty if self._hist is None else self._hist
-        out, self._c, self._head = core.layer_advance(self._W, self._V, self._c, phi, hist, self._head, self._lags,
-                                                      self._Ad, self._Bd)
-        return self._out(out)
+        return self._out(layer_advance(self.state, self._vec(thickness)))
+
+
+def _no_ring(channels: int, m: int) -> np.ndarray:
+    """The ring of a filter without exact tails: no past kept."""
+    return np.zeros((channels, 0, m + 1))

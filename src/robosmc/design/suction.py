@@ -19,9 +19,11 @@ from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from . import suction_core as core
+from .balance import balance_named
 from .certificate import BoundaryLayerBound
-from .bounds import block_diagonal, closed_loop
+from .bounds import block_diagonal, closed_loop, condition_45
 from .delay import cover_delay, delay_terms, delay_window, feedforward_change
+from .surface import surface_named
 
 
 @dataclass(frozen=True)
@@ -70,12 +72,10 @@ def margins_from_bounds(Q: np.ndarray, dh: np.ndarray) -> GainMargins:
     dh : (n,) array
         ``|R⁻¹Δh| <= dh``.
     """
-    status, bmin, beta, G, c, zeta = core.margins(np.ascontiguousarray(Q))
-    if status != core.DONE:
-        i = int(np.argmin(bmin))
-        raise UncertaintyTooLarge(f"joint {i + 1}: beta_min = {bmin[i]:.3g} <= 0; condition (45) fails",
-                                  term="beta_min", joint=i + 1)
-    return GainMargins(Q=Q, dh=dh, G=G, beta=beta, c=c, zeta=zeta, beta_min=bmin)
+    m = core.margins(np.ascontiguousarray(Q))
+    if m.status != core.DONE:
+        raise condition_45(m.beta_min)
+    return GainMargins(Q=Q, dh=dh, G=m.G, beta=m.beta, c=m.c, zeta=m.zeta, beta_min=m.beta_min)
 
 
 def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",
@@ -149,8 +149,8 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     --------
     >>> from robosmc.models import load
     >>> unc = ModelUncertainty.links(load("lkc3"), 0.05)
-    >>> kd, g, rho = desired_gain(unc, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.full(3, 0.1))
-    >>> bool(kd[0] > 0.05 * 1.0 and rho < 1)
+    >>> k_desired, g, rho = desired_gain(unc, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.full(3, 0.1))
+    >>> bool(k_desired[0] > 0.05 * 1.0 and rho < 1)
     True
     """
     model = uncertainty.nominal
@@ -162,20 +162,21 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     n = model.n
     zero = np.zeros(n)
     eta = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, dtype=float), (n,)))
-    kd = core.gain_numerator(g.Q, g.dh, g.beta, g.G, g.c, g.zeta, -qdd_d, zero, zero, eta, 1.0)
-    return kd, g, perron_root(core.gain_matrix(g.Q, g.beta, g.G, np.ones(n)))
+    m = core.Margins(core.DONE, g.beta_min, g.beta, g.G, g.c, g.zeta)
+    k_desired = core.gain_numerator(g.Q, g.dh, m, -qdd_d, zero, zero, eta, 1.0)
+    return k_desired, g, perron_root(core.gain_matrix(g.Q, g.beta, g.G, np.ones(n)))
 
 
-def _check_prediction(n: int, bandwidth, period, surface: str, balance: str) -> tuple[np.ndarray, float]:
-    """λ per joint and the period, checked; the surface and balance names checked."""
+def _check_prediction(n: int, bandwidth, period, surface: str, balance: str):
+    """λ per joint, the period, the surface and the balance, checked."""
     lam_j = np.ascontiguousarray(np.broadcast_to(np.asarray(bandwidth, dtype=float), (n,)))
     if np.any(~np.isfinite(lam_j)) or np.any(lam_j <= 0):
         raise InvalidParameter(f"bandwidth must be finite and > 0, got {bandwidth!r}")
-    if surface not in ("integral", "plain"):
-        raise InvalidParameter(f"surface must be 'integral' or 'plain', got {surface!r}")
+    surface = surface_named(surface)
     if balance not in ("static", "dynamic"):
         raise InvalidParameter(f"balance must be 'static' or 'dynamic' for a prediction, got {balance!r}")
-    return lam_j, check_positive("period", period)
+    T = check_positive("period", period)
+    return lam_j, T, surface, balance_named(balance, T)
 
 
 def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str,
@@ -184,13 +185,13 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
     terms of the delay's cover (:func:`robosmc.design.delay.delay_terms`: ``sens``, ``inverse``, ``tau_d``)."""
     n = unc.n
     eta = np.broadcast_to(np.asarray(eta, dtype=float), (n,))
-    rows = {k: np.empty((t.size, n)) for k in ("kd", "G", "beta", "c", "zeta", "beta_min", "tau_d")}
+    rows = {k: np.empty((t.size, n)) for k in ("k_desired", "G", "beta", "c", "zeta", "beta_min", "tau_d")}
     rows.update(rho=np.empty(t.size), sens=np.empty((t.size, n, n)), inverse=np.empty((t.size, n, n)),
                 qdd_d=np.empty((t.size, n)))
     friction = unc.friction if unc.friction.active else None
     for k in range(t.size):
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
-        rows["kd"][k], g, rows["rho"][k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds,
+        rows["k_desired"][k], g, rows["rho"][k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds,
                                                         structure=structure)
         for key in ("G", "beta", "c", "zeta", "beta_min"):
             rows[key][k] = getattr(g, key)
@@ -219,37 +220,21 @@ def resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, window: flo
     return replace(unc, friction=kept, viscous=unc.viscous + np.where(drop, (1 + fr.margin) * fr.viscous, 0.0))
 
 
-def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance: str,
-                  friction=None):
+def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance, friction=None):
     """``(k(X_d), δ̄)`` per row: times ρ (Remark 2), the sampling and the delay covered (theory §3.3).
 
-    The layer feedback's gain is ``k̄ = λΦ/β`` with the dynamic balance (Φ
-    lags a falling ``k(X_d)``), ``k`` with the static one; ``friction``: the
-    compensated :class:`~robosmc.uncertainty.NominalFriction` (its change over θ joins the bound).
+    The layer feedback's gain is the balance's (:mod:`robosmc.design.balance`: ``k̄ = λΦ/β`` with the dynamic
+    balance, whose Φ lags a falling ``k(X_d)``; ``k`` with the static one); ``friction``: the compensated
+    :class:`~robosmc.uncertainty.NominalFriction` (its change over θ joins the bound).
     """
     theta = period + delay
     a = feedforward_change(rows["tau_d"], rows["inverse"], delay_window(period, delay))
     beta = rows["beta"]
     comp = None if friction is None or not friction.active else (
-        np.abs(rows["inverse"]), theta * np.broadcast_to(friction.slope(), (beta.shape[1],)), np.abs(rows["qdd_d"]))
-
-    def feedback(kd):
-        return lam * _layers_along(kd, beta, lam, period, "dynamic") / beta
-
-    return cover_delay(rows["kd"], rows["sens"], rows["G"], a, lam, theta, rho,
-                       feedback=None if balance == "static" else feedback, friction=comp)
-
-
-def _layers_along(kd: np.ndarray, beta: np.ndarray, lam: np.ndarray, T: float, balance: str) -> np.ndarray:
-    """Φ per sample: the static balance (22)-(23), or the dynamic one (27)-(30) by its exact update."""
-    Phi = np.empty_like(kd)
-    if balance == "static":
-        Phi[:] = (beta * kd).max(axis=0) / lam
-        return Phi
-    Phi[0] = beta[0] * kd[0] / lam
-    for k in range(1, kd.shape[0]):
-        Phi[k] = core.dynamic_balance_step(Phi[k - 1], kd[k - 1], beta[k - 1], lam, T)
-    return Phi
+        np.abs(rows["inverse"]), theta * np.broadcast_to(friction.slope(), (beta.shape[1],
+                                                                            )), np.abs(rows["qdd_d"]))
+    return cover_delay(rows["k_desired"], rows["sens"], rows["G"], a, lam, theta, rho,
+                       feedback=balance.cover_feedback(beta, lam), friction=comp)
 
 
 def _certificate_along(Phi: np.ndarray, lam: np.ndarray, T: float, order: int):
@@ -366,15 +351,17 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     >>> p.error_bound.shape
     (201, 3)
     """
-    lam_j, T = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
+    lam_j, T, surf, bal = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
-    t, D = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T, check_positive("delay", delay, allow_zero=True)
+    t = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T
+    D = check_positive("delay", delay, allow_zero=True)
     unc = resolved_friction(uncertainty, trajectory, T + D)  # as the controller resolves it
     rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
-    kd, _ = covered_gains(rows, gain_scale, lam_j, T, D, balance, unc.friction)
-    Phi = _layers_along(kd, rows["beta"], lam_j, T, balance)
-    eb, vb = _certificate_along(Phi, lam_j, T, 3 if surface == "integral" else 2)
-    return PrecisionPrediction(t=t, k_desired=kd, beta=rows["beta"], Phi=Phi, error_bound=eb, velocity_bound=vb,
+    k_desired, _ = covered_gains(rows, gain_scale, lam_j, T, D, bal, unc.friction)
+    Phi = bal.layers_along(k_desired, rows["beta"], lam_j)
+    eb, vb = _certificate_along(Phi, lam_j, T, surf.order)
+    return PrecisionPrediction(t=t, k_desired=k_desired, beta=rows["beta"], Phi=Phi, error_bound=eb,
+                               velocity_bound=vb,
                                perron_root=rows["rho"], bandwidth=lam_j.copy(), surface=surface, balance=balance)
 
 
@@ -456,22 +443,26 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     """
     from .bandwidth import bandwidth_limit
     n = uncertainty.n
-    need, T = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy(), check_positive("period", period)
+    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy()
     if np.any(~np.isfinite(need)) or np.any(need <= 0):
         raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
+    _, T, surf, bal = _check_prediction(n, 1.0, period, surface, balance)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
     t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
     unc = resolved_friction(uncertainty, trajectory, T + delay)
     rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
-    order = 3 if surface == "integral" else 2
+
     def certificate(lam):
         try:
-            kd, _ = covered_gains(rows, 1.0, lam, T, delay, balance, unc.friction)
+            k_desired, _ = covered_gains(rows, 1.0, lam, T, delay, bal, unc.friction)
         except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
             return np.full(n, np.inf)
-        return _certificate_along(_layers_along(kd, rows["beta"], lam, T, balance), lam, T, order)[0].max(axis=0)
+        return _certificate_along(bal.layers_along(k_desired, rows["beta"], lam), lam, T,
+                                  surf.order)[0].max(axis=0)
+
     hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
-    return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible, limit=limit)
+    return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,
+                           limit=limit)
 
 
 def _best_bandwidth(certificate, limit: float, n: int) -> np.ndarray:
@@ -559,5 +550,6 @@ def appendix_conditions(uncertainty: ModelUncertainty, true_model, q, qd, t: flo
     off = np.abs(E - np.diag(np.diag(E)))
     tol = 1e-12 * (1 + np.abs(E).max())
     compatible = bool(np.all(np.diag(E) >= m.beta_min - tol) and np.all(off <= m.Delta + tol))
-    return AppendixConditions(a7_minors=minors, a8_det=float(np.linalg.det(R_hat)), a10_det=float(np.linalg.det(E)),
+    return AppendixConditions(a7_minors=minors, a8_det=float(np.linalg.det(R_hat)),
+                              a10_det=float(np.linalg.det(E)),
                               compatible=compatible)

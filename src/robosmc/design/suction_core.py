@@ -4,145 +4,60 @@ Every per-tick quantity of suction control is one function here: the
 rigorous closed-loop bounds ``Q``, ``dh`` (theory §3.2), the margins
 (46)-(48), the gain numerator ``k'`` (A4), the gain matrix of (A5), the
 exact gains ``A k = k'`` (A5), the simplified gains (corrected (50)), the
-``k̄ - k`` shift of the dynamic balance (27), the torque (35), (49), the
-dynamic balance update (28)-(29), the certificate filter and an upper
-bound of a Perron root. :func:`simplified_tick` and :func:`rigorous_tick`
-chain them into one whole tick (one compiled call at 1 kHz), recording
-into one row (:data:`ROW_SIGNALS`).
+torque (35), (49), and the tick that chains them: :func:`bounded_tick` from
+the bounds of the state to the recorded tick, :func:`rigorous_tick` (the
+bounds from the body Jacobians, then :func:`bounded_tick`) and
+:func:`simplified_tick` (one compiled call each at 1 kHz), recording one
+row (:data:`ROW_SIGNALS`) per tick. The choices a controller makes once,
+its balance, surface and decoupling, are compiled functions in its state
+(:mod:`robosmc.design.tick_state`), which the tick calls; the certificate
+filter is :mod:`robosmc.design.certificate`'s and the small linear algebra
+:mod:`robosmc.design.linalg`'s.
 
 They are Numba functions (the 1 kHz path of
 :class:`~robosmc.controllers.SuctionController`), and they are also the
 readable reference: the design functions of :mod:`robosmc.design.bounds`
 and :mod:`robosmc.design.suction` call the same functions, and with
-``NUMBA_DISABLE_JIT=1`` every one of them runs as plain Python
-(``tests/test_suction_core.py`` checks that the interpreted and the
-compiled controller give the same torques). Nothing here is derived twice.
+``NUMBA_DISABLE_JIT=1`` every one of them runs as plain Python. Results are
+named (:class:`Bounds`, :class:`Margins`, :class:`Gains`, :class:`Law`), but
+for what a tick hands back to Python, ``(τ, status, Perron bound of I - A)``
+(nan where ``A`` was not formed): a Numba namedtuple costs 0.6 µs to box,
+8% of a simplified step on the Panda (measured), a plain tuple 0.1 µs.
 
-Status codes returned by the law functions: 0 done; 1 ``ρ(P) >= 1`` (the
-declared set cannot be bounded at that state); 2 some ``β_min <= 0``
-(condition (45) fails); 3 the gain system (A5) is not admissible and
-scaling was not allowed; 4 it was not admissible and was scaled at that
-state alone (Remark 2 applied pointwise: no guarantee at that tick).
+Status codes: 0 done; 1 ``ρ(P) >= 1`` (the declared set cannot be bounded
+at that state); 2 some ``β_min <= 0`` (condition (45) fails); 3 the gain
+system (A5) is not admissible and scaling was not allowed; 4 it was not
+admissible and was scaled at that state alone (Remark 2 applied pointwise:
+no guarantee at that tick).
 """
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
 from ..uncertainty import friction_torque, torque_error
+from .balance import margin_constants
+from .certificate import layer_advance
+from .linalg import matmul, matvec, perron_bound, solve_small, spd_inverse, spd_solve
 from .surface import surface_terms
 
 DONE, UNBOUNDED, BETA_MIN, INADMISSIBLE, SCALED = 0, 1, 2, 3, 4
 
 #: The tables a tick reads, in this order along the first axis of one ``(9, ticks, n)`` array: the desired state,
 #: ``ρ k(X_d)`` and the margins of the desired state.
-DESIRED_ROWS = ("q_d", "qd_d", "qdd_d", "kd", "G", "beta", "c", "zeta", "beta_min")
+DESIRED_ROWS = ("q_d", "qd_d", "qdd_d", "k_desired", "G", "beta", "c", "zeta", "beta_min")
 
-
-@njit(cache=True)
-def matmul(A, B):
-    """``A @ B`` by plain loops (faster than BLAS for the 2-12 dimensional matrices here)."""
-    n, k = A.shape
-    m = B.shape[1]
-    C = np.zeros((n, m))
-    for i in range(n):
-        for p in range(k):
-            a = A[i, p]
-            if a != 0.0:
-                for j in range(m):
-                    C[i, j] += a * B[p, j]
-    return C
-
-
-@njit(cache=True)
-def matvec(A, x):
-    """``A @ x`` by plain loops."""
-    n, k = A.shape
-    y = np.zeros(n)
-    for i in range(n):
-        acc = 0.0
-        for p in range(k):
-            acc += A[i, p] * x[p]
-        y[i] = acc
-    return y
-
-
-@njit(cache=True)
-def solve_small(A, B):
-    """``X`` with ``A X = B`` (``B``: (n, m)) by Gaussian elimination with partial pivoting, in plain loops: at
-    the 2-12 dimensions here a LAPACK call costs more in overhead than the arithmetic. A zero pivot raises
-    ``ZeroDivisionError`` (the simulator ends such a run as diverged)."""
-    n, m = B.shape
-    U = A.copy()
-    X = B.copy()
-    for c in range(n):
-        p = c
-        big = abs(U[c, c])
-        for r in range(c + 1, n):
-            if abs(U[r, c]) > big:
-                big = abs(U[r, c])
-                p = r
-        if big == 0.0:
-            raise ZeroDivisionError("singular matrix")
-        if p != c:
-            for j in range(n):
-                U[c, j], U[p, j] = U[p, j], U[c, j]
-            for j in range(m):
-                X[c, j], X[p, j] = X[p, j], X[c, j]
-        piv = U[c, c]
-        for r in range(c + 1, n):
-            f = U[r, c] / piv
-            if f != 0.0:
-                for j in range(c + 1, n):
-                    U[r, j] -= f * U[c, j]
-                for j in range(m):
-                    X[r, j] -= f * X[c, j]
-    for c in range(n - 1, -1, -1):
-        for j in range(m):
-            acc = X[c, j]
-            for k in range(c + 1, n):
-                acc -= U[c, k] * X[k, j]
-            X[c, j] = acc / U[c, c]
-    return X
-
-
-@njit(cache=True)
-def perron_bound(B):
-    """An upper bound of the spectral radius ρ(B) of a nonnegative matrix, exact whenever it is >= 1.
-
-    First the smaller of the largest row and column sums, then the
-    Collatz-Wielandt bound ``max_i (B x)_i / x_i`` along a power iteration
-    (each >= ρ(B) for ``x > 0``), stopping as soon as the bound is below 1;
-    if it never gets there, the exact ρ(B) from the eigenvalues. So
-    ``perron_bound(B) < 1`` exactly when ``ρ(B) < 1``: the test every
-    caller makes, at the cost of a few row sums in the common case.
-    """
-    n = B.shape[0]
-    r = 0.0
-    c = 0.0
-    for i in range(n):
-        ri = 0.0
-        ci = 0.0
-        for j in range(n):
-            ri += B[i, j]
-            ci += B[j, i]
-        r = max(r, ri)
-        c = max(c, ci)
-    ub = min(r, c)
-    if ub < 1.0:
-        return ub
-    x = np.ones(n)
-    for _ in range(60):
-        y = matvec(B, x) + 1e-300
-        cur = 0.0
-        for i in range(n):
-            cur = max(cur, y[i] / x[i])
-        ub = min(ub, cur)
-        if ub < 1.0:
-            return ub
-        x = y / y.max() + 1e-12  # keep x positive
-    return np.abs(np.linalg.eigvals(B.astype(np.complex128))).max()
+#: :func:`rigorous_bounds`: ``|R⁻¹R̂ - I| <= Q``, ``|R⁻¹Δh| <= dh``, and the Perron bound of ``P``
+Bounds = namedtuple("Bounds", ("status", "perron_P", "Q", "dh"))
+#: :func:`margins`: (46)-(48) per joint
+Margins = namedtuple("Margins", ("status", "beta_min", "beta", "G", "c", "zeta"))
+#: :func:`exact_gains`: ``k`` of (A5) and the Perron bound of ``I - A``
+Gains = namedtuple("Gains", ("status", "k", "perron_A"))
+#: one evaluation of the law at a state: the torque and every quantity it used
+Law = namedtuple("Law", ("status", "tau", "k", "kbar", "beta", "G", "beta_min", "perron_A"))
 
 
 # ----- closed-loop bounds (theory §3.2) -------------------------------------------------
@@ -254,21 +169,20 @@ def jacobian_sums(Linv, J, I6, bodies, arm, h_d, w):
 
 @njit(cache=True)
 def rigorous_bounds(P, hsum, Linv, d_max):
-    """``(status, ρ bound, Q, dh)``: ``Q = P (I - P)⁻¹ = (I - P)⁻¹ - I``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)``
-    (theory §3.2).
+    """:class:`Bounds`: ``Q = P (I - P)⁻¹ = (I - P)⁻¹ - I``, ``dh = (I + Q)(hsum + |R̂⁻¹| d_max)`` (theory §3.2).
 
     Valid when ``ρ(P) < 1``; otherwise status 1 and zeros.
     """
     n = P.shape[0]
     rho = perron_bound(P)
     if rho >= 1.0:
-        return UNBOUNDED, rho, np.zeros((n, n)), np.zeros(n)
+        return Bounds(UNBOUNDED, rho, np.zeros((n, n)), np.zeros(n))
     S = solve_small(np.eye(n) - P, np.eye(n))  # (I - P)⁻¹ = I + Q
     v = hsum + matvec(np.abs(Linv), d_max)
     dh = matvec(S, v)
     for i in range(n):
         S[i, i] -= 1.0
-    return DONE, rho, S, dh
+    return Bounds(DONE, rho, S, dh)
 
 
 @njit(cache=True)
@@ -281,10 +195,11 @@ def first_order_bounds(Linv, dR, dh_plus):
 # ----- margins and gains (S85 (46)-(48), (A1)-(A5)) -----------------------------------------
 @njit(cache=True)
 def margins(Q):
-    """``(status, β_min, β, G, c, ζ)`` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
+    """:class:`Margins` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
 
     ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46), ``G_i = (β_min β_max)^(-1/2)`` (47),
-    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``.
+    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``
+    (:func:`~robosmc.design.balance.margin_constants`).
     """
     n = Q.shape[0]
     bmin = np.empty(n)
@@ -293,21 +208,12 @@ def margins(Q):
     for i in range(n):
         if bmin[i] <= 0.0:
             z = np.zeros(n)
-            return BETA_MIN, bmin, z, z, z, z
+            return Margins(BETA_MIN, bmin, z, z, z, z)
     bmax = 2.0 - bmin
     beta = np.sqrt(bmax / bmin)
     G = 1.0 / np.sqrt(bmin * bmax)
     c, zeta = margin_constants(beta)
-    return DONE, bmin, beta, G, c, zeta
-
-
-@njit(cache=True)
-def margin_constants(beta):
-    """``(c, ζ)`` of a gain margin β (S85 eq. 10): ``c = 2/(β + 1/β)``, ``ζ = (β - 1/β)/(β + 1/β)``.
-
-    With ``r = b/b̂ ∈ [1/β, β]``, ``|1 - r c| <= ζ``. Arrays or scalars.
-    """
-    return 2.0 / (beta + 1.0 / beta), (beta - 1.0 / beta) / (beta + 1.0 / beta)
+    return Margins(DONE, bmin, beta, G, c, zeta)
 
 
 @njit(cache=True)
@@ -321,21 +227,14 @@ def saturation(s, phi, rho):
 
 
 @njit(cache=True)
-def kbar_shift(lam, phi, beta, kd, dynamic):
-    """``k̄ - k = λΦ/β - k(X_d)`` of the dynamic balance (27); zero for the static one."""
-    if dynamic:
-        return lam * phi / beta - kd
-    return np.zeros(lam.shape[0])
-
-
-@njit(cache=True)
-def gain_numerator(Q, dh, beta, G, c, zeta, u0, w, shift, eta, rho):
-    """``k'`` of (A4), times ρ (Remark 2):
+def gain_numerator(Q, dh, m, u0, w, shift, eta, rho):
+    """``k'`` of (A4), times ρ (Remark 2), with the :class:`Margins` ``m``:
     ``k'_i = ρ β_i (ζ_i|u_i0| + dh_i + Σ_{j≠i} G_j Δ_ij |c_j u_j0 + (k̄_j - k_j) w_j| + η_i)``, ``Δ_ij = Q_ij``.
 
     On the desired trajectory (``w = 0``, ``u0 = -q̈_d``) this is ``k(X_d)``, the corrected (50).
     """
     n = Q.shape[0]
+    beta, G, c, zeta = m.beta, m.G, m.c, m.zeta
     kp = np.empty(n)
     for i in range(n):
         acc = zeta[i] * abs(u0[i]) + dh[i] + eta[i]
@@ -359,8 +258,8 @@ def gain_matrix(Q, beta, G, w):
 
 
 @njit(cache=True)
-def exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inadmissible):
-    """``(status, k, ρ bound of I - A)``: the exact gains ``A k = k'`` (A3)-(A5).
+def exact_gains(Q, dh, m, u0, s, phi, shift, eta, rho, scale_inadmissible):
+    """:class:`Gains`: the exact gains ``A k = k'`` (A3)-(A5) with the :class:`Margins` ``m``.
 
     ``A`` is admissible (all ``k_i > 0``) iff ``ρ(I - A) < 1`` (A's real
     eigenvalues positive: ``I - A >= 0``, the Metzler argument). If not, and
@@ -368,25 +267,26 @@ def exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inad
     alone (status 4); else status 3.
     """
     n = Q.shape[0]
-    kp = gain_numerator(Q, dh, beta, G, c, zeta, u0, saturation(s, phi, 1.0), shift, eta, rho)
-    B = gain_matrix(Q, beta, G, saturation(s, phi, rho))
+    kp = gain_numerator(Q, dh, m, u0, saturation(s, phi, 1.0), shift, eta, rho)
+    B = gain_matrix(Q, m.beta, m.G, saturation(s, phi, rho))
     perron = perron_bound(B)
     status = DONE
     if perron >= 1.0:
         if not scale_inadmissible:
-            return INADMISSIBLE, np.zeros(n), perron
+            return Gains(INADMISSIBLE, np.zeros(n), perron)
         B = B / (1.1 * perron)
         status = SCALED
-    return status, solve_small(np.eye(n) - B, kp.reshape((n, 1)))[:, 0], perron
+    k = solve_small(np.eye(n) - B, kp.reshape((n, 1)))[:, 0].copy()
+    return Gains(status, k, perron)
 
 
 @njit(cache=True)
-def simplified_gains(kd, beta, zeta, rate_fb, rho):
+def simplified_gains(k_desired, beta, zeta, rate_lam_dot, rho):
     """``k = ρ k(X_d) + ρ β ζ |λ̇ terms|``: (A2) on the desired trajectory (corrected (50); §3.3 Remark 2).
 
-    ``kd`` is already ``ρ k(X_d)``.
+    ``k_desired`` is already ``ρ k(X_d)``.
     """
-    return kd + rho * beta * zeta * np.abs(rate_fb)
+    return k_desired + rho * beta * zeta * np.abs(rate_lam_dot)
 
 
 @njit(cache=True)
@@ -396,211 +296,147 @@ def torque(M_used, h, G, c, u0, kbar, s, phi):
     return matvec(M_used, u) + h
 
 
-# ----- one tick of the exact law ---------------------------------------------------------------
 @njit(cache=True)
-def exact_law(M_used, h, Q, dh, u0, s, phi, kd, lam, eta, rho, dynamic, scale_inadmissible):
-    """Margins, exact gains and torque from the bounds ``Q``, ``dh`` of this state.
+def exact_law(M_used, h, Q, dh, u0, s, phi, k_desired, lam, design):
+    """:class:`Law`: margins, exact gains and torque from the bounds ``Q``, ``dh`` of this state.
 
-    Returns ``(status, tau, k, kbar, beta, G, beta_min, perron)``.
+    ``design``: the controller's :data:`~robosmc.design.tick_state.DESIGN` (η, ρ, whether to scale, and the
+    balance's ``k̄ - k``).
     """
     n = Q.shape[0]
-    status, bmin, beta, G, c, zeta = margins(Q)
-    if status != DONE:
+    m = margins(Q)
+    if m.status != DONE:
         z = np.zeros(n)
-        return status, z, z, z, beta, G, bmin, np.nan
-    shift = kbar_shift(lam, phi, beta, kd, dynamic)
-    status, k, perron = exact_gains(Q, dh, beta, G, c, zeta, u0, s, phi, shift, eta, rho, scale_inadmissible)
-    if status == INADMISSIBLE:
+        return Law(m.status, z, z, z, m.beta, m.G, m.beta_min, np.nan)
+    shift = design.shift(lam, phi, m.beta, k_desired)
+    g = exact_gains(Q, dh, m, u0, s, phi, shift, design.eta, design.rho, design.scale)
+    if g.status == INADMISSIBLE:
         z = np.zeros(n)
-        return status, z, z, z, beta, G, bmin, perron
-    kbar = k + shift
-    return status, torque(M_used, h, G, c, u0, kbar, s, phi), k, kbar, beta, G, bmin, perron
+        return Law(g.status, z, z, z, m.beta, m.G, m.beta_min, g.perron_A)
+    kbar = g.k + shift
+    tau = torque(M_used, h, m.G, m.c, u0, kbar, s, phi)
+    return Law(g.status, tau, g.k, kbar, m.beta, m.G, m.beta_min, g.perron_A)
 
 
-@njit(cache=True)
-def rigorous_law(M, M_used, h, J, I6, bodies, arm, h_d, w, d_max, d_acc, u0, s, phi, kd, lam, eta, rho, dynamic,
-                 scale_inadmissible):
-    """One tick with the rigorous bounds at the measured state, from the body Jacobians.
-
-    ``d_acc``: a further bound on the law's acceleration error (the held,
-    delayed command: :mod:`robosmc.design.delay`), added to ``hsum``.
-
-    ``P`` gains ``|M_used⁻¹ (M_used - R̂)|``, the known part of ``ΔR`` of a
-    simplified (e.g. block-diagonal) model. Returns
-    ``(status, tau, k, kbar, beta, G, beta_min, perron)``; status 1 when ``ρ(P) >= 1``.
-    """
-    n = M.shape[0]
-    Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
-    P, hsum = jacobian_sums(Linv, J, I6, bodies, arm, h_d, w)
-    if not np.array_equal(M_used, M):  # a simplified model: the known part of ΔR
-        P += np.abs(matmul(Linv, M_used - M))
-    status, rho_P, Q, dh = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
-    if status != DONE:
-        z = np.zeros(n)
-        return status, z, z, z, z, z, z, rho_P
-    return exact_law(M_used, h, Q, dh, u0, s, phi, kd, lam, eta, rho, dynamic, scale_inadmissible)
+# ----- the record: one row per tick -----------------------------------------------------------------
+#: what one tick records, in row order: ``(name, width)`` with width ``"n"`` (per joint) or 1
+ROW_SIGNALS = (("s", "n"), ("Phi", "n"), ("k", "n"), ("kbar", "n"), ("k_desired", "n"), ("beta", "n"), ("G", "n"),
+               ("beta_min", "n"), ("lambda", "n"), ("perron_root", 1), ("certificate_void", 1),
+               ("precision_bound", "n"), ("velocity_bound", "n"), ("delay_premise_ratio", "n"))
 
 
-@njit(cache=True)
-def simplified_law(M_used, h, u0, s, phi, kd, lam, G, beta, c, zeta, rate_fb, rho, dynamic):
-    """One tick of the simplified law from the margins of the desired state; ``(tau, k, kbar)``."""
-    k = simplified_gains(kd, beta, zeta, rate_fb, rho)
-    kbar = k + kbar_shift(lam, phi, beta, kd, dynamic)
-    return torque(M_used, h, G, c, u0, kbar, s, phi), k, kbar
-
-
-# ----- boundary layers (S85 (28)-(29); the certificate filter, theory §2.3) ------------------
-@njit(cache=True)
-def dynamic_balance_step(phi, kd, beta, lam, dt):
-    """Φ after ``dt`` with ``k(X_d)`` and λ held: the exact solution of (28)-(29), per joint.
-
-    Both cases relax to ``Φ* = β k / λ``: (28) while ``Φ <= Φ*`` (rate λ),
-    (29) while ``Φ >= Φ*`` (rate λ/β²); an exponential approach never
-    crosses ``Φ*``, so one exponential per sample is exact for a held ``k``.
-    """
-    n = phi.shape[0]
-    out = np.empty(n)
-    for j in range(n):
-        target = beta[j] * kd[j] / lam[j]
-        rate = lam[j] if phi[j] <= target else lam[j] / beta[j] ** 2
-        out[j] = target + (phi[j] - target) * np.exp(-rate * dt)
+def _slots(signals) -> dict:
+    """Where each signal starts in a row of ``n`` joints: ``{name: (a, b)}``, offset ``a n + b``."""
+    a = b = 0
+    out = {}
+    for name, width in signals:
+        out[name] = (a, b)
+        if width == "n":
+            a += 1
+        else:
+            b += int(width)
     return out
 
 
-@njit(cache=True)
-def layer_bound(W, cst, phi):
-    """The certificate ``B_i = Σ_m W_im c_m`` with ``c_0 = Φ`` and the filter states ``c`` (channels, order)."""
-    n, m = cst.shape
-    order = W.shape[1]
-    out = np.empty((n, order))
-    for j in range(n):
-        for i in range(order):
-            acc = W[j, i, 0] * phi[j]
-            for q in range(m):
-                acc += W[j, i, q + 1] * cst[j, q]
-            out[j, i] = acc
-    return out
+_SLOT = _slots(ROW_SIGNALS)  # the offsets the compiled tick writes at, by name (compile-time constants below)
+_AT_S, _AT_PHI, _AT_K, _AT_KBAR = _SLOT["s"], _SLOT["Phi"], _SLOT["k"], _SLOT["kbar"]
+_AT_K_DESIRED, _AT_BETA, _AT_G, _AT_BMIN = _SLOT["k_desired"], _SLOT["beta"], _SLOT["G"], _SLOT["beta_min"]
+_AT_LAM, _AT_PERRON, _AT_VOID = _SLOT["lambda"], _SLOT["perron_root"], _SLOT["certificate_void"]
+_AT_E, _AT_ED, _AT_DELAY = _SLOT["precision_bound"], _SLOT["velocity_bound"], _SLOT["delay_premise_ratio"]
 
 
-@njit(cache=True)
-def layer_step(Ad, Bd, cst, phi):
-    """The certificate filter states one sample on with Φ held: ``c ← A_d c + B_d Φ``."""
-    n, m = cst.shape
-    out = np.empty((n, m))
-    for j in range(n):
-        for a in range(m):
-            acc = Bd[j, a] * phi[j]
-            for b in range(m):
-                acc += Ad[j, a, b] * cst[j, b]
-            out[j, a] = acc
-    return out
-
-
-@njit(cache=True)
-def layer_tail(V, hist, head, lags, out):
-    """Add the exact order-3 tails to ``out`` in place: ``out_ji += V_ji · hist_j[head - lag_ji]`` (a ring of past
-    ``[Φ, c]``; :class:`robosmc.design.BoundaryLayerBound`)."""
-    n, order = lags.shape
-    L, w = hist.shape[1], hist.shape[2]
-    for j in range(n):
-        for i in range(order):
-            if lags[j, i] == 0:
-                continue
-            slot = (head - lags[j, i]) % L
-            acc = 0.0
-            for q in range(w):
-                acc += V[j, i, q] * hist[j, slot, q]
-            out[j, i] += acc
-
-
-@njit(cache=True)
-def layer_push(hist, head, phi, cst):
-    """Write this tick's ``[Φ, c]`` into the ring at ``head``; return the next head."""
-    n, m = cst.shape
-    for j in range(n):
-        hist[j, head, 0] = phi[j]
-        for q in range(m):
-            hist[j, head, q + 1] = cst[j, q]
-    return (head + 1) % hist.shape[1]
-
-
-@njit(cache=True)
-def layer_advance(W, V, cst, phi, hist, head, lags, Ad, Bd):
-    """One tick of the certificate filter in one call: the bound now (with the exact order-3 tails when ``hist``
-    has rows), this tick written into the ring, the states one sample on. Returns ``(bound, states, head)``."""
-    out = layer_bound(W, cst, phi)
-    if hist.shape[1] > 0:
-        layer_tail(V, hist, head, lags, out)
-        head = layer_push(hist, head, phi, cst)
-    return out, layer_step(Ad, Bd, cst, phi), head
-
-
-@njit(cache=True)
-def cholesky(A):
-    """The lower factor ``L`` of ``A = L Lᵀ`` for a symmetric positive-definite ``A`` (an inertia matrix), in
-    plain loops; a NaN on the diagonal where ``A`` is not positive definite."""
-    n = A.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        d = A[j, j]
-        for p in range(j):
-            d -= L[j, p] * L[j, p]
-        L[j, j] = np.sqrt(d) if d > 0.0 else np.nan
-        for i in range(j + 1, n):
-            v = A[i, j]
-            for p in range(j):
-                v -= L[i, p] * L[j, p]
-            L[i, j] = v / L[j, j]
-    return L
-
-
-@njit(cache=True)
-def spd_solve(A, b):
-    """``A⁻¹ b`` for a symmetric positive-definite ``A`` (an inertia matrix) by Cholesky, in plain loops (no
-    LAPACK call: faster for the 2-12 dimensional matrices here)."""
-    n = A.shape[0]
-    L = cholesky(A)
-    y = np.empty(n)
+@njit(cache=True, inline="always")
+def put(row, n, at, values):
+    """A per-joint signal into its place ``at`` of ``row`` (:data:`ROW_SIGNALS`)."""
+    o = at[0] * n + at[1]
     for i in range(n):
-        v = b[i]
-        for p in range(i):
-            v -= L[i, p] * y[p]
-        y[i] = v / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        v = y[i]
-        for p in range(i + 1, n):
-            v -= L[p, i] * x[p]
-        x[i] = v / L[i, i]
-    return x
+        row[o + i] = values[i]
+
+
+@njit(cache=True, inline="always")
+def put_column(row, n, at, values, column):
+    """Column ``column`` of ``values`` (n, m) as a per-joint signal at ``at``."""
+    o = at[0] * n + at[1]
+    for i in range(n):
+        row[o + i] = values[i, column]
+
+
+@njit(cache=True, inline="always")
+def put_one(row, n, at, value):
+    """A once-per-tick signal at ``at``."""
+    row[at[0] * n + at[1]] = value
 
 
 @njit(cache=True)
-def spd_inverse(A):
-    """``A⁻¹`` of a symmetric positive-definite ``A`` as ``L⁻ᵀ L⁻¹`` from its Cholesky factor (half the work of
-    :func:`solve_small` on the identity; exactly symmetric); :func:`solve_small` where the factor fails."""
-    n = A.shape[0]
-    L = cholesky(A)
-    for i in range(n):
-        if not L[i, i] > 0.0:
-            return solve_small(A, np.eye(n))
-    X = np.zeros((n, n))  # L⁻¹, lower triangular
-    for j in range(n):
-        X[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            v = 0.0
-            for k in range(j, i):
-                v -= L[i, k] * X[k, j]
-            X[i, j] = v / L[i, i]
-    out = np.empty((n, n))
-    for i in range(n):
-        for j in range(i, n):
-            v = 0.0
-            for k in range(j, n):
-                v += X[k, i] * X[k, j]
-            out[i, j] = v
-            out[j, i] = v
-    return out
+def next_row(record):
+    """The row of this tick in ``record`` (:data:`~robosmc.design.tick_state.RECORD`), counted as kept; the rows
+    double when full."""
+    rows = record.rows
+    k = record.count
+    if k == rows.shape[0]:
+        bigger = np.empty((2 * rows.shape[0], rows.shape[1]))
+        bigger[:k] = rows
+        record.rows = bigger
+        rows = bigger
+    record.count = k + 1
+    return rows[k]
+
+
+@njit(cache=True, inline="always")
+def record_tick(record, law, k_desired, s, phi, lam, bounds, change, void):
+    """This tick's row of :data:`ROW_SIGNALS` into ``record``: the surface, Φ, the law's gains and margins, λ,
+    its Perron bound, the certificate (the last two columns of the layers' bound: ``|e|``, ``|ė|``), the delay's
+    premise and whether the tick is void."""
+    row = next_row(record)
+    n = s.shape[0]
+    order = bounds.shape[1]
+    put(row, n, _AT_S, s)
+    put(row, n, _AT_PHI, phi)
+    put(row, n, _AT_K, law.k)
+    put(row, n, _AT_KBAR, law.kbar)
+    put(row, n, _AT_K_DESIRED, k_desired)
+    put(row, n, _AT_BETA, law.beta)
+    put(row, n, _AT_G, law.G)
+    put(row, n, _AT_BMIN, law.beta_min)
+    put(row, n, _AT_LAM, lam)
+    put_one(row, n, _AT_PERRON, law.perron_A)
+    put_one(row, n, _AT_VOID, void)
+    put_column(row, n, _AT_E, bounds, order - 2)
+    put_column(row, n, _AT_ED, bounds, order - 1)
+    put(row, n, _AT_DELAY, change)
+
+
+# ----- one tick of the controller ------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def desired(r, state):
+    """``(D, row)``: the desired rows (:data:`DESIRED_ROWS`) and the row of this tick, ``r`` of the tables, or
+    (``r = -1``) the one row the controller computed off the tick grid."""
+    if r >= 0:
+        return state.design.tables, r
+    return state.running.offgrid, 0
+
+
+@njit(cache=True)
+def desired_state(r, state):
+    """``(q_d, q̇_d)`` of row ``r`` (:func:`desired`)."""
+    D, r = desired(r, state)
+    return D[0, r].copy(), D[1, r].copy()
+
+
+@njit(cache=True, inline="always")
+def tick_desired(q, qd, D, r, friction, h):
+    """``(e, ė, q̈_d, ĥ)`` of this tick: the desired state from row ``r`` of ``D`` (:func:`desired`), and ``ĥ``
+    with the compensated friction :func:`~robosmc.uncertainty.friction_torque` (rows b̂, F̂_c, v_s; zero when
+    none is modelled)."""
+    return q - D[0, r], qd - D[1, r], D[2, r], h + friction_torque(friction[0], friction[1], friction[2], qd)
+
+
+@njit(cache=True, inline="always")
+def tick_surface(states, int_e, e, ed, lam, lam_dot, qdd_d):
+    """``(s, u0, λ̇ part)``: the surface from ``x̃ = states(∫e, e, ė)`` (the controller's
+    :class:`~robosmc.design.surface.Surface`), and ``u0 = ṡ - q̈`` (A2)."""
+    s, rate, rate_lam_dot = surface_terms(states(int_e, e, ed), lam, lam_dot)
+    return s, rate - qdd_d, rate_lam_dot
 
 
 @njit(cache=True)
@@ -633,73 +469,57 @@ def exceeds(tau, limits):
     return False
 
 
-# ----- one whole tick of the controller (the 1 kHz path: one compiled call) ---------------------------
-#: what one tick records, in row order: ``(name, width)`` with width ``"n"`` (per joint) or 1
-ROW_SIGNALS = (("s", "n"), ("Phi", "n"), ("k", "n"), ("kbar", "n"), ("k_desired", "n"), ("beta", "n"), ("G", "n"),
-               ("beta_min", "n"), ("lambda", "n"), ("perron_root", 1), ("certificate_void", 1),
-               ("precision_bound", "n"), ("velocity_bound", "n"), ("delay_premise_ratio", "n"))
-
-
 @njit(cache=True)
-def tick_surface(int_e, e, ed, lam, lam_dot, qdd_d, order):
-    """``(s, u0, λ̇ part)``: the surface (37) or ``ė + λe`` from ``x̃ = [∫e,] e, ė``, and ``u0 = ṡ - q̈`` (A2)."""
-    n = e.shape[0]
-    xt = np.empty((order, n))
-    if order == 3:
-        xt[0] = int_e
-    xt[order - 2] = e
-    xt[order - 1] = ed
-    s, rate, rate_fb = surface_terms(xt, lam, lam_dot)
-    return s, rate - qdd_d, rate_fb
+def command_at(state, k):
+    """The command of tick ``k`` while the ring of the last commands holds it (a copy), else an empty array."""
+    running = state.running
+    ticks = running.command_ticks
+    if k < 0 or ticks[k % ticks.shape[0]] != k:
+        return np.zeros(0)
+    return running.commands[k % ticks.shape[0]].copy()
 
 
-@njit(cache=True)
-def tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, void, s, e, M_used, tick, row, st):
-    """After the law: the certificate filter (:func:`layer_advance`), the hold and delay's premise
-    (:func:`delay_premise`; above 1 voids the tick), the torque limits (a command beyond them voids it), the
-    record ``row`` (:data:`ROW_SIGNALS`), ``∫e`` and Φ one tick on (the dynamic balance's exact step).
-
-    ``st``: the controller's :class:`~robosmc.design.tick_state.TickState`; its ``∫e``, Φ, filter states and
-    rings are updated in place. Returns ``void`` (1.0 when this tick's certificate is void).
-    """
-    n = s.shape[0]
-    phi, lam, order, period = st.phi, st.lam, st.order, st.period
-    bounds, cst_next, head = layer_advance(st.W, st.V, st.cst, phi, st.hist, st.head[0], st.lags, st.Ad, st.Bd)
-    change, worst = delay_premise(M_used, tau, st.commands, st.cticks, tick, st.dbar)
+@njit(cache=True, inline="always")
+def tick_finish(law, k_desired, s, e, M_used, tick, void, state):
+    """After the law: the certificate filter (:func:`~robosmc.design.certificate.layer_advance`), the hold and
+    delay's premise (:func:`delay_premise`; above 1 voids the tick), the torque limits (a command beyond them
+    voids it), the record (:data:`ROW_SIGNALS`), then ``∫e`` and Φ one tick on (the surface's and the balance's
+    steps). ``state``: the controller's :data:`~robosmc.design.tick_state.TICK`, updated in place. Returns ``void``
+    (1.0 when this tick's certificate is void)."""
+    running, design = state.running, state.design
+    phi, lam, tau = running.phi, running.lam, law.tau
+    bounds = layer_advance(state.layers, phi)
+    change, worst = delay_premise(M_used, tau, running.commands, running.command_ticks, tick, design.dbar)
     if worst > 1.0:
         void = 1.0
-    if st.limits.shape[0] > 0 and exceeds(tau, st.limits):
+    if design.limits.shape[0] > 0 and exceeds(tau, design.limits):
         void = 1.0
-    o = 9 * n + 2
-    for i in range(n):  # the record, in ROW_SIGNALS order (one loop: cheaper than fifteen slice copies)
-        row[i], row[n + i], row[2 * n + i], row[3 * n + i], row[4 * n + i] = s[i], phi[i], k[i], kbar[i], kd[i]
-        row[5 * n + i], row[6 * n + i], row[7 * n + i], row[8 * n + i] = beta[i], G[i], bmin[i], lam[i]
-        row[o + i], row[o + n + i], row[o + 2 * n + i] = bounds[i, order - 2], bounds[i, order - 1], change[i]
-    row[9 * n], row[9 * n + 1] = perron, void
-    st.cst[:, :] = cst_next
-    st.head[0] = head
-    if order == 3:
-        st.int_e[:] = st.int_e + e * period
-    if st.dynamic:
-        st.phi[:] = dynamic_balance_step(phi, kd, beta, lam, period)
+    record_tick(state.record, law, k_desired, s, phi, lam, bounds, change, void)
+    design.integrate(running.int_e, e, design.period)
+    design.advance(phi, k_desired, law.beta, lam, design.period)
     return void
 
 
 @njit(cache=True)
-def used_inertia(M, st):
-    """The inertia matrix the law multiplies ``u`` by: ``R̂``, or its block-diagonal part for a decoupled design
-    (S85 §3.1; ``st.mask``)."""
-    if st.decoupled:
-        return M * st.mask
-    return M
+def bounded_tick(q, qd, M_used, h, Q, dh, r, tick, void, state):
+    """One tick of the exact law from the bounds ``Q``, ``dh`` at the measured state: :func:`tick_desired` (row
+    ``r``, :func:`desired`), :func:`tick_surface`, :func:`exact_law`, :func:`tick_finish`; returns ``(τ, status,
+    Perron bound of I - A)``.
 
-
-@njit(cache=True)
-def tick_desired(q, qd, Qd, QDd, QDDd, r, fv, fc, fvs, h):
-    """``(e, ė, q̈_d, ĥ)`` of this tick: the desired state from row ``r`` of the tables (the tabulated tick, or the
-    one row computed on line), and ``ĥ`` with the compensated friction :func:`~robosmc.uncertainty.friction_torque`
-    (zeros when none)."""
-    return q - Qd[r], qd - QDd[r], QDDd[r], h + friction_torque(fv, fc, fvs, qd)
+    The one routine from the bounds to the recorded tick, whatever gave the bounds: the body Jacobians
+    (:func:`rigorous_tick`), :func:`robosmc.design.bounds.closed_loop` at the state, or, where the declared set
+    cannot be bounded there, at the desired state (``void = 1``). ``h``: ``ĥ(q, q̇)`` without the friction.
+    With status ``BETA_MIN`` or ``INADMISSIBLE`` nothing is finished or recorded.
+    """
+    running, design = state.running, state.design
+    D, r = desired(r, state)
+    e, ed, qdd_d, h = tick_desired(q, qd, D, r, design.friction, h)
+    k_desired = D[3, r]
+    s, u0, _ = tick_surface(design.states, running.int_e, e, ed, running.lam, running.lam_dot, qdd_d)
+    law = exact_law(M_used, h, Q, dh, u0, s, running.phi, k_desired, running.lam, design)
+    if law.status == DONE or law.status == SCALED:
+        tick_finish(law, k_desired, s, e, M_used, tick, 1.0 if law.status == SCALED else void, state)
+    return law.tau, law.status, law.perron_A
 
 
 @njit(cache=True)
@@ -733,74 +553,54 @@ def local_jacobians(Jw, rotations, translations, joints, support, J):
 
 
 @njit(cache=True)
-def desired(r, st):
-    """``(D, row)``: the desired rows (:data:`DESIRED_ROWS`) and the row of this tick, ``r`` of the tables, or
-    (``r = -1``) the one row the controller computed off the tick grid."""
-    if r >= 0:
-        return st.tables, r
-    return st.offgrid, 0
+def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
+    """One tick of the exact law with the rigorous bounds at the measured state, from Pinocchio's joint-torque
+    regressor ``Y = Y(q, q̇, 0)`` and the world Jacobian and body placements of its ``computeJointJacobians``
+    (:func:`local_jacobians`); returns ``(τ, status, Perron bound of I - A)`` (nan where not formed).
 
-
-@njit(cache=True)
-def simplified_tick(q, qd, M, h, r, tick, count, st):
-    """One tick of the simplified law: :func:`tick_desired` (row ``r`` of the desired state, gains and margins,
-    :func:`desired`), :func:`tick_surface`, :func:`simplified_law`, :func:`tick_finish` (into row ``count`` of
-    ``st.rows``). ``M``, ``h``: ``R̂(q)``, ``ĥ(q, q̇)``; ``st``: the controller's
-    :class:`~robosmc.design.tick_state.TickState` (updated in place). Returns ``τ``."""
-    D, r = desired(r, st)
-    M_used = used_inertia(M, st)
-    fr = st.fr
-    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], h)
-    kd, G, beta = D[3, r], D[4, r], D[5, r]
-    s, u0, rate_fb = tick_surface(st.int_e, e, ed, st.lam, st.lam_dot, qdd_d, st.order)
-    tau, k, kbar = simplified_law(M_used, h, u0, s, st.phi, kd, st.lam, G, beta, D[6, r], D[7, r], rate_fb, st.rho,
-                                  st.dynamic)
-    tick_finish(tau, k, kbar, kd, beta, G, D[8, r], np.nan, 0.0, s, e, M_used, tick, st.rows[count], st)
-    return tau
-
-
-@njit(cache=True)
-def rigorous_tick(q, qd, M, Y, r, tick, count, st):
-    """One tick of the exact law with the rigorous bounds, from Pinocchio's joint-torque regressor
-    ``Y = Y(q, q̇, 0)`` and the world Jacobian and body placements of Pinocchio's ``computeJointJacobians``
-    (:func:`local_jacobians`).
-
-    In order: ``ĥ = Y θ̂`` (``st.theta``: the nominal link parameters; the
-    regressor is linear in them, so this is Pinocchio's ``nonLinearEffects``);
-    ``h_d`` (:func:`direction_torques`); ``d_max``
-    (:func:`~robosmc.uncertainty.torque_error` with
-    ``ModelUncertainty.torque_terms``, plus ``st.extra``); the further
-    acceleration bound ``st.acc[tick]`` (the hold and delay's δ̄ per tick, its
-    last row beyond the table); then :func:`tick_desired` (row ``r``,
-    :func:`desired`), :func:`tick_surface`, :func:`rigorous_law`,
-    :func:`tick_finish` (into row ``count`` of ``st.rows``). ``st``: the
-    controller's :class:`~robosmc.design.tick_state.TickState` (updated in
-    place).
-
-    Returns ``τ``, and writes ``st.status = (status, x)``: ``x`` is ``void``
-    for a finished tick; with status ``UNBOUNDED``, ``BETA_MIN`` or
-    ``INADMISSIBLE`` nothing is finished or recorded (the caller's fallback
-    does it) and ``x`` is the Perron bound of ``I - A``.
+    The bounds (theory §3.2): ``P`` and ``hsum`` from the Jacobian sums
+    (:func:`jacobian_sums`) with ``h_d`` (:func:`direction_torques`), the
+    known part of ``ΔR`` of a decoupled design (its ``coupling``), ``d_max``
+    (:func:`~robosmc.uncertainty.torque_error`, plus ``extra``: a further
+    torque bound at this state, ``ModelUncertainty.extra_torque``'s) and
+    the further acceleration bound ``declared.acc[tick]`` (the hold and
+    delay's δ̄, its last row beyond the table); then :func:`bounded_tick`
+    with ``ĥ = Y θ̂`` (the regressor is linear in the nominal link
+    parameters, so this is Pinocchio's ``nonLinearEffects``). Where the set
+    cannot be bounded at ``q`` (status ``UNBOUNDED``) nothing is finished or
+    recorded: the caller's fallback does it.
     """
-    J = local_jacobians(st.Jw, st.rotations, st.translations, st.joints, st.support, st.J)
-    D, r = desired(r, st)
-    M_used = used_inertia(M, st)
-    fr, phi, lam = st.fr, st.phi, st.lam
-    e, ed, qdd_d, h = tick_desired(q, qd, D[0], D[1], D[2], r, fr[0], fr[1], fr[2], matvec(Y, st.theta))
-    kd = D[3, r]
-    s, u0, rate_fb = tick_surface(st.int_e, e, ed, lam, st.lam_dot, qdd_d, st.order)
-    h_d = direction_torques(Y, st.bodies, st.links)
-    T = st.terms
-    d_max = torque_error(T[0], T[1], T[2], T[3], T[4], T[5], st.margin, qd) + st.extra
-    acc = st.acc
+    decl, design = state.declared, state.design
+    J = local_jacobians(decl.Jw, decl.rotations, decl.translations, decl.joints, decl.support, decl.J)
+    M_used = design.inertia(M, design.mask)
+    h_d = direction_torques(Y, decl.bodies, decl.links)
+    d_max = torque_error(decl.terms, qd) + extra
+    acc = decl.acc
     d_acc = acc[min(tick, acc.shape[0] - 1)]
-    status, tau, k, kbar, beta, G, bmin, perron = rigorous_law(M, M_used, h, J, st.I6, st.bodies, st.arm, h_d,
-                                                               st.w, d_max, d_acc, u0, s, phi, kd, lam, st.eta,
-                                                               st.rho, st.dynamic, st.scale)
-    st.status[0] = status
-    if status == UNBOUNDED or status == BETA_MIN or status == INADMISSIBLE:
-        st.status[1] = perron  # the refusal's number
-        return tau
-    st.status[1] = tick_finish(tau, k, kbar, kd, beta, G, bmin, perron, 1.0 if status == SCALED else 0.0, s, e,
-                               M_used, tick, st.rows[count], st)
-    return tau
+    Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
+    P, hsum = jacobian_sums(Linv, J, decl.I6, decl.bodies, decl.arm, h_d, decl.w)
+    design.coupling(P, Linv, M_used, M)
+    b = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
+    if b.status != DONE:
+        return np.zeros(q.shape[0]), b.status, np.nan
+    return bounded_tick(q, qd, M_used, matvec(Y, decl.theta), b.Q, b.dh, r, tick, 0.0, state)
+
+
+@njit(cache=True)
+def simplified_tick(q, qd, M, h, r, tick, state):
+    """One tick of the simplified law, (A2) with the margins of the desired state (the corrected (50)):
+    :func:`tick_desired`, :func:`tick_surface`, :func:`simplified_gains`, the balance's ``k̄ - k``,
+    :func:`torque`, :func:`tick_finish`. ``M``, ``h``: ``R̂(q)``, ``ĥ(q, q̇)``; returns ``(τ, DONE, nan)``, as
+    :func:`bounded_tick` does."""
+    running, design = state.running, state.design
+    D, r = desired(r, state)
+    M_used = design.inertia(M, design.mask)
+    e, ed, qdd_d, h = tick_desired(q, qd, D, r, design.friction, h)
+    k_desired, G, beta = D[3, r], D[4, r], D[5, r]
+    phi, lam = running.phi, running.lam
+    s, u0, rate_lam_dot = tick_surface(design.states, running.int_e, e, ed, lam, running.lam_dot, qdd_d)
+    k = simplified_gains(k_desired, beta, D[7, r], rate_lam_dot, design.rho)
+    kbar = k + design.shift(lam, phi, beta, k_desired)
+    tau = torque(M_used, h, G, D[6, r], u0, kbar, s, phi)
+    tick_finish(Law(DONE, tau, k, kbar, beta, G, D[8, r], np.nan), k_desired, s, e, M_used, tick, 0.0, state)
+    return tau, DONE, np.nan

@@ -15,14 +15,16 @@ from typing import Callable
 EXPERIMENTS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "PD against computed torque on the LKC arm with an unknown payload"),
     "s85-sec2": ("s85_sec2", "Slotine (1985) §2: the examples (5)-(10) and the §2.3.1 design"),
-    "s85-manipulator": ("s85_manipulator", "Slotine (1985) §3, Appendix: suction control, certificate vs simulation"),
+    "s85-manipulator": ("s85_manipulator",
+                        "Slotine (1985) §3, Appendix: suction control, certificate vs simulation"),
     "lkc-fig3": ("lkc_fig3", "Lee, Kwon & Choi's Fig. 3: the hybrid multirate controller"),
     "s85-fig5": ("s85_fig5", "Slotine (1985) Fig. 5 as a robustness sweep: computed torque vs suction"),
     "flagship": ("flagship", "make demo: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep"),
     "mujoco-validation": ("mujoco_validation", "MuJoCo as the plant: cross-check, third-party arms"),
     "beyond-adaptive": ("beyond_adaptive", "a payload picked up: computed torque, suction (fixed box, estimated "
                         "set), Slotine-Li adaptive, super-twisting"),
-    "certificates": ("certificates", "the precision certificate on eight arms, two engines, every vertex of the declared box"),
+    "certificates": ("certificates",
+                     "the precision certificate on eight arms, two engines, every vertex of the declared box"),
 }
 
 

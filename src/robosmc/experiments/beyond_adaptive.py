@@ -56,7 +56,8 @@ from .common import run_entry, save_results, write_summary
 
 LAM, PERIOD, PICKUP, DURATION = 20.0, 1e-3, 2.0, 6.0
 ACCELERATION_MAX = 200.0  # rad/s², the estimator's declared bound on |q̈| (the runs reach about 40)
-#: per arm: links r, payload range (kg), the payload picked up (kg), disturbance bound (N·m), friction beyond the model
+# : per arm: links r, payload range (kg), the payload picked up (kg), disturbance bound (N·m), friction beyond
+# the model
 ARMS = {
     "lkc3": dict(links=0.02, payload=0.5, picked=0.3, disturbance=0.05, viscous=0.02, coulomb=0.05,
                  motion=((0.3, -0.2, 0.4), (0.5, 0.4, 0.6), (0.3, 0.45, 0.6))),

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController, SuctionController,
+from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController,
+                           SuctionController,
                            SuperTwisting)
 from ..errors import RobosmcError
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
@@ -33,7 +34,8 @@ class Built:
     trajectory: object
     controllers: dict
     perturbation: Perturbation
-    refused: dict = field(default_factory=dict)  # label -> Refusal: suction controllers whose declaration was refused
+    # label -> Refusal: suction controllers whose declaration was refused
+    refused: dict = field(default_factory=dict)
 
 
 def build_robot(r: dict) -> RobotModel:
@@ -118,7 +120,10 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
                            tip_body=robot["tip_frame"],
                            armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
-                           delay_samples=pl["delay_samples"], perturbation=links)
+                           delay_samples=pl["delay_samples"], perturbation=links,
+                           position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],
+                           position_quantization=pl["position_quantization"],
+                           initial_torque=pl["initial_torque"] or None)
     except RobosmcError as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
     return plant, full
@@ -149,7 +154,8 @@ def build_perturbation(pl: dict, n: int, path: str = "plant") -> Perturbation:
                                 pert.payload_offset, pert.armature)
     else:
         f = pl["perturbation"]
-        pert = Perturbation.uniform(n, mass=f.get("mass", 1.0), com=f.get("com", 1.0), inertia=f.get("inertia", 1.0),
+        pert = Perturbation.uniform(n, mass=f.get("mass", 1.0), com=f.get("com", 1.0),
+                                    inertia=f.get("inertia", 1.0),
                                     length=f.get("length", 1.0), payload=pl["payload"],
                                     payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))))
     return pert
@@ -189,7 +195,8 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
                   viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"],
                   file_friction=u["file_friction"], friction_margin=u["friction_margin"])
     if u["kind"] == "links":
-        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"], armature_range=u["armature_range"],
+        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"],
+                                      armature_range=u["armature_range"],
                                       **common)
     return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
 
@@ -199,7 +206,8 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
     """A suction controller, or, when its declaration is refused, the :class:`~robosmc.design.Refusal` with the
     largest declaration that would certify (the other controllers of the scenario still run).
 
-    ``designs``: where a design (or refusal) made for the same ``key`` (:func:`~robosmc.experiments.designs.fingerprint`)
+    ``designs``: where a design (or refusal) made for the same ``key``
+    (:func:`~robosmc.experiments.designs.fingerprint`)
     is reused from, and this one kept."""
     known = designs.get(key) if designs is not None else None
     if isinstance(known, Refusal):
@@ -235,7 +243,8 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
     return ctrl
 
 
-def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str, designs: DesignCache | None = None,
+def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str,
+                     designs: DesignCache | None = None,
                      key: str | None = None):
     """One controller of a ``[[controllers]]`` table; errors name the table. ``designs``, ``key``: a suction
     controller's shared design (:func:`build_suction`)."""
@@ -245,7 +254,8 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
             return PD(model, traj, bandwidth=c["bandwidth"], period=c["period"],
                       gravity_compensation=c["gravity_compensation"])
         if kind == "computed-torque":
-            return ComputedTorque(model, traj, bandwidth=c["bandwidth"], period=c["period"], integral=c["integral"],
+            return ComputedTorque(model, traj, bandwidth=c["bandwidth"], period=c["period"],
+                                  integral=c["integral"],
                                   Kv=c["Kv"], Kp=c["Kp"], Ki=c["Ki"],
                                   friction=NominalFriction.of_file(model) if c["file_friction"] else None)
         if kind == "suction":
@@ -282,7 +292,8 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
         traj = build_trajectory(sc["trajectory"], model.n)
     except ScenarioError:
         raise
-    except (RobosmcError, ArithmeticError) as exc:  # e.g. a constructor's own check: the message names the parameter
+    # e.g. a constructor's own check: the message names the parameter
+    except (RobosmcError, ArithmeticError) as exc:
         raise ScenarioError(f"trajectory: {exc}") from exc
     try:
         if sc["plant"]["engine"] == "mujoco":

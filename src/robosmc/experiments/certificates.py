@@ -58,7 +58,8 @@ HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], "panda": [0.0, -0.9, 0.0,
         "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "ur10": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0],
         "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0], "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0],
         "kinova": [0.0, 2.9, 1.3, 4.2, 1.4, 0.0]}  # the Jaco 2's "home" pose
-PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2, "kinova": 0.3}
+PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
+           "kinova": 0.3}
 
 
 def arm(name: str, out: Path):
@@ -251,7 +252,8 @@ def _tightness(runs: list, arms: dict) -> dict:
             continue
         ratios = np.array([r["tightness"] for r in sel])
         k = int(np.argmax(ratios.max(axis=1)))
-        out[name] = {"worst_per_joint": ratios.max(axis=0).tolist(), "median_per_joint": np.median(ratios, 0).tolist(),
+        out[name] = {"worst_per_joint": ratios.max(axis=0).tolist(), "median_per_joint": np.median(ratios,
+                                                                                                   0).tolist(),
                      "p10_per_joint": np.percentile(ratios, 10, axis=0).tolist(), "worst": float(ratios.max()),
                      "worst_plant": sel[k]["name"], "plants": int(ratios.shape[0])}
     return out

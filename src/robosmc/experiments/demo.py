@@ -29,10 +29,11 @@ import numpy as np
 from ..controllers import PD, ComputedTorque
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_torques, plot_tracking_errors
-from ..simulation import Plant, simulate
+from ..simulation import Plant
 from ..trajectories import lkc_trajectory
 from .claims import compare
-from .common import run_entry, save_results, write_summary
+from .common import write_summary
+from .runs import RunSpec, run_specs
 
 BANDWIDTH = 20.0  # rad/s
 PERIOD = 1e-3  # s
@@ -48,46 +49,40 @@ def run(out: Path) -> Path:
     traj = lkc_trajectory()
     pert = Perturbation.uniform(arm.n, mass=1.01, com=1.01, inertia=1.01, length=1.01, payload=PAYLOAD)
     true = pert.apply(arm, name="lkc3 (1% errors, 0.5 kg payload)")
-    cases = {
-        "PD + gravity": (PD(arm, traj, bandwidth=BANDWIDTH, period=PERIOD), true, pert),
-        "computed torque": (ComputedTorque(arm, traj, bandwidth=BANDWIDTH, period=PERIOD), true, pert),
+    cases = {  # label: (controller, true model, its perturbation)
+        "PD + gravity": (lambda: PD(arm, traj, bandwidth=BANDWIDTH, period=PERIOD), true, pert),
+        "computed torque": (lambda: ComputedTorque(arm, traj, bandwidth=BANDWIDTH, period=PERIOD), true, pert),
         "computed torque + integral": (
-            ComputedTorque(arm, traj, bandwidth=BANDWIDTH, period=PERIOD, integral=True), true, pert),
+            lambda: ComputedTorque(arm, traj, bandwidth=BANDWIDTH, period=PERIOD, integral=True), true, pert),
         "computed torque, exact model": (
-            ComputedTorque(arm, traj, bandwidth=BANDWIDTH, period=PERIOD), arm, Perturbation.uniform(arm.n)),
+            lambda: ComputedTorque(arm, traj, bandwidth=BANDWIDTH,
+                                   period=PERIOD), arm, Perturbation.uniform(arm.n)),
     }
-    results, runs = {}, []
-    for label, (ctrl, plant_model, p) in cases.items():
-        res = simulate(Plant(plant_model), ctrl, traj, duration=DURATION, substeps=1)
-        results[label] = res
-        runs.append(
-            run_entry(
-                label,
-                res,
-                robot="lkc3",
-                controller=ctrl.name,
-                params={"perturbation": p.to_dict(), "bandwidth": BANDWIDTH, "trajectory": "lkc"},
-                settle_time=SETTLE,
-                payload=p.payload,
-            )
-        )
+    specs = [RunSpec(label, lambda m=model: Plant(m), make, traj, DURATION,
+                     dict(robot="lkc3", controller=(PD if label.startswith("PD") else ComputedTorque).name,
+                          settle_time=SETTLE, payload=p.payload),
+                     params=lambda ctrl, p=p: {"perturbation": p.to_dict(), "bandwidth": BANDWIDTH,
+                                               "trajectory": "lkc"},
+                     simulation=dict(substeps=1), model=arm)
+             for label, (make, model, p) in cases.items()]
+    done = run_specs(specs, out)
+    results = {run.name: run.result for run in done}
+    runs = [run.entry for run in done]
     by = {r["name"]: r for r in runs}
     rest = results["computed torque"].t >= DURATION - 0.3
 
     def final(label):
         return float(np.abs(results[label].e[rest]).max())
 
+    exact, modelled = (max(by[name]["max_error"]) for name in ("computed torque, exact model", "computed torque"))
     claims = {
-        "computed_torque_exact_model_precise": compare(max(by["computed torque, exact model"]["max_error"]), "<",
-                                                       1e-3, what="exact model: max |e| (rad) vs 1 mrad"),
-        "model_error_degrades_computed_torque": compare(max(by["computed torque"]["max_error"]), ">",
-                                                        max(by["computed torque, exact model"]["max_error"]),
-                                                        margin=10.0, what="max |e|, model errors vs exact model (rad)"),
-        "integral_action_reduces_final_error": compare(final("computed torque + integral"), "<", final("computed torque"),
-                                                       margin=1.5, what="max |e| of the last 0.3 s, with vs without "
-                                                                        "integral action (rad)"),
+        "computed_torque_exact_model_precise": compare(exact, "<", 1e-3, what="exact model: max |e| (rad) vs 1 mrad"),
+        "model_error_degrades_computed_torque": compare(
+            modelled, ">", exact, margin=10.0, what="max |e|, model errors vs exact model (rad)"),
+        "integral_action_reduces_final_error": compare(
+            final("computed torque + integral"), "<", final("computed torque"), margin=1.5,
+            what="max |e| of the last 0.3 s, with vs without integral action (rad)"),
     }
-    save_results(out, results, arm)
     plot_tracking_errors(results, out / "errors.png",
                          title=f"LKC arm, 0.5 kg unknown payload, λ = {BANDWIDTH:g} rad/s, 1 kHz")
     plot_torques(results, out / "torques.png", title="Commanded torque")

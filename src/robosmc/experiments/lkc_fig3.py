@@ -60,11 +60,12 @@ from ..controllers.lkc import PAPER_COST, feedback_operations
 from ..design import check_theorems, filter_bound, filter_matrix, lemma1_bound, reaching_time, search_N_M
 from ..models import Perturbation, load
 from ..plots import plot_error_norm, plot_signal_norm, plot_torques
-from ..simulation import Plant, simulate
+from ..simulation import Plant
 from ..trajectories import lkc_trajectory
 from ..uncertainty import ModelUncertainty
 from .claims import compare, every, fact
-from .common import run_entry, save_results, write_summary
+from .common import write_summary
+from .runs import RunSpec, by_name, run_specs
 
 KV, KP, KS, KO, GAMMA, DELTA = 50.0, 100.0, 100.0, 20.0, 0.1, 0.01
 T_ALPHA, T_BETAS, PAYLOADS = 1e-3, (0.01, 0.05), (0.0, 0.3, 0.5)
@@ -118,49 +119,53 @@ def _behaviour(res) -> dict:
                 high_frequency_ratio=high_frequency_ratio(res.tau, T_ALPHA))
 
 
-def _hybrid_run(arm, traj, true, fb, payload: float, Tb: float):
-    """One grid point of the hybrid controller: its result and run entry, with its stability conditions."""
-    ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=KS, ko=KO,
-                         Delta=DELTA, gamma=GAMMA, precompute=True)
-    res = simulate(Plant(true), ctrl, traj, duration=DURATION)
-    th = theorems(ctrl, true, fb, gamma=GAMMA, seed=int(100 * payload + 1000 * Tb))
-    smallest = next((g for g in GAMMA_GRID if theorems(ctrl, true, fb, gamma=g, seed=1)["theorem1"]), None)
-    entry = run_entry(
-        f"lkc payload={payload:g} T_beta={Tb:g}", res, robot="lkc3", controller="lkc-hybrid",
-        params={"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias", "payload": payload},
-        settle_time=0.0, payload=payload, T_beta=Tb, extra=dict(
-            **_behaviour(res), theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon,
-            log10_epsilon_15=fb.log10_epsilon,
-            l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
-                      "velocity": (fb.l1_velocity * GAMMA).tolist()},
-            filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate}))
-    return res, entry
+def _hybrid(arm, traj, *, slow: float, ks: float = KS, ko: float = KO, delta: float = DELTA):
+    """The hybrid controller of the paper's gains (``ks``, ``ko``, Δ changed for an ablation or a sensitivity)."""
+    return lambda: LKCController(arm, traj, fast_period=T_ALPHA, slow_period=slow, Kv=KV, Kp=KP, ks=ks, ko=ko,
+                                 Delta=delta, gamma=GAMMA, precompute=True)
 
 
-def _grid(arm, traj, fb) -> tuple[list, dict]:
+def _hybrid_spec(arm, traj, fb, payload: float, Tb: float) -> RunSpec:
+    """One grid point of the hybrid controller, with its stability conditions (Theorems 1, 2) in its entry."""
+    true = true_plant(payload)
+
+    def conditions(ctrl, res):
+        th = theorems(ctrl, true, fb, gamma=GAMMA, seed=int(100 * payload + 1000 * Tb))
+        smallest = next((g for g in GAMMA_GRID if theorems(ctrl, true, fb, gamma=g, seed=1)["theorem1"]), None)
+        return dict(**_behaviour(res), theorems=th, smallest_gamma_theorem1=smallest, epsilon_15=fb.epsilon,
+                    log10_epsilon_15=fb.log10_epsilon,
+                    l1_bound={"state": fb.l1_state * GAMMA, "error": (fb.l1_error * GAMMA).tolist(),
+                              "velocity": (fb.l1_velocity * GAMMA).tolist()},
+                    filter={"g": fb.g, "kappa": fb.kappa, "mu": fb.mu, "decay_rate": fb.decay_rate})
+
+    return RunSpec(
+        f"lkc payload={payload:g} T_beta={Tb:g}", lambda: Plant(true), _hybrid(arm, traj, slow=Tb), traj, DURATION,
+        dict(robot="lkc3", controller="lkc-hybrid", settle_time=0.0, payload=payload, T_beta=Tb),
+        params=lambda ctrl: {"controller": ctrl.describe(), "plant": "1.01 x masses, lengths, inertias",
+                             "payload": payload},
+        extra=conditions, model=arm)
+
+
+def _grid(arm, traj, fb) -> list[RunSpec]:
     """The payload x T_β grid: the hybrid controller and computed torque at each point, suction per payload."""
     unc = ModelUncertainty.links(arm, 0.03, payload=0.05)
-    runs, results = [], {}
+    specs = []
     for payload in PAYLOADS:
         true = true_plant(payload)
         for Tb in T_BETAS:
-            results[(payload, Tb)], entry = _hybrid_run(arm, traj, true, fb, payload, Tb)
-            runs.append(entry)
-            ct = ComputedTorque(arm, traj, period=T_ALPHA, Kv=KV, Kp=KP)
-            res_ct = simulate(Plant(true), ct, traj, duration=DURATION)
-            results[("ct", payload, Tb)] = res_ct
-            runs.append(run_entry(f"computed torque payload={payload:g} T_beta={Tb:g}", res_ct, robot="lkc3",
-                                  controller="computed-torque", params={"controller": ct.describe()},
-                                  settle_time=0.0, payload=payload, T_beta=Tb))
-        su = SuctionController(unc, traj, bandwidth=SUCTION_LAMBDA, period=T_ALPHA, gains="exact",
-                               balance="dynamic")
-        res_su = simulate(Plant(true), su, traj, duration=DURATION)
-        results[("suction", payload)] = res_su
-        runs.append(run_entry(f"suction payload={payload:g}", res_su, robot="lkc3", controller="suction",
-                              law="dynamic", params={"controller": su.describe()}, settle_time=0.0,
-                              payload=payload, outside_declared_bounds=payload > 0.05,
-                              expect_violation=payload > 0.05))
-    return runs, results
+            specs.append(_hybrid_spec(arm, traj, fb, payload, Tb))
+            specs.append(RunSpec(
+                f"computed torque payload={payload:g} T_beta={Tb:g}", lambda true=true: Plant(true),
+                lambda: ComputedTorque(arm, traj, period=T_ALPHA, Kv=KV, Kp=KP), traj, DURATION,
+                dict(robot="lkc3", controller="computed-torque", settle_time=0.0, payload=payload, T_beta=Tb),
+                model=arm))
+        specs.append(RunSpec(
+            f"suction payload={payload:g}", lambda true=true: Plant(true),
+            lambda: SuctionController(unc, traj, bandwidth=SUCTION_LAMBDA, period=T_ALPHA, gains="exact",
+                                      balance="dynamic"), traj, DURATION,
+            dict(robot="lkc3", controller="suction", law="dynamic", settle_time=0.0, payload=payload,
+                 outside_declared_bounds=payload > 0.05, expect_violation=payload > 0.05), model=arm))
+    return specs
 
 
 #: "error larger at 50 ms": by at least this factor (on max ‖e‖); at 0 kg measured 1.67x, with payload 1.001x
@@ -173,29 +178,27 @@ GOOD_TRACKING = 1e-3
 EFFECTIVE = {"Kv": KV + KS, "Kp": KP + KS * KV, "Ki": KS * KP}
 
 
-def _ablations(arm, traj) -> tuple[list, dict]:
+def _ablations(arm, traj) -> list[RunSpec]:
     """The same grid without the sliding term (k_o = 0), without the linear one (k_s = 0), and computed torque
     with integral action at the hybrid law's effective gains (:data:`EFFECTIVE`): what carries the result."""
-    runs, results = [], {}
+    specs = []
     for payload in PAYLOADS:
         true = true_plant(payload)
         for tag, ks, ko in (("ko=0", KS, 0.0), ("ks=0", 0.0, KO)):
             for Tb in T_BETAS:
-                ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=Tb, Kv=KV, Kp=KP, ks=ks, ko=ko,
-                                     Delta=DELTA, gamma=GAMMA, precompute=True)
-                res = simulate(Plant(true), ctrl, traj, duration=DURATION, on_divergence="return")
-                name = f"lkc {tag} payload={payload:g} T_beta={Tb:g}"
-                results[name] = res
-                runs.append(run_entry(name, res, robot="lkc3", controller=f"lkc-hybrid ({tag})",
-                                      params={"controller": ctrl.describe(), "payload": payload}, settle_time=0.0,
-                                      payload=payload, T_beta=Tb, extra=_behaviour(res)))
-        ct = ComputedTorque(arm, traj, period=T_ALPHA, **EFFECTIVE)
-        res = simulate(Plant(true), ct, traj, duration=DURATION, on_divergence="return")
-        name = f"computed torque PID (effective gains) payload={payload:g}"
-        results[name] = res
-        runs.append(run_entry(name, res, robot="lkc3", controller="computed-torque (effective gains)",
-                              params={"controller": ct.describe()}, settle_time=0.0, payload=payload))
-    return runs, results
+                specs.append(RunSpec(
+                    f"lkc {tag} payload={payload:g} T_beta={Tb:g}", lambda true=true: Plant(true),
+                    _hybrid(arm, traj, slow=Tb, ks=ks, ko=ko), traj, DURATION,
+                    dict(robot="lkc3", controller=f"lkc-hybrid ({tag})", settle_time=0.0, payload=payload,
+                         T_beta=Tb),
+                    params=lambda ctrl, payload=payload: {"controller": ctrl.describe(), "payload": payload},
+                    extra=lambda ctrl, res: _behaviour(res), simulation=dict(on_divergence="return"), model=arm))
+        specs.append(RunSpec(
+            f"computed torque PID (effective gains) payload={payload:g}", lambda true=true: Plant(true),
+            lambda: ComputedTorque(arm, traj, period=T_ALPHA, **EFFECTIVE), traj, DURATION,
+            dict(robot="lkc3", controller="computed-torque (effective gains)", settle_time=0.0, payload=payload),
+            simulation=dict(on_divergence="return"), model=arm))
+    return specs
 
 
 def _ablation_claims(runs: list) -> dict:
@@ -269,22 +272,35 @@ def lemma1_check(res, *, t_end: float | None = None) -> dict:
             "bound_exceeds_1_rad_after_gamma_used": float(max(np.log(1 / (2 * s_max)), 0.0) / norm_A)}
 
 
-def reaching_check(arm, traj) -> tuple[dict, object]:
-    """The reaching phase: 0 kg, T_β = 10 ms, started with ``ṡ``-free offset ``ė(0) = s(0)``, ``‖s(0)‖ =``
-    :data:`REACH_START` γ. The simulated time to ``‖s‖ <= γ`` against (28) without disturbance
-    (:func:`robosmc.design.reaching_time`), and Lemma 1 (13) over the reaching phase (with γ the largest
-    ``‖s‖`` there): the bound at the reaching time against the deviation the run has then."""
-    n = arm.n
-    s0 = REACH_START * GAMMA * np.ones(n) / np.sqrt(n)
-    ctrl = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO,
-                         Delta=DELTA, gamma=GAMMA, precompute=True)
+def _reach_start(n: int) -> np.ndarray:
+    """``s(0)`` of the reaching run: :data:`REACH_START` γ along ``(1, ..., 1)``."""
+    return REACH_START * GAMMA * np.ones(n) / np.sqrt(n)
+
+
+def reaching_spec(arm, traj) -> RunSpec:
+    """The reaching run: 0 kg, T_β = 10 ms, started with ``ṡ``-free offset ``ė(0) = s(0)``
+    (:func:`_reach_start`)."""
+    s0 = _reach_start(arm.n)
     q0, qd0, _ = traj.evaluate(0.0)
-    res = simulate(Plant(true_plant(0.0)), ctrl, traj, duration=0.2, q0=q0, qd0=qd0 + s0)
+    s0_norm = float(np.linalg.norm(s0))
+    return RunSpec(f"lkc reaching payload=0 T_beta=0.01 s0={s0_norm:g}", lambda: Plant(true_plant(0.0)),
+                   _hybrid(arm, traj, slow=0.01), traj, 0.2,
+                   dict(robot="lkc3", controller="lkc-hybrid (reaching)", settle_time=0.0, payload=0.0,
+                        T_beta=0.01),
+                   params=lambda ctrl: {"s0_norm": s0_norm}, extra=lambda ctrl, res: _behaviour(res),
+                   simulation=dict(q0=q0, qd0=qd0 + s0), model=arm)
+
+
+def reaching_check(res) -> dict:
+    """The reaching phase of the run of :func:`reaching_spec`: the simulated time to ``‖s‖ <= γ`` against (28)
+    without disturbance (:func:`robosmc.design.reaching_time`), and Lemma 1 (13) over the reaching phase (with γ
+    the largest ``‖s‖`` there): the bound at the reaching time against the deviation the run has then."""
+    s0_norm = float(np.linalg.norm(_reach_start(res.e.shape[1])))
     sn = res.signals["s_norm"][:, 0]
     inside = np.flatnonzero(sn <= GAMMA)
     t_sim = float(res.t[inside[0]]) if inside.size else None
-    t_pred = reaching_time(float(np.linalg.norm(s0)), GAMMA, ks=KS, ko=KO, Delta=DELTA)
-    out = {"s0_norm": float(np.linalg.norm(s0)), "simulated": t_sim, "predicted_28": t_pred,
+    t_pred = reaching_time(s0_norm, GAMMA, ks=KS, ko=KO, Delta=DELTA)
+    out = {"s0_norm": s0_norm, "simulated": t_sim, "predicted_28": t_pred,
            "stays_inside_after": bool(inside.size and np.all(sn[inside[0]:] <= GAMMA))}
     if t_sim is not None:
         lem = lemma1_check(res, t_end=t_sim)
@@ -292,7 +308,7 @@ def reaching_check(arm, traj) -> tuple[dict, object]:
         out["lemma1"] = dict(lem, bound_at_reaching=float(2 * lem["gamma_used"] * np.exp(n_A * t_sim)),
                              deviation_at_reaching=float(_filter_deviation(
                                  res, np.concatenate([res.e[0], res.ed[0]]))[inside[0]]))
-    return out, res
+    return out
 
 
 def _ablation_table(runs: list) -> dict:
@@ -326,14 +342,15 @@ def _claims(runs: list, results: dict) -> dict:
         return max(by[key]["max_error"])
 
     def norm(p, tb):
-        return float(np.max(np.linalg.norm(results[(p, tb)].e, axis=1)))
+        return float(np.max(np.linalg.norm(results[f"lkc payload={p:g} T_beta={tb:g}"].result.e, axis=1)))
 
     lkc = [r for r in runs if r["controller"] == "lkc-hybrid"]
     slower = {p: compare(norm(p, 0.05), ">", norm(p, 0.01), margin=SLOW_MARGIN,
                          what=f"{p:g} kg: max ||e|| at T_beta 50 ms vs 10 ms (rad)") for p in PAYLOADS}
     def within(p, tb):
         r = by[("lkc-hybrid", p, tb)]
-        return fact(r["s_within_gamma"], f"{p:g} kg, T_beta {tb:g}: max ||s|| {r['max_s_norm']:.3g} vs gamma {GAMMA:g}",
+        return fact(r["s_within_gamma"],
+                    f"{p:g} kg, T_beta {tb:g}: max ||s|| {r['max_s_norm']:.3g} vs gamma {GAMMA:g}",
                     max_s_norm=r["max_s_norm"], gamma=GAMMA)
 
     gamma = {p: every((within(p, tb) for tb in T_BETAS), what=f"{p:g} kg: ||s|| <= gamma (Theorem 1's set)")
@@ -344,10 +361,10 @@ def _claims(runs: list, results: dict) -> dict:
         "error_larger_at_50ms": slower[0.0],
         "error_larger_at_50ms_with_payload": every((slower[p] for p in PAYLOADS if p > 0),
                                                    what="payloads 0.3, 0.5 kg"),
-        "robust_with_payload_error": every((compare(err(("lkc-hybrid", p, tb)), "<", err(("computed-torque", p, tb)),
-                                                    margin=10.0, what=f"{p:g} kg, {tb:g} s: hybrid vs computed torque "
-                                                                      "max |e| (rad)")
-                                            for p in PAYLOADS if p > 0 for tb in T_BETAS), what="payload cases"),
+        "robust_with_payload_error": every(
+            (compare(err(("lkc-hybrid", p, tb)), "<", err(("computed-torque", p, tb)), margin=10.0,
+                     what=f"{p:g} kg, {tb:g} s: hybrid vs computed torque max |e| (rad)")
+             for p in PAYLOADS if p > 0 for tb in T_BETAS), what="payload cases"),
         "smooth_torque_small_chattering": every((compare(r["high_frequency_ratio"], "<", 0.05,
                                                          what=f"{r['name']}: high-frequency torque ratio")
                                                  for r in lkc), what="hybrid runs"),
@@ -356,19 +373,17 @@ def _claims(runs: list, results: dict) -> dict:
     }
 
 
-def _lemma_and_reaching(arm, traj, results: dict, runs: list, claims: dict, out: Path) -> tuple[dict, dict]:
-    """Lemma 1 on the 0-kg run and the reaching run: their claims added to ``claims``, the run to ``runs`` (and
-    saved); returns the two summaries."""
-    lemma1 = lemma1_check(results[(0.0, 0.01)])
+def _lemma_and_reaching(arm, traj, grid: dict, runs: list, claims: dict, out: Path) -> tuple[dict, dict]:
+    """Lemma 1 on the 0-kg run and the reaching run: their claims added to ``claims``, the run's entry to
+    ``runs`` (and its result saved); returns the two summaries."""
+    lemma1 = lemma1_check(grid["lkc payload=0 T_beta=0.01"].result)
     claims["lemma1_bound_holds_at_0kg"] = every(
         [fact(lemma1["premise_s_within_paper_gamma"], "0 kg, 10 ms: ||s|| <= gamma at every tick (the premise)"),
          compare(lemma1["max_ratio"], "<", 1.0, what="0 kg, 10 ms: max_t ||x - x*|| / (2 max||s|| e^(||A|| t))")],
         what="Lemma 1 (13)")
-    reaching, res_r = reaching_check(arm, traj)
-    name = f"lkc reaching payload=0 T_beta=0.01 s0={reaching['s0_norm']:g}"
-    runs.append(run_entry(name, res_r, robot="lkc3", controller="lkc-hybrid (reaching)", settle_time=0.0,
-                          params={"s0_norm": reaching["s0_norm"]}, payload=0.0, T_beta=0.01, extra=_behaviour(res_r)))
-    save_results(out, {name: res_r}, arm)
+    (run_r,) = run_specs([reaching_spec(arm, traj)], out)
+    reaching = reaching_check(run_r.result)
+    runs.append(run_r.entry)
     t_sim, t_pred = reaching["simulated"], reaching["predicted_28"]
     t_txt = "never" if t_sim is None else f"{t_sim:.4g} s"
     claims["reaching_time_as_28_predicts"] = every(
@@ -388,26 +403,26 @@ def run(out: Path) -> Path:
     out = Path(out)
     arm, traj = load("lkc3"), lkc_trajectory()
     fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
-    runs, results = _grid(arm, traj, fb)
-    assert len(runs) == len(results)  # one entry per result, in the same order
-    save_results(out, dict(zip((r["name"] for r in runs), results.values())), arm)
-    claims = _claims(runs, results)
+    grid = by_name(run_specs(_grid(arm, traj, fb), out))
+    runs = [r.entry for r in grid.values()]
+    claims = _claims(runs, grid)
     # sensitivity: the same 0-kg, 10-ms case with a wider smoothing Δ = 0.1
-    wide = LKCController(arm, traj, fast_period=T_ALPHA, slow_period=0.01, Kv=KV, Kp=KP, ks=KS, ko=KO, Delta=0.1,
-                         gamma=GAMMA, precompute=True)
-    res_w = simulate(Plant(true_plant(0.0)), wide, traj, duration=DURATION)
-    runs.append(run_entry("lkc payload=0 T_beta=0.01 Delta=0.1", res_w, robot="lkc3", controller="lkc-hybrid",
-                          params={"controller": wide.describe()}, settle_time=0.0, payload=0.0, T_beta=0.01,
-                          extra=_behaviour(res_w)))
-    save_results(out, {runs[-1]["name"]: res_w}, arm)
-    ab_runs, ab_results = _ablations(arm, traj)
-    save_results(out, ab_results, arm)
-    grid = [r for r in runs if "Delta=" not in r["name"]]  # the Δ = 0.1 sensitivity run is no grid point
-    claims.update(_ablation_claims(grid + ab_runs))
-    table = _ablation_table(grid + ab_runs)
+    (wide,) = run_specs([RunSpec(
+        "lkc payload=0 T_beta=0.01 Delta=0.1", lambda: Plant(true_plant(0.0)),
+        _hybrid(arm, traj, slow=0.01, delta=0.1), traj, DURATION,
+        dict(robot="lkc3", controller="lkc-hybrid", settle_time=0.0, payload=0.0, T_beta=0.01),
+        extra=lambda ctrl, res: _behaviour(res), model=arm)], out)
+    ab_runs = [r.entry for r in run_specs(_ablations(arm, traj), out)]
+    grid_entries = list(runs)  # the Δ = 0.1 sensitivity run is no grid point
+    runs.append(wide.entry)
+    claims.update(_ablation_claims(grid_entries + ab_runs))
+    table = _ablation_table(grid_entries + ab_runs)
     runs += ab_runs
-    published = {"0 kg, 10 ms": results[(0.0, 0.01)], "0.3 kg, 10 ms": results[(0.3, 0.01)],
-                 "0.5 kg, 50 ms": results[(0.5, 0.05)]}
+    results = {name: run.result for name, run in grid.items()}
+    lemma1, reaching = _lemma_and_reaching(arm, traj, grid, runs, claims, out)
+    published = {"0 kg, 10 ms": results["lkc payload=0 T_beta=0.01"],
+                 "0.3 kg, 10 ms": results["lkc payload=0.3 T_beta=0.01"],
+                 "0.5 kg, 50 ms": results["lkc payload=0.5 T_beta=0.05"]}
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")
     plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
     plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
@@ -416,15 +431,12 @@ def run(out: Path) -> Path:
     cost = {"paper": PAPER_COST, "feedback_operations_ours": ops, "count_ratio_paper": 132 * n / (2 * n + 6),
             "count_ratio_ours": 132 * n / ops["multiplications"],
             "timing": "benchmarks/bench_lkc_cost.py (benchmarks/README.md)"}
-    lemma1, reaching = _lemma_and_reaching(arm, traj, results, runs, claims, out)
     checks = {r["name"]: {"theorem1": r["theorems"]["theorem1"], "theorem2": r["theorems"]["theorem2"],
-                          "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid if "theorems" in r}
-    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(theorem_checks=checks, lemma1=lemma1, reaching=reaching,
-                         ablations=table,
-                         effective_gains=EFFECTIVE,
-                         computation_cost=cost,
-                         epsilon_15=fb.epsilon,
-                         l1_state_bound=fb.l1_state * GAMMA,
-                         figures=["error_norm.png", "torques.png", "s_norm.png"],
-                         settings={"Kv": KV, "Kp": KP, "ks": KS, "ko": KO, "gamma": GAMMA, "Delta": DELTA,
-                                   "T_alpha": T_ALPHA, "suction_bandwidth": SUCTION_LAMBDA}))
+                          "smallest_gamma_theorem1": r["smallest_gamma_theorem1"]} for r in grid_entries
+              if "theorems" in r}
+    settings = {"Kv": KV, "Kp": KP, "ks": KS, "ko": KO, "gamma": GAMMA, "Delta": DELTA, "T_alpha": T_ALPHA,
+                "suction_bandwidth": SUCTION_LAMBDA}
+    return write_summary(out, "lkc-fig3", runs, claims, fields=dict(
+        theorem_checks=checks, lemma1=lemma1, reaching=reaching, ablations=table, effective_gains=EFFECTIVE,
+        computation_cost=cost, epsilon_15=fb.epsilon, l1_state_bound=fb.l1_state * GAMMA,
+        figures=["error_norm.png", "torques.png", "s_norm.png"], settings=settings))

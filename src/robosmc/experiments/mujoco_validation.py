@@ -33,7 +33,8 @@ from ..simulation import MujocoPlant, Plant, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty
 from .claims import compare, every, fact
-from .common import run_entry, save_results, write_summary
+from .common import write_summary
+from .runs import RunSpec, run_specs
 
 LAM, PERIOD, SETTLE = 20.0, 1e-3, 0.3
 HOME = {"panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8], "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0]}
@@ -82,17 +83,18 @@ def run(out: Path) -> Path:
         base_damping = MujocoPlant(urdf).model.dof_damping.copy()
         plant = MujocoPlant(urdf, timestep=PERIOD, payload=0.3, tip_body=arm.tip_frame, armature=0.05 * J,
                             damping=base_damping + 0.5)
-        ctrls = {"suction": SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=2.0),
-                 "computed torque": ComputedTorque(unc.nominal, traj, bandwidth=LAM, period=PERIOD)}
-        for label, ctrl in ctrls.items():
-            res = simulate(plant, ctrl, traj, duration=2.0, on_divergence="return")
-            runs.append(run_entry(f"{robot} | {label}", res, robot=robot,
-                                  controller="suction" if label == "suction" else "computed-torque",
-                                  law="dynamic" if label == "suction" else None,
-                                  params={"controller": ctrl.describe(), "plant": plant.describe()},
-                                  settle_time=SETTLE, payload=0.3))
-            shown[f"{robot}, {label}"] = res
-            save_results(out, {f"{robot} | {label}": res}, arm)
+        ctrls = {"suction": (lambda: SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=2.0),
+                             dict(controller="suction", law="dynamic")),
+                 "computed torque": (lambda: ComputedTorque(unc.nominal, traj, bandwidth=LAM, period=PERIOD),
+                                     dict(controller="computed-torque"))}
+        specs = [RunSpec(f"{robot} | {label}", lambda: plant, make, traj, 2.0,
+                         dict(robot=robot, settle_time=SETTLE, payload=0.3, **kind),
+                         params=lambda ctrl: {"controller": ctrl.describe(), "plant": plant.describe()},
+                         simulation=dict(on_divergence="return"), model=arm)
+                 for label, (make, kind) in ctrls.items()]
+        for label, done in zip(ctrls, run_specs(specs, out)):
+            runs.append(done.entry)
+            shown[f"{robot}, {label}"] = done.result
         plot_tracking_errors({k: v for k, v in shown.items() if k.startswith(robot)}, out / f"{robot}_errors.png",
                              title=f"{robot} in MuJoCo: errors (dashed: suction certificate)")
     by = {r["name"]: r for r in runs}
@@ -106,8 +108,10 @@ def run(out: Path) -> Path:
             what="arms"),
         "suction_beats_computed_torque": every(
             (compare(max(by[f"{r} | suction"]["max_error"]), "<", max(by[f"{r} | computed torque"]["max_error"]),
-                     what=f"{r}: suction vs computed torque max |e| (rad)") for r in ("panda", "ur5")), what="arms"),
+                     what=f"{r}: suction vs computed torque max |e| (rad)") for r in ("panda",
+                                                                                      "ur5")), what="arms"),
     }
-    return write_summary(out, "mujoco-validation", runs, claims, fields=dict(run_name_parts=["robot", "controller"],
+    return write_summary(out, "mujoco-validation", runs, claims, fields=dict(run_name_parts=["robot",
+                                                                                             "controller"],
                          cross_check_max_abs_q_difference=checks,
                          figures=["panda_errors.png", "ur5_errors.png"]))

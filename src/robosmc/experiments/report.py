@@ -7,41 +7,10 @@ without simulating.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
-
-def _fmt(x) -> str:
-    if isinstance(x, float):
-        return f"{x:.3g}"
-    if isinstance(x, list):
-        return "[" + ", ".join(_fmt(v) for v in x) + "]"
-    return str(x)
-
-
-def _cell(x) -> str:
-    """A table cell: a pipe inside a value would split the cell (escaped)."""
-    return str(x).replace("|", "\\|")
-
-
-def _certificate(r: dict) -> str:
-    """The stated certificate, each vacuous joint marked."""
-    bound, vac = r.get("predicted_bound"), r.get("vacuous")
-    if bound is None:
-        return "None"
-    return "[" + ", ".join(_fmt(b) + (" (vacuous)" if vac and vac[i] else "") for i, b in enumerate(bound)) + "]"
-
-
-def refusal_blocks(summary: dict) -> list[tuple[str, str, list[str]]]:
-    """Each refused controller: a heading, the refusal's message and what would work (one line each)."""
-    blocks = []
-    for label, r in (summary.get("refused") or {}).items():
-        items = [f"largest certifiable declaration: {r['largest_scale']:.3g} x the declared one"]
-        items += [f"{part} alone: up to {c['factor']:.3g} x ({c['value']})" for part, c in r["largest_component"].items()]
-        blocks.append((f"{label}: refused ({r['term']}{', joint ' + str(r['joint']) if r.get('joint') else ''})",
-                       r["message"], items + [r["bandwidth_note"]]))
-    return blocks
+from .tables import cell, claim_rows, headline, refusal_blocks, run_columns, run_rows, write_runs_csv
 
 
 def _refusals(summary: dict) -> list[str]:
@@ -49,103 +18,6 @@ def _refusals(summary: dict) -> list[str]:
     for head, message, items in refusal_blocks(summary):
         lines += [f"### {head}", "", message, ""] + [f"- {item}" for item in items] + [""]
     return (["## Refused controllers (the others ran)", ""] + lines) if lines else []
-
-
-def claim_rows(summary: dict) -> list[tuple[str, bool, str]]:
-    """Each claim: its name, verdict and what it compared (``claim_details``; "-" where none was written)."""
-    details = summary.get("claim_details") or {}
-    return [(k, bool(v), (details.get(k) or {}).get("detail", "-")) for k, v in (summary.get("claims") or {}).items()]
-
-
-def _joints(js: list[int]) -> str:
-    """Joint numbers, runs of consecutive ones as ranges: ``[1, 2, 3, 5]`` -> ``"j1-3,5"``."""
-    parts, start = [], None
-    for k, j in enumerate(js):
-        if start is None:
-            start = j
-        if k + 1 == len(js) or js[k + 1] != j + 1:
-            parts.append(f"{start}" if start == j else f"{start}-{j}")
-            start = None
-    return "j" + ",".join(parts)
-
-
-def _undeclared(r: dict) -> str:
-    """A run's undeclared effects, one entry per kind with its joints (``"coulomb_friction j1-6; delay"``)."""
-    und = r.get("undeclared")
-    if und is None:
-        return "-"
-    kinds: dict[str, list[int]] = {}
-    for u in und:
-        kinds.setdefault(u["kind"], []).extend([u["joint"]] if u.get("joint") else [])
-    return "; ".join(f"{k} {_joints(sorted(set(js)))}" if js else k for k, js in kinds.items()) or "none"
-
-
-#: rows of the runs table in a report (every run: ``runs.csv``)
-RUN_ROWS = 200
-
-
-def _name_columns(summary: dict) -> list[str]:
-    """Headers of a run name's parts (``"robot | plant | controller"``: one column each): the experiment's
-    ``run_name_parts``, numbered ones beyond them."""
-    k = max((len(str(r.get("name", "")).split(" | ")) for r in summary.get("runs", [])), default=1)
-    given = list(summary.get("run_name_parts") or ["run"])
-    return (given + [f"run ({i + 1})" for i in range(len(given), k)])[:max(k, 1)]
-
-
-def run_columns(summary: dict) -> list[str]:
-    """The runs table's header: the name's parts, then the metrics with their units (``error_units``: one per
-    entry of the error lists, e.g. rad and rad/s for an n-th order system's derivatives)."""
-    unit = ", ".join(summary.get("error_units") or ["rad"])
-    return _name_columns(summary) + [f"max error ({unit})", f"certificate ({unit})", "bound violations",
-                                     "layer exits", "undeclared effects", "chattering (N·m/s)", "diverged"]
-
-
-def run_rows(summary: dict, limit: int | None = RUN_ROWS) -> list[tuple[str, ...]]:
-    """The runs table's rows (:func:`run_columns`), at most ``limit`` (``None``: every run)."""
-    k = len(_name_columns(summary))
-    rows = []
-    for r in summary.get("runs", [])[:limit]:
-        parts = str(r["name"]).split(" | ", k - 1)
-        rows.append((*parts, *[""] * (k - len(parts)), _fmt(r.get("max_error")), _certificate(r),
-                     str(r.get("bound_violations")), str(r.get("layer_violations", "-")), _undeclared(r),
-                     _fmt(r.get("chattering")), str(r.get("diverged"))))
-    return rows
-
-
-def write_runs_csv(out: Path, summary: dict) -> Path | None:
-    """``out/runs.csv``: the runs table with every run (the reports list the first :data:`RUN_ROWS`)."""
-    if not summary.get("runs"):
-        return None
-    path = out / "runs.csv"
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(run_columns(summary))
-        w.writerows(run_rows(summary, None))
-    return path
-
-
-#: top-level summary fields that are not headline numbers (shown elsewhere, or too big)
-_NOT_HEADLINE = {"experiment", "robosmc_version", "created", "claims", "claim_details", "runs", "refused", "scenario",
-                 "curves", "parts", "figures", "run_figures", "run_name_parts", "error_units"}
-
-
-def headline(summary: dict) -> list[tuple[str, str]]:
-    """Scalar and short top-level fields (crossing point, ε, settings...), as text."""
-    rows = []
-    for k, v in summary.items():
-        if k in _NOT_HEADLINE:
-            continue
-        text = json.dumps(v, default=str) if isinstance(v, (dict, list)) else (_fmt(v) if v is not None else "None")
-        rows.append((k, text if len(text) <= 400 else text[:400] + " ..."))
-    return rows
-
-
-def flagged_runs(summary: dict) -> dict[str, list[str]]:
-    """The runs with an undeclared effect, and those with a vacuous certificate (joints named), by name."""
-    runs = summary.get("runs", [])
-    return {"undeclared": [f"{r['name']}: {_undeclared(r)}" for r in runs if r.get("undeclared")],
-            "vacuous": [f"{r['name']}: joint(s) {[i + 1 for i, v in enumerate(r['vacuous']) if v]} above "
-                        f"{_fmt(r.get('vacuous_tolerance'))} rad" for r in runs if r.get("vacuous") and any(r["vacuous"])]}
 
 
 def write_report(out: Path) -> Path:
@@ -160,18 +32,18 @@ def write_report(out: Path) -> Path:
     claims = claim_rows(summary)
     if claims:
         lines += ["## Claims (computed from the runs)", "", "| claim | holds | compared |", "|---|---|---|"]
-        lines += [f"| {_cell(k)} | {'yes' if v else 'NO'} | {_cell(detail)} |" for k, v, detail in claims]
+        lines += [f"| {cell(k)} | {'yes' if v else 'NO'} | {cell(detail)} |" for k, v, detail in claims]
         lines.append("")
     lines += _refusals(summary)
     head = headline(summary)
     if head:
         lines += ["## Headline numbers and settings", "", "| field | value |", "|---|---|"]
-        lines += [f"| {_cell(k)} | {_cell(v)} |" for k, v in head]
+        lines += [f"| {cell(k)} | {cell(v)} |" for k, v in head]
         lines.append("")
     rows, columns = run_rows(summary), run_columns(summary)
     if rows:
         lines += ["## Runs", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-        lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+        lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
         more = len(summary["runs"]) - len(rows)
         lines += ["", f"The first {len(rows)} of {len(summary['runs'])} runs; every run: [runs.csv](runs.csv)."
                   if more > 0 else "Also in [runs.csv](runs.csv)."]

@@ -20,8 +20,8 @@ from pathlib import Path
 import pinocchio as pin
 
 from .. import interactive as ia
-from .common import load_results
-from .report import RUN_ROWS, claim_rows, flagged_runs, headline, refusal_blocks, run_columns, run_rows
+from .results_io import load_results
+from .tables import RUN_ROWS, claim_rows, flagged_runs, headline, refusal_blocks, run_columns, run_rows
 
 def _table(header, rows, cls=None) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
@@ -100,7 +100,8 @@ def _point_text(r: dict, point: dict) -> str:
 def _sweep_points(summary: dict, axes: list | None) -> tuple[list, str, list] | None:
     """Points of a sweep: from ``s85-fig5`` (uncertainty level, per robot and λ) or from ``robosmc sweep``
     (the first axis, grouped by controller and the other axes); ``None`` if the runs are no sweep."""
-    runs = [r for r in summary.get("runs", []) if not r.get("failed") and not (r.get("params") or {}).get("failed")]
+    runs = [r for r in summary.get("runs",
+                                   []) if not r.get("failed") and not (r.get("params") or {}).get("failed")]
     fig5 = [r for r in runs if r.get("uncertainty_level") is not None]
     points = []
     if fig5:
@@ -109,7 +110,8 @@ def _sweep_points(summary: dict, axes: list | None) -> tuple[list, str, list] | 
             points.append({"group": f"{r['robot']} λ={p.get('lambda'):g} {r['controller']}",
                            "x": 100 * r["uncertainty_level"], "y": None if r["diverged"] else max(r["max_error"]),
                            "text": _point_text(r, p)})
-        marks = [{"x": 100 * c["crossing_point"], "text": f"α {k}"} for k, c in (summary.get("curves") or {}).items()
+        marks = [{"x": 100 * c["crossing_point"], "text": f"α {k}"} for k,
+                 c in (summary.get("curves") or {}).items()
                  if c.get("crossing_point") is not None]
         return points, "inertia uncertainty half-width r (%)", marks
     swept = [r for r in runs if isinstance((r.get("params") or {}).get("point"), dict) and r["params"]["point"]]
@@ -124,7 +126,8 @@ def _sweep_points(summary: dict, axes: list | None) -> tuple[list, str, list] | 
         points.append({"group": r["controller"] + (f" ({rest})" if rest else ""),
                        "x": x if isinstance(x, (int, float)) and not isinstance(x, bool) else json.dumps(x),
                        "y": None if r["diverged"] else max(r["max_error"]),
-                       "text": _point_text(r, {**point, "draw": r["params"].get("draw"), "seed": r["params"].get("seed")})})
+                       "text": _point_text(r, {**point, "draw": r["params"].get("draw"),
+                                               "seed": r["params"].get("seed")})})
     return points, axis, []
 
 
@@ -163,12 +166,14 @@ def _figures(out: Path, summary: dict, prefix: str) -> list[str]:
         points, axis, marks = sweep
         body += ["<h2>Sweep</h2><p>Every draw is a point (hover: its run and parameters); lines: the mean over "
                  "draws; crosses at the top: diverged runs.</p>",
-                 ia.figure_html(ia.sweep_figure(points, x_label=axis, title="max |e| against " + axis, marks=marks),
+                 ia.figure_html(ia.sweep_figure(points, x_label=axis, title="max |e| against " + axis,
+                                                marks=marks),
                                 f"{prefix}sweep")]
     cert = _certificate_points(summary)
     if cert:
         body += ["<h2>Error against certificate</h2>",
-                 ia.figure_html(ia.certificate_figure(cert, title="largest error after settling vs its certificate, "
+                 ia.figure_html(ia.certificate_figure(cert,
+                                                      title="largest error after settling vs its certificate, "
                                                               "per run and joint"), f"{prefix}certificate")]
     return body
 

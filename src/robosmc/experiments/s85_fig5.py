@@ -90,7 +90,8 @@ def alpha_sensitivity(out: Path, *, settings: dict = SENSITIVITY, levels=SENSITI
             for i, r in enumerate(levels):
                 dec, full = (min(max(r, FLOOR), c) if c > 0 else FLOOR for c in (cap, cap_full))
                 sc = scenario(robot, r, lam, 0, dec, full, move=move, delay=delay)
-                specs.append({"run_id": run_id(f"sens-{key}-{v:g}-r{i:02d}", sc), "point": {"setting": tag, "level": r},
+                specs.append({"run_id": run_id(f"sens-{key}-{v:g}-r{i:02d}", sc), "point": {"setting": tag,
+                                                                                            "level": r},
                               "draw": 0, "seed": 0, "scenario": sc})
     execute(specs, out / "sensitivity", workers=workers, resume=resume, progress=False)
     point = {s["run_id"]: s["point"] for s in specs}
@@ -110,7 +111,8 @@ def alpha_sensitivity(out: Path, *, settings: dict = SENSITIVITY, levels=SENSITI
 DECOUPLED = [(0, 1, 2), (3, 4, 5)]
 
 
-def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE, delay: int = DELAY) -> float:
+def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE,
+                      delay: int = DELAY) -> float:
     """The largest declared ``links`` level (5% steps) the rigorous bounds accept on this motion (of duration
     ``move``, with ``delay`` samples), for the decoupled design (``structure``) or the full one (``None``)."""
     model = load(robot)
@@ -155,7 +157,8 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float, d
             # the full 6-DOF design beside it: what the decoupling costs
             {"kind": "suction", "name": "suction (6-DOF)", "bandwidth": lam, "period": PERIOD,
              "sampling_delay": delay * PERIOD,
-             "uncertainty": {"kind": "links", "inertia": declared_full, "armature": declared_full if geared else 0.0}},
+             "uncertainty": {"kind": "links", "inertia": declared_full,
+                             "armature": declared_full if geared else 0.0}},
         ],
     })
 
@@ -234,7 +237,8 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     out.mkdir(parents=True, exist_ok=True)
     execute(specs, out, workers=workers, resume=resume, progress=False)
     rows = read_table(out).to_pylist()
-    sens = None if not sensitivity else alpha_sensitivity(out, settings=sensitivity, workers=workers, resume=resume)
+    sens = None if not sensitivity else alpha_sensitivity(out, settings=sensitivity, workers=workers,
+                                                          resume=resume)
     return summarize(out, rows, specs, levels, cases, caps, sens)
 
 
@@ -280,7 +284,8 @@ def _curves(runs: list, robot: str, lam: float, levels, cap: float) -> dict:
                 and r["params"]["lambda"] == lam and r["uncertainty_level"] == lv
                 and r["controller"] == "computed-torque"] for lv in levels]
     alpha = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction"]["mean_max_error"])
-    alpha_full = crossing(levels, curve["computed-torque"]["mean_max_error"], curve["suction-full"]["mean_max_error"])
+    alpha_full = crossing(levels, curve["computed-torque"]["mean_max_error"],
+                          curve["suction-full"]["mean_max_error"])
     cap_full = next((r["params"]["certifiable_full"] for r in runs if r["robot"] == robot
                      and r["params"]["lambda"] == lam), None)
     unstable = next((lv for lv, d in zip(levels, curve["computed-torque"]["diverged"]) if d), None)
@@ -314,7 +319,8 @@ def _claims(curves: dict, main: str, levels) -> dict:
     alphas = [(k, curves[k]["crossing_point"]) for k in dd]
     above = [] if alpha is None else [(lv, s, t) for lv, s, t in zip(levels, su, ct) if lv > alpha]
     def cert(field):
-        return [fact(w is True, f"{key}, level {lv}: " + {True: "no violation, never void", False: "violated or void",
+        return [fact(w is True, f"{key}, level {lv}: " + {True: "no violation, never void",
+                                                          False: "violated or void",
                                                            None: "no run tested the certificate"}[w])
                 for key, v in curves.items() for lv, w in v[field].items()]
 
@@ -322,7 +328,8 @@ def _claims(curves: dict, main: str, levels) -> dict:
         "computed_torque_near_perfect_at_zero": compare(ct[0], "<", su[0], margin=PERFECT_MARGIN,
                                                         what=f"{main}, zero uncertainty: computed torque vs suction "
                                                              "mean max |e| (rad)"),
-        "crossing_point_exists": fact(alpha is not None, f"{main}: alpha = {alpha if alpha is None else round(alpha, 4)}",
+        "crossing_point_exists": fact(alpha is not None,
+                                      f"{main}: alpha = {alpha if alpha is None else round(alpha, 4)}",
                                       alpha=alpha),
         "suction_better_beyond_crossing": every(
             (compare(s, "<", t, what=f"level {lv}: suction vs computed torque mean max |e| (rad)")

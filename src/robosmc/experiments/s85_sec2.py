@@ -107,7 +107,8 @@ def mode_stability(bandwidth: float, frequency: float, damping_ratio: float) -> 
     β = 1 and the balance condition (``k/Φ = λ``).
     """
     w, lam, z = 2 * np.pi * frequency, bandwidth, damping_ratio
-    A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [-w * w * lam**2, -2 * w * w * lam, -w * w, -2 * z * w]])
+    A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [-w * w * lam**2, -2 * w * w * lam, -w * w,
+                                                             -2 * z * w]])
     return float(np.max(np.linalg.eigvals(A).real))
 
 
@@ -264,7 +265,8 @@ def _claims(runs: list, sweep: dict) -> dict:
         return compare(abs(r["dominant_input_frequency"] - MODE_HZ), "<", 0.3 * MODE_HZ,
                        what=f"{r['name']}: |dominant input frequency - {MODE_HZ:g} Hz| vs 30% of it (Hz)")
 
-    switched = [by["eq7 switched (b known, v bound)"]["chattering"], by["eq10 switched (b uncertain)"]["chattering"]]
+    switched = [by["eq7 switched (b known, v bound)"]["chattering"],
+                by["eq10 switched (b uncertain)"]["chattering"]]
     return {
         "boundary_layer_runs_within_bounds": every(
             (fact(r["bound_violations"] == 0 and not r["diverged"], f"{r['name']}: {r['bound_violations']} "

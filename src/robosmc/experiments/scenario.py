@@ -28,7 +28,8 @@ from pathlib import Path
 
 import tomli_w
 
-from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController, SuctionController,
+from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController,
+                           SuctionController,
                            SuperTwisting)
 from ..controllers.suction import GAINS, SCALINGS, SURFACES
 from ..design import METHODS
@@ -37,13 +38,15 @@ from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
 from .budget import cross_checks
-from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check, Choice, Gain,
+from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check,
+                     Choice, Gain,
                      Key, Num, Rows, ScenarioError, Table, Vector, from_signature, read_toml)
 
 __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_scenario", "validate"]
 
 # ----- the sections; a key that is a constructor argument takes its default from the constructor ----------
-#: A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near 1e308)
+# : A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near
+# 1e308)
 FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0) for k in ("mass", "com", "inertia", "length")}
 BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links", "armature")},
           "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
@@ -62,7 +65,8 @@ MOTION_TIME = Num(1e-6, hi=1e9)
 #: Noise standard deviations (rad, rad/s): beyond 1e3 nothing is measured
 NOISE = Num(0.0, hi=1e3)
 COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
-#: ``[controllers.estimation]`` of a suction controller: :class:`~robosmc.controllers.EstimatingSuction`'s own arguments
+# : ``[controllers.estimation]`` of a suction controller: :class:`~robosmc.controllers.EstimatingSuction`'s
+# own arguments
 ESTIMATION_KEYS = from_signature(EstimatingSuction, {
     "acceleration_max": Vector(POSITIVE), "discretisation": Vector(NONNEG), "shrink": Num(0.0, True, hi=1.0),
     "redesign_period": POSITIVE, "events": ArrayOf(NONNEG), "reopen": STRING},

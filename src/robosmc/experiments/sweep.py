@@ -351,7 +351,8 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
     else:
         # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the
         # same cores, only counts them
-        with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),
+                                                                                              )) as pool:
             futures = [pool.submit(_run_and_write, s, folder, table_dir) for s in todo]
             for fut in as_completed(futures):
                 fut.result()

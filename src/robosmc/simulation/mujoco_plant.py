@@ -26,7 +26,6 @@ them), and a time step that does not divide the control period.
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
@@ -35,6 +34,7 @@ import numpy as np
 from ..errors import InvalidParameter, ModelError, as_vector, check_positive
 from ..timing import whole_ratio
 from .protocol import Integration, Stepper
+from .sensors import Actuators, Sensors, link_failure, link_state
 
 INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
 
@@ -67,8 +67,10 @@ class MujocoPlant:
         Per-link mass, centre-of-mass and inertia factors applied to the
         file's bodies (the true robot differs from the file as a
         :class:`~robosmc.models.Perturbation` makes a Pinocchio model differ).
-    delay_samples, disturbance, position_noise, velocity_noise
-        As for :class:`~robosmc.simulation.Plant`.
+    delay_samples, disturbance, position_noise, velocity_noise, position_quantization, initial_torque
+        As for :class:`~robosmc.simulation.Plant` (the same
+        :class:`~robosmc.simulation.sensors.Sensors` and
+        :class:`~robosmc.simulation.sensors.Actuators`).
     max_speed : float
         A joint speed above this (rad/s) counts as divergence.
     payload_offset : (3,) array
@@ -84,8 +86,9 @@ class MujocoPlant:
 
     def __init__(self, path, *, integrator: str = "RK4", timestep: float | None = None, payload: float = 0.0,
                  payload_offset=(0.0, 0.0, 0.0), tip_body: str | None = None, armature=None, damping=None,
-                 delay_samples: int = 0, perturbation=None,
-                 disturbance=None, position_noise=0.0, velocity_noise=0.0, max_speed: float = 1e3) -> None:
+                 delay_samples: int = 0, perturbation=None, disturbance=None, position_noise=0.0,
+                 velocity_noise=0.0, position_quantization=0.0, initial_torque=None,
+                 max_speed: float = 1e3) -> None:
         mj = _mujoco()
         self.path = Path(path)
         if not self.path.is_file():
@@ -133,15 +136,23 @@ class MujocoPlant:
             m.dof_damping[:] = as_vector("damping", damping, m.nv)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
         self.integrator = integrator
-        self._n = int(m.nv)
-        self.delay_samples = int(delay_samples)
-        self.initial_torque = np.zeros(self._n)
+        self._n = n = int(m.nv)
+        self.actuators = Actuators.of(n, torque_limits=self._limits(), delay_samples=delay_samples,
+                                      initial_torque=initial_torque, unlimited_joints=True)
+        self.sensors = Sensors.of(n, position_noise=position_noise, velocity_noise=velocity_noise,
+                                  position_quantization=position_quantization)
+        self._noisy, self._quantised = self.sensors.noisy, self.sensors.quantised
+        self.delay_samples, self.initial_torque = self.actuators.delay_samples, self.actuators.initial_torque
+        self.torque_limits = self.actuators.torque_limits
+        self.position_noise, self.velocity_noise = self.sensors.position_noise, self.sensors.velocity_noise
+        self.position_quantization = self.sensors.position_quantization
+        if disturbance is not None and not callable(disturbance):
+            raise InvalidParameter("disturbance must be callable d(t, q, qd, rng) -> (n,)")
         self.disturbance = disturbance
-        self.position_noise = np.broadcast_to(np.asarray(position_noise, dtype=float), (self._n,))
-        self.velocity_noise = np.broadcast_to(np.asarray(velocity_noise, dtype=float), (self._n,))
         self.max_speed = check_positive("max_speed", max_speed)
-        self.torque_limits = self._limits()
         self.payload = float(payload)
+        self.zero_disturbance = np.zeros(n)
+        self.zero_disturbance.setflags(write=False)
 
     @staticmethod
     def _tip(spec, tip_body: str | None = None):
@@ -155,7 +166,8 @@ class MujocoPlant:
         for site in spec.sites:
             if site.name == (tip_body or "tool"):
                 w, x, y, z = site.quat
-                return site.parent.name, (np.array(site.pos, dtype=float), Rotation.from_quat([x, y, z, w]).as_matrix())
+                return site.parent.name, (np.array(site.pos, dtype=float), Rotation.from_quat([x, y, z,
+                                                                                               w]).as_matrix())
         if tip_body is not None:
             return tip_body, (np.zeros(3), np.eye(3))  # neither: refused by the caller
         m = spec.copy().compile()
@@ -184,42 +196,42 @@ class MujocoPlant:
 
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
-        return {"engine": "mujoco", "file": self.path.name, "integrator": self.integrator,
-                "armature": self.model.dof_armature.tolist(), "damping": self.model.dof_damping.tolist(),
-                "timestep": float(self.model.opt.timestep), "payload": self.payload,
-                "delay_samples": self.delay_samples,
-                "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
-                "dropped_meshes": list(self.dropped_meshes)}
+        out = {"engine": "mujoco", "file": self.path.name, "integrator": self.integrator,
+               "armature": self.model.dof_armature.tolist(), "damping": self.model.dof_damping.tolist(),
+               "timestep": float(self.model.opt.timestep), "payload": self.payload,
+               "delay_samples": self.delay_samples, "torque_limits": self.actuators.describe()["torque_limits"],
+               "dropped_meshes": list(self.dropped_meshes)}
+        if self.sensors.noisy or self.sensors.quantised:
+            out.update(self.sensors.describe())
+        return out
 
     def initial_state(self, q0, qd0=None) -> np.ndarray:
-        q0 = as_vector("q0", q0, self._n)
-        qd0 = np.zeros(self._n) if qd0 is None else as_vector("qd0", qd0, self._n)
-        return np.concatenate([q0, qd0])
+        return np.concatenate(link_state(q0, qd0, self._n))
 
     def saturate(self, tau: np.ndarray) -> np.ndarray:
-        return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
+        """The torque the actuators apply (:class:`~robosmc.simulation.sensors.Actuators`)."""
+        return self.actuators.saturate(tau)
 
     def measure(self, x, rng):
+        """Sensor reading ``(q, q̇)`` with noise and quantisation
+        (:class:`~robosmc.simulation.sensors.Sensors`)."""
         n = self._n
-        q, qd = x[:n], x[n:]
-        if np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0):
-            q = q + self.position_noise * rng.standard_normal(n)
-            qd = qd + self.velocity_noise * rng.standard_normal(n)
-        return q.copy(), qd.copy()
+        return self.sensors.measure(x[:n], x[n:], rng, self._noisy, self._quantised)
 
     def sample_disturbance(self, t, x, rng):
         n = self._n
         return self.disturbance(t, x[:n], x[n:], rng)
+
+    #: :meth:`record` is ``x`` itself (the simulator's fast path)
+    records_state = True
 
     def record(self, t, x, tau, d):
         n = self._n
         return x[:n], x[n:]
 
     def failure(self, x):
-        n = self._n
-        if math.isfinite(x.sum()) and np.abs(x[n:]).max() <= self.max_speed:
-            return None
-        return f"q = {x[:n]}, qd = {x[n:]} (non-finite or |qd| > max_speed = {self.max_speed} rad/s)"
+        """``None`` while ``x`` is finite and no joint is faster than ``max_speed``, else why not."""
+        return link_failure(x, self._n, self.max_speed)
 
     def steps_per_tick(self, period: float) -> int:
         """``period / timestep``, a whole number (or :class:`InvalidParameter` with the numbers)."""

@@ -103,6 +103,7 @@ class NthOrderPlant(ODEPlant):
     max_state: float = 1e6
     _top: np.ndarray = field(init=False, repr=False)
     _modes: tuple = field(init=False, repr=False)
+    _no_disturbance: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -141,6 +142,9 @@ class NthOrderPlant(ODEPlant):
              else as_vector("initial_input", self.initial_input, m))
         check_positive("max_state", self.max_state)
         set_(self, "_top", np.cumsum(orders) - 1)  # index of each channel's highest state derivative
+        zero = np.zeros(len(orders))
+        zero.setflags(write=False)
+        set_(self, "_no_disturbance", zero)
 
     # ----- layout ------------------------------------------------------
     @property
@@ -161,6 +165,14 @@ class NthOrderPlant(ODEPlant):
     @property
     def state_size(self) -> int:
         return self.n_recorded + 2 * len(self._modes)
+
+    #: the record is ``(X, Ẋ)``, not a slice of the state
+    records_state = False
+
+    @property
+    def zero_disturbance(self) -> np.ndarray:
+        """The (read-only) zero disturbance the simulator passes when the plant has none."""
+        return self._no_disturbance
 
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""

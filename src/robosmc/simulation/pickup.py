@@ -59,7 +59,8 @@ class PayloadChange:
     def stepper(self, period: float, integration: Integration) -> Stepper:
         """``before``'s step until ``time``, ``after``'s from the tick at ``time`` on."""
         first, second = self.before.stepper(period, integration), self.after.stepper(period, integration)
-        switch = float(self.time) - 0.5 * float(period)  # the tick at `time` (within rounding) already integrates after
+        # the tick at `time` (within rounding) already integrates after
+        switch = float(self.time) - 0.5 * float(period)
 
         def advance(t, x, tau, d):
             return (second if t >= switch else first)(t, x, tau, d)

@@ -34,16 +34,16 @@ and ``τ_a`` starts at ``initial_torque``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Callable, NamedTuple, Optional
 
 import numpy as np
-from numba import njit
 import pinocchio as pin
 
-from ..errors import InvalidParameter, as_vector, check_positive
+from ..errors import InvalidParameter, check_positive
 from ..models import RobotModel, file_torque_limits
 from ..uncertainty import friction_torque
 from .protocol import ODEPlant
+from .sensors import Actuators, Sensors, link_failure, link_state, per_joint
 
 Disturbance = Callable[[float, np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
 
@@ -82,20 +82,15 @@ class StructuralMode:
         return 2 * self.damping_ratio * np.sqrt(self.stiffness * self.motor_inertia)
 
 
-def _opt_vector(name: str, value, n: int, *, nonneg: bool = True) -> np.ndarray:
-    a = np.zeros(n) if value is None else as_vector(name, value, n)
-    if nonneg and np.any(a < 0):
-        raise InvalidParameter(f"{name} must be >= 0, got {a.tolist()}")
-    return a
+class _Layout(NamedTuple):
+    """What the 1 kHz paths of a :class:`Plant` branch on, computed once."""
 
-
-@njit(cache=True)
-def _too_fast(x, n, limit):
-    """Whether some joint velocity ``x[n:2n]`` is above ``limit`` in magnitude or not a number."""
-    for i in range(n, 2 * n):
-        if not abs(x[i]) <= limit:
-            return True
-    return False
+    n: int  # joints
+    n_modes: int  # joints with a structural mode
+    lag: bool  # an actuator lag
+    friction: bool  # any friction
+    noisy: bool  # sensor noise
+    quantised: bool  # encoder quantisation
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,12 +148,14 @@ class Plant(ODEPlant):
     position_quantization: object = 0.0
     initial_torque: Optional[object] = None
     max_speed: float = 1e3
+    sensors: Sensors = field(init=False, repr=False)
+    actuators: Actuators = field(init=False, repr=False)
     _mode_idx: np.ndarray = field(init=False, repr=False)
     _k: np.ndarray = field(init=False, repr=False)
     _c: np.ndarray = field(init=False, repr=False)
     _J: np.ndarray = field(init=False, repr=False)
     _model: RobotModel = field(init=False, repr=False)
-    _flags: tuple = field(init=False, repr=False)
+    _layout: _Layout = field(init=False, repr=False)
     _no_disturbance: np.ndarray = field(init=False, repr=False)
     _scale: np.ndarray = field(init=False, repr=False)
 
@@ -166,50 +163,48 @@ class Plant(ODEPlant):
         n = self.model.n
         setattr_ = object.__setattr__
         setattr_(self, "_model", self.model.copy())
-        setattr_(self, "viscous_friction", _opt_vector("viscous_friction", self.viscous_friction, n))
-        setattr_(self, "coulomb_friction", _opt_vector("coulomb_friction", self.coulomb_friction, n))
+        setattr_(self, "viscous_friction", per_joint("viscous_friction", self.viscous_friction, n))
+        setattr_(self, "coulomb_friction", per_joint("coulomb_friction", self.coulomb_friction, n))
         check_positive("coulomb_velocity_scale", self.coulomb_velocity_scale)
-        if self.torque_limits is not None:
-            lim = as_vector("torque_limits", self.torque_limits, n)
-            if np.any(lim <= 0):
-                raise InvalidParameter(f"torque_limits must be > 0 N·m, got {lim.tolist()}")
-            setattr_(self, "torque_limits", lim)
+        act = Actuators.of(n, torque_limits=self.torque_limits, delay_samples=self.delay_samples,
+                           initial_torque=self.initial_torque)
+        setattr_(self, "actuators", act)
+        setattr_(self, "torque_limits", act.torque_limits)
+        setattr_(self, "initial_torque", act.initial_torque)
         check_positive("actuator_lag", self.actuator_lag, allow_zero=True)
-        if not (isinstance(self.delay_samples, (int, np.integer)) and self.delay_samples >= 0):
-            raise InvalidParameter(f"delay_samples must be a whole number >= 0, got {self.delay_samples!r}")
+        self._set_modes(n)
+        if self.disturbance is not None and not callable(self.disturbance):
+            raise InvalidParameter("disturbance must be callable d(t, q, qd, rng) -> (n,)")
+        sensors = Sensors.of(n, position_noise=self.position_noise, velocity_noise=self.velocity_noise,
+                             position_quantization=self.position_quantization)
+        setattr_(self, "sensors", sensors)
+        for name in ("position_noise", "velocity_noise", "position_quantization"):
+            setattr_(self, name, getattr(sensors, name))
+        check_positive("max_speed", self.max_speed)
+        # v_s per joint, for friction_torque
+        setattr_(self, "_scale", np.full(n, float(self.coulomb_velocity_scale)))
+        # the simulator's d when there is none: rhs skips it
+        setattr_(self, "_no_disturbance", _read_only_zeros(n))
+        setattr_(self, "_layout", _Layout(
+            n, int(self._mode_idx.size), self.actuator_lag > 0,
+            bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0)), sensors.noisy,
+            sensors.quantised))
+
+    def _set_modes(self, n: int) -> None:
+        """The structural modes, checked, and their stiffness, damping and rotor inertia per moded joint."""
         modes = tuple(self.modes) if self.modes is not None else (None,) * n
         if len(modes) != n:
             raise InvalidParameter(f"modes has {len(modes)} entries, expected {n} (one per joint, None for rigid)")
         for i, md in enumerate(modes):
             if md is not None and not isinstance(md, StructuralMode):
                 raise InvalidParameter(f"modes[{i}] must be a StructuralMode or None, got {type(md).__name__}")
-        setattr_(self, "modes", modes)
         idx = np.array([i for i, md in enumerate(modes) if md is not None], dtype=int)
+        setattr_ = object.__setattr__
+        setattr_(self, "modes", modes)
         setattr_(self, "_mode_idx", idx)
         setattr_(self, "_k", np.array([modes[i].stiffness for i in idx]))
         setattr_(self, "_c", np.array([modes[i].damping for i in idx]))
         setattr_(self, "_J", np.array([modes[i].motor_inertia for i in idx]))
-        if self.disturbance is not None and not callable(self.disturbance):
-            raise InvalidParameter("disturbance must be callable d(t, q, qd, rng) -> (n,)")
-        setattr_(self, "position_noise", _opt_vector("position_noise", self.position_noise, n))
-        setattr_(self, "velocity_noise", _opt_vector("velocity_noise", self.velocity_noise, n))
-        setattr_(self, "position_quantization", _opt_vector("position_quantization", self.position_quantization, n))
-        setattr_(self, "initial_torque", _opt_vector("initial_torque", self.initial_torque, n, nonneg=False))
-        check_positive("max_speed", self.max_speed)
-        setattr_(self, "_scale", np.full(n, float(self.coulomb_velocity_scale)))  # v_s per joint, for friction_torque
-        zero = np.zeros(n)
-        zero.setflags(write=False)
-        setattr_(self, "_no_disturbance", zero)  # the simulator's d when there is none: rhs skips adding it
-        # constants of the 1 kHz paths, computed once:
-        # (n, n_modes, has lag, has friction, is noisy, is quantised)
-        setattr_(self, "_flags", (
-            n,
-            int(idx.size),
-            self.actuator_lag > 0,
-            bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0)),
-            bool(np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0)),
-            bool(np.any(self.position_quantization > 0)),
-        ))
 
     @classmethod
     def from_file(cls, model: RobotModel, **options) -> "Plant":
@@ -226,17 +221,18 @@ class Plant(ODEPlant):
         **options
             Other fields of :class:`Plant`.
         """
-        return cls(model, **{"viscous_friction": model.viscous_friction, "coulomb_friction": model.coulomb_friction,
+        return cls(model, **{"viscous_friction": model.viscous_friction,
+                             "coulomb_friction": model.coulomb_friction,
                              "torque_limits": file_torque_limits(model), **options})
 
     # ----- layout ------------------------------------------------------
     @property
     def n(self) -> int:
-        return self._flags[0]
+        return self._layout.n
 
     @property
     def n_modes(self) -> int:
-        return self._flags[1]
+        return self._layout.n_modes
 
     @property
     def state_size(self) -> int:
@@ -245,14 +241,14 @@ class Plant(ODEPlant):
     @property
     def n_recorded(self) -> int:
         """Width of the recorded ``q`` (the joints)."""
-        return self._flags[0]
+        return self._layout.n
 
     #: :meth:`record` is ``x[:2n]`` (the simulator's fast path)
     records_state = True
 
     def record(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What the result stores for state ``x``: link ``(q, q̇)``."""
-        n = self._flags[0]
+        n = self._layout.n
         return x[:n], x[n : 2 * n]
 
     @property
@@ -261,13 +257,9 @@ class Plant(ODEPlant):
         return self._no_disturbance
 
     def failure(self, x: np.ndarray) -> str | None:
-        """``None`` while ``x`` is admissible, else why not (non-finite, too fast)."""
-        n = self._flags[0]
-        if not _too_fast(x, n, self.max_speed):
-            # NaN compares False; a non-finite position, rotor or lag state reaches the joint
-            # velocities within the same RK4 step, so checking them is enough
-            return None
-        return f"q = {x[:n]}, qd = {x[n:2 * n]} (non-finite or |qd| > max_speed = {self.max_speed} rad/s)"
+        """``None`` while ``x`` is admissible, else why not (non-finite, too fast). A non-finite rotor or lag
+        state reaches the joint velocities within the same RK4 step, so checking the link state is enough."""
+        return link_failure(x, self._layout.n, self.max_speed)
 
     def describe(self) -> dict:
         """Plain-JSON description (for ``summary.json`` params)."""
@@ -276,21 +268,17 @@ class Plant(ODEPlant):
             "viscous_friction": self.viscous_friction.tolist(),
             "coulomb_friction": self.coulomb_friction.tolist(),
             "coulomb_velocity_scale": self.coulomb_velocity_scale,
-            "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
+            "torque_limits": self.actuators.describe()["torque_limits"],
             "actuator_lag": self.actuator_lag,
-            "delay_samples": int(self.delay_samples),
+            "delay_samples": self.actuators.delay_samples,
             "modes": [None if m is None else vars(m) for m in self.modes],
             "disturbance": None if self.disturbance is None else getattr(self.disturbance, "__name__", "callable"),
-            "position_noise": self.position_noise.tolist(),
-            "velocity_noise": self.velocity_noise.tolist(),
-            "position_quantization": self.position_quantization.tolist(),
+            **self.sensors.describe(),
         }
 
     def initial_state(self, q0, qd0=None) -> np.ndarray:
         """Full state at ``t = 0`` for link position ``q0`` and velocity ``qd0``."""
-        n = self.n
-        q0 = as_vector("q0", q0, n)
-        qd0 = np.zeros(n) if qd0 is None else as_vector("qd0", qd0, n)
+        q0, qd0 = link_state(q0, qd0, self.n)
         parts = [q0, qd0]
         if self.n_modes:
             i = self._mode_idx
@@ -302,26 +290,19 @@ class Plant(ODEPlant):
 
     # ----- fast paths used by the simulator ----------------------------
     def saturate(self, tau: np.ndarray) -> np.ndarray:
-        if self.torque_limits is None:
-            return tau
-        return np.clip(tau, -self.torque_limits, self.torque_limits)
+        """The torque the actuators apply (:class:`~robosmc.simulation.sensors.Actuators`)."""
+        return self.actuators.saturate(tau)
 
     def measure(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Sensor reading ``(q, q̇)`` of the link side, with noise and quantisation."""
-        n, _, _, _, noisy, quantised = self._flags
-        q = x[:n]
-        qd = x[n : 2 * n]
-        if noisy:
-            q = q + self.position_noise * rng.standard_normal(n)
-            qd = qd + self.velocity_noise * rng.standard_normal(n)
-        if quantised:
-            res = self.position_quantization
-            q = np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
-        return q.copy(), qd.copy()
+        """Sensor reading ``(q, q̇)`` of the link side, with noise and quantisation
+        (:class:`~robosmc.simulation.sensors.Sensors`)."""
+        layout = self._layout
+        n = layout.n
+        return self.sensors.measure(x[:n], x[n : 2 * n], rng, layout.noisy, layout.quantised)
 
     def sample_disturbance(self, t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The disturbance torque for the tick at ``t`` (``disturbance(t, q, qd, rng)``)."""
-        n = self._flags[0]
+        n = self._layout.n
         return self.disturbance(t, x[:n], x[n : 2 * n], rng)
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
@@ -331,7 +312,7 @@ class Plant(ODEPlant):
 
     def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``ẋ`` for the held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
-        n, m, lag, has_friction, _, _ = self._flags
+        n, m, lag, has_friction, _, _ = self._layout
         q = x[:n]
         qd = x[n : 2 * n]
         tau_in = x[2 * n + 2 * m :] if lag else tau
@@ -354,3 +335,11 @@ class Plant(ODEPlant):
         if lag:
             parts.append((tau - tau_in) / self.actuator_lag)
         return np.concatenate(parts)
+
+
+def _read_only_zeros(n: int) -> np.ndarray:
+    """The zero disturbance a plant hands the simulator when it has none: read-only, so that it is never
+    written."""
+    zero = np.zeros(n)
+    zero.setflags(write=False)
+    return zero

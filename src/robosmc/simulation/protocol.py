@@ -63,6 +63,10 @@ class SimulatedPlant(Protocol):
     delay_samples: int
     initial_torque: np.ndarray
     disturbance: Optional[Callable]
+    # : True when :meth:`record` is always ``(x[:n_recorded], x[n_recorded:2 n_recorded])``: the simulator
+    # then copies
+    #: that slice of ``x`` itself (one row per tick)
+    records_state: bool
 
     @property
     def n(self) -> int:
@@ -84,10 +88,13 @@ class SimulatedPlant(Protocol):
     def sample_disturbance(self, t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The disturbance held over the tick at ``t``."""
 
+    @property
+    def zero_disturbance(self) -> np.ndarray:
+        """The disturbance the simulator passes when the plant has none: read-only zeros, which the plant may
+        recognise (by identity) to skip adding them."""
+
     def record(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, q̇)`` stored in the result for state ``x``. A plant whose record is always
-        ``(x[:n_recorded], x[n_recorded:2 n_recorded])`` may say so with a true attribute ``records_state``: the
-        simulator then copies that slice of ``x`` itself (one row per tick)."""
+        """``(q, q̇)`` stored in the result for state ``x`` (see :attr:`records_state`)."""
 
     def failure(self, x: np.ndarray) -> str | None:
         """``None`` while ``x`` is admissible, else why not."""

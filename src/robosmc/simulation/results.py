@@ -117,7 +117,8 @@ class SimulationResult:
         np.savez_compressed(npz, **arrays)
         js.write_text(
             json.dumps(
-                {"success": self.success, "message": self.message, "diverged_at": self.diverged_at, "meta": self.meta},
+                {"success": self.success, "message": self.message, "diverged_at": self.diverged_at,
+                 "meta": self.meta},
                 indent=1,
             )
         )
@@ -245,7 +246,8 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
         return np.sqrt((a**2).mean(axis=0))
 
     duration = max(t.size * T, T) if t.size else 1.0
-    tv = np.abs(np.diff(result.tau, axis=0)).sum(axis=0) / duration if t.size > 1 else np.zeros(result.tau.shape[1])
+    tv = np.abs(np.diff(result.tau,
+                        axis=0)).sum(axis=0) / duration if t.size > 1 else np.zeros(result.tau.shape[1])
     bound = result.signals.get("precision_bound")
     predicted, violations = None, 0
     if bound is not None and bound.shape == e.shape and np.any(after):
@@ -259,7 +261,8 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
     layers = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum()) if ratio is not None and \
         ratio.shape[0] == t.size else None
     return Metrics(
-        max_error=per_joint(e, peak), rms_error=per_joint(e, rms), max_error_after_settle=per_joint(e[after], peak),
+        max_error=per_joint(e, peak), rms_error=per_joint(e, rms), max_error_after_settle=per_joint(e[after],
+                                                                                                    peak),
         rms_error_after_settle=per_joint(e[after], rms), max_torque=per_joint(result.tau, peak),
         effort=float((result.tau**2).sum() * T), chattering=float(tv.sum()),
         chattering_per_joint=[float(x) for x in tv], predicted_bound=predicted, bound_violations=violations,

@@ -84,7 +84,8 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     Q, QD, TAU, TAUA, SAT = traces
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)
-    meta = {"period": T, "periods": list(controller.periods), "duration": float(duration), "substeps": int(substeps),
+    meta = {"period": T, "periods": list(controller.periods), "duration": float(duration),
+            "substeps": int(substeps),
             "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
             "plant": plant.describe()}
     return SimulationResult(
@@ -138,10 +139,9 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     n, n_rec, N = plant.n, plant.n_recorded, t_grid.size
     delay = int(plant.delay_samples)
     pending = deque([plant.initial_torque.copy() for _ in range(delay)])
-    zero = getattr(plant, "zero_disturbance", None)  # a plant may skip adding its own (read-only) zero
-    zero = np.zeros(n) if zero is None else zero
+    zero = plant.zero_disturbance  # a plant may skip adding its own (read-only) zero
     X = np.empty((N, 2 * n_rec))  # (q, q̇) per tick, as the plant records them
-    whole = getattr(plant, "records_state", False)  # the record is x[:2 n_rec] itself: one row copy per tick
+    whole = plant.records_state  # the record is x[:2 n_rec] itself: one row copy per tick
     span = 2 * n_rec
     TAU = np.empty((N, n))
     TAUA = np.full((N, n), np.nan)  # stays NaN at a tick whose command was not finite
@@ -153,11 +153,12 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     for k in range(N):
         t = t_grid[k]
         try:
-            tau = np.asarray(controller._advance(t, *measure(x, rng)), dtype=float)
+            tau = np.asarray(controller.advance(t, *measure(x, rng)), dtype=float)
         except NUMERICAL_FAILURES as exc:  # overflow, a singular or non-finite matrix inside the law
             X[k, :n_rec], X[k, n_rec:] = record(t, x, zero, zero)
             TAU[k] = np.nan
-            failure, done = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}", t), k + 1
+            failure, done = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}",
+                             t), k + 1
             break
         if k == 0 and tau.shape != (n,):
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
@@ -190,4 +191,5 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
             t_fail = (k + 1) * T
             failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
             break
-    return x, (np.ascontiguousarray(X[:, :n_rec]), np.ascontiguousarray(X[:, n_rec:]), TAU, TAUA, SAT), done, failure
+    return x, (np.ascontiguousarray(X[:, :n_rec]), np.ascontiguousarray(X[:, n_rec:]), TAU, TAUA,
+               SAT), done, failure

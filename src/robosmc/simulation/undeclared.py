@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 #: the kinds of effect :func:`undeclared` reports
-KINDS = ("inertial_parameters", "joint_limit", "viscous_friction", "coulomb_friction", "armature", "delay", "structural_mode", "actuator_lag",
+KINDS = ("inertial_parameters", "joint_limit", "viscous_friction", "coulomb_friction", "armature", "delay",
+         "structural_mode", "actuator_lag",
          "saturation", "sensor_noise", "quantization", "disturbance")
 
 
@@ -82,7 +83,8 @@ def _told(controller) -> dict:
     fr = unc.friction  # the modelled friction: the plant's may differ from it by the margin plus the extra bounds
     return {"viscous": unc.viscous + fr.margin * fr.viscous, "coulomb": unc.coulomb + fr.margin * fr.coulomb,
             "viscous_model": fr.viscous, "coulomb_model": fr.coulomb, "disturbance": unc.disturbance,
-            "armature": (unc.nominal.armature, half + rel), "delay": float(getattr(controller, "sampling_delay", 0.0)),
+            "armature": (unc.nominal.armature, half + rel), "delay": float(getattr(controller,
+                                                                                   "sampling_delay", 0.0)),
             "mode": getattr(controller, "structural_frequency", None),
             "limits": getattr(controller, "torque_limits", None)}
 
