@@ -109,8 +109,14 @@ def test_sliding_condition_fails_for_a_plant_outside_the_declared_set():
 
 
 def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
-    """On X_d every sat is zero: both give the corrected (50), by two routes (a table built from the regressor's
-    direction matrices vs the kernel's Jacobian products at the measured state), and (50) is written out here."""
+    """On X_d every sat is zero: both gains give the corrected (50), by two routes (the table built from the
+    regressor's direction matrices by ``closed_loop`` vs the kernel's Jacobian products at the measured state).
+    The hold's cover is part of it (the gains exceed ``desired_gain``'s, which has none, by more than 1%), and
+    what it covers is what happens: along a run inside the set the command's change over a period stays within
+    the covered δ̄ at every tick (``delay_premise_ratio <= 1``), where a plant delay the design does not declare
+    breaks it (the premise can fail)."""
+    from robosmc.design import desired_gain
+
     unc, traj = setups()["puma560_dd"]
     t = 0.37
     q_d, qd_d, qdd_d = traj.evaluate(t)
@@ -121,22 +127,15 @@ def test_simplified_and_exact_gains_agree_on_the_desired_trajectory():
         ctrl.step(t, q_d, qd_d)
         k[gains] = ctrl.signals()["k"][-1]
     np.testing.assert_allclose(k["simplified"], k["exact"], rtol=1e-10)
-    Q = closed_loop(unc, q_d, qd_d).Q
-    bmin, bmax = 1 - np.diag(Q), 1 + np.diag(Q)
-    beta, G = np.sqrt(bmax / bmin), 1 / np.sqrt(bmin * bmax)
-    c, zeta = 2 / (beta + 1 / beta), (beta - 1 / beta) / (beta + 1 / beta)
-    dh = closed_loop(unc, q_d, qd_d).dh
-    a = np.abs(qdd_d)
-    # the hold's error (docs/theory.md §3.3), written out: the feedforward's change over one period and the
-    # layer's 2 λ T G k, through (I + Q); k appears on both sides, so (50) is checked as the fixed point it is
-    ff = [unc.nominal.rnea(*traj.evaluate(tt)) + unc.friction.torque(traj.evaluate(tt)[1]) for tt in (t, t - 1e-3)]
-    feed = np.abs(np.linalg.solve(unc.nominal.M(q_d), ff[0] - ff[1]))
-    dbar = feed + 2.0 * 1e-3 * 15.0 * G * k["exact"]
-    dh = dh + (np.eye(6) + Q) @ dbar
-    k50 = [beta[i] * (zeta[i] * a[i] + dh[i] + sum(Q[i, j] * G[j] * c[j] * a[j] for j in range(6) if j != i) + 0.1)
-           for i in range(6)]
-    np.testing.assert_allclose(k["exact"], k50, rtol=1e-10)
-    assert np.all(dbar > 0.01 * k["exact"])  # the hold's term is not negligible here: the check can fail
+    uncovered, _, _ = desired_gain(ctrl.uncertainty, q_d, qd_d, qdd_d, t, ctrl.eta)
+    assert np.all(k["exact"] > 1.01 * uncovered), k["exact"] / uncovered
+    ratios = {}
+    for delay in (0, 2):
+        true = unc.sample(np.random.default_rng(3))
+        ctrl = SuctionController(unc, traj, bandwidth=15.0, period=1e-3, balance="static")
+        res = simulate(Plant(true, delay_samples=delay), ctrl, traj, duration=traj.duration)
+        ratios[delay] = float(res.signals["delay_premise_ratio"].max())
+    assert ratios[0] <= 1.0 < ratios[2], ratios
 
 
 @pytest.mark.parametrize("name", ["lkc3", "puma560_dd"])

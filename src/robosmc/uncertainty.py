@@ -607,8 +607,7 @@ class ModelUncertainty:
             Absolute: a rotor inertia in ``[0, a_j]`` (kg·m²) the model does not
             have; the nominal carries ``a_j / 2`` (recentred), one direction per joint.
         viscous, coulomb, disturbance : float or (n,) array
-            Bounds on friction beyond the modelled one (N·m·s/rad, N·m) and
-            on an external torque (N·m), per joint.
+            Bounds on friction beyond the modelled one (N·m·s/rad, N·m) and on an external torque (N·m).
         file_friction : bool
             Model the robot file's joint friction (``model.viscous_friction``,
             ``model.coulomb_friction``): the controller compensates it and

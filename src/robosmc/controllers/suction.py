@@ -268,8 +268,8 @@ class ExactGains:
                             links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
                             terms=unc.torque_terms, acc=acc)
 
-    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, st) -> np.ndarray:
-        """One tick; returns ``τ`` and updates the controller's :data:`~robosmc.design.tick_state.TICK` ``st``.
+    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, state) -> np.ndarray:
+        """One tick; returns ``τ`` and updates the controller's running state ``state`` (a :data:`~robosmc.design.tick_state.TICK`).
 
         ``r``: this tick's row of the desired tables, or -1 for the row the
         controller computed off the tick grid
@@ -279,16 +279,16 @@ class ExactGains:
         if self.jacobians:
             Y = self._workspace.update(q, qd)  # and the world Jacobian and the placements the compiled tick reads
             extra = self._zero if self.unc.extra_torque is None else self.unc.extra_torque_bound(q, qd, t)
-            tau, status, perron = core.rigorous_tick(q, qd, M, Y, extra, r, tick, st)
+            tau, status, perron = core.rigorous_tick(q, qd, M, Y, extra, r, tick, state)
         else:
-            tau, status, perron = self._from_bounds(t, q, qd, M, r, tick, st)
+            tau, status, perron = self._from_bounds(t, q, qd, M, r, tick, state)
         if status == core.DONE or status == core.SCALED:
             return tau
         if status == core.INADMISSIBLE:
             raise _inadmissible(t, q, perron)
-        return self._at_desired_state(t, q, qd, M, r, tick, st)
+        return self._at_desired_state(t, q, qd, M, r, tick, state)
 
-    def _from_bounds(self, t, q, qd, M, r, tick, st):
+    def _from_bounds(self, t, q, qd, M, r, tick, state):
         """The tick from :func:`~robosmc.design.bounds.closed_loop` at the state (first-order, paper, or general
         directions): ``(τ, status, Perron bound)``, status ``UNBOUNDED`` where the declared set cannot be bounded
         there."""
@@ -300,17 +300,17 @@ class ExactGains:
                 f[0], f[1], f[2], qd), M_used=None if self._groups is None else M_used)
         except UncertaintyTooLarge:
             return None, core.UNBOUNDED, np.nan
-        return core.bounded_tick(q, qd, M_used, h, b.Q, b.dh, r, tick, 0.0, st)
+        return core.bounded_tick(q, qd, M_used, h, b.Q, b.dh, r, tick, 0.0, state)
 
-    def _at_desired_state(self, t, q, qd, M, r, tick, st) -> np.ndarray:
+    def _at_desired_state(self, t, q, qd, M, r, tick, state) -> np.ndarray:
         """The declared set cannot be bounded at the measured state: control with the bounds of the desired
         state, the tick's certificate void."""
-        q_d, qd_d = core.desired_state(r, st)
+        q_d, qd_d = core.desired_state(r, state)
         Md = self.model.M(q_d)
         b = closed_loop(self.unc, q_d, qd_d, t, method=self.method, M=Md,
                         M_used=None if self._groups is None else self.decoupling.used(Md))
         tau, status, perron = core.bounded_tick(q, qd, self.decoupling.used(M), self.model.h(q, qd), b.Q, b.dh, r,
-                                                tick, 1.0, st)
+                                                tick, 1.0, state)
         if status == core.INADMISSIBLE:
             raise _inadmissible(t, q, perron)
         return tau
@@ -332,10 +332,10 @@ class SimplifiedGains:
         """Nothing of the declared set is read at the measured state."""
         return no_declared_set(self.unc.n, self.unc.torque_terms)
 
-    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, st) -> np.ndarray:
+    def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, state) -> np.ndarray:
         """One tick in one compiled call (:func:`~robosmc.design.suction_core.simplified_tick`); as
         :meth:`ExactGains.tick`."""
-        return core.simplified_tick(q, qd, self.model.M(q), self.model.h(q, qd), r, tick, st)[0]
+        return core.simplified_tick(q, qd, self.model.M(q), self.model.h(q, qd), r, tick, state)[0]
 
 
 # ----- every choice, checked once -------------------------------------------------------------------

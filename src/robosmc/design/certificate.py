@@ -254,10 +254,10 @@ class BoundaryLayerBound:
         c = phi[:, None] / lam[:, None] ** np.arange(1, self._m + 1)
         self._lam, self._exact = None, self.n == 3
         self._discretise(lam)
-        st = self.state
-        st.cascade = c
+        lf = self.state
+        lf.cascade = c
         if self._exact:
-            ring = st.ring
+            ring = lf.ring
             ring[:] = np.concatenate((phi[:, None], c), axis=1)[:, None, :]
         return self.bound(thickness, bandwidth)
 
@@ -278,10 +278,10 @@ class BoundaryLayerBound:
                     W[j, i] = sign * _row(terms, lm, m) + (i == 2) * np.eye(m + 1)[0]  # ė: + |δ| = Φ
                 V[j], lags[j] = _exact_tail(lm, self.dt, m)
         self._lam = lam.copy()
-        st = self.state
-        st.Ad, st.Bd, st.W, st.V, st.lags = Ad, Bd, W, V, lags
-        st.ring = np.zeros((size, int(lags.max()) + 1, m + 1)) if self._exact else _no_ring(size, m)
-        st.head = 0
+        lf = self.state
+        lf.Ad, lf.Bd, lf.W, lf.V, lf.lags = Ad, Bd, W, V, lags
+        lf.ring = np.zeros((size, int(lags.max()) + 1, m + 1)) if self._exact else _no_ring(size, m)
+        lf.head = 0
 
     def _ensure(self, lam: np.ndarray) -> None:
         if self._lam is None or (lam != self._lam).any():
@@ -306,9 +306,9 @@ class BoundaryLayerBound:
         """An independent filter in the same state (its own :attr:`state`)."""
         out = BoundaryLayerBound(self.n, self.dt, self.channels)
         out._lam, out._exact = (None if self._lam is None else self._lam.copy()), self._exact
-        st = self.state
-        out.state = LAYER_FILTER.new(W=st.W.copy(), V=st.V.copy(), cascade=st.cascade.copy(), ring=st.ring.copy(),
-                                     head=st.head, lags=st.lags.copy(), Ad=st.Ad.copy(), Bd=st.Bd.copy())
+        lf = self.state
+        out.state = LAYER_FILTER.new(W=lf.W.copy(), V=lf.V.copy(), cascade=lf.cascade.copy(), ring=lf.ring.copy(),
+                                     head=lf.head, lags=lf.lags.copy(), Ad=lf.Ad.copy(), Bd=lf.Bd.copy())
         return out
 
     def advance(self, thickness, bandwidth, *, same_bandwidth: bool = False) -> np.ndarray:

@@ -20,6 +20,7 @@ from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from . import suction_core as core
 from .balance import balance_named
+from .bandwidth import bandwidth_limit
 from .certificate import BoundaryLayerBound
 from .bounds import block_diagonal, closed_loop, condition_45
 from .delay import cover_delay, delay_terms, delay_window, feedforward_change
@@ -353,16 +354,29 @@ def predict_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, *, 
     """
     lam_j, T, surf, bal = _check_prediction(uncertainty.n, bandwidth, period, surface, balance)
     span = check_positive("duration", duration if duration is not None else trajectory.duration)
-    t = np.arange(int(np.floor(span / T + 1e-9)) + 1) * T
+    t = tick_times(span, T)
     D = check_positive("delay", delay, allow_zero=True)
     unc = resolved_friction(uncertainty, trajectory, T + D)  # as the controller resolves it
     rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
-    k_desired, _ = covered_gains(rows, gain_scale, lam_j, T, D, bal, unc.friction)
-    Phi = bal.layers_along(k_desired, rows["beta"], lam_j)
-    eb, vb = _certificate_along(Phi, lam_j, T, surf.order)
+    k_desired, Phi, eb, vb = _along(rows, unc, lam_j, T, D, bal, surf, gain_scale)
     return PrecisionPrediction(t=t, k_desired=k_desired, beta=rows["beta"], Phi=Phi, error_bound=eb,
-                               velocity_bound=vb,
-                               perron_root=rows["rho"], bandwidth=lam_j.copy(), surface=surface, balance=balance)
+                               velocity_bound=vb, perron_root=rows["rho"], bandwidth=lam_j.copy(), surface=surface,
+                               balance=balance)
+
+
+def tick_times(span: float, period: float) -> np.ndarray:
+    """The tick times ``k T`` of ``[0, span]`` (``span`` a whole number of periods, to rounding)."""
+    return np.arange(int(np.floor(span / period + 1e-9)) + 1) * period
+
+
+def _along(rows: dict, unc: ModelUncertainty, lam: np.ndarray, T: float, delay: float, balance, surface,
+           rho: float = 1.0):
+    """``(k(X_d), Φ, |e| bound, |ė| bound)`` per tick of the desired ``rows``: the gains covered
+    (:func:`covered_gains`), the balance's Φ along them, the certificate of the layers."""
+    k_desired, _ = covered_gains(rows, rho, lam, T, delay, balance, unc.friction)
+    Phi = balance.layers_along(k_desired, rows["beta"], lam)
+    eb, vb = _certificate_along(Phi, lam, T, surface.order)
+    return k_desired, Phi, eb, vb
 
 
 @dataclass(frozen=True)
@@ -441,24 +455,20 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     >>> bool(d.feasible.all() and np.all(d.certificate <= 0.01))
     True
     """
-    from .bandwidth import bandwidth_limit
     n = uncertainty.n
     need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy()
     if np.any(~np.isfinite(need)) or np.any(need <= 0):
         raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
     _, T, surf, bal = _check_prediction(n, 1.0, period, surface, balance)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
-    t = np.arange(int(np.floor(trajectory.duration / T + 1e-9)) + 1) * T
     unc = resolved_friction(uncertainty, trajectory, T + delay)
-    rows = desired_rows(unc, trajectory, t, eta, bounds, structure)
+    rows = desired_rows(unc, trajectory, tick_times(trajectory.duration, T), eta, bounds, structure)
 
     def certificate(lam):
         try:
-            k_desired, _ = covered_gains(rows, 1.0, lam, T, delay, bal, unc.friction)
+            return _along(rows, unc, lam, T, delay, bal, surf)[2].max(axis=0)
         except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
             return np.full(n, np.inf)
-        return _certificate_along(bal.layers_along(k_desired, rows["beta"], lam), lam, T,
-                                  surf.order)[0].max(axis=0)
 
     hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
     return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,

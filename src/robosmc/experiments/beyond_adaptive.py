@@ -48,11 +48,12 @@ from ..estimation import coordinates
 from ..models import Perturbation, load
 from ..models.third_party import example_robot
 from ..plots import plot_estimated_interval, plot_tracking_errors
-from ..simulation import PayloadChange, Plant, simulate
+from ..simulation import PayloadChange, Plant
 from ..trajectories import Sinusoid
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import Claim, compare, fact
-from .common import run_entry, save_results, write_summary
+from .common import save_results, write_summary
+from .runs import RunSpec, run_specs
 
 LAM, PERIOD, PICKUP, DURATION = 20.0, 1e-3, 2.0, 6.0
 ACCELERATION_MAX = 200.0  # rad/s², the estimator's declared bound on |q̈| (the runs reach about 40)
@@ -157,16 +158,18 @@ def _after(res, key: str = "e") -> np.ndarray:
 def simulate_arm(name: str, made: dict, plant, motion, unc: ModelUncertainty, duration: float):
     """Run every controller: ``(results, run entries, fields)`` with the errors and chattering after the pick-up
     and each certificate's check."""
-    results, runs, fields = {}, [], {"after_pickup": {}, "certificate": {}}
-    for label, ctrl in made.items():
-        res = simulate(plant, ctrl, motion, duration=duration)
-        results[label] = res
-        runs.append(run_entry(f"{name} {label}", res, robot=name, controller=ctrl.name,
-                              params={"declaration": unc.describe(), "bandwidth": LAM, "pickup_time": PICKUP,
-                                      "picked_payload": ARMS[name]["picked"], "delay_samples": 1,
-                                      "trajectory": {"offset": motion.offset, "amplitude": motion.amplitude,
-                                                     "frequency": motion.frequency, "duration": duration}},
-                              settle_time=0.3, payload=ARMS[name]["picked"]))
+    params = {"declaration": unc.describe(), "bandwidth": LAM, "pickup_time": PICKUP,
+              "picked_payload": ARMS[name]["picked"], "delay_samples": 1,
+              "trajectory": {"offset": motion.offset, "amplitude": motion.amplitude, "frequency": motion.frequency,
+                             "duration": duration}}
+    specs = [RunSpec(f"{name} {label}", lambda: plant, lambda ctrl=ctrl: ctrl, motion, duration,
+                     dict(robot=name, controller=ctrl.name, settle_time=0.3, payload=ARMS[name]["picked"]),
+                     params=lambda ctrl: params)
+             for label, ctrl in made.items()]
+    done = run_specs(specs)  # saved by run(), with the arm's kinematics
+    results, runs, fields = {}, [r.entry for r in done], {"after_pickup": {}, "certificate": {}}
+    for label, run in zip(made, done):
+        res = results[label] = run.result
         tau = _after(res, "tau")
         fields["after_pickup"][label] = {
             "max_error": _after(res).max(axis=0).tolist(),

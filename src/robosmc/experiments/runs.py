@@ -51,6 +51,8 @@ class RunSpec:
         Further keywords of :func:`~robosmc.simulation.simulate` (``q0``, ``qd0``, ``on_divergence``).
     model : RobotModel or None
         The robot whose kinematics is saved with the result (``None``: no 3D view).
+    save : bool
+        Whether :func:`run_specs` saves the result (the report draws the saved runs).
     """
 
     name: str
@@ -63,6 +65,7 @@ class RunSpec:
     extra: Callable[[Controller, SimulationResult], dict] | None = None
     simulation: dict = field(default_factory=dict)
     model: RobotModel | None = None
+    save: bool = True
 
 
 @dataclass(frozen=True)
@@ -80,8 +83,8 @@ class Run:
 
 
 def run_specs(specs, out: Path | None = None) -> list[Run]:
-    """Simulate each of ``specs`` in order, make its entry and, with ``out``, save its result
-    (``out/results``, labelled by its name) as soon as it finished.
+    """Simulate each of ``specs`` in order, make its entry and, with ``out``, save its result (``out/results``,
+    labelled by its name; unless its ``save`` is false) as soon as it finished.
 
     Parameters
     ----------
@@ -96,7 +99,7 @@ def run_specs(specs, out: Path | None = None) -> list[Run]:
         result = simulate(spec.plant(), ctrl, spec.trajectory, duration=spec.duration, **spec.simulation)
         extra = spec.extra(ctrl, result) if spec.extra is not None else None
         entry = run_entry(spec.name, result, params=spec.params(ctrl), extra=extra, **spec.entry)
-        if out is not None:
+        if out is not None and spec.save:
             save_results(out, {spec.name: result}, spec.model)
         runs.append(Run(spec, result, entry, ctrl))
     return runs

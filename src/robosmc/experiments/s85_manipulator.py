@@ -43,11 +43,12 @@ from ..controllers import ComputedTorque, SuctionController
 from ..design import appendix_conditions, predict_precision
 from ..models import load
 from ..plots import plot_boundary_layers, plot_tracking_errors
-from ..simulation import Plant, simulate
+from ..simulation import Plant
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
-from .common import run_entry, save_results, write_summary
+from .common import write_summary
+from .runs import RunSpec, run_specs
 
 LAM, PERIOD, REST, SETTLE = 20.0, 1e-3, 0.5, 0.3
 PUMA_TRAJ = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
@@ -148,34 +149,40 @@ def _suction_fields(ctrl, res) -> dict:
             "void_samples": int(sig["certificate_void"].sum())}
 
 
-def _robot_runs(robot: str, spec: dict, draws: int, impossible: dict) -> tuple[list, dict]:
-    """Every controller on every plant of one robot (draws inside the set, one outside); the runs to plot, and
-    those to save (draw 0's plotted ones, and suction exact on every plant)."""
+#: the runs of draw 0 that the figures show
+SHOWN = ("suction exact dynamic", "computed torque", "computed torque + integral")
+
+
+def _robot_specs(robot: str, spec: dict, draws: int, impossible: dict) -> list[RunSpec]:
+    """Every controller on every plant of one robot (draws inside the set, one outside); saved: suction exact on
+    every plant and draw 0's shown runs."""
     unc, traj = spec["unc"], spec["traj"]
     duration = round(traj.duration + REST, 9)
     plants = [(f"draw {i}", unc.sample(np.random.default_rng(i)), False) for i in range(draws)]
     plants.append(("outside the declared set", outside(unc).sample(np.random.default_rng(100)), True))
-    runs, shown, saved = [], {}, {}
+    specs = []
     for plant_label, true, violate in plants:
         k = 3 if violate else 0.8  # the plant's friction against the declared bound
         plant = Plant(true, viscous_friction=k * unc.viscous, coulomb_friction=k * unc.coulomb)
         ctrls, impossible[robot] = controllers(unc, traj, spec["decoupled"])
         for label, ctrl in ctrls.items():
-            res = simulate(plant, ctrl, traj, duration=duration, on_divergence="return")
-            sliding = "s_over_Phi" in res.signals
-            extra = {"plant": plant_label, **(_suction_fields(ctrl, res) if sliding else {})}
-            runs.append(run_entry(
-                f"{robot} | {plant_label} | {label}", res, robot=robot,
-                controller="suction" if sliding else "computed-torque", law=ctrl.balance if sliding else None,
-                params={"controller": ctrl.describe(), "plant": plant.describe(),
-                        "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label},
-                settle_time=SETTLE, outside_declared_bounds=violate, expect_violation=violate, extra=extra))
-            if plant_label == "draw 0" and label in ("suction exact dynamic", "computed torque",
-                                                     "computed torque + integral"):
-                shown[label] = res
-            if label == "suction exact dynamic" or plant_label == "draw 0" and label in shown:
-                saved[f"{robot} | {plant_label} | {label}"] = res
-    return runs, shown, saved
+            sliding = isinstance(ctrl, SuctionController)
+
+            def fields(ctrl, res, plant_label=plant_label, sliding=sliding):
+                return {"plant": plant_label, **(_suction_fields(ctrl, res) if sliding else {})}
+
+            def params(ctrl, plant=plant, true=true, plant_label=plant_label):
+                return {"controller": ctrl.describe(), "plant": plant.describe(),
+                        "true_parameters": true.parameters().tolist(), "seed_or_label": plant_label}
+
+            specs.append(RunSpec(
+                f"{robot} | {plant_label} | {label}", lambda plant=plant: plant, lambda ctrl=ctrl: ctrl, traj,
+                duration, dict(robot=robot, controller="suction" if sliding else "computed-torque",
+                               law=ctrl.balance if sliding else None, settle_time=SETTLE,
+                               outside_declared_bounds=violate, expect_violation=violate),
+                params=params, extra=fields, simulation=dict(on_divergence="return"), model=unc.nominal,
+                save=label == "suction exact dynamic" or (plant_label == "draw 0" and label in SHOWN)))
+    return specs
 
 
 def _claims(runs: list, pointwise: dict) -> dict:
@@ -226,9 +233,9 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
         unc, traj = spec["unc"], spec["traj"]
         pred = predict_precision(unc, traj, bandwidth=LAM, period=PERIOD, duration=round(traj.duration + REST, 9))
         predictions[robot] = {"max_error_bound": pred.max_error_bound.tolist(), "summary": pred.summary()}
-        robot_runs, shown, saved = _robot_runs(robot, spec, draws, impossible)
-        runs += robot_runs
-        save_results(out, saved, unc.nominal)
+        done = run_specs(_robot_specs(robot, spec, draws, impossible), out)
+        runs += [r.entry for r in done]
+        shown = {label: r.result for r in done for label in SHOWN if r.name == f"{robot} | draw 0 | {label}"}
         tag = robot.replace("_", "-")
         plot_tracking_errors(shown, out / f"{tag}_errors.png",
                              title=f"{robot}: errors, draw 0 (dashed: suction certificate Φ/λ)")

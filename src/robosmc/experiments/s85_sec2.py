@@ -41,10 +41,11 @@ import numpy as np
 from ..controllers import SlidingChannel, SlidingController
 from ..design import bandwidth_limit, gain_margin_constants, structural_limit
 from ..plots import plot_sliding_variables, plot_tracking_errors
-from ..simulation import InputMode, NthOrderPlant, SimulationResult, simulate
+from ..simulation import InputMode, NthOrderPlant, SimulationResult
 from ..trajectories import Sinusoid, StateTrajectory
 from .claims import compare, every, fact, some
-from .common import run_entry, save_results, write_summary
+from .common import write_summary
+from .runs import RunSpec, run_specs
 
 A_HAT, ALPHA = 1.0, 0.5
 D_BAR = 0.3
@@ -235,22 +236,25 @@ def _case_fields(c: dict, ch, ctrl, res) -> dict:
     return extra
 
 
-def _case(label: str, c: dict, traj, state) -> tuple:
-    """One case simulated: its result and run entry."""
+def _case(label: str, c: dict, traj, state) -> RunSpec:
+    """One case: the channel's controller, the true system, and its run entry's fields."""
     ch = channel(traj, uncertain_gain=c["gain"], use_v=c["use_v"])
-    ctrl = SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {}))
     true = plant(c["gain"], mode=c.get("mode", True), zeta=c.get("zeta", MODE_ZETA))
-    res = simulate(true, ctrl, state, duration=DURATION, seed=SEED, on_divergence="return")
     system = {"a_hat": A_HAT, "alpha": ALPHA, "d_bar": D_BAR, "v": V, "b_range": list(B_RANGE),
               "theta_d1": f"{AMPLITUDE} sin(2 pi {FREQ} t)", "theta2": "sin(0.5 t)",
               "a(t)": "a_hat + alpha sin(1.3 t)", "b1(t)": "1 + 0.4 sin(0.7 t)",
               "disturbance": BoundedDisturbance(D_BAR, SEED).describe()}
-    entry = run_entry(label, res, robot="s85-eq8" if c["gain"] else "s85-eq5", controller="sliding", law=c["law"],
-                      params={"controller": ctrl.describe(), "plant": true.describe(), "system": system,
-                              "seed": SEED},
-                      settle_time=SETTLE, outside_declared_bounds=bool(c.get("violate", False)),
-                      expect_violation=bool(c.get("violate", False)), extra=_case_fields(c, ch, ctrl, res))
-    return res, entry
+    violate = bool(c.get("violate", False))
+    return RunSpec(
+        label, lambda: true,
+        lambda: SlidingController([ch], bandwidth=c["lam"], period=PERIOD, law=c["law"], **c.get("extra", {})),
+        state, DURATION,
+        dict(robot="s85-eq8" if c["gain"] else "s85-eq5", controller="sliding", law=c["law"], settle_time=SETTLE,
+             outside_declared_bounds=violate, expect_violation=violate),
+        params=lambda ctrl: {"controller": ctrl.describe(), "plant": true.describe(), "system": system,
+                             "seed": SEED},
+        extra=lambda ctrl, res: _case_fields(c, ch, ctrl, res),
+        simulation=dict(seed=SEED, on_divergence="return"))  # a 1-DOF system of the paper's §2: no arm to draw
 
 
 def _claims(runs: list, sweep: dict) -> dict:
@@ -332,11 +336,9 @@ def run(out: Path) -> Path:
     traj = Sinusoid(offset=(0.0,), amplitude=(AMPLITUDE,), frequency=(FREQ,), duration=DURATION)
     state = StateTrajectory((traj,), (2,))
     limit = bandwidth_limit(structural_frequency=MODE_HZ, sampling_rate=1 / PERIOD, delay=0.0)
-    results, runs, sweep = {}, [], damping_sweep()
-    for label, c in CASES.items():
-        results[label], entry = _case(label, c, traj, state)
-        runs.append(entry)
-    save_results(out, results, None)  # a 1-DOF system of the paper's §2: no arm to draw
+    sweep = damping_sweep()
+    done = run_specs([_case(label, c, traj, state) for label, c in CASES.items()], out)
+    results, runs = {r.name: r.result for r in done}, [r.entry for r in done]
     labels = ["x~ (rad)", "x~' (rad/s)"]
     shown = {k: results[k] for k in ("static balance", "dynamic balance (suction)", "time-varying lambda")}
     plot_tracking_errors(shown, out / "errors.png", scale=1.0, labels=labels,

@@ -95,6 +95,38 @@ class MujocoPlant:
             raise ModelError(f"MuJoCo model file {str(self.path)!r} does not exist")
         if integrator not in INTEGRATORS:
             raise InvalidParameter(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+        m = self._compile(mj, perturbation, payload, payload_offset, tip_body)
+        m.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_ACTUATION) | int(mj.mjtDisableBit.mjDSBL_CONTACT)
+        m.opt.integrator = int(getattr(mj.mjtIntegrator, INTEGRATORS[integrator]))
+        if timestep is not None:
+            m.opt.timestep = check_positive("timestep", timestep)
+        if armature is not None:  # rotor inertia the controller may not know
+            m.dof_armature[:] = as_vector("armature", armature, m.nv)
+        if damping is not None:
+            m.dof_damping[:] = as_vector("damping", damping, m.nv)
+        self._mj, self.model, self.data = mj, m, mj.MjData(m)
+        self.integrator = integrator
+        self._n = n = int(m.nv)
+        self.actuators = Actuators.of(n, torque_limits=self._limits(), delay_samples=delay_samples,
+                                      initial_torque=initial_torque, unlimited_joints=True)
+        self.sensors = Sensors.of(n, position_noise=position_noise, velocity_noise=velocity_noise,
+                                  position_quantization=position_quantization)
+        self._noisy, self._quantised = self.sensors.noisy, self.sensors.quantised
+        self.delay_samples, self.initial_torque = self.actuators.delay_samples, self.actuators.initial_torque
+        self.torque_limits = self.actuators.torque_limits
+        self.position_noise, self.velocity_noise = self.sensors.position_noise, self.sensors.velocity_noise
+        self.position_quantization = self.sensors.position_quantization
+        if disturbance is not None and not callable(disturbance):
+            raise InvalidParameter("disturbance must be callable d(t, q, qd, rng) -> (n,)")
+        self.disturbance = disturbance
+        self.max_speed = check_positive("max_speed", max_speed)
+        self.payload = float(payload)
+        self.zero_disturbance = np.zeros(n)
+        self.zero_disturbance.setflags(write=False)
+
+    def _compile(self, mj, perturbation, payload: float, payload_offset, tip_body):
+        """The file read (its missing meshes dropped where the dynamics do not need them), perturbed, with the
+        payload body added, compiled and checked for what the controller's model cannot represent."""
         try:
             spec = mj.MjSpec.from_file(str(self.path))
         except Exception as exc:  # MuJoCo raises ValueError / RuntimeError with its own message
@@ -125,34 +157,8 @@ class MujocoPlant:
                              "represented by the controller's model; remove them")
         if m.nu:
             warnings.warn(f"{self.path.name}: {m.nu} actuators are disabled; torques go to qfrc_applied",
-                          stacklevel=2)
-        m.opt.disableflags |= int(mj.mjtDisableBit.mjDSBL_ACTUATION) | int(mj.mjtDisableBit.mjDSBL_CONTACT)
-        m.opt.integrator = int(getattr(mj.mjtIntegrator, INTEGRATORS[integrator]))
-        if timestep is not None:
-            m.opt.timestep = check_positive("timestep", timestep)
-        if armature is not None:  # rotor inertia the controller may not know
-            m.dof_armature[:] = as_vector("armature", armature, m.nv)
-        if damping is not None:
-            m.dof_damping[:] = as_vector("damping", damping, m.nv)
-        self._mj, self.model, self.data = mj, m, mj.MjData(m)
-        self.integrator = integrator
-        self._n = n = int(m.nv)
-        self.actuators = Actuators.of(n, torque_limits=self._limits(), delay_samples=delay_samples,
-                                      initial_torque=initial_torque, unlimited_joints=True)
-        self.sensors = Sensors.of(n, position_noise=position_noise, velocity_noise=velocity_noise,
-                                  position_quantization=position_quantization)
-        self._noisy, self._quantised = self.sensors.noisy, self.sensors.quantised
-        self.delay_samples, self.initial_torque = self.actuators.delay_samples, self.actuators.initial_torque
-        self.torque_limits = self.actuators.torque_limits
-        self.position_noise, self.velocity_noise = self.sensors.position_noise, self.sensors.velocity_noise
-        self.position_quantization = self.sensors.position_quantization
-        if disturbance is not None and not callable(disturbance):
-            raise InvalidParameter("disturbance must be callable d(t, q, qd, rng) -> (n,)")
-        self.disturbance = disturbance
-        self.max_speed = check_positive("max_speed", max_speed)
-        self.payload = float(payload)
-        self.zero_disturbance = np.zeros(n)
-        self.zero_disturbance.setflags(write=False)
+                          stacklevel=3)
+        return m
 
     @staticmethod
     def _tip(spec, tip_body: str | None = None):
