@@ -79,7 +79,8 @@ def _budget(args):
     from .experiments.budget import Budget
 
     if not (args.max_ticks > 0 and args.max_memory > 0):
-        raise RobosmcError(f"--max-ticks and --max-memory must be > 0, got {args.max_ticks:g}, {args.max_memory:g}")
+        raise RobosmcError(f"--max-ticks and --max-memory must be > 0, got {args.max_ticks:g}, "
+                           f"{args.max_memory:g}")
     return Budget(max_ticks=args.max_ticks, max_memory_gib=args.max_memory)
 
 
@@ -105,7 +106,9 @@ def _design(args) -> int:
 
     if args.precision is not None and min(args.precision) <= 0:
         return _fail(f"--precision must be > 0 rad, got {args.precision}")
-    precision = None if args.precision is None else (args.precision[0] if len(args.precision) == 1 else args.precision)
+    precision = args.precision
+    if precision is not None and len(precision) == 1:
+        precision = precision[0]
     print(design_scenario(load_scenario(args.scenario), precision=precision, budget=_budget(args)))
     return 0
 

@@ -295,7 +295,8 @@ class SetMembershipEstimator:
             if isinstance(d, str):
                 hit = [k for k, lab in enumerate(self.labels) if d in lab]
                 if not hit:
-                    raise InvalidParameter(f"no declared direction is labelled with {d!r}; labels: {list(self.labels)}")
+                    raise InvalidParameter(f"no declared direction is labelled with {d!r}; labels: "
+                                           f"{list(self.labels)}")
                 idx += hit
             elif isinstance(d, (int, np.integer)) and 0 <= d < self._lo.size:
                 idx.append(int(d))
@@ -306,7 +307,8 @@ class SetMembershipEstimator:
 
     # ----- one interval -------------------------------------------------------
     def strips(self, q0, qd0, q1, qd1, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """``(A, L, U)``: the strips ``L <= A x <= U`` of the interval from ``(q0, q̇0)`` to ``(q1, q̇1)`` under the
+        """``(A, L, U)``: the strips ``L <= A x <= U`` of the interval from ``(q0, q̇0)`` to ``(q1, q̇1)``
+        under the
         held torque ``tau``; ``None`` when its mean acceleration exceeds ``acceleration_max``."""
         T = self.period
         reach = self.acceleration_max * T

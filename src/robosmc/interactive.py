@@ -171,7 +171,8 @@ class _Panel:
 
 PANELS = (_Panel("e", "tracking error e (rad); dashed: certificate"), _Panel("s",
                                                                              "sliding variable s; dashed: ±Φ"),
-          _Panel("k", "gain k (N·m)"), _Panel("tau", f"commanded torque τ (N·m); dotted: limits (where reached to {LIMIT_SHOWN:.0%})"))
+          _Panel("k", "gain k (N·m)"), _Panel("tau", f"commanded torque τ (N·m); dotted: limits (where "
+                                                     f"reached to {LIMIT_SHOWN:.0%})"))
 
 
 def _column(a, j: int) -> np.ndarray | None:
@@ -430,7 +431,8 @@ def sweep_figure(points: list[dict], *, x_label: str, title: str, marks: list[di
         xs = sorted({p["x"] for p in ok})
         mean = [float(np.mean([p["y"] for p in ok if p["x"] == x])) for x in xs]
         fig.add_trace(go.Scatter(x=xs, y=mean, mode="lines", name=f"{group} (mean)", legendgroup=group,
-                                 line=dict(color=color), hovertemplate=f"{html.escape(group)}: mean %{{y:.4g}} rad "
+                                 line=dict(color=color), hovertemplate=f"{html.escape(group)}: mean "
+                                                                       f"%{{y:.4g}} rad "
                                  f"at %{{x:.4g}}<extra></extra>"))
         fig.add_trace(go.Scatter(x=[p["x"] for p in ok], y=[p["y"] for p in ok], mode="markers", name=group,
                                  legendgroup=group, showlegend=False, marker=dict(color=color, size=6,
@@ -441,7 +443,8 @@ def sweep_figure(points: list[dict], *, x_label: str, title: str, marks: list[di
             fig.add_trace(go.Scatter(x=[p["x"] for p in bad], y=[top] * len(bad), mode="markers",
                                      name=f"{group}: diverged", legendgroup=group,
                                      marker=dict(color=color, symbol="x", size=9),
-                                     hovertext=[p["text"] for p in bad], hovertemplate="%{hovertext}<extra></extra>"))
+                                     hovertext=[p["text"] for p in bad],
+                                     hovertemplate="%{hovertext}<extra></extra>"))
     for k, m in enumerate(marks or []):  # labels one above the other, so that close marks stay readable
         fig.add_vline(x=m["x"], line=dict(dash="dot", color="gray"))
         fig.add_annotation(x=m["x"], y=1.0 + 0.06 * k, xref="x", yref="paper", yanchor="bottom", showarrow=False,

@@ -78,7 +78,8 @@ class Trajectory(ABC):
     def derivatives(self, t: float, order: int) -> np.ndarray:
         """``[q_d, q̇_d, ..., q_d^(order)]`` at a scalar ``t``, shape ``(order + 1, n)``, order <= 4."""
         if not 0 <= order <= 4:
-            raise InvalidParameter(f"order must be in 0..4 (derivatives up to the fourth are provided), got {order}")
+            raise InvalidParameter(f"order must be in 0..4 (derivatives up to the fourth are provided), got "
+                                   f"{order}")
         return self._derivatives_at(float(t))[: order + 1]
 
     def position(self, t) -> np.ndarray:

@@ -100,7 +100,8 @@ def _link_bounds(model: RobotModel, inertia, armature: float, armature_range):
 
 
 def _link_directions(model: RobotModel, r: np.ndarray, armature: float, arange: np.ndarray):
-    """The directions of :meth:`ModelUncertainty.links`: per joint rotor range, per link θ̂_l, relative armature."""
+    """The directions of :meth:`ModelUncertainty.links`: per joint rotor range, per link θ̂_l, relative
+    armature."""
     n = model.n
     theta = model.parameters()
     P = theta.size
@@ -565,7 +566,8 @@ class ModelUncertainty:
         common = dict(payload=self.payload * f("payload"), payload_offset=self.payload_offset,
                       viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
                       disturbance=self.disturbance * f("disturbance"), extra_torque=self.extra_torque,
-                      file_friction=bool(self.friction.active), friction_margin=self.friction.margin * f("friction"))
+                      file_friction=bool(self.friction.active),
+                      friction_margin=self.friction.margin * f("friction"))
         if isinstance(d, LinkScaling):
             return ModelUncertainty.links(self.loaded, d.inertia * f("links"), armature=d.armature * f("armature"),
                                           armature_range=d.armature_range * f("armature"), **common)

@@ -1,4 +1,5 @@
-"""Controllers: the sampled-controller contract, baselines, sliding laws, and beyond the papers: Slotine–Li adaptive
+"""Controllers: the sampled-controller contract, baselines, sliding laws, and beyond the papers: Slotine–Li
+adaptive
 sliding control, super-twisting, and suction on a set estimated on line."""
 
 from .adaptive import AdaptiveSliding, slotine_li_regressor

@@ -39,7 +39,8 @@ from .base import TrackingController
 
 def slotine_li_regressor(model: RobotModel, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
                          qdd_r: np.ndarray) -> np.ndarray:
-    """``Y`` (n, 11 n) with ``Y @ model.parameters() = R(q) q̈_r + C(q, q̇) q̇_r + g(q)``, ``C`` the Christoffel form.
+    """``Y`` (n, 11 n) with ``Y @ model.parameters() = R(q) q̈_r + C(q, q̇) q̇_r + g(q)``, ``C`` the
+    Christoffel form.
 
     From Pinocchio's regressor ``Y_p(q, v, a)`` (``R a + c(v) + g``, ``c``
     quadratic in ``v``): ``R q̈_r + g = Y_p(q, 0, q̈_r)`` and, ``C(q, a) b``

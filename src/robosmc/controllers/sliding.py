@@ -146,7 +146,8 @@ class SlidingChannel:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.order, (int, np.integer)) and 1 <= self.order <= 3):
-            raise InvalidParameter(f"order must be 1, 2 or 3 (the trajectories give four derivatives), got {self.order!r}")
+            raise InvalidParameter(f"order must be 1, 2 or 3 (the trajectories give four derivatives), got "
+                                   f"{self.order!r}")
         if not isinstance(self.desired, Trajectory) or self.desired.n != 1:
             raise InvalidParameter("desired must be a one-joint Trajectory")
         if not callable(self.f_hat):
@@ -219,7 +220,8 @@ def surface(x_tilde: np.ndarray, lam: float) -> float:
 
 
 def surface_rate_terms(x_tilde: np.ndarray, lam: float, lam_dot: float) -> float:
-    """``Σ_{p=1}^{n-1} C(n-1,p) λ^(p-1) (λ x̃^(n-p) + p λ̇ x̃^(n-p-1))``: ``ṡ - x̃^(n)`` (eq. 31) of one channel."""
+    """``Σ_{p=1}^{n-1} C(n-1,p) λ^(p-1) (λ x̃^(n-p) + p λ̇ x̃^(n-p-1))``: ``ṡ - x̃^(n)`` (eq. 31) of one
+    channel."""
     xt = np.ascontiguousarray(np.asarray(x_tilde, dtype=float).reshape(-1, 1))
     return float(surface_terms(xt, np.array([float(lam)]), np.array([float(lam_dot)]))[1][0])
 

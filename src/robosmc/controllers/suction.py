@@ -269,7 +269,8 @@ class ExactGains:
                             terms=unc.torque_terms, acc=acc)
 
     def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, state) -> np.ndarray:
-        """One tick; returns ``τ`` and updates the controller's running state ``state`` (a :data:`~robosmc.design.tick_state.TICK`).
+        """One tick; returns ``τ`` and updates the controller's running state ``state`` (a
+        :data:`~robosmc.design.tick_state.TICK`).
 
         ``r``: this tick's row of the desired tables, or -1 for the row the
         controller computed off the tick grid

@@ -52,7 +52,8 @@ def super_twisting_gains(L) -> tuple[np.ndarray, np.ndarray]:
 
 def super_twisting_step(s: np.ndarray, v: np.ndarray, k1: np.ndarray, k2: np.ndarray,
                         period: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(w, v⁺)``: the law ``w = -k_1 |s|^½ sgn(s) + v`` now and ``v`` one period on (``v̇ = -k_2 sgn(s)``, Euler).
+    """``(w, v⁺)``: the law ``w = -k_1 |s|^½ sgn(s) + v`` now and ``v`` one period on (``v̇ = -k_2 sgn(s)``,
+    Euler).
 
     Parameters
     ----------

@@ -32,7 +32,8 @@ from .suction import desired_rows, resolved_friction
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
                   "and the motion, not on lambda")
-DELAY_NOTE = "a lower lambda certifies it: the delay's loop gain is linear in lambda (the message names the lambda)"
+DELAY_NOTE = ("a lower lambda certifies it: the delay's loop gain is linear in lambda (the message names the "
+              "lambda)")
 
 
 @dataclass(frozen=True)

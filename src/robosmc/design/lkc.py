@@ -194,7 +194,8 @@ def filter_bound(Kv, Kp, *, kappa: float | None = None, kappa_fraction: float = 
 
 
 def _peak_gain(A: np.ndarray, kappa: float, alpha: float, cond: float, points: int):
-    """``g = sup_t ‖e^{At}‖ e^{κt}`` (8) on a grid to a tail time, refined near the grid maximiser; ``(g, t, e^{At})``."""
+    """``g = sup_t ‖e^{At}‖ e^{κt}`` (8) on a grid to a tail time, refined near the grid maximiser; ``(g, t,
+    e^{At})``."""
     # tail: beyond t_tail, cond(V) e^{-(α-κ)t} <= 1 <= the grid maximum (g >= ‖e^{A 0}‖ = 1)
     t_tail = max(np.log(max(cond, 1.0)) / (alpha - kappa), 10.0 / alpha) if np.isfinite(cond) else 60.0 / alpha
     t = np.linspace(0.0, t_tail, points)
@@ -272,7 +273,8 @@ def check_theorems(N: float, M: float, *, ks: float, ko: float, Delta: float, ga
     hi = ks * (Delta + gamma) / M if M > 0 else np.inf
     t2 = lo / (1 - M) if M < 1 else None
     return TheoremCheck(N=float(N), M=float(M), ko_min=float(lo), ko_max=float(hi), theorem1=bool(lo < ko < hi),
-                        theorem2_ko_min=None if t2 is None else float(t2), theorem2=bool(t2 is not None and ko > t2))
+                        theorem2_ko_min=None if t2 is None else float(t2),
+                        theorem2=bool(t2 is not None and ko > t2))
 
 
 @dataclass(frozen=True)
@@ -354,7 +356,8 @@ class _Tube:
 
 
 def _maximise(tube: _Tube, vals, zs, ks, idx: int, polish: int):
-    """The best sample of quantity ``idx``, polished by Nelder-Mead from the ``polish`` best; ``(value, where)``."""
+    """The best sample of quantity ``idx``, polished by Nelder-Mead from the ``polish`` best; ``(value,
+    where)``."""
     from scipy.optimize import minimize  # lazily: see _peak_gain
     order = np.argsort([-v[idx] for v in vals])
     best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]

@@ -150,7 +150,8 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     --------
     >>> from robosmc.models import load
     >>> unc = ModelUncertainty.links(load("lkc3"), 0.05)
-    >>> k_desired, g, rho = desired_gain(unc, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.full(3, 0.1))
+    >>> k_desired, g, rho = desired_gain(unc, [0.4, -0.1, 0.2], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0,
+    ...                                  np.full(3, 0.1))
     >>> bool(k_desired[0] > 0.05 * 1.0 and rho < 1)
     True
     """

@@ -191,7 +191,8 @@ def estimation_claims(name: str, est, ctrl: EstimatingSuction, unc: ModelUncerta
     claims = {
         f"{name}_estimate_contains_truth": fact(
             c["outside"] == 0 and c["ticks"] > 0,
-            f"truth inside the estimated box at {c['ticks'] - c['outside']} of {c['ticks']} ticks; smallest margin "
+            f"truth inside the estimated box at {c['ticks'] - c['outside']} of {c['ticks']} ticks; smallest "
+            f"margin "
             f"{c['min_margin']:.3g} (in box coordinates) at t = {c['at']:.3g} s", **c),
         f"{name}_estimator_premise": fact(
             d["premise_failures"] == 0 and d["contradictions"] == 0 and d["intervals_used"] > 0,
@@ -201,7 +202,8 @@ def estimation_claims(name: str, est, ctrl: EstimatingSuction, unc: ModelUncerta
             intervals=d["intervals_used"], skipped=d["premise_failures"], contradictions=d["contradictions"]),
         f"{name}_estimating_certificate_holds": fact(
             k["violations"] == 0 and k["fraction"] >= 0.9,
-            f"|e| <= B at {k['certified_ticks'] - (k['violations'] or 0)} of {k['certified_ticks']} certified ticks "
+            f"|e| <= B at {k['certified_ticks'] - (k['violations'] or 0)} of {k['certified_ticks']} "
+            f"certified ticks "
             f"({100 * k['fraction']:.1f}% of the run certified; worst |e|/B {k['worst_ratio']:.3g}; needs >= 90%)",
             **k),
     }
@@ -222,7 +224,8 @@ def comparison_claims(name: str, results: dict, refused: dict, fields: dict, dur
     if "suction, fixed box" in results:
         k = fields["certificate"]["suction, fixed box"]
         claims[f"{name}_fixed_box"] = fact(k["violations"] == 0 and k["certified_ticks"] > 0,
-                                           f"fixed box certifies {100 * k['fraction']:.1f}% of the run; |e| <= B at "
+                                           f"fixed box certifies {100 * k['fraction']:.1f}% of the run; |e| "
+                                           f"<= B at "
                                            f"every certified tick: {k['violations'] == 0}", **k)
     else:
         claims[f"{name}_fixed_box"] = fact("suction, fixed box" in refused,
@@ -260,7 +263,8 @@ def run_arm(name: str, out: Path, duration: float = DURATION) -> tuple[list, dic
     fields["guarantees"] = {label: ("refused: " + refused[label]) if label in refused else GUARANTEES[label]
                             for label in CONTROLLERS}
     plot_tracking_errors(results, out / f"{name}_errors.png",
-                         title=f"{name}: error (solid) and certificate (dashed), payload picked up at {PICKUP:g} s")
+                         title=f"{name}: error (solid) and certificate (dashed), payload picked up at "
+                               f"{PICKUP:g} s")
     return runs, claims, fields, results, model
 
 

@@ -130,7 +130,8 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
 
 
 def build_perturbation(pl: dict, n: int, path: str = "plant") -> Perturbation:
-    """The true robot's perturbation of a ``[plant]`` table: explicit factors, or a seeded draw; with its payload."""
+    """The true robot's perturbation of a ``[plant]`` table: explicit factors, or a seeded draw; with its
+    payload."""
     if pl["random"] is not None:
         rnd = pl["random"]
         g = np.random.default_rng(rnd["seed"])
@@ -227,8 +228,9 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
         ctrl = SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
                                  gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
                                  scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
-                                 structural_frequency=c["structural_frequency"], sampling_delay=c["sampling_delay"],
-                                 vacuous_tolerance=c["vacuous_tolerance"], design=known)
+                                 structural_frequency=c["structural_frequency"],
+                                 sampling_delay=c["sampling_delay"], vacuous_tolerance=c["vacuous_tolerance"],
+                                 design=known)
     except UncertaintyTooLarge as exc:
         refusal = largest_certifiable(unc, traj, period=c["period"], bounds=c["bounds"],
                                       structure=c["structure"] or None, scaling=c["scaling"],

@@ -156,7 +156,8 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
         e = run_entry(f"{name} | {engine} | {surface} | {label}", res, robot=name, controller="suction",
                       law="dynamic", params={"engine": engine, "surface": surface, "plant": label,
                                              "payload": payload, "links": list(pert.mass), "friction": friction},
-                      settle_time=SETTLE, payload=payload, outside_declared_bounds=outside, expect_violation=outside)
+                      settle_time=SETTLE, payload=payload, outside_declared_bounds=outside,
+                      expect_violation=outside)
         e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
         e.update(tightness=tightness(res), engine=engine, surface=surface)
         sim = e["params"].pop("simulation")  # the controller (one per arm and surface) is in the arm's entry
@@ -205,7 +206,8 @@ def _claims(runs: list, arms: dict, tight: dict) -> dict:
     return {
         "zero_violations_inside_declared_set": every(
             (fact(r["violations_while_valid"] == 0 and not r["diverged"], f"{r['name']}: "
-                  f"{r['violations_while_valid']} violations while valid, diverged {r['diverged']}") for r in inside),
+                  f"{r['violations_while_valid']} violations while valid, diverged "
+                  f"{r['diverged']}") for r in inside),
             what="tested in-box runs"),
         "certificate_valid_throughout_inside_declared_set": every(
             (fact(r["certificate_void_from"] is None, f"{r['name']}: void from {r['certificate_void_from']}")

@@ -76,7 +76,8 @@ def run(out: Path) -> Path:
 
     exact, modelled = (max(by[name]["max_error"]) for name in ("computed torque, exact model", "computed torque"))
     claims = {
-        "computed_torque_exact_model_precise": compare(exact, "<", 1e-3, what="exact model: max |e| (rad) vs 1 mrad"),
+        "computed_torque_exact_model_precise": compare(exact, "<", 1e-3, what="exact model: max |e| (rad) "
+                                                                              "vs 1 mrad"),
         "model_error_degrades_computed_torque": compare(
             modelled, ">", exact, margin=10.0, what="max |e|, model errors vs exact model (rad)"),
         "integral_action_reduces_final_error": compare(

@@ -28,7 +28,8 @@ def _table(header, rows, cls=None) -> str:
     body = "".join("<tr>" + "".join(f"<td{' class=' + repr(c[1]) if isinstance(c, tuple) else ''}>"
                                     f"{html.escape(str(c[0] if isinstance(c, tuple) else c))}</td>" for c in row)
                    + "</tr>" for row in rows)
-    return f"<table{' class=' + repr(cls) if cls else ''}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    attribute = " class=" + repr(cls) if cls else ""
+    return f"<table{attribute}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _top(summary: dict) -> list[str]:

@@ -112,8 +112,8 @@ def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Pat
         save_results(out, results, b.model)
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
-    return write_summary(out, sc["name"], list(entries.values()), {}, fields=dict(refused=refused, scenario=sc,
-                                                                                      run_name_parts=["scenario", "controller"]))
+    fields = dict(refused=refused, scenario=sc, run_name_parts=["scenario", "controller"])
+    return write_summary(out, sc["name"], list(entries.values()), {}, fields=fields)
 
 
 def plot_run_figures(results: dict, out: Path, title: str) -> None:
@@ -148,9 +148,12 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
     if ctrl.torque_limits is not None:  # the nominal feedforward alone against the actuators' limits
         peak = np.abs(ctrl.table.tau_d).max(axis=0)
         over = [j + 1 for j in range(ctrl.n) if peak[j] > ctrl.torque_limits[j]]
-        lines.append(f"  torque limits {np.round(ctrl.torque_limits, 4).tolist()} N m; the nominal feedforward peaks "
-                     f"at {np.round(peak, 4).tolist()} N m" + (f": joint(s) {over} exceed them on the desired motion "
-                                                                  f"(the certificate is void there)" if over else ""))
+        lines.append(f"  torque limits {np.round(ctrl.torque_limits, 4).tolist()} N m; the nominal "
+                     f"feedforward peaks "
+                     f"at {np.round(peak, 4).tolist()} N "
+                     f"m" + (f": joint(s) {over} exceed them on the desired motion "
+                                                                  f"(the certificate is void "
+                                                                  f"there)" if over else ""))
     lines.append(f"  gain system: Perron root on the trajectory {ctrl.perron_root_max:.3g} "
                  f"({'admissible' if ctrl.rho == 1 else f'scaled by rho = {ctrl.rho:.3g} (Remark 2)'})")
     lines += ["  " + line for line in pred.summary().splitlines()]
@@ -203,19 +206,23 @@ def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -
                     else f"||s|| <= {ctrl.dead_zone:.4g} rad/s")
             lines.append(f"  adaptive (Slotine-Li): K_D = sqrt(lambda) R(q) sqrt(lambda) (smallest eigenvalue on "
                          f"the motion {ctrl.damping_min:.4g} N m s/rad), dead zone {zone} (max ||d_max|| "
-                         f"{ctrl.torque_bound_max:.4g} N m on the motion), adaptation rate {ctrl.adaptation_rate:g} "
+                         f"{ctrl.torque_bound_max:.4g} N m on the motion), adaptation rate "
+                         f"{ctrl.adaptation_rate:g} "
                          f"1/s; no precision is certified")
         elif isinstance(ctrl, EstimatingSuction):
             first = ("certifies" if ctrl.first_refusal is None
-                     else f"is refused ({ctrl.first_refusal}): a provisional design runs, its ticks void, until the "
+                     else f"is refused ({ctrl.first_refusal}): a provisional design runs, its ticks void, "
+                          f"until the "
                           f"estimated set certifies")
             lines.append(f"  suction on the set estimated on line: the declared set {first}; redesign when a "
-                         f"direction's half-width falls to {ctrl.shrink:g}x, at most every {ctrl.redesign_period:g} s; "
+                         f"direction's half-width falls to {ctrl.shrink:g}x, at most every "
+                         f"{ctrl.redesign_period:g} s; "
                          f"acceleration_max {np.round(ctrl.estimator.acceleration_max, 4).tolist()} rad/s^2; "
                          f"events {list(ctrl.events)}")
         elif isinstance(ctrl, SuperTwisting):
             lines.append(f"  super-twisting: L = {np.round(ctrl.L, 4).tolist()} rad/s^3 (estimated, not bounded), "
-                         f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no precision "
+                         f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no "
+                         f"precision "
                          f"is certified")
         if getattr(ctrl, "bandwidth", None) is not None and not isinstance(ctrl, SuctionController):
             lam = float(np.max(ctrl.bandwidth))

@@ -231,9 +231,10 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
             declared_full = min(max(r, FLOOR), cap_full) if cap_full > 0 else FLOOR
             for d in range(draws):
                 sc = scenario(robot, r, lam, d, declared, declared_full)
-                specs.append({"run_id": run_id(f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", sc), "point": {
-                    "robot": robot, "lambda": lam, "level": r, "declared": declared, "declared_full": declared_full,
-                    "certifiable_full": cap_full}, "draw": d, "seed": d, "scenario": sc})
+                point = {"robot": robot, "lambda": lam, "level": r, "declared": declared,
+                         "declared_full": declared_full, "certifiable_full": cap_full}
+                specs.append({"run_id": run_id(f"{robot}-l{lam:g}-r{i:02d}-d{d:02d}", sc), "point": point,
+                              "draw": d, "seed": d, "scenario": sc})
     out.mkdir(parents=True, exist_ok=True)
     execute(specs, out, workers=workers, resume=resume, progress=False)
     rows = read_table(out).to_pylist()
@@ -326,7 +327,8 @@ def _claims(curves: dict, main: str, levels) -> dict:
 
     return {
         "computed_torque_near_perfect_at_zero": compare(ct[0], "<", su[0], margin=PERFECT_MARGIN,
-                                                        what=f"{main}, zero uncertainty: computed torque vs suction "
+                                                        what=f"{main}, zero uncertainty: computed torque vs "
+                                                             f"suction "
                                                              "mean max |e| (rad)"),
         "crossing_point_exists": fact(alpha is not None,
                                       f"{main}: alpha = {alpha if alpha is None else round(alpha, 4)}",
@@ -339,7 +341,8 @@ def _claims(curves: dict, main: str, levels) -> dict:
         "suction_within_certificate_inside_declared_set": every(cert("suction_within_certificate"),
                                                                 what="in-box levels of every case"),
         "full_design_within_certificate_inside_declared_set": every(cert("full_design_within_certificate"),
-                                                                    what="in-box levels of every case, 6-DOF design"),
+                                                                    what="in-box levels of every case, "
+                                                                         "6-DOF design"),
         "alpha_shrinks_as_lambda_grows": every(
             (compare(b, "<", a, what=f"alpha at {kb} vs {ka}") for (ka, a), (kb, b) in zip(alphas, alphas[1:])),
             what="consecutive bandwidths of the direct-drive arm"),

@@ -247,12 +247,14 @@ def run(out: Path, *, draws: int = 3, states: int = 400) -> Path:
         appendix[robot] = appendix_check(unc, traj, states=states, seed=11)
     table = [{"robot": r["robot"], "plant": r["plant"], "controller": r["name"].split(" | ")[-1],
               "max_error": max(r["max_error"]), "rms_error": float(np.sqrt(np.mean(np.square(r["rms_error"])))),
-              "chattering": r["chattering"], "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
+              "chattering": r["chattering"],
+              "certificate": max(r["predicted_bound"]) if r["predicted_bound"] else None}
              for r in runs]
     claims = {**_claims(runs, pointwise), "appendix_conditions_hold_inside_declared_set": every(
         (fact(a["a7_holds"] and a["a8_smallest_det"] > 0 and a["a10_smallest_det"] > 0 and a["compatible"],
               f"{rb}: {a['states']} states, smallest (A7) minor {a['a7_smallest_minor']:.3g}, det R_hat "
-              f"{a['a8_smallest_det']:.3g}, det(R^-1 R_hat) {a['a10_smallest_det']:.3g}, compatible {a['compatible']}")
+              f"{a['a8_smallest_det']:.3g}, det(R^-1 R_hat) {a['a10_smallest_det']:.3g}, compatible "
+              f"{a['compatible']}")
          for rb, a in appendix.items()), what="robots")}
     return write_summary(out, "s85-manipulator", runs, claims, fields=dict(
         appendix_conditions=appendix, run_name_parts=["robot", "plant", "controller"],

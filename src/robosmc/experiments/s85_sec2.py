@@ -279,7 +279,8 @@ def _claims(runs: list, sweep: dict) -> dict:
                                                      what="range of k_desired vs 30% of its maximum"),
         "dynamic_balance_smaller_error_than_static": compare(
             by["dynamic balance (suction)"]["max_error_after_settle"][0], "<",
-            by["static balance"]["max_error_after_settle"][0], what="max |x~| after settling, dynamic vs static (rad)"),
+            by["static balance"]["max_error_after_settle"][0], what="max |x~| after settling, dynamic vs "
+                                                                    "static (rad)"),
         "switched_law_chatters_much_more": compare(min(switched), ">", max((r["chattering"] for r in layer),
                                                                            default=None),
                                                    margin=10.0, what="chattering, switched laws vs layer laws"),

@@ -77,7 +77,8 @@ CONTROLLER_KEYS = {
     "pd": {**COMMON, **from_signature(PD, {"bandwidth": BANDWIDTH, "period": POSITIVE,
                                            "gravity_compensation": BOOLEAN})},
     "computed-torque": {**COMMON, **from_signature(ComputedTorque, {
-        "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain(), "Ki": Gain()}),
+        "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain(),
+        "Ki": Gain()}),
         "file_friction": Key(BOOLEAN, False, "compensate the robot file's friction (the model's, as known)")},
     "suction": {**COMMON, **from_signature(SuctionController, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
@@ -248,7 +249,8 @@ def _joint_lengths(keys: dict, path: str, table: dict, n: int) -> None:
         elif isinstance(key.check, (Vector, Gain)) and isinstance(v, list):
             if len(v) != n or (v and isinstance(v[0], list) and len(v[0]) != n):
                 shape = f"{len(v)} x {len(v[0])}" if v and isinstance(v[0], list) else f"{len(v)} entries"
-                raise ScenarioError(f"{p}: has {shape}, the robot has {n} joints (give one value, or one per joint)")
+                raise ScenarioError(f"{p}: has {shape}, the robot has {n} joints (give one value, or one "
+                                    f"per joint)")
 
 
 def check_joints(sc: dict, n: int) -> None:
@@ -264,7 +266,8 @@ def check_joints(sc: dict, n: int) -> None:
     if tr["waypoints"] and len(tr["waypoints"][0]) != n:
         raise ScenarioError(f"trajectory.waypoints: points of {len(tr['waypoints'][0])} entries, the robot has "
                             f"{n} joints")
-    if tr["waypoints"] is not None and tr["durations"] is not None and len(tr["durations"]) != len(tr["waypoints"]) - 1:
+    given = tr["waypoints"] is not None and tr["durations"] is not None
+    if given and len(tr["durations"]) != len(tr["waypoints"]) - 1:
         raise ScenarioError(f"trajectory.durations: {len(tr['durations'])} entries for {len(tr['waypoints'])} "
                             f"waypoints (one per segment: {len(tr['waypoints']) - 1})")
 

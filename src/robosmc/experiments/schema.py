@@ -47,7 +47,8 @@ def read_toml(path, what: str) -> dict:
             raise ScenarioError(f"{what} {shown} does not exist (or is not a file)")
         text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{what} {shown}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r})")
+        raise ScenarioError(f"{what} {shown}: not UTF-8 text (byte {exc.start}: "
+                            f"{exc.object[exc.start:exc.start + 1]!r})")
     except (OSError, ValueError) as exc:
         raise ScenarioError(f"{what} {shown}: cannot be read: {getattr(exc, 'strerror', None) or exc}") from exc
     try:
@@ -243,7 +244,8 @@ class Choice(Check):
 
 @dataclass(frozen=True)
 class Key:
-    """One key of a table: its check, its default (``REQUIRED``, ``None`` for absent, or a value) and a line of help."""
+    """One key of a table: its check, its default (``REQUIRED``, ``None`` for absent, or a value) and a line
+    of help."""
 
     check: Check
     default: Any = None

@@ -108,7 +108,8 @@ def load_sweep(path: str | Path) -> dict:
     data = SWEEP("", read_toml(p, "sweep file"))
     runs = data["draws"] * math.prod(len(v) for v in data["axes"].values())
     if runs > MAX_RUNS:  # before anything is expanded (each run is a copy of the scenario)
-        raise ScenarioError(f"draws: {data['draws']} draws x {runs // data['draws']} points = {runs} runs, above the "
+        raise ScenarioError(f"draws: {data['draws']} draws x {runs // data['draws']} points = {runs} runs, "
+                            f"above the "
                             f"{MAX_RUNS} a sweep file may ask for")
     base = load_scenario(p.parent / data["base"])
     return {"name": data["name"] or p.stem, "base": base, "axes": data["axes"], "draws": data["draws"],
@@ -165,8 +166,10 @@ def preflight(specs: list[dict], budget=None) -> None:
         except RobosmcError as exc:
             raise ScenarioError(f"point {s['point']} (run {s['run_id']}): {exc}") from exc
     if total > budget.max_ticks:
-        raise ScenarioError(f"work budget: the sweep's {len(specs)} runs ask for {total:.3g} plant steps in all, above "
-                            f"the limit {budget.max_ticks:.3g} (raise it with --max-ticks, or fewer points or draws)")
+        raise ScenarioError(f"work budget: the sweep's {len(specs)} runs ask for {total:.3g} plant steps in "
+                            f"all, above "
+                            f"the limit {budget.max_ticks:.3g} (raise it with --max-ticks, or fewer points "
+                            f"or draws)")
 
 
 def expand(sweep: dict) -> list[dict]:

@@ -141,4 +141,5 @@ def flagged_runs(summary: dict) -> dict[str, list[str]]:
     runs = summary.get("runs", [])
     return {"undeclared": [f"{r['name']}: {_undeclared(r)}" for r in runs if r.get("undeclared")],
             "vacuous": [f"{r['name']}: joint(s) {[i + 1 for i, v in enumerate(r['vacuous']) if v]} above "
-                        f"{_fmt(r.get('vacuous_tolerance'))} rad" for r in runs if r.get("vacuous") and any(r["vacuous"])]}
+                        f"{_fmt(r.get('vacuous_tolerance'))} "
+                        f"rad" for r in runs if r.get("vacuous") and any(r["vacuous"])]}

@@ -69,7 +69,8 @@ def check_bodies(model: RobotModel) -> None:
     M = model.mass_matrix(pin.neutral(m))
     if not np.linalg.eigvalsh(M).min() > 1e-12 * max(np.abs(M).max(), 1e-300):
         j = int(np.argmin(np.diag(M))) + 1
-        raise ModelError(f"model {model.name!r}, body {_body_name(m, j)!r} (joint {m.names[j]!r}): the joint moves "
+        raise ModelError(f"model {model.name!r}, body {_body_name(m, j)!r} (joint {m.names[j]!r}): the "
+                         f"joint moves "
                          f"no mass or inertia (a singular mass matrix; did the file's <inertial> parse?)")
 
 

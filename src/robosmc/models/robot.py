@@ -91,7 +91,8 @@ class RobotModel:
         elif not m.existFrame(tip):
             raise InvalidParameter(f"tip_frame {tip!r} is not a frame of model {self.name!r}")
         elif m.frames[m.getFrameId(tip)].parentJoint == 0:
-            raise InvalidParameter(f"tip_frame {tip!r} of model {self.name!r} is on the fixed base, not on a moving "
+            raise InvalidParameter(f"tip_frame {tip!r} of model {self.name!r} is on the fixed base, not on "
+                                   f"a moving "
                                    f"body (a payload there would move nothing; e.g. {_last_moving_body(m)!r})")
         object.__setattr__(self, "pin_model", m)
         object.__setattr__(self, "tip_frame", tip)

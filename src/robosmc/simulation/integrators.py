@@ -60,7 +60,8 @@ def rk4(f: RHS, t0: float, x: np.ndarray, h: float, substeps: int = 1, args: tup
 
 @njit(cache=True)
 def _stage(x, a, k):
-    """``x + a k``, a Runge-Kutta stage's argument (one compiled call: NumPy's two temporaries cost more at 1 kHz)."""
+    """``x + a k``, a Runge-Kutta stage's argument (one compiled call: NumPy's two temporaries cost more at 1
+    kHz)."""
     return x + a * k
 
 
@@ -78,8 +79,8 @@ class _TooManyEvaluations(Exception):
 
 
 def solve_ivp_interval(
-    f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12,
-    args: tuple = (), max_evaluations: int = 20_000,
+    f: RHS, t0: float, x: np.ndarray, h: float, *, method: str = "DOP853", rtol: float = 1e-10,
+    atol: float = 1e-12, args: tuple = (), max_evaluations: int = 20_000,
 ) -> np.ndarray:
     """Advance ``x`` from ``t0`` by ``h`` with SciPy's adaptive ``solve_ivp``; ``f(t, x, *args)``.
 

@@ -283,7 +283,8 @@ def _drop_missing_meshes(spec, path: Path, mj) -> tuple[str, ...]:
             body = geom.parent
             if from_geoms or not body.explicitinertial:
                 why = "the file sets inertiafromgeom true" if from_geoms else "the body has no <inertial>"
-                raise ModelError(f"{path.name}: mesh {geom.meshname!r} (file missing) gives body {body.name!r} its "
+                raise ModelError(f"{path.name}: mesh {geom.meshname!r} (file missing) gives body "
+                                 f"{body.name!r} its "
                                  f"inertia ({why}): supply the mesh file, or give the body an <inertial>")
             spec.delete(geom)
     for me in list(spec.meshes):
@@ -293,7 +294,8 @@ def _drop_missing_meshes(spec, path: Path, mj) -> tuple[str, ...]:
 
 
 def _perturb(spec, perturbation) -> None:
-    """Apply a :class:`~robosmc.models.Perturbation`'s link factors to the file's bodies in an ``MjSpec``, in place.
+    """Apply a :class:`~robosmc.models.Perturbation`'s link factors to the file's bodies in an ``MjSpec``, in
+    place.
 
     The body that carries joint k and every body welded to it (no joint of
     its own, below it) get ``mass * f_m`` and inertia ``* f_I`` (about their
@@ -315,7 +317,8 @@ def _perturb(spec, perturbation) -> None:
     for k, b in enumerate(joints):
         welded = _welded(b)
         if welded and perturbation.com[k] != 1.0:
-            raise InvalidParameter(f"perturbation.com[{k}]: joint {k + 1} carries {len(welded) + 1} welded bodies; "
+            raise InvalidParameter(f"perturbation.com[{k}]: joint {k + 1} carries {len(welded) + 1} welded "
+                                   f"bodies; "
                                    "its centre of mass cannot be scaled as one lever")
         for c in [b] + welded:
             if not c.explicitinertial:

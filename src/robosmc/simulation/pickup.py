@@ -18,7 +18,8 @@ from .protocol import Integration, Stepper
 
 @dataclass(frozen=True)
 class PayloadChange:
-    """``before`` over ``[0, time)``, ``after`` over ``[time, ∞)`` (ticks at or after ``time`` integrate ``after``).
+    """``before`` over ``[0, time)``, ``after`` over ``[time, ∞)`` (ticks at or after ``time`` integrate
+    ``after``).
 
     Parameters
     ----------

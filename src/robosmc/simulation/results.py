@@ -267,7 +267,8 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
         effort=float((result.tau**2).sum() * T), chattering=float(tv.sum()),
         chattering_per_joint=[float(x) for x in tv], predicted_bound=predicted, bound_violations=violations,
         layer_violations=layers, diverged=not result.success, diverged_at=result.diverged_at,
-        saturated_ticks=int(result.saturated.sum()), certificate_void_from=void, violations_while_valid=while_valid)
+        saturated_ticks=int(result.saturated.sum()), certificate_void_from=void,
+        violations_while_valid=while_valid)
 
 
 def _void_from(result: SimulationResult, has_certificate: bool) -> float | None:

@@ -166,7 +166,8 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         TAU[k] = tau
         if not _in_range(tau):  # NaN, inf, or so large that the metrics' sums would overflow
             X[k, :n_rec], X[k, n_rec:] = record(t, x, tau, zero)
-            failure, done = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} s", t), \
+            failure, done = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} "
+                             f"s", t), \
                 k + 1
             break
         if delay:

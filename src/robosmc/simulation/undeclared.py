@@ -107,7 +107,8 @@ def _plant_effects(plant) -> dict:
     disturbance = getattr(plant.disturbance, "amplitude_bound", None)
     return {"viscous": viscous, "coulomb": coulomb, "armature": armature, "modes": modes, "lag": lag,
             "quantization": quant, "noise": np.maximum(plant.position_noise, plant.velocity_noise),
-            "limits": plant.torque_limits, "disturbance": disturbance, "has_disturbance": plant.disturbance is not None}
+            "limits": plant.torque_limits, "disturbance": disturbance,
+            "has_disturbance": plant.disturbance is not None}
 
 
 def box_residual(D: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -126,7 +127,8 @@ def box_residual(D: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _outside_set(plant, controller) -> list[Undeclared]:
-    """The plant's inertial parameters outside the declared box (Pinocchio plants; per link, the worst residual)."""
+    """The plant's inertial parameters outside the declared box (Pinocchio plants; per link, the worst
+    residual)."""
     true_model = getattr(plant, "model", None)
     if true_model is None or not hasattr(true_model, "parameters") or not hasattr(controller, "model"):
         return []
