@@ -171,6 +171,36 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
     return lines
 
 
+def _controller_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> list[str]:
+    """What a controller of a scenario's kind guarantees, or why it guarantees nothing (its design lines)."""
+    if isinstance(ctrl, SuctionController):
+        return _suction_lines(ctrl, b, sc, T, lim, modes, precision)
+    if isinstance(ctrl, LKCController):
+        fb = filter_bound(ctrl.Kv, ctrl.Kp)
+        return [f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, epsilon (15) = "
+                f"1e{fb.log10_epsilon:.1f}; L1: ||[e; de]|| <= {fb.l1_state:.4g} gamma, |e_i| <= "
+                f"{fb.l1_error.max():.4g} gamma (gamma = {ctrl.gamma:g})"]
+    if isinstance(ctrl, AdaptiveSliding):
+        zone = ("s^T K_D s <= |s|^T d_max(q, qd)" if ctrl.dead_zone is None
+                else f"||s|| <= {ctrl.dead_zone:.4g} rad/s")
+        return [f"  adaptive (Slotine-Li): K_D = sqrt(lambda) R(q) sqrt(lambda) (smallest eigenvalue on the "
+                f"motion {ctrl.damping_min:.4g} N m s/rad), dead zone {zone} (max ||d_max|| "
+                f"{ctrl.torque_bound_max:.4g} N m on the motion), adaptation rate {ctrl.adaptation_rate:g} 1/s; "
+                f"no precision is certified"]
+    if isinstance(ctrl, EstimatingSuction):
+        first = ("certifies" if ctrl.first_refusal is None else f"is refused ({ctrl.first_refusal}): a "
+                 "provisional design runs, its ticks void, until the estimated set certifies")
+        return [f"  suction on the set estimated on line: the declared set {first}; redesign when a "
+                f"direction's half-width falls to {ctrl.shrink:g}x, at most every {ctrl.redesign_period:g} s; "
+                f"acceleration_max {np.round(ctrl.estimator.acceleration_max, 4).tolist()} rad/s^2; events "
+                f"{list(ctrl.events)}"]
+    if isinstance(ctrl, SuperTwisting):
+        return [f"  super-twisting: L = {np.round(ctrl.L, 4).tolist()} rad/s^3 (estimated, not bounded), "
+                f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no precision is "
+                f"certified"]
+    return []
+
+
 def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -> str:
     """The design numbers of a scenario, as printable text (nothing is simulated).
 
@@ -194,36 +224,7 @@ def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -
                               delay=sc["plant"]["delay_samples"] * T)
         lines.append(f"[{label}] {ctrl.name}, period {T:g} s")
         lines.append(f"  bandwidth limit: {lim.explanation}")
-        if isinstance(ctrl, SuctionController):
-            lines += _suction_lines(ctrl, b, sc, T, lim, modes, precision)
-        elif isinstance(ctrl, LKCController):
-            fb = filter_bound(ctrl.Kv, ctrl.Kp)
-            lines.append(f"  error filter: g = {fb.g:.4g}, kappa = {fb.kappa:.4g}, mu = {fb.mu:.4g}, "
-                         f"epsilon (15) = 1e{fb.log10_epsilon:.1f}; L1: ||[e; de]|| <= {fb.l1_state:.4g} gamma, "
-                         f"|e_i| <= {fb.l1_error.max():.4g} gamma (gamma = {ctrl.gamma:g})")
-        elif isinstance(ctrl, AdaptiveSliding):
-            zone = ("s^T K_D s <= |s|^T d_max(q, qd)" if ctrl.dead_zone is None
-                    else f"||s|| <= {ctrl.dead_zone:.4g} rad/s")
-            lines.append(f"  adaptive (Slotine-Li): K_D = sqrt(lambda) R(q) sqrt(lambda) (smallest eigenvalue on "
-                         f"the motion {ctrl.damping_min:.4g} N m s/rad), dead zone {zone} (max ||d_max|| "
-                         f"{ctrl.torque_bound_max:.4g} N m on the motion), adaptation rate "
-                         f"{ctrl.adaptation_rate:g} "
-                         f"1/s; no precision is certified")
-        elif isinstance(ctrl, EstimatingSuction):
-            first = ("certifies" if ctrl.first_refusal is None
-                     else f"is refused ({ctrl.first_refusal}): a provisional design runs, its ticks void, "
-                          f"until the "
-                          f"estimated set certifies")
-            lines.append(f"  suction on the set estimated on line: the declared set {first}; redesign when a "
-                         f"direction's half-width falls to {ctrl.shrink:g}x, at most every "
-                         f"{ctrl.redesign_period:g} s; "
-                         f"acceleration_max {np.round(ctrl.estimator.acceleration_max, 4).tolist()} rad/s^2; "
-                         f"events {list(ctrl.events)}")
-        elif isinstance(ctrl, SuperTwisting):
-            lines.append(f"  super-twisting: L = {np.round(ctrl.L, 4).tolist()} rad/s^3 (estimated, not bounded), "
-                         f"k1 = {np.round(ctrl.k1, 4).tolist()}, k2 = {np.round(ctrl.k2, 4).tolist()}; no "
-                         f"precision "
-                         f"is certified")
+        lines += _controller_lines(ctrl, b, sc, T, lim, modes, precision)
         if getattr(ctrl, "bandwidth", None) is not None and not isinstance(ctrl, SuctionController):
             lam = float(np.max(ctrl.bandwidth))
             if lam > lim.value:

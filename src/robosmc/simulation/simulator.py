@@ -149,7 +149,6 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     saturate, disturbance = plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
     failure: tuple[str, float] | None = None
-    done = N
     for k in range(N):
         t = t_grid[k]
         try:
@@ -157,8 +156,7 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         except NUMERICAL_FAILURES as exc:  # overflow, a singular or non-finite matrix inside the law
             X[k, :n_rec], X[k, n_rec:] = record(t, x, zero, zero)
             TAU[k] = np.nan
-            failure, done = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}",
-                             t), k + 1
+            failure = (f"simulation diverged at t = {t:.6g} s: the controller failed: {_said(exc)}", t)
             break
         if k == 0 and tau.shape != (n,):
             raise InvalidParameter(f"controller {controller.name!r} returned a torque of shape {tau.shape}, "
@@ -166,9 +164,7 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         TAU[k] = tau
         if not _in_range(tau):  # NaN, inf, or so large that the metrics' sums would overflow
             X[k, :n_rec], X[k, n_rec:] = record(t, x, tau, zero)
-            failure, done = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} "
-                             f"s", t), \
-                k + 1
+            failure = (f"controller returned a non-finite or out-of-range torque {tau} at t = {t:.6g} s", t)
             break
         if delay:
             pending.append(np.array(tau, dtype=float))
@@ -185,12 +181,16 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
         try:
             x = advance(t, x, tau_a, d)
         except NUMERICAL_FAILURES as exc:  # the integrator gave up, or the plant's arithmetic overflowed
-            failure, done = (f"simulation diverged at t = {t:.6g} s: the plant failed: {_said(exc)}", t), k + 1
+            failure = (f"simulation diverged at t = {t:.6g} s: the plant failed: {_said(exc)}", t)
             break
         why = check(x)
         if why is not None:
-            t_fail = (k + 1) * T
-            failure, done = (f"simulation diverged at t = {t_fail:.6g} s: {why}", t_fail), k + 1
+            failure = (f"simulation diverged at t = {(k + 1) * T:.6g} s: {why}", (k + 1) * T)
             break
-    return x, (np.ascontiguousarray(X[:, :n_rec]), np.ascontiguousarray(X[:, n_rec:]), TAU, TAUA,
-               SAT), done, failure
+    done = N if failure is None else k + 1
+    return x, _traces(X, n_rec, TAU, TAUA, SAT), done, failure
+
+
+def _traces(X: np.ndarray, n_rec: int, TAU, TAUA, SAT) -> tuple:
+    """``(q, q̇, τ, τ applied, saturated)`` per tick, ``q`` and ``q̇`` split from the recorded state rows."""
+    return np.ascontiguousarray(X[:, :n_rec]), np.ascontiguousarray(X[:, n_rec:]), TAU, TAUA, SAT
