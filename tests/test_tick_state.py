@@ -243,3 +243,29 @@ def test_the_fallback_of_an_unboundable_state_finishes_the_tick_as_the_compiled_
     assert a["certificate_void"].max() == 0.0 and b["certificate_void"].min() == 1.0
     for key in ("k", "Phi", "precision_bound"):
         np.testing.assert_allclose(b[key], a[key], rtol=1e-9, err_msg=key)
+
+
+def test_set_state_puts_the_bandwidth_filter_in_that_state_too():
+    """``time-varying-lambda``: λ and λ̇ have one owner, the running state, so ``set_state(bandwidth=...,
+    bandwidth_rate=...)`` moves the λ filter too: the next tick's λ is the critically damped filter's step from
+    the state set (an independent ``BandwidthFilter`` put there), not from a copy the filter kept (break-check: a
+    filter with its own state ignores the set λ and λ̇)."""
+    from robosmc.design import BandwidthFilter
+
+    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
+    traj = lkc_trajectory()
+    ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="time-varying-lambda",
+                             lambda_desired=lambda t: 30.0, lambda_break=15.0)
+    for k in range(50):
+        q_d, qd_d, _ = traj.evaluate(k * 1e-3)
+        ctrl.step(k * 1e-3, q_d, qd_d)
+    ctrl.set_state(bandwidth=[24.0, 25.0, 26.0], bandwidth_rate=[1.0, -2.0, 0.5])
+    for k in range(50, 52):
+        q_d, qd_d, _ = traj.evaluate(k * 1e-3)
+        ctrl.step(k * 1e-3, q_d, qd_d)
+    lam = ctrl.signals()["lambda"]
+    np.testing.assert_array_equal(lam[50], [24.0, 25.0, 26.0])  # the tick after set_state runs at the λ set
+    for j, (l0, r0) in enumerate(((24.0, 1.0), (25.0, -2.0), (26.0, 0.5))):
+        ref = BandwidthFilter(15.0, initial=l0, dt=1e-3)
+        ref.state = np.array([l0, r0])
+        assert lam[51, j] == pytest.approx(ref.step(30.0)[0], rel=1e-14), j

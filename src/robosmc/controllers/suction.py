@@ -85,7 +85,6 @@ exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 
 from __future__ import annotations
 
-import copy
 import warnings
 from dataclasses import dataclass, fields, replace
 
@@ -795,7 +794,7 @@ class SuctionController(TrackingController):
                               commands=o.commands.copy(), command_ticks=o.command_ticks.copy(),
                               offgrid=o.offgrid.copy())
         self.tick = other.tick
-        self._filters = copy.deepcopy(other._filters)
+        self._filters = other._filters  # maps (λ, λ̇) -> the next; the state is running.lam, running.lam_dot
         self._layers = other._layers.copy()
         if restart is not None:
             running.phi[:] = np.maximum(running.phi, restart)

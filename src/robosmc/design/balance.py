@@ -329,6 +329,20 @@ class BandwidthFilter:
         self.state = self._Ad @ self.state + self._Bd * float(desired)
         return self.value
 
+    def next(self, bandwidth: float, rate: float, desired: float) -> tuple[float, float]:
+        """``(λ, λ̇)`` one sample after ``(bandwidth, rate)`` with λ_desired held: the same map as :meth:`step`,
+        on a state the caller holds (this filter's own is left alone).
+
+        Parameters
+        ----------
+        bandwidth, rate : float
+            λ (rad/s) and λ̇ (rad/s²) now.
+        desired : float
+            λ_desired over the sample (rad/s).
+        """
+        x = self._Ad @ np.array([bandwidth, rate], dtype=float) + self._Bd * float(desired)
+        return float(x[0]), float(x[1])
+
 
 # ----- the balance of a manipulator's suction controller, chosen once (S85 (22)-(32)) ----------------------
 SHIFT = function_type(F1(F1, F1, F1, F1))  # (λ, Φ, β, k(X_d)) -> k̄ - k
@@ -398,7 +412,7 @@ class StaticBalance:
         return None
 
     def filters(self, bandwidth: np.ndarray):
-        """The per-joint λ filters (none: λ is constant)."""
+        """The per-joint λ filters, maps from one ``(λ, λ̇)`` to the next (none: λ is constant)."""
         return None
 
     def bandwidth_step(self, lam, lam_dot, t, filters):
@@ -464,8 +478,10 @@ class VaryingBandwidth(DynamicBalance):
         return [BandwidthFilter(self.lambda_break or lam, initial=lam, dt=self.period) for lam in bandwidth]
 
     def bandwidth_step(self, lam, lam_dot, t, filters):
+        """``(λ, λ̇)`` at the next tick from the controller's own ``(λ, λ̇)`` (the filters hold no state of theirs:
+        :meth:`BandwidthFilter.next`)."""
         want = np.broadcast_to(np.asarray(self.lambda_desired(t), dtype=float), (lam.size,))
-        new = np.array([f.step(w) for f, w in zip(filters, want)])
+        new = np.array([f.next(lm, ld, w) for f, lm, ld, w in zip(filters, lam, lam_dot, want)])
         return np.ascontiguousarray(new[:, 0]), np.ascontiguousarray(new[:, 1])
 
 
