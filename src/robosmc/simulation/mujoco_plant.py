@@ -111,7 +111,6 @@ class MujocoPlant:
                                       initial_torque=initial_torque, unlimited_joints=True)
         self.sensors = Sensors.of(n, position_noise=position_noise, velocity_noise=velocity_noise,
                                   position_quantization=position_quantization)
-        self._noisy, self._quantised = self.sensors.noisy, self.sensors.quantised
         self.delay_samples, self.initial_torque = self.actuators.delay_samples, self.actuators.initial_torque
         self.torque_limits = self.actuators.torque_limits
         self.position_noise, self.velocity_noise = self.sensors.position_noise, self.sensors.velocity_noise
@@ -222,7 +221,7 @@ class MujocoPlant:
         """Sensor reading ``(q, q̇)`` with noise and quantisation
         (:class:`~robosmc.simulation.sensors.Sensors`)."""
         n = self._n
-        return self.sensors.measure(x[:n], x[n:], rng, self._noisy, self._quantised)
+        return self.sensors.measure(x[:n], x[n:], rng)
 
     def sample_disturbance(self, t, x, rng):
         n = self._n

@@ -89,8 +89,6 @@ class _Layout(NamedTuple):
     n_modes: int  # joints with a structural mode
     lag: bool  # an actuator lag
     friction: bool  # any friction
-    noisy: bool  # sensor noise
-    quantised: bool  # encoder quantisation
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,8 +185,7 @@ class Plant(ODEPlant):
         setattr_(self, "_no_disturbance", _read_only_zeros(n))
         setattr_(self, "_layout", _Layout(
             n, int(self._mode_idx.size), self.actuator_lag > 0,
-            bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0)), sensors.noisy,
-            sensors.quantised))
+            bool(np.any(self.viscous_friction > 0) or np.any(self.coulomb_friction > 0))))
 
     def _set_modes(self, n: int) -> None:
         """The structural modes, checked, and their stiffness, damping and rotor inertia per moded joint."""
@@ -296,9 +293,8 @@ class Plant(ODEPlant):
     def measure(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Sensor reading ``(q, q̇)`` of the link side, with noise and quantisation
         (:class:`~robosmc.simulation.sensors.Sensors`)."""
-        layout = self._layout
-        n = layout.n
-        return self.sensors.measure(x[:n], x[n : 2 * n], rng, layout.noisy, layout.quantised)
+        n = self._layout.n
+        return self.sensors.measure(x[:n], x[n : 2 * n], rng)
 
     def sample_disturbance(self, t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The disturbance torque for the tick at ``t`` (``disturbance(t, q, qd, rng)``)."""
@@ -312,7 +308,7 @@ class Plant(ODEPlant):
 
     def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``ẋ`` for the held actuator command ``tau`` and disturbance ``d`` (time-invariant: ``t`` unused)."""
-        n, m, lag, has_friction, _, _ = self._layout
+        n, m, lag, has_friction = self._layout
         q = x[:n]
         qd = x[n : 2 * n]
         tau_in = x[2 * n + 2 * m :] if lag else tau

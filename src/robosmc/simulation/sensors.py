@@ -9,7 +9,7 @@ engine integrates the arm, and is checked the same way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -43,6 +43,12 @@ class Sensors:
     position_noise: np.ndarray
     velocity_noise: np.ndarray
     position_quantization: np.ndarray
+    noisy: bool = field(init=False)  # some noise is on (computed once: measure runs every tick)
+    quantised: bool = field(init=False)  # some resolution is set
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "noisy", bool(np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0)))
+        object.__setattr__(self, "quantised", bool(np.any(self.position_quantization > 0)))
 
     @classmethod
     def of(cls, n: int, *, position_noise=0.0, velocity_noise=0.0, position_quantization=0.0) -> "Sensors":
@@ -60,23 +66,21 @@ class Sensors:
         return cls(per_joint("position_noise", position_noise, n), per_joint("velocity_noise", velocity_noise, n),
                    per_joint("position_quantization", position_quantization, n))
 
-    @property
-    def noisy(self) -> bool:
-        return bool(np.any(self.position_noise > 0) or np.any(self.velocity_noise > 0))
+    def measure(self, q: np.ndarray, qd: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The reading of the link state ``(q, q̇)``: new arrays.
 
-    @property
-    def quantised(self) -> bool:
-        return bool(np.any(self.position_quantization > 0))
-
-    def measure(self, q: np.ndarray, qd: np.ndarray, rng: np.random.Generator, noisy: bool,
-                quantised: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The reading of the link state ``(q, q̇)``: new arrays. ``noisy``, ``quantised``: :attr:`noisy` and
-        :attr:`quantised`, which a plant computes once."""
+        Parameters
+        ----------
+        q, qd : (n,) arrays
+            The true link state.
+        rng : numpy.random.Generator
+            The run's generator (the noise).
+        """
         n = q.shape[0]
-        if noisy:
+        if self.noisy:
             q = q + self.position_noise * rng.standard_normal(n)
             qd = qd + self.velocity_noise * rng.standard_normal(n)
-        if quantised:
+        if self.quantised:
             res = self.position_quantization
             q = np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
         return q.copy(), qd.copy()
