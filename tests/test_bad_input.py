@@ -322,7 +322,7 @@ def test_a_sweep_pool_worker_ends_with_its_parent(tmp_path):
 
     code = textwrap.dedent("""\
         import os, sys, time
-        from robosmc.experiments.sweep import _end_with_parent
+        from robosmc.experiments.executor import _end_with_parent
         parent = os.getpid()  # as the pool passes it (initargs): read in the child, a late start would see PID 1
         pid = os.fork()
         if pid == 0:

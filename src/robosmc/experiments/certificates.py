@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,7 @@ from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
 from .common import run_entry, save_results, write_summary
+from .executor import dispatch
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
@@ -172,6 +173,11 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     return part
 
 
+def _part(task: tuple, out: Path) -> dict:
+    """:func:`_task` of ``(name, engine, surface, draws, vertices)``."""
+    return _task(*task[:3], out, *task[3:])
+
+
 def clean(r: dict) -> bool:
     """A test of the certificate: nothing undeclared, torque limits aside while they are never reached."""
     return all(u["kind"] == "saturation" and r["saturated_ticks"] == 0 for u in r["undeclared"])
@@ -272,14 +278,8 @@ def _parts(tasks: list, out: Path, workers: int, resume: bool) -> dict:
             done[task[:3]] = part
         else:
             todo.append(task)
-    if workers <= 1:
-        for task in todo:
-            done[task[:3]] = _task(*task[:3], out, *task[3:])
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(_task, *task[:3], out, *task[3:]): task for task in todo}
-            for fut in as_completed(futures):
-                done[futures[fut][:3]] = fut.result()
+    dispatch(partial(_part, out=out), todo, done=lambda task, part: done.__setitem__(task[:3], part),
+             workers=workers)
     return done
 
 

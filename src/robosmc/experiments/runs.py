@@ -5,7 +5,9 @@ duration, and what its ``summary.json`` entry says of the run) and hands
 the list to :func:`run_specs`, which simulates each in order, makes its
 entry (:func:`~robosmc.experiments.common.run_entry`) and saves its result
 under its own label (:func:`~robosmc.experiments.results_io.save_results`):
-a label, its result and its entry cannot come apart.
+a label, its result and its entry cannot come apart. The runs go through
+the executor of sweeps and of the certificate study
+(:func:`~robosmc.experiments.executor.dispatch`), in this process.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from ..models import RobotModel
 from ..simulation import SimulationResult, simulate
 from ..trajectories import Trajectory
 from .common import run_entry
+from .executor import dispatch
 from .results_io import save_results
 
 
@@ -94,15 +97,23 @@ def run_specs(specs, out: Path | None = None) -> list[Run]:
         The output directory; ``None`` saves nothing.
     """
     runs = []
-    for spec in specs:
-        ctrl = spec.controller()
-        result = simulate(spec.plant(), ctrl, spec.trajectory, duration=spec.duration, **spec.simulation)
-        extra = spec.extra(ctrl, result) if spec.extra is not None else None
-        entry = run_entry(spec.name, result, params=spec.params(ctrl), extra=extra, **spec.entry)
+
+    def finished(spec: RunSpec, run: Run) -> None:
         if out is not None and spec.save:
-            save_results(out, {spec.name: result}, spec.model)
-        runs.append(Run(spec, result, entry, ctrl))
+            save_results(out, {spec.name: run.result}, spec.model)
+        runs.append(run)
+
+    dispatch(_simulate, specs, done=finished)  # in this process, in order: a specification holds closures
     return runs
+
+
+def _simulate(spec: RunSpec) -> Run:
+    """One specification simulated, with its entry."""
+    ctrl = spec.controller()
+    result = simulate(spec.plant(), ctrl, spec.trajectory, duration=spec.duration, **spec.simulation)
+    extra = spec.extra(ctrl, result) if spec.extra is not None else None
+    entry = run_entry(spec.name, result, params=spec.params(ctrl), extra=extra, **spec.entry)
+    return Run(spec, result, entry, ctrl)
 
 
 def by_name(runs: list[Run]) -> dict[str, Run]:

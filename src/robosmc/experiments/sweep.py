@@ -33,11 +33,9 @@ import json
 import math
 import os
 import re
-import threading
-import time
 import uuid
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 
 import pyarrow as pa
@@ -48,6 +46,7 @@ from tqdm import tqdm
 from .. import __version__
 from ..errors import RobosmcError
 from ..plots import plot_sweep
+from .executor import dispatch
 from .scenario import ScenarioError, load_scenario, validate
 from .schema import COUNT, REQUIRED, STRING, Check, Key, Num, Table, read_toml
 
@@ -290,21 +289,11 @@ def read_table(out: str | Path) -> pa.Table:
     return pq.read_table(Path(out) / "table", schema=SCHEMA)
 
 
-def _run_and_write(spec: dict, designs: str, table_dir: Path) -> str:
-    """:func:`run_one` then :func:`write_rows`, in a local worker process; returns the run id."""
+def _run_and_write(spec: dict, designs, table_dir: Path) -> str:
+    """:func:`run_one` then :func:`write_rows` (in a local worker process, or this one); returns the run id."""
     run_id, rows = run_one(spec, designs)
     write_rows(table_dir, run_id, rows)
     return run_id
-
-
-def _end_with_parent(parent: int) -> None:
-    """In a pool worker: exit as soon as the process that started it is gone (e.g. killed with SIGKILL)."""
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
 
 
 @contextmanager
@@ -328,7 +317,10 @@ def sweep_lock(out: Path):
 
 def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | None = None,
             resume: bool = False, progress: bool = True) -> int:
-    """Run the specs not yet in ``out/table``; each finished run is written at once. Returns how many ran."""
+    """Run the specs not yet in ``out/table`` (through :func:`~robosmc.experiments.executor.dispatch`); each
+    finished run is written at once. Returns how many ran."""
+    from .designs import DesignCache
+
     table_dir = Path(out) / "table"
     have = done_ids(table_dir)
     if have and not resume:
@@ -336,30 +328,18 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
     todo = [s for s in specs if s["run_id"] not in have]
     folder = str((Path(out) / DESIGNS).resolve())  # the designs every plant of the sweep shares
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="runs", unit="run")
-    if scheduler is not None:
-        from dask.distributed import Client, as_completed as dask_completed
-
-        with Client(scheduler) as client:
-            futures = client.map(run_one, todo, designs=folder, pure=False)
-            for fut in dask_completed(futures):
-                write_rows(table_dir, *fut.result())
-                bar.update()
-    elif workers <= 1:
-        from .designs import DesignCache
-
-        designs = DesignCache(folder)  # one cache in this process: designs are also kept in memory
-        for spec in todo:
-            write_rows(table_dir, *run_one(spec, designs))
+    if scheduler is not None:  # a cluster's workers need not share this disk: the rows are written here
+        def written(spec, result):
+            write_rows(table_dir, *result)
             bar.update()
+
+        dispatch(partial(run_one, designs=folder), todo, done=written, scheduler=scheduler)
     else:
-        # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the
-        # same cores, only counts them
-        with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),
-                                                                                              )) as pool:
-            futures = [pool.submit(_run_and_write, s, folder, table_dir) for s in todo]
-            for fut in as_completed(futures):
-                fut.result()
-                bar.update()
+        # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the same
+        # cores, only counts them; in this process one cache keeps the designs in memory too
+        designs = DesignCache(folder) if workers <= 1 else folder
+        dispatch(partial(_run_and_write, designs=designs, table_dir=table_dir), todo,
+                 done=lambda spec, run_id: bar.update(), workers=workers)
     bar.close()
     return len(todo)
 
