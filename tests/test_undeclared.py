@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -133,3 +135,104 @@ def test_the_box_residual_is_bounded_least_squares_inside_and_outside_the_box():
         # two solvers of one convex problem: the residual (unique) agrees to the solvers' rounding
         np.testing.assert_allclose(box_residual(D, b), ref, atol=1e-9 * (1 + np.abs(b).max()))
     assert 5 <= inside <= 35  # both paths were taken
+
+
+# ----- plants whose parameters cannot be read: MuJoCo's, a user's -----------------------------------------
+# Break-checked: the dynamics check returning nothing fails every "outside" case and the robosmc design case;
+# MuJoCo's rotor inertia left in the bodies' torque fails the in-box test (armature=0.001 then reads as
+# rigid-body dynamics); a MuJoCo scenario's controllers told the URDF instead of the export fail the design
+# case's second assertion (the export's 1e-6 kg m² rods).
+MJCF = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
+
+
+@pytest.fixture(scope="module")
+def mujoco_declared():
+    """A declaration on the MuJoCo file's own model (±5 % on every link, a 0-0.05 kg payload at the tip)."""
+    arm = from_mjcf(MJCF)
+    unc = ModelUncertainty.links(arm, 0.05, payload=0.05)
+    return arm, unc, suction(unc)
+
+
+def dynamics_kinds(plant, ctrl):
+    return kinds(u for u in undeclared(plant, ctrl) if u.kind in ("rigid_body_dynamics", "inertial_parameters"))
+
+
+def test_a_mujoco_plant_inside_the_declared_set_is_not_reported(mujoco_declared):
+    """Vertices of the box (every link at +5 % or -5 %, the payload at either end) and a draw inside: MuJoCo's
+    own dynamics lie in the set, so nothing is reported (the largest unexplained torque measured on the
+    certificate study's arms: 8e-10 of the sampled torques, against the 1e-8 reported)."""
+    from robosmc.models import Perturbation
+
+    arm, unc, ctrl = mujoco_declared
+    for f, payload in [(1.05, 0.05), (0.95, 0.0), (1.05, 0.0), (0.95, 0.05), (1.02, 0.031)]:
+        pert = Perturbation.uniform(3, mass=f, inertia=f)  # the links() box: each link's mass and inertia by one factor
+        assert dynamics_kinds(MujocoPlant(MJCF, perturbation=pert, payload=payload, tip_body=arm.tip_frame),
+                              ctrl) == []
+    # rotor inertia the controller was not told is reported as armature, not as the bodies' dynamics
+    found = kinds(undeclared(MujocoPlant(MJCF, armature=0.001), ctrl))
+    assert found == [("armature", 1), ("armature", 2), ("armature", 3)]
+
+
+@pytest.mark.parametrize("change", ["heavier payload", "payload elsewhere", "a link beyond its factor",
+                                    "lighter link", "centre of mass moved"])
+def test_a_mujoco_plant_outside_the_declared_set_is_named_in_each_direction(mujoco_declared, change):
+    """Each way out of the box is reported as ``rigid_body_dynamics`` (before: nothing, on MuJoCo), and the same
+    plant in the Pinocchio engine is reported too (``inertial_parameters``): the engines agree."""
+    from robosmc.models import Perturbation
+
+    arm, unc, ctrl = mujoco_declared
+    pert, payload, offset = Perturbation.uniform(3), 0.0, (0.0, 0.0, 0.0)
+    if change == "heavier payload":
+        payload = 0.1  # declared 0-0.05 kg
+    elif change == "payload elsewhere":
+        payload, offset = 0.05, (0.05, 0.0, 0.0)  # declared at the tip itself
+    elif change == "a link beyond its factor":
+        pert = Perturbation((1.0, 1.2, 1.0), (1.0,) * 3, (1.0, 1.2, 1.0), (1.0,) * 3)
+    elif change == "lighter link":
+        pert = Perturbation((1.0, 1.0, 0.9), (1.0,) * 3, (1.0, 1.0, 0.9), (1.0,) * 3)
+    else:  # a direction the links() box does not have at all
+        pert = Perturbation((1.0,) * 3, (1.0, 1.0, 1.02), (1.0,) * 3, (1.0,) * 3)
+    mj = MujocoPlant(MJCF, perturbation=pert, payload=payload, payload_offset=offset, tip_body=arm.tip_frame)
+    found = dynamics_kinds(mj, ctrl)
+    assert found and {k for k, _ in found} == {"rigid_body_dynamics"}
+    true = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, payload, offset).apply(arm)
+    assert {k for k, _ in dynamics_kinds(Plant(true), ctrl)} == {"inertial_parameters"}
+
+
+def test_the_issue_case_a_mujoco_payload_twice_the_declared_one_is_reported_by_robosmc_design(tmp_path):
+    """``robosmc design`` on a MuJoCo scenario carrying 0.1 kg against a declared 0-0.05 kg (it printed
+    ``undeclared: none`` before) names the rigid-body dynamics on every joint."""
+    from robosmc.experiments.run import design_scenario
+    from robosmc.experiments.scenario import load_scenario
+
+    example = Path(__file__).parents[1] / "examples" / "mujoco_lkc3.toml"
+    heavy = tmp_path / "heavy.toml"
+    heavy.write_text(example.read_text().replace("payload = 0.03", "payload = 0.1"))
+    report = design_scenario(load_scenario(heavy))
+    suction_part = report.split("[suction]")[1]
+    assert all(f"rigid_body_dynamics on joint {j}" in suction_part for j in (1, 2, 3))
+    # the example's own 0.03 kg is inside the declaration: its controllers are designed from the MuJoCo export
+    # (whose rods carry the 1e-6 kg m² MuJoCo needs), so nothing of the bodies is reported
+    assert "rigid_body_dynamics" not in design_scenario(load_scenario(example)).split("[suction]")[1]
+
+
+def test_a_plant_that_cannot_give_its_dynamics_is_reported_as_not_checked(mujoco_declared):
+    """A plant exposing neither its parameters nor ``rigid_body_torque`` is not passed silently."""
+    arm, unc, ctrl = mujoco_declared
+
+    class Hiding:  # the wrapped object without the members that would let its dynamics be read
+        def __init__(self, inner, hidden):
+            self._inner, self._hidden = inner, hidden
+
+        def __getattr__(self, name):
+            if name in self._hidden:
+                raise AttributeError(name)
+            return getattr(self._inner, name)
+
+    class Opaque(Hiding):
+        @property
+        def model(self):
+            return Hiding(self._inner.model, ("parameters",))
+
+    found = [u for u in undeclared(Opaque(Plant(arm), ("rigid_body_torque",)), ctrl) if u.kind == "rigid_body_dynamics"]
+    assert len(found) == 1 and found[0].joint is None and np.isnan(found[0].plant)

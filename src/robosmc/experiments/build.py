@@ -38,9 +38,18 @@ class Built:
     refused: dict = field(default_factory=dict)
 
 
-def build_robot(r: dict) -> RobotModel:
-    """The robot model of a ``[robot]`` table."""
+def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
+    """The robot model of a ``[robot]`` table; in a MuJoCo scenario of a bundled robot (``plant``'s engine
+    ``"mujoco"``, no ``mujoco_model`` of its own), the bundled MuJoCo export MuJoCo simulates, read by Pinocchio:
+    the export differs from the URDF where MuJoCo needs every body strictly physical (lkc3's rods carry 1e-6
+    kg m² about their axes), and a controller told the URDF would not be told that difference."""
     if r["model"] is not None:
+        if plant is not None and plant["engine"] == "mujoco" and plant["mujoco_model"] is None:
+            from ..models import bundled_path
+
+            export = bundled_path(r["model"]).with_name(f"mujoco_{r['model']}.xml")
+            if export.is_file():  # else the plant is refused, naming the missing export
+                return from_mjcf(export, name=r["model"], tip_frame=r["tip_frame"])
         return load(r["model"], tip_frame=r["tip_frame"])
     loader = from_urdf if r["urdf"] is not None else from_mjcf
     return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
@@ -285,7 +294,7 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
     before any controller tabulates its design. ``designs``: suction designs shared with other scenarios
     (a sweep's other plants; :class:`~robosmc.experiments.designs.DesignCache`)."""
     try:
-        model = build_robot(sc["robot"])
+        model = build_robot(sc["robot"], sc["plant"])
     except RobosmcError as exc:
         raise ScenarioError(f"robot: {exc}") from exc
     check_joints(sc, model.n)

@@ -8,7 +8,7 @@ from .plant import Plant, StructuralMode
 from .protocol import Integration, ODEPlant, SimulatedPlant
 from .results import Metrics, SimulationResult, metrics
 from .simulator import simulate
-from .undeclared import Undeclared, undeclared
+from .undeclared import Undeclared, undeclared, undeclared_in_file
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
@@ -33,5 +33,6 @@ __all__ = [
     "tick_ratios",
     "tick_times",
     "undeclared",
+    "undeclared_in_file",
     "whole_ratio",
 ]

@@ -105,6 +105,7 @@ class MujocoPlant:
         if damping is not None:
             m.dof_damping[:] = as_vector("damping", damping, m.nv)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
+        self._scratch = None  # rigid_body_torque's own MjData, made when first asked
         self.integrator = integrator
         self._n = n = int(m.nv)
         self.actuators = Actuators.of(n, torque_limits=self._limits(), delay_samples=delay_samples,
@@ -209,6 +210,21 @@ class MujocoPlant:
         if self.sensors.noisy or self.sensors.quantised:
             out.update(self.sensors.describe())
         return out
+
+    def rigid_body_torque(self, q, qd, qdd) -> np.ndarray:
+        """``R(q) q̈ + h(q, q̇)`` of the compiled model's bodies: no armature (``dof_armature``), damping,
+        friction loss or applied force; in a scratch ``MjData`` (the run's state is not touched). What
+        :func:`~robosmc.simulation.undeclared.undeclared` compares with the declared set."""
+        mj, m = self._mj, self.model
+        if self._scratch is None:
+            self._scratch = mj.MjData(m)
+        d = self._scratch
+        d.qpos[:], d.qvel[:] = as_vector("q", q, self._n), as_vector("qd", qd, self._n)
+        mj.mj_forward(m, d)
+        M = np.zeros((self._n, self._n))
+        mj.mj_fullM(m, d, M)
+        M[np.diag_indices(self._n)] -= m.dof_armature
+        return M @ as_vector("qdd", qdd, self._n) + d.qfrc_bias
 
     def initial_state(self, q0, qd0=None) -> np.ndarray:
         return np.concatenate(link_state(q0, qd0, self._n))

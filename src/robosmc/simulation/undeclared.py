@@ -14,10 +14,14 @@ lag, torque saturation below the limits the controller knows (it voids its
 certificate where its command exceeds them), sensor noise and quantisation, and an external
 disturbance above the declared bound, joint limits of a MuJoCo plant that the
 desired motion reaches (``joint_limit``: the limit's constraint force then
-acts on the arm), and (Pinocchio plants) true inertial
-parameters outside the declared box (the true parameter vector is not
-``θ̂ + Σ_d c_d w_d φ_d`` for any ``|c_d| <= 1``: a bounded least-squares
-fit, residual beyond rounding). Controllers that declare nothing
+acts on the arm), and true inertial parameters outside the declared box:
+read from a Pinocchio plant (``inertial_parameters``: the true parameter
+vector is not ``θ̂ + Σ_d c_d w_d φ_d`` for any ``|c_d| <= 1``, a bounded
+least-squares fit, residual beyond rounding), and tested through the
+dynamics of any other plant, MuJoCo's or a user's
+(``rigid_body_dynamics``: its ``R(q) q̈ + h(q, q̇)`` at sampled states
+against ``Y(q, q̇, q̈) θ`` over the same box; the payload's mass and
+point and the bodies all enter it; the armature is compared on its own). Controllers that declare nothing
 (PD, computed torque, LKC) are told none of it: every effect is listed.
 """
 
@@ -28,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 #: the kinds of effect :func:`undeclared` reports
-KINDS = ("inertial_parameters", "joint_limit", "viscous_friction", "coulomb_friction", "armature", "delay",
-         "structural_mode", "actuator_lag",
+KINDS = ("inertial_parameters", "rigid_body_dynamics", "joint_limit", "viscous_friction", "coulomb_friction",
+         "armature", "delay", "structural_mode", "actuator_lag",
          "saturation", "sensor_noise", "quantization", "disturbance")
 
 
@@ -46,7 +50,9 @@ class Undeclared:
     plant : float
         The plant's value (its unit: N·m·s/rad, N·m, kg·m², s, Hz, ...); for
         friction and rotor inertia, its deviation from the controller's model;
-        for ``inertial_parameters``, the largest residual of the link's parameters.
+        for ``inertial_parameters``, the largest residual of the link's parameters; for
+        ``rigid_body_dynamics``, the largest torque (N·m) on the joint that no member of the declared set
+        explains at the sampled states (``nan``: the plant could not be checked).
     declared : float
         What the controller declared (0 when nothing).
     """
@@ -57,7 +63,9 @@ class Undeclared:
     declared: float
 
     def to_dict(self) -> dict:
-        return dict(vars(self))
+        """Plain JSON: a value that is not a finite number (an unbounded disturbance, an unchecked plant) is
+        ``None``."""
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in vars(self).items()}
 
     def __str__(self) -> str:
         where = f"joint {self.joint}" if self.joint else "all joints"
@@ -126,19 +134,29 @@ def box_residual(D: np.ndarray, b: np.ndarray) -> np.ndarray:
     return b - D @ x
 
 
-def _outside_set(plant, controller) -> list[Undeclared]:
-    """The plant's inertial parameters outside the declared box (Pinocchio plants; per link, the worst
-    residual)."""
-    true_model = getattr(plant, "model", None)
-    if true_model is None or not hasattr(true_model, "parameters") or not hasattr(controller, "model"):
-        return []
-    theta = true_model.parameters()
+def _declared_box(controller):
+    """``(θ̂, D W)`` of what ``controller`` declared of the links' parameters (the first ``10 n`` of
+    :meth:`~robosmc.models.RobotModel.parameters`; the armature is compared on its own): its set's, or its
+    model's point (``D W = None``)."""
     unc = getattr(controller, "uncertainty", None)
-    nominal = controller.model.parameters() if unc is None else unc.theta
-    if unc is None or unc.weights.size == 0:
-        resid = theta - nominal
-    else:
-        resid = box_residual(unc.directions * unc.weights, theta - nominal)
+    if unc is None:
+        return controller.model.parameters()[: 10 * controller.n], None
+    links = 10 * unc.n
+    return unc.theta[:links], (unc.link_directions * unc.weights if unc.weights.size else None)
+
+
+def _outside_set(plant, controller) -> list[Undeclared]:
+    """The plant's inertial parameters outside the declared box: read from a Pinocchio plant (per link, the
+    worst residual), tested through the dynamics of any other plant that can give them
+    (:func:`_outside_dynamics`)."""
+    if not hasattr(controller, "model"):
+        return []
+    true_model = getattr(plant, "model", None)
+    if true_model is None or not hasattr(true_model, "parameters"):
+        return _outside_dynamics(plant, controller)
+    theta = true_model.parameters()[: 10 * plant.n]
+    nominal, box = _declared_box(controller)
+    resid = theta - nominal if box is None else box_residual(box, theta - nominal)
     n = plant.n
     out = []
     for l in range(n):
@@ -147,6 +165,51 @@ def _outside_set(plant, controller) -> list[Undeclared]:
         if r > 1e-9 * scale:
             out.append(Undeclared("inertial_parameters", l + 1, float(r), 0.0))
     return out
+
+
+#: sampled states of :func:`_outside_dynamics` (each gives n equations in the 11 n parameters: 40 states are
+#: more than three equations per parameter)
+DYNAMICS_SAMPLES = 40
+#: the torque no member of the declared set explains, relative to the largest sampled torque, above which it is
+#: reported: two engines agree to 1e-12 of it (tests/test_mujoco.py), a 1 g payload on a 1 kg arm is 1e-3
+DYNAMICS_RTOL = 1e-8
+
+
+def dynamics_states(controller, samples: int = DYNAMICS_SAMPLES, seed: int = 0):
+    """``(q, q̇, q̈)`` rows, ``(samples, n)`` each, where :func:`_outside_dynamics` compares a plant with the
+    declared set: uniform over the desired motion's range of each joint widened by 0.5 rad, and speeds and
+    accelerations up to the motion's largest plus 1 (rad/s, rad/s²); seeded, so a report is reproducible."""
+    n = controller.n
+    rng = np.random.default_rng(seed)
+    traj = getattr(controller, "trajectory", None)
+    if traj is None:
+        lo, hi, v, a = -np.pi * np.ones(n), np.pi * np.ones(n), np.ones(n), np.ones(n)
+    else:
+        q_d, qd_d, qdd_d = traj.evaluate(np.linspace(0.0, traj.duration, 200))
+        lo, hi = q_d.min(axis=0) - 0.5, q_d.max(axis=0) + 0.5
+        v, a = np.abs(qd_d).max(axis=0) + 1.0, np.abs(qdd_d).max(axis=0) + 1.0
+    return (rng.uniform(lo, hi, (samples, n)), rng.uniform(-v, v, (samples, n)), rng.uniform(-a, a, (samples, n)))
+
+
+def _outside_dynamics(plant, controller) -> list[Undeclared]:
+    """``rigid_body_dynamics``: per joint, the torque of ``plant.rigid_body_torque`` (``R q̈ + h`` of its bodies,
+    no armature or friction) that no links' parameter vector of the declared box explains at the sampled states
+    (:func:`dynamics_states`); the plant's payload (its mass and point) and its bodies' masses, centres and
+    inertias all enter it, and so does a kinematics other than the controller's. A plant that cannot give that
+    torque is reported as not checked (``plant = nan``), never passed."""
+    n = plant.n
+    if not hasattr(plant, "rigid_body_torque"):
+        return [Undeclared("rigid_body_dynamics", None, float("nan"), 0.0)]
+    model = controller.model
+    nominal, box = _declared_box(controller)
+    Q, V, A = dynamics_states(controller)
+    Y = np.vstack([model.regressor(q, v, a)[:, : 10 * n] for q, v, a in zip(Q, V, A)])
+    tau = np.concatenate([plant.rigid_body_torque(q, v, a) for q, v, a in zip(Q, V, A)])
+    b = tau - Y @ nominal
+    resid = (b if box is None else box_residual(Y @ box, b)).reshape(-1, n)
+    worst = np.abs(resid).max(axis=0)
+    tol = DYNAMICS_RTOL * max(np.abs(tau).max(), 1e-12)
+    return [Undeclared("rigid_body_dynamics", j + 1, float(worst[j]), 0.0) for j in range(n) if worst[j] > tol]
 
 
 def _limits_reached(plant, controller) -> list[Undeclared]:
@@ -224,3 +287,42 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
         bound = has["disturbance"] if has["disturbance"] is not None else np.full(plant.n, np.inf)
         above("disturbance", bound, told["disturbance"])
     return out
+
+
+def undeclared_in_file(path, controller, **stated) -> list[Undeclared]:
+    """What a robot known from a model file and a few stated facts has that ``controller`` was not told: the
+    same report as :func:`undeclared`, for a plant robosmc did not build.
+
+    The file (MJCF, or a URDF MuJoCo can compile) is read by MuJoCo, not by Pinocchio, so the report does not
+    share a reader with the controller's model; MuJoCo's rigid-body dynamics are compared with the declared set
+    at sampled states (``rigid_body_dynamics``), its damping, friction loss and armature with the declared
+    friction and rotor inertia.
+
+    Parameters
+    ----------
+    path : str or Path
+        The robot's model file.
+    controller : Controller
+        What was declared.
+    **stated
+        What else is known of the real robot, as :class:`~robosmc.simulation.MujocoPlant` takes it:
+        ``payload`` (kg) and ``payload_offset`` (m, in ``tip_body``'s frame), ``tip_body``, ``armature``,
+        ``damping``, ``delay_samples``, ``perturbation``, ``position_noise``, ...
+
+    Examples
+    --------
+    >>> from robosmc.controllers import SuctionController
+    >>> from robosmc.models import bundled_path, from_mjcf
+    >>> from robosmc.trajectories import lkc_trajectory
+    >>> from robosmc.uncertainty import ModelUncertainty
+    >>> path = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
+    >>> unc = ModelUncertainty.links(from_mjcf(path), 0.05, payload=0.05)
+    >>> ctrl = SuctionController(unc, lkc_trajectory(), bandwidth=20.0, period=1e-3, horizon=0.05)
+    >>> undeclared_in_file(path, ctrl, payload=0.04)
+    []
+    >>> sorted({u.kind for u in undeclared_in_file(path, ctrl, payload=0.2)})
+    ['rigid_body_dynamics']
+    """
+    from .mujoco_plant import MujocoPlant
+
+    return undeclared(MujocoPlant(path, **stated), controller)
