@@ -124,10 +124,15 @@ def test_the_reproduction_computes_its_claims(tmp_path):
     path = beyond_adaptive.run(tmp_path, arms=("lkc3",), duration=4.0)
     s = json.loads(path.read_text())
     expected = {"lkc3_estimate_contains_truth", "lkc3_estimator_premise", "lkc3_estimating_certificate_holds",
-                "lkc3_fixed_box", "lkc3_adaptive_beats_computed_torque", "lkc3_only_estimation_certifies"}
+                "lkc3_fixed_box", "lkc3_adaptive_beats_computed_torque", "lkc3_only_estimation_certifies",
+                "lkc3_estimating_certified_share"}
     assert expected <= set(s["claims"])
     for key in expected - {"lkc3_adaptive_beats_computed_torque"}:
         assert s["claims"][key], s["claim_details"][key]
+    # the share counts a certificate only until a premise fails (issue 25): here only the provisional phases
+    # (the start, the pick-up) are void, the disturbance's jumps absorbed by the sliding condition's margin
+    share = s["claim_details"]["lkc3_estimating_certified_share"]
+    assert [c.split(" at ")[0] for c in share["values"]["void_causes"]] == ["provisional design"] * 2
     assert (tmp_path / "lkc3_payload_interval.png").stat().st_size > 10_000
     lo, hi = s["arms"]["lkc3"]["payload_interval_final"]
     assert lo <= 0.3 <= hi and hi - lo < 0.1
@@ -173,3 +178,60 @@ def test_the_estimator_uses_the_saturated_torque_the_actuators_held():
     S = res.signals
     assert np.all(S["estimate_lower"] <= x + 1e-9) and np.all(x <= S["estimate_upper"] + 1e-9)
     assert ctrl.estimator.contradictions == 0
+
+
+def test_a_certified_redesign_begins_a_new_certificate_one_delay_window_later(tmp_path):
+    """``certificate_restart`` is 1 exactly ``w = 1 + delay`` ticks after each redesign that ends a provisional
+    phase (the first tick whose delay premise compares the new design's commands with its own), never after a
+    redesign from one certified set to the next, and the ticks from there are certified until a premise fails:
+    a provisional start no longer hides them (issue 25)."""
+    from robosmc.simulation import certified_ticks, metrics
+
+    _, unc, motion, plant, _, _ = beyond_adaptive.setting("lkc3", tmp_path, 1.0)
+    ctrl = EstimatingSuction(unc, motion, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0)
+    res = simulate(plant, ctrl, motion, duration=1.0)
+    S = res.signals
+    w = 2
+    g, r = S["guaranteed"][:, 0] > 0, S["redesign"][:, 0] > 0
+    ending_provisional = np.flatnonzero(r & g & ~np.concatenate([[True], g[:-1]]))
+    assert np.any(r & g & np.concatenate([[True], g[:-1]])), "the run should also redesign on a certified set"
+    restarts = np.flatnonzero(S["certificate_restart"][:, 0] > 0)
+    assert ending_provisional.size and restarts.tolist() == (ending_provisional + w).tolist()
+    ok = certified_ticks(res)
+    assert not ok[: restarts[0]].any() and ok[restarts[0]]
+    m = metrics(res)
+    assert m.first_certified_at == pytest.approx(res.t[restarts[0]])
+    assert m.certificate_restarts == restarts.size and m.violations_while_valid == 0
+
+
+def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_end_and_says_so(tmp_path):
+    """The truth leaves the declared set mid-run (1.0 kg picked up at 1 s against a declared 0-0.5 kg, no
+    event declared): the first strip that empties the box is reported (``declaration_contradicted`` from that
+    tick, ``contradicted_at``), the certificate is void from there to the end with that cause (never restarted),
+    the estimate is dropped for the declared box (not kept as a collapsed set), and no tick marked certified
+    violates its bound. Break-checked: ignoring the contradiction (the old behaviour: the direction left as it
+    was, counted) fails every assertion on the flag and the cause."""
+    from dataclasses import replace
+
+    from robosmc.simulation import certified_ticks, metrics
+
+    # beyond-adaptive's lkc3 (certified once its set has shrunk); the truth picks up 1.0 kg at 1 s, unannounced
+    _, unc, motion, plant, _, _ = beyond_adaptive.setting("lkc3", tmp_path, 2.0)
+    heavy = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=1.0).apply(load("lkc3"))
+    plant = replace(plant, after=replace(plant.after, model=heavy), time=1.0)
+    ctrl = EstimatingSuction(unc, motion, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0)
+    res = simulate(plant, ctrl, motion, duration=2.0)
+    assert ctrl.contradicted_at is not None and 1.0 <= ctrl.contradicted_at < 1.1
+    flag = res.signals["declaration_contradicted"][:, 0]
+    k = int(np.argmax(flag > 0))
+    assert res.t[k] == pytest.approx(ctrl.contradicted_at) and flag[k:].all() and not flag[:k].any()
+    ok = certified_ticks(res)
+    assert ok[:k].any() and not ok[k:].any()
+    m = metrics(res)
+    assert m.certificate_void_causes[-1] == {"t": pytest.approx(ctrl.contradicted_at), "joint": None,
+                                            "cause": "declaration_contradicted"}
+    assert m.violations_while_valid == 0
+    lo, hi = res.signals["estimate_lower"][-1], res.signals["estimate_upper"][-1]
+    np.testing.assert_array_equal(lo, -1.0)  # the declared box, not a set the data contradicted
+    np.testing.assert_array_equal(hi, 1.0)
+    assert ctrl.describe()["contradicted_at"] == ctrl.contradicted_at

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .simulation import SimulationResult  # noqa: E402
+from .simulation import SimulationResult, certified_ticks  # noqa: E402
 
 
 def _positive(y: np.ndarray) -> np.ndarray:
@@ -48,8 +48,9 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
     """Joint errors ``q - q_d`` against time, one panel per joint, one line per run.
 
     A controller's ``"precision_bound"`` signal, when recorded, is drawn as a
-    dashed envelope in the same colour, with gaps at its void ticks
-    (``"certificate_void"``: nothing is guaranteed there). ``labels`` names the panels' y axes
+    dashed envelope in the same colour, with gaps where no tick is certified
+    (:func:`~robosmc.simulation.certified_ticks`: a premise failed since the
+    certificate began, so nothing is guaranteed there). ``labels`` names the panels' y axes
     (default ``e1 (unit)``, ``e2 (unit)``, ...).
 
     Parameters
@@ -74,10 +75,11 @@ def plot_tracking_errors(results: Mapping[str, SimulationResult], path: str | Pa
         for i, ax in enumerate(axes):
             ax.plot(r.t, scale * r.e[:, i], color=colour, lw=1.0, label=label)
             bound = r.signals.get("precision_bound")
-            if bound is not None:
-                void = r.signals.get("certificate_void")
-                if void is not None:  # nothing is guaranteed at a void tick: no envelope there
-                    bound = np.where(void[:, :1] > 0, np.nan, bound)
+            certified = certified_ticks(r)
+            if bound is not None and certified is not None:
+                # nothing is guaranteed at a tick that is not certified (a premise failed since the certificate
+                # began): no envelope there
+                bound = np.where(certified[:, None], bound, np.nan)
                 ax.plot(r.t, scale * bound[:, i], color=colour, lw=0.8, ls="--")
                 ax.plot(r.t, -scale * bound[:, i], color=colour, lw=0.8, ls="--")
     for i, ax in enumerate(axes):

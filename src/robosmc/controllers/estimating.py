@@ -153,6 +153,7 @@ class EstimatingSuction(TrackingController):
         self._pending = list(self._event_ticks)
         self._guaranteed = self._first_guaranteed
         self.designs = [(0.0, self.estimator.lower, self.estimator.upper, self._guaranteed)]
+        self.contradicted_at: float | None = None  # when the data falsified the declaration (s)
 
     #: a provisional design halves every half-width at most this many times
     PROVISIONAL_HALVINGS = 6
@@ -186,8 +187,12 @@ class EstimatingSuction(TrackingController):
             return None
         return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
 
-    def _redesign(self, t: float) -> None:
-        new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
+    def _redesign(self, t: float, fallback: bool = False) -> None:
+        """The design for the set known now (``fallback``: the declared box, never certified)."""
+        if fallback:
+            new, guaranteed = self._design_for(self.uncertainty)[0], False
+        else:
+            new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
         old = self._inner
         recorded = old.signals()  # the running design's rows, read once
         restart = None
@@ -212,11 +217,16 @@ class EstimatingSuction(TrackingController):
     def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         k = self.tick
         est = self.estimator
-        if self._previous is not None and k - 1 >= self._blind_until:
+        if self.contradicted_at is None and self._previous is not None and k - 1 >= self._blind_until:
             tau = self._held(k - 1)
             if tau is not None:
+                before = est.contradictions
                 est.update(*self._previous, q, qd, tau)
+                if est.contradictions > before:
+                    return self._contradicted(t, q, qd)
         self._previous = (q.copy(), qd.copy())
+        if self.contradicted_at is not None:
+            return self._advance_inner(t, q, qd, False)
         redesign = False
         # an event at tick e: the command of tick e - d is the first to act on the changed plant
         while self._pending and k >= self._pending[0] - self.delay_samples:
@@ -228,25 +238,71 @@ class EstimatingSuction(TrackingController):
             redesign = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
         if redesign:
             self._redesign(t)
+        return self._advance_inner(t, q, qd, redesign)
+
+    def _advance_inner(self, t: float, q: np.ndarray, qd: np.ndarray, redesign: bool) -> np.ndarray:
+        """The running design's tick, and this controller's own row of signals."""
+        est = self.estimator
         tau = self._inner.advance(t, q, qd)
         self.log.record("estimate_lower", est._lo)  # record copies
         self.log.record("estimate_upper", est._hi)
         self.log.record("redesign", [float(redesign)])
         self.log.record("guaranteed", [float(self._guaranteed)])
+        self.log.record("declaration_contradicted", [float(self.contradicted_at is not None)])
         return tau
+
+    def _contradicted(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """A strip the declared set cannot satisfy: the declaration (or a premise of the estimator:
+        ``acceleration_max``, the friction and disturbance bounds, an exact plant) is falsified by the data. From
+        this tick on nothing is certified (``declaration_contradicted``, ``guaranteed`` 0: the run's certificate
+        is void to its end, never restarted), the estimate is dropped (a box the data contradict may exclude the
+        truth) and the controller runs a provisional design of the declared box, never a collapsed set."""
+        self.contradicted_at = float(t)
+        self.estimator.reset()
+        self._previous = (q.copy(), qd.copy())
+        self._redesign(t, fallback=True)
+        return self._advance_inner(t, q, qd, True)
 
     def signals(self) -> dict[str, np.ndarray]:
         """The running designs' signals end to end (every :class:`SuctionController` signal), with
-        ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign`` and
-        ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there)."""
+        ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign``,
+        ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there) and
+        ``certificate_restart`` (1 where the first certified design after a provisional one begins a new
+        certificate, :meth:`_restarts`; :func:`~robosmc.simulation.certified.certified_ticks`)."""
         parts = self._segments + [self._mark(self._inner.signals(), self._guaranteed)]
         keys = set(parts[0]).intersection(*parts[1:])
         out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
-        return {**out, **super().signals()}
+        own = super().signals()
+        if "redesign" in own and "guaranteed" in own and "s" in out:
+            own["certificate_restart"] = self._restarts(own["redesign"][:, 0], own["guaranteed"][:, 0],
+                                                        out["certificate_void"][:, 0], out["s"], out["Phi"])
+        return {**out, **own}
+
+    def _restarts(self, redesign, guaranteed, void, s, phi) -> np.ndarray:
+        """``(N, 1)``: 1 where the certificate begins again. After a provisional design the first accepted one
+        restarts it (:meth:`_redesign`: Φ raised to cover every ``|s|`` so far, the filter in steady state for
+        it), at the first tick ``k`` at least ``w`` ticks after that redesign (the hold and the delay: before,
+        the commands acting are the old design's) at which no premise failed (the delay premise settles as
+        the new design's commands do) and the measured ``|s| <= Φ`` held at every tick from the redesign to
+        ``k``: the restart's own premise, checked on the data. A redesign from one certified set to the next
+        continues the same certificate (Φ and the filter carried over): no restart."""
+        N, w = redesign.shape[0], 1 + self.delay_samples
+        was = np.concatenate([[1.0], guaranteed[:-1]])  # before each tick
+        inside = np.all(np.abs(s) <= phi * (1 + 1e-9), axis=1)
+        out = np.zeros((N, 1))
+        for r in np.flatnonzero((redesign > 0) & (guaranteed > 0) & (was == 0)):
+            for k in range(r, N):
+                if not inside[k] or guaranteed[k] == 0:
+                    break
+                if k >= r + w and void[k] == 0:
+                    out[k, 0] = 1.0
+                    break
+        return out
 
     def describe(self) -> dict:
         return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),
                 "shrink": self.shrink, "redesign_period": self.redesign_period, "events": list(self.events),
                 "redesigns": len(self.designs) - 1, "first_refusal": self.first_refusal,
+                "contradicted_at": self.contradicted_at,
                 "designs": [{"t": t, "lower": lo.tolist(), "upper": hi.tolist(), "guaranteed": g}
                             for t, lo, hi, g in self.designs]}

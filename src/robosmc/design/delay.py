@@ -32,7 +32,9 @@ The bound is a premise, not a theorem (the feedback's rate outside the
 layer and the error's own acceleration are not bounded here), and the
 controller checks it at every tick against its own commands:
 ``|R̂⁻¹(τ_k - τ_{k-w})| <= δ̄_k`` with ``w = θ/T`` samples; a tick where it
-fails voids the certificate from that tick on (``certificate_void``). The
+fails by more than the sliding condition's margin absorbs
+(:func:`~robosmc.design.suction_core.excess_covered`: ``(I + Q)Δ <= η``)
+voids the certificate from that tick on (``certificate_void``). The
 torque acting before the first command (the plant's initial torque) is
 outside the premise: the first ``w`` ticks are not checked.
 """

@@ -461,6 +461,30 @@ def delay_premise(M_used, tau, commands, ticks, k, dbar):
 
 
 @njit(cache=True)
+def excess_covered(ratio, row, Q, eta):
+    """Whether the hold and delay's excess over ``δ̄`` is absorbed by the sliding condition's margin:
+    ``((I + Q) Δ)_i <= η_i`` for every joint, ``Δ_i = max(0, |δu_i| - δ̄_i)`` (``ratio`` is ``|δu_i| / δ̄_i``,
+    ``row`` is ``δ̄``). The gain covers ``dh_i + η_i`` (:func:`gain_numerator`) and ``δ̄`` enters ``dh`` as
+    ``(I + Q) δ̄`` (rigorous bounds; ``δ̄`` alone for the others, which this bounds from above): an excess
+    within the margin leaves ``s ṡ <= (Φ̇ - η')|s|`` with ``η' >= 0`` outside the layer, so the layer stays
+    invariant and the certificate holds (theory §3.3). ``Q`` empty (the simplified law, whose ``Q`` at the
+    state is not formed): no excess is covered."""
+    n = ratio.shape[0]
+    if Q.shape[0] != n:
+        return False
+    excess = np.empty(n)
+    for i in range(n):
+        excess[i] = max(0.0, ratio[i] - 1.0) * row[i]
+    for i in range(n):
+        acc = excess[i]
+        for j in range(n):
+            acc += Q[i, j] * excess[j]
+        if acc > eta[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def exceeds(tau, limits):
     """Whether some ``|τ_i| > limit_i`` (the actuators would clip the command)."""
     for i in range(tau.shape[0]):
@@ -480,17 +504,19 @@ def command_at(state, k):
 
 
 @njit(cache=True, inline="always")
-def tick_finish(law, k_desired, s, e, M_used, tick, void, state):
+def tick_finish(law, k_desired, s, e, M_used, tick, void, state, Q):
     """After the law: the certificate filter (:func:`~robosmc.design.certificate.layer_advance`), the hold and
-    delay's premise (:func:`delay_premise`; above 1 voids the tick), the torque limits (a command beyond them
-    voids it), the record (:data:`ROW_SIGNALS`), then ``∫e`` and Φ one tick on (the surface's and the balance's
-    steps). ``state``: the controller's :data:`~robosmc.design.tick_state.TICK`, updated in place. Returns ``void``
-    (1.0 when this tick's certificate is void)."""
+    delay's premise (:func:`delay_premise`; above 1 voids the tick unless :func:`excess_covered` by η with this
+    state's ``Q``, empty for the simplified law), the torque limits (a command beyond them voids it), the record
+    (:data:`ROW_SIGNALS`), then ``∫e`` and Φ one tick on (the surface's and the balance's steps). ``state``: the
+    controller's :data:`~robosmc.design.tick_state.TICK`, updated in place. Returns ``void`` (1.0 when this tick's
+    certificate is void)."""
     running, design = state.running, state.design
     phi, lam, tau = running.phi, running.lam, law.tau
     bounds = layer_advance(state.layers, phi)
     change, worst = delay_premise(M_used, tau, running.commands, running.command_ticks, tick, design.dbar)
-    if worst > 1.0:
+    if worst > 1.0 and not excess_covered(change, design.dbar[min(tick, design.dbar.shape[0] - 1)], Q,
+                                          design.eta):
         void = 1.0
     if design.limits.shape[0] > 0 and exceeds(tau, design.limits):
         void = 1.0
@@ -518,7 +544,7 @@ def bounded_tick(q, qd, M_used, h, Q, dh, r, tick, void, state):
     s, u0, _ = tick_surface(design.states, running.int_e, e, ed, running.lam, running.lam_dot, qdd_d)
     law = exact_law(M_used, h, Q, dh, u0, s, running.phi, k_desired, running.lam, design)
     if law.status == DONE or law.status == SCALED:
-        tick_finish(law, k_desired, s, e, M_used, tick, 1.0 if law.status == SCALED else void, state)
+        tick_finish(law, k_desired, s, e, M_used, tick, 1.0 if law.status == SCALED else void, state, Q)
     return law.tau, law.status, law.perron_A
 
 
@@ -602,5 +628,6 @@ def simplified_tick(q, qd, M, h, r, tick, state):
     k = simplified_gains(k_desired, beta, D[7, r], rate_lam_dot, design.rho)
     kbar = k + design.shift(lam, phi, beta, k_desired)
     tau = torque(M_used, h, G, D[6, r], u0, kbar, s, phi)
-    tick_finish(Law(DONE, tau, k, kbar, beta, G, D[8, r], np.nan), k_desired, s, e, M_used, tick, 0.0, state)
+    tick_finish(Law(DONE, tau, k, kbar, beta, G, D[8, r], np.nan), k_desired, s, e, M_used, tick, 0.0, state,
+                np.zeros((0, 0)))
     return tau, DONE, np.nan

@@ -19,16 +19,22 @@ Claims computed from the runs, per arm:
 - ``*_estimator_premise``: the declared ``acceleration_max`` held (no interval
   was skipped) and no strip contradicted the box;
 - ``*_estimating_certificate_holds``: ``|e_i| <= B_i`` at every tick the
-  estimating controller certifies (``certificate_void`` 0), and those ticks are
-  at least 90% of the run;
+  estimating controller certifies (:func:`~robosmc.simulation.certified_ticks`:
+  no premise failed since its certificate began; some tick must be);
+- ``*_estimating_certified_share``: those ticks are at least 90% of the run,
+  with where and why each certificate ended;
 - ``*_fixed_box``: the fixed-box suction either certifies (and its certificate
   holds at every certified tick) or is refused with its reason;
+  ``*_fixed_box_certified_share`` (where it certifies): at least 90% of the
+  run, with where and why the certificate ended;
 - ``panda_estimating_certificate_tighter``: over the last second, the
   estimating controller's certificate is at least 5x smaller than the fixed
   box's (the median over joints of the ratio of their largest bounds; every
-  joint's ratio is written);
+  joint's ratio is written); false where the estimating bound is not
+  certified at every tick of that second;
 - ``lkc3_only_estimation_certifies``: on the LKC arm the fixed box is refused
-  and the estimating controller certifies most of the run;
+  and the estimating controller certifies (with no violation at its certified
+  ticks);
 - ``*_adaptive_beats_computed_torque``: over the last second (the payload
   picked up 3 s before), the adaptive controller's worst error is below
   computed torque's.
@@ -48,7 +54,7 @@ from ..estimation import coordinates
 from ..models import Perturbation, load
 from ..models.third_party import example_robot
 from ..plots import plot_estimated_interval, plot_tracking_errors
-from ..simulation import PayloadChange, Plant
+from ..simulation import PayloadChange, Plant, certified_ticks, void_causes
 from ..trajectories import Sinusoid
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import Claim, compare, fact
@@ -90,10 +96,15 @@ def setting(name: str, out: Path, duration: float = DURATION):
     def disturbance(t, q, qd, rng):  # a square wave at the declared bound, a phase per joint
         return bound * np.sign(np.sin(7.0 * t + np.arange(n)))
 
+    q0, qd0, qdd0 = motion.evaluate(0.0)
+
     def plant(m):
+        # before the run a loop held the arm on the motion: the torque acting until the first command arrives
+        # (one sample of delay) is the true rigid body's at the motion's start, not zero (a zero torque drops the
+        # arm for a tick, a jump the delay premise does not cover: the certificate would be void from 2 ms)
         return Plant.from_file(m, viscous_friction=m.viscous_friction + cfg["viscous"],
                                coulomb_friction=m.coulomb_friction + cfg["coulomb"], delay_samples=1,
-                               disturbance=disturbance)
+                               disturbance=disturbance, initial_torque=m.inverse_dynamics(q0, qd0, qdd0))
 
     return model, unc, motion, PayloadChange(plant(before), plant(after), PICKUP), before, after
 
@@ -119,15 +130,16 @@ def controllers(unc: ModelUncertainty, motion) -> tuple[dict, dict]:
 
 
 def certificate_check(res) -> dict:
-    """``|e| <= B`` at the certified ticks: counts, the worst ratio, the certified fraction."""
+    """``|e| <= B`` at the certified ticks (:func:`~robosmc.simulation.certified_ticks`: no premise failed since
+    the certificate began): counts, the worst ratio, the certified fraction."""
     S = res.signals
     if "precision_bound" not in S:
-        return {"certified_ticks": 0, "fraction": 0.0, "violations": None, "worst_ratio": None}
-    ok = S["certificate_void"][:, 0] == 0
+        return {"certified_ticks": 0, "fraction": 0.0, "violations": None, "worst_ratio": None, "void_causes": []}
+    ok = certified_ticks(res)
     e, B = np.abs(res.e[ok]), S["precision_bound"][ok]
     ratio = float((e / B).max()) if ok.any() else None
     return {"certified_ticks": int(ok.sum()), "fraction": float(ok.mean()), "violations": int(np.sum(e > B)),
-            "worst_ratio": ratio}
+            "worst_ratio": ratio, "void_causes": [str(c) for c in void_causes(res)]}
 
 
 def containment(res, ctrl: EstimatingSuction, unc: ModelUncertainty, before, after) -> dict:
@@ -201,11 +213,14 @@ def estimation_claims(name: str, est, ctrl: EstimatingSuction, unc: ModelUncerta
             f"mean acceleration {float(np.abs(np.diff(est.qd, axis=0)).max() / PERIOD):.3g} rad/s^2",
             intervals=d["intervals_used"], skipped=d["premise_failures"], contradictions=d["contradictions"]),
         f"{name}_estimating_certificate_holds": fact(
-            k["violations"] == 0 and k["fraction"] >= 0.9,
+            k["violations"] == 0 and k["certified_ticks"] > 0,
             f"|e| <= B at {k['certified_ticks'] - (k['violations'] or 0)} of {k['certified_ticks']} "
-            f"certified ticks "
-            f"({100 * k['fraction']:.1f}% of the run certified; worst |e|/B {k['worst_ratio']:.3g}; needs >= 90%)",
-            **k),
+            f"certified ticks (worst |e|/B {k['worst_ratio']:.3g})" if k["certified_ticks"] else
+            "empty selection: no tick certified, nothing was tested", **k),
+        f"{name}_estimating_certified_share": fact(
+            k["fraction"] >= 0.9,
+            f"{100 * k['fraction']:.1f}% of the run certified (needs >= 90%); the certificate ended: "
+            f"{'; '.join(k['void_causes']) or 'never'}", **k),
     }
     lo, hi = payload_interval(est, unc)
     m_true = np.where(est.t < PICKUP, 0.0, ARMS[name]["picked"])
@@ -227,6 +242,9 @@ def comparison_claims(name: str, results: dict, refused: dict, fields: dict, dur
                                            f"fixed box certifies {100 * k['fraction']:.1f}% of the run; |e| "
                                            f"<= B at "
                                            f"every certified tick: {k['violations'] == 0}", **k)
+        claims[f"{name}_fixed_box_certified_share"] = fact(
+            k["fraction"] >= 0.9, f"{100 * k['fraction']:.1f}% of the run certified (needs >= 90%); the "
+            f"certificate ended: {'; '.join(k['void_causes']) or 'never'}", **k)
     else:
         claims[f"{name}_fixed_box"] = fact("suction, fixed box" in refused,
                                            f"fixed box refused: {refused.get('suction, fixed box', '?')}")
@@ -237,10 +255,17 @@ def comparison_claims(name: str, results: dict, refused: dict, fields: dict, dur
         ratio = Bf / Be
         fields["certificate_ratio_per_joint"] = ratio.tolist()
         fields["certificate_last_second"] = {"fixed": Bf.tolist(), "estimating": Be.tolist()}
-        claims[f"{name}_estimating_certificate_tighter"] = compare(
-            float(np.median(ratio)), ">", 1.0, margin=5.0,
-            what=f"median over joints of (fixed box's / estimating's largest bound in the last second); per joint "
-                 f"{np.round(ratio, 2).tolist()}")
+        held = certified_ticks(est)[last]
+        if held.all():
+            claims[f"{name}_estimating_certificate_tighter"] = compare(
+                float(np.median(ratio)), ">", 1.0, margin=5.0,
+                what=f"median over joints of (fixed box's / estimating's largest bound in the last second); per "
+                     f"joint {np.round(ratio, 2).tolist()}")
+        else:  # a bound not certified is no certificate, however small
+            claims[f"{name}_estimating_certificate_tighter"] = fact(
+                False, f"the estimating controller's bound is certified at {100 * held.mean():.1f}% of the last "
+                       f"second's ticks: no certificate to compare (its stated bound is "
+                       f"{np.round(ratio, 2).tolist()} times smaller per joint)", ratio=ratio.tolist())
     if "computed torque" in results and "adaptive" in results:
         last = [float(np.abs(results[k].e[results[k].t >= duration - 1.0]).max()) for k in ("adaptive",
                                                                                              "computed torque")]
@@ -282,9 +307,10 @@ def run(out: Path, *, arms=("lkc3", "panda"), duration: float = DURATION) -> Pat
         f = fields["lkc3"]
         k = f["certificate"].get("suction, estimating", {"fraction": 0.0})
         claims["lkc3_only_estimation_certifies"] = fact(
-            "suction, fixed box" in f["refused"] and k["fraction"] >= 0.9,
+            "suction, fixed box" in f["refused"] and k.get("certified_ticks", 0) > 0 and k.get("violations") == 0,
             f"fixed box refused: {'suction, fixed box' in f['refused']}; the estimating controller certifies "
-            f"{100 * k['fraction']:.1f}% of the run (needs >= 90%)")
+            f"{100 * k['fraction']:.1f}% of the run, {k.get('violations')} violations at its certified ticks "
+            f"(how much of the run: lkc3_estimating_certified_share)")
     return write_summary(out, "beyond-adaptive", runs, claims,
                          fields=dict(bandwidth=LAM, period=PERIOD, pickup_time=PICKUP, duration=duration,
                                      acceleration_max=ACCELERATION_MAX, arms=fields))

@@ -74,6 +74,23 @@ def _undeclared(r: dict) -> str:
     return "; ".join(f"{k} {_joints(sorted(set(js)))}" if js else k for k, js in kinds.items()) or "none"
 
 
+def _certified(r: dict) -> str:
+    """A run's certificate in words: ``"certified 100% of the ticks, 0 violations at certified ticks"``, or with
+    where it ended: ``"...; void from t = 0.47 s: saturation on joint 2"`` (``-``: no certificate)."""
+    share = r.get("certified_share")
+    if share is None:
+        return "-"
+    text = f"certified {100 * share:.3g}% of the ticks, {r.get('violations_while_valid', 0)} violations at " \
+           f"certified ticks"
+    causes = r.get("certificate_void_causes") or []
+    if causes:
+        c = causes[0]
+        where = f" on joint {c['joint']}" if c.get("joint") else ""
+        more = f" (and {len(causes) - 1} later)" if len(causes) > 1 else ""
+        text += f"; void from t = {_fmt(c['t'])} s: {c['cause'].replace('_', ' ')}{where}{more}"
+    return text
+
+
 #: rows of the runs table in a report (every run: ``runs.csv``)
 RUN_ROWS = 200
 
@@ -91,7 +108,8 @@ def run_columns(summary: dict) -> list[str]:
     entry of the error lists, e.g. rad and rad/s for an n-th order system's derivatives)."""
     unit = ", ".join(summary.get("error_units") or ["rad"])
     return _name_columns(summary) + [f"max error ({unit})", f"certificate ({unit})", "bound violations",
-                                     "layer exits", "undeclared effects", "chattering (N·m/s)", "diverged"]
+                                     "certified", "layer exits", "undeclared effects", "chattering (N·m/s)",
+                                     "diverged"]
 
 
 def run_rows(summary: dict, limit: int | None = RUN_ROWS) -> list[tuple[str, ...]]:
@@ -101,7 +119,8 @@ def run_rows(summary: dict, limit: int | None = RUN_ROWS) -> list[tuple[str, ...
     for r in summary.get("runs", [])[:limit]:
         parts = str(r["name"]).split(" | ", k - 1)
         rows.append((*parts, *[""] * (k - len(parts)), _fmt(r.get("max_error")), _certificate(r),
-                     str(r.get("bound_violations")), str(r.get("layer_violations", "-")), _undeclared(r),
+                     str(r.get("bound_violations")), _certified(r), str(r.get("layer_violations", "-")),
+                     _undeclared(r),
                      _fmt(r.get("chattering")), str(r.get("diverged"))))
     return rows
 

@@ -1,5 +1,6 @@
 """Simulation: plant, unmodeled dynamics, sampled-data scheduler, integrators, results."""
 
+from .certified import VoidCause, certified_ticks, void_causes
 from .integrators import rk4, solve_ivp_interval
 from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
@@ -13,6 +14,9 @@ from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
     "InputMode",
+    "VoidCause",
+    "certified_ticks",
+    "void_causes",
     "Integration",
     "ODEPlant",
     "PayloadChange",

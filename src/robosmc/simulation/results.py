@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .certified import broken_ticks, certified_ticks, restart_ticks, void_causes
 
 _ARRAYS = ("t", "q", "qd", "q_d", "qd_d", "tau", "tau_applied", "saturated")
 
@@ -184,7 +185,23 @@ class Metrics:
         saturated tick, or the first tick the controller marked void; ``None``
         if never (or no certificate).
     violations_while_valid : int
-        ``bound_violations`` counted only before ``certificate_void_from``.
+        Samples (the whole run, the transient too) where some ``|e_i|``
+        exceeded its bound at a tick the run certifies (:func:`~robosmc.simulation.certified.certified_ticks`:
+        no premise failed since the certificate last began); 0 inside the
+        declared set.
+    certified_share : float or None
+        The share of the samples after settling that are certified (``None``:
+        no certificate; 0.0 when no sample is after settling).
+    certified_share_end : float or None
+        The same over the last fifth of the run.
+    first_certified_at : float or None
+        The first certified tick (s).
+    certificate_restarts : int
+        How many times a new certificate began after the first tick (an
+        estimating controller's redesigns on a certified set).
+    certificate_void_causes : list of dict
+        Each certificate's end, ``{t, joint, cause}`` (:class:`~robosmc.simulation.certified.VoidCause`), in
+        time order.
     """
 
     max_error: list | None
@@ -203,6 +220,11 @@ class Metrics:
     saturated_ticks: int = 0
     certificate_void_from: float | None = None
     violations_while_valid: int = 0
+    certified_share: float | None = None
+    certified_share_end: float | None = None
+    first_certified_at: float | None = None
+    certificate_restarts: int = 0
+    certificate_void_causes: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """Plain JSON fields (``layer_violations`` only where there are layers)."""
@@ -254,8 +276,7 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
         predicted = [float(x) for x in bound[after].max(axis=0)]
         violations = int(np.any(np.abs(e[after]) > bound[after], axis=1).sum())
     void = _void_from(result, bound is not None)
-    valid = after & (t < void) if void is not None else after
-    while_valid = int(np.any(np.abs(e[valid]) > bound[valid], axis=1).sum()) if predicted is not None else 0
+    cert = _certificate(result, after, bound if bound is not None and bound.shape == e.shape else None)
     ratio = result.signals.get("s_over_Phi")
     # a sliding controller's layers: |s_i| > Φ_i after settling means the declared uncertainty did not hold
     layers = int(np.any(np.abs(ratio[after]) > 1.0, axis=1).sum()) if ratio is not None and \
@@ -267,16 +288,28 @@ def metrics(result: SimulationResult, *, settle_time: float = 0.0) -> Metrics:
         effort=float((result.tau**2).sum() * T), chattering=float(tv.sum()),
         chattering_per_joint=[float(x) for x in tv], predicted_bound=predicted, bound_violations=violations,
         layer_violations=layers, diverged=not result.success, diverged_at=result.diverged_at,
-        saturated_ticks=int(result.saturated.sum()), certificate_void_from=void,
-        violations_while_valid=while_valid)
+        saturated_ticks=int(result.saturated.sum()), certificate_void_from=void, **cert)
 
 
 def _void_from(result: SimulationResult, has_certificate: bool) -> float | None:
     """The first tick at which a certificate stops holding: saturation, or the controller's own void flag."""
     if not has_certificate:
         return None
-    flags = result.saturated > 0
-    marked = result.signals.get("certificate_void")
-    if marked is not None and marked.shape[0] == flags.shape[0]:
-        flags = flags | (marked[:, 0] > 0)
+    flags = broken_ticks(result)
     return float(result.t[np.argmax(flags)]) if flags.any() else None
+
+
+def _certificate(result: SimulationResult, after: np.ndarray, bound: np.ndarray | None) -> dict:
+    """The metrics of the certified ticks (:func:`~robosmc.simulation.certified.certified_ticks`)."""
+    ok = certified_ticks(result) if bound is not None else None
+    if ok is None:
+        return {"violations_while_valid": 0}
+    t, e = result.t, result.e
+    late = t >= t[0] + 0.8 * (t[-1] - t[0]) if t.size else after
+    share = (lambda m: float(ok[m].mean()) if m.any() else 0.0)
+    counted = ok  # every certified tick, the transient's too: the bound is stated at every tick
+    return {"violations_while_valid": int(np.any(np.abs(e[counted]) > bound[counted], axis=1).sum()),
+            "certified_share": share(after), "certified_share_end": share(late),
+            "first_certified_at": float(t[np.argmax(ok)]) if ok.any() else None,
+            "certificate_restarts": int(restart_ticks(result)[1:].sum()),
+            "certificate_void_causes": [c.to_dict() for c in void_causes(result)]}
