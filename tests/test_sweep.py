@@ -181,3 +181,29 @@ def test_a_dask_cluster_loses_a_worker_mid_sweep_and_nothing_is_lost(tmp_path):
     assert len(got) == 36 and len({(r["run_id"], r["controller"]) for r in got}) == 36  # none twice
     run_sweep(sweep, tmp_path / "local", workers=1, progress=False)
     assert got == rows(tmp_path / "local")  # the surviving worker's rows are the local ones, bitwise
+
+
+def test_a_rows_certificate_fields_and_a_table_of_other_columns_is_never_resumed_into(tmp_path):
+    """A suction run's row carries its certified share, first certified tick and void causes (issue 25), read
+    back into the summary; a folder whose table was written with other columns (an older robosmc) is refused on
+    resume, naming the table's columns, never mixed with new rows."""
+    base = validate({**BASE, "plant": {**BASE["plant"], "random": {"mass": 0.05, "inertia": 0.05, "seed": 0}},
+                     "controllers": [{"kind": "suction", "name": "suction", "bandwidth": 10.0, "period": 0.001,
+                                      "uncertainty": {"inertia": 0.1, "viscous": 0.06}}]})
+    save_scenario(base, tmp_path / "base.toml")
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    out = tmp_path / "out"
+    run_sweep(tmp_path / "sweep.toml", out, progress=False)
+    (row,) = read_table(out).to_pylist()
+    assert not row["failed"], row["message"]
+    assert row["certified_share"] == 1.0 and row["first_certified_at"] == 0.0
+    assert json.loads(row["certificate_void_causes"]) == [] and row["violations_while_valid"] == 0
+    (entry,) = json.loads((out / "summary.json").read_text())["runs"]
+    assert entry["certified_share"] == 1.0 and entry["certificate_void_causes"] == []
+    # the same folder as an older version left it: its fingerprint knows no table columns
+    meta = json.loads((out / "sweep.json").read_text())
+    del meta["fingerprint"]["parts"]["table_columns"]
+    meta["fingerprint"]["sha256"] = "0" * 64
+    (out / "sweep.json").write_text(json.dumps(meta))
+    with pytest.raises(ScenarioError, match="table_columns"):
+        run_sweep(tmp_path / "sweep.toml", out, resume=True, progress=False)

@@ -116,9 +116,10 @@ def load_sweep(path: str | Path) -> dict:
 
 
 def fingerprint(sweep: dict) -> dict:
-    """What makes a sweep the same sweep (base scenario, axes, draws, seed, robosmc version) and its hash."""
+    """What makes a sweep the same sweep (base scenario, axes, draws, seed, robosmc version, the table's columns)
+    and its hash: a table written with other columns is never resumed into."""
     parts = {"base": sweep["base"], "axes": sweep["axes"], "draws": sweep["draws"], "seed": sweep["seed"],
-             "robosmc_version": __version__}
+             "robosmc_version": __version__, "table_columns": [f.name for f in SCHEMA]}
     text = json.dumps(parts, sort_keys=True, default=str)
     return {"sha256": hashlib.sha256(text.encode()).hexdigest(),
             "parts": {k: hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -227,6 +228,8 @@ def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
                "bound_violations": int(e["bound_violations"]), "chattering": float(e["chattering"]),
                "certificate_void_from": e.get("certificate_void_from"),
                "violations_while_valid": int(e.get("violations_while_valid", 0)),
+               "certified_share": e.get("certified_share"), "first_certified_at": e.get("first_certified_at"),
+               "certificate_void_causes": json.dumps(e.get("certificate_void_causes", [])),
                "undeclared": json.dumps(e.get("undeclared", []))}
         for k in METRIC_COLUMNS:
             row[k] = e[k]
@@ -255,6 +258,9 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
             "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"],
             "certificate_void_from": row.get("certificate_void_from"),
             "violations_while_valid": row.get("violations_while_valid") or 0,
+            "certified_share": row.get("certified_share"), "first_certified_at": row.get("first_certified_at"),
+            "certificate_void_causes": json.loads(row["certificate_void_causes"])
+            if row.get("certificate_void_causes") else [],
             "undeclared": json.loads(row["undeclared"]) if row.get("undeclared") else [], **(extra or {})}
 
 
@@ -264,6 +270,7 @@ SCHEMA = pa.schema([
     ("diverged", pa.bool_()), ("diverged_at", pa.float64()), ("bound_violations", pa.int64()),
     ("chattering", pa.float64()), ("undeclared", pa.string()),
     ("certificate_void_from", pa.float64()), ("violations_while_valid", pa.int64()),
+    ("certified_share", pa.float64()), ("first_certified_at", pa.float64()), ("certificate_void_causes", pa.string()),
     *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
 ])
 
