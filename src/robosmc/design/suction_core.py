@@ -629,5 +629,5 @@ def simplified_tick(q, qd, M, h, r, tick, state):
     kbar = k + design.shift(lam, phi, beta, k_desired)
     tau = torque(M_used, h, G, D[6, r], u0, kbar, s, phi)
     tick_finish(Law(DONE, tau, k, kbar, beta, G, D[8, r], np.nan), k_desired, s, e, M_used, tick, 0.0, state,
-                np.zeros((0, 0)))
+                M_used[:0, :0])  # no Q at the state: an empty view (no allocation in the loop)
     return tau, DONE, np.nan

@@ -270,7 +270,8 @@ SCHEMA = pa.schema([
     ("diverged", pa.bool_()), ("diverged_at", pa.float64()), ("bound_violations", pa.int64()),
     ("chattering", pa.float64()), ("undeclared", pa.string()),
     ("certificate_void_from", pa.float64()), ("violations_while_valid", pa.int64()),
-    ("certified_share", pa.float64()), ("first_certified_at", pa.float64()), ("certificate_void_causes", pa.string()),
+    ("certified_share", pa.float64()), ("first_certified_at", pa.float64()),
+    ("certificate_void_causes", pa.string()),
     *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
 ])
 
