@@ -472,13 +472,12 @@ def excess_covered(ratio, row, Q, eta):
     n = ratio.shape[0]
     if Q.shape[0] != n:
         return False
-    excess = np.empty(n)
-    for i in range(n):
-        excess[i] = max(0.0, ratio[i] - 1.0) * row[i]
-    for i in range(n):
-        acc = excess[i]
+    for i in range(n):  # Δ computed where it is used: no array in a step that runs every tick
+        acc = max(0.0, ratio[i] - 1.0) * row[i]
+        if acc > eta[i]:
+            return False
         for j in range(n):
-            acc += Q[i, j] * excess[j]
+            acc += Q[i, j] * max(0.0, ratio[j] - 1.0) * row[j]
         if acc > eta[i]:
             return False
     return True
