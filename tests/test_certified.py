@@ -167,3 +167,25 @@ def test_a_disturbance_jump_within_the_margin_no_longer_voids_and_a_tiny_margin_
     mt = metrics(tiny)
     assert [c["cause"] for c in mt.certificate_void_causes][1:2] == ["delay_premise"]
     assert mt.certified_share < m.certified_share and mt.violations_while_valid == 0
+
+
+def test_the_reports_say_the_certificate_in_words_and_show_runs_made_to_leave_the_set_apart():
+    """The runs table's "certified" cell and the list of runs made outside the declared set, from entries
+    written here (a clean run, one ended by a saturation, one made to leave the set)."""
+    from robosmc.experiments.tables import flagged_runs, run_columns, run_rows
+
+    clean = {"name": "clean", "certified_share": 1.0, "violations_while_valid": 0, "certificate_void_causes": []}
+    clipped = {"name": "clipped", "certified_share": 0.25, "violations_while_valid": 0,
+               "certificate_void_causes": [{"t": 0.47, "joint": 2, "cause": "saturation"}]}
+    outside = {"name": "outside (3x)", "expect_violation": True, "certified_share": 0.04, "violations_while_valid": 0,
+               "certificate_void_causes": [{"t": 0.044, "joint": 2, "cause": "layer_exit"}]}
+    summary = {"runs": [clean, clipped, outside, {"name": "pd", "certified_share": None}]}
+    col = run_columns(summary).index("certified")
+    cells = [row[col] for row in run_rows(summary)]
+    assert cells == ["certified 100% of the ticks, 0 violations at certified ticks",
+                     "certified 25% of the ticks, 0 violations at certified ticks; void from t = 0.47 s: saturation on "
+                     "joint 2",
+                     "certified 4% of the ticks, 0 violations at certified ticks; void from t = 0.044 s: layer exit on "
+                     "joint 2",
+                     "-"]
+    assert flagged_runs(summary)["outside"] == [f"outside (3x): {cells[2]}"]

@@ -51,7 +51,9 @@ def _top(summary: dict) -> list[str]:
     flagged = flagged_runs(summary)
     for key, heading in (("undeclared", "Undeclared effects (the plant has them, the controller was not told; "
                                         "these runs test no certificate)"),
-                         ("vacuous", "Vacuous certificates")):
+                         ("vacuous", "Vacuous certificates"),
+                         ("outside", "Runs made to leave the declared set (not failures: what became of each "
+                                     "certificate)")):
         if flagged[key]:
             shown, more = flagged[key][:50], len(flagged[key]) - 50
             body += [f"<h2>{heading}</h2><div class='note'><details{' open' if len(shown) <= 10 else ''}>"

@@ -156,9 +156,13 @@ def headline(summary: dict) -> list[tuple[str, str]]:
 
 
 def flagged_runs(summary: dict) -> dict[str, list[str]]:
-    """The runs with an undeclared effect, and those with a vacuous certificate (joints named), by name."""
+    """The runs with an undeclared effect, those with a vacuous certificate (joints named), and those made on
+    purpose to leave the declared set (``expect_violation`` or ``outside_declared_bounds``: not failures), each
+    with what became of its certificate, by name."""
     runs = summary.get("runs", [])
     return {"undeclared": [f"{r['name']}: {_undeclared(r)}" for r in runs if r.get("undeclared")],
+            "outside": [f"{r['name']}: {_certified(r)}" for r in runs
+                        if r.get("expect_violation") or r.get("outside_declared_bounds")],
             "vacuous": [f"{r['name']}: joint(s) {[i + 1 for i, v in enumerate(r['vacuous']) if v]} above "
                         f"{_fmt(r.get('vacuous_tolerance'))} "
                         f"rad" for r in runs if r.get("vacuous") and any(r["vacuous"])]}
