@@ -96,15 +96,20 @@ def certified_ticks(result) -> np.ndarray | None:
     >>> certified_ticks(r).astype(int).tolist()
     [1, 1, 0, 0, 1, 1]
     """
-    bound = result.signals.get("precision_bound")
-    if bound is None or bound.shape[0] != result.t.size:
+    if not _states_bound(result):
         return None
     broken = broken_ticks(result).astype(np.int64)
-    segment = np.cumsum(restart_ticks(result)) - 1  # which certificate each tick belongs to
+    restart = restart_ticks(result)
+    segment = np.cumsum(restart) - 1  # which certificate each tick belongs to
     before = np.cumsum(broken) - broken  # broken ticks strictly before each tick
-    starts = np.flatnonzero(restart_ticks(result))
-    since = before - before[starts][segment]  # ... since its certificate began
+    since = before - before[np.flatnonzero(restart)][segment]  # ... since its certificate began
     return (since == 0) & (broken == 0)
+
+
+def _states_bound(result) -> bool:
+    """Whether the run states a precision bound at every tick (``precision_bound``)."""
+    bound = result.signals.get("precision_bound")
+    return bound is not None and bound.shape[0] == result.t.size
 
 
 @dataclass(frozen=True)
@@ -157,8 +162,7 @@ def void_causes(result) -> list[VoidCause]:
     result : SimulationResult
         The run.
     """
-    certified = certified_ticks(result)
-    if certified is None:
+    if not _states_bound(result):
         return []
     broken = broken_ticks(result)
     segment = np.cumsum(restart_ticks(result)) - 1
