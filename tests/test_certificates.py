@@ -27,7 +27,9 @@ def test_claims_are_computed_from_the_runs(summary):
                       "violations_detected_outside_declared_set": True,
                       "every_arm_certifies_the_standard_declaration": True,
                       # two vertices only (the full run, all 1,168, reaches 34-77%): lkc3's least-used joint 26%
-                      "tightness_target_met_on_every_joint": (False, "reduced run: 0.256 < 0.3")})
+                      "tightness_target_met_on_every_joint": (False, "reduced run: 0.256 < 0.3"),
+                      "adversarial_in_box_runs_certified_on_99_percent_of_ticks": True,
+                      "zero_violations_at_certified_ticks_under_adversarial_disturbances": True})
     assert_reports_render(out)
     runs = s["runs"]
     assert len(runs) == 6  # 2 engines x (2 vertices + 1 outside)
@@ -86,3 +88,40 @@ def test_tightness_is_the_largest_pointwise_ratio_after_the_transient():
     res = SimulationResult(t=t, q=e, qd=e, q_d=np.zeros_like(e), qd_d=np.zeros_like(e), tau=e, tau_applied=e,
                            signals={"precision_bound": B})
     assert certificates.tightness(res) == pytest.approx([0.6, 0.2])  # 0.3/0.5 and max(0.2, 0.2, 0.2)
+
+
+def test_adversarial_disturbances_at_the_declared_bound_keep_the_certificate(summary):
+    """The adversarial in-box runs: 2 vertices x 4 disturbances x 2 engines, each at the declared bound (nothing
+    undeclared), certified on every tick, and the adversary uses more of the certificate than the plain runs do
+    (lkc3's joint 3: 40% against 26%; measured)."""
+    out, s = summary
+    adv = s["adversarial_runs"]
+    assert len(adv) == 16 and {r["disturbance"] for r in adv} == set(certificates.DISTURBANCES)
+    assert all(r["undeclared"] == [] and r["certified_share_whole_run"] >= 0.99 and r["violations_while_valid"] == 0
+               for r in adv)
+    D = s["arms"]["lkc3"]["adversarial"]["disturbance_bound"]
+    assert len(D) == 3 and min(D) >= certificates.FLOOR
+    t, plain = s["tightness_adversarial"]["lkc3"], s["tightness"]["lkc3"]
+    assert t["plants"] == 16 and t["worst_per_joint"][2] > plain["worst_per_joint"][2]
+
+
+def test_the_adversarial_claims_can_fail():
+    """A refused design and a run certified on too few ticks each make a claim false; an empty selection too."""
+    run = {"robot": "a", "engine": "mujoco", "name": "a | mujoco | x", "certified_share_whole_run": 1.0,
+           "violations_while_valid": 0, "diverged": False, "undeclared": [], "saturated_ticks": 0,
+           "outside_declared_bounds": False}
+    arms = {"a": {"friction_stiffness": 0.0}}
+    tasks = [("a", "mujoco", "plain", 0, False, True)]
+
+    def claims(adv):
+        return {k: c.holds for k, c in certificates._adversarial_claims({("a", "mujoco", "plain"): {
+            "adversarial": adv}}, tasks, arms).items()}
+
+    assert all(claims({"refused": None, "runs": [run]}).values())
+    low = claims({"refused": None, "runs": [{**run, "certified_share_whole_run": 0.98}]})
+    assert low == {"adversarial_in_box_runs_certified_on_99_percent_of_ticks": False,
+                   "zero_violations_at_certified_ticks_under_adversarial_disturbances": True}
+    assert not any(claims({"refused": "too large", "runs": []}).values())
+    assert not any(claims({"refused": None, "runs": []}).values())
+    assert not claims({"refused": None, "runs": [{**run, "violations_while_valid": 2}]})[
+        "zero_violations_at_certified_ticks_under_adversarial_disturbances"]

@@ -73,8 +73,10 @@ def test_the_certificate_holds_with_the_declared_delay(delay_samples):
 
 
 def test_a_compensated_friction_adds_its_change_to_the_bound():
-    """Geared PUMA (file friction): δ̄ = a + 2θλGk + |R̂⁻¹| φ (|q̈_d| + 4k), φ = θ (b̂ + F̂_c/v_s), written out at
-    a few ticks from the model itself (static balance: k̄ = k); without the friction term the bound is smaller."""
+    """Geared PUMA (file friction): δ̄ = a + j + 2θλGk + |R̂⁻¹| φ (|q̈_d| + 4k), φ = θ (b̂ + F̂_c/v_s), and the
+    Coulomb friction's reversal j = 2λθ (I + Q)|R̂⁻¹| J, J = 2(1 + m)F̂_c (the integral surface: u₀'s error terms
+    follow ṡ with 2λ), written out at a few ticks from the model and the bounds themselves (static balance:
+    k̄ = k); without the friction term the bound is smaller."""
     from robosmc.trajectories import Quintic
 
     puma = load("puma560")
@@ -89,5 +91,8 @@ def test_a_compensated_friction_adds_its_change_to_the_bound():
         Linv = np.abs(np.linalg.inv(puma.mass_matrix(q_d)))
         layer = KAPPA * 1e-3 * 20.0 * tb.G[k] * tb.k_desired[k]
         friction = Linv @ (phi * (np.abs(qdd_d) + 4.0 * tb.k_desired[k]))
-        np.testing.assert_allclose(tb.dbar[k], a[k] + layer + friction, rtol=1e-9)
+        Q = closed_loop(ctrl.uncertainty, q_d, traj.evaluate(k * 1e-3)[1]).Q
+        jump = 2 * 20.0 * 1e-3 * (np.eye(6) + Q) @ Linv @ (2 * (1 + fr.margin) * fr.coulomb)
+        np.testing.assert_allclose(tb.dbar[k], a[k] + jump + layer + friction, rtol=1e-9)
+        assert np.all(jump > 0)
         assert np.all(friction > 0.1 * layer)  # the friction's term matters on this arm

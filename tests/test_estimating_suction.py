@@ -229,7 +229,7 @@ def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_e
     assert ok[:k].any() and not ok[k:].any()
     m = metrics(res)
     assert m.certificate_void_causes[-1] == {"t": pytest.approx(ctrl.contradicted_at), "joint": None,
-                                            "cause": "declaration_contradicted"}
+                                            "cause": "declaration_contradicted", "until": None}
     assert m.violations_while_valid == 0
     lo, hi = res.signals["estimate_lower"][-1], res.signals["estimate_upper"][-1]
     np.testing.assert_array_equal(lo, -1.0)  # the declared box, not a set the data contradicted

@@ -236,3 +236,22 @@ def test_a_plant_that_cannot_give_its_dynamics_is_reported_as_not_checked(mujoco
 
     found = [u for u in undeclared(Opaque(Plant(arm), ("rigid_body_torque",)), ctrl) if u.kind == "rigid_body_dynamics"]
     assert len(found) == 1 and found[0].joint is None and np.isnan(found[0].plant)
+
+
+def test_a_payload_change_is_checked_in_both_phases(declared):
+    """``PayloadChange`` delegates to its ``before`` plant; the report checks ``after`` too: a pick-up within the
+    declared 0-0.05 kg says nothing, one of 0.2 kg names the links' parameters (both phases otherwise alike)."""
+    from robosmc.models import Perturbation
+    from robosmc.simulation import PayloadChange
+
+    unc, ctrl = declared
+    kw = dict(viscous_friction=[0.01, 0.02, 0.03], coulomb_friction=0.05)
+    before = Plant(ARM, **kw)
+    within = Plant(Perturbation.uniform(3, payload=0.04).apply(ARM), **kw)
+    beyond = Plant(Perturbation.uniform(3, payload=0.2).apply(ARM), **kw)
+    assert undeclared(PayloadChange(before, within, 0.5), ctrl) == []
+    found = kinds(undeclared(PayloadChange(before, beyond, 0.5), ctrl))
+    assert found and {k for k, _ in found} == {"inertial_parameters"}
+    assert found == kinds(undeclared(beyond, ctrl))  # what the after plant alone would report
+    # a release: the heavy phase first is reported as well
+    assert kinds(undeclared(PayloadChange(beyond, before, 0.5), ctrl)) == found

@@ -95,7 +95,7 @@ from ..design import suction_core as core
 from ..design.balance import BALANCES, balance_named
 from ..design.bounds import METHODS, JacobianWorkspace, closed_loop
 from ..design.decoupling import inertia_model
-from ..design.delay import DelayAcceleration, delay_window
+from ..design.delay import DelayAcceleration, delay_window, jump_torque
 from ..design.suction import covered_gains, desired_rows, resolved_friction
 from ..design.surface import SURFACES, surface_named, surface_terms
 from ..design.tick_state import DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_signals
@@ -147,10 +147,11 @@ class DesiredTable:
                    perron_root_max=float(rho.max()), **rows)
 
     def covered(self, rho: float, lam: np.ndarray, period: float, delay: float, balance,
-                friction) -> "DesiredTable":
+                friction, order: int, jump: np.ndarray) -> "DesiredTable":
         """The table with ``k(X_d)`` times ρ (Remark 2) and the sampling and delay covered (theory §3.3);
-        ``balance``: the controller's (:mod:`robosmc.design.balance`)."""
-        k_desired, dbar = covered_gains(vars(self), rho, lam, period, delay, balance, friction)
+        ``balance``: the controller's (:mod:`robosmc.design.balance`); ``order``: its surface's; ``jump``: the
+        torque jump the declaration admits (:func:`~robosmc.design.delay.jump_torque`)."""
+        k_desired, dbar = covered_gains(vars(self), rho, lam, period, delay, balance, friction, order, jump)
         return DesiredTable(**{**vars(self), "k_desired": k_desired, "beta_k_desired": self.beta * k_desired,
                                "dbar": dbar})
 
@@ -619,7 +620,8 @@ class SuctionController(TrackingController):
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
         self.delay_window = delay_window(T, self.sampling_delay)
         self.table = table if design is not None else table.covered(
-            self.rho, self.bandwidth, T, self.sampling_delay, self._balance, self.uncertainty.friction)
+            self.rho, self.bandwidth, T, self.sampling_delay, self._balance, self.uncertainty.friction, self.order,
+            jump_torque(self.uncertainty))
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
         self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
         self.static_thickness = self._balance.static_thickness(self.table.beta_k_desired, self.bandwidth)
@@ -904,7 +906,7 @@ class SuctionController(TrackingController):
             "vacuous_tolerance": self.vacuous_tolerance,
             "structural_frequency": self.structural_frequency,
             "sampling_delay": self.sampling_delay,
-            "covered_delay": self.covered_delay,
+            "covered_delay": self.covered_delay, "delay_window": self.delay_window,
             "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
             "uncertainty": self.uncertainty.describe(),
         }

@@ -28,9 +28,21 @@ spectral radius of ``ρ S B`` below 1: about ``2 λ θ < 1``, the loop gain of
 Remark 1's rule ``2(1 + τν)λ < ν`` (with a 2-sample delay at 1 kHz it
 allows λ < 167 rad/s).
 
+**A torque that jumps** (:func:`jump_change`). The error's terms of ``u₀``
+(``-λė`` for the plain surface, order n = 2; ``-2λė - λ²e`` for the integral
+one, n = 3) change at the rate ``-(n - 1)λṡ`` plus terms in ``ė`` and ``e``.
+A torque that jumps by ``J`` (a disturbance from ``-D`` to ``D``, a Coulomb
+friction reversing) jumps ``ṡ`` by ``R⁻¹J`` within a tick while ``ė`` and
+``e`` move only by its integral, so over ``θ`` that part of ``u₀`` moves by
+up to ``(n - 1) λ θ (I + Q) |R̂⁻¹| J``, ``J = 2 (D + F_c,max + (1 + m) F̂_c)``
+(``(I + Q)|R̂⁻¹|`` bounds ``|R⁻¹|``; the identity for the non-rigorous
+bounds, as in :func:`sensitivity`). It joins ``a`` (no ``k`` in it: the
+loop gain is unchanged).
+
 The bound is a premise, not a theorem (the feedback's rate outside the
-layer and the error's own acceleration are not bounded here), and the
-controller checks it at every tick against its own commands:
+layer, ``ṡ``'s smooth part and the terms of ``u₀`` in ``ė`` and ``e`` are not
+bounded here), and the controller checks it at every tick against its own
+commands:
 ``|R̂⁻¹(τ_k - τ_{k-w})| <= δ̄_k`` with ``w = θ/T`` samples; a tick where it
 fails by more than the sliding condition's margin absorbs
 (:func:`~robosmc.design.suction_core.excess_covered`: ``(I + Q)Δ <= η``)
@@ -68,6 +80,23 @@ def delay_terms(q_d, qd_d, qdd_d, g, method: str, M_used: np.ndarray,
     ``h`` is the nominal ``ĥ`` with any modelled friction.
     """
     return sensitivity(g, method), np.linalg.inv(M_used), M_used @ np.asarray(qdd_d, dtype=float) + h
+
+
+def jump_torque(unc) -> np.ndarray:
+    """``J = 2 (D + F_c,max + (1 + m) F̂_c)`` per joint (N·m): how far the torques a declaration admits can jump
+    within a tick (the disturbance from ``-D`` to ``D``, a Coulomb friction, beyond the model or the modelled
+    one with its margin, reversing; module docstring)."""
+    terms = unc.torque_terms
+    return 2.0 * (terms.disturbance + terms.coulomb_max + (1.0 + terms.margin) * terms.coulomb)
+
+
+def jump_change(jump: np.ndarray, S: np.ndarray, beta: np.ndarray, inverse: np.ndarray, lam: np.ndarray,
+                theta: float, order: int) -> np.ndarray:
+    """Per tick, ``(n - 1) λ θ (I + Q) |R̂⁻¹| J``: how far the error's terms of ``u₀`` move over ``θ`` after a
+    torque jump ``J`` (:func:`jump_torque`; ``n = order``, the surface's; module docstring). ``I + Q`` is read
+    from :func:`sensitivity`'s ``S / β`` (the identity for the non-rigorous bounds)."""
+    spread = S / beta[:, :, None]
+    return (order - 1) * theta * lam * np.einsum("kij,kjl,l->ki", spread, np.abs(inverse), jump)
 
 
 def delay_matrix(G: np.ndarray, lam: np.ndarray, theta: float, friction=None) -> np.ndarray:

@@ -23,7 +23,7 @@ from .balance import balance_named
 from .bandwidth import bandwidth_limit
 from .certificate import BoundaryLayerBound
 from .bounds import block_diagonal, closed_loop, condition_45
-from .delay import cover_delay, delay_terms, delay_window, feedforward_change
+from .delay import cover_delay, delay_terms, delay_window, feedforward_change, jump_change, jump_torque
 from .surface import surface_named
 
 
@@ -222,16 +222,21 @@ def resolved_friction(unc: ModelUncertainty, trajectory: Trajectory, window: flo
     return replace(unc, friction=kept, viscous=unc.viscous + np.where(drop, (1 + fr.margin) * fr.viscous, 0.0))
 
 
-def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance, friction=None):
+def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay: float, balance, friction=None,
+                  order: int = 3, jump=None):
     """``(k(X_d), δ̄)`` per row: times ρ (Remark 2), the sampling and the delay covered (theory §3.3).
 
     The layer feedback's gain is the balance's (:mod:`robosmc.design.balance`: ``k̄ = λΦ/β`` with the dynamic
     balance, whose Φ lags a falling ``k(X_d)``; ``k`` with the static one); ``friction``: the compensated
-    :class:`~robosmc.uncertainty.NominalFriction` (its change over θ joins the bound).
+    :class:`~robosmc.uncertainty.NominalFriction` (its change over θ joins the bound); ``order`` and ``jump``:
+    the surface's order and the torque jump the declaration admits (its ``u₀`` follows ``ṡ``,
+    :func:`~robosmc.design.delay.jump_change`; none with ``jump=None``).
     """
     theta = period + delay
     a = feedforward_change(rows["tau_d"], rows["inverse"], delay_window(period, delay))
     beta = rows["beta"]
+    if jump is not None:
+        a = a + jump_change(jump, rows["sens"], beta, rows["inverse"], lam, theta, order)
     comp = None if friction is None or not friction.active else (
         np.abs(rows["inverse"]), theta * np.broadcast_to(friction.slope(), (beta.shape[1],
                                                                             )), np.abs(rows["qdd_d"]))
@@ -374,7 +379,7 @@ def _along(rows: dict, unc: ModelUncertainty, lam: np.ndarray, T: float, delay: 
            rho: float = 1.0):
     """``(k(X_d), Φ, |e| bound, |ė| bound)`` per tick of the desired ``rows``: the gains covered
     (:func:`covered_gains`), the balance's Φ along them, the certificate of the layers."""
-    k_desired, _ = covered_gains(rows, rho, lam, T, delay, balance, unc.friction)
+    k_desired, _ = covered_gains(rows, rho, lam, T, delay, balance, unc.friction, surface.order, jump_torque(unc))
     Phi = balance.layers_along(k_desired, rows["beta"], lam)
     eb, vb = _certificate_along(Phi, lam, T, surface.order)
     return k_desired, Phi, eb, vb

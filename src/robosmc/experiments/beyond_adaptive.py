@@ -96,6 +96,8 @@ def setting(name: str, out: Path, duration: float = DURATION):
     def disturbance(t, q, qd, rng):  # a square wave at the declared bound, a phase per joint
         return bound * np.sign(np.sin(7.0 * t + np.arange(n)))
 
+    disturbance.amplitude_bound = np.full(n, bound)  # what undeclared() compares with the declared bound
+
     q0, qd0, qdd0 = motion.evaluate(0.0)
 
     def plant(m):
@@ -219,7 +221,7 @@ def estimation_claims(name: str, est, ctrl: EstimatingSuction, unc: ModelUncerta
             "empty selection: no tick certified, nothing was tested", **k),
         f"{name}_estimating_certified_share": fact(
             k["fraction"] >= 0.9,
-            f"{100 * k['fraction']:.1f}% of the run certified (needs >= 90%); the certificate ended: "
+            f"{100 * k['fraction']:.1f}% of the run certified (needs >= 90%); the certificate was interrupted: "
             f"{'; '.join(k['void_causes']) or 'never'}", **k),
     }
     lo, hi = payload_interval(est, unc)
@@ -244,7 +246,7 @@ def comparison_claims(name: str, results: dict, refused: dict, fields: dict, dur
                                            f"every certified tick: {k['violations'] == 0}", **k)
         claims[f"{name}_fixed_box_certified_share"] = fact(
             k["fraction"] >= 0.9, f"{100 * k['fraction']:.1f}% of the run certified (needs >= 90%); the "
-            f"certificate ended: {'; '.join(k['void_causes']) or 'never'}", **k)
+            f"certificate was interrupted: {'; '.join(k['void_causes']) or 'never'}", **k)
     else:
         claims[f"{name}_fixed_box"] = fact("suction, fixed box" in refused,
                                            f"fixed box refused: {refused.get('suction, fixed box', '?')}")

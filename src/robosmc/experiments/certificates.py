@@ -18,6 +18,16 @@ the two extreme vertices for contrast: its error filter ``p/(p+λ)²`` has
 no DC gain, so a certificate from ``|s| <= Φ`` alone cannot be tight on a
 smooth motion (docs/theory.md §2.3).
 
+Adversarial disturbances, in the set (``adversarial_runs``): the same
+declaration with a disturbance bound ``D`` declared (2% of each joint's
+peak nominal torque on the motion, at least 1 mN·m), its own controller,
+on the two extreme vertices in both engines, each with a disturbance at
+that bound that jumps (square waves of 1 and 10 Hz, a phase per joint) or
+works with or against the loop (``±D sgn(s)``, ``s = ė + λe``). They are
+inside the declared set: the claims ask that each is certified on at least
+99% of its ticks with no violation at a certified tick, and their
+tightness is reported beside the others' (``tightness_adversarial``).
+
 Per arm, ``friction_stiffness``: the largest ``h (b̂_j + F̂_c,j / v_s) / R_jj``
 at the home pose, the sampled gain of the file's friction (and of its
 compensation) on the lightest joint; above RK4's 2.7 neither the plant's
@@ -32,6 +42,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -42,7 +53,7 @@ from ..design import largest_certifiable
 from ..models import Perturbation, bundled_path, from_mjcf
 from ..models.third_party import example_robot
 from ..plots import plot_tightness, plot_tracking_errors
-from ..simulation import MujocoPlant, Plant, SimulationResult, simulate
+from ..simulation import MujocoPlant, Plant, SimulationResult, certified_ticks, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
@@ -61,6 +72,10 @@ HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], "panda": [0.0, -0.9, 0.0,
         "kinova": [0.0, 2.9, 1.3, 4.2, 1.4, 0.0]}  # the Jaco 2's "home" pose
 PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
            "kinova": 0.3}
+#: the adversarial runs' disturbance bound: this share of each joint's peak nominal torque, at least FLOOR (N·m)
+DISTURBANCE, FLOOR = 0.02, 1e-3
+DISTURBANCES = ("square 1 Hz", "square 10 Hz", "+D sgn(s)", "-D sgn(s)")
+SHARE = 0.99  # the share of its ticks an in-box adversarial run must have certified (issue 25)
 
 
 def arm(name: str, out: Path):
@@ -114,8 +129,9 @@ def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
     return unc.scaled(refusal.largest_scale), refusal.to_dict()
 
 
-def _plant(engine: str, model, path, pert: Perturbation, payload: float, friction: float):
-    """The true plant: the file's friction (times ``friction``) and torque limits, in either engine.
+def _plant(engine: str, model, path, pert: Perturbation, payload: float, friction: float, disturbance=None):
+    """The true plant: the file's friction (times ``friction``) and torque limits, in either engine, and an
+    optional disturbance ``d(t, q, q̇, rng)``.
 
     MuJoCo's friction stays the file's (its damping and frictionloss are not scaled here).
     """
@@ -123,8 +139,66 @@ def _plant(engine: str, model, path, pert: Perturbation, payload: float, frictio
         p = Perturbation(pert.mass, pert.com, pert.inertia, pert.length, payload, pert.payload_offset)
         true = p.apply(model)
         return Plant.from_file(true, viscous_friction=friction * true.viscous_friction,
-                               coulomb_friction=friction * true.coulomb_friction)
-    return MujocoPlant(path, timestep=PERIOD, perturbation=pert, payload=payload, tip_body=model.tip_frame)
+                               coulomb_friction=friction * true.coulomb_friction, disturbance=disturbance)
+    return MujocoPlant(path, timestep=PERIOD, perturbation=pert, payload=payload, tip_body=model.tip_frame,
+                       disturbance=disturbance)
+
+
+def disturbance_bound(model, traj) -> np.ndarray:
+    """``D`` per joint (N·m): :data:`DISTURBANCE` of the joint's peak nominal torque on the motion (100 times),
+    at least :data:`FLOOR`."""
+    t = np.linspace(0.0, traj.duration, 100)
+    peak = np.max([np.abs(model.inverse_dynamics(*traj.evaluate(tk))) for tk in t], axis=0)
+    return np.maximum(DISTURBANCE * peak, FLOOR)
+
+
+def adversary(kind: str, D: np.ndarray, traj, lam: float = LAM):
+    """The disturbance ``d(t, q, q̇, rng)`` called ``kind`` (:data:`DISTURBANCES`) at the bound ``D`` (its
+    ``amplitude_bound``, which :func:`~robosmc.simulation.undeclared` compares with the declared one)."""
+    n = D.size
+    if kind.startswith("square"):
+        w = 2 * np.pi * float(kind.split()[1])
+
+        def d(t, q, qd, rng):
+            return D * np.sign(np.sin(w * t + np.arange(n) + 0.1))
+    else:
+        sign = 1.0 if kind[0] == "+" else -1.0
+
+        def d(t, q, qd, rng):
+            q_d, qd_d, _ = traj.evaluate(t)
+            return sign * D * np.where(qd - qd_d + lam * (q - q_d) >= 0, 1.0, -1.0)
+
+    d.amplitude_bound = np.array(D, dtype=float)
+    return d
+
+
+def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertainty) -> dict:
+    """The adversarial in-box runs of one arm and engine: the declaration with ``D`` declared, its controller on
+    the two extreme vertices under each of :data:`DISTURBANCES` (``refused``: why no controller was built)."""
+    D = disturbance_bound(model, traj)
+    declared = replace(unc, disturbance=D)
+    out = {"disturbance_bound": D.tolist(), "refused": None, "runs": []}
+    try:
+        ctrl = SuctionController(declared, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5,
+                                 surface="plain")
+    except UncertaintyTooLarge as exc:
+        out["refused"] = str(exc)
+        return out
+    for (label, pert, payload, friction, _), kind in itertools.product(plants(declared, 0, 11, vertices=False)[:2],
+                                                                       DISTURBANCES):
+        plant = _plant(engine, model, path, pert, payload, friction, adversary(kind, D, traj))
+        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
+        e = run_entry(f"{name} | {engine} | plain | {label} | {kind}", res, robot=name, controller="suction",
+                      law="dynamic", params={"engine": engine, "surface": "plain", "plant": label, "payload": payload,
+                                             "links": list(pert.mass), "friction": friction, "disturbance": kind},
+                      settle_time=SETTLE, payload=payload)
+        e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
+        ok = certified_ticks(res)
+        e.update(tightness=tightness(res), engine=engine, surface="plain", disturbance=kind,
+                 certified_share_whole_run=None if ok is None else float(ok.mean()))
+        e["params"].pop("simulation")
+        out["runs"].append(e)
+    return out
 
 
 def tightness(res: SimulationResult) -> list[float] | None:
@@ -136,12 +210,15 @@ def tightness(res: SimulationResult) -> list[float] | None:
     return (np.abs(res.e[after]) / B[after]).max(axis=0).tolist()
 
 
-def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices: bool) -> dict:
-    """One arm, engine and surface: every plant run; the entries and the tightest in-box plant, written as JSON."""
+def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices: bool,
+          adversarial: bool = False) -> dict:
+    """One arm, engine and surface: every plant run (and, with ``adversarial``, :func:`_adversarial`'s); the
+    entries and the tightest in-box plant, written as JSON."""
     model, path, traj = arm(name, out)
     unc, refusal = declaration(model, traj, name)
-    part = {"refused_standard": refusal, "declaration": unc.describe(), "settings": [draws, vertices],
-            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None}
+    part = {"refused_standard": refusal, "declaration": unc.describe(), "settings": [draws, vertices, adversarial],
+            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None,
+            "adversarial": _adversarial(name, engine, model, path, traj, unc) if adversarial else None}
     stem = out / "parts" / f"{name}-{engine}-{surface}"
     try:
         ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5,
@@ -174,7 +251,7 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
 
 
 def _part(task: tuple, out: Path) -> dict:
-    """:func:`_task` of ``(name, engine, surface, draws, vertices)``."""
+    """:func:`_task` of ``(name, engine, surface, draws, vertices, adversarial)``."""
     return _task(*task[:3], out, *task[3:])
 
 
@@ -283,21 +360,55 @@ def _parts(tasks: list, out: Path, workers: int, resume: bool) -> dict:
     return done
 
 
+def _adversarial_claims(parts: dict, tasks: list, arms: dict) -> dict:
+    """The adversarial in-box runs (:func:`_adversarial`): each certified on at least :data:`SHARE` of its ticks
+    and no violation at a certified tick; an arm and engine whose controller was refused counts against both."""
+    sel = [t for t in tasks if t[2] == "plain" and parts[t[:3]].get("adversarial")]
+    every_run = [r for t in sel for r in parts[t[:3]]["adversarial"]["runs"]]
+    skipped = len(every_run) - len(tested(every_run, arms))  # as the other claims: undeclared, or not resolved
+
+    def each(check):
+        for t in sel:
+            adv = parts[t[:3]]["adversarial"]
+            if adv["refused"]:
+                yield fact(False, f"{t[0]} | {t[1]}: refused with D declared: {adv['refused']}")
+            for r in tested(adv["runs"], arms):
+                yield check(r)
+
+    return {
+        "adversarial_in_box_runs_certified_on_99_percent_of_ticks": every(each(lambda r: fact(
+            (r["certified_share_whole_run"] or 0.0) >= SHARE,
+            f"{r['name']}: certified on {r['certified_share_whole_run']} of its ticks vs {SHARE:g}")),
+            what=f"adversarial in-box runs that test the certificate ({skipped} others do not, as in tested())"),
+        "zero_violations_at_certified_ticks_under_adversarial_disturbances": every(each(lambda r: fact(
+            r["violations_while_valid"] == 0 and not r["diverged"],
+            f"{r['name']}: {r['violations_while_valid']} violations at certified ticks, diverged {r['diverged']}")),
+            what=f"adversarial in-box runs that test the certificate ({skipped} others do not, as in tested())"),
+    }
+
+
 def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8, vertices: bool = True,
-        contrast: bool = True, workers: int = 2, resume: bool = True) -> Path:
-    """Every arm and engine with the plain surface (and the integral one on the extreme vertices); each arm,
-    engine and surface written to ``out/parts`` as it finishes (``resume`` keeps them); ``out/summary.json``,
-    the tightness and worst-plant figures, report.md."""
+        contrast: bool = True, adversarial: bool = True, workers: int = 2, resume: bool = True) -> Path:
+    """Every arm and engine with the plain surface (and the integral one on the extreme vertices, and with
+    ``adversarial`` the adversarial in-box runs); each arm, engine and surface written to ``out/parts`` as it
+    finishes (``resume`` keeps them); ``out/summary.json``, the tightness and worst-plant figures, report.md."""
     out = Path(out)
-    tasks = [(a, e, "plain", draws, vertices) for a in arms for e in engines]
-    tasks += [(a, "pinocchio", "integral", 0, False) for a in arms] if contrast else []
+    tasks = [(a, e, "plain", draws, vertices, adversarial) for a in arms for e in engines]
+    tasks += [(a, "pinocchio", "integral", 0, False, False) for a in arms] if contrast else []
     parts = _parts(tasks, out, workers, resume)
     runs = [r for t in tasks if t[2] == "plain" for r in parts[t[:3]]["runs"]]
     integral = [r for t in tasks if t[2] == "integral" for r in parts[t[:3]]["runs"]]
+    hostile = [r for t in tasks if t[2] == "plain" and parts[t[:3]]["adversarial"]
+               for r in parts[t[:3]]["adversarial"]["runs"]]
     info = {a: {k: parts[(a, engines[0], "plain")][k] for k in ("refused_standard", "declaration",
                                                                   "friction_stiffness", "controller",
                                                                   "refused")} for a in arms}
+    for a in arms:
+        adv = parts[(a, engines[0], "plain")]["adversarial"]
+        info[a]["adversarial"] = None if adv is None else {"disturbance_bound": adv["disturbance_bound"],
+                                                           "refused": adv["refused"]}
     tight, contrast_tight = _tightness(runs, info), _tightness(integral, info)
+    hostile_tight = _tightness(hostile, info)
     plot_tightness(tight, out / "tightness.png")
     figures = ["tightness.png"]
     if integral:
@@ -311,10 +422,14 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
                                  title=f"{name}: the tightest in-box plant (dashed: certificate)")
             figures.append(f"{name}_worst.png")
             save_results(out, {t["worst_plant"]: res}, arm(name, out)[0])
-    return write_summary(out, "certificates", runs, _claims(runs, info, tight), fields=dict(
+    claims = {**_claims(runs, info, tight), **(_adversarial_claims(parts, tasks, info) if adversarial else {})}
+    return write_summary(out, "certificates", runs, claims, fields=dict(
         run_name_parts=["arm", "engine", "surface", "plant"],
         arms=info, per_arm=_per_arm(runs, info), tightness=tight, tightness_integral_surface=contrast_tight,
+        tightness_adversarial=hostile_tight, adversarial_runs=hostile,
         integral_surface_runs=integral, settings={
             "bandwidth": LAM, "period": PERIOD, "links": LINKS, "payload": PAYLOAD, "surface": "plain",
-            "draws": draws, "all_vertices": vertices, "target": TARGET, "target_arms": list(TARGET_ARMS)},
+            "draws": draws, "all_vertices": vertices, "target": TARGET, "target_arms": list(TARGET_ARMS),
+            "adversarial": adversarial, "disturbance_share": DISTURBANCE, "disturbance_floor": FLOOR,
+            "disturbances": list(DISTURBANCES), "certified_share_required": SHARE},
         figures=figures))

@@ -76,7 +76,8 @@ def _undeclared(r: dict) -> str:
 
 def _certified(r: dict) -> str:
     """A run's certificate in words: ``"certified 100% of the ticks, 0 violations at certified ticks"``, or with
-    where it ended: ``"...; void from t = 0.47 s: saturation on joint 2"`` (``-``: no certificate)."""
+    where it ended: ``"...; void from t = 0.47 s: saturation on joint 2"`` and, where it was, when it was
+    proven again (``", proven again at t = 0.48 s"``; ``-``: no certificate)."""
     share = r.get("certified_share")
     if share is None:
         return "-"
@@ -87,7 +88,8 @@ def _certified(r: dict) -> str:
         c = causes[0]
         where = f" on joint {c['joint']}" if c.get("joint") else ""
         more = f" (and {len(causes) - 1} later)" if len(causes) > 1 else ""
-        text += f"; void from t = {_fmt(c['t'])} s: {c['cause'].replace('_', ' ')}{where}{more}"
+        again = f", proven again at t = {_fmt(c['until'])} s" if c.get("until") is not None else ""
+        text += f"; void from t = {_fmt(c['t'])} s: {c['cause'].replace('_', ' ')}{where}{again}{more}"
     return text
 
 

@@ -12,14 +12,24 @@ and, since the certificate last began, no tick was
   limits it knows, the delay premise, Remark 2's scaling, a state it cannot
   bound, a provisional design, a declaration the data contradicted),
 - saturated by the plant's actuators (the command the proof assumed was
-  not applied), or
+  not applied),
+- at a joint's range on a plant that has ranges (``plant_joint_limit``, a
+  MuJoCo file's: the limit's constraint torque is in no declaration), or
 - a layer exit: the measured ``|s_i| > Φ_i`` (``s_over_Phi``), the premise
   every bound of a sliding controller rests on, contradicted by the data.
 
 A certificate begins at the first tick and again where the controller says
 a new one starts (``certificate_restart``, e.g. an estimating controller's
-design certified on a new set): a void certificate is never revived by
-itself. Every run metric about the certificate
+design certified on a new set). A certificate voided by anything but a
+layer exit is **proven again** at the first tick that ends a window of
+``w + 1`` ticks with no premise failing (``w``: the controller's
+``delay_window``, the oldest command acting, so that every command acting
+then was covered), provided the measured ``|s| <= Φ`` held at every tick
+since the certificate began: the bound rests on ``|s| <= Φ`` alone (the
+error's filter, docs/theory.md §2.3), which the data then show, and from
+that tick on the premises hold again. A layer exit voids it to the end of
+the run (or to the controller's next restart): the error the exit left is
+not in the bound. Every run metric about the certificate
 (:func:`~robosmc.simulation.metrics`) is computed from this one mask, so no
 metric can read clean while a tick marked certified violates its bound.
 """
@@ -54,11 +64,21 @@ def layer_exits(result) -> np.ndarray:
         return np.any(np.abs(ratio) > 1.0 + LAYER_TOLERANCE, axis=1)
 
 
-def broken_ticks(result) -> np.ndarray:
-    """``(N,)``: where a premise failed at that tick (the controller's void mark, a saturated torque, or a
-    measured ``s`` outside the layer)."""
+def limit_ticks(result) -> np.ndarray:
+    """``(N,)``: where the plant's joint range acted on some joint (``plant_joint_limit``, recorded by
+    :func:`~robosmc.simulation.simulate` for a plant that has ranges)."""
     N = result.t.size
-    broken = (np.asarray(result.saturated) > 0) | layer_exits(result)
+    engaged = result.signals.get("plant_joint_limit")
+    if engaged is None or engaged.shape[0] != N:
+        return np.zeros(N, dtype=bool)
+    return np.any(engaged > 0, axis=1)
+
+
+def broken_ticks(result) -> np.ndarray:
+    """``(N,)``: where a premise failed at that tick (the controller's void mark, a saturated torque, a joint's
+    range acting, or a measured ``s`` outside the layer)."""
+    N = result.t.size
+    broken = (np.asarray(result.saturated) > 0) | layer_exits(result) | limit_ticks(result)
     marked = _column(result.signals, "certificate_void", N)
     return broken | marked if marked is not None else broken
 
@@ -73,6 +93,39 @@ def restart_ticks(result) -> np.ndarray:
     return restart
 
 
+def delay_window(result) -> int:
+    """``w``: the controller's ``delay_window`` (the oldest command acting, in ticks) from the run's meta, else
+    1 (one hold)."""
+    ctrl = (getattr(result, "meta", None) or {}).get("controller") or {}
+    return max(int(ctrl.get("delay_window", 1)), 1)
+
+
+def _walk(result) -> tuple[np.ndarray, list[tuple[int, int | None]]]:
+    """``(mask, breaks)``: the certified ticks (module docstring), tick by tick, and each interruption of a
+    certificate as ``(first broken tick, tick it was proven again or None)``."""
+    N = result.t.size
+    broken, exits, restart = broken_ticks(result), layer_exits(result), restart_ticks(result)
+    w = delay_window(result)
+    mask = np.zeros(N, dtype=bool)
+    breaks: list[list] = []
+    alive, exited, clean = False, False, 0
+    for k in range(N):
+        if restart[k]:
+            alive, exited, clean = True, False, w + 1
+        exited = exited or bool(exits[k])
+        if broken[k]:
+            if alive:
+                breaks.append([k, None])
+            alive, clean = False, 0
+            continue
+        clean += 1
+        if not alive and not exited and clean > w and breaks and breaks[-1][1] is None:
+            alive = True  # proven again: w + 1 clean ticks, and never out of the layer since it began
+            breaks[-1][1] = k
+        mask[k] = alive
+    return mask, [(a, b) for a, b in breaks]
+
+
 def certified_ticks(result) -> np.ndarray | None:
     """``(N,)`` booleans: the ticks where the stated bound is certified (see the module docstring); ``None``
     when the run states no bound.
@@ -80,30 +133,29 @@ def certified_ticks(result) -> np.ndarray | None:
     Parameters
     ----------
     result : SimulationResult
-        The run (its ``precision_bound``, ``certificate_void`` and ``certificate_restart`` signals and its
-        ``saturated`` ticks).
+        The run (its ``precision_bound``, ``certificate_void``, ``certificate_restart`` and ``s_over_Phi``
+        signals, its ``saturated`` ticks and its controller's ``delay_window``).
 
     Examples
     --------
     >>> import numpy as np
     >>> from robosmc.simulation import SimulationResult
-    >>> t, z = np.arange(6) * 1e-3, np.zeros((6, 1))
-    >>> void = np.array([[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]])  # a premise fails at tick 2
-    >>> restart = np.array([[0.0], [0.0], [0.0], [0.0], [1.0], [0.0]])  # a new certificate from tick 4
-    >>> r = SimulationResult(t=t, q=z, qd=z, q_d=z, qd_d=z, tau=z, tau_applied=z, success=True, message="",
-    ...                      signals={"precision_bound": z + 1.0, "certificate_void": void,
-    ...                               "certificate_restart": restart})
-    >>> certified_ticks(r).astype(int).tolist()
-    [1, 1, 0, 0, 1, 1]
+    >>> t, z = np.arange(8) * 1e-3, np.zeros((8, 1))
+    >>> void = np.zeros((8, 1)); void[2] = 1.0  # a premise fails at tick 2
+    >>> def run(s_over_phi):
+    ...     return SimulationResult(t=t, q=z, qd=z, q_d=z, qd_d=z, tau=z, tau_applied=z, success=True, message="",
+    ...                             signals={"precision_bound": z + 1.0, "certificate_void": void,
+    ...                                      "s_over_Phi": s_over_phi})
+    >>> inside = z + 0.5  # |s| / Φ: never out of the layer
+    >>> certified_ticks(run(inside)).astype(int).tolist()  # proven again after w + 1 = 2 clean ticks (w = 1)
+    [1, 1, 0, 0, 1, 1, 1, 1]
+    >>> inside[3] = 1.5  # a layer exit after the failure: void to the end
+    >>> certified_ticks(run(inside)).astype(int).tolist()
+    [1, 1, 0, 0, 0, 0, 0, 0]
     """
     if not _states_bound(result):
         return None
-    broken = broken_ticks(result).astype(np.int64)
-    restart = restart_ticks(result)
-    segment = np.cumsum(restart) - 1  # which certificate each tick belongs to
-    before = np.cumsum(broken) - broken  # broken ticks strictly before each tick
-    since = before - before[np.flatnonzero(restart)][segment]  # ... since its certificate began
-    return (since == 0) & (broken == 0)
+    return _walk(result)[0]
 
 
 def _states_bound(result) -> bool:
@@ -123,23 +175,28 @@ class VoidCause:
     joint : int or None
         The joint (1-based), or ``None`` for the whole arm (or where it is not recorded).
     cause : str
-        ``"saturation"``, ``"layer_exit"`` (a measured ``|s_i| > Φ_i``), ``"declaration_contradicted"`` (an
+        ``"saturation"``, ``"joint_limit"`` (the plant's joint range acted), ``"layer_exit"`` (a measured
+        ``|s_i| > Φ_i``), ``"declaration_contradicted"`` (an
         estimator's data falsified the declared set),
         ``"delay_premise"``, ``"provisional_design"`` or ``"controller"`` (a void the controller marked for a
         reason it did not record: a torque beyond the limits it knows, Remark 2's scaling, a state it cannot
         bound).
+    until : float or None
+        The tick (s) at which the same certificate was proven again (module docstring), or ``None``.
     """
 
     t: float
     joint: int | None
     cause: str
+    until: float | None = None
 
     def to_dict(self) -> dict:
         return dict(vars(self))
 
     def __str__(self) -> str:
         where = f" on joint {self.joint}" if self.joint else ""
-        return f"{self.cause.replace('_', ' ')} at t = {self.t:.6g} s{where}"
+        again = "" if self.until is None else f", proven again at t = {self.until:.6g} s"
+        return f"{self.cause.replace('_', ' ')} at t = {self.t:.6g} s{where}{again}"
 
 
 def _saturated_joint(result, k: int) -> int | None:
@@ -154,8 +211,9 @@ def _saturated_joint(result, k: int) -> int | None:
 
 
 def void_causes(result) -> list[VoidCause]:
-    """Each certificate's end: per certificate that was broken, the first broken tick and why (the saturation
-    first, then the causes the controller recorded), in time order; ``[]`` where none was broken.
+    """Each interruption of a certificate: its first broken tick and why (the saturation first, then the
+    causes the controller recorded) and when it was proven again, if it was, in time order; ``[]`` where none
+    was broken.
 
     Parameters
     ----------
@@ -164,19 +222,16 @@ def void_causes(result) -> list[VoidCause]:
     """
     if not _states_bound(result):
         return []
-    broken = broken_ticks(result)
-    segment = np.cumsum(restart_ticks(result)) - 1
-    out = []
-    for c in np.unique(segment[broken]):
-        k = int(np.flatnonzero(broken & (segment == c))[0])
-        out.append(VoidCause(float(result.t[k]), *_why(result, k)))
-    return out
+    return [VoidCause(float(result.t[k]), *_why(result, k), None if again is None else float(result.t[again]))
+            for k, again in _walk(result)[1]]
 
 
 def _why(result, k: int) -> tuple[int | None, str]:
     if result.saturated[k] > 0:
         return _saturated_joint(result, k), "saturation"
     sig = result.signals
+    if limit_ticks(result)[k]:
+        return int(np.argmax(sig["plant_joint_limit"][k])) + 1, "joint_limit"
     if layer_exits(result)[k]:
         return int(np.argmax(np.abs(sig["s_over_Phi"][k]))) + 1, "layer_exit"
     contradicted = sig.get("declaration_contradicted")

@@ -226,6 +226,20 @@ class MujocoPlant:
         M[np.diag_indices(self._n)] -= m.dof_armature
         return M @ as_vector("qdd", qdd, self._n) + d.qfrc_bias
 
+    def limit_engaged(self, q: np.ndarray) -> np.ndarray:
+        """``(N, n)`` booleans: where a recorded position ``q`` (``(N, n)``) engages a joint's range, MuJoCo's
+        limit constraint (active when ``q - lo`` or ``hi - q`` is below the joint's ``margin``): a torque on the
+        arm that no declaration covers. Contacts are off in this plant (``mjDSBL_CONTACT``), so they never act."""
+        m = self.model
+        q = np.asarray(q, dtype=float).reshape(-1, self._n)
+        out = np.zeros(q.shape, dtype=bool)
+        for k in range(self._n):
+            j = int(m.dof_jntid[k])
+            if m.jnt_limited[j]:
+                lo, hi = m.jnt_range[j]
+                out[:, k] = (q[:, k] - lo < m.jnt_margin[j]) | (hi - q[:, k] < m.jnt_margin[j])
+        return out
+
     def initial_state(self, q0, qd0=None) -> np.ndarray:
         return np.concatenate(link_state(q0, qd0, self._n))
 

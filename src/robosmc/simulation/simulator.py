@@ -88,9 +88,13 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
             "substeps": int(substeps),
             "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
             "plant": plant.describe()}
+    signals = {key: v[:done] for key, v in controller.signals().items()}
+    engaged = getattr(plant, "limit_engaged", None)  # a plant with joint ranges: where one acted (a MuJoCo file's)
+    if engaged is not None:
+        signals["plant_joint_limit"] = engaged(Q[:done]).astype(float)
     return SimulationResult(
         t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
-        tau_applied=TAUA[:done], signals={key: v[:done] for key, v in controller.signals().items()},
+        tau_applied=TAUA[:done], signals=signals,
         success=failure is None, message="" if failure is None else failure[0],
         diverged_at=None if failure is None else failure[1], meta=meta, saturated=SAT[:done])
 

@@ -21,7 +21,8 @@ least-squares fit, residual beyond rounding), and tested through the
 dynamics of any other plant, MuJoCo's or a user's
 (``rigid_body_dynamics``: its ``R(q) q̈ + h(q, q̇)`` at sampled states
 against ``Y(q, q̇, q̈) θ`` over the same box; the payload's mass and
-point and the bodies all enter it; the armature is compared on its own). Controllers that declare nothing
+point and the bodies all enter it; the armature is compared on its own; a payload change,
+:class:`~robosmc.simulation.PayloadChange`, is checked in each phase). Controllers that declare nothing
 (PD, computed torque, LKC) are told none of it: every effect is listed.
 """
 
@@ -30,6 +31,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from .pickup import PayloadChange
 
 #: the kinds of effect :func:`undeclared` reports
 KINDS = ("inertial_parameters", "rigid_body_dynamics", "joint_limit", "viscous_friction", "coulomb_friction",
@@ -235,8 +238,8 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
 
     Parameters
     ----------
-    plant : Plant or MujocoPlant
-        The simulated manipulator.
+    plant : Plant, MujocoPlant or PayloadChange
+        The simulated manipulator (a payload change: both phases' plants, each checked).
     controller : Controller
         Its declaration is read from ``uncertainty``, ``sampling_delay`` and
         ``structural_frequency`` where it has them; otherwise it declared nothing.
@@ -254,6 +257,14 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     ...                                                           bandwidth=10.0, period=1e-3))]
     ['delay on all joints: plant 0.001, declared 0']
     """
+    if isinstance(plant, PayloadChange):  # each phase's plant, the larger of two reports of one effect kept
+        found: dict = {}
+        for phase in (plant.before, plant.after):
+            for u in undeclared(phase, controller, rtol=rtol):
+                key = (u.kind, u.joint)
+                if key not in found or not u.plant <= found[key].plant:  # nan (not checked) wins
+                    found[key] = u
+        return list(found.values())
     told, has = _told(controller), _plant_effects(plant)
     out: list[Undeclared] = _outside_set(plant, controller) + _limits_reached(plant, controller)
 
