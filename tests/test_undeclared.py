@@ -255,3 +255,52 @@ def test_a_payload_change_is_checked_in_both_phases(declared):
     assert found == kinds(undeclared(beyond, ctrl))  # what the after plant alone would report
     # a release: the heavy phase first is reported as well
     assert kinds(undeclared(PayloadChange(beyond, before, 0.5), ctrl)) == found
+
+
+def test_a_mujoco_plant_whose_integration_the_margin_does_not_absorb_is_named():
+    """puma560_dd's MuJoCo file at 1 ms: RK4 moves the arm from the continuous motion by < 1e-3 rad/s² (not
+    reported); Euler by 7-87 rad/s² on every joint, above the margin η = 0.1 (reported, plant and declared
+    values). The error is checked against the plants' own steppers: one tick of the Euler plant against one of an
+    RK4 plant at a twentieth of the step, from the same state and torque."""
+    from robosmc.simulation import Integration
+    from robosmc.simulation.undeclared import dynamics_states
+
+    path = bundled_path("puma560_dd").with_name("mujoco_puma560_dd.xml")
+    model = from_mjcf(path)
+    from robosmc.trajectories import Quintic
+
+    traj = Quintic((0.0, -0.6, 0.3, 0.0, 0.4, 0.0), (0.3, -0.3, 0.6, 0.3, 0.7, 0.3), 1.5)
+    ctrl = SuctionController(ModelUncertainty.links(model, 0.05), traj, bandwidth=20.0, period=1e-3, horizon=0.05)
+    rk4, euler = (MujocoPlant(path, timestep=1e-3, integrator=i) for i in ("RK4", "Euler"))
+    assert undeclared(rk4, ctrl) == []
+    found = undeclared(euler, ctrl)
+    assert kinds(found) == [("integration", j) for j in range(1, 7)]
+    assert all(u.plant > u.declared == 0.1 for u in found)
+    fine = MujocoPlant(path, timestep=5e-5, integrator="RK4")
+    q, v, a = (x[0] for x in dynamics_states(ctrl))
+    tau = euler.rigid_body_torque(q, v, a)
+    x0 = np.concatenate([q, v])
+    one = [p.stepper(1e-3, Integration("rk4", 1, "RK45", 1e-9, 1e-9))(0.0, x0, tau, np.zeros(6)) for p in (euler, fine)]
+    np.testing.assert_allclose(euler.integration_error(q, v, tau, 1e-3), np.abs(one[0][6:] - one[1][6:]) / 1e-3,
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_the_resolving_timestep_is_the_largest_that_the_margin_absorbs_and_its_refusal_says_what_works(tmp_path):
+    """The Z1's file (friction loss on a 0.8 g·m² wrist): 1 ms moves joint 6 by 3.8 rad/s² (η = 0.1); the step
+    returned has no ``integration`` effect and the next coarser one tried has; with only 1 ms to try, the refusal
+    names the joint's error and a finer step, and following it works."""
+    from robosmc.experiments import certificates
+    from robosmc.simulation import resolving_timestep
+    from robosmc.simulation.undeclared import STEPS_PER_TICK
+    from robosmc.errors import InvalidParameter
+
+    model, path, traj = certificates.arm("z1", tmp_path)
+    ctrl = SuctionController(ModelUncertainty.links(model, 0.05), traj, bandwidth=20.0, period=1e-3, horizon=0.05)
+    h = resolving_timestep(path, ctrl)
+    k = STEPS_PER_TICK.index(round(1e-3 / h))
+    assert k > 0 and not [u for u in undeclared(MujocoPlant(path, timestep=h), ctrl) if u.kind == "integration"]
+    coarser = undeclared(MujocoPlant(path, timestep=1e-3 / STEPS_PER_TICK[k - 1]), ctrl)
+    assert [u for u in coarser if u.kind == "integration"]
+    with pytest.raises(InvalidParameter, match="integration on joint 6.*finer step"):
+        resolving_timestep(path, ctrl, steps=(1,))
+    assert resolving_timestep(path, ctrl, steps=(1, STEPS_PER_TICK[k])) == h

@@ -139,6 +139,7 @@ class EstimatingSuction(TrackingController):
         self._first, first_ok, self.first_refusal = self._design_for(uncertainty)
         self._first_guaranteed = first_ok
         self.torque_limits = self._first.torque_limits
+        self.eta = self._first.eta  # every design's sliding margin η (rad/s²): the options fix it
         self._reset()
 
     def _reset(self) -> None:

@@ -12,7 +12,9 @@ declared box (``2^(n+1)`` plants: 1,168 over the eight arms, the file's
 friction at ``1 ± 25%`` alternately in the Pinocchio plant) and seeded
 uniform draws, in the Pinocchio plant and in MuJoCo (the same perturbation
 applied to the file's bodies, the payload on the same tip body, the file's
-own friction). One plant outside the set (3x its bounds) per arm and
+own friction; MuJoCo's time step the largest that resolves the file for the
+controller, :func:`~robosmc.simulation.resolving_timestep`, ``mujoco_timestep``
+per arm). One plant outside the set (3x its bounds) per arm and
 engine shows the certificate failing. The integral surface (37) runs on
 the two extreme vertices for contrast: its error filter ``p/(p+λ)²`` has
 no DC gain, so a certificate from ``|s| <= Φ`` alone cannot be tight on a
@@ -53,7 +55,7 @@ from ..design import largest_certifiable
 from ..models import Perturbation, bundled_path, from_mjcf
 from ..models.third_party import example_robot
 from ..plots import plot_tightness, plot_tracking_errors
-from ..simulation import MujocoPlant, Plant, SimulationResult, certified_ticks, simulate
+from ..simulation import MujocoPlant, Plant, SimulationResult, certified_ticks, resolving_timestep, simulate
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
@@ -129,9 +131,11 @@ def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
     return unc.scaled(refusal.largest_scale), refusal.to_dict()
 
 
-def _plant(engine: str, model, path, pert: Perturbation, payload: float, friction: float, disturbance=None):
+def _plant(engine: str, model, path, pert: Perturbation, payload: float, friction: float, disturbance=None,
+           timestep: float = PERIOD):
     """The true plant: the file's friction (times ``friction``) and torque limits, in either engine, and an
-    optional disturbance ``d(t, q, q̇, rng)``.
+    optional disturbance ``d(t, q, q̇, rng)``; ``timestep``: MuJoCo's (the arm's
+    :func:`~robosmc.simulation.resolving_timestep`).
 
     MuJoCo's friction stays the file's (its damping and frictionloss are not scaled here).
     """
@@ -140,7 +144,7 @@ def _plant(engine: str, model, path, pert: Perturbation, payload: float, frictio
         true = p.apply(model)
         return Plant.from_file(true, viscous_friction=friction * true.viscous_friction,
                                coulomb_friction=friction * true.coulomb_friction, disturbance=disturbance)
-    return MujocoPlant(path, timestep=PERIOD, perturbation=pert, payload=payload, tip_body=model.tip_frame,
+    return MujocoPlant(path, timestep=timestep, perturbation=pert, payload=payload, tip_body=model.tip_frame,
                        disturbance=disturbance)
 
 
@@ -172,7 +176,7 @@ def adversary(kind: str, D: np.ndarray, traj, lam: float = LAM):
     return d
 
 
-def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertainty) -> dict:
+def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertainty, timestep: float) -> dict:
     """The adversarial in-box runs of one arm and engine: the declaration with ``D`` declared, its controller on
     the two extreme vertices under each of :data:`DISTURBANCES` (``refused``: why no controller was built)."""
     D = disturbance_bound(model, traj)
@@ -186,7 +190,7 @@ def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertaint
         return out
     for (label, pert, payload, friction, _), kind in itertools.product(plants(declared, 0, 11, vertices=False)[:2],
                                                                        DISTURBANCES):
-        plant = _plant(engine, model, path, pert, payload, friction, adversary(kind, D, traj))
+        plant = _plant(engine, model, path, pert, payload, friction, adversary(kind, D, traj), timestep)
         res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
         e = run_entry(f"{name} | {engine} | plain | {label} | {kind}", res, robot=name, controller="suction",
                       law="dynamic", params={"engine": engine, "surface": "plain", "plant": label, "payload": payload,
@@ -217,8 +221,8 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     model, path, traj = arm(name, out)
     unc, refusal = declaration(model, traj, name)
     part = {"refused_standard": refusal, "declaration": unc.describe(), "settings": [draws, vertices, adversarial],
-            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None,
-            "adversarial": _adversarial(name, engine, model, path, traj, unc) if adversarial else None}
+            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None, "adversarial": None,
+            "mujoco_timestep": None}
     stem = out / "parts" / f"{name}-{engine}-{surface}"
     try:
         ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5,
@@ -227,9 +231,15 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
         part.update(runs=[], worst=None, controller=None, refused=str(exc))
         stem.with_suffix(".part.json").write_text(json.dumps(part))
         return part
+    # MuJoCo at the step that resolves the file for this controller (the xArm7's damping and friction loss
+    # need 40 steps per tick, the Z1's 10): a truth the 1-ms step moves away from the continuous arm is no test
+    timestep = resolving_timestep(path, ctrl, tip_body=model.tip_frame) if engine == "mujoco" else PERIOD
+    part["mujoco_timestep"] = timestep if engine == "mujoco" else None
+    if adversarial:
+        part["adversarial"] = _adversarial(name, engine, model, path, traj, unc, timestep)
     runs, worst = [], None
     for label, pert, payload, friction, outside in plants(unc, draws, seed=11, vertices=vertices):
-        plant = _plant(engine, model, path, pert, payload, friction)
+        plant = _plant(engine, model, path, pert, payload, friction, timestep=timestep)
         res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
         e = run_entry(f"{name} | {engine} | {surface} | {label}", res, robot=name, controller="suction",
                       law="dynamic", params={"engine": engine, "surface": surface, "plant": label,
@@ -404,6 +414,8 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
                                                                   "friction_stiffness", "controller",
                                                                   "refused")} for a in arms}
     for a in arms:
+        info[a]["mujoco_timestep"] = parts[(a, "mujoco", "plain")].get("mujoco_timestep") if (
+            a, "mujoco", "plain") in parts else None
         adv = parts[(a, engines[0], "plain")]["adversarial"]
         info[a]["adversarial"] = None if adv is None else {"disturbance_bound": adv["disturbance_bound"],
                                                            "refused": adv["refused"]}

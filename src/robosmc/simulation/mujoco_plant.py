@@ -26,6 +26,8 @@ them), and a time step that does not divide the control period.
 
 from __future__ import annotations
 
+import copy
+
 import warnings
 from pathlib import Path
 
@@ -37,6 +39,8 @@ from .protocol import Integration, Stepper
 from .sensors import Actuators, Sensors, link_failure, link_state
 
 INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
+#: integration_error's reference: RK4 at this many steps per step of the plant
+FINE = 20
 
 
 def _mujoco():
@@ -106,6 +110,7 @@ class MujocoPlant:
             m.dof_damping[:] = as_vector("damping", damping, m.nv)
         self._mj, self.model, self.data = mj, m, mj.MjData(m)
         self._scratch = None  # rigid_body_torque's own MjData, made when first asked
+        self._fine = None  # integration_error's finer model and scratch data, made when first asked
         self.integrator = integrator
         self._n = n = int(m.nv)
         self.actuators = Actuators.of(n, torque_limits=self._limits(), delay_samples=delay_samples,
@@ -225,6 +230,31 @@ class MujocoPlant:
         mj.mj_fullM(m, d, M)
         M[np.diag_indices(self._n)] -= m.dof_armature
         return M @ as_vector("qdd", qdd, self._n) + d.qfrc_bias
+
+    def integration_error(self, q, qd, tau, period: float) -> np.ndarray:
+        """``(n,)`` rad/s²: how far this plant's own integration of one tick (its time step and integrator, the
+        torque ``tau`` held) moves the arm from the continuous motion, as an acceleration: the larger of
+        ``|Δq̇|/T`` and ``2|Δq|/T²`` against RK4 at a twentieth of the time step (``T = period``; a scratch
+        ``MjData``, the run's state is not touched). The engine's discretisation, constraint-based friction
+        (``frictionloss``) included: what :func:`~robosmc.simulation.undeclared` compares with a controller's
+        margin η."""
+        mj, steps = self._mj, self.steps_per_tick(period)
+        if self._fine is None:
+            fine = copy.deepcopy(self.model)
+            fine.opt.timestep = self.model.opt.timestep / FINE
+            fine.opt.integrator = int(mj.mjtIntegrator.mjINT_RK4)
+            self._fine = (fine, mj.MjData(fine), mj.MjData(self.model))
+        fine, d_fine, d_own = self._fine
+        out = []
+        for m, d, k in ((self.model, d_own, steps), (fine, d_fine, steps * FINE)):
+            d.qpos[:], d.qvel[:] = as_vector("q", q, self._n), as_vector("qd", qd, self._n)
+            d.qfrc_applied[:] = as_vector("tau", tau, self._n)
+            d.time = 0.0
+            for _ in range(k):
+                mj.mj_step(m, d)
+            out.append((d.qpos.copy(), d.qvel.copy()))
+        (q1, v1), (q2, v2) = out
+        return np.abs(v1 - v2) / period
 
     def limit_engaged(self, q: np.ndarray) -> np.ndarray:
         """``(N, n)`` booleans: where a recorded position ``q`` (``(N, n)``) engages a joint's range, MuJoCo's

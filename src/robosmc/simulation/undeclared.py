@@ -14,7 +14,11 @@ lag, torque saturation below the limits the controller knows (it voids its
 certificate where its command exceeds them), sensor noise and quantisation, and an external
 disturbance above the declared bound, joint limits of a MuJoCo plant that the
 desired motion reaches (``joint_limit``: the limit's constraint force then
-acts on the arm), and true inertial parameters outside the declared box:
+acts on the arm; a limit the run itself reaches voids the certificate there,
+:mod:`~robosmc.simulation.certified`), a MuJoCo plant whose own integration
+(time step, integrator, constraint-based friction) moves the arm from the
+continuous motion by more than the controller's margin η absorbs
+(``integration``), and true inertial parameters outside the declared box:
 read from a Pinocchio plant (``inertial_parameters``: the true parameter
 vector is not ``θ̂ + Σ_d c_d w_d φ_d`` for any ``|c_d| <= 1``, a bounded
 least-squares fit, residual beyond rounding), and tested through the
@@ -32,12 +36,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InvalidParameter
 from .pickup import PayloadChange
 
 #: the kinds of effect :func:`undeclared` reports
 KINDS = ("inertial_parameters", "rigid_body_dynamics", "joint_limit", "viscous_friction", "coulomb_friction",
          "armature", "delay", "structural_mode", "actuator_lag",
-         "saturation", "sensor_noise", "quantization", "disturbance")
+         "saturation", "sensor_noise", "quantization", "disturbance", "integration")
 
 
 @dataclass(frozen=True)
@@ -215,6 +220,69 @@ def _outside_dynamics(plant, controller) -> list[Undeclared]:
     return [Undeclared("rigid_body_dynamics", j + 1, float(worst[j]), 0.0) for j in range(n) if worst[j] > tol]
 
 
+def _integration(plant, controller) -> list[Undeclared]:
+    """``integration``: per joint, the plant's one-tick integration error as an acceleration
+    (``plant.integration_error``: its time step and integrator, constraint-based friction included, against a
+    finer RK4) at the sampled states (:func:`dynamics_states`, the rigid body's torque for each state held),
+    where it exceeds the controller's margin η (rad/s²): the sliding condition absorbs an acceleration error
+    below η, not one above. A plant without ``integration_error`` (robosmc's own, whose integration
+    :func:`~robosmc.simulation.simulate` sets), one whose step does not divide the period (which
+    :func:`~robosmc.simulation.simulate` refuses) or a controller without η is not checked here."""
+    eta = getattr(controller, "eta", None)
+    if not hasattr(plant, "integration_error") or eta is None:
+        return []
+    eta = np.broadcast_to(np.asarray(eta, dtype=float), (plant.n,))
+    T = controller.periods[0]
+    if hasattr(plant, "steps_per_tick"):
+        try:
+            plant.steps_per_tick(T)
+        except InvalidParameter:  # a step that does not divide the period: simulate() refuses the pair, so does this
+            return []
+    Q, V, A = dynamics_states(controller)
+    worst = np.max([plant.integration_error(q, v, plant.rigid_body_torque(q, v, a), T) for q, v, a in zip(Q, V, A)],
+                   axis=0)
+    return [Undeclared("integration", j + 1, float(worst[j]), float(eta[j])) for j in range(plant.n)
+            if worst[j] > eta[j]]
+
+
+#: the MuJoCo steps per control period :func:`resolving_timestep` tries, in order
+STEPS_PER_TICK = (1, 2, 5, 10, 20, 40, 50, 100)
+
+
+def resolving_timestep(path, controller, *, steps=STEPS_PER_TICK, **plant_kw) -> float:
+    """The largest MuJoCo time step ``T/k`` (``k`` from ``steps``, ``T`` the controller's period) at which the
+    file's plant moves the arm from the continuous motion by less than the controller's margin η absorbs (no
+    ``integration`` in :func:`undeclared`): the step at which that file is a faithful truth for this controller.
+
+    Parameters
+    ----------
+    path : path
+        The MJCF (or URDF) file.
+    controller : Controller
+        A controller with a margin ``eta`` (a suction controller).
+    steps : sequence of int
+        The steps per period to try, fewest first.
+    **plant_kw
+        Passed to :class:`~robosmc.simulation.MujocoPlant` (payload, tip body, ...).
+
+    Raises
+    ------
+    InvalidParameter
+        If no step of ``steps`` resolves it, with the error at the finest.
+    """
+    from .mujoco_plant import MujocoPlant
+
+    T = controller.periods[0]
+    found = []
+    for k in steps:
+        found = [u for u in _integration(MujocoPlant(path, timestep=T / k, **plant_kw), controller)]
+        if not found:
+            return T / k
+    raise InvalidParameter(f"{path}: no MuJoCo time step down to T/{steps[-1]} = {T / steps[-1]:.3g} s resolves "
+                           f"the file for this controller: {'; '.join(str(u) for u in found)}; try a finer step, "
+                           f"or a larger margin eta")
+
+
 def _limits_reached(plant, controller) -> list[Undeclared]:
     """Joints whose desired motion leaves a MuJoCo plant's joint range (plant: the largest excursion, rad)."""
     m = getattr(plant, "model", None)
@@ -266,7 +334,8 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
                     found[key] = u
         return list(found.values())
     told, has = _told(controller), _plant_effects(plant)
-    out: list[Undeclared] = _outside_set(plant, controller) + _limits_reached(plant, controller)
+    out: list[Undeclared] = (_outside_set(plant, controller) + _limits_reached(plant, controller)
+                             + _integration(plant, controller))
 
     def above(kind, plant_values, declared):
         for j, (p, d) in enumerate(zip(plant_values, declared)):
