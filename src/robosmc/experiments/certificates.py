@@ -192,10 +192,10 @@ def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertaint
                                                                        DISTURBANCES):
         plant = _plant(engine, model, path, pert, payload, friction, adversary(kind, D, traj), timestep)
         res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
+        params = {"engine": engine, "surface": "plain", "plant": label, "payload": payload,
+                  "links": list(pert.mass), "friction": friction, "disturbance": kind}
         e = run_entry(f"{name} | {engine} | plain | {label} | {kind}", res, robot=name, controller="suction",
-                      law="dynamic", params={"engine": engine, "surface": "plain", "plant": label, "payload": payload,
-                                             "links": list(pert.mass), "friction": friction, "disturbance": kind},
-                      settle_time=SETTLE, payload=payload)
+                      law="dynamic", params=params, settle_time=SETTLE, payload=payload)
         e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
         ok = certified_ticks(res)
         e.update(tightness=tightness(res), engine=engine, surface="plain", disturbance=kind,
@@ -376,6 +376,7 @@ def _adversarial_claims(parts: dict, tasks: list, arms: dict) -> dict:
     sel = [t for t in tasks if t[2] == "plain" and parts[t[:3]].get("adversarial")]
     every_run = [r for t in sel for r in parts[t[:3]]["adversarial"]["runs"]]
     skipped = len(every_run) - len(tested(every_run, arms))  # as the other claims: undeclared, or not resolved
+    what = f"adversarial in-box runs that test the certificate ({skipped} others do not, as in tested())"
 
     def each(check):
         for t in sel:
@@ -389,11 +390,12 @@ def _adversarial_claims(parts: dict, tasks: list, arms: dict) -> dict:
         "adversarial_in_box_runs_certified_on_99_percent_of_ticks": every(each(lambda r: fact(
             (r["certified_share_whole_run"] or 0.0) >= SHARE,
             f"{r['name']}: certified on {r['certified_share_whole_run']} of its ticks vs {SHARE:g}")),
-            what=f"adversarial in-box runs that test the certificate ({skipped} others do not, as in tested())"),
+            what=what),
         "zero_violations_at_certified_ticks_under_adversarial_disturbances": every(each(lambda r: fact(
             r["violations_while_valid"] == 0 and not r["diverged"],
-            f"{r['name']}: {r['violations_while_valid']} violations at certified ticks, diverged {r['diverged']}")),
-            what=f"adversarial in-box runs that test the certificate ({skipped} others do not, as in tested())"),
+            f"{r['name']}: {r['violations_while_valid']} violations at certified ticks, "
+            f"diverged {r['diverged']}")),
+            what=what),
     }
 
 

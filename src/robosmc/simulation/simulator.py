@@ -88,15 +88,22 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
             "substeps": int(substeps),
             "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
             "plant": plant.describe()}
-    signals = {key: v[:done] for key, v in controller.signals().items()}
-    engaged = getattr(plant, "limit_engaged", None)  # a plant with joint ranges: where one acted (a MuJoCo file's)
-    if engaged is not None:
-        signals["plant_joint_limit"] = engaged(Q[:done]).astype(float)
     return SimulationResult(
         t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
-        tau_applied=TAUA[:done], signals=signals,
+        tau_applied=TAUA[:done], signals=_signals(plant, controller, Q[:done], done),
         success=failure is None, message="" if failure is None else failure[0],
         diverged_at=None if failure is None else failure[1], meta=meta, saturated=SAT[:done])
+
+
+def _signals(plant: SimulatedPlant, controller: Controller, q: np.ndarray, done: int) -> dict:
+    """The controller's signals over the ticks done, and where a plant with joint ranges (a MuJoCo file's) had
+    one acting (``plant_joint_limit``, from the recorded positions ``q``)."""
+    signals = {key: v[:done] for key, v in controller.signals().items()}
+    engaged = getattr(plant, "limit_engaged", None)
+    if engaged is not None:
+        signals["plant_joint_limit"] = engaged(q).astype(float)
+    return signals
+
 
 def _check(plant: SimulatedPlant, controller: Controller, trajectory: Trajectory, on_divergence: str) -> None:
     """The arguments agree: sizes, periods (whole multiples of the fastest), the divergence policy."""

@@ -236,11 +236,11 @@ def _integration(plant, controller) -> list[Undeclared]:
     if hasattr(plant, "steps_per_tick"):
         try:
             plant.steps_per_tick(T)
-        except InvalidParameter:  # a step that does not divide the period: simulate() refuses the pair, so does this
+        except InvalidParameter:  # a step that does not divide the period: simulate() refuses the pair
             return []
-    Q, V, A = dynamics_states(controller)
-    worst = np.max([plant.integration_error(q, v, plant.rigid_body_torque(q, v, a), T) for q, v, a in zip(Q, V, A)],
-                   axis=0)
+    errors = [plant.integration_error(q, v, plant.rigid_body_torque(q, v, a), T)
+              for q, v, a in zip(*dynamics_states(controller))]
+    worst = np.max(errors, axis=0)
     return [Undeclared("integration", j + 1, float(worst[j]), float(eta[j])) for j in range(plant.n)
             if worst[j] > eta[j]]
 
@@ -301,6 +301,18 @@ def _limits_reached(plant, controller) -> list[Undeclared]:
     return out
 
 
+def _each_phase(plant: PayloadChange, controller, rtol: float) -> list[Undeclared]:
+    """:func:`undeclared` of each phase's plant, the larger of two reports of one effect kept (``nan``, not
+    checked, wins)."""
+    found: dict = {}
+    for phase in (plant.before, plant.after):
+        for u in undeclared(phase, controller, rtol=rtol):
+            key = (u.kind, u.joint)
+            if key not in found or not u.plant <= found[key].plant:
+                found[key] = u
+    return list(found.values())
+
+
 def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     """Every effect of ``plant`` outside what ``controller`` declared (see the module docstring).
 
@@ -325,14 +337,8 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     ...                                                           bandwidth=10.0, period=1e-3))]
     ['delay on all joints: plant 0.001, declared 0']
     """
-    if isinstance(plant, PayloadChange):  # each phase's plant, the larger of two reports of one effect kept
-        found: dict = {}
-        for phase in (plant.before, plant.after):
-            for u in undeclared(phase, controller, rtol=rtol):
-                key = (u.kind, u.joint)
-                if key not in found or not u.plant <= found[key].plant:  # nan (not checked) wins
-                    found[key] = u
-        return list(found.values())
+    if isinstance(plant, PayloadChange):
+        return _each_phase(plant, controller, rtol)
     told, has = _told(controller), _plant_effects(plant)
     out: list[Undeclared] = (_outside_set(plant, controller) + _limits_reached(plant, controller)
                              + _integration(plant, controller))
