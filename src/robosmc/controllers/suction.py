@@ -169,7 +169,8 @@ class SuctionDesign:
     """The off-line part of a suction controller: the covered desired-trajectory table and Remark 2's ρ.
 
     It depends on the declaration, the motion, λ, the period, the declared
-    delay, the bounds, the balance, η, the structure and the horizon, never
+    delay, the bounds, the balance, η, the structure, the horizon and the
+    surface (its order sets the torque jump's part of ``δ̄``), never
     on the plant: one design serves every plant of a Monte Carlo. Pass it as
     ``SuctionController(..., design=other.design)`` with the same
     arguments (only its shape is checked; the sweep's cache keys designs by
