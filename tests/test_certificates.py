@@ -48,19 +48,8 @@ def test_claims_are_computed_from_the_runs(summary):
     pin_out = next(r for r in outside if r["engine"] == "pinocchio")
     assert {u["kind"] for u in pin_out["undeclared"]} == {"inertial_parameters"}  # it is outside the box, said so
     assert s["claims"]["every_arm_certifies_the_standard_declaration"] and s["arms"]["lkc3"]["refused_standard"] is None
-    assert s["arms"]["lkc3"]["friction_stiffness"] == 0.0  # no friction in its file
-
-
-def test_friction_stiffer_than_the_sampling_is_measured():
-    """The Z1's file: b = F_c = 1 on a wrist of 0.00076 kg m²: h (b + F_c / v_s) / R = 133 at 1 kHz (> 2.7)."""
-    from pathlib import Path
-    import tempfile
-
-    model, _, traj = certificates.arm("z1", Path(tempfile.mkdtemp()))
-    k = certificates.friction_stiffness(model, traj, 1e-3)
-    R = np.diag(model.mass_matrix(traj.position(0.0)))
-    assert k == pytest.approx(max(1e-3 * (model.viscous_friction + model.coulomb_friction / 0.01) / R))
-    assert k > certificates.STIFF
+    # no friction in its file: RK4 at one step per tick resolves its Pinocchio plant
+    assert s["arms"]["lkc3"]["pinocchio_integration"] == {"integrator": "rk4", "substeps": 1}
 
 
 def test_tightness_is_reported_per_joint_from_the_in_box_runs(summary):
@@ -110,7 +99,7 @@ def test_the_adversarial_claims_can_fail():
     run = {"robot": "a", "engine": "mujoco", "name": "a | mujoco | x", "certified_share_whole_run": 1.0,
            "violations_while_valid": 0, "diverged": False, "undeclared": [], "saturated_ticks": 0,
            "outside_declared_bounds": False}
-    arms = {"a": {"friction_stiffness": 0.0}}
+    arms = {"a": {}}
     tasks = [("a", "mujoco", "plain", 0, False, True)]
 
     def claims(adv):

@@ -10,7 +10,7 @@ import pytest
 from robosmc.controllers import ComputedTorque, SuctionController
 from robosmc.experiments.build import SinusoidalDisturbance
 from robosmc.models import bundled_path, from_mjcf, load
-from robosmc.simulation import MujocoPlant, Plant, StructuralMode, undeclared
+from robosmc.simulation import Integration, MujocoPlant, Plant, StructuralMode, resolving_integration, undeclared
 from robosmc.trajectories import lkc_trajectory
 from robosmc.uncertainty import ModelUncertainty
 
@@ -39,7 +39,11 @@ def test_nothing_is_reported_when_the_plant_is_inside_the_declaration(declared):
                   modes=(None, StructuralMode(40.0), None),
                   disturbance=SinusoidalDisturbance(3, [{"joint": 2, "amplitude": 0.1, "frequency": 1.0,
                                                          "phase": 0.0}]))
-    assert undeclared(plant, ctrl) == []
+    # at one RK4 step per tick the mode and the smoothed Coulomb law (near rest) move joint 3 by 0.17 rad/s²,
+    # beyond η = 0.1: the integration is named, and two substeps resolve it
+    assert [(u.kind, u.joint) for u in undeclared(plant, ctrl)] == [("integration", 3)]
+    assert resolving_integration(plant, ctrl) == {"integrator": "rk4", "substeps": 2}
+    assert undeclared(plant, ctrl, integration=Integration("rk4", 2)) == []
 
 
 @pytest.mark.parametrize("change, expected", [
@@ -304,3 +308,82 @@ def test_the_resolving_timestep_is_the_largest_that_the_margin_absorbs_and_its_r
     with pytest.raises(InvalidParameter, match="integration on joint 6.*finer step"):
         resolving_timestep(path, ctrl, steps=(1,))
     assert resolving_timestep(path, ctrl, steps=(1, STEPS_PER_TICK[k])) == h
+
+
+def test_a_pinocchio_plant_integrated_too_coarsely_is_named_and_the_resolving_integration_is_a_truth(tmp_path):
+    """The Z1's file in the Pinocchio plant: its smoothed Coulomb law (F_c / v_s = 100 N·m·s/rad on a 0.8 g·m²
+    wrist) is far beyond RK4's stability at one step per tick near rest, so the default integration is named
+    (``integration``, joint 6 above 100 rad/s² against η = 0.1); :func:`resolving_integration` falls back on
+    LSODA, which the check passes. Against an independent truth, the same run at 100 RK4 substeps (h F_c /
+    (v_s R) = 1.3 < 2.7): LSODA's run agrees to 1e-7 rad, the named one is off by more than 1 mrad (measured:
+    8.7 mrad, 0.58 rad/s, while every tick read certified). A refusal names what to try; following it works."""
+    from robosmc.errors import InvalidParameter
+    from robosmc.experiments import certificates
+    from robosmc.simulation import Integration, certified_ticks, resolving_integration, simulate
+
+    model, _, traj = certificates.arm("z1", tmp_path)
+    ctrl = SuctionController(ModelUncertainty.links(model, 0.05), traj, bandwidth=20.0, period=1e-3, horizon=0.05)
+    plant = Plant.from_file(model)
+    coarse = {u.joint: u for u in undeclared(plant, ctrl) if u.kind == "integration"}
+    assert 6 in coarse and coarse[6].plant > 100 and coarse[6].declared == pytest.approx(0.1)
+    found = resolving_integration(plant, ctrl)
+    assert found["integrator"] == "solve_ivp" and found["ivp_method"] == "LSODA"
+    assert not [u for u in undeclared(plant, ctrl, integration=Integration.from_options(found))
+                if u.kind == "integration"]
+    runs = {k: simulate(plant, ctrl, traj, duration=0.3, **kw) for k, kw in
+            (("coarse", {}), ("found", found), ("truth", {"substeps": 100}))}
+    off = {k: np.abs(r.q - runs["truth"].q).max() for k, r in runs.items()}
+    assert off["found"] < 1e-7 and off["coarse"] > 1e-3
+    assert certified_ticks(runs["coarse"]).all()  # what the check is for: the coarse run reads clean
+    with pytest.raises(InvalidParameter, match="integration on joint .* try more substeps"):
+        resolving_integration(plant, ctrl, substeps=(1,), stiff=("RK45", 1e-3, 1e-6))
+    assert resolving_integration(plant, ctrl, substeps=(1, 100)) == {"integrator": "rk4", "substeps": 100}
+
+
+def test_a_run_entry_checks_the_integration_its_run_used(tmp_path):
+    """:func:`certificate_fields` reads the run's integration from its result's ``meta``: the Z1's Pinocchio
+    plant at one RK4 step per tick is named, at LSODA (its ``ivp_*`` settings kept in ``meta``) it is not."""
+    from robosmc.experiments import certificates
+    from robosmc.experiments.run import certificate_fields
+    from robosmc.simulation import simulate
+
+    model, _, traj = certificates.arm("z1", tmp_path)
+    ctrl = SuctionController(ModelUncertainty.links(model, 0.05), traj, bandwidth=20.0, period=1e-3, horizon=0.05)
+    plant = Plant.from_file(model)
+    for kw, named in (({}, True), ({"integrator": "solve_ivp", "ivp_method": "LSODA", "ivp_rtol": 1e-6,
+                                    "ivp_atol": 1e-9}, False)):
+        meta = simulate(plant, ctrl, traj, duration=0.01, **kw).meta
+        fields = certificate_fields(plant, ctrl, None, meta)
+        assert any(u["kind"] == "integration" for u in fields["undeclared"]) is named, kw
+
+
+def test_an_engine_step_the_estimators_slack_does_not_cover_is_named_and_its_strips_exclude_the_truth():
+    """lkc3's MuJoCo file, the estimating controller (links ±5% declared, no friction, the default slack ε):
+    at 1 ms, MuJoCo's RK4 is within ε (nothing named) and Euler is not (``discretisation`` on joints 2 and 3,
+    measured 0.014 against 0.004 N·m). The evidence is the estimator's own strips, built from one tick of each
+    engine at the states the check samples: every RK4 strip holds the true parameters (the file's own, ``x =
+    0``), and some Euler strips exclude them: a set-membership estimate would be driven off the truth."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.simulation.undeclared import integration_states
+    from robosmc.trajectories import Sinusoid
+
+    path = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
+    motion = Sinusoid((0.3, -0.2, 0.4), (0.5, 0.4, 0.6), (0.3, 0.45, 0.6), duration=3.0)
+    ctrl = EstimatingSuction(ModelUncertainty.links(from_mjcf(path), 0.05), motion, bandwidth=20.0, period=1e-3,
+                             acceleration_max=200.0)
+    excluded = {}
+    for integrator in ("RK4", "Euler"):
+        plant = MujocoPlant(path, timestep=1e-3, integrator=integrator)
+        found = [u for u in undeclared(plant, ctrl) if u.kind == "discretisation"]
+        assert kinds(found) == ([] if integrator == "RK4" else [("discretisation", 2), ("discretisation", 3)])
+        assert all(u.plant > u.declared > 0 for u in found)
+        step, count = plant.stepper(1e-3, None), 0
+        for q, v, a in zip(*integration_states(ctrl)):
+            tau = plant.rigid_body_torque(q, v, a)
+            x1 = step(0.0, np.concatenate([q, v]), tau, np.zeros(3))
+            strips = ctrl.estimator.strips(q, v, x1[:3], x1[3:], tau)
+            if strips is not None:
+                _, L, U = strips
+                count += bool(np.any((L > 0) | (U < 0)))
+        excluded[integrator] = count
+    assert excluded["RK4"] == 0 and excluded["Euler"] > 0, excluded

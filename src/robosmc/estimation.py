@@ -322,9 +322,17 @@ class SetMembershipEstimator:
         A = Y @ D_links + a_mean[:, None] * D_arm
         c = Y @ th_links + a_mean * th_arm
         F_lo, F_hi = interval_load(qd0, qd1, reach, self._terms)
-        eps = ((T / 1e-3) ** 2 * (1e-3 * np.abs(tau) + 1e-3) if self.discretisation is None
-               else self.discretisation)
+        eps = self.discretisation_bound(tau)
         return A, tau - c - F_hi - eps, tau - c - F_lo + eps
+
+    def discretisation_bound(self, tau) -> np.ndarray:
+        """``ε`` per joint (N·m) for an interval under the held torque ``tau``: the declared ``discretisation``,
+        or the default ``(T / 1 ms)² (1e-3 |τ| + 1e-3)``; the slack each strip keeps for what the midpoint rule
+        and a plant engine's own discretisation move the measured average (checked by
+        :func:`~robosmc.simulation.undeclared`, kind ``discretisation``)."""
+        if self.discretisation is not None:
+            return self.discretisation
+        return (self.period / 1e-3) ** 2 * (1e-3 * np.abs(np.asarray(tau, dtype=float)) + 1e-3)
 
     def update(self, q0, qd0, q1, qd1, tau) -> bool:
         """Use one interval (module docstring): tighten the box by its ``n`` strips; ``False`` if it was skipped.

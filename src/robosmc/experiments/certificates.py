@@ -30,14 +30,16 @@ inside the declared set: the claims ask that each is certified on at least
 99% of its ticks with no violation at a certified tick, and their
 tightness is reported beside the others' (``tightness_adversarial``).
 
-Per arm, ``friction_stiffness``: the largest ``h (b̂_j + F̂_c,j / v_s) / R_jj``
-at the home pose, the sampled gain of the file's friction (and of its
-compensation) on the lightest joint; above RK4's 2.7 neither the plant's
-integration at one step per tick nor the held compensation resolves it,
-which the certificate's continuous-time argument does not cover (the
-xArm7's and Z1's wrists). Per run: the certificate's violations, what the
-plant has that the controller was not told, and the tightness
-``max_t |e_j(t)| / B_j(t)`` after the transient.
+The Pinocchio plant is integrated as
+:func:`~robosmc.simulation.resolving_integration` finds for the arm's
+stiffest plant (the file's friction at 1.25x): RK4 at one step per tick
+where that resolves it, SciPy's LSODA where the smoothed Coulomb law is
+too stiff for RK4 near rest (the xArm7's and Z1's wrists); per arm,
+``pinocchio_integration``. Every run's own integration is checked again
+by :func:`~robosmc.simulation.undeclared` (kind ``integration``): a run it
+flags tests nothing and is counted apart. Per run: the certificate's
+violations, what the plant has that the controller was not told, and the
+tightness ``max_t |e_j(t)| / B_j(t)`` after the transient.
 """
 
 from __future__ import annotations
@@ -55,7 +57,8 @@ from ..design import largest_certifiable
 from ..models import Perturbation, bundled_path, from_mjcf
 from ..models.third_party import example_robot
 from ..plots import plot_tightness, plot_tracking_errors
-from ..simulation import MujocoPlant, Plant, SimulationResult, certified_ticks, resolving_timestep, simulate
+from ..simulation import (MujocoPlant, Plant, SimulationResult, certified_ticks, resolving_integration,
+                          resolving_timestep, simulate)
 from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
@@ -122,6 +125,15 @@ def plants(unc: ModelUncertainty, draws: int, seed: int, *, vertices: bool = Tru
     return out
 
 
+def stiffest(unc: ModelUncertainty) -> tuple[Perturbation, float, float]:
+    """``(link perturbation, payload, friction factor)`` of the set's stiffest plant of :func:`plants`: every link
+    at its lower factor, no payload, the file's friction at its upper margin (the smoothed Coulomb law's slope
+    over the lightest inertia is what RK4's step must resolve)."""
+    r = float(np.max(unc.declaration.inertia))
+    margin = unc.friction.margin if unc.friction.active else 0.0
+    return Perturbation.uniform(unc.n, mass=1 - r, inertia=1 - r), 0.0, 1 + margin
+
+
 def declaration(model, traj, name: str) -> tuple[ModelUncertainty, dict | None]:
     """The standard declaration, or the largest certifiable one where the standard is refused (and why)."""
     unc = ModelUncertainty.links(model, LINKS, payload=PAYLOAD[name])
@@ -176,9 +188,11 @@ def adversary(kind: str, D: np.ndarray, traj, lam: float = LAM):
     return d
 
 
-def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertainty, timestep: float) -> dict:
+def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertainty, timestep: float,
+                 options: dict) -> dict:
     """The adversarial in-box runs of one arm and engine: the declaration with ``D`` declared, its controller on
-    the two extreme vertices under each of :data:`DISTURBANCES` (``refused``: why no controller was built)."""
+    the two extreme vertices under each of :data:`DISTURBANCES` (``refused``: why no controller was built);
+    ``options``: :func:`~robosmc.simulation.simulate`'s integration keywords."""
     D = disturbance_bound(model, traj)
     declared = replace(unc, disturbance=D)
     out = {"disturbance_bound": D.tolist(), "refused": None, "runs": []}
@@ -191,12 +205,13 @@ def _adversarial(name: str, engine: str, model, path, traj, unc: ModelUncertaint
     for (label, pert, payload, friction, _), kind in itertools.product(plants(declared, 0, 11, vertices=False)[:2],
                                                                        DISTURBANCES):
         plant = _plant(engine, model, path, pert, payload, friction, adversary(kind, D, traj), timestep)
-        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
+        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return",
+                       **options)
         params = {"engine": engine, "surface": "plain", "plant": label, "payload": payload,
                   "links": list(pert.mass), "friction": friction, "disturbance": kind}
         e = run_entry(f"{name} | {engine} | plain | {label} | {kind}", res, robot=name, controller="suction",
                       law="dynamic", params=params, settle_time=SETTLE, payload=payload)
-        e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
+        e.update(certificate_fields(plant, ctrl, e["predicted_bound"], res.meta))
         ok = certified_ticks(res)
         e.update(tightness=tightness(res), engine=engine, surface="plain", disturbance=kind,
                  certified_share_whole_run=None if ok is None else float(ok.mean()))
@@ -221,8 +236,7 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     model, path, traj = arm(name, out)
     unc, refusal = declaration(model, traj, name)
     part = {"refused_standard": refusal, "declaration": unc.describe(), "settings": [draws, vertices, adversarial],
-            "friction_stiffness": friction_stiffness(model, traj, PERIOD), "refused": None, "adversarial": None,
-            "mujoco_timestep": None}
+            "refused": None, "adversarial": None, "mujoco_timestep": None, "pinocchio_integration": None}
     stem = out / "parts" / f"{name}-{engine}-{surface}"
     try:
         ctrl = SuctionController(unc, traj, bandwidth=LAM, period=PERIOD, horizon=traj.duration + 0.5,
@@ -235,18 +249,24 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     # need 40 steps per tick, the Z1's 10): a truth the 1-ms step moves away from the continuous arm is no test
     timestep = resolving_timestep(path, ctrl, tip_body=model.tip_frame) if engine == "mujoco" else PERIOD
     part["mujoco_timestep"] = timestep if engine == "mujoco" else None
+    # the Pinocchio plant, likewise: RK4 at a step per tick where it resolves the arm's stiffest plant (the
+    # lightest links, the most friction, :func:`plants`), else LSODA
+    stiff = _plant(engine, model, path, *stiffest(unc))
+    options = {} if engine == "mujoco" else resolving_integration(stiff, ctrl)
+    part["pinocchio_integration"] = options or None
     if adversarial:
-        part["adversarial"] = _adversarial(name, engine, model, path, traj, unc, timestep)
+        part["adversarial"] = _adversarial(name, engine, model, path, traj, unc, timestep, options)
     runs, worst = [], None
     for label, pert, payload, friction, outside in plants(unc, draws, seed=11, vertices=vertices):
         plant = _plant(engine, model, path, pert, payload, friction, timestep=timestep)
-        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return")
+        res = simulate(plant, ctrl, traj, duration=round(traj.duration + 0.5, 9), on_divergence="return",
+                       **options)
         e = run_entry(f"{name} | {engine} | {surface} | {label}", res, robot=name, controller="suction",
                       law="dynamic", params={"engine": engine, "surface": surface, "plant": label,
                                              "payload": payload, "links": list(pert.mass), "friction": friction},
                       settle_time=SETTLE, payload=payload, outside_declared_bounds=outside,
                       expect_violation=outside)
-        e.update(certificate_fields(plant, ctrl, e["predicted_bound"]))
+        e.update(certificate_fields(plant, ctrl, e["predicted_bound"], res.meta))
         e.update(tightness=tightness(res), engine=engine, surface=surface)
         sim = e["params"].pop("simulation")  # the controller (one per arm and surface) is in the arm's entry
         e["params"]["simulation"] = {k: sim[k] for k in ("period", "duration", "substeps", "integrator", "seed")}
@@ -270,23 +290,10 @@ def clean(r: dict) -> bool:
     return all(u["kind"] == "saturation" and r["saturated_ticks"] == 0 for u in r["undeclared"])
 
 
-STIFF = 2.7  # RK4's stability bound on the negative real axis (2.785), rounded down
-
-
-def friction_stiffness(model, traj, period: float) -> float:
-    """``max_j h (b_j + F_c,j / v) / R_jj`` at the motion's start, ``v = 0.01`` rad/s: the Pinocchio plant's own
-    friction law at one RK4 step per tick (above 2.7 the plant's integration is not resolved; MuJoCo's frictionloss
-    and damping are implicit, and the controller's compensation is resolved by the controller itself,
-    :meth:`~robosmc.uncertainty.NominalFriction.for_sampling`)."""
-    R = np.diag(model.mass_matrix(traj.position(0.0)))
-    return float(np.max(period * (model.viscous_friction + model.coulomb_friction / 0.01) / R))
-
-
 def tested(runs: list, arms: dict) -> list:
-    """The in-box runs that test the certificate: nothing undeclared, and a plant whose integration is resolved
-    (a Pinocchio plant of an arm with ``friction_stiffness`` above RK4's bound is not)."""
-    return [r for r in runs if not r["outside_declared_bounds"] and clean(r) and
-            (r["engine"] == "mujoco" or arms[r["robot"]]["friction_stiffness"] <= STIFF)]
+    """The in-box runs that test the certificate: nothing undeclared (an integration that does not resolve the
+    plant included, kind ``integration``); ``arms`` is unused, kept for the callers' one signature."""
+    return [r for r in runs if not r["outside_declared_bounds"] and clean(r)]
 
 
 def _claims(runs: list, arms: dict, tight: dict) -> dict:
@@ -330,8 +337,8 @@ def _per_arm(runs: list, arms: dict) -> dict:
         vac = sorted({j + 1 for r in mine for j, v in enumerate(r["vacuous"] or []) if v})
         out[name] = {"tested": len(mine), "void": len(void), "first_void_at": min(void) if void else None,
                      "vacuous_joints": vac, "excluded_plant_not_resolved": sum(
-                         1 for r in runs if r["robot"] == name and r["engine"] == "pinocchio"
-                         and arms[name]["friction_stiffness"] > STIFF)}
+                         1 for r in runs if r["robot"] == name and not r["outside_declared_bounds"]
+                         and any(u["kind"] == "integration" for u in r["undeclared"]))}
     return out
 
 
@@ -413,7 +420,7 @@ def run(out: Path, *, arms=ARMS, engines=("pinocchio", "mujoco"), draws: int = 8
     hostile = [r for t in tasks if t[2] == "plain" and parts[t[:3]]["adversarial"]
                for r in parts[t[:3]]["adversarial"]["runs"]]
     info = {a: {k: parts[(a, engines[0], "plain")][k] for k in ("refused_standard", "declaration",
-                                                                  "friction_stiffness", "controller",
+                                                                  "pinocchio_integration", "controller",
                                                                   "refused")} for a in arms}
     for a in arms:
         info[a]["mujoco_timestep"] = parts[(a, "mujoco", "plain")].get("mujoco_timestep") if (

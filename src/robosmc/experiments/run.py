@@ -20,7 +20,7 @@ import numpy as np
 from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
-from ..simulation import simulate, undeclared
+from ..simulation import Integration, simulate, undeclared
 from .common import load_results, run_entry, save_results, write_summary
 from .report import write_report
 from ..errors import RobosmcError
@@ -58,18 +58,20 @@ def _check_timestep(b) -> None:
                                 f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
 
 
-def certificate_fields(plant, ctrl, predicted_bound) -> dict:
+def certificate_fields(plant, ctrl, predicted_bound, meta: dict | None = None) -> dict:
     """What a run entry says of its certificate: the plant's undeclared effects and the vacuous joints.
 
     ``undeclared``: every effect of the plant the controller was not told of
-    (:func:`robosmc.simulation.undeclared`); a run with any is excluded from
+    (:func:`robosmc.simulation.undeclared`, with the run's integration read
+    from its result's ``meta`` where given); a run with any is excluded from
     "within certificate" claims. ``vacuous``: per joint, whether the stated
     certificate exceeds the controller's ``vacuous_tolerance`` (rad), or
     ``None`` when the controller states none.
     """
     tol = getattr(ctrl, "vacuous_tolerance", None)
     vacuous = None if predicted_bound is None or tol is None else [bool(b > tol) for b in predicted_bound]
-    return {"undeclared": [u.to_dict() for u in undeclared(plant, ctrl)], "vacuous": vacuous,
+    how = None if meta is None else Integration.from_options(meta)
+    return {"undeclared": [u.to_dict() for u in undeclared(plant, ctrl, integration=how)], "vacuous": vacuous,
             "vacuous_tolerance": tol}
 
 
@@ -97,7 +99,7 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
             params={"scenario": sc, "controller": ctrl.describe(), "perturbation": b.perturbation.to_dict()},
             settle_time=sc["settle_time"], payload=b.perturbation.payload,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
-        entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"]))
+        entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"], res.meta))
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}
 
 

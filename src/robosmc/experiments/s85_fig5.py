@@ -144,6 +144,10 @@ def scenario(robot: str, level: float, lam: float, seed: int, declared: float, d
         # before the first command arrives the arm is held at rest by the nominal gravity torque (the first
         # command of both controllers: the loop ran before the motion started)
         # the rotor inertia (the geared arm's reflected motor inertia) is an inertia parameter: drawn as the links
+        # the geared arm's file friction (F_c up to 26 N·m, smoothed over 0.01 rad/s) near rest: one RK4 step per
+        # tick moves it by up to 0.37 rad/s², beyond the margin η = 0.1 (undeclared kind "integration"); two
+        # substeps resolve it (simulation.resolving_integration), and every run's report checks it again
+        "simulation": {"substeps": 2 if geared else 1},
         "plant": {"random": {"links": level, "armature": level if geared else 0.0, "seed": seed},
                   "delay_samples": delay,
                   "initial_torque": model.rnea(np.array(Q0), np.zeros(6), np.zeros(6)).tolist()},

@@ -9,7 +9,7 @@ from .plant import Plant, StructuralMode
 from .protocol import Integration, ODEPlant, SimulatedPlant
 from .results import Metrics, SimulationResult, metrics
 from .simulator import simulate
-from .undeclared import Undeclared, resolving_timestep, undeclared, undeclared_in_file
+from .undeclared import Undeclared, resolving_integration, resolving_timestep, undeclared, undeclared_in_file
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "solve_ivp_interval",
     "tick_ratios",
     "tick_times",
+    "resolving_integration",
     "resolving_timestep",
     "undeclared",
     "undeclared_in_file",

@@ -233,8 +233,8 @@ class MujocoPlant:
 
     def integration_error(self, q, qd, tau, period: float) -> np.ndarray:
         """``(n,)`` rad/s²: how far this plant's own integration of one tick (its time step and integrator, the
-        torque ``tau`` held) moves the arm from the continuous motion, as an acceleration: the larger of
-        ``|Δq̇|/T`` and ``2|Δq|/T²`` against RK4 at a twentieth of the time step (``T = period``; a scratch
+        torque ``tau`` held) moves the arm from the continuous motion, as an acceleration: ``|Δq̇|/T``
+        against RK4 at a twentieth of the time step (``T = period``; a scratch
         ``MjData``, the run's state is not touched). The engine's discretisation, constraint-based friction
         (``frictionloss``) included: what :func:`~robosmc.simulation.undeclared` compares with a controller's
         margin η."""

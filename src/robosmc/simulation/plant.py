@@ -8,7 +8,9 @@ optional:
   ``F_c tanh(q̇ / v_s)``, smoothed over a stated velocity scale ``v_s`` so
   that a fixed-step integrator handles it honestly (the smoothed law is a
   stiff term of slope ``F_c / v_s``: RK4 at step ``h`` needs
-  ``h F_c / (v_s R_ii) < 2.7``, which the simulator does not check);
+  ``h F_c / (v_s R_ii) < 2.7``: :func:`~robosmc.simulation.undeclared` measures
+  the run's integration near rest, kind ``integration``, and
+  :func:`~robosmc.simulation.resolving_integration` finds one that resolves it);
 - an external disturbance torque ``d(t, q, q̇, rng)``, evaluated once per
   control tick at the sampled state and held over the tick;
 - torque saturation at ``±torque_limits`` of the command;

@@ -13,7 +13,7 @@ else. Plants whose dynamics are an ODE ``ẋ = rhs(t, x, τ, d)`` inherit
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Optional, Protocol, runtime_checkable
 
 import numpy as np
@@ -22,6 +22,10 @@ from ..errors import InvalidParameter
 from .integrators import rk4, solve_ivp_interval
 
 INTEGRATORS = ("rk4", "solve_ivp")
+#: :meth:`ODEPlant.integration_error`'s reference: this many times the RK4 substeps
+FINE = 20
+#: and ``solve_ivp`` at tolerances this many times tighter
+FINE_TOLERANCE = 1e3
 
 #: ``(t, x, tau, d) -> x`` one tick later, with ``tau`` and ``d`` held.
 Stepper = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -48,6 +52,26 @@ class Integration:
     ivp_method: str = "DOP853"
     rtol: float = 1e-10
     atol: float = 1e-12
+
+    @classmethod
+    def from_options(cls, options: dict) -> "Integration":
+        """From :func:`~robosmc.simulation.simulate`'s keywords, the others at their defaults.
+
+        Parameters
+        ----------
+        options : dict
+            ``integrator``, ``substeps``, ``ivp_method``, ``ivp_rtol``, ``ivp_atol`` (a result's ``meta`` has
+            them: the last three only for ``solve_ivp``); other keys are ignored.
+
+        Examples
+        --------
+        >>> Integration.from_options({"integrator": "rk4", "substeps": 2, "seed": 0})
+        Integration(method='rk4', substeps=2, ivp_method='DOP853', rtol=1e-10, atol=1e-12)
+        """
+        d = cls()
+        return cls(options.get("integrator", d.method), int(options.get("substeps", d.substeps)),
+                   options.get("ivp_method", d.ivp_method), float(options.get("ivp_rtol", d.rtol)),
+                   float(options.get("ivp_atol", d.atol)))
 
     def __post_init__(self) -> None:
         if self.method not in INTEGRATORS:
@@ -112,6 +136,30 @@ class ODEPlant(ABC):
     @abstractmethod
     def rhs(self, t: float, x: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``ẋ`` for the held input ``tau`` and disturbance ``d``."""
+
+    def integration_error(self, q, qd, tau, period: float, integration: Integration = Integration()) -> np.ndarray:
+        """``(n,)`` rad/s²: how far one tick of ``integration`` (the torque ``tau`` held, from the state
+        ``(q, q̇)`` at rest in its other coordinates, :meth:`initial_state`) moves the recorded velocity from a
+        finer integration of the same tick, ``|Δq̇| / T``: RK4 at :data:`FINE` times the substeps, or
+        ``solve_ivp``'s method at tolerances :data:`FINE_TOLERANCE` times tighter. What
+        :func:`~robosmc.simulation.undeclared` compares with a controller's margin η: a step beyond RK4's
+        stability for a stiff term (the smoothed Coulomb law near rest, a stiff structural mode) shows here as a
+        large error, not as a diverged run."""
+        own = self.stepper(period, integration)
+        fine = self.stepper(period, replace(integration, substeps=integration.substeps * FINE,
+                                            rtol=integration.rtol / FINE_TOLERANCE,
+                                            atol=integration.atol / FINE_TOLERANCE))
+        x0 = self.initial_state(q, qd)
+        d = getattr(self, "zero_disturbance", None)
+        d = np.zeros(self.n) if d is None else d
+        tau = np.asarray(tau, dtype=float)
+        with np.errstate(all="ignore"):  # an unstable step overflows: an infinite error, reported as such
+            try:
+                v1, v2 = (self.record(period, step(0.0, x0, tau, d), tau, d)[1] for step in (own, fine))
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError):  # solve_ivp gave up on non-finite numbers
+                return np.full(self.n, np.inf)
+            err = np.abs(v1 - v2) / period
+        return np.where(np.isfinite(err), err, np.inf)
 
     def stepper(self, period: float, integration: Integration) -> Stepper:
         """RK4 (``integration.substeps`` per tick) or ``solve_ivp`` over one tick of ``period``."""

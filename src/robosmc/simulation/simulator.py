@@ -88,6 +88,8 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
             "substeps": int(substeps),
             "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
             "plant": plant.describe()}
+    if integrator == "solve_ivp":  # what Integration.from_options(meta) needs to rebuild it
+        meta.update(ivp_method=ivp_method, ivp_rtol=float(ivp_rtol), ivp_atol=float(ivp_atol))
     return SimulationResult(
         t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
         tau_applied=TAUA[:done], signals=_signals(plant, controller, Q[:done], done),

@@ -42,7 +42,7 @@ from .pickup import PayloadChange
 #: the kinds of effect :func:`undeclared` reports
 KINDS = ("inertial_parameters", "rigid_body_dynamics", "joint_limit", "viscous_friction", "coulomb_friction",
          "armature", "delay", "structural_mode", "actuator_lag",
-         "saturation", "sensor_noise", "quantization", "disturbance", "integration")
+         "saturation", "sensor_noise", "quantization", "disturbance", "integration", "discretisation")
 
 
 @dataclass(frozen=True)
@@ -220,16 +220,36 @@ def _outside_dynamics(plant, controller) -> list[Undeclared]:
     return [Undeclared("rigid_body_dynamics", j + 1, float(worst[j]), 0.0) for j in range(n) if worst[j] > tol]
 
 
-def _integration(plant, controller) -> list[Undeclared]:
+def integration_states(controller, samples: int = DYNAMICS_SAMPLES, seed: int = 0):
+    """``(q, q̇, q̈)`` rows where :func:`_integration` measures a plant's one-tick error: the states of
+    :func:`dynamics_states`, and as many more on the desired path at rest (``q̇ = 0``) with accelerations
+    drawn over the same range: a run starts and stops at rest, where the smoothed Coulomb law is stiffest and
+    a step beyond RK4's stability shows (a state at rest holding still would not show it)."""
+    q, v, a = dynamics_states(controller, samples, seed)
+    traj = getattr(controller, "trajectory", None)
+    rest = (q[:, :] if traj is None else traj.evaluate(np.linspace(0.0, traj.duration, samples))[0])
+    a_rest = np.random.default_rng(seed + 1).uniform(-1.0, 1.0, a.shape) * np.abs(a).max(axis=0)
+    return np.vstack([q, rest]), np.vstack([v, np.zeros_like(v)]), np.vstack([a, a_rest])
+
+
+def _held_torque(plant, q, v, a) -> np.ndarray:
+    """The rigid body's torque for ``(q, q̇, q̈)``: the plant's own (MuJoCo) or its model's."""
+    if hasattr(plant, "rigid_body_torque"):
+        return plant.rigid_body_torque(q, v, a)
+    return plant.model.inverse_dynamics(q, v, a)
+
+
+def _integration(plant, controller, integration=None) -> list[Undeclared]:
     """``integration``: per joint, the plant's one-tick integration error as an acceleration
-    (``plant.integration_error``: its time step and integrator, constraint-based friction included, against a
-    finer RK4) at the sampled states (:func:`dynamics_states`, the rigid body's torque for each state held),
-    where it exceeds the controller's margin η (rad/s²): the sliding condition absorbs an acceleration error
-    below η, not one above. A plant without ``integration_error`` (robosmc's own, whose integration
-    :func:`~robosmc.simulation.simulate` sets), one whose step does not divide the period (which
+    (``plant.integration_error``: a MuJoCo file's time step and integrator, constraint-based friction included,
+    or the ``integration`` a Pinocchio plant is run with, :class:`~robosmc.simulation.protocol.Integration`,
+    ``None`` for :func:`~robosmc.simulation.simulate`'s default, each against a finer one) at the states of
+    :func:`integration_states` (the rigid body's torque for each state held), where it exceeds the controller's
+    margin η (rad/s²): the sliding condition absorbs an acceleration error below η, not one above. A plant
+    without ``integration_error``, one whose step does not divide the period (which
     :func:`~robosmc.simulation.simulate` refuses) or a controller without η is not checked here."""
     eta = getattr(controller, "eta", None)
-    if not hasattr(plant, "integration_error") or eta is None:
+    if not hasattr(plant, "integration_error") or eta is None or not hasattr(plant, "model"):
         return []
     eta = np.broadcast_to(np.asarray(eta, dtype=float), (plant.n,))
     T = controller.periods[0]
@@ -238,11 +258,83 @@ def _integration(plant, controller) -> list[Undeclared]:
             plant.steps_per_tick(T)
         except InvalidParameter:  # a step that does not divide the period: simulate() refuses the pair
             return []
-    errors = [plant.integration_error(q, v, plant.rigid_body_torque(q, v, a), T)
-              for q, v, a in zip(*dynamics_states(controller))]
-    worst = np.max(errors, axis=0)
-    return [Undeclared("integration", j + 1, float(worst[j]), float(eta[j])) for j in range(plant.n)
-            if worst[j] > eta[j]]
+        measure = plant.integration_error
+    else:
+        from .protocol import Integration
+
+        how = Integration() if integration is None else integration
+        measure = lambda q, v, tau, T: plant.integration_error(q, v, tau, T, how)  # noqa: E731
+    states = list(zip(*integration_states(controller)))
+    held = [_held_torque(plant, q, v, a) for q, v, a in states]
+    errors = np.array([measure(q, v, tau, T) for (q, v, _), tau in zip(states, held)])
+    worst = errors.max(axis=0)
+    out = [Undeclared("integration", j + 1, float(worst[j]), float(eta[j])) for j in range(plant.n)
+           if worst[j] > eta[j]]
+    return out + _discretisation(controller, states, held, errors)
+
+
+def _discretisation(controller, states, held, errors) -> list[Undeclared]:
+    """``discretisation``: for a controller that estimates its parameters from measured intervals (an
+    estimator with ``discretisation_bound``), the plant's one-tick integration error as a torque, ``|R̂(q)|
+    |Δq̇| / T`` (N·m, the nominal inertia), against the estimator's slack ``ε`` for that tick's torque: an engine
+    whose discrete step moves the measured mean acceleration by more makes a strip exclude the truth. Per joint,
+    the state with the largest excess (plant: that torque error, declared: ``ε`` there). It is the engine's part
+    alone; ``ε`` also covers the midpoint rule's ``O(T²)`` residual of the continuous motion."""
+    est = getattr(controller, "estimator", None)
+    if est is None or not hasattr(est, "discretisation_bound"):
+        return []
+    worst: dict = {}
+    for (q, _, _), tau, err in zip(states, held, errors):
+        with np.errstate(invalid="ignore"):  # an unstable step's infinite error stays infinite
+            torque = np.nan_to_num(np.abs(est.model.mass_matrix(q)) @ err, nan=np.inf)
+        eps = np.broadcast_to(est.discretisation_bound(tau), torque.shape)
+        for j in np.flatnonzero(torque > eps):
+            if j not in worst or torque[j] - eps[j] > worst[j][0] - worst[j][1]:
+                worst[j] = (float(torque[j]), float(eps[j]))
+    return [Undeclared("discretisation", int(j) + 1, *worst[j]) for j in sorted(worst)]
+
+
+#: the RK4 substeps per control period :func:`resolving_integration` tries, in order, before ``solve_ivp``
+SUBSTEPS = (1, 2, 5, 10, 20)
+#: the stiff solver :func:`resolving_integration` falls back on: method, rtol, atol
+STIFF_SOLVER = ("LSODA", 1e-6, 1e-9)
+
+
+def resolving_integration(plant, controller, *, substeps=SUBSTEPS, stiff=STIFF_SOLVER) -> dict:
+    """How to integrate a Pinocchio ``plant`` so that it is a faithful truth for ``controller`` (no
+    ``integration`` in :func:`undeclared`): the fewest RK4 ``substeps`` that resolve it, else SciPy's stiff
+    ``solve_ivp`` method ``stiff``. Returned as :func:`~robosmc.simulation.simulate`'s keywords, e.g.
+    ``{"integrator": "rk4", "substeps": 1}``; pass them on with ``simulate(..., **found)`` and to
+    :func:`undeclared` as ``integration=Integration.from_options(found)``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The Pinocchio plant (an ODE plant with ``integration_error``).
+    controller : Controller
+        A controller with a margin ``eta`` (a suction controller).
+    substeps : sequence of int
+        The RK4 substeps per tick to try, fewest first.
+    stiff : (str, float, float)
+        ``solve_ivp``'s method, rtol and atol, tried last.
+
+    Raises
+    ------
+    InvalidParameter
+        If neither resolves it, with the error of the last tried.
+    """
+    from .protocol import Integration
+
+    found: list = []
+    tries = [{"integrator": "rk4", "substeps": int(k)} for k in substeps]
+    tries.append({"integrator": "solve_ivp", "ivp_method": stiff[0], "ivp_rtol": stiff[1], "ivp_atol": stiff[2]})
+    for options in tries:
+        found = _integration(plant, controller, Integration.from_options(options))
+        if not found:
+            return options
+    raise InvalidParameter(f"no integration tried resolves this plant for the controller (RK4 with {substeps[-1]} "
+                           f"substeps per tick, solve_ivp {stiff[0]}): {'; '.join(str(u) for u in found)}; try "
+                           f"more substeps, a tighter solve_ivp, or a larger margin eta")
 
 
 #: the MuJoCo steps per control period :func:`resolving_timestep` tries, in order
@@ -301,19 +393,19 @@ def _limits_reached(plant, controller) -> list[Undeclared]:
     return out
 
 
-def _each_phase(plant: PayloadChange, controller, rtol: float) -> list[Undeclared]:
+def _each_phase(plant: PayloadChange, controller, rtol: float, integration=None) -> list[Undeclared]:
     """:func:`undeclared` of each phase's plant, the larger of two reports of one effect kept (``nan``, not
     checked, wins)."""
     found: dict = {}
     for phase in (plant.before, plant.after):
-        for u in undeclared(phase, controller, rtol=rtol):
+        for u in undeclared(phase, controller, rtol=rtol, integration=integration):
             key = (u.kind, u.joint)
             if key not in found or not u.plant <= found[key].plant:
                 found[key] = u
     return list(found.values())
 
 
-def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
+def undeclared(plant, controller, *, rtol: float = 1e-9, integration=None) -> list[Undeclared]:
     """Every effect of ``plant`` outside what ``controller`` declared (see the module docstring).
 
     Parameters
@@ -325,6 +417,9 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
         ``structural_frequency`` where it has them; otherwise it declared nothing.
     rtol : float
         Relative slack before a plant value counts as above a declared bound (rounding).
+    integration : Integration or None
+        How a Pinocchio plant is integrated in the run (:func:`~robosmc.simulation.simulate`'s ``integrator``
+        and ``substeps``; ``None``: its default, RK4 at one step per tick); a MuJoCo plant integrates itself.
 
     Examples
     --------
@@ -338,10 +433,10 @@ def undeclared(plant, controller, *, rtol: float = 1e-9) -> list[Undeclared]:
     ['delay on all joints: plant 0.001, declared 0']
     """
     if isinstance(plant, PayloadChange):
-        return _each_phase(plant, controller, rtol)
+        return _each_phase(plant, controller, rtol, integration)
     told, has = _told(controller), _plant_effects(plant)
     out: list[Undeclared] = (_outside_set(plant, controller) + _limits_reached(plant, controller)
-                             + _integration(plant, controller))
+                             + _integration(plant, controller, integration))
 
     def above(kind, plant_values, declared):
         for j, (p, d) in enumerate(zip(plant_values, declared)):
