@@ -237,42 +237,53 @@ def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_e
     assert ctrl.describe()["contradicted_at"] == ctrl.contradicted_at
 
 
+@pytest.mark.parametrize("controller", ["estimating", "fixed box"])
 @pytest.mark.parametrize("engine", ["pinocchio", "mujoco"])
 @pytest.mark.parametrize("direction, kind", [
     ("heavier payload", {"inertial_parameters", "rigid_body_dynamics"}),
+    ("payload elsewhere", {"inertial_parameters", "rigid_body_dynamics"}),
     ("a link beyond its factor", {"inertial_parameters", "rigid_body_dynamics"}),
     ("friction beyond", {"viscous_friction"}),
     ("an unmodelled delay", {"delay"}),
 ])
-def test_the_estimating_controller_on_plants_outside_its_set_is_flagged_and_never_certifies_a_violation(
-        engine, direction, kind):
-    """lkc3, links ±5% and 0-0.05 kg declared, the estimating controller, a plant outside in each direction (a
-    0.5 kg payload; link 3 at 1.3x; 0.5 N·m·s/rad of viscous friction on joint 2; a 3-sample delay), in either
-    engine: the report names it before the run, the data contradict the set at the first strip (measured: 1 ms
-    in all eight), and no tick marked certified is above its bound, while the runs do leave it (measured: 522-931
-    ticks above it, except with the delay)."""
+def test_a_suction_controller_on_plants_outside_its_set_is_flagged_and_never_certifies_a_violation(
+        controller, engine, direction, kind):
+    """lkc3, links ±5% and 0-0.05 kg at the tip declared, the estimating or the fixed-box suction controller, a
+    plant outside in each direction (a 0.5 kg payload; the declared 0.05 kg 0.3 m from the tip; link 3 at 1.3x;
+    0.5 N·m·s/rad of viscous friction on joint 2; a 3-sample delay), in either engine: the report names it before
+    the run; no tick marked certified is above its bound, while the runs do leave it (measured: 522-931 ticks
+    above it, none with the delay or the moved payload), and the certificate ends at or before the first such
+    tick. The estimating controller's data contradict the set at the first strip (measured: 1 ms in all ten);
+    the fixed box's certificate ends at a run-time premise (the delay premise or a layer exit, measured at
+    certified shares of 0.1-7.6%; 98.8% with the delay, which never leaves the bound)."""
     from robosmc.models import bundled_path
     from robosmc.simulation import MujocoPlant, metrics, undeclared
 
     arm = load("lkc3")
     unc = ModelUncertainty.links(arm, 0.05, payload=0.05)
-    ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, acceleration_max=200.0)
-    payload = 0.5 if direction == "heavier payload" else 0.0
+    ctrl = (EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, acceleration_max=200.0)
+            if controller == "estimating" else SuctionController(unc, MOTION, bandwidth=20.0, period=T,
+                                                                 horizon=1.0))
+    payload = {"heavier payload": 0.5, "payload elsewhere": 0.05}.get(direction, 0.0)
+    offset = (0.3, 0.0, 0.0) if direction == "payload elsewhere" else (0.0, 0.0, 0.0)
     f = np.array([1.0, 1.0, 1.3 if direction == "a link beyond its factor" else 1.0])
     pert = Perturbation.uniform(3, mass=f, inertia=f)
     friction = np.array([0.0, 0.5 if direction == "friction beyond" else 0.0, 0.0])
     delay = 3 if direction == "an unmodelled delay" else 0
     if engine == "pinocchio":
-        true = Perturbation.uniform(3, mass=f, inertia=f, payload=payload).apply(arm)
+        true = Perturbation.uniform(3, mass=f, inertia=f, payload=payload, payload_offset=offset).apply(arm)
         plant = Plant(true, viscous_friction=friction, delay_samples=delay)
     else:
         plant = MujocoPlant(bundled_path("lkc3").with_name("mujoco_lkc3.xml"), timestep=T, perturbation=pert,
-                            payload=payload, damping=friction, delay_samples=delay)
+                            payload=payload, payload_offset=offset, damping=friction, delay_samples=delay)
     found = {u.kind for u in undeclared(plant, ctrl)}
     assert found and found <= kind | {"rigid_body_dynamics"} and found & kind, found
     res = simulate(plant, ctrl, MOTION, duration=1.0, on_divergence="return")
     m = metrics(res)
-    assert ctrl.contradicted_at is not None and m.certificate_void_causes[0]["cause"] == "declaration_contradicted"
     assert m.violations_while_valid == 0
-    if direction != "an unmodelled delay":  # the zero above is not empty: the run does leave its bound
-        assert np.any(np.abs(res.e) > res.signals["precision_bound"])
+    if controller == "estimating":
+        assert ctrl.contradicted_at is not None and m.certificate_void_causes[0]["cause"] == "declaration_contradicted"
+    above = np.flatnonzero(np.any(np.abs(res.e) > res.signals["precision_bound"], axis=1))
+    if direction not in ("an unmodelled delay", "payload elsewhere"):  # the zero above is not empty
+        assert above.size > 0
+        assert m.certificate_void_causes and m.certificate_void_causes[0]["t"] <= res.t[above[0]]
