@@ -17,6 +17,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+import tomli_w
 
 from robosmc.cli import main
 from robosmc.errors import RobosmcError
@@ -143,6 +144,35 @@ def test_a_path_the_system_refuses_is_one_error(tmp_path, name):
 
     with pytest.raises(ScenarioError, match=r"scenario file"):
         load_scenario(str(tmp_path / name))
+
+
+@pytest.mark.parametrize("key", ["robot.urdf", "robot.mjcf", "plant.mujoco_model"])
+def test_a_robot_file_path_with_a_nul_character_is_refused_naming_the_key(tmp_path, key):
+    """Issue 28, item 9: a NUL byte in a file key reached the path resolution (``ValueError: embedded null
+    byte``, an internal error, exit 1); now one line naming the key, exit 2."""
+    sc = copy.deepcopy(LKC)
+    section, k = key.split(".")
+    if section == "robot":
+        sc["robot"] = {k: "ro\x00bot.urdf"}
+    else:
+        sc["plant"] = {k: "ro\x00bot.xml"}
+    with pytest.raises(ScenarioError, match=rf"^{key.replace('.', '[.]')}: must be a file's path .*NUL"):
+        validate(sc)
+    f = tmp_path / "s.toml"
+    f.write_text(tomli_w.dumps(sc))  # TOML writes the NUL as \u0000, as a user's file would have it
+    assert main(["run", str(f), "--out", str(tmp_path / "o")]) == 2
+
+
+@pytest.mark.parametrize("name", ["a" * 300 + ".urdf", "a" * 300 + ".xml", "bad\x00name.urdf"])
+def test_a_robot_file_name_the_system_refuses_is_one_model_error_from_the_library(tmp_path, name):
+    """Issue 28, item 9: a 300-character file name raised a bare ``OSError`` from the loader; now a
+    ``ModelError`` naming the file, as a missing file is."""
+    from robosmc.errors import ModelError
+    from robosmc.models import from_mjcf, from_urdf
+
+    load = from_mjcf if name.endswith(".xml") else from_urdf
+    with pytest.raises(ModelError, match=r"(URDF|MJCF) file .*(cannot be opened: File name too long|does not exist)"):
+        load(str(tmp_path / name))
 
 
 @pytest.mark.parametrize("mass, inertia, where", [

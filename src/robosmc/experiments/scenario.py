@@ -38,7 +38,7 @@ from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
 from .budget import cross_checks
-from .schema import (BOOLEAN, COUNT, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check,
+from .schema import (BOOLEAN, COUNT, FILE_PATH, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check,
                      Choice, Gain,
                      Key, Num, Rows, ScenarioError, Table, Vector, from_signature, read_toml)
 
@@ -129,8 +129,8 @@ class RobotEntry(Check):
     """The ``[robot]`` table: exactly one of model, urdf, mjcf."""
 
     keys = {"model": Key(Choice(tuple(sorted(BUNDLED))), None, "a bundled model"),
-            "urdf": Key(STRING, None, "a URDF file, relative to the scenario file"),
-            "mjcf": Key(STRING, None, "an MJCF file, relative to the scenario file"),
+            "urdf": Key(FILE_PATH, None, "a URDF file, relative to the scenario file"),
+            "mjcf": Key(FILE_PATH, None, "an MJCF file, relative to the scenario file"),
             "tip_frame": Key(STRING, None, "the frame that carries a payload"),
             "check_physical": Key(BOOLEAN, True, "refuse a file whose bodies are not physical (false: load a "
                                                  "published table as it is)")}
@@ -164,7 +164,7 @@ SINE = {"joint": Key(COUNT, REQUIRED, "1-based"), "amplitude": Key(NUMBER, REQUI
         "frequency": Key(NONNEG, REQUIRED, "Hz"), "phase": Key(NUMBER, 0.0, "rad")}
 PLANT_KEYS = {
     "engine": Key(Choice(("pinocchio", "mujoco")), "pinocchio", "mujoco: the MuJoCo model file is the truth"),
-    "mujoco_model": Key(STRING, None, "default: the robot's own file"),
+    "mujoco_model": Key(FILE_PATH, None, "default: the robot's own file"),
     **from_signature(MujocoPlant, {"mujoco_integrator": Choice(("RK4", "implicitfast", "Euler")),
                                    "mujoco_timestep": POSITIVE, "armature": Vector(NONNEG),
                                    "damping": Vector(NONNEG)},

@@ -227,6 +227,24 @@ STRING, BOOLEAN = OfType(str, "string", "a string"), OfType(bool, "boolean", "tr
 
 
 @dataclass(frozen=True)
+class FilePath(Check):
+    """A file's path: a non-empty string without a NUL character (no file system takes one)."""
+
+    def __call__(self, path, v):
+        STRING(path, v)
+        if not v or "\x00" in v:
+            raise ScenarioError(f"{path}: must be a file's path (a non-empty string without a NUL character), "
+                                f"got {v[:200]!r}")
+        return v
+
+    def schema(self):
+        return {"type": "string", "minLength": 1, "pattern": "^[^\\u0000]*$"}
+
+
+FILE_PATH = FilePath()
+
+
+@dataclass(frozen=True)
 class Choice(Check):
     """One of the given strings."""
 

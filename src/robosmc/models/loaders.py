@@ -77,8 +77,13 @@ def check_bodies(model: RobotModel) -> None:
 def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
            armature: bool = True, check_physical: bool = True) -> RobotModel:
     p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"{kind} file {str(p)!r} does not exist or is not a file")
+    try:
+        found = p.is_file()
+    except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL byte in it
+        raise ModelError(f"{kind} file {str(p)[:200]!r} cannot be opened: {getattr(exc, 'strerror', None) or exc} "
+                         f"(give the path of an existing file)") from None
+    if not found:
+        raise ModelError(f"{kind} file {str(p)[:200]!r} does not exist or is not a file")
     with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them)
         try:
             model = builder(str(p))
