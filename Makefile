@@ -32,9 +32,11 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/profile_suction.py
 
-# on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md)
+# on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md), and every
+# line of the README's command-line block run whole
 fuzz: $(STAMP)
 	$(PY) -m tests.fuzzing --cases 10000
+	ROBOSMC_README_FULL=1 $(PY) -m pytest tests/test_readme.py
 
 clean:
 	rm -rf out .pytest_cache .hypothesis

@@ -39,9 +39,14 @@ def test_unknown_experiment_is_refused(capsys):
     assert "invalid choice: 'nope'" in capsys.readouterr().err
 
 
-def test_demo_writes_summary_and_figures(tmp_path):
+def test_demo_writes_summary_and_figures(tmp_path, capsys):
     assert main(["reproduce", "demo", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
+    # the console says what was found, not only where (issue 28, item 1): the claims' count and the report
+    printed = capsys.readouterr().out
+    held = sum(summary["claims"].values())
+    assert f"demo: {held} of {len(summary['claims'])} claims hold" in printed
+    assert f"report: {tmp_path / 'report.html'}" in printed
     assert summary["experiment"] == "demo"
     assert summary["robosmc_version"] == __version__
     assert summary["created"].endswith("Z")
@@ -93,3 +98,12 @@ def test_design_with_a_required_precision(capsys):
     out = capsys.readouterr().out
     assert "precision-first design" in out and out.count("|e| <= 0.005 rad") == 6
     assert main(["design", str(example), "--precision", "-1"]) == 2
+
+
+def test_the_claims_digest_names_each_claim_that_does_not_hold_with_its_numbers(tmp_path):
+    from robosmc.cli import claims_digest
+
+    summary = {"experiment": "x", "claims": {"a": True, "b": False},
+               "claim_details": {"a": {"detail": "fine"}, "b": {"detail": "3 of 4 hold; first: run 2: 0.2 > 0.1"}}}
+    text = claims_digest(summary, tmp_path)
+    assert text.splitlines() == ["x: 1 of 2 claims hold", "  does not hold: b: 3 of 4 hold; first: run 2: 0.2 > 0.1"]

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import traceback
 import warnings
@@ -159,8 +160,23 @@ def _schema(args) -> int:
 def _reproduce(args) -> int:
     from .experiments import experiment
 
-    print(f"wrote {experiment(args.name)(args.out)}")
+    path = Path(experiment(args.name)(args.out))
+    print(f"wrote {path}")
+    print(claims_digest(json.loads(path.read_text()), path.parent))
     return 0
+
+
+def claims_digest(summary: dict, folder: Path) -> str:
+    """What a reproduction found, in a few lines for the console: how many of its claims hold, each one that
+    does not with the numbers it compared, and where the reports are."""
+    claims = summary.get("claims", {})
+    details = summary.get("claim_details", {})
+    held = sum(1 for v in claims.values() if v)
+    lines = [f"{summary.get('experiment', 'summary')}: {held} of {len(claims)} claims hold"]
+    lines += [f"  does not hold: {name}: {details.get(name, {}).get('detail', '')}"[:300]
+              for name, v in claims.items() if not v]
+    lines += [f"  report: {folder / name}" for name in ("report.html", "report.md") if (folder / name).is_file()]
+    return "\n".join(lines)
 
 
 COMMANDS = {"list": _list, "run": _run, "design": _design, "sweep": _sweep, "report": _report, "limits": _limits,
