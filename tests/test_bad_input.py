@@ -146,6 +146,33 @@ def test_a_path_the_system_refuses_is_one_error(tmp_path, name):
         load_scenario(str(tmp_path / name))
 
 
+@pytest.mark.parametrize("kind, key, value", [("links", "mass", 0.05), ("links", "com", 0.01),
+                                             ("intervals", "armature", 0.1), ("intervals", "armature_range", 0.1)])
+def test_a_declaration_key_of_the_other_kind_is_refused_and_the_advice_works(kind, key, value):
+    """Issue 28, item 2: ``mass = 5.0`` under ``kind = "links"`` exited 0 with the same design (the key was
+    allowed and ignored). Now it is refused naming the kind it acts in; either advice (that kind, or the key
+    removed) then gives a declaration that uses or drops it, and the validated scenario validates again."""
+    sc = copy.deepcopy(LKC)
+    table = {"kind": kind, key: value}
+    sc["controllers"] = [{"kind": "suction", "bandwidth": 20.0, "period": 1e-3, "uncertainty": table}]
+    other = "intervals" if kind == "links" else "links"
+    with pytest.raises(ScenarioError, match=rf'^controllers\[0\]\.uncertainty\.{key}: acts only with kind = "{other}"'
+                                            rf'.*set kind = "{other}" or remove {key}$'):
+        validate(sc)
+    for advice in ({"kind": other, key: value}, {"kind": kind}):
+        sc["controllers"][0]["uncertainty"] = advice
+        v = validate(sc)
+        assert validate(v) == v
+        from robosmc.experiments.build import build_uncertainty
+        from robosmc.models import load
+
+        unc = build_uncertainty(v["controllers"][0]["uncertainty"], load("lkc3"))
+        default = build_uncertainty(validate({**sc, "controllers": [{**sc["controllers"][0], "uncertainty": {
+            "kind": advice["kind"]}}]})["controllers"][0]["uncertainty"], load("lkc3"))
+        # the key acts where it is taken: the declaration differs from that kind's default one
+        assert (unc.describe() != default.describe()) is (key in advice)
+
+
 @pytest.mark.parametrize("key", ["robot.urdf", "robot.mjcf", "plant.mujoco_model"])
 def test_a_robot_file_path_with_a_nul_character_is_refused_naming_the_key(tmp_path, key):
     """Issue 28, item 9: a NUL byte in a file key reached the path resolution (``ValueError: embedded null

@@ -57,6 +57,25 @@ def _period(c: dict) -> tuple[float, str]:
     return (c["fast_period"], "fast_period") if c["kind"] == "lkc" else (c["period"], "period")
 
 
+#: the uncertainty keys of one ``kind`` only, and what each kind bounds instead
+KIND_ONLY = {"intervals": ("mass", "com"), "links": ("armature", "armature_range")}
+KIND_BOUNDS = {"links": "each link's whole parameter vector by one relative half-width, inertia",
+               "intervals": "each link's mass, centre of mass and inertia separately"}
+
+
+def _kind_only(u: dict | None, where: str) -> None:
+    """A key of the other kind of declaration is refused, never ignored: it names the kind it acts in."""
+    if not u:
+        return
+    have = u.get("kind", "links")
+    for kind, keys in KIND_ONLY.items():
+        for k in keys:
+            if have != kind and u.get(k) is not None:
+                raise ScenarioError(f"{where}.{k}: acts only with kind = \"{kind}\"; this table has kind = "
+                                    f"\"{have}\", which bounds {KIND_BOUNDS[have]}: set kind = \"{kind}\" or "
+                                    f"remove {k}")
+
+
 def cross_checks(sc: dict) -> None:
     """The rules between keys of a validated scenario (run by :func:`~robosmc.experiments.scenario.validate`)."""
     duration = sc["duration"]
@@ -67,6 +86,8 @@ def cross_checks(sc: dict) -> None:
         if c["kind"] == "lkc" and not c["fast_period"] <= c["slow_period"] <= duration:
             raise ScenarioError(f"controllers[{i}].slow_period: must be in [fast_period, duration] = "
                                 f"[{c['fast_period']:g}, {duration:g}] s, got {c['slow_period']:g}")
+    for i, c in enumerate(sc["controllers"]):
+        _kind_only(c.get("uncertainty"), f"controllers[{i}].uncertainty")
     if sc["settle_time"] >= duration:
         raise ScenarioError(f"settle_time: must be < duration ({duration:g} s): the metrics after it would be "
                             f"empty, got {sc['settle_time']:g}")

@@ -20,9 +20,9 @@ from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
-from .budget import Budget, check_budget
+from .budget import KIND_ONLY, Budget, check_budget
 from .designs import DesignCache, fingerprint
-from .schema import ScenarioError
+from .schema import ScenarioError, defaults_of
 from .scenario import check_joints
 
 @dataclass
@@ -204,11 +204,12 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     common = dict(payload=u["payload"], payload_offset=tuple(np.broadcast_to(u["payload_offset"], (3,))),
                   viscous=u["viscous"], coulomb=u["coulomb"], disturbance=u["disturbance"],
                   file_friction=u["file_friction"], friction_margin=u["friction_margin"])
+    make = ModelUncertainty.links if u["kind"] == "links" else ModelUncertainty.intervals
+    own = {k: u[k] if u.get(k) is not None else defaults_of(make)[k]  # a key of one kind only: unset unless given
+           for k in KIND_ONLY[u["kind"]]}
     if u["kind"] == "links":
-        return ModelUncertainty.links(model, u["inertia"], armature=u["armature"],
-                                      armature_range=u["armature_range"],
-                                      **common)
-    return ModelUncertainty.intervals(model, mass=u["mass"], com=u["com"], inertia=u["inertia"], **common)
+        return make(model, u["inertia"], **own, **common)
+    return make(model, inertia=u["inertia"], **own, **common)
 
 
 def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: DesignCache | None = None,

@@ -50,13 +50,20 @@ __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_sc
 FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0) for k in ("mass", "com", "inertia", "length")}
 BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links", "armature")},
           "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
+# the keys of one kind only are unset by default (that kind's own default, build_uncertainty) and refused with the
+# other kind (budget.cross_checks)
 UNCERTAINTY_KEYS = {
     "kind": Key(Choice(("links", "intervals")), "links", "ModelUncertainty.links or .intervals"),
-    **from_signature(ModelUncertainty.intervals, {"mass": Vector(NONNEG), "com": Vector(NONNEG)}),
+    "mass": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's mass, relative half-width "
+                                      "(default 0.1)"),
+    "com": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's centre of mass, m (default 0)"),
     **from_signature(ModelUncertainty.links, {
-        "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": POINT, "armature": NONNEG,
-        "armature_range": Vector(NONNEG), "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
+        "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": POINT,
+        "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
         "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG}),
+    "armature": Key(NONNEG, None, "kind = \"links\" only: the rotor inertia's relative half-width (default 0)"),
+    "armature_range": Key(Vector(NONNEG), None, "kind = \"links\" only: rotor inertia absent from the file, "
+                                                "kg·m² (default 0)"),
 }
 #: λ (rad/s): below 1e-3 is a time constant of over 15 minutes, above 1e6 beyond any sampling this runs at
 BANDWIDTH = Num(1e-3, hi=1e6)
