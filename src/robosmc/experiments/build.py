@@ -15,6 +15,7 @@ from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuctio
                            SuctionController,
                            SuperTwisting)
 from ..errors import RobosmcError
+from ..feasibility import degrees_hint, motion_problems
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
@@ -289,6 +290,20 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
                             f"numbers and of the trajectory's") from exc
 
 
+def check_motion(sc: dict, model: RobotModel, traj) -> None:
+    """A desired motion the robot cannot follow (:func:`robosmc.feasibility.motion_problems`, against the file's
+    position and velocity limits and the torque limits the plant applies) is refused before any run, naming the
+    joint, the time and the limit, and what to change."""
+    pl = sc["plant"]
+    limits = pl["torque_limits"] or (file_torque_limits(model) if pl["file_limits"] else None)
+    found = motion_problems(model, traj, limits)
+    if found:
+        more = f" ({len(found) - 1} more: {'; '.join(str(p) for p in found[1:3])})" if len(found) > 1 else ""
+        raise ScenarioError(f"trajectory: no controller can follow this motion on {model.name}: {found[0]}"
+                            f"{more}{degrees_hint(found)}; change the motion, or set "
+                            f"trajectory.check_limits = false to run it anyway")
+
+
 def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = None) -> Built:
     """Objects from a validated scenario; errors name the key they come from. The work the scenario asks for is
     checked against ``budget`` (:func:`~robosmc.experiments.budget.check_budget`) once the robot is known,
@@ -316,6 +331,8 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
         raise
     except RobosmcError as exc:
         raise ScenarioError(f"plant: {exc}") from exc
+    if sc["trajectory"]["check_limits"]:
+        check_motion(sc, model, traj)
     ctrls, refused = {}, {}
     for i, c in enumerate(sc["controllers"]):
         label = c["name"] or f"{c['kind']} {i + 1}"

@@ -164,6 +164,8 @@ TRAJECTORY_KEYS = {
     "frequency": Key(ArrayOf(NONNEG)), "phase": Key(ArrayOf(NUMBER)),
     "waypoints": Key(Rows(NUMBER)), "durations": Key(ArrayOf(MOTION_TIME)),
     **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))}),
+    "check_limits": Key(BOOLEAN, True, "refuse a motion beyond the robot's position, velocity or torque limits "
+                                       "before any run (robosmc.feasibility)"),
 }
 MODE = {"joint": Key(COUNT, REQUIRED, "1-based"), **{k: v for k, v in from_signature(StructuralMode, {
     "frequency": POSITIVE, "damping_ratio": NONNEG, "motor_inertia": POSITIVE}).items()}}
