@@ -14,7 +14,7 @@ import robosmc
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
 ORDER = ["cli", "experiments", "plots", "interactive", "simulation", "controllers", "design", "estimation",
-         "uncertainty", "models", "trajectories", "timing", "errors"]
+         "uncertainty", "feasibility", "models", "trajectories", "timing", "errors"]
 
 
 def modules():

@@ -447,7 +447,8 @@ def test_a_torque_whose_effort_would_overflow_is_a_divergence_not_a_null_metric(
     """Under torque limits the plant clips a 1e200 N m command and the state stays finite; the run is still
     diverged (its effort Σ|τ|²T would be inf, a null in summary.json), at the tick it happened."""
     sc = with_({"controllers.0.bandwidth": None, "controllers.0.Kv": 1.0, "controllers.0.Kp": 1e200,
-                "plant.torque_limits": 5.0, "plant.perturbation": {"mass": 1.1}})
+                "plant.torque_limits": 5.0, "plant.perturbation": {"mass": 1.1},
+                "trajectory.check_limits": False})  # the limits are below the motion's own torque: the point
     del sc["controllers"][0]["bandwidth"]
     summary = json.loads(run_scenario(validate(sc), tmp_path).read_text())
     ct = next(r for r in summary["runs"] if "computed-torque" in r["name"])

@@ -34,13 +34,19 @@ def test_a_position_beyond_the_range_is_found_at_the_time_the_closed_form_gives(
 
 
 def test_a_velocity_beyond_the_files_limit_is_found_and_one_within_is_not():
-    """lkc3's file: 10 rad/s per joint. A quintic of 3 rad in 0.5 s peaks at 1.875 * 3 / 0.5 = 11.25 rad/s,
-    above it from where ``6 p'(s) = 10``; one of 2.5 rad peaks at 9.375, within (nothing found)."""
-    arm = load("lkc3")
-    (p,) = motion_problems(arm, Quintic((0.0, 0.0, 0.0), (3.0, 0.0, 0.0), 0.5))
-    t = 0.5 * brentq(lambda s: 3.0 / 0.5 * quintic(s)[1] - 10.0, 0.0, 0.5)
-    assert (p.kind, p.joint) == ("velocity", 1) and t <= p.t <= t + 1e-3
-    assert motion_problems(arm, Quintic((0.0, 0.0, 0.0), (2.5, 0.0, 0.0), 0.5)) == []
+    """The Panda's file (Franka's published 2.175 rad/s on joint 1). A quintic of 1.5 rad in 1 s peaks at
+    1.875 * 1.5 = 2.81 rad/s, above it from where ``1.5 p'(s) = 2.175``; one of 1.0 rad peaks at 1.875, within."""
+    from robosmc.models.third_party import example_robot
+
+    arm = example_robot("panda")[0]
+    home = np.array([0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8])
+    far = home.copy()
+    far[0] = 1.5
+    (p,) = motion_problems(arm, Quintic(tuple(home), tuple(far), 1.0))
+    t = brentq(lambda s: 1.5 * quintic(s)[1] - 2.175, 0.0, 0.5)
+    assert (p.kind, p.joint, p.limit) == ("velocity", 1, (-2.175, 2.175)) and t <= p.t <= t + 1e-3
+    far[0] = 1.0
+    assert motion_problems(arm, Quintic(tuple(home), tuple(far), 1.0)) == []
 
 
 def test_a_hold_against_gravity_needs_the_gravity_torque():

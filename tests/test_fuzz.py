@@ -29,7 +29,7 @@ def test_the_fuzzer_tells_a_bug_from_a_refusal(tmp_path, monkeypatch):
     import robosmc.experiments.run as run_module
 
     good = (b'duration = 0.01\n[robot]\nmodel = "planar2"\n[trajectory]\nkind = "quintic"\nstart = [0.0, 0.0]\n'
-            b'end = [0.1, 0.1]\nduration = 0.01\n[[controllers]]\nkind = "pd"\nbandwidth = 10.0\nperiod = 0.001\n')
+            b'end = [0.001, 0.001]\nduration = 0.01\n[[controllers]]\nkind = "pd"\nbandwidth = 10.0\nperiod = 0.001\n')
     folders = [tmp_path / k for k in "abc"]
     for f in folders:
         f.mkdir()

@@ -33,7 +33,10 @@ def test_the_files_limits_reach_the_plant_unless_switched_off_or_given():
     np.testing.assert_array_equal(Plant.from_file(arm).torque_limits, [100.0, 100.0, 100.0])
     np.testing.assert_array_equal(build(scenario()).plant.torque_limits, [100.0, 100.0, 100.0])
     assert build(scenario(file_limits=False)).plant.torque_limits is None
-    np.testing.assert_array_equal(build(scenario(torque_limits=[5.0, 6.0, 7.0])).plant.torque_limits, [5, 6, 7])
+    # limits below the motion's own torque (joint 2 needs 7.03 N·m at 0.146 s) are refused before any run
+    with pytest.raises(ScenarioError, match=r"^trajectory: no controller can follow .* joint 1 needs -5.02 N·m"):
+        build(scenario(torque_limits=[5.0, 6.0, 7.0]))
+    np.testing.assert_array_equal(build(scenario(torque_limits=[8.0, 9.0, 10.0])).plant.torque_limits, [8, 9, 10])
     with pytest.raises(ScenarioError, match=r"plant\.torque_limits: not supported with engine = 'mujoco'"):
         build(scenario(engine="mujoco", torque_limits=[5.0, 6.0, 7.0]))
 

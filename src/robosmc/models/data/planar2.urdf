@@ -7,7 +7,7 @@
     <child link="link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1.0 0"/>
-    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="200.0" velocity="10.0"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="200.0" velocity="1000.0"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="link1">
@@ -22,7 +22,7 @@
     <child link="link2"/>
     <origin xyz="0.5 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1.0 0"/>
-    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="200.0" velocity="10.0"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="200.0" velocity="1000.0"/>
     <dynamics damping="0" friction="0"/>
   </joint>
   <link name="link2">
