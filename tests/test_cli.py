@@ -107,3 +107,46 @@ def test_the_claims_digest_names_each_claim_that_does_not_hold_with_its_numbers(
                "claim_details": {"a": {"detail": "fine"}, "b": {"detail": "3 of 4 hold; first: run 2: 0.2 > 0.1"}}}
     text = claims_digest(summary, tmp_path)
     assert text.splitlines() == ["x: 1 of 2 claims hold", "  does not hold: b: 3 of 4 hold; first: run 2: 0.2 > 0.1"]
+
+
+def test_run_prints_a_table_per_controller_and_strict_fails_on_a_refused_design(tmp_path, capsys):
+    """Issue 28, item 4: a refusal exited 0 with the refused controller left out. ``run`` now prints one line
+    per controller (its largest error and joint, the certificate there, the certified share, flags) and the
+    refused design with why; ``--strict`` exits 3 on it, naming it, and 0 on a scenario that holds."""
+    from robosmc.experiments.scenario import save_scenario, validate
+
+    from .test_bad_input import LKC
+
+    sc = validate({**LKC, "duration": 0.2, "controllers": [
+        {"kind": "computed-torque", "name": "ct", "bandwidth": 20.0, "period": 0.001},
+        {"kind": "suction", "name": "held", "bandwidth": 20.0, "period": 0.001,
+         "uncertainty": {"inertia": 0.02}},
+        {"kind": "suction", "name": "too wide", "bandwidth": 20.0, "period": 0.001,
+         "uncertainty": {"inertia": 0.02, "payload": 5.0}}]})
+    f = save_scenario(sc, tmp_path / "s.toml")
+    assert main(["run", str(f), "--out", str(tmp_path / "a")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    table = lines[lines.index(next(x for x in lines if x.startswith("controller"))):]
+    assert [x.split()[0] for x in table[1:]] == ["ct", "held", "too"]
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    held = next(r for r in summary["runs"] if r["name"].endswith("held"))
+    j = max(range(3), key=lambda k: held["max_error"][k])
+    assert f"{held['max_error'][j]:.3g} (joint {j + 1})" in table[2] and f"{held['predicted_bound'][j]:.3g}" in table[2]
+    assert "refused" in table[3] and "none stated" in table[1]
+    assert main(["run", str(f), "--out", str(tmp_path / "b"), "--strict"]) == 3
+    assert "--strict: too wide: refused" in capsys.readouterr().err
+    sc["controllers"] = sc["controllers"][:2]
+    f = save_scenario(sc, tmp_path / "t.toml")
+    assert main(["run", str(f), "--out", str(tmp_path / "c"), "--strict"]) == 0
+
+
+def test_strict_fails_on_a_certificate_that_did_not_hold():
+    from robosmc.cli import strict_failures
+
+    run = {"name": "x | s", "predicted_bound": [0.1], "certified_share": 1.0, "violations_while_valid": 0,
+           "diverged": False}
+    assert strict_failures({"runs": [run]}) == []
+    assert strict_failures({"runs": [{**run, "certified_share": 0.9}]}) == ["s: certified on 90.0% of the ticks after "
+                                                                           "settling"]
+    assert strict_failures({"runs": [{**run, "violations_while_valid": 2}]}) == ["s: 2 violations at certified ticks"]
+    assert strict_failures({"runs": [{**run, "predicted_bound": None, "certified_share": None}]}) == []

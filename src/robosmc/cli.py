@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate a TOML scenario: results, summary.json, figures, report.md")
     run.add_argument("scenario", type=Path)
     run.add_argument("--out", required=True, type=Path)
+    run.add_argument("--strict", action="store_true",
+                     help="exit 3 when a suction design is refused or a stated certificate does not hold on every "
+                          "tick after settling")
     _budget_options(run)
     des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
     des.add_argument("scenario", type=Path)
@@ -97,8 +100,69 @@ def _run(args) -> int:
     from .experiments.run import run_scenario
     from .experiments.scenario import load_scenario
 
-    print(f"wrote {run_scenario(load_scenario(args.scenario), args.out, budget=_budget(args))}")
+    path = Path(run_scenario(load_scenario(args.scenario), args.out, budget=_budget(args)))
+    print(f"wrote {path}")
+    summary = json.loads(path.read_text())
+    print(run_table(summary))
+    failed = strict_failures(summary)
+    if args.strict and failed:
+        print(f"robosmc: --strict: {'; '.join(failed)}", file=sys.stderr)
+        return STRICT_EXIT
     return 0
+
+
+#: the exit code of ``run --strict`` when a certificate was refused or did not hold
+STRICT_EXIT = 3
+
+
+def _worst(r: dict) -> tuple[str, str]:
+    """The largest error with its joint, and the certificate on that joint (or why there is none)."""
+    e = r.get("max_error") or []
+    if not e or any(v is None for v in e):
+        return "diverged" if r.get("diverged") else "-", "-"
+    j = max(range(len(e)), key=lambda k: e[k])
+    B = r.get("predicted_bound")
+    return f"{e[j]:.3g} (joint {j + 1})", "none stated" if B is None else f"{B[j]:.3g}"
+
+
+def run_table(summary: dict) -> str:
+    """Per controller of a run: its largest error, the certificate on that joint, the certified share of the
+    ticks after settling, and what else to know (diverged, violations at certified ticks, undeclared effects,
+    refused), one line each."""
+    head = ("controller", "max |e| rad", "certificate rad", "certified", "flags")
+    rows = []
+    for r in summary.get("runs", []):
+        worst, bound = _worst(r)
+        share = r.get("certified_share")
+        flags = [f"diverged at {r['diverged_at']:g} s" for _ in [0] if r.get("diverged")]
+        if r.get("violations_while_valid"):
+            flags.append(f"{r['violations_while_valid']} violations at certified ticks")
+        if r.get("undeclared"):
+            flags.append(f"{len(r['undeclared'])} undeclared effects")
+        rows.append((r["name"].split(" | ")[-1], worst, bound, "-" if share is None else f"{100 * share:.1f}%",
+                     ", ".join(flags) or "-"))
+    for label, why in (summary.get("refused") or {}).items():
+        rows.append((label, "-", "refused", "-", why.get("message", "")[:120]))
+    widths = [max(len(str(row[k])) for row in [head, *rows]) for k in range(len(head))]
+    return "\n".join("  ".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head, *rows])
+
+
+def strict_failures(summary: dict) -> list[str]:
+    """What ``--strict`` fails on: a refused design, and a run that states a certificate but is not certified on
+    every tick after settling, violates at a certified tick or diverged."""
+    out = [f"{label}: refused" for label in (summary.get("refused") or {})]
+    for r in summary.get("runs", []):
+        if r.get("predicted_bound") is None:
+            continue
+        name = r["name"].split(" | ")[-1]
+        if r.get("diverged"):
+            out.append(f"{name}: diverged")
+        elif r.get("violations_while_valid"):
+            out.append(f"{name}: {r['violations_while_valid']} violations at certified ticks")
+        elif (r.get("certified_share") or 0.0) < 1.0:
+            out.append(f"{name}: certified on {100 * (r.get('certified_share') or 0.0):.1f}% of the ticks after "
+                       f"settling")
+    return out
 
 
 def _design(args) -> int:
@@ -189,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     0: done. 2: a user error (bad arguments, an invalid scenario, sweep or
     robot file, a refused budget, a file that cannot be read or written),
     one line on stderr naming the key or file. 1: an internal error, which
-    is a bug: one line, and its traceback with ``--debug``.
+    is a bug: one line, and its traceback with ``--debug``. 3: ``run
+    --strict`` found a refused design or a certificate that did not hold.
     """
     args = _parser().parse_args(argv)
     with warnings.catch_warnings():

@@ -251,8 +251,8 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
     part["mujoco_timestep"] = timestep if engine == "mujoco" else None
     # the Pinocchio plant, likewise: RK4 at a step per tick where it resolves the arm's stiffest plant (the
     # lightest links, the most friction, :func:`plants`), else LSODA
-    stiff = _plant(engine, model, path, *stiffest(unc))
-    options = {} if engine == "mujoco" else resolving_integration(stiff, ctrl)
+    options = {} if engine == "mujoco" else resolving_integration(_plant(engine, model, path, *stiffest(unc)),
+                                                                  ctrl)
     part["pinocchio_integration"] = options or None
     if adversarial:
         part["adversarial"] = _adversarial(name, engine, model, path, traj, unc, timestep, options)
