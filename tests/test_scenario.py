@@ -7,6 +7,7 @@ import json
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from robosmc.cli import main
@@ -232,3 +233,29 @@ def test_mujoco_model_path_is_relative_to_the_scenario_and_the_timestep_is_check
     (tmp_path / "bad.toml").write_text(text.replace("mujoco_timestep = 0.001", "mujoco_timestep = 0.0003"))
     with pytest.raises(ScenarioError, match=r"plant\.mujoco_timestep: .*divisor of 0\.001 s"):
         design_scenario(load_scenario(tmp_path / "bad.toml"))
+
+
+def test_an_example_robot_data_arm_by_name_in_both_engines():
+    """Issue 28, item 8: ``robot.example = "panda"`` loads the package's arm (the same model as
+    :func:`~robosmc.models.third_party.example_robot`), its payload on its last link in MuJoCo; an unknown name
+    and a second source are refused naming the key."""
+    from robosmc.experiments.build import build
+    from robosmc.models import Perturbation
+    from robosmc.models.third_party import example_robot
+
+    sc = {"duration": 0.2, "robot": {"example": "panda"},
+          "trajectory": {"kind": "quintic", "start": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8],
+                         "end": [0.1, -0.8, 0.0, -2.2, 0.0, 1.6, 0.8], "duration": 0.2},
+          "controllers": [{"kind": "computed-torque", "bandwidth": 20.0, "period": 0.001}]}
+    b = build(validate(sc))
+    ref = example_robot("panda")[0]
+    q = np.array(sc["trajectory"]["start"])
+    assert b.model.name == "panda" and b.model.tip_frame == "panda_link7"
+    np.testing.assert_allclose(b.model.mass_matrix(q), ref.mass_matrix(q), rtol=1e-12)
+    mj = build(validate({**sc, "plant": {"engine": "mujoco", "mujoco_timestep": 0.001, "payload": 0.2}})).plant
+    np.testing.assert_allclose(mj.rigid_body_torque(q, np.zeros(7), np.zeros(7)),
+                               Perturbation.uniform(7, payload=0.2).apply(ref).gravity(q), rtol=1e-6, atol=1e-6)
+    with pytest.raises(ScenarioError, match=r"^robot\.example: must be one of \["):
+        validate({**sc, "robot": {"example": "pandas"}})
+    with pytest.raises(ScenarioError, match=r"^robot: give exactly one of model, example, urdf, mjcf"):
+        validate({**sc, "robot": {"example": "panda", "model": "lkc3"}})

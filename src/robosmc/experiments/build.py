@@ -17,6 +17,7 @@ from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuctio
 from ..errors import RobosmcError
 from ..feasibility import degrees_hint, motion_problems
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
+from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable
@@ -52,8 +53,16 @@ def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
             if export.is_file():  # else the plant is refused, naming the missing export
                 return from_mjcf(export, name=r["model"], tip_frame=r["tip_frame"])
         return load(r["model"], tip_frame=r["tip_frame"])
+    if r.get("example") is not None:  # a dynamics-only copy of the package's URDF (models.third_party)
+        return from_urdf(example_robot_path(r["example"]), name=r["example"],
+                         tip_frame=r["tip_frame"] or EXAMPLE_ROBOTS[r["example"]][2])
     loader = from_urdf if r["urdf"] is not None else from_mjcf
     return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
+
+
+def _example_tip(robot: dict) -> str | None:
+    """The payload's body of an ``example-robot-data`` arm (its last link), else ``None`` (the file's own)."""
+    return EXAMPLE_ROBOTS[robot["example"]][2] if robot.get("example") else None
 
 
 def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
@@ -121,13 +130,15 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
                             f"inertia as plant.armature)")
     links = Perturbation(full.mass, full.com, full.inertia, full.length, 0.0, full.payload_offset)
     file = pl["mujoco_model"] or robot["mjcf"] or robot["urdf"]
+    if file is None and robot.get("example") is not None:
+        file = str(example_robot_path(robot["example"]))
     if file is None:
         file = str(bundled_path(robot["model"]).with_name(f"mujoco_{robot['model']}.xml"))
     n = model.n
     try:
         plant = MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
                            payload=full.payload, payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
-                           tip_body=robot["tip_frame"],
+                           tip_body=robot["tip_frame"] or _example_tip(robot),
                            armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
                            delay_samples=pl["delay_samples"], perturbation=links,

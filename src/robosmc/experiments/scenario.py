@@ -34,6 +34,7 @@ from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuctio
 from ..controllers.suction import GAINS, SCALINGS, SURFACES
 from ..design import METHODS
 from ..models import BUNDLED
+from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS
 from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
@@ -132,10 +133,16 @@ class ControllerEntry(Check):
         return {"oneOf": kinds}
 
 
+#: where a ``[robot]`` table takes its robot from: exactly one
+ROBOT_SOURCES = ("model", "example", "urdf", "mjcf")
+
+
 class RobotEntry(Check):
-    """The ``[robot]`` table: exactly one of model, urdf, mjcf."""
+    """The ``[robot]`` table: exactly one of model, example, urdf, mjcf."""
 
     keys = {"model": Key(Choice(tuple(sorted(BUNDLED))), None, "a bundled model"),
+            "example": Key(Choice(tuple(sorted(EXAMPLE_ROBOTS))), None,
+                           "an arm of example-robot-data by name (pip install -e '.[robots]')"),
             "urdf": Key(FILE_PATH, None, "a URDF file, relative to the scenario file"),
             "mjcf": Key(FILE_PATH, None, "an MJCF file, relative to the scenario file"),
             "tip_frame": Key(STRING, None, "the frame that carries a payload"),
@@ -146,14 +153,14 @@ class RobotEntry(Check):
         if isinstance(v, dict) and isinstance(v.get("model"), str) and v["model"] not in BUNDLED:
             raise ScenarioError(f"{path}.model: must be one of {sorted(BUNDLED)}, got {v['model']!r}")
         out = Table(self.keys)(path, v)
-        given = [k for k in ("model", "urdf", "mjcf") if out[k] is not None]
+        given = [k for k in ROBOT_SOURCES if out[k] is not None]
         if len(given) != 1:
-            raise ScenarioError(f"{path}: give exactly one of model, urdf, mjcf (got {given or 'none'})")
+            raise ScenarioError(f"{path}: give exactly one of {', '.join(ROBOT_SOURCES)} (got {given or 'none'})")
         return out
 
     def schema(self):
         s = Table(self.keys).schema()
-        s["oneOf"] = [{"required": [k]} for k in ("model", "urdf", "mjcf")]
+        s["oneOf"] = [{"required": [k]} for k in ROBOT_SOURCES]
         return s
 
 
