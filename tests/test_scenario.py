@@ -39,17 +39,17 @@ def with_(path_value):
 
 @pytest.mark.parametrize("change, message", [
     ({"controllers.1.bandwidth": -3}, r"controllers\[1\]\.bandwidth: must be >= 0.001, got -3"),
-    ({"controllers.0.bandwith": 3.0}, r"controllers\[0\]\.bandwith: unknown key"),
+    ({"controllers.0.bandwith": 3.0}, r"controllers\[0\]\.bandwith: unknown key \(did you mean 'bandwidth'\? allowed"),
     ({"duration": "long"}, r"duration: must be a number, got 'long'"),
     ({"plant.delay_samples": 1.5}, r"plant\.delay_samples: must be a whole number, got 1.5"),
     ({"controllers.0.kind": "fuzzy"}, r"controllers\[0\]\.kind: must be one of"),
     ({"trajectory.kind": "spline"}, r"trajectory\.kind: must be one of"),
     ({"robot.model": "ur5"}, r"robot\.model: must be one of"),
-    ({"robot.urdf": "x.urdf"}, r"robot: give exactly one of model, urdf, mjcf"),
+    ({"robot.urdf": "x.urdf"}, r"robot: give exactly one of model, example, urdf, mjcf"),
     ({"plant.viscous_friction": [0.1, -1.0]}, r"plant\.viscous_friction\[1\]: must be >= 0, got -1.0"),
     ({"simulation.integrator": "euler"}, r"simulation\.integrator: must be one of"),
     ({"plant.modes": [{"joint": 1}]}, r"plant\.modes\[0\]\.frequency: required"),
-    ({"extra": 1}, r"extra: unknown key"),
+    ({"extra": 1}, r"extra: unknown key \(allowed"),  # nothing close: no guess
 ])
 def test_each_kind_of_error_names_its_key(change, message):
     with pytest.raises(ScenarioError, match=message):

@@ -15,6 +15,7 @@ constructors' signatures (:func:`defaults_of`), never restated.
 from __future__ import annotations
 
 import copy
+import difflib
 import inspect
 from dataclasses import MISSING, dataclass, fields, is_dataclass
 from typing import Any, Callable
@@ -281,7 +282,9 @@ class Table(Check):
             raise ScenarioError(f"{path}: must be a table, got {v!r}")
         for k in v:
             if k not in self.keys:
-                raise ScenarioError(f"{path}.{k}: unknown key (allowed: {sorted(self.keys)})".lstrip("."))
+                close = difflib.get_close_matches(str(k), list(self.keys), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ScenarioError(f"{path}.{k}: unknown key ({hint}allowed: {sorted(self.keys)})".lstrip("."))
         out = {}
         for k, key in self.keys.items():
             p = f"{path}.{k}".lstrip(".")
