@@ -228,3 +228,27 @@ def test_a_perturbation_needs_the_files_own_inertias(tmp_path):
     with pytest.raises(InvalidParameter, match="body 'a' has no <inertial>"):
         MujocoPlant(arm('<geom type="sphere" size="0.05" pos="0.1 0 0"/>'),
                     perturbation=Perturbation.uniform(1, mass=2.0))
+
+
+def test_a_link_of_welded_bodies_refuses_a_centre_of_mass_factor_and_says_what_works():
+    """Issue 28, item 8: the Panda's joint 7 carries six bodies welded together (link 7, the flange, the hand,
+    its fingers); a centre-of-mass factor there is refused naming them and the ways out, and each way out named
+    works: com left at 1 (mass and inertia factors applied: the MuJoCo gravity torque of joint 6 changes), or the
+    Pinocchio plant, which scales the link as one."""
+    from robosmc.errors import InvalidParameter
+    from robosmc.models.third_party import example_robot
+
+    arm, path = example_robot("panda")
+    ones = (1.0,) * 7
+    com = list(ones)
+    com[6] = 1.1
+    with pytest.raises(InvalidParameter, match=r"^perturbation\.com\[6\]: joint 7 carries 6 welded bodies "
+                                               r"\('panda_link7', .*leave com\[6\] at 1 .*Pinocchio plant"):
+        MujocoPlant(path, perturbation=Perturbation(ones, tuple(com), ones, ones))
+    heavy = Perturbation(ones[:6] + (1.1,), ones, ones[:6] + (1.1,), ones)
+    q, z = np.array([0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8]), np.zeros(7)
+    g0 = MujocoPlant(path).rigid_body_torque(q, z, z)
+    g1 = MujocoPlant(path, perturbation=heavy).rigid_body_torque(q, z, z)
+    assert abs(g1[5] - g0[5]) > 1e-3 * abs(g0[5])
+    moved = Perturbation(ones, tuple(com), ones, ones).apply(arm)
+    assert not np.allclose(moved.gravity(q), arm.gravity(q))

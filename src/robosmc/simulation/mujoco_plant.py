@@ -376,9 +376,12 @@ def _perturb(spec, perturbation) -> None:
     for k, b in enumerate(joints):
         welded = _welded(b)
         if welded and perturbation.com[k] != 1.0:
+            names = ", ".join(repr(c.name) for c in [b] + welded)
             raise InvalidParameter(f"perturbation.com[{k}]: joint {k + 1} carries {len(welded) + 1} welded "
-                                   f"bodies; "
-                                   "its centre of mass cannot be scaled as one lever")
+                                   f"bodies ({names}); its centre of mass cannot be scaled as one lever: leave "
+                                   f"com[{k}] at 1 (mass and inertia factors still apply to every one of them), "
+                                   f"merge the bodies into one with a single <inertial> in the file, or run the "
+                                   f"Pinocchio plant (plant.engine = \"pinocchio\"), which scales the link as one")
         for c in [b] + welded:
             if not c.explicitinertial:
                 if len(c.geoms):
