@@ -75,6 +75,15 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     run_sweep(sweep, out, progress=False)
     table = read_table(out)
     assert table.schema.equals(SCHEMA)
+    # runs.csv carries the axis and the draw as columns, one value a cell, each row the value of its own run
+    import csv
+
+    with (out / "runs.csv").open() as f:
+        csv_rows = list(csv.DictReader(f))
+    assert list(csv_rows[0])[-2:] == ["controllers[0].bandwidth", "draw"]
+    by_id = {r["run_id"]: json.loads(r["point"])["controllers[0].bandwidth"] for r in table.to_pylist()}
+    assert sorted({float(r["controllers[0].bandwidth"]) for r in csv_rows}) == [10.0, 3000.0]
+    assert all(float(r["controllers[0].bandwidth"]) == by_id[r["run"]] and r["draw"] == "0" for r in csv_rows)
     diverged = [r for r in table.to_pylist() if r["diverged"]]
     assert diverged and all(r["controller"] == "ct" and r["diverged_at"] > 0 for r in diverged)  # λ T = 3: unstable
     with pytest.raises(ScenarioError, match="use resume"):

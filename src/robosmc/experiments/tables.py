@@ -132,11 +132,37 @@ def write_runs_csv(out: Path, summary: dict) -> Path | None:
     if not summary.get("runs"):
         return None
     path = out / "runs.csv"
+    axes = _axes(summary)
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(run_columns(summary))
-        w.writerows(run_rows(summary, None))
+        w.writerow(run_columns(summary) + axes)
+        for r, row in zip(summary["runs"], run_rows(summary, None)):
+            point = _point(r)
+            w.writerow([*row, *(_axis_value(point.get(a)) for a in axes)])
     return path
+
+
+def _point(r: dict) -> dict:
+    """A sweep run's axis values (``params.point``, with its draw), else ``{}``."""
+    params = r.get("params") or {}
+    point = params.get("point")
+    if not isinstance(point, dict):
+        return {}
+    return {**point, "draw": params.get("draw")}
+
+
+def _axes(summary: dict) -> list[str]:
+    """The sweep's axes (and ``draw``), in the order they first appear, as ``runs.csv``'s last columns: one value
+    per cell, ready for a dataframe (issue 28, item 6)."""
+    out: list[str] = []
+    for r in summary.get("runs", []):
+        out += [k for k in _point(r) if k not in out]
+    return out
+
+
+def _axis_value(v) -> str:
+    """A plain number or string as itself; a list (a per-joint axis) as JSON."""
+    return "" if v is None else json.dumps(v) if isinstance(v, (list, dict)) else str(v)
 
 
 #: top-level summary fields that are not headline numbers (shown elsewhere, or too big)
