@@ -150,3 +150,34 @@ def test_strict_fails_on_a_certificate_that_did_not_hold():
                                                                            "settling"]
     assert strict_failures({"runs": [{**run, "violations_while_valid": 2}]}) == ["s: 2 violations at certified ticks"]
     assert strict_failures({"runs": [{**run, "predicted_bound": None, "certified_share": None}]}) == []
+
+
+def test_the_report_says_what_ran_and_what_held_in_words_first(tmp_path):
+    """Issue 28, item 5: report.md opens with plain sentences whose numbers are the runs' own: how many ran,
+    how many state a certificate and violate it at certified ticks, the claims that do not hold with their
+    numbers, the runs expected to leave the set apart, the refused designs."""
+    from robosmc.experiments.report import write_report
+
+    run = {"name": "a | s", "controller": "suction", "robot": "lkc3", "predicted_bound": [0.1],
+           "certified_share": 0.995, "violations_while_valid": 0, "outside_declared_bounds": False,
+           "bound_violations": 0, "max_error": [0.01], "diverged": False}
+    summary = {"experiment": "x", "claims": {"c1": True, "c2": False},
+               "claim_details": {"c1": {"detail": "ok"}, "c2": {"detail": "2 of 3 fail; first: run b"}},
+               "runs": [run, {**run, "name": "a | out", "outside_declared_bounds": True, "bound_violations": 4},
+                        {**run, "name": "a | ct", "controller": "computed-torque", "predicted_bound": None,
+                         "certified_share": None}],
+               "refused": {"wide": {"message": "joint 3: beta_min <= 0", "term": "beta_min", "joint": 3,
+                                    "largest_scale": 0.5, "largest_component": {}, "tolerance": 0.01,
+                                    "bandwidth_note": "no bandwidth certifies it"}}}
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    text = write_report(tmp_path).read_text()
+    words = text.split("## In words\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    assert words == [
+        "- **What ran**: 3 runs of computed-torque, suction on lkc3.",
+        "- **What is guaranteed**: 2 runs state a precision certificate; of the 1 inside their declared set, 0 "
+        "violate it at a certified tick, certified on 99.5% of their ticks after settling.",
+        "- **Claims**: 1 of 2 hold; not: c2 (2 of 3 fail; first: run b).",
+        "- **Expected to leave their certificate** (plants outside the declared set, shown so): 1 run, 1 of them do.",
+        "- **Refused designs**: wide (why, and what would certify: below).",
+    ]
+    assert text.index("## In words") < text.index("## Claims")

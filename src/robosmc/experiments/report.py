@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .tables import cell, claim_rows, headline, refusal_blocks, run_columns, run_rows, write_runs_csv
+from .tables import cell, claim_rows, headline, in_words, refusal_blocks, run_columns, run_rows, write_runs_csv
 
 
 def _refusals(summary: dict) -> list[str]:
@@ -29,6 +29,7 @@ def write_report(out: Path) -> Path:
     summary = json.loads((out / "summary.json").read_text())
     lines = [f"# {summary.get('experiment', 'run')}", "",
              f"robosmc {summary.get('robosmc_version', '?')}, {summary.get('created', '')}", ""]
+    lines += ["## In words", "", *in_words(summary), ""]
     claims = claim_rows(summary)
     if claims:
         lines += ["## Claims (computed from the runs)", "", "| claim | holds | compared |", "|---|---|---|"]

@@ -194,3 +194,52 @@ def flagged_runs(summary: dict) -> dict[str, list[str]]:
             "vacuous": [f"{r['name']}: joint(s) {[i + 1 for i, v in enumerate(r['vacuous']) if v]} above "
                         f"{_fmt(r.get('vacuous_tolerance'))} "
                         f"rad" for r in runs if r.get("vacuous") and any(r["vacuous"])]}
+
+
+def in_words(summary: dict) -> list[str]:
+    """What a summary says, in a few plain sentences before any table (issue 28, item 5): what ran, what is
+    guaranteed and whether it held, what did not hold and why, and what was refused or expected to fail."""
+    runs = [r for r in summary.get("runs", []) if not r.get("failed")]
+    failed = [r for r in summary.get("runs", []) if r.get("failed")]
+    controllers = sorted({str(r.get("controller")) for r in runs if r.get("controller")})
+    robots = sorted({str(r.get("robot")) for r in runs if r.get("robot")})
+    out = [f"- **What ran**: {_count(len(runs), 'run')} of {', '.join(controllers) or 'no controller'}"
+           + (f" on {', '.join(robots)}" if robots else "") + (f"; {len(failed)} failed to run" if failed else "")
+           + "."]
+    stated = [r for r in runs if r.get("predicted_bound") is not None]
+    if stated:
+        inside = [r for r in stated if not r.get("outside_declared_bounds")]
+        bad = [r for r in inside if r.get("violations_while_valid")]
+        shares = [r["certified_share"] for r in inside if r.get("certified_share") is not None]
+        span = (f"{100 * min(shares):.3g}%" if min(shares) == max(shares) else
+                f"{100 * min(shares):.3g}% to {100 * max(shares):.3g}%") if shares else ""
+        low = f", certified on {span} of their ticks after settling" if shares else ""
+        out.append(f"- **What is guaranteed**: {_count(len(stated), 'run')} state a precision certificate; of the "
+                   f"{len(inside)} inside their declared set, {len(bad)} violate it at a certified tick{low}.")
+    else:
+        out.append("- **What is guaranteed**: no run states a precision certificate (baselines only).")
+    claims = summary.get("claims", {})
+    details = summary.get("claim_details", {})
+    wrong = [k for k, v in claims.items() if not v]
+    if claims:
+        out.append(f"- **Claims**: {len(claims) - len(wrong)} of {len(claims)} hold"
+                   + ("." if not wrong else "; not: " + "; ".join(
+                       f"{k} ({details.get(k, {}).get('detail', '')[:160]})" for k in wrong) + "."))
+    outside = [r for r in runs if r.get("outside_declared_bounds") or r.get("expect_violation")]
+    if outside:
+        out.append(f"- **Expected to leave their certificate** (plants outside the declared set, shown so): "
+                   f"{_count(len(outside), 'run')}, {sum(1 for r in outside if r.get('bound_violations'))} of "
+                   f"them do.")
+    diverged = [r for r in runs if r.get("diverged") and r not in outside]
+    if diverged:
+        out.append(f"- **Diverged**: {', '.join(str(r['name']) for r in diverged[:5])}"
+                   + (f" and {len(diverged) - 5} more" if len(diverged) > 5 else "") + ".")
+    refused = summary.get("refused") or {}
+    if refused:
+        out.append(f"- **Refused designs**: {', '.join(refused)} (why, and what would certify: below).")
+    return out
+
+
+def _count(k: int, noun: str) -> str:
+    """``"1 run"``, ``"3 runs"``."""
+    return f"{k} {noun}" + ("" if k == 1 else "s")
