@@ -53,8 +53,8 @@ class MotionProblem:
     def __str__(self) -> str:
         lo, hi = self.limit
         if self.kind == "torque":
-            return (f"joint {self.joint} needs {self.value:.4g} N·m at t = {self.t:.4g} s (the motion's own torque), "
-                    f"outside the actuators' [{lo:.4g}, {hi:.4g}] N·m")
+            return (f"joint {self.joint} needs {self.value:.4g} N·m at t = {self.t:.4g} s (the motion's own "
+                    f"torque), outside the actuators' [{lo:.4g}, {hi:.4g}] N·m")
         unit = {"position": "rad", "velocity": "rad/s"}[self.kind]
         return (f"joint {self.joint}'s {self.kind} reaches {self.value:.4g} {unit} at t = {self.t:.4g} s, outside "
                 f"the file's [{lo:.4g}, {hi:.4g}] {unit}")
