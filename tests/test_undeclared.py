@@ -387,3 +387,16 @@ def test_an_engine_step_the_estimators_slack_does_not_cover_is_named_and_its_str
                 count += bool(np.any((L > 0) | (U < 0)))
         excluded[integrator] = count
     assert excluded["RK4"] == 0 and excluded["Euler"] > 0, excluded
+
+
+def test_design_checks_the_integration_the_scenario_asks_for():
+    """``robosmc design`` reports the integration of the scenario's own ``simulation`` table: the geared
+    puma560 of s85-fig5 (its file friction near rest) is named at one RK4 step per tick and not at the two
+    substeps that sweep runs it with."""
+    from robosmc.experiments import s85_fig5
+    from robosmc.experiments.run import design_scenario
+
+    sc = s85_fig5.scenario("puma560", 0.0, 20.0, 0, 0.05, 0.05)
+    assert sc["simulation"]["substeps"] == 2
+    assert "integration on joint" not in design_scenario(sc)
+    assert "integration on joint 4" in design_scenario({**sc, "simulation": {**sc["simulation"], "substeps": 1}})

@@ -231,7 +231,7 @@ def design_scenario(sc: dict, *, precision=None, budget: Budget | None = None) -
             lam = float(np.max(ctrl.bandwidth))
             if lam > lim.value:
                 lines.append(f"  WARNING: lambda = {lam:g} rad/s is above the limit {lim.value:.4g} rad/s")
-        found = undeclared(b.plant, ctrl)
+        found = undeclared(b.plant, ctrl, integration=Integration.from_options(sc["simulation"]))
         lines.append(f"  undeclared (the plant has, the controller was not told): {len(found) or 'none'}")
         lines += [f"    {u}" for u in found]
     for label, r in b.refused.items():
