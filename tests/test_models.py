@@ -181,3 +181,32 @@ def test_bad_model_input(tmp_path):
         arm.bias(np.zeros(3), [0.0, np.nan, 0.0])
     with pytest.raises(InvalidParameter, match="tip_frame 'hand'"):
         RobotModel(arm.pin_model, tip_frame="hand")
+
+
+def test_a_urdf_with_continuous_joints_is_refused_with_advice_that_loads_it():
+    """Issue 28, item 8: the raw Kinova URDF of example-robot-data (three continuous joints: nq = 9, nv = 6) was
+    refused with no way out. The refusal now names the joints and ``continuous="revolute"``; following it loads
+    the arm, with the dynamics of the package's dynamics-only copy (mass matrix and gravity at a pose), and the
+    scenario key does the same."""
+    from importlib import metadata
+
+    from robosmc.errors import ModelError
+    from robosmc.experiments.build import build_robot
+    from robosmc.experiments.scenario import validate
+    from robosmc.models import from_urdf
+    from robosmc.models.third_party import example_robot
+
+    raw = metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/kinova_description/robots/kinova.urdf")
+    with pytest.raises(ModelError, match=r"nq=9 != nv=6.*\['j2s6s200_joint_1', 'j2s6s200_joint_4', "
+                                         r"'j2s6s200_joint_6'\].*continuous=\"revolute\".*robot\.continuous"):
+        from_urdf(raw)
+    arm = from_urdf(raw, continuous="revolute")
+    ref = example_robot("kinova")[0]
+    q = np.array([0.0, 2.9, 1.3, 4.2, 1.4, 0.0])
+    np.testing.assert_allclose(arm.mass_matrix(q), ref.mass_matrix(q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(arm.gravity(q), ref.gravity(q), rtol=1e-12, atol=1e-12)
+    sc = validate({"duration": 0.1, "robot": {"urdf": str(raw), "continuous": "revolute"},
+                   "trajectory": {"kind": "quintic", "start": list(q), "end": list(q), "duration": 0.1},
+                   "controllers": [{"kind": "pd", "bandwidth": 10.0, "period": 0.001}]})
+    assert build_robot(sc["robot"]).n == 6

@@ -56,8 +56,10 @@ def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
     if r.get("example") is not None:  # a dynamics-only copy of the package's URDF (models.third_party)
         return from_urdf(example_robot_path(r["example"]), name=r["example"],
                          tip_frame=r["tip_frame"] or EXAMPLE_ROBOTS[r["example"]][2])
-    loader = from_urdf if r["urdf"] is not None else from_mjcf
-    return loader(r["urdf"] or r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
+    if r["urdf"] is not None:
+        return from_urdf(r["urdf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"],
+                         continuous=r["continuous"])
+    return from_mjcf(r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
 
 
 def _example_tip(robot: dict) -> str | None:

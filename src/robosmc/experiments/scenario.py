@@ -146,6 +146,8 @@ class RobotEntry(Check):
             "urdf": Key(FILE_PATH, None, "a URDF file, relative to the scenario file"),
             "mjcf": Key(FILE_PATH, None, "an MJCF file, relative to the scenario file"),
             "tip_frame": Key(STRING, None, "the frame that carries a payload"),
+            "continuous": Key(Choice(("refuse", "revolute")), "refuse",
+                              "a URDF's continuous joints: refused, or loaded as revolute within ±2π"),
             "check_physical": Key(BOOLEAN, True, "refuse a file whose bodies are not physical (false: load a "
                                                  "published table as it is)")}
 

@@ -11,10 +11,12 @@ written by ``tools/make_models.py`` (sources cited there and in each file):
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
 import warnings
+import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
@@ -74,8 +76,8 @@ def check_bodies(model: RobotModel) -> None:
                          f"no mass or inertia (a singular mass matrix; did the file's <inertial> parse?)")
 
 
-def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
-           armature: bool = True, check_physical: bool = True) -> RobotModel:
+def _existing(path: str | Path, kind: str) -> Path:
+    """``path`` as a ``Path``, or the :class:`ModelError` that says why it is not a file to read."""
     p = Path(path)
     try:
         found = p.is_file()
@@ -84,6 +86,12 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
                          f"(give the path of an existing file)") from None
     if not found:
         raise ModelError(f"{kind} file {str(p)[:200]!r} does not exist or is not a file")
+    return p
+
+
+def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
+           armature: bool = True, check_physical: bool = True) -> RobotModel:
+    p = _existing(path, kind)
     with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them)
         try:
             model = builder(str(p))
@@ -122,8 +130,25 @@ def _parser_output():
             out.append(tmp.read().decode("utf-8", "replace").strip()[:4000])
 
 
+def continuous_as_revolute(root) -> int:
+    """Turn every ``continuous`` joint of a parsed URDF (an ``ElementTree`` root) into a ``revolute`` one within
+    ±2π, in place (one angle per joint, as every controller here expects: ``nq = nv``; the same dynamics);
+    return how many."""
+    count = 0
+    for joint in root.iter("joint"):
+        if joint.get("type") == "continuous":
+            count += 1
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+            for side, value in (("lower", -2 * math.pi), ("upper", 2 * math.pi)):
+                limit.set(side, limit.get(side, repr(value)))
+    return count
+
+
 def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
-              check_physical: bool = True) -> RobotModel:
+              check_physical: bool = True, continuous: str = "refuse") -> RobotModel:
     """Load a fixed-base manipulator from a URDF file.
 
     Parameters
@@ -139,12 +164,30 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
         Refuse bodies that are not physical (:func:`check_bodies`); ``False``
         loads a published table as it is. The bundled files are not checked:
         they keep the PUMA 560's published tables.
+    continuous : {"refuse", "revolute"}
+        A ``continuous`` (unbounded) joint has two configuration coordinates
+        in Pinocchio (``nq != nv``), which no controller here takes:
+        ``"refuse"`` says so, ``"revolute"`` loads it as a revolute joint
+        within ±2π (:func:`continuous_as_revolute`, on a copy of the file).
 
     Raises
     ------
     ModelError
         If the file is missing, cannot be parsed, has unsupported joints, or a body that is not physical.
     """
+    if continuous not in ("refuse", "revolute"):
+        raise ModelError(f"continuous must be 'refuse' or 'revolute', got {continuous!r}")
+    if continuous == "revolute":
+        p = _existing(path, "URDF")
+        try:
+            tree = ET.parse(p)
+        except ET.ParseError as exc:
+            raise ModelError(f"cannot parse URDF file {str(p)!r}: {exc}") from exc
+        if continuous_as_revolute(tree.getroot()):
+            copy = Path(tempfile.mkdtemp(prefix="robosmc-")) / p.name
+            tree.write(copy)
+            return _build(copy, "URDF", pin.buildModelFromUrdf, name or p.stem, tip_frame,
+                          check_physical=check_physical)
     return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame, check_physical=check_physical)
 
 

@@ -73,9 +73,13 @@ class RobotModel:
     def __post_init__(self) -> None:
         m = pin.Model(self.pin_model)
         if m.nq != m.nv:
+            unbounded = [m.names[j] for j in range(1, m.njoints) if "RUB" in m.joints[j].shortname()]
+            fix = (f"; the continuous joints {unbounded} load as revolute within ±2π (the same dynamics) with "
+                   f"from_urdf(path, continuous=\"revolute\"), scenario key robot.continuous = \"revolute\""
+                   if unbounded else "")
             raise ModelError(
                 f"model {self.name!r} has nq={m.nq} != nv={m.nv}: free joints, floating bases and "
-                "continuous (unbounded) joints are not supported"
+                f"continuous (unbounded) joints are not supported{fix}"
             )
         for j in range(1, m.njoints):
             if m.joints[j].nq != 1:

@@ -13,14 +13,13 @@ Both engines then read the same file.
 
 from __future__ import annotations
 
-import math
 import tempfile
 import xml.etree.ElementTree as ET
 from importlib import metadata
 from pathlib import Path
 
 from ..errors import ModelError
-from .loaders import from_urdf
+from .loaders import continuous_as_revolute, from_urdf
 from .robot import RobotModel
 
 ROBOTS = {
@@ -54,13 +53,7 @@ def example_robot_path(name: str, out_dir: str | Path | None = None) -> Path:
     for joint in root.iter("joint"):
         if joint.get("name") in lock:
             joint.set("type", "fixed")
-        elif joint.get("type") == "continuous":  # one angle, as every controller here expects (nq = nv)
-            joint.set("type", "revolute")
-            limit = joint.find("limit")
-            if limit is None:
-                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
-            for side, value in (("lower", -2 * math.pi), ("upper", 2 * math.pi)):
-                limit.set(side, limit.get(side, repr(value)))
+    continuous_as_revolute(root)  # one angle per joint, as every controller here expects (nq = nv)
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="robosmc-"))
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}_dynamics.urdf"
