@@ -142,8 +142,10 @@ def _lost(out: Path) -> str | None:
     return None
 
 
-def run_case(raw: bytes, folder: Path, *, command: str = "run", name: str = "case.toml") -> tuple[str, str]:
-    """Write ``raw`` into ``folder`` (beside copies of the example files) and run the command line on it."""
+def run_case(raw: bytes, folder: Path, *, command: str = "run", name: str = "case.toml",
+             report: bool = True) -> tuple[str, str]:
+    """Write ``raw`` into ``folder`` (beside copies of the example files) and run the command line on it
+    (``report=False``: with ``--no-report``, as the default suite does: the reports are ``make fuzz``'s)."""
     from robosmc.cli import main
 
     for base_name, data in _bases().items():  # the short versions, which a sweep's base then names
@@ -152,7 +154,7 @@ def run_case(raw: bytes, folder: Path, *, command: str = "run", name: str = "cas
     f.write_bytes(raw)
     out = folder / "out"
     err = io.StringIO()
-    argv = [command, str(f), "--out", str(out), "--max-ticks", str(MAX_TICKS)]
+    argv = [command, str(f), "--out", str(out), "--max-ticks", str(MAX_TICKS)] + ([] if report else ["--no-report"])
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             code = main(argv)

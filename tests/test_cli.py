@@ -181,3 +181,17 @@ def test_the_report_says_what_ran_and_what_held_in_words_first(tmp_path):
         "- **Refused designs**: wide (why, and what would certify: below).",
     ]
     assert text.index("## In words") < text.index("## Claims")
+
+
+def test_no_report_writes_the_summary_and_results_and_report_writes_the_rest_later(tmp_path):
+    from robosmc.experiments.scenario import save_scenario, validate
+
+    from .test_bad_input import LKC
+
+    f = save_scenario(validate({**LKC, "controllers": LKC["controllers"][:1]}), tmp_path / "s.toml")
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--out", str(out), "--no-report"]) == 0
+    assert (out / "summary.json").is_file() and list((out / "results").glob("*.npz"))
+    assert not (out / "report.md").exists() and not (out / "report.html").exists()
+    assert main(["report", str(out)]) == 0
+    assert (out / "report.md").is_file() and (out / "report.html").is_file()

@@ -1,6 +1,7 @@
 """The fuzzer of :mod:`tests.fuzzing` in the default suite: derandomised cases, every outcome ok or refused.
 
-``make fuzz`` runs the long version (10,000 cases) and prints the counts.
+``make fuzz`` runs the long version (10,000 cases, with their reports) and prints the counts; here the runs
+write no report.md/report.html (``--no-report``), which the report tests cover.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ def test_a_mutated_scenario_or_sweep_file_runs_or_is_refused_in_one_line(seed):
     name, raw = case(seed)
     command = "sweep" if name.startswith("sweep") else "run"
     with tempfile.TemporaryDirectory() as tmp:
-        outcome, message = run_case(raw, Path(tmp), command=command, name=name if command == "sweep" else "case.toml")
+        outcome, message = run_case(raw, Path(tmp), command=command, name=name if command == "sweep" else "case.toml",
+                                    report=False)  # the reports are make fuzz's (issue 28, item 10)
     assert outcome in ("ok", "refused"), (seed, name, message, raw.decode("utf-8", "replace")[:2000])
 
 

@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate a TOML scenario: results, summary.json, figures, report.md")
     run.add_argument("scenario", type=Path)
     run.add_argument("--out", required=True, type=Path)
+    run.add_argument("--no-report", action="store_true",
+                     help="write summary.json, results and figures but not report.md/report.html "
+                          "(robosmc report DIR writes them later)")
     run.add_argument("--strict", action="store_true",
                      help="exit 3 when a suction design is refused or a stated certificate does not hold on every "
                           "tick after settling")
@@ -45,6 +48,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep: run only what is missing")
+    sw.add_argument("--no-report", action="store_true", help="no report.md/report.html (robosmc report DIR)")
     _budget_options(sw)
     rep = sub.add_parser("report", help="regenerate figures and report.md of an output directory, no simulation")
     rep.add_argument("dir", type=Path)
@@ -100,7 +104,8 @@ def _run(args) -> int:
     from .experiments.run import run_scenario
     from .experiments.scenario import load_scenario
 
-    path = Path(run_scenario(load_scenario(args.scenario), args.out, budget=_budget(args)))
+    path = Path(run_scenario(load_scenario(args.scenario), args.out, budget=_budget(args),
+                             report=not args.no_report))
     print(f"wrote {path}")
     summary = json.loads(path.read_text())
     print(run_table(summary))
@@ -184,7 +189,7 @@ def _sweep(args) -> int:
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     path = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                     budget=_budget(args), progress=sys.stderr.isatty())
+                     budget=_budget(args), progress=sys.stderr.isatty(), report=not args.no_report)
     print(f"wrote {path}")
     return 0
 

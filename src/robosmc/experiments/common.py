@@ -75,8 +75,9 @@ def run_entry(
 
 
 def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str, "bool | Claim"], *,
-                  fields: dict | None = None) -> Path:
-    """Write ``out/summary.json`` (docs/outputs.md) and ``report.md``; return the summary's path.
+                  fields: dict | None = None, report: bool = True) -> Path:
+    """Write ``out/summary.json`` (docs/outputs.md) and, with ``report``, ``report.md`` and ``report.html``
+    (``robosmc report DIR`` writes them later); return the summary's path.
 
     ``claims``: by name, a :class:`~robosmc.experiments.claims.Claim` (its
     boolean goes to ``claims``, its detail and numbers to ``claim_details``)
@@ -96,5 +97,6 @@ def write_summary(out: Path, experiment: str, runs: list[dict], claims: dict[str
     }
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
-    write_report(out)
+    if report:
+        write_report(out)
     return path

@@ -103,7 +103,7 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}
 
 
-def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Path:
+def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None, *, report: bool = True) -> Path:
     """Simulate, save the results, write ``summary.json``, figures and ``report.md``; return the summary path.
 
     ``out`` is checked writable and ``sc``'s work against ``budget`` before anything runs."""
@@ -115,7 +115,7 @@ def run_scenario(sc: dict, out: str | Path, budget: Budget | None = None) -> Pat
     if sc["outputs"]["figures"]:
         plot_run_figures(results, out, sc["name"])
     fields = dict(refused=refused, scenario=sc, run_name_parts=["scenario", "controller"])
-    return write_summary(out, sc["name"], list(entries.values()), {}, fields=fields)
+    return write_summary(out, sc["name"], list(entries.values()), {}, fields=fields, report=report)
 
 
 def plot_run_figures(results: dict, out: Path, title: str) -> None:

@@ -352,8 +352,9 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
     return len(todo)
 
 
-def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
-    """``summary.json``, a figure per controller over the first axis, and ``report.md`` from the table."""
+def summarize(out: Path, sweep_name: str, specs: list[dict], report: bool = True) -> Path:
+    """``summary.json``, a figure per controller over the first axis, and (``report``) ``report.md`` from the
+    table."""
     from .common import write_summary
 
     wanted = {s["run_id"] for s in specs}
@@ -364,11 +365,11 @@ def summarize(out: Path, sweep_name: str, specs: list[dict]) -> Path:
     plot_sweep(rows, out)
     return write_summary(out, sweep_name, runs, {}, fields=dict(run_name_parts=["run", "controller"],
                          runs_expected=len(specs),
-                         runs_done=len({r["run_id"] for r in rows})))
+                         runs_done=len({r["run_id"] for r in rows})), report=report)
 
 
 def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler: str | None = None,
-              resume: bool = False, progress: bool = True, budget=None) -> Path:
+              resume: bool = False, progress: bool = True, budget=None, report: bool = True) -> Path:
     """``robosmc sweep``: expand, execute (resumable), summarise; return the summary path."""
     from .run import writable_folder
 
@@ -385,4 +386,4 @@ def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler:
                                                     "fingerprint": fp, "runs": [s["run_id"] for s in specs]},
                                                    indent=1, default=str))
         execute(specs, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
-        return summarize(out, sweep["name"], specs)
+        return summarize(out, sweep["name"], specs, report)
