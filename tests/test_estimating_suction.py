@@ -252,10 +252,10 @@ def test_a_suction_controller_on_plants_outside_its_set_is_flagged_and_never_cer
     plant outside in each direction (a 0.5 kg payload; the declared 0.05 kg 0.3 m from the tip; link 3 at 1.3x;
     0.5 N·m·s/rad of viscous friction on joint 2; a 3-sample delay), in either engine: the report names it before
     the run; no tick marked certified is above its bound, while the runs do leave it (measured over 0.5 s:
-    231-431 ticks above it, none with the delay or the moved payload), and the certificate ends at or before the first such
-    tick. The estimating controller's data contradict the set at the first strip (measured: 1 ms in all ten);
-    the fixed box's certificate ends at a run-time premise (the delay premise or a layer exit, measured at
-    certified shares of 0.1-7.6%; 98.8% with the delay, which never leaves the bound)."""
+    231-431 ticks above it, none with the delay or the moved payload), and the certificate ends at or before
+    the first such tick. The estimating controller's data contradict the set at the first strip (measured: 1 ms
+    in all ten); the fixed box's certificate ends at a run-time premise (the delay premise or a layer exit,
+    measured at certified shares of 0.2-15%; 97.6% with the delay, which never leaves the bound)."""
     from robosmc.models import bundled_path
     from robosmc.simulation import MujocoPlant, metrics, undeclared
 
