@@ -85,16 +85,23 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     if failure is not None and on_divergence == "raise":
         raise SimulationDiverged(failure[0], t=failure[1], state=x)
     meta = {"period": T, "periods": list(controller.periods), "duration": float(duration),
-            "substeps": int(substeps),
-            "integrator": integrator, "seed": int(seed), "controller": controller.describe(),
+            **_integration_meta(integration), "seed": int(seed), "controller": controller.describe(),
             "plant": plant.describe()}
-    if integrator == "solve_ivp":  # what Integration.from_options(meta) needs to rebuild it
-        meta.update(ivp_method=ivp_method, ivp_rtol=float(ivp_rtol), ivp_atol=float(ivp_atol))
     return SimulationResult(
         t=t_grid[:done], q=Q[:done], qd=QD[:done], q_d=q_d[:done], qd_d=qd_d[:done], tau=TAU[:done],
         tau_applied=TAUA[:done], signals=_signals(plant, controller, Q[:done], done),
         success=failure is None, message="" if failure is None else failure[0],
         diverged_at=None if failure is None else failure[1], meta=meta, saturated=SAT[:done])
+
+
+def _integration_meta(integration: Integration) -> dict:
+    """A result's ``substeps`` and ``integrator`` (and, for ``solve_ivp``, its ``ivp_*`` settings): what
+    :meth:`Integration.from_options` rebuilds the run's integration from."""
+    out = {"substeps": int(integration.substeps), "integrator": integration.method}
+    if integration.method == "solve_ivp":
+        out.update(ivp_method=integration.ivp_method, ivp_rtol=float(integration.rtol),
+                   ivp_atol=float(integration.atol))
+    return out
 
 
 def _signals(plant: SimulatedPlant, controller: Controller, q: np.ndarray, done: int) -> dict:

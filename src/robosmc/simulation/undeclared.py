@@ -434,9 +434,15 @@ def undeclared(plant, controller, *, rtol: float = 1e-9, integration=None) -> li
     """
     if isinstance(plant, PayloadChange):
         return _each_phase(plant, controller, rtol, integration)
+    return (_outside_set(plant, controller) + _limits_reached(plant, controller)
+            + _integration(plant, controller, integration) + _beyond_declared(plant, controller, rtol))
+
+
+def _beyond_declared(plant, controller, rtol: float) -> list[Undeclared]:
+    """The plant's friction, rotor inertia, delay, modes, lag, saturation, sensors and disturbance against what
+    the controller declared of each (:func:`undeclared`'s scalar and per-joint effects)."""
     told, has = _told(controller), _plant_effects(plant)
-    out: list[Undeclared] = (_outside_set(plant, controller) + _limits_reached(plant, controller)
-                             + _integration(plant, controller, integration))
+    out: list[Undeclared] = []
 
     def above(kind, plant_values, declared):
         for j, (p, d) in enumerate(zip(plant_values, declared)):
