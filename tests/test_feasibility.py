@@ -88,3 +88,12 @@ def test_a_scenario_whose_motion_no_controller_can_follow_is_refused_before_any_
         build(validate(sc))
     sc["trajectory"]["check_limits"] = False
     assert build(validate(sc)).controllers
+
+
+def test_only_the_part_that_runs_is_checked_and_a_long_motion_costs_a_bounded_grid():
+    """A motion beyond the range after the scenario's end is not refused (it never runs there); a motion of
+    1e6 s is sampled on at most 200,000 points (it was a 1e9-point grid)."""
+    arm = load("puma560")
+    late = Quintic((0,) * 6, (0, 0, 1.0, 0, 0, 0), 1.0)  # crosses joint 3's end at 0.664 s
+    assert motion_problems(arm, late, until=0.6) == [] and motion_problems(arm, late, until=0.7)
+    assert motion_problems(arm, Quintic((0,) * 6, (0.1,) * 6, 1e6)) == []

@@ -22,8 +22,9 @@ import numpy as np
 from .models import RobotModel
 from .trajectories import Trajectory
 
-#: samples per second of motion (at least :data:`MIN_SAMPLES`): a 1-kHz grid finds a limit crossed for 1 ms
-RATE, MIN_SAMPLES = 1000, 200
+#: samples per second of motion (at least :data:`MIN_SAMPLES`, at most :data:`MAX_SAMPLES`, beyond which the
+#: grid is coarser): a 1-kHz grid finds a limit crossed for 1 ms
+RATE, MIN_SAMPLES, MAX_SAMPLES = 1000, 200, 200_000
 
 
 @dataclass(frozen=True)
@@ -72,7 +73,8 @@ def _first(kind: str, t: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return out
 
 
-def motion_problems(model: RobotModel, trajectory: Trajectory, torque_limits=None) -> list[MotionProblem]:
+def motion_problems(model: RobotModel, trajectory: Trajectory, torque_limits=None,
+                    until: float | None = None) -> list[MotionProblem]:
     """Every joint limit the desired motion exceeds (module docstring), positions first.
 
     Parameters
@@ -83,6 +85,9 @@ def motion_problems(model: RobotModel, trajectory: Trajectory, torque_limits=Non
         The desired motion, sampled at :data:`RATE` over its duration.
     torque_limits : (n,) array or None
         The actuators' limits (N·m); ``None``: the torque is not checked.
+    until : float or None
+        The end of the part that runs (s; ``None``: the motion's duration); the motion holds its end after
+        its duration, so nothing later is checked.
 
     Examples
     --------
@@ -92,7 +97,8 @@ def motion_problems(model: RobotModel, trajectory: Trajectory, torque_limits=Non
     >>> [str(p) for p in motion_problems(arm, Quintic((0, 0, 0, 0, 0, 0), (0, 0, 1.0, 0, 0, 0), 1.0))]
     ["joint 3's position reaches 0.7862 rad at t = 0.664 s, outside the file's [-3.927, 0.7854] rad"]
     """
-    t = np.linspace(0.0, trajectory.duration, max(MIN_SAMPLES, int(RATE * trajectory.duration) + 1))
+    end = trajectory.duration if until is None else min(trajectory.duration, until)
+    t = np.linspace(0.0, end, int(np.clip(RATE * end + 1, MIN_SAMPLES, MAX_SAMPLES)))
     q, qd, qdd = trajectory.evaluate(t)
     out = _first("position", t, q, model.lower_limits, model.upper_limits)
     v = np.where(model.velocity_limits > 0, model.velocity_limits, np.inf)

@@ -309,7 +309,7 @@ def check_motion(sc: dict, model: RobotModel, traj) -> None:
     joint, the time and the limit, and what to change."""
     pl = sc["plant"]
     limits = pl["torque_limits"] or (file_torque_limits(model) if pl["file_limits"] else None)
-    found = motion_problems(model, traj, limits)
+    found = motion_problems(model, traj, limits, until=sc["duration"])
     if found:
         more = f" ({len(found) - 1} more: {'; '.join(str(p) for p in found[1:3])})" if len(found) > 1 else ""
         raise ScenarioError(f"trajectory: no controller can follow this motion on {model.name}: {found[0]}"
