@@ -246,7 +246,8 @@ def _integration(plant, controller, integration=None) -> list[Undeclared]:
     ``None`` for :func:`~robosmc.simulation.simulate`'s default, each against a finer one) at the states of
     :func:`integration_states` (the rigid body's torque for each state held), where it exceeds the controller's
     margin η (rad/s²): the sliding condition absorbs an acceleration error below η, not one above. A plant
-    without ``integration_error``, one whose step does not divide the period (which
+    without ``integration_error`` or a rigid-body ``model`` (an n-th order system,
+    :class:`~robosmc.simulation.NthOrderPlant`), one whose step does not divide the period (which
     :func:`~robosmc.simulation.simulate` refuses) or a controller without η is not checked here."""
     eta = getattr(controller, "eta", None)
     if not hasattr(plant, "integration_error") or eta is None or not hasattr(plant, "model"):
