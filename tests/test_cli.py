@@ -195,3 +195,18 @@ def test_no_report_writes_the_summary_and_results_and_report_writes_the_rest_lat
     assert not (out / "report.md").exists() and not (out / "report.html").exists()
     assert main(["report", str(out)]) == 0
     assert (out / "report.md").is_file() and (out / "report.html").is_file()
+
+
+def test_the_runs_table_has_a_controller_column_when_the_names_do_not_carry_it():
+    """Issue 28, item 5: lkc-fig3's run names ("lkc payload=0 T_beta=0.01") have no controller part, and its
+    table showed none; the column now comes from each run's own ``controller``. A sweep, whose names carry it,
+    keeps one column."""
+    from robosmc.experiments.tables import run_columns, run_rows
+
+    runs = [{"name": "lkc payload=0", "controller": "lkc-hybrid"}, {"name": "ct payload=0",
+                                                                     "controller": "computed-torque"}]
+    assert run_columns({"runs": runs})[:3] == ["run", "controller", "max error (rad)"]
+    assert [row[:2] for row in run_rows({"runs": runs})] == [("lkc payload=0", "lkc-hybrid"),
+                                                             ("ct payload=0", "computed-torque")]
+    sweep = {"run_name_parts": ["run", "controller"], "runs": [{"name": "p0 | ct", "controller": "ct"}]}
+    assert run_columns(sweep).count("controller") == 1 and run_rows(sweep)[0][:2] == ("p0", "ct")

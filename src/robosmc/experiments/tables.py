@@ -109,18 +109,27 @@ def run_columns(summary: dict) -> list[str]:
     """The runs table's header: the name's parts, then the metrics with their units (``error_units``: one per
     entry of the error lists, e.g. rad and rad/s for an n-th order system's derivatives)."""
     unit = ", ".join(summary.get("error_units") or ["rad"])
-    return _name_columns(summary) + [f"max error ({unit})", f"certificate ({unit})", "bound violations",
+    return _name_columns(summary) + (["controller"] if _controller_column(summary) else []) + [
+        f"max error ({unit})", f"certificate ({unit})", "bound violations",
                                      "certified", "layer exits", "undeclared effects", "chattering (N·m/s)",
                                      "diverged"]
+
+
+def _controller_column(summary: dict) -> bool:
+    """Whether the runs table needs a ``controller`` column of its own: the run names do not carry it as a part
+    (lkc-fig3's ``"lkc payload=0 T_beta=0.01"``) and the runs name their controller."""
+    return "controller" not in _name_columns(summary) and any(r.get("controller") for r in summary.get("runs", []))
 
 
 def run_rows(summary: dict, limit: int | None = RUN_ROWS) -> list[tuple[str, ...]]:
     """The runs table's rows (:func:`run_columns`), at most ``limit`` (``None``: every run)."""
     k = len(_name_columns(summary))
+    own = _controller_column(summary)
     rows = []
     for r in summary.get("runs", [])[:limit]:
         parts = str(r["name"]).split(" | ", k - 1)
-        rows.append((*parts, *[""] * (k - len(parts)), _fmt(r.get("max_error")), _certificate(r),
+        rows.append((*parts, *[""] * (k - len(parts)), *([str(r.get("controller") or "-")] if own else []),
+                     _fmt(r.get("max_error")), _certificate(r),
                      str(r.get("bound_violations")), _certified(r), str(r.get("layer_violations", "-")),
                      _undeclared(r),
                      _fmt(r.get("chattering")), str(r.get("diverged"))))
