@@ -35,12 +35,10 @@ import numpy as np
 
 from ..errors import InvalidParameter, ModelError, as_vector, check_positive
 from ..timing import whole_ratio
-from .protocol import Integration, Stepper
+from .protocol import FINE, Integration, Stepper  # FINE: integration_error's reference, one for both engines
 from .sensors import Actuators, Sensors, link_failure, link_state
 
 INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
-#: integration_error's reference: RK4 at this many steps per step of the plant
-FINE = 20
 
 
 def _mujoco():
