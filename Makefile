@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_lkc_cost.py
 	$(PY) benchmarks/bench_startup.py
 	$(PY) benchmarks/profile_suction.py
+	$(PY) benchmarks/bench_precision_search.py
 
 # on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md), and every
 # line of the README's command-line block run whole

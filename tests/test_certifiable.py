@@ -9,6 +9,7 @@ import pytest
 
 from robosmc.controllers import SuctionController
 from robosmc.design import largest_certifiable, refusal_of
+from robosmc.design.certifiable import printed_factor
 from robosmc.errors import InvalidParameter
 from robosmc.experiments.run import design_scenario, run_scenario
 from robosmc.experiments.scenario import validate
@@ -40,6 +41,22 @@ def test_the_largest_scale_certifies_and_five_percent_more_does_not(refused):
     SuctionController(unc.scaled(s), traj, bandwidth=20.0, period=PERIOD)  # the controller itself accepts it
     with pytest.raises(UncertaintyTooLarge):
         SuctionController(unc.scaled(1.05 * s), traj, bandwidth=20.0, period=PERIOD)
+
+
+def test_the_advice_read_as_printed_certifies(refused):
+    """A fixed point as a user meets it: the factors read off the printed refusal (3 digits, rounded down, never
+    up past the largest) design, for the whole declaration and for each part alone."""
+    import re
+
+    unc, traj, r = refused
+    text = r.summary()
+    whole = float(re.search(r"largest certifiable declaration: ([0-9.e-]+) x", text).group(1))
+    assert whole <= r.largest_scale and whole > 0.99 * r.largest_scale
+    SuctionController(unc.scaled(whole), traj, bandwidth=20.0, period=PERIOD)
+    for part, f in re.findall(r"  (\w+) alone \(the rest as declared\): up to ([0-9.e-]+) x", text):
+        if float(f) > 0:
+            SuctionController(unc.scaled(float(f), part), traj, bandwidth=20.0, period=PERIOD)
+    assert printed_factor(0.45678) == "0.456" and printed_factor(0.0) == "0"
 
 
 def test_each_component_alone_has_its_largest_value(refused):
@@ -87,7 +104,8 @@ def test_a_refused_suction_controller_does_not_abort_the_scenario(tmp_path):
     assert "too wide: refused" in report and "largest certifiable declaration" in report
     page = (tmp_path / "report.html").read_text()  # the interactive report says it at the top, as report.md does
     top = page[:page.index("<h2>Time series")]
-    assert "too wide: refused" in top and f"largest certifiable declaration: {r['largest_scale']:.3g} x" in top
+    assert "too wide: refused" in top
+    assert f"largest certifiable declaration: {printed_factor(r['largest_scale'])} x" in top
     text = design_scenario(sc)
     assert "[too wide] suction" in text and "largest certifiable declaration" in text
 
@@ -120,6 +138,9 @@ def test_precision_first_design_meets_the_requirement_or_says_which_limit_stops_
     # where feasible: the certificate at the chosen lambda meets the requirement and 2% less lambda does not
     check = predict_precision(unc, traj, bandwidth=d.bandwidth, period=0.01).max_error_bound
     np.testing.assert_allclose(check, d.certificate, rtol=1e-12)
+    # feasibility is the certificate at the λ returned (the joints couple: an early look at the caps said
+    # IMPOSSIBLE for a Kinova joint whose certificate, 0.000978 rad, was below the 0.001 asked)
+    assert d.feasible.tolist() == (check <= d.required).tolist()
     lower = predict_precision(unc, traj, bandwidth=d.bandwidth * 0.98, period=0.01).max_error_bound
     for j in range(3):
         if d.feasible[j]:

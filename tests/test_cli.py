@@ -96,7 +96,8 @@ def test_design_with_a_required_precision(capsys):
     example = Path(__file__).resolve().parents[1] / "examples" / "puma_structural_mode.toml"
     assert main(["design", str(example), "--precision", "0.005"]) == 0
     out = capsys.readouterr().out
-    assert "precision-first design" in out and out.count("|e| <= 0.005 rad") == 6
+    assert "precision-first design" in out and out.count("  joint ") - out.count("k(X_d) in") == 6  # one per joint
+    assert "precision search for |e| <= 0.005 rad on every joint" in out  # and the search of the choices
     assert main(["design", str(example), "--precision", "-1"]) == 2
 
 

@@ -46,15 +46,40 @@ def test_the_covered_gains_solve_their_fixed_point():
         np.testing.assert_allclose(tb.k_desired[k], kd0 + beta * ((np.eye(3) + Q) @ dbar), rtol=1e-9)
 
 
-def test_a_refused_delay_names_the_bandwidth_that_passes():
-    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
-    traj = lkc_trajectory()
+def _advised(exc) -> np.ndarray:
+    """The λ a delay refusal advises, read as printed."""
+    found = re.search(r"lambda = \[([^\]]*)\] rad/s or lower passes", str(exc))
+    assert found, str(exc)
+    return np.array([float(x) for x in found.group(1).split(",")])
+
+
+@pytest.mark.parametrize("arm", ["lkc3", "puma560"])
+def test_a_refused_delay_advises_a_bandwidth_that_passes_when_followed(arm):
+    """The advice is a fixed point: the λ it names, as printed, is designed, and 1.5x that λ is refused. The geared
+    PUMA's file friction is compensated: its change over θ joins the loop gain with a part that does not scale
+    with λ, so the loop gain is affine in λ, and ``λ / loop gain`` (the advice before) is refused again when
+    followed (measured: 88.4 rad/s, from 100 rad/s and a 4-ms delay); the checked advice (69.38) is not."""
+    from robosmc.trajectories import Quintic
+
+    if arm == "lkc3":
+        unc, traj = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05), lkc_trajectory()
+    else:
+        unc = ModelUncertainty.links(load("puma560"), 0.05)
+        traj = Quintic((0.0, -0.5, 0.5, 0.0, 0.3, 0.0), (0.6, -0.1, 0.1, 0.8, -0.2, 1.0), 1.0)
+    kw = dict(period=1e-3, sampling_delay=4e-3)
     with pytest.raises(UncertaintyTooLarge) as info:
-        SuctionController(unc, traj, bandwidth=100.0, period=1e-3, sampling_delay=4e-3)
+        SuctionController(unc, traj, bandwidth=100.0, **kw)
     assert info.value.term == "delay"
-    lam = min(float(x) for x in re.search(r"lambda below \[([^\]]*)\]", str(info.value)).group(1).split(","))
-    assert lam < 100.0
-    SuctionController(unc, traj, bandwidth=0.98 * lam, period=1e-3, sampling_delay=4e-3)  # passes below it
+    lam = _advised(info.value)
+    assert np.all(lam < 100.0)
+    ctrl = SuctionController(unc, traj, bandwidth=lam, **kw)  # following it: designed
+    assert np.all(np.isfinite(ctrl.table.k_desired))
+    with pytest.raises(UncertaintyTooLarge):  # and the advice is not needlessly low: 1.5x is refused again
+        SuctionController(unc, traj, bandwidth=1.5 * lam, **kw)
+    if arm == "puma560":
+        radius = float(re.search(r"loop gain ([0-9.]+) >=", str(info.value)).group(1))
+        with pytest.raises(UncertaintyTooLarge, match="or lower passes"):
+            SuctionController(unc, traj, bandwidth=0.999 * 100.0 / radius, **kw)
 
 
 @pytest.mark.parametrize("delay_samples", [0, 2])

@@ -210,3 +210,27 @@ def test_a_urdf_with_continuous_joints_is_refused_with_advice_that_loads_it():
                    "trajectory": {"kind": "quintic", "start": list(q), "end": list(q), "duration": 0.1},
                    "controllers": [{"kind": "pd", "bandwidth": 10.0, "period": 0.001}]})
     assert build_robot(sc["robot"]).n == 6
+
+
+def test_every_fixed_base_arm_of_example_robot_data_loads_with_a_home_inside_its_ranges():
+    """Issue 26, item 5: the fixed-base arms the package ships (11), each with its payload frame on a moving body
+    and a home pose inside its joint ranges whose +0.3 rad motion stays inside them too; the mass matrix at home is
+    symmetric positive definite and equals Pinocchio's CRBA of the file read directly (the copy drops only
+    geometry and locks the listed joints)."""
+    import pinocchio as pin
+
+    from robosmc.models.third_party import HOME, ROBOTS, example_robot
+
+    assert set(HOME) == set(ROBOTS) and len(ROBOTS) == 11
+    for name in ROBOTS:
+        arm, path = example_robot(name)
+        q = np.array(HOME[name])
+        assert q.size == arm.n >= 2, name
+        lo, hi = arm.pin_model.lowerPositionLimit, arm.pin_model.upperPositionLimit
+        assert np.all(lo <= q) and np.all(q + 0.3 <= hi), name
+        assert arm.pin_model.frames[arm.pin_model.getFrameId(arm.tip_frame)].parentJoint > 0, name
+        M = arm.mass_matrix(q)
+        assert np.allclose(M, M.T) and np.linalg.eigvalsh(M).min() > 0, name
+        direct = pin.buildModelFromUrdf(str(path))
+        np.testing.assert_allclose(M, pin.crba(direct, direct.createData(), q) + np.diag(direct.armature),
+                                   rtol=1e-10, atol=1e-12, err_msg=name)

@@ -230,7 +230,7 @@ def test_remark2_scaling_restores_admissibility():
     with pytest.raises(UncertaintyTooLarge, match="Remark 1 test"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, scaling="off")
     # at lambda = 20 the 1-ms hold cannot be covered with this large a set (loop gain 2.2, theory §3.3)
-    with pytest.raises(UncertaintyTooLarge, match="lambda below") as info:
+    with pytest.raises(UncertaintyTooLarge, match="or lower passes") as info:
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
     assert info.value.term == "delay"
     ctrl = SuctionController(unc, traj, bandwidth=8.0, period=1e-3, balance="static")

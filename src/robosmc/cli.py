@@ -40,7 +40,24 @@ def _parser() -> argparse.ArgumentParser:
     des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
     des.add_argument("scenario", type=Path)
     des.add_argument("--precision", type=float, nargs="+", default=None,
-                     help="required |e| (rad), one or one per joint: the lambda per joint that achieves it")
+                     help="required |e| (rad), one or one per joint: the lambda per joint that achieves it, and a "
+                          "search of the choices below for the designs that certify it")
+    des.add_argument("--rates", type=_numbers, default=None,
+                     help="control rates allowed, Hz, comma-separated (default: the controller's own), e.g. "
+                          "1000,2000,4000")
+    des.add_argument("--slower", type=_numbers, default=[1.0, 2.0],
+                     help="the motion's time factors allowed, each >= 1 (default 1,2: as given, twice as long)")
+    des.add_argument("--structures", type=lambda v: [x.strip() for x in v.split(",")], default=["full"],
+                     help="design structures tried, comma-separated among full, arm-wrist, per-joint "
+                          "(default full)")
+    des.add_argument("--friction", type=lambda v: [x.strip() for x in v.split(",")], default=["compensated"],
+                     help="the file's friction: compensated, bounded, or both comma-separated (default "
+                          "compensated; bounded: (1 + margin) x the file's values, no compensation)")
+    des.add_argument("--controller", default=None, help="the suction controller searched, by name (default: the "
+                                                        "first)")
+    des.add_argument("--write", type=Path, default=None,
+                     help="write search.json and the certifying options as scenario files here")
+    des.add_argument("--workers", type=int, default=1, help="local processes designing options (default 1)")
     _budget_options(des)
     sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
     sw.add_argument("sweep", type=Path)
@@ -179,8 +196,36 @@ def _design(args) -> int:
     precision = args.precision
     if precision is not None and len(precision) == 1:
         precision = precision[0]
-    print(design_scenario(load_scenario(args.scenario), precision=precision, budget=_budget(args)))
+    sc = load_scenario(args.scenario)
+    if precision is None:
+        print(design_scenario(sc, precision=None, budget=_budget(args)))
+        return 0
+    if args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    from .experiments.precision_search import search_designs
+
+    if not any(c["kind"] == "suction" for c in sc["controllers"]):
+        print(design_scenario(sc, precision=precision, budget=_budget(args)))
+        return 0
+    found = search_designs(sc, precision, rates=args.rates, slower=args.slower, structures=args.structures,
+                           frictions=args.friction, controller=args.controller, workers=args.workers)
+    print(design_scenario(sc, precision=precision, budget=_budget(args)))
+    print(found.summary())
+    if args.write is not None:
+        paths = found.write(args.write)
+        print(f"wrote {args.write / 'search.json'}" + (f" and {', '.join(p.name for p in paths)} (robosmc run "
+                                                          f"FILE --out DIR runs one)" if paths else ""))
+    else:
+        print("(--write DIR writes the options as scenario files)")
     return 0
+
+
+def _numbers(text: str) -> list[float]:
+    """A comma-separated list of numbers (an argparse type)."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
 def _sweep(args) -> int:

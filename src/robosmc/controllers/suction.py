@@ -96,7 +96,7 @@ from ..design.balance import BALANCES, balance_named
 from ..design.bounds import METHODS, JacobianWorkspace, closed_loop
 from ..design.decoupling import inertia_model
 from ..design.delay import DelayAcceleration, delay_window, jump_torque
-from ..design.suction import covered_gains, desired_rows, resolved_friction
+from ..design.suction import covered_gains, desired_rows, remark2_scale, resolved_friction
 from ..design.surface import SURFACES, surface_named, surface_terms
 from ..design.tick_state import DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_signals
 from ..errors import InvalidParameter, as_vector, check_positive
@@ -609,15 +609,8 @@ class SuctionController(TrackingController):
         table = design.table if design is not None else DesiredTable.build(
             self.uncertainty, self.trajectory, self.eta, period=T, ticks=ticks, method=self.bounds,
             groups=self.structure)
-        self.perron_root_max = rho1 = table.perron_root_max
-        self.rho = 1.0
-        if rho1 >= 1.0:
-            if self.scaling == "off":
-                raise UncertaintyTooLarge(
-                    f"the exact gains are not guaranteed admissible: the Perron root of beta_i Delta_ij G_j "
-                    f"reaches {rho1:.3g} >= 1 on the trajectory (Remark 1 test); enable scaling='auto' (Remark 2)",
-                    term="remark1")
-            self.rho = 1.1 * rho1
+        self.perron_root_max = table.perron_root_max
+        self.rho = remark2_scale(self.perron_root_max, self.scaling)  # S85 Remark 2 (refused when off)
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
         self.delay_window = delay_window(T, self.sampling_delay)
         self.table = table if design is not None else table.covered(

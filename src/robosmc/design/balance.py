@@ -283,6 +283,17 @@ def exponential_balance(phi, k_desired, beta, lam, dt):
     return out
 
 
+@njit(cache=True)
+def _layers_along(k_desired, beta, lam, dt):
+    """Φ per tick from (30) by :func:`exponential_balance`, ``k(X_d)`` and β held over each sample (compiled: a
+    precision search evaluates it for many λ)."""
+    Phi = np.empty_like(k_desired)
+    Phi[0] = beta[0] * k_desired[0] / lam
+    for k in range(1, k_desired.shape[0]):
+        Phi[k] = exponential_balance(Phi[k - 1], k_desired[k - 1], beta[k - 1], lam, dt)
+    return Phi
+
+
 class BandwidthFilter:
     """λ(t): λ_desired through ``λ̈ + 2λ₀λ̇ + λ₀²λ = λ₀² λ_desired`` (S85 §2.3.2).
 
@@ -430,11 +441,11 @@ class DynamicBalance(StaticBalance):
 
     def layers_along(self, k_desired: np.ndarray, beta: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Φ per tick along a table of ``k(X_d)`` and β, by the balance's exact update from (30)."""
-        Phi = np.empty_like(k_desired)
-        Phi[0] = beta[0] * k_desired[0] / lam
-        for k in range(1, k_desired.shape[0]):
-            Phi[k] = exponential_balance(Phi[k - 1], k_desired[k - 1], beta[k - 1], lam, self.period)
-        return Phi
+        def plain(x):
+            return np.ascontiguousarray(x, dtype=float)
+
+        return _layers_along(plain(k_desired), plain(beta), plain(np.broadcast_to(lam, k_desired.shape[1:])),
+                             float(self.period))
 
     def initial_thickness(self, bkd: np.ndarray, lam: np.ndarray) -> np.ndarray:
         return bkd[0] / lam  # (30), (32)

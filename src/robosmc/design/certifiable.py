@@ -27,13 +27,13 @@ import numpy as np
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
-from .delay import delay_matrix, delay_refusal, loop_gain
-from .suction import desired_rows, resolved_friction
+from .delay import delay_matrix, delay_refusal, loop_gain, passing_scale, round_down
+from .suction import desired_rows, remark2_scale, resolved_friction
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
                   "and the motion, not on lambda")
-DELAY_NOTE = ("a lower lambda certifies it: the delay's loop gain is linear in lambda (the message names the "
-              "lambda)")
+DELAY_NOTE = ("a lower lambda certifies it: the delay's loop gain rises with lambda (the message names the "
+              "lambda, checked)")
 
 
 @dataclass(frozen=True)
@@ -76,9 +76,10 @@ class Refusal:
         """Lines for the command line and ``report.md``."""
         where = f" (joint {self.joint})" if self.joint else ""
         lines = [f"refused: {self.term}{where}: {self.message}",
-                 f"  largest certifiable declaration: {self.largest_scale:.3g} x the declared one"]
+                 f"  largest certifiable declaration: {printed_factor(self.largest_scale)} x the declared one"]
         for part, c in self.largest_component.items():
-            lines.append(f"  {part} alone (the rest as declared): up to {c['factor']:.3g} x, i.e. {c['value']}")
+            lines.append(f"  {part} alone (the rest as declared): up to {printed_factor(c['factor'])} x, i.e. "
+                         f"{with_units(part, c['value'])}")
         lines.append(f"  {self.bandwidth_note}")
         return "\n".join(lines)
 
@@ -121,20 +122,21 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
         rows = desired_rows(unc, trajectory, t, np.full(unc.n, 0.1), bounds, structure)
     except UncertaintyTooLarge as exc:
         return exc
-    if scaling == "off" and rows["rho"].max() >= 1.0:
-        k = int(np.argmax(rows["rho"]))
-        return UncertaintyTooLarge(f"the Perron root of beta_i Delta_ij G_j reaches {rows['rho'][k]:.3g} >= 1 at "
-                                   f"t = {t[k]:.4g} s (Remark 1 test) and scaling is off", term="remark1")
+    try:
+        rho = remark2_scale(float(rows["rho"].max()), scaling)  # the controller's Remark 2 ρ
+    except UncertaintyTooLarge as exc:
+        return exc
     if bandwidth is None:
         return None
     lam = np.broadcast_to(np.asarray(bandwidth, dtype=float), (unc.n,))
-    rho = 1.1 * rows["rho"].max() if rows["rho"].max() >= 1.0 else 1.0  # the controller's Remark 2 ρ
     fr = unc.friction
     comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(),
                                                                                               (unc.n,)),
                                        np.abs(rows["qdd_d"]))
-    B = delay_matrix(rows["G"], lam, T + delay, comp)
-    return delay_refusal(loop_gain(rows["sens"], B, rho), lam, T + delay)
+    radius = loop_gain(rows["sens"], delay_matrix(rows["G"], lam, T + delay, comp), rho)
+    if radius.max() < 1.0:
+        return None
+    return delay_refusal(radius, lam, T + delay, passing_scale(rows["sens"], rows["G"], lam, T + delay, rho, comp))
 
 
 def _largest_factor(make, certifies, tolerance: float) -> float:
@@ -198,6 +200,30 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
     return Refusal(message=str(exc), term=exc.term, joint=exc.joint,
                    largest_scale=verified(lambda s: unc.scaled(s)),
                    largest_component=parts, tolerance=tolerance, bandwidth_note=note)
+
+
+#: the unit of each declared value (:func:`_value`'s keys)
+UNITS = {"payload": "kg", "inertia": "relative half-width", "mass": "relative half-width", "com": "m",
+         "viscous": "N m s/rad", "coulomb": "N m", "disturbance": "N m", "armature": "relative half-width",
+         "armature_range": "kg m^2"}
+
+
+def with_units(part: str, value) -> str:
+    """A declared part's value(s) with their units, rounded down to 3 digits (what the user would declare)."""
+    def show(v):
+        v = np.atleast_1d(np.asarray(v, dtype=float))
+        out = [round_down(x, 3)[0] for x in v]
+        return f"{out[0]:g}" if len(out) == 1 else str([float(f"{x:g}") for x in out])
+
+    if not isinstance(value, dict):
+        return f"{show(value)} {UNITS.get(part, '')}".strip()
+    return ", ".join(f"{k} {show(v)} {UNITS[k]}" for k, v in value.items())
+
+
+def printed_factor(factor: float) -> str:
+    """A factor as printed: rounded down to 3 significant digits, so the factor read as printed certifies too
+    (certifiability is monotone in it, module docstring)."""
+    return f"{round_down(factor, 3)[0]:g}"
 
 
 def _declared(unc: ModelUncertainty, part: str) -> bool:

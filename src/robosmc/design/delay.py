@@ -60,6 +60,8 @@ import numpy as np
 from ..uncertainty import UncertaintyTooLarge
 
 KAPPA = 2.0  # the layer's feedback changes at most about 2λ per second of its value (module docstring)
+#: the loop gain an advised λ is chosen for (:func:`passing_scale`): below 1, with room for the layers' fixed point
+ADVISED_LOOP_GAIN = 0.8
 
 
 def delay_window(period: float, delay: float) -> int:
@@ -123,17 +125,65 @@ def loop_gain(S: np.ndarray, B: np.ndarray, rho: float) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(rho * S @ B)), axis=1)
 
 
-def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float) -> UncertaintyTooLarge | None:
-    """The refusal when some tick's :func:`loop_gain` reaches 1 (with the λ that would pass), else ``None``."""
+def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float, friction=None,
+                  below: float = ADVISED_LOOP_GAIN, tolerance: float = 1e-3) -> float:
+    """The largest ``c`` in ``[0, 1]`` (to ``tolerance`` relative, from below) with every tick's
+    :func:`loop_gain` at ``c λ`` below ``below``: 0 when the compensated friction's part alone reaches it.
+
+    ``below`` < 1 leaves the margin the layers' fixed point (:func:`cover_delay`) needs to settle in its 200
+    iterations: it contracts by about the loop gain per iteration, ``0.8^93 < 1e-9``.
+
+    ``S`` and ``B`` are non-negative, so the spectral radius of ``ρ S B`` rises with ``c`` (Perron-Frobenius)
+    and the λ that pass are the ``c λ`` with ``c`` below one threshold; with a compensated friction ``B``'s
+    friction part does not scale with λ, so the loop gain is affine, not linear, in ``c``: the scale is found
+    by bisection, not read off ``1 / loop_gain`` (whose advice moves each time it is followed).
+    """
+    def passes(c):
+        return loop_gain(S, delay_matrix(G, c * lam, theta, friction), rho).max() < below
+
+    if passes(1.0):
+        return 1.0
+    if not passes(0.0):
+        return 0.0
+    lo, hi = 0.0, 1.0
+    while hi - lo > tolerance * max(lo, 1e-6):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if passes(mid) else (lo, mid)
+    return lo
+
+
+def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
+                  scale: float | None = None) -> UncertaintyTooLarge | None:
+    """The refusal when some tick's :func:`loop_gain` reaches 1 (with the λ that passes), else ``None``.
+
+    ``scale``: :func:`passing_scale`, the factor on λ that passes (checked); ``None``: ``0.8 / loop_gain``,
+    exact only without a compensated friction (the loop gain is then linear in λ).
+    """
     if radius.max() < 1.0:
         return None
     k = int(np.argmax(radius))
+    c = ADVISED_LOOP_GAIN / radius[k] if scale is None else scale
+    head = (f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
+            f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
+            f"{radius[k]:.3g} >= 1 at tick {k}; ")
+    if c <= 0.0:
+        return UncertaintyTooLarge(
+            head + "no lambda passes (the compensated friction's change over theta alone has loop gain >= 1): a "
+            "shorter period or delay, or the friction bounded instead of compensated (uncertainty.file_friction "
+            "= false with its viscous and coulomb bounds), would pass", term="delay")
     return UncertaintyTooLarge(
-        f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
-        f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
-        f"{radius[k]:.3g} >= 1 at tick {k}; lambda below {np.round(lam / radius[k], 3).tolist()} rad/s "
-        f"(the loop gain is linear in lambda, without a compensated friction's part), a shorter delay or a "
-        f"smaller declaration would pass", term="delay")
+        head + f"lambda = {round_down(lam * c)} rad/s or lower passes (checked: loop gain <= "
+        f"{ADVISED_LOOP_GAIN:g}), as would a shorter delay or a smaller declaration", term="delay")
+
+
+def round_down(x, digits: int = 4) -> list[float]:
+    """``x`` (non-negative) rounded down to ``digits`` significant digits: an advised λ or factor read as
+    printed still passes where the one computed does (every condition here is monotone in it)."""
+    out = []
+    for v in np.atleast_1d(np.asarray(x, dtype=float)):
+        e = math.floor(math.log10(v)) - (digits - 1) if v > 0 else 0
+        out.append(float(f"{math.floor(v / 10.0 ** e) * 10.0 ** e:.{digits}g}") if v > 0 else 0.0)
+    return out
 
 
 def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> np.ndarray:
@@ -184,7 +234,9 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
     """
     B = delay_matrix(G, lam, theta, friction)
     c = a if friction is None else a + np.einsum("kij,kj->ki", friction[0], friction[1] * friction[2])
-    exc = delay_refusal(loop_gain(S, B, rho), lam, theta)
+    radius = loop_gain(S, B, rho)
+    exc = None if radius.max() < 1.0 else delay_refusal(radius, lam, theta,
+                                                       passing_scale(S, G, lam, theta, rho, friction))
     if exc is not None:
         raise exc
     n = kd0.shape[1]

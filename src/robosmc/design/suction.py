@@ -251,9 +251,8 @@ def _certificate_along(Phi: np.ndarray, lam: np.ndarray, T: float, order: int):
     f = BoundaryLayerBound(order, T, channels=n)
     f.reset(Phi[0], lam)
     for k in range(N):
-        b = f.bound(Phi[k], lam)
+        b = f.advance(Phi[k], lam, same_bandwidth=k > 0)  # bound, then one sample on (λ fixed after the first)
         eb[k], vb[k] = b[:, -2], b[:, -1]
-        f.step(Phi[k], lam)
     return eb, vb
 
 
@@ -411,18 +410,23 @@ class PrecisionDesign:
 
     def summary(self) -> str:
         """One line per joint, for the command line."""
-        lines = [f"precision-first design (lambda <= {float(self.limit):.4g} rad/s: {self.limit.explanation}):"]
+        limit = float(self.limit)
+        lines = [f"precision-first design (lambda <= {limit:.4g} rad/s: {self.limit.explanation}):"]
         for j, (r, lam, c, ok) in enumerate(zip(self.required, self.bandwidth, self.certificate, self.feasible)):
+            why = ("at the limit" if lam >= limit * (1 - 1e-6) else
+                   "its smallest below the limit: a larger lambda makes the covered hold and delay grow k(X_d)")
             lines.append(f"  joint {j + 1}: |e| <= {r:.3g} rad " + (
                 f"needs lambda = {lam:.4g} rad/s (certificate {c:.3g} rad)" if ok else
-                f"IMPOSSIBLE within the limit: at lambda = {lam:.4g} rad/s the certificate is {c:.3g} rad"))
+                f"IMPOSSIBLE within the limit {limit:.4g} rad/s: the certificate is {c:.3g} rad at lambda = "
+                f"{lam:.4g} rad/s ({why}); a faster sampling, a slower motion or a smaller declaration may meet "
+                f"it (robosmc design --precision with --rates and --slower searches them)"))
         return "\n".join(lines)
 
 
 def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, precision, *, period: float,
                             structural_frequency: float | None = None, delay: float = 0.0,
                             surface: str = "integral", balance: str = "dynamic", bounds: str = "rigorous", eta=0.1,
-                            structure=None, tolerance: float = 1e-3) -> PrecisionDesign:
+                            structure=None, scaling: str = "auto", tolerance: float = 1e-3) -> PrecisionDesign:
     """The per-joint λ (and so the boundary layers) that achieve ``precision``, within the bandwidth limits.
 
     Each joint's certificate (:func:`predict_precision`, ``0.74Φ/λ`` with ``Φ``
@@ -449,8 +453,17 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
         Processing delay (s), covered with the hold.
     surface, balance, bounds, eta, structure
         As in :func:`predict_precision`.
+    scaling : {"auto", "off"}
+        Remark 2's scaling, as the controller applies it: ``"auto"`` multiplies every ``k(X_d)`` by
+        ``ρ = 1.1 max ρ₁`` where the Perron root ``ρ₁`` reaches 1 on the motion; ``"off"`` refuses there.
     tolerance : float
         Relative accuracy of each λ_j.
+
+    Raises
+    ------
+    UncertaintyTooLarge
+        Where the controller would refuse the declaration whatever λ (``ρ(P) >= 1``, ``β_min <= 0``, the
+        Remark 1 test with ``scaling="off"``).
 
     Examples
     --------
@@ -469,16 +482,29 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
     unc = resolved_friction(uncertainty, trajectory, T + delay)
     rows = desired_rows(unc, trajectory, tick_times(trajectory.duration, T), eta, bounds, structure)
+    rho = remark2_scale(float(rows["rho"].max()), scaling)
 
     def certificate(lam):
         try:
-            return _along(rows, unc, lam, T, delay, bal, surf)[2].max(axis=0)
+            return _along(rows, unc, lam, T, delay, bal, surf, rho)[2].max(axis=0)
         except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
             return np.full(n, np.inf)
 
     hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
     return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,
                            limit=limit)
+
+
+def remark2_scale(perron_root: float, scaling: str = "auto") -> float:
+    """The controller's Remark 2 factor ``ρ``: 1 below a Perron root of 1, ``1.1 ρ₁`` from it (``"auto"``); with
+    ``scaling="off"`` a Perron root of 1 or more is a refusal (S85 Remark 1)."""
+    if perron_root < 1.0:
+        return 1.0
+    if scaling == "off":
+        raise UncertaintyTooLarge(f"the exact gains are not guaranteed admissible: the Perron root of beta_i "
+                                  f"Delta_ij G_j reaches {perron_root:.3g} >= 1 on the trajectory (Remark 1 test) "
+                                  f"and scaling is off; enable scaling='auto' (Remark 2)", term="remark1")
+    return 1.1 * perron_root
 
 
 def _best_bandwidth(certificate, limit: float, n: int) -> np.ndarray:
@@ -511,7 +537,9 @@ def _smallest_bandwidth(certificate, need: np.ndarray, lam_max: np.ndarray, tole
         hi = np.where(failing, np.minimum(hi * (1 + tolerance), cap), hi)
         feasible = feasible & ~(failing & (hi >= cap))
         failing = feasible & (certificate(hi) > need)
-    return hi, feasible
+    # the joints couple: one lowered λ can bring another joint's certificate within its need, so feasibility is
+    # read off the λ returned, never from the first look at the caps
+    return hi, certificate(hi) <= need
 
 
 @dataclass(frozen=True)

@@ -55,7 +55,7 @@ import numpy as np
 from ..controllers import SuctionController
 from ..design import largest_certifiable
 from ..models import Perturbation, bundled_path, from_mjcf
-from ..models.third_party import example_robot
+from ..models.third_party import HOME as ARM_HOME, example_robot
 from ..plots import plot_tightness, plot_tracking_errors
 from ..simulation import (MujocoPlant, Plant, SimulationResult, certified_ticks, resolving_integration,
                           resolving_timestep, simulate)
@@ -71,10 +71,7 @@ ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova")
 TARGET = 0.3  # the issue's tightness target: the worst in-box plant reaches 30% of the certificate on every joint
 TARGET_ARMS = ("lkc3", "puma560_dd", "panda")
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
-HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], "panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8],
-        "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "ur10": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0],
-        "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0], "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0],
-        "kinova": [0.0, 2.9, 1.3, 4.2, 1.4, 0.0]}  # the Jaco 2's "home" pose
+HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], **ARM_HOME}
 PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
            "kinova": 0.3}
 #: the adversarial runs' disturbance bound: this share of each joint's peak nominal torque, at least FLOOR (N·m)

@@ -10,6 +10,8 @@ import csv
 import json
 from pathlib import Path
 
+from ..design.certifiable import printed_factor
+
 
 def _fmt(x) -> str:
     if isinstance(x, float):
@@ -36,8 +38,8 @@ def refusal_blocks(summary: dict) -> list[tuple[str, str, list[str]]]:
     """Each refused controller: a heading, the refusal's message and what would work (one line each)."""
     blocks = []
     for label, r in (summary.get("refused") or {}).items():
-        items = [f"largest certifiable declaration: {r['largest_scale']:.3g} x the declared one"]
-        items += [f"{part} alone: up to {c['factor']:.3g} x ({c['value']})" for part,
+        items = [f"largest certifiable declaration: {printed_factor(r['largest_scale'])} x the declared one"]
+        items += [f"{part} alone: up to {printed_factor(c['factor'])} x ({c['value']})" for part,
                   c in r["largest_component"].items()]
         blocks.append((f"{label}: refused ({r['term']}{', joint ' + str(r['joint']) if r.get('joint') else ''})",
                        r["message"], items + [r["bandwidth_note"]]))

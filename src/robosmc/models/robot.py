@@ -94,6 +94,12 @@ class RobotModel:
             tip = "tool" if m.existFrame("tool") else _last_moving_body(m)
         elif not m.existFrame(tip):
             raise InvalidParameter(f"tip_frame {tip!r} is not a frame of model {self.name!r}")
+        elif sum(f.name == tip for f in m.frames) > 1:
+            kinds = sorted({str(f.type).rsplit(".", 1)[-1] for f in m.frames if f.name == tip})
+            raise InvalidParameter(f"tip_frame {tip!r} names several frames of model {self.name!r} "
+                                   f"({', '.join(kinds)}: a link and a joint of one name); name a link that no "
+                                   f"joint shares, e.g. "
+                                   f"{_last_moving_body(m)!r}")
         elif m.frames[m.getFrameId(tip)].parentJoint == 0:
             raise InvalidParameter(f"tip_frame {tip!r} of model {self.name!r} is on the fixed base, not on "
                                    f"a moving "

@@ -1,7 +1,10 @@
 """Robot descriptions we did not write, from packages on PyPI (optional).
 
 ``example-robot-data`` (``pip install robosmc[robots]``) ships the URDFs of
-the Franka Panda (Apache-2.0) and Universal Robots arms among others. For
+the Franka Panda (Apache-2.0) and Universal Robots arms among others; every
+fixed-base arm it ships is listed in :data:`ROBOTS` (its legged, mobile and
+humanoid robots, the two-armed Baxter and the unactuated double pendulum,
+whose file gives its joints no torque, are not). For
 dynamics only, :func:`example_robot` writes a copy of the URDF without its
 visual and collision geometry (whose mesh paths are ``package://`` URIs
 neither Pinocchio's model builder nor MuJoCo needs or can resolve here),
@@ -29,7 +32,19 @@ ROBOTS = {
     "xarm7": ("xarm_description/urdf/xarm7.urdf", (), "link7"),
     "z1": ("z1_description/urdf/z1.urdf", ("jointGripper",), "link06"),
     "kinova": ("kinova_description/robots/kinova.urdf", (), "j2s6s200_link_6"),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf", (), "wrist_3_link"),
+    "so100": ("so_arm_description/urdf/so100.urdf", ("gripper",), "jaw"),
+    "so101": ("so_arm_description/urdf/so101.urdf", ("gripper",), "gripper_link"),
+    "finger_edu": ("finger_edu_description/robots/finger_edu.urdf", (), "finger_tip_link"),
+    "asr_twodof": ("asr_twodof_description/urdf/TwoDofs.urdf", (), "Tip"),
 }
+#: a pose of each arm inside its joint ranges and away from its singularities (rad): where a test motion starts
+HOME = {"panda": [0.0, -0.9, 0.0, -2.3, 0.0, 1.6, 0.8], "ur5": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0],
+        "ur10": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "xarm7": [0.0, -0.5, 0.0, 1.0, 0.0, 1.2, 0.0],
+        "z1": [0.0, 1.0, -1.2, 0.0, 0.3, 0.0],
+        "kinova": [0.0, 2.9, 1.3, 4.2, 1.4, 0.0],  # the Jaco 2's "home" pose
+        "ur3": [0.0, -1.2, 1.2, -1.5, -1.5, 0.0], "so100": [0.0, 1.5, -1.5, 0.5, 0.0],
+        "so101": [0.0, 0.3, -0.3, 0.3, 0.0], "finger_edu": [0.0, 0.5, -1.0], "asr_twodof": [0.3, 0.6]}
 
 
 def example_robot_path(name: str, out_dir: str | Path | None = None) -> Path:

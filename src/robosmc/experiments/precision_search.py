@@ -1,0 +1,455 @@
+"""``robosmc design FILE --precision P``: the choices a user can make, searched for a certified precision.
+
+A suction controller's certificate (docs/theory.md §3) depends on what the
+user chose as well as on what they know: the control rate (the hold and
+delay it covers, Remark 1's bandwidth limit), the bandwidth per joint, the
+structure of the design (full, arm and wrist decoupled, per joint), and how
+fast the motion is (a motion slowed by ``f`` asks ``f²`` times less
+acceleration, so the gains and layers shrink). :func:`search_designs` tries
+every combination the user allows, finds for each the per-joint λ that
+meets ``P`` (:func:`~robosmc.design.bandwidth_for_precision`, with the
+controller's own Remark 2 scaling), and ranks them: those that meet ``P``
+first, by speed (the motion's time factor), cost (the rate, then the
+structure) and precision; then the others, nearest first. Nothing is
+simulated: each option is a design computed by the controller's own
+functions, written out as a scenario file that runs (``robosmc run``).
+
+When no allowed choice meets ``P`` with the declaration as given, the
+answer is IMPOSSIBLE, with the nearest option's numbers, the first faster
+rate (2 to 16 times the highest allowed, to 16 kHz) at which it would meet it, and the
+largest declaration (a common factor on every half-width, by bisection)
+with which it would: what the user would have to allow, or know better.
+Each is designed, not extrapolated, so following the advice certifies.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..design import bandwidth_for_precision
+from ..design.certifiable import printed_factor
+from ..errors import InvalidParameter
+from ..uncertainty import UncertaintyTooLarge
+from .build import build_robot, build_trajectory, build_uncertainty
+from .executor import dispatch
+from .scenario import _strip_none, load_scenario, save_scenario, validate
+from .schema import ScenarioError
+
+#: the structures tried: the design's inertia model (S85 §3.1), full or block-diagonal
+STRUCTURES = ("full", "arm-wrist", "per-joint")
+#: how the robot file's friction enters the design: compensated (the default) or only bounded
+FRICTIONS = ("compensated", "bounded")
+#: the factors on the highest allowed rate tried when no option meets the precision (the advice names the first),
+#: up to :data:`FASTEST` (a rate a servo drive's current loop still follows; the design's table grows with it)
+RATE_STEPS = (2, 4, 8, 16)
+FASTEST = 16000.0
+#: the smallest factor on the declaration tried when no option meets the precision as declared
+SMALLEST = 1e-3
+#: the numeric keys of an ``[controllers.uncertainty]`` table that are half-widths (scaled with the declaration)
+HALF_WIDTHS = ("inertia", "mass", "com", "payload", "viscous", "coulomb", "disturbance", "friction_margin",
+               "armature", "armature_range")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What a user can choose for one design.
+
+    Attributes
+    ----------
+    rate : float
+        Control rate (Hz).
+    slower : float
+        The motion's time factor (1: as given; 2: twice as long).
+    structure : str
+        One of :data:`STRUCTURES`.
+    friction : str
+        One of :data:`FRICTIONS`: the robot file's friction compensated (its smoothing chosen for the
+        sampling, docs/theory.md §3.3) or only bounded (``(1 + m)`` times the file's, no compensation).
+    declaration : float
+        The factor on every declared half-width (1: as declared).
+    """
+
+    rate: float
+    slower: float = 1.0
+    structure: str = "full"
+    friction: str = "compensated"
+    declaration: float = 1.0
+
+    def label(self) -> str:
+        """A short name: rate, motion factor, structure (friction and declaration where not the default)."""
+        f = "" if self.friction == "compensated" else ", friction bounded"
+        d = "" if self.declaration == 1.0 else f", declaration x{printed_factor(self.declaration)}"
+        return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{f}{d}"
+
+    def cost(self) -> tuple:
+        """Speed first (the motion's factor), then the rate, the structure and the friction's treatment."""
+        return (self.slower, self.rate, STRUCTURES.index(self.structure), FRICTIONS.index(self.friction))
+
+
+@dataclass(frozen=True)
+class DesignOption:
+    """One :class:`Choice`, designed for the precision asked.
+
+    Attributes
+    ----------
+    choice : Choice
+        What was chosen.
+    required : (n,) list of float
+        The precision asked (rad).
+    bandwidth : (n,) list of float
+        λ per joint (rad/s); empty when refused.
+    certificate : (n,) list of float
+        The certificate's maximum over the motion at that λ (rad); empty when refused.
+    refused : str or None
+        Why no controller is designed for this option (the refusal's own message).
+    scenario : dict
+        The scenario that runs this option.
+    """
+
+    choice: Choice
+    required: list
+    bandwidth: list = field(default_factory=list)
+    certificate: list = field(default_factory=list)
+    refused: str | None = None
+    scenario: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def rate(self) -> float:
+        return self.choice.rate
+
+    @property
+    def declaration(self) -> float:
+        return self.choice.declaration
+
+    @property
+    def meets(self) -> bool:
+        """Whether every joint's certificate is within the precision asked."""
+        return self.refused is None and all(c <= r for c, r in zip(self.certificate, self.required))
+
+    @property
+    def ratio(self) -> float:
+        """``max_j certificate_j / required_j`` (inf when refused): at most 1 when it meets."""
+        if self.refused is not None:
+            return math.inf
+        return max(c / r for c, r in zip(self.certificate, self.required))
+
+    def rank_key(self) -> tuple:
+        """Meeting first, by speed, cost (:meth:`Choice.cost`; a smaller declaration last) and precision; then the
+        others by how near they come."""
+        if self.meets:
+            return (0, -self.declaration, *self.choice.cost(), self.ratio)
+        return (1, self.ratio, *self.choice.cost())
+
+    def line(self) -> str:
+        """One line of numbers for the command line."""
+        if self.refused is not None:
+            return f"{self.choice.label()}: refused: {self.refused}"
+        worst = int(np.argmax(np.divide(self.certificate, self.required)))
+        return (f"{self.choice.label()}: {'meets' if self.meets else 'misses'} it, certificate max "
+                f"{max(self.certificate):.3g} rad (joint {worst + 1}: {self.certificate[worst]:.3g} of "
+                f"{self.required[worst]:.3g}), lambda {np.round(self.bandwidth, 2).tolist()} rad/s")
+
+    def to_dict(self) -> dict:
+        """Plain JSON (``search.json``)."""
+        return {**vars(self.choice), "required": self.required, "bandwidth": self.bandwidth,
+                "certificate": self.certificate, "refused": self.refused, "meets": self.meets,
+                "ratio": None if math.isinf(self.ratio) else self.ratio}
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The options of a precision search, ranked (:meth:`DesignOption.rank_key`).
+
+    Attributes
+    ----------
+    required : (n,) list of float
+        The precision asked (rad).
+    options : list of DesignOption
+        Every combination tried, ranked.
+    declaration : DesignOption or None
+        When none meets: the nearest option with the largest declaration with which it meets, or, when not
+        even :data:`SMALLEST` times the declaration does, that one (which does not meet); ``None`` when some
+        option meets.
+    controller : str
+        Which controller of the scenario was searched.
+    faster : DesignOption or None
+        When none meets: the nearest option at the first rate beyond those allowed (2, 4, 8, 16 times the
+        highest, up to :data:`FASTEST`) with which it meets, as declared, or ``None`` (also when some option
+        meets).
+    """
+
+    required: list
+    options: list
+    declaration: DesignOption | None
+    controller: str
+    faster: DesignOption | None = None
+
+    @property
+    def certified(self) -> list:
+        """The options that meet the precision asked, best first."""
+        return [o for o in self.options if o.meets]
+
+    @property
+    def impossible(self) -> bool:
+        """No allowed choice meets the precision with the declaration as given."""
+        return not self.certified
+
+    def summary(self, limit: int = 10) -> str:
+        """Lines for the command line: the verdict, then the ranked options."""
+        ask = (f"|e| <= {self.required[0]:.3g} rad on every joint" if len(set(self.required)) == 1
+               else f"|e_j| <= {np.round(self.required, 6).tolist()} rad")
+        good = self.certified
+        lines = [f"precision search for {ask} ({self.controller}): {len(self.options)} options tried, "
+                 f"{len(good)} certify it"]
+        if good:
+            lines.append(f"BEST: {good[0].line()}")
+        else:
+            near = self.options[0]
+            lines.append(f"IMPOSSIBLE with the declared set: no allowed choice certifies it; nearest: "
+                         f"{near.line()}")
+            f = self.faster
+            if f is not None:
+                lines.append(f"  it would at {f.rate:g} Hz, as declared (--rates {f.rate:g}; written as an "
+                             f"option): {f.line()}")
+            elif near.refused is None:
+                lines.append(f"  not at up to {RATE_STEPS[-1]}x the highest rate allowed (at most {FASTEST:g} Hz) "
+                             f"either, as declared")
+            d = self.declaration
+            if d is not None and d.meets:
+                lines.append(f"  it would with a declaration {printed_factor(d.declaration)}x the declared one "
+                             f"(every half-width; written as an option, whose plant must lie inside it): "
+                             f"{d.line()}")
+            elif d is not None:
+                lines.append(f"  not even a declaration {printed_factor(d.declaration)}x the declared one would "
+                             f"({d.line()}): "
+                             f"what remains is the sampling's own (the held command, and the friction "
+                             f"compensation's smoothing it forces)")
+        lines += [f"  {i + 1}. {o.line()}" for i, o in enumerate(self.options[:limit])]
+        if len(self.options) > limit:
+            lines.append(f"  ... {len(self.options) - limit} more in search.json")
+        return "\n".join(lines)
+
+    def write(self, out: str | Path, top: int = 3) -> list[Path]:
+        """``search.json`` and a scenario file per option that certifies (at most ``top``; when none does, the
+        advised ones that do: :attr:`faster`, :attr:`declaration`) in ``out``; returns the scenario paths."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        chosen = self.certified[:top] or [o for o in (self.faster, self.declaration) if o is not None and o.meets]
+        paths = []
+        for i, o in enumerate(chosen):
+            p = save_scenario(o.scenario, out / f"option-{i + 1}.toml")
+            p.write_text(f"# robosmc design --precision, option {i + 1}: {o.line()}\n" + p.read_text())
+            paths.append(p)
+        doc = {"required": self.required, "controller": self.controller, "impossible": self.impossible,
+               "options": [o.to_dict() for o in self.options],
+               "declaration": None if self.declaration is None else self.declaration.to_dict(),
+               "faster": None if self.faster is None else self.faster.to_dict(),
+               "written": [p.name for p in paths]}
+        (out / "search.json").write_text(json.dumps(doc, indent=1))
+        return paths
+
+
+def structure_groups(name: str, n: int):
+    """The joint groups (0-based) of a structure: ``None`` for the full design."""
+    if name == "full":
+        return None
+    if name == "per-joint":
+        return [[j] for j in range(n)]
+    if name == "arm-wrist":
+        if n < 4:
+            raise InvalidParameter(f"structure 'arm-wrist' needs at least 4 joints, the robot has {n}")
+        return [list(range(n - 3)), list(range(n - 3, n))]
+    raise InvalidParameter(f"structure must be one of {STRUCTURES}, got {name!r}")
+
+
+def slowed_trajectory(tr: dict, factor: float) -> dict:
+    """A ``[trajectory]`` table whose motion takes ``factor`` times as long (the same path)."""
+    tr = dict(tr)
+    if factor == 1.0:
+        return tr
+    if tr["kind"] == "lkc":  # the LKC motion is a cycloidal one (trajectories.lkc_trajectory)
+        tr.update(kind="cycloidal", start=[0.4, -0.1, 0.2], end=[-0.1, 0.3, 0.65], duration=2.0)
+    if tr["kind"] in ("quintic", "cycloidal"):
+        tr["duration"] = tr["duration"] * factor
+    elif tr["kind"] == "sinusoid":
+        tr["frequency"] = [f / factor for f in tr["frequency"]]
+        tr["duration"] = (tr["duration"] or 1.0) * factor
+    else:
+        tr["durations"] = [d * factor for d in tr["durations"]]
+    return tr
+
+
+def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=None) -> dict:
+    """``sc`` with its ``index``-th controller made as ``choice`` says (``bandwidth`` per joint when known;
+    ``model``: the robot, when the caller has it)."""
+    sc = copy.deepcopy(sc)
+    model = build_robot(sc["robot"], sc["plant"]) if model is None else model
+    n_motion = build_trajectory(sc["trajectory"], model.n).duration
+    sc["trajectory"] = slowed_trajectory(sc["trajectory"], choice.slower)
+    sc["duration"] = sc["duration"] + (choice.slower - 1.0) * n_motion
+    c = sc["controllers"][index]
+    T = 1.0 / choice.rate
+    c["period"] = T
+    c["structure"] = structure_groups(choice.structure, model.n)
+    c["sampling_delay"] = max(c["sampling_delay"], sc["plant"]["delay_samples"] * T)
+    if bandwidth is not None:
+        c["bandwidth"] = [float(x) for x in bandwidth]
+    u = c["uncertainty"]
+    if choice.friction == "bounded" and u["file_friction"]:  # the file's friction bounded, with its margin
+        u["file_friction"] = False
+        grow = 1.0 + (u["friction_margin"] if u["friction_margin"] is not None else 0.25)
+        for key, file in (("viscous", model.viscous_friction), ("coulomb", model.coulomb_friction)):
+            u[key] = (np.broadcast_to(u[key] or 0.0, (model.n,)) + grow * file).tolist()
+    if choice.declaration != 1.0:
+        for k in HALF_WIDTHS:
+            if u.get(k) is not None:
+                u[k] = (np.asarray(u[k], dtype=float) * choice.declaration).tolist()
+    c["name"] = f"{c['name'] or 'suction'} ({choice.label()})"
+    step = sc["plant"].get("mujoco_timestep")
+    if step is not None and abs(T / step - round(T / step)) > 1e-9:
+        sc["plant"]["mujoco_timestep"] = T / math.ceil(T / step)  # a MuJoCo step that divides the new period
+    return validate(_strip_none(sc))
+
+
+def evaluate_option(item: tuple) -> DesignOption:
+    """Design one option (a pool's work item ``(scenario, index, required, choice)``): the per-joint λ and the
+    certificate, or the refusal, and the scenario that runs it."""
+    sc, index, need, choice = item
+    model = build_robot(sc["robot"], sc["plant"])
+    made = option_scenario(sc, index, choice, model=model)
+    traj = build_trajectory(made["trajectory"], model.n)
+    c = made["controllers"][index]
+    modes = [m["frequency"] for m in made["plant"]["modes"]]
+    try:
+        d = bandwidth_for_precision(build_uncertainty(c["uncertainty"], model), traj, need, period=c["period"],
+                                    structural_frequency=min(modes) if modes else None,
+                                    delay=c["sampling_delay"], surface=c["surface"], balance=c["balance"],
+                                    bounds=c["bounds"], eta=c["eta"], structure=c["structure"],
+                                    scaling=c["scaling"], tolerance=1e-2)
+    except UncertaintyTooLarge as exc:
+        return DesignOption(choice, need.tolist(), refused=str(exc), scenario=made)
+    if not np.all(np.isfinite(d.certificate)):
+        return DesignOption(choice, need.tolist(), scenario=made,
+                            refused="no lambda within the limit covers the hold and delay (loop gain 1 or more)")
+    return DesignOption(choice, need.tolist(), bandwidth=d.bandwidth.tolist(), certificate=d.certificate.tolist(),
+                        scenario=option_scenario(sc, index, choice, d.bandwidth, model))
+
+
+def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures=("full",),
+                   frictions=("compensated",), controller=None, workers: int = 1,
+                   tolerance: float = 0.02) -> SearchResult:
+    """Every allowed combination of rate, motion factor, structure and friction treatment, designed for
+    ``precision`` and ranked.
+
+    Parameters
+    ----------
+    sc : dict
+        A validated scenario with at least one suction controller.
+    precision : float or (n,) sequence
+        The ``|e_j|`` asked (rad), one for all joints or one per joint.
+    rates : sequence of float or None
+        The control rates allowed (Hz); ``None``: the controller's own.
+    slower : sequence of float
+        The motion's time factors allowed (each >= 1; 1: as given).
+    structures : sequence of str
+        Among :data:`STRUCTURES`.
+    frictions : sequence of str
+        Among :data:`FRICTIONS` (``"bounded"`` only differs where the declaration models the file's friction).
+    controller : str or None
+        The suction controller searched, by name (``None``: the first).
+    workers : int
+        Local processes designing options at once.
+    tolerance : float
+        Relative accuracy of the declaration factor found when no option meets (in (0, 0.5)).
+
+    Returns
+    -------
+    SearchResult
+    """
+    index = _suction_index(sc, controller)
+    c = sc["controllers"][index]
+    model = build_robot(sc["robot"], sc["plant"])
+    n = model.n
+    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy() if np.ndim(precision) == 0 or \
+        len(precision) in (1, n) else None
+    if need is None or np.any(~np.isfinite(need)) or np.any(need <= 0):
+        raise InvalidParameter(f"precision must be one value or {n} values (rad), each finite and > 0, got "
+                               f"{precision!r}")
+    rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
+    if not rates or any(not (math.isfinite(r) and r > 0) for r in rates):
+        raise InvalidParameter(f"rates must be one or more rates > 0 (Hz), got {rates!r}")
+    slower = [float(f) for f in slower]
+    if not slower or any(not (math.isfinite(f) and f >= 1.0) for f in slower):
+        raise InvalidParameter(f"slower must be one or more time factors >= 1, got {slower!r}")
+    for s in structures:
+        structure_groups(s, n)  # a structure this arm cannot take is refused before any design
+    if not frictions or any(f not in FRICTIONS for f in frictions):
+        raise InvalidParameter(f"frictions must be one or more of {FRICTIONS}, got {list(frictions)!r}")
+    if not 0 < tolerance < 0.5:
+        raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
+    modelled = c["uncertainty"]["file_friction"] and np.any(model.viscous_friction + model.coulomb_friction > 0)
+    frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
+    choices = [Choice(r, f, s, fr) for r in sorted(set(rates)) for f in sorted(set(slower))
+               for s in dict.fromkeys(structures) for fr in frictions]
+    options = []
+    dispatch(evaluate_option, [(sc, index, need, ch) for ch in choices],
+             done=lambda item, option: options.append(option), workers=workers)
+    options.sort(key=DesignOption.rank_key)
+    near = options[0]
+    declared = None if near.meets else _largest_meeting(sc, index, need, near.choice, tolerance)
+    # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
+    faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
+    return SearchResult(required=need.tolist(), options=options, declaration=declared,
+                        controller=c["name"] or f"suction {index + 1}", faster=faster)
+
+
+def _faster_meeting(sc, index, need, near: Choice, highest: float) -> DesignOption | None:
+    """The nearest choice at the first of :data:`RATE_STEPS` times the ``highest`` rate allowed (up to
+    :data:`FASTEST`) that meets ``need`` with the declaration as given, or ``None``."""
+    for step in RATE_STEPS:
+        if highest * step > FASTEST:
+            break
+        o = evaluate_option((sc, index, need, replace(near, rate=highest * step)))
+        if o.meets:
+            return o
+    return None
+
+
+def _largest_meeting(sc, index, need, near: Choice, tolerance: float) -> DesignOption:
+    """The nearest choice with the largest declaration factor in ``[SMALLEST, 1)`` that meets ``need``
+    (bisection: a smaller set has smaller bounds everywhere, so meeting is monotone in the factor), or, when
+    not even :data:`SMALLEST` does, that option."""
+    def at(s):
+        return evaluate_option((sc, index, need, replace(near, declaration=s)))
+
+    lo, hi = SMALLEST, 1.0
+    best = at(lo)
+    if not best.meets:
+        return best
+    while hi - lo > tolerance * lo:
+        mid = 0.5 * (lo + hi)
+        o = at(mid)
+        lo, hi, best = (mid, hi, o) if o.meets else (lo, mid, best)
+    return best
+
+
+def _suction_index(sc: dict, name: str | None) -> int:
+    found = [i for i, c in enumerate(sc["controllers"]) if c["kind"] == "suction"
+             and (name is None or c["name"] == name)]
+    if not found:
+        names = [c["name"] or c["kind"] for c in sc["controllers"] if c["kind"] == "suction"]
+        raise ScenarioError("controllers: a precision search needs a suction controller" + (
+            f" named {name!r}; the suction controllers are {names}" if name is not None and names else
+            " ([[controllers]] kind = \"suction\" with its [controllers.uncertainty])"))
+    return found[0]
+
+
+def search_file(path: str | Path, precision, **kw) -> SearchResult:
+    """:func:`search_designs` on a scenario file."""
+    return search_designs(load_scenario(path), precision, **kw)

@@ -1,0 +1,242 @@
+"""``robosmc design --precision``: the search of rates, motion factors and structures, checked by running what it
+writes (the simulated plant and the controller's own certificate are the judges, not the search's numbers)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from robosmc.cli import main
+from robosmc.errors import InvalidParameter
+from robosmc.experiments.build import build, build_trajectory
+from robosmc.experiments.precision_search import (SMALLEST, evaluate_option, search_designs, slowed_trajectory,
+                                                  structure_groups)
+from robosmc.experiments.run import run_scenario
+from robosmc.experiments.scenario import load_scenario, validate
+from robosmc.experiments.schema import ScenarioError
+
+SCENARIO = """name = "lkc search"
+duration = 2.5
+settle_time = 0.3
+[robot]
+model = "lkc3"
+[trajectory]
+kind = "lkc"
+[plant]
+payload = 0.04
+[[controllers]]
+kind = "computed-torque"
+bandwidth = 20.0
+period = 0.01
+[[controllers]]
+kind = "suction"
+name = "s"
+bandwidth = 20.0
+period = 0.01
+[controllers.uncertainty]
+kind = "links"
+inertia = 0.05
+payload = 0.05
+"""
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory):
+    path = tmp_path_factory.mktemp("search") / "lkc.toml"
+    path.write_text(SCENARIO)
+    return load_scenario(path)
+
+
+@pytest.fixture(scope="module")
+def faster(scenario):
+    """At 100 Hz the 10-ms hold keeps joint 3 at 0.17 rad; 500 Hz certifies 0.01 rad (measured)."""
+    return search_designs(scenario, 0.01, rates=[100, 500], slower=[1.0])
+
+
+def test_the_search_ranks_the_option_that_meets_first(faster):
+    assert [o.rate for o in faster.options] == [500.0, 100.0]
+    best, other = faster.options
+    assert best.meets and max(best.certificate) <= 0.01 and not other.meets and other.ratio > 10
+    assert not faster.impossible and faster.certified == [best]
+    text = faster.summary()
+    assert text.splitlines()[1].startswith("BEST: 500 Hz") and "IMPOSSIBLE" not in text
+
+
+def test_the_written_option_runs_and_its_certificate_holds(faster, tmp_path):
+    """Following the search's answer: its scenario file runs, the controller states a certificate within the
+    precision asked, and the simulated error stays inside it at every certified tick; the baseline still runs."""
+    paths = faster.write(tmp_path / "options")
+    assert [p.name for p in paths] == ["option-1.toml"]
+    doc = json.loads((tmp_path / "options" / "search.json").read_text())
+    assert doc["written"] == ["option-1.toml"] and doc["options"][0]["meets"] and not doc["impossible"]
+    summary = json.loads(run_scenario(load_scenario(paths[0]), tmp_path / "run", report=False).read_text())
+    runs = {r["controller"]: r for r in summary["runs"]}
+    assert set(runs) == {"computed-torque", "suction"} and not summary["refused"]
+    s = runs["suction"]
+    bound = np.max(s["predicted_bound"])
+    assert bound <= 0.01, bound  # the controller's own certificate (its design, not the search's numbers)
+    assert s["certified_share"] == 1.0 and s["violations_while_valid"] == 0 and s["bound_violations"] == 0
+    assert not s["diverged"] and not s["undeclared"]
+    assert np.max(s["max_error_after_settle"]) <= bound
+
+
+@pytest.fixture(scope="module")
+def impossible(scenario):
+    return search_designs(scenario, 0.01, slower=[1.0, 1.5])
+
+
+def test_impossible_names_the_nearest_option_and_the_declaration_that_would(impossible, scenario):
+    assert impossible.impossible and len(impossible.options) == 2
+    near = impossible.options[0]
+    assert near.ratio <= impossible.options[1].ratio and near.ratio > 1
+    text = impossible.summary()
+    assert "IMPOSSIBLE with the declared set" in text and near.line() in text
+    d = impossible.declaration
+    assert d.meets and SMALLEST < d.declaration < 1 and d.choice == replace(near.choice, declaration=d.declaration)
+    # the declaration option's file, built as a scenario: the controller's own prediction meets the precision
+    b = build(d.scenario)
+    (ctrl,) = [c for c in b.controllers.values() if c.name == "suction"]
+    assert float(np.max(ctrl.uncertainty.declaration.inertia)) == pytest.approx(0.05 * d.declaration)
+    assert float(ctrl.uncertainty.payload) == pytest.approx(0.05 * d.declaration)
+    from robosmc.design import predict_precision
+
+    pred = predict_precision(ctrl.uncertainty, b.trajectory, bandwidth=ctrl.bandwidth, period=ctrl.periods[0],
+                             duration=b.trajectory.duration, gain_scale=ctrl.rho)
+    assert pred.max_error_bound.max() <= 0.01
+    # and the factor is the largest to the search's tolerance: 5% more misses
+    more = evaluate_option((scenario, 1, np.full(3, 0.01), replace(d.choice, declaration=d.declaration * 1.05)))
+    assert max(more.certificate) > 0.01
+
+
+def test_impossible_even_at_the_smallest_declaration_names_the_rate_that_would(scenario, tmp_path):
+    """1 mrad at 100 Hz: the held command alone keeps joint 3 above it whatever the declaration (0.00149 rad at
+    0.001x, measured); the advice names the first faster rate that meets it, and following it certifies."""
+    r = search_designs(scenario, 1e-3, slower=[1.0])
+    assert r.impossible and not r.declaration.meets and r.declaration.declaration == SMALLEST
+    assert "not even a declaration 0.001x" in r.summary()
+    assert r.faster is not None and r.faster.meets and r.faster.rate in (200.0, 400.0, 800.0, 1600.0)
+    assert f"it would at {r.faster.rate:g} Hz, as declared (--rates {r.faster.rate:g}" in r.summary()
+    followed = search_designs(scenario, 1e-3, rates=[r.faster.rate], slower=[1.0])
+    assert not followed.impossible and followed.certified[0].certificate == r.faster.certificate
+    assert [p.name for p in r.write(tmp_path)] == ["option-1.toml"]  # the faster option, the one that meets
+    written = load_scenario(tmp_path / "option-1.toml")
+    assert written["controllers"][1]["period"] == pytest.approx(1 / r.faster.rate)
+    assert json.loads((tmp_path / "search.json").read_text())["impossible"] is True
+
+
+def test_nothing_is_written_when_no_advice_meets(scenario, tmp_path):
+    r = search_designs(scenario, 1e-6, slower=[1.0])
+    assert r.impossible and r.faster is None and not r.declaration.meets
+    assert "not at up to 16x the highest rate allowed (at most 16000 Hz) either" in r.summary()
+    assert r.write(tmp_path) == []  # nothing that certifies is written as if it did
+
+
+def test_a_slower_motion_is_the_same_path_in_more_time(scenario):
+    tr = slowed_trajectory(scenario["trajectory"], 2.0)
+    base, slow = build_trajectory(scenario["trajectory"], 3), build_trajectory(tr, 3)
+    assert slow.duration == pytest.approx(2 * base.duration)
+    for t in (0.0, 0.3, 1.1, 2.0):  # q(2t) of the slow motion is q(t) of the given one, its speed halved
+        q, qd, _ = base.evaluate(t)
+        q2, qd2, _ = slow.evaluate(2 * t)
+        np.testing.assert_allclose(q2, q, atol=1e-12)
+        np.testing.assert_allclose(qd2, qd / 2, atol=1e-12)
+    seq = {"kind": "sequence", "waypoints": [[0.0], [1.0]], "durations": [1.0], "profile": "quintic"}
+    assert slowed_trajectory(seq, 3.0)["durations"] == [3.0]
+    sine = {"kind": "sinusoid", "frequency": [2.0], "duration": None}
+    assert slowed_trajectory(sine, 2.0)["frequency"] == [1.0]
+
+
+def test_structures_name_their_joint_groups():
+    assert structure_groups("full", 6) is None
+    assert structure_groups("arm-wrist", 6) == [[0, 1, 2], [3, 4, 5]]
+    assert structure_groups("per-joint", 2) == [[0], [1]]
+    with pytest.raises(InvalidParameter, match="at least 4 joints"):
+        structure_groups("arm-wrist", 3)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(rates=[-100.0]), "rates must be"), (dict(slower=[0.5]), "slower must be"),
+    (dict(structures=["arm-wrist"]), "at least 4 joints"), (dict(structures=["diagonal"]), "structure must be"),
+    (dict(precision=[0.01, 0.01]), "precision must be one value or 3"), (dict(precision=0.0), "precision must be"),
+    (dict(controller="nope"), "named 'nope'")])
+def test_choices_outside_their_ranges_are_refused_before_any_design(scenario, kw, match):
+    precision = kw.pop("precision", 0.01)
+    with pytest.raises((InvalidParameter, ScenarioError), match=match):
+        search_designs(scenario, precision, **kw)
+
+
+def test_a_scenario_without_a_suction_controller_is_refused():
+    sc = validate({"duration": 1.0, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+                   "controllers": [{"kind": "pd", "bandwidth": 10.0, "period": 0.01}]})
+    with pytest.raises(ScenarioError, match="needs a suction controller"):
+        search_designs(sc, 0.01)
+
+
+def test_the_command_line_searches_and_writes(tmp_path, capsys):
+    path = tmp_path / "lkc.toml"
+    path.write_text(SCENARIO)
+    code = main(["design", str(path), "--precision", "0.01", "--rates", "100,500", "--slower", "1",
+                 "--write", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert code == 0 and "BEST: 500 Hz, motion x1, full" in out and "option-1.toml" in out
+    assert (tmp_path / "o" / "option-1.toml").read_text().startswith("# robosmc design --precision, option 1")
+    with pytest.raises(SystemExit) as info:  # argparse's own refusal, naming the option
+        main(["design", str(path), "--precision", "0.01", "--rates", "1e3,x"])
+    assert info.value.code == 2 and "--rates: expected comma-separated numbers" in capsys.readouterr().err
+    assert main(["design", str(path), "--precision", "0.01", "--slower", "0.5"]) != 0
+    assert "slower must be one or more time factors >= 1" in capsys.readouterr().err
+
+
+PUMA = """name = "puma search"
+duration = 1.3
+[robot]
+model = "puma560"
+[trajectory]
+kind = "quintic"
+start = [0.0, -0.5, 0.5, 0.0, 0.3, 0.0]
+end = [0.6, -0.1, 0.1, 0.8, -0.2, 1.0]
+duration = 1.0
+[plant]
+payload = 0.5
+[[controllers]]
+kind = "suction"
+bandwidth = 20.0
+period = 0.001
+[controllers.uncertainty]
+kind = "links"
+inertia = 0.05
+payload = 1.0
+"""
+
+
+def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_path):
+    """The geared PUMA's file friction, not compensated but bounded: the option declares (1 + 0.25) times the
+    file's viscous and Coulomb values, and the plant (the file's friction, a payload inside the set) has nothing
+    the controller was not told of, by :func:`~robosmc.simulation.undeclared`'s own comparison."""
+    from robosmc.models import load
+    from robosmc.simulation import undeclared
+
+    path = tmp_path / "puma.toml"
+    path.write_text(PUMA)
+    r = search_designs(load_scenario(path), 0.002, frictions=["bounded"])
+    (o,) = r.options
+    assert o.meets and o.choice.friction == "bounded" and "friction bounded" in o.line()
+    u = o.scenario["controllers"][0]["uncertainty"]
+    puma = load("puma560")
+    assert u["file_friction"] is False
+    np.testing.assert_allclose(u["viscous"], 1.25 * puma.viscous_friction, rtol=1e-12)
+    np.testing.assert_allclose(u["coulomb"], 1.25 * puma.coulomb_friction, rtol=1e-12)
+    b = build(o.scenario)
+    (ctrl,) = b.controllers.values()
+    assert not ctrl.uncertainty.friction.active and undeclared(b.plant, ctrl) == []
+    short = build(validate({**o.scenario, "controllers": [{**o.scenario["controllers"][0], "uncertainty": {
+        **u, "viscous": (0.5 * puma.viscous_friction).tolist()}}]}))
+    flagged = undeclared(short.plant, next(iter(short.controllers.values())))
+    assert [f.joint for f in flagged] == [1, 2, 3, 4, 5, 6] and {f.kind for f in flagged} == {"viscous_friction"}
+    # the declaration without file friction has nothing to bound: "bounded" is not tried twice
+    lkc = tmp_path / "lkc.toml"
+    lkc.write_text(SCENARIO)
+    assert len(search_designs(load_scenario(lkc), 0.01, frictions=["compensated", "bounded"]).options) == 1
