@@ -240,3 +240,30 @@ def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_p
     lkc = tmp_path / "lkc.toml"
     lkc.write_text(SCENARIO)
     assert len(search_designs(load_scenario(lkc), 0.01, frictions=["compensated", "bounded"]).options) == 1
+
+
+def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_path):
+    """Item 4: the LKC arm with a 0-0.5 kg payload is refused by condition (45) as a fixed box; the controller's
+    own estimation table lets the search simulate on-line estimation on the scenario's plant, which certifies
+    0.1 rad (measured: first certified at 0.102 s, final certificate 0.072 rad on joint 3), and that option is
+    the one written."""
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "lkc_estimating_suction.toml"
+    r = search_designs(load_scenario(example), 0.1, controller="suction, estimated set", slower=[1.0])
+    assert r.impossible and r.options[0].refused and "beta_min" in r.options[0].refused
+    e = r.estimated
+    assert e.meets and e.run["violations_while_valid"] == 0 and not e.run["diverged"]
+    assert 0 < e.run["first_certified_at"] < 0.5 and max(e.certificate) <= 0.1
+    assert "it would with on-line estimation" in r.summary() and "first certified at" in e.line()
+    paths = r.write(tmp_path)
+    written = load_scenario(paths[0])["controllers"]
+    assert [c["name"] for c in written if c.get("estimation") is not None] == [
+        "suction, estimated set (1000 Hz, motion x1, full)"]
+    assert json.loads((tmp_path / "search.json").read_text())["estimated"]["run"]["first_certified_at"] == \
+        e.run["first_certified_at"]
+
+
+def test_without_an_estimation_table_the_search_says_how_to_offer_it(impossible):
+    assert impossible.estimated is None and impossible.estimation_hint
+    assert "give the controller a [controllers.estimation] table (acceleration_max" in impossible.summary()

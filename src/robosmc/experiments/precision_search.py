@@ -3,9 +3,10 @@
 A suction controller's certificate (docs/theory.md §3) depends on what the
 user chose as well as on what they know: the control rate (the hold and
 delay it covers, Remark 1's bandwidth limit), the bandwidth per joint, the
-structure of the design (full, arm and wrist decoupled, per joint), and how
-fast the motion is (a motion slowed by ``f`` asks ``f²`` times less
-acceleration, so the gains and layers shrink). :func:`search_designs` tries
+structure of the design (full, arm and wrist decoupled, per joint), whether
+the robot file's friction is compensated or only bounded, and how fast the
+motion is (a motion slowed by ``f`` asks ``f²`` times less acceleration, so
+the gains and layers shrink). :func:`search_designs` tries
 every combination the user allows, finds for each the per-joint λ that
 meets ``P`` (:func:`~robosmc.design.bandwidth_for_precision`, with the
 controller's own Remark 2 scaling), and ranks them: those that meet ``P``
@@ -20,6 +21,10 @@ rate (2 to 16 times the highest allowed, to 16 kHz) at which it would meet it, a
 largest declaration (a common factor on every half-width, by bisection)
 with which it would: what the user would have to allow, or know better.
 Each is designed, not extrapolated, so following the advice certifies.
+Where the controller has a ``[controllers.estimation]`` table, on-line
+estimation of the set (docs/theory.md §5.3) is offered too: its certificate
+comes from the data, so it is simulated on the scenario's plant, and the
+time to its first certificate and its final certificate are reported.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from ..errors import InvalidParameter
 from ..uncertainty import UncertaintyTooLarge
 from .build import build_robot, build_trajectory, build_uncertainty
 from .executor import dispatch
+from .run import simulate_scenario
 from .scenario import _strip_none, load_scenario, save_scenario, validate
 from .schema import ScenarioError
 
@@ -110,6 +116,10 @@ class DesignOption:
         Why no controller is designed for this option (the refusal's own message).
     scenario : dict
         The scenario that runs this option.
+    run : dict or None
+        For on-line estimation, whose certificate a design cannot state: what its simulation on the
+        scenario's plant measured (``first_certified_at`` s, ``certified_share``, ``violations_while_valid``,
+        ``diverged``); ``certificate`` is then the run's final one.
     """
 
     choice: Choice
@@ -118,6 +128,7 @@ class DesignOption:
     certificate: list = field(default_factory=list)
     refused: str | None = None
     scenario: dict = field(default_factory=dict, repr=False, compare=False)
+    run: dict | None = None
 
     @property
     def rate(self) -> float:
@@ -129,13 +140,17 @@ class DesignOption:
 
     @property
     def meets(self) -> bool:
-        """Whether every joint's certificate is within the precision asked."""
-        return self.refused is None and all(c <= r for c, r in zip(self.certificate, self.required))
+        """Whether every joint's certificate is within the precision asked (for an estimating run: its final one,
+        with no violation at a certified tick and no divergence)."""
+        held = self.run is None or (not self.run["diverged"] and self.run["violations_while_valid"] == 0
+                                    and self.run["first_certified_at"] is not None)
+        return held and self.refused is None and bool(self.certificate) and all(
+            c <= r for c, r in zip(self.certificate, self.required))
 
     @property
     def ratio(self) -> float:
-        """``max_j certificate_j / required_j`` (inf when refused): at most 1 when it meets."""
-        if self.refused is not None:
+        """``max_j certificate_j / required_j`` (inf when refused or never certified): at most 1 when it meets."""
+        if self.refused is not None or not self.certificate:
             return math.inf
         return max(c / r for c, r in zip(self.certificate, self.required))
 
@@ -150,8 +165,15 @@ class DesignOption:
         """One line of numbers for the command line."""
         if self.refused is not None:
             return f"{self.choice.label()}: refused: {self.refused}"
+        if self.run is not None and not self.certificate:
+            return f"{self.choice.label()}, on-line estimation: never certified on this scenario's plant"
         worst = int(np.argmax(np.divide(self.certificate, self.required)))
-        return (f"{self.choice.label()}: {'meets' if self.meets else 'misses'} it, certificate max "
+        head = self.choice.label()
+        if self.run is not None:
+            head += (f", on-line estimation (simulated on this scenario's plant: first certified at "
+                     f"{self.run['first_certified_at']:.3g} s, {100 * self.run['certified_share']:.1f}% of the "
+                     f"ticks after settling; the final certificate)")
+        return (f"{head}: {'meets' if self.meets else 'misses'} it, certificate max "
                 f"{max(self.certificate):.3g} rad (joint {worst + 1}: {self.certificate[worst]:.3g} of "
                 f"{self.required[worst]:.3g}), lambda {np.round(self.bandwidth, 2).tolist()} rad/s")
 
@@ -159,7 +181,7 @@ class DesignOption:
         """Plain JSON (``search.json``)."""
         return {**vars(self.choice), "required": self.required, "bandwidth": self.bandwidth,
                 "certificate": self.certificate, "refused": self.refused, "meets": self.meets,
-                "ratio": None if math.isinf(self.ratio) else self.ratio}
+                "ratio": None if math.isinf(self.ratio) else self.ratio, "run": self.run}
 
 
 @dataclass(frozen=True)
@@ -182,6 +204,9 @@ class SearchResult:
         When none meets: the nearest option at the first rate beyond those allowed (2, 4, 8, 16 times the
         highest, up to :data:`FASTEST`) with which it meets, as declared, or ``None`` (also when some option
         meets).
+    estimated : DesignOption or None
+        When none meets and the controller has an ``[controllers.estimation]`` table: the nearest choice with
+        on-line estimation, simulated on the scenario's plant (its :attr:`DesignOption.run`).
     """
 
     required: list
@@ -189,6 +214,8 @@ class SearchResult:
     declaration: DesignOption | None
     controller: str
     faster: DesignOption | None = None
+    estimated: DesignOption | None = None
+    estimation_hint: bool = False
 
     @property
     def certified(self) -> list:
@@ -205,8 +232,8 @@ class SearchResult:
         ask = (f"|e| <= {self.required[0]:.3g} rad on every joint" if len(set(self.required)) == 1
                else f"|e_j| <= {np.round(self.required, 6).tolist()} rad")
         good = self.certified
-        lines = [f"precision search for {ask} ({self.controller}): {len(self.options)} options tried, "
-                 f"{len(good)} certify it"]
+        tried = f"{len(self.options)} option{'s' if len(self.options) != 1 else ''} tried"
+        lines = [f"precision search for {ask} ({self.controller}): {tried}, {len(good)} certify it"]
         if good:
             lines.append(f"BEST: {good[0].line()}")
         else:
@@ -220,6 +247,13 @@ class SearchResult:
             elif near.refused is None:
                 lines.append(f"  not at up to {RATE_STEPS[-1]}x the highest rate allowed (at most {FASTEST:g} Hz) "
                              f"either, as declared")
+            e = self.estimated
+            if e is not None:
+                lines.append(f"  {'it would' if e.meets else 'it would not'} with on-line estimation: {e.line()}")
+            elif self.estimation_hint:
+                lines.append("  on-line estimation of the payload and links may: give the controller a "
+                             "[controllers.estimation] table (acceleration_max, rad/s^2: a bound on |qdd| within "
+                             "a sampling interval) and the search simulates it on this scenario's plant")
             d = self.declaration
             if d is not None and d.meets:
                 lines.append(f"  it would with a declaration {printed_factor(d.declaration)}x the declared one "
@@ -240,7 +274,8 @@ class SearchResult:
         advised ones that do: :attr:`faster`, :attr:`declaration`) in ``out``; returns the scenario paths."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        chosen = self.certified[:top] or [o for o in (self.faster, self.declaration) if o is not None and o.meets]
+        chosen = self.certified[:top] or [o for o in (self.faster, self.estimated, self.declaration)
+                                          if o is not None and o.meets]
         paths = []
         for i, o in enumerate(chosen):
             p = save_scenario(o.scenario, out / f"option-{i + 1}.toml")
@@ -250,6 +285,7 @@ class SearchResult:
                "options": [o.to_dict() for o in self.options],
                "declaration": None if self.declaration is None else self.declaration.to_dict(),
                "faster": None if self.faster is None else self.faster.to_dict(),
+               "estimated": None if self.estimated is None else self.estimated.to_dict(),
                "written": [p.name for p in paths]}
         (out / "search.json").write_text(json.dumps(doc, indent=1))
         return paths
@@ -405,8 +441,29 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     declared = None if near.meets else _largest_meeting(sc, index, need, near.choice, tolerance)
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
+    estimating = not near.meets and c["estimation"] is not None
+    estimated = _estimating(sc, index, need, near) if estimating else None
+    learnable = c["uncertainty"]["payload"] > 0 or np.any(np.asarray(c["uncertainty"]["inertia"]) > 0)
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
-                        controller=c["name"] or f"suction {index + 1}", faster=faster)
+                        controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
+                        estimation_hint=not near.meets and not estimating and bool(learnable))
+
+
+def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
+    """``near``'s choice with the controller's on-line estimation (its ``[controllers.estimation]`` table),
+    simulated on the scenario's plant: what a design cannot state, a run measures."""
+    made = option_scenario(sc, index, near.choice, near.bandwidth or None)
+    alone = validate(_strip_none({**made, "controllers": [made["controllers"][index]]}))
+    _, entries, refused = simulate_scenario(alone)
+    if refused or not entries:
+        return DesignOption(near.choice, need.tolist(), refused=str(next(iter(refused.values()))["message"]),
+                            scenario=made)
+    e = next(iter(entries.values()))
+    run = {k: e.get(k) for k in ("first_certified_at", "certified_share", "violations_while_valid", "diverged")}
+    run["certified_share"] = run["certified_share"] or 0.0
+    cert = [] if e.get("predicted_bound") is None or run["first_certified_at"] is None else e["predicted_bound"]
+    return DesignOption(near.choice, need.tolist(), bandwidth=made["controllers"][index]["bandwidth"],
+                        certificate=[float(x) for x in cert], scenario=made, run=run)
 
 
 def _faster_meeting(sc, index, need, near: Choice, highest: float) -> DesignOption | None:
