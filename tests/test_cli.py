@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import html
 import json
+import re
 import subprocess
 import sys
 
@@ -182,6 +184,12 @@ def test_the_report_says_what_ran_and_what_held_in_words_first(tmp_path):
         "- **Refused designs**: wide (why, and what would certify: below).",
     ]
     assert text.index("## In words") < text.index("## Claims")
+    # report.html says the same sentences first (item 5), its markup aside
+    page = (tmp_path / "report.html").read_text()
+    said = page.split("<h2>In words</h2><ul class='words'>", 1)[1].split("</ul>", 1)[0]
+    plain = [re.sub(r"<[^>]+>", "", li) for li in said.split("<li>")[1:]]
+    assert [html.unescape(s) for s in plain] == [w.removeprefix("- ").replace("**", "") for w in words]
+    assert page.index("<h2>In words</h2>") < page.index("<h2>Claims")
 
 
 def test_no_report_writes_the_summary_and_results_and_report_writes_the_rest_later(tmp_path):

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import html
 import json
+import re
 from pathlib import Path
 
 import pinocchio as pin
 
 from .. import interactive as ia
 from .results_io import load_results
-from .tables import RUN_ROWS, claim_rows, flagged_runs, headline, refusal_blocks, run_columns, run_rows
+from .tables import RUN_ROWS, claim_rows, flagged_runs, headline, in_words, refusal_blocks, run_columns, run_rows
 
 def _table(header, rows, cls=None) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
@@ -32,11 +33,19 @@ def _table(header, rows, cls=None) -> str:
     return f"<table{attribute}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _marked(sentence: str) -> str:
+    """One of :func:`~robosmc.experiments.tables.in_words`' Markdown bullets as HTML: escaped, ``**x**`` bold."""
+    text = html.escape(sentence.removeprefix("- "))
+    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", text)
+
+
 def _top(summary: dict) -> list[str]:
     """The page's head: claims, refusals, flagged runs, headline numbers (the facts of ``report.md``)."""
     body = [f"<h1>{html.escape(str(summary.get('experiment', 'run')))}</h1>",
             f"<p>robosmc {html.escape(str(summary.get('robosmc_version', '?')))}, "
-            f"{html.escape(str(summary.get('created', '')))}</p>"]
+            f"{html.escape(str(summary.get('created', '')))}</p>",
+            "<h2>In words</h2><ul class='words'>" + "".join(f"<li>{_marked(s)}</li>" for s in in_words(summary))
+            + "</ul>"]
     claims = claim_rows(summary)
     if claims:
         body += ["<h2>Claims (computed from the runs)</h2>",
