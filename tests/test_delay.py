@@ -121,3 +121,24 @@ def test_a_compensated_friction_adds_its_change_to_the_bound():
         np.testing.assert_allclose(tb.dbar[k], a[k] + jump + layer + friction, rtol=1e-9)
         assert np.all(jump > 0)
         assert np.all(friction > 0.1 * layer)  # the friction's term matters on this arm
+
+
+def test_the_row_sum_shortcut_gives_the_eigenvalues_answer():
+    """:func:`loop_gain_below` skips the eigenvalues where the row sums (an upper bound of a non-negative matrix's
+    spectral radius) are below the threshold: its answer is the exact one's, on random non-negative tables whose
+    loop gains straddle the threshold, and on the tables of a real design."""
+    from robosmc.design.delay import delay_matrix, loop_gain, loop_gain_below
+
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        S, B = rng.uniform(0, 1, (30, 4, 4)), rng.uniform(0, 1, (30, 4, 4)) * rng.uniform(0, 1, (30, 1, 1))
+        rho = rng.uniform(0.05, 0.6)
+        below = rng.uniform(0.3, 1.0)
+        assert loop_gain_below(S, B, rho, below) == bool(loop_gain(S, B, rho).max() < below)
+    ctrl = SuctionController(ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05), lkc_trajectory(),
+                             bandwidth=20.0, period=1e-3, sampling_delay=2e-3)
+    tb = ctrl.table
+    for lam in (20.0, 60.0, 120.0, 200.0):
+        B = delay_matrix(tb.G, np.full(3, lam), 3e-3)
+        exact = loop_gain(tb.sens, B, ctrl.rho).max()
+        assert loop_gain_below(tb.sens, B, ctrl.rho) == bool(exact < 1.0), lam

@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
-from .delay import delay_matrix, delay_refusal, loop_gain, passing_scale, round_down
+from .delay import delay_matrix, delay_refusal, loop_gain, loop_gain_below, passing_scale, round_down
 from .suction import desired_rows, remark2_scale, resolved_friction
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
@@ -133,10 +133,11 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
     comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(),
                                                                                               (unc.n,)),
                                        np.abs(rows["qdd_d"]))
-    radius = loop_gain(rows["sens"], delay_matrix(rows["G"], lam, T + delay, comp), rho)
-    if radius.max() < 1.0:
+    B = delay_matrix(rows["G"], lam, T + delay, comp)
+    if loop_gain_below(rows["sens"], B, rho):
         return None
-    return delay_refusal(radius, lam, T + delay, passing_scale(rows["sens"], rows["G"], lam, T + delay, rho, comp))
+    return delay_refusal(loop_gain(rows["sens"], B, rho), lam, T + delay,
+                         passing_scale(rows["sens"], rows["G"], lam, T + delay, rho, comp))
 
 
 def _largest_factor(make, certifies, tolerance: float) -> float:

@@ -125,6 +125,18 @@ def loop_gain(S: np.ndarray, B: np.ndarray, rho: float) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(rho * S @ B)), axis=1)
 
 
+def loop_gain_below(S: np.ndarray, B: np.ndarray, rho: float, below: float = 1.0) -> bool:
+    """Whether every tick's :func:`loop_gain` is below ``below``, the eigenvalues computed only where needed.
+
+    ``ρSB`` is non-negative, so its spectral radius is at most its largest row sum: a tick whose row sums are
+    all below ``below`` passes without its eigenvalues (the same answer as :func:`loop_gain`, cheaper: most
+    ticks of a design that passes need no eigenvalue at all).
+    """
+    M = rho * S @ B
+    doubtful = M.sum(axis=2).max(axis=1) >= below
+    return not doubtful.any() or bool(np.max(np.abs(np.linalg.eigvals(M[doubtful]))) < below)
+
+
 def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float, friction=None,
                   below: float = ADVISED_LOOP_GAIN, tolerance: float = 1e-3) -> float:
     """The largest ``c`` in ``[0, 1]`` (to ``tolerance`` relative, from below) with every tick's
@@ -139,7 +151,7 @@ def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, r
     by bisection, not read off ``1 / loop_gain`` (whose advice moves each time it is followed).
     """
     def passes(c):
-        return loop_gain(S, delay_matrix(G, c * lam, theta, friction), rho).max() < below
+        return loop_gain_below(S, delay_matrix(G, c * lam, theta, friction), rho, below)
 
     if passes(1.0):
         return 1.0
@@ -234,9 +246,8 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
     """
     B = delay_matrix(G, lam, theta, friction)
     c = a if friction is None else a + np.einsum("kij,kj->ki", friction[0], friction[1] * friction[2])
-    radius = loop_gain(S, B, rho)
-    exc = None if radius.max() < 1.0 else delay_refusal(radius, lam, theta,
-                                                       passing_scale(S, G, lam, theta, rho, friction))
+    exc = None if loop_gain_below(S, B, rho) else delay_refusal(loop_gain(S, B, rho), lam, theta,
+                                                               passing_scale(S, G, lam, theta, rho, friction))
     if exc is not None:
         raise exc
     n = kd0.shape[1]
