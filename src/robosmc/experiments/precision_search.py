@@ -410,29 +410,10 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     """
     index = _suction_index(sc, controller)
     c = sc["controllers"][index]
-    model = build_robot(sc["robot"], sc["plant"])
-    n = model.n
-    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy() if np.ndim(precision) == 0 or \
-        len(precision) in (1, n) else None
-    if need is None or np.any(~np.isfinite(need)) or np.any(need <= 0):
-        raise InvalidParameter(f"precision must be one value or {n} values (rad), each finite and > 0, got "
-                               f"{precision!r}")
-    rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
-    if not rates or any(not (math.isfinite(r) and r > 0) for r in rates):
-        raise InvalidParameter(f"rates must be one or more rates > 0 (Hz), got {rates!r}")
-    slower = [float(f) for f in slower]
-    if not slower or any(not (math.isfinite(f) and f >= 1.0) for f in slower):
-        raise InvalidParameter(f"slower must be one or more time factors >= 1, got {slower!r}")
-    for s in structures:
-        structure_groups(s, n)  # a structure this arm cannot take is refused before any design
-    if not frictions or any(f not in FRICTIONS for f in frictions):
-        raise InvalidParameter(f"frictions must be one or more of {FRICTIONS}, got {list(frictions)!r}")
     if not 0 < tolerance < 0.5:
         raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
-    modelled = c["uncertainty"]["file_friction"] and np.any(model.viscous_friction + model.coulomb_friction > 0)
-    frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
-    choices = [Choice(r, f, s, fr) for r in sorted(set(rates)) for f in sorted(set(slower))
-               for s in dict.fromkeys(structures) for fr in frictions]
+    rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
+    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions)
     options = []
     dispatch(evaluate_option, [(sc, index, need, ch) for ch in choices],
              done=lambda item, option: options.append(option), workers=workers)
@@ -447,6 +428,31 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
                         estimation_hint=not near.meets and not estimating and bool(learnable))
+
+
+def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions):
+    """``(required, choices)``: the precision per joint and every combination allowed, each argument checked
+    (named, with its range) before any design; ``"bounded"`` friction only where the file's is modelled."""
+    model = build_robot(sc["robot"], sc["plant"])
+    n = model.n
+    need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy() if np.ndim(precision) == 0 or \
+        len(precision) in (1, n) else None
+    if need is None or np.any(~np.isfinite(need)) or np.any(need <= 0):
+        raise InvalidParameter(f"precision must be one value or {n} values (rad), each finite and > 0, got "
+                               f"{precision!r}")
+    if not rates or any(not (math.isfinite(r) and r > 0) for r in rates):
+        raise InvalidParameter(f"rates must be one or more rates > 0 (Hz), got {rates!r}")
+    slower = [float(f) for f in slower]
+    if not slower or any(not (math.isfinite(f) and f >= 1.0) for f in slower):
+        raise InvalidParameter(f"slower must be one or more time factors >= 1, got {slower!r}")
+    for s in structures:
+        structure_groups(s, n)  # a structure this arm cannot take is refused before any design
+    if not frictions or any(f not in FRICTIONS for f in frictions):
+        raise InvalidParameter(f"frictions must be one or more of {FRICTIONS}, got {list(frictions)!r}")
+    modelled = c["uncertainty"]["file_friction"] and np.any(model.viscous_friction + model.coulomb_friction > 0)
+    frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
+    return need, [Choice(r, f, s, fr) for r in sorted(set(rates)) for f in sorted(set(slower))
+                  for s in dict.fromkeys(structures) for fr in frictions]
 
 
 def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
