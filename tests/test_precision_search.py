@@ -267,3 +267,35 @@ def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_pa
 def test_without_an_estimation_table_the_search_says_how_to_offer_it(impossible):
     assert impossible.estimated is None and impossible.estimation_hint
     assert "give the controller a [controllers.estimation] table (acceleration_max" in impossible.summary()
+
+
+def test_each_declared_part_alone_is_scaled_as_far_as_it_may_and_the_printed_value_certifies(tmp_path):
+    """The two-link arm of example-robot-data with links ±10% and a 0-0.5 kg payload: condition (45) refuses it
+    at any rate; per direction, the links alone cannot certify 0.01 rad however small, the payload alone can, up
+    to a mass the search prints in kg (measured 0.304 kg), and that mass typed back in as printed certifies while
+    5% more does not. The file has no friction: the friction margin is no declared part."""
+    import re
+
+    sc = validate({"duration": 2.0, "robot": {"example": "asr_twodof"},
+                   "trajectory": {"kind": "quintic", "start": [0.3, 0.6], "end": [0.6, 0.9], "duration": 1.5},
+                   "plant": {"payload": 0.25},
+                   "controllers": [{"kind": "suction", "bandwidth": 20.0, "period": 1e-3,
+                                    "uncertainty": {"kind": "links", "inertia": 0.1, "payload": 0.5}}]})
+    r = search_designs(sc, 0.01, slower=[1.0], workers=2)
+    assert r.impossible and "beta_min" in r.options[0].refused and r.faster is None  # no rate changes (45)
+    assert set(r.parts) == {"links", "payload"} and r.parts["links"] is None
+    p = r.parts["payload"]
+    assert p.meets and p.choice.part == "payload" and SMALLEST < p.declaration < 1
+    mass = float(re.search(r"payload alone \(the rest as declared\): up to [0-9.]+x, i\.e\. payload ([0-9.]+) kg",
+                           r.summary()).group(1))
+    assert 0.99 * 0.5 * p.declaration <= mass <= 0.5 * p.declaration
+
+    def with_payload(m):
+        c = {**sc["controllers"][0], "uncertainty": {**sc["controllers"][0]["uncertainty"], "payload": m}}
+        return validate({**sc, "controllers": [c]})
+
+    r.write(tmp_path)
+    parts = json.loads((tmp_path / "search.json").read_text())["parts"]
+    assert parts["links"] is None and parts["payload"]["values"] == f"payload {mass:g} kg"
+    assert evaluate_option((with_payload(mass), 0, np.full(2, 0.01), r.options[0].choice)).meets
+    assert not evaluate_option((with_payload(1.05 * mass), 0, np.full(2, 0.01), r.options[0].choice)).meets

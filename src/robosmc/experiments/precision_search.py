@@ -19,7 +19,8 @@ When no allowed choice meets ``P`` with the declaration as given, the
 answer is IMPOSSIBLE, with the nearest option's numbers, the first faster
 rate (2 to 16 times the highest allowed, to 16 kHz) at which it would meet it, and the
 largest declaration (a common factor on every half-width, by bisection)
-with which it would: what the user would have to allow, or know better.
+with which it would, and then each declared part's alone (the payload's
+mass in kg, ...): what the user would have to allow, or know better.
 Each is designed, not extrapolated, so following the advice certifies.
 Where the controller has a ``[controllers.estimation]`` table, on-line
 estimation of the set (docs/theory.md §5.3) is offered too: its certificate
@@ -39,6 +40,7 @@ import numpy as np
 
 from ..design import bandwidth_for_precision
 from ..design.certifiable import printed_factor
+from ..design.delay import round_down
 from ..errors import InvalidParameter
 from ..uncertainty import UncertaintyTooLarge
 from .build import build_robot, build_trajectory, build_uncertainty
@@ -57,9 +59,13 @@ RATE_STEPS = (2, 4, 8, 16)
 FASTEST = 16000.0
 #: the smallest factor on the declaration tried when no option meets the precision as declared
 SMALLEST = 1e-3
-#: the numeric keys of an ``[controllers.uncertainty]`` table that are half-widths (scaled with the declaration)
-HALF_WIDTHS = ("inertia", "mass", "com", "payload", "viscous", "coulomb", "disturbance", "friction_margin",
-               "armature", "armature_range")
+#: the numeric keys of an ``[controllers.uncertainty]`` table that are half-widths, by declared part (as
+#: :meth:`~robosmc.uncertainty.ModelUncertainty.scaled` groups them), with their units
+PARTS = {"links": (("inertia", "relative"), ("mass", "relative"), ("com", "m")), "payload": (("payload", "kg"),),
+         "friction": (("viscous", "N m s/rad"), ("coulomb", "N m"), ("friction_margin", "relative")),
+         "disturbance": (("disturbance", "N m"),),
+         "armature": (("armature", "relative"), ("armature_range", "kg m^2"))}
+HALF_WIDTHS = tuple(k for keys in PARTS.values() for k, _ in keys)
 
 
 @dataclass(frozen=True)
@@ -78,7 +84,9 @@ class Choice:
         One of :data:`FRICTIONS`: the robot file's friction compensated (its smoothing chosen for the
         sampling, docs/theory.md §3.3) or only bounded (``(1 + m)`` times the file's, no compensation).
     declaration : float
-        The factor on every declared half-width (1: as declared).
+        The factor on the declared half-widths (1: as declared): every one, or ``part``'s.
+    part : str or None
+        The declared part (:data:`PARTS`) ``declaration`` scales alone, the rest as declared; ``None``: all.
     """
 
     rate: float
@@ -86,11 +94,13 @@ class Choice:
     structure: str = "full"
     friction: str = "compensated"
     declaration: float = 1.0
+    part: str | None = None
 
     def label(self) -> str:
         """A short name: rate, motion factor, structure (friction and declaration where not the default)."""
         f = "" if self.friction == "compensated" else ", friction bounded"
-        d = "" if self.declaration == 1.0 else f", declaration x{printed_factor(self.declaration)}"
+        d = ("" if self.declaration == 1.0 else
+             f", {self.part or 'declaration'} x{printed_factor(self.declaration)}")
         return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{f}{d}"
 
     def cost(self) -> tuple:
@@ -207,6 +217,15 @@ class SearchResult:
     estimated : DesignOption or None
         When none meets and the controller has an ``[controllers.estimation]`` table: the nearest choice with
         on-line estimation, simulated on the scenario's plant (its :attr:`DesignOption.run`).
+    estimation_hint : bool
+        Whether to say how on-line estimation could be offered (none meets, no estimation table, a payload or
+        link bounds declared).
+    parts : dict
+        When a smaller declaration meets: per declared part (:data:`PARTS`), the nearest choice with that part
+        alone scaled as far as it may while meeting the precision (the rest as declared), or ``None`` where
+        that part alone cannot.
+    index : int
+        The searched controller's position in the scenario's ``controllers``.
     """
 
     required: list
@@ -216,6 +235,8 @@ class SearchResult:
     faster: DesignOption | None = None
     estimated: DesignOption | None = None
     estimation_hint: bool = False
+    parts: dict = field(default_factory=dict)
+    index: int = 0
 
     @property
     def certified(self) -> list:
@@ -259,6 +280,11 @@ class SearchResult:
                 lines.append(f"  it would with a declaration {printed_factor(d.declaration)}x the declared one "
                              f"(every half-width; written as an option, whose plant must lie inside it): "
                              f"{d.line()}")
+                for part, o in self.parts.items():
+                    lines.append(f"    {part} alone (the rest as declared): " + (
+                        f"up to {printed_factor(o.declaration)}x, i.e. "
+                        f"{_declared_values(o.scenario, self.index, part)}" if o is not None else
+                        "no factor meets it"))
             elif d is not None:
                 lines.append(f"  not even a declaration {printed_factor(d.declaration)}x the declared one would "
                              f"({d.line()}): "
@@ -286,6 +312,9 @@ class SearchResult:
                "declaration": None if self.declaration is None else self.declaration.to_dict(),
                "faster": None if self.faster is None else self.faster.to_dict(),
                "estimated": None if self.estimated is None else self.estimated.to_dict(),
+               "parts": {k: None if o is None else {**o.to_dict(),
+                                                    "values": _declared_values(o.scenario, self.index, k)}
+                         for k, o in self.parts.items()},
                "written": [p.name for p in paths]}
         (out / "search.json").write_text(json.dumps(doc, indent=1))
         return paths
@@ -343,7 +372,7 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
         for key, file in (("viscous", model.viscous_friction), ("coulomb", model.coulomb_friction)):
             u[key] = (np.broadcast_to(u[key] or 0.0, (model.n,)) + grow * file).tolist()
     if choice.declaration != 1.0:
-        for k in HALF_WIDTHS:
+        for k in (HALF_WIDTHS if choice.part is None else [k for k, _ in PARTS[choice.part]]):
             if u.get(k) is not None:
                 u[k] = (np.asarray(u[k], dtype=float) * choice.declaration).tolist()
     c["name"] = f"{c['name'] or 'suction'} ({choice.label()})"
@@ -420,6 +449,8 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     options.sort(key=DesignOption.rank_key)
     near = options[0]
     declared = None if near.meets else _largest_meeting(sc, index, need, near.choice, tolerance)
+    parts = ({} if declared is None or not declared.meets else
+             _parts_meeting(sc, index, need, near.choice, tolerance, workers))
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
     estimating = not near.meets and c["estimation"] is not None
@@ -427,7 +458,8 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     learnable = c["uncertainty"]["payload"] > 0 or np.any(np.asarray(c["uncertainty"]["inertia"]) > 0)
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
-                        estimation_hint=not near.meets and not estimating and bool(learnable))
+                        estimation_hint=not near.meets and not estimating and bool(learnable), parts=parts,
+                        index=index)
 
 
 def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions):
@@ -449,7 +481,7 @@ def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, fr
         structure_groups(s, n)  # a structure this arm cannot take is refused before any design
     if not frictions or any(f not in FRICTIONS for f in frictions):
         raise InvalidParameter(f"frictions must be one or more of {FRICTIONS}, got {list(frictions)!r}")
-    modelled = c["uncertainty"]["file_friction"] and np.any(model.viscous_friction + model.coulomb_friction > 0)
+    modelled = _models_file_friction(c["uncertainty"], model)
     frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
     return need, [Choice(r, f, s, fr) for r in sorted(set(rates)) for f in sorted(set(slower))
                   for s in dict.fromkeys(structures) for fr in frictions]
@@ -484,10 +516,54 @@ def _faster_meeting(sc, index, need, near: Choice, highest: float) -> DesignOpti
     return None
 
 
+def _parts_meeting(sc, index, need, near: Choice, tolerance: float, workers: int) -> dict:
+    """Per declared part, :func:`_largest_meeting` with that part alone scaled (``None`` where not even
+    :data:`SMALLEST` of it meets); the parts on ``workers`` processes."""
+    table = sc["controllers"][index]["uncertainty"]
+    modelled = _models_file_friction(table, build_robot(sc["robot"], sc["plant"]))
+    declared = [p for p in PARTS if _is_declared(table, p, modelled)]
+    found = {}
+    dispatch(_part_meeting, [(sc, index, need, replace(near, part=p), tolerance) for p in declared],
+             done=lambda item, o: found.__setitem__(item[3].part, o if o.meets else None), workers=workers)
+    return {p: found[p] for p in declared}
+
+
+def _models_file_friction(table: dict, model) -> bool:
+    """Whether a declaration models (compensates) a robot file's friction: it says so and the file has some."""
+    return bool(table["file_friction"] and np.any(model.viscous_friction + model.coulomb_friction > 0))
+
+
+def _is_declared(table: dict, part: str, file_friction: bool) -> bool:
+    """Whether an ``[controllers.uncertainty]`` table declares ``part`` (the friction margin only counts where the
+    file's friction is modelled, ``file_friction``)."""
+    keys = [k for k, _ in PARTS[part] if not (k == "friction_margin" and not file_friction)]
+    return any(np.any(np.asarray(table[k] if table.get(k) is not None else 0.0, dtype=float) > 0) for k in keys)
+
+
+def _part_meeting(item: tuple) -> DesignOption:
+    """A pool's work item ``(scenario, index, required, choice, tolerance)``: :func:`_largest_meeting`."""
+    sc, index, need, choice, tolerance = item
+    return _largest_meeting(sc, index, need, choice, tolerance)
+
+
+def _declared_values(sc: dict, index: int, part: str) -> str:
+    """A declared part's values in the ``index``-th controller of a scenario, with their units (what the user
+    would write)."""
+    u = sc["controllers"][index]["uncertainty"]
+    shown = []
+    for k, unit in PARTS[part]:
+        v = u.get(k)
+        if v is None or not np.any(np.asarray(v, dtype=float) > 0):
+            continue
+        x = [round_down(float(a), 3)[0] for a in np.atleast_1d(v)]
+        shown.append(f"{k} {x[0]:g} {unit}" if len(x) == 1 else f"{k} {[float(f'{a:g}') for a in x]} {unit}")
+    return ", ".join(shown) or "none"
+
+
 def _largest_meeting(sc, index, need, near: Choice, tolerance: float) -> DesignOption:
-    """The nearest choice with the largest declaration factor in ``[SMALLEST, 1)`` that meets ``need``
-    (bisection: a smaller set has smaller bounds everywhere, so meeting is monotone in the factor), or, when
-    not even :data:`SMALLEST` does, that option."""
+    """The nearest choice with the largest declaration factor in ``[SMALLEST, 1)`` that meets ``need`` (every
+    half-width, or ``near.part``'s; bisection: a smaller set has smaller bounds everywhere, so meeting is
+    monotone in the factor), or, when not even :data:`SMALLEST` does, that option."""
     def at(s):
         return evaluate_option((sc, index, need, replace(near, declaration=s)))
 
