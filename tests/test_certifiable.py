@@ -153,3 +153,30 @@ def test_precision_first_design_meets_the_requirement_or_says_which_limit_stops_
     # measured: joint 3 reaches 0.152 rad at the limit (0.067 before the 10-ms hold was covered, theory §3.3)
     assert d.feasible.tolist() == [True, True, False]
     assert d.summary().count("IMPOSSIBLE within the limit") == 1
+
+
+def test_a_refused_design_runs_uncertified_for_comparison_when_asked(tmp_path):
+    """Issue 28, item 4: ``on_refusal = "uncertified"`` runs a refused suction design beside the others, designed
+    for the largest certifiable declaration (its factor times the declared half-widths), states no certificate
+    (none in its run entry, none in its saved results, so no band is drawn), says why in its entry, the console
+    table and report.md, and the refusal itself is still reported (``--strict`` still fails on it)."""
+    from robosmc.cli import run_table, strict_failures
+    from robosmc.experiments.common import load_results
+
+    sc = validate({"name": "cmp", "duration": 2.0, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+                   "plant": {"payload": 0.05},
+                   "controllers": [{"kind": "computed-torque", "bandwidth": 20.0, "period": 0.002},
+                                   {"kind": "suction", "name": "wide", "bandwidth": 20.0, "period": 0.002,
+                                    "on_refusal": "uncertified",
+                                    "uncertainty": {"kind": "links", "inertia": 0.15, "payload": 0.5}}]})
+    summary = json.loads(run_scenario(sc, tmp_path).read_text())
+    assert set(summary["refused"]) == {"wide"}
+    scale = summary["refused"]["wide"]["largest_scale"]
+    (run,) = [r for r in summary["runs"] if r["name"].endswith("wide (uncertified)")]
+    assert run["predicted_bound"] is None and run["certified_share"] is None and not run["diverged"]
+    assert run["uncertified"].startswith(f"designed for {printed_factor(scale)}x the declared set")
+    assert run["params"]["controller"]["uncertainty"]["payload"] == pytest.approx(0.5 * scale)
+    saved = {r.label: r.result for r in load_results(tmp_path)}
+    assert "precision_bound" not in saved["wide (uncertified)"].signals
+    assert "uncertified: designed for" in run_table(summary) and strict_failures(summary) == ["wide: refused"]
+    assert "**Run uncertified, for comparison**: wide (uncertified)" in (tmp_path / "report.md").read_text()

@@ -161,6 +161,8 @@ def run_table(summary: dict) -> str:
             flags.append(f"{r['violations_while_valid']} violations at certified ticks")
         if r.get("undeclared"):
             flags.append(f"{len(r['undeclared'])} undeclared effects")
+        if r.get("uncertified"):
+            flags.append(f"uncertified: {r['uncertified']}")
         rows.append((r["name"].split(" | ")[-1], worst, bound, "-" if share is None else f"{100 * share:.1f}%",
                      ", ".join(flags) or "-"))
     for label, why in (summary.get("refused") or {}).items():

@@ -20,7 +20,7 @@ from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, fr
 from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
-from ..design.certifiable import Refusal, largest_certifiable
+from ..design.certifiable import Refusal, largest_certifiable, printed_factor
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from .budget import KIND_ONLY, Budget, check_budget
 from .designs import DesignCache, fingerprint
@@ -227,17 +227,17 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
 
 
 def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: DesignCache | None = None,
-                  key: str | None = None):
+                  key: str | None = None, unc: ModelUncertainty | None = None):
     """A suction controller, or, when its declaration is refused, the :class:`~robosmc.design.Refusal` with the
     largest declaration that would certify (the other controllers of the scenario still run).
 
     ``designs``: where a design (or refusal) made for the same ``key``
     (:func:`~robosmc.experiments.designs.fingerprint`)
-    is reused from, and this one kept."""
+    is reused from, and this one kept. ``unc``: the declaration to design for, instead of the table's."""
     known = designs.get(key) if designs is not None else None
     if isinstance(known, Refusal):
         return known
-    unc = build_uncertainty(c["uncertainty"], model)
+    unc = build_uncertainty(c["uncertainty"], model) if unc is None else unc
     try:
         if c["estimation"] is not None:  # its designs follow the estimate: none is shared
             e = c["estimation"]
@@ -266,6 +266,18 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
         return refusal
     if designs is not None and known is None:
         designs.put(key, ctrl.design)
+    return ctrl
+
+
+def uncertified_suction(c: dict, model: RobotModel, traj, horizon: float, refusal: Refusal):
+    """A refused suction controller run for comparison (``on_refusal = "uncertified"``): designed for the
+    largest certifiable declaration, ``refusal.largest_scale`` times the declared one, and marked
+    ``uncertified`` (its run states no certificate: the plant may lie outside that smaller set)."""
+    c = {**c, "estimation": None}
+    ctrl = build_suction(c, model, traj, horizon, unc=build_uncertainty(c["uncertainty"], model).scaled(
+        refusal.largest_scale))
+    ctrl.uncertified = (f"designed for {printed_factor(refusal.largest_scale)}x the declared set, which was "
+                        f"refused ({refusal.term}); no certificate is stated for the declared set")
     return ctrl
 
 
@@ -357,6 +369,8 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
         made = build_controller(c, model, traj, sc["duration"], f"controllers[{i}]", designs, key)
         if isinstance(made, Refusal):
             refused[label] = made
+            if c["kind"] == "suction" and c["on_refusal"] == "uncertified" and made.largest_scale > 0:
+                ctrls[f"{label} (uncertified)"] = uncertified_suction(c, model, traj, sc["duration"], made)
         else:
             ctrls[label] = made
     return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert, refused=refused)

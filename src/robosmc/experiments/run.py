@@ -92,6 +92,9 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
         res = simulate(b.plant, ctrl, b.trajectory, duration=sc["duration"], seed=sc["seed"],
                        substeps=sc["simulation"]["substeps"], integrator=sc["simulation"]["integrator"],
                        on_divergence="return")
+        uncertified = getattr(ctrl, "uncertified", None)
+        if uncertified:  # a refused design run for comparison: its certificate (of a smaller set) is not shown
+            res.signals.pop("precision_bound", None)
         law = getattr(ctrl, "balance", None)
         results[label] = res
         entries[label] = run_entry(
@@ -100,6 +103,8 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
             settle_time=sc["settle_time"], payload=b.perturbation.payload,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
         entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"], res.meta))
+        if uncertified:
+            entries[label]["uncertified"] = uncertified
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}
 
 

@@ -95,7 +95,10 @@ CONTROLLER_KEYS = {
         "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set"),
         "estimation": Key(Table(ESTIMATION_KEYS), None, "estimate the declared set on line (set-membership) and "
-                                                        "redesign on it: docs/theory.md 5.3")},
+                                                        "redesign on it: docs/theory.md 5.3"),
+        "on_refusal": Key(Choice(("skip", "uncertified")), "skip",
+                          "a refused declaration: left out (its refusal reported), or also run uncertified for "
+                          "comparison: designed for the largest certifiable declaration, no certificate stated")},
     "adaptive": {**COMMON, **from_signature(AdaptiveSliding, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "adaptation_rate": POSITIVE, "dead_zone": NONNEG,
         "samples": Num(2, integer=True)}),

@@ -248,6 +248,10 @@ def in_words(summary: dict) -> list[str]:
     refused = summary.get("refused") or {}
     if refused:
         out.append(f"- **Refused designs**: {', '.join(refused)} (why, and what would certify: below).")
+    uncertified = [r for r in runs if r.get("uncertified")]
+    if uncertified:
+        out.append("- **Run uncertified, for comparison**: " + "; ".join(
+            f"{str(r['name']).split(' | ')[-1]} ({r['uncertified']})" for r in uncertified) + ".")
     return out
 
 
