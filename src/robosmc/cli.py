@@ -39,6 +39,29 @@ def _parser() -> argparse.ArgumentParser:
     _budget_options(run)
     des = sub.add_parser("design", help="bandwidth limits, balance numbers and predicted precision of a scenario")
     des.add_argument("scenario", type=Path)
+    _design_options(des)
+    _budget_options(des)
+    sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
+    sw.add_argument("sweep", type=Path)
+    sw.add_argument("--out", required=True, type=Path)
+    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)")
+    sw.add_argument("--resume", action="store_true", help="continue a sweep: run only what is missing")
+    sw.add_argument("--no-report", action="store_true", help="no report.md/report.html (robosmc report DIR)")
+    _budget_options(sw)
+    rep = sub.add_parser("report", help="regenerate figures and report.md of an output directory, no simulation")
+    rep.add_argument("dir", type=Path)
+    lim = sub.add_parser("limits", help="the largest admissible bandwidth lambda (S85 §2.3.1, Remark 1)")
+    lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
+    lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
+    lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
+    sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
+    sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
+    return p
+
+
+def _design_options(des: argparse.ArgumentParser) -> None:
+    """``robosmc design``'s precision and search options."""
     des.add_argument("--precision", type=float, nargs="+", default=None,
                      help="required |e| (rad), one or one per joint: the lambda per joint that achieves it, and a "
                           "search of the choices below for the designs that certify it")
@@ -58,24 +81,6 @@ def _parser() -> argparse.ArgumentParser:
     des.add_argument("--write", type=Path, default=None,
                      help="write search.json and the certifying options as scenario files here")
     des.add_argument("--workers", type=int, default=1, help="local processes designing options (default 1)")
-    _budget_options(des)
-    sw = sub.add_parser("sweep", help="run a sweep file on a process pool or a Dask cluster (resumable)")
-    sw.add_argument("sweep", type=Path)
-    sw.add_argument("--out", required=True, type=Path)
-    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
-    sw.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)")
-    sw.add_argument("--resume", action="store_true", help="continue a sweep: run only what is missing")
-    sw.add_argument("--no-report", action="store_true", help="no report.md/report.html (robosmc report DIR)")
-    _budget_options(sw)
-    rep = sub.add_parser("report", help="regenerate figures and report.md of an output directory, no simulation")
-    rep.add_argument("dir", type=Path)
-    lim = sub.add_parser("limits", help="the largest admissible bandwidth lambda (S85 §2.3.1, Remark 1)")
-    lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
-    lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
-    lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
-    sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
-    sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
-    return p
 
 
 def _budget_options(p: argparse.ArgumentParser) -> None:
