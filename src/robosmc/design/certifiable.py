@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
 from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
-from .delay import delay_matrix, delay_refusal, loop_gain, loop_gain_below, passing_scale, round_down
+from .delay import delay_check, round_down
 from .suction import desired_rows, remark2_scale, resolved_friction
 
 BANDWIDTH_NOTE = ("no bandwidth certifies it: rho(P), beta_min and the Remark 1 test depend on the declared set "
@@ -133,11 +133,7 @@ def refusal_of(unc: ModelUncertainty, trajectory: Trajectory, *, period: float, 
     comp = None if not fr.active else (np.abs(rows["inverse"]), (T + delay) * np.broadcast_to(fr.slope(),
                                                                                               (unc.n,)),
                                        np.abs(rows["qdd_d"]))
-    B = delay_matrix(rows["G"], lam, T + delay, comp)
-    if loop_gain_below(rows["sens"], B, rho):
-        return None
-    return delay_refusal(loop_gain(rows["sens"], B, rho), lam, T + delay,
-                         passing_scale(rows["sens"], rows["G"], lam, T + delay, rho, comp))
+    return delay_check(rows["sens"], rows["G"], lam, T + delay, rho, comp)
 
 
 def _largest_factor(make, certifies, tolerance: float) -> float:
@@ -205,7 +201,8 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
 
 #: the unit of each declared value (:func:`_value`'s keys)
 UNITS = {"payload": "kg", "inertia": "relative half-width", "mass": "relative half-width", "com": "m",
-         "viscous": "N m s/rad", "coulomb": "N m", "disturbance": "N m", "armature": "relative half-width",
+         "viscous": "N m s/rad", "coulomb": "N m", "friction_margin": "relative", "disturbance": "N m",
+         "armature": "relative half-width",
          "armature_range": "kg m^2"}
 
 

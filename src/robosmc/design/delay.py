@@ -198,6 +198,17 @@ def round_down(x, digits: int = 4) -> list[float]:
     return out
 
 
+def delay_check(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float, friction=None,
+                B: np.ndarray | None = None) -> UncertaintyTooLarge | None:
+    """The refusal when the hold and delay cannot be covered at ``lam`` (:func:`loop_gain` reaching 1 at some
+    tick), naming the λ that passes (:func:`passing_scale`), else ``None``; ``B``: :func:`delay_matrix`, when
+    the caller has it."""
+    B = delay_matrix(G, lam, theta, friction) if B is None else B
+    if loop_gain_below(S, B, rho):
+        return None
+    return delay_refusal(loop_gain(S, B, rho), lam, theta, passing_scale(S, G, lam, theta, rho, friction))
+
+
 def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> np.ndarray:
     """``a_k = max_{k-w <= j <= k, j >= 0} |R̂_k⁻¹ (τ̂_d(k) - τ̂_d(j))|`` per joint (``tau_d``: (ticks, n))."""
     a = np.zeros_like(tau_d)
@@ -246,8 +257,7 @@ def cover_delay(kd0: np.ndarray, S: np.ndarray, G: np.ndarray, a: np.ndarray, la
     """
     B = delay_matrix(G, lam, theta, friction)
     c = a if friction is None else a + np.einsum("kij,kj->ki", friction[0], friction[1] * friction[2])
-    exc = None if loop_gain_below(S, B, rho) else delay_refusal(loop_gain(S, B, rho), lam, theta,
-                                                               passing_scale(S, G, lam, theta, rho, friction))
+    exc = delay_check(S, G, lam, theta, rho, friction, B)
     if exc is not None:
         raise exc
     n = kd0.shape[1]

@@ -454,8 +454,7 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     surface, balance, bounds, eta, structure
         As in :func:`predict_precision`.
     scaling : {"auto", "off"}
-        Remark 2's scaling, as the controller applies it: ``"auto"`` multiplies every ``k(X_d)`` by
-        ``ρ = 1.1 max ρ₁`` where the Perron root ``ρ₁`` reaches 1 on the motion; ``"off"`` refuses there.
+        Remark 2's scaling, as the controller applies it (:func:`remark2_scale`).
     tolerance : float
         Relative accuracy of each λ_j.
 
@@ -480,6 +479,15 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
         raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
     _, T, surf, bal = _check_prediction(n, 1.0, period, surface, balance)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
+    certificate = _certificate_of(uncertainty, trajectory, T, delay, surf, bal, bounds, eta, structure, scaling)
+    hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
+    return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,
+                           limit=limit)
+
+
+def _certificate_of(uncertainty, trajectory, T: float, delay: float, surf, bal, bounds, eta, structure, scaling):
+    """``λ -> max over the motion of the certificate per joint`` (inf where the delay's loop gain reaches 1,
+    theory §3.3), the desired rows computed once, Remark 2's ρ as the controller applies it."""
     unc = resolved_friction(uncertainty, trajectory, T + delay)
     rows = desired_rows(unc, trajectory, tick_times(trajectory.duration, T), eta, bounds, structure)
     rho = remark2_scale(float(rows["rho"].max()), scaling)
@@ -487,12 +495,10 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     def certificate(lam):
         try:
             return _along(rows, unc, lam, T, delay, bal, surf, rho)[2].max(axis=0)
-        except UncertaintyTooLarge:  # the delay's loop gain reaches 1 (theory §3.3): no certificate
-            return np.full(n, np.inf)
+        except UncertaintyTooLarge:  # no certificate
+            return np.full(uncertainty.n, np.inf)
 
-    hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
-    return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,
-                           limit=limit)
+    return certificate
 
 
 def remark2_scale(perron_root: float, scaling: str = "auto") -> float:

@@ -39,8 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..design import bandwidth_for_precision
-from ..design.certifiable import printed_factor
-from ..design.delay import round_down
+from ..design.certifiable import printed_factor, with_units
 from ..errors import InvalidParameter
 from ..uncertainty import UncertaintyTooLarge
 from .build import build_robot, build_trajectory, build_uncertainty
@@ -60,12 +59,11 @@ FASTEST = 16000.0
 #: the smallest factor on the declaration tried when no option meets the precision as declared
 SMALLEST = 1e-3
 #: the numeric keys of an ``[controllers.uncertainty]`` table that are half-widths, by declared part (as
-#: :meth:`~robosmc.uncertainty.ModelUncertainty.scaled` groups them), with their units
-PARTS = {"links": (("inertia", "relative"), ("mass", "relative"), ("com", "m")), "payload": (("payload", "kg"),),
-         "friction": (("viscous", "N m s/rad"), ("coulomb", "N m"), ("friction_margin", "relative")),
-         "disturbance": (("disturbance", "N m"),),
-         "armature": (("armature", "relative"), ("armature_range", "kg m^2"))}
-HALF_WIDTHS = tuple(k for keys in PARTS.values() for k, _ in keys)
+#: :meth:`~robosmc.uncertainty.ModelUncertainty.scaled` groups them; units: ``certifiable.UNITS``)
+PARTS = {"links": ("inertia", "mass", "com"), "payload": ("payload",),
+         "friction": ("viscous", "coulomb", "friction_margin"), "disturbance": ("disturbance",),
+         "armature": ("armature", "armature_range")}
+HALF_WIDTHS = tuple(k for keys in PARTS.values() for k in keys)
 
 
 @dataclass(frozen=True)
@@ -372,7 +370,7 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
         for key, file in (("viscous", model.viscous_friction), ("coulomb", model.coulomb_friction)):
             u[key] = (np.broadcast_to(u[key] or 0.0, (model.n,)) + grow * file).tolist()
     if choice.declaration != 1.0:
-        for k in (HALF_WIDTHS if choice.part is None else [k for k, _ in PARTS[choice.part]]):
+        for k in (HALF_WIDTHS if choice.part is None else PARTS[choice.part]):
             if u.get(k) is not None:
                 u[k] = (np.asarray(u[k], dtype=float) * choice.declaration).tolist()
     c["name"] = f"{c['name'] or 'suction'} ({choice.label()})"
@@ -536,7 +534,7 @@ def _models_file_friction(table: dict, model) -> bool:
 def _is_declared(table: dict, part: str, file_friction: bool) -> bool:
     """Whether an ``[controllers.uncertainty]`` table declares ``part`` (the friction margin only counts where the
     file's friction is modelled, ``file_friction``)."""
-    keys = [k for k, _ in PARTS[part] if not (k == "friction_margin" and not file_friction)]
+    keys = [k for k in PARTS[part] if not (k == "friction_margin" and not file_friction)]
     return any(np.any(np.asarray(table[k] if table.get(k) is not None else 0.0, dtype=float) > 0) for k in keys)
 
 
@@ -550,14 +548,8 @@ def _declared_values(sc: dict, index: int, part: str) -> str:
     """A declared part's values in the ``index``-th controller of a scenario, with their units (what the user
     would write)."""
     u = sc["controllers"][index]["uncertainty"]
-    shown = []
-    for k, unit in PARTS[part]:
-        v = u.get(k)
-        if v is None or not np.any(np.asarray(v, dtype=float) > 0):
-            continue
-        x = [round_down(float(a), 3)[0] for a in np.atleast_1d(v)]
-        shown.append(f"{k} {x[0]:g} {unit}" if len(x) == 1 else f"{k} {[float(f'{a:g}') for a in x]} {unit}")
-    return ", ".join(shown) or "none"
+    given = {k: u[k] for k in PARTS[part] if u.get(k) is not None and np.any(np.asarray(u[k], dtype=float) > 0)}
+    return with_units(part, given) if given else "none"
 
 
 def _largest_meeting(sc, index, need, near: Choice, tolerance: float) -> DesignOption:
