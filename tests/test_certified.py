@@ -79,6 +79,7 @@ def test_the_mask_and_the_violation_count_match_a_tick_by_tick_reference(pattern
     assert m.certified_share == pytest.approx(want.mean())
     assert m.certificate_restarts == int(restart[1:].sum())
     assert len(m.certificate_void_causes) == ended == len(void_causes(r))
+    assert m.final_bound == ([1.0] if want[-1] else None)  # the last tick's certificate, only where it holds
 
 
 def test_a_provisional_start_no_longer_hides_the_violations_of_a_later_certificate():
@@ -88,6 +89,7 @@ def test_a_provisional_start_no_longer_hides_the_violations_of_a_later_certifica
     restart = [0, 0, 0, 1, 0, 0, 0]
     error = [0, 0, 0, 0, 0, 1.5, 0]
     m = metrics(synthetic(void, [0] * 7, restart, error=error))
+    assert m.final_bound == [1.0]  # the last tick is certified (a violation is counted; it ends nothing)
     assert m.certificate_void_from == 0.0
     assert m.violations_while_valid == 1
     assert m.first_certified_at == pytest.approx(3e-3)

@@ -245,8 +245,8 @@ def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_p
 def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_path):
     """Item 4: the LKC arm with a 0-0.5 kg payload is refused by condition (45) as a fixed box; the controller's
     own estimation table lets the search simulate on-line estimation on the scenario's plant, which certifies
-    0.1 rad (measured: first certified at 0.102 s, final certificate 0.072 rad on joint 3), and that option is
-    the one written."""
+    0.1 rad (measured: first certified at 0.102 s, final certificate 0.0318 rad on joint 3, 0.0720 at most after
+    settling), and that option is the one written."""
     from pathlib import Path
 
     example = Path(__file__).resolve().parents[1] / "examples" / "lkc_estimating_suction.toml"
@@ -255,6 +255,9 @@ def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_pa
     e = r.estimated
     assert e.meets and e.run["violations_while_valid"] == 0 and not e.run["diverged"]
     assert 0 < e.run["first_certified_at"] < 0.5 and max(e.certificate) <= 0.1
+    # the final certificate (the last tick's) is below the largest after settling, which the early, wider sets set
+    assert all(f <= a for f, a in zip(e.certificate, e.run["largest_after_settling"]))
+    assert max(e.certificate) < 0.5 * max(e.run["largest_after_settling"])  # measured 0.0318 against 0.0720
     assert "it would with on-line estimation" in r.summary() and "first certified at" in e.line()
     paths = r.write(tmp_path)
     written = load_scenario(paths[0])["controllers"]

@@ -127,7 +127,8 @@ class DesignOption:
     run : dict or None
         For on-line estimation, whose certificate a design cannot state: what its simulation on the
         scenario's plant measured (``first_certified_at`` s, ``certified_share``, ``violations_while_valid``,
-        ``diverged``); ``certificate`` is then the run's final one.
+        ``diverged``, ``largest_after_settling``: the largest certificate after settling, rad); ``certificate``
+        is then the run's final one, at its last tick (empty unless that tick is certified).
     """
 
     choice: Choice
@@ -180,7 +181,8 @@ class DesignOption:
         if self.run is not None:
             head += (f", on-line estimation (simulated on this scenario's plant: first certified at "
                      f"{self.run['first_certified_at']:.3g} s, {100 * self.run['certified_share']:.1f}% of the "
-                     f"ticks after settling; the final certificate)")
+                     f"ticks after settling; the certificate at the run's end, "
+                     f"{max(self.run['largest_after_settling'] or [math.nan]):.3g} rad at most after settling)")
         return (f"{head}: {'meets' if self.meets else 'misses'} it, certificate max "
                 f"{max(self.certificate):.3g} rad (joint {worst + 1}: {self.certificate[worst]:.3g} of "
                 f"{self.required[worst]:.3g}), lambda {np.round(self.bandwidth, 2).tolist()} rad/s")
@@ -497,7 +499,8 @@ def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
     e = next(iter(entries.values()))
     run = {k: e.get(k) for k in ("first_certified_at", "certified_share", "violations_while_valid", "diverged")}
     run["certified_share"] = run["certified_share"] or 0.0
-    cert = [] if e.get("predicted_bound") is None or run["first_certified_at"] is None else e["predicted_bound"]
+    run["largest_after_settling"] = e.get("predicted_bound")  # the early, wider sets' certificates included
+    cert = [] if e.get("final_bound") is None or run["first_certified_at"] is None else e["final_bound"]
     return DesignOption(near.choice, need.tolist(), bandwidth=made["controllers"][index]["bandwidth"],
                         certificate=[float(x) for x in cert], scenario=made, run=run)
 

@@ -196,6 +196,10 @@ class Metrics:
         The same over the last fifth of the run.
     first_certified_at : float or None
         The first certified tick (s).
+    final_bound : list of float or None
+        Per joint, the certificate (``"precision_bound"``) at the run's last tick if that tick is certified,
+        else ``None``: where an estimating controller's certificate ends, which ``predicted_bound`` (the
+        largest after settling) does not show.
     certificate_restarts : int
         How many times a new certificate began after the first tick (an
         estimating controller's redesigns on a certified set).
@@ -223,6 +227,7 @@ class Metrics:
     certified_share: float | None = None
     certified_share_end: float | None = None
     first_certified_at: float | None = None
+    final_bound: list | None = None
     certificate_restarts: int = 0
     certificate_void_causes: list = field(default_factory=list)
 
@@ -311,5 +316,6 @@ def _certificate(result: SimulationResult, after: np.ndarray, bound: np.ndarray 
     return {"violations_while_valid": int(np.any(np.abs(e[counted]) > bound[counted], axis=1).sum()),
             "certified_share": share(after), "certified_share_end": share(late),
             "first_certified_at": float(t[np.argmax(ok)]) if ok.any() else None,
+            "final_bound": [float(x) for x in bound[-1]] if t.size and ok[-1] else None,
             "certificate_restarts": int(restart_ticks(result)[1:].sum()),
             "certificate_void_causes": [c.to_dict() for c in void_causes(result)]}
