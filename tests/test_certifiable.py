@@ -81,7 +81,9 @@ def test_a_declaration_that_certifies_is_not_refused():
 
 
 def test_remark1_refusal_with_scaling_off():
-    unc = ModelUncertainty.links(load("puma560_dd"), 0.34, payload=1.0)
+    # links ±50%, 0-2 kg (with the one-sided β_min the Remark 1 test holds up to ±45% with 2 kg; before it, it
+    # failed at ±34% with 1 kg)
+    unc = ModelUncertainty.links(load("puma560_dd"), 0.5, payload=2.0)
     traj = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
     r = largest_certifiable(unc, traj, period=0.01, scaling="off")
     assert r.term == "remark1"
@@ -149,8 +151,11 @@ def test_precision_first_design_meets_the_requirement_or_says_which_limit_stops_
             assert d.bandwidth[j] <= float(d.limit) and check[j] > d.required[j]
             at_limit = predict_precision(unc, traj, bandwidth=np.where(np.arange(3) == j, float(d.limit),
                                                                        d.bandwidth), period=0.01)
-            assert at_limit.max_error_bound[j] >= check[j] * (1 - 1e-9)
-    # measured: joint 3 reaches 0.152 rad at the limit (0.067 before the 10-ms hold was covered, theory §3.3)
+            # the λ returned is the limit times (1 - 1e-9), strictly inside it: the certificate there can exceed
+            # the one at the limit itself by that order (seen: 1.1e-9 relative)
+            assert at_limit.max_error_bound[j] >= check[j] * (1 - 1e-7)
+    # measured: joint 3 reaches 0.0912 rad at the limit (0.152 with the symmetric β_min = 1 - Q_ii; 0.067 before
+    # the 10-ms hold was covered, theory §3.3)
     assert d.feasible.tolist() == [True, True, False]
     assert d.summary().count("IMPOSSIBLE within the limit") == 1
 

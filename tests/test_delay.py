@@ -42,7 +42,7 @@ def test_the_covered_gains_solve_their_fixed_point():
         q_d, qd_d, qdd_d = traj.evaluate(k * 1e-3)
         kd0, _, _ = desired_gain(unc, q_d, qd_d, qdd_d, k * 1e-3, np.full(3, 0.1))
         Q = closed_loop(unc, q_d, qd_d).Q
-        beta = np.sqrt((1 + np.diag(Q)) / (1 - np.diag(Q)))
+        beta = np.sqrt(1 + 2 * np.diag(Q))  # (48) with the one-sided beta_min = (1 + Q_ii)/(1 + 2Q_ii)
         np.testing.assert_allclose(tb.k_desired[k], kd0 + beta * ((np.eye(3) + Q) @ dbar), rtol=1e-9)
 
 

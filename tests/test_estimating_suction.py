@@ -90,10 +90,11 @@ def test_phi_is_continuous_across_a_redesign():
 
 
 def test_a_set_too_wide_to_certify_runs_provisionally_and_restarts_the_certificate():
-    """0-0.5 kg is refused by the fixed box (condition (45) on joint 3); the estimating controller starts on a
+    """0-0.5 kg is refused by the fixed box (ρ(P) reaches 1 on the motion: the one-sided β_min no longer fails
+    (45), the Neumann series itself does); the estimating controller starts on a
     provisional design, its ticks void, and certifies once the set has shrunk: from then on ``|e| <= B``."""
     unc = declared(0.5)
-    with pytest.raises(Exception, match="beta_min"):
+    with pytest.raises(Exception, match="spectral radius of P"):
         SuctionController(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T)
     plant, _, _ = plant_pair(picked=0.3, at=1.5)
     ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
@@ -101,7 +102,7 @@ def test_a_set_too_wide_to_certify_runs_provisionally_and_restarts_the_certifica
     res = simulate(plant, ctrl, MOTION, duration=3.0)
     S = res.signals
     g = S["guaranteed"][:, 0]
-    assert g[0] == 0 and g[-1] == 1 and "beta_min" in ctrl.first_refusal
+    assert g[0] == 0 and g[-1] == 1 and "spectral radius of P" in ctrl.first_refusal
     assert np.all(S["certificate_void"][g == 0] == 1)
     ok = S["certificate_void"][:, 0] == 0
     assert ok.mean() > 0.8

@@ -243,7 +243,7 @@ def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_p
 
 
 def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_path):
-    """Item 4: the LKC arm with a 0-0.5 kg payload is refused by condition (45) as a fixed box; the controller's
+    """Item 4: the LKC arm with a 0-0.5 kg payload is refused as a fixed box (ρ(P) reaches 1); the controller's
     own estimation table lets the search simulate on-line estimation on the scenario's plant, which certifies
     0.1 rad (measured: first certified at 0.102 s, final certificate 0.0318 rad on joint 3, 0.0720 at most after
     settling), and that option is the one written."""
@@ -251,7 +251,7 @@ def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_pa
 
     example = Path(__file__).resolve().parents[1] / "examples" / "lkc_estimating_suction.toml"
     r = search_designs(load_scenario(example), 0.1, controller="suction, estimated set", slower=[1.0])
-    assert r.impossible and r.options[0].refused and "beta_min" in r.options[0].refused
+    assert r.impossible and r.options[0].refused and "spectral radius of P" in r.options[0].refused
     e = r.estimated
     assert e.meets and e.run["violations_while_valid"] == 0 and not e.run["diverged"]
     assert 0 < e.run["first_certified_at"] < 0.5 and max(e.certificate) <= 0.1
@@ -273,25 +273,26 @@ def test_without_an_estimation_table_the_search_says_how_to_offer_it(impossible)
 
 
 def test_each_declared_part_alone_is_scaled_as_far_as_it_may_and_the_printed_value_certifies(tmp_path):
-    """The two-link arm of example-robot-data with links ±10% and a 0-0.5 kg payload: condition (45) refuses it
-    at any rate; per direction, the links alone cannot certify 0.01 rad however small, the payload alone can, up
-    to a mass the search prints in kg (measured 0.304 kg), and that mass typed back in as printed certifies while
-    5% more does not. The file has no friction: the friction margin is no declared part."""
+    """The two-link arm of example-robot-data with links ±10% and a 0-10 kg payload: ρ(P) reaches 1 (1.01), so
+    no rate helps; per direction, the links alone cannot certify 0.01 rad however small, the payload alone can, up
+    to a mass the search prints in kg, and that mass typed back in as printed certifies while 5% more does not.
+    (With 0-0.5 kg it certifies at 4 kHz since the one-sided β_min; before, condition (45) refused it.) The file
+    has no friction: the friction margin is no declared part."""
     import re
 
     sc = validate({"duration": 2.0, "robot": {"example": "asr_twodof"},
                    "trajectory": {"kind": "quintic", "start": [0.3, 0.6], "end": [0.6, 0.9], "duration": 1.5},
                    "plant": {"payload": 0.25},
                    "controllers": [{"kind": "suction", "bandwidth": 20.0, "period": 1e-3,
-                                    "uncertainty": {"kind": "links", "inertia": 0.1, "payload": 0.5}}]})
+                                    "uncertainty": {"kind": "links", "inertia": 0.1, "payload": 10.0}}]})
     r = search_designs(sc, 0.01, slower=[1.0], workers=2)
-    assert r.impossible and "beta_min" in r.options[0].refused and r.faster is None  # no rate changes (45)
+    assert r.impossible and "spectral radius of P" in r.options[0].refused and r.faster is None  # no rate helps
     assert set(r.parts) == {"links", "payload"} and r.parts["links"] is None
     p = r.parts["payload"]
     assert p.meets and p.choice.part == "payload" and SMALLEST < p.declaration < 1
     mass = float(re.search(r"payload alone \(the rest as declared\): up to [0-9.]+x, i\.e\. payload ([0-9.]+) kg",
                            r.summary()).group(1))
-    assert 0.99 * 0.5 * p.declaration <= mass <= 0.5 * p.declaration
+    assert 0.99 * 10.0 * p.declaration <= mass <= 10.0 * p.declaration
 
     def with_payload(m):
         c = {**sc["controllers"][0], "uncertainty": {**sc["controllers"][0]["uncertainty"], "payload": m}}

@@ -1,4 +1,4 @@
-"""Slotine's Fig. 5, reduced (three levels, one draw, two bandwidths): the crossing point exists."""
+"""Slotine's Fig. 5, reduced (four levels, one draw, two bandwidths): the crossing point exists."""
 
 from __future__ import annotations
 
@@ -32,7 +32,9 @@ def test_reduced_fig5_claims(fig5):
                       "alpha_shrinks_as_lambda_grows": True,
                       # computed torque compensates the geared arm's friction (the paper's full h: its error at
                       # r = 0 is 3.8 mrad, 64 without) and the rotor inertias are drawn with the links: alpha
-                      # 15.1% on the geared arm against 16.1% direct drive (31% with the rotors left exact)
+                      # 9.8% on the geared arm against 10.9% direct drive (31% with the rotors left exact; on
+                      # the levels 0/0.2/0.4 alone, 16.8 against 16.4%: too coarse to tell; the full sweep:
+                      # 12.3 against 28.4%)
                       "geared_arm_enhances_the_effect": True,
                       # the full 6-DOF design beside the 2 x 3-DOF one: 4.0 against 48.7 mrad at r = 0 (it beats
                       # computed torque's 6.3 there: its alpha is 0); the decoupling is what sets alpha
@@ -62,7 +64,7 @@ def test_reduced_fig5_claims(fig5):
     # the margins behind them (measured): computed torque 7.8x below suction at zero uncertainty (margin 2x)
     assert s["claim_details"]["computed_torque_near_perfect_at_zero"]["values"]["ratio"] < 1 / 2
     alphas = [c["crossing_point"] for k, c in s["curves"].items() if k.startswith("puma560_dd")]
-    assert alphas[1] < alphas[0]  # strictly: 0.148 < 0.161
+    assert alphas[1] < alphas[0]  # strictly: 0.096 < 0.109
     assert s["crossing_point"] is not None
     assert_reports_render(out)
     # what α means, checked on the curves themselves: suction worse below it, better at every level above it
@@ -91,10 +93,10 @@ def test_reduced_fig5_claims(fig5):
             assert w is (None if not at else all(r["bound_violations"] == 0 and r["certificate_void_from"] is None
                                                   for r in at)), (key, lv)
     for key, c in s["curves"].items():
-        assert len(c["computed-torque"]["mean_max_error"]) == 3
+        assert len(c["computed-torque"]["mean_max_error"]) == 4
         assert c["certifiable_level"] >= 0.2
     assert (out / "fig5.png").stat().st_size > 10_000 and (out / "report.md").is_file()
-    assert len(list((out / "table").glob("*.parquet"))) == 3 * 3  # 3 cases (2 lambdas + geared) x 3 levels
+    assert len(list((out / "table").glob("*.parquet"))) == 3 * 4  # 3 cases (2 lambdas + geared) x 4 levels
 
 
 def test_resume_keeps_finished_runs(fig5):

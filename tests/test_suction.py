@@ -226,12 +226,14 @@ def test_decoupled_arm_and_wrist_satisfy_the_sliding_condition():
 
 def test_remark2_scaling_restores_admissibility():
     traj = PUMA_TRAJ
-    unc = ModelUncertainty.links(load("puma560_dd"), 0.34, payload=1.0)
+    # links ±50%, 0-2 kg: the Remark 1 test fails (with the one-sided β_min it passed at ±34%, 1 kg)
+    unc = ModelUncertainty.links(load("puma560_dd"), 0.5, payload=2.0)
     with pytest.raises(UncertaintyTooLarge, match="Remark 1 test"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3, scaling="off")
-    # at lambda = 20 the 1-ms hold cannot be covered with this large a set (loop gain 2.2, theory §3.3)
+    # at lambda = 40 a 1-ms hold and a 1-ms delay cannot be covered with this large a set (loop gain 1.53,
+    # theory §3.3)
     with pytest.raises(UncertaintyTooLarge, match="or lower passes") as info:
-        SuctionController(unc, traj, bandwidth=20.0, period=1e-3, balance="static")
+        SuctionController(unc, traj, bandwidth=40.0, period=1e-3, balance="static", sampling_delay=1e-3)
     assert info.value.term == "delay"
     ctrl = SuctionController(unc, traj, bandwidth=8.0, period=1e-3, balance="static")
     assert ctrl.perron_root_max > 1 and ctrl.rho == pytest.approx(1.1 * ctrl.perron_root_max)
@@ -318,7 +320,7 @@ def exact_step_against_closed_loop(unc, traj):
         u0 = 2 * lam * ed + lam**2 * e - qdd_d
         b = closed_loop(U, q, qd, t, method="rigorous", M=model.mass_matrix(q))
         Q, dh = b.Q, b.dh
-        bmin, bmax = 1 - np.diag(Q), 1 + np.diag(Q)  # (46)
+        bmin, bmax = (1 + np.diag(Q)) / (1 + 2 * np.diag(Q)), 1 + np.diag(Q)  # one-sided (theory §3.2), (46)
         G, beta = 1 / np.sqrt(bmin * bmax), np.sqrt(bmax / bmin)  # (47), (48)
         c, zeta = 2 / (beta + 1 / beta), (beta - 1 / beta) / (beta + 1 / beta)
         Delta = Q - np.diag(np.diag(Q))  # (A1)

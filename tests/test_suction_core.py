@@ -71,20 +71,35 @@ def _random_bounds(rng, n, size):
     return Q, rng.uniform(0, 2, n)
 
 
+def _neumann_matrix(rng, n, radius):
+    """A random nonnegative ``P`` with spectral radius ``radius`` (LAPACK's), often diagonally heavy."""
+    P = rng.uniform(0, 1, (n, n)) * rng.uniform(0, 1, (n, 1)) + np.diag(rng.uniform(0, 3, n))
+    return P * (radius / max(abs(np.linalg.eigvals(P))))
+
+
+def _neumann_bounds(rng, n, size):
+    """``Q = P(I - P)⁻¹`` (the rigorous bounds' form) for a random ``P`` of spectral radius ``1.5 size`` (<= 0.9)."""
+    P = _neumann_matrix(rng, n, 1.5 * size)
+    return P @ np.linalg.inv(np.eye(n) - P), rng.uniform(0, 2, n)
+
+
 @settings(max_examples=150, deadline=None)
-@given(seed=st.integers(0, 2**31), n=st.integers(2, 7), size=st.floats(0.01, 0.6), dynamic=st.booleans())
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 7), size=st.floats(0.01, 0.6), dynamic=st.booleans(),
+       one_sided=st.booleans())
 def test_the_exact_law_makes_every_joint_outside_its_layer_slide_for_every_closed_loop_in_the_bounds(
-        seed, n, size, dynamic):
+        seed, n, size, dynamic, one_sided):
     """The sliding condition (26) against the worst closed loop the bounds allow, not against the law's formulas:
     with the law's own command ``u`` (:func:`~robosmc.design.suction_core.torque` with ``R̂ = I``, ``ĥ = 0``),
     ``ṡ = (I + E) u + u0 + d`` for every ``|E_ij| <= Q_ij`` and ``|d_i| <= dh_i``; for a joint outside its
     layer (``|s_i| >= Φ_i``) the worst ``sgn(s_i) ṡ_i``, at a vertex ``E_ii = ±Q_ii`` with the off-diagonal
     ``E_ij`` and ``d_i`` at their worst sign, is at most ``Φ̇_i - η_i`` (``Φ̇ = 0`` for the static balance,
-    (28)-(29) for the dynamic one, whose ``k̄ = k - k(X_d) + λΦ/β``). Break-check: a gain numerator without the
+    (28)-(29) for the dynamic one, whose ``k̄ = k - k(X_d) + λΦ/β``). With ``one_sided``, ``Q = P(I - P)⁻¹`` of a
+    random ``P`` (ρ up to 0.95) and the diagonal's lower end is the one-sided ``(1 + Q_ii)/(1 + 2Q_ii) - 1``
+    (the test below checks that end against true inverses). Break-check: a gain numerator without the
     coupling ``Δ_ij |u_j|`` lets it win."""
     rng = np.random.default_rng(seed)
-    Q, dh = _random_bounds(rng, n, size)
-    m = core.margins(Q)
+    Q, dh = _neumann_bounds(rng, n, size) if one_sided else _random_bounds(rng, n, size)
+    m = core.margins(Q, one_sided)
     if m.status != core.DONE:
         return  # β_min <= 0: no gains exist (tested below)
     u0, phi = rng.normal(0, 5, n), rng.uniform(0.1, 2, n)
@@ -101,7 +116,8 @@ def test_the_exact_law_makes_every_joint_outside_its_layer_slide_for_every_close
     for i in np.flatnonzero(np.abs(s) >= phi):
         sign = np.sign(s[i])
         coupling = sum(Q[i, j] * abs(u[j]) for j in range(n) if j != i)
-        worst = max(sign * ((1 + e) * u[i] + u0[i]) for e in (-Q[i, i], Q[i, i])) + coupling + dh[i]
+        lower = (1 + Q[i, i]) / (1 + 2 * Q[i, i]) - 1 if one_sided else -Q[i, i]
+        worst = max(sign * ((1 + e) * u[i] + u0[i]) for e in (lower, Q[i, i])) + coupling + dh[i]
         phi_dot = dynamic_balance_rate(phi[i], kd[i], m.beta[i], lam[i]) if dynamic else 0.0
         # the terms are O(k): rounding at 1e-9 of their size
         assert worst <= phi_dot - eta[i] + 1e-9 * (1 + abs(u[i]) + coupling + dh[i]), (i, worst, phi_dot - eta[i])
@@ -109,7 +125,7 @@ def test_the_exact_law_makes_every_joint_outside_its_layer_slide_for_every_close
 
 def test_margins_by_hand():
     # Q_ii = 0.2: β_min = 0.8, β_max = 1.2, β = sqrt(1.5), G = 1/sqrt(0.96)
-    status, bmin, beta, G, c, zeta = core.margins(np.array([[0.2, 0.1], [0.0, 0.2]]))
+    status, bmin, beta, G, c, zeta = core.margins(np.array([[0.2, 0.1], [0.0, 0.2]]), False)
     assert status == core.DONE
     np.testing.assert_allclose(bmin, 0.8)
     np.testing.assert_allclose(beta, np.sqrt(1.5))
@@ -117,7 +133,43 @@ def test_margins_by_hand():
     b = np.sqrt(1.5)
     np.testing.assert_allclose(c, 2 / (b + 1 / b))
     np.testing.assert_allclose(zeta, (b - 1 / b) / (b + 1 / b))
-    assert core.margins(np.array([[1.0, 0.0], [0.0, 0.1]]))[0] == core.BETA_MIN
+    assert core.margins(np.array([[1.0, 0.0], [0.0, 0.1]]), False)[0] == core.BETA_MIN
+    # one-sided, Q_ii = 1 (refused above): β_min = 2/3, β_max = 2, β = sqrt(3), G = sqrt(3)/2
+    status, bmin, beta, G, _, _ = core.margins(np.array([[1.0, 0.0], [0.0, 0.1]]), True)
+    assert status == core.DONE
+    np.testing.assert_allclose(bmin, [2 / 3, 1.1 / 1.2])
+    np.testing.assert_allclose(beta[0], np.sqrt(3.0))
+    np.testing.assert_allclose(G[0], np.sqrt(3.0) / 2)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 7), radius=st.floats(0.01, 0.99))
+def test_the_one_sided_margin_bounds_every_inverse_the_neumann_set_allows(seed, n, radius):
+    """For every ``|E| <= P`` with ``ρ(P) < 1``: ``(I + E)⁻¹``'s diagonal lies in
+    ``[(1 + Q_ii)/(1 + 2Q_ii), 1 + Q_ii]`` and its off-diagonal within ``Q_ij``, ``Q = P(I - P)⁻¹`` (the one-sided
+    diagonal, docs/theory.md §3.2), checked against LAPACK's inverse at the vertices ``E = ±P`` entrywise (random
+    signs, plus the all-negative and the diagonal-only vertices, where the diagonal's extremes sit) and inside.
+    The lower end is attained in one dimension (``E = P``: ``1/(1 + P)``, asserted); over 300 such draws the
+    smallest diagonal seen is within 0.002% of it on the median draw, 0.55% at the 90th percentile, 7.3% at worst
+    (so little is left between the bound and the set). Break-check: ``1 - Q_ii/2`` as the lower end fails on 228
+    of those 300 draws.
+    """
+    rng = np.random.default_rng(seed)
+    P = _neumann_matrix(rng, n, radius)
+    Q = P @ np.linalg.inv(np.eye(n) - P)
+    lower = core.lower_margin(Q, True)
+    assert np.all(lower > 0) and np.all(lower <= 1)
+    seen = np.full(n, np.inf)
+    signs = [np.ones((n, n)), np.eye(n)] + [rng.choice((-1.0, 1.0), (n, n)) for _ in range(30)]
+    for S in signs + [rng.uniform(-1, 1, (n, n)) for _ in range(10)]:
+        M = np.linalg.inv(np.eye(n) + S * P)
+        d, off = np.diag(M), np.abs(M - np.diag(np.diag(M)))
+        tol = 1e-10 * np.abs(M).max()
+        assert np.all(d >= lower - tol) and np.all(d <= 1 + np.diag(Q) + tol), (d, lower)
+        assert np.all(off <= Q - np.diag(np.diag(Q)) + tol)
+        seen = np.minimum(seen, d)
+    if n == 1:
+        assert seen[0] == pytest.approx(1 / (1 + P[0, 0]), rel=1e-12) == pytest.approx(lower[0], rel=1e-12)
 
 
 def test_rigorous_bounds_are_the_neumann_series():

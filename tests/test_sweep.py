@@ -92,7 +92,9 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     bad = tmp_path / "bad"
     bad.mkdir()
     suction = validate({**BASE, "controllers": [{"kind": "suction", "bandwidth": 10.0, "period": 0.001,
-                                                 "uncertainty": {"inertia": 0.95}}, BASE["controllers"][0]]})
+                                                 # ρ(P) = 1.59 (±95% alone certifies since the one-sided β_min)
+                                                 "uncertainty": {"inertia": 0.95, "payload": 5.0}},
+                                                BASE["controllers"][0]]})
     save_scenario(suction, bad / "base.toml")
     (bad / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
     run_sweep(bad / "sweep.toml", bad / "out", progress=False)

@@ -115,6 +115,39 @@ def test_rigorous_closed_loop_bounds_hold_for_members_of_the_set():
     np.testing.assert_allclose(paper.dh, Linv @ (0.05 * np.abs(unc.nominal.bias(q, qd))), rtol=1e-12, atol=1e-15)
 
 
+def test_the_one_sided_beta_min_holds_at_every_vertex_of_a_true_payload_box_where_46_refuses():
+    """lkc3, links ±5% and 0-0.5 kg: the 16 vertices of the box as perturbed robots (Pinocchio's mass matrix of
+    each, not the declaration's directions), at random states where ρ(P) < 1. Every ``(R⁻¹R̂)_ii`` is at least
+    the one-sided ``β_min`` (docs/theory.md §3.2), which some vertex attains to 1e-6 at every state (the bound is
+    tight), while the symmetric ``1 - Q_ii`` of (46) is <= 0 there (it refused the arm). Break-check: with
+    ``1 - Q_ii/2`` as the lower end the vertices fall below it."""
+    import itertools
+
+    from robosmc.models import Perturbation
+
+    arm = load("lkc3")
+    unc = ModelUncertainty.links(arm, 0.05, payload=0.5)
+    plants = []
+    for c in itertools.product((-1.0, 1.0), repeat=4):
+        f = 1 + 0.05 * np.array(c[:3])
+        plants.append(Perturbation.uniform(3, mass=f, inertia=f, payload=0.5 if c[3] > 0 else 0.0).apply(arm))
+    rng = np.random.default_rng(0)
+    checked = refused_by_46 = 0
+    for _ in range(20):
+        q = rng.uniform(-2, 2, 3)
+        try:
+            b = closed_loop(unc, q, np.zeros(3))
+        except UncertaintyTooLarge:
+            continue  # ρ(P) >= 1 here (3 of the 20): no bound to check
+        R_hat = unc.nominal.mass_matrix(q)
+        low = np.min([np.diag(np.linalg.solve(p.mass_matrix(q), R_hat)) for p in plants], axis=0)
+        assert np.all(low >= b.beta_min * (1 - 1e-12)), (q, low, b.beta_min)
+        assert np.min(low / b.beta_min) < 1 + 1e-6
+        refused_by_46 += bool(np.any(1 - np.diag(b.Q) <= 0))
+        checked += 1
+    assert checked >= 15 and refused_by_46 == checked, (checked, refused_by_46)  # measured 17 and 17
+
+
 def _perron_with_nominal_at(unc, q, c):
     """ρ(P) with the nominal moved to θ̂ + Σ c_d w_d φ_d inside the box: R̂ = R(θ̂) + Σ c_d w_d R_d and the box's
     half-widths about it w_d (1 + |c_d|), P = Σ w_d (1 + |c_d|) |R̂⁻¹ R_d| (theory.md §3.2, computed here)."""

@@ -11,7 +11,8 @@ order 2), ``u_i0 = -q̈_di + Σ_{p>=1} C(n-1,p) λ^(p-1)(λ x^(n-p) + p λ̇ x^(
 
 The uncertainty quantities come from a
 :class:`~robosmc.uncertainty.ModelUncertainty` at the current state:
-``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46), ``Δ_ij = Q_ij`` (A1),
+``β_i^min = (1 + Q_ii)/(1 + 2Q_ii)`` (the rigorous bounds' one-sided diagonal; ``1 - Q_ii``, (46), with the
+paper's), ``β_i^max = 1 + Q_ii`` (46), ``Δ_ij = Q_ij`` (A1),
 ``G_i = (β_i^min β_i^max)^(-1/2)`` (47), ``β_i = (β_i^max/β_i^min)^(1/2)`` (48),
 ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``, and ``dh_i >= |R⁻¹Δh|_i``.
 
@@ -636,6 +637,7 @@ class SuctionController(TrackingController):
             friction=friction, dbar=np.ascontiguousarray(tb.dbar),
             limits=np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits),
             mask=decoupling.mask, period=self.periods[0], rho=self.rho, eta=self.eta, scale=self.scaling == "auto",
+            one_sided=self.bounds == "rigorous",
             shift=balance.shift, advance=balance.advance, states=surface.states, integrate=surface.integrate,
             inertia=decoupling.inertia, coupling=decoupling.coupling)
         self._declared = self._gains.declared_set()

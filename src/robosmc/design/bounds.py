@@ -20,8 +20,9 @@ Algorithms over the data of :class:`~robosmc.uncertainty.ModelUncertainty`
     also the paper's shortcut ``ΔR⁺ ≈ r R̂⁺``, ``Δh⁺ ≈ r ĥ⁺ + d_max`` for
     "inertias known to r" (``links`` with one r; payload then ignored).
 
-``Q``'s diagonal gives ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46),
-its off-diagonal ``Δ_ij`` (A1). The arithmetic is
+``Q``'s diagonal gives ``β_i^max = 1 + Q_ii`` and ``β_i^min = 1 - Q_ii`` (46), or, from the rigorous
+``Q`` (a Neumann bound), the one-sided ``β_i^min = (1 + Q_ii)/(1 + 2Q_ii)`` > 0
+(:func:`~robosmc.design.suction_core.lower_margin`); its off-diagonal gives ``Δ_ij`` (A1). The arithmetic is
 :mod:`robosmc.design.suction_core`'s, the same the controller runs.
 """
 
@@ -55,15 +56,20 @@ class ClosedLoopBounds:
     perron_bound : float
         An upper bound of ``ρ(P)`` (:func:`~robosmc.design.suction_core.perron_bound`,
         exact when >= 1); rigorous method only, else ``nan``.
+    one_sided : bool
+        Whether ``Q`` is the rigorous Neumann bound ``P(I - P)⁻¹``, whose diagonal bounds
+        ``(R⁻¹R̂)_ii`` below by ``(1 + Q_ii)/(1 + 2Q_ii)`` (:func:`~robosmc.design.suction_core.lower_margin`).
     """
 
     Q: np.ndarray
     dh: np.ndarray
     perron_bound: float
+    one_sided: bool = False
 
     @property
     def beta_min(self) -> np.ndarray:
-        return 1.0 - np.diag(self.Q)
+        """``β_i^min``: ``(R⁻¹R̂)_ii >= β_i^min`` (46, or the one-sided bound)."""
+        return core.lower_margin(np.ascontiguousarray(self.Q), self.one_sided)
 
     @property
     def beta_max(self) -> np.ndarray:
@@ -337,7 +343,8 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
     Raises
     ------
     UncertaintyTooLarge
-        If ``ρ(P) >= 1`` (rigorous) or some ``β_i^min <= 0`` (condition (45)).
+        If ``ρ(P) >= 1`` (rigorous) or some ``β_i^min <= 0`` (condition (45); never with the rigorous
+        bounds, whose one-sided ``β_i^min`` is positive wherever ``ρ(P) < 1``).
 
     Examples
     --------
@@ -351,15 +358,15 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
         raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
     M = unc.nominal.M(q) if M is None else M
     Q, dh, rho = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
-    bmin = 1.0 - np.diag(Q)
-    if np.any(bmin <= 0):
-        raise condition_45(bmin, q=q, method=method)
-    return ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho)
+    b = ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho, one_sided=method == "rigorous")
+    if np.any(b.beta_min <= 0):
+        raise condition_45(b.beta_min, q=q, method=method)
+    return b
 
 
 def condition_45(beta_min: np.ndarray, *, q=None, method: str | None = None) -> UncertaintyTooLarge:
-    """The refusal where some ``β_i^min = 1 - Q_ii <= 0`` (46): condition (45), ``L_iᵀR̂_i > 0``, cannot be
-    guaranteed; it names the binding joint, and the state and bounds when given.
+    """The refusal where some ``β_i^min = 1 - Q_ii <= 0`` (46, the paper's bounds): condition (45),
+    ``L_iᵀR̂_i > 0``, cannot be guaranteed; it names the binding joint, and the state and bounds when given.
 
     Parameters
     ----------

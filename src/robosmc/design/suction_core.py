@@ -194,22 +194,40 @@ def first_order_bounds(Linv, dR, dh_plus):
 
 # ----- margins and gains (S85 (46)-(48), (A1)-(A5)) -----------------------------------------
 @njit(cache=True)
-def margins(Q):
-    """:class:`Margins` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
+def lower_margin(Q, one_sided):
+    """``β_i^min`` per joint from ``|R⁻¹R̂ - I| <= Q``: ``1 - Q_ii`` (46), or, when ``Q = P(I - P)⁻¹`` is the
+    Neumann bound of ``E = R̂⁻¹(R - R̂)`` (``one_sided``, the rigorous bounds), ``(1 + Q_ii)/(1 + 2Q_ii)``.
 
-    ``β_i^min = 1 - Q_ii``, ``β_i^max = 1 + Q_ii`` (46), ``G_i = (β_min β_max)^(-1/2)`` (47),
-    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``
-    (:func:`~robosmc.design.balance.margin_constants`).
+    The one-sided bound (docs/theory.md §3.2, "One-sided diagonal"): by the Schur complement,
+    ``[(I + E)⁻¹]_ii = 1/(1 + E_ii - e_iᵀ(I + E')⁻¹f_i)``, whose denominator lies within ``1 ± s_i``,
+    ``s_i = P_ii + p_iᵀ(I - P')⁻¹p^i = 1 - 1/(1 + Q_ii)`` < 1; so ``(R⁻¹R̂)_ii >= 1/(1 + s_i)`` > 0, and
+    condition (45) holds wherever ``ρ(P) < 1``. The upper side, ``1/(1 - s_i) = 1 + Q_ii``, is (46)'s.
     """
     n = Q.shape[0]
     bmin = np.empty(n)
     for i in range(n):
-        bmin[i] = 1.0 - Q[i, i]
+        bmin[i] = (1.0 + Q[i, i]) / (1.0 + 2.0 * Q[i, i]) if one_sided else 1.0 - Q[i, i]
+    return bmin
+
+
+@njit(cache=True)
+def margins(Q, one_sided):
+    """:class:`Margins` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
+
+    ``β_i^min`` by :func:`lower_margin` (``1 - Q_ii`` (46), or the one-sided bound of the rigorous ``Q``),
+    ``β_i^max = 1 + Q_ii`` (46), ``G_i = (β_min β_max)^(-1/2)`` (47),
+    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``
+    (:func:`~robosmc.design.balance.margin_constants`).
+    """
+    n = Q.shape[0]
+    bmin = lower_margin(Q, one_sided)
     for i in range(n):
         if bmin[i] <= 0.0:
             z = np.zeros(n)
             return Margins(BETA_MIN, bmin, z, z, z, z)
-    bmax = 2.0 - bmin
+    bmax = np.empty(n)
+    for i in range(n):
+        bmax[i] = 1.0 + Q[i, i]
     beta = np.sqrt(bmax / bmin)
     G = 1.0 / np.sqrt(bmin * bmax)
     c, zeta = margin_constants(beta)
@@ -304,7 +322,7 @@ def exact_law(M_used, h, Q, dh, u0, s, phi, k_desired, lam, design):
     balance's ``k̄ - k``).
     """
     n = Q.shape[0]
-    m = margins(Q)
+    m = margins(Q, design.one_sided)
     if m.status != DONE:
         z = np.zeros(n)
         return Law(m.status, z, z, z, m.beta, m.G, m.beta_min, np.nan)

@@ -56,6 +56,7 @@ DESIGN = Structure("SuctionDesignState", (
     ("mask", F2),  # 1 inside a decoupled design's blocks, 0 outside
     ("period", types.float64), ("rho", types.float64),  # T; Remark 2's ρ
     ("eta", F1), ("scale", types.boolean),  # η; whether Remark 2 may scale (A5) at one state
+    ("one_sided", types.boolean),  # whether Q is the rigorous Neumann bound (suction_core.lower_margin)
     ("shift", SHIFT), ("advance", ADVANCE),  # the balance: k̄ - k, Φ one tick on
     ("states", STATES), ("integrate", INTEGRATE),  # the surface: x̃, ∫e one tick on
     ("inertia", INERTIA), ("coupling", COUPLING),  # the decoupling: M_used, the known part of ΔR

@@ -69,7 +69,9 @@ Q1 = [1.0, 0.0, -0.3, np.pi / 2, -0.8, np.pi / 2]
 MOVE, REST, PERIOD, DELAY = 0.5, 0.3, 1e-3, 2
 FLOOR = 0.05
 FULL = dict(levels=(0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6), draws=4, lambdas=(20.0, 40.0, 80.0))
-REDUCED = dict(levels=(0.0, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0), sensitivity=None)
+#: the flagship's sweep: four levels, one draw, two bandwidths (0.1 resolves alpha, which lies at 10-17% here: on
+#: 0/0.2/0.4 alone its interpolation could not tell the geared arm's from the direct-drive one's)
+REDUCED = dict(levels=(0.0, 0.1, 0.2, 0.4), draws=1, lambdas=(20.0, 40.0), sensitivity=None)
 #: the sensitivity of alpha (puma560_dd, lambda = 20, one draw): the delay (samples) and the motion's duration (s)
 #: varied one at a time from the main case (2 samples, 0.5 s), both designs; lambda is the main sweep's axis
 SENSITIVITY = {"delay_samples": (0, 2, 5), "move": (0.25, 1.0)}  # delay 2: the main case, on these levels
