@@ -124,9 +124,10 @@ def test_a_compensated_friction_adds_its_change_to_the_bound():
 
 
 def test_the_row_sum_shortcut_gives_the_eigenvalues_answer():
-    """:func:`loop_gain_below` skips the eigenvalues where the row sums (an upper bound of a non-negative matrix's
-    spectral radius) are below the threshold: its answer is the exact one's, on random non-negative tables whose
-    loop gains straddle the threshold, and on the tables of a real design."""
+    """:func:`loop_gain_below` skips the eigenvalues where the Collatz-Wielandt bounds (the row sums, then a few
+    power iterations) settle the answer: it is the exact one's, on random non-negative tables whose loop gains
+    straddle the threshold, on reducible ones with the threshold 1e-4 from the largest radius, and on the tables
+    of a real design."""
     from robosmc.design.delay import delay_matrix, loop_gain, loop_gain_below
 
     rng = np.random.default_rng(4)
@@ -135,6 +136,14 @@ def test_the_row_sum_shortcut_gives_the_eigenvalues_answer():
         rho = rng.uniform(0.05, 0.6)
         below = rng.uniform(0.3, 1.0)
         assert loop_gain_below(S, B, rho, below) == bool(loop_gain(S, B, rho).max() < below)
+    for _ in range(200):  # reducible tables (zero entries, zero rows), the threshold 1e-4 from a tick's radius
+        n = int(rng.integers(1, 8))
+        S = rng.uniform(0, 1, (40, n, n)) * (rng.uniform(size=(40, n, n)) < 0.4)
+        B = rng.uniform(0, 1, (40, n, n)) * (rng.uniform(size=(40, n, n)) < 0.6)
+        radius = loop_gain(S, B, 1.0)
+        for below in (radius.max() * (1 + 1e-4), radius.max() * (1 - 1e-4), np.median(radius) + 1e-9):
+            if below > 0:
+                assert loop_gain_below(S, B, 1.0, below) == bool(radius.max() < below)
     ctrl = SuctionController(ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05), lkc_trajectory(),
                              bandwidth=20.0, period=1e-3, sampling_delay=2e-3)
     tb = ctrl.table

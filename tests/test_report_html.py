@@ -53,6 +53,19 @@ def test_decimation_keeps_every_bucket_extreme(n, max_points, seed):
         drawn = ys[(ts >= t[a]) & (ts <= t[b - 1])]
         assert drawn.max(initial=-np.inf) == y[a:b].max() and drawn.min(initial=np.inf) == y[a:b].min()
 
+def test_decimation_keeps_a_diverged_stretch_as_a_gap():
+    """NaN after a divergence: each all-NaN bucket gives one NaN sample (a gap in the line), and a bucket mixing
+    numbers and NaN keeps its numbers' extremes (break-check: a NaN-blind min/max returns NaN there)."""
+    t = np.arange(1000) * 1e-3
+    y = np.sin(40 * t)
+    y[503:] = np.nan
+    ts, ys = decimate(t, y, 100)  # 50 buckets of 20 samples: bucket 25 (500-519) mixes, 26-49 are NaN
+    gaps = ts[np.isnan(ys)]
+    np.testing.assert_array_equal(gaps, t[520::20])
+    mixed = ys[(ts >= t[500]) & (ts <= t[519]) & ~np.isnan(ys)]
+    assert mixed.max() == np.nanmax(y[500:520]) and mixed.min() == np.nanmin(y[500:520])
+
+
 
 def test_decimation_keeps_chattering_visible():
     t = np.arange(20000) * 1e-4

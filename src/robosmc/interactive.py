@@ -63,16 +63,26 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tupl
         return t, y
     buckets = max(max_points // 2, 1)
     edges = np.linspace(0, t.size, buckets + 1).astype(int)
-    keep = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        seg = y[a:b]
-        if not np.isfinite(seg).any():
-            keep.append(a)
-            continue
-        lo, hi = a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))
-        keep += sorted({lo, hi})
-    idx = np.asarray(keep)
+    starts = edges[:-1][np.diff(edges) > 0]
+    bucket = np.repeat(np.arange(starts.size), np.diff(np.append(starts, t.size)))
+    valid = ~np.isnan(y)
+    lo = _first_in_bucket(valid & (y == np.fmin.reduceat(np.where(valid, y, np.inf), starts)[bucket]), bucket,
+                          starts)
+    hi = _first_in_bucket(valid & (y == np.fmax.reduceat(np.where(valid, y, -np.inf), starts)[bucket]), bucket,
+                          starts)
+    gap = ~np.logical_or.reduceat(np.isfinite(y), starts)  # no finite sample: the bucket's first one only
+    lo[gap] = hi[gap] = starts[gap]
+    idx = np.unique(np.concatenate([lo, hi]))
     return t[idx], y[idx]
+
+
+def _first_in_bucket(mask: np.ndarray, bucket: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per bucket, the first sample where ``mask`` holds (the bucket's first sample where it never does)."""
+    where = np.flatnonzero(mask)
+    b, first = np.unique(bucket[where], return_index=True)
+    out = starts.copy()
+    out[b] = where[first]
+    return out
 
 
 def _display(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:

@@ -62,6 +62,8 @@ from ..uncertainty import UncertaintyTooLarge
 KAPPA = 2.0  # the layer's feedback changes at most about 2λ per second of its value (module docstring)
 #: the loop gain an advised λ is chosen for (:func:`passing_scale`): below 1, with room for the layers' fixed point
 ADVISED_LOOP_GAIN = 0.8
+POWER_STEPS = 6  # power iterations tightening the Collatz-Wielandt bounds of :func:`loop_gain_below`
+TINY = 1e-100  # the floor that keeps a power iterate positive (a zero row of M gives a zero component)
 
 
 def delay_window(period: float, delay: float) -> int:
@@ -128,13 +130,30 @@ def loop_gain(S: np.ndarray, B: np.ndarray, rho: float) -> np.ndarray:
 def loop_gain_below(S: np.ndarray, B: np.ndarray, rho: float, below: float = 1.0) -> bool:
     """Whether every tick's :func:`loop_gain` is below ``below``, the eigenvalues computed only where needed.
 
-    ``ρSB`` is non-negative, so its spectral radius is at most its largest row sum: a tick whose row sums are
-    all below ``below`` passes without its eigenvalues (the same answer as :func:`loop_gain`, cheaper: most
-    ticks of a design that passes need no eigenvalue at all).
+    ``M = ρSB`` is non-negative, so for any positive ``x`` its spectral radius lies between the smallest and
+    the largest of ``(Mx)_i / x_i`` (Collatz-Wielandt; ``x`` = 1 gives the row sums). A tick passes without
+    its eigenvalues when the largest ratio is below ``below`` and fails the test when the smallest is not; a
+    few power iterations from ``x`` = 1 bring both ends together, and only the ticks still between them get
+    :func:`numpy.linalg.eigvals` (the same answer as :func:`loop_gain`, cheaper: a design's bisection on
+    ``c`` in :func:`passing_scale` needed the eigenvalues of up to every tick of a 16,000-tick table). It is
+    :func:`robosmc.design.linalg.perron_bound`'s test (one matrix, threshold 1, upper bound only) over a whole
+    table at once, with any threshold and the lower bound to fail early.
     """
     M = rho * S @ B
-    doubtful = M.sum(axis=2).max(axis=1) >= below
-    return not doubtful.any() or bool(np.max(np.abs(np.linalg.eigvals(M[doubtful]))) < below)
+    M = M[M.sum(axis=2).max(axis=1) >= below]  # the row sums: most ticks of a design that passes end here
+    x = np.ones(M.shape[:2])
+    for _ in range(POWER_STEPS):
+        if not M.shape[0]:
+            return True
+        y = np.einsum("kij,kj->ki", M, x)
+        top = y.max(axis=1, keepdims=True)
+        x = np.maximum(y / np.where(top > 0, top, 1.0), TINY)  # positive: the bounds need x > 0
+        ratio = np.einsum("kij,kj->ki", M, x) / x
+        if np.any(ratio.min(axis=1) >= below):
+            return False
+        still = ratio.max(axis=1) >= below
+        M, x = M[still], x[still]
+    return not M.shape[0] or bool(np.max(np.abs(np.linalg.eigvals(M))) < below)
 
 
 def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float, friction=None,

@@ -330,8 +330,10 @@ class _Tube:
             sv = sv * self.gamma / ns
         return t, age, x[:n], x[n:], sv
 
-    def evaluate(self, z, k: int):
-        """``(‖n‖, ‖δD‖)`` at search vector ``z`` for plant ``k`` (counted)."""
+    def evaluate(self, z, k: int, only: int | None = None):
+        """``(‖n‖, ‖δD‖)`` at search vector ``z`` for plant ``k`` (counted); ``only`` = 0 or 1: that one alone
+        (the other is ``nan``: a polish maximises one of them, and ‖δD‖'s SVD or ``n``'s dynamics are then
+        not needed)."""
         self.count += 1
         c, n = self.c, self.c.n
         t, age, e, ed, sv = self.unpack(z)
@@ -339,11 +341,16 @@ class _Tube:
         qb, qbd, qbdd = c.trajectory.evaluate(max(t - age, 0.0))
         q, qd = q_d + e, qd_d + ed
         plant = self.candidates[k]
-        D, h = plant.M(q), plant.h(q, qd)
-        Dh, hh = c.model.M(qb), c.model.h(qb, qbd)
-        dD = np.linalg.solve(D, Dh) - np.eye(n)
-        nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(D, hh - h)
-        return float(np.linalg.norm(nvec)), float(np.linalg.norm(dD, 2))
+        D = plant.M(q)
+        dD = np.linalg.solve(D, c.model.M(qb)) - np.eye(n)
+        size, gap = np.nan, np.nan
+        if only != 1:
+            nvec = dD @ (qbdd - c.Kv @ ed - c.Kp @ e - c.ks * sv) + (qbdd - qdd_d) + np.linalg.solve(
+                D, c.model.h(qb, qbd) - plant.h(q, qd))
+            size = float(np.linalg.norm(nvec))
+        if only != 0:
+            gap = float(np.linalg.norm(dD, 2))
+        return size, gap
 
     def draw(self, rng: np.random.Generator) -> np.ndarray:
         """A uniform point: time, feedforward age, ``[e; ė]`` in the ball, ``s`` in the γ ball."""
@@ -362,7 +369,7 @@ def _maximise(tube: _Tube, vals, zs, ks, idx: int, polish: int):
     order = np.argsort([-v[idx] for v in vals])
     best, best_z, best_k = vals[order[0]][idx], zs[order[0]], ks[order[0]]
     for i in order[:polish]:
-        r = minimize(lambda z, k=ks[i]: -tube.evaluate(z, k)[idx], zs[i], method="Nelder-Mead",
+        r = minimize(lambda z, k=ks[i]: -tube.evaluate(z, k, idx)[idx], zs[i], method="Nelder-Mead",
                      options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-9})
         if -float(r.fun) > best:
             best, best_z, best_k = -float(r.fun), r.x, ks[i]
