@@ -158,6 +158,13 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     >>> bool(k_desired[0] > 0.05 * 1.0 and rho < 1)
     True
     """
+    k_desired, g, remark1 = _desired_parts(uncertainty, q_d, qd_d, qdd_d, t, eta, method, structure)
+    return k_desired, g, perron_root(remark1)
+
+
+def _desired_parts(uncertainty, q_d, qd_d, qdd_d, t, eta, method, structure):
+    """:func:`desired_gain` with Remark 1's matrix ``β_i Δ_ij G_j`` in place of its Perron root (a table takes
+    all its roots in one call)."""
     model = uncertainty.nominal
     q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q_d, qd_d, qdd_d))
     M = model.M(q_d)
@@ -169,7 +176,7 @@ def desired_gain(uncertainty: ModelUncertainty, q_d, qd_d, qdd_d, t: float, eta:
     eta = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, dtype=float), (n,)))
     m = core.Margins(core.DONE, g.beta_min, g.beta, g.G, g.c, g.zeta)
     k_desired = core.gain_numerator(g.Q, g.dh, m, -qdd_d, zero, zero, eta, 1.0)
-    return k_desired, g, perron_root(core.gain_matrix(g.Q, g.beta, g.G, np.ones(n)))
+    return k_desired, g, core.gain_matrix(g.Q, g.beta, g.G, np.ones(n))
 
 
 def _check_prediction(n: int, bandwidth, period, surface: str, balance: str):
@@ -194,10 +201,10 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
     rows.update(rho=np.empty(t.size), sens=np.empty((t.size, n, n)), inverse=np.empty((t.size, n, n)),
                 qdd_d=np.empty((t.size, n)))
     friction = unc.friction if unc.friction.active else None
+    remark1 = np.empty((t.size, n, n))
     for k in range(t.size):
         q_d, qd_d, qdd_d = trajectory.evaluate(t[k])
-        rows["k_desired"][k], g, rows["rho"][k] = desired_gain(unc, q_d, qd_d, qdd_d, t[k], eta, method=bounds,
-                                                        structure=structure)
+        rows["k_desired"][k], g, remark1[k] = _desired_parts(unc, q_d, qd_d, qdd_d, t[k], eta, bounds, structure)
         for key in ("G", "beta", "c", "zeta", "beta_min"):
             rows[key][k] = getattr(g, key)
         rows["qdd_d"][k] = qdd_d
@@ -205,6 +212,7 @@ def desired_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, e
         h = unc.nominal.h(q_d, qd_d) + (0.0 if friction is None else friction.torque(qd_d))
         rows["sens"][k], rows["inverse"][k], rows["tau_d"][k] = delay_terms(
             q_d, qd_d, qdd_d, g, bounds, M if structure is None else block_diagonal(M, structure), h)
+    rows["rho"][:] = np.abs(np.linalg.eigvals(remark1)).max(axis=1) if t.size else 0.0  # perron_root, per row
     return rows
 
 
