@@ -193,6 +193,20 @@ def layer_advance(lf, phi):
     return out
 
 
+@njit(cache=True)
+def layer_along(lf, Phi):
+    """:func:`layer_advance` at every row of ``Phi`` (ticks, channels) in turn: the bounds on ``|e|`` and ``|ė|``
+    per tick (the last two orders), without a Python call per tick (a design's table has up to 32,000)."""
+    ticks, channels = Phi.shape
+    e, ed = np.empty((ticks, channels)), np.empty((ticks, channels))
+    for k in range(ticks):
+        b = layer_advance(lf, np.ascontiguousarray(Phi[k]))
+        m = b.shape[1]
+        for j in range(channels):
+            e[k, j], ed[k, j] = b[j, m - 2], b[j, m - 1]
+    return e, ed
+
+
 class BoundaryLayerBound:
     """A precision bound that follows a time-varying Φ(t) rigorously, for one or many channels.
 

@@ -21,7 +21,7 @@ from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from . import suction_core as core
 from .balance import balance_named
 from .bandwidth import bandwidth_limit
-from .certificate import BoundaryLayerBound
+from .certificate import BoundaryLayerBound, layer_along
 from .bounds import block_diagonal, closed_loop, condition_45
 from .delay import cover_delay, delay_terms, delay_window, feedforward_change, jump_change, jump_torque
 from .surface import surface_named
@@ -257,14 +257,9 @@ def covered_gains(rows: dict, rho: float, lam: np.ndarray, period: float, delay:
 
 def _certificate_along(Phi: np.ndarray, lam: np.ndarray, T: float, order: int):
     """The certificate on ``|e|`` and ``|ė|`` per sample (:class:`BoundaryLayerBound`)."""
-    N, n = Phi.shape
-    eb, vb = np.empty((N, n)), np.empty((N, n))
-    f = BoundaryLayerBound(order, T, channels=n)
-    f.reset(Phi[0], lam)
-    for k in range(N):
-        b = f.advance(Phi[k], lam, same_bandwidth=k > 0)  # bound, then one sample on (λ fixed after the first)
-        eb[k], vb[k] = b[:, -2], b[:, -1]
-    return eb, vb
+    f = BoundaryLayerBound(order, T, channels=Phi.shape[1])
+    f.reset(Phi[0], lam)  # discretised for λ, which stays: then each tick's bound, and one sample on
+    return layer_along(f.state, np.ascontiguousarray(Phi, dtype=float))
 
 
 @dataclass(frozen=True)
