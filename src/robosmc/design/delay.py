@@ -140,20 +140,19 @@ def loop_gain_below(S: np.ndarray, B: np.ndarray, rho: float, below: float = 1.0
     table at once, with any threshold and the lower bound to fail early.
     """
     M = rho * S @ B
-    M = M[M.sum(axis=2).max(axis=1) >= below]  # the row sums: most ticks of a design that passes end here
-    x = np.ones(M.shape[:2])
+    x = np.ones(M.shape[:2])  # the first ratios are the row sums: most ticks of a design that passes end there
     for _ in range(POWER_STEPS):
-        if not M.shape[0]:
-            return True
         y = np.einsum("kij,kj->ki", M, x)
-        top = y.max(axis=1, keepdims=True)
-        x = np.maximum(y / np.where(top > 0, top, 1.0), TINY)  # positive: the bounds need x > 0
-        ratio = np.einsum("kij,kj->ki", M, x) / x
+        ratio = y / x
         if np.any(ratio.min(axis=1) >= below):
             return False
         still = ratio.max(axis=1) >= below
-        M, x = M[still], x[still]
-    return not M.shape[0] or bool(np.max(np.abs(np.linalg.eigvals(M))) < below)
+        M, y = M[still], y[still]
+        if not M.shape[0]:
+            return True
+        top = y.max(axis=1, keepdims=True)
+        x = np.maximum(y / np.where(top > 0, top, 1.0), TINY)  # the next iterate, positive: the bounds need x > 0
+    return bool(np.max(np.abs(np.linalg.eigvals(M))) < below)
 
 
 def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho: float, friction=None,
