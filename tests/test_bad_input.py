@@ -297,25 +297,56 @@ def test_an_axis_through_a_value_and_a_bad_point_are_refused_before_the_first_ru
         run_sweep(p, tmp_path / "out", progress=False)
 
 
-def test_resume_refuses_another_sweep_and_says_what_differs(tmp_path):
+def test_resume_extends_an_axis_or_the_draws_and_refuses_another_sweep_saying_what_differs(tmp_path, capsys):
+    """Issue 28 item 6: an axis given more values (or more draws) resumes, running only the new points and keeping
+    every finished file; fewer values are said; another base or other axes are refused, naming what differs."""
+    from robosmc.experiments.sweep import read_table
+
     p = _sweep_files(tmp_path, 'base = "base.toml"\n[axes]\n"plant.payload" = [0.0, 0.1]\n')
     out = tmp_path / "out"
     run_sweep(p, out, progress=False)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs_done"] == summary["runs_expected"] == 2
+    first = {f.name: f.stat().st_mtime_ns for f in (out / "table").glob("*.parquet")}
+    assert sorted(first) == ["payload=0-d000.parquet", "payload=0.1-d000.parquet"]
     run_sweep(p, out, progress=False, resume=True)  # the same sweep resumes (nothing left to run)
-    for body, what in [('"plant.payload" = [0.0, 0.2]', "axes"), ('"plant.payload" = [0.0, 0.05, 0.1]', "axes"),
-                       ('"plant.viscous_friction" = [0.0, 0.1]', "axes")]:
+    p.write_text('base = "base.toml"\ndraws = 2\n[axes]\n"plant.payload" = [0.0, 0.05, 0.1]\n')
+    with pytest.raises(ScenarioError, match="use resume"):
+        run_sweep(p, out, progress=False)
+    run_sweep(p, out, progress=False, resume=True)
+    files = {f.name: f.stat().st_mtime_ns for f in (out / "table").glob("*.parquet")}
+    assert len(files) == 6 and all(files[k] == t for k, t in first.items())  # only the 4 new runs ran
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs_done"] == summary["runs_expected"] == 6
+    assert [r["params"]["point"]["plant.payload"] for r in summary["runs"][::2]] == [0.0, 0.0, 0.05, 0.05, 0.1, 0.1]
+    table = read_table(out).to_pylist()
+    assert sorted({r["plant.payload"] for r in table}) == [0.0, 0.05, 0.1] and {r["draw"] for r in table} == {0, 1}
+    capsys.readouterr()
+    p.write_text('base = "base.toml"\n[axes]\n"plant.payload" = [0.05]\n')
+    run_sweep(p, out, progress=False, resume=True)
+    assert "also holds 5 runs of points this sweep file no longer names" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs_done"] == summary["runs_expected"] == 1 and len(list((out / "table").iterdir())) == 6
+    for body in ('"plant.viscous_friction" = [0.0, 0.1]', '"plant.payload" = [0.0]\n"settle_time" = [0.0]'):
         p.write_text(f'base = "base.toml"\n[axes]\n{body}\n')
-        with pytest.raises(ScenarioError, match=rf"holds another sweep \({what} differ"):
+        with pytest.raises(ScenarioError, match=r"holds another sweep \(axis_names differ.*its axes may take more "
+                                                r"values"):
             run_sweep(p, out, progress=False, resume=True)
-    p.write_text('base = "base.toml"\ndraws = 2\n[axes]\n"plant.payload" = [0.0, 0.1]\n')
-    with pytest.raises(ScenarioError, match=r"holds another sweep \(draws differ"):
+    p.write_text('base = "base.toml"\nseed = 3\n[axes]\n"plant.payload" = [0.0, 0.1]\n')
+    with pytest.raises(ScenarioError, match=r"holds another sweep \(seed differ"):
         run_sweep(p, out, progress=False, resume=True)
     save_scenario(validate(with_({"duration": 0.1})), tmp_path / "base.toml")
     p.write_text('base = "base.toml"\n[axes]\n"plant.payload" = [0.0, 0.1]\n')
     with pytest.raises(ScenarioError, match=r"holds another sweep \(base differ"):
         run_sweep(p, out, progress=False, resume=True)
+
+
+def test_an_axis_the_draws_overwrite_is_refused(tmp_path):
+    """The sweep sets every run's seed (and its plant draw's) to seed + draw: such an axis would do nothing."""
+    for key in ("seed", "plant.random.seed"):
+        p = _sweep_files(tmp_path, f'base = "base.toml"\n[axes]\n"{key}" = [1, 2]\n')
+        with pytest.raises(ScenarioError, match=rf"axes\.{key}: every run's {key} is the sweep's seed \+ the draw"):
+            run_sweep(p, tmp_path / "out", progress=False)
 
 
 def test_a_second_writer_is_refused_while_the_lock_is_held(tmp_path):

@@ -12,7 +12,7 @@ from robosmc.design import Refusal
 from robosmc.errors import InvalidParameter
 from robosmc.experiments.designs import DesignCache, fingerprint
 from robosmc.experiments.scenario import save_scenario, validate
-from robosmc.experiments.sweep import expand, load_sweep, read_table, run_one, run_sweep
+from robosmc.experiments.sweep import SCHEMA, expand, load_sweep, read_table, run_one, run_sweep
 from robosmc.models import load
 from robosmc.simulation import Plant, simulate
 from robosmc.trajectories import Quintic
@@ -92,9 +92,12 @@ def test_a_sweep_computes_each_design_once_and_gives_the_rows_of_unshared_runs(t
     out = tmp_path / "out"
     run_sweep(sweep, out, workers=1, progress=False)
     assert len(list((out / "designs").glob("*.npz"))) == 1  # 6 plants, one declaration: one design
-    shared = sorted(read_table(out).to_pylist(), key=lambda r: (r["run_id"], r["controller"]))
+    # the table's own columns (it adds the axis, plant.random.inertia, which run_one's rows leave to the writer)
+    shared = sorted(({k: r[k] for k in SCHEMA.names} for r in read_table(out).to_pylist()),
+                    key=lambda r: (r["run_id"], r["controller"]))
     specs = expand(load_sweep(sweep))
-    alone = sorted((r for s in specs for r in run_one(s)[1]), key=lambda r: (r["run_id"], r["controller"]))
+    alone = sorted(({k: r.get(k) for k in SCHEMA.names} for s in specs for r in run_one(s)[1]),
+                   key=lambda r: (r["run_id"], r["controller"]))
     assert len(shared) == 12 and shared == alone  # bitwise the same rows as each plant designing for itself
     # the cache was used: a new cache on the folder finds the design for every spec
     cache = DesignCache(out / "designs")

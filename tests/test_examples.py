@@ -68,3 +68,25 @@ def test_the_readme_example_runs(capsys):
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert out.startswith("[") and out.count(",") == 2  # max |e| of the three joints
+
+
+def test_the_readme_sweep_analysis_runs_on_a_sweep_folder(tmp_path, monkeypatch, capsys):
+    """The README's pandas snippet, as pasted, on a small sweep over plant.payload written to out/sweep."""
+    from robosmc.experiments.scenario import save_scenario, validate
+    from robosmc.experiments.sweep import run_sweep
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    (code,) = [b.split("```", 1)[0] for b in readme.split("```python\n")[1:] if "read_frame" in b.split("```")[0]]
+    save_scenario(validate({"duration": 0.1, "robot": {"model": "planar2"},
+                            "trajectory": {"kind": "quintic", "start": [0.0, 0.5], "end": [0.3, 0.2],
+                                           "duration": 0.1},
+                            "controllers": [{"kind": "pd", "bandwidth": 10.0, "period": 0.001},
+                                            {"kind": "computed-torque", "bandwidth": 10.0, "period": 0.001}]}),
+                  tmp_path / "base.toml")
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"plant.payload" = [0.0, 0.5]\n')
+    monkeypatch.chdir(tmp_path)
+    run_sweep("sweep.toml", "out/sweep", progress=False, report=False)
+    capsys.readouterr()
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "plant.payload" in out and "computed-torque 2" in out and "pd 1" in out and out.count("0.5 ") == 2, out

@@ -188,6 +188,75 @@ def test_published_schema_accepts_every_example_and_rejects_what_the_loader_reje
         assert list(v.iter_errors(with_(change))), change
 
 
+def _keys(node, path=""):
+    """Every ``(path, property schema)`` of a JSON Schema, through arrays, alternatives and kind branches."""
+    if not isinstance(node, dict):
+        return
+    for k, v in node.get("properties", {}).items():
+        yield f"{path}.{k}", v
+        yield from _keys(v, f"{path}.{k}")
+    for alt in ("anyOf", "oneOf", "allOf"):
+        for x in node.get(alt, []):
+            yield from _keys(x, path)
+    for sub in ("then", "items"):
+        if sub in node:
+            yield from _keys(node[sub], path + ("[]" if sub == "items" else ""))
+
+
+def _takes_numbers(v) -> bool:
+    """A property whose value is, or holds, a number."""
+    if v.get("type") in ("number", "integer"):
+        return True
+    return any(_takes_numbers(x) for x in v.get("anyOf", [])) or ("items" in v and _takes_numbers(v["items"]))
+
+
+def test_every_key_is_described_and_every_number_has_its_unit():
+    """Issue 28 item 7: an editor shows each key's meaning, and a number's unit in brackets ([1]: a ratio)."""
+    import re
+
+    from robosmc.experiments.scenario import json_schema
+    from robosmc.experiments.sweep import json_schema as sweep_schema
+
+    for schema in (json_schema(), sweep_schema()):
+        keys = list(_keys(schema))
+        assert len(keys) >= (150 if schema["title"] == "robosmc scenario" else 5)
+        assert [p for p, v in keys if not v.get("description")] == []
+        numbers = [(p, v["description"]) for p, v in keys if _takes_numbers(v)]
+        assert len(numbers) >= (80 if schema["title"] == "robosmc scenario" else 2)
+        assert [(p, d) for p, d in numbers if not re.search(r"\[[^\[\]]+\]$", d)] == []
+    units = {p: d for p, d in numbers}
+    assert units[".draws"].endswith("[count]")
+    described = dict(_keys(json_schema()))
+    assert described[".plant.viscous_friction"]["description"].endswith("[N·m·s/rad]")
+    assert described[".controllers[].bandwidth"]["description"].endswith("[rad/s]")
+
+
+def test_a_typo_inside_a_controller_is_reported_as_that_key_by_the_schema():
+    """The schema is discriminated by ``kind``: an editor names the wrong key of that kind's table, not a
+    mismatch with every kind (before: "'uncertainty' was unexpected / 'pd' was expected")."""
+    import jsonschema
+
+    v = _schema_validator()
+    sc = tomllib.loads((EXAMPLES / "lkc_computed_torque_vs_suction.toml").read_text())
+    i = [c["kind"] for c in sc["controllers"]].index("suction")
+    for where, key in (([], "uncertainity"), (["uncertainty"], "inertiaa")):
+        bad = copy.deepcopy(sc)
+        node = bad["controllers"][i]
+        for k in where:
+            node = node[k]
+        node[key] = 0.1
+        errors = list(v.iter_errors(bad))
+        assert len(errors) == 1, [e.message for e in errors]
+        best = jsonschema.exceptions.best_match(errors)
+        assert list(best.absolute_path) == ["controllers", i, *where] and repr(key) in best.message, best.message
+        with pytest.raises(ScenarioError, match=key):  # the loader says the same
+            validate(bad)
+    bad = copy.deepcopy(sc)
+    bad["controllers"][i]["kind"] = "sucton"
+    best = jsonschema.exceptions.best_match(v.iter_errors(bad))
+    assert list(best.absolute_path) == ["controllers", i, "kind"] and "'suction'" in best.message
+
+
 def test_controller_defaults_are_the_constructors_own():
     """No default restated: every controller key that is a constructor argument defaults to the signature's value."""
     import inspect

@@ -47,7 +47,8 @@ def rows(out):
 def test_expansion_is_deterministic_and_seeds_follow_draws(tmp_path):
     sw = load_sweep(make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 10.0, 20.0]'))
     specs = expand(sw)
-    assert [s["run_id"][:10] for s in specs] == [f"p{p:04d}-d{d:03d}" for p in range(3) for d in range(2)]
+    # readable ids, the axis' label and value and the draw (issue 28 item 6)
+    assert [s["run_id"] for s in specs] == [f"bandwidth={b}-d00{d}" for b in (5, 10, 20) for d in range(2)]
     assert len({s["run_id"] for s in specs}) == 6 and [s["run_id"] for s in expand(sw)] == [s["run_id"] for s in specs]
     assert [s["scenario"]["plant"]["random"]["seed"] for s in specs] == [5, 6] * 3
     assert specs[4]["scenario"]["controllers"][0]["bandwidth"] == 20.0
@@ -74,7 +75,12 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     out = tmp_path / "out"
     run_sweep(sweep, out, progress=False)
     table = read_table(out)
-    assert table.schema.equals(SCHEMA)
+    # the axis is a column of the table too, a number each run (issue 28 item 6), after the fixed columns
+    assert table.schema.names == [*SCHEMA.names, "controllers[0].bandwidth"]
+    assert table.schema.field("controllers[0].bandwidth").type == "double"
+    assert all(r["controllers[0].bandwidth"] == json.loads(r["point"])["controllers[0].bandwidth"]
+               for r in table.to_pylist())
+    assert sorted({r["controllers[0].bandwidth"] for r in table.to_pylist()}) == [10.0, 3000.0]
     # runs.csv carries the axis and the draw as columns, one value a cell, each row the value of its own run
     import csv
 
@@ -96,7 +102,7 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
                                                  "uncertainty": {"inertia": 0.95, "payload": 5.0}},
                                                 BASE["controllers"][0]]})
     save_scenario(suction, bad / "base.toml")
-    (bad / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    (bad / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"settle_time" = [0.0]\n')
     run_sweep(bad / "sweep.toml", bad / "out", progress=False)
     rows = {r["controller"]: r for r in read_table(bad / "out").to_pylist()}
     assert rows["suction 1"]["failed"] and rows["suction 1"]["message"].startswith("refused: ")
@@ -107,7 +113,7 @@ def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):
     wrong = validate({**BASE, "controllers": [{"kind": "suction", "bandwidth": 10.0, "period": 0.001,
                                                "structure": [[0]]}]})
     save_scenario(wrong, broken / "base.toml")
-    (broken / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    (broken / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"settle_time" = [0.0]\n')
     run_sweep(broken / "sweep.toml", broken / "out", progress=False)
     (row,) = read_table(broken / "out").to_pylist()
     assert row["failed"] and "controllers[0]" in row["message"]
@@ -202,7 +208,7 @@ def test_a_rows_certificate_fields_and_a_table_of_other_columns_is_never_resumed
                      "controllers": [{"kind": "suction", "name": "suction", "bandwidth": 10.0, "period": 0.001,
                                       "uncertainty": {"inertia": 0.1, "viscous": 0.06}}]})
     save_scenario(base, tmp_path / "base.toml")
-    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"seed" = [0]\n')
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"settle_time" = [0.0]\n')
     out = tmp_path / "out"
     run_sweep(tmp_path / "sweep.toml", out, progress=False)
     (row,) = read_table(out).to_pylist()
@@ -218,3 +224,100 @@ def test_a_rows_certificate_fields_and_a_table_of_other_columns_is_never_resumed
     (out / "sweep.json").write_text(json.dumps(meta))
     with pytest.raises(ScenarioError, match="table_columns"):
         run_sweep(tmp_path / "sweep.toml", out, resume=True, progress=False)
+
+
+def test_the_sweep_schema_accepts_the_examples_and_refuses_what_the_loader_refuses(tmp_path, capsys):
+    """Issue 28 item 7: a sweep-file schema, published as docs/sweep.schema.json (``robosmc schema --sweep``)."""
+    import tomllib
+
+    import jsonschema
+
+    from robosmc.cli import main
+    from robosmc.experiments.sweep import json_schema
+
+    root = Path(__file__).resolve().parents[1]
+    schema = json_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    v = jsonschema.Draft202012Validator(schema)
+    assert main(["schema", "--sweep"]) == 0
+    assert json.loads(capsys.readouterr().out) == schema
+    assert (root / "docs" / "sweep.schema.json").read_text() == json.dumps(schema, indent=1) + "\n", \
+        "run: robosmc schema --sweep --out docs/sweep.schema.json"
+    examples = sorted((root / "examples").glob("sweep*.toml"))
+    assert examples
+    for f in examples:
+        assert not list(v.iter_errors(tomllib.loads(f.read_text()))), f.name
+        load_sweep(f)
+    good = make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 10.0]')
+    text = good.read_text()
+    axis = '"controllers[0].bandwidth"'
+    for bad in (text.replace("draws = 2", "draws = 0"), text.replace("seed = 5", "seed = 5\nextra = 1"),
+                text.replace("[5.0, 10.0]", "[]"), text.replace("[5.0, 10.0]", "5.0"),
+                text.replace(axis, '"controllers[x].bandwidth"'), text.replace(axis, '"controllers[0]..bandwidth"'),
+                text.replace('base = "base.toml"\n', "")):
+        p = tmp_path / "bad.toml"
+        p.write_text(bad)
+        with pytest.raises(ScenarioError):
+            load_sweep(p)
+        assert list(v.iter_errors(tomllib.loads(bad))), bad
+    assert not list(v.iter_errors(tomllib.loads(text)))
+
+
+def test_run_ids_read_as_their_point_and_never_stand_for_two_points(tmp_path):
+    """Issue 28 item 6: ``payload=0.1-d000``, the shortest unambiguous label of each axis; a value with no plain
+    spelling (a per-joint list) or a long id gets a hash of the whole point."""
+    from hypothesis import given, settings, strategies as st
+
+    from robosmc.experiments.sweep import axis_labels, run_id
+
+    axes = ('"controllers[0].bandwidth" = [5.0, 12.5]\n"controllers[1].bandwidth" = [8.0]\n'
+            '"plant.torque_limits" = [[10.0, 20.0], [30.0, 40.0]]')
+    sw = load_sweep(make_sweep(tmp_path, axes, draws=1))
+    ids = [s["run_id"] for s in expand(sw)]
+    assert len(set(ids)) == 4
+    assert ids[0].startswith("controllers[0].bandwidth=5-controllers[1].bandwidth=8-torque_limits=~-d000-")
+    assert len(ids[0].rsplit("-", 1)[1]) == 8 and ids[0] != ids[1]  # the two lists differ in their hashes only
+    assert ids[2].startswith("controllers[0].bandwidth=12.5-")
+    long = run_id({f"plant.axis{i}": 0.123456789 for i in range(20)}, 0, axis_labels([f"plant.axis{i}"
+                                                                                     for i in range(20)]))
+    assert len(long) <= 160
+
+    # a small pool, so that equal and nearly equal values (the same to 6 digits) meet often
+    pool = [0.1234567, 0.1234568, 1e-5, 1.0000001e-5, -0.0, 0.0, 3.0, 20.0, True, False, "a-b", "a", "b-d000", "1",
+            [1.0, 2.0], [1.0, 3.0], [], "x y"]
+    values = st.one_of(st.sampled_from(pool), st.floats(allow_nan=False, allow_infinity=False))
+    labels = axis_labels(["plant.a", "controllers[0].a", "b"])
+
+    @settings(max_examples=300, deadline=None, derandomize=True)
+    @given(st.tuples(values, values, values), st.integers(0, 2), values, st.integers(0, 2), st.integers(0, 2))
+    def distinct(x, i, v, dx, dy):  # y: x with one axis' value changed
+        px = dict(zip(labels, x))
+        py = {**px, list(labels)[i]: v}
+        same = json.dumps([px, dx]) == json.dumps([py, dy])
+        assert (run_id(px, dx, labels) == run_id(py, dy, labels)) == same, (px, py)
+
+    distinct()
+
+
+def test_the_table_reads_as_a_pandas_frame_grouped_by_its_axes(tmp_path, monkeypatch):
+    """``read_frame``: the table for pandas (the ``analysis`` extra), the axes as columns; without pandas, an
+    error that says what to install."""
+    import sys
+
+    from robosmc.errors import RobosmcError
+    from robosmc.experiments.sweep import read_frame
+
+    out = tmp_path / "out"
+    run_sweep(make_sweep(tmp_path, '"controllers[0].bandwidth" = [5.0, 15.0]', draws=2), out, progress=False,
+              report=False)
+    frame = read_frame(out)
+    assert len(frame) == 8 and set(frame["controllers[0].bandwidth"]) == {5.0, 15.0}
+    worst = frame.assign(worst=frame["max_error"].map(max)).groupby(["controller", "controllers[0].bandwidth"])
+    table = {k: v for k, v in worst["worst"].max().items()}
+    ct = {b: max(max(r["max_error"]) for r in rows(out) if r["controller"] == "ct"
+                 and json.loads(r["point"])["controllers[0].bandwidth"] == b) for b in (5.0, 15.0)}
+    assert table[("ct", 5.0)] == ct[5.0] and table[("ct", 15.0)] == ct[15.0]
+    assert ct[15.0] < ct[5.0]  # the higher bandwidth tracks closer: the columns are not shuffled
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(RobosmcError, match=r"pip install -e '\.\[analysis\]'"):
+        read_frame(out)

@@ -56,6 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
     lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
     sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
+    sch.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
     sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
     return p
 
@@ -270,10 +271,11 @@ def _limits(args) -> int:
 def _schema(args) -> int:
     from .experiments.scenario import json_schema_text
 
+    text = json_schema_text(sweep=args.sweep)
     if args.out is None:
-        print(json_schema_text())
+        print(text)
     else:
-        args.out.write_text(json_schema_text() + "\n")
+        args.out.write_text(text + "\n")
         print(f"wrote {args.out}")
     return 0
 

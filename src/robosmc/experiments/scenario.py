@@ -46,25 +46,47 @@ from .schema import (BOOLEAN, COUNT, FILE_PATH, NONNEG, NUMBER, POINT, POSITIVE,
 __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_scenario", "validate"]
 
 # ----- the sections; a key that is a constructor argument takes its default from the constructor ----------
+# Every key's help ends with its unit in brackets where it has one ([1]: a ratio or factor), so an editor shows it.
 # : A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near
 # 1e308)
-FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0) for k in ("mass", "com", "inertia", "length")}
-BOUNDS = {**{k: Key(NONNEG, 0.0) for k in ("mass", "com", "inertia", "length", "links", "armature")},
-          "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0]), "seed": Key(COUNT, 0)}
+FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0, f"each link's {what} times this, one for all or one "
+                                                         f"per link [1]")
+           for k, what in (("mass", "mass"), ("com", "centre of mass (from its joint)"),
+                           ("inertia", "rotational inertia"), ("length", "length"))}
+BOUNDS = {**{k: Key(NONNEG, 0.0, f"each link's {what} times a factor drawn uniformly from [1 - r, 1 + r], "
+                                 f"r < 1 [1]")
+             for k, what in (("mass", "mass"), ("com", "centre of mass"), ("inertia", "rotational inertia"),
+                             ("length", "length"), ("links", "whole inertial-parameter vector"),
+                             ("armature", "rotor inertia (per joint)"))},
+          "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0], "[low, high]: the payload drawn uniformly from it [kg]"),
+          "seed": Key(COUNT, 0, "the draw's seed (a sweep sets it to the run's seed) [count]")}
 # the keys of one kind only are unset by default (that kind's own default, build_uncertainty) and refused with the
 # other kind (budget.cross_checks)
 UNCERTAINTY_KEYS = {
-    "kind": Key(Choice(("links", "intervals")), "links", "ModelUncertainty.links or .intervals"),
+    "kind": Key(Choice(("links", "intervals")), "links",
+                "links: each link's parameters within (1 ± inertia) (ModelUncertainty.links); intervals: mass and "
+                "centre of mass intervals per link (ModelUncertainty.intervals)"),
     "mass": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's mass, relative half-width "
-                                      "(default 0.1)"),
-    "com": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's centre of mass, m (default 0)"),
+                                      "(default 0.1) [1]"),
+    "com": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's centre of mass, half-width "
+                                     "(default 0) [m]"),
     **from_signature(ModelUncertainty.links, {
         "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": POINT,
         "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
-        "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG}),
-    "armature": Key(NONNEG, None, "kind = \"links\" only: the rotor inertia's relative half-width (default 0)"),
+        "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG},
+        help={"inertia": "each link's whole inertial-parameter vector within (1 ± this) of the file's, < 1 [1]",
+              "payload": "a payload anywhere in [0, this] at payload_offset; the nominal carries half [kg]",
+              "payload_offset": "the payload's point in the tip frame [m]",
+              "viscous": "viscous friction beyond the modelled one, per joint [N·m·s/rad]",
+              "coulomb": "Coulomb friction beyond the modelled one, per joint [N·m]",
+              "disturbance": "an external torque bound, per joint [N·m]",
+              "file_friction": "model the robot file's friction (compensated, known to friction_margin); false: "
+                               "none is modelled",
+              "friction_margin": "the modelled friction's relative error [1]"}),
+    "armature": Key(NONNEG, None, "kind = \"links\" only: the rotor inertia's relative half-width (default 0) "
+                                  "[1]"),
     "armature_range": Key(Vector(NONNEG), None, "kind = \"links\" only: rotor inertia absent from the file, "
-                                                "kg·m² (default 0)"),
+                                                "in [0, this] (default 0) [kg·m²]"),
 }
 #: λ (rad/s): below 1e-3 is a time constant of over 15 minutes, above 1e6 beyond any sampling this runs at
 BANDWIDTH = Num(1e-3, hi=1e6)
@@ -72,27 +94,68 @@ BANDWIDTH = Num(1e-3, hi=1e6)
 MOTION_TIME = Num(1e-6, hi=1e9)
 #: Noise standard deviations (rad, rad/s): beyond 1e3 nothing is measured
 NOISE = Num(0.0, hi=1e3)
-COMMON = {"kind": Key(STRING, REQUIRED), "name": Key(STRING, "", "label (default: kind and position)")}
+#: what each controller kind is (the help of its ``kind``)
+CONTROLLER_KINDS = {
+    "pd": "decoupled PD at bandwidth λ, optionally with gravity compensation (a baseline)",
+    "computed-torque": "computed torque on the nominal model at bandwidth λ (a baseline)",
+    "suction": "Slotine 1985's sliding control, gains and boundary layers from the declared uncertainty, with a "
+               "precision certificate",
+    "adaptive": "Slotine-Li adaptive sliding control, the estimate kept in the declared set",
+    "super-twisting": "super-twisting sliding control per joint around the nominal computed torque",
+    "lkc": "Lee, Kwon & Choi's hybrid multirate controller: slow feedforward, fast modified sliding feedback",
+}
+COMMON = {"kind": Key(Choice(tuple(CONTROLLER_KINDS)), REQUIRED,
+                      "; ".join(f"{k}: {v}" for k, v in CONTROLLER_KINDS.items())),
+          "name": Key(STRING, "", "label (default: kind and position)")}
+#: the help of keys several controllers share
+PERIOD = "the sampling period: the command is held between ticks [s]"
+LAMBDA = "λ, the sliding surface's (or the loop's) bandwidth: one for all joints or one per joint [rad/s]"
+GAIN = "a number, a diagonal (one per joint) or a matrix (a list of rows)"
 # : ``[controllers.estimation]`` of a suction controller: :class:`~robosmc.controllers.EstimatingSuction`'s
 # own arguments
 ESTIMATION_KEYS = from_signature(EstimatingSuction, {
     "acceleration_max": Vector(POSITIVE), "discretisation": Vector(NONNEG), "shrink": Num(0.0, True, hi=1.0),
     "redesign_period": POSITIVE, "events": ArrayOf(NONNEG), "reopen": STRING},
-    help={"acceleration_max": "rad/s^2: bound on |qdd| inside a sampling interval",
-          "events": "s: times a payload is picked up or released (on the tick grid)"})
+    help={"acceleration_max": "bound on |qdd| inside a sampling interval, the estimator's premise [rad/s²]",
+          "discretisation": "bound on the midpoint rule's residual (default: the estimator's) [N·m]",
+          "shrink": "redesign when a direction's half-width is at most this share of the running design's [1]",
+          "redesign_period": "at least this long between two redesigns [s]",
+          "events": "times a payload is picked up or released, on the tick grid [s]",
+          "reopen": "the directions an event reopens: label words (default \"payload\")"})
+SUCTION_HELP = {
+    "bandwidth": LAMBDA, "period": PERIOD,
+    "surface": "integral: s = ė + 2λe + λ²∫e (S85 37); plain: s = ė + λe",
+    "gains": "exact: the Appendix's (A5) at the measured state; simplified: (A2) on the desired motion",
+    "bounds": "how R⁻¹ is bounded (design.bounds.closed_loop): rigorous, first-order or the paper's",
+    "balance": "how the boundary layer Φ moves: static (22)-(23) or dynamic (27)-(30)",
+    "eta": "η of the sliding condition, one for all joints or one per joint [rad/s²]",
+    "scaling": "auto: Remark 2's ρ-scaling when the state-independent test fails; off: refuse instead",
+    "structure": "decoupled design (S85 3.1): groups of joints, e.g. [[0, 1, 2], [3, 4, 5]] (arm, wrist) "
+                 "[0-based joint index]",
+    "structural_frequency": "the declared lowest structural mode; λ is checked against it [Hz]",
+    "sampling_delay": "the declared processing delay beyond the hold, covered by the certificate [s]",
+    "vacuous_tolerance": "a joint's certificate above this guarantees nothing and is reported vacuous [rad]"}
 
 CONTROLLER_KEYS = {
     "pd": {**COMMON, **from_signature(PD, {"bandwidth": BANDWIDTH, "period": POSITIVE,
-                                           "gravity_compensation": BOOLEAN})},
+                                           "gravity_compensation": BOOLEAN},
+                                      help={"bandwidth": "λ: Kp = λ² D, Kd = 2λ D, D the nominal inertia's "
+                                                         "diagonal at the start [rad/s]", "period": PERIOD,
+                                            "gravity_compensation": "add the nominal model's gravity torque"})},
     "computed-torque": {**COMMON, **from_signature(ComputedTorque, {
         "bandwidth": BANDWIDTH, "period": POSITIVE, "integral": BOOLEAN, "Kv": Gain(), "Kp": Gain(),
-        "Ki": Gain()}),
+        "Ki": Gain()}, help={
+            "bandwidth": "λ (or give Kv and Kp instead) [rad/s]", "period": PERIOD,
+            "integral": "v = q̈_d - 3λė - 3λ²e - λ³∫e (integral action)",
+            "Kv": f"explicit velocity gain in place of λ: {GAIN} [1/s]",
+            "Kp": f"explicit position gain in place of λ: {GAIN} [1/s²]",
+            "Ki": f"with Kv and Kp, integral gain: {GAIN} [1/s³]"}),
         "file_friction": Key(BOOLEAN, False, "compensate the robot file's friction (the model's, as known)")},
     "suction": {**COMMON, **from_signature(SuctionController, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
-        "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}),
+        "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}, help=SUCTION_HELP),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set"),
         "estimation": Key(Table(ESTIMATION_KEYS), None, "estimate the declared set on line (set-membership) and "
                                                         "redesign on it: docs/theory.md 5.3"),
@@ -101,17 +164,33 @@ CONTROLLER_KEYS = {
                           "comparison: designed for the largest certifiable declaration, no certificate stated")},
     "adaptive": {**COMMON, **from_signature(AdaptiveSliding, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "adaptation_rate": POSITIVE, "dead_zone": NONNEG,
-        "samples": Num(2, integer=True)}),
+        "samples": Num(2, integer=True)}, help={
+            "bandwidth": LAMBDA, "period": PERIOD,
+            "adaptation_rate": "about how fast each direction's estimate settles (default λ/4) [1/s]",
+            "dead_zone": "no adaptation while ‖s‖ is at most this (default: the state's own test) [rad/s]",
+            "samples": "desired states the defaults are computed on [count]"}),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared set the estimate stays in")},
     "super-twisting": {**COMMON, **from_signature(SuperTwisting, {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "L": Vector(NONNEG), "k1": Vector(NONNEG),
-        "k2": Vector(NONNEG)}),
+        "k2": Vector(NONNEG)}, help={
+            "bandwidth": LAMBDA, "period": PERIOD,
+            "L": "bound on the perturbation's rate |ρ̇| (default: estimated over the declared set) [rad/s³]",
+            "k1": "the square-root term's gain (default: from L) [rad^½/s^½]",
+            "k2": "the integral term's gain (default: from L) [rad/s³]"}),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared set L is estimated over")},
     "lkc": {**COMMON, **from_signature(LKCController, {
         "fast_period": POSITIVE, "slow_period": POSITIVE, "Kv": Gain(), "Kp": Gain(), "ks": POSITIVE,
-        "ko": NONNEG, "Delta": POSITIVE, "gamma": POSITIVE, "precompute": BOOLEAN})},
+        "ko": NONNEG, "Delta": POSITIVE, "gamma": POSITIVE, "precompute": BOOLEAN}, help={
+            "fast_period": "T_α, the feedback's period (the scheduler's tick) [s]",
+            "slow_period": "T_β, the feedforward's period, a whole multiple of fast_period [s]",
+            "Kv": f"K_v of s = ė + K_v e + K_p ∫e (LKC 4): {GAIN} [1/s]",
+            "Kp": f"K_p of the same surface: {GAIN} [1/s²]",
+            "ks": "k_s of the feedback's -k_s s term (LKC 24-27) [1/s]",
+            "ko": "k_o of the smoothed switching term -k_o s / (‖s‖ + Δ) [rad/s²]",
+            "Delta": "Δ of the smoothed switching term [rad/s]",
+            "gamma": "γ, the target bound on ‖s‖ (recorded for the report, not used by the law) [rad/s]",
+            "precompute": "tabulate the feedforward for every slow tick at construction"})},
 }
-
 
 class ControllerEntry(Check):
     """A ``[[controllers]]`` table, checked against its kind's keys."""
@@ -128,12 +207,16 @@ class ControllerEntry(Check):
         return out
 
     def schema(self):
-        kinds = []
+        """Discriminated by ``kind``: an editor checks a table against its own kind's keys only (``if kind is
+        ... then``), so a typo is reported as that key, never as a mismatch with every other kind."""
+        branches = []
         for kind, keys in CONTROLLER_KEYS.items():
             s = Table(keys).schema()
-            s["properties"]["kind"] = {"const": kind}
-            kinds.append(s)
-        return {"oneOf": kinds}
+            s["properties"]["kind"] = {"const": kind, "description": CONTROLLER_KINDS[kind]}
+            branches.append({"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]}, "then": s})
+        return {"type": "object", "required": ["kind"],
+                "properties": {"kind": {"enum": list(CONTROLLER_KEYS), "description": COMMON["kind"].help}},
+                "allOf": branches}
 
 
 #: where a ``[robot]`` table takes its robot from: exactly one
@@ -170,30 +253,48 @@ class RobotEntry(Check):
 
 
 TRAJECTORY_KEYS = {
-    "kind": Key(Choice(("lkc", "quintic", "cycloidal", "sinusoid", "sequence")), REQUIRED),
-    "start": Key(ArrayOf(NUMBER)), "end": Key(ArrayOf(NUMBER)), "duration": Key(MOTION_TIME),
-    "offset": Key(ArrayOf(NUMBER)), "amplitude": Key(ArrayOf(NUMBER)),
-    "frequency": Key(ArrayOf(NONNEG)), "phase": Key(ArrayOf(NUMBER)),
-    "waypoints": Key(Rows(NUMBER)), "durations": Key(ArrayOf(MOTION_TIME)),
-    **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))}),
+    "kind": Key(Choice(("lkc", "quintic", "cycloidal", "sinusoid", "sequence")), REQUIRED,
+                "lkc: LKC section 4's 2-s motion (3 joints); quintic, cycloidal: start to end in duration; "
+                "sinusoid: offset + amplitude sin(2π frequency t + phase); sequence: waypoints"),
+    "start": Key(ArrayOf(NUMBER), None, "quintic, cycloidal: the start, one per joint [rad]"),
+    "end": Key(ArrayOf(NUMBER), None, "quintic, cycloidal: the end, one per joint [rad]"),
+    "duration": Key(MOTION_TIME, None, "quintic, cycloidal: the motion's time; sinusoid: its span (default 1) "
+                                       "[s]"),
+    "offset": Key(ArrayOf(NUMBER), None, "sinusoid: the mean position, one per joint [rad]"),
+    "amplitude": Key(ArrayOf(NUMBER), None, "sinusoid: one per joint [rad]"),
+    "frequency": Key(ArrayOf(NONNEG), None, "sinusoid: one per joint [Hz]"),
+    "phase": Key(ArrayOf(NUMBER), None, "sinusoid: one per joint (default 0) [rad]"),
+    "waypoints": Key(Rows(NUMBER), None, "sequence: the positions to pass, a row of one per joint each [rad]"),
+    "durations": Key(ArrayOf(MOTION_TIME), None, "sequence: each segment's time, one fewer than the waypoints "
+                                                 "(equal waypoints: a dwell) [s]"),
+    **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))},
+                     help={"profile": "sequence: every segment's stop-to-stop profile"}),
     "check_limits": Key(BOOLEAN, True, "refuse a motion beyond the robot's position, velocity or torque limits "
                                        "before any run (robosmc.feasibility)"),
 }
-MODE = {"joint": Key(COUNT, REQUIRED, "1-based"), **{k: v for k, v in from_signature(StructuralMode, {
-    "frequency": POSITIVE, "damping_ratio": NONNEG, "motor_inertia": POSITIVE}).items()}}
-SINE = {"joint": Key(COUNT, REQUIRED, "1-based"), "amplitude": Key(NUMBER, REQUIRED, "N m"),
-        "frequency": Key(NONNEG, REQUIRED, "Hz"), "phase": Key(NUMBER, 0.0, "rad")}
+MODE = {"joint": Key(COUNT, REQUIRED, "the joint, 1-based [count]"), **from_signature(StructuralMode, {
+    "frequency": POSITIVE, "damping_ratio": NONNEG, "motor_inertia": POSITIVE}, help={
+        "frequency": "ν, the rotor's resonance against a locked link [Hz]",
+        "damping_ratio": "ζ of the mode [1]", "motor_inertia": "J_m, the rotor's inertia [kg·m²]"})}
+SINE = {"joint": Key(COUNT, REQUIRED, "the joint, 1-based [count]"),
+        "amplitude": Key(NUMBER, REQUIRED, "[N·m]"), "frequency": Key(NONNEG, REQUIRED, "[Hz]"),
+        "phase": Key(NUMBER, 0.0, "[rad]")}
 PLANT_KEYS = {
     "engine": Key(Choice(("pinocchio", "mujoco")), "pinocchio", "mujoco: the MuJoCo model file is the truth"),
     "mujoco_model": Key(FILE_PATH, None, "default: the robot's own file"),
     **from_signature(MujocoPlant, {"mujoco_integrator": Choice(("RK4", "implicitfast", "Euler")),
                                    "mujoco_timestep": POSITIVE, "armature": Vector(NONNEG),
                                    "damping": Vector(NONNEG)},
-                     rename={"mujoco_integrator": "integrator", "mujoco_timestep": "timestep"}),
-    "perturbation": Key(Table(FACTORS), {}, "factors on the model's parameters"),
-    "random": Key(Table(BOUNDS), None, "seeded draw of the factors"),
-    "payload": Key(NONNEG, 0.0, "kg at the tip, unknown to the controllers"),
-    "payload_offset": Key(POINT, [0.0, 0.0, 0.0], "m, in the tip frame"),
+                     rename={"mujoco_integrator": "integrator", "mujoco_timestep": "timestep"}, help={
+                         "mujoco_integrator": "engine = \"mujoco\": MuJoCo's integrator",
+                         "mujoco_timestep": "engine = \"mujoco\": MuJoCo's step (default the file's) [s]",
+                         "armature": "engine = \"mujoco\": the joints' armature in place of the file's [kg·m²]",
+                         "damping": "engine = \"mujoco\": the joints' damping in place of the file's "
+                                    "[N·m·s/rad]"}),
+    "perturbation": Key(Table(FACTORS), {}, "factors on the model's parameters: the true robot"),
+    "random": Key(Table(BOUNDS), None, "seeded draw of the factors (in place of perturbation)"),
+    "payload": Key(NONNEG, 0.0, "at the tip, unknown to the controllers [kg]"),
+    "payload_offset": Key(POINT, [0.0, 0.0, 0.0], "the payload's point in the tip frame [m]"),
     "file_friction": Key(BOOLEAN, True, "the robot file's friction in the plant, and viscous_friction / "
                                         "coulomb_friction on top of it; false: only those"),
     "file_limits": Key(BOOLEAN, True, "the robot file's torque limits, where torque_limits is not given"),
@@ -201,19 +302,37 @@ PLANT_KEYS = {
         "viscous_friction": Vector(NONNEG), "coulomb_friction": Vector(NONNEG), "coulomb_velocity_scale": POSITIVE,
         "torque_limits": Vector(POSITIVE), "actuator_lag": NONNEG, "delay_samples": COUNT,
         "position_noise": Vector(NOISE), "velocity_noise": Vector(NOISE),
-        "position_quantization": Vector(NONNEG), "initial_torque": Vector(NUMBER)}),
-    "modes": Key(ArrayOf(Table(MODE)), [], "structural modes"),
-    "disturbance": Key(ArrayOf(Table(SINE)), [], "sinusoidal torques"),
+        "position_quantization": Vector(NONNEG), "initial_torque": Vector(NUMBER)}, help={
+            "viscous_friction": "viscous friction, one for all joints or one per joint [N·m·s/rad]",
+            "coulomb_friction": "Coulomb friction, one for all joints or one per joint [N·m]",
+            "coulomb_velocity_scale": "v_s of the smoothed Coulomb law tanh(q̇ / v_s) [rad/s]",
+            "torque_limits": "the commanded torque saturates here (default: the file's, file_limits) [N·m]",
+            "actuator_lag": "time constant of a first-order lag on the torque, 0 for none [s]",
+            "delay_samples": "transport delay of the command in whole controller samples [count]",
+            "position_noise": "standard deviation of Gaussian noise on the measured position [rad]",
+            "velocity_noise": "standard deviation of Gaussian noise on the measured velocity [rad/s]",
+            "position_quantization": "encoder resolution, 0 for none [rad]",
+            "initial_torque": "the torque acting before the first command arrives (delay, lag) [N·m]"}),
+    "modes": Key(ArrayOf(Table(MODE)), [], "structural modes: a flexible transmission on the given joints"),
+    "disturbance": Key(ArrayOf(Table(SINE)), [], "sinusoidal torques amplitude sin(2π frequency t + phase)"),
 }
 SIMULATION_KEYS = from_signature(simulate, {"substeps": Num(1, integer=True),
-                                            "integrator": Choice(("rk4", "solve_ivp"))})
+                                            "integrator": Choice(("rk4", "solve_ivp"))}, help={
+    "substeps": "RK4 steps per controller tick [count]",
+    "integrator": "rk4: fixed steps; solve_ivp: SciPy's adaptive integrator"})
 SCENARIO = Table({
-    "name": Key(STRING, "scenario"), "duration": Key(POSITIVE, REQUIRED, "s"), "seed": Key(COUNT, 0),
-    "settle_time": Key(NONNEG, 0.0, "s, metrics after the transient"),
-    "robot": Key(RobotEntry(), REQUIRED), "trajectory": Key(Table(TRAJECTORY_KEYS), REQUIRED),
-    "plant": Key(Table(PLANT_KEYS), {}), "simulation": Key(Table(SIMULATION_KEYS), {}),
-    "controllers": Key(ArrayOf(ControllerEntry()), REQUIRED),
-    "outputs": Key(Table({"figures": Key(BOOLEAN, True), "results": Key(BOOLEAN, True)}), {}),
+    "name": Key(STRING, "scenario", "the run's name in summary.json and the reports"),
+    "duration": Key(POSITIVE, REQUIRED, "simulated time [s]"),
+    "seed": Key(COUNT, 0, "seeds the run's noise and disturbances [count]"),
+    "settle_time": Key(NONNEG, 0.0, "the metrics ..._after_settle start here, after the transient [s]"),
+    "robot": Key(RobotEntry(), REQUIRED, "the robot: a bundled model, an example-robot-data arm, or a file"),
+    "trajectory": Key(Table(TRAJECTORY_KEYS), REQUIRED, "the desired motion"),
+    "plant": Key(Table(PLANT_KEYS), {}, "the simulated robot: what it has that the controllers may not know"),
+    "simulation": Key(Table(SIMULATION_KEYS), {}, "how the plant is integrated"),
+    "controllers": Key(ArrayOf(ControllerEntry()), REQUIRED, "the controllers, each run on the same plant"),
+    "outputs": Key(Table({"figures": Key(BOOLEAN, True, "write the figures (errors.png, ...)"),
+                          "results": Key(BOOLEAN, True, "write each run's full result (results/)")}), {},
+                   "what a run writes beside summary.json"),
 })
 
 
@@ -229,8 +348,13 @@ def json_schema() -> dict:
             **SCENARIO.schema()}
 
 
-def json_schema_text() -> str:
-    """:func:`json_schema` as indented JSON (``robosmc schema``)."""
+def json_schema_text(sweep: bool = False) -> str:
+    """:func:`json_schema` as indented JSON (``robosmc schema``); ``sweep``: the sweep files' instead
+    (:func:`robosmc.experiments.sweep.json_schema`)."""
+    if sweep:
+        from .sweep import json_schema as sweep_schema
+
+        return json.dumps(sweep_schema(), indent=1)
     return json.dumps(json_schema(), indent=1)
 
 

@@ -87,15 +87,44 @@ class Axes(Check):
         if not isinstance(v, dict):
             raise ScenarioError(f"{path}: must be a table of arrays, got {v!r}")
         for k, values in v.items():
+            if not re.match(AXIS_PATH, k):
+                raise ScenarioError(f"{path}.{k}: must be a path into the scenario, keys joined by '.' and list "
+                                    f"items by index, e.g. controllers[0].bandwidth or plant.random.inertia")
             if not isinstance(values, list) or not values:
                 raise ScenarioError(f"{path}.{k}: must be a non-empty array of values, got {values!r}")
         return v
 
+    def schema(self):
+        return {"type": "object", "propertyNames": {"pattern": AXIS_PATH},
+                "additionalProperties": {"type": "array", "minItems": 1}}
 
+
+#: an axis' key: a dotted path into the scenario, list items by index (``controllers[0].bandwidth``)
+AXIS_PATH = r"^\w+(\[\d+\])?(\.\w+(\[\d+\])?)*$"
 SWEEP = Table({"base": Key(STRING, REQUIRED, "a scenario file, relative to the sweep file"),
-               "name": Key(STRING, None), "draws": Key(Num(1, integer=True), 1), "seed": Key(COUNT, 0),
-               "axes": Key(Axes(), {})})
+               "name": Key(STRING, None, "the sweep's name in summary.json (default: the file's stem)"),
+               "draws": Key(Num(1, integer=True), 1, "random draws per point [count]"),
+               "seed": Key(COUNT, 0, "draw k of every point uses seed + k (the scenario's and its plant.random's) "
+                                     "[count]"),
+               "axes": Key(Axes(), {}, "each key a path into the base scenario (controllers[0].bandwidth), each "
+                                       "value the array of its values; every point of their product is run")})
 
+
+def json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of sweep files (``robosmc schema --sweep``): what :func:`load_sweep`
+    accepts of the file itself (each point is then checked as a scenario).
+
+    Examples
+    --------
+    >>> sorted(json_schema()["properties"])
+    ['axes', 'base', 'draws', 'name', 'seed']
+    """
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "robosmc sweep",
+            **SWEEP.schema()}
+
+
+#: the scenario keys a sweep sets itself for each draw (``seed + k``): never an axis
+DRAW_SET = ("seed", "plant.random.seed")
 
 #: The most runs (points x draws) one sweep file may ask for
 MAX_RUNS = 1_000_000
@@ -110,16 +139,26 @@ def load_sweep(path: str | Path) -> dict:
         raise ScenarioError(f"draws: {data['draws']} draws x {runs // data['draws']} points = {runs} runs, "
                             f"above the "
                             f"{MAX_RUNS} a sweep file may ask for")
+    for k in data["axes"]:
+        if k in DRAW_SET:
+            raise ScenarioError(f"axes.{k}: every run's {k} is the sweep's seed + the draw, so this axis would be "
+                                f"overwritten: vary the sweep's seed or draws instead")
     base = load_scenario(p.parent / data["base"])
     return {"name": data["name"] or p.stem, "base": base, "axes": data["axes"], "draws": data["draws"],
             "seed": data["seed"]}
 
 
+#: the fingerprint's parts a resumed sweep must share; its axes' values and its draws may grow (or shrink)
+SAME_SWEEP = ("base", "axis_names", "seed", "robosmc_version", "table_columns")
+
+
 def fingerprint(sweep: dict) -> dict:
-    """What makes a sweep the same sweep (base scenario, axes, draws, seed, robosmc version, the table's columns)
-    and its hash: a table written with other columns is never resumed into."""
-    parts = {"base": sweep["base"], "axes": sweep["axes"], "draws": sweep["draws"], "seed": sweep["seed"],
-             "robosmc_version": __version__, "table_columns": [f.name for f in SCHEMA]}
+    """What makes a sweep the same sweep (:data:`SAME_SWEEP`: base scenario, the axes' names, seed, robosmc
+    version, the table's columns) and its hash, with the axes' values and draws recorded beside them: a table
+    written with other columns is never resumed into."""
+    parts = {"base": sweep["base"], "axis_names": list(sweep["axes"]), "seed": sweep["seed"],
+             "robosmc_version": __version__, "table_columns": [f.name for f in SCHEMA],
+             "axes": sweep["axes"], "draws": sweep["draws"]}
     text = json.dumps(parts, sort_keys=True, default=str)
     return {"sha256": hashlib.sha256(text.encode()).hexdigest(),
             "parts": {k: hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -133,17 +172,61 @@ def check_resume(out: Path, new: dict) -> None:
     if old is None:
         raise ScenarioError(f"{out} holds finished runs but no sweep fingerprint (sweep.json): it was written by "
                             f"another version or another program; use a new output folder")
-    if old["sha256"] != new["sha256"]:
-        differ = [k for k in new["parts"] if old["parts"].get(k) != new["parts"][k]]
+    differ = [k for k in SAME_SWEEP if old["parts"].get(k) != new["parts"][k]]
+    if differ:
         raise ScenarioError(f"{out} holds another sweep ({', '.join(differ)} differ from this sweep file's): "
-                            f"resume only the same sweep, or use a new output folder")
+                            f"resume only the same sweep (its axes may take more values, or fewer, and its draws "
+                            f"may change), or use a new output folder")
 
 
-def _point_id(p: int, d: int, point: dict, seed: int) -> str:
-    """``p0001-d000-<hash>``: the position and a hash of the full point, draw and seed, so a row can never
-    stand for another point."""
-    key = json.dumps({"point": point, "draw": d, "seed": seed}, sort_keys=True, default=str)
-    return f"p{p:04d}-d{d:03d}-{hashlib.sha1(key.encode()).hexdigest()[:8]}"
+def axis_labels(names: list[str]) -> dict[str, str]:
+    """Each axis' shortest dotted tail no other axis shares (``plant.payload`` -> ``payload``; two
+    ``controllers[i].bandwidth`` keep their whole paths), for run ids.
+
+    Examples
+    --------
+    >>> axis_labels(["plant.payload", "controllers[0].bandwidth", "controllers[1].bandwidth"])["plant.payload"]
+    'payload'
+    """
+    out = {}
+    for name in names:
+        parts = name.split(".")
+        for k in range(1, len(parts) + 1):
+            tail = ".".join(parts[-k:])
+            if all(o == name or not ("." + o).endswith("." + tail) for o in names):
+                break
+        out[name] = tail
+    return out
+
+
+_PLAIN = re.compile(r"^[A-Za-z0-9.+\-]+$")
+#: the longest readable part of a run id (a file name, with room for a temporary file's suffix)
+MAX_ID = 150
+
+
+def _cell_text(v) -> str | None:
+    """An axis value as it reads in a run id (``0.1``, ``20``, ``true``, ``rk4``), or ``None`` when it has no
+    plain spelling (a list, a string with other characters)."""
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, (int, float)):
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
+    return v if isinstance(v, str) and _PLAIN.match(v) else None
+
+
+def run_id(point: dict, d: int, labels: dict[str, str]) -> str:
+    """``payload=0.02-bandwidth=20-d000``: each axis' label and value, and the draw; the same for a point
+    whatever the other points, so an axis given more values adds runs and keeps the finished ones. Where a value
+    has no plain spelling, or the id would be too long, a hash of the whole point follows, so an id never stands
+    for two points."""
+    texts = {k: _cell_text(v) for k, v in point.items()}
+    readable = "-".join(f"{labels[k]}={t if t is not None else '~'}" for k, t in texts.items())
+    readable = f"{readable}-d{d:03d}" if readable else f"d{d:03d}"
+    if None in texts.values() or len(readable) > MAX_ID:
+        key = json.dumps({"point": point, "draw": d}, sort_keys=True, default=str)
+        readable = f"{readable[:MAX_ID]}-{hashlib.sha1(key.encode()).hexdigest()[:8]}"
+    return readable
 
 
 def preflight(specs: list[dict], budget=None) -> None:
@@ -175,8 +258,9 @@ def preflight(specs: list[dict], budget=None) -> None:
 def expand(sweep: dict) -> list[dict]:
     """Every run of a sweep: ``{"run_id", "point", "draw", "seed", "scenario"}``, validated."""
     names = list(sweep["axes"])
+    labels = axis_labels(names)
     runs = []
-    for p, values in enumerate(itertools.product(*(sweep["axes"][k] for k in names))):
+    for values in itertools.product(*(sweep["axes"][k] for k in names)):
         point = dict(zip(names, values))
         for d in range(sweep["draws"]):
             sc = copy.deepcopy(sweep["base"])
@@ -190,7 +274,7 @@ def expand(sweep: dict) -> list[dict]:
                 sc = validate(sc)
             except ScenarioError as exc:
                 raise ScenarioError(f"point {point}: {exc}") from exc
-            runs.append({"run_id": _point_id(p, d, point, seed), "point": point, "draw": d, "seed": seed,
+            runs.append({"run_id": run_id(point, d, labels), "point": point, "draw": d, "seed": seed,
                          "scenario": sc})
     return runs
 
@@ -276,12 +360,47 @@ SCHEMA = pa.schema([
 ])
 
 
-def write_rows(table_dir: Path, run_id: str, rows: list[dict]) -> Path:
-    """One run's rows as ``table_dir/<run_id>.parquet``, atomically (temporary file, then rename)."""
+def _axis_type(values: list) -> pa.DataType:
+    """An axis column's type: bool, float64 for numbers (whole ones too, so an axis given a fraction later is
+    the same column), string; anything else (lists, mixed) JSON text."""
+    if all(isinstance(v, bool) for v in values):
+        return pa.bool_()
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return pa.float64()
+    return pa.string() if all(isinstance(v, str) for v in values) else pa.large_string()
+
+
+def table_schema(points: list[dict]) -> pa.Schema:
+    """:data:`SCHEMA` and one column per axis, named by its path (``plant.payload``; ``point.<path>`` where a
+    path is a column's name already), each run's value in it: the table is ready to filter and group.
+    JSON-text columns are ``large_string``, so that their type says how to read them."""
+    values: dict[str, list] = {}
+    for point in points:
+        for k, v in point.items():
+            values.setdefault(k, []).append(v)
+    taken = set(SCHEMA.names)
+    fields = [pa.field(k if k not in taken else f"point.{k}", _axis_type(v), metadata={"axis": k})
+              for k, v in values.items()]
+    return pa.schema([*SCHEMA, *fields])
+
+
+def _axis_cells(field: pa.Field, point: dict):
+    """A run's cell of an axis column (the same for each of its rows)."""
+    v = point.get(field.metadata[b"axis"].decode())
+    return json.dumps(v) if field.type == pa.large_string() and v is not None else v
+
+
+def write_rows(table_dir: Path, run_id: str, rows: list[dict], schema: pa.Schema = SCHEMA,
+               point: dict | None = None) -> Path:
+    """One run's rows as ``table_dir/<run_id>.parquet``, atomically (temporary file, then rename); ``schema``
+    (:func:`table_schema`) adds the axis columns, ``point`` their values."""
     table_dir.mkdir(parents=True, exist_ok=True)
     cols = {f.name: [r.get(f.name) for r in rows] for f in SCHEMA}
+    for f in schema:
+        if f.name not in cols:
+            cols[f.name] = [_axis_cells(f, point or {})] * len(rows)
     tmp = table_dir / f".{run_id}.{os.getpid()}.{uuid.uuid4().hex[:8]}.parquet.tmp"  # unique to this writer
-    pq.write_table(pa.table(cols, schema=SCHEMA), tmp)
+    pq.write_table(pa.table(cols, schema=schema), tmp)
     final = table_dir / f"{run_id}.parquet"
     os.replace(tmp, final)
     return final
@@ -293,14 +412,37 @@ def done_ids(table_dir: Path) -> set[str]:
 
 
 def read_table(out: str | Path) -> pa.Table:
-    """The whole results table of a sweep directory."""
-    return pq.read_table(Path(out) / "table", schema=SCHEMA)
+    """The whole results table of a sweep directory: one row per run and controller, the axes as columns
+    (:func:`table_schema`; a sweep resumed with more values of an axis has them all)."""
+    table = Path(out) / "table"
+    files = sorted(table.glob("*.parquet"))
+    if not files:
+        return SCHEMA.empty_table()
+    newest = max(files, key=lambda f: f.stat().st_mtime_ns)  # its axis columns hold every type the others do
+    return pq.read_table(table, schema=pq.read_schema(newest))
 
 
-def _run_and_write(spec: dict, designs, table_dir: Path) -> str:
+def read_frame(out: str | Path):
+    """:func:`read_table` as a pandas ``DataFrame`` (``pip install -e '.[analysis]'``): the axes' columns ready
+    for ``groupby``, the per-joint metrics as arrays.
+
+    Examples
+    --------
+    >>> import pandas  # doctest: +SKIP
+    >>> read_frame("out/sweep").groupby("plant.payload")["controller"].count()  # doctest: +SKIP
+    """
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        raise RobosmcError("read_frame needs pandas: pip install -e '.[analysis]' (or pip install pandas), or use "
+                           "read_table for the same table as pyarrow") from None
+    return read_table(out).to_pandas()
+
+
+def _run_and_write(spec: dict, designs, table_dir: Path, schema: pa.Schema = SCHEMA) -> str:
     """:func:`run_one` then :func:`write_rows` (in a local worker process, or this one); returns the run id."""
     run_id, rows = run_one(spec, designs)
-    write_rows(table_dir, run_id, rows)
+    write_rows(table_dir, run_id, rows, schema, spec["point"])
     return run_id
 
 
@@ -335,10 +477,11 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
         raise ScenarioError(f"{out} already holds {len(have)} finished runs: use resume to continue the sweep")
     todo = [s for s in specs if s["run_id"] not in have]
     folder = str((Path(out) / DESIGNS).resolve())  # the designs every plant of the sweep shares
+    schema = table_schema([s["point"] for s in specs])
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="runs", unit="run")
     if scheduler is not None:  # a cluster's workers need not share this disk: the rows are written here
         def written(spec, result):
-            write_rows(table_dir, *result)
+            write_rows(table_dir, *result, schema, spec["point"])
             bar.update()
 
         dispatch(partial(run_one, designs=folder), todo, done=written, scheduler=scheduler)
@@ -346,7 +489,7 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
         # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the same
         # cores, only counts them; in this process one cache keeps the designs in memory too
         designs = DesignCache(folder) if workers <= 1 else folder
-        dispatch(partial(_run_and_write, designs=designs, table_dir=table_dir), todo,
+        dispatch(partial(_run_and_write, designs=designs, table_dir=table_dir, schema=schema), todo,
                  done=lambda spec, run_id: bar.update(), workers=workers)
     bar.close()
     return len(todo)
@@ -357,9 +500,9 @@ def summarize(out: Path, sweep_name: str, specs: list[dict], report: bool = True
     table."""
     from .common import write_summary
 
-    wanted = {s["run_id"] for s in specs}
-    rows = [r for r in read_table(out).to_pylist() if r["run_id"] in wanted]
-    rows.sort(key=lambda r: (r["run_id"], r["controller"]))
+    order = {s["run_id"]: i for i, s in enumerate(specs)}  # the sweep file's order: axes, then draws
+    rows = [r for r in read_table(out).to_pylist() if r["run_id"] in order]
+    rows.sort(key=lambda r: (order[r["run_id"]], r["controller"]))
     robot = specs[0]["scenario"]["robot"]["model"] if specs else None
     runs = [row_entry(r, robot=robot) for r in rows]
     plot_sweep(rows, out)
@@ -386,4 +529,8 @@ def run_sweep(path: str | Path, out: str | Path, *, workers: int = 1, scheduler:
                                                     "fingerprint": fp, "runs": [s["run_id"] for s in specs]},
                                                    indent=1, default=str))
         execute(specs, out, workers=workers, scheduler=scheduler, resume=resume, progress=progress)
+        others = done_ids(out / "table") - {s["run_id"] for s in specs}
+        if others:  # a resumed sweep whose file names fewer values than before: said, never silently dropped
+            print(f"{out / 'table'} also holds {len(others)} runs of points this sweep file no longer names; they "
+                  f"are kept there but left out of the summary")
         return summarize(out, sweep["name"], specs, report)
