@@ -269,9 +269,9 @@ def _limits(args) -> int:
 
 
 def _schema(args) -> int:
-    from .experiments.scenario import json_schema_text
+    from .experiments import scenario, sweep
 
-    text = json_schema_text(sweep=args.sweep)
+    text = json.dumps(sweep.json_schema(), indent=1) if args.sweep else scenario.json_schema_text()
     if args.out is None:
         print(text)
     else:

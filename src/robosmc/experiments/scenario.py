@@ -348,13 +348,8 @@ def json_schema() -> dict:
             **SCENARIO.schema()}
 
 
-def json_schema_text(sweep: bool = False) -> str:
-    """:func:`json_schema` as indented JSON (``robosmc schema``); ``sweep``: the sweep files' instead
-    (:func:`robosmc.experiments.sweep.json_schema`)."""
-    if sweep:
-        from .sweep import json_schema as sweep_schema
-
-        return json.dumps(sweep_schema(), indent=1)
+def json_schema_text() -> str:
+    """:func:`json_schema` as indented JSON (``robosmc schema``)."""
     return json.dumps(json_schema(), indent=1)
 
 
