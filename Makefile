@@ -5,7 +5,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench fuzz clean
+.PHONY: demo test test-long bench fuzz clean
+
+# the tests on both cores (pytest-xdist), one BLAS thread per worker (two workers on two cores: no thread spinning
+# on the core the other needs); the tests that read the flagship share one worker (tests/conftest.py)
+JOBS ?= 2
+PYTEST := OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -n $(JOBS) --dist loadgroup
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,7 +25,12 @@ demo: $(STAMP)
 # the browser tests (tests/test_report_html.py) need a Chromium: installed here when missing
 test: $(STAMP)
 	bash tools/ensure_chromium.sh $(PY)
-	$(PY) -m pytest
+	$(PYTEST)
+
+# the long tier (pytest -m long): whole reproductions and the slowest end-to-end checks; CI runs it after make test
+test-long: $(STAMP)
+	bash tools/ensure_chromium.sh $(PY)
+	$(PYTEST) -m long
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'

@@ -22,6 +22,14 @@ def load_tool(name: str):
     return mod
 
 
+def pytest_collection_modifyitems(config, items):
+    """The tests that read the flagship's output share one worker under ``pytest -n`` (``--dist loadgroup``), so
+    that the session's flagship (about 45 s) is made once, not once per worker."""
+    for item in items:
+        if "flagship" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("flagship"))
+
+
 @pytest.fixture(scope="session")
 def flagship(tmp_path_factory) -> Path:
     """``make demo``'s output, made once per session: its parts (``lkc-fig3``, ``s85-fig5``) are what the

@@ -99,14 +99,18 @@ def test_reduced_fig5_claims(fig5):
     assert len(list((out / "table").glob("*.parquet"))) == 3 * 4  # 3 cases (2 lambdas + geared) x 4 levels
 
 
-def test_resume_keeps_finished_runs(fig5):
+def test_resume_keeps_finished_runs(fig5, monkeypatch):
+    """A resume recomputes nothing: neither a run nor a certifiable level (kept in certifiable.json)."""
     out, _ = fig5
     before = {p.name: p.stat().st_mtime_ns for p in (out / "table").glob("*.parquet")}
+    assert len(json.loads((out / "certifiable.json").read_text())) == 2 * 3  # 3 cases, 2 designs each
+    monkeypatch.setattr(s85_fig5, "certifiable_level", lambda *a, **k: pytest.fail("recomputed a level"))
     s85_fig5.run(out, **s85_fig5.REDUCED, workers=1)  # resume: nothing to recompute
     after = {p.name: p.stat().st_mtime_ns for p in (out / "table").glob("*.parquet")}
     assert before == after
 
 
+@pytest.mark.long  # ~15-20 s: make test-long; resuming a sweep: test_sweep.py, test_bad_input.py
 def test_alpha_sensitivity_to_the_motion(tmp_path):
     """One setting of the sensitivity study (a 1-s motion, three levels): alpha of the decoupled design is
     computed from its own runs (measured 6.4% on the full study's levels, 16% for the 0.5-s main case) and the

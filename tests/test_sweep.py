@@ -153,6 +153,7 @@ def _start(cmd, log):
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
+@pytest.mark.long  # a cluster losing a worker (~15 s): make test-long; a Dask sweep's rows: the test above
 def test_a_dask_cluster_loses_a_worker_mid_sweep_and_nothing_is_lost(tmp_path):
     """A real multi-process cluster (``dask scheduler`` and two ``dask worker`` processes on localhost, no
     nanny to restart them): one worker is killed once some rows are written; the sweep finishes on the other,

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +88,8 @@ def alpha_sensitivity(out: Path, *, settings: dict = SENSITIVITY, levels=SENSITI
         for v in values:
             move, delay = (v, DELAY) if key == "move" else (MOVE, int(v))
             tag = f"{key}={v:g}"
-            cap, cap_full = (certifiable_level(robot, lam, s, move=move, delay=delay) for s in (DECOUPLED, None))
+            cap, cap_full = (kept_level(out / "sensitivity", robot, lam, s, move=move, delay=delay, resume=resume)
+                             for s in (DECOUPLED, None))
             found[tag] = {"certifiable_level": cap, "certifiable_level_full_design": cap_full}
             for i, r in enumerate(levels):
                 dec, full = (min(max(r, FLOOR), c) if c > 0 else FLOOR for c in (cap, cap_full))
@@ -131,6 +133,26 @@ def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: floa
             break
         best = float(round(r, 2))
     return best
+
+
+def kept_level(folder: Path, robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE,
+               delay: int = DELAY, resume: bool = True) -> float:
+    """:func:`certifiable_level`, kept in ``folder/certifiable.json`` (keyed by its arguments and robosmc's
+    source): a resumed study reads it back, as its finished runs (each bisection designs up to 19 controllers:
+    about 5 s)."""
+    from .designs import code_fingerprint
+
+    path = Path(folder) / "certifiable.json"
+    key = json.dumps([robot, lam, None if structure is None else [list(g) for g in structure], move, delay,
+                      code_fingerprint()])
+    kept = json.loads(path.read_text()) if resume and path.is_file() else {}
+    if key not in kept:
+        kept[key] = certifiable_level(robot, lam, structure, move=move, delay=delay)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(kept, indent=1))
+        os.replace(tmp, path)  # a killed study leaves the old file or the new one, never half of one
+    return kept[key]
 
 
 def scenario(robot: str, level: float, lam: float, seed: int, declared: float, declared_full: float, *,
@@ -230,8 +252,8 @@ def run(out: Path, *, levels=None, draws=None, lambdas=None, workers: int = 2, r
     cases = [("puma560_dd", lam) for lam in lambdas] + [("puma560", lambdas[0])]
     specs, caps = [], {}
     for robot, lam in cases:
-        caps[(robot, lam)] = cap = certifiable_level(robot, lam)
-        cap_full = certifiable_level(robot, lam, None)
+        caps[(robot, lam)] = cap = kept_level(out, robot, lam, resume=resume)
+        cap_full = kept_level(out, robot, lam, None, resume=resume)
         for i, r in enumerate(levels):
             declared = min(max(r, FLOOR), cap) if cap > 0 else FLOOR
             declared_full = min(max(r, FLOOR), cap_full) if cap_full > 0 else FLOOR
