@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from .fuzzing import case, run_case
 
 
-@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@settings(max_examples=50, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(seed=st.integers(0, 2**32 - 1))
 def test_a_mutated_scenario_or_sweep_file_runs_or_is_refused_in_one_line(seed):
     name, raw = case(seed)

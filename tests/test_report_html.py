@@ -334,7 +334,8 @@ def test_the_arm_is_drawn_and_moves_when_played(scenario_page):
     before = p.js(f"() => Array.from(document.getElementById('{plot}')._fullData.find(t => t.type === 'scatter3d'"
                   " && t.legendgroup === 'run0' && t.mode === 'lines+markers').x)")
     p.page.locator(f"#{plot} .updatemenu-button").filter(has_text="play").click()
-    p.page.wait_for_function(f"document.getElementById('{plot}').layout.sliders[0].active >= 30", timeout=20000)
+    # a few frames are enough to see it move (each is drawn in software here: 30 took ~20 s)
+    p.page.wait_for_function(f"document.getElementById('{plot}').layout.sliders[0].active >= 5", timeout=20000)
     p.page.locator(f"#{plot} .updatemenu-button").filter(has_text="pause").click()
     after = p.js(f"() => Array.from(document.getElementById('{plot}')._fullData.find(t => t.type === 'scatter3d'"
                  " && t.legendgroup === 'run0' && t.mode === 'lines+markers').x)")

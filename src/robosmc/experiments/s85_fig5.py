@@ -122,17 +122,23 @@ def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: floa
     model = load(robot)
     traj = Quintic(tuple(Q0), tuple(Q1), move)
     geared = bool(np.any(model.armature > 0))
-    best = 0.0
-    for r in np.arange(0.05, 0.96, 0.05):
+
+    def certifies(r: float) -> bool:
         try:
-            SuctionController(ModelUncertainty.links(model, float(r), armature=float(r) if geared else 0.0), traj,
-                              bandwidth=lam,
-                              period=PERIOD, structure=structure, horizon=move + REST,
-                              sampling_delay=delay * PERIOD)
+            SuctionController(ModelUncertainty.links(model, r, armature=r if geared else 0.0), traj, bandwidth=lam,
+                              period=PERIOD, structure=structure, horizon=move + REST, sampling_delay=delay * PERIOD)
         except UncertaintyTooLarge:
-            break
-        best = float(round(r, 2))
-    return best
+            return False
+        return True
+
+    # a bisection over the 5% steps (5 designs, not up to 19): a larger box only makes every bound larger, and
+    # whatever it returns was designed (certifies) and one step above it was refused (or it is 95%)
+    grid = [round(0.05 * k, 2) for k in range(1, 20)]
+    lo, hi = -1, len(grid)  # grid[lo] certifies (-1: none tried), grid[hi] is refused (len: none tried)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if certifies(grid[mid]) else (lo, mid)
+    return grid[lo] if lo >= 0 else 0.0
 
 
 def kept_level(folder: Path, robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE,
