@@ -23,11 +23,16 @@ def load_tool(name: str):
 
 
 def pytest_collection_modifyitems(config, items):
-    """The tests that read the flagship's output share one worker under ``pytest -n`` (``--dist loadgroup``), so
-    that the session's flagship (about 45 s) is made once, not once per worker."""
+    """Under ``pytest -n`` (``--dist loadgroup``) each module runs on one worker, so that its module-scoped
+    fixtures are made once; the modules that read the flagship's output share one worker and go first, so that
+    the session's flagship (about 45 s) is made once, not once per worker, and early, not at the end."""
+    def module(item):
+        return item.nodeid.split("::", 1)[0]
+
+    readers = {module(i) for i in items if "flagship" in getattr(i, "fixturenames", ())}
     for item in items:
-        if "flagship" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("flagship"))
+        item.add_marker(pytest.mark.xdist_group("flagship" if module(item) in readers else module(item)))
+    items.sort(key=lambda i: module(i) not in readers)  # stable: the order within each module is kept
 
 
 @pytest.fixture(scope="session")
