@@ -178,6 +178,7 @@ def fig3(flagship):
     return out, json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.long  # the flagship's LKC Fig. 3 grid (make demo, ~45 s with its S85 part): make test-long
 def test_fig3_claims_and_fields(fig3):
     out, s = fig3
     assert s["experiment"] == "lkc-fig3"

@@ -176,14 +176,30 @@ def scenario_out(tmp_path_factory) -> Path:
     return out
 
 
-def test_report_tables_have_a_cell_per_heading(scenario_out, flagship):
-    for folder in (scenario_out, flagship, flagship / "lkc-fig3", flagship / "s85-fig5"):
+#: the flagship (make demo, ~45 s) is the long tier's (make test-long): the default suite's reports are a scenario's
+FLAGSHIP = pytest.param("flagship", marks=pytest.mark.long)
+
+
+@pytest.fixture(scope="module", params=["scenario", FLAGSHIP])
+def report_out(request, scenario_out) -> Path:
+    """A folder with a report: the scenario's, and (long tier) the flagship's."""
+    return scenario_out if request.param == "scenario" else request.getfixturevalue("flagship")
+
+
+def test_report_tables_have_a_cell_per_heading(scenario_out):
+    assert_reports_render(scenario_out)
+
+
+@pytest.mark.long  # the flagship: make test-long
+def test_the_flagship_report_tables_have_a_cell_per_heading(flagship):
+    for folder in (flagship, flagship / "lkc-fig3", flagship / "s85-fig5"):
         assert_reports_render(folder)
     # the run names' parts have their own columns: the flagship's "part | run | controller"
     page = (flagship / "report.html").read_text()
     assert "<th>part</th><th>run</th><th>controller</th>" in page
 
 
+@pytest.mark.long  # the flagship: make test-long
 def test_flagship_gathers_both_parts_claims_with_their_numbers(flagship):
     top = json.loads((flagship / "summary.json").read_text())
     for part in ("lkc-fig3", "s85-fig5"):
@@ -196,22 +212,26 @@ def test_flagship_gathers_both_parts_claims_with_their_numbers(flagship):
     assert set(top["claims"]) == parts and len(parts) > 2  # every part's claims, and nothing else
 
 
-def test_report_states_undeclared_effects_and_claims(scenario_out, flagship):
+def test_report_states_undeclared_effects(scenario_out):
     page = (scenario_out / "report.html").read_text()
     assert "Undeclared effects" in page and "coulomb_friction j1-3" in page  # the scenario's computed torque
+
+
+@pytest.mark.long  # the flagship: make test-long
+def test_report_states_every_claim(flagship):
     summary = json.loads((flagship / "summary.json").read_text())
     top = (flagship / "report.html").read_text()
     for claim, holds in summary["claims"].items():
         assert re.search(re.escape(claim) + r"</td><td class='(yes|no)'>" + ("yes" if holds else "NO"), top), claim
 
 
-def test_report_is_self_contained_and_within_size(flagship, scenario_out):
-    for page in (flagship / "report.html", scenario_out / "report.html"):
-        text = page.read_text()
-        assert page.stat().st_size <= SIZE_LIMIT, page.stat().st_size
-        # nothing fetched: no element or stylesheet points outside the file
-        assert not re.search(r"""<(script|link|img|iframe)[^>]+(src|href)\s*=\s*["']?(https?:)?//""", text, re.I)
-        assert not re.search(r"@import\s+url\(\s*['\"]?https?:", text)
+def test_report_is_self_contained_and_within_size(report_out):
+    page = report_out / "report.html"
+    text = page.read_text()
+    assert page.stat().st_size <= SIZE_LIMIT, page.stat().st_size
+    # nothing fetched: no element or stylesheet points outside the file
+    assert not re.search(r"""<(script|link|img|iframe)[^>]+(src|href)\s*=\s*["']?(https?:)?//""", text, re.I)
+    assert not re.search(r"@import\s+url\(\s*['\"]?https?:", text)
 
 
 def test_report_without_results_says_so(scenario_out, tmp_path):
@@ -267,6 +287,12 @@ def flagship_page(browser, flagship):
     page.page.close()
 
 
+@pytest.fixture(scope="module", params=["scenario", FLAGSHIP])
+def report_page(request, browser):
+    """The scenario's page, and (long tier) the flagship's."""
+    return request.getfixturevalue(f"{request.param}_page")
+
+
 @pytest.fixture(scope="module")
 def scenario_page(browser, scenario_out):
     page = Page(browser, scenario_out / "report.html")
@@ -274,10 +300,9 @@ def scenario_page(browser, scenario_out):
     page.page.close()
 
 
-def test_pages_load_with_no_error_and_no_network(flagship_page, scenario_page):
-    for p in (flagship_page, scenario_page):
-        assert p.errors == []
-        assert [u for u in p.requests if not u.startswith("file://")] == []
+def test_pages_load_with_no_error_and_no_network(report_page):
+    assert report_page.errors == []
+    assert [u for u in report_page.requests if not u.startswith("file://")] == []
 
 
 PANELS_JS = """() => [...document.querySelectorAll('.js-plotly-plot')].map(g => ({
@@ -290,16 +315,16 @@ PANELS_JS = """() => [...document.querySelectorAll('.js-plotly-plot')].map(g => 
   scenes: [...g.querySelectorAll('.gl-container canvas')].length}))"""
 
 
-def test_every_panel_draws_data(flagship_page, scenario_page):
-    for p in (flagship_page, scenario_page):
-        plots = p.js(PANELS_JS)
-        assert plots
-        for plot in plots:
-            assert plot["xy"] and all(v > 0 for v in plot["xy"]), plot  # every panel has drawn lines or points
-        runs = [plot for plot in plots if "runs" in plot["id"]]
-        assert runs and all(plot["scenes"] > 0 for plot in runs)  # the 3D view of each time-series figure
-    ids = [plot["id"] for plot in flagship_page.js(PANELS_JS)]
-    assert any("runs" in i for i in ids) and any("sweep" in i for i in ids)  # the flagship: both parts
+def test_every_panel_draws_data(report_page, request):
+    plots = report_page.js(PANELS_JS)
+    assert plots
+    for plot in plots:
+        assert plot["xy"] and all(v > 0 for v in plot["xy"]), plot  # every panel has drawn lines or points
+    runs = [plot for plot in plots if "runs" in plot["id"]]
+    assert runs and all(plot["scenes"] > 0 for plot in runs)  # the 3D view of each time-series figure
+    if "flagship" in request.node.callspec.id:
+        ids = [plot["id"] for plot in plots]
+        assert any("sweep" in i for i in ids)  # the flagship: both parts
 
 
 def _box(p: Page, selector: str) -> dict:
@@ -376,7 +401,7 @@ def _hover_at(p: Page, plot: str, trace: int, point: int) -> str:
     return p.page.locator(f"#{plot} .hoverlayer .hovertext").first.text_content()
 
 
-def test_hover_shows_the_value(scenario_page, flagship_page):
+def test_hover_shows_the_value(scenario_page):
     p = scenario_page
     plot = _first_plot(p)
     trace = p.js(f"() => document.getElementById('{plot}')._fullData.findIndex(t => t.type === 'scatter' && "
@@ -394,7 +419,10 @@ def test_hover_shows_the_value(scenario_page, flagship_page):
     k = int(np.argmin(np.abs(np.array(xs) - t_shown)))
     assert abs(xs[k] - t_shown) < 1e-4 and abs(t_shown - x) < 0.01, (text, x)
     assert value == pytest.approx(ys[k], rel=1e-4), (text, ys[k])  # %{y:.5g}: 5 digits
-    # the flagship's sweep: a draw's point names its run
+
+
+@pytest.mark.long  # the flagship: make test-long
+def test_hover_on_a_sweep_point_names_its_run(flagship_page):
     q = flagship_page
     sweep = q.js("() => document.querySelector('.js-plotly-plot[id*=sweep]').id")
     marker = q.js(f"() => document.getElementById('{sweep}')._fullData.findIndex(t => t.mode === 'markers')")

@@ -25,6 +25,7 @@ def fig5(flagship):
     return out, json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.long  # the flagship's S85 Fig. 5 part (make demo): make test-long
 def test_reduced_fig5_claims(fig5):
     out, s = fig5
     assert_claims(s, {"computed_torque_near_perfect_at_zero": True, "crossing_point_exists": True,
@@ -99,6 +100,7 @@ def test_reduced_fig5_claims(fig5):
     assert len(list((out / "table").glob("*.parquet"))) == 3 * 4  # 3 cases (2 lambdas + geared) x 4 levels
 
 
+@pytest.mark.long  # the flagship's S85 Fig. 5 part (make demo): make test-long
 def test_resume_keeps_finished_runs(fig5, monkeypatch):
     """A resume recomputes nothing: neither a run nor a certifiable level (kept in certifiable.json)."""
     out, _ = fig5
@@ -123,6 +125,23 @@ def test_alpha_sensitivity_to_the_motion(tmp_path):
     assert f["alpha"] == s85_fig5.crossing(f["levels"], ct, dec) and 0 < f["alpha"] < 0.2
     assert f["alpha_full_design"] == 0.0 and full[0] < ct[0]
     assert f["certifiable_level"] >= 0.2 and f["certifiable_level_full_design"] >= f["certifiable_level"]
+
+
+def test_a_kept_level_is_read_back_and_any_change_computes_it_again(tmp_path, monkeypatch):
+    """``certifiable.json``: the same arguments read the kept level (no design), other arguments, another robosmc
+    source or ``resume=False`` compute it again."""
+    from robosmc.experiments import designs
+
+    calls = []
+    monkeypatch.setattr(s85_fig5, "certifiable_level", lambda *a, **k: calls.append((a, k)) or round(0.05 * len(calls), 2))
+    first = s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0)
+    assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0) == first == 0.05 and len(calls) == 1
+    assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0, None) == 0.1  # the full design: another level
+    assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0, delay=5) == 0.15
+    assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0, resume=False) == 0.2
+    monkeypatch.setattr(designs, "code_fingerprint", lambda: "another robosmc")
+    assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0) == 0.25 and len(calls) == 5
+    assert len(json.loads((tmp_path / "certifiable.json").read_text())) == 4  # resume=False computed its own key again, kept the others
 
 
 def test_a_changed_run_is_never_resumed_from_an_old_row():

@@ -125,6 +125,7 @@ def test_save_load_round_trip(tmp_path):
     assert tomllib.loads(path.read_text())["robot"]["model"] == "puma560_dd"
 
 
+@pytest.mark.long  # every example (~10 s): make test-long; one example through the command line: the test below
 def test_every_example_scenario_designs_and_runs(tmp_path):
     for path in sorted(EXAMPLES.glob("*.toml")):
         if "sweep" in path.stem:

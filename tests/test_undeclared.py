@@ -310,6 +310,7 @@ def test_the_resolving_timestep_is_the_largest_that_the_margin_absorbs_and_its_r
     assert resolving_timestep(path, ctrl, steps=(1, STEPS_PER_TICK[k])) == h
 
 
+@pytest.mark.long  # ~10 s (a 100-substep truth): make test-long; the integration check's rule: the tests around it
 def test_a_pinocchio_plant_integrated_too_coarsely_is_named_and_the_resolving_integration_is_a_truth(tmp_path):
     """The Z1's file in the Pinocchio plant: its smoothed Coulomb law (F_c / v_s = 100 N·m·s/rad on a 0.8 g·m²
     wrist) is far beyond RK4's stability at one step per tick near rest, so the default integration is named

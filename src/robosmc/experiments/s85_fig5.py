@@ -151,8 +151,8 @@ def kept_level(folder: Path, robot: str, lam: float, structure=DECOUPLED, *, mov
     path = Path(folder) / "certifiable.json"
     key = json.dumps([robot, lam, None if structure is None else [list(g) for g in structure], move, delay,
                       code_fingerprint()])
-    kept = json.loads(path.read_text()) if resume and path.is_file() else {}
-    if key not in kept:
+    kept = json.loads(path.read_text()) if path.is_file() else {}
+    if key not in kept or not resume:  # resume = False: computed again (the other kept levels stay)
         kept[key] = certifiable_level(robot, lam, structure, move=move, delay=delay)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".json.tmp")
