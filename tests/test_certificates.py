@@ -20,7 +20,8 @@ def summary(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.long  # the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+# the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+@pytest.mark.long
 def test_claims_are_computed_from_the_runs(summary):
     out, s = summary
     assert_claims(s, {"zero_violations_inside_declared_set": True,
@@ -53,7 +54,8 @@ def test_claims_are_computed_from_the_runs(summary):
     assert s["arms"]["lkc3"]["pinocchio_integration"] == {"integrator": "rk4", "substeps": 1}
 
 
-@pytest.mark.long  # the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+# the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+@pytest.mark.long
 def test_tightness_is_reported_per_joint_from_the_in_box_runs(summary):
     out, s = summary
     t = s["tightness"]["lkc3"]
@@ -81,7 +83,8 @@ def test_tightness_is_the_largest_pointwise_ratio_after_the_transient():
     assert certificates.tightness(res) == pytest.approx([0.6, 0.2])  # 0.3/0.5 and max(0.2, 0.2, 0.2)
 
 
-@pytest.mark.long  # the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+# the reduced certificates reproduction (~15 s): make test-long; its rules: the tests below, test_adversarial.py
+@pytest.mark.long
 def test_adversarial_disturbances_at_the_declared_bound_keep_the_certificate(summary):
     """The adversarial in-box runs: 2 vertices x 4 disturbances x 2 engines, each at the declared bound (nothing
     undeclared), certified on every tick, and the adversary uses more of the certificate than the plain runs do

@@ -119,7 +119,8 @@ def test_bad_input_names_the_parameter():
             EstimatingSuction(unc, MOTION, **args)
 
 
-@pytest.mark.long  # the whole reproduction (~15 s): make test-long; every claim's mechanism is a test of its own here
+# the whole reproduction (~15 s): make test-long; every claim's mechanism is a test of its own here
+@pytest.mark.long
 def test_the_reproduction_computes_its_claims(tmp_path):
     """``beyond-adaptive`` on lkc3 over 4 s: every claim is computed (and holds here), the figures are written; the
     containment claim is false for a truth the run did not have."""

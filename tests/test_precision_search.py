@@ -242,7 +242,8 @@ def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_p
     assert len(search_designs(load_scenario(lkc), 0.01, frictions=["compensated", "bounded"]).options) == 1
 
 
-@pytest.mark.long  # 15-25 s: make test-long; the search's other answers are checked by running them in the tests above
+# 15-25 s: make test-long; the search's other answers are checked by running them in the tests above
+@pytest.mark.long
 def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_path):
     """Item 4: the LKC arm with a 0-0.5 kg payload is refused as a fixed box (ρ(P) reaches 1); the controller's
     own estimation table lets the search simulate on-line estimation on the scenario's plant, which certifies
@@ -273,7 +274,8 @@ def test_without_an_estimation_table_the_search_says_how_to_offer_it(impossible)
     assert "give the controller a [controllers.estimation] table (acceleration_max" in impossible.summary()
 
 
-@pytest.mark.long  # 15-25 s: make test-long; the search's other answers are checked by running them in the tests above
+# 15-25 s: make test-long; the search's other answers are checked by running them in the tests above
+@pytest.mark.long
 def test_each_declared_part_alone_is_scaled_as_far_as_it_may_and_the_printed_value_certifies(tmp_path):
     """The two-link arm of example-robot-data with links ±10% and a 0-10 kg payload: ρ(P) reaches 1 (1.01), so
     no rate helps; per direction, the links alone cannot certify 0.01 rad however small, the payload alone can, up

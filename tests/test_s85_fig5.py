@@ -133,7 +133,8 @@ def test_a_kept_level_is_read_back_and_any_change_computes_it_again(tmp_path, mo
     from robosmc.experiments import designs
 
     calls = []
-    monkeypatch.setattr(s85_fig5, "certifiable_level", lambda *a, **k: calls.append((a, k)) or round(0.05 * len(calls), 2))
+    monkeypatch.setattr(s85_fig5, "certifiable_level",
+                        lambda *a, **k: calls.append((a, k)) or round(0.05 * len(calls), 2))
     first = s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0)
     assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0) == first == 0.05 and len(calls) == 1
     assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0, None) == 0.1  # the full design: another level
@@ -141,7 +142,8 @@ def test_a_kept_level_is_read_back_and_any_change_computes_it_again(tmp_path, mo
     assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0, resume=False) == 0.2
     monkeypatch.setattr(designs, "code_fingerprint", lambda: "another robosmc")
     assert s85_fig5.kept_level(tmp_path, "puma560_dd", 20.0) == 0.25 and len(calls) == 5
-    assert len(json.loads((tmp_path / "certifiable.json").read_text())) == 4  # resume=False computed its own key again, kept the others
+    # resume=False computed its own key again and kept the others
+    assert len(json.loads((tmp_path / "certifiable.json").read_text())) == 4
 
 
 def test_a_changed_run_is_never_resumed_from_an_old_row():

@@ -20,7 +20,8 @@ def summary(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.long  # the S85 manipulator reproduction (~20 s): make test-long; the certificate's own checks: test_suction.py
+# the S85 manipulator reproduction (~20 s): make test-long; the certificate's own checks: test_suction.py
+@pytest.mark.long
 def test_certificate_claims(summary):
     _, s = summary
     assert_claims(s, {
@@ -53,7 +54,8 @@ def test_certificate_claims(summary):
         assert simp["rate"] == simp["violations"] / simp["joint_states_outside_layers"] < 0.5
 
 
-@pytest.mark.long  # the S85 manipulator reproduction (~20 s): make test-long; the certificate's own checks: test_suction.py
+# the S85 manipulator reproduction (~20 s): make test-long; the certificate's own checks: test_suction.py
+@pytest.mark.long
 def test_runs_and_figures(summary):
     out, s = summary
     assert s["not_admissible"]["lkc3"]  # first-order bounds lose the cancellations on this arm

@@ -22,7 +22,8 @@ def summary(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.long  # the whole S85 §2 reproduction (12 runs, ~40 s): make test-long; the n-th order law's own checks: test_sliding.py
+# the whole S85 §2 reproduction (12 runs, ~40 s): make test-long; the n-th order law's own checks: test_sliding.py
+@pytest.mark.long
 def test_every_claim_of_the_paper_holds(summary):
     _, s = summary
     assert s["experiment"] == "s85-sec2"
@@ -54,7 +55,8 @@ def test_every_claim_of_the_paper_holds(summary):
     assert "max error (rad, rad/s)" in (summary[0] / "report.md").read_text()  # one unit per entry, both named
 
 
-@pytest.mark.long  # the whole S85 §2 reproduction (12 runs, ~40 s): make test-long; the n-th order law's own checks: test_sliding.py
+# the whole S85 §2 reproduction (12 runs, ~40 s): make test-long; the n-th order law's own checks: test_sliding.py
+@pytest.mark.long
 def test_runs_have_the_public_fields_and_per_order_errors(summary):
     out, s = summary
     laws = [r["law"] for r in s["runs"]]

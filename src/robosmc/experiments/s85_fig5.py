@@ -126,7 +126,8 @@ def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: floa
     def certifies(r: float) -> bool:
         try:
             SuctionController(ModelUncertainty.links(model, r, armature=r if geared else 0.0), traj, bandwidth=lam,
-                              period=PERIOD, structure=structure, horizon=move + REST, sampling_delay=delay * PERIOD)
+                              period=PERIOD, structure=structure, horizon=move + REST,
+                              sampling_delay=delay * PERIOD)
         except UncertaintyTooLarge:
             return False
         return True
