@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) tools/warm_numba.py
 	touch $(STAMP)
 
 # the flagship: the LKC Fig. 3 grid and a reduced Slotine Fig. 5 sweep, with their report
