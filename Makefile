@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 .PHONY: demo test test-long bench fuzz clean
 
 # the tests on both cores (pytest-xdist), one BLAS thread per worker (two workers on two cores: no thread spinning
-# on the core the other needs); the tests that read the flagship share one worker (tests/conftest.py)
+# on the core the other needs); each module on one worker, the flagship's readers first (tests/conftest.py)
 JOBS ?= 2
 PYTEST := OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -n $(JOBS) --dist loadgroup
 
