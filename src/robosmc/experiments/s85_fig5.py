@@ -145,8 +145,7 @@ def certifiable_level(robot: str, lam: float, structure=DECOUPLED, *, move: floa
 def kept_level(folder: Path, robot: str, lam: float, structure=DECOUPLED, *, move: float = MOVE,
                delay: int = DELAY, resume: bool = True) -> float:
     """:func:`certifiable_level`, kept in ``folder/certifiable.json`` (keyed by its arguments and robosmc's
-    source): a resumed study reads it back, as its finished runs (each bisection designs up to 19 controllers:
-    about 5 s)."""
+    source): a resumed study reads it back, as its finished runs (each level designs 5 controllers, 1-3 s)."""
     from .designs import code_fingerprint
 
     path = Path(folder) / "certifiable.json"

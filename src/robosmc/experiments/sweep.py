@@ -418,7 +418,9 @@ def read_table(out: str | Path) -> pa.Table:
     files = sorted(table.glob("*.parquet"))
     if not files:
         return SCHEMA.empty_table()
-    newest = max(files, key=lambda f: f.stat().st_mtime_ns)  # its axis columns hold every type the others do
+    # the columns of the newest file, the latest sweep's (an older file's are cast to them: a number axis is float64
+    # in every file, so one given more values reads as one column)
+    newest = max(files, key=lambda f: f.stat().st_mtime_ns)
     return pq.read_table(table, schema=pq.read_schema(newest))
 
 
