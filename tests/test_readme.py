@@ -10,6 +10,7 @@ and tests/test_sweep.py on the same examples."""
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import shutil
 from pathlib import Path
@@ -23,12 +24,24 @@ from robosmc.experiments.sweep import load_sweep
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _block() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return text.split("## Command line", 1)[1].split("```sh\n", 1)[1].split("```", 1)[0].splitlines()
+
+
 def command_lines() -> list[str]:
     """The ``robosmc`` lines of the README's "Command line" block, comments dropped."""
-    text = (ROOT / "README.md").read_text()
-    block = text.split("## Command line", 1)[1].split("```sh\n", 1)[1].split("```", 1)[0]
-    lines = [line.split("  #", 1)[0].strip() for line in block.splitlines()]
+    lines = [line.split("  #", 1)[0].strip() for line in _block()]
     return [line for line in lines if line.startswith("robosmc")]
+
+
+def expected_exit(line: str) -> int:
+    """The exit code a line's comment announces (``# exit 3: ...``), else 0."""
+    for full in _block():
+        if full.split("  #", 1)[0].strip() == line:
+            m = re.search(r"#\s*exit (\d+)", full)
+            return int(m.group(1)) if m else 0
+    raise AssertionError(f"{line!r} is not a line of the README's block")
 
 
 def test_the_readme_names_its_commands_and_the_environment():
@@ -36,6 +49,9 @@ def test_the_readme_names_its_commands_and_the_environment():
     assert len(lines) >= 10 and all(line.startswith("robosmc ") for line in lines)
     text = (ROOT / "README.md").read_text()
     assert "source .venv/bin/activate" in text and ".venv/bin/robosmc" in text
+    # a line whose comment announces its exit code is held to it (make fuzz runs it whole): --strict's refusal
+    strict = [line for line in lines if expected_exit(line)]
+    assert strict and all("--strict" in line and expected_exit(line) == 3 for line in strict)
 
 
 @pytest.mark.parametrize("line", command_lines())
@@ -66,4 +82,4 @@ def test_each_command_line_of_the_readme_runs_as_pasted(line, tmp_path, monkeypa
         code = main(args)
     except SystemExit as exc:  # --version exits through argparse
         code = exc.code
-    assert code == 0, (line, capsys.readouterr())
+    assert code == expected_exit(line), (line, capsys.readouterr())
