@@ -34,8 +34,8 @@ def linear_scan(robot: str, lam: float, structure) -> tuple[float, int]:
         designs += 1
         try:
             SuctionController(ModelUncertainty.links(model, float(r), armature=float(r) if geared else 0.0), traj,
-                              bandwidth=lam, period=fig5.PERIOD, structure=structure, horizon=fig5.MOVE + fig5.REST,
-                              sampling_delay=fig5.DELAY * fig5.PERIOD)
+                              bandwidth=lam, period=fig5.PERIOD, structure=structure,
+                              horizon=fig5.MOVE + fig5.REST, sampling_delay=fig5.DELAY * fig5.PERIOD)
         except UncertaintyTooLarge:
             break
         best = float(round(r, 2))
