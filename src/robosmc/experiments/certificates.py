@@ -1,14 +1,14 @@
 """The precision certificate on several arms, two plant engines, every vertex of the declared box.
 
 For each arm (the bundled lkc3 and puma560_dd, and the Franka Panda, UR5,
-UR10, xArm7, Unitree Z1 and Kinova Jaco 2 of ``example-robot-data``): a standard
+UR10, xArm7, Unitree Z1, Kinova Jaco 2 and UR3 of ``example-robot-data``): a standard
 declaration (every link's parameters within ±5% and a payload interval at
 the tip; the file's friction modelled, ±25%), or, where the rigorous bounds
 refuse it, the largest certifiable declaration
 (:func:`robosmc.design.largest_certifiable`). One suction controller (the
 paper's surface ``s = ė + λe``, exact gains, dynamic balance, λ = 20 rad/s,
 1 kHz, the hold covered) is designed per arm and run on every vertex of the
-declared box (``2^(n+1)`` plants: 1,168 over the eight arms, the file's
+declared box (``2^(n+1)`` plants: 1,296 over the nine arms, the file's
 friction at ``1 ± 25%`` alternately in the Pinocchio plant) and seeded
 uniform draws, in the Pinocchio plant and in MuJoCo (the same perturbation
 applied to the file's bodies, the payload on the same tip body, the file's
@@ -67,13 +67,13 @@ from .executor import dispatch
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
-ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova")
+ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova", "ur3")
 TARGET = 0.3  # the issue's tightness target: the worst in-box plant reaches 30% of the certificate on every joint
 TARGET_ARMS = ("lkc3", "puma560_dd", "panda")
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
 HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], **ARM_HOME}
 PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
-           "kinova": 0.3}
+           "kinova": 0.3, "ur3": 0.5}
 #: the adversarial runs' disturbance bound: this share of each joint's peak nominal torque, at least FLOOR (N·m)
 DISTURBANCE, FLOOR = 0.02, 1e-3
 DISTURBANCES = ("square 1 Hz", "square 10 Hz", "+D sgn(s)", "-D sgn(s)")
