@@ -384,7 +384,7 @@ def table_schema(points: list[dict]) -> pa.Schema:
     return pa.schema([*SCHEMA, *fields])
 
 
-def _axis_cells(field: pa.Field, point: dict):
+def _axis_cell(field: pa.Field, point: dict):
     """A run's cell of an axis column (the same for each of its rows)."""
     v = point.get(field.metadata[b"axis"].decode())
     return json.dumps(v) if field.type == pa.large_string() and v is not None else v
@@ -398,7 +398,7 @@ def write_rows(table_dir: Path, run_id: str, rows: list[dict], schema: pa.Schema
     cols = {f.name: [r.get(f.name) for r in rows] for f in SCHEMA}
     for f in schema:
         if f.name not in cols:
-            cols[f.name] = [_axis_cells(f, point or {})] * len(rows)
+            cols[f.name] = [_axis_cell(f, point or {})] * len(rows)
     tmp = table_dir / f".{run_id}.{os.getpid()}.{uuid.uuid4().hex[:8]}.parquet.tmp"  # unique to this writer
     pq.write_table(pa.table(cols, schema=schema), tmp)
     final = table_dir / f"{run_id}.parquet"
@@ -415,11 +415,11 @@ def read_table(out: str | Path) -> pa.Table:
     """The whole results table of a sweep directory: one row per run and controller, the axes as columns
     (:func:`table_schema`; a sweep resumed with more values of an axis has them all)."""
     table = Path(out) / "table"
-    files = sorted(table.glob("*.parquet"))
+    files = list(table.glob("*.parquet"))
     if not files:
         return SCHEMA.empty_table()
-    # the columns of the newest file, the latest sweep's (an older file's are cast to them: a number axis is float64
-    # in every file, so one given more values reads as one column)
+    # the newest file's columns, the latest sweep's; an older file's are cast to them (a number axis is float64 in
+    # every file, so one given more values reads as one column)
     newest = max(files, key=lambda f: f.stat().st_mtime_ns)
     return pq.read_table(table, schema=pq.read_schema(newest))
 
