@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/profile_suction.py
 	$(PY) benchmarks/bench_precision_search.py
 	$(PY) benchmarks/bench_certifiable_level.py
+	$(PY) benchmarks/bench_identification.py
 
 # on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md), and every
 # line of the README's command-line block run whole

@@ -48,7 +48,15 @@ def check_estimating_suction(out):
     assert all(e < f for e, f in zip(est[:3], fixed[:3]))  # the estimated set's certificate is tighter per joint
 
 
-CHECKS = {"estimating_suction": check_estimating_suction, "computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,
+def check_declare_from_logs(out):
+    payload = [ln for ln in out.splitlines() if ln.strip().startswith("payload 0..1 kg")]
+    lo, hi = numbers(payload[0].split("x in", 1)[1])[:2]
+    assert lo <= -0.4 <= hi and hi - lo < 0.2  # the truth's 0.3 kg is x = -0.4 in the prior's 0-1 kg
+    assert "held-back logs: the declaration encloses the logs" in out
+    assert "|e| <=" in out  # its scenario designs
+
+
+CHECKS = {"estimating_suction": check_estimating_suction, "declare_from_logs": check_declare_from_logs, "computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,
           "suction_certificate": check_suction_certificate}
 
 

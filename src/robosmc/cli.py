@@ -1,5 +1,6 @@
-"""Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``sweep``, ``report``, ``limits``,
-``list``, ``schema``. Each command imports what it needs when it runs, so ``--help`` starts at once."""
+"""Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``declare``, ``sweep``,
+``report``, ``limits``, ``list``, ``schema``. Each command imports what it needs when it runs, so ``--help``
+starts at once."""
 
 from __future__ import annotations
 
@@ -55,10 +56,40 @@ def _parser() -> argparse.ArgumentParser:
     lim.add_argument("--mode-hz", type=float, help="lowest unmodeled structural mode (Hz)")
     lim.add_argument("--sampling-hz", type=float, help="sampling rate (Hz)")
     lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
+    _declare_options(sub.add_parser("declare", help="the smallest declaration that encloses logs of the robot, "
+                                                    "or --check one"))
     sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
     sch.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
     sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
     return p
+
+
+def _declare_options(dec: argparse.ArgumentParser) -> None:
+    """``robosmc declare``'s arguments."""
+    dec.add_argument("scenario", type=Path,
+                     help="the robot, and the prior: a controller's [controllers.uncertainty]")
+    dec.add_argument("--log", type=Path, nargs="+", required=True,
+                     help="logs (CSV or Parquet: t, q1.., qd1.., tau1.. in s, rad, rad/s, N·m; or NPZ: t, q, qd, "
+                          "tau), tau held from each row's time to the next")
+    dec.add_argument("--check", action="store_true",
+                     help="check the scenario's declaration as written against the logs instead (exit 3 when it "
+                          "does not enclose them)")
+    dec.add_argument("--holdout", type=Path, nargs="+", default=[],
+                     help="logs the declaration found is checked on, not used to find it (exit 3 when it does not "
+                          "enclose them)")
+    dec.add_argument("--controller", default=None, help="the controller whose table is the prior, by name "
+                                                        "(default: the first with one)")
+    dec.add_argument("--position-noise", type=float, default=0.0, help="|q - q_meas| bound, rad (encoder)")
+    dec.add_argument("--velocity-noise", type=float, default=0.0, help="|qd - qd_meas| bound, rad/s")
+    dec.add_argument("--torque-noise", type=float, default=0.0, help="|tau - tau_meas| bound, N·m")
+    dec.add_argument("--friction", type=_numbers, default=None, metavar="VISCOUS_MAX,COULOMB_MAX",
+                     help="identify friction b qd + F tanh(qd/vs) per joint too, b in [0, VISCOUS_MAX] "
+                          "(N·m·s/rad), F in [0, COULOMB_MAX] (N·m); the prior must model none")
+    dec.add_argument("--velocity-scale", type=float, default=0.01, help="vs of the friction family, rad/s")
+    dec.add_argument("--window", type=int, nargs="+", default=None,
+                     help="samples per interval (default 1; with noise 2 5 10, all used)")
+    dec.add_argument("--out", type=Path, default=None,
+                     help="write the scenario with the declaration found (TOML) and its numbers (.json)")
 
 
 def _design_options(des: argparse.ArgumentParser) -> None:
@@ -228,6 +259,34 @@ def _design(args) -> int:
     return 0
 
 
+def _declare(args) -> int:
+    from .experiments.declare import check_scenario, declare_scenario
+    from .experiments.scenario import load_scenario
+    from .identification import FrictionFamily, MeasurementBounds
+
+    bounds = MeasurementBounds(args.position_noise, args.velocity_noise, args.torque_noise)
+    bounds.per_joint(1)  # a negative bound is refused before any log is read
+    sc = load_scenario(args.scenario)
+    if args.check:
+        c = check_scenario(sc, args.log, controller=args.controller, bounds=bounds, window=args.window)
+        print(f"{args.scenario.name}: the declaration {c.text()}")
+        return 0 if c.encloses else STRICT_EXIT
+    friction = None
+    if args.friction is not None:
+        if len(args.friction) != 2:
+            return _fail(f"--friction takes VISCOUS_MAX,COULOMB_MAX (two numbers), got {args.friction}")
+        friction = FrictionFamily(args.friction[0], args.friction[1], args.velocity_scale)
+    found = declare_scenario(sc, args.log, holdout=args.holdout, controller=args.controller, bounds=bounds,
+                             friction=friction, window=args.window)
+    print(found.summary())
+    if args.out is not None:
+        toml, js = found.write(args.out)
+        print(f"wrote {toml} (robosmc design {toml} --precision P designs on it) and {js}")
+    else:
+        print("(--out FILE.toml writes the scenario with this declaration)")
+    return 0 if found.holdout is None or found.holdout.encloses else STRICT_EXIT
+
+
 def _numbers(text: str) -> list[float]:
     """A comma-separated list of numbers (an argparse type)."""
     try:
@@ -302,7 +361,8 @@ def claims_digest(summary: dict, folder: Path) -> str:
     return "\n".join(lines)
 
 
-COMMANDS = {"list": _list, "run": _run, "design": _design, "sweep": _sweep, "report": _report, "limits": _limits,
+COMMANDS = {"list": _list, "run": _run, "design": _design, "declare": _declare,
+            "sweep": _sweep, "report": _report, "limits": _limits,
             "schema": _schema, "reproduce": _reproduce}
 
 

@@ -45,11 +45,12 @@ from numba import njit
 
 from .errors import InvalidParameter, as_vector, check_positive
 from .models import RobotModel
+from .models.robot import model_with_parameters
 from .uncertainty import (ModelUncertainty, beyond_model, friction_error_falling, friction_error_rising,
                           friction_torque)
 
-__all__ = ["ROUNDING", "SetMembershipEstimator", "coordinates", "interval_load", "model_with_parameters",
-           "tighten"]
+__all__ = ["ROUNDING", "SetMembershipEstimator", "coordinates", "interval_load", "midpoint_rows",
+           "model_with_parameters", "parameter_blocks", "shrunk_to", "tighten"]
 
 #: the strips' bounds are widened by this relative amount (and 1e-12 absolute) for the rounding of their sums
 ROUNDING = 1e-12
@@ -148,30 +149,72 @@ def interval_load(v0, v1, reach, terms):
     return friction_torque(b, F, v_s, v_lo) - spread, friction_torque(b, F, v_s, v_hi) + spread
 
 
-def model_with_parameters(model: RobotModel, theta: np.ndarray, *, name: str | None = None) -> RobotModel:
-    """``model`` with its inertial parameters (and armature) replaced by ``theta``; kinematics unchanged.
+def parameter_blocks(uncertainty: ModelUncertainty) -> tuple:
+    """``(D_links, D_arm, θ_links, θ_arm)``: the link and armature rows of ``D = [w_d φ_d]`` and of ``θ̂_0``
+    (the regressor's two blocks, :func:`midpoint_rows`).
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declaration.
+    """
+    n = uncertainty.n
+    D = uncertainty.directions * uncertainty.weights
+    theta = uncertainty.theta
+    return (np.ascontiguousarray(D[: 10 * n]), np.ascontiguousarray(D[10 * n:]), theta[: 10 * n].copy(),
+            theta[10 * n:].copy())
+
+
+def midpoint_rows(model: RobotModel, blocks: tuple, q0, qd0, q1, qd1, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, c)`` with ``Y(q_m, q̇_m, ā) θ = A x + c`` for ``θ = θ̂_0 + D x`` (module docstring): the midpoint
+    rule's average of ``R q̈ + h`` over an interval of length ``T`` from ``(q0, q̇0)`` to ``(q1, q̇1)``, ``ā =
+    (q̇1 - q̇0)/T`` its exact mean acceleration.
+
+    ``Y = [Pinocchio's regressor, diag(ā)]`` (:meth:`~robosmc.models.RobotModel.regressor`).
 
     Parameters
     ----------
     model : RobotModel
-        The kinematics.
-    theta : (11 n,) array
-        :meth:`~robosmc.models.RobotModel.parameters` order.
-    name : str or None
-        The new model's name.
+        The kinematics (its data is the scratch space).
+    blocks : tuple
+        The link and armature rows of ``D`` and of ``θ̂_0`` (:func:`parameter_blocks`).
+    q0, qd0, q1, qd1 : (n,) arrays
+        The state at the interval's ends.
+    T : float
+        Its length (s).
     """
-    n = model.n
-    theta = as_vector("theta", theta, 11 * n)
-    pm = pin.Model(model.pin_model)
-    for j in range(1, pm.njoints):
-        v = theta[10 * (j - 1): 10 * j]
-        if v[0] > 0:
-            pm.inertias[j] = pin.Inertia.FromDynamicParameters(v)
-        else:  # a massless body (the PUMA's first link): no centre of mass to divide by, its inertia is I_O
-            I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
-            pm.inertias[j] = pin.Inertia(0.0, np.zeros(3), I)
-    pm.armature = np.array(theta[10 * n:], dtype=float)
-    return RobotModel(pm, name=name or f"{model.name} (re-centred)", tip_frame=model.tip_frame)
+    a_mean = (qd1 - qd0) / T
+    Y = pin.computeJointTorqueRegressor(model.pin_model, model.data, 0.5 * (q0 + q1), 0.5 * (qd0 + qd1), a_mean)
+    D_links, D_arm, th_links, th_arm = blocks
+    return Y @ D_links + a_mean[:, None] * D_arm, Y @ th_links + a_mean * th_arm
+
+
+def shrunk_to(uncertainty: ModelUncertainty, lo, hi, *, word: str = "estimated") -> ModelUncertainty:
+    """``uncertainty`` re-centred on the box ``lo <= x <= hi`` of its coordinates and shrunk to it: nominal
+    ``θ̂_0 + D (lo + hi)/2``, half-widths ``w_d (hi_d - lo_d)/2``, each label saying so (``word``); every other
+    bound as declared. Its members are exactly the box's.
+
+    Parameters
+    ----------
+    uncertainty : ModelUncertainty
+        The declaration whose directions ``x`` are.
+    lo, hi : (m,) arrays
+        The box, within ``[-1, 1]`` per direction.
+    word : str
+        What the labels call the box ("estimated", "identified").
+    """
+    m = uncertainty.weights.size
+    lo, hi = as_vector("lo", lo, m), as_vector("hi", hi, m)
+    if np.any(lo < -1) or np.any(hi > 1) or np.any(lo > hi):
+        raise InvalidParameter(f"the box must satisfy -1 <= lo <= hi <= 1 per direction, got lo {lo.tolist()}, "
+                               f"hi {hi.tolist()}")
+    D = uncertainty.directions * uncertainty.weights
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    nominal = model_with_parameters(uncertainty.nominal, uncertainty.theta + D @ mid,
+                                    name=f"{uncertainty.base.name} ({word})")
+    labels = tuple(f"{lab} ({word}: x in [{a:.3g}, {b:.3g}])" for lab, a, b in zip(uncertainty.labels, lo, hi))
+    return replace(uncertainty, nominal=nominal, weights=uncertainty.weights * half, labels=labels,
+                   within=(lo.copy(), hi.copy()))
 
 
 def coordinates(uncertainty: ModelUncertainty, model: RobotModel) -> np.ndarray:
@@ -247,9 +290,7 @@ class SetMembershipEstimator:
         self.model = uncertainty.nominal.copy()  # the kinematics of the regressor (its parameters are not used)
         self.D = np.ascontiguousarray(uncertainty.directions * uncertainty.weights)
         self.theta0 = uncertainty.theta.copy()
-        # the link and armature rows of D and θ̂_0 (the regressor's two blocks)
-        self._blocks = (np.ascontiguousarray(self.D[: 10 * n]), np.ascontiguousarray(self.D[10 * n:]),
-                        self.theta0[: 10 * n].copy(), self.theta0[10 * n:].copy())
+        self._blocks = parameter_blocks(uncertainty)
         self._terms = uncertainty.torque_terms
         self.reset()
 
@@ -312,15 +353,9 @@ class SetMembershipEstimator:
         held torque ``tau``; ``None`` when its mean acceleration exceeds ``acceleration_max``."""
         T = self.period
         reach = self.acceleration_max * T
-        a_mean = (qd1 - qd0) / T
         if np.any(np.abs(qd1 - qd0) > reach):
             return None
-        # Y(q_m, q̇_m, ā) = [Pinocchio's regressor, diag(ā)] (RobotModel.regressor) applied to D and θ̂_0
-        Y = pin.computeJointTorqueRegressor(self.model.pin_model, self.model.data, 0.5 * (q0 + q1),
-                                            0.5 * (qd0 + qd1), a_mean)
-        D_links, D_arm, th_links, th_arm = self._blocks
-        A = Y @ D_links + a_mean[:, None] * D_arm
-        c = Y @ th_links + a_mean * th_arm
+        A, c = midpoint_rows(self.model, self._blocks, q0, qd0, q1, qd1, T)
         F_lo, F_hi = interval_load(qd0, qd1, reach, self._terms)
         eps = self.discretisation_bound(tau)
         return A, tau - c - F_hi - eps, tau - c - F_lo + eps
@@ -357,15 +392,9 @@ class SetMembershipEstimator:
 
     # ----- what is known now ---------------------------------------------------
     def uncertainty_now(self) -> ModelUncertainty:
-        """The declaration re-centred on the box and shrunk to it: nominal ``θ̂_0 + D (lo + hi)/2``, half-widths
-        ``w_d (hi_d - lo_d)/2``; every other bound as declared. Its members are exactly the box's."""
-        unc = self.uncertainty
-        mid, half = 0.5 * (self._lo + self._hi), 0.5 * (self._hi - self._lo)
-        nominal = model_with_parameters(unc.nominal, self.theta0 + self.D @ mid,
-                                        name=f"{unc.base.name} (estimated)")
-        labels = tuple(f"{lab} (estimated: x in [{a:.3g}, {b:.3g}])" for lab, a, b in
-                       zip(unc.labels, self._lo, self._hi))
-        return replace(unc, nominal=nominal, weights=unc.weights * half, labels=labels)
+        """The declaration re-centred on the box and shrunk to it (:func:`shrunk_to`): every other bound as
+        declared. Its members are exactly the box's."""
+        return shrunk_to(self.uncertainty, self._lo, self._hi)
 
     def describe(self) -> dict:
         return {"kind": "set-membership (box)", "directions": list(self.labels),

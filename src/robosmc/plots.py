@@ -443,3 +443,38 @@ def plot_estimated_interval(t: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     return _finish(fig, axes, Path(path))
+
+
+def plot_identified_boxes(boxes: dict, path: str | Path) -> Path:
+    """Per arm (a panel each), every direction's identified interval after 1, 2, ... logs (bars, in the prior's
+    coordinate ``x``, ``[-1, 1]``) and the truth (a black tick): a box that loses the truth shows at a glance.
+
+    Parameters
+    ----------
+    boxes : dict
+        Per arm, ``{"labels": [...], "lower": [[...] per log count], "upper": [...], "truth": [...]}``.
+    path : str or Path
+        The PNG file.
+    """
+    arms = list(boxes)
+    fig, axes = plt.subplots(len(arms), 1, figsize=(11, 3.2 * len(arms)), squeeze=False)
+    for ax, arm in zip(axes[:, 0], arms):
+        b = boxes[arm]
+        m, counts = len(b["labels"]), len(b["lower"])
+        width = 0.8 / counts
+        for k in range(counts):
+            lo, hi = np.array(b["lower"][k]), np.array(b["upper"][k])
+            xs = np.arange(m) - 0.4 + (k + 0.5) * width
+            ax.bar(xs, hi - lo, bottom=lo, width=width, color=f"C{k}", alpha=0.6, label=f"{k + 1} log(s)")
+        ax.plot(np.arange(m), b["truth"], "k_", ms=12, mew=2, label="truth")
+        ax.set_xticks(np.arange(m))
+        ax.set_xticklabels([lab.split(" (")[0] for lab in b["labels"]], rotation=90, fontsize=7)
+        ax.set_ylim(-1.05, 1.05)
+        ax.set_ylabel("x (prior: [-1, 1])")
+        ax.set_title(f"{arm}: the box found from the logs, per direction")
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=7, ncol=counts + 1)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -41,7 +41,7 @@ of it.
 from __future__ import annotations
 
 from functools import cached_property
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -50,6 +50,8 @@ from numba import njit
 
 from .errors import InvalidParameter, RobosmcError, as_vector
 from .models import Perturbation, RobotModel
+from .models.loaders import check_bodies
+from .models.robot import model_with_parameters
 
 #: the parts of a declaration that :meth:`ModelUncertainty.scaled` can scale alone
 COMPONENTS = ("links", "payload", "friction", "disturbance", "armature")
@@ -467,6 +469,10 @@ class ModelUncertainty:
         acceleration ``u`` (it enters ``R⁻¹Δh`` as ``(I + Q)`` times it, without
         the ``|R̂⁻¹|`` of a torque): set by a controller for the sampling and
         delay it covers (:mod:`robosmc.design.delay`); not carried by :meth:`scaled`.
+    within : tuple or None
+        ``(lo, hi)`` when the set was shrunk to that box of a wider declaration's coordinates and re-centred on
+        it (:func:`robosmc.estimation.shrunk_to`: estimated or identified); :meth:`scaled` and :meth:`sample`
+        then keep its centre.
     friction : NominalFriction
         The friction the controller models and compensates (by default the
         robot file's, with a declared ±25%); ``viscous``/``coulomb`` bound
@@ -490,6 +496,7 @@ class ModelUncertainty:
     extra_torque: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     friction: NominalFriction | None = None
     extra_acceleration: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
+    within: tuple | None = None
     theta: np.ndarray = field(init=False, repr=False)
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
@@ -562,6 +569,8 @@ class ModelUncertainty:
         def f(name):
             return factor if component in (None, name) else 1.0
 
+        if self.within is not None:
+            return self._scaled_about_centre(f)
         d = self.declaration
         common = dict(payload=self.payload * f("payload"), payload_offset=self.payload_offset,
                       viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
@@ -573,6 +582,17 @@ class ModelUncertainty:
                                           armature_range=d.armature_range * f("armature"), **common)
         return ModelUncertainty.intervals(self.loaded, mass=d.mass * f("links"), com=d.com * f("links"),
                                           inertia=d.inertia * f("links"), **common)
+
+    def _scaled_about_centre(self, f) -> "ModelUncertainty":
+        """:meth:`scaled` of a shrunk set (:attr:`within`): each direction's half-width times its part's factor
+        (a label's first word says its part: ``payload``, ``armature``, else ``links``), about the same centre."""
+        part = [lab.split()[0] if lab.split()[0] in ("payload", "armature") else "links" for lab in self.labels]
+        fr = self.friction
+        friction = NominalFriction(fr.viscous, fr.coulomb, margin=fr.margin * f("friction"),
+                                   velocity_scale=fr.velocity_scale)
+        return replace(self, weights=self.weights * np.array([f(p) for p in part]), friction=friction,
+                       viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
+                       disturbance=self.disturbance * f("disturbance"))
 
     # ----- declarations -------------------------------------------------
     @classmethod
@@ -745,6 +765,8 @@ class ModelUncertainty:
             **self.declaration.describe(),
             "payload": self.payload,
             "payload_offset": self.payload_offset,
+            **({} if self.within is None else {"within": {"lower": np.asarray(self.within[0]).tolist(),
+                                                          "upper": np.asarray(self.within[1]).tolist()}}),
         }
 
     # ----- the set's members ----------------------------------------------
@@ -763,6 +785,11 @@ class ModelUncertainty:
         """
         if not isinstance(rng, np.random.Generator):
             raise InvalidParameter(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        if self.within is not None:  # a shrunk set: uniform in its own coordinates, about its centre
+            theta = self.theta + (self.directions * self.weights) @ (scale * rng.uniform(-1, 1, self.weights.size))
+            robot = model_with_parameters(self.nominal, theta, name=f"{self.base.name} (drawn)")
+            check_bodies(robot)  # a box of standard parameters can hold non-physical points: refused, not used
+            return robot
         half = self.payload / 2
         m_pay = half * (1 + np.clip(scale * rng.uniform(-1, 1), -1, None)) if self.payload else 0.0
         return self.declaration.draw(self.base, rng, scale, m_pay, self.payload_offset)

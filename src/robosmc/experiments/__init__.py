@@ -25,6 +25,8 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
                         "set), Slotine-Li adaptive, super-twisting"),
     "certificates": ("certificates",
                      "the precision certificate on eight arms, two engines, every vertex of the declared box"),
+    "declare-from-data": ("declare_from_data", "logs of MuJoCo arms with a known truth in, the declaration they "
+                          "allow out, and suction designed on it"),
 }
 
 

@@ -21,6 +21,7 @@ from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
+from ..estimation import shrunk_to
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
 from .budget import KIND_ONLY, Budget, check_budget
 from .designs import DesignCache, fingerprint
@@ -221,9 +222,21 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     make = ModelUncertainty.links if u["kind"] == "links" else ModelUncertainty.intervals
     own = {k: u[k] if u.get(k) is not None else defaults_of(make)[k]  # a key of one kind only: unset unless given
            for k in KIND_ONLY[u["kind"]]}
-    if u["kind"] == "links":
-        return make(model, u["inertia"], **own, **common)
-    return make(model, inertia=u["inertia"], **own, **common)
+    unc = make(model, u["inertia"], **own, **common) if u["kind"] == "links" else make(model, inertia=u["inertia"],
+                                                                                        **own, **common)
+    return unc if u.get("box") is None else _within_box(unc, u["box"])
+
+
+def _within_box(unc: ModelUncertainty, box) -> ModelUncertainty:
+    """``unc`` shrunk to a ``box`` table (``[lo, hi]`` per direction, :func:`~robosmc.estimation.shrunk_to`)."""
+    box = np.asarray(box, dtype=float)
+    m = unc.weights.size
+    if box.shape != (m, 2):
+        raise ScenarioError(f"uncertainty.box: must have one [lo, hi] row per declared direction ({m}: "
+                            f"{list(unc.labels)}), got shape {box.shape}")
+    if np.any(box[:, 0] < -1) or np.any(box[:, 1] > 1) or np.any(box[:, 0] > box[:, 1]):
+        raise ScenarioError(f"uncertainty.box: each row must satisfy -1 <= lo <= hi <= 1, got {box.tolist()}")
+    return shrunk_to(unc, box[:, 0], box[:, 1], word="identified")
 
 
 def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: DesignCache | None = None,

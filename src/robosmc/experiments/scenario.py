@@ -87,6 +87,8 @@ UNCERTAINTY_KEYS = {
                                   "[1]"),
     "armature_range": Key(Vector(NONNEG), None, "kind = \"links\" only: rotor inertia absent from the file, "
                                                 "in [0, this] (default 0) [kg·m²]"),
+    "box": Key(Rows(NUMBER), None, "the set shrunk to [lo, hi] of each declared direction's coordinate, one row "
+                                   "per direction, -1 <= lo <= hi <= 1 (what robosmc declare writes) [1]"),
 }
 #: λ (rad/s): below 1e-3 is a time constant of over 15 minutes, above 1e6 beyond any sampling this runs at
 BANDWIDTH = Num(1e-3, hi=1e6)

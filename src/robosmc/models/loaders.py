@@ -52,6 +52,11 @@ def check_bodies(model: RobotModel) -> None:
     symmetric, positive semidefinite inertia whose principal moments obey
     the triangle inequality (:func:`~robosmc.models.perturbation.physical_violations`);
     and every joint must move some inertia (a positive-definite mass matrix).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model as loaded (or drawn).
     """
     from .perturbation import physical_violations
 

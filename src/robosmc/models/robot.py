@@ -276,3 +276,29 @@ def file_torque_limits(model: RobotModel) -> np.ndarray | None:
     """
     lim = model.torque_limits
     return lim.copy() if lim.size and np.all(np.isfinite(lim)) and np.all(lim > 0) else None
+
+
+def model_with_parameters(model: RobotModel, theta: np.ndarray, *, name: str | None = None) -> RobotModel:
+    """``model`` with its inertial parameters (and armature) replaced by ``theta``; kinematics unchanged.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The kinematics.
+    theta : (11 n,) array
+        :meth:`~robosmc.models.RobotModel.parameters` order.
+    name : str or None
+        The new model's name.
+    """
+    n = model.n
+    theta = as_vector("theta", theta, 11 * n)
+    pm = pin.Model(model.pin_model)
+    for j in range(1, pm.njoints):
+        v = theta[10 * (j - 1): 10 * j]
+        if v[0] > 0:
+            pm.inertias[j] = pin.Inertia.FromDynamicParameters(v)
+        else:  # a massless body (the PUMA's first link): no centre of mass to divide by, its inertia is I_O
+            I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
+            pm.inertias[j] = pin.Inertia(0.0, np.zeros(3), I)
+    pm.armature = np.array(theta[10 * n:], dtype=float)
+    return RobotModel(pm, name=name or f"{model.name} (re-centred)", tip_frame=model.tip_frame)
