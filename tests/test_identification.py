@@ -291,3 +291,23 @@ def test_a_still_joint_under_encoder_flicker_and_velocity_noise_is_not_refused(l
     found = identify(prior(), [Log(g.t, q, g.qd + rng.uniform(-1e-3, 1e-3, g.qd.shape), g.tau)],
                      MeasurementBounds(position=1e-5, velocity=1e-3), friction=FAMILY)
     assert inside(found, truth_x(found))
+
+
+def test_a_search_on_a_declared_scenario_shrinks_the_box_about_its_centre(logs):
+    """The precision search's smaller declaration scales the box's half-widths, never the prior's keys (which would
+    move the box's centre toward the file)."""
+    from robosmc.experiments.precision_search import Choice, option_scenario
+
+    sc = validate({"name": "p", "duration": 1.0, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},
+                   "controllers": [{"kind": "suction", "bandwidth": 20.0, "period": 1e-3,
+                                    "uncertainty": {"inertia": 0.2, "payload": 1.0, "file_friction": False}}]})
+    declared = declare_scenario(sc, logs[:1], friction=FAMILY).scenario
+    model = build_robot(sc["robot"], sc["plant"])
+    full = build_uncertainty(declared["controllers"][0]["uncertainty"], model)
+    for part in (None, "links", "payload"):
+        made = option_scenario(declared, 0, Choice(1000.0, 1.0, "full", "compensated", 0.5, part), model=model)
+        half = build_uncertainty(made["controllers"][0]["uncertainty"], model)
+        np.testing.assert_allclose(half.theta, full.theta, rtol=1e-12)  # the same centre
+        want = np.array([0.5 if part in (None, "payload" if lab.startswith("payload") else "links") else 1.0
+                         for lab in full.labels])
+        np.testing.assert_allclose(half.weights, want * full.weights, rtol=1e-12)

@@ -436,6 +436,19 @@ def _nominal_friction(model: RobotModel, file_friction: bool, margin: float) -> 
     return NominalFriction(np.zeros(model.n), np.zeros(model.n), float(margin))
 
 
+def direction_part(label: str) -> str:
+    """The declared part a direction belongs to, by its label's first word: ``payload``, ``armature``, else
+    ``links`` (:meth:`ModelUncertainty.scaled`'s parts).
+
+    Parameters
+    ----------
+    label : str
+        One of :attr:`ModelUncertainty.labels`.
+    """
+    first = label.split()[0] if label.split() else ""
+    return first if first in ("payload", "armature") else "links"
+
+
 @dataclass(frozen=True, eq=False)
 class ModelUncertainty:
     """A declared set of true robots around ``nominal`` (see the module docstring): immutable data.
@@ -586,11 +599,14 @@ class ModelUncertainty:
     def _scaled_about_centre(self, f) -> "ModelUncertainty":
         """:meth:`scaled` of a shrunk set (:attr:`within`): each direction's half-width times its part's factor
         (a label's first word says its part: ``payload``, ``armature``, else ``links``), about the same centre."""
-        part = [lab.split()[0] if lab.split()[0] in ("payload", "armature") else "links" for lab in self.labels]
+        part = [direction_part(lab) for lab in self.labels]
         fr = self.friction
         friction = NominalFriction(fr.viscous, fr.coulomb, margin=fr.margin * f("friction"),
                                    velocity_scale=fr.velocity_scale)
-        return replace(self, weights=self.weights * np.array([f(p) for p in part]), friction=friction,
+        factor = np.array([f(p) for p in part])
+        lo, hi = (np.asarray(v, dtype=float) for v in self.within)
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * factor
+        return replace(self, weights=self.weights * factor, friction=friction, within=(mid - half, mid + half),
                        viscous=self.viscous * f("friction"), coulomb=self.coulomb * f("friction"),
                        disturbance=self.disturbance * f("disturbance"))
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import InvalidParameter, check_positive
 from ..trajectories import Trajectory
-from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge
+from ..uncertainty import COMPONENTS, ModelUncertainty, UncertaintyTooLarge, direction_part
 from .delay import delay_check, round_down
 from .suction import desired_rows, remark2_scale, resolved_friction
 
@@ -203,7 +203,7 @@ def largest_certifiable(unc: ModelUncertainty, trajectory: Trajectory, *, period
 UNITS = {"payload": "kg", "inertia": "relative half-width", "mass": "relative half-width", "com": "m",
          "viscous": "N m s/rad", "coulomb": "N m", "friction_margin": "relative", "disturbance": "N m",
          "armature": "relative half-width",
-         "armature_range": "kg m^2"}
+         "armature_range": "kg m^2", "box_half_widths": "x, the prior's coordinates"}
 
 
 def with_units(part: str, value) -> str:
@@ -230,8 +230,13 @@ def _declared(unc: ModelUncertainty, part: str) -> bool:
 
 
 def _value(unc: ModelUncertainty, part: str):
-    """The declared value(s) of one part, as plain JSON."""
+    """The declared value(s) of one part, as plain JSON (of a set shrunk to a box, its directions' half-widths in
+    the prior's coordinates: its prior's keys no longer say how wide it is)."""
     d = unc.declaration
+    if unc.within is not None and part in ("links", "payload", "armature"):
+        lo, hi = unc.within
+        return {"box_half_widths": [float(0.5 * (b - a)) for a, b, lab in zip(lo, hi, unc.labels)
+                                    if direction_part(lab) == part]}
     if part == "payload":
         return float(unc.payload)
     if part == "friction":

@@ -14,7 +14,7 @@ import numpy as np
 from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController,
                            SuctionController,
                            SuperTwisting)
-from ..errors import RobosmcError
+from ..errors import InvalidParameter, RobosmcError
 from ..feasibility import degrees_hint, motion_problems
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
@@ -22,7 +22,7 @@ from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
 from ..estimation import shrunk_to
-from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge
+from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge, direction_part
 from .budget import KIND_ONLY, Budget, check_budget
 from .designs import DesignCache, fingerprint
 from .schema import ScenarioError, defaults_of
@@ -225,6 +225,20 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
     unc = make(model, u["inertia"], **own, **common) if u["kind"] == "links" else make(model, inertia=u["inertia"],
                                                                                         **own, **common)
     return unc if u.get("box") is None else _within_box(unc, u["box"])
+
+
+def scaled_box(u: dict, model: RobotModel, factor: float, part: str | None = None) -> list:
+    """A ``[controllers.uncertainty]`` table's ``box`` with the half-widths of ``part``'s directions (every
+    direction's: ``None``) times ``factor`` about the same centres: the declared-from-data set made smaller (its
+    prior's keys stay, or the box would move with them)."""
+    if not 0 <= factor <= 1:
+        raise InvalidParameter(f"a declared-from-data box can only be made smaller (factor in [0, 1]), got "
+                               f"{factor!r}: widen the prior and declare again")
+    labels = build_uncertainty({**u, "box": None}, model).labels
+    box = np.asarray(u["box"], dtype=float)
+    mid, half = box.mean(axis=1), 0.5 * (box[:, 1] - box[:, 0])
+    f = np.array([factor if part in (None, direction_part(lab)) else 1.0 for lab in labels])
+    return np.column_stack([mid - f * half, mid + f * half]).tolist()
 
 
 def _within_box(unc: ModelUncertainty, box) -> ModelUncertainty:

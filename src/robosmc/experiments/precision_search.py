@@ -42,7 +42,7 @@ from ..design import bandwidth_for_precision
 from ..design.certifiable import printed_factor, with_units
 from ..errors import InvalidParameter
 from ..uncertainty import UncertaintyTooLarge
-from .build import build_robot, build_trajectory, build_uncertainty
+from .build import build_robot, build_trajectory, build_uncertainty, scaled_box
 from .executor import dispatch
 from .run import simulate_scenario
 from .scenario import _strip_none, load_scenario, save_scenario, validate
@@ -64,6 +64,9 @@ PARTS = {"links": ("inertia", "mass", "com"), "payload": ("payload",),
          "friction": ("viscous", "coulomb", "friction_margin"), "disturbance": ("disturbance",),
          "armature": ("armature", "armature_range")}
 HALF_WIDTHS = tuple(k for keys in PARTS.values() for k in keys)
+#: the parts whose half-widths are directions of a declared-from-data box (the others stay bounds), and their keys
+BOX_PARTS = ("links", "payload", "armature")
+BOX_KEYS = tuple(k for p in BOX_PARTS for k in PARTS[p])
 
 
 @dataclass(frozen=True)
@@ -372,7 +375,11 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
         for key, file in (("viscous", model.viscous_friction), ("coulomb", model.coulomb_friction)):
             u[key] = (np.broadcast_to(u[key] or 0.0, (model.n,)) + grow * file).tolist()
     if choice.declaration != 1.0:
-        for k in (HALF_WIDTHS if choice.part is None else PARTS[choice.part]):
+        keys = HALF_WIDTHS if choice.part is None else PARTS[choice.part]
+        if u.get("box") is not None:  # declared from data: its directions shrink about the box's centres
+            u["box"] = scaled_box(u, model, choice.declaration, choice.part)
+            keys = [k for k in keys if k not in BOX_KEYS]
+        for k in keys:
             if u.get(k) is not None:
                 u[k] = (np.asarray(u[k], dtype=float) * choice.declaration).tolist()
     c["name"] = f"{c['name'] or 'suction'} ({choice.label()})"
@@ -551,6 +558,8 @@ def _declared_values(sc: dict, index: int, part: str) -> str:
     """A declared part's values in the ``index``-th controller of a scenario, with their units (what the user
     would write)."""
     u = sc["controllers"][index]["uncertainty"]
+    if u.get("box") is not None and part in BOX_PARTS:
+        return f"box {np.round(u['box'], 4).tolist()} (the declared-from-data set, in the prior's coordinates)"
     given = {k: u[k] for k in PARTS[part] if u.get(k) is not None and np.any(np.asarray(u[k], dtype=float) > 0)}
     return with_units(part, given) if given else "none"
 
