@@ -1,9 +1,10 @@
 """Declare from data: logs of an arm whose truth we know, the smallest declaration that encloses them, a design.
 
 The truth is the LKC arm with links 6% heavier, a 0.3-kg payload and
-viscous + Coulomb friction; the prior (``examples/lkc_prior.toml``) knows
-links within ±20%, a payload of 0-1 kg and no friction. Two 1-s logs
-under computed torque (the ones in ``examples/data/`` are these, made by
+viscous + Coulomb friction; the prior (``examples/declare/lkc_prior.toml``)
+knows links within ±20%, a payload of 0-1 kg and no friction: too wide for
+a design to certify (it is refused), which the logs fix. Two 1-s logs
+under computed torque (the ones in ``examples/declare/`` are these, made by
 this script) are measured by a 1e-5-rad encoder; the first is used, the
 second held back.
 
@@ -38,7 +39,7 @@ for name, offset, phase in (("log_a", (0.3, -0.2, 0.4), 0.0), ("log_b", (0.1, 0.
     encoder = np.round(r.q / 1e-5) * 1e-5
     logs.append(Log(r.t, encoder, r.qd, r.tau_applied, name=name).save(out / f"{name}.npz"))
 
-found = declare_scenario(load_scenario(HERE / "lkc_prior.toml"), logs[:1], holdout=logs[1:],
+found = declare_scenario(load_scenario(HERE / "declare" / "lkc_prior.toml"), logs[:1], holdout=logs[1:],
                          bounds=MeasurementBounds(position=0.5e-5), friction=FrictionFamily(0.2, 0.4))
 print(found.summary())
 toml, _ = found.write(out / "declared.toml")

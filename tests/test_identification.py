@@ -47,6 +47,12 @@ def logs():
     return [make_log(m, name=f"log{k}") for k, m in enumerate(MOTIONS)]
 
 
+@pytest.fixture(scope="module")
+def short_logs():
+    """0.3-s logs: the linear programs they are checked against stay small (900 strips each)."""
+    return [make_log(m, name=f"short{k}", duration=0.3) for k, m in enumerate(MOTIONS[:2])]
+
+
 def truth_x(found, truth=TRUTH, friction=FRICTION):
     return found.true_coordinates(truth.parameters(), friction["viscous"], friction["coulomb"])
 
@@ -80,14 +86,14 @@ def test_the_box_encloses_the_truth_and_holds_on_held_back_logs(logs):
     assert held.encloses and held.first is None and held.margin > 0, held.text()
 
 
-def test_the_box_is_the_exact_one_and_shrinks_as_logs_are_added(logs):
+def test_the_box_is_the_exact_one_and_shrinks_as_logs_are_added(short_logs):
     """Against linear programming over every strip: within 2x per direction (the issue's bound), here equal to
     to its solver's tolerance; and each added log only narrows it."""
     unc = prior()
     before = None
     for k in (1, 2):
-        found = identify(unc, logs[:k], friction=FAMILY)
-        strips = ident._all_strips(unc, logs[:k], None, FAMILY, None, None, None)
+        found = identify(unc, short_logs[:k], friction=FAMILY)
+        strips = ident._all_strips(unc, short_logs[:k], None, FAMILY, None, None, None)
         lo, hi = exact_box(strips, found.lower.size)
         exact = hi - lo
         ours = found.upper - found.lower
@@ -95,19 +101,19 @@ def test_the_box_is_the_exact_one_and_shrinks_as_logs_are_added(logs):
         # x here), which LP_PAD keeps outside
         assert np.all(found.lower <= lo + 5e-6) and np.all(hi <= found.upper + 5e-6)
         assert np.all(ours <= 2 * exact), (ours, exact)
-        if k == 1:  # one log, 2,997 strips: the linear programs see every one
+        if k <= 2:  # 897 and 1,794 strips: the linear programs see every one
             assert ours == pytest.approx(exact, abs=3e-5)
         if before is not None:
             assert np.all(ours <= before + 1e-9)
         before = ours
 
 
-def test_on_a_subset_of_strips_the_box_stays_within_twice_the_exact_one(logs, monkeypatch):
+def test_on_a_subset_of_strips_the_box_stays_within_twice_the_exact_one(short_logs, monkeypatch):
     """Above ``LP_ROWS`` strips the programs see a chosen subset: still an outer bound, and within 2x."""
-    monkeypatch.setattr(ident, "LP_ROWS", 600)
+    monkeypatch.setattr(ident, "LP_ROWS", 300)
     unc = prior()
-    found = identify(unc, logs[:2], friction=FAMILY)
-    lo, hi = exact_box(ident._all_strips(unc, logs[:2], None, FAMILY, None, None, None), found.lower.size)
+    found = identify(unc, short_logs, friction=FAMILY)
+    lo, hi = exact_box(ident._all_strips(unc, short_logs, None, FAMILY, None, None, None), found.lower.size)
     assert np.all(found.lower <= lo + 5e-6) and np.all(hi <= found.upper + 5e-6)  # tolerance: as above
     assert np.all(found.upper - found.lower <= 2 * (hi - lo)), (found.upper - found.lower, hi - lo)
 
