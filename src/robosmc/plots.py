@@ -254,8 +254,8 @@ def _axis_order(x) -> tuple:
     return (1, 0.0, json.dumps(x, sort_keys=True, default=str))
 
 
-def plot_sweep(rows: list[dict], out: Path) -> Path | None:
-    """``out/sweep.png``: max |e| against the first axis, mean and range over draws, per controller.
+def plot_sweep(rows: list[dict], out: Path, *, name: str = "sweep.png", title: str = "sweep") -> Path | None:
+    """``out/name``: max |e| against the first axis, mean and range over draws, per controller.
 
     Parameters
     ----------
@@ -263,6 +263,10 @@ def plot_sweep(rows: list[dict], out: Path) -> Path | None:
         The sweep table's rows.
     out : Path
         The output directory.
+    name : str
+        The PNG file's name.
+    title : str
+        The figure's title.
     """
     ok = [r for r in rows if not r["failed"]]
     if not ok:
@@ -290,17 +294,18 @@ def plot_sweep(rows: list[dict], out: Path) -> Path | None:
             ax.set_xticks(xs, [str(x)[:20] for x in keys])
     ax.set_xlabel(axis)
     ax.set_ylabel("max |e| (rad), mean and range over draws")
-    ax.set_title("sweep")
+    ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "sweep.png", dpi=110)
+    fig.savefig(out / name, dpi=110)
     plt.close(fig)
-    return out / "sweep.png"
+    return out / name
 
 
-def plot_fig5(out: Path, curves: dict, levels) -> None:
-    """Slotine's Fig. 5 (``fig5.png``: max and RMS error against the uncertainty level) and the crossing
+def plot_fig5(out: Path, curves: dict, levels, *, name: str = "fig5.png",
+              title: str = "Slotine 1985, Fig. 5: tracking precision against parametric uncertainty") -> None:
+    """Slotine's Fig. 5 (``name``: max and RMS error against the uncertainty level) and the crossing
     point against λ (``fig5_lambda.png``), from the curves of ``s85-fig5``.
 
     Parameters
@@ -311,6 +316,10 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
         The curves of ``s85-fig5``'s summary.
     levels : sequence of float
         The uncertainty levels.
+    name : str
+        The first figure's file name.
+    title : str
+        Its title.
     """
     x = 100 * np.asarray(levels)
     keys = [k for k in curves if k.startswith("puma560_dd")][:1] + [k for k in curves if k.startswith("puma560 ")]
@@ -344,9 +353,9 @@ def plot_fig5(out: Path, curves: dict, levels) -> None:
                 _paper_axis(ax, x, c.get("average_relative_error"))
             else:
                 ax.set_xlabel("inertia uncertainty: half-width r of the draws (%)")
-    fig.suptitle("Slotine 1985, Fig. 5: tracking precision against parametric uncertainty")
+    fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out / "fig5.png", dpi=110)
+    fig.savefig(out / name, dpi=110)
     plt.close(fig)
     _plot_alpha_against_lambda(out, curves, x)
 

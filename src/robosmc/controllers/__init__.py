@@ -3,7 +3,7 @@ adaptive
 sliding control, super-twisting, and suction on a set estimated on line."""
 
 from .adaptive import AdaptiveSliding, slotine_li_regressor
-from .base import Controller, SignalLog, TrackingController
+from .base import Controller, ControllerProtocol, Scheduled, SignalLog, TrackingController, as_controller
 from .baselines import PD, ComputedTorque
 from .estimating import EstimatingSuction
 from .lkc import LKCController
@@ -19,7 +19,10 @@ __all__ = [
     "ComputedTorque",
     "EstimatingSuction",
     "Controller",
+    "ControllerProtocol",
+    "Scheduled",
     "SignalLog",
+    "as_controller",
     "SlidingChannel",
     "SlidingController",
     "SuctionController",

@@ -13,17 +13,62 @@ state and clears the log.
 A controller that guarantees a tracking precision records it per tick as
 the signal ``"precision_bound"`` (shape ``(n,)`` per tick, radians); the
 simulator's metrics count the samples where ``|e_i|`` exceeded it.
+
+**The contract** (:class:`ControllerProtocol`) is what the simulator and a
+runtime loop call, and all they call: ``n``, ``periods``, ``name``,
+``reset()``, ``step(t, q, qd)``, ``signals()``, ``describe()``; optionally
+``update(rate, t, q, qd)``, called at every tick of ``periods[rate]``
+(``rate >= 1``) just before that tick's ``step`` (Drake's declared periodic
+updates: a multi-rate controller declares its rates and is called at them,
+it counts no ticks itself), and ``recorded``, the names of the signals it
+promises to record (the simulator checks them). :class:`Controller`
+implements it for the built-ins and for a subclass; :func:`as_controller`
+runs any object that has the contract's members through the same path.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import RobotModel
+from ..timing import tick_ratios
 from ..trajectories import Trajectory
+
+
+@runtime_checkable
+class ControllerProtocol(Protocol):
+    """What the simulator and a runtime loop call (module docstring); ``update`` and ``recorded`` are optional.
+
+    Attributes
+    ----------
+    n : int
+        The joints it commands.
+    periods : tuple of float
+        Its sampling periods (s): ``periods[0]`` the fastest, the rate of ``step``; the others whole multiples
+        of it, the rates of ``update``.
+    name : str
+        A label.
+    """
+
+    n: int
+    periods: tuple
+    name: str
+
+    def reset(self) -> None:
+        """Back to the initial state (called before every run)."""
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The torque (N·m) for the tick at ``t`` from the measured state; held until the next tick."""
+
+    def signals(self) -> dict:
+        """Its recorded signals, time-first arrays by name."""
+
+    def describe(self) -> dict:
+        """Plain-JSON parameters."""
 
 
 class SignalLog:
@@ -85,6 +130,26 @@ class Controller(ABC):
             raise InvalidParameter(f"periods[0] must be the fastest period, got {self.periods}")
         self.log = SignalLog()
         self.tick = 0
+        # the declared slower loops (rate index, ticks per update): only when the subclass implements update
+        overridden = type(self).update is not Controller.update
+        self._updates = tuple((r, k) for r, k in enumerate(tick_ratios(self.periods)) if r) if overridden else ()
+
+    #: the signals it promises to record (checked by the simulator); empty: none promised
+    recorded: tuple[str, ...] = ()
+
+    def update(self, rate: int, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """A slower loop: called at every tick of ``periods[rate]`` (``rate >= 1``), just before that tick's
+        step, with the same measured state; ``self.tick`` is the fast tick's index. Default: none.
+
+        Parameters
+        ----------
+        rate : int
+            The index of the period in :attr:`periods`.
+        t : float
+            The tick's time (s).
+        q, qd : (n,) arrays
+            The measured state.
+        """
 
     def reset(self) -> None:
         """Back to the initial state: tick counter, internal states, log."""
@@ -119,6 +184,9 @@ class Controller(ABC):
         *measured : arrays
             The measured state.
         """
+        for rate, every in self._updates:  # the declared slower loops first, from the integer tick counter
+            if self.tick % every == 0:
+                self.update(rate, t, *measured)
         tau = self._step(t, *measured)
         self.tick += 1
         return tau
@@ -134,6 +202,60 @@ class Controller(ABC):
     def describe(self) -> dict:
         """Plain-JSON parameters (for ``summary.json``)."""
         return {"name": self.name, "periods": list(self.periods)}
+
+
+class Scheduled(Controller):
+    """An object with the contract (:class:`ControllerProtocol`) that is not a :class:`Controller`, run through the
+    same path: its ``update(rate, t, q, qd)`` (if it has one) at its declared rates, then its ``step``.
+
+    Parameters
+    ----------
+    inner : object
+        ``n``, ``periods``, ``reset()``, ``step(t, q, qd)``; optionally ``name``, ``signals()``, ``describe()``,
+        ``update(rate, t, q, qd)``, ``recorded``.
+    """
+
+    def __init__(self, inner) -> None:
+        missing = [m for m in ("n", "periods", "reset", "step") if not hasattr(inner, m)]
+        if missing:
+            raise InvalidParameter(f"a controller needs n, periods, reset() and step(t, q, qd) "
+                                   f"(robosmc.controllers.ControllerProtocol); {type(inner).__name__} has no "
+                                   f"{', '.join(missing)}")
+        self.inner = inner
+        self.name = str(getattr(inner, "name", type(inner).__name__))
+        self.recorded = tuple(getattr(inner, "recorded", ()))
+        super().__init__(int(inner.n), tuple(float(p) for p in inner.periods))
+        if not callable(getattr(inner, "update", None)):
+            self._updates = ()
+
+    def update(self, rate, t, q, qd):
+        self.inner.update(rate, t, q, qd)
+
+    def _reset(self) -> None:
+        self.inner.reset()
+
+    def _step(self, t, q, qd):
+        return self.inner.step(t, q, qd)
+
+    def signals(self) -> dict[str, np.ndarray]:
+        own = getattr(self.inner, "signals", None)
+        return {k: np.asarray(v, dtype=float) for k, v in own().items()} if callable(own) else {}
+
+    def describe(self) -> dict:
+        own = getattr(self.inner, "describe", None)
+        return own() if callable(own) else {"name": self.name, "periods": list(self.periods)}
+
+
+def as_controller(controller) -> Controller:
+    """``controller`` itself when it is a :class:`Controller`, else wrapped in :class:`Scheduled` (refused, naming
+    what is missing, when it lacks a member of the contract).
+
+    Parameters
+    ----------
+    controller : object
+        A :class:`Controller`, or any object with :class:`ControllerProtocol`'s members.
+    """
+    return controller if isinstance(controller, Controller) else Scheduled(controller)
 
 
 class TrackingController(Controller):

@@ -150,11 +150,13 @@ class LKCController(TrackingController):
         self._tau_f = np.zeros(self.n)
         self._D = np.eye(self.n)
 
+    def update(self, rate, t, q, qd):
+        """The slow loop (rate 1, every ``T_β``): the held feedforward and ``D̂(q̄_d)`` of slow tick ``j``."""
+        j = self.tick // self.ratio
+        table = self._table
+        self._tau_f, self._D = table[j] if table is not None and j < len(table) else self._feedforward(j)
+
     def _step(self, t, q, qd):
-        if self.tick % self.ratio == 0:  # slow loop: the held feedforward and D̂(q̄_d)
-            j = self.tick // self.ratio
-            table = self._table
-            self._tau_f, self._D = table[j] if table is not None and j < len(table) else self._feedforward(j)
         q_d, qd_d, _ = self.trajectory.evaluate(t)
         e = q - q_d
         s, ns, tau_c, self._int_e = hybrid_feedback(e, qd - qd_d, self._int_e, self.Kv, self.Kp, self.ks, self.ko,
@@ -166,6 +168,8 @@ class LKCController(TrackingController):
         log.record("tau_f", self._tau_f)
         log.record("tau_c", tau_c)
         return self._tau_f + tau_c
+
+    recorded = ("s", "s_norm", "e", "tau_f", "tau_c")
 
     def describe(self) -> dict:
         return {**super().describe(), "Kv": self.Kv.tolist(), "Kp": self.Kp.tolist(), "ks": self.ks, "ko": self.ko,

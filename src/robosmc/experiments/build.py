@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController,
+from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuction, LKCController, as_controller,
                            SuctionController,
                            SuperTwisting)
 from ..errors import InvalidParameter, RobosmcError
@@ -23,10 +23,11 @@ from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajector
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
 from ..estimation import shrunk_to
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge, direction_part
+from . import registry
 from .budget import KIND_ONLY, Budget, check_budget
 from .designs import DesignCache, fingerprint
 from .schema import ScenarioError, defaults_of
-from .scenario import check_joints
+from .scenario import CONTROLLER_KEYS, check_joints, controller_labels
 
 @dataclass
 class Built:
@@ -315,6 +316,14 @@ def build_controller(c: dict, model: RobotModel, traj, horizon: float, path: str
     controller's shared design (:func:`build_suction`)."""
     kind = c["kind"]
     try:
+        if kind not in CONTROLLER_KEYS:  # an external kind (experiments.registry), checked by the loader
+            unc = build_uncertainty(c["uncertainty"], model) if c.get("uncertainty") is not None else None
+            try:
+                return as_controller(registry.make(c, model, traj, horizon, unc))  # the contract's path
+            except (RobosmcError, ArithmeticError, np.linalg.LinAlgError):
+                raise
+            except Exception as exc:  # the user's constructor: its own message, where it came from
+                raise ScenarioError(f"{path}: {kind} raised {type(exc).__name__}: {exc}") from exc
         if kind == "pd":
             return PD(model, traj, bandwidth=c["bandwidth"], period=c["period"],
                       gravity_compensation=c["gravity_compensation"])
@@ -356,11 +365,18 @@ def check_motion(sc: dict, model: RobotModel, traj) -> None:
                             f"trajectory.check_limits = false to run it anyway")
 
 
-def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = None) -> Built:
+def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = None, *,
+          only=None) -> Built:
     """Objects from a validated scenario; errors name the key they come from. The work the scenario asks for is
     checked against ``budget`` (:func:`~robosmc.experiments.budget.check_budget`) once the robot is known,
     before any controller tabulates its design. ``designs``: suction designs shared with other scenarios
-    (a sweep's other plants; :class:`~robosmc.experiments.designs.DesignCache`)."""
+    (a sweep's other plants; :class:`~robosmc.experiments.designs.DesignCache`). ``only``: the labels of the
+    controllers to build (the others are neither built nor designed); default all."""
+    labels = controller_labels(sc)
+    if only is not None:
+        unknown = [x for x in only if x not in labels]
+        if unknown or not only:
+            raise ScenarioError(f"controllers to run: {unknown or 'none'} not among the scenario's {labels}")
     try:
         model = build_robot(sc["robot"], sc["plant"])
     except RobosmcError as exc:
@@ -386,8 +402,9 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
     if sc["trajectory"]["check_limits"]:
         check_motion(sc, model, traj)
     ctrls, refused = {}, {}
-    for i, c in enumerate(sc["controllers"]):
-        label = c["name"] or f"{c['kind']} {i + 1}"
+    for i, (c, label) in enumerate(zip(sc["controllers"], labels)):
+        if only is not None and label not in only:
+            continue
         if label in ctrls:
             raise ScenarioError(f"controllers[{i}].name: {label!r} is used twice")
         if label in refused:

@@ -33,7 +33,7 @@ def _end_with_parent(parent: int) -> None:
 
 
 def dispatch(work: Callable[[Any], Any], items: Iterable, *, done: Callable[[Any, Any], None] | None = None,
-             workers: int = 1, scheduler: str | None = None) -> int:
+             workers: int = 1, scheduler: str | None = None, ship=()) -> int:
     """``work(item)`` for each of ``items``; ``done(item, result)`` here as each finishes. Returns how many ran.
 
     Parameters
@@ -49,6 +49,9 @@ def dispatch(work: Callable[[Any], Any], items: Iterable, *, done: Callable[[Any
         Local worker processes (1: this process); a pool's workers exit when this process is killed.
     scheduler : str or None
         The address of a Dask scheduler (``workers`` is then ignored).
+    ship : sequence of paths
+        Files (``.py``, ``.zip``) every Dask worker needs on its path (``Client.upload_file``): a user's
+        controller module (:func:`~robosmc.experiments.registry.shipped`).
     """
     if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise InvalidParameter(f"workers must be an integer >= 1, got {workers!r}")
@@ -58,6 +61,8 @@ def dispatch(work: Callable[[Any], Any], items: Iterable, *, done: Callable[[Any
         from dask.distributed import Client, as_completed as dask_completed
 
         with Client(scheduler) as client:
+            for path in ship:
+                client.upload_file(str(path))
             futures = client.map(work, items, pure=False)
             where = {f.key: item for f, item in zip(futures, items)}
             for fut in dask_completed(futures):

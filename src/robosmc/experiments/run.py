@@ -76,16 +76,18 @@ def certificate_fields(plant, ctrl, predicted_bound, meta: dict | None = None) -
 
 
 def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
-                      designs=None) -> tuple[dict, dict, dict]:
+                      designs=None, only=None) -> tuple[dict, dict, dict]:
     """Every controller's result and run entry, and the refused ones' reasons, without writing anything.
 
     Returns ``(results, entries, refused)``: by controller label, the
     :class:`~robosmc.simulation.SimulationResult`, the ``summary.json`` run
     entry, and for each suction controller whose declaration was refused its
     :class:`~robosmc.design.certifiable.Refusal` as plain JSON (the others
-    still run). ``built``: ``sc`` already built (:func:`~robosmc.experiments.build.build`).
+    still run). ``built``: ``sc`` already built (:func:`~robosmc.experiments.build.build`); ``only``: the
+    labels of the controllers to run (the others are not built).
     """
-    b = build(sc, budget, designs) if built is None else built  # designs: a DesignCache shared across scenarios
+    # designs: a DesignCache shared across scenarios
+    b = build(sc, budget, designs, only=only) if built is None else built
     _check_timestep(b)
     results, entries = {}, {}
     for label, ctrl in b.controllers.items():

@@ -23,6 +23,7 @@ Every key with its type, range and default: ``robosmc schema`` (or
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS
 from ..simulation import MujocoPlant, Plant, StructuralMode, simulate
 from ..trajectories import Sequence
 from ..uncertainty import ModelUncertainty
+from . import registry
 from .budget import cross_checks
 from .schema import (BOOLEAN, COUNT, FILE_PATH, NONNEG, NUMBER, POINT, POSITIVE, REQUIRED, STRING, ArrayOf, Check,
                      Choice, Gain,
@@ -201,8 +203,11 @@ class ControllerEntry(Check):
         if not isinstance(v, dict):
             raise ScenarioError(f"{path}: must be a table, got {v!r}")
         kind = v.get("kind")
+        if isinstance(kind, str) and kind not in CONTROLLER_KEYS and registry.is_external(kind):
+            return registry.check_table(v, path, Table(UNCERTAINTY_KEYS))
         if not isinstance(kind, str) or kind not in CONTROLLER_KEYS:
-            raise ScenarioError(f"{path}.kind: must be one of {sorted(CONTROLLER_KEYS)}, got {kind!r}")
+            raise ScenarioError(f"{path}.kind: must be one of {sorted(CONTROLLER_KEYS)}, 'package.module:Class' "
+                                f"or an installed entry point of {registry.GROUP!r}, got {kind!r}")
         out = Table(CONTROLLER_KEYS[kind])(path, v)
         if kind == "computed-torque" and (out["bandwidth"] is None) == (out["Kv"] is None or out["Kp"] is None):
             raise ScenarioError(f"{path}: give either bandwidth or both Kv and Kp")
@@ -216,9 +221,25 @@ class ControllerEntry(Check):
             s = Table(keys).schema()
             s["properties"]["kind"] = {"const": kind, "description": CONTROLLER_KINDS[kind]}
             branches.append({"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]}, "then": s})
-        return {"type": "object", "required": ["kind"],
-                "properties": {"kind": {"enum": list(CONTROLLER_KEYS), "description": COMMON["kind"].help}},
-                "allOf": branches}
+        for kind, target in sorted(registry.installed().items()):  # an installed kind: its constructor's keys
+            try:
+                params, any_key = registry.parameters(registry.resolve(kind))
+            except ScenarioError:
+                continue  # not importable here: still accepted by name, checked when loaded
+            props = {k: ({"description": f"{target}'s parameter"} if d is inspect.Parameter.empty else
+                         {"description": f"{target}'s parameter (default {d!r})"}) for k, d in params.items()}
+            props.update(kind={"const": kind}, name=COMMON["name"].check.schema(),
+                         uncertainty=Table(UNCERTAINTY_KEYS).schema())
+            branches.append({"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]},
+                             "then": {"type": "object", "properties": props,
+                                      "additionalProperties": bool(any_key)}})
+        kinds = list(CONTROLLER_KEYS) + sorted(registry.installed())
+        # a name (a typo is reported against the names), or a class of your own, 'package.module:Class'
+        kind = {"type": "string", "if": {"not": {"pattern": registry.KIND.pattern}}, "then": {"enum": kinds},
+                "description": f"{COMMON['kind'].help}; or a controller class of your own, "
+                               f"'package.module:Class', or an installed entry point of {registry.GROUP!r} "
+                               "(experiments.registry)"}
+        return {"type": "object", "required": ["kind"], "properties": {"kind": kind}, "allOf": branches}
 
 
 #: where a ``[robot]`` table takes its robot from: exactly one
@@ -395,12 +416,19 @@ def _joint_lengths(keys: dict, path: str, table: dict, n: int) -> None:
                                     f"per joint)")
 
 
+def controller_labels(sc: dict) -> list[str]:
+    """Each controller's label in a validated scenario: its ``name``, else its kind and 1-based position
+    (``"suction 2"``), the names runs and sweeps select it by."""
+    return [c["name"] or f"{c['kind']} {i + 1}" for i, c in enumerate(sc["controllers"])]
+
+
 def check_joints(sc: dict, n: int) -> None:
     """The per-joint values of a validated scenario against the robot's ``n`` joints (one :class:`ScenarioError`
     naming the key), before anything is built."""
     _joint_lengths(PLANT_KEYS, "plant", sc["plant"], n)
     for i, c in enumerate(sc["controllers"]):
-        _joint_lengths(CONTROLLER_KEYS[c["kind"]], f"controllers[{i}]", c, n)
+        if c["kind"] in CONTROLLER_KEYS:  # an external kind's values are its constructor's to check
+            _joint_lengths(CONTROLLER_KEYS[c["kind"]], f"controllers[{i}]", c, n)
     tr = sc["trajectory"]
     for k in TRAJECTORY_JOINT_KEYS:
         if tr[k] is not None and len(tr[k]) != n:

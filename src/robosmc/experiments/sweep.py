@@ -46,9 +46,10 @@ from tqdm import tqdm
 from .. import __version__
 from ..errors import RobosmcError
 from ..plots import plot_sweep
+from . import registry
 from .executor import dispatch
-from .scenario import ScenarioError, load_scenario, validate
-from .schema import COUNT, REQUIRED, STRING, Check, Key, Num, Table, read_toml
+from .scenario import ScenarioError, controller_labels, load_scenario, validate
+from .schema import COUNT, REQUIRED, STRING, ArrayOf, Check, Key, Num, Table, read_toml
 
 _INDEX = re.compile(r"^(\w+)\[(\d+)\]$")
 DESIGNS = "designs"  # DIR/designs: the suction designs shared by the sweep's plants (experiments.designs)
@@ -104,6 +105,9 @@ AXIS_PATH = r"^\w+(\[\d+\])?(\.\w+(\[\d+\])?)*$"
 SWEEP = Table({"base": Key(STRING, REQUIRED, "a scenario file, relative to the sweep file"),
                "name": Key(STRING, None, "the sweep's name in summary.json (default: the file's stem)"),
                "draws": Key(Num(1, integer=True), 1, "random draws per point [count]"),
+               "controllers": Key(ArrayOf(STRING), None,
+                                  "run only these of the base scenario's controllers, by label (name, or kind and "
+                                  "position): the others are neither built nor designed (default all)"),
                "seed": Key(COUNT, 0, "draw k of every point uses seed + k (the scenario's and its plant.random's) "
                                      "[count]"),
                "axes": Key(Axes(), {}, "each key a path into the base scenario (controllers[0].bandwidth), each "
@@ -117,7 +121,7 @@ def json_schema() -> dict:
     Examples
     --------
     >>> sorted(json_schema()["properties"])
-    ['axes', 'base', 'draws', 'name', 'seed']
+    ['axes', 'base', 'controllers', 'draws', 'name', 'seed']
     """
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "robosmc sweep",
             **SWEEP.schema()}
@@ -144,20 +148,25 @@ def load_sweep(path: str | Path) -> dict:
             raise ScenarioError(f"axes.{k}: every run's {k} is the sweep's seed + the draw, so this axis would be "
                                 f"overwritten: vary the sweep's seed or draws instead")
     base = load_scenario(p.parent / data["base"])
+    labels = controller_labels(base)
+    unknown = [x for x in data["controllers"] or () if x not in labels]
+    if unknown or data["controllers"] == []:
+        raise ScenarioError(f"controllers: {unknown or 'none'} not among the base scenario's {labels}")
     return {"name": data["name"] or p.stem, "base": base, "axes": data["axes"], "draws": data["draws"],
-            "seed": data["seed"]}
+            "seed": data["seed"], "controllers": data["controllers"]}
 
 
 #: the fingerprint's parts a resumed sweep must share; its axes' values and its draws may grow (or shrink)
-SAME_SWEEP = ("base", "axis_names", "seed", "robosmc_version", "table_columns")
+SAME_SWEEP = ("base", "axis_names", "seed", "robosmc_version", "table_columns", "controllers")
 
 
 def fingerprint(sweep: dict) -> dict:
     """What makes a sweep the same sweep (:data:`SAME_SWEEP`: base scenario, the axes' names, seed, robosmc
-    version, the table's columns) and its hash, with the axes' values and draws recorded beside them: a table
-    written with other columns is never resumed into."""
+    version, the table's columns, the controllers run) and its hash, with the axes' values and draws recorded
+    beside them: a table written with other columns is never resumed into."""
     parts = {"base": sweep["base"], "axis_names": list(sweep["axes"]), "seed": sweep["seed"],
              "robosmc_version": __version__, "table_columns": [f.name for f in SCHEMA],
+             "controllers": sweep.get("controllers"),
              "axes": sweep["axes"], "draws": sweep["draws"]}
     text = json.dumps(parts, sort_keys=True, default=str)
     return {"sha256": hashlib.sha256(text.encode()).hexdigest(),
@@ -256,7 +265,8 @@ def preflight(specs: list[dict], budget=None) -> None:
 
 
 def expand(sweep: dict) -> list[dict]:
-    """Every run of a sweep: ``{"run_id", "point", "draw", "seed", "scenario"}``, validated."""
+    """Every run of a sweep: ``{"run_id", "point", "draw", "seed", "scenario", "only"}``, validated (``only``:
+    the controllers to run, the sweep's ``controllers``, or ``None`` for all)."""
     names = list(sweep["axes"])
     labels = axis_labels(names)
     runs = []
@@ -275,11 +285,15 @@ def expand(sweep: dict) -> list[dict]:
             except ScenarioError as exc:
                 raise ScenarioError(f"point {point}: {exc}") from exc
             runs.append({"run_id": run_id(point, d, labels), "point": point, "draw": d, "seed": seed,
-                         "scenario": sc})
+                         "scenario": sc, "only": sweep.get("controllers")})
     return runs
 
 
-METRIC_COLUMNS = ("max_error", "rms_error", "max_error_after_settle", "predicted_bound", "max_torque")
+METRIC_COLUMNS = ("max_error", "rms_error", "max_error_after_settle", "rms_error_after_settle", "predicted_bound",
+                  "final_bound", "max_torque", "chattering_per_joint")
+#: the scalar Metrics fields beyond the ones every row had (each a column: a paper's table needs them all)
+SCALAR_METRICS = (("effort", pa.float64()), ("saturated_ticks", pa.int64()), ("layer_violations", pa.int64()),
+                  ("certified_share_end", pa.float64()), ("certificate_restarts", pa.int64()))
 
 
 def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
@@ -298,7 +312,7 @@ def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
         # one BLAS thread for the whole run (design, simulation, metrics): at these sizes a second thread only
         # spin-waits on the core another worker needs
         with threadpool_limits(limits=1, user_api="blas"):
-            _, entries, refused = simulate_scenario(spec["scenario"], designs=designs)
+            _, entries, refused = simulate_scenario(spec["scenario"], designs=designs, only=spec.get("only"))
     except RobosmcError as exc:
         return spec["run_id"], [{**base, "controller": "", "failed": True, "message": str(exc)}]
     except Exception as exc:  # noqa: BLE001 - a bug at one point is that point's failure, the sweep goes on
@@ -314,9 +328,12 @@ def run_one(spec: dict, designs=None) -> tuple[str, list[dict]]:
                "violations_while_valid": int(e.get("violations_while_valid", 0)),
                "certified_share": e.get("certified_share"), "first_certified_at": e.get("first_certified_at"),
                "certificate_void_causes": json.dumps(e.get("certificate_void_causes", [])),
-               "undeclared": json.dumps(e.get("undeclared", []))}
+               "undeclared": json.dumps(e.get("undeclared", [])),
+               "controller_params": json.dumps(e["params"].get("controller", {}), sort_keys=True, default=str)}
         for k in METRIC_COLUMNS:
-            row[k] = e[k]
+            row[k] = e.get(k)
+        for k, _ in SCALAR_METRICS:
+            row[k] = e.get(k)
         rows.append(row)
     return spec["run_id"], rows
 
@@ -338,7 +355,8 @@ def row_entry(row: dict, *, robot: str | None, controller: str | None = None, la
     return {"name": f"{row['run_id']} | {row['controller']}", "robot": robot,
             "controller": controller or row["controller"], "law": law, "params": params, "payload": None,
             "T_beta": None, "outside_declared_bounds": outside_declared_bounds, "expect_violation": False,
-            **{k: row[k] for k in METRIC_COLUMNS}, "bound_violations": row["bound_violations"],
+            **{k: row.get(k) for k in METRIC_COLUMNS}, **{k: row.get(k) for k, _ in SCALAR_METRICS},
+            "bound_violations": row["bound_violations"],
             "chattering": row["chattering"], "diverged": row["diverged"], "diverged_at": row["diverged_at"],
             "certificate_void_from": row.get("certificate_void_from"),
             "violations_while_valid": row.get("violations_while_valid") or 0,
@@ -355,7 +373,8 @@ SCHEMA = pa.schema([
     ("chattering", pa.float64()), ("undeclared", pa.string()),
     ("certificate_void_from", pa.float64()), ("violations_while_valid", pa.int64()),
     ("certified_share", pa.float64()), ("first_certified_at", pa.float64()),
-    ("certificate_void_causes", pa.string()),
+    ("certificate_void_causes", pa.string()), ("controller_params", pa.string()),
+    *SCALAR_METRICS,
     *[(k, pa.list_(pa.float64())) for k in METRIC_COLUMNS],
 ])
 
@@ -486,7 +505,9 @@ def execute(specs: list[dict], out: Path, *, workers: int = 1, scheduler: str | 
             write_rows(table_dir, *result, schema, spec["point"])
             bar.update()
 
-        dispatch(partial(run_one, designs=folder), todo, done=written, scheduler=scheduler)
+        kinds = {c["kind"] for s in todo for c in s["scenario"]["controllers"]}
+        dispatch(partial(run_one, designs=folder), todo, done=written, scheduler=scheduler,
+                 ship=registry.shipped(kinds))  # a controller of the user's own reaches the workers
     else:
         # each local worker writes its own runs' files (atomically; they share this disk): the parent, on the same
         # cores, only counts them; in this process one cache keeps the designs in memory too

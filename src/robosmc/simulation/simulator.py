@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 from threadpoolctl import threadpool_limits
 
-from ..controllers import Controller
+from ..controllers import Controller, as_controller
 from ..errors import InvalidParameter, SimulationDiverged, as_vector
 from ..trajectories import Trajectory
 from .protocol import Integration, SimulatedPlant
@@ -70,6 +70,7 @@ def simulate(plant: SimulatedPlant, controller: Controller, trajectory: Trajecto
     >>> simulate(Plant(arm), ComputedTorque(arm, traj, bandwidth=20.0, period=1e-3), traj, duration=0.1).q.shape
     (100, 3)
     """
+    controller = as_controller(controller)  # the contract's members only: any object that has them runs
     _check(plant, controller, trajectory, on_divergence)
     integration = Integration(integrator, substeps, ivp_method, ivp_rtol, ivp_atol)
     T = controller.periods[0]
@@ -108,6 +109,10 @@ def _signals(plant: SimulatedPlant, controller: Controller, q: np.ndarray, done:
     """The controller's signals over the ticks done, and where a plant with joint ranges (a MuJoCo file's) had
     one acting (``plant_joint_limit``, from the recorded positions ``q``)."""
     signals = {key: v[:done] for key, v in controller.signals().items()}
+    missing = [s for s in controller.recorded if s not in signals]
+    if missing and done:
+        raise InvalidParameter(f"controller {controller.name!r} declares the signals {list(controller.recorded)} "
+                               f"(its recorded) but did not record {missing}")
     engaged = getattr(plant, "limit_engaged", None)
     if engaged is not None:
         signals["plant_joint_limit"] = engaged(q).astype(float)
