@@ -1,5 +1,5 @@
 """Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``declare``, ``sweep``,
-``report``, ``limits``, ``list``, ``schema``. Each command imports what it needs when it runs, so ``--help``
+``compare``, ``report``, ``limits``, ``list``, ``schema``. Each command imports what it needs when it runs, so ``--help``
 starts at once."""
 
 from __future__ import annotations
@@ -58,6 +58,12 @@ def _parser() -> argparse.ArgumentParser:
     lim.add_argument("--delay", type=float, default=0.0, help="processing delay (s)")
     _declare_options(sub.add_parser("declare", help="the smallest declaration that encloses logs of the robot, "
                                                     "or --check one"))
+    cmp = sub.add_parser("compare", help="the controllers of sweep folders side by side: median and spread per "
+                                         "level, wins per plant, certificates")
+    cmp.add_argument("dirs", type=Path, nargs="+", help="sweep output folders")
+    cmp.add_argument("--metric", default="max_error", help="the metric compared (default max_error: its largest "
+                                                           "joint)")
+    cmp.add_argument("--out", type=Path, default=None, help="also plot it to this PNG")
     sch = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors that check TOML)")
     sch.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
     sch.add_argument("--out", type=Path, default=None, help="write it to this file instead of printing it")
@@ -287,6 +293,16 @@ def _declare(args) -> int:
     return 0 if found.holdout is None or found.holdout.encloses else STRICT_EXIT
 
 
+def _compare(args) -> int:
+    from .experiments.compare import compare
+
+    found = compare(args.dirs, args.metric)
+    print(found.text())
+    if args.out is not None:
+        print(f"wrote {found.plot(args.out)}")
+    return 0
+
+
 def _numbers(text: str) -> list[float]:
     """A comma-separated list of numbers (an argparse type)."""
     try:
@@ -361,7 +377,7 @@ def claims_digest(summary: dict, folder: Path) -> str:
     return "\n".join(lines)
 
 
-COMMANDS = {"list": _list, "run": _run, "design": _design, "declare": _declare,
+COMMANDS = {"list": _list, "run": _run, "design": _design, "declare": _declare, "compare": _compare,
             "sweep": _sweep, "report": _report, "limits": _limits,
             "schema": _schema, "reproduce": _reproduce}
 
