@@ -1,6 +1,6 @@
 """Command line: ``robosmc --version``, ``reproduce NAME``, ``run``, ``design``, ``declare``, ``sweep``,
-``compare``, ``report``, ``limits``, ``list``, ``schema``. Each command imports what it needs when it runs, so ``--help``
-starts at once."""
+``compare``, ``report``, ``limits``, ``list``, ``schema``. Each command imports what it needs when it runs, so
+``--help`` starts at once."""
 
 from __future__ import annotations
 
