@@ -209,3 +209,34 @@ def test_the_sweep_table_carries_every_metrics_field_and_the_controllers_paramet
     assert json.loads(by["passivity-based"]["controller_params"])["periods"] == [1e-3, 0.01]
     assert by["suction 2"]["effort"] > 0 and len(by["suction 2"]["final_bound"]) == 3
     assert set(SCHEMA.names) >= set(rows[0])
+
+
+def test_an_extra_controllers_file_is_checked_before_any_run(on_path, tmp_path, capsys):
+    from robosmc.cli import main
+    from robosmc.experiments.extra import load_extra
+
+    good = tmp_path / "extra.toml"
+    good.write_text('[[controllers]]\nkind = "my_controller.pbc:PassivityBased"\nname = "pbc"\n')
+    assert load_extra(good)[0]["kind"] == "my_controller.pbc:PassivityBased"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[controllers]]\nkind = "my_controller.pbc:PassivityBased"\nbandwith = 10.0\n')
+    with pytest.raises(ScenarioError, match=r"controllers\[0\]\.bandwith: not a parameter"):
+        load_extra(bad)
+    (tmp_path / "none.toml").write_text('name = "x"\n')
+    with pytest.raises(ScenarioError, match=r"holds \[\[controllers\]\] tables only"):
+        load_extra(tmp_path / "none.toml")
+    assert main(["reproduce", "demo", "--out", str(tmp_path / "d"), "--extra", str(good)]) == 2
+    assert "demo takes no extra controllers (lkc-fig3 does)" in capsys.readouterr().err
+
+
+@pytest.mark.long  # the whole Fig. 3 grid twice (~50 s): make test-long
+def test_lkc_fig3_takes_an_extra_controller_and_its_claims_stay_the_papers(on_path, tmp_path):
+    from robosmc.experiments import lkc_fig3
+
+    plain = json.loads(lkc_fig3.run(tmp_path / "plain").read_text())
+    extra = json.loads(lkc_fig3.run(tmp_path / "extra", extra=[{"kind": "my_controller.pbc:PassivityBased",
+                                                                  "name": "passivity-based"}]).read_text())
+    assert extra["claims"] == plain["claims"]  # computed from the paper's controllers, on the same runs
+    mine = [r for r in extra["runs"] if r["name"].startswith("extra: passivity-based")]
+    assert [r["payload"] for r in mine] == [0.0, 0.3, 0.5] and len(extra["runs"]) == len(plain["runs"]) + 3
+    assert all(r["max_error"] is not None and not r["diverged"] for r in mine)

@@ -27,6 +27,9 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="run a paper reproduction or the demo, write summary.json and figures")
     r.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment name")
     r.add_argument("--out", required=True, type=Path, help="output directory")
+    r.add_argument("--extra", type=Path, default=None,
+                   help="a TOML file of [[controllers]] tables run beside the paper's (lkc-fig3): rows, figures; "
+                        "the claims stay the paper's")
     sub.add_parser("list", help="list the experiments")
     run = sub.add_parser("run", help="simulate a TOML scenario: results, summary.json, figures, report.md")
     run.add_argument("scenario", type=Path)
@@ -358,7 +361,15 @@ def _schema(args) -> int:
 def _reproduce(args) -> int:
     from .experiments import experiment
 
-    path = Path(experiment(args.name)(args.out))
+    run = experiment(args.name)
+    if args.extra is not None:
+        import inspect
+
+        if "extra" not in inspect.signature(run).parameters:
+            return _fail(f"--extra: {args.name} takes no extra controllers (lkc-fig3 does)")
+        path = Path(run(args.out, extra=args.extra))
+    else:
+        path = Path(run(args.out))
     print(f"wrote {path}")
     print(claims_digest(json.loads(path.read_text()), path.parent))
     return 0

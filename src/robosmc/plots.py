@@ -219,7 +219,8 @@ def plot_boundary_layers(result: SimulationResult, path: str | Path, *, title: s
 def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path: str | Path, *,
                      level: float | None,
                      ylabel: str, title: str) -> Path:
-    """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``.
+    """A recorded scalar signal (e.g. ``"s_norm"``) against time per run, with a dashed target ``level``; a run
+    that does not record it (another controller's) is left out and the legend says so.
 
     Parameters
     ----------
@@ -238,7 +239,10 @@ def plot_signal_norm(results: Mapping[str, SimulationResult], signal: str, path:
     """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for k, (label, r) in enumerate(results.items()):
-        ax.semilogy(r.t, _positive(r.signals[signal][:, 0]), color=f"C{k}", lw=1.0, label=label)
+        if signal in r.signals:
+            ax.semilogy(r.t, _positive(r.signals[signal][:, 0]), color=f"C{k}", lw=1.0, label=label)
+        else:
+            ax.plot([], [], color=f"C{k}", lw=1.0, label=f"{label} (records no {signal})")
     if level is not None:
         ax.axhline(level, color="k", ls="--", lw=0.8)
     ax.set_title(title)

@@ -65,6 +65,7 @@ from ..trajectories import lkc_trajectory
 from ..uncertainty import ModelUncertainty
 from .claims import compare, every, fact
 from .common import write_summary
+from .extra import EXTRA_PREFIX, extra_specs, load_extra
 from .runs import RunSpec, by_name, run_specs
 
 KV, KP, KS, KO, GAMMA, DELTA = 50.0, 100.0, 100.0, 20.0, 0.1, 0.01
@@ -398,9 +399,14 @@ def _lemma_and_reaching(arm, traj, grid: dict, runs: list, claims: dict, out: Pa
     return lemma1, reaching
 
 
-def run(out: Path) -> Path:
-    """Run the grid, write ``out/summary.json`` and the figures; return the summary path."""
+def run(out: Path, extra=None) -> Path:
+    """Run the grid, write ``out/summary.json`` and the figures; return the summary path.
+
+    ``extra``: a file of ``[[controllers]]`` tables, or the tables (:mod:`robosmc.experiments.extra`): each runs
+    on the grid's three plants, its runs are added to the rows and its 0.3-kg run to every figure; the claims
+    are the paper's controllers' only, on the same runs."""
     out = Path(out)
+    extras = load_extra(extra) if extra is not None else []  # refused before any run
     arm, traj = load("lkc3"), lkc_trajectory()
     fb = filter_bound(KV * np.eye(3), KP * np.eye(3))
     grid = by_name(run_specs(_grid(arm, traj, fb), out))
@@ -423,6 +429,13 @@ def run(out: Path) -> Path:
     published = {"0 kg, 10 ms": results["lkc payload=0 T_beta=0.01"],
                  "0.3 kg, 10 ms": results["lkc payload=0.3 T_beta=0.01"],
                  "0.5 kg, 50 ms": results["lkc payload=0.5 T_beta=0.05"]}
+    if extras:  # the same three plants; the claims above were computed before, from the paper's runs
+        plants = {f"payload={p:g}": (lambda p=p: Plant(true_plant(p)), dict(payload=p)) for p in PAYLOADS}
+        done = by_name(run_specs(extra_specs(extras, model=arm, trajectory=traj, horizon=DURATION,
+                                             plants=plants, robot="lkc3"), out))
+        runs += [r.entry for r in done.values()]
+        published.update({name[len(EXTRA_PREFIX):].replace(" payload=0.3", ", 0.3 kg"): r.result
+                          for name, r in done.items() if name.endswith("payload=0.3")})
     plot_error_norm(published, out / "error_norm.png", title="LKC Fig. 3: tracking error norm (hybrid controller)")
     plot_torques(published, out / "torques.png", title="LKC Fig. 3: joint torques")
     plot_signal_norm(published, "s_norm", out / "s_norm.png", level=GAMMA, ylabel="‖s‖",
