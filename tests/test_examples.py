@@ -98,3 +98,31 @@ def test_the_readme_sweep_analysis_runs_on_a_sweep_folder(tmp_path, monkeypatch,
     exec(compile(code, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert "plant.payload" in out and "computed-torque 2" in out and "pd 1" in out and out.count("0.5 ") == 2, out
+
+
+def test_the_controller_package_example_runs_beside_suction_and_computed_torque(monkeypatch, tmp_path):
+    """examples/my_controller (issue 32): the passivity-based law, written against the contract alone, tracks
+    (its error within 2x computed torque's) and records what it promised; suction certifies; the extended-Fig. 3
+    file is a valid extra."""
+    import json
+    import sys
+
+    from robosmc.experiments.extra import load_extra
+    from robosmc.experiments.run import run_scenario
+    from robosmc.experiments.scenario import load_scenario
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_controller"
+    monkeypatch.syspath_prepend(str(example))
+    try:
+        summary = json.loads(run_scenario(load_scenario(example / "pbc_vs_suction.toml"), tmp_path / "run",
+                                          report=False).read_text())
+        assert load_extra(example / "extra_fig3.toml")[0]["name"] == "passivity-based"
+    finally:
+        for name in [m for m in sys.modules if m.startswith("my_controller")]:
+            del sys.modules[name]
+    by = {r["name"].split(" | ")[1]: r for r in summary["runs"]}
+    pbc, ct, suction = by["passivity-based"], by["computed-torque 3"], by["suction 2"]
+    assert max(pbc["max_error"]) < 2 * max(ct["max_error"])  # measured 0.0203 against 0.0246 rad
+    assert suction["certified_share"] == 1.0 and suction["violations_while_valid"] == 0
+    assert pbc["params"]["controller"]["periods"] == [1e-3, 0.01]
+

@@ -142,18 +142,6 @@ def test_an_installed_entry_point_is_a_kind_and_appears_in_the_schema(on_path, m
         validate(scenario("pbc", gain_periods=0.01))
 
 
-def test_the_example_package_runs_beside_suction_and_computed_torque(on_path, tmp_path):
-    """examples/my_controller: the passivity-based law tracks (its error within 2x computed torque's) and records
-    what it promised; suction certifies."""
-    summary = json.loads(run_scenario(load_scenario(EXAMPLE / "pbc_vs_suction.toml"), tmp_path / "run",
-                                      report=False).read_text())
-    by = {r["name"].split(" | ")[1]: r for r in summary["runs"]}
-    pbc, ct, suction = by["passivity-based"], by["computed-torque 3"], by["suction 2"]
-    assert max(pbc["max_error"]) < 2 * max(ct["max_error"])  # measured 0.0203 against 0.0246 rad
-    assert suction["certified_share"] == 1.0 and suction["violations_while_valid"] == 0
-    assert pbc["params"]["controller"]["periods"] == [1e-3, 0.01]
-
-
 def test_a_sweep_ships_the_users_package_to_dask_workers(on_path, tmp_path):
     """``shipped``: the example package zipped with its folder at the top (what ``upload_file`` needs to import
     ``my_controller.pbc`` on a worker), a plain module as its file, built-ins and installed packages not at all."""
@@ -240,3 +228,34 @@ def test_lkc_fig3_takes_an_extra_controller_and_its_claims_stay_the_papers(on_pa
     mine = [r for r in extra["runs"] if r["name"].startswith("extra: passivity-based")]
     assert [r["payload"] for r in mine] == [0.0, 0.3, 0.5] and len(extra["runs"]) == len(plain["runs"]) + 3
     assert all(r["max_error"] is not None and not r["diverged"] for r in mine)
+
+
+def test_the_certificate_band_stops_where_the_certificate_is_void(tmp_path):
+    """plot_tracking_errors' dashed envelope is NaN at every tick the run does not certify (void from tick 3 to the
+    end here), drawn elsewhere; a title and a file name are the caller's."""
+    import matplotlib.pyplot as plt
+
+    from robosmc.plots import plot_tracking_errors
+    from robosmc.simulation import SimulationResult
+
+    t, z = np.arange(8) * 1e-3, np.zeros((8, 1))
+    void, layer = np.zeros((8, 1)), z + 0.5
+    void[3], layer[4] = 1.0, 1.5  # a premise fails, then a layer exit: void to the end
+    r = SimulationResult(t=t, q=z, qd=z, q_d=z, qd_d=z, tau=z, tau_applied=z, success=True, message="",
+                         signals={"precision_bound": z + 1.0, "certificate_void": void, "s_over_Phi": layer})
+    seen = {}
+    real = plt.Axes.plot
+
+    def spy(ax, *args, **kw):
+        if kw.get("ls") == "--":
+            seen.setdefault("bands", []).append(np.asarray(args[1], dtype=float))
+        return real(ax, *args, **kw)
+
+    plt.Axes.plot = spy
+    try:
+        path = plot_tracking_errors({"run": r}, tmp_path / "mine.png", title="my title")
+    finally:
+        plt.Axes.plot = real
+    assert path.name == "mine.png" and path.stat().st_size > 0
+    upper = seen["bands"][0]
+    assert np.all(np.isfinite(upper[:3])) and np.all(np.isnan(upper[3:]))
