@@ -259,3 +259,29 @@ def test_the_certificate_band_stops_where_the_certificate_is_void(tmp_path):
     assert path.name == "mine.png" and path.stat().st_size > 0
     upper = seen["bands"][0]
     assert np.all(np.isfinite(upper[:3])) and np.all(np.isnan(upper[3:]))
+
+
+@pytest.mark.long  # a local Dask cluster (~20 s): make test-long
+def test_dask_workers_that_cannot_import_the_users_module_get_it_shipped(tmp_path, monkeypatch):
+    """The cluster starts before the user's folder is on the path, so its workers cannot import the module on
+    their own; the sweep uploads it (its package zipped) and every row runs."""
+    from dask.distributed import LocalCluster
+
+    from robosmc.experiments.sweep import read_table, run_sweep
+
+    package = tmp_path / "userpkg" / "late_pbc"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text((EXAMPLE / "my_controller" / "pbc.py").read_text())
+    base = (EXAMPLE / "pbc_vs_suction.toml").read_text().replace("my_controller.pbc:", "late_pbc:")
+    (tmp_path / "base.toml").write_text(base)
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\ndraws = 1\ncontrollers = ["passivity-based"]\n'
+                                         '[axes]\n"plant.payload" = [0.0, 0.04]\n')
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        monkeypatch.syspath_prepend(str(tmp_path / "userpkg"))  # here only: the workers started without it
+        try:
+            run_sweep(tmp_path / "sweep.toml", tmp_path / "out", scheduler=cluster.scheduler_address,
+                      progress=False, report=False)
+        finally:
+            sys.modules.pop("late_pbc", None)
+    rows = read_table(tmp_path / "out").to_pylist()
+    assert len(rows) == 2 and not any(r["failed"] for r in rows), [r["message"] for r in rows]
