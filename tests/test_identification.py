@@ -256,12 +256,12 @@ def test_the_scenario_box_is_the_set_found(tmp_path, logs):
         build_uncertainty(bad, build_robot(sc["robot"], sc["plant"]))
 
 
-def test_the_command_declares_checks_and_its_scenario_designs(tmp_path, logs, capsys):
+def test_the_command_declares_checks_and_its_scenario_designs(tmp_path, short_logs, capsys):
     prior_file = tmp_path / "prior.toml"
     prior_file.write_text('name = "p"\nduration = 1.0\n[robot]\nmodel = "lkc3"\n[trajectory]\nkind = "lkc"\n'
                           '[[controllers]]\nkind = "suction"\nbandwidth = 20.0\nperiod = 1e-3\n'
                           '[controllers.uncertainty]\ninertia = 0.2\npayload = 1.0\nfile_friction = false\n')
-    a, b = logs[0].save(tmp_path / "a.csv"), logs[1].save(tmp_path / "b.npz")
+    a, b = short_logs[0].save(tmp_path / "a.csv"), short_logs[1].save(tmp_path / "b.npz")
     out = tmp_path / "declared.toml"
     assert main(["declare", str(prior_file), "--log", str(a), "--holdout", str(b), "--friction", "0.2,0.4", "--out",
                  str(out)]) == 0
@@ -277,7 +277,8 @@ def test_the_command_declares_checks_and_its_scenario_designs(tmp_path, logs, ca
     assert "|e| <=" in capsys.readouterr().out
 
 
-def test_an_identification_started_from_an_earlier_one_only_narrows_it(logs):
+def test_an_identification_started_from_an_earlier_one_only_narrows_it(short_logs):
+    logs = short_logs
     first = identify(prior(), logs[:1], friction=FAMILY)
     both = identify(prior(), logs[:2], friction=FAMILY, start=first)
     assert np.all(both.lower >= first.lower) and np.all(both.upper <= first.upper)

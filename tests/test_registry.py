@@ -130,7 +130,14 @@ def test_a_scenario_names_a_class_and_its_keys_are_checked_against_its_construct
 
 
 def test_an_installed_entry_point_is_a_kind_and_appears_in_the_schema(on_path, monkeypatch, tmp_path):
-    monkeypatch.setattr(registry, "installed", lambda: {"pbc": "my_controller.pbc:PassivityBased"})
+    """A distribution on the path (its dist-info, as pip install writes it) declaring the entry point: the kind
+    "pbc" is found through importlib.metadata, as an installed package's would be."""
+    info = tmp_path / "site" / "my_controller-0.1.0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-controller\nVersion: 0.1.0\n")
+    (info / "entry_points.txt").write_text("[robosmc.controllers]\npbc = my_controller.pbc:PassivityBased\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    assert registry.installed() == {"pbc": "my_controller.pbc:PassivityBased"}
     sc = validate(scenario("pbc", bandwidth=20.0))
     summary = json.loads(run_scenario(sc, tmp_path / "run", report=False).read_text())
     assert [r["name"].split(" | ")[1] for r in summary["runs"]] == ["pbc 1", "computed-torque 2"]
