@@ -13,8 +13,8 @@ import robosmc
 
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
-ORDER = ["cli", "experiments", "plots", "interactive", "simulation", "controllers", "identification", "design",
-         "estimation", "uncertainty", "feasibility", "models", "trajectories", "timing", "errors"]
+ORDER = ["cli", "experiments", "runtime", "plots", "interactive", "simulation", "controllers", "identification",
+         "design", "estimation", "uncertainty", "feasibility", "models", "trajectories", "timing", "errors"]
 
 
 def modules():

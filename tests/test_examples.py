@@ -126,3 +126,16 @@ def test_the_controller_package_example_runs_beside_suction_and_computed_torque(
     assert suction["certified_share"] == 1.0 and suction["violations_while_valid"] == 0
     assert pbc["params"]["controller"]["periods"] == [1e-3, 0.01]
 
+
+
+def test_the_readme_runtime_snippet_runs_after_the_library_example(capsys):
+    """The "In your own 1 kHz loop" snippet, as pasted, with the names the README's first example defines."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    first = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    loop = readme.split("## In your own 1 kHz loop", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    names: dict = {}
+    exec(compile(first, "README.md", "exec"), names)
+    capsys.readouterr()
+    exec(compile(loop, "README.md", "exec"), names)
+    counts = names["loop"].counts
+    assert names["loop"].k == 2000 and set(counts) >= {"watchdog", "fallback", "torque_clipped"}

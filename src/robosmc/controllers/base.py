@@ -102,6 +102,12 @@ class SignalLog:
     def clear(self) -> None:
         self._rows = {}
 
+    def last(self, name: str):
+        """The last sample of ``name`` (not a copy), or ``None`` when none was recorded: what a live monitor
+        reads each tick without stacking the whole log."""
+        rows = self._rows.get(name)
+        return rows[-1] if rows else None
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Every signal stacked time-first, shape ``(N, ...)``."""
         return {k: np.array(np.stack(v), dtype=float) for k, v in self._rows.items()}
@@ -199,6 +205,17 @@ class Controller(ABC):
         """Internal signals recorded so far, time-first."""
         return self.log.arrays()
 
+    def latest(self, name: str):
+        """The last tick's value of signal ``name`` (``None`` if it records none): what a live monitor reads each
+        tick, without stacking the whole record.
+
+        Parameters
+        ----------
+        name : str
+            A signal :meth:`signals` would return.
+        """
+        return self.log.last(name)
+
     def describe(self) -> dict:
         """Plain-JSON parameters (for ``summary.json``)."""
         return {"name": self.name, "periods": list(self.periods)}
@@ -240,6 +257,10 @@ class Scheduled(Controller):
     def signals(self) -> dict[str, np.ndarray]:
         own = getattr(self.inner, "signals", None)
         return {k: np.asarray(v, dtype=float) for k, v in own().items()} if callable(own) else {}
+
+    def latest(self, name: str):
+        own = getattr(self.inner, "latest", None)
+        return own(name) if callable(own) else None
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

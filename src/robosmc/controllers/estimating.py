@@ -264,6 +264,17 @@ class EstimatingSuction(TrackingController):
         self._redesign(t, fallback=True)
         return self._advance_inner(t, q, qd, True)
 
+    def latest(self, name: str):
+        """The last tick's ``name``: its own record, else the running design's; ``certificate_void`` is 1 while a
+        provisional design runs (as :meth:`signals` marks it)."""
+        own = super().latest(name)
+        if own is not None:
+            return own
+        value = self._inner.latest(name)
+        if name == "certificate_void" and value is not None and not self._guaranteed:
+            return np.ones_like(value)
+        return value
+
     def signals(self) -> dict[str, np.ndarray]:
         """The running designs' signals end to end (every :class:`SuctionController` signal), with
         ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign``,

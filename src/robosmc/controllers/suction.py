@@ -99,7 +99,8 @@ from ..design.decoupling import inertia_model
 from ..design.delay import DelayAcceleration, delay_window, jump_torque
 from ..design.suction import covered_gains, desired_rows, remark2_scale, resolved_friction
 from ..design.surface import SURFACES, surface_named, surface_terms
-from ..design.tick_state import DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_signals
+from ..design.tick_state import (DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_columns,
+                                 record_signals)
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
@@ -849,6 +850,16 @@ class SuctionController(TrackingController):
             else:
                 out["scaling_premise"] = np.ones_like(s)
         return out
+
+    def latest(self, name: str):
+        """The last tick's ``name`` from the compiled record (its row's slice), else the base log's."""
+        record = self._state.record
+        start = 0
+        for signal, width in record_columns(self.n):
+            if signal == name:
+                return record.rows[record.count - 1, start:start + width] if record.count else None
+            start += width
+        return super().latest(name)
 
     def sliding_margins(self, true_model, t: float, q, qd, *, friction=None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the sliding condition (26) for a given true robot at one state.

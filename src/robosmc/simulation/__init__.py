@@ -2,6 +2,7 @@
 
 from .certified import VoidCause, certified_ticks, void_causes
 from .integrators import rk4, solve_ivp_interval
+from .io import SimulatedIO
 from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
 from .pickup import PayloadChange
@@ -20,6 +21,7 @@ __all__ = [
     "Integration",
     "ODEPlant",
     "PayloadChange",
+    "SimulatedIO",
     "SimulatedPlant",
     "Metrics",
     "MujocoPlant",

@@ -1,0 +1,332 @@
+"""The designed controller in a real control loop: any plant that gives a state and takes a torque.
+
+:class:`ControlLoop` calls a controller (the contract of
+:class:`~robosmc.controllers.ControllerProtocol`) once per tick of its period
+``T`` on a plant behind a :class:`PlantIO` (``read() -> (t, q, q̇)``,
+``write(τ)``): a robot driver's callback, another simulator, or
+:class:`~robosmc.simulation.io.SimulatedIO`. Per tick, in this order:
+
+1. the tick's time is ``t_k = k T`` from its own integer counter (never a sum of
+   periods, so a suction controller's tabulated gains are always on the grid);
+2. the measurement is read and checked: finite, of the right size, not stale
+   (a measurement time that has not advanced for ``stale_after`` reads), inside
+   the position and velocity guards;
+3. the controller steps (on a bad measurement: with the last good one, so its
+   own clock and tables stay aligned) and its step is timed: over ``budget``
+   seconds is a watchdog trip;
+4. the torque written is the controller's, or the **fallback** (``"hold"``: the
+   last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
+   the above or a non-finite torque; then clipped to the torque limits and the
+   torque-rate limit. A NaN torque is never written;
+5. the **live monitor**: a tick whose measurement was good, at which the
+   controller recorded a ``precision_bound`` and no ``certificate_void``, and
+   whose ``|q - q_d|`` exceeds that bound calls ``on_violation(loop, t, e,
+   bound)`` (conservative: it does not wait for the run's after-the-fact
+   certified-tick rule, :func:`~robosmc.simulation.certified_ticks`), which returns
+   ``"continue"``, ``"fallback"`` (the fallback from the next tick on) or
+   ``"stop"``;
+6. the tick is recorded in a ring buffer of ``capacity`` ticks; with a
+   ``folder`` each full buffer is written as a numbered NPZ chunk first, so
+   memory stays flat however long the loop runs and nothing is lost.
+
+Every tick that was not the controller's own torque is flagged (:data:`FLAGS`)
+and counted. On a simulated plant with no limits and no faults the loop writes
+:func:`~robosmc.simulation.simulate`'s torques bit for bit (tests/test_runtime.py).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .controllers import as_controller
+from .errors import InvalidParameter, as_vector, check_positive
+
+__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits"]
+
+#: what a tick's flags mean (a bit each)
+FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
+         "rate_limited": 64, "violation": 128, "fallback": 256}
+
+
+class PlantIO(Protocol):
+    """What the loop needs of a plant: a measurement and a torque, one tick at a time."""
+
+    def read(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(t, q, q̇)``: the measurement and its own time stamp (s, rad, rad/s)."""
+
+    def write(self, tau: np.ndarray) -> None:
+        """Send the torque (N·m) held until the next write."""
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """The safety layer's limits, each per joint or one for all (``None``: none).
+
+    Attributes
+    ----------
+    torque : float or (n,) array
+        ``|τ_i| <=`` this (N·m): the torque written is clipped.
+    torque_rate : float or (n,) array
+        ``|τ_i(k) - τ_i(k-1)| / T <=`` this (N·m/s).
+    position : (lower, upper) or None
+        A measured ``q`` outside it is a guard trip (rad).
+    velocity : float or (n,) array
+        ``|q̇_i| <=`` this, else a guard trip (rad/s).
+    stale_after : int
+        This many consecutive reads with the same time stamp make the measurement stale.
+    """
+
+    torque: object = None
+    torque_rate: object = None
+    position: tuple | None = None
+    velocity: object = None
+    stale_after: int = 3
+
+
+class Recorder:
+    """A ring buffer of the last ``capacity`` ticks; with a ``folder``, each full buffer is first written as
+    ``chunk-00000.npz``, ``chunk-00001.npz``, ... (nothing is lost, memory stays flat).
+
+    Parameters
+    ----------
+    n : int
+        Joints.
+    capacity : int
+        Ticks kept in memory.
+    folder : str, Path or None
+        Where full buffers go.
+    """
+
+    FIELDS = ("t", "q", "qd", "tau_controller", "tau", "flags")
+
+    def __init__(self, n: int, capacity: int = 100_000, folder=None) -> None:
+        if not (isinstance(capacity, int) and capacity >= 1):
+            raise InvalidParameter(f"capacity must be a whole number of ticks >= 1, got {capacity!r}")
+        self.capacity, self.folder = capacity, None if folder is None else Path(folder)
+        if self.folder is not None:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        self._t = np.empty(capacity)
+        self._q, self._qd = np.empty((capacity, n)), np.empty((capacity, n))
+        self._tc, self._tau = np.empty((capacity, n)), np.empty((capacity, n))
+        self._flags = np.zeros(capacity, dtype=np.int64)
+        self.size, self.chunks = 0, []
+
+    def add(self, t, q, qd, tau_controller, tau, flags) -> None:
+        if self.size == self.capacity:
+            self._flush()
+        i = self.size
+        self._t[i], self._q[i], self._qd[i], self._tc[i], self._tau[i], self._flags[i] = (
+            t, q, qd, tau_controller, tau, flags)
+        self.size += 1
+
+    def _flush(self) -> None:
+        if self.folder is not None:
+            path = self.folder / f"chunk-{len(self.chunks):05d}.npz"
+            np.savez(path, **self.arrays())
+            self.chunks.append(path)
+        self.size = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The ticks in memory (copies), time-first."""
+        k = self.size
+        return {"t": self._t[:k].copy(), "q": self._q[:k].copy(), "qd": self._qd[:k].copy(),
+                "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(), "flags": self._flags[:k].copy()}
+
+
+def _per_joint(name: str, v, n: int):
+    return None if v is None else check_nonneg_vector(name, v, n)
+
+
+def check_nonneg_vector(name: str, v, n: int) -> np.ndarray:
+    """``v`` as ``n`` values ``> 0`` (one broadcast to all), or an error naming ``name``."""
+    a = as_vector(name, v, n)
+    if np.any(a <= 0):
+        raise InvalidParameter(f"{name} must be > 0 per joint, got {a.tolist()}")
+    return a
+
+
+class ControlLoop:
+    """The loop (module docstring).
+
+    Parameters
+    ----------
+    controller : Controller or an object with the contract
+        Called at its ``periods[0]``; its slower loops as it declares them.
+    io : PlantIO
+    limits : SafetyLimits or None
+    fallback : {"hold", "zero"} or callable
+        The torque written on a trip (``callable(t, q, q̇) -> τ``, given the last good measurement).
+    budget : float or None
+        The watchdog: a step that takes longer (s, wall clock) is replaced by the fallback.
+    on_violation : callable or None
+        ``(loop, t, e, bound) -> "continue" | "fallback" | "stop"`` at a certified tick over its bound.
+    capacity : int
+        Ticks recorded in memory (:class:`Recorder`); ``folder``: where full records are written.
+    trajectory : Trajectory or None
+        For the monitor's ``q_d(t)`` (default: the controller's own ``trajectory``, if it has one).
+    """
+
+    def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
+                 budget: float | None = None, on_violation: Callable | None = None, capacity: int = 100_000,
+                 folder=None, trajectory=None) -> None:
+        self.controller = as_controller(controller)
+        self.io, self.n, self.T = io, self.controller.n, self.controller.periods[0]
+        self.limits = limits or SafetyLimits()
+        n = self.n
+        self._tau_max = _per_joint("limits.torque", self.limits.torque, n)
+        self._rate_max = _per_joint("limits.torque_rate", self.limits.torque_rate, n)
+        self._v_max = _per_joint("limits.velocity", self.limits.velocity, n)
+        self._q_box = None if self.limits.position is None else tuple(
+            as_vector(f"limits.position[{i}]", b, n) for i, b in enumerate(self.limits.position))
+        if not (fallback in ("hold", "zero") or callable(fallback)):
+            raise InvalidParameter(f"fallback must be 'hold', 'zero' or a callable (t, q, qd) -> tau, got "
+                                   f"{fallback!r}")
+        self.fallback = fallback
+        self.budget = None if budget is None else check_positive("budget", budget)
+        self.on_violation = on_violation
+        self.trajectory = trajectory if trajectory is not None else getattr(controller, "trajectory", None)
+        self.recorder = Recorder(n, capacity, folder)
+        self.reset()
+
+    def reset(self) -> None:
+        """Tick 0, the controller reset, the counts cleared (the recorder keeps its chunks)."""
+        self.controller.reset()
+        self.k, self.stopped, self.in_fallback = 0, False, False
+        self._last_tau = np.zeros(self.n)
+        self._good = None  # the last good measurement (q, q̇)
+        self._last_stamp, self._same = None, 0
+        self.counts = {name: 0 for name in FLAGS}
+        self.step_seconds_max = 0.0
+
+    # ----- one tick ------------------------------------------------------------
+    def tick(self) -> np.ndarray:
+        """One tick (module docstring, steps 1-6); the torque written."""
+        if self.stopped:
+            raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
+        t = self.k * self.T
+        stamp, q, qd = self.io.read()
+        flags = self._check(stamp, q, qd)
+        ok = flags == 0
+        if ok:
+            q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+            self._good = (q, qd)
+        elif self._good is None:  # nothing good yet to hold the controller's clock with: its first tick waits
+            q = qd = np.zeros(self.n)
+        else:
+            q, qd = self._good
+        start = time.perf_counter()
+        tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
+        spent = time.perf_counter() - start
+        self.step_seconds_max = max(self.step_seconds_max, spent)
+        if self.budget is not None and spent > self.budget:
+            flags |= FLAGS["watchdog"]
+        if tau_c.shape != (self.n,) or not np.all(np.isfinite(tau_c)):
+            flags |= FLAGS["non_finite"]
+        use_fallback = bool(flags) or self.in_fallback
+        tau = self._fallback(t, q, qd) if use_fallback else tau_c
+        if use_fallback:
+            flags |= FLAGS["fallback"]
+        tau, flags = self._safety(tau, flags)
+        self.io.write(tau)
+        flags = self._monitor(t, q, flags, ok and not use_fallback)
+        self.recorder.add(t, q, qd, np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,)
+                          else np.full(self.n, np.nan), tau, flags)
+        for name, bit in FLAGS.items():
+            if flags & bit:
+                self.counts[name] += 1
+        self._last_tau = tau
+        self.k += 1
+        return tau
+
+    def _check(self, stamp, q, qd) -> int:
+        flags = 0
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        if q.shape != (self.n,) or qd.shape != (self.n,) or not (np.all(np.isfinite(q)) and
+                                                                np.all(np.isfinite(qd))):
+            return FLAGS["non_finite"]
+        self._same = self._same + 1 if stamp == self._last_stamp else 0
+        self._last_stamp = stamp
+        if self._same >= self.limits.stale_after:
+            flags |= FLAGS["stale"]
+        if self._q_box is not None and (np.any(q < self._q_box[0]) or np.any(q > self._q_box[1])):
+            flags |= FLAGS["position"]
+        if self._v_max is not None and np.any(np.abs(qd) > self._v_max):
+            flags |= FLAGS["velocity"]
+        return flags
+
+    def _fallback(self, t, q, qd) -> np.ndarray:
+        if self.fallback == "hold":
+            return self._last_tau.copy()
+        if self.fallback == "zero":
+            return np.zeros(self.n)
+        tau = np.asarray(self.fallback(t, q, qd), dtype=float)
+        return tau if tau.shape == (self.n,) and np.all(np.isfinite(tau)) else np.zeros(self.n)
+
+    def _safety(self, tau, flags) -> tuple[np.ndarray, int]:
+        if self._tau_max is not None:
+            clipped = np.clip(tau, -self._tau_max, self._tau_max)
+            if np.any(clipped != tau):
+                flags |= FLAGS["torque_clipped"]
+            tau = clipped
+        if self._rate_max is not None:
+            step = self._rate_max * self.T
+            limited = np.clip(tau, self._last_tau - step, self._last_tau + step)
+            if np.any(limited != tau):
+                flags |= FLAGS["rate_limited"]
+            tau = limited
+        return tau, flags
+
+    def _monitor(self, t, q, flags, certified_input: bool) -> int:
+        """The live certificate check (module docstring, step 5)."""
+        bound = self.controller.latest("precision_bound")
+        if bound is None or self.trajectory is None or not certified_input:
+            return flags
+        void = self.controller.latest("certificate_void")
+        if void is not None and np.any(np.asarray(void) > 0):
+            return flags
+        e = q - self.trajectory.evaluate(t)[0]
+        if np.all(np.abs(e) <= np.asarray(bound)):
+            return flags
+        flags |= FLAGS["violation"]
+        action = "continue" if self.on_violation is None else self.on_violation(self, t, e, np.asarray(bound))
+        if action == "fallback":
+            self.in_fallback = True
+        elif action == "stop":
+            self.stopped = True
+        elif action != "continue":
+            raise InvalidParameter(f"on_violation must return 'continue', 'fallback' or 'stop', got {action!r}")
+        return flags
+
+    # ----- running -------------------------------------------------------------
+    def run(self, ticks: int) -> int:
+        """``ticks`` ticks as fast as the plant allows (a simulated one); fewer if the monitor stops it. Returns
+        the ticks done."""
+        done = 0
+        for _ in range(int(ticks)):
+            if self.stopped:
+                break
+            self.tick()
+            done += 1
+        return done
+
+    def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep) -> dict:
+        """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
+        that ends after the next one's start is a deadline miss. Returns ``{"ticks", "deadline_misses",
+        "late_max"}`` (s)."""
+        start, misses, late = clock(), 0, 0.0
+        for k in range(int(ticks)):
+            if self.stopped:
+                break
+            self.tick()
+            deadline = start + (k + 1) * self.T
+            now = clock()
+            if now > deadline:
+                misses, late = misses + 1, max(late, now - deadline)
+            else:
+                sleep(deadline - now)
+        return {"ticks": self.k, "deadline_misses": misses, "late_max": late}

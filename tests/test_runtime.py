@@ -1,0 +1,184 @@
+"""The runtime loop (issue 27, item 1 in part): on a simulated plant it writes simulate's torques bit for bit; each
+fault gets the fallback within the tick, flagged and counted, never a NaN torque; memory is bounded and nothing is
+lost."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.models import Perturbation, load
+from robosmc.runtime import FLAGS, ControlLoop, SafetyLimits
+from robosmc.simulation import Plant, SimulatedIO, simulate
+from robosmc.trajectories import lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
+
+ARM, MOTION = load("lkc3"), lkc_trajectory()
+TRUE = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.02).apply(ARM)
+
+
+def suction():
+    return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3)
+
+
+def io(plant, **kw):
+    q0, qd0, _ = MOTION.evaluate(0.0)
+    return SimulatedIO(plant, 1e-3, q0, qd0, **kw)
+
+
+@pytest.mark.parametrize("make", [suction, lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)])
+def test_on_a_simulated_plant_the_loop_writes_simulates_torques_bit_for_bit(make):
+    plant = Plant(TRUE, viscous_friction=0.01, delay_samples=1, position_noise=1e-5)
+    ref = simulate(plant, make(), MOTION, duration=0.3, seed=7)
+    loop = ControlLoop(make(), io(plant, seed=7))
+    assert loop.run(300) == 300
+    rec = loop.recorder.arrays()
+    np.testing.assert_array_equal(rec["tau"], ref.tau)
+    np.testing.assert_array_equal(rec["t"], ref.t)
+    assert rec["flags"].sum() == 0 and sum(loop.counts.values()) == 0
+    bound = loop.controller.signals().get("precision_bound")
+    if bound is not None:
+        np.testing.assert_array_equal(bound, ref.signals["precision_bound"])
+
+
+class Faulty:
+    """A plant I/O that misbehaves at chosen reads: NaN, a repeated stamp (stale), a position far off."""
+
+    def __init__(self, inner, nan=(), repeat=(), far=()):
+        self.inner, self.nan, self.repeat, self.far, self.reads = inner, set(nan), set(repeat), set(far), 0
+        self.written = []
+        self._last = None
+
+    def read(self):
+        k = self.reads
+        self.reads += 1
+        t, q, qd = self.inner.read()
+        if k in self.repeat and self._last is not None:
+            return self._last
+        self._last = (t, q, qd)
+        if k in self.nan:
+            return t, np.full_like(q, np.nan), qd
+        if k in self.far:
+            return t, q + 10.0, qd
+        return t, q, qd
+
+    def write(self, tau):
+        self.written.append(np.array(tau))
+        self.inner.write(tau)
+
+
+def test_each_fault_gets_the_fallback_in_the_same_tick_flagged_and_nothing_is_a_nan():
+    plant = Plant(TRUE)
+    faulty = Faulty(io(plant), nan=(50,), repeat=range(100, 104), far=(150,))
+    limits = SafetyLimits(position=([-3.0] * 3, [3.0] * 3), stale_after=3)
+    loop = ControlLoop(suction(), faulty, limits=limits, fallback="hold")
+    loop.run(200)
+    flags = loop.recorder.arrays()["flags"]
+    assert flags[50] & FLAGS["non_finite"] and flags[50] & FLAGS["fallback"]
+    np.testing.assert_array_equal(faulty.written[50], faulty.written[49])  # held: the last torque written
+    assert all(flags[k] & FLAGS["stale"] for k in (103,)) and not flags[101] & FLAGS["stale"]  # 3 repeats: stale
+    assert flags[150] & FLAGS["position"]
+    assert all(np.all(np.isfinite(w)) for w in faulty.written)
+    assert loop.counts["fallback"] == int(np.count_nonzero(flags & FLAGS["fallback"])) >= 3
+    assert loop.controller.tick == 200  # the controller's own clock kept up through the faults
+
+
+def test_the_watchdog_replaces_a_late_step_and_the_limits_clip():
+    class Slow(ComputedTorque):
+        def _step(self, t, q, qd):
+            if self.tick == 20:
+                import time
+                time.sleep(0.01)
+            return super()._step(t, q, qd)
+
+    loop = ControlLoop(Slow(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)), budget=0.005,
+                       fallback="zero", limits=SafetyLimits(torque=0.5, torque_rate=2000.0))
+    loop.run(40)
+    rec = loop.recorder.arrays()
+    assert rec["flags"][20] & FLAGS["watchdog"] and np.all(rec["tau"][20] == 0.0)
+    assert np.all(np.abs(rec["tau"]) <= 0.5) and loop.counts["torque_clipped"] > 0
+    assert np.all(np.abs(np.diff(rec["tau"], axis=0)) <= 2000.0 * 1e-3 + 1e-12)
+
+
+class Overconfident(ComputedTorque):
+    """Computed torque that claims a 20-µrad certificate at every tick and never voids it: a wrong claim the live
+    monitor must catch as it happens."""
+
+    def _step(self, t, q, qd):
+        self.log.record("precision_bound", np.full(3, 2e-5))
+        return super()._step(t, q, qd)
+
+
+def test_the_monitor_calls_back_at_a_certified_tick_over_its_bound_and_can_stop():
+    seen = []
+    loop = ControlLoop(Overconfident(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)),
+                       on_violation=lambda lp, t, e, b: seen.append((t, np.abs(e) - b)) or "stop")
+    done = loop.run(2000)
+    assert len(seen) == 1 and done < 2000 and loop.stopped
+    t, over = seen[0]
+    assert np.max(over) > 0 and t == pytest.approx((done - 1) * 1e-3)
+    assert loop.recorder.arrays()["flags"][-1] & FLAGS["violation"] and loop.counts["violation"] == 1
+    with pytest.raises(Exception, match="stopped by its monitor"):
+        loop.tick()
+    # "fallback": the loop goes on, every later tick on the fallback torque
+    loop = ControlLoop(Overconfident(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)), fallback="zero",
+                       on_violation=lambda lp, t, e, b: "fallback")
+    loop.run(400)
+    flags = loop.recorder.arrays()["flags"]
+    first = int(np.argmax(flags & FLAGS["violation"]))
+    assert np.all(flags[first + 1:] & FLAGS["fallback"]) and not np.any(flags[:first + 1] & FLAGS["fallback"])
+
+
+def test_the_live_monitor_never_misses_a_tick_the_run_certifies_over_its_bound():
+    """A plant far outside the declared set (2 kg against 0-0.05 kg). The live rule is conservative: a tick
+    whose own certificate is not void and whose error exceeds its bound calls back, even where the after-the-fact
+    rule (certified_ticks: an earlier failed premise voids until re-proven) has voided it; so every tick that rule
+    certifies over its bound is among the loop's, never missed."""
+    from robosmc.simulation import SimulationResult, certified_ticks
+
+    heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
+    seen = []
+    loop = ControlLoop(suction(), io(Plant(heavy)), on_violation=lambda lp, t, e, b: seen.append(t) or "continue")
+    loop.run(500)
+    rec, sig = loop.recorder.arrays(), loop.controller.signals()
+    q_d, qd_d, _ = MOTION.evaluate(rec["t"])
+    run = SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d, tau=rec["tau"],
+                           tau_applied=rec["tau"], success=True, message="", signals=sig)
+    over = np.any(np.abs(rec["q"] - q_d) > sig["precision_bound"], axis=1)
+    after_the_fact = np.flatnonzero(certified_ticks(run) & over)
+    flagged = np.flatnonzero(rec["flags"] & FLAGS["violation"])
+    assert set(after_the_fact) <= set(flagged)
+    assert seen and np.any(sig["certificate_void"] > 0)  # the plant is outside: the controller says so too
+
+
+def test_memory_is_bounded_and_every_tick_is_in_a_chunk(tmp_path):
+    loop = ControlLoop(ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)), capacity=64,
+                       folder=tmp_path)
+    loop.run(300)
+    chunks = [np.load(p) for p in loop.recorder.chunks]
+    t = np.concatenate([c["t"] for c in chunks] + [loop.recorder.arrays()["t"]])
+    assert len(chunks) == 4 and loop.recorder.size == 300 - 4 * 64
+    np.testing.assert_array_equal(t, np.arange(300) * 1e-3)  # every tick once, in order
+
+
+def test_realtime_pacing_counts_deadline_misses_on_a_fake_clock():
+    now = [0.0]
+    slept = []
+
+    def clock():
+        return now[0]
+
+    def sleep(dt):
+        slept.append(dt)
+        now[0] += dt
+
+    class Tick(ComputedTorque):
+        def _step(self, t, q, qd):
+            now[0] += 0.0015 if self.tick == 3 else 0.0002  # tick 3 takes 1.5 ms of a 1-ms period
+            return super()._step(t, q, qd)
+
+    loop = ControlLoop(Tick(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)))
+    out = loop.run_realtime(6, clock=clock, sleep=sleep)
+    # tick 3 starts on time at 3 ms and ends at 4.5 ms: 0.5 ms past its deadline
+    assert out["ticks"] == 6 and out["deadline_misses"] == 1 and out["late_max"] == pytest.approx(0.0005)
