@@ -113,7 +113,7 @@ class Overconfident(ComputedTorque):
 def test_the_monitor_calls_back_at_a_certified_tick_over_its_bound_and_can_stop():
     seen = []
     loop = ControlLoop(Overconfident(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)),
-                       on_violation=lambda lp, t, e, b: seen.append((t, np.abs(e) - b)) or "stop")
+                       on_violation=lambda lp, v: seen.append((v.t, np.abs(v.error) - v.bound)) or "stop")
     done = loop.run(2000)
     assert len(seen) == 1 and done < 2000 and loop.stopped
     t, over = seen[0]
@@ -123,7 +123,7 @@ def test_the_monitor_calls_back_at_a_certified_tick_over_its_bound_and_can_stop(
         loop.tick()
     # "fallback": the loop goes on, every later tick on the fallback torque
     loop = ControlLoop(Overconfident(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)), fallback="zero",
-                       on_violation=lambda lp, t, e, b: "fallback")
+                       on_violation=lambda lp, v: "fallback")
     loop.run(400)
     flags = loop.recorder.arrays()["flags"]
     first = int(np.argmax(flags & FLAGS["violation"]))
@@ -139,7 +139,7 @@ def test_the_live_monitor_never_misses_a_tick_the_run_certifies_over_its_bound()
 
     heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
     seen = []
-    loop = ControlLoop(suction(), io(Plant(heavy)), on_violation=lambda lp, t, e, b: seen.append(t) or "continue")
+    loop = ControlLoop(suction(), io(Plant(heavy)), on_violation=lambda lp, v: seen.append(v.t) or "continue")
     loop.run(500)
     rec, sig = loop.recorder.arrays(), loop.controller.signals()
     q_d, qd_d, _ = MOTION.evaluate(rec["t"])
@@ -182,3 +182,29 @@ def test_realtime_pacing_counts_deadline_misses_on_a_fake_clock():
     out = loop.run_realtime(6, clock=clock, sleep=sleep)
     # tick 3 starts on time at 3 ms and ends at 4.5 ms: 0.5 ms past its deadline
     assert out["ticks"] == 6 and out["deadline_misses"] == 1 and out["late_max"] == pytest.approx(0.0005)
+
+
+def test_a_contradicted_declaration_calls_back_once():
+    """An estimating controller whose declaration the data contradict (a 2-kg payload against 0-0.05 kg): the
+    monitor calls back with kind "declaration_contradicted" at that tick, once."""
+    from robosmc.controllers import EstimatingSuction
+
+    heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
+    ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
+                             acceleration_max=200.0)
+    kinds = []
+    loop = ControlLoop(ctrl, io(Plant(heavy)), on_violation=lambda lp, v: kinds.append((v.kind, v.t)) or "continue")
+    loop.run(300)
+    contradicted = [t for kind, t in kinds if kind == "declaration_contradicted"]
+    assert len(contradicted) == 1 and ctrl.contradicted_at == pytest.approx(contradicted[0])
+
+
+def test_the_loops_record_is_a_result_metrics_takes_and_its_numbers_are_simulates():
+    plant = Plant(TRUE, viscous_friction=0.01)
+    ref = simulate(plant, suction(), MOTION, duration=0.3, seed=3)
+    loop = ControlLoop(suction(), io(plant, seed=3))
+    loop.run(300)
+    from robosmc.simulation import metrics
+
+    ours, theirs = metrics(loop.result(), settle_time=0.1).to_dict(), metrics(ref, settle_time=0.1).to_dict()
+    assert ours == theirs

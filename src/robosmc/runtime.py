@@ -18,13 +18,15 @@
    last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
    the above or a non-finite torque; then clipped to the torque limits and the
    torque-rate limit. A NaN torque is never written;
-5. the **live monitor**: a tick whose measurement was good, at which the
+5. the **live monitor** calls ``on_violation(loop, violation)`` (a
+   :class:`Violation`) at a tick whose measurement was good, at which the
    controller recorded a ``precision_bound`` and no ``certificate_void``, and
-   whose ``|q - q_d|`` exceeds that bound calls ``on_violation(loop, t, e,
-   bound)`` (conservative: it does not wait for the run's after-the-fact
-   certified-tick rule, :func:`~robosmc.simulation.certified_ticks`), which returns
-   ``"continue"``, ``"fallback"`` (the fallback from the next tick on) or
-   ``"stop"``;
+   whose ``|q - q_d|`` exceeds that bound (kind ``"bound"``; conservative: it
+   does not wait for the run's after-the-fact certified-tick rule,
+   :func:`~robosmc.simulation.certified_ticks`), and at the first tick an
+   estimating controller finds its declaration contradicted by the data (kind
+   ``"declaration_contradicted"``). It returns ``"continue"``, ``"fallback"``
+   (the fallback from the next tick on) or ``"stop"``;
 6. the tick is recorded in a ring buffer of ``capacity`` ticks; with a
    ``folder`` each full buffer is written as a numbered NPZ chunk first, so
    memory stays flat however long the loop runs and nothing is lost.
@@ -46,7 +48,7 @@ import numpy as np
 from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
 
-__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits"]
+__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation"]
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
@@ -61,6 +63,28 @@ class PlantIO(Protocol):
 
     def write(self, tau: np.ndarray) -> None:
         """Send the torque (N·m) held until the next write."""
+
+
+@dataclass(frozen=True)
+class Violation:
+    """What the live monitor found (module docstring, step 5).
+
+    Attributes
+    ----------
+    t : float
+        The tick's time (s).
+    kind : str
+        ``"bound"`` or ``"declaration_contradicted"``.
+    error : (n,) array or None
+        ``q - q_d`` at the tick (rad).
+    bound : (n,) array or None
+        The certificate the controller stated for it (rad).
+    """
+
+    t: float
+    kind: str
+    error: np.ndarray | None = None
+    bound: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -135,7 +159,8 @@ class Recorder:
         """The ticks in memory (copies), time-first."""
         k = self.size
         return {"t": self._t[:k].copy(), "q": self._q[:k].copy(), "qd": self._qd[:k].copy(),
-                "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(), "flags": self._flags[:k].copy()}
+                "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(),
+                "flags": self._flags[:k].copy()}
 
 
 def _per_joint(name: str, v, n: int):
@@ -164,7 +189,7 @@ class ControlLoop:
     budget : float or None
         The watchdog: a step that takes longer (s, wall clock) is replaced by the fallback.
     on_violation : callable or None
-        ``(loop, t, e, bound) -> "continue" | "fallback" | "stop"`` at a certified tick over its bound.
+        ``(loop, violation) -> "continue" | "fallback" | "stop"`` (:class:`Violation`; default "continue").
     capacity : int
         Ticks recorded in memory (:class:`Recorder`); ``folder``: where full records are written.
     trajectory : Trajectory or None
@@ -197,6 +222,7 @@ class ControlLoop:
         """Tick 0, the controller reset, the counts cleared (the recorder keeps its chunks)."""
         self.controller.reset()
         self.k, self.stopped, self.in_fallback = 0, False, False
+        self._contradiction_seen = False
         self._last_tau = np.zeros(self.n)
         self._good = None  # the last good measurement (q, q̇)
         self._last_stamp, self._same = None, 0
@@ -283,17 +309,22 @@ class ControlLoop:
 
     def _monitor(self, t, q, flags, certified_input: bool) -> int:
         """The live certificate check (module docstring, step 5)."""
+        found = None
+        contradicted = self.controller.latest("declaration_contradicted")
+        if contradicted is not None and np.any(np.asarray(contradicted) > 0) and not self._contradiction_seen:
+            self._contradiction_seen = True
+            found = Violation(float(t), "declaration_contradicted")
         bound = self.controller.latest("precision_bound")
-        if bound is None or self.trajectory is None or not certified_input:
-            return flags
         void = self.controller.latest("certificate_void")
-        if void is not None and np.any(np.asarray(void) > 0):
-            return flags
-        e = q - self.trajectory.evaluate(t)[0]
-        if np.all(np.abs(e) <= np.asarray(bound)):
+        if (found is None and bound is not None and self.trajectory is not None and certified_input
+                and not (void is not None and np.any(np.asarray(void) > 0))):
+            e = q - self.trajectory.evaluate(t)[0]
+            if np.any(np.abs(e) > np.asarray(bound)):
+                found = Violation(float(t), "bound", e, np.array(bound, dtype=float))
+        if found is None:
             return flags
         flags |= FLAGS["violation"]
-        action = "continue" if self.on_violation is None else self.on_violation(self, t, e, np.asarray(bound))
+        action = "continue" if self.on_violation is None else self.on_violation(self, found)
         if action == "fallback":
             self.in_fallback = True
         elif action == "stop":
@@ -301,6 +332,27 @@ class ControlLoop:
         elif action != "continue":
             raise InvalidParameter(f"on_violation must return 'continue', 'fallback' or 'stop', got {action!r}")
         return flags
+
+    def result(self):
+        """The ticks in memory as a :class:`~robosmc.simulation.SimulationResult`, which
+        :func:`~robosmc.simulation.metrics` and the certificate checks take: ``q_d`` from the trajectory, the
+        written torque as applied, the controller's signals over the same ticks (their last rows)."""
+        from .simulation import SimulationResult
+
+        if self.trajectory is None:
+            raise InvalidParameter("result() needs the trajectory (pass trajectory=, or a controller that has "
+                                   "one)")
+        rec = self.recorder.arrays()
+        k = rec["t"].size
+        q_d, qd_d, _ = self.trajectory.evaluate(rec["t"])
+        signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items() if v.shape[0] >= k}
+        saturated = ((rec["flags"] & (FLAGS["torque_clipped"] | FLAGS["rate_limited"])) > 0).astype(float)
+        return SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d,
+                                tau=rec["tau_controller"], tau_applied=rec["tau"], signals=signals, success=not self.stopped,
+                                message="stopped by the monitor" if self.stopped else "",
+                                meta={"period": self.T, "periods": list(self.controller.periods),
+                                      "controller": self.controller.describe(), "loop_counts": dict(self.counts)},
+                                saturated=saturated)
 
     # ----- running -------------------------------------------------------------
     def run(self, ticks: int) -> int:
