@@ -348,7 +348,8 @@ class ControlLoop:
         signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items() if v.shape[0] >= k}
         saturated = ((rec["flags"] & (FLAGS["torque_clipped"] | FLAGS["rate_limited"])) > 0).astype(float)
         return SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d,
-                                tau=rec["tau_controller"], tau_applied=rec["tau"], signals=signals, success=not self.stopped,
+                                tau=rec["tau_controller"], tau_applied=rec["tau"], signals=signals,
+                                success=not self.stopped,
                                 message="stopped by the monitor" if self.stopped else "",
                                 meta={"period": self.T, "periods": list(self.controller.periods),
                                       "controller": self.controller.describe(), "loop_counts": dict(self.counts)},
