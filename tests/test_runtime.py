@@ -208,3 +208,29 @@ def test_the_loops_record_is_a_result_metrics_takes_and_its_numbers_are_simulate
 
     ours, theirs = metrics(loop.result(), settle_time=0.1).to_dict(), metrics(ref, settle_time=0.1).to_dict()
     assert ours == theirs
+
+
+def test_a_dropped_measurement_holds_and_the_controllers_own_torque_limits_apply():
+    """A read that raises (a driver's timeout) or returns None: the fallback, flagged "dropped", the loop goes on;
+    with no torque limit given, the controller's own (a suction controller's) clips the torque."""
+
+    class Dropping(Faulty):
+        def read(self):
+            k = self.reads
+            if k == 30:
+                self.reads += 1
+                raise TimeoutError("no state from the driver")
+            if k == 31:
+                self.reads += 1
+                return None
+            return super().read()
+
+    faulty = Dropping(io(Plant(TRUE)))
+    ctrl = SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
+                             torque_limits=[0.5, 0.5, 0.5])
+    loop = ControlLoop(ctrl, faulty)
+    loop.run(60)
+    flags = loop.recorder.arrays()["flags"]
+    assert flags[30] & FLAGS["dropped"] and flags[31] & FLAGS["dropped"] and loop.counts["dropped"] == 2
+    np.testing.assert_array_equal(faulty.written[30], faulty.written[29])
+    assert all(np.all(np.abs(w) <= 0.5) for w in faulty.written)

@@ -8,7 +8,8 @@
 
 1. the tick's time is ``t_k = k T`` from its own integer counter (never a sum of
    periods, so a suction controller's tabulated gains are always on the grid);
-2. the measurement is read and checked: finite, of the right size, not stale
+2. the measurement is read and checked: there at all (a ``read`` that raises
+   or returns ``None`` is a dropped measurement), finite, of the right size, not stale
    (a measurement time that has not advanced for ``stale_after`` reads), inside
    the position and velocity guards;
 3. the controller steps (on a bad measurement: with the last good one, so its
@@ -52,7 +53,7 @@ __all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Viola
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
-         "rate_limited": 64, "violation": 128, "fallback": 256}
+         "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512}
 
 
 class PlantIO(Protocol):
@@ -94,7 +95,8 @@ class SafetyLimits:
     Attributes
     ----------
     torque : float or (n,) array
-        ``|τ_i| <=`` this (N·m): the torque written is clipped.
+        ``|τ_i| <=`` this (N·m): the torque written is clipped. Default: the controller's own
+        ``torque_limits`` when it has them (a suction controller knows its file's).
     torque_rate : float or (n,) array
         ``|τ_i(k) - τ_i(k-1)| / T <=`` this (N·m/s).
     position : (lower, upper) or None
@@ -203,7 +205,11 @@ class ControlLoop:
         self.io, self.n, self.T = io, self.controller.n, self.controller.periods[0]
         self.limits = limits or SafetyLimits()
         n = self.n
-        self._tau_max = _per_joint("limits.torque", self.limits.torque, n)
+        own = getattr(self.controller, "torque_limits", None)
+        if own is None and hasattr(self.controller, "inner"):  # an object with the contract, wrapped
+            own = getattr(self.controller.inner, "torque_limits", None)
+        torque = self.limits.torque if self.limits.torque is not None else own
+        self._tau_max = _per_joint("limits.torque", torque, n)
         self._rate_max = _per_joint("limits.torque_rate", self.limits.torque_rate, n)
         self._v_max = _per_joint("limits.velocity", self.limits.velocity, n)
         self._q_box = None if self.limits.position is None else tuple(
@@ -235,8 +241,15 @@ class ControlLoop:
         if self.stopped:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
         t = self.k * self.T
-        stamp, q, qd = self.io.read()
-        flags = self._check(stamp, q, qd)
+        try:
+            got = self.io.read()
+        except Exception:  # noqa: BLE001 - a driver's timeout or error: this tick has no measurement
+            got = None
+        if got is None:
+            stamp, q, qd, flags = None, None, None, FLAGS["dropped"]
+        else:
+            stamp, q, qd = got
+            flags = self._check(stamp, q, qd)
         ok = flags == 0
         if ok:
             q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
