@@ -165,12 +165,10 @@ class Recorder:
                 "flags": self._flags[:k].copy()}
 
 
-def _per_joint(name: str, v, n: int):
-    return None if v is None else check_nonneg_vector(name, v, n)
-
-
-def check_nonneg_vector(name: str, v, n: int) -> np.ndarray:
-    """``v`` as ``n`` values ``> 0`` (one broadcast to all), or an error naming ``name``."""
+def _positive_per_joint(name: str, v, n: int) -> np.ndarray | None:
+    """``v`` as ``n`` values ``> 0`` (one broadcast to all), ``None`` for none, or an error naming ``name``."""
+    if v is None:
+        return None
     a = as_vector(name, v, n)
     if np.any(a <= 0):
         raise InvalidParameter(f"{name} must be > 0 per joint, got {a.tolist()}")
@@ -209,9 +207,9 @@ class ControlLoop:
         if own is None and hasattr(self.controller, "inner"):  # an object with the contract, wrapped
             own = getattr(self.controller.inner, "torque_limits", None)
         torque = self.limits.torque if self.limits.torque is not None else own
-        self._tau_max = _per_joint("limits.torque", torque, n)
-        self._rate_max = _per_joint("limits.torque_rate", self.limits.torque_rate, n)
-        self._v_max = _per_joint("limits.velocity", self.limits.velocity, n)
+        self._tau_max = _positive_per_joint("limits.torque", torque, n)
+        self._rate_max = _positive_per_joint("limits.torque_rate", self.limits.torque_rate, n)
+        self._v_max = _positive_per_joint("limits.velocity", self.limits.velocity, n)
         self._q_box = None if self.limits.position is None else tuple(
             as_vector(f"limits.position[{i}]", b, n) for i, b in enumerate(self.limits.position))
         if not (fallback in ("hold", "zero") or callable(fallback)):
