@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.errors import InvalidParameter
 from robosmc.models import Perturbation, load
 from robosmc.runtime import FLAGS, ControlLoop, SafetyLimits
 from robosmc.simulation import Plant, SimulatedIO, simulate
@@ -18,8 +19,9 @@ ARM, MOTION = load("lkc3"), lkc_trajectory()
 TRUE = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.02).apply(ARM)
 
 
-def suction():
-    return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3)
+def suction(delay=0.0):
+    return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
+                             sampling_delay=delay)
 
 
 def io(plant, **kw):
@@ -27,7 +29,8 @@ def io(plant, **kw):
     return SimulatedIO(plant, 1e-3, q0, qd0, **kw)
 
 
-@pytest.mark.parametrize("make", [suction, lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)])
+@pytest.mark.parametrize("make", [lambda: suction(1e-3), lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0,
+                                                                              period=1e-3)])
 def test_on_a_simulated_plant_the_loop_writes_simulates_torques_bit_for_bit(make):
     plant = Plant(TRUE, viscous_friction=0.01, delay_samples=1, position_noise=1e-5)
     ref = simulate(plant, make(), MOTION, duration=0.3, seed=7)
@@ -162,6 +165,65 @@ def test_memory_is_bounded_and_every_tick_is_in_a_chunk(tmp_path):
     np.testing.assert_array_equal(t, np.arange(300) * 1e-3)  # every tick once, in order
 
 
+def test_the_controllers_own_signals_are_bounded_too_and_the_chunks_hold_the_whole_run(tmp_path):
+    """At capacity 64 the controller keeps at most 64 ticks of signals as well; the chunks read back are simulate's
+    run: the same torques, the same precision bound at every one of the 300 ticks, the same metrics."""
+    from robosmc.runtime import read_record
+    from robosmc.simulation import metrics
+
+    plant = Plant(TRUE, viscous_friction=0.01)
+    ref = simulate(plant, suction(), MOTION, duration=0.3, seed=3)
+    loop = ControlLoop(suction(), io(plant, seed=3), capacity=64, folder=tmp_path)
+    kept = []
+    for _ in range(300):
+        loop.tick()
+        kept.append(loop.controller.signals()["s"].shape[0])
+    assert max(kept) == 64 and kept[-1] == 300 - 4 * 64
+    loop.flush()
+    run = read_record(tmp_path, MOTION)
+    np.testing.assert_array_equal(run.tau, ref.tau)
+    np.testing.assert_array_equal(run.signals["precision_bound"], ref.signals["precision_bound"])
+    assert metrics(run, settle_time=0.1).to_dict() == metrics(ref, settle_time=0.1).to_dict()
+
+
+def test_an_estimating_controller_that_forgets_its_signals_steps_as_one_that_keeps_them(tmp_path):
+    """forget() drops records, never state: the estimating controller (its estimator, its redesigns, the restart's
+    max |s|) gives the same torques at capacity 50 as with everything kept, and the chunks hold every bound."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.runtime import read_record
+
+    def make():
+        return EstimatingSuction(ModelUncertainty.links(ARM, 0.3, payload=0.3), MOTION, bandwidth=20.0,
+                                 period=1e-3, acceleration_max=200.0, redesign_period=0.05)
+
+    whole, bounded = ControlLoop(make(), io(Plant(TRUE))), ControlLoop(make(), io(Plant(TRUE)), capacity=50,
+                                                                       folder=tmp_path)
+    whole.run(250)
+    bounded.run(250)
+    bounded.flush()
+    assert len(whole.controller.designs) > 1  # it redesigned: the forgotten ticks fed a redesign
+    run = read_record(tmp_path, MOTION)
+    np.testing.assert_array_equal(run.tau, whole.recorder.arrays()["tau_controller"])
+    np.testing.assert_array_equal(run.signals["precision_bound"], whole.controller.signals()["precision_bound"])
+
+
+def test_the_loop_gives_the_plant_exactly_the_declared_delay_and_refuses_a_slower_plant():
+    """A controller that declares 2 ms on a plant with none: the loop holds each torque 2 ticks, which is
+    simulate's run on a plant with the 2-tick delay, bit for bit. A plant slower than declared is refused, naming
+    what to declare; declaring it works (the loop then adds nothing)."""
+    slow = Plant(TRUE, delay_samples=2)
+    ref = simulate(slow, suction(2e-3), MOTION, duration=0.2, seed=1)
+    loop = ControlLoop(suction(2e-3), io(Plant(TRUE), seed=1), initial_torque=slow.initial_torque)
+    assert loop.hold_ticks == 2
+    loop.run(200)
+    np.testing.assert_array_equal(loop.recorder.arrays()["tau_controller"], ref.tau)
+    np.testing.assert_array_equal(loop.controller.signals()["precision_bound"], ref.signals["precision_bound"])
+    with pytest.raises(InvalidParameter, match=r"sampling_delay >= 0.002"):
+        ControlLoop(suction(1e-3), io(slow))
+    assert ControlLoop(suction(2e-3), io(slow)).hold_ticks == 0
+    assert ControlLoop(ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3), io(slow)).hold_ticks == 0
+
+
 def test_realtime_pacing_counts_deadline_misses_on_a_fake_clock():
     now = [0.0]
     slept = []
@@ -234,3 +296,43 @@ def test_a_dropped_measurement_holds_and_the_controllers_own_torque_limits_apply
     assert flags[30] & FLAGS["dropped"] and flags[31] & FLAGS["dropped"] and loop.counts["dropped"] == 2
     np.testing.assert_array_equal(faulty.written[30], faulty.written[29])
     assert all(np.all(np.abs(w) <= 0.5) for w in faulty.written)
+
+
+@pytest.mark.parametrize("estimating", [False, True])
+def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_controller_takes_over(
+        estimating, tmp_path):
+    """A 2-kg payload picked up at 0.15 s against a declared 0-0.05 kg: before it nothing is flagged; after it the
+    monitor calls back (the fixed design's bound exceeded at a certified tick, or the estimating design's
+    declaration contradicted by the data), the callback switches to a safe controller (computed torque) from the
+    next tick, every tick after is flagged, and the chunks hold every tick of the run."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.runtime import read_record
+    from robosmc.simulation import PayloadChange
+
+    unc = ModelUncertainty.links(ARM, 0.05, payload=0.05)
+    heavy = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=2.0).apply(ARM)
+    ctrl = (EstimatingSuction(unc, MOTION, bandwidth=20.0, period=1e-3, acceleration_max=200.0) if estimating
+            else suction())
+    safe = ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)
+    found = []
+
+    def switch(loop, violation):
+        found.append(violation)
+        return "fallback"
+
+    loop = ControlLoop(ctrl, io(PayloadChange(Plant(TRUE), Plant(heavy), 0.15)), on_violation=switch,
+                       fallback=lambda t, q, qd: safe.step(t, q, qd), capacity=128, folder=tmp_path)
+    loop.run(1000)
+    loop.flush()
+    run = read_record(tmp_path, MOTION)
+    flags = np.concatenate([np.load(p)["flags"] for p in loop.recorder.chunks])
+    np.testing.assert_array_equal(run.t, np.arange(1000) * 1e-3)  # nothing lost
+    assert found, "the plant left the declared set and nothing was flagged"
+    first = found[0]
+    assert first.kind == ("declaration_contradicted" if estimating else "bound") and first.t >= 0.15
+    k = int(round(first.t / 1e-3))
+    assert not np.any(flags[:k]) and flags[k] & FLAGS["violation"]
+    assert np.all(flags[k + 1:] & FLAGS["fallback"])
+    q, qd = run.q[k + 1], run.qd[k + 1]
+    np.testing.assert_array_equal(run.tau_applied[k + 1], ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)
+                                  .step(run.t[k + 1], q, qd))

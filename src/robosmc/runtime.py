@@ -39,7 +39,9 @@ and counted. On a simulated plant with no limits and no faults the loop writes
 
 from __future__ import annotations
 
+import json
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Protocol
@@ -49,7 +51,7 @@ import numpy as np
 from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
 
-__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation"]
+__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation", "read_record"]
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
@@ -142,18 +144,26 @@ class Recorder:
         self._flags = np.zeros(capacity, dtype=np.int64)
         self.size, self.chunks = 0, []
 
+    def full(self) -> bool:
+        """The buffer holds ``capacity`` ticks: the next :meth:`add` writes (or drops) them first."""
+        return self.size == self.capacity
+
     def add(self, t, q, qd, tau_controller, tau, flags) -> None:
+        """Keep one tick (a full buffer is flushed first: :meth:`flush`)."""
         if self.size == self.capacity:
-            self._flush()
+            self.flush()
         i = self.size
         self._t[i], self._q[i], self._qd[i], self._tc[i], self._tau[i], self._flags[i] = (
             t, q, qd, tau_controller, tau, flags)
         self.size += 1
 
-    def _flush(self) -> None:
-        if self.folder is not None:
+    def flush(self, signals: dict | None = None) -> None:
+        """Write the ticks in memory as the next chunk (with ``signals``, the controller's over the same ticks,
+        under ``signal/<name>``) when there is a folder, then empty the buffer."""
+        if self.folder is not None and self.size:
             path = self.folder / f"chunk-{len(self.chunks):05d}.npz"
-            np.savez(path, **self.arrays())
+            extra = {f"signal/{k}": v for k, v in (signals or {}).items()}
+            np.savez(path, **self.arrays(), **extra)
             self.chunks.append(path)
         self.size = 0
 
@@ -194,11 +204,19 @@ class ControlLoop:
         Ticks recorded in memory (:class:`Recorder`); ``folder``: where full records are written.
     trajectory : Trajectory or None
         For the monitor's ``q_d(t)`` (default: the controller's own ``trajectory``, if it has one).
+    io_delay : float or None
+        The transport delay (s) the plant adds on its own (driver, bus), default ``io.delay`` if it has one, else
+        0. A controller that declares a delay (``sampling_delay``, the suction laws) gets exactly it: the loop
+        holds each torque ``floor((declared - io_delay) / T)`` ticks before writing it (written at the start of
+        that tick, before the step: the step's own time never adds to it); a plant slower than declared is
+        refused (its certificate would not cover it).
+    initial_torque : (n,) array or None
+        What the loop writes while its first held torques are due (default zeros).
     """
 
     def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
                  budget: float | None = None, on_violation: Callable | None = None, capacity: int = 100_000,
-                 folder=None, trajectory=None) -> None:
+                 folder=None, trajectory=None, io_delay: float | None = None, initial_torque=None) -> None:
         self.controller = as_controller(controller)
         self.io, self.n, self.T = io, self.controller.n, self.controller.periods[0]
         self.limits = limits or SafetyLimits()
@@ -220,7 +238,25 @@ class ControlLoop:
         self.on_violation = on_violation
         self.trajectory = trajectory if trajectory is not None else getattr(controller, "trajectory", None)
         self.recorder = Recorder(n, capacity, folder)
+        self.hold_ticks = self._hold_ticks(io_delay)
+        self._initial = np.zeros(n) if initial_torque is None else as_vector("initial_torque", initial_torque, n)
         self.reset()
+
+    def _hold_ticks(self, io_delay) -> int:
+        """The ticks each torque waits so the plant sees the controller's declared delay (``io_delay``)."""
+        own = getattr(self.controller, "sampling_delay", None)
+        if own is None and hasattr(self.controller, "inner"):
+            own = getattr(self.controller.inner, "sampling_delay", None)
+        plant = getattr(self.io, "delay", 0.0) if io_delay is None else io_delay
+        plant = check_positive("io_delay", plant, allow_zero=True)
+        if own is None:  # a controller that declares no delay (PD, computed torque) is given none
+            return 0
+        if plant > own + 1e-9 * self.T:
+            raise InvalidParameter(f"the plant's delay io_delay = {plant:g} s exceeds the {own:g} s the controller "
+                                   f"declared (its certificate covers the hold and the declared delay only): "
+                                   f"design it with sampling_delay >= {plant:g} s (the controller's argument, a "
+                                   f"suction controller's scenario key), or remove the plant's delay")
+        return int(np.floor((own - plant) / self.T + 1e-9))
 
     def reset(self) -> None:
         """Tick 0, the controller reset, the counts cleared (the recorder keeps its chunks)."""
@@ -232,12 +268,15 @@ class ControlLoop:
         self._last_stamp, self._same = None, 0
         self.counts = {name: 0 for name in FLAGS}
         self.step_seconds_max = 0.0
+        self._held = deque(self._initial.copy() for _ in range(self.hold_ticks))
 
     # ----- one tick ------------------------------------------------------------
     def tick(self) -> np.ndarray:
         """One tick (module docstring, steps 1-6); the torque written."""
         if self.stopped:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
+        if self.recorder.full():
+            self.flush()
         t = self.k * self.T
         try:
             got = self.io.read()
@@ -256,6 +295,8 @@ class ControlLoop:
             q = qd = np.zeros(self.n)
         else:
             q, qd = self._good
+        if self.hold_ticks:  # the torque due now, before the step (its time never adds to the delay)
+            self.io.write(self._held.popleft())
         start = time.perf_counter()
         tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
         spent = time.perf_counter() - start
@@ -269,7 +310,10 @@ class ControlLoop:
         if use_fallback:
             flags |= FLAGS["fallback"]
         tau, flags = self._safety(tau, flags)
-        self.io.write(tau)
+        if self.hold_ticks:
+            self._held.append(tau)
+        else:
+            self.io.write(tau)
         flags = self._monitor(t, q, flags, ok and not use_fallback)
         self.recorder.add(t, q, qd, np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,)
                           else np.full(self.n, np.nan), tau, flags)
@@ -344,27 +388,34 @@ class ControlLoop:
             raise InvalidParameter(f"on_violation must return 'continue', 'fallback' or 'stop', got {action!r}")
         return flags
 
+    def flush(self) -> None:
+        """Write the ticks in memory (with the controller's signals over them) as the next chunk, empty the
+        buffer, and let the controller :meth:`~robosmc.controllers.Controller.forget` its signals: called when
+        the buffer is full, and by the user at the end of a run (then :func:`read_record` reads it all)."""
+        k = self.recorder.size
+        signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items() if v.shape[0] >= k}
+        self.recorder.flush(signals)
+        self.controller.forget()
+        if self.recorder.folder is not None:  # what read_record needs besides the ticks, current to this chunk
+            (self.recorder.folder / "meta.json").write_text(json.dumps(self._meta(), default=_plain))
+
+    def _meta(self) -> dict:
+        return {"period": self.T, "periods": list(self.controller.periods), "controller": self.controller.describe(),
+                "loop_counts": dict(self.counts), "hold_ticks": self.hold_ticks}
+
     def result(self):
-        """The ticks in memory as a :class:`~robosmc.simulation.SimulationResult`, which
+        """The ticks in memory (since the last chunk) as a :class:`~robosmc.simulation.SimulationResult`, which
         :func:`~robosmc.simulation.metrics` and the certificate checks take: ``q_d`` from the trajectory, the
         written torque as applied, the controller's signals over the same ticks (their last rows)."""
-        from .simulation import SimulationResult
-
         if self.trajectory is None:
             raise InvalidParameter("result() needs the trajectory (pass trajectory=, or a controller that has "
                                    "one)")
         rec = self.recorder.arrays()
         k = rec["t"].size
-        q_d, qd_d, _ = self.trajectory.evaluate(rec["t"])
         signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items() if v.shape[0] >= k}
-        saturated = ((rec["flags"] & (FLAGS["torque_clipped"] | FLAGS["rate_limited"])) > 0).astype(float)
-        return SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d,
-                                tau=rec["tau_controller"], tau_applied=rec["tau"], signals=signals,
-                                success=not self.stopped,
-                                message="stopped by the monitor" if self.stopped else "",
-                                meta={"period": self.T, "periods": list(self.controller.periods),
-                                      "controller": self.controller.describe(), "loop_counts": dict(self.counts)},
-                                saturated=saturated)
+        return _as_result(rec, signals, self.trajectory, not self.stopped,
+                          "stopped by the monitor" if self.stopped else "",
+                          self._meta())
 
     # ----- running -------------------------------------------------------------
     def run(self, ticks: int) -> int:
@@ -394,3 +445,54 @@ class ControlLoop:
             else:
                 sleep(deadline - now)
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
+
+
+def _as_result(rec: dict, signals: dict, trajectory, success: bool, message: str, meta: dict):
+    """A :class:`~robosmc.simulation.SimulationResult` of recorded ticks: ``q_d`` from the trajectory, the
+    written torque as applied, torque clipping or rate limiting as saturation."""
+    from .simulation import SimulationResult
+
+    q_d, qd_d, _ = trajectory.evaluate(rec["t"])
+    saturated = ((rec["flags"] & (FLAGS["torque_clipped"] | FLAGS["rate_limited"])) > 0).astype(float)
+    return SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d, tau=rec["tau_controller"],
+                            tau_applied=rec["tau"], signals=signals, success=success, message=message, meta=meta,
+                            saturated=saturated)
+
+
+def read_record(folder, trajectory, *, period: float | None = None):
+    """Every chunk a loop wrote to ``folder`` (in order, after :meth:`ControlLoop.flush`) as one
+    :class:`~robosmc.simulation.SimulationResult`: what :func:`~robosmc.simulation.metrics` and
+    :func:`~robosmc.simulation.certified_ticks` take, over the whole run however long it was.
+
+    Parameters
+    ----------
+    folder : path
+        The loop's ``folder``.
+    trajectory : Trajectory
+        The desired motion (for ``q_d``).
+    period : float or None
+        The loop's period (s); default: read from the time stamps.
+    """
+    paths = sorted(Path(folder).glob("chunk-*.npz"))
+    if not paths:
+        raise InvalidParameter(f"no chunk-*.npz in {folder}: a loop writes them when given folder= (call "
+                               f"loop.flush() at the end of a run for the last ticks)")
+    parts = []
+    for path in paths:
+        with np.load(path) as f:
+            parts.append({k: f[k] for k in f.files})
+    names = set(parts[0]).intersection(*parts[1:])
+    rec = {k: np.concatenate([p[k] for p in parts]) for k in Recorder.FIELDS}
+    signals = {k.split("/", 1)[1]: np.concatenate([p[k] for p in parts]) for k in sorted(names)
+               if k.startswith("signal/")}
+    meta_file = Path(folder) / "meta.json"
+    meta = json.loads(meta_file.read_text()) if meta_file.exists() else {}
+    if period is None:
+        period = meta.get("period") or (float(np.median(np.diff(rec["t"]))) if rec["t"].size > 1 else 1.0)
+    meta = {**meta, "period": float(period), "periods": meta.get("periods", [float(period)]), "chunks": len(paths)}
+    return _as_result(rec, signals, trajectory, True, "", meta)
+
+
+def _plain(value):
+    """JSON for what ``describe()`` may hold besides plain values (arrays, NumPy scalars)."""
+    return value.tolist() if hasattr(value, "tolist") else str(value)

@@ -21,7 +21,10 @@ runtime loop call, and all they call: ``n``, ``periods``, ``name``,
 (``rate >= 1``) just before that tick's ``step`` (Drake's declared periodic
 updates: a multi-rate controller declares its rates and is called at them,
 it counts no ticks itself), and ``recorded``, the names of the signals it
-promises to record (the simulator checks them). :class:`Controller`
+promises to record (the simulator checks them), and ``forget()``, which drops
+the signals recorded so far and keeps every state the law needs (a runtime
+loop that has written them to disk calls it, so a long run's memory stays
+flat). :class:`Controller`
 implements it for the built-ins and for a subclass; :func:`as_controller`
 runs any object that has the contract's members through the same path.
 """
@@ -205,6 +208,11 @@ class Controller(ABC):
         """Internal signals recorded so far, time-first."""
         return self.log.arrays()
 
+    def forget(self) -> None:
+        """Drop the signals recorded so far (:meth:`signals` starts again from the next tick); every state the
+        law needs stays. What a runtime loop calls once it has written them, so memory stays flat."""
+        self.log.clear()
+
     def latest(self, name: str):
         """The last tick's value of signal ``name`` (``None`` if it records none): what a live monitor reads each
         tick, without stacking the whole record.
@@ -261,6 +269,11 @@ class Scheduled(Controller):
     def latest(self, name: str):
         own = getattr(self.inner, "latest", None)
         return own(name) if callable(own) else None
+
+    def forget(self) -> None:
+        own = getattr(self.inner, "forget", None)
+        if callable(own):
+            own()
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

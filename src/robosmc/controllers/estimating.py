@@ -148,6 +148,7 @@ class EstimatingSuction(TrackingController):
         self._inner = self._first
         self._half = np.ones(self.estimator.lower.size)  # the running design's half-widths (in x)
         self._segments: list[dict] = []  # the signals of the designs that were replaced
+        self._s_forgotten = np.zeros(self.n)  # max |s_i| over the ticks forget() dropped
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
         self._blind_until = -1  # intervals starting before this tick are not used (an event's old plant)
@@ -198,15 +199,29 @@ class EstimatingSuction(TrackingController):
         recorded = old.signals()  # the running design's rows, read once
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
-            past = [seg["s"] for seg in self._segments] + [recorded["s"]]
-            s_max = np.abs(np.concatenate(past)).max(axis=0) if sum(p.shape[0] for p in past) else np.zeros(self.n)
-            restart = np.maximum(1.5 * s_max, 1e-12)
+            restart = np.maximum(1.5 * self._s_so_far(recorded), 1e-12)
         new.continue_from(old, restart=restart)
         self._segments.append(self._mark(recorded, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
         self._half = 0.5 * (self.estimator.upper - self.estimator.lower)
         self._last_design = self.tick
         self.designs.append((t, self.estimator.lower, self.estimator.upper, guaranteed))
+
+    def _s_so_far(self, recorded: dict) -> np.ndarray:
+        """``max |s_i|`` over the whole run so far: the replaced designs, ``recorded`` (the running one's) and
+        the ticks :meth:`forget` dropped."""
+        past = [seg["s"] for seg in self._segments] + [recorded["s"]]
+        rows = [np.abs(p).max(axis=0) for p in past if p.shape[0]]
+        return np.max([self._s_forgotten, *rows], axis=0)
+
+    def forget(self) -> None:
+        """Drop the recorded signals (this controller's and its designs'); the largest ``|s|`` among them is kept,
+        for a certificate restart's premise (:meth:`_redesign`). A restart whose search
+        (:meth:`_restarts`) spans the drop is not found: fewer ticks certified, never more."""
+        self._s_forgotten = self._s_so_far(self._inner.signals())
+        self._segments = []
+        self._inner.forget()
+        super().forget()
 
     @staticmethod
     def _mark(signals: dict, guaranteed: bool) -> dict:

@@ -851,6 +851,11 @@ class SuctionController(TrackingController):
                 out["scaling_premise"] = np.ones_like(s)
         return out
 
+    def forget(self) -> None:
+        """Drop the recorded rows (their room stays allocated: memory stays flat); the running state stays."""
+        super().forget()
+        self._state.record.count = 0
+
     def latest(self, name: str):
         """The last tick's ``name`` from the compiled record (its row's slice), else the base log's."""
         record = self._state.record

@@ -49,6 +49,11 @@ class SimulatedIO:
         self.applied = None  # the torque the actuators held over the last tick
 
     @property
+    def delay(self) -> float:
+        """The plant's own transport delay (s): what the runtime loop does not add again."""
+        return int(self.plant.delay_samples) * self.period
+
+    @property
     def t(self) -> float:
         """The current tick's time ``k T`` (from the integer tick)."""
         return self.k * self.period
