@@ -11,7 +11,7 @@ from robosmc.controllers import ComputedTorque, SuctionController
 from robosmc.errors import InvalidParameter
 from robosmc.models import Perturbation, load
 from robosmc.runtime import FLAGS, ControlLoop, SafetyLimits
-from robosmc.simulation import Plant, SimulatedIO, simulate
+from robosmc.simulation import Plant, SimulatedIO, certified_ticks, simulate
 from robosmc.trajectories import lkc_trajectory
 from robosmc.uncertainty import ModelUncertainty
 
@@ -39,7 +39,12 @@ def test_on_a_simulated_plant_the_loop_writes_simulates_torques_bit_for_bit(make
     rec = loop.recorder.arrays()
     np.testing.assert_array_equal(rec["tau"], ref.tau)
     np.testing.assert_array_equal(rec["t"], ref.t)
-    assert rec["flags"].sum() == 0 and sum(loop.counts.values()) == 0
+    uncertified = rec["flags"] & FLAGS["uncertified"] > 0
+    assert np.all(rec["flags"] & ~FLAGS["uncertified"] == 0)  # no fault, nothing but the certificate's state
+    mask = certified_ticks(ref)
+    if mask is not None:  # the live certificate is the run's, tick for tick (the delay premise settling: 2-4)
+        np.testing.assert_array_equal(~uncertified, mask)
+        assert uncertified.sum() == 3
     bound = loop.controller.signals().get("precision_bound")
     if bound is not None:
         np.testing.assert_array_equal(bound, ref.signals["precision_bound"])
@@ -133,26 +138,35 @@ def test_the_monitor_calls_back_at_a_certified_tick_over_its_bound_and_can_stop(
     assert np.all(flags[first + 1:] & FLAGS["fallback"]) and not np.any(flags[:first + 1] & FLAGS["fallback"])
 
 
-def test_the_live_monitor_never_misses_a_tick_the_run_certifies_over_its_bound():
-    """A plant far outside the declared set (2 kg against 0-0.05 kg). The live rule is conservative: a tick
-    whose own certificate is not void and whose error exceeds its bound calls back, even where the after-the-fact
-    rule (certified_ticks: an earlier failed premise voids until re-proven) has voided it; so every tick that rule
-    certifies over its bound is among the loop's, never missed."""
-    from robosmc.simulation import SimulationResult, certified_ticks
-
-    heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
-    seen = []
-    loop = ControlLoop(suction(), io(Plant(heavy)), on_violation=lambda lp, v: seen.append(v.t) or "continue")
+@pytest.mark.parametrize("payload, faults", [(2.0, {}), (0.02, {"nan": (50,), "repeat": range(100, 104)}),
+                                             (0.02, {"far": (120,)})])
+def test_the_live_certificate_is_the_runs_tick_for_tick_and_flags_exactly_its_violations(payload, faults):
+    """The live monitor follows certified_ticks' rule as it runs: the ticks it holds certified are the ones the
+    run's metrics count, on a plant far outside the declared set (2 kg against 0-0.05 kg: voided, never proven
+    again), one inside it with faults (NaN, stale; a reading far off: void, then proven again);
+    it calls back once per break, saying why, and flags as violations exactly the certified ticks over their
+    bound (the run's violations_while_valid)."""
+    plant = Plant(Perturbation.uniform(3, payload=payload).apply(ARM))
+    events = []
+    limits = SafetyLimits(position=([-3.0] * 3, [3.0] * 3))
+    loop = ControlLoop(suction(), Faulty(io(plant), **faults), limits=limits,
+                       on_violation=lambda lp, v: events.append(v) or "continue")
     loop.run(500)
-    rec, sig = loop.recorder.arrays(), loop.controller.signals()
-    q_d, qd_d, _ = MOTION.evaluate(rec["t"])
-    run = SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d, tau=rec["tau"],
-                           tau_applied=rec["tau"], success=True, message="", signals=sig)
-    over = np.any(np.abs(rec["q"] - q_d) > sig["precision_bound"], axis=1)
-    after_the_fact = np.flatnonzero(certified_ticks(run) & over)
-    flagged = np.flatnonzero(rec["flags"] & FLAGS["violation"])
-    assert set(after_the_fact) <= set(flagged)
-    assert seen and np.any(sig["certificate_void"] > 0)  # the plant is outside: the controller says so too
+    run, flags = loop.result(), loop.recorder.arrays()["flags"]
+    mask = certified_ticks(run)
+    np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
+    over = np.any(np.abs(run.e) > run.signals["precision_bound"], axis=1)
+    np.testing.assert_array_equal(flags & FLAGS["violation"] > 0, mask & over)
+    voids = [v for v in events if v.kind == "certificate_void"]
+    breaks = np.flatnonzero(mask[:-1] & ~mask[1:]) + 1
+    assert [round(v.t / 1e-3) for v in voids] == breaks.tolist() and all(v.reason for v in voids)
+    reasons = " ".join(v.reason for v in voids)
+    if payload == 2.0:  # outside the set: voided by the controller's own marks, never proven again
+        assert not mask[-1] and "the controller marked it void" in reasons
+    elif faults.get("nan"):  # inside the set: the NaN and the stale reads void it, and it is proven again
+        assert mask[-1] and "non_finite" in reasons and "stale" in reasons
+    else:
+        assert mask[-1] and "position" in reasons
 
 
 def test_memory_is_bounded_and_every_tick_is_in_a_chunk(tmp_path):
@@ -302,7 +316,7 @@ def test_a_dropped_measurement_holds_and_the_controllers_own_torque_limits_apply
 def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_controller_takes_over(
         estimating, tmp_path):
     """A 2-kg payload picked up at 0.15 s against a declared 0-0.05 kg: before it nothing is flagged; after it the
-    monitor calls back (the fixed design's bound exceeded at a certified tick, or the estimating design's
+    monitor calls back (the fixed design's certificate void, a premise failing, or the estimating design's
     declaration contradicted by the data), the callback switches to a safe controller (computed torque) from the
     next tick, every tick after is flagged, and the chunks hold every tick of the run."""
     from robosmc.controllers import EstimatingSuction
@@ -329,10 +343,32 @@ def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_con
     np.testing.assert_array_equal(run.t, np.arange(1000) * 1e-3)  # nothing lost
     assert found, "the plant left the declared set and nothing was flagged"
     first = found[0]
-    assert first.kind == ("declaration_contradicted" if estimating else "bound") and first.t >= 0.15
+    assert first.kind == ("declaration_contradicted" if estimating else "certificate_void") and first.t >= 0.15
     k = int(round(first.t / 1e-3))
-    assert not np.any(flags[:k]) and flags[k] & FLAGS["violation"]
+    assert not np.any(flags[:k] & ~FLAGS["uncertified"])  # nothing before the change but the certificate's state
+    assert flags[k] & (FLAGS["violation"] if estimating else FLAGS["uncertified"]) and (estimating or first.reason)
     assert np.all(flags[k + 1:] & FLAGS["fallback"])
     q, qd = run.q[k + 1], run.qd[k + 1]
     np.testing.assert_array_equal(run.tau_applied[k + 1], ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)
                                   .step(run.t[k + 1], q, qd))
+
+
+def test_an_estimating_controller_never_learns_from_a_faulty_interval_or_a_torque_it_did_not_command():
+    """Dropped, stale and NaN readings and fallback torques on a plant inside the declared set: the loop tells the
+    estimating controller (interrupted), which skips those intervals, so its box keeps the truth and the data never
+    'contradict' a true declaration; the same run without the word (the hook removed) learns from intervals that
+    did not happen and does contradict it."""
+    from robosmc.controllers import EstimatingSuction
+
+    def run(tell: bool):
+        ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0,
+                                 period=1e-3, acceleration_max=200.0)
+        if not tell:
+            ctrl.interrupted = lambda tick, kind: None
+        faulty = Faulty(io(Plant(TRUE)), nan=(40, 90, 91), repeat=range(60, 66))
+        ControlLoop(ctrl, faulty, fallback="zero").run(150)
+        return ctrl
+
+    told = run(True)
+    assert told.contradicted_at is None and told.estimator.used > 50
+    assert run(False).contradicted_at is not None  # without it: a true declaration "contradicted"

@@ -10,11 +10,16 @@
    periods, so a suction controller's tabulated gains are always on the grid);
 2. the measurement is read and checked: there at all (a ``read`` that raises
    or returns ``None`` is a dropped measurement), finite, of the right size, not stale
-   (a measurement time that has not advanced for ``stale_after`` reads), inside
-   the position and velocity guards;
+   (a measurement time that has not advanced for ``stale_after`` reads), not
+   ahead of the loop's own clock by more than half a period (``behind``: the
+   loop missed ticks of the plant, whose time stamps are read relative to the
+   first one), inside the position and velocity guards;
 3. the controller steps (on a bad measurement: with the last good one, so its
    own clock and tables stay aligned) and its step is timed: over ``budget``
-   seconds is a watchdog trip;
+   seconds is a watchdog trip. A controller that learns from the plant is
+   told (``interrupted(tick, kind)``, the contract's optional member) of every
+   interval that was not one period of its own commands and of every torque
+   written that was not its command, so it never learns from them;
 4. the torque written is the controller's, or the **fallback** (``"hold"``: the
    last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
    the above or a non-finite torque; then clipped to the torque limits and the
@@ -33,14 +38,22 @@
    memory stays flat however long the loop runs and nothing is lost.
 
 Every tick that was not the controller's own torque is flagged (:data:`FLAGS`)
-and counted. On a simulated plant with no limits and no faults the loop writes
+and counted. A tick at which a premise of the certificate failed in the loop
+(:data:`VOIDING`: a fault and its fallback, or a loop that fell behind the
+plant, whose torque was then held longer than ``T``) is void: the monitor
+skips it and the record marks it in ``certificate_void``, so
+:func:`~robosmc.simulation.certified_ticks` certifies it only where its rule
+proves the certificate again (never silently: no metric reads a void tick as
+certified). On a simulated plant with no limits and no faults the loop writes
 :func:`~robosmc.simulation.simulate`'s torques bit for bit (tests/test_runtime.py).
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import time
+from contextlib import contextmanager
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,12 +63,18 @@ import numpy as np
 
 from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
+from .simulation.certified import LAYER_TOLERANCE
 
-__all__ = ["FLAGS", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation", "read_record"]
+__all__ = ["FAULTS", "FLAGS", "VOIDING", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation", "read_record"]
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
-         "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512}
+         "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512, "behind": 1024,
+         "uncertified": 2048}
+#: the flags that put the fallback in the controller's place (the measurement or the step failed)
+FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped"))
+#: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
+VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"]
 
 
 class PlantIO(Protocol):
@@ -77,17 +96,21 @@ class Violation:
     t : float
         The tick's time (s).
     kind : str
-        ``"bound"`` or ``"declaration_contradicted"``.
+        ``"bound"`` (a certified tick over its bound), ``"certificate_void"`` (a premise failed: the certificate
+        is void from this tick until proven again) or ``"declaration_contradicted"``.
     error : (n,) array or None
         ``q - q_d`` at the tick (rad).
     bound : (n,) array or None
         The certificate the controller stated for it (rad).
+    reason : str
+        For ``"certificate_void"``: which premise failed.
     """
 
     t: float
     kind: str
     error: np.ndarray | None = None
     bound: np.ndarray | None = None
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -130,7 +153,7 @@ class Recorder:
         Where full buffers go.
     """
 
-    FIELDS = ("t", "q", "qd", "tau_controller", "tau", "flags")
+    FIELDS = ("t", "stamp", "q", "qd", "tau_controller", "tau", "flags")
 
     def __init__(self, n: int, capacity: int = 100_000, folder=None) -> None:
         if not (isinstance(capacity, int) and capacity >= 1):
@@ -138,7 +161,7 @@ class Recorder:
         self.capacity, self.folder = capacity, None if folder is None else Path(folder)
         if self.folder is not None:
             self.folder.mkdir(parents=True, exist_ok=True)
-        self._t = np.empty(capacity)
+        self._t, self._stamp = np.empty(capacity), np.empty(capacity)
         self._q, self._qd = np.empty((capacity, n)), np.empty((capacity, n))
         self._tc, self._tau = np.empty((capacity, n)), np.empty((capacity, n))
         self._flags = np.zeros(capacity, dtype=np.int64)
@@ -148,13 +171,14 @@ class Recorder:
         """The buffer holds ``capacity`` ticks: the next :meth:`add` writes (or drops) them first."""
         return self.size == self.capacity
 
-    def add(self, t, q, qd, tau_controller, tau, flags) -> None:
-        """Keep one tick (a full buffer is flushed first: :meth:`flush`)."""
+    def add(self, t, stamp, q, qd, tau_controller, tau, flags) -> None:
+        """Keep one tick (a full buffer is flushed first: :meth:`flush`): the loop's time, the measurement's own
+        time stamp (``nan`` when dropped), the state used, the controller's and the written torque, the flags."""
         if self.size == self.capacity:
             self.flush()
         i = self.size
-        self._t[i], self._q[i], self._qd[i], self._tc[i], self._tau[i], self._flags[i] = (
-            t, q, qd, tau_controller, tau, flags)
+        self._t[i], self._stamp[i], self._q[i], self._qd[i] = t, stamp, q, qd
+        self._tc[i], self._tau[i], self._flags[i] = tau_controller, tau, flags
         self.size += 1
 
     def flush(self, signals: dict | None = None) -> None:
@@ -170,8 +194,8 @@ class Recorder:
     def arrays(self) -> dict[str, np.ndarray]:
         """The ticks in memory (copies), time-first."""
         k = self.size
-        return {"t": self._t[:k].copy(), "q": self._q[:k].copy(), "qd": self._qd[:k].copy(),
-                "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(),
+        return {"t": self._t[:k].copy(), "stamp": self._stamp[:k].copy(), "q": self._q[:k].copy(),
+                "qd": self._qd[:k].copy(), "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(),
                 "flags": self._flags[:k].copy()}
 
 
@@ -263,11 +287,16 @@ class ControlLoop:
         self.controller.reset()
         self.k, self.stopped, self.in_fallback = 0, False, False
         self._contradiction_seen = False
+        self._certificate = _LiveCertificate(int(getattr(self.controller, "delay_window", None)
+                                                 or getattr(getattr(self.controller, "inner", None),
+                                                            "delay_window", 1) or 1))
+        self.certified = False  # the live certificate at the last tick (a controller that states a bound)
         self._last_tau = np.zeros(self.n)
         self._good = None  # the last good measurement (q, q̇)
-        self._last_stamp, self._same = None, 0
+        self._fresh = True  # the last tick's measurement was good and on time
+        self._last_stamp, self._same, self._origin = None, 0, None
         self.counts = {name: 0 for name in FLAGS}
-        self.step_seconds_max = 0.0
+        self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
         self._held = deque(self._initial.copy() for _ in range(self.hold_ticks))
 
     # ----- one tick ------------------------------------------------------------
@@ -287,7 +316,7 @@ class ControlLoop:
         else:
             stamp, q, qd = got
             flags = self._check(stamp, q, qd)
-        ok = flags == 0
+        ok = flags & FAULTS == 0  # behind: the measurement itself is good
         if ok:
             q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
             self._good = (q, qd)
@@ -297,25 +326,31 @@ class ControlLoop:
             q, qd = self._good
         if self.hold_ticks:  # the torque due now, before the step (its time never adds to the delay)
             self.io.write(self._held.popleft())
+        fresh = ok and not flags & FLAGS["behind"] and self._same == 0  # a repeated stamp is not a new interval
+        if self.k and not (fresh and self._fresh):  # the interval ending now is not one period of its commands
+            self.controller.interrupted(self.k, "interval")
+        self._fresh = fresh
         start = time.perf_counter()
         tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
         spent = time.perf_counter() - start
-        self.step_seconds_max = max(self.step_seconds_max, spent)
+        self.step_seconds_last, self.step_seconds_max = spent, max(self.step_seconds_max, spent)
         if self.budget is not None and spent > self.budget:
             flags |= FLAGS["watchdog"]
         if tau_c.shape != (self.n,) or not np.all(np.isfinite(tau_c)):
             flags |= FLAGS["non_finite"]
-        use_fallback = bool(flags) or self.in_fallback
+        use_fallback = bool(flags & FAULTS) or self.in_fallback
         tau = self._fallback(t, q, qd) if use_fallback else tau_c
         if use_fallback:
             flags |= FLAGS["fallback"]
         tau, flags = self._safety(tau, flags)
+        if tau_c.shape != tau.shape or not np.array_equal(tau, tau_c):  # what the plant gets is not its command
+            self.controller.interrupted(self.k, "torque")
         if self.hold_ticks:
             self._held.append(tau)
         else:
             self.io.write(tau)
-        flags = self._monitor(t, q, flags, ok and not use_fallback)
-        self.recorder.add(t, q, qd, np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,)
+        flags = self._monitor(t, q, flags)
+        self.recorder.add(t, np.nan if stamp is None else float(stamp), q, qd, np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,)
                           else np.full(self.n, np.nan), tau, flags)
         for name, bit in FLAGS.items():
             if flags & bit:
@@ -332,6 +367,11 @@ class ControlLoop:
             return FLAGS["non_finite"]
         self._same = self._same + 1 if stamp == self._last_stamp else 0
         self._last_stamp = stamp
+        if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
+            self._origin = float(stamp) - self.k * self.T
+        elif float(stamp) - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed some
+            flags |= FLAGS["behind"]  # a torque was held longer than T: this tick is void; the clocks are re-tied
+            self._origin = float(stamp) - self.k * self.T
         if self._same >= self.limits.stale_after:
             flags |= FLAGS["stale"]
         if self._q_box is not None and (np.any(q < self._q_box[0]) or np.any(q > self._q_box[1])):
@@ -362,23 +402,36 @@ class ControlLoop:
             tau = limited
         return tau, flags
 
-    def _monitor(self, t, q, flags, certified_input: bool) -> int:
+    def _monitor(self, t, q, flags) -> int:
         """The live certificate check (module docstring, step 5)."""
         found = None
-        contradicted = self.controller.latest("declaration_contradicted")
+        ctrl = self.controller
+        contradicted = ctrl.latest("declaration_contradicted")
         if contradicted is not None and np.any(np.asarray(contradicted) > 0) and not self._contradiction_seen:
             self._contradiction_seen = True
             found = Violation(float(t), "declaration_contradicted")
-        bound = self.controller.latest("precision_bound")
-        void = self.controller.latest("certificate_void")
-        if (found is None and bound is not None and self.trajectory is not None and certified_input
-                and not (void is not None and np.any(np.asarray(void) > 0))):
-            e = q - self.trajectory.evaluate(t)[0]
-            if np.any(np.abs(e) > np.asarray(bound)):
-                found = Violation(float(t), "bound", e, np.array(bound, dtype=float))
+        bound = ctrl.latest("precision_bound")
+        if bound is not None:
+            void, s, phi, restart = (ctrl.latest(name) for name in ("certificate_void", "s", "Phi",
+                                                                    "certificate_restart"))
+            layer_exit = s is not None and phi is not None and bool(
+                np.any(np.abs(s) > np.asarray(phi) * (1 + LAYER_TOLERANCE)))
+            why = _why_broken(flags, layer_exit, void is not None and bool(np.any(np.asarray(void) > 0)))
+            was = self.certified
+            self.certified = self._certificate.step(bool(why), layer_exit, restart is not None and
+                                                    bool(np.any(np.asarray(restart) > 0)))
+            if not self.certified:
+                flags |= FLAGS["uncertified"]
+                if was and found is None:  # a premise failed at run time: void from this tick, and why
+                    found = Violation(float(t), "certificate_void", reason=why)
+            elif found is None and self.trajectory is not None:
+                e = q - self.trajectory.evaluate(t)[0]
+                if np.any(np.abs(e) > np.asarray(bound)):
+                    found = Violation(float(t), "bound", e, np.array(bound, dtype=float))
         if found is None:
             return flags
-        flags |= FLAGS["violation"]
+        if found.kind != "certificate_void":  # a void is marked "uncertified" already; a violation is a violation
+            flags |= FLAGS["violation"]
         action = "continue" if self.on_violation is None else self.on_violation(self, found)
         if action == "fallback":
             self.in_fallback = True
@@ -429,22 +482,114 @@ class ControlLoop:
             done += 1
         return done
 
+    def warm_up(self, q, qd, ticks: int = 3) -> None:
+        """Run ``ticks`` whole ticks on a plant that stands still at ``(q, q̇)`` (nothing reaches ``io``), then
+        :meth:`reset` and forget them: the first real tick then pays no first-call cost (compiled code, caches,
+        the monitor's and the recorder's first calls), which can be 100 ms.
+
+        Parameters
+        ----------
+        q, qd : (n,) arrays
+            A state to tick at (the motion's start, say).
+        """
+        q, qd = as_vector("q", q, self.n), as_vector("qd", qd, self.n)
+        io, callback = self.io, self.on_violation
+        self.io, self.on_violation = _StandingStill(self, q, qd), None
+        try:
+            for _ in range(int(ticks)):
+                self.tick()
+        finally:
+            self.io, self.on_violation = io, callback
+            self.recorder.size = 0
+            self.reset()
+
+    @contextmanager
+    def realtime(self):
+        """While open, the garbage collector is off and every object alive is frozen out of its reach
+        (``gc.freeze``): a collection's pause (ms on a large heap) never lands in a tick. On exit it is put
+        back and one collection runs, between ticks. What a tick leaves behind makes no reference cycles (it is
+        freed as it goes), so nothing accumulates while the collector is off."""
+        was = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        try:
+            yield self
+        finally:
+            gc.unfreeze()
+            if was:
+                gc.enable()
+            gc.collect()
+
     def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep) -> dict:
         """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
-        that ends after the next one's start is a deadline miss. Returns ``{"ticks", "deadline_misses",
+        that ends after the next one's start is a deadline miss. The collector is handled (:meth:`realtime`).
+        Returns ``{"ticks", "deadline_misses",
         "late_max"}`` (s)."""
-        start, misses, late = clock(), 0, 0.0
-        for k in range(int(ticks)):
-            if self.stopped:
-                break
-            self.tick()
-            deadline = start + (k + 1) * self.T
-            now = clock()
-            if now > deadline:
-                misses, late = misses + 1, max(late, now - deadline)
-            else:
-                sleep(deadline - now)
+        with self.realtime():
+            start, misses, late = clock(), 0, 0.0
+            for k in range(int(ticks)):
+                if self.stopped:
+                    break
+                self.tick()
+                deadline = start + (k + 1) * self.T
+                now = clock()
+                if now > deadline:
+                    misses, late = misses + 1, max(late, now - deadline)
+                else:
+                    sleep(deadline - now)
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
+
+
+def _why_broken(flags: int, layer_exit: bool, marked: bool) -> str:
+    """Which premise of the certificate failed at this tick ("" when none)."""
+    why = [name for name in FLAGS if flags & FLAGS[name] & (VOIDING | FLAGS["torque_clipped"] |
+                                                            FLAGS["rate_limited"])]
+    if layer_exit:
+        why.append("layer exit (|s| > Φ measured)")
+    if marked:
+        why.append("the controller marked it void (certificate_void: its limits, the delay premise, a provisional "
+                   "design or a contradicted declaration)")
+    return "; ".join(why)
+
+
+class _LiveCertificate:
+    """:func:`~robosmc.simulation.certified_ticks`' rule, one tick at a time (that module's docstring): a
+    certificate begins at the first tick and at a restart; a premise that fails breaks it; it is proven again
+    after ``w + 1`` ticks with none failing if no layer exit happened since it began; a layer exit voids it to
+    the next restart. The loop's monitor checks the bound only where this says certified, so it flags exactly
+    the ticks the run's metrics count as certified violations (tests/test_runtime.py)."""
+
+    def __init__(self, window: int) -> None:
+        self.w = max(int(window), 1)
+        self.alive, self.exited, self.clean, self.open, self.started = False, False, 0, False, False
+
+    def step(self, broken: bool, layer_exit: bool, restart: bool) -> bool:
+        """This tick's state: certified or not."""
+        if restart or not self.started:
+            self.alive, self.exited, self.clean, self.started = True, False, self.w + 1, True
+        self.exited = self.exited or layer_exit
+        if broken:
+            self.open = self.open or self.alive
+            self.alive, self.clean = False, 0
+            return False
+        self.clean += 1
+        if not self.alive and not self.exited and self.clean > self.w and self.open:
+            self.alive, self.open = True, False
+        return self.alive
+
+
+class _StandingStill:
+    """:meth:`ControlLoop.warm_up`'s plant: the same state at every tick, torques dropped."""
+
+    def __init__(self, loop: ControlLoop, q: np.ndarray, qd: np.ndarray) -> None:
+        self.loop, self.q, self.qd = loop, q, qd
+
+    def read(self):
+        return self.loop.k * self.loop.T, self.q, self.qd
+
+    def write(self, tau) -> None:
+        pass
 
 
 def _as_result(rec: dict, signals: dict, trajectory, success: bool, message: str, meta: dict):
@@ -453,6 +598,10 @@ def _as_result(rec: dict, signals: dict, trajectory, success: bool, message: str
     from .simulation import SimulationResult
 
     q_d, qd_d, _ = trajectory.evaluate(rec["t"])
+    void = ((rec["flags"] & VOIDING) > 0).astype(float)[:, None]
+    if "precision_bound" in signals and np.any(void):  # the loop's failed premises void the stated certificate
+        own = signals.get("certificate_void", np.zeros_like(void))
+        signals = {**signals, "certificate_void": np.maximum(own, void)}
     saturated = ((rec["flags"] & (FLAGS["torque_clipped"] | FLAGS["rate_limited"])) > 0).astype(float)
     return SimulationResult(t=rec["t"], q=rec["q"], qd=rec["qd"], q_d=q_d, qd_d=qd_d, tau=rec["tau_controller"],
                             tau_applied=rec["tau"], signals=signals, success=success, message=message, meta=meta,

@@ -24,7 +24,13 @@ it counts no ticks itself), and ``recorded``, the names of the signals it
 promises to record (the simulator checks them), and ``forget()``, which drops
 the signals recorded so far and keeps every state the law needs (a runtime
 loop that has written them to disk calls it, so a long run's memory stays
-flat). :class:`Controller`
+flat), and ``interrupted(tick, kind)``, which a runtime loop calls when the
+plant did not see the controller's own tick: ``"interval"`` before the step
+of ``tick`` when the interval ending there was not one period of its
+commands (a dropped, stale or late measurement), ``"torque"`` after it when
+the torque written was not its command (a fallback, a clip); a controller
+that learns from the plant (the estimating one) must not learn from those.
+:class:`Controller`
 implements it for the built-ins and for a subclass; :func:`as_controller`
 runs any object that has the contract's members through the same path.
 """
@@ -208,6 +214,17 @@ class Controller(ABC):
         """Internal signals recorded so far, time-first."""
         return self.log.arrays()
 
+    def interrupted(self, tick: int, kind: str) -> None:
+        """A runtime loop's word that the plant did not see this controller's own tick (module docstring);
+        default: nothing to do (a law that does not learn from the plant).
+
+        Parameters
+        ----------
+        tick : int
+            The tick concerned.
+        kind : {"interval", "torque"}
+        """
+
     def forget(self) -> None:
         """Drop the signals recorded so far (:meth:`signals` starts again from the next tick); every state the
         law needs stays. What a runtime loop calls once it has written them, so memory stays flat."""
@@ -274,6 +291,11 @@ class Scheduled(Controller):
         own = getattr(self.inner, "forget", None)
         if callable(own):
             own()
+
+    def interrupted(self, tick: int, kind: str) -> None:
+        own = getattr(self.inner, "interrupted", None)
+        if callable(own):
+            own(tick, kind)
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

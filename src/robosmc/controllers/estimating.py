@@ -149,6 +149,8 @@ class EstimatingSuction(TrackingController):
         self._half = np.ones(self.estimator.lower.size)  # the running design's half-widths (in x)
         self._segments: list[dict] = []  # the signals of the designs that were replaced
         self._s_forgotten = np.zeros(self.n)  # max |s_i| over the ticks forget() dropped
+        self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
+        self._foreign: set[int] = set()  # ticks whose command was not the torque written (interrupted)
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
         self._blind_until = -1  # intervals starting before this tick are not used (an event's old plant)
@@ -182,8 +184,30 @@ class EstimatingSuction(TrackingController):
         """The suction controller running now (its design is the set known at its start)."""
         return self._inner
 
+    def interrupted(self, tick: int, kind: str) -> None:
+        """What a runtime loop tells it (the contract's optional ``interrupted``): ``"interval"``, called before
+        the step of ``tick``: the interval that ends there is not one period of its own commands (a dropped,
+        stale or late measurement); ``"torque"``: the torque written at ``tick`` was not its command (a
+        fallback, a clip). Either way the estimator does not learn from the intervals concerned: a strip built on
+        a torque or an interval that did not happen could exclude the truth.
+
+        Parameters
+        ----------
+        tick : int
+            The loop's tick (this controller's own tick index).
+        kind : {"interval", "torque"}
+        """
+        if kind == "interval":
+            self._previous = None
+        elif kind == "torque":
+            self._foreign = {k for k in self._foreign if k >= tick - self.delay_samples - 2} | {int(tick)}
+        else:
+            raise InvalidParameter(f"interrupted: kind must be 'interval' or 'torque', got {kind!r}")
+
     def _held(self, j: int) -> np.ndarray | None:
         """The torque the actuators held over the interval that starts at tick ``j``, or ``None`` if unknown."""
+        if j - self.delay_samples in self._foreign:
+            return None
         tau = self._inner.held_command(j - self.delay_samples)
         if tau is None:
             return None
@@ -201,6 +225,7 @@ class EstimatingSuction(TrackingController):
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
             restart = np.maximum(1.5 * self._s_so_far(recorded), 1e-12)
         new.continue_from(old, restart=restart)
+        self._restart_from = self.tick if restart is not None else None
         self._segments.append(self._mark(recorded, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
         self._half = 0.5 * (self.estimator.upper - self.estimator.lower)
@@ -216,8 +241,8 @@ class EstimatingSuction(TrackingController):
 
     def forget(self) -> None:
         """Drop the recorded signals (this controller's and its designs'); the largest ``|s|`` among them is kept,
-        for a certificate restart's premise (:meth:`_redesign`). A restart whose search
-        (:meth:`_restarts`) spans the drop is not found: fewer ticks certified, never more."""
+        for a certificate restart's premise (:meth:`_redesign`); the restart itself is decided tick by tick
+        (:meth:`_restart_now`), so a drop loses none."""
         self._s_forgotten = self._s_so_far(self._inner.signals())
         self._segments = []
         self._inner.forget()
@@ -260,6 +285,7 @@ class EstimatingSuction(TrackingController):
         """The running design's tick, and this controller's own row of signals."""
         est = self.estimator
         tau = self._inner.advance(t, q, qd)
+        self.log.record("certificate_restart", [float(self._restart_now())])
         self.log.record("estimate_lower", est._lo)  # record copies
         self.log.record("estimate_upper", est._hi)
         self.log.record("redesign", [float(redesign)])
@@ -295,36 +321,33 @@ class EstimatingSuction(TrackingController):
         ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign``,
         ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there) and
         ``certificate_restart`` (1 where the first certified design after a provisional one begins a new
-        certificate, :meth:`_restarts`; :func:`~robosmc.simulation.certified.certified_ticks`)."""
+        certificate, :meth:`_restart_now`; :func:`~robosmc.simulation.certified.certified_ticks`)."""
         parts = self._segments + [self._mark(self._inner.signals(), self._guaranteed)]
         keys = set(parts[0]).intersection(*parts[1:])
         out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
-        own = super().signals()
-        if "redesign" in own and "guaranteed" in own and "s" in out:
-            own["certificate_restart"] = self._restarts(own["redesign"][:, 0], own["guaranteed"][:, 0],
-                                                        out["certificate_void"][:, 0], out["s"], out["Phi"])
-        return {**out, **own}
+        return {**out, **super().signals()}
 
-    def _restarts(self, redesign, guaranteed, void, s, phi) -> np.ndarray:
-        """``(N, 1)``: 1 where the certificate begins again. After a provisional design the first accepted one
-        restarts it (:meth:`_redesign`: Φ raised to cover every ``|s|`` so far, the filter in steady state for
-        it), at the first tick ``k`` at least ``w`` ticks after that redesign (the hold and the delay: before,
-        the commands acting are the old design's) at which no premise failed (the delay premise settles as
-        the new design's commands do) and the measured ``|s| <= Φ`` held at every tick from the redesign to
-        ``k``: the restart's own premise, checked on the data. A redesign from one certified set to the next
-        continues the same certificate (Φ and the filter carried over): no restart."""
-        N, w = redesign.shape[0], 1 + self.delay_samples
-        was = np.concatenate([[1.0], guaranteed[:-1]])  # before each tick
-        inside = np.all(np.abs(s) <= phi * (1 + 1e-9), axis=1)
-        out = np.zeros((N, 1))
-        for r in np.flatnonzero((redesign > 0) & (guaranteed > 0) & (was == 0)):
-            for k in range(r, N):
-                if not inside[k] or guaranteed[k] == 0:
-                    break
-                if k >= r + w and void[k] == 0:
-                    out[k, 0] = 1.0
-                    break
-        return out
+    def _restart_now(self) -> bool:
+        """Whether the certificate begins again at this tick (recorded as ``certificate_restart``, tick by tick,
+        so a live monitor reads it as it happens). After a provisional design the first accepted one restarts it
+        (:meth:`_redesign`: Φ raised to cover every ``|s|`` so far, the filter in steady state for it), at the
+        first tick ``k`` at least ``w`` ticks after that redesign (the hold and the delay: before, the commands
+        acting are the old design's) at which no premise failed (the delay premise settles as the new design's
+        commands do), provided the measured ``|s| <= Φ`` held at every tick from the redesign to ``k``: the
+        restart's own premise, checked on the data. A redesign from one certified set to the next continues the
+        same certificate (Φ and the filter carried over): no restart."""
+        r = self._restart_from
+        if r is None:
+            return False
+        inner = self._inner
+        s, phi, void = inner.latest("s"), inner.latest("Phi"), inner.latest("certificate_void")
+        if not self._guaranteed or np.any(np.abs(s) > phi * (1 + 1e-9)):
+            self._restart_from = None  # its premise failed before it was proven: no restart from this redesign
+            return False
+        if self.tick >= r + 1 + self.delay_samples and not np.any(void > 0):
+            self._restart_from = None
+            return True
+        return False
 
     def describe(self) -> dict:
         return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),

@@ -3,6 +3,7 @@
 from .certified import VoidCause, certified_ticks, void_causes
 from .integrators import rk4, solve_ivp_interval
 from .io import SimulatedIO
+from .mujoco_io import ControlCallback, MujocoIO, run_mujoco
 from .mujoco_plant import MujocoPlant
 from .nth_order import InputMode, NthOrderPlant
 from .pickup import PayloadChange
@@ -14,6 +15,7 @@ from .undeclared import Undeclared, resolving_integration, resolving_timestep, u
 from ..timing import is_due, n_ticks, tick_ratios, tick_times, whole_ratio
 
 __all__ = [
+    "ControlCallback",
     "InputMode",
     "VoidCause",
     "certified_ticks",
@@ -24,6 +26,7 @@ __all__ = [
     "SimulatedIO",
     "SimulatedPlant",
     "Metrics",
+    "MujocoIO",
     "MujocoPlant",
     "NthOrderPlant",
     "Plant",
@@ -34,6 +37,7 @@ __all__ = [
     "metrics",
     "n_ticks",
     "rk4",
+    "run_mujoco",
     "simulate",
     "solve_ivp_interval",
     "tick_ratios",

@@ -1,0 +1,92 @@
+"""The runtime loop on a user's own MuJoCo model and data (issue 27, item 3): driven from the stepping loop or from
+MuJoCo's control callback, it writes what robosmc's own MuJoCo plant run gives, bit for bit; RK4's staged callback
+is refused with what works instead, and following that advice works."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.errors import InvalidParameter
+from robosmc.models import bundled_path, from_mjcf
+from robosmc.runtime import ControlLoop
+from robosmc.trajectories import lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
+
+mujoco = pytest.importorskip("mujoco")
+from robosmc.simulation import ControlCallback, MujocoIO, MujocoPlant, SimulatedIO, run_mujoco  # noqa: E402
+
+FILE = bundled_path("lkc3").with_name("mujoco_lkc3.xml")
+ARM, MOTION = from_mjcf(FILE), lkc_trajectory()
+TICKS = 200
+
+
+def users_model(integrator: str):
+    """What a user has: their own model and data, stepped by them, the arm starting on the motion."""
+    m = mujoco.MjModel.from_xml_path(str(FILE))
+    m.opt.integrator = int(getattr(mujoco.mjtIntegrator, integrator))
+    m.opt.timestep = 5e-4
+    d = mujoco.MjData(m)
+    q0, qd0, _ = MOTION.evaluate(0.0)
+    d.qpos[:], d.qvel[:] = q0, qd0
+    return m, d
+
+
+def suction():
+    return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3)
+
+
+def robosmcs_own(make, integrator: str) -> np.ndarray:
+    """The same file run by robosmc (MujocoPlant behind SimulatedIO): the torques of TICKS ticks."""
+    plant = MujocoPlant(FILE, integrator=integrator, timestep=5e-4)
+    q0, qd0, _ = MOTION.evaluate(0.0)
+    loop = ControlLoop(make(), SimulatedIO(plant, 1e-3, q0, qd0))
+    loop.run(TICKS)
+    return loop.recorder.arrays()["tau"]
+
+
+@pytest.mark.parametrize("make", [suction, lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)])
+def test_the_stepping_loop_on_a_users_model_is_robosmcs_own_mujoco_run(make):
+    m, d = users_model("mjINT_RK4")
+    loop = ControlLoop(make(), MujocoIO(m, d))
+    out = run_mujoco(loop, TICKS * 1e-3)
+    assert out["ticks"] == TICKS and d.time == pytest.approx(TICKS * 1e-3)
+    np.testing.assert_array_equal(loop.recorder.arrays()["tau"], robosmcs_own(make, "RK4"))
+    assert sum(loop.counts.values()) == 0
+
+
+def test_muJoCos_control_callback_runs_one_tick_per_period_at_the_steps_start_state():
+    m, d = users_model("mjINT_IMPLICITFAST")
+    loop = ControlLoop(suction(), MujocoIO(m, d))
+    with ControlCallback(loop):
+        for _ in range(2 * TICKS):  # someone else's stepping: two MuJoCo steps per tick
+            mujoco.mj_step(m, d)
+    assert mujoco.get_mjcb_control() is None  # the previous callback (none) is back
+    assert loop.k == TICKS
+    np.testing.assert_array_equal(loop.recorder.arrays()["tau"], robosmcs_own(suction, "implicitfast"))
+    np.testing.assert_array_equal(loop.recorder.arrays()["t"], np.arange(TICKS) * 1e-3)
+
+
+def test_rk4s_staged_callback_is_refused_and_its_advice_works():
+    m, d = users_model("mjINT_RK4")
+    loop = ControlLoop(suction(), MujocoIO(m, d))
+    with pytest.raises(InvalidParameter, match="mjINT_IMPLICITFAST") as refused:
+        ControlCallback(loop)
+    assert "run_mujoco" in str(refused.value)
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)  # the advice
+    with ControlCallback(loop):
+        for _ in range(20):
+            mujoco.mj_step(m, d)
+    assert loop.k == 10
+
+
+def test_joints_are_named_or_refused_and_the_period_must_be_whole_timesteps():
+    m, d = users_model("mjINT_RK4")
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    assert MujocoIO(m, d, joints=names[::-1]).joints == tuple(names[::-1])
+    with pytest.raises(InvalidParameter, match="no joint named 'elbow_x'"):
+        MujocoIO(m, d, joints=["elbow_x"])
+    m.opt.timestep = 3e-4
+    with pytest.raises(InvalidParameter, match="whole number of MuJoCo timesteps"):
+        run_mujoco(ControlLoop(suction(), MujocoIO(m, d)), 0.01)
