@@ -57,15 +57,18 @@ def check_declare_from_logs(out):
 
 
 def check_runtime_shared_memory(out):
-    """The plant in its own process at wall-clock 1 kHz: every tick ran on both sides (a tick the controller
-    missed is flagged "behind", never dropped from the count), and no certified tick exceeds its bound (the
-    ticks the plant reports late are void: timing-dependent, so their number is printed, not asserted)."""
+    """The plant in its own process at wall-clock 1 kHz: the ticks ran on both sides (a tick the controller
+    missed is caught up and flagged "behind", never dropped from the count), and no certified tick exceeds its
+    bound (the ticks the plant reports late are void; how many there are depends on the machine's scheduling, so
+    it is printed, not asserted)."""
     plant, controller = numbers(line_with(out, "ticks: plant"))
-    assert plant == 1000 and 0 < controller <= plant
+    assert plant == 1000 and 0.9 * plant <= controller <= plant  # a tick it missed it caught up (flagged behind)
+    misses = numbers(line_with(out, "deadline misses"))[-1]
     behind = [int(x) for x in re.findall(r"behind (\d+)", line_with(out, "loop flags:"))]
-    assert controller + sum(behind) >= 0.9 * plant  # what the controller did not read, it reported
     share, violations = numbers(line_with(out, "certificate (rad):"))[-2:]
-    assert violations == 0 and share > 0.5
+    assert violations == 0 and 0 <= share <= 1
+    if misses == 0 and not behind:  # nothing went wrong: then the whole run after the transient is certified
+        assert share >= 0.99
 
 
 CHECKS = {"runtime_shared_memory": check_runtime_shared_memory, "estimating_suction": check_estimating_suction, "declare_from_logs": check_declare_from_logs, "computed_torque": check_computed_torque, "lkc_hybrid": check_lkc_hybrid,

@@ -372,3 +372,28 @@ def test_an_estimating_controller_never_learns_from_a_faulty_interval_or_a_torqu
     told = run(True)
     assert told.contradicted_at is None and told.estimator.used > 50
     assert run(False).contradicted_at is not None  # without it: a true declaration "contradicted"
+
+
+def test_a_loop_that_misses_plant_ticks_catches_up_and_its_clock_is_the_plants_again():
+    """The plant runs two ticks on its own (the loop was late: it held the last torque) before reads 100 and 101:
+    the loop flags the ticks it missed "behind", steps the controller through them (void, recorded), and goes on
+    at the plant's time; the certificate, void there, is proven again, and the live mask is the run's."""
+
+    class Skipping(Faulty):
+        def read(self):
+            if self.reads in (100, 101):
+                self.inner.write(self.written[-1])  # a plant tick without the loop
+            return super().read()
+
+    skipping = Skipping(io(Plant(TRUE)))
+    loop = ControlLoop(suction(), skipping)
+    loop.run(200)
+    rec = loop.recorder.arrays()
+    assert loop.k == 202 and skipping.inner.k == 202  # 200 reads, 2 plant ticks caught up: the same clock
+    np.testing.assert_array_equal(rec["t"], np.arange(202) * 1e-3)
+    np.testing.assert_array_equal(rec["stamp"][~np.isnan(rec["stamp"])], np.delete(np.arange(202), [100, 102]) * 1e-3)
+    behind = np.flatnonzero(rec["flags"] & FLAGS["behind"])
+    assert behind.tolist() == [100, 101, 102, 103] and loop.counts["behind"] == 4
+    mask = certified_ticks(loop.result())
+    np.testing.assert_array_equal(rec["flags"] & FLAGS["uncertified"] == 0, mask)
+    assert not mask[100] and mask[-1]  # void where it was missed, proven again after

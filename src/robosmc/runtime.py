@@ -13,7 +13,8 @@
    (a measurement time that has not advanced for ``stale_after`` reads), not
    ahead of the loop's own clock by more than half a period (``behind``: the
    loop missed ticks of the plant, whose time stamps are read relative to the
-   first one), inside the position and velocity guards;
+   first one; it catches up, each missed tick stepped, recorded and void, so
+   its clock is the plant's again), inside the position and velocity guards;
 3. the controller steps (on a bad measurement: with the last good one, so its
    own clock and tables stay aligned) and its step is timed: over ``budget``
    seconds is a watchdog trip. A controller that learns from the plant is
@@ -294,7 +295,7 @@ class ControlLoop:
         self._last_tau = np.zeros(self.n)
         self._good = None  # the last good measurement (q, q̇)
         self._fresh = True  # the last tick's measurement was good and on time
-        self._last_stamp, self._same, self._origin = None, 0, None
+        self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self.counts = {name: 0 for name in FLAGS}
         self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
         self._held = deque(self._initial.copy() for _ in range(self.hold_ticks))
@@ -324,6 +325,9 @@ class ControlLoop:
             q = qd = np.zeros(self.n)
         else:
             q, qd = self._good
+        if flags & FLAGS["behind"] and ok:
+            self._catch_up(q, qd)
+            t = self.k * self.T
         if self.hold_ticks:  # the torque due now, before the step (its time never adds to the delay)
             self.io.write(self._held.popleft())
         fresh = ok and not flags & FLAGS["behind"] and self._same == 0  # a repeated stamp is not a new interval
@@ -359,6 +363,24 @@ class ControlLoop:
         self.k += 1
         return tau
 
+    def _catch_up(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """The plant's ticks the loop missed (``behind``), each as a tick of its own: the controller steps at its
+        time with the newest measurement (told the interval and the torque were not its own: nothing was
+        written), the tick is recorded as behind and void, the live certificate counts it. After it the loop's
+        clock is the plant's again: no time slip between the motion and the arm."""
+        for _ in range(max(self._missed, 0)):
+            if self.recorder.full():
+                self.flush()
+            t = self.k * self.T
+            self.controller.interrupted(self.k, "interval")
+            tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
+            self.controller.interrupted(self.k, "torque")
+            flags = self._monitor(t, q, FLAGS["behind"])
+            self.recorder.add(t, np.nan, q, qd, tau_c, self._last_tau, flags)
+            self.counts["behind"] += 1
+            self.k += 1
+        self._missed = 0
+
     def _check(self, stamp, q, qd) -> int:
         flags = 0
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
@@ -370,8 +392,8 @@ class ControlLoop:
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
             self._origin = float(stamp) - self.k * self.T
         elif float(stamp) - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed some
-            flags |= FLAGS["behind"]  # a torque was held longer than T: this tick is void; the clocks are re-tied
-            self._origin = float(stamp) - self.k * self.T
+            flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
+            self._missed = int(round((float(stamp) - self._origin) / self.T)) - self.k
         if self._same >= self.limits.stale_after:
             flags |= FLAGS["stale"]
         if self._q_box is not None and (np.any(q < self._q_box[0]) or np.any(q > self._q_box[1])):
