@@ -218,6 +218,9 @@ class Sinusoid(Trajectory):
         Per joint (Hz), ``>= 0``.
     duration : float
         Nominal length (s) used by simulations.
+    period : float or None
+        The motion's period (s), when it repeats: every frequency a whole multiple of ``1 / period`` (checked).
+        What a cyclic suction table needs (``SuctionController(..., cyclic=True)``).
     """
 
     offset: tuple[float, ...]
@@ -225,6 +228,7 @@ class Sinusoid(Trajectory):
     frequency: tuple[float, ...]
     phase: tuple[float, ...] | None = None
     duration: float = 1.0
+    period: float | None = None
     _o: np.ndarray = field(init=False, repr=False, compare=False)
     _A: np.ndarray = field(init=False, repr=False, compare=False)
     _w: np.ndarray = field(init=False, repr=False, compare=False)
@@ -242,6 +246,13 @@ class Sinusoid(Trajectory):
         for k, v in (("offset", o), ("amplitude", A), ("frequency", f), ("phase", p)):
             object.__setattr__(self, k, tuple(v))
         object.__setattr__(self, "duration", float(self.duration))
+        if self.period is not None:
+            P = check_positive("period", self.period)
+            cycles = f * P
+            if np.any(np.abs(cycles - np.round(cycles)) > 1e-9 * np.maximum(cycles, 1.0)):
+                raise InvalidParameter(f"period {P!r} s: every frequency must make whole cycles in it, got "
+                                       f"frequency x period = {cycles.tolist()}")
+            object.__setattr__(self, "period", float(P))
         for k, v in (("_o", o), ("_A", A), ("_w", 2 * np.pi * f), ("_p", p)):
             object.__setattr__(self, k, np.array(v, dtype=float))
 

@@ -216,6 +216,27 @@ class SuctionDesign:
         return cls(DesiredTable(perron_root_max=perron, **arrays), rho)
 
 
+#: a cyclic table is tabulated over this many periods at most, until its last period repeats the one before
+CYCLE_PERIODS = (3, 6)
+
+
+def _settled(table: DesiredTable, cycle: int, periods: int) -> tuple[DesiredTable | None, str]:
+    """The covered table of ``periods`` periods of ``cycle`` ticks without its last period, or ``(None, why)``.
+
+    Its periods as they are (the first starts with no past: the delay window and the dynamic balance's filter
+    begin there), the last kept one in steady state, which every later period repeats
+    (:func:`~robosmc.design.suction_core.table_row`): kept only when the last period repeats it row for row (to
+    1e-9 relative, the covering fixed point's own tolerance). The rows depend on the motion around their time
+    and on the balance's filter, which forgets its start geometrically."""
+    per_row = {k: v for k, v in vars(table).items() if isinstance(v, np.ndarray) and
+               v.shape[0] == periods * cycle}
+    for name, a in per_row.items():
+        kept, last = a[(periods - 2) * cycle:(periods - 1) * cycle], a[(periods - 1) * cycle:]
+        if not np.allclose(last, kept, rtol=1e-9, atol=1e-12 * max(float(np.abs(a).max()), 1e-300)):
+            return None, name
+    return replace(table, **{k: np.ascontiguousarray(a[:(periods - 1) * cycle]) for k, a in per_row.items()}), ""
+
+
 # ----- the gains: exact (Appendix) or simplified (corrected (50)) ---------------------------------
 def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge:
     """The refusal when (A5) is not admissible at the measured state and scaling is off."""
@@ -368,6 +389,8 @@ class SuctionOptions:
         Remark 2 where the gain system is not admissible.
     horizon : float or None
         Span (s) of the desired-trajectory table.
+    cyclic : bool
+        One table for one period of a periodic motion, read again every period.
     lambda_desired : callable or None
         ``t -> λ_desired`` (``time-varying-lambda``).
     lambda_break : float or None
@@ -403,6 +426,7 @@ class SuctionOptions:
     eta: object = 0.1
     scaling: str = "auto"
     horizon: float | None = None
+    cyclic: bool = False
     lambda_desired: object = None
     lambda_break: float | None = None
     structure: object = None
@@ -420,6 +444,9 @@ class SuctionOptions:
         check_positive("period", self.period)
         check_positive("sampling_delay", self.sampling_delay, allow_zero=True)
         check_positive("vacuous_tolerance", self.vacuous_tolerance)
+        if self.cyclic and (self.horizon is not None or self.balance == "time-varying-lambda"):
+            raise InvalidParameter("cyclic: a cyclic table spans one period of the motion (no horizon) and needs λ "
+                                   "fixed in time (not balance 'time-varying-lambda')")
         if self.balance == "time-varying-lambda" and not callable(self.lambda_desired):
             raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
         for name in ("lambda_break", "structural_frequency"):
@@ -534,6 +561,7 @@ class SuctionController(TrackingController):
         eta=0.1,
         scaling: str = "auto",
         horizon: float | None = None,
+        cyclic: bool = False,
         lambda_desired=None,
         lambda_break: float | None = None,
         structure=None,
@@ -549,7 +577,8 @@ class SuctionController(TrackingController):
         super().__init__(uncertainty.nominal, trajectory, (period,))
         self.options = SuctionOptions(
             bandwidth=bandwidth, period=period, surface=surface, gains=gains, bounds=bounds, balance=balance,
-            eta=eta, scaling=scaling, horizon=horizon, lambda_desired=lambda_desired, lambda_break=lambda_break,
+            eta=eta, scaling=scaling, horizon=horizon, cyclic=cyclic, lambda_desired=lambda_desired,
+            lambda_break=lambda_break,
             structure=structure, structural_frequency=structural_frequency, sampling_delay=sampling_delay,
             strict=strict, vacuous_tolerance=vacuous_tolerance, torque_limits=torque_limits)
         self._configure(uncertainty)
@@ -600,27 +629,70 @@ class SuctionController(TrackingController):
     def _design(self, design: SuctionDesign | None) -> None:
         """The desired-trajectory table, Remark 1's test and Remark 2's ρ, the static layers (or ``design``'s)."""
         T = self.periods[0]
-        span = check_positive("horizon", self.options.horizon if self.options.horizon is not None
-                              else self.trajectory.duration)
-        ticks = int(np.floor(span / T + 1e-9)) + 1
-        fits = isinstance(design, SuctionDesign) and design.table.k_desired.shape == (ticks, self.n)
+        self.delay_window = delay_window(T, self.sampling_delay)
+        self.cycle = self._cycle() if self.options.cyclic else 0
+        if self.cycle:  # periods until the last repeats the one before (_settled); the table keeps all but it
+            ticks = CYCLE_PERIODS[0] * self.cycle
+        else:
+            span = check_positive("horizon", self.options.horizon if self.options.horizon is not None
+                                  else self.trajectory.duration)
+            ticks = int(np.floor(span / T + 1e-9)) + 1
+        rows = (design.table.ticks if isinstance(design, SuctionDesign) else 0) if self.cycle else ticks
+        fits = isinstance(design, SuctionDesign) and design.table.k_desired.shape == (rows, self.n) and (
+            not self.cycle or rows % self.cycle == 0)
         if design is not None and not fits:
             got = design.table.k_desired.shape if isinstance(design, SuctionDesign) else type(design).__name__
             raise InvalidParameter(f"design must be the SuctionDesign of a controller with the same arguments: "
-                                   f"{ticks} ticks of {self.n} joints, got {got}")
-        table = design.table if design is not None else DesiredTable.build(
-            self.uncertainty, self.trajectory, self.eta, period=T, ticks=ticks, method=self.bounds,
-            groups=self.structure)
+                                   f"{rows} ticks of {self.n} joints, got {got}")
+        table = design.table if design is not None else self._tabulate(ticks)
         self.perron_root_max = table.perron_root_max
         self.rho = remark2_scale(self.perron_root_max, self.scaling)  # S85 Remark 2 (refused when off)
         self.covered_delay = T + self.sampling_delay  # θ: one hold plus the declared delay (theory §3.3)
-        self.delay_window = delay_window(T, self.sampling_delay)
         self.table = table if design is not None else table.covered(
             self.rho, self.bandwidth, T, self.sampling_delay, self._balance, self.uncertainty.friction, self.order,
             jump_torque(self.uncertainty))
+        if self.cycle and design is None:
+            self.table = self._one_settled_period(self.table, ticks)
         # the bounds at the measured state carry the same torque δ̄ (a time table) as k(X_d) does
-        self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T))
+        self._unc_run = replace(self.uncertainty, extra_acceleration=DelayAcceleration(self.table.dbar, T,
+                                                                                       self.cycle))
         self.static_thickness = self._balance.static_thickness(self.table.beta_k_desired, self.bandwidth)
+
+    def _tabulate(self, ticks: int) -> DesiredTable:
+        return DesiredTable.build(self.uncertainty, self.trajectory, self.eta, period=self.periods[0], ticks=ticks,
+                                  method=self.bounds, groups=self.structure)
+
+    def _one_settled_period(self, table: DesiredTable, ticks: int) -> DesiredTable:
+        """A cyclic table: tabulated over more periods until its last one repeats the one before
+        (:func:`_settled`), or refused saying why."""
+        cover = (self.rho, self.bandwidth, self.periods[0], self.sampling_delay, self._balance,
+                 self.uncertainty.friction, self.order, jump_torque(self.uncertainty))
+        for periods in CYCLE_PERIODS:
+            if periods * self.cycle != ticks:
+                ticks = periods * self.cycle
+                table = self._tabulate(ticks).covered(*cover)
+            settled, name = _settled(table, self.cycle, periods)
+            if settled is not None:
+                return settled
+        raise InvalidParameter(f"cyclic: the table's {name} over {CYCLE_PERIODS[-1]} periods of {self.cycle} ticks "
+                               f"does not repeat: the motion does not repeat with that period, or the design does "
+                               f"not settle (balance='static' settles at once; else tabulate the run with "
+                               f"horizon=)")
+
+    def _cycle(self) -> int:
+        """The motion's period in ticks (``cyclic``), or a refusal saying what works."""
+        T, period = self.periods[0], getattr(self.trajectory, "period", None)
+        if period is None:
+            raise InvalidParameter(f"cyclic=True needs a periodic motion: {type(self.trajectory).__name__} has no "
+                                   f"period (give Sinusoid(..., period=P), or tabulate the run with horizon=)")
+        cycle = int(round(period / T))
+        if cycle < 1 or abs(cycle * T - period) > 1e-9 * T:
+            raise InvalidParameter(f"cyclic: the motion's period {period!r} s must be a whole number of sampling "
+                                   f"periods ({T:g} s)")
+        if cycle <= self.delay_window:
+            raise InvalidParameter(f"cyclic: a period of {cycle} ticks is shorter than the delay window "
+                                   f"({self.delay_window} ticks)")
+        return cycle
 
     def _choose_law(self) -> None:
         """The gains object, and what the compiled tick reads that never changes: the design's tables and
@@ -635,7 +707,7 @@ class SuctionController(TrackingController):
         self._constants = DESIGN.new(
             tables=np.array([tb.q_d, tb.qd_d, tb.qdd_d, tb.k_desired, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min],
                             dtype=float),  # (9, ticks, n): core.DESIRED_ROWS
-            friction=friction, dbar=np.ascontiguousarray(tb.dbar),
+            friction=friction, dbar=np.ascontiguousarray(tb.dbar), cycle=self.cycle,
             limits=np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits),
             mask=decoupling.mask, period=self.periods[0], rho=self.rho, eta=self.eta, scale=self.scaling == "auto",
             one_sided=self.bounds == "rigorous",
@@ -679,9 +751,15 @@ class SuctionController(TrackingController):
         return desired_gain(self._unc_run, q_d, qd_d, qdd_d, t, self.eta, method=self.bounds,
                             structure=self.structure)
 
+    def _row(self, tick: int) -> int:
+        """The table's row for ``tick`` (:func:`~robosmc.design.suction_core.table_row`; beyond a table that is
+        not cyclic, ``tick`` itself: no row)."""
+        rows = self.table.ticks
+        return rows - self.cycle + (tick - rows + self.cycle) % self.cycle if self.cycle and tick >= rows else tick
+
     def desired_margins(self, tick: int, t: float):
         """``(G, β, c, ζ, β_min)`` at the desired state of ``tick`` (table or on line)."""
-        tb = self.table
+        tb, tick = self.table, self._row(tick)
         if tick < tb.ticks:
             return tb.G[tick], tb.beta[tick], tb.c[tick], tb.zeta[tick], tb.beta_min[tick]
         _, g, _ = self._desired_at(t)
@@ -689,7 +767,7 @@ class SuctionController(TrackingController):
 
     def desired_gains(self, tick: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(ρ k(X_d), ρ β k(X_d))`` at integer ``tick`` (table or on line)."""
-        tb = self.table
+        tb, tick = self.table, self._row(tick)
         if tick < tb.ticks:
             return tb.k_desired[tick], tb.beta_k_desired[tick]
         k_desired, g, _ = self._desired_at(t)
@@ -812,7 +890,7 @@ class SuctionController(TrackingController):
         """The desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` at a time off the tick grid or
         beyond the table, written into the off-grid rows (:data:`~robosmc.design.suction_core.DESIRED_ROWS`);
         returns -1, the row index that selects them."""
-        k, tb = self.tick, self.table
+        k, tb = self._row(self.tick), self.table
         if k < tb.ticks:
             rows = self.trajectory.evaluate(t) + (tb.k_desired[k], tb.G[k], tb.beta[k], tb.c[k], tb.zeta[k],
                                                   tb.beta_min[k])
@@ -825,7 +903,10 @@ class SuctionController(TrackingController):
     def _step(self, t, q, qd):
         k = self.tick
         # this tick's row of the tables when tabulated at this exact time, else the off-grid rows
-        r = k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t)
+        if k >= self._table_ticks and self.cycle:  # beyond a cyclic table: its row of this tick's phase
+            r = self._row(k) if t == k * self._period else self._offgrid_rows(t)
+        else:
+            r = k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t)
         # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
         # limits, the record, ∫e and Φ: one compiled call on the running state
         tau = self._gains.tick(t, q, qd, r, k, self._state)

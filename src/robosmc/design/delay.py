@@ -306,12 +306,14 @@ class DelayAcceleration:
     (the controller's ``horizon``).
     """
 
-    def __init__(self, dbar: np.ndarray, period: float) -> None:
-        self.dbar, self.period = np.ascontiguousarray(dbar), float(period)
+    def __init__(self, dbar: np.ndarray, period: float, cycle: int = 0) -> None:
+        self.dbar, self.period, self.cycle = np.ascontiguousarray(dbar), float(period), int(cycle)
 
     def at(self, t: float) -> np.ndarray:
-        """``δ̄`` of the tick at ``t``."""
-        k = min(max(int(round(t / self.period)), 0), self.dbar.shape[0] - 1)
+        """``δ̄`` of the tick at ``t`` (beyond a cyclic table, the row of the same phase in its last period)."""
+        k, rows = max(int(round(t / self.period)), 0), self.dbar.shape[0]
+        if k >= rows:
+            k = rows - self.cycle + (k - rows + self.cycle) % self.cycle if self.cycle else rows - 1
         return self.dbar[k]
 
     def __call__(self, q, qd, t: float) -> np.ndarray:

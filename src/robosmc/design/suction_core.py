@@ -458,7 +458,20 @@ def tick_surface(states, int_e, e, ed, lam, lam_dot, qdd_d):
 
 
 @njit(cache=True)
-def delay_premise(M_used, tau, commands, ticks, k, dbar):
+def table_row(tick, rows, cycle):
+    """The row of a per-tick table of ``rows`` rows for ``tick``: the tick itself inside it; beyond it, the last
+    row, or in a cyclic table (a periodic motion of ``cycle`` ticks, its last ``cycle`` rows one period in
+    steady state) the row of the same phase in that last period."""
+    if tick < rows:
+        return tick
+    if cycle > 0:
+        base = rows - cycle
+        return base + (tick - base) % cycle
+    return rows - 1
+
+
+@njit(cache=True)
+def delay_premise(M_used, tau, commands, ticks, k, dbar, cycle=0):
     """``(ratio, worst)``: ``|M_used⁻¹(τ_k - τ_{k-w})| / δ̄_k`` per joint, the premise of the hold and delay's
     cover (theory §3.3), and its largest entry; zeros when the command of tick ``k - w`` is not in
     ``commands`` (a ring of ``w + 1`` rows, their ticks in ``ticks``). Stores ``τ_k`` in the ring."""
@@ -468,7 +481,7 @@ def delay_premise(M_used, tau, commands, ticks, k, dbar):
     worst = 0.0
     old = (k - w) % size
     if k >= w and ticks[old] == k - w:
-        row = dbar[min(k, dbar.shape[0] - 1)]
+        row = dbar[table_row(k, dbar.shape[0], cycle)]
         x = spd_solve(M_used, tau - commands[old])
         for i in range(n):
             out[i] = abs(x[i]) / max(row[i], 1e-300)
@@ -531,9 +544,10 @@ def tick_finish(law, k_desired, s, e, M_used, tick, void, state, Q):
     running, design = state.running, state.design
     phi, lam, tau = running.phi, running.lam, law.tau
     bounds = layer_advance(state.layers, phi)
-    change, worst = delay_premise(M_used, tau, running.commands, running.command_ticks, tick, design.dbar)
-    if worst > 1.0 and not excess_covered(change, design.dbar[min(tick, design.dbar.shape[0] - 1)], Q,
-                                          design.eta):
+    change, worst = delay_premise(M_used, tau, running.commands, running.command_ticks, tick, design.dbar,
+                                  design.cycle)
+    dbar_k = design.dbar[table_row(tick, design.dbar.shape[0], design.cycle)]
+    if worst > 1.0 and not excess_covered(change, dbar_k, Q, design.eta):
         void = 1.0
     if design.limits.shape[0] > 0 and exceeds(tau, design.limits):
         void = 1.0
@@ -619,7 +633,7 @@ def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
     h_d = direction_torques(Y, decl.bodies, decl.links)
     d_max = torque_error(decl.terms, qd) + extra
     acc = decl.acc
-    d_acc = acc[min(tick, acc.shape[0] - 1)]
+    d_acc = acc[table_row(tick, acc.shape[0], design.cycle)]
     Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
     P, hsum = jacobian_sums(Linv, J, decl.I6, decl.bodies, decl.arm, h_d, decl.w)
     design.coupling(P, Linv, M_used, M)

@@ -52,6 +52,7 @@ DESIGN = Structure("SuctionDesignState", (
     ("tables", F3),  # (9, ticks, n): the desired state, ρ k(X_d) and the margins per tick (DESIRED_ROWS)
     ("friction", F2),  # (3, n): the compensated friction's b̂, F̂_c, v_s (zeros, zeros, ones: none)
     ("dbar", F2),  # (ticks, n): the hold and delay's δ̄ per tick
+    ("cycle", types.int64),  # a cyclic table's ticks per period (tick k reads row k mod cycle); 0: not cyclic
     ("limits", F1),  # the actuators' torque limits (empty: none)
     ("mask", F2),  # 1 inside a decoupled design's blocks, 0 outside
     ("period", types.float64), ("rho", types.float64),  # T; Remark 2's ρ

@@ -91,7 +91,7 @@ def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
     if kind == "sinusoid":
         need("offset", "amplitude", "frequency")
         return Sinusoid(tuple(tr["offset"]), tuple(tr["amplitude"]), tuple(tr["frequency"]),
-                        None if tr["phase"] is None else tuple(tr["phase"]), tr["duration"] or 1.0)
+                        None if tr["phase"] is None else tuple(tr["phase"]), tr["duration"] or 1.0, tr["period"])
     need("waypoints", "durations")
     return Sequence(tuple(map(tuple, tr["waypoints"])), tuple(tr["durations"]), tr["profile"])
 
@@ -279,7 +279,8 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
                                      events=tuple(e["events"]), reopen=e["reopen"])
         ctrl = SuctionController(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
                                  gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
-                                 scaling=c["scaling"], structure=c["structure"] or None, horizon=horizon,
+                                 scaling=c["scaling"], structure=c["structure"] or None,
+                                 horizon=None if c["cyclic"] else horizon, cyclic=c["cyclic"],
                                  structural_frequency=c["structural_frequency"],
                                  sampling_delay=c["sampling_delay"], vacuous_tolerance=c["vacuous_tolerance"],
                                  design=known)

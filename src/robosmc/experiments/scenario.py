@@ -138,6 +138,8 @@ SUCTION_HELP = {
                  "[0-based joint index]",
     "structural_frequency": "the declared lowest structural mode; λ is checked against it [Hz]",
     "sampling_delay": "the declared processing delay beyond the hold, covered by the certificate [s]",
+    "cyclic": "one table for a periodic motion (trajectory.period), read again every period: a run of any "
+              "length in the memory of two periods",
     "vacuous_tolerance": "a joint's certificate above this guarantees nothing and is reported vacuous [rad]"}
 
 CONTROLLER_KEYS = {
@@ -159,7 +161,7 @@ CONTROLLER_KEYS = {
         "bandwidth": Vector(BANDWIDTH), "period": POSITIVE, "surface": Choice(SURFACES), "gains": Choice(GAINS),
         "bounds": Choice(METHODS), "balance": Choice(("static", "dynamic")), "eta": Vector(POSITIVE),
         "scaling": Choice(SCALINGS), "structure": ArrayOf(ArrayOf(COUNT)), "structural_frequency": POSITIVE,
-        "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE}, help=SUCTION_HELP),
+        "sampling_delay": NONNEG, "vacuous_tolerance": POSITIVE, "cyclic": BOOLEAN}, help=SUCTION_HELP),
         "uncertainty": Key(Table(UNCERTAINTY_KEYS), {}, "the declared uncertainty set"),
         "estimation": Key(Table(ESTIMATION_KEYS), None, "estimate the declared set on line (set-membership) and "
                                                         "redesign on it: docs/theory.md 5.3"),
@@ -287,6 +289,8 @@ TRAJECTORY_KEYS = {
     "amplitude": Key(ArrayOf(NUMBER), None, "sinusoid: one per joint [rad]"),
     "frequency": Key(ArrayOf(NONNEG), None, "sinusoid: one per joint [Hz]"),
     "phase": Key(ArrayOf(NUMBER), None, "sinusoid: one per joint (default 0) [rad]"),
+    "period": Key(POSITIVE, None, "sinusoid: the motion repeats with this period (every frequency makes whole "
+                                  "cycles in it): what a cyclic suction table needs [s]"),
     "waypoints": Key(Rows(NUMBER), None, "sequence: the positions to pass, a row of one per joint each [rad]"),
     "durations": Key(ArrayOf(MOTION_TIME), None, "sequence: each segment's time, one fewer than the waypoints "
                                                  "(equal waypoints: a dwell) [s]"),
