@@ -38,6 +38,7 @@ def test_a_cyclic_table_runs_as_a_table_of_the_whole_run_does():
     np.testing.assert_allclose(ma.max_error, mb.max_error, rtol=1e-9)
 
 
+@pytest.mark.long  # six periods tabulated and two 8-s runs (about 6 s): make test-long
 def test_a_motion_at_rest_after_its_end_needs_no_more_than_its_table():
     """A stop-to-stop motion said to repeat every second comes to rest after 2.5 s: its last tabulated periods
     repeat (at rest), so the cyclic table is accepted, and it is exact: the same torques as the whole run's."""

@@ -397,3 +397,107 @@ def test_a_loop_that_misses_plant_ticks_catches_up_and_its_clock_is_the_plants_a
     mask = certified_ticks(loop.result())
     np.testing.assert_array_equal(rec["flags"] & FLAGS["uncertified"] == 0, mask)
     assert not mask[100] and mask[-1]  # void where it was missed, proven again after
+
+
+def test_a_driver_that_calls_back_gets_the_loops_torques_through_callback_io():
+    """A driver that calls back every tick with the state and takes the torque from the same call (emulated on
+    SimulatedIO): the torques are those of the loop reading and writing the plant itself, bit for bit, with the
+    loop holding a declared 1-ms delay the driver does not add."""
+    from robosmc.runtime import CallbackIO
+
+    plant = Plant(TRUE)
+    direct = ControlLoop(suction(1e-3), io(plant, seed=2))
+    direct.run(150)
+    driver, port = io(plant, seed=2), CallbackIO()
+    loop = ControlLoop(suction(1e-3), port)
+    assert loop.hold_ticks == 1
+    for _ in range(150):  # the driver's own loop: its state in, the torque back out
+        driver.write(port.exchange(loop, *driver.read()))
+    np.testing.assert_array_equal(loop.recorder.arrays()["tau"], direct.recorder.arrays()["tau"])
+    with pytest.raises(InvalidParameter, match="another object"):
+        CallbackIO().exchange(loop, 0.0, np.zeros(3), np.zeros(3))
+
+
+def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds(monkeypatch):
+    """redesign="background" (issue 27, item 2): the shrunk sets' designs are made in a worker process while the
+    running design goes on; in this process no table is ever built after the first design (its builder is made
+    to fail here), the worker's design for a set is the one this process would make (the same tables), the new
+    design takes over at a later tick than it was asked for, and every certified tick holds on a plant inside
+    the set, as with inline redesigns."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.controllers.estimating import _design_job, designed
+    from robosmc.controllers.suction import DesiredTable
+    from robosmc.simulation import metrics
+
+    def make(mode):
+        return EstimatingSuction(ModelUncertainty.links(ARM, 0.3, payload=0.3), MOTION, bandwidth=20.0,
+                                 period=1e-3, acceleration_max=200.0, redesign_period=0.05, redesign=mode)
+
+    ctrl = make("background")
+    unc = ctrl.estimator.uncertainty_now()
+    try:
+        design, halvings = ctrl._background().submit(_design_job, unc, MOTION, ctrl.options).result()
+        here, j, _ = designed(unc, MOTION, ctrl.options)  # this process's design for the same set
+        assert halvings == j and np.array_equal(design.table.k_desired, here.table.k_desired)
+        asked = []
+        original = EstimatingSuction._redesign
+
+        def spy(self, t, fallback=False, reopened=False):
+            asked.append(self.tick)
+            return original(self, t, fallback, reopened)
+
+        monkeypatch.setattr(EstimatingSuction, "_redesign", spy)
+        monkeypatch.setattr(DesiredTable, "build", classmethod(lambda *a, **k: pytest.fail("designed in the step")))
+        loop = ControlLoop(ctrl, io(Plant(TRUE)))
+        loop.reset()
+        for _ in range(600):
+            loop.tick()
+            if ctrl._pending_design is not None:
+                ctrl._pending_design[0].result()  # (a test's pace: the worker may finish a few ticks later)
+        taken = [round(t / 1e-3) for t, *_ in ctrl.designs[1:]]
+        assert taken and all(k > a for k, a in zip(taken, asked))  # taken over after it was asked for
+        m = metrics(loop.result())
+        assert m.violations_while_valid == 0 and m.certified_share > 0.9 and ctrl.waits == 0
+        monkeypatch.undo()
+        inline = make("inline")
+        ControlLoop(inline, io(Plant(TRUE))).run(600)
+        assert len(inline.designs) == len(ctrl.designs)  # as many redesigns, each one tick later at least
+        assert all(b[0] > a[0] and b[3] == a[3] for a, b in zip(inline.designs[1:], ctrl.designs[1:]))
+    finally:
+        ctrl.close()
+
+
+@pytest.mark.long  # 3 s of a 3-DOF run with its redesigns (about 8 s): make test-long
+def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_and_the_truth_stays_inside():
+    """The estimating test's pick-up (0.1 kg at 1.5 s against 0-0.15 kg declared, friction, disturbance, a 1-ms
+    delay) with background redesigns: at the event the declared set's design (the first, at hand) runs from one
+    delay ahead, a design for the shrunk set follows from the worker, the truth stays in the box and every
+    certified tick holds."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.estimation import coordinates
+    from robosmc.simulation import metrics
+
+    from .test_estimating_suction import MOTION as WAVE, declared, plant_pair
+
+    unc = declared(0.15)
+    plant, before, after = plant_pair(picked=0.1, at=1.5)
+    ctrl = EstimatingSuction(unc, WAVE, bandwidth=20.0, period=1e-3, sampling_delay=1e-3, acceleration_max=200.0,
+                             events=(1.5,), redesign="background")
+    q0, qd0, _ = WAVE.evaluate(0.0)
+    loop = ControlLoop(ctrl, SimulatedIO(plant, 1e-3, q0, qd0), trajectory=WAVE)
+    try:
+        for _ in range(3000):
+            loop.tick()
+            if ctrl._pending_design is not None:
+                ctrl._pending_design[0].result()
+    finally:
+        ctrl.close()
+    run = loop.result()
+    m = metrics(run)
+    assert m.violations_while_valid == 0 and m.certified_share > 0.9
+    S = run.signals
+    truth = np.where(run.t[:, None] < 1.5, coordinates(unc, before), coordinates(unc, after))
+    assert np.all(S["estimate_lower"] <= truth + 1e-9) and np.all(truth <= S["estimate_upper"] + 1e-9)
+    at_event = [d for d in ctrl.designs if abs(d[0] - (1.5 - 1e-3)) < 1e-9]
+    assert at_event and np.all(at_event[0][1] == -1) and np.all(at_event[0][2] == 1)  # the declared box's design
+    assert any(d[0] > 1.5 and d[3] for d in ctrl.designs)  # then the worker's, for the set shrunk again

@@ -25,18 +25,29 @@
    last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
    the above or a non-finite torque; then clipped to the torque limits and the
    torque-rate limit. A NaN torque is never written;
-5. the **live monitor** calls ``on_violation(loop, violation)`` (a
-   :class:`Violation`) at a tick whose measurement was good, at which the
-   controller recorded a ``precision_bound`` and no ``certificate_void``, and
-   whose ``|q - q_d|`` exceeds that bound (kind ``"bound"``; conservative: it
-   does not wait for the run's after-the-fact certified-tick rule,
-   :func:`~robosmc.simulation.certified_ticks`), and at the first tick an
-   estimating controller finds its declaration contradicted by the data (kind
-   ``"declaration_contradicted"``). It returns ``"continue"``, ``"fallback"``
-   (the fallback from the next tick on) or ``"stop"``;
+5. the **live monitor** follows the certificate as
+   :func:`~robosmc.simulation.certified_ticks` does, tick by tick (it begins at
+   the first tick and at the controller's ``certificate_restart``; a failed
+   premise breaks it: the controller's ``certificate_void``, a layer exit, a
+   loop fault, clip or catch-up; it is proven again after ``w + 1`` clean
+   ticks if no layer exit happened since it began): an uncovered tick is
+   flagged ``uncertified``, and ``on_violation(loop, violation)`` (a
+   :class:`Violation`) is called at a covered tick whose ``|q - q_d|`` exceeds
+   the bound (kind ``"bound"``), where the certificate breaks (kind
+   ``"certificate_void"``, with the premise that failed) and at the first tick
+   an estimating controller finds its declaration contradicted by the data
+   (kind ``"declaration_contradicted"``). It returns ``"continue"``,
+   ``"fallback"`` (the fallback from the next tick on) or ``"stop"``;
 6. the tick is recorded in a ring buffer of ``capacity`` ticks; with a
-   ``folder`` each full buffer is written as a numbered NPZ chunk first, so
-   memory stays flat however long the loop runs and nothing is lost.
+   ``folder`` each full buffer is written as a numbered NPZ chunk first, with
+   the controller's signals over the same ticks, which it then forgets
+   (``forget()``), so memory stays flat however long the loop runs and
+   nothing is lost (:func:`read_record` reads the run back).
+
+A controller that declares a delay (``sampling_delay``) gets exactly it: each
+torque waits in the loop for what the plant does not add itself (``io_delay``)
+and is written at the start of its tick. docs/runtime.md is the whole account,
+with the MuJoCo integrations and the adapter pattern for a robot driver.
 
 Every tick that was not the controller's own torque is flagged (:data:`FLAGS`)
 and counted. A tick at which a premise of the certificate failed in the loop
@@ -66,7 +77,8 @@ from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
 from .simulation.certified import LAYER_TOLERANCE
 
-__all__ = ["FAULTS", "FLAGS", "VOIDING", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits", "Violation", "read_record"]
+__all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits",
+           "Violation", "read_record"]
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
@@ -162,9 +174,11 @@ class Recorder:
         self.capacity, self.folder = capacity, None if folder is None else Path(folder)
         if self.folder is not None:
             self.folder.mkdir(parents=True, exist_ok=True)
-        self._t, self._stamp = np.empty(capacity), np.empty(capacity)
-        self._q, self._qd = np.empty((capacity, n)), np.empty((capacity, n))
-        self._tc, self._tau = np.empty((capacity, n)), np.empty((capacity, n))
+        # filled, not empty (nor zeros: calloc maps pages lazily): the memory is committed now, not as the ring
+        # first fills
+        self._t, self._stamp = np.full(capacity, 0.0), np.full(capacity, 0.0)
+        self._q, self._qd = np.full((capacity, n), 0.0), np.full((capacity, n), 0.0)
+        self._tc, self._tau = np.full((capacity, n), 0.0), np.full((capacity, n), 0.0)
         self._flags = np.zeros(capacity, dtype=np.int64)
         self.size, self.chunks = 0, []
 
@@ -263,6 +277,7 @@ class ControlLoop:
         self.on_violation = on_violation
         self.trajectory = trajectory if trajectory is not None else getattr(controller, "trajectory", None)
         self.recorder = Recorder(n, capacity, folder)
+        self.controller.reserve(capacity + 1)  # its record never grows inside a step: it forgets at each flush
         self.hold_ticks = self._hold_ticks(io_delay)
         self._initial = np.zeros(n) if initial_torque is None else as_vector("initial_torque", initial_torque, n)
         self.reset()
@@ -277,8 +292,9 @@ class ControlLoop:
         if own is None:  # a controller that declares no delay (PD, computed torque) is given none
             return 0
         if plant > own + 1e-9 * self.T:
-            raise InvalidParameter(f"the plant's delay io_delay = {plant:g} s exceeds the {own:g} s the controller "
-                                   f"declared (its certificate covers the hold and the declared delay only): "
+            raise InvalidParameter(f"the plant's delay io_delay = {plant:g} s exceeds the {own:g} s the "
+                                   f"controller declared (its certificate covers the hold and the declared delay "
+                                   f"only): "
                                    f"design it with sampling_delay >= {plant:g} s (the controller's argument, a "
                                    f"suction controller's scenario key), or remove the plant's delay")
         return int(np.floor((own - plant) / self.T + 1e-9))
@@ -307,27 +323,11 @@ class ControlLoop:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
         if self.recorder.full():
             self.flush()
-        t = self.k * self.T
-        try:
-            got = self.io.read()
-        except Exception:  # noqa: BLE001 - a driver's timeout or error: this tick has no measurement
-            got = None
-        if got is None:
-            stamp, q, qd, flags = None, None, None, FLAGS["dropped"]
-        else:
-            stamp, q, qd = got
-            flags = self._check(stamp, q, qd)
+        stamp, q, qd, flags = self._measure()
         ok = flags & FAULTS == 0  # behind: the measurement itself is good
-        if ok:
-            q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-            self._good = (q, qd)
-        elif self._good is None:  # nothing good yet to hold the controller's clock with: its first tick waits
-            q = qd = np.zeros(self.n)
-        else:
-            q, qd = self._good
         if flags & FLAGS["behind"] and ok:
             self._catch_up(q, qd)
-            t = self.k * self.T
+        t = self.k * self.T
         if self.hold_ticks:  # the torque due now, before the step (its time never adds to the delay)
             self.io.write(self._held.popleft())
         fresh = ok and not flags & FLAGS["behind"] and self._same == 0  # a repeated stamp is not a new interval
@@ -354,14 +354,40 @@ class ControlLoop:
         else:
             self.io.write(tau)
         flags = self._monitor(t, q, flags)
-        self.recorder.add(t, np.nan if stamp is None else float(stamp), q, qd, np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,)
-                          else np.full(self.n, np.nan), tau, flags)
+        commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
+                                                                                                        np.nan)
+        self._record(t, stamp, q, qd, commanded, tau, flags)
+        return tau
+
+    def _measure(self):
+        """``(stamp, q, q̇, flags)``: the measurement, checked (step 2); on a fault, the last good one (zeros
+        before any), so the controller's clock and tables stay aligned."""
+        try:
+            got = self.io.read()
+        except Exception:  # noqa: BLE001 - a driver's timeout or error: this tick has no measurement
+            got = None
+        if got is None:
+            stamp, q, qd, flags = None, None, None, FLAGS["dropped"]
+        else:
+            stamp, q, qd = got
+            flags = self._check(stamp, q, qd)
+        if flags & FAULTS == 0:
+            q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+            self._good = (q, qd)
+        elif self._good is None:  # nothing good yet to hold the controller's clock with: its first tick waits
+            q = qd = np.zeros(self.n)
+        else:
+            q, qd = self._good
+        return stamp, q, qd, flags
+
+    def _record(self, t, stamp, q, qd, commanded, tau, flags) -> None:
+        """The tick into the recorder and the counts; the clock moves on."""
+        self.recorder.add(t, np.nan if stamp is None else float(stamp), q, qd, commanded, tau, flags)
         for name, bit in FLAGS.items():
             if flags & bit:
                 self.counts[name] += 1
         self._last_tau = tau
         self.k += 1
-        return tau
 
     def _catch_up(self, q: np.ndarray, qd: np.ndarray) -> None:
         """The plant's ticks the loop missed (``behind``), each as a tick of its own: the controller steps at its
@@ -391,7 +417,7 @@ class ControlLoop:
         self._last_stamp = stamp
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
             self._origin = float(stamp) - self.k * self.T
-        elif float(stamp) - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed some
+        elif float(stamp) - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
             self._missed = int(round((float(stamp) - self._origin) / self.T)) - self.k
         if self._same >= self.limits.stale_after:
@@ -468,15 +494,17 @@ class ControlLoop:
         buffer, and let the controller :meth:`~robosmc.controllers.Controller.forget` its signals: called when
         the buffer is full, and by the user at the end of a run (then :func:`read_record` reads it all)."""
         k = self.recorder.size
-        signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items() if v.shape[0] >= k}
+        signals = {name: v[v.shape[0] - k:] for name, v in self.controller.signals().items()
+                   if v.shape[0] >= k} if self.recorder.folder is not None else None  # nowhere to go: not stacked
         self.recorder.flush(signals)
         self.controller.forget()
         if self.recorder.folder is not None:  # what read_record needs besides the ticks, current to this chunk
             (self.recorder.folder / "meta.json").write_text(json.dumps(self._meta(), default=_plain))
 
     def _meta(self) -> dict:
-        return {"period": self.T, "periods": list(self.controller.periods), "controller": self.controller.describe(),
-                "loop_counts": dict(self.counts), "hold_ticks": self.hold_ticks}
+        return {"period": self.T, "periods": list(self.controller.periods),
+                "controller": self.controller.describe(), "loop_counts": dict(self.counts),
+                "hold_ticks": self.hold_ticks}
 
     def result(self):
         """The ticks in memory (since the last chunk) as a :class:`~robosmc.simulation.SimulationResult`, which
@@ -543,23 +571,46 @@ class ControlLoop:
                 gc.enable()
             gc.collect()
 
-    def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep) -> dict:
+    def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep, spin: float = 0.0,
+                     timings: np.ndarray | None = None) -> dict:
         """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
         that ends after the next one's start is a deadline miss. The collector is handled (:meth:`realtime`).
-        Returns ``{"ticks", "deadline_misses",
-        "late_max"}`` (s)."""
+
+        Parameters
+        ----------
+        ticks : int
+        clock, sleep : callables
+            The wall clock (s) and how to wait (a fake pair in tests).
+        spin : float
+            The last ``spin`` seconds before each tick are waited by polling the clock, not sleeping: the core
+            stays awake and the next tick starts on time (an OS sleep wakes late by tens of µs).
+        timings : (ticks, 2) array or None
+            Filled per tick with the controller's step and the whole tick (read to record), seconds.
+
+        Returns
+        -------
+        dict
+            ``{"ticks", "deadline_misses", "late_max"}`` (s).
+        """
+        spin = check_positive("spin", spin, allow_zero=True)
         with self.realtime():
             start, misses, late = clock(), 0, 0.0
             for k in range(int(ticks)):
                 if self.stopped:
                     break
+                began = clock()
                 self.tick()
                 deadline = start + (k + 1) * self.T
                 now = clock()
+                if timings is not None:
+                    timings[k] = self.step_seconds_last, now - began
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
-                else:
-                    sleep(deadline - now)
+                    continue
+                if deadline - now > spin:
+                    sleep(deadline - now - spin)
+                while clock() < deadline:
+                    pass
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
 
 
@@ -573,6 +624,38 @@ def _why_broken(flags: int, layer_exit: bool, marked: bool) -> str:
         why.append("the controller marked it void (certificate_void: its limits, the delay premise, a provisional "
                    "design or a contradicted declaration)")
     return "; ".join(why)
+
+
+class CallbackIO:
+    """The plant I/O for a driver that calls you (a torque-controlled arm's 1-kHz callback hands in the state and
+    takes the torque back from the same call): :meth:`exchange` puts the state in, runs one tick of ``loop``
+    and returns the torque it wrote. A tick without a state handed in is a dropped measurement.
+
+    Examples
+    --------
+    >>> # def callback(state):                                  # the driver's, every millisecond
+    >>> #     return io.exchange(loop, state.time, state.q, state.dq)
+    """
+
+    def __init__(self) -> None:
+        self._state = None
+        self.command = None  # the torque the last tick wrote
+
+    def read(self):
+        state, self._state = self._state, None
+        return state
+
+    def write(self, tau) -> None:
+        self.command = np.asarray(tau, dtype=float)
+
+    def exchange(self, loop: ControlLoop, t: float, q, qd) -> np.ndarray:
+        """One tick of ``loop`` (whose ``io`` is this) on the state ``(t, q, q̇)``; the torque to send back."""
+        if loop.io is not self:
+            raise InvalidParameter("exchange: the loop's io is another object; build it with ControlLoop(ctrl, "
+                                   "this CallbackIO)")
+        self._state = (t, q, qd)
+        loop.tick()
+        return self.command
 
 
 class _LiveCertificate:

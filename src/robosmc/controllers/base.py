@@ -24,7 +24,8 @@ it counts no ticks itself), and ``recorded``, the names of the signals it
 promises to record (the simulator checks them), and ``forget()``, which drops
 the signals recorded so far and keeps every state the law needs (a runtime
 loop that has written them to disk calls it, so a long run's memory stays
-flat), and ``interrupted(tick, kind)``, which a runtime loop calls when the
+flat), ``reserve(ticks)``, which makes room for that many ticks of signals
+at once (so no array grows inside a step), and ``interrupted(tick, kind)``, which a runtime loop calls when the
 plant did not see the controller's own tick: ``"interval"`` before the step
 of ``tick`` when the interval ending there was not one period of its
 commands (a dropped, stale or late measurement), ``"torque"`` after it when
@@ -225,6 +226,16 @@ class Controller(ABC):
         kind : {"interval", "torque"}
         """
 
+    def reserve(self, ticks: int) -> None:
+        """Make room for ``ticks`` ticks of signals now, so recording never grows an array inside a step (a
+        runtime loop that flushes every ``ticks`` ticks calls it); default: nothing to reserve.
+
+        Parameters
+        ----------
+        ticks : int
+            Ticks of signals to hold without growing.
+        """
+
     def forget(self) -> None:
         """Drop the signals recorded so far (:meth:`signals` starts again from the next tick); every state the
         law needs stays. What a runtime loop calls once it has written them, so memory stays flat."""
@@ -291,6 +302,11 @@ class Scheduled(Controller):
         own = getattr(self.inner, "forget", None)
         if callable(own):
             own()
+
+    def reserve(self, ticks: int) -> None:
+        own = getattr(self.inner, "reserve", None)
+        if callable(own):
+            own(ticks)
 
     def interrupted(self, tick: int, kind: str) -> None:
         own = getattr(self.inner, "interrupted", None)

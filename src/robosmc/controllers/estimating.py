@@ -80,6 +80,14 @@ class EstimatingSuction(TrackingController):
     sampling_delay : float
         The declared delay (s) beyond the hold: a whole number of periods
         here (the estimator must know which command the actuators held).
+    redesign : {"inline", "background"}
+        Where a shrunk set's design is computed: in the step that asks for
+        it (deterministic: what :func:`~robosmc.simulation.simulate` uses),
+        or in a worker process while the running design goes on (a real-time
+        loop: the step never waits for a design; the new one takes over at
+        the first tick after it is finished; :meth:`close` ends the worker;
+        where the worker is spawned rather than forked, the main script
+        must be guarded by ``if __name__ == "__main__":``).
     **suction
         Every other :class:`SuctionController` argument (``surface``,
         ``gains``, ``bounds``, ``balance``, ``eta``, ``torque_limits``, ...);
@@ -99,7 +107,8 @@ class EstimatingSuction(TrackingController):
 
     def __init__(self, uncertainty: ModelUncertainty, trajectory: Trajectory, *, bandwidth, period: float,
                  acceleration_max, discretisation=None, shrink: float = 0.7, redesign_period: float = 0.1,
-                 events=(), reopen="payload", sampling_delay: float = 0.0, **suction) -> None:
+                 events=(), reopen="payload", sampling_delay: float = 0.0, redesign: str = "inline",
+                 **suction) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter(f"uncertainty must be a ModelUncertainty, got {type(uncertainty).__name__}")
         T = check_positive("period", period)
@@ -109,6 +118,10 @@ class EstimatingSuction(TrackingController):
                 raise InvalidParameter(f"{key!r} is the estimating controller's own (one design per set)")
         if not (0 < shrink < 1):
             raise InvalidParameter(f"shrink must lie in (0, 1), got {shrink!r}")
+        if redesign not in ("inline", "background"):
+            raise InvalidParameter(f"redesign must be 'inline' or 'background', got {redesign!r}")
+        self.redesign_mode = redesign
+        self._worker = None  # the background redesigns' process (made when first needed)
         self.shrink = float(shrink)
         self.redesign_period = check_positive("redesign_period", redesign_period)
         delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
@@ -150,6 +163,8 @@ class EstimatingSuction(TrackingController):
         self._segments: list[dict] = []  # the signals of the designs that were replaced
         self._s_forgotten = np.zeros(self.n)  # max |s_i| over the ticks forget() dropped
         self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
+        self._pending_design = None  # (future, uncertainty) of a background redesign not yet taken over
+        self.waits = 0  # background redesigns that had to be finished in the step (none is expected)
         self._foreign: set[int] = set()  # ticks whose command was not the torque written (interrupted)
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
@@ -165,19 +180,8 @@ class EstimatingSuction(TrackingController):
     def _design_for(self, unc: ModelUncertainty) -> tuple[SuctionController, bool, str | None]:
         """``(controller, guaranteed, refusal)``: the design for ``unc``, or a provisional one (module
         docstring)."""
-        try:
-            return SuctionController.from_options(unc, self.trajectory, self.options), True, None
-        except UncertaintyTooLarge as exc:
-            refusal = str(exc)
-        for j in range(1, self.PROVISIONAL_HALVINGS + 1):
-            try:
-                return SuctionController.from_options(replace(unc, weights=unc.weights * 0.5 ** j),
-                                                      self.trajectory, self.options), False, refusal
-            except UncertaintyTooLarge:
-                continue
-        raise UncertaintyTooLarge(f"{refusal}; not even the set's centre with every half-width divided by "
-                                  f"{2 ** self.PROVISIONAL_HALVINGS} certifies, so no provisional design either: "
-                                  f"declare smaller friction or disturbance bounds", term="provisional")
+        ctrl, halvings, refusal = designed(unc, self.trajectory, self.options, self.PROVISIONAL_HALVINGS)
+        return ctrl, halvings == 0, refusal
 
     @property
     def inner(self) -> SuctionController:
@@ -213,24 +217,80 @@ class EstimatingSuction(TrackingController):
             return None
         return tau if self.torque_limits is None else np.clip(tau, -self.torque_limits, self.torque_limits)
 
-    def _redesign(self, t: float, fallback: bool = False) -> None:
-        """The design for the set known now (``fallback``: the declared box, never certified)."""
+    def _redesign(self, t: float, fallback: bool = False, reopened: bool = False) -> None:
+        """The design for the set known now (``fallback``: the declared box, never certified). In the background
+        mode a shrunk set's design is asked of the worker (:meth:`_take_over` switches to it once finished); the
+        declared box's is the first design, which is at hand."""
+        if self.redesign_mode == "background":
+            if fallback or reopened:  # the declared set (a contradiction, or an event's reopened range)
+                self._pending_design = None  # what the worker designs for an older set no longer applies
+                whole = (-np.ones_like(self._half), np.ones_like(self._half))
+                if self._inner is not self._first:
+                    self._switch(self._first, self._first_guaranteed and not fallback, t, whole)
+                else:
+                    self._guaranteed = self._guaranteed and not fallback
+                return
+            if self._pending_design is None:
+                unc, est = self.estimator.uncertainty_now(), self.estimator
+                job = self._background().submit(_design_job, unc, self.trajectory, self.options)
+                self._pending_design = (job, unc, (est.lower, est.upper))
+            return
         if fallback:
             new, guaranteed = self._design_for(self.uncertainty)[0], False
         else:
             new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
+        self._switch(new, guaranteed, t)
+
+    def _background(self):
+        """The worker process, started once: forked where the system can (it starts with this process's compiled
+        code and imports nothing), else spawned (it then imports the main script again: guard it with
+        ``if __name__ == "__main__":``)."""
+        if self._worker is None:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            self._worker = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
+        return self._worker
+
+    def _take_over(self, t: float, wait: bool = False) -> None:
+        """Switch to the background design once it is finished (``wait``: finish it now, counted in
+        :attr:`waits`)."""
+        future, unc, box = self._pending_design
+        if not (future.done() or wait):
+            return
+        if not future.done():
+            self.waits += 1
+        self._pending_design = None
+        design, halvings = future.result()
+        used = unc if halvings == 0 else replace(unc, weights=unc.weights * 0.5 ** halvings)
+        self._switch(SuctionController.from_options(used, self.trajectory, self.options, design=design),
+                     halvings == 0, t, box)
+
+    def close(self) -> None:
+        """End the background worker (a background redesign asked for later starts a new one)."""
+        if self._worker is not None:
+            self._worker.shutdown(wait=False, cancel_futures=True)
+            self._worker = None
+
+    def _switch(self, new: SuctionController, guaranteed: bool, t: float, box=None) -> None:
+        """``new`` takes over the running design's state (:meth:`SuctionController.continue_from`); ``box``: the
+        ``(lower, upper)`` it was designed for (default the estimate now)."""
+        lower, upper = box if box is not None else (self.estimator.lower, self.estimator.upper)
         old = self._inner
         recorded = old.signals()  # the running design's rows, read once
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
             restart = np.maximum(1.5 * self._s_so_far(recorded), 1e-12)
+        if getattr(self, "_reserved", 0):
+            new.reserve(self._reserved)
         new.continue_from(old, restart=restart)
         self._restart_from = self.tick if restart is not None else None
         self._segments.append(self._mark(recorded, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
-        self._half = 0.5 * (self.estimator.upper - self.estimator.lower)
+        self._half = 0.5 * (upper - lower)
         self._last_design = self.tick
-        self.designs.append((t, self.estimator.lower, self.estimator.upper, guaranteed))
+        self.designs.append((t, lower, upper, guaranteed))
 
     def _s_so_far(self, recorded: dict) -> np.ndarray:
         """``max |s_i|`` over the whole run so far: the replaced designs, ``recorded`` (the running one's) and
@@ -238,6 +298,11 @@ class EstimatingSuction(TrackingController):
         past = [seg["s"] for seg in self._segments] + [recorded["s"]]
         rows = [np.abs(p).max(axis=0) for p in past if p.shape[0]]
         return np.max([self._s_forgotten, *rows], axis=0)
+
+    def reserve(self, ticks: int) -> None:
+        """Room for ``ticks`` ticks of signals in the running design and in every later one."""
+        self._reserved = int(ticks)
+        self._inner.reserve(ticks)
 
     def forget(self) -> None:
         """Drop the recorded signals (this controller's and its designs'); the largest ``|s|`` among them is kept,
@@ -268,17 +333,23 @@ class EstimatingSuction(TrackingController):
         self._previous = (q.copy(), qd.copy())
         if self.contradicted_at is not None:
             return self._advance_inner(t, q, qd, False)
-        redesign = False
+        redesign = reopened = False
         # an event at tick e: the command of tick e - d is the first to act on the changed plant
         while self._pending and k >= self._pending[0] - self.delay_samples:
             e = self._pending.pop(0)
             est.reopen(self._reopen)
             self._blind_until = e
-            redesign = True
-        if not redesign and k - self._last_design >= self._ticks_between:
+            redesign = reopened = True
+        if self._pending_design is not None and not reopened:  # a background design finished: it takes over
+            self._take_over(t)
+            redesign = self._pending_design is None and self._last_design == k
+        if not redesign and self._pending_design is None and k - self._last_design >= self._ticks_between:
             redesign = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
-        if redesign:
-            self._redesign(t)
+            if redesign:
+                self._redesign(t)
+                redesign = self._last_design == k  # in the background: asked for, not yet running
+        elif reopened:
+            self._redesign(t, reopened=True)
         return self._advance_inner(t, q, qd, redesign)
 
     def _advance_inner(self, t: float, q: np.ndarray, qd: np.ndarray, redesign: bool) -> np.ndarray:
@@ -352,7 +423,35 @@ class EstimatingSuction(TrackingController):
     def describe(self) -> dict:
         return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),
                 "shrink": self.shrink, "redesign_period": self.redesign_period, "events": list(self.events),
+                "redesign": self.redesign_mode, "waits": self.waits,
                 "redesigns": len(self.designs) - 1, "first_refusal": self.first_refusal,
                 "contradicted_at": self.contradicted_at,
                 "designs": [{"t": t, "lower": lo.tolist(), "upper": hi.tolist(), "guaranteed": g}
                             for t, lo, hi, g in self.designs]}
+
+
+def designed(unc: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions,
+             halvings: int = EstimatingSuction.PROVISIONAL_HALVINGS) -> tuple[SuctionController, int, str | None]:
+    """``(controller, halvings, refusal)``: the suction design for ``unc`` (``halvings`` 0), else the provisional
+    one of its centre with every half-width halved ``halvings`` times (at most the given number; ``refusal``: why
+    ``unc`` itself was refused), else :class:`UncertaintyTooLarge`."""
+    try:
+        return SuctionController.from_options(unc, trajectory, options), 0, None
+    except UncertaintyTooLarge as exc:
+        refusal = str(exc)
+    for j in range(1, halvings + 1):
+        try:
+            return SuctionController.from_options(replace(unc, weights=unc.weights * 0.5 ** j), trajectory,
+                                                  options), j, refusal
+        except UncertaintyTooLarge:
+            continue
+    raise UncertaintyTooLarge(f"{refusal}; not even the set's centre with every half-width divided by "
+                              f"{2 ** halvings} certifies, so no provisional design either: declare smaller "
+                              f"friction or disturbance bounds", term="provisional")
+
+
+def _design_job(unc: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions):
+    """A background redesign, in the worker: ``(SuctionDesign, halvings)`` (the tables travel, not the
+    controller, whose compiled state does not pickle)."""
+    ctrl, halvings, _ = designed(unc, trajectory, options)
+    return ctrl.design, halvings

@@ -390,7 +390,7 @@ class SuctionOptions:
     horizon : float or None
         Span (s) of the desired-trajectory table.
     cyclic : bool
-        One table for one period of a periodic motion, read again every period.
+        A table of a few periods of a periodic motion, its last read again every later period.
     lambda_desired : callable or None
         ``t -> λ_desired`` (``time-varying-lambda``).
     lambda_break : float or None
@@ -445,8 +445,8 @@ class SuctionOptions:
         check_positive("sampling_delay", self.sampling_delay, allow_zero=True)
         check_positive("vacuous_tolerance", self.vacuous_tolerance)
         if self.cyclic and (self.horizon is not None or self.balance == "time-varying-lambda"):
-            raise InvalidParameter("cyclic: a cyclic table spans one period of the motion (no horizon) and needs λ "
-                                   "fixed in time (not balance 'time-varying-lambda')")
+            raise InvalidParameter("cyclic: a cyclic table spans periods of the motion (no horizon) and needs "
+                                   "λ fixed in time (not balance 'time-varying-lambda')")
         if self.balance == "time-varying-lambda" and not callable(self.lambda_desired):
             raise InvalidParameter("balance 'time-varying-lambda' needs lambda_desired, a callable t -> lambda")
         for name in ("lambda_break", "structural_frequency"):
@@ -488,7 +488,16 @@ class SuctionController(TrackingController):
         raises :class:`~robosmc.uncertainty.UncertaintyTooLarge` instead.
     horizon : float or None
         Span (s) over which ``k(X_d)`` is tabulated (default: the trajectory's
-        duration); later ticks compute it on line.
+        duration); later ticks compute it on line (milliseconds a tick on a
+        7-DOF arm: cover a real-time run, or make it cyclic).
+    cyclic : bool
+        For a periodic motion (a trajectory with a ``period``, e.g.
+        ``Sinusoid(..., period=P)``): tabulate periods until the last
+        repeats the one before (to 1e-9; at most 6), keep all but it, and
+        read the last kept one again every later period. A run of any
+        length then needs the table of a few periods; refused, saying why,
+        for a motion without a period, a period that is not whole ticks, or
+        a table that does not repeat.
     lambda_desired : callable or None
         ``t -> λ_desired`` for ``time-varying-lambda``.
     lambda_break : float or None
@@ -674,9 +683,9 @@ class SuctionController(TrackingController):
             settled, name = _settled(table, self.cycle, periods)
             if settled is not None:
                 return settled
-        raise InvalidParameter(f"cyclic: the table's {name} over {CYCLE_PERIODS[-1]} periods of {self.cycle} ticks "
-                               f"does not repeat: the motion does not repeat with that period, or the design does "
-                               f"not settle (balance='static' settles at once; else tabulate the run with "
+        raise InvalidParameter(f"cyclic: the table's {name} over {CYCLE_PERIODS[-1]} periods of {self.cycle} "
+                               f"ticks does not repeat: the motion does not repeat with that period or the design "
+                               f"does not settle (balance='static' settles at once; else tabulate the run with "
                                f"horizon=)")
 
     def _cycle(self) -> int:
@@ -801,8 +810,11 @@ class SuctionController(TrackingController):
 
     def _bind(self, running) -> None:
         """The tick's structure over ``running``, this controller's layers, a new record and the constants."""
-        self._state = TICK.new(running=running, layers=self._layers.state,
-                               record=new_record(self.n, self.table.ticks + 1), design=self._constants,
+        reserved = getattr(self, "_reserved", 0)
+        record = new_record(self.n, max(self.table.ticks + 1, reserved))
+        if reserved:  # committed now: a first write to a fresh (huge) page inside a step costs milliseconds
+            record.rows.fill(0.0)
+        self._state = TICK.new(running=running, layers=self._layers.state, record=record, design=self._constants,
                                declared=self._declared)
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
@@ -931,6 +943,16 @@ class SuctionController(TrackingController):
             else:
                 out["scaling_premise"] = np.ones_like(s)
         return out
+
+    def reserve(self, ticks: int) -> None:
+        """Room for ``ticks`` rows in the compiled record now (committed, kept across resets): it never doubles
+        inside a step while a runtime loop forgets it every ``ticks`` ticks."""
+        self._reserved = max(int(ticks), 1)
+        record = self._state.record
+        if record.rows.shape[0] < self._reserved:
+            rows = np.full((self._reserved, record.rows.shape[1]), 0.0)
+            rows[:record.count] = record.rows[:record.count]
+            record.rows = rows
 
     def forget(self) -> None:
         """Drop the recorded rows (their room stays allocated: memory stays flat); the running state stays."""

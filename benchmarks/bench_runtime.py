@@ -1,0 +1,185 @@
+"""The runtime loop at wall-clock 1 kHz (issue 27, item 4): step latency, deadline misses and memory per
+controller, on the Panda (``example-robot-data``, fingers locked) and a 12-DOF chain.
+
+Each run: ``robosmc.runtime.ControlLoop`` on a plant drawn inside the declared set (RK4, the file's
+friction). With ``--plant replay`` (the default) the states of a closed-loop run of the same controller are
+read back tick by tick, so the loop computes exactly what it computed in closed loop while its thread runs the
+loop alone, as on a robot whose driver hands the state in; the estimating controller, which learns from the
+states under its own torques, always runs on the plant itself (``SimulatedIO``, integrating in the loop's
+thread), its redesigns in its background worker. Each run is paced by ``run_realtime``
+(the garbage collector frozen and off, the last ``--spin`` seconds of each period polled), warmed up first;
+a cyclic motion (a 2-s sinusoid, ``cyclic=True``: one table for a run of any length).
+Per tick it records the controller's step and the whole tick; the report gives p50/p99/p99.9/max of the step,
+the deadline misses, the resident memory (sampled every second beside the loop; its growth after the first
+two rings of 10^4 ticks, when the recorder and the controller's record have reached their size), and the
+ratio of each controller's median step to the bare computed-torque law (the trajectory's formula and one RNEA
+pass: ``bench_controllers.bare_law_us``), measured in the same run.
+
+Targets (this 2-core machine): exact suction p99.9 <= 100 µs and max <= 500 µs; memory flat after warm-up; the
+estimating step's median <= 4x the bare law.
+
+Run: ``python benchmarks/bench_runtime.py [--ticks 1000000] [--arms panda chain12] [--controllers ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from robosmc.controllers import ComputedTorque, EstimatingSuction, SuctionController
+from robosmc.runtime import ControlLoop
+from robosmc.simulation import Plant, SimulatedIO
+from robosmc.trajectories import Quintic, Sinusoid
+from robosmc.uncertainty import ModelUncertainty
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_controllers import bare_law_us, chain, panda  # noqa: E402
+
+T = 1e-3
+CONTROLLERS = ("computed-torque", "simplified", "exact", "estimating")
+
+
+def rss_mb() -> float:
+    """The process's resident memory (MB), from /proc."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def arm(name: str):
+    """``(model, declaration, cyclic motion)``."""
+    if name == "panda":
+        model = panda()
+        if model is None:
+            raise SystemExit("the Panda needs example-robot-data: pip install -e '.[bench]'")
+        home = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+        unc = ModelUncertainty.links(model, 0.1, payload=0.1)
+    else:
+        model, home = chain(12), np.full(12, 0.3)
+        unc = ModelUncertainty.links(model, 0.02)  # as bench_controllers: the long chain refuses more at λ = 20
+    n = model.n
+    motion = Sinusoid(tuple(home), (0.2,) * n, (0.5,) * n, duration=2.0, period=2.0)
+    return model, unc, motion
+
+
+def make(kind: str, unc, motion, redesign: str = "background"):
+    if kind == "computed-torque":
+        return ComputedTorque(unc.nominal, motion, bandwidth=20.0, period=T)
+    if kind == "estimating":
+        return EstimatingSuction(unc, motion, bandwidth=20.0, period=T, acceleration_max=200.0, cyclic=True,
+                                 redesign=redesign)
+    return SuctionController(unc, motion, bandwidth=20.0, period=T, gains=kind, cyclic=True)
+
+
+class Replay:
+    """A plant that gives back, tick by tick, the states a closed-loop run of the same controller measured: the
+    loop then computes exactly what it computed in closed loop (the same states in, the same torques out; the
+    runtime loop on SimulatedIO is simulate's run bit for bit), while its thread runs nothing but the loop and
+    the controller, as on a robot whose driver hands the state in."""
+
+    def __init__(self, q: np.ndarray, qd: np.ndarray) -> None:
+        self.q, self.qd, self.k = q, qd, 0
+
+    def read(self):
+        k = self.k
+        self.k += 1
+        return k * T, self.q[k], self.qd[k]
+
+    def write(self, tau) -> None:
+        pass
+
+
+def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
+    """The states of ``ticks`` closed-loop ticks of ``loop``'s controller on ``plant`` (free running)."""
+    loop.io = SimulatedIO(plant, T, q0, qd0)
+    q, qd = np.zeros((ticks, loop.n)), np.zeros((ticks, loop.n))
+    for k in range(ticks):
+        q[k], qd[k] = loop.io.read()[1:]
+        loop.tick()
+        if loop.recorder.full():
+            loop.flush()
+    return Replay(q, qd)
+
+
+def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  # noqa: C901 - one measured run
+    model, unc, motion = arm(name)
+    # the estimating controller learns from the states with its own torques: it needs the plant itself
+    replay = replay and kind != "estimating"
+    built = time.perf_counter()
+    ctrl = make(kind, unc, motion)
+    design_s = time.perf_counter() - built
+    q0, qd0, _ = motion.evaluate(0.0)
+    plant = Plant.from_file(unc.sample(np.random.default_rng(0)))  # the file's friction: inside the declared set
+    capacity = 10_000  # ticks in memory: the ring is full (and the controller forgets) every 10 s
+    loop = ControlLoop(ctrl, SimulatedIO(plant, T, q0, qd0), capacity=capacity)
+    loop.run(200)  # the plant's and the loop's first calls, then the run from its start
+    loop.io = replayed(loop, plant, q0, qd0, ticks) if replay else SimulatedIO(plant, T, q0, qd0)
+    loop.recorder.size = 0
+    loop.warm_up(q0, qd0)
+    timings, memory, running = np.zeros((ticks, 2)), [], [True]
+
+    def sample() -> None:  # resident memory once a second, beside the loop (a few µs of the interpreter)
+        while running[0]:
+            memory.append((loop.k, rss_mb()))
+            time.sleep(1.0)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    try:
+        out = loop.run_realtime(ticks, spin=spin, timings=timings)
+    finally:
+        running[0] = False
+        sampler.join()
+        if hasattr(ctrl, "close"):
+            ctrl.close()
+    misses, late = out["deadline_misses"], out["late_max"]
+    settled = [mb for k, mb in memory if k >= min(2 * capacity, ticks // 2)] or [memory[-1][1]]
+    step = timings[:, 0] * 1e6
+    p = np.percentile(step, [50, 99, 99.9, 100])
+    return {"arm": name, "n": model.n, "controller": kind, "ticks": ticks, "design_s": round(design_s, 2),
+            "p50_us": round(p[0], 1), "p99_us": round(p[1], 1), "p999_us": round(p[2], 1), "max_us": round(p[3], 1),
+            "tick_p999_us": round(float(np.percentile(timings[:, 1] * 1e6, 99.9)), 1),
+            "deadline_misses": misses, "late_max_us": round(late * 1e6, 1),
+            "rss_start_mb": round(memory[0][1], 1), "rss_settled_mb": round(settled[0], 1),
+            "rss_end_mb": round(memory[-1][1], 1), "rss_growth_after_settled_mb": round(max(settled) - settled[0], 2),
+            "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
+            "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
+            **({"redesigns": len(ctrl.designs) - 1, "waits": ctrl.waits} if hasattr(ctrl, "designs") else {})}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=1_000_000)
+    ap.add_argument("--arms", nargs="+", default=["panda", "chain12"])
+    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    ap.add_argument("--spin", type=float, default=1e-3, help="seconds polled before each tick (s; 1e-3: the whole "
+                    "period, the core never sleeps)")
+    ap.add_argument("--out", default=None, help="append each run's JSON line here as it finishes")
+    ap.add_argument("--plant", choices=("replay", "simulated"), default="replay",
+                    help="replay: the states of a closed-loop run, read back (the loop's thread runs the loop "
+                         "alone); simulated: SimulatedIO integrating in the loop's thread")
+    args = ap.parse_args()
+    print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
+          f"{platform.machine()}, {args.ticks} ticks per run, spin {args.spin * 1e6:.0f} µs", flush=True)
+    for name in args.arms:
+        model = arm(name)[0]
+        bare = bare_law_us(model, Quintic(tuple([0.1] * model.n), tuple([0.5] * model.n), 1.0), 3)
+        print(f"{name}: bare computed-torque law {bare:.2f} µs", flush=True)
+        for kind in args.controllers:
+            row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay"), "bare_law_us": round(bare, 2)}
+            row["median_over_bare"] = round(row["p50_us"] / bare, 2)
+            print(json.dumps(row), flush=True)
+            if args.out:
+                with open(args.out, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
