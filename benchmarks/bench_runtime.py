@@ -97,8 +97,10 @@ class Replay:
 
 
 def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
-    """The states of ``ticks`` closed-loop ticks of ``loop``'s controller on ``plant`` (free running)."""
+    """The states of ``ticks`` closed-loop ticks of ``loop``'s controller on ``plant`` (free running, from the
+    controller's start: the replay then gives it the states of its own run)."""
     loop.io = SimulatedIO(plant, T, q0, qd0)
+    loop.reset()
     q, qd = np.zeros((ticks, loop.n)), np.zeros((ticks, loop.n))
     for k in range(ticks):
         q[k], qd[k] = loop.io.read()[1:]
@@ -123,7 +125,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
     loop.io = replayed(loop, plant, q0, qd0, ticks) if replay else SimulatedIO(plant, T, q0, qd0)
     loop.recorder.size = 0
     loop.warm_up(q0, qd0)
-    timings, memory, running = np.zeros((ticks, 2)), [], [True]
+    timings, memory, running = np.full((ticks, 2), 0.0), [], [True]  # committed: its pages are not the growth
 
     def sample() -> None:  # resident memory once a second, beside the loop (a few µs of the interpreter)
         while running[0]:
@@ -151,7 +153,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
             "rss_end_mb": round(memory[-1][1], 1), "rss_growth_after_settled_mb": round(max(settled) - settled[0], 2),
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
             "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
-            **({"redesigns": len(ctrl.designs) - 1, "waits": ctrl.waits} if hasattr(ctrl, "designs") else {})}
+            **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {})}
 
 
 def main() -> None:

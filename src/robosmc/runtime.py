@@ -383,9 +383,10 @@ class ControlLoop:
     def _record(self, t, stamp, q, qd, commanded, tau, flags) -> None:
         """The tick into the recorder and the counts; the clock moves on."""
         self.recorder.add(t, np.nan if stamp is None else float(stamp), q, qd, commanded, tau, flags)
-        for name, bit in FLAGS.items():
-            if flags & bit:
-                self.counts[name] += 1
+        if flags:
+            for name, bit in FLAGS.items():
+                if flags & bit:
+                    self.counts[name] += 1
         self._last_tau = tau
         self.k += 1
 
@@ -464,14 +465,15 @@ class ControlLoop:
                                                                     "certificate_restart"))
             layer_exit = s is not None and phi is not None and bool(
                 np.any(np.abs(s) > np.asarray(phi) * (1 + LAYER_TOLERANCE)))
-            why = _why_broken(flags, layer_exit, void is not None and bool(np.any(np.asarray(void) > 0)))
+            marked = void is not None and bool(np.any(np.asarray(void) > 0))
+            broken = bool(flags & _BREAKING) or layer_exit or marked
             was = self.certified
-            self.certified = self._certificate.step(bool(why), layer_exit, restart is not None and
+            self.certified = self._certificate.step(broken, layer_exit, restart is not None and
                                                     bool(np.any(np.asarray(restart) > 0)))
             if not self.certified:
                 flags |= FLAGS["uncertified"]
                 if was and found is None:  # a premise failed at run time: void from this tick, and why
-                    found = Violation(float(t), "certificate_void", reason=why)
+                    found = Violation(float(t), "certificate_void", reason=_why_broken(flags, layer_exit, marked))
             elif found is None and self.trajectory is not None:
                 e = q - self.trajectory.evaluate(t)[0]
                 if np.any(np.abs(e) > np.asarray(bound)):
@@ -614,10 +616,13 @@ class ControlLoop:
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
 
 
+#: the loop's flags that break a certificate (its premises that failed in the loop)
+_BREAKING = VOIDING | FLAGS["torque_clipped"] | FLAGS["rate_limited"]
+
+
 def _why_broken(flags: int, layer_exit: bool, marked: bool) -> str:
     """Which premise of the certificate failed at this tick ("" when none)."""
-    why = [name for name in FLAGS if flags & FLAGS[name] & (VOIDING | FLAGS["torque_clipped"] |
-                                                            FLAGS["rate_limited"])]
+    why = [name for name in FLAGS if flags & FLAGS[name] & _BREAKING]
     if layer_exit:
         why.append("layer exit (|s| > Φ measured)")
     if marked:

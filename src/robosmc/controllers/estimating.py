@@ -35,16 +35,19 @@ that precede the change are not used for it afterwards.
 
 from __future__ import annotations
 
-import numpy as np
-
+import os
+import shutil
+import tempfile
 from dataclasses import replace
 
+import numpy as np
+
 from ..errors import InvalidParameter, check_positive
-from ..estimation import SetMembershipEstimator
+from ..estimation import SetMembershipEstimator, shrunk_to
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
-from .suction import SuctionController, SuctionOptions
+from .suction import SuctionController, SuctionDesign, SuctionOptions
 
 
 class EstimatingSuction(TrackingController):
@@ -150,6 +153,8 @@ class EstimatingSuction(TrackingController):
             raise InvalidParameter(f"EstimatingSuction: {exc}") from exc
         # a refusal of the declaration surfaces here (a provisional design is tried, else it is raised)
         self._first, first_ok, self.first_refusal = self._design_for(uncertainty)
+        if redesign == "background":
+            self._background()  # the worker starts with the controller, never in a step
         self._first_guaranteed = first_ok
         self.torque_limits = self._first.torque_limits
         self.eta = self._first.eta  # every design's sliding margin η (rad/s²): the options fix it
@@ -163,8 +168,7 @@ class EstimatingSuction(TrackingController):
         self._segments: list[dict] = []  # the signals of the designs that were replaced
         self._s_forgotten = np.zeros(self.n)  # max |s_i| over the ticks forget() dropped
         self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
-        self._pending_design = None  # (future, uncertainty) of a background redesign not yet taken over
-        self.waits = 0  # background redesigns that had to be finished in the step (none is expected)
+        self._pending_design = None  # (future, uncertainty, box) of a background redesign not yet taken over
         self._foreign: set[int] = set()  # ticks whose command was not the torque written (interrupted)
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
@@ -230,10 +234,10 @@ class EstimatingSuction(TrackingController):
                 else:
                     self._guaranteed = self._guaranteed and not fallback
                 return
-            if self._pending_design is None:
-                unc, est = self.estimator.uncertainty_now(), self.estimator
-                job = self._background().submit(_design_job, unc, self.trajectory, self.options)
-                self._pending_design = (job, unc, (est.lower, est.upper))
+            if self._pending_design is None:  # only the box travels: the worker holds the rest from its start
+                est = self.estimator
+                job = self._background().submit(_design_job, est.lower, est.upper)
+                self._pending_design = (job, None, (est.lower, est.upper))
             return
         if fallback:
             new, guaranteed = self._design_for(self.uncertainty)[0], False
@@ -250,19 +254,24 @@ class EstimatingSuction(TrackingController):
             from concurrent.futures import ProcessPoolExecutor
 
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            self._worker = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method))
+            self._folder = tempfile.mkdtemp(prefix="robosmc-redesigns-")
+            self._worker = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context(method),
+                                               initializer=_worker_context,
+                                               initargs=(self.uncertainty, self.trajectory, self.options,
+                                                         self._folder))
+            self._worker.submit(_worker_ready).result()  # started now, not in the first step that needs it
         return self._worker
 
-    def _take_over(self, t: float, wait: bool = False) -> None:
-        """Switch to the background design once it is finished (``wait``: finish it now, counted in
-        :attr:`waits`)."""
-        future, unc, box = self._pending_design
-        if not (future.done() or wait):
-            return
+    def _take_over(self, t: float) -> None:
+        """Switch to the background design if it is finished (else nothing: the running design goes on)."""
+        future, _, box = self._pending_design
         if not future.done():
-            self.waits += 1
+            return
         self._pending_design = None
-        design, halvings = future.result()
+        path, halvings = future.result()
+        design = SuctionDesign.load(path)  # read here, in the step: never through the worker's pipe (below)
+        os.remove(path)
+        unc = shrunk_to(self.uncertainty, *box)  # the set the worker designed for (the same function of the box)
         used = unc if halvings == 0 else replace(unc, weights=unc.weights * 0.5 ** halvings)
         self._switch(SuctionController.from_options(used, self.trajectory, self.options, design=design),
                      halvings == 0, t, box)
@@ -272,6 +281,7 @@ class EstimatingSuction(TrackingController):
         if self._worker is not None:
             self._worker.shutdown(wait=False, cancel_futures=True)
             self._worker = None
+            shutil.rmtree(self._folder, ignore_errors=True)
 
     def _switch(self, new: SuctionController, guaranteed: bool, t: float, box=None) -> None:
         """``new`` takes over the running design's state (:meth:`SuctionController.continue_from`); ``box``: the
@@ -282,9 +292,7 @@ class EstimatingSuction(TrackingController):
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
             restart = np.maximum(1.5 * self._s_so_far(recorded), 1e-12)
-        if getattr(self, "_reserved", 0):
-            new.reserve(self._reserved)
-        new.continue_from(old, restart=restart)
+        new.continue_from(old, restart=restart, take_record=True)  # its record's room: nothing allocated now
         self._restart_from = self.tick if restart is not None else None
         self._segments.append(self._mark(recorded, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
@@ -423,7 +431,7 @@ class EstimatingSuction(TrackingController):
     def describe(self) -> dict:
         return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),
                 "shrink": self.shrink, "redesign_period": self.redesign_period, "events": list(self.events),
-                "redesign": self.redesign_mode, "waits": self.waits,
+                "redesign": self.redesign_mode,
                 "redesigns": len(self.designs) - 1, "first_refusal": self.first_refusal,
                 "contradicted_at": self.contradicted_at,
                 "designs": [{"t": t, "lower": lo.tolist(), "upper": hi.tolist(), "guaranteed": g}
@@ -450,8 +458,31 @@ def designed(unc: ModelUncertainty, trajectory: Trajectory, options: SuctionOpti
                               f"friction or disturbance bounds", term="provisional")
 
 
-def _design_job(unc: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions):
-    """A background redesign, in the worker: ``(SuctionDesign, halvings)`` (the tables travel, not the
-    controller, whose compiled state does not pickle)."""
-    ctrl, halvings, _ = designed(unc, trajectory, options)
-    return ctrl.design, halvings
+#: a background worker's own context (its process only: :func:`_worker_context` sets it when the worker starts)
+_WORKER: dict = {}
+
+
+def _worker_context(declared: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions,
+                    folder: str) -> None:
+    """The worker's start: what every design needs but the box (forked, nothing is pickled), and where its
+    designs go."""
+    _WORKER.update(declared=declared, trajectory=trajectory, options=options, folder=folder, count=0)
+
+
+def _worker_ready() -> bool:
+    """The worker's first job: it has started (and holds its context)."""
+    return bool(_WORKER)
+
+
+def _design_job(lower: np.ndarray, upper: np.ndarray):
+    """A background redesign, in the worker: ``(path, halvings)``, the path of the
+    :class:`~robosmc.controllers.suction.SuctionDesign` for the declaration shrunk to the box
+    (:func:`~robosmc.estimation.shrunk_to`). The tables (megabytes) go through a file, read in the step that
+    takes them over, not back through the pool's pipe, which a thread of the loop's process reads and
+    unpickles while the loop runs; the controller, whose compiled state does not pickle, does not travel."""
+    unc = shrunk_to(_WORKER["declared"], lower, upper)
+    ctrl, halvings, _ = designed(unc, _WORKER["trajectory"], _WORKER["options"])
+    _WORKER["count"] += 1
+    path = os.path.join(_WORKER["folder"], f"design-{os.getpid()}-{_WORKER['count']}.npz")
+    ctrl.design.save(path)
+    return path, halvings

@@ -86,6 +86,7 @@ exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass, fields, replace
 
@@ -850,7 +851,7 @@ class SuctionController(TrackingController):
         if bandwidth_rate is not None:
             running.lam_dot[:] = as_vector("bandwidth_rate", bandwidth_rate, self.n)
 
-    def continue_from(self, other: "SuctionController", *, restart=None) -> None:
+    def continue_from(self, other: "SuctionController", *, restart=None, take_record: bool = False) -> None:
         """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
 
         The tick, ``∫e``, λ and λ̇ (and their filters), Φ, the certificate
@@ -870,6 +871,9 @@ class SuctionController(TrackingController):
             rigorous when ``|s_i| <= restart_i`` held over the whole run so far
             (the filter's premise, :class:`~robosmc.design.BoundaryLayerBound`).
             For a switch from a design whose set did not contain the truth.
+        take_record : bool
+            Record into ``other``'s record's room (emptied; ``other`` gets a new one): no memory is allocated,
+            nor first touched, at the switch (a runtime loop's redesign). Read ``other.signals()`` before.
         """
         if not isinstance(other, SuctionController):
             raise InvalidParameter(f"other must be a SuctionController, got {type(other).__name__}")
@@ -889,6 +893,15 @@ class SuctionController(TrackingController):
             running.phi[:] = np.maximum(running.phi, restart)
             self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=self.n)
             self._layers.reset(running.phi, running.lam)
+        if take_record:
+            self._reserved = getattr(other, "_reserved", 0)
+            record, room = other.state.record, new_record(self.n, 1)
+            other._state = TICK.new(running=other.state.running, layers=other.state.layers, record=room,
+                                    design=other.state.design, declared=other.state.declared)
+            record.count = 0
+            self._state = TICK.new(running=running, layers=self._layers.state, record=record,
+                                   design=self._constants, declared=self._declared)
+            return
         self._bind(running)
 
     def held_command(self, tick: int) -> np.ndarray | None:
@@ -961,13 +974,20 @@ class SuctionController(TrackingController):
 
     def latest(self, name: str):
         """The last tick's ``name`` from the compiled record (its row's slice), else the base log's."""
+        columns = self._columns.get(name)
+        if columns is None:
+            return super().latest(name)
         record = self._state.record
-        start = 0
+        return record.rows[record.count - 1, columns] if record.count else None
+
+    @functools.cached_property
+    def _columns(self) -> dict[str, slice]:
+        """Each recorded signal's columns of a record row (what :meth:`latest` reads, at every tick of a loop)."""
+        out, start = {}, 0
         for signal, width in record_columns(self.n):
-            if signal == name:
-                return record.rows[record.count - 1, start:start + width] if record.count else None
+            out[signal] = slice(start, start + width)
             start += width
-        return super().latest(name)
+        return out
 
     def sliding_margins(self, true_model, t: float, q, qd, *, friction=None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the sliding condition (26) for a given true robot at one state.
