@@ -145,9 +145,9 @@ def main(seconds: float = 1.0) -> None:
         steps = np.zeros(ticks)
         with loop.realtime():  # no garbage collection inside a tick
             arrays[2].write([0.0, 0.0, 1.0])  # ready: the plant starts publishing
-            for k in range(ticks):
+            while loop.k < ticks:  # a tick caught up (behind) counts: the loop's clock is the plant's
                 loop.tick()
-                steps[k] = loop.step_seconds_last
+                steps[loop.k - 1] = loop.step_seconds_last
                 if arrays[2].buf[3] == 2.0:  # the plant has stopped: no state will come
                     break
         plant.join(timeout=10.0)
