@@ -145,11 +145,11 @@ def main(seconds: float = 1.0) -> None:
         steps = np.zeros(ticks)
         with loop.realtime():  # no garbage collection inside a tick
             arrays[2].write([0.0, 0.0, 1.0])  # ready: the plant starts publishing
-            while loop.k < ticks:  # a tick caught up (behind) counts: the loop's clock is the plant's
+            # every state the plant published is read (a late loop catches up: ticks it missed count, behind);
+            # were the plant to die, each read would time out as a dropped tick and the loop still ends
+            while loop.k < ticks:
                 loop.tick()
                 steps[loop.k - 1] = loop.step_seconds_last
-                if arrays[2].buf[3] == 2.0:  # the plant has stopped: no state will come
-                    break
         plant.join(timeout=10.0)
         plant_ticks, plant_misses, _ = arrays[2].read()
         late = arrays[3].read().astype(bool)  # by the plant's tick

@@ -62,7 +62,7 @@ def check_runtime_shared_memory(out):
     bound (the ticks the plant reports late are void; how many there are depends on the machine's scheduling, so
     it is printed, not asserted)."""
     plant, controller = numbers(line_with(out, "ticks: plant"))
-    assert plant == 1000 and 0.9 * plant <= controller <= plant  # a tick it missed it caught up (flagged behind)
+    assert plant == controller == 1000  # every plant tick is a loop tick: one it missed it caught up (behind)
     misses = numbers(line_with(out, "deadline misses"))[-1]
     behind = [int(x) for x in re.findall(r"behind (\d+)", line_with(out, "loop flags:"))]
     share, violations = numbers(line_with(out, "certificate (rad):"))[-2:]
