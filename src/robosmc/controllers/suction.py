@@ -764,8 +764,7 @@ class SuctionController(TrackingController):
     def _row(self, tick: int) -> int:
         """The table's row for ``tick`` (:func:`~robosmc.design.suction_core.table_row`; beyond a table that is
         not cyclic, ``tick`` itself: no row)."""
-        rows = self.table.ticks
-        return rows - self.cycle + (tick - rows + self.cycle) % self.cycle if self.cycle and tick >= rows else tick
+        return core.table_row(tick, self.table.ticks, self.cycle) if self.cycle else tick
 
     def desired_margins(self, tick: int, t: float):
         """``(G, β, c, ζ, β_min)`` at the desired state of ``tick`` (table or on line)."""

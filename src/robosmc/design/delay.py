@@ -311,10 +311,9 @@ class DelayAcceleration:
 
     def at(self, t: float) -> np.ndarray:
         """``δ̄`` of the tick at ``t`` (beyond a cyclic table, the row of the same phase in its last period)."""
-        k, rows = max(int(round(t / self.period)), 0), self.dbar.shape[0]
-        if k >= rows:
-            k = rows - self.cycle + (k - rows + self.cycle) % self.cycle if self.cycle else rows - 1
-        return self.dbar[k]
+        from .suction_core import table_row  # the compiled tick's own rule (one definition)
+
+        return self.dbar[table_row(max(int(round(t / self.period)), 0), self.dbar.shape[0], self.cycle)]
 
     def __call__(self, q, qd, t: float) -> np.ndarray:
         return self.at(t)
