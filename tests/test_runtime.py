@@ -4,6 +4,9 @@ lost."""
 
 from __future__ import annotations
 
+import gc
+import sys
+
 import numpy as np
 import pytest
 
@@ -249,15 +252,24 @@ def test_realtime_pacing_counts_deadline_misses_on_a_fake_clock():
         slept.append(dt)
         now[0] += dt
 
+    inside = []  # (collector on, switch interval) seen by each step
+
     class Tick(ComputedTorque):
         def _step(self, t, q, qd):
+            inside.append((gc.isenabled(), sys.getswitchinterval()))
             now[0] += 0.0015 if self.tick == 3 else 0.0002  # tick 3 takes 1.5 ms of a 1-ms period
             return super()._step(t, q, qd)
 
     loop = ControlLoop(Tick(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)))
+    before = (gc.isenabled(), sys.getswitchinterval())
     out = loop.run_realtime(6, clock=clock, sleep=sleep)
     # tick 3 starts on time at 3 ms and ends at 4.5 ms: 0.5 ms past its deadline
     assert out["ticks"] == 6 and out["deadline_misses"] == 1 and out["late_max"] == pytest.approx(0.0005)
+    # the collector off and a short switch interval in every step, both given back after
+    # (the interpreter keeps the interval in whole µs: 1e-4 reads back as 9.999...e-05)
+    assert [on for on, _ in inside] == [False] * 6 and ControlLoop.SWITCH_INTERVAL < before[1]
+    np.testing.assert_allclose([i for _, i in inside], ControlLoop.SWITCH_INTERVAL, rtol=1e-9)
+    assert (gc.isenabled(), sys.getswitchinterval()) == before
 
 
 def test_a_contradicted_declaration_calls_back_once():
@@ -421,9 +433,12 @@ def test_a_driver_that_calls_back_gets_the_loops_torques_through_callback_io():
 def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds(monkeypatch):
     """redesign="background" (issue 27, item 2): the shrunk sets' designs are made in a worker process while the
     running design goes on; in this process no table is ever built after the first design (its builder is made
-    to fail here), the worker's design for a set is the one this process would make (the same tables), the new
+    to fail here), and a finished design's controller is built in a thread beside the loop, never in a step's
+    thread; the worker's design for a set is the one this process would make (the same tables), the new
     design takes over at a later tick than it was asked for, and every certified tick holds on a plant inside
     the set, as with inline redesigns."""
+    import threading
+
     from robosmc.controllers import EstimatingSuction
     from robosmc.controllers.estimating import _design_job, designed
     from robosmc.controllers.suction import DesiredTable, SuctionDesign
@@ -437,25 +452,31 @@ def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds
     unc, est = ctrl.estimator.uncertainty_now(), ctrl.estimator
     try:
         path, halvings = ctrl._background().submit(_design_job, est.lower, est.upper).result()
-        design = SuctionDesign.load(path)
+        design = SuctionDesign.mapped(path)
         here, j, _ = designed(unc, MOTION, ctrl.options)  # this process's design for the same set
         assert halvings == j and np.array_equal(design.table.k_desired, here.table.k_desired)
-        asked = []
-        original = EstimatingSuction._redesign
+        asked, built_in = [], []
+        original, finished = EstimatingSuction._redesign, EstimatingSuction._finished
+
+        def built(self, *args):
+            built_in.append(threading.current_thread())
+            return finished(self, *args)
 
         def spy(self, t, fallback=False, reopened=False):
             asked.append(self.tick)
             return original(self, t, fallback, reopened)
 
         monkeypatch.setattr(EstimatingSuction, "_redesign", spy)
+        monkeypatch.setattr(EstimatingSuction, "_finished", built)
         monkeypatch.setattr(DesiredTable, "build", classmethod(lambda *a, **k: pytest.fail("designed in the step")))
         loop = ControlLoop(ctrl, io(Plant(TRUE)))
         loop.reset()
         for _ in range(600):
             loop.tick()
-            if ctrl._pending_design is not None:
-                ctrl._pending_design[0].result()  # (a test's pace: the worker may finish a few ticks later)
+            ctrl.wait_for_redesign()  # (a test's pace: the worker and the build may finish a few ticks later)
         taken = [round(t / 1e-3) for t, *_ in ctrl.designs[1:]]
+        assert built_in and threading.main_thread() not in built_in  # one build per design taken over
+        assert len(built_in) == len(taken)
         assert taken and all(k > a for k, a in zip(taken, asked))  # taken over after it was asked for
         m = metrics(loop.result())
         assert m.violations_while_valid == 0 and m.certified_share > 0.9
@@ -489,8 +510,7 @@ def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_an
     try:
         for _ in range(3000):
             loop.tick()
-            if ctrl._pending_design is not None:
-                ctrl._pending_design[0].result()
+            ctrl.wait_for_redesign()
     finally:
         ctrl.close()
     run = loop.result()

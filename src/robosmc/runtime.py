@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import gc
 import json
+import sys
 import time
 from contextlib import contextmanager
 from collections import deque
@@ -252,6 +253,9 @@ class ControlLoop:
     initial_torque : (n,) array or None
         What the loop writes while its first held torques are due (default zeros).
     """
+
+    #: the interpreter's switch interval inside :meth:`realtime` (s)
+    SWITCH_INTERVAL = 1e-4
 
     def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
                  budget: float | None = None, on_violation: Callable | None = None, capacity: int = 100_000,
@@ -560,14 +564,20 @@ class ControlLoop:
         """While open, the garbage collector is off and every object alive is frozen out of its reach
         (``gc.freeze``): a collection's pause (ms on a large heap) never lands in a tick. On exit it is put
         back and one collection runs, between ticks. What a tick leaves behind makes no reference cycles (it is
-        freed as it goes), so nothing accumulates while the collector is off."""
-        was = gc.isenabled()
+        freed as it goes), so nothing accumulates while the collector is off.
+
+        The interpreter's switch interval is 100 µs meanwhile (``sys.setswitchinterval``; 5 ms by default): a
+        thread of this process that runs beside the loop (an estimating controller builds a finished redesign in
+        one) gives the interpreter back to the loop's thread within 100 µs of its asking, not 5 ms."""
+        was, interval = gc.isenabled(), sys.getswitchinterval()
         gc.collect()
         gc.freeze()
         gc.disable()
+        sys.setswitchinterval(self.SWITCH_INTERVAL)
         try:
             yield self
         finally:
+            sys.setswitchinterval(interval)
             gc.unfreeze()
             if was:
                 gc.enable()

@@ -38,9 +38,11 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import threading
 from dataclasses import replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import InvalidParameter, check_positive
 from ..estimation import SetMembershipEstimator, shrunk_to
@@ -125,6 +127,7 @@ class EstimatingSuction(TrackingController):
             raise InvalidParameter(f"redesign must be 'inline' or 'background', got {redesign!r}")
         self.redesign_mode = redesign
         self._worker = None  # the background redesigns' process (made when first needed)
+        self._reserved = 0  # the record's room each design gets (reserve)
         self.shrink = float(shrink)
         self.redesign_period = check_positive("redesign_period", redesign_period)
         delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
@@ -152,10 +155,12 @@ class EstimatingSuction(TrackingController):
         except TypeError as exc:  # a keyword SuctionController does not take
             raise InvalidParameter(f"EstimatingSuction: {exc}") from exc
         # a refusal of the declaration surfaces here (a provisional design is tried, else it is raised)
-        self._first, first_ok, self.first_refusal = self._design_for(uncertainty)
+        self._first, halvings, self.first_refusal = designed(uncertainty, trajectory, self.options,
+                                                             self.PROVISIONAL_HALVINGS)
         if redesign == "background":
             self._background()  # the worker starts with the controller, never in a step
-        self._first_guaranteed = first_ok
+            self._rehearse(halvings)
+        self._first_guaranteed = halvings == 0
         self.torque_limits = self._first.torque_limits
         self.eta = self._first.eta  # every design's sliding margin η (rad/s²): the options fix it
         self._reset()
@@ -165,10 +170,11 @@ class EstimatingSuction(TrackingController):
         self._first.reset()
         self._inner = self._first
         self._half = np.ones(self.estimator.lower.size)  # the running design's half-widths (in x)
-        self._segments: list[dict] = []  # the signals of the designs that were replaced
-        self._s_forgotten = np.zeros(self.n)  # max |s_i| over the ticks forget() dropped
+        self._segments: list = []  # the designs replaced: (controller, guaranteed), or their signals (_read)
+        self._s_max = np.zeros(self.n)  # max |s_i| over the run so far (every tick's, forgotten ones too)
         self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
         self._pending_design = None  # (future, uncertainty, box) of a background redesign not yet taken over
+        self._building = None  # its controller being built beside the loop (_Build)
         self._foreign: set[int] = set()  # ticks whose command was not the torque written (interrupted)
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
@@ -181,11 +187,12 @@ class EstimatingSuction(TrackingController):
     #: a provisional design halves every half-width at most this many times
     PROVISIONAL_HALVINGS = 6
 
-    def _design_for(self, unc: ModelUncertainty) -> tuple[SuctionController, bool, str | None]:
-        """``(controller, guaranteed, refusal)``: the design for ``unc``, or a provisional one (module
-        docstring)."""
-        ctrl, halvings, refusal = designed(unc, self.trajectory, self.options, self.PROVISIONAL_HALVINGS)
-        return ctrl, halvings == 0, refusal
+    def _design_for(self, unc: ModelUncertainty) -> tuple[SuctionController, bool]:
+        """``(controller, guaranteed)``: the design for ``unc``, or a provisional one (module docstring)."""
+        ctrl, halvings, _ = designed(unc, self.trajectory, self.options, self.PROVISIONAL_HALVINGS)
+        if self._reserved:
+            ctrl.reserve(self._reserved)
+        return ctrl, halvings == 0
 
     @property
     def inner(self) -> SuctionController:
@@ -227,7 +234,7 @@ class EstimatingSuction(TrackingController):
         declared box's is the first design, which is at hand."""
         if self.redesign_mode == "background":
             if fallback or reopened:  # the declared set (a contradiction, or an event's reopened range)
-                self._pending_design = None  # what the worker designs for an older set no longer applies
+                self._pending_design = self._building = None  # a design for an older set no longer applies
                 whole = (-np.ones_like(self._half), np.ones_like(self._half))
                 if self._inner is not self._first:
                     self._switch(self._first, self._first_guaranteed and not fallback, t, whole)
@@ -242,7 +249,7 @@ class EstimatingSuction(TrackingController):
         if fallback:
             new, guaranteed = self._design_for(self.uncertainty)[0], False
         else:
-            new, guaranteed, _ = self._design_for(self.estimator.uncertainty_now())
+            new, guaranteed = self._design_for(self.estimator.uncertainty_now())
         self._switch(new, guaranteed, t)
 
     def _background(self):
@@ -263,18 +270,64 @@ class EstimatingSuction(TrackingController):
         return self._worker
 
     def _take_over(self, t: float) -> None:
-        """Switch to the background design if it is finished (else nothing: the running design goes on)."""
-        future, _, box = self._pending_design
-        if not future.done():
+        """Once the worker's design is finished, its controller is built beside the loop (:class:`_Build`, a
+        thread: reading the tables, the construction and its record's room, tens of ms); once built, it takes
+        over (else nothing: the running design goes on)."""
+        build = self._building
+        if build is None:
+            future, _, box = self._pending_design
+            if future.done():
+                self._building = _Build(self, *future.result(), box)
             return
-        self._pending_design = None
-        path, halvings = future.result()
-        design = SuctionDesign.load(path)  # read here, in the step: never through the worker's pipe (below)
-        os.remove(path)
-        unc = shrunk_to(self.uncertainty, *box)  # the set the worker designed for (the same function of the box)
+        built = build.result()
+        if built is None:
+            return
+        self._pending_design = self._building = None
+        self._switch(built, build.halvings == 0, t, build.box)
+
+    def wait_for_redesign(self) -> None:
+        """Until the background redesign asked for, if any, is designed by the worker, and its controller built if
+        a step has begun building it: called after every step, each design is taken over two steps after it was
+        asked for (the first begins the build, the second takes it over), as a batch run or a test wants; a
+        real-time loop never calls it."""
+        if self._pending_design is not None:
+            self._pending_design[0].result()
+        if self._building is not None:
+            self._building.wait()
+
+    def _finished(self, path: str, halvings: int, box) -> SuctionController:
+        """The controller of a worker's finished design (:func:`_design_job`): its tables read from ``path`` (in
+        this process: never through the worker's pipe), its set the declaration shrunk to ``box`` (the same
+        function of the box as in the worker), halved ``halvings`` times, its record's room reserved."""
+        design = SuctionDesign.mapped(path)
+        shutil.rmtree(path)
+        unc = shrunk_to(self.uncertainty, *box)
         used = unc if halvings == 0 else replace(unc, weights=unc.weights * 0.5 ** halvings)
-        self._switch(SuctionController.from_options(used, self.trajectory, self.options, design=design),
-                     halvings == 0, t, box)
+        ctrl = SuctionController.from_options(used, self.trajectory, self.options, design=design)
+        if self._reserved:
+            ctrl.reserve(self._reserved)
+        return ctrl
+
+    def _rehearse(self, halvings: int) -> None:
+        """The take-over's path run once at the start, on throwaway controllers of the first design (saved and
+        read back as a worker's would be): the compiled functions it calls first (field getters, the layers'
+        copy: about 20 loaded from Numba's cache, 0.2 s) are loaded now, never in the step that takes a design
+        over. Nothing of this controller's state is touched."""
+        box = (self.estimator.lower, self.estimator.upper)
+        path = os.path.join(self._folder, "rehearsal")
+
+        def built() -> SuctionController:
+            self._first.design.write(path)
+            return self._finished(path, halvings, box)
+
+        donor, spare = built(), built()
+        q, qd, _ = self.trajectory.evaluate(0.0)
+        donor.reserve(2)
+        spare.reserve(2)
+        donor.step(0.0, q, qd)
+        spare.continue_from(donor, restart=np.maximum(1.5 * np.abs(donor.latest("s")), 1e-12), keep_record=True)
+        spare.step(self.periods[0], q, qd)
+        spare.signals(), donor.signals(), spare.latest("s"), donor.held_command(0), spare.held_command(1)
 
     def close(self) -> None:
         """End the background worker (a background redesign asked for later starts a new one)."""
@@ -284,39 +337,40 @@ class EstimatingSuction(TrackingController):
             shutil.rmtree(self._folder, ignore_errors=True)
 
     def _switch(self, new: SuctionController, guaranteed: bool, t: float, box=None) -> None:
-        """``new`` takes over the running design's state (:meth:`SuctionController.continue_from`); ``box``: the
-        ``(lower, upper)`` it was designed for (default the estimate now)."""
+        """``new`` takes over the running design's state (:meth:`SuctionController.continue_from`), recording
+        into its own room; ``old`` keeps its rows, read only when the signals are (a segment). ``box``: the
+        ``(lower, upper)`` ``new`` was designed for (default the estimate now)."""
         lower, upper = box if box is not None else (self.estimator.lower, self.estimator.upper)
         old = self._inner
-        recorded = old.signals()  # the running design's rows, read once
+        # a design that runs again (the first) has its earlier rows read now, before its room is emptied
+        self._segments = [self._read(seg) if isinstance(seg, tuple) and seg[0] is new else seg
+                          for seg in self._segments]
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
-            restart = np.maximum(1.5 * self._s_so_far(recorded), 1e-12)
-        new.continue_from(old, restart=restart, take_record=True)  # its record's room: nothing allocated now
+            restart = np.maximum(1.5 * self._s_max, 1e-12)
+        new.continue_from(old, restart=restart, keep_record=True)
         self._restart_from = self.tick if restart is not None else None
-        self._segments.append(self._mark(recorded, self._guaranteed))
+        self._segments.append((old, self._guaranteed))
         self._inner, self._guaranteed = new, guaranteed
         self._half = 0.5 * (upper - lower)
         self._last_design = self.tick
         self.designs.append((t, lower, upper, guaranteed))
 
-    def _s_so_far(self, recorded: dict) -> np.ndarray:
-        """``max |s_i|`` over the whole run so far: the replaced designs, ``recorded`` (the running one's) and
-        the ticks :meth:`forget` dropped."""
-        past = [seg["s"] for seg in self._segments] + [recorded["s"]]
-        rows = [np.abs(p).max(axis=0) for p in past if p.shape[0]]
-        return np.max([self._s_forgotten, *rows], axis=0)
+    def _read(self, segment) -> dict:
+        """A replaced design's signals: a segment ``(controller, guaranteed)`` read (its rows are the
+        controller's until then), or the signals already read."""
+        return self._mark(segment[0].signals(), segment[1]) if isinstance(segment, tuple) else segment
 
     def reserve(self, ticks: int) -> None:
-        """Room for ``ticks`` ticks of signals in the running design and in every later one."""
+        """Room for ``ticks`` ticks of signals: its own, the running design's and every later one's."""
+        super().reserve(ticks)
         self._reserved = int(ticks)
         self._inner.reserve(ticks)
 
     def forget(self) -> None:
-        """Drop the recorded signals (this controller's and its designs'); the largest ``|s|`` among them is kept,
-        for a certificate restart's premise (:meth:`_redesign`); the restart itself is decided tick by tick
-        (:meth:`_restart_now`), so a drop loses none."""
-        self._s_forgotten = self._s_so_far(self._inner.signals())
+        """Drop the recorded signals (this controller's and its designs'). A certificate restart's premise, the
+        largest ``|s|`` so far, is kept tick by tick (:meth:`_advance_inner`), and the restart itself is decided
+        tick by tick (:meth:`_restart_now`), so a drop loses neither."""
         self._segments = []
         self._inner.forget()
         super().forget()
@@ -364,6 +418,7 @@ class EstimatingSuction(TrackingController):
         """The running design's tick, and this controller's own row of signals."""
         est = self.estimator
         tau = self._inner.advance(t, q, qd)
+        np.maximum(self._s_max, np.abs(self._inner.latest("s")), out=self._s_max)  # a restart's premise (_switch)
         self.log.record("certificate_restart", [float(self._restart_now())])
         self.log.record("estimate_lower", est._lo)  # record copies
         self.log.record("estimate_upper", est._hi)
@@ -401,7 +456,7 @@ class EstimatingSuction(TrackingController):
         ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there) and
         ``certificate_restart`` (1 where the first certified design after a provisional one begins a new
         certificate, :meth:`_restart_now`; :func:`~robosmc.simulation.certified.certified_ticks`)."""
-        parts = self._segments + [self._mark(self._inner.signals(), self._guaranteed)]
+        parts = [self._read(seg) for seg in self._segments] + [self._mark(self._inner.signals(), self._guaranteed)]
         keys = set(parts[0]).intersection(*parts[1:])
         out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
         return {**out, **super().signals()}
@@ -465,8 +520,13 @@ _WORKER: dict = {}
 def _worker_context(declared: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions,
                     folder: str) -> None:
     """The worker's start: what every design needs but the box (forked, nothing is pickled), and where its
-    designs go."""
-    _WORKER.update(declared=declared, trajectory=trajectory, options=options, folder=folder, count=0)
+    designs go. It yields the cores to the loop: one BLAS thread (OpenBLAS starts one per core: a third runnable
+    thread on a 2-core machine takes the loop's core for a scheduler slice, milliseconds) and the lowest
+    scheduling priority (``os.nice(19)`` where the system has it)."""
+    _WORKER.update(declared=declared, trajectory=trajectory, options=options, folder=folder, count=0,
+                   threads=threadpool_limits(limits=1, user_api="blas"))
+    if hasattr(os, "nice"):
+        os.nice(19)
 
 
 def _worker_ready() -> bool:
@@ -475,14 +535,48 @@ def _worker_ready() -> bool:
 
 
 def _design_job(lower: np.ndarray, upper: np.ndarray):
-    """A background redesign, in the worker: ``(path, halvings)``, the path of the
+    """A background redesign, in the worker: ``(path, halvings)``, the folder of the
     :class:`~robosmc.controllers.suction.SuctionDesign` for the declaration shrunk to the box
-    (:func:`~robosmc.estimation.shrunk_to`). The tables (megabytes) go through a file, read in the step that
-    takes them over, not back through the pool's pipe, which a thread of the loop's process reads and
-    unpickles while the loop runs; the controller, whose compiled state does not pickle, does not travel."""
+    (:func:`~robosmc.estimation.shrunk_to`; :meth:`~robosmc.controllers.suction.SuctionDesign.write`). The
+    tables (megabytes) go through files that the loop's process maps (:class:`_Build`), not back through the
+    pool's pipe, which a thread of the loop's process would read and unpickle while the loop runs; the
+    controller, whose compiled state does not pickle, does not travel."""
     unc = shrunk_to(_WORKER["declared"], lower, upper)
     ctrl, halvings, _ = designed(unc, _WORKER["trajectory"], _WORKER["options"])
     _WORKER["count"] += 1
-    path = os.path.join(_WORKER["folder"], f"design-{os.getpid()}-{_WORKER['count']}.npz")
-    ctrl.design.save(path)
+    path = os.path.join(_WORKER["folder"], f"design-{os.getpid()}-{_WORKER['count']}")
+    ctrl.design.write(path)
     return path, halvings
+
+
+class _Build:
+    """A finished background design's controller, built in a thread of this process beside the running loop
+    (:meth:`EstimatingSuction._finished`): the step only asks whether it is done. The thread holds the interpreter
+    between the loop's ticks and, inside one, for at most the interpreter's switch interval (the runtime loop's
+    ``realtime()`` sets it to 100 µs)."""
+
+    def __init__(self, owner: EstimatingSuction, path: str, halvings: int, box) -> None:
+        self.halvings, self.box = int(halvings), box
+        self._built: list = []
+        self._thread = threading.Thread(target=self._run, args=(owner, path), daemon=True,
+                                        name="robosmc-take-over")
+        self._thread.start()
+
+    def _run(self, owner: EstimatingSuction, path: str) -> None:
+        try:
+            self._built.append(owner._finished(path, self.halvings, self.box))
+        except BaseException as exc:  # raised in the step that asks (never lost in the thread)
+            self._built.append(exc)
+
+    def wait(self) -> None:
+        """Until the build has finished (a test's or a batch run's pace; a loop never waits)."""
+        self._thread.join()
+
+    def result(self) -> SuctionController | None:
+        """The built controller, ``None`` while it is being built; an error of the build is raised here."""
+        if not self._built:
+            return None
+        built = self._built[0]
+        if isinstance(built, BaseException):
+            raise built
+        return built

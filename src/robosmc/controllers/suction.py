@@ -87,8 +87,10 @@ exact filter of :class:`~robosmc.design.BoundaryLayerBound` while Φ moves).
 from __future__ import annotations
 
 import functools
+import json
 import warnings
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -215,6 +217,38 @@ class SuctionDesign:
             arrays = {_RENAMED.get(k, k): f[k] for k in f.files}
         rho, perron = float(arrays.pop("rho")), float(arrays.pop("perron_root_max"))
         return cls(DesiredTable(perron_root_max=perron, **arrays), rho)
+
+    def write(self, folder) -> None:
+        """Write into ``folder`` (made; it must not exist): one ``.npy`` file per table array and ``scalars.json``,
+        what :meth:`mapped` maps.
+
+        Parameters
+        ----------
+        folder : path
+        """
+        folder = Path(folder)
+        folder.mkdir()
+        for name, value in vars(self.table).items():
+            if isinstance(value, np.ndarray):
+                np.save(folder / f"{name}.npy", value)
+        (folder / "scalars.json").write_text(json.dumps({"rho": self.rho,
+                                                          "perron_root_max": self.table.perron_root_max}))
+
+    @classmethod
+    def mapped(cls, folder) -> "SuctionDesign":
+        """What :meth:`write` wrote, each array mapped from its file, copy-on-write: nothing is read until it is
+        used (a page at a time), nothing is copied now, and a write stays in this process. The files may be
+        removed once mapped (the mappings stay valid).
+
+        Parameters
+        ----------
+        folder : path
+        """
+        folder = Path(folder)
+        scalars = json.loads((folder / "scalars.json").read_text())
+        arrays = {f.stem: np.asarray(np.load(f, mmap_mode="c")) for f in sorted(folder.glob("*.npy"))}
+        table = DesiredTable(perron_root_max=float(scalars["perron_root_max"]), **arrays)
+        return cls(table, float(scalars["rho"]))
 
 
 #: a cyclic table is tabulated over this many periods at most, until its last period repeats the one before
@@ -641,6 +675,8 @@ class SuctionController(TrackingController):
         T = self.periods[0]
         self.delay_window = delay_window(T, self.sampling_delay)
         self.cycle = self._cycle() if self.options.cyclic else 0
+        if self.cycle:  # its first call (compiled, from Numba's cache: ms) now, not in the step past the table
+            core.table_row(0, 1, 1)
         if self.cycle:  # periods until the last repeats the one before (_settled); the table keeps all but it
             ticks = CYCLE_PERIODS[0] * self.cycle
         else:
@@ -715,8 +751,8 @@ class SuctionController(TrackingController):
                        else SimplifiedGains(self._unc_run, self.model))
         balance, surface, decoupling = self._balance, self._surface, self.decoupling
         self._constants = DESIGN.new(
-            tables=np.array([tb.q_d, tb.qd_d, tb.qdd_d, tb.k_desired, tb.G, tb.beta, tb.c, tb.zeta, tb.beta_min],
-                            dtype=float),  # (9, ticks, n): core.DESIRED_ROWS
+            tables=_stacked([tb.q_d, tb.qd_d, tb.qdd_d, tb.k_desired, tb.G, tb.beta, tb.c, tb.zeta,
+                             tb.beta_min]),  # (9, ticks, n): core.DESIRED_ROWS
             friction=friction, dbar=np.ascontiguousarray(tb.dbar), cycle=self.cycle,
             limits=np.zeros(0) if self.torque_limits is None else np.ascontiguousarray(self.torque_limits),
             mask=decoupling.mask, period=self.periods[0], rho=self.rho, eta=self.eta, scale=self.scaling == "auto",
@@ -808,12 +844,14 @@ class SuctionController(TrackingController):
                               offgrid=np.zeros((len(core.DESIRED_ROWS), 1, n)))
         self._bind(running)
 
-    def _bind(self, running) -> None:
-        """The tick's structure over ``running``, this controller's layers, a new record and the constants."""
-        reserved = getattr(self, "_reserved", 0)
-        record = new_record(self.n, max(self.table.ticks + 1, reserved))
-        if reserved:  # committed now: a first write to a fresh (huge) page inside a step costs milliseconds
-            record.rows.fill(0.0)
+    def _bind(self, running, record=None) -> None:
+        """The tick's structure over ``running``, this controller's layers, ``record`` (default a new one) and the
+        constants."""
+        if record is None:
+            reserved = getattr(self, "_reserved", 0)
+            record = new_record(self.n, max(self.table.ticks + 1, reserved))
+            if reserved:  # committed now: a first write to a fresh (huge) page inside a step costs milliseconds
+                _commit(record.rows)
         self._state = TICK.new(running=running, layers=self._layers.state, record=record, design=self._constants,
                                declared=self._declared)
 
@@ -850,7 +888,7 @@ class SuctionController(TrackingController):
         if bandwidth_rate is not None:
             running.lam_dot[:] = as_vector("bandwidth_rate", bandwidth_rate, self.n)
 
-    def continue_from(self, other: "SuctionController", *, restart=None, take_record: bool = False) -> None:
+    def continue_from(self, other: "SuctionController", *, restart=None, keep_record: bool = False) -> None:
         """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
 
         The tick, ``∫e``, λ and λ̇ (and their filters), Φ, the certificate
@@ -870,9 +908,10 @@ class SuctionController(TrackingController):
             rigorous when ``|s_i| <= restart_i`` held over the whole run so far
             (the filter's premise, :class:`~robosmc.design.BoundaryLayerBound`).
             For a switch from a design whose set did not contain the truth.
-        take_record : bool
-            Record into ``other``'s record's room (emptied; ``other`` gets a new one): no memory is allocated,
-            nor first touched, at the switch (a runtime loop's redesign). Read ``other.signals()`` before.
+        keep_record : bool
+            Record into this controller's own record's room, emptied (its rows dropped: read them before), not a
+            new one: no memory is allocated, nor first touched, at the switch when the room was reserved before
+            (:meth:`reserve`; a runtime loop's redesign). ``other`` keeps its record.
         """
         if not isinstance(other, SuctionController):
             raise InvalidParameter(f"other must be a SuctionController, got {type(other).__name__}")
@@ -892,16 +931,11 @@ class SuctionController(TrackingController):
             running.phi[:] = np.maximum(running.phi, restart)
             self._layers = BoundaryLayerBound(self.order, self.periods[0], channels=self.n)
             self._layers.reset(running.phi, running.lam)
-        if take_record:
-            self._reserved = getattr(other, "_reserved", 0)
-            record, room = other.state.record, new_record(self.n, 1)
-            other._state = TICK.new(running=other.state.running, layers=other.state.layers, record=room,
-                                    design=other.state.design, declared=other.state.declared)
+        record = None
+        if keep_record:
+            record = self._state.record
             record.count = 0
-            self._state = TICK.new(running=running, layers=self._layers.state, record=record,
-                                   design=self._constants, declared=self._declared)
-            return
-        self._bind(running)
+        self._bind(running, record)
 
     def held_command(self, tick: int) -> np.ndarray | None:
         """The command this controller gave at ``tick``, while it is in the ring of the last ``w + 1`` commands
@@ -958,11 +992,12 @@ class SuctionController(TrackingController):
 
     def reserve(self, ticks: int) -> None:
         """Room for ``ticks`` rows in the compiled record now (committed, kept across resets): it never doubles
-        inside a step while a runtime loop forgets it every ``ticks`` ticks."""
+        inside a step while a runtime loop forgets it every ``ticks`` ticks; the base log's room too."""
+        super().reserve(ticks)
         self._reserved = max(int(ticks), 1)
         record = self._state.record
         if record.rows.shape[0] < self._reserved:
-            rows = np.full((self._reserved, record.rows.shape[1]), 0.0)
+            rows = _commit(np.empty((self._reserved, record.rows.shape[1])))
             rows[:record.count] = record.rows[:record.count]
             record.rows = rows
 
@@ -1044,3 +1079,30 @@ class SuctionController(TrackingController):
             "torque_limits": None if self.torque_limits is None else self.torque_limits.tolist(),
             "uncertainty": self.uncertainty.describe(),
         }
+
+
+#: the bytes one copy or fill of :func:`_commit` and :func:`_stacked` handles at a time
+CHUNK_BYTES = 1 << 18
+
+
+def _stacked(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.array(arrays, dtype=float)`` for arrays of one shape, copied chunk by chunk (:func:`_commit`'s
+    reason: a thread that builds a controller beside a running loop holds the interpreter for tens of µs at a
+    time; the tables may be mapped from files, each page then read here)."""
+    out = np.empty((len(arrays), *np.shape(arrays[0])))
+    step = max(CHUNK_BYTES // max(out[0, :1].nbytes, 1), 1)
+    for i, a in enumerate(arrays):
+        for start in range(0, out.shape[1], step):
+            out[i, start:start + step] = a[start:start + step]
+    return out
+
+
+def _commit(rows: np.ndarray, chunk_bytes: int = CHUNK_BYTES) -> np.ndarray:
+    """``rows`` zeroed in place, chunk by chunk (256 KiB each): every page is mapped now, never at its first write
+    inside a step, and another thread of the process (a redesign built beside a running loop) holds the
+    interpreter for one chunk at a time (tens of µs), never for the whole room."""
+    flat = rows.reshape(-1)
+    step = max(chunk_bytes // flat.itemsize, 1)
+    for start in range(0, flat.size, step):
+        flat[start:start + step] = 0.0
+    return rows
