@@ -144,3 +144,49 @@ def test_computed_torque_compensates_the_file_friction_and_is_then_told_of_it():
     assert not {"viscous_friction", "coulomb_friction"} & {u.kind for u in undeclared(plant, with_f)}
     with pytest.raises(InvalidParameter, match="friction is for 6 joints, the model has 3"):
         ComputedTorque(load("lkc3"), lkc_trajectory(), bandwidth=20.0, period=1e-3, friction=fr)
+
+
+def test_the_signal_log_is_the_list_of_its_samples_across_growth_clears_and_reserves():
+    """SignalLog keeps one growing array per signal and clearing keeps the room: over random sequences of
+    records (through several doublings), clears and reserves, what it returns is exactly the samples recorded
+    since the last clear, stacked (a plain list of lists kept beside it, the reference), and its last sample is
+    the last one recorded; a sample of another shape is refused, naming the signal."""
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from robosmc.controllers.base import SignalLog
+
+    # mostly records (runs long enough to double the room several times: it starts at 16 rows), some clears
+    kinds = st.sampled_from(["record"] * 30 + ["clear", "reserve"])
+    ops = st.lists(st.tuples(kinds, st.sampled_from("ab"), st.floats(-1e6, 1e6), st.integers(1, 80)),
+                   min_size=100, max_size=300)
+
+    @given(ops)
+    def check(sequence):
+        log, reference = SignalLog(), {}
+        for kind, name, x, ticks in sequence:
+            if kind == "record":
+                value = [x, -x] if name == "a" else x  # "a" two columns, "b" a scalar
+                log.record(name, value)
+                reference.setdefault(name, []).append(value)
+            elif kind == "clear":
+                log.clear()
+                reference = {}
+            else:
+                log.reserve(ticks)
+            got = log.arrays()
+            assert sorted(got) == sorted(reference)
+            for name, samples in reference.items():
+                np.testing.assert_array_equal(got[name], np.array(samples, dtype=float))
+                np.testing.assert_array_equal(log.last(name), np.array(samples[-1], dtype=float))
+        for name in "ab":
+            assert (log.last(name) is None) == (name not in reference)
+
+    check()
+    log = SignalLog()
+    log.record("s", [1.0, 2.0])
+    with pytest.raises(InvalidParameter, match="signal 's'"):
+        log.record("s", [1.0, 2.0, 3.0])
+    returned = log.arrays()["s"]
+    returned[0, 0] = 9.0  # the arrays returned are copies: the log's own rows stay
+    assert log.arrays()["s"][0, 0] == 1.0

@@ -90,3 +90,42 @@ def test_joints_are_named_or_refused_and_the_period_must_be_whole_timesteps():
     m.opt.timestep = 3e-4
     with pytest.raises(InvalidParameter, match="whole number of MuJoCo timesteps"):
         run_mujoco(ControlLoop(suction(), MujocoIO(m, d)), 0.01)
+
+
+def test_the_viewer_is_synced_once_per_tick_after_the_steps_and_closing_it_stops_the_run(monkeypatch):
+    """The passive viewer's handle (MuJoCo's, replaced here by a recording one: this machine has no display):
+    launched on the user's model and data, synced after each tick's physics steps (it sees the state at the
+    tick's end), the run paced at wall clock by default with it, and the run ends when the user closes the
+    window (``is_running`` false), the handle closed either way."""
+    import time
+
+    import mujoco.viewer
+
+    m, d = users_model("mjINT_RK4")
+    seen = []
+
+    class Handle:
+        closed = False
+
+        def __init__(self, model, data):
+            assert model is m and data is d
+            self.synced = 0
+
+        def is_running(self):
+            return self.synced < 30  # the user closes the window after 30 frames
+
+        def sync(self):
+            self.synced += 1
+            seen.append(d.time)
+
+        def close(self):
+            Handle.closed = True
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", Handle)
+    slept = []
+    monkeypatch.setattr(time, "sleep", lambda s: slept.append(s))  # paced: it waits; not here
+    loop = ControlLoop(ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3), MujocoIO(m, d))
+    out = run_mujoco(loop, 1.0, viewer=True)
+    assert out["ticks"] == 30 and Handle.closed
+    np.testing.assert_allclose(seen, np.arange(1, 31) * 1e-3, rtol=0, atol=1e-12)  # each tick's end state
+    assert slept  # paced at wall clock by default with the viewer

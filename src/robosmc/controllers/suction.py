@@ -854,6 +854,8 @@ class SuctionController(TrackingController):
                 _commit(record.rows)
         self._state = TICK.new(running=running, layers=self._layers.state, record=record, design=self._constants,
                                declared=self._declared)
+        self._record = record  # the same structure as state.record, whose getter boxes a new view (8 µs a read)
+        self._latest = (-1, None)  # (tick, its row) that latest() read last
 
     def set_state(self, *, tick: int | None = None, integral_error=None, thickness=None,
                   bandwidth=None, bandwidth_rate=None) -> None:
@@ -933,7 +935,7 @@ class SuctionController(TrackingController):
             self._layers.reset(running.phi, running.lam)
         record = None
         if keep_record:
-            record = self._state.record
+            record = self._record
             record.count = 0
         self._bind(running, record)
 
@@ -979,7 +981,7 @@ class SuctionController(TrackingController):
     def signals(self) -> dict[str, np.ndarray]:
         """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and
         ``scaling_premise`` (1 where every other joint's ``|s_j| <= Φ_j/ρ``, Remark 2; all 1 when ρ = 1)."""
-        out = {**super().signals(), **record_signals(self._state.record, self.n)}
+        out = {**super().signals(), **record_signals(self._record, self.n)}
         if out["s"].shape[0]:
             s, phi = out["s"], out["Phi"]
             out["s_over_Phi"] = s / phi
@@ -995,24 +997,30 @@ class SuctionController(TrackingController):
         inside a step while a runtime loop forgets it every ``ticks`` ticks; the base log's room too."""
         super().reserve(ticks)
         self._reserved = max(int(ticks), 1)
-        record = self._state.record
+        record = self._record
         if record.rows.shape[0] < self._reserved:
             rows = _commit(np.empty((self._reserved, record.rows.shape[1])))
             rows[:record.count] = record.rows[:record.count]
             record.rows = rows
+            self._latest = (-1, None)
 
     def forget(self) -> None:
         """Drop the recorded rows (their room stays allocated: memory stays flat); the running state stays."""
         super().forget()
-        self._state.record.count = 0
+        self._record.count = 0
+        self._latest = (-1, None)
 
     def latest(self, name: str):
-        """The last tick's ``name`` from the compiled record (its row's slice), else the base log's."""
+        """The last tick's ``name`` from the compiled record (its row's slice), else the base log's. The row is
+        read once per tick (:func:`~robosmc.design.suction_core.last_row`): a live monitor's several reads of the
+        same tick cost one compiled call."""
         columns = self._columns.get(name)
         if columns is None:
             return super().latest(name)
-        record = self._state.record
-        return record.rows[record.count - 1, columns] if record.count else None
+        if self._latest[0] != self.tick:
+            self._latest = (self.tick, core.last_row(self._record))
+        row = self._latest[1]
+        return row[columns] if row.size else None
 
     @functools.cached_property
     def _columns(self) -> dict[str, slice]:

@@ -400,6 +400,16 @@ def next_row(record):
     return rows[k]
 
 
+@njit(cache=True)
+def last_row(record):
+    """The last row kept in ``record`` (a view), or an empty row when none is: one compiled call, where reading
+    the count and the rows from Python costs a field getter each."""
+    k = record.count
+    if k == 0:
+        return record.rows[0, :0]
+    return record.rows[k - 1]
+
+
 @njit(cache=True, inline="always")
 def record_tick(record, law, k_desired, s, phi, lam, bounds, change, void):
     """This tick's row of :data:`ROW_SIGNALS` into ``record``: the surface, Φ, the law's gains and margins, λ,
