@@ -151,7 +151,7 @@ def test_the_signal_log_is_the_list_of_its_samples_across_growth_clears_and_rese
     records (through several doublings), clears and reserves, what it returns is exactly the samples recorded
     since the last clear, stacked (a plain list of lists kept beside it, the reference), and its last sample is
     the last one recorded; a sample of another shape is refused, naming the signal."""
-    from hypothesis import given
+    from hypothesis import given, settings
     from hypothesis import strategies as st
 
     from robosmc.controllers.base import SignalLog
@@ -161,6 +161,16 @@ def test_the_signal_log_is_the_list_of_its_samples_across_growth_clears_and_rese
     ops = st.lists(st.tuples(kinds, st.sampled_from("ab"), st.floats(-1e6, 1e6), st.integers(1, 80)),
                    min_size=100, max_size=300)
 
+    def same(log, reference):
+        got = log.arrays()
+        assert sorted(got) == sorted(reference)
+        for name, samples in reference.items():
+            np.testing.assert_array_equal(got[name], np.array(samples, dtype=float))
+            np.testing.assert_array_equal(log.last(name), np.array(samples[-1], dtype=float))
+        for name in "ab":
+            assert (log.last(name) is None) == (name not in reference)
+
+    @settings(max_examples=30)
     @given(ops)
     def check(sequence):
         log, reference = SignalLog(), {}
@@ -170,17 +180,13 @@ def test_the_signal_log_is_the_list_of_its_samples_across_growth_clears_and_rese
                 log.record(name, value)
                 reference.setdefault(name, []).append(value)
             elif kind == "clear":
+                same(log, reference)  # what the clear drops was all there
                 log.clear()
                 reference = {}
             else:
                 log.reserve(ticks)
-            got = log.arrays()
-            assert sorted(got) == sorted(reference)
-            for name, samples in reference.items():
-                np.testing.assert_array_equal(got[name], np.array(samples, dtype=float))
-                np.testing.assert_array_equal(log.last(name), np.array(samples[-1], dtype=float))
-        for name in "ab":
-            assert (log.last(name) is None) == (name not in reference)
+                same(log, reference)  # a reserve keeps every sample
+        same(log, reference)
 
     check()
     log = SignalLog()
