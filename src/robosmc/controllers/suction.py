@@ -675,10 +675,9 @@ class SuctionController(TrackingController):
         T = self.periods[0]
         self.delay_window = delay_window(T, self.sampling_delay)
         self.cycle = self._cycle() if self.options.cyclic else 0
-        if self.cycle:  # its first call (compiled, from Numba's cache: ms) now, not in the step past the table
-            core.table_row(0, 1, 1)
         if self.cycle:  # periods until the last repeats the one before (_settled); the table keeps all but it
             ticks = CYCLE_PERIODS[0] * self.cycle
+            core.table_row(0, 1, 1)  # its first call (compiled, from Numba's cache: ms) now, not in a step
         else:
             span = check_positive("horizon", self.options.horizon if self.options.horizon is not None
                                   else self.trajectory.duration)
