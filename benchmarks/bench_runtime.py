@@ -145,6 +145,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
     settled = [mb for k, mb in memory if k >= min(2 * capacity, ticks // 2)] or [memory[-1][1]]
     step = timings[:, 0] * 1e6
     p = np.percentile(step, [50, 99, 99.9, 100])
+    built = [k for a, b in getattr(ctrl, "builds", []) for k in range(a, min(b + 1, ticks))]  # steps while built
     return {"arm": name, "n": model.n, "controller": kind, "ticks": ticks, "design_s": round(design_s, 2),
             "p50_us": round(p[0], 1), "p99_us": round(p[1], 1), "p999_us": round(p[2], 1), "max_us": round(p[3], 1),
             "tick_p999_us": round(float(np.percentile(timings[:, 1] * 1e6, 99.9)), 1),
@@ -153,7 +154,10 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
             "rss_end_mb": round(memory[-1][1], 1), "rss_growth_after_settled_mb": round(max(settled) - settled[0], 2),
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
             "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
-            **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {})}
+            **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {}),
+            **({"build_ticks": len(built), "build_step_p50_us": round(float(np.median(step[built])), 1),
+                "build_step_max_us": round(float(step[built].max()), 1),
+                "build_steps_over_900_us": int(np.sum(step[built] > 900))} if built else {})}
 
 
 def main() -> None:

@@ -455,11 +455,12 @@ def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds
         design = SuctionDesign.mapped(path)
         here, j, _ = designed(unc, MOTION, ctrl.options)  # this process's design for the same set
         assert halvings == j and np.array_equal(design.table.k_desired, here.table.k_desired)
-        asked, built_in = [], []
+        asked, built_in, hooks = [], [], []
         original, finished = EstimatingSuction._redesign, EstimatingSuction._finished
 
         def built(self, *args):
             built_in.append(threading.current_thread())
+            hooks.append(getattr(sys.getprofile(), "__self__", None))  # run through the loop's idle windows
             return finished(self, *args)
 
         def spy(self, t, fallback=False, reopened=False):
@@ -476,7 +477,8 @@ def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds
             ctrl.wait_for_redesign()  # (a test's pace: the worker and the build may finish a few ticks later)
         taken = [round(t / 1e-3) for t, *_ in ctrl.designs[1:]]
         assert built_in and threading.main_thread() not in built_in  # one build per design taken over
-        assert len(built_in) == len(taken)
+        assert len(built_in) == len(taken) and all(h is ctrl._windows for h in hooks)
+        assert [b for _, b in ctrl.builds] == taken and all(a < b for a, b in ctrl.builds)  # begun, then taken
         assert taken and all(k > a for k, a in zip(taken, asked))  # taken over after it was asked for
         m = metrics(loop.result())
         assert m.violations_while_valid == 0 and m.certified_share > 0.9
@@ -487,6 +489,94 @@ def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds
         assert all(b[0] > a[0] and b[3] == a[3] for a, b in zip(inline.designs[1:], ctrl.designs[1:]))
     finally:
         ctrl.close()
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def test_work_beside_the_loop_parks_inside_a_declared_window_and_only_there():
+    """IdleWindows on a fake clock: nothing declared, the work runs; inside ``[start, stop)`` it parks at its next
+    function call until the window moves; past ``stop`` (a loop that stopped ticking) it goes on by itself."""
+    import threading
+
+    from robosmc.controllers.idle import IdleWindows, checkpoint
+
+    clock = FakeClock()
+    windows = IdleWindows(clock)
+    done, go = [], threading.Event()
+
+    def work():
+        for i in range(3):
+            go.wait()  # a function call: the profile hook checks the window here
+            done.append(i)
+            checkpoint()
+        return "built"
+
+    go.set()
+    assert windows.run(work) == "built"  # nothing declared: it runs at once
+    assert done == [0, 1, 2] and windows.parked == 0
+    done.clear()
+    clock.now = 5.0
+    windows.declare(4.0, 6.0)  # the loop may step now: the work parks at its first call
+    out = []
+    worker = threading.Thread(target=lambda: out.append(windows.run(work)))
+    worker.start()
+    worker.join(0.3)
+    assert worker.is_alive() and done == [] and windows.parked >= 1
+    windows.declare(7.0, 9.0)  # the next window is later: the work runs now
+    worker.join(10.0)
+    assert not worker.is_alive() and out == ["built"] and done == [0, 1, 2]
+    done.clear()
+    clock.now = 8.0  # inside the window again
+    worker = threading.Thread(target=lambda: out.append(windows.run(work)))
+    worker.start()
+    worker.join(0.3)
+    assert worker.is_alive() and done == []
+    clock.now = 9.5  # the window's stop has passed without a new one: the work goes on by itself (the park's
+    worker.join(10.0)  # timed wait, stop - now = 1 s of this clock, ends and it looks again)
+    assert not worker.is_alive() and done == [0, 1, 2]
+
+
+def test_the_loop_declares_each_next_tick_to_the_controller_and_a_wrapped_one_gets_it_too():
+    """Step 7: after each tick ``idle(start, stop)``, ``start`` ``IDLE_MARGIN`` periods before the next tick is due
+    (``T`` after this one began), ``stop`` two periods after it; forwarded to an object with the contract."""
+    import time
+
+    class Plain:  # a user's object with the contract's members and an idle
+        n, periods, name = 3, (1e-3,), "plain"
+
+        def __init__(self):
+            self.windows = []
+
+        def reset(self):
+            pass
+
+        def step(self, t, q, qd):
+            return np.zeros(3)
+
+        def idle(self, start, stop):
+            self.windows.append((start, stop))
+
+    inner = Plain()
+    loop = ControlLoop(inner, io(Plant(TRUE)))
+    before = time.perf_counter()
+    loop.tick()
+    after = time.perf_counter()
+    (start, stop), = inner.windows
+    T, margin = 1e-3, ControlLoop.IDLE_MARGIN
+    assert before + (1 - margin) * T <= start <= after + (1 - margin) * T
+    assert stop - start == pytest.approx((2 + margin) * T, rel=0, abs=1e-9)  # (the clock's seconds: ~1e5 s,
+    # whose doubles differ by ~1e-11 s: a nanosecond is many of their steps)
+    loop.run_realtime(3, spin=1e-3)  # paced by the real clock: the window from the schedule itself
+    assert len(inner.windows) == 1 + 2 * 3 and all(b - a == pytest.approx((2 + margin) * T, rel=0, abs=1e-9)
+                                                   for a, b in inner.windows)
+    paced = [w[0] for w in inner.windows[2::2]]
+    assert np.allclose(np.diff(paced), T, rtol=0, atol=1e-9)  # from the schedule: exactly a period apart
 
 
 @pytest.mark.long  # 3 s of a 3-DOF run with its redesigns (about 8 s): make test-long

@@ -42,7 +42,12 @@
    ``folder`` each full buffer is written as a numbered NPZ chunk first, with
    the controller's signals over the same ticks, which it then forgets
    (``forget()``), so memory stays flat however long the loop runs and
-   nothing is lost (:func:`read_record` reads the run back).
+   nothing is lost (:func:`read_record` reads the run back);
+7. the controller is told when the loop may step again (``idle(start, stop)``,
+   the contract's optional member: from ``IDLE_MARGIN`` periods before the
+   next tick is due), so work it runs beside the loop in this process (the
+   estimating controller's build of a finished design) keeps out of the
+   loop's ticks (:mod:`robosmc.controllers.idle`).
 
 A controller that declares a delay (``sampling_delay``) gets exactly it: each
 torque waits in the loop for what the plant does not add itself (``io_delay``)
@@ -256,6 +261,10 @@ class ControlLoop:
 
     #: the interpreter's switch interval inside :meth:`realtime` (s)
     SWITCH_INTERVAL = 1e-4
+    #: work beside the loop parks this many periods before the next tick is due (step 7): the time it may still
+    #: hold the interpreter once it should park, until its next function call (the build of a design's
+    #: controller: up to about 0.4 ms measured here, docs/runtime.md)
+    IDLE_MARGIN = 0.25
 
     def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
                  budget: float | None = None, on_violation: Callable | None = None, capacity: int = 100_000,
@@ -325,6 +334,7 @@ class ControlLoop:
         """One tick (module docstring, steps 1-6); the torque written."""
         if self.stopped:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
+        began = time.perf_counter()
         if self.recorder.full():
             self.flush()
         stamp, q, qd, flags = self._measure()
@@ -361,7 +371,15 @@ class ControlLoop:
         commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
                                                                                                         np.nan)
         self._record(t, stamp, q, qd, commanded, tau, flags)
+        self._declare_idle(began + self.T)
         return tau
+
+    def _declare_idle(self, due: float) -> float | None:
+        """Step 7: the loop may step from ``IDLE_MARGIN`` periods before ``due`` (``time.perf_counter``), its next
+        tick's time, until two periods after it (a loop that stopped ticking holds nothing back for long).
+        Returns that start if the controller runs work beside the loop now, else ``None``."""
+        start = due - self.IDLE_MARGIN * self.T
+        return start if self.controller.idle(start, due + 2.0 * self.T) else None
 
     def _measure(self):
         """``(stamp, q, q̇, flags)``: the measurement, checked (step 2); on a fault, the last good one (zeros
@@ -613,6 +631,7 @@ class ControlLoop:
                 began = clock()
                 self.tick()
                 deadline = start + (k + 1) * self.T
+                beside = self._declare_idle(deadline) if clock is time.perf_counter else None  # (exact now)
                 now = clock()
                 if timings is not None:
                     timings[k] = self.step_seconds_last, now - began
@@ -621,6 +640,8 @@ class ControlLoop:
                     continue
                 if deadline - now > spin:
                     sleep(deadline - now - spin)
+                if beside is not None and beside > clock():  # the interpreter to the work beside the loop
+                    sleep(beside - clock())  # (step 7), up to its window: it parks there, the tick is on time
                 while clock() < deadline:
                     pass
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}

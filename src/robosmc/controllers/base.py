@@ -30,7 +30,12 @@ plant did not see the controller's own tick: ``"interval"`` before the step
 of ``tick`` when the interval ending there was not one period of its
 commands (a dropped, stale or late measurement), ``"torque"`` after it when
 the torque written was not its command (a fallback, a clip); a controller
-that learns from the plant (the estimating one) must not learn from those.
+that learns from the plant (the estimating one) must not learn from those;
+and ``idle(start, stop) -> bool``, which a runtime loop calls after each
+tick: from ``start`` to ``stop`` (``time.perf_counter`` seconds) the loop may
+step again, so work the controller does beside the loop in its process keeps
+out of that window (:mod:`robosmc.controllers.idle`); it returns whether such
+work is running.
 :class:`Controller`
 implements it for the built-ins and for a subclass; :func:`as_controller`
 runs any object that has the contract's members through the same path.
@@ -254,6 +259,17 @@ class Controller(ABC):
         kind : {"interval", "torque"}
         """
 
+    def idle(self, start: float, stop: float) -> bool:
+        """A runtime loop's word, after each tick, that from ``start`` to ``stop`` (``time.perf_counter``
+        seconds) it may step again (module docstring); returns whether work of this controller runs beside the
+        loop now (the loop then gives it the interpreter until ``start``). Default: nothing runs beside it.
+
+        Parameters
+        ----------
+        start, stop : float
+        """
+        return False
+
     def reserve(self, ticks: int) -> None:
         """Make room for ``ticks`` ticks of signals now, so recording never grows an array inside a step (a
         runtime loop that flushes every ``ticks`` ticks calls it); default: nothing to reserve.
@@ -341,6 +357,10 @@ class Scheduled(Controller):
         own = getattr(self.inner, "interrupted", None)
         if callable(own):
             own(tick, kind)
+
+    def idle(self, start: float, stop: float) -> bool:
+        own = getattr(self.inner, "idle", None)
+        return bool(own(start, stop)) if callable(own) else False
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

@@ -49,6 +49,7 @@ from ..estimation import SetMembershipEstimator, shrunk_to
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
+from .idle import IdleWindows
 from .suction import SuctionController, SuctionDesign, SuctionOptions
 
 
@@ -128,6 +129,7 @@ class EstimatingSuction(TrackingController):
         self.redesign_mode = redesign
         self._worker = None  # the background redesigns' process (made when first needed)
         self._reserved = 0  # the record's room each design gets (reserve)
+        self._windows = IdleWindows()  # when a runtime loop may step: a build beside it keeps out (idle)
         self.shrink = float(shrink)
         self.redesign_period = check_positive("redesign_period", redesign_period)
         delay = check_positive("sampling_delay", sampling_delay, allow_zero=True)
@@ -175,6 +177,8 @@ class EstimatingSuction(TrackingController):
         self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
         self._pending_design = None  # (future, uncertainty, box) of a background redesign not yet taken over
         self._building = None  # its controller being built beside the loop (_Build)
+        self.builds: list[tuple[int, int]] = []  # (tick a build began, tick its design took over), in order
+        self._windows.release()  # no loop's tick is due: nothing holds a build back
         self._foreign: set[int] = set()  # ticks whose command was not the torque written (interrupted)
         self._last_design = 0
         self._previous = None  # (q, q̇) of the last tick
@@ -198,6 +202,19 @@ class EstimatingSuction(TrackingController):
     def inner(self) -> SuctionController:
         """The suction controller running now (its design is the set known at its start)."""
         return self._inner
+
+    def idle(self, start: float, stop: float) -> bool:
+        """A runtime loop's next window (the contract's optional ``idle``): a design's controller built beside the
+        loop (:class:`_Build`) parks from ``start`` to ``stop``, so that it never keeps the loop's step waiting
+        for the interpreter (:mod:`~robosmc.controllers.idle`). Returns whether one is being built.
+
+        Parameters
+        ----------
+        start, stop : float
+            ``time.perf_counter`` seconds.
+        """
+        self._windows.declare(start, stop)
+        return self._building is not None
 
     def interrupted(self, tick: int, kind: str) -> None:
         """What a runtime loop tells it (the contract's optional ``interrupted``): ``"interval"``, called before
@@ -277,12 +294,14 @@ class EstimatingSuction(TrackingController):
         if build is None:
             future, _, box = self._pending_design
             if future.done():
-                self._building = _Build(self, *future.result(), box)
+                self._building = _Build(self, *future.result(), box, self._windows)
+                self._building.began = self.tick
             return
         built = build.result()
         if built is None:
             return
         self._pending_design = self._building = None
+        self.builds.append((build.began, self.tick))
         self._switch(built, build.halvings == 0, t, build.box)
 
     def wait_for_redesign(self) -> None:
@@ -293,6 +312,7 @@ class EstimatingSuction(TrackingController):
         if self._pending_design is not None:
             self._pending_design[0].result()
         if self._building is not None:
+            self._windows.release()  # the caller waits: the build need not keep out of a tick
             self._building.wait()
 
     def _finished(self, path: str, halvings: int, box) -> SuctionController:
@@ -522,11 +542,18 @@ def _worker_context(declared: ModelUncertainty, trajectory: Trajectory, options:
     """The worker's start: what every design needs but the box (forked, nothing is pickled), and where its
     designs go. It yields the cores to the loop: one BLAS thread (OpenBLAS starts one per core: a third runnable
     thread on a 2-core machine takes the loop's core for a scheduler slice, milliseconds) and the lowest
-    scheduling priority (``os.nice(19)`` where the system has it)."""
+    scheduling priority: ``SCHED_IDLE`` where the system has it (Linux: it runs only on a core nothing else
+    wants, and gives it up at once, so it never holds up the thread that builds its designs' controllers
+    while that thread holds the interpreter), else ``os.nice(19)``."""
     _WORKER.update(declared=declared, trajectory=trajectory, options=options, folder=folder, count=0,
                    threads=threadpool_limits(limits=1, user_api="blas"))
     if hasattr(os, "nice"):
         os.nice(19)
+    if hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:  # a system that refuses it: nice 19 stays
+            pass
 
 
 def _worker_ready() -> bool:
@@ -551,12 +578,14 @@ def _design_job(lower: np.ndarray, upper: np.ndarray):
 
 class _Build:
     """A finished background design's controller, built in a thread of this process beside the running loop
-    (:meth:`EstimatingSuction._finished`): the step only asks whether it is done. The thread holds the interpreter
-    between the loop's ticks and, inside one, for at most the interpreter's switch interval (the runtime loop's
-    ``realtime()`` sets it to 100 µs)."""
+    (:meth:`EstimatingSuction._finished`): the step only asks whether it is done. The thread runs in the windows
+    a runtime loop leaves idle and parks in the others (``windows``, :mod:`~robosmc.controllers.idle`): beside a
+    tick it would keep the loop's thread waiting for the interpreter for milliseconds."""
 
-    def __init__(self, owner: EstimatingSuction, path: str, halvings: int, box) -> None:
+    def __init__(self, owner: EstimatingSuction, path: str, halvings: int, box, windows: IdleWindows) -> None:
         self.halvings, self.box = int(halvings), box
+        self.began = -1  # the tick the build began (set by the step that began it)
+        self._windows = windows
         self._built: list = []
         self._thread = threading.Thread(target=self._run, args=(owner, path), daemon=True,
                                         name="robosmc-take-over")
@@ -564,7 +593,7 @@ class _Build:
 
     def _run(self, owner: EstimatingSuction, path: str) -> None:
         try:
-            self._built.append(owner._finished(path, self.halvings, self.box))
+            self._built.append(self._windows.run(owner._finished, path, self.halvings, self.box))
         except BaseException as exc:  # raised in the step that asks (never lost in the thread)
             self._built.append(exc)
 

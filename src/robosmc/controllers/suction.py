@@ -109,6 +109,7 @@ from ..models import file_torque_limits
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge, friction_torque
 from .base import TrackingController
+from .idle import checkpoint
 
 GAINS = ("exact", "simplified")
 SCALINGS = ("auto", "off")
@@ -1101,6 +1102,7 @@ def _stacked(arrays: list[np.ndarray]) -> np.ndarray:
     for i, a in enumerate(arrays):
         for start in range(0, out.shape[1], step):
             out[i, start:start + step] = a[start:start + step]
+            checkpoint()  # a build beside a loop may park here (robosmc.controllers.idle)
     return out
 
 
@@ -1112,4 +1114,5 @@ def _commit(rows: np.ndarray, chunk_bytes: int = CHUNK_BYTES) -> np.ndarray:
     step = max(chunk_bytes // flat.itemsize, 1)
     for start in range(0, flat.size, step):
         flat[start:start + step] = 0.0
+        checkpoint()
     return rows
