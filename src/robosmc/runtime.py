@@ -331,7 +331,7 @@ class ControlLoop:
 
     # ----- one tick ------------------------------------------------------------
     def tick(self) -> np.ndarray:
-        """One tick (module docstring, steps 1-6); the torque written."""
+        """One tick (module docstring, steps 1-7); the torque written."""
         if self.stopped:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
         began = time.perf_counter()
