@@ -579,6 +579,41 @@ def test_the_loop_declares_each_next_tick_to_the_controller_and_a_wrapped_one_ge
     assert np.allclose(np.diff(paced), T, rtol=0, atol=1e-9)  # from the schedule: exactly a period apart
 
 
+def test_paced_beside_work_the_loop_sleeps_up_to_the_window_and_never_a_negative_time(monkeypatch):
+    """While work runs beside the loop (``idle`` returns True), ``run_realtime`` sleeps up to the window's start,
+    read once: a clock that passes the start between two readings (here every reading moves it by 0-0.2 ms, at
+    random) never asks for a negative sleep."""
+    import time
+
+    class Busy:  # a controller with work beside the loop at every tick
+        n, periods, name = 3, (1e-3,), "busy"
+
+        def reset(self):
+            pass
+
+        def step(self, t, q, qd):
+            return np.zeros(3)
+
+        def idle(self, start, stop):
+            return True
+
+    now, slept, rng = [0.0], [], np.random.default_rng(3)
+
+    def clock():
+        now[0] += rng.uniform(0.0, 2e-4)
+        return now[0]
+
+    def sleep(s):
+        assert s >= 0.0
+        slept.append(s)
+        now[0] += s
+
+    monkeypatch.setattr(time, "perf_counter", clock)  # the loop's windows read the same clock as its pacing
+    loop = ControlLoop(Busy(), io(Plant(TRUE)))
+    out = loop.run_realtime(300, clock=clock, sleep=sleep, spin=1e-3)  # polled: only the work beside sleeps
+    assert out["ticks"] == 300 and slept  # it slept for the work beside it, never a negative time
+
+
 @pytest.mark.long  # 3 s of a 3-DOF run with its redesigns (about 8 s): make test-long
 def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_and_the_truth_stays_inside():
     """The estimating test's pick-up (0.1 kg at 1.5 s against 0-0.15 kg declared, friction, disturbance, a 1-ms

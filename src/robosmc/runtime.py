@@ -263,7 +263,7 @@ class ControlLoop:
     SWITCH_INTERVAL = 1e-4
     #: work beside the loop parks this many periods before the next tick is due (step 7): the time it may still
     #: hold the interpreter once it should park, until its next function call (the build of a design's
-    #: controller: up to about 0.4 ms measured here, docs/runtime.md)
+    #: controller, measured here: up to 0.4 ms between two calls, once 4 ms while opening a mapped file)
     IDLE_MARGIN = 0.25
 
     def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
@@ -640,8 +640,9 @@ class ControlLoop:
                     continue
                 if deadline - now > spin:
                     sleep(deadline - now - spin)
-                if beside is not None and beside > clock():  # the interpreter to the work beside the loop
-                    sleep(beside - clock())  # (step 7), up to its window: it parks there, the tick is on time
+                wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
+                if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
+                    sleep(wait)  # there, and the tick is on time
                 while clock() < deadline:
                     pass
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
