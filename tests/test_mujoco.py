@@ -66,7 +66,9 @@ def test_payload_added_through_mjspec_matches_the_perturbed_model():
     M = np.zeros((3, 3))
     mujoco.mj_fullM(mp.model, mp.data, M)
     loaded = Perturbation.uniform(3, payload=0.5).apply(arm)
-    np.testing.assert_allclose(M, loaded.mass_matrix(q), atol=1e-8)  # the payload body's 1e-9 inertia
+    # the payload is a point mass in both engines: rounding only (the 1e-9 kg·m² inertias MuJoCo's payload body
+    # had once were a difference of 1e-9 here, an undeclared torque on a light arm)
+    np.testing.assert_allclose(M, loaded.mass_matrix(q), rtol=0, atol=1e-12)
 
 
 def test_refusals(tmp_path):
@@ -211,7 +213,7 @@ def test_the_default_tip_is_the_last_moving_body_in_both_engines(tmp_path):
     mujoco.mj_forward(mp.model, mp.data)
     M = np.zeros((2, 2))
     mujoco.mj_fullM(mp.model, mp.data, M)
-    np.testing.assert_allclose(M, true.mass_matrix(q), atol=1e-8)  # MuJoCo's payload body has 1e-9 inertias
+    np.testing.assert_allclose(M, true.mass_matrix(q), rtol=0, atol=1e-12)  # a point mass in both: rounding
 
 
 def test_a_perturbation_needs_the_files_own_inertias(tmp_path):
@@ -252,3 +254,41 @@ def test_a_link_of_welded_bodies_refuses_a_centre_of_mass_factor_and_says_what_w
     assert abs(g1[5] - g0[5]) > 1e-3 * abs(g0[5])
     moved = Perturbation(ones, tuple(com), ones, ones).apply(arm)
     assert not np.allclose(moved.gravity(q), arm.gravity(q))
+
+
+ROD = """<robot name="rod">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="0.4"/>
+    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="2e-3" iyz="0" izz="2e-3"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0 0 -0.09"/><mass value="0.03"/>
+    <inertia ixx="1.2e-4" ixy="0" ixz="0" iyy="1.2e-4" iyz="0" izz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit effort="5" velocity="5" lower="-3" upper="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0"/><axis xyz="1 0 0"/>
+    <limit effort="5" velocity="5" lower="-3" upper="3"/></joint>
+</robot>
+"""
+
+
+def test_a_file_with_a_zero_principal_inertia_runs_in_mujoco_said_and_as_pinocchio_reads_it(tmp_path):
+    """finger_edu's lower link is a thin rod, ``izz = 0``: Pinocchio takes it and MuJoCo refuses it ("inertia must
+    have positive eigenvalues"). The plant raises that inertia to ``BOUND_INERTIA``, says so, and its dynamics
+    stay those of the file: the mass matrix equals Pinocchio's to 1e-11 (the bound is 1e-12 kg·m²), and the
+    payload (a point mass in both engines) too."""
+    from robosmc.models import from_urdf
+    from robosmc.simulation.mujoco_plant import BOUND_INERTIA
+
+    f = tmp_path / "rod.urdf"
+    f.write_text(ROD)
+    arm = from_urdf(f)
+    for payload in (0.0, 0.05):
+        mp = MujocoPlant(f, payload=payload)
+        assert mp.bounded_inertia == BOUND_INERTIA and mp.describe()["bounded_inertia"] == BOUND_INERTIA
+        q = np.array([0.4, -0.9])
+        mp.data.qpos[:] = q
+        mujoco.mj_forward(mp.model, mp.data)
+        M = np.zeros((2, 2))
+        mujoco.mj_fullM(mp.model, mp.data, M)
+        true = Perturbation.uniform(2, payload=payload).apply(arm) if payload else arm
+        np.testing.assert_allclose(M, true.mass_matrix(q), rtol=0, atol=1e-11)
+    assert MujocoPlant(path("lkc3")).bounded_inertia == 0.0  # a file MuJoCo takes as it is: nothing changed

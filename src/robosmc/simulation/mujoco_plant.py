@@ -16,8 +16,11 @@ What it does to the file, and why:
 - joint armature, damping and friction loss act as the file says;
 - the torque limits are the file's ``actuatorfrcrange`` or ``ctrlrange`` of
   the joint's motor, else none;
-- a payload is a body added at the tip through ``MjSpec``, and a
-  perturbation scales the file's bodies there too (before compiling);
+- a payload is a body added at the tip through ``MjSpec``, a point mass
+  (no inertia of its own), and a perturbation scales the file's bodies there
+  too (before compiling);
+- a principal inertia of 0 in the file, which MuJoCo refuses, is raised to
+  ``BOUND_INERTIA`` (1e-12 kg·m²) and said (``bounded_inertia``);
 
 Refused with a clear error: free joints and floating bases, tendons and
 equality constraints (the controller's Pinocchio model cannot represent
@@ -39,6 +42,9 @@ from .protocol import FINE, Integration, Stepper  # FINE: integration_error's re
 from .sensors import Actuators, Sensors, link_failure, link_state
 
 INTEGRATORS = {"RK4": "mjINT_RK4", "implicitfast": "mjINT_IMPLICITFAST", "Euler": "mjINT_EULER"}
+#: (kg·m²) the least principal inertia MuJoCo is given where a file has 0, which MuJoCo refuses (its compiler's
+#: boundinertia; the plant's ``bounded_inertia``): 1e-12 times a rad/s² is far below undeclared()'s floor
+BOUND_INERTIA = 1e-12
 
 
 def _mujoco():
@@ -135,6 +141,11 @@ class MujocoPlant:
         except Exception as exc:  # MuJoCo raises ValueError / RuntimeError with its own message
             raise ModelError(f"MuJoCo cannot read {str(self.path)!r}: {exc}") from exc
         self.dropped_meshes = _drop_missing_meshes(spec, self.path, mj)  # meshes do not enter the dynamics
+        # a principal inertia of 0 (a thin rod's about its axis: finger_edu's lower link), which Pinocchio takes
+        # and MuJoCo refuses: raised to BOUND_INERTIA and said (a torque of 1e-12 times the acceleration)
+        self.bounded_inertia = BOUND_INERTIA if _zero_principal_inertia(spec) else 0.0
+        if self.bounded_inertia:
+            spec.compiler.boundinertia = self.bounded_inertia
         if perturbation is not None:  # on the file's bodies, before the payload joins them
             _perturb(spec, perturbation)
         if payload:
@@ -145,8 +156,10 @@ class MujocoPlant:
                 raise InvalidParameter(f"tip_body {name!r} is neither a body nor a site of {self.path.name}")
             site_pos, site_rot = at if isinstance(at, tuple) else (at, np.eye(3))
             pos = site_pos + site_rot @ as_vector("payload_offset", payload_offset, 3)  # offset in the tip frame
+            # a point mass, as declared (ModelUncertainty's payload): a body without joints may have no inertia,
+            # and the 1e-9 kg·m² it had was a torque no declaration covers (3e-9 N·m on the ASR arm)
             body.add_body(name="robosmc_payload", pos=pos.tolist(), ipos=[0.0, 0.0, 0.0], mass=float(payload),
-                          inertia=[1e-9, 1e-9, 1e-9])
+                          inertia=[0.0, 0.0, 0.0])
         try:
             m = spec.compile()
         except Exception as exc:
@@ -209,7 +222,7 @@ class MujocoPlant:
                "armature": self.model.dof_armature.tolist(), "damping": self.model.dof_damping.tolist(),
                "timestep": float(self.model.opt.timestep), "payload": self.payload,
                "delay_samples": self.delay_samples, "torque_limits": self.actuators.describe()["torque_limits"],
-               "dropped_meshes": list(self.dropped_meshes)}
+               "dropped_meshes": list(self.dropped_meshes), "bounded_inertia": self.bounded_inertia}
         if self.sensors.noisy or self.sensors.quantised:
             out.update(self.sensors.describe())
         return out
@@ -318,6 +331,21 @@ class MujocoPlant:
             return np.concatenate([data.qpos, data.qvel])
 
         return advance
+
+
+def _zero_principal_inertia(spec) -> bool:
+    """Whether a body of the file states an inertia with a principal moment of 0 (or below): its
+    ``fullinertia`` ``(ixx, iyy, izz, ixy, ixz, iyz)`` where given, else its diagonal."""
+    for body in spec.bodies:
+        full = np.asarray(body.fullinertia, dtype=float)
+        if np.all(np.isfinite(full)):
+            xx, yy, zz, xy, xz, yz = full
+            moments = np.linalg.eigvalsh([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        else:
+            moments = np.asarray(body.inertia, dtype=float)
+        if body.explicitinertial and body.mass > 0 and moments.min() <= 0.0:
+            return True
+    return False
 
 
 def _drop_missing_meshes(spec, path: Path, mj) -> tuple[str, ...]:
