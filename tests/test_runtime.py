@@ -572,10 +572,10 @@ def test_the_loop_declares_each_next_tick_to_the_controller_and_a_wrapped_one_ge
     assert before + (1 - margin) * T <= start <= after + (1 - margin) * T
     assert stop - start == pytest.approx((2 + margin) * T, rel=0, abs=1e-9)  # (the clock's seconds: ~1e5 s,
     # whose doubles differ by ~1e-11 s: a nanosecond is many of their steps)
-    loop.run_realtime(3, spin=1e-3)  # paced by the real clock: the window from the schedule itself
-    assert len(inner.windows) == 1 + 2 * 3 and all(b - a == pytest.approx((2 + margin) * T, rel=0, abs=1e-9)
-                                                   for a, b in inner.windows)
-    paced = [w[0] for w in inner.windows[2::2]]
+    loop.run_realtime(3, spin=1e-3)  # paced by the real clock: the window from the schedule itself, once a tick
+    assert len(inner.windows) == 1 + 3 and all(b - a == pytest.approx((2 + margin) * T, rel=0, abs=1e-9)
+                                               for a, b in inner.windows)
+    paced = [w[0] for w in inner.windows[1:]]
     assert np.allclose(np.diff(paced), T, rtol=0, atol=1e-9)  # from the schedule: exactly a period apart
 
 

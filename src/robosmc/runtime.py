@@ -327,6 +327,8 @@ class ControlLoop:
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self.counts = {name: 0 for name in FLAGS}
         self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
+        self._due = None  # the next tick's time as run_realtime's schedule gives it (else T after this one began)
+        self.beside = None  # the last tick's step 7: where work beside the loop parks from, if any runs
         self._held = deque(self._initial.copy() for _ in range(self.hold_ticks))
 
     # ----- one tick ------------------------------------------------------------
@@ -371,13 +373,14 @@ class ControlLoop:
         commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
                                                                                                         np.nan)
         self._record(t, stamp, q, qd, commanded, tau, flags)
-        self._declare_idle(began + self.T)
+        self.beside = self._declare_idle(began + self.T if self._due is None else self._due)
         return tau
 
     def _declare_idle(self, due: float) -> float | None:
         """Step 7: the loop may step from ``IDLE_MARGIN`` periods before ``due`` (``time.perf_counter``), its next
         tick's time, until two periods after it (a loop that stopped ticking holds nothing back for long).
-        Returns that start if the controller runs work beside the loop now, else ``None``."""
+        Returns that start if the controller runs work beside the loop now, else ``None`` (kept as ``beside``).
+        :meth:`run_realtime` sets ``_due`` to its schedule's deadline, so a paced tick declares once, exactly."""
         start = due - self.IDLE_MARGIN * self.T
         return start if self.controller.idle(start, due + 2.0 * self.T) else None
 
@@ -629,9 +632,13 @@ class ControlLoop:
                 if self.stopped:
                     break
                 began = clock()
-                self.tick()
                 deadline = start + (k + 1) * self.T
-                beside = self._declare_idle(deadline) if clock is time.perf_counter else None  # (exact now)
+                self._due = deadline if clock is time.perf_counter else None  # step 7 from the schedule (exact)
+                try:
+                    self.tick()
+                finally:
+                    self._due = None
+                beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
                     timings[k] = self.step_seconds_last, now - began

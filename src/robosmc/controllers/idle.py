@@ -39,13 +39,15 @@ class IdleWindows:
         self._clock = clock
         self._start = self._stop = math.inf  # nothing declared: the work may always run
         self._event = threading.Event()
+        self._waiting = False  # work is parked: a new window must wake it (else declare sets nothing)
         self.parked = 0  # how many times the work parked (what a test and the benchmark read)
 
     def declare(self, start: float, stop: float) -> None:
         """From ``start`` to ``stop`` (the clock's seconds) the loop may need the interpreter: work beside it
         parks there. A later call replaces the window (and wakes parked work)."""
         self._start, self._stop = float(start), float(stop)
-        self._event.set()
+        if self._waiting:  # read after the window is written; the parked side clears before it reads the window
+            self._event.set()
 
     def release(self) -> None:
         """No window: the work runs at once (a caller waiting for it, the loop stopped)."""
@@ -69,12 +71,16 @@ class IdleWindows:
 
     def _park(self) -> None:
         self.parked += 1
-        while True:
-            self._event.clear()
-            now = self._clock()
-            if not self._start <= now < self._stop:
-                return
-            self._event.wait(self._stop - now)
+        self._waiting = True
+        try:
+            while True:
+                self._event.clear()
+                now = self._clock()
+                if not self._start <= now < self._stop:
+                    return
+                self._event.wait(self._stop - now)
+        finally:
+            self._waiting = False
 
 
 def checkpoint() -> None:
