@@ -86,7 +86,8 @@ def test_remark1_refusal_with_scaling_off():
     unc = ModelUncertainty.links(load("puma560_dd"), 0.5, payload=2.0)
     traj = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
     r = largest_certifiable(unc, traj, period=0.01, scaling="off")
-    assert r.term == "remark1"
+    assert r.term == "remark1" and "enable scaling='auto'" in r.message
+    assert refusal_of(unc, traj, period=0.01, scaling="auto") is None  # its advice, followed: designed
     assert refusal_of(unc.scaled(r.largest_scale), traj, period=0.01, scaling="off") is None
     assert refusal_of(unc.scaled(1.05 * r.largest_scale), traj, period=0.01, scaling="off") is not None
 

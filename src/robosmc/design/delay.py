@@ -183,11 +183,13 @@ def passing_scale(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, r
 
 
 def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
-                  scale: float | None = None) -> UncertaintyTooLarge | None:
+                  scale: float | None = None, bounded: float | None = None) -> UncertaintyTooLarge | None:
     """The refusal when some tick's :func:`loop_gain` reaches 1 (with the λ that passes), else ``None``.
 
     ``scale``: :func:`passing_scale`, the factor on λ that passes (checked); ``None``: ``0.8 / loop_gain``,
-    exact only without a compensated friction (the loop gain is then linear in λ).
+    exact only without a compensated friction (the loop gain is then linear in λ). ``bounded``: where no λ
+    passes with the friction compensated (``scale`` 0), the factor that passes with it bounded instead
+    (:func:`passing_scale` without the friction's part: ``S``, ``G`` and ρ do not depend on the friction).
     """
     if radius.max() < 1.0:
         return None
@@ -196,14 +198,20 @@ def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
     head = (f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
             f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
             f"{radius[k]:.3g} >= 1 at tick {k}; ")
-    if c <= 0.0:
+    if c <= 0.0:  # (a shorter period need not help: the Coulomb part's smoothing v_s is chosen in proportion to
+        # theta, NominalFriction.for_sampling, so that part keeps its loop gain; measured on lkc3, tests/test_delay)
+        then = (" removes that part" if bounded is None or bounded <= 0.0 else
+                f", lambda = {round_down(lam * bounded)} rad/s or lower passes (checked: loop gain <= "
+                f"{ADVISED_LOOP_GAIN:g})")
         return UncertaintyTooLarge(
-            head + "no lambda passes (the compensated friction's change over theta alone has loop gain >= 1): a "
-            "shorter period or delay, or the friction bounded instead of compensated (uncertainty.file_friction "
-            "= false with its viscous and coulomb bounds), would pass", term="delay")
+            head + "no lambda passes with the friction compensated (its change over theta alone has loop gain >= 1, "
+            "and a shorter period does not lower its Coulomb part, whose smoothing grows with theta); with the "
+            "friction bounded instead of compensated (uncertainty.file_friction = false, viscous and coulomb the "
+            f"file's times 1 + friction_margin){then}", term="delay")
     return UncertaintyTooLarge(
         head + f"lambda = {round_down(lam * c)} rad/s or lower passes (checked: loop gain <= "
-        f"{ADVISED_LOOP_GAIN:g}), as would a shorter delay or a smaller declaration", term="delay")
+        f"{ADVISED_LOOP_GAIN:g})", term="delay")  # (a shorter delay or a smaller declaration lowers the loop
+    # gain too, but need not enough: with a compensated friction, or λ itself too high, it can stay above 1)
 
 
 def round_down(x, digits: int = 4) -> list[float]:
@@ -224,7 +232,9 @@ def delay_check(S: np.ndarray, G: np.ndarray, lam: np.ndarray, theta: float, rho
     B = delay_matrix(G, lam, theta, friction) if B is None else B
     if loop_gain_below(S, B, rho):
         return None
-    return delay_refusal(loop_gain(S, B, rho), lam, theta, passing_scale(S, G, lam, theta, rho, friction))
+    scale = passing_scale(S, G, lam, theta, rho, friction)
+    bounded = passing_scale(S, G, lam, theta, rho) if scale <= 0.0 and friction is not None else None
+    return delay_refusal(loop_gain(S, B, rho), lam, theta, scale, bounded)
 
 
 def feedforward_change(tau_d: np.ndarray, inverse: np.ndarray, window: int) -> np.ndarray:
