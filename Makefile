@@ -45,6 +45,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_precision_search.py
 	$(PY) benchmarks/bench_certifiable_level.py
 	$(PY) benchmarks/bench_identification.py
+	$(PY) benchmarks/slack_of_bounds.py
 
 # on demand: 10,000 mutated scenario and sweep files through the command line (docs/robustness.md), and every
 # line of the README's command-line block run whole
