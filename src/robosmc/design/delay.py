@@ -198,16 +198,16 @@ def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
     head = (f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
             f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
             f"{radius[k]:.3g} >= 1 at tick {k}; ")
-    if c <= 0.0:  # (a shorter period need not help: the Coulomb part's smoothing v_s is chosen in proportion to
-        # theta, NominalFriction.for_sampling, so that part keeps its loop gain; measured on lkc3, tests/test_delay)
+    if c <= 0.0:  # (a shorter period need not help: the Coulomb part's smoothing v_s is chosen in proportion
+        # to theta, NominalFriction.for_sampling, so that part keeps its loop gain; measured: tests/test_delay)
         then = (" removes that part" if bounded is None or bounded <= 0.0 else
                 f", lambda = {round_down(lam * bounded)} rad/s or lower passes (checked: loop gain <= "
                 f"{ADVISED_LOOP_GAIN:g})")
         return UncertaintyTooLarge(
-            head + "no lambda passes with the friction compensated (its change over theta alone has loop gain >= 1, "
-            "and a shorter period does not lower its Coulomb part, whose smoothing grows with theta); with the "
-            "friction bounded instead of compensated (uncertainty.file_friction = false, viscous and coulomb the "
-            f"file's times 1 + friction_margin){then}", term="delay")
+            head + "no lambda passes with the friction compensated (its change over theta alone has loop gain "
+            ">= 1, and a shorter period does not lower its Coulomb part, whose smoothing grows with theta); with "
+            "the friction bounded instead of compensated (uncertainty.file_friction = false, viscous and coulomb "
+            f"the file's times 1 + friction_margin){then}", term="delay")
     return UncertaintyTooLarge(
         head + f"lambda = {round_down(lam * c)} rad/s or lower passes (checked: loop gain <= "
         f"{ADVISED_LOOP_GAIN:g})", term="delay")  # (a shorter delay or a smaller declaration lowers the loop
