@@ -110,7 +110,8 @@ def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
     return Replay(q, qd)
 
 
-def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  # noqa: C901 - one measured run
+def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: float | None = None,  # noqa: C901
+        preempt: bool = False) -> dict:  # one measured run; budget, preempt: the loop's watchdog
     model, unc, motion = arm(name)
     # the estimating controller learns from the states with its own torques: it needs the plant itself
     replay = replay and kind != "estimating"
@@ -120,7 +121,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
     q0, qd0, _ = motion.evaluate(0.0)
     plant = Plant.from_file(unc.sample(np.random.default_rng(0)))  # the file's friction: inside the declared set
     capacity = 10_000  # ticks in memory: the ring is full (and the controller forgets) every 10 s
-    loop = ControlLoop(ctrl, SimulatedIO(plant, T, q0, qd0), capacity=capacity)
+    loop = ControlLoop(ctrl, SimulatedIO(plant, T, q0, qd0), capacity=capacity, budget=budget, preempt=preempt)
     loop.run(200)  # the plant's and the loop's first calls, then the run from its start
     loop.io = replayed(loop, plant, q0, qd0, ticks) if replay else SimulatedIO(plant, T, q0, qd0)
     loop.recorder.size = 0
@@ -139,6 +140,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
     finally:
         running[0] = False
         sampler.join()
+        loop.close()
         if hasattr(ctrl, "close"):
             ctrl.close()
     misses, late = out["deadline_misses"], out["late_max"]
@@ -154,6 +156,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool) -> dict:  #
             "rss_end_mb": round(memory[-1][1], 1), "rss_growth_after_settled_mb": round(max(settled) - settled[0], 2),
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
             "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
+            "budget_us": None if budget is None else round(budget * 1e6, 1), "preempt": preempt,
             **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {}),
             **({"build_ticks": len(built), "build_step_p50_us": round(float(np.median(step[built])), 1),
                 "build_step_max_us": round(float(step[built].max()), 1),
@@ -171,6 +174,9 @@ def main() -> None:
     ap.add_argument("--plant", choices=("replay", "simulated"), default="replay",
                     help="replay: the states of a closed-loop run, read back (the loop's thread runs the loop "
                          "alone); simulated: SimulatedIO integrating in the loop's thread")
+    ap.add_argument("--budget", type=float, default=None, help="the watchdog's budget per step (s)")
+    ap.add_argument("--preempt", action="store_true", help="the watchdog writes the fallback at the budget, while "
+                    "a late step still runs (needs --budget)")
     args = ap.parse_args()
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}, {args.ticks} ticks per run, spin {args.spin * 1e6:.0f} µs", flush=True)
@@ -179,7 +185,8 @@ def main() -> None:
         bare = bare_law_us(model, Quintic(tuple([0.1] * model.n), tuple([0.5] * model.n), 1.0), 3)
         print(f"{name}: bare computed-torque law {bare:.2f} µs", flush=True)
         for kind in args.controllers:
-            row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay"), "bare_law_us": round(bare, 2)}
+            row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay", args.budget, args.preempt),
+                   "bare_law_us": round(bare, 2)}
             row["median_over_bare"] = round(row["p50_us"] / bare, 2)
             print(json.dumps(row), flush=True)
             if args.out:

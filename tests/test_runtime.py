@@ -112,6 +112,89 @@ def test_the_watchdog_replaces_a_late_step_and_the_limits_clip():
     assert np.all(np.abs(np.diff(rec["tau"], axis=0)) <= 2000.0 * 1e-3 + 1e-12)
 
 
+class Stalling(ComputedTorque):
+    """Computed torque whose step at tick 20 takes 50 ms: waiting (the interpreter given up) or spinning in
+    Python (kept, but handed over at each switch interval); it notes when that step returned."""
+
+    def __init__(self, *a, spin=False, **kw):
+        super().__init__(*a, **kw)
+        self.spin, self.returned = spin, None
+
+    def _step(self, t, q, qd):
+        import time
+
+        if self.tick == 20:
+            end = time.perf_counter() + 0.05
+            if self.spin:
+                while time.perf_counter() < end:
+                    pass
+            else:
+                time.sleep(0.05)
+            out = super()._step(t, q, qd)
+            self.returned = time.perf_counter()
+            return out
+        return super()._step(t, q, qd)
+
+
+class Timed:
+    """A plant I/O that notes when each torque was written."""
+
+    def __init__(self, inner, fail_at=None):
+        self.inner, self.writes, self.fail_at = inner, [], fail_at
+
+    def read(self):
+        return self.inner.read()
+
+    def write(self, tau):
+        import time
+
+        if self.fail_at is not None and len(self.writes) == self.fail_at:
+            raise OSError("the driver refused the write")
+        self.writes.append((time.perf_counter(), np.array(tau)))
+        self.inner.write(tau)
+
+
+@pytest.mark.parametrize("spin", [False, True])
+def test_a_preempting_watchdog_writes_the_fallback_while_the_late_step_still_runs(spin):
+    """``preempt=True``: at the budget (2 ms) after tick 20's step began, the watchdog's thread writes the
+    fallback (zero, clipped) while that 50-ms step still runs, a sleeping one or one spinning in Python (inside
+    ``realtime()``, whose 100-µs switch interval hands the interpreter over); the late command is never written
+    (one write per tick), the tick is flagged and counted, and the loop runs on. Without ``preempt`` the
+    fallback is written only after the step returned (what it did before)."""
+    def run(preempt):
+        ctrl = Stalling(ARM, MOTION, bandwidth=20.0, period=1e-3, spin=spin)
+        plant = Timed(io(Plant(TRUE)))
+        loop = ControlLoop(ctrl, plant, budget=0.002, fallback="zero", preempt=preempt,
+                           limits=SafetyLimits(torque=50.0))
+        with loop.realtime():
+            assert loop.run(40) == 40
+        loop.close()
+        return loop, ctrl, plant
+
+    loop, ctrl, plant = run(True)
+    assert len(plant.writes) == 40  # one torque per tick: the late command is not written after the fallback
+    when, tau = plant.writes[20]
+    assert when < ctrl.returned and np.all(tau == 0.0)  # written while the step still ran
+    rec = loop.recorder.arrays()
+    assert rec["flags"][20] & FLAGS["watchdog"] and rec["flags"][20] & FLAGS["fallback"]
+    assert np.all(rec["tau"][20] == 0.0) and np.all(np.isfinite(rec["tau_controller"][20]))  # its command: kept
+    tripped = rec["flags"] & FLAGS["watchdog"] > 0  # tick 20, and any other step over 2 ms on a busy machine
+    assert loop.counts["watchdog"] == int(tripped.sum()) and np.all(rec["tau"][tripped] == 0.0)
+    loop, ctrl, plant = run(False)
+    assert len(plant.writes) == 40 and plant.writes[20][0] > ctrl.returned  # after the step: late
+
+
+def test_preempt_needs_a_budget_and_an_error_in_the_watchdogs_write_reaches_the_loop():
+    with pytest.raises(InvalidParameter, match="preempt.*budget"):
+        ControlLoop(ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3), io(Plant(TRUE)), preempt=True)
+    plant = Timed(io(Plant(TRUE)), fail_at=20)  # the driver fails at the watchdog's write
+    loop = ControlLoop(Stalling(ARM, MOTION, bandwidth=20.0, period=1e-3), plant, budget=0.002, preempt=True)
+    loop.run(20)
+    with pytest.raises(OSError, match="refused the write"):
+        loop.tick()
+    loop.close()
+
+
 class Overconfident(ComputedTorque):
     """Computed torque that claims a 20-µrad certificate at every tick and never voids it: a wrong claim the live
     monitor must catch as it happens."""

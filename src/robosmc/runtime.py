@@ -17,7 +17,8 @@
    its clock is the plant's again), inside the position and velocity guards;
 3. the controller steps (on a bad measurement: with the last good one, so its
    own clock and tables stay aligned) and its step is timed: over ``budget``
-   seconds is a watchdog trip. A controller that learns from the plant is
+   seconds is a watchdog trip (with ``preempt``, acted on at the budget while
+   the step still runs: :mod:`robosmc.watchdog`). A controller that learns from the plant is
    told (``interrupted(tick, kind)``, the contract's optional member) of every
    interval that was not one period of its own commands and of every torque
    written that was not its command, so it never learns from them;
@@ -81,6 +82,7 @@ import numpy as np
 
 from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
+from .watchdog import Watchdog
 from .simulation.certified import LAYER_TOLERANCE
 
 __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits",
@@ -243,6 +245,12 @@ class ControlLoop:
         The torque written on a trip (``callable(t, q, q̇) -> τ``, given the last good measurement).
     budget : float or None
         The watchdog: a step that takes longer (s, wall clock) is replaced by the fallback.
+    preempt : bool
+        The watchdog acts on time (:mod:`robosmc.watchdog`): at ``budget`` after a step began, if it has not
+        returned, a thread writes the fallback (clipped) and the late command is never written; by default it
+        is replaced once it returns. It needs a ``budget``, and acts only where the torque is written after the
+        step (no held torques: with a declared delay the tick's torque is written before its step). The
+        write then comes from that thread, never while another ``io`` call runs.
     on_violation : callable or None
         ``(loop, violation) -> "continue" | "fallback" | "stop"`` (:class:`Violation`; default "continue").
     capacity : int
@@ -268,7 +276,8 @@ class ControlLoop:
 
     def __init__(self, controller, io: PlantIO, *, limits: SafetyLimits | None = None, fallback="hold",
                  budget: float | None = None, on_violation: Callable | None = None, capacity: int = 100_000,
-                 folder=None, trajectory=None, io_delay: float | None = None, initial_torque=None) -> None:
+                 folder=None, trajectory=None, io_delay: float | None = None, initial_torque=None,
+                 preempt: bool = False) -> None:
         self.controller = as_controller(controller)
         self.io, self.n, self.T = io, self.controller.n, self.controller.periods[0]
         self.limits = limits or SafetyLimits()
@@ -287,6 +296,11 @@ class ControlLoop:
                                    f"{fallback!r}")
         self.fallback = fallback
         self.budget = None if budget is None else check_positive("budget", budget)
+        if preempt and self.budget is None:
+            raise InvalidParameter("preempt: the watchdog acts at the step's budget; give budget (s, e.g. 0.0008 "
+                                   "for a 1-kHz loop)")
+        self._watchdog = Watchdog() if preempt else None
+        self._preempted = None  # (torque, flags) the watchdog wrote at this tick
         self.on_violation = on_violation
         self.trajectory = trajectory if trajectory is not None else getattr(controller, "trajectory", None)
         self.recorder = Recorder(n, capacity, folder)
@@ -350,10 +364,35 @@ class ControlLoop:
         if self.k and not (fresh and self._fresh):  # the interval ending now is not one period of its commands
             self.controller.interrupted(self.k, "interval")
         self._fresh = fresh
+        tau_c, tau, flags, written = self._step(t, q, qd, flags)
+        if tau_c.shape != tau.shape or not np.array_equal(tau, tau_c):  # what the plant gets is not its command
+            self.controller.interrupted(self.k, "torque")
+        if self.hold_ticks:
+            self._held.append(tau)
+        elif not written:
+            self.io.write(tau)
+        flags = self._monitor(t, q, flags)
+        commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
+                                                                                                        np.nan)
+        self._record(t, stamp, q, qd, commanded, tau, flags)
+        self.beside = self._declare_idle(began + self.T if self._due is None else self._due)
+        return tau
+
+    def _step(self, t, q, qd, flags):
+        """Steps 3-4: ``(command, torque, flags, written)``, the torque the fallback where a fault or the watchdog
+        says so, clipped; ``written``: the watchdog wrote it already, on time, while the step ran on
+        (``preempt``; :mod:`robosmc.watchdog`)."""
+        armed = self._watchdog is not None and not self.hold_ticks  # (held: the write came before the step)
         start = time.perf_counter()
+        if armed:
+            self._watchdog.arm(start + self.budget, lambda: self._preempt(t, q, qd, flags))
         tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
         spent = time.perf_counter() - start
+        written = armed and self._watchdog.disarm()
         self.step_seconds_last, self.step_seconds_max = spent, max(self.step_seconds_max, spent)
+        if written:
+            tau, flags = self._preempted
+            return tau_c, tau, flags, True
         if self.budget is not None and spent > self.budget:
             flags |= FLAGS["watchdog"]
         if tau_c.shape != (self.n,) or not np.all(np.isfinite(tau_c)):
@@ -363,18 +402,14 @@ class ControlLoop:
         if use_fallback:
             flags |= FLAGS["fallback"]
         tau, flags = self._safety(tau, flags)
-        if tau_c.shape != tau.shape or not np.array_equal(tau, tau_c):  # what the plant gets is not its command
-            self.controller.interrupted(self.k, "torque")
-        if self.hold_ticks:
-            self._held.append(tau)
-        else:
-            self.io.write(tau)
-        flags = self._monitor(t, q, flags)
-        commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
-                                                                                                        np.nan)
-        self._record(t, stamp, q, qd, commanded, tau, flags)
-        self.beside = self._declare_idle(began + self.T if self._due is None else self._due)
-        return tau
+        return tau_c, tau, flags, False
+
+    def _preempt(self, t, q, qd, flags) -> None:
+        """The watchdog's action, in its thread, at the budget while the step still runs: the fallback, clipped,
+        written; kept for the tick (``_preempted``). Only the loop's state as it was before the step is read."""
+        tau, flags = self._safety(self._fallback(t, q, qd), flags | FLAGS["watchdog"] | FLAGS["fallback"])
+        self.io.write(tau)
+        self._preempted = (tau, flags)
 
     def _declare_idle(self, due: float) -> float | None:
         """Step 7: the loop may step from ``IDLE_MARGIN`` periods before ``due`` (``time.perf_counter``), its next
@@ -546,6 +581,12 @@ class ControlLoop:
         return _as_result(rec, signals, self.trajectory, not self.stopped,
                           "stopped by the monitor" if self.stopped else "",
                           self._meta())
+
+    def close(self) -> None:
+        """Stop the watchdog's thread (``preempt``); the loop then replaces a late step once it returns."""
+        if self._watchdog is not None:
+            self._watchdog.close()
+            self._watchdog = None
 
     # ----- running -------------------------------------------------------------
     def run(self, ticks: int) -> int:
