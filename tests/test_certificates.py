@@ -120,3 +120,14 @@ def test_the_adversarial_claims_can_fail():
     assert not any(claims({"refused": None, "runs": []}).values())
     assert not claims({"refused": None, "runs": [{**run, "violations_while_valid": 2}]})[
         "zero_violations_at_certified_ticks_under_adversarial_disturbances"]
+
+
+def test_every_listed_arm_of_example_robot_data_is_in_the_reproduction_with_its_payload_and_home():
+    """Issue 26 item 5: every fixed-base arm robosmc lists (``third_party.ROBOTS``) is run by ``reproduce
+    certificates``, with a payload interval and a home pose: an arm added to the list and not here fails."""
+    from robosmc.models.third_party import ROBOTS
+
+    assert set(ROBOTS) <= set(certificates.ARMS)
+    assert set(certificates.ARMS) == set(certificates.PAYLOAD) and all(certificates.PAYLOAD[a] > 0
+                                                                         for a in certificates.ARMS)
+    assert set(certificates.ARMS) - {"lkc3"} <= set(certificates.HOME)

@@ -24,7 +24,7 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "beyond-adaptive": ("beyond_adaptive", "a payload picked up: computed torque, suction (fixed box, estimated "
                         "set), Slotine-Li adaptive, super-twisting"),
     "certificates": ("certificates",
-                     "the precision certificate on eight arms, two engines, every vertex of the declared box"),
+                     "the precision certificate on thirteen arms, two engines, every vertex of the declared box"),
     "declare-from-data": ("declare_from_data", "logs of MuJoCo arms with a known truth in, the declaration they "
                           "allow out, and suction designed on it"),
 }

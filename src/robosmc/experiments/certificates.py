@@ -1,14 +1,16 @@
 """The precision certificate on several arms, two plant engines, every vertex of the declared box.
 
-For each arm (the bundled lkc3 and puma560_dd, and the Franka Panda, UR5,
-UR10, xArm7, Unitree Z1, Kinova Jaco 2 and UR3 of ``example-robot-data``): a standard
+For each arm (the bundled lkc3 and puma560_dd, and every arm of
+:data:`robosmc.models.third_party.ROBOTS`, the fixed-base arms of
+``example-robot-data``: the Franka Panda, UR5, UR10, xArm7, Unitree Z1,
+Kinova Jaco 2, UR3, the ASR 2-DOF arm, SO-100, SO-101 and finger_edu): a standard
 declaration (every link's parameters within ±5% and a payload interval at
 the tip; the file's friction modelled, ±25%), or, where the rigorous bounds
 refuse it, the largest certifiable declaration
 (:func:`robosmc.design.largest_certifiable`). One suction controller (the
 paper's surface ``s = ė + λe``, exact gains, dynamic balance, λ = 20 rad/s,
 1 kHz, the hold covered) is designed per arm and run on every vertex of the
-declared box (``2^(n+1)`` plants: 1,296 over the nine arms, the file's
+declared box (``2^(n+1)`` plants: 1,448 over the thirteen arms, the file's
 friction at ``1 ± 25%`` alternately in the Pinocchio plant) and seeded
 uniform draws, in the Pinocchio plant and in MuJoCo (the same perturbation
 applied to the file's bodies, the payload on the same tip body, the file's
@@ -67,13 +69,15 @@ from .executor import dispatch
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
-ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova", "ur3")
+ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova", "ur3", "asr_twodof", "so100",
+        "so101", "finger_edu")
 TARGET = 0.3  # the issue's tightness target: the worst in-box plant reaches 30% of the certificate on every joint
 TARGET_ARMS = ("lkc3", "puma560_dd", "panda")
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
 HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], **ARM_HOME}
+# (kg) the light arms' (0.3-1.1 kg of links): what they lift, 0.1-0.2 kg; the ASR arm's links weigh 1.1 kg
 PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
-           "kinova": 0.3, "ur3": 0.5}
+           "kinova": 0.3, "ur3": 0.5, "asr_twodof": 0.5, "so100": 0.2, "so101": 0.2, "finger_edu": 0.1}
 #: the adversarial runs' disturbance bound: this share of each joint's peak nominal torque, at least FLOOR (N·m)
 DISTURBANCE, FLOOR = 0.02, 1e-3
 DISTURBANCES = ("square 1 Hz", "square 10 Hz", "+D sgn(s)", "-D sgn(s)")
