@@ -154,24 +154,42 @@ class Timed:
         self.inner.write(tau)
 
 
+@pytest.mark.parametrize("where", ["main", "thread"])
 @pytest.mark.parametrize("spin", [False, True])
-def test_a_preempting_watchdog_writes_the_fallback_while_the_late_step_still_runs(spin):
-    """``preempt=True``: at the budget (2 ms) after tick 20's step began, the watchdog's thread writes the
-    fallback (zero, clipped) while that 50-ms step still runs, a sleeping one or one spinning in Python (inside
-    ``realtime()``, whose 100-µs switch interval hands the interpreter over); the late command is never written
-    (one write per tick), the tick is flagged and counted, and the loop runs on. Without ``preempt`` the
-    fallback is written only after the step returned (what it did before)."""
+def test_a_preempting_watchdog_writes_the_fallback_while_the_late_step_still_runs(spin, where):
+    """``preempt=True``: at the budget (2 ms) after tick 20's step began, the watchdog (the main thread's timer
+    signal, or another thread's: the loop run in a thread of its own) writes the fallback (zero, clipped) while
+    that 50-ms step still runs, a sleeping one or one spinning in Python (inside ``realtime()``, whose 100-µs
+    switch interval hands the interpreter over); the late command is never written (one write per tick), the
+    tick is flagged and counted, and the loop runs on. Without ``preempt`` the fallback is written only after
+    the step returned (what it did before)."""
+    import threading
+
+    from robosmc.watchdog import AlarmWatchdog, Watchdog
+
     def run(preempt):
         ctrl = Stalling(ARM, MOTION, bandwidth=20.0, period=1e-3, spin=spin)
         plant = Timed(io(Plant(TRUE)))
         loop = ControlLoop(ctrl, plant, budget=0.002, fallback="zero", preempt=preempt,
                            limits=SafetyLimits(torque=50.0))
-        with loop.realtime():
-            assert loop.run(40) == 40
-        loop.close()
+
+        def go():
+            with loop.realtime():
+                assert loop.run(40) == 40
+            kinds.append(type(loop._watchdog))
+            loop.close()
+
+        if where == "main":
+            go()
+        else:
+            worker = threading.Thread(target=go)
+            worker.start()
+            worker.join()
         return loop, ctrl, plant
 
+    kinds = []
     loop, ctrl, plant = run(True)
+    assert kinds == [AlarmWatchdog if where == "main" else Watchdog]
     assert len(plant.writes) == 40  # one torque per tick: the late command is not written after the fallback
     when, tau = plant.writes[20]
     assert when < ctrl.returned and np.all(tau == 0.0)  # written while the step still ran

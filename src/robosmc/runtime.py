@@ -82,7 +82,7 @@ import numpy as np
 
 from .controllers import as_controller
 from .errors import InvalidParameter, as_vector, check_positive
-from .watchdog import Watchdog
+from .watchdog import watchdog
 from .simulation.certified import LAYER_TOLERANCE
 
 __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits",
@@ -299,7 +299,8 @@ class ControlLoop:
         if preempt and self.budget is None:
             raise InvalidParameter("preempt: the watchdog acts at the step's budget; give budget (s, e.g. 0.0008 "
                                    "for a 1-kHz loop)")
-        self._watchdog = Watchdog() if preempt else None
+        self.preempt = bool(preempt)
+        self._watchdog = None  # made at the first step, for the thread that steps (robosmc.watchdog.watchdog)
         self._preempted = None  # (torque, flags) the watchdog wrote at this tick
         self.on_violation = on_violation
         self.trajectory = trajectory if trajectory is not None else getattr(controller, "trajectory", None)
@@ -382,13 +383,17 @@ class ControlLoop:
         """Steps 3-4: ``(command, torque, flags, written)``, the torque the fallback where a fault or the watchdog
         says so, clipped; ``written``: the watchdog wrote it already, on time, while the step ran on
         (``preempt``; :mod:`robosmc.watchdog`)."""
-        armed = self._watchdog is not None and not self.hold_ticks  # (held: the write came before the step)
+        armed = self.preempt and not self.hold_ticks  # (held: the tick's write came before its step)
+        if armed and self._watchdog is None:
+            self._watchdog = watchdog()
         start = time.perf_counter()
         if armed:
             self._watchdog.arm(start + self.budget, lambda: self._preempt(t, q, qd, flags))
-        tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
-        spent = time.perf_counter() - start
-        written = armed and self._watchdog.disarm()
+        try:
+            tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
+        finally:  # a step that raises leaves no timer behind
+            spent = time.perf_counter() - start
+            written = armed and self._watchdog.disarm()
         self.step_seconds_last, self.step_seconds_max = spent, max(self.step_seconds_max, spent)
         if written:
             tau, flags = self._preempted
