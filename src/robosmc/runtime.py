@@ -247,10 +247,11 @@ class ControlLoop:
         The watchdog: a step that takes longer (s, wall clock) is replaced by the fallback.
     preempt : bool
         The watchdog acts on time (:mod:`robosmc.watchdog`): at ``budget`` after a step began, if it has not
-        returned, a thread writes the fallback (clipped) and the late command is never written; by default it
-        is replaced once it returns. It needs a ``budget``, and acts only where the torque is written after the
-        step (no held torques: with a declared delay the tick's torque is written before its step). The
-        write then comes from that thread, never while another ``io`` call runs.
+        returned, the fallback (clipped) is written and the late command never is; by default it is replaced
+        once it returns. It needs a ``budget``, and acts only where the torque is written after the step (no
+        held torques: with a declared delay the tick's torque is written before its step). The write then
+        comes from a timer signal's handler (the main thread) or the watchdog's thread, never while another
+        ``io`` call runs.
     on_violation : callable or None
         ``(loop, violation) -> "continue" | "fallback" | "stop"`` (:class:`Violation`; default "continue").
     capacity : int
@@ -410,8 +411,9 @@ class ControlLoop:
         return tau_c, tau, flags, False
 
     def _preempt(self, t, q, qd, flags) -> None:
-        """The watchdog's action, in its thread, at the budget while the step still runs: the fallback, clipped,
-        written; kept for the tick (``_preempted``). Only the loop's state as it was before the step is read."""
+        """The watchdog's action (a signal handler or its thread) at the budget while the step still runs: the
+        fallback, clipped, written; kept for the tick (``_preempted``). It reads only the loop's state as it was
+        before the step."""
         tau, flags = self._safety(self._fallback(t, q, qd), flags | FLAGS["watchdog"] | FLAGS["fallback"])
         self.io.write(tau)
         self._preempted = (tau, flags)
@@ -588,7 +590,8 @@ class ControlLoop:
                           self._meta())
 
     def close(self) -> None:
-        """Stop the watchdog's thread (``preempt``); the loop then replaces a late step once it returns."""
+        """Stop the watchdog (``preempt``: its timer and the previous ``SIGALRM`` handler back, or its thread);
+        a later step makes a new one."""
         if self._watchdog is not None:
             self._watchdog.close()
             self._watchdog = None
