@@ -13,8 +13,9 @@ import robosmc
 
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
-ORDER = ["cli", "experiments", "runtime", "watchdog", "plots", "interactive", "simulation", "controllers", "identification",
-         "design", "estimation", "uncertainty", "feasibility", "models", "trajectories", "timing", "errors"]
+ORDER = ["cli", "experiments", "runtime", "watchdog", "plots", "interactive", "simulation", "controllers",
+         "identification", "design", "estimation", "uncertainty", "feasibility", "models", "trajectories", "timing",
+         "errors"]
 
 
 def modules():
