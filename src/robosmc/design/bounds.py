@@ -314,7 +314,9 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
     if status != core.DONE:
         raise UncertaintyTooLarge(
             f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
-            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded",
+            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded; a smaller "
+            f"declaration can be: robosmc.design.largest_certifiable (robosmc design FILE) names the largest that "
+            f"certifies, whole and per part",
             term="spectral_radius_P")
     return Q, dh, float(rho)
 
