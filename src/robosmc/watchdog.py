@@ -49,7 +49,6 @@ class AlarmWatchdog:
         self._action: Callable[[], None] | None = None
         self._fired = False
         self._error: BaseException | None = None
-        self.fired_count = 0
         self._previous = signal.signal(signal.SIGALRM, self._handler)
 
     def arm(self, due: float, action: Callable[[], None]) -> None:
@@ -78,7 +77,6 @@ class AlarmWatchdog:
         if action is None:
             return
         self._fired = True
-        self.fired_count += 1
         try:
             action()
         except BaseException as exc:  # noqa: BLE001 - raised by disarm(), not inside the step
@@ -97,7 +95,6 @@ class Watchdog:
         self._fired = False
         self._closed = False
         self._error: BaseException | None = None  # what the action raised, raised again by disarm()
-        self.fired_count = 0  # how many steps it wrote over
         self._thread = threading.Thread(target=self._run, name="robosmc-watchdog", daemon=True)
         self._thread.start()
 
@@ -136,7 +133,6 @@ class Watchdog:
                     continue
                 action, self._due, self._action = self._action, None, None
                 self._fired = True
-                self.fired_count += 1
                 try:
                     action()  # under the lock: disarm() returns only after the fallback is written
                 except BaseException as exc:  # noqa: BLE001 - given to the loop's thread by disarm()
