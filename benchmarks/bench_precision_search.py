@@ -9,7 +9,10 @@ time is printed next to the baseline measured in the same run, one
 ``bandwidth_for_precision`` at 1 kHz (one option's design). Where an
 option meets 0.01 rad, its scenario file is run (our plant) and the run's
 own certificate and error are printed: a search whose answer does not
-certify when run counts against it.
+certify when run counts against it. Where none does but on-line estimation
+meets it (the search offers it where the declaration bounds no friction),
+that answer's file is run too, and the time from which its certificate stays
+within 0.01 rad is printed: counted apart, since its first ticks are void.
 
     python benchmarks/bench_precision_search.py [ARM ...]
 """
@@ -72,6 +75,12 @@ def main(arms) -> None:
                "declaration": r.declaration.declaration if r.declaration is not None and r.declaration.meets
                else None,
                "faster": None if r.faster is None else r.faster.rate}
+        e = r.estimated
+        row["estimated"] = None if e is None else {"meets": e.meets, "within_from": e.run.get("within_from"),
+                                                    "first_certified_at": e.run["first_certified_at"],
+                                                    "certificate": max(e.certificate or [float("nan")])}
+        if r.impossible and e is not None and e.meets:
+            row["estimated"].update(_run_written(r))
         if not r.impossible:
             with tempfile.TemporaryDirectory() as out:
                 path = r.write(Path(out) / "options", top=1)[0]
@@ -87,16 +96,46 @@ def main(arms) -> None:
     ok = [r for r in met if r["bound"] <= PRECISION and r["certified"] == 1.0 and r["violations"] == 0]
     print(f"\n{len(met)} of {len(rows)} arms: a design meeting {PRECISION} rad at 1-4 kHz; its run certified it "
           f"on {len(ok)} of them")
+    est = [r for r in rows if not r["meets"] and r["estimated"] and r["estimated"]["meets"]]
+    held = [r for r in est if r["estimated"]["rerun_within"] and r["estimated"]["rerun_violations"] == 0]
+    print(f"{len(est)} more with on-line estimation (within {PRECISION} rad from a time on, every plant tried); "
+          f"its file, run again, held it on {len(held)} of them")
     print("| arm | n | search (s) | one design (s) | ratio | best | run: certificate (rad) | measured (rad) | "
           "certified |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         tail = (f"{r['rate']:g} Hz | {r['bound']:.4g} | {r['error']:.3g} | {100 * r['certified']:.0f}%"
-                if r["meets"] else f"IMPOSSIBLE ({_advice(r)}) | | |")
+                if r["meets"] else _estimated(r) if r["estimated"] and r["estimated"]["meets"] else
+                f"IMPOSSIBLE ({_advice(r)}) | | |")
         base = r["one_design_s"]
         ratio = "refused" if base is None else f"{r['search_s'] / base:.1f}"
         print(f"| {r['arm']} | {r['n']} | {r['search_s']:.1f} | {'-' if base is None else f'{base:.1f}'} | "
               f"{ratio} | {tail} |")
+
+
+def _run_written(r) -> dict:
+    """The estimating answer's written file, run again on the scenario's plant: whether every tick from its
+    ``within_from`` on is certified within the precision, its violations, and its largest error after settling."""
+    from robosmc.experiments.run import simulate_scenario
+    from robosmc.simulation.certified import certified_ticks
+
+    with tempfile.TemporaryDirectory() as out:
+        sc = load_scenario(r.write(Path(out) / "options", top=1)[0])
+    results, entries, _ = simulate_scenario(sc)
+    (res,), (e,) = results.values(), entries.values()
+    ok, bound = certified_ticks(res), res.signals["precision_bound"]
+    late = res.t >= r.estimated.run["within_from"] - 1e-9
+    return {"rerun_within": bool(ok[late].all() and np.all(bound[late] <= PRECISION)),
+            "rerun_violations": e["violations_while_valid"],
+            "rerun_error": float(np.max(e["max_error_after_settle"])),
+            "rerun_final": float(np.max(bound[-1]))}
+
+
+def _estimated(r: dict) -> str:
+    e = r["estimated"]
+    return (f"on-line estimation (within from {e['within_from']:.3g} s; first certified at "
+            f"{e['first_certified_at']:.3g} s) | {e['rerun_final']:.4g} (final) | {e['rerun_error']:.3g} | "
+            f"{'held' if e['rerun_within'] and e['rerun_violations'] == 0 else 'NOT HELD'} from then")
 
 
 def _advice(r: dict) -> str:

@@ -3,6 +3,7 @@ writes (the simulated plant and the controller's own certificate are the judges,
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import replace
 
@@ -12,7 +13,8 @@ import pytest
 from robosmc.cli import main
 from robosmc.errors import InvalidParameter
 from robosmc.experiments.build import build, build_trajectory
-from robosmc.experiments.precision_search import (SMALLEST, evaluate_option, search_designs, slowed_trajectory,
+from robosmc.experiments.precision_search import (AMPLE_ACCELERATION, SMALLEST, estimation_plants,
+                                                  estimation_table, evaluate_option, search_designs, slowed_trajectory,
                                                   structure_groups)
 from robosmc.experiments.run import run_scenario
 from robosmc.experiments.scenario import load_scenario, validate
@@ -269,9 +271,90 @@ def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_pa
         e.run["first_certified_at"]
 
 
-def test_without_an_estimation_table_the_search_says_how_to_offer_it(impossible):
-    assert impossible.estimated is None and impossible.estimation_hint
-    assert "give the controller a [controllers.estimation] table (acceleration_max" in impossible.summary()
+def test_without_friction_or_disturbance_declared_the_search_offers_estimation_itself(impossible, scenario):
+    """Item 4 without a ``[controllers.estimation]`` table: the declaration bounds no friction and no disturbance,
+    so the estimator's acceleration premise encloses nothing and the search supplies one; the option is simulated
+    on the scenario's plant and the declared set's two extreme corners (links 0.95x without payload, 1.05x with
+    0.05 kg), each inside the declared set. At 100 Hz its hold keeps joint 3 above 0.01 rad (measured 0.052 at
+    the end): it does not meet, and the verdict says so."""
+    e = impossible.estimated
+    assert e is not None and not impossible.estimation_hint and not e.meets
+    assert e.scenario["controllers"][1]["estimation"]["acceleration_max"] == AMPLE_ACCELERATION
+    plants = estimation_plants(e.scenario, 1)
+    assert list(plants) == list(e.run["plants"]) and len(plants) == 3
+    corners = [(p["perturbation"]["inertia"], p["perturbation"]["mass"], p["payload"])
+               for p in plants.values()][1:]
+    assert corners == [(pytest.approx(0.95), pytest.approx(0.95), 0.0), (pytest.approx(1.05), pytest.approx(1.05),
+                                                                          0.05)]
+    assert e.run["within_from"] is None and max(e.certificate) > 0.01
+    assert "it would not with on-line estimation" in impossible.summary()
+    # the worst over the plants: no plant's final certificate is above the option's
+    finals = [p["final_bound"] for p in e.run["plants"].values()]
+    assert np.allclose(np.max(finals, axis=0), e.certificate) and e.run["violations_while_valid"] == 0
+
+
+def test_a_declared_friction_or_disturbance_needs_the_users_acceleration_bound(scenario):
+    """Where the estimator encloses a friction or disturbance bound over a period's velocities, the acceleration
+    bound matters and is the user's to give: the search then says how, and simulates nothing."""
+    from robosmc.experiments.build import build_robot
+
+    c = scenario["controllers"][1]
+    model = build_robot(scenario["robot"], scenario["plant"])
+    assert estimation_table(c, model) == {"acceleration_max": AMPLE_ACCELERATION}
+    for key in ("viscous", "coulomb", "disturbance"):
+        u = {**c["uncertainty"], key: 0.01}
+        assert estimation_table({**c, "uncertainty": u}, model) is None, key
+    own = {"acceleration_max": [50.0]}
+    assert estimation_table({**c, "uncertainty": {**c["uncertainty"], "coulomb": 0.01}, "estimation": own},
+                            model) is own
+    assert estimation_table({**c, "uncertainty": {**c["uncertainty"], "inertia": 0.0, "payload": 0.0}},
+                            model) is None  # nothing to learn
+    sc = copy.deepcopy(scenario)
+    sc["controllers"][1]["uncertainty"]["viscous"] = 0.01
+    r = search_designs(validate(sc), 0.01, slower=[1.0])
+    assert r.impossible and r.estimated is None and r.estimation_hint
+    assert "give the controller a [controllers.estimation] table (acceleration_max" in r.summary()
+
+
+# 20-30 s: make test-long
+@pytest.mark.long
+def test_the_estimating_answer_for_a_light_arm_runs_and_holds_in_mujoco(tmp_path):
+    """The 3-DOF finger of example-robot-data with links ±10% and a 0-0.5 kg payload (issue 26's declaration):
+    no fixed box covers the hold and delay at 1 kHz, and on-line estimation meets 0.01 rad (measured: within it
+    from 0.591 s on the worst of the three plants, final certificate 0.0084 rad). Its written file, run again on
+    our plant, is within 0.01 rad at every tick from then on; run on the file's MuJoCo model (another engine, a
+    truth the search never saw) no certified tick violates its bound."""
+    import sys
+    from pathlib import Path
+
+    from robosmc.experiments.run import simulate_scenario
+    from robosmc.simulation.certified import certified_ticks
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_precision_search import scenario as arm_scenario
+
+    r = search_designs(arm_scenario("finger_edu"), 0.01, rates=[1000.0], slower=[1.0], workers=2)
+    e = r.estimated
+    assert r.impossible and e is not None and e.meets, r.summary()
+    assert 0 < e.run["first_certified_at"] <= e.run["within_from"] < 1.5 and max(e.certificate) <= 0.01
+    written = load_scenario(r.write(tmp_path)[0])
+    assert written["controllers"][0]["estimation"]["acceleration_max"] == AMPLE_ACCELERATION
+    (res,), _ = _results(simulate_scenario(written))
+    ok, bound = certified_ticks(res), res.signals["precision_bound"]
+    late = res.t >= e.run["within_from"] - 1e-9
+    assert ok[late].all() and np.all(bound[late] <= 0.01) and np.all(np.abs(res.e[ok]) <= bound[ok])
+    mujoco = validate({**written, "plant": {**written["plant"], "engine": "mujoco", "mujoco_integrator": "RK4",
+                                            "mujoco_timestep": 2.5e-4}})  # the file's 2 ms is not a 1-ms divisor
+    (res,), entries = _results(simulate_scenario(mujoco))
+    ok = certified_ticks(res)
+    assert ok.mean() > 0.5 and np.all(np.abs(res.e[ok]) <= res.signals["precision_bound"][ok])
+    assert not next(iter(entries.values()))["diverged"]
+
+
+def _results(done):
+    results, entries, refused = done
+    assert not refused
+    return list(results.values()), entries
 
 
 # 15-25 s: make test-long; the search's other answers are checked by running them in the tests above

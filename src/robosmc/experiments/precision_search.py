@@ -22,10 +22,16 @@ largest declaration (a common factor on every half-width, by bisection)
 with which it would, and then each declared part's alone (the payload's
 mass in kg, ...): what the user would have to allow, or know better.
 Each is designed, not extrapolated, so following the advice certifies.
-Where the controller has a ``[controllers.estimation]`` table, on-line
-estimation of the set (docs/theory.md §5.3) is offered too: its certificate
-comes from the data, so it is simulated on the scenario's plant, and the
-time to its first certificate and its final certificate are reported.
+On-line estimation of the set (docs/theory.md §5.3) is offered too, with
+the controller's ``[controllers.estimation]`` table, or without one where
+the declaration bounds no friction or disturbance (the estimator's
+acceleration premise then encloses nothing: :func:`estimation_table`). Its
+certificate comes from the data, so it is simulated: once at the nearest
+option's λ, then at the per-joint λ that meets the precision for the set
+that run ended with, on the scenario's plant and the declared set's
+lightest and heaviest corners; the worst of them is reported (the time to
+the first certificate, the time from which it stays within the precision,
+the final certificate).
 """
 
 from __future__ import annotations
@@ -41,6 +47,8 @@ import numpy as np
 from ..design import bandwidth_for_precision
 from ..design.certifiable import printed_factor, with_units
 from ..errors import InvalidParameter
+from ..estimation import shrunk_to
+from ..simulation.certified import certified_ticks
 from ..uncertainty import UncertaintyTooLarge
 from .build import build_robot, build_trajectory, build_uncertainty, scaled_box
 from .executor import dispatch
@@ -67,6 +75,12 @@ HALF_WIDTHS = tuple(k for keys in PARTS.values() for k in keys)
 #: the parts whose half-widths are directions of a declared-from-data box (the others stay bounds), and their keys
 BOX_PARTS = ("links", "payload", "armature")
 BOX_KEYS = tuple(k for p in BOX_PARTS for k in PARTS[p])
+#: the ``acceleration_max`` (rad/s²) the search gives on-line estimation where the declaration bounds no
+#: friction and no disturbance (:func:`estimation_table`): there it only decides which intervals are used, and at
+#: 1e4 rad/s² (10 rad/s of velocity change in a 1-ms period) none of a motion the arm can follow is skipped
+AMPLE_ACCELERATION = 1e4
+#: on-line estimation's rounds (:func:`_estimating`), each asking for this factor more precision of the next λ
+ESTIMATION_ROUNDS, TIGHTER = 3, 0.9
 
 
 @dataclass(frozen=True)
@@ -128,10 +142,12 @@ class DesignOption:
     scenario : dict
         The scenario that runs this option.
     run : dict or None
-        For on-line estimation, whose certificate a design cannot state: what its simulation on the
-        scenario's plant measured (``first_certified_at`` s, ``certified_share``, ``violations_while_valid``,
-        ``diverged``, ``largest_after_settling``: the largest certificate after settling, rad); ``certificate``
-        is then the run's final one, at its last tick (empty unless that tick is certified).
+        For on-line estimation, whose certificate a design cannot state: what its simulations measured, the
+        worst over the plants of :func:`estimation_plants` (``first_certified_at`` s; ``within_from``: the time
+        from which every tick is certified within the precision, s, ``None`` if never; ``certified_share``,
+        ``violations_while_valid``, ``diverged``, ``largest_after_settling``: the largest certificate after
+        settling, rad) and each plant's own (``plants``); ``certificate`` is then the largest final one, at the
+        runs' last tick (empty unless every run's last tick is certified).
     """
 
     choice: Choice
@@ -155,7 +171,8 @@ class DesignOption:
         """Whether every joint's certificate is within the precision asked (for an estimating run: its final one,
         with no violation at a certified tick and no divergence)."""
         held = self.run is None or (not self.run["diverged"] and self.run["violations_while_valid"] == 0
-                                    and self.run["first_certified_at"] is not None)
+                                    and self.run["first_certified_at"] is not None
+                                    and self.run.get("within_from", 0.0) is not None)
         return held and self.refused is None and bool(self.certificate) and all(
             c <= r for c, r in zip(self.certificate, self.required))
 
@@ -178,14 +195,18 @@ class DesignOption:
         if self.refused is not None:
             return f"{self.choice.label()}: refused: {self.refused}"
         if self.run is not None and not self.certificate:
-            return f"{self.choice.label()}, on-line estimation: never certified on this scenario's plant"
+            return f"{self.choice.label()}, on-line estimation: {_uncertified(self.run)}"
         worst = int(np.argmax(np.divide(self.certificate, self.required)))
         head = self.choice.label()
         if self.run is not None:
-            head += (f", on-line estimation (simulated on this scenario's plant: first certified at "
-                     f"{self.run['first_certified_at']:.3g} s, {100 * self.run['certified_share']:.1f}% of the "
-                     f"ticks after settling; the certificate at the run's end, "
-                     f"{max(self.run['largest_after_settling'] or [math.nan]):.3g} rad at most after settling)")
+            plants = len(self.run.get("plants", {})) or 1
+            within = self.run.get("within_from")
+            head += (f", on-line estimation (simulated on {plants} plant{'s' if plants > 1 else ''}, the worst: "
+                     f"first certified at {self.run['first_certified_at']:.3g} s, "
+                     + (f"within the precision from {within:.3g} s to the end, " if within is not None else
+                        "never within the precision to the end, " if "within_from" in self.run else "")
+                     + f"{100 * self.run['certified_share']:.1f}% of the ticks after settling certified, at most "
+                     f"{max(self.run['largest_after_settling'] or [math.nan]):.3g} rad after settling; at the end")
         return (f"{head}: {'meets' if self.meets else 'misses'} it, certificate max "
                 f"{max(self.certificate):.3g} rad (joint {worst + 1}: {self.certificate[worst]:.3g} of "
                 f"{self.required[worst]:.3g}), lambda {np.round(self.bandwidth, 2).tolist()} rad/s")
@@ -218,11 +239,11 @@ class SearchResult:
         highest, up to :data:`FASTEST`) with which it meets, as declared, or ``None`` (also when some option
         meets).
     estimated : DesignOption or None
-        When none meets and the controller has an ``[controllers.estimation]`` table: the nearest choice with
-        on-line estimation, simulated on the scenario's plant (its :attr:`DesignOption.run`).
+        When none meets and on-line estimation can run (:func:`estimation_table`): the nearest choice with
+        on-line estimation, simulated (its :attr:`DesignOption.run`).
     estimation_hint : bool
-        Whether to say how on-line estimation could be offered (none meets, no estimation table, a payload or
-        link bounds declared).
+        Whether to say how on-line estimation could be offered (none meets, a payload or link bounds declared,
+        but a friction or disturbance bound too and no ``acceleration_max`` given).
     parts : dict
         When a smaller declaration meets: per declared part (:data:`PARTS`), the nearest choice with that part
         alone scaled as far as it may while meeting the precision (the rest as declared), or ``None`` where
@@ -275,9 +296,10 @@ class SearchResult:
             if e is not None:
                 lines.append(f"  {'it would' if e.meets else 'it would not'} with on-line estimation: {e.line()}")
             elif self.estimation_hint:
-                lines.append("  on-line estimation of the payload and links may: give the controller a "
-                             "[controllers.estimation] table (acceleration_max, rad/s^2: a bound on |qdd| within "
-                             "a sampling interval) and the search simulates it on this scenario's plant")
+                lines.append("  on-line estimation of the payload and links may: the declaration bounds "
+                             "friction or a disturbance, which the estimator encloses over a period's velocities, so give the "
+                             "controller a [controllers.estimation] table (acceleration_max, rad/s^2: a bound on "
+                             "|qdd| within a sampling interval) and the search simulates it")
             d = self.declaration
             if d is not None and d.meets:
                 lines.append(f"  it would with a declaration {printed_factor(d.declaration)}x the declared one "
@@ -397,13 +419,8 @@ def evaluate_option(item: tuple) -> DesignOption:
     made = option_scenario(sc, index, choice, model=model)
     traj = build_trajectory(made["trajectory"], model.n)
     c = made["controllers"][index]
-    modes = [m["frequency"] for m in made["plant"]["modes"]]
     try:
-        d = bandwidth_for_precision(build_uncertainty(c["uncertainty"], model), traj, need, period=c["period"],
-                                    structural_frequency=min(modes) if modes else None,
-                                    delay=c["sampling_delay"], surface=c["surface"], balance=c["balance"],
-                                    bounds=c["bounds"], eta=c["eta"], structure=c["structure"],
-                                    scaling=c["scaling"], tolerance=1e-2)
+        d = _design(build_uncertainty(c["uncertainty"], model), traj, need, made, c)
     except UncertaintyTooLarge as exc:
         return DesignOption(choice, need.tolist(), refused=str(exc), scenario=made)
     if not np.all(np.isfinite(d.certificate)):
@@ -411,6 +428,17 @@ def evaluate_option(item: tuple) -> DesignOption:
                             refused="no lambda within the limit covers the hold and delay (loop gain 1 or more)")
     return DesignOption(choice, need.tolist(), bandwidth=d.bandwidth.tolist(), certificate=d.certificate.tolist(),
                         scenario=option_scenario(sc, index, choice, d.bandwidth, model))
+
+
+def _design(unc, traj, need, sc: dict, c: dict):
+    """:func:`~robosmc.design.bandwidth_for_precision` for ``unc`` with the controller table ``c``'s choices
+    (period, delay, surface, balance, bounds, η, structure, scaling) and ``sc``'s lowest structural mode."""
+    modes = [m["frequency"] for m in sc["plant"]["modes"]]
+    return bandwidth_for_precision(unc, traj, need, period=c["period"],
+                                   structural_frequency=min(modes) if modes else None,
+                                   delay=c["sampling_delay"], surface=c["surface"], balance=c["balance"],
+                                   bounds=c["bounds"], eta=c["eta"], structure=c["structure"],
+                                   scaling=c["scaling"], tolerance=1e-2)
 
 
 def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures=("full",),
@@ -460,7 +488,7 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
              _parts_meeting(sc, index, need, near.choice, tolerance, workers))
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
-    estimating = not near.meets and c["estimation"] is not None
+    estimating = not near.meets and estimation_table(c, build_robot(sc["robot"], sc["plant"])) is not None
     estimated = _estimating(sc, index, need, near) if estimating else None
     learnable = c["uncertainty"]["payload"] > 0 or np.any(np.asarray(c["uncertainty"]["inertia"]) > 0)
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
@@ -494,22 +522,149 @@ def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, fr
                   for s in dict.fromkeys(structures) for fr in frictions]
 
 
+def estimation_table(c: dict, model) -> dict | None:
+    """The ``[controllers.estimation]`` table on-line estimation runs with: the controller's own, else one the
+    search may supply, else ``None``.
+
+    The estimator's premise ``acceleration_max`` (docs/theory.md §5.3) enters its strips only through the
+    friction and disturbance it encloses over the interval's velocities (``interval_load``). Where the
+    declaration bounds no friction (modelled or beyond the model) and no disturbance, that enclosure is zero
+    whatever the bound, and the bound only decides which intervals are used (those whose mean acceleration
+    exceeds it are skipped): the search then supplies :data:`AMPLE_ACCELERATION`. Elsewhere the bound is the
+    user's to give (what the arm can do within one period), and ``None`` is returned.
+    """
+    if c["estimation"] is not None:
+        return c["estimation"]
+    u = c["uncertainty"]
+    if u.get("box") is not None or not (u["payload"] > 0 or np.any(np.asarray(u["inertia"]) > 0)):
+        return None
+    t = build_uncertainty(u, model).torque_terms
+    if any(np.any(np.asarray(x) > 0) for x in (t.viscous_max, t.coulomb_max, t.disturbance, t.viscous, t.coulomb)):
+        return None
+    return {"acceleration_max": AMPLE_ACCELERATION}
+
+
+def estimation_plants(sc: dict, index: int) -> dict:
+    """The plants an estimating option is simulated on, by name: the scenario's own and, for a declaration of
+    kind ``links``, its lightest and heaviest corners (every link's inertial vector at ``1 - r`` and no payload;
+    at ``1 + r`` with the declared payload's maximum)."""
+    plant = sc["plant"]
+    plants = {"the scenario's plant": plant}
+    u = sc["controllers"][index]["uncertainty"]
+    if u["kind"] != "links" or u.get("box") is not None:
+        return plants
+    r = np.asarray(u["inertia"], dtype=float)
+    for name, sign, payload in (("lightest corner", -1.0, 0.0), ("heaviest corner", 1.0, u["payload"])):
+        f = (1.0 + sign * r).tolist() if r.ndim else 1.0 + sign * float(r)
+        plants[f"the declared set's {name}"] = {**plant, "random": None, "perturbation": {"mass": f, "inertia": f},
+                                                "payload": payload}
+    return plants
+
+
 def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
-    """``near``'s choice with the controller's on-line estimation (its ``[controllers.estimation]`` table),
-    simulated on the scenario's plant: what a design cannot state, a run measures."""
-    made = option_scenario(sc, index, near.choice, near.bandwidth or None)
-    alone = validate(_strip_none({**made, "controllers": [made["controllers"][index]]}))
-    _, entries, refused = simulate_scenario(alone)
+    """``near``'s choice with on-line estimation (:func:`estimation_table`), simulated: what a design cannot
+    state, a run measures.
+
+    Each round runs every plant of :func:`estimation_plants` and reports the worst of them (the option meets
+    only where every plant's run does). The first is at ``near``'s λ (the controller's own where ``near`` was
+    refused); each further round, up to :data:`ESTIMATION_ROUNDS`, at the per-joint λ that meets
+    ``TIGHTER**round * need`` for each run's final set (:func:`~robosmc.design.bandwidth_for_precision`), the
+    largest over the plants. The first option that meets is returned, else the nearest."""
+    table = estimation_table(sc["controllers"][index], build_robot(sc["robot"], sc["plant"]))
+
+    def made(bandwidth):
+        m = option_scenario(sc, index, near.choice, bandwidth)
+        m["controllers"][index]["estimation"] = table
+        return validate(_strip_none(m))
+
+    best, bandwidth = None, near.bandwidth or None
+    for k in range(ESTIMATION_ROUNDS):
+        chosen = made(bandwidth)
+        runs = {name: _estimation_run({**chosen, "plant": plant}, index, need)
+                for name, plant in estimation_plants(chosen, index).items()}
+        refused = [f"{name}: {why}" for name, (_, why) in runs.items() if why]
+        if refused:
+            option = DesignOption(near.choice, need.tolist(), refused="; ".join(refused), scenario=chosen)
+        else:
+            run = _worst_run({name: e for name, (e, _) in runs.items()})
+            option = DesignOption(near.choice, need.tolist(), bandwidth=chosen["controllers"][index]["bandwidth"],
+                                  certificate=run.pop("final"), scenario=chosen, run=run)
+        if best is None or option.meets or option.ratio < best.ratio:
+            best = option
+        if option.meets or refused:
+            break
+        tuned = [_bandwidth_for_estimated(chosen, index, TIGHTER ** (k + 1) * need, e) for e, _ in runs.values()]
+        if any(t is None for t in tuned):
+            break
+        bandwidth = np.max(tuned, axis=0).tolist()
+    return best
+
+
+def _uncertified(run: dict) -> str:
+    """Why an estimating option states no final certificate: per plant, its last tick not certified and the last
+    interruption's cause."""
+    plants = run.get("plants") or {"this scenario's plant": {"final_bound": None, "last_void": None}}
+    said = []
+    for name, p in plants.items():
+        if p.get("final_bound") is not None:
+            continue
+        v = p.get("last_void")
+        joint = f" on joint {v['joint']}" if v and v.get("joint") is not None else ""
+        said.append(f"{name}, " + (f"{v['cause']}{joint} from {v['t']:.4g} s" if v else "never certified"))
+    return "not certified at the run's end on " + "; ".join(said)
+
+
+def _estimation_run(sc: dict, index: int, need) -> tuple[dict | None, str | None]:
+    """Simulate the ``index``-th controller of ``sc`` alone: ``(entry, None)``, with ``within_from`` (the first
+    time from which every tick is certified within ``need``, or ``None``), or ``(None, why)`` when refused."""
+    alone = validate(_strip_none({**sc, "controllers": [sc["controllers"][index]]}))
+    results, entries, refused = simulate_scenario(alone)
     if refused or not entries:
-        return DesignOption(near.choice, need.tolist(), refused=str(next(iter(refused.values()))["message"]),
-                            scenario=made)
-    e = next(iter(entries.values()))
-    run = {k: e.get(k) for k in ("first_certified_at", "certified_share", "violations_while_valid", "diverged")}
-    run["certified_share"] = run["certified_share"] or 0.0
-    run["largest_after_settling"] = e.get("predicted_bound")  # the early, wider sets' certificates included
-    cert = [] if e.get("final_bound") is None or run["first_certified_at"] is None else e["final_bound"]
-    return DesignOption(near.choice, need.tolist(), bandwidth=made["controllers"][index]["bandwidth"],
-                        certificate=[float(x) for x in cert], scenario=made, run=run)
+        return None, str(next(iter(refused.values()))["message"]) if refused else "no run"
+    (label, e), = entries.items()
+    res = results[label]
+    ok = certified_ticks(res)
+    bound = res.signals.get("precision_bound")
+    within = np.zeros(res.t.size, bool) if ok is None or bound is None else ok & np.all(bound <= need, axis=1)
+    e["within_from"] = (float(res.t[0]) if within.all() else float(res.t[np.flatnonzero(~within)[-1] + 1])) \
+        if within.size and within[-1] else None
+    return e, None
+
+
+def _bandwidth_for_estimated(sc: dict, index: int, need, entry: dict) -> list | None:
+    """The per-joint λ meeting ``need`` for the set a run ended with (its estimator's box), or ``None`` when
+    none does (the run's own λ then stays)."""
+    model = build_robot(sc["robot"], sc["plant"])
+    c = sc["controllers"][index]
+    box = entry["params"]["controller"]["estimator"]
+    unc = shrunk_to(build_uncertainty(c["uncertainty"], model), box["lower"], box["upper"])
+    try:
+        d = _design(unc, build_trajectory(sc["trajectory"], model.n), need, sc, c)
+    except UncertaintyTooLarge:
+        return None
+    return d.bandwidth.tolist() if np.all(np.isfinite(d.certificate)) and np.all(d.certificate <= need) else None
+
+
+def _worst_run(entries: dict) -> dict:
+    """One estimating option's measurements: the worst over its plants' runs (the latest first certificate and
+    time within the precision, the least certified share, every violation), and each plant's own."""
+    def late(key):
+        got = [e[key] for e in entries.values()]
+        return None if any(g is None for g in got) else max(got)
+
+    finals = [e.get("final_bound") for e in entries.values()]
+    final = [] if any(f is None for f in finals) or late("first_certified_at") is None else \
+        np.max(finals, axis=0).tolist()
+    return {"first_certified_at": late("first_certified_at"), "within_from": late("within_from"),
+            "certified_share": min(e.get("certified_share") or 0.0 for e in entries.values()),
+            "violations_while_valid": sum(e["violations_while_valid"] for e in entries.values()),
+            "diverged": any(e["diverged"] for e in entries.values()),
+            "largest_after_settling": np.max([e["predicted_bound"] for e in entries.values()], axis=0).tolist(),
+            "plants": {name: {**{k: e.get(k) for k in ("first_certified_at", "within_from", "certified_share",
+                                                       "violations_while_valid", "diverged", "final_bound")},
+                              "last_void": (e.get("certificate_void_causes") or [None])[-1]}
+                       for name, e in entries.items()},
+            "final": final}
 
 
 def _faster_meeting(sc, index, need, near: Choice, highest: float) -> DesignOption | None:
