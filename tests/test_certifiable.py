@@ -92,6 +92,59 @@ def test_remark1_refusal_with_scaling_off():
     assert refusal_of(unc.scaled(1.05 * r.largest_scale), traj, period=0.01, scaling="off") is not None
 
 
+def test_the_beta_min_refusal_of_the_estimated_bounds_says_what_works_and_each_advice_designs():
+    """Issue 26 item 2 on condition (45): the first-order bounds refuse lkc3 (links ±5%, 0-0.2 kg) with
+    beta_min = -1.62 on joint 3, a declaration the rigorous bounds design. The message names both ways out;
+    each, followed as printed, designs (the rigorous bounds; the largest certifiable declaration of the same
+    bounds, and 1.05x of it is refused)."""
+    import re
+
+    unc, traj = ModelUncertainty.links(load("lkc3"), 0.05, payload=0.2), lkc_trajectory()
+    with pytest.raises(UncertaintyTooLarge) as info:
+        SuctionController(unc, traj, bandwidth=20.0, period=PERIOD, bounds="first-order")
+    text = str(info.value)
+    assert info.value.term == "beta_min" and info.value.joint == 3
+    assert "bounds='rigorous'" in text and "robosmc.design.largest_certifiable" in text
+    SuctionController(unc, traj, bandwidth=20.0, period=PERIOD, bounds="rigorous")  # the first advice
+    r = largest_certifiable(unc, traj, period=PERIOD, bounds="first-order", bandwidth=20.0)
+    factor = float(re.search(r"largest certifiable declaration: ([0-9.e-]+) x", r.summary()).group(1))
+    SuctionController(unc.scaled(factor), traj, bandwidth=20.0, period=PERIOD, bounds="first-order")
+    with pytest.raises(UncertaintyTooLarge):
+        SuctionController(unc.scaled(1.05 * r.largest_scale), traj, bandwidth=20.0, period=PERIOD,
+                          bounds="first-order")
+    # the rigorous bounds' own refusals do not advise themselves
+    with pytest.raises(UncertaintyTooLarge) as info:
+        SuctionController(ModelUncertainty.links(load("lkc3"), 0.15, payload=0.5), traj, bandwidth=20.0,
+                          period=PERIOD)
+    assert info.value.term == "spectral_radius_P" and "bounds='rigorous'" not in str(info.value)
+
+
+def test_a_state_whose_gain_system_is_inadmissible_with_scaling_off_advises_scaling_which_runs():
+    """(A5) at a measured state far from the motion: with Remark 2's scaling off, puma560_dd's controller
+    (designed: Remark 1 holds on the motion, 0.98x its largest declaration) meets a state whose Perron root of
+    I - A reaches 1 (measured 1.05 at the 29th random state of this seed) and refuses the step. The message
+    says to enable scaling; followed, the same state gives a finite torque and its tick is marked void."""
+    traj = Quintic((0.0, -0.6, 0.6, 0.0, 0.4, 0.0), (0.8, 0.0, -0.2, 1.2, -0.4, 1.5), 1.5)
+    declared = ModelUncertainty.links(load("puma560_dd"), 0.5, payload=2.0)
+    unc = declared.scaled(0.98 * largest_certifiable(declared, traj, period=0.01, scaling="off").largest_scale)
+    off = SuctionController(unc, traj, bandwidth=5.0, period=0.01, scaling="off")
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q, qd = rng.uniform(-3, 3, 6), rng.uniform(-3, 3, 6)
+        off.reset()
+        try:
+            off.step(0.0, q, qd)
+        except UncertaintyTooLarge as exc:
+            refused = exc
+            break
+    else:
+        pytest.fail("no random state made (A5) inadmissible: the test would check nothing")
+    assert refused.term == "A5" and "enable scaling='auto'" in str(refused)
+    on = SuctionController(unc, traj, bandwidth=5.0, period=0.01, scaling="auto")
+    tau = on.step(0.0, q, qd)
+    assert np.all(np.isfinite(tau)) and on.latest("certificate_void")[0] == 1.0
+
+
 def test_a_refused_suction_controller_does_not_abort_the_scenario(tmp_path):
     sc = validate({
         "name": "refusal", "duration": 0.2, "robot": {"model": "lkc3"}, "trajectory": {"kind": "lkc"},

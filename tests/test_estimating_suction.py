@@ -290,3 +290,23 @@ def test_a_suction_controller_on_plants_outside_its_set_is_flagged_and_never_cer
     if direction not in ("an unmodelled delay", "payload elsewhere"):  # the zero above is not empty
         assert above.size > 0
         assert m.certificate_void_causes and m.certificate_void_causes[0]["t"] <= res.t[above[0]]
+
+
+def test_a_set_with_no_provisional_design_passes_on_that_designs_advice_which_constructs():
+    """Issue 26 item 2: at λ = 600 rad/s and 1 kHz not even the centre of lkc3's box (links ±2%, 0-0.5 kg) with
+    every half-width divided by 64 certifies: the hold and delay's loop gain (1.23, measured). The refusal
+    passes on that design's own refusal, whose λ, followed as printed, constructs the controller (before, it
+    said "declare smaller friction or disturbance bounds", of a declaration that has none)."""
+    import re
+
+    from robosmc.uncertainty import UncertaintyTooLarge
+
+    unc = ModelUncertainty.links(load("lkc3"), 0.02, payload=0.5)
+    with pytest.raises(UncertaintyTooLarge) as info:
+        EstimatingSuction(unc, MOTION, bandwidth=600.0, period=T, acceleration_max=200.0)
+    text = str(info.value)
+    assert info.value.term == "provisional" and "that design's own refusal: the sampling and delay" in text
+    lam = float(re.search(r"lambda = \[([0-9.]+), [0-9., ]+\] rad/s or lower passes", text).group(1))
+    assert 100.0 < lam < 600.0
+    c = EstimatingSuction(unc, MOTION, bandwidth=lam, period=T, acceleration_max=200.0)
+    assert np.allclose(c.inner.bandwidth, lam)

@@ -522,15 +522,18 @@ def designed(unc: ModelUncertainty, trajectory: Trajectory, options: SuctionOpti
         return SuctionController.from_options(unc, trajectory, options), 0, None
     except UncertaintyTooLarge as exc:
         refusal = str(exc)
+    last = None
     for j in range(1, halvings + 1):
         try:
             return SuctionController.from_options(replace(unc, weights=unc.weights * 0.5 ** j), trajectory,
                                                   options), j, refusal
-        except UncertaintyTooLarge:
-            continue
+        except UncertaintyTooLarge as exc:
+            last = exc
+    # what is left at the centre is what the halvings do not shrink (friction, disturbance, the hold and delay at
+    # this λ): that design's own refusal says what would work
     raise UncertaintyTooLarge(f"{refusal}; not even the set's centre with every half-width divided by "
-                              f"{2 ** halvings} certifies, so no provisional design either: declare smaller "
-                              f"friction or disturbance bounds", term="provisional")
+                              f"{2 ** halvings} certifies, so no provisional design either; that design's own "
+                              f"refusal: {last}", term="provisional")
 
 
 #: a background worker's own context (its process only: :func:`_worker_context` sets it when the worker starts)

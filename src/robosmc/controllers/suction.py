@@ -277,7 +277,9 @@ def _settled(table: DesiredTable, cycle: int, periods: int) -> tuple[DesiredTabl
 def _inadmissible(t: float, q: np.ndarray, perron: float) -> UncertaintyTooLarge:
     """The refusal when (A5) is not admissible at the measured state and scaling is off."""
     return UncertaintyTooLarge(f"at t = {t:.6g} s the gain system A k = k' (A5) is not admissible: Perron root of "
-                               f"I - A is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off",
+                               f"I - A is {perron:.3g} >= 1 (q = {np.round(q, 4).tolist()}) and scaling is off; "
+                               f"enable scaling='auto' (Remark 2): such a state's gain system is then scaled to "
+                               f"be solved and its tick marked void, and the run goes on",
                                term="A5")
 
 

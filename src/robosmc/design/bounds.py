@@ -382,6 +382,10 @@ def condition_45(beta_min: np.ndarray, *, q=None, method: str | None = None) -> 
     i = int(np.argmin(beta_min))
     at = "" if q is None else f" at q = {np.round(q, 4).tolist()}"
     how = "" if method is None else f", method {method!r}"
+    other = ("bounds='rigorous' takes the exact one-sided beta_min (docs/theory.md §3.2), which condition (45) "
+             "never refuses where the spectral radius of P is below 1; or " if method != "rigorous" else "")
     return UncertaintyTooLarge(
         f"joint {i + 1}: beta_min = {beta_min[i]:.3g} <= 0{at}; condition (45) L_i^T R_hat_i > 0 cannot be "
-        f"guaranteed (declared uncertainty too large{how})", term="beta_min", joint=i + 1)
+        f"guaranteed (declared uncertainty too large{how}); what works: {other}a smaller declaration: "
+        f"robosmc.design.largest_certifiable (robosmc design FILE) names the largest that certifies, whole and "
+        f"per part", term="beta_min", joint=i + 1)
