@@ -14,8 +14,8 @@ from robosmc.cli import main
 from robosmc.errors import InvalidParameter
 from robosmc.experiments.build import build, build_trajectory
 from robosmc.experiments.precision_search import (AMPLE_ACCELERATION, SMALLEST, estimation_plants,
-                                                  estimation_table, evaluate_option, search_designs, slowed_trajectory,
-                                                  structure_groups)
+                                                  estimation_table, evaluate_option, search_designs,
+                                                  slowed_trajectory, structure_groups)
 from robosmc.experiments.run import run_scenario
 from robosmc.experiments.scenario import load_scenario, validate
 from robosmc.experiments.schema import ScenarioError

@@ -297,9 +297,10 @@ class SearchResult:
                 lines.append(f"  {'it would' if e.meets else 'it would not'} with on-line estimation: {e.line()}")
             elif self.estimation_hint:
                 lines.append("  on-line estimation of the payload and links may: the declaration bounds "
-                             "friction or a disturbance, which the estimator encloses over a period's velocities, so give the "
-                             "controller a [controllers.estimation] table (acceleration_max, rad/s^2: a bound on "
-                             "|qdd| within a sampling interval) and the search simulates it")
+                             "friction or a disturbance, which the estimator encloses over a period's "
+                             "velocities, so give the controller a [controllers.estimation] table "
+                             "(acceleration_max, rad/s^2: a bound on |qdd| within a sampling interval) and the "
+                             "search simulates it")
             d = self.declaration
             if d is not None and d.meets:
                 lines.append(f"  it would with a declaration {printed_factor(d.declaration)}x the declared one "
