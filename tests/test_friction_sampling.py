@@ -52,3 +52,25 @@ def test_the_controller_resolves_the_files_friction(monkeypatch):
     monkeypatch.setattr(NominalFriction, "for_sampling", lambda self, window, mobility: self)
     with pytest.raises(UncertaintyTooLarge, match="loop gain"):
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3)
+
+
+def test_the_error_bound_is_the_worst_case_over_the_declared_friction():
+    """The bound against a brute-force maximum, not its formula: at each speed, over a grid of the declared set
+    (b and F_c anywhere within the margin, any Coulomb shape between tanh(q̇/v_s) and sgn, written as
+    |σ| = t + α (1 - t)), the largest |f - f̂| never exceeds the bound and reaches it at the grid's corner, to
+    rounding. The first version's bound, m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - t), is larger by m F̂_c (1 - t):
+    at rest 1.5 F̂_c against the true 1.25 F̂_c."""
+    m, b0, F0, vs = 0.25, 0.3, 1.2, 0.05
+    nom = NominalFriction(np.array([b0]), np.array([F0]), m, velocity_scale=vs)
+    grid = np.linspace(-1.0, 1.0, 21)
+    b, F, alpha = np.meshgrid(b0 * (1 + m * grid), F0 * (1 + m * grid), (grid + 1) / 2, indexing="ij")
+    for qd in (0.0, 1e-4, 0.01, 0.05, 0.2, 1.0, -0.03, -2.0):
+        t = np.tanh(qd / vs)
+        sigma = np.sign(qd) * (abs(t) + alpha * (1 - abs(t))) if qd else 0.0 * alpha
+        worst = np.max(np.abs(b * qd + F * sigma - nom.torque(np.array([qd]))[0]))
+        bound = nom.error_bound(np.array([qd]))[0]
+        assert worst <= bound * (1 + 1e-12) + 1e-15, qd
+        if qd:  # at rest sgn(0) = 0: the shape cannot reach it
+            assert worst == pytest.approx(bound, rel=1e-12), qd
+        old = m * (b0 * abs(qd) + F0) + (1 + m) * F0 * (1 - abs(t))
+        assert old - bound == pytest.approx(m * F0 * (1 - abs(t)), rel=1e-9, abs=1e-15)

@@ -273,15 +273,19 @@ def friction_error_rising(viscous, coulomb, margin, speed):
 
 @njit(cache=True)
 def friction_error_falling(coulomb, velocity_scale, margin, speed):
-    """``(1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` at ``|q̇| = speed``: the part of :func:`friction_error` that
-    falls with the speed (a Coulomb shape between ``tanh(q̇/v_s)`` and ``sgn``)."""
-    return (1 + margin) * coulomb * (1 - np.tanh(speed / velocity_scale))
+    """``F̂_c (1 - tanh(|q̇|/v_s))`` at ``|q̇| = speed``: the part of :func:`friction_error` that falls with the
+    speed (a Coulomb shape between ``tanh(q̇/v_s)`` and ``sgn``; with the rising part's ``m F̂_c`` the Coulomb
+    error's exact worst case, docs/theory.md §3.2). ``margin`` is not used: kept so every friction term takes the
+    same arguments."""
+    return coulomb * (1 - np.tanh(speed / velocity_scale))
 
 
 @njit(cache=True)
 def friction_error(viscous, coulomb, velocity_scale, margin, qd):
-    """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` per joint (N·m; theory §3.2):
-    :func:`friction_error_rising` plus :func:`friction_error_falling`."""
+    """``|f - f̂| <= m (b̂|q̇| + F̂_c) + F̂_c (1 - tanh(|q̇|/v_s))`` per joint (N·m; theory §3.2):
+    :func:`friction_error_rising` plus :func:`friction_error_falling`; the Coulomb part, ``F̂_c (1 + m -
+    tanh(|q̇|/v_s))``, is attained (``F_c = (1 + m) F̂_c`` with ``sgn`` at low speed, ``(1 - m) F̂_c`` with
+    ``tanh`` where ``tanh`` is near 1)."""
     a = np.abs(qd)
     return friction_error_rising(viscous, coulomb, margin, a) + friction_error_falling(coulomb, velocity_scale,
                                                                                       margin, a)
@@ -334,7 +338,7 @@ class NominalFriction:
     ``|F_c - F̂_c| <= m F̂_c``, with a Coulomb shape ``σ`` between
     ``tanh(q̇/v_s)`` and ``sgn(q̇)`` (the plant's smoothed law at the same
     scale, or an ideal one). Then (docs/theory.md §3.2)
-    ``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))``.
+    ``|f - f̂| <= m (b̂|q̇| + F̂_c) + F̂_c (1 - tanh(|q̇|/v_s))``, its Coulomb part exact.
 
     Attributes
     ----------
@@ -388,7 +392,7 @@ class NominalFriction:
         return friction_torque(self.viscous, self.coulomb, self._scale, np.asarray(qd, dtype=float))
 
     def error_bound(self, qd: np.ndarray) -> np.ndarray:
-        """``|f - f̂| <= m (b̂|q̇| + F̂_c) + (1 + m) F̂_c (1 - tanh(|q̇|/v_s))`` (N·m): :func:`friction_error`."""
+        """``|f - f̂| <= m (b̂|q̇| + F̂_c) + F̂_c (1 - tanh(|q̇|/v_s))`` (N·m): :func:`friction_error`."""
         return friction_error(self.viscous, self.coulomb, self._scale, float(self.margin), np.asarray(qd,
                                                                                                       dtype=float))
 
