@@ -248,9 +248,9 @@ def test_the_file_friction_bounded_instead_of_compensated_covers_the_plant(tmp_p
 @pytest.mark.long
 def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_path):
     """Item 4: the LKC arm with a 0-0.5 kg payload is refused as a fixed box (ρ(P) reaches 1); the controller's
-    own estimation table lets the search simulate on-line estimation on the scenario's plant, which certifies
-    0.1 rad (measured: first certified at 0.102 s, final certificate 0.0318 rad on joint 3, 0.0720 at most after
-    settling), and that option is the one written."""
+    own estimation table lets the search simulate on-line estimation on the scenario's plant and the box's two
+    corners, which certifies 0.1 rad (measured: first certified at 0.102 s, within 0.1 rad from 0.334 s on the
+    worst plant, final certificate 0.0408 rad on joint 3), and that option is the one written."""
     from pathlib import Path
 
     example = Path(__file__).resolve().parents[1] / "examples" / "lkc_estimating_suction.toml"
@@ -259,6 +259,10 @@ def test_on_line_estimation_is_offered_where_the_fixed_box_cannot_certify(tmp_pa
     e = r.estimated
     assert e.meets and e.run["violations_while_valid"] == 0 and not e.run["diverged"]
     assert 0 < e.run["first_certified_at"] < 0.5 and max(e.certificate) <= 0.1
+    # its plant's Coulomb friction (0.05 N·m, v_s 0.01 rad/s) needs 2 RK4 steps a tick to be the arm
+    # (simulation.resolving_integration; at 1 the estimator's strips and the plant's step were undeclared): the
+    # runs took them, and the written option carries them
+    assert e.run["undeclared"] == [] and e.scenario["simulation"]["substeps"] == 2
     # the final certificate (the last tick's) is below the largest after settling, which the early, wider sets set
     assert all(f <= a for f, a in zip(e.certificate, e.run["largest_after_settling"]))
     assert max(e.certificate) < 0.5 * max(e.run["largest_after_settling"])  # measured 0.0318 against 0.0720
@@ -286,7 +290,7 @@ def test_without_friction_or_disturbance_declared_the_search_offers_estimation_i
                for p in plants.values()][1:]
     assert corners == [(pytest.approx(0.95), pytest.approx(0.95), 0.0), (pytest.approx(1.05), pytest.approx(1.05),
                                                                           0.05)]
-    assert e.run["within_from"] is None and max(e.certificate) > 0.01
+    assert e.run["within_from"] is None and max(e.certificate) > 0.01 and e.run["undeclared"] == []
     assert "it would not with on-line estimation" in impossible.summary()
     # the worst over the plants: no plant's final certificate is above the option's
     finals = [p["final_bound"] for p in e.run["plants"].values()]
@@ -316,6 +320,18 @@ def test_a_declared_friction_or_disturbance_needs_the_users_acceleration_bound(s
     assert "give the controller a [controllers.estimation] table (acceleration_max" in r.summary()
 
 
+def test_an_estimating_run_on_a_plant_with_undeclared_effects_meets_nothing(scenario):
+    """A plant with friction the declaration does not have is not a truth of the declared set: the estimating
+    option's runs then test nothing of it, whatever their certificates read, and the option says so (never
+    "meets")."""
+    sc = copy.deepcopy(scenario)
+    sc["plant"]["viscous_friction"] = 0.05
+    r = search_designs(validate(sc), 0.01, slower=[1.0])
+    e = r.estimated
+    assert e is not None and not e.meets and "the scenario's plant: viscous_friction" in e.run["undeclared"]
+    assert "tests nothing of the declaration" in e.line() and "it would not with on-line estimation" in r.summary()
+
+
 # 20-30 s: make test-long
 @pytest.mark.long
 def test_the_estimating_answer_for_a_light_arm_runs_and_holds_in_mujoco(tmp_path):
@@ -335,7 +351,7 @@ def test_the_estimating_answer_for_a_light_arm_runs_and_holds_in_mujoco(tmp_path
 
     r = search_designs(arm_scenario("finger_edu"), 0.01, rates=[1000.0], slower=[1.0], workers=2)
     e = r.estimated
-    assert r.impossible and e is not None and e.meets, r.summary()
+    assert r.impossible and e is not None and e.meets and e.run["undeclared"] == [], r.summary()
     assert 0 < e.run["first_certified_at"] <= e.run["within_from"] < 1.5 and max(e.certificate) <= 0.01
     written = load_scenario(r.write(tmp_path)[0])
     assert written["controllers"][0]["estimation"]["acceleration_max"] == AMPLE_ACCELERATION

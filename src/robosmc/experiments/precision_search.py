@@ -29,9 +29,11 @@ acceleration premise then encloses nothing: :func:`estimation_table`). Its
 certificate comes from the data, so it is simulated: once at the nearest
 option's λ, then at the per-joint λ that meets the precision for the set
 that run ended with, on the scenario's plant and the declared set's
-lightest and heaviest corners; the worst of them is reported (the time to
-the first certificate, the time from which it stays within the precision,
-the final certificate).
+lightest and heaviest corners, each integrated finely enough to be the arm
+(:func:`~robosmc.simulation.resolving_integration`); the worst of them is
+reported (the time to the first certificate, the time from which it stays
+within the precision, the final certificate), and a plant with an effect
+the controller was not told of makes it meet nothing.
 """
 
 from __future__ import annotations
@@ -48,9 +50,10 @@ from ..design import bandwidth_for_precision
 from ..design.certifiable import printed_factor, with_units
 from ..errors import InvalidParameter
 from ..estimation import shrunk_to
+from ..simulation import resolving_integration
 from ..simulation.certified import certified_ticks
 from ..uncertainty import UncertaintyTooLarge
-from .build import build_robot, build_trajectory, build_uncertainty, scaled_box
+from .build import build, build_robot, build_trajectory, build_uncertainty, scaled_box
 from .executor import dispatch
 from .run import simulate_scenario
 from .scenario import _strip_none, load_scenario, save_scenario, validate
@@ -146,8 +149,9 @@ class DesignOption:
         worst over the plants of :func:`estimation_plants` (``first_certified_at`` s; ``within_from``: the time
         from which every tick is certified within the precision, s, ``None`` if never; ``certified_share``,
         ``violations_while_valid``, ``diverged``, ``largest_after_settling``: the largest certificate after
-        settling, rad) and each plant's own (``plants``); ``certificate`` is then the largest final one, at the
-        runs' last tick (empty unless every run's last tick is certified).
+        settling, rad; ``undeclared``: each plant's effects the controller was not told of, which void the
+        option) and each plant's own (``plants``); ``certificate`` is then the largest final one, at the runs'
+        last tick (empty unless every run's last tick is certified).
     """
 
     choice: Choice
@@ -172,7 +176,8 @@ class DesignOption:
         with no violation at a certified tick and no divergence)."""
         held = self.run is None or (not self.run["diverged"] and self.run["violations_while_valid"] == 0
                                     and self.run["first_certified_at"] is not None
-                                    and self.run.get("within_from", 0.0) is not None)
+                                    and self.run.get("within_from", 0.0) is not None
+                                    and not self.run.get("undeclared"))
         return held and self.refused is None and bool(self.certificate) and all(
             c <= r for c, r in zip(self.certificate, self.required))
 
@@ -194,6 +199,9 @@ class DesignOption:
         """One line of numbers for the command line."""
         if self.refused is not None:
             return f"{self.choice.label()}: refused: {self.refused}"
+        if self.run is not None and self.run.get("undeclared"):
+            return (f"{self.choice.label()}, on-line estimation: a plant has what the controller was not told of "
+                    f"({'; '.join(self.run['undeclared'])}), so its run tests nothing of the declaration")
         if self.run is not None and not self.certificate:
             return f"{self.choice.label()}, on-line estimation: {_uncertified(self.run)}"
         worst = int(np.argmax(np.divide(self.certificate, self.required)))
@@ -581,8 +589,10 @@ def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
     best, bandwidth = None, near.bandwidth or None
     for k in range(ESTIMATION_ROUNDS):
         chosen = made(bandwidth)
-        runs = {name: _estimation_run({**chosen, "plant": plant}, index, need)
-                for name, plant in estimation_plants(chosen, index).items()}
+        plants = estimation_plants(chosen, index)
+        chosen, built = _resolved(chosen, index, plants)
+        runs = {name: _estimation_run({**chosen, "plant": plant}, index, need, built[name])
+                for name, plant in plants.items()}
         refused = [f"{name}: {why}" for name, (_, why) in runs.items() if why]
         if refused:
             option = DesignOption(near.choice, need.tolist(), refused="; ".join(refused), scenario=chosen)
@@ -592,7 +602,7 @@ def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
                                   certificate=run.pop("final"), scenario=chosen, run=run)
         if best is None or option.meets or option.ratio < best.ratio:
             best = option
-        if option.meets or refused:
+        if option.meets or refused or option.run["undeclared"]:  # (another λ does not make a plant declared)
             break
         tuned = [_bandwidth_for_estimated(chosen, index, TIGHTER ** (k + 1) * need, e) for e, _ in runs.values()]
         if any(t is None for t in tuned):
@@ -615,11 +625,35 @@ def _uncertified(run: dict) -> str:
     return "not certified at the run's end on " + "; ".join(said)
 
 
-def _estimation_run(sc: dict, index: int, need) -> tuple[dict | None, str | None]:
-    """Simulate the ``index``-th controller of ``sc`` alone: ``(entry, None)``, with ``within_from`` (the first
-    time from which every tick is certified within ``need``, or ``None``), or ``(None, why)`` when refused."""
+def _resolved(sc: dict, index: int, plants: dict) -> tuple[dict, dict]:
+    """``(sc, built)``: ``sc`` with at least the RK4 substeps that resolve every one of ``plants`` for its
+    ``index``-th controller (:func:`~robosmc.simulation.resolving_integration`), and each plant's scenario built
+    (by name) with that controller alone.
+
+    A plant integrated too coarsely is not the arm, and the estimator's strips would be judged against the
+    integrator. Where only a stiff solver resolves a plant (or the plant is MuJoCo's, or the scenario's integrator
+    not RK4) the scenario's integration stays, and that run's ``undeclared`` says so."""
+    built, steps = {}, sc["simulation"]["substeps"]
+    for name, plant in plants.items():
+        alone = validate(_strip_none({**sc, "plant": plant, "controllers": [sc["controllers"][index]]}))
+        b = built[name] = build(alone)
+        if plant["engine"] != "pinocchio" or sc["simulation"]["integrator"] != "rk4" or not b.controllers:
+            continue
+        try:
+            found = resolving_integration(b.plant, next(iter(b.controllers.values())))
+        except InvalidParameter:  # not even the stiff solver: left to undeclared
+            continue
+        if found["integrator"] == "rk4":
+            steps = max(steps, found["substeps"])
+    return validate({**sc, "simulation": {**sc["simulation"], "substeps": steps}}), built
+
+
+def _estimation_run(sc: dict, index: int, need, built=None) -> tuple[dict | None, str | None]:
+    """Simulate the ``index``-th controller of ``sc`` alone (``built``: that scenario built): ``(entry, None)``,
+    with ``within_from`` (the first time from which every tick is certified within ``need``, or ``None``), or
+    ``(None, why)`` when refused."""
     alone = validate(_strip_none({**sc, "controllers": [sc["controllers"][index]]}))
-    results, entries, refused = simulate_scenario(alone)
+    results, entries, refused = simulate_scenario(alone, built=built)
     if refused or not entries:
         return None, str(next(iter(refused.values()))["message"]) if refused else "no run"
     (label, e), = entries.items()
@@ -660,6 +694,10 @@ def _worst_run(entries: dict) -> dict:
             "certified_share": min(e.get("certified_share") or 0.0 for e in entries.values()),
             "violations_while_valid": sum(e["violations_while_valid"] for e in entries.values()),
             "diverged": any(e["diverged"] for e in entries.values()),
+            # a plant with an effect the controller was not told of is not a truth of the declared set: its run
+            # says nothing of the declaration (as in reproduce certificates' tested())
+            "undeclared": sorted({f"{name}: {u['kind']}" for name, e in entries.items()
+                                  for u in e.get("undeclared") or []}),
             "largest_after_settling": np.max([e["predicted_bound"] for e in entries.values()], axis=0).tolist(),
             "plants": {name: {**{k: e.get(k) for k in ("first_certified_at", "within_from", "certified_share",
                                                        "violations_while_valid", "diverged", "final_bound")},
