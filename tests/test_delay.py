@@ -178,3 +178,20 @@ def test_the_row_sum_shortcut_gives_the_eigenvalues_answer():
         B = delay_matrix(tb.G, np.full(3, lam), 3e-3)
         exact = loop_gain(tb.sens, B, ctrl.rho).max()
         assert loop_gain_below(tb.sens, B, ctrl.rho) == bool(exact < 1.0), lam
+
+
+def test_a_loop_gain_just_above_one_is_printed_above_one():
+    """At λ = 10.04 rad/s lkc3's loop gain is 1.000-and-a-little: the refusal printed "loop gain 1 >= 1" (three
+    digits); it now prints the digits that show the number is 1 or more."""
+    import re
+
+    from robosmc.controllers import SuctionController
+    from robosmc.models import load
+    from robosmc.trajectories import lkc_trajectory
+    from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+    with pytest.raises(UncertaintyTooLarge) as info:
+        SuctionController(ModelUncertainty.links(load("lkc3"), 0.1, payload=0.3), lkc_trajectory(), bandwidth=10.04,
+                          period=1e-3)
+    printed = re.search(r"loop gain ([0-9.e+]+) >= 1", str(info.value)).group(1)
+    assert printed != "1" and float(printed) >= 1.0, printed

@@ -197,7 +197,7 @@ def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
     c = ADVISED_LOOP_GAIN / radius[k] if scale is None else scale
     head = (f"the sampling and delay to cover (theta = T + D = {theta:.4g} s) are too large for lambda = "
             f"{np.round(lam, 4).tolist()} rad/s: the delayed command feeds the gains with loop gain "
-            f"{radius[k]:.3g} >= 1 at tick {k}; ")
+            f"{_above_one(radius[k])} >= 1 at tick {k}; ")
     if c <= 0.0:  # (a shorter period need not help: the Coulomb part's smoothing v_s is chosen in proportion
         # to theta, NominalFriction.for_sampling, so that part keeps its loop gain; measured: tests/test_delay)
         then = (" removes that part" if bounded is None or bounded <= 0.0 else
@@ -212,6 +212,15 @@ def delay_refusal(radius: np.ndarray, lam: np.ndarray, theta: float,
         head + f"lambda = {round_down(lam * c)} rad/s or lower passes (checked: loop gain <= "
         f"{ADVISED_LOOP_GAIN:g})", term="delay")  # (a shorter delay or a smaller declaration lowers the loop
     # gain too, but need not enough: with a compensated friction, or λ itself too high, it can stay above 1)
+
+
+def _above_one(x: float) -> str:
+    """A loop gain of 1 or more, printed with the digits that show it is (``1.0004``, never ``1``)."""
+    for digits in (3, 6, 9):
+        text = f"{x:.{digits}g}"
+        if float(text) >= 1.0 and text != "1":
+            return text
+    return repr(float(x))
 
 
 def round_down(x, digits: int = 4) -> list[float]:
