@@ -191,7 +191,7 @@ def test_a_loop_gain_just_above_one_is_printed_above_one():
     from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
 
     with pytest.raises(UncertaintyTooLarge) as info:
-        SuctionController(ModelUncertainty.links(load("lkc3"), 0.1, payload=0.3), lkc_trajectory(), bandwidth=10.04,
-                          period=1e-3)
+        SuctionController(ModelUncertainty.links(load("lkc3"), 0.1, payload=0.3), lkc_trajectory(),
+                          bandwidth=10.04, period=1e-3)
     printed = re.search(r"loop gain ([0-9.e+]+) >= 1", str(info.value)).group(1)
     assert printed != "1" and float(printed) >= 1.0, printed
