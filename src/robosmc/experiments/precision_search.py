@@ -684,7 +684,7 @@ def _worst_run(entries: dict) -> dict:
     """One estimating option's measurements: the worst over its plants' runs (the latest first certificate and
     time within the precision, the least certified share, every violation), and each plant's own."""
     def late(key):
-        got = [e[key] for e in entries.values()]
+        got = [e.get(key) for e in entries.values()]
         return None if any(g is None for g in got) else max(got)
 
     finals = [e.get("final_bound") for e in entries.values()]
@@ -698,7 +698,8 @@ def _worst_run(entries: dict) -> dict:
             # says nothing of the declaration (as in reproduce certificates' tested())
             "undeclared": sorted({f"{name}: {u['kind']}" for name, e in entries.items()
                                   for u in e.get("undeclared") or []}),
-            "largest_after_settling": np.max([e["predicted_bound"] for e in entries.values()], axis=0).tolist(),
+            "largest_after_settling": None if any(e["predicted_bound"] is None for e in entries.values()) else
+            np.max([e["predicted_bound"] for e in entries.values()], axis=0).tolist(),
             "plants": {name: {**{k: e.get(k) for k in ("first_certified_at", "within_from", "certified_share",
                                                        "violations_while_valid", "diverged", "final_bound")},
                               "last_void": (e.get("certificate_void_causes") or [None])[-1]}
