@@ -497,8 +497,9 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
              _parts_meeting(sc, index, need, near.choice, tolerance, workers))
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
-    estimating = not near.meets and estimation_table(c, build_robot(sc["robot"], sc["plant"])) is not None
-    estimated = _estimating(sc, index, need, near) if estimating else None
+    table = None if near.meets else estimation_table(c, build_robot(sc["robot"], sc["plant"]))
+    estimating = table is not None
+    estimated = _estimating(sc, index, need, near, table) if estimating else None
     learnable = c["uncertainty"]["payload"] > 0 or np.any(np.asarray(c["uncertainty"]["inertia"]) > 0)
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
@@ -570,17 +571,15 @@ def estimation_plants(sc: dict, index: int) -> dict:
     return plants
 
 
-def _estimating(sc, index, need, near: DesignOption) -> DesignOption:
-    """``near``'s choice with on-line estimation (:func:`estimation_table`), simulated: what a design cannot
-    state, a run measures.
+def _estimating(sc, index, need, near: DesignOption, table: dict) -> DesignOption:
+    """``near``'s choice with on-line estimation (``table``: :func:`estimation_table`), simulated: what a design
+    cannot state, a run measures.
 
     Each round runs every plant of :func:`estimation_plants` and reports the worst of them (the option meets
     only where every plant's run does). The first is at ``near``'s λ (the controller's own where ``near`` was
     refused); each further round, up to :data:`ESTIMATION_ROUNDS`, at the per-joint λ that meets
     ``TIGHTER**round * need`` for each run's final set (:func:`~robosmc.design.bandwidth_for_precision`), the
     largest over the plants. The first option that meets is returned, else the nearest."""
-    table = estimation_table(sc["controllers"][index], build_robot(sc["robot"], sc["plant"]))
-
     def made(bandwidth):
         m = option_scenario(sc, index, near.choice, bandwidth)
         m["controllers"][index]["estimation"] = table
