@@ -21,6 +21,7 @@ from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
+from ..design.tool_tip import ToolFrame
 from ..estimation import shrunk_to
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge, direction_part
 from . import registry
@@ -40,6 +41,8 @@ class Built:
     perturbation: Perturbation
     # label -> Refusal: suction controllers whose declaration was refused
     refused: dict = field(default_factory=dict)
+    # the [tool] frame whose tube each certified run states (design.tool_tip.ToolFrame), or None
+    tool: object = None
 
 
 def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
@@ -385,6 +388,10 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
     check_joints(sc, model.n)
     check_budget(sc, model.n, budget)
     try:
+        tool = None if sc["tool"]["frame"] is None else ToolFrame(model, sc["tool"]["frame"])
+    except RobosmcError as exc:
+        raise ScenarioError(f"tool.frame: {exc}") from exc
+    try:
         traj = build_trajectory(sc["trajectory"], model.n)
     except ScenarioError:
         raise
@@ -418,4 +425,5 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
                 ctrls[f"{label} (uncertified)"] = uncertified_suction(c, model, traj, sc["duration"], made)
         else:
             ctrls[label] = made
-    return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert, refused=refused)
+    return Built(model=model, plant=plant, trajectory=traj, controllers=ctrls, perturbation=pert, refused=refused,
+                 tool=tool)

@@ -20,7 +20,9 @@ import numpy as np
 from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
-from ..simulation import Integration, simulate, undeclared
+from ..design.tool_tip import ToolFrame
+from ..simulation import Integration, Plant, simulate, undeclared
+from ..simulation.tool_tube import tool_tube
 from .common import load_results, run_entry, save_results, write_summary
 from .report import write_report
 from ..errors import RobosmcError
@@ -105,6 +107,9 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
             settle_time=sc["settle_time"], payload=b.perturbation.payload,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
         entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"], res.meta))
+        if b.tool is not None:  # the tool's tube (where the run is certified) and its measured error
+            own = ToolFrame(b.plant.model, b.tool.frame) if isinstance(b.plant, Plant) else None
+            entries[label].update(tool_tube(res, b.tool, plant_tool=own, settle_time=sc["settle_time"]).to_dict())
         if uncertified:
             entries[label]["uncertified"] = uncertified
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}

@@ -357,6 +357,10 @@ SCENARIO = Table({
     "plant": Key(Table(PLANT_KEYS), {}, "the simulated robot: what it has that the controllers may not know"),
     "simulation": Key(Table(SIMULATION_KEYS), {}, "how the plant is integrated"),
     "controllers": Key(ArrayOf(ControllerEntry()), REQUIRED, "the controllers, each run on the same plant"),
+    "tool": Key(Table({"frame": Key(STRING, None, "the frame whose origin is the tool point: each certified run "
+                                                  "states a guaranteed tube around its desired path (none: no "
+                                                  "tube)")}), {},
+                "the tool whose error in metres is bounded from the joints' certificate (docs/theory.md §6)"),
     "outputs": Key(Table({"figures": Key(BOOLEAN, True, "write the figures (errors.png, ...)"),
                           "results": Key(BOOLEAN, True, "write each run's full result (results/)")}), {},
                    "what a run writes beside summary.json"),
