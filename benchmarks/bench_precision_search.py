@@ -52,7 +52,7 @@ def one_design(sc: dict) -> float | None:
     """The baseline: one option's design (``bandwidth_for_precision`` at 1 kHz), seconds; ``None`` when the
     declaration is refused (at once: no λ is searched)."""
     model = build_robot(sc["robot"], sc["plant"])
-    traj = build_trajectory(sc["trajectory"], model.n)
+    traj = build_trajectory(sc["trajectory"], model)
     unc = build_uncertainty(sc["controllers"][0]["uncertainty"], model)
     t = time.perf_counter()
     try:

@@ -14,7 +14,7 @@ import robosmc
 SRC = Path(robosmc.__file__).parent
 # each layer may import only from layers to its right (STYLE.md, "Imports flow one way")
 ORDER = ["cli", "experiments", "runtime", "watchdog", "plots", "interactive", "simulation", "controllers",
-         "identification", "design", "estimation", "uncertainty", "feasibility", "models", "trajectories", "timing",
+         "identification", "design", "estimation", "uncertainty", "feasibility", "cartesian", "models", "trajectories", "timing",
          "errors"]
 
 

@@ -19,6 +19,7 @@ from robosmc.experiments.precision_search import (AMPLE_ACCELERATION, SMALLEST, 
 from robosmc.experiments.run import run_scenario
 from robosmc.experiments.scenario import load_scenario, validate
 from robosmc.experiments.schema import ScenarioError
+from robosmc.models import load
 
 SCENARIO = """name = "lkc search"
 duration = 2.5
@@ -138,7 +139,8 @@ def test_nothing_is_written_when_no_advice_meets(scenario, tmp_path):
 
 def test_a_slower_motion_is_the_same_path_in_more_time(scenario):
     tr = slowed_trajectory(scenario["trajectory"], 2.0)
-    base, slow = build_trajectory(scenario["trajectory"], 3), build_trajectory(tr, 3)
+    arm = load("lkc3")
+    base, slow = build_trajectory(scenario["trajectory"], arm), build_trajectory(tr, arm)
     assert slow.duration == pytest.approx(2 * base.duration)
     for t in (0.0, 0.3, 1.1, 2.0):  # q(2t) of the slow motion is q(t) of the given one, its speed halved
         q, qd, _ = base.evaluate(t)

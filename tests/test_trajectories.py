@@ -7,7 +7,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from robosmc.cartesian import cartesian_trajectory
 from robosmc.errors import InvalidParameter
+from robosmc.models import load
 from robosmc.trajectories import Cycloidal, Quintic, Sequence, Sinusoid, StateTrajectory, lkc_trajectory
 
 TRAJS = {
@@ -16,6 +18,9 @@ TRAJS = {
     "sinusoid": Sinusoid(offset=(0.1, 0.2), amplitude=(0.5, 0.3), frequency=(1.0, 2.5), phase=(0.0, 1.0)),
     "sequence": Sequence(waypoints=((0, 0), (1, 2), (1, 2), (-1, 0)), durations=(0.5, 0.2, 0.8)),
     "sequence-cycloidal": Sequence(waypoints=((0, 0), (1, 2), (-1, 0)), durations=(0.5, 0.8), profile="cycloidal"),
+    # the LKC arm's tool along two lines (inverse kinematics, robosmc.cartesian), 0.6 s and 0.9 s
+    "cartesian": cartesian_trajectory(load("lkc3"), [0.2, 0.3, 0.5], [[0.35, 0.1, 0.2], [0.3, -0.05, 0.3]],
+                                      durations=[0.6, 0.9], orientation=False),
 }
 
 
@@ -68,7 +73,9 @@ def test_every_trajectory_type_has_its_own_scalar_fast_path():
     from robosmc.trajectories import Trajectory
 
     types = set(_concrete(Trajectory))
-    assert types == {Cycloidal, Quintic, Sinusoid, Sequence, StateTrajectory}  # a new type must be added here
+    from robosmc.cartesian import CartesianTrajectory
+
+    assert types == {Cycloidal, Quintic, Sinusoid, Sequence, StateTrajectory, CartesianTrajectory}  # add new ones
     for cls in types:
         assert cls._at is not Trajectory._at, f"{cls.__name__} has no scalar fast path"
 

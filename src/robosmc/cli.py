@@ -106,6 +106,9 @@ def _design_options(des: argparse.ArgumentParser) -> None:
     des.add_argument("--precision", type=float, nargs="+", default=None,
                      help="required |e| (rad), one or one per joint: the lambda per joint that achieves it, and a "
                           "search of the choices below for the designs that certify it")
+    des.add_argument("--tip-precision", type=float, default=None,
+                     help="required tool error (m): the choices below that keep the tool frame ([tool] frame, a "
+                          "Cartesian motion's, or the tip) within it, judged on its guaranteed tube")
     des.add_argument("--rates", type=_numbers, default=None,
                      help="control rates allowed, Hz, comma-separated (default: the controller's own), e.g. "
                           "1000,2000,4000")
@@ -245,6 +248,8 @@ def _design(args) -> int:
     if precision is not None and len(precision) == 1:
         precision = precision[0]
     sc = load_scenario(args.scenario)
+    if args.tip_precision is not None:
+        return _design_tip(sc, args)
     if precision is None:
         print(design_scenario(sc, precision=None, budget=_budget(args)))
         return 0
@@ -265,6 +270,24 @@ def _design(args) -> int:
                                                           f"FILE --out DIR runs one)" if paths else ""))
     else:
         print("(--write DIR writes the options as scenario files)")
+    return 0
+
+
+def _design_tip(sc: dict, args) -> int:
+    """``robosmc design FILE --tip-precision P``: the choices that keep the tool within ``P`` metres."""
+    from .experiments.tip_precision import search_tip
+
+    if not args.tip_precision > 0:
+        return _fail(f"--tip-precision must be > 0 m, got {args.tip_precision}")
+    if args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    found = search_tip(sc, args.tip_precision, rates=args.rates, slower=args.slower, structures=args.structures,
+                       frictions=args.friction, controller=args.controller, workers=args.workers)
+    print(found.summary())
+    if args.write is not None:
+        paths = found.write(args.write)
+        print(f"wrote {args.write / 'tip_search.json'}" + (f" and {', '.join(p.name for p in paths)} (robosmc "
+                                                              f"run FILE --out DIR runs one)" if paths else ""))
     return 0
 
 

@@ -219,3 +219,50 @@ def tool_bounds(tool: ToolFrame, q_d: np.ndarray, box: np.ndarray) -> tuple[np.n
             b = _bound(tool.jacobian(q_d[k]), box[k], carrying, revolute, signs)
             pos[k], ang[k] = b.position, b.orientation
     return pos, ang
+
+
+def joint_box_for_tip(tool: ToolFrame, q_d: np.ndarray, tip: float, *, cap: float = 0.1) -> np.ndarray:
+    """A per-joint precision ``r`` (rad; m for a slide) whose box keeps the tool within ``tip`` metres all along
+    the desired configurations ``q_d`` ``(N, n)``: ``max_t`` :func:`tool_bound` ``(q_d(t), r) <= tip``.
+
+    Each carrying joint gets a share inverse to its largest lever on the motion (``max_t ρ_j``), so that each
+    moves the tool about equally to first order; one factor on all of them is then bisected on the exact bound
+    (which grows with every ``r_j``: a certificate within ``r`` keeps the tool within ``tip``). A joint that
+    does not carry the frame, or whose share would exceed ``cap``, gets ``cap``.
+
+    Examples
+    --------
+    >>> from robosmc.models import load
+    >>> tool = ToolFrame(load("planar2"))
+    >>> r = joint_box_for_tip(tool, np.array([[0.3, 0.5], [0.6, 0.2]]), 1e-3)
+    >>> bool(max(tool_bound(tool, q, r).position for q in ([0.3, 0.5], [0.6, 0.2])) <= 1e-3)
+    True
+    """
+    q_d = np.atleast_2d(np.asarray(q_d, dtype=float))
+    if not (np.isfinite(tip) and tip > 0):
+        raise InvalidParameter(f"tip precision must be > 0 m, got {tip!r}")
+    n, carrying, revolute = tool.model.n, tool.carrying, tool.revolute
+    lever = np.zeros(n)
+    for q in q_d:
+        lever = np.maximum(lever, np.where(revolute, np.linalg.norm(tool.jacobian(q)[:3], axis=0), 1.0))
+    share = np.full(n, np.inf)
+    share[carrying] = 1.0 / np.maximum(lever[carrying], 1e-12) / max(carrying.size, 1)
+
+    def radius(alpha):
+        box = np.minimum(alpha * share, cap)
+        return max(tool_bound(tool, q, box).position for q in q_d), box
+
+    lo, hi = 0.0, 1.0
+    while radius(hi)[0] <= tip and hi < 1e6:  # the first-order share is a lower bound: grow until it is not
+        lo, hi = hi, 2 * hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid)[0] <= tip else (lo, mid)
+    return radius(lo)[1]
+
+
+def tube_of(tool: ToolFrame, q_d: np.ndarray, certificate: np.ndarray) -> float:
+    """The largest tube radius (m) along ``q_d`` ``(N, n)`` for a per-joint certificate that holds all along
+    (its largest over the motion, ``(n,)``): an upper bound on the run's tube at every tick."""
+    return max(tool_bound(tool, q, np.asarray(certificate, dtype=float)).position
+               for q in np.atleast_2d(np.asarray(q_d, dtype=float)))

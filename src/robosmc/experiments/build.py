@@ -21,6 +21,7 @@ from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
 from ..simulation import Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
+from ..cartesian import cartesian_trajectory
 from ..design.tool_tip import ToolFrame
 from ..estimation import shrunk_to
 from ..uncertainty import ModelUncertainty, NominalFriction, UncertaintyTooLarge, direction_part
@@ -72,9 +73,10 @@ def _example_tip(robot: dict) -> str | None:
     return EXAMPLE_ROBOTS[robot["example"]][2] if robot.get("example") else None
 
 
-def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
-    """The trajectory of a ``[trajectory]`` table for an ``n``-joint robot."""
-    kind = tr["kind"]
+def build_trajectory(tr: dict, model: RobotModel, path: str = "trajectory"):
+    """The trajectory of a ``[trajectory]`` table for ``model`` (a Cartesian motion is solved on its
+    kinematics, :func:`~robosmc.cartesian.cartesian_trajectory`)."""
+    kind, n = tr["kind"], model.n
 
     def need(*keys):
         for k in keys:
@@ -95,6 +97,13 @@ def build_trajectory(tr: dict, n: int, path: str = "trajectory"):
         need("offset", "amplitude", "frequency")
         return Sinusoid(tuple(tr["offset"]), tuple(tr["amplitude"]), tuple(tr["frequency"]),
                         None if tr["phase"] is None else tuple(tr["phase"]), tr["duration"] or 1.0, tr["period"])
+    if kind == "cartesian":
+        need("start", "positions")
+        return cartesian_trajectory(
+            model, tr["start"], tr["positions"], frame=tr["frame"], orientations=tr["orientations"],
+            orientation=tr["orientation"], durations=tr["durations"], time_scaling=tr["time_scaling"],
+            path=tr["path"], velocity_limits=tr["velocity_limits"], acceleration_limits=tr["acceleration_limits"],
+            time_factor=tr["time_factor"], smoothing=tr["smoothing"])
     need("waypoints", "durations")
     return Sequence(tuple(map(tuple, tr["waypoints"])), tuple(tr["durations"]), tr["profile"])
 
@@ -388,11 +397,13 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
     check_joints(sc, model.n)
     check_budget(sc, model.n, budget)
     try:
-        tool = None if sc["tool"]["frame"] is None else ToolFrame(model, sc["tool"]["frame"])
+        frame = sc["tool"]["frame"] or (sc["trajectory"]["frame"] or model.tip_frame
+                                         if sc["trajectory"]["kind"] == "cartesian" else None)
+        tool = None if frame is None else ToolFrame(model, frame)  # a Cartesian motion's frame by default
     except RobosmcError as exc:
         raise ScenarioError(f"tool.frame: {exc}") from exc
     try:
-        traj = build_trajectory(sc["trajectory"], model.n)
+        traj = build_trajectory(sc["trajectory"], model)
     except ScenarioError:
         raise
     # e.g. a constructor's own check: the message names the parameter

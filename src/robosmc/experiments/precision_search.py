@@ -376,6 +376,8 @@ def slowed_trajectory(tr: dict, factor: float) -> dict:
         tr.update(kind="cycloidal", start=[0.4, -0.1, 0.2], end=[-0.1, 0.3, 0.65], duration=2.0)
     if tr["kind"] in ("quintic", "cycloidal"):
         tr["duration"] = tr["duration"] * factor
+    elif tr["kind"] == "cartesian" and tr["time_scaling"] == "toppra":  # the same timing, slowed
+        tr["time_factor"] = tr["time_factor"] * factor
     elif tr["kind"] == "sinusoid":
         tr["frequency"] = [f / factor for f in tr["frequency"]]
         tr["duration"] = (tr["duration"] or 1.0) * factor
@@ -389,7 +391,7 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
     ``model``: the robot, when the caller has it)."""
     sc = copy.deepcopy(sc)
     model = build_robot(sc["robot"], sc["plant"]) if model is None else model
-    n_motion = build_trajectory(sc["trajectory"], model.n).duration
+    n_motion = build_trajectory(sc["trajectory"], model).duration
     sc["trajectory"] = slowed_trajectory(sc["trajectory"], choice.slower)
     sc["duration"] = sc["duration"] + (choice.slower - 1.0) * n_motion
     c = sc["controllers"][index]
@@ -426,7 +428,7 @@ def evaluate_option(item: tuple) -> DesignOption:
     sc, index, need, choice = item
     model = build_robot(sc["robot"], sc["plant"])
     made = option_scenario(sc, index, choice, model=model)
-    traj = build_trajectory(made["trajectory"], model.n)
+    traj = build_trajectory(made["trajectory"], model)
     c = made["controllers"][index]
     try:
         d = _design(build_uncertainty(c["uncertainty"], model), traj, need, made, c)
@@ -673,7 +675,7 @@ def _bandwidth_for_estimated(sc: dict, index: int, need, entry: dict) -> list | 
     box = entry["params"]["controller"]["estimator"]
     unc = shrunk_to(build_uncertainty(c["uncertainty"], model), box["lower"], box["upper"])
     try:
-        d = _design(unc, build_trajectory(sc["trajectory"], model.n), need, sc, c)
+        d = _design(unc, build_trajectory(sc["trajectory"], model), need, sc, c)
     except UncertaintyTooLarge:
         return None
     return d.bandwidth.tolist() if np.all(np.isfinite(d.certificate)) and np.all(d.certificate <= need) else None

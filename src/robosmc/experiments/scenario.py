@@ -278,10 +278,12 @@ class RobotEntry(Check):
 
 
 TRAJECTORY_KEYS = {
-    "kind": Key(Choice(("lkc", "quintic", "cycloidal", "sinusoid", "sequence")), REQUIRED,
+    "kind": Key(Choice(("lkc", "quintic", "cycloidal", "sinusoid", "sequence", "cartesian")), REQUIRED,
                 "lkc: LKC section 4's 2-s motion (3 joints); quintic, cycloidal: start to end in duration; "
-                "sinusoid: offset + amplitude sin(2π frequency t + phase); sequence: waypoints"),
-    "start": Key(ArrayOf(NUMBER), None, "quintic, cycloidal: the start, one per joint [rad]"),
+                "sinusoid: offset + amplitude sin(2π frequency t + phase); sequence: waypoints; cartesian: a "
+                "frame through positions (inverse kinematics, robosmc.cartesian)"),
+    "start": Key(ArrayOf(NUMBER), None, "quintic, cycloidal: the start, one per joint; cartesian: the "
+                                        "configuration the motion starts from [rad]"),
     "end": Key(ArrayOf(NUMBER), None, "quintic, cycloidal: the end, one per joint [rad]"),
     "duration": Key(MOTION_TIME, None, "quintic, cycloidal: the motion's time; sinusoid: its span (default 1) "
                                        "[s]"),
@@ -293,7 +295,23 @@ TRAJECTORY_KEYS = {
                                   "cycles in it): what a cyclic suction table needs [s]"),
     "waypoints": Key(Rows(NUMBER), None, "sequence: the positions to pass, a row of one per joint each [rad]"),
     "durations": Key(ArrayOf(MOTION_TIME), None, "sequence: each segment's time, one fewer than the waypoints "
-                                                 "(equal waypoints: a dwell) [s]"),
+                                                 "(equal waypoints: a dwell); cartesian: one per position, with "
+                                                 "time_scaling = \"given\" [s]"),
+    "frame": Key(STRING, None, "cartesian: the frame moved (default: the robot's tip_frame); its tube is "
+                               "stated unless tool.frame names another"),
+    "positions": Key(ArrayOf(POINT), None, "cartesian: the waypoints after the start, [x, y, z] each, world [m]"),
+    "orientations": Key(ArrayOf(ArrayOf(NUMBER, 4)), None, "cartesian: the frame's quaternion [w, x, y, z] at each position "
+                                            "(default: the start's held) [1]"),
+    "orientation": Key(BOOLEAN, True, "cartesian: follow the orientation too (false: the position alone)"),
+    "path": Key(Choice(("line", "joint")), "line", "cartesian: a straight line of the frame between waypoints, "
+                                                   "or of the joints"),
+    "time_scaling": Key(Choice(("given", "toppra")), "given", "cartesian: the durations given, or TOPP-RA's "
+                                                              "time-optimal timing under the limits, made smooth"),
+    "velocity_limits": Key(Vector(POSITIVE), None, "cartesian with toppra: per joint (default: the file's) "
+                                                   "[rad/s]"),
+    "acceleration_limits": Key(Vector(POSITIVE), None, "cartesian with toppra: per joint (required) [rad/s²]"),
+    "time_factor": Key(Num(1.0), 1.0, "cartesian with toppra: the timing slowed by this factor [1]"),
+    "smoothing": Key(POSITIVE, 0.05, "cartesian with toppra: the bump's width that makes the timing smooth [s]"),
     **from_signature(Sequence, {"profile": Choice(("quintic", "cycloidal"))},
                      help={"profile": "sequence: every segment's stop-to-stop profile"}),
     "check_limits": Key(BOOLEAN, True, "refuse a motion beyond the robot's position, velocity or torque limits "

@@ -1,0 +1,127 @@
+"""Cartesian motions (robosmc.cartesian, issue 30 item 1), checked against what they promise by forward
+kinematics, finite differences and inverse dynamics on densely sampled times: none of which the module uses to
+make the motion (it uses Pink's IK, a spline and TOPP-RA)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robosmc.cartesian import cartesian_trajectory
+from robosmc.design.tool_tip import ToolFrame
+from robosmc.errors import InvalidParameter
+from robosmc.experiments.run import simulate_scenario
+from robosmc.experiments.scenario import validate
+from robosmc.experiments.schema import ScenarioError
+from robosmc.models import load
+from robosmc.models.third_party import HOME, example_robot
+
+FRAME = "panda_link8"
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return example_robot("panda")[0]
+
+
+def waypoints(arm):
+    p0 = ToolFrame(arm, FRAME).position(np.array(HOME["panda"]))
+    return p0, [p0 + [0.15, 0.1, -0.1], p0 + [0.15, -0.15, -0.1], p0]
+
+
+def distance_to_segment(p, a, b):
+    u = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + u * (b - a))))
+
+
+def test_the_tool_follows_straight_lines_through_the_waypoints_with_its_orientation_held(panda):
+    p0, P = waypoints(panda)
+    traj = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, durations=[1.0, 1.2, 0.8])
+    tool = ToolFrame(panda, FRAME)
+    r0 = tool.pose(np.array(HOME["panda"])).rotation
+    assert traj.duration == pytest.approx(3.0)
+    corners = [p0] + P
+    ends = np.cumsum([0.0, 1.0, 1.2, 0.8])
+    for k in range(3):
+        for t in np.linspace(ends[k], ends[k + 1], 60):
+            q = traj.evaluate(float(t))[0]
+            pose = tool.pose(q)
+            # path_tolerance, 1e-4 m and rad, checked by the module at its samples' midpoints only
+            assert distance_to_segment(pose.translation, corners[k], corners[k + 1]) <= 1e-4
+            assert np.linalg.norm(pin.log3(r0.T @ pose.rotation)) <= 1e-4
+            assert np.all(q >= panda.lower_limits) and np.all(q <= panda.upper_limits)
+        assert np.linalg.norm(tool.position(traj.evaluate(float(ends[k + 1]))[0]) - corners[k + 1]) <= 1e-8
+        assert np.all(np.abs(traj.evaluate(float(ends[k + 1]))[1]) <= 1e-9)  # at rest at each waypoint
+
+
+def test_the_derivatives_are_those_of_the_positions(panda):
+    """Central differences of q_d, q̇_d, q̈_d and the jerk inside each segment (a waypoint joins two at rest, the
+    jerk jumps there) match the next derivative, to the differences' own error; the scalar path matches the
+    vectorised one exactly."""
+    _, P = waypoints(panda)
+    traj = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, durations=[1.0, 1.2, 0.8])
+    h = 1e-5
+    for t in (0.13, 0.55, 1.4, 2.0, 2.61, 2.9):
+        d = traj._derivs(np.array([t - h, t, t + h]))
+        for k in range(4):
+            fd = (d[k][2] - d[k][0]) / (2 * h)
+            assert np.allclose(fd, d[k + 1][1], rtol=1e-5, atol=1e-6 * max(1.0, np.abs(d[k + 1][1]).max()))
+        q, qd, qdd = traj._at(t)
+        assert np.array_equal(q, d[0][1]) and np.array_equal(qd, d[1][1]) and np.array_equal(qdd, d[2][1])
+    after = traj._derivs(np.array([traj.duration + 0.1]))  # held at the end: every derivative 0
+    assert all(np.all(x == 0) for x in after[1:])
+    assert np.allclose(after[0], traj.evaluate(traj.duration)[0], atol=1e-12)
+
+
+def test_toppra_timing_keeps_every_limit_and_stays_near_the_optimum(panda):
+    _, P = waypoints(panda)
+    acc = np.full(7, 10.0)
+    traj = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, time_scaling="toppra",
+                                acceleration_limits=acc)
+    t = np.linspace(0.0, traj.duration, 20001)
+    q, qd, qdd = traj.evaluate(t)
+    assert np.max(np.abs(qd) / panda.velocity_limits) <= 1.0 + 1e-3
+    assert np.max(np.abs(qdd) / acc) <= 1.0 + 1e-3
+    tau = np.array([panda.inverse_dynamics(*x) for x in zip(q[::20], qd[::20], qdd[::20])])
+    assert np.all(np.abs(tau) <= panda.torque_limits * (1 + 1e-3))
+    optimal = sum(traj.optimal)
+    assert optimal < traj.duration <= 1.3 * optimal + 3 * 0.05  # slower than the optimum by the smoothing only
+    # the tool moves forward along each line: its progress never goes back (the smoothed law is monotone)
+    tool = ToolFrame(panda, FRAME)
+    p0, corners = waypoints(panda)
+    a, b = p0, corners[0]
+    seg = t <= traj._starts[1]
+    progress = np.array([np.dot(tool.position(x) - a, b - a) for x in q[seg][::50]])
+    assert np.all(np.diff(progress) >= -1e-9)
+    slower = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, time_scaling="toppra",
+                                  acceleration_limits=acc, time_factor=2.0)
+    assert slower.duration == pytest.approx(2 * traj.duration)
+
+
+def test_refusals_name_the_key_and_following_their_advice_works(panda):
+    arm = load("lkc3")
+    start, target = [0.2, 0.3, 0.5], [[0.35, 0.1, 0.2]]
+    with pytest.raises(InvalidParameter, match="3 joints carry the frame 'tool', too few to hold its orientation"):
+        cartesian_trajectory(arm, start, target, durations=[1.0])
+    cartesian_trajectory(arm, start, target, durations=[1.0], orientation=False)  # the advice: it runs
+    with pytest.raises(InvalidParameter, match=r"positions\[0\] at s = .*cannot reach it .* m away"):
+        cartesian_trajectory(arm, start, [[3.0, 0.0, 0.2]], durations=[1.0], orientation=False)
+    with pytest.raises(InvalidParameter, match="acceleration_limits: required with time_scaling = 'toppra'"):
+        cartesian_trajectory(panda, HOME["panda"], waypoints(panda)[1], frame=FRAME, time_scaling="toppra")
+    with pytest.raises(InvalidParameter, match="durations: required"):
+        cartesian_trajectory(panda, HOME["panda"], waypoints(panda)[1], frame=FRAME)
+
+
+def test_a_cartesian_scenario_runs_and_states_the_tools_tube():
+    sc = validate({"name": "lkc3 line", "duration": 2.0, "settle_time": 0.3, "robot": {"model": "lkc3"},
+                   "trajectory": {"kind": "cartesian", "start": [0.2, 0.3, 0.5], "positions": [[0.35, 0.1, 0.2]],
+                                  "durations": [1.5], "orientation": False},
+                   "controllers": [{"kind": "suction", "name": "suction", "bandwidth": 20.0, "period": 1e-3,
+                                    "uncertainty": {"kind": "links", "inertia": 0.05}}]})
+    _, entries, _ = simulate_scenario(sc)
+    e = entries["suction"]
+    assert e["tool_frame"] == "tool" and e["tool_tube_violations"] == 0 and e["tool_certified_share"] > 0.9
+    bad = dict(sc, trajectory=dict(sc["trajectory"], positions=[[3.0, 0.0, 0.2]]))
+    with pytest.raises(ScenarioError, match=r"^trajectory: positions\[0\] at s"):
+        simulate_scenario(validate(bad))
