@@ -95,7 +95,7 @@ def test_a_tool_frame_the_robot_lacks_is_refused_before_anything_runs():
 def test_the_tube_holds_in_mujoco_with_the_tool_read_from_mujoco():
     """The Panda in MuJoCo (a heavier payload and links than the model, inside the declared set): the measured
     tool point is MuJoCo's own body placement of ``panda_link7``, not Pinocchio's, and stays in the tube at
-    every certified tick."""
+    every certified tick (checked here by hand from ``mj_kinematics``, and by the run's summary)."""
     import mujoco
 
     from robosmc.models.third_party import HOME
@@ -112,7 +112,8 @@ def test_the_tube_holds_in_mujoco_with_the_tool_read_from_mujoco():
                                     "uncertainty": {"kind": "links", "inertia": 0.1, "payload": 0.5}}]})
     results, entries, _ = simulate_scenario(sc)
     res, e = results["suction"], entries["suction"]
-    assert e["tool_kinematics"] == "model"  # another engine: the run cannot read its geometry, and says so
+    assert e["tool_kinematics"] == "plant"  # MuJoCo's own bodies place the tool
+    assert e["tool_kinematic_error_max"] < 1e-12 and e["tool_tube_violations"] == 0
     from robosmc.experiments.build import build_robot
     from robosmc.models.third_party import example_robot
 
@@ -130,3 +131,21 @@ def test_the_tube_holds_in_mujoco_with_the_tool_read_from_mujoco():
         assert measured <= tube.radius[k]
         worst = max(worst, measured / tube.radius[k])
     assert 0 < worst < 1
+
+
+def test_the_run_table_shows_the_tool_and_strict_fails_on_a_void_or_left_tube():
+    from robosmc.cli import run_table, strict_failures
+
+    base = {"name": "s | suction", "max_error": [1e-4, 2e-4], "predicted_bound": [1e-3, 1e-3],
+            "certified_share": 1.0, "tool_frame": "tool", "tool_error_max_after_settle": 4.2e-4,
+            "tool_tube_radius_max": 2.5e-3, "tool_tube_violations": 0, "tool_tube_void_cause": None}
+    table = run_table({"runs": [base]})
+    assert "tool error mm" in table and "0.42" in table and "2.5" in table
+    assert strict_failures({"runs": [base]}) == []
+    left = dict(base, tool_tube_violations=3)
+    assert strict_failures({"runs": [left]}) == ["suction: the tool's tube left at 3 certified ticks"]
+    assert "3 certified ticks outside the tool's tube" in run_table({"runs": [left]})
+    void = dict(base, tool_tube_void_cause="from t = 0 s the plant's tool point is 0.007 m from ...")
+    assert strict_failures({"runs": [void]})[0].startswith("suction: the tool's tube void (from t = 0 s")
+    plain = {k: v for k, v in base.items() if not k.startswith("tool")}
+    assert "tool error mm" not in run_table({"runs": [plain]})

@@ -359,13 +359,33 @@ def toppra_law(path: JointPath, limits: Limits, *, smoothing: float, step: float
 
 
 def _quadratic_fill(tt: np.ndarray, times: np.ndarray, grid: np.ndarray, sd: np.ndarray) -> np.ndarray:
-    """TOPP-RA's ``s(t)`` at ``tt``: on each grid interval ``s̈`` is constant, so ``s = s_i + ṡ_i τ + s̈ τ²/2``
+    """TOPP-RA's ``s(t)`` at ``tt``: on each grid interval ``s̈`` is constant, so
+    ``s = s_i + ṡ_i τ + s̈ τ²/2``
     (0 before the start, 1 after the end)."""
     i = np.clip(np.searchsorted(times, tt, side="right") - 1, 0, len(times) - 2)
     tau = np.clip(tt - times[i], 0.0, times[i + 1] - times[i])
     acc = (sd[i + 1] - sd[i]) / np.maximum(times[i + 1] - times[i], 1e-15)
     s = grid[i] + sd[i] * tau + 0.5 * acc * tau**2
     return np.where(tt < 0, 0.0, np.where(tt > times[-1], 1.0, np.minimum(s, 1.0)))
+
+
+def _poses(home: pin.SE3, P: np.ndarray, orientations) -> list:
+    """The waypoints' poses, the start's first: each position with its quaternion ``[w, x, y, z]``, or the
+    start's orientation held."""
+    K = P.shape[0]
+    rots = [home.rotation] * K if orientations is None else [
+        _quaternion(*w) for w in np.atleast_2d(np.asarray(orientations, dtype=float))]
+    if len(rots) != K:
+        raise InvalidParameter(f"orientations has {len(rots)} rows, expected one per position ({K})")
+    return [home] + [pin.SE3(R, p) for R, p in zip(rots, P)]
+
+
+def _optimal_law(path: JointPath, limits: Limits, smoothing: float, time_factor: float) -> tuple[TimeLaw, float]:
+    """TOPP-RA's smoothed law (:func:`toppra_law`) slowed by the factor that keeps the sampled motion within
+    ``limits``, then by ``time_factor``; and the optimum's duration (s)."""
+    law, best = toppra_law(path, limits, smoothing=smoothing)
+    ds = law.derivatives(np.linspace(0.0, law.duration, 600))
+    return law.slowed(limits.factor(chain(path.derivatives(ds[0]), ds)) * time_factor), best
 
 
 def _quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
@@ -393,6 +413,38 @@ def _checked_limits(model: RobotModel, velocity, acceleration, torque) -> Limits
     return Limits(model, v, a, np.where(tau > 0, tau, np.inf))
 
 
+def _checked_request(model: RobotModel, frame: str, start, positions, orientation: bool, durations,
+                     time_scaling: str, path: str, limits: tuple, time_factor: float, smoothing: float):
+    """``(start, positions (K, 3), durations or None, TOPP-RA limits or None)``, every argument checked (named,
+    with its range) before any IK."""
+    if not model.pin_model.existFrame(frame):
+        raise InvalidParameter(f"frame {frame!r} is not a frame of model {model.name!r}")
+    q0 = as_vector("start", start, model.n)
+    P = np.atleast_2d(np.asarray(positions, dtype=float))
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1 or not np.all(np.isfinite(P)):
+        raise InvalidParameter(f"positions must be finite rows [x, y, z] (m), at least one, got shape {P.shape}")
+    if time_scaling not in ("given", "toppra") or path not in ("line", "joint"):
+        raise InvalidParameter(f"time_scaling must be 'given' or 'toppra' and path 'line' or 'joint', got "
+                               f"{time_scaling!r} and {path!r}")
+    m = model.pin_model
+    carrying = sum(1 for j in m.supports[m.frames[m.getFrameId(frame)].parentJoint] if j > 0)
+    if orientation and carrying < 6:
+        raise InvalidParameter(f"orientation: {carrying} joints carry the frame {frame!r}, too few to hold its "
+                               f"orientation as well as its position (6 are needed); set orientation = false "
+                               f"(the position alone is followed)")
+    if time_scaling == "toppra":
+        if not (time_factor >= 1.0 and smoothing > 0):
+            raise InvalidParameter(f"time_factor must be >= 1 and smoothing > 0 s, got {time_factor!r} and "
+                                   f"{smoothing!r}")
+        return q0, P, None, _checked_limits(model, *limits)
+    if durations is None:
+        raise InvalidParameter("durations: required with time_scaling = 'given' (one per segment, s)")
+    D = as_vector("durations", durations, P.shape[0])
+    if np.any(~(D > 0)):
+        raise InvalidParameter(f"durations must all be > 0 s, got {D.tolist()}")
+    return q0, P, D, None
+
+
 def cartesian_trajectory(model: RobotModel, start, positions, *, frame: str | None = None, orientations=None,
                          orientation: bool = True, durations=None, time_scaling: str = "given",
                          path: str = "line", velocity_limits=None, acceleration_limits=None, torque_limits=None,
@@ -411,27 +463,19 @@ def cartesian_trajectory(model: RobotModel, start, positions, *, frame: str | No
         The waypoints after it (m, world).
     frame : str or None
         The frame moved (default: the model's ``tip_frame``).
-    orientations : (K, 4) array or None
-        Quaternions ``[w, x, y, z]`` of the frame at each waypoint; ``None``: the start's held.
-    orientation : bool
-        ``False``: the orientation is left free (position-only IK).
-    durations : (K,) array or None
-        Each segment's time (s), with ``time_scaling = "given"``.
-    time_scaling : {"given", "toppra"}
-        The timing: the durations given, or TOPP-RA's time-optimal one made smooth.
+    orientations, orientation : (K, 4) array or None, bool
+        Quaternions ``[w, x, y, z]`` of the frame at each waypoint (``None``: the start's held); with
+        ``orientation=False`` it is left free (position-only IK).
+    durations, time_scaling : (K,) array or None, {"given", "toppra"}
+        Each segment's time (s), with ``"given"``; or TOPP-RA's time-optimal timing made smooth, slowed by
+        ``time_factor`` (``>= 1``), the bump ``smoothing`` seconds wide.
     path : {"line", "joint"}
         A straight line of the frame between waypoints, or of the joints.
     velocity_limits, acceleration_limits, torque_limits : (n,) arrays or None
         TOPP-RA's limits (rad/s, rad/s², N·m); the file's velocity and torque limits by default.
-    time_factor : float
-        ``>= 1``: TOPP-RA's timing slowed by it.
-    smoothing : float
-        The width of the bump that makes TOPP-RA's timing smooth (s).
-    spacing : float
-        The IK samples' largest spacing along a line (m).
-    path_tolerance : float
-        The largest distance of the joint path's frame from the line between samples (m), and of its rotation
-        from the line's (rad, when followed).
+    spacing, path_tolerance : float
+        The IK samples' largest spacing along a line (m); the largest distance of the joint path's frame from
+        the line between samples (m), and of its rotation from the line's (rad, when followed).
 
     Examples
     --------
@@ -443,54 +487,21 @@ def cartesian_trajectory(model: RobotModel, start, positions, *, frame: str | No
     True
     """
     frame = model.tip_frame if frame is None else frame
-    if not model.pin_model.existFrame(frame):
-        raise InvalidParameter(f"frame {frame!r} is not a frame of model {model.name!r}")
-    q0 = as_vector("start", start, model.n)
-    P = np.atleast_2d(np.asarray(positions, dtype=float))
-    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1 or not np.all(np.isfinite(P)):
-        raise InvalidParameter(f"positions must be finite rows [x, y, z] (m), at least one, got shape {P.shape}")
-    if time_scaling not in ("given", "toppra") or path not in ("line", "joint"):
-        raise InvalidParameter(f"time_scaling must be 'given' or 'toppra' and path 'line' or 'joint', got "
-                               f"{time_scaling!r} and {path!r}")
-    K = P.shape[0]
-    if time_scaling == "given":
-        if durations is None:
-            raise InvalidParameter("durations: required with time_scaling = 'given' (one per segment, s)")
-        D = as_vector("durations", durations, K)
-        if np.any(~(D > 0)):
-            raise InvalidParameter(f"durations must all be > 0 s, got {D.tolist()}")
-    else:
-        limits = _checked_limits(model, velocity_limits, acceleration_limits, torque_limits)
-        if not (time_factor >= 1.0 and smoothing > 0):
-            raise InvalidParameter(f"time_factor must be >= 1 and smoothing > 0 s, got {time_factor!r} and "
-                                   f"{smoothing!r}")
-    m = model.pin_model
-    carrying = sum(1 for j in m.supports[m.frames[m.getFrameId(frame)].parentJoint] if j > 0)
-    if orientation and carrying < 6:
-        raise InvalidParameter(f"orientation: {carrying} joints carry the frame {frame!r}, too few to hold its "
-                               f"orientation as well as its position (6 are needed); set orientation = false "
-                               f"(the position alone is followed)")
+    q0, P, D, limits = _checked_request(model, frame, start, positions, orientation, durations, time_scaling, path,
+                                        (velocity_limits, acceleration_limits, torque_limits), time_factor,
+                                        smoothing)
     ik = _IK(model, frame, q0, orientation)
     home = ik.pose()
-    rots = [home.rotation] * K if orientations is None else [
-        _quaternion(*w) for w in np.atleast_2d(np.asarray(orientations, dtype=float))]
-    if len(rots) != K:
-        raise InvalidParameter(f"orientations has {len(rots)} rows, expected one per position ({K})")
-    poses = [home] + [pin.SE3(R, p) for R, p in zip(rots, P)]
+    poses = _poses(home, P, orientations)
     paths, laws, optimal, q_a = [], [], [], q0
-    for k in range(K):
+    for k in range(P.shape[0]):
         jp = _segment(ik, poses[k], poses[k + 1], q_a, line=path == "line", spacing=spacing,
                       tolerance=path_tolerance, where=f"positions[{k}]")
         paths.append(jp)
         q_a = jp.q[-1]
-        if time_scaling == "given":
-            laws.append(TimeLaw(float(D[k])))
-            continue
-        law, best = toppra_law(jp, limits, smoothing=smoothing)
-        t = np.linspace(0.0, law.duration, 600)
-        ds = law.derivatives(t)
-        c = limits.factor(chain(jp.derivatives(ds[0]), ds))
-        laws.append(law.slowed(c * time_factor))
-        optimal.append(best)
+        law, best = (TimeLaw(float(D[k])), None) if limits is None else _optimal_law(jp, limits, smoothing,
+                                                                                     time_factor)
+        laws.append(law)
+        optimal += [] if best is None else [best]
     return CartesianTrajectory(tuple(paths), tuple(laws), frame, np.vstack([home.translation, P]),
                                tuple(optimal) if optimal else None)

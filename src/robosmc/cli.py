@@ -200,29 +200,38 @@ def run_table(summary: dict) -> str:
     """Per controller of a run: its largest error, the certificate on that joint, the certified share of the
     ticks after settling, and what else to know (diverged, violations at certified ticks, undeclared effects,
     refused), one line each."""
-    head = ("controller", "max |e| rad", "certificate rad", "certified", "flags")
+    runs = summary.get("runs", [])
+    tool = any("tool_frame" in r for r in runs)  # a tool frame: its error and tube (mm) too
+    head = ("controller", "max |e| rad", "certificate rad", "certified") + (("tool error mm", "tube mm")
+                                                                            if tool else ()) + ("flags",)
     rows = []
-    for r in summary.get("runs", []):
+    for r in runs:
         worst, bound = _worst(r)
         share = r.get("certified_share")
         flags = [f"diverged at {r['diverged_at']:g} s" for _ in [0] if r.get("diverged")]
         if r.get("violations_while_valid"):
             flags.append(f"{r['violations_while_valid']} violations at certified ticks")
+        if r.get("tool_tube_violations"):
+            flags.append(f"{r['tool_tube_violations']} certified ticks outside the tool's tube")
+        if r.get("tool_tube_void_cause"):
+            flags.append("tube void: the plant's kinematics differ")
+        mm = (lambda v: "-" if v is None else f"{1e3 * v:.3g}")
+        extra = (mm(r.get("tool_error_max_after_settle")), mm(r.get("tool_tube_radius_max"))) if tool else ()
         if r.get("undeclared"):
             flags.append(f"{len(r['undeclared'])} undeclared effects")
         if r.get("uncertified"):
             flags.append(f"uncertified: {r['uncertified']}")
         rows.append((r["name"].split(" | ")[-1], worst, bound, "-" if share is None else f"{100 * share:.1f}%",
-                     ", ".join(flags) or "-"))
+                     *extra, ", ".join(flags) or "-"))
     for label, why in (summary.get("refused") or {}).items():
-        rows.append((label, "-", "refused", "-", why.get("message", "")[:120]))
+        rows.append((label, "-", "refused", "-", *(("-", "-") if tool else ()), why.get("message", "")[:120]))
     widths = [max(len(str(row[k])) for row in [head, *rows]) for k in range(len(head))]
     return "\n".join("  ".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head, *rows])
 
 
 def strict_failures(summary: dict) -> list[str]:
     """What ``--strict`` fails on: a refused design, and a run that states a certificate but is not certified on
-    every tick after settling, violates at a certified tick or diverged."""
+    every tick after settling, violates at a certified tick or diverged, or whose tool tube is left or void."""
     out = [f"{label}: refused" for label in (summary.get("refused") or {})]
     for r in summary.get("runs", []):
         if r.get("predicted_bound") is None:
@@ -235,6 +244,10 @@ def strict_failures(summary: dict) -> list[str]:
         elif (r.get("certified_share") or 0.0) < 1.0:
             out.append(f"{name}: certified on {100 * (r.get('certified_share') or 0.0):.1f}% of the ticks after "
                        f"settling")
+        elif r.get("tool_tube_violations") or r.get("tool_tube_void_cause"):
+            out.append(f"{name}: the tool's tube " + (f"left at {r['tool_tube_violations']} certified ticks"
+                                                      if r.get("tool_tube_violations") else
+                                                      f"void ({r['tool_tube_void_cause']})"))
     return out
 
 

@@ -493,6 +493,73 @@ def certificate_figure(points: list[dict], *, title: str) -> go.Figure:
     return fig
 
 
+#: a ring of the tube is drawn every this many seconds of the run, each of RING_POINTS points
+RING_EVERY, RING_POINTS = 0.05, 24
+
+
+def _rings(desired: np.ndarray, radius: np.ndarray, every: int) -> np.ndarray:
+    """Circles of the tube's radius about the desired tool path, across its direction, every ``every`` ticks
+    (NaN-separated, for one 3D line trace); none where no radius is guaranteed."""
+    pts = []
+    theta = np.linspace(0.0, 2 * np.pi, RING_POINTS)
+    u_prev = np.array([0.0, 0.0, 1.0])
+    for k in range(0, desired.shape[0], every):
+        r = radius[k]
+        if not np.isfinite(r):
+            continue
+        step = desired[min(k + every, desired.shape[0] - 1)] - desired[max(k - every, 0)]
+        axis = step / np.linalg.norm(step) if np.linalg.norm(step) > 1e-9 else u_prev  # at rest: the last axis
+        u_prev = axis
+        a = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(axis, a)
+        pts += [desired[k] + r * (np.cos(t) * a + np.sin(t) * b) for t in theta] + [np.full(3, np.nan)]
+    return np.array(pts) if pts else np.zeros((0, 3))
+
+
+def tube_figure(runs: list[DisplayRun], *, title: str) -> go.Figure:
+    """The tool's desired path with its guaranteed tube (rings) and the measured path, in 3D, and the tube's
+    radius against time beside the measured tool error (mm), for the runs that recorded a tube
+    (:meth:`~robosmc.simulation.tool_tube.ToolTube.signals`).
+
+    Parameters
+    ----------
+    runs : list of DisplayRun
+        Runs with ``tool_desired``, ``tool_measured``, ``tool_tube_radius`` and ``tool_error`` signals.
+    title : str
+        Figure title.
+    """
+    fig = make_subplots(rows=1, cols=2, column_widths=[0.55, 0.45], specs=[[{"type": "scene"}, {"type": "xy"}]],
+                        subplot_titles=("the tool's path (m): desired, measured, the tube", "tube radius and "
+                                                                                           "tool error (mm)"))
+    for i, run in enumerate(runs):
+        sig, c = run.result.signals, COLORS[i % len(COLORS)]
+        t = run.result.t
+        every = max(1, int(round(RING_EVERY / max(run.result.period, 1e-9))))
+        d, m = np.asarray(sig["tool_desired"]), np.asarray(sig["tool_measured"])
+        r, e = np.asarray(sig["tool_tube_radius"])[:, 0], np.asarray(sig["tool_error"])[:, 0]
+        ring = _rings(d, r, every)
+        group = dict(legendgroup=run.label)
+        if i == 0:
+            fig.add_trace(go.Scatter3d(x=d[:, 0], y=d[:, 1], z=d[:, 2], mode="lines", name="desired path",
+                                       line=dict(color="grey", width=3)), row=1, col=1)
+        fig.add_trace(go.Scatter3d(x=ring[:, 0], y=ring[:, 1], z=ring[:, 2], mode="lines",
+                                   name=f"{run.label}: tube", line=dict(color=c, width=1), opacity=0.5,
+                                   **group), row=1, col=1)
+        fig.add_trace(go.Scatter3d(x=m[:, 0], y=m[:, 1], z=m[:, 2], mode="lines", name=f"{run.label}: measured",
+                                   line=dict(color=c, width=4), **group), row=1, col=1)
+        ts, rs = _display(t, 1e3 * np.nan_to_num(r, nan=np.nan), MAX_POINTS)
+        fig.add_trace(go.Scatter(x=ts, y=rs, mode="lines", name=f"{run.label}: tube radius",
+                                 line=dict(color=c, dash="dash"), **group), row=1, col=2)
+        ts, es = _display(t, 1e3 * e, MAX_POINTS)
+        fig.add_trace(go.Scatter(x=ts, y=es, mode="lines", name=f"{run.label}: tool error", line=dict(color=c),
+                                 **group), row=1, col=2)
+    fig.update_layout(title=title, template="plotly_white", height=560, scene=dict(aspectmode="data"))
+    fig.update_yaxes(type="log", title_text="mm", row=1, col=2)
+    fig.update_xaxes(title_text="t (s)", row=1, col=2)
+    return fig
+
+
 _STYLE = """body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1500px;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em;font-size:13px}td,th{border:1px solid #ccc;padding:3px 7px;
 text-align:left;vertical-align:top}th{background:#f3f3f3}.no{color:#b00;font-weight:bold}.yes{color:#070}

@@ -181,7 +181,8 @@ def tool_bound(tool: ToolFrame, q_d, box) -> ToolBound:
     return _bound(J, B, tool.carrying, tool.revolute, _vertex_signs(min(tool.carrying.size, VERTEX_JOINTS)))
 
 
-def _bound(J: np.ndarray, B: np.ndarray, carrying: np.ndarray, revolute: np.ndarray, signs: np.ndarray) -> ToolBound:
+def _bound(J: np.ndarray, B: np.ndarray, carrying: np.ndarray, revolute: np.ndarray,
+           signs: np.ndarray) -> ToolBound:
     """:func:`tool_bound` from the Jacobian at ``q_d`` (``signs``: :func:`_vertex_signs` of the carrying joints,
     or of the first :data:`VERTEX_JOINTS`)."""
     rho = np.where(revolute, np.linalg.norm(J[:3], axis=0), 1.0)

@@ -25,6 +25,8 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
                         "set), Slotine-Li adaptive, super-twisting"),
     "certificates": ("certificates",
                      "the precision certificate on thirteen arms, two engines, every vertex of the declared box"),
+    "tool-tube": ("tool_tube_study", "the tool's guaranteed tube on a pick-and-place path, a payload picked up: "
+                  "the Panda and the UR5, two engines, fixed box and on-line estimation"),
     "declare-from-data": ("declare_from_data", "logs of MuJoCo arms with a known truth in, the declaration they "
                           "allow out, and suction designed on it"),
 }

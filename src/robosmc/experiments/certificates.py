@@ -65,7 +65,7 @@ from ..trajectories import Quintic, lkc_trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .claims import compare, every, fact, some
 from .common import run_entry, save_results, write_summary
-from .executor import dispatch
+from .executor import resumed_parts
 from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
@@ -364,18 +364,7 @@ def _tightness(runs: list, arms: dict) -> dict:
 
 def _parts(tasks: list, out: Path, workers: int, resume: bool) -> dict:
     """Every task's part, from ``out/parts`` where a finished one with the same settings is there (resume)."""
-    (out / "parts").mkdir(parents=True, exist_ok=True)
-    done, todo = {}, []
-    for task in tasks:
-        f = out / "parts" / f"{task[0]}-{task[1]}-{task[2]}.part.json"
-        part = json.loads(f.read_text()) if resume and f.is_file() else None
-        if part is not None and part.get("settings") == list(task[3:]):
-            done[task[:3]] = part
-        else:
-            todo.append(task)
-    dispatch(partial(_part, out=out), todo, done=lambda task, part: done.__setitem__(task[:3], part),
-             workers=workers)
-    return done
+    return resumed_parts(partial(_part, out=out), tasks, out / "parts", key=3, workers=workers, resume=resume)
 
 
 def _adversarial_claims(parts: dict, tasks: list, arms: dict) -> dict:

@@ -12,11 +12,13 @@ pickled (a run specification may hold closures); on a pool or a cluster
 
 from __future__ import annotations
 
+import json
 import numbers
 import os
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from ..errors import InvalidParameter
@@ -77,3 +79,26 @@ def dispatch(work: Callable[[Any], Any], items: Iterable, *, done: Callable[[Any
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
     return len(items)
+
+
+def resumed_parts(work: Callable[[tuple], dict], tasks: list, folder, *, key: int, workers: int = 1,
+                  resume: bool = True) -> dict:
+    """Each task's part: read from ``folder/<name>.part.json`` where a finished one with the same settings is
+    there (``resume``), else ``work(task)`` (which writes that file when it finishes), through :func:`dispatch`.
+
+    A task is a tuple: its first ``key`` items name it (joined by ``-``: the file's name) and the rest are its
+    settings, which a part records as ``settings`` (a part made with other settings is made again). Returns the
+    parts by the task's first ``key`` items.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    done, todo = {}, []
+    for task in tasks:
+        f = folder / f"{'-'.join(map(str, task[:key]))}.part.json"
+        part = json.loads(f.read_text()) if resume and f.is_file() else None
+        if part is not None and part.get("settings") == list(task[key:]):
+            done[task[:key]] = part
+        else:
+            todo.append(task)
+    dispatch(work, todo, done=lambda task, part: done.__setitem__(task[:key], part), workers=workers)
+    return done

@@ -171,6 +171,13 @@ def _figures(out: Path, summary: dict, prefix: str) -> list[str]:
     if not groups and "scenario" in summary:
         body.append("<p class='note'>No time series: the runs' results were not saved "
                     "(a scenario's <code>outputs.results = true</code> saves them).</p>")
+    tubes = [r for runs in groups.values() for r in runs if "tool_desired" in r.result.signals]
+    if tubes:
+        body += ["<h2>The tool's tube</h2><p>The desired tool path (grey), each run's guaranteed tube (rings, "
+                 "where its certificate holds) and its measured path; beside it, the tube's radius (dashed) and "
+                 "the measured tool error. Zoom in: the tube is millimetres about a path of decimetres.</p>",
+                 ia.figure_html(ia.tube_figure(tubes[:6], title=f"{summary.get('experiment', '')}: the tool"),
+                                f"{prefix}tube")]
     sweep_json = out / "sweep.json"
     axes = list(json.loads(sweep_json.read_text()).get("axes", {})) if sweep_json.is_file() else None
     sweep = _sweep_points(summary, axes)

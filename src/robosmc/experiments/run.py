@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,8 @@ from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, Suc
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
 from ..design.tool_tip import ToolFrame
-from ..simulation import Integration, Plant, simulate, undeclared
-from ..simulation.tool_tube import tool_tube
+from ..simulation import Integration, MujocoPlant, Plant, simulate, undeclared
+from ..simulation.tool_tube import MujocoTool, tool_tube
 from .common import load_results, run_entry, save_results, write_summary
 from .report import write_report
 from ..errors import RobosmcError
@@ -108,8 +109,11 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
         entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"], res.meta))
         if b.tool is not None:  # the tool's tube (where the run is certified) and its measured error
-            own = ToolFrame(b.plant.model, b.tool.frame) if isinstance(b.plant, Plant) else None
-            entries[label].update(tool_tube(res, b.tool, plant_tool=own, settle_time=sc["settle_time"]).to_dict())
+            own = (ToolFrame(b.plant.model, b.tool.frame) if isinstance(b.plant, Plant) else
+                   MujocoTool(b.plant, b.tool) if isinstance(b.plant, MujocoPlant) else None)
+            tube = tool_tube(res, b.tool, plant_tool=own, settle_time=sc["settle_time"])
+            entries[label].update(tube.to_dict())
+            results[label] = replace(res, signals={**res.signals, **tube.signals()})  # what the report draws
         if uncertified:
             entries[label]["uncertified"] = uncertified
     return results, entries, {label: r.to_dict() for label, r in b.refused.items()}

@@ -300,8 +300,8 @@ TRAJECTORY_KEYS = {
     "frame": Key(STRING, None, "cartesian: the frame moved (default: the robot's tip_frame); its tube is "
                                "stated unless tool.frame names another"),
     "positions": Key(ArrayOf(POINT), None, "cartesian: the waypoints after the start, [x, y, z] each, world [m]"),
-    "orientations": Key(ArrayOf(ArrayOf(NUMBER, 4)), None, "cartesian: the frame's quaternion [w, x, y, z] at each position "
-                                            "(default: the start's held) [1]"),
+    "orientations": Key(ArrayOf(ArrayOf(NUMBER, 4)), None, "cartesian: the frame's quaternion [w, x, y, z] at "
+                                                           "each position (default: the start's held) [1]"),
     "orientation": Key(BOOLEAN, True, "cartesian: follow the orientation too (false: the position alone)"),
     "path": Key(Choice(("line", "joint")), "line", "cartesian: a straight line of the frame between waypoints, "
                                                    "or of the joints"),

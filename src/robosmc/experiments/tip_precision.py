@@ -71,8 +71,8 @@ class TipSearch:
     def summary(self) -> str:
         """Lines for the command line, in millimetres."""
         mm = 1e3
-        lines = [f"tool precision search: the frame {self.frame!r} within {self.tip * mm:.4g} mm; the joints' share "
-                 f"|e_j| <= {np.round(self.joint_precision, 6).tolist()} rad"]
+        lines = [f"tool precision search: the frame {self.frame!r} within {self.tip * mm:.4g} mm; the joints' "
+                 f"share |e_j| <= {np.round(self.joint_precision, 6).tolist()} rad"]
         good = self.certified
         if good:
             o, r = good[0]
@@ -83,8 +83,8 @@ class TipSearch:
             finite = [(o, r) for o, r in zip(self.search.options, self.tubes) if np.isfinite(r)]
             if finite:
                 o, r = min(finite, key=lambda x: x[1])
-                lines.append(f"IMPOSSIBLE with the declared set: the nearest option, {o.choice.label()}, keeps the "
-                             f"tool within {r * mm:.4g} mm, {(r - self.tip) * mm:.4g} mm more than asked "
+                lines.append(f"IMPOSSIBLE with the declared set: the nearest option, {o.choice.label()}, keeps "
+                             f"the tool within {r * mm:.4g} mm, {(r - self.tip) * mm:.4g} mm more than asked "
                              f"({self.tip * mm:.4g} mm)")
             else:
                 lines.append("IMPOSSIBLE with the declared set: no option states a finite certificate")

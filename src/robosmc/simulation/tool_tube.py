@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..design.tool_tip import ToolFrame, tool_bounds
+from ..errors import InvalidParameter
 from .certified import certified_ticks
 
 #: a measured tool error above the radius by more than this (m, rad) is a violation: the kinematics' rounding
@@ -49,9 +50,11 @@ class ToolTube:
     kinematic_error : (N,) array
         ``|p_plant(q) - p_model(q)|`` (m) at the measured ``q``: the plant's geometry against the model's (0
         where the plant's kinematics were not read, ``kinematics = "model"``).
+    desired, measured : (N, 3) arrays
+        The tool point on the desired path and as measured (m, world).
     kinematics : str
         ``"plant"``: the measured error is the plant's own tool point; ``"model"``: the model's kinematics at
-        the measured joints (a plant whose geometry the run cannot read, e.g. another engine's).
+        the measured joints (a plant whose geometry the run cannot read).
     settle_time : float
         The metrics' transient (s): the largest radius and the tightness are taken after it.
     """
@@ -64,8 +67,17 @@ class ToolTube:
     angle_error: np.ndarray
     certified: np.ndarray
     kinematic_error: np.ndarray
+    desired: np.ndarray | None = None
+    measured: np.ndarray | None = None
     kinematics: str = "plant"
     settle_time: float = 0.0
+
+    def signals(self) -> dict:
+        """The tube as a result's signals (time-first): ``tool_desired`` and ``tool_measured`` ``(N, 3)`` (m),
+        ``tool_tube_radius`` (NaN where not guaranteed), ``tool_error`` ``(N, 1)``: what the report draws."""
+        radius = np.where(self.certified, self.radius, np.nan)
+        return {"tool_desired": self.desired, "tool_measured": self.measured, "tool_tube_radius": radius[:, None],
+                "tool_error": self.error[:, None]}
 
     @property
     def violations(self) -> int:
@@ -104,6 +116,41 @@ class ToolTube:
                 f"joint offsets are in no declaration, so no tube is stated there")
 
 
+class MujocoTool:
+    """The tool frame as a MuJoCo plant places it: the MuJoCo body of the joint that carries the frame, and the
+    frame's placement in that joint's frame from the model (for a URDF the joint's frame is its child link's, which
+    is that body's; any other difference shows as ``tool_kinematic_error_max``).
+
+    Parameters
+    ----------
+    plant : MujocoPlant
+        The plant whose own kinematics (``mj_kinematics``) give the tool.
+    tool : ToolFrame
+        The frame, on the controller's model.
+    """
+
+    def __init__(self, plant, tool: ToolFrame) -> None:
+        import mujoco
+
+        m = tool.model.pin_model
+        frame = m.frames[m.getFrameId(tool.frame)]
+        joint = m.names[frame.parentJoint]
+        try:
+            self._body = int(plant.model.joint(joint).bodyid[0])
+        except KeyError as exc:
+            raise InvalidParameter(f"the MuJoCo plant has no joint {joint!r}, which carries the tool frame "
+                                   f"{tool.frame!r} in the model") from exc
+        self._mj, self._model, self._data = mujoco, plant.model, mujoco.MjData(plant.model)
+        self._placement, self.frame = pin.SE3(frame.placement), tool.frame
+
+    def pose(self, q) -> pin.SE3:
+        """The frame's placement at ``q`` in MuJoCo's world."""
+        d = self._data
+        d.qpos[:] = q
+        self._mj.mj_kinematics(self._model, d)
+        return pin.SE3(d.xmat[self._body].reshape(3, 3).copy(), d.xpos[self._body].copy()) * self._placement
+
+
 def tool_tube(result, tool: ToolFrame, *, plant_tool: ToolFrame | None = None,
               settle_time: float = 0.0) -> ToolTube:
     """The tube of ``result`` around its desired motion for the frame of ``tool`` (a run that states no
@@ -115,9 +162,10 @@ def tool_tube(result, tool: ToolFrame, *, plant_tool: ToolFrame | None = None,
         A run of ``tool.model``'s joints (its ``q``, ``q_d`` and ``precision_bound``).
     tool : ToolFrame
         The tool frame and the model whose kinematics give the tube and the desired path.
-    plant_tool : ToolFrame or None
-        The same frame on the plant's own model (its geometry, e.g. perturbed link lengths): the measured
-        tool point. ``None``: the model's kinematics at the measured joints (``kinematics = "model"``).
+    plant_tool : ToolFrame, MujocoTool or None
+        The same frame as the plant places it (its own geometry, e.g. perturbed link lengths; MuJoCo's bodies):
+        the measured tool point. ``None``: the model's kinematics at the measured joints (``kinematics =
+        "model"``).
     settle_time : float
         Where the metrics' transient ends (s).
 
@@ -140,11 +188,14 @@ def tool_tube(result, tool: ToolFrame, *, plant_tool: ToolFrame | None = None,
     truth = tool if plant_tool is None else plant_tool
     N = result.t.size
     error, turn, kin = np.zeros(N), np.zeros(N), np.zeros(N)
+    desired, measured = np.full((N, 3), np.nan), np.full((N, 3), np.nan)
     for k in range(N):
+        desired[k] = tool.position(result.q_d[k])
         if not np.all(np.isfinite(result.q[k])):  # a diverged state: an error no tube contains
             error[k] = turn[k] = np.inf
             continue
         a, b = tool.pose(result.q_d[k]), truth.pose(result.q[k])
+        measured[k] = b.translation
         error[k] = np.linalg.norm(b.translation - a.translation)
         turn[k] = np.linalg.norm(pin.log3(a.rotation.T @ b.rotation))
         if plant_tool is not None:
@@ -153,5 +204,5 @@ def tool_tube(result, tool: ToolFrame, *, plant_tool: ToolFrame | None = None,
     void = np.cumsum(kin > TUBE_ROUNDING) > 0
     mask = np.asarray(mask, dtype=bool) & np.isfinite(radius) & ~void
     return ToolTube(frame=tool.frame, t=np.asarray(result.t), radius=radius, angle=angle, error=error,
-                    angle_error=turn, certified=mask, kinematic_error=kin,
+                    angle_error=turn, certified=mask, kinematic_error=kin, desired=desired, measured=measured,
                     kinematics="model" if plant_tool is None else "plant", settle_time=float(settle_time))
