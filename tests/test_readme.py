@@ -2,8 +2,9 @@
 checkout's ``examples`` folder, through the command line's own entry point; the placeholder line
 (``reproduce NAME --out DIR``) is checked through ``robosmc list``, which names every reproduction.
 
-The lines that simulate (``run``, ``sweep``, ``report``, ``design --precision``: 7-10 s each) run whole in
-``make fuzz`` (``ROBOSMC_README_FULL=1``); in the default suite they are parsed by the command's own parser
+The lines that simulate (``run``, ``sweep``, ``report``, ``design --precision`` and ``--tip-precision``: 7-10 s
+each) run whole in ``make fuzz`` (``ROBOSMC_README_FULL=1``); in the default suite they are parsed by the command's
+own parser
 and the files they name are read and validated, the runs themselves being covered by tests/test_scenario.py
 and tests/test_sweep.py on the same examples."""
 
@@ -64,7 +65,7 @@ def test_each_command_line_of_the_readme_runs_as_pasted(line, tmp_path, monkeypa
         names = capsys.readouterr().out.split()
         assert {"flagship", "certificates", "s85-fig5"} <= set(names)
         return
-    heavy = args[0] in ("run", "sweep", "report") or "--precision" in args
+    heavy = args[0] in ("run", "sweep", "report") or "--precision" in args or "--tip-precision" in args
     if heavy and not os.environ.get("ROBOSMC_README_FULL"):
         parsed = _parser().parse_args(args)  # argparse exits 2 on a line it does not take
         assert parsed.command == args[0]

@@ -172,7 +172,9 @@ def scenario_out(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("scenario")
     sc = tomllib.loads((ROOT / "examples" / "lkc_computed_torque_vs_suction.toml").read_text())
-    run_scenario(validate({**sc, "duration": 1.0}), out)
+    # with the tool's tube: the example's plant has 1% longer links, which voids a tube; here they are the model's
+    plant = {**sc["plant"], "perturbation": {**sc["plant"]["perturbation"], "length": 1.0}}
+    run_scenario(validate({**sc, "duration": 1.0, "tool": {"frame": "tool"}, "plant": plant}), out)
     return out
 
 
@@ -325,6 +327,20 @@ def test_every_panel_draws_data(report_page, request):
     if "flagship" in request.node.callspec.id:
         ids = [plot["id"] for plot in plots]
         assert any("sweep" in i for i in ids)  # the flagship: both parts
+
+
+def test_the_tool_tube_is_drawn_in_3d_beside_its_radius(scenario_page):
+    """The tube figure: a 3D scene, each certified run's rings (radius at most its largest stated) and measured
+    path, and the radius and error against time; computed torque (no certificate) has a path and no rings."""
+    traces = scenario_page.js("""() => { const g = [...document.querySelectorAll('.js-plotly-plot')]
+        .find(x => x.id.endsWith('tube')); return g ? {scenes: g.querySelectorAll('.gl-container canvas').length,
+        data: g._fullData.map(t => ({name: t.name,
+            n: Array.from(t.x || []).filter(v => v !== null && !Number.isNaN(v)).length}))}
+        : null; }""")
+    assert traces is not None and traces["scenes"] > 0
+    n = {t["name"]: t["n"] for t in traces["data"]}
+    assert n["suction: tube"] > 0 and n["suction: measured"] > 0 and n["suction: tube radius"] > 0
+    assert n["computed torque: tube"] == 0 and n["computed torque: measured"] > 0
 
 
 def _box(p: Page, selector: str) -> dict:

@@ -149,3 +149,27 @@ def test_the_run_table_shows_the_tool_and_strict_fails_on_a_void_or_left_tube():
     assert strict_failures({"runs": [void]})[0].startswith("suction: the tool's tube void (from t = 0 s")
     plain = {k: v for k, v in base.items() if not k.startswith("tool")}
     assert "tool error mm" not in run_table({"runs": [plain]})
+
+
+def test_a_payload_picked_up_mid_run_is_the_plant_from_then_on_and_declared_or_said():
+    """``plant.pickup``: the plant carries ``payload`` before ``time`` and ``payload + pickup.payload`` after. Inside
+    the declared 0-0.1 kg the tube holds and nothing is undeclared; 0.3 kg picked up is named as undeclared."""
+    from robosmc.experiments.build import build
+    from robosmc.simulation import PayloadChange
+
+    sc = copy.deepcopy(LKC)
+    sc["plant"] = {"payload": 0.02, "pickup": {"time": 1.0, "payload": 0.06}}
+    b = build(validate(sc))
+    assert isinstance(b.plant, PayloadChange) and b.plant.time == 1.0
+    mass = [sum(i.mass for i in p.model.pin_model.inertias) for p in (b.plant.before, b.plant.after)]
+    assert mass[1] - mass[0] == pytest.approx(0.06)
+    results, entries, _ = simulate_scenario(validate(sc))
+    e, res = entries["suction"], results["suction"]
+    assert e["undeclared"] == [] and e["tool_tube_violations"] == 0 and e["tool_kinematic_error_max"] == 0.0
+    before, after = (res.t > 0.5) & (res.t < 1.0), (res.t > 1.0) & (res.t < 1.5)
+    assert np.abs(res.e[after]).max() > 1.5 * np.abs(res.e[before]).max()  # the pick-up shows in the error
+    heavy = copy.deepcopy(sc)
+    heavy["plant"]["pickup"]["payload"] = 0.3
+    heavy["duration"] = 1.2
+    _, entries, _ = simulate_scenario(validate(heavy))
+    assert entries["suction"]["undeclared"]  # 0.32 kg against a declared 0.1 kg: said

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from robosmc.cartesian import cartesian_trajectory
+from robosmc.cartesian import CartesianTrajectory, cartesian_trajectory
 from robosmc.errors import InvalidParameter
 from robosmc.models import load
 from robosmc.trajectories import Cycloidal, Quintic, Sequence, Sinusoid, StateTrajectory, lkc_trajectory
@@ -32,6 +32,7 @@ def test_derivatives_match_central_differences(name, u):
     t = u * traj.duration
     # a difference across a joint between segments sees the jerk jump: such points are rejected, not passed
     assume(not (isinstance(traj, Sequence) and np.min(np.abs(t - np.cumsum((0,) + traj.durations))) < 1e-3))
+    assume(not (isinstance(traj, CartesianTrajectory) and np.min(np.abs(t - np.array(traj._starts))) < 1e-3))
     h = 1e-5
     q, qd, qdd = traj.evaluate(t)
     # O(h²) truncation (~1e-9 here) plus rounding eps/h (~1e-11)

@@ -18,7 +18,7 @@ from ..errors import InvalidParameter, RobosmcError
 from ..feasibility import degrees_hint, motion_problems
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
 from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
-from ..simulation import Plant, StructuralMode
+from ..simulation import PayloadChange, Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
 from ..cartesian import cartesian_trajectory
@@ -378,6 +378,23 @@ def check_motion(sc: dict, model: RobotModel, traj) -> None:
                             f"trajectory.check_limits = false to run it anyway")
 
 
+def _plant_of(sc: dict, model: RobotModel) -> tuple:
+    """The scenario's plant and its perturbation; with ``plant.pickup``, the plant that picks the payload up then
+    (:class:`~robosmc.simulation.PayloadChange`: the same links, the payload added from that time on)."""
+    pl = sc["plant"]
+
+    def make(table):
+        if table["engine"] == "mujoco":
+            return build_mujoco_plant(table, sc["robot"], model)
+        return build_plant(table, model)
+
+    plant, pert = make(pl)
+    if pl["pickup"] is None:
+        return plant, pert
+    after, _ = make(dict(pl, payload=pl["payload"] + pl["pickup"]["payload"]))
+    return PayloadChange(plant, after, pl["pickup"]["time"]), pert
+
+
 def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = None, *,
           only=None) -> Built:
     """Objects from a validated scenario; errors name the key they come from. The work the scenario asks for is
@@ -410,10 +427,7 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
     except (RobosmcError, ArithmeticError) as exc:
         raise ScenarioError(f"trajectory: {exc}") from exc
     try:
-        if sc["plant"]["engine"] == "mujoco":
-            plant, pert = build_mujoco_plant(sc["plant"], sc["robot"], model)
-        else:
-            plant, pert = build_plant(sc["plant"], model)
+        plant, pert = _plant_of(sc, model)
     except ScenarioError:
         raise
     except RobosmcError as exc:

@@ -21,7 +21,7 @@ import numpy as np
 from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
-from ..design.tool_tip import ToolFrame
+from ..design.tool_tip import ToolFrame, tool_bounds
 from ..simulation import Integration, MujocoPlant, Plant, simulate, undeclared
 from ..simulation.tool_tube import MujocoTool, tool_tube
 from .common import load_results, run_entry, save_results, write_summary
@@ -59,6 +59,15 @@ def _check_timestep(b) -> None:
         except RobosmcError as exc:
             raise ScenarioError(f"plant.mujoco_timestep: {exc} (controller {label!r}); set "
                                 f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
+
+
+def plant_tool(plant, tool: ToolFrame):
+    """The tool frame as ``plant`` places it (its own model, or MuJoCo's bodies; a payload picked up changes no
+    geometry: the plant before it), or ``None`` where the plant's geometry cannot be read."""
+    plant = getattr(plant, "before", plant)  # a PayloadChange
+    if isinstance(plant, Plant):
+        return ToolFrame(plant.model, tool.frame)
+    return MujocoTool(plant, tool) if isinstance(plant, MujocoPlant) else None
 
 
 def certificate_fields(plant, ctrl, predicted_bound, meta: dict | None = None) -> dict:
@@ -109,8 +118,7 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
             T_beta=ctrl.periods[1] if len(ctrl.periods) > 1 else None)
         entries[label].update(certificate_fields(b.plant, ctrl, entries[label]["predicted_bound"], res.meta))
         if b.tool is not None:  # the tool's tube (where the run is certified) and its measured error
-            own = (ToolFrame(b.plant.model, b.tool.frame) if isinstance(b.plant, Plant) else
-                   MujocoTool(b.plant, b.tool) if isinstance(b.plant, MujocoPlant) else None)
+            own = plant_tool(b.plant, b.tool)
             tube = tool_tube(res, b.tool, plant_tool=own, settle_time=sc["settle_time"])
             entries[label].update(tube.to_dict())
             results[label] = replace(res, signals={**res.signals, **tube.signals()})  # what the report draws
@@ -178,6 +186,11 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
     vac = [i + 1 for i, x in enumerate(pred.max_error_bound) if x > ctrl.vacuous_tolerance]
     if vac:
         lines.append(f"  VACUOUS certificate on joint(s) {vac}: above {ctrl.vacuous_tolerance:g} rad")
+    if b.tool is not None:  # the tool's tube before the run, from the same certificate (theory §6)
+        late = pred.t >= sc["settle_time"] - 1e-12
+        radius, angle = tool_bounds(b.tool, b.trajectory.evaluate(pred.t[late])[0], pred.error_bound[late])
+        lines.append(f"  the tool's tube ({b.tool.frame!r}): at most {1e3 * np.nanmax(radius):.4g} mm and "
+                     f"{np.nanmax(angle):.4g} rad after the transient, if the run stays certified")
     if precision is not None:
         d = bandwidth_for_precision(ctrl.uncertainty, b.trajectory, precision, period=T,
                                     structural_frequency=min(modes) if modes else None,

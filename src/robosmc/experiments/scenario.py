@@ -340,6 +340,11 @@ PLANT_KEYS = {
     "random": Key(Table(BOUNDS), None, "seeded draw of the factors (in place of perturbation)"),
     "payload": Key(NONNEG, 0.0, "at the tip, unknown to the controllers [kg]"),
     "payload_offset": Key(POINT, [0.0, 0.0, 0.0], "the payload's point in the tip frame [m]"),
+    "pickup": Key(Table({"time": Key(NONNEG, REQUIRED, "when the gripper closes, on the controllers' tick grid "
+                                                       "[s]"),
+                         "payload": Key(NONNEG, REQUIRED, "the mass picked up then, added to payload [kg]")}),
+                  None, "a payload picked up during the run (a pick and place): the plant carries payload before "
+                        "time and payload + pickup.payload from then on"),
     "file_friction": Key(BOOLEAN, True, "the robot file's friction in the plant, and viscous_friction / "
                                         "coulomb_friction on top of it; false: only those"),
     "file_limits": Key(BOOLEAN, True, "the robot file's torque limits, where torque_limits is not given"),
