@@ -125,3 +125,5 @@ def test_a_cartesian_scenario_runs_and_states_the_tools_tube():
     bad = dict(sc, trajectory=dict(sc["trajectory"], positions=[[3.0, 0.0, 0.2]]))
     with pytest.raises(ScenarioError, match=r"^trajectory: positions\[0\] at s"):
         simulate_scenario(validate(bad))
+    with pytest.raises(ScenarioError, match=r"^trajectory\.frame: tool frame 'gripper' is not a frame"):
+        simulate_scenario(validate(dict(sc, trajectory=dict(sc["trajectory"], frame="gripper"))))

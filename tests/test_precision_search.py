@@ -114,6 +114,7 @@ def test_impossible_names_the_nearest_option_and_the_declaration_that_would(impo
     assert max(more.certificate) > 0.01
 
 
+@pytest.mark.long  # its search runs every advice (~23 s): make test-long, which CI runs after make test
 def test_impossible_even_at_the_smallest_declaration_names_the_rate_that_would(scenario, tmp_path):
     """1 mrad at 100 Hz: the held command alone keeps joint 3 above it whatever the declaration (0.00149 rad at
     0.001x, measured); the advice names the first faster rate that meets it, and following it certifies."""
@@ -299,6 +300,7 @@ def test_without_friction_or_disturbance_declared_the_search_offers_estimation_i
     assert np.allclose(np.max(finals, axis=0), e.certificate) and e.run["violations_while_valid"] == 0
 
 
+@pytest.mark.long  # two searches with every advice (~21 s): make test-long, which CI runs after make test
 def test_a_declared_friction_or_disturbance_needs_the_users_acceleration_bound(scenario):
     """Where the estimator encloses a friction or disturbance bound over a period's velocities, the acceleration
     bound matters and is the user's to give: the search then says how, and simulates nothing."""
@@ -322,6 +324,7 @@ def test_a_declared_friction_or_disturbance_needs_the_users_acceleration_bound(s
     assert "give the controller a [controllers.estimation] table (acceleration_max" in r.summary()
 
 
+@pytest.mark.long  # three estimating runs (~15 s): make test-long, which CI runs after make test
 def test_an_estimating_run_on_a_plant_with_undeclared_effects_meets_nothing(scenario):
     """A plant with friction the declaration does not have is not a truth of the declared set: the estimating
     option's runs then test nothing of it, whatever their certificates read, and the option says so (never

@@ -413,12 +413,13 @@ def build(sc: dict, budget: Budget | None = None, designs: DesignCache | None = 
         raise ScenarioError(f"robot: {exc}") from exc
     check_joints(sc, model.n)
     check_budget(sc, model.n, budget)
+    key = "tool.frame" if sc["tool"]["frame"] else "trajectory.frame"
     try:
         frame = sc["tool"]["frame"] or (sc["trajectory"]["frame"] or model.tip_frame
                                          if sc["trajectory"]["kind"] == "cartesian" else None)
         tool = None if frame is None else ToolFrame(model, frame)  # a Cartesian motion's frame by default
     except RobosmcError as exc:
-        raise ScenarioError(f"tool.frame: {exc}") from exc
+        raise ScenarioError(f"{key}: {exc}") from exc
     try:
         traj = build_trajectory(sc["trajectory"], model)
     except ScenarioError:
