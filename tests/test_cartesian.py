@@ -99,6 +99,21 @@ def test_toppra_timing_keeps_every_limit_and_stays_near_the_optimum(panda):
     assert slower.duration == pytest.approx(2 * traj.duration)
 
 
+def test_the_distance_from_the_planned_lines(panda):
+    """``off_plan``: a point on the line is 0 away, one moved across it by 1 mm is 1 mm away (the segment of its
+    time); a joint-space path has no planned line (NaN)."""
+    p0, P = waypoints(panda)
+    traj = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, durations=[1.0, 1.2, 0.8])
+    across = np.cross(P[0] - p0, [0.0, 0.0, 1.0])
+    across /= np.linalg.norm(across)
+    mid = 0.5 * (p0 + P[0])
+    d = traj.off_plan(np.array([0.5, 0.5, 1.6]), np.array([mid, mid + 1e-3 * across, 0.5 * (P[0] + P[1])]))
+    assert d[0] == pytest.approx(0.0, abs=1e-15) and d[1] == pytest.approx(1e-3) and d[2] == pytest.approx(0.0,
+                                                                                                          abs=1e-15)
+    joint = cartesian_trajectory(panda, HOME["panda"], P, frame=FRAME, durations=[1.0, 1.2, 0.8], path="joint")
+    assert np.isnan(joint.off_plan(np.array([0.5]), np.array([mid]))).all()
+
+
 def test_refusals_name_the_key_and_following_their_advice_works(panda):
     arm = load("lkc3")
     start, target = [0.2, 0.3, 0.5], [[0.35, 0.1, 0.2]]
@@ -122,6 +137,7 @@ def test_a_cartesian_scenario_runs_and_states_the_tools_tube():
     _, entries, _ = simulate_scenario(sc)
     e = entries["suction"]
     assert e["tool_frame"] == "tool" and e["tool_tube_violations"] == 0 and e["tool_certified_share"] > 0.9
+    assert 0 < e["tool_path_deviation_max"] <= 1e-4  # the desired path against the line asked for: path_tolerance
     bad = dict(sc, trajectory=dict(sc["trajectory"], positions=[[3.0, 0.0, 0.2]]))
     with pytest.raises(ScenarioError, match=r"^trajectory: positions\[0\] at s"):
         simulate_scenario(validate(bad))

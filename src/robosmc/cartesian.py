@@ -127,6 +127,8 @@ class CartesianTrajectory(Trajectory):
         The waypoints' positions (m, world): the path the user asked for.
     optimal : tuple of float or None
         With TOPP-RA, each segment's time-optimal duration (s) before smoothing.
+    line : bool
+        Whether the segments are the frame's straight lines (``path = "line"``) or the joints' (``"joint"``).
     """
 
     paths: tuple
@@ -134,6 +136,7 @@ class CartesianTrajectory(Trajectory):
     frame: str
     planned: np.ndarray
     optimal: tuple | None = None
+    line: bool = True
     _starts: list = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -168,6 +171,20 @@ class CartesianTrajectory(Trajectory):
 
     def _derivatives_at(self, t: float) -> np.ndarray:
         return np.array([d[0] for d in self._derivs(t)])
+
+    def off_plan(self, t: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``(N,)``: the distance (m) of ``points`` ``(N, 3)`` from the planned line segment the motion is on at
+        each of the times ``t``: how far the desired tool path is from the straight lines asked for (NaN where
+        the segments are the joints' lines, ``path = "joint"``)."""
+        t, points = np.asarray(t, dtype=float), np.asarray(points, dtype=float)
+        if not self.line:
+            return np.full(t.shape, np.nan)
+        k = np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.laws) - 1)
+        a, b = self.planned[k], self.planned[k + 1]
+        ab = b - a
+        u = np.clip(np.einsum("ij,ij->i", points - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300),
+                    0.0, 1.0)
+        return np.linalg.norm(points - (a + u[:, None] * ab), axis=1)
 
 
 class _IK:
@@ -504,4 +521,4 @@ def cartesian_trajectory(model: RobotModel, start, positions, *, frame: str | No
         laws.append(law)
         optimal += [] if best is None else [best]
     return CartesianTrajectory(tuple(paths), tuple(laws), frame, np.vstack([home.translation, P]),
-                               tuple(optimal) if optimal else None)
+                               tuple(optimal) if optimal else None, line=path == "line")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cartesian import CartesianTrajectory
 from ..controllers import AdaptiveSliding, EstimatingSuction, LKCController, SuctionController, SuperTwisting
 from ..design import bandwidth_for_precision, bandwidth_limit, filter_bound, predict_precision
 from ..plots import plot_torques, plot_tracking_errors
@@ -59,6 +60,16 @@ def _check_timestep(b) -> None:
         except RobosmcError as exc:
             raise ScenarioError(f"plant.mujoco_timestep: {exc} (controller {label!r}); set "
                                 f"plant.mujoco_timestep to a divisor of {ctrl.periods[0]:g} s") from exc
+
+
+def _off_plan(b, tube) -> dict:
+    """``tool_path_deviation_max`` (m): a Cartesian motion's desired tool path against the straight lines it was
+    asked for, at every tick (the tube surrounds the desired path: within ``P`` of the plan is the tube plus this);
+    nothing for other motions or another frame."""
+    traj = b.trajectory
+    if not isinstance(traj, CartesianTrajectory) or traj.frame != b.tool.frame or not traj.line:
+        return {}
+    return {"tool_path_deviation_max": float(np.max(traj.off_plan(tube.t, tube.desired)))}
 
 
 def plant_tool(plant, tool: ToolFrame):
@@ -120,7 +131,7 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
         if b.tool is not None:  # the tool's tube (where the run is certified) and its measured error
             own = plant_tool(b.plant, b.tool)
             tube = tool_tube(res, b.tool, plant_tool=own, settle_time=sc["settle_time"])
-            entries[label].update(tube.to_dict())
+            entries[label].update(tube.to_dict(), **_off_plan(b, tube))
             results[label] = replace(res, signals={**res.signals, **tube.signals()})  # what the report draws
         if uncertified:
             entries[label]["uncertified"] = uncertified
