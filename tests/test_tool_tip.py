@@ -95,16 +95,22 @@ def test_public_arms_bound_holds_over_the_box_by_brute_force(arm):
     assert min(r for w, r in ratios if w == 1e-4) >= 0.99, ratios
 
 
+def _chain(name: str, joints: list, tool: tuple, com: float) -> RobotModel:
+    """A serial chain: ``(joint model, its offset from the last joint (m))`` each, a 1-kg body with its centre
+    ``com`` m along x on each, and the frame ``tool`` at ``tool`` (m) from the last joint."""
+    m, parent = pin.Model(), 0
+    inertia = pin.Inertia(1.0, np.array([com, 0, 0]), np.diag([0.01, 0.01, 0.01]))
+    for k, (joint, offset) in enumerate(joints):
+        parent = m.addJoint(parent, joint, pin.SE3(np.eye(3), np.array(offset, dtype=float)), f"j{k + 1}")
+        m.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+    m.addFrame(pin.Frame("tool", parent, 0, pin.SE3(np.eye(3), np.array(tool, dtype=float)), pin.FrameType.OP_FRAME))
+    return RobotModel(m, name=name, tip_frame="tool")
+
+
 def _folded_arm() -> RobotModel:
     """Two 0.4-m links turning about parallel z axes, the tool at the second link's end."""
-    m = pin.Model()
-    inertia = pin.Inertia(1.0, np.array([0.2, 0, 0]), np.diag([0.01, 0.01, 0.01]))
-    j1 = m.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "shoulder")
-    m.appendBodyToJoint(j1, inertia, pin.SE3.Identity())
-    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.4, 0, 0])), "elbow")
-    m.appendBodyToJoint(j2, inertia, pin.SE3.Identity())
-    m.addFrame(pin.Frame("tool", j2, 0, pin.SE3(np.eye(3), np.array([0.4, 0, 0])), pin.FrameType.OP_FRAME))
-    return RobotModel(m, name="folded", tip_frame="tool")
+    return _chain("folded", [(pin.JointModelRZ(), (0, 0, 0)), (pin.JointModelRZ(), (0.4, 0, 0))], (0.4, 0, 0),
+                  0.2)
 
 
 def test_the_distance_to_an_axis_grows_over_the_box():
@@ -122,16 +128,8 @@ def test_the_distance_to_an_axis_grows_over_the_box():
 
 def _slider_arm() -> RobotModel:
     """A revolute, a prismatic and a revolute joint in series, the tool 0.2 m beyond the last."""
-    m = pin.Model()
-    inertia = pin.Inertia(1.0, np.array([0.1, 0, 0]), np.diag([0.01, 0.01, 0.01]))
-    j1 = m.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "turn")
-    m.appendBodyToJoint(j1, inertia, pin.SE3.Identity())
-    j2 = m.addJoint(j1, pin.JointModelPX(), pin.SE3(np.eye(3), np.array([0.3, 0, 0])), "slide")
-    m.appendBodyToJoint(j2, inertia, pin.SE3.Identity())
-    j3 = m.addJoint(j2, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.2, 0, 0.1])), "wrist")
-    m.appendBodyToJoint(j3, inertia, pin.SE3.Identity())
-    m.addFrame(pin.Frame("tool", j3, 0, pin.SE3(np.eye(3), np.array([0.2, 0.05, 0])), pin.FrameType.OP_FRAME))
-    return RobotModel(m, name="slider", tip_frame="tool")
+    return _chain("slider", [(pin.JointModelRZ(), (0, 0, 0)), (pin.JointModelPX(), (0.3, 0, 0)),
+                             (pin.JointModelRY(), (0.2, 0, 0.1))], (0.2, 0.05, 0), 0.1)
 
 
 def test_a_prismatic_joint_counts_one_metre_per_metre_and_no_turn():

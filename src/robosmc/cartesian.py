@@ -202,6 +202,7 @@ class _IK:
         posture = PostureTask(cost=1e-6)  # a redundant arm keeps near its start (it does not pull the frame off)
         posture.set_target(np.array(q0, dtype=float))
         self.tasks, self.limits = [self.task, posture], [ConfigurationLimit(m)]
+        self.fk = m.createData()  # forward kinematics beside the IK's own data (the path's checks)
 
     def pose(self) -> pin.SE3:
         return self.config.get_transform_frame_to_world(self.frame)
@@ -265,7 +266,7 @@ def _off_line(ik: _IK, q: np.ndarray, target: pin.SE3) -> float:
     """How far the frame at ``q`` is from ``target``: metres, with its rotation (when followed) counted at a
     1-m lever (rad as m)."""
     m = ik.config.model
-    data = ik.__dict__.setdefault("_fk", m.createData())
+    data = ik.fk
     pin.framesForwardKinematics(m, data, q)
     pose = data.oMf[m.getFrameId(ik.frame)]
     off = float(np.linalg.norm(pose.translation - target.translation))

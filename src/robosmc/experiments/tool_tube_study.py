@@ -158,14 +158,14 @@ def _task(task: tuple, out: Path) -> dict:
     model, file, traj, unc, fixed, info, timestep, options = _setup(arm, engine, out)
     part = {"settings": list(task[2:]), **info, "runs": [], "worst": None}
     stem = out / "parts" / f"{arm}-{engine}"
-    worst = None
+    worst, tool = None, ToolFrame(model)
     for i, (label, f, picked, friction) in enumerate(plants(model.n, count, seed=5) if fixed else []):
         for kind, make in _controllers(fixed, unc, traj, i < estimated):
             plant, own = _plant(engine, model, file, f, picked, friction, timestep)
             ctrl = make()
             res = simulate(plant, ctrl, traj, duration=DURATION, on_divergence="return", **options)
             e, tube = _entry(f"{arm} | {engine} | {label} | {kind}", arm, engine, label, kind, res, plant, ctrl,
-                             ToolFrame(model), own, picked)
+                             tool, own, picked)
             part["runs"].append(e)
             t = e["tool_tube_tightness"]
             if kind == "suction, fixed box" and t is not None and (worst is None or t > worst[0]):

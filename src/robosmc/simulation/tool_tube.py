@@ -190,11 +190,12 @@ def tool_tube(result, tool: ToolFrame, *, plant_tool: ToolFrame | None = None,
     error, turn, kin = np.zeros(N), np.zeros(N), np.zeros(N)
     desired, measured = np.full((N, 3), np.nan), np.full((N, 3), np.nan)
     for k in range(N):
-        desired[k] = tool.position(result.q_d[k])
+        a = tool.pose(result.q_d[k])
+        desired[k] = a.translation
         if not np.all(np.isfinite(result.q[k])):  # a diverged state: an error no tube contains
             error[k] = turn[k] = np.inf
             continue
-        a, b = tool.pose(result.q_d[k]), truth.pose(result.q[k])
+        b = truth.pose(result.q[k])
         measured[k] = b.translation
         error[k] = np.linalg.norm(b.translation - a.translation)
         turn[k] = np.linalg.norm(pin.log3(a.rotation.T @ b.rotation))
