@@ -80,7 +80,7 @@ def main() -> None:
             "the rigorous tick (compiled: bounds from the Jacobians, law, record)": lambda: core.rigorous_tick(
                 q, qd, M, ws.update(q, qd), np.zeros(U.n), 300, 300, st),
             "the law and record from given bounds (compiled bounded_tick)": lambda: core.bounded_tick(
-                q, qd, M, h, bounds.Q, bounds.dh, 300, 300, 0.0, st)})
+                q, qd, M, h, bounds.Q, bounds.dh, bounds.beta_range, 300, 300, 0.0, st)})
     else:
         pieces["the simplified tick (compiled)"] = lambda: core.simplified_tick(q, qd, M, h, 300, 300, st)
     for name, f in pieces.items():

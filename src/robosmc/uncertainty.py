@@ -490,6 +490,11 @@ class ModelUncertainty:
         ``(lo, hi)`` when the set was shrunk to that box of a wider declaration's coordinates and re-centred on
         it (:func:`robosmc.estimation.shrunk_to`: estimated or identified); :meth:`scaled` and :meth:`sample`
         then keep its centre.
+    pieces : int
+        The rigorous bounds split the payload's interval into this many equal pieces and take the largest over
+        them (:func:`robosmc.design.bounds.piecewise_bounds`, docs/theory.md §3.2): the same set, bounded less
+        conservatively where the payload is heavy beside the arm, at ``pieces`` times the cost. 1 (default):
+        the box whole. Set it with :meth:`in_pieces`.
     friction : NominalFriction
         The friction the controller models and compensates (by default the
         robot file's, with a declared ±25%); ``viscous``/``coulomb`` bound
@@ -514,6 +519,7 @@ class ModelUncertainty:
     friction: NominalFriction | None = None
     extra_acceleration: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None
     within: tuple | None = None
+    pieces: int = 1
     theta: np.ndarray = field(init=False, repr=False)
     link_directions: np.ndarray = field(init=False, repr=False)
     armature_matrices: np.ndarray = field(init=False, repr=False)
@@ -539,6 +545,12 @@ class ModelUncertainty:
         set_(self, "link_directions", self.directions[: 10 * n].copy())
         set_(self, "armature_matrices", np.ascontiguousarray(np.einsum("jd,ij->dij", arm, np.eye(n))))
         set_(self, "spatial", _spatial_directions(self.directions, n))
+        if isinstance(self.pieces, bool) or not isinstance(self.pieces, (int, np.integer)) or self.pieces < 1:
+            raise InvalidParameter(f"pieces must be an integer >= 1, got {self.pieces!r}")
+        if self.pieces > 1 and not any(direction_part(lab) == "payload" for lab in self.labels):
+            raise InvalidParameter(f"pieces = {self.pieces} splits the payload's interval, and this declaration "
+                                   f"has no payload: declare one (payload > 0) or leave pieces at 1")
+        set_(self, "pieces", int(self.pieces))
         f = self.friction
         set_(self, "torque_terms", TorqueTerms(*(np.array(v, dtype=float) for v in (
             self.viscous, self.coulomb, self.disturbance, f.viscous, f.coulomb, f._scale)), float(f.margin)))
@@ -557,6 +569,17 @@ class ModelUncertainty:
             pm.armature = np.array(pm.armature) - d.armature_range / 2
             return RobotModel(pm, name=self.base.name, tip_frame=self.base.tip_frame)
         return self.base
+
+    def in_pieces(self, pieces: int) -> "ModelUncertainty":
+        """The same set, its payload's interval split into ``pieces`` for the rigorous bounds (:attr:`pieces`).
+
+        Examples
+        --------
+        >>> from robosmc.models import load
+        >>> ModelUncertainty.links(load("lkc3"), 0.1, payload=0.5).in_pieces(4).pieces
+        4
+        """
+        return replace(self, pieces=pieces)
 
     def scaled(self, factor: float, component: str | None = None) -> "ModelUncertainty":
         """The same declaration with every bound (or one ``component``'s) times ``factor``.
@@ -595,10 +618,12 @@ class ModelUncertainty:
                       file_friction=bool(self.friction.active),
                       friction_margin=self.friction.margin * f("friction"))
         if isinstance(d, LinkScaling):
-            return ModelUncertainty.links(self.loaded, d.inertia * f("links"), armature=d.armature * f("armature"),
-                                          armature_range=d.armature_range * f("armature"), **common)
-        return ModelUncertainty.intervals(self.loaded, mass=d.mass * f("links"), com=d.com * f("links"),
-                                          inertia=d.inertia * f("links"), **common)
+            out = ModelUncertainty.links(self.loaded, d.inertia * f("links"), armature=d.armature * f("armature"),
+                                         armature_range=d.armature_range * f("armature"), **common)
+        else:
+            out = ModelUncertainty.intervals(self.loaded, mass=d.mass * f("links"), com=d.com * f("links"),
+                                             inertia=d.inertia * f("links"), **common)
+        return out if self.pieces == 1 or out.payload == 0 else out.in_pieces(self.pieces)
 
     def _scaled_about_centre(self, f) -> "ModelUncertainty":
         """:meth:`scaled` of a shrunk set (:attr:`within`): each direction's half-width times its part's factor

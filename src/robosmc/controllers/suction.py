@@ -307,7 +307,8 @@ class ExactGains:
         self._friction = friction
         self._groups = decoupling.groups
         self._zero = np.zeros(unc.n)
-        self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, compiled
+        # R_d from the Jacobians, compiled (a payload in pieces: closed_loop at the state)
+        self.jacobians = method == "rigorous" and unc.spatial is not None and unc.pieces == 1
         if self.jacobians:
             self._bodies = tuple(sorted(set(unc.spatial[0].tolist())))
             # Pinocchio's workspace of the nominal model (one model, one thread), where the tick reads the
@@ -363,7 +364,7 @@ class ExactGains:
                 f[0], f[1], f[2], qd), M_used=None if self._groups is None else M_used)
         except UncertaintyTooLarge:
             return None, core.UNBOUNDED, np.nan
-        return core.bounded_tick(q, qd, M_used, h, b.Q, b.dh, r, tick, 0.0, state)
+        return core.bounded_tick(q, qd, M_used, h, b.Q, b.dh, b.beta_range, r, tick, 0.0, state)
 
     def _at_desired_state(self, t, q, qd, M, r, tick, state) -> np.ndarray:
         """The declared set cannot be bounded at the measured state: control with the bounds of the desired
@@ -372,8 +373,8 @@ class ExactGains:
         Md = self.model.M(q_d)
         b = closed_loop(self.unc, q_d, qd_d, t, method=self.method, M=Md,
                         M_used=None if self._groups is None else self.decoupling.used(Md))
-        tau, status, perron = core.bounded_tick(q, qd, self.decoupling.used(M), self.model.h(q, qd), b.Q, b.dh, r,
-                                                tick, 1.0, state)
+        tau, status, perron = core.bounded_tick(q, qd, self.decoupling.used(M), self.model.h(q, qd), b.Q, b.dh,
+                                                b.beta_range, r, tick, 1.0, state)
         if status == core.INADMISSIBLE:
             raise _inadmissible(t, q, perron)
         return tau

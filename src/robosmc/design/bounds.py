@@ -35,7 +35,7 @@ import pinocchio as pin
 from numba import types
 
 from ..errors import InvalidParameter, as_vector
-from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
+from ..uncertainty import ModelUncertainty, UncertaintyTooLarge, direction_part
 from . import suction_core as core
 from .decoupling import block_inertia, group_mask
 from .structures import F1, F2F, typed_list
@@ -59,21 +59,34 @@ class ClosedLoopBounds:
     one_sided : bool
         Whether ``Q`` is the rigorous Neumann bound ``P(I - P)⁻¹``, whose diagonal bounds
         ``(R⁻¹R̂)_ii`` below by ``(1 + Q_ii)/(1 + 2Q_ii)`` (:func:`~robosmc.design.suction_core.lower_margin`).
+    pieces_range : (2, n) array or None
+        ``[β^min, β^max]`` of a payload in pieces (:func:`piecewise_bounds`), which ``Q`` alone does not give;
+        ``None``: :attr:`beta_range` comes from ``Q``.
     """
 
     Q: np.ndarray
     dh: np.ndarray
     perron_bound: float
     one_sided: bool = False
+    pieces_range: np.ndarray | None = None
+
+    @property
+    def beta_range(self) -> np.ndarray:
+        """``(2, n)``: ``β_i^min <= (R⁻¹R̂)_ii <= β_i^max``; from the pieces of a split payload where the
+        declaration has them (:func:`piecewise_bounds`), else from ``Q`` (:func:`~robosmc.design.suction_core.
+        margin_range`)."""
+        if self.pieces_range is not None:
+            return self.pieces_range
+        return core.margin_range(np.ascontiguousarray(self.Q), self.one_sided)
 
     @property
     def beta_min(self) -> np.ndarray:
-        """``β_i^min``: ``(R⁻¹R̂)_ii >= β_i^min`` (46, or the one-sided bound)."""
-        return core.lower_margin(np.ascontiguousarray(self.Q), self.one_sided)
+        """``β_i^min``: ``(R⁻¹R̂)_ii >= β_i^min`` (46, the one-sided bound, or the pieces')."""
+        return self.beta_range[0]
 
     @property
     def beta_max(self) -> np.ndarray:
-        return 1.0 + np.diag(self.Q)
+        return self.beta_range[1]
 
 
 def block_diagonal(M: np.ndarray, groups) -> np.ndarray:
@@ -289,7 +302,9 @@ def delta_bounds(unc: ModelUncertainty, q, qd, t: float = 0.0) -> tuple[np.ndarr
 
 # ----- closed-loop bounds ----------------------------------------------------------------
 def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
-    """``(Q, dh, ρ bound)`` before the checks, by ``method`` (see the module docstring)."""
+    """``(Q, dh, ρ bound, β range or None)`` before the checks, by ``method`` (see the module docstring); the
+    rigorous bounds of a payload in pieces by :func:`piecewise_bounds` (``Q`` None where a piece's
+    ``ρ(P) >= 1``)."""
     Mu = M if M_used is None else M_used
     Linv = np.linalg.inv(Mu)
     N = np.abs(Mu - M)  # the known part of ΔR of a simplified model (zero for the full one)
@@ -301,24 +316,75 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
             raise InvalidParameter("method 'paper' needs a links() declaration with one relative bound r")
         hh = unc.nominal.h(q, qd) if h is None else h
         Q, dh = core.first_order_bounds(Linv, r * np.abs(M) + N, r * np.abs(hh) + d_max)
-        return Q, dh + d_acc, float("nan")
+        return Q, dh + d_acc, float("nan"), None
     R_d, h_d = direction_terms(unc, q, qd)
     w = unc.weights
     if method == "first-order":
         Q, dh = core.first_order_bounds(Linv, np.tensordot(w, np.abs(R_d), 1) + N, np.abs(h_d).T @ w + d_max)
-        return Q, dh + d_acc, float("nan")
+        return Q, dh + d_acc, float("nan"), None
+    if unc.pieces > 1:
+        return piecewise_bounds(unc, M, Mu, R_d, h_d, d_max, d_acc)
     P, hsum = core.direction_sums(Linv, R_d, h_d, w)
     # the known part of ΔR, |M_used⁻¹ (M_used - R̂)|, as NumPy computes it: this path is the reference the compiled
     # tick's own (decoupling.known_coupling) is tested against
     status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum + d_acc, Linv, d_max)
     if status != core.DONE:
-        raise UncertaintyTooLarge(
-            f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
-            f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1, so R^-1 R_hat cannot be bounded; a smaller "
-            f"declaration can be: robosmc.design.largest_certifiable (robosmc design FILE) names the largest that "
-            f"certifies, whole and per part",
-            term="spectral_radius_P")
-    return Q, dh, float(rho)
+        raise _unbounded(q, rho, unc)
+    return Q, dh, float(rho), None
+
+
+def _unbounded(q, rho, unc) -> UncertaintyTooLarge:
+    """The refusal where ``ρ(P) >= 1`` (of the whole box, or of it and one piece of a split payload)."""
+    where = f" (and on one of its {unc.pieces} payload pieces)" if unc.pieces > 1 else ""
+    return UncertaintyTooLarge(
+        f"declared inertia uncertainty too large at q = {np.round(q, 4).tolist()}: the spectral "
+        f"radius of P = sum_d w_d |R^-1 R_d| is {rho:.3g} >= 1{where}, so R^-1 R_hat cannot be bounded; a smaller "
+        f"declaration can be: robosmc.design.largest_certifiable (robosmc design FILE) names the largest that "
+        f"certifies, whole and per part",
+        term="spectral_radius_P")
+
+
+def piecewise_bounds(unc: ModelUncertainty, M, Mu, R_d, h_d, d_max, d_acc):
+    """``(Q, dh, ρ bound, β range)`` over the box with the payload's interval split into ``unc.pieces``
+    (docs/theory.md §3.2, "A payload in pieces").
+
+    On piece ``k`` (payload coefficient ``c_k ± 1/K``, every other direction whole) with centre
+    ``R_k = R̂ + c_k w_p R_p``: ``R⁻¹ = (I + E_k)⁻¹R_k⁻¹``, ``|E_k| <= P_k`` (the pieces' half-widths), so with
+    ``Q_k = P_k(I - P_k)⁻¹`` and ``M_k = R_k⁻¹M_used`` (exact), ``|R⁻¹M_used - M_k| <= Q_k|M_k|``, and
+    ``|R⁻¹Δh| <= (I + Q_k)(|R_k⁻¹ c_k w_p h_p| + Σ_d w_d^k |R_k⁻¹h_d| + |R_k⁻¹| d_max)``. The box is the union
+    of its pieces: the largest over them bounds it. Where the whole box is bounded too (``ρ(P) < 1``), each
+    bound is the smaller of the two (both hold). The law's acceleration error ``d_acc`` enters as
+    ``(I + Q) d_acc`` with that ``Q``.
+    """
+    n, K = M.shape[0], unc.pieces
+    split = np.array([direction_part(lab) == "payload" for lab in unc.labels])
+    w = unc.weights
+    Linv = np.linalg.inv(Mu)
+    P, hsum = core.direction_sums(Linv, R_d, h_d, np.ascontiguousarray(w))
+    whole = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum, Linv, d_max)
+    half = np.ascontiguousarray(np.where(split, w / K, w))
+    Q, dh = np.zeros((n, n)), np.zeros(n)
+    lo, hi, worst = np.full(n, np.inf), np.full(n, -np.inf), 0.0
+    for k in range(K):
+        shift = np.where(split, (-1.0 + (2 * k + 1) / K) * w, 0.0)
+        Lk = np.linalg.inv(M + np.tensordot(shift, R_d, 1))  # R_k⁻¹
+        P, hsum = core.direction_sums(Lk, R_d, h_d, half)
+        status, rho, Qk, dhk = core.rigorous_bounds(P, hsum + np.abs(Lk @ (h_d.T @ shift)), Lk, d_max)
+        worst = max(worst, float(rho))
+        if status != core.DONE:  # this piece cannot be bounded: the box whole, if it can be
+            if whole.status != core.DONE:
+                return None, None, worst, None
+            return whole.Q, whole.dh + (np.eye(n) + whole.Q) @ d_acc, float(whole.perron_P), None
+        Mk = Lk @ Mu
+        dev = Qk @ np.abs(Mk)
+        Q = np.maximum(Q, np.abs(Mk - np.eye(n)) + dev)
+        dh = np.maximum(dh, dhk)
+        lo, hi = np.minimum(lo, np.diag(Mk) - np.diag(dev)), np.maximum(hi, np.diag(Mk) + np.diag(dev))
+    if whole.status == core.DONE:  # the box whole: its Neumann bounds and one-sided diagonal hold as well
+        Q, dh = np.minimum(Q, whole.Q), np.minimum(dh, whole.dh)
+        r = core.margin_range(whole.Q, True)
+        lo, hi = np.maximum(lo, r[0]), np.minimum(hi, r[1])
+    return Q, dh + (np.eye(n) + Q) @ d_acc, worst, np.array([lo, hi])
 
 
 def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",
@@ -359,8 +425,10 @@ def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "
     if method not in METHODS:
         raise InvalidParameter(f"method must be one of {METHODS}, got {method!r}")
     M = unc.nominal.M(q) if M is None else M
-    Q, dh, rho = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
-    b = ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho, one_sided=method == "rigorous")
+    Q, dh, rho, pieces = _raw_bounds(unc, q, qd, t, method, M, h, M_used)
+    if Q is None:
+        raise _unbounded(q, rho, unc)
+    b = ClosedLoopBounds(Q=Q, dh=dh, perron_bound=rho, one_sided=method == "rigorous", pieces_range=pieces)
     if np.any(b.beta_min <= 0):
         raise condition_45(b.beta_min, q=q, method=method)
     return b

@@ -63,7 +63,8 @@ class GainMargins:
         return self.Q - np.diag(np.diag(self.Q))
 
 
-def margins_from_bounds(Q: np.ndarray, dh: np.ndarray, *, one_sided: bool = False) -> GainMargins:
+def margins_from_bounds(Q: np.ndarray, dh: np.ndarray, *, one_sided: bool = False,
+                        beta_range: np.ndarray | None = None) -> GainMargins:
     """:class:`GainMargins` from the bounds ``Q``, ``dh`` (46)-(48); raises if some ``β_min <= 0``.
 
     Parameters
@@ -75,8 +76,13 @@ def margins_from_bounds(Q: np.ndarray, dh: np.ndarray, *, one_sided: bool = Fals
     one_sided : bool
         ``Q`` is the rigorous Neumann bound (:attr:`~robosmc.design.bounds.ClosedLoopBounds.one_sided`): the
         one-sided ``β_min = (1 + Q_ii)/(1 + 2Q_ii)``. False (``1 - Q_ii``, (46)) holds for any ``Q``.
+    beta_range : (2, n) array or None
+        ``[β^min, β^max]`` where the bounds give it apart from ``Q`` (a payload in pieces,
+        :attr:`~robosmc.design.bounds.ClosedLoopBounds.beta_range`); ``None``: from ``Q``.
     """
-    m = core.margins(np.ascontiguousarray(Q), bool(one_sided))
+    Q = np.ascontiguousarray(Q)
+    m = core.margins(Q, bool(one_sided)) if beta_range is None else core.margins_between(
+        np.ascontiguousarray(beta_range, dtype=float))
     if m.status != core.DONE:
         raise condition_45(m.beta_min)
     return GainMargins(Q=Q, dh=dh, G=m.G, beta=m.beta, c=m.c, zeta=m.zeta, beta_min=m.beta_min)
@@ -105,7 +111,7 @@ def gain_margins(uncertainty: ModelUncertainty, q, qd, t: float = 0.0, *, method
         The controller's simplified inertia matrix.
     """
     b = closed_loop(uncertainty, q, qd, t, method=method, M=M, h=h, M_used=M_used)
-    return margins_from_bounds(b.Q, b.dh, one_sided=b.one_sided)
+    return margins_from_bounds(b.Q, b.dh, one_sided=b.one_sided, beta_range=b.pieces_range)
 
 
 def perron_root(B: np.ndarray) -> float:

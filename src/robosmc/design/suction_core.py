@@ -211,27 +211,43 @@ def lower_margin(Q, one_sided):
 
 
 @njit(cache=True)
-def margins(Q, one_sided):
-    """:class:`Margins` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48); status 2 if some ``β_min <= 0``.
-
-    ``β_i^min`` by :func:`lower_margin` (``1 - Q_ii`` (46), or the one-sided bound of the rigorous ``Q``),
-    ``β_i^max = 1 + Q_ii`` (46), ``G_i = (β_min β_max)^(-1/2)`` (47),
-    ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``, ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)``
-    (:func:`~robosmc.design.balance.margin_constants`).
-    """
+def margin_range(Q, one_sided):
+    """``(2, n)``: the range ``[β_i^min, β_i^max]`` of ``(R⁻¹R̂)_ii`` from ``|R⁻¹R̂ - I| <= Q`` alone:
+    :func:`lower_margin` and ``1 + Q_ii`` (46)."""
     n = Q.shape[0]
-    bmin = lower_margin(Q, one_sided)
+    out = np.empty((2, n))
+    out[0] = lower_margin(Q, one_sided)
+    for i in range(n):
+        out[1, i] = 1.0 + Q[i, i]
+    return out
+
+
+@njit(cache=True)
+def margins_between(beta_range):
+    """:class:`Margins` from the range ``β_i^min <= (R⁻¹R̂)_ii <= β_i^max`` (45); status 2 if some
+    ``β_min <= 0``.
+
+    ``G_i = (β_min β_max)^(-1/2)`` (47), ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``,
+    ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)`` (:func:`~robosmc.design.balance.margin_constants`).
+    """
+    bmin, bmax = beta_range[0].copy(), beta_range[1].copy()
+    n = bmin.shape[0]
     for i in range(n):
         if bmin[i] <= 0.0:
             z = np.zeros(n)
             return Margins(BETA_MIN, bmin, z, z, z, z)
-    bmax = np.empty(n)
-    for i in range(n):
-        bmax[i] = 1.0 + Q[i, i]
     beta = np.sqrt(bmax / bmin)
     G = 1.0 / np.sqrt(bmin * bmax)
     c, zeta = margin_constants(beta)
     return Margins(DONE, bmin, beta, G, c, zeta)
+
+
+@njit(cache=True)
+def margins(Q, one_sided):
+    """:class:`Margins` from ``|R⁻¹R̂ - I| <= Q`` (46)-(48): :func:`margins_between` of :func:`margin_range`
+    (``β_i^min`` by :func:`lower_margin`: ``1 - Q_ii`` (46), or the one-sided bound of the rigorous ``Q``;
+    ``β_i^max = 1 + Q_ii``)."""
+    return margins_between(margin_range(Q, one_sided))
 
 
 @njit(cache=True)
@@ -315,14 +331,15 @@ def torque(M_used, h, G, c, u0, kbar, s, phi):
 
 
 @njit(cache=True)
-def exact_law(M_used, h, Q, dh, u0, s, phi, k_desired, lam, design):
-    """:class:`Law`: margins, exact gains and torque from the bounds ``Q``, ``dh`` of this state.
+def exact_law(M_used, h, Q, dh, beta_range, u0, s, phi, k_desired, lam, design):
+    """:class:`Law`: margins, exact gains and torque from the bounds ``Q``, ``dh`` and ``beta_range`` (the
+    ``(2, n)`` range of ``(R⁻¹R̂)_ii``, :func:`margins_between`) of this state.
 
     ``design``: the controller's :data:`~robosmc.design.tick_state.DESIGN` (η, ρ, whether to scale, and the
     balance's ``k̄ - k``).
     """
     n = Q.shape[0]
-    m = margins(Q, design.one_sided)
+    m = margins_between(beta_range)
     if m.status != DONE:
         z = np.zeros(n)
         return Law(m.status, z, z, z, m.beta, m.G, m.beta_min, np.nan)
@@ -568,10 +585,10 @@ def tick_finish(law, k_desired, s, e, M_used, tick, void, state, Q):
 
 
 @njit(cache=True)
-def bounded_tick(q, qd, M_used, h, Q, dh, r, tick, void, state):
-    """One tick of the exact law from the bounds ``Q``, ``dh`` at the measured state: :func:`tick_desired` (row
-    ``r``, :func:`desired`), :func:`tick_surface`, :func:`exact_law`, :func:`tick_finish`; returns ``(τ, status,
-    Perron bound of I - A)``.
+def bounded_tick(q, qd, M_used, h, Q, dh, beta_range, r, tick, void, state):
+    """One tick of the exact law from the bounds ``Q``, ``dh``, ``beta_range`` at the measured state:
+    :func:`tick_desired` (row ``r``, :func:`desired`), :func:`tick_surface`, :func:`exact_law`,
+    :func:`tick_finish`; returns ``(τ, status, Perron bound of I - A)``.
 
     The one routine from the bounds to the recorded tick, whatever gave the bounds: the body Jacobians
     (:func:`rigorous_tick`), :func:`robosmc.design.bounds.closed_loop` at the state, or, where the declared set
@@ -583,7 +600,7 @@ def bounded_tick(q, qd, M_used, h, Q, dh, r, tick, void, state):
     e, ed, qdd_d, h = tick_desired(q, qd, D, r, design.friction, h)
     k_desired = D[3, r]
     s, u0, _ = tick_surface(design.states, running.int_e, e, ed, running.lam, running.lam_dot, qdd_d)
-    law = exact_law(M_used, h, Q, dh, u0, s, running.phi, k_desired, running.lam, design)
+    law = exact_law(M_used, h, Q, dh, beta_range, u0, s, running.phi, k_desired, running.lam, design)
     if law.status == DONE or law.status == SCALED:
         tick_finish(law, k_desired, s, e, M_used, tick, 1.0 if law.status == SCALED else void, state, Q)
     return law.tau, law.status, law.perron_A
@@ -650,7 +667,8 @@ def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
     b = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
     if b.status != DONE:
         return np.zeros(q.shape[0]), b.status, np.nan
-    return bounded_tick(q, qd, M_used, matvec(Y, decl.theta), b.Q, b.dh, r, tick, 0.0, state)
+    return bounded_tick(q, qd, M_used, matvec(Y, decl.theta), b.Q, b.dh, margin_range(b.Q, design.one_sided), r,
+                        tick, 0.0, state)
 
 
 @njit(cache=True)

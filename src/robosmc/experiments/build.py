@@ -237,7 +237,12 @@ def build_uncertainty(u: dict, model: RobotModel) -> ModelUncertainty:
            for k in KIND_ONLY[u["kind"]]}
     unc = make(model, u["inertia"], **own, **common) if u["kind"] == "links" else make(model, inertia=u["inertia"],
                                                                                         **own, **common)
-    return unc if u.get("box") is None else _within_box(unc, u["box"])
+    unc = unc if u.get("box") is None else _within_box(unc, u["box"])
+    pieces = u.get("pieces", 1)
+    if pieces > 1 and unc.payload == 0:
+        raise ScenarioError(f"uncertainty.pieces = {pieces} splits the payload's interval, and "
+                            f"uncertainty.payload is 0: declare a payload (> 0 kg) or leave pieces at 1")
+    return unc if pieces == 1 else unc.in_pieces(pieces)
 
 
 def scaled_box(u: dict, model: RobotModel, factor: float, part: str | None = None) -> list:

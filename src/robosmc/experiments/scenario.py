@@ -89,6 +89,9 @@ UNCERTAINTY_KEYS = {
                                   "[1]"),
     "armature_range": Key(Vector(NONNEG), None, "kind = \"links\" only: rotor inertia absent from the file, "
                                                 "in [0, this] (default 0) [kg·m²]"),
+    "pieces": Key(Num(1, hi=4096, integer=True), 1, "the rigorous bounds split the payload's interval into this "
+                  "many pieces (ModelUncertainty.pieces): the same set, bounded less conservatively where the "
+                  "payload is heavy beside the arm, at this many times the cost; needs payload > 0 [count]"),
     "box": Key(Rows(NUMBER), None, "the set shrunk to [lo, hi] of each declared direction's coordinate, one row "
                                    "per direction, -1 <= lo <= hi <= 1 (what robosmc declare writes) [1]"),
 }

@@ -1,0 +1,145 @@
+"""A payload in pieces (docs/theory.md §3.2): the rigorous bounds over the box split along its payload.
+
+The truth here is Pinocchio's mass matrix and bias of perturbed robots (``Perturbation``: each link's mass and
+inertia scaled, a payload mass at the tip), not the declaration's directions.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from robosmc.design import desired_gain
+from robosmc.design.bounds import closed_loop
+from robosmc.errors import InvalidParameter
+from robosmc.models import Perturbation, load
+from robosmc.uncertainty import ModelUncertainty, UncertaintyTooLarge
+
+
+def _plants(arm, r: float, payload: float, draws: int, rng):
+    """Every vertex of the box (link factors ``1 ± r``, the payload 0 or ``payload``), then ``draws`` inside."""
+    n = arm.n
+    coeffs = [np.array(c) for c in itertools.product((-1.0, 1.0), repeat=n + 1)]
+    coeffs += [rng.uniform(-1.0, 1.0, n + 1) for _ in range(draws)]
+    return [Perturbation.uniform(n, mass=1 + r * c[:n], inertia=1 + r * c[:n],
+                                 payload=payload * (1 + c[n]) / 2).apply(arm) for c in coeffs]
+
+
+def test_the_pieces_bound_every_plant_of_the_box_and_bound_where_the_whole_box_cannot():
+    """lkc3, links ±5%, 0-0.5 kg (a payload heavy beside the arm): at 20 random states, every vertex and 60 draws
+    inside satisfy ``|R⁻¹R̂ - I| <= Q``, ``β_min <= (R⁻¹R̂)_ii <= β_max`` and ``|R⁻¹Δh| <= dh`` of 8 pieces
+    (1e-12: rounding of O(1) products). The pieces' bounds are never above the whole box's (they take the smaller
+    of both), the off-diagonal ``Δ_ij`` is below on every state, and they bound states where the whole box has
+    ``ρ(P) >= 1``. Break-check: without the piece's centre term ``|R_k⁻¹ c_k w_p h_p|`` in ``dh``, or with
+    ``M_k`` taken as ``I``, plants fall outside."""
+    arm = load("lkc3")
+    whole = ModelUncertainty.links(arm, 0.05, payload=0.5)
+    pieces = whole.in_pieces(8)
+    rng = np.random.default_rng(0)
+    plants = _plants(arm, 0.05, 0.5, 60, rng)
+    only_pieces = both = 0
+    for _ in range(20):
+        q, qd = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
+        b = closed_loop(pieces, q, qd)
+        R_hat, h_hat = whole.nominal.mass_matrix(q), whole.nominal.bias(q, qd)
+        for p in plants:
+            MR = np.linalg.solve(p.mass_matrix(q), R_hat)
+            assert np.all(np.abs(MR - np.eye(3)) <= b.Q + 1e-12)
+            assert np.all(np.diag(MR) >= b.beta_min - 1e-12) and np.all(np.diag(MR) <= b.beta_max + 1e-12)
+            dh = np.linalg.solve(p.mass_matrix(q), h_hat - p.bias(q, qd))
+            assert np.all(np.abs(dh) <= b.dh + 1e-12)
+        try:
+            w = closed_loop(whole, q, qd)
+        except UncertaintyTooLarge:
+            only_pieces += 1
+            continue
+        both += 1
+        off = ~np.eye(3, dtype=bool)
+        assert np.all(b.Q <= w.Q + 1e-15) and np.all(b.dh <= w.dh + 1e-12)
+        assert np.all(b.beta_min >= w.beta_min - 1e-15) and np.all(b.Q[off] < w.Q[off])
+    assert only_pieces >= 1 and both >= 10, (only_pieces, both)
+
+
+def test_on_a_light_arm_the_pieces_lower_remark_2s_perron_root_toward_the_plants_own(tmp_path):
+    """SO-100 (example-robot-data), links ±10% and 0-0.5 kg at the tip, on its home pose: Remark 1's Perron root
+    of ``β_i Δ_ij G_j`` is 4.90 with the box whole and 2.39 with 8 pieces (measured); the same root with ``Δ``
+    taken from the plants themselves (every vertex and 200 draws: a lower bound of any valid ``Δ``) is 2.23.
+    Claimed: 8 pieces at most 0.6x the whole box's, and never below the plants' own root with the same ``β``
+    and ``G`` (a bound below it would not bound)."""
+    from robosmc.models.third_party import HOME, example_robot
+
+    arm = example_robot("so100", tmp_path)[0]
+    q = np.array(HOME["so100"])
+    whole = ModelUncertainty.links(arm, 0.1, payload=0.5)
+    roots = {}
+    for k in (1, 8):
+        _, g, roots[k] = desired_gain(whole.in_pieces(k) if k > 1 else whole, q, np.zeros(arm.n), np.zeros(arm.n),
+                                      0.0, 0.1)
+    plants = _plants(arm, 0.1, 0.5, 200, np.random.default_rng(1))
+    R_hat = whole.nominal.mass_matrix(q)
+    true = np.max([np.abs(np.linalg.solve(p.mass_matrix(q), R_hat)) for p in plants], axis=0)
+    np.fill_diagonal(true, 0.0)
+    own = float(max(abs(np.linalg.eigvals(g.beta[:, None] * true * g.G[None, :]))))
+    assert roots[8] <= 0.6 * roots[1], roots
+    assert roots[8] >= own, (roots, own)
+
+
+def test_pieces_are_refused_where_they_cannot_mean_anything():
+    arm = load("lkc3")
+    with pytest.raises(InvalidParameter, match="pieces must be an integer >= 1"):
+        ModelUncertainty.links(arm, 0.05, payload=0.5).in_pieces(0)
+    with pytest.raises(InvalidParameter, match="has no payload"):
+        ModelUncertainty.links(arm, 0.05).in_pieces(4)
+    unc = ModelUncertainty.links(arm, 0.05, payload=0.5).in_pieces(4)
+    assert unc.scaled(0.5).pieces == 4 and unc.scaled(0.0, "payload").pieces == 1
+
+
+def test_a_controller_with_pieces_certifies_its_plants_with_a_smaller_bound(tmp_path):
+    """SO-100 as ``reproduce certificates`` declares it (links ±5%, 0-0.2 kg, λ = 20 rad/s at 1 kHz), its
+    quintic of 0.3 rad: with 8 pieces the controller's own exact gains (``closed_loop`` at every tick) certify
+    the box's lightest and heaviest corners on every tick after 0.3 s with no violation, and the certified
+    bound of joint 5 (the wrist the payload dominates) is at most 0.4x the whole box's (measured 0.129 against
+    0.621 rad at the end of the run), and no joint's is above its whole-box bound. (The tick's own gains may
+    come from either bound: both hold; the certified bound is the design's.)"""
+    from robosmc.controllers import SuctionController
+    from robosmc.experiments import certificates as C
+    from robosmc.simulation import Plant, metrics, simulate
+
+    model, _, traj = C.arm("so100", tmp_path)
+    whole = ModelUncertainty.links(model, 0.05, payload=0.2)
+    ends = {}
+    for k in (1, 8):
+        unc = whole.in_pieces(k) if k > 1 else whole
+        ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, horizon=traj.duration + 0.5)
+        for f, payload in ((0.95, 0.0), (1.05, 0.2)):
+            true = Perturbation.uniform(model.n, mass=f, inertia=f, payload=payload).apply(model)
+            res = simulate(Plant(true), ctrl, traj, duration=traj.duration + 0.5)
+            m = metrics(res, settle_time=0.3)
+            assert m.violations_while_valid == 0 and m.certified_share == 1.0, (k, f, m.certified_share)
+            ends[k] = res.signals["precision_bound"][-1]
+    assert ends[8][4] <= 0.4 * ends[1][4], ends
+    assert np.all(ends[8] <= ends[1] * (1 + 1e-9)), ends
+
+
+def test_a_scenario_declares_pieces_and_is_refused_them_without_a_payload():
+    from robosmc.experiments.schema import ScenarioError
+    from robosmc.experiments.build import build_uncertainty
+    from robosmc.experiments.scenario import validate
+
+    def table(**u):
+        motion = {"kind": "quintic", "start": [0, 0, 0], "end": [0.1, 0.1, 0.1], "duration": 0.1}
+        suction = {"kind": "suction", "bandwidth": 20.0, "period": 1e-3,
+                   "uncertainty": {"kind": "links", "inertia": 0.05, **u}}
+        sc = validate({"name": "p", "duration": 0.1, "robot": {"model": "lkc3"}, "trajectory": motion,
+                       "controllers": [suction]})
+        return sc["controllers"][0]["uncertainty"]
+
+    model = load("lkc3")
+    assert build_uncertainty(table(payload=0.5, pieces=8), model).pieces == 8
+    assert build_uncertainty(table(payload=0.5), model).pieces == 1
+    with pytest.raises(ScenarioError, match="uncertainty.pieces = 4 splits the payload"):
+        build_uncertainty(table(pieces=4), model)
+    with pytest.raises(ScenarioError, match="pieces"):
+        table(payload=0.5, pieces=0)
