@@ -230,7 +230,7 @@ def margins_between(beta_range):
     ``G_i = (β_min β_max)^(-1/2)`` (47), ``β_i = (β_max/β_min)^(1/2)`` (48), ``c_i = 2/(β_i + 1/β_i)``,
     ``ζ_i = (β_i - 1/β_i)/(β_i + 1/β_i)`` (:func:`~robosmc.design.balance.margin_constants`).
     """
-    bmin, bmax = beta_range[0].copy(), beta_range[1].copy()
+    bmin, bmax = beta_range[0], beta_range[1]  # views: the range is the caller's fresh array, read only
     n = bmin.shape[0]
     for i in range(n):
         if bmin[i] <= 0.0:
