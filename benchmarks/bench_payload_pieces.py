@@ -4,8 +4,9 @@ SO-100 (``example-robot-data``), links ±10% and 0-0.5 kg at the tip, on the qui
 ``bench_precision_search.py``: the largest Remark 1 Perron root of ``β_i Δ_ij G_j`` over 7 states of the motion
 (Remark 2's ρ is 1.1 times it) and joint 5's ``dh`` at its end, for 1, 2, 4, 8 and 16 pieces. Then the
 exact controller's step on ``reproduce certificates``' declaration (links ±5%, 0-0.2 kg, λ = 20 rad/s, 1 kHz):
-whole (the compiled Jacobian tick, the baseline, timed in the same run) against 8 pieces (``closed_loop`` in
-Python at the state) and 8 pieces with the simplified gains (the pieces' table, compiled tick).
+whole (the compiled Jacobian tick, the baseline, timed in the same run) against 8 pieces (the compiled tick,
+``suction_core.pieces_at_state``), the same with ``closed_loop`` in Python at the state (what the tick of pieces
+was before it was compiled) and 8 pieces with the simplified gains (the pieces' table, compiled tick).
 
     python benchmarks/bench_payload_pieces.py
 """
@@ -61,10 +62,14 @@ def step_us(ctrl, traj, ticks: int = 500) -> float:
 def ticks() -> None:
     model, _, traj = C.arm("so100", Path(tempfile.mkdtemp()))
     whole = ModelUncertainty.links(model, 0.05, payload=0.2)
-    base = None
-    for label, unc, gains in (("whole, exact (baseline)", whole, "exact"), ("8 pieces, exact", whole.in_pieces(8),
-                              "exact"), ("8 pieces, simplified", whole.in_pieces(8), "simplified")):
+    base, eight = None, whole.in_pieces(8)
+    for label, unc, gains, compiled in (("whole, exact (baseline)", whole, "exact", True),
+                                        ("8 pieces, exact, compiled", eight, "exact", True),
+                                        ("8 pieces, exact, closed_loop in Python", eight, "exact", False),
+                                        ("8 pieces, simplified", eight, "simplified", True)):
         ctrl = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, horizon=traj.duration + 0.5, gains=gains)
+        if not compiled:
+            ctrl._gains.jacobians = False  # the tick takes closed_loop at the state (formed R_d, NumPy)
         us = step_us(ctrl, traj)
         base = us if base is None else base
         print(f"{label}: {us:.0f} us a step ({us / base:.2f}x the baseline)")

@@ -98,7 +98,7 @@ def test_pieces_are_refused_where_they_cannot_mean_anything():
 
 def test_a_controller_with_pieces_certifies_its_plants_with_a_smaller_bound(tmp_path):
     """SO-100 as ``reproduce certificates`` declares it (links ±5%, 0-0.2 kg, λ = 20 rad/s at 1 kHz), its
-    quintic of 0.3 rad: with 8 pieces the controller's own exact gains (``closed_loop`` at every tick) certify
+    quintic of 0.3 rad: with 8 pieces the controller's own exact gains (the compiled tick of pieces) certify
     the box's lightest and heaviest corners on every tick after 0.3 s with no violation, and the certified
     bound of joint 5 (the wrist the payload dominates) is at most 0.4x the whole box's (measured 0.129 against
     0.621 rad at the end of the run), and no joint's is above its whole-box bound. (The tick's own gains may
@@ -143,3 +143,29 @@ def test_a_scenario_declares_pieces_and_is_refused_them_without_a_payload():
         build_uncertainty(table(pieces=4), model)
     with pytest.raises(ScenarioError, match="pieces"):
         table(payload=0.5, pieces=0)
+
+
+def test_the_compiled_tick_of_pieces_is_the_bounds_of_closed_loop(tmp_path):
+    """The exact tick of a payload in pieces computes its bounds from the body Jacobians, compiled
+    (``suction_core.pieces_at_state``); the same controller made to take ``closed_loop`` at every state (formed
+    ``R_d``, ``bounds.piecewise_bounds``) gives the same torques, gains and margins over 300 ticks of noisy states
+    of SO-100 (measured 2e-14 relative on the torque; 1e-9 allowed: the two sum the same terms in another order).
+    Break-check: without the piece's centre bias term in the compiled sums, the torques differ."""
+    from robosmc.controllers import SuctionController
+    from robosmc.experiments import certificates as C
+
+    model, _, traj = C.arm("so100", tmp_path)
+    unc = ModelUncertainty.links(model, 0.05, payload=0.2).in_pieces(8)
+    compiled = SuctionController(unc, traj, bandwidth=20.0, period=1e-3)
+    python = SuctionController(unc, traj, bandwidth=20.0, period=1e-3, design=compiled.design)
+    assert compiled._gains.jacobians
+    python._gains.jacobians = False
+    rng = np.random.default_rng(0)
+    for k in range(300):
+        q, qd, _ = traj.evaluate(k * 1e-3)
+        q, qd = q + rng.normal(0, 0.02, model.n), qd + rng.normal(0, 0.2, model.n)
+        a, b = compiled.step(k * 1e-3, q, qd), python.step(k * 1e-3, q, qd)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.max(np.abs(b)))
+    sa, sb = compiled.signals(), python.signals()
+    for key in ("k", "beta_min", "precision_bound"):
+        np.testing.assert_allclose(sa[key], sb[key], rtol=1e-9, atol=1e-12, err_msg=key)

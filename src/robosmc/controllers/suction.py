@@ -97,7 +97,7 @@ import numpy as np
 from ..design import BoundaryLayerBound, bandwidth_limit, desired_gain
 from ..design import suction_core as core
 from ..design.balance import BALANCES, balance_named
-from ..design.bounds import METHODS, JacobianWorkspace, closed_loop
+from ..design.bounds import METHODS, JacobianWorkspace, closed_loop, piece_weights
 from ..design.decoupling import inertia_model
 from ..design.delay import DelayAcceleration, delay_window, jump_torque
 from ..design.suction import covered_gains, desired_rows, remark2_scale, resolved_friction
@@ -307,8 +307,7 @@ class ExactGains:
         self._friction = friction
         self._groups = decoupling.groups
         self._zero = np.zeros(unc.n)
-        # R_d from the Jacobians, compiled (a payload in pieces: closed_loop at the state)
-        self.jacobians = method == "rigorous" and unc.spatial is not None and unc.pieces == 1
+        self.jacobians = method == "rigorous" and unc.spatial is not None  # R_d from the Jacobians, compiled
         if self.jacobians:
             self._bodies = tuple(sorted(set(unc.spatial[0].tolist())))
             # Pinocchio's workspace of the nominal model (one model, one thread), where the tick reads the
@@ -325,11 +324,12 @@ class ExactGains:
         acc = unc.extra_acceleration.dbar if isinstance(unc.extra_acceleration, DelayAcceleration) else np.zeros(
             (1, n))
         bodies, I6 = unc.spatial
+        shifts, half = piece_weights(unc)
         return DECLARED.new(J=np.zeros((n, 6, n)), Jw=ws.world, rotations=ws.rotation_list,
                             translations=ws.translation_list, joints=np.array(self._bodies, dtype=np.int64),
                             support=ws.support, I6=I6, bodies=bodies, arm=unc.armature_matrices,
                             links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
-                            terms=unc.torque_terms, acc=acc)
+                            shifts=shifts, half=half, terms=unc.torque_terms, acc=acc)
 
     def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, state) -> np.ndarray:
         """One tick; returns ``τ`` and updates the controller's running state ``state`` (a

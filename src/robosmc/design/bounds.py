@@ -322,12 +322,14 @@ def _raw_bounds(unc, q, qd, t, method, M, h, M_used):
     if method == "first-order":
         Q, dh = core.first_order_bounds(Linv, np.tensordot(w, np.abs(R_d), 1) + N, np.abs(h_d).T @ w + d_max)
         return Q, dh + d_acc, float("nan"), None
-    if unc.pieces > 1:
-        return piecewise_bounds(unc, M, Mu, R_d, h_d, d_max, d_acc)
     P, hsum = core.direction_sums(Linv, R_d, h_d, w)
     # the known part of ΔR, |M_used⁻¹ (M_used - R̂)|, as NumPy computes it: this path is the reference the compiled
     # tick's own (decoupling.known_coupling) is tested against
-    status, rho, Q, dh = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum + d_acc, Linv, d_max)
+    P += np.abs(Linv @ (Mu - M))
+    if unc.pieces > 1:
+        return piecewise_bounds(M, Mu, R_d, h_d, d_max, d_acc, core.rigorous_bounds(P, hsum, Linv, d_max),
+                                piece_weights(unc))
+    status, rho, Q, dh = core.rigorous_bounds(P, hsum + d_acc, Linv, d_max)
     if status != core.DONE:
         raise _unbounded(q, rho, unc)
     return Q, dh, float(rho), None
@@ -344,47 +346,55 @@ def _unbounded(q, rho, unc) -> UncertaintyTooLarge:
         term="spectral_radius_P")
 
 
-def piecewise_bounds(unc: ModelUncertainty, M, Mu, R_d, h_d, d_max, d_acc):
-    """``(Q, dh, ρ bound, β range)`` over the box with the payload's interval split into ``unc.pieces``
-    (docs/theory.md §3.2, "A payload in pieces").
+def piece_weights(unc: ModelUncertainty) -> tuple[np.ndarray, np.ndarray]:
+    """``(shifts, half)`` of a payload in pieces: per piece ``k`` of ``K = unc.pieces``, the centre's coefficients
+    times the weights (``c_k w_p`` on the payload's direction, ``c_k = -1 + (2k + 1)/K``, zero elsewhere), and
+    the pieces' half-widths (``w_p / K`` on the payload's, ``w_d`` elsewhere). ``shifts`` is empty for the box
+    whole (``K = 1``).
+
+    Parameters
+    ----------
+    unc : ModelUncertainty
+        The declared set.
+    """
+    K, w = unc.pieces, unc.weights
+    if K == 1:
+        return np.zeros((0, w.size)), w.copy()
+    split = np.array([direction_part(lab) == "payload" for lab in unc.labels])
+    centres = -1.0 + (2 * np.arange(K) + 1) / K
+    return np.ascontiguousarray(np.where(split, centres[:, None] * w, 0.0)), np.where(split, w / K, w)
+
+
+def piecewise_bounds(M, Mu, R_d, h_d, d_max, d_acc, whole, pieces):
+    """``(Q, dh, ρ bound, β range)`` over the box with the payload's interval split into pieces (docs/theory.md
+    §3.2, "A payload in pieces"), from the formed ``R_d``, ``h_d``; ``whole``: the box whole's Neumann
+    :class:`~robosmc.design.suction_core.Bounds` without ``d_acc``; ``pieces``: :func:`piece_weights`.
 
     On piece ``k`` (payload coefficient ``c_k ± 1/K``, every other direction whole) with centre
     ``R_k = R̂ + c_k w_p R_p``: ``R⁻¹ = (I + E_k)⁻¹R_k⁻¹``, ``|E_k| <= P_k`` (the pieces' half-widths), so with
     ``Q_k = P_k(I - P_k)⁻¹`` and ``M_k = R_k⁻¹M_used`` (exact), ``|R⁻¹M_used - M_k| <= Q_k|M_k|``, and
-    ``|R⁻¹Δh| <= (I + Q_k)(|R_k⁻¹ c_k w_p h_p| + Σ_d w_d^k |R_k⁻¹h_d| + |R_k⁻¹| d_max)``. The box is the union
-    of its pieces: the largest over them bounds it. Where the whole box is bounded too (``ρ(P) < 1``), each
-    bound is the smaller of the two (both hold). The law's acceleration error ``d_acc`` enters as
-    ``(I + Q) d_acc`` with that ``Q``.
+    ``|R⁻¹Δh| <= (I + Q_k)(|R_k⁻¹ c_k w_p h_p| + Σ_d w_d^k |R_k⁻¹h_d| + |R_k⁻¹| d_max)``
+    (:func:`~robosmc.design.suction_core.add_piece`). The box is the union of its pieces: the largest over them
+    bounds it. Where the whole box is bounded too (``ρ(P) < 1``), each bound is the smaller of the two (both
+    hold); the law's acceleration error ``d_acc`` enters as ``(I + Q) d_acc`` with that ``Q``
+    (:func:`~robosmc.design.suction_core.finish_pieces`). The compiled tick's
+    :func:`~robosmc.design.suction_core.pieces_at_state` is the same from the body Jacobians.
     """
-    n, K = M.shape[0], unc.pieces
-    split = np.array([direction_part(lab) == "payload" for lab in unc.labels])
-    w = unc.weights
-    Linv = np.linalg.inv(Mu)
-    P, hsum = core.direction_sums(Linv, R_d, h_d, np.ascontiguousarray(w))
-    whole = core.rigorous_bounds(P + np.abs(Linv @ (Mu - M)), hsum, Linv, d_max)
-    half = np.ascontiguousarray(np.where(split, w / K, w))
-    Q, dh = np.zeros((n, n)), np.zeros(n)
-    lo, hi, worst = np.full(n, np.inf), np.full(n, -np.inf), 0.0
-    for k in range(K):
-        shift = np.where(split, (-1.0 + (2 * k + 1) / K) * w, 0.0)
+    n = M.shape[0]
+    shifts, half = pieces
+    Q, dh, beta_range = np.zeros((n, n)), np.zeros(n), np.array([np.full(n, np.inf), np.full(n, -np.inf)])
+    worst = 0.0
+    for shift in shifts:
         Lk = np.linalg.inv(M + np.tensordot(shift, R_d, 1))  # R_k⁻¹
         P, hsum = core.direction_sums(Lk, R_d, h_d, half)
-        status, rho, Qk, dhk = core.rigorous_bounds(P, hsum + np.abs(Lk @ (h_d.T @ shift)), Lk, d_max)
+        status, rho = core.add_piece(Q, dh, beta_range, Lk, Mu, P, hsum + np.abs(Lk @ (h_d.T @ shift)), d_max)
         worst = max(worst, float(rho))
         if status != core.DONE:  # this piece cannot be bounded: the box whole, if it can be
             if whole.status != core.DONE:
                 return None, None, worst, None
             return whole.Q, whole.dh + (np.eye(n) + whole.Q) @ d_acc, float(whole.perron_P), None
-        Mk = Lk @ Mu
-        dev = Qk @ np.abs(Mk)
-        Q = np.maximum(Q, np.abs(Mk - np.eye(n)) + dev)
-        dh = np.maximum(dh, dhk)
-        lo, hi = np.minimum(lo, np.diag(Mk) - np.diag(dev)), np.maximum(hi, np.diag(Mk) + np.diag(dev))
-    if whole.status == core.DONE:  # the box whole: its Neumann bounds and one-sided diagonal hold as well
-        Q, dh = np.minimum(Q, whole.Q), np.minimum(dh, whole.dh)
-        r = core.margin_range(whole.Q, True)
-        lo, hi = np.maximum(lo, r[0]), np.minimum(hi, r[1])
-    return Q, dh + (np.eye(n) + Q) @ d_acc, worst, np.array([lo, hi])
+    core.finish_pieces(Q, dh, beta_range, whole, d_acc)
+    return Q, dh, worst, beta_range
 
 
 def closed_loop(unc: ModelUncertainty, q, qd, t: float = 0.0, *, method: str = "rigorous",

@@ -186,6 +186,46 @@ def rigorous_bounds(P, hsum, Linv, d_max):
 
 
 @njit(cache=True)
+def add_piece(Q, dh, beta_range, Lk, M_used, P, hsum, d_max):
+    """One piece of a payload in pieces (theory §3.2): its Neumann bound about its centre ``R_k`` (``Lk = R_k⁻¹``,
+    ``P``, ``hsum`` its direction sums, the centre's own bias term included), then, with ``M_k = R_k⁻¹M_used``
+    exact, ``|R⁻¹M_used - I| <= |M_k - I| + Q_k|M_k|``, the range of its diagonal and ``dh_k`` folded into the
+    running largest ``Q``, ``dh`` and ``beta_range`` (in place). Returns ``(status, Perron bound of P)``."""
+    b = rigorous_bounds(P, hsum, Lk, d_max)
+    if b.status != DONE:
+        return b.status, b.perron_P
+    n = Q.shape[0]
+    Mk = matmul(Lk, M_used)
+    dev = matmul(b.Q, np.abs(Mk))
+    for i in range(n):
+        for j in range(n):
+            Q[i, j] = max(Q[i, j], abs(Mk[i, j] - (1.0 if i == j else 0.0)) + dev[i, j])
+        dh[i] = max(dh[i], b.dh[i])
+        beta_range[0, i] = min(beta_range[0, i], Mk[i, i] - dev[i, i])
+        beta_range[1, i] = max(beta_range[1, i], Mk[i, i] + dev[i, i])
+    return DONE, b.perron_P
+
+
+@njit(cache=True)
+def finish_pieces(Q, dh, beta_range, whole, d_acc):
+    """The pieces' bounds made the smaller of theirs and the whole box's where that is bounded (``whole``, its
+    Neumann :class:`Bounds` without ``d_acc``, and its one-sided diagonal), then ``dh + (I + Q) d_acc``; in
+    place."""
+    n = Q.shape[0]
+    if whole.status == DONE:
+        r = margin_range(whole.Q, True)
+        for i in range(n):
+            for j in range(n):
+                Q[i, j] = min(Q[i, j], whole.Q[i, j])
+            dh[i] = min(dh[i], whole.dh[i])
+            beta_range[0, i] = max(beta_range[0, i], r[0, i])
+            beta_range[1, i] = min(beta_range[1, i], r[1, i])
+    extra = matvec(Q, d_acc)
+    for i in range(n):
+        dh[i] += d_acc[i] + extra[i]
+
+
+@njit(cache=True)
 def first_order_bounds(Linv, dR, dh_plus):
     """The paper's §3.3 practice: ``L_i`` from ``R̂⁻¹``, ``Q = |R̂⁻¹| ΔR⁺``, ``dh = |R̂⁻¹| Δh⁺`` (not rigorous)."""
     Labs = np.abs(Linv)
@@ -650,9 +690,10 @@ def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
     the further acceleration bound ``declared.acc[tick]`` (the hold and
     delay's δ̄, its last row beyond the table); then :func:`bounded_tick`
     with ``ĥ = Y θ̂`` (the regressor is linear in the nominal link
-    parameters, so this is Pinocchio's ``nonLinearEffects``). Where the set
-    cannot be bounded at ``q`` (status ``UNBOUNDED``) nothing is finished or
-    recorded: the caller's fallback does it.
+    parameters, so this is Pinocchio's ``nonLinearEffects``). A payload in
+    pieces (``declared.shifts`` not empty) takes :func:`pieces_at_state`.
+    Where the set cannot be bounded at ``q`` (status ``UNBOUNDED``) nothing
+    is finished or recorded: the caller's fallback does it.
     """
     decl, design = state.declared, state.design
     J = local_jacobians(decl.Jw, decl.rotations, decl.translations, decl.joints, decl.support, decl.J)
@@ -664,11 +705,48 @@ def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
     Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
     P, hsum = jacobian_sums(Linv, J, decl.I6, decl.bodies, decl.arm, h_d, decl.w)
     design.coupling(P, Linv, M_used, M)
+    h = matvec(Y, decl.theta)
+    if decl.shifts.shape[0] > 0:  # a payload in pieces
+        status, Q, dh, beta_range = pieces_at_state(M, M_used, J, h_d, d_max, d_acc,
+                                                    rigorous_bounds(P, hsum, Linv, d_max), decl)
+        if status != DONE:
+            return np.zeros(q.shape[0]), status, np.nan
+        return bounded_tick(q, qd, M_used, h, Q, dh, beta_range, r, tick, 0.0, state)
     b = rigorous_bounds(P, hsum + d_acc, Linv, d_max)
     if b.status != DONE:
         return np.zeros(q.shape[0]), b.status, np.nan
-    return bounded_tick(q, qd, M_used, matvec(Y, decl.theta), b.Q, b.dh, margin_range(b.Q, design.one_sided), r,
-                        tick, 0.0, state)
+    return bounded_tick(q, qd, M_used, h, b.Q, b.dh, margin_range(b.Q, design.one_sided), r, tick, 0.0, state)
+
+
+@njit(cache=True)
+def pieces_at_state(M, M_used, J, h_d, d_max, d_acc, whole, decl):
+    """``(status, Q, dh, β range)`` of a payload in pieces at the measured state, from the body Jacobians (theory
+    §3.2; :func:`robosmc.design.bounds.piecewise_bounds` is the same from formed ``R_d``): per piece
+    (``decl.shifts[k]``, the centre's coefficients times the weights) the centre ``R_k = R̂ + Σ_d shift_d R_d``
+    (``R_d = J_lᵀ I_d J_l + diag(arm_d)`` of the shifted directions only), :func:`jacobian_sums` with the
+    pieces' half-widths ``decl.half`` and :func:`add_piece`; then :func:`finish_pieces` with ``whole`` (the box
+    whole, without ``d_acc``). A piece that cannot be bounded gives the box whole, or ``UNBOUNDED``."""
+    n = M.shape[0]
+    Q, dh, beta_range = np.zeros((n, n)), np.zeros(n), np.empty((2, n))
+    beta_range[0, :], beta_range[1, :] = np.inf, -np.inf
+    for k in range(decl.shifts.shape[0]):
+        shift = decl.shifts[k]
+        Rk, hk = M.copy(), np.zeros(n)
+        for d in range(shift.shape[0]):
+            if shift[d] != 0.0:
+                Jl = J[decl.bodies[d]]
+                Rk += shift[d] * (matmul(np.ascontiguousarray(Jl.T), matmul(decl.I6[d], Jl)) + decl.arm[d])
+                hk += shift[d] * h_d[d]
+        Lk = spd_inverse(Rk)
+        P, hsum = jacobian_sums(Lk, J, decl.I6, decl.bodies, decl.arm, h_d, decl.half)
+        status, _ = add_piece(Q, dh, beta_range, Lk, M_used, P, hsum + np.abs(matvec(Lk, hk)), d_max)
+        if status != DONE:  # this piece cannot be bounded: the box whole, if it can be
+            if whole.status != DONE:
+                return UNBOUNDED, Q, dh, beta_range
+            extra = matvec(whole.Q, d_acc)
+            return DONE, whole.Q, whole.dh + d_acc + extra, margin_range(whole.Q, True)
+    finish_pieces(Q, dh, beta_range, whole, d_acc)
+    return DONE, Q, dh, beta_range
 
 
 @njit(cache=True)

@@ -72,6 +72,9 @@ DECLARED = Structure("DeclaredSet", (
     ("joints", I1), ("support", I2),
     ("I6", F3), ("bodies", I1), ("arm", F3), ("links", F2),  # per direction: spatial inertia, body, armature
     ("theta", F1), ("w", F1),  # the nominal link parameters, the directions' weights
+    # a payload in pieces (bounds.piece_weights): each piece's centre coefficients times the weights (none:
+    # the box whole), and the pieces' half-widths
+    ("shifts", F2), ("half", F1),
     ("terms", TORQUE_TERMS),  # ModelUncertainty.torque_terms
     ("acc", F2),  # the law's further acceleration bound per tick (the hold and delay's δ̄)
 ))
@@ -87,8 +90,8 @@ def no_declared_set(n: int, terms: TorqueTerms):
     return DECLARED.new(J=np.zeros((0, 6, n)), Jw=np.zeros((6, n), order="F"), rotations=[], translations=[],
                         joints=np.zeros(0, dtype=np.int64), support=np.zeros((0, n), dtype=np.int64),
                         I6=np.zeros((0, 6, 6)), bodies=np.zeros(0, dtype=np.int64), arm=np.zeros((0, n, n)),
-                        links=np.zeros((0, 0)), theta=np.zeros(0), w=np.zeros(0), terms=terms,
-                        acc=np.zeros((1, n)))
+                        links=np.zeros((0, 0)), theta=np.zeros(0), w=np.zeros(0), shifts=np.zeros((0, 0)),
+                        half=np.zeros(0), terms=terms, acc=np.zeros((1, n)))
 
 
 def record_columns(n: int) -> tuple[tuple[str, int], ...]:
