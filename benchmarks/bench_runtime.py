@@ -18,7 +18,13 @@ pass: ``bench_controllers.bare_law_us``), measured in the same run.
 Targets (this 2-core machine): exact suction p99.9 <= 100 µs and max <= 500 µs; memory flat after warm-up; the
 estimating step's median <= 4x the bare law.
 
-Run: ``python benchmarks/bench_runtime.py [--ticks 1000000] [--arms panda chain12] [--controllers ...]``.
+With ``--rehearse 0 2e-4`` each controller runs twice, alternated: without a rehearsal and with its rehearsal
+0.2 ms before each tick (``ControlLoop.run_realtime(rehearse=...)``); the report then adds the rehearsals late
+(not ended when their tick was due), the rehearsal's own times and the time from each tick's due time to its
+step's end.
+
+Run: ``python benchmarks/bench_runtime.py [--ticks 1000000] [--arms panda chain12] [--controllers ...]
+[--rehearse 0 2e-4]``.
 """
 
 from __future__ import annotations
@@ -111,7 +117,7 @@ def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
 
 
 def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: float | None = None,  # noqa: C901
-        preempt: bool = False) -> dict:  # one measured run; budget, preempt: the loop's watchdog
+        preempt: bool = False, rehearse: float = 0.0) -> dict:  # one run; budget, preempt: the loop's watchdog
     model, unc, motion = arm(name)
     # the estimating controller learns from the states with its own torques: it needs the plant itself
     replay = replay and kind != "estimating"
@@ -126,7 +132,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
     loop.io = replayed(loop, plant, q0, qd0, ticks) if replay else SimulatedIO(plant, T, q0, qd0)
     loop.recorder.size = 0
     loop.warm_up(q0, qd0)
-    timings, memory, running = np.full((ticks, 2), 0.0), [], [True]  # committed: its pages are not the growth
+    timings, memory, running = np.full((ticks, 4), 0.0), [], [True]  # committed: its pages are not the growth
 
     def sample() -> None:  # resident memory once a second, beside the loop (a few µs of the interpreter)
         while running[0]:
@@ -136,7 +142,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     try:
-        out = loop.run_realtime(ticks, spin=spin, timings=timings)
+        out = loop.run_realtime(ticks, spin=spin, rehearse=rehearse, timings=timings)
     finally:
         running[0] = False
         sampler.join()
@@ -157,6 +163,13 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
             "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
             "budget_us": None if budget is None else round(budget * 1e6, 1), "preempt": preempt,
+            "rehearse_us": round(rehearse * 1e6, 1), "rehearsals_late": out["rehearsals_late"],
+            # from the tick's due time to its step's end: how late it began (a late rehearsal, say) plus the step
+            **{f"due_to_step_end_{name}_us": round(float(v) * 1e6, 1) for name, v in zip(
+                ("p50", "p99", "p999", "max"), np.percentile(timings[:, 3] + timings[:, 0], [50, 99, 99.9, 100]))},
+            **({"rehearsal_p50_us": round(float(np.median(timings[1:, 2])) * 1e6, 1),
+                "rehearsal_p999_us": round(float(np.percentile(timings[1:, 2], 99.9)) * 1e6, 1),
+                "rehearsals_failed": loop.rehearsals_failed} if rehearse else {}),
             **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {}),
             **({"build_ticks": len(built), "build_step_p50_us": round(float(np.median(step[built])), 1),
                 "build_step_max_us": round(float(step[built].max()), 1),
@@ -177,6 +190,9 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=None, help="the watchdog's budget per step (s)")
     ap.add_argument("--preempt", action="store_true", help="the watchdog writes the fallback at the budget, while "
                     "a late step still runs (needs --budget)")
+    ap.add_argument("--rehearse", type=float, nargs="+", default=[0.0],
+                    help="seconds before each tick the controller rehearses it (ControlLoop.rehearse; 0: never); "
+                         "several values: a run each, alternated per controller")
     args = ap.parse_args()
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}, {args.ticks} ticks per run, spin {args.spin * 1e6:.0f} µs", flush=True)
@@ -185,13 +201,14 @@ def main() -> None:
         bare = bare_law_us(model, Quintic(tuple([0.1] * model.n), tuple([0.5] * model.n), 1.0), 3)
         print(f"{name}: bare computed-torque law {bare:.2f} µs", flush=True)
         for kind in args.controllers:
-            row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay", args.budget, args.preempt),
-                   "bare_law_us": round(bare, 2)}
-            row["median_over_bare"] = round(row["p50_us"] / bare, 2)
-            print(json.dumps(row), flush=True)
-            if args.out:
-                with open(args.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
+            for lead in args.rehearse:
+                row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay", args.budget, args.preempt,
+                             lead), "bare_law_us": round(bare, 2)}
+                row["median_over_bare"] = round(row["p50_us"] / bare, 2)
+                print(json.dumps(row), flush=True)
+                if args.out:
+                    with open(args.out, "a") as f:
+                        f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":

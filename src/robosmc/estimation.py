@@ -390,6 +390,13 @@ class SetMembershipEstimator:
         self.used += 1
         return True
 
+    def rehearse(self, q0, qd0, q1, qd1, tau) -> None:
+        """:meth:`update`'s arithmetic on one interval, on copies of the box: nothing changes (a runtime loop's
+        rehearsal of the next tick, :meth:`~robosmc.controllers.EstimatingSuction.rehearse`)."""
+        s = self.strips(q0, qd0, q1, qd1, tau)
+        if s is not None:
+            tighten(self._lo.copy(), self._hi.copy(), np.ascontiguousarray(s[0]), s[1], s[2])
+
     # ----- what is known now ---------------------------------------------------
     def uncertainty_now(self) -> ModelUncertainty:
         """The declaration re-centred on the box and shrunk to it (:func:`shrunk_to`): every other bound as

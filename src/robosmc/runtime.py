@@ -342,6 +342,7 @@ class ControlLoop:
         self._fresh = True  # the last tick's measurement was good and on time
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self.counts = {name: 0 for name in FLAGS}
+        self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
         self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
         self._due = None  # the next tick's time as run_realtime's schedule gives it (else T after this one began)
         self.beside = None  # the last tick's step 7: where work beside the loop parks from, if any runs
@@ -653,8 +654,27 @@ class ControlLoop:
                 gc.enable()
             gc.collect()
 
+    def rehearse(self) -> float:
+        """The controller's rehearsal of the next tick (the contract's optional ``rehearse``): its step at the
+        next tick's time on the last good measurement, computed and dropped; nothing of the loop or the
+        controller changes. Called shortly before a tick is due, it puts the step's code and data in the caches:
+        on this machine a step that followed a sleep of most of the period took 2-4x as long as one that
+        followed its rehearsal (docs/runtime.md). :meth:`run_realtime` calls it (``rehearse``); a driver's loop
+        that knows when its next callback comes may call it itself. Returns the seconds it took (0 when there is
+        nothing to rehearse: no good measurement yet, or a stopped loop). A rehearsal that raises is counted in
+        :attr:`rehearsals_failed` and changes nothing either: the tick's own step meets the same state.
+        """
+        if self._good is None or self.stopped:
+            return 0.0
+        start = time.perf_counter()
+        try:
+            self.controller.rehearse(self.k * self.T, *self._good)
+        except Exception:  # noqa: BLE001 - its result is dropped; the step itself reports what is wrong
+            self.rehearsals_failed += 1
+        return time.perf_counter() - start
+
     def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep, spin: float = 0.0,
-                     timings: np.ndarray | None = None) -> dict:
+                     rehearse: float = 0.0, timings: np.ndarray | None = None) -> dict:
         """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
         that ends after the next one's start is a deadline miss. The collector is handled (:meth:`realtime`).
 
@@ -666,17 +686,22 @@ class ControlLoop:
         spin : float
             The last ``spin`` seconds before each tick are waited by polling the clock, not sleeping: the core
             stays awake and the next tick starts on time (an OS sleep wakes late by tens of µs).
-        timings : (ticks, 2) array or None
-            Filled per tick with the controller's step and the whole tick (read to record), seconds.
+        rehearse : float
+            In ``[0, T)``: this long before each tick (0: never) the controller rehearses it (:meth:`rehearse`),
+            the clock polled from then on; one that ends after the tick was due is counted (``rehearsals_late``).
+        timings : (ticks, 2), (ticks, 3) or (ticks, 4) array or None
+            Filled per tick with the controller's step and the whole tick (read to record); in a third column the
+            rehearsal before it, in a fourth how late the tick began (after ``start + k T``), seconds.
 
         Returns
         -------
         dict
-            ``{"ticks", "deadline_misses", "late_max"}`` (s).
+            ``{"ticks", "deadline_misses", "late_max", "rehearsals_late"}`` (s).
         """
-        spin = check_positive("spin", spin, allow_zero=True)
+        spin, rehearse = self._waits(spin, rehearse)
+        lead = max(spin, rehearse)
         with self.realtime():
-            start, misses, late = clock(), 0, 0.0
+            start, misses, late, late_rehearsals = clock(), 0, 0.0, 0
             for k in range(int(ticks)):
                 if self.stopped:
                     break
@@ -690,18 +715,43 @@ class ControlLoop:
                 beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
-                    timings[k] = self.step_seconds_last, now - began
+                    timings[k, :2] = self.step_seconds_last, now - began
+                    timings[k, 3:] = began - (deadline - self.T)  # (a fourth column, if there is one)
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
                     continue
-                if deadline - now > spin:
-                    sleep(deadline - now - spin)
+                if deadline - now > lead:
+                    sleep(deadline - now - lead)
                 wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
                 if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
                     sleep(wait)  # there, and the tick is on time
+                if rehearse > 0.0 and k + 1 < ticks:
+                    spent, ended = self._rehearse_at(deadline - rehearse, clock)
+                    if timings is not None and timings.shape[1] > 2 and k + 1 < timings.shape[0]:
+                        timings[k + 1, 2] = spent
+                    late_rehearsals += ended > deadline
                 while clock() < deadline:
                     pass
-        return {"ticks": self.k, "deadline_misses": misses, "late_max": late}
+        return {"ticks": self.k, "deadline_misses": misses, "late_max": late, "rehearsals_late": late_rehearsals}
+
+    def _waits(self, spin, rehearse) -> tuple[float, float]:
+        """``run_realtime``'s ``spin`` and ``rehearse``, checked."""
+        spin = check_positive("spin", spin, allow_zero=True)
+        rehearse = check_positive("rehearse", rehearse, allow_zero=True)
+        if rehearse >= self.T:
+            raise InvalidParameter(f"rehearse must lie in [0, T) = [0, {self.T:g}) s: the rehearsal of a tick "
+                                   f"comes after the tick before it; got {rehearse!r}")
+        return spin, rehearse
+
+    def _rehearse_at(self, when: float, clock) -> tuple[float, float]:
+        """The clock polled up to ``when``, then :meth:`rehearse`: ``(seconds it took, the clock at its end)``, by
+        ``clock``."""
+        while clock() < when:
+            pass
+        began = clock()
+        self.rehearse()
+        ended = clock()
+        return ended - began, ended
 
 
 #: the loop's flags that break a certificate (its premises that failed in the loop)

@@ -35,7 +35,11 @@ and ``idle(start, stop) -> bool``, which a runtime loop calls after each
 tick: from ``start`` to ``stop`` (``time.perf_counter`` seconds) the loop may
 step again, so work the controller does beside the loop in its process keeps
 out of that window (:mod:`robosmc.controllers.idle`); it returns whether such
-work is running.
+work is running; and ``rehearse(t, q, qd)``, which a runtime loop may call
+shortly before a tick is due: the controller computes what its next step
+would at ``t`` from that state and drops it, changing nothing (no tick
+counted, nothing recorded, no state moved), so that the step itself then
+runs with its code and data in the caches (:mod:`robosmc.runtime`).
 :class:`Controller`
 implements it for the built-ins and for a subclass; :func:`as_controller`
 runs any object that has the contract's members through the same path.
@@ -244,6 +248,19 @@ class Controller(ABC):
     def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The law itself; ``self.tick`` is the index of this tick."""
 
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """Compute the next step at ``(t, q, q̇)`` and drop it, changing nothing (the contract's optional
+        ``rehearse``, module docstring): a runtime loop calls it shortly before a tick is due, so that the step
+        then runs with warm caches. Default: nothing (a law that does not implement it is stepped cold).
+
+        Parameters
+        ----------
+        t : float
+            The next tick's time (s).
+        q, qd : (n,) arrays
+            A measured state (the last one, say).
+        """
+
     def signals(self) -> dict[str, np.ndarray]:
         """Internal signals recorded so far, time-first."""
         return self.log.arrays()
@@ -361,6 +378,11 @@ class Scheduled(Controller):
     def idle(self, start: float, stop: float) -> bool:
         own = getattr(self.inner, "idle", None)
         return bool(own(start, stop)) if callable(own) else False
+
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        own = getattr(self.inner, "rehearse", None)
+        if callable(own):
+            own(t, q, qd)
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

@@ -74,6 +74,10 @@ class PD(TrackingController):
             tau = tau + self.model.h(q, 0.0 * qd)
         return tau
 
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """The law at ``(t, q, q̇)``, dropped (the contract's optional ``rehearse``; PD holds no state)."""
+        self._step(t, q, qd)
+
     def describe(self) -> dict:
         return {**super().describe(), "bandwidth": self.bandwidth,
                 "gravity_compensation": self.gravity_compensation}
@@ -167,6 +171,14 @@ class ComputedTorque(TrackingController):
             v = qdd_d - 2 * lam * ed - lam**2 * e
         tau = self.model.rnea(q, qd, v)  # R̂(q) v + ĥ(q, q̇) in one Newton-Euler pass (a new array)
         return tau if self.friction is None else tau + self.friction.torque(qd)
+
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """The law at ``(t, q, q̇)``, dropped: ``∫e`` is left as it was (the contract's optional ``rehearse``)."""
+        int_e = self._int_e  # the step rebinds it (never writes into it): putting it back undoes the step
+        try:
+            self._step(t, q, qd)
+        finally:
+            self._int_e = int_e
 
     def describe(self) -> dict:
         gains = None if self._gains is None else {"Kv": self._gains[0].tolist(), "Kp": self._gains[1].tolist(),

@@ -434,6 +434,17 @@ class EstimatingSuction(TrackingController):
             self._redesign(t, reopened=True)
         return self._advance_inner(t, q, qd, redesign)
 
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """The next tick's estimator update and the running design's step at ``(t, q, q̇)``, computed and dropped
+        (the contract's optional ``rehearse``; :meth:`SuctionController.rehearse`): the update on the last
+        interval's start and ``(q, q̇)``, on copies of the box (:meth:`~robosmc.estimation.SetMembershipEstimator.
+        rehearse`). Nothing of this controller changes: no tick, no record, no redesign asked or taken over."""
+        if self.contradicted_at is None and self._previous is not None:
+            tau = self._held(self.tick - 1)
+            if tau is not None:
+                self.estimator.rehearse(*self._previous, q, qd, tau)
+        self._inner.rehearse(t, q, qd)
+
     def _advance_inner(self, t: float, q: np.ndarray, qd: np.ndarray, redesign: bool) -> np.ndarray:
         """The running design's tick, and this controller's own row of signals."""
         est = self.estimator

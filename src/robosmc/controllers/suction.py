@@ -103,7 +103,7 @@ from ..design.delay import DelayAcceleration, delay_window, jump_torque
 from ..design.suction import covered_gains, desired_rows, remark2_scale, resolved_friction
 from ..design.surface import SURFACES, surface_named, surface_terms
 from ..design.tick_state import (DECLARED, DESIGN, RUNNING, TICK, new_record, no_declared_set, record_columns,
-                                 record_signals)
+                                 record_signals, rehearsal_from)
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
 from ..trajectories import Trajectory
@@ -633,6 +633,7 @@ class SuctionController(TrackingController):
         self._design(design)
         self._choose_law()
         self._reset()
+        self._scratch = self._new_scratch()  # rehearse's state (kept across resets; remade if its shapes differ)
 
     @classmethod
     def from_options(cls, uncertainty: ModelUncertainty, trajectory: Trajectory, options: SuctionOptions, *,
@@ -949,10 +950,10 @@ class SuctionController(TrackingController):
         return tau if tau.size else None
 
     # ----- the law, every tick -------------------------------------------------
-    def _offgrid_rows(self, t: float) -> int:
+    def _offgrid_rows(self, t: float, state) -> int:
         """The desired state, ``ρ k(X_d)`` and the margins ``(G, β, c, ζ, β_min)`` at a time off the tick grid or
-        beyond the table, written into the off-grid rows (:data:`~robosmc.design.suction_core.DESIRED_ROWS`);
-        returns -1, the row index that selects them."""
+        beyond the table, written into the off-grid rows (:data:`~robosmc.design.suction_core.DESIRED_ROWS`) of
+        ``state`` (the running one, or a rehearsal's); returns -1, the row index that selects them."""
         k, tb = self._row(self.tick), self.table
         if k < tb.ticks:
             rows = self.trajectory.evaluate(t) + (tb.k_desired[k], tb.G[k], tb.beta[k], tb.c[k], tb.zeta[k],
@@ -960,16 +961,19 @@ class SuctionController(TrackingController):
         else:
             k_desired, g, _ = self._desired_at(t)
             rows = self.trajectory.evaluate(t) + (self.rho * k_desired, g.G, g.beta, g.c, g.zeta, g.beta_min)
-        self._state.running.offgrid[:, 0] = rows
+        state.running.offgrid[:, 0] = rows
         return -1
+
+    def _table_row(self, t: float, k: int, state) -> int:
+        """Tick ``k``'s row of the tables when tabulated at this exact time ``t``, else the off-grid rows of
+        ``state`` (:meth:`_offgrid_rows`)."""
+        if k >= self._table_ticks and self.cycle:  # beyond a cyclic table: its row of this tick's phase
+            return self._row(k) if t == k * self._period else self._offgrid_rows(t, state)
+        return k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t, state)
 
     def _step(self, t, q, qd):
         k = self.tick
-        # this tick's row of the tables when tabulated at this exact time, else the off-grid rows
-        if k >= self._table_ticks and self.cycle:  # beyond a cyclic table: its row of this tick's phase
-            r = self._row(k) if t == k * self._period else self._offgrid_rows(t)
-        else:
-            r = k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t)
+        r = self._table_row(t, k, self._state)
         # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
         # limits, the record, ∫e and Φ: one compiled call on the running state
         tau = self._gains.tick(t, q, qd, r, k, self._state)
@@ -980,6 +984,41 @@ class SuctionController(TrackingController):
             running.lam_dot[:] = lam_dot
             self._layers.retune(lam)
         return tau
+
+    def rehearse(self, t: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """The next tick's step at ``(t, q, q̇)`` computed and dropped: nothing of this controller changes (the
+        contract's optional ``rehearse``, :class:`~robosmc.controllers.base.Controller`). A runtime loop calls it
+        shortly before a tick is due, so that the tick's step runs with its code and data in the caches.
+
+        The compiled tick runs on a scratch state: this controller's running values and certificate filter
+        copied into arrays of its own (:func:`~robosmc.design.tick_state.rehearsal_from`), its own record, the
+        design and the declared set shared (read only; the Pinocchio workspace and the Jacobian buffer it writes
+        are overwritten by every tick before they are read). λ's filter, the tick counter and the record stay
+        as they were.
+
+        Parameters
+        ----------
+        t : float
+            The next tick's time (s).
+        q, qd : (n,) arrays
+            A measured state (the last one, say); finite, unchecked.
+        """
+        scratch = self._scratch
+        if scratch is None or not rehearsal_from(self._state, scratch):
+            scratch = self._scratch = self._new_scratch()
+            rehearsal_from(self._state, scratch)
+        k = self.tick
+        self._gains.tick(t, q, qd, self._table_row(t, k, scratch), k, scratch)
+
+    def _new_scratch(self):
+        """A :data:`~robosmc.design.tick_state.TICK` for :meth:`rehearse`: running arrays, a certificate filter and
+        a one-row record of its own; this controller's design and declared set."""
+        o = self._state.running
+        running = RUNNING.new(int_e=o.int_e.copy(), lam=o.lam.copy(), lam_dot=o.lam_dot.copy(), phi=o.phi.copy(),
+                              commands=o.commands.copy(), command_ticks=o.command_ticks.copy(),
+                              offgrid=o.offgrid.copy())
+        return TICK.new(running=running, layers=self._layers.copy().state, record=new_record(self.n, 1),
+                        design=self._constants, declared=self._declared)
 
     def signals(self) -> dict[str, np.ndarray]:
         """The recorded signals and two derived from them after the run (not per tick): ``s_over_Phi`` and

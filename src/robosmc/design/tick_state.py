@@ -24,7 +24,7 @@ One :data:`TICK` holds
 from __future__ import annotations
 
 import numpy as np
-from numba import types
+from numba import njit, types
 
 from ..uncertainty import TorqueTerms
 from .balance import ADVANCE, SHIFT
@@ -114,3 +114,24 @@ def record_signals(record, n: int) -> dict[str, np.ndarray]:
         out[name] = rows[:, start:start + width].copy()
         start += width
     return out
+
+
+@njit(cache=True)
+def rehearsal_from(state, scratch) -> bool:
+    """A rehearsal's starting point (:meth:`~robosmc.controllers.SuctionController.rehearse`): ``state``'s running
+    values and certificate filter copied into ``scratch`` (a :data:`TICK` with its own running arrays, filter and
+    record, and ``state``'s design and declared set), its record emptied; a tick on ``scratch`` then computes what
+    a tick on ``state`` would, and writes only ``scratch``. Returns False, copying nothing, where the shapes differ
+    (a filter of other lags: the caller makes a new scratch)."""
+    a, b, fa, fb = state.running, scratch.running, state.layers, scratch.layers
+    if (a.commands.shape != b.commands.shape or a.offgrid.shape != b.offgrid.shape or fa.W.shape != fb.W.shape
+            or fa.V.shape != fb.V.shape or fa.ring.shape != fb.ring.shape or fa.Ad.shape != fb.Ad.shape
+            or fa.lags.shape != fb.lags.shape):
+        return False
+    b.int_e[:], b.lam[:], b.lam_dot[:], b.phi[:] = a.int_e, a.lam, a.lam_dot, a.phi
+    b.commands[:], b.command_ticks[:] = a.commands, a.command_ticks
+    fb.W[:], fb.V[:], fb.cascade[:], fb.ring[:] = fa.W, fa.V, fa.cascade, fa.ring
+    fb.lags[:], fb.Ad[:], fb.Bd[:] = fa.lags, fa.Ad, fa.Bd
+    fb.head = fa.head
+    scratch.record.count = 0
+    return True
