@@ -117,7 +117,7 @@ def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
 
 
 def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: float | None = None,  # noqa: C901
-        preempt: bool = False, rehearse: float = 0.0) -> dict:  # one run; budget, preempt: the loop's watchdog
+        preempt: bool = False, rehearse=0.0) -> dict:  # one run; budget, preempt: the loop's watchdog
     model, unc, motion = arm(name)
     # the estimating controller learns from the states with its own torques: it needs the plant itself
     replay = replay and kind != "estimating"
@@ -163,7 +163,8 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
             "plant": "replay" if replay else "simulated", "flags": {k: v for k, v in loop.counts.items() if v},
             "budget_us": None if budget is None else round(budget * 1e6, 1), "preempt": preempt,
-            "rehearse_us": round(rehearse * 1e6, 1), "rehearsals_late": out["rehearsals_late"],
+            "rehearse_us": rehearse if rehearse == "auto" else round(rehearse * 1e6, 1),
+            "rehearsals_late": out["rehearsals_late"],
             # from the tick's due time to its step's end: how late it began (a late rehearsal, say) plus the step
             **{f"due_to_step_end_{name}_us": round(float(v) * 1e6, 1) for name, v in zip(
                 ("p50", "p99", "p999", "max"), np.percentile(timings[:, 3] + timings[:, 0], [50, 99, 99.9, 100]))},
@@ -190,9 +191,9 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=None, help="the watchdog's budget per step (s)")
     ap.add_argument("--preempt", action="store_true", help="the watchdog writes the fallback at the budget, while "
                     "a late step still runs (needs --budget)")
-    ap.add_argument("--rehearse", type=float, nargs="+", default=[0.0],
-                    help="seconds before each tick the controller rehearses it (ControlLoop.rehearse; 0: never); "
-                         "several values: a run each, alternated per controller")
+    ap.add_argument("--rehearse", type=lambda v: v if v == "auto" else float(v), nargs="+", default=[0.0],
+                    help="seconds before each tick the controller rehearses it (ControlLoop.rehearse; 0: never; "
+                         "'auto': RehearsalLead); several values: a run each, alternated per controller")
     args = ap.parse_args()
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, numpy {np.__version__}, "
           f"{platform.machine()}, {args.ticks} ticks per run, spin {args.spin * 1e6:.0f} µs", flush=True)

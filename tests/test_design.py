@@ -282,3 +282,32 @@ def test_computed_torque_critical_ratio_against_a_simulated_delayed_loop():
     assert computed_torque_critical_ratio(lam, 0.0) == np.inf
     # κ* λ is nearly invariant (the crossover ω ≈ 2κλ meets ωτ ≈ atan(4κ) ≈ π/2)
     assert computed_torque_critical_ratio(80.0, tau) * 80 == pytest.approx(kc * 20, rel=0.05)
+
+
+def test_a_precision_design_covers_a_run_that_goes_on_past_its_motion():
+    """``bandwidth_for_precision(duration=)``: the certificate over a run 0.2 s longer than its motion (the end
+    held), against a controller of that design run there: the rows past the motion's end (computed twice, then
+    repeated) equal the rows computed tick by tick, bit for bit, and the design's certificate is the largest the
+    controller states over the whole run (to the bisection's 1e-3), where the motion's alone is smaller: a slow
+    joint's bound still grows after the motion."""
+    from robosmc.design.suction import _span_rows, bandwidth_for_precision, desired_rows, tick_times
+    from robosmc.controllers import SuctionController
+    from robosmc.models import load
+    from robosmc.simulation import Plant, simulate
+    from robosmc.trajectories import Quintic
+    from robosmc.uncertainty import ModelUncertainty
+
+    unc = ModelUncertainty.links(load("lkc3"), 0.05, payload=0.3).in_pieces(8)
+    motion = Quintic((0.4, -0.1, 0.2), (0.7, 0.3, 0.6), 0.6)
+    t = tick_times(0.8, 1e-3)
+    full = desired_rows(unc, motion, t, 0.1, "rigorous", None)
+    fast = _span_rows(unc, motion, t, 0.1, "rigorous", None)
+    assert all(np.array_equal(full[k], fast[k]) for k in full) and full["k_desired"].shape == (801, 3)
+    run = bandwidth_for_precision(unc, motion, 0.11, period=1e-3, duration=0.8)
+    alone = bandwidth_for_precision(unc, motion, 0.11, period=1e-3)
+    ctrl = SuctionController(unc, motion, bandwidth=run.bandwidth, period=1e-3, horizon=0.8)
+    stated = simulate(Plant(unc.nominal), ctrl, motion, duration=0.8).signals["precision_bound"].max(axis=0)
+    np.testing.assert_allclose(run.certificate, stated, rtol=1e-3)
+    with_alone = SuctionController(unc, motion, bandwidth=alone.bandwidth, period=1e-3, horizon=0.8)
+    over = simulate(Plant(unc.nominal), with_alone, motion, duration=0.8).signals["precision_bound"].max(axis=0)
+    assert np.any(over > alone.certificate * (1 + 1e-2))  # the motion's own certificate, exceeded in the hold

@@ -169,3 +169,104 @@ def test_the_compiled_tick_of_pieces_is_the_bounds_of_closed_loop(tmp_path):
     sa, sb = compiled.signals(), python.signals()
     for key in ("k", "beta_min", "precision_bound"):
         np.testing.assert_allclose(sa[key], sb[key], rtol=1e-9, atol=1e-12, err_msg=key)
+
+
+# ----- the precision search offers pieces (issue 26, item 1) -------------------------------------------------
+SEARCHED = """name = "lkc pieces"
+duration = 0.8
+settle_time = 0.2
+[robot]
+model = "lkc3"
+[trajectory]
+kind = "quintic"
+start = [0.4, -0.1, 0.2]
+end = [0.7, 0.3, 0.6]
+duration = 0.6
+[plant]
+payload = 0.3
+[[controllers]]
+kind = "suction"
+name = "s"
+bandwidth = 20.0
+period = 0.001
+[controllers.uncertainty]
+kind = "links"
+inertia = 0.05
+payload = 0.3
+viscous = 0.001
+"""
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory):
+    from robosmc.experiments.scenario import load_scenario
+
+    path = tmp_path_factory.mktemp("pieces") / "lkc.toml"
+    path.write_text(SEARCHED)
+    return load_scenario(path)
+
+
+def test_the_search_ranks_the_payload_in_pieces_and_its_written_answer_certifies(searched, tmp_path):
+    """lkc3 at 1 kHz, links ±5%, a payload of 0-0.3 kg (and a small viscous bound), 0.11 rad asked: whole, joint
+    3's certificate is vacuous (40.8 rad measured) and the option misses; in 8 pieces it meets (0.105 rad). The
+    written answer, run (its plant the heaviest payload), states a certificate within 0.11 rad on every joint,
+    holds it at every tick after the settling, and the simulated error stays inside it."""
+    import json
+
+    from robosmc.experiments.precision_search import search_designs
+    from robosmc.experiments.run import run_scenario
+    from robosmc.experiments.scenario import load_scenario
+
+    found = search_designs(searched, 0.11, pieces=[1, 8])
+    best, whole = found.options
+    assert best.meets and best.choice.pieces == 8 and max(best.certificate) <= 0.11
+    assert whole.choice.pieces == 1 and not whole.meets and whole.certificate[2] > 10 * best.certificate[2]
+    assert "payload in 8 pieces" in found.summary().splitlines()[1] and found.split is None
+    (path,) = found.write(tmp_path / "options")
+    assert "pieces = 8" in path.read_text()
+    summary = json.loads(run_scenario(load_scenario(path), tmp_path / "run", report=False).read_text())
+    (s,) = summary["runs"]
+    bound = np.max(s["predicted_bound"])
+    assert bound <= 0.11 and s["violations_while_valid"] == 0 and s["bound_violations"] == 0
+    assert s["certified_share"] == 1.0 and not s["diverged"] and not s["undeclared"]
+    assert np.max(s["max_error_after_settle"]) <= bound
+
+
+def test_pieces_in_a_search_are_checked_before_any_design(searched):
+    from robosmc.experiments.precision_search import Choice, option_scenario, search_designs
+
+    for bad in ([0], [2.5], [], [5000]):
+        with pytest.raises(InvalidParameter, match="pieces must be"):
+            search_designs(searched, 0.11, pieces=bad)
+    none = copy_without_payload(searched)
+    with pytest.raises(InvalidParameter, match="uncertainty.payload = 0"):
+        search_designs(none, 0.11, pieces=[1, 4])
+    made = option_scenario(searched, 0, Choice(1000.0, pieces=4))
+    assert made["controllers"][0]["uncertainty"]["pieces"] == 4
+    assert option_scenario(searched, 0, Choice(1000.0))["controllers"][0]["uncertainty"].get("pieces", 1) == 1
+    assert Choice(1000.0, pieces=4).label() == "1000 Hz, motion x1, full, payload in 4 pieces"
+    assert Choice(1000.0, pieces=4).cost() > Choice(1000.0).cost()
+
+
+def copy_without_payload(sc):
+    import copy
+
+    sc = copy.deepcopy(sc)
+    sc["controllers"][0]["uncertainty"]["payload"] = 0.0
+    return sc
+
+
+@pytest.mark.long  # the whole IMPOSSIBLE path (about 20 s): the declaration's and the faster rates' advice too
+def test_impossible_whole_advises_the_pieces_and_the_advice_followed_certifies(searched):
+    """With only a whole payload allowed (the default), 0.11 rad is IMPOSSIBLE; the summary says it would with
+    the payload in 8 pieces, naming the flag, and that option meets. Followed (``--pieces 1,8``), the search's
+    best is that option, certified."""
+    from robosmc.experiments.precision_search import PIECES_ADVISED, search_designs
+
+    found = search_designs(searched, 0.11)
+    assert found.impossible and found.split is not None and found.split.meets
+    assert found.split.choice.pieces == PIECES_ADVISED == 8
+    assert "it would with the payload in 8 pieces (--pieces 1,8" in found.summary()
+    again = search_designs(searched, 0.11, pieces=[1, PIECES_ADVISED])
+    assert not again.impossible and again.certified[0].choice == found.split.choice
+    assert again.certified[0].certificate == found.split.certificate

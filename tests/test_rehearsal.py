@@ -14,7 +14,7 @@ import pytest
 from robosmc.controllers import PD, ComputedTorque, EstimatingSuction, SuctionController
 from robosmc.errors import InvalidParameter
 from robosmc.models import Perturbation, load
-from robosmc.runtime import ControlLoop
+from robosmc.runtime import ControlLoop, RehearsalLead
 from robosmc.simulation import Plant, SimulatedIO
 from robosmc.trajectories import Sinusoid, lkc_trajectory
 from robosmc.uncertainty import ModelUncertainty
@@ -133,9 +133,9 @@ def test_a_suction_rehearsal_is_the_tick_its_step_then_computes(kind):
     assert rows == 260 and c._scratch.record.count == 1
 
 
-def paced(rehearse: float, controller, ticks: int = 40):
-    """``run_realtime`` on a fake clock (each reading 1 µs on, a step 0.1 ms, a rehearsal 0.05 ms); returns the
-    loop and the calls ``(clock at the call, t, q)`` of the controller's rehearsal."""
+def paced(rehearse, controller, ticks: int = 40, took: float = 5e-5):
+    """``run_realtime`` on a fake clock (each reading 1 µs on, a step 0.1 ms, a rehearsal ``took`` s); returns the
+    loop, the calls ``(clock at the call, t, q)`` of the controller's rehearsal, the run's result and timings."""
     now = [0.0]
 
     def clock():
@@ -154,7 +154,7 @@ def paced(rehearse: float, controller, ticks: int = 40):
 
     def rehearsal(t, q, qd):
         calls.append((now[0], t, np.array(q)))
-        now[0] += 5e-5
+        now[0] += took
 
     controller._step, controller.rehearse = step, rehearsal
     loop = ControlLoop(controller, SimulatedIO(Plant(ARM), T, *MOTION.evaluate(0.0)[:2]))
@@ -220,3 +220,29 @@ def test_a_rehearsal_outside_the_declared_set_leaves_the_certificate_of_the_run_
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert runs[0][2] == runs[1][2] and sum(runs[0][2]) > 200
+
+
+def test_an_automatic_lead_follows_the_rehearsals_own_time():
+    """``rehearse="auto"``: from 0.2 T, each 64 rehearsals the lead becomes three times their median (within
+    [0.05 T, 0.5 T]): rehearsals of 0.25 ms are late while the lead is 0.2 ms, the first 64, and never after
+    (0.5 ms, the cap); of 0.01 ms, the lead falls to 0.05 ms (the floor). A fixed lead stays; a word other than
+    "auto" is refused, naming what works."""
+    loop, calls, out, timings = paced("auto", ComputedTorque(ARM, MOTION, bandwidth=20.0, period=T), 200, 2.5e-4)
+    assert len(calls) == 199 and out["rehearsals_late"] == RehearsalLead.WINDOW == 64
+    leads = [k * T - at for k, (at, _, _) in enumerate(calls, start=1)]
+    np.testing.assert_allclose(leads[:64], 2e-4, rtol=0, atol=5e-6)
+    np.testing.assert_allclose(leads[64:], 5e-4, rtol=0, atol=5e-6)
+    assert out["deadline_misses"] == 0
+    lead = RehearsalLead("auto", T)
+    for _ in range(64):
+        lead.took(1e-5)
+    assert lead.seconds == pytest.approx(0.05 * T)
+    for _ in range(64):
+        lead.took(1e-4)
+    assert lead.seconds == pytest.approx(3e-4)
+    fixed = RehearsalLead(1e-4, T)
+    for _ in range(128):
+        fixed.took(5e-4)
+    assert fixed.seconds == 1e-4
+    with pytest.raises(InvalidParameter, match="'auto'"):
+        RehearsalLead("fast", T)

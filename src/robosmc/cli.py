@@ -120,6 +120,10 @@ def _design_options(des: argparse.ArgumentParser) -> None:
     des.add_argument("--friction", type=lambda v: [x.strip() for x in v.split(",")], default=["compensated"],
                      help="the file's friction: compensated, bounded, or both comma-separated (default "
                           "compensated; bounded: (1 + margin) x the file's values, no compensation)")
+    des.add_argument("--pieces", type=lambda v: [int(x) for x in v.split(",")], default=None,
+                     help="the declared payload's range bounded in this many pieces, comma-separated (default: "
+                          "the controller's uncertainty.pieces; more pieces: smaller bounds on a light arm, each "
+                          "tick's bounds that many times), e.g. 1,8")
     des.add_argument("--controller", default=None, help="the suction controller searched, by name (default: the "
                                                         "first)")
     des.add_argument("--write", type=Path, default=None,
@@ -274,7 +278,8 @@ def _design(args) -> int:
         print(design_scenario(sc, precision=precision, budget=_budget(args)))
         return 0
     found = search_designs(sc, precision, rates=args.rates, slower=args.slower, structures=args.structures,
-                           frictions=args.friction, controller=args.controller, workers=args.workers)
+                           frictions=args.friction, controller=args.controller, workers=args.workers,
+                           pieces=args.pieces)
     print(design_scenario(sc, precision=precision, budget=_budget(args)))
     print(found.summary())
     if args.write is not None:
@@ -295,7 +300,8 @@ def _design_tip(sc: dict, args) -> int:
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     found = search_tip(sc, args.tip_precision, rates=args.rates, slower=args.slower, structures=args.structures,
-                       frictions=args.friction, controller=args.controller, workers=args.workers)
+                       frictions=args.friction, controller=args.controller, workers=args.workers,
+                       pieces=args.pieces)
     print(found.summary())
     if args.write is not None:
         paths = found.write(args.write)

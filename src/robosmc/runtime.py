@@ -85,8 +85,8 @@ from .errors import InvalidParameter, as_vector, check_positive
 from .watchdog import watchdog
 from .simulation.certified import LAYER_TOLERANCE
 
-__all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO", "Recorder", "SafetyLimits",
-           "Violation", "read_record"]
+__all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO", "Recorder", "RehearsalLead",
+           "SafetyLimits", "Violation", "read_record"]
 
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
@@ -674,7 +674,7 @@ class ControlLoop:
         return time.perf_counter() - start
 
     def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep, spin: float = 0.0,
-                     rehearse: float = 0.0, timings: np.ndarray | None = None) -> dict:
+                     rehearse: float | str = 0.0, timings: np.ndarray | None = None) -> dict:
         """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
         that ends after the next one's start is a deadline miss. The collector is handled (:meth:`realtime`).
 
@@ -686,9 +686,10 @@ class ControlLoop:
         spin : float
             The last ``spin`` seconds before each tick are waited by polling the clock, not sleeping: the core
             stays awake and the next tick starts on time (an OS sleep wakes late by tens of µs).
-        rehearse : float
+        rehearse : float or "auto"
             In ``[0, T)``: this long before each tick (0: never) the controller rehearses it (:meth:`rehearse`),
             the clock polled from then on; one that ends after the tick was due is counted (``rehearsals_late``).
+            ``"auto"``: a lead that follows the rehearsals' own times (:class:`RehearsalLead`).
         timings : (ticks, 2), (ticks, 3) or (ticks, 4) array or None
             Filled per tick with the controller's step and the whole tick (read to record); in a third column the
             rehearsal before it, in a fourth how late the tick began (after ``start + k T``), seconds.
@@ -698,8 +699,8 @@ class ControlLoop:
         dict
             ``{"ticks", "deadline_misses", "late_max", "rehearsals_late"}`` (s).
         """
-        spin, rehearse = self._waits(spin, rehearse)
-        lead = max(spin, rehearse)
+        spin = check_positive("spin", spin, allow_zero=True)
+        ahead = RehearsalLead(rehearse, self.T)
         with self.realtime():
             start, misses, late, late_rehearsals = clock(), 0, 0.0, 0
             for k in range(int(ticks)):
@@ -720,38 +721,70 @@ class ControlLoop:
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
                     continue
+                lead = max(spin, ahead.seconds)
                 if deadline - now > lead:
                     sleep(deadline - now - lead)
                 wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
                 if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
                     sleep(wait)  # there, and the tick is on time
-                if rehearse > 0.0 and k + 1 < ticks:
-                    spent, ended = self._rehearse_at(deadline - rehearse, clock)
-                    if timings is not None and timings.shape[1] > 2 and k + 1 < timings.shape[0]:
-                        timings[k + 1, 2] = spent
-                    late_rehearsals += ended > deadline
+                if ahead.seconds > 0.0 and k + 1 < ticks:
+                    late_rehearsals += self._rehearse_at(ahead, deadline, clock, timings, k + 1)
                 while clock() < deadline:
                     pass
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late, "rehearsals_late": late_rehearsals}
 
-    def _waits(self, spin, rehearse) -> tuple[float, float]:
-        """``run_realtime``'s ``spin`` and ``rehearse``, checked."""
-        spin = check_positive("spin", spin, allow_zero=True)
-        rehearse = check_positive("rehearse", rehearse, allow_zero=True)
-        if rehearse >= self.T:
-            raise InvalidParameter(f"rehearse must lie in [0, T) = [0, {self.T:g}) s: the rehearsal of a tick "
-                                   f"comes after the tick before it; got {rehearse!r}")
-        return spin, rehearse
-
-    def _rehearse_at(self, when: float, clock) -> tuple[float, float]:
-        """The clock polled up to ``when``, then :meth:`rehearse`: ``(seconds it took, the clock at its end)``, by
-        ``clock``."""
-        while clock() < when:
+    def _rehearse_at(self, ahead, deadline: float, clock, timings, k: int) -> bool:
+        """The clock polled up to ``ahead.seconds`` before ``deadline`` (tick ``k``'s), then :meth:`rehearse`,
+        timed by ``clock`` (into ``ahead`` and ``timings[k, 2]``, if there); whether it ended after
+        ``deadline``."""
+        while clock() < deadline - ahead.seconds:
             pass
         began = clock()
         self.rehearse()
         ended = clock()
-        return ended - began, ended
+        ahead.took(ended - began)
+        if timings is not None and timings.shape[1] > 2 and k < timings.shape[0]:
+            timings[k, 2] = ended - began
+        return ended > deadline
+
+
+class RehearsalLead:
+    """How long before each tick :meth:`ControlLoop.run_realtime` rehearses it: a fixed lead (s, in ``[0, T)``;
+    0: never), or ``"auto"``: three times the median of the last :attr:`WINDOW` rehearsals (a rehearsal runs
+    cold: the lead that covers it depends on the controller and the machine), within ``[0.05 T, 0.5 T]``,
+    starting at ``0.2 T``.
+
+    Parameters
+    ----------
+    rehearse : float or "auto"
+    T : float
+        The loop's period (s).
+    """
+
+    #: the rehearsals an automatic lead is the median of, and how often (in rehearsals) it is set again
+    WINDOW = 64
+
+    def __init__(self, rehearse, T: float) -> None:
+        self.auto = isinstance(rehearse, str) and rehearse == "auto"
+        if isinstance(rehearse, str) and not self.auto:
+            raise InvalidParameter(f"rehearse must be a lead in [0, T) = [0, {T:g}) s or 'auto', got {rehearse!r}")
+        if not self.auto:
+            rehearse = check_positive("rehearse", rehearse, allow_zero=True)
+            if rehearse >= T:
+                raise InvalidParameter(f"rehearse must lie in [0, T) = [0, {T:g}) s, or be 'auto': the rehearsal "
+                                       f"of a tick comes after the tick before it; got {rehearse!r}")
+        self.T = T
+        self.seconds = 0.2 * T if self.auto else float(rehearse)  # the lead now
+        self._times, self._count = np.zeros(self.WINDOW), 0
+
+    def took(self, seconds: float) -> None:
+        """One rehearsal's time (s); an automatic lead is set again every :attr:`WINDOW` of them."""
+        if not self.auto:
+            return
+        self._times[self._count % self.WINDOW] = seconds
+        self._count += 1
+        if self._count % self.WINDOW == 0:
+            self.seconds = min(max(3.0 * float(np.median(self._times)), 0.05 * self.T), 0.5 * self.T)
 
 
 #: the loop's flags that break a certificate (its premises that failed in the loop)

@@ -438,16 +438,15 @@ class PrecisionDesign:
 def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajectory, precision, *, period: float,
                             structural_frequency: float | None = None, delay: float = 0.0,
                             surface: str = "integral", balance: str = "dynamic", bounds: str = "rigorous", eta=0.1,
-                            structure=None, scaling: str = "auto", tolerance: float = 1e-3) -> PrecisionDesign:
+                            structure=None, scaling: str = "auto", tolerance: float = 1e-3,
+                            duration: float | None = None) -> PrecisionDesign:
     """The per-joint λ (and so the boundary layers) that achieve ``precision``, within the bandwidth limits.
 
-    Each joint's certificate (:func:`predict_precision`, ``0.74Φ/λ`` with ``Φ``
-    about ``βk/λ``) falls as λ rises until the covered hold and delay make
-    ``k(X_d)`` grow (theory §3.3); below the λ of its smallest certificate
-    (within Remark 1's limit, :func:`~robosmc.design.bandwidth_limit`) a
-    bisection per joint finds the smallest λ_j that meets the requirement,
-    to ``tolerance`` relative; where none does, the joint is infeasible and
-    its smallest certificate is the precision achievable.
+    Each joint's certificate (:func:`predict_precision`, ``0.74Φ/λ`` with ``Φ`` about ``βk/λ``) falls as λ
+    rises until the covered hold and delay make ``k(X_d)`` grow (theory §3.3); below the λ of its smallest
+    certificate (within Remark 1's limit, :func:`~robosmc.design.bandwidth_limit`) a bisection per joint finds
+    the smallest λ_j that meets the requirement, to ``tolerance`` relative; where none does, the joint is
+    infeasible and its smallest certificate is the precision achievable.
 
     Parameters
     ----------
@@ -459,16 +458,15 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
         Required ``|e_i|`` (rad), per joint or one for all.
     period : float
         Sampling period (s).
-    structural_frequency : float or None
-        Lowest unmodeled structural mode (Hz).
-    delay : float
-        Processing delay (s), covered with the hold.
-    surface, balance, bounds, eta, structure
-        As in :func:`predict_precision`.
-    scaling : {"auto", "off"}
-        Remark 2's scaling, as the controller applies it (:func:`remark2_scale`).
+    structural_frequency, delay : float or None, float
+        Lowest unmodeled structural mode (Hz); processing delay (s), covered with the hold.
+    surface, balance, bounds, eta, structure, scaling
+        As in :func:`predict_precision`; ``scaling`` (``"auto"``, ``"off"``): Remark 2's (:func:`remark2_scale`).
     tolerance : float
         Relative accuracy of each λ_j.
+    duration : float or None
+        The span the certificate holds over (s; default the motion's): a run past the motion holds its end,
+        where a slow joint's certificate may still grow.
 
     Raises
     ------
@@ -480,8 +478,8 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
     --------
     >>> from robosmc.models import load
     >>> from robosmc.trajectories import lkc_trajectory
-    >>> d = bandwidth_for_precision(ModelUncertainty.links(load("lkc3"), 0.03), lkc_trajectory(), 0.01,
-    ...                             period=0.002)
+    >>> unc = ModelUncertainty.links(load("lkc3"), 0.03)
+    >>> d = bandwidth_for_precision(unc, lkc_trajectory(), 0.01, period=0.002)
     >>> bool(d.feasible.all() and np.all(d.certificate <= 0.01))
     True
     """
@@ -491,17 +489,20 @@ def bandwidth_for_precision(uncertainty: ModelUncertainty, trajectory: Trajector
         raise InvalidParameter(f"precision must be finite and > 0 rad per joint, got {precision!r}")
     _, T, surf, bal = _check_prediction(n, 1.0, period, surface, balance)
     limit = bandwidth_limit(structural_frequency=structural_frequency, sampling_rate=1 / T, delay=delay)
-    certificate = _certificate_of(uncertainty, trajectory, T, delay, surf, bal, bounds, eta, structure, scaling)
+    span = trajectory.duration if duration is None else check_positive("duration", duration)
+    certificate = _certificate_of(uncertainty, trajectory, T, delay, surf, bal, bounds, eta, structure, scaling,
+                                  span)
     hi, feasible = _smallest_bandwidth(certificate, need, _best_bandwidth(certificate, limit.value, n), tolerance)
     return PrecisionDesign(required=need, bandwidth=hi, certificate=certificate(hi), feasible=feasible,
                            limit=limit)
 
 
-def _certificate_of(uncertainty, trajectory, T: float, delay: float, surf, bal, bounds, eta, structure, scaling):
-    """``λ -> max over the motion of the certificate per joint`` (inf where the delay's loop gain reaches 1,
+def _certificate_of(uncertainty, trajectory, T: float, delay: float, surf, bal, bounds, eta, structure, scaling,
+                    span: float):
+    """``λ -> max over [0, span] of the certificate per joint`` (inf where the delay's loop gain reaches 1,
     theory §3.3), the desired rows computed once, Remark 2's ρ as the controller applies it."""
     unc = resolved_friction(uncertainty, trajectory, T + delay)
-    rows = desired_rows(unc, trajectory, tick_times(trajectory.duration, T), eta, bounds, structure)
+    rows = _span_rows(unc, trajectory, tick_times(span, T), eta, bounds, structure)
     rho = remark2_scale(float(rows["rho"].max()), scaling)
 
     def certificate(lam):
@@ -511,6 +512,20 @@ def _certificate_of(uncertainty, trajectory, T: float, delay: float, surf, bal, 
             return np.full(uncertainty.n, np.inf)
 
     return certificate
+
+
+def _span_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str, structure) -> dict:
+    """:func:`desired_rows` at the times ``t``, which may go on past the motion's end (its end state held): there
+    the first two rows are computed and, where they are equal (as a state at rest makes them), repeated; else
+    every row is."""
+    moving = int(np.searchsorted(t, trajectory.duration, side="right"))  # the ticks up to the motion's end
+    if moving + 2 >= t.size:
+        return desired_rows(unc, trajectory, t, eta, bounds, structure)
+    head = desired_rows(unc, trajectory, t[:moving + 2], eta, bounds, structure)
+    if not all(np.array_equal(v[-1], v[-2]) for v in head.values()):
+        return desired_rows(unc, trajectory, t, eta, bounds, structure)
+    rest = t.size - (moving + 2)
+    return {k: np.concatenate([v, np.repeat(v[-1:], rest, axis=0)]) for k, v in head.items()}
 
 
 def remark2_scale(perron_root: float, scaling: str = "auto") -> float:

@@ -69,6 +69,8 @@ RATE_STEPS = (2, 4, 8, 16)
 FASTEST = 16000.0
 #: the smallest factor on the declaration tried when no option meets the precision as declared
 SMALLEST = 1e-3
+#: the payload's pieces tried on the nearest option when none meets and only a whole payload was allowed
+PIECES_ADVISED = 8
 #: the numeric keys of an ``[controllers.uncertainty]`` table that are half-widths, by declared part (as
 #: :meth:`~robosmc.uncertainty.ModelUncertainty.scaled` groups them; units: ``certifiable.UNITS``)
 PARTS = {"links": ("inertia", "mass", "com"), "payload": ("payload",),
@@ -105,6 +107,10 @@ class Choice:
         The factor on the declared half-widths (1: as declared): every one, or ``part``'s.
     part : str or None
         The declared part (:data:`PARTS`) ``declaration`` scales alone, the rest as declared; ``None``: all.
+    pieces : int
+        The declared payload's range bounded in this many pieces (``uncertainty.pieces``, docs/theory.md §3.2:
+        smaller bounds where the payload is heavy beside the links it rides on, each tick's exact law K times
+        the Neumann bounds); 1: whole.
     """
 
     rate: float
@@ -113,17 +119,21 @@ class Choice:
     friction: str = "compensated"
     declaration: float = 1.0
     part: str | None = None
+    pieces: int = 1
 
     def label(self) -> str:
         """A short name: rate, motion factor, structure (friction and declaration where not the default)."""
         f = "" if self.friction == "compensated" else ", friction bounded"
         d = ("" if self.declaration == 1.0 else
              f", {self.part or 'declaration'} x{printed_factor(self.declaration)}")
-        return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{f}{d}"
+        k = "" if self.pieces == 1 else f", payload in {self.pieces} pieces"
+        return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{f}{k}{d}"
 
     def cost(self) -> tuple:
-        """Speed first (the motion's factor), then the rate, the structure and the friction's treatment."""
-        return (self.slower, self.rate, STRUCTURES.index(self.structure), FRICTIONS.index(self.friction))
+        """Speed first (the motion's factor), then the rate, the structure, the friction's treatment and the
+        payload's pieces (each a tick's bounds again)."""
+        return (self.slower, self.rate, STRUCTURES.index(self.structure), FRICTIONS.index(self.friction),
+                self.pieces)
 
 
 @dataclass(frozen=True)
@@ -258,6 +268,9 @@ class SearchResult:
         that part alone cannot.
     index : int
         The searched controller's position in the scenario's ``controllers``.
+    split : DesignOption or None
+        When none meets, a payload is declared and only a whole one was allowed: the nearest choice with the
+        payload in :data:`PIECES_ADVISED` pieces (met or not); else ``None``.
     """
 
     required: list
@@ -269,6 +282,7 @@ class SearchResult:
     estimation_hint: bool = False
     parts: dict = field(default_factory=dict)
     index: int = 0
+    split: DesignOption | None = None
 
     @property
     def certified(self) -> list:
@@ -300,6 +314,11 @@ class SearchResult:
             elif near.refused is None:
                 lines.append(f"  not at up to {RATE_STEPS[-1]}x the highest rate allowed (at most {FASTEST:g} Hz) "
                              f"either, as declared")
+            k = self.split
+            if k is not None:
+                lines.append(f"  {'it would' if k.meets else 'it would not'} with the payload in "
+                             f"{k.choice.pieces} pieces (--pieces 1,{k.choice.pieces}; uncertainty.pieces"
+                             f"{'; written as an option' if k.meets else ''}): {k.line()}")
             e = self.estimated
             if e is not None:
                 lines.append(f"  {'it would' if e.meets else 'it would not'} with on-line estimation: {e.line()}")
@@ -331,10 +350,11 @@ class SearchResult:
 
     def write(self, out: str | Path, top: int = 3) -> list[Path]:
         """``search.json`` and a scenario file per option that certifies (at most ``top``; when none does, the
-        advised ones that do: :attr:`faster`, :attr:`declaration`) in ``out``; returns the scenario paths."""
+        advised ones that do: :attr:`faster`, :attr:`split`, :attr:`estimated`, :attr:`declaration`) in ``out``;
+        returns the scenario paths."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        chosen = self.certified[:top] or [o for o in (self.faster, self.estimated, self.declaration)
+        chosen = self.certified[:top] or [o for o in (self.faster, self.split, self.estimated, self.declaration)
                                           if o is not None and o.meets]
         paths = []
         for i, o in enumerate(chosen):
@@ -346,6 +366,7 @@ class SearchResult:
                "declaration": None if self.declaration is None else self.declaration.to_dict(),
                "faster": None if self.faster is None else self.faster.to_dict(),
                "estimated": None if self.estimated is None else self.estimated.to_dict(),
+               "split": None if self.split is None else self.split.to_dict(),
                "parts": {k: None if o is None else {**o.to_dict(),
                                                     "values": _declared_values(o.scenario, self.index, k)}
                          for k, o in self.parts.items()},
@@ -407,6 +428,8 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
         grow = 1.0 + (u["friction_margin"] if u["friction_margin"] is not None else 0.25)
         for key, file in (("viscous", model.viscous_friction), ("coulomb", model.coulomb_friction)):
             u[key] = (np.broadcast_to(u[key] or 0.0, (model.n,)) + grow * file).tolist()
+    if choice.pieces != u.get("pieces", 1):
+        u["pieces"] = int(choice.pieces)
     if choice.declaration != 1.0:
         keys = HALF_WIDTHS if choice.part is None else PARTS[choice.part]
         if u.get("box") is not None:  # declared from data: its directions shrink about the box's centres
@@ -443,20 +466,22 @@ def evaluate_option(item: tuple) -> DesignOption:
 
 def _design(unc, traj, need, sc: dict, c: dict):
     """:func:`~robosmc.design.bandwidth_for_precision` for ``unc`` with the controller table ``c``'s choices
-    (period, delay, surface, balance, bounds, η, structure, scaling) and ``sc``'s lowest structural mode."""
+    (period, delay, surface, balance, bounds, η, structure, scaling), ``sc``'s lowest structural mode, over the
+    run's whole span (``sc["duration"]``, the motion's end held after it: the certificate the run states)."""
     modes = [m["frequency"] for m in sc["plant"]["modes"]]
     return bandwidth_for_precision(unc, traj, need, period=c["period"],
                                    structural_frequency=min(modes) if modes else None,
                                    delay=c["sampling_delay"], surface=c["surface"], balance=c["balance"],
                                    bounds=c["bounds"], eta=c["eta"], structure=c["structure"],
-                                   scaling=c["scaling"], tolerance=1e-2)
+                                   scaling=c["scaling"], tolerance=1e-2,
+                                   duration=max(sc["duration"], traj.duration))
 
 
 def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures=("full",),
                    frictions=("compensated",), controller=None, workers: int = 1,
-                   tolerance: float = 0.02) -> SearchResult:
-    """Every allowed combination of rate, motion factor, structure and friction treatment, designed for
-    ``precision`` and ranked.
+                   tolerance: float = 0.02, pieces=None) -> SearchResult:
+    """Every allowed combination of rate, motion factor, structure, friction treatment and payload pieces,
+    designed for ``precision`` and ranked.
 
     Parameters
     ----------
@@ -478,6 +503,9 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
         Local processes designing options at once.
     tolerance : float
         Relative accuracy of the declaration factor found when no option meets (in (0, 0.5)).
+    pieces : sequence of int or None
+        The payload's pieces allowed (:attr:`Choice.pieces`, more than 1 only with a payload; ``None``: the
+        controller's own). Where none meets with a whole payload: :attr:`SearchResult.split`.
 
     Returns
     -------
@@ -488,7 +516,7 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     if not 0 < tolerance < 0.5:
         raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
     rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
-    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions)
+    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions, pieces)
     options = []
     dispatch(evaluate_option, [(sc, index, need, ch) for ch in choices],
              done=lambda item, option: options.append(option), workers=workers)
@@ -499,6 +527,8 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
              _parts_meeting(sc, index, need, near.choice, tolerance, workers))
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
+    split = None if near.meets or max(ch.pieces for ch in choices) > 1 or not _pieces_tighten(sc, index, near) \
+        else evaluate_option((sc, index, need, replace(near.choice, pieces=PIECES_ADVISED)))
     table = None if near.meets else estimation_table(c, build_robot(sc["robot"], sc["plant"]))
     estimating = table is not None
     estimated = _estimating(sc, index, need, near, table) if estimating else None
@@ -506,10 +536,10 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
                         estimation_hint=not near.meets and not estimating and bool(learnable), parts=parts,
-                        index=index)
+                        index=index, split=split)
 
 
-def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions):
+def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions, pieces=None):
     """``(required, choices)``: the precision per joint and every combination allowed, each argument checked
     (named, with its range) before any design; ``"bounded"`` friction only where the file's is modelled."""
     model = build_robot(sc["robot"], sc["plant"])
@@ -530,8 +560,53 @@ def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, fr
         raise InvalidParameter(f"frictions must be one or more of {FRICTIONS}, got {list(frictions)!r}")
     modelled = _models_file_friction(c["uncertainty"], model)
     frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
-    return need, [Choice(r, f, s, fr) for r in sorted(set(rates)) for f in sorted(set(slower))
-                  for s in dict.fromkeys(structures) for fr in frictions]
+    pieces = _checked_pieces(pieces, c["uncertainty"])
+    return need, [Choice(r, f, s, fr, pieces=k) for r in sorted(set(rates)) for f in sorted(set(slower))
+                  for s in dict.fromkeys(structures) for fr in frictions for k in pieces]
+
+
+def _pieces_tighten(sc: dict, index: int, near: DesignOption, samples: int = 8) -> bool:
+    """Whether the payload in :data:`PIECES_ADVISED` pieces is worth designing for ``near`` (the nearest option,
+    which misses): a payload is declared, and at ``samples`` states of its desired motion the pieces' bounds
+    (:func:`~robosmc.design.bounds.closed_loop`, milliseconds) on its worst joint are at most 0.9 of the whole
+    box's, ``dh`` or the coupling ``Σ_k Q_jk``, or bound a state the whole box cannot; a refused option is
+    always worth it. Where friction or a disturbance makes the certificate, the pieces change neither: the
+    design (seconds to tens of seconds on a 7-DOF arm at 4 kHz) is not run for nothing."""
+    if not sc["controllers"][index]["uncertainty"]["payload"] > 0:
+        return False
+    if near.refused is not None or not near.certificate:
+        return True
+    from ..design.bounds import closed_loop
+
+    made = near.scenario
+    model = build_robot(made["robot"], made["plant"])
+    whole = build_uncertainty(made["controllers"][index]["uncertainty"], model).in_pieces(1)
+    split = whole.in_pieces(PIECES_ADVISED)
+    traj = build_trajectory(made["trajectory"], model)
+    j = int(np.argmax(np.divide(near.certificate, near.required)))
+    for t in np.linspace(0.0, traj.duration, samples):
+        q, qd, _ = traj.evaluate(float(t))
+        try:
+            a = closed_loop(whole, q, qd, float(t))
+        except UncertaintyTooLarge:
+            return True
+        b = closed_loop(split, q, qd, float(t))
+        if b.dh[j] <= 0.9 * a.dh[j] or b.Q[j].sum() - b.Q[j, j] <= 0.9 * (a.Q[j].sum() - a.Q[j, j]):
+            return True
+    return False
+
+
+def _checked_pieces(pieces, table: dict) -> list[int]:
+    """The payload's pieces allowed, each a whole number in 1..4096, more than 1 only with a declared payload
+    (``None``: the table's own)."""
+    pieces = [table.get("pieces", 1)] if pieces is None else list(pieces)
+    if not pieces or any(not (float(k).is_integer() and 1 <= k <= 4096) for k in pieces):
+        raise InvalidParameter(f"pieces must be one or more whole numbers in 1..4096, got {list(pieces)!r}")
+    pieces = sorted({int(k) for k in pieces})
+    if pieces[-1] > 1 and not table["payload"] > 0:
+        raise InvalidParameter(f"pieces {pieces} split the payload's range: this declaration has none "
+                               f"(uncertainty.payload = 0); allow pieces 1 only, or declare a payload")
+    return pieces
 
 
 def estimation_table(c: dict, model) -> dict | None:

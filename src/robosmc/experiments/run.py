@@ -208,7 +208,8 @@ def _suction_lines(ctrl, b, sc: dict, T: float, lim, modes: list, precision) -> 
                                     delay=max(sc["plant"]["delay_samples"] * T, ctrl.sampling_delay),
                                     surface=ctrl.surface,
                                     balance=ctrl.balance, bounds=ctrl.bounds, eta=ctrl.eta,
-                                    structure=ctrl.structure, scaling=ctrl.scaling)
+                                    structure=ctrl.structure, scaling=ctrl.scaling,
+                                    duration=max(sc["duration"], b.trajectory.duration))
         lines += ["  " + line for line in d.summary().splitlines()]
     return lines
 

@@ -47,8 +47,9 @@ class TipSearch:
         Per option of ``search.options`` (in its order), the largest tube radius along the motion (m; inf
         where the option is refused or states no finite certificate).
     advice : dict
-        Where no allowed option meets the joints' share, the joint search's advice (``faster``, ``estimated``,
-        ``declaration``: :class:`~robosmc.experiments.precision_search.DesignOption`) with its tube (m), by name.
+        Where no allowed option meets the joints' share, the joint search's advice (``faster``, ``split``,
+        ``estimated``, ``declaration``: :class:`~robosmc.experiments.precision_search.DesignOption`) with its
+        tube (m), by name.
     """
 
     tip: float
@@ -88,7 +89,8 @@ class TipSearch:
                              f"({self.tip * mm:.4g} mm)")
             else:
                 lines.append("IMPOSSIBLE with the declared set: no option states a finite certificate")
-            words = {"faster": "as declared, at a faster rate", "estimated": "with on-line estimation (its final "
+            words = {"faster": "as declared, at a faster rate", "split": "with the payload in pieces",
+                     "estimated": "with on-line estimation (its final "
                      "certificate: the tube from the time it is within the precision on)",
                      "declaration": "with a smaller declaration (its plant must lie inside it)"}
             for name, (o, r) in self.advice.items():
@@ -121,7 +123,7 @@ class TipSearch:
 
 
 def search_tip(sc: dict, tip: float, *, rates=None, slower=(1.0,), structures=("full",),
-               frictions=("compensated",), controller=None, workers: int = 1) -> TipSearch:
+               frictions=("compensated",), controller=None, workers: int = 1, pieces=None) -> TipSearch:
     """The choices that keep the tool within ``tip`` metres (module docstring); the other arguments as in
     :func:`~robosmc.experiments.precision_search.search_designs`.
 
@@ -139,13 +141,13 @@ def search_tip(sc: dict, tip: float, *, rates=None, slower=(1.0,), structures=("
     q_d = traj.evaluate(np.linspace(0.0, traj.duration, PATH_SAMPLES))[0]
     share = joint_box_for_tip(tool, q_d, tip)
     found = search_designs(sc, share, rates=rates, slower=slower, structures=structures, frictions=frictions,
-                           controller=controller, workers=workers)
+                           controller=controller, workers=workers, pieces=pieces)
     def tube(o):
         ok = o is not None and o.certificate is not None and np.all(np.isfinite(o.certificate))
         return tube_of(tool, q_d, o.certificate) if ok else float("inf")
 
-    advice = {k: (o, tube(o)) for k, o in (("faster", found.faster), ("estimated", found.estimated),
-                                           ("declaration", found.declaration))
+    advice = {k: (o, tube(o)) for k, o in (("faster", found.faster), ("split", found.split),
+                                           ("estimated", found.estimated), ("declaration", found.declaration))
               if found.impossible and o is not None and o.meets}
     return TipSearch(tip=float(tip), frame=frame, joint_precision=share.tolist(), search=found,
                      tubes=[tube(o) for o in found.options], advice=advice)
