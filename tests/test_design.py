@@ -303,6 +303,13 @@ def test_a_precision_design_covers_a_run_that_goes_on_past_its_motion():
     full = desired_rows(unc, motion, t, 0.1, "rigorous", None)
     fast = _span_rows(unc, motion, t, 0.1, "rigorous", None)
     assert all(np.array_equal(full[k], fast[k]) for k in full) and full["k_desired"].shape == (801, 3)
+    from dataclasses import replace
+
+    later = replace(unc, extra_torque=lambda q, qd, t: np.full(3, 0.5 if t > 0.7 else 0.0))  # past the motion
+    full, fast = desired_rows(later, motion, t, 0.1, "rigorous", None), _span_rows(later, motion, t, 0.1,
+                                                                                   "rigorous", None)
+    assert all(np.array_equal(full[k], fast[k]) for k in full)  # computed, not repeated: the bound moves at 0.7 s
+    assert not np.array_equal(full["k_desired"][650], full["k_desired"][750])
     run = bandwidth_for_precision(unc, motion, 0.11, period=1e-3, duration=0.8)
     alone = bandwidth_for_precision(unc, motion, 0.11, period=1e-3)
     ctrl = SuctionController(unc, motion, bandwidth=run.bandwidth, period=1e-3, horizon=0.8)

@@ -270,3 +270,25 @@ def test_impossible_whole_advises_the_pieces_and_the_advice_followed_certifies(s
     again = search_designs(searched, 0.11, pieces=[1, PIECES_ADVISED])
     assert not again.impossible and again.certified[0].choice == found.split.choice
     assert again.certified[0].certificate == found.split.certificate
+
+
+def test_where_the_pieces_tighten_nothing_they_are_not_designed_and_the_search_says_why(searched):
+    """A payload of 0.1 g beside a 2 N·m disturbance bound: the pieces' bounds on the worst joint are the whole
+    box's (ratios near 1), so the 8-piece design is not run and the reason, with its ratios, is what the search
+    reports; on the 0-0.3 kg declaration the same check designs it."""
+    import copy
+
+    from robosmc.experiments.precision_search import Choice, _split, evaluate_option
+    from robosmc.experiments.scenario import validate
+
+    light = copy.deepcopy(searched)
+    light["controllers"][0]["uncertainty"].update(payload=1e-4, disturbance=2.0)
+    light = validate(light)
+    need = np.full(3, 1e-3)
+    near = evaluate_option((light, 0, need, Choice(1000.0)))
+    assert not near.meets
+    split, why = _split(light, 0, need, near, [Choice(1000.0)])
+    assert split is None and why.startswith("the payload in 8 pieces was not designed") and "--pieces 1,8" in why
+    near = evaluate_option((searched, 0, np.full(3, 0.11), Choice(1000.0)))
+    split, why = _split(searched, 0, np.full(3, 0.11), near, [Choice(1000.0)])
+    assert why == "" and split is not None and split.meets and split.choice.pieces == 8

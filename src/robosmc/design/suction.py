@@ -516,10 +516,12 @@ def _certificate_of(uncertainty, trajectory, T: float, delay: float, surf, bal, 
 
 def _span_rows(unc: ModelUncertainty, trajectory: Trajectory, t: np.ndarray, eta, bounds: str, structure) -> dict:
     """:func:`desired_rows` at the times ``t``, which may go on past the motion's end (its end state held): there
-    the first two rows are computed and, where they are equal (as a state at rest makes them), repeated; else
-    every row is."""
+    the first two rows are computed and, where they are equal, repeated; else every row is. A row is a function of
+    the desired state alone unless the declaration has a time-dependent bound (``extra_torque``,
+    ``extra_acceleration``, functions of ``t``): then every row is computed."""
     moving = int(np.searchsorted(t, trajectory.duration, side="right"))  # the ticks up to the motion's end
-    if moving + 2 >= t.size:
+    timed = unc.extra_torque is not None or unc.extra_acceleration is not None
+    if timed or moving + 2 >= t.size:
         return desired_rows(unc, trajectory, t, eta, bounds, structure)
     head = desired_rows(unc, trajectory, t[:moving + 2], eta, bounds, structure)
     if not all(np.array_equal(v[-1], v[-2]) for v in head.values()):

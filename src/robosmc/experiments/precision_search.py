@@ -270,7 +270,9 @@ class SearchResult:
         The searched controller's position in the scenario's ``controllers``.
     split : DesignOption or None
         When none meets, a payload is declared and only a whole one was allowed: the nearest choice with the
-        payload in :data:`PIECES_ADVISED` pieces (met or not); else ``None``.
+        payload in :data:`PIECES_ADVISED` pieces (met or not), where the pieces tighten its bounds; else ``None``.
+    unsplit : str
+        Why that choice was not designed (the pieces' bounds no tighter), or ``""``.
     """
 
     required: list
@@ -283,6 +285,7 @@ class SearchResult:
     parts: dict = field(default_factory=dict)
     index: int = 0
     split: DesignOption | None = None
+    unsplit: str = ""
 
     @property
     def certified(self) -> list:
@@ -315,6 +318,8 @@ class SearchResult:
                 lines.append(f"  not at up to {RATE_STEPS[-1]}x the highest rate allowed (at most {FASTEST:g} Hz) "
                              f"either, as declared")
             k = self.split
+            if self.unsplit:
+                lines.append(f"  {self.unsplit}")
             if k is not None:
                 lines.append(f"  {'it would' if k.meets else 'it would not'} with the payload in "
                              f"{k.choice.pieces} pieces (--pieces 1,{k.choice.pieces}; uncertainty.pieces"
@@ -366,7 +371,7 @@ class SearchResult:
                "declaration": None if self.declaration is None else self.declaration.to_dict(),
                "faster": None if self.faster is None else self.faster.to_dict(),
                "estimated": None if self.estimated is None else self.estimated.to_dict(),
-               "split": None if self.split is None else self.split.to_dict(),
+               "split": None if self.split is None else self.split.to_dict(), "unsplit": self.unsplit,
                "parts": {k: None if o is None else {**o.to_dict(),
                                                     "values": _declared_values(o.scenario, self.index, k)}
                          for k, o in self.parts.items()},
@@ -527,8 +532,7 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
              _parts_meeting(sc, index, need, near.choice, tolerance, workers))
     # a refusal of every option is the declared set's on this motion (rho(P), beta_min): no rate changes it
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
-    split = None if near.meets or max(ch.pieces for ch in choices) > 1 or not _pieces_tighten(sc, index, near) \
-        else evaluate_option((sc, index, need, replace(near.choice, pieces=PIECES_ADVISED)))
+    split, unsplit = _split(sc, index, need, near, choices)
     table = None if near.meets else estimation_table(c, build_robot(sc["robot"], sc["plant"]))
     estimating = table is not None
     estimated = _estimating(sc, index, need, near, table) if estimating else None
@@ -536,7 +540,7 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
                         estimation_hint=not near.meets and not estimating and bool(learnable), parts=parts,
-                        index=index, split=split)
+                        index=index, split=split, unsplit=unsplit)
 
 
 def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions, pieces=None):
@@ -565,17 +569,27 @@ def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, fr
                   for s in dict.fromkeys(structures) for fr in frictions for k in pieces]
 
 
-def _pieces_tighten(sc: dict, index: int, near: DesignOption, samples: int = 8) -> bool:
-    """Whether the payload in :data:`PIECES_ADVISED` pieces is worth designing for ``near`` (the nearest option,
-    which misses): a payload is declared, and at ``samples`` states of its desired motion the pieces' bounds
-    (:func:`~robosmc.design.bounds.closed_loop`, milliseconds) on its worst joint are at most 0.9 of the whole
-    box's, ``dh`` or the coupling ``Σ_k Q_jk``, or bound a state the whole box cannot; a refused option is
-    always worth it. Where friction or a disturbance makes the certificate, the pieces change neither: the
-    design (seconds to tens of seconds on a 7-DOF arm at 4 kHz) is not run for nothing."""
-    if not sc["controllers"][index]["uncertainty"]["payload"] > 0:
-        return False
+def _split(sc: dict, index: int, need, near: DesignOption, choices) -> tuple[DesignOption | None, str]:
+    """``(the nearest option in pieces, or None; why it was not designed, or "")``: only where none meets, only
+    whole payloads were allowed and a payload is declared (:func:`_pieces_tighten` decides)."""
+    payload = sc["controllers"][index]["uncertainty"]["payload"]
+    if near.meets or max(ch.pieces for ch in choices) > 1 or not payload > 0:
+        return None, ""
+    worth, why = _pieces_tighten(sc, index, near)
+    split = evaluate_option((sc, index, need, replace(near.choice, pieces=PIECES_ADVISED))) if worth else None
+    return split, why
+
+
+def _pieces_tighten(sc: dict, index: int, near: DesignOption, samples: int = 8) -> tuple[bool, str]:
+    """``(worth, why not)``: whether the payload in :data:`PIECES_ADVISED` pieces is worth designing for ``near``
+    (the nearest option, which misses, its declaration with a payload): at ``samples`` states of its desired
+    motion the pieces' bounds (:func:`~robosmc.design.bounds.closed_loop`, milliseconds) on its worst joint are
+    below 0.9 of the whole box's, ``dh`` or the coupling ``Σ_k Q_jk``, or bound a state the whole box cannot; a
+    refused option is always worth it. Where friction or a disturbance makes the certificate, the pieces change
+    neither, and the design (seconds to tens of seconds on a 7-DOF arm at 4 kHz) is not run: ``why not`` says so
+    with the ratios found."""
     if near.refused is not None or not near.certificate:
-        return True
+        return True, ""
     from ..design.bounds import closed_loop
 
     made = near.scenario
@@ -584,16 +598,22 @@ def _pieces_tighten(sc: dict, index: int, near: DesignOption, samples: int = 8) 
     split = whole.in_pieces(PIECES_ADVISED)
     traj = build_trajectory(made["trajectory"], model)
     j = int(np.argmax(np.divide(near.certificate, near.required)))
+    best = [np.inf, np.inf]  # the smallest ratios of dh_j and of Σ_k≠j Q_jk, pieces over whole
     for t in np.linspace(0.0, traj.duration, samples):
         q, qd, _ = traj.evaluate(float(t))
         try:
             a = closed_loop(whole, q, qd, float(t))
         except UncertaintyTooLarge:
-            return True
+            return True, ""
         b = closed_loop(split, q, qd, float(t))
-        if b.dh[j] <= 0.9 * a.dh[j] or b.Q[j].sum() - b.Q[j, j] <= 0.9 * (a.Q[j].sum() - a.Q[j, j]):
-            return True
-    return False
+        for i, (x, y) in enumerate(((b.dh[j], a.dh[j]), (b.Q[j].sum() - b.Q[j, j], a.Q[j].sum() - a.Q[j, j]))):
+            if y > 0:
+                best[i] = min(best[i], x / y)
+        if min(best) < 0.9:
+            return True, ""
+    return False, (f"the payload in {PIECES_ADVISED} pieces was not designed: at {samples} states of the motion "
+                   f"it tightens joint {j + 1}'s bounds by less than 10% (dh x{best[0]:.3g}, coupling "
+                   f"x{best[1]:.3g} at best); --pieces 1,{PIECES_ADVISED} designs it")
 
 
 def _checked_pieces(pieces, table: dict) -> list[int]:
