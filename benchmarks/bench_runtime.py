@@ -15,6 +15,10 @@ two rings of 10^4 ticks, when the recorder and the controller's record have reac
 ratio of each controller's median step to the bare computed-torque law (the trajectory's formula and one RNEA
 pass: ``bench_controllers.bare_law_us``), measured in the same run.
 
+``estimating-after-write`` is the estimating controller with ``learn="after_write"``: its estimator's update
+runs after the torque is written (the loop's ``after_write()``), so its step is the running design's; the report
+adds that call's own times (``after_write_p50_us``, ``after_write_p999_us``), inside the tick, after the write.
+
 Targets (this 2-core machine): exact suction p99.9 <= 100 µs and max <= 500 µs; memory flat after warm-up; the
 estimating step's median <= 4x the bare law.
 
@@ -50,7 +54,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_controllers import bare_law_us, chain, panda  # noqa: E402
 
 T = 1e-3
-CONTROLLERS = ("computed-torque", "simplified", "exact", "estimating")
+CONTROLLERS = ("computed-torque", "simplified", "exact", "estimating", "estimating-after-write")
 
 
 def rss_mb() -> float:
@@ -78,9 +82,10 @@ def arm(name: str):
 def make(kind: str, unc, motion, redesign: str = "background"):
     if kind == "computed-torque":
         return ComputedTorque(unc.nominal, motion, bandwidth=20.0, period=T)
-    if kind == "estimating":
+    if kind.startswith("estimating"):  # -after-write: its update after the torque is written (after_write())
+        learn = "after_write" if kind.endswith("after-write") else "in_step"
         return EstimatingSuction(unc, motion, bandwidth=20.0, period=T, acceleration_max=200.0, cyclic=True,
-                                 redesign=redesign)
+                                 redesign=redesign, learn=learn)
     return SuctionController(unc, motion, bandwidth=20.0, period=T, gains=kind, cyclic=True)
 
 
@@ -119,8 +124,7 @@ def replayed(loop: ControlLoop, plant, q0, qd0, ticks: int) -> Replay:
 def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: float | None = None,  # noqa: C901
         preempt: bool = False, rehearse=0.0) -> dict:  # one run; budget, preempt: the loop's watchdog
     model, unc, motion = arm(name)
-    # the estimating controller learns from the states with its own torques: it needs the plant itself
-    replay = replay and kind != "estimating"
+    replay = replay and not kind.startswith("estimating")  # it learns under its own torques: the plant itself
     built = time.perf_counter()
     ctrl = make(kind, unc, motion)
     design_s = time.perf_counter() - built
@@ -132,7 +136,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
     loop.io = replayed(loop, plant, q0, qd0, ticks) if replay else SimulatedIO(plant, T, q0, qd0)
     loop.recorder.size = 0
     loop.warm_up(q0, qd0)
-    timings, memory, running = np.full((ticks, 4), 0.0), [], [True]  # committed: its pages are not the growth
+    timings, memory, running = np.full((ticks, 5), 0.0), [], [True]  # committed: its pages are not the growth
 
     def sample() -> None:  # resident memory once a second, beside the loop (a few µs of the interpreter)
         while running[0]:
@@ -172,6 +176,8 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
                 "rehearsal_p999_us": round(float(np.percentile(timings[1:, 2], 99.9)) * 1e6, 1),
                 "rehearsals_failed": loop.rehearsals_failed} if rehearse else {}),
             **({"redesigns": len(ctrl.designs) - 1} if hasattr(ctrl, "designs") else {}),
+            **({f"after_write_{name}_us": round(float(np.percentile(timings[:, 4], p)) * 1e6, 1) for name, p in
+                (("p50", 50), ("p999", 99.9))} if kind.endswith("after-write") else {}),
             **({"build_ticks": len(built), "build_step_p50_us": round(float(np.median(step[built])), 1),
                 "build_step_max_us": round(float(step[built].max()), 1),
                 "build_steps_over_900_us": int(np.sum(step[built] > 900))} if built else {})}

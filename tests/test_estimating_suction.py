@@ -207,7 +207,8 @@ def test_a_certified_redesign_begins_a_new_certificate_one_delay_window_later(tm
     assert m.certificate_restarts == restarts.size and m.violations_while_valid == 0
 
 
-def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_end_and_says_so(tmp_path):
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_end_and_says_so(tmp_path, learn):
     """The truth leaves the declared set mid-run (1.0 kg picked up at 1 s against a declared 0-0.5 kg, no
     event declared): the first strip that empties the box is reported (``declaration_contradicted`` from that
     tick, ``contradicted_at``), the certificate is void from there to the end with that cause (never restarted),
@@ -222,7 +223,8 @@ def test_a_strip_that_contradicts_the_declaration_voids_the_certificate_to_the_e
     _, unc, motion, plant, _, _ = beyond_adaptive.setting("lkc3", tmp_path, 2.0)
     heavy = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=1.0).apply(load("lkc3"))
     plant = replace(plant, after=replace(plant.after, model=heavy), time=1.0)
-    ctrl = EstimatingSuction(unc, motion, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0)
+    ctrl = EstimatingSuction(unc, motion, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
+                             learn=learn)
     res = simulate(plant, ctrl, motion, duration=2.0)
     assert ctrl.contradicted_at is not None and 1.0 <= ctrl.contradicted_at < 1.1
     flag = res.signals["declaration_contradicted"][:, 0]

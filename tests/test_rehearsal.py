@@ -58,6 +58,8 @@ MAKERS = {
     "exact, a payload in pieces": lambda: SuctionController(UNC.in_pieces(4), MOTION, bandwidth=20.0, period=T),
     "simplified": lambda: SuctionController(UNC, MOTION, bandwidth=20.0, period=T, gains="simplified"),
     "estimating": lambda: EstimatingSuction(UNC, MOTION, bandwidth=20.0, period=T, acceleration_max=200.0),
+    "estimating, learning after the write": lambda: EstimatingSuction(UNC, MOTION, bandwidth=20.0, period=T,
+                                                                      acceleration_max=200.0, learn="after_write"),
     "estimating, its declaration contradicted": lambda: EstimatingSuction(UNC, MOTION, bandwidth=20.0, period=T,
                                                                           acceleration_max=200.0),
     "computed torque, integral": lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0, period=T, integral=True),
@@ -67,6 +69,7 @@ MAKERS = {
 }
 
 
+LEARNING = ("estimating", "estimating, learning after the write")  # on the grid: their data fit the declaration
 TRUE = Perturbation.uniform(3, mass=1.02, inertia=1.02, payload=0.03).apply(ARM)  # inside UNC
 
 
@@ -79,7 +82,7 @@ def states(kind: str, ticks: int = 300, seed: int = 1):
     loop.run(ticks)
     rec = loop.recorder.arrays()
     for k in range(ticks):
-        off = 0.3 * T if k % 37 == 11 and kind != "estimating" else 0.0
+        off = 0.3 * T if k % 37 == 11 and kind not in LEARNING else 0.0
         yield k * T + off, rec["q"][k], rec["qd"][k]
 
 
@@ -105,7 +108,8 @@ def test_a_controller_rehearsed_before_every_step_steps_bit_for_bit_as_one_never
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
     assert plain.tick == rehearsed.tick == 300
-    if kind == "estimating":
+    if kind in LEARNING:
+        plain.after_write(), rehearsed.after_write()  # the last tick's learning, after the write
         assert plain.estimator.used == rehearsed.estimator.used > 250  # it learnt, and from the same intervals
         np.testing.assert_array_equal(plain.estimator.lower, rehearsed.estimator.lower)
         np.testing.assert_array_equal(plain.estimator.upper, rehearsed.estimator.upper)

@@ -32,8 +32,18 @@ def io(plant, **kw):
     return SimulatedIO(plant, 1e-3, q0, qd0, **kw)
 
 
-@pytest.mark.parametrize("make", [lambda: suction(1e-3), lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0,
-                                                                              period=1e-3)])
+def estimating_after_write():
+    """An estimating controller that learns after the write (its update in ``after_write()``), a 1-ms delay."""
+    from robosmc.controllers import EstimatingSuction
+
+    return EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
+                             sampling_delay=1e-3, acceleration_max=200.0, learn="after_write",
+                             redesign_period=0.05)
+
+
+@pytest.mark.parametrize("make", [lambda: suction(1e-3),
+                                  lambda: ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3),
+                                  estimating_after_write])
 def test_on_a_simulated_plant_the_loop_writes_simulates_torques_bit_for_bit(make):
     plant = Plant(TRUE, viscous_friction=0.01, delay_samples=1, position_noise=1e-5)
     ref = simulate(plant, make(), MOTION, duration=0.3, seed=7)
@@ -51,6 +61,9 @@ def test_on_a_simulated_plant_the_loop_writes_simulates_torques_bit_for_bit(make
     bound = loop.controller.signals().get("precision_bound")
     if bound is not None:
         np.testing.assert_array_equal(bound, ref.signals["precision_bound"])
+    for name in ("estimate_lower", "estimate_upper", "guaranteed"):  # the rows after_write() amends: the same too
+        if name in ref.signals:
+            np.testing.assert_array_equal(loop.controller.signals()[name], ref.signals[name], err_msg=name)
 
 
 class Faulty:
@@ -304,7 +317,8 @@ def test_the_controllers_own_signals_are_bounded_too_and_the_chunks_hold_the_who
     assert metrics(run, settle_time=0.1).to_dict() == metrics(ref, settle_time=0.1).to_dict()
 
 
-def test_an_estimating_controller_that_forgets_its_signals_steps_as_one_that_keeps_them(tmp_path):
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_an_estimating_controller_that_forgets_its_signals_steps_as_one_that_keeps_them(tmp_path, learn):
     """forget() drops records, never state: the estimating controller (its estimator, its redesigns, the restart's
     max |s|) gives the same torques at capacity 50 as with everything kept, and the chunks hold every bound."""
     from robosmc.controllers import EstimatingSuction
@@ -312,7 +326,7 @@ def test_an_estimating_controller_that_forgets_its_signals_steps_as_one_that_kee
 
     def make():
         return EstimatingSuction(ModelUncertainty.links(ARM, 0.3, payload=0.3), MOTION, bandwidth=20.0,
-                                 period=1e-3, acceleration_max=200.0, redesign_period=0.05)
+                                 period=1e-3, acceleration_max=200.0, redesign_period=0.05, learn=learn)
 
     whole, bounded = ControlLoop(make(), io(Plant(TRUE))), ControlLoop(make(), io(Plant(TRUE)), capacity=50,
                                                                        folder=tmp_path)
@@ -323,6 +337,7 @@ def test_an_estimating_controller_that_forgets_its_signals_steps_as_one_that_kee
     run = read_record(tmp_path, MOTION)
     np.testing.assert_array_equal(run.tau, whole.recorder.arrays()["tau_controller"])
     np.testing.assert_array_equal(run.signals["precision_bound"], whole.controller.signals()["precision_bound"])
+    np.testing.assert_array_equal(run.signals["estimate_upper"], whole.controller.signals()["estimate_upper"])
 
 
 def test_the_loop_gives_the_plant_exactly_the_declared_delay_and_refuses_a_slower_plant():
@@ -373,19 +388,23 @@ def test_realtime_pacing_counts_deadline_misses_on_a_fake_clock():
     assert (gc.isenabled(), sys.getswitchinterval()) == before
 
 
-def test_a_contradicted_declaration_calls_back_once():
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_a_contradicted_declaration_calls_back_once(learn):
     """An estimating controller whose declaration the data contradict (a 2-kg payload against 0-0.05 kg): the
     monitor calls back with kind "declaration_contradicted" at that tick, once."""
     from robosmc.controllers import EstimatingSuction
 
     heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
     ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
-                             acceleration_max=200.0)
+                             acceleration_max=200.0, learn=learn)
     kinds = []
     loop = ControlLoop(ctrl, io(Plant(heavy)), on_violation=lambda lp, v: kinds.append((v.kind, v.t)) or "continue")
     loop.run(300)
     contradicted = [t for kind, t in kinds if kind == "declaration_contradicted"]
     assert len(contradicted) == 1 and ctrl.contradicted_at == pytest.approx(contradicted[0])
+    k = int(round(ctrl.contradicted_at / 1e-3))  # void from the contradicting tick itself, in either mode
+    assert loop.recorder.arrays()["flags"][k] & FLAGS["uncertified"] and loop.controller.signals()[
+        "certificate_void"][k].all()
 
 
 def test_the_loops_record_is_a_result_metrics_takes_and_its_numbers_are_simulates():
@@ -425,7 +444,7 @@ def test_a_dropped_measurement_holds_and_the_controllers_own_torque_limits_apply
     assert all(np.all(np.abs(w) <= 0.5) for w in faulty.written)
 
 
-@pytest.mark.parametrize("estimating", [False, True])
+@pytest.mark.parametrize("estimating", [False, "in_step", "after_write"])
 def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_controller_takes_over(
         estimating, tmp_path):
     """A 2-kg payload picked up at 0.15 s against a declared 0-0.05 kg: before it nothing is flagged; after it the
@@ -438,8 +457,8 @@ def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_con
 
     unc = ModelUncertainty.links(ARM, 0.05, payload=0.05)
     heavy = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=2.0).apply(ARM)
-    ctrl = (EstimatingSuction(unc, MOTION, bandwidth=20.0, period=1e-3, acceleration_max=200.0) if estimating
-            else suction())
+    ctrl = (EstimatingSuction(unc, MOTION, bandwidth=20.0, period=1e-3, acceleration_max=200.0, learn=estimating)
+            if estimating else suction())
     safe = ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)
     found = []
 
@@ -466,7 +485,8 @@ def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_con
                                   .step(run.t[k + 1], q, qd))
 
 
-def test_an_estimating_controller_never_learns_from_a_faulty_interval_or_a_torque_it_did_not_command():
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_an_estimating_controller_never_learns_from_a_faulty_interval_or_a_torque_it_did_not_command(learn):
     """Dropped, stale and NaN readings and fallback torques on a plant inside the declared set: the loop tells the
     estimating controller (interrupted), which skips those intervals, so its box keeps the truth and the data never
     'contradict' a true declaration; the same run without the word (the hook removed) learns from intervals that
@@ -475,7 +495,7 @@ def test_an_estimating_controller_never_learns_from_a_faulty_interval_or_a_torqu
 
     def run(tell: bool):
         ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0,
-                                 period=1e-3, acceleration_max=200.0)
+                                 period=1e-3, acceleration_max=200.0, learn=learn)
         if not tell:
             ctrl.interrupted = lambda tick, kind: None
         faulty = Faulty(io(Plant(TRUE)), nan=(40, 90, 91), repeat=range(60, 66))

@@ -25,7 +25,10 @@
 4. the torque written is the controller's, or the **fallback** (``"hold"``: the
    last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
    the above or a non-finite torque; then clipped to the torque limits and the
-   torque-rate limit. A NaN torque is never written;
+   torque-rate limit. A NaN torque is never written. Then the controller's
+   ``after_write()`` (the contract's optional member: the part of its tick
+   that need not delay the torque) is called and timed
+   (``after_write_seconds_last``);
 5. the **live monitor** follows the certificate as
    :func:`~robosmc.simulation.certified_ticks` does, tick by tick (it begins at
    the first tick and at the controller's ``certificate_restart``; a failed
@@ -344,6 +347,7 @@ class ControlLoop:
         self.counts = {name: 0 for name in FLAGS}
         self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
         self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
+        self.after_write_seconds_max = self.after_write_seconds_last = 0.0  # its after_write() (s, wall clock)
         self._due = None  # the next tick's time as run_realtime's schedule gives it (else T after this one began)
         self.beside = None  # the last tick's step 7: where work beside the loop parks from, if any runs
         self._held = deque(self._initial.copy() for _ in range(self.hold_ticks))
@@ -374,6 +378,7 @@ class ControlLoop:
             self._held.append(tau)
         elif not written:
             self.io.write(tau)
+        self._after_write()
         flags = self._monitor(t, q, flags)
         commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
                                                                                                         np.nan)
@@ -410,6 +415,14 @@ class ControlLoop:
             flags |= FLAGS["fallback"]
         tau, flags = self._safety(tau, flags)
         return tau_c, tau, flags, False
+
+    def _after_write(self) -> None:
+        """Step 4b: the controller's ``after_write()``, the part of its tick after the write (the estimating
+        controller's update with ``learn="after_write"``), timed (``after_write_seconds_last``, ``_max``)."""
+        start = time.perf_counter()
+        self.controller.after_write()
+        self.after_write_seconds_last = spent = time.perf_counter() - start
+        self.after_write_seconds_max = max(self.after_write_seconds_max, spent)
 
     def _preempt(self, t, q, qd, flags) -> None:
         """The watchdog's action (a signal handler or its thread) at the budget while the step still runs: the
@@ -470,6 +483,7 @@ class ControlLoop:
             self.controller.interrupted(self.k, "interval")
             tau_c = np.asarray(self.controller.advance(t, q, qd), dtype=float)
             self.controller.interrupted(self.k, "torque")
+            self._after_write()
             flags = self._monitor(t, q, FLAGS["behind"])
             self.recorder.add(t, np.nan, q, qd, tau_c, self._last_tau, flags)
             self.counts["behind"] += 1
@@ -690,9 +704,10 @@ class ControlLoop:
             In ``[0, T)``: this long before each tick (0: never) the controller rehearses it (:meth:`rehearse`),
             the clock polled from then on; one that ends after the tick was due is counted (``rehearsals_late``).
             ``"auto"``: a lead that follows the rehearsals' own times (:class:`RehearsalLead`).
-        timings : (ticks, 2), (ticks, 3) or (ticks, 4) array or None
+        timings : (ticks, 2) to (ticks, 5) array or None
             Filled per tick with the controller's step and the whole tick (read to record); in a third column the
-            rehearsal before it, in a fourth how late the tick began (after ``start + k T``), seconds.
+            rehearsal before it, in a fourth how late the tick began (after ``start + k T``), in a fifth the
+            controller's ``after_write()`` after the write, seconds.
 
         Returns
         -------
@@ -716,8 +731,7 @@ class ControlLoop:
                 beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
-                    timings[k, :2] = self.step_seconds_last, now - began
-                    timings[k, 3:] = began - (deadline - self.T)  # (a fourth column, if there is one)
+                    self._timed(timings[k], now - began, began - (deadline - self.T))
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
                     continue
@@ -732,6 +746,13 @@ class ControlLoop:
                 while clock() < deadline:
                     pass
         return {"ticks": self.k, "deadline_misses": misses, "late_max": late, "rehearsals_late": late_rehearsals}
+
+    def _timed(self, row: np.ndarray, tick: float, late: float) -> None:
+        """:meth:`run_realtime`'s ``timings`` row of a tick: its step, the whole tick, (the rehearsal's column
+        left as filled), how late it began, its ``after_write()``; as many as the row has."""
+        row[:2] = self.step_seconds_last, tick
+        row[3:4] = late
+        row[4:] = self.after_write_seconds_last
 
     def _rehearse_at(self, ahead, deadline: float, clock, timings, k: int) -> bool:
         """The clock polled up to ``ahead.seconds`` before ``deadline`` (tick ``k``'s), then :meth:`rehearse`,

@@ -39,7 +39,13 @@ work is running; and ``rehearse(t, q, qd)``, which a runtime loop may call
 shortly before a tick is due: the controller computes what its next step
 would at ``t`` from that state and drops it, changing nothing (no tick
 counted, nothing recorded, no state moved), so that the step itself then
-runs with its code and data in the caches (:mod:`robosmc.runtime`).
+runs with its code and data in the caches (:mod:`robosmc.runtime`); and
+``after_write()``, which a runtime loop and the simulator call after each
+tick's torque is written: the controller does then the part of its tick
+that need not delay the torque (the estimating controller's update from the
+interval that ended at that tick, ``EstimatingSuction(learn="after_write")``);
+its next step first does any of it left undone, so a loop that never calls
+it computes the same torques, with that work inside the steps.
 :class:`Controller`
 implements it for the built-ins and for a subclass; :func:`as_controller`
 runs any object that has the contract's members through the same path.
@@ -124,6 +130,35 @@ class SignalLog:
 
     #: the same as :meth:`record` (a sample is always copied into the signal's room)
     record_owned = record
+
+    def record_scalar(self, name: str, value: float) -> None:
+        """Append one sample of shape ``(1,)``: :meth:`record` of ``[value]`` without forming an array (a flag
+        a step records every tick)."""
+        rows, k = self._rows.get(name), self._count.get(name, 0)
+        if rows is None or k == rows.shape[0] or rows.shape[1:] != (1,):
+            self.record(name, [value])
+            return
+        rows[k, 0] = value
+        self._count[name] = k + 1
+
+    def amend(self, name: str, value) -> None:
+        """Overwrite the last sample of ``name`` (a controller that learns after its torque is written corrects
+        the row its step recorded: :meth:`Controller.after_write`).
+
+        Raises
+        ------
+        InvalidParameter
+            If ``name`` has no sample since the last clear, or ``value`` is not of its samples' shape.
+        """
+        k = self._count.get(name, 0)
+        if not k:
+            raise InvalidParameter(f"signal {name!r}: no sample to amend since the last clear")
+        rows = self._rows[name]
+        value = np.asarray(value, dtype=float)
+        if rows.shape[1:] != value.shape:
+            raise InvalidParameter(f"signal {name!r}: a sample of shape {value.shape}, the others "
+                                   f"{rows.shape[1:]}")
+        rows[k - 1] = value
 
     def _grow(self, name: str, shape: tuple, k: int) -> np.ndarray:
         """The room of ``name`` made (at least the reserved rows) or doubled, its ``k`` rows kept."""
@@ -261,6 +296,11 @@ class Controller(ABC):
             A measured state (the last one, say).
         """
 
+    def after_write(self) -> None:
+        """The part of the last tick that need not delay its torque, done after the torque is written (the
+        contract's optional ``after_write``, module docstring): a runtime loop and the simulator call it after
+        each step. Default: nothing (a law whose whole tick is its step)."""
+
     def signals(self) -> dict[str, np.ndarray]:
         """Internal signals recorded so far, time-first."""
         return self.log.arrays()
@@ -383,6 +423,11 @@ class Scheduled(Controller):
         own = getattr(self.inner, "rehearse", None)
         if callable(own):
             own(t, q, qd)
+
+    def after_write(self) -> None:
+        own = getattr(self.inner, "after_write", None)
+        if callable(own):
+            own()
 
     def describe(self) -> dict:
         own = getattr(self.inner, "describe", None)

@@ -94,6 +94,17 @@ class EstimatingSuction(TrackingController):
         the first tick after it is finished; :meth:`close` ends the worker;
         where the worker is spawned rather than forked, the main script
         must be guarded by ``if __name__ == "__main__":``).
+    learn : {"in_step", "after_write"}
+        When the estimator uses the interval that ends at a tick: in that
+        tick's step, before its torque (the default), or after the torque is
+        written (:meth:`after_write`, which a runtime loop and the simulator call):
+        the step then costs the running design's alone. What it learns acts
+        one tick later (a redesign it asks for, a contradiction's fallback
+        design); a contradiction found after the write still voids the
+        certificate from that tick (its row is amended: ``guaranteed`` 0,
+        ``declaration_contradicted`` 1, ``certificate_void`` 1). A step
+        first does any learning its previous tick left undone, so the
+        torques are the same whether or not :meth:`after_write` is called.
     **suction
         Every other :class:`SuctionController` argument (``surface``,
         ``gains``, ``bounds``, ``balance``, ``eta``, ``torque_limits``, ...);
@@ -114,7 +125,7 @@ class EstimatingSuction(TrackingController):
     def __init__(self, uncertainty: ModelUncertainty, trajectory: Trajectory, *, bandwidth, period: float,
                  acceleration_max, discretisation=None, shrink: float = 0.7, redesign_period: float = 0.1,
                  events=(), reopen="payload", sampling_delay: float = 0.0, redesign: str = "inline",
-                 **suction) -> None:
+                 learn: str = "in_step", **suction) -> None:
         if not isinstance(uncertainty, ModelUncertainty):
             raise InvalidParameter(f"uncertainty must be a ModelUncertainty, got {type(uncertainty).__name__}")
         T = check_positive("period", period)
@@ -127,6 +138,9 @@ class EstimatingSuction(TrackingController):
         if redesign not in ("inline", "background"):
             raise InvalidParameter(f"redesign must be 'inline' or 'background', got {redesign!r}")
         self.redesign_mode = redesign
+        if learn not in ("in_step", "after_write"):
+            raise InvalidParameter(f"learn must be 'in_step' or 'after_write', got {learn!r}")
+        self.learn_mode = learn
         self._worker = None  # the background redesigns' process (made when first needed)
         self._reserved = 0  # the record's room each design gets (reserve)
         self._windows = IdleWindows()  # when a runtime loop may step: a build beside it keeps out (idle)
@@ -187,6 +201,9 @@ class EstimatingSuction(TrackingController):
         self._guaranteed = self._first_guaranteed
         self.designs = [(0.0, self.estimator.lower, self.estimator.upper, self._guaranteed)]
         self.contradicted_at: float | None = None  # when the data falsified the declaration (s)
+        self._unlearned = None  # (tick, t, q, q̇) of a step whose interval is not yet learnt ("after_write")
+        self._fallback_due = False  # a contradiction found after the write: the next step runs the fallback
+        self._shrunk = False  # "after_write": whether the box after the last update asks for a redesign
 
     #: a provisional design halves every half-width at most this many times
     PROVISIONAL_HALVINGS = 6
@@ -230,6 +247,7 @@ class EstimatingSuction(TrackingController):
         kind : {"interval", "torque"}
         """
         if kind == "interval":
+            self.after_write()  # the tick before it learns first: its own interval was one period of its commands
             self._previous = None
         elif kind == "torque":
             self._foreign = {k for k in self._foreign if k >= tick - self.delay_samples - 2} | {int(tick)}
@@ -389,8 +407,10 @@ class EstimatingSuction(TrackingController):
 
     def forget(self) -> None:
         """Drop the recorded signals (this controller's and its designs'). A certificate restart's premise, the
-        largest ``|s|`` so far, is kept tick by tick (:meth:`_advance_inner`), and the restart itself is decided
-        tick by tick (:meth:`_restart_now`), so a drop loses neither."""
+        largest ``|s|`` so far, is kept tick by tick (:meth:`_kept`), and the restart itself is decided
+        tick by tick (:meth:`_restart_now`), so a drop loses neither. A pending :meth:`after_write` is done first
+        (its row is completed before it is dropped)."""
+        self.after_write()
         self._segments = []
         self._inner.forget()
         super().forget()
@@ -402,19 +422,59 @@ class EstimatingSuction(TrackingController):
             signals = {**signals, "certificate_void": np.ones_like(signals["certificate_void"])}
         return signals
 
-    def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        k = self.tick
-        est = self.estimator
+    def _learnt(self, k: int, q: np.ndarray, qd: np.ndarray) -> bool:
+        """The interval from tick ``k - 1`` to ``k`` into the estimator (unless it may not be used: a
+        contradiction, an interruption, an event's old plant, a torque not its own); whether its data contradict
+        the declared set. ``(q, q̇)`` becomes the next interval's start."""
+        found = False
         if self.contradicted_at is None and self._previous is not None and k - 1 >= self._blind_until:
             tau = self._held(k - 1)
             if tau is not None:
+                est = self.estimator
                 before = est.contradictions
                 est.update(*self._previous, q, qd, tau)
-                if est.contradictions > before:
-                    return self._contradicted(t, q, qd)
-        self._previous = (q.copy(), qd.copy())
+                found = est.contradictions > before
+        self._previous = (q, qd)
+        return found
+
+    def after_write(self) -> None:
+        """``learn="after_write"``: the last step's interval into the estimator, after its torque was written
+        (the contract's optional ``after_write``). It completes the step's row of signals: the box after the update
+        (``estimate_lower``, ``estimate_upper``) and, where the data contradict the declared set, the certificate
+        void from that tick (the step's ``guaranteed`` amended to 0, ``declaration_contradicted`` to 1); the
+        next step then runs the declared box's provisional design, as ``"in_step"`` does at the contradicting tick
+        itself. It also keeps ``max |s|`` and whether the box asks for a redesign, for the next step. Nothing to
+        do in ``"in_step"`` or when it was done already. Until it runs, ``latest`` gives the tick before's box."""
+        pending, self._unlearned = self._unlearned, None
+        if pending is None:
+            return
+        k, t, q, qd = pending
+        est = self.estimator
+        if self._learnt(k, q, qd):
+            self.contradicted_at = float(t)
+            est.reset()
+            self._fallback_due = True
+            for name, value in (("declaration_contradicted", 1.0), ("guaranteed", 0.0),
+                                ("certificate_restart", 0.0)):
+                self.log.amend(name, [value])
+        self._kept()
+        self._shrunk = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))  # for the next step
+
+    def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        k = self.tick
+        if self._unlearned is not None:  # the tick before was not followed by after_write(): it learns now
+            self.after_write()
+        if self.learn_mode == "after_write":
+            self._unlearned = (k, t, q.copy(), qd.copy())  # copies: a driver's buffer may change after the write
+            if self._fallback_due:  # the data of the tick before contradicted the declared set
+                self._fallback_due = False
+                self._redesign(t, fallback=True)
+                return self._advance_inner(t, q, qd, True)
+        elif self._learnt(k, q.copy(), qd.copy()):
+            return self._contradicted(t, q, qd)
         if self.contradicted_at is not None:
             return self._advance_inner(t, q, qd, False)
+        est = self.estimator
         redesign = reopened = False
         # an event at tick e: the command of tick e - d is the first to act on the changed plant
         while self._pending and k >= self._pending[0] - self.delay_samples:
@@ -426,7 +486,8 @@ class EstimatingSuction(TrackingController):
             self._take_over(t)
             redesign = self._pending_design is None and self._last_design == k
         if not redesign and self._pending_design is None and k - self._last_design >= self._ticks_between:
-            redesign = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
+            redesign = (self._shrunk if self.learn_mode == "after_write"  # found after the last write
+                        else bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half)))
             if redesign:
                 self._redesign(t)
                 redesign = self._last_design == k  # in the background: asked for, not yet running
@@ -438,25 +499,34 @@ class EstimatingSuction(TrackingController):
         """The next tick's estimator update and the running design's step at ``(t, q, q̇)``, computed and dropped
         (the contract's optional ``rehearse``; :meth:`SuctionController.rehearse`): the update on the last
         interval's start and ``(q, q̇)``, on copies of the box (:meth:`~robosmc.estimation.SetMembershipEstimator.
-        rehearse`). Nothing of this controller changes: no tick, no record, no redesign asked or taken over."""
-        if self.contradicted_at is None and self._previous is not None:
+        rehearse`; with ``learn="after_write"`` the update is not part of the step, and only the running design's
+        tick is rehearsed). Nothing of this controller changes: no tick, no record, no redesign asked or taken
+        over."""
+        if self.learn_mode == "in_step" and self.contradicted_at is None and self._previous is not None:
             tau = self._held(self.tick - 1)
             if tau is not None:
                 self.estimator.rehearse(*self._previous, q, qd, tau)
         self._inner.rehearse(t, q, qd)
 
     def _advance_inner(self, t: float, q: np.ndarray, qd: np.ndarray, redesign: bool) -> np.ndarray:
-        """The running design's tick, and this controller's own row of signals."""
-        est = self.estimator
+        """The running design's tick, and this controller's own row of signals (``"after_write"``: the box and
+        ``max |s|`` are kept by :meth:`after_write`, after the write)."""
         tau = self._inner.advance(t, q, qd)
-        np.maximum(self._s_max, np.abs(self._inner.latest("s")), out=self._s_max)  # a restart's premise (_switch)
-        self.log.record("certificate_restart", [float(self._restart_now())])
-        self.log.record("estimate_lower", est._lo)  # record copies
-        self.log.record("estimate_upper", est._hi)
-        self.log.record("redesign", [float(redesign)])
-        self.log.record("guaranteed", [float(self._guaranteed)])
-        self.log.record("declaration_contradicted", [float(self.contradicted_at is not None)])
+        log = self.log
+        if self.learn_mode == "in_step":
+            self._kept()
+        log.record_scalar("certificate_restart", float(self._restart_now()))
+        log.record_scalar("redesign", float(redesign))
+        log.record_scalar("guaranteed", float(self._guaranteed))
+        log.record_scalar("declaration_contradicted", float(self.contradicted_at is not None))
         return tau
+
+    def _kept(self) -> None:
+        """What a tick keeps once its interval is learnt: ``max |s|`` (a restart's premise, :meth:`_switch`) and
+        the box's row."""
+        np.maximum(self._s_max, np.abs(self._inner.latest("s")), out=self._s_max)
+        self.log.record("estimate_lower", self.estimator._lo)  # record copies
+        self.log.record("estimate_upper", self.estimator._hi)
 
     def _contradicted(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """A strip the declared set cannot satisfy: the declaration (or a premise of the estimator:
@@ -466,7 +536,6 @@ class EstimatingSuction(TrackingController):
         truth) and the controller runs a provisional design of the declared box, never a collapsed set."""
         self.contradicted_at = float(t)
         self.estimator.reset()
-        self._previous = (q.copy(), qd.copy())
         self._redesign(t, fallback=True)
         return self._advance_inner(t, q, qd, True)
 
@@ -477,8 +546,10 @@ class EstimatingSuction(TrackingController):
         if own is not None:
             return own
         value = self._inner.latest(name)
-        if name == "certificate_void" and value is not None and not self._guaranteed:
-            return np.ones_like(value)
+        if name == "certificate_void" and value is not None:
+            guaranteed = self.log.last("guaranteed")  # amended after the write where the data contradict the set
+            if not self._guaranteed or (guaranteed is not None and guaranteed[0] == 0):
+                return np.ones_like(value)
         return value
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -486,11 +557,18 @@ class EstimatingSuction(TrackingController):
         ``estimate_lower``/``estimate_upper`` (the box in ``x`` after each tick's update), ``redesign``,
         ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there) and
         ``certificate_restart`` (1 where the first certified design after a provisional one begins a new
-        certificate, :meth:`_restart_now`; :func:`~robosmc.simulation.certified.certified_ticks`)."""
+        certificate, :meth:`_restart_now`; :func:`~robosmc.simulation.certified.certified_ticks`). A pending
+        :meth:`after_write` is done first; ``certificate_void`` is 1 wherever ``guaranteed`` is 0 (a row it
+        amended)."""
+        self.after_write()
         parts = [self._read(seg) for seg in self._segments] + [self._mark(self._inner.signals(), self._guaranteed)]
         keys = set(parts[0]).intersection(*parts[1:])
         out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
-        return {**out, **super().signals()}
+        own = super().signals()
+        void, guaranteed = out.get("certificate_void"), own.get("guaranteed")
+        if void is not None and guaranteed is not None and guaranteed.shape[0] == void.shape[0]:
+            void[guaranteed[:, 0] == 0] = 1.0
+        return {**out, **own}
 
     def _restart_now(self) -> bool:
         """Whether the certificate begins again at this tick (recorded as ``certificate_restart``, tick by tick,
@@ -517,7 +595,7 @@ class EstimatingSuction(TrackingController):
     def describe(self) -> dict:
         return {**self._first.describe(), "name": self.name, "estimator": self.estimator.describe(),
                 "shrink": self.shrink, "redesign_period": self.redesign_period, "events": list(self.events),
-                "redesign": self.redesign_mode,
+                "redesign": self.redesign_mode, "learn": self.learn_mode,
                 "redesigns": len(self.designs) - 1, "first_refusal": self.first_refusal,
                 "contradicted_at": self.contradicted_at,
                 "designs": [{"t": t, "lower": lo.tolist(), "upper": hi.tolist(), "guaranteed": g}

@@ -5,6 +5,8 @@ controller period ``T`` defines integer ticks ``t_k = k T``. At each tick
 
 1. the plant state just before ``t_k`` is recorded and measured;
 2. ``controller.step(t_k, q_meas, qd_meas)`` returns the command ``τ_k``;
+   then ``controller.after_write()``, the part of its tick that comes after the
+   torque is written (a runtime loop calls it after the write);
 3. the actuator receives ``τ_{k-d}`` (delay of ``d`` samples; before the
    first command arrives, ``plant.initial_torque``), saturated;
 4. the disturbance is sampled at ``(t_k, x_k)``;
@@ -173,11 +175,13 @@ def _ticks(plant: SimulatedPlant, controller: Controller, advance, x: np.ndarray
     SAT = np.zeros(N)  # 1 where the actuators clipped the torque
     saturate, disturbance = plant.saturate, plant.disturbance
     record, measure, check = plant.record, plant.measure, plant.failure
+    after_write = controller.after_write
     failure: tuple[str, float] | None = None
     for k in range(N):
         t = t_grid[k]
         try:
             tau = np.asarray(controller.advance(t, *measure(x, rng)), dtype=float)
+            after_write()
         except NUMERICAL_FAILURES as exc:  # overflow, a singular or non-finite matrix inside the law
             X[k, :n_rec], X[k, n_rec:] = record(t, x, zero, zero)
             TAU[k] = np.nan
