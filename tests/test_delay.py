@@ -195,3 +195,32 @@ def test_a_loop_gain_just_above_one_is_printed_above_one():
                           bandwidth=10.04, period=1e-3)
     printed = re.search(r"loop gain ([0-9.e+]+) >= 1", str(info.value)).group(1)
     assert printed != "1" and float(printed) >= 1.0, printed
+
+
+def test_a_table_whose_rows_repeat_gets_each_ticks_own_loop_gain():
+    """:func:`loop_gain` and :func:`loop_gain_below` compute each run of equal rows once
+    (:func:`changed_rows`): on tables with held runs (a motion's end), repeats far apart and rows that differ in
+    one entry, every tick's radius is its own matrix's, from ``numpy.linalg.eigvals`` one tick at a time, the
+    same bits, and the test below a threshold is that of the largest. Break-checked: a row compared with the
+    first of the table instead of the one before fails."""
+    from robosmc.design.delay import changed_rows, loop_gain, loop_gain_below
+
+    rng = np.random.default_rng(8)
+    for _ in range(100):
+        ticks, n = int(rng.integers(1, 60)), int(rng.integers(1, 7))
+        S, B = rng.uniform(0, 1, (ticks, n, n)), rng.uniform(0, 1, (ticks, n, n))
+        for _ in range(3):  # runs of equal rows, a row equal to one far before it, a row nearly equal
+            a = int(rng.integers(0, ticks))
+            b = int(rng.integers(a, ticks + 1))
+            S[a:b], B[a:b] = S[a], B[a]
+        if ticks > 3:
+            S[-1], B[-1] = S[0], B[0]
+            S[1], B[1] = S[0], B[0]
+            S[1, 0, 0] = np.nextafter(S[1, 0, 0], 2.0)
+        rho = rng.uniform(0.05, 1.0)
+        each = np.array([np.max(np.abs(np.linalg.eigvals(rho * S[k] @ B[k]))) for k in range(ticks)])
+        np.testing.assert_array_equal(loop_gain(S, B, rho), each)
+        M = rho * S @ B
+        assert changed_rows(M).sum() == 1 + sum(not np.array_equal(M[k], M[k - 1]) for k in range(1, ticks))
+        for below in (each.max() * (1 + 1e-9), each.max() * (1 - 1e-9)):
+            assert loop_gain_below(S, B, rho, below) == bool(each.max() < below)

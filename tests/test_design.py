@@ -318,3 +318,25 @@ def test_a_precision_design_covers_a_run_that_goes_on_past_its_motion():
     with_alone = SuctionController(unc, motion, bandwidth=alone.bandwidth, period=1e-3, horizon=0.8)
     over = simulate(Plant(unc.nominal), with_alone, motion, duration=0.8).signals["precision_bound"].max(axis=0)
     assert np.any(over > alone.certificate * (1 + 1e-2))  # the motion's own certificate, exceeded in the hold
+
+
+def test_the_layers_along_a_table_are_the_balance_stepped_tick_by_tick():
+    """``DynamicBalance.layers_along`` (compiled, (28)'s factor computed once per joint) against Φ from (30) then
+    :func:`dynamic_balance_step` tick by tick, k(X_d) and β held over each sample: the same bits, on random
+    tables that cross Φ* both ways (rows of k(X_d) set to 0, a rising and a falling layer) and end on held rows
+    (the motion's end). Break-checked: (28)'s factor for both branches fails."""
+    from robosmc.design.balance import DynamicBalance
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        ticks, n = int(rng.integers(2, 400)), int(rng.integers(1, 8))
+        k_desired = rng.uniform(0.0, 5.0, (ticks, n)) * (rng.uniform(size=(ticks, n)) > 0.2)
+        beta = rng.uniform(1.0, 3.0, (ticks, n))
+        k_desired[ticks // 2:], beta[ticks // 2:] = k_desired[ticks // 2], beta[ticks // 2]
+        lam, dt = rng.uniform(1.0, 700.0, n), float(rng.choice([1e-3, 2.5e-4, 6.25e-5]))
+        got = DynamicBalance(dt).layers_along(k_desired, beta, lam)
+        want = np.empty_like(k_desired)
+        want[0] = beta[0] * k_desired[0] / lam
+        for k in range(1, ticks):
+            want[k] = dynamic_balance_step(want[k - 1], k_desired[k - 1], beta[k - 1], lam, dt)
+        np.testing.assert_array_equal(got, want)

@@ -285,12 +285,24 @@ def exponential_balance(phi, k_desired, beta, lam, dt):
 
 @njit(cache=True)
 def _layers_along(k_desired, beta, lam, dt):
-    """Φ per tick from (30) by :func:`exponential_balance`, ``k(X_d)`` and β held over each sample (compiled: a
-    precision search evaluates it for many λ)."""
+    """Φ per tick from (30) by :func:`exponential_balance`'s arithmetic, ``k(X_d)`` and β held over each sample
+    (compiled: a precision search evaluates it for many λ); (28)'s factor ``exp(-λ dt)``, the same at every tick,
+    is computed once per joint, so only (29)'s, whose rate ``λ/β²`` moves with β, costs an exponential a tick."""
     Phi = np.empty_like(k_desired)
     Phi[0] = beta[0] * k_desired[0] / lam
+    n = k_desired.shape[1]
+    rising = np.empty(n)
+    for j in range(n):
+        rising[j] = np.exp(-lam[j] * dt)
     for k in range(1, k_desired.shape[0]):
-        Phi[k] = exponential_balance(Phi[k - 1], k_desired[k - 1], beta[k - 1], lam, dt)
+        for j in range(n):
+            phi, b = Phi[k - 1, j], beta[k - 1, j]
+            target = b * k_desired[k - 1, j] / lam[j]
+            if phi <= target:
+                Phi[k, j] = target + (phi - target) * rising[j]
+            else:
+                rate = lam[j] / b ** 2
+                Phi[k, j] = target + (phi - target) * np.exp(-rate * dt)
     return Phi
 
 

@@ -119,12 +119,23 @@ def delay_matrix(G: np.ndarray, lam: np.ndarray, theta: float, friction=None) ->
     return B
 
 
+def changed_rows(M: np.ndarray) -> np.ndarray:
+    """``(ticks,)`` bool: where the stacked matrix ``M[k]`` differs from ``M[k - 1]`` (the first always). A table
+    whose rows repeat (the motion's end held: the design's rows past it are copies) has each run of equal rows'
+    spectral radius computed once, the same bits."""
+    keep = np.ones(M.shape[0], dtype=bool)
+    keep[1:] = np.any(M[1:] != M[:-1], axis=(1, 2))
+    return keep
+
+
 def loop_gain(S: np.ndarray, B: np.ndarray, rho: float) -> np.ndarray:
     """Per tick, the spectral radius of ``ρ S B`` (:func:`delay_matrix`): below 1 the delay can be covered.
 
     Linear in λ without a compensated friction (at fixed margins): ``λ / loop_gain`` is where it reaches 1.
     """
-    return np.max(np.abs(np.linalg.eigvals(rho * S @ B)), axis=1)
+    M = rho * S @ B
+    keep = changed_rows(M)
+    return np.max(np.abs(np.linalg.eigvals(M[keep])), axis=1)[np.cumsum(keep) - 1]
 
 
 def loop_gain_below(S: np.ndarray, B: np.ndarray, rho: float, below: float = 1.0) -> bool:
@@ -140,6 +151,7 @@ def loop_gain_below(S: np.ndarray, B: np.ndarray, rho: float, below: float = 1.0
     table at once, with any threshold and the lower bound to fail early.
     """
     M = rho * S @ B
+    M = M[changed_rows(M)]  # a run of equal rows is one test
     x = np.ones(M.shape[:2])  # the first ratios are the row sums: most ticks of a design that passes end there
     for _ in range(POWER_STEPS):
         y = np.einsum("kij,kj->ki", M, x)
