@@ -129,3 +129,34 @@ def test_the_viewer_is_synced_once_per_tick_after_the_steps_and_closing_it_stops
     assert out["ticks"] == 30 and Handle.closed
     np.testing.assert_allclose(seen, np.arange(1, 31) * 1e-3, rtol=0, atol=1e-12)  # each tick's end state
     assert slept  # paced at wall clock by default with the viewer
+
+
+def test_learning_after_the_write_on_a_users_mujoco_model_learns_and_holds_its_certificate():
+    """An estimating controller with ``learn="after_write"`` in the stepping loop of a user's MuJoCo model (a
+    truth robosmc did not integrate; the file's arm is inside the declared set): the loop's ``after_write()``
+    does every update (none inside a step), the data never contradict the declaration, the box shrinks and
+    redesigns, and no tick the live monitor holds certified exceeds its bound."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.runtime import FLAGS
+
+    ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.3, payload=0.3), MOTION, bandwidth=20.0, period=1e-3,
+                             acceleration_max=200.0, redesign_period=0.05, learn="after_write")
+    inside, stepping = [], [False]  # per update: whether it ran inside a step
+    update, advance = ctrl.estimator.update, ctrl.advance
+    ctrl.estimator.update = lambda *a: inside.append(stepping[0]) or update(*a)
+
+    def marked_advance(*a):
+        stepping[0] = True
+        try:
+            return advance(*a)
+        finally:
+            stepping[0] = False
+
+    ctrl.advance = marked_advance
+    m, d = users_model("mjINT_RK4")
+    loop = ControlLoop(ctrl, MujocoIO(m, d))
+    run_mujoco(loop, 0.6)
+    assert len(inside) > 500 and not any(inside)
+    assert ctrl.contradicted_at is None and len(ctrl.designs) > 1
+    flags = loop.recorder.arrays()["flags"]
+    assert not np.any(flags & FLAGS["violation"]) and np.mean(flags & FLAGS["uncertified"] == 0) > 0.5
