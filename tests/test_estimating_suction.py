@@ -49,17 +49,18 @@ def test_the_payload_change_plant_is_before_then_after():
         PayloadChange(Plant(load("lkc3")), Plant(load("lkc3"), delay_samples=1), 1.0)
 
 
-def test_the_estimating_controller_certifies_every_tick_it_claims_and_tightens():
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_the_estimating_controller_certifies_every_tick_it_claims_and_tightens(learn):
     """lkc3, 0-0.15 kg declared (the fixed box certifies), 0.1 kg picked up at 1.5 s, 1-sample delay, friction
     and disturbance at their bounds: the truth stays in the estimated box, ``|e| <= B`` at every certified tick,
     the set was redesigned, and in the last 0.5 s the certificate is tighter than the fixed box's on every
-    joint."""
+    joint; the same when it learns after the write (the event's reopening still one delay ahead)."""
     unc = declared(0.15)
     plant, before, after = plant_pair(picked=0.1, at=1.5)
     fixed = simulate(plant, SuctionController(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T), MOTION,
                      duration=3.0)
     ctrl = EstimatingSuction(unc, MOTION, bandwidth=20.0, period=T, sampling_delay=T, acceleration_max=200.0,
-                             events=(1.5,))
+                             events=(1.5,), learn=learn)
     res = simulate(plant, ctrl, MOTION, duration=3.0)
     S = res.signals
     ok = S["certificate_void"][:, 0] == 0
