@@ -145,3 +145,41 @@ def test_an_interruption_told_between_a_step_and_its_learn_is_kept():
     # every interval but three told and the first one held under the 1-ms delay (its torque before any command)
     assert a.estimator.used == b.estimator.used == (ref.t.size - 1) - 3 - 1
     np.testing.assert_array_equal(a.signals()["estimate_upper"], b.signals()["estimate_upper"])
+
+
+class UsersLaw:
+    """A user's controller (the contract's members only, no base class) that counts its ``after_write()`` calls
+    and what it was last stepped at."""
+
+    n, periods, name = 3, (T,), "users-law"
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.steps, self.after = 0, []
+
+    def step(self, t, q, qd):
+        self.steps += 1
+        return -40.0 * (np.asarray(q) - MOTION.evaluate(t)[0]) - 4.0 * np.asarray(qd)
+
+    def after_write(self):
+        self.after.append(self.steps)  # called once per tick, after that tick's step
+
+    def signals(self):
+        return {}
+
+    def describe(self):
+        return {"name": self.name}
+
+
+@pytest.mark.parametrize("where", ["loop", "simulate"])
+def test_a_users_controller_gets_after_write_once_a_tick_after_its_step(where):
+    """The contract's optional ``after_write()`` on an object that is not a robosmc controller: the runtime loop
+    and the simulator call it once per tick, right after that tick's step."""
+    law = UsersLaw()
+    if where == "loop":
+        ControlLoop(law, SimulatedIO(Plant(ARM), T, *MOTION.evaluate(0.0)[:2])).run(50)
+    else:
+        simulate(Plant(ARM), law, MOTION, duration=0.05)
+    assert law.after == list(range(1, 51))
