@@ -104,7 +104,8 @@ def test_learning_after_the_write_is_learning_in_the_step_one_tick_later():
 def test_a_contradiction_voids_its_own_tick_and_the_fallback_design_follows(learn):
     """A 2-kg payload against 0-0.3 kg: the data contradict the set at tick ``k``; ``certificate_void``,
     ``declaration_contradicted`` and ``guaranteed`` say so from ``k`` in both modes (the row ``after_write()``
-    amends), the declared box's provisional design runs from ``k`` (``"in_step"``) or ``k + 1`` (``"after_write"``)."""
+    amends), the declared box's provisional design runs from ``k`` (``"in_step"``) or ``k + 1``
+    (``"after_write"``)."""
     heavy = Perturbation.uniform(3, payload=2.0).apply(ARM)
     ctrl = make(learn)
     res = simulate(Plant(heavy, delay_samples=1), ctrl, MOTION, duration=0.3)

@@ -286,8 +286,9 @@ def exponential_balance(phi, k_desired, beta, lam, dt):
 @njit(cache=True)
 def _layers_along(k_desired, beta, lam, dt):
     """Φ per tick from (30) by :func:`exponential_balance`'s arithmetic, ``k(X_d)`` and β held over each sample
-    (compiled: a precision search evaluates it for many λ); (28)'s factor ``exp(-λ dt)``, the same at every tick,
-    is computed once per joint, so only (29)'s, whose rate ``λ/β²`` moves with β, costs an exponential a tick."""
+    (compiled: a precision search evaluates it for many λ); (28)'s factor ``exp(-λ dt)``, the same at every
+    tick, is computed once per joint, so only (29)'s, whose rate ``λ/β²`` moves with β, costs an exponential a
+    tick."""
     Phi = np.empty_like(k_desired)
     Phi[0] = beta[0] * k_desired[0] / lam
     n = k_desired.shape[1]
