@@ -736,11 +736,12 @@ def test_paced_beside_work_the_loop_sleeps_up_to_the_window_and_never_a_negative
 
 
 @pytest.mark.long  # 3 s of a 3-DOF run with its redesigns (about 8 s): make test-long
-def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_and_the_truth_stays_inside():
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_and_the_truth_stays_inside(learn):
     """The estimating test's pick-up (0.1 kg at 1.5 s against 0-0.15 kg declared, friction, disturbance, a 1-ms
     delay) with background redesigns: at the event the declared set's design (the first, at hand) runs from one
     delay ahead, a design for the shrunk set follows from the worker, the truth stays in the box and every
-    certified tick holds."""
+    certified tick holds; learning in the step or after the write."""
     from robosmc.controllers import EstimatingSuction
     from robosmc.estimation import coordinates
     from robosmc.simulation import metrics
@@ -750,7 +751,7 @@ def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_an
     unc = declared(0.15)
     plant, before, after = plant_pair(picked=0.1, at=1.5)
     ctrl = EstimatingSuction(unc, WAVE, bandwidth=20.0, period=1e-3, sampling_delay=1e-3, acceleration_max=200.0,
-                             events=(1.5,), redesign="background")
+                             events=(1.5,), redesign="background", learn=learn)
     q0, qd0, _ = WAVE.evaluate(0.0)
     loop = ControlLoop(ctrl, SimulatedIO(plant, 1e-3, q0, qd0), trajectory=WAVE)
     try:
