@@ -407,6 +407,31 @@ def test_a_contradicted_declaration_calls_back_once(learn):
         "certificate_void"][k].all()
 
 
+@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+def test_a_contradiction_while_the_first_design_runs_on_keeps_its_certified_ticks_in_the_record(learn):
+    """Background redesigns: at a contradiction the declared box's design, the first, goes on running,
+    provisional from there. The record voids it from the contradicting tick, tick by tick, not the whole design:
+    the run's certified ticks (certified_ticks) are the live monitor's, 151 of them before the 2-kg payload's
+    strip at 0.151 s. Before, the record voided the first design's every tick, certified ones included (0
+    offline against 151 live)."""
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.simulation import PayloadChange
+
+    heavy = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=2.0).apply(ARM)
+    ctrl = EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=1e-3,
+                             acceleration_max=200.0, redesign="background", learn=learn)
+    loop = ControlLoop(ctrl, io(PayloadChange(Plant(TRUE), Plant(heavy), 0.15)), trajectory=MOTION)
+    try:
+        loop.run(300)
+    finally:
+        ctrl.close()
+    assert ctrl.contradicted_at is not None and len(ctrl.designs) == 1  # the first design ran throughout
+    live = loop.recorder.arrays()["flags"] & FLAGS["uncertified"] == 0
+    k = int(round(ctrl.contradicted_at / 1e-3))
+    assert live[:k].sum() > 100 and not live[k:].any()
+    np.testing.assert_array_equal(certified_ticks(loop.result()), live)
+
+
 def test_the_loops_record_is_a_result_metrics_takes_and_its_numbers_are_simulates():
     plant = Plant(TRUE, viscous_friction=0.01)
     ref = simulate(plant, suction(), MOTION, duration=0.3, seed=3)

@@ -186,7 +186,7 @@ class EstimatingSuction(TrackingController):
         self._first.reset()
         self._inner = self._first
         self._half = np.ones(self.estimator.lower.size)  # the running design's half-widths (in x)
-        self._segments: list = []  # the designs replaced: (controller, guaranteed), or their signals (_read)
+        self._segments: list = []  # the designs replaced: each controller, or its signals once read (_read)
         self._s_max = np.zeros(self.n)  # max |s_i| over the run so far (every tick's, forgotten ones too)
         self._restart_from = None  # the tick of a redesign that may restart the certificate (_restart_now)
         self._pending_design = None  # (future, uncertainty, box) of a background redesign not yet taken over
@@ -381,23 +381,22 @@ class EstimatingSuction(TrackingController):
         lower, upper = box if box is not None else (self.estimator.lower, self.estimator.upper)
         old = self._inner
         # a design that runs again (the first) has its earlier rows read now, before its room is emptied
-        self._segments = [self._read(seg) if isinstance(seg, tuple) and seg[0] is new else seg
-                          for seg in self._segments]
+        self._segments = [self._read(seg) if seg is new else seg for seg in self._segments]
         restart = None
         if guaranteed and not self._guaranteed:  # the certificate starts again: |s| <= Φ over the whole past
             restart = np.maximum(1.5 * self._s_max, 1e-12)
         new.continue_from(old, restart=restart, keep_record=True)
         self._restart_from = self.tick if restart is not None else None
-        self._segments.append((old, self._guaranteed))
+        self._segments.append(old)
         self._inner, self._guaranteed = new, guaranteed
         self._half = 0.5 * (upper - lower)
         self._last_design = self.tick
         self.designs.append((t, lower, upper, guaranteed))
 
-    def _read(self, segment) -> dict:
-        """A replaced design's signals: a segment ``(controller, guaranteed)`` read (its rows are the
-        controller's until then), or the signals already read."""
-        return self._mark(segment[0].signals(), segment[1]) if isinstance(segment, tuple) else segment
+    @staticmethod
+    def _read(segment) -> dict:
+        """A replaced design's signals: its controller's rows until then, or the signals already read."""
+        return segment if isinstance(segment, dict) else segment.signals()
 
     def reserve(self, ticks: int) -> None:
         """Room for ``ticks`` ticks of signals: its own, the running design's and every later one's."""
@@ -414,13 +413,6 @@ class EstimatingSuction(TrackingController):
         self._segments = []
         self._inner.forget()
         super().forget()
-
-    @staticmethod
-    def _mark(signals: dict, guaranteed: bool) -> dict:
-        """A segment's signals with ``certificate_void`` set where its design was provisional."""
-        if not guaranteed and "certificate_void" in signals:
-            signals = {**signals, "certificate_void": np.ones_like(signals["certificate_void"])}
-        return signals
 
     def _learnt(self, k: int, q: np.ndarray, qd: np.ndarray) -> bool:
         """The interval from tick ``k - 1`` to ``k`` into the estimator (unless it may not be used: a
@@ -558,15 +550,19 @@ class EstimatingSuction(TrackingController):
         ``guaranteed`` (0 where a provisional design ran: ``certificate_void`` is 1 there) and
         ``certificate_restart`` (1 where the first certified design after a provisional one begins a new
         certificate, :meth:`_restart_now`; :func:`~robosmc.simulation.certified.certified_ticks`). A pending
-        :meth:`after_write` is done first; ``certificate_void`` is 1 wherever ``guaranteed`` is 0 (a row it
-        amended)."""
+        :meth:`after_write` is done first. ``certificate_void`` is 1 at every tick whose ``guaranteed`` is 0,
+        tick by tick: a design that was certified until the data contradicted the declaration (whose provisional
+        design may be that same first design, running on) keeps its certified ticks before that."""
         self.after_write()
-        parts = [self._read(seg) for seg in self._segments] + [self._mark(self._inner.signals(), self._guaranteed)]
+        parts = [self._read(seg) for seg in self._segments] + [self._inner.signals()]
         keys = set(parts[0]).intersection(*parts[1:])
         out = {key: np.concatenate([p[key] for p in parts]) for key in keys}
         own = super().signals()
         void, guaranteed = out.get("certificate_void"), own.get("guaranteed")
-        if void is not None and guaranteed is not None and guaranteed.shape[0] == void.shape[0]:
+        if void is not None:
+            if guaranteed is None or guaranteed.shape[0] != void.shape[0]:  # never: one row of each per tick
+                raise RuntimeError(f"the estimating controller's record is misaligned: {void.shape[0]} rows of its "
+                                   f"designs against {0 if guaranteed is None else guaranteed.shape[0]} of its own")
             void[guaranteed[:, 0] == 0] = 1.0
         return {**out, **own}
 
