@@ -560,9 +560,10 @@ class EstimatingSuction(TrackingController):
         own = super().signals()
         void, guaranteed = out.get("certificate_void"), own.get("guaranteed")
         if void is not None:
-            if guaranteed is None or guaranteed.shape[0] != void.shape[0]:  # never: one row of each per tick
-                raise RuntimeError(f"the estimating controller's record is misaligned: {void.shape[0]} rows of its "
-                                   f"designs against {0 if guaranteed is None else guaranteed.shape[0]} of its own")
+            rows = 0 if guaranteed is None else guaranteed.shape[0]
+            if rows != void.shape[0]:  # never: one row of each per tick
+                raise RuntimeError(f"the estimating controller's record is misaligned: {void.shape[0]} rows of "
+                                   f"its designs against {rows} of its own")
             void[guaranteed[:, 0] == 0] = 1.0
         return {**out, **own}
 
