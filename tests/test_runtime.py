@@ -576,6 +576,59 @@ def test_a_driver_that_calls_back_gets_the_loops_torques_through_callback_io():
         CallbackIO().exchange(loop, 0.0, np.zeros(3), np.zeros(3))
 
 
+def test_a_driver_that_calls_back_with_the_rest_of_the_tick_deferred_gets_the_same_ticks():
+    """``CallbackIO(defer=True)``: the call returns once the torque is written, the rest of the tick (the
+    estimating controller's update after the write, the monitor, the record) runs in its own thread and the next
+    call waits for it. 200 ticks of a driver that calls back every millisecond (sleeping between two calls, as a
+    binding that releases the GIL does): the torques, flags and recorded signals of the loop reading and writing
+    the plant itself, bit for bit, and every update ran outside the driver's thread. An error in the deferred
+    part reaches the driver at its next call."""
+    import threading
+    import time
+
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.runtime import CallbackIO
+
+    def make():
+        return EstimatingSuction(ModelUncertainty.links(ARM, 0.3, payload=0.3), MOTION, bandwidth=20.0,
+                                 period=1e-3, acceleration_max=200.0, redesign_period=0.05, learn="after_write")
+
+    plant = Plant(TRUE)
+    direct = ControlLoop(make(), io(plant, seed=2))
+    direct.run(200)
+    ctrl, threads = make(), []
+    update = ctrl.estimator.update
+    ctrl.estimator.update = lambda *a: threads.append(threading.get_ident()) or update(*a)
+    driver, port = io(plant, seed=2), CallbackIO(defer=True)
+    loop = ControlLoop(ctrl, port)
+    for _ in range(200):
+        driver.write(port.exchange(loop, *driver.read()))
+        time.sleep(1e-3)
+    port.settle()
+    a, b = loop.recorder.arrays(), direct.recorder.arrays()
+    for name in ("tau", "flags", "q"):
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    np.testing.assert_array_equal(ctrl.signals()["estimate_upper"], direct.controller.signals()["estimate_upper"])
+    assert len(ctrl.designs) > 1 and len(threads) > 150 and threading.get_ident() not in threads
+    port.close()
+
+    def fails(lp, violation):
+        raise RuntimeError("the monitor's callback failed")
+
+    port = CallbackIO(defer=True)
+    broken = ControlLoop(suction(), port, on_violation=fails, trajectory=MOTION)
+    broken.controller.latest = lambda name: np.zeros(3) if name == "precision_bound" else None  # a bound of 0
+    driver = io(Plant(TRUE), seed=2)
+    calls = 0
+    with pytest.raises(RuntimeError, match="callback failed"):
+        for calls in range(1, 6):  # the first |e| over 0 at tick 1; the call that ticked it returned its torque
+            driver.write(port.exchange(broken, *driver.read()))
+    # raised by the next call, before it began its own tick; tick 1 stopped in its monitor, unrecorded, as the
+    # same error in a whole tick would stop it
+    assert calls == 3 and broken.k == 1
+    port.close()
+
+
 def test_background_redesigns_never_design_in_the_step_and_the_certificate_holds(monkeypatch):
     """redesign="background" (issue 27, item 2): the shrunk sets' designs are made in a worker process while the
     running design goes on; in this process no table is ever built after the first design (its builder is made

@@ -74,6 +74,7 @@ from __future__ import annotations
 import gc
 import json
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from collections import deque
@@ -355,6 +356,13 @@ class ControlLoop:
     # ----- one tick ------------------------------------------------------------
     def tick(self) -> np.ndarray:
         """One tick (module docstring, steps 1-7); the torque written."""
+        written = self._until_written()
+        self._finish(written)
+        return written[6]
+
+    def _until_written(self) -> tuple:
+        """Steps 1-4 of a tick, up to the torque written: ``(began, t, stamp, q, q̇, command, torque, flags)``
+        for :meth:`_finish`."""
         if self.stopped:
             raise InvalidParameter("the loop was stopped by its monitor: reset() to run again")
         began = time.perf_counter()
@@ -378,13 +386,18 @@ class ControlLoop:
             self._held.append(tau)
         elif not written:
             self.io.write(tau)
+        return began, t, stamp, q, qd, tau_c, tau, flags
+
+    def _finish(self, written: tuple) -> None:
+        """The rest of a tick after its write (step 4's ``after_write()``, steps 5-7): the next tick begins after
+        it (:class:`CallbackIO` with ``defer`` runs it after its call has returned)."""
+        began, t, stamp, q, qd, tau_c, tau, flags = written
         self._after_write()
         flags = self._monitor(t, q, flags)
         commanded = np.where(np.isfinite(tau_c), tau_c, np.nan) if tau_c.shape == (self.n,) else np.full(self.n,
                                                                                                         np.nan)
         self._record(t, stamp, q, qd, commanded, tau, flags)
         self.beside = self._declare_idle(began + self.T if self._due is None else self._due)
-        return tau
 
     def _step(self, t, q, qd, flags):
         """Steps 3-4: ``(command, torque, flags, written)``, the torque the fallback where a fault or the watchdog
@@ -828,15 +841,28 @@ class CallbackIO:
     takes the torque back from the same call): :meth:`exchange` puts the state in, runs one tick of ``loop``
     and returns the torque it wrote. A tick without a state handed in is a dropped measurement.
 
+    Parameters
+    ----------
+    defer : bool
+        Return the torque as soon as it is written: the rest of the tick (the controller's ``after_write()``,
+        such as the estimating controller's update with ``learn="after_write"``, the live monitor, the record)
+        then runs in a thread of its own after the call has returned, and the next :meth:`exchange` first
+        waits for it (:meth:`settle`), so ticks never overlap. It runs beside the driver while the driver's own
+        code, between two calls, does not hold Python's lock (a binding that releases the GIL while it waits
+        for the next period); an error in it, or the monitor's callback (which then runs in that thread), is
+        raised by the next :meth:`exchange` or :meth:`settle`. Default ``False``: the whole tick in the call.
+
     Examples
     --------
     >>> # def callback(state):                                  # the driver's, every millisecond
     >>> #     return io.exchange(loop, state.time, state.q, state.dq)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, defer: bool = False) -> None:
         self._state = None
         self.command = None  # the torque the last tick wrote
+        self.defer = bool(defer)
+        self._beside = None  # the deferring thread, made at the first deferred call
 
     def read(self):
         state, self._state = self._state, None
@@ -850,9 +876,74 @@ class CallbackIO:
         if loop.io is not self:
             raise InvalidParameter("exchange: the loop's io is another object; build it with ControlLoop(ctrl, "
                                    "this CallbackIO)")
+        self.settle()
         self._state = (t, q, qd)
-        loop.tick()
+        if not self.defer:
+            loop.tick()
+            return self.command
+        if self._beside is None:
+            self._beside = _Beside()
+        written = loop._until_written()
+        self._beside.hand(lambda: loop._finish(written))
         return self.command
+
+    def settle(self) -> None:
+        """With ``defer``: wait until the last tick's rest has run (after the last call, before reading the loop's
+        record); raise its error, if it had one. Otherwise nothing to wait for."""
+        if self._beside is not None:
+            self._beside.wait()
+
+    def close(self) -> None:
+        """End the deferring thread, after the last tick's rest (a later :meth:`exchange` starts a new one)."""
+        if self._beside is not None:
+            beside, self._beside = self._beside, None
+            beside.close()
+
+
+class _Beside:
+    """One thread that runs the work handed to it, one piece at a time (:class:`CallbackIO` with ``defer``)."""
+
+    def __init__(self) -> None:
+        self._work, self._error = None, None
+        self._go, self._done = threading.Event(), threading.Event()
+        self._done.set()
+        self._thread = threading.Thread(target=self._run, name="robosmc-tick-rest", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self._go.wait()
+            self._go.clear()
+            work, self._work = self._work, None
+            if work is None:  # closed
+                self._done.set()
+                return
+            try:
+                work()
+            except BaseException as exc:  # noqa: BLE001 - handed back to the caller by wait()
+                self._error = exc
+            self._done.set()
+
+    def hand(self, work) -> None:
+        """Run ``work()`` in the thread (the one handed before must be done: :meth:`wait`)."""
+        self._done.clear()
+        self._work = work
+        self._go.set()
+
+    def wait(self) -> None:
+        """Until the work handed is done; its error raised here."""
+        self._done.wait()
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def close(self) -> None:
+        """After the work handed (its error raised), the thread ends."""
+        try:
+            self.wait()
+        finally:
+            self._go.set()  # no work handed: the thread returns
+            self._thread.join()
 
 
 class _LiveCertificate:
