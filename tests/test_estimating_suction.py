@@ -49,7 +49,7 @@ def test_the_payload_change_plant_is_before_then_after():
         PayloadChange(Plant(load("lkc3")), Plant(load("lkc3"), delay_samples=1), 1.0)
 
 
-@pytest.mark.parametrize("learn", ["in_step", "after_write"])
+@pytest.mark.parametrize("learn", ["in_step", pytest.param("after_write", marks=pytest.mark.long)])  # 3 s
 def test_the_estimating_controller_certifies_every_tick_it_claims_and_tightens(learn):
     """lkc3, 0-0.15 kg declared (the fixed box certifies), 0.1 kg picked up at 1.5 s, 1-sample delay, friction
     and disturbance at their bounds: the truth stays in the estimated box, ``|e| <= B`` at every certified tick,
