@@ -85,8 +85,9 @@ def test_a_refused_delay_advises_a_bandwidth_that_passes_when_followed(arm):
 def test_where_no_bandwidth_passes_the_refusal_names_the_bounded_friction_and_its_bandwidth_which_designs():
     """lkc3 with a Coulomb friction of 0.5 N·m in its file, compensated, links ±10% and 0-0.3 kg: the
     compensation's change over θ alone has loop gain >= 1, so no λ passes (loop gain 12 at 20 rad/s). The
-    refusal once advised "a shorter period or delay": measured, 40x shorter does not pass (the Coulomb part's
-    smoothing v_s is raised in proportion to θ, so its loop gain stays: 12 at 1 ms, 10 at 25 µs). It now names
+    refusal once advised "a shorter period or delay": measured, 10x shorter does not pass (the Coulomb part's
+    smoothing v_s is raised in proportion to θ, so its loop gain stays: 12 at 1 ms, 10.2 at 0.1 ms, 10 at 25 µs;
+    the 40x case, 8.5 s of design, is not run here). It now names
     the friction bounded instead, with a λ checked to pass: following it designs, and 1.5x that λ is refused."""
     from robosmc.models import RobotModel
 
@@ -98,8 +99,8 @@ def test_where_no_bandwidth_passes_the_refusal_names_the_bounded_friction_and_it
     with pytest.raises(UncertaintyTooLarge, match="no lambda passes with the friction compensated") as info:
         SuctionController(unc, traj, bandwidth=20.0, period=1e-3)
     assert "shorter period or delay" not in str(info.value)  # the advice that did not work
-    with pytest.raises(UncertaintyTooLarge, match="no lambda passes"):  # and why: not even 40x shorter
-        SuctionController(unc, traj, bandwidth=20.0, period=2.5e-5)
+    with pytest.raises(UncertaintyTooLarge, match="no lambda passes"):  # and why: not even 10x shorter
+        SuctionController(unc, traj, bandwidth=20.0, period=1e-4)
     lam = _advised(info.value)
     assert np.all(lam < 20.0)
     bounded = ModelUncertainty.links(arm, 0.1, payload=0.3, file_friction=False, coulomb=0.5 * (1 + 0.25))
