@@ -14,7 +14,11 @@ adaptive, three regressor calls a step; super-twisting, one RNEA pass) are
 given against computed torque in the same run, and so is suction on the set
 estimated on line (``EstimatingSuction``: the exact step plus one
 set-membership update; its median step, and its slowest, a redesign of the
-set, which a real-time loop would run beside the loop, not in it).
+set, which a real-time loop would run beside the loop, not in it). A second
+table gives the estimating step against the bare law (issue 27's target,
+<= 4x), learning in the step and after the write (``learn="after_write"``:
+the update runs in ``after_write()``, which the simulator calls after each
+step, so it is not in the step's time), beside the exact step.
 
 Run: ``python benchmarks/bench_controllers.py``.
 """
@@ -128,6 +132,7 @@ def main() -> None:
           f"{'estimating':>10s} {'/CT':>5s} {'redesign (ms)':>13s}")
     all_cases = cases()
     all_cases["chain12"] = (chain(12), Quintic(tuple([0.1] * 12), tuple([0.5] * 12), 1.0))
+    learned = []
     for name, (model, traj) in all_cases.items():
         # the long chain's R̂⁻¹ is ill-conditioned: ±10% and a payload are refused at λ = 20 there; ±2% pass
         unc = ModelUncertainty.links(model, 0.02) if name.startswith("chain") else ModelUncertainty.links(
@@ -149,12 +154,22 @@ def main() -> None:
 
         times["estimating"] = median_step_us(plant, estimating(), traj, duration, args.repeat)
         times["redesign"] = median_step_us(plant, estimating(), traj, duration, 1, stat=np.max)
+        after = EstimatingSuction(unc, traj, bandwidth=20.0, period=T, acceleration_max=200.0, learn="after_write")
+        times["after"] = median_step_us(plant, after, traj, duration, args.repeat)
         ct = times["ct"]
+        learned.append(f"{name:8s} {model.n:2d} {bare:9.2f} {times['estimating']:10.2f} "
+                       f"{times['estimating'] / bare:6.2f} {times['after']:14.2f} {times['after'] / bare:6.2f} "
+                       f"{times['exact']:8.2f} {times['exact'] / bare:6.2f}")
         print(f"{name:8s} {model.n:2d} {bare:9.2f} {ct:8.2f} {ct / bare:6.2f} "
               f"{times['simplified']:10.2f} {times['simplified'] / bare:6.2f} {times['exact']:8.2f} "
               f"{times['exact'] / bare:6.2f} {times['adaptive']:9.2f} {times['adaptive'] / ct:5.2f} "
               f"{times['twisting']:9.2f} {times['twisting'] / ct:5.2f} {times['estimating']:10.2f} "
               f"{times['estimating'] / ct:5.2f} {times['redesign'] / 1e3:13.1f}")
+    print("\nthe estimating step against the bare law, learning in the step and after the write (its update "
+          "then in after_write(), after the torque; not in the step's time)")
+    print(f"{'robot':8s} {'n':>2s} {'bare (us)':>9s} {'estimating':>10s} {'ratio':>6s} {'after the write':>14s} "
+          f"{'ratio':>6s} {'exact':>8s} {'ratio':>6s}")
+    print("\n".join(learned))
 
 
 if __name__ == "__main__":

@@ -10,10 +10,14 @@ thread), its redesigns in its background worker. Each run is paced by ``run_real
 (the garbage collector frozen and off, the last ``--spin`` seconds of each period polled), warmed up first;
 a cyclic motion (a 2-s sinusoid, ``cyclic=True``: one table for a run of any length).
 Per tick it records the controller's step and the whole tick; the report gives p50/p99/p99.9/max of the step,
-the deadline misses, the resident memory (sampled every second beside the loop; its growth after the first
-two rings of 10^4 ticks, when the recorder and the controller's record have reached their size), and the
-ratio of each controller's median step to the bare computed-torque law (the trajectory's formula and one RNEA
-pass: ``bench_controllers.bare_law_us``), measured in the same run.
+the deadline misses, the share of the CPUs' time the hypervisor took over the run (``steal_share``, from
+``/proc/stat``: a noisy hour shows there), the resident memory (sampled every second beside the loop; its
+growth after the first two rings of 10^4 ticks, when the recorder and the controller's record have reached
+their size), and the ratio of each controller's median step to the bare computed-torque law (the trajectory's
+formula and one RNEA pass), measured in the same run two ways: ``median_over_bare``, against the law called
+back to back on one state (``bench_controllers.bare_law_us``: warm caches, the number earlier passes
+reported), and ``median_over_bare_paced``, against the same law stepped in this loop at the same lead
+(``bare-law``, run first: each of its steps follows the wait for its tick, as every other controller's does).
 
 ``estimating-after-write`` is the estimating controller with ``learn="after_write"``: its estimator's update
 runs after the torque is written (the loop's ``after_write()``), so its step is the running design's; the report
@@ -35,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import threading
@@ -44,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from robosmc.controllers import ComputedTorque, EstimatingSuction, SuctionController
+from robosmc.controllers import ComputedTorque, Controller, EstimatingSuction, SuctionController
 from robosmc.runtime import ControlLoop
 from robosmc.simulation import Plant, SimulatedIO
 from robosmc.trajectories import Quintic, Sinusoid
@@ -54,13 +59,20 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_controllers import bare_law_us, chain, panda  # noqa: E402
 
 T = 1e-3
-CONTROLLERS = ("computed-torque", "simplified", "exact", "estimating", "estimating-after-write")
+CONTROLLERS = ("bare-law", "computed-torque", "simplified", "exact", "estimating", "estimating-after-write")
 
 
 def rss_mb() -> float:
     """The process's resident memory (MB), from /proc."""
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def steal_s() -> float:
+    """The time the hypervisor gave this machine's CPUs to others so far (s, all CPUs: ``/proc/stat``'s steal, in
+    the kernel's 100 Hz ticks): its growth over a run says how much of the run the machine itself lost."""
+    with open("/proc/stat") as f:
+        return int(f.readline().split()[8]) / 100.0
 
 
 def arm(name: str):
@@ -79,7 +91,36 @@ def arm(name: str):
     return model, unc, motion
 
 
+class BareLaw(Controller):
+    """The bare computed-torque law as a controller, the baseline stepped in the same paced loop as the others:
+    the sinusoid's formula and one Pinocchio RNEA pass (``R̂ v + ĥ``, λ = 20 rad/s), nothing recorded, no checks.
+    ``bench_controllers.bare_law_us`` times the same law called back to back on one state (warm caches); here
+    each call follows the loop's wait for its tick, as every other controller's step does."""
+
+    name = "bare-law"
+
+    def __init__(self, model, motion: Sinusoid) -> None:
+        super().__init__(model.n, (T,))
+        self._m, self._d = model.pin_model, model.pin_model.createData()
+        self._o, self._A = np.array(motion.offset), np.array(motion.amplitude)
+        self._w, self._p = 2 * np.pi * np.array(motion.frequency), np.array(motion.phase)
+
+    def _law(self, t, q, qd):
+        lam, x = 20.0, self._w * t + self._p
+        sin, cos = np.sin(x), np.cos(x)
+        q_d, qd_d, qdd_d = self._o + self._A * sin, self._A * self._w * cos, -self._A * self._w ** 2 * sin
+        return pin.rnea(self._m, self._d, q, qd, qdd_d - 2 * lam * (qd - qd_d) - lam ** 2 * (q - q_d)).copy()
+
+    def _step(self, t, q, qd):
+        return self._law(t, q, qd)
+
+    def rehearse(self, t, q, qd) -> None:
+        self._law(t, q, qd)
+
+
 def make(kind: str, unc, motion, redesign: str = "background"):
+    if kind == "bare-law":
+        return BareLaw(unc.nominal, motion)
     if kind == "computed-torque":
         return ComputedTorque(unc.nominal, motion, bandwidth=20.0, period=T)
     if kind.startswith("estimating"):  # -after-write: its update after the torque is written (after_write())
@@ -145,9 +186,11 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
+    stolen = steal_s()
     try:
         out = loop.run_realtime(ticks, spin=spin, rehearse=rehearse, timings=timings)
     finally:
+        stolen = steal_s() - stolen
         running[0] = False
         sampler.join()
         loop.close()
@@ -162,6 +205,7 @@ def run(name: str, kind: str, ticks: int, spin: float, replay: bool, budget: flo
             "p50_us": round(p[0], 1), "p99_us": round(p[1], 1), "p999_us": round(p[2], 1), "max_us": round(p[3], 1),
             "tick_p999_us": round(float(np.percentile(timings[:, 1] * 1e6, 99.9)), 1),
             "deadline_misses": misses, "late_max_us": round(late * 1e6, 1),
+            "steal_share": round(stolen / ((os.cpu_count() or 1) * ticks * T), 4),  # of all CPUs' time, the run
             "rss_start_mb": round(memory[0][1], 1), "rss_settled_mb": round(settled[0], 1),
             "rss_end_mb": round(memory[-1][1], 1), "rss_growth_after_settled_mb": round(max(settled) - settled[0], 2),
             "rss_every_10s_mb": [round(mb, 1) for _, mb in memory[::10]],
@@ -207,11 +251,16 @@ def main() -> None:
         model = arm(name)[0]
         bare = bare_law_us(model, Quintic(tuple([0.1] * model.n), tuple([0.5] * model.n), 1.0), 3)
         print(f"{name}: bare computed-torque law {bare:.2f} µs", flush=True)
-        for kind in args.controllers:
+        paced = {}  # the bare law's median step in this loop, per lead: the like-for-like baseline
+        for kind in sorted(args.controllers, key=lambda k: k != "bare-law"):  # the bare law first
             for lead in args.rehearse:
                 row = {**run(name, kind, args.ticks, args.spin, args.plant == "replay", args.budget, args.preempt,
                              lead), "bare_law_us": round(bare, 2)}
                 row["median_over_bare"] = round(row["p50_us"] / bare, 2)
+                if kind == "bare-law":
+                    paced[lead] = row["p50_us"]
+                if lead in paced:
+                    row["median_over_bare_paced"] = round(row["p50_us"] / paced[lead], 2)
                 print(json.dumps(row), flush=True)
                 if args.out:
                     with open(args.out, "a") as f:
