@@ -19,6 +19,10 @@ from robosmc.simulation import Plant, SimulatedIO
 from robosmc.trajectories import Sinusoid, lkc_trajectory
 from robosmc.uncertainty import ModelUncertainty
 
+# every 37th tick is stepped off the tick grid on purpose (the off-grid rows' path), which a suction controller
+# warns of once (tests/test_tick_state.py tests that warning)
+pytestmark = pytest.mark.filterwarnings("ignore:.*not tick .* time:UserWarning")
+
 ARM, MOTION = load("lkc3"), lkc_trajectory()
 UNC = ModelUncertainty.links(ARM, 0.05, payload=0.05)
 CYCLE = Sinusoid((0.4, -0.1, 0.2), (0.1, 0.1, 0.1), (5.0, 5.0, 5.0), duration=0.2, period=0.2)

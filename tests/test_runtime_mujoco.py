@@ -160,3 +160,24 @@ def test_learning_after_the_write_on_a_users_mujoco_model_learns_and_holds_its_c
     assert ctrl.contradicted_at is None and len(ctrl.designs) > 1
     flags = loop.recorder.arrays()["flags"]
     assert not np.any(flags & FLAGS["violation"]) and np.mean(flags & FLAGS["uncertified"] == 0) > 0.5
+
+
+def test_a_users_loop_giving_step_mujocos_own_clock_steps_on_the_tick_grid():
+    """A user who steps the controller from their MuJoCo loop with ``data.time`` (summed by MuJoCo, two steps of
+    0.5 ms a tick): its clock drifts off ``k T``, yet every step reads its tick's row of the design's table (the
+    same torques, bit for bit, as given ``k T``), nothing off the grid."""
+    runs = {}
+    for clock in ("data.time", "k T"):
+        m, d = users_model("mjINT_RK4")
+        ctrl, taus, drifted = suction(), [], 0
+        for k in range(TICKS):
+            t = float(d.time) if clock == "data.time" else k * 1e-3
+            drifted += float(d.time) != k * 1e-3
+            taus.append(ctrl.step(t, d.qpos.copy(), d.qvel.copy()))
+            d.qfrc_applied[:] = taus[-1]
+            for _ in range(2):
+                mujoco.mj_step(m, d)
+        runs[clock] = (np.array(taus), ctrl.off_grid_ticks, drifted)
+    assert runs["data.time"][2] > TICKS // 2  # MuJoCo's clock was off k T at most ticks
+    np.testing.assert_array_equal(runs["data.time"][0], runs["k T"][0])
+    assert runs["data.time"][1] == 0

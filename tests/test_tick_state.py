@@ -11,6 +11,8 @@ advances, and a structure refuses missing or unknown fields.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -211,10 +213,69 @@ def test_a_time_off_the_tick_grid_tracks_the_trajectory_at_that_time(gains):
     t = 0.5004
     q_d, qd_d, _ = TRAJ.evaluate(t)
     q, qd = q_d + 0.01, qd_d - 0.05
-    ctrl.step(t, q, qd)
+    with pytest.warns(UserWarning, match=r"t = 0.5004 s, not tick 500's time .* Give each step its tick's time"):
+        ctrl.step(t, q, qd)
     q_grid, qd_grid, _ = TRAJ.evaluate(0.5)
     assert np.abs(q_grid - q_d).max() > 1e-4  # the two desired states differ far beyond the tolerance below
     np.testing.assert_allclose(ctrl.signals()["s"][0], (qd - qd_d) + 2 * 20.0 * (q - q_d), rtol=0, atol=1e-12)
+    assert ctrl.off_grid_ticks == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said once: the next off-grid step is counted, not warned of again
+        ctrl.step(0.5014, q, qd)
+    assert ctrl.off_grid_ticks == 2
+
+
+def test_the_count_of_steps_off_the_grid_carries_over_a_take_over():
+    """A redesign in mid-run (``continue_from``) keeps the run's count of off-grid steps, and its warning is not
+    said again."""
+    unc = ModelUncertainty.links(load("puma560"), 0.1, payload=0.1)
+    first = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3)
+    q, qd, _ = TRAJ.evaluate(0.0)
+    with pytest.warns(UserWarning, match="not tick 0's time"):
+        first.step(0.0004, q, qd)
+    second = SuctionController(unc, TRAJ, bandwidth=20.0, period=1e-3, design=first.design)
+    second.continue_from(first)
+    assert second.off_grid_ticks == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        second.step(0.0014, q, qd)
+    assert second.off_grid_ticks == 2
+
+
+@pytest.mark.parametrize("kind", ["suction", "estimating"])
+def test_a_step_given_a_clock_that_adds_the_period_is_the_grid_step_bit_for_bit(kind):
+    """A user's loop that sums its clock (``t += T``) drifts off ``k T`` within a few ticks; each step still reads
+    its tick's row of the design's table (not the off-grid rows): the torques and every signal are those of the
+    same controller given ``k T``, bit for bit, nothing counted off the grid, no warning."""
+    from robosmc.controllers import EstimatingSuction
+
+    unc = ModelUncertainty.links(load("lkc3"), 0.1, payload=0.05)
+    traj, T = lkc_trajectory(), 1e-3
+
+    def make():
+        if kind == "estimating":
+            return EstimatingSuction(unc, traj, bandwidth=20.0, period=T, acceleration_max=200.0)
+        return SuctionController(unc, traj, bandwidth=20.0, period=T)
+
+    plant = Plant(unc.sample(np.random.default_rng(2)))
+    run = simulate(plant, make(), traj, duration=0.4)
+    grid, summed = make(), make()
+    t, drifted = 0.0, 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(run.t.shape[0]):
+            q, qd = run.q[k], run.qd[k]
+            np.testing.assert_array_equal(summed.step(t, q, qd), grid.step(k * T, q, qd), err_msg=f"tick {k}")
+            drifted += t != k * T
+            t += T
+    assert drifted > 0.9 * run.t.shape[0]  # the summed clock was off the grid at most ticks
+    assert summed.off_grid_ticks == 0
+    if kind == "estimating":  # its redesigns' times are the ticks' own
+        assert len(grid.designs) > 1 and [d[0] for d in summed.designs] == [d[0] for d in grid.designs]
+    a, b = grid.signals(), summed.signals()
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
 def test_the_fallback_of_an_unboundable_state_finishes_the_tick_as_the_compiled_one(monkeypatch):

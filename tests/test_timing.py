@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robosmc.errors import InvalidParameter
 from robosmc.models import RobotModel, load
 from robosmc.simulation import Plant, simulate, tick_ratios, tick_times
+from robosmc.timing import tick_time
 from robosmc.trajectories import Quintic
 
 from .helpers import OpenLoop, TwoRate
@@ -104,3 +107,26 @@ def test_bad_periods_and_durations():
         simulate(Plant(load("planar2")), OpenLoop(2, 0.001), rest(2), duration=0.0105)
     with pytest.raises(InvalidParameter, match="delay_samples must be a whole number >= 0"):
         Plant(load("planar2"), delay_samples=1.5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(period=st.floats(1e-4, 1e-2), ticks=st.integers(1, 5000), substeps=st.integers(1, 16))
+def test_a_clock_that_adds_the_period_or_its_substeps_is_read_as_the_tick_grid(period, ticks, substeps):
+    """A clock summed as a simulator sums it (``t += T / m``, ``m`` substeps a tick) is read as tick ``k``'s own
+    time; a time a thousandth of a period off, either side, is not (it would be at these lengths: the clock's
+    drift stays below 16 (k + 1) ulp(k T), under 1e-9 s here, against 1e-7 s or more)."""
+    h, t = period / substeps, 0.0
+    for _ in range(ticks * substeps):
+        t += h
+    assert tick_time(t, ticks, period) == ticks * period
+    for off in (1e-3 * period, -1e-3 * period):
+        assert tick_time(ticks * period + off, ticks, period) is None
+
+
+def test_a_million_ticks_of_an_added_millisecond_are_still_read_as_the_grid():
+    """10^6 additions of 1 ms (1000 s of a user's ``t += T`` loop) drift from 1000 s; still tick 10^6's time."""
+    t = 0.0
+    for _ in range(1_000_000):
+        t += 1e-3
+    assert t != 1000.0 and tick_time(t, 1_000_000, 1e-3) == 1000.0
+    assert tick_time(1000.0 + 1e-5, 1_000_000, 1e-3) is None  # 1% of a period off: off the grid

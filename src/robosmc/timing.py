@@ -13,6 +13,8 @@ The rules (see ``docs/timing.md`` for the worked example):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InvalidParameter, check_positive
@@ -20,6 +22,10 @@ from .errors import InvalidParameter, check_positive
 #: relative tolerance when testing that a period is a whole multiple of another
 #: (periods written in decimal, e.g. 0.01 / 0.001, are not exact in binary)
 RATIO_RTOL = 1e-9
+
+#: the additions a clock may make per tick whose rounding :func:`tick_time` forgives (a simulator that adds a
+#: substep several times a tick: MuJoCo's ``data.time``)
+CLOCK_ADDITIONS = 16
 
 
 def whole_ratio(period: float, base: float, *, name: str = "period") -> int:
@@ -92,6 +98,37 @@ def tick_times(period: float, n: int) -> np.ndarray:
         Number of ticks.
     """
     return np.arange(int(n)) * float(period)
+
+
+def tick_time(t: float, tick: int, period: float) -> float | None:
+    """Tick ``tick``'s time ``tick * period`` when ``t`` is that time up to the rounding of a clock that adds the
+    period (or up to :data:`CLOCK_ADDITIONS` substeps of it) each tick, else ``None``.
+
+    Such a clock (``t += T``; MuJoCo's ``data.time``) drifts from ``k T`` by at most half an ulp per addition,
+    so by at most ``CLOCK_ADDITIONS (k + 1) ulp(k T)``: about 2e-8 s after 10^5 ticks of 1 ms, 2e-6 s after
+    10^6 (0.2% of a period). A time further off is off the tick grid.
+
+    Parameters
+    ----------
+    t : float
+        The time a caller gave for the tick (s).
+    tick : int
+        The tick's index ``k``.
+    period : float
+        The tick period ``T`` (s).
+
+    Examples
+    --------
+    >>> t = 0.0
+    >>> for _ in range(1000):
+    ...     t += 0.001
+    >>> t == 1000 * 0.001, tick_time(t, 1000, 0.001), tick_time(1.0 + 1e-6, 1000, 0.001)
+    (False, 1.0, None)
+    """
+    on = tick * period
+    if t == on or abs(t - on) <= CLOCK_ADDITIONS * (tick + 1) * math.ulp(max(abs(on), abs(t))):
+        return on
+    return None
 
 
 def is_due(tick: int, ratio: int) -> bool:

@@ -46,6 +46,7 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import InvalidParameter, check_positive
 from ..estimation import SetMembershipEstimator, shrunk_to
+from ..timing import tick_time
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge
 from .base import TrackingController
@@ -219,6 +220,12 @@ class EstimatingSuction(TrackingController):
     def inner(self) -> SuctionController:
         """The suction controller running now (its design is the set known at its start)."""
         return self._inner
+
+    @property
+    def off_grid_ticks(self) -> int:
+        """The steps given a time off the tick grid (:meth:`SuctionController._on_grid`; carried over every
+        redesign)."""
+        return self._inner.off_grid_ticks
 
     def idle(self, start: float, stop: float) -> bool:
         """A runtime loop's next window (the contract's optional ``idle``): a design's controller built beside the
@@ -454,6 +461,9 @@ class EstimatingSuction(TrackingController):
 
     def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         k = self.tick
+        if t != k * self.periods[0]:  # a clock that adds the period: the tick's own time, as its design takes it
+            on = tick_time(t, k, self.periods[0])
+            t = t if on is None else on
         if self._unlearned is not None:  # the tick before was not followed by after_write(): it learns now
             self.after_write()
         if self.learn_mode == "after_write":

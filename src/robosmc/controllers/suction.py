@@ -106,6 +106,7 @@ from ..design.tick_state import (DECLARED, DESIGN, RUNNING, TICK, new_record, no
                                  record_signals, rehearsal_from)
 from ..errors import InvalidParameter, as_vector, check_positive
 from ..models import file_torque_limits
+from ..timing import tick_time
 from ..trajectories import Trajectory
 from ..uncertainty import ModelUncertainty, UncertaintyTooLarge, friction_torque
 from .base import TrackingController
@@ -582,6 +583,13 @@ class SuctionController(TrackingController):
     run as plain Python. The running state is :attr:`state`, one compiled
     structure (:data:`~robosmc.design.tick_state.TICK`).
 
+    A step reads tick ``k``'s row of the design's tables when its ``t`` is
+    the tick's time ``k T``, up to the drift of a clock that adds ``T`` each
+    tick (:func:`robosmc.timing.tick_time`: ``t += T`` in a user's loop,
+    MuJoCo's ``data.time``); such a step is the grid step, bit for bit. At any
+    other ``t`` the desired state is evaluated at ``t`` (slower), each such
+    step counted in ``off_grid_ticks`` and the first one warned of.
+
     Examples
     --------
     >>> from robosmc.models import load
@@ -836,6 +844,7 @@ class SuctionController(TrackingController):
         return self._state.running.phi.copy()
 
     def _reset(self) -> None:
+        self.off_grid_ticks = 0
         n, lam = self.n, self.bandwidth.copy()
         self._filters = self._balance.filters(self.bandwidth)
         phi = np.array(self._balance.initial_thickness(self.table.beta_k_desired, self.bandwidth), dtype=float)
@@ -898,9 +907,10 @@ class SuctionController(TrackingController):
         """Take over ``other``'s running state: a redesign in mid-run (docs/theory.md §5.3).
 
         The tick, ``∫e``, λ and λ̇ (and their filters), Φ, the certificate
-        filter of the layers and the ring of the last commands carry over
-        (copied), so that Φ and the precision bound stay continuous and the
-        delay's premise keeps its history; only the design (the declared
+        filter of the layers, the ring of the last commands and the count of
+        steps off the tick grid carry over (copied), so that Φ and the
+        precision bound stay continuous and the delay's premise keeps its
+        history; only the design (the declared
         set, its table and gains) is this controller's. Both must share the
         period, the surface, the balance and the declared delay.
 
@@ -930,7 +940,7 @@ class SuctionController(TrackingController):
         running = RUNNING.new(int_e=o.int_e.copy(), lam=o.lam.copy(), lam_dot=o.lam_dot.copy(), phi=o.phi.copy(),
                               commands=o.commands.copy(), command_ticks=o.command_ticks.copy(),
                               offgrid=o.offgrid.copy())
-        self.tick = other.tick
+        self.tick, self.off_grid_ticks = other.tick, other.off_grid_ticks
         self._filters = other._filters  # maps (λ, λ̇) -> the next; the state is running.lam, running.lam_dot
         self._layers = other._layers.copy()
         if restart is not None:
@@ -971,8 +981,29 @@ class SuctionController(TrackingController):
             return self._row(k) if t == k * self._period else self._offgrid_rows(t, state)
         return k if k < self._table_ticks and t == k * self._period else self._offgrid_rows(t, state)
 
+    def _on_grid(self, t: float, k: int) -> float:
+        """Tick ``k``'s own time ``k T`` where ``t`` is it up to a clock that adds the period each tick
+        (:func:`~robosmc.timing.tick_time`: a user's ``t += T``, MuJoCo's ``data.time``), so that such a loop reads
+        the design's table as ``simulate`` does, bit for bit. Else ``t`` itself, off the tick grid: its desired
+        state is evaluated at ``t`` (the off-grid rows, about 3x slower), counted in :attr:`off_grid_ticks`, and
+        said once (a warning naming the tick's time)."""
+        on = tick_time(t, k, self._period)
+        if on is not None:
+            return on
+        self.off_grid_ticks += 1
+        if self.off_grid_ticks == 1:
+            on = k * self._period
+            warnings.warn(f"{self.name}: a step at t = {t!r} s, not tick {k}'s time {k} T = {on!r} s "
+                          f"(off by {t - on:.3g} s, more than a clock adding T each tick drifts): "
+                          f"its desired state is evaluated at t, not read from the design's table (slower). "
+                          f"Give each step its tick's time k T (robosmc.timing.tick_time); off_grid_ticks "
+                          f"counts them; said once", stacklevel=4)
+        return t
+
     def _step(self, t, q, qd):
         k = self.tick
+        if t != k * self._period:  # a clock that adds the period, or a time off the grid
+            t = self._on_grid(t, k)
         r = self._table_row(t, k, self._state)
         # the law (with the compensated friction in ĥ), the certificate filter, the hold and delay's premise, the
         # limits, the record, ∫e and Φ: one compiled call on the running state
@@ -1008,6 +1039,8 @@ class SuctionController(TrackingController):
             scratch = self._scratch = self._new_scratch()
             rehearsal_from(self._state, scratch)
         k = self.tick
+        on = tick_time(t, k, self._period)  # as the step will read it (:meth:`_on_grid`), nothing counted
+        t = t if on is None else on
         self._gains.tick(t, q, qd, self._table_row(t, k, scratch), k, scratch)
 
     def _new_scratch(self):
