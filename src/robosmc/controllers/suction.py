@@ -997,7 +997,7 @@ class SuctionController(TrackingController):
                           f"(off by {t - on:.3g} s, more than a clock adding T each tick drifts): "
                           f"its desired state is evaluated at t, not read from the design's table (slower). "
                           f"Give each step its tick's time k T (robosmc.timing.tick_time); off_grid_ticks "
-                          f"counts them; said once", stacklevel=4)
+                          f"counts them; said once", stacklevel=5)
         return t
 
     def _step(self, t, q, qd):
@@ -1039,8 +1039,9 @@ class SuctionController(TrackingController):
             scratch = self._scratch = self._new_scratch()
             rehearsal_from(self._state, scratch)
         k = self.tick
-        on = tick_time(t, k, self._period)  # as the step will read it (:meth:`_on_grid`), nothing counted
-        t = t if on is None else on
+        if t != k * self._period:  # as the step will read it (:meth:`_on_grid`), nothing counted
+            on = tick_time(t, k, self._period)
+            t = t if on is None else on
         self._gains.tick(t, q, qd, self._table_row(t, k, scratch), k, scratch)
 
     def _new_scratch(self):
