@@ -457,7 +457,7 @@ class EstimatingSuction(TrackingController):
                                 ("certificate_restart", 0.0)):
                 self.log.amend(name, [value])
         self._kept()
-        self._shrunk = bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))  # for the next step
+        self._shrunk = self._box_shrunk()  # for the next step
 
     def _step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         k = self.tick
@@ -476,20 +476,19 @@ class EstimatingSuction(TrackingController):
             return self._contradicted(t, q, qd)
         if self.contradicted_at is not None:
             return self._advance_inner(t, q, qd, False)
-        est = self.estimator
         redesign = reopened = False
         # an event at tick e: the command of tick e - d is the first to act on the changed plant
         while self._pending and k >= self._pending[0] - self.delay_samples:
             e = self._pending.pop(0)
-            est.reopen(self._reopen)
+            self.estimator.reopen(self._reopen)
             self._blind_until = e
             redesign = reopened = True
         if self._pending_design is not None and not reopened:  # a background design finished: it takes over
             self._take_over(t)
             redesign = self._pending_design is None and self._last_design == k
         if not redesign and self._pending_design is None and k - self._last_design >= self._ticks_between:
-            redesign = (self._shrunk if self.learn_mode == "after_write"  # found after the last write
-                        else bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half)))
+            # "after_write": whether the box asks for it was found after the last write
+            redesign = self._shrunk if self.learn_mode == "after_write" else self._box_shrunk()
             if redesign:
                 self._redesign(t)
                 redesign = self._last_design == k  # in the background: asked for, not yet running
@@ -522,6 +521,12 @@ class EstimatingSuction(TrackingController):
         log.record_scalar("guaranteed", float(self._guaranteed))
         log.record_scalar("declaration_contradicted", float(self.contradicted_at is not None))
         return tau
+
+    def _box_shrunk(self) -> bool:
+        """Whether the box has shrunk enough to ask for a redesign: some half-width at most ``shrink`` times the
+        running design's."""
+        est = self.estimator
+        return bool(np.any(0.5 * (est._hi - est._lo) <= self.shrink * self._half))
 
     def _kept(self) -> None:
         """What a tick keeps once its interval is learnt: ``max |s|`` (a restart's premise, :meth:`_switch`) and
