@@ -113,7 +113,8 @@ def test_a_set_too_wide_to_certify_runs_provisionally_and_restarts_the_certifica
 def test_bad_input_names_the_parameter():
     unc = declared(0.1)
     for kw, word in ((dict(sampling_delay=0.5e-3), "whole number"), (dict(events=(0.0005,)), "events"),
-                     (dict(shrink=1.0), "shrink"), (dict(horizon=1.0), "horizon"), (dict(acceleration_max=-1), "acceleration_max")):
+                     (dict(shrink=1.0), "shrink"), (dict(horizon=-1.0), "horizon"), (dict(design=None), "design"),
+                     (dict(acceleration_max=-1), "acceleration_max")):
         args = dict(bandwidth=20.0, period=T, acceleration_max=200.0)
         args.update(kw)
         with pytest.raises(InvalidParameter, match=word):

@@ -212,16 +212,50 @@ def test_a_urdf_with_continuous_joints_is_refused_with_advice_that_loads_it():
     assert build_robot(sc["robot"]).n == 6
 
 
+def _srdf_armature(srdf, joints) -> np.ndarray:
+    """Each joint's rotor inertia times its gear ratio squared, read from the SRDF's ``<rotor_params>`` as text
+    (not through Pinocchio's loadRotorParameters, which the loader uses)."""
+    import xml.etree.ElementTree as ET
+
+    rotor = {j.get("name"): float(j.get("mass")) * float(j.get("gear_ratio")) ** 2
+             for j in ET.parse(srdf).getroot().iter("joint") if j.get("gear_ratio") is not None}
+    return np.array([rotor.get(name, 0.0) for name in joints])
+
+
+def test_a_urdf_given_an_srdf_of_rotors_gets_their_armature_and_a_bad_srdf_is_refused(tmp_path):
+    """``from_urdf(..., rotors=SRDF)``: each listed joint's armature is its rotor inertia times its gear ratio
+    squared (here a 2-link arm, 2e-4 x 50² = 0.5 and 1e-4 x 10² = 0.01 kg m²), entering the mass matrix's
+    diagonal; a missing file, or one naming none of the model's joints, is refused with what to give."""
+    path = bundled_path("planar2")
+    names = list(load("planar2").pin_model.names)[1:]
+    srdf = tmp_path / "rotors.srdf"
+    srdf.write_text(f'<robot name="r"><rotor_params><joint name="{names[0]}" mass="2e-4" gear_ratio="50"/>'
+                    f'<joint name="{names[1]}" mass="1e-4" gear_ratio="10"/></rotor_params></robot>')
+    plain, geared = from_urdf(path), from_urdf(path, rotors=srdf)
+    np.testing.assert_allclose(geared.armature, [0.5, 0.01], rtol=1e-15)
+    q = np.array([0.3, -0.7])
+    np.testing.assert_allclose(geared.mass_matrix(q) - plain.mass_matrix(q), np.diag([0.5, 0.01]), atol=1e-15)
+    with pytest.raises(ModelError, match="SRDF file .*missing.srdf.* does not exist"):
+        from_urdf(path, rotors=tmp_path / "missing.srdf")
+    other = tmp_path / "other.srdf"
+    other.write_text('<robot name="r"><rotor_params><joint name="elsewhere" mass="1e-5" gear_ratio="100"/>'
+                     '</rotor_params></robot>')
+    with pytest.raises(ModelError, match=f"gives none of the model's joints a rotor inertia.*{names[0]}"):
+        from_urdf(path, rotors=other)
+
+
 def test_every_fixed_base_arm_of_example_robot_data_loads_with_a_home_inside_its_ranges():
-    """Issue 26, item 5: the fixed-base arms the package ships (11), each with its payload frame on a moving body
-    and a home pose inside its joint ranges whose +0.3 rad motion stays inside them too; the mass matrix at home is
-    symmetric positive definite and equals Pinocchio's CRBA of the file read directly (the copy drops only
-    geometry and locks the listed joints)."""
+    """Issue 26, item 5: the fixed-base arms the package ships (12: those ``example-robot-data``'s own loaders
+    build without a free flyer, less the two-armed, humanoid, mobile and unactuated ones), each with its payload
+    frame on a moving body and a home pose inside its joint ranges whose +0.3 rad motion stays inside them too;
+    the mass matrix at home is symmetric positive definite and equals Pinocchio's CRBA of the file read directly
+    (the copy drops only geometry and locks the listed joints), plus the rotors' armature where the arm's loader
+    reads an SRDF's (the Talos arm's: 0.1 kg m² a joint, read here from the SRDF's text)."""
     import pinocchio as pin
 
-    from robosmc.models.third_party import HOME, ROBOTS, example_robot
+    from robosmc.models.third_party import HOME, ROBOTS, ROTORS, example_robot, example_robot_rotors
 
-    assert set(HOME) == set(ROBOTS) and len(ROBOTS) == 11
+    assert set(HOME) == set(ROBOTS) and len(ROBOTS) == 12 and set(ROTORS) == {"talos_arm"}
     for name in ROBOTS:
         arm, path = example_robot(name)
         q = np.array(HOME[name])
@@ -232,5 +266,9 @@ def test_every_fixed_base_arm_of_example_robot_data_loads_with_a_home_inside_its
         M = arm.mass_matrix(q)
         assert np.allclose(M, M.T) and np.linalg.eigvalsh(M).min() > 0, name
         direct = pin.buildModelFromUrdf(str(path))
-        np.testing.assert_allclose(M, pin.crba(direct, direct.createData(), q) + np.diag(direct.armature),
+        rotors = (np.zeros(arm.n) if name not in ROTORS
+                  else _srdf_armature(example_robot_rotors(name), list(direct.names)[1:]))
+        assert (rotors > 0).all() == (name in ROTORS), name
+        np.testing.assert_allclose(arm.armature, direct.armature + rotors, rtol=1e-15, err_msg=name)
+        np.testing.assert_allclose(M, pin.crba(direct, direct.createData(), q) + np.diag(direct.armature + rotors),
                                    rtol=1e-10, atol=1e-12, err_msg=name)

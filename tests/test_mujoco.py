@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robosmc.controllers import ComputedTorque
+from robosmc.controllers import ComputedTorque, SuctionController
 from robosmc.errors import InvalidParameter, ModelError
 from robosmc.models import Perturbation, bundled_path, from_mjcf
-from robosmc.simulation import Plant, simulate
+from robosmc.simulation import Plant, simulate, undeclared
 from robosmc.trajectories import Quintic, lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
 
 from .helpers import OpenLoop, assert_claims, assert_reports_render
 
@@ -101,19 +102,38 @@ def test_refusals(tmp_path):
 
 
 def test_third_party_arms_load_identically_in_both_engines(tmp_path):
-    from robosmc.models.third_party import example_robot
+    """The same URDF copy in both engines; the Talos arm's rotors (an SRDF's, which no URDF holds) given to
+    MuJoCo as ``armature=model.armature``: without them MuJoCo's mass matrix lacks 0.1 kg m² a joint, and
+    ``undeclared`` says so."""
+    from robosmc.models.third_party import HOME, example_robot
 
-    for name, n in (("panda", 7), ("ur5", 6)):
+    for name, n in (("panda", 7), ("ur5", 6), ("talos_arm", 6)):
         arm, urdf = example_robot(name, tmp_path)
         assert arm.n == n
-        mp = MujocoPlant(urdf)
+        mp = MujocoPlant(urdf, armature=arm.armature)
         q, qd = np.linspace(-0.5, 0.5, n), np.linspace(1, -1, n)
         mp.data.qpos[:], mp.data.qvel[:] = q, qd
         mujoco.mj_forward(mp.model, mp.data)
         M = np.zeros((n, n))
         mujoco.mj_fullM(mp.model, mp.data, M)
-        np.testing.assert_allclose(M, arm.mass_matrix(q), atol=1e-12)
+        # the Talos arm's force-torque sensor links have no inertia, which MuJoCo refuses: raised to 1e-12 kg m²
+        # (plant.bounded_inertia), 2.0e-12 kg m² in its mass matrix (measured)
+        assert mp.bounded_inertia == (1e-12 if name == "talos_arm" else 0.0), name
+        np.testing.assert_allclose(M, arm.mass_matrix(q), atol=1e-11 if mp.bounded_inertia else 1e-12)
         np.testing.assert_allclose(mp.data.qfrc_bias, arm.bias(q, qd), atol=1e-11)
+    bare = MujocoPlant(urdf)  # the Talos arm's URDF alone: no rotors
+    mujoco.mj_forward(bare.model, bare.data)
+    Mb = np.zeros((n, n))
+    mujoco.mj_fullM(bare.model, bare.data, Mb)
+    np.testing.assert_allclose(arm.mass_matrix(np.zeros(n)) - Mb, 0.1 * np.eye(n), atol=1e-11)
+    q0 = np.array(HOME["talos_arm"])
+    ctrl = SuctionController(ModelUncertainty.links(arm, 0.1, payload=0.5),
+                             Quintic(tuple(q0), tuple(q0 + 0.1), 0.1), bandwidth=20.0, period=1e-3, horizon=0.2)
+    missing = [u for u in undeclared(bare, ctrl) if u.kind == "armature"]
+    # each joint's rotor inertia the plant lacks (0.1 kg m² from what the controller was told), against a declared
+    # half-width of 0
+    assert [(u.joint, round(u.plant, 12), u.declared) for u in missing] == [(j, 0.1, 0.0) for j in range(1, n + 1)]
+    assert not [u for u in undeclared(mp, ctrl) if u.kind == "armature"]
 
 
 def test_mujoco_validation_reproduction(tmp_path):

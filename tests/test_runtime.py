@@ -847,3 +847,53 @@ def test_a_background_redesign_meets_a_payload_event_with_the_declared_design_an
     at_event = [d for d in ctrl.designs if abs(d[0] - (1.5 - 1e-3)) < 1e-9]
     assert at_event and np.all(at_event[0][1] == -1) and np.all(at_event[0][2] == 1)  # the declared box's design
     assert any(d[0] > 1.5 and d[3] for d in ctrl.designs)  # then the worker's, for the set shrunk again
+
+
+@pytest.mark.parametrize("kind", ["suction", "estimating"])
+def test_a_run_past_the_controllers_table_is_said_before_it_starts_and_its_advice_covers_it(kind):
+    """Issue 27 ("the table ends at the trajectory's duration unless horizon= is passed"): past its table a
+    controller computes each tick's gains on line, several times slower. A loop about to run past it says so
+    before its first tick (a warning made an error stops it at tick 0), naming the horizon its ticks need; the
+    ticks past it are counted. Following the advice, in either controller, the same run passes no tick on line
+    and says nothing. Driven tick by tick (a driver's callback), it says so after the first such tick."""
+    import re
+    import warnings
+
+    from robosmc.controllers import EstimatingSuction
+    from robosmc.trajectories import Quintic
+
+    q0 = tuple(MOTION.evaluate(0.0)[0])
+    short = Quintic(q0, tuple(np.add(q0, 0.05)), 0.05)  # a table of 51 ticks: t = 0 to 0.05 s
+
+    def make(**kw):
+        unc = ModelUncertainty.links(ARM, 0.05, payload=0.05)
+        if kind == "suction":
+            return SuctionController(unc, short, bandwidth=20.0, period=1e-3, **kw)
+        return EstimatingSuction(unc, short, bandwidth=20.0, period=1e-3, acceleration_max=200.0, **kw)
+
+    ctrl = make()
+    assert ctrl.table_ticks == 51
+    loop = ControlLoop(ctrl, io(Plant(TRUE)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(UserWarning, match=r"tick 51 \(t = 0\.051 s\) and later are past the controller's "
+                                              r"table of 51 ticks .*This run's 80 ticks need horizon=0\.079"):
+            loop.run(80)
+    assert loop.k == 0  # said before the first tick
+    with pytest.warns(UserWarning, match="past the controller's table") as said:
+        assert loop.run(80) == 80
+    assert len(said) == 1 and loop.beyond_table_ticks == 29
+    horizon = float(re.search(r"horizon=([0-9.e-]+)", str(said[0].message)).group(1))
+    covered = ControlLoop(make(horizon=horizon), io(Plant(TRUE)))
+    assert covered.controller.table_ticks == 80
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert covered.run(80) == 80
+    assert covered.beyond_table_ticks == 0
+    driven = ControlLoop(make(), io(Plant(TRUE)))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for k in range(60):
+            driven.tick()
+            assert len(seen) == (k >= 51), k  # after tick 51's write, once
+    assert driven.beyond_table_ticks == 9 and "the 52 ticks so far need 0.051" in str(seen[0].message)

@@ -325,6 +325,17 @@ def test_an_example_robot_data_arm_by_name_in_both_engines():
     mj = build(validate({**sc, "plant": {"engine": "mujoco", "mujoco_timestep": 0.001, "payload": 0.2}})).plant
     np.testing.assert_allclose(mj.rigid_body_torque(q, np.zeros(7), np.zeros(7)),
                                Perturbation.uniform(7, payload=0.2).apply(ref).gravity(q), rtol=1e-6, atol=1e-6)
+    # the Talos arm's rotors (its SRDF's, 0.1 kg m² a joint) in the model and in the MuJoCo plant alike; a
+    # plant.armature of the scenario's own replaces them
+    home = [0.3, 0.2, -0.8, 0.0, 0.3, 0.0]
+    talos = {**sc, "robot": {"example": "talos_arm"},
+             "trajectory": {"kind": "quintic", "start": home, "end": home, "duration": 0.2},
+             "plant": {"engine": "mujoco", "mujoco_timestep": 0.001}}
+    b = build(validate(talos))
+    np.testing.assert_allclose(b.model.armature, 0.1, rtol=1e-12)
+    np.testing.assert_allclose(b.plant.model.dof_armature, 0.1, rtol=1e-12)
+    mine = build(validate({**talos, "plant": {**talos["plant"], "armature": 0.05}})).plant
+    np.testing.assert_allclose(mine.model.dof_armature, 0.05, rtol=1e-12)
     with pytest.raises(ScenarioError, match=r"^robot\.example: must be one of \["):
         validate({**sc, "robot": {"example": "pandas"}})
     with pytest.raises(ScenarioError, match=r"^robot: give exactly one of model, example, urdf, mjcf"):

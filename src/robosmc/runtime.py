@@ -76,6 +76,7 @@ import json
 import sys
 import threading
 import time
+import warnings
 from contextlib import contextmanager
 from collections import deque
 from dataclasses import dataclass
@@ -313,6 +314,10 @@ class ControlLoop:
         self.controller.reserve(capacity + 1)  # its record never grows inside a step: it forgets at each flush
         self.hold_ticks = self._hold_ticks(io_delay)
         self._initial = np.zeros(n) if initial_torque is None else as_vector("initial_torque", initial_torque, n)
+        table = getattr(self.controller, "table_ticks", None)
+        if table is None and hasattr(self.controller, "inner"):
+            table = getattr(self.controller.inner, "table_ticks", None)
+        self._table_end = sys.maxsize if table is None else int(table)  # the first tick past the table, if any
         self.reset()
 
     def _hold_ticks(self, io_delay) -> int:
@@ -347,6 +352,7 @@ class ControlLoop:
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self.counts = {name: 0 for name in FLAGS}
         self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
+        self.beyond_table_ticks, self._table_said = 0, False  # ticks past the controller's table (_past_table)
         self.step_seconds_max = self.step_seconds_last = 0.0  # the controller's step (s, wall clock)
         self.after_write_seconds_max = self.after_write_seconds_last = 0.0  # its after_write() (s, wall clock)
         self._due = None  # the next tick's time as run_realtime's schedule gives it (else T after this one began)
@@ -482,7 +488,26 @@ class ControlLoop:
                 if flags & bit:
                     self.counts[name] += 1
         self._last_tau = tau
+        if self.k >= self._table_end:
+            self.beyond_table_ticks += 1
+            if not self._table_said:
+                self._past_table(self.k + 1)
         self.k += 1
+
+    def _past_table(self, ticks: int, foreseen: bool = False) -> None:
+        """Say (once) that ticks from the controller's ``table_ticks`` on are past its table, naming the horizon
+        that covers ``ticks`` ticks: before a run that will pass it (``foreseen``, :meth:`run` and
+        :meth:`run_realtime`), else after the first such tick's write."""
+        end, T = self._table_end, self.T
+        run = (f"this run's {ticks} ticks need horizon={(ticks - 1) * T!r} (s) or more" if foreseen else
+               f"give it a horizon covering the whole run (the {ticks} ticks so far need {(ticks - 1) * T!r} s)")
+        warnings.warn(f"{getattr(self.controller, 'name', 'the controller')}: tick {end} (t = {end * T:.6g} s) "
+                      f"and later are past the controller's table of {end} ticks (t = 0 to {(end - 1) * T:.6g} "
+                      f"s): their gains are computed on line, several times a tabulated step (the same "
+                      f"certificate). {run[0].upper() + run[1:]} (SuctionController and EstimatingSuction take "
+                      f"horizon), or use cyclic=True for a periodic motion; beyond_table_ticks counts them",
+                      stacklevel=4 if foreseen else 5)
+        self._table_said = True
 
     def _catch_up(self, q: np.ndarray, qd: np.ndarray) -> None:
         """The plant's ticks the loop missed (``behind``), each as a tick of its own: the controller steps at its
@@ -500,6 +525,10 @@ class ControlLoop:
             flags = self._monitor(t, q, FLAGS["behind"])
             self.recorder.add(t, np.nan, q, qd, tau_c, self._last_tau, flags)
             self.counts["behind"] += 1
+            if self.k >= self._table_end:
+                self.beyond_table_ticks += 1
+                if not self._table_said:
+                    self._past_table(self.k + 1)
             self.k += 1
         self._missed = 0
 
@@ -601,7 +630,7 @@ class ControlLoop:
     def _meta(self) -> dict:
         return {"period": self.T, "periods": list(self.controller.periods),
                 "controller": self.controller.describe(), "loop_counts": dict(self.counts),
-                "hold_ticks": self.hold_ticks}
+                "hold_ticks": self.hold_ticks, "beyond_table_ticks": self.beyond_table_ticks}
 
     def result(self):
         """The ticks in memory (since the last chunk) as a :class:`~robosmc.simulation.SimulationResult`, which
@@ -629,12 +658,19 @@ class ControlLoop:
         """``ticks`` ticks as fast as the plant allows (a simulated one); fewer if the monitor stops it. Returns
         the ticks done."""
         done = 0
+        self._foresee(int(ticks))
         for _ in range(int(ticks)):
             if self.stopped:
                 break
             self.tick()
             done += 1
         return done
+
+    def _foresee(self, ticks: int) -> None:
+        """Before a run of ``ticks`` more: said (once) if it will pass the controller's table, naming the horizon
+        that covers it, so that no warning is formatted inside a tick of a real-time run."""
+        if self.k + ticks > self._table_end and not self._table_said:
+            self._past_table(self.k + ticks, foreseen=True)
 
     def warm_up(self, q, qd, ticks: int = 3) -> None:
         """Run ``ticks`` whole ticks on a plant that stands still at ``(q, q̇)`` (nothing reaches ``io``), then
@@ -729,6 +765,7 @@ class ControlLoop:
         """
         spin = check_positive("spin", spin, allow_zero=True)
         ahead = RehearsalLead(rehearse, self.T)
+        self._foresee(int(ticks))
         with self.realtime():
             start, misses, late, late_rehearsals = clock(), 0, 0.0, 0
             for k in range(int(ticks)):

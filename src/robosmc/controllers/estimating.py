@@ -108,8 +108,11 @@ class EstimatingSuction(TrackingController):
         torques are the same whether or not :meth:`after_write` is called.
     **suction
         Every other :class:`SuctionController` argument (``surface``,
-        ``gains``, ``bounds``, ``balance``, ``eta``, ``torque_limits``, ...);
-        ``horizon`` and ``design`` are the controller's own.
+        ``gains``, ``bounds``, ``balance``, ``eta``, ``torque_limits``,
+        ``horizon``, ...), given to each design; ``design`` is the
+        controller's own. Each redesign tabulates the whole ``horizon``
+        (its cost grows with it); past it a tick's gains are computed on
+        line (:attr:`table_ticks`).
 
     Examples
     --------
@@ -131,9 +134,8 @@ class EstimatingSuction(TrackingController):
             raise InvalidParameter(f"uncertainty must be a ModelUncertainty, got {type(uncertainty).__name__}")
         T = check_positive("period", period)
         super().__init__(uncertainty.nominal, trajectory, (T,))
-        for key in ("horizon", "design"):
-            if key in suction:
-                raise InvalidParameter(f"{key!r} is the estimating controller's own (one design per set)")
+        if "design" in suction:
+            raise InvalidParameter("'design' is the estimating controller's own (one design per set)")
         if not (0 < shrink < 1):
             raise InvalidParameter(f"shrink must lie in (0, 1), got {shrink!r}")
         if redesign not in ("inline", "background"):
@@ -220,6 +222,12 @@ class EstimatingSuction(TrackingController):
     def inner(self) -> SuctionController:
         """The suction controller running now (its design is the set known at its start)."""
         return self._inner
+
+    @property
+    def table_ticks(self) -> int | None:
+        """The ticks the running design's table holds (:attr:`SuctionController.table_ticks`: every design's
+        spans the same ``horizon``)."""
+        return self._inner.table_ticks
 
     @property
     def off_grid_ticks(self) -> int:

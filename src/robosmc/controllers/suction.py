@@ -775,6 +775,13 @@ class SuctionController(TrackingController):
         self._table_ticks, self._period = tb.ticks, self.periods[0]
 
     @property
+    def table_ticks(self) -> int | None:
+        """The ticks ``0 .. table_ticks - 1`` whose gains the design's table holds (``horizon``); a later tick's
+        are computed on line, milliseconds a tick on a 7-DOF arm (the same certificate, a slower step). ``None``
+        for a cyclic table, which covers a run of any length. A runtime loop warns before it steps past it."""
+        return None if self.cycle else self._table_ticks
+
+    @property
     def design(self) -> SuctionDesign:
         """The off-line design (table and ρ), to share with controllers of other plants
         (:class:`SuctionDesign`)."""

@@ -17,7 +17,7 @@ from ..controllers import (PD, AdaptiveSliding, ComputedTorque, EstimatingSuctio
 from ..errors import InvalidParameter, RobosmcError
 from ..feasibility import degrees_hint, motion_problems
 from ..models import Perturbation, RobotModel, file_torque_limits, from_mjcf, from_urdf, load
-from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, example_robot_path
+from ..models.third_party import ROBOTS as EXAMPLE_ROBOTS, ROTORS, example_robot, example_robot_path
 from ..simulation import PayloadChange, Plant, StructuralMode
 from ..trajectories import Cycloidal, Quintic, Sequence, Sinusoid, lkc_trajectory
 from ..design.certifiable import Refusal, largest_certifiable, printed_factor
@@ -60,8 +60,7 @@ def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
                 return from_mjcf(export, name=r["model"], tip_frame=r["tip_frame"])
         return load(r["model"], tip_frame=r["tip_frame"])
     if r.get("example") is not None:  # a dynamics-only copy of the package's URDF (models.third_party)
-        return from_urdf(example_robot_path(r["example"]), name=r["example"],
-                         tip_frame=r["tip_frame"] or EXAMPLE_ROBOTS[r["example"]][2])
+        return example_robot(r["example"], tip_frame=r["tip_frame"])[0]
     if r["urdf"] is not None:
         return from_urdf(r["urdf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"],
                          continuous=r["continuous"])
@@ -155,7 +154,8 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
         plant = MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
                            payload=full.payload, payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
                            tip_body=robot["tip_frame"] or _example_tip(robot),
-                           armature=None if pl["armature"] is None else np.broadcast_to(pl["armature"], (n,)),
+                           armature=np.broadcast_to(pl["armature"], (n,)) if pl["armature"] is not None
+                           else model.armature if robot.get("example") in ROTORS else None,
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
                            delay_samples=pl["delay_samples"], perturbation=links,
                            position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],

@@ -70,14 +70,15 @@ from .run import certificate_fields
 
 LAM, PERIOD, SETTLE, LINKS = 20.0, 1e-3, 0.3, 0.05
 ARMS = ("lkc3", "puma560_dd", "panda", "ur5", "ur10", "xarm7", "z1", "kinova", "ur3", "asr_twodof", "so100",
-        "so101", "finger_edu")
+        "so101", "finger_edu", "talos_arm")
 TARGET = 0.3  # the issue's tightness target: the worst in-box plant reaches 30% of the certificate on every joint
 TARGET_ARMS = ("lkc3", "puma560_dd", "panda")
 # home poses: joint 3 of puma560_dd ends its range at 0.785 rad; the Panda kept away from q2 = 0
 HOME = {"puma560_dd": [0.0, -0.6, 0.3, 0.0, 0.4, 0.0], **ARM_HOME}
 # (kg) the light arms' (0.3-1.1 kg of links): what they lift, 0.1-0.2 kg; the ASR arm's links weigh 1.1 kg
 PAYLOAD = {"lkc3": 0.05, "puma560_dd": 1.0, "panda": 0.5, "ur5": 0.5, "ur10": 1.0, "xarm7": 0.3, "z1": 0.2,
-           "kinova": 0.3, "ur3": 0.5, "asr_twodof": 0.5, "so100": 0.2, "so101": 0.2, "finger_edu": 0.1}
+           "kinova": 0.3, "ur3": 0.5, "asr_twodof": 0.5, "so100": 0.2, "so101": 0.2, "finger_edu": 0.1,
+           "talos_arm": 0.5}
 #: the adversarial runs' disturbance bound: this share of each joint's peak nominal torque, at least FLOOR (N·m)
 DISTURBANCE, FLOOR = 0.02, 1e-3
 DISTURBANCES = ("square 1 Hz", "square 10 Hz", "+D sgn(s)", "-D sgn(s)")
@@ -158,7 +159,7 @@ def _plant(engine: str, model, path, pert: Perturbation, payload: float, frictio
         return Plant.from_file(true, viscous_friction=friction * true.viscous_friction,
                                coulomb_friction=friction * true.coulomb_friction, disturbance=disturbance)
     return MujocoPlant(path, timestep=timestep, perturbation=pert, payload=payload, tip_body=model.tip_frame,
-                       disturbance=disturbance)
+                       armature=model.armature, disturbance=disturbance)
 
 
 def disturbance_bound(model, traj) -> np.ndarray:
@@ -248,7 +249,8 @@ def _task(name: str, engine: str, surface: str, out: Path, draws: int, vertices:
         return part
     # MuJoCo at the step that resolves the file for this controller (the xArm7's damping and friction loss
     # need 40 steps per tick, the Z1's 10): a truth the 1-ms step moves away from the continuous arm is no test
-    timestep = resolving_timestep(path, ctrl, tip_body=model.tip_frame) if engine == "mujoco" else PERIOD
+    timestep = (resolving_timestep(path, ctrl, tip_body=model.tip_frame, armature=model.armature)
+                if engine == "mujoco" else PERIOD)
     part["mujoco_timestep"] = timestep if engine == "mujoco" else None
     # the Pinocchio plant, likewise: RK4 at a step per tick where it resolves the arm's stiffest plant (the
     # lightest links, the most friction, :func:`plants`), else LSODA

@@ -95,13 +95,16 @@ def _existing(path: str | Path, kind: str) -> Path:
 
 
 def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: str | None,
-           armature: bool = True, check_physical: bool = True) -> RobotModel:
+           armature: bool = True, check_physical: bool = True, rotors: str | Path | None = None) -> RobotModel:
     p = _existing(path, kind)
+    srdf = None if rotors is None else _existing(rotors, "SRDF")
     with _parser_output() as printed:  # the parser's own complaints (its C++ side prints them)
         try:
             model = builder(str(p))
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+        if srdf is not None:
+            _rotor_armature(model, srdf)
     said = "".join(printed)
     if not armature:  # what the controller is told: a model without the rotor inertias of the file
         model.armature = model.armature * 0.0
@@ -115,6 +118,21 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
     if said:
         warnings.warn(f"{kind} parser on {p.name}: {said}", stacklevel=3)
     return out
+
+
+def _rotor_armature(model: pin.Model, srdf: Path) -> None:
+    """Each joint's armature from an SRDF's ``<rotor_params>``: the rotor inertia times the gear ratio squared
+    (the inertia the rotor adds on the joint's side), as ``example-robot-data``'s loaders set it; in place."""
+    try:
+        pin.loadRotorParameters(model, str(srdf), False)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"cannot read the rotor parameters of SRDF file {str(srdf)!r}: {exc}") from exc
+    inertia, ratio = np.array(model.rotorInertia, dtype=float), np.array(model.rotorGearRatio, dtype=float)
+    if not np.any(inertia):
+        raise ModelError(f"SRDF file {str(srdf)!r} gives none of the model's joints a rotor inertia "
+                         f"(<rotor_params><joint name=... mass=... gear_ratio=...>); its joints: "
+                         f"{', '.join(model.names[1:])}")
+    model.armature = inertia * ratio ** 2
 
 
 @contextmanager
@@ -153,7 +171,8 @@ def continuous_as_revolute(root) -> int:
 
 
 def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
-              check_physical: bool = True, continuous: str = "refuse") -> RobotModel:
+              check_physical: bool = True, continuous: str = "refuse",
+              rotors: str | Path | None = None) -> RobotModel:
     """Load a fixed-base manipulator from a URDF file.
 
     Parameters
@@ -174,6 +193,13 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
         in Pinocchio (``nq != nv``), which no controller here takes:
         ``"refuse"`` says so, ``"revolute"`` loads it as a revolute joint
         within ±2π (:func:`continuous_as_revolute`, on a copy of the file).
+    rotors : str or Path, optional
+        An SRDF file whose ``<rotor_params>`` give joints a rotor inertia
+        and a gear ratio (a URDF has no armature): each such joint's
+        armature is then the inertia times the ratio squared, as
+        ``example-robot-data``'s loaders set it (Pinocchio's
+        ``loadRotorParameters``). A MuJoCo plant of the same URDF must be
+        given it (``MujocoPlant(path, armature=model.armature)``).
 
     Raises
     ------
@@ -192,8 +218,9 @@ def from_urdf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
             copy = Path(tempfile.mkdtemp(prefix="robosmc-")) / p.name
             tree.write(copy)
             return _build(copy, "URDF", pin.buildModelFromUrdf, name or p.stem, tip_frame,
-                          check_physical=check_physical)
-    return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame, check_physical=check_physical)
+                          check_physical=check_physical, rotors=rotors)
+    return _build(path, "URDF", pin.buildModelFromUrdf, name, tip_frame, check_physical=check_physical,
+                  rotors=rotors)
 
 
 def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | None = None,
