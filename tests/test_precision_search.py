@@ -411,3 +411,35 @@ def test_each_declared_part_alone_is_scaled_as_far_as_it_may_and_the_printed_val
     assert parts["links"] is None and parts["payload"]["values"] == f"payload {mass:g} kg"
     assert evaluate_option((with_payload(mass), 0, np.full(2, 0.01), r.options[0].choice)).meets
     assert not evaluate_option((with_payload(1.05 * mass), 0, np.full(2, 0.01), r.options[0].choice)).meets
+
+
+# 7 s: make test-long
+@pytest.mark.long
+def test_where_only_the_stiff_solver_resolves_a_plant_the_estimating_runs_take_it():
+    """The Z1's file friction (F_c / v_s = 100 N·m·s/rad on a 0.8 g·m² wrist) is beyond RK4 at up to 20 steps a
+    tick near rest (tests/test_undeclared.py); the plants an estimating option is judged on are then integrated by
+    the stiff solver ``resolving_integration`` falls back on (LSODA), not left at RK4, where their runs named
+    ``integration`` and ``discretisation`` undeclared and tested nothing (measured on the Z1's search at 4 kHz:
+    every plant, before). The scenario carries it (``simulation.ivp_method`` etc.) and its run integrates with it:
+    the run's entry names nothing undeclared, and its result is the one ``simulate`` gives with those keywords."""
+    from robosmc.experiments.precision_search import _resolved
+    from robosmc.experiments.run import simulate_scenario
+    from robosmc.models.third_party import HOME
+
+    home = HOME["z1"]
+    sc = validate({"duration": 0.05, "robot": {"example": "z1"},
+                   "trajectory": {"kind": "quintic", "start": home, "end": [q + 0.01 for q in home],
+                                  "duration": 0.05},
+                   "controllers": [{"kind": "suction", "bandwidth": 20.0, "period": 1e-3,
+                                    "uncertainty": {"kind": "links", "inertia": 0.05}}]})
+    assert sc["simulation"]["integrator"] == "rk4"
+    resolved, built = _resolved(sc, 0, {"the scenario's plant": sc["plant"]})
+    sim = resolved["simulation"]
+    assert (sim["integrator"], sim["ivp_method"], sim["ivp_rtol"], sim["ivp_atol"]) == ("solve_ivp", "LSODA",
+                                                                                      1e-6, 1e-9)
+    results, entries, _ = simulate_scenario(resolved, built=built["the scenario's plant"])
+    (label, entry), = entries.items()
+    assert entry["undeclared"] == []
+    meta = results[label].meta
+    assert (meta["integrator"], meta["ivp_method"], meta["ivp_rtol"], meta["ivp_atol"]) == ("solve_ivp", "LSODA",
+                                                                                          1e-6, 1e-9)

@@ -727,9 +727,10 @@ def _resolved(sc: dict, index: int, plants: dict) -> tuple[dict, dict]:
     (by name) with that controller alone.
 
     A plant integrated too coarsely is not the arm, and the estimator's strips would be judged against the
-    integrator. Where only a stiff solver resolves a plant (or the plant is MuJoCo's, or the scenario's integrator
-    not RK4) the scenario's integration stays, and that run's ``undeclared`` says so."""
-    built, steps = {}, sc["simulation"]["substeps"]
+    integrator. Where only the stiff solver resolves a plant (a light wrist's friction), every plant is
+    integrated by it. Where not even it does (or the plant is MuJoCo's, or the scenario's integrator not RK4) the
+    scenario's integration stays, and that run's ``undeclared`` says so."""
+    built, steps, stiff = {}, sc["simulation"]["substeps"], None
     for name, plant in plants.items():
         alone = validate(_strip_none({**sc, "plant": plant, "controllers": [sc["controllers"][index]]}))
         b = built[name] = build(alone)
@@ -741,7 +742,10 @@ def _resolved(sc: dict, index: int, plants: dict) -> tuple[dict, dict]:
             continue
         if found["integrator"] == "rk4":
             steps = max(steps, found["substeps"])
-    return validate({**sc, "simulation": {**sc["simulation"], "substeps": steps}}), built
+        else:
+            stiff = found
+    simulation = {**sc["simulation"], "substeps": steps} if stiff is None else {**sc["simulation"], **stiff}
+    return validate({**sc, "simulation": simulation}), built
 
 
 def _estimation_run(sc: dict, index: int, need, built=None) -> tuple[dict | None, str | None]:

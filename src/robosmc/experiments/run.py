@@ -116,7 +116,8 @@ def simulate_scenario(sc: dict, budget: Budget | None = None, *, built=None,
     for label, ctrl in b.controllers.items():
         res = simulate(b.plant, ctrl, b.trajectory, duration=sc["duration"], seed=sc["seed"],
                        substeps=sc["simulation"]["substeps"], integrator=sc["simulation"]["integrator"],
-                       on_divergence="return")
+                       ivp_method=sc["simulation"]["ivp_method"], ivp_rtol=sc["simulation"]["ivp_rtol"],
+                       ivp_atol=sc["simulation"]["ivp_atol"], on_divergence="return")
         uncertified = getattr(ctrl, "uncertified", None)
         if uncertified:  # a refused design run for comparison: its certificate (of a smaller set) is not shown
             res.signals.pop("precision_bound", None)

@@ -370,9 +370,14 @@ PLANT_KEYS = {
     "disturbance": Key(ArrayOf(Table(SINE)), [], "sinusoidal torques amplitude sin(2π frequency t + phase)"),
 }
 SIMULATION_KEYS = from_signature(simulate, {"substeps": Num(1, integer=True),
-                                            "integrator": Choice(("rk4", "solve_ivp"))}, help={
+                                            "integrator": Choice(("rk4", "solve_ivp")),
+                                            "ivp_method": Choice(("DOP853", "RK45", "LSODA", "Radau", "BDF")),
+                                            "ivp_rtol": POSITIVE, "ivp_atol": POSITIVE}, help={
     "substeps": "RK4 steps per controller tick [count]",
-    "integrator": "rk4: fixed steps; solve_ivp: SciPy's adaptive integrator"})
+    "integrator": "rk4: fixed steps; solve_ivp: SciPy's adaptive integrator",
+    "ivp_method": "solve_ivp's method (LSODA or a stiff one where friction makes the arm stiff)",
+    "ivp_rtol": "solve_ivp's relative tolerance [1]",
+    "ivp_atol": "solve_ivp's absolute tolerance, on the angles and velocities [rad, rad/s]"})
 SCENARIO = Table({
     "name": Key(STRING, "scenario", "the run's name in summary.json and the reports"),
     "duration": Key(POSITIVE, REQUIRED, "simulated time [s]"),
