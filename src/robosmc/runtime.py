@@ -55,8 +55,13 @@
 
 A controller that declares a delay (``sampling_delay``) gets exactly it: each
 torque waits in the loop for what the plant does not add itself (``io_delay``)
-and is written at the start of its tick. docs/runtime.md is the whole account,
-with the MuJoCo integrations and the adapter pattern for a robot driver.
+and is written at the start of its tick. A controller whose table of gains
+ends (``table_ticks``: a suction controller's ``horizon``) computes later
+ticks' gains on line, several times slower: the loop warns before a run that
+will pass it, naming the horizon that covers the run (a loop driven tick by
+tick, after the first such tick), and counts those ticks
+(``beyond_table_ticks``). docs/runtime.md is the whole account, with the
+MuJoCo integrations and the adapter pattern for a robot driver.
 
 Every tick that was not the controller's own torque is flagged (:data:`FLAGS`)
 and counted. A tick at which a premise of the certificate failed in the loop
