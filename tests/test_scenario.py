@@ -305,6 +305,44 @@ def test_mujoco_model_path_is_relative_to_the_scenario_and_the_timestep_is_check
         design_scenario(load_scenario(tmp_path / "bad.toml"))
 
 
+def test_a_urdf_with_an_srdf_of_rotors_in_a_scenario_file_in_both_engines(tmp_path):
+    """``robot.rotors``: an SRDF beside a user's URDF (here the Talos arm's copy and its SRDF, copied next to the
+    scenario and named relative to it) gives the model each joint's armature, 0.1 kg m², and the MuJoCo plant of
+    the same URDF the same; with an MJCF it is refused, naming the key."""
+    import shutil
+
+    from robosmc.experiments.build import build
+    from robosmc.models.third_party import HOME, example_robot_path, example_robot_rotors
+
+    shutil.copy(example_robot_path("talos_arm", tmp_path / "arm"), tmp_path / "talos.urdf")
+    shutil.copy(example_robot_rotors("talos_arm"), tmp_path / "talos.srdf")
+    home = HOME["talos_arm"]
+    (tmp_path / "s.toml").write_text(f"""duration = 0.1
+[robot]
+urdf = "talos.urdf"
+rotors = "talos.srdf"
+[plant]
+engine = "mujoco"
+mujoco_timestep = 0.001
+[trajectory]
+kind = "quintic"
+start = {home}
+end = {home}
+duration = 0.1
+[[controllers]]
+kind = "pd"
+bandwidth = 10.0
+period = 0.001
+""")
+    sc = load_scenario(tmp_path / "s.toml")
+    assert sc["robot"]["rotors"] == str((tmp_path / "talos.srdf").resolve())
+    b = build(sc)
+    np.testing.assert_allclose(b.model.armature, 0.1, rtol=1e-12)
+    np.testing.assert_allclose(b.plant.model.dof_armature, 0.1, rtol=1e-12)
+    with pytest.raises(ScenarioError, match=r"^robot\.rotors: only with urdf"):
+        validate({**sc, "robot": {"mjcf": str(tmp_path / "talos.urdf"), "rotors": "talos.srdf"}})
+
+
 def test_an_example_robot_data_arm_by_name_in_both_engines():
     """Issue 28, item 8: ``robot.example = "panda"`` loads the package's arm (the same model as
     :func:`~robosmc.models.third_party.example_robot`), its payload on its last link in MuJoCo; an unknown name

@@ -63,7 +63,7 @@ def build_robot(r: dict, plant: dict | None = None) -> RobotModel:
         return example_robot(r["example"], tip_frame=r["tip_frame"])[0]
     if r["urdf"] is not None:
         return from_urdf(r["urdf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"],
-                         continuous=r["continuous"])
+                         continuous=r["continuous"], rotors=r["rotors"])
     return from_mjcf(r["mjcf"], tip_frame=r["tip_frame"], check_physical=r["check_physical"])
 
 
@@ -150,12 +150,15 @@ def build_mujoco_plant(pl: dict, robot: dict, model: RobotModel, path: str = "pl
     if file is None:
         file = str(bundled_path(robot["model"]).with_name(f"mujoco_{robot['model']}.xml"))
     n = model.n
+    # the robot's URDF read by MuJoCo lacks the rotors' armature an SRDF gave the model (a plant file of its own,
+    # plant.mujoco_model, keeps its own)
+    rotors = pl["mujoco_model"] is None and (robot.get("example") in ROTORS or robot.get("rotors") is not None)
     try:
         plant = MujocoPlant(file, integrator=pl["mujoco_integrator"], timestep=pl["mujoco_timestep"],
                            payload=full.payload, payload_offset=tuple(np.broadcast_to(pl["payload_offset"], (3,))),
                            tip_body=robot["tip_frame"] or _example_tip(robot),
                            armature=np.broadcast_to(pl["armature"], (n,)) if pl["armature"] is not None
-                           else model.armature if robot.get("example") in ROTORS else None,
+                           else model.armature if rotors else None,
                            damping=None if pl["damping"] is None else np.broadcast_to(pl["damping"], (n,)),
                            delay_samples=pl["delay_samples"], perturbation=links,
                            position_noise=pl["position_noise"], velocity_noise=pl["velocity_noise"],

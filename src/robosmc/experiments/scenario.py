@@ -262,6 +262,9 @@ class RobotEntry(Check):
             "tip_frame": Key(STRING, None, "the frame that carries a payload"),
             "continuous": Key(Choice(("refuse", "revolute")), "refuse",
                               "a URDF's continuous joints: refused, or loaded as revolute within ±2π"),
+            "rotors": Key(FILE_PATH, None, "with urdf: an SRDF whose rotor_params give joints a rotor inertia "
+                                           "and gear ratio, the armature inertia x ratio² (a URDF holds none), "
+                                           "relative to the scenario file"),
             "check_physical": Key(BOOLEAN, True, "refuse a file whose bodies are not physical (false: load a "
                                                  "published table as it is)")}
 
@@ -272,6 +275,9 @@ class RobotEntry(Check):
         given = [k for k in ROBOT_SOURCES if out[k] is not None]
         if len(given) != 1:
             raise ScenarioError(f"{path}: give exactly one of {', '.join(ROBOT_SOURCES)} (got {given or 'none'})")
+        if out["rotors"] is not None and out["urdf"] is None:
+            raise ScenarioError(f"{path}.rotors: only with urdf (an MJCF holds its joints' armature, a bundled or "
+                                f"example arm has its own; got {given[0]})")
         return out
 
     def schema(self):
@@ -429,11 +435,11 @@ def validate(data: dict) -> dict:
 
 
 def load_scenario(path: str | Path) -> dict:
-    """Read and validate a TOML scenario; relative file paths (``robot.urdf``, ``robot.mjcf``,
+    """Read and validate a TOML scenario; relative file paths (``robot.urdf``, ``robot.mjcf``, ``robot.rotors``,
     ``plant.mujoco_model``) are resolved against its folder."""
     p = Path(path)
     sc = validate(read_toml(p, "scenario file"))
-    for section, k in (("robot", "urdf"), ("robot", "mjcf"), ("plant", "mujoco_model")):
+    for section, k in (("robot", "urdf"), ("robot", "mjcf"), ("robot", "rotors"), ("plant", "mujoco_model")):
         if sc[section][k] is not None and not Path(sc[section][k]).is_absolute():
             sc[section][k] = str((p.parent / sc[section][k]).resolve())
     return sc
