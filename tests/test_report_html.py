@@ -270,6 +270,10 @@ class Page:
 
     def __init__(self, browser, path: Path):
         self.page = browser.new_page(viewport={"width": 1500, "height": 1100})
+        # every wait's guard against a hang, not a measure of speed: on the shared 2-core machine, with the
+        # hypervisor taking a third of it, the page's load (plotly inlined, software WebGL) passed Playwright's
+        # default 30 s in CI (2026-12-25); it takes a few seconds on a quiet machine
+        self.page.set_default_timeout(300_000)
         self.errors, self.requests = [], []
         self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
@@ -376,7 +380,7 @@ def test_the_arm_is_drawn_and_moves_when_played(scenario_page):
                   " && t.legendgroup === 'run0' && t.mode === 'lines+markers').x)")
     p.page.locator(f"#{plot} .updatemenu-button").filter(has_text="play").click()
     # a few frames are enough to see it move (each is drawn in software here: 30 took ~20 s)
-    p.page.wait_for_function(f"document.getElementById('{plot}').layout.sliders[0].active >= 5", timeout=20000)
+    p.page.wait_for_function(f"document.getElementById('{plot}').layout.sliders[0].active >= 5")
     p.page.locator(f"#{plot} .updatemenu-button").filter(has_text="pause").click()
     after = p.js(f"() => Array.from(document.getElementById('{plot}')._fullData.find(t => t.type === 'scatter3d'"
                  " && t.legendgroup === 'run0' && t.mode === 'lines+markers').x)")
@@ -413,7 +417,7 @@ def _hover_at(p: Page, plot: str, trace: int, point: int) -> str:
         return [r.left + xa._offset + xa.l2p(x), r.top + ya._offset + py]; }}""")
     p.page.mouse.move(xy[0] - 3, xy[1] - 3)
     p.page.mouse.move(*xy)
-    p.page.wait_for_selector(f"#{plot} .hoverlayer .hovertext", timeout=5000)
+    p.page.wait_for_selector(f"#{plot} .hoverlayer .hovertext")
     return p.page.locator(f"#{plot} .hoverlayer .hovertext").first.text_content()
 
 
