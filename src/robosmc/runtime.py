@@ -242,6 +242,15 @@ def _positive_per_joint(name: str, v, n: int) -> np.ndarray | None:
     return a
 
 
+def _declared(controller, name: str):
+    """What ``controller`` declares as ``name`` (its limits, delay, table), else what the controller it wraps
+    does (an object with the contract, wrapped: ``inner``), else ``None``."""
+    own = getattr(controller, name, None)
+    if own is None and hasattr(controller, "inner"):
+        own = getattr(controller.inner, name, None)
+    return own
+
+
 class ControlLoop:
     """The loop (module docstring).
 
@@ -293,9 +302,7 @@ class ControlLoop:
         self.io, self.n, self.T = io, self.controller.n, self.controller.periods[0]
         self.limits = limits or SafetyLimits()
         n = self.n
-        own = getattr(self.controller, "torque_limits", None)
-        if own is None and hasattr(self.controller, "inner"):  # an object with the contract, wrapped
-            own = getattr(self.controller.inner, "torque_limits", None)
+        own = _declared(self.controller, "torque_limits")
         torque = self.limits.torque if self.limits.torque is not None else own
         self._tau_max = _positive_per_joint("limits.torque", torque, n)
         self._rate_max = _positive_per_joint("limits.torque_rate", self.limits.torque_rate, n)
@@ -319,17 +326,13 @@ class ControlLoop:
         self.controller.reserve(capacity + 1)  # its record never grows inside a step: it forgets at each flush
         self.hold_ticks = self._hold_ticks(io_delay)
         self._initial = np.zeros(n) if initial_torque is None else as_vector("initial_torque", initial_torque, n)
-        table = getattr(self.controller, "table_ticks", None)
-        if table is None and hasattr(self.controller, "inner"):
-            table = getattr(self.controller.inner, "table_ticks", None)
+        table = _declared(self.controller, "table_ticks")
         self._table_end = sys.maxsize if table is None else int(table)  # the first tick past the table, if any
         self.reset()
 
     def _hold_ticks(self, io_delay) -> int:
         """The ticks each torque waits so the plant sees the controller's declared delay (``io_delay``)."""
-        own = getattr(self.controller, "sampling_delay", None)
-        if own is None and hasattr(self.controller, "inner"):
-            own = getattr(self.controller.inner, "sampling_delay", None)
+        own = _declared(self.controller, "sampling_delay")
         plant = getattr(self.io, "delay", 0.0) if io_delay is None else io_delay
         plant = check_positive("io_delay", plant, allow_zero=True)
         if own is None:  # a controller that declares no delay (PD, computed torque) is given none
