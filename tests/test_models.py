@@ -225,7 +225,8 @@ def _srdf_armature(srdf, joints) -> np.ndarray:
 def test_a_urdf_given_an_srdf_of_rotors_gets_their_armature_and_a_bad_srdf_is_refused(tmp_path):
     """``from_urdf(..., rotors=SRDF)``: each listed joint's armature is its rotor inertia times its gear ratio
     squared (here a 2-link arm, 2e-4 x 50² = 0.5 and 1e-4 x 10² = 0.01 kg m²), entering the mass matrix's
-    diagonal; a missing file, or one naming none of the model's joints, is refused with what to give."""
+    diagonal; a missing file, or one naming none of the model's joints, is refused with what to give; one that
+    names some of them says which are loaded without a rotor."""
     path = bundled_path("planar2")
     names = list(load("planar2").pin_model.names)[1:]
     srdf = tmp_path / "rotors.srdf"
@@ -242,6 +243,11 @@ def test_a_urdf_given_an_srdf_of_rotors_gets_their_armature_and_a_bad_srdf_is_re
                      '</rotor_params></robot>')
     with pytest.raises(ModelError, match=f"gives none of the model's joints a rotor inertia.*{names[0]}"):
         from_urdf(path, rotors=other)
+    half = tmp_path / "half.srdf"  # one joint of two: the other is said to be loaded without a rotor
+    half.write_text(f'<robot name="r"><rotor_params><joint name="{names[0]}" mass="2e-4" gear_ratio="50"/>'
+                    f'</rotor_params></robot>')
+    with pytest.warns(UserWarning, match=f"no rotor inertia for joint {names[1]}: loaded with armature 0"):
+        np.testing.assert_allclose(from_urdf(path, rotors=half).armature, [0.5, 0.0], rtol=1e-15)
 
 
 def test_every_fixed_base_arm_of_example_robot_data_loads_with_a_home_inside_its_ranges():

@@ -132,6 +132,11 @@ def _rotor_armature(model: pin.Model, srdf: Path) -> None:
         raise ModelError(f"SRDF file {str(srdf)!r} gives none of the model's joints a rotor inertia "
                          f"(<rotor_params><joint name=... mass=... gear_ratio=...>); its joints: "
                          f"{', '.join(model.names[1:])}")
+    missing = [model.names[j] for j in range(1, model.njoints)
+               if model.joints[j].nv and not np.any(inertia[model.idx_vs[j]:model.idx_vs[j] + model.joints[j].nv])]
+    if missing:  # said, not assumed: such a joint is loaded without a rotor
+        warnings.warn(f"SRDF file {srdf.name}: no rotor inertia for joint{'s' if len(missing) > 1 else ''} "
+                      f"{', '.join(missing)}: loaded with armature 0 there", stacklevel=4)
     model.armature = inertia * ratio ** 2
 
 
