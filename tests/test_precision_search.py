@@ -166,11 +166,37 @@ def test_structures_name_their_joint_groups():
     (dict(rates=[-100.0]), "rates must be"), (dict(slower=[0.5]), "slower must be"),
     (dict(structures=["arm-wrist"]), "at least 4 joints"), (dict(structures=["diagonal"]), "structure must be"),
     (dict(precision=[0.01, 0.01]), "precision must be one value or 3"), (dict(precision=0.0), "precision must be"),
-    (dict(controller="nope"), "named 'nope'")])
+    (dict(controller="nope"), "named 'nope'"), (dict(surfaces=["sliding"]), "surfaces must be one or more of"),
+    (dict(surfaces=[]), "surfaces must be")])
 def test_choices_outside_their_ranges_are_refused_before_any_design(scenario, kw, match):
     precision = kw.pop("precision", 0.01)
     with pytest.raises((InvalidParameter, ScenarioError), match=match):
         search_designs(scenario, precision, **kw)
+
+
+def test_the_surface_is_a_choice_and_the_one_that_meets_is_written_and_certifies(scenario, tmp_path):
+    """The user's controller on the plain surface ``s = ė + λe`` at 200 Hz: 0.0409 rad at best on joint 3 (the
+    lkc3 declaration above, measured), so 0.035 rad is missed; S85's integral surface (37) reaches 0.0292 rad
+    there. Searched with both, the integral option is the answer, its file says so, and its run, the
+    controller's own certificate the judge, holds 0.035 rad on every tick."""
+    plain = copy.deepcopy(scenario)
+    plain["controllers"][1]["surface"] = "plain"
+    r = search_designs(plain, 0.035, rates=[200], slower=[1.0], surfaces=["plain", "integral"])
+    best, own = r.options
+    assert best.meets and best.choice.surface == "integral" and "integral surface" in best.line()
+    assert not own.meets and own.choice.surface is None and max(own.certificate) > 0.035
+    assert [o.choice.surface for o in r.certified] == ["integral"]
+    path = r.write(tmp_path / "o", top=1)[0]
+    written = load_scenario(path)
+    assert written["controllers"][1]["surface"] == "integral"
+    summary = json.loads(run_scenario(written, tmp_path / "run", report=False).read_text())
+    s = {x["controller"]: x for x in summary["runs"]}["suction"]
+    assert np.max(s["predicted_bound"]) <= 0.035 and s["certified_share"] == 1.0
+    assert s["violations_while_valid"] == 0 and not s["undeclared"] and not s["diverged"]
+    # where both meet, the controller's own surface ranks first; naming it twice designs it once
+    both = search_designs(plain, 0.01, rates=[500], slower=[1.0], surfaces=["integral", "plain", "plain"])
+    assert [o.meets for o in both.options] == [True, True]
+    assert [o.choice.surface for o in both.options] == [None, "integral"]
 
 
 def test_a_scenario_without_a_suction_controller_is_refused():
@@ -193,6 +219,13 @@ def test_the_command_line_searches_and_writes(tmp_path, capsys):
     assert info.value.code == 2 and "--rates: expected comma-separated numbers" in capsys.readouterr().err
     assert main(["design", str(path), "--precision", "0.01", "--slower", "0.5"]) != 0
     assert "slower must be one or more time factors >= 1" in capsys.readouterr().err
+    plain = tmp_path / "plain.toml"  # the suction controller on the plain surface; 0.035 rad needs the integral
+    plain.write_text(SCENARIO.replace('name = "s"', 'name = "s"\nsurface = "plain"'))
+    assert main(["design", str(plain), "--precision", "0.035", "--rates", "200", "--slower", "1", "--surfaces",
+                 "plain,integral"]) == 0
+    assert "BEST: 200 Hz, motion x1, full, integral surface: meets it" in capsys.readouterr().out
+    assert main(["design", str(path), "--precision", "0.01", "--surfaces", "sliding"]) != 0
+    assert "surfaces must be one or more of ('integral', 'plain')" in capsys.readouterr().err
 
 
 PUMA = """name = "puma search"

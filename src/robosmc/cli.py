@@ -117,6 +117,9 @@ def _design_options(des: argparse.ArgumentParser) -> None:
     des.add_argument("--structures", type=lambda v: [x.strip() for x in v.split(",")], default=["full"],
                      help="design structures tried, comma-separated among full, arm-wrist, per-joint "
                           "(default full)")
+    des.add_argument("--surfaces", type=lambda v: [x.strip() for x in v.split(",")], default=None,
+                     help="sliding surfaces tried, comma-separated among integral (S85 37), plain (s = e' + "
+                          "lambda e) (default: the controller's own)")
     des.add_argument("--friction", type=lambda v: [x.strip() for x in v.split(",")], default=["compensated"],
                      help="the file's friction: compensated, bounded, or both comma-separated (default "
                           "compensated; bounded: (1 + margin) x the file's values, no compensation)")
@@ -279,7 +282,7 @@ def _design(args) -> int:
         return 0
     found = search_designs(sc, precision, rates=args.rates, slower=args.slower, structures=args.structures,
                            frictions=args.friction, controller=args.controller, workers=args.workers,
-                           pieces=args.pieces)
+                           pieces=args.pieces, surfaces=args.surfaces)
     print(design_scenario(sc, precision=precision, budget=_budget(args)))
     print(found.summary())
     if args.write is not None:
@@ -301,7 +304,7 @@ def _design_tip(sc: dict, args) -> int:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     found = search_tip(sc, args.tip_precision, rates=args.rates, slower=args.slower, structures=args.structures,
                        frictions=args.friction, controller=args.controller, workers=args.workers,
-                       pieces=args.pieces)
+                       pieces=args.pieces, surfaces=args.surfaces)
     print(found.summary())
     if args.write is not None:
         paths = found.write(args.write)

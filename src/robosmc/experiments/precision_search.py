@@ -3,7 +3,8 @@
 A suction controller's certificate (docs/theory.md §3) depends on what the
 user chose as well as on what they know: the control rate (the hold and
 delay it covers, Remark 1's bandwidth limit), the bandwidth per joint, the
-structure of the design (full, arm and wrist decoupled, per joint), whether
+structure of the design (full, arm and wrist decoupled, per joint), the
+sliding surface (S85's integral one or the plain ``s = ė + λe``), whether
 the robot file's friction is compensated or only bounded, and how fast the
 motion is (a motion slowed by ``f`` asks ``f²`` times less acceleration, so
 the gains and layers shrink). :func:`search_designs` tries
@@ -48,6 +49,7 @@ import numpy as np
 
 from ..design import bandwidth_for_precision
 from ..design.certifiable import printed_factor, with_units
+from ..design.surface import SURFACES
 from ..errors import InvalidParameter
 from ..estimation import shrunk_to
 from ..simulation import resolving_integration
@@ -111,6 +113,9 @@ class Choice:
         The declared payload's range bounded in this many pieces (``uncertainty.pieces``, docs/theory.md §3.2:
         smaller bounds where the payload is heavy beside the links it rides on, each tick's exact law K times
         the Neumann bounds); 1: whole.
+    surface : str or None
+        The sliding surface (:data:`~robosmc.design.surface.SURFACES`: ``"integral"``, S85 (37), or ``"plain"``,
+        ``s = ė + λe``); ``None``: the controller's own.
     """
 
     rate: float
@@ -120,6 +125,7 @@ class Choice:
     declaration: float = 1.0
     part: str | None = None
     pieces: int = 1
+    surface: str | None = None
 
     def label(self) -> str:
         """A short name: rate, motion factor, structure (friction and declaration where not the default)."""
@@ -127,13 +133,14 @@ class Choice:
         d = ("" if self.declaration == 1.0 else
              f", {self.part or 'declaration'} x{printed_factor(self.declaration)}")
         k = "" if self.pieces == 1 else f", payload in {self.pieces} pieces"
-        return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{f}{k}{d}"
+        v = "" if self.surface is None else f", {self.surface} surface"
+        return f"{self.rate:g} Hz, motion x{self.slower:g}, {self.structure}{v}{f}{k}{d}"
 
     def cost(self) -> tuple:
-        """Speed first (the motion's factor), then the rate, the structure, the friction's treatment and the
-        payload's pieces (each a tick's bounds again)."""
-        return (self.slower, self.rate, STRUCTURES.index(self.structure), FRICTIONS.index(self.friction),
-                self.pieces)
+        """Speed first (the motion's factor), then the rate, the structure, the surface (the controller's own
+        first), the friction's treatment and the payload's pieces (each a tick's bounds again)."""
+        return (self.slower, self.rate, STRUCTURES.index(self.structure), self.surface is not None,
+                FRICTIONS.index(self.friction), self.pieces)
 
 
 @dataclass(frozen=True)
@@ -424,6 +431,8 @@ def option_scenario(sc: dict, index: int, choice: Choice, bandwidth=None, model=
     T = 1.0 / choice.rate
     c["period"] = T
     c["structure"] = structure_groups(choice.structure, model.n)
+    if choice.surface is not None:
+        c["surface"] = choice.surface
     c["sampling_delay"] = max(c["sampling_delay"], sc["plant"]["delay_samples"] * T)
     if bandwidth is not None:
         c["bandwidth"] = [float(x) for x in bandwidth]
@@ -484,9 +493,9 @@ def _design(unc, traj, need, sc: dict, c: dict):
 
 def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures=("full",),
                    frictions=("compensated",), controller=None, workers: int = 1,
-                   tolerance: float = 0.02, pieces=None) -> SearchResult:
-    """Every allowed combination of rate, motion factor, structure, friction treatment and payload pieces,
-    designed for ``precision`` and ranked.
+                   tolerance: float = 0.02, pieces=None, surfaces=None) -> SearchResult:
+    """Every allowed combination of rate, motion factor, structure, sliding surface, friction treatment and
+    payload pieces, designed for ``precision`` and ranked.
 
     Parameters
     ----------
@@ -511,6 +520,11 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     pieces : sequence of int or None
         The payload's pieces allowed (:attr:`Choice.pieces`, more than 1 only with a payload; ``None``: the
         controller's own). Where none meets with a whole payload: :attr:`SearchResult.split`.
+    surfaces : sequence of str or None
+        The sliding surfaces allowed, among ``"integral"`` and ``"plain"`` (``None``: the controller's own). The
+        certificate from ``|s| <= Φ`` is ``2Φ/(eλ)`` on the integral surface and ``Φ/λ`` on the plain one
+        (docs/theory.md §2.3), each with its own ``Φ``: which meets, and at which λ, is designed, not assumed
+        (lkc3 at 200 Hz, the test's declaration: 0.0292 rad integral, 0.0409 rad plain).
 
     Returns
     -------
@@ -521,7 +535,7 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     if not 0 < tolerance < 0.5:
         raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
     rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
-    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions, pieces)
+    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions, pieces, surfaces)
     options = []
     dispatch(evaluate_option, [(sc, index, need, ch) for ch in choices],
              done=lambda item, option: options.append(option), workers=workers)
@@ -543,9 +557,11 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
                         index=index, split=split, unsplit=unsplit)
 
 
-def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions, pieces=None):
+def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions, pieces=None,
+                     surfaces=None):
     """``(required, choices)``: the precision per joint and every combination allowed, each argument checked
-    (named, with its range) before any design; ``"bounded"`` friction only where the file's is modelled."""
+    (named, with its range) before any design; ``"bounded"`` friction only where the file's is modelled; the
+    controller's own surface as ``None``."""
     model = build_robot(sc["robot"], sc["plant"])
     n = model.n
     need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy() if np.ndim(precision) == 0 or \
@@ -565,8 +581,12 @@ def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, fr
     modelled = _models_file_friction(c["uncertainty"], model)
     frictions = [f for f in dict.fromkeys(frictions) if modelled or f == "compensated"] or ["compensated"]
     pieces = _checked_pieces(pieces, c["uncertainty"])
-    return need, [Choice(r, f, s, fr, pieces=k) for r in sorted(set(rates)) for f in sorted(set(slower))
-                  for s in dict.fromkeys(structures) for fr in frictions for k in pieces]
+    if surfaces is not None and (not surfaces or any(v not in SURFACES for v in surfaces)):
+        raise InvalidParameter(f"surfaces must be one or more of {tuple(SURFACES)}, got {list(surfaces)!r}")
+    surfaces = [None] if surfaces is None else list(dict.fromkeys(None if v == c["surface"] else v
+                                                                  for v in surfaces))
+    return need, [Choice(r, f, s, fr, pieces=k, surface=v) for r in sorted(set(rates)) for f in sorted(set(slower))
+                  for s in dict.fromkeys(structures) for v in surfaces for fr in frictions for k in pieces]
 
 
 def _split(sc: dict, index: int, need, near: DesignOption, choices) -> tuple[DesignOption | None, str]:

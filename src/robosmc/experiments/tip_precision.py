@@ -123,7 +123,8 @@ class TipSearch:
 
 
 def search_tip(sc: dict, tip: float, *, rates=None, slower=(1.0,), structures=("full",),
-               frictions=("compensated",), controller=None, workers: int = 1, pieces=None) -> TipSearch:
+               frictions=("compensated",), controller=None, workers: int = 1, pieces=None,
+               surfaces=None) -> TipSearch:
     """The choices that keep the tool within ``tip`` metres (module docstring); the other arguments as in
     :func:`~robosmc.experiments.precision_search.search_designs`.
 
@@ -141,7 +142,7 @@ def search_tip(sc: dict, tip: float, *, rates=None, slower=(1.0,), structures=("
     q_d = traj.evaluate(np.linspace(0.0, traj.duration, PATH_SAMPLES))[0]
     share = joint_box_for_tip(tool, q_d, tip)
     found = search_designs(sc, share, rates=rates, slower=slower, structures=structures, frictions=frictions,
-                           controller=controller, workers=workers, pieces=pieces)
+                           controller=controller, workers=workers, pieces=pieces, surfaces=surfaces)
     def tube(o):
         ok = o is not None and o.certificate is not None and np.all(np.isfinite(o.certificate))
         return tube_of(tool, q_d, o.certificate) if ok else float("inf")
