@@ -50,6 +50,8 @@ def with_(path_value):
     ({"simulation.integrator": "euler"}, r"simulation\.integrator: must be one of"),
     ({"plant.modes": [{"joint": 1}]}, r"plant\.modes\[0\]\.frequency: required"),
     ({"extra": 1}, r"extra: unknown key \(allowed"),  # nothing close: no guess
+    ({"controllers.0.bandwidth ": 3.0}, r"controllers\[0\]\.'bandwidth ': unknown key \(did you mean 'bandwidth'"),
+    ({"plant.pay\tload": 1.0}, r"plant\.'pay\\tload': unknown key"),  # blanks and tabs shown, not hidden
 ])
 def test_each_kind_of_error_names_its_key(change, message):
     with pytest.raises(ScenarioError, match=message):

@@ -284,7 +284,9 @@ class Table(Check):
             if k not in self.keys:
                 close = difflib.get_close_matches(str(k), list(self.keys), n=1)
                 hint = f"did you mean {close[0]!r}? " if close else ""
-                raise ScenarioError(f"{path}.{k}: unknown key ({hint}allowed: {sorted(self.keys)})".lstrip("."))
+                # a key with blanks at its ends, or unprintable ones, quoted: "Kv " would read as "Kv"
+                name = k if isinstance(k, str) and k and k.isprintable() and k == k.strip() else repr(k)
+                raise ScenarioError(f"{path}.{name}: unknown key ({hint}allowed: {sorted(self.keys)})".lstrip("."))
         out = {}
         for k, key in self.keys.items():
             p = f"{path}.{k}".lstrip(".")
