@@ -126,6 +126,17 @@ def test_refusals_name_the_key_and_following_their_advice_works(panda):
         cartesian_trajectory(panda, HOME["panda"], waypoints(panda)[1], frame=FRAME, time_scaling="toppra")
     with pytest.raises(InvalidParameter, match="durations: required"):
         cartesian_trajectory(panda, HOME["panda"], waypoints(panda)[1], frame=FRAME)
+    # a start outside the file's ranges (a fuzz case: the IK's QP failed inside Pink): named, with the range
+    far = list(HOME["panda"])
+    far[4] = 1e9
+    with pytest.raises(InvalidParameter, match=r"start\[4\] = 1e\+09 rad is outside joint 5's range \[-2.8973, "
+                                               r"2.8973\] rad .*give a start within them \(were the angles"):
+        cartesian_trajectory(panda, far, waypoints(panda)[1], frame=FRAME, durations=[1.0] * 3)
+    far[4], far[0] = 2.8, 3.0  # the advice followed on joint 5; joint 1 (+-2.8973) still outside
+    with pytest.raises(InvalidParameter, match=r"start\[0\] = 3 rad is outside joint 1's"):
+        cartesian_trajectory(panda, far, waypoints(panda)[1], frame=FRAME, durations=[1.0] * 3)
+    far[0] = 0.0
+    cartesian_trajectory(panda, far, waypoints(panda)[1], frame=FRAME, durations=[1.0] * 3)  # within: it plans
 
 
 def test_a_cartesian_scenario_runs_and_states_the_tools_tube():

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from robosmc.experiments.scenario import ScenarioError, save_scenario, validate
-from robosmc.experiments.sweep import SCHEMA, expand, load_sweep, read_table, run_sweep
+from robosmc.experiments.sweep import SCHEMA, expand, load_sweep, read_table, run_sweep, table_schema, write_rows
 
 from .helpers import assert_reports_render
 
@@ -68,6 +68,19 @@ def test_same_results_with_one_or_two_workers_and_on_a_dask_cluster(tmp_path):
     assert_reports_render(tmp_path / "one")
     page = (tmp_path / "one" / "report.html").read_text()
     assert "max |e| against controllers[0].bandwidth" in page  # every draw a point against the swept axis
+
+
+def test_an_axis_of_whole_numbers_beyond_int64_is_written_as_the_floats_they_are(tmp_path):
+    """A fuzz case: ``"plant.payload" = [10**31, 0.02]`` ran, and then writing its row failed inside Arrow
+    (``PyLong is too large to fit int64``): the run was lost."""
+    import pyarrow.parquet as pq
+
+    points = [{"plant.payload": 10**31}, {"plant.payload": 0.02}, {"plant.payload": 3}]
+    schema = table_schema(points)
+    for i, p in enumerate(points):
+        write_rows(tmp_path, f"r{i}", [{"run_id": f"r{i}"}], schema, p)
+    got = {r["run_id"]: r["plant.payload"] for r in pq.read_table(tmp_path).to_pylist()}
+    assert got == {"r0": 1e31, "r1": 0.02, "r2": 3.0}
 
 
 def test_table_schema_and_diverged_and_failed_runs_are_rows(tmp_path):

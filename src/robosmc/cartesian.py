@@ -438,6 +438,18 @@ def _checked_request(model: RobotModel, frame: str, start, positions, orientatio
     if not model.pin_model.existFrame(frame):
         raise InvalidParameter(f"frame {frame!r} is not a frame of model {model.name!r}")
     q0 = as_vector("start", start, model.n)
+    lo, hi = model.lower_limits, model.upper_limits
+    if lo.shape == q0.shape:  # the IK keeps the path within the file's ranges: a start outside them has no path
+        out = [j for j in range(model.n) if not lo[j] <= q0[j] <= hi[j]]
+        if out:
+            j = out[0]
+            degrees = (" (were the angles given in degrees? positions are in radians)" if abs(q0[j]) > 2 * np.pi
+                       else "")
+            raise InvalidParameter(
+                f"start[{j}] = {q0[j]:.6g} rad is outside joint {j + 1}'s range [{lo[j]:.6g}, {hi[j]:.6g}] rad "
+                f"(the file's limits, which the inverse kinematics keeps to); give a start within them"
+                + (f" ({len(out) - 1} more joint{'s' if len(out) > 2 else ''} outside)" if len(out) > 1 else "")
+                + degrees)
     P = np.atleast_2d(np.asarray(positions, dtype=float))
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1 or not np.all(np.isfinite(P)):
         raise InvalidParameter(f"positions must be finite rows [x, y, z] (m), at least one, got shape {P.shape}")

@@ -406,6 +406,8 @@ def table_schema(points: list[dict]) -> pa.Schema:
 def _axis_cell(field: pa.Field, point: dict):
     """A run's cell of an axis column (the same for each of its rows)."""
     v = point.get(field.metadata[b"axis"].decode())
+    if field.type == pa.float64() and v is not None:
+        return float(v)  # a whole number beyond int64 (10**31) as the float it is; Arrow would not convert it
     return json.dumps(v) if field.type == pa.large_string() and v is not None else v
 
 
