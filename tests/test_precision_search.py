@@ -217,6 +217,10 @@ def test_the_command_line_searches_and_writes(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:  # argparse's own refusal, naming the option
         main(["design", str(path), "--precision", "0.01", "--rates", "1e3,x"])
     assert info.value.code == 2 and "--rates: expected comma-separated numbers" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:  # not argparse's "invalid <lambda> value"
+        main(["design", str(path), "--precision", "0.01", "--pieces", "1,x"])
+    assert info.value.code == 2 and "--pieces: expected comma-separated whole numbers, e.g. 1,8, got '1,x'" in \
+        capsys.readouterr().err
     assert main(["design", str(path), "--precision", "0.01", "--slower", "0.5"]) != 0
     assert "slower must be one or more time factors >= 1" in capsys.readouterr().err
     plain = tmp_path / "plain.toml"  # the suction controller on the plain surface; 0.035 rad needs the integral

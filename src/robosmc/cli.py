@@ -123,7 +123,7 @@ def _design_options(des: argparse.ArgumentParser) -> None:
     des.add_argument("--friction", type=lambda v: [x.strip() for x in v.split(",")], default=["compensated"],
                      help="the file's friction: compensated, bounded, or both comma-separated (default "
                           "compensated; bounded: (1 + margin) x the file's values, no compensation)")
-    des.add_argument("--pieces", type=lambda v: [int(x) for x in v.split(",")], default=None,
+    des.add_argument("--pieces", type=_whole_numbers, default=None,
                      help="the declared payload's range bounded in this many pieces, comma-separated (default: "
                           "the controller's uncertainty.pieces; more pieces: smaller bounds on a light arm, each "
                           "tick's bounds that many times), e.g. 1,8")
@@ -357,6 +357,14 @@ def _numbers(text: str) -> list[float]:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _whole_numbers(text: str) -> list[int]:
+    """A comma-separated list of whole numbers (an argparse type)."""
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, e.g. 1,8, got {text!r}") from None
 
 
 def _sweep(args) -> int:
