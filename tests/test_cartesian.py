@@ -8,13 +8,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from robosmc.cartesian import cartesian_trajectory
+from robosmc.cartesian import cartesian_trajectory, frame_reach
 from robosmc.design.tool_tip import ToolFrame
 from robosmc.errors import InvalidParameter
 from robosmc.experiments.run import simulate_scenario
 from robosmc.experiments.scenario import validate
 from robosmc.experiments.schema import ScenarioError
-from robosmc.models import load
+from robosmc.models import RobotModel, load
 from robosmc.models.third_party import HOME, example_robot
 
 FRAME = "panda_link8"
@@ -120,8 +120,14 @@ def test_refusals_name_the_key_and_following_their_advice_works(panda):
     with pytest.raises(InvalidParameter, match="3 joints carry the frame 'tool', too few to hold its orientation"):
         cartesian_trajectory(arm, start, target, durations=[1.0])
     cartesian_trajectory(arm, start, target, durations=[1.0], orientation=False)  # the advice: it runs
-    with pytest.raises(InvalidParameter, match=r"positions\[0\] at s = .*cannot reach it .* m away"):
+    with pytest.raises(InvalidParameter, match=r"positions\[0\] = \[3.0, 0.0, 0.2\] m is 3.007 m from the first "
+                                               r"joint .* beyond the frame's reach from there \(0.46 m"):
         cartesian_trajectory(arm, start, [[3.0, 0.0, 0.2]], durations=[1.0], orientation=False)
+    # within that bound (0.986 m from the Panda's first joint) but beyond what its joint ranges reach: the IK says so
+    o, _ = frame_reach(panda, FRAME)
+    with pytest.raises(InvalidParameter, match=r"positions\[0\] at s = .*cannot reach it .* m away"):
+        cartesian_trajectory(panda, HOME["panda"], [o + [0.95, 0.0, 0.0]], frame=FRAME, durations=[1.0],
+                             orientation=False)
     with pytest.raises(InvalidParameter, match="acceleration_limits: required with time_scaling = 'toppra'"):
         cartesian_trajectory(panda, HOME["panda"], waypoints(panda)[1], frame=FRAME, time_scaling="toppra")
     with pytest.raises(InvalidParameter, match="durations: required"):
@@ -139,6 +145,42 @@ def test_refusals_name_the_key_and_following_their_advice_works(panda):
     cartesian_trajectory(panda, far, waypoints(panda)[1], frame=FRAME, durations=[1.0] * 3)  # within: it plans
 
 
+SLIDER = """<robot name="slider"><link name="base"/><link name="a"><inertial><mass value="1"/><inertia ixx="0.01"
+iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link><link name="b"><inertial><mass value="1"/>
+<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="turn" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+<limit effort="10" velocity="1" lower="-3" upper="3"/></joint>
+<joint name="slide" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="0.2 0 0"/><axis xyz="1 0 0"/>
+<limit effort="10" velocity="1" lower="-0.05" upper="0.4"/></joint></robot>"""
+
+
+@pytest.mark.parametrize("arm", ["lkc3", "puma560", "panda", "slider"])
+def test_the_frames_reach_bounds_every_configuration_and_a_waypoint_beyond_it_is_refused(arm, panda):
+    """The reach (links' lengths summed, a prismatic joint's travel added) against forward kinematics at 3,000
+    random configurations within the file's ranges: never exceeded (else a reachable waypoint would be refused),
+    and attained within 2% by the planar lkc3 and the slider (else the bound would refuse nothing)."""
+    model = {"panda": panda, "slider": RobotModel(pin.buildModelFromXML(SLIDER), name="slider", tip_frame="b")
+             }.get(arm) or load(arm)
+    frame = FRAME if arm == "panda" else model.tip_frame
+    o, r = frame_reach(model, frame)
+    m = model.pin_model
+    d, f = m.createData(), m.getFrameId(frame)
+    rng = np.random.default_rng(1)
+    far = max(np.linalg.norm(d.oMf[f].translation - o) for q in rng.uniform(m.lowerPositionLimit,
+              m.upperPositionLimit, (3000, m.nq)) if pin.framesForwardKinematics(m, d, q) is None)
+    assert far <= r + 1e-12, (far, r)
+    if arm in ("lkc3", "slider"):
+        assert far >= 0.98 * r, (far, r)
+    if arm == "slider":
+        assert r == pytest.approx(0.2 + 0.4)  # the link to the slide's origin, then its largest travel
+    start = 0.5 * (m.lowerPositionLimit + m.upperPositionLimit)
+    beyond = o + np.array([0.0, 0.0, 1.001 * r])
+    with pytest.raises(InvalidParameter, match=r"positions\[1\] = .* m from the first joint that carries .* beyond "
+                                               r"the frame's reach from there"):
+        cartesian_trajectory(model, start, [o + [0.0, 0.0, 0.5 * r], beyond], frame=frame, durations=[1.0, 1.0],
+                             orientation=False)
+
+
 def test_a_cartesian_scenario_runs_and_states_the_tools_tube():
     sc = validate({"name": "lkc3 line", "duration": 2.0, "settle_time": 0.3, "robot": {"model": "lkc3"},
                    "trajectory": {"kind": "cartesian", "start": [0.2, 0.3, 0.5], "positions": [[0.35, 0.1, 0.2]],
@@ -150,7 +192,7 @@ def test_a_cartesian_scenario_runs_and_states_the_tools_tube():
     assert e["tool_frame"] == "tool" and e["tool_tube_violations"] == 0 and e["tool_certified_share"] > 0.9
     assert 0 < e["tool_path_deviation_max"] <= 1e-4  # the desired path against the line asked for: path_tolerance
     bad = dict(sc, trajectory=dict(sc["trajectory"], positions=[[3.0, 0.0, 0.2]]))
-    with pytest.raises(ScenarioError, match=r"^trajectory: positions\[0\] at s"):
+    with pytest.raises(ScenarioError, match=r"^trajectory: positions\[0\] = \[3.0, 0.0, 0.2\] m is 3.007 m from"):
         simulate_scenario(validate(bad))
     with pytest.raises(ScenarioError, match=r"^trajectory\.frame: tool frame 'gripper' is not a frame"):
         simulate_scenario(validate(dict(sc, trajectory=dict(sc["trajectory"], frame="gripper"))))

@@ -431,6 +431,31 @@ def _checked_limits(model: RobotModel, velocity, acceleration, torque) -> Limits
     return Limits(model, v, a, np.where(tau > 0, tau, np.inf))
 
 
+def frame_reach(model: RobotModel, frame: str) -> tuple[np.ndarray, float]:
+    """``(o, r)``: the frame is never farther than ``r`` metres from ``o``, whatever the joints do.
+
+    ``o`` is the origin of the first moving joint that carries the frame, fixed in the world (a fixed base);
+    ``r`` sums the translations from it to the next joints and to the frame (a revolute joint turns them, it
+    does not lengthen them) and each prismatic joint's largest travel (inf where its range is unbounded).
+    """
+    m = model.pin_model
+    fr = m.frames[m.getFrameId(frame)]
+    chain = [j for j in m.supports[fr.parentJoint] if j > 0]
+    if not chain:
+        return np.array(m.frames[m.getFrameId(frame)].placement.translation), 0.0
+    data = m.createData()
+    pin.forwardKinematics(m, data, pin.neutral(m))
+    origin = np.array(data.oMi[chain[0]].translation)
+    reach = float(np.linalg.norm(fr.placement.translation))
+    for j in chain:
+        if j != chain[0]:
+            reach += float(np.linalg.norm(m.jointPlacements[j].translation))
+        if "Prismatic" in m.joints[j].shortname() or m.joints[j].shortname().startswith("JointModelP"):
+            i = m.joints[j].idx_q
+            reach += float(max(abs(m.lowerPositionLimit[i]), abs(m.upperPositionLimit[i])))
+    return origin, reach
+
+
 def _checked_request(model: RobotModel, frame: str, start, positions, orientation: bool, durations,
                      time_scaling: str, path: str, limits: tuple, time_factor: float, smoothing: float):
     """``(start, positions (K, 3), durations or None, TOPP-RA limits or None)``, every argument checked (named,
@@ -453,6 +478,14 @@ def _checked_request(model: RobotModel, frame: str, start, positions, orientatio
     P = np.atleast_2d(np.asarray(positions, dtype=float))
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1 or not np.all(np.isfinite(P)):
         raise InvalidParameter(f"positions must be finite rows [x, y, z] (m), at least one, got shape {P.shape}")
+    origin, reach = frame_reach(model, frame)
+    far = np.linalg.norm(P - origin, axis=1) > reach
+    if far.any():
+        k = int(np.argmax(far))
+        raise InvalidParameter(
+            f"positions[{k}] = {np.round(P[k], 4).tolist()} m is {np.linalg.norm(P[k] - origin):.4g} m from the "
+            f"first joint that carries {frame!r}, beyond the frame's reach from there ({reach:.4g} m, the lengths "
+            f"of the links between them summed); give waypoints within it (in metres, in the world frame)")
     if time_scaling not in ("given", "toppra") or path not in ("line", "joint"):
         raise InvalidParameter(f"time_scaling must be 'given' or 'toppra' and path 'line' or 'joint', got "
                                f"{time_scaling!r} and {path!r}")
