@@ -314,3 +314,30 @@ def test_a_set_with_no_provisional_design_passes_on_that_designs_advice_which_co
     assert 100.0 < lam < 600.0
     c = EstimatingSuction(unc, MOTION, bandwidth=lam, period=T, acceleration_max=200.0)
     assert np.allclose(c.inner.bandwidth, lam)
+
+
+def _estimating_scenario(duration: float, motion: float) -> dict:
+    from robosmc.experiments.scenario import validate
+
+    return validate({"name": "est", "duration": duration, "settle_time": 0.0, "robot": {"model": "lkc3"},
+                     "trajectory": {"kind": "quintic", "start": [0.0, 0.0, 0.0], "end": [0.3, 0.2, 0.1],
+                                    "duration": motion},
+                     "controllers": [{"kind": "suction", "name": "est", "bandwidth": 20.0, "period": 1e-3,
+                                      "uncertainty": {"kind": "links", "inertia": 0.02, "payload": 0.1},
+                                      "estimation": {"acceleration_max": 200.0}}]})
+
+
+def test_a_scenarios_estimating_table_spans_the_motion_but_never_more_than_the_run():
+    """A fuzz case: a motion of 5e5 s in a 0.01-s run tabulated the whole motion (26 GiB, a MemoryError), past
+    the work budget, which counts the run's ticks. The table now stops at the run's end; a run longer than its
+    motion keeps the motion's table (past it a tick's gains are computed on line, as before)."""
+    from robosmc.experiments.build import build
+    from robosmc.experiments.run import simulate_scenario
+
+    short = _estimating_scenario(0.05, 200.0)
+    (ctrl,) = build(short).controllers.values()
+    assert ctrl.table_ticks == 51  # ticks 0 .. 50 of the 0.05-s run, not the 200,001 of the motion
+    _, entries, _ = simulate_scenario(short)
+    assert not entries["est"]["diverged"]
+    (longer,) = build(_estimating_scenario(1.0, 0.5)).controllers.values()
+    assert longer.table_ticks == 501  # the motion's 0.5 s, as before this change

@@ -289,7 +289,11 @@ def build_suction(c: dict, model: RobotModel, traj, horizon: float, designs: Des
     try:
         if c["estimation"] is not None:  # its designs follow the estimate: none is shared
             e = c["estimation"]
-            return EstimatingSuction(unc, traj, bandwidth=c["bandwidth"], period=c["period"], surface=c["surface"],
+            # each redesign tabulates the motion (past its end a tick's gains are computed on line, which keeps
+            # redesigns short), but never beyond the run: a run shorter than its motion tabulates the run alone,
+            # within the work budget's estimate (a 5e5-s motion in a 0.01-s run asked for 26 GiB)
+            return EstimatingSuction(unc, traj, horizon=min(horizon, traj.duration), bandwidth=c["bandwidth"],
+                                     period=c["period"], surface=c["surface"],
                                      gains=c["gains"], bounds=c["bounds"], balance=c["balance"], eta=c["eta"],
                                      scaling=c["scaling"], structure=c["structure"] or None,
                                      structural_frequency=c["structural_frequency"],
