@@ -183,6 +183,38 @@ def test_bad_model_input(tmp_path):
         RobotModel(arm.pin_model, tip_frame="hand")
 
 
+@pytest.mark.parametrize("joint, message", [
+    ('<limit effort="5" velocity="2" lower="1.0" upper="-1.0"/>',
+     r"joint 'j': its position range has lower \[1.0\] above upper \[-1.0\] \(swapped in the file\?"),
+    ('<limit effort="5" velocity="2" lower="-1" upper="1"/><dynamics damping="-3"/>',
+     r"joint 'j': damping \[-3.0\] N·m·s/rad, expected finite values >= 0"),
+    ('<limit effort="5" velocity="2" lower="-1" upper="1"/><dynamics damping="0.1" friction="-0.2"/>',
+     r"cannot parse URDF file .*min_dry_friction are greater than max_dry_friction")])  # Pinocchio's own
+def test_a_file_whose_joints_cannot_be_a_robots_is_refused_naming_the_joint(tmp_path, joint, message):
+    """Found by mutating UR5's file: these loaded silently (every position outside a swapped range; a negative
+    damping, which puts energy in, compensated by the controller as friction)."""
+    link = ('<inertial><mass value="1"/><origin xyz="0.1 0 0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
+            'ixz="0" iyz="0"/></inertial>')
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(f'<robot name="one"><link name="base"/><link name="b">{link}</link><joint name="j" '
+                    f'type="revolute"><parent link="base"/><child link="b"/><axis xyz="0 0 1"/>{joint}</joint>'
+                    f'</robot>')
+    with pytest.raises(ModelError, match=message):
+        from_urdf(urdf)
+    fixed = joint.replace('lower="1.0" upper="-1.0"', 'lower="-1.0" upper="1.0"').replace("-3", "3").replace(
+        "-0.2", "0.2")
+    urdf.write_text(urdf.read_text().replace(joint, fixed))  # the advice followed: it loads
+    assert from_urdf(urdf).n == 1
+
+
+def test_an_mjcf_with_a_negative_armature_is_refused(tmp_path):
+    mj = tmp_path / "arm.xml"
+    mj.write_text('<mujoco><worldbody><body name="b"><joint name="j" axis="0 0 1" range="-1 1" armature="-0.2"/>'
+                  '<inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/></body></worldbody></mujoco>')
+    with pytest.raises(ModelError, match=r"joint 'j': armature \[-0.2\] kg·m², expected finite values >= 0"):
+        from_mjcf(mj)
+
+
 def test_a_urdf_with_continuous_joints_is_refused_with_advice_that_loads_it():
     """Issue 28, item 8: the raw Kinova URDF of example-robot-data (three continuous joints: nq = 9, nv = 6) was
     refused with no way out. The refusal now names the joints and ``continuous="revolute"``; following it loads

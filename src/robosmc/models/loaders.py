@@ -81,6 +81,33 @@ def check_bodies(model: RobotModel) -> None:
                          f"no mass or inertia (a singular mass matrix; did the file's <inertial> parse?)")
 
 
+def check_joints(model: RobotModel) -> None:
+    """Refuse a loaded model whose joints' numbers cannot be a robot's, naming the joint (:class:`ModelError`):
+    a position range whose lower end is above its upper one (every position would be outside it), or a
+    damping, friction or armature that is negative or not finite (a negative damping puts energy in; the
+    controller would compensate it as friction).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model as loaded.
+    """
+    m = model.pin_model
+    lo, hi = np.array(m.lowerPositionLimit, dtype=float), np.array(m.upperPositionLimit, dtype=float)
+    per_v = {"damping": (model.viscous_friction, "N·m·s/rad"), "friction": (model.coulomb_friction, "N·m"),
+             "armature": (model.armature, "kg·m²")}
+    for j in range(1, m.njoints):
+        qs, vs = slice(m.idx_qs[j], m.idx_qs[j] + m.nqs[j]), slice(m.idx_vs[j], m.idx_vs[j] + m.nvs[j])
+        where = f"model {model.name!r}, joint {m.names[j]!r}"
+        if np.any(lo[qs] > hi[qs]):
+            raise ModelError(f"{where}: its position range has lower {lo[qs].tolist()} above upper "
+                             f"{hi[qs].tolist()} (swapped in the file? give lower <= upper)")
+        for key, (values, unit) in per_v.items():
+            v = values[vs]
+            if not (np.all(np.isfinite(v)) and np.all(v >= 0)):
+                raise ModelError(f"{where}: {key} {v.tolist()} {unit}, expected finite values >= 0")
+
+
 def _existing(path: str | Path, kind: str) -> Path:
     """``path`` as a ``Path``, or the :class:`ModelError` that says why it is not a file to read."""
     p = Path(path)
@@ -109,6 +136,7 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
     if not armature:  # what the controller is told: a model without the rotor inertias of the file
         model.armature = model.armature * 0.0
     out = RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
+    check_joints(out)
     bundled = p.resolve().parent == Path(str(resources.files("robosmc.models") / "data")).resolve()
     if check_physical and not bundled:  # the bundled PUMA 560 files keep the published (inconsistent) tables
         try:
