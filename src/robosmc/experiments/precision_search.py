@@ -128,7 +128,8 @@ class Choice:
     surface: str | None = None
 
     def label(self) -> str:
-        """A short name: rate, motion factor, structure (friction and declaration where not the default)."""
+        """A short name: rate, motion factor, structure (surface, friction, pieces and declaration where not the
+        default)."""
         f = "" if self.friction == "compensated" else ", friction bounded"
         d = ("" if self.declaration == 1.0 else
              f", {self.part or 'declaration'} x{printed_factor(self.declaration)}")
