@@ -364,7 +364,8 @@ def _whole_numbers(text: str) -> list[int]:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, e.g. 1,8, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, e.g. 1,8, got {text!r}") \
+            from None
 
 
 def _sweep(args) -> int:

@@ -522,10 +522,8 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
         The payload's pieces allowed (:attr:`Choice.pieces`, more than 1 only with a payload; ``None``: the
         controller's own). Where none meets with a whole payload: :attr:`SearchResult.split`.
     surfaces : sequence of str or None
-        The sliding surfaces allowed, among ``"integral"`` and ``"plain"`` (``None``: the controller's own). The
-        certificate from ``|s| <= Φ`` is ``2Φ/(eλ)`` on the integral surface and ``Φ/λ`` on the plain one
-        (docs/theory.md §2.3), each with its own ``Φ``: which meets, and at which λ, is designed, not assumed
-        (lkc3 at 200 Hz, the test's declaration: 0.0292 rad integral, 0.0409 rad plain).
+        The sliding surfaces allowed, among ``"integral"`` and ``"plain"`` (``None``: the controller's own); each
+        designed, its own Φ and certificate (docs/theory.md §2.3), not assumed.
 
     Returns
     -------
@@ -533,10 +531,9 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     """
     index = _suction_index(sc, controller)
     c = sc["controllers"][index]
-    if not 0 < tolerance < 0.5:
-        raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
     rates = [1.0 / c["period"]] if rates is None else [float(r) for r in rates]
-    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions, pieces, surfaces)
+    need, choices = _checked_choices(sc, c, precision, rates, slower, structures, frictions, pieces, surfaces,
+                                     tolerance)
     options = []
     dispatch(evaluate_option, [(sc, index, need, ch) for ch in choices],
              done=lambda item, option: options.append(option), workers=workers)
@@ -549,20 +546,21 @@ def search_designs(sc: dict, precision, *, rates=None, slower=(1.0,), structures
     faster = None if near.meets or near.refused else _faster_meeting(sc, index, need, near.choice, max(rates))
     split, unsplit = _split(sc, index, need, near, choices)
     table = None if near.meets else estimation_table(c, build_robot(sc["robot"], sc["plant"]))
-    estimating = table is not None
-    estimated = _estimating(sc, index, need, near, table) if estimating else None
+    estimated = None if table is None else _estimating(sc, index, need, near, table)
     learnable = c["uncertainty"]["payload"] > 0 or np.any(np.asarray(c["uncertainty"]["inertia"]) > 0)
     return SearchResult(required=need.tolist(), options=options, declaration=declared,
                         controller=c["name"] or f"suction {index + 1}", faster=faster, estimated=estimated,
-                        estimation_hint=not near.meets and not estimating and bool(learnable), parts=parts,
+                        estimation_hint=not near.meets and table is None and bool(learnable), parts=parts,
                         index=index, split=split, unsplit=unsplit)
 
 
 def _checked_choices(sc: dict, c: dict, precision, rates, slower, structures, frictions, pieces=None,
-                     surfaces=None):
+                     surfaces=None, tolerance: float = 0.02):
     """``(required, choices)``: the precision per joint and every combination allowed, each argument checked
-    (named, with its range) before any design; ``"bounded"`` friction only where the file's is modelled; the
-    controller's own surface as ``None``."""
+    (named, with its range) before any design, ``tolerance`` too; ``"bounded"`` friction only where the file's
+    is modelled; the controller's own surface as ``None``."""
+    if not 0 < tolerance < 0.5:
+        raise InvalidParameter(f"tolerance must be in (0, 0.5), got {tolerance!r}")
     model = build_robot(sc["robot"], sc["plant"])
     n = model.n
     need = np.broadcast_to(np.asarray(precision, dtype=float), (n,)).copy() if np.ndim(precision) == 0 or \
