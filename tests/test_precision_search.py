@@ -167,7 +167,7 @@ def test_structures_name_their_joint_groups():
     (dict(structures=["arm-wrist"]), "at least 4 joints"), (dict(structures=["diagonal"]), "structure must be"),
     (dict(precision=[0.01, 0.01]), "precision must be one value or 3"), (dict(precision=0.0), "precision must be"),
     (dict(controller="nope"), "named 'nope'"), (dict(surfaces=["sliding"]), "surfaces must be one or more of"),
-    (dict(surfaces=[]), "surfaces must be")])
+    (dict(surfaces=[]), "surfaces must be"), (dict(tolerance=0.7), r"tolerance must be in \(0, 0.5\)")])
 def test_choices_outside_their_ranges_are_refused_before_any_design(scenario, kw, match):
     precision = kw.pop("precision", 0.01)
     with pytest.raises((InvalidParameter, ScenarioError), match=match):
