@@ -52,6 +52,8 @@ def with_(path_value):
     ({"extra": 1}, r"extra: unknown key \(allowed"),  # nothing close: no guess
     ({"controllers.0.bandwidth ": 3.0}, r"controllers\[0\]\.'bandwidth ': unknown key \(did you mean 'bandwidth'"),
     ({"plant.pay\tload": 1.0}, r"plant\.'pay\\tload': unknown key"),  # blanks and tabs shown, not hidden
+    ({"plant.payload": 1e308}, r"plant\.payload: must be <= 10000, got 1e\+308"),  # MuJoCo's inertia overflowed
+    ({"plant.pickup": {"time": 0.1, "payload": 2e4}}, r"plant\.pickup\.payload: must be <= 10000"),
 ])
 def test_each_kind_of_error_names_its_key(change, message):
     with pytest.raises(ScenarioError, match=message):

@@ -51,6 +51,9 @@ __all__ = ["SCENARIO", "ScenarioError", "json_schema", "load_scenario", "save_sc
 # Every key's help ends with its unit in brackets where it has one ([1]: a ratio or factor), so an editor shows it.
 # : A factor on a model parameter: above 100 the true robot is another machine (and its inertias overflow near
 # 1e308)
+#: A payload's mass (kg): above 10 t no arm lifts it (the largest industrial arms carry about 2.3 t), and at 1e308
+#: MuJoCo's inertia matrix overflows (a fuzz case)
+MASS = Num(0.0, hi=1e4)
 FACTORS = {k: Key(Vector(Num(0.0, True, hi=100.0)), 1.0, f"each link's {what} times this, one for all or one "
                                                          f"per link [1]")
            for k, what in (("mass", "mass"), ("com", "centre of mass (from its joint)"),
@@ -60,7 +63,7 @@ BOUNDS = {**{k: Key(NONNEG, 0.0, f"each link's {what} times a factor drawn unifo
              for k, what in (("mass", "mass"), ("com", "centre of mass"), ("inertia", "rotational inertia"),
                              ("length", "length"), ("links", "whole inertial-parameter vector"),
                              ("armature", "rotor inertia (per joint)"))},
-          "payload": Key(ArrayOf(NONNEG, 2), [0.0, 0.0], "[low, high]: the payload drawn uniformly from it [kg]"),
+          "payload": Key(ArrayOf(MASS, 2), [0.0, 0.0], "[low, high]: the payload drawn uniformly from it [kg]"),
           "seed": Key(COUNT, 0, "the draw's seed (a sweep sets it to the run's seed) [count]")}
 # the keys of one kind only are unset by default (that kind's own default, build_uncertainty) and refused with the
 # other kind (budget.cross_checks)
@@ -73,7 +76,7 @@ UNCERTAINTY_KEYS = {
     "com": Key(Vector(NONNEG), None, "kind = \"intervals\" only: each link's centre of mass, half-width "
                                      "(default 0) [m]"),
     **from_signature(ModelUncertainty.links, {
-        "inertia": Vector(NONNEG), "payload": NONNEG, "payload_offset": POINT,
+        "inertia": Vector(NONNEG), "payload": MASS, "payload_offset": POINT,
         "viscous": Vector(NONNEG), "coulomb": Vector(NONNEG),
         "disturbance": Vector(NONNEG), "file_friction": BOOLEAN, "friction_margin": NONNEG},
         help={"inertia": "each link's whole inertial-parameter vector within (1 ± this) of the file's, < 1 [1]",
@@ -347,11 +350,11 @@ PLANT_KEYS = {
                                     "[N·m·s/rad]"}),
     "perturbation": Key(Table(FACTORS), {}, "factors on the model's parameters: the true robot"),
     "random": Key(Table(BOUNDS), None, "seeded draw of the factors (in place of perturbation)"),
-    "payload": Key(NONNEG, 0.0, "at the tip, unknown to the controllers [kg]"),
+    "payload": Key(MASS, 0.0, "at the tip, unknown to the controllers [kg]"),
     "payload_offset": Key(POINT, [0.0, 0.0, 0.0], "the payload's point in the tip frame [m]"),
     "pickup": Key(Table({"time": Key(NONNEG, REQUIRED, "when the gripper closes, on the controllers' tick grid "
                                                        "[s]"),
-                         "payload": Key(NONNEG, REQUIRED, "the mass picked up then, added to payload [kg]")}),
+                         "payload": Key(MASS, REQUIRED, "the mass picked up then, added to payload [kg]")}),
                   None, "a payload picked up during the run (a pick and place): the plant carries payload before "
                         "time and payload + pickup.payload from then on"),
     "file_friction": Key(BOOLEAN, True, "the robot file's friction in the plant, and viscous_friction / "
