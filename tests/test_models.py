@@ -207,6 +207,30 @@ def test_a_file_whose_joints_cannot_be_a_robots_is_refused_naming_the_joint(tmp_
     assert from_urdf(urdf).n == 1
 
 
+def test_numbers_too_large_for_floating_point_are_refused_not_a_linear_algebra_crash(tmp_path):
+    """Found by mutating UR5's and lkc3's files: an inertia of 1e308, or a body placed at infinity, raised
+    numpy's LinAlgError (eigenvalues of an overflowed matrix) instead of naming what is wrong."""
+    urdf = tmp_path / "big.urdf"
+    urdf.write_text('<robot name="big"><link name="base"/><link name="b"><inertial><mass value="1"/><origin '
+                    'xyz="0.1 0 0"/><inertia ixx="0.01" iyy="1e308" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+                    '</link><joint name="j" type="revolute"><parent link="base"/><child link="b"/><axis xyz="0 0 1"/>'
+                    '<limit effort="5" velocity="2" lower="-1" upper="1"/></joint></robot>')
+    with pytest.raises(ModelError, match=r"body 'b' \(joint 'j'\): principal moments .*e\+308\] break the "
+                                         r"triangle inequality"):
+        from_urdf(urdf)
+    mj = tmp_path / "far.xml"
+    body = '<inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'
+    mj.write_text(f'<mujoco><worldbody><body name="a"><joint name="j" axis="0 0 1" range="-1 1"/>{body}<body '
+                  f'name="b" pos="inf 0 0"><joint name="k" axis="0 0 1" range="-1 1"/>{body}</body></body>'
+                  f'</worldbody></mujoco>')
+    with pytest.raises(ModelError, match=r"joint 'k': its placement in its parent body, .* m, is not a robot's"):
+        from_mjcf(mj)  # Pinocchio's reader gave it [0, 6e-323, 2e243] m
+    pytest.importorskip("mujoco")
+    mj.write_text(mj.read_text().replace('pos="inf 0 0"', 'pos="1 2"'))  # a number missing: MuJoCo's parser says so
+    with pytest.raises(ModelError, match=r"MuJoCo's parser says: XML Error: attribute 'pos' does not have enough"):
+        from_mjcf(mj)
+
+
 def test_an_mjcf_with_a_negative_armature_is_refused(tmp_path):
     mj = tmp_path / "arm.xml"
     mj.write_text('<mujoco><worldbody><body name="b"><joint name="j" axis="0 0 1" range="-1 1" armature="-0.2"/>'

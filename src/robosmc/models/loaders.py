@@ -74,16 +74,24 @@ def check_bodies(model: RobotModel) -> None:
             raise ModelError(f"{where}: {inconsistent[m.names[j]]} (as published? load it with "
                              f"check_physical=False, scenario key robot.check_physical = false)")
     M = model.mass_matrix(pin.neutral(m))
-    if not np.linalg.eigvalsh(M).min() > 1e-12 * max(np.abs(M).max(), 1e-300):
+    if not np.all(np.isfinite(M)):
+        raise ModelError(f"model {model.name!r}: its mass matrix at the neutral pose is not finite (a body's "
+                         f"mass, inertia or distance from its joint too large for floating point)")
+    scale = max(np.abs(M).max(), 1e-300)
+    if not np.linalg.eigvalsh(M / scale).min() > 1e-12:  # scaled: entries near 1e308 would overflow
         j = int(np.argmin(np.diag(M))) + 1
         raise ModelError(f"model {model.name!r}, body {_body_name(m, j)!r} (joint {m.names[j]!r}): the "
                          f"joint moves "
                          f"no mass or inertia (a singular mass matrix; did the file's <inertial> parse?)")
 
 
+#: the farthest a joint sits from its parent joint (m): 10 km, beyond any robot; a parser's garbage is farther
+MAX_OFFSET = 1e4
+
+
 def check_joints(model: RobotModel) -> None:
     """Refuse a loaded model whose joints' numbers cannot be a robot's, naming the joint (:class:`ModelError`):
-    a position range whose lower end is above its upper one (every position would be outside it), or a
+    a placement that is not finite, a position range whose lower end is above its upper one (every position would be outside it), or a
     damping, friction or armature that is negative or not finite (a negative damping puts energy in; the
     controller would compensate it as friction).
 
@@ -99,6 +107,11 @@ def check_joints(model: RobotModel) -> None:
     for j in range(1, m.njoints):
         qs, vs = slice(m.idx_qs[j], m.idx_qs[j] + m.nqs[j]), slice(m.idx_vs[j], m.idx_vs[j] + m.nvs[j])
         where = f"model {model.name!r}, joint {m.names[j]!r}"
+        offset = np.array(m.jointPlacements[j].homogeneous)
+        if not (np.all(np.isfinite(offset)) and np.abs(offset[:3, 3]).max() <= MAX_OFFSET):
+            raise ModelError(f"{where}: its placement in its parent body, {offset[:3, 3].tolist()} m, is not a "
+                             f"robot's (finite, within {MAX_OFFSET:g} m): the file's origin or pos of that joint's "
+                             f"body, as the parser read it")
         if np.any(lo[qs] > hi[qs]):
             raise ModelError(f"{where}: its position range has lower {lo[qs].tolist()} above upper "
                              f"{hi[qs].tolist()} (swapped in the file? give lower <= upper)")
@@ -285,7 +298,24 @@ def from_mjcf(path: str | Path, *, name: str | None = None, tip_frame: str | Non
     ModelError
         If the file is missing, cannot be parsed, has unsupported joints, or a body that is not physical.
     """
+    _mujoco_reads(path)
     return _build(path, "MJCF", pin.buildModelFromMJCF, name, tip_frame, armature, check_physical)
+
+
+def _mujoco_reads(path: str | Path) -> None:
+    """Where MuJoCo is installed, its own parser reads the file first (``MjSpec.from_file``: the XML and its
+    numbers, no meshes loaded): Pinocchio's reader takes ``pos="1 2"`` with a number missing and fills it with
+    whatever was in memory; MuJoCo's refuses it, and so does this (:class:`ModelError`, MuJoCo's words)."""
+    try:
+        import mujoco
+    except ImportError:
+        return
+    p = _existing(path, "MJCF")
+    try:
+        mujoco.MjSpec.from_file(str(p))
+    except ValueError as exc:
+        said = " ".join(str(exc).split())
+        raise ModelError(f"cannot parse MJCF file {str(p)!r}: MuJoCo's parser says: {said}") from None
 
 
 def bundled_path(name: str) -> Path:

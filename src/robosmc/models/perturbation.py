@@ -250,7 +250,7 @@ def physical_violations(model: RobotModel, *, rtol: float = 1e-9) -> dict[str, s
             bad[name] = f"mass {I.mass} kg or inertia {np.diag(Ic).tolist()} not finite"
             continue
         scale = max(np.abs(Ic).max(), 1e-300)
-        ev = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
+        ev = scale * np.linalg.eigvalsh(0.5 * (Ic / scale + Ic.T / scale))  # scaled: 1e308 would overflow
         a, b, c = np.sort(ev)
         if not I.mass >= 0:
             bad[name] = f"mass {I.mass} kg, expected >= 0"
