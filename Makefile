@@ -51,6 +51,7 @@ bench: $(STAMP)
 # line of the README's command-line block run whole
 fuzz: $(STAMP)
 	$(PY) -m tests.fuzzing --cases 10000
+	$(PY) -m tests.fuzz_models --cases 2000
 	ROBOSMC_README_FULL=1 $(PY) -m pytest tests/test_readme.py
 
 clean:

@@ -205,7 +205,8 @@ def test_a_robot_file_name_the_system_refuses_is_one_model_error_from_the_librar
 @pytest.mark.parametrize("mass, inertia, where", [
     ("0", "0", r"body 'link'.*moves no mass"),  # a massless body on a joint: a singular mass matrix
     ("-1", "0.01", r"body 'link'.*mass -1.0 kg"),
-    ("nan", "0.01", r"(?s)body 'link'.*moves no mass.*the parser said: .*mass \[nan\] is not a float")])
+    ("nan", "0.01", r"moving link link could not be read, so it would load massless \(the parser said: .*mass "
+                    r"\[nan\] is not a float")])
 def test_a_robot_file_with_a_non_physical_mass_is_refused_naming_the_body(tmp_path, mass, inertia, where):
     from robosmc.errors import ModelError
     from robosmc.models import from_urdf

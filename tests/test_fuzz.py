@@ -12,6 +12,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from . import fuzz_models
 from .fuzzing import case, run_case
 
 
@@ -41,3 +42,13 @@ def test_the_fuzzer_tells_a_bug_from_a_refusal(tmp_path, monkeypatch):
     monkeypatch.setattr(run_module, "simulate_scenario", lambda *a, **k: 1 / 0)
     outcome, message = run_case(good, folders[2])
     assert outcome == "unexpected" and "ZeroDivisionError" in message
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_mutated_robot_file_loads_a_finite_model_or_is_refused_in_one_line(seed, tmp_path_factory):
+    """:mod:`tests.fuzz_models`: a bundled URDF or MJCF with attribute values mutated (an inertia of 1e308 raised
+    numpy's LinAlgError; a link whose <inertial> urdfdom could not read loaded massless)."""
+    name, text = fuzz_models.case(seed)
+    outcome, message = fuzz_models.load_case(name, text, tmp_path_factory.mktemp("model"))
+    assert outcome in ("loaded", "refused"), (seed, name, message)

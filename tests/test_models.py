@@ -231,6 +231,18 @@ def test_numbers_too_large_for_floating_point_are_refused_not_a_linear_algebra_c
         from_mjcf(mj)
 
 
+def test_a_moving_link_whose_inertial_the_parser_cannot_read_is_refused_not_loaded_massless(tmp_path):
+    """urdfdom prints "Could not parse inertial element for Link [link1]" and goes on without it: the arm loaded
+    with that link massless (a warning only), link2 keeping the mass matrix regular."""
+    text = bundled_path("planar2").read_text()
+    first = text.index('<mass value="') + len('<mass value="')  # link1's: link2 still gives joint 1 a mass
+    bad = tmp_path / "planar2.urdf"
+    bad.write_text(text[:first] + "abc" + text[text.index('"', first):])
+    with pytest.raises(ModelError, match=r"the <inertial> of moving link link1 could not be read, so it would load "
+                                         r"massless \(the parser said: Error: Inertial: mass \[abc\] is not a float"):
+        from_urdf(bad)
+
+
 def test_an_mjcf_with_a_negative_armature_is_refused(tmp_path):
     mj = tmp_path / "arm.xml"
     mj.write_text('<mujoco><worldbody><body name="b"><joint name="j" axis="0 0 1" range="-1 1" armature="-0.2"/>'

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
 import tempfile
 import warnings
@@ -142,10 +143,16 @@ def _build(path: str | Path, kind: str, builder, name: str | None, tip_frame: st
         try:
             model = builder(str(p))
         except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"cannot parse {kind} file {str(p)!r}: {exc}") from exc
+            raise ModelError(f"cannot parse {kind} file {str(p)!r}: {' '.join(str(exc).split())}") from exc
         if srdf is not None:
             _rotor_armature(model, srdf)
-    said = "".join(printed)
+    said = " ".join("".join(printed).split())  # one line: a refusal is one line on the command line
+    dropped = [b for b in re.findall(r"Could not parse inertial element for Link \[([^\]]*)\]", said)
+               if model.existFrame(b) and model.frames[model.getFrameId(b)].parentJoint > 0]
+    if dropped:  # urdfdom leaves such a link massless and goes on: the model would be another robot
+        raise ModelError(f"cannot parse {kind} file {str(p)!r}: the <inertial> of moving link"
+                         f"{'s' if len(dropped) > 1 else ''} {', '.join(dropped)} could not be read, so it would "
+                         f"load massless (the parser said: {said})")
     if not armature:  # what the controller is told: a model without the rotor inertias of the file
         model.armature = model.armature * 0.0
     out = RobotModel(model, name=name or p.stem, tip_frame=tip_frame)
