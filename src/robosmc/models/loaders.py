@@ -92,9 +92,9 @@ MAX_OFFSET = 1e4
 
 def check_joints(model: RobotModel) -> None:
     """Refuse a loaded model whose joints' numbers cannot be a robot's, naming the joint (:class:`ModelError`):
-    a placement that is not finite, a position range whose lower end is above its upper one (every position would be outside it), or a
-    damping, friction or armature that is negative or not finite (a negative damping puts energy in; the
-    controller would compensate it as friction).
+    a placement not finite or beyond :data:`MAX_OFFSET`, a position range whose lower end is above its upper one
+    (every position would be outside it), or a damping, friction or armature that is negative or not finite (a
+    negative damping puts energy in; the controller would compensate it as friction).
 
     Parameters
     ----------
@@ -111,8 +111,8 @@ def check_joints(model: RobotModel) -> None:
         offset = np.array(m.jointPlacements[j].homogeneous)
         if not (np.all(np.isfinite(offset)) and np.abs(offset[:3, 3]).max() <= MAX_OFFSET):
             raise ModelError(f"{where}: its placement in its parent body, {offset[:3, 3].tolist()} m, is not a "
-                             f"robot's (finite, within {MAX_OFFSET:g} m): the file's origin or pos of that joint's "
-                             f"body, as the parser read it")
+                             f"robot's (finite, within {MAX_OFFSET:g} m): the file's origin or pos of that "
+                             f"joint's body, as the parser read it")
         if np.any(lo[qs] > hi[qs]):
             raise ModelError(f"{where}: its position range has lower {lo[qs].tolist()} above upper "
                              f"{hi[qs].tolist()} (swapped in the file? give lower <= upper)")
