@@ -21,11 +21,9 @@ tests.fuzz_models --cases 2000`` and prints the counts (docs/robustness.md).
 
 from __future__ import annotations
 
-import argparse
 import random
 import re
 import tempfile
-import time
 import warnings
 from collections import Counter
 from pathlib import Path
@@ -99,10 +97,6 @@ def fuzz(cases: int, *, start: int = 0, verbose: bool = False) -> Counter:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    ap = argparse.ArgumentParser(description="fuzz the robot files robosmc loads")
-    ap.add_argument("--cases", type=int, default=2000)
-    ap.add_argument("--start", type=int, default=0)
-    ap.add_argument("--verbose", action="store_true")
-    a = ap.parse_args()
-    t = time.perf_counter()
-    print(dict(fuzz(a.cases, start=a.start, verbose=a.verbose)), f"{time.perf_counter() - t:.0f} s")
+    from tests.fuzzing import command_line
+
+    command_line(fuzz, "fuzz the robot files robosmc loads", 2000)

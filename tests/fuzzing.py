@@ -200,11 +200,17 @@ def fuzz(cases: int, *, start: int = 0, verbose: bool = False) -> Counter:
     return counts
 
 
-if __name__ == "__main__":  # pragma: no cover
-    ap = argparse.ArgumentParser(description="fuzz robosmc's scenario and sweep files")
-    ap.add_argument("--cases", type=int, default=10_000)
+def command_line(run, description: str, cases: int) -> None:  # pragma: no cover
+    """A fuzzer's command line (``--cases``, ``--start``, ``--verbose``): ``run(cases, start=, verbose=)``'s
+    counts and the time taken, printed."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--cases", type=int, default=cases)
     ap.add_argument("--start", type=int, default=0)
     ap.add_argument("--verbose", action="store_true")
     a = ap.parse_args()
     t = time.perf_counter()
-    print(dict(fuzz(a.cases, start=a.start, verbose=a.verbose)), f"{time.perf_counter() - t:.0f} s")
+    print(dict(run(a.cases, start=a.start, verbose=a.verbose)), f"{time.perf_counter() - t:.0f} s")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    command_line(fuzz, "fuzz robosmc's scenario and sweep files", 10_000)

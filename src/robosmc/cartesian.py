@@ -441,8 +441,8 @@ def frame_reach(model: RobotModel, frame: str) -> tuple[np.ndarray, float]:
     m = model.pin_model
     fr = m.frames[m.getFrameId(frame)]
     chain = [j for j in m.supports[fr.parentJoint] if j > 0]
-    if not chain:
-        return np.array(m.frames[m.getFrameId(frame)].placement.translation), 0.0
+    if not chain:  # a frame on the base: it never moves
+        return np.array(fr.placement.translation), 0.0
     data = m.createData()
     pin.forwardKinematics(m, data, pin.neutral(m))
     origin = np.array(data.oMi[chain[0]].translation)
@@ -450,7 +450,7 @@ def frame_reach(model: RobotModel, frame: str) -> tuple[np.ndarray, float]:
     for j in chain:
         if j != chain[0]:
             reach += float(np.linalg.norm(m.jointPlacements[j].translation))
-        if "Prismatic" in m.joints[j].shortname() or m.joints[j].shortname().startswith("JointModelP"):
+        if m.joints[j].shortname().startswith("JointModelP"):  # PX, PY, PZ, PrismaticUnaligned (Planar too)
             i = m.joints[j].idx_q
             reach += float(max(abs(m.lowerPositionLimit[i]), abs(m.upperPositionLimit[i])))
     return origin, reach
