@@ -330,3 +330,44 @@ def test_set_state_puts_the_bandwidth_filter_in_that_state_too():
         ref = BandwidthFilter(15.0, initial=l0, dt=1e-3)
         ref.state = np.array([l0, r0])
         assert lam[51, j] == pytest.approx(ref.step(30.0)[0], rel=1e-14), j
+
+
+def _still_allocated(make, times: int = 5) -> int:
+    """Bytes still allocated (tracemalloc: NumPy's buffers included) after ``make()`` ran ``times`` times, each
+    result dropped; one run before, so compiling and first-use caches are not counted."""
+    import gc
+    import tracemalloc
+
+    make()
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for _ in range(times):
+            make()
+            gc.collect()
+        return tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+
+
+def test_an_array_field_read_from_python_is_freed_with_its_structure():
+    """Reading a record's rows from Python once kept them for ever (Numba's ``getattr(st, name)`` took two
+    references where one is returned): 5 dropped records of 3 MB each stayed allocated, 15 MB."""
+    from robosmc.design.tick_state import new_record
+
+    rows = new_record(3, 10_000).rows.nbytes
+    assert _still_allocated(lambda: new_record(3, 10_000).rows.sum()) < rows  # not one record's worth left
+
+
+def test_a_controller_run_again_and_again_frees_each_runs_record():
+    """Each run resets the controller (a new record) and reads its signals: 30 runs of lkc3 grew the process by
+    18 MB, one record (0.6 MB) a run, and a 10^4-run sweep on a 7-DOF arm by gigabytes. Now 5 runs leave the
+    controller's own record, made by the last one's reset, and less than one more (a leak: 5 more)."""
+    arm, motion = load("lkc3"), lkc_trajectory()
+    from robosmc.uncertainty import ModelUncertainty
+
+    c = SuctionController(ModelUncertainty.links(arm, 0.05, payload=0.05), motion, bandwidth=20.0, period=1e-3)
+    plant = Plant(arm)
+    record = c.state.record.rows.nbytes
+    assert _still_allocated(lambda: simulate(plant, c, motion, duration=0.5)) < 2 * record

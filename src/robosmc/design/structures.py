@@ -79,6 +79,24 @@ def _store(typingctx, instance, name, value):
     return types.void(instance, name, value), codegen
 
 
+@intrinsic
+def _load(typingctx, instance, name):
+    """``instance.<name>`` for a literal field name, as a new reference (one incref: Numba's own ``getattr(st,
+    name)`` took two, so an array field read from Python was never freed, a whole record a reset)."""
+    if not isinstance(instance, StructType) or not isinstance(name, types.StringLiteral):
+        return None
+    attr = name.literal_value
+    field = instance.field_dict[attr]
+
+    def codegen(context, builder, sig, args):
+        data = structref._Utils(context, builder, sig.args[0]).get_data_struct(args[0])
+        value = getattr(data, attr)
+        context.nrt.incref(builder, field, value)
+        return value
+
+    return field(instance, name), codegen
+
+
 _GETTERS: dict = {}
 _SETTERS: dict = {}
 _CONSTRUCTORS: dict = {}
@@ -89,7 +107,7 @@ def _getter(name: str):
     get = _GETTERS.get(name)
     if get is None:
         def get(st):
-            return getattr(st, name)
+            return _load(st, name)
 
         get = _GETTERS[name] = njit(cache=True)(get)
     return get
