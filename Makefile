@@ -52,6 +52,7 @@ bench: $(STAMP)
 fuzz: $(STAMP)
 	$(PY) -m tests.fuzzing --cases 10000
 	$(PY) -m tests.fuzz_models --cases 2000
+	ROBOSMC_FAULT_EXAMPLES=2000 $(PY) -m pytest tests/test_runtime_faults.py
 	ROBOSMC_README_FULL=1 $(PY) -m pytest tests/test_readme.py
 
 clean:

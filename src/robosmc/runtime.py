@@ -8,13 +8,18 @@
 
 1. the tick's time is ``t_k = k T`` from its own integer counter (never a sum of
    periods, so a suction controller's tabulated gains are always on the grid);
-2. the measurement is read and checked: there at all (a ``read`` that raises
-   or returns ``None`` is a dropped measurement), finite, of the right size, not stale
+2. the measurement is read and checked: there at all (a ``read`` that raises,
+   or returns ``None`` or anything but three values, is a dropped measurement),
+   real numbers (no text, no complex), finite, of the right size, not stale
    (a measurement time that has not advanced for ``stale_after`` reads), not
    ahead of the loop's own clock by more than half a period (``behind``: the
    loop missed ticks of the plant, whose time stamps are read relative to the
    first one; it catches up, each missed tick stepped, recorded and void, so
-   its clock is the plant's again), inside the position and velocity guards;
+   its clock is the plant's again), inside the position and velocity guards.
+   A time stamp the loop cannot place is a ``clock`` fault, never caught up:
+   not a finite number, earlier than the last good one (a driver's clock that
+   restarted), or more than ``catch_up`` ticks ahead (a glitch, or a stall too
+   long to step through: a stamp 10^7 s ahead would be 10^10 steps);
 3. the controller steps (on a bad measurement: with the last good one, so its
    own clock and tables stay aligned) and its step is timed: over ``budget``
    seconds is a watchdog trip (with ``preempt``, acted on at the budget while
@@ -101,9 +106,9 @@ __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO",
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
          "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512, "behind": 1024,
-         "uncertified": 2048}
+         "uncertified": 2048, "clock": 4096}
 #: the flags that put the fallback in the controller's place (the measurement or the step failed)
-FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped"))
+FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped", "clock"))
 #: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
 VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"]
 
@@ -160,7 +165,12 @@ class SafetyLimits:
     velocity : float or (n,) array
         ``|q̇_i| <=`` this, else a guard trip (rad/s).
     stale_after : int
-        This many consecutive reads with the same time stamp make the measurement stale.
+        This many consecutive reads with the same time stamp make the measurement stale (1 or more).
+    catch_up : int
+        The most plant ticks the loop steps through to catch up (``behind``, one tick's work each: 1,000 ticks
+        of a 50-µs step hold the loop 50 ms). A time stamp further ahead of the loop's clock is a ``clock``
+        fault, as are one that is not a finite number and one earlier than the last good stamp: the
+        measurement is not used and the loop's clock does not move.
     """
 
     torque: object = None
@@ -168,6 +178,7 @@ class SafetyLimits:
     position: tuple | None = None
     velocity: object = None
     stale_after: int = 3
+    catch_up: int = 1000
 
 
 class Recorder:
@@ -230,6 +241,34 @@ class Recorder:
         return {"t": self._t[:k].copy(), "stamp": self._stamp[:k].copy(), "q": self._q[:k].copy(),
                 "qd": self._qd[:k].copy(), "tau_controller": self._tc[:k].copy(), "tau": self._tau[:k].copy(),
                 "flags": self._flags[:k].copy()}
+
+
+def _whole(name: str, value, least: int) -> int:
+    """``value`` checked a whole number ``>= least``, else :class:`~robosmc.errors.InvalidParameter` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise InvalidParameter(f"{name} must be a whole number >= {least}, got {value!r}")
+    return int(value)
+
+
+def _real_stamp(stamp) -> float:
+    """A reading's time stamp as a float, ``nan`` where it is none (text, ``None``, a complex number, inf)."""
+    try:
+        s = float(stamp)
+    except (TypeError, ValueError, OverflowError):
+        return np.nan
+    return s if s - s == 0.0 else np.nan
+
+
+def _reals(x) -> np.ndarray | None:
+    """A reading's ``q`` or ``q̇`` as a float array, ``None`` where it is not real numbers (text, complex,
+    objects); its size and finiteness are :meth:`ControlLoop._check`'s."""
+    try:
+        a = np.asarray(x)
+    except Exception:  # noqa: BLE001 - whatever a driver handed back: not a measurement
+        return None
+    if a.dtype.kind not in "fiu":
+        return None
+    return a if a.dtype == np.float64 else a.astype(float)
 
 
 def _positive_per_joint(name: str, v, n: int) -> np.ndarray | None:
@@ -309,6 +348,8 @@ class ControlLoop:
         self._v_max = _positive_per_joint("limits.velocity", self.limits.velocity, n)
         self._q_box = None if self.limits.position is None else tuple(
             as_vector(f"limits.position[{i}]", b, n) for i, b in enumerate(self.limits.position))
+        _whole("limits.stale_after", self.limits.stale_after, 1)
+        _whole("limits.catch_up", self.limits.catch_up, 0)
         if not (fallback in ("hold", "zero") or callable(fallback)):
             raise InvalidParameter(f"fallback must be 'hold', 'zero' or a callable (t, q, qd) -> tau, got "
                                    f"{fallback!r}")
@@ -358,6 +399,7 @@ class ControlLoop:
         self._good = None  # the last good measurement (q, q̇)
         self._fresh = True  # the last tick's measurement was good and on time
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
+        self._clock_said = False  # the first clock fault is explained once (_clock_fault)
         self.counts = {name: 0 for name in FLAGS}
         self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
         self.beyond_table_ticks, self._table_said = 0, False  # ticks past the controller's table (_past_table)
@@ -471,16 +513,13 @@ class ControlLoop:
         """``(stamp, q, q̇, flags)``: the measurement, checked (step 2); on a fault, the last good one (zeros
         before any), so the controller's clock and tables stay aligned."""
         try:
-            got = self.io.read()
+            stamp, q, qd = self.io.read()  # None, or anything but three values: no measurement
         except Exception:  # noqa: BLE001 - a driver's timeout or error: this tick has no measurement
-            got = None
-        if got is None:
             stamp, q, qd, flags = None, None, None, FLAGS["dropped"]
         else:
-            stamp, q, qd = got
+            stamp, q, qd = _real_stamp(stamp), _reals(q), _reals(qd)
             flags = self._check(stamp, q, qd)
         if flags & FAULTS == 0:
-            q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
             self._good = (q, qd)
         elif self._good is None:  # nothing good yet to hold the controller's clock with: its first tick waits
             q = qd = np.zeros(self.n)
@@ -490,17 +529,21 @@ class ControlLoop:
 
     def _record(self, t, stamp, q, qd, commanded, tau, flags) -> None:
         """The tick into the recorder and the counts; the clock moves on."""
-        self.recorder.add(t, np.nan if stamp is None else float(stamp), q, qd, commanded, tau, flags)
-        if flags:
-            for name, bit in FLAGS.items():
-                if flags & bit:
-                    self.counts[name] += 1
+        self.recorder.add(t, np.nan if stamp is None else stamp, q, qd, commanded, tau, flags)
+        self._count(flags)
         self._last_tau = tau
         if self.k >= self._table_end:
             self.beyond_table_ticks += 1
             if not self._table_said:
                 self._past_table(self.k + 1)
         self.k += 1
+
+    def _count(self, flags: int) -> None:
+        """A recorded tick's flags into :attr:`counts`."""
+        if flags:
+            for name, bit in FLAGS.items():
+                if flags & bit:
+                    self.counts[name] += 1
 
     def _past_table(self, ticks: int, foreseen: bool = False) -> None:
         """Say (once) that ticks from the controller's ``table_ticks`` on are past its table, naming the horizon
@@ -532,7 +575,7 @@ class ControlLoop:
             self._after_write()
             flags = self._monitor(t, q, FLAGS["behind"])
             self.recorder.add(t, np.nan, q, qd, tau_c, self._last_tau, flags)
-            self.counts["behind"] += 1
+            self._count(flags)  # behind, and the certificate's state (uncertified) as any tick's
             if self.k >= self._table_end:
                 self.beyond_table_ticks += 1
                 if not self._table_said:
@@ -540,19 +583,28 @@ class ControlLoop:
             self.k += 1
         self._missed = 0
 
-    def _check(self, stamp, q, qd) -> int:
+    def _check(self, stamp: float, q, qd) -> int:
+        """The flags of one reading (``q`` and ``q̇`` as :func:`_reals` gives them, ``stamp``
+        :func:`_real_stamp`'s)."""
         flags = 0
-        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-        if q.shape != (self.n,) or qd.shape != (self.n,) or not (np.all(np.isfinite(q)) and
-                                                                np.all(np.isfinite(qd))):
+        if q is None or qd is None or q.shape != (self.n,) or qd.shape != (self.n,) or not (
+                np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return FLAGS["non_finite"]
+        if stamp != stamp:
+            return self._clock_fault(stamp, "is not a finite number")
+        if self._last_stamp is not None and stamp < self._last_stamp:
+            return self._clock_fault(stamp, f"is earlier than the last good one ({self._last_stamp!r} s)")
+        missed = 0 if self._origin is None else int(round((stamp - self._origin) / self.T)) - self.k
+        if missed > self.limits.catch_up:
+            return self._clock_fault(stamp, f"is {missed} ticks ahead of the loop's clock, more than "
+                                            f"limits.catch_up = {self.limits.catch_up}")
         self._same = self._same + 1 if stamp == self._last_stamp else 0
         self._last_stamp = stamp
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
-            self._origin = float(stamp) - self.k * self.T
-        elif float(stamp) - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed
+            self._origin = stamp - self.k * self.T
+        elif stamp - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
-            self._missed = int(round((float(stamp) - self._origin) / self.T)) - self.k
+            self._missed = missed
         if self._same >= self.limits.stale_after:
             flags |= FLAGS["stale"]
         if self._q_box is not None and (np.any(q < self._q_box[0]) or np.any(q > self._q_box[1])):
@@ -560,6 +612,19 @@ class ControlLoop:
         if self._v_max is not None and np.any(np.abs(qd) > self._v_max):
             flags |= FLAGS["velocity"]
         return flags
+
+    def _clock_fault(self, stamp: float, why: str) -> int:
+        """A time stamp the loop cannot place (:class:`SafetyLimits`' ``catch_up``): flag ``clock``; the first is
+        explained in a warning (``why``), with what to do."""
+        if not self._clock_said:
+            self._clock_said = True
+            expected = "" if self._origin is None else f" (the loop's clock: {self._origin + self.k * self.T!r} s)"
+            warnings.warn(f"tick {self.k}: the measurement's time stamp {stamp!r} s {why}{expected}: the tick "
+                          f"gets the fallback (flag 'clock', the certificate void), and so does every tick until "
+                          f"the stamps are the plant's clock again. A driver whose clock restarted, or a stall of "
+                          f"the loop longer than catch_up ticks: reset() the loop (its motion starts again); "
+                          f"raise SafetyLimits.catch_up to step through longer stalls", stacklevel=6)
+        return FLAGS["clock"]
 
     def _fallback(self, t, q, qd) -> np.ndarray:
         if self.fallback == "hold":

@@ -1,0 +1,212 @@
+"""The runtime loop under random faults (issue 27, item 5): whatever a plant's I/O hands back, at any tick, the
+loop never raises, never writes a NaN torque or one past its limits, gives each faulty reading the fallback in
+its own tick and flags it with its cause, loses no tick from its record, keeps its clock the plant's, and its
+live certificate is the one the run's metrics count.
+
+A fault is drawn per read (hypothesis): no measurement (the read raises, returns ``None`` or two values), a
+state that is not a number (NaN, inf, text, complex, the wrong size), a stale reading, a position or velocity
+past the guard, plant ticks the loop missed, and time stamps the loop cannot place (NaN, inf, text, earlier than
+the last, a leap forward past ``catch_up``). Each run is checked against what its own schedule says."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from robosmc.controllers import ComputedTorque, SuctionController
+from robosmc.errors import InvalidParameter
+from robosmc.models import Perturbation, load
+from robosmc.runtime import FAULTS, FLAGS, ControlLoop, SafetyLimits
+from robosmc.simulation import Plant, SimulatedIO, certified_ticks, metrics
+from robosmc.trajectories import lkc_trajectory
+from robosmc.uncertainty import ModelUncertainty
+
+ARM, MOTION = load("lkc3"), lkc_trajectory()
+TRUE = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.02).apply(ARM)
+T, TICKS, CATCH_UP = 1e-3, 120, 50
+#: per fault kind, the flag its tick must carry (``None``: decided by the run, see ``test_...``)
+EXPECTED = {"raise": "dropped", "none": "dropped", "pair": "dropped", "nan_q": "non_finite",
+            "inf_qd": "non_finite",
+            "short_q": "non_finite", "text_q": "non_finite", "complex_q": "non_finite", "far": "position",
+            "fast": "velocity", "nan_stamp": "clock", "inf_stamp": "clock", "text_stamp": "clock",
+            "earlier_stamp": "clock", "leap_stamp": "clock", "stale": None, "missed": "behind",
+            "missed_many": "behind"}
+#: readings that are good in another form than float64 arrays: no fault
+GOOD = ("ok", "list_state", "float32_state", "numpy_stamp")
+KINDS = ("ok",) * 6 + GOOD[1:] + tuple(EXPECTED)
+#: examples per run: ``make fuzz`` runs 2,000
+EXAMPLES = int(os.environ.get("ROBOSMC_FAULT_EXAMPLES", "60"))
+
+
+@lru_cache(maxsize=None)
+def controller(kind: str):
+    """One controller per kind, reset by each loop (a design takes longer than a run)."""
+    if kind == "computed torque":
+        return ComputedTorque(ARM, MOTION, bandwidth=20.0, period=T)
+    return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=T)
+
+
+class Hostile:
+    """The plant's I/O, one fault a read from ``schedule`` (a read past its end is good); what was written."""
+
+    def __init__(self, schedule):
+        q0, qd0, _ = MOTION.evaluate(0.0)
+        self.inner = SimulatedIO(Plant(TRUE), T, q0, qd0)
+        self.schedule, self.reads, self.written, self.kinds = list(schedule), 0, [], []
+        self._last = None
+
+    def read(self):
+        kind = self.schedule[self.reads] if self.reads < len(self.schedule) else "ok"
+        self.reads += 1
+        if kind in ("stale", "earlier_stamp", "leap_stamp", "missed", "missed_many") and self._last is None:
+            kind = "ok"  # nothing to repeat; the first stamp the loop takes is the plant's clock, whatever it is
+        if kind in ("missed", "missed_many"):  # the plant runs on without the loop, holding the last torque
+            for _ in range(1 if kind == "missed" else 7):
+                self.inner.write(self.written[-1])
+        self.kinds.append(kind)
+        if kind == "stale":
+            return self._last
+        t, q, qd = self.inner.read()
+        good = (t, q, qd)
+        if kind in GOOD + ("far", "fast", "missed", "missed_many"):  # a stamp the loop takes
+            self._last = good
+        faulty = {"raise": None, "none": None, "pair": (t, q), "nan_q": (t, q * np.nan, qd),
+                  "inf_qd": (t, q, qd + np.inf), "short_q": (t, q[:2], qd), "text_q": (t, ["q"] * 3, qd),
+                  "complex_q": (t, q + 1j, qd), "far": (t, q + 10.0, qd), "fast": (t, q, qd + 50.0),
+                  "nan_stamp": (np.nan, q, qd), "inf_stamp": (np.inf, q, qd), "text_stamp": ("now", q, qd),
+                  "earlier_stamp": (self._last[0] - T if self._last else t, q, qd),
+                  "leap_stamp": (t + (CATCH_UP + 5) * T, q, qd),
+                  "list_state": (t, q.tolist(), qd.tolist()), "float32_state": (t, q.astype(np.float32), qd),
+                  "numpy_stamp": (np.float64(t), q, qd)}
+        if kind == "raise":
+            raise TimeoutError("the driver timed out")
+        return faulty.get(kind, good)
+
+    def write(self, tau):
+        tau = np.array(tau, dtype=float)
+        self.written.append(tau)
+        self.inner.write(tau)
+
+
+def flag_names(flags: int) -> list[str]:
+    return [name for name, bit in FLAGS.items() if flags & bit]
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(schedule=st.lists(st.sampled_from(KINDS), min_size=TICKS, max_size=TICKS),
+       kind=st.sampled_from(("suction", "computed torque")),
+       fallback=st.sampled_from(("hold", "zero", "function")), torque=st.sampled_from((None, 5.0)),
+       rate=st.sampled_from((None, 2e3)), stale_after=st.integers(1, 3))
+def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(schedule, kind, fallback, torque,
+                                                                            rate, stale_after):
+    io = Hostile(schedule)
+    limits = SafetyLimits(torque=torque, torque_rate=rate, position=([-3.0] * 3, [3.0] * 3), velocity=20.0,
+                          stale_after=stale_after, catch_up=CATCH_UP)
+    chosen = (lambda t, q, qd: -0.5 * np.asarray(qd)) if fallback == "function" else fallback
+    loop = ControlLoop(controller(kind), io, limits=limits, fallback=chosen)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the clock fault's explanation: tested below
+        assert loop.run(TICKS) == TICKS
+    rec = loop.recorder.arrays()
+    flags = rec["flags"]
+    # nothing lost: a row per tick, the loop's ticks and the plant's the same clock (the missed ones caught up)
+    missed = sum(1 if k == "missed" else 7 for k in io.kinds if k in ("missed", "missed_many"))
+    caught = int(np.count_nonzero(np.isnan(rec["stamp"]) & (flags & FLAGS["behind"] > 0)))
+    assert loop.k == io.inner.k == TICKS + missed == flags.size and caught == missed
+    np.testing.assert_array_equal(rec["t"], np.arange(loop.k) * T)
+    assert loop.controller.tick == loop.k
+    # every torque written is finite, within the limits, and is the one recorded
+    written = np.array(io.written)
+    assert written.shape == (TICKS, 3) and np.all(np.isfinite(written))
+    np.testing.assert_array_equal(written, rec["tau"][~np.isnan(rec["stamp"]) | (flags & FLAGS["behind"] == 0)])
+    if torque is not None:
+        assert np.all(np.abs(written) <= torque)
+    if rate is not None:  # consecutive writes (the caught-up ticks write nothing)
+        assert np.all(np.abs(np.diff(written, axis=0)) <= rate * T * (1 + 1e-12))
+    # each read's fault: its flag, the fallback, the certificate void, in that read's own tick
+    read_rows = np.flatnonzero(~(np.isnan(rec["stamp"]) & (flags & FLAGS["behind"] > 0)))
+    assert read_rows.size == TICKS
+    void = FLAGS["uncertified"] if kind == "suction" else 0  # computed torque states no certificate
+    for kind_read, row in zip(io.kinds, read_rows):
+        f = int(flags[row])
+        want = EXPECTED.get(kind_read)
+        if want == "behind":
+            assert f & FLAGS["behind"] and f & void == void, (kind_read, row, flag_names(f))
+        elif want is not None:
+            assert f & FLAGS[want] and f & FLAGS["fallback"] and f & void == void, (kind_read, row, flag_names(f))
+        elif kind_read in GOOD:
+            assert f & FAULTS == 0, (kind_read, row, flag_names(f))
+        if f & FAULTS:
+            assert f & FLAGS["fallback"] and f & void == void
+            if fallback == "hold" and torque is None and rate is None and row > 0:
+                np.testing.assert_array_equal(rec["tau"][row], rec["tau"][row - 1])
+    stale = flags & FLAGS["stale"] > 0
+    assert all(io.kinds[i] == "stale" for i in np.flatnonzero(stale[read_rows]))  # only a repeat is stale
+    # the counts are the flags', and the live certificate is the one the run's metrics count
+    assert all(loop.counts[name] == int(np.count_nonzero(flags & bit)) for name, bit in FLAGS.items())
+    run = loop.result()
+    mask = certified_ticks(run)
+    if mask is not None:
+        np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
+        over = np.any(np.abs(run.e) > run.signals["precision_bound"], axis=1)
+        np.testing.assert_array_equal(flags & FLAGS["violation"] > 0, mask & over)
+        assert not np.any(mask & (flags & FAULTS > 0))
+    m = metrics(run)
+    assert np.isfinite(m.max_abs_error).all() if hasattr(m, "max_abs_error") else m is not None
+
+
+def test_a_time_stamp_the_loop_cannot_place_is_a_clock_fault_explained_once_and_the_next_good_one_runs_on():
+    """A stamp a driver glitched (a leap of 10^7 s, which the loop once stepped through: 10^10 ticks) is a fault
+    of its tick alone: the loop's clock does not move, the next reading is on time, nothing else is void; the
+    first such fault is explained, naming what to do."""
+    io = Hostile(["ok"] * 20 + ["leap_stamp"] + ["ok"] * 20)
+    io_leap = Hostile.read
+
+    def read(self):
+        got = io_leap(self)
+        return (got[0] + 1e7, got[1], got[2]) if self.kinds[-1] == "leap_stamp" else got
+
+    io.read = read.__get__(io)
+    loop = ControlLoop(controller("suction"), io)
+    with pytest.warns(UserWarning, match=r"tick 20: the measurement's time stamp 10000000\.07\d* s is 10000000055 "
+                                        r"ticks ahead of the loop's clock, more than limits\.catch_up = 1000 .* "
+                                        r"reset\(\) the loop"):
+        loop.run(40)
+    flags = loop.recorder.arrays()["flags"]
+    assert loop.k == 40 and flag_names(int(flags[20])) == ["fallback", "uncertified", "clock"]
+    assert not np.any(flags[21:] & FAULTS) and not np.any(flags[21:] & FLAGS["behind"])
+    assert loop.counts["clock"] == 1
+
+
+def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():
+    """A driver whose clock restarted (its stamps from 0 again) faults every tick after: the loop holds the
+    fallback, as the warning says; reset() (its advice) runs the motion again from the plant's new clock, with
+    no fault."""
+
+    class Restarting(Hostile):
+        def read(self):
+            t, q, qd = super().read()
+            return (t - 30 * T if self.reads > 30 else t), q, qd
+
+    io = Restarting(["ok"] * 80)
+    loop = ControlLoop(controller("suction"), io)
+    with pytest.warns(UserWarning, match=r"tick 30: .* 0\.0 s is earlier than the last good one \(0\.029 s\).* "
+                                        r"reset\(\)"):
+        loop.run(40)
+    flags = loop.recorder.arrays()["flags"]
+    assert np.all(flags[30:40] & FLAGS["clock"]) and not np.any(flags[:30] & FAULTS)
+    loop.reset()
+    loop.run(40)
+    assert not np.any(loop.recorder.arrays()["flags"][-40:] & FAULTS)
+
+
+@pytest.mark.parametrize("field, value", [("stale_after", 0), ("stale_after", 2.5), ("catch_up", -1),
+                                          ("catch_up", True)])
+def test_a_stale_count_or_catch_up_that_is_not_a_whole_number_is_refused_naming_it(field, value):
+    with pytest.raises(InvalidParameter, match=rf"limits\.{field} must be a whole number >= [01], got"):
+        ControlLoop(controller("computed torque"), Hostile([]), limits=SafetyLimits(**{field: value}))
