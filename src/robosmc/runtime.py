@@ -594,17 +594,17 @@ class ControlLoop:
             return self._clock_fault(stamp, "is not a finite number")
         if self._last_stamp is not None and stamp < self._last_stamp:
             return self._clock_fault(stamp, f"is earlier than the last good one ({self._last_stamp!r} s)")
-        missed = 0 if self._origin is None else int(round((stamp - self._origin) / self.T)) - self.k
-        if missed > self.limits.catch_up:
-            return self._clock_fault(stamp, f"is {missed} ticks ahead of the loop's clock, more than "
-                                            f"limits.catch_up = {self.limits.catch_up}")
-        self._same = self._same + 1 if stamp == self._last_stamp else 0
-        self._last_stamp = stamp
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
             self._origin = stamp - self.k * self.T
         elif stamp - self._origin > (self.k + 0.5) * self.T:  # the plant is ticks ahead: the loop missed
+            missed = int(round((stamp - self._origin) / self.T)) - self.k
+            if missed > self.limits.catch_up:
+                return self._clock_fault(stamp, f"is {missed} ticks ahead of the loop's clock, more than "
+                                                f"limits.catch_up = {self.limits.catch_up}")
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
             self._missed = missed
+        self._same = self._same + 1 if stamp == self._last_stamp else 0
+        self._last_stamp = stamp
         if self._same >= self.limits.stale_after:
             flags |= FLAGS["stale"]
         if self._q_box is not None and (np.any(q < self._q_box[0]) or np.any(q > self._q_box[1])):
