@@ -35,7 +35,7 @@ EXPECTED = {"raise": "dropped", "none": "dropped", "pair": "dropped", "nan_q": "
             "short_q": "non_finite", "text_q": "non_finite", "complex_q": "non_finite", "far": "position",
             "fast": "velocity", "nan_stamp": "clock", "inf_stamp": "clock", "text_stamp": "clock",
             "earlier_stamp": "clock", "leap_stamp": "clock", "stale": None, "missed": "behind",
-            "missed_many": "behind"}
+            "missed_many": "behind", "unwritten": "unwritten"}
 #: readings that are good in another form than float64 arrays: no fault
 GOOD = ("ok", "list_state", "float32_state", "numpy_stamp")
 KINDS = ("ok",) * 6 + GOOD[1:] + tuple(EXPECTED)
@@ -73,7 +73,7 @@ class Hostile:
             return self._last
         t, q, qd = self.inner.read()
         good = (t, q, qd)
-        if kind in GOOD + ("far", "fast", "missed", "missed_many"):  # a stamp the loop takes
+        if kind in GOOD + ("far", "fast", "missed", "missed_many", "unwritten"):  # a stamp the loop takes
             self._last = good
         faulty = {"raise": None, "none": None, "pair": (t, q), "nan_q": (t, q * np.nan, qd),
                   "inf_qd": (t, q, qd + np.inf), "short_q": (t, q[:2], qd), "text_q": (t, ["q"] * 3, qd),
@@ -88,6 +88,11 @@ class Hostile:
         return faulty.get(kind, good)
 
     def write(self, tau):
+        if self.kinds and self.kinds[-1] == "unwritten" and len(self.written) < self.reads:
+            applied = self.written[-1] if self.written else np.zeros(3)  # the actuators hold the last torque
+            self.written.append(applied)
+            self.inner.write(applied)
+            raise OSError("the driver's bus refused the command")
         tau = np.array(tau, dtype=float)
         self.written.append(tau)
         self.inner.write(tau)
@@ -109,9 +114,15 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
                           stale_after=stale_after, catch_up=CATCH_UP)
     chosen = (lambda t, q, qd: -0.5 * np.asarray(qd)) if fallback == "function" else fallback
     loop = ControlLoop(controller(kind), io, limits=limits, fallback=chosen)
+    refused = 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the clock fault's explanation: tested below
-        assert loop.run(TICKS) == TICKS
+        for _ in range(TICKS):
+            try:
+                loop.tick()
+            except OSError:  # a write the driver refused: raised once its tick is recorded
+                refused += 1
+    assert refused == io.kinds.count("unwritten")
     rec = loop.recorder.arrays()
     flags = rec["flags"]
     # nothing lost: a row per tick, the loop's ticks and the plant's the same clock (the missed ones caught up)
@@ -123,7 +134,12 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
     # every torque written is finite, within the limits, and is the one recorded
     written = np.array(io.written)
     assert written.shape == (TICKS, 3) and np.all(np.isfinite(written))
-    np.testing.assert_array_equal(written, rec["tau"][~np.isnan(rec["stamp"]) | (flags & FLAGS["behind"] == 0)])
+    read = ~np.isnan(rec["stamp"]) | (flags & FLAGS["behind"] == 0)
+    sent = flags[read] & FLAGS["unwritten"] == 0
+    np.testing.assert_array_equal(written[sent], rec["tau"][read][sent])
+    # a refused write: the actuators held the last torque written, and the fallback holds it too
+    held = np.flatnonzero(~sent)
+    np.testing.assert_array_equal(written[held], written[np.maximum(held - 1, 0)] * (held > 0)[:, None])
     if torque is not None:
         assert np.all(np.abs(written) <= torque)
     if rate is not None:  # consecutive writes (the caught-up ticks write nothing)
@@ -132,19 +148,19 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
     read_rows = np.flatnonzero(~(np.isnan(rec["stamp"]) & (flags & FLAGS["behind"] > 0)))
     assert read_rows.size == TICKS
     void = FLAGS["uncertified"] if kind == "suction" else 0  # computed torque states no certificate
-    for kind_read, row in zip(io.kinds, read_rows):
+    for j, (kind_read, row) in enumerate(zip(io.kinds, read_rows)):
         f = int(flags[row])
         want = EXPECTED.get(kind_read)
-        if want == "behind":
-            assert f & FLAGS["behind"] and f & void == void, (kind_read, row, flag_names(f))
+        if want in ("behind", "unwritten"):  # found after the step: void, no fallback in its own tick
+            assert f & FLAGS[want] and f & void == void, (kind_read, row, flag_names(f))
         elif want is not None:
             assert f & FLAGS[want] and f & FLAGS["fallback"] and f & void == void, (kind_read, row, flag_names(f))
         elif kind_read in GOOD:
             assert f & FAULTS == 0, (kind_read, row, flag_names(f))
         if f & FAULTS:
             assert f & FLAGS["fallback"] and f & void == void
-            if fallback == "hold" and torque is None and rate is None and row > 0:
-                np.testing.assert_array_equal(rec["tau"][row], rec["tau"][row - 1])
+            if fallback == "hold" and torque is None and rate is None and j > 0:  # what the plant last got
+                np.testing.assert_array_equal(rec["tau"][row], written[j - 1])
     stale = flags & FLAGS["stale"] > 0
     assert all(io.kinds[i] == "stale" for i in np.flatnonzero(stale[read_rows]))  # only a repeat is stale
     # the counts are the flags', and the live certificate is the one the run's metrics count
@@ -210,3 +226,30 @@ def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_w
 def test_a_stale_count_or_catch_up_that_is_not_a_whole_number_is_refused_naming_it(field, value):
     with pytest.raises(InvalidParameter, match=rf"limits\.{field} must be a whole number >= [01], got"):
         ControlLoop(controller("computed torque"), Hostile([]), limits=SafetyLimits(**{field: value}))
+
+
+@pytest.mark.parametrize("delay", [0.0, 1e-3])
+def test_a_write_the_driver_refuses_is_raised_after_its_tick_is_recorded_and_the_clocks_stay_together(delay):
+    """io.write raising left the controller a tick ahead of the loop (loop.k 10, controller.tick 11), and every
+    later step off its table's grid (the slow path, a warning). Now the tick is recorded, flagged unwritten and
+    void, the error raised after it; the next ticks are on the grid, and the certificate is proven again. With a
+    declared delay the held torque, written before the step, is the one refused."""
+    io = Hostile(["ok"] * 10 + ["unwritten"] + ["ok"] * 69)
+    c = SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=T,
+                          sampling_delay=delay)
+    loop = ControlLoop(c, io)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an off-grid step would warn
+        for _ in range(10):
+            loop.tick()
+        with pytest.raises(OSError, match="refused the command"):
+            loop.tick()
+        assert loop.k == c.tick == 11 and loop.recorder.size == 11
+        for _ in range(69):
+            loop.tick()
+    flags = loop.recorder.arrays()["flags"]
+    assert flag_names(int(flags[10])) == ["uncertified", "unwritten"] and loop.counts["unwritten"] == 1
+    assert c.off_grid_ticks == 0 and not np.any(flags[11:] & FAULTS)
+    mask = certified_ticks(loop.result())
+    np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
+    assert not mask[10] and mask[-1]

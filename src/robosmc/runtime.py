@@ -30,7 +30,9 @@
 4. the torque written is the controller's, or the **fallback** (``"hold"``: the
    last torque written; ``"zero"``; or a callable ``(t, q, q̇) -> τ``) on any of
    the above or a non-finite torque; then clipped to the torque limits and the
-   torque-rate limit. A NaN torque is never written. Then the controller's
+   torque-rate limit. A NaN torque is never written. A write that raises
+   flags the tick ``unwritten`` (void), which is recorded before :meth:`ControlLoop.tick`
+   raises the error, so the loop's clock and the controller's stay together. Then the controller's
    ``after_write()`` (the contract's optional member: the part of its tick
    that need not delay the torque) is called and timed
    (``after_write_seconds_last``);
@@ -106,11 +108,11 @@ __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO",
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
          "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512, "behind": 1024,
-         "uncertified": 2048, "clock": 4096}
+         "uncertified": 2048, "clock": 4096, "unwritten": 8192}
 #: the flags that put the fallback in the controller's place (the measurement or the step failed)
 FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped", "clock"))
 #: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
-VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"]
+VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"] | FLAGS["unwritten"]
 
 
 class PlantIO(Protocol):
@@ -400,6 +402,7 @@ class ControlLoop:
         self._fresh = True  # the last tick's measurement was good and on time
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self._clock_said = False  # the first clock fault is explained once (_clock_fault)
+        self._write_error = None  # io.write's error at this tick, raised by tick() once it is recorded
         self.counts = {name: 0 for name in FLAGS}
         self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
         self.beyond_table_ticks, self._table_said = 0, False  # ticks past the controller's table (_past_table)
@@ -411,10 +414,23 @@ class ControlLoop:
 
     # ----- one tick ------------------------------------------------------------
     def tick(self) -> np.ndarray:
-        """One tick (module docstring, steps 1-7); the torque written."""
+        """One tick (module docstring, steps 1-7); the torque written. An error of ``io.write`` is raised once the
+        tick is recorded (flag ``unwritten``), so the loop's clock and the controller's stay together."""
         written = self._until_written()
         self._finish(written)
+        if self._write_error is not None:
+            error, self._write_error = self._write_error, None
+            raise error
         return written[6]
+
+    def _write(self, tau: np.ndarray) -> bool:
+        """``io.write(tau)``; ``False``, the error kept for :meth:`tick` to raise, when it raised."""
+        try:
+            self.io.write(tau)
+        except Exception as exc:  # noqa: BLE001 - raised again by tick(), after the tick is recorded
+            self._write_error = exc
+            return False
+        return True
 
     def _until_written(self) -> tuple:
         """Steps 1-4 of a tick, up to the torque written: ``(began, t, stamp, q, q̇, command, torque, flags)``
@@ -429,8 +445,8 @@ class ControlLoop:
         if flags & FLAGS["behind"] and ok:
             self._catch_up(q, qd)
         t = self.k * self.T
-        if self.hold_ticks:  # the torque due now, before the step (its time never adds to the delay)
-            self.io.write(self._held.popleft())
+        if self.hold_ticks and not self._write(self._held.popleft()):  # the torque due now, before the step
+            flags |= FLAGS["unwritten"]  # (its time never adds to the delay)
         fresh = ok and not flags & FLAGS["behind"] and self._same == 0  # a repeated stamp is not a new interval
         if self.k and not (fresh and self._fresh):  # the interval ending now is not one period of its commands
             self.controller.interrupted(self.k, "interval")
@@ -440,8 +456,10 @@ class ControlLoop:
             self.controller.interrupted(self.k, "torque")
         if self.hold_ticks:
             self._held.append(tau)
-        elif not written:
-            self.io.write(tau)
+        elif not written and not self._write(tau):
+            flags |= FLAGS["unwritten"]
+        if flags & FLAGS["unwritten"]:  # the plant holds an earlier torque over this interval
+            self.controller.interrupted(self.k, "torque")
         return began, t, stamp, q, qd, tau_c, tau, flags
 
     def _finish(self, written: tuple) -> None:
@@ -498,7 +516,8 @@ class ControlLoop:
         fallback, clipped, written; kept for the tick (``_preempted``). It reads only the loop's state as it was
         before the step."""
         tau, flags = self._safety(self._fallback(t, q, qd), flags | FLAGS["watchdog"] | FLAGS["fallback"])
-        self.io.write(tau)
+        if not self._write(tau):  # never raised into the step it interrupts
+            flags |= FLAGS["unwritten"]
         self._preempted = (tau, flags)
 
     def _declare_idle(self, due: float) -> float | None:
@@ -531,7 +550,8 @@ class ControlLoop:
         """The tick into the recorder and the counts; the clock moves on."""
         self.recorder.add(t, np.nan if stamp is None else stamp, q, qd, commanded, tau, flags)
         self._count(flags)
-        self._last_tau = tau
+        if self.hold_ticks or not flags & FLAGS["unwritten"]:  # else the plant still holds the last one written
+            self._last_tau = tau
         if self.k >= self._table_end:
             self.beyond_table_ticks += 1
             if not self._table_said:
