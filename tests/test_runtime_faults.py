@@ -1,7 +1,9 @@
 """The runtime loop under random faults (issue 27, item 5): whatever a plant's I/O hands back, at any tick, the
 loop never raises, never writes a NaN torque or one past its limits, gives each faulty reading the fallback in
 its own tick and flags it with its cause, loses no tick from its record, keeps its clock the plant's, and its
-live certificate is the one the run's metrics count.
+live certificate is the one the run's metrics count. The plant is inside the declared set: no certified tick is
+over its bound, and the estimating controller, which learns from the plant, never finds its (true) declaration
+contradicted, so it never learnt from a faulty interval.
 
 A fault is drawn per read (hypothesis): no measurement (the read raises, returns ``None`` or two values), a
 state that is not a number (NaN, inf, text, complex, the wrong size), a stale reading, a position or velocity
@@ -48,6 +50,11 @@ def controller(kind: str):
     """One controller per kind, reset by each loop (a design takes longer than a run)."""
     if kind == "computed torque":
         return ComputedTorque(ARM, MOTION, bandwidth=20.0, period=T)
+    if kind == "estimating":  # learns from the plant: a faulty interval learnt from would contradict its set
+        from robosmc.controllers import EstimatingSuction
+
+        return EstimatingSuction(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0,
+                                 period=T, acceleration_max=200.0, learn="after_write", redesign_period=0.05)
     return SuctionController(ModelUncertainty.links(ARM, 0.05, payload=0.05), MOTION, bandwidth=20.0, period=T)
 
 
@@ -104,7 +111,7 @@ def flag_names(flags: int) -> list[str]:
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(schedule=st.lists(st.sampled_from(KINDS), min_size=TICKS, max_size=TICKS),
-       kind=st.sampled_from(("suction", "computed torque")),
+       kind=st.sampled_from(("suction", "computed torque", "estimating")),
        fallback=st.sampled_from(("hold", "zero", "function")), torque=st.sampled_from((None, 5.0)),
        rate=st.sampled_from((None, 2e3)), stale_after=st.integers(1, 3))
 def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(schedule, kind, fallback, torque,
@@ -147,7 +154,7 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
     # each read's fault: its flag, the fallback, the certificate void, in that read's own tick
     read_rows = np.flatnonzero(~(np.isnan(rec["stamp"]) & (flags & FLAGS["behind"] > 0)))
     assert read_rows.size == TICKS
-    void = FLAGS["uncertified"] if kind == "suction" else 0  # computed torque states no certificate
+    void = 0 if kind == "computed torque" else FLAGS["uncertified"]  # computed torque states no certificate
     for j, (kind_read, row) in enumerate(zip(io.kinds, read_rows)):
         f = int(flags[row])
         want = EXPECTED.get(kind_read)
@@ -165,13 +172,17 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
     assert all(io.kinds[i] == "stale" for i in np.flatnonzero(stale[read_rows]))  # only a repeat is stale
     # the counts are the flags', and the live certificate is the one the run's metrics count
     assert all(loop.counts[name] == int(np.count_nonzero(flags & bit)) for name, bit in FLAGS.items())
+    if kind == "estimating":  # it never learnt from a faulty interval: the true set is never contradicted
+        assert loop.controller.contradicted_at is None, loop.controller.contradicted_at
     run = loop.result()
     mask = certified_ticks(run)
-    if mask is not None:
+    if mask is not None:  # (a contradiction, excluded above, would flag its tick a violation too)
         np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
         over = np.any(np.abs(run.e) > run.signals["precision_bound"], axis=1)
         np.testing.assert_array_equal(flags & FLAGS["violation"] > 0, mask & over)
         assert not np.any(mask & (flags & FAULTS > 0))
+        # the plant is inside the declared set: no certified tick is over its bound, whatever the faults
+        assert not np.any(mask & over), np.flatnonzero(mask & over)[:5]
     m = metrics(run)
     assert np.isfinite(m.max_abs_error).all() if hasattr(m, "max_abs_error") else m is not None
 
