@@ -503,7 +503,9 @@ def test_a_plant_that_leaves_the_declared_set_mid_run_is_caught_and_the_safe_con
     assert first.kind == ("declaration_contradicted" if estimating else "certificate_void") and first.t >= 0.15
     k = int(round(first.t / 1e-3))
     assert not np.any(flags[:k] & ~FLAGS["uncertified"])  # nothing before the change but the certificate's state
-    assert flags[k] & (FLAGS["violation"] if estimating else FLAGS["uncertified"]) and (estimating or first.reason)
+    assert flags[k] & (FLAGS["contradicted"] if estimating else FLAGS["uncertified"])
+    assert estimating or first.reason
+    assert not np.any(flags & FLAGS["violation"])  # no certified tick was over its bound: that flag says only that
     assert np.all(flags[k + 1:] & FLAGS["fallback"])
     q, qd = run.q[k + 1], run.qd[k + 1]
     np.testing.assert_array_equal(run.tau_applied[k + 1], ComputedTorque(ARM, MOTION, bandwidth=20.0, period=1e-3)

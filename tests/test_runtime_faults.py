@@ -176,7 +176,7 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
         assert loop.controller.contradicted_at is None, loop.controller.contradicted_at
     run = loop.result()
     mask = certified_ticks(run)
-    if mask is not None:  # (a contradiction, excluded above, would flag its tick a violation too)
+    if mask is not None:
         np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
         over = np.any(np.abs(run.e) > run.signals["precision_bound"], axis=1)
         np.testing.assert_array_equal(flags & FLAGS["violation"] > 0, mask & over)

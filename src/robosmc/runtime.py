@@ -108,7 +108,7 @@ __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO",
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
          "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512, "behind": 1024,
-         "uncertified": 2048, "clock": 4096, "unwritten": 8192}
+         "uncertified": 2048, "clock": 4096, "unwritten": 8192, "contradicted": 16384}
 #: the flags that put the fallback in the controller's place (the measurement or the step failed)
 FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped", "clock"))
 #: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
@@ -697,8 +697,10 @@ class ControlLoop:
                     found = Violation(float(t), "bound", e, np.array(bound, dtype=float))
         if found is None:
             return flags
-        if found.kind != "certificate_void":  # a void is marked "uncertified" already; a violation is a violation
+        if found.kind == "bound":  # exactly the certified ticks over their bound (a void is "uncertified" already)
             flags |= FLAGS["violation"]
+        elif found.kind == "declaration_contradicted":
+            flags |= FLAGS["contradicted"]
         action = "continue" if self.on_violation is None else self.on_violation(self, found)
         if action == "fallback":
             self.in_fallback = True
