@@ -97,6 +97,23 @@ def as_matrix(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
     return a
 
 
+def check_whole(name: str, value: Any, least: int) -> int:
+    """Return ``value`` as an int, checked a whole number ``>= least`` (a bool is not one).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the message.
+    value : int
+        The value.
+    least : int
+        The smallest accepted.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise InvalidParameter(f"{name} must be a whole number >= {least}, got {value!r}")
+    return int(value)
+
+
 def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a float, checked ``> 0`` (or ``>= 0``) and finite.
 

@@ -98,7 +98,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from .controllers import as_controller
-from .errors import InvalidParameter, as_vector, check_positive
+from .errors import InvalidParameter, as_vector, check_positive, check_whole
 from .watchdog import watchdog
 from .simulation.certified import LAYER_TOLERANCE
 
@@ -245,13 +245,6 @@ class Recorder:
                 "flags": self._flags[:k].copy()}
 
 
-def _whole(name: str, value, least: int) -> int:
-    """``value`` checked a whole number ``>= least``, else :class:`~robosmc.errors.InvalidParameter` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-        raise InvalidParameter(f"{name} must be a whole number >= {least}, got {value!r}")
-    return int(value)
-
-
 def _real_stamp(stamp) -> float:
     """A reading's time stamp as a float, ``nan`` where it is none (text, ``None``, a complex number, inf)."""
     try:
@@ -350,8 +343,8 @@ class ControlLoop:
         self._v_max = _positive_per_joint("limits.velocity", self.limits.velocity, n)
         self._q_box = None if self.limits.position is None else tuple(
             as_vector(f"limits.position[{i}]", b, n) for i, b in enumerate(self.limits.position))
-        _whole("limits.stale_after", self.limits.stale_after, 1)
-        _whole("limits.catch_up", self.limits.catch_up, 0)
+        check_whole("limits.stale_after", self.limits.stale_after, 1)
+        check_whole("limits.catch_up", self.limits.catch_up, 0)
         if not (fallback in ("hold", "zero") or callable(fallback)):
             raise InvalidParameter(f"fallback must be 'hold', 'zero' or a callable (t, q, qd) -> tau, got "
                                    f"{fallback!r}")
