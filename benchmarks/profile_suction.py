@@ -61,20 +61,20 @@ def main() -> None:
     print(f"whole step ({args.gains}): {us(step, 5000):.2f} us")
     M, h = p.M(q), p.h(q, qd)
     friction = c.uncertainty.friction
-    pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from the regressor)": lambda: p.h(q, qd),
+    st = c.state
+    pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from its workspace's rnea)": lambda: p.h(q, qd),
               "desired rows off the tick grid (on the grid: the table's row)": lambda: (
-                  setattr(c, "tick", 300), c._offgrid_rows(0.3 + 1e-4)),
+                  setattr(c, "tick", 300), c._offgrid_rows(0.3 + 1e-4, st)),
               "compensated friction (as a NumPy call; inside the compiled tick now)":
                   lambda: friction.torque(qd) if friction.active else None}
-    st = c.state
     if args.gains == "exact":
         U = c.uncertainty
         ws = JacobianWorkspace(U.nominal, [j + 1 for j in sorted(set(U.spatial[0].tolist()))])
         bounds = closed_loop(U, q, qd, 0.3, M=M)
         pieces.update({
-            "regressor and world Jacobian (Pinocchio; the tick reads the local ones from its workspace)": lambda: (
-                ws.update(q, qd)),
-            "regressor and 7 local Jacobians, as getJointJacobian gives them (not on the path)":
+            "rnea and world Jacobian (Pinocchio; the tick reads the motions and local Jacobians from its workspace)":
+                lambda: ws.update(q, qd),
+            "regressor and 7 local Jacobians, as getJointJacobian gives them (the reference route, not on the path)":
                 lambda: regressor_and_jacobians(U, q, qd, range(U.n)),
             "torque bound d_max (as a NumPy call; inside the compiled tick now)": lambda: U.torque_bound(q, qd, 0.3),
             "the rigorous tick (compiled: bounds from the Jacobians, law, record)": lambda: core.rigorous_tick(

@@ -213,6 +213,35 @@ def test_direction_torques_are_the_regressor_times_each_direction():
                                rtol=1e-12, atol=1e-12 * np.abs(full).max())
 
 
+def test_motion_torques_are_the_regressor_times_each_direction():
+    """``h_d`` from the bodies' motion after ``rnea`` (the compiled tick's route) against Pinocchio's joint-torque
+    regressor times each direction (another algorithm, a fresh workspace), and the workspace's ``ĥ`` against the
+    regressor times the nominal parameters, at random states of two arms with a payload and armature declared."""
+    import pinocchio as pin
+
+    from robosmc.design.bounds import JacobianWorkspace
+
+    rng = np.random.default_rng(11)
+    for name in ("puma560", "lkc3"):
+        unc = ModelUncertainty.links(load(name), 0.1, payload=0.5, armature=0.1)
+        m = unc.nominal
+        pm, n = m.pin_model, m.n
+        bodies, I6 = unc.spatial
+        joints = sorted(set(bodies.tolist()))
+        ws = JacobianWorkspace(m, [j + 1 for j in joints])
+        for _ in range(5):
+            q, qd, _ = random_state(m, rng)
+            h = ws.update(q, qd).copy()
+            J = core.local_jacobians(ws.world, ws.rotation_list, ws.translation_list, np.array(joints),
+                                     ws.support, np.zeros((n, 6, n)))
+            h_d = core.motion_torques(ws.velocity_list, ws.acceleration_list, np.array(joints), I6, bodies, J)
+            Y = pin.computeJointTorqueRegressor(pm, pm.createData(), q, qd, np.zeros(n))
+            full = (Y @ unc.link_directions).T
+            # the same sums in another order: a few ulps of the largest term
+            np.testing.assert_allclose(h_d, full, rtol=0, atol=1e-12 * np.abs(full).max(), err_msg=name)
+            np.testing.assert_allclose(h, Y @ unc.theta[:10 * n], rtol=0, atol=1e-12 * np.abs(h).max() + 1e-13)
+
+
 TRACE = textwrap.dedent("""
     import json, sys
     import numpy as np

@@ -84,12 +84,14 @@ def test_the_buffers_of_a_binding_that_copies_follow_the_workspace():
     rng = np.random.default_rng(8)
     for _ in range(4):
         q, qd = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6)
-        Y = ws.update(q, qd)
-        np.testing.assert_allclose(Y, pin.computeJointTorqueRegressor(pm, pm.createData(), q, qd, np.zeros(6)),
-                                   rtol=1e-12, atol=1e-12)
+        h = ws.update(q, qd)
+        fresh = pm.createData()
+        np.testing.assert_allclose(h, pin.rnea(pm, fresh, q, qd, np.zeros(6)), rtol=1e-12, atol=1e-12)
         J = _local_jacobians(ws, model)
-        for j in joints:
+        for i, j in enumerate(joints):
             np.testing.assert_allclose(J[j], pin.getJointJacobian(pm, data, j, pin.LOCAL), rtol=0, atol=1e-13)
+            np.testing.assert_array_equal(ws.velocities[i], fresh.v[j].vector)
+            np.testing.assert_array_equal(ws.accelerations[i], fresh.a_gf[j].vector)
 
 
 def _states(n: int, count: int, seed: int):

@@ -327,9 +327,9 @@ class ExactGains:
         bodies, I6 = unc.spatial
         shifts, half = piece_weights(unc)
         return DECLARED.new(J=np.zeros((n, 6, n)), Jw=ws.world, rotations=ws.rotation_list,
-                            translations=ws.translation_list, joints=np.array(self._bodies, dtype=np.int64),
-                            support=ws.support, I6=I6, bodies=bodies, arm=unc.armature_matrices,
-                            links=unc.link_directions, theta=unc.theta[:10 * n], w=unc.weights,
+                            translations=ws.translation_list, velocities=ws.velocity_list,
+                            accelerations=ws.acceleration_list, joints=np.array(self._bodies, dtype=np.int64),
+                            support=ws.support, I6=I6, bodies=bodies, arm=unc.armature_matrices, w=unc.weights,
                             shifts=shifts, half=half, terms=unc.torque_terms, acc=acc)
 
     def tick(self, t: float, q: np.ndarray, qd: np.ndarray, r: int, tick: int, state) -> np.ndarray:
@@ -342,9 +342,10 @@ class ExactGains:
         """
         M = self.model.M(q)
         if self.jacobians:
-            Y = self._workspace.update(q, qd)  # and the world Jacobian and the placements the compiled tick reads
+            # the user's bound first: whatever it computes cannot overwrite the workspace the tick reads
             extra = self._zero if self.unc.extra_torque is None else self.unc.extra_torque_bound(q, qd, t)
-            tau, status, perron = core.rigorous_tick(q, qd, M, Y, extra, r, tick, state)
+            h = self._workspace.update(q, qd)  # ĥ; the Jacobian, placements and motion the compiled tick reads
+            tau, status, perron = core.rigorous_tick(q, qd, M, h, extra, r, tick, state)
         else:
             tau, status, perron = self._from_bounds(t, q, qd, M, r, tick, state)
         if status == core.DONE or status == core.SCALED:

@@ -137,17 +137,20 @@ def regressor_and_jacobians(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray
     return Y, tuple([pin.getJointJacobian(pm, data, j + 1, pin.LOCAL) for j in bodies])
 
 
-_regressor, _joint_jacobians = pin.computeJointTorqueRegressor, pin.computeJointJacobians
+_rnea, _joint_jacobians = pin.rnea, pin.computeJointJacobians
 
 
 class JacobianWorkspace:
-    """Where Pinocchio's ``computeJointJacobians`` leaves the world Jacobian ``data.J`` and the placements of
-    ``joints``, for :func:`~robosmc.design.suction_core.local_jacobians` (the exact law's 1 kHz path).
+    """Where Pinocchio's ``rnea(q, q̇, 0)`` and ``computeJointJacobians`` leave the bodies' spatial velocities and
+    accelerations (``data.v``, ``data.a_gf``), the world Jacobian ``data.J`` and the placements of ``joints``, for
+    :func:`~robosmc.design.suction_core.local_jacobians` and
+    :func:`~robosmc.design.suction_core.motion_torques` (the exact law's 1 kHz path).
 
-    These bindings hand out ``data.J`` and each placement's rotation and
-    translation as views of the workspace, which every call overwrites in
-    place: the compiled tick then reads them with no per-tick copy. That is
-    checked here once, against ``getJointJacobian`` at two configurations;
+    These bindings hand out ``data.J``, each placement's rotation and
+    translation and each body's motion as views of the workspace, which
+    every call overwrites in place: the compiled tick then reads them with
+    no per-tick copy. That is checked here once, against
+    ``getJointJacobian`` and a fresh read of the motion at two states;
     where a version copies instead, :attr:`shared` is False and
     :meth:`refresh` copies them into buffers after each call.
 
@@ -172,60 +175,71 @@ class JacobianWorkspace:
                 if a > 0:
                     self.support[i, pm.idx_vs[a]:pm.idx_vs[a] + pm.nvs[a]] = 1
         self.shared = True
-        self.world, self.rotations, self.translations = self._views()
+        self.world, self.rotations, self.translations, self.velocities, self.accelerations = self._views()
         self._lists()
         if copy or not self._check():
             self.shared = False
             self.world = np.asfortranarray(np.zeros((6, n)))
             self.rotations = [np.asfortranarray(np.zeros((3, 3))) for _ in self.joints]
             self.translations = [np.zeros(3) for _ in self.joints]
+            self.velocities = [np.zeros(6) for _ in self.joints]
+            self.accelerations = [np.zeros(6) for _ in self.joints]
             self._lists()
 
     def _lists(self) -> None:
-        """The rotations and translations as the typed lists the compiled tick takes (the same arrays)."""
+        """The rotations, translations and motions as the typed lists the compiled tick takes (the same arrays)."""
         self.rotation_list = typed_list(self.rotations, types.ListType(F2F))
         self.translation_list = typed_list(self.translations, types.ListType(F1))
+        self.velocity_list = typed_list(self.velocities, types.ListType(F1))
+        self.acceleration_list = typed_list(self.accelerations, types.ListType(F1))
 
     def _views(self):
-        data = self._data
-        return data.J, [data.oMi[j].rotation for j in self.joints], [data.oMi[j].translation for j in self.joints]
+        data, joints = self._data, self.joints
+        return (data.J, [data.oMi[j].rotation for j in joints], [data.oMi[j].translation for j in joints],
+                [data.v[j].vector for j in joints], [data.a_gf[j].vector for j in joints])
 
     def _check(self) -> bool:
-        """Whether the views follow the workspace: the local Jacobians from them equal Pinocchio's."""
+        """Whether the views follow the workspace: the local Jacobians from them equal Pinocchio's, the motions
+        a fresh read of it."""
         pm, data = self._pm, self._data
         world, rotations, translations = self.world, self.rotations, self.translations
-        views = [world, *rotations, *translations]
+        views = [world, *rotations, *translations, *self.velocities, *self.accelerations]
         if any(a.flags.owndata for a in views) or not all(a.flags.f_contiguous for a in views):
             return False
         J = np.zeros((max(self.joints, default=0) + 1, 6, pm.nv))
         joints = np.array(self.joints, dtype=np.int64)
         for q in (np.linspace(0.1, 0.7, pm.nq), np.linspace(-0.6, 0.4, pm.nq)):
-            pin.computeJointJacobians(pm, data, q)
+            self.update(q, np.linspace(-1.0, 0.5, pm.nv))
             core.local_jacobians(world, self.rotation_list, self.translation_list, joints, self.support, J)
-            for j in self.joints:
+            for i, j in enumerate(self.joints):
                 if not np.allclose(J[j], pin.getJointJacobian(pm, data, j, pin.LOCAL), rtol=0, atol=1e-12):
+                    return False
+                if not (np.array_equal(self.velocities[i], np.array(data.v[j].vector))
+                        and np.array_equal(self.accelerations[i], np.array(data.a_gf[j].vector))):
                     return False
         return True
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """The exact tick's Pinocchio calls at the measured state: returns the joint-torque regressor
-        ``Y(q, q̇, 0)`` ``(n, 10 n)``; after it the world Jacobian and the placements (views or buffers) are
-        those of ``q``."""
+        """The exact tick's Pinocchio calls at the measured state: returns ``ĥ(q, q̇)`` (``rnea(q, q̇, 0)``, the
+        nominal bias torque with gravity, no friction); after it the bodies' motions, the world Jacobian and the
+        placements (views or buffers) are those of ``(q, q̇)``."""
         pm, data = self._pm, self._data
-        Y = _regressor(pm, data, q, qd, self._zero)
+        h = _rnea(pm, data, q, qd, self._zero)
         _joint_jacobians(pm, data, q)
         if not self.shared:
             self.refresh()
-        return Y
+        return h
 
     def refresh(self) -> None:
-        """After ``computeJointJacobians``: copy the workspace into the buffers (only when not :attr:`shared`)."""
+        """After :meth:`update`'s calls: copy the workspace into the buffers (only when not :attr:`shared`)."""
         if self.shared:
             return
-        world, rotations, translations = self._views()
+        world, rotations, translations, velocities, accelerations = self._views()
         self.world[:] = world
         for R, p, R_now, p_now in zip(self.rotations, self.translations, rotations, translations):
             R[:], p[:] = R_now, p_now
+        for v, a, v_now, a_now in zip(self.velocities, self.accelerations, velocities, accelerations):
+            v[:], a[:] = v_now, a_now
 
 
 def direction_terms(unc: ModelUncertainty, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -90,6 +90,52 @@ def direction_torques(Y, bodies, links):
     return h_d
 
 
+@njit(cache=True)
+def motion_torques(velocities, accelerations, joints, I6, bodies, J):
+    """``h_d`` (m, n) of directions that each live on one body, from the bodies' motion: the inverse dynamics
+    (RNEA) of body ``l = bodies[d]`` alone with spatial inertia ``I_d = I6[d]``,
+    ``h_d = J_lᵀ (I_d a_l + v_l ×* I_d v_l)``.
+
+    ``v_l`` and ``a_l`` are the body's spatial velocity and acceleration at ``(q, q̇, q̈ = 0)`` with gravity
+    (Pinocchio's ``data.v`` and ``data.a_gf`` after ``rnea``, local frame, linear part first):
+    ``velocities[i]``, ``accelerations[i]`` of body ``joints[i]``; ``J[l]`` its local Jacobian. This is
+    ``Y(q, q̇, 0) φ_d`` (:func:`direction_torques`) without the ``n x 10n`` regressor: ``Y``'s columns of body
+    ``l`` are ``J_lᵀ`` times the wrench of a unit parameter (a test compares the two).
+    """
+    n = J.shape[2]
+    m = bodies.shape[0]
+    slot = np.full(n, -1, dtype=np.int64)  # body -> its row of the motion lists
+    for i in range(joints.shape[0]):
+        slot[joints[i]] = i
+    h_d = np.empty((m, n))
+    f = np.empty(6)
+    Iv = np.empty(6)
+    for d in range(m):
+        l = bodies[d]
+        v, a, Id, Jl = velocities[slot[l]], accelerations[slot[l]], I6[d], J[l]
+        for r in range(6):
+            acc_v = 0.0
+            acc_a = 0.0
+            for c in range(6):
+                acc_v += Id[r, c] * v[c]
+                acc_a += Id[r, c] * a[c]
+            Iv[r] = acc_v
+            f[r] = acc_a
+        # v ×* (I v) for v = (v_lin, ω), I v = (p, L): (ω × p, ω × L + v_lin × p)
+        w0, w1, w2, u0, u1, u2 = v[3], v[4], v[5], v[0], v[1], v[2]
+        p0, p1, p2, L0, L1, L2 = Iv[0], Iv[1], Iv[2], Iv[3], Iv[4], Iv[5]
+        f[0] += w1 * p2 - w2 * p1
+        f[1] += w2 * p0 - w0 * p2
+        f[2] += w0 * p1 - w1 * p0
+        f[3] += (w1 * L2 - w2 * L1) + (u1 * p2 - u2 * p1)
+        f[4] += (w2 * L0 - w0 * L2) + (u2 * p0 - u0 * p2)
+        f[5] += (w0 * L1 - w1 * L0) + (u0 * p1 - u1 * p0)
+        for j in range(n):
+            h_d[d, j] = ((Jl[0, j] * f[0] + Jl[1, j] * f[1]) + (Jl[2, j] * f[2] + Jl[3, j] * f[3])
+                         + (Jl[4, j] * f[4] + Jl[5, j] * f[5]))
+    return h_d
+
+
 @njit(cache=True, inline="always")  # inlined: a call per body cost 0.14 µs a tick on the Panda
 def body_columns(LT, Jl, Xt):
     """For one body's local Jacobian ``J_l``: the width of its support (``J_l[:, j] = 0`` for ``j >= width``; on
@@ -677,20 +723,20 @@ def local_jacobians(Jw, rotations, translations, joints, support, J):
 
 
 @njit(cache=True)
-def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
-    """One tick of the exact law with the rigorous bounds at the measured state, from Pinocchio's joint-torque
-    regressor ``Y = Y(q, q̇, 0)`` and the world Jacobian and body placements of its ``computeJointJacobians``
-    (:func:`local_jacobians`); returns ``(τ, status, Perron bound of I - A)`` (nan where not formed).
+def rigorous_tick(q, qd, M, h, extra, r, tick, state):
+    """One tick of the exact law with the rigorous bounds at the measured state, from Pinocchio's workspace after
+    ``rnea(q, q̇, 0)`` (``h``, the nominal ``ĥ(q, q̇)`` without the friction, its return; the bodies' velocities
+    and accelerations) and ``computeJointJacobians`` (the world Jacobian and body placements,
+    :func:`local_jacobians`); returns ``(τ, status, Perron bound of I - A)`` (nan where not formed).
 
     The bounds (theory §3.2): ``P`` and ``hsum`` from the Jacobian sums
-    (:func:`jacobian_sums`) with ``h_d`` (:func:`direction_torques`), the
+    (:func:`jacobian_sums`) with ``h_d`` (:func:`motion_torques`), the
     known part of ``ΔR`` of a decoupled design (its ``coupling``), ``d_max``
     (:func:`~robosmc.uncertainty.torque_error`, plus ``extra``: a further
     torque bound at this state, ``ModelUncertainty.extra_torque``'s) and
     the further acceleration bound ``declared.acc[tick]`` (the hold and
     delay's δ̄, its last row beyond the table); then :func:`bounded_tick`
-    with ``ĥ = Y θ̂`` (the regressor is linear in the nominal link
-    parameters, so this is Pinocchio's ``nonLinearEffects``). A payload in
+    with that ``ĥ``. A payload in
     pieces (``declared.shifts`` not empty) takes :func:`pieces_at_state`.
     Where the set cannot be bounded at ``q`` (status ``UNBOUNDED``) nothing
     is finished or recorded: the caller's fallback does it.
@@ -698,14 +744,13 @@ def rigorous_tick(q, qd, M, Y, extra, r, tick, state):
     decl, design = state.declared, state.design
     J = local_jacobians(decl.Jw, decl.rotations, decl.translations, decl.joints, decl.support, decl.J)
     M_used = design.inertia(M, design.mask)
-    h_d = direction_torques(Y, decl.bodies, decl.links)
+    h_d = motion_torques(decl.velocities, decl.accelerations, decl.joints, decl.I6, decl.bodies, J)
     d_max = torque_error(decl.terms, qd) + extra
     acc = decl.acc
     d_acc = acc[table_row(tick, acc.shape[0], design.cycle)]
     Linv = spd_inverse(M_used)  # R̂⁻¹ (an inertia matrix: symmetric positive definite)
     P, hsum = jacobian_sums(Linv, J, decl.I6, decl.bodies, decl.arm, h_d, decl.w)
     design.coupling(P, Linv, M_used, M)
-    h = matvec(Y, decl.theta)
     if decl.shifts.shape[0] > 0:  # a payload in pieces
         status, Q, dh, beta_range = pieces_at_state(M, M_used, J, h_d, d_max, d_acc,
                                                     rigorous_bounds(P, hsum, Linv, d_max), decl)

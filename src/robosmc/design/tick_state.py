@@ -69,9 +69,11 @@ DECLARED = Structure("DeclaredSet", (
     # workspace, or buffers the controller fills): J[joints[i]] = Ad(rotations[i], translations[i])⁻¹ Jw on
     # the columns support[i] (suction_core.local_jacobians)
     ("Jw", F2F), ("rotations", types.ListType(F2F)), ("translations", types.ListType(F1)),
+    # and where its rnea(q, q̇, 0) leaves the bodies' spatial velocities and accelerations (gravity included)
+    ("velocities", types.ListType(F1)), ("accelerations", types.ListType(F1)),
     ("joints", I1), ("support", I2),
-    ("I6", F3), ("bodies", I1), ("arm", F3), ("links", F2),  # per direction: spatial inertia, body, armature
-    ("theta", F1), ("w", F1),  # the nominal link parameters, the directions' weights
+    ("I6", F3), ("bodies", I1), ("arm", F3),  # per direction: spatial inertia, body, armature
+    ("w", F1),  # the directions' weights
     # a payload in pieces (bounds.piece_weights): each piece's centre coefficients times the weights (none:
     # the box whole), and the pieces' half-widths
     ("shifts", F2), ("half", F1),
@@ -88,10 +90,10 @@ TICK = Structure("SuctionTick", (
 def no_declared_set(n: int, terms: TorqueTerms):
     """The ``declared`` structure of a law that reads no declared set at the measured state: empty arrays."""
     return DECLARED.new(J=np.zeros((0, 6, n)), Jw=np.zeros((6, n), order="F"), rotations=[], translations=[],
-                        joints=np.zeros(0, dtype=np.int64), support=np.zeros((0, n), dtype=np.int64),
-                        I6=np.zeros((0, 6, 6)), bodies=np.zeros(0, dtype=np.int64), arm=np.zeros((0, n, n)),
-                        links=np.zeros((0, 0)), theta=np.zeros(0), w=np.zeros(0), shifts=np.zeros((0, 0)),
-                        half=np.zeros(0), terms=terms, acc=np.zeros((1, n)))
+                        velocities=[], accelerations=[], joints=np.zeros(0, dtype=np.int64),
+                        support=np.zeros((0, n), dtype=np.int64), I6=np.zeros((0, 6, 6)),
+                        bodies=np.zeros(0, dtype=np.int64), arm=np.zeros((0, n, n)), w=np.zeros(0),
+                        shifts=np.zeros((0, 0)), half=np.zeros(0), terms=terms, acc=np.zeros((1, n)))
 
 
 def record_columns(n: int) -> tuple[tuple[str, int], ...]:
