@@ -8,7 +8,8 @@ contradicted, so it never learnt from a faulty interval.
 A fault is drawn per read (hypothesis): no measurement (the read raises, returns ``None`` or two values), a
 state that is not a number (NaN, inf, text, complex, the wrong size), a stale reading, a position or velocity
 past the guard, plant ticks the loop missed, and time stamps the loop cannot place (NaN, inf, text, earlier than
-the last, a leap forward past ``catch_up``). Each run is checked against what its own schedule says."""
+the last, a leap forward past ``catch_up``, one stamp ahead within it that the next does not confirm). Each run
+is checked against what its own schedule says."""
 
 from __future__ import annotations
 
@@ -30,17 +31,20 @@ from robosmc.uncertainty import ModelUncertainty
 
 ARM, MOTION = load("lkc3"), lkc_trajectory()
 TRUE = Perturbation.uniform(3, mass=1.01, inertia=1.01, payload=0.02).apply(ARM)
-T, TICKS, CATCH_UP = 1e-3, 120, 50
+T, TICKS, CATCH_UP, CONFIRM = 1e-3, 120, 50, 10
 #: per fault kind, the flag its tick must carry (``None``: decided by the run, see ``test_...``)
 EXPECTED = {"raise": "dropped", "none": "dropped", "pair": "dropped", "nan_q": "non_finite",
             "inf_qd": "non_finite",
             "short_q": "non_finite", "text_q": "non_finite", "complex_q": "non_finite", "far": "position",
             "fast": "velocity", "nan_stamp": "clock", "inf_stamp": "clock", "text_stamp": "clock",
-            "earlier_stamp": "clock", "leap_stamp": "clock", "stale": None, "missed": "behind",
+            "earlier_stamp": "clock", "leap_stamp": "clock", "glitch_stamp": "clock", "stale": None,
+            "missed": "behind",
             "missed_many": "behind", "unwritten": "unwritten"}
 #: readings that are good in another form than float64 arrays: no fault
 GOOD = ("ok", "list_state", "float32_state", "numpy_stamp")
 KINDS = ("ok",) * 6 + GOOD[1:] + tuple(EXPECTED)
+#: the reads whose stamp the loop judges (the state is numbers of the right size, the stamp a finite number)
+JUDGED = GOOD + ("far", "fast", "stale", "earlier_stamp", "leap_stamp", "missed", "missed_many", "unwritten")
 #: examples per run: ``make fuzz`` runs 2,000
 EXAMPLES = int(os.environ.get("ROBOSMC_FAULT_EXAMPLES", "60"))
 
@@ -65,13 +69,19 @@ class Hostile:
         q0, qd0, _ = MOTION.evaluate(0.0)
         self.inner = SimulatedIO(Plant(TRUE), T, q0, qd0)
         self.schedule, self.reads, self.written, self.kinds = list(schedule), 0, [], []
-        self._last = None
+        self._last, self._glitched = None, False
 
     def read(self):
         kind = self.schedule[self.reads] if self.reads < len(self.schedule) else "ok"
         self.reads += 1
-        if kind in ("stale", "earlier_stamp", "leap_stamp", "missed", "missed_many") and self._last is None:
+        if kind in ("stale", "earlier_stamp", "leap_stamp", "glitch_stamp", "missed", "missed_many") and (
+                self._last is None):
             kind = "ok"  # nothing to repeat; the first stamp the loop takes is the plant's clock, whatever it is
+        if kind == "glitch_stamp" and self._glitched:
+            kind = "ok"  # two leaps, the second confirming the first, are what a stall looks like: a glitch is one
+        if kind in JUDGED:  # the loop judged this read's stamp: a glitch before it was resolved
+            self._glitched = False
+        self._glitched |= kind == "glitch_stamp"
         if kind in ("missed", "missed_many"):  # the plant runs on without the loop, holding the last torque
             for _ in range(1 if kind == "missed" else 7):
                 self.inner.write(self.written[-1])
@@ -88,6 +98,7 @@ class Hostile:
                   "nan_stamp": (np.nan, q, qd), "inf_stamp": (np.inf, q, qd), "text_stamp": ("now", q, qd),
                   "earlier_stamp": (self._last[0] - T if self._last else t, q, qd),
                   "leap_stamp": (t + (CATCH_UP + 5) * T, q, qd),
+                  "glitch_stamp": (t + (CONFIRM + 20) * T, q, qd),  # within catch_up: stepped through, once
                   "list_state": (t, q.tolist(), qd.tolist()), "float32_state": (t, q.astype(np.float32), qd),
                   "numpy_stamp": (np.float64(t), q, qd)}
         if kind == "raise":
@@ -118,7 +129,7 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
                                                                             rate, stale_after):
     io = Hostile(schedule)
     limits = SafetyLimits(torque=torque, torque_rate=rate, position=([-3.0] * 3, [3.0] * 3), velocity=20.0,
-                          stale_after=stale_after, catch_up=CATCH_UP)
+                          stale_after=stale_after, catch_up=CATCH_UP, confirm_leap=CONFIRM)
     chosen = (lambda t, q, qd: -0.5 * np.asarray(qd)) if fallback == "function" else fallback
     loop = ControlLoop(controller(kind), io, limits=limits, fallback=chosen)
     refused = 0
@@ -210,6 +221,60 @@ def test_a_time_stamp_the_loop_cannot_place_is_a_clock_fault_explained_once_and_
     assert loop.counts["clock"] == 1
 
 
+class Leaping(Hostile):
+    """Reads whose stamp leaps 30 ticks ahead at read 20: once (a glitch), or from then on (a real stall of 30
+    ticks: the plant ran on without the loop, holding its last torque)."""
+
+    def __init__(self, reads: int, *, stall: bool):
+        super().__init__(["ok"] * reads)
+        self.stall = stall
+
+    def read(self):
+        if self.reads == 20 and self.stall:
+            for _ in range(30):
+                self.inner.write(self.written[-1])
+        got = super().read()
+        return (got[0] + 30 * T, got[1], got[2]) if self.reads == 21 and not self.stall else got
+
+
+def test_one_glitched_stamp_within_catch_up_faults_its_tick_alone_and_the_loop_runs_on_at_its_own_clock():
+    """A stamp 30 ticks ahead, within catch_up (1,000) but past confirm_leap (10), and the next on time: before,
+    the loop stepped 30 ticks to catch up, ran 30 ms ahead of the arm, and faulted every later tick (the stamps
+    then "earlier"); now the leap waits for the next stamp, which does not confirm it: its tick alone is a clock
+    fault, explained once, the loop's clock and the plant's stay together, and nothing after it is void."""
+    io = Leaping(40, stall=False)
+    loop = ControlLoop(controller("suction"), io)
+    with pytest.warns(UserWarning, match=r"time stamp 0\.05\d* s was 30 ticks ahead of the loop's clock \(more "
+                                        r"than limits\.confirm_leap = 10\), and the next one \(0\.021\d* s\) did "
+                                        r"not confirm it: a glitch"):
+        loop.run(40)
+    flags = loop.recorder.arrays()["flags"]
+    assert loop.k == io.inner.k == 40 and loop.clock_glitches == 1
+    assert flag_names(int(flags[20])) == ["fallback", "uncertified", "clock"]
+    assert not np.any(flags[21:] & (FAULTS | FLAGS["behind"])) and loop.counts["clock"] == 1
+    assert loop._meta()["clock_glitches"] == 1
+
+
+def test_a_real_stall_is_confirmed_by_the_next_stamp_and_caught_up_one_tick_later():
+    """The plant ran 30 ticks without the loop: the first stamp after it waits (a clock fault), the next confirms
+    it, and the loop steps the 30 missed ticks (behind, void), its clock the plant's again; no glitch counted.
+    With confirm_leap at catch_up (the warning's advice for a plant whose clock does leap), the same stall is
+    caught up at once, with no clock fault."""
+    for confirm, first in ((10, 21), (1000, 20)):
+        io = Leaping(40, stall=True)
+        loop = ControlLoop(controller("suction"), io, limits=SafetyLimits(confirm_leap=confirm))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loop.run(40)
+        rec = loop.recorder.arrays()
+        caught = np.flatnonzero(np.isnan(rec["stamp"]))
+        assert loop.k == io.inner.k == 70 and loop.clock_glitches == 0
+        np.testing.assert_array_equal(caught, np.arange(first, first + 30))
+        assert np.all(rec["flags"][caught] & FLAGS["behind"])
+        assert loop.counts["clock"] == (1 if confirm == 10 else 0)
+        assert not np.any(rec["flags"][first + 31:] & (FAULTS | FLAGS["behind"]))
+
+
 def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():
     """A driver whose clock restarted (its stamps from 0 again) faults every tick after: the loop holds the
     fallback, as the warning says; reset() (its advice) runs the motion again from the plant's new clock, with
@@ -233,7 +298,7 @@ def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_w
 
 
 @pytest.mark.parametrize("field, value", [("stale_after", 0), ("stale_after", 2.5), ("catch_up", -1),
-                                          ("catch_up", True)])
+                                          ("catch_up", True), ("confirm_leap", -1), ("confirm_leap", 1.5)])
 def test_a_stale_count_or_catch_up_that_is_not_a_whole_number_is_refused_naming_it(field, value):
     with pytest.raises(InvalidParameter, match=rf"limits\.{field} must be a whole number >= [01], got"):
         ControlLoop(controller("computed torque"), Hostile([]), limits=SafetyLimits(**{field: value}))

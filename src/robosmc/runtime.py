@@ -19,7 +19,11 @@
    A time stamp the loop cannot place is a ``clock`` fault, never caught up:
    not a finite number, earlier than the last good one (a driver's clock that
    restarted), or more than ``catch_up`` ticks ahead (a glitch, or a stall too
-   long to step through: a stamp 10^7 s ahead would be 10^10 steps);
+   long to step through: a stamp 10^7 s ahead would be 10^10 steps). A stamp
+   more than ``confirm_leap`` ticks ahead is caught up only once the next
+   stamp confirms it (at or after it); until then its tick is a ``clock``
+   fault, and a next stamp before it shows a glitch (``clock_glitches``): the
+   loop runs on at its own clock, one tick faulted;
 3. the controller steps (on a bad measurement: with the last good one, so its
    own clock and tables stay aligned) and its step is timed: over ``budget``
    seconds is a watchdog trip (with ``preempt``, acted on at the budget while
@@ -173,6 +177,13 @@ class SafetyLimits:
         of a 50-µs step hold the loop 50 ms). A time stamp further ahead of the loop's clock is a ``clock``
         fault, as are one that is not a finite number and one earlier than the last good stamp: the
         measurement is not used and the loop's clock does not move.
+    confirm_leap : int
+        A stamp more than this many ticks ahead of the loop's clock (and at most ``catch_up``) is stepped
+        through only once the next stamp confirms it, at or after it: a stall of the loop does, one glitched
+        stamp does not. Until then the tick is a ``clock`` fault (the fallback, void); a next stamp before it
+        makes the leap a glitch (counted in ``ControlLoop.clock_glitches``, the first explained in a warning),
+        and the loop runs on at its own clock. A real stall is caught up one tick later. ``confirm_leap >=
+        catch_up`` steps through every leap at once.
     """
 
     torque: object = None
@@ -181,6 +192,7 @@ class SafetyLimits:
     velocity: object = None
     stale_after: int = 3
     catch_up: int = 1000
+    confirm_leap: int = 10
 
 
 class Recorder:
@@ -345,6 +357,7 @@ class ControlLoop:
             as_vector(f"limits.position[{i}]", b, n) for i, b in enumerate(self.limits.position))
         check_whole("limits.stale_after", self.limits.stale_after, 1)
         check_whole("limits.catch_up", self.limits.catch_up, 0)
+        check_whole("limits.confirm_leap", self.limits.confirm_leap, 0)
         if not (fallback in ("hold", "zero") or callable(fallback)):
             raise InvalidParameter(f"fallback must be 'hold', 'zero' or a callable (t, q, qd) -> tau, got "
                                    f"{fallback!r}")
@@ -395,6 +408,8 @@ class ControlLoop:
         self._fresh = True  # the last tick's measurement was good and on time
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self._clock_said = False  # the first clock fault is explained once (_clock_fault)
+        self._leap = None  # a stamp more than confirm_leap ticks ahead, waiting for the next one (_check)
+        self.clock_glitches, self._glitch_said = 0, False  # leaps the next stamp did not confirm (_resolve_leap)
         self._write_error = None  # io.write's error at this tick, raised by tick() once it is recorded
         self.counts = {name: 0 for name in FLAGS}
         self.rehearsals_failed = 0  # rehearsals that raised (rehearse)
@@ -605,6 +620,7 @@ class ControlLoop:
             return FLAGS["non_finite"]
         if stamp != stamp:
             return self._clock_fault(stamp, "is not a finite number")
+        confirmed = self._resolve_leap(stamp)
         if self._last_stamp is not None and stamp < self._last_stamp:
             return self._clock_fault(stamp, f"is earlier than the last good one ({self._last_stamp!r} s)")
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
@@ -614,6 +630,9 @@ class ControlLoop:
             if missed > self.limits.catch_up:
                 return self._clock_fault(stamp, f"is {missed} ticks ahead of the loop's clock, more than "
                                                 f"limits.catch_up = {self.limits.catch_up}")
+            if missed > self.limits.confirm_leap and not confirmed:  # a stall or a glitch: the next stamp says
+                self._leap = (stamp, missed)
+                return FLAGS["clock"]
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
             self._missed = missed
         self._same = self._same + 1 if stamp == self._last_stamp else 0
@@ -625,6 +644,25 @@ class ControlLoop:
         if self._v_max is not None and np.any(np.abs(qd) > self._v_max):
             flags |= FLAGS["velocity"]
         return flags
+
+    def _resolve_leap(self, stamp: float) -> bool:
+        """Whether ``stamp`` confirms the leap that waits (at or after it: the loop stalled, it catches up now);
+        one before it makes that leap a glitch, counted (the first explained), and the loop's clock stays."""
+        waiting, self._leap = self._leap, None
+        if waiting is None or stamp >= waiting[0]:
+            return waiting is not None
+        self.clock_glitches += 1
+        if not self._glitch_said:
+            self._glitch_said = True
+            leap, missed = waiting
+            warnings.warn(f"a measurement's time stamp {leap!r} s was {missed} ticks ahead of the loop's clock "
+                          f"(more than limits.confirm_leap = {self.limits.confirm_leap}), and the next one "
+                          f"({stamp!r} s) did not confirm it: a "
+                          f"glitch of the driver's clock. Its tick got the fallback (flag 'clock', the "
+                          f"certificate void) and the loop ran on at its own clock (clock_glitches counts them). "
+                          f"A stall of the loop is confirmed by the next stamp and caught up; raise "
+                          f"SafetyLimits.confirm_leap to catch up such leaps at once", stacklevel=6)
+        return False
 
     def _clock_fault(self, stamp: float, why: str) -> int:
         """A time stamp the loop cannot place (:class:`SafetyLimits`' ``catch_up``): flag ``clock``; the first is
@@ -718,7 +756,8 @@ class ControlLoop:
     def _meta(self) -> dict:
         return {"period": self.T, "periods": list(self.controller.periods),
                 "controller": self.controller.describe(), "loop_counts": dict(self.counts),
-                "hold_ticks": self.hold_ticks, "beyond_table_ticks": self.beyond_table_ticks}
+                "hold_ticks": self.hold_ticks, "beyond_table_ticks": self.beyond_table_ticks,
+                "clock_glitches": self.clock_glitches}
 
     def result(self):
         """The ticks in memory (since the last chunk) as a :class:`~robosmc.simulation.SimulationResult`, which
