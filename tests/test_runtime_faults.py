@@ -275,6 +275,62 @@ def test_a_real_stall_is_confirmed_by_the_next_stamp_and_caught_up_one_tick_late
         assert not np.any(rec["flags"][first + 31:] & (FAULTS | FLAGS["behind"]))
 
 
+class FakeWall:
+    """A wall clock that moves a microsecond per reading and as far as each sleep asks."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        self.t += 1e-6
+        return self.t
+
+    def sleep(self, seconds):
+        self.t += max(seconds, 0.0)
+
+
+class WallPlant:
+    """A plant that ticks on the wall clock (a driver, another process): each read gives its own tick's time and
+    the motion's state there; before read ``stall_at`` the loop's process stalls 50 ms."""
+
+    def __init__(self, clock, stall_at: int = 20):
+        self.clock, self.reads, self.stall_at = clock, 0, stall_at
+
+    def read(self):
+        self.reads += 1
+        if self.reads == self.stall_at:
+            self.clock.t += 0.050
+        k = int(self.clock.t / T)
+        q, qd, _ = MOTION.evaluate(k * T)
+        return k * T, q, qd
+
+    def write(self, tau):
+        pass
+
+
+def test_after_a_stall_the_paced_loop_is_on_the_plants_clock_again_not_ahead_of_it():
+    """run_realtime counted its schedule in reads: after a 50-ms stall the loop caught up 50 ticks, then ran the
+    50 reads it had "missed" back to back, faster than the plant ticked: 47 stale ticks with the fallback, and
+    from then on its clock 49 ms ahead of the arm's with no flag (loop.k 249 against the plant's 200). The schedule
+    now follows the loop's clock: one deadline miss, the stall's ticks caught up, and every later tick on the
+    plant's clock, none faulted."""
+    clock = FakeWall()
+    io = WallPlant(clock)
+    loop = ControlLoop(controller("computed torque"), io)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the leap waits for the next stamp (tested above)
+        out = loop.run_realtime(200, clock=clock, sleep=clock.sleep)
+    rec = loop.recorder.arrays()
+    read = ~np.isnan(rec["stamp"])
+    assert loop.k == out["ticks"] == int(clock.t / T) == 200 and out["reads"] == 151
+    # the stalled read waits for the next stamp (a clock fault), which confirms it: 49 ticks caught up then
+    assert out["deadline_misses"] == 1 and loop.counts["stale"] == 0 and loop.counts["clock"] == 1
+    assert int(np.count_nonzero(~read & (rec["flags"] & FLAGS["behind"] > 0))) == 49
+    after = np.flatnonzero(read)[read.sum() - 100:]  # the last 100 reads: on the plant's clock, none faulted
+    np.testing.assert_allclose(rec["t"][after], rec["stamp"][after] - rec["stamp"][0], rtol=0, atol=1e-12)
+    assert not np.any(rec["flags"][after] & (FAULTS | FLAGS["behind"]))
+
+
 def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():
     """A driver whose clock restarted (its stamps from 0 again) faults every tick after: the loop holds the
     fallback, as the warning says; reset() (its advice) runs the motion again from the plant's new clock, with

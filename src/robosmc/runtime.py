@@ -593,6 +593,8 @@ class ControlLoop:
         time with the newest measurement (told the interval and the torque were not its own: nothing was
         written), the tick is recorded as behind and void, the live certificate counts it. After it the loop's
         clock is the plant's again: no time slip between the motion and the arm."""
+        if self._due is not None:  # the tick that read is now the plant's: due that many periods later
+            self._due += max(self._missed, 0) * self.T
         for _ in range(max(self._missed, 0)):
             if self.recorder.full():
                 self.flush()
@@ -865,8 +867,10 @@ class ControlLoop:
 
     def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep, spin: float = 0.0,
                      rehearse: float | str = 0.0, timings: np.ndarray | None = None) -> dict:
-        """``ticks`` ticks paced by ``clock``: tick ``k`` starts at ``start + k T`` (never accumulated); a tick
-        that ends after the next one's start is a deadline miss. The collector is handled (:meth:`realtime`).
+        """``ticks`` ticks paced by ``clock``: the loop's tick ``k`` starts at ``start + k T`` (never accumulated;
+        ``k`` counted from the run's first tick, the ticks a catch-up stepped included, so after a stall the
+        schedule is the plant's clock again); a tick that ends after the next one's start is a deadline miss. The
+        collector is handled (:meth:`realtime`).
 
         Parameters
         ----------
@@ -881,34 +885,41 @@ class ControlLoop:
             the clock polled from then on; one that ends after the tick was due is counted (``rehearsals_late``).
             ``"auto"``: a lead that follows the rehearsals' own times (:class:`RehearsalLead`).
         timings : (ticks, 2) to (ticks, 5) array or None
-            Filled per tick with the controller's step and the whole tick (read to record); in a third column the
+            Filled per read of the plant (row ``i``: the ``i``-th; a catch-up's ticks read nothing, so after one
+            the last rows stay as they were) with the controller's step and the whole tick (read to record); in a
+            third column the
             rehearsal before it, in a fourth how late the tick began (after ``start + k T``), in a fifth the
             controller's ``after_write()`` after the write, seconds.
 
         Returns
         -------
         dict
-            ``{"ticks", "deadline_misses", "late_max", "rehearsals_late"}`` (s).
+            ``{"ticks", "reads", "deadline_misses", "late_max", "rehearsals_late"}`` (s): ``ticks`` is the loop's
+            tick counter at the end, ``reads`` the plant's reads of this run.
         """
         spin = check_positive("spin", spin, allow_zero=True)
         ahead = RehearsalLead(rehearse, self.T)
         self._foresee(int(ticks))
         with self.realtime():
-            start, misses, late, late_rehearsals = clock(), 0, 0.0, 0
-            for k in range(int(ticks)):
+            start, misses, late, late_rehearsals, first, reads = clock(), 0, 0.0, 0, self.k, 0
+            while self.k - first < int(ticks):
                 if self.stopped:
                     break
-                began = clock()
-                deadline = start + (k + 1) * self.T
-                self._due = deadline if clock is time.perf_counter else None  # step 7 from the schedule (exact)
+                k, began = reads, clock()
+                due = start + (self.k - first + 1) * self.T
+                self._due = due if clock is time.perf_counter else None  # step 7 from the schedule (exact)
                 try:
                     self.tick()
                 finally:
                     self._due = None
+                reads += 1
+                # the loop's clock, not the reads: a tick that caught up on a stall moved it (the next tick is the
+                # plant's next one; counting reads instead, the loop ran those ticks back to back, ahead of it)
+                deadline = start + (self.k - first) * self.T
                 beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
-                    self._timed(timings[k], now - began, began - (deadline - self.T))
+                    self._timed(timings[k], now - began, began - (due - self.T))
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
                     continue
@@ -918,11 +929,12 @@ class ControlLoop:
                 wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
                 if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
                     sleep(wait)  # there, and the tick is on time
-                if ahead.seconds > 0.0 and k + 1 < ticks:
+                if ahead.seconds > 0.0 and self.k - first < ticks:
                     late_rehearsals += self._rehearse_at(ahead, deadline, clock, timings, k + 1)
                 while clock() < deadline:
                     pass
-        return {"ticks": self.k, "deadline_misses": misses, "late_max": late, "rehearsals_late": late_rehearsals}
+        return {"ticks": self.k, "reads": reads, "deadline_misses": misses, "late_max": late,
+                "rehearsals_late": late_rehearsals}
 
     def _timed(self, row: np.ndarray, tick: float, late: float) -> None:
         """:meth:`run_realtime`'s ``timings`` row of a tick: its step, the whole tick, (the rehearsal's column
