@@ -62,7 +62,8 @@ def main() -> None:
     M, h = p.M(q), p.h(q, qd)
     friction = c.uncertainty.friction
     st = c.state
-    pieces = {"M (CRBA)": lambda: p.M(q), "h (NLE; the exact tick takes it from its workspace's rnea)": lambda: p.h(q, qd),
+    pieces = {"M (CRBA)": lambda: p.M(q),
+              "h (NLE; the exact tick takes it from its workspace's rnea)": lambda: p.h(q, qd),
               "desired rows off the tick grid (on the grid: the table's row)": lambda: (
                   setattr(c, "tick", 300), c._offgrid_rows(0.3 + 1e-4, st)),
               "compensated friction (as a NumPy call; inside the compiled tick now)":
@@ -72,11 +73,12 @@ def main() -> None:
         ws = JacobianWorkspace(U.nominal, [j + 1 for j in sorted(set(U.spatial[0].tolist()))])
         bounds = closed_loop(U, q, qd, 0.3, M=M)
         pieces.update({
-            "rnea and world Jacobian (Pinocchio; the tick reads the motions and local Jacobians from its workspace)":
+            "rnea and world Jacobian (Pinocchio; the tick reads motions and local Jacobians from its workspace)":
                 lambda: ws.update(q, qd),
-            "regressor and 7 local Jacobians, as getJointJacobian gives them (the reference route, not on the path)":
+            "regressor and 7 local Jacobians, as getJointJacobian gives them (the reference route, off the path)":
                 lambda: regressor_and_jacobians(U, q, qd, range(U.n)),
-            "torque bound d_max (as a NumPy call; inside the compiled tick now)": lambda: U.torque_bound(q, qd, 0.3),
+            "torque bound d_max (as a NumPy call; inside the compiled tick now)":
+                lambda: U.torque_bound(q, qd, 0.3),
             "the rigorous tick (compiled: bounds from the Jacobians, law, record)": lambda: core.rigorous_tick(
                 q, qd, M, ws.update(q, qd), np.zeros(U.n), 300, 300, st),
             "the law and record from given bounds (compiled bounded_tick)": lambda: core.bounded_tick(

@@ -280,8 +280,10 @@ def test_the_live_certificate_is_the_runs_tick_for_tick_and_flags_exactly_its_vi
     reasons = " ".join(v.reason for v in voids)
     if payload == 2.0:  # outside the set: voided by the controller's own marks, never proven again
         assert not mask[-1] and "the controller marked it void" in reasons
-    elif faults.get("nan"):  # inside the set: the NaN and the stale reads void it, and it is proven again
-        assert mask[-1] and "non_finite" in reasons and "stale" in reasons
+    elif faults.get("nan"):  # inside the set: the NaN and the repeated reads void it, and it is proven again
+        # (a repeat is a period old at once: void from the first, 'old'; stale from the stale_after-th)
+        assert mask[-1] and "non_finite" in reasons and "old" in reasons
+        assert np.all(flags[100:104] & FLAGS["old"]) and np.all(flags[102:104] & FLAGS["stale"])
     else:
         assert mask[-1] and "position" in reasons
 

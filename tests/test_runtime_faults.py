@@ -181,6 +181,9 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
                 np.testing.assert_array_equal(rec["tau"][row], written[j - 1])
     stale = flags & FLAGS["stale"] > 0
     assert all(io.kinds[i] == "stale" for i in np.flatnonzero(stale[read_rows]))  # only a repeat is stale
+    # a repeat is a period old or more: void at once ('old'), whatever stale_after says; nothing else is old
+    old = flags[read_rows] & FLAGS["old"] > 0
+    np.testing.assert_array_equal(old, np.array(io.kinds) == "stale")
     # the counts are the flags', and the live certificate is the one the run's metrics count
     assert all(loop.counts[name] == int(np.count_nonzero(flags & bit)) for name, bit in FLAGS.items())
     if kind == "estimating":  # it never learnt from a faulty interval: the true set is never contradicted
@@ -191,7 +194,7 @@ def test_any_fault_at_any_tick_gets_the_fallback_flagged_and_nothing_is_lost(sch
         np.testing.assert_array_equal(flags & FLAGS["uncertified"] == 0, mask)
         over = np.any(np.abs(run.e) > run.signals["precision_bound"], axis=1)
         np.testing.assert_array_equal(flags & FLAGS["violation"] > 0, mask & over)
-        assert not np.any(mask & (flags & FAULTS > 0))
+        assert not np.any(mask & (flags & (FAULTS | FLAGS["old"]) > 0))
         # the plant is inside the declared set: no certified tick is over its bound, whatever the faults
         assert not np.any(mask & over), np.flatnonzero(mask & over)[:5]
     m = metrics(run)
@@ -329,6 +332,42 @@ def test_after_a_stall_the_paced_loop_is_on_the_plants_clock_again_not_ahead_of_
     after = np.flatnonzero(read)[read.sum() - 100:]  # the last 100 reads: on the plant's clock, none faulted
     np.testing.assert_allclose(rec["t"][after], rec["stamp"][after] - rec["stamp"][0], rtol=0, atol=1e-12)
     assert not np.any(rec["flags"][after] & (FAULTS | FLAGS["behind"]))
+
+
+class HalfRate(Hostile):
+    """A plant that updates once every two of the loop's ticks (a loop on its own timer, at twice the plant's
+    rate): each reading twice, the torque of every second tick applied."""
+
+    def read(self):
+        if self.reads % 2 == 0 or self._last is None:
+            self._last = self.inner.read()
+        self.reads += 1
+        self.kinds.append("ok")
+        return self._last
+
+    def write(self, tau):
+        self.written.append(np.array(tau, dtype=float))
+        if self.reads % 2 == 0:
+            self.inner.write(tau)
+
+
+def test_a_loop_that_ticks_faster_than_its_plant_is_flagged_not_silently_ahead_of_the_arm():
+    """Before, 400 ticks on a plant updating every second tick ended with the loop's clock (the motion) 200 ms
+    ahead of the arm, with no flag but the controller's own 'uncertified' and no warning. Now a measurement a
+    period behind the loop's clock is 'old' (void), and stale_after periods behind it is stale (the fallback),
+    the first explained, naming what to do; the certificate never stands on such a tick."""
+    io = HalfRate([])
+    loop = ControlLoop(controller("suction"), io)
+    with pytest.warns(UserWarning, match=r"tick 6: the measurement's time stamp 0\.003 s is 3 ticks behind the "
+                                        r"loop's clock \(0\.006 s\), though it advanced: the loop ticks faster "
+                                        r"than the plant .* Pace the loop by the plant"):
+        loop.run(400)
+    flags = loop.recorder.arrays()["flags"]
+    # tick k reads the plant's tick k // 2 (+ 1 from tick 2 on): a period behind from tick 1, three from tick 5
+    assert not flags[0] & FLAGS["old"] and np.all(flags[1:] & FLAGS["old"])
+    assert not np.any(flags[:5] & FAULTS)
+    assert np.all(flags[5:] & FLAGS["stale"]) and np.all(flags[5:] & FLAGS["fallback"])
+    np.testing.assert_array_equal(certified_ticks(loop.result()), np.arange(flags.size) == 0)  # tick 0 alone
 
 
 def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():

@@ -10,8 +10,11 @@
    periods, so a suction controller's tabulated gains are always on the grid);
 2. the measurement is read and checked: there at all (a ``read`` that raises,
    or returns ``None`` or anything but three values, is a dropped measurement),
-   real numbers (no text, no complex), finite, of the right size, not stale
-   (a measurement time that has not advanced for ``stale_after`` reads), not
+   real numbers (no text, no complex), finite, of the right size, not old
+   (a stamp a period or more behind the loop's clock, relative to the first:
+   the tick is void, its state not the tick's) nor stale (a measurement time
+   that has not advanced for ``stale_after`` reads, or ``stale_after`` ticks
+   behind the loop's clock: a loop that ticks faster than its plant), not
    ahead of the loop's own clock by more than half a period (``behind``: the
    loop missed ticks of the plant, whose time stamps are read relative to the
    first one; it catches up, each missed tick stepped, recorded and void, so
@@ -112,11 +115,11 @@ __all__ = ["FAULTS", "FLAGS", "VOIDING", "CallbackIO", "ControlLoop", "PlantIO",
 #: what a tick's flags mean (a bit each)
 FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 16, "torque_clipped": 32,
          "rate_limited": 64, "violation": 128, "fallback": 256, "dropped": 512, "behind": 1024,
-         "uncertified": 2048, "clock": 4096, "unwritten": 8192, "contradicted": 16384}
+         "uncertified": 2048, "clock": 4096, "unwritten": 8192, "contradicted": 16384, "old": 32768}
 #: the flags that put the fallback in the controller's place (the measurement or the step failed)
 FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped", "clock"))
 #: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
-VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"] | FLAGS["unwritten"]
+VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"] | FLAGS["unwritten"] | FLAGS["old"]
 
 
 class PlantIO(Protocol):
@@ -409,6 +412,7 @@ class ControlLoop:
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self._clock_said = False  # the first clock fault is explained once (_clock_fault)
         self._leap = None  # a stamp more than confirm_leap ticks ahead, waiting for the next one (_check)
+        self._slip_said = False  # a loop ticking faster than its plant is explained once (_old)
         self.clock_glitches, self._glitch_said = 0, False  # leaps the next stamp did not confirm (_resolve_leap)
         self._write_error = None  # io.write's error at this tick, raised by tick() once it is recorded
         self.counts = {name: 0 for name in FLAGS}
@@ -455,7 +459,8 @@ class ControlLoop:
         t = self.k * self.T
         if self.hold_ticks and not self._write(self._held.popleft()):  # the torque due now, before the step
             flags |= FLAGS["unwritten"]  # (its time never adds to the delay)
-        fresh = ok and not flags & FLAGS["behind"] and self._same == 0  # a repeated stamp is not a new interval
+        # a repeated or old stamp is not a new interval
+        fresh = ok and not flags & (FLAGS["behind"] | FLAGS["old"]) and self._same == 0
         if self.k and not (fresh and self._fresh):  # the interval ending now is not one period of its commands
             self.controller.interrupted(self.k, "interval")
         self._fresh = fresh
@@ -637,6 +642,8 @@ class ControlLoop:
                 return FLAGS["clock"]
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
             self._missed = missed
+        elif stamp - self._origin < (self.k - 0.5) * self.T:  # older than its tick: the state is not the tick's
+            flags |= self._old(stamp, int(round(self.k - (stamp - self._origin) / self.T)))
         self._same = self._same + 1 if stamp == self._last_stamp else 0
         self._last_stamp = stamp
         if self._same >= self.limits.stale_after:
@@ -646,6 +653,24 @@ class ControlLoop:
         if self._v_max is not None and np.any(np.abs(qd) > self._v_max):
             flags |= FLAGS["velocity"]
         return flags
+
+    def _old(self, stamp: float, age: int) -> int:
+        """The flags of a measurement ``age`` ticks older than its tick: ``old`` (void), and ``stale`` (the
+        fallback) from ``stale_after`` ticks. One whose stamp did advance is a loop ticking faster than its plant
+        (its clock ahead of the plant's: the motion ahead of the arm): the first is explained."""
+        if age < self.limits.stale_after:
+            return FLAGS["old"]
+        if stamp != self._last_stamp and not self._slip_said:
+            self._slip_said = True
+            now = self._origin + self.k * self.T
+            warnings.warn(f"tick {self.k}: the measurement's time stamp {stamp!r} s is {age} ticks behind the "
+                          f"loop's clock ({now!r} s), though it advanced: the loop ticks "
+                          f"faster than the plant updates, and its clock (the motion) runs ahead of the arm. Such "
+                          f"a tick is stale (the fallback, flag 'stale', the certificate void) from stale_after = "
+                          f"{self.limits.stale_after} ticks behind, and void (flag 'old') below. Pace the loop by "
+                          f"the plant (its driver's callback, CallbackIO, or a read that waits for a new "
+                          f"measurement) and reset() it", stacklevel=6)
+        return FLAGS["old"] | FLAGS["stale"]
 
     def _resolve_leap(self, stamp: float) -> bool:
         """Whether ``stamp`` confirms the leap that waits (at or after it: the loop stalled, it catches up now);
