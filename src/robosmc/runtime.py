@@ -912,9 +912,8 @@ class ControlLoop:
         timings : (ticks, 2) to (ticks, 5) array or None
             Filled per read of the plant (row ``i``: the ``i``-th; a catch-up's ticks read nothing, so after one
             the last rows stay as they were) with the controller's step and the whole tick (read to record); in a
-            third column the
-            rehearsal before it, in a fourth how late the tick began (after ``start + k T``), in a fifth the
-            controller's ``after_write()`` after the write, seconds.
+            third column the rehearsal before it, in a fourth how late the tick began (after ``start + k T``), in
+            a fifth the controller's ``after_write()`` after the write, seconds.
 
         Returns
         -------
@@ -927,9 +926,7 @@ class ControlLoop:
         self._foresee(int(ticks))
         with self.realtime():
             start, misses, late, late_rehearsals, first, reads = clock(), 0, 0.0, 0, self.k, 0
-            while self.k - first < int(ticks):
-                if self.stopped:
-                    break
+            while self.k - first < int(ticks) and not self.stopped:
                 k, began = reads, clock()
                 due = start + (self.k - first + 1) * self.T
                 self._due = due if clock is time.perf_counter else None  # step 7 from the schedule (exact)
@@ -938,9 +935,7 @@ class ControlLoop:
                 finally:
                     self._due = None
                 reads += 1
-                # the loop's clock, not the reads: a tick that caught up on a stall moved it (the next tick is the
-                # plant's next one; counting reads instead, the loop ran those ticks back to back, ahead of it)
-                deadline = start + (self.k - first) * self.T
+                deadline = start + (self.k - first) * self.T  # the loop's clock: a catch-up moved it, reads do not
                 beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
@@ -948,18 +943,30 @@ class ControlLoop:
                 if now > deadline:
                     misses, late = misses + 1, max(late, now - deadline)
                     continue
-                lead = max(spin, ahead.seconds)
-                if deadline - now > lead:
-                    sleep(deadline - now - lead)
-                wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
-                if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
-                    sleep(wait)  # there, and the tick is on time
-                if ahead.seconds > 0.0 and self.k - first < ticks:
-                    late_rehearsals += self._rehearse_at(ahead, deadline, clock, timings, k + 1)
-                while clock() < deadline:
-                    pass
+                rehearsal = (ahead, timings, k + 1) if ahead.seconds > 0.0 and self.k - first < ticks else None
+                late_rehearsals += self._wait_until(deadline, now, beside, max(spin, ahead.seconds), clock, sleep,
+                                                    rehearsal)
         return {"ticks": self.k, "reads": reads, "deadline_misses": misses, "late_max": late,
                 "rehearsals_late": late_rehearsals}
+
+    def _wait_until(self, deadline: float, now: float, beside, lead: float, clock, sleep, rehearsal) -> bool:
+        """:meth:`run_realtime` after a tick that ended at ``now``, before ``deadline`` (the next one's start):
+        sleep to ``lead`` before it, park the interpreter for the work beside the loop (step 7, from ``beside``)
+        up to its window, rehearse the next tick (``rehearsal``: ``(ahead, timings, row)`` for
+        :meth:`_rehearse_at`, or ``None``), then poll the clock to the deadline. Whether the rehearsal ended
+        late."""
+        if deadline - now > lead:
+            sleep(deadline - now - lead)
+        wait = 0.0 if beside is None else beside - clock()  # (one reading: the clock moves between two)
+        if wait > 0.0:  # the interpreter to the work beside the loop (step 7), up to its window: it parks
+            sleep(wait)  # there, and the tick is on time
+        late = False
+        if rehearsal is not None:
+            ahead, timings, row = rehearsal
+            late = self._rehearse_at(ahead, deadline, clock, timings, row)
+        while clock() < deadline:
+            pass
+        return late
 
     def _timed(self, row: np.ndarray, tick: float, late: float) -> None:
         """:meth:`run_realtime`'s ``timings`` row of a tick: its step, the whole tick, (the rehearsal's column
