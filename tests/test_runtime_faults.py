@@ -312,11 +312,11 @@ class WallPlant:
 
 
 def test_after_a_stall_the_paced_loop_is_on_the_plants_clock_again_not_ahead_of_it():
-    """run_realtime counted its schedule in reads: after a 50-ms stall the loop caught up 50 ticks, then ran the
-    50 reads it had "missed" back to back, faster than the plant ticked: 47 stale ticks with the fallback, and
-    from then on its clock 49 ms ahead of the arm's with no flag (loop.k 249 against the plant's 200). The schedule
-    now follows the loop's clock: one deadline miss, the stall's ticks caught up, and every later tick on the
-    plant's clock, none faulted."""
+    """run_realtime's schedule made up the reads a stall cost: after a 50-ms stall the loop caught up 50 ticks,
+    then ran the 50 reads it had "missed" back to back, faster than the plant ticked: 47 stale ticks with the
+    fallback, and from then on its clock 49 ms ahead of the arm's with no flag (loop.k 249 against the plant's
+    200). Now a tick that ends whole periods late skips them: one deadline miss, the stall's ticks caught up,
+    and every later tick on the plant's clock, none faulted."""
     clock = FakeWall()
     io = WallPlant(clock)
     loop = ControlLoop(controller("computed torque"), io)
@@ -328,6 +328,7 @@ def test_after_a_stall_the_paced_loop_is_on_the_plants_clock_again_not_ahead_of_
     assert loop.k == out["ticks"] == int(clock.t / T) == 200 and out["reads"] == 151
     # the stalled read waits for the next stamp (a clock fault), which confirms it: 49 ticks caught up then
     assert out["deadline_misses"] == 1 and loop.counts["stale"] == 0 and loop.counts["clock"] == 1
+    assert out["periods_skipped"] == 49 and out["periods_waited"] == 0
     assert int(np.count_nonzero(~read & (rec["flags"] & FLAGS["behind"] > 0))) == 49
     after = np.flatnonzero(read)[read.sum() - 100:]  # the last 100 reads: on the plant's clock, none faulted
     np.testing.assert_allclose(rec["t"][after], rec["stamp"][after] - rec["stamp"][0], rtol=0, atol=1e-12)
@@ -368,6 +369,49 @@ def test_a_loop_that_ticks_faster_than_its_plant_is_flagged_not_silently_ahead_o
     assert not np.any(flags[:5] & FAULTS)
     assert np.all(flags[5:] & FLAGS["stale"]) and np.all(flags[5:] & FLAGS["fallback"])
     np.testing.assert_array_equal(certified_ticks(loop.result()), np.arange(flags.size) == 0)  # tick 0 alone
+
+
+class DriftingPlant:
+    """A plant on its own clock, ``ppm`` slower (> 0) or faster (< 0) than the loop's wall clock (two crystals:
+    tens of ppm apart is common)."""
+
+    def __init__(self, clock, ppm: float):
+        self.clock, self.period = clock, T * (1.0 + 1e-6 * ppm)
+
+    def read(self):
+        k = int(self.clock.t / self.period)
+        q, qd, _ = MOTION.evaluate(min(k * T, MOTION.duration))
+        return k * T, q, qd
+
+    def write(self, tau):
+        pass
+
+
+@pytest.mark.parametrize("ppm", [100.0, -100.0])
+def test_a_plant_whose_clock_drifts_from_the_loops_stays_in_step_with_it(ppm):
+    """30 s at 1 kHz on a plant 100 ppm slower or faster than the loop's clock: the plant gains or loses a tick
+    every 10 s. Counting reads alone, the loop on the slower plant ran ahead of the arm (its measurement 3 ticks
+    old by the end, stale from 20 s: the fallback); following its own tick counter instead, the loop on the
+    faster one caught up at every tick after the first crossing (20,033 ticks behind). Now each crossing costs a
+    tick or two (old: the schedule waits a period for the slower plant; behind: one tick caught up for the
+    faster), nothing is stale or falls back, and the loop's clock ends within a tick of the plant's."""
+    clock = FakeWall()
+    loop = ControlLoop(controller("computed torque"), DriftingPlant(clock, ppm), capacity=40_000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = loop.run_realtime(30_000, clock=clock, sleep=clock.sleep)
+    rec = loop.recorder.arrays()
+    marked = "old" if ppm > 0 else "behind"
+    assert 0 < loop.counts[marked] <= 8 and loop.counts["stale"] == loop.counts["fallback"] == 0
+    # the slower plant: a crossing reads the same stamp once (old, a repeat), then one that advanced but is still a
+    # tick behind (old): the schedule waits a period there; the faster one: no wait, and the process never stalled
+    if ppm > 0:
+        assert 0 < out["periods_waited"] <= loop.counts["old"] / 2 and out["periods_skipped"] == 0
+    else:
+        assert out["periods_waited"] == out["periods_skipped"] == 0
+    read = ~np.isnan(rec["stamp"])
+    slip = rec["t"][read][-1] - (rec["stamp"][read][-1] - rec["stamp"][0])
+    assert abs(slip) <= T * (1 + 1e-9)
 
 
 def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():

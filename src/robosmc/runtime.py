@@ -412,6 +412,7 @@ class ControlLoop:
         self._last_stamp, self._same, self._origin, self._missed = None, 0, None, 0
         self._clock_said = False  # the first clock fault is explained once (_clock_fault)
         self._leap = None  # a stamp more than confirm_leap ticks ahead, waiting for the next one (_check)
+        self.ahead_ticks = 0  # how far the loop's clock was ahead of an advancing stamp at the last read (_check)
         self._slip_said = False  # a loop ticking faster than its plant is explained once (_old)
         self.clock_glitches, self._glitch_said = 0, False  # leaps the next stamp did not confirm (_resolve_leap)
         self._write_error = None  # io.write's error at this tick, raised by tick() once it is recorded
@@ -544,6 +545,7 @@ class ControlLoop:
     def _measure(self):
         """``(stamp, q, q̇, flags)``: the measurement, checked (step 2); on a fault, the last good one (zeros
         before any), so the controller's clock and tables stay aligned."""
+        self.ahead_ticks = 0
         try:
             stamp, q, qd = self.io.read()  # None, or anything but three values: no measurement
         except Exception:  # noqa: BLE001 - a driver's timeout or error: this tick has no measurement
@@ -598,8 +600,6 @@ class ControlLoop:
         time with the newest measurement (told the interval and the torque were not its own: nothing was
         written), the tick is recorded as behind and void, the live certificate counts it. After it the loop's
         clock is the plant's again: no time slip between the motion and the arm."""
-        if self._due is not None:  # the tick that read is now the plant's: due that many periods later
-            self._due += max(self._missed, 0) * self.T
         for _ in range(max(self._missed, 0)):
             if self.recorder.full():
                 self.flush()
@@ -643,7 +643,10 @@ class ControlLoop:
             flags |= FLAGS["behind"]  # a torque was held longer than T: void; the loop catches up (_catch_up)
             self._missed = missed
         elif stamp - self._origin < (self.k - 0.5) * self.T:  # older than its tick: the state is not the tick's
-            flags |= self._old(stamp, int(round(self.k - (stamp - self._origin) / self.T)))
+            age = int(round(self.k - (stamp - self._origin) / self.T))
+            flags |= self._old(stamp, age)
+            if stamp != self._last_stamp:  # it advanced: a plant slower than the loop (run_realtime waits for it)
+                self.ahead_ticks = age
         self._same = self._same + 1 if stamp == self._last_stamp else 0
         self._last_stamp = stamp
         if self._same >= self.limits.stale_after:
@@ -892,10 +895,10 @@ class ControlLoop:
 
     def run_realtime(self, ticks: int, *, clock=time.perf_counter, sleep=time.sleep, spin: float = 0.0,
                      rehearse: float | str = 0.0, timings: np.ndarray | None = None) -> dict:
-        """``ticks`` ticks paced by ``clock``: the loop's tick ``k`` starts at ``start + k T`` (never accumulated;
-        ``k`` counted from the run's first tick, the ticks a catch-up stepped included, so after a stall the
-        schedule is the plant's clock again); a tick that ends after the next one's start is a deadline miss. The
-        collector is handled (:meth:`realtime`).
+        """``ticks`` ticks (the loop's, a catch-up's included) paced by ``clock``: read ``r`` starts at
+        ``start + r T`` (never accumulated); a tick that ends after the next one's start is a deadline miss. The
+        schedule follows the plant's clock (:meth:`_follow_plant`: it skips the periods a stall lost, and waits
+        for a plant slower than ``clock``). The collector is handled (:meth:`realtime`).
 
         Parameters
         ----------
@@ -918,36 +921,52 @@ class ControlLoop:
         Returns
         -------
         dict
-            ``{"ticks", "reads", "deadline_misses", "late_max", "rehearsals_late"}`` (s): ``ticks`` is the loop's
-            tick counter at the end, ``reads`` the plant's reads of this run.
+            ``{"ticks", "reads", "deadline_misses", "late_max", "rehearsals_late", "periods_skipped",
+            "periods_waited"}`` (s): ``ticks`` is the loop's tick counter at the end, ``reads`` the plant's reads
+            of this run, and the last two how far the schedule moved to follow the plant's clock (periods).
         """
         spin = check_positive("spin", spin, allow_zero=True)
         ahead = RehearsalLead(rehearse, self.T)
         self._foresee(int(ticks))
         with self.realtime():
-            start, misses, late, late_rehearsals, first, reads = clock(), 0, 0.0, 0, self.k, 0
+            start, first, reads = clock(), self.k, 0
+            out = {"deadline_misses": 0, "late_max": 0.0, "rehearsals_late": 0, "periods_skipped": 0,
+                   "periods_waited": 0}
             while self.k - first < int(ticks) and not self.stopped:
                 k, began = reads, clock()
-                due = start + (self.k - first + 1) * self.T
-                self._due = due if clock is time.perf_counter else None  # step 7 from the schedule (exact)
+                deadline = start + (k + 1) * self.T
+                self._due = deadline if clock is time.perf_counter else None  # step 7 from the schedule (exact)
                 try:
                     self.tick()
                 finally:
                     self._due = None
                 reads += 1
-                deadline = start + (self.k - first) * self.T  # the loop's clock: a catch-up moved it, reads do not
                 beside = self.beside if clock is time.perf_counter else None
                 now = clock()
                 if timings is not None:
-                    self._timed(timings[k], now - began, began - (due - self.T))
+                    self._timed(timings[k], now - began, began - (deadline - self.T))
+                shift = self._follow_plant(now, deadline, out)
+                start += shift * self.T
                 if now > deadline:
-                    misses, late = misses + 1, max(late, now - deadline)
                     continue
                 rehearsal = (ahead, timings, k + 1) if ahead.seconds > 0.0 and self.k - first < ticks else None
-                late_rehearsals += self._wait_until(deadline, now, beside, max(spin, ahead.seconds), clock, sleep,
-                                                    rehearsal)
-        return {"ticks": self.k, "reads": reads, "deadline_misses": misses, "late_max": late,
-                "rehearsals_late": late_rehearsals}
+                out["rehearsals_late"] += self._wait_until(deadline + shift * self.T, now, beside,
+                                                           max(spin, ahead.seconds), clock, sleep, rehearsal)
+        return {"ticks": self.k, "reads": reads, **out}
+
+    def _follow_plant(self, now: float, deadline: float, out: dict) -> int:
+        """The periods :meth:`run_realtime`'s schedule moves after a tick due by ``deadline`` that ended at
+        ``now``, to follow the plant's clock (counted in ``out``): a late tick is a deadline miss and skips the
+        whole periods the process lost (the plant moved on: the catch-up stepped its ticks); a reading whose
+        advancing stamp was ``d`` ticks behind the loop's clock (a plant slower than this clock) waits ``d``."""
+        if now > deadline:
+            out["deadline_misses"] += 1
+            out["late_max"] = max(out["late_max"], now - deadline)
+            skip = int((now - deadline) // self.T)
+            out["periods_skipped"] += skip
+            return skip
+        out["periods_waited"] += self.ahead_ticks
+        return self.ahead_ticks
 
     def _wait_until(self, deadline: float, now: float, beside, lead: float, clock, sleep, rehearsal) -> bool:
         """:meth:`run_realtime` after a tick that ended at ``now``, before ``deadline`` (the next one's start):
