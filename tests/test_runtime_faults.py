@@ -325,11 +325,12 @@ def test_after_a_stall_the_paced_loop_is_on_the_plants_clock_again_not_ahead_of_
         out = loop.run_realtime(200, clock=clock, sleep=clock.sleep)
     rec = loop.recorder.arrays()
     read = ~np.isnan(rec["stamp"])
-    assert loop.k == out["ticks"] == int(clock.t / T) == 200 and out["reads"] == 151
-    # the stalled read waits for the next stamp (a clock fault), which confirms it: 49 ticks caught up then
+    assert loop.k == out["ticks"] == int(clock.t / T) == 200 and out["reads"] == 150
+    # the stalled read waits for the next stamp (a clock fault), which confirms it at the next period's start
+    # after the stall: 50 periods skipped, 50 ticks caught up then
     assert out["deadline_misses"] == 1 and loop.counts["stale"] == 0 and loop.counts["clock"] == 1
-    assert out["periods_skipped"] == 49 and out["periods_waited"] == 0
-    assert int(np.count_nonzero(~read & (rec["flags"] & FLAGS["behind"] > 0))) == 49
+    assert out["periods_skipped"] == 50 and out["periods_waited"] == 0
+    assert int(np.count_nonzero(~read & (rec["flags"] & FLAGS["behind"] > 0))) == 50
     after = np.flatnonzero(read)[read.sum() - 100:]  # the last 100 reads: on the plant's clock, none faulted
     np.testing.assert_allclose(rec["t"][after], rec["stamp"][after] - rec["stamp"][0], rtol=0, atol=1e-12)
     assert not np.any(rec["flags"][after] & (FAULTS | FLAGS["behind"]))
@@ -412,6 +413,54 @@ def test_a_plant_whose_clock_drifts_from_the_loops_stays_in_step_with_it(ppm):
     read = ~np.isnan(rec["stamp"])
     slip = rec["t"][read][-1] - (rec["stamp"][read][-1] - rec["stamp"][0])
     assert abs(slip) <= T * (1 + 1e-9)
+
+
+class WallClockPlant:
+    """A plant on its own clock (``ppm`` off the loop's), whose read takes ``latency`` seconds of the wall clock,
+    and before the reads in ``stalls`` the loop's process stalls (read index -> seconds)."""
+
+    def __init__(self, clock, ppm: float, latency: float, stalls: dict):
+        self.clock, self.period, self.latency, self.stalls, self.reads = clock, T * (1 + 1e-6 * ppm), latency, \
+            stalls, 0
+
+    def read(self):
+        self.clock.t += self.stalls.get(self.reads, 0.0) + self.latency
+        self.reads += 1
+        k = int(self.clock.t / self.period)
+        q, qd, _ = MOTION.evaluate(min(k * T, MOTION.duration))
+        return k * T, q, qd
+
+    def write(self, tau):
+        pass
+
+
+WALL_EXAMPLES = max(EXAMPLES // 3, 10)
+
+
+@settings(max_examples=WALL_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(ppm=st.floats(-300.0, 300.0), latency=st.floats(0.0, 4e-4),
+       stalls=st.dictionaries(st.integers(1, 2900), st.floats(2e-4, 0.03), max_size=3))
+def test_a_paced_loop_on_a_plant_with_its_own_clock_ends_on_the_plants_clock(ppm, latency, stalls):
+    """3,000 ticks paced by a fake wall clock on a plant with a clock of its own (up to 300 ppm off), a read
+    latency up to 0.4 T, and up to three stalls of the loop's process (0.2-30 ms): the loop never falls back but
+    for a stall's leap past confirm_leap, is never stale, ends within a tick of the plant's clock, misses one
+    deadline per stall at most, and marks only a bounded number of ticks old or behind (two per clock crossing,
+    a stall's missed ticks)."""
+    clock = FakeWall()
+    loop = ControlLoop(controller("computed torque"), WallClockPlant(clock, ppm, latency, stalls), capacity=4_000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a leap's explanation (tested above)
+        out = loop.run_realtime(3_000, clock=clock, sleep=clock.sleep)
+    rec, counts = loop.recorder.arrays(), loop.counts
+    assert loop.k >= 3_000 and counts["stale"] == 0
+    leaps = sum(1 for d in stalls.values() if d / T + 1 > loop.limits.confirm_leap)  # (the phase: up to a tick)
+    assert counts["fallback"] <= leaps and out["deadline_misses"] <= len(stalls)
+    read = ~np.isnan(rec["stamp"])
+    slip = rec["t"][read][-1] - (rec["stamp"][read][-1] - rec["stamp"][0])
+    assert abs(slip) <= T * (1 + 1e-9), slip
+    crossings = abs(ppm) * 1e-6 * 3_000 + 1
+    assert counts["old"] <= 2 * crossings + 2 * len(stalls)
+    assert counts["behind"] <= 2 * crossings + sum(d / T + 2 for d in stalls.values())
 
 
 def test_following_the_clock_faults_advice_a_reset_loop_runs_clean_on_a_driver_whose_clock_restarted():

@@ -947,8 +947,6 @@ class ControlLoop:
                     self._timed(timings[k], now - began, began - (deadline - self.T))
                 shift = self._follow_plant(now, deadline, out)
                 start += shift * self.T
-                if now > deadline:
-                    continue
                 rehearsal = (ahead, timings, k + 1) if ahead.seconds > 0.0 and self.k - first < ticks else None
                 out["rehearsals_late"] += self._wait_until(deadline + shift * self.T, now, beside,
                                                            max(spin, ahead.seconds), clock, sleep, rehearsal)
@@ -957,12 +955,13 @@ class ControlLoop:
     def _follow_plant(self, now: float, deadline: float, out: dict) -> int:
         """The periods :meth:`run_realtime`'s schedule moves after a tick due by ``deadline`` that ended at
         ``now``, to follow the plant's clock (counted in ``out``): a late tick is a deadline miss and skips the
-        whole periods the process lost (the plant moved on: the catch-up stepped its ticks); a reading whose
-        advancing stamp was ``d`` ticks behind the loop's clock (a plant slower than this clock) waits ``d``."""
+        periods the process lost, to the next one that starts after ``now`` (the plant moved on: the catch-up
+        steps its ticks; the reads stay in the plant's phase); a reading whose advancing stamp was ``d`` ticks
+        behind the loop's clock (a plant slower than this clock) waits ``d``."""
         if now > deadline:
             out["deadline_misses"] += 1
             out["late_max"] = max(out["late_max"], now - deadline)
-            skip = int((now - deadline) // self.T)
+            skip = int((now - deadline) // self.T) + 1
             out["periods_skipped"] += skip
             return skip
         out["periods_waited"] += self.ahead_ticks
