@@ -120,6 +120,7 @@ FLAGS = {"watchdog": 1, "non_finite": 2, "stale": 4, "position": 8, "velocity": 
 FAULTS = sum(FLAGS[k] for k in ("watchdog", "non_finite", "stale", "position", "velocity", "dropped", "clock"))
 #: the flags that void a tick's certificate (a premise of it failed there): merged into ``certificate_void``
 VOIDING = FAULTS | FLAGS["fallback"] | FLAGS["behind"] | FLAGS["unwritten"] | FLAGS["old"]
+_NOT_FRESH = FLAGS["behind"] | FLAGS["old"]  # a measurement that does not end one period of the last command
 
 
 class PlantIO(Protocol):
@@ -460,8 +461,7 @@ class ControlLoop:
         t = self.k * self.T
         if self.hold_ticks and not self._write(self._held.popleft()):  # the torque due now, before the step
             flags |= FLAGS["unwritten"]  # (its time never adds to the delay)
-        # a repeated or old stamp is not a new interval
-        fresh = ok and not flags & (FLAGS["behind"] | FLAGS["old"]) and self._same == 0
+        fresh = ok and not flags & _NOT_FRESH and self._same == 0  # a repeated or old stamp: no new interval
         if self.k and not (fresh and self._fresh):  # the interval ending now is not one period of its commands
             self.controller.interrupted(self.k, "interval")
         self._fresh = fresh
@@ -627,7 +627,7 @@ class ControlLoop:
             return FLAGS["non_finite"]
         if stamp != stamp:
             return self._clock_fault(stamp, "is not a finite number")
-        confirmed = self._resolve_leap(stamp)
+        confirmed = self._leap is not None and self._resolve_leap(stamp)  # (no call while none waits)
         if self._last_stamp is not None and stamp < self._last_stamp:
             return self._clock_fault(stamp, f"is earlier than the last good one ({self._last_stamp!r} s)")
         if self._origin is None:  # the plant's clock at the loop's first tick (a driver's time since boot, say)
