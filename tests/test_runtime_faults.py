@@ -434,7 +434,7 @@ class WallClockPlant:
         pass
 
 
-WALL_EXAMPLES = max(EXAMPLES // 3, 10)
+WALL_EXAMPLES = max(EXAMPLES // 6, 10)  # 3,000 paced ticks each: 10 in the default suite, 333 in make fuzz
 
 
 @settings(max_examples=WALL_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
